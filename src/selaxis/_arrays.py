@@ -1,0 +1,40 @@
+"""Input checks shared by the public functions (errors at the boundary, STYLE point 9)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._errors import InputError
+
+#: Relative scale of "zero" in float64 computations, used to build dtype-scaled thresholds.
+EPS = float(np.finfo(np.float64).eps)
+
+
+def as_float_array(value: ArrayLike, name: str, last: int | None = None, unit: str = "") -> NDArray[np.float64]:
+    """Return ``value`` as a finite float64 array whose last dimension is ``last`` (if given)."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be an array of numbers, got {value!r}") from None
+    if last is not None and (arr.ndim == 0 or arr.shape[-1] != last):
+        raise InputError(f"{name} must have shape (..., {last}), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{name} must be finite{' (' + unit + ')' if unit else ''}, got NaN or inf")
+    return arr
+
+
+def as_forces(value: ArrayLike, n_tendons: int, name: str = "forces") -> NDArray[np.float64]:
+    """Tendon forces, N, shape (..., m): finite and non-negative (a tendon can only pull)."""
+    arr = as_float_array(value, name, n_tendons, "N")
+    if np.any(arr < 0):
+        raise InputError(f"{name} must be non-negative (tendons only pull), got a minimum of {arr.min():g} N")
+    return arr
+
+
+def batch_shape(*shapes: tuple[int, ...]) -> tuple[int, ...]:
+    """Broadcast batch shapes, naming the clash if there is one."""
+    try:
+        return tuple(np.broadcast_shapes(*shapes))
+    except ValueError:
+        raise InputError(f"batch shapes {', '.join(str(s) for s in shapes)} do not broadcast") from None

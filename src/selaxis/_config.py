@@ -1,0 +1,170 @@
+"""Element designs and melt sequences from TOML files (formats in ``examples/``).
+
+Messages name the file and the offending key; degrees appear only here and at the CLI.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ._errors import ElementFileError, InputError
+from ._arrays import as_forces
+from .geometry import Element, FoldLine, Tendon, _default_candidates, as_axes, axes_from_melted
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+_ELEMENT_KEYS = {"name", "width", "thickness", "segment_lengths", "solid_stiffness", "axis", "segment", "tendon"}
+_AXIS_KEYS = {"name", "angle_deg", "stiffness"}
+_SEGMENT_KEYS = {"length", "solid_stiffness", "axis"}
+_TENDON_KEYS = {"name", "y", "z", "fixation_x"}
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    p = Path(path)
+    try:
+        with p.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ElementFileError(f"{p}: no such file") from None
+    except OSError as exc:
+        raise ElementFileError(f"{p}: cannot be read ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ElementFileError(f"{p}: not valid TOML ({exc})") from None
+
+
+def _check_keys(where: str, table: Any, allowed: set[str]) -> dict[str, Any]:
+    if not isinstance(table, dict):
+        raise ElementFileError(f"{where} must be a table, got {type(table).__name__}")
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise ElementFileError(f"{where}: unknown key {unknown[0]!r}; allowed: {', '.join(sorted(allowed))}")
+    return table
+
+
+def _axes_list(where: str, items: Any) -> tuple[FoldLine, ...]:
+    if not isinstance(items, list) or not items:
+        raise ElementFileError(f"{where} must be a non-empty array of tables")
+    out = []
+    for i, item in enumerate(items):
+        key = f"{where}[{i}]"
+        _check_keys(key, item, _AXIS_KEYS)
+        for req in ("angle_deg", "stiffness"):
+            if req not in item:
+                raise ElementFileError(f"{key}: missing key {req!r}")
+        try:
+            out.append(FoldLine.from_degrees(item["angle_deg"], item["stiffness"], str(item.get("name", ""))))
+        except InputError as exc:
+            raise ElementFileError(f"{key}: {exc}") from None
+    return tuple(out)
+
+
+def element_from_dict(data: dict[str, Any], source: str = "element") -> Element:
+    """Build an :class:`Element` from the parsed TOML tables (see ``examples/element.toml``)."""
+    _check_keys(source, data, _ELEMENT_KEYS)
+    default_axes = _axes_list(f"{source}: axis", data["axis"]) if "axis" in data else _default_candidates()
+    solid_default = data.get("solid_stiffness", 115.0)
+    if "segment" in data and "segment_lengths" in data:
+        raise ElementFileError(f"{source}: give either 'segment_lengths' or [[segment]] tables, not both")
+    if "segment" in data:
+        segs = data["segment"]
+        if not isinstance(segs, list) or not segs:
+            raise ElementFileError(f"{source}: 'segment' must be an array of tables ([[segment]])")
+        lengths, cands, solids = [], [], []
+        for i, seg in enumerate(segs):
+            key = f"{source}: segment[{i}]"
+            _check_keys(key, seg, _SEGMENT_KEYS)
+            if "length" not in seg:
+                raise ElementFileError(f"{key}: missing key 'length'")
+            lengths.append(seg["length"])
+            cands.append(_axes_list(f"{key}.axis", seg["axis"]) if "axis" in seg else default_axes)
+            solids.append(seg.get("solid_stiffness", solid_default))
+    else:
+        lengths = data.get("segment_lengths", [20.0, 20.0, 20.0])
+        if not isinstance(lengths, list) or not lengths:
+            raise ElementFileError(f"{source}: 'segment_lengths' must be a non-empty array of numbers (mm)")
+        cands = [default_axes] * len(lengths)
+        solids = [solid_default] * len(lengths)
+    if isinstance(solid_default, list):
+        if len(solid_default) != len(lengths):
+            raise ElementFileError(
+                f"{source}: 'solid_stiffness' has {len(solid_default)} values for {len(lengths)} segments"
+            )
+        solids = list(solid_default)
+    tendons = []
+    for i, t in enumerate(data.get("tendon", [])):
+        key = f"{source}: tendon[{i}]"
+        _check_keys(key, t, _TENDON_KEYS)
+        if "z" not in t:
+            raise ElementFileError(f"{key}: missing key 'z' (offset from the mid-plane, mm)")
+        try:
+            fx = t.get("fixation_x")
+            tendons.append(
+                Tendon(t.get("y", 0.0), t["z"], None if fx is None else tuple(fx), str(t.get("name", "")))
+            )
+        except (InputError, TypeError) as exc:
+            raise ElementFileError(f"{key}: {exc}") from None
+    if not tendons:
+        tendons = [Tendon(0.0, 2.5, name="upper"), Tendon(0.0, -2.5, name="lower")]
+    try:
+        return Element(
+            segment_lengths=tuple(lengths),
+            width=data.get("width", 20.0),
+            candidates=tuple(cands),
+            solid_stiffness=tuple(solids),
+            tendons=tuple(tendons),
+            thickness=data.get("thickness", 2 * max(abs(t.z) for t in tendons)),
+            name=str(data.get("name", "")),
+        )
+    except InputError as exc:
+        raise ElementFileError(f"{source}: {exc}") from None
+
+
+def element_from_toml(path: str | Path) -> Element:
+    """Load an element design from a TOML file."""
+    return element_from_dict(read_toml(path), str(path))
+
+
+def sequence_from_toml(path: str | Path, element: Element | None = None):
+    """Read a melt sequence: ``(element, [(axes, forces), ...])``.
+
+    The file may name an element file (``element = "file.toml"``, relative to the sequence file)
+    or hold an ``[element]`` table; otherwise ``element`` (or the default element) is used. Each
+    ``[[step]]`` gives ``axes = [...]`` (one index per segment) or ``melt = [[segment, axis], ...]``
+    (segments from 1) and ``forces = [...]`` in N.
+    """
+    data = read_toml(path)
+    src = str(path)
+    _check_keys(src, data, {"element", "step", "convex"})
+    el = element
+    if "element" in data:
+        spec = data["element"]
+        if isinstance(spec, str):
+            el = element_from_toml(Path(path).parent / spec)
+        else:
+            el = element_from_dict(spec, f"{src}: [element]")
+    if el is None:
+        el = Element.default()
+    steps = data.get("step")
+    if not isinstance(steps, list) or not steps:
+        raise ElementFileError(f"{src}: needs at least one [[step]] table")
+    out = []
+    for i, st in enumerate(steps):
+        key = f"{src}: step[{i}]"
+        _check_keys(key, st, {"axes", "melt", "forces", "name"})
+        if ("axes" in st) == ("melt" in st):
+            raise ElementFileError(f"{key}: give exactly one of 'axes' or 'melt'")
+        if "forces" not in st:
+            raise ElementFileError(f"{key}: missing key 'forces' (N, one per tendon)")
+        try:
+            axes = np.asarray(st["axes"]) if "axes" in st else axes_from_melted(el, st["melt"])
+            out.append((as_axes(el, axes), as_forces(st["forces"], el.n_tendons)))
+        except InputError as exc:
+            raise ElementFileError(f"{key}: {exc}") from None
+    return el, out, data.get("convex", "arc")

@@ -1,0 +1,477 @@
+"""The element: segments, candidate fold lines, joint stiffness and tendons.
+
+Conventions (see ``docs/conventions.md``): base frame S at the proximal end of segment 1 on the
+mid-plane, x along the strip, y across it, z through its thickness (upper face at +z); mm, N, rad,
+N·mm/rad. A fold-line angle is measured in the mid-plane from +x toward +y and lies in (0, pi); the
+unit rotation axis of a fold line is the direction of the line chosen with a negative y component,
+so that a positive joint angle bends the distal part toward +z (the upper face becomes concave).
+
+Axis index per segment: 0 is *solid* (nothing melted; the segment still flexes a little about its
+transverse line with the solid stiffness, a documented choice), 1.. are the segment's candidate fold
+lines in the order given. The default element has, per segment, 1 = diagonal at +45 degrees,
+2 = diagonal at -45 degrees (stored as 135), 3 = transverse (90 degrees).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._errors import InputError
+
+__all__ = [
+    "FoldLine",
+    "Tendon",
+    "Element",
+    "as_axes",
+    "axes_from_melted",
+    "TRANSVERSE_DEG",
+]
+
+#: Fold-line angle of a transverse line (along y), degrees.
+TRANSVERSE_DEG = 90.0
+
+# Default dimensions (SPEC 1.1; the paper gives none, these are a documented choice).
+_DEFAULT_LENGTH_MM = 20.0
+_DEFAULT_WIDTH_MM = 20.0
+_DEFAULT_OFFSET_MM = 2.5
+# Joint stiffness, the paper's Table I (PCL at 60 C), N·mm/rad.
+K_TRANSVERSE_MELTED = 21.7
+K_DIAGONAL_MELTED = 27.0
+K_SOLID = 115.0
+
+
+def _finite_positive(name: str, value: Any) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(x) or x <= 0.0:
+        raise InputError(f"{name} must be a finite positive number, got {value!r}")
+    return x
+
+
+def _finite(name: str, value: Any) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(x):
+        raise InputError(f"{name} must be finite, got {value!r}")
+    return x
+
+
+@dataclass(frozen=True)
+class FoldLine:
+    """A candidate bending axis of a segment: a straight fold line through the segment centre.
+
+    Parameters
+    ----------
+    angle : float
+        Direction of the fold line in the mid-plane, rad, measured from +x toward +y. Any value is
+        reduced modulo pi into (0, pi); a line along x (angle 0) is not a bending axis.
+    stiffness : float
+        Torsional stiffness of the melted joint, N·mm/rad.
+    name : str
+        A label for tables and figures.
+    """
+
+    angle: float
+    stiffness: float
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        angle = _finite("fold line angle", self.angle) % math.pi
+        # A line within a few ulps of the x axis cannot bend the strip about y.
+        if angle < 1e3 * np.finfo(float).eps or math.pi - angle < 1e3 * np.finfo(float).eps:
+            raise InputError(
+                f"fold line angle must not be parallel to the strip (x axis), got {self.angle!r} rad"
+            )
+        object.__setattr__(self, "angle", angle)
+        object.__setattr__(self, "stiffness", _finite_positive("fold line stiffness", self.stiffness))
+
+    @classmethod
+    def from_degrees(cls, angle_deg: float, stiffness: float, name: str = "") -> FoldLine:
+        """Build a fold line from an angle in degrees (from +x toward +y)."""
+        return cls(math.radians(_finite("angle_deg", angle_deg)), stiffness, name)
+
+    @property
+    def rotation_axis(self) -> NDArray[np.float64]:
+        """Unit rotation axis, shape (3,): the line's direction with negative y component.
+
+        With this axis a positive joint angle lifts the distal side toward +z.
+        """
+        return np.array([-math.cos(self.angle), -math.sin(self.angle), 0.0])
+
+
+@dataclass(frozen=True)
+class Tendon:
+    """A tendon running along the strip at a fixed (y, z) offset from the centre line.
+
+    Parameters
+    ----------
+    y, z : float
+        Offsets in mm. ``z > 0`` is the upper face (pulling it gives positive angles), ``z < 0`` the
+        lower face; ``z == 0`` has no moment arm and is rejected.
+    fixation_x : sequence of float, optional
+        x positions (mm) of its N + 1 fixation points; point k must lie on body k for every
+        candidate fold line. Default: the segment boundaries X_0 .. X_N.
+    name : str
+        A label for tables and figures.
+    """
+
+    y: float
+    z: float
+    fixation_x: tuple[float, ...] | None = None
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "y", _finite("tendon y", self.y))
+        z = _finite("tendon z", self.z)
+        if z == 0.0:
+            raise InputError("tendon z must be non-zero (a tendon on the mid-plane has no moment arm)")
+        object.__setattr__(self, "z", z)
+        if self.fixation_x is not None:
+            object.__setattr__(
+                self,
+                "fixation_x",
+                tuple(_finite("tendon fixation_x", x) for x in self.fixation_x),
+            )
+
+
+def _default_candidates() -> tuple[FoldLine, ...]:
+    return (
+        FoldLine.from_degrees(45.0, K_DIAGONAL_MELTED, "diagonal +45"),
+        FoldLine.from_degrees(-45.0, K_DIAGONAL_MELTED, "diagonal -45"),
+        FoldLine.from_degrees(TRANSVERSE_DEG, K_TRANSVERSE_MELTED, "transverse"),
+    )
+
+
+@dataclass(frozen=True)
+class Element:
+    """A strip of N segments with candidate fold lines and tendons (immutable).
+
+    Parameters
+    ----------
+    segment_lengths : sequence of float, shape (N,)
+        Segment lengths l_i, mm. Segment i spans x in [X_{i-1}, X_i]; its joint sits at its centre.
+    width : float
+        Strip width, mm (y from -width/2 to +width/2).
+    candidates : sequence of sequence of FoldLine, length N
+        Candidate fold lines of each segment; axis index j >= 1 selects ``candidates[i][j - 1]``.
+    solid_stiffness : sequence of float, shape (N,)
+        Stiffness of a segment with nothing melted, N·mm/rad; it flexes about its transverse line.
+    tendons : sequence of Tendon
+        The tendons, in the order of the force vector.
+    thickness : float
+        Strip thickness, mm, used only for pictures.
+    """
+
+    segment_lengths: tuple[float, ...]
+    width: float
+    candidates: tuple[tuple[FoldLine, ...], ...]
+    solid_stiffness: tuple[float, ...]
+    tendons: tuple[Tendon, ...]
+    thickness: float = 2 * _DEFAULT_OFFSET_MM
+    name: str = field(default="", compare=False)
+
+    def __post_init__(self) -> None:
+        lengths = tuple(
+            _finite_positive(f"segment_lengths[{i}]", x) for i, x in enumerate(self.segment_lengths)
+        )
+        if not lengths:
+            raise InputError("an element needs at least one segment, got segment_lengths=()")
+        n = len(lengths)
+        object.__setattr__(self, "segment_lengths", lengths)
+        object.__setattr__(self, "width", _finite_positive("width", self.width))
+        object.__setattr__(self, "thickness", _finite_positive("thickness", self.thickness))
+        cands = tuple(tuple(c) for c in self.candidates)
+        if len(cands) != n:
+            raise InputError(f"candidates must list one group per segment ({n}), got {len(cands)}")
+        for i, group in enumerate(cands):
+            for c in group:
+                if not isinstance(c, FoldLine):
+                    raise InputError(f"candidates[{i}] must hold FoldLine values, got {c!r}")
+        object.__setattr__(self, "candidates", cands)
+        solid = tuple(
+            _finite_positive(f"solid_stiffness[{i}]", x) for i, x in enumerate(self.solid_stiffness)
+        )
+        if len(solid) != n:
+            raise InputError(f"solid_stiffness must have {n} values (one per segment), got {len(solid)}")
+        object.__setattr__(self, "solid_stiffness", solid)
+        tendons = tuple(self.tendons)
+        if not tendons:
+            raise InputError("an element needs at least one tendon, got tendons=()")
+        for t in tendons:
+            if not isinstance(t, Tendon):
+                raise InputError(f"tendons must hold Tendon values, got {t!r}")
+            if abs(t.y) >= self.width / 2:
+                raise InputError(f"tendon y must lie inside the strip (|y| < {self.width / 2}), got {t.y}")
+        object.__setattr__(self, "tendons", tendons)
+        self._check_fixations()
+
+    # ----------------------------------------------------------------- constructors
+    @classmethod
+    def default(cls) -> Element:
+        """The paper's element with the values of SPEC 1.1.
+
+        Three 20 mm square segments, width 20 mm, tendons at z = +2.5 mm (upper, tendon 1) and
+        z = -2.5 mm (lower, tendon 2) on y = 0, fixed at the segment boundaries; candidate axes
+        1 = diagonal +45 deg (27.0 N·mm/rad), 2 = diagonal -45 deg (27.0), 3 = transverse (21.7);
+        solid 115 N·mm/rad (the paper's Table I).
+        """
+        return cls.uniform(3)
+
+    @classmethod
+    def uniform(
+        cls,
+        n_segments: int,
+        *,
+        length: float = _DEFAULT_LENGTH_MM,
+        width: float = _DEFAULT_WIDTH_MM,
+        offset: float = _DEFAULT_OFFSET_MM,
+        solid_stiffness: float = K_SOLID,
+        candidates: Sequence[FoldLine] | None = None,
+    ) -> Element:
+        """An element of ``n_segments`` equal segments with the default candidates and two tendons.
+
+        Parameters
+        ----------
+        n_segments : int
+            Number of segments N >= 1.
+        length, width, offset : float
+            Segment length, strip width and tendon offset |z|, mm.
+        solid_stiffness : float
+            N·mm/rad.
+        candidates : sequence of FoldLine, optional
+            Candidate fold lines shared by every segment (default: the paper's three).
+        """
+        if isinstance(n_segments, bool) or not isinstance(n_segments, (int, np.integer)) or n_segments < 1:
+            raise InputError(f"n_segments must be an integer >= 1, got {n_segments!r}")
+        group = tuple(candidates) if candidates is not None else _default_candidates()
+        offset = _finite_positive("offset", offset)
+        return cls(
+            segment_lengths=(length,) * int(n_segments),
+            width=width,
+            candidates=(group,) * int(n_segments),
+            solid_stiffness=(solid_stiffness,) * int(n_segments),
+            tendons=(Tendon(0.0, offset, name="upper"), Tendon(0.0, -offset, name="lower")),
+            thickness=2 * offset,
+        )
+
+    @classmethod
+    def from_toml(cls, path: str) -> Element:
+        """Load an element design from a TOML file (format in ``examples/element.toml``)."""
+        from ._config import element_from_toml
+
+        return element_from_toml(path)
+
+    def scaled_stiffness(self, factor: float) -> Element:
+        """A copy with every stiffness multiplied by ``factor``.
+
+        The paper notes k scales with the elastic modulus and the area moment of inertia of the
+        joint's cross-section, so ``factor = I_new / I_ref`` (or ``E_new / E_ref``) carries Table I
+        to another geometry or material.
+        """
+        f = _finite_positive("factor", factor)
+        cands = tuple(
+            tuple(FoldLine(c.angle, c.stiffness * f, c.name) for c in group) for group in self.candidates
+        )
+        return Element(
+            self.segment_lengths,
+            self.width,
+            cands,
+            tuple(k * f for k in self.solid_stiffness),
+            self.tendons,
+            self.thickness,
+            self.name,
+        )
+
+    # ----------------------------------------------------------------- sizes
+    @property
+    def n_segments(self) -> int:
+        """Number of segments (= joints) N."""
+        return len(self.segment_lengths)
+
+    @property
+    def n_tendons(self) -> int:
+        """Number of tendons m."""
+        return len(self.tendons)
+
+    @cached_property
+    def n_candidates(self) -> NDArray[np.int64]:
+        """Number of candidate fold lines per segment, shape (N,)."""
+        return np.array([len(g) for g in self.candidates], dtype=np.int64)
+
+    # ----------------------------------------------------------------- derived arrays
+    @cached_property
+    def boundaries(self) -> NDArray[np.float64]:
+        """Segment boundaries X_0 .. X_N along x, mm, shape (N + 1,)."""
+        return np.concatenate([[0.0], np.cumsum(self.segment_lengths)])
+
+    @cached_property
+    def length(self) -> float:
+        """Total length X_N, mm."""
+        return float(self.boundaries[-1])
+
+    @cached_property
+    def joint_points(self) -> NDArray[np.float64]:
+        """Joint centres q_i = (X_{i-1} + l_i / 2, 0, 0), mm, shape (N, 3)."""
+        q = np.zeros((self.n_segments, 3))
+        q[:, 0] = self.boundaries[:-1] + 0.5 * np.asarray(self.segment_lengths)
+        return q
+
+    @cached_property
+    def fold_angles(self) -> NDArray[np.float64]:
+        """Fold-line angle per (segment, axis index), rad, shape (N, C + 1); index 0 is the solid
+        segment's transverse line, missing candidates are NaN."""
+        n, c = self.n_segments, int(self.n_candidates.max(initial=0))
+        table = np.full((n, c + 1), np.nan)
+        table[:, 0] = math.radians(TRANSVERSE_DEG)
+        for i, group in enumerate(self.candidates):
+            for j, fl in enumerate(group):
+                table[i, j + 1] = fl.angle
+        return table
+
+    @cached_property
+    def stiffness_table(self) -> NDArray[np.float64]:
+        """Joint stiffness per (segment, axis index), N·mm/rad, shape (N, C + 1); index 0 solid."""
+        n, c = self.n_segments, int(self.n_candidates.max(initial=0))
+        table = np.full((n, c + 1), np.nan)
+        table[:, 0] = self.solid_stiffness
+        for i, group in enumerate(self.candidates):
+            for j, fl in enumerate(group):
+                table[i, j + 1] = fl.stiffness
+        return table
+
+    @cached_property
+    def axis_table(self) -> NDArray[np.float64]:
+        """Unit rotation axis per (segment, axis index), shape (N, C + 1, 3); see FoldLine."""
+        ang = self.fold_angles
+        return np.stack([-np.cos(ang), -np.sin(ang), np.zeros_like(ang)], axis=-1)
+
+    @cached_property
+    def fixation_points(self) -> NDArray[np.float64]:
+        """Fixation points of each tendon in the reference configuration, mm, shape (m, N + 1, 3).
+
+        Point k of a tendon lies on body k (body 0 is proximal of fold line 1, body N the tip)."""
+        pts = np.zeros((self.n_tendons, self.n_segments + 1, 3))
+        for j, t in enumerate(self.tendons):
+            xs = self.boundaries if t.fixation_x is None else np.asarray(t.fixation_x)
+            pts[j, :, 0] = xs
+            pts[j, :, 1] = t.y
+            pts[j, :, 2] = t.z
+        return pts
+
+    @cached_property
+    def tendon_z(self) -> NDArray[np.float64]:
+        """z offset of each tendon, mm, shape (m,)."""
+        return np.array([t.z for t in self.tendons])
+
+    def _check_fixations(self) -> None:
+        n = self.n_segments
+        for j, t in enumerate(self.tendons):
+            if t.fixation_x is not None and len(t.fixation_x) != n + 1:
+                raise InputError(
+                    f"tendon {j + 1} fixation_x must have N + 1 = {n + 1} values, got {len(t.fixation_x)}"
+                )
+        pts = self.fixation_points
+        q = self.joint_points
+        ang = self.fold_angles
+        for i in range(n):
+            for a in range(int(self.n_candidates[i]) + 1):
+                # Normal of fold line (i, a) pointing distally (+x side).
+                normal = np.array([math.sin(ang[i, a]), -math.cos(ang[i, a])])
+                for j in range(self.n_tendons):
+                    before = (pts[j, i, :2] - q[i, :2]) @ normal
+                    after = (pts[j, i + 1, :2] - q[i, :2]) @ normal
+                    if not (before < 0.0 < after):
+                        raise InputError(
+                            f"tendon {j + 1} fixation points {i} and {i + 1} (x = {pts[j, i, 0]:g}, "
+                            f"{pts[j, i + 1, 0]:g}) must lie on either side of fold line {a} of "
+                            f"segment {i + 1}"
+                        )
+
+    def axis_name(self, segment: int, index: int) -> str:
+        """Label of axis ``index`` of segment ``segment`` (both 0-based for the segment)."""
+        if index == 0:
+            return "solid"
+        fl = self.candidates[segment][index - 1]
+        return fl.name or f"fold {math.degrees(fl.angle):g} deg"
+
+
+def as_axes(element: Element, axes: ArrayLike, *, name: str = "axes") -> NDArray[np.int64]:
+    """Validate an axis selection and return it as an integer array of shape (..., N).
+
+    Parameters
+    ----------
+    element : Element
+    axes : array_like of int, shape (..., N)
+        Axis index per segment: 0 solid, 1 .. C_i a candidate fold line.
+
+    Raises
+    ------
+    InputError
+        If the last dimension is not N, a value is not an integer, or an index does not exist.
+    """
+    try:
+        arr = np.asarray(axes)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be an array of integers, got {axes!r}") from None
+    n = element.n_segments
+    if arr.ndim == 0 or arr.shape[-1] != n:
+        raise InputError(f"{name} must have shape (..., {n}) (one index per segment), got shape {arr.shape}")
+    if arr.dtype.kind == "b" or arr.dtype.kind not in "iuf":
+        raise InputError(f"{name} must hold integers, got dtype {arr.dtype}")
+    if arr.dtype.kind == "f":
+        if not np.all(np.isfinite(arr)) or np.any(arr != np.round(arr)):
+            raise InputError(f"{name} must hold whole numbers, got {arr.tolist() if arr.size < 20 else arr}")
+    out = arr.astype(np.int64)
+    bad = (out < 0) | (out > element.n_candidates)
+    if np.any(bad):
+        idx = np.argwhere(bad)[0]
+        seg = int(idx[-1])
+        raise InputError(
+            f"{name}: segment {seg + 1} has no axis {int(out[tuple(idx)])}; allowed 0 (solid) to "
+            f"{int(element.n_candidates[seg])}"
+        )
+    return out
+
+
+def axes_from_melted(element: Element, melted: Iterable[tuple[int, int]]) -> NDArray[np.int64]:
+    """Axis selection from a list of melted (segment, axis) pairs, segments numbered from 1.
+
+    Segments not listed stay solid (index 0). Two axes on one segment are rejected: a segment can
+    have at most one melted line at a time.
+
+    Examples
+    --------
+    >>> axes_from_melted(Element.default(), [(1, 1), (3, 3)])
+    array([1, 0, 3])
+    """
+    out = np.zeros(element.n_segments, dtype=np.int64)
+    seen: dict[int, int] = {}
+    for pair in melted:
+        try:
+            seg, ax = (int(v) for v in pair)
+        except (TypeError, ValueError):
+            raise InputError(f"melted must hold (segment, axis) pairs, got {pair!r}") from None
+        if not 1 <= seg <= element.n_segments:
+            raise InputError(f"melted: segment {seg} does not exist; allowed 1 to {element.n_segments}")
+        if seg in seen:
+            raise InputError(
+                f"melted: segment {seg} has two axes ({seen[seg]} and {ax}); at most one per segment"
+            )
+        if not 1 <= ax <= element.n_candidates[seg - 1]:
+            raise InputError(
+                f"melted: segment {seg} has no axis {ax}; allowed 1 to {int(element.n_candidates[seg - 1])}"
+            )
+        seen[seg] = ax
+        out[seg - 1] = ax
+    return out

@@ -1,0 +1,251 @@
+"""Forward kinematics by the product of exponentials (SPEC 2; Murray, Li & Sastry ch. 2-3).
+
+Twists follow Murray, Li & Sastry: ``xi = (v, omega)``, a revolute joint with unit axis ``omega``
+through point ``q`` has ``v = -omega x q``. Poses are homogeneous 4x4 matrices; ``T_s_b`` maps
+coordinates in frame b to the base frame S, so ``p_s = T_s_b @ p_b`` and ``T_s_b @ T_b_c`` is
+``T_s_c``. Every body frame coincides with S in the reference configuration, so a body point is
+given by its reference coordinates and ``T_s_b`` carries it to its current place.
+
+Successive melting (SPEC 6) freezes bends into the reference. A :class:`FrozenShape` holds, per
+joint, the frozen relative rotation ``F_i`` about the joint centre ``q_i`` in the proximal body's
+reference coordinates. Body i is then at
+
+.. math:: T_{s,b_i}(\\theta) = \\prod_{j \\le i} \\exp(\\hat\\xi_j \\theta_j) \\Phi_j,
+          \\qquad \\Phi_j = \\begin{pmatrix} F_j & (I - F_j) q_j \\\\ 0 & 1 \\end{pmatrix},
+
+which is the spec's ``g_i(theta) = exp(xi_1' theta_1) ... exp(xi_i' theta_i) g_i(0)'`` with the twists
+carried into the frozen reference, ``xi_j' = Ad(Phi_1 ... Phi_{j-1}) xi_j`` and
+``g_i(0)' = Phi_1 ... Phi_i`` (an axis is carried by the body on its proximal side).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._arrays import EPS, as_float_array, batch_shape
+from ._errors import InputError
+from .geometry import Element, as_axes
+
+__all__ = [
+    "FrozenShape",
+    "Poses",
+    "rotation_matrix",
+    "twist_exp",
+    "joint_twists",
+    "forward_kinematics",
+]
+
+
+def _hat(w: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Skew matrix of vectors, (..., 3) -> (..., 3, 3): ``_hat(w) @ p == cross(w, p)``."""
+    z = np.zeros_like(w[..., 0])
+    return np.stack(
+        [
+            np.stack([z, -w[..., 2], w[..., 1]], axis=-1),
+            np.stack([w[..., 2], z, -w[..., 0]], axis=-1),
+            np.stack([-w[..., 1], w[..., 0], z], axis=-1),
+        ],
+        axis=-2,
+    )
+
+
+def rotation_matrix(axis: ArrayLike, theta: ArrayLike) -> NDArray[np.float64]:
+    """Rotation by ``theta`` about a unit ``axis`` (Rodrigues' formula).
+
+    .. math:: R = I + \\sin\\theta\\,\\hat\\omega + (1 - \\cos\\theta)\\,\\hat\\omega^2
+
+    Parameters
+    ----------
+    axis : array_like, shape (..., 3)
+        Unit rotation axes.
+    theta : array_like, shape (...)
+        Angles, rad, right-handed about ``axis``.
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+    """
+    w = np.asarray(axis, dtype=np.float64)
+    t = np.asarray(theta, dtype=np.float64)[..., None, None]
+    W = _hat(w)
+    return np.eye(3) + np.sin(t) * W + (1.0 - np.cos(t)) * (W @ W)
+
+
+def twist_exp(xi: ArrayLike, theta: ArrayLike) -> NDArray[np.float64]:
+    """Exponential of a twist with a unit rotation axis, closed form (Murray, Li & Sastry eq. 2.36).
+
+    .. math:: e^{\\hat\\xi\\theta} = \\begin{pmatrix} R & (I - R)(\\omega \\times v)
+              + \\omega\\omega^T v\\,\\theta \\\\ 0 & 1 \\end{pmatrix}
+
+    Parameters
+    ----------
+    xi : array_like, shape (..., 6)
+        Twists (v, omega) with ``|omega| = 1``.
+    theta : array_like, shape (...)
+        Joint angles, rad.
+
+    Returns
+    -------
+    ndarray, shape (..., 4, 4)
+    """
+    xi = np.asarray(xi, dtype=np.float64)
+    t = np.asarray(theta, dtype=np.float64)
+    v, w = xi[..., :3], xi[..., 3:]
+    R = rotation_matrix(w, t)
+    p = ((np.eye(3) - R) @ np.cross(w, v)[..., None])[..., 0] + w * (w * v).sum(-1, keepdims=True) * t[..., None]
+    shape = np.broadcast_shapes(R.shape[:-2], p.shape[:-1])
+    T = np.zeros(shape + (4, 4))
+    T[..., :3, :3] = R
+    T[..., :3, 3] = p
+    T[..., 3, 3] = 1.0
+    return T
+
+
+@dataclass(frozen=True)
+class FrozenShape:
+    """A reference configuration with frozen bends (successive melting, SPEC 6).
+
+    Attributes
+    ----------
+    rotations : ndarray, shape (..., N, 3, 3)
+        Frozen relative rotation of body i about joint centre q_i, in body i-1's reference
+        coordinates (identity for a joint never bent).
+    bend : ndarray, shape (..., N)
+        Sum of the angles (rad) each joint was frozen at so far. It decides which side of a joint
+        is concave when later bends are measured from the frozen shape, and sets the wrap angle of
+        the arc model; exact when a joint is re-bent about the same axis (see docs/conventions.md).
+    """
+
+    rotations: NDArray[np.float64]
+    bend: NDArray[np.float64]
+
+    @classmethod
+    def flat(cls, element: Element) -> FrozenShape:
+        """The straight, flat reference: nothing frozen."""
+        n = element.n_segments
+        return cls(np.broadcast_to(np.eye(3), (n, 3, 3)).copy(), np.zeros(n))
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        return tuple(self.bend.shape[:-1])
+
+    def check(self, element: Element) -> FrozenShape:
+        n = element.n_segments
+        if self.rotations.shape[-3:] != (n, 3, 3) or self.bend.shape[-1:] != (n,):
+            raise InputError(
+                f"frozen shape must have rotations (..., {n}, 3, 3) and bend (..., {n}), got "
+                f"{self.rotations.shape} and {self.bend.shape}"
+            )
+        return self
+
+    def frozen_with(self, element: Element, axes: NDArray[np.int64], theta: NDArray[np.float64]) -> FrozenShape:
+        """The reference after bending by ``theta`` about ``axes`` from this one and freezing."""
+        u = element.axis_table[np.arange(element.n_segments), axes]
+        R = rotation_matrix(u, theta)
+        return FrozenShape(R @ self.rotations, self.bend + theta)
+
+
+@dataclass(frozen=True)
+class Poses:
+    """Poses of the chain's rigid bodies and tip.
+
+    Attributes
+    ----------
+    bodies : ndarray, shape (..., N + 1, 4, 4)
+        ``T_s_b`` of body 0 (base piece, fixed) to body N (the piece carrying the tip).
+    tip : ndarray, shape (..., 4, 4)
+        ``T_s_tip``: the tip frame rides on body N at x = X_N (axes parallel to S in the reference).
+    """
+
+    bodies: NDArray[np.float64]
+    tip: NDArray[np.float64]
+
+    @property
+    def tip_position(self) -> NDArray[np.float64]:
+        """Tip position in S, mm, shape (..., 3)."""
+        return self.tip[..., :3, 3]
+
+    @property
+    def tip_rotation(self) -> NDArray[np.float64]:
+        """Tip orientation, shape (..., 3, 3)."""
+        return self.tip[..., :3, :3]
+
+
+def joint_twists(element: Element, axes: ArrayLike) -> NDArray[np.float64]:
+    """Reference twists of the selected joints, ``xi_i = (-omega_i x q_i, omega_i)``.
+
+    Parameters
+    ----------
+    element : Element
+    axes : array_like of int, shape (..., N)
+        Axis index per segment (0 solid, flexing about its transverse line).
+
+    Returns
+    -------
+    ndarray, shape (..., N, 6)
+    """
+    ax = as_axes(element, axes)
+    w = element.axis_table[np.arange(element.n_segments), ax]
+    q = element.joint_points
+    return np.concatenate([-np.cross(w, q), w], axis=-1)
+
+
+def _check_frozen(element: Element, frozen: FrozenShape | None) -> FrozenShape | None:
+    if frozen is None:
+        return None
+    if not isinstance(frozen, FrozenShape):
+        raise InputError(f"frozen must be a FrozenShape or None, got {type(frozen).__name__}")
+    return frozen.check(element)
+
+
+def forward_kinematics(
+    element: Element, axes: ArrayLike, theta: ArrayLike, *, frozen: FrozenShape | None = None
+) -> Poses:
+    """Poses of every body and of the tip (product of exponentials, SPEC 2).
+
+    .. math:: T_{s,b_i}(\\theta) = e^{\\hat\\xi_1\\theta_1} \\cdots e^{\\hat\\xi_i\\theta_i}\\,T_{s,b_i}(0)
+
+    Parameters
+    ----------
+    element : Element
+    axes : array_like of int, shape (..., N)
+        Axis index per segment.
+    theta : array_like, shape (..., N)
+        Joint angles, rad; positive bends the distal part toward +z (upper face concave).
+    frozen : FrozenShape, optional
+        A reference with frozen bends; ``theta`` is then measured from it.
+
+    Returns
+    -------
+    Poses
+        ``bodies`` (..., N + 1, 4, 4) and ``tip`` (..., 4, 4), mm.
+    """
+    ax = as_axes(element, axes)
+    th = as_float_array(theta, "theta", element.n_segments, "rad")
+    fz = _check_frozen(element, frozen)
+    shapes = [ax.shape[:-1], th.shape[:-1]] + ([fz.batch_shape] if fz is not None else [])
+    batch = batch_shape(*shapes)
+    n = element.n_segments
+    u = element.axis_table[np.arange(n), ax]  # (..., N, 3)
+    R = rotation_matrix(u, th)  # (..., N, 3, 3)
+    if fz is not None:
+        R = R @ fz.rotations
+    R = np.broadcast_to(R, batch + (n, 3, 3))
+    q = element.joint_points
+    # Relative transform of body i in body i-1: rotation R_i about q_i, i.e. [R_i, (I - R_i) q_i].
+    H = np.zeros(batch + (n, 4, 4))
+    H[..., :3, :3] = R
+    H[..., :3, 3] = q - (R @ q[:, :, None])[..., 0]
+    H[..., 3, 3] = 1.0
+    bodies = np.empty(batch + (n + 1, 4, 4))
+    bodies[..., 0, :, :] = np.eye(4)
+    for i in range(n):
+        bodies[..., i + 1, :, :] = bodies[..., i, :, :] @ H[..., i, :, :]
+    tip = bodies[..., n, :, :].copy()
+    tip[..., :3, 3] += tip[..., :3, 0] * element.length
+    # Rotations must stay orthonormal to round-off; a failure here is a bug, not bad input.
+    assert np.all(np.abs(np.linalg.det(tip[..., :3, :3]) - 1.0) < 1e3 * EPS * (1 + n))
+    return Poses(bodies, tip)

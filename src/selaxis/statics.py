@@ -1,0 +1,490 @@
+"""Statics both ways (SPEC 5; the paper's eqs. 14-22; Murray, Li & Sastry ch. 6 section 4).
+
+Equilibrium, ignoring inertia and gravity as the paper does,
+
+.. math:: K(w)\\,\\theta = P(\\theta, w)\\,f \\qquad \\text{(eq. 19)}
+
+is the stationarity condition of the potential energy
+``V(theta) = theta^T K theta / 2 + f^T L(theta)``. Forward statics finds theta from the forces;
+inverse statics finds the forces that hold a given theta.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._arrays import as_float_array, as_forces, batch_shape
+from ._errors import ConvergenceError, InputError
+from ._joint import JointProblem, solve_energy, solve_fixed_point
+from .geometry import Element, as_axes
+from .kinematics import FrozenShape, _check_frozen, forward_kinematics
+from .tendons import ConvexModel, _check_convex, span_model
+
+__all__ = [
+    "stiffness_matrix",
+    "potential_energy",
+    "forward_statics",
+    "inverse_statics",
+    "Equilibrium",
+    "InverseStatics",
+]
+
+#: Joints closer than this to a limit (rad) are reported as at the limit.
+LIMIT_TOL = 1e-8
+
+
+def _joint_stiffness(element: Element, axes: NDArray[np.int64]) -> NDArray[np.float64]:
+    return element.stiffness_table[np.arange(element.n_segments), axes]
+
+
+def stiffness_matrix(element: Element, axes: ArrayLike) -> NDArray[np.float64]:
+    """Joint stiffness matrix K(w) = diag(k_1(w_1), ..., k_N(w_N)), N·mm/rad.
+
+    Parameters
+    ----------
+    element : Element
+    axes : array_like of int, shape (..., N)
+        Axis index per segment; 0 (solid) takes the segment's solid stiffness.
+
+    Returns
+    -------
+    ndarray, shape (..., N, N)
+    """
+    k = _joint_stiffness(element, as_axes(element, axes))
+    return k[..., :, None] * np.eye(element.n_segments)
+
+
+def _problem(element, axes, forces, frozen, convex, *extra: tuple[int, ...]):
+    """Validate the inputs and build the flat joint problem over their common batch shape."""
+    ax = as_axes(element, axes)
+    f = as_forces(forces, element.n_tendons)
+    fz = _check_frozen(element, frozen)
+    _check_convex(convex)
+    shapes = [ax.shape[:-1], f.shape[:-1], *extra] + ([fz.batch_shape] if fz is not None else [])
+    batch = batch_shape(*shapes)
+    model = span_model(element, ax, fz, convex)
+    prob = JointProblem.build(_joint_stiffness(element, ax), f, model, batch)
+    return ax, f, fz, batch, prob
+
+
+def potential_energy(
+    element: Element,
+    axes: ArrayLike,
+    theta: ArrayLike,
+    forces: ArrayLike,
+    *,
+    frozen: FrozenShape | None = None,
+    convex: ConvexModel = "arc",
+) -> NDArray[np.float64]:
+    """Potential energy V = theta^T K theta / 2 + f^T L(theta), N·mm, shape (...).
+
+    The tendon term is the work of actuators holding constant tensions, so equilibria are the
+    stationary points of V and stable equilibria its minima.
+
+    Parameters
+    ----------
+    element : Element
+    axes : array_like of int, shape (..., N)
+    theta : array_like, shape (..., N)
+        Joint angles, rad.
+    forces : array_like, shape (..., m)
+        Tendon tensions, N.
+    frozen : FrozenShape, optional
+    convex : {"arc", "chord"}
+    """
+    th = as_float_array(theta, "theta", element.n_segments, "rad")
+    _, _, _, batch, prob = _problem(element, axes, forces, frozen, convex, th.shape[:-1])
+    n = element.n_segments
+    flat = np.broadcast_to(th, batch + (n,)).reshape(-1)
+    return prob.energy(flat).reshape(batch + (n,)).sum(-1)
+
+
+@dataclass(frozen=True)
+class Equilibrium:
+    """Result of :func:`forward_statics`; arrays carry the batch shape ``...`` of the inputs.
+
+    Attributes
+    ----------
+    theta : ndarray, shape (..., N)
+        Joint angles, rad, measured from the reference (the frozen one if given).
+    forces : ndarray, shape (..., m)
+        Tendon tensions applied, N.
+    axes : ndarray of int, shape (..., N)
+    converged : ndarray of bool, shape (...)
+    iterations : ndarray of int, shape (...)
+        Largest iteration count over the joints of each case.
+    residual : ndarray, shape (...)
+        Largest stationarity residual over the joints, N·mm: ``|K theta - P f|`` at a free joint;
+        at a joint against a limit only the part the contact cannot carry.
+    stable : ndarray of bool, shape (...)
+        Every joint sits at a (constrained) local minimum of V with positive curvature.
+    at_limit : ndarray of bool, shape (..., N)
+        Joint rests at a limit (transverse fold / diagonal chord minimum).
+    lower, upper : ndarray, shape (..., N)
+        The joint limits, rad.
+    energy : ndarray, shape (...)
+        Potential energy, N·mm.
+    tip : ndarray, shape (..., 4, 4)
+        Tip pose ``T_s_tip``, mm.
+    method : str
+    """
+
+    theta: NDArray[np.float64]
+    forces: NDArray[np.float64]
+    axes: NDArray[np.int64]
+    converged: NDArray[np.bool_]
+    iterations: NDArray[np.int64]
+    residual: NDArray[np.float64]
+    stable: NDArray[np.bool_]
+    at_limit: NDArray[np.bool_]
+    lower: NDArray[np.float64]
+    upper: NDArray[np.float64]
+    energy: NDArray[np.float64]
+    tip: NDArray[np.float64]
+    method: str
+
+    @property
+    def theta_deg(self) -> NDArray[np.float64]:
+        """Joint angles in degrees, shape (..., N)."""
+        return np.degrees(self.theta)
+
+    @property
+    def tip_position(self) -> NDArray[np.float64]:
+        """Tip position, mm, shape (..., 3)."""
+        return self.tip[..., :3, 3]
+
+    @property
+    def tip_rotation(self) -> NDArray[np.float64]:
+        """Tip orientation, shape (..., 3, 3)."""
+        return self.tip[..., :3, :3]
+
+
+Method = Literal["energy", "fixed-point"]
+
+
+def forward_statics(
+    element: Element,
+    axes: ArrayLike,
+    forces: ArrayLike,
+    *,
+    method: Method = "energy",
+    frozen: FrozenShape | None = None,
+    convex: ConvexModel = "arc",
+    tol: float = 1e-10,
+    max_iter: int | None = None,
+    strict: bool = True,
+) -> Equilibrium:
+    """Joint angles at equilibrium for given axes and tendon forces (SPEC 5, the paper's eq. 21).
+
+    Solves ``K theta = P(theta) f`` within the joint limits.
+
+    Parameters
+    ----------
+    element : Element
+    axes : array_like of int, shape (..., N)
+        Axis index per segment (0 solid).
+    forces : array_like, shape (..., m)
+        Tendon tensions, N, non-negative; tendon 1 is the upper one in the default element.
+    method : {"energy", "fixed-point"}
+        ``"energy"`` (default) minimises V joint by joint (V separates, see ``docs/model.md``),
+        going downhill from the reference to the first minimum, with a grid bracket and safeguarded
+        Newton steps to ``tol``; it converges for every input, including forces that drive a joint
+        to its limit. ``"fixed-point"`` is the paper's iteration ``theta <- K^-1 P(theta) f``; it
+        is slow and fails near the limits.
+    frozen : FrozenShape, optional
+        Frozen reference for successive melting; angles are measured from it.
+    convex : {"arc", "chord"}
+        Span model on the convex side of a bend.
+    tol : float
+        Tolerance on the angles, rad.
+    max_iter : int, optional
+        Iteration cap (200 for "energy", 1000 for "fixed-point").
+    strict : bool
+        If True (default) raise :class:`ConvergenceError` when any case did not converge; if False
+        return the result with ``converged`` False for those cases.
+
+    Returns
+    -------
+    Equilibrium
+
+    Raises
+    ------
+    InputError
+        Bad shapes, axis indices, negative or non-finite forces, unknown method.
+    ConvergenceError
+        Some case did not converge and ``strict`` is True.
+    """
+    if method not in ("energy", "fixed-point"):
+        raise InputError(f"method must be 'energy' or 'fixed-point', got {method!r}")
+    if not (np.isfinite(tol) and tol > 0):
+        raise InputError(f"tol must be a positive number (rad), got {tol!r}")
+    ax, f, fz, batch, prob = _problem(element, axes, forces, frozen, convex)
+    if method == "energy":
+        sol = solve_energy(prob, tol=tol, max_iter=max_iter or 200)
+    else:
+        sol = solve_fixed_point(prob, tol=tol, max_iter=max_iter or 1000)
+    n = element.n_segments
+    theta = sol.theta
+    # Stability: positive curvature on both sides of a free joint; a joint pushed against its
+    # limit, or sitting at a kink of V with the one-sided slopes pointing inward, is held too.
+    g_left, g_right = prob.gradient(theta, -1.0), prob.gradient(theta, 1.0)
+    h_left, h_right = prob.curvature(theta, -1.0), prob.curvature(theta, 1.0)
+    at_hi = theta >= prob.upper - LIMIT_TOL
+    at_lo = theta <= prob.lower + LIMIT_TOL
+    kink = (g_left < 0.0) & (g_right > 0.0)
+    held = (at_hi & (g_left <= 0.0)) | (at_lo & (g_right >= 0.0)) | kink
+    stable_joint = held | ((h_left > 0.0) & (h_right > 0.0))
+    residual = prob.kkt_residual(theta)
+
+    shape_n = batch + (n,)
+    theta = theta.reshape(shape_n)
+    converged = sol.converged.reshape(shape_n).all(-1)
+    if strict and not converged.all():
+        bad = np.argwhere(~converged)
+        first = tuple(int(i) for i in bad[0]) if bad.size else ()
+        raise ConvergenceError(
+            f"forward statics ({method}) did not converge for {int((~converged).sum())} of "
+            f"{converged.size} cases (first at batch index {first}); try method='energy' or "
+            f"strict=False to inspect them"
+        )
+    poses = forward_kinematics(element, np.broadcast_to(ax, shape_n), theta, frozen=fz)
+    return Equilibrium(
+        theta=theta,
+        forces=np.broadcast_to(f, batch + (element.n_tendons,)).copy(),
+        axes=np.broadcast_to(ax, shape_n).copy(),
+        converged=converged,
+        iterations=sol.iterations.reshape(shape_n).max(-1),
+        residual=residual.reshape(shape_n).max(-1),
+        stable=stable_joint.reshape(shape_n).all(-1),
+        at_limit=(at_hi | at_lo).reshape(shape_n),
+        lower=prob.lower.reshape(shape_n),
+        upper=prob.upper.reshape(shape_n),
+        energy=prob.energy(sol.theta).reshape(shape_n).sum(-1),
+        tip=poses.tip,
+        method=method,
+    )
+
+
+@dataclass(frozen=True)
+class InverseStatics:
+    """Result of :func:`inverse_statics`; arrays carry the batch shape ``...``.
+
+    Attributes
+    ----------
+    theta : ndarray, shape (..., N)
+        The requested angles, rad.
+    forces : ndarray, shape (..., m)
+        Least-squares forces ``P^+ K theta`` (the paper's eq. 22), N; may be negative.
+    forces_nonneg : ndarray, shape (..., m)
+        Non-negative least-squares forces (tendons only pull), N.
+    residual : ndarray, shape (...)
+        ``||P f - K theta||`` with ``forces_nonneg``, N·mm.
+    residual_ls : ndarray, shape (...)
+        The same with the unconstrained ``forces``.
+    stable : ndarray of bool, shape (...)
+        V has positive curvature at theta under ``forces_nonneg`` (every joint).
+    within_limits : ndarray of bool, shape (...)
+    reachable : ndarray of bool, shape (...)
+        Non-negative forces hold theta (residual within tolerance), inside the limits, stably, and
+        forward statics with those forces returns theta.
+    from_reference : ndarray of bool, shape (...)
+        Forward statics from the reference with ``forces_nonneg`` returns theta (to theta_tol).
+    theta_nearest : ndarray, shape (..., N)
+        Where theta is not reachable, the nearest configuration (rad) that forward statics reaches
+        from the reference with forces up to ``force_max``; equal to ``theta`` where reachable.
+    forces_nearest : ndarray, shape (..., m)
+        Forces that produce ``theta_nearest``, N.
+    distance : ndarray, shape (...)
+        ``||theta_nearest - theta||``, rad.
+    """
+
+    theta: NDArray[np.float64]
+    forces: NDArray[np.float64]
+    forces_nonneg: NDArray[np.float64]
+    residual: NDArray[np.float64]
+    residual_ls: NDArray[np.float64]
+    stable: NDArray[np.bool_]
+    within_limits: NDArray[np.bool_]
+    reachable: NDArray[np.bool_]
+    from_reference: NDArray[np.bool_]
+    theta_nearest: NDArray[np.float64]
+    forces_nearest: NDArray[np.float64]
+    distance: NDArray[np.float64]
+
+
+def inverse_statics(
+    element: Element,
+    axes: ArrayLike,
+    theta: ArrayLike,
+    *,
+    frozen: FrozenShape | None = None,
+    convex: ConvexModel = "arc",
+    theta_tol: float = 1e-6,
+    force_max: float = 50.0,
+    nearest: bool = True,
+) -> InverseStatics:
+    """Tendon forces that hold the joints at ``theta`` (SPEC 5, the paper's eq. 22).
+
+    P is N x m (3 x 2 for the paper), so the paper's ``P^-1`` is a least-squares solve
+    ``f = P^+ K theta``; because tendons only pull, the non-negative least-squares solution is
+    also given. theta is *reachable* when forward statics from the reference with those
+    non-negative forces returns it (to ``theta_tol``), it lies within the joint limits and the
+    equilibrium is stable (the Hessian of V is positive definite). The residual
+    ``||P f - K theta||`` then vanishes to the same tolerance; co-contraction solutions that
+    buckle are not reachable.
+
+    Parameters
+    ----------
+    element : Element
+    axes : array_like of int, shape (..., N)
+    theta : array_like, shape (..., N)
+        Desired joint angles, rad, from the reference (the frozen one if given).
+    frozen : FrozenShape, optional
+    convex : {"arc", "chord"}
+    theta_tol : float
+        Largest angle error (rad, any joint) for theta to count as reached.
+    force_max : float
+        Largest tension (N) considered when searching for the nearest reachable configuration.
+    nearest : bool
+        Search for the nearest reachable configuration where theta is not reachable (default).
+
+    Returns
+    -------
+    InverseStatics
+    """
+    from ._nnls import least_squares, nonnegative_least_squares
+    from .tendons import coupling_matrix
+
+    force_max = float(force_max)
+    if not (np.isfinite(theta_tol) and theta_tol > 0):
+        raise InputError(f"theta_tol must be a positive angle (rad), got {theta_tol!r}")
+    if not (np.isfinite(force_max) and force_max > 0):
+        raise InputError(f"force_max must be a positive number of newtons, got {force_max!r}")
+    ax = as_axes(element, axes)
+    th = as_float_array(theta, "theta", element.n_segments, "rad")
+    fz = _check_frozen(element, frozen)
+    n, m = element.n_segments, element.n_tendons
+    batch = batch_shape(ax.shape[:-1], th.shape[:-1], *([fz.batch_shape] if fz is not None else []))
+    ax = np.broadcast_to(ax, batch + (n,))
+    th = np.broadcast_to(th, batch + (n,))
+    P = coupling_matrix(element, ax, th, frozen=fz, convex=convex)
+    tau = _joint_stiffness(element, ax) * th
+    f_ls = least_squares(P, tau)
+    f_nn = nonnegative_least_squares(P, tau)
+    res_ls = np.linalg.norm((P @ f_ls[..., None])[..., 0] - tau, axis=-1)
+    res = np.linalg.norm((P @ f_nn[..., None])[..., 0] - tau, axis=-1)
+
+    _, _, _, _, prob = _problem(element, ax, f_nn, fz, convex)
+    flat = th.reshape(-1)
+    curv = np.minimum(prob.curvature(flat, -1.0), prob.curvature(flat, 1.0)).reshape(batch + (n,))
+    stable = (curv > 0.0).all(-1)
+    lo, hi = prob.lower.reshape(batch + (n,)), prob.upper.reshape(batch + (n,))
+    within = ((th >= lo - LIMIT_TOL) & (th <= hi + LIMIT_TOL)).all(-1)
+    replay = forward_statics(element, ax, f_nn, frozen=fz, convex=convex, strict=False)
+    replay_ok = replay.converged & (np.abs(replay.theta - th).max(-1) <= theta_tol)
+    # A torque error worth theta_tol of angle at the stiffest joint counts as zero.
+    res_tol = theta_tol * _joint_stiffness(element, ax).max(-1)
+    reachable = (res <= res_tol) & stable & within
+
+    theta_near = np.where(reachable[..., None], th, replay.theta)
+    forces_near = np.broadcast_to(f_nn, batch + (m,)).copy()
+    if nearest and not reachable.all():
+        sub = np.flatnonzero(~reachable.reshape(-1))
+        t_near, f_near = _nearest_reachable(
+            element,
+            ax.reshape(-1, n)[sub],
+            th.reshape(-1, n)[sub],
+            None if fz is None else _take_frozen(fz, batch, sub),
+            convex,
+            force_max,
+        )
+        theta_near = theta_near.reshape(-1, n)
+        forces_near = forces_near.reshape(-1, m)
+        theta_near[sub] = t_near
+        forces_near[sub] = f_near
+        theta_near = theta_near.reshape(batch + (n,))
+        forces_near = forces_near.reshape(batch + (m,))
+    return InverseStatics(
+        theta=th.copy(),
+        forces=f_ls,
+        forces_nonneg=f_nn,
+        residual=res,
+        residual_ls=res_ls,
+        stable=stable,
+        within_limits=within,
+        reachable=reachable,
+        from_reference=replay_ok,
+        theta_nearest=theta_near,
+        forces_nearest=forces_near,
+        distance=np.linalg.norm(theta_near - th, axis=-1),
+    )
+
+
+def _take_frozen(fz: FrozenShape, batch: tuple[int, ...], sub: NDArray[np.intp]) -> FrozenShape:
+    """Rows ``sub`` of a frozen shape broadcast to ``batch`` and flattened."""
+    n = fz.bend.shape[-1]
+    rot = np.broadcast_to(fz.rotations, batch + (n, 3, 3)).reshape(-1, n, 3, 3)[sub]
+    bend = np.broadcast_to(fz.bend, batch + (n,)).reshape(-1, n)[sub]
+    return FrozenShape(rot, bend)
+
+
+def _nearest_reachable(element, ax, th, fz, convex, force_max, n_grid=41, n_steps=30):
+    """Closest equilibrium (in rad) to each target over forces in [0, force_max]^m.
+
+    A coarse search over each tendon pulled alone, then damped Gauss-Newton steps on the forces
+    with the exact sensitivity d theta / d f = H^-1 P (implicit function theorem on eq. 19;
+    zero for a joint held at its limit), projected onto the force box.
+    """
+    k_cases, n = th.shape
+    m = element.n_tendons
+    levels = np.linspace(0.0, force_max, n_grid)
+    cand = np.zeros((m, n_grid, m))
+    for j in range(m):
+        cand[j, :, j] = levels
+    cand = cand.reshape(-1, m)  # (C, m)
+    C = cand.shape[0]
+    rep = lambda a: np.repeat(a[None], C, axis=0)  # noqa: E731 - local broadcast helper
+    fz_rep = None if fz is None else FrozenShape(rep(fz.rotations), rep(fz.bend))
+    eq = forward_statics(element, rep(ax), np.broadcast_to(cand[:, None, :], (C, k_cases, m)), frozen=fz_rep, convex=convex, strict=False)
+    err = np.linalg.norm(eq.theta - th, axis=-1)
+    err = np.where(eq.converged, err, np.inf)
+    best = np.argmin(err, axis=0)
+    f = cand[best]
+    lam = np.full(k_cases, 1e-3)
+    cur = forward_statics(element, ax, f, frozen=fz, convex=convex, strict=False)
+    cur_err = np.linalg.norm(cur.theta - th, axis=-1)
+    for _ in range(n_steps):
+        _, _, _, _, prob = _problem(element, ax, f, fz, convex)
+        flat = cur.theta.reshape(-1)
+        h = np.maximum(prob.curvature(flat, 1.0), prob.curvature(flat, -1.0)).reshape(k_cases, n)
+        from .tendons import coupling_matrix
+
+        P = coupling_matrix(element, ax, cur.theta, frozen=fz, convex=convex)
+        free = ~cur.at_limit & (h > 0)
+        J = np.where(free[..., None], P / np.where(free, h, 1.0)[..., None], 0.0)
+        r = th - cur.theta
+        JtJ = np.swapaxes(J, -1, -2) @ J
+        step = np.linalg.solve(JtJ + lam[:, None, None] * np.eye(m), (np.swapaxes(J, -1, -2) @ r[..., None]))[..., 0]
+        f_try = np.clip(f + step, 0.0, force_max)
+        trial = forward_statics(element, ax, f_try, frozen=fz, convex=convex, strict=False)
+        t_err = np.where(trial.converged, np.linalg.norm(trial.theta - th, axis=-1), np.inf)
+        better = t_err < cur_err
+        f = np.where(better[:, None], f_try, f)
+        cur_theta = np.where(better[:, None], trial.theta, cur.theta)
+        cur_at = np.where(better[:, None], trial.at_limit, cur.at_limit)
+        cur = _Lite(cur_theta, cur_at)
+        cur_err = np.where(better, t_err, cur_err)
+        lam = np.where(better, lam / 3.0, lam * 10.0)
+        if np.all(lam > 1e8):
+            break
+    return cur.theta, f
+
+
+@dataclass(frozen=True)
+class _Lite:
+    theta: NDArray[np.float64]
+    at_limit: NDArray[np.bool_]
