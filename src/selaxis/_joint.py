@@ -90,6 +90,24 @@ class JointProblem:
         s1 = self.model.slopes(theta, direction)
         return self.k * theta + (self.f * s1).sum(-1)
 
+    def derivatives(self, theta: NDArray[np.float64], direction=None) -> tuple[NDArray[np.float64], ...]:
+        """(dV/dtheta, d2V/dtheta2) from one evaluation of the spans."""
+        _, s1, s2 = self.model.spans(theta, direction)
+        return self.k * theta + (self.f * s1).sum(-1), self.k + (self.f * s2).sum(-1)
+
+    def one_sided(self, theta: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+        """g(theta-), g(theta+), h(theta-), h(theta+) and V(theta), with one evaluation of the
+        spans except at rows whose summed bend is exactly zero (the only place they differ)."""
+        s, s1, s2 = self.model.spans(theta, 1.0)
+        g_r = self.k * theta + (self.f * s1).sum(-1)
+        h_r = self.k + (self.f * s2).sum(-1)
+        energy = 0.5 * self.k * theta * theta + (self.f * s).sum(-1)
+        g_l, h_l = g_r.copy(), h_r.copy()
+        kink = np.flatnonzero((self.model.bend0[:, 0] + theta) == 0.0)
+        if kink.size:
+            g_l[kink], h_l[kink] = self.take(kink).derivatives(theta[kink], -1.0)
+        return g_l, g_r, h_l, h_r, energy
+
     def curvature(self, theta: NDArray[np.float64], direction=None) -> NDArray[np.float64]:
         """d2V_i/dtheta_i2 = k + sum_j f_j s_ij''."""
         _, _, s2 = self.model.spans(theta, direction)
@@ -99,22 +117,6 @@ class JointProblem:
         """V_i = k theta^2 / 2 + sum_j f_j s_ij, N·mm."""
         s, _, _ = self.model.spans(theta)
         return 0.5 * self.k * theta * theta + (self.f * s).sum(-1)
-
-    def kkt_residual(self, theta: NDArray[np.float64]) -> NDArray[np.float64]:
-        """How far theta is from a constrained stationary point, N·mm (0 at a solution).
-
-        A free joint needs g(theta-) <= 0 <= g(theta+) (this is |g| where V is smooth); a joint at
-        its upper limit only g(theta-) <= 0, at its lower limit only g(theta+) >= 0: the rest of
-        the torque is carried by contact.
-        """
-        g_left = self.gradient(theta, -1.0)
-        g_right = self.gradient(theta, 1.0)
-        at_hi = theta >= self.upper
-        at_lo = theta <= self.lower
-        res = np.maximum(np.maximum(g_left, -g_right), 0.0)
-        res = np.where(at_hi, np.maximum(g_left, 0.0), res)
-        res = np.where(at_lo, np.maximum(-g_right, 0.0), res)
-        return res
 
 
 @dataclass(frozen=True)
@@ -134,60 +136,89 @@ def _descend(
 ) -> JointSolution:
     """From ``start``, go downhill along ``direction`` (+1 / -1 per row) to the first minimum.
 
-    A grid of ``n_grid`` points between the start and the joint limit finds the first place where
-    the directional derivative of V turns non-negative; a safeguarded Newton iteration (bisection
-    whenever Newton would leave the bracket) then closes the bracket to ``tol``. If the derivative
-    stays negative up to the limit, the joint rests against the limit.
+    The directional derivative of V is sampled at ``n_grid`` points between the start and the
+    joint limit to bracket the first place where it turns non-negative; safeguarded Newton steps
+    (bisection whenever Newton would leave the bracket, rows dropped as they converge) then close
+    the bracket to ``tol``. If the derivative stays negative up to the limit, the joint rests
+    against it. With the default arc model and a single pulled tendon dV/dtheta is convex on each
+    side of the reference, so its first up-crossing is its only one and the bracket is exact; the
+    grid guards the other cases (co-contraction, frozen references, other geometries).
     """
     s = direction
     bound = np.where(s > 0, prob.upper, prob.lower)
     span = np.maximum(s * (bound - start), 0.0)
     frac = np.arange(1, n_grid + 1) / n_grid
     tau = frac[:, None] * span[None, :]  # (G, M)
-    grid_theta = start + s * tau
-    dV = s * prob.gradient(grid_theta, s)
+    dV = s * prob.gradient(start + s * tau, s)
     up = dV >= 0.0
     found = up.any(axis=0)
     first = np.argmax(up, axis=0)
     cols = np.arange(start.shape[0])
     lo = np.where(first > 0, tau[np.maximum(first - 1, 0), cols], 0.0)
-    hi = tau[first, cols]
+    hi = np.where(found, tau[first, cols], span)
+    g_lo = np.where(first > 0, dV[np.maximum(first - 1, 0), cols], s * prob.gradient(start, s))
+    g_hi = dV[first, cols]
+    # In a frozen reference V has a kink where the summed bend crosses zero (a tendon changes
+    # side); a minimum can sit exactly there, narrower than any grid cell, so test it directly.
+    tau_kink = s * (-prob.model.bend0[:, 0] - start)
+    kinked = np.flatnonzero((tau_kink > 0.0) & (tau_kink < hi))
+    if kinked.size:
+        tk = tau_kink[kinked]
+        g_k = s[kinked] * prob.take(kinked).gradient(start[kinked] + s[kinked] * tk, s[kinked])
+        stop = g_k >= 0.0
+        rows_k = kinked[stop]
+        below = np.clip((tk[stop] / np.maximum(span[rows_k], 1e-300) * n_grid).astype(np.int64) - 1, -1, n_grid - 1)
+        lo[rows_k] = np.where(below >= 0, tau[np.maximum(below, 0), rows_k], 0.0)
+        g_lo[rows_k] = np.where(
+            below >= 0,
+            dV[np.maximum(below, 0), rows_k],
+            s[rows_k] * prob.take(rows_k).gradient(start[rows_k], s[rows_k]),
+        )
+        hi[rows_k] = tk[stop]
+        g_hi[rows_k] = g_k[stop]
+        found[rows_k] = True
 
     theta = np.where(found, start, bound)
     iterations = np.zeros(start.shape, dtype=np.int64)
     converged = ~found | (span == 0.0)
-    active = np.flatnonzero(~converged)
-    if active.size:
-        sub = prob.take(active)
-        s_a, st_a = s[active], start[active]
-        lo_a, hi_a = lo[active], hi[active]
-        x = 0.5 * (lo_a + hi_a)
-        it = np.zeros(active.size, dtype=np.int64)
-        done = np.zeros(active.size, dtype=bool)
-        for _ in range(max_iter):
-            th = st_a + s_a * x
-            g = s_a * sub.gradient(th, s_a)
-            h = sub.curvature(th, s_a)
-            lo_a = np.where(~done & (g < 0.0), x, lo_a)
-            hi_a = np.where(~done & (g >= 0.0), x, hi_a)
+    rows = np.flatnonzero(~converged)
+    if rows.size:
+        # Regula falsi start inside the bracket: close to the root where dV is nearly linear.
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = lo[rows] - g_lo[rows] * (hi[rows] - lo[rows]) / (g_hi[rows] - g_lo[rows])
+        x = np.where(np.isfinite(x), x, 0.5 * (lo[rows] + hi[rows]))
+        lo_a, hi_a = lo[rows], hi[rows]
+        sub = prob.take(rows)
+        s_a, st_a = s[rows], start[rows]
+        for it in range(1, max_iter + 1):
+            g, h = sub.derivatives(st_a + s_a * x, s_a)
+            g = s_a * g
+            lo_a = np.where(g < 0.0, x, lo_a)
+            hi_a = np.where(g >= 0.0, x, hi_a)
             with np.errstate(divide="ignore", invalid="ignore"):
                 newton = x - g / h
             ok = (h > 0.0) & (newton >= lo_a) & (newton <= hi_a)
             x_new = np.where(ok, newton, 0.5 * (lo_a + hi_a))
-            step = np.abs(x_new - x)
-            x = np.where(done, x, x_new)
-            it = it + ~done
-            done = done | (step < 0.5 * tol) | (hi_a - lo_a < tol)
-            if done.all():
-                break
-        theta[active] = st_a + s_a * x
-        iterations[active] = it
-        converged[active] = done
+            done = (np.abs(x_new - x) < 0.5 * tol) | (hi_a - lo_a < tol)
+            x = x_new
+            if done.any():
+                idx = rows[done]
+                theta[idx] = st_a[done] + s_a[done] * x[done]
+                iterations[idx] = it
+                converged[idx] = True
+                keep = ~done
+                rows, x, lo_a, hi_a, s_a, st_a = rows[keep], x[keep], lo_a[keep], hi_a[keep], s_a[keep], st_a[keep]
+                if not rows.size:
+                    break
+                sub = sub.take(np.flatnonzero(keep))
+        if rows.size:  # not converged within max_iter: report where it stopped
+            theta[rows] = st_a + s_a * x
+            iterations[rows] = max_iter
     return JointSolution(theta, iterations, converged)
 
 
 def solve_energy(
-    prob: JointProblem, tol: float = 1e-10, max_iter: int = 200, n_grid: int = 24
+    prob: JointProblem, tol: float = 1e-10, max_iter: int = 200, n_grid: int = 8
 ) -> JointSolution:
     """Minimise each joint's energy from its reference (theta = 0) within its limits.
 

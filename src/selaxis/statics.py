@@ -231,14 +231,15 @@ def forward_statics(
     theta = sol.theta
     # Stability: positive curvature on both sides of a free joint; a joint pushed against its
     # limit, or sitting at a kink of V with the one-sided slopes pointing inward, is held too.
-    g_left, g_right = prob.gradient(theta, -1.0), prob.gradient(theta, 1.0)
-    h_left, h_right = prob.curvature(theta, -1.0), prob.curvature(theta, 1.0)
+    g_left, g_right, h_left, h_right, energy = prob.one_sided(theta)
     at_hi = theta >= prob.upper - LIMIT_TOL
     at_lo = theta <= prob.lower + LIMIT_TOL
     kink = (g_left < 0.0) & (g_right > 0.0)
     held = (at_hi & (g_left <= 0.0)) | (at_lo & (g_right >= 0.0)) | kink
     stable_joint = held | ((h_left > 0.0) & (h_right > 0.0))
-    residual = prob.kkt_residual(theta)
+    residual = np.maximum(np.maximum(g_left, -g_right), 0.0)
+    residual = np.where(at_hi, np.maximum(g_left, 0.0), residual)
+    residual = np.where(at_lo, np.maximum(-g_right, 0.0), residual)
 
     shape_n = batch + (n,)
     theta = theta.reshape(shape_n)
@@ -263,7 +264,7 @@ def forward_statics(
         at_limit=(at_hi | at_lo).reshape(shape_n),
         lower=prob.lower.reshape(shape_n),
         upper=prob.upper.reshape(shape_n),
-        energy=prob.energy(sol.theta).reshape(shape_n).sum(-1),
+        energy=energy.reshape(shape_n).sum(-1),
         tip=poses.tip,
         method=method,
     )

@@ -1,0 +1,54 @@
+"""Forward statics: one batched call against the paper's fixed point solved case by case.
+
+Run: ``.venv/bin/python benchmarks/statics.py [--cases 100000] [--serial 300]``.
+Both are timed in the same process on the same random cases (these machines are noisy, so only
+the ratio is meaningful); the serial fixed point is timed on the first ``--serial`` cases and
+reported per solve.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+import selaxis as sx
+
+
+def random_cases(el: sx.Element, n: int, seed: int = 1):
+    rng = np.random.default_rng(seed)
+    axes = rng.integers(0, el.n_candidates + 1, size=(n, el.n_segments))
+    forces = np.zeros((n, el.n_tendons))
+    forces[np.arange(n), rng.integers(0, el.n_tendons, n)] = rng.uniform(0.0, 6.0, n)
+    return axes, forces
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--cases", type=int, default=100_000)
+    ap.add_argument("--serial", type=int, default=300)
+    args = ap.parse_args()
+    el = sx.Element.default()
+    axes, forces = random_cases(el, args.cases)
+
+    t0 = time.perf_counter()
+    eq = sx.forward_statics(el, axes, forces)
+    batched = (time.perf_counter() - t0) / args.cases
+
+    n_serial = min(args.serial, args.cases)
+    converged = 0
+    t0 = time.perf_counter()
+    for i in range(n_serial):
+        fp = sx.forward_statics(el, axes[i], forces[i], method="fixed-point", strict=False)
+        converged += bool(fp.converged)
+    serial = (time.perf_counter() - t0) / n_serial
+
+    print(f"cases                      {args.cases}")
+    print(f"batched energy solver      {batched * 1e6:10.2f} us per solve  (all converged: {bool(eq.converged.all())})")
+    print(f"fixed point, one by one    {serial * 1e6:10.2f} us per solve  ({converged}/{n_serial} converged)")
+    print(f"ratio                      {serial / batched:10.1f} x")
+
+
+if __name__ == "__main__":
+    main()

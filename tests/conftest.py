@@ -1,0 +1,52 @@
+"""Shared test helpers: tolerances named once, seeded generators, batch shapes (STYLE 3, 12)."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+import selaxis as sx  # noqa: E402
+
+#: Central finite-difference step (rad) and the agreement expected from it.
+FD_STEP = 1e-5
+FD_RTOL = 1e-6
+FD_ATOL = 1e-7
+#: Agreement of two exact computations of the same quantity.
+EXACT = 1e-10
+#: Batch shapes every public function is tested at.
+BATCH_SHAPES = [(), (1,), (3, 2)]
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(20261213)
+
+
+@pytest.fixture
+def element() -> sx.Element:
+    return sx.Element.default()
+
+
+def random_axes(rng, el, shape):
+    return rng.integers(0, el.n_candidates + 1, size=tuple(shape) + (el.n_segments,))
+
+
+def random_theta(rng, shape, n, low=0.05, high=1.2):
+    """Angles of random sign pattern, kept away from zero (the convex/concave switch) and limits."""
+    mag = rng.uniform(low, high, size=tuple(shape) + (n,))
+    sign = rng.choice([-1.0, 1.0], size=mag.shape)
+    return mag * sign
+
+
+def central_difference(fun, theta, h=FD_STEP):
+    """d fun / d theta_i by central differences: (..., n) -> (..., out, n)."""
+    cols = []
+    for i in range(theta.shape[-1]):
+        e = np.zeros(theta.shape[-1])
+        e[i] = h
+        cols.append((fun(theta + e) - fun(theta - e)) / (2 * h))
+    return np.stack(cols, axis=-1)

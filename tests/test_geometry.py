@@ -1,0 +1,78 @@
+import math
+
+import numpy as np
+import pytest
+
+import selaxis as sx
+
+
+def test_default_element_matches_spec(element):
+    assert element.n_segments == 3 and element.n_tendons == 2
+    np.testing.assert_allclose(element.boundaries, [0, 20, 40, 60])
+    np.testing.assert_allclose(element.joint_points[:, 0], [10, 30, 50])
+    np.testing.assert_allclose(element.tendon_z, [2.5, -2.5])
+    np.testing.assert_allclose(element.stiffness_table[0], [115.0, 27.0, 27.0, 21.7])
+    r2 = math.sqrt(0.5)
+    np.testing.assert_allclose(element.axis_table[0, 1], [-r2, -r2, 0], atol=1e-15)
+    np.testing.assert_allclose(element.axis_table[0, 2], [r2, -r2, 0], atol=1e-15)
+    np.testing.assert_allclose(element.axis_table[0, 3], [0, -1, 0], atol=1e-15)
+    np.testing.assert_allclose(element.axis_table[0, 0], [0, -1, 0], atol=1e-15)
+
+
+def test_rotation_axes_bend_distal_part_up(element):
+    # A positive angle about every axis moves a point distal of the joint toward +z.
+    for a in range(4):
+        u = element.axis_table[0, a]
+        p = np.array([10.0, 0.0, 0.0])  # 10 mm distal of q_1 = (10, 0, 0)
+        assert np.cross(u, p)[2] > 0
+
+
+def test_axes_validation(element):
+    np.testing.assert_array_equal(sx.as_axes(element, [1, 0, 3]), [1, 0, 3])
+    with pytest.raises(sx.InputError, match="segment 3 has no axis 4"):
+        sx.as_axes(element, [1, 0, 4])
+    with pytest.raises(sx.InputError, match="shape"):
+        sx.as_axes(element, [1, 0])
+    with pytest.raises(sx.InputError, match="integers"):
+        sx.as_axes(element, ["a", "b", "c"])
+    with pytest.raises(sx.InputError, match="whole numbers"):
+        sx.as_axes(element, [1.5, 0, 0])
+    with pytest.raises(sx.InputError):
+        sx.as_axes(element, [-1, 0, 0])
+
+
+def test_axes_from_melted(element):
+    np.testing.assert_array_equal(sx.axes_from_melted(element, [(1, 1), (3, 3)]), [1, 0, 3])
+    with pytest.raises(sx.InputError, match="two axes"):
+        sx.axes_from_melted(element, [(1, 1), (1, 3)])
+    with pytest.raises(sx.InputError, match="segment 4 does not exist"):
+        sx.axes_from_melted(element, [(4, 1)])
+    with pytest.raises(sx.InputError, match="no axis 7"):
+        sx.axes_from_melted(element, [(2, 7)])
+
+
+def test_element_validation():
+    with pytest.raises(sx.InputError, match="segment_lengths"):
+        sx.Element.uniform(3, length=-1.0)
+    with pytest.raises(sx.InputError, match="z must be non-zero"):
+        sx.Tendon(0.0, 0.0)
+    with pytest.raises(sx.InputError, match="parallel"):
+        sx.FoldLine(0.0, 10.0)
+    with pytest.raises(sx.InputError, match="stiffness"):
+        sx.FoldLine(1.0, float("nan"))
+    el = sx.Element.default()
+    # A fixation point on the wrong side of a fold line is rejected, naming the tendon.
+    bad = sx.Tendon(0.0, 2.5, fixation_x=(0.0, 5.0, 40.0, 60.0))
+    with pytest.raises(sx.InputError, match="tendon 1 fixation points"):
+        sx.Element(el.segment_lengths, el.width, el.candidates, el.solid_stiffness, (bad,))
+    with pytest.raises(sx.InputError, match="n_segments"):
+        sx.Element.uniform(0)
+
+
+def test_foldline_angle_is_reduced_mod_pi():
+    assert sx.FoldLine.from_degrees(-45.0, 27.0).angle == pytest.approx(math.radians(135.0))
+
+
+def test_scaled_stiffness(element):
+    el2 = element.scaled_stiffness(2.0)
+    np.testing.assert_allclose(el2.stiffness_table, 2 * element.stiffness_table)

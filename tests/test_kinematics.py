@@ -1,0 +1,98 @@
+import numpy as np
+import pytest
+from conftest import BATCH_SHAPES, EXACT, random_axes, random_theta
+
+import selaxis as sx
+from selaxis.kinematics import FrozenShape
+
+
+def _adjoint(T):
+    R, p = T[:3, :3], T[:3, 3]
+    ph = np.array([[0, -p[2], p[1]], [p[2], 0, -p[0]], [-p[1], p[0], 0]])
+    Ad = np.zeros((6, 6))
+    Ad[:3, :3] = R
+    Ad[:3, 3:] = ph @ R
+    Ad[3:, 3:] = R
+    return Ad
+
+
+@pytest.mark.parametrize("shape", BATCH_SHAPES)
+def test_shapes(element, rng, shape):
+    axes = random_axes(rng, element, shape)
+    theta = random_theta(rng, shape, 3)
+    poses = sx.forward_kinematics(element, axes, theta)
+    assert poses.bodies.shape == tuple(shape) + (4, 4, 4)
+    assert poses.tip.shape == tuple(shape) + (4, 4)
+    assert sx.joint_twists(element, axes).shape == tuple(shape) + (3, 6)
+
+
+def test_flat_reference(element):
+    poses = sx.forward_kinematics(element, [1, 2, 3], [0.0, 0.0, 0.0])
+    np.testing.assert_allclose(poses.bodies, np.broadcast_to(np.eye(4), (4, 4, 4)))
+    np.testing.assert_allclose(poses.tip_position, [60.0, 0.0, 0.0])
+
+
+def test_product_of_exponentials(element, rng):
+    # forward_kinematics equals the plain product of twist exponentials (SPEC 2).
+    for _ in range(10):
+        axes = random_axes(rng, element, ())
+        theta = random_theta(rng, (), 3)
+        xi = sx.joint_twists(element, axes)
+        g = np.eye(4)
+        poses = sx.forward_kinematics(element, axes, theta)
+        for i in range(3):
+            g = g @ sx.twist_exp(xi[i], theta[i])
+            np.testing.assert_allclose(poses.bodies[i + 1], g, atol=EXACT)
+
+
+def test_single_transverse_joint_closed_form():
+    el = sx.Element.uniform(1)
+    theta = 0.7
+    poses = sx.forward_kinematics(el, [3], [theta])
+    # Tip: 10 mm to the joint, then 10 mm along the bent direction (cos, 0, sin).
+    np.testing.assert_allclose(poses.tip_position, [10 + 10 * np.cos(theta), 0, 10 * np.sin(theta)], atol=EXACT)
+
+
+def test_diagonal_fold_keeps_fold_line_fixed(element):
+    # Points on the fold line of a diagonal do not move; the corner beyond it lifts.
+    poses = sx.forward_kinematics(element, [1, 0, 0], [0.9, 0.0, 0.0])
+    T = poses.bodies[1]
+    for t in (-7.0, 0.0, 7.0):
+        p = np.array([10 + t, t, 0.0, 1.0])  # fold line at +45 deg through q_1
+        np.testing.assert_allclose(T @ p, p, atol=EXACT)
+    corner = T @ np.array([20.0, -10.0, 0.0, 1.0])
+    assert corner[2] > 5.0
+
+
+def test_frozen_reference_is_poe_in_carried_twists(element, rng):
+    # g_i = exp(xi_1' th_1) ... exp(xi_i' th_i) g_i(0)', xi_j' = Ad(Phi_1..Phi_{j-1}) xi_j (SPEC 6).
+    ax0, th0 = random_axes(rng, element, ()), random_theta(rng, (), 3)
+    frozen = FrozenShape.flat(element).frozen_with(element, ax0, th0)
+    ax1, th1 = random_axes(rng, element, ()), random_theta(rng, (), 3)
+    got = sx.forward_kinematics(element, ax1, th1, frozen=frozen).bodies
+    ref = sx.forward_kinematics(element, ax0, th0).bodies  # g_i(0)' is the frozen shape
+    xi = sx.joint_twists(element, ax1)
+    g = np.eye(4)
+    for i in range(3):
+        xi_carried = _adjoint(ref[i]) @ xi[i]
+        g = g @ sx.twist_exp(xi_carried, th1[i])
+        np.testing.assert_allclose(got[i + 1], g @ ref[i + 1], atol=1e-9)
+
+
+def test_rotation_matrix_at_small_angles():
+    u = np.array([0.0, -1.0, 0.0])
+    for t in (0.0, 1e-9, -1e-9):
+        R = sx.rotation_matrix(u, t)
+        np.testing.assert_allclose(R @ R.T, np.eye(3), atol=EXACT)
+        np.testing.assert_allclose(R, np.eye(3) + t * np.array([[0, 0, -1], [0, 0, 0], [1, 0, 0]]), atol=1e-17)
+
+
+def test_errors(element):
+    with pytest.raises(sx.InputError, match="theta"):
+        sx.forward_kinematics(element, [1, 0, 3], [0.1, 0.2])
+    with pytest.raises(sx.InputError, match="finite"):
+        sx.forward_kinematics(element, [1, 0, 3], [0.1, np.nan, 0.0])
+    with pytest.raises(sx.InputError, match="do not broadcast"):
+        sx.forward_kinematics(element, np.zeros((2, 3), int), np.zeros((3, 3)))
+    with pytest.raises(sx.InputError, match="frozen"):
+        sx.forward_kinematics(element, [1, 0, 3], [0, 0, 0], frozen="bent")

@@ -1,0 +1,275 @@
+"""Statics both ways: closed forms, energy minima, round trips, symmetry, limits and errors."""
+
+import math
+
+import numpy as np
+import pytest
+from conftest import BATCH_SHAPES, random_axes
+from scipy.optimize import brentq, minimize_scalar
+
+import selaxis as sx
+
+ROUND_TRIP_RTOL = 1e-8
+
+
+def _random_one_tendon_forces(rng, shape, f_max=12.0):
+    f = np.zeros(tuple(shape) + (2,))
+    j = rng.integers(0, 2, size=shape)
+    np.put_along_axis(f, np.asarray(j)[..., None], rng.uniform(0.5, f_max, size=tuple(shape) + (1,)), -1)
+    return f
+
+
+def test_paper_worked_example(element):
+    eq = sx.forward_statics(element, (1, 0, 3), (4.0, 0.0))
+    assert eq.converged and eq.stable and not eq.at_limit.any()
+    assert eq.residual < 1e-10
+    # Every joint bends up; the solid joint only a little.
+    assert np.all(eq.theta > 0) and eq.theta[1] < eq.theta[0] < eq.theta[2]
+    inv = sx.inverse_statics(element, (1, 0, 3), eq.theta)
+    np.testing.assert_allclose(inv.forces, [4.0, 0.0], atol=1e-8)
+    np.testing.assert_allclose(inv.forces_nonneg, [4.0, 0.0], atol=1e-8)
+    assert inv.reachable and inv.from_reference and inv.residual < 1e-9
+
+
+@pytest.mark.parametrize("shape", BATCH_SHAPES)
+def test_forward_then_inverse_returns_the_forces(element, rng, shape):
+    axes = random_axes(rng, element, shape)
+    forces = _random_one_tendon_forces(rng, shape)
+    eq = sx.forward_statics(element, axes, forces)
+    assert eq.theta.shape == tuple(shape) + (3,)
+    assert eq.converged.shape == tuple(shape) and eq.tip.shape == tuple(shape) + (4, 4)
+    free = ~eq.at_limit.any(-1)
+    inv = sx.inverse_statics(element, axes, eq.theta)
+    np.testing.assert_allclose(inv.forces_nonneg[free], forces[free], rtol=ROUND_TRIP_RTOL, atol=1e-9)
+    assert np.all(inv.reachable[free])
+
+
+def test_round_trip_many_cases(element, rng):
+    axes = random_axes(rng, element, (400,))
+    forces = _random_one_tendon_forces(rng, (400,), f_max=6.0)
+    eq = sx.forward_statics(element, axes, forces)
+    free = ~eq.at_limit.any(-1)
+    assert free.mean() > 0.9
+    inv = sx.inverse_statics(element, axes[free], eq.theta[free])
+    np.testing.assert_allclose(inv.forces_nonneg, forces[free], rtol=ROUND_TRIP_RTOL, atol=1e-9)
+    assert inv.reachable.all() and inv.from_reference.all()
+    # The paper's P^+ K theta is the same where P has full rank; where the two columns are parallel
+    # (e.g. every joint alike and bent alike) it is the minimum-norm co-contraction instead.
+    P = sx.coupling_matrix(element, axes[free], eq.theta[free])
+    full = np.linalg.matrix_rank(P, tol=1e-6) == 2
+    assert full.mean() > 0.5
+    np.testing.assert_allclose(inv.forces[full], forces[free][full], rtol=ROUND_TRIP_RTOL, atol=1e-8)
+    np.testing.assert_allclose(inv.residual_ls, 0.0, atol=1e-8)
+
+
+def test_single_transverse_joint_closed_form():
+    # One joint: k theta = f r cos((theta_fold - theta) / 2), r = |(s, a)| (a scalar equation).
+    el = sx.Element.uniform(1)
+    k, s, a = 21.7, 10.0, 2.5
+    r, fold = math.hypot(s, a), math.pi - 2 * math.atan(a / s)
+    for f in (0.5, 2.0, 4.0, 5.0):
+        ref = brentq(lambda t: k * t - f * r * math.cos((fold - t) / 2), 0.0, fold)
+        eq = sx.forward_statics(el, [3], [f, 0.0])
+        assert eq.theta[0] == pytest.approx(ref, abs=1e-10)
+        # The lower tendon pulls the other way, around the arc: k theta = -f a.
+        eq = sx.forward_statics(el, [3], [0.0, f])
+        ref = brentq(lambda t: k * t + f * r * math.cos((fold + t) / 2), -fold, 0.0)
+        assert eq.theta[0] == pytest.approx(ref, abs=1e-10)
+
+
+def test_transverse_joint_hits_its_fold(element):
+    fold = math.pi - 2 * math.atan(0.25)
+    eq = sx.forward_statics(element, (3, 3, 3), (30.0, 0.0))
+    assert eq.at_limit.all() and eq.stable and eq.converged
+    np.testing.assert_allclose(eq.theta, fold, atol=1e-12)
+    assert eq.residual == 0.0
+
+
+def test_diagonal_joint_stays_below_its_chord_minimum(element):
+    theta_star = math.pi - 2 * math.atan(2.5 * math.sqrt(2) / 10)
+    prev = 0.0
+    for f in (5.0, 20.0, 100.0, 1000.0):
+        eq = sx.forward_statics(element, (1, 1, 1), (f, 0.0))
+        assert np.all(eq.theta < theta_star) and np.all(eq.theta > prev)
+        prev = eq.theta[0]
+    assert theta_star - prev < 0.05
+
+
+@pytest.mark.parametrize("axes", [(1, 0, 3), (3, 3, 3), (2, 1, 0), (0, 0, 0)])
+@pytest.mark.parametrize("forces", [(4.0, 0.0), (0.0, 7.0), (3.0, 1.0), (14.0, 0.0)])
+def test_equilibrium_is_an_energy_minimum(element, axes, forces):
+    eq = sx.forward_statics(element, axes, forces)
+    lo, hi = eq.lower, eq.upper
+    V0 = sx.potential_energy(element, axes, eq.theta, forces)
+    assert V0 == pytest.approx(float(eq.energy), abs=1e-12)
+    for i in range(3):
+        for h in (1e-4, -1e-4, 1e-2, -1e-2):
+            t = eq.theta.copy()
+            t[i] = np.clip(t[i] + h, lo[i], hi[i])
+            assert sx.potential_energy(element, axes, t, forces) >= V0 - 1e-12
+        # ...and the minimum of the joint's own energy between the reference and its limit.
+        def V(x, i=i):
+            t = eq.theta.copy()
+            t[i] = x
+            return float(sx.potential_energy(element, axes, t, forces))
+
+        side = (0.0, hi[i]) if eq.theta[i] >= 0 else (lo[i], 0.0)
+        ref = minimize_scalar(V, bounds=side, method="bounded", options={"xatol": 1e-10})
+        assert V(eq.theta[i]) <= ref.fun + 1e-9
+
+
+def test_fixed_point_agrees_where_it_converges(element, rng):
+    axes = random_axes(rng, element, (200,))
+    forces = _random_one_tendon_forces(rng, (200,), f_max=3.0)
+    fp = sx.forward_statics(element, axes, forces, method="fixed-point", strict=False)
+    en = sx.forward_statics(element, axes, forces)
+    assert fp.converged.mean() > 0.5
+    np.testing.assert_allclose(fp.theta[fp.converged], en.theta[fp.converged], atol=1e-8)
+
+
+def test_fixed_point_fails_near_the_fold(element):
+    with pytest.raises(sx.ConvergenceError, match="did not converge"):
+        sx.forward_statics(element, (3, 3, 3), (30.0, 0.0), method="fixed-point")
+    eq = sx.forward_statics(element, (3, 3, 3), (30.0, 0.0), method="fixed-point", strict=False)
+    assert not eq.converged
+
+
+def test_diagonals_are_mirror_images(element, rng):
+    for _ in range(10):
+        f = _random_one_tendon_forces(rng, ())
+        a = sx.forward_statics(element, (1, 1, 2), f)
+        b = sx.forward_statics(element, (2, 2, 1), f)
+        np.testing.assert_allclose(a.theta, b.theta, atol=1e-12)
+        mirror = np.diag([1.0, -1.0, 1.0])
+        np.testing.assert_allclose(b.tip_position, mirror @ a.tip_position, atol=1e-9)
+        np.testing.assert_allclose(b.tip_rotation, mirror @ a.tip_rotation @ mirror, atol=1e-9)
+
+
+def test_upper_and_lower_tendons_are_mirror_images(element):
+    a = sx.forward_statics(element, (1, 0, 3), (4.0, 0.0))
+    b = sx.forward_statics(element, (1, 0, 3), (0.0, 4.0))
+    # The convex side wraps (arc) while the concave side is a chord: mirrored in z, same angles
+    # up to sign.
+    np.testing.assert_allclose(b.theta, -a.theta, atol=1e-12)
+
+
+def test_nothing_melted_gives_small_angles_set_by_solid_stiffness(element):
+    eq = sx.forward_statics(element, (0, 0, 0), (4.0, 0.0))
+    assert np.all(eq.theta > 0) and np.all(eq.theta < math.radians(10))
+    # Small loads: k theta = f m(theta) with the moment arm m = a + (s / 2) theta to first order,
+    # so theta ~ f a / (k_solid - f s / 2).
+    f = 0.1
+    eq = sx.forward_statics(element, (0, 0, 0), (f, 0.0))
+    np.testing.assert_allclose(eq.theta, f * 2.5 / (115.0 - f * 10.0 / 2), rtol=1e-5)
+
+
+def test_zero_force_keeps_the_strip_flat(element):
+    eq = sx.forward_statics(element, (1, 2, 3), (0.0, 0.0))
+    np.testing.assert_array_equal(eq.theta, 0.0)
+    assert eq.converged and eq.stable
+
+
+def test_equal_co_contraction_of_a_diagonal_is_held_at_the_kink(element):
+    # With the paper's arc model the convex moment arm (a) exceeds the concave one (a / sqrt 2),
+    # so equal tensions hold a diagonal joint flat at a kink of V.
+    eq = sx.forward_statics(element, (1, 1, 1), (5.0, 5.0))
+    np.testing.assert_allclose(eq.theta, 0.0, atol=1e-12)
+    assert eq.stable
+
+
+def test_co_contraction_buckles_a_transverse_joint(element):
+    # Equal large tensions on a transverse joint: theta = 0 balances but V has negative curvature.
+    inv = sx.inverse_statics(element, (3, 3, 3), (0.0, 0.0, 0.0))
+    assert inv.reachable  # zero forces hold it
+    # The Hessian check rejects the flat shape held by large co-contraction.
+    from selaxis.statics import _problem
+
+    *_, prob = _problem(element, np.array([3, 3, 3]), np.array([40.0, 40.0]), None, "arc")
+    assert np.all(prob.curvature(np.zeros(3), 1.0) < 0)
+
+
+def test_unreachable_target_and_nearest(element):
+    inv = sx.inverse_statics(element, (3, 0, 3), np.radians([30.0, 10.0, 30.0]))
+    assert not inv.reachable
+    assert inv.residual > 1.0
+    assert inv.distance < math.radians(10.0)
+    eq = sx.forward_statics(element, (3, 0, 3), inv.forces_nearest)
+    np.testing.assert_allclose(eq.theta, inv.theta_nearest, atol=1e-9)
+    beyond = sx.inverse_statics(element, (3, 3, 3), np.radians([160.0, 0.0, 0.0]))
+    assert not beyond.reachable and not beyond.within_limits
+    assert np.all(np.isfinite(beyond.theta_nearest))
+
+
+def test_stiffness_matrix(element):
+    K = sx.stiffness_matrix(element, [[1, 0, 3], [2, 2, 0]])
+    np.testing.assert_allclose(K[0], np.diag([27.0, 115.0, 21.7]))
+    np.testing.assert_allclose(K[1], np.diag([27.0, 27.0, 115.0]))
+
+
+def test_batched_forward_statics_matches_one_by_one(element, rng):
+    axes = random_axes(rng, element, (3, 2))
+    forces = _random_one_tendon_forces(rng, (3, 2), f_max=25.0)
+    eq = sx.forward_statics(element, axes, forces)
+    for idx in np.ndindex(3, 2):
+        one = sx.forward_statics(element, axes[idx], forces[idx])
+        np.testing.assert_allclose(eq.theta[idx], one.theta, atol=1e-13)
+        np.testing.assert_array_equal(eq.at_limit[idx], one.at_limit)
+
+
+def test_broadcasting_axes_against_forces(element):
+    eq = sx.forward_statics(element, (1, 0, 3), np.array([[1.0, 0.0], [2.0, 0.0], [4.0, 0.0]]))
+    assert eq.theta.shape == (3, 3)
+    assert np.all(np.diff(eq.theta[:, 2]) > 0)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"forces": (-1.0, 0.0)}, "non-negative"),
+        ({"forces": (np.nan, 0.0)}, "finite"),
+        ({"forces": (1.0, 0.0, 0.0)}, "forces must have shape"),
+        ({"axes": (1, 0, 9)}, "no axis 9"),
+        ({"axes": (1, 0)}, "axes must have shape"),
+        ({"method": "newton"}, "method"),
+        ({"tol": -1.0}, "tol"),
+        ({"convex": "spiral"}, "convex"),
+    ],
+)
+def test_forward_errors(element, kwargs, match):
+    args = {"axes": (1, 0, 3), "forces": (4.0, 0.0)} | kwargs
+    with pytest.raises(sx.InputError, match=match):
+        sx.forward_statics(element, **args)
+
+
+def test_inverse_errors(element):
+    with pytest.raises(sx.InputError, match="theta"):
+        sx.inverse_statics(element, (1, 0, 3), (0.1, np.inf, 0.0))
+    with pytest.raises(sx.InputError, match="force_max"):
+        sx.inverse_statics(element, (1, 0, 3), (0.1, 0.0, 0.0), force_max=-1)
+    with pytest.raises(sx.InputError, match="theta_tol"):
+        sx.inverse_statics(element, (1, 0, 3), (0.1, 0.0, 0.0), theta_tol=0)
+
+
+def test_convergence_error_is_raised_not_returned(element):
+    with pytest.raises(sx.ConvergenceError):
+        sx.forward_statics(element, (1, 0, 3), (4.0, 0.0), method="fixed-point", max_iter=2)
+
+
+def test_coarse_bracket_grid_finds_the_same_first_minimum_as_a_fine_one(element, rng):
+    # The solver brackets the first minimum on a coarse grid; a 50x finer grid must agree on
+    # random axes, co-contraction and frozen references whose joints are re-bent about the line
+    # they were frozen about (where the arc model is exact, see docs/model.md).
+    from selaxis._joint import solve_energy
+    from selaxis.kinematics import FrozenShape
+    from selaxis.statics import _problem
+
+    n = 2000
+    axes = random_axes(rng, element, (n,))
+    forces = rng.uniform(0.0, 25.0, size=(n, 2)) * (rng.random((n, 2)) < 0.7)
+    frozen = FrozenShape.flat(element).frozen_with(element, axes, rng.uniform(-1.2, 1.2, (n, 3)))
+    for fz in (None, frozen):
+        *_, prob = _problem(element, axes, forces, fz, "arc")
+        coarse = solve_energy(prob)
+        fine = solve_energy(prob, n_grid=400)
+        assert coarse.converged.all() and fine.converged.all()
+        np.testing.assert_allclose(coarse.theta, fine.theta, atol=1e-9)

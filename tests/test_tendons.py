@@ -1,0 +1,206 @@
+"""Tendon lengths and the coupling matrix against geometry, finite differences and SymPy."""
+
+import math
+
+import numpy as np
+import pytest
+import sympy as sp
+from conftest import BATCH_SHAPES, EXACT, FD_ATOL, FD_RTOL, central_difference, random_axes, random_theta
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import selaxis as sx
+from selaxis.kinematics import FrozenShape
+
+
+def _chord_lengths_from_poses(el, axes, theta, frozen=None):
+    """Sum of straight spans between fixation points placed by forward kinematics."""
+    bodies = sx.forward_kinematics(el, axes, theta, frozen=frozen).bodies
+    pts = np.concatenate([el.fixation_points, np.ones(el.fixation_points.shape[:-1] + (1,))], -1)
+    placed = np.einsum("...bij,mbj->...mbi", bodies, pts)[..., :3]
+    return np.linalg.norm(np.diff(placed, axis=-2), axis=-1).sum(-1)
+
+
+@pytest.mark.parametrize("shape", BATCH_SHAPES)
+def test_chord_model_equals_distance_of_placed_points(element, rng, shape):
+    axes = random_axes(rng, element, shape)
+    theta = random_theta(rng, shape, 3)
+    L = sx.tendon_lengths(element, axes, theta, convex="chord")
+    assert L.shape == tuple(shape) + (2,)
+    np.testing.assert_allclose(L, _chord_lengths_from_poses(element, axes, theta), atol=EXACT)
+
+
+def test_concave_side_is_the_chord_and_convex_side_the_arc(element, rng):
+    for _ in range(20):
+        axes = random_axes(rng, element, ())
+        theta = random_theta(rng, (), 3)
+        arc = sx.tendon_lengths(element, axes, theta)
+        pos = np.clip(theta, 0, None)
+        neg = np.clip(theta, None, 0)
+        # Upper tendon: chord where theta > 0, 20 + 2.5 |theta| where theta < 0; lower mirrored.
+        chord_up = _chord_lengths_from_poses(element, axes, pos)[0] - 20.0 * np.sum(theta < 0)
+        chord_lo = _chord_lengths_from_poses(element, axes, neg)[1] - 20.0 * np.sum(theta > 0)
+        wrap_up = np.sum(np.where(theta < 0, 20.0 + 2.5 * np.abs(theta), 0.0))
+        wrap_lo = np.sum(np.where(theta > 0, 20.0 + 2.5 * np.abs(theta), 0.0))
+        np.testing.assert_allclose(arc[0], chord_up + wrap_up, atol=EXACT)
+        np.testing.assert_allclose(arc[1], chord_lo + wrap_lo, atol=EXACT)
+
+
+def test_lengths_invariant_under_rigid_motion(element, rng):
+    # A frozen first joint moves everything beyond it rigidly: spans of later joints are unchanged.
+    theta = random_theta(rng, (), 3)
+    frozen = FrozenShape.flat(element).frozen_with(element, np.array([1, 0, 0]), np.array([0.8, 0.0, 0.0]))
+    a = sx.tendon_lengths(element, [3, 3, 3], np.r_[0.0, theta[1:]], convex="chord")
+    b = sx.tendon_lengths(element, [3, 3, 3], np.r_[-0.8 * 0, theta[1:]], frozen=frozen, convex="chord")
+    span0_a = sx.tendon_lengths(sx.Element.default(), [3, 3, 3], [0.0, 0.0, 0.0], convex="chord")
+    span0_b = sx.tendon_lengths(element, [3, 3, 3], [0.0, 0.0, 0.0], frozen=frozen, convex="chord")
+    np.testing.assert_allclose(a - span0_a, b - span0_b, atol=EXACT)
+
+
+def test_limits_match_spec(element):
+    lo, hi = sx.joint_limits(element, [1, 2, 3])
+    fold = math.pi - 2 * math.atan(2.5 / 10.0)
+    theta_star = math.pi - 2 * math.atan(2.5 * math.sqrt(2) / 10.0)
+    np.testing.assert_allclose(hi, [theta_star, theta_star, fold], atol=EXACT)
+    np.testing.assert_allclose(lo, -hi, atol=EXACT)
+    assert math.degrees(theta_star) == pytest.approx(141.06, abs=0.01)
+    # The upper chord is shortest at theta*: zero across the transverse fold.
+    L = lambda t, a: sx.tendon_lengths(element, [a, 0, 0], [t, 0, 0])[0]  # noqa: E731
+    assert L(fold, 3) - 40.0 == pytest.approx(0.0, abs=1e-6)
+    assert L(theta_star, 1) < min(L(theta_star - 1e-3, 1), L(theta_star + 1e-3, 1))
+
+
+@pytest.mark.parametrize("convex", ["arc", "chord"])
+@pytest.mark.parametrize("shape", BATCH_SHAPES)
+def test_coupling_matrix_against_finite_differences(element, rng, shape, convex):
+    axes = random_axes(rng, element, shape)
+    theta = random_theta(rng, shape, 3)
+    P = sx.coupling_matrix(element, axes, theta, convex=convex)
+    assert P.shape == tuple(shape) + (3, 2)
+    dL = central_difference(lambda t: sx.tendon_lengths(element, axes, t, convex=convex), theta)
+    np.testing.assert_allclose(P, -np.swapaxes(dL, -1, -2), rtol=FD_RTOL, atol=FD_ATOL)
+
+
+def test_every_sign_pattern(element, rng):
+    signs = np.array(np.meshgrid(*[[-1, 1]] * 3)).reshape(3, -1).T  # the 8 patterns
+    axes = random_axes(rng, element, (8,))
+    theta = signs * rng.uniform(0.1, 1.2, size=(8, 3))
+    P = sx.coupling_matrix(element, axes, theta)
+    dL = central_difference(lambda t: sx.tendon_lengths(element, axes, t), theta)
+    np.testing.assert_allclose(P, -np.swapaxes(dL, -1, -2), rtol=FD_RTOL, atol=FD_ATOL)
+    # Sign convention: tension in the upper tendon gives positive torques, the lower negative.
+    assert np.all(P[..., 0] > 0) and np.all(P[..., 1] < 0)
+
+
+# -- SymPy derivation -----------------------------------------------------------------------------
+_t = sp.Symbol("theta", real=True)
+_u = sp.symbols("u0:3", real=True)
+_v = sp.symbols("v0:3", real=True)
+_w = sp.symbols("w0:3", real=True)
+
+
+def _sympy_chord_derivative():
+    """d/dtheta ||R(u, theta) v - w|| derived symbolically from Rodrigues' matrix."""
+    u = sp.Matrix(_u)
+    U = sp.Matrix([[0, -u[2], u[1]], [u[2], 0, -u[0]], [-u[1], u[0], 0]])
+    R = sp.eye(3) + sp.sin(_t) * U + (1 - sp.cos(_t)) * U * U
+    diff = R * sp.Matrix(_v) - sp.Matrix(_w)
+    chord = sp.sqrt(diff.dot(diff))
+    return sp.lambdify((_t, _u, _v, _w), sp.diff(chord, _t), "numpy")
+
+
+_DCHORD = _sympy_chord_derivative()
+
+
+def _sympy_P(el, axes, theta, frozen=None):
+    """P from the symbolic chord on the concave side and the arc |z| sign(theta) on the convex side."""
+    n, m = el.n_segments, el.n_tendons
+    P = np.zeros((n, m))
+    for i in range(n):
+        u = el.axis_table[i, axes[i]]
+        q = el.joint_points[i]
+        bend = theta[i] + (0.0 if frozen is None else frozen.bend[i])
+        for j in range(m):
+            z = el.tendon_z[j]
+            v = el.fixation_points[j, i + 1] - q
+            if frozen is not None:
+                v = frozen.rotations[i] @ v
+            w = el.fixation_points[j, i] - q
+            if np.sign(bend) == np.sign(z):
+                P[i, j] = -_DCHORD(theta[i], u, v, w)
+            else:
+                P[i, j] = -abs(z) * np.sign(bend)
+    return P
+
+
+def test_coupling_matrix_against_sympy(element, rng):
+    for _ in range(30):
+        axes = random_axes(rng, element, ())
+        theta = random_theta(rng, (), 3)
+        np.testing.assert_allclose(sx.coupling_matrix(element, axes, theta), _sympy_P(element, axes, theta), atol=1e-12)
+
+
+def test_coupling_matrix_against_sympy_in_a_frozen_reference(element, rng):
+    frozen = FrozenShape.flat(element).frozen_with(element, np.array([1, 3, 2]), np.array([0.5, -0.4, 0.3]))
+    for _ in range(10):
+        axes = random_axes(rng, element, ())
+        theta = random_theta(rng, (), 3, low=0.6, high=1.0)
+        np.testing.assert_allclose(
+            sx.coupling_matrix(element, axes, theta, frozen=frozen),
+            _sympy_P(element, axes, theta, frozen),
+            atol=1e-12,
+        )
+
+
+@st.composite
+def _elements(draw):
+    n = draw(st.integers(1, 5))
+    lengths = tuple(draw(st.floats(10.0, 40.0)) for _ in range(n))
+    width = min(lengths)  # keeps every diagonal inside the segment
+    angles = [draw(st.floats(30.0, 150.0)) for _ in range(2)]
+    cands = tuple(sx.FoldLine.from_degrees(a, draw(st.floats(10.0, 50.0))) for a in angles)
+    offsets = (draw(st.floats(0.5, 4.0)), -draw(st.floats(0.5, 4.0)))
+    y = draw(st.floats(-0.2, 0.2)) * width
+    tendons = tuple(sx.Tendon(y, z) for z in offsets)
+    try:
+        return sx.Element(lengths, width, (cands,) * n, (115.0,) * n, tendons)
+    except sx.InputError:
+        return sx.Element.uniform(n)
+
+
+@settings(max_examples=25, deadline=None)
+@given(_elements(), st.integers(0, 2**31 - 1))
+def test_coupling_matrix_on_random_elements(el, seed):
+    rng = np.random.default_rng(seed)
+    axes = random_axes(rng, el, ())
+    lo, hi = sx.joint_limits(el, axes)
+    theta = random_theta(rng, (), el.n_segments, low=0.05, high=0.9) * np.minimum(hi, -lo) / np.pi
+    P = sx.coupling_matrix(el, axes, theta)
+    np.testing.assert_allclose(P, _sympy_P(el, axes, theta), atol=1e-11)
+    dL = central_difference(lambda t: sx.tendon_lengths(el, axes, t), theta)
+    np.testing.assert_allclose(P, -dL.T, rtol=FD_RTOL, atol=FD_ATOL)
+
+
+def test_zero_and_tiny_angles(element):
+    # At a zero bend each column is the one-sided derivative toward the side its tendon pulls.
+    P0 = sx.coupling_matrix(element, [1, 0, 3], [0.0, 0.0, 0.0])
+    Ptiny_up = sx.coupling_matrix(element, [1, 0, 3], [1e-9, 1e-9, 1e-9])
+    Ptiny_dn = sx.coupling_matrix(element, [1, 0, 3], [-1e-9, -1e-9, -1e-9])
+    np.testing.assert_allclose(P0[:, 0], Ptiny_up[:, 0], atol=1e-8)
+    np.testing.assert_allclose(P0[:, 1], Ptiny_dn[:, 1], atol=1e-8)
+    # Moment arms at the flat strip: a / sqrt(2) across a diagonal, a across a transverse line.
+    np.testing.assert_allclose(P0[:, 0], [2.5 / math.sqrt(2), 2.5, 2.5], atol=1e-12)
+
+
+def test_coupling_at_the_transverse_fold_is_finite(element):
+    fold = math.pi - 2 * math.atan(0.25)
+    P = sx.coupling_matrix(element, [3, 3, 3], [fold, fold - 1e-9, fold - 1e-3])
+    assert np.all(np.isfinite(P))
+    np.testing.assert_allclose(P[:, 0], math.hypot(10, 2.5), rtol=1e-6)
+
+
+def test_errors(element):
+    with pytest.raises(sx.InputError, match="convex"):
+        sx.tendon_lengths(element, [1, 0, 3], [0, 0, 0], convex="spiral")
+    with pytest.raises(sx.InputError, match="theta"):
+        sx.coupling_matrix(element, [1, 0, 3], [[0, 0]])
