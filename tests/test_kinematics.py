@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
-from conftest import BATCH_SHAPES, EXACT, random_axes, random_theta
 
 import selaxis as sx
+from conftest import BATCH_SHAPES, EXACT, random_axes, random_theta
 from selaxis.kinematics import FrozenShape
 
 
@@ -50,7 +50,9 @@ def test_single_transverse_joint_closed_form():
     theta = 0.7
     poses = sx.forward_kinematics(el, [3], [theta])
     # Tip: 10 mm to the joint, then 10 mm along the bent direction (cos, 0, sin).
-    np.testing.assert_allclose(poses.tip_position, [10 + 10 * np.cos(theta), 0, 10 * np.sin(theta)], atol=EXACT)
+    np.testing.assert_allclose(
+        poses.tip_position, [10 + 10 * np.cos(theta), 0, 10 * np.sin(theta)], atol=EXACT
+    )
 
 
 def test_diagonal_fold_keeps_fold_line_fixed(element):
@@ -84,7 +86,9 @@ def test_rotation_matrix_at_small_angles():
     for t in (0.0, 1e-9, -1e-9):
         R = sx.rotation_matrix(u, t)
         np.testing.assert_allclose(R @ R.T, np.eye(3), atol=EXACT)
-        np.testing.assert_allclose(R, np.eye(3) + t * np.array([[0, 0, -1], [0, 0, 0], [1, 0, 0]]), atol=1e-17)
+        np.testing.assert_allclose(
+            R, np.eye(3) + t * np.array([[0, 0, -1], [0, 0, 0], [1, 0, 0]]), atol=1e-17
+        )
 
 
 def test_errors(element):

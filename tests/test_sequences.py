@@ -54,7 +54,9 @@ def test_re_bending_the_same_axis_continues_from_the_frozen_bend(element):
     # The second step starts from the frozen shape: the moment arm is larger there, and the
     # joint limit in the step's angle is the fold minus the frozen bend.
     assert np.all(s2.steps[-1].theta > 0)
-    np.testing.assert_allclose(s2.steps[-1].equilibrium.upper, np.pi - 2 * np.arctan(0.25) - s1.bend, atol=1e-12)
+    np.testing.assert_allclose(
+        s2.steps[-1].equilibrium.upper, np.pi - 2 * np.arctan(0.25) - s1.bend, atol=1e-12
+    )
 
 
 def test_batched_states(element, rng):

@@ -4,10 +4,10 @@ import math
 
 import numpy as np
 import pytest
-from conftest import BATCH_SHAPES, random_axes
 from scipy.optimize import brentq, minimize_scalar
 
 import selaxis as sx
+from conftest import BATCH_SHAPES, random_axes
 
 ROUND_TRIP_RTOL = 1e-8
 
@@ -68,12 +68,12 @@ def test_single_transverse_joint_closed_form():
     k, s, a = 21.7, 10.0, 2.5
     r, fold = math.hypot(s, a), math.pi - 2 * math.atan(a / s)
     for f in (0.5, 2.0, 4.0, 5.0):
-        ref = brentq(lambda t: k * t - f * r * math.cos((fold - t) / 2), 0.0, fold)
+        ref = brentq(lambda t, f=f: k * t - f * r * math.cos((fold - t) / 2), 0.0, fold)
         eq = sx.forward_statics(el, [3], [f, 0.0])
         assert eq.theta[0] == pytest.approx(ref, abs=1e-10)
         # The lower tendon pulls the other way, around the arc: k theta = -f a.
         eq = sx.forward_statics(el, [3], [0.0, f])
-        ref = brentq(lambda t: k * t + f * r * math.cos((fold + t) / 2), -fold, 0.0)
+        ref = brentq(lambda t, f=f: k * t + f * r * math.cos((fold + t) / 2), -fold, 0.0)
         assert eq.theta[0] == pytest.approx(ref, abs=1e-10)
 
 
@@ -107,6 +107,7 @@ def test_equilibrium_is_an_energy_minimum(element, axes, forces):
             t = eq.theta.copy()
             t[i] = np.clip(t[i] + h, lo[i], hi[i])
             assert sx.potential_energy(element, axes, t, forces) >= V0 - 1e-12
+
         # ...and the minimum of the joint's own energy between the reference and its limit.
         def V(x, i=i):
             t = eq.theta.copy()

@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 import sympy as sp
-from conftest import BATCH_SHAPES, EXACT, FD_ATOL, FD_RTOL, central_difference, random_axes, random_theta
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import selaxis as sx
+from conftest import BATCH_SHAPES, EXACT, FD_ATOL, FD_RTOL, central_difference, random_axes, random_theta
 from selaxis.kinematics import FrozenShape
 
 
@@ -137,7 +137,9 @@ def test_coupling_matrix_against_sympy(element, rng):
     for _ in range(30):
         axes = random_axes(rng, element, ())
         theta = random_theta(rng, (), 3)
-        np.testing.assert_allclose(sx.coupling_matrix(element, axes, theta), _sympy_P(element, axes, theta), atol=1e-12)
+        np.testing.assert_allclose(
+            sx.coupling_matrix(element, axes, theta), _sympy_P(element, axes, theta), atol=1e-12
+        )
 
 
 def test_coupling_matrix_against_sympy_in_a_frozen_reference(element, rng):

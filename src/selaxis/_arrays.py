@@ -11,7 +11,9 @@ from ._errors import InputError
 EPS = float(np.finfo(np.float64).eps)
 
 
-def as_float_array(value: ArrayLike, name: str, last: int | None = None, unit: str = "") -> NDArray[np.float64]:
+def as_float_array(
+    value: ArrayLike, name: str, last: int | None = None, unit: str = ""
+) -> NDArray[np.float64]:
     """Return ``value`` as a finite float64 array whose last dimension is ``last`` (if given)."""
     try:
         arr = np.asarray(value, dtype=np.float64)

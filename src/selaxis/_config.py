@@ -11,8 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from ._errors import ElementFileError, InputError
 from ._arrays import as_forces
+from ._errors import ElementFileError, InputError
 from .geometry import Element, FoldLine, Tendon, _default_candidates, as_axes, axes_from_melted
 
 if sys.version_info >= (3, 11):
@@ -20,7 +20,16 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
-_ELEMENT_KEYS = {"name", "width", "thickness", "segment_lengths", "solid_stiffness", "axis", "segment", "tendon"}
+_ELEMENT_KEYS = {
+    "name",
+    "width",
+    "thickness",
+    "segment_lengths",
+    "solid_stiffness",
+    "axis",
+    "segment",
+    "tendon",
+}
 _AXIS_KEYS = {"name", "angle_deg", "stiffness"}
 _SEGMENT_KEYS = {"length", "solid_stiffness", "axis"}
 _TENDON_KEYS = {"name", "y", "z", "fixation_x"}

@@ -75,11 +75,7 @@ class JointProblem:
 
     def take(self, idx: NDArray[np.intp]) -> JointProblem:
         """The rows ``idx``."""
-        sub = {
-            fl.name: getattr(self.model, fl.name)[idx]
-            for fl in fields(self.model)
-            if fl.name != "convex"
-        }
+        sub = {fl.name: getattr(self.model, fl.name)[idx] for fl in fields(self.model) if fl.name != "convex"}
         return JointProblem(
             self.k[idx], self.f[idx], replace(self.model, **sub), self.lower[idx], self.upper[idx]
         )
@@ -167,7 +163,9 @@ def _descend(
         g_k = s[kinked] * prob.take(kinked).gradient(start[kinked] + s[kinked] * tk, s[kinked])
         stop = g_k >= 0.0
         rows_k = kinked[stop]
-        below = np.clip((tk[stop] / np.maximum(span[rows_k], 1e-300) * n_grid).astype(np.int64) - 1, -1, n_grid - 1)
+        below = np.clip(
+            (tk[stop] / np.maximum(span[rows_k], 1e-300) * n_grid).astype(np.int64) - 1, -1, n_grid - 1
+        )
         lo[rows_k] = np.where(below >= 0, tau[np.maximum(below, 0), rows_k], 0.0)
         g_lo[rows_k] = np.where(
             below >= 0,
@@ -207,7 +205,14 @@ def _descend(
                 iterations[idx] = it
                 converged[idx] = True
                 keep = ~done
-                rows, x, lo_a, hi_a, s_a, st_a = rows[keep], x[keep], lo_a[keep], hi_a[keep], s_a[keep], st_a[keep]
+                rows, x, lo_a, hi_a, s_a, st_a = (
+                    rows[keep],
+                    x[keep],
+                    lo_a[keep],
+                    hi_a[keep],
+                    s_a[keep],
+                    st_a[keep],
+                )
                 if not rows.size:
                     break
                 sub = sub.take(np.flatnonzero(keep))

@@ -31,7 +31,7 @@ def nonnegative_least_squares(P: NDArray[np.float64], b: NDArray[np.float64]) ->
 
         flatP = P.reshape((-1,) + P.shape[-2:])
         flatb = np.broadcast_to(b, P.shape[:-1]).reshape(-1, P.shape[-2])
-        out = np.stack([nnls(Pi, bi)[0] for Pi, bi in zip(flatP, flatb)])
+        out = np.stack([nnls(Pi, bi)[0] for Pi, bi in zip(flatP, flatb, strict=True)])
         return out.reshape(P.shape[:-2] + (m,))
     batch = np.broadcast_shapes(P.shape[:-2], b.shape[:-1])
     best = np.zeros(batch + (m,))

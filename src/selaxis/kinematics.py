@@ -95,7 +95,9 @@ def twist_exp(xi: ArrayLike, theta: ArrayLike) -> NDArray[np.float64]:
     t = np.asarray(theta, dtype=np.float64)
     v, w = xi[..., :3], xi[..., 3:]
     R = rotation_matrix(w, t)
-    p = ((np.eye(3) - R) @ np.cross(w, v)[..., None])[..., 0] + w * (w * v).sum(-1, keepdims=True) * t[..., None]
+    p = ((np.eye(3) - R) @ np.cross(w, v)[..., None])[..., 0] + w * (w * v).sum(-1, keepdims=True) * t[
+        ..., None
+    ]
     shape = np.broadcast_shapes(R.shape[:-2], p.shape[:-1])
     T = np.zeros(shape + (4, 4))
     T[..., :3, :3] = R
@@ -141,15 +143,33 @@ class FrozenShape:
             )
         return self
 
-    def frozen_with(self, element: Element, axes: NDArray[np.int64], theta: NDArray[np.float64]) -> FrozenShape:
+    def frozen_with(
+        self, element: Element, axes: NDArray[np.int64], theta: NDArray[np.float64]
+    ) -> FrozenShape:
         """The reference after bending by ``theta`` about ``axes`` from this one and freezing."""
         u = element.axis_table[np.arange(element.n_segments), axes]
         R = rotation_matrix(u, theta)
         return FrozenShape(R @ self.rotations, self.bend + theta)
 
 
+class TipPose:
+    """Accessors shared by results that carry a tip pose ``tip`` of shape (..., 4, 4)."""
+
+    tip: NDArray[np.float64]
+
+    @property
+    def tip_position(self) -> NDArray[np.float64]:
+        """Tip position in S, mm, shape (..., 3)."""
+        return self.tip[..., :3, 3]
+
+    @property
+    def tip_rotation(self) -> NDArray[np.float64]:
+        """Tip orientation, shape (..., 3, 3)."""
+        return self.tip[..., :3, :3]
+
+
 @dataclass(frozen=True)
-class Poses:
+class Poses(TipPose):
     """Poses of the chain's rigid bodies and tip.
 
     Attributes
@@ -162,16 +182,6 @@ class Poses:
 
     bodies: NDArray[np.float64]
     tip: NDArray[np.float64]
-
-    @property
-    def tip_position(self) -> NDArray[np.float64]:
-        """Tip position in S, mm, shape (..., 3)."""
-        return self.tip[..., :3, 3]
-
-    @property
-    def tip_rotation(self) -> NDArray[np.float64]:
-        """Tip orientation, shape (..., 3, 3)."""
-        return self.tip[..., :3, :3]
 
 
 def joint_twists(element: Element, axes: ArrayLike) -> NDArray[np.float64]:

@@ -110,7 +110,13 @@ class MeltState:
         f = as_forces(forces, el.n_tendons)
         assert self.frozen is not None
         eq = forward_statics(
-            el, ax, f, method=method or self.method, frozen=self.frozen, convex=self.convex, tol=tol  # type: ignore[arg-type]
+            el,
+            ax,
+            f,
+            method=method or self.method,
+            frozen=self.frozen,
+            convex=self.convex,
+            tol=tol,  # type: ignore[arg-type]
         )
         poses = forward_kinematics(el, eq.axes, eq.theta, frozen=self.frozen)
         frozen = self.frozen.frozen_with(el, eq.axes, eq.theta)

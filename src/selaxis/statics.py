@@ -21,7 +21,7 @@ from ._arrays import as_float_array, as_forces, batch_shape
 from ._errors import ConvergenceError, InputError
 from ._joint import JointProblem, solve_energy, solve_fixed_point
 from .geometry import Element, as_axes
-from .kinematics import FrozenShape, _check_frozen, forward_kinematics
+from .kinematics import FrozenShape, TipPose, _check_frozen, forward_kinematics
 from .tendons import ConvexModel, _check_convex, span_model
 
 __all__ = [
@@ -104,7 +104,7 @@ def potential_energy(
 
 
 @dataclass(frozen=True)
-class Equilibrium:
+class Equilibrium(TipPose):
     """Result of :func:`forward_statics`; arrays carry the batch shape ``...`` of the inputs.
 
     Attributes
@@ -151,16 +151,6 @@ class Equilibrium:
     def theta_deg(self) -> NDArray[np.float64]:
         """Joint angles in degrees, shape (..., N)."""
         return np.degrees(self.theta)
-
-    @property
-    def tip_position(self) -> NDArray[np.float64]:
-        """Tip position, mm, shape (..., 3)."""
-        return self.tip[..., :3, 3]
-
-    @property
-    def tip_rotation(self) -> NDArray[np.float64]:
-        """Tip orientation, shape (..., 3, 3)."""
-        return self.tip[..., :3, :3]
 
 
 Method = Literal["energy", "fixed-point"]
@@ -450,7 +440,14 @@ def _nearest_reachable(element, ax, th, fz, convex, force_max, n_grid=41, n_step
     C = cand.shape[0]
     rep = lambda a: np.repeat(a[None], C, axis=0)  # noqa: E731 - local broadcast helper
     fz_rep = None if fz is None else FrozenShape(rep(fz.rotations), rep(fz.bend))
-    eq = forward_statics(element, rep(ax), np.broadcast_to(cand[:, None, :], (C, k_cases, m)), frozen=fz_rep, convex=convex, strict=False)
+    eq = forward_statics(
+        element,
+        rep(ax),
+        np.broadcast_to(cand[:, None, :], (C, k_cases, m)),
+        frozen=fz_rep,
+        convex=convex,
+        strict=False,
+    )
     err = np.linalg.norm(eq.theta - th, axis=-1)
     err = np.where(eq.converged, err, np.inf)
     best = np.argmin(err, axis=0)
@@ -469,7 +466,9 @@ def _nearest_reachable(element, ax, th, fz, convex, force_max, n_grid=41, n_step
         J = np.where(free[..., None], P / np.where(free, h, 1.0)[..., None], 0.0)
         r = th - cur.theta
         JtJ = np.swapaxes(J, -1, -2) @ J
-        step = np.linalg.solve(JtJ + lam[:, None, None] * np.eye(m), (np.swapaxes(J, -1, -2) @ r[..., None]))[..., 0]
+        step = np.linalg.solve(JtJ + lam[:, None, None] * np.eye(m), (np.swapaxes(J, -1, -2) @ r[..., None]))[
+            ..., 0
+        ]
         f_try = np.clip(f + step, 0.0, force_max)
         trial = forward_statics(element, ax, f_try, frozen=fz, convex=convex, strict=False)
         t_err = np.where(trial.converged, np.linalg.norm(trial.theta - th, axis=-1), np.inf)

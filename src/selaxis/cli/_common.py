@@ -21,7 +21,9 @@ def parse_list(text: str, name: str, kind: type = float) -> list[Any]:
         try:
             v = kind(p)
         except ValueError:
-            raise InputError(f"{name}: {p!r} is not a {'whole number' if kind is int else 'number'}") from None
+            raise InputError(
+                f"{name}: {p!r} is not a {'whole number' if kind is int else 'number'}"
+            ) from None
         if kind is float and not math.isfinite(v):
             raise InputError(f"{name}: {p!r} is not finite")
         out.append(v)

@@ -90,9 +90,15 @@ def register(group: click.Group) -> None:
     @click.option("--axes", required=True, help="Axis index per segment, e.g. 1,0,3.")
     @click.option("--theta", required=True, help="Desired joint angles in degrees, e.g. 20,5,90.")
     @click.option("--convex", type=click.Choice(["arc", "chord"]), default="arc", show_default=True)
-    @click.option("--force-max", type=float, default=50.0, show_default=True, help="N, for the nearest search.")
     @click.option(
-        "--tol", "tol_deg", type=float, default=1e-3, show_default=True,
+        "--force-max", type=float, default=50.0, show_default=True, help="N, for the nearest search."
+    )
+    @click.option(
+        "--tol",
+        "tol_deg",
+        type=float,
+        default=1e-3,
+        show_default=True,
         help="Angle error (deg) within which THETA counts as reached.",
     )
     @element_option
@@ -102,9 +108,7 @@ def register(group: click.Group) -> None:
         el = load_element(element_path)
         ax = _axes(el, axes)
         th = _theta_rad(el, theta)
-        sol = inverse_statics(
-            el, ax, th, convex=convex, force_max=force_max, theta_tol=math.radians(tol_deg)
-        )
+        sol = inverse_statics(el, ax, th, convex=convex, force_max=force_max, theta_tol=math.radians(tol_deg))
         out = {
             "axes": ax,
             "theta_deg": np.degrees(sol.theta),
@@ -129,9 +133,15 @@ def register(group: click.Group) -> None:
             return
         click.echo(f"theta (deg)         {_fmt(np.degrees(sol.theta))}")
         click.echo(f"forces, least sq.   {_fmt(sol.forces)} N   residual {float(sol.residual_ls):.2e} N·mm")
-        click.echo(f"forces, f >= 0      {_fmt(sol.forces_nonneg)} N   residual {float(sol.residual):.2e} N·mm")
+        click.echo(
+            f"forces, f >= 0      {_fmt(sol.forces_nonneg)} N   residual {float(sol.residual):.2e} N·mm"
+        )
         if sol.reachable:
-            path = "" if sol.from_reference else " (stable, but not reached from the flat strip by applying these forces at once)"
+            path = (
+                ""
+                if sol.from_reference
+                else " (stable, but not reached from the flat strip by applying these forces at once)"
+            )
             click.echo(f"reachable: yes{path}")
         else:
             why = []
@@ -159,8 +169,14 @@ def register(group: click.Group) -> None:
         th = _theta_rad(el, theta)
         poses = forward_kinematics(el, ax, th)
         if as_json:
-            echo_json({"axes": ax, "theta_deg": np.degrees(th), "tip": pose_dict(poses.tip),
-                       "bodies": [pose_dict(T) for T in poses.bodies]})
+            echo_json(
+                {
+                    "axes": ax,
+                    "theta_deg": np.degrees(th),
+                    "tip": pose_dict(poses.tip),
+                    "bodies": [pose_dict(T) for T in poses.bodies],
+                }
+            )
             return
         for i, T in enumerate(poses.bodies):
             click.echo(f"body {i}  origin (mm) {_fmt(T[:3, 3])}")
@@ -202,4 +218,6 @@ def register(group: click.Group) -> None:
                 f"step {i}: axes {_fmt(r['axes'], '{:d}')}  forces {_fmt(r['forces'], '{:.2f}')} N  "
                 f"theta {_fmt(r['theta_deg'], '{:8.3f}')} deg"
             )
-            click.echo(f"        shape {_fmt(r['bend_deg'], '{:8.3f}')} deg  tip {_fmt(r['tip']['position'])} mm")
+            click.echo(
+                f"        shape {_fmt(r['bend_deg'], '{:8.3f}')} deg  tip {_fmt(r['tip']['position'])} mm"
+            )

@@ -1,9 +1,321 @@
-"""CLI commands for figures, animations and the demo."""
+"""CLI commands for figures, animations and the demo: plot, angle-force, animate, demo.
+
+A thin layer over :mod:`selaxis.plotting`: options in degrees and N are parsed here, the figure is
+written in the format named by the output's extension (PNG, SVG, PDF; GIF for animations).
+"""
 
 from __future__ import annotations
 
+import math
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
 import click
+import numpy as np
+
+from .._config import sequence_from_toml
+from .._errors import InputError
+from ..geometry import Element, as_axes
+from ..sequences import MeltState
+from ..statics import forward_statics, inverse_statics
+from ._common import element_option, load_element, parse_list
+
+FIGURE_FORMATS = (".png", ".svg", ".pdf")
+# Figures are for papers and READMEs: sharp but small files.
+DEFAULT_DPI = 110
+
+
+def _output(path: str, allowed: tuple[str, ...], option: str = "--output") -> Path:
+    out = Path(path)
+    if out.suffix.lower() not in allowed:
+        raise InputError(f"{option}: {path!r} must end in {', '.join(allowed)} (the format is taken from it)")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def _save(fig: Any, out: Path, dpi: int) -> None:
+    import matplotlib.pyplot as plt
+
+    fig.savefig(out, dpi=dpi, bbox_inches="tight")
+    plt.close(fig)
+
+
+def _view(text: str | None) -> tuple[float, float] | None:
+    if text is None:
+        return None
+    vals = parse_list(text, "--view")
+    if len(vals) != 2:
+        raise InputError(f"--view needs two angles ELEV,AZIM in degrees, got {text!r}")
+    return vals[0], vals[1]
+
+
+def _single_case(el: Element, axes: str | None, forces: str | None, sequence: str | None):
+    """The (axes, forces) of ``--axes/--forces`` or the steps of ``--sequence``, not both."""
+    if sequence is not None:
+        if axes is not None or forces is not None:
+            raise InputError("give either --sequence FILE or --axes and --forces, not both")
+        return None
+    if axes is None or forces is None:
+        raise InputError("give --axes and --forces (e.g. --axes 1,0,3 --forces 4,0), or --sequence FILE")
+    ax = as_axes(el, np.array(parse_list(axes, "--axes", int)), name="--axes")
+    f = np.array(parse_list(forces, "--forces"))
+    if len(f) != el.n_tendons:
+        raise InputError(f"--forces needs {el.n_tendons} tensions (N), got {len(f)}")
+    return ax, f
+
+
+def _load_sequence(path: str, element_path: str | None) -> MeltState:
+    el0 = load_element(element_path) if element_path else None
+    el, steps, convex = sequence_from_toml(path, el0)
+    state = MeltState(el, convex=convex)
+    for axes, forces in steps:
+        state = state.step(axes, forces)
+    return state
+
+
+def _case_options(f: Callable[..., Any]) -> Callable[..., Any]:
+    f = click.option("--sequence", type=click.Path(dir_okay=False), default=None,
+                     help="Successive melting: a TOML file of [[step]] tables (instead of --axes/--forces).")(f)
+    f = click.option("--forces", default=None, help="Tendon tensions in N, e.g. 4,0.")(f)
+    f = click.option("--axes", default=None, help="Axis index per segment, e.g. 1,0,3 (0 solid).")(f)
+    return element_option(f)
+
+
+# ----------------------------------------------------------------------------- the demo
+def _fmt(values: Any, fmt: str = "{:7.2f}") -> str:
+    return " ".join(fmt.format(v) for v in np.atleast_1d(values))
+
+
+def _panels(n: int, width: float = 4.4, height: float = 4.2) -> tuple[Any, list[Any]]:
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(width * n, height))
+    return fig, [fig.add_subplot(1, n, i + 1, projection="3d") for i in range(n)]
+
+
+#: The paper's Fig. 5: (a) is its worked example; (b) and (c) other melt patterns and forces.
+FIG5_CASES = (
+    ("a", (1, 0, 3), (4.0, 0.0)),
+    ("b", (2, 3, 1), (0.0, 3.0)),
+    ("c", (0, 2, 2), (8.0, 0.0)),
+)
+FIG6_CASE = ((1, 1, 1), (14.0, 0.0))
+FIG7_STEPS = (((3, 0, 0), (4.0, 0.0)), ((0, 0, 3), (0.0, 4.0)))
+BALL_CASE = ((3, 3, 3), (20.0, 0.0))
+ARM_CASE = ((0, 0, 0), (4.0, 0.0))
+
+
+def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple[str, Callable[[], None]]]:
+    """The demo's figures, each a (file name, job) pair; jobs append lines to ``rows``."""
+    from .. import plotting
+
+    def fig5() -> None:
+        fig, axs = _panels(len(FIG5_CASES))
+        rows.append("Fig. 5    axes      forces (N)      theta (deg)                tip (mm)")
+        for (label, axes, forces), ax in zip(FIG5_CASES, axs):
+            eq = forward_statics(el, axes, forces)
+            rows.append(
+                f"  ({label})    {','.join(map(str, axes))}     {_fmt(forces, '{:5.1f}')}     "
+                f"{_fmt(eq.theta_deg)}     {_fmt(eq.tip_position)}"
+            )
+            plotting.plot_configuration(el, axes, eq.theta, ax, forces=forces)
+            ax.set_title(f"({label}) {ax.get_title()}", fontsize=9)
+        axes, forces = FIG5_CASES[0][1:]
+        eq = forward_statics(el, axes, forces)
+        inv = inverse_statics(el, axes, eq.theta)
+        rows.append(
+            f"inverse   angles of (a) fed back: forces {_fmt(inv.forces_nonneg, '{:.3f}')} N, "
+            f"residual {float(inv.residual):.1e} N·mm, reachable {'yes' if inv.reachable else 'no'}"
+        )
+        _save(fig, out / "fig5_configurations.png", dpi)
+
+    def fig6() -> None:
+        axes, forces = FIG6_CASE
+        eq = forward_statics(el, axes, forces)
+        pen = plotting.wrap_cylinder(el, axes, eq.theta)
+        rows.append(
+            f"Fig. 6    axes {','.join(map(str, axes))}, upper {forces[0]:g} N: theta {_fmt(eq.theta_deg)} deg, "
+            f"wraps a pen of diameter {2 * pen.radius:.1f} mm"
+        )
+        fig, axs = _panels(2)
+        plotting.plot_configuration(el, axes, eq.theta, axs[0], forces=forces, obstacles=[pen],
+                                    title="parallel diagonals, upper 14 N, around a pen")
+        # Looking along the pen shows the strip closing around it.
+        az = math.degrees(math.atan2(pen.direction[1], pen.direction[0]))
+        plotting.plot_configuration(el, axes, eq.theta, axs[1], forces=forces, obstacles=[pen],
+                                    view=(8.0, az + 180.0), show_angles=False, title="seen along the pen")
+        _save(fig, out / "fig6_pen_wrap.png", dpi)
+
+    def fig7() -> None:
+        state = MeltState(el)
+        for axes, forces in FIG7_STEPS:
+            state = state.step(axes, forces)
+        for k, st in enumerate(state.steps, 1):
+            rows.append(
+                f"Fig. 7    step {k}: axes {','.join(map(str, st.axes))}, forces {_fmt(st.forces, '{:.1f}')} N, "
+                f"theta {_fmt(np.degrees(st.theta))} deg"
+            )
+        rows.append(f"          combined S-shape: bend {_fmt(np.degrees(state.bend))} deg, "
+                    f"tip {_fmt(state.tip_position)} mm")
+        fig, axs = _panels(len(state.steps) + 1)
+        plotting.plot_sequence(state, axs)
+        _save(fig, out / "fig7_successive_melting.png", dpi)
+
+    def ball_arm() -> None:
+        fig, axs = _panels(2)
+        for name, (axes, forces), ax in (("curl into a tight ball", BALL_CASE, axs[0]),
+                                          ("extend as a rigid arm", ARM_CASE, axs[1])):
+            eq = forward_statics(el, axes, forces)
+            limit = ", at the limit" if eq.at_limit.any() else ""
+            rows.append(f"{name:<22}  axes {','.join(map(str, axes))}, upper {forces[0]:g} N: "
+                        f"theta {_fmt(eq.theta_deg)} deg{limit}, tip {_fmt(eq.tip_position)} mm")
+            compare = None
+            if name.startswith("extend"):
+                # The same force with every transverse line melted, faded, shows what solid segments resist.
+                compare = ((3, 3, 3), forward_statics(el, (3, 3, 3), forces).theta)
+            plotting.plot_configuration(el, axes, eq.theta, ax, forces=forces, compare=compare, view=(20.0, -100.0))
+            faded = "\n(faded: the same force with every transverse line melted)" if compare else ""
+            ax.set_title(f"{name}: {ax.get_title()}{faded}", fontsize=9)
+        _save(fig, out / "ball_and_arm.png", dpi)
+
+    def curves() -> None:
+        import matplotlib.pyplot as plt
+
+        axes, _ = FIG5_CASES[0][1:]
+        fig, axs = plt.subplots(1, 2, figsize=(10.0, 3.8))
+        plotting.plot_angle_force(el, axes, axs[0], tendon=0, force_max=30.0)
+        plotting.plot_angle_force(el, axes, axs[1], tendon=1, force_max=30.0)
+        _save(fig, out / "angle_force.png", dpi)
+
+    def ramp() -> None:
+        from matplotlib.animation import PillowWriter
+        import matplotlib.pyplot as plt
+
+        axes, forces = FIG5_CASES[0][1:]
+        fig = plt.figure(figsize=(5.0, 4.2))
+        anim = plotting.animate_force_ramp(el, axes, forces, n_frames=12, fig=fig)
+        anim.save(out / "ramp.gif", writer=PillowWriter(fps=6), dpi=60)
+        plt.close(fig)
+
+    return [
+        ("fig5_configurations.png", fig5),
+        ("fig6_pen_wrap.png", fig6),
+        ("fig7_successive_melting.png", fig7),
+        ("ball_and_arm.png", ball_arm),
+        ("angle_force.png", curves),
+        ("ramp.gif", ramp),
+    ]
+
+
+def run_demo(out: Path, dpi: int = DEFAULT_DPI, progress: bool = True) -> list[str]:
+    """Write the demo figures into ``out``; return the lines of its table."""
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only; never open a window
+    el = Element.default()
+    out.mkdir(parents=True, exist_ok=True)
+    rows: list[str] = []
+    tasks = _demo_tasks(el, out, dpi, rows)
+    with click.progressbar(tasks, label="selaxis demo", file=sys.stderr if progress else None,
+                           item_show_func=lambda t: t[0] if t else None) as bar:
+        for _, job in bar:
+            job()
+    return rows
 
 
 def register(group: click.Group) -> None:
-    """Add this module's commands to ``group``."""
+    """Add the figure commands (plot, angle-force, animate, demo) to ``group``."""
+
+    @group.command()
+    @_case_options
+    @click.option("-o", "--output", required=True, help="Output file: .png, .svg or .pdf.")
+    @click.option("--pen", is_flag=True, help="Draw the cylinder the strip wraps around (paper's Fig. 6).")
+    @click.option("--tip-frame", is_flag=True, help="Draw the tip frame.")
+    @click.option("--angles/--no-angles", default=True, show_default=True, help="Label the joint angles.")
+    @click.option("--view", default=None, help="Viewing angles ELEV,AZIM in degrees.")
+    @click.option("--dpi", type=click.IntRange(20, 600), default=DEFAULT_DPI, show_default=True)
+    def plot(axes, forces, sequence, element_path, output, pen, tip_frame, angles, view, dpi):
+        """Draw the equilibrium shape for AXES and FORCES, or a melt --sequence as a row of panels."""
+        from .. import plotting
+
+        out = _output(output, FIGURE_FORMATS)
+        v = _view(view)
+        el = load_element(element_path)
+        case = _single_case(el, axes, forces, sequence)
+        if case is None:
+            state = _load_sequence(sequence, element_path)
+            fig = plotting.plot_sequence(state, view=v, show_angles=angles, show_tip_frame=tip_frame)[0].figure
+        else:
+            ax_sel, f = case
+            eq = forward_statics(el, ax_sel, f)
+            obstacles = [plotting.wrap_cylinder(el, ax_sel, eq.theta)] if pen else []
+            fig = plotting.plot_configuration(
+                el, ax_sel, eq.theta, forces=f, obstacles=obstacles, show_angles=angles,
+                show_tip_frame=tip_frame, view=v,
+            ).figure
+        _save(fig, out, dpi)
+        click.echo(f"wrote {out}")
+
+    @group.command("angle-force")
+    @click.option("--axes", required=True, help="Axis index per segment, e.g. 1,0,3.")
+    @click.option("--tendon", type=int, default=1, show_default=True, help="Pulled tendon (1 upper, 2 lower).")
+    @click.option("--force-max", type=float, default=20.0, show_default=True, help="N.")
+    @click.option("--points", type=click.IntRange(2, 2000), default=81, show_default=True)
+    @element_option
+    @click.option("-o", "--output", required=True, help="Output file: .png, .svg or .pdf.")
+    @click.option("--dpi", type=click.IntRange(20, 600), default=DEFAULT_DPI, show_default=True)
+    def angle_force(axes, tendon, force_max, points, element_path, output, dpi):
+        """Joint angles against the force on one tendon, with the joint limits marked."""
+        from .. import plotting
+
+        out = _output(output, FIGURE_FORMATS)
+        el = load_element(element_path)
+        ax_sel = as_axes(el, np.array(parse_list(axes, "--axes", int)), name="--axes")
+        if not 1 <= tendon <= el.n_tendons:
+            raise InputError(f"--tendon must be 1 .. {el.n_tendons}, got {tendon}")
+        ax = plotting.plot_angle_force(el, ax_sel, tendon=tendon - 1, force_max=force_max, n_points=points)
+        _save(ax.figure, out, dpi)
+        click.echo(f"wrote {out}")
+
+    @group.command()
+    @_case_options
+    @click.option("-o", "--output", required=True, help="Output file: .gif.")
+    @click.option("--frames", type=click.IntRange(2, 500), default=24, show_default=True,
+                  help="Frames of the force ramp (per step for --sequence).")
+    @click.option("--fps", type=click.IntRange(1, 60), default=8, show_default=True)
+    @click.option("--dpi", type=click.IntRange(20, 300), default=70, show_default=True)
+    def animate(axes, forces, sequence, element_path, output, frames, fps, dpi):
+        """GIF of a force ramp from 0 to FORCES, or of a melt --sequence step by step."""
+        import matplotlib.pyplot as plt
+        from matplotlib.animation import PillowWriter
+
+        from .. import plotting
+
+        out = _output(output, (".gif",))
+        el = load_element(element_path)
+        case = _single_case(el, axes, forces, sequence)
+        fig = plt.figure(figsize=(5.0, 4.2))
+        if case is None:
+            el, steps, convex = sequence_from_toml(sequence, load_element(element_path) if element_path else None)
+            anim = plotting.animate_sequence(el, steps, frames_per_step=frames, convex=convex, fig=fig)
+        else:
+            anim = plotting.animate_force_ramp(el, case[0], case[1], n_frames=frames, fig=fig)
+        anim.save(out, writer=PillowWriter(fps=fps), dpi=dpi)
+        plt.close(fig)
+        click.echo(f"wrote {out}")
+
+    @group.command()
+    @click.option("--out", "out_dir", type=click.Path(file_okay=False), default="selaxis-demo",
+                  show_default=True, help="Directory for the figures.")
+    @click.option("--dpi", type=click.IntRange(20, 600), default=DEFAULT_DPI, show_default=True)
+    def demo(out_dir, dpi):
+        """Reproduce the paper's examples (Figs. 5-7, ball, arm, angle-force curves) as figures."""
+        start = time.perf_counter()
+        out = Path(out_dir)
+        rows = run_demo(out, dpi)
+        for line in rows:
+            click.echo(line)
+        click.echo(f"figures in {out}/ ({time.perf_counter() - start:.1f} s)")
