@@ -40,3 +40,16 @@ def batch_shape(*shapes: tuple[int, ...]) -> tuple[int, ...]:
         return tuple(np.broadcast_shapes(*shapes))
     except ValueError:
         raise InputError(f"batch shapes {', '.join(str(s) for s in shapes)} do not broadcast") from None
+
+
+def hat(w: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Skew matrix of vectors, (..., 3) -> (..., 3, 3): ``hat(w) @ p == cross(w, p)``."""
+    z = np.zeros_like(w[..., 0])
+    return np.stack(
+        [
+            np.stack([z, -w[..., 2], w[..., 1]], axis=-1),
+            np.stack([w[..., 2], z, -w[..., 0]], axis=-1),
+            np.stack([-w[..., 1], w[..., 0], z], axis=-1),
+        ],
+        axis=-2,
+    )

@@ -28,6 +28,7 @@ class JointProblem:
     model: SpanModel
     lower: NDArray[np.float64]
     upper: NDArray[np.float64]
+    smooth: NDArray[np.bool_]  # dV/dtheta known convex going downhill either way (no grid needed)
 
     @classmethod
     def build(
@@ -36,8 +37,11 @@ class JointProblem:
         f: NDArray[np.float64],
         model: SpanModel,
         batch: tuple[int, ...],
+        smooth: NDArray[np.bool_] | None = None,
+        limits: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
     ) -> JointProblem:
-        """Broadcast k (..., N), f (..., m) and the model to ``batch`` and flatten to rows."""
+        """Broadcast k (..., N), f (..., m), the model and ``smooth`` (..., N) to ``batch`` and
+        flatten to rows."""
         n = k.shape[-1]
         m = f.shape[-1]
         full = batch + (n, m)
@@ -45,7 +49,7 @@ class JointProblem:
         def flat(a: NDArray[np.float64], shape: tuple[int, ...]) -> NDArray[np.float64]:
             return np.ascontiguousarray(np.broadcast_to(a, shape)).reshape((-1,) + shape[len(batch) + 1 :])
 
-        lo, hi = model.limits()
+        lo, hi = model.limits() if limits is None else limits
         ff = flat(f[..., None, :], full)
         # A slack tendon adds nothing to V: keep, per row, only as many tendon columns as the
         # busiest row pulls (largest force first). One tendon at a time halves the work.
@@ -61,7 +65,7 @@ class JointProblem:
             d2min=cols(model.d2min),
             rho=cols(model.rho),
             delta=cols(model.delta),
-            chord_at_flat=cols(model.chord_at_flat),
+            chord_flat=cols(model.chord_flat),
             bend0=flat(model.bend0, batch + (n, 1)),
             z=model.z[order],
         )
@@ -71,13 +75,19 @@ class JointProblem:
             model=fm,
             lower=flat(lo, batch + (n,)),
             upper=flat(hi, batch + (n,)),
+            smooth=flat(np.zeros(n, dtype=bool) if smooth is None else smooth, batch + (n,)),
         )
 
     def take(self, idx: NDArray[np.intp]) -> JointProblem:
         """The rows ``idx``."""
         sub = {fl.name: getattr(self.model, fl.name)[idx] for fl in fields(self.model) if fl.name != "convex"}
         return JointProblem(
-            self.k[idx], self.f[idx], replace(self.model, **sub), self.lower[idx], self.upper[idx]
+            self.k[idx],
+            self.f[idx],
+            replace(self.model, **sub),
+            self.lower[idx],
+            self.upper[idx],
+            self.smooth[idx],
         )
 
     # -- energy and its derivatives ---------------------------------------------------------
@@ -143,17 +153,28 @@ def _descend(
     s = direction
     bound = np.where(s > 0, prob.upper, prob.lower)
     span = np.maximum(s * (bound - start), 0.0)
-    frac = np.arange(1, n_grid + 1) / n_grid
-    tau = frac[:, None] * span[None, :]  # (G, M)
-    dV = s * prob.gradient(start + s * tau, s)
-    up = dV >= 0.0
-    found = up.any(axis=0)
-    first = np.argmax(up, axis=0)
-    cols = np.arange(start.shape[0])
-    lo = np.where(first > 0, tau[np.maximum(first - 1, 0), cols], 0.0)
-    hi = np.where(found, tau[first, cols], span)
-    g_lo = np.where(first > 0, dV[np.maximum(first - 1, 0), cols], s * prob.gradient(start, s))
-    g_hi = dV[first, cols]
+    m_rows = start.shape[0]
+    # Bracket [lo, hi] in tau (distance travelled from the start) with the directional
+    # derivative g_lo < 0 at lo and g_hi at hi; a smooth row brackets the whole way to its limit.
+    lo = np.zeros(m_rows)
+    hi = span.copy()
+    g_lo = s * prob.gradient(start, s)
+    g_hi = s * prob.gradient(bound, s)
+    found = g_hi >= 0.0
+    rough = np.flatnonzero(~prob.smooth)
+    if rough.size:
+        sub, s_r, st_r = prob.take(rough), s[rough], start[rough]
+        tau = (np.arange(1, n_grid + 1) / n_grid)[:, None] * span[rough][None, :]  # (G, R)
+        dV = s_r * sub.gradient(st_r + s_r * tau, s_r)
+        up = dV >= 0.0
+        first = np.argmax(up, axis=0)
+        cols = np.arange(rough.size)
+        prev = np.maximum(first - 1, 0)
+        found[rough] = up.any(axis=0)
+        lo[rough] = np.where(first > 0, tau[prev, cols], 0.0)
+        g_lo[rough] = np.where(first > 0, dV[prev, cols], g_lo[rough])
+        hi[rough] = np.where(found[rough], tau[first, cols], span[rough])
+        g_hi[rough] = dV[first, cols]
     # In a frozen reference V has a kink where the summed bend crosses zero (a tendon changes
     # side); a minimum can sit exactly there, narrower than any grid cell, so test it directly.
     tau_kink = s * (-prob.model.bend0[:, 0] - start)
@@ -163,15 +184,11 @@ def _descend(
         g_k = s[kinked] * prob.take(kinked).gradient(start[kinked] + s[kinked] * tk, s[kinked])
         stop = g_k >= 0.0
         rows_k = kinked[stop]
-        below = np.clip(
-            (tk[stop] / np.maximum(span[rows_k], 1e-300) * n_grid).astype(np.int64) - 1, -1, n_grid - 1
-        )
-        lo[rows_k] = np.where(below >= 0, tau[np.maximum(below, 0), rows_k], 0.0)
-        g_lo[rows_k] = np.where(
-            below >= 0,
-            dV[np.maximum(below, 0), rows_k],
-            s[rows_k] * prob.take(rows_k).gradient(start[rows_k], s[rows_k]),
-        )
+        # Bracket [lo, kink]; lo is the grid point before the first up-crossing, or the start.
+        keep_lo = lo[rows_k] < tk[stop]
+        g_start = s[rows_k] * prob.take(rows_k).gradient(start[rows_k], s[rows_k])
+        lo[rows_k] = np.where(keep_lo, lo[rows_k], 0.0)
+        g_lo[rows_k] = np.where(keep_lo, g_lo[rows_k], g_start)
         hi[rows_k] = tk[stop]
         g_hi[rows_k] = g_k[stop]
         found[rows_k] = True

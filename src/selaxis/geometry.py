@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._arrays import hat
 from ._errors import InputError
 
 __all__ = [
@@ -355,6 +356,13 @@ class Element:
         """Unit rotation axis per (segment, axis index), shape (N, C + 1, 3); see FoldLine."""
         ang = self.fold_angles
         return np.stack([-np.cos(ang), -np.sin(ang), np.zeros_like(ang)], axis=-1)
+
+    @cached_property
+    def axis_hat_tables(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``hat(u)`` and ``hat(u) @ hat(u)`` of every rotation axis, each (N, C + 1, 3, 3), for
+        Rodrigues' formula ``R = I + sin(theta) hat(u) + (1 - cos(theta)) hat(u)^2``."""
+        W = hat(np.nan_to_num(self.axis_table))
+        return W, W @ W
 
     @cached_property
     def fixation_points(self) -> NDArray[np.float64]:

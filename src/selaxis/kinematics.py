@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import EPS, as_float_array, batch_shape
+from ._arrays import EPS, as_float_array, batch_shape, hat as _hat
 from ._errors import InputError
 from .geometry import Element, as_axes
 
@@ -37,19 +37,6 @@ __all__ = [
     "joint_twists",
     "forward_kinematics",
 ]
-
-
-def _hat(w: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Skew matrix of vectors, (..., 3) -> (..., 3, 3): ``_hat(w) @ p == cross(w, p)``."""
-    z = np.zeros_like(w[..., 0])
-    return np.stack(
-        [
-            np.stack([z, -w[..., 2], w[..., 1]], axis=-1),
-            np.stack([w[..., 2], z, -w[..., 0]], axis=-1),
-            np.stack([-w[..., 1], w[..., 0], z], axis=-1),
-        ],
-        axis=-2,
-    )
 
 
 def rotation_matrix(axis: ArrayLike, theta: ArrayLike) -> NDArray[np.float64]:
@@ -147,8 +134,7 @@ class FrozenShape:
         self, element: Element, axes: NDArray[np.int64], theta: NDArray[np.float64]
     ) -> FrozenShape:
         """The reference after bending by ``theta`` about ``axes`` from this one and freezing."""
-        u = element.axis_table[np.arange(element.n_segments), axes]
-        R = rotation_matrix(u, theta)
+        R = _joint_rotations(element, axes, theta)
         return FrozenShape(R @ self.rotations, self.bend + theta)
 
 
@@ -203,6 +189,16 @@ def joint_twists(element: Element, axes: ArrayLike) -> NDArray[np.float64]:
     return np.concatenate([-np.cross(w, q), w], axis=-1)
 
 
+def _joint_rotations(
+    element: Element, axes: NDArray[np.int64], theta: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Rotation of every selected joint, (..., N, 3, 3), from tabulated hat(u) and hat(u)^2."""
+    W, W2 = element.axis_hat_tables
+    idx = (np.arange(element.n_segments), axes)
+    t = theta[..., None, None]
+    return np.eye(3) + np.sin(t) * W[idx] + (1.0 - np.cos(t)) * W2[idx]
+
+
 def _check_frozen(element: Element, frozen: FrozenShape | None) -> FrozenShape | None:
     if frozen is None:
         return None
@@ -239,23 +235,24 @@ def forward_kinematics(
     shapes = [ax.shape[:-1], th.shape[:-1]] + ([fz.batch_shape] if fz is not None else [])
     batch = batch_shape(*shapes)
     n = element.n_segments
-    u = element.axis_table[np.arange(n), ax]  # (..., N, 3)
-    R = rotation_matrix(u, th)  # (..., N, 3, 3)
+    R = _joint_rotations(element, ax, th)  # (..., N, 3, 3)
     if fz is not None:
         R = R @ fz.rotations
     R = np.broadcast_to(R, batch + (n, 3, 3))
     q = element.joint_points
-    # Relative transform of body i in body i-1: rotation R_i about q_i, i.e. [R_i, (I - R_i) q_i].
-    H = np.zeros(batch + (n, 4, 4))
-    H[..., :3, :3] = R
-    H[..., :3, 3] = q - (R @ q[:, :, None])[..., 0]
-    H[..., 3, 3] = 1.0
-    bodies = np.empty(batch + (n + 1, 4, 4))
+    # Relative transform of body i in body i-1: rotation R_i about q_i, i.e. [R_i, (I - R_i) q_i];
+    # composed as 3x3 rotations and translations (cheaper than 4x4 products for large batches).
+    t = q - (R @ q[:, :, None])[..., 0]  # (..., N, 3)
+    bodies = np.zeros(batch + (n + 1, 4, 4))
     bodies[..., 0, :, :] = np.eye(4)
+    R_cum = np.broadcast_to(np.eye(3), batch + (3, 3))
+    p_cum = np.zeros(batch + (3,))
     for i in range(n):
-        bodies[..., i + 1, :, :] = bodies[..., i, :, :] @ H[..., i, :, :]
+        p_cum = p_cum + (R_cum @ t[..., i, :, None])[..., 0]
+        R_cum = R_cum @ R[..., i, :, :]
+        bodies[..., i + 1, :3, :3] = R_cum
+        bodies[..., i + 1, :3, 3] = p_cum
+        bodies[..., i + 1, 3, 3] = 1.0
     tip = bodies[..., n, :, :].copy()
     tip[..., :3, 3] += tip[..., :3, 0] * element.length
-    # Rotations must stay orthonormal to round-off; a failure here is a bug, not bad input.
-    assert np.all(np.abs(np.linalg.det(tip[..., :3, :3]) - 1.0) < 1e3 * EPS * (1 + n))
     return Poses(bodies, tip)

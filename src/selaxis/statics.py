@@ -22,7 +22,7 @@ from ._errors import ConvergenceError, InputError
 from ._joint import JointProblem, solve_energy, solve_fixed_point
 from .geometry import Element, as_axes
 from .kinematics import FrozenShape, TipPose, _check_frozen, forward_kinematics
-from .tendons import ConvexModel, _check_convex, span_model
+from .tendons import ConvexModel, _check_convex, joint_limits, slope_convex, span_model
 
 __all__ = [
     "stiffness_matrix",
@@ -67,7 +67,11 @@ def _problem(element, axes, forces, frozen, convex, *extra: tuple[int, ...]):
     shapes = [ax.shape[:-1], f.shape[:-1], *extra] + ([fz.batch_shape] if fz is not None else [])
     batch = batch_shape(*shapes)
     model = span_model(element, ax, fz, convex)
-    prob = JointProblem.build(_joint_stiffness(element, ax), f, model, batch)
+    if fz is None:  # flat reference: convexity and limits come from the element's table
+        smooth, limits = slope_convex(element, ax, convex), joint_limits(element, ax)
+    else:
+        smooth, limits = None, None
+    prob = JointProblem.build(_joint_stiffness(element, ax), f, model, batch, smooth, limits)
     return ax, f, fz, batch, prob
 
 

@@ -32,7 +32,8 @@ twist carried to the current configuration.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from functools import lru_cache
 from typing import Literal
 
 import numpy as np
@@ -64,7 +65,7 @@ class SpanModel:
     d2min: NDArray[np.float64]  # squared shortest chord
     rho: NDArray[np.float64]
     delta: NDArray[np.float64]
-    chord_at_flat: NDArray[np.float64]  # chord where the summed bend is zero (continuity of the arc)
+    chord_flat: NDArray[np.float64]  # chord where the summed bend is zero (continuity of the arc)
     bend0: NDArray[np.float64]  # (..., N, 1): frozen bend; the summed bend is bend0 + theta
     z: NDArray[np.float64]  # (m,)
     convex: str
@@ -116,7 +117,7 @@ class SpanModel:
         if self.convex == "chord":
             return d, d1, d2
         absz = np.abs(self.z)
-        arc = self.chord_at_flat + absz * np.abs(bend)
+        arc = self.chord_flat + absz * np.abs(bend)
         return (
             np.where(concave, d, arc),
             np.where(concave, d1, side * absz),
@@ -152,24 +153,8 @@ class SpanModel:
         return lo, hi
 
 
-def span_model(
-    element: Element,
-    axes: NDArray[np.int64],
-    frozen: FrozenShape | None = None,
-    convex: str = "arc",
-) -> SpanModel:
-    """Constants of the span model for validated ``axes`` (..., N) and an optional frozen reference."""
-    n = element.n_segments
-    u = element.axis_table[np.arange(n), axes][..., :, None, :]  # (..., N, 1, 3)
-    pts = element.fixation_points  # (m, N + 1, 3)
-    q = element.joint_points[:, None, :]  # (N, 1, 3)
-    v = np.swapaxes(pts[:, 1:, :], 0, 1) - q  # (N, m, 3): point on body i, relative to q_i
-    w = np.swapaxes(pts[:, :-1, :], 0, 1) - q  # (N, m, 3): point on body i-1
-    if frozen is not None:
-        v = (frozen.rotations[..., :, None, :, :] @ v[..., None])[..., 0]
-        bend0 = frozen.bend[..., None]
-    else:
-        bend0 = np.zeros((n, 1))
+def _span_constants(u, v, w, bend0, z, convex) -> SpanModel:
+    """The closed-form chord constants of the module docstring, broadcast over leading axes."""
     uv = (u * v).sum(-1)
     uw = (u * w).sum(-1)
     A = (v * v).sum(-1) + (w * w).sum(-1) - 2.0 * uv * uw
@@ -182,7 +167,85 @@ def span_model(
     d2min = np.where(d2min < 1e2 * EPS * A, 0.0, d2min)
     flat = -bend0
     chord_flat = np.sqrt(np.maximum(A + B * np.cos(flat) + C * np.sin(flat), 0.0))
-    return SpanModel(d2min, rho, delta, chord_flat, bend0, element.tendon_z, convex)
+    return SpanModel(d2min, rho, delta, chord_flat, bend0, z, convex)
+
+
+def _segment_vectors(element: Element):
+    """Fixation points relative to the joint centres: v on body i, w on body i-1, (N, m, 3)."""
+    pts = element.fixation_points  # (m, N + 1, 3)
+    q = element.joint_points[:, None, :]  # (N, 1, 3)
+    return np.swapaxes(pts[:, 1:, :], 0, 1) - q, np.swapaxes(pts[:, :-1, :], 0, 1) - q
+
+
+@dataclass(frozen=True)
+class _ReferenceTable:
+    """Span constants of every (segment, axis index, tendon) in the flat reference, (N, C+1, m),
+    and whether every span slope is convex on each side of the flat strip, (N, C+1)."""
+
+    model: SpanModel
+    slope_convex: NDArray[np.bool_]
+    lower: NDArray[np.float64]
+    upper: NDArray[np.float64]
+
+
+@lru_cache(maxsize=64)
+def _reference_table(element: Element, convex: str) -> _ReferenceTable:
+    n = element.n_segments
+    table = np.nan_to_num(element.axis_table)  # missing candidates are never selected
+    u = table[:, :, None, :]  # (N, C+1, 1, 3)
+    v, w = _segment_vectors(element)
+    model = _span_constants(u, v[:, None], w[:, None], np.zeros((n, 1, 1)), element.tendon_z, convex)
+    # dV/dtheta = k theta + sum_j f_j s_j' is convex on a side of the reference for every f >= 0
+    # when each s_j' is; then its first up-crossing there is its only one (see _joint).
+    lo, hi = model.limits()
+    t = np.linspace(0.0, 1.0, 2049)[1:]
+    ok = np.ones(lo.shape, dtype=bool)
+    for side, bound in ((1.0, hi), (-1.0, lo)):
+        theta = bound[..., None] * t  # (N, C+1, T)
+        grid = replace(
+            model,
+            **{f: getattr(model, f)[..., None, :] for f in ("d2min", "rho", "delta", "chord_flat")},
+            bend0=model.bend0[..., None, :],
+        )
+        slope = grid.slopes(theta, side)  # (N, C+1, T, m)
+        # Going downhill to the side `side`, the directional derivative is side * g(side * tau):
+        # it is convex in tau where side * s' is convex in theta (second differences >= 0).
+        second = slope[..., 2:, :] - 2 * slope[..., 1:-1, :] + slope[..., :-2, :]
+        scale = np.abs(slope).max(axis=-2, keepdims=True) + 1.0
+        ok &= np.all(side * second >= -1e-9 * scale, axis=(-2, -1))
+    return _ReferenceTable(model, ok, lo, hi)
+
+
+def span_model(
+    element: Element,
+    axes: NDArray[np.int64],
+    frozen: FrozenShape | None = None,
+    convex: str = "arc",
+) -> SpanModel:
+    """Constants of the span model for validated ``axes`` (..., N) and an optional frozen reference."""
+    n = element.n_segments
+    if frozen is None:
+        # Flat reference: the constants depend on (segment, axis) only; gather them.
+        ref = _reference_table(element, convex).model
+        idx = (np.arange(n), axes)
+        return replace(
+            ref,
+            d2min=ref.d2min[idx],
+            rho=ref.rho[idx],
+            delta=ref.delta[idx],
+            chord_flat=ref.chord_flat[idx],
+            bend0=np.zeros((n, 1)),
+        )
+    u = element.axis_table[np.arange(n), axes][..., :, None, :]  # (..., N, 1, 3)
+    v, w = _segment_vectors(element)
+    v = (frozen.rotations[..., :, None, :, :] @ v[..., None])[..., 0]
+    return _span_constants(u, v, w, frozen.bend[..., None], element.tendon_z, convex)
+
+
+def slope_convex(element: Element, axes: NDArray[np.int64], convex: str = "arc") -> NDArray[np.bool_]:
+    """Whether each selected joint's dV/dtheta is convex going downhill to either side of the flat
+    strip for every f >= 0, (..., N); checked once per element on a fine grid."""
+    return _reference_table(element, convex).slope_convex[np.arange(element.n_segments), axes]
 
 
 def _prepare(element, axes, theta, frozen, convex):
@@ -283,4 +346,8 @@ def joint_limits(
     """
     ax = as_axes(element, axes)
     fz = _check_frozen(element, frozen)
+    if fz is None:
+        ref = _reference_table(element, "arc")
+        idx = (np.arange(element.n_segments), ax)
+        return ref.lower[idx], ref.upper[idx]
     return span_model(element, ax, fz).limits()
