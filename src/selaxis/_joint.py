@@ -12,6 +12,7 @@ and the N-dimensional minimisation of SPEC 5 is exactly N independent scalar one
 from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -46,7 +47,7 @@ class JointProblem:
         m = f.shape[-1]
         full = batch + (n, m)
 
-        def flat(a: NDArray[np.float64], shape: tuple[int, ...]) -> NDArray[np.float64]:
+        def flat(a: NDArray[Any], shape: tuple[int, ...]) -> NDArray[Any]:
             return np.ascontiguousarray(np.broadcast_to(a, shape)).reshape((-1,) + shape[len(batch) + 1 :])
 
         lo, hi = model.limits() if limits is None else limits
@@ -80,7 +81,11 @@ class JointProblem:
 
     def take(self, idx: NDArray[np.intp]) -> JointProblem:
         """The rows ``idx``."""
-        sub = {fl.name: getattr(self.model, fl.name)[idx] for fl in fields(self.model) if fl.name != "convex"}
+        sub = {
+            fl.name: getattr(self.model, fl.name)[idx]
+            for fl in fields(self.model)
+            if fl.init and fl.name != "convex"
+        }
         return JointProblem(
             self.k[idx],
             self.f[idx],

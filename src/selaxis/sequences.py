@@ -74,8 +74,8 @@ class MeltState:
     element: Element
     frozen: FrozenShape | None = None
     steps: tuple[MeltStep, ...] = ()
-    convex: str = "arc"
-    method: str = field(default="energy")
+    convex: ConvexModel = "arc"
+    method: Method = field(default="energy")
 
     def __post_init__(self) -> None:
         if not isinstance(self.element, Element):

@@ -237,7 +237,7 @@ def forward_statics(
 
     shape_n = batch + (n,)
     theta = theta.reshape(shape_n)
-    converged = sol.converged.reshape(shape_n).all(-1)
+    converged = np.asarray(sol.converged.reshape(shape_n).all(-1))
     if strict and not converged.all():
         bad = np.argwhere(~converged)
         first = tuple(int(i) for i in bad[0]) if bad.size else ()

@@ -32,7 +32,7 @@ twist carried to the current configuration.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import Literal
 
@@ -69,10 +69,13 @@ class SpanModel:
     bend0: NDArray[np.float64]  # (..., N, 1): frozen bend; the summed bend is bend0 + theta
     z: NDArray[np.float64]  # (m,)
     convex: str
+    # Constants of the inner loop, derived in __post_init__.
+    _two_rho: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    _tiny: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    _fold_ratio: NDArray[np.float64] = field(init=False, repr=False, compare=False)
 
     # -- chord and its derivatives -------------------------------------------------------
     def __post_init__(self) -> None:
-        # Constants of the inner loop, computed once per model.
         object.__setattr__(self, "_two_rho", 2.0 * self.rho)
         object.__setattr__(self, "_tiny", np.sqrt(EPS) * np.sqrt(self.rho + self.d2min + EPS))
         object.__setattr__(self, "_fold_ratio", 1.0 / np.sqrt(2.0 * self.rho + EPS))
