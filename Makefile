@@ -13,7 +13,7 @@ $(BIN)/python:
 # Installs the package (runtime dependencies only) and runs the main job on the default element.
 demo: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e .
-	$(BIN)/selaxis demo
+	$(BIN)/selaxis demo --out docs/images
 
 # Installs with the test extras and runs the whole suite.
 test: $(BIN)/python

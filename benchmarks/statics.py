@@ -45,10 +45,9 @@ def main() -> None:
     serial = (time.perf_counter() - t0) / n_serial
 
     print(f"cases                      {args.cases}")
-    print(
-        f"batched energy solver      {batched * 1e6:10.2f} us per solve  (all converged: {bool(eq.converged.all())})"
-    )
-    print(f"fixed point, one by one    {serial * 1e6:10.2f} us per solve  ({converged}/{n_serial} converged)")
+    ok = bool(eq.converged.all())
+    print(f"batched energy solver      {batched * 1e6:10.2f} us per solve  (all converged: {ok})")
+    print(f"fixed point, one by one    {serial * 1e6:10.2f} us per solve  ({converged}/{n_serial} conv.)")
     print(f"ratio                      {serial / batched:10.1f} x")
 
 

@@ -33,7 +33,9 @@ def test_inverse_json_contract():
     np.testing.assert_allclose(out["forces"], [4.0, 0.0], atol=1e-6)
     np.testing.assert_allclose(out["forces_nonneg"], [4.0, 0.0], atol=1e-6)
     assert out["reachable"] is True and out["residual"] < 1e-5
-    out = json.loads(run("inverse", "--axes", "3,0,3", "--theta", "30,10,30", "--json").output)
+    r = run("inverse", "--axes", "3,0,3", "--theta", "30,10,30", "--json")
+    assert r.exit_code == 1  # not reachable: result printed, status 1 (2 is for bad input)
+    out = json.loads(r.output)
     assert out["reachable"] is False
     assert len(out["theta_deg_nearest"]) == 3
 

@@ -13,8 +13,13 @@ from ._errors import (
     SelaxisError,
     UnreachableError,
 )
+from .animation import animate_force_ramp, animate_sequence
 from .geometry import Element, FoldLine, Tendon, as_axes, axes_from_melted
 from .kinematics import FrozenShape, Poses, forward_kinematics, joint_twists, rotation_matrix, twist_exp
+from .outlines import body_outlines, lattice_lines
+from .planning import Plan, PlanStep, plan
+from .plotting import Cylinder, plot_angle_force, plot_configuration, plot_sequence, plot_state, wrap_cylinder
+from .sequences import MeltState, MeltStep, run_sequence
 from .statics import (
     Equilibrium,
     InverseStatics,
@@ -24,11 +29,33 @@ from .statics import (
     stiffness_matrix,
 )
 from .tendons import coupling_matrix, joint_limits, tendon_lengths
+from .workspace import WorkspaceResult, melt_options, plot_workspace, workspace, workspace_figure
 
 __version__ = "0.1.0"
 
 __all__ = [
     "ConvergenceError",
+    "Cylinder",
+    "MeltState",
+    "MeltStep",
+    "Plan",
+    "PlanStep",
+    "WorkspaceResult",
+    "animate_force_ramp",
+    "animate_sequence",
+    "body_outlines",
+    "lattice_lines",
+    "melt_options",
+    "plan",
+    "plot_angle_force",
+    "plot_configuration",
+    "plot_sequence",
+    "plot_state",
+    "plot_workspace",
+    "run_sequence",
+    "workspace",
+    "workspace_figure",
+    "wrap_cylinder",
     "Element",
     "ElementFileError",
     "Equilibrium",

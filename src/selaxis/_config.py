@@ -176,4 +176,7 @@ def sequence_from_toml(path: str | Path, element: Element | None = None):
             out.append((as_axes(el, axes), as_forces(st["forces"], el.n_tendons)))
         except InputError as exc:
             raise ElementFileError(f"{key}: {exc}") from None
-    return el, out, data.get("convex", "arc")
+    convex = data.get("convex", "arc")
+    if convex not in ("arc", "chord"):
+        raise ElementFileError(f'{src}: \'convex\' must be "arc" or "chord", got {convex!r}')
+    return el, out, convex

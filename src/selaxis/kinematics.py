@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import EPS, as_float_array, batch_shape, hat as _hat
+from ._arrays import as_float_array, batch_shape
+from ._arrays import hat as _hat
 from ._errors import InputError
 from .geometry import Element, as_axes
 

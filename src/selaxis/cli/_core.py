@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import sys
 
 import click
 import numpy as np
@@ -130,6 +131,8 @@ def register(group: click.Group) -> None:
             out["theta_deg_nearest"] = np.degrees(sol.theta_nearest)
         if as_json:
             echo_json(out)
+            if not sol.reachable:
+                sys.exit(1)  # not reachable: the nearest configuration was printed
             return
         click.echo(f"theta (deg)         {_fmt(np.degrees(sol.theta))}")
         click.echo(f"forces, least sq.   {_fmt(sol.forces)} N   residual {float(sol.residual_ls):.2e} N·mm")
@@ -156,6 +159,7 @@ def register(group: click.Group) -> None:
                 f"nearest reachable   {_fmt(np.degrees(sol.theta_nearest))} deg with forces "
                 f"{_fmt(sol.forces_nearest)} N ({math.degrees(float(sol.distance)):.3f} deg away)"
             )
+            sys.exit(1)
 
     @group.command()
     @click.option("--axes", required=True, help="Axis index per segment, e.g. 1,0,3.")

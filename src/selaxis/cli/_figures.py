@@ -41,6 +41,13 @@ def _save(fig: Any, out: Path, dpi: int) -> None:
 
     fig.savefig(out, dpi=dpi, bbox_inches="tight")
     plt.close(fig)
+    if out.suffix.lower() == ".png":
+        # A 256-colour palette keeps the flat-shaded figures sharp at a third of the size.
+        from PIL import Image
+
+        with Image.open(out) as im:
+            small = im.convert("RGB").quantize(256, dither=Image.Dither.NONE)
+        small.save(out, optimize=True)
 
 
 def _view(text: str | None) -> tuple[float, float] | None:
@@ -77,8 +84,12 @@ def _load_sequence(path: str, element_path: str | None) -> MeltState:
 
 
 def _case_options(f: Callable[..., Any]) -> Callable[..., Any]:
-    f = click.option("--sequence", type=click.Path(dir_okay=False), default=None,
-                     help="Successive melting: a TOML file of [[step]] tables (instead of --axes/--forces).")(f)
+    f = click.option(
+        "--sequence",
+        type=click.Path(dir_okay=False),
+        default=None,
+        help="Successive melting: a TOML file of [[step]] tables (instead of --axes/--forces).",
+    )(f)
     f = click.option("--forces", default=None, help="Tendon tensions in N, e.g. 4,0.")(f)
     f = click.option("--axes", default=None, help="Axis index per segment, e.g. 1,0,3 (0 solid).")(f)
     return element_option(f)
@@ -110,12 +121,12 @@ ARM_CASE = ((0, 0, 0), (4.0, 0.0))
 
 def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple[str, Callable[[], None]]]:
     """The demo's figures, each a (file name, job) pair; jobs append lines to ``rows``."""
-    from .. import plotting
+    from .. import animation, plotting
 
     def fig5() -> None:
         fig, axs = _panels(len(FIG5_CASES))
         rows.append("Fig. 5    axes      forces (N)      theta (deg)                tip (mm)")
-        for (label, axes, forces), ax in zip(FIG5_CASES, axs):
+        for (label, axes, forces), ax in zip(FIG5_CASES, axs, strict=True):
             eq = forward_statics(el, axes, forces)
             rows.append(
                 f"  ({label})    {','.join(map(str, axes))}     {_fmt(forces, '{:5.1f}')}     "
@@ -137,16 +148,33 @@ def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple
         eq = forward_statics(el, axes, forces)
         pen = plotting.wrap_cylinder(el, axes, eq.theta)
         rows.append(
-            f"Fig. 6    axes {','.join(map(str, axes))}, upper {forces[0]:g} N: theta {_fmt(eq.theta_deg)} deg, "
+            f"Fig. 6    axes {','.join(map(str, axes))}, upper {forces[0]:g} N: "
+            f"theta {_fmt(eq.theta_deg)} deg, "
             f"wraps a pen of diameter {2 * pen.radius:.1f} mm"
         )
         fig, axs = _panels(2)
-        plotting.plot_configuration(el, axes, eq.theta, axs[0], forces=forces, obstacles=[pen],
-                                    title="parallel diagonals, upper 14 N, around a pen")
+        plotting.plot_configuration(
+            el,
+            axes,
+            eq.theta,
+            axs[0],
+            forces=forces,
+            obstacles=[pen],
+            title="parallel diagonals, upper 14 N, around a pen",
+        )
         # Looking along the pen shows the strip closing around it.
         az = math.degrees(math.atan2(pen.direction[1], pen.direction[0]))
-        plotting.plot_configuration(el, axes, eq.theta, axs[1], forces=forces, obstacles=[pen],
-                                    view=(8.0, az + 180.0), show_angles=False, title="seen along the pen")
+        plotting.plot_configuration(
+            el,
+            axes,
+            eq.theta,
+            axs[1],
+            forces=forces,
+            obstacles=[pen],
+            view=(8.0, az + 180.0),
+            show_angles=False,
+            title="seen along the pen",
+        )
         _save(fig, out / "fig6_pen_wrap.png", dpi)
 
     def fig7() -> None:
@@ -155,28 +183,37 @@ def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple
             state = state.step(axes, forces)
         for k, st in enumerate(state.steps, 1):
             rows.append(
-                f"Fig. 7    step {k}: axes {','.join(map(str, st.axes))}, forces {_fmt(st.forces, '{:.1f}')} N, "
+                f"Fig. 7    step {k}: axes {','.join(map(str, st.axes))}, "
+                f"forces {_fmt(st.forces, '{:.1f}')} N, "
                 f"theta {_fmt(np.degrees(st.theta))} deg"
             )
-        rows.append(f"          combined S-shape: bend {_fmt(np.degrees(state.bend))} deg, "
-                    f"tip {_fmt(state.tip_position)} mm")
+        rows.append(
+            f"          combined S-shape: bend {_fmt(np.degrees(state.bend))} deg, "
+            f"tip {_fmt(state.tip_position)} mm"
+        )
         fig, axs = _panels(len(state.steps) + 1)
         plotting.plot_sequence(state, axs)
         _save(fig, out / "fig7_successive_melting.png", dpi)
 
     def ball_arm() -> None:
         fig, axs = _panels(2)
-        for name, (axes, forces), ax in (("curl into a tight ball", BALL_CASE, axs[0]),
-                                          ("extend as a rigid arm", ARM_CASE, axs[1])):
+        for name, (axes, forces), ax in (
+            ("curl into a tight ball", BALL_CASE, axs[0]),
+            ("extend as a rigid arm", ARM_CASE, axs[1]),
+        ):
             eq = forward_statics(el, axes, forces)
             limit = ", at the limit" if eq.at_limit.any() else ""
-            rows.append(f"{name:<22}  axes {','.join(map(str, axes))}, upper {forces[0]:g} N: "
-                        f"theta {_fmt(eq.theta_deg)} deg{limit}, tip {_fmt(eq.tip_position)} mm")
+            rows.append(
+                f"{name:<22}  axes {','.join(map(str, axes))}, upper {forces[0]:g} N: "
+                f"theta {_fmt(eq.theta_deg)} deg{limit}, tip {_fmt(eq.tip_position)} mm"
+            )
             compare = None
             if name.startswith("extend"):
                 # The same force with every transverse line melted, faded, shows what solid segments resist.
                 compare = ((3, 3, 3), forward_statics(el, (3, 3, 3), forces).theta)
-            plotting.plot_configuration(el, axes, eq.theta, ax, forces=forces, compare=compare, view=(20.0, -100.0))
+            plotting.plot_configuration(
+                el, axes, eq.theta, ax, forces=forces, compare=compare, view=(20.0, -100.0)
+            )
             faded = "\n(faded: the same force with every transverse line melted)" if compare else ""
             ax.set_title(f"{name}: {ax.get_title()}{faded}", fontsize=9)
         _save(fig, out / "ball_and_arm.png", dpi)
@@ -191,14 +228,23 @@ def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple
         _save(fig, out / "angle_force.png", dpi)
 
     def ramp() -> None:
-        from matplotlib.animation import PillowWriter
         import matplotlib.pyplot as plt
+        from matplotlib.animation import PillowWriter
 
         axes, forces = FIG5_CASES[0][1:]
         fig = plt.figure(figsize=(5.0, 4.2))
-        anim = plotting.animate_force_ramp(el, axes, forces, n_frames=12, fig=fig)
+        anim = animation.animate_force_ramp(el, axes, forces, n_frames=12, fig=fig)
         anim.save(out / "ramp.gif", writer=PillowWriter(fps=6), dpi=60)
         plt.close(fig)
+
+    def workspace_modes() -> None:
+        from ..workspace import MODES, workspace, workspace_figure
+
+        results = [workspace(el, mode) for mode in MODES]
+        rows.append(f"workspace  figure of merit: {results[0].metric}")
+        for r in results:
+            rows.append(f"  {r.mode:<13} {r.figure_of_merit:7d} voxels, {r.n_configurations} configurations")
+        _save(workspace_figure(results), out / "workspace.png", min(dpi, 80))
 
     return [
         ("fig5_configurations.png", fig5),
@@ -207,6 +253,7 @@ def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple
         ("ball_and_arm.png", ball_arm),
         ("angle_force.png", curves),
         ("ramp.gif", ramp),
+        ("workspace.png", workspace_modes),
     ]
 
 
@@ -219,8 +266,12 @@ def run_demo(out: Path, dpi: int = DEFAULT_DPI, progress: bool = True) -> list[s
     out.mkdir(parents=True, exist_ok=True)
     rows: list[str] = []
     tasks = _demo_tasks(el, out, dpi, rows)
-    with click.progressbar(tasks, label="selaxis demo", file=sys.stderr if progress else None,
-                           item_show_func=lambda t: t[0] if t else None) as bar:
+    with click.progressbar(
+        tasks,
+        label="selaxis demo",
+        file=sys.stderr if progress else None,
+        item_show_func=lambda t: t[0] if t else None,
+    ) as bar:
         for _, job in bar:
             job()
     return rows
@@ -247,21 +298,31 @@ def register(group: click.Group) -> None:
         case = _single_case(el, axes, forces, sequence)
         if case is None:
             state = _load_sequence(sequence, element_path)
-            fig = plotting.plot_sequence(state, view=v, show_angles=angles, show_tip_frame=tip_frame)[0].figure
+            fig = plotting.plot_sequence(state, view=v, show_angles=angles, show_tip_frame=tip_frame)[
+                0
+            ].figure
         else:
             ax_sel, f = case
             eq = forward_statics(el, ax_sel, f)
             obstacles = [plotting.wrap_cylinder(el, ax_sel, eq.theta)] if pen else []
             fig = plotting.plot_configuration(
-                el, ax_sel, eq.theta, forces=f, obstacles=obstacles, show_angles=angles,
-                show_tip_frame=tip_frame, view=v,
+                el,
+                ax_sel,
+                eq.theta,
+                forces=f,
+                obstacles=obstacles,
+                show_angles=angles,
+                show_tip_frame=tip_frame,
+                view=v,
             ).figure
         _save(fig, out, dpi)
         click.echo(f"wrote {out}")
 
     @group.command("angle-force")
     @click.option("--axes", required=True, help="Axis index per segment, e.g. 1,0,3.")
-    @click.option("--tendon", type=int, default=1, show_default=True, help="Pulled tendon (1 upper, 2 lower).")
+    @click.option(
+        "--tendon", type=int, default=1, show_default=True, help="Pulled tendon (1 upper, 2 lower)."
+    )
     @click.option("--force-max", type=float, default=20.0, show_default=True, help="N.")
     @click.option("--points", type=click.IntRange(2, 2000), default=81, show_default=True)
     @element_option
@@ -283,8 +344,13 @@ def register(group: click.Group) -> None:
     @group.command()
     @_case_options
     @click.option("-o", "--output", required=True, help="Output file: .gif.")
-    @click.option("--frames", type=click.IntRange(2, 500), default=24, show_default=True,
-                  help="Frames of the force ramp (per step for --sequence).")
+    @click.option(
+        "--frames",
+        type=click.IntRange(2, 500),
+        default=24,
+        show_default=True,
+        help="Frames of the force ramp (per step for --sequence).",
+    )
     @click.option("--fps", type=click.IntRange(1, 60), default=8, show_default=True)
     @click.option("--dpi", type=click.IntRange(20, 300), default=70, show_default=True)
     def animate(axes, forces, sequence, element_path, output, frames, fps, dpi):
@@ -292,24 +358,32 @@ def register(group: click.Group) -> None:
         import matplotlib.pyplot as plt
         from matplotlib.animation import PillowWriter
 
-        from .. import plotting
+        from .. import animation
 
         out = _output(output, (".gif",))
         el = load_element(element_path)
         case = _single_case(el, axes, forces, sequence)
         fig = plt.figure(figsize=(5.0, 4.2))
         if case is None:
-            el, steps, convex = sequence_from_toml(sequence, load_element(element_path) if element_path else None)
-            anim = plotting.animate_sequence(el, steps, frames_per_step=frames, convex=convex, fig=fig)
+            el, steps, convex = sequence_from_toml(
+                sequence, load_element(element_path) if element_path else None
+            )
+            anim = animation.animate_sequence(el, steps, frames_per_step=frames, convex=convex, fig=fig)
         else:
-            anim = plotting.animate_force_ramp(el, case[0], case[1], n_frames=frames, fig=fig)
+            anim = animation.animate_force_ramp(el, case[0], case[1], n_frames=frames, fig=fig)
         anim.save(out, writer=PillowWriter(fps=fps), dpi=dpi)
         plt.close(fig)
         click.echo(f"wrote {out}")
 
     @group.command()
-    @click.option("--out", "out_dir", type=click.Path(file_okay=False), default="selaxis-demo",
-                  show_default=True, help="Directory for the figures.")
+    @click.option(
+        "--out",
+        "out_dir",
+        type=click.Path(file_okay=False),
+        default="selaxis-demo",
+        show_default=True,
+        help="Directory for the figures.",
+    )
     @click.option("--dpi", type=click.IntRange(20, 600), default=DEFAULT_DPI, show_default=True)
     def demo(out_dir, dpi):
         """Reproduce the paper's examples (Figs. 5-7, ball, arm, angle-force curves) as figures."""

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import sys
+from typing import Any
 
 import click
 import numpy as np
@@ -22,14 +24,14 @@ class _ProgressBar:
 
     def __init__(self, label: str) -> None:
         self.label = label
-        self.bar = None
+        self.bar: Any = None
         self.shown = 0
 
     def __call__(self, done: int, total: int) -> None:
         if self.bar is None:
             if total < _PROGRESS_FROM:
                 return
-            self.bar = click.progressbar(length=total, label=self.label, file=click.get_text_stream("stderr"))
+            self.bar = click.progressbar(length=total, label=self.label, file=sys.stderr)
             self.bar.__enter__()
         self.bar.update(done - self.shown)
         self.shown = done
@@ -52,8 +54,8 @@ def _shape(el: Element, text: str) -> np.ndarray:
     vals = parse_list(text, "--target-shape (mm)")
     if len(vals) != 3 * el.n_segments:
         raise InputError(
-            f"--target-shape needs {3 * el.n_segments} numbers (x, y, z of the {el.n_segments} segment ends, mm), "
-            f"got {len(vals)}"
+            f"--target-shape needs {3 * el.n_segments} numbers (x, y, z of the {el.n_segments} "
+            f"segment ends, mm), got {len(vals)}"
         )
     return np.reshape(vals, (el.n_segments, 3))
 
@@ -88,22 +90,32 @@ def register(group: click.Group) -> None:
 
     @group.command(name="workspace")
     @click.option(
-        "--mode", "modes", type=click.Choice([*MODES, "all"]), multiple=True,
+        "--mode",
+        "modes",
+        type=click.Choice([*MODES, "all"]),
+        multiple=True,
         help="Melting mode (repeat to compare; 'all' for the three). Default: selective.",
     )
     @click.option("--steps", type=int, default=2, show_default=True, help="Most steps (successive).")
     @click.option("--force-max", type=float, default=20.0, show_default=True, help="Largest tension, N.")
     @click.option("--n-forces", type=int, default=20, show_default=True, help="Force levels per path.")
     @click.option(
-        "--samples", type=int, default=4000, show_default=True,
+        "--samples",
+        type=int,
+        default=4000,
+        show_default=True,
         help="Random paths per successive step after the first.",
     )
     @click.option("--resolution", type=float, default=2.0, show_default=True, help="Voxel side, mm.")
     @click.option("--seed", type=int, default=0, show_default=True)
-    @click.option("-o", "--output", type=click.Path(dir_okay=False), default=None, help="Figure file (PNG, PDF, ...).")
+    @click.option(
+        "-o", "--output", type=click.Path(dir_okay=False), default=None, help="Figure file (PNG, PDF, ...)."
+    )
     @element_option
     @json_option
-    def workspace_command(modes, steps, force_max, n_forces, samples, resolution, seed, output, element_path, as_json):
+    def workspace_command(
+        modes, steps, force_max, n_forces, samples, resolution, seed, output, element_path, as_json
+    ):
         """Tip workspace under simultaneous, selective or successive melting, and its figure of merit."""
         el = load_element(element_path)
         names = list(MODES) if "all" in modes else list(dict.fromkeys(modes or ["selective"]))
@@ -113,8 +125,15 @@ def register(group: click.Group) -> None:
             try:
                 results.append(
                     workspace(
-                        el, name, force_max=force_max, n_forces=n_forces, steps=steps,
-                        samples_per_step=samples, resolution=resolution, seed=seed, progress=bar,
+                        el,
+                        name,
+                        force_max=force_max,
+                        n_forces=n_forces,
+                        steps=steps,
+                        samples_per_step=samples,
+                        resolution=resolution,
+                        seed=seed,
+                        progress=bar,
                     )
                 )
             finally:
@@ -123,7 +142,7 @@ def register(group: click.Group) -> None:
             import matplotlib
 
             matplotlib.use("Agg")
-            workspace_figure(results).savefig(output, dpi=110)
+            workspace_figure(results).savefig(output, dpi=80)
         summaries = [r.summary() for r in results]
         if as_json:
             out = summaries[0] if len(summaries) == 1 else {"modes": summaries, "metric": results[0].metric}
@@ -146,14 +165,31 @@ def register(group: click.Group) -> None:
     @click.option("--target-shape", default=None, help="Segment-end points x1,y1,z1,...,xN,yN,zN in mm.")
     @click.option("--steps", type=int, default=1, show_default=True, help="Most melt steps.")
     @click.option("--tol", type=float, default=0.5, show_default=True, help="Position tolerance, mm.")
-    @click.option("--angle-tol", type=float, default=2.0, show_default=True, help="Orientation tolerance, deg.")
+    @click.option(
+        "--angle-tol", type=float, default=2.0, show_default=True, help="Orientation tolerance, deg."
+    )
     @click.option("--force-max", type=float, default=20.0, show_default=True, help="Largest tension, N.")
     @click.option("--seed", type=int, default=0, show_default=True)
-    @click.option("--strict", is_flag=True, help="Exit with status 2 when the target is out of reach.")
+    @click.option(
+        "--strict",
+        is_flag=True,
+        help="Out of reach is an error (one line, status 2) instead of the nearest plan and status 1.",
+    )
     @element_option
     @json_option
-    def plan_command(target, target_rpy, target_shape, steps, tol, angle_tol, force_max, seed, strict,
-                     element_path, as_json):
+    def plan_command(
+        target,
+        target_rpy,
+        target_shape,
+        steps,
+        tol,
+        angle_tol,
+        force_max,
+        seed,
+        strict,
+        element_path,
+        as_json,
+    ):
         """Which axes to melt, which tendon to pull and how hard, step by step, to reach a target."""
         el = load_element(element_path)
         if target is None and target_shape is None:
@@ -172,12 +208,20 @@ def register(group: click.Group) -> None:
         )
         if as_json:
             echo_json(plan_dict(p))
+            if not p.reachable:
+                sys.exit(1)  # out of reach: the nearest plan was printed, the status says so
             return
         for i, s in enumerate(p.steps, 1):
-            pulled = ", ".join(f"tendon {j + 1} {f:.3f} N" for j, f in enumerate(s.forces) if f > 0) or "no force"
-            melted = ", ".join(
-                f"segment {j + 1} {el.axis_name(j, int(a))}" for j, a in enumerate(s.axes) if a
-            ) or "nothing melted"
+            if not s.forces.any():
+                click.echo(f"step {i}: nothing to do (the flat strip is the nearest)")
+                continue
+            pulled = (
+                ", ".join(f"tendon {j + 1} {f:.3f} N" for j, f in enumerate(s.forces) if f > 0) or "no force"
+            )
+            melted = (
+                ", ".join(f"segment {j + 1} {el.axis_name(j, int(a))}" for j, a in enumerate(s.axes) if a)
+                or "nothing melted"
+            )
             click.echo(f"step {i}: melt {melted}; pull {pulled}")
         click.echo(f"tip (mm)  {_vec(p.tip_position)}, {p.error_mm:.3f} mm from the target {_vec(p.target)}")
         if p.orientation_error_rad is not None:
@@ -192,3 +236,4 @@ def register(group: click.Group) -> None:
                 f"reachable: no, out of reach within {steps} step(s) and {force_max:g} N; nearest reachable "
                 f"tip found {_vec(p.nearest)} mm, {p.error_mm:.3f} mm away"
             )
+            sys.exit(1)

@@ -1,0 +1,184 @@
+"""Animations (GIF) of a force ramp or a melt sequence, drawn like :mod:`selaxis.plotting`.
+
+Conventions (``docs/conventions.md``): mm, N, rad inside, degrees in labels. matplotlib is
+imported lazily; save the returned animation with ``anim.save("ramp.gif", writer="pillow")``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._arrays import as_forces
+from ._errors import InputError
+from .geometry import Element
+from .kinematics import forward_kinematics
+from .outlines import _single_axes
+from .plotting import _cut_axes, _describe, _render, _scene, _set_equal_limits
+from .sequences import MeltState
+from .statics import forward_statics
+from .tendons import ConvexModel
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.animation import FuncAnimation
+
+__all__ = ["animate_force_ramp", "animate_sequence"]
+
+
+def _animate(frames: list[dict[str, Any]], element: Element, fig: Any, interval_ms: float) -> FuncAnimation:
+    """Animation over precomputed frames (keyword sets of :func:`_render`) with fixed limits."""
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation
+
+    if fig is None:
+        fig = plt.figure(figsize=(5.0, 4.2))
+    ax = fig.add_subplot(projection="3d")
+    scenes = [
+        _scene(element, fr["poses"].bodies, fr["poses"].tip, fr["cut"], fr["cut"], True) for fr in frames
+    ]
+    allpts = np.concatenate([s.points() for s in scenes])
+
+    def draw(k: int) -> list[Any]:
+        ax.cla()
+        fr = frames[k]
+        _render(
+            element,
+            fr["poses"],
+            fr["cut"],
+            fr["melted"],
+            fr["angles"],
+            ax,
+            forces=fr["forces"],
+            compare=None,
+            compare_cut=None,
+            obstacles=(),
+            show_angles=True,
+            show_tip_frame=False,
+            thickness=True,
+            view=None,
+            title=fr["title"],
+            extra_points=allpts,
+        )
+        _set_equal_limits(ax, allpts)
+        return []
+
+    return FuncAnimation(fig, draw, frames=len(frames), interval=interval_ms, blit=False)
+
+
+def animate_force_ramp(
+    element: Element,
+    axes: ArrayLike,
+    forces: ArrayLike,
+    *,
+    n_frames: int = 24,
+    fig: Any = None,
+    interval_ms: float = 100.0,
+) -> FuncAnimation:
+    """Animation of the equilibrium shape as the tendon forces ramp from 0 to ``forces``.
+
+    Save it with ``anim.save("ramp.gif", writer=matplotlib.animation.PillowWriter(fps=10))``.
+
+    Parameters
+    ----------
+    element : Element
+    axes : array_like of int, shape (N,)
+    forces : array_like, shape (m,)
+        Final tendon tensions, N; frame k applies ``k / (n_frames - 1) * forces``.
+    n_frames : int
+    fig : Figure, optional
+    interval_ms : float
+        Delay between frames when shown on screen.
+
+    Returns
+    -------
+    matplotlib.animation.FuncAnimation
+    """
+    ax_sel = _single_axes(element, axes)
+    f = as_forces(forces, element.n_tendons)
+    if f.ndim != 1:
+        raise InputError(f"forces must have shape ({element.n_tendons},), got shape {f.shape}")
+    if n_frames < 2:
+        raise InputError(f"n_frames must be at least 2, got {n_frames}")
+    ramp = np.linspace(0.0, 1.0, int(n_frames))[:, None] * f
+    eq = forward_statics(element, ax_sel, ramp)
+    frames = []
+    for k in range(len(ramp)):
+        frames.append(
+            {
+                "poses": forward_kinematics(element, ax_sel, eq.theta[k]),
+                "cut": ax_sel,
+                "melted": ax_sel,
+                "angles": eq.theta[k],
+                "forces": ramp[k],
+                "title": _describe(element, ax_sel, ramp[k]),
+            }
+        )
+    return _animate(frames, element, fig, interval_ms)
+
+
+def _sequence_frames(
+    element: Element, steps: Sequence[tuple[ArrayLike, ArrayLike]], frames_per_step: int, convex: ConvexModel
+) -> list[dict[str, Any]]:
+    """Frames of a melt sequence: in each step the forces ramp up from the previous frozen shape."""
+    if frames_per_step < 2:
+        raise InputError(f"frames_per_step must be at least 2, got {frames_per_step}")
+    state = MeltState(element, convex=convex)
+    frames: list[dict[str, Any]] = []
+    for k, item in enumerate(steps):
+        try:
+            axes, forces = item
+        except (TypeError, ValueError):
+            raise InputError(f"step {k + 1} must be an (axes, forces) pair, got {item!r}") from None
+        ax_sel = _single_axes(element, axes, f"steps[{k}] axes")
+        f = as_forces(forces, element.n_tendons, f"steps[{k}] forces")
+        ramp = np.linspace(0.0, 1.0, int(frames_per_step))[:, None] * f
+        eq = forward_statics(element, ax_sel, ramp, frozen=state.frozen, convex=convex)  # type: ignore[arg-type]
+        nxt = state.step(ax_sel, f)
+        cut = _cut_axes(nxt, len(nxt.steps) - 1)
+        for j in range(len(ramp)):
+            frames.append(
+                {
+                    "poses": forward_kinematics(element, ax_sel, eq.theta[j], frozen=state.frozen),
+                    "cut": cut,
+                    "melted": ax_sel,
+                    "angles": state.bend + eq.theta[j],
+                    "forces": ramp[j],
+                    "title": f"step {k + 1}: " + _describe(element, ax_sel, ramp[j]),
+                }
+            )
+        state = nxt
+    if not frames:
+        raise InputError("steps must hold at least one (axes, forces) pair")
+    return frames
+
+
+def animate_sequence(
+    element: Element,
+    steps: Sequence[tuple[ArrayLike, ArrayLike]],
+    *,
+    frames_per_step: int = 12,
+    convex: ConvexModel = "arc",
+    fig: Any = None,
+    interval_ms: float = 100.0,
+) -> FuncAnimation:
+    """Animation of a melt sequence: in each step the force ramps up from the previous frozen shape.
+
+    Parameters
+    ----------
+    element : Element
+    steps : sequence of (axes, forces)
+        As for :func:`selaxis.sequences.run_sequence`.
+    frames_per_step : int
+    convex : {"arc", "chord"}
+    fig : Figure, optional
+    interval_ms : float
+
+    Returns
+    -------
+    matplotlib.animation.FuncAnimation
+    """
+    frames = _sequence_frames(element, steps, frames_per_step, convex)
+    return _animate(frames, element, fig, interval_ms)

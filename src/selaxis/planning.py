@@ -1,0 +1,513 @@
+"""Planning: which axes to melt, which tendon to pull, how hard and in which order (SPEC 9).
+
+The paper leaves as future work "an intelligent method of determining which axes need to be
+melted" for a desired result. :func:`plan` searches the discrete space of melt steps (axis
+selection x tendon, one tendon pulled per step) with coarse batched sweeps and refines the forces
+continuously:
+
+1. **one step**: every (axes, tendon) option at ``n_coarse`` force levels in [0, force_max]; the
+   best level of each option is refined by a batched golden-section search on the force.
+2. **k steps** (only if fewer steps did not reach the target): ``n_branch`` force levels per step
+   from a beam of frozen states of the previous step, as many states as ``budget`` equilibria
+   allow, half the ones whose tips are nearest the target and half drawn at random (seeded);
+   the best ``n_refine`` sequences are refined by coordinate-wise golden-section searches on
+   every step's force.
+
+Plans that reach the target within tolerance are ranked by the number of steps, then by the total
+force (the physically cheaper plan); otherwise the nearest plan found is returned with
+``reachable`` False. Every plan is replayed through :class:`~selaxis.sequences.MeltState` before it
+is returned, and the tip reported is the replayed one. Unstable or unconverged equilibria are
+never part of a plan.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._arrays import as_float_array
+from ._errors import InputError, UnreachableError
+from .geometry import Element
+from .kinematics import FrozenShape, forward_kinematics
+from .sequences import MeltState
+from .statics import forward_statics
+from .workspace import _check_positive, _take, melt_options, solve_paths
+
+__all__ = ["PlanStep", "Plan", "plan"]
+
+_GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
+#: Golden-section iterations per coordinate: the bracket shrinks by 0.618**40 ~ 4e-9.
+_GOLDEN_ITERATIONS = 40
+
+
+@dataclass(frozen=True)
+class PlanStep:
+    """One melt step of a plan.
+
+    Attributes
+    ----------
+    axes : ndarray of int, shape (N,)
+        Axis melted per segment (0: solid).
+    forces : ndarray, shape (m,)
+        Tendon tensions, N (one tendon pulled).
+    """
+
+    axes: NDArray[np.int64]
+    forces: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A melt plan and the tip it achieves when replayed from the flat strip.
+
+    Attributes
+    ----------
+    steps : tuple of PlanStep
+        In order; replay with ``MeltState(element).step(s.axes, s.forces)...``.
+    tip : ndarray, shape (4, 4)
+        Tip pose ``T_s_tip`` after the replay, mm.
+    target : ndarray, shape (3,)
+        Target tip position, mm.
+    error_mm : float
+        Distance of the tip from the target position, mm.
+    orientation_error_rad : float or None
+        Rotation angle between tip and target orientation, rad (None without a target rotation).
+    shape_error_mm : float or None
+        RMS distance of the segment boundaries from the target shape, mm (None without one).
+    reachable : bool
+        Every requested error is within tolerance.
+    nearest : ndarray, shape (3,), or None
+        When not reachable: the nearest tip position found (the plan's own tip).
+    tol_mm : float
+    angle_tol_rad : float
+    n_evaluated : int
+        Equilibria solved during the search.
+    """
+
+    steps: tuple[PlanStep, ...]
+    tip: NDArray[np.float64]
+    target: NDArray[np.float64]
+    error_mm: float
+    orientation_error_rad: float | None
+    shape_error_mm: float | None
+    reachable: bool
+    nearest: NDArray[np.float64] | None
+    tol_mm: float
+    angle_tol_rad: float
+    n_evaluated: int
+
+    @property
+    def tip_position(self) -> NDArray[np.float64]:
+        """Tip position, mm, shape (3,)."""
+        return self.tip[:3, 3]
+
+    @property
+    def tip_rotation(self) -> NDArray[np.float64]:
+        """Tip orientation, shape (3, 3)."""
+        return self.tip[:3, :3]
+
+    @property
+    def total_force(self) -> float:
+        """Sum of the tensions over all steps, N."""
+        return float(sum(s.forces.sum() for s in self.steps))
+
+    def replay(self, element: Element) -> MeltState:
+        """Run the plan through :class:`MeltState` from the flat strip."""
+        state = MeltState(element)
+        for s in self.steps:
+            state = state.step(s.axes, s.forces)
+        return state
+
+
+# --------------------------------------------------------------------------- the objective
+@dataclass(frozen=True)
+class _Goal:
+    position: NDArray[np.float64]  # (3,)
+    rotation: NDArray[np.float64] | None  # (3, 3)
+    shape: NDArray[np.float64] | None  # (N, 3)
+    weight: float  # mm/rad
+    tol: float
+    angle_tol: float
+
+    def errors(self, element: Element, axes, theta, frozen, tip):
+        """(position, orientation, shape) errors of the batch; None where not requested."""
+        pos = np.linalg.norm(tip[..., :3, 3] - self.position, axis=-1)
+        ang = None
+        if self.rotation is not None:
+            # ||R - R_t||_F = 2 sqrt(2) sin(angle / 2): accurate near 0, unlike arccos of the trace
+            chord = np.linalg.norm(tip[..., :3, :3] - self.rotation, axis=(-2, -1)) / (2 * np.sqrt(2.0))
+            ang = 2.0 * np.arcsin(np.clip(chord, 0.0, 1.0))
+        shp = None
+        if self.shape is not None:
+            bodies = forward_kinematics(element, axes, theta, frozen=frozen).bodies[..., 1:, :, :]
+            x = element.boundaries[1:]
+            pts = bodies[..., :3, 0] * x[:, None] + bodies[..., :3, 3]
+            shp = np.sqrt((np.linalg.norm(pts - self.shape, axis=-1) ** 2).mean(-1))
+        return pos, ang, shp
+
+    def cost(self, pos, ang, shp):
+        c = pos.copy()
+        if ang is not None:
+            c = c + self.weight * ang
+        if shp is not None:
+            c = c + shp
+        return c
+
+    def within(self, pos, ang, shp):
+        ok = pos <= self.tol
+        if ang is not None:
+            ok = ok & (ang <= self.angle_tol)
+        if shp is not None:
+            ok = ok & (shp <= self.tol)
+        return ok
+
+
+def _sequence_errors(element, goal, axes, tendon, force):
+    """Errors of batched sequences: axes (B, k, N), tendon (B, k), force (B, k).
+
+    Returns (position, orientation, shape, ok), each (B,) (None where not requested); ``ok`` is
+    False where any step's equilibrium is unconverged or unstable.
+    """
+    B, k = tendon.shape
+    frozen = _flat_batch(element, B)
+    ok = np.ones(B, dtype=bool)
+    for j in range(k):
+        f = np.zeros((B, element.n_tendons))
+        f[np.arange(B), tendon[:, j]] = force[:, j]
+        eq = forward_statics(element, axes[:, j], f, frozen=frozen, strict=False)
+        ok &= eq.converged & eq.stable
+        last = frozen
+        frozen = frozen.frozen_with(element, axes[:, j], eq.theta)
+    return (*goal.errors(element, axes[:, -1], eq.theta, last, eq.tip), ok)
+
+
+def _sequence_cost(element, goal, axes, tendon, force):
+    """Cost of batched sequences, shape (B,); inf where a step is unstable or unconverged."""
+    *err, ok = _sequence_errors(element, goal, axes, tendon, force)
+    return np.where(ok, goal.cost(*err), np.inf)
+
+
+def _flat_batch(element: Element, size: int) -> FrozenShape:
+    n = element.n_segments
+    return FrozenShape(np.broadcast_to(np.eye(3), (size, n, 3, 3)).copy(), np.zeros((size, n)))
+
+
+def _refine(element, goal, axes, tendon, force, lo, hi, force_max, rounds):
+    """Coordinate-wise batched golden-section search of every step's force.
+
+    ``force`` (B, k) start; ``lo``, ``hi`` (B, k) first brackets. Never returns a worse point.
+    """
+    force = force.copy()
+    best = _sequence_cost(element, goal, axes, tendon, force)
+    width = hi - lo
+    for r in range(rounds):
+        for j in range(force.shape[1]):
+            a = np.clip(force[:, j] - width[:, j] / 2 ** (2 * r), 0.0, force_max) if r else lo[:, j]
+            b = np.clip(force[:, j] + width[:, j] / 2 ** (2 * r), 0.0, force_max) if r else hi[:, j]
+            for _ in range(_GOLDEN_ITERATIONS):
+                c, d = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
+                trial = np.concatenate([force, force])
+                trial[:, j] = np.concatenate([c, d])
+                fc, fd = np.split(
+                    _sequence_cost(
+                        element, goal, np.concatenate([axes, axes]), np.concatenate([tendon, tendon]), trial
+                    ),
+                    2,
+                )
+                left = fc < fd
+                b, a = np.where(left, d, b), np.where(left, a, c)
+            x = force.copy()
+            x[:, j] = (a + b) / 2
+            fx = _sequence_cost(element, goal, axes, tendon, x)
+            better = fx < best
+            force[better], best[better] = x[better], fx[better]
+    return force, best
+
+
+# ------------------------------------------------------------------------------ the search
+@dataclass(frozen=True)
+class _Pool:
+    """Sequences of k steps from the coarse sweeps, flat over entries E (internal)."""
+
+    axes: NDArray[np.int64]  # (E, k, N)
+    tendon: NDArray[np.int64]  # (E, k)
+    force: NDArray[np.float64]  # (E, k)
+    theta: NDArray[np.float64]  # (E, N): angles of the last step
+    parents: FrozenShape  # (S,): references the last steps started from
+    parent: NDArray[np.intp]  # (E,): index into parents
+    cost: NDArray[np.float64]  # (E,)
+
+
+def _sweep(element, goal, opt_axes, opt_tendon, levels, prefix: _Pool | None, parents: FrozenShape):
+    """Every option at every level from every parent state: a pool ordered (parent, option, level).
+
+    ``prefix`` holds the earlier steps of each parent (None for the first step).
+    """
+    Q, L, S = len(opt_axes), len(levels), parents.batch_shape[0]
+    fz = _take(parents, np.repeat(np.arange(S), Q))
+    paths = solve_paths(element, np.tile(opt_axes, (S, 1)), np.tile(opt_tendon, S), levels, fz)
+    ax_b = np.broadcast_to(np.tile(opt_axes, (S, 1))[:, None], (S * Q, L, element.n_segments))
+    fz_b = FrozenShape(fz.rotations[:, None], fz.bend[:, None])
+    cost = np.where(paths.valid, goal.cost(*goal.errors(element, ax_b, paths.theta, fz_b, paths.tip)), np.inf)
+    e = np.arange(S * Q * L)
+    ib, q, lv = e // (Q * L), (e // L) % Q, e % L
+    head_axes = prefix.axes[ib] if prefix else np.empty((len(e), 0, element.n_segments), np.int64)
+    head_tendon = prefix.tendon[ib] if prefix else np.empty((len(e), 0), np.int64)
+    head_force = prefix.force[ib] if prefix else np.empty((len(e), 0))
+    return _Pool(
+        axes=np.concatenate([head_axes, opt_axes[q][:, None]], axis=1),
+        tendon=np.concatenate([head_tendon, opt_tendon[q][:, None]], axis=1),
+        force=np.concatenate([head_force, levels[lv][:, None]], axis=1),
+        theta=paths.theta.reshape(-1, element.n_segments),
+        parents=parents,
+        parent=ib,
+        cost=cost.reshape(-1),
+    )
+
+
+def _subset(pool: _Pool, index: NDArray[np.intp]) -> _Pool:
+    return _Pool(
+        pool.axes[index],
+        pool.tendon[index],
+        pool.force[index],
+        pool.theta[index],
+        pool.parents,
+        pool.parent[index],
+        pool.cost[index],
+    )
+
+
+def _beam(pool: _Pool, size: int, rng: np.random.Generator) -> NDArray[np.intp]:
+    """Entries to expand: the ``size // 2`` (rounded up) cheapest, the rest drawn at random."""
+    usable = np.flatnonzero(np.isfinite(pool.cost))
+    size = max(1, min(len(usable), size))
+    near = usable[np.argsort(pool.cost[usable], kind="stable")[: size - size // 2]]
+    rest = np.setdiff1d(usable, near)
+    return np.concatenate([near, rng.choice(rest, min(len(rest), size // 2), replace=False)])
+
+
+def _select(element, goal, candidates):
+    """The preferred candidate: reachable ones by (steps, total force, cost), else the lowest cost.
+
+    candidates : list of (axes (B, k, N), tendon (B, k), force (B, k)). Returns one
+    (axes (k, N), tendon (k,), force (k,)) triple and whether it reaches the target.
+    """
+    rows = []
+    for axes, tendon, force in candidates:
+        *err, ok = _sequence_errors(element, goal, axes, tendon, force)
+        cost = np.where(ok, goal.cost(*err), np.inf)
+        reach = ok & goal.within(*err)
+        n_eff = np.maximum((force > 0).sum(1), 1)
+        for b in range(len(tendon)):
+            if reach[b]:
+                key = (0, 0.0, int(n_eff[b]), float(force[b].sum()), float(cost[b]))
+            else:  # nearest first; equally near (to 1e-9 mm) plans by steps and force
+                key = (1, round(float(cost[b]), 9), int(n_eff[b]), float(force[b].sum()), 0.0)
+            rows.append((key, axes[b], tendon[b], force[b]))
+    key, axes, tendon, force = min(rows, key=lambda r: r[0])
+    return (axes, tendon, force), key[0] == 0
+
+
+def _finish(element, goal, best, evaluated) -> Plan:
+    """Drop steps without force, replay through MeltState and report the replayed tip."""
+    (axes, tendon, force), _ = best
+    keep = force > 0
+    if not keep.any():
+        axes, tendon, force, keep = np.zeros_like(axes[:1]), tendon[:1], np.zeros(1), np.ones(1, bool)
+    steps = []
+    for a, t, f in zip(axes[keep], tendon[keep], force[keep], strict=True):
+        forces = np.zeros(element.n_tendons)
+        forces[t] = f
+        steps.append(PlanStep(np.array(a, dtype=np.int64), forces))
+    before = MeltState(element)
+    for s in steps[:-1]:
+        before = before.step(s.axes, s.forces)
+    state = before.step(steps[-1].axes, steps[-1].forces)
+    last = state.steps[-1]
+    pos, ang, shp = goal.errors(element, last.axes, last.theta, before.frozen, state.tip)
+    reachable = bool(goal.within(pos, ang, shp))
+    return Plan(
+        steps=tuple(steps),
+        tip=state.tip,
+        target=goal.position,
+        error_mm=float(pos),
+        orientation_error_rad=None if ang is None else float(ang),
+        shape_error_mm=None if shp is None else float(shp),
+        reachable=reachable,
+        nearest=None if reachable else state.tip_position.copy(),
+        tol_mm=goal.tol,
+        angle_tol_rad=goal.angle_tol,
+        n_evaluated=int(evaluated),
+    )
+
+
+def _check_target(element, target, target_rotation, target_shape):
+    n = element.n_segments
+    shape = None
+    if target_shape is not None:
+        shape = as_float_array(target_shape, "target_shape", 3, "mm")
+        if shape.shape != (n, 3):
+            raise InputError(
+                f"target_shape must have shape ({n}, 3) (segment ends X_1 .. X_N, mm), got {shape.shape}"
+            )
+    if target is None:
+        if shape is None:
+            raise InputError("target must be a tip position (x, y, z) in mm, got None")
+        position = shape[-1]
+    else:
+        position = np.asarray(as_float_array(target, "target (x, y, z in mm)", 3, "mm"))
+        if position.shape != (3,):
+            raise InputError(f"target must be 3 numbers (x, y, z in mm), got shape {position.shape}")
+    rotation = None
+    if target_rotation is not None:
+        rotation = as_float_array(target_rotation, "target_rotation", 3)
+        if rotation.shape != (3, 3) or not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-6):
+            raise InputError("target_rotation must be a 3 x 3 rotation matrix (orthonormal)")
+    return position, rotation, shape
+
+
+def plan(
+    element: Element,
+    target: ArrayLike | None = None,
+    *,
+    steps: int = 1,
+    target_rotation: ArrayLike | None = None,
+    target_shape: ArrayLike | None = None,
+    tol: float = 0.5,
+    angle_tol: float = np.radians(2.0),
+    orientation_weight: float = 20.0,
+    force_max: float = 20.0,
+    n_coarse: int = 24,
+    n_branch: int = 4,
+    budget: int = 200_000,
+    n_refine: int = 32,
+    seed: int = 0,
+    strict: bool = False,
+) -> Plan:
+    """Find melt steps that bring the tip to ``target`` (and optionally an orientation or shape).
+
+    Parameters
+    ----------
+    element : Element
+    target : array_like, shape (3,)
+        Tip position, mm, in the base frame S. May be omitted when ``target_shape`` is given
+        (its last point is the tip).
+    steps : int
+        Most melt steps (each melted, loaded and frozen before the next, SPEC 6); fewer are tried
+        first.
+    target_rotation : array_like, shape (3, 3), optional
+        Tip orientation ``R_s_tip``; weighted by ``orientation_weight`` (mm/rad) in the search.
+    target_shape : array_like, shape (N, 3), optional
+        Points on the mid-line at the segment ends x = X_1 .. X_N, mm; error is their RMS distance.
+    tol : float
+        Position (and shape) tolerance, mm.
+    angle_tol : float
+        Orientation tolerance, rad.
+    force_max : float
+        Largest tension of any step, N.
+    n_coarse : int
+        Intervals of the one-step sweep: levels ``force_max * k / n_coarse``, k = 0 .. n_coarse.
+    n_branch : int
+        Force levels per step in the multi-step sweeps.
+    budget : int
+        Equilibria per multi-step sweep level (sets the beam of frozen states).
+    n_refine : int
+        Best multi-step sequences refined continuously.
+    seed : int
+        Seed of the random half of the beam.
+    strict : bool
+        Raise :class:`UnreachableError` instead of returning an unreachable plan.
+
+    Returns
+    -------
+    Plan
+
+    Raises
+    ------
+    InputError
+        Malformed target (wrong length, NaN), ``steps`` < 1, non-positive tolerances or forces.
+    UnreachableError
+        With ``strict=True``, when no plan found reaches the target.
+
+    Examples
+    --------
+    >>> p = plan(Element.default(), (43.317, 4.442, 20.901))
+    >>> p.reachable, p.steps[0].axes.tolist(), p.steps[0].forces.round(2).tolist()
+    (True, [1, 0, 3], [4.0, 0.0])
+    """
+    if not isinstance(element, Element):
+        raise InputError(f"element must be an Element, got {type(element).__name__}")
+    n_steps = _check_positive("steps", steps, "", integer=True)
+    tol = _check_positive("tol", tol, "mm")
+    angle_tol = _check_positive("angle_tol", angle_tol, "rad")
+    force_max = _check_positive("force_max", force_max, "N")
+    n_coarse = _check_positive("n_coarse", n_coarse, "", integer=True)
+    n_branch = _check_positive("n_branch", n_branch, "", integer=True)
+    budget = _check_positive("budget", budget, "", integer=True)
+    n_refine = _check_positive("n_refine", n_refine, "", integer=True)
+    weight = _check_positive("orientation_weight", orientation_weight, "mm/rad")
+    position, rotation, shape = _check_target(element, target, target_rotation, target_shape)
+    goal = _Goal(position, rotation, shape, weight, tol, angle_tol)
+    rng = np.random.default_rng(seed)
+    opt_axes, opt_tendon = melt_options(element)
+    Q = len(opt_axes)
+
+    # ---- one step: every option over the coarse grid, each option's best level refined
+    grid = force_max * np.arange(n_coarse + 1) / n_coarse
+    pool = _sweep(element, goal, opt_axes, opt_tendon, grid, None, _flat_batch(element, 1))
+    evaluated = pool.cost.size
+    i = np.argmin(pool.cost.reshape(Q, -1), axis=1)
+    lo, hi = grid[np.maximum(i - 1, 0)], grid[np.minimum(i + 1, n_coarse)]
+    f1, _ = _refine(
+        element,
+        goal,
+        opt_axes[:, None],
+        opt_tendon[:, None],
+        grid[i][:, None],
+        lo[:, None],
+        hi[:, None],
+        force_max,
+        1,
+    )
+    evaluated += (2 * _GOLDEN_ITERATIONS + 2) * Q
+    candidates = [(opt_axes[:, None], opt_tendon[:, None], f1)]
+    best = _select(element, goal, candidates)
+
+    # ---- more steps, only while the target is not reached; the beam's first pool is the one-step
+    # sweep at the n_branch levels nearest force_max * (1 .. n_branch) / n_branch
+    levels = force_max * np.arange(1, n_branch + 1) / n_branch
+    on_grid = np.isin(np.arange(len(grid)), np.searchsorted(grid, levels - 1e-9 * force_max))
+    pool = _subset(pool, np.flatnonzero(np.tile(on_grid, Q)))
+    spacing = force_max / n_branch
+    for _ in range(2, n_steps + 1):
+        if best[1]:
+            break
+        b = _beam(pool, budget // (Q * n_branch), rng)
+        parents = _take(pool.parents, pool.parent[b]).frozen_with(element, pool.axes[b, -1], pool.theta[b])
+        pool = _sweep(element, goal, opt_axes, opt_tendon, levels, _subset(pool, b), parents)
+        evaluated += pool.cost.size
+        top = np.argsort(pool.cost, kind="stable")[:n_refine]
+        start = pool.force[top]
+        f, _ = _refine(
+            element,
+            goal,
+            pool.axes[top],
+            pool.tendon[top],
+            start,
+            np.clip(start - spacing, 0.0, force_max),
+            np.clip(start + spacing, 0.0, force_max),
+            force_max,
+            3,
+        )
+        evaluated += 3 * start.shape[1] * (2 * _GOLDEN_ITERATIONS + 1) * len(top)
+        candidates.append((pool.axes[top], pool.tendon[top], f))
+        best = _select(element, goal, candidates)
+    result = _finish(element, goal, best, evaluated)
+    if strict and not result.reachable:
+        raise UnreachableError(
+            f"target {position.tolist()} mm is out of reach within {n_steps} step(s) and {force_max:g} N: "
+            f"nearest tip found {np.round(result.tip_position, 3).tolist()} mm, {result.error_mm:.3f} mm away"
+        )
+    return result

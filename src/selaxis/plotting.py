@@ -1,0 +1,873 @@
+"""Figures: the bent element in 3D and angle-force curves (matplotlib, imported lazily).
+
+Animations of the same scenes are in :mod:`selaxis.animation`.
+
+Conventions (``docs/conventions.md``): mm, N, rad inside (figures label degrees); a positive joint
+angle bends the distal part toward +z, so the upper face (tendon 1) becomes concave. What a
+configuration figure shows:
+
+* each rigid body as a solid plate cut along its fold lines (:func:`selaxis.outlines.body_outlines`):
+  upper face blue, lower face orange, the strip's thickness as side walls, and on the convex side
+  of every bent joint the face wrapped around the fold as a short arc;
+* the lattice lines of every segment at the mid-plane, the melted ones red (the paper's Fig. 5 marks
+  the activated heaters so), the others grey; a line that is not its segment's fold line crosses
+  the fold and is drawn in two pieces, one on each body;
+* every tendon through its fixation points: across a joint where its face is concave it is the
+  straight chord, where its face is convex it runs to the fold and wraps around it as a circular arc
+  of radius |z| (the paper's arc model, eqs. 6-7); a pulled tendon is drawn thick with its force.
+
+Lines and labels are drawn over the plates (an X-ray view), so a melted line on the far face is
+still seen. Every function takes ``ax=None`` (a new figure) and returns the Axes it drew on.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._arrays import EPS, as_float_array, as_forces
+from ._errors import InputError
+from .geometry import Element
+from .kinematics import FrozenShape, Poses, forward_kinematics
+from .outlines import (
+    _single_axes,
+    body_outlines,
+    fold_line_segment,
+    lattice_lines,
+    place_outlines,
+    split_by_bodies,
+)
+from .sequences import MeltState
+from .statics import forward_statics
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.axes import Axes
+    from mpl_toolkits.mplot3d.axes3d import Axes3D
+
+__all__ = [
+    "Cylinder",
+    "wrap_cylinder",
+    "plot_configuration",
+    "plot_state",
+    "plot_sequence",
+    "plot_angle_force",
+]
+
+UPPER_FACE = "#9ecae1"
+LOWER_FACE = "#fdae6b"
+WALL = "#e0e0e0"
+MELTED = "#d62728"
+LATTICE = "#737373"
+TENDON_COLORS = ("#08519c", "#006d2c", "#54278f", "#8c510a")
+DEFAULT_VIEW = (38.0, -105.0)
+# Points of each hinge arc (faces and tendons wrapped around a fold).
+_ARC_STEPS = 8
+
+
+@dataclass(frozen=True)
+class Cylinder:
+    """A cylinder to draw with a configuration, e.g. the pen of the paper's Fig. 6.
+
+    Attributes
+    ----------
+    point : ndarray, shape (3,)
+        A point on the axis, mm, base frame.
+    direction : ndarray, shape (3,)
+        Axis direction (normalised on construction).
+    radius : float
+        mm.
+    extent : tuple of float
+        Axial range (start, end) from ``point`` along ``direction``, mm.
+    """
+
+    point: NDArray[np.float64]
+    direction: NDArray[np.float64]
+    radius: float
+    extent: tuple[float, float] = (-30.0, 30.0)
+
+    def __post_init__(self) -> None:
+        p = as_float_array(self.point, "point", 3, "mm")
+        d = as_float_array(self.direction, "direction", 3)
+        norm = float(np.linalg.norm(d))
+        if p.shape != (3,) or d.shape != (3,) or norm <= 1e3 * EPS:
+            raise InputError(f"direction must be a non-zero vector of shape (3,), got {d.tolist()}")
+        if not (math.isfinite(self.radius) and self.radius > 0):
+            raise InputError(f"radius must be a finite positive number (mm), got {self.radius!r}")
+        object.__setattr__(self, "point", p)
+        object.__setattr__(self, "direction", d / norm)
+        object.__setattr__(self, "extent", (float(self.extent[0]), float(self.extent[1])))
+
+
+def _check_single(
+    element: Element, axes: ArrayLike, theta: ArrayLike
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    ax = _single_axes(element, axes)
+    th = as_float_array(theta, "theta", element.n_segments, "rad")
+    if th.ndim != 1:
+        raise InputError(
+            f"theta must be one configuration of shape ({element.n_segments},), got shape {th.shape}"
+        )
+    return ax, th
+
+
+def _screw_axis(T: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Point on and direction of the screw axis of a rigid motion (4, 4) with a non-zero rotation."""
+    from scipy.spatial.transform import Rotation
+
+    rotvec = Rotation.from_matrix(T[:3, :3]).as_rotvec()
+    angle = float(np.linalg.norm(rotvec))
+    if angle <= 1e3 * EPS:
+        raise InputError("the configuration is not bent, so it has no axis to wrap around")
+    w = rotvec / angle
+    p = T[:3, 3]
+    # (I - R) c = p - (w . p) w has a line of solutions along w; lstsq picks the one nearest the origin.
+    c = np.linalg.lstsq(np.eye(3) - T[:3, :3], p - (w @ p) * w, rcond=None)[0]
+    return c, w
+
+
+def wrap_cylinder(
+    element: Element,
+    axes: ArrayLike,
+    theta: ArrayLike,
+    *,
+    frozen: FrozenShape | None = None,
+    clearance: float = 0.3,
+) -> Cylinder:
+    """The largest cylinder the bent strip wraps around (the pen of the paper's Fig. 6).
+
+    The axis is the screw axis of the base-to-tip motion ``T_s_tip``; for equal segments bent by
+    equal angles about parallel diagonals every segment advances by the same screw motion, so the
+    strip is a helix about this axis. The radius is the distance from the axis to the nearest point
+    of the concave face, less ``clearance`` (mm).
+
+    Parameters
+    ----------
+    element : Element
+    axes : array_like of int, shape (N,)
+    theta : array_like, shape (N,)
+        Joint angles, rad.
+    frozen : FrozenShape, optional
+    clearance : float
+        Gap left between pen and strip, mm.
+
+    Returns
+    -------
+    Cylinder
+    """
+    ax, th = _check_single(element, axes, theta)
+    poses = forward_kinematics(element, ax, th, frozen=frozen)
+    c, w = _screw_axis(poses.tip)
+    pts = []
+    for z in (0.5 * element.thickness, -0.5 * element.thickness):
+        for poly in place_outlines(body_outlines(element, ax), poses.bodies, z):
+            # Sample each convex face on a fan grid; its nearest point to the axis may be interior.
+            for a, b in zip(poly[1:-1], poly[2:], strict=True):
+                s, t = np.meshgrid(np.linspace(0, 1, 13), np.linspace(0, 1, 13))
+                keep = s + t <= 1.0
+                pts.append(poly[0] + s[keep, None] * (a - poly[0]) + t[keep, None] * (b - poly[0]))
+    allp = np.concatenate(pts)
+    rel = allp - c
+    along = rel @ w
+    dist = np.linalg.norm(rel - along[:, None] * w, axis=1)
+    radius = float(dist.min()) - clearance
+    if radius <= 0:
+        raise InputError("the strip passes through its own screw axis, so no cylinder fits inside it")
+    margin = 0.25 * element.width
+    return Cylinder(c, w, radius, (float(along.min()) - margin, float(along.max()) + margin))
+
+
+# ----------------------------------------------------------------------------- geometry to draw
+def _relative_rotation(Ta: NDArray[np.float64], Tb: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Rotation vector of body b relative to body a (in a's reference coordinates), shape (3,)."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(Ta[:3, :3].T @ Tb[:3, :3]).as_rotvec()
+
+
+def _hinge_transforms(
+    Ta: NDArray[np.float64], Tb: NDArray[np.float64], q: NDArray[np.float64], steps: int = _ARC_STEPS
+) -> NDArray[np.float64]:
+    """Poses interpolated from body a to body b about the joint centre q, shape (steps + 1, 4, 4).
+
+    Body b is body a rotated about a line through q (kinematics: ``[R, (I - R) q]``), so turning
+    through a fraction s of that rotation sweeps the hinge.
+    """
+    from .kinematics import rotation_matrix
+
+    rv = _relative_rotation(Ta, Tb)
+    angle = float(np.linalg.norm(rv))
+    u = rv / angle if angle > 0 else np.array([0.0, -1.0, 0.0])
+    s = np.linspace(0.0, 1.0, steps + 1)
+    R = rotation_matrix(u, s * angle)
+    H = np.zeros((steps + 1, 4, 4))
+    H[:, :3, :3] = R
+    H[:, :3, 3] = q - (R @ q)
+    H[:, 3, 3] = 1.0
+    return Ta @ H
+
+
+def _apply(T: NDArray[np.float64], p: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``T @ [p, 1]`` for points p (..., 3) and poses T (4, 4) or (k, 4, 4) matched with p."""
+    return (T[..., :3, :3] @ p[..., None])[..., 0] + T[..., :3, 3]
+
+
+def _bend_sign(element: Element, cut: NDArray[np.int64], bodies: NDArray[np.float64], i: int) -> float:
+    """Sign of the bend at joint i: +1 if the upper face is concave, -1 if the lower one, 0 if flat."""
+    rv = _relative_rotation(bodies[i], bodies[i + 1])
+    u = element.axis_table[i, cut[i]]
+    comp = float(rv @ u)
+    return 0.0 if abs(comp) <= 1e3 * EPS else math.copysign(1.0, comp)
+
+
+def _fold_point(element: Element, i: int, cut_index: int, y: float) -> NDArray[np.float64]:
+    """Point (x, y) of fold line i at width position y, reference coordinates, shape (2,)."""
+    a = float(element.fold_angles[i, cut_index])
+    q = element.joint_points[i, :2]
+    return np.array([q[0] + (y - q[1]) * math.cos(a) / math.sin(a), y])
+
+
+@dataclass(frozen=True)
+class _Scene:
+    """World-space geometry of one configuration, ready to draw."""
+
+    faces: list[NDArray[np.float64]]
+    colors: list[str]
+    edged: list[bool]
+    melted: list[NDArray[np.float64]]
+    lattice: list[NDArray[np.float64]]
+    tendons: list[NDArray[np.float64]]
+    fixations: NDArray[np.float64]  # (m, N + 1, 3)
+    joints: NDArray[np.float64]  # (N, 3) fold points on the mid-plane
+    tip: NDArray[np.float64]
+
+    def points(self) -> NDArray[np.float64]:
+        return np.concatenate(self.faces + self.tendons)
+
+
+def _scene(
+    element: Element,
+    bodies: NDArray[np.float64],
+    tip: NDArray[np.float64],
+    cut: NDArray[np.int64],
+    melted: NDArray[np.int64],
+    thickness: bool,
+) -> _Scene:
+    n = element.n_segments
+    outlines = body_outlines(element, cut)
+    h = 0.5 * element.thickness if thickness else 0.0
+    faces: list[NDArray[np.float64]] = []
+    colors: list[str] = []
+    edged: list[bool] = []
+    top = place_outlines(outlines, bodies, h)
+    bottom = place_outlines(outlines, bodies, -h)
+    for b in range(n + 1):
+        faces += [top[b], bottom[b]]
+        colors += [UPPER_FACE, LOWER_FACE]
+        edged += [True, True]
+        if thickness:
+            # Side walls along the strip's own edges; edges on a fold line open onto the hinge.
+            poly = outlines[b]
+            for j in range(len(poly)):
+                k = (j + 1) % len(poly)
+                if _on_fold(element, cut, b, poly[j], poly[k]):
+                    continue
+                faces.append(np.array([top[b][j], top[b][k], bottom[b][k], bottom[b][j]]))
+                colors.append(WALL)
+                edged.append(False)
+    # The convex face of every bent joint wraps around the fold (a fan of thin quads).
+    bends = np.array([_bend_sign(element, cut, bodies, i) for i in range(n)])
+    for i in range(n):
+        if thickness and bends[i] != 0.0:
+            z = -bends[i] * h
+            hinge = _hinge_transforms(bodies[i], bodies[i + 1], element.joint_points[i])
+            ends = fold_line_segment(element, i, int(cut[i]))
+            edge = np.column_stack([ends, [z, z]])
+            ring = np.stack([_apply(hinge, e[None, :].repeat(len(hinge), 0)) for e in edge], axis=1)
+            color = LOWER_FACE if bends[i] > 0 else UPPER_FACE
+            for s in range(len(hinge) - 1):
+                faces.append(np.array([ring[s, 0], ring[s, 1], ring[s + 1, 1], ring[s + 1, 0]]))
+                colors.append(color)
+                edged.append(False)
+    # Lattice lines at the mid-plane, cut where they cross the fold line into one piece per body.
+    lines = lattice_lines(element)
+    melted_pieces: list[NDArray[np.float64]] = []
+    plain_pieces: list[NDArray[np.float64]] = []
+    for i in range(n):
+        for j in range(1, int(element.n_candidates[i]) + 1):
+            # The fold line itself is the shared edge of bodies i and i + 1 (on the rotation axis,
+            # so both carry it to the same place); draw it once, on the proximal body.
+            on_fold = abs(element.fold_angles[i, j] - element.fold_angles[i, cut[i]]) <= 1e3 * EPS
+            pieces = [(i, lines[i, j - 1])] if on_fold else split_by_bodies(outlines, lines[i, j - 1])
+            for b, piece in pieces:
+                world = place_outlines((piece,), bodies[b : b + 1])[0]
+                (melted_pieces if melted[i] == j else plain_pieces).append(world)
+    tendons = [_tendon_path(element, bodies, cut, bends, t) for t in range(element.n_tendons)]
+    fix = np.stack([_apply(bodies, element.fixation_points[t]) for t in range(element.n_tendons)])
+    joints = np.array([_apply(bodies[i], element.joint_points[i]) for i in range(n)])
+    return _Scene(faces, colors, edged, melted_pieces, plain_pieces, tendons, fix, joints, tip)
+
+
+def _on_fold(
+    element: Element, cut: NDArray[np.int64], b: int, p: NDArray[np.float64], q: NDArray[np.float64]
+) -> bool:
+    """Whether the outline edge p-q of body b lies on one of its two fold lines."""
+    tol = 1e6 * EPS * (1.0 + element.length)
+    for i in (b - 1, b):
+        if 0 <= i < element.n_segments:
+            a = float(element.fold_angles[i, cut[i]])
+            nrm = np.array([math.sin(a), -math.cos(a)])
+            c = element.joint_points[i, :2]
+            if abs((p - c) @ nrm) <= tol and abs((q - c) @ nrm) <= tol:
+                return True
+    return False
+
+
+def _tendon_path(
+    element: Element, bodies: NDArray[np.float64], cut: NDArray[np.int64], bends: NDArray[np.float64], t: int
+) -> NDArray[np.float64]:
+    """Polyline of tendon t in the base frame, shape (k, 3).
+
+    Across joint i the tendon is the straight chord between its fixation points on bodies i and
+    i + 1 where its face is concave (or the joint is flat); where its face is convex it runs on body
+    i to the fold line, wraps around the fold as an arc of radius |z| and runs on body i + 1 to the
+    next fixation point (the paper's arc model).
+    """
+    ref = element.fixation_points[t]
+    z = element.tendons[t].z
+    pts = [_apply(bodies[0], ref[0])]
+    for i in range(element.n_segments):
+        if bends[i] != 0.0 and bends[i] * z < 0:
+            cross = np.append(_fold_point(element, i, cut[i], element.tendons[t].y), z)
+            hinge = _hinge_transforms(bodies[i], bodies[i + 1], element.joint_points[i])
+            pts.extend(_apply(hinge, np.broadcast_to(cross, (len(hinge), 3))))
+        pts.append(_apply(bodies[i + 1], ref[i + 1]))
+    return np.array(pts)
+
+
+# ----------------------------------------------------------------------------- drawing
+def _new_3d_axes(ax: Axes3D | None) -> Axes3D:
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        fig = plt.figure(figsize=(6.0, 4.8))
+        ax = fig.add_subplot(projection="3d")
+    elif getattr(ax, "name", "") != "3d":
+        raise InputError("ax must be a 3D Axes (created with projection='3d'), got a 2D Axes")
+    return ax
+
+
+def _set_equal_limits(ax: Axes3D, pts: NDArray[np.float64], pad: float = 2.0) -> None:
+    """Limits around pts (k, 3) with the same mm scale along x, y and z (box aspect = ranges)."""
+    lo, hi = pts.min(axis=0) - pad, pts.max(axis=0) + pad
+    span = hi - lo
+    # A flat strip would give a box of no height; keep every side at least a quarter of the longest.
+    grow = np.maximum(span, 0.25 * span.max()) - span
+    lo, hi = lo - 0.5 * grow, hi + 0.5 * grow
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(lo[2], hi[2])
+    ax.set_box_aspect((float(hi[0] - lo[0]), float(hi[1] - lo[1]), float(hi[2] - lo[2])))
+
+
+def _draw_cylinder(ax: Axes3D, cyl: Cylinder) -> NDArray[np.float64]:
+    w = cyl.direction
+    e1 = np.cross(w, [1.0, 0.0, 0.0] if abs(w[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(w, e1)
+    phi, s = np.meshgrid(np.linspace(0, 2 * np.pi, 33), np.linspace(*cyl.extent, 2))
+    P = (
+        cyl.point
+        + s[..., None] * w
+        + cyl.radius * (np.cos(phi)[..., None] * e1 + np.sin(phi)[..., None] * e2)
+    )
+    surf = ax.plot_surface(
+        P[..., 0], P[..., 1], P[..., 2], color="#8c8c8c", alpha=0.35, linewidth=0, zorder=0.5
+    )
+    surf.set_gid("obstacle")
+    return P.reshape(-1, 3)
+
+
+def _draw_scene(
+    ax: Axes3D,
+    element: Element,
+    scene: _Scene,
+    forces: NDArray[np.float64] | None,
+    *,
+    faded: bool = False,
+    show_angles: NDArray[np.float64] | None = None,
+    show_tip_frame: bool = False,
+) -> None:
+    from matplotlib.colors import to_rgba
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
+
+    alpha = 0.12 if faded else 0.85
+    # Plates get outlines; walls and hinge fans none, so a hinge reads as one smooth surface.
+    edge = to_rgba("#969696" if faded else "#404040", 0.5 if faded else 0.9)
+    strip = Poly3DCollection(
+        scene.faces,
+        facecolors=[to_rgba("#d9d9d9" if faded else c, alpha) for c in scene.colors],
+        edgecolors=[edge if e else (0.0, 0.0, 0.0, 0.0) for e in scene.edged],
+        linewidths=0.3 if faded else 0.6,
+        zorder=0.9 if faded else 1.0,
+    )
+    strip.set_gid("strip-faded" if faded else "strip")
+    ax.add_collection3d(strip)
+    if faded:
+        return
+    for pieces, color, width, gid, zorder in (
+        (scene.lattice, LATTICE, 0.8, "lattice", 2.0),
+        (scene.melted, MELTED, 2.6, "lattice-melted", 2.1),
+    ):
+        if pieces:
+            lines = Line3DCollection(pieces, colors=color, linewidths=width, zorder=zorder)
+            lines.set_gid(gid)
+            ax.add_collection3d(lines)
+    for t, path in enumerate(scene.tendons):
+        color = TENDON_COLORS[t % len(TENDON_COLORS)]
+        pulled = forces is not None and forces[t] > 0
+        name = element.tendons[t].name or f"tendon {t + 1}"
+        (line,) = ax.plot(
+            path[:, 0],
+            path[:, 1],
+            path[:, 2],
+            color=color,
+            linewidth=2.6 if pulled else 1.0,
+            linestyle="-" if pulled or forces is None else "--",
+            alpha=1.0 if pulled or forces is None else 0.7,
+            zorder=3.0,
+            label=f"{name}: {forces[t]:.3g} N" if forces is not None else name,
+        )
+        line.set_gid(f"tendon-{t + 1}")
+        fx = scene.fixations[t]
+        ax.scatter(
+            fx[:, 0], fx[:, 1], fx[:, 2], color=color, s=10 if pulled else 5, depthshade=False, zorder=3.1
+        )
+        if pulled and forces is not None:
+            end = path[-1]
+            ax.text(
+                end[0],
+                end[1],
+                end[2] + 2.0,
+                f" {forces[t]:.3g} N",
+                color=color,
+                fontsize=9,
+                fontweight="bold",
+                zorder=4.0,
+                gid=f"force-label-{t + 1}",
+            )
+    if show_angles is not None:
+        for i, p in enumerate(scene.joints):
+            ax.text(
+                p[0],
+                p[1],
+                p[2],
+                f" θ{i + 1} {math.degrees(show_angles[i]):.1f}°",
+                fontsize=7,
+                color="#252525",
+                zorder=4.0,
+                gid=f"angle-label-{i + 1}",
+            )
+    if show_tip_frame:
+        T = scene.tip
+        size = 0.4 * float(np.mean(element.segment_lengths))
+        for k, c in enumerate(("#e41a1c", "#4daf4a", "#377eb8")):
+            ax.quiver(*T[:3, 3], *(size * T[:3, k]), color=c, linewidth=1.5, zorder=4.0)
+
+
+def _finish_axes(
+    ax: Axes3D, pts: NDArray[np.float64], view: tuple[float, float] | None, title: str | None
+) -> None:
+    ax.computed_zorder = False  # plates first, then lattice, tendons and labels over them
+    ax.set_proj_type("ortho")  # parallel projection: equal lengths look equal everywhere
+    _set_equal_limits(ax, pts)
+    elev, azim = DEFAULT_VIEW if view is None else view
+    ax.view_init(elev=elev, azim=azim)
+    ax.set_xlabel("x (mm)", fontsize=8, labelpad=-2)
+    ax.set_ylabel("y (mm)", fontsize=8, labelpad=-2)
+    ax.set_zlabel("z (mm)", fontsize=8, labelpad=-2)
+    ax.tick_params(labelsize=7, pad=0)
+    from matplotlib.ticker import MaxNLocator
+
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.set_major_locator(MaxNLocator(4))
+    if title is not None:
+        ax.set_title(title, fontsize=9)
+
+
+def _describe(element: Element, axes: NDArray[np.int64], forces: NDArray[np.float64] | None) -> str:
+    text = "axes (" + ", ".join(str(int(a)) for a in axes) + ")"
+    if forces is not None:
+        pulls = [
+            f"{element.tendons[t].name or f'tendon {t + 1}'} {forces[t]:.3g} N"
+            for t in range(element.n_tendons)
+            if forces[t] > 0
+        ]
+        text += ", " + (", ".join(pulls) if pulls else "no force")
+    return text
+
+
+def _render(
+    element: Element,
+    poses: Poses,
+    cut: NDArray[np.int64],
+    melted: NDArray[np.int64],
+    angles: NDArray[np.float64],
+    ax: Axes3D | None,
+    *,
+    forces: NDArray[np.float64] | None,
+    compare: Poses | None,
+    compare_cut: NDArray[np.int64] | None,
+    obstacles: Sequence[Cylinder],
+    show_angles: bool,
+    show_tip_frame: bool,
+    thickness: bool,
+    view: tuple[float, float] | None,
+    title: str | None,
+    extra_points: NDArray[np.float64] | None = None,
+) -> Axes3D:
+    ax = _new_3d_axes(ax)
+    scene = _scene(element, poses.bodies, poses.tip, cut, melted, thickness)
+    pts = [scene.points()]
+    for obstacle in obstacles:
+        if not isinstance(obstacle, Cylinder):
+            raise InputError(f"obstacles must hold Cylinder values, got {type(obstacle).__name__}")
+        pts.append(_draw_cylinder(ax, obstacle))
+    if compare is not None:
+        assert compare_cut is not None
+        ghost = _scene(element, compare.bodies, compare.tip, compare_cut, compare_cut, thickness)
+        _draw_scene(ax, element, ghost, None, faded=True)
+        pts.append(ghost.points())
+    _draw_scene(
+        ax, element, scene, forces, show_angles=angles if show_angles else None, show_tip_frame=show_tip_frame
+    )
+    if extra_points is not None:
+        pts.append(extra_points)
+    _finish_axes(ax, np.concatenate(pts), view, title)
+    return ax
+
+
+def plot_configuration(
+    element: Element,
+    axes: ArrayLike,
+    theta: ArrayLike,
+    ax: Axes3D | None = None,
+    *,
+    forces: ArrayLike | None = None,
+    frozen: FrozenShape | None = None,
+    melted: ArrayLike | None = None,
+    compare: tuple[ArrayLike, ArrayLike] | None = None,
+    obstacles: Sequence[Cylinder] = (),
+    show_angles: bool = True,
+    show_tip_frame: bool = False,
+    thickness: bool = True,
+    view: tuple[float, float] | None = None,
+    title: str | None = None,
+) -> Axes3D:
+    """Draw one configuration of the element in 3D with equal aspect.
+
+    The plates are the rigid bodies cut along the fold lines of ``axes``, placed by
+    :func:`selaxis.forward_kinematics` (``p_s = T_s_b @ [p_ref, 1]``); the red lattice lines are the
+    melted axes; tendons run as chords on the concave side of a bend and as arcs of radius |z| around
+    the fold on the convex side (see the module docstring).
+
+    Parameters
+    ----------
+    element : Element
+    axes : array_like of int, shape (N,)
+        Axis index per segment (0 solid; a solid segment is drawn cut at its transverse line, about
+        which it flexes).
+    theta : array_like, shape (N,)
+        Joint angles, rad; positive bends the distal part toward +z (upper face concave).
+    ax : mpl_toolkits.mplot3d.Axes3D, optional
+        Axes to draw on; a new figure if None.
+    forces : array_like, shape (m,), optional
+        Tendon tensions, N: a pulled tendon (f > 0) is drawn thick and labelled with its force,
+        slack ones dashed.
+    frozen : FrozenShape, optional
+        Frozen reference (successive melting); ``theta`` is measured from it.
+    melted : array_like of int, shape (N,), optional
+        Lattice lines to draw red (default: ``axes``; 0 marks none on that segment).
+    compare : (axes, theta), optional
+        A second configuration drawn faded (flat reference, same ``frozen``), for comparison.
+    obstacles : sequence of Cylinder
+        Drawn translucent, e.g. the pen of :func:`wrap_cylinder`.
+    show_angles : bool
+        Label each joint with its angle (degrees).
+    show_tip_frame : bool
+        Draw the tip frame's axes (x red, y green, z blue).
+    thickness : bool
+        Draw the faces at +-thickness/2 with side walls; otherwise only the mid-surface.
+    view : (elev, azim), optional
+        Viewing angles in degrees.
+    title : str, optional
+        Default: the axes and the pulled tendons.
+
+    Returns
+    -------
+    Axes3D
+    """
+    ax_sel, th = _check_single(element, axes, theta)
+    f = None if forces is None else as_forces(forces, element.n_tendons)
+    if f is not None and f.ndim != 1:
+        raise InputError(f"forces must have shape ({element.n_tendons},), got shape {f.shape}")
+    mel = ax_sel if melted is None else _single_axes(element, melted, "melted")
+    poses = forward_kinematics(element, ax_sel, th, frozen=frozen)
+    ghost = ghost_cut = None
+    if compare is not None:
+        try:
+            c_axes, c_theta = compare
+        except (TypeError, ValueError):
+            raise InputError("compare must be an (axes, theta) pair") from None
+        ghost_cut, c_th = _check_single(element, c_axes, c_theta)
+        ghost = forward_kinematics(element, ghost_cut, c_th, frozen=frozen)
+    return _render(
+        element,
+        poses,
+        ax_sel,
+        mel,
+        th,
+        ax,
+        forces=f,
+        compare=ghost,
+        compare_cut=ghost_cut,
+        obstacles=obstacles,
+        show_angles=show_angles,
+        show_tip_frame=show_tip_frame,
+        thickness=thickness,
+        view=view,
+        title=_describe(element, ax_sel, f) if title is None else title,
+    )
+
+
+def _cut_axes(state: MeltState, upto: int) -> NDArray[np.int64]:
+    """Fold line each joint is drawn cut along after steps 0..upto: the last axis melted there, or
+    the transverse line (index 0) of a joint never melted (a documented drawing choice: a joint
+    melted about two different lines in two steps is drawn cut along the later one)."""
+    cut = np.zeros(state.element.n_segments, dtype=np.int64)
+    for st in state.steps[: upto + 1]:
+        cut = np.where(st.axes != 0, st.axes, cut)
+    return cut
+
+
+def _step_index(state: MeltState, step: int) -> int:
+    if not isinstance(state, MeltState):
+        raise InputError(f"state must be a MeltState, got {type(state).__name__}")
+    if not state.steps:
+        raise InputError("state has no steps; call state.step(axes, forces) first")
+    if state.bend.ndim != 1:
+        raise InputError(f"state must be one sequence (batch shape ()), got bend of shape {state.bend.shape}")
+    k = len(state.steps)
+    if not -k <= step < k:
+        raise InputError(f"step must be in {-k} .. {k - 1} (the state has {k} steps), got {step}")
+    return step % k
+
+
+def plot_state(
+    state: MeltState,
+    step: int = -1,
+    ax: Axes3D | None = None,
+    *,
+    show_previous: bool = True,
+    frozen_only: bool = False,
+    obstacles: Sequence[Cylinder] = (),
+    show_angles: bool = True,
+    show_tip_frame: bool = False,
+    thickness: bool = True,
+    view: tuple[float, float] | None = None,
+    title: str | None = None,
+) -> Axes3D:
+    """Draw the shape after one step of successive melting (SPEC 6).
+
+    The lattice lines melted in that step are red and its pulled tendons are thick; the shape
+    before the step is drawn faded. Each joint is cut along the last line melted there so far (a
+    joint never melted along its transverse line); angle labels give the summed bend.
+
+    Parameters
+    ----------
+    state : MeltState
+        One sequence (batch shape ()), with at least one step.
+    step : int
+        Which step's result to draw (0-based, negative from the end).
+    ax : Axes3D, optional
+    show_previous : bool
+        Draw the shape before the step faded.
+    frozen_only : bool
+        Draw the frozen result of the step without its forces and melted lines (the shape kept once
+        the lattice has cooled and the tendons are released).
+    obstacles, show_angles, show_tip_frame, thickness, view, title
+        As in :func:`plot_configuration`.
+
+    Returns
+    -------
+    Axes3D
+    """
+    k = _step_index(state, step)
+    el = state.element
+    st = state.steps[k]
+    cut = _cut_axes(state, k)
+    # The flat strip before step 1 needs no ghost; later steps show the shape they started from.
+    prev = state.steps[k - 1].poses if show_previous and not frozen_only and k > 0 else None
+    melted = np.zeros_like(cut) if frozen_only else st.axes
+    forces = None if frozen_only else st.forces
+    if title is None:
+        title = "frozen shape" if frozen_only else f"step {k + 1}: " + _describe(el, st.axes, st.forces)
+    return _render(
+        el,
+        st.poses,
+        cut,
+        melted,
+        st.bend,
+        ax,
+        forces=forces,
+        compare=prev,
+        compare_cut=_cut_axes(state, k - 1) if k > 0 else cut,
+        obstacles=obstacles,
+        show_angles=show_angles,
+        show_tip_frame=show_tip_frame,
+        thickness=thickness,
+        view=view,
+        title=title,
+    )
+
+
+def plot_sequence(
+    state: MeltState,
+    axs: Sequence[Axes3D] | None = None,
+    *,
+    final: bool = True,
+    final_view: tuple[float, float] = (0.0, -90.0),
+    **kwargs: Any,
+) -> list[Axes3D]:
+    """Successive melting as a row of panels: one per step, then the frozen result side-on.
+
+    Parameters
+    ----------
+    state : MeltState
+        One sequence with at least one step.
+    axs : sequence of Axes3D, optional
+        One per step (plus one if ``final``); a new figure if None.
+    final : bool
+        Add a panel with the combined frozen shape, seen along -y by default (the x-z plane), where
+        a two-direction bend reads as an S.
+    final_view : (elev, azim)
+        Viewing angles of that panel, degrees.
+    **kwargs
+        Passed to :func:`plot_state`.
+
+    Returns
+    -------
+    list of Axes3D
+    """
+    import matplotlib.pyplot as plt
+
+    _step_index(state, -1)
+    n = len(state.steps) + (1 if final else 0)
+    if axs is None:
+        fig = plt.figure(figsize=(4.2 * n, 4.2))
+        axs = [fig.add_subplot(1, n, i + 1, projection="3d") for i in range(n)]
+    elif len(axs) != n:
+        raise InputError(
+            f"axs must hold {n} 3D Axes (one per step{' and the final shape' if final else ''}), "
+            f"got {len(axs)}"
+        )
+    out = [plot_state(state, k, axs[k], **kwargs) for k in range(len(state.steps))]
+    if final:
+        kw = {key: v for key, v in kwargs.items() if key not in ("view", "title", "show_previous")}
+        last = plot_state(
+            state, -1, axs[-1], frozen_only=True, view=final_view, title="combined frozen shape", **kw
+        )
+        if abs(final_view[0]) < 1.0 and abs(abs(final_view[1]) - 90.0) < 1.0:
+            # Seen along y, the y ticks collapse onto one point.
+            last.set_yticks([])
+            last.set_ylabel("")
+        out.append(last)
+    return out
+
+
+def plot_angle_force(
+    element: Element,
+    axes: ArrayLike,
+    ax: Axes | None = None,
+    *,
+    tendon: int = 0,
+    force_max: float = 20.0,
+    n_points: int = 81,
+    convex: str = "arc",
+) -> Axes:
+    """Joint angles against the force on one tendon, from 0 to ``force_max`` (forward statics).
+
+    A joint's limit (the chord minimum across a diagonal, the faces meeting across a transverse
+    fold, SPEC 3) is drawn as a dotted line in its colour, and the first force at which the joint
+    sits at its limit is marked with a dot.
+
+    Parameters
+    ----------
+    element : Element
+    axes : array_like of int, shape (N,)
+    ax : Axes, optional
+        2D axes; a new figure if None.
+    tendon : int
+        Index of the pulled tendon (0-based; the others are slack).
+    force_max : float
+        N.
+    n_points : int
+        Number of forces, evenly spaced.
+    convex : {"arc", "chord"}
+        Span model of the convex side.
+
+    Returns
+    -------
+    Axes
+    """
+    import matplotlib.pyplot as plt
+
+    ax_sel = _single_axes(element, axes)
+    if not 0 <= tendon < element.n_tendons:
+        raise InputError(f"tendon must be in 0 .. {element.n_tendons - 1}, got {tendon}")
+    if not (math.isfinite(force_max) and force_max > 0):
+        raise InputError(f"force_max must be a finite positive number (N), got {force_max!r}")
+    if n_points < 2:
+        raise InputError(f"n_points must be at least 2, got {n_points}")
+    if ax is None:
+        ax = plt.figure(figsize=(6.0, 4.0)).add_subplot()
+    f = np.linspace(0.0, force_max, int(n_points))
+    forces = np.zeros((len(f), element.n_tendons))
+    forces[:, tendon] = f
+    eq = forward_statics(element, ax_sel, forces, convex=convex)  # type: ignore[arg-type]
+    deg = np.degrees(eq.theta)
+    for i in range(element.n_segments):
+        color = f"C{i}"
+        (line,) = ax.plot(
+            f, deg[:, i], color=color, lw=1.8, label=f"θ{i + 1} ({element.axis_name(i, int(ax_sel[i]))})"
+        )
+        line.set_gid(f"angle-{i + 1}")
+        limit = np.degrees(eq.upper[0, i] if element.tendons[tendon].z > 0 else eq.lower[0, i])
+        ref = ax.axhline(limit, color=color, ls=":", lw=1.0)
+        ref.set_gid(f"limit-{i + 1}")
+        hit = np.flatnonzero(eq.at_limit[:, i])
+        if hit.size:
+            (mark,) = ax.plot(f[hit[0]], deg[hit[0], i], "o", color=color, ms=6)
+            mark.set_gid(f"saturation-{i + 1}")
+            right = f[hit[0]] > 0.6 * force_max
+            ax.annotate(
+                f"limit at {f[hit[0]]:.3g} N",
+                (f[hit[0]], deg[hit[0], i]),
+                textcoords="offset points",
+                xytext=(-6 if right else 6, -12 if deg[hit[0], i] > 0 else 8),
+                fontsize=7,
+                color=color,
+                ha="right" if right else "left",
+            )
+    name = element.tendons[tendon].name or f"tendon {tendon + 1}"
+    ax.set_xlabel(f"force on {name} tendon (N)")
+    ax.set_ylabel("joint angle (deg)")
+    ax.set_title(f"axes ({', '.join(str(int(a)) for a in ax_sel)}): angles against force", fontsize=10)
+    ax.set_xlim(0.0, force_max)
+    ax.grid(True, lw=0.3)
+    ax.legend(fontsize=8, loc="best")
+    return ax

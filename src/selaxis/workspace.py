@@ -1,0 +1,502 @@
+"""Workspace of the tip under simultaneous, selective and successive melting (SPEC 7).
+
+The paper claims selective melting "drastically improves the work space" over simultaneous
+melting. This module makes the claim measurable with one batched sweep per mode:
+
+- ``"simultaneous"``: every segment melted at once, any candidate per segment (no solid segment),
+  one tendon at a time, forces in (0, force_max];
+- ``"selective"``: any axis selection (0 solid included, 4^N for the default candidates), one
+  tendon at a time, forces in (0, force_max], plus the flat strip;
+- ``"successive"``: sequences of up to ``steps`` selective steps, each frozen before the next
+  (SPEC 6). Step 1 is the full selective sweep; every later step draws ``samples_per_step``
+  (frozen state, axes, tendon) triples at random (seeded) and sweeps each over the force levels.
+
+A *path* is one (reference, axes, tendon) triple swept over the force levels; its tip moves along a
+curve that starts at the reference's tip. The figure of merit counts the voxels of side
+``resolution`` (mm) that these curves pass through, each polyline densified to steps of at most
+``resolution / 2`` so that the count measures the region covered rather than how densely the force
+was sampled. Points whose equilibrium did not converge or is unstable are dropped and break the
+polyline. The same count is made for the tip's x-axis direction on a latitude-longitude grid.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._errors import InputError
+from .geometry import Element
+from .kinematics import FrozenShape
+from .statics import forward_statics
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.axes import Axes
+
+__all__ = ["WorkspaceResult", "workspace", "melt_options", "plot_workspace", "workspace_figure"]
+
+Mode = Literal["selective", "simultaneous", "successive"]
+MODES: tuple[Mode, ...] = ("simultaneous", "selective", "successive")
+
+#: Called as ``progress(done, total)`` with numbers of equilibria solved.
+Progress = Callable[[int, int], None]
+
+#: Equilibria per batched ``forward_statics`` call (about 50 MB of intermediate arrays).
+CHUNK = 40_000
+
+#: Most sub-steps one polyline segment is split into when densifying (caps memory on long jumps).
+_MAX_SUBDIVISIONS = 256
+
+_COLOURS = {"simultaneous": "tab:orange", "selective": "tab:blue", "successive": "tab:green"}
+
+
+# ------------------------------------------------------------------------------- the options
+def melt_options(
+    element: Element, *, simultaneous: bool = False
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Every (axis selection, tendon) pair of one melt step, one tendon pulled at a time.
+
+    Parameters
+    ----------
+    element : Element
+    simultaneous : bool
+        Only selections with every segment melted (no 0).
+
+    Returns
+    -------
+    axes : ndarray of int, shape (Q, N)
+    tendon : ndarray of int, shape (Q,)
+        0-based index of the tendon pulled.
+    """
+    first = 1 if simultaneous else 0
+    sel = np.array(list(itertools.product(*(range(first, int(c) + 1) for c in element.n_candidates))))
+    sel = sel.reshape(-1, element.n_segments).astype(np.int64)
+    m = element.n_tendons
+    return np.repeat(sel, m, axis=0), np.tile(np.arange(m, dtype=np.int64), len(sel))
+
+
+def _take(frozen: FrozenShape, index: NDArray[np.intp]) -> FrozenShape:
+    return FrozenShape(frozen.rotations[index], frozen.bend[index])
+
+
+@dataclass(frozen=True)
+class _Paths:
+    """Equilibria of P paths at F force levels each (internal)."""
+
+    tip: NDArray[np.float64]  # (P, F, 4, 4)
+    theta: NDArray[np.float64]  # (P, F, N)
+    valid: NDArray[np.bool_]  # (P, F): converged and stable
+
+
+def solve_paths(
+    element: Element,
+    axes: NDArray[np.int64],
+    tendon: NDArray[np.int64],
+    force: NDArray[np.float64],
+    frozen: FrozenShape | None = None,
+    *,
+    progress: Progress | None = None,
+    done: int = 0,
+    total: int | None = None,
+) -> _Paths:
+    """Forward statics of P (axes, tendon) paths at force magnitudes ``force``, in chunks.
+
+    Parameters
+    ----------
+    axes : ndarray of int, shape (P, N)
+    tendon : ndarray of int, shape (P,)
+    force : ndarray, shape (P, F) or (F,)
+        Tension of the pulled tendon, N; the other tendons are slack.
+    frozen : FrozenShape, optional
+        Batch shape (P,) (or unbatched): the reference each path starts from.
+    """
+    n, m = element.n_segments, element.n_tendons
+    P = len(axes)
+    force = np.broadcast_to(np.asarray(force, dtype=np.float64), (P, np.shape(force)[-1]))
+    F = force.shape[1]
+    tip = np.empty((P, F, 4, 4))
+    theta = np.empty((P, F, n))
+    valid = np.empty((P, F), dtype=bool)
+    batched = frozen is not None and frozen.batch_shape != ()
+    step = max(1, CHUNK // max(F, 1))
+    total = P * F if total is None else total
+    for start in range(0, P, step):
+        s = slice(start, min(P, start + step))
+        f = np.zeros((s.stop - s.start, F, m))
+        np.put_along_axis(f, tendon[s, None, None], force[s, :, None], axis=-1)
+        fz = frozen
+        if batched:
+            assert frozen is not None
+            fz = FrozenShape(frozen.rotations[s, None], frozen.bend[s, None])
+        eq = forward_statics(element, axes[s, None, :], f, frozen=fz, strict=False)
+        tip[s], theta[s], valid[s] = eq.tip, eq.theta, eq.converged & eq.stable
+        if progress is not None:
+            done += (s.stop - s.start) * F
+            progress(done, total)
+    return _Paths(tip, theta, valid)
+
+
+# ------------------------------------------------------------------------ the figure of merit
+def _densify(
+    start: NDArray[np.float64], points: NDArray[np.float64], valid: NDArray[np.bool_], spacing: float
+):
+    """Points along the polylines ``start -> points[:, 0] -> points[:, 1] ...``, at most ``spacing`` apart.
+
+    start (P, d), points (P, F, d), valid (P, F); a segment with an invalid end is skipped.
+    Returns (M, d).
+    """
+    chain = np.concatenate([start[:, None], points], axis=1)
+    ok = np.concatenate([np.ones((len(start), 1), bool), valid], axis=1)
+    a, b = chain[:, :-1].reshape(-1, chain.shape[-1]), chain[:, 1:].reshape(-1, chain.shape[-1])
+    keep = (ok[:, :-1] & ok[:, 1:]).reshape(-1)
+    a, b = a[keep], b[keep]
+    length = np.linalg.norm(b[:, :3] - a[:, :3], axis=-1)
+    k = np.clip(np.ceil(length / spacing).astype(np.int64), 1, _MAX_SUBDIVISIONS)
+    seg = np.repeat(np.arange(len(a)), k)
+    # fraction along each segment: 0, 1/k, ..., (k-1)/k; the far end is the next segment's start
+    frac = (np.arange(len(seg)) - np.repeat(np.cumsum(k) - k, k)) / k[seg]
+    dense = a[seg] + frac[:, None] * (b[seg] - a[seg])
+    return np.concatenate([dense, chain.reshape(-1, chain.shape[-1])[ok.reshape(-1)]])
+
+
+def _count_cells(
+    position: NDArray[np.float64], direction: NDArray[np.float64], resolution: float, angle: float
+):
+    voxels = np.unique(np.floor(position / resolution).astype(np.int64), axis=0)
+    d = direction / np.linalg.norm(direction, axis=-1, keepdims=True)
+    az = np.floor((np.arctan2(d[:, 1], d[:, 0]) + np.pi) / angle)
+    el = np.floor((np.arcsin(np.clip(d[:, 2], -1.0, 1.0)) + np.pi / 2) / angle)
+    return len(voxels), len(np.unique(np.stack([az, el], axis=-1), axis=0))
+
+
+# ---------------------------------------------------------------------------- the result
+@dataclass(frozen=True)
+class WorkspaceResult:
+    """Tip poses reached in one melting mode and the figure of merit.
+
+    Attributes
+    ----------
+    mode : str
+        ``"simultaneous"``, ``"selective"`` or ``"successive"``.
+    tip : ndarray, shape (M, 4, 4)
+        Tip poses ``T_s_tip`` of the M configurations (converged, stable), mm.
+    n_steps : ndarray of int, shape (M,)
+        Melt steps behind each configuration (0 for the flat strip).
+    figure_of_merit : int
+        Voxels of side ``resolution`` (mm) crossed by the tip paths.
+    orientation_cells : int
+        Cells of ``angle_resolution`` (rad) in azimuth and elevation crossed by the tip x-axis.
+    resolution : float
+        Voxel side, mm.
+    angle_resolution : float
+        Direction cell size, rad.
+    force_max : float
+        Largest tension swept, N.
+    n_forces : int
+        Force levels per path in (0, force_max].
+    steps : int
+        Most melt steps per configuration (1 unless successive).
+    samples_per_step : int
+        Paths drawn per step after the first (successive only; 0 otherwise).
+    n_paths : int
+        (reference, axes, tendon) paths swept.
+    n_dropped : int
+        Equilibria dropped as unconverged or unstable.
+    """
+
+    mode: str
+    tip: NDArray[np.float64]
+    n_steps: NDArray[np.int64]
+    figure_of_merit: int
+    orientation_cells: int
+    resolution: float
+    angle_resolution: float
+    force_max: float
+    n_forces: int
+    steps: int
+    samples_per_step: int
+    n_paths: int
+    n_dropped: int
+
+    @property
+    def tip_position(self) -> NDArray[np.float64]:
+        """Tip positions, mm, shape (M, 3)."""
+        return self.tip[:, :3, 3]
+
+    @property
+    def tip_rotation(self) -> NDArray[np.float64]:
+        """Tip orientations, shape (M, 3, 3)."""
+        return self.tip[:, :3, :3]
+
+    @property
+    def n_configurations(self) -> int:
+        """Number of configurations M (tip poses) in the cloud."""
+        return len(self.tip)
+
+    @property
+    def metric(self) -> str:
+        """What :attr:`figure_of_merit` measures, with its resolution."""
+        return (
+            f"occupied {self.resolution:g} mm voxels of the tip paths (force 0 to {self.force_max:g} N, "
+            f"polylines densified to {self.resolution / 2:g} mm)"
+        )
+
+    @property
+    def volume_mm3(self) -> float:
+        """Volume of the occupied voxels, mm^3."""
+        return self.figure_of_merit * self.resolution**3
+
+    def summary(self) -> dict:
+        """Plain-number summary (what the CLI prints with ``--json``)."""
+        return {
+            "mode": self.mode,
+            "metric": self.metric,
+            "resolution_mm": self.resolution,
+            "figure_of_merit": self.figure_of_merit,
+            "volume_mm3": self.volume_mm3,
+            "orientation": {
+                "metric": f"occupied {np.degrees(self.angle_resolution):g} deg azimuth-elevation cells "
+                "of the tip x-axis",
+                "cells": self.orientation_cells,
+            },
+            "n_configurations": self.n_configurations,
+            "n_paths": self.n_paths,
+            "n_dropped": self.n_dropped,
+            "force_max": self.force_max,
+            "n_forces": self.n_forces,
+            "steps": self.steps,
+            "samples_per_step": self.samples_per_step,
+            "bounds_mm": {"min": self.tip_position.min(0), "max": self.tip_position.max(0)},
+        }
+
+
+def _check_positive(name: str, value, unit: str, integer: bool = False):
+    ok = isinstance(value, (int, np.integer)) and not isinstance(value, bool) if integer else True
+    try:
+        ok = ok and np.isfinite(value) and value > 0
+    except TypeError:
+        ok = False
+    if not ok:
+        kind = "a whole number >= 1" if integer else "a positive number"
+        raise InputError(f"{name} must be {kind}{' (' + unit + ')' if unit else ''}, got {value!r}")
+    return int(value) if integer else float(value)
+
+
+def workspace(
+    element: Element,
+    mode: Mode = "selective",
+    *,
+    force_max: float = 20.0,
+    n_forces: int = 20,
+    steps: int = 2,
+    samples_per_step: int = 4000,
+    resolution: float = 2.0,
+    angle_resolution: float = np.radians(10.0),
+    seed: int = 0,
+    progress: Progress | None = None,
+) -> WorkspaceResult:
+    """Sweep the tip poses reachable in one melting mode and measure the covered region.
+
+    Parameters
+    ----------
+    element : Element
+    mode : {"selective", "simultaneous", "successive"}
+    force_max : float
+        Largest tendon tension, N; levels ``force_max * k / n_forces``, k = 1 .. n_forces.
+    n_forces : int
+        Force levels per path.
+    steps : int
+        Most melt steps per sequence (successive only).
+    samples_per_step : int
+        Random (frozen state, axes, tendon) paths per step after the first (successive only).
+    resolution : float
+        Voxel side of the figure of merit, mm.
+    angle_resolution : float
+        Cell size of the orientation count, rad.
+    seed : int
+        Seed of the sampling of successive steps.
+    progress : callable, optional
+        ``progress(done, total)``, numbers of equilibria, after each batched chunk.
+
+    Returns
+    -------
+    WorkspaceResult
+
+    Notes
+    -----
+    Every configuration is one batched :func:`~selaxis.forward_statics` call (in chunks of
+    ``CHUNK``): ``Q * n_forces`` equilibria for the Q (axes, tendon) options of one step, plus
+    ``samples_per_step * n_forces`` per later successive step.
+    """
+    if mode not in MODES:
+        raise InputError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+    if not isinstance(element, Element):
+        raise InputError(f"element must be an Element, got {type(element).__name__}")
+    force_max = _check_positive("force_max", force_max, "N")
+    n_forces = _check_positive("n_forces", n_forces, "", integer=True)
+    resolution = _check_positive("resolution", resolution, "mm")
+    angle_resolution = _check_positive("angle_resolution", angle_resolution, "rad")
+    n_later = 0
+    if mode == "successive":
+        n_later = _check_positive("steps", steps, "", integer=True) - 1
+        samples_per_step = _check_positive("samples_per_step", samples_per_step, "", integer=True)
+    axes, tendon = melt_options(element, simultaneous=mode == "simultaneous")
+    levels = force_max * np.arange(1, n_forces + 1) / n_forces
+    total = (len(axes) + n_later * samples_per_step) * n_forces
+    rng = np.random.default_rng(seed)
+
+    flat = FrozenShape.flat(element)
+    flat_tip = forward_statics(
+        element, np.zeros(element.n_segments, np.int64), np.zeros(element.n_tendons)
+    ).tip
+    starts = [np.broadcast_to(flat_tip, (len(axes), 4, 4))]
+    runs = [solve_paths(element, axes, tendon, levels, progress=progress, total=total)]
+    run_axes = [axes]
+    state = FrozenShape(
+        np.broadcast_to(flat.rotations, (len(axes),) + flat.rotations.shape),
+        np.zeros((len(axes), element.n_segments)),
+    )
+    for k in range(n_later):
+        prev = runs[-1]
+        # the frozen states of the previous step, one per valid equilibrium
+        where = np.argwhere(prev.valid)
+        fz = _take(state, where[:, 0]).frozen_with(
+            element, run_axes[-1][where[:, 0]], prev.theta[where[:, 0], where[:, 1]]
+        )
+        pick = rng.integers(len(where), size=samples_per_step)
+        opt = rng.integers(len(axes), size=samples_per_step)
+        state = _take(fz, pick)
+        starts.append(prev.tip[where[pick, 0], where[pick, 1]])
+        run_axes.append(axes[opt])
+        done = (len(axes) + k * samples_per_step) * n_forces
+        runs.append(
+            solve_paths(
+                element, axes[opt], tendon[opt], levels, state, progress=progress, done=done, total=total
+            )
+        )
+
+    tips = [flat_tip[None]] + [r.tip[r.valid] for r in runs]
+    n_steps = [np.zeros(1, np.int64)] + [np.full(int(r.valid.sum()), i + 1) for i, r in enumerate(runs)]
+    # positions and x-axis directions side by side, densified together along the paths
+    pose6 = [
+        np.concatenate([T[..., :3, 3], T[..., :3, 0]], axis=-1) for T in (*starts, *(r.tip for r in runs))
+    ]
+    dense = np.concatenate(
+        [
+            _densify(s, r, run.valid, resolution / 2)
+            for s, r, run in zip(pose6[: len(runs)], pose6[len(runs) :], runs, strict=True)
+        ]
+    )
+    fom, cells = _count_cells(dense[:, :3], dense[:, 3:], resolution, angle_resolution)
+    return WorkspaceResult(
+        mode=mode,
+        tip=np.concatenate(tips),
+        n_steps=np.concatenate(n_steps),
+        figure_of_merit=fom,
+        orientation_cells=cells,
+        resolution=resolution,
+        angle_resolution=angle_resolution,
+        force_max=force_max,
+        n_forces=n_forces,
+        steps=n_later + 1,
+        samples_per_step=samples_per_step if n_later else 0,
+        n_paths=sum(len(r.valid) for r in runs),
+        n_dropped=int(sum((~r.valid).sum() for r in runs)),
+    )
+
+
+# ------------------------------------------------------------------------------- pictures
+_PROJECTIONS = {"xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}
+
+
+def plot_workspace(
+    results: WorkspaceResult | Sequence[WorkspaceResult],
+    *,
+    projection: str = "3d",
+    ax: Axes | None = None,
+    max_points: int = 20_000,
+    seed: int = 0,
+) -> Axes:
+    """Tip point clouds, one colour per mode, in 3D or projected on a coordinate plane.
+
+    Parameters
+    ----------
+    results : WorkspaceResult or sequence of them
+        Drawn in the order given (later ones on top).
+    projection : {"3d", "xy", "xz", "yz"}
+    ax : matplotlib Axes, optional
+        Must be a 3D axes for ``"3d"``; a new figure is made if omitted.
+    max_points : int
+        Random subsample per mode (seeded) to keep files small.
+    """
+    if projection != "3d" and projection not in _PROJECTIONS:
+        raise InputError(f"projection must be '3d', 'xy', 'xz' or 'yz', got {projection!r}")
+    if isinstance(results, WorkspaceResult):
+        results = [results]
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        fig = plt.figure(figsize=(5, 4))
+        ax = (
+            fig.add_subplot(projection="3d", computed_zorder=False)
+            if projection == "3d"
+            else fig.add_subplot()
+        )
+    rng = np.random.default_rng(seed)
+    # the largest cloud first, so that the smaller ones stay visible on top of it
+    for res in sorted(results, key=lambda r: -r.n_configurations):
+        p = res.tip_position
+        if len(p) > max_points:
+            p = p[rng.choice(len(p), max_points, replace=False)]
+        label = f"{res.mode} ({res.figure_of_merit} voxels)"
+        colour = _COLOURS.get(res.mode)
+        if projection == "3d":
+            ax3: Any = ax  # an Axes3D
+            ax3.scatter(
+                p[:, 0], p[:, 1], p[:, 2], s=1, alpha=0.4, color=colour, label=label, depthshade=False
+            )
+            ax3.set_zlabel("z (mm)")
+        else:
+            i, j = _PROJECTIONS[projection]
+            ax.scatter(p[:, i], p[:, j], s=1, alpha=0.4, color=colour, label=label, rasterized=True)
+            ax.set_aspect("equal", adjustable="datalim")
+    names = "xyz"
+    i, j = _PROJECTIONS.get(projection, (0, 1))
+    ax.set_xlabel(f"{names[i]} (mm)")
+    ax.set_ylabel(f"{names[j]} (mm)")
+    return ax
+
+
+def workspace_figure(results: WorkspaceResult | Sequence[WorkspaceResult], *, max_points: int = 5_000):
+    """A figure of four panels: the 3D cloud and its xy, xz and yz projections, coloured by mode."""
+    import matplotlib.pyplot as plt
+
+    if isinstance(results, WorkspaceResult):
+        results = [results]
+    fig = plt.figure(figsize=(9, 7.5))
+    ax3 = fig.add_subplot(2, 2, 1, projection="3d", computed_zorder=False)
+    plot_workspace(results, ax=ax3, max_points=max_points)
+    for k, name in enumerate(_PROJECTIONS, start=2):
+        plot_workspace(results, projection=name, ax=fig.add_subplot(2, 2, k), max_points=max_points)
+    from matplotlib.lines import Line2D
+
+    handles = [
+        Line2D(
+            [],
+            [],
+            ls="",
+            marker="o",
+            color=_COLOURS.get(r.mode),
+            label=f"{r.mode} ({r.figure_of_merit} voxels)",
+        )
+        for r in results
+    ]
+    res0 = results[0]
+    fig.legend(handles=handles, loc="lower center", ncol=len(results), frameon=False)
+    fig.suptitle(f"Tip workspace, forces up to {res0.force_max:g} N, {res0.resolution:g} mm voxels")
+    fig.tight_layout(rect=(0, 0.05, 1, 0.97))
+    return fig

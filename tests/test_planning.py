@@ -1,0 +1,133 @@
+"""Planning (SPEC 9): targets from known plans are reached, out-of-reach targets are reported."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from selaxis import Element, InputError, UnreachableError
+from selaxis.planning import Plan, plan
+from selaxis.sequences import MeltState
+
+TOL_MM = 0.5
+
+
+@pytest.fixture(scope="module")
+def el() -> Element:
+    return Element.default()
+
+
+def _random_sequence(el: Element, rng: np.random.Generator, k: int):
+    seq = []
+    for _ in range(k):
+        forces = np.zeros(el.n_tendons)
+        forces[rng.integers(el.n_tendons)] = rng.uniform(1.0, 20.0)
+        seq.append((rng.integers(0, 4, el.n_segments), forces))
+    return seq
+
+
+def _replay(el: Element, p: Plan) -> MeltState:
+    state = MeltState(el)
+    for s in p.steps:
+        state = state.step(s.axes, s.forces)
+    return state
+
+
+def _check_executable(el: Element, p: Plan) -> None:
+    """Replaying the plan through MeltState gives the reported tip, and forces are in range."""
+    np.testing.assert_allclose(_replay(el, p).tip, p.tip, atol=1e-12)
+    np.testing.assert_allclose(p.replay(el).tip, p.tip, atol=1e-12)
+    for s in p.steps:
+        assert s.axes.shape == (el.n_segments,) and s.forces.shape == (el.n_tendons,)
+        assert np.all(s.forces >= 0) and np.all(s.forces <= 20.0) and np.count_nonzero(s.forces) <= 1
+    assert np.isclose(np.linalg.norm(p.tip_position - p.target), p.error_mm)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_targets_from_random_one_step_plans_are_reached(el, seed):
+    seq = _random_sequence(el, np.random.default_rng(seed), 1)
+    target = MeltState(el).step(*seq[0]).tip_position
+    p = plan(el, target, tol=TOL_MM)
+    assert p.reachable and p.error_mm <= TOL_MM and p.nearest is None
+    assert len(p.steps) == 1
+    # cheapest: never more force than the plan the target came from (to the refinement's accuracy)
+    assert p.total_force <= seq[0][1].sum() + 1e-6
+    _check_executable(el, p)
+
+
+@pytest.mark.parametrize("seed", [10, 11, 12])
+def test_targets_from_random_two_step_plans_are_reached(el, seed):
+    seq = _random_sequence(el, np.random.default_rng(seed), 2)
+    state = MeltState(el)
+    for axes, forces in seq:
+        state = state.step(axes, forces)
+    p = plan(el, state.tip_position, steps=2, tol=TOL_MM)
+    assert p.reachable and p.error_mm <= TOL_MM
+    assert 1 <= len(p.steps) <= 2
+    _check_executable(el, p)
+
+
+def test_out_of_reach_target_is_reported_with_the_nearest_point(el):
+    p = plan(el, (200.0, 0.0, 0.0), steps=2)
+    assert not p.reachable
+    assert p.nearest is not None
+    # the strip is 60 mm long: nothing is nearer than its straight tip
+    np.testing.assert_allclose(p.nearest, [el.length, 0.0, 0.0], atol=1e-9)
+    assert p.error_mm == pytest.approx(140.0)
+    _check_executable(el, p)
+    with pytest.raises(UnreachableError, match="out of reach"):
+        plan(el, (200.0, 0.0, 0.0), strict=True)
+
+
+def test_inside_the_hull_but_not_on_a_path_is_unreachable_in_one_step(el):
+    # a point off the one-step paths: the nearest found is still reported
+    p = plan(el, (30.0, 30.0, 30.0), tol=0.1)
+    assert not p.reachable and p.error_mm > 0.1
+    assert p.nearest is not None
+    np.testing.assert_allclose(p.nearest, p.tip_position)
+
+
+def test_flat_target_needs_no_force(el):
+    p = plan(el, (el.length, 0.0, 0.0))
+    assert p.reachable and p.total_force == 0.0 and len(p.steps) == 1
+    np.testing.assert_array_equal(p.steps[0].axes, 0)
+
+
+def test_orientation_and_shape_targets(el):
+    state = MeltState(el).step((1, 0, 3), (4.0, 0.0))
+    p = plan(el, state.tip_position, target_rotation=state.tip[:3, :3])
+    assert p.reachable and p.orientation_error_rad is not None and p.orientation_error_rad < np.radians(2.0)
+    bodies = state.poses.bodies[1:]
+    shape = bodies[:, :3, 0] * el.boundaries[1:, None] + bodies[:, :3, 3]
+    q = plan(el, target_shape=shape)
+    assert q.reachable and q.shape_error_mm is not None and q.shape_error_mm < TOL_MM
+    np.testing.assert_array_equal(q.steps[0].axes, (1, 0, 3))
+    _check_executable(el, q)
+
+
+def test_plan_is_frozen(el):
+    p = plan(el, (el.length, 0.0, 0.0))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        p.reachable = False  # type: ignore[misc]
+
+
+@pytest.mark.parametrize(
+    ("kw", "word"),
+    [
+        ({"target": (1.0, 2.0)}, "target"),
+        ({"target": (1.0, 2.0, 3.0, 4.0)}, "target"),
+        ({"target": (1.0, float("nan"), 3.0)}, "target"),
+        ({"target": None}, "target"),
+        ({"target": (1.0, 2.0, 3.0), "steps": 0}, "steps"),
+        ({"target": (1.0, 2.0, 3.0), "steps": 1.5}, "steps"),
+        ({"target": (1.0, 2.0, 3.0), "tol": 0.0}, "tol"),
+        ({"target": (1.0, 2.0, 3.0), "force_max": -1.0}, "force_max"),
+        ({"target": (1.0, 2.0, 3.0), "target_rotation": np.ones((3, 3))}, "target_rotation"),
+        ({"target_shape": np.zeros((2, 3))}, "target_shape"),
+    ],
+)
+def test_malformed_input_names_the_argument(el, kw, word):
+    with pytest.raises(InputError, match=word):
+        plan(el, **kw)

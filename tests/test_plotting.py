@@ -1,0 +1,279 @@
+"""Figures under the Agg backend, checked on the drawn geometry (not only that something is drawn)."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from matplotlib.animation import PillowWriter  # noqa: E402
+from mpl_toolkits.mplot3d import proj3d  # noqa: E402
+from PIL import Image  # noqa: E402
+
+import selaxis  # noqa: E402
+from selaxis.animation import _sequence_frames, animate_force_ramp, animate_sequence  # noqa: E402
+from selaxis.outlines import body_outlines, body_polygons, fold_line_segment, place_outlines  # noqa: E402
+from selaxis.plotting import (  # noqa: E402
+    Cylinder,
+    plot_angle_force,
+    plot_configuration,
+    plot_sequence,
+    plot_state,
+    wrap_cylinder,
+)
+from selaxis.sequences import MeltState  # noqa: E402
+
+ATOL = 1e-9
+EL = selaxis.Element.default()
+H = 0.5 * EL.thickness
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    plt.close("all")
+
+
+def _by_gid(ax, gid):
+    found = [a for a in list(ax.collections) + list(ax.lines) + list(ax.texts) if a.get_gid() == gid]
+    return found
+
+
+def _project(ax, pts):
+    x, y, _ = proj3d.proj_transform(*np.asarray(pts, float).T, ax.get_proj())
+    return np.column_stack([x, y])
+
+
+def _drawn_polygons(ax, gid="strip"):
+    ax.figure.canvas.draw()
+    (coll,) = _by_gid(ax, gid)
+    return [p.vertices for p in coll.get_paths()]
+
+
+def _matches(expected_2d, drawn):
+    """Whether some drawn polygon has exactly the expected (projected) vertices."""
+    for d in drawn:
+        d = d[: len(expected_2d)]
+        if d.shape == expected_2d.shape and all(
+            np.min(np.linalg.norm(d - p, axis=1)) < 1e-9 for p in expected_2d
+        ):
+            return True
+    return False
+
+
+def _equilibrium(axes, forces):
+    return selaxis.forward_statics(EL, axes, forces).theta
+
+
+@pytest.mark.parametrize(
+    "axes, forces", [((1, 0, 3), (4.0, 0.0)), ((2, 2, 2), (0.0, 6.0)), ((0, 3, 1), (5.0, 0.0))]
+)
+def test_plates_are_the_kinematics_body_outlines_on_both_faces(axes, forces):
+    theta = _equilibrium(axes, forces)
+    ax = plot_configuration(EL, axes, theta, forces=forces)
+    drawn = _drawn_polygons(ax)
+    for z in (H, -H):
+        for poly in body_polygons(EL, axes, theta, z=z):
+            assert _matches(_project(ax, poly), drawn)
+
+
+def test_diagonal_fold_turns_a_triangle_out_of_the_plane():
+    theta = _equilibrium((1, 0, 3), (4.0, 0.0))
+    polys = body_polygons(EL, (1, 0, 3), theta)
+    # Body 0 is the triangle above the diagonal and stays in the base plane; the rest of segment 1
+    # turns about the diagonal, so its far corner (20, -10) rises while the diagonal itself stays put.
+    assert len(polys[0]) == 3
+    np.testing.assert_allclose(polys[0][:, 2], 0.0, atol=ATOL)
+    corner = polys[1][np.argmin(np.linalg.norm(polys[1][:, :2] - [30.0, -10.0], axis=1))]
+    assert corner[2] > 5.0
+    on_fold = [
+        p for p in polys[1] if np.min(np.linalg.norm(fold_line_segment(EL, 0, 1) - p[:2], axis=1)) < ATOL
+    ]
+    assert len(on_fold) == 2 and all(abs(p[2]) < ATOL for p in on_fold)
+
+
+@pytest.mark.parametrize("axes", [(1, 0, 3), (0, 0, 0), (3, 2, 1), (2, 0, 0)])
+def test_red_lines_are_exactly_the_melted_fold_lines(axes):
+    theta = np.radians([30.0, -20.0, 40.0])
+    ax = plot_configuration(EL, axes, theta)
+    ax.figure.canvas.draw()
+    red = _by_gid(ax, "lattice-melted")
+    poses = selaxis.forward_kinematics(EL, axes, theta)
+    expected = []
+    for i, a in enumerate(axes):
+        if a:
+            seg = np.column_stack([fold_line_segment(EL, i, a), [0.0, 0.0]])
+            expected.append(_project(ax, seg @ poses.bodies[i, :3, :3].T + poses.bodies[i, :3, 3]))
+    if not expected:
+        assert red == []
+        return
+    segs = red[0].get_segments()
+    assert len(segs) == len(expected)
+    for e in expected:
+        assert any(np.allclose(s, e, atol=1e-9) or np.allclose(s[::-1], e, atol=1e-9) for s in segs)
+    # Every other candidate line is drawn grey: a melted segment keeps its two unmelted lines, a
+    # solid one its three, and an unmelted line crossing the fold is in two pieces.
+    grey = _by_gid(ax, "lattice")[0].get_segments()
+    n_lines = sum(3 - (a != 0) for a in axes)
+    assert len(grey) >= n_lines
+
+
+def test_tendons_chord_on_the_concave_side_and_arc_on_the_convex_side():
+    axes, theta = (3, 3, 3), np.radians([60.0, 60.0, 60.0])
+    ax = plot_configuration(EL, axes, theta, forces=(3.0, 0.0))
+    poses = selaxis.forward_kinematics(EL, axes, theta)
+    upper = np.column_stack(_by_gid(ax, "tendon-1")[0].get_data_3d())
+    lower = np.column_stack(_by_gid(ax, "tendon-2")[0].get_data_3d())
+    expected_fix = [
+        np.array(
+            [poses.bodies[k, :3, :3] @ EL.fixation_points[t, k] + poses.bodies[k, :3, 3] for k in range(4)]
+        )
+        for t in range(2)
+    ]
+    # Concave (upper) side: straight chords through the four fixation points only.
+    np.testing.assert_allclose(upper, expected_fix[0], atol=ATOL)
+    # Convex (lower) side: passes every fixation point and wraps each fold at radius |z|.
+    for p in expected_fix[1]:
+        assert np.min(np.linalg.norm(lower - p, axis=1)) < ATOL
+    assert len(lower) > 4
+    for i in range(3):
+        q = poses.bodies[i, :3, :3] @ EL.joint_points[i] + poses.bodies[i, :3, 3]
+        u = poses.bodies[i, :3, :3] @ EL.axis_table[i, 3]
+        rel = lower - q
+        dist = np.linalg.norm(rel - (rel @ u)[:, None] * u, axis=1)
+        # Distance to fold i's line: the arc around it has radius |z| = 2.5 mm.
+        assert np.sum(np.abs(dist - 2.5) < 1e-9) >= 8
+    # The pulled tendon is emphasised and labelled with its force.
+    lw = {t: _by_gid(ax, f"tendon-{t}")[0].get_linewidth() for t in (1, 2)}
+    assert lw[1] > 2 * lw[2]
+    assert _by_gid(ax, "force-label-1")[0].get_text().strip() == "3 N"
+    assert _by_gid(ax, "force-label-2") == []
+
+
+def test_angle_labels_tip_frame_and_faded_comparison():
+    theta = _equilibrium((1, 0, 3), (4.0, 0.0))
+    ax = plot_configuration(
+        EL, (1, 0, 3), theta, forces=(4, 0), show_tip_frame=True, compare=((0, 0, 0), np.zeros(3))
+    )
+    labels = [_by_gid(ax, f"angle-label-{i}")[0].get_text() for i in (1, 2, 3)]
+    assert [float(s.split()[1].rstrip("°")) for s in labels] == pytest.approx(np.degrees(theta), abs=0.05)
+    ghost = _drawn_polygons(ax, "strip-faded")
+    for poly in body_polygons(EL, (0, 0, 0), np.zeros(3), z=H):
+        assert _matches(_project(ax, poly), ghost)
+    ax2 = plot_configuration(EL, (1, 0, 3), theta, show_angles=False)
+    assert _by_gid(ax2, "angle-label-1") == []
+
+
+def test_pen_fits_inside_the_parallel_diagonal_wrap():
+    axes, forces = (1, 1, 1), (14.0, 0.0)
+    theta = _equilibrium(axes, forces)
+    pen = wrap_cylinder(EL, axes, theta)
+    # Parallel diagonals: the pen lies along the fold lines.
+    assert abs(pen.direction @ [np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0]) == pytest.approx(1.0)
+    for z in (H, -H):
+        for poly in body_polygons(EL, axes, theta, z=z):
+            rel = poly - pen.point
+            d = np.linalg.norm(rel - (rel @ pen.direction)[:, None] * pen.direction, axis=1)
+            assert np.all(d >= pen.radius)
+    assert 2.0 < pen.radius < 10.0
+    ax = plot_configuration(EL, axes, theta, forces=forces, obstacles=[pen])
+    assert len(_by_gid(ax, "obstacle")) == 1
+    with pytest.raises(selaxis.InputError, match="obstacles"):
+        plot_configuration(EL, axes, theta, obstacles=["pen"])
+    with pytest.raises(selaxis.InputError, match="bent"):
+        wrap_cylinder(EL, axes, np.zeros(3))
+    with pytest.raises(selaxis.InputError, match="radius"):
+        Cylinder(np.zeros(3), np.ones(3), -1.0)
+
+
+def test_state_panels_mark_each_step_and_end_in_the_s_shape():
+    state = MeltState(EL).step((3, 0, 0), (4.0, 0.0)).step((0, 0, 3), (0.0, 4.0))
+    axs = plot_sequence(state)
+    assert len(axs) == 3
+    for k, ax in enumerate(axs[:2]):
+        st = state.steps[k]
+        drawn = _drawn_polygons(ax)
+        cut = np.array([3, 0, 0]) if k == 0 else np.array([3, 0, 3])
+        for poly in place_outlines(body_outlines(EL, cut), st.poses.bodies, H):
+            assert _matches(_project(ax, poly), drawn)
+        red = _by_gid(ax, "lattice-melted")[0].get_segments()
+        assert len(red) == 1
+    # The S: the first joint bent up, the last down, and no melted (red) line on the frozen panel.
+    assert state.bend[0] > 0 > state.bend[2]
+    assert _by_gid(axs[2], "lattice-melted") == []
+    assert _by_gid(axs[1], "strip-faded")  # the shape before step 2, faded
+    single = plot_state(state, 0)
+    assert single.get_title().startswith("step 1")
+    with pytest.raises(selaxis.InputError, match="step"):
+        plot_state(state, 2)
+    with pytest.raises(selaxis.InputError, match="no steps"):
+        plot_state(MeltState(EL))
+
+
+def test_angle_force_curves_are_the_forward_statics_and_mark_the_limits():
+    ax = plot_angle_force(EL, (1, 0, 3), tendon=0, force_max=30.0, n_points=31)
+    f = np.linspace(0.0, 30.0, 31)
+    eq = selaxis.forward_statics(EL, (1, 0, 3), np.column_stack([f, np.zeros_like(f)]))
+    for i in range(3):
+        (line,) = _by_gid(ax, f"angle-{i + 1}")
+        np.testing.assert_allclose(line.get_xdata(), f)
+        np.testing.assert_allclose(line.get_ydata(), np.degrees(eq.theta[:, i]), atol=1e-9)
+        (limit,) = _by_gid(ax, f"limit-{i + 1}")
+        assert limit.get_ydata()[0] == pytest.approx(np.degrees(eq.upper[0, i]))
+    # The transverse joint saturates (its faces meet) and is marked where it first does.
+    (mark,) = _by_gid(ax, "saturation-3")
+    first = int(np.flatnonzero(eq.at_limit[:, 2])[0])
+    assert mark.get_xdata()[0] == pytest.approx(f[first])
+    assert _by_gid(ax, "saturation-1") == []  # the diagonal stays below its limit up to 30 N
+    lower = plot_angle_force(EL, (1, 0, 3), tendon=1, force_max=10.0, n_points=5)
+    assert np.all(_by_gid(lower, "angle-3")[0].get_ydata()[1:] < 0)
+    with pytest.raises(selaxis.InputError, match="tendon"):
+        plot_angle_force(EL, (1, 0, 3), tendon=2)
+    with pytest.raises(selaxis.InputError, match="force_max"):
+        plot_angle_force(EL, (1, 0, 3), force_max=-1.0)
+
+
+def test_force_ramp_and_sequence_animations_write_gifs(tmp_path):
+    anim = animate_force_ramp(EL, (1, 0, 3), (4.0, 0.0), n_frames=3)
+    anim.save(tmp_path / "ramp.gif", writer=PillowWriter(fps=4), dpi=30)
+    with Image.open(tmp_path / "ramp.gif") as im:
+        assert im.n_frames == 3
+    fig = plt.figure()
+    anim = animate_sequence(
+        EL, [((3, 0, 0), (4.0, 0.0)), ((0, 0, 3), (0.0, 4.0))], frames_per_step=2, fig=fig
+    )
+    anim.save(tmp_path / "seq.gif", writer=PillowWriter(fps=4), dpi=30)
+    with Image.open(tmp_path / "seq.gif") as im:
+        assert im.n_frames == 4
+    with Image.open(tmp_path / "ramp.gif") as im:
+        first = np.asarray(im.convert("RGB"), dtype=float)
+        im.seek(im.n_frames - 1)
+        last = np.asarray(im.convert("RGB"), dtype=float)
+    assert np.abs(first - last).mean() > 1.0  # the shape moves
+    # The last frame of the sequence is its final frozen shape, the first the flat strip.
+    frames = _sequence_frames(EL, [((3, 0, 0), (4.0, 0.0)), ((0, 0, 3), (0.0, 4.0))], 2, "arc")
+    state = MeltState(EL).step((3, 0, 0), (4.0, 0.0)).step((0, 0, 3), (0.0, 4.0))
+    np.testing.assert_allclose(frames[-1]["poses"].bodies, state.poses.bodies, atol=1e-9)
+    np.testing.assert_allclose(frames[0]["poses"].bodies, np.broadcast_to(np.eye(4), (4, 4, 4)), atol=1e-12)
+    assert [fr["melted"].tolist() for fr in frames] == [[3, 0, 0]] * 2 + [[0, 0, 3]] * 2
+
+
+@pytest.mark.parametrize(
+    "call, word",
+    [
+        (lambda: plot_configuration(EL, (1, 0, 3), np.zeros((2, 3))), "theta"),
+        (lambda: plot_configuration(EL, (1, 0), np.zeros(3)), "axes"),
+        (lambda: plot_configuration(EL, (1, 0, 3), np.zeros(3), forces=(-1, 0)), "forces"),
+        (lambda: plot_configuration(EL, (1, 0, 3), np.zeros(3), melted=(5, 0, 0)), "melted"),
+        (lambda: plot_configuration(EL, (1, 0, 3), np.zeros(3), compare=(1, 2, 3)), "compare"),
+        (lambda: plot_configuration(EL, (1, 0, 3), np.zeros(3), ax=plt.figure().add_subplot()), "3D"),
+        (lambda: animate_force_ramp(EL, (1, 0, 3), (4, 0), n_frames=1), "n_frames"),
+        (lambda: animate_sequence(EL, [((1, 0, 3),)]), "step 1"),
+    ],
+)
+def test_bad_input_names_the_argument(call, word):
+    with pytest.raises(selaxis.InputError, match=word):
+        call()

@@ -1,0 +1,148 @@
+"""Workspace sweeps: the three melting modes and their figure of merit (SPEC 7)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from selaxis import Element, InputError, forward_statics
+from selaxis.workspace import WorkspaceResult, melt_options, plot_workspace, workspace, workspace_figure
+
+N_FORCES = 8
+
+
+@pytest.fixture(scope="module")
+def el() -> Element:
+    return Element.default()
+
+
+@pytest.fixture(scope="module")
+def sweeps(el) -> dict[str, WorkspaceResult]:
+    kw = {"n_forces": N_FORCES}
+    return {
+        "simultaneous": workspace(el, "simultaneous", **kw),
+        "selective": workspace(el, "selective", **kw),
+        "successive": workspace(el, "successive", steps=2, samples_per_step=500, **kw),
+    }
+
+
+def test_options_count_every_selection_and_tendon(el):
+    axes, tendon = melt_options(el)
+    assert axes.shape == (4**3 * 2, 3) and tendon.shape == (128,)
+    assert len({(tuple(a), t) for a, t in zip(axes.tolist(), tendon.tolist(), strict=True)}) == 128
+    axes_s, _ = melt_options(el, simultaneous=True)
+    assert axes_s.shape == (3**3 * 2, 3) and np.all(axes_s > 0)
+
+
+def test_selective_cloud_is_the_flat_strip_and_every_option_at_every_level(el, sweeps):
+    res = sweeps["selective"]
+    assert res.n_configurations == 1 + 128 * N_FORCES - res.n_dropped
+    assert res.tip.shape == (res.n_configurations, 4, 4)
+    np.testing.assert_allclose(res.tip_position[0], [el.length, 0, 0], atol=1e-12)
+    # spot check against a direct solve: option (1, 0, 3), tendon 1, at the top force
+    eq = forward_statics(el, [1, 0, 3], [20.0, 0.0])
+    assert np.min(np.linalg.norm(res.tip_position - eq.tip_position, axis=1)) < 1e-9
+
+
+def test_successive_with_one_step_equals_selective(el, sweeps):
+    one = workspace(el, "successive", steps=1, n_forces=N_FORCES)
+    sel = sweeps["selective"]
+    np.testing.assert_array_equal(one.tip, sel.tip)
+    assert one.figure_of_merit == sel.figure_of_merit
+    assert one.orientation_cells == sel.orientation_cells
+
+
+@pytest.mark.parametrize("resolution", [1.0, 2.0, 5.0])
+def test_selective_covers_at_least_simultaneous_on_the_same_grid(el, resolution):
+    kw = {"n_forces": N_FORCES, "resolution": resolution}
+    sim, sel = workspace(el, "simultaneous", **kw), workspace(el, "selective", **kw)
+    assert sel.figure_of_merit >= sim.figure_of_merit
+    assert sel.orientation_cells >= sim.orientation_cells
+
+
+def test_successive_covers_at_least_selective(sweeps):
+    assert sweeps["successive"].figure_of_merit >= sweeps["selective"].figure_of_merit
+    assert set(np.unique(sweeps["successive"].n_steps)) == {0, 1, 2}
+
+
+def test_figure_of_merit_does_not_depend_on_force_sampling(el):
+    # the paths are densified, so the count measures the region, not the number of samples
+    coarse, fine = (workspace(el, "selective", n_forces=n).figure_of_merit for n in (10, 40))
+    assert abs(coarse - fine) <= 0.05 * fine
+
+
+def test_successive_sampling_is_seeded(el):
+    a, b = (workspace(el, "successive", n_forces=4, samples_per_step=200, seed=s) for s in (3, 3))
+    np.testing.assert_array_equal(a.tip, b.tip)
+    c = workspace(el, "successive", n_forces=4, samples_per_step=200, seed=4)
+    assert not np.array_equal(a.tip, c.tip)
+
+
+def test_progress_reports_every_equilibrium(el):
+    calls = []
+    workspace(
+        el,
+        "successive",
+        n_forces=4,
+        samples_per_step=100,
+        steps=3,
+        progress=lambda d, t: calls.append((d, t)),
+    )
+    done, total = zip(*calls, strict=False)
+    assert list(done) == sorted(done) and done[-1] == total[0] == (128 + 2 * 100) * 4
+
+
+@pytest.mark.parametrize("n", [1, 4])
+def test_other_segment_counts(n):
+    res = workspace(Element.uniform(n), "selective", n_forces=4)
+    assert res.n_configurations == 1 + 4**n * 2 * 4 - res.n_dropped
+    assert res.figure_of_merit > 0
+
+
+def test_result_is_frozen_and_summarised(sweeps):
+    res = sweeps["selective"]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        res.mode = "x"  # type: ignore[misc]
+    s = res.summary()
+    assert {"mode", "metric", "figure_of_merit", "n_configurations"} <= s.keys()
+    assert "2 mm voxels" in s["metric"]
+    assert res.tip_rotation.shape == (res.n_configurations, 3, 3)
+    np.testing.assert_allclose(np.linalg.det(res.tip_rotation), 1.0, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("kw", "word"),
+    [
+        ({"mode": "everything"}, "mode"),
+        ({"force_max": 0.0}, "force_max"),
+        ({"force_max": float("nan")}, "force_max"),
+        ({"n_forces": 0}, "n_forces"),
+        ({"n_forces": 2.5}, "n_forces"),
+        ({"resolution": -1.0}, "resolution"),
+        ({"mode": "successive", "steps": 0}, "steps"),
+        ({"mode": "successive", "samples_per_step": 0}, "samples_per_step"),
+    ],
+)
+def test_bad_arguments_name_themselves(el, kw, word):
+    with pytest.raises(InputError, match=word):
+        workspace(el, **kw)
+
+
+def test_plots(sweeps):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    results = list(sweeps.values())
+    ax = plot_workspace(results, projection="xz")
+    assert ax.get_xlabel() == "x (mm)" and ax.get_ylabel() == "z (mm)"
+    ax3 = plot_workspace(sweeps["selective"])
+    assert hasattr(ax3, "get_zlabel")
+    fig = workspace_figure(results)
+    assert len(fig.axes) == 4
+    with pytest.raises(InputError, match="projection"):
+        plot_workspace(results, projection="xx")
+    plt.close("all")
