@@ -131,6 +131,16 @@ class FrozenShape:
             )
         return self
 
+    def take(self, index: NDArray[np.intp]) -> FrozenShape:
+        """The cases ``index`` along the first batch axis."""
+        return FrozenShape(self.rotations[index], self.bend[index])
+
+    def flattened(self, batch: tuple[int, ...]) -> FrozenShape:
+        """Broadcast to ``batch`` and flatten it into one batch axis."""
+        n = self.bend.shape[-1]
+        rot = np.broadcast_to(self.rotations, batch + (n, 3, 3)).reshape(-1, n, 3, 3)
+        return FrozenShape(rot, np.broadcast_to(self.bend, batch + (n,)).reshape(-1, n))
+
     def frozen_with(
         self, element: Element, axes: NDArray[np.int64], theta: NDArray[np.float64]
     ) -> FrozenShape:

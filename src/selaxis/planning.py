@@ -30,10 +30,10 @@ from numpy.typing import ArrayLike, NDArray
 from ._arrays import as_float_array
 from ._errors import InputError, UnreachableError
 from .geometry import Element
-from .kinematics import FrozenShape, forward_kinematics
+from .kinematics import FrozenShape, TipPose, forward_kinematics
 from .sequences import MeltState
 from .statics import forward_statics
-from .workspace import _check_positive, _take, melt_options, solve_paths
+from .workspace import _check_positive, melt_options, solve_paths
 
 __all__ = ["PlanStep", "Plan", "plan"]
 
@@ -59,7 +59,7 @@ class PlanStep:
 
 
 @dataclass(frozen=True)
-class Plan:
+class Plan(TipPose):
     """A melt plan and the tip it achieves when replayed from the flat strip.
 
     Attributes
@@ -97,16 +97,6 @@ class Plan:
     tol_mm: float
     angle_tol_rad: float
     n_evaluated: int
-
-    @property
-    def tip_position(self) -> NDArray[np.float64]:
-        """Tip position, mm, shape (3,)."""
-        return self.tip[:3, 3]
-
-    @property
-    def tip_rotation(self) -> NDArray[np.float64]:
-        """Tip orientation, shape (3, 3)."""
-        return self.tip[:3, :3]
 
     @property
     def total_force(self) -> float:
@@ -246,7 +236,7 @@ def _sweep(element, goal, opt_axes, opt_tendon, levels, prefix: _Pool | None, pa
     ``prefix`` holds the earlier steps of each parent (None for the first step).
     """
     Q, L, S = len(opt_axes), len(levels), parents.batch_shape[0]
-    fz = _take(parents, np.repeat(np.arange(S), Q))
+    fz = parents.take(np.repeat(np.arange(S), Q))
     paths = solve_paths(element, np.tile(opt_axes, (S, 1)), np.tile(opt_tendon, S), levels, fz)
     ax_b = np.broadcast_to(np.tile(opt_axes, (S, 1))[:, None], (S * Q, L, element.n_segments))
     fz_b = FrozenShape(fz.rotations[:, None], fz.bend[:, None])
@@ -485,7 +475,7 @@ def plan(
         if best[1]:
             break
         b = _beam(pool, budget // (Q * n_branch), rng)
-        parents = _take(pool.parents, pool.parent[b]).frozen_with(element, pool.axes[b, -1], pool.theta[b])
+        parents = pool.parents.take(pool.parent[b]).frozen_with(element, pool.axes[b, -1], pool.theta[b])
         pool = _sweep(element, goal, opt_axes, opt_tendon, levels, _subset(pool, b), parents)
         evaluated += pool.cost.size
         top = np.argsort(pool.cost, kind="stable")[:n_refine]

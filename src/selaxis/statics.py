@@ -393,7 +393,7 @@ def inverse_statics(
             element,
             ax.reshape(-1, n)[sub],
             th.reshape(-1, n)[sub],
-            None if fz is None else _take_frozen(fz, batch, sub),
+            None if fz is None else fz.flattened(batch).take(sub),
             convex,
             force_max,
         )
@@ -417,14 +417,6 @@ def inverse_statics(
         forces_nearest=forces_near,
         distance=np.linalg.norm(theta_near - th, axis=-1),
     )
-
-
-def _take_frozen(fz: FrozenShape, batch: tuple[int, ...], sub: NDArray[np.intp]) -> FrozenShape:
-    """Rows ``sub`` of a frozen shape broadcast to ``batch`` and flattened."""
-    n = fz.bend.shape[-1]
-    rot = np.broadcast_to(fz.rotations, batch + (n, 3, 3)).reshape(-1, n, 3, 3)[sub]
-    bend = np.broadcast_to(fz.bend, batch + (n,)).reshape(-1, n)[sub]
-    return FrozenShape(rot, bend)
 
 
 def _nearest_reachable(element, ax, th, fz, convex, force_max, n_grid=41, n_steps=30):

@@ -79,10 +79,6 @@ def melt_options(
     return np.repeat(sel, m, axis=0), np.tile(np.arange(m, dtype=np.int64), len(sel))
 
 
-def _take(frozen: FrozenShape, index: NDArray[np.intp]) -> FrozenShape:
-    return FrozenShape(frozen.rotations[index], frozen.bend[index])
-
-
 @dataclass(frozen=True)
 class _Paths:
     """Equilibria of P paths at F force levels each (internal)."""
@@ -364,12 +360,12 @@ def workspace(
         prev = runs[-1]
         # the frozen states of the previous step, one per valid equilibrium
         where = np.argwhere(prev.valid)
-        fz = _take(state, where[:, 0]).frozen_with(
+        fz = state.take(where[:, 0]).frozen_with(
             element, run_axes[-1][where[:, 0]], prev.theta[where[:, 0], where[:, 1]]
         )
         pick = rng.integers(len(where), size=samples_per_step)
         opt = rng.integers(len(axes), size=samples_per_step)
-        state = _take(fz, pick)
+        state = fz.take(pick)
         starts.append(prev.tip[where[pick, 0], where[pick, 1]])
         run_axes.append(axes[opt])
         done = (len(axes) + k * samples_per_step) * n_forces
