@@ -163,7 +163,8 @@ def _descend(
     # derivative g_lo < 0 at lo and g_hi at hi; a smooth row brackets the whole way to its limit.
     lo = np.zeros(m_rows)
     hi = span.copy()
-    g_lo = s * prob.gradient(start, s)
+    g0, h0 = prob.derivatives(start, s)
+    g_lo = s * g0
     g_hi = s * prob.gradient(bound, s)
     found = g_hi >= 0.0
     rough = np.flatnonzero(~prob.smooth)
@@ -203,9 +204,14 @@ def _descend(
     converged = ~found | (span == 0.0)
     rows = np.flatnonzero(~converged)
     if rows.size:
-        # Regula falsi start inside the bracket: close to the root where dV is nearly linear.
+        # Start: on a smooth row the Newton step from the reference (for a convex derivative the
+        # tangent's zero lies past the root, so the iteration then descends onto it); elsewhere
+        # regula falsi inside the grid bracket.
         with np.errstate(divide="ignore", invalid="ignore"):
             x = lo[rows] - g_lo[rows] * (hi[rows] - lo[rows]) / (g_hi[rows] - g_lo[rows])
+            tangent = -g_lo[rows] / h0[rows]
+        use_tangent = prob.smooth[rows] & (h0[rows] > 0) & (tangent > lo[rows]) & (tangent < hi[rows])
+        x = np.where(use_tangent, tangent, x)
         x = np.where(np.isfinite(x), x, 0.5 * (lo[rows] + hi[rows]))
         lo_a, hi_a = lo[rows], hi[rows]
         sub = prob.take(rows)

@@ -243,6 +243,19 @@ def forward_kinematics(
     ax = as_axes(element, axes)
     th = as_float_array(theta, "theta", element.n_segments, "rad")
     fz = _check_frozen(element, frozen)
+    bodies, tip = _chain(element, ax, th, fz, keep_bodies=True)
+    assert bodies is not None
+    return Poses(bodies, tip)
+
+
+def _chain(
+    element: Element,
+    ax: NDArray[np.int64],
+    th: NDArray[np.float64],
+    fz: FrozenShape | None,
+    keep_bodies: bool,
+) -> tuple[NDArray[np.float64] | None, NDArray[np.float64]]:
+    """Body poses (if ``keep_bodies``) and the tip pose for validated inputs."""
     shapes = [ax.shape[:-1], th.shape[:-1]] + ([fz.batch_shape] if fz is not None else [])
     batch = batch_shape(*shapes)
     n = element.n_segments
@@ -254,16 +267,21 @@ def forward_kinematics(
     # Relative transform of body i in body i-1: rotation R_i about q_i, i.e. [R_i, (I - R_i) q_i];
     # composed as 3x3 rotations and translations (cheaper than 4x4 products for large batches).
     t = q - (R @ q[:, :, None])[..., 0]  # (..., N, 3)
-    bodies = np.zeros(batch + (n + 1, 4, 4))
-    bodies[..., 0, :, :] = np.eye(4)
+    bodies = None
+    if keep_bodies:
+        bodies = np.zeros(batch + (n + 1, 4, 4))
+        bodies[..., :, 3, 3] = 1.0
+        bodies[..., 0, :3, :3] = np.eye(3)
     R_cum = np.broadcast_to(np.eye(3), batch + (3, 3))
     p_cum = np.zeros(batch + (3,))
     for i in range(n):
         p_cum = p_cum + (R_cum @ t[..., i, :, None])[..., 0]
         R_cum = R_cum @ R[..., i, :, :]
-        bodies[..., i + 1, :3, :3] = R_cum
-        bodies[..., i + 1, :3, 3] = p_cum
-        bodies[..., i + 1, 3, 3] = 1.0
-    tip = bodies[..., n, :, :].copy()
-    tip[..., :3, 3] += tip[..., :3, 0] * element.length
-    return Poses(bodies, tip)
+        if bodies is not None:
+            bodies[..., i + 1, :3, :3] = R_cum
+            bodies[..., i + 1, :3, 3] = p_cum
+    tip = np.zeros(batch + (4, 4))
+    tip[..., :3, :3] = R_cum
+    tip[..., :3, 3] = p_cum + R_cum[..., :, 0] * element.length
+    tip[..., 3, 3] = 1.0
+    return bodies, tip

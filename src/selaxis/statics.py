@@ -21,7 +21,7 @@ from ._arrays import as_float_array, as_forces, batch_shape
 from ._errors import ConvergenceError, InputError
 from ._joint import JointProblem, solve_energy, solve_fixed_point
 from .geometry import Element, as_axes
-from .kinematics import FrozenShape, TipPose, _check_frozen, forward_kinematics
+from .kinematics import FrozenShape, TipPose, _chain, _check_frozen
 from .tendons import ConvexModel, _check_convex, joint_limits, slope_convex, span_model
 
 __all__ = [
@@ -246,7 +246,7 @@ def forward_statics(
             f"{converged.size} cases (first at batch index {first}); try method='energy' or "
             f"strict=False to inspect them"
         )
-    poses = forward_kinematics(element, np.broadcast_to(ax, shape_n), theta, frozen=fz)
+    _, tip = _chain(element, np.broadcast_to(ax, shape_n), theta, fz, keep_bodies=False)
     return Equilibrium(
         theta=theta,
         forces=np.broadcast_to(f, batch + (element.n_tendons,)).copy(),
@@ -259,7 +259,7 @@ def forward_statics(
         lower=prob.lower.reshape(shape_n),
         upper=prob.upper.reshape(shape_n),
         energy=energy.reshape(shape_n).sum(-1),
-        tip=poses.tip,
+        tip=tip,
         method=method,
     )
 
