@@ -37,7 +37,7 @@ def test_inverse_json_contract():
     assert r.exit_code == 1  # not reachable: result printed, status 1 (2 is for bad input)
     out = json.loads(r.output)
     assert out["reachable"] is False
-    assert len(out["theta_deg_nearest"]) == 3
+    assert len(out["nearest"]["theta_deg"]) == 3 and len(out["nearest"]["forces"]) == 2
 
 
 def test_fk_and_sequence():
@@ -66,6 +66,8 @@ def test_human_output():
         (("forward", "--axes", "1,x,3", "--forces", "4,0"), "not a whole number"),
         (("forward", "--axes", "1,0,3", "--forces", "4,0", "--element", "nope.toml"), "no such file"),
         (("inverse", "--axes", "1,0,3", "--theta", "20,5"), "needs 3 angles"),
+        (("inverse", "--axes", "1,0,3", "--theta", "20,5,9", "--tol", "-1"), "--tol"),
+        (("forward", "--axes", "1,0,3", "--forces", "4"), "--forces needs 2 tensions"),
         (("sequence", "nope.toml"), "no such file"),
     ],
 )

@@ -52,8 +52,15 @@ def test_axes_from_melted(element):
 
 
 def test_element_validation():
-    with pytest.raises(sx.InputError, match="segment_lengths"):
+    with pytest.raises(sx.InputError, match="length"):
         sx.Element.uniform(3, length=-1.0)
+    with pytest.raises(sx.InputError, match="segment_lengths"):
+        sx.Element((20.0, -1.0), 20.0, ((), ()), (115.0, 115.0), (sx.Tendon(0.0, 2.5),))
+
+
+def test_uniform_diagonals_run_corner_to_corner():
+    el = sx.Element.uniform(4, length=15.0)
+    np.testing.assert_allclose(np.degrees(el.fold_angles[0, 1:]), [53.130102, 126.869898, 90.0], atol=1e-6)
     with pytest.raises(sx.InputError, match="z must be non-zero"):
         sx.Tendon(0.0, 0.0)
     with pytest.raises(sx.InputError, match="parallel"):

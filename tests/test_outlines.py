@@ -130,7 +130,13 @@ def test_longer_elements_and_zero_angles():
         (lambda: body_outlines(EL, (1, 0, 4)), "axes"),
         (lambda: body_polygons(EL, (1, 0, 3), np.zeros((2, 3))), "theta"),
         (lambda: fold_line_segment(EL, 3, 1), "segment"),
-        (lambda: body_outlines(selaxis.Element.uniform(5, length=15.0), (1, 2, 3, 0, 1)), "cross"),
+        # A fold line that would leave its segment (and cross a neighbour's) is refused up front.
+        (
+            lambda: selaxis.Element.uniform(
+                5, length=15.0, candidates=[selaxis.FoldLine.from_degrees(45.0, 27.0)]
+            ),
+            "leaves segment",
+        ),
         (lambda: fold_line_segment(EL, 0, 4), "index"),
         (lambda: place_outlines(body_outlines(EL, (0, 0, 0)), np.zeros((3, 4, 4))), "bodies"),
     ],

@@ -159,15 +159,12 @@ def _elements(draw):
     n = draw(st.integers(1, 5))
     lengths = tuple(draw(st.floats(10.0, 40.0)) for _ in range(n))
     width = min(lengths)  # keeps every diagonal inside the segment
-    angles = [draw(st.floats(30.0, 150.0)) for _ in range(2)]
+    angles = [draw(st.floats(45.0, 135.0)) for _ in range(2)]
     cands = tuple(sx.FoldLine.from_degrees(a, draw(st.floats(10.0, 50.0))) for a in angles)
     offsets = (draw(st.floats(0.5, 4.0)), -draw(st.floats(0.5, 4.0)))
     y = draw(st.floats(-0.2, 0.2)) * width
     tendons = tuple(sx.Tendon(y, z) for z in offsets)
-    try:
-        return sx.Element(lengths, width, (cands,) * n, (115.0,) * n, tendons)
-    except sx.InputError:
-        return sx.Element.uniform(n)
+    return sx.Element(lengths, width, (cands,) * n, (115.0,) * n, tendons)
 
 
 @settings(max_examples=25, deadline=None)

@@ -15,6 +15,8 @@ def as_float_array(
     value: ArrayLike, name: str, last: int | None = None, unit: str = ""
 ) -> NDArray[np.float64]:
     """Return ``value`` as a finite float64 array whose last dimension is ``last`` (if given)."""
+    if np.asarray(value).dtype.kind == "b":
+        raise InputError(f"{name} must hold numbers, not booleans, got {value!r}")
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
@@ -53,3 +55,34 @@ def hat(w: NDArray[np.float64]) -> NDArray[np.float64]:
         ],
         axis=-2,
     )
+
+
+def _positive(name: str, value: object, unit: str, integer: bool) -> float:
+    ok = not isinstance(value, (bool, np.bool_))
+    if integer:
+        ok = ok and isinstance(value, (int, np.integer))
+    try:
+        ok = ok and bool(np.isfinite(value)) and value > 0  # type: ignore[operator, call-overload]
+    except TypeError:
+        ok = False
+    if not ok:
+        kind = "a whole number >= 1" if integer else "a positive number"
+        raise InputError(f"{name} must be {kind}{' (' + unit + ')' if unit else ''}, got {value!r}")
+    return float(value)  # type: ignore[arg-type]
+
+
+def positive_number(name: str, value: object, unit: str = "") -> float:
+    """A finite positive scalar; booleans are not numbers."""
+    return _positive(name, value, unit, integer=False)
+
+
+def positive_integer(name: str, value: object, unit: str = "") -> int:
+    """A whole number >= 1; booleans are not numbers."""
+    return int(_positive(name, value, unit, integer=True))
+
+
+def seed_value(name: str, value: object) -> int:
+    """A random seed: a whole number >= 0."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise InputError(f"{name} must be a whole number >= 0, got {value!r}")
+    return int(value)

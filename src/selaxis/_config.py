@@ -36,6 +36,8 @@ _TENDON_KEYS = {"name", "y", "z", "fixation_x"}
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:
+    if not isinstance(path, (str, Path)):
+        raise ElementFileError(f"path must be a file name, got {path!r}")
     p = Path(path)
     try:
         with p.open("rb") as fh:
@@ -77,7 +79,18 @@ def _axes_list(where: str, items: Any) -> tuple[FoldLine, ...]:
 def element_from_dict(data: dict[str, Any], source: str = "element") -> Element:
     """Build an :class:`Element` from the parsed TOML tables (see ``examples/element.toml``)."""
     _check_keys(source, data, _ELEMENT_KEYS)
-    default_axes = _axes_list(f"{source}: axis", data["axis"]) if "axis" in data else _default_candidates()
+    shared_axes = _axes_list(f"{source}: axis", data["axis"]) if "axis" in data else None
+    width = data.get("width", 20.0)
+
+    def default_axes(length: Any) -> tuple[FoldLine, ...]:
+        # Without an [[axis]] list each segment gets the paper's three, diagonals corner to corner.
+        if shared_axes is not None:
+            return shared_axes
+        try:
+            return _default_candidates(float(length), float(width))
+        except (TypeError, ValueError):
+            return _default_candidates()  # the Element check then names the bad value
+
     solid_default = data.get("solid_stiffness", 115.0)
     if "segment" in data and "segment_lengths" in data:
         raise ElementFileError(f"{source}: give either 'segment_lengths' or [[segment]] tables, not both")
@@ -92,13 +105,15 @@ def element_from_dict(data: dict[str, Any], source: str = "element") -> Element:
             if "length" not in seg:
                 raise ElementFileError(f"{key}: missing key 'length'")
             lengths.append(seg["length"])
-            cands.append(_axes_list(f"{key}.axis", seg["axis"]) if "axis" in seg else default_axes)
+            cands.append(
+                _axes_list(f"{key}.axis", seg["axis"]) if "axis" in seg else default_axes(seg["length"])
+            )
             solids.append(seg.get("solid_stiffness", solid_default))
     else:
         lengths = data.get("segment_lengths", [20.0, 20.0, 20.0])
         if not isinstance(lengths, list) or not lengths:
             raise ElementFileError(f"{source}: 'segment_lengths' must be a non-empty array of numbers (mm)")
-        cands = [default_axes] * len(lengths)
+        cands = [default_axes(x) for x in lengths]
         solids = [solid_default] * len(lengths)
     if isinstance(solid_default, list):
         if len(solid_default) != len(lengths):
@@ -107,6 +122,8 @@ def element_from_dict(data: dict[str, Any], source: str = "element") -> Element:
             )
         solids = list(solid_default)
     tendons = []
+    if not isinstance(data.get("tendon", []), list):
+        raise ElementFileError(f"{source}: 'tendon' must be an array of tables ([[tendon]])")
     for i, t in enumerate(data.get("tendon", [])):
         key = f"{source}: tendon[{i}]"
         _check_keys(key, t, _TENDON_KEYS)
@@ -124,7 +141,7 @@ def element_from_dict(data: dict[str, Any], source: str = "element") -> Element:
     try:
         return Element(
             segment_lengths=tuple(lengths),
-            width=data.get("width", 20.0),
+            width=width,
             candidates=tuple(cands),
             solid_stiffness=tuple(solids),
             tendons=tuple(tendons),
@@ -152,6 +169,8 @@ def sequence_from_toml(path: str | Path, element: Element | None = None):
     src = str(path)
     _check_keys(src, data, {"element", "step", "convex"})
     el = element
+    if "element" in data and element is not None:
+        raise ElementFileError(f"{src}: names its own element; do not also give one (--element)")
     if "element" in data:
         spec = data["element"]
         if isinstance(spec, str):
@@ -173,7 +192,13 @@ def sequence_from_toml(path: str | Path, element: Element | None = None):
             raise ElementFileError(f"{key}: missing key 'forces' (N, one per tendon)")
         try:
             axes = np.asarray(st["axes"]) if "axes" in st else axes_from_melted(el, st["melt"])
-            out.append((as_axes(el, axes), as_forces(st["forces"], el.n_tendons)))
+            ax, f = as_axes(el, axes), as_forces(st["forces"], el.n_tendons)
+            if ax.ndim != 1 or f.ndim != 1:
+                raise InputError(
+                    f"a step is one case: axes ({el.n_segments},) and forces ({el.n_tendons},), "
+                    f"got shapes {ax.shape} and {f.shape}"
+                )
+            out.append((ax, f))
         except InputError as exc:
             raise ElementFileError(f"{key}: {exc}") from None
     convex = data.get("convex", "arc")

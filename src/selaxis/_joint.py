@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ._arrays import EPS
 from .tendons import SpanModel
 
 
@@ -166,6 +167,14 @@ def _descend(
     g0, h0 = prob.derivatives(start, s)
     g_lo = s * g0
     g_hi = s * prob.gradient(bound, s)
+    # Starting on a balanced maximum (dV = 0, d2V < 0) the bracket opens a hair past the start,
+    # where the directional derivative is already negative.
+    top = np.flatnonzero((g_lo >= 0.0) & (h0 < 0.0) & (span > 0.0))
+    if top.size:
+        nudge = np.minimum(np.sqrt(EPS), 0.5 * span[top])
+        g_n = s[top] * prob.take(top).gradient(start[top] + s[top] * nudge, s[top])
+        lo[top] = np.where(g_n < 0.0, nudge, lo[top])
+        g_lo[top] = np.where(g_n < 0.0, g_n, g_lo[top])
     found = g_hi >= 0.0
     rough = np.flatnonzero(~prob.smooth)
     if rough.size:
@@ -250,6 +259,16 @@ def _descend(
     return JointSolution(theta, iterations, converged)
 
 
+#: Relative size of a torque (or energy) difference that counts as zero.
+_FLAT = 64 * EPS
+
+
+def _torque_scale(prob: JointProblem, theta: NDArray[np.float64], direction: float) -> NDArray[np.float64]:
+    """Size of the torques that cancel in dV/dtheta, N·mm (for dtype-scaled zero tests)."""
+    s1 = prob.model.slopes(theta, direction)
+    return np.abs(prob.k * theta) + (prob.f * np.abs(s1)).sum(-1) + EPS
+
+
 def solve_energy(
     prob: JointProblem, tol: float = 1e-10, max_iter: int = 200, n_grid: int = 8
 ) -> JointSolution:
@@ -262,8 +281,14 @@ def solve_energy(
     """
     m_rows = prob.k.shape[0]
     start = np.zeros(m_rows)
-    right = prob.gradient(start, 1.0) < 0.0
-    left = -prob.gradient(start, -1.0) < 0.0
+    g_r, h_r = prob.derivatives(start, 1.0)
+    g_l, h_l = prob.derivatives(start, -1.0)
+    # A balanced maximum (equal co-contraction of a transverse joint: dV = 0 but d2V < 0) buckles:
+    # it counts as downhill both ways, and ties go to the positive side.
+    flat_r = (np.abs(g_r) <= _FLAT * _torque_scale(prob, start, 1.0)) & (h_r < 0.0)
+    flat_l = (np.abs(g_l) <= _FLAT * _torque_scale(prob, start, -1.0)) & (h_l < 0.0)
+    right = (g_r < 0.0) | flat_r
+    left = (g_l > 0.0) | flat_l
     theta = start.copy()
     iterations = np.zeros(m_rows, dtype=np.int64)
     converged = np.ones(m_rows, dtype=bool)
@@ -276,7 +301,7 @@ def solve_energy(
     if both.size:
         sub = prob.take(both)
         sol = _descend(sub, start[both], -np.ones(both.size), tol, max_iter, n_grid)
-        better = sub.energy(sol.theta) < sub.energy(theta[both])
+        better = sub.energy(sol.theta) < sub.energy(theta[both]) - _FLAT * np.abs(sub.energy(theta[both]))
         pick = both[better]
         theta[pick] = sol.theta[better]
         iterations[both] += sol.iterations

@@ -49,6 +49,8 @@ K_SOLID = 115.0
 
 
 def _finite_positive(name: str, value: Any) -> float:
+    if isinstance(value, (bool, np.bool_)):
+        raise InputError(f"{name} must be a number, got {value!r}")
     try:
         x = float(value)
     except (TypeError, ValueError):
@@ -59,6 +61,8 @@ def _finite_positive(name: str, value: Any) -> float:
 
 
 def _finite(name: str, value: Any) -> float:
+    if isinstance(value, (bool, np.bool_)):
+        raise InputError(f"{name} must be a number, got {value!r}")
     try:
         x = float(value)
     except (TypeError, ValueError):
@@ -146,10 +150,16 @@ class Tendon:
             )
 
 
-def _default_candidates() -> tuple[FoldLine, ...]:
+def _default_candidates(
+    length: float = _DEFAULT_LENGTH_MM, width: float = _DEFAULT_WIDTH_MM
+) -> tuple[FoldLine, ...]:
+    """The paper's three candidates: both diagonals (corner to corner, 45 degrees for a square
+    segment) and the transverse line, with Table I's stiffness."""
+    diag = math.degrees(math.atan2(width, length))
+    name = f"{diag:g}" if abs(diag - 45.0) > 1e-9 else "45"
     return (
-        FoldLine.from_degrees(45.0, K_DIAGONAL_MELTED, "diagonal +45"),
-        FoldLine.from_degrees(-45.0, K_DIAGONAL_MELTED, "diagonal -45"),
+        FoldLine.from_degrees(diag, K_DIAGONAL_MELTED, f"diagonal +{name}"),
+        FoldLine.from_degrees(-diag, K_DIAGONAL_MELTED, f"diagonal -{name}"),
         FoldLine.from_degrees(TRANSVERSE_DEG, K_TRANSVERSE_MELTED, "transverse"),
     )
 
@@ -200,6 +210,16 @@ class Element:
                 if not isinstance(c, FoldLine):
                     raise InputError(f"candidates[{i}] must hold FoldLine values, got {c!r}")
         object.__setattr__(self, "candidates", cands)
+        for i, group in enumerate(cands):
+            # A fold line must cross the strip inside its own segment (a diagonal of a square runs
+            # exactly corner to corner); otherwise it would cut into the neighbours.
+            for j, c in enumerate(group):
+                reach = abs(math.cos(c.angle) / math.sin(c.angle)) * self.width / 2
+                if reach > lengths[i] / 2 * (1 + 1e3 * np.finfo(float).eps):
+                    raise InputError(
+                        f"candidates[{i}][{j}]: a fold line at {math.degrees(c.angle):g} deg leaves segment "
+                        f"{i + 1} (length {lengths[i]:g} mm) before crossing the {self.width:g} mm width"
+                    )
         solid = tuple(
             _finite_positive(f"solid_stiffness[{i}]", x) for i, x in enumerate(self.solid_stiffness)
         )
@@ -251,11 +271,14 @@ class Element:
         solid_stiffness : float
             N·mm/rad.
         candidates : sequence of FoldLine, optional
-            Candidate fold lines shared by every segment (default: the paper's three).
+            Candidate fold lines shared by every segment (default: the paper's three, with the
+            diagonals running corner to corner of a ``length`` x ``width`` segment).
         """
         if isinstance(n_segments, bool) or not isinstance(n_segments, (int, np.integer)) or n_segments < 1:
             raise InputError(f"n_segments must be an integer >= 1, got {n_segments!r}")
-        group = tuple(candidates) if candidates is not None else _default_candidates()
+        length = _finite_positive("length", length)
+        width = _finite_positive("width", width)
+        group = tuple(candidates) if candidates is not None else _default_candidates(length, width)
         offset = _finite_positive("offset", offset)
         return cls(
             segment_lengths=(length,) * int(n_segments),
@@ -465,11 +488,20 @@ def axes_from_melted(element: Element, melted: Iterable[tuple[int, int]]) -> NDA
     """
     out = np.zeros(element.n_segments, dtype=np.int64)
     seen: dict[int, int] = {}
-    for pair in melted:
+    try:
+        pairs = list(melted)
+    except TypeError:
+        raise InputError(f"melted must be a list of (segment, axis) pairs, got {melted!r}") from None
+    for pair in pairs:
         try:
-            seg, ax = (int(v) for v in pair)
+            seg, ax = pair
         except (TypeError, ValueError):
             raise InputError(f"melted must hold (segment, axis) pairs, got {pair!r}") from None
+        if not all(
+            isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_)) for v in (seg, ax)
+        ):
+            raise InputError(f"melted: (segment, axis) must be whole numbers, got {pair!r}")
+        seg, ax = int(seg), int(ax)
         if not 1 <= seg <= element.n_segments:
             raise InputError(f"melted: segment {seg} does not exist; allowed 1 to {element.n_segments}")
         if seg in seen:

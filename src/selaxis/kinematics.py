@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import as_float_array, batch_shape
+from ._arrays import EPS, as_float_array, batch_shape
 from ._arrays import hat as _hat
 from ._errors import InputError
 from .geometry import Element, as_axes
@@ -38,6 +38,14 @@ __all__ = [
     "joint_twists",
     "forward_kinematics",
 ]
+
+
+def _unit_axes(axis: ArrayLike, name: str) -> NDArray[np.float64]:
+    """Finite unit vectors (..., 3); the tolerance on the norm is dtype-scaled."""
+    w = as_float_array(axis, name, 3)
+    if np.any(np.abs(np.linalg.norm(w, axis=-1) - 1.0) > 1e3 * EPS):
+        raise InputError(f"{name} must be unit vectors, got norms {np.linalg.norm(w, axis=-1)}")
+    return w
 
 
 def rotation_matrix(axis: ArrayLike, theta: ArrayLike) -> NDArray[np.float64]:
@@ -56,8 +64,10 @@ def rotation_matrix(axis: ArrayLike, theta: ArrayLike) -> NDArray[np.float64]:
     -------
     ndarray, shape (..., 3, 3)
     """
-    w = np.asarray(axis, dtype=np.float64)
-    t = np.asarray(theta, dtype=np.float64)[..., None, None]
+    w = _unit_axes(axis, "axis")
+    t = as_float_array(theta, "theta", unit="rad")
+    batch_shape(w.shape[:-1], t.shape)
+    t = t[..., None, None]
     W = _hat(w)
     return np.eye(3) + np.sin(t) * W + (1.0 - np.cos(t)) * (W @ W)
 
@@ -79,9 +89,9 @@ def twist_exp(xi: ArrayLike, theta: ArrayLike) -> NDArray[np.float64]:
     -------
     ndarray, shape (..., 4, 4)
     """
-    xi = np.asarray(xi, dtype=np.float64)
-    t = np.asarray(theta, dtype=np.float64)
-    v, w = xi[..., :3], xi[..., 3:]
+    xi = as_float_array(xi, "xi", 6)
+    t = as_float_array(theta, "theta", unit="rad")
+    v, w = xi[..., :3], _unit_axes(xi[..., 3:], "xi[..., 3:] (omega)")
     R = rotation_matrix(w, t)
     p = ((np.eye(3) - R) @ np.cross(w, v)[..., None])[..., 0] + w * (w * v).sum(-1, keepdims=True) * t[
         ..., None

@@ -27,13 +27,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import as_float_array
+from ._arrays import as_float_array, positive_integer, positive_number, seed_value
 from ._errors import InputError, UnreachableError
 from .geometry import Element
 from .kinematics import FrozenShape, TipPose, forward_kinematics
 from .sequences import MeltState
 from .statics import forward_statics
-from .workspace import _check_positive, melt_options, solve_paths
+from .workspace import melt_options, solve_paths
 
 __all__ = ["PlanStep", "Plan", "plan"]
 
@@ -429,18 +429,18 @@ def plan(
     """
     if not isinstance(element, Element):
         raise InputError(f"element must be an Element, got {type(element).__name__}")
-    n_steps = _check_positive("steps", steps, "", integer=True)
-    tol = _check_positive("tol", tol, "mm")
-    angle_tol = _check_positive("angle_tol", angle_tol, "rad")
-    force_max = _check_positive("force_max", force_max, "N")
-    n_coarse = _check_positive("n_coarse", n_coarse, "", integer=True)
-    n_branch = _check_positive("n_branch", n_branch, "", integer=True)
-    budget = _check_positive("budget", budget, "", integer=True)
-    n_refine = _check_positive("n_refine", n_refine, "", integer=True)
-    weight = _check_positive("orientation_weight", orientation_weight, "mm/rad")
+    n_steps = positive_integer("steps", steps, "")
+    tol = positive_number("tol", tol, "mm")
+    angle_tol = positive_number("angle_tol", angle_tol, "rad")
+    force_max = positive_number("force_max", force_max, "N")
+    n_coarse = positive_integer("n_coarse", n_coarse, "")
+    n_branch = positive_integer("n_branch", n_branch, "")
+    budget = positive_integer("budget", budget, "")
+    n_refine = positive_integer("n_refine", n_refine, "")
+    weight = positive_number("orientation_weight", orientation_weight, "mm/rad")
     position, rotation, shape = _check_target(element, target, target_rotation, target_shape)
     goal = _Goal(position, rotation, shape, weight, tol, angle_tol)
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(seed_value("seed", seed))
     opt_axes, opt_tendon = melt_options(element)
     Q = len(opt_axes)
 

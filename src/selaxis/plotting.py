@@ -479,13 +479,21 @@ def _draw_scene(
             ax.quiver(*T[:3, 3], *(size * T[:3, k]), color=c, linewidth=1.5, zorder=4.0)
 
 
+def _check_view(view: ArrayLike) -> tuple[float, float]:
+    """``(elev, azim)`` in degrees, two finite numbers."""
+    v = as_float_array(view, "view (elev, azim in degrees)")
+    if v.shape != (2,):
+        raise InputError(f"view must be (elev, azim) in degrees, got {view!r}")
+    return float(v[0]), float(v[1])
+
+
 def _finish_axes(
     ax: Axes3D, pts: NDArray[np.float64], view: tuple[float, float] | None, title: str | None
 ) -> None:
     ax.computed_zorder = False  # plates first, then lattice, tendons and labels over them
     ax.set_proj_type("ortho")  # parallel projection: equal lengths look equal everywhere
     _set_equal_limits(ax, pts)
-    elev, azim = DEFAULT_VIEW if view is None else view
+    elev, azim = DEFAULT_VIEW if view is None else _check_view(view)
     ax.view_init(elev=elev, azim=azim)
     ax.set_xlabel("x (mm)", fontsize=8, labelpad=-2)
     ax.set_ylabel("y (mm)", fontsize=8, labelpad=-2)

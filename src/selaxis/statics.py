@@ -17,7 +17,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import as_float_array, as_forces, batch_shape
+from ._arrays import as_float_array, as_forces, batch_shape, positive_integer, positive_number
 from ._errors import ConvergenceError, InputError
 from ._joint import JointProblem, solve_energy, solve_fixed_point
 from .geometry import Element, as_axes
@@ -214,18 +214,21 @@ def forward_statics(
     """
     if method not in ("energy", "fixed-point"):
         raise InputError(f"method must be 'energy' or 'fixed-point', got {method!r}")
-    if not (np.isfinite(tol) and tol > 0):
-        raise InputError(f"tol must be a positive number (rad), got {tol!r}")
+    tol = positive_number("tol", tol, "rad")
+    if max_iter is not None:
+        max_iter = positive_integer("max_iter", max_iter)
     ax, f, fz, batch, prob = _problem(element, axes, forces, frozen, convex)
-    if method == "energy":
-        sol = solve_energy(prob, tol=tol, max_iter=max_iter or 200)
-    else:
-        sol = solve_fixed_point(prob, tol=tol, max_iter=max_iter or 1000)
-    n = element.n_segments
-    theta = sol.theta
-    # Stability: positive curvature on both sides of a free joint; a joint pushed against its
-    # limit, or sitting at a kink of V with the one-sided slopes pointing inward, is held too.
-    g_left, g_right, h_left, h_right, energy = prob.one_sided(theta)
+    # Overflow can only come from absurd inputs; it is caught below as non-finite results.
+    with np.errstate(over="ignore", invalid="ignore"):
+        if method == "energy":
+            sol = solve_energy(prob, tol=tol, max_iter=max_iter or 200)
+        else:
+            sol = solve_fixed_point(prob, tol=tol, max_iter=max_iter or 1000)
+        n = element.n_segments
+        theta = sol.theta
+        # Stability: positive curvature on both sides of a free joint; a joint pushed against its
+        # limit, or sitting at a kink of V with the one-sided slopes pointing inward, is held too.
+        g_left, g_right, h_left, h_right, energy = prob.one_sided(theta)
     at_hi = theta >= prob.upper - LIMIT_TOL
     at_lo = theta <= prob.lower + LIMIT_TOL
     kink = (g_left < 0.0) & (g_right > 0.0)
@@ -243,10 +246,17 @@ def forward_statics(
         first = tuple(int(i) for i in bad[0]) if bad.size else ()
         raise ConvergenceError(
             f"forward statics ({method}) did not converge for {int((~converged).sum())} of "
-            f"{converged.size} cases (first at batch index {first}); try method='energy' or "
-            f"strict=False to inspect them"
+            f"{converged.size} cases (first at batch index {first}); "
+            + ("try method='energy', or " if method == "fixed-point" else "raise max_iter, or pass ")
+            + "strict=False to inspect them"
         )
     _, tip = _chain(element, np.broadcast_to(ax, shape_n), theta, fz, keep_bodies=False)
+    if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(tip)) and np.all(np.isfinite(residual))):
+        # Only absurd inputs get here (forces or lengths near the float64 range); never pass on NaN.
+        raise ConvergenceError(
+            "forward statics produced non-finite values; the forces or the element's dimensions are "
+            "beyond what float64 arithmetic can resolve"
+        )
     return Equilibrium(
         theta=theta,
         forces=np.broadcast_to(f, batch + (element.n_tendons,)).copy(),
@@ -284,8 +294,8 @@ class InverseStatics:
         V has positive curvature at theta under ``forces_nonneg`` (every joint).
     within_limits : ndarray of bool, shape (...)
     reachable : ndarray of bool, shape (...)
-        Non-negative forces hold theta (residual within tolerance), inside the limits, stably, and
-        forward statics with those forces returns theta.
+        Non-negative forces hold theta (residual within tolerance), inside the limits, stably
+        (positive definite Hessian of V); see ``from_reference`` for the loading path.
     from_reference : ndarray of bool, shape (...)
         Forward statics from the reference with ``forces_nonneg`` returns theta (to theta_tol).
     theta_nearest : ndarray, shape (..., N)
@@ -354,11 +364,8 @@ def inverse_statics(
     from ._nnls import least_squares, nonnegative_least_squares
     from .tendons import coupling_matrix
 
-    force_max = float(force_max)
-    if not (np.isfinite(theta_tol) and theta_tol > 0):
-        raise InputError(f"theta_tol must be a positive angle (rad), got {theta_tol!r}")
-    if not (np.isfinite(force_max) and force_max > 0):
-        raise InputError(f"force_max must be a positive number of newtons, got {force_max!r}")
+    theta_tol = positive_number("theta_tol", theta_tol, "rad")
+    force_max = positive_number("force_max", force_max, "N")
     ax = as_axes(element, axes)
     th = as_float_array(theta, "theta", element.n_segments, "rad")
     fz = _check_frozen(element, frozen)

@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from ._arrays import positive_integer, positive_number, seed_value
 from ._errors import InputError
 from .geometry import Element
 from .kinematics import FrozenShape
@@ -270,18 +271,6 @@ class WorkspaceResult:
         }
 
 
-def _check_positive(name: str, value, unit: str, integer: bool = False):
-    ok = isinstance(value, (int, np.integer)) and not isinstance(value, bool) if integer else True
-    try:
-        ok = ok and np.isfinite(value) and value > 0
-    except TypeError:
-        ok = False
-    if not ok:
-        kind = "a whole number >= 1" if integer else "a positive number"
-        raise InputError(f"{name} must be {kind}{' (' + unit + ')' if unit else ''}, got {value!r}")
-    return int(value) if integer else float(value)
-
-
 def workspace(
     element: Element,
     mode: Mode = "selective",
@@ -332,18 +321,18 @@ def workspace(
         raise InputError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
     if not isinstance(element, Element):
         raise InputError(f"element must be an Element, got {type(element).__name__}")
-    force_max = _check_positive("force_max", force_max, "N")
-    n_forces = _check_positive("n_forces", n_forces, "", integer=True)
-    resolution = _check_positive("resolution", resolution, "mm")
-    angle_resolution = _check_positive("angle_resolution", angle_resolution, "rad")
+    force_max = positive_number("force_max", force_max, "N")
+    n_forces = positive_integer("n_forces", n_forces, "")
+    resolution = positive_number("resolution", resolution, "mm")
+    angle_resolution = positive_number("angle_resolution", angle_resolution, "rad")
     n_later = 0
     if mode == "successive":
-        n_later = _check_positive("steps", steps, "", integer=True) - 1
-        samples_per_step = _check_positive("samples_per_step", samples_per_step, "", integer=True)
+        n_later = positive_integer("steps", steps, "") - 1
+        samples_per_step = positive_integer("samples_per_step", samples_per_step, "")
     axes, tendon = melt_options(element, simultaneous=mode == "simultaneous")
     levels = force_max * np.arange(1, n_forces + 1) / n_forces
     total = (len(axes) + n_later * samples_per_step) * n_forces
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(seed_value("seed", seed))
 
     flat = FrozenShape.flat(element)
     flat_tip = forward_statics(
@@ -409,6 +398,17 @@ def workspace(
 _PROJECTIONS = {"xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}
 
 
+def _as_results(results: object) -> list[WorkspaceResult]:
+    """One result or a non-empty sequence of them, as a list."""
+    if isinstance(results, WorkspaceResult):
+        return [results]
+    if isinstance(results, Sequence) and results and all(isinstance(r, WorkspaceResult) for r in results):
+        return list(results)
+    raise InputError(
+        f"results must be a WorkspaceResult or a non-empty sequence of them, got {results!r:.80}"
+    )
+
+
 def plot_workspace(
     results: WorkspaceResult | Sequence[WorkspaceResult],
     *,
@@ -431,8 +431,8 @@ def plot_workspace(
     """
     if projection != "3d" and projection not in _PROJECTIONS:
         raise InputError(f"projection must be '3d', 'xy', 'xz' or 'yz', got {projection!r}")
-    if isinstance(results, WorkspaceResult):
-        results = [results]
+    results = _as_results(results)
+    max_points = positive_integer("max_points", max_points)
     import matplotlib.pyplot as plt
 
     if ax is None:
@@ -442,7 +442,7 @@ def plot_workspace(
             if projection == "3d"
             else fig.add_subplot()
         )
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(seed_value("seed", seed))
     # the largest cloud first, so that the smaller ones stay visible on top of it
     for res in sorted(results, key=lambda r: -r.n_configurations):
         p = res.tip_position
@@ -471,8 +471,7 @@ def workspace_figure(results: WorkspaceResult | Sequence[WorkspaceResult], *, ma
     """A figure of four panels: the 3D cloud and its xy, xz and yz projections, coloured by mode."""
     import matplotlib.pyplot as plt
 
-    if isinstance(results, WorkspaceResult):
-        results = [results]
+    results = _as_results(results)
     fig = plt.figure(figsize=(9, 7.5))
     ax3 = fig.add_subplot(2, 2, 1, projection="3d", computed_zorder=False)
     plot_workspace(results, ax=ax3, max_points=max_points)

@@ -21,6 +21,10 @@ class _Group(click.Group):
         except SelaxisError as exc:
             click.echo(f"selaxis: error: {exc}", err=True)
             ctx.exit(2)
+        except OSError as exc:  # a file that cannot be read or written
+            where = f"{exc.filename}: " if exc.filename else ""
+            click.echo(f"selaxis: error: {where}{exc.strerror or exc}", err=True)
+            ctx.exit(2)
 
 
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})

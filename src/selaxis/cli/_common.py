@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 from typing import Any
 
 import click
@@ -73,3 +74,30 @@ def echo_json(obj: dict[str, Any]) -> None:
 
 def pose_dict(T: np.ndarray) -> dict[str, Any]:
     return {"position": T[:3, 3], "rotation": T[:3, :3]}
+
+
+#: Figure formats matplotlib writes, chosen by the file extension.
+FIGURE_FORMATS = (".png", ".svg", ".pdf")
+
+
+def output_path(path: str, allowed: tuple[str, ...], option: str = "--output") -> Path:
+    out = Path(path)
+    if out.suffix.lower() not in allowed:
+        raise InputError(f"{option}: {path!r} must end in {', '.join(allowed)} (the format is taken from it)")
+    return out
+
+
+def save_figure(fig: Any, out: Path, dpi: int) -> None:
+    """Write a figure (creating its folder), then close it."""
+    import matplotlib.pyplot as plt
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=dpi, bbox_inches="tight")
+    plt.close(fig)
+    if out.suffix.lower() == ".png":
+        # A 256-colour palette keeps the flat-shaded figures sharp at a third of the size.
+        from PIL import Image
+
+        with Image.open(out) as im:
+            small = im.convert("RGB").quantize(256, dither=Image.Dither.NONE)
+        small.save(out, optimize=True)

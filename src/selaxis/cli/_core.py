@@ -9,6 +9,7 @@ import click
 import numpy as np
 
 from .._config import sequence_from_toml
+from .._errors import InputError
 from ..geometry import Element, as_axes
 from ..kinematics import forward_kinematics
 from ..sequences import MeltState
@@ -23,8 +24,6 @@ def _axes(el: Element, text: str) -> np.ndarray:
 def _theta_rad(el: Element, text: str) -> np.ndarray:
     vals = parse_list(text, "--theta (degrees)")
     if len(vals) != el.n_segments:
-        from .._errors import InputError
-
         raise InputError(f"--theta needs {el.n_segments} angles (degrees), got {len(vals)}")
     return np.radians(vals)
 
@@ -81,6 +80,8 @@ def register(group: click.Group) -> None:
         el = load_element(element_path)
         ax = _axes(el, axes)
         f = np.array(parse_list(forces, "--forces"))
+        if f.size != el.n_tendons:
+            raise InputError(f"--forces needs {el.n_tendons} tensions (N), got {f.size}")
         eq = forward_statics(el, ax, f, method=method, convex=convex)
         if as_json:
             echo_json(equilibrium_dict(eq))
@@ -106,6 +107,8 @@ def register(group: click.Group) -> None:
     @json_option
     def inverse(axes, theta, convex, force_max, tol_deg, element_path, as_json):
         """Tendon forces that hold the angles THETA (inverse statics)."""
+        if not (math.isfinite(tol_deg) and tol_deg > 0):
+            raise InputError(f"--tol must be a positive angle in degrees, got {tol_deg:g}")
         el = load_element(element_path)
         ax = _axes(el, axes)
         th = _theta_rad(el, theta)
@@ -128,7 +131,6 @@ def register(group: click.Group) -> None:
                 "forces": sol.forces_nearest,
                 "distance_deg": math.degrees(float(sol.distance)),
             }
-            out["theta_deg_nearest"] = np.degrees(sol.theta_nearest)
         if as_json:
             echo_json(out)
             if not sol.reachable:

@@ -21,33 +21,10 @@ from .._errors import InputError
 from ..geometry import Element, as_axes
 from ..sequences import MeltState
 from ..statics import forward_statics, inverse_statics
-from ._common import element_option, load_element, parse_list
+from ._common import FIGURE_FORMATS, element_option, load_element, output_path, parse_list, save_figure
 
-FIGURE_FORMATS = (".png", ".svg", ".pdf")
 # Figures are for papers and READMEs: sharp but small files.
 DEFAULT_DPI = 110
-
-
-def _output(path: str, allowed: tuple[str, ...], option: str = "--output") -> Path:
-    out = Path(path)
-    if out.suffix.lower() not in allowed:
-        raise InputError(f"{option}: {path!r} must end in {', '.join(allowed)} (the format is taken from it)")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    return out
-
-
-def _save(fig: Any, out: Path, dpi: int) -> None:
-    import matplotlib.pyplot as plt
-
-    fig.savefig(out, dpi=dpi, bbox_inches="tight")
-    plt.close(fig)
-    if out.suffix.lower() == ".png":
-        # A 256-colour palette keeps the flat-shaded figures sharp at a third of the size.
-        from PIL import Image
-
-        with Image.open(out) as im:
-            small = im.convert("RGB").quantize(256, dither=Image.Dither.NONE)
-        small.save(out, optimize=True)
 
 
 def _view(text: str | None) -> tuple[float, float] | None:
@@ -141,7 +118,7 @@ def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple
             f"inverse   angles of (a) fed back: forces {_fmt(inv.forces_nonneg, '{:.3f}')} N, "
             f"residual {float(inv.residual):.1e} N·mm, reachable {'yes' if inv.reachable else 'no'}"
         )
-        _save(fig, out / "fig5_configurations.png", dpi)
+        save_figure(fig, out / "fig5_configurations.png", dpi)
 
     def fig6() -> None:
         axes, forces = FIG6_CASE
@@ -175,7 +152,7 @@ def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple
             show_angles=False,
             title="seen along the pen",
         )
-        _save(fig, out / "fig6_pen_wrap.png", dpi)
+        save_figure(fig, out / "fig6_pen_wrap.png", dpi)
 
     def fig7() -> None:
         state = MeltState(el)
@@ -193,7 +170,7 @@ def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple
         )
         fig, axs = _panels(len(state.steps) + 1)
         plotting.plot_sequence(state, axs)
-        _save(fig, out / "fig7_successive_melting.png", dpi)
+        save_figure(fig, out / "fig7_successive_melting.png", dpi)
 
     def ball_arm() -> None:
         fig, axs = _panels(2)
@@ -216,7 +193,7 @@ def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple
             )
             faded = "\n(faded: the same force with every transverse line melted)" if compare else ""
             ax.set_title(f"{name}: {ax.get_title()}{faded}", fontsize=9)
-        _save(fig, out / "ball_and_arm.png", dpi)
+        save_figure(fig, out / "ball_and_arm.png", dpi)
 
     def curves() -> None:
         import matplotlib.pyplot as plt
@@ -225,7 +202,7 @@ def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple
         fig, axs = plt.subplots(1, 2, figsize=(10.0, 3.8))
         plotting.plot_angle_force(el, axes, axs[0], tendon=0, force_max=30.0)
         plotting.plot_angle_force(el, axes, axs[1], tendon=1, force_max=30.0)
-        _save(fig, out / "angle_force.png", dpi)
+        save_figure(fig, out / "angle_force.png", dpi)
 
     def ramp() -> None:
         import matplotlib.pyplot as plt
@@ -244,7 +221,7 @@ def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple
         rows.append(f"workspace  figure of merit: {results[0].metric}")
         for r in results:
             rows.append(f"  {r.mode:<13} {r.figure_of_merit:7d} voxels, {r.n_configurations} configurations")
-        _save(workspace_figure(results), out / "workspace.png", min(dpi, 80))
+        save_figure(workspace_figure(results), out / "workspace.png", min(dpi, 80))
 
     return [
         ("fig5_configurations.png", fig5),
@@ -292,7 +269,7 @@ def register(group: click.Group) -> None:
         """Draw the equilibrium shape for AXES and FORCES, or a melt --sequence as a row of panels."""
         from .. import plotting
 
-        out = _output(output, FIGURE_FORMATS)
+        out = output_path(output, FIGURE_FORMATS)
         v = _view(view)
         el = load_element(element_path)
         case = _single_case(el, axes, forces, sequence)
@@ -315,7 +292,7 @@ def register(group: click.Group) -> None:
                 show_tip_frame=tip_frame,
                 view=v,
             ).figure
-        _save(fig, out, dpi)
+        save_figure(fig, out, dpi)
         click.echo(f"wrote {out}")
 
     @group.command("angle-force")
@@ -332,13 +309,13 @@ def register(group: click.Group) -> None:
         """Joint angles against the force on one tendon, with the joint limits marked."""
         from .. import plotting
 
-        out = _output(output, FIGURE_FORMATS)
+        out = output_path(output, FIGURE_FORMATS)
         el = load_element(element_path)
         ax_sel = as_axes(el, np.array(parse_list(axes, "--axes", int)), name="--axes")
         if not 1 <= tendon <= el.n_tendons:
             raise InputError(f"--tendon must be 1 .. {el.n_tendons}, got {tendon}")
         ax = plotting.plot_angle_force(el, ax_sel, tendon=tendon - 1, force_max=force_max, n_points=points)
-        _save(ax.figure, out, dpi)
+        save_figure(ax.figure, out, dpi)
         click.echo(f"wrote {out}")
 
     @group.command()
@@ -360,7 +337,7 @@ def register(group: click.Group) -> None:
 
         from .. import animation
 
-        out = _output(output, (".gif",))
+        out = output_path(output, (".gif",))
         el = load_element(element_path)
         case = _single_case(el, axes, forces, sequence)
         fig = plt.figure(figsize=(5.0, 4.2))

@@ -13,7 +13,17 @@ from .._errors import InputError
 from ..geometry import Element
 from ..planning import Plan, plan
 from ..workspace import MODES, workspace, workspace_figure
-from ._common import echo_json, element_option, json_option, load_element, parse_list, pose_dict
+from ._common import (
+    FIGURE_FORMATS,
+    echo_json,
+    element_option,
+    json_option,
+    load_element,
+    output_path,
+    parse_list,
+    pose_dict,
+    save_figure,
+)
 
 #: Sweeps with more equilibria than this show a progress bar (on standard error).
 _PROGRESS_FROM = 50_000
@@ -109,7 +119,11 @@ def register(group: click.Group) -> None:
     @click.option("--resolution", type=float, default=2.0, show_default=True, help="Voxel side, mm.")
     @click.option("--seed", type=int, default=0, show_default=True)
     @click.option(
-        "-o", "--output", type=click.Path(dir_okay=False), default=None, help="Figure file (PNG, PDF, ...)."
+        "-o",
+        "--output",
+        type=click.Path(dir_okay=False),
+        default=None,
+        help="Figure file: .png, .svg or .pdf.",
     )
     @element_option
     @json_option
@@ -117,6 +131,7 @@ def register(group: click.Group) -> None:
         modes, steps, force_max, n_forces, samples, resolution, seed, output, element_path, as_json
     ):
         """Tip workspace under simultaneous, selective or successive melting, and its figure of merit."""
+        out_path = None if output is None else output_path(output, FIGURE_FORMATS)
         el = load_element(element_path)
         names = list(MODES) if "all" in modes else list(dict.fromkeys(modes or ["selective"]))
         results = []
@@ -142,7 +157,7 @@ def register(group: click.Group) -> None:
             import matplotlib
 
             matplotlib.use("Agg")
-            workspace_figure(results).savefig(output, dpi=80)
+            save_figure(workspace_figure(results), out_path, 80)
         summaries = [r.summary() for r in results]
         if as_json:
             out = summaries[0] if len(summaries) == 1 else {"modes": summaries, "metric": results[0].metric}
