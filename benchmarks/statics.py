@@ -1,9 +1,11 @@
 """Forward statics: one batched call against the paper's fixed point solved case by case.
 
-Run: ``.venv/bin/python benchmarks/statics.py [--cases 100000] [--serial 300]``.
+Run: ``.venv/bin/python benchmarks/statics.py [--cases 100000] [--serial N]``.
 Both are timed in the same process on the same random cases (these machines are noisy, so only
-the ratio is meaningful); the serial fixed point is timed on the first ``--serial`` cases and
-reported per solve.
+the ratio is meaningful). By default the fixed point solves every case one by one (about a minute
+or two); ``--serial N`` times only the first N of them for a quick estimate. Forces are drawn up
+to 6 N, where the paper's iteration mostly converges, so the baseline is not inflated by cases it
+cannot solve.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ def random_cases(el: sx.Element, n: int, seed: int = 1):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--cases", type=int, default=100_000)
-    ap.add_argument("--serial", type=int, default=300)
+    ap.add_argument("--serial", type=int, default=None, help="time the fixed point on this many cases")
     args = ap.parse_args()
     el = sx.Element.default()
     axes, forces = random_cases(el, args.cases)
@@ -36,7 +38,7 @@ def main() -> None:
     eq = sx.forward_statics(el, axes, forces)
     batched = (time.perf_counter() - t0) / args.cases
 
-    n_serial = min(args.serial, args.cases)
+    n_serial = args.cases if args.serial is None else min(args.serial, args.cases)
     converged = 0
     t0 = time.perf_counter()
     for i in range(n_serial):

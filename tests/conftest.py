@@ -15,8 +15,16 @@ import selaxis as sx  # noqa: E402
 FD_STEP = 1e-5
 FD_RTOL = 1e-6
 FD_ATOL = 1e-7
-#: Agreement of two exact computations of the same quantity.
+#: Agreement of two exact computations of the same quantity (mm, rad).
 EXACT = 1e-10
+#: The same computation by two routes: round-off only.
+ROUNDOFF = 1e-12
+#: The forward-statics tolerance on angles, rad.
+ANGLE_TOL = 1e-10
+#: Quantities derived from solved angles (tips, energies, a second solve), mm / rad / N·mm.
+SOLVED = 1e-9
+#: Forces recovered from solved angles by inverse statics, N.
+RECOVERED = 1e-8
 #: Batch shapes every public function is tested at.
 BATCH_SHAPES = [(), (1,), (3, 2)]
 

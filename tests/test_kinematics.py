@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 import selaxis as sx
-from conftest import BATCH_SHAPES, EXACT, random_axes, random_theta
+from conftest import BATCH_SHAPES, EXACT, SOLVED, random_axes, random_theta
 from selaxis.kinematics import FrozenShape
 
 
@@ -78,7 +78,7 @@ def test_frozen_reference_is_poe_in_carried_twists(element, rng):
     for i in range(3):
         xi_carried = _adjoint(ref[i]) @ xi[i]
         g = g @ sx.twist_exp(xi_carried, th1[i])
-        np.testing.assert_allclose(got[i + 1], g @ ref[i + 1], atol=1e-9)
+        np.testing.assert_allclose(got[i + 1], g @ ref[i + 1], atol=SOLVED)
 
 
 def test_rotation_matrix_at_small_angles():

@@ -15,14 +15,13 @@ from PIL import Image  # noqa: E402
 
 import selaxis  # noqa: E402
 from selaxis.animation import _sequence_frames, animate_force_ramp, animate_sequence  # noqa: E402
+from selaxis.obstacles import Box, Cylinder, Sphere, wrap_cylinder  # noqa: E402
 from selaxis.outlines import body_outlines, body_polygons, fold_line_segment, place_outlines  # noqa: E402
 from selaxis.plotting import (  # noqa: E402
-    Cylinder,
     plot_angle_force,
     plot_configuration,
     plot_sequence,
     plot_state,
-    wrap_cylinder,
 )
 from selaxis.sequences import MeltState  # noqa: E402
 
@@ -277,3 +276,23 @@ def test_force_ramp_and_sequence_animations_write_gifs(tmp_path):
 def test_bad_input_names_the_argument(call, word):
     with pytest.raises(selaxis.InputError, match=word):
         call()
+
+
+def test_any_obstacle_is_drawn_with_its_own_surface():
+    theta = selaxis.forward_statics(EL, (3, 3, 3), (4.0, 0.0)).theta
+    ball = Sphere((30.0, 0.0, 20.0), 6.0)
+    block = Box((-5.0, -15.0, -10.0), (0.0, 15.0, 0.0))
+    ax = plot_configuration(EL, (3, 3, 3), theta, obstacles=[ball, block])
+    surfaces = [c for c in ax.collections if c.get_gid() == "obstacle"]
+    assert len(surfaces) == 2
+    X, Y, Z = ball.surface()
+    r = np.sqrt((X - 30.0) ** 2 + Y**2 + (Z - 20.0) ** 2)
+    np.testing.assert_allclose(r, 6.0, atol=ATOL)
+    X, Y, Z = block.surface()
+    assert X.min() == -5.0 and X.max() == 0.0 and Z.min() == -10.0 and Z.max() == 0.0
+    with pytest.raises(selaxis.InputError, match="upper must exceed lower"):
+        Box((0.0, 0.0, 0.0), (1.0, -1.0, 1.0))
+    with pytest.raises(selaxis.InputError, match="radius"):
+        Sphere((0.0, 0.0, 0.0), 0.0)
+    with pytest.raises(selaxis.InputError, match="Obstacle"):
+        plot_configuration(EL, (3, 3, 3), theta, obstacles=["pen"])

@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 import selaxis as sx
+from conftest import ROUNDOFF
 from selaxis._config import sequence_from_toml
 from selaxis.sequences import MeltState, run_sequence
 
@@ -9,17 +10,17 @@ from selaxis.sequences import MeltState, run_sequence
 def test_one_step_equals_forward_statics(element):
     s = MeltState(element).step((1, 0, 3), (4.0, 0.0))
     eq = sx.forward_statics(element, (1, 0, 3), (4.0, 0.0))
-    np.testing.assert_allclose(s.bend, eq.theta, atol=1e-14)
-    np.testing.assert_allclose(s.tip, eq.tip, atol=1e-12)
-    np.testing.assert_allclose(s.steps[0].poses.tip, eq.tip, atol=1e-12)
+    np.testing.assert_allclose(s.bend, eq.theta, atol=ROUNDOFF)
+    np.testing.assert_allclose(s.tip, eq.tip, atol=ROUNDOFF)
+    np.testing.assert_allclose(s.steps[0].poses.tip, eq.tip, atol=ROUNDOFF)
 
 
 def test_freezing_then_zero_force_keeps_the_shape(element):
     s1 = MeltState(element).step((1, 2, 3), (6.0, 0.0))
     s2 = s1.step((3, 3, 3), (0.0, 0.0))
     np.testing.assert_allclose(s2.steps[-1].theta, 0.0, atol=0)
-    np.testing.assert_allclose(s2.tip, s1.tip, atol=1e-12)
-    np.testing.assert_allclose(s2.bend, s1.bend, atol=1e-14)
+    np.testing.assert_allclose(s2.tip, s1.tip, atol=ROUNDOFF)
+    np.testing.assert_allclose(s2.bend, s1.bend, atol=ROUNDOFF)
 
 
 def test_the_s_shape_needs_both_tendons(element):
@@ -45,7 +46,7 @@ def test_solid_joints_flex_about_their_frozen_shape(element):
     # since its frozen bend has lengthened the tendon's moment arm.
     assert np.all(extra > 0) and np.all(extra < 0.5 * melted)
     assert extra[0] > extra[1] == pytest.approx(extra[2])
-    np.testing.assert_allclose(s2.bend, s1.bend + extra, atol=1e-14)
+    np.testing.assert_allclose(s2.bend, s1.bend + extra, atol=ROUNDOFF)
 
 
 def test_re_bending_the_same_axis_continues_from_the_frozen_bend(element):
@@ -55,7 +56,7 @@ def test_re_bending_the_same_axis_continues_from_the_frozen_bend(element):
     # joint limit in the step's angle is the fold minus the frozen bend.
     assert np.all(s2.steps[-1].theta > 0)
     np.testing.assert_allclose(
-        s2.steps[-1].equilibrium.upper, np.pi - 2 * np.arctan(0.25) - s1.bend, atol=1e-12
+        s2.steps[-1].equilibrium.upper, np.pi - 2 * np.arctan(0.25) - s1.bend, atol=ROUNDOFF
     )
 
 
@@ -67,7 +68,7 @@ def test_batched_states(element, rng):
     assert s.bend.shape == (5, 3) and s.tip.shape == (5, 4, 4)
     for i in range(5):
         one = MeltState(element).step(axes[i], f[i]).step(axes[::-1][i], f[i, ::-1])
-        np.testing.assert_allclose(s.tip[i], one.tip, atol=1e-12)
+        np.testing.assert_allclose(s.tip[i], one.tip, atol=ROUNDOFF)
 
 
 def test_sequence_file(tmp_path):

@@ -7,7 +7,7 @@ import pytest
 from scipy.optimize import brentq, minimize_scalar
 
 import selaxis as sx
-from conftest import BATCH_SHAPES, random_axes
+from conftest import ANGLE_TOL, BATCH_SHAPES, RECOVERED, ROUNDOFF, SOLVED, random_axes
 
 ROUND_TRIP_RTOL = 1e-8
 
@@ -26,8 +26,8 @@ def test_paper_worked_example(element):
     # Every joint bends up; the solid joint only a little.
     assert np.all(eq.theta > 0) and eq.theta[1] < eq.theta[0] < eq.theta[2]
     inv = sx.inverse_statics(element, (1, 0, 3), eq.theta)
-    np.testing.assert_allclose(inv.forces, [4.0, 0.0], atol=1e-8)
-    np.testing.assert_allclose(inv.forces_nonneg, [4.0, 0.0], atol=1e-8)
+    np.testing.assert_allclose(inv.forces, [4.0, 0.0], atol=RECOVERED)
+    np.testing.assert_allclose(inv.forces_nonneg, [4.0, 0.0], atol=RECOVERED)
     assert inv.reachable and inv.from_reference and inv.residual < 1e-9
 
 
@@ -40,7 +40,7 @@ def test_forward_then_inverse_returns_the_forces(element, rng, shape):
     assert eq.converged.shape == tuple(shape) and eq.tip.shape == tuple(shape) + (4, 4)
     free = ~eq.at_limit.any(-1)
     inv = sx.inverse_statics(element, axes, eq.theta)
-    np.testing.assert_allclose(inv.forces_nonneg[free], forces[free], rtol=ROUND_TRIP_RTOL, atol=1e-9)
+    np.testing.assert_allclose(inv.forces_nonneg[free], forces[free], rtol=ROUND_TRIP_RTOL, atol=SOLVED)
     assert np.all(inv.reachable[free])
 
 
@@ -51,15 +51,15 @@ def test_round_trip_many_cases(element, rng):
     free = ~eq.at_limit.any(-1)
     assert free.mean() > 0.9
     inv = sx.inverse_statics(element, axes[free], eq.theta[free])
-    np.testing.assert_allclose(inv.forces_nonneg, forces[free], rtol=ROUND_TRIP_RTOL, atol=1e-9)
+    np.testing.assert_allclose(inv.forces_nonneg, forces[free], rtol=ROUND_TRIP_RTOL, atol=SOLVED)
     assert inv.reachable.all() and inv.from_reference.all()
     # The paper's P^+ K theta is the same where P has full rank; where the two columns are parallel
     # (e.g. every joint alike and bent alike) it is the minimum-norm co-contraction instead.
     P = sx.coupling_matrix(element, axes[free], eq.theta[free])
     full = np.linalg.matrix_rank(P, tol=1e-6) == 2
     assert full.mean() > 0.5
-    np.testing.assert_allclose(inv.forces[full], forces[free][full], rtol=ROUND_TRIP_RTOL, atol=1e-8)
-    np.testing.assert_allclose(inv.residual_ls, 0.0, atol=1e-8)
+    np.testing.assert_allclose(inv.forces[full], forces[free][full], rtol=ROUND_TRIP_RTOL, atol=RECOVERED)
+    np.testing.assert_allclose(inv.residual_ls, 0.0, atol=RECOVERED)
 
 
 def test_single_transverse_joint_closed_form():
@@ -70,18 +70,18 @@ def test_single_transverse_joint_closed_form():
     for f in (0.5, 2.0, 4.0, 5.0):
         ref = brentq(lambda t, f=f: k * t - f * r * math.cos((fold - t) / 2), 0.0, fold)
         eq = sx.forward_statics(el, [3], [f, 0.0])
-        assert eq.theta[0] == pytest.approx(ref, abs=1e-10)
+        assert eq.theta[0] == pytest.approx(ref, abs=ANGLE_TOL)
         # The lower tendon pulls the other way, around the arc: k theta = -f a.
         eq = sx.forward_statics(el, [3], [0.0, f])
         ref = brentq(lambda t, f=f: k * t + f * r * math.cos((fold + t) / 2), -fold, 0.0)
-        assert eq.theta[0] == pytest.approx(ref, abs=1e-10)
+        assert eq.theta[0] == pytest.approx(ref, abs=ANGLE_TOL)
 
 
 def test_transverse_joint_hits_its_fold(element):
     fold = math.pi - 2 * math.atan(0.25)
     eq = sx.forward_statics(element, (3, 3, 3), (30.0, 0.0))
     assert eq.at_limit.all() and eq.stable and eq.converged
-    np.testing.assert_allclose(eq.theta, fold, atol=1e-12)
+    np.testing.assert_allclose(eq.theta, fold, atol=ROUNDOFF)
     assert eq.residual == 0.0
 
 
@@ -101,7 +101,7 @@ def test_equilibrium_is_an_energy_minimum(element, axes, forces):
     eq = sx.forward_statics(element, axes, forces)
     lo, hi = eq.lower, eq.upper
     V0 = sx.potential_energy(element, axes, eq.theta, forces)
-    assert V0 == pytest.approx(float(eq.energy), abs=1e-12)
+    assert V0 == pytest.approx(float(eq.energy), abs=ROUNDOFF)
     for i in range(3):
         for h in (1e-4, -1e-4, 1e-2, -1e-2):
             t = eq.theta.copy()
@@ -125,7 +125,7 @@ def test_fixed_point_agrees_where_it_converges(element, rng):
     fp = sx.forward_statics(element, axes, forces, method="fixed-point", strict=False)
     en = sx.forward_statics(element, axes, forces)
     assert fp.converged.mean() > 0.5
-    np.testing.assert_allclose(fp.theta[fp.converged], en.theta[fp.converged], atol=1e-8)
+    np.testing.assert_allclose(fp.theta[fp.converged], en.theta[fp.converged], atol=RECOVERED)
 
 
 def test_fixed_point_fails_near_the_fold(element):
@@ -140,10 +140,10 @@ def test_diagonals_are_mirror_images(element, rng):
         f = _random_one_tendon_forces(rng, ())
         a = sx.forward_statics(element, (1, 1, 2), f)
         b = sx.forward_statics(element, (2, 2, 1), f)
-        np.testing.assert_allclose(a.theta, b.theta, atol=1e-12)
+        np.testing.assert_allclose(a.theta, b.theta, atol=ROUNDOFF)
         mirror = np.diag([1.0, -1.0, 1.0])
-        np.testing.assert_allclose(b.tip_position, mirror @ a.tip_position, atol=1e-9)
-        np.testing.assert_allclose(b.tip_rotation, mirror @ a.tip_rotation @ mirror, atol=1e-9)
+        np.testing.assert_allclose(b.tip_position, mirror @ a.tip_position, atol=SOLVED)
+        np.testing.assert_allclose(b.tip_rotation, mirror @ a.tip_rotation @ mirror, atol=SOLVED)
 
 
 def test_upper_and_lower_tendons_are_mirror_images(element):
@@ -151,7 +151,7 @@ def test_upper_and_lower_tendons_are_mirror_images(element):
     b = sx.forward_statics(element, (1, 0, 3), (0.0, 4.0))
     # The convex side wraps (arc) while the concave side is a chord: mirrored in z, same angles
     # up to sign.
-    np.testing.assert_allclose(b.theta, -a.theta, atol=1e-12)
+    np.testing.assert_allclose(b.theta, -a.theta, atol=ROUNDOFF)
 
 
 def test_nothing_melted_gives_small_angles_set_by_solid_stiffness(element):
@@ -174,7 +174,7 @@ def test_equal_co_contraction_of_a_diagonal_is_held_at_the_kink(element):
     # With the paper's arc model the convex moment arm (a) exceeds the concave one (a / sqrt 2),
     # so equal tensions hold a diagonal joint flat at a kink of V.
     eq = sx.forward_statics(element, (1, 1, 1), (5.0, 5.0))
-    np.testing.assert_allclose(eq.theta, 0.0, atol=1e-12)
+    np.testing.assert_allclose(eq.theta, 0.0, atol=ROUNDOFF)
     assert eq.stable
 
 
@@ -195,7 +195,7 @@ def test_unreachable_target_and_nearest(element):
     assert inv.residual > 1.0
     assert inv.distance < math.radians(10.0)
     eq = sx.forward_statics(element, (3, 0, 3), inv.forces_nearest)
-    np.testing.assert_allclose(eq.theta, inv.theta_nearest, atol=1e-9)
+    np.testing.assert_allclose(eq.theta, inv.theta_nearest, atol=SOLVED)
     beyond = sx.inverse_statics(element, (3, 3, 3), np.radians([160.0, 0.0, 0.0]))
     assert not beyond.reachable and not beyond.within_limits
     assert np.all(np.isfinite(beyond.theta_nearest))
@@ -213,7 +213,7 @@ def test_batched_forward_statics_matches_one_by_one(element, rng):
     eq = sx.forward_statics(element, axes, forces)
     for idx in np.ndindex(3, 2):
         one = sx.forward_statics(element, axes[idx], forces[idx])
-        np.testing.assert_allclose(eq.theta[idx], one.theta, atol=1e-13)
+        np.testing.assert_allclose(eq.theta[idx], one.theta, atol=ROUNDOFF)
         np.testing.assert_array_equal(eq.at_limit[idx], one.at_limit)
 
 
@@ -273,4 +273,53 @@ def test_coarse_bracket_grid_finds_the_same_first_minimum_as_a_fine_one(element,
         coarse = solve_energy(prob)
         fine = solve_energy(prob, n_grid=400)
         assert coarse.converged.all() and fine.converged.all()
-        np.testing.assert_allclose(coarse.theta, fine.theta, atol=1e-9)
+        np.testing.assert_allclose(coarse.theta, fine.theta, atol=SOLVED)
+
+
+@pytest.mark.parametrize("shape", BATCH_SHAPES)
+def test_other_public_functions_take_batch_shapes(element, rng, shape):
+    axes = random_axes(rng, element, shape)
+    theta = rng.uniform(-1.0, 1.0, size=tuple(shape) + (3,))
+    forces = _random_one_tendon_forces(rng, shape)
+    assert sx.stiffness_matrix(element, axes).shape == tuple(shape) + (3, 3)
+    lo, hi = sx.joint_limits(element, axes)
+    assert lo.shape == hi.shape == tuple(shape) + (3,)
+    V = sx.potential_energy(element, axes, theta, forces)
+    assert V.shape == tuple(shape)
+    for idx in np.ndindex(*shape):
+        assert V[idx] == pytest.approx(
+            float(sx.potential_energy(element, axes[idx], theta[idx], forces[idx]))
+        )
+    state = sx.MeltState(element).step(axes, forces)
+    assert state.bend.shape == tuple(shape) + (3,) and state.tip.shape == tuple(shape) + (4, 4)
+
+
+def test_frozen_kink_minima_are_exact_and_stable(element, rng):
+    # After a freeze V has a kink where a joint's summed bend is zero; a minimum there must be
+    # found exactly (theta = -bend), reported stable, with no residual.
+    n = 5000
+    a1, a2 = random_axes(rng, element, (n,)), random_axes(rng, element, (n,))
+    f1, f2 = rng.uniform(0.0, 15.0, (n, 2)), rng.uniform(0.0, 15.0, (n, 2))
+    s = sx.MeltState(element).step(a1, f1).step(a2, f2)
+    eq = s.steps[-1].equilibrium
+    assert eq.converged.all() and eq.stable.all()
+    assert eq.residual.max() < 1e-8
+    on_kink = s.bend == 0.0
+    assert on_kink.any()
+
+
+def test_limit_margin_shows_the_diagonal_approaching_its_chord_minimum(element):
+    eq = sx.forward_statics(element, (1, 1, 1), (1e6, 0.0))
+    assert not eq.at_limit.any()
+    assert np.all((eq.limit_margin > 0) & (eq.limit_margin < 1e-3))
+    eq = sx.forward_statics(element, (3, 3, 3), (30.0, 0.0))
+    assert eq.at_limit.all() and np.all(eq.limit_margin == 0.0)
+
+
+def test_non_element_and_bad_flags_are_input_errors():
+    with pytest.raises(sx.InputError, match="element must be an Element"):
+        sx.forward_statics(None, (1, 0, 3), (4.0, 0.0))
+    with pytest.raises(sx.InputError, match="element must be an Element"):
+        sx.coupling_matrix("paper", (1, 0, 3), (0.0, 0.0, 0.0))
+    with pytest.raises(sx.InputError, match="nearest"):
+        sx.inverse_statics(sx.Element.default(), (1, 0, 3), (0.1, 0.0, 0.0), nearest="yes")

@@ -9,7 +9,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import selaxis as sx
-from conftest import BATCH_SHAPES, EXACT, FD_ATOL, FD_RTOL, central_difference, random_axes, random_theta
+from conftest import (
+    BATCH_SHAPES,
+    EXACT,
+    FD_ATOL,
+    FD_RTOL,
+    RECOVERED,
+    ROUNDOFF,
+    central_difference,
+    random_axes,
+    random_theta,
+)
 from selaxis.kinematics import FrozenShape
 
 
@@ -46,15 +56,42 @@ def test_concave_side_is_the_chord_and_convex_side_the_arc(element, rng):
         np.testing.assert_allclose(arc[1], chord_lo + wrap_lo, atol=EXACT)
 
 
-def test_lengths_invariant_under_rigid_motion(element, rng):
-    # A frozen first joint moves everything beyond it rigidly: spans of later joints are unchanged.
-    theta = random_theta(rng, (), 3)
-    frozen = FrozenShape.flat(element).frozen_with(element, np.array([1, 0, 0]), np.array([0.8, 0.0, 0.0]))
-    a = sx.tendon_lengths(element, [3, 3, 3], np.r_[0.0, theta[1:]], convex="chord")
-    b = sx.tendon_lengths(element, [3, 3, 3], np.r_[-0.8 * 0, theta[1:]], frozen=frozen, convex="chord")
-    span0_a = sx.tendon_lengths(sx.Element.default(), [3, 3, 3], [0.0, 0.0, 0.0], convex="chord")
-    span0_b = sx.tendon_lengths(element, [3, 3, 3], [0.0, 0.0, 0.0], frozen=frozen, convex="chord")
-    np.testing.assert_allclose(a - span0_a, b - span0_b, atol=EXACT)
+def test_lengths_in_a_frozen_reference_match_the_placed_points(element, rng):
+    # The closed-form chord with a frozen rotation F (R(u, theta) F v - w) equals the distance of
+    # the fixation points placed by the frozen-reference kinematics, and a rigid motion of the
+    # whole strip leaves every span unchanged.
+    frozen = FrozenShape.flat(element).frozen_with(element, np.array([1, 3, 2]), np.array([0.8, -0.5, 0.3]))
+    for _ in range(10):
+        axes = random_axes(rng, element, ())
+        theta = random_theta(rng, (), 3)
+        L = sx.tendon_lengths(element, axes, theta, frozen=frozen, convex="chord")
+        np.testing.assert_allclose(L, _chord_lengths_from_poses(element, axes, theta, frozen), atol=EXACT)
+        bodies = sx.forward_kinematics(element, axes, theta, frozen=frozen).bodies
+        omega = rng.normal(size=3)
+        G = sx.twist_exp(np.r_[rng.normal(size=3), omega / np.linalg.norm(omega)], 0.7)  # a rigid motion
+        pts = np.concatenate([element.fixation_points, np.ones((2, 4, 1))], -1)
+        moved = np.einsum("ij,bjk,mbk->mbi", G, bodies, pts)[..., :3]
+        np.testing.assert_allclose(np.linalg.norm(np.diff(moved, axis=-2), axis=-1).sum(-1), L, atol=EXACT)
+
+
+def test_coupling_matrix_equals_the_twist_form(element, rng):
+    # SPEC 4: dp/dtheta_i = xi_i'^ p for a point beyond joint i, with xi_i' the twist carried to
+    # the current configuration; on the concave side P_ij = -(p_i - p_{i-1}) . (w' x (p_i - q')) / d.
+    for _ in range(20):
+        axes = random_axes(rng, element, ())
+        theta = np.abs(random_theta(rng, (), 3))  # upper tendon on its concave side everywhere
+        bodies = sx.forward_kinematics(element, axes, theta).bodies
+        P = sx.coupling_matrix(element, axes, theta)
+        pts = element.fixation_points[0]
+        for i in range(3):
+            T_prev = bodies[i]  # the joint's axis is carried by its proximal body
+            w_now = T_prev[:3, :3] @ element.axis_table[i, axes[i]]
+            q_now = T_prev[:3, :3] @ element.joint_points[i] + T_prev[:3, 3]
+            p_i = bodies[i + 1][:3, :3] @ pts[i + 1] + bodies[i + 1][:3, 3]
+            p_prev = T_prev[:3, :3] @ pts[i] + T_prev[:3, 3]
+            chord = p_i - p_prev
+            twist_form = -chord @ np.cross(w_now, p_i - q_now) / np.linalg.norm(chord)
+            assert P[i, 0] == pytest.approx(twist_form, abs=ROUNDOFF)
 
 
 def test_limits_match_spec(element):
@@ -138,7 +175,7 @@ def test_coupling_matrix_against_sympy(element, rng):
         axes = random_axes(rng, element, ())
         theta = random_theta(rng, (), 3)
         np.testing.assert_allclose(
-            sx.coupling_matrix(element, axes, theta), _sympy_P(element, axes, theta), atol=1e-12
+            sx.coupling_matrix(element, axes, theta), _sympy_P(element, axes, theta), atol=ROUNDOFF
         )
 
 
@@ -150,7 +187,7 @@ def test_coupling_matrix_against_sympy_in_a_frozen_reference(element, rng):
         np.testing.assert_allclose(
             sx.coupling_matrix(element, axes, theta, frozen=frozen),
             _sympy_P(element, axes, theta, frozen),
-            atol=1e-12,
+            atol=ROUNDOFF,
         )
 
 
@@ -185,10 +222,10 @@ def test_zero_and_tiny_angles(element):
     P0 = sx.coupling_matrix(element, [1, 0, 3], [0.0, 0.0, 0.0])
     Ptiny_up = sx.coupling_matrix(element, [1, 0, 3], [1e-9, 1e-9, 1e-9])
     Ptiny_dn = sx.coupling_matrix(element, [1, 0, 3], [-1e-9, -1e-9, -1e-9])
-    np.testing.assert_allclose(P0[:, 0], Ptiny_up[:, 0], atol=1e-8)
-    np.testing.assert_allclose(P0[:, 1], Ptiny_dn[:, 1], atol=1e-8)
+    np.testing.assert_allclose(P0[:, 0], Ptiny_up[:, 0], atol=RECOVERED)
+    np.testing.assert_allclose(P0[:, 1], Ptiny_dn[:, 1], atol=RECOVERED)
     # Moment arms at the flat strip: a / sqrt(2) across a diagonal, a across a transverse line.
-    np.testing.assert_allclose(P0[:, 0], [2.5 / math.sqrt(2), 2.5, 2.5], atol=1e-12)
+    np.testing.assert_allclose(P0[:, 0], [2.5 / math.sqrt(2), 2.5, 2.5], atol=ROUNDOFF)
 
 
 def test_coupling_at_the_transverse_fold_is_finite(element):

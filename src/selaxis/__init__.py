@@ -16,9 +16,10 @@ from ._errors import (
 from .animation import animate_force_ramp, animate_sequence
 from .geometry import Element, FoldLine, Tendon, as_axes, axes_from_melted
 from .kinematics import FrozenShape, Poses, forward_kinematics, joint_twists, rotation_matrix, twist_exp
+from .obstacles import Box, Cylinder, Obstacle, Sphere, wrap_cylinder
 from .outlines import body_outlines, lattice_lines
 from .planning import Plan, PlanStep, plan
-from .plotting import Cylinder, plot_angle_force, plot_configuration, plot_sequence, plot_state, wrap_cylinder
+from .plotting import plot_angle_force, plot_configuration, plot_sequence, plot_state
 from .sequences import MeltState, MeltStep, run_sequence
 from .statics import (
     Equilibrium,
@@ -35,7 +36,10 @@ __version__ = "0.1.0"
 
 __all__ = [
     "ConvergenceError",
+    "Box",
     "Cylinder",
+    "Obstacle",
+    "Sphere",
     "MeltState",
     "MeltStep",
     "Plan",

@@ -207,10 +207,21 @@ def _descend(
         hi[rows_k] = tk[stop]
         g_hi[rows_k] = g_k[stop]
         found[rows_k] = True
+        # Still going downhill on arrival: the minimum is the kink itself, exactly.
+        sub_k = prob.take(rows_k)
+        g_arrive = s[rows_k] * sub_k.gradient(start[rows_k] + s[rows_k] * tk[stop], -s[rows_k])
+        on_kink = rows_k[g_arrive < 0.0]
+    else:
+        on_kink = np.zeros(0, dtype=np.intp)
 
     theta = np.where(found, start, bound)
     iterations = np.zeros(start.shape, dtype=np.int64)
     converged = ~found | (span == 0.0)
+    if on_kink.size:
+        # The kink is where the summed bend is zero: theta = -bend0 exactly, so that the one-sided
+        # derivatives of the diagnostics see it.
+        theta[on_kink] = -prob.model.bend0[on_kink, 0]
+        converged[on_kink] = True
     rows = np.flatnonzero(~converged)
     if rows.size:
         # Start: on a smooth row the Newton step from the reference (for a convex derivative the

@@ -451,6 +451,8 @@ def as_axes(element: Element, axes: ArrayLike, *, name: str = "axes") -> NDArray
     InputError
         If the last dimension is not N, a value is not an integer, or an index does not exist.
     """
+    if not isinstance(element, Element):
+        raise InputError(f"element must be an Element, got {type(element).__name__}")
     try:
         arr = np.asarray(axes)
     except (TypeError, ValueError):
@@ -486,6 +488,8 @@ def axes_from_melted(element: Element, melted: Iterable[tuple[int, int]]) -> NDA
     >>> axes_from_melted(Element.default(), [(1, 1), (3, 3)])
     array([1, 0, 3])
     """
+    if not isinstance(element, Element):
+        raise InputError(f"element must be an Element, got {type(element).__name__}")
     out = np.zeros(element.n_segments, dtype=np.int64)
     seen: dict[int, int] = {}
     try:

@@ -34,6 +34,7 @@ from ._arrays import EPS, as_float_array, as_forces
 from ._errors import InputError
 from .geometry import Element
 from .kinematics import FrozenShape, Poses, forward_kinematics
+from .obstacles import Obstacle
 from .outlines import (
     _single_axes,
     body_outlines,
@@ -50,8 +51,6 @@ if TYPE_CHECKING:  # pragma: no cover
     from mpl_toolkits.mplot3d.axes3d import Axes3D
 
 __all__ = [
-    "Cylinder",
-    "wrap_cylinder",
     "plot_configuration",
     "plot_state",
     "plot_sequence",
@@ -69,40 +68,6 @@ DEFAULT_VIEW = (38.0, -105.0)
 _ARC_STEPS = 8
 
 
-@dataclass(frozen=True)
-class Cylinder:
-    """A cylinder to draw with a configuration, e.g. the pen of the paper's Fig. 6.
-
-    Attributes
-    ----------
-    point : ndarray, shape (3,)
-        A point on the axis, mm, base frame.
-    direction : ndarray, shape (3,)
-        Axis direction (normalised on construction).
-    radius : float
-        mm.
-    extent : tuple of float
-        Axial range (start, end) from ``point`` along ``direction``, mm.
-    """
-
-    point: NDArray[np.float64]
-    direction: NDArray[np.float64]
-    radius: float
-    extent: tuple[float, float] = (-30.0, 30.0)
-
-    def __post_init__(self) -> None:
-        p = as_float_array(self.point, "point", 3, "mm")
-        d = as_float_array(self.direction, "direction", 3)
-        norm = float(np.linalg.norm(d))
-        if p.shape != (3,) or d.shape != (3,) or norm <= 1e3 * EPS:
-            raise InputError(f"direction must be a non-zero vector of shape (3,), got {d.tolist()}")
-        if not (math.isfinite(self.radius) and self.radius > 0):
-            raise InputError(f"radius must be a finite positive number (mm), got {self.radius!r}")
-        object.__setattr__(self, "point", p)
-        object.__setattr__(self, "direction", d / norm)
-        object.__setattr__(self, "extent", (float(self.extent[0]), float(self.extent[1])))
-
-
 def _check_single(
     element: Element, axes: ArrayLike, theta: ArrayLike
 ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
@@ -113,72 +78,6 @@ def _check_single(
             f"theta must be one configuration of shape ({element.n_segments},), got shape {th.shape}"
         )
     return ax, th
-
-
-def _screw_axis(T: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Point on and direction of the screw axis of a rigid motion (4, 4) with a non-zero rotation."""
-    from scipy.spatial.transform import Rotation
-
-    rotvec = Rotation.from_matrix(T[:3, :3]).as_rotvec()
-    angle = float(np.linalg.norm(rotvec))
-    if angle <= 1e3 * EPS:
-        raise InputError("the configuration is not bent, so it has no axis to wrap around")
-    w = rotvec / angle
-    p = T[:3, 3]
-    # (I - R) c = p - (w . p) w has a line of solutions along w; lstsq picks the one nearest the origin.
-    c = np.linalg.lstsq(np.eye(3) - T[:3, :3], p - (w @ p) * w, rcond=None)[0]
-    return c, w
-
-
-def wrap_cylinder(
-    element: Element,
-    axes: ArrayLike,
-    theta: ArrayLike,
-    *,
-    frozen: FrozenShape | None = None,
-    clearance: float = 0.3,
-) -> Cylinder:
-    """The largest cylinder the bent strip wraps around (the pen of the paper's Fig. 6).
-
-    The axis is the screw axis of the base-to-tip motion ``T_s_tip``; for equal segments bent by
-    equal angles about parallel diagonals every segment advances by the same screw motion, so the
-    strip is a helix about this axis. The radius is the distance from the axis to the nearest point
-    of the concave face, less ``clearance`` (mm).
-
-    Parameters
-    ----------
-    element : Element
-    axes : array_like of int, shape (N,)
-    theta : array_like, shape (N,)
-        Joint angles, rad.
-    frozen : FrozenShape, optional
-    clearance : float
-        Gap left between pen and strip, mm.
-
-    Returns
-    -------
-    Cylinder
-    """
-    ax, th = _check_single(element, axes, theta)
-    poses = forward_kinematics(element, ax, th, frozen=frozen)
-    c, w = _screw_axis(poses.tip)
-    pts = []
-    for z in (0.5 * element.thickness, -0.5 * element.thickness):
-        for poly in place_outlines(body_outlines(element, ax), poses.bodies, z):
-            # Sample each convex face on a fan grid; its nearest point to the axis may be interior.
-            for a, b in zip(poly[1:-1], poly[2:], strict=True):
-                s, t = np.meshgrid(np.linspace(0, 1, 13), np.linspace(0, 1, 13))
-                keep = s + t <= 1.0
-                pts.append(poly[0] + s[keep, None] * (a - poly[0]) + t[keep, None] * (b - poly[0]))
-    allp = np.concatenate(pts)
-    rel = allp - c
-    along = rel @ w
-    dist = np.linalg.norm(rel - along[:, None] * w, axis=1)
-    radius = float(dist.min()) - clearance
-    if radius <= 0:
-        raise InputError("the strip passes through its own screw axis, so no cylinder fits inside it")
-    margin = 0.25 * element.width
-    return Cylinder(c, w, radius, (float(along.min()) - margin, float(along.max()) + margin))
 
 
 # ----------------------------------------------------------------------------- geometry to draw
@@ -374,22 +273,11 @@ def _set_equal_limits(ax: Axes3D, pts: NDArray[np.float64], pad: float = 2.0) ->
     ax.set_box_aspect((float(hi[0] - lo[0]), float(hi[1] - lo[1]), float(hi[2] - lo[2])))
 
 
-def _draw_cylinder(ax: Axes3D, cyl: Cylinder) -> NDArray[np.float64]:
-    w = cyl.direction
-    e1 = np.cross(w, [1.0, 0.0, 0.0] if abs(w[0]) < 0.9 else [0.0, 1.0, 0.0])
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(w, e1)
-    phi, s = np.meshgrid(np.linspace(0, 2 * np.pi, 33), np.linspace(*cyl.extent, 2))
-    P = (
-        cyl.point
-        + s[..., None] * w
-        + cyl.radius * (np.cos(phi)[..., None] * e1 + np.sin(phi)[..., None] * e2)
-    )
-    surf = ax.plot_surface(
-        P[..., 0], P[..., 1], P[..., 2], color="#8c8c8c", alpha=0.35, linewidth=0, zorder=0.5
-    )
+def _draw_obstacle(ax: Axes3D, obstacle: Obstacle) -> NDArray[np.float64]:
+    X, Y, Z = obstacle.surface()
+    surf = ax.plot_surface(X, Y, Z, color="#8c8c8c", alpha=0.35, linewidth=0, zorder=0.5)
     surf.set_gid("obstacle")
-    return P.reshape(-1, 3)
+    return np.stack([X, Y, Z], axis=-1).reshape(-1, 3)
 
 
 def _draw_scene(
@@ -530,7 +418,7 @@ def _render(
     forces: NDArray[np.float64] | None,
     compare: Poses | None,
     compare_cut: NDArray[np.int64] | None,
-    obstacles: Sequence[Cylinder],
+    obstacles: Sequence[Obstacle],
     show_angles: bool,
     show_tip_frame: bool,
     thickness: bool,
@@ -542,9 +430,11 @@ def _render(
     scene = _scene(element, poses.bodies, poses.tip, cut, melted, thickness)
     pts = [scene.points()]
     for obstacle in obstacles:
-        if not isinstance(obstacle, Cylinder):
-            raise InputError(f"obstacles must hold Cylinder values, got {type(obstacle).__name__}")
-        pts.append(_draw_cylinder(ax, obstacle))
+        if not isinstance(obstacle, Obstacle):
+            raise InputError(
+                f"obstacles must hold Obstacle values (Cylinder, Sphere, Box), got {type(obstacle).__name__}"
+            )
+        pts.append(_draw_obstacle(ax, obstacle))
     if compare is not None:
         assert compare_cut is not None
         ghost = _scene(element, compare.bodies, compare.tip, compare_cut, compare_cut, thickness)
@@ -569,7 +459,7 @@ def plot_configuration(
     frozen: FrozenShape | None = None,
     melted: ArrayLike | None = None,
     compare: tuple[ArrayLike, ArrayLike] | None = None,
-    obstacles: Sequence[Cylinder] = (),
+    obstacles: Sequence[Obstacle] = (),
     show_angles: bool = True,
     show_tip_frame: bool = False,
     thickness: bool = True,
@@ -602,7 +492,7 @@ def plot_configuration(
         Lattice lines to draw red (default: ``axes``; 0 marks none on that segment).
     compare : (axes, theta), optional
         A second configuration drawn faded (flat reference, same ``frozen``), for comparison.
-    obstacles : sequence of Cylinder
+    obstacles : sequence of Obstacle (Cylinder, Sphere, Box)
         Drawn translucent, e.g. the pen of :func:`wrap_cylinder`.
     show_angles : bool
         Label each joint with its angle (degrees).
@@ -682,7 +572,7 @@ def plot_state(
     *,
     show_previous: bool = True,
     frozen_only: bool = False,
-    obstacles: Sequence[Cylinder] = (),
+    obstacles: Sequence[Obstacle] = (),
     show_angles: bool = True,
     show_tip_frame: bool = False,
     thickness: bool = True,

@@ -17,7 +17,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import as_float_array, as_forces, batch_shape, positive_integer, positive_number
+from ._arrays import EPS, as_float_array, as_forces, batch_shape, positive_integer, positive_number
 from ._errors import ConvergenceError, InputError
 from ._joint import JointProblem, solve_energy, solve_fixed_point
 from .geometry import Element, as_axes
@@ -33,8 +33,9 @@ __all__ = [
     "InverseStatics",
 ]
 
-#: Joints closer than this to a limit (rad) are reported as at the limit.
-LIMIT_TOL = 1e-8
+#: Joints this close to a limit (rad) rest on it: the solver puts a joint that the forces push
+#: against its limit exactly there, so a few ulps of pi suffice.
+LIMIT_TOL = 64 * EPS * np.pi
 
 
 def _joint_stiffness(element: Element, axes: NDArray[np.int64]) -> NDArray[np.float64]:
@@ -130,6 +131,10 @@ class Equilibrium(TipPose):
         Joint rests at a limit (transverse fold / diagonal chord minimum).
     lower, upper : ndarray, shape (..., N)
         The joint limits, rad.
+    limit_margin : ndarray, shape (..., N)
+        Distance to the nearer limit, rad. A diagonal joint only approaches its chord minimum
+        theta* as the force grows (the tendon's moment arm vanishes there), so this shows how close
+        it came where ``at_limit`` stays False.
     energy : ndarray, shape (...)
         Potential energy, N·mm.
     tip : ndarray, shape (..., 4, 4)
@@ -147,6 +152,7 @@ class Equilibrium(TipPose):
     at_limit: NDArray[np.bool_]
     lower: NDArray[np.float64]
     upper: NDArray[np.float64]
+    limit_margin: NDArray[np.float64]
     energy: NDArray[np.float64]
     tip: NDArray[np.float64]
     method: str
@@ -268,6 +274,7 @@ def forward_statics(
         at_limit=(at_hi | at_lo).reshape(shape_n),
         lower=prob.lower.reshape(shape_n),
         upper=prob.upper.reshape(shape_n),
+        limit_margin=np.minimum(prob.upper - theta.reshape(-1), theta.reshape(-1) - prob.lower).reshape(shape_n),
         energy=energy.reshape(shape_n).sum(-1),
         tip=tip,
         method=method,
@@ -364,6 +371,8 @@ def inverse_statics(
     from ._nnls import least_squares, nonnegative_least_squares
     from .tendons import coupling_matrix
 
+    if not isinstance(nearest, (bool, np.bool_)):
+        raise InputError(f"nearest must be True or False, got {nearest!r}")
     theta_tol = positive_number("theta_tol", theta_tol, "rad")
     force_max = positive_number("force_max", force_max, "N")
     ax = as_axes(element, axes)

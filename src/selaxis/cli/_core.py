@@ -44,6 +44,7 @@ def equilibrium_dict(eq: Equilibrium) -> dict:
         "stable": eq.stable,
         "at_limit": eq.at_limit,
         "limits_deg": {"lower": np.degrees(eq.lower), "upper": np.degrees(eq.upper)},
+        "limit_margin_deg": np.degrees(eq.limit_margin),
         "energy": eq.energy,
         "method": eq.method,
         "tip": pose_dict(eq.tip),
@@ -214,6 +215,7 @@ def register(group: click.Group) -> None:
                     "stable": st.equilibrium.stable,
                     "at_limit": st.equilibrium.at_limit,
                     "tip": pose_dict(st.poses.tip),
+                    "bodies": [pose_dict(T) for T in st.poses.bodies],
                 }
             )
         if as_json:

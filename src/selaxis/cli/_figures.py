@@ -98,7 +98,7 @@ ARM_CASE = ((0, 0, 0), (4.0, 0.0))
 
 def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple[str, Callable[[], None]]]:
     """The demo's figures, each a (file name, job) pair; jobs append lines to ``rows``."""
-    from .. import animation, plotting
+    from .. import animation, obstacles, plotting
 
     def fig5() -> None:
         fig, axs = _panels(len(FIG5_CASES))
@@ -123,7 +123,7 @@ def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple
     def fig6() -> None:
         axes, forces = FIG6_CASE
         eq = forward_statics(el, axes, forces)
-        pen = plotting.wrap_cylinder(el, axes, eq.theta)
+        pen = obstacles.wrap_cylinder(el, axes, eq.theta)
         rows.append(
             f"Fig. 6    axes {','.join(map(str, axes))}, upper {forces[0]:g} N: "
             f"theta {_fmt(eq.theta_deg)} deg, "
@@ -267,7 +267,7 @@ def register(group: click.Group) -> None:
     @click.option("--dpi", type=click.IntRange(20, 600), default=DEFAULT_DPI, show_default=True)
     def plot(axes, forces, sequence, element_path, output, pen, tip_frame, angles, view, dpi):
         """Draw the equilibrium shape for AXES and FORCES, or a melt --sequence as a row of panels."""
-        from .. import plotting
+        from .. import obstacles, plotting
 
         out = output_path(output, FIGURE_FORMATS)
         v = _view(view)
@@ -281,7 +281,7 @@ def register(group: click.Group) -> None:
         else:
             ax_sel, f = case
             eq = forward_statics(el, ax_sel, f)
-            obstacles = [plotting.wrap_cylinder(el, ax_sel, eq.theta)] if pen else []
+            obstacles = [obstacles.wrap_cylinder(el, ax_sel, eq.theta)] if pen else []
             fig = plotting.plot_configuration(
                 el,
                 ax_sel,
