@@ -145,6 +145,7 @@ def _descend(
     tol: float,
     max_iter: int,
     n_grid: int,
+    at_start: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
 ) -> JointSolution:
     """From ``start``, go downhill along ``direction`` (+1 / -1 per row) to the first minimum.
 
@@ -164,7 +165,8 @@ def _descend(
     # derivative g_lo < 0 at lo and g_hi at hi; a smooth row brackets the whole way to its limit.
     lo = np.zeros(m_rows)
     hi = span.copy()
-    g0, h0 = prob.derivatives(start, s)
+    # dV/dtheta and d2V/dtheta2 at the start, one-sided toward the descent (reused if given).
+    g0, h0 = prob.derivatives(start, s) if at_start is None else at_start
     g_lo = s * g0
     g_hi = s * prob.gradient(bound, s)
     # Starting on a balanced maximum (dV = 0, d2V < 0) the bracket opens a hair past the start,
@@ -296,8 +298,17 @@ def solve_energy(
     g_l, h_l = prob.derivatives(start, -1.0)
     # A balanced maximum (equal co-contraction of a transverse joint: dV = 0 but d2V < 0) buckles:
     # it counts as downhill both ways, and ties go to the positive side.
-    flat_r = (np.abs(g_r) <= _FLAT * _torque_scale(prob, start, 1.0)) & (h_r < 0.0)
-    flat_l = (np.abs(g_l) <= _FLAT * _torque_scale(prob, start, -1.0)) & (h_l < 0.0)
+    flat_r = np.zeros(m_rows, dtype=bool)
+    flat_l = np.zeros(m_rows, dtype=bool)
+    maybe = np.flatnonzero((h_r < 0.0) | (h_l < 0.0))  # only a negative curvature can be a maximum
+    if maybe.size:
+        sub = prob.take(maybe)
+        flat_r[maybe] = (np.abs(g_r[maybe]) <= _FLAT * _torque_scale(sub, start[maybe], 1.0)) & (
+            h_r[maybe] < 0
+        )
+        flat_l[maybe] = (np.abs(g_l[maybe]) <= _FLAT * _torque_scale(sub, start[maybe], -1.0)) & (
+            h_l[maybe] < 0
+        )
     right = (g_r < 0.0) | flat_r
     left = (g_l > 0.0) | flat_l
     theta = start.copy()
@@ -306,12 +317,13 @@ def solve_energy(
     first = np.flatnonzero(right | left)
     if first.size:
         d = np.where(right[first], 1.0, -1.0)
-        sol = _descend(prob.take(first), start[first], d, tol, max_iter, n_grid)
+        at_start = (np.where(d > 0, g_r[first], g_l[first]), np.where(d > 0, h_r[first], h_l[first]))
+        sol = _descend(prob.take(first), start[first], d, tol, max_iter, n_grid, at_start)
         theta[first], iterations[first], converged[first] = sol.theta, sol.iterations, sol.converged
     both = np.flatnonzero(right & left)
     if both.size:
         sub = prob.take(both)
-        sol = _descend(sub, start[both], -np.ones(both.size), tol, max_iter, n_grid)
+        sol = _descend(sub, start[both], -np.ones(both.size), tol, max_iter, n_grid, (g_l[both], h_l[both]))
         better = sub.energy(sol.theta) < sub.energy(theta[both]) - _FLAT * np.abs(sub.energy(theta[both]))
         pick = both[better]
         theta[pick] = sol.theta[better]

@@ -274,7 +274,9 @@ def forward_statics(
         at_limit=(at_hi | at_lo).reshape(shape_n),
         lower=prob.lower.reshape(shape_n),
         upper=prob.upper.reshape(shape_n),
-        limit_margin=np.minimum(prob.upper - theta.reshape(-1), theta.reshape(-1) - prob.lower).reshape(shape_n),
+        limit_margin=np.minimum(prob.upper - theta.reshape(-1), theta.reshape(-1) - prob.lower).reshape(
+            shape_n
+        ),
         energy=energy.reshape(shape_n).sum(-1),
         tip=tip,
         method=method,
