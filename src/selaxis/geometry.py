@@ -49,13 +49,8 @@ K_SOLID = 115.0
 
 
 def _finite_positive(name: str, value: Any) -> float:
-    if isinstance(value, (bool, np.bool_)):
-        raise InputError(f"{name} must be a number, got {value!r}")
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(x) or x <= 0.0:
+    x = _finite(name, value)
+    if x <= 0.0:
         raise InputError(f"{name} must be a finite positive number, got {value!r}")
     return x
 
