@@ -6,6 +6,7 @@ import os
 
 import numpy as np
 import pytest
+from hypothesis import strategies as st
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
@@ -58,3 +59,17 @@ def central_difference(fun, theta, h=FD_STEP):
         e[i] = h
         cols.append((fun(theta + e) - fun(theta - e)) / (2 * h))
     return np.stack(cols, axis=-1)
+
+
+@st.composite
+def random_elements(draw):
+    """Random valid elements: 1-5 segments, own lengths, two fold-line angles, offset tendons."""
+    n = draw(st.integers(1, 5))
+    lengths = tuple(draw(st.floats(10.0, 40.0)) for _ in range(n))
+    width = min(lengths)  # keeps every diagonal inside the segment
+    angles = [draw(st.floats(45.0, 135.0)) for _ in range(2)]
+    cands = tuple(sx.FoldLine.from_degrees(a, draw(st.floats(10.0, 50.0))) for a in angles)
+    offsets = (draw(st.floats(0.5, 4.0)), -draw(st.floats(0.5, 4.0)))
+    y = draw(st.floats(-0.2, 0.2)) * width
+    tendons = tuple(sx.Tendon(y, z) for z in offsets)
+    return sx.Element(lengths, width, (cands,) * n, (115.0,) * n, tendons)

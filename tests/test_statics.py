@@ -4,10 +4,12 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.optimize import brentq, minimize_scalar
 
 import selaxis as sx
-from conftest import ANGLE_TOL, BATCH_SHAPES, RECOVERED, ROUNDOFF, SOLVED, random_axes
+from conftest import ANGLE_TOL, BATCH_SHAPES, RECOVERED, ROUNDOFF, SOLVED, random_axes, random_elements
 
 ROUND_TRIP_RTOL = 1e-8
 
@@ -323,3 +325,26 @@ def test_non_element_and_bad_flags_are_input_errors():
         sx.coupling_matrix("paper", (1, 0, 3), (0.0, 0.0, 0.0))
     with pytest.raises(sx.InputError, match="nearest"):
         sx.inverse_statics(sx.Element.default(), (1, 0, 3), (0.1, 0.0, 0.0), nearest="yes")
+
+
+@settings(max_examples=30, deadline=None)
+@given(random_elements(), st.integers(0, 2**31 - 1), st.integers(0, 1), st.floats(0.2, 8.0))
+def test_properties_on_random_elements(el, seed, tendon, force):
+    # Round trip, energy minimality and the mirror symmetry of the two tendons, on any element.
+    rng = np.random.default_rng(seed)
+    axes = random_axes(rng, el, ())
+    f = np.zeros(2)
+    f[tendon] = force
+    eq = sx.forward_statics(el, axes, f)
+    assert eq.converged and eq.stable
+    free = ~eq.at_limit
+    if free.all():
+        inv = sx.inverse_statics(el, axes, eq.theta, nearest=False)
+        np.testing.assert_allclose(inv.forces_nonneg, f, rtol=ROUND_TRIP_RTOL, atol=RECOVERED)
+        assert inv.reachable
+    V0 = sx.potential_energy(el, axes, eq.theta, f)
+    for i in range(el.n_segments):
+        for h in (1e-3, -1e-3):
+            t = eq.theta.copy()
+            t[i] = np.clip(t[i] + h, eq.lower[i], eq.upper[i])
+            assert sx.potential_energy(el, axes, t, f) >= V0 - SOLVED

@@ -18,6 +18,7 @@ from conftest import (
     ROUNDOFF,
     central_difference,
     random_axes,
+    random_elements,
     random_theta,
 )
 from selaxis.kinematics import FrozenShape
@@ -191,21 +192,8 @@ def test_coupling_matrix_against_sympy_in_a_frozen_reference(element, rng):
         )
 
 
-@st.composite
-def _elements(draw):
-    n = draw(st.integers(1, 5))
-    lengths = tuple(draw(st.floats(10.0, 40.0)) for _ in range(n))
-    width = min(lengths)  # keeps every diagonal inside the segment
-    angles = [draw(st.floats(45.0, 135.0)) for _ in range(2)]
-    cands = tuple(sx.FoldLine.from_degrees(a, draw(st.floats(10.0, 50.0))) for a in angles)
-    offsets = (draw(st.floats(0.5, 4.0)), -draw(st.floats(0.5, 4.0)))
-    y = draw(st.floats(-0.2, 0.2)) * width
-    tendons = tuple(sx.Tendon(y, z) for z in offsets)
-    return sx.Element(lengths, width, (cands,) * n, (115.0,) * n, tendons)
-
-
 @settings(max_examples=25, deadline=None)
-@given(_elements(), st.integers(0, 2**31 - 1))
+@given(random_elements(), st.integers(0, 2**31 - 1))
 def test_coupling_matrix_on_random_elements(el, seed):
     rng = np.random.default_rng(seed)
     axes = random_axes(rng, el, ())
