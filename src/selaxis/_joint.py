@@ -81,7 +81,10 @@ class JointProblem:
         )
 
     def take(self, idx: NDArray[np.intp]) -> JointProblem:
-        """The rows ``idx``."""
+        """The rows ``idx`` (the problem itself when that is every row, in order)."""
+        if idx.size == self.k.shape[0] and (idx.size == 0 or (idx[0] == 0 and idx[-1] == idx.size - 1)):
+            if np.array_equal(idx, np.arange(idx.size)):
+                return self
         sub = {
             fl.name: getattr(self.model, fl.name)[idx]
             for fl in fields(self.model)
