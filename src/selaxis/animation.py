@@ -14,10 +14,11 @@ from numpy.typing import ArrayLike
 
 from ._arrays import as_forces
 from ._errors import InputError
+from ._scene import _scene
 from .geometry import Element
 from .kinematics import forward_kinematics
 from .outlines import _single_axes
-from .plotting import _cut_axes, _describe, _render, _scene, _set_equal_limits
+from .plotting import _cut_axes, _describe, _render, _set_equal_limits
 from .sequences import MeltState
 from .statics import forward_statics
 from .tendons import ConvexModel

@@ -1,0 +1,199 @@
+"""What a configuration figure draws, as geometry: placed body faces, hinge arcs, tendon paths.
+
+Pure NumPy (no matplotlib): :mod:`selaxis.plotting` turns a :class:`_Scene` into artists. Same
+conventions as the rest of the package (``docs/conventions.md``): mm, rad; the tendon on the
+concave side of a joint is the straight chord, on the convex side it wraps the fold as an arc of
+radius |z| (the paper's arc model).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._arrays import EPS
+from .geometry import Element
+from .outlines import (
+    body_outlines,
+    fold_line_segment,
+    lattice_lines,
+    place_outlines,
+    split_by_bodies,
+)
+
+#: Points of each hinge arc (faces and tendons wrapped around a fold).
+_ARC_STEPS = 8
+#: Face colours: upper face, lower face, side walls.
+UPPER_FACE = "#9ecae1"
+LOWER_FACE = "#fdae6b"
+WALL = "#e0e0e0"
+
+
+def _relative_rotation(Ta: NDArray[np.float64], Tb: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Rotation vector of body b relative to body a (in a's reference coordinates), shape (3,)."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(Ta[:3, :3].T @ Tb[:3, :3]).as_rotvec()
+
+
+def _hinge_transforms(
+    Ta: NDArray[np.float64], Tb: NDArray[np.float64], q: NDArray[np.float64], steps: int = _ARC_STEPS
+) -> NDArray[np.float64]:
+    """Poses interpolated from body a to body b about the joint centre q, shape (steps + 1, 4, 4).
+
+    Body b is body a rotated about a line through q (kinematics: ``[R, (I - R) q]``), so turning
+    through a fraction s of that rotation sweeps the hinge.
+    """
+    from .kinematics import rotation_matrix
+
+    rv = _relative_rotation(Ta, Tb)
+    angle = float(np.linalg.norm(rv))
+    u = rv / angle if angle > 0 else np.array([0.0, -1.0, 0.0])
+    s = np.linspace(0.0, 1.0, steps + 1)
+    R = rotation_matrix(u, s * angle)
+    H = np.zeros((steps + 1, 4, 4))
+    H[:, :3, :3] = R
+    H[:, :3, 3] = q - (R @ q)
+    H[:, 3, 3] = 1.0
+    return Ta @ H
+
+
+def _apply(T: NDArray[np.float64], p: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``T @ [p, 1]`` for points p (..., 3) and poses T (4, 4) or (k, 4, 4) matched with p."""
+    return (T[..., :3, :3] @ p[..., None])[..., 0] + T[..., :3, 3]
+
+
+def _bend_sign(element: Element, cut: NDArray[np.int64], bodies: NDArray[np.float64], i: int) -> float:
+    """Sign of the bend at joint i: +1 if the upper face is concave, -1 if the lower one, 0 if flat."""
+    rv = _relative_rotation(bodies[i], bodies[i + 1])
+    u = element.axis_table[i, cut[i]]
+    comp = float(rv @ u)
+    return 0.0 if abs(comp) <= 1e3 * EPS else math.copysign(1.0, comp)
+
+
+def _fold_point(element: Element, i: int, cut_index: int, y: float) -> NDArray[np.float64]:
+    """Point (x, y) of fold line i at width position y, reference coordinates, shape (2,)."""
+    a = float(element.fold_angles[i, cut_index])
+    q = element.joint_points[i, :2]
+    return np.array([q[0] + (y - q[1]) * math.cos(a) / math.sin(a), y])
+
+
+@dataclass(frozen=True)
+class _Scene:
+    """World-space geometry of one configuration, ready to draw."""
+
+    faces: list[NDArray[np.float64]]
+    colors: list[str]
+    edged: list[bool]
+    melted: list[NDArray[np.float64]]
+    lattice: list[NDArray[np.float64]]
+    tendons: list[NDArray[np.float64]]
+    fixations: NDArray[np.float64]  # (m, N + 1, 3)
+    joints: NDArray[np.float64]  # (N, 3) fold points on the mid-plane
+    tip: NDArray[np.float64]
+
+    def points(self) -> NDArray[np.float64]:
+        return np.concatenate(self.faces + self.tendons)
+
+
+def _scene(
+    element: Element,
+    bodies: NDArray[np.float64],
+    tip: NDArray[np.float64],
+    cut: NDArray[np.int64],
+    melted: NDArray[np.int64],
+    thickness: bool,
+) -> _Scene:
+    n = element.n_segments
+    outlines = body_outlines(element, cut)
+    h = 0.5 * element.thickness if thickness else 0.0
+    faces: list[NDArray[np.float64]] = []
+    colors: list[str] = []
+    edged: list[bool] = []
+    top = place_outlines(outlines, bodies, h)
+    bottom = place_outlines(outlines, bodies, -h)
+    for b in range(n + 1):
+        faces += [top[b], bottom[b]]
+        colors += [UPPER_FACE, LOWER_FACE]
+        edged += [True, True]
+        if thickness:
+            # Side walls along the strip's own edges; edges on a fold line open onto the hinge.
+            poly = outlines[b]
+            for j in range(len(poly)):
+                k = (j + 1) % len(poly)
+                if _on_fold(element, cut, b, poly[j], poly[k]):
+                    continue
+                faces.append(np.array([top[b][j], top[b][k], bottom[b][k], bottom[b][j]]))
+                colors.append(WALL)
+                edged.append(False)
+    # The convex face of every bent joint wraps around the fold (a fan of thin quads).
+    bends = np.array([_bend_sign(element, cut, bodies, i) for i in range(n)])
+    for i in range(n):
+        if thickness and bends[i] != 0.0:
+            z = -bends[i] * h
+            hinge = _hinge_transforms(bodies[i], bodies[i + 1], element.joint_points[i])
+            ends = fold_line_segment(element, i, int(cut[i]))
+            edge = np.column_stack([ends, [z, z]])
+            ring = np.stack([_apply(hinge, e[None, :].repeat(len(hinge), 0)) for e in edge], axis=1)
+            color = LOWER_FACE if bends[i] > 0 else UPPER_FACE
+            for s in range(len(hinge) - 1):
+                faces.append(np.array([ring[s, 0], ring[s, 1], ring[s + 1, 1], ring[s + 1, 0]]))
+                colors.append(color)
+                edged.append(False)
+    # Lattice lines at the mid-plane, cut where they cross the fold line into one piece per body.
+    lines = lattice_lines(element)
+    melted_pieces: list[NDArray[np.float64]] = []
+    plain_pieces: list[NDArray[np.float64]] = []
+    for i in range(n):
+        for j in range(1, int(element.n_candidates[i]) + 1):
+            # The fold line itself is the shared edge of bodies i and i + 1 (on the rotation axis,
+            # so both carry it to the same place); draw it once, on the proximal body.
+            on_fold = abs(element.fold_angles[i, j] - element.fold_angles[i, cut[i]]) <= 1e3 * EPS
+            pieces = [(i, lines[i, j - 1])] if on_fold else split_by_bodies(outlines, lines[i, j - 1])
+            for b, piece in pieces:
+                world = place_outlines((piece,), bodies[b : b + 1])[0]
+                (melted_pieces if melted[i] == j else plain_pieces).append(world)
+    tendons = [_tendon_path(element, bodies, cut, bends, t) for t in range(element.n_tendons)]
+    fix = np.stack([_apply(bodies, element.fixation_points[t]) for t in range(element.n_tendons)])
+    joints = np.array([_apply(bodies[i], element.joint_points[i]) for i in range(n)])
+    return _Scene(faces, colors, edged, melted_pieces, plain_pieces, tendons, fix, joints, tip)
+
+
+def _on_fold(
+    element: Element, cut: NDArray[np.int64], b: int, p: NDArray[np.float64], q: NDArray[np.float64]
+) -> bool:
+    """Whether the outline edge p-q of body b lies on one of its two fold lines."""
+    tol = 1e6 * EPS * (1.0 + element.length)
+    for i in (b - 1, b):
+        if 0 <= i < element.n_segments:
+            a = float(element.fold_angles[i, cut[i]])
+            nrm = np.array([math.sin(a), -math.cos(a)])
+            c = element.joint_points[i, :2]
+            if abs((p - c) @ nrm) <= tol and abs((q - c) @ nrm) <= tol:
+                return True
+    return False
+
+
+def _tendon_path(
+    element: Element, bodies: NDArray[np.float64], cut: NDArray[np.int64], bends: NDArray[np.float64], t: int
+) -> NDArray[np.float64]:
+    """Polyline of tendon t in the base frame, shape (k, 3).
+
+    Across joint i the tendon is the straight chord between its fixation points on bodies i and
+    i + 1 where its face is concave (or the joint is flat); where its face is convex it runs on body
+    i to the fold line, wraps around the fold as an arc of radius |z| and runs on body i + 1 to the
+    next fixation point (the paper's arc model).
+    """
+    ref = element.fixation_points[t]
+    z = element.tendons[t].z
+    pts = [_apply(bodies[0], ref[0])]
+    for i in range(element.n_segments):
+        if bends[i] != 0.0 and bends[i] * z < 0:
+            cross = np.append(_fold_point(element, i, cut[i], element.tendons[t].y), z)
+            hinge = _hinge_transforms(bodies[i], bodies[i + 1], element.joint_points[i])
+            pts.extend(_apply(hinge, np.broadcast_to(cross, (len(hinge), 3))))
+        pts.append(_apply(bodies[i + 1], ref[i + 1]))
+    return np.array(pts)
