@@ -407,14 +407,20 @@ def inverse_statics(
     forces_near = np.broadcast_to(f_nn, batch + (m,)).copy()
     if nearest and not reachable.all():
         sub = np.flatnonzero(~reachable.reshape(-1))
-        t_near, f_near = _nearest_reachable(
-            element,
-            ax.reshape(-1, n)[sub],
-            th.reshape(-1, n)[sub],
-            None if fz is None else fz.flattened(batch).take(sub),
-            convex,
-            force_max,
-        )
+        flat_fz = None if fz is None else fz.flattened(batch)
+        t_near = np.empty((sub.size, n))
+        f_near = np.empty((sub.size, m))
+        # In chunks: the coarse search solves about 2 * 41 * m equilibria per target.
+        for c in range(0, sub.size, _NEAREST_CHUNK):
+            rows = sub[c : c + _NEAREST_CHUNK]
+            t_near[c : c + rows.size], f_near[c : c + rows.size] = _nearest_reachable(
+                element,
+                ax.reshape(-1, n)[rows],
+                th.reshape(-1, n)[rows],
+                None if flat_fz is None else flat_fz.take(rows),
+                convex,
+                force_max,
+            )
         theta_near = theta_near.reshape(-1, n)
         forces_near = forces_near.reshape(-1, m)
         theta_near[sub] = t_near
@@ -435,6 +441,10 @@ def inverse_statics(
         forces_nearest=forces_near,
         distance=np.linalg.norm(theta_near - th, axis=-1),
     )
+
+
+#: Targets per chunk of the nearest-configuration search (bounds its memory).
+_NEAREST_CHUNK = 2000
 
 
 def _nearest_reachable(element, ax, th, fz, convex, force_max, n_grid=41, n_steps=30):
