@@ -363,7 +363,7 @@ def register(group: click.Group) -> None:
     )
     @click.option("--dpi", type=click.IntRange(20, 600), default=DEFAULT_DPI, show_default=True)
     def demo(out_dir, dpi):
-        """Reproduce the paper's examples (Figs. 5-7, ball, arm, angle-force curves) as figures."""
+        """Reproduce the paper's examples as figures: Fig 5 to 7, ball, arm, curves, workspace."""
         start = time.perf_counter()
         out = Path(out_dir)
         rows = run_demo(out, dpi)
