@@ -1,0 +1,29 @@
+"""The example scripts run and print what they claim."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+def _run(name, *args):
+    return subprocess.run(
+        [sys.executable, str(EXAMPLES / name), *args],
+        capture_output=True,
+        text=True,
+        check=True,
+        env={"MPLBACKEND": "Agg", "PATH": "/usr/bin:/bin"},
+    ).stdout
+
+
+def test_paper_example(tmp_path):
+    out = _run("paper_example.py", str(tmp_path / "shape.png"))
+    assert "forces (N) [4. 0.]" in out and "reachable True" in out
+    assert (tmp_path / "shape.png").stat().st_size > 10_000
+
+
+def test_successive_example():
+    out = _run("successive_s_shape.py")
+    assert "one step reaches it: False" in out
+    assert "reachable True" in out
