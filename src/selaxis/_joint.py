@@ -82,9 +82,8 @@ class JointProblem:
 
     def take(self, idx: NDArray[np.intp]) -> JointProblem:
         """The rows ``idx`` (the problem itself when that is every row, in order)."""
-        if idx.size == self.k.shape[0] and (idx.size == 0 or (idx[0] == 0 and idx[-1] == idx.size - 1)):
-            if np.array_equal(idx, np.arange(idx.size)):
-                return self
+        if idx.size == self.k.shape[0] and np.array_equal(idx, np.arange(idx.size)):
+            return self
         sub = {
             fl.name: getattr(self.model, fl.name)[idx]
             for fl in fields(self.model)
@@ -100,23 +99,30 @@ class JointProblem:
         )
 
     # -- energy and its derivatives ---------------------------------------------------------
-    def gradient(self, theta: NDArray[np.float64], direction=None) -> NDArray[np.float64]:
-        """dV_i/dtheta_i = k theta - (P f)_i; one-sided toward ``direction`` at a zero bend."""
-        s1 = self.model.slopes(theta, direction)
+    # V_i = k theta^2 / 2 + sum_j f_j s_ij; dV/dtheta = k theta - (P f)_i; d2V = k + sum_j f_j s_ij''.
+    def _g(self, theta: NDArray[np.float64], s1: NDArray[np.float64]) -> NDArray[np.float64]:
         return self.k * theta + (self.f * s1).sum(-1)
+
+    def _h(self, s2: NDArray[np.float64]) -> NDArray[np.float64]:
+        return self.k + (self.f * s2).sum(-1)
+
+    def _v(self, theta: NDArray[np.float64], s: NDArray[np.float64]) -> NDArray[np.float64]:
+        return 0.5 * self.k * theta * theta + (self.f * s).sum(-1)
+
+    def gradient(self, theta: NDArray[np.float64], direction=None) -> NDArray[np.float64]:
+        """dV_i/dtheta_i; one-sided toward ``direction`` at a zero bend."""
+        return self._g(theta, self.model.slopes(theta, direction))
 
     def derivatives(self, theta: NDArray[np.float64], direction=None) -> tuple[NDArray[np.float64], ...]:
         """(dV/dtheta, d2V/dtheta2) from one evaluation of the spans."""
         _, s1, s2 = self.model.spans(theta, direction)
-        return self.k * theta + (self.f * s1).sum(-1), self.k + (self.f * s2).sum(-1)
+        return self._g(theta, s1), self._h(s2)
 
     def one_sided(self, theta: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
         """g(theta-), g(theta+), h(theta-), h(theta+) and V(theta), with one evaluation of the
         spans except at rows whose summed bend is exactly zero (the only place they differ)."""
         s, s1, s2 = self.model.spans(theta, 1.0)
-        g_r = self.k * theta + (self.f * s1).sum(-1)
-        h_r = self.k + (self.f * s2).sum(-1)
-        energy = 0.5 * self.k * theta * theta + (self.f * s).sum(-1)
+        g_r, h_r, energy = self._g(theta, s1), self._h(s2), self._v(theta, s)
         g_l, h_l = g_r.copy(), h_r.copy()
         kink = np.flatnonzero((self.model.bend0[:, 0] + theta) == 0.0)
         if kink.size:
@@ -124,14 +130,12 @@ class JointProblem:
         return g_l, g_r, h_l, h_r, energy
 
     def curvature(self, theta: NDArray[np.float64], direction=None) -> NDArray[np.float64]:
-        """d2V_i/dtheta_i2 = k + sum_j f_j s_ij''."""
-        _, _, s2 = self.model.spans(theta, direction)
-        return self.k + (self.f * s2).sum(-1)
+        """d2V_i/dtheta_i2."""
+        return self._h(self.model.spans(theta, direction)[2])
 
     def energy(self, theta: NDArray[np.float64]) -> NDArray[np.float64]:
-        """V_i = k theta^2 / 2 + sum_j f_j s_ij, N·mm."""
-        s, _, _ = self.model.spans(theta)
-        return 0.5 * self.k * theta * theta + (self.f * s).sum(-1)
+        """V_i, N·mm."""
+        return self._v(theta, self.model.spans(theta)[0])
 
 
 @dataclass(frozen=True)

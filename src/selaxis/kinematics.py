@@ -220,6 +220,11 @@ def _joint_rotations(
     return np.eye(3) + np.sin(t) * W[idx] + (1.0 - np.cos(t)) * W2[idx]
 
 
+def cases_shape(*shapes: tuple[int, ...], frozen: FrozenShape | None = None) -> tuple[int, ...]:
+    """Common batch shape of the inputs' leading dimensions and a frozen reference's."""
+    return batch_shape(*shapes, *(() if frozen is None else (frozen.batch_shape,)))
+
+
 def _check_frozen(element: Element, frozen: FrozenShape | None) -> FrozenShape | None:
     if frozen is None:
         return None
@@ -266,8 +271,7 @@ def _chain(
     keep_bodies: bool,
 ) -> tuple[NDArray[np.float64] | None, NDArray[np.float64]]:
     """Body poses (if ``keep_bodies``) and the tip pose for validated inputs."""
-    shapes = [ax.shape[:-1], th.shape[:-1]] + ([fz.batch_shape] if fz is not None else [])
-    batch = batch_shape(*shapes)
+    batch = cases_shape(ax.shape[:-1], th.shape[:-1], frozen=fz)
     n = element.n_segments
     R = _joint_rotations(element, ax, th)  # (..., N, 3, 3)
     if fz is not None:

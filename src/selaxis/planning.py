@@ -161,7 +161,7 @@ def _sequence_errors(element, goal, axes, tendon, force):
     False where any step's equilibrium is unconverged or unstable.
     """
     B, k = tendon.shape
-    frozen = _flat_batch(element, B)
+    frozen = FrozenShape.flat(element).flattened((B,))
     ok = np.ones(B, dtype=bool)
     for j in range(k):
         f = np.zeros((B, element.n_tendons))
@@ -177,11 +177,6 @@ def _sequence_cost(element, goal, axes, tendon, force):
     """Cost of batched sequences, shape (B,); inf where a step is unstable or unconverged."""
     *err, ok = _sequence_errors(element, goal, axes, tendon, force)
     return np.where(ok, goal.cost(*err), np.inf)
-
-
-def _flat_batch(element: Element, size: int) -> FrozenShape:
-    n = element.n_segments
-    return FrozenShape(np.broadcast_to(np.eye(3), (size, n, 3, 3)).copy(), np.zeros((size, n)))
 
 
 def _refine(element, goal, axes, tendon, force, lo, hi, force_max, rounds):
@@ -446,7 +441,7 @@ def plan(
 
     # ---- one step: every option over the coarse grid, each option's best level refined
     grid = force_max * np.arange(n_coarse + 1) / n_coarse
-    pool = _sweep(element, goal, opt_axes, opt_tendon, grid, None, _flat_batch(element, 1))
+    pool = _sweep(element, goal, opt_axes, opt_tendon, grid, None, FrozenShape.flat(element).flattened((1,)))
     evaluated = pool.cost.size
     i = np.argmin(pool.cost.reshape(Q, -1), axis=1)
     lo, hi = grid[np.maximum(i - 1, 0)], grid[np.minimum(i + 1, n_coarse)]

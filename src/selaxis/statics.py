@@ -17,12 +17,13 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import EPS, as_float_array, as_forces, batch_shape, positive_integer, positive_number
+from ._arrays import EPS, as_float_array, as_forces, positive_integer, positive_number
 from ._errors import ConvergenceError, InputError
 from ._joint import JointProblem, solve_energy, solve_fixed_point
+from ._nnls import least_squares, nonnegative_least_squares
 from .geometry import Element, as_axes
-from .kinematics import FrozenShape, TipPose, _chain, _check_frozen
-from .tendons import ConvexModel, _check_convex, joint_limits, slope_convex, span_model
+from .kinematics import FrozenShape, TipPose, _chain, _check_frozen, cases_shape
+from .tendons import ConvexModel, _check_convex, coupling_matrix, joint_limits, slope_convex, span_model
 
 __all__ = [
     "stiffness_matrix",
@@ -65,8 +66,7 @@ def _problem(element, axes, forces, frozen, convex, *extra: tuple[int, ...]):
     f = as_forces(forces, element.n_tendons)
     fz = _check_frozen(element, frozen)
     _check_convex(convex)
-    shapes = [ax.shape[:-1], f.shape[:-1], *extra] + ([fz.batch_shape] if fz is not None else [])
-    batch = batch_shape(*shapes)
+    batch = cases_shape(ax.shape[:-1], f.shape[:-1], *extra, frozen=fz)
     model = span_model(element, ax, fz, convex)
     if fz is None:  # flat reference: convexity and limits come from the element's table
         smooth, limits = slope_convex(element, ax, convex), joint_limits(element, ax)
@@ -230,7 +230,6 @@ def forward_statics(
             sol = solve_energy(prob, tol=tol, max_iter=max_iter or 200)
         else:
             sol = solve_fixed_point(prob, tol=tol, max_iter=max_iter or 1000)
-        n = element.n_segments
         theta = sol.theta
         # Stability: positive curvature on both sides of a free joint; a joint pushed against its
         # limit, or sitting at a kink of V with the one-sided slopes pointing inward, is held too.
@@ -244,6 +243,7 @@ def forward_statics(
     residual = np.where(at_hi, np.maximum(g_left, 0.0), residual)
     residual = np.where(at_lo, np.maximum(-g_right, 0.0), residual)
 
+    n = element.n_segments
     shape_n = batch + (n,)
     theta = theta.reshape(shape_n)
     converged = np.asarray(sol.converged.reshape(shape_n).all(-1))
@@ -345,11 +345,11 @@ def inverse_statics(
 
     P is N x m (3 x 2 for the paper), so the paper's ``P^-1`` is a least-squares solve
     ``f = P^+ K theta``; because tendons only pull, the non-negative least-squares solution is
-    also given. theta is *reachable* when forward statics from the reference with those
-    non-negative forces returns it (to ``theta_tol``), it lies within the joint limits and the
-    equilibrium is stable (the Hessian of V is positive definite). The residual
-    ``||P f - K theta||`` then vanishes to the same tolerance; co-contraction solutions that
-    buckle are not reachable.
+    also given. theta is *reachable* when those non-negative forces hold it (the residual
+    ``||P f - K theta||`` is at most ``theta_tol`` times the stiffest joint's stiffness), it lies
+    within the joint limits and the equilibrium is stable (the Hessian of V is positive
+    definite), so co-contraction solutions that buckle are not reachable. ``from_reference``
+    says whether forward statics from the reference with those forces lands there.
 
     Parameters
     ----------
@@ -370,9 +370,6 @@ def inverse_statics(
     -------
     InverseStatics
     """
-    from ._nnls import least_squares, nonnegative_least_squares
-    from .tendons import coupling_matrix
-
     if not isinstance(nearest, (bool, np.bool_)):
         raise InputError(f"nearest must be True or False, got {nearest!r}")
     theta_tol = positive_number("theta_tol", theta_tol, "rad")
@@ -381,7 +378,7 @@ def inverse_statics(
     th = as_float_array(theta, "theta", element.n_segments, "rad")
     fz = _check_frozen(element, frozen)
     n, m = element.n_segments, element.n_tendons
-    batch = batch_shape(ax.shape[:-1], th.shape[:-1], *([fz.batch_shape] if fz is not None else []))
+    batch = cases_shape(ax.shape[:-1], th.shape[:-1], frozen=fz)
     ax = np.broadcast_to(ax, batch + (n,))
     th = np.broadcast_to(th, batch + (n,))
     P = coupling_matrix(element, ax, th, frozen=fz, convex=convex)
@@ -403,8 +400,8 @@ def inverse_statics(
     res_tol = theta_tol * _joint_stiffness(element, ax).max(-1)
     reachable = (res <= res_tol) & stable & within
 
-    theta_near = np.where(reachable[..., None], th, replay.theta)
-    forces_near = np.broadcast_to(f_nn, batch + (m,)).copy()
+    theta_near = np.where(reachable[..., None], th, replay.theta).reshape(-1, n)
+    forces_near = np.broadcast_to(f_nn, batch + (m,)).reshape(-1, m).copy()
     if nearest and not reachable.all():
         sub = np.flatnonzero(~reachable.reshape(-1))
         flat_fz = None if fz is None else fz.flattened(batch)
@@ -421,12 +418,10 @@ def inverse_statics(
                 convex,
                 force_max,
             )
-        theta_near = theta_near.reshape(-1, n)
-        forces_near = forces_near.reshape(-1, m)
         theta_near[sub] = t_near
         forces_near[sub] = f_near
-        theta_near = theta_near.reshape(batch + (n,))
-        forces_near = forces_near.reshape(batch + (m,))
+    theta_near = theta_near.reshape(batch + (n,))
+    forces_near = forces_near.reshape(batch + (m,))
     return InverseStatics(
         theta=th.copy(),
         forces=f_ls,
@@ -478,17 +473,16 @@ def _nearest_reachable(element, ax, th, fz, convex, force_max, n_grid=41, n_step
     f = cand[best]
     lam = np.full(k_cases, 1e-3)
     cur = forward_statics(element, ax, f, frozen=fz, convex=convex, strict=False)
-    cur_err = np.linalg.norm(cur.theta - th, axis=-1)
+    cur_theta, cur_at = cur.theta, cur.at_limit
+    cur_err = np.linalg.norm(cur_theta - th, axis=-1)
     for _ in range(n_steps):
         _, _, _, _, prob = _problem(element, ax, f, fz, convex)
-        flat = cur.theta.reshape(-1)
+        flat = cur_theta.reshape(-1)
         h = np.maximum(prob.curvature(flat, 1.0), prob.curvature(flat, -1.0)).reshape(k_cases, n)
-        from .tendons import coupling_matrix
-
-        P = coupling_matrix(element, ax, cur.theta, frozen=fz, convex=convex)
-        free = ~cur.at_limit & (h > 0)
+        P = coupling_matrix(element, ax, cur_theta, frozen=fz, convex=convex)
+        free = ~cur_at & (h > 0)
         J = np.where(free[..., None], P / np.where(free, h, 1.0)[..., None], 0.0)
-        r = th - cur.theta
+        r = th - cur_theta
         JtJ = np.swapaxes(J, -1, -2) @ J
         step = np.linalg.solve(JtJ + lam[:, None, None] * np.eye(m), (np.swapaxes(J, -1, -2) @ r[..., None]))[
             ..., 0
@@ -498,17 +492,10 @@ def _nearest_reachable(element, ax, th, fz, convex, force_max, n_grid=41, n_step
         t_err = np.where(trial.converged, np.linalg.norm(trial.theta - th, axis=-1), np.inf)
         better = t_err < cur_err
         f = np.where(better[:, None], f_try, f)
-        cur_theta = np.where(better[:, None], trial.theta, cur.theta)
-        cur_at = np.where(better[:, None], trial.at_limit, cur.at_limit)
-        cur = _Lite(cur_theta, cur_at)
+        cur_theta = np.where(better[:, None], trial.theta, cur_theta)
+        cur_at = np.where(better[:, None], trial.at_limit, cur_at)
         cur_err = np.where(better, t_err, cur_err)
         lam = np.where(better, lam / 3.0, lam * 10.0)
         if np.all(lam > 1e8):
             break
-    return cur.theta, f
-
-
-@dataclass(frozen=True)
-class _Lite:
-    theta: NDArray[np.float64]
-    at_limit: NDArray[np.bool_]
+    return cur_theta, f

@@ -39,10 +39,10 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import EPS, as_float_array, batch_shape
+from ._arrays import EPS, as_float_array
 from ._errors import InputError
 from .geometry import Element, as_axes
-from .kinematics import FrozenShape, _check_frozen
+from .kinematics import FrozenShape, _check_frozen, cases_shape
 
 __all__ = ["tendon_lengths", "coupling_matrix", "joint_limits", "ConvexModel"]
 
@@ -256,8 +256,7 @@ def _prepare(element, axes, theta, frozen, convex):
     th = as_float_array(theta, "theta", element.n_segments, "rad")
     fz = _check_frozen(element, frozen)
     _check_convex(convex)
-    shapes = [ax.shape[:-1], th.shape[:-1]] + ([fz.batch_shape] if fz is not None else [])
-    batch = batch_shape(*shapes)
+    batch = cases_shape(ax.shape[:-1], th.shape[:-1], frozen=fz)
     model = span_model(element, ax, fz, convex)
     return model, np.broadcast_to(th, batch + (element.n_segments,))
 

@@ -341,10 +341,7 @@ def workspace(
     starts = [np.broadcast_to(flat_tip, (len(axes), 4, 4))]
     runs = [solve_paths(element, axes, tendon, levels, progress=progress, total=total)]
     run_axes = [axes]
-    state = FrozenShape(
-        np.broadcast_to(flat.rotations, (len(axes),) + flat.rotations.shape),
-        np.zeros((len(axes), element.n_segments)),
-    )
+    state = flat.flattened((len(axes),))
     for k in range(n_later):
         prev = runs[-1]
         # the frozen states of the previous step, one per valid equilibrium
