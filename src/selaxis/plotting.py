@@ -126,7 +126,10 @@ def _draw_scene(
         zorder=0.9 if faded else 1.0,
     )
     strip.set_gid("strip-faded" if faded else "strip")
-    ax.add_collection3d(strip)
+    # No autoscaling: the limits are set from the scene's own points (_set_equal_limits), and
+    # matplotlib pads ragged polygon lists (triangles beside pentagons once a diagonal cuts a
+    # segment) with uninitialised rows that it would otherwise autoscale over.
+    ax.add_collection3d(strip, autolim=False)
     if faded:
         return
     for pieces, color, width, gid, zorder in (
@@ -136,7 +139,7 @@ def _draw_scene(
         if pieces:
             lines = Line3DCollection(pieces, colors=color, linewidths=width, zorder=zorder)
             lines.set_gid(gid)
-            ax.add_collection3d(lines)
+            ax.add_collection3d(lines, autolim=False)
     for t, path in enumerate(scene.tendons):
         color = TENDON_COLORS[t % len(TENDON_COLORS)]
         pulled = forces is not None and forces[t] > 0
