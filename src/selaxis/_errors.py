@@ -37,8 +37,15 @@ class ElementFileError(InputError):
 class ConvergenceError(SelaxisError, RuntimeError):
     """A solver did not reach its tolerance.
 
-    Raised instead of returning an unconverged result as if it had converged.
+    Raised instead of returning an unconverged result as if it had converged. ``fact`` says what
+    did not converge; ``hint`` (may be empty) what a caller of the library can do about it. The
+    message is both; the CLI prints the fact alone, in its own words.
     """
+
+    def __init__(self, fact: str, hint: str = "") -> None:
+        super().__init__(f"{fact}; {hint}" if hint else fact)
+        self.fact = fact
+        self.hint = hint
 
 
 class UnreachableError(SelaxisError):

@@ -252,9 +252,9 @@ def forward_statics(
         first = tuple(int(i) for i in bad[0]) if bad.size else ()
         raise ConvergenceError(
             f"forward statics ({method}) did not converge for {int((~converged).sum())} of "
-            f"{converged.size} cases (first at batch index {first}); "
-            + ("try method='energy', or " if method == "fixed-point" else "raise max_iter, or pass ")
-            + "strict=False to inspect them"
+            f"{converged.size} cases (first at batch index {first})",
+            ("try method='energy', or " if method == "fixed-point" else "raise max_iter, or pass ")
+            + "strict=False to inspect them",
         )
     _, tip = _chain(element, np.broadcast_to(ax, shape_n), theta, fz, keep_bodies=False)
     if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(tip)) and np.all(np.isfinite(residual))):

@@ -1,33 +1,66 @@
 """The ``selaxis`` command line: a thin layer over the library (degrees at this edge only).
 
-Every library error becomes one line on standard error and exit status 2; ``--json`` prints one
+Every error is one line ``selaxis: error: ...`` on standard error, never a traceback or a usage
+block. Exit status: 0 success; 1 the answer is printed but says the request cannot be met (an
+unreachable configuration or target); 2 bad input (library input errors, files, and click's own
+option, choice, range and path errors alike); 3 a solver did not converge. ``--json`` prints one
 JSON object on standard output.
 """
 
 from __future__ import annotations
 
 import sys
+from typing import Any
 
 import click
 
-from .._errors import SelaxisError
+from .._errors import ConvergenceError, SelaxisError
 from . import _core, _figures, _workspace
+
+#: Exit status of bad input, and of a solver that did not converge (see the module docstring).
+EXIT_INPUT = 2
+EXIT_NOT_CONVERGED = 3
+
+
+def _fail(message: str, code: int) -> None:
+    click.echo(f"selaxis: error: {message}", err=True)
+    raise click.exceptions.Exit(code)
 
 
 class _Group(click.Group):
+    def main(self, *args: Any, standalone_mode: bool = True, **kwargs: Any) -> Any:  # type: ignore[override]
+        # click prints its own usage errors as a usage block; run non-standalone and print them as
+        # the one-line errors every other failure gives.
+        try:
+            code = super().main(*args, standalone_mode=False, **kwargs)
+        except click.UsageError as exc:
+            where = f" (see '{exc.ctx.command_path} --help')" if exc.ctx is not None else ""
+            click.echo(f"selaxis: error: {exc.format_message()}{where}", err=True)
+            code = EXIT_INPUT
+        except click.ClickException as exc:  # e.g. click's own file errors
+            click.echo(f"selaxis: error: {exc.format_message()}", err=True)
+            code = exc.exit_code
+        except click.Abort:
+            click.echo("selaxis: aborted", err=True)
+            code = 1
+        code = code if isinstance(code, int) else 0
+        if standalone_mode:
+            sys.exit(code)
+        return code
+
     def invoke(self, ctx: click.Context):  # type: ignore[override]
         try:
             return super().invoke(ctx)
+        except ConvergenceError as exc:
+            _fail(f"the solver did not converge: {exc.fact}", EXIT_NOT_CONVERGED)
         except SelaxisError as exc:
-            click.echo(f"selaxis: error: {exc}", err=True)
-            ctx.exit(2)
+            _fail(str(exc), EXIT_INPUT)
         except OSError as exc:  # a file that cannot be read or written
             where = f"{exc.filename}: " if exc.filename else ""
-            click.echo(f"selaxis: error: {where}{exc.strerror or exc}", err=True)
-            ctx.exit(2)
+            _fail(f"{where}{exc.strerror or exc}", EXIT_INPUT)
 
 
-@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(name="selaxis", cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="selaxis")
 def main() -> None:
     """Model soft robotic elements with selectable bending axes.
@@ -41,4 +74,4 @@ for _module in (_core, _figures, _workspace):
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    main()

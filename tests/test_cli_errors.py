@@ -1,0 +1,94 @@
+"""Every CLI failure is one line ``selaxis: error: ...`` with a documented exit status."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+from click.testing import CliRunner
+
+from selaxis.cli import EXIT_INPUT, EXIT_NOT_CONVERGED, main
+
+
+def _run(*args: str):
+    return CliRunner().invoke(main, list(args))
+
+
+def _one_error_line(res) -> str:
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert len(lines) == 1, res.output
+    assert lines[0].startswith("selaxis: error: "), res.output
+    assert "Usage:" not in res.output and "Traceback" not in res.output
+    return lines[0]
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (("forward", "--axes", "1,0,3", "--forces", "4,0", "--method", "bogus"), "--method"),
+        (("workspace", "--mode", "bogus"), "--mode"),
+        (("plot", "--axes", "1,0,3", "--forces", "4,0", "-o", "x.png", "--dpi", "0"), "--dpi"),
+        (("forward", "--axes", "1,0,3", "--forces", "4,0", "--element", "."), "--element"),
+        (("sequence", "."), "STEPS_FILE"),
+        (("sequence",), "Missing argument"),
+        (("forward", "--axes", "1,0,3"), "--forces"),
+        (("forward", "--axes", "1,0,3", "--forces", "4,0", "--bogus"), "--bogus"),
+        (("no-such-command",), "no-such-command"),
+    ],
+)
+def test_click_usage_errors_are_one_line_with_exit_2(args, words):
+    res = _run(*args)
+    assert res.exit_code == EXIT_INPUT == 2
+    line = _one_error_line(res)
+    assert words in line
+    assert "--help" in line  # where to look next
+
+
+def test_demo_out_must_be_a_directory(tmp_path):
+    f = tmp_path / "file.txt"
+    f.write_text("x")
+    res = _run("demo", "--out", str(f))
+    assert res.exit_code == EXIT_INPUT
+    assert "--out" in _one_error_line(res)
+
+
+def test_library_input_error_is_one_line_with_exit_2():
+    res = _run("forward", "--axes", "1,0,9", "--forces", "4,0")
+    assert res.exit_code == EXIT_INPUT
+    _one_error_line(res)
+
+
+def test_solver_that_does_not_converge_has_its_own_exit_status_and_cli_words():
+    # The paper's fixed-point iteration leaves the joint limits on a tight curl: not converged.
+    res = _run("forward", "--axes", "3,3,3", "--forces", "30,0", "--method", "fixed-point")
+    assert res.exit_code == EXIT_NOT_CONVERGED == 3
+    line = _one_error_line(res)
+    assert "did not converge" in line
+    assert "strict=False" not in line and "method=" not in line  # no Python parameters
+
+
+def test_help_and_version_exit_0():
+    assert _run("--help").exit_code == 0
+    assert _run("forward", "--help").exit_code == 0
+    res = _run("--version")
+    assert res.exit_code == 0 and "selaxis" in res.output
+
+
+def test_python_dash_m_selaxis_runs_the_same_cli():
+    ok = subprocess.run(
+        [sys.executable, "-m", "selaxis", "forward", "--axes", "1,0,3", "--forces", "4,0"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert ok.returncode == 0, ok.stderr
+    assert "theta (deg)" in ok.stdout
+    bad = subprocess.run(
+        [sys.executable, "-m", "selaxis", "forward", "--method", "bogus"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert bad.returncode == 2
+    assert bad.stderr.startswith("selaxis: error: ") and len(bad.stderr.strip().splitlines()) == 1
