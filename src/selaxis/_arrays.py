@@ -14,18 +14,42 @@ EPS = float(np.finfo(np.float64).eps)
 def as_float_array(
     value: ArrayLike, name: str, last: int | None = None, unit: str = ""
 ) -> NDArray[np.float64]:
-    """Return ``value`` as a finite float64 array whose last dimension is ``last`` (if given)."""
-    if np.asarray(value).dtype.kind == "b":
+    """Return ``value`` as a finite float64 array whose last dimension is ``last`` (if given).
+
+    Booleans, complex numbers and strings are refused, not converted: NumPy would read ``True``
+    as 1, drop an imaginary part and parse ``"5"`` as 5.
+    """
+    if isinstance(value, (list, tuple)) and _holds_bool(value):
         raise InputError(f"{name} must hold numbers, not booleans, got {value!r}")
     try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be an array of numbers, got {value!r}") from None
+        raw = np.asarray(value)
+    except (TypeError, ValueError):  # ragged nesting
+        raise InputError(f"{name} must be an array of numbers of one shape, got {value!r}") from None
+    kind = raw.dtype.kind
+    if kind == "b":
+        raise InputError(f"{name} must hold numbers, not booleans, got {value!r}")
+    if kind == "c":
+        raise InputError(f"{name} must hold real numbers, got complex values {value!r}")
+    if kind == "O" and not _holds_bool(raw.tolist()):  # e.g. Fractions: convert if they are real
+        try:
+            raw = raw.astype(np.float64)
+        except (TypeError, ValueError):
+            pass
+    if raw.dtype.kind not in "iuf":
+        raise InputError(f"{name} must be an array of numbers, got {value!r}")
+    arr = raw.astype(np.float64, copy=False)
     if last is not None and (arr.ndim == 0 or arr.shape[-1] != last):
         raise InputError(f"{name} must have shape (..., {last}), got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise InputError(f"{name} must be finite{' (' + unit + ')' if unit else ''}, got NaN or inf")
     return arr
+
+
+def _holds_bool(items: list | tuple) -> bool:
+    """Whether a nested list holds a boolean anywhere (``[True, 0]`` becomes an int array)."""
+    return any(
+        isinstance(v, (bool, np.bool_)) or (isinstance(v, (list, tuple)) and _holds_bool(v)) for v in items
+    )
 
 
 def as_forces(value: ArrayLike, n_tendons: int, name: str = "forces") -> NDArray[np.float64]:

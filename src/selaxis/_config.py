@@ -184,7 +184,7 @@ def sequence_from_toml(path: str | Path, element: Element | None = None):
         raise ElementFileError(f"{src}: needs at least one [[step]] table")
     out = []
     for i, st in enumerate(steps):
-        key = f"{src}: step[{i}]"
+        key = f"{src}: step {i + 1}"  # 1-based, as the output numbers the steps
         _check_keys(key, st, {"axes", "melt", "forces", "name"})
         if ("axes" in st) == ("melt" in st):
             raise ElementFileError(f"{key}: give exactly one of 'axes' or 'melt'")
