@@ -92,3 +92,17 @@ def test_python_dash_m_selaxis_runs_the_same_cli():
     )
     assert bad.returncode == 2
     assert bad.stderr.startswith("selaxis: error: ") and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_a_reader_that_goes_away_is_not_an_error():
+    # ``selaxis ... | head``: the pipe closes before the output is written.
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "selaxis", "fk", "--axes", "1,0,3", "--theta", "20,5,90", "--json"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    assert proc.stdout is not None and proc.stderr is not None
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait() == 0
+    assert err == ""

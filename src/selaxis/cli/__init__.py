@@ -55,6 +55,9 @@ class _Group(click.Group):
             _fail(f"the solver did not converge: {exc.fact}", EXIT_NOT_CONVERGED)
         except SelaxisError as exc:
             _fail(str(exc), EXIT_INPUT)
+        except BrokenPipeError:  # the reader went away (``selaxis ... | head``): not an error of ours
+            sys.stderr.close()
+            raise click.exceptions.Exit(0) from None
         except OSError as exc:  # a file that cannot be read or written
             where = f"{exc.filename}: " if exc.filename else ""
             _fail(f"{where}{exc.strerror or exc}", EXIT_INPUT)
