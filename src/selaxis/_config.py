@@ -5,6 +5,7 @@ Messages name the file and the offending key; degrees appear only here and at th
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 from typing import Any
@@ -26,12 +27,13 @@ _ELEMENT_KEYS = {
     "thickness",
     "segment_lengths",
     "solid_stiffness",
+    "solid_stiffness_std",
     "axis",
     "segment",
     "tendon",
 }
-_AXIS_KEYS = {"name", "angle_deg", "stiffness"}
-_SEGMENT_KEYS = {"length", "solid_stiffness", "axis"}
+_AXIS_KEYS = {"name", "angle_deg", "stiffness", "stiffness_std"}
+_SEGMENT_KEYS = {"length", "solid_stiffness", "solid_stiffness_std", "axis"}
 _TENDON_KEYS = {"name", "y", "z", "fixation_x"}
 
 
@@ -70,7 +72,14 @@ def _axes_list(where: str, items: Any) -> tuple[FoldLine, ...]:
             if req not in item:
                 raise ElementFileError(f"{key}: missing key {req!r}")
         try:
-            out.append(FoldLine.from_degrees(item["angle_deg"], item["stiffness"], str(item.get("name", ""))))
+            out.append(
+                FoldLine.from_degrees(
+                    item["angle_deg"],
+                    item["stiffness"],
+                    str(item.get("name", "")),
+                    item.get("stiffness_std", 0.0),
+                )
+            )
         except InputError as exc:
             raise ElementFileError(f"{key}: {exc}") from None
     return tuple(out)
@@ -92,13 +101,14 @@ def element_from_dict(data: dict[str, Any], source: str = "element") -> Element:
             return _default_candidates()  # the Element check then names the bad value
 
     solid_default = data.get("solid_stiffness", 115.0)
+    solid_std_default = data.get("solid_stiffness_std", 11.0 if "solid_stiffness" not in data else 0.0)
     if "segment" in data and "segment_lengths" in data:
         raise ElementFileError(f"{source}: give either 'segment_lengths' or [[segment]] tables, not both")
     if "segment" in data:
         segs = data["segment"]
         if not isinstance(segs, list) or not segs:
             raise ElementFileError(f"{source}: 'segment' must be an array of tables ([[segment]])")
-        lengths, cands, solids = [], [], []
+        lengths, cands, solids, solid_stds = [], [], [], []
         for i, seg in enumerate(segs):
             key = f"{source}: segment[{i}]"
             _check_keys(key, seg, _SEGMENT_KEYS)
@@ -109,12 +119,23 @@ def element_from_dict(data: dict[str, Any], source: str = "element") -> Element:
                 _axes_list(f"{key}.axis", seg["axis"]) if "axis" in seg else default_axes(seg["length"])
             )
             solids.append(seg.get("solid_stiffness", solid_default))
+            solid_stds.append(
+                seg.get("solid_stiffness_std", 0.0 if "solid_stiffness" in seg else solid_std_default)
+            )
     else:
         lengths = data.get("segment_lengths", [20.0, 20.0, 20.0])
         if not isinstance(lengths, list) or not lengths:
             raise ElementFileError(f"{source}: 'segment_lengths' must be a non-empty array of numbers (mm)")
         cands = [default_axes(x) for x in lengths]
         solids = [solid_default] * len(lengths)
+        solid_stds = [solid_std_default] * len(lengths)
+    if isinstance(solid_std_default, list):
+        if len(solid_std_default) != len(lengths):
+            raise ElementFileError(
+                f"{source}: 'solid_stiffness_std' has {len(solid_std_default)} values for "
+                f"{len(lengths)} segments"
+            )
+        solid_stds = list(solid_std_default)
     if isinstance(solid_default, list):
         if len(solid_default) != len(lengths):
             raise ElementFileError(
@@ -147,6 +168,7 @@ def element_from_dict(data: dict[str, Any], source: str = "element") -> Element:
             tendons=tuple(tendons),
             thickness=data.get("thickness", 2 * max(abs(t.z) for t in tendons)),
             name=str(data.get("name", "")),
+            solid_stiffness_std=tuple(solid_stds),
         )
     except InputError as exc:
         raise ElementFileError(f"{source}: {exc}") from None
@@ -205,3 +227,54 @@ def sequence_from_toml(path: str | Path, element: Element | None = None):
     if convex not in ("arc", "chord"):
         raise ElementFileError(f'{src}: \'convex\' must be "arc" or "chord", got {convex!r}')
     return el, out, convex
+
+
+def _toml_value(value: Any) -> str:
+    """A TOML literal for a number, string or list of those (floats at full precision)."""
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)  # JSON string escapes are valid TOML
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return repr(float(value))
+
+
+def element_to_toml(element: Element) -> str:
+    """The TOML text of an element design, readable by :func:`element_from_toml`.
+
+    Every segment is written as a ``[[segment]]`` table with its own fold lines, so designs that
+    differ per segment (a calibrated element) round-trip; stiffness standard deviations included.
+    """
+    lines = [
+        "# Element design written by selaxis (mm, N, N·mm/rad; angles in degrees).",
+        f"name = {_toml_value(element.name)}",
+        f"width = {_toml_value(element.width)}",
+        f"thickness = {_toml_value(element.thickness)}",
+    ]
+    stds = element.solid_stiffness_std or (0.0,) * element.n_segments
+    for i, group in enumerate(element.candidates):
+        lines += [
+            "",
+            "[[segment]]",
+            f"length = {_toml_value(element.segment_lengths[i])}",
+            f"solid_stiffness = {_toml_value(element.solid_stiffness[i])}",
+            f"solid_stiffness_std = {_toml_value(stds[i])}",
+            "axis = [",
+        ]
+        for fl in group:
+            lines.append(
+                f"  {{ name = {_toml_value(fl.name)}, angle_deg = {_toml_value(np.degrees(fl.angle))}, "
+                f"stiffness = {_toml_value(fl.stiffness)}, "
+                f"stiffness_std = {_toml_value(fl.stiffness_std)} }},"
+            )
+        lines.append("]")
+    for t in element.tendons:
+        lines += [
+            "",
+            "[[tendon]]",
+            f"name = {_toml_value(t.name)}",
+            f"y = {_toml_value(t.y)}",
+            f"z = {_toml_value(t.z)}",
+        ]
+        if t.fixation_x is not None:
+            lines.append(f"fixation_x = {_toml_value(list(t.fixation_x))}")
+    return "\n".join(lines) + "\n"

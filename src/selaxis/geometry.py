@@ -46,12 +46,23 @@ _DEFAULT_OFFSET_MM = 2.5
 K_TRANSVERSE_MELTED = 21.7
 K_DIAGONAL_MELTED = 27.0
 K_SOLID = 115.0
+# Their standard deviations, Table I (the spread of the measurements), N·mm/rad.
+K_TRANSVERSE_MELTED_STD = 1.4
+K_DIAGONAL_MELTED_STD = 1.0
+K_SOLID_STD = 11.0
 
 
 def _finite_positive(name: str, value: Any) -> float:
     x = _finite(name, value)
     if x <= 0.0:
         raise InputError(f"{name} must be a finite positive number, got {value!r}")
+    return x
+
+
+def _finite_nonnegative(name: str, value: Any) -> float:
+    x = _finite(name, value)
+    if x < 0.0:
+        raise InputError(f"{name} must be a finite number >= 0, got {value!r}")
     return x
 
 
@@ -79,12 +90,16 @@ class FoldLine:
     stiffness : float
         Torsional stiffness of the melted joint, N·mm/rad.
     name : str
-        A label for tables and figures.
+        A label for tables and figures; fold lines of one name form one stiffness parameter in
+        calibration and uncertainty (:mod:`selaxis.calibration`).
+    stiffness_std : float
+        Standard deviation of ``stiffness``, N·mm/rad (0: known exactly).
     """
 
     angle: float
     stiffness: float
     name: str = ""
+    stiffness_std: float = 0.0
 
     def __post_init__(self) -> None:
         angle = _finite("fold line angle", self.angle) % math.pi
@@ -95,11 +110,16 @@ class FoldLine:
             )
         object.__setattr__(self, "angle", angle)
         object.__setattr__(self, "stiffness", _finite_positive("fold line stiffness", self.stiffness))
+        object.__setattr__(
+            self, "stiffness_std", _finite_nonnegative("fold line stiffness_std", self.stiffness_std)
+        )
 
     @classmethod
-    def from_degrees(cls, angle_deg: float, stiffness: float, name: str = "") -> FoldLine:
+    def from_degrees(
+        cls, angle_deg: float, stiffness: float, name: str = "", stiffness_std: float = 0.0
+    ) -> FoldLine:
         """Build a fold line from an angle in degrees (from +x toward +y)."""
-        return cls(math.radians(_finite("angle_deg", angle_deg)), stiffness, name)
+        return cls(math.radians(_finite("angle_deg", angle_deg)), stiffness, name, stiffness_std)
 
     @property
     def rotation_axis(self) -> NDArray[np.float64]:
@@ -153,9 +173,9 @@ def _default_candidates(
     diag = math.degrees(math.atan2(width, length))
     name = f"{diag:g}" if abs(diag - 45.0) > 1e-9 else "45"
     return (
-        FoldLine.from_degrees(diag, K_DIAGONAL_MELTED, f"diagonal +{name}"),
-        FoldLine.from_degrees(-diag, K_DIAGONAL_MELTED, f"diagonal -{name}"),
-        FoldLine.from_degrees(TRANSVERSE_DEG, K_TRANSVERSE_MELTED, "transverse"),
+        FoldLine.from_degrees(diag, K_DIAGONAL_MELTED, f"diagonal +{name}", K_DIAGONAL_MELTED_STD),
+        FoldLine.from_degrees(-diag, K_DIAGONAL_MELTED, f"diagonal -{name}", K_DIAGONAL_MELTED_STD),
+        FoldLine.from_degrees(TRANSVERSE_DEG, K_TRANSVERSE_MELTED, "transverse", K_TRANSVERSE_MELTED_STD),
     )
 
 
@@ -177,6 +197,9 @@ class Element:
         The tendons, in the order of the force vector.
     thickness : float
         Strip thickness, mm, used only for pictures.
+    name : str
+    solid_stiffness_std : sequence of float, shape (N,), optional
+        Standard deviation of each ``solid_stiffness``, N·mm/rad (default: zeros, known exactly).
     """
 
     segment_lengths: tuple[float, ...]
@@ -186,6 +209,7 @@ class Element:
     tendons: tuple[Tendon, ...]
     thickness: float = 2 * _DEFAULT_OFFSET_MM
     name: str = field(default="", compare=False)
+    solid_stiffness_std: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         lengths = tuple(
@@ -221,6 +245,16 @@ class Element:
         if len(solid) != n:
             raise InputError(f"solid_stiffness must have {n} values (one per segment), got {len(solid)}")
         object.__setattr__(self, "solid_stiffness", solid)
+        solid_std = (0.0,) * n if self.solid_stiffness_std is None else tuple(self.solid_stiffness_std)
+        if len(solid_std) != n:
+            raise InputError(
+                f"solid_stiffness_std must have {n} values (one per segment), got {len(solid_std)}"
+            )
+        object.__setattr__(
+            self,
+            "solid_stiffness_std",
+            tuple(_finite_nonnegative(f"solid_stiffness_std[{i}]", x) for i, x in enumerate(solid_std)),
+        )
         tendons = tuple(self.tendons)
         if not tendons:
             raise InputError("an element needs at least one tendon, got tendons=()")
@@ -240,7 +274,8 @@ class Element:
         Three 20 mm square segments, width 20 mm, tendons at z = +2.5 mm (upper, tendon 1) and
         z = -2.5 mm (lower, tendon 2) on y = 0, fixed at the segment boundaries; candidate axes
         1 = diagonal +45 deg (27.0 N·mm/rad), 2 = diagonal -45 deg (27.0), 3 = transverse (21.7);
-        solid 115 N·mm/rad (the paper's Table I).
+        solid 115 N·mm/rad (the paper's Table I), with Table I's standard deviations 1.0 (diagonal),
+        1.4 (transverse) and 11 (solid) N·mm/rad.
         """
         return cls.uniform(3)
 
@@ -254,6 +289,7 @@ class Element:
         offset: float = _DEFAULT_OFFSET_MM,
         solid_stiffness: float = K_SOLID,
         candidates: Sequence[FoldLine] | None = None,
+        solid_stiffness_std: float = K_SOLID_STD,
     ) -> Element:
         """An element of ``n_segments`` equal segments with the default candidates and two tendons.
 
@@ -265,6 +301,8 @@ class Element:
             Segment length, strip width and tendon offset |z|, mm.
         solid_stiffness : float
             N·mm/rad.
+        solid_stiffness_std : float
+            Its standard deviation, N·mm/rad (Table I's 11 by default).
         candidates : sequence of FoldLine, optional
             Candidate fold lines shared by every segment (default: the paper's three, with the
             diagonals running corner to corner of a ``length`` x ``width`` segment).
@@ -282,6 +320,7 @@ class Element:
             solid_stiffness=(solid_stiffness,) * int(n_segments),
             tendons=(Tendon(0.0, offset, name="upper"), Tendon(0.0, -offset, name="lower")),
             thickness=2 * offset,
+            solid_stiffness_std=(solid_stiffness_std,) * int(n_segments),
         )
 
     @classmethod
@@ -300,7 +339,8 @@ class Element:
         """
         f = _finite_positive("factor", factor)
         cands = tuple(
-            tuple(FoldLine(c.angle, c.stiffness * f, c.name) for c in group) for group in self.candidates
+            tuple(FoldLine(c.angle, c.stiffness * f, c.name, c.stiffness_std * f) for c in group)
+            for group in self.candidates
         )
         return Element(
             self.segment_lengths,
@@ -310,6 +350,7 @@ class Element:
             self.tendons,
             self.thickness,
             self.name,
+            tuple(s * f for s in self.solid_stiffness_std or ()),
         )
 
     # ----------------------------------------------------------------- sizes

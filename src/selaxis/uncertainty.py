@@ -1,0 +1,416 @@
+"""Uncertainty of every prediction from the spread of the element's stiffnesses.
+
+An element carries a standard deviation per stiffness (``FoldLine.stiffness_std``,
+``Element.solid_stiffness_std``; the default element has Table I's). The stiffness parameters are
+those of :mod:`selaxis.calibration`: one per fold-line name plus ``"solid"``, each a material
+constant shared by every joint of its kind. :func:`propagate` and :func:`propagate_sequence` carry
+their spread to the joint angles and the tip two ways:
+
+* **Monte Carlo** (default): ``samples`` parameter vectors drawn from the normal distribution
+  ``N(p, Sigma)`` with a fixed seed, every one solved in one batched call; mean, standard
+  deviation and percentiles are taken over the samples. Exact up to sampling error (the standard
+  deviation to about ``1 / sqrt(2 samples)``, 1.6 % at 2,000 samples).
+* **linearised**: ``Sigma_y = J Sigma J^T`` with ``J = dy/dp`` from central differences at the
+  nominal parameters; accurate while y is close to linear in p over the spread (not near a joint
+  limit or a snap). It is always computed next to the Monte Carlo, and ``linear_difference``
+  says how far apart the two are.
+
+The batched evaluation builds one element whose segments carry, per sample, a copy of each used
+fold line with that sample's stiffness (a solid segment whose stiffness varies becomes a fold
+line on its transverse line), so all samples are one :func:`~selaxis.forward_statics` batch.
+The nominal case is solved both ways on every call; if they disagree (a model in which a solid
+segment is not a transverse fold line of solid stiffness) the samples are solved one element at a
+time instead, so the result never depends on the shortcut.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from statistics import NormalDist
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._arrays import as_forces, batch_shape, positive_integer, seed_value
+from ._errors import InputError
+from ._parameters import ParameterSet, convex_keyword, parameter_set, stiffness_names
+from .geometry import Element, FoldLine, as_axes
+from .sequences import MeltState
+from .tendons import ConvexModel
+
+__all__ = ["Uncertainty", "propagate", "propagate_sequence", "stiffness_spread"]
+
+#: Percentiles reported by default (5th, median, 95th).
+PERCENTILES = (5.0, 50.0, 95.0)
+#: Relative central-difference step of the linearised estimate.
+_REL_STEP = 1e-5
+#: Agreement of the shortcut with the direct nominal solve (rad and mm).
+_CHECK_TOL = 1e-8
+#: The linearised estimate counts as accurate within this relative difference of the Monte Carlo.
+LINEAR_TOLERANCE = 0.1
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """Spread of the joint angles and the tip of one (batch of) case(s) or one sequence step.
+
+    Arrays carry the batch shape ``...`` of the inputs; ``S`` is the number of samples and ``Q``
+    the number of percentiles.
+
+    Attributes
+    ----------
+    theta : ndarray, shape (..., N)
+        Nominal joint angles, rad.
+    theta_mean, theta_std : ndarray, shape (..., N)
+        Mean and standard deviation over the samples (linearised: nominal and linearised std), rad.
+    theta_percentiles : ndarray, shape (Q, ..., N)
+    tip, tip_mean, tip_std : ndarray, shape (..., 3)
+        Tip position (nominal, mean, standard deviation per coordinate), mm.
+    tip_percentiles : ndarray, shape (Q, ..., 3)
+    theta_std_linear, tip_std_linear : ndarray
+        The linearised standard deviations, rad and mm.
+    theta_samples : ndarray, shape (S, ..., N)
+    tip_samples : ndarray, shape (S, ..., 3)
+        The Monte Carlo samples (S = 0 for the linearised method).
+    percentiles : ndarray, shape (Q,)
+    method : {"monte-carlo", "linear"}
+        Where ``theta_std``, ``tip_std`` and the percentiles come from.
+    samples, seed : int
+    parameters : tuple of str
+        The parameters with a spread, in the order of ``covariance``.
+    covariance : ndarray, shape (P, P)
+        Their covariance, (N·mm/rad)^2.
+    linear_difference : float or None
+        Largest relative difference between the linearised and the Monte Carlo standard
+        deviations over the components that spread at all (None for the linearised method).
+    """
+
+    theta: NDArray[np.float64]
+    theta_mean: NDArray[np.float64]
+    theta_std: NDArray[np.float64]
+    theta_percentiles: NDArray[np.float64]
+    tip: NDArray[np.float64]
+    tip_mean: NDArray[np.float64]
+    tip_std: NDArray[np.float64]
+    tip_percentiles: NDArray[np.float64]
+    theta_std_linear: NDArray[np.float64]
+    tip_std_linear: NDArray[np.float64]
+    theta_samples: NDArray[np.float64]
+    tip_samples: NDArray[np.float64]
+    percentiles: NDArray[np.float64]
+    method: str
+    samples: int
+    seed: int
+    parameters: tuple[str, ...]
+    covariance: NDArray[np.float64]
+    linear_difference: float | None
+
+    @property
+    def linear_accurate(self) -> bool | None:
+        """The linearised estimate is within ``LINEAR_TOLERANCE`` of the Monte Carlo."""
+        return None if self.linear_difference is None else self.linear_difference <= LINEAR_TOLERANCE
+
+    def expected_error(self, target: ArrayLike) -> NDArray[np.float64]:
+        """Expected distance of the tip from ``target`` (mm, shape (...,)) over the samples."""
+        if self.method != "monte-carlo":
+            raise InputError("expected_error needs the Monte Carlo samples (method='monte-carlo')")
+        t = np.asarray(target, dtype=float)
+        return np.linalg.norm(self.tip_samples - t, axis=-1).mean(0)
+
+
+# ----------------------------------------------------------------------------- the parameters
+def stiffness_spread(
+    element: Element, covariance: ArrayLike | None = None, parameters: tuple[str, ...] | None = None
+) -> tuple[ParameterSet, NDArray[np.float64]]:
+    """The stiffness parameters with a spread and their covariance (internal helper, public for
+    :mod:`selaxis.planning`): by default the element's standard deviations, independent."""
+    full = parameter_set(element, geometry=False)
+    if covariance is None:
+        names = [n for n in stiffness_names(full) if full.stds[full.index(n)] > 0.0]
+        params = full.subset(names)
+        return params, np.diag(params.stds**2)
+    if parameters is None:
+        raise InputError("covariance needs the parameter names it is ordered by (parameters=...)")
+    params = full.subset(list(parameters))
+    cov = np.asarray(covariance, dtype=float)
+    p = len(params.names)
+    if cov.shape != (p, p) or not np.all(np.isfinite(cov)) or not np.allclose(cov, cov.T):
+        raise InputError(f"covariance must be a finite symmetric ({p}, {p}) matrix, got shape {cov.shape}")
+    if np.linalg.eigvalsh(cov).min() < -1e-12 * max(1.0, float(np.abs(cov).max())):
+        raise InputError("covariance must be positive semi-definite")
+    return params, cov
+
+
+def _draw(params: ParameterSet, cov: NDArray[np.float64], samples: int, seed: int) -> NDArray[np.float64]:
+    rng = np.random.default_rng(seed)
+    if len(params.names) == 0:
+        return np.broadcast_to(params.values, (samples, 0)).copy()
+    draws = rng.multivariate_normal(params.values, cov, size=samples, method="eigh")
+    low = draws <= 0.0
+    if low.any():
+        j = int(np.argwhere(low)[0, 1])
+        raise InputError(
+            f"the spread of {params.names[j]!r} ({np.sqrt(cov[j, j]):g} about {params.values[j]:g} "
+            f"N·mm/rad) draws non-positive stiffnesses; a normal model does not fit so wide a spread"
+        )
+    return draws
+
+
+# ------------------------------------------------------------------------------ the evaluation
+def _steps(element: Element, steps) -> tuple[list[tuple[NDArray, NDArray]], tuple[int, ...]]:
+    """Validated steps broadcast to their common batch shape."""
+    out = []
+    for i, item in enumerate(steps):
+        try:
+            axes, forces = item
+        except (TypeError, ValueError):
+            raise InputError(f"step {i + 1} must be an (axes, forces) pair, got {item!r}") from None
+        out.append((as_axes(element, axes), as_forces(forces, element.n_tendons)))
+    if not out:
+        raise InputError("a sequence needs at least one (axes, forces) step")
+    batch = batch_shape(*(a.shape[:-1] for a, _ in out), *(f.shape[:-1] for _, f in out))
+    n, m = element.n_segments, element.n_tendons
+    return [(np.broadcast_to(a, batch + (n,)), np.broadcast_to(f, batch + (m,))) for a, f in out], batch
+
+
+def _replay(element: Element, steps, convex: ConvexModel | None):
+    """Per step: (theta (..., N), loaded tip (..., 3), tip after the step (..., 3))."""
+    state = MeltState(element, **convex_keyword(convex))
+    out = []
+    for axes, forces in steps:
+        state = state.step(axes, forces)
+        eq = state.steps[-1].equilibrium
+        out.append((eq.theta, eq.tip[..., :3, 3], state.tip_position))
+    return out
+
+
+def _expanded(params: ParameterSet, values: NDArray[np.float64], steps):
+    """One element holding every sample's stiffness, and the steps' axes in it (see module doc)."""
+    el = params.element
+    S = len(values)
+    n = el.n_segments
+    table = np.broadcast_to(el.stiffness_table, (S,) + el.stiffness_table.shape).copy()
+    varied = np.zeros(el.stiffness_table.shape, dtype=bool)
+    for j, members in enumerate(params.members):
+        for i, a in members:
+            table[:, i, a] = values[:, j]
+            varied[i, a] = True
+    cands, maps = [], []
+    for i in range(n):
+        used = np.unique(np.concatenate([ax[..., i].ravel() for ax, _ in steps]))
+        used = [int(a) for a in used if a != 0 or varied[i, 0]]
+        group = [
+            FoldLine(el.fold_angles[i, a], table[s, i, a], el.axis_name(i, a)) for a in used for s in range(S)
+        ]
+        lookup = np.zeros(el.stiffness_table.shape[1], dtype=np.int64)  # unvaried solid stays 0
+        for k, a in enumerate(used):
+            lookup[a] = 1 + k * S
+        cands.append(tuple(group))
+        maps.append((lookup, [a for a in range(el.stiffness_table.shape[1]) if a in used]))
+    big = replace(el, candidates=tuple(cands))
+    s_index = np.arange(S)
+    new_steps = []
+    for ax, f in steps:
+        exp = np.empty((S,) + ax.shape, dtype=np.int64)
+        for i in range(n):
+            lookup, used = maps[i]
+            base = lookup[ax[..., i]]
+            moves = np.isin(ax[..., i], used)
+            exp[..., i] = np.where(moves, base + s_index.reshape((S,) + (1,) * (ax.ndim - 1)), 0)
+        new_steps.append((exp, np.broadcast_to(f, (S,) + f.shape)))
+    return big, new_steps
+
+
+def _evaluate(params: ParameterSet, values: NDArray[np.float64], steps, convex: ConvexModel | None):
+    """Replay ``steps`` for every parameter row of ``values`` (S, P): per step, arrays with a
+    leading sample axis, plus the nominal replay on the element itself."""
+    nominal = _replay(params.element, steps, convex)
+    rows = np.concatenate([values, params.values[None]])
+    big, big_steps = _expanded(params, rows, steps)
+    out = _replay(big, big_steps, convex)
+    scale = max(1.0, params.element.length)
+    ok = all(
+        np.abs(o[0][-1] - nom[0]).max(initial=0.0) <= _CHECK_TOL
+        and np.abs(o[2][-1] - nom[2]).max(initial=0.0) <= _CHECK_TOL * scale
+        for o, nom in zip(out, nominal, strict=True)
+    )
+    if ok:
+        return [tuple(a[:-1] for a in o) for o in out], nominal
+    per = [_replay(params.apply(v), steps, convex) for v in values]
+    stacked = [tuple(np.stack([p[k][q] for p in per]) for q in range(3)) for k in range(len(steps))]
+    return stacked, nominal
+
+
+def _quantile(percent: float) -> float:
+    """Standard normal quantile of ``percent`` (strictly between 0 and 100)."""
+    return NormalDist().inv_cdf(percent / 100.0)
+
+
+def _linear_std(J: NDArray[np.float64], cov: NDArray[np.float64]) -> NDArray[np.float64]:
+    """sqrt(diag(J Sigma J^T)) for J (..., d, P)."""
+    return np.sqrt(np.maximum(np.einsum("...ip,pq,...iq->...i", J, cov, J), 0.0))
+
+
+def _relative_difference(linear, mc, scale) -> float:
+    spread = mc > 1e-6 * scale
+    if not spread.any():
+        return 0.0
+    return float(np.max(np.abs(linear[spread] / mc[spread] - 1.0)))
+
+
+def propagate_sequence(
+    element: Element,
+    steps,
+    *,
+    samples: int = 2000,
+    seed: int = 0,
+    method: str = "monte-carlo",
+    convex: ConvexModel | None = None,
+    covariance: ArrayLike | None = None,
+    parameters: tuple[str, ...] | None = None,
+    percentiles: tuple[float, ...] = PERCENTILES,
+) -> tuple[Uncertainty, ...]:
+    """Spread of every step of a melt sequence (successive melting, :class:`MeltState`).
+
+    Parameters
+    ----------
+    element : Element
+        Its stiffness standard deviations set the spread (unless ``covariance`` is given).
+    steps : sequence of (axes, forces)
+        ``axes`` (..., N) and ``forces`` (..., m) in N per step, batch shapes broadcast.
+    samples : int
+        Monte Carlo samples (drawn with ``numpy.random.default_rng(seed)``).
+    seed : int
+    method : {"monte-carlo", "linear"}
+        Source of the reported spread; the linearised estimate is computed in both cases.
+    convex : str, optional
+        Span model on the convex side, passed to the statics (default: theirs).
+    covariance : array_like, shape (P, P), optional
+        Covariance of the stiffness parameters named by ``parameters`` ((N·mm/rad)^2), e.g. a
+        calibration's ``covariance`` and ``names``; default: the element's stds, independent.
+    parameters : tuple of str, optional
+    percentiles : tuple of float
+        In percent.
+
+    Returns
+    -------
+    tuple of Uncertainty
+        One per step: ``theta`` is the step's angles (from its reference), ``tip`` the tip after
+        the step (the cooled shape), as :class:`MeltState` reports them.
+    """
+    return _propagate(element, steps, samples, seed, method, convex, covariance, parameters, percentiles, 2)
+
+
+def propagate(
+    element: Element,
+    axes: ArrayLike,
+    forces: ArrayLike,
+    *,
+    samples: int = 2000,
+    seed: int = 0,
+    method: str = "monte-carlo",
+    convex: ConvexModel | None = None,
+    covariance: ArrayLike | None = None,
+    parameters: tuple[str, ...] | None = None,
+    percentiles: tuple[float, ...] = PERCENTILES,
+) -> Uncertainty:
+    """Spread of the forward-statics equilibrium (angles and loaded tip) over the stiffness spread.
+
+    Parameters
+    ----------
+    element : Element
+    axes : array_like of int, shape (..., N)
+    forces : array_like, shape (..., m)
+        Tendon tensions, N.
+    samples, seed, method, convex, covariance, parameters, percentiles
+        As in :func:`propagate_sequence`.
+
+    Returns
+    -------
+    Uncertainty
+        ``theta`` (..., N) rad and ``tip`` (..., 3) mm of the loaded equilibrium
+        (:func:`~selaxis.forward_statics`), with their spread.
+
+    Examples
+    --------
+    >>> u = propagate(Element.default(), (1, 0, 3), (4.0, 0.0), samples=500)
+    >>> bool(u.theta_std[2] > u.theta_std[1])   # the transverse joint spreads most
+    True
+    """
+    return _propagate(
+        element, [(axes, forces)], samples, seed, method, convex, covariance, parameters, percentiles, 1
+    )[0]
+
+
+def _propagate(element, steps, samples, seed, method, convex, covariance, parameters, percentiles, tip_kind):
+    if method not in ("monte-carlo", "linear"):
+        raise InputError(f"method must be 'monte-carlo' or 'linear', got {method!r}")
+    samples = positive_integer("samples", samples)
+    seed = seed_value("seed", seed)
+    q = np.asarray(percentiles, dtype=float)
+    if q.ndim != 1 or not np.all((q > 0) & (q < 100)):
+        raise InputError(f"percentiles must be numbers strictly between 0 and 100, got {percentiles!r}")
+    params, cov = stiffness_spread(element, covariance, parameters)
+    steps, _ = _steps(element, steps)
+    P = len(params.names)
+    h = _REL_STEP * params.values
+    plus = params.values + np.diag(h) if P else np.empty((0, 0))
+    minus = params.values - np.diag(h) if P else np.empty((0, 0))
+    draws = _draw(params, cov, samples, seed) if method == "monte-carlo" else np.empty((0, P))
+    rows = np.concatenate([plus, minus, draws]) if P else np.empty((0, 0))
+    if len(rows):
+        results, nominal = _evaluate(params, rows, steps, convex)
+    else:  # nothing spreads: every sample is the nominal
+        nominal = _replay(element, steps, convex)
+        results = [tuple(np.broadcast_to(a, (len(draws),) + a.shape) for a in nom) for nom in nominal]
+    out = []
+    scale = max(1.0, element.length)
+    for res, nom in zip(results, nominal, strict=True):
+        theta_s, tip_s = res[0], res[tip_kind]
+        theta_n, tip_n = nom[0], nom[tip_kind]
+        if P:
+            dth = np.moveaxis(
+                (theta_s[:P] - theta_s[P : 2 * P]) / (2 * h.reshape((P,) + (1,) * theta_n.ndim)), 0, -1
+            )
+            dtip = np.moveaxis(
+                (tip_s[:P] - tip_s[P : 2 * P]) / (2 * h.reshape((P,) + (1,) * tip_n.ndim)), 0, -1
+            )
+            th_lin, tip_lin = _linear_std(dth, cov), _linear_std(dtip, cov)
+        else:
+            th_lin, tip_lin = np.zeros_like(theta_n), np.zeros_like(tip_n)
+        mc_theta, mc_tip = theta_s[2 * P :], tip_s[2 * P :]
+        if method == "monte-carlo":
+            ddof = 1 if samples > 1 else 0
+            th_mean, th_std = mc_theta.mean(0), mc_theta.std(0, ddof=ddof)
+            tip_mean, tip_std = mc_tip.mean(0), mc_tip.std(0, ddof=ddof)
+            th_q, tip_q = np.percentile(mc_theta, q, axis=0), np.percentile(mc_tip, q, axis=0)
+            diff = max(
+                _relative_difference(th_lin, th_std, 1.0), _relative_difference(tip_lin, tip_std, scale)
+            )
+        else:
+            z = np.array([_quantile(x) for x in q]).reshape((-1,) + (1,) * theta_n.ndim)
+            th_mean, th_std, tip_mean, tip_std = theta_n, th_lin, tip_n, tip_lin
+            th_q, tip_q = theta_n + z * th_lin, tip_n + z * tip_lin
+            diff = None
+        arrays = dict(
+            theta=theta_n, theta_mean=th_mean, theta_std=th_std, theta_percentiles=th_q,
+            tip=tip_n, tip_mean=tip_mean, tip_std=tip_std, tip_percentiles=tip_q,
+            theta_std_linear=th_lin, tip_std_linear=tip_lin,
+            theta_samples=mc_theta, tip_samples=mc_tip,
+        )  # fmt: skip
+        arrays = {k: np.array(v, dtype=float) for k, v in arrays.items()}
+        for v in arrays.values():
+            v.setflags(write=False)
+        out.append(
+            Uncertainty(
+                **arrays,
+                percentiles=q.copy(),
+                method=method,
+                samples=samples if method == "monte-carlo" else 0,
+                seed=seed,
+                parameters=params.names,
+                covariance=cov.copy(),
+                linear_difference=diff,
+            )
+        )
+    return tuple(out)
