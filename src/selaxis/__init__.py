@@ -14,6 +14,7 @@ from ._errors import (
     UnreachableError,
 )
 from .animation import animate_force_ramp, animate_sequence
+from .calibration import Calibration, MeasurementFileError, Measurements, calibrate, read_measurements
 from .geometry import Element, FoldLine, Tendon, as_axes, axes_from_melted
 from .kinematics import FrozenShape, Poses, forward_kinematics, joint_twists, rotation_matrix, twist_exp
 from .obstacles import Box, Cylinder, Obstacle, Sphere, wrap_cylinder
@@ -30,11 +31,21 @@ from .statics import (
     stiffness_matrix,
 )
 from .tendons import coupling_matrix, joint_limits, tendon_lengths
+from .uncertainty import Uncertainty, plot_angle_force_spread, propagate, propagate_sequence
 from .workspace import WorkspaceResult, melt_options, plot_workspace, workspace, workspace_figure
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "Calibration",
+    "MeasurementFileError",
+    "Measurements",
+    "Uncertainty",
+    "calibrate",
+    "plot_angle_force_spread",
+    "propagate",
+    "propagate_sequence",
+    "read_measurements",
     "ConvergenceError",
     "Box",
     "Cylinder",

@@ -22,7 +22,7 @@ never part of a plan.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -84,6 +84,12 @@ class Plan(TipPose):
     angle_tol_rad : float
     n_evaluated : int
         Equilibria solved during the search.
+    expected_error_mm : float or None
+        With ``robust=True``: mean distance of the tip from the target over the stiffness spread
+        (Monte Carlo over the element's stiffness standard deviations), mm; ``error_mm`` stays the
+        nominal distance.
+    nominal_expected_error_mm : float or None
+        With ``robust=True``: the same for the plan the nominal ranking would have chosen.
     """
 
     steps: tuple[PlanStep, ...]
@@ -97,6 +103,8 @@ class Plan(TipPose):
     tol_mm: float
     angle_tol_rad: float
     n_evaluated: int
+    expected_error_mm: float | None = None
+    nominal_expected_error_mm: float | None = None
 
     @property
     def total_force(self) -> float:
@@ -273,11 +281,12 @@ def _beam(pool: _Pool, size: int, rng: np.random.Generator) -> NDArray[np.intp]:
     return np.concatenate([near, rng.choice(rest, min(len(rest), size // 2), replace=False)])
 
 
-def _select(element, goal, candidates):
-    """The preferred candidate: reachable ones by (steps, total force, cost), else the lowest cost.
+def _ranked(element, goal, candidates):
+    """Every candidate with its sort key, preferred first: reachable ones by (steps, total force,
+    cost), then the rest by cost. candidates : list of (axes (B, k, N), tendon (B, k), force (B, k)).
 
-    candidates : list of (axes (B, k, N), tendon (B, k), force (B, k)). Returns one
-    (axes (k, N), tendon (k,), force (k,)) triple and whether it reaches the target.
+    Returns a list of (key, (axes (k, N), tendon (k,), force (k,))), where ``key[0] == 0`` marks a
+    candidate that reaches the target and ``key[1]`` is finite only for usable ones.
     """
     rows = []
     for axes, tendon, force in candidates:
@@ -290,14 +299,19 @@ def _select(element, goal, candidates):
                 key = (0, 0.0, int(n_eff[b]), float(force[b].sum()), float(cost[b]))
             else:  # nearest first; equally near (to 1e-9 mm) plans by steps and force
                 key = (1, round(float(cost[b]), 9), int(n_eff[b]), float(force[b].sum()), 0.0)
-            rows.append((key, axes[b], tendon[b], force[b]))
-    key, axes, tendon, force = min(rows, key=lambda r: r[0])
-    return (axes, tendon, force), key[0] == 0
+            rows.append((key, (axes[b], tendon[b], force[b])))
+    rows.sort(key=lambda r: r[0])
+    return rows
 
 
-def _finish(element, goal, best, evaluated) -> Plan:
-    """Drop steps without force, replay through MeltState and report the replayed tip."""
-    (axes, tendon, force), _ = best
+def _select(element, goal, candidates):
+    """The preferred candidate (see :func:`_ranked`) and whether it reaches the target."""
+    key, best = _ranked(element, goal, candidates)[0]
+    return best, key[0] == 0
+
+
+def _plan_steps(element, axes, tendon, force):
+    """The melt steps a candidate is replayed as: steps without force dropped (at least one)."""
     keep = force > 0
     if not keep.any():
         axes, tendon, force, keep = np.zeros_like(axes[:1]), tendon[:1], np.zeros(1), np.ones(1, bool)
@@ -306,6 +320,45 @@ def _finish(element, goal, best, evaluated) -> Plan:
         forces = np.zeros(element.n_tendons)
         forces[t] = f
         steps.append(PlanStep(np.array(a, dtype=np.int64), forces))
+    return steps
+
+
+def _expected_errors(element, goal, plans, samples, seed):
+    """Mean tip distance from the target over the stiffness spread for each list of PlanSteps,
+    plans of equal length batched into one Monte Carlo run."""
+    from .uncertainty import propagate_sequence
+
+    out = np.empty(len(plans))
+    by_length: dict[int, list[int]] = {}
+    for i, p in enumerate(plans):
+        by_length.setdefault(len(p), []).append(i)
+    for k, idx in by_length.items():
+        steps = [
+            (np.stack([plans[i][j].axes for i in idx]), np.stack([plans[i][j].forces for i in idx]))
+            for j in range(k)
+        ]
+        last = propagate_sequence(element, steps, samples=samples, seed=seed)[-1]
+        out[idx] = last.expected_error(goal.position)
+    return out
+
+
+def _robust_select(element, goal, candidates, n_robust, samples, seed):
+    """Among the ``n_robust`` nominally preferred candidates (those within tolerance if there are
+    any, else every usable one), the one with the lowest expected tip error under the stiffness
+    spread; also the expected error of the nominal choice."""
+    ranked = _ranked(element, goal, candidates)
+    rows = [r for r in ranked if r[0][0] == 0] or [r for r in ranked if np.isfinite(r[0][1])]
+    rows = rows[:n_robust]
+    plans = [_plan_steps(element, *best) for _, best in rows]
+    expected = _expected_errors(element, goal, plans, samples, seed)
+    i = int(np.argmin(expected))  # the first of equals: nominal order breaks ties
+    return (rows[i][1], rows[i][0][0] == 0), float(expected[i]), float(expected[0])
+
+
+def _finish(element, goal, best, evaluated) -> Plan:
+    """Drop steps without force, replay through MeltState and report the replayed tip."""
+    (axes, tendon, force), _ = best
+    steps = _plan_steps(element, axes, tendon, force)
     before = MeltState(element)
     for s in steps[:-1]:
         before = before.step(s.axes, s.forces)
@@ -370,6 +423,9 @@ def plan(
     n_refine: int = 32,
     seed: int = 0,
     strict: bool = False,
+    robust: bool = False,
+    samples: int = 200,
+    n_robust: int = 16,
 ) -> Plan:
     """Find melt steps that bring the tip to ``target`` (and optionally an orientation or shape).
 
@@ -404,6 +460,15 @@ def plan(
         Seed of the random half of the beam.
     strict : bool
         Raise :class:`UnreachableError` instead of returning an unreachable plan.
+    robust : bool
+        Rank the ``n_robust`` nominally best candidate plans by their expected tip error under the
+        element's stiffness spread (Monte Carlo, ``samples`` draws, ``seed``;
+        :func:`~selaxis.propagate_sequence`) and return the lowest, with ``expected_error_mm``
+        and ``nominal_expected_error_mm`` (the nominal choice's) set.
+    samples : int
+        Monte Carlo samples of the robust ranking.
+    n_robust : int
+        Candidates the robust ranking compares.
 
     Returns
     -------
@@ -433,6 +498,9 @@ def plan(
     budget = positive_integer("budget", budget, "")
     n_refine = positive_integer("n_refine", n_refine, "")
     weight = positive_number("orientation_weight", orientation_weight, "mm/rad")
+    if not isinstance(robust, (bool, np.bool_)):
+        raise InputError(f"robust must be True or False, got {robust!r}")
+    samples = positive_integer("samples", samples, "")
     position, rotation, shape = _check_target(element, target, target_rotation, target_shape)
     goal = _Goal(position, rotation, shape, weight, tol, angle_tol)
     rng = np.random.default_rng(seed_value("seed", seed))
@@ -489,7 +557,14 @@ def plan(
         evaluated += 3 * start.shape[1] * (2 * _GOLDEN_ITERATIONS + 1) * len(top)
         candidates.append((pool.axes[top], pool.tendon[top], f))
         best = _select(element, goal, candidates)
+    expected = nominal_expected = None
+    if robust:
+        best, expected, nominal_expected = _robust_select(
+            element, goal, candidates, positive_integer("n_robust", n_robust), samples, seed
+        )
     result = _finish(element, goal, best, evaluated)
+    if robust:
+        result = replace(result, expected_error_mm=expected, nominal_expected_error_mm=nominal_expected)
     if strict and not result.reachable:
         raise UnreachableError(
             f"target {position.tolist()} mm is out of reach within {n_steps} step(s) and {force_max:g} N: "

@@ -38,10 +38,12 @@ from .geometry import Element, FoldLine, as_axes
 from .sequences import MeltState
 from .tendons import ConvexModel
 
-__all__ = ["Uncertainty", "propagate", "propagate_sequence", "stiffness_spread"]
+__all__ = ["Uncertainty", "propagate", "propagate_sequence", "plot_angle_force_spread", "stiffness_spread"]
 
 #: Percentiles reported by default (5th, median, 95th).
 PERCENTILES = (5.0, 50.0, 95.0)
+#: Percentiles of the +-1 sigma band of a normal distribution.
+_ONE_SIGMA = (15.865525393145708, 50.0, 84.13447460685429)
 #: Relative central-difference step of the linearised estimate.
 _REL_STEP = 1e-5
 #: Agreement of the shortcut with the direct nominal solve (rad and mm).
@@ -414,3 +416,49 @@ def _propagate(element, steps, samples, seed, method, convex, covariance, parame
             )
         )
     return tuple(out)
+
+
+def plot_angle_force_spread(
+    element: Element,
+    axes: ArrayLike,
+    ax=None,
+    *,
+    tendon: int = 0,
+    force_max: float = 20.0,
+    n_points: int = 81,
+    samples: int = 2000,
+    seed: int = 0,
+    convex: ConvexModel | None = None,
+):
+    """:func:`~selaxis.plot_angle_force` with a +-1 sigma band around each joint's curve: the
+    central 68.3 % of the Monte Carlo samples over the stiffness spread (:func:`propagate`),
+    which is mean +- std for a normal spread and, unlike it, never crosses a joint limit. The bands
+    carry the gids ``band-1`` .. ``band-N``.
+
+    Parameters
+    ----------
+    element, axes, ax, tendon, force_max, n_points
+        As in :func:`~selaxis.plot_angle_force`.
+    samples, seed, convex
+        As in :func:`propagate`.
+
+    Returns
+    -------
+    Axes
+    """
+    from .plotting import plot_angle_force
+
+    ax = plot_angle_force(
+        element, axes, ax, tendon=tendon, force_max=force_max, n_points=n_points, **convex_keyword(convex)
+    )
+    f = np.linspace(0.0, force_max, int(n_points))
+    forces = np.zeros((len(f), element.n_tendons))
+    forces[:, tendon] = f
+    u = propagate(element, axes, forces, samples=samples, seed=seed, convex=convex, percentiles=_ONE_SIGMA)
+    lo, hi = np.degrees(u.theta_percentiles[0]), np.degrees(u.theta_percentiles[-1])
+    for i in range(element.n_segments):
+        band = ax.fill_between(f, lo[:, i], hi[:, i], color=f"C{i}", alpha=0.2, lw=0)
+        band.set_gid(f"band-{i + 1}")
+    note = f"±1σ bands (central 68 %) over the stiffness spread, {u.samples} samples"
+    ax.set_title(f"{ax.get_title()}\n{note}", fontsize=9)
+    return ax

@@ -31,11 +31,12 @@ def convex_option(f):
     )(f)
 
 
-def uncertainty_options(f):
-    """``--uncertainty``, ``--samples`` and ``--seed`` for commands that propagate the spread."""
-    f = click.option(
-        "--seed", type=int, default=0, show_default=True, help="Seed of the Monte Carlo samples."
-    )(f)
+def uncertainty_options(f, seed: bool = True):
+    """``--uncertainty``, ``--samples`` and (unless the command has one) ``--seed``."""
+    if seed:
+        f = click.option(
+            "--seed", type=int, default=0, show_default=True, help="Seed of the Monte Carlo samples."
+        )(f)
     f = click.option("--samples", type=int, default=2000, show_default=True, help="Monte Carlo samples.")(f)
     return click.option(
         "--uncertainty",

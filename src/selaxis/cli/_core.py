@@ -14,6 +14,8 @@ from ..geometry import Element, as_axes
 from ..kinematics import forward_kinematics
 from ..sequences import MeltState
 from ..statics import Equilibrium, forward_statics, inverse_statics
+from ..uncertainty import Uncertainty, propagate, propagate_sequence
+from ._calibrate import uncertainty_dict, uncertainty_note, uncertainty_options
 from ._common import echo_json, element_option, json_option, load_element, parse_list, pose_dict
 
 
@@ -64,6 +66,14 @@ def _print_equilibrium(eq: Equilibrium) -> None:
     )
 
 
+def _print_spread(u: Uncertainty, indent: str = "") -> None:
+    lo, hi = u.theta_percentiles[0], u.theta_percentiles[-1]
+    q = f"{u.percentiles[0]:g}-{u.percentiles[-1]:g} %"
+    click.echo(f"{indent}theta std (deg) {_fmt(np.degrees(u.theta_std))}")
+    click.echo(f"{indent}theta {q:<9} {_fmt(np.degrees(lo))}  to {_fmt(np.degrees(hi))} deg")
+    click.echo(f"{indent}tip std (mm)    {_fmt(u.tip_std)}")
+
+
 def register(group: click.Group) -> None:
     """Add the core commands to ``group``."""
 
@@ -75,8 +85,9 @@ def register(group: click.Group) -> None:
     )
     @click.option("--convex", type=click.Choice(["arc", "chord"]), default="arc", show_default=True)
     @element_option
+    @uncertainty_options
     @json_option
-    def forward(axes, forces, method, convex, element_path, as_json):
+    def forward(axes, forces, method, convex, element_path, uncertainty, samples, seed, as_json):
         """Equilibrium shape for melted AXES and tendon FORCES (forward statics)."""
         el = load_element(element_path)
         ax = _axes(el, axes)
@@ -84,10 +95,14 @@ def register(group: click.Group) -> None:
         if f.size != el.n_tendons:
             raise InputError(f"--forces needs {el.n_tendons} tensions (N), got {f.size}")
         eq = forward_statics(el, ax, f, method=method, convex=convex)
+        u = propagate(el, ax, f, samples=samples, seed=seed, convex=convex) if uncertainty else None
         if as_json:
-            echo_json(equilibrium_dict(eq))
-        else:
-            _print_equilibrium(eq)
+            echo_json(equilibrium_dict(eq) | ({} if u is None else uncertainty_dict(u)))
+            return
+        _print_equilibrium(eq)
+        if u is not None:
+            _print_spread(u)
+            click.echo(uncertainty_note(u))
 
     @group.command()
     @click.option("--axes", required=True, help="Axis index per segment, e.g. 1,0,3.")
@@ -195,11 +210,15 @@ def register(group: click.Group) -> None:
     @group.command()
     @click.argument("steps_file", type=click.Path(dir_okay=False))
     @element_option
+    @uncertainty_options
     @json_option
-    def sequence(steps_file, element_path, as_json):
+    def sequence(steps_file, element_path, uncertainty, samples, seed, as_json):
         """Successive melting: run the [[step]] tables of STEPS_FILE (TOML) in order."""
         el0 = load_element(element_path) if element_path else None
         el, steps, convex = sequence_from_toml(steps_file, el0)
+        spread = (
+            propagate_sequence(el, steps, samples=samples, seed=seed, convex=convex) if uncertainty else None
+        )
         state = MeltState(el, convex=convex)
         rows = []
         for axes, forces in steps:
@@ -218,8 +237,15 @@ def register(group: click.Group) -> None:
                     "bodies": [pose_dict(T) for T in st.poses.bodies],
                 }
             )
+        if spread is not None:
+            for r, u in zip(rows, spread, strict=True):
+                r.update(uncertainty_dict(u))
         if as_json:
-            echo_json({"steps": rows, "bend_deg": np.degrees(state.bend), "tip": pose_dict(state.tip)})
+            out = {"steps": rows, "bend_deg": np.degrees(state.bend), "tip": pose_dict(state.tip)}
+            if spread is not None:
+                out["tip_std_mm"] = spread[-1].tip_std
+                out["uncertainty"] = rows[-1]["uncertainty"]
+            echo_json(out)
             return
         for i, r in enumerate(rows, 1):
             click.echo(
@@ -229,3 +255,11 @@ def register(group: click.Group) -> None:
             click.echo(
                 f"        shape {_fmt(r['bend_deg'], '{:8.3f}')} deg  tip {_fmt(r['tip']['position'])} mm"
             )
+            if spread is not None:
+                u = spread[i - 1]
+                click.echo(
+                    f"        theta std {_fmt(np.degrees(u.theta_std), '{:8.3f}')} deg  "
+                    f"tip std {_fmt(u.tip_std)} mm"
+                )
+        if spread is not None:
+            click.echo(uncertainty_note(spread[-1]))

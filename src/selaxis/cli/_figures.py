@@ -21,6 +21,7 @@ from .._errors import InputError
 from ..geometry import Element, as_axes
 from ..sequences import MeltState
 from ..statics import forward_statics, inverse_statics
+from ._calibrate import uncertainty_options
 from ._common import FIGURE_FORMATS, element_option, load_element, output_path, parse_list, save_figure
 
 # Figures are for papers and READMEs: sharp but small files.
@@ -305,8 +306,10 @@ def register(group: click.Group) -> None:
     @element_option
     @click.option("-o", "--output", required=True, help="Output file: .png, .svg or .pdf.")
     @click.option("--dpi", type=click.IntRange(20, 600), default=DEFAULT_DPI, show_default=True)
-    def angle_force(axes, tendon, force_max, points, element_path, output, dpi):
-        """Joint angles against the force on one tendon, with the joint limits marked."""
+    @uncertainty_options
+    def angle_force(axes, tendon, force_max, points, element_path, output, dpi, uncertainty, samples, seed):
+        """Joint angles against the force on one tendon, with the joint limits marked
+        (--uncertainty: bands of +-1 standard deviation over the stiffness spread)."""
         from .. import plotting
 
         out = output_path(output, FIGURE_FORMATS)
@@ -314,7 +317,13 @@ def register(group: click.Group) -> None:
         ax_sel = as_axes(el, np.array(parse_list(axes, "--axes", int)), name="--axes")
         if not 1 <= tendon <= el.n_tendons:
             raise InputError(f"--tendon must be 1 .. {el.n_tendons}, got {tendon}")
-        ax = plotting.plot_angle_force(el, ax_sel, tendon=tendon - 1, force_max=force_max, n_points=points)
+        curve = dict(tendon=tendon - 1, force_max=force_max, n_points=points)
+        if uncertainty:
+            from ..uncertainty import plot_angle_force_spread
+
+            ax = plot_angle_force_spread(el, ax_sel, samples=samples, seed=seed, **curve)
+        else:
+            ax = plotting.plot_angle_force(el, ax_sel, **curve)
         save_figure(ax.figure, out, dpi)
         click.echo(f"wrote {out}")
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
 from typing import Any
@@ -12,7 +13,9 @@ import numpy as np
 from .._errors import InputError
 from ..geometry import Element
 from ..planning import Plan, plan
+from ..uncertainty import propagate_sequence
 from ..workspace import MODES, workspace, workspace_figure
+from ._calibrate import uncertainty_dict, uncertainty_note, uncertainty_options
 from ._common import (
     FIGURE_FORMATS,
     echo_json,
@@ -88,6 +91,9 @@ def plan_dict(p: Plan) -> dict:
         out["shape_error_mm"] = p.shape_error_mm
     if p.nearest is not None:
         out["nearest"] = {"position": p.nearest, "distance_mm": p.error_mm}
+    if p.expected_error_mm is not None:
+        out["expected_error_mm"] = p.expected_error_mm
+        out["nominal_expected_error_mm"] = p.nominal_expected_error_mm
     return out
 
 
@@ -190,7 +196,13 @@ def register(group: click.Group) -> None:
         is_flag=True,
         help="Out of reach is an error (one line, status 2) instead of the nearest plan and status 1.",
     )
+    @click.option(
+        "--robust",
+        is_flag=True,
+        help="Rank candidate plans by their expected tip error under the stiffness spread.",
+    )
     @element_option
+    @functools.partial(uncertainty_options, seed=False)
     @json_option
     def plan_command(
         target,
@@ -202,7 +214,10 @@ def register(group: click.Group) -> None:
         force_max,
         seed,
         strict,
+        robust,
         element_path,
+        uncertainty,
+        samples,
         as_json,
     ):
         """Which axes to melt, which tendon to pull and how hard, step by step, to reach a target."""
@@ -220,9 +235,20 @@ def register(group: click.Group) -> None:
             force_max=force_max,
             seed=seed,
             strict=strict,
+            robust=robust,
+            samples=samples,
         )
+        u = None
+        if uncertainty:
+            plan_steps = [(s.axes, s.forces) for s in p.steps]
+            u = propagate_sequence(el, plan_steps, samples=samples, seed=seed)[-1]
         if as_json:
-            echo_json(plan_dict(p))
+            out = plan_dict(p)
+            if u is not None:
+                out["expected_error_mm"] = float(u.expected_error(p.target))
+                spread = uncertainty_dict(u)
+                out |= {k: v for k, v in spread.items() if k.startswith("tip") or k == "uncertainty"}
+            echo_json(out)
             if not p.reachable:
                 sys.exit(1)  # out of reach: the nearest plan was printed, the status says so
             return
@@ -243,6 +269,16 @@ def register(group: click.Group) -> None:
             click.echo(f"orientation error {math.degrees(p.orientation_error_rad):.3f} deg")
         if p.shape_error_mm is not None:
             click.echo(f"shape error {p.shape_error_mm:.3f} mm (RMS over the segment ends)")
+        if p.expected_error_mm is not None:
+            click.echo(
+                f"robust: expected error {p.expected_error_mm:.3f} mm over the stiffness spread "
+                f"({samples} samples); the nominally best plan's: {p.nominal_expected_error_mm:.3f} mm"
+            )
+        if u is not None:
+            click.echo(
+                f"tip std (mm) {_vec(u.tip_std)}, expected error {float(u.expected_error(p.target)):.3f} mm"
+            )
+            click.echo(uncertainty_note(u))
         if p.reachable:
             click.echo(f"reachable: yes (within {p.tol_mm:g} mm)")
         else:
