@@ -1,0 +1,198 @@
+"""Uncertainty propagation: Monte Carlo against independent solves, the linearised estimate
+against finite differences on separately built elements, batch shapes, the CLI keys."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import selaxis as sx
+import selaxis.uncertainty as unc
+from conftest import BATCH_SHAPES, SOLVED
+from selaxis._parameters import parameter_set
+from selaxis.cli import main
+
+
+def _independent_linear_std(el, axes, forces, rel=1e-5):
+    """sqrt(diag(J Sigma J^T)) with J from central differences, one element per perturbation."""
+    ps = parameter_set(el, geometry=False)
+    names = [n for n in ps.names if ps.stds[ps.index(n)] > 0]
+    ps = ps.subset(names)
+    cols = []
+    for j in range(len(names)):
+        h = rel * ps.values[j]
+        up, down = ps.values.copy(), ps.values.copy()
+        up[j] += h
+        down[j] -= h
+        a = sx.forward_statics(ps.apply(up), axes, forces).theta
+        b = sx.forward_statics(ps.apply(down), axes, forces).theta
+        cols.append((a - b) / (2 * h))
+    J = np.stack(cols, -1)
+    return np.sqrt(np.einsum("...ip,p,...ip->...i", J, ps.stds**2, J))
+
+
+def test_monte_carlo_equals_independent_solves():
+    """The batched shortcut gives, sample by sample, what a separately built element gives."""
+    el = sx.Element.default()
+    params, cov = unc.stiffness_spread(el)
+    values = unc._draw(params, cov, 40, seed=1)
+    steps, _ = unc._steps(el, [((1, 0, 3), (4.0, 0.0))])
+    (res,), _ = unc._evaluate(params, values, steps, None)
+    for s in range(0, 40, 7):
+        eq = sx.forward_statics(params.apply(values[s]), (1, 0, 3), (4.0, 0.0))
+        np.testing.assert_allclose(res[0][s], eq.theta, atol=SOLVED)
+        np.testing.assert_allclose(res[1][s], eq.tip_position, atol=SOLVED)
+
+
+def test_fallback_when_the_shortcut_disagrees(monkeypatch):
+    el = sx.Element.default()
+    fast = sx.propagate(el, (1, 0, 3), (4.0, 0.0), samples=30)
+    monkeypatch.setattr(unc, "_CHECK_TOL", -1.0)  # no shortcut passes: one element per sample
+    slow = sx.propagate(el, (1, 0, 3), (4.0, 0.0), samples=30)
+    np.testing.assert_allclose(slow.theta_samples, fast.theta_samples, atol=SOLVED)
+    np.testing.assert_allclose(slow.theta_std_linear, fast.theta_std_linear, rtol=1e-6)
+
+
+def test_linear_agrees_with_monte_carlo_where_nearly_linear():
+    """Small forces keep every joint far from its limits: both spreads agree, and the linearised
+    one matches finite differences on separately built elements."""
+    el = sx.Element.default()
+    u = sx.propagate(el, (1, 0, 3), (1.5, 0.0), samples=4000, seed=2)
+    ref = _independent_linear_std(el, (1, 0, 3), (1.5, 0.0))
+    np.testing.assert_allclose(u.theta_std_linear, ref, rtol=1e-4)
+    np.testing.assert_allclose(u.theta_std, ref, rtol=0.06)  # MC error ~ 1/sqrt(2 * 4000) = 1.1 %
+    assert u.linear_accurate and u.linear_difference < unc.LINEAR_TOLERANCE
+    lin = sx.propagate(el, (1, 0, 3), (1.5, 0.0), method="linear")
+    np.testing.assert_allclose(lin.theta_std, ref, rtol=1e-4)
+    assert lin.samples == 0 and lin.theta_samples.shape[0] == 0 and lin.linear_difference is None
+    # normal percentiles about the nominal for the linearised method
+    np.testing.assert_allclose(lin.theta_percentiles[1], lin.theta, atol=1e-15)
+
+
+def test_a_joint_at_its_limit_does_not_spread():
+    u = sx.propagate(sx.Element.default(), (3, 3, 3), (20.0, 0.0), samples=200)
+    np.testing.assert_allclose(u.theta_std, 0.0, atol=1e-12)
+    np.testing.assert_allclose(u.tip_std, 0.0, atol=1e-9)
+
+
+def test_paper_example_spread():
+    """The issue's number: Table I's spread moves the third joint of Fig. 5a by about 11 deg."""
+    u = sx.propagate(sx.Element.default(), (1, 0, 3), (4.0, 0.0))
+    assert 9.5 < np.degrees(u.theta_std[2]) < 12.5
+    assert u.theta_percentiles.shape == (3, 3) and u.percentiles.tolist() == [5.0, 50.0, 95.0]
+    lo, mid, hi = u.theta_percentiles
+    assert np.all(lo < mid) and np.all(mid < hi)
+
+
+@pytest.mark.parametrize("shape", BATCH_SHAPES)
+def test_batch_shapes(shape):
+    el = sx.Element.default()
+    axes = np.broadcast_to([1, 0, 3], shape + (3,))
+    forces = np.broadcast_to([2.0, 0.0], shape + (2,))
+    u = sx.propagate(el, axes, forces, samples=50)
+    assert u.theta_std.shape == shape + (3,) and u.tip_std.shape == shape + (3,)
+    assert u.theta_percentiles.shape == (3,) + shape + (3,)
+    assert u.theta_samples.shape == (50,) + shape + (3,)
+    single = sx.propagate(el, (1, 0, 3), (2.0, 0.0), samples=50)
+    np.testing.assert_allclose(u.theta_std, np.broadcast_to(single.theta_std, shape + (3,)), atol=1e-14)
+
+
+def test_sequence_spread_first_step_is_the_forward_spread():
+    el = sx.Element.default()
+    steps = [((3, 0, 0), (4.0, 0.0)), ((0, 0, 3), (0.0, 4.0))]
+    seq = sx.propagate_sequence(el, steps, samples=300)
+    one = sx.propagate(el, (3, 0, 0), (4.0, 0.0), samples=300)
+    assert len(seq) == 2
+    np.testing.assert_allclose(seq[0].theta_samples, one.theta_samples, atol=SOLVED)
+    state = sx.run_sequence(el, steps)
+    np.testing.assert_allclose(seq[1].tip, state.tip_position, atol=SOLVED)
+    assert np.all(seq[1].tip_std[[0, 2]] > 0.1)
+
+
+def test_no_spread_and_bad_input():
+    el = sx.Element.default()
+    exact = sx.Element.uniform(3, candidates=el.candidates[0], solid_stiffness_std=0.0)
+    exact = parameter_set(exact, geometry=False).apply(np.array([27.0, 27.0, 21.7, 115.0]), np.zeros(4))
+    u = sx.propagate(exact, (1, 0, 3), (4.0, 0.0), samples=20)
+    assert u.parameters == ()
+    np.testing.assert_allclose(u.theta_std, 0.0, atol=1e-12)
+    np.testing.assert_allclose(u.theta_percentiles, np.broadcast_to(u.theta, (3, 3)))
+    with pytest.raises(sx.InputError, match="method"):
+        sx.propagate(el, (1, 0, 3), (4.0, 0.0), method="exact")
+    with pytest.raises(sx.InputError, match="percentiles"):
+        sx.propagate(el, (1, 0, 3), (4.0, 0.0), percentiles=(0.0, 50.0))
+    with pytest.raises(sx.InputError, match="samples"):
+        sx.propagate(el, (1, 0, 3), (4.0, 0.0), samples=0)
+    wide = parameter_set(el, geometry=False).apply(
+        np.array([27.0, 27.0, 21.7, 115.0]), np.array([1, 1, 15, 11.0])
+    )
+    with pytest.raises(sx.InputError, match="non-positive stiffnesses"):
+        sx.propagate(wide, (1, 0, 3), (4.0, 0.0))
+    with pytest.raises(sx.InputError, match="unknown parameter 'x'"):
+        sx.propagate(el, (1, 0, 3), (4.0, 0.0), covariance=np.eye(2), parameters=("transverse", "x"))
+    with pytest.raises(sx.InputError, match="covariance must be a finite symmetric"):
+        sx.propagate(el, (1, 0, 3), (4.0, 0.0), covariance=np.eye(3), parameters=("transverse", "solid"))
+    with pytest.raises(sx.InputError, match="needs the parameter names"):
+        sx.propagate(el, (1, 0, 3), (4.0, 0.0), covariance=np.eye(2))
+
+
+def test_calibrated_covariance_propagates():
+    el = sx.Element.default()
+    cov = np.array([[1.0, 0.5], [0.5, 4.0]])
+    u = sx.propagate(el, (3, 0, 0), (2.0, 0.0), covariance=cov, parameters=("transverse", "solid"))
+    assert u.parameters == ("transverse", "solid")
+    np.testing.assert_allclose(u.covariance, cov)
+    assert u.linear_accurate
+
+
+def test_angle_force_bands(tmp_path):
+    ax = sx.plot_angle_force_spread(sx.Element.default(), (1, 0, 3), force_max=4.0, n_points=9, samples=400)
+    bands = {c.get_gid(): c for c in ax.collections if c.get_gid()}
+    assert {"band-1", "band-2", "band-3"} <= set(bands)
+    # half the band's width at 2 N is close to the linearised std from separately built elements
+    verts = bands["band-3"].get_paths()[0].vertices
+    at2 = verts[np.isclose(verts[:, 0], 2.0)][:, 1]
+    ref = np.degrees(_independent_linear_std(sx.Element.default(), (1, 0, 3), (2.0, 0.0))[2])
+    assert (at2.max() - at2.min()) / 2 == pytest.approx(ref, rel=0.15)
+    r = CliRunner().invoke(
+        main,
+        [
+            "angle-force",
+            "--axes",
+            "1,0,3",
+            "--uncertainty",
+            "--samples",
+            "200",
+            "-o",
+            str(tmp_path / "a.png"),
+        ],
+    )
+    assert r.exit_code == 0, r.output and (tmp_path / "a.png").stat().st_size > 1000
+
+
+def test_cli_forward_and_sequence_uncertainty(tmp_path):
+    r = CliRunner().invoke(main, ["forward", "--axes", "1,0,3", "--forces", "4,0", "--uncertainty", "--json"])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.output)
+    u = sx.propagate(sx.Element.default(), (1, 0, 3), (4.0, 0.0))
+    np.testing.assert_allclose(out["theta_std_deg"], np.degrees(u.theta_std))
+    np.testing.assert_allclose(out["tip_std_mm"], u.tip_std)
+    assert set(out["theta_percentiles_deg"]) == {"5", "50", "95"}
+    assert out["uncertainty"]["method"] == "monte-carlo" and out["uncertainty"]["samples"] == 2000
+    text = CliRunner().invoke(main, ["forward", "--axes", "1,0,3", "--forces", "4,0", "--uncertainty"])
+    assert "Monte Carlo, 2000 samples (seed 0)" in text.output and "theta std" in text.output
+    steps = tmp_path / "s.toml"
+    steps.write_text(
+        "[[step]]\naxes = [3, 0, 0]\nforces = [4.0, 0.0]\n[[step]]\naxes = [0, 0, 3]\nforces = [0.0, 4.0]\n"
+    )
+    r = CliRunner().invoke(main, ["sequence", str(steps), "--uncertainty", "--samples", "300", "--json"])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.output)
+    assert len(out["steps"]) == 2 and "theta_std_deg" in out["steps"][1] and len(out["tip_std_mm"]) == 3
+    r = CliRunner().invoke(
+        main, ["forward", "--axes", "1,0,3", "--forces", "4,0", "--uncertainty", "--samples", "0"]
+    )
+    assert r.exit_code == 2 and "samples" in r.output
