@@ -24,6 +24,7 @@ bench: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e .
 	$(BIN)/python benchmarks/statics.py
 	$(BIN)/python benchmarks/workspace.py
+	$(BIN)/python benchmarks/calibration.py
 
 lint: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e ".[dev]"

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -137,7 +138,7 @@ def parameter_set(element: Element, geometry: bool = True) -> ParameterSet:
     )
 
 
-def convex_keyword(convex: str | None) -> dict[str, str]:
+def convex_keyword(convex: str | None) -> dict[str, Any]:
     """``{"convex": convex}``, or nothing for None so that the statics' own default applies."""
     return {} if convex is None else {"convex": convex}
 

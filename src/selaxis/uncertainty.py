@@ -199,8 +199,8 @@ def _expanded(params: ParameterSet, values: NDArray[np.float64], steps):
             varied[i, a] = True
     cands, maps = [], []
     for i in range(n):
-        used = np.unique(np.concatenate([ax[..., i].ravel() for ax, _ in steps]))
-        used = [int(a) for a in used if a != 0 or varied[i, 0]]
+        present = np.unique(np.concatenate([ax[..., i].ravel() for ax, _ in steps]))
+        used = [int(a) for a in present if a != 0 or varied[i, 0]]
         group = [
             FoldLine(el.fold_angles[i, a], table[s, i, a], el.axis_name(i, a)) for a in used for s in range(S)
         ]
@@ -208,16 +208,16 @@ def _expanded(params: ParameterSet, values: NDArray[np.float64], steps):
         for k, a in enumerate(used):
             lookup[a] = 1 + k * S
         cands.append(tuple(group))
-        maps.append((lookup, [a for a in range(el.stiffness_table.shape[1]) if a in used]))
+        maps.append((lookup, used))
     big = replace(el, candidates=tuple(cands))
     s_index = np.arange(S)
     new_steps = []
     for ax, f in steps:
         exp = np.empty((S,) + ax.shape, dtype=np.int64)
         for i in range(n):
-            lookup, used = maps[i]
+            lookup, moved = maps[i]
             base = lookup[ax[..., i]]
-            moves = np.isin(ax[..., i], used)
+            moves = np.isin(ax[..., i], moved)
             exp[..., i] = np.where(moves, base + s_index.reshape((S,) + (1,) * (ax.ndim - 1)), 0)
         new_steps.append((exp, np.broadcast_to(f, (S,) + f.shape)))
     return big, new_steps

@@ -1,0 +1,54 @@
+"""Speed of calibration and uncertainty propagation (seconds, median of a few runs).
+
+* a 60-measurement, 4-parameter fit (synthetic measurements of the default element, 0.5 deg noise);
+* Monte Carlo with 2,000 samples on the paper example (one case), including the linearised estimate;
+* the same for a 2-step melt sequence.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+
+import selaxis as sx
+from selaxis._parameters import parameter_set
+from selaxis.tendons import _reference_table
+
+
+def _timed(fn, repeats):
+    times = []
+    for _ in range(repeats):
+        _reference_table.cache_clear()  # every run starts cold: no element table cached
+        t = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t)
+    return float(np.median(times)), out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+    el = sx.Element.default()
+    rng = np.random.default_rng(0)
+    device = parameter_set(el, geometry=False).apply(np.array([25.0, 29.0, 20.0, 100.0]))
+    axes = rng.integers(0, 4, size=(60, 3))
+    forces = np.zeros((60, 2))
+    forces[np.arange(60), rng.integers(0, 2, 60)] = rng.uniform(0.5, 6.0, 60)
+    theta = sx.forward_statics(device, axes, forces).theta + rng.normal(size=(60, 3)) * math.radians(0.5)
+    meas = sx.Measurements.from_arrays(el, axes, forces, theta=theta, sigma_theta=math.radians(0.5))
+    t_fit, cal = _timed(lambda: sx.calibrate(el, meas), args.repeats)
+    t_mc, u = _timed(lambda: sx.propagate(el, (1, 0, 3), (4.0, 0.0), samples=2000), args.repeats)
+    steps = [((3, 0, 0), (4.0, 0.0)), ((0, 0, 3), (0.0, 4.0))]
+    t_seq, _ = _timed(lambda: sx.propagate_sequence(el, steps, samples=2000), args.repeats)
+    print(f"{'fit, 60 measurements, 4 parameters':<44}{t_fit:8.3f} s  (converged {cal.converged})")
+    std3 = math.degrees(u.theta_std[2])
+    print(f"{'propagate, 2000 samples, one case':<44}{t_mc:8.3f} s  (theta3 std {std3:.2f} deg)")
+    print(f"{'propagate_sequence, 2000 samples, 2 steps':<44}{t_seq:8.3f} s")
+
+
+if __name__ == "__main__":
+    main()
