@@ -12,6 +12,7 @@ from click.testing import CliRunner
 
 import selaxis as sx
 from selaxis._parameters import parameter_set
+from selaxis.calibration import _lower_scale
 from selaxis.cli import main
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "measurements.csv"
@@ -226,3 +227,20 @@ def test_toml_std_keys(tmp_path):
     assert d.solid_stiffness_std == (11.0,) * 3
     assert [c.stiffness_std for c in d.candidates[0]] == [1.0, 1.0, 1.4]
     assert d.scaled_stiffness(2.0).candidates[0][2].stiffness_std == pytest.approx(2.8)
+
+
+def test_segment_length_stays_valid():
+    """The fitted length is bounded so the corner-to-corner diagonals stay inside their segment."""
+    rng = np.random.default_rng(11)
+    el = sx.Element.uniform(3, length=30.0)  # corner-to-corner diagonals: length >= 30 mm
+    assert _lower_scale(el, ["transverse", "segment length"]) == pytest.approx([1e-3, 1.0])
+    device = parameter_set(el).subset(["segment length"]).apply(np.array([33.0]))
+    axes = np.tile([3, 0, 3], (8, 1))
+    forces = np.zeros((8, 2))
+    forces[:, 0] = np.linspace(0.5, 3.0, 8)
+    tip = sx.forward_statics(device, axes, forces).tip_position + rng.normal(size=(8, 3)) * 0.05
+    cal = sx.calibrate(
+        el, sx.Measurements.from_arrays(el, axes, forces, tip=tip, sigma_tip=0.05), fit="segment length"
+    )
+    assert abs(cal.parameters["segment length"] - 33.0) < 4 * cal.std["segment length"]
+    assert cal.element.segment_lengths == (cal.parameters["segment length"],) * 3

@@ -196,3 +196,17 @@ def test_cli_forward_and_sequence_uncertainty(tmp_path):
         main, ["forward", "--axes", "1,0,3", "--forces", "4,0", "--uncertainty", "--samples", "0"]
     )
     assert r.exit_code == 2 and "samples" in r.output
+
+
+def test_geometry_covariance_is_solved_per_element():
+    """A calibration's tendon offset spreads too; the samples are solved one element each."""
+    el = sx.Element.default()
+    names = ("transverse", "tendon offset")
+    cov = np.diag([1.4**2, 0.05**2])
+    u = sx.propagate(el, (3, 0, 0), (2.0, 0.0), samples=40, covariance=cov, parameters=names)
+    params, _ = unc.stiffness_spread(el, cov, names)
+    draws = unc._draw(params, cov, 40, seed=0)
+    for s in (0, 17, 39):
+        eq = sx.forward_statics(params.apply(draws[s]), (3, 0, 0), (2.0, 0.0))
+        np.testing.assert_allclose(u.theta_samples[s], eq.theta, atol=SOLVED)
+    assert u.linear_accurate

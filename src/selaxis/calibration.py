@@ -358,6 +358,8 @@ class _Model:
 
     def __init__(self, params: ParameterSet, meas: Measurements, convex: ConvexModel | None):
         self.params, self.meas, self.convex = params, meas, convex
+        # Values below these are invalid elements: differences there are one-sided.
+        self.lower = _lower_scale(params.element, list(params.names)) * params.values
         self.has_theta = np.isfinite(meas.theta)
         self.has_tip = np.isfinite(meas.tip)
 
@@ -375,15 +377,31 @@ class _Model:
         return np.concatenate([r_th[self.has_theta], r_tip[self.has_tip]])
 
     def jacobian(self, values) -> NDArray[np.float64]:
-        """Central differences of the weighted residuals, (R, P)."""
+        """Central differences of the weighted residuals, (R, P); forward ones on a lower bound."""
         cols = []
         for j in range(len(values)):
             h = 1e-5 * abs(values[j])
             up, down = values.copy(), values.copy()
             up[j] += h
-            down[j] -= h
-            cols.append((self.weighted(up) - self.weighted(down)) / (2 * h))
+            if values[j] - h >= self.lower[j]:
+                down[j] -= h
+            cols.append((self.weighted(up) - self.weighted(down)) / (up[j] - down[j]))
         return np.stack(cols, axis=1)
+
+
+def _lower_scale(element: Element, names: list[str]) -> NDArray[np.float64]:
+    """Lower bounds of the fitted scale factors: 1e-3, and for the segment length the shortest
+    length whose fold lines still cross the strip inside the segment (Element's own check)."""
+    low = np.full(len(names), 1e-3)
+    if "segment length" in names:
+        reach = max(
+            abs(math.cos(c.angle) / math.sin(c.angle)) * element.width / 2
+            for group in element.candidates
+            for c in group
+        )
+        # A line running exactly corner to corner is allowed (Element checks with a few ulps).
+        low[names.index("segment length")] = min(max(1e-3, 2 * reach / element.segment_lengths[0]), 1.0)
+    return low
 
 
 def _undetermined(J: NDArray[np.float64], values: NDArray[np.float64]) -> NDArray[np.bool_]:
@@ -467,7 +485,7 @@ def calibrate(
         sol = least_squares(
             residual,
             np.ones(P),
-            bounds=(1e-3, 1e3),
+            bounds=(_lower_scale(element, [names[j] for j in live]), 1e3),
             method="trf",
             x_scale=1.0,
             xtol=1e-12,

@@ -19,8 +19,8 @@ The batched evaluation builds one element whose segments carry, per sample, a co
 fold line with that sample's stiffness (a solid segment whose stiffness varies becomes a fold
 line on its transverse line), so all samples are one :func:`~selaxis.forward_statics` batch.
 The nominal case is solved both ways on every call; if they disagree (a model in which a solid
-segment is not a transverse fold line of solid stiffness) the samples are solved one element at a
-time instead, so the result never depends on the shortcut.
+segment is not a transverse fold line of solid stiffness), or a geometry parameter spreads, the
+samples are solved one element at a time instead, so the result never depends on the shortcut.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._arrays import as_forces, batch_shape, positive_integer, seed_value
 from ._errors import InputError
-from ._parameters import ParameterSet, convex_keyword, parameter_set, stiffness_names
+from ._parameters import GEOMETRY, ParameterSet, convex_keyword, parameter_set, stiffness_names
 from .geometry import Element, FoldLine, as_axes
 from .sequences import MeltState
 from .tendons import ConvexModel
@@ -124,9 +124,10 @@ class Uncertainty:
 def stiffness_spread(
     element: Element, covariance: ArrayLike | None = None, parameters: tuple[str, ...] | None = None
 ) -> tuple[ParameterSet, NDArray[np.float64]]:
-    """The stiffness parameters with a spread and their covariance (internal helper, public for
-    :mod:`selaxis.planning`): by default the element's standard deviations, independent."""
-    full = parameter_set(element, geometry=False)
+    """The parameters with a spread and their covariance: by default the element's stiffness
+    standard deviations, independent; with ``covariance``, the named parameters (geometry ones
+    of a calibration included; those are solved one element per sample, slower)."""
+    full = parameter_set(element)
     if covariance is None:
         names = [n for n in stiffness_names(full) if full.stds[full.index(n)] > 0.0]
         params = full.subset(names)
@@ -227,17 +228,18 @@ def _evaluate(params: ParameterSet, values: NDArray[np.float64], steps, convex: 
     """Replay ``steps`` for every parameter row of ``values`` (S, P): per step, arrays with a
     leading sample axis, plus the nominal replay on the element itself."""
     nominal = _replay(params.element, steps, convex)
-    rows = np.concatenate([values, params.values[None]])
-    big, big_steps = _expanded(params, rows, steps)
-    out = _replay(big, big_steps, convex)
-    scale = max(1.0, params.element.length)
-    ok = all(
-        np.abs(o[0][-1] - nom[0]).max(initial=0.0) <= _CHECK_TOL
-        and np.abs(o[2][-1] - nom[2]).max(initial=0.0) <= _CHECK_TOL * scale
-        for o, nom in zip(out, nominal, strict=True)
-    )
-    if ok:
-        return [tuple(a[:-1] for a in o) for o in out], nominal
+    if not any(n in GEOMETRY for n in params.names):  # geometry changes the whole element
+        rows = np.concatenate([values, params.values[None]])
+        big, big_steps = _expanded(params, rows, steps)
+        out = _replay(big, big_steps, convex)
+        scale = max(1.0, params.element.length)
+        ok = all(
+            np.abs(o[0][-1] - nom[0]).max(initial=0.0) <= _CHECK_TOL
+            and np.abs(o[2][-1] - nom[2]).max(initial=0.0) <= _CHECK_TOL * scale
+            for o, nom in zip(out, nominal, strict=True)
+        )
+        if ok:
+            return [tuple(a[:-1] for a in o) for o in out], nominal
     per = [_replay(params.apply(v), steps, convex) for v in values]
     stacked = [tuple(np.stack([p[k][q] for p in per]) for q in range(3)) for k in range(len(steps))]
     return stacked, nominal
