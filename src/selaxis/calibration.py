@@ -22,8 +22,10 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from types import MappingProxyType
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -290,15 +292,15 @@ class Calibration:
     ----------
     names : tuple of str
         The fitted parameters, in the order of ``covariance``.
-    parameters : dict of str to float
+    parameters : mapping of str to float
         Fitted values (N·mm/rad for stiffnesses, mm for geometry).
-    std : dict of str to float
+    std : mapping of str to float
         Standard deviations; ``inf`` for a parameter the data cannot determine.
     covariance : ndarray, shape (P, P)
         Covariance of the fitted values (rows and columns of undetermined parameters are 0
         off the diagonal and inf on it).
-    identifiable : dict of str to bool
-    initial : dict of str to float
+    identifiable : mapping of str to bool
+    initial : mapping of str to float
         Starting values (the element's).
     residuals : ndarray, shape (M, N + 3)
         Predicted minus measured per measurement: N angles in degrees, then the tip in mm; NaN
@@ -320,11 +322,11 @@ class Calibration:
     """
 
     names: tuple[str, ...]
-    parameters: dict[str, float]
-    std: dict[str, float]
+    parameters: Mapping[str, float]
+    std: Mapping[str, float]
     covariance: NDArray[np.float64]
-    identifiable: dict[str, bool]
-    initial: dict[str, float]
+    identifiable: Mapping[str, bool]
+    initial: Mapping[str, float]
     residuals: NDArray[np.float64]
     rms_residual_deg: float | None
     rms_residual_mm: float | None
@@ -514,16 +516,17 @@ def calibrate(
     stds_out = np.where(dead, params.stds, std)
     stiff = np.array([n not in GEOMETRY for n in names])
     calibrated = params.apply(x, np.where(stiff, stds_out, 0.0))
-    for a in (cov,):
+    residuals = np.concatenate([res_th, res_tip], axis=1)
+    for a in (cov, residuals):
         a.setflags(write=False)
     return Calibration(
         names=tuple(names),
-        parameters={n: float(v) for n, v in zip(names, x, strict=True)},
-        std={n: float(s) for n, s in zip(names, std, strict=True)},
+        parameters=_frozen({n: float(v) for n, v in zip(names, x, strict=True)}),
+        std=_frozen({n: float(s) for n, s in zip(names, std, strict=True)}),
         covariance=cov,
-        identifiable={n: not bool(d) for n, d in zip(names, dead, strict=True)},
-        initial={n: float(v) for n, v in zip(names, x0, strict=True)},
-        residuals=np.concatenate([res_th, res_tip], axis=1),
+        identifiable=_frozen({n: not bool(d) for n, d in zip(names, dead, strict=True)}),
+        initial=_frozen({n: float(v) for n, v in zip(names, x0, strict=True)}),
+        residuals=residuals,
         rms_residual_deg=_rms(res_th),
         rms_residual_mm=_rms(res_tip),
         chi2=chi2,
@@ -534,6 +537,11 @@ def calibrate(
         element=calibrated,
         converged=converged,
     )
+
+
+def _frozen(d: dict) -> Mapping:
+    """A read-only view of a dict (results are immutable)."""
+    return MappingProxyType(d)
 
 
 def _rms(values: NDArray[np.float64]) -> float | None:
