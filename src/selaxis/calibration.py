@@ -406,6 +406,41 @@ def _lower_scale(element: Element, names: list[str]) -> NDArray[np.float64]:
     return low
 
 
+def _solve(model: _Model, x0: NDArray[np.float64], live: NDArray[np.intp]):
+    """Least-squares values of the ``live`` parameters (others stay at x0), and convergence."""
+    from scipy.optimize import least_squares
+
+    x = x0.copy()
+    if not live.size:
+        return x, True
+
+    def residual(u):
+        trial = x0.copy()
+        trial[live] = u * x0[live]
+        return model.weighted(trial)
+
+    # Fit the scale factors u = p / p0 (well conditioned), bounded to stay valid elements.
+    lower = _lower_scale(model.params.element, [model.params.names[j] for j in live])
+    sol = least_squares(
+        residual, np.ones(live.size), bounds=(lower, 1e3), method="trf", xtol=1e-12, ftol=1e-12, gtol=1e-12
+    )
+    x[live] = sol.x * x0[live]
+    return x, bool(sol.status > 0)
+
+
+def _covariance(J: NDArray[np.float64], dead: NDArray[np.bool_], scale: float | None) -> NDArray[np.float64]:
+    """Gauss-Newton covariance (J^T J)^-1 of the determined parameters, times ``scale`` (the
+    reduced chi-square) when the sigmas were relative; inf on the diagonal for the others."""
+    p = J.shape[1]
+    live = np.flatnonzero(~dead)
+    cov = np.zeros((p, p))
+    if live.size:
+        c = np.linalg.pinv(J[:, live].T @ J[:, live])
+        cov[np.ix_(live, live)] = c if scale is None else c * scale
+    cov[dead, dead] = np.inf
+    return cov
+
+
 def _undetermined(J: NDArray[np.float64], values: NDArray[np.float64]) -> NDArray[np.bool_]:
     """Parameters with a share in a direction the data do not resolve (relative singular value
     below IDENTIFIABLE_RTOL of the parameter-scaled Jacobian)."""
@@ -455,7 +490,6 @@ def calibrate(
     MeasurementFileError
         A bad measurements file (bad rows named by line number).
     """
-    from scipy.optimize import least_squares
 
     meas = (
         measurements if isinstance(measurements, Measurements) else read_measurements(measurements, element)
@@ -475,40 +509,12 @@ def calibrate(
             f"{n_read} readings cannot determine {P} parameters; need more readings than parameters"
         )
 
-    def residual(u):
-        x = x0.copy()
-        x[live] = u * x0[live]
-        return model.weighted(x)
-
-    x = x0.copy()
-    converged = True
-    if P:
-        # Fit the scale factors u = p / p0 (well conditioned), bounded to stay positive.
-        sol = least_squares(
-            residual,
-            np.ones(P),
-            bounds=(_lower_scale(element, [names[j] for j in live]), 1e3),
-            method="trf",
-            x_scale=1.0,
-            xtol=1e-12,
-            ftol=1e-12,
-            gtol=1e-12,
-        )
-        x[live] = sol.x * x0[live]
-        converged = bool(sol.status > 0)
+    x, converged = _solve(model, x0, live)
     J = model.jacobian(x)
     dead |= _undetermined(J, x)
-    live = np.flatnonzero(~dead)
     r = model.weighted(x)
     chi2 = float(r @ r)
-    cov = np.zeros((len(names), len(names)))
-    if live.size:
-        Jl = J[:, live]
-        c = np.linalg.pinv(Jl.T @ Jl)
-        if not meas.sigma_given:
-            c *= chi2 / max(n_read - live.size, 1)
-        cov[np.ix_(live, live)] = c
-    cov[dead, dead] = np.inf
+    cov = _covariance(J, dead, None if meas.sigma_given else chi2 / max(n_read - int((~dead).sum()), 1))
     std = np.sqrt(np.diag(cov))
     theta, tip = model.predict(x)
     res_th = np.where(model.has_theta, np.degrees(theta - np.nan_to_num(meas.theta)), np.nan)

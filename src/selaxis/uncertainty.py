@@ -370,39 +370,17 @@ def _propagate(element, steps, samples, seed, method, convex, covariance, parame
     out = []
     scale = max(1.0, element.length)
     for res, nom in zip(results, nominal, strict=True):
-        theta_s, tip_s = res[0], res[tip_kind]
-        theta_n, tip_n = nom[0], nom[tip_kind]
-        if P:
-            dth = np.moveaxis(
-                (theta_s[:P] - theta_s[P : 2 * P]) / (2 * h.reshape((P,) + (1,) * theta_n.ndim)), 0, -1
-            )
-            dtip = np.moveaxis(
-                (tip_s[:P] - tip_s[P : 2 * P]) / (2 * h.reshape((P,) + (1,) * tip_n.ndim)), 0, -1
-            )
-            th_lin, tip_lin = _linear_std(dth, cov), _linear_std(dtip, cov)
-        else:
-            th_lin, tip_lin = np.zeros_like(theta_n), np.zeros_like(tip_n)
-        mc_theta, mc_tip = theta_s[2 * P :], tip_s[2 * P :]
+        theta = _spread(res[0], nom[0], h, cov, method, q)
+        tip = _spread(res[tip_kind], nom[tip_kind], h, cov, method, q)
+        diff = None
         if method == "monte-carlo":
-            ddof = 1 if samples > 1 else 0
-            th_mean, th_std = mc_theta.mean(0), mc_theta.std(0, ddof=ddof)
-            tip_mean, tip_std = mc_tip.mean(0), mc_tip.std(0, ddof=ddof)
-            th_q, tip_q = np.percentile(mc_theta, q, axis=0), np.percentile(mc_tip, q, axis=0)
             diff = max(
-                _relative_difference(th_lin, th_std, 1.0), _relative_difference(tip_lin, tip_std, scale)
+                _relative_difference(theta["linear"], theta["std"], 1.0),
+                _relative_difference(tip["linear"], tip["std"], scale),
             )
-        else:
-            z = np.array([_quantile(x) for x in q]).reshape((-1,) + (1,) * theta_n.ndim)
-            th_mean, th_std, tip_mean, tip_std = theta_n, th_lin, tip_n, tip_lin
-            th_q, tip_q = theta_n + z * th_lin, tip_n + z * tip_lin
-            diff = None
-        arrays = dict(
-            theta=theta_n, theta_mean=th_mean, theta_std=th_std, theta_percentiles=th_q,
-            tip=tip_n, tip_mean=tip_mean, tip_std=tip_std, tip_percentiles=tip_q,
-            theta_std_linear=th_lin, tip_std_linear=tip_lin,
-            theta_samples=mc_theta, tip_samples=mc_tip,
-        )  # fmt: skip
-        arrays = {k: np.array(v, dtype=float) for k, v in arrays.items()}
+        arrays = {f"theta{k}": v for k, v in _fields(theta).items()} | {
+            f"tip{k}": v for k, v in _fields(tip).items()
+        }
         for v in arrays.values():
             v.setflags(write=False)
         out.append(
@@ -418,6 +396,39 @@ def _propagate(element, steps, samples, seed, method, convex, covariance, parame
             )
         )
     return tuple(out)
+
+
+def _fields(stats: dict) -> dict:
+    """Uncertainty field suffixes of one quantity's statistics."""
+    return {
+        "": stats["nominal"],
+        "_mean": stats["mean"],
+        "_std": stats["std"],
+        "_percentiles": stats["percentiles"],
+        "_std_linear": stats["linear"],
+        "_samples": stats["samples"],
+    }
+
+
+def _spread(values, nominal, h, cov, method, q) -> dict:
+    """Statistics of one quantity from its evaluated rows: the 2P central-difference rows (plus,
+    then minus), then the Monte Carlo samples. Arrays of float."""
+    P = len(h)
+    if P:
+        step = 2 * h.reshape((P,) + (1,) * nominal.ndim)
+        J = np.moveaxis((values[:P] - values[P : 2 * P]) / step, 0, -1)  # (..., d, P)
+        linear = _linear_std(J, cov)
+    else:
+        linear = np.zeros_like(nominal)
+    mc = values[2 * P :]
+    if method == "monte-carlo":
+        ddof = 1 if len(mc) > 1 else 0
+        mean, std, pct = mc.mean(0), mc.std(0, ddof=ddof), np.percentile(mc, q, axis=0)
+    else:  # normal quantiles about the nominal
+        z = np.array([_quantile(x) for x in q]).reshape((-1,) + (1,) * nominal.ndim)
+        mean, std, pct = nominal, linear, nominal + z * linear
+    out = dict(nominal=nominal, mean=mean, std=std, percentiles=pct, linear=linear, samples=mc)
+    return {k: np.array(v, dtype=float) for k, v in out.items()}
 
 
 def plot_angle_force_spread(
