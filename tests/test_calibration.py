@@ -244,3 +244,16 @@ def test_segment_length_stays_valid():
     )
     assert abs(cal.parameters["segment length"] - 33.0) < 4 * cal.std["segment length"]
     assert cal.element.segment_lengths == (cal.parameters["segment length"],) * 3
+
+
+def test_example_file_is_what_its_script_writes():
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [sys.executable, str(EXAMPLE.parent / "make_measurements.py")],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    assert out == EXAMPLE.read_text()
