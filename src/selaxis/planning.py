@@ -349,6 +349,9 @@ def _robust_select(element, goal, candidates, n_robust, samples, seed):
     ranked = _ranked(element, goal, candidates)
     rows = [r for r in ranked if r[0][0] == 0] or [r for r in ranked if np.isfinite(r[0][1])]
     rows = rows[:n_robust]
+    if not rows:  # nothing usable to compare: the nominal choice stands
+        key, best = ranked[0]
+        return (best, key[0] == 0), None, None
     plans = [_plan_steps(element, *best) for _, best in rows]
     expected = _expected_errors(element, goal, plans, samples, seed)
     i = int(np.argmin(expected))  # the first of equals: nominal order breaks ties
