@@ -8,14 +8,15 @@ joint angles and/or tip position (file format in ``examples/measurements.csv`` a
 
 over every reading r (an angle in rad with sigma in rad, or a tip coordinate in mm with sigma in
 mm), where ``y(p)`` is :func:`~selaxis.forward_statics` of all measurements in one batch, with
-SciPy's trust-region reflective solver (parameters kept positive). The covariance of the
-estimate is the Gauss-Newton one, ``C = (J^T J)^{-1}`` with ``J`` the Jacobian of the weighted
-residuals (central differences at the solution); when the file does not state every reading's
-sigma, the sigmas are relative weights and ``C`` is scaled by the reduced chi-square
-``chi^2 / (n - p)``. Parameters the data cannot determine (no reading depends on them, or a
-combination of them is unresolved: a singular value of the column-scaled ``J`` below
-``IDENTIFIABLE_RTOL`` of the largest) are flagged, left at their starting value and given an
-infinite standard deviation. See ``docs/calibration.md``.
+SciPy's trust-region reflective solver (bounded so that every trial is a valid element). The
+covariance of the estimate is the Gauss-Newton one, ``C = (J^T J)^{-1}`` with ``J`` the Jacobian
+of the weighted residuals (central differences at the solution); when the file does not state
+every reading's sigma, the sigmas are relative weights and ``C`` is scaled by the reduced
+chi-square ``chi^2 / (n - p)``. Parameters the data cannot determine (no reading depends on them,
+or a combination of them is unresolved: a singular value of the column-scaled ``J`` below
+``IDENTIFIABLE_RTOL`` of the largest) are flagged and given an infinite standard deviation;
+those found at the start are not fitted and keep their starting value. See
+``docs/calibration.md``.
 """
 
 from __future__ import annotations
