@@ -257,3 +257,14 @@ def test_example_file_is_what_its_script_writes():
         check=True,
     ).stdout
     assert out == EXAMPLE.read_text()
+
+
+def test_convex_is_passed_to_the_statics():
+    el = sx.Element.default()
+    axes = np.tile([3, 0, 3], (6, 1))
+    forces = np.stack([np.linspace(2.0, 5.0, 6), np.full(6, 1.0)], -1)  # both tendons pulled
+    theta = sx.forward_statics(el, axes, forces).theta
+    m = sx.Measurements.from_arrays(el, axes, forces, theta=theta)
+    arc, chord = sx.calibrate(el, m, fit="transverse"), sx.calibrate(el, m, fit="transverse", convex="chord")
+    assert arc.parameters["transverse"] == pytest.approx(21.7, rel=1e-6)  # the data's own model
+    assert abs(chord.parameters["transverse"] - 21.7) > 0.1

@@ -210,3 +210,12 @@ def test_geometry_covariance_is_solved_per_element():
         eq = sx.forward_statics(params.apply(draws[s]), (3, 0, 0), (2.0, 0.0))
         np.testing.assert_allclose(u.theta_samples[s], eq.theta, atol=SOLVED)
     assert u.linear_accurate
+
+
+def test_convex_is_passed_to_the_statics():
+    el = sx.Element.default()
+    # both tendons pulled: the one on the convex side follows the span model
+    u = sx.propagate(el, (3, 0, 3), (4.0, 1.0), samples=20, convex="chord")
+    eq = sx.forward_statics(el, (3, 0, 3), (4.0, 1.0), convex="chord")
+    np.testing.assert_allclose(u.theta, eq.theta, atol=SOLVED)
+    assert np.abs(u.theta - sx.forward_statics(el, (3, 0, 3), (4.0, 1.0)).theta).max() > 1e-3
