@@ -16,11 +16,13 @@ from ._errors import (
 from .animation import animate_force_ramp, animate_sequence
 from .geometry import Element, FoldLine, Tendon, as_axes, axes_from_melted
 from .kinematics import FrozenShape, Poses, forward_kinematics, joint_twists, rotation_matrix, twist_exp
+from .mjcf import prism_inertia, to_mjcf
 from .obstacles import Box, Cylinder, Obstacle, Sphere, wrap_cylinder
 from .outlines import body_outlines, lattice_lines
 from .planning import Plan, PlanStep, plan
 from .plotting import plot_angle_force, plot_configuration, plot_sequence, plot_state
 from .sequences import MeltState, MeltStep, run_sequence
+from .simulate import ForceProfile, Simulation, read_profile, simulate
 from .statics import (
     Equilibrium,
     InverseStatics,
@@ -35,6 +37,12 @@ from .workspace import WorkspaceResult, melt_options, plot_workspace, workspace,
 __version__ = "0.1.0"
 
 __all__ = [
+    "ForceProfile",
+    "Simulation",
+    "prism_inertia",
+    "read_profile",
+    "simulate",
+    "to_mjcf",
     "ConvergenceError",
     "Box",
     "Cylinder",

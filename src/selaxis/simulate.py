@@ -1,0 +1,429 @@
+"""Dynamics and contact of an element, simulated with MuJoCo (the model of :func:`selaxis.to_mjcf`).
+
+:func:`simulate` applies a tendon-force profile (constant, a linear ramp, or a time series read from
+CSV by :func:`read_profile`) to the exported model and samples the motion: joint angles (rad,
+equal to selaxis's theta), tip position (mm), normal contact forces on each obstacle and between
+pieces of the strip (N), and whether and when the motion settled. Units at this interface are
+selaxis's (mm, N, rad) plus seconds; the MJCF inside is SI (see ``docs/mujoco.md``).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._arrays import as_float_array, as_forces, positive_number
+from ._errors import InputError
+from .geometry import Element
+from .mjcf import DEFAULT_DAMPING_TIME, DEFAULT_TIMESTEP, M_PER_MM, to_mjcf
+from .obstacles import Obstacle
+from .sequences import MeltState
+
+__all__ = ["ForceProfile", "Simulation", "read_profile", "simulate"]
+
+#: Default sampling interval of the returned trajectory, s.
+DEFAULT_SAMPLE_DT = 0.005
+#: Default settling tolerance on the joint angles, rad.
+DEFAULT_SETTLE_TOL = 1e-3
+#: How long the angles must stay within the tolerance to count as settled, s.
+DEFAULT_SETTLE_WINDOW = 0.1
+
+
+def _readonly(*arrays: NDArray[Any]) -> None:
+    for a in arrays:
+        a.setflags(write=False)
+
+
+def _mujoco():
+    try:
+        import mujoco
+    except ImportError:  # pragma: no cover - installed by `pip install selaxis[dynamics]`
+        raise InputError("dynamics need the mujoco package: pip install 'selaxis[dynamics]'") from None
+    return mujoco
+
+
+def _compile(xml: str) -> Any:
+    """A MuJoCo model from MJCF text; a compile failure is one InputError line."""
+    mujoco = _mujoco()
+    try:
+        return mujoco.MjModel.from_xml_string(xml)
+    except ValueError as exc:
+        raise InputError(f"MuJoCo cannot compile the exported model: {str(exc).splitlines()[0]}") from None
+
+
+def _obstacle_geoms(model: Any, n_obstacles: int) -> NDArray[np.int64]:
+    mujoco = _mujoco()
+    return np.array(
+        [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"obstacle{k + 1}") for k in range(n_obstacles)],
+        dtype=np.int64,
+    )
+
+
+def _rest_overlaps(model: Any, n_obstacles: int) -> None:
+    """Refuse obstacles that overlap the strip in its rest shape (qpos = 0, the state's reference)."""
+    if n_obstacles == 0:
+        return
+    mujoco = _mujoco()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    ids = _obstacle_geoms(model, n_obstacles)
+    for c in data.contact[: data.ncon]:
+        for k, gid in enumerate(ids):
+            if gid in (c.geom1, c.geom2) and c.dist < 0:
+                raise InputError(
+                    f"obstacles[{k}] overlaps the strip at rest (by {-c.dist / M_PER_MM:.3g} mm); "
+                    "move it clear of the strip"
+                )
+
+
+# ----------------------------------------------------------------------------- force profiles
+@dataclass(frozen=True)
+class ForceProfile:
+    """Tendon tensions over time, linear between samples and held after the last one.
+
+    Attributes
+    ----------
+    time : ndarray, shape (K,)
+        Sample times, s, strictly increasing, starting at or after 0 (before the first sample the
+        first tensions hold).
+    forces : ndarray, shape (K, m)
+        Tensions, N, non-negative.
+    """
+
+    time: NDArray[np.float64]
+    forces: NDArray[np.float64]
+
+    def __post_init__(self) -> None:
+        t = as_float_array(self.time, "profile time", unit="s").reshape(-1)
+        f = as_float_array(self.forces, "profile forces", unit="N")
+        if f.ndim != 2 or f.shape[0] != t.shape[0] or t.shape[0] == 0:
+            raise InputError(
+                f"profile forces must have shape (K, m) with K = {t.shape[0]} times, got {f.shape}"
+            )
+        if np.any(t < 0) or np.any(np.diff(t) <= 0):
+            raise InputError("profile time must start at or after 0 s and increase strictly")
+        as_forces(f, f.shape[1], "profile forces")
+        t, f = t.copy(), f.copy()
+        _readonly(t, f)
+        object.__setattr__(self, "time", t)
+        object.__setattr__(self, "forces", f)
+
+    @classmethod
+    def constant(cls, forces: ArrayLike, ramp: float = 0.0) -> ForceProfile:
+        """``forces`` (m,) in N, reached linearly over ``ramp`` seconds (0: applied at once)."""
+        f = np.asarray(as_float_array(forces, "forces", unit="N"), dtype=float)
+        if f.ndim != 1:
+            raise InputError(f"forces must have shape (m,), got {f.shape}")
+        ramp = float(ramp)
+        if not math.isfinite(ramp) or ramp < 0:
+            raise InputError(f"ramp must be a duration >= 0 s, got {ramp!r}")
+        if ramp == 0:
+            return cls(np.array([0.0]), f[None])
+        return cls(np.array([0.0, ramp]), np.stack([np.zeros_like(f), f]))
+
+    @property
+    def n_tendons(self) -> int:
+        return int(self.forces.shape[1])
+
+    @property
+    def end(self) -> float:
+        """Time after which the tensions stay constant, s."""
+        return float(self.time[-1])
+
+    def at(self, t: ArrayLike) -> NDArray[np.float64]:
+        """Tensions at times ``t`` (...), N, shape (..., m)."""
+        tt = np.asarray(t, dtype=float)
+        cols = [np.interp(tt, self.time, self.forces[:, j]) for j in range(self.n_tendons)]
+        return np.stack(cols, axis=-1)
+
+
+def read_profile(path: str | Path, n_tendons: int | None = None) -> ForceProfile:
+    """Read a force profile from CSV rows ``t, f1, f2, ...`` (s, N); a header line is allowed.
+
+    Raises
+    ------
+    InputError
+        Naming the file and row of the first bad value (wrong number of columns, not a number,
+        negative tension, times not increasing).
+    """
+    path = Path(path)
+    rows: list[list[float]] = []
+    with path.open(newline="") as fh:
+        for lineno, row in enumerate(csv.reader(fh), start=1):
+            cells = [c.strip() for c in row]
+            if not cells or all(c == "" for c in cells) or cells[0].startswith("#"):
+                continue
+            try:
+                values = [float(c) for c in cells]
+            except ValueError:
+                if lineno == 1 and not rows:
+                    continue  # a header such as "t,f1,f2"
+                raise InputError(f"{path}: row {lineno}: {row!r} is not a list of numbers") from None
+            width = 1 + (
+                n_tendons if n_tendons is not None else (len(rows[0]) - 1 if rows else len(values) - 1)
+            )
+            if len(values) != width or width < 2:
+                raise InputError(
+                    f"{path}: row {lineno} has {len(values)} columns; expected {max(width, 2)} (t, f1 .. fm)"
+                )
+            if not all(math.isfinite(v) for v in values):
+                raise InputError(f"{path}: row {lineno}: values must be finite, got {row!r}")
+            if any(v < 0 for v in values[1:]):
+                raise InputError(f"{path}: row {lineno}: tensions must be >= 0 N (tendons only pull)")
+            if rows and values[0] <= rows[-1][0]:
+                raise InputError(f"{path}: row {lineno}: time {values[0]:g} s does not increase")
+            rows.append(values)
+    if not rows:
+        raise InputError(f"{path}: no rows t, f1, f2, ... found")
+    arr = np.array(rows)
+    try:
+        return ForceProfile(arr[:, 0], arr[:, 1:])
+    except InputError as exc:
+        raise InputError(f"{path}: {exc}") from None
+
+
+# ----------------------------------------------------------------------------- the result
+@dataclass(frozen=True)
+class Simulation:
+    """A simulated motion, sampled every ``sample_dt`` (arrays read-only).
+
+    Attributes
+    ----------
+    time : ndarray, shape (T,)
+        s.
+    theta : ndarray, shape (T, N)
+        Joint angles, rad, from the state's reference (= MuJoCo qpos; positive bends toward +z).
+    tip : ndarray, shape (T, 3)
+        Tip position in the base frame, mm.
+    forces : ndarray, shape (T, m)
+        Tendon tensions applied, N.
+    contact_force : ndarray, shape (T, K)
+        Total normal contact force between the strip and each obstacle, N.
+    self_contact : ndarray, shape (T,)
+        Total normal contact force between non-adjacent pieces of the strip, N.
+    settled : bool
+        The angles stayed within ``settle_tol`` of their final values for at least
+        ``settle_window`` seconds after the forces stopped changing.
+    settle_time : float or None
+        The first sample time from which they stayed there, s (None if not settled).
+    axes : ndarray of int, shape (N,)
+    state : MeltState or None
+    obstacles : tuple of Obstacle
+    """
+
+    time: NDArray[np.float64]
+    theta: NDArray[np.float64]
+    tip: NDArray[np.float64]
+    forces: NDArray[np.float64]
+    contact_force: NDArray[np.float64]
+    self_contact: NDArray[np.float64]
+    settled: bool
+    settle_time: float | None
+    axes: NDArray[np.int64]
+    state: MeltState | None = None
+    obstacles: tuple[Obstacle, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        _readonly(
+            self.time, self.theta, self.tip, self.forces, self.contact_force, self.self_contact, self.axes
+        )
+
+
+@dataclass
+class _Recorder:
+    """Samples of a running simulation (internal, mutable while it runs)."""
+
+    time: list[float] = field(default_factory=list)
+    theta: list[NDArray[np.float64]] = field(default_factory=list)
+    tip: list[NDArray[np.float64]] = field(default_factory=list)
+    forces: list[NDArray[np.float64]] = field(default_factory=list)
+    contact: list[NDArray[np.float64]] = field(default_factory=list)
+    self_contact: list[float] = field(default_factory=list)
+
+
+def _contact_forces(mujoco: Any, model: Any, data: Any, obstacle_ids: NDArray[np.int64]) -> tuple:
+    """Normal contact force on each obstacle and between pieces of the strip, N."""
+    on_obstacle = np.zeros(len(obstacle_ids))
+    self_force = 0.0
+    wrench = np.zeros(6)
+    for k in range(data.ncon):
+        c = data.contact[k]
+        mujoco.mj_contactForce(model, data, k, wrench)
+        hit = np.flatnonzero((obstacle_ids == c.geom1) | (obstacle_ids == c.geom2))
+        if hit.size:
+            on_obstacle[hit[0]] += wrench[0]
+        else:
+            self_force += wrench[0]
+    return on_obstacle, self_force
+
+
+def _record(rec: _Recorder, mujoco, model, data, tip_site, obstacle_ids, ctrl) -> None:
+    rec.time.append(float(data.time))
+    rec.theta.append(data.qpos.copy())
+    rec.tip.append(data.site_xpos[tip_site] / M_PER_MM)
+    rec.forces.append(np.array(ctrl, dtype=float))
+    on_obstacle, self_force = _contact_forces(mujoco, model, data, obstacle_ids)
+    rec.contact.append(on_obstacle)
+    rec.self_contact.append(self_force)
+
+
+def settling(
+    time: NDArray[np.float64], theta: NDArray[np.float64], after: float, tol: float, window: float
+) -> tuple[bool, float | None]:
+    """Whether and when the angles settled: the first sample time ``>= after`` from which every
+    later sample lies within ``tol`` (rad) of the last one, if that lasts at least ``window`` s."""
+    dev = np.abs(theta - theta[-1]).max(axis=-1)
+    outside = np.flatnonzero((dev > tol) | (time < after))
+    first = 0 if outside.size == 0 else int(outside[-1]) + 1
+    if first >= len(time):
+        return False, None
+    t0 = float(time[first])
+    if time[-1] - t0 < window:
+        return False, None
+    return True, t0
+
+
+def _as_profile(element: Element, forces: ArrayLike | ForceProfile, ramp: float) -> ForceProfile:
+    if isinstance(forces, ForceProfile):
+        if ramp:
+            raise InputError("give either a ForceProfile or constant forces with a ramp, not both")
+        profile = forces
+    else:
+        f = as_forces(forces, element.n_tendons)
+        if f.ndim != 1:
+            raise InputError(f"forces must have shape ({element.n_tendons},) (one simulation), got {f.shape}")
+        profile = ForceProfile.constant(f, ramp)
+    if profile.n_tendons != element.n_tendons:
+        raise InputError(
+            f"the force profile has {profile.n_tendons} tendons, the element {element.n_tendons}"
+        )
+    return profile
+
+
+def simulate(
+    element: Element,
+    axes: ArrayLike,
+    forces: ArrayLike | ForceProfile,
+    *,
+    duration: float = 1.0,
+    ramp: float = 0.0,
+    state: MeltState | None = None,
+    obstacles: Sequence[Obstacle] = (),
+    gravity: ArrayLike = (0.0, 0.0, 0.0),
+    convex: str = "wrap",
+    damping: float = DEFAULT_DAMPING_TIME,
+    timestep: float = DEFAULT_TIMESTEP,
+    sample_dt: float = DEFAULT_SAMPLE_DT,
+    settle_tol: float = DEFAULT_SETTLE_TOL,
+    settle_window: float = DEFAULT_SETTLE_WINDOW,
+    initial_theta: ArrayLike | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> Simulation:
+    """Simulate the element under a tendon-force profile with MuJoCo, from rest.
+
+    The model is :func:`selaxis.to_mjcf` of the same arguments: hinges with the joint stiffness and a
+    damping ``k_i * damping``, tendons wrapping the fold lines, motors whose control is the tension.
+    Starts at rest in the state's reference (``theta = 0``) unless ``initial_theta`` is given.
+
+    Parameters
+    ----------
+    element : Element
+    axes : array_like of int, shape (N,)
+    forces : array_like, shape (m,), or ForceProfile
+        Constant tensions in N (reached over ``ramp`` seconds), or a profile over time.
+    duration : float
+        Simulated time, s.
+    ramp : float
+        Linear ramp of constant forces, s.
+    state, obstacles, gravity, convex, damping, timestep
+        As for :func:`selaxis.to_mjcf` (gravity in m/s^2, damping a relaxation time in s).
+    sample_dt : float
+        Sampling interval of the returned trajectory, s.
+    settle_tol, settle_window : float
+        Settling: within ``settle_tol`` rad of the final angles for ``settle_window`` s.
+    initial_theta : array_like, shape (N,), optional
+        Starting angles, rad (at rest).
+    progress : callable, optional
+        Called with the fraction done (0..1) at every sample.
+
+    Returns
+    -------
+    Simulation
+    """
+    mujoco = _mujoco()
+    profile = _as_profile(element, forces, ramp)
+    T = positive_number("duration", duration, "s")
+    dt_sample = positive_number("sample_dt", sample_dt, "s")
+    tol = positive_number("settle_tol", settle_tol, "rad")
+    window = positive_number("settle_window", settle_window, "s")
+    obs = tuple(obstacles)
+    xml = to_mjcf(
+        element,
+        axes,
+        state=state,
+        obstacles=obs,
+        gravity=gravity,
+        convex=convex,
+        damping=damping,
+        timestep=timestep,
+        check=False,
+    )
+    model = _compile(xml)
+    _rest_overlaps(model, len(obs))
+    data = mujoco.MjData(model)
+    if initial_theta is not None:
+        data.qpos[:] = as_float_array(initial_theta, "initial_theta", element.n_segments, "rad")
+    mujoco.mj_forward(model, data)
+    tip_site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "tip")
+    obstacle_ids = _obstacle_geoms(model, len(obs))
+    rec = _Recorder()
+    _run(mujoco, model, data, profile, T, dt_sample, rec, tip_site, obstacle_ids, progress)
+    time = np.array(rec.time)
+    theta = np.array(rec.theta)
+    if not np.all(np.isfinite(theta)):
+        raise InputError("the simulation became unstable (non-finite angles); use a smaller timestep")
+    settled, settle_time = settling(time, theta, profile.end, tol, window)
+    from .geometry import as_axes
+
+    return Simulation(
+        time,
+        theta,
+        np.array(rec.tip),
+        np.array(rec.forces),
+        np.array(rec.contact).reshape(len(time), len(obs)),
+        np.array(rec.self_contact),
+        settled,
+        settle_time,
+        as_axes(element, axes).copy(),
+        state,
+        obs,
+    )
+
+
+def _run(mujoco, model, data, profile, duration, dt_sample, rec, tip_site, obstacle_ids, progress) -> None:
+    """Step to ``duration``, setting the tensions every step and sampling every ``dt_sample``."""
+    dt = float(model.opt.timestep)
+    n_steps = int(round(duration / dt))
+    every = max(1, int(round(dt_sample / dt)))
+    ctrl = profile.at(0.0)
+    data.ctrl[:] = ctrl
+    _record(rec, mujoco, model, data, tip_site, obstacle_ids, ctrl)
+    changing_until = profile.end
+    for k in range(1, n_steps + 1):
+        t_next = data.time  # the force during the step is the one at its start
+        if t_next <= changing_until + dt:
+            ctrl = profile.at(t_next)
+            data.ctrl[:] = ctrl
+        mujoco.mj_step(model, data)
+        if k % every == 0 or k == n_steps:
+            mujoco.mj_forward(model, data)  # contacts and sites at the sampled state
+            _record(rec, mujoco, model, data, tip_site, obstacle_ids, ctrl)
+            if progress is not None:
+                progress(k / n_steps)
