@@ -14,6 +14,7 @@ from ._errors import (
     UnreachableError,
 )
 from .animation import animate_force_ramp, animate_sequence
+from .dynamics import ForceProfile, Simulation, animate_simulation, grasp_pen, read_profile, simulate
 from .geometry import Element, FoldLine, Tendon, as_axes, axes_from_melted
 from .kinematics import FrozenShape, Poses, forward_kinematics, joint_twists, rotation_matrix, twist_exp
 from .mjcf import prism_inertia, to_mjcf
@@ -22,7 +23,6 @@ from .outlines import body_outlines, lattice_lines
 from .planning import Plan, PlanStep, plan
 from .plotting import plot_angle_force, plot_configuration, plot_sequence, plot_state
 from .sequences import MeltState, MeltStep, run_sequence
-from .simulate import ForceProfile, Simulation, read_profile, simulate
 from .statics import (
     Equilibrium,
     InverseStatics,
@@ -32,12 +32,18 @@ from .statics import (
     stiffness_matrix,
 )
 from .tendons import coupling_matrix, joint_limits, tendon_lengths
+from .tracking import Tracking, follow, plot_tracking
 from .workspace import WorkspaceResult, melt_options, plot_workspace, workspace, workspace_figure
 
 __version__ = "0.1.0"
 
 __all__ = [
     "ForceProfile",
+    "Tracking",
+    "animate_simulation",
+    "follow",
+    "grasp_pen",
+    "plot_tracking",
     "Simulation",
     "prism_inertia",
     "read_profile",

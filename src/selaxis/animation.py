@@ -29,7 +29,13 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["animate_force_ramp", "animate_sequence"]
 
 
-def _animate(frames: list[dict[str, Any]], element: Element, fig: Any, interval_ms: float) -> FuncAnimation:
+def _animate(
+    frames: list[dict[str, Any]],
+    element: Element,
+    fig: Any,
+    interval_ms: float,
+    obstacles: Sequence[Any] = (),
+) -> FuncAnimation:
     """Animation over precomputed frames (keyword sets of :func:`_render`) with fixed limits."""
     import matplotlib.pyplot as plt
     from matplotlib.animation import FuncAnimation
@@ -55,7 +61,7 @@ def _animate(frames: list[dict[str, Any]], element: Element, fig: Any, interval_
             forces=fr["forces"],
             compare=None,
             compare_cut=None,
-            obstacles=(),
+            obstacles=obstacles,
             show_angles=True,
             show_tip_frame=False,
             thickness=True,

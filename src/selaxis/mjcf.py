@@ -450,7 +450,7 @@ def to_mjcf(
     positive_number("density", density, "kg/m^3")
     xml = _document(lay, obs, g, tau, dt, density, convex)
     if check:
-        from .simulate import _compile, _rest_overlaps
+        from .dynamics import _compile, _rest_overlaps
 
         model = _compile(xml)
         _rest_overlaps(model, len(obs))

@@ -23,10 +23,10 @@ from ._arrays import as_float_array, as_forces, positive_number
 from ._errors import InputError
 from .geometry import Element
 from .mjcf import DEFAULT_DAMPING_TIME, DEFAULT_TIMESTEP, M_PER_MM, to_mjcf
-from .obstacles import Obstacle
+from .obstacles import Cylinder, Obstacle, wrap_cylinder
 from .sequences import MeltState
 
-__all__ = ["ForceProfile", "Simulation", "read_profile", "simulate"]
+__all__ = ["ForceProfile", "Simulation", "animate_simulation", "grasp_pen", "read_profile", "simulate"]
 
 #: Default sampling interval of the returned trajectory, s.
 DEFAULT_SAMPLE_DT = 0.005
@@ -67,20 +67,54 @@ def _obstacle_geoms(model: Any, n_obstacles: int) -> NDArray[np.int64]:
 
 
 def _rest_overlaps(model: Any, n_obstacles: int) -> None:
-    """Refuse obstacles that overlap the strip in its rest shape (qpos = 0, the state's reference)."""
+    """Refuse obstacles that overlap the strip in its rest shape (qpos = 0, the state's reference).
+
+    Measured with MuJoCo's signed geom distance for every piece, including the base piece, whose
+    contacts with static obstacles MuJoCo never computes (both are fixed to the world)."""
     if n_obstacles == 0:
         return
     mujoco = _mujoco()
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
-    ids = _obstacle_geoms(model, n_obstacles)
-    for c in data.contact[: data.ncon]:
-        for k, gid in enumerate(ids):
-            if gid in (c.geom1, c.geom2) and c.dist < 0:
+    pieces = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"piece{b}") for b in range(model.nbody - 1)]
+    for k, gid in enumerate(_obstacle_geoms(model, n_obstacles)):
+        for b, pid in enumerate(pieces):
+            dist = mujoco.mj_geomDistance(model, data, pid, int(gid), 1.0, None)
+            if dist < 0:
                 raise InputError(
-                    f"obstacles[{k}] overlaps the strip at rest (by {-c.dist / M_PER_MM:.3g} mm); "
+                    f"obstacles[{k}] overlaps piece {b} of the strip at rest (by {-dist / M_PER_MM:.3g} mm); "
                     "move it clear of the strip"
                 )
+
+
+def grasp_pen(
+    element: Element, axes: ArrayLike, theta: ArrayLike, *, squeeze: float = 0.7, clearance: float = 0.1
+) -> Cylinder:
+    """A pen to grasp: the cylinder the statics shape wraps (:func:`selaxis.wrap_cylinder`), made
+    ``squeeze`` mm thicker, with its axis moved along z until the flat strip clears it by
+    ``clearance`` mm. The strip, closing from flat, meets it before reaching the statics shape and
+    presses on it (the paper's Fig. 6, where the pen was fitted to the shape afterwards).
+
+    Parameters
+    ----------
+    element : Element
+    axes : array_like of int, shape (N,)
+    theta : array_like, shape (N,)
+        The statics shape, rad (for example ``forward_statics(...).theta``).
+    squeeze, clearance : float
+        mm.
+
+    Returns
+    -------
+    Cylinder
+    """
+    pen = wrap_cylinder(element, axes, theta)
+    radius = pen.radius + positive_number("squeeze", squeeze, "mm")
+    gap = positive_number("clearance", clearance, "mm")
+    side = math.copysign(1.0, float(pen.point[2]) or 1.0)
+    point = pen.point.copy()
+    point[2] = side * (0.5 * element.thickness + radius + gap)
+    return Cylinder(point, pen.direction, radius, pen.extent)
 
 
 # ----------------------------------------------------------------------------- force profiles
@@ -427,3 +461,43 @@ def _run(mujoco, model, data, profile, duration, dt_sample, rec, tip_site, obsta
             _record(rec, mujoco, model, data, tip_site, obstacle_ids, ctrl)
             if progress is not None:
                 progress(k / n_steps)
+
+
+def animate_simulation(
+    element: Element, sim: Simulation, *, n_frames: int = 40, fig: Any = None, interval_ms: float = 80.0
+) -> Any:
+    """GIF-ready animation of a simulated motion, drawn by selaxis's own plotting (no OpenGL), with
+    the obstacles; save it with ``anim.save("motion.gif", writer=PillowWriter(fps=12))``.
+
+    Parameters
+    ----------
+    element : Element
+    sim : Simulation
+    n_frames : int
+        Frames, taken at equal times from the samples.
+    """
+    from .animation import _animate
+    from .kinematics import forward_kinematics
+    from .mjcf import cut_axes
+    from .plotting import _describe
+
+    if not isinstance(sim, Simulation):
+        raise InputError(f"sim must be a Simulation, got {type(sim).__name__}")
+    if int(n_frames) < 2:
+        raise InputError(f"n_frames must be at least 2, got {n_frames}")
+    frozen = None if sim.state is None else sim.state.frozen
+    bend0 = 0.0 if sim.state is None else sim.state.bend
+    cut = cut_axes(element, sim.axes, sim.state)
+    idx = np.unique(np.linspace(0, len(sim.time) - 1, int(n_frames)).round().astype(int))
+    frames = [
+        {
+            "poses": forward_kinematics(element, sim.axes, sim.theta[k], frozen=frozen),
+            "cut": cut,
+            "melted": sim.axes,
+            "angles": bend0 + sim.theta[k],
+            "forces": sim.forces[k],
+            "title": f"t = {sim.time[k]:.2f} s: " + _describe(element, sim.axes, sim.forces[k]),
+        }
+        for k in idx
+    ]
+    return _animate(frames, element, fig, interval_ms, obstacles=sim.obstacles)

@@ -1,0 +1,323 @@
+"""CLI commands for the MuJoCo export and dynamics: mjcf, simulate, follow.
+
+A thin layer over :mod:`selaxis.mjcf`, :mod:`selaxis.simulate` and :mod:`selaxis.follow`: angles
+in degrees at this edge, mm, N and seconds otherwise. Files are written only after everything they
+hold has been computed (to a temporary file, then renamed), so a failure leaves nothing half-written.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import click
+import numpy as np
+
+from .._errors import InputError
+from ..geometry import Element, as_axes
+from ..sequences import MeltState
+from ..statics import forward_statics
+from ._common import (
+    FIGURE_FORMATS,
+    echo_json,
+    element_option,
+    json_option,
+    load_element,
+    output_path,
+    parse_list,
+    save_figure,
+)
+
+
+def _axes_forces(el: Element, axes: str | None, forces: str | None, need_forces: bool):
+    ax = None if axes is None else as_axes(el, np.array(parse_list(axes, "--axes", int)), name="--axes")
+    f = None
+    if forces is not None:
+        f = np.array(parse_list(forces, "--forces"))
+        if len(f) != el.n_tendons:
+            raise InputError(f"--forces needs {el.n_tendons} tensions (N), got {len(f)}")
+    if need_forces and f is None:
+        raise InputError("give --forces (tensions in N, e.g. 4,0) or --profile FILE")
+    return ax, f
+
+
+def _state(el_path: str | None, sequence: str | None) -> tuple[Element, MeltState | None]:
+    if sequence is None:
+        return load_element(el_path), None
+    from ._figures import _load_sequence
+
+    state = _load_sequence(sequence, el_path)
+    return state.element, state
+
+
+def _gravity(text: str | None) -> tuple[float, float, float]:
+    if text is None:
+        return (0.0, 0.0, 0.0)
+    g = parse_list(text, "--gravity")
+    if len(g) != 3:
+        raise InputError(f"--gravity needs three values GX,GY,GZ in m/s^2, got {text!r}")
+    return (g[0], g[1], g[2])
+
+
+def _pen(el: Element, ax, f, state: MeltState | None, pen: bool) -> list[Any]:
+    if not pen:
+        return []
+    from ..dynamics import grasp_pen
+
+    if f is None:
+        raise InputError("--pen places the pen the statics shape grasps: give --forces too")
+    frozen = None if state is None else state.frozen
+    eq = forward_statics(el, ax, f, frozen=frozen)
+    return [grasp_pen(el, ax, eq.theta)]
+
+
+def _write_text(path: str, text: str) -> Path:
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+    os.replace(tmp, out)
+    return out
+
+
+def _fmt(values: Any, fmt: str = "{:8.3f}") -> str:
+    return " ".join(fmt.format(v) for v in np.atleast_1d(values))
+
+
+def _progress_bar(label: str, enabled: bool):
+    """A click progress bar on standard error fed with fractions, or a silent stand-in."""
+    import contextlib
+
+    if not enabled:
+        return contextlib.nullcontext(), None
+    bar = click.progressbar(length=1000, label=label, file=sys.stderr)
+    state = {"done": 0}
+
+    def update(fraction: float) -> None:
+        k = int(1000 * fraction)
+        if k > state["done"]:
+            bar.update(k - state["done"])
+            state["done"] = k
+
+    return bar, update
+
+
+def _common_options(f):
+    f = click.option(
+        "--sequence",
+        type=click.Path(dir_okay=False),
+        default=None,
+        help="Start from the frozen shape of a melt sequence (TOML [[step]] tables).",
+    )(f)
+    f = click.option("--gravity", default=None, help="Gravity GX,GY,GZ in m/s^2 (default none).")(f)
+    f = click.option("--pen", is_flag=True, help="Add the pen the statics shape grasps (Fig. 6).")(f)
+    return element_option(f)
+
+
+def register(group: click.Group) -> None:
+    """Add the dynamics commands (mjcf, simulate, follow) to ``group``."""
+
+    @group.command()
+    @click.option("--axes", default=None, help="Axes melted now, e.g. 1,0,3 (default: all solid).")
+    @click.option("--forces", default=None, help="Tensions in N, used only to place --pen.")
+    @click.option("--convex", type=click.Choice(["wrap", "chord", "arc"]), default="wrap", show_default=True)
+    @_common_options
+    @click.option("-o", "--output", required=True, help="Output file: .xml (MJCF).")
+    def mjcf(axes, forces, convex, sequence, gravity, pen, element_path, output):
+        """Write the MuJoCo model (MJCF, SI units) of the element with AXES melted."""
+        from ..mjcf import to_mjcf
+
+        output_path(output, (".xml",))
+        el, state = _state(element_path, sequence)
+        ax, f = _axes_forces(el, axes, forces, need_forces=False)
+        if ax is None:
+            ax = np.zeros(el.n_segments, dtype=np.int64)
+        obstacles = _pen(el, ax, f, state, pen)
+        xml = to_mjcf(el, ax, state=state, obstacles=obstacles, gravity=_gravity(gravity), convex=convex)
+        out = _write_text(output, xml)
+        click.echo(f"wrote {out}")
+
+    @group.command()
+    @click.option("--axes", required=True, help="Axes melted, e.g. 1,0,3 (0 solid).")
+    @click.option("--forces", default=None, help="Constant tensions in N, e.g. 4,0.")
+    @click.option("--duration", type=float, default=1.0, show_default=True, help="Simulated time, s.")
+    @click.option("--ramp", type=float, default=0.0, show_default=True, help="Ramp the forces over this, s.")
+    @click.option(
+        "--profile",
+        type=click.Path(dir_okay=False),
+        default=None,
+        help="Tensions over time: CSV rows t,f1,f2,... (s, N) instead of --forces.",
+    )
+    @_common_options
+    @json_option
+    @click.option("-o", "--output", default=None, help="Write the motion as a GIF (.gif).")
+    @click.option("--frames", type=click.IntRange(2, 400), default=40, show_default=True)
+    def simulate(
+        axes, forces, duration, ramp, profile, sequence, gravity, pen, element_path, as_json, output, frames
+    ):
+        """Simulate the element in MuJoCo under tendon FORCES (or a --profile) from rest."""
+        from .. import dynamics as sim_mod
+
+        out = None if output is None else output_path(output, (".gif",))
+        el, state = _state(element_path, sequence)
+        ax, f = _axes_forces(el, axes, forces, need_forces=profile is None)
+        if profile is not None and forces is not None:
+            raise InputError("give either --forces or --profile, not both")
+        load = sim_mod.read_profile(profile, el.n_tendons) if profile is not None else f
+        final = load.forces[-1] if isinstance(load, sim_mod.ForceProfile) else f
+        obstacles = _pen(el, ax, final, state, pen)
+        bar, update = _progress_bar("simulating", enabled=not as_json and duration >= 2.0)
+        t0 = time.perf_counter()
+        with bar:
+            sim = sim_mod.simulate(
+                el,
+                ax,
+                load,
+                duration=duration,
+                ramp=ramp,
+                state=state,
+                obstacles=obstacles,
+                gravity=_gravity(gravity),
+                progress=update,
+            )
+        wall = time.perf_counter() - t0
+        frozen = None if state is None else state.frozen
+        eq = forward_statics(el, ax, final, frozen=frozen)
+        if out is not None:
+            _write_gif(el, sim, out, frames)
+        summary = {
+            "time_s": float(sim.time[-1]),
+            "theta_deg": np.degrees(sim.theta[-1]),
+            "statics_theta_deg": np.degrees(eq.theta),
+            "tip_mm": sim.tip[-1],
+            "settled": sim.settled,
+            "settle_time_s": sim.settle_time,
+            "contact_force_N": sim.contact_force[-1],
+            "self_contact_N": float(sim.self_contact[-1]),
+            "wall_s": wall,
+        }
+        if as_json:
+            echo_json(summary)
+            return
+        click.echo(
+            f"simulated {sim.time[-1]:.3f} s in {wall:.2f} s wall ({sim.time[-1] / wall:.1f}x real time)"
+        )
+        click.echo(f"final theta (deg)   {_fmt(summary['theta_deg'])}")
+        click.echo(f"statics theta (deg) {_fmt(summary['statics_theta_deg'])}")
+        click.echo(f"tip (mm)            {_fmt(sim.tip[-1])}")
+        st = "no" if sim.settle_time is None else f"yes, at {sim.settle_time:.3f} s"
+        click.echo(f"settled             {st}")
+        if obstacles:
+            click.echo(f"contact force (N)   {_fmt(sim.contact_force[-1])} on the pen")
+        click.echo(f"self-contact (N)    {sim.self_contact[-1]:.3f}")
+        if out is not None:
+            click.echo(f"wrote {out}")
+
+    @group.command()
+    @click.option("--axes", required=True, help="Axes melted, e.g. 1,0,3.")
+    @click.option(
+        "--path",
+        "path_file",
+        required=True,
+        type=click.Path(dir_okay=False),
+        help="CSV of path points: joint angles in degrees (one column per joint), or x,y,z in mm with --tip.",
+    )
+    @click.option("--tip", is_flag=True, help="The path holds tip positions (mm).")
+    @click.option("--duration", type=float, default=2.0, show_default=True, help="Time to pass the path, s.")
+    @click.option("--hold", type=float, default=0.5, show_default=True, help="Hold the end, s.")
+    @click.option(
+        "--gain", type=float, default=2.0, show_default=True, help="Proportional gain (x stiffness)."
+    )
+    @click.option("--no-feedback", is_flag=True, help="Feed-forward (inverse statics) only.")
+    @click.option("--gravity", default=None, help="Gravity GX,GY,GZ in m/s^2 (default none).")
+    @element_option
+    @json_option
+    @click.option("-o", "--output", default=None, help="Figure of desired vs simulated (.png/.svg/.pdf).")
+    def follow(
+        axes, path_file, tip, duration, hold, gain, no_feedback, gravity, element_path, as_json, output
+    ):
+        """Follow a path of joint angles or tip positions in MuJoCo (inverse statics plus feedback)."""
+        from .. import tracking as follow_mod
+
+        out = None if output is None else output_path(output, FIGURE_FORMATS)
+        el = load_element(element_path)
+        ax, _ = _axes_forces(el, axes, None, need_forces=False)
+        pts = _read_path(path_file, 3 if tip else el.n_segments)
+        path = pts if tip else np.radians(pts)
+        tr = follow_mod.follow(
+            el,
+            ax,
+            path,
+            duration=duration,
+            hold=hold,
+            target="tip" if tip else "theta",
+            gain=gain,
+            feedback=not no_feedback,
+            gravity=_gravity(gravity),
+        )
+        if out is not None:
+            fig = follow_mod.plot_tracking(tr)
+            save_figure(fig, out, 110)
+        summary = {
+            "rms_error_deg": math.degrees(tr.rms_error),
+            "max_error_deg": math.degrees(tr.max_error),
+            "max_tip_error_mm": float(tr.tip_error.max()),
+            "final_error_deg": math.degrees(float(tr.error[-1])),
+        }
+        if as_json:
+            echo_json(summary)
+            return
+        click.echo(
+            f"tracking error: rms {summary['rms_error_deg']:.2f} deg, "
+            f"max {summary['max_error_deg']:.2f} deg, "
+            f"tip max {summary['max_tip_error_mm']:.2f} mm, at the end {summary['final_error_deg']:.3f} deg"
+        )
+        if out is not None:
+            click.echo(f"wrote {out}")
+
+
+def _read_path(path: str, width: int) -> np.ndarray:
+    import csv
+
+    rows = []
+    with open(path, newline="") as fh:
+        for lineno, row in enumerate(csv.reader(fh), start=1):
+            cells = [c.strip() for c in row]
+            if not cells or all(c == "" for c in cells) or cells[0].startswith("#"):
+                continue
+            try:
+                vals = [float(c) for c in cells]
+            except ValueError:
+                if lineno == 1 and not rows:
+                    continue
+                raise InputError(f"{path}: row {lineno}: {row!r} is not a list of numbers") from None
+            if len(vals) != width or not all(math.isfinite(v) for v in vals):
+                raise InputError(f"{path}: row {lineno} must hold {width} finite numbers, got {row!r}")
+            rows.append(vals)
+    if len(rows) < 2:
+        raise InputError(f"{path}: a path needs at least two rows")
+    return np.array(rows)
+
+
+def _write_gif(el: Element, sim, out: Path, frames: int) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import PillowWriter
+
+    from ..dynamics import animate_simulation
+
+    fig = plt.figure(figsize=(5.0, 4.2))
+    anim = animate_simulation(el, sim, n_frames=frames, fig=fig)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
+    anim.save(tmp, writer=PillowWriter(fps=12), dpi=70)
+    plt.close(fig)
+    os.replace(tmp, out)
