@@ -126,6 +126,7 @@ def test_demo_writes_every_figure_and_the_table(tmp_path):
     assert names == {
         "fig5_configurations.png",
         "fig6_pen_wrap.png",
+        "fig6_grasp_simulated.png",
         "fig7_successive_melting.png",
         "ball_and_arm.png",
         "angle_force.png",
@@ -140,6 +141,7 @@ def test_demo_writes_every_figure_and_the_table(tmp_path):
     assert "(a)    1,0,3" in text and "21.70" in text and "96.28" in text
     assert "forces 4.000 0.000 N" in text and "reachable yes" in text
     assert "Fig. 6" in text and "pen" in text
+    assert "Fig. 6 simulated (MuJoCo)" in text and "contact force" in text
     assert "combined S-shape" in text
     assert "tight ball" in text and "rigid arm" in text
     # The workspace comparison: selective covers more than simultaneous.

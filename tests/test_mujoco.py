@@ -93,7 +93,8 @@ def test_inertia_matches_mujoco_mesh_integration(axes):
         full_mesh = R.reshape(3, 3) @ np.diag(mesh.body_inertia[b]) @ R.reshape(3, 3).T
         mujoco.mju_quat2Mat(R, ours.body_iquat[b])
         full_ours = R.reshape(3, 3) @ np.diag(ours.body_inertia[b]) @ R.reshape(3, 3).T
-        np.testing.assert_allclose(ours.body_ipos[b], mesh.body_ipos[b], atol=MESH_RTOL * EL.length * M_PER_MM)
+        scale = EL.length * M_PER_MM
+        np.testing.assert_allclose(ours.body_ipos[b], mesh.body_ipos[b], atol=MESH_RTOL * scale)
         np.testing.assert_allclose(full_ours, full_mesh, atol=MESH_RTOL * np.abs(full_mesh).max())
 
 

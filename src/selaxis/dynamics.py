@@ -26,7 +26,15 @@ from .mjcf import DEFAULT_DAMPING_TIME, DEFAULT_TIMESTEP, M_PER_MM, to_mjcf
 from .obstacles import Cylinder, Obstacle, wrap_cylinder
 from .sequences import MeltState
 
-__all__ = ["ForceProfile", "Simulation", "animate_simulation", "grasp_pen", "read_profile", "simulate"]
+__all__ = [
+    "ForceProfile",
+    "Simulation",
+    "animate_simulation",
+    "grasp_pen",
+    "plot_grasp",
+    "read_profile",
+    "simulate",
+]
 
 #: Default sampling interval of the returned trajectory, s.
 DEFAULT_SAMPLE_DT = 0.005
@@ -501,3 +509,72 @@ def animate_simulation(
         for k in idx
     ]
     return _animate(frames, element, fig, interval_ms, obstacles=sim.obstacles)
+
+
+def plot_grasp(
+    element: Element,
+    axes: ArrayLike,
+    forces: ArrayLike,
+    *,
+    duration: float = 1.0,
+    ramp: float = 0.3,
+    fig: Any = None,
+) -> tuple[Any, Simulation, Cylinder]:
+    """The paper's Fig. 6 simulated: the statics shape around its fitted pen beside the simulated
+    grasp of a thicker pen (:func:`grasp_pen`), and the joint angles and contact force over time.
+
+    Returns
+    -------
+    fig : Figure
+    sim : Simulation
+    pen : Cylinder
+    """
+    import matplotlib.pyplot as plt
+
+    from .plotting import plot_configuration
+    from .statics import forward_statics
+
+    eq = forward_statics(element, axes, forces)
+    fitted = wrap_cylinder(element, axes, eq.theta)
+    pen = grasp_pen(element, axes, eq.theta)
+    sim = simulate(element, axes, forces, duration=duration, ramp=ramp, obstacles=[pen])
+    if fig is None:
+        fig = plt.figure(figsize=(13.2, 4.2))
+    a1 = fig.add_subplot(1, 3, 1, projection="3d")
+    a2 = fig.add_subplot(1, 3, 2, projection="3d")
+    a3 = fig.add_subplot(1, 3, 3)
+    view = (8.0, math.degrees(math.atan2(pen.direction[1], pen.direction[0])) + 180.0)
+    plot_configuration(
+        element,
+        axes,
+        eq.theta,
+        a1,
+        forces=forces,
+        obstacles=[fitted],
+        view=view,
+        title=f"statics: pen of {2 * fitted.radius:.1f} mm fitted afterwards",
+    )
+    plot_configuration(
+        element,
+        axes,
+        sim.theta[-1],
+        a2,
+        forces=sim.forces[-1],
+        obstacles=[pen],
+        view=view,
+        title=f"MuJoCo: grasps a {2 * pen.radius:.1f} mm pen, {sim.contact_force[-1, 0]:.2f} N contact",
+    )
+    for i in range(sim.theta.shape[1]):
+        a3.plot(sim.time, np.degrees(sim.theta[:, i]), label=f"joint {i + 1}")
+    for i, th in enumerate(np.degrees(eq.theta)):
+        a3.axhline(th, ls=":", color=f"C{i}", lw=0.8)
+    a3.set_xlabel("time (s)")
+    a3.set_ylabel("angle (deg); dotted: statics without the pen")
+    twin = a3.twinx()
+    twin.plot(sim.time, sim.contact_force[:, 0], "k--", label="contact force")
+    twin.set_ylabel("contact force on the pen (N)")
+    a3.legend(loc="lower right", fontsize=8)
+    twin.legend(loc="center right", fontsize=8)
+    a3.set_title("closing onto the pen (upper tendon ramped to 14 N)", fontsize=9)
+    fig.tight_layout()
+    return fig, sim, pen

@@ -321,3 +321,16 @@ def _write_gif(el: Element, sim, out: Path, frames: int) -> None:
     anim.save(tmp, writer=PillowWriter(fps=12), dpi=70)
     plt.close(fig)
     os.replace(tmp, out)
+
+
+def demo_grasp(el: Element, out: Path, dpi: int, rows: list[str]) -> None:
+    """The demo's simulated Fig. 6: statics beside the MuJoCo grasp (fig6_grasp_simulated.png)."""
+    from ..dynamics import plot_grasp
+
+    fig, sim, pen = plot_grasp(el, (1, 1, 1), (14.0, 0.0))
+    rows.append(
+        f"Fig. 6 simulated (MuJoCo): a {2 * pen.radius:.1f} mm pen stops the strip at theta "
+        f"{_fmt(np.degrees(sim.theta[-1]), '{:6.1f}')} deg, contact force {sim.contact_force[-1, 0]:.2f} N, "
+        f"settled at {sim.settle_time:.2f} s"
+    )
+    save_figure(fig, out / "fig6_grasp_simulated.png", dpi)

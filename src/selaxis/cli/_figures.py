@@ -223,9 +223,15 @@ def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple
             rows.append(f"  {r.mode:<13} {r.figure_of_merit:7d} voxels, {r.n_configurations} configurations")
         save_figure(workspace_figure(results), out / "workspace.png", min(dpi, 80))
 
+    def grasp() -> None:
+        from ._dynamics import demo_grasp
+
+        demo_grasp(el, out, dpi, rows)
+
     return [
         ("fig5_configurations.png", fig5),
         ("fig6_pen_wrap.png", fig6),
+        ("fig6_grasp_simulated.png", grasp),
         ("fig7_successive_melting.png", fig7),
         ("ball_and_arm.png", ball_arm),
         ("angle_force.png", curves),
