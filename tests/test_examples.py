@@ -27,3 +27,17 @@ def test_successive_example():
     out = _run("successive_s_shape.py")
     assert "one step reaches it: False" in out
     assert "reachable True" in out
+
+
+def test_follow_example(tmp_path):
+    out = _run("follow_trajectory.py", str(tmp_path / "follow.png"))
+    ff, fb = (float(line.split("rms error")[1].split()[0]) for line in out.splitlines()[:2])
+    assert fb < 0.5 * ff
+    assert (tmp_path / "follow.png").stat().st_size > 10_000
+
+
+def test_pen_grasp_example(tmp_path):
+    out = _run("pen_grasp.py", str(tmp_path / "grasp.png"), str(tmp_path / "element.xml"))
+    force = float(out.split("contact force on the pen")[1].split()[0])
+    assert force > 0.2 and "settled True" in out
+    assert "<mujoco" in (tmp_path / "element.xml").read_text()
