@@ -24,6 +24,8 @@ bench: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e .
 	$(BIN)/python benchmarks/statics.py
 	$(BIN)/python benchmarks/workspace.py
+	$(BIN)/python -m pip install --quiet -e ".[dynamics]"
+	$(BIN)/python benchmarks/dynamics.py
 
 lint: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e ".[dev]"
