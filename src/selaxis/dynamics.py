@@ -186,6 +186,29 @@ class ForceProfile:
         return np.stack(cols, axis=-1)
 
 
+def numeric_rows(path: str | Path) -> list[tuple[int, list[float]]]:
+    """The rows of a CSV file as (line number, finite numbers); blank lines, ``#`` comments and a
+    header line are skipped. Any other cell that is not a finite number is one InputError naming
+    the file and row."""
+    path = Path(path)
+    out: list[tuple[int, list[float]]] = []
+    with path.open(newline="") as fh:
+        for lineno, row in enumerate(csv.reader(fh), start=1):
+            cells = [c.strip() for c in row]
+            if not cells or all(c == "" for c in cells) or cells[0].startswith("#"):
+                continue
+            try:
+                values = [float(c) for c in cells]
+            except ValueError:
+                if lineno == 1:
+                    continue  # a header such as "t,f1,f2"
+                raise InputError(f"{path}: row {lineno}: {row!r} is not a list of numbers") from None
+            if not all(math.isfinite(v) for v in values):
+                raise InputError(f"{path}: row {lineno}: values must be finite, got {row!r}")
+            out.append((lineno, values))
+    return out
+
+
 def read_profile(path: str | Path, n_tendons: int | None = None) -> ForceProfile:
     """Read a force profile from CSV rows ``t, f1, f2, ...`` (s, N); a header line is allowed.
 
@@ -195,33 +218,18 @@ def read_profile(path: str | Path, n_tendons: int | None = None) -> ForceProfile
         Naming the file and row of the first bad value (wrong number of columns, not a number,
         negative tension, times not increasing).
     """
-    path = Path(path)
     rows: list[list[float]] = []
-    with path.open(newline="") as fh:
-        for lineno, row in enumerate(csv.reader(fh), start=1):
-            cells = [c.strip() for c in row]
-            if not cells or all(c == "" for c in cells) or cells[0].startswith("#"):
-                continue
-            try:
-                values = [float(c) for c in cells]
-            except ValueError:
-                if lineno == 1 and not rows:
-                    continue  # a header such as "t,f1,f2"
-                raise InputError(f"{path}: row {lineno}: {row!r} is not a list of numbers") from None
-            width = 1 + (
-                n_tendons if n_tendons is not None else (len(rows[0]) - 1 if rows else len(values) - 1)
+    for lineno, values in numeric_rows(path):
+        width = 1 + n_tendons if n_tendons is not None else len(rows[0]) if rows else len(values)
+        if len(values) != width or width < 2:
+            raise InputError(
+                f"{path}: row {lineno} has {len(values)} columns; expected {max(width, 2)} (t, f1 .. fm)"
             )
-            if len(values) != width or width < 2:
-                raise InputError(
-                    f"{path}: row {lineno} has {len(values)} columns; expected {max(width, 2)} (t, f1 .. fm)"
-                )
-            if not all(math.isfinite(v) for v in values):
-                raise InputError(f"{path}: row {lineno}: values must be finite, got {row!r}")
-            if any(v < 0 for v in values[1:]):
-                raise InputError(f"{path}: row {lineno}: tensions must be >= 0 N (tendons only pull)")
-            if rows and values[0] <= rows[-1][0]:
-                raise InputError(f"{path}: row {lineno}: time {values[0]:g} s does not increase")
-            rows.append(values)
+        if any(v < 0 for v in values[1:]):
+            raise InputError(f"{path}: row {lineno}: tensions must be >= 0 N (tendons only pull)")
+        if rows and values[0] <= rows[-1][0]:
+            raise InputError(f"{path}: row {lineno}: time {values[0]:g} s does not increase")
+        rows.append(values)
     if not rows:
         raise InputError(f"{path}: no rows t, f1, f2, ... found")
     arr = np.array(rows)

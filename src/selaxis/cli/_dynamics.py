@@ -283,23 +283,13 @@ def register(group: click.Group) -> None:
 
 
 def _read_path(path: str, width: int) -> np.ndarray:
-    import csv
+    from ..dynamics import numeric_rows
 
     rows = []
-    with open(path, newline="") as fh:
-        for lineno, row in enumerate(csv.reader(fh), start=1):
-            cells = [c.strip() for c in row]
-            if not cells or all(c == "" for c in cells) or cells[0].startswith("#"):
-                continue
-            try:
-                vals = [float(c) for c in cells]
-            except ValueError:
-                if lineno == 1 and not rows:
-                    continue
-                raise InputError(f"{path}: row {lineno}: {row!r} is not a list of numbers") from None
-            if len(vals) != width or not all(math.isfinite(v) for v in vals):
-                raise InputError(f"{path}: row {lineno} must hold {width} finite numbers, got {row!r}")
-            rows.append(vals)
+    for lineno, vals in numeric_rows(path):
+        if len(vals) != width:
+            raise InputError(f"{path}: row {lineno} must hold {width} finite numbers, got {len(vals)}")
+        rows.append(vals)
     if len(rows) < 2:
         raise InputError(f"{path}: a path needs at least two rows")
     return np.array(rows)
