@@ -137,9 +137,9 @@ def tip_path_to_theta(
                 f"path[{k}] = {target.tolist()} mm is {best[0]:.3g} mm from every tip one tendon reaches "
                 f"(tensions up to {fmax:g} N); the tolerance is {tol:g} mm"
             )
-        f = np.zeros(m)
-        f[best[1]] = best[2]
-        out[k] = forward_statics(element, ax, f, frozen=frozen).theta
+        pull = np.zeros(m)
+        pull[best[1]] = best[2]
+        out[k] = forward_statics(element, ax, pull, frozen=frozen).theta
     return out
 
 
