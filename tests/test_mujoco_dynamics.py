@@ -257,3 +257,29 @@ def test_cli_follow_with_figure(tmp_path):
     bad.write_text("1,2\n3,4\n")
     r = CliRunner().invoke(main, ["follow", "--axes", "1,0,3", "--path", str(bad)])
     assert r.exit_code == 2 and "must hold 3 finite numbers" in r.output
+
+
+def test_cli_simulate_from_a_sequence_and_a_profile(tmp_path):
+    seq = tmp_path / "steps.toml"
+    seq.write_text("[[step]]\naxes = [3, 0, 0]\nforces = [4.0, 0.0]\n")
+    prof = tmp_path / "forces.csv"
+    prof.write_text("t,f1,f2\n0,0,0\n0.1,0,4\n")
+    r = CliRunner().invoke(
+        main,
+        [
+            "simulate",
+            "--sequence",
+            str(seq),
+            "--axes",
+            "0,0,3",
+            "--profile",
+            str(prof),
+            "--duration",
+            "0.6",
+            "--json",
+        ],
+    )
+    assert r.exit_code == 0, r.output
+    state = selaxis.MeltState(EL).step((3, 0, 0), (4.0, 0.0))
+    eq = selaxis.forward_statics(EL, (0, 0, 3), (0.0, 4.0), frozen=state.frozen)
+    np.testing.assert_allclose(json.loads(r.output)["theta_deg"], np.degrees(eq.theta), atol=0.06)
