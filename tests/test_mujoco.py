@@ -162,6 +162,42 @@ def test_tendon_lengths_match_the_closed_form_wrap(seed):
         np.testing.assert_allclose(_lengths_mm(m, theta) * M_PER_MM, ref * M_PER_MM, atol=LENGTH_TOL_M)
 
 
+def _random_element(rng) -> Element:
+    """Segments of different lengths and width, thin or thick, tendons off the centre line with
+    unequal |z|, fold lines corner to corner and transverse."""
+    n = int(rng.integers(1, 5))
+    lengths = rng.uniform(10.0, 30.0, n)
+    width, offset = float(rng.uniform(8.0, 25.0)), float(rng.uniform(0.5, 6.0))
+    cands = tuple(
+        tuple(
+            selaxis.FoldLine.from_degrees(d, 25.0)
+            for d in (math.degrees(math.atan2(width, x)), -math.degrees(math.atan2(width, x)), 90.0)
+        )
+        for x in lengths
+    )
+    tendons = (
+        selaxis.Tendon(float(rng.uniform(-width / 4, width / 4)), offset),
+        selaxis.Tendon(float(rng.uniform(-width / 4, width / 4)), -offset * float(rng.uniform(0.5, 1.5))),
+    )
+    return Element(tuple(lengths), width, cands, (115.0,) * n, tendons, thickness=3.2 * offset)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_tendon_lengths_on_random_elements(seed):
+    rng = np.random.default_rng(50 + seed)
+    for _ in range(15):
+        el = _random_element(rng)
+        for _ in range(4):
+            axes = rng.integers(0, 4, el.n_segments)
+            m = _model(to_mjcf(el, axes, check=False))
+            lo, hi = selaxis.joint_limits(el, axes)
+            # Near the limits too: the fold limit of a thin strip is close to a half turn.
+            edge = np.where(rng.random(el.n_segments) < 0.5, lo, hi) * 0.9999
+            theta = np.where(rng.random(el.n_segments) < 0.3, edge, rng.uniform(lo, hi))
+            ref = wrap_reference(el, axes, theta).sum(axis=0)
+            np.testing.assert_allclose(_lengths_mm(m, theta) * M_PER_MM, ref * M_PER_MM, atol=LENGTH_TOL_M)
+
+
 def test_tendon_lengths_at_the_limits_and_near_zero():
     for axes in [(1, 1, 1), (3, 3, 3), (2, 0, 1)]:
         m = _model(to_mjcf(EL, axes, check=False))

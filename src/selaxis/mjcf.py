@@ -26,7 +26,6 @@ N·mm/rad: lengths are divided by 1000, stiffness by 1000).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -58,8 +57,6 @@ DEFAULT_TIMESTEP = 1e-4
 MJCF_CONVEX = ("wrap", "chord", "arc")
 #: Time constant of contact and limit constraints, s (MuJoCo's solref), 20 time steps.
 _SOLREF_TIME = 0.002
-#: Direction of the wrap side sites above the distal normal of the fold line, rad.
-_SIDE_ANGLE = math.radians(20.0)
 #: Upper end of the motors' control range, N.
 _FORCE_MAX = 1000.0
 
@@ -289,16 +286,16 @@ def _wrap_xml(lay: _Layout, i: int) -> list[str]:
     out = []
     for j, tendon in enumerate(el.tendons):
         r = abs(tendon.z)
-        # A side site outside the cylinder, seen from the fold line at _SIDE_ANGLE above the
-        # distal in-plane normal n = e_z x u, toward the tendon's face. MuJoCo wraps round the side
-        # the site is on; a site straight above the fold line stops wrapping convex bends past
-        # 90 deg + atan(|z| / p), one within 40 deg of n wraps them up to the fold limit (scanned
-        # in the tests) and never wraps a concave bend.
+        # A side site outside the cylinder, in the mid-plane on the distal in-plane normal
+        # n = e_z x u of the fold line. MuJoCo wraps round the side the site is on. Scanning
+        # MuJoCo 4.0 (p/|z| from 1 to 40): a site straight above the fold line stops wrapping
+        # convex bends past 90 deg + atan(|z| / p); tilting it toward n extends the range, and
+        # only the site on n itself wraps every convex bend up to the fold limit near pi, while
+        # no position wraps a concave bend. tests/test_mujoco.py checks the lengths on random
+        # elements over the whole joint range.
         mid = 0.5 * (el.fixation_points[j, i] + el.fixation_points[j, i + 1])
         foot = q + ((mid - q) @ u) * u
-        normal = np.cross([0.0, 0.0, 1.0], u)
-        up = math.copysign(1.0, tendon.z) * np.array([0.0, 0.0, 1.0])
-        side = foot + 2.0 * r * (math.cos(_SIDE_ANGLE) * normal + math.sin(_SIDE_ANGLE) * up)
+        side = foot + 2.0 * r * np.cross([0.0, 0.0, 1.0], u)
         out.append(
             f'<geom name="wrap{i + 1}_t{j + 1}" type="cylinder" pos="{_vec(q * M_PER_MM)}" quat="{frame}" '
             f'size="{r * M_PER_MM:.17g} {half * M_PER_MM:.17g}" class="wrap"/>'
