@@ -22,6 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._arrays import as_float_array, as_forces, positive_number
 from ._errors import InputError
 from .geometry import Element
+from .kinematics import FrozenShape
 from .mjcf import DEFAULT_DAMPING_TIME, DEFAULT_TIMESTEP, M_PER_MM, to_mjcf
 from .obstacles import Cylinder, Obstacle, wrap_cylinder
 from .sequences import MeltState
@@ -96,7 +97,13 @@ def _rest_overlaps(model: Any, n_obstacles: int) -> None:
 
 
 def grasp_pen(
-    element: Element, axes: ArrayLike, theta: ArrayLike, *, squeeze: float = 0.7, clearance: float = 0.1
+    element: Element,
+    axes: ArrayLike,
+    theta: ArrayLike,
+    *,
+    frozen: FrozenShape | None = None,
+    squeeze: float = 0.7,
+    clearance: float = 0.1,
 ) -> Cylinder:
     """A pen to grasp: the cylinder the statics shape wraps (:func:`selaxis.wrap_cylinder`), made
     ``squeeze`` mm thicker, with its axis moved along z until the flat strip clears it by
@@ -109,6 +116,9 @@ def grasp_pen(
     axes : array_like of int, shape (N,)
     theta : array_like, shape (N,)
         The statics shape, rad (for example ``forward_statics(...).theta``).
+    frozen : FrozenShape, optional
+        Reference of ``theta`` (a melt state); the clearance is then measured from the flat strip
+        only, and the export refuses a pen that overlaps the frozen shape.
     squeeze, clearance : float
         mm.
 
@@ -116,7 +126,7 @@ def grasp_pen(
     -------
     Cylinder
     """
-    pen = wrap_cylinder(element, axes, theta)
+    pen = wrap_cylinder(element, axes, theta, frozen=frozen)
     radius = pen.radius + positive_number("squeeze", squeeze, "mm")
     gap = positive_number("clearance", clearance, "mm")
     side = math.copysign(1.0, float(pen.point[2]) or 1.0)

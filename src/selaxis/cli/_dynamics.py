@@ -73,7 +73,7 @@ def _pen(el: Element, ax, f, state: MeltState | None, pen: bool) -> list[Any]:
         raise InputError("--pen places the pen the statics shape grasps: give --forces too")
     frozen = None if state is None else state.frozen
     eq = forward_statics(el, ax, f, frozen=frozen)
-    return [grasp_pen(el, ax, eq.theta)]
+    return [grasp_pen(el, ax, eq.theta, frozen=frozen)]
 
 
 def _write_text(path: str, text: str) -> Path:
@@ -209,7 +209,8 @@ def register(group: click.Group) -> None:
             f"simulated {sim.time[-1]:.3f} s in {wall:.2f} s wall ({sim.time[-1] / wall:.1f}x real time)"
         )
         click.echo(f"final theta (deg)   {_fmt(summary['theta_deg'])}")
-        click.echo(f"statics theta (deg) {_fmt(summary['statics_theta_deg'])}")
+        label = "statics theta (deg)" if not any(_gravity(gravity)) else "statics w/o gravity"
+        click.echo(f"{label} {_fmt(summary['statics_theta_deg'])}")
         click.echo(f"tip (mm)            {_fmt(sim.tip[-1])}")
         st = "no" if sim.settle_time is None else f"yes, at {sim.settle_time:.3f} s"
         click.echo(f"settled             {st}")
