@@ -3,13 +3,16 @@ selaxis kinematics and statics, and an energy minimisation with gravity written 
 
 Where the library today has only the paper's arc on the convex side, the statics comparisons use
 transverse and solid segments (where the arc equals the geodesic wrap) or a wrap reference written
-in this file. Once ``forward_statics(..., convex="wrap", gravity=...)`` exist, the references
-marked SWITCH below can be replaced by the library calls named there.
+in this file. The tests marked SWITCH also compare with the library's ``convex="wrap"`` and
+``forward_statics(..., gravity=...)`` as soon as those exist (``LIBRARY_WRAP``, ``LIBRARY_GRAVITY``
+detect them), keeping the independent references of this file.
 """
 
 from __future__ import annotations
 
+import inspect
 import math
+import typing
 
 import mujoco
 import numpy as np
@@ -29,6 +32,10 @@ POSE_TOL_MM = 1e-9
 MESH_RTOL = 1e-6
 
 EL = Element.default()
+
+#: SWITCH: the library's geodesic wrap and self-weight (issue 8), used once they are there.
+LIBRARY_WRAP = "wrap" in typing.get_args(selaxis.tendons.ConvexModel)
+LIBRARY_GRAVITY = "gravity" in inspect.signature(selaxis.forward_statics).parameters
 
 
 def _model(xml: str):
@@ -207,17 +214,19 @@ def test_tendon_lengths_at_the_limits_and_near_zero():
             np.testing.assert_allclose(_lengths_mm(m, theta) * M_PER_MM, ref * M_PER_MM, atol=LENGTH_TOL_M)
 
 
-def test_tendon_lengths_match_the_library_where_arc_is_the_wrap():
-    """SWITCH: with issue 8's convex="wrap" compare every axis selection, not only 0 and 3."""
+def test_tendon_lengths_match_the_library():
+    """SWITCH: today transverse and solid segments only, where the library's arc is the wrap; with
+    the library's convex="wrap" every axis selection."""
     rng = np.random.default_rng(7)
     for _ in range(30):
-        axes = rng.choice([0, 3], 3)
+        axes = rng.integers(0, 4, 3) if LIBRARY_WRAP else rng.choice([0, 3], 3)
+        kw = {"convex": "wrap"} if LIBRARY_WRAP else {}
         m = _model(to_mjcf(EL, axes, check=False))
         lo, hi = selaxis.joint_limits(EL, axes)
         theta = rng.uniform(lo, hi)
         np.testing.assert_allclose(
             _lengths_mm(m, theta) * M_PER_MM,
-            selaxis.tendon_lengths(EL, axes, theta) * M_PER_MM,
+            selaxis.tendon_lengths(EL, axes, theta, **kw) * M_PER_MM,
             atol=LENGTH_TOL_M,
         )
 
@@ -253,7 +262,8 @@ def test_rest_state_matches_forward_statics(seed):
 
 def _wrap_statics(axes, forces):
     """Independent forward statics with the wrap: V separates per joint, k theta^2 / 2 + f . s(theta),
-    minimised from the flat strip downhill. SWITCH: forward_statics(EL, axes, forces, convex="wrap")."""
+    minimised from the flat strip downhill (the library's forward_statics(convex="wrap") once it exists
+    is compared too, see LIBRARY_WRAP)."""
     k = EL.stiffness_table[np.arange(3), axes]
     theta = np.zeros(3)
     for i in range(3):
@@ -277,12 +287,17 @@ def _wrap_statics(axes, forces):
 )
 def test_rest_state_with_diagonals_matches_the_wrap_statics(axes, forces):
     forces = np.array(forces)
-    np.testing.assert_allclose(_rest(axes, forces), _wrap_statics(axes, forces), atol=REST_TOL_RAD)
+    rest = _rest(axes, forces)
+    np.testing.assert_allclose(rest, _wrap_statics(axes, forces), atol=REST_TOL_RAD)
+    if LIBRARY_WRAP:  # SWITCH
+        eq = selaxis.forward_statics(EL, axes, forces, convex="wrap")
+        np.testing.assert_allclose(rest, eq.theta, atol=REST_TOL_RAD)
 
 
 def _gravity_statics(axes, forces, gravity, start):
     """Independent statics with self-weight: minimise V + sum_b m_b (-g . c_b(theta)) with the
-    centres of mass carried by selaxis kinematics. SWITCH: forward_statics(..., gravity=gravity)."""
+    centres of mass carried by selaxis kinematics (the library's forward_statics(gravity=...) once it
+    exists is compared too, see LIBRARY_GRAVITY)."""
     masses, centres = [], []
     for poly in body_outlines(EL, axes):
         mass, com, _ = prism_inertia(poly, EL.thickness, element_density(EL))
@@ -310,7 +325,11 @@ def test_rest_state_with_gravity_matches_the_energy_minimum(gravity):
     no_g = selaxis.forward_statics(EL, axes, forces).theta
     ref = _gravity_statics(axes, forces, gravity, no_g)
     assert np.abs(ref - no_g).max() > 20 * REST_TOL_RAD  # gravity matters here
-    np.testing.assert_allclose(_rest(axes, forces, gravity=gravity), ref, atol=REST_TOL_RAD)
+    rest = _rest(axes, forces, gravity=gravity)
+    np.testing.assert_allclose(rest, ref, atol=REST_TOL_RAD)
+    if LIBRARY_GRAVITY:  # SWITCH
+        eq = selaxis.forward_statics(EL, axes, forces, gravity=gravity)
+        np.testing.assert_allclose(rest, eq.theta, atol=REST_TOL_RAD)
 
 
 def test_melt_state_step_matches_statics_from_the_frozen_shape():
