@@ -260,6 +260,25 @@ def test_rest_state_matches_forward_statics(seed):
         np.testing.assert_allclose(_rest(axes, forces), eq.theta, atol=REST_TOL_RAD)
 
 
+def test_rest_state_matches_forward_statics_on_random_elements():
+    """Other lengths, widths, thicknesses (so masses and frequencies), tendon offsets."""
+    rng = np.random.default_rng(3)
+    checked = 0
+    for _ in range(10):
+        el = _random_element(rng)
+        axes = rng.choice([0, 3], el.n_segments)
+        forces = np.zeros(2)
+        forces[rng.integers(0, 2)] = rng.uniform(0.3, 3.0)
+        eq = selaxis.forward_statics(el, axes, forces)
+        if not (eq.converged and eq.stable) or np.any(eq.at_limit):
+            continue
+        sim = selaxis.simulate(el, axes, forces, duration=0.8)
+        assert sim.settled
+        np.testing.assert_allclose(sim.theta[-1], eq.theta, atol=REST_TOL_RAD)
+        checked += 1
+    assert checked >= 6
+
+
 def _wrap_statics(axes, forces):
     """Independent forward statics with the wrap: V separates per joint, k theta^2 / 2 + f . s(theta),
     minimised from the flat strip downhill (the library's forward_statics(convex="wrap") once it exists
