@@ -14,7 +14,7 @@ damping, gravity and contact. What maps to what (details and limits in ``docs/mu
   ``F_i^T u_i`` so that ``qpos == theta`` of selaxis with the same sign (positive bends the distal
   part toward +z); stiffness k_i, ``springref`` 0, damping ``k_i * damping`` (a relaxation time);
 * tendon j is a spatial tendon ``tendon{j}`` through its fixation sites; across each fold line it
-  meets a wrapping cylinder of radius |z_j| on the fold line with a side site on the tendon's face,
+  meets a wrapping cylinder of radius |z_j| on the fold line with a side site on its distal side,
   so MuJoCo takes the straight chord on the concave side and the geodesic wrap on the convex side,
   ``L = sqrt((p_A + p_B + |z| |theta|)^2 + q^2)``;
 * one motor ``tendon{j}`` per tendon with ``gear = -1``: ``ctrl`` is the tension in N (positive pulls);
