@@ -15,8 +15,10 @@ from ._errors import (
 )
 from .animation import animate_force_ramp, animate_sequence
 from .calibration import Calibration, MeasurementFileError, Measurements, calibrate, read_measurements
+from .dynamics import ForceProfile, Simulation, animate_simulation, grasp_pen, read_profile, simulate
 from .geometry import Element, FoldLine, Tendon, as_axes, axes_from_melted
 from .kinematics import FrozenShape, Poses, forward_kinematics, joint_twists, rotation_matrix, twist_exp
+from .mjcf import prism_inertia, to_mjcf
 from .obstacles import Box, Cylinder, Obstacle, Sphere, wrap_cylinder
 from .outlines import body_outlines, lattice_lines
 from .planning import Plan, PlanStep, plan
@@ -32,6 +34,7 @@ from .statics import (
 )
 from .tendons import coupling_matrix, joint_limits, tendon_lengths
 from .uncertainty import Uncertainty, plot_angle_force_spread, propagate, propagate_sequence
+from .tracking import Tracking, follow, plot_tracking
 from .workspace import WorkspaceResult, melt_options, plot_workspace, workspace, workspace_figure
 
 __version__ = "0.1.0"
@@ -46,6 +49,17 @@ __all__ = [
     "propagate",
     "propagate_sequence",
     "read_measurements",
+    "ForceProfile",
+    "Tracking",
+    "animate_simulation",
+    "follow",
+    "grasp_pen",
+    "plot_tracking",
+    "Simulation",
+    "prism_inertia",
+    "read_profile",
+    "simulate",
+    "to_mjcf",
     "ConvergenceError",
     "Box",
     "Cylinder",

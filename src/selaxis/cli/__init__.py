@@ -15,7 +15,7 @@ from typing import Any
 import click
 
 from .._errors import ConvergenceError, SelaxisError
-from . import _calibrate, _core, _figures, _workspace
+from . import _calibrate, _core, _dynamics, _figures, _workspace
 
 #: Exit status of bad input, and of a solver that did not converge (see the module docstring).
 EXIT_INPUT = 2
@@ -72,7 +72,7 @@ def main() -> None:
     """
 
 
-for _module in (_core, _figures, _workspace, _calibrate):
+for _module in (_core, _figures, _workspace, _calibrate, _dynamics):
     _module.register(main)
 
 
