@@ -33,8 +33,8 @@ from .statics import (
     stiffness_matrix,
 )
 from .tendons import coupling_matrix, joint_limits, tendon_lengths
-from .uncertainty import Uncertainty, plot_angle_force_spread, propagate, propagate_sequence
 from .tracking import Tracking, follow, plot_tracking
+from .uncertainty import Uncertainty, plot_angle_force_spread, propagate, propagate_sequence
 from .workspace import WorkspaceResult, melt_options, plot_workspace, workspace, workspace_figure
 
 __version__ = "0.1.0"
