@@ -9,7 +9,7 @@ radius |z| (the paper's arc model).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -94,6 +94,9 @@ class _Scene:
     fixations: NDArray[np.float64]  # (m, N + 1, 3)
     joints: NDArray[np.float64]  # (N, 3) fold points on the mid-plane
     tip: NDArray[np.float64]
+    #: (segment, axis index) of each piece of ``melted`` and ``lattice`` (which lattice line it is).
+    melted_ids: list[tuple[int, int]] = field(default_factory=list)
+    lattice_ids: list[tuple[int, int]] = field(default_factory=list)
 
     def points(self) -> NDArray[np.float64]:
         return np.concatenate(self.faces + self.tendons)
@@ -147,6 +150,8 @@ def _scene(
     lines = lattice_lines(element)
     melted_pieces: list[NDArray[np.float64]] = []
     plain_pieces: list[NDArray[np.float64]] = []
+    melted_ids: list[tuple[int, int]] = []
+    plain_ids: list[tuple[int, int]] = []
     for i in range(n):
         for j in range(1, int(element.n_candidates[i]) + 1):
             # The fold line itself is the shared edge of bodies i and i + 1 (on the rotation axis,
@@ -156,10 +161,13 @@ def _scene(
             for b, piece in pieces:
                 world = place_outlines((piece,), bodies[b : b + 1])[0]
                 (melted_pieces if melted[i] == j else plain_pieces).append(world)
+                (melted_ids if melted[i] == j else plain_ids).append((i, j))
     tendons = [_tendon_path(element, bodies, cut, bends, t) for t in range(element.n_tendons)]
     fix = np.stack([_apply(bodies, element.fixation_points[t]) for t in range(element.n_tendons)])
     joints = np.array([_apply(bodies[i], element.joint_points[i]) for i in range(n)])
-    return _Scene(faces, colors, edged, melted_pieces, plain_pieces, tendons, fix, joints, tip)
+    return _Scene(
+        faces, colors, edged, melted_pieces, plain_pieces, tendons, fix, joints, tip, melted_ids, plain_ids
+    )
 
 
 def _on_fold(

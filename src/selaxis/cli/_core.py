@@ -12,8 +12,8 @@ from .._config import sequence_from_toml
 from .._errors import InputError
 from ..geometry import Element, as_axes
 from ..kinematics import forward_kinematics
-from ..sequences import MeltState
-from ..statics import Equilibrium, forward_statics, inverse_statics
+from ..sequences import MeltState, run_sequence
+from ..statics import Equilibrium, InverseStatics, forward_statics, inverse_statics
 from ._common import echo_json, element_option, json_option, load_element, parse_list, pose_dict
 
 
@@ -49,6 +49,48 @@ def equilibrium_dict(eq: Equilibrium) -> dict:
         "method": eq.method,
         "tip": pose_dict(eq.tip),
     }
+
+
+def inverse_dict(axes: np.ndarray, sol: InverseStatics) -> dict:
+    """An inverse-statics answer as plain data (what ``selaxis inverse --json`` prints)."""
+    out = {
+        "axes": axes,
+        "theta_deg": np.degrees(sol.theta),
+        "forces": sol.forces,
+        "forces_nonneg": sol.forces_nonneg,
+        "residual": sol.residual,
+        "residual_ls": sol.residual_ls,
+        "stable": sol.stable,
+        "within_limits": sol.within_limits,
+        "reachable": sol.reachable,
+        "from_reference": sol.from_reference,
+    }
+    if not sol.reachable:
+        out["nearest"] = {
+            "theta_deg": np.degrees(sol.theta_nearest),
+            "forces": sol.forces_nearest,
+            "distance_deg": math.degrees(float(sol.distance)),
+        }
+    return out
+
+
+def sequence_dict(state: MeltState) -> dict:
+    """A melt sequence's steps and final shape as plain data (what ``selaxis sequence --json`` prints)."""
+    rows = [
+        {
+            "axes": st.axes,
+            "forces": st.forces,
+            "theta_deg": np.degrees(st.theta),
+            "bend_deg": np.degrees(st.bend),
+            "converged": st.equilibrium.converged,
+            "stable": st.equilibrium.stable,
+            "at_limit": st.equilibrium.at_limit,
+            "tip": pose_dict(st.poses.tip),
+            "bodies": [pose_dict(T) for T in st.poses.bodies],
+        }
+        for st in state.steps
+    ]
+    return {"steps": rows, "bend_deg": np.degrees(state.bend), "tip": pose_dict(state.tip)}
 
 
 def _print_equilibrium(eq: Equilibrium) -> None:
@@ -114,24 +156,7 @@ def register(group: click.Group) -> None:
         ax = _axes(el, axes)
         th = _theta_rad(el, theta)
         sol = inverse_statics(el, ax, th, convex=convex, force_max=force_max, theta_tol=math.radians(tol_deg))
-        out = {
-            "axes": ax,
-            "theta_deg": np.degrees(sol.theta),
-            "forces": sol.forces,
-            "forces_nonneg": sol.forces_nonneg,
-            "residual": sol.residual,
-            "residual_ls": sol.residual_ls,
-            "stable": sol.stable,
-            "within_limits": sol.within_limits,
-            "reachable": sol.reachable,
-            "from_reference": sol.from_reference,
-        }
-        if not sol.reachable:
-            out["nearest"] = {
-                "theta_deg": np.degrees(sol.theta_nearest),
-                "forces": sol.forces_nearest,
-                "distance_deg": math.degrees(float(sol.distance)),
-            }
+        out = inverse_dict(ax, sol)
         if as_json:
             echo_json(out)
             if not sol.reachable:
@@ -200,26 +225,11 @@ def register(group: click.Group) -> None:
         """Successive melting: run the [[step]] tables of STEPS_FILE (TOML) in order."""
         el0 = load_element(element_path) if element_path else None
         el, steps, convex = sequence_from_toml(steps_file, el0)
-        state = MeltState(el, convex=convex)
-        rows = []
-        for axes, forces in steps:
-            state = state.step(axes, forces)
-            st = state.steps[-1]
-            rows.append(
-                {
-                    "axes": st.axes,
-                    "forces": st.forces,
-                    "theta_deg": np.degrees(st.theta),
-                    "bend_deg": np.degrees(st.bend),
-                    "converged": st.equilibrium.converged,
-                    "stable": st.equilibrium.stable,
-                    "at_limit": st.equilibrium.at_limit,
-                    "tip": pose_dict(st.poses.tip),
-                    "bodies": [pose_dict(T) for T in st.poses.bodies],
-                }
-            )
+        state = run_sequence(el, steps, convex=convex)
+        out = sequence_dict(state)
+        rows = out["steps"]
         if as_json:
-            echo_json({"steps": rows, "bend_deg": np.degrees(state.bend), "tip": pose_dict(state.tip)})
+            echo_json(out)
             return
         for i, r in enumerate(rows, 1):
             click.echo(

@@ -1,0 +1,36 @@
+"""CLI command ``selaxis explore``: the browser explorer (a thin layer over :mod:`selaxis.explore`)."""
+
+from __future__ import annotations
+
+import click
+
+from ._common import element_option, load_element
+
+
+def register(group: click.Group) -> None:
+    """Add ``explore`` to ``group``."""
+
+    @group.command()
+    @element_option
+    @click.option("--port", type=int, default=8765, show_default=True, help="TCP port to serve on.")
+    @click.option(
+        "--host",
+        default="127.0.0.1",
+        show_default=True,
+        help="Address to bind (the default keeps the explorer local to this machine).",
+    )
+    @click.option("--no-browser", is_flag=True, help="Do not open the page in the default browser.")
+    def explore(element_path, port, host, no_browser):
+        """Serve the interactive explorer and open it in the browser (Ctrl-C stops it).
+
+        Click lattice lines to melt them, drag the tendon forces, cool and melt in steps, plan a
+        target; the address bar holds the state (e.g. /?axes=1,0,3&forces=4,0) to share it.
+        """
+        from ..explore import serve
+
+        el = load_element(element_path)
+
+        def ready(url: str) -> None:
+            click.echo(f"selaxis explorer on {url}  (Ctrl-C stops it)")
+
+        serve(el, host=host, port=port, open_browser=not no_browser, on_ready=ready)

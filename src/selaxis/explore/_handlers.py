@@ -1,0 +1,362 @@
+"""The explorer's requests as plain functions: a JSON body in, plain data out.
+
+Each handler checks its body (a bad field raises :class:`~selaxis.InputError` naming it, which the
+app answers with HTTP 400) and then calls the public library: :func:`~selaxis.forward_statics`,
+:func:`~selaxis.inverse_statics`, :func:`~selaxis.run_sequence`, :func:`~selaxis.plan`,
+:func:`~selaxis.workspace`. The answers are the CLI's ``--json`` objects (built by the same
+functions), so the explorer and ``selaxis ... --json`` never disagree. Degrees at this edge, as on
+the CLI; mm and N throughout.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import math
+import sys
+from typing import Any
+
+import numpy as np
+
+from .._config import element_from_dict
+from .._errors import InputError
+from .._scene import _scene
+from ..cli._common import to_jsonable
+from ..cli._core import equilibrium_dict, inverse_dict, sequence_dict
+from ..cli._workspace import plan_dict
+from ..geometry import Element, as_axes
+from ..kinematics import FrozenShape, forward_kinematics
+from ..plotting import LATTICE, MELTED, TENDON_COLORS, _cut_axes
+from ..sequences import MeltState, run_sequence
+from ..statics import forward_statics, inverse_statics
+from ..workspace import MODES
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+#: Largest tension a request may ask for, N (a guard against typing slips, far above the model's range).
+FORCE_LIMIT = 1000.0
+#: Most tip points of a workspace cloud sent to the page.
+CLOUD_POINTS = 4000
+
+
+# --------------------------------------------------------------------------- body fields
+def _field(body: dict[str, Any], key: str, default: Any = ...) -> Any:
+    if key not in body:
+        if default is ...:
+            raise InputError(f"{key}: missing (the request body needs {key!r})")
+        return default
+    return body[key]
+
+
+def _numbers(value: Any, key: str, n: int, kind: type) -> list[Any]:
+    """A JSON list of n numbers (whole numbers if ``kind`` is int), finite."""
+    if not isinstance(value, list):
+        raise InputError(f"{key}: give a list of {n} numbers, got {type(value).__name__}")
+    if len(value) != n:
+        raise InputError(f"{key}: give {n} values, got {len(value)}")
+    out = []
+    for v in value:
+        ok = isinstance(v, (int, float)) and not isinstance(v, bool)
+        if kind is int:
+            ok = ok and float(v).is_integer()
+        if not ok or not math.isfinite(v):
+            what = "whole number" if kind is int else "finite number"
+            raise InputError(f"{key}: {v!r} is not a {what}")
+        out.append(kind(v))
+    return out
+
+
+def _axes(el: Element, value: Any, key: str = "axes") -> np.ndarray:
+    return as_axes(el, np.array(_numbers(value, key, el.n_segments, int), dtype=np.int64), name=key)
+
+
+def _forces(el: Element, value: Any, key: str = "forces") -> np.ndarray:
+    f = np.array(_numbers(value, key, el.n_tendons, float))
+    if (f < 0).any() or (f > FORCE_LIMIT).any():
+        raise InputError(
+            f"{key}: tensions must be in 0 .. {FORCE_LIMIT:g} N (tendons only pull), got {f.tolist()}"
+        )
+    return f
+
+
+def _choice(body: dict[str, Any], key: str, allowed: tuple[str, ...], default: str) -> str:
+    value = body.get(key, default)
+    if value not in allowed:
+        raise InputError(f"{key}: must be one of {', '.join(allowed)}, got {value!r}")
+    return value
+
+
+def _positive(body: dict[str, Any], key: str, default: float, unit: str) -> float:
+    value = body.get(key, default)
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float))
+        or not (math.isfinite(value) and value > 0)
+    ):
+        raise InputError(f"{key}: must be a positive number ({unit}), got {value!r}")
+    return float(value)
+
+
+def _whole(body: dict[str, Any], key: str, default: int, lo: int, hi: int) -> int:
+    value = body.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise InputError(f"{key}: must be a whole number in {lo} .. {hi}, got {value!r}")
+    return value
+
+
+def _steps(el: Element, value: Any) -> list[tuple[np.ndarray, np.ndarray]]:
+    if not isinstance(value, list) or not value:
+        raise InputError('steps: give a non-empty list of {"axes": [...], "forces": [...]} objects')
+    out = []
+    for i, st in enumerate(value):
+        if not isinstance(st, dict):
+            raise InputError(f"steps[{i}]: must be an object with 'axes' and 'forces', got {st!r}")
+        out.append(
+            (
+                _axes(el, _field(st, "axes"), f"steps[{i}].axes"),
+                _forces(el, _field(st, "forces"), f"steps[{i}].forces"),
+            )
+        )
+    return out
+
+
+# --------------------------------------------------------------------------- elements
+class Elements:
+    """Element designs the server knows, by id: ``"default"`` (the one it started with) and each
+    design uploaded as TOML text (id: a hash of the text, so the same file gets the same id)."""
+
+    def __init__(self, default: Element) -> None:
+        self._by_id: dict[str, Element] = {"default": default}
+
+    def get(self, body: dict[str, Any]) -> Element:
+        key = body.get("element", "default")
+        if not isinstance(key, str) or key not in self._by_id:
+            raise InputError(
+                f"element: unknown element id {key!r}; load the design first (POST /api/element)"
+            )
+        return self._by_id[key]
+
+    def load(self, text: Any, name: str = "uploaded.toml") -> str:
+        if not isinstance(text, str):
+            raise InputError("toml: give the element file's text as a string")
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise InputError(f"toml: {name}: not valid TOML: {exc}") from None
+        el = element_from_dict(data, name)
+        key = hashlib.sha1(text.encode()).hexdigest()[:12]
+        self._by_id[key] = el
+        return key
+
+
+def element_info(el: Element, key: str) -> dict[str, Any]:
+    """What the page needs to build its controls: segments, candidate lines, tendons."""
+    return {
+        "id": key,
+        "name": el.name,
+        "n_segments": el.n_segments,
+        "n_tendons": el.n_tendons,
+        "segment_lengths": list(el.segment_lengths),
+        "width": el.width,
+        "thickness": el.thickness,
+        "candidates": [
+            [
+                {"index": j + 1, "name": c.name, "angle_deg": math.degrees(c.angle), "stiffness": c.stiffness}
+                for j, c in enumerate(group)
+            ]
+            for group in el.candidates
+        ],
+        "tendons": [
+            {"name": t.name or f"tendon {k + 1}", "y": t.y, "z": t.z} for k, t in enumerate(el.tendons)
+        ],
+    }
+
+
+# --------------------------------------------------------------------------- what the page draws
+def scene_dict(
+    el: Element, bodies: np.ndarray, tip: np.ndarray, cut: np.ndarray, melted: np.ndarray, forces: np.ndarray
+) -> dict[str, Any]:
+    """The configuration figure's geometry (:mod:`selaxis._scene`, the one the figures draw), mm.
+
+    Faces are polygons cut along the fold lines (colour, whether outlined); lattice pieces carry
+    the (segment, axis) they belong to, so a click names the line to melt; tendons are polylines,
+    ``pulled`` when their tension is positive.
+    """
+    sc = _scene(el, bodies, tip, cut, melted, thickness=True)
+    return {
+        "faces": [
+            {"points": f, "color": c, "edged": e}
+            for f, c, e in zip(sc.faces, sc.colors, sc.edged, strict=True)
+        ],
+        "lattice": [
+            {"points": p, "segment": i + 1, "axis": j, "melted": False}
+            for p, (i, j) in zip(sc.lattice, sc.lattice_ids, strict=True)
+        ]
+        + [
+            {"points": p, "segment": i + 1, "axis": j, "melted": True}
+            for p, (i, j) in zip(sc.melted, sc.melted_ids, strict=True)
+        ],
+        "tendons": [
+            {
+                "points": p,
+                "pulled": bool(forces[t] > 0),
+                "force": forces[t],
+                "color": TENDON_COLORS[t % len(TENDON_COLORS)],
+            }
+            for t, p in enumerate(sc.tendons)
+        ],
+        "tip": tip,
+        "colors": {"melted": MELTED, "lattice": LATTICE},
+    }
+
+
+def _check(el: Element, axes: np.ndarray, theta: np.ndarray, frozen: FrozenShape | None) -> dict[str, Any]:
+    """The paper's inverse check: the forces that hold the shown angles (eq. 22), from the library."""
+    sol = inverse_statics(el, axes, theta, frozen=frozen)
+    return to_jsonable(inverse_dict(axes, sol))
+
+
+# --------------------------------------------------------------------------- the endpoints
+def forward(elements: Elements, body: dict[str, Any]) -> dict[str, Any]:
+    """``POST /api/forward``: ``{"axes", "forces"}`` -> the ``selaxis forward --json`` object.
+
+    With ``"view": true`` it adds ``view`` (the scene to draw and the inverse check).
+    """
+    el = elements.get(body)
+    axes, forces = _axes(el, _field(body, "axes")), _forces(el, _field(body, "forces"))
+    method = _choice(body, "method", ("energy", "fixed-point"), "energy")
+    convex = _choice(body, "convex", ("arc", "chord"), "arc")
+    eq = forward_statics(el, axes, forces, method=method, convex=convex)  # type: ignore[arg-type]
+    out = to_jsonable(equilibrium_dict(eq))
+    if body.get("view"):
+        poses = forward_kinematics(el, eq.axes, eq.theta)
+        out["view"] = {
+            "scene": to_jsonable(scene_dict(el, poses.bodies, poses.tip, eq.axes, eq.axes, eq.forces)),
+            "check": _check(el, eq.axes, eq.theta, None),
+            "bend_deg": out["theta_deg"],
+        }
+    return out
+
+
+def sequence(elements: Elements, body: dict[str, Any]) -> dict[str, Any]:
+    """``POST /api/sequence``: ``{"steps": [{"axes", "forces"}, ...]}`` -> ``selaxis sequence --json``.
+
+    With ``"view": true`` it adds the last step drawn as :func:`~selaxis.plot_state` draws it
+    (each joint cut along the last line melted there), its equilibrium and the inverse check of
+    its angles from the frozen reference it started from.
+    """
+    el = elements.get(body)
+    steps = _steps(el, _field(body, "steps"))
+    convex = _choice(body, "convex", ("arc", "chord"), "arc")
+    state = run_sequence(el, steps, convex=convex)  # type: ignore[arg-type]
+    out = to_jsonable(sequence_dict(state))
+    if body.get("view"):
+        out["view"] = _state_view(state)
+    return out
+
+
+def _state_view(state: MeltState) -> dict[str, Any]:
+    el, last = state.element, state.steps[-1]
+    # The reference the last step started from, frozen as MeltState.step freezes it.
+    frozen = FrozenShape.flat(el)
+    for st in state.steps[:-1]:
+        frozen = frozen.frozen_with(el, st.axes, st.theta)
+    scene = scene_dict(
+        el, last.poses.bodies, last.poses.tip, _cut_axes(state, len(state.steps) - 1), last.axes, last.forces
+    )
+    return {
+        "scene": to_jsonable(scene),
+        "check": _check(el, last.axes, last.theta, frozen),
+        "equilibrium": to_jsonable(equilibrium_dict(last.equilibrium)),
+        "bend_deg": np.degrees(state.bend).tolist(),
+    }
+
+
+def inverse(elements: Elements, body: dict[str, Any]) -> dict[str, Any]:
+    """``POST /api/inverse``: ``{"axes", "theta_deg"}`` -> the ``selaxis inverse --json`` object.
+
+    Optional ``force_max`` (N), ``tol_deg`` and ``convex`` as the CLI's options and defaults.
+    """
+    el = elements.get(body)
+    axes = _axes(el, _field(body, "axes"))
+    theta = np.radians(_numbers(_field(body, "theta_deg"), "theta_deg", el.n_segments, float))
+    force_max = _positive(body, "force_max", 50.0, "N")
+    tol_deg = _positive(body, "tol_deg", 1e-3, "deg")  # the CLI's --tol default
+    convex = _choice(body, "convex", ("arc", "chord"), "arc")
+    sol = inverse_statics(
+        el,
+        axes,
+        theta,
+        convex=convex,
+        force_max=force_max,
+        theta_tol=math.radians(tol_deg),  # type: ignore[arg-type]
+    )
+    return to_jsonable(inverse_dict(axes, sol))
+
+
+def plan_request(elements: Elements, body: dict[str, Any]) -> tuple[Element, dict[str, Any]]:
+    """Checked arguments of :func:`selaxis.plan` for ``POST /api/plan`` (run as a job)."""
+    el = elements.get(body)
+    target = _numbers(_field(body, "target"), "target", 3, float)
+    kwargs = {
+        "target": target,
+        "steps": _whole(body, "steps", 1, 1, 3),
+        "tol": _positive(body, "tol", 0.5, "mm"),
+        "force_max": _positive(body, "force_max", 20.0, "N"),
+    }
+    return el, kwargs
+
+
+def run_plan(el: Element, kwargs: dict[str, Any], progress: Any) -> dict[str, Any]:
+    from ..planning import plan
+
+    kwargs = dict(kwargs)
+    target = kwargs.pop("target")
+    return to_jsonable(plan_dict(plan(el, target, **kwargs)))
+
+
+def workspace_request(elements: Elements, body: dict[str, Any]) -> tuple[Element, dict[str, Any]]:
+    """Checked arguments of :func:`selaxis.workspace` for ``POST /api/workspace`` (run as a job)."""
+    el = elements.get(body)
+    kwargs = {
+        "mode": _choice(body, "mode", tuple(MODES), "selective"),
+        "force_max": _positive(body, "force_max", 20.0, "N"),
+        "n_forces": _whole(body, "n_forces", 20, 1, 200),
+        "steps": _whole(body, "steps", 2, 1, 4),
+        "samples_per_step": _whole(body, "samples_per_step", 1000, 1, 100_000),
+    }
+    return el, kwargs
+
+
+def run_workspace(el: Element, kwargs: dict[str, Any], progress: Any) -> dict[str, Any]:
+    from ..workspace import workspace
+
+    res = workspace(el, progress=progress, **kwargs)
+    pts = res.tip_position
+    if len(pts) > CLOUD_POINTS:
+        pts = pts[np.random.default_rng(0).choice(len(pts), CLOUD_POINTS, replace=False)]
+    out = to_jsonable(res.summary())
+    out["points"] = pts.tolist()
+    return out
+
+
+def figure(elements: Elements, body: dict[str, Any]) -> tuple[bytes, str]:
+    """``POST /api/figure``: the current state drawn by the library's figures, PNG or SVG bytes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..plotting import plot_state
+
+    el = elements.get(body)
+    fmt = _choice(body, "format", ("png", "svg"), "png")
+    state = run_sequence(el, _steps(el, _field(body, "steps")))
+    ax = plot_state(state, show_tip_frame=True)
+    buf = io.BytesIO()
+    ax.figure.savefig(buf, format=fmt, dpi=150, bbox_inches="tight")
+    plt.close(ax.figure)
+    return buf.getvalue(), "image/png" if fmt == "png" else "image/svg+xml"

@@ -1,0 +1,527 @@
+// selaxis explorer: the page. Every number it shows comes from the server (the library); this file
+// only draws the scene geometry it is sent and keeps the state (melted axes, forces, frozen steps).
+// Units: mm, N; angles in degrees (as on the CLI).
+import * as THREE from './vendor/three.module.min.js';
+
+const $ = (id) => document.getElementById(id);
+const FORCE_MAX = 30;          // slider range, N
+const TIP_FRAME = 10;          // tip frame axis length, mm
+
+const state = {
+  element: 'default', info: null,
+  steps: [],                   // frozen steps: [{axes, forces}]
+  axes: [], forces: [],        // the step being edited
+  plan: null, planJob: null, cloudJob: null,
+};
+window.selaxis = { state, timings: [], renders: 0 };
+
+// ------------------------------------------------------------------ server calls
+async function api(path, body, method) {
+  const opts = { method: method || (body === undefined ? 'GET' : 'POST') };
+  if (body !== undefined) {
+    opts.headers = { 'Content-Type': 'application/json' };
+    opts.body = JSON.stringify(body);
+  }
+  const response = await fetch(path, opts);
+  const type = response.headers.get('Content-Type') || '';
+  if (!type.startsWith('application/json')) {
+    if (!response.ok) throw new Error(response.statusText);
+    return response.blob();
+  }
+  const data = await response.json();
+  if (!response.ok) throw new Error(data.error || response.statusText);
+  data._serverMs = parseFloat((response.headers.get('Server-Timing') || '').split('dur=')[1]);
+  return data;
+}
+
+function status(text, isError) {
+  $('status').textContent = text;
+  $('status').className = isError ? 'error' : '';
+}
+
+// ------------------------------------------------------------------ the 3-D view
+const view = $('view');
+const renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+renderer.setPixelRatio(window.devicePixelRatio || 1);
+view.appendChild(renderer.domElement);
+const scene = new THREE.Scene();
+scene.background = new THREE.Color('#ffffff');
+const camera = new THREE.PerspectiveCamera(35, 1, 1, 5000);
+camera.up.set(0, 0, 1);        // z up, as in the figures
+const strip = new THREE.Group();
+const cloud = new THREE.Group();
+scene.add(strip, cloud);
+const orbit = { target: new THREE.Vector3(30, 0, 0), radius: 150, azimuth: -Math.PI / 3, elevation: 0.6 };
+
+function placeCamera() {
+  const o = orbit, c = Math.cos(o.elevation);
+  camera.position.set(
+    o.target.x + o.radius * c * Math.cos(o.azimuth),
+    o.target.y + o.radius * c * Math.sin(o.azimuth),
+    o.target.z + o.radius * Math.sin(o.elevation));
+  camera.lookAt(o.target);
+}
+
+function resize() {
+  const w = view.clientWidth, h = view.clientHeight;
+  renderer.setSize(w, h);
+  camera.aspect = w / Math.max(h, 1);
+  camera.updateProjectionMatrix();
+  draw();
+}
+
+function draw() { placeCamera(); renderer.render(scene, camera); }
+
+function disposeAll(group) {
+  group.traverse((o) => {
+    if (o.geometry) o.geometry.dispose();
+    if (o.material) o.material.dispose();
+  });
+  group.clear();
+}
+
+function facesMesh(faces) {
+  // Every face is a convex polygon (a plate cut along straight fold lines, or a hinge quad): a fan.
+  const pos = [], col = [], edges = [];
+  const c = new THREE.Color();
+  for (const f of faces) {
+    c.set(f.color);
+    const p = f.points;
+    for (let k = 1; k + 1 < p.length; k++) {
+      for (const q of [p[0], p[k], p[k + 1]]) { pos.push(...q); col.push(c.r, c.g, c.b); }
+    }
+    if (f.edged) for (let k = 0; k < p.length; k++) edges.push(...p[k], ...p[(k + 1) % p.length]);
+  }
+  const g = new THREE.BufferGeometry();
+  g.setAttribute('position', new THREE.Float32BufferAttribute(pos, 3));
+  g.setAttribute('color', new THREE.Float32BufferAttribute(col, 3));
+  const mesh = new THREE.Mesh(g, new THREE.MeshBasicMaterial({
+    vertexColors: true, side: THREE.DoubleSide, polygonOffset: true, polygonOffsetFactor: 1, polygonOffsetUnits: 1,
+  }));
+  const eg = new THREE.BufferGeometry();
+  eg.setAttribute('position', new THREE.Float32BufferAttribute(edges, 3));
+  const lines = new THREE.LineSegments(eg, new THREE.LineBasicMaterial({ color: '#404040' }));
+  return [mesh, lines];
+}
+
+function tube(points, radius, color) {
+  const path = new THREE.CurvePath();
+  for (let k = 0; k + 1 < points.length; k++) {
+    path.add(new THREE.LineCurve3(new THREE.Vector3(...points[k]), new THREE.Vector3(...points[k + 1])));
+  }
+  const g = new THREE.TubeGeometry(path, Math.max(2, 2 * (points.length - 1)), radius, 6, false);
+  return new THREE.Mesh(g, new THREE.MeshBasicMaterial({ color, depthTest: false }));
+}
+
+function polyline(points, material) {
+  const g = new THREE.BufferGeometry().setFromPoints(points.map((p) => new THREE.Vector3(...p)));
+  const line = new THREE.Line(g, material);
+  if (material.isLineDashedMaterial) line.computeLineDistances();
+  return line;
+}
+
+function frameScene(sc) {
+  // Look at the strip's bounding box from the figures' default direction, far enough to hold it.
+  const box = new THREE.Box3();
+  for (const f of sc.faces) for (const p of f.points) box.expandByPoint(new THREE.Vector3(...p));
+  box.getCenter(orbit.target);
+  const size = box.getSize(new THREE.Vector3()).length();
+  orbit.radius = 0.62 * size / Math.tan((camera.fov * Math.PI) / 360);
+  state.needFrame = false;
+}
+
+function drawScene(sc) {
+  if (state.needFrame) frameScene(sc);
+  disposeAll(strip);
+  strip.add(...facesMesh(sc.faces));
+  // Lattice lines and tendons drawn over the plates (as the figures do): they lie inside the strip.
+  for (const piece of sc.lattice) {
+    const color = piece.melted ? sc.colors.melted : sc.colors.lattice;
+    const line = polyline(piece.points, new THREE.LineBasicMaterial({ color, depthTest: false }));
+    line.renderOrder = 2;
+    line.userData = { segment: piece.segment, axis: piece.axis };
+    strip.add(line);
+    if (piece.melted) { const t = tube(piece.points, 0.35, color); t.renderOrder = 2; strip.add(t); }
+  }
+  for (const t of sc.tendons) {
+    const obj = t.pulled
+      ? tube(t.points, 0.45, t.color)
+      : polyline(t.points, new THREE.LineDashedMaterial({ color: t.color, dashSize: 1.5, gapSize: 1.0, depthTest: false }));
+    obj.renderOrder = 3;
+    strip.add(obj);
+  }
+  const T = sc.tip, p = new THREE.Vector3(T[0][3], T[1][3], T[2][3]);
+  ['#d62728', '#2ca02c', '#1f77b4'].forEach((color, k) => {
+    const e = new THREE.Vector3(T[0][k], T[1][k], T[2][k]).multiplyScalar(TIP_FRAME).add(p);
+    const line = polyline([p.toArray(), e.toArray()], new THREE.LineBasicMaterial({ color, depthTest: false }));
+    line.renderOrder = 4;
+    strip.add(line);
+  });
+  draw();
+}
+
+// Orbit (drag), zoom (wheel), pick (click without dragging).
+const raycaster = new THREE.Raycaster();
+raycaster.params.Line.threshold = 1.0;   // mm
+raycaster.params.Points.threshold = 1.0;
+let drag = null;
+view.addEventListener('pointerdown', (e) => {
+  drag = { x: e.clientX, y: e.clientY, moved: 0 };
+  view.setPointerCapture(e.pointerId);
+});
+view.addEventListener('pointermove', (e) => {
+  if (!drag) { view.classList.toggle('pick', !!pickAt(e)); return; }
+  const dx = e.clientX - drag.x, dy = e.clientY - drag.y;
+  drag.moved += Math.abs(dx) + Math.abs(dy);
+  drag.x = e.clientX; drag.y = e.clientY;
+  orbit.azimuth -= 0.01 * dx;
+  orbit.elevation = Math.max(-1.5, Math.min(1.5, orbit.elevation + 0.01 * dy));
+  draw();
+});
+view.addEventListener('pointerup', (e) => {
+  const click = drag && drag.moved < 4;
+  drag = null;
+  if (click) onClick(e);
+});
+view.addEventListener('wheel', (e) => {
+  e.preventDefault();
+  orbit.radius = Math.max(10, Math.min(2000, orbit.radius * Math.exp(0.001 * e.deltaY)));
+  draw();
+}, { passive: false });
+
+function pickAt(e) {
+  const r = renderer.domElement.getBoundingClientRect();
+  const ndc = new THREE.Vector2(((e.clientX - r.left) / r.width) * 2 - 1, -((e.clientY - r.top) / r.height) * 2 + 1);
+  raycaster.setFromCamera(ndc, camera);
+  const lattice = strip.children.filter((o) => o.isLine && o.userData.segment);
+  const hit = raycaster.intersectObjects(lattice, false)[0];
+  if (hit) return { line: hit.object.userData };
+  const point = raycaster.intersectObjects(cloud.children, false)[0];
+  return point ? { point: point.point } : null;
+}
+
+function onClick(e) {
+  const pick = pickAt(e);
+  if (!pick) return;
+  if (pick.line) {
+    const { segment, axis } = pick.line;
+    state.axes[segment - 1] = state.axes[segment - 1] === axis ? 0 : axis;
+    syncControls();
+    update(performance.now());
+  } else {
+    $('target').value = pick.point.toArray().map((v) => v.toFixed(2)).join(',');
+  }
+}
+
+// ------------------------------------------------------------------ controls
+function axisName(segment, axis) {
+  return axis === 0 ? 'solid' : state.info.candidates[segment][axis - 1].name || `axis ${axis}`;
+}
+
+function buildControls() {
+  const info = state.info;
+  $('element-name').textContent = info.name ? `· ${info.name}` : '';
+  const seg = $('segments'); seg.innerHTML = '';
+  for (let i = 0; i < info.n_segments; i++) {
+    const row = document.createElement('label'); row.className = 'segment';
+    const sel = document.createElement('select'); sel.id = `axis-${i + 1}`;
+    for (let j = 0; j <= info.candidates[i].length; j++) sel.add(new Option(`${j}: ${axisName(i, j)}`, j));
+    sel.addEventListener('change', () => { state.axes[i] = Number(sel.value); update(performance.now()); });
+    row.append(`segment ${i + 1}`, sel);
+    seg.append(row);
+  }
+  const forces = $('forces'); forces.innerHTML = '';
+  info.tendons.forEach((t, k) => {
+    const row = document.createElement('div'); row.className = 'force';
+    const slider = Object.assign(document.createElement('input'), { type: 'range', id: `force-${k + 1}`, min: 0, max: FORCE_MAX, step: 0.05 });
+    const box = Object.assign(document.createElement('input'), { type: 'number', id: `force-${k + 1}-value`, min: 0, step: 0.01 });
+    slider.title = box.title = `${t.name}: tension in N`;
+    slider.addEventListener('input', () => { state.forces[k] = Number(slider.value); box.value = slider.value; update(performance.now()); });
+    box.addEventListener('input', () => {
+      const v = Number(box.value);
+      if (box.value === '' || !Number.isFinite(v) || v < 0) { status(`${t.name}: a tension is a number >= 0 N`, true); return; }
+      state.forces[k] = v; slider.value = v; update(performance.now());
+    });
+    row.append(t.name, slider, box);
+    forces.append(row);
+  });
+}
+
+function syncControls() {
+  state.axes.forEach((a, i) => { $(`axis-${i + 1}`).value = a; });
+  state.forces.forEach((f, k) => { $(`force-${k + 1}`).value = f; $(`force-${k + 1}-value`).value = f; });
+  const ol = $('steps'); ol.innerHTML = '';
+  for (const st of state.steps) {
+    const li = document.createElement('li');
+    li.textContent = `axes ${st.axes.join(' ')}  forces ${st.forces.map(fmtForce).join(' ')} N (frozen)`;
+    ol.append(li);
+  }
+  const li = document.createElement('li');
+  li.textContent = `axes ${state.axes.join(' ')}  forces ${state.forces.map(fmtForce).join(' ')} N (now)`;
+  ol.append(li);
+}
+
+const fmtForce = (f) => String(Math.round(f * 1000) / 1000);
+const fmt = (values, digits = 3) => values.map((v) => v.toFixed(digits)).join(', ');
+
+// ------------------------------------------------------------------ the URL holds the state
+function parseList(text, n, isInt, what) {
+  const parts = text.split(',').map(Number);
+  if (parts.length !== n || parts.some((v) => !Number.isFinite(v) || (isInt && !Number.isInteger(v)) || v < 0)) {
+    throw new Error(`${what}: give ${n} ${isInt ? 'axis indices' : 'tensions (N)'}, got "${text}"`);
+  }
+  return parts;
+}
+
+function readUrl() {
+  const q = new URLSearchParams(location.search), info = state.info;
+  state.axes = new Array(info.n_segments).fill(0);
+  state.forces = new Array(info.n_tendons).fill(0);
+  state.steps = [];
+  try {
+    if (q.get('axes')) state.axes = parseList(q.get('axes'), info.n_segments, true, 'axes');
+    if (q.get('forces')) state.forces = parseList(q.get('forces'), info.n_tendons, false, 'forces');
+    if (q.get('steps')) {
+      state.steps = q.get('steps').split(';').map((s) => {
+        const [a, f] = s.split(':');
+        return { axes: parseList(a, info.n_segments, true, 'steps'), forces: parseList(f || '', info.n_tendons, false, 'steps') };
+      });
+    }
+  } catch (err) { status(`address: ${err.message}`, true); state.keepError = true; }
+}
+
+function writeUrl() {
+  const q = new URLSearchParams();
+  if (state.element !== 'default') q.set('element', state.element);
+  if (state.steps.length) q.set('steps', state.steps.map((s) => `${s.axes.join(',')}:${s.forces.map(fmtForce).join(',')}`).join(';'));
+  q.set('axes', state.axes.join(','));
+  q.set('forces', state.forces.map(fmtForce).join(','));
+  history.replaceState(null, '', `?${q.toString().replace(/%2C/g, ',').replace(/%3A/g, ':').replace(/%3B/g, ';')}`);
+}
+
+// ------------------------------------------------------------------ updating the shape
+// One request in flight; while it runs, only the newest state waits (a drag never queues up).
+let busy = false, waiting = null;
+
+function update(t0) {
+  waiting = { t0: waiting ? waiting.t0 : t0 };
+  if (!busy) pump();
+}
+
+function allSteps() {
+  return [...state.steps.map((s) => ({ axes: [...s.axes], forces: [...s.forces] })), { axes: [...state.axes], forces: [...state.forces] }];
+}
+
+async function pump() {
+  busy = true;
+  while (waiting) {
+    const { t0 } = waiting; waiting = null;
+    writeUrl(); syncControls();
+    const steps = allSteps();
+    try {
+      const tSend = performance.now();
+      let eq, v, serverMs;
+      if (steps.length === 1) {
+        const res = await api('/api/forward', { element: state.element, ...steps[0], view: true });
+        eq = res; v = res.view; serverMs = res._serverMs;
+      } else {
+        const res = await api('/api/sequence', { element: state.element, steps, view: true });
+        eq = res.view.equilibrium; v = res.view; serverMs = res._serverMs;
+      }
+      const tReply = performance.now();
+      showReadout(eq, v);
+      drawScene(v.scene);
+      await new Promise((r) => requestAnimationFrame(() => r()));
+      const tShown = performance.now();
+      window.selaxis.renders += 1;
+      window.selaxis.timings.push({ total: tShown - t0, request: tReply - tSend, server: serverMs, draw: tShown - tReply });
+      if (state.keepError) state.keepError = false;   // an error in the address stays for the first shape
+      else status(`${steps.length} step(s), shown in ${(tShown - t0).toFixed(0)} ms`, false);
+    } catch (err) {
+      status(err.message, true);
+    }
+  }
+  busy = false;
+  document.body.dataset.renders = window.selaxis.renders;
+}
+
+function showReadout(eq, v) {
+  const th = $('theta');
+  th.textContent = fmt(eq.theta_deg);
+  th.dataset.deg = JSON.stringify(eq.theta_deg);
+  $('bend').textContent = fmt(v.bend_deg);
+  $('bend').dataset.deg = JSON.stringify(v.bend_deg);
+  const lim = $('limits');
+  lim.innerHTML = '';
+  eq.at_limit.forEach((at, i) => {
+    const s = document.createElement('span');
+    s.textContent = at ? `joint ${i + 1} at limit (${eq.limits_deg.upper[i].toFixed(1)}°)` : `${i + 1}: –`;
+    if (at) s.className = 'limit';
+    lim.append(s, ' ');
+  });
+  $('stability').textContent = `${eq.converged ? 'converged' : 'NOT converged'}, ${eq.stable ? 'stable' : 'UNSTABLE'} (${eq.method})`;
+  $('tip').textContent = fmt(eq.tip.position);
+  $('tip').dataset.mm = JSON.stringify(eq.tip.position);
+  const c = v.check;
+  $('check').textContent = `forces back ${fmt(c.forces_nonneg)} N, residual ${c.residual.toExponential(1)} N·mm, ${c.reachable ? 'reachable' : 'NOT reachable'}`;
+}
+
+// For tests and scripts: the screen position (CSS pixels in the view) of a point a fraction s
+// along the longest drawn piece of lattice line (segment, axis), or null if none is drawn.
+window.selaxis.screenOf = (segment, axis, s = 0.5) => {
+  let best = null, bestLength = 0;
+  for (const o of strip.children) {
+    if (!o.isLine || o.userData.segment !== segment || o.userData.axis !== axis) continue;
+    const p = o.geometry.attributes.position;
+    const a = new THREE.Vector3().fromBufferAttribute(p, 0), b = new THREE.Vector3().fromBufferAttribute(p, p.count - 1);
+    if (a.distanceTo(b) > bestLength) { bestLength = a.distanceTo(b); best = a.lerp(b, s); }
+  }
+  if (!best) return null;
+  const ndc = best.project(camera), r = renderer.domElement.getBoundingClientRect();
+  return { x: r.left + ((ndc.x + 1) / 2) * r.width, y: r.top + ((1 - ndc.y) / 2) * r.height };
+};
+
+// ------------------------------------------------------------------ successive melting
+$('cool').addEventListener('click', () => {
+  state.steps.push({ axes: [...state.axes], forces: [...state.forces] });
+  state.axes = state.axes.map(() => 0);
+  state.forces = state.forces.map(() => 0);
+  update(performance.now());
+});
+
+$('undo').addEventListener('click', () => {
+  if (!state.steps.length) { state.axes = state.axes.map(() => 0); state.forces = state.forces.map(() => 0); }
+  else { const last = state.steps.pop(); state.axes = last.axes; state.forces = last.forces; }
+  update(performance.now());
+});
+
+function download(name, blob) {
+  const a = Object.assign(document.createElement('a'), { href: URL.createObjectURL(blob), download: name });
+  document.body.append(a); a.click(); a.remove();
+  setTimeout(() => URL.revokeObjectURL(a.href), 10000);
+}
+
+function exportedSteps() {
+  const steps = allSteps();
+  const last = steps[steps.length - 1];
+  // A last step with nothing melted and no force changes nothing: leave it out (unless alone).
+  if (steps.length > 1 && last.axes.every((a) => a === 0) && last.forces.every((f) => f === 0)) steps.pop();
+  return steps;
+}
+
+function sequenceToml() {
+  const lines = ['# A successive-melting sequence from the selaxis explorer.', '# Run it with `selaxis sequence FILE`.'];
+  if (state.element !== 'default') lines.push(`# element: ${state.info.name || state.element} (give it with --element FILE)`);
+  for (const st of exportedSteps()) {
+    lines.push('', '[[step]]', `axes = [${st.axes.join(', ')}]`, `forces = [${st.forces.map((f) => Number(f).toString()).join(', ')}]`);
+  }
+  return lines.join('\n') + '\n';
+}
+
+$('export-toml').addEventListener('click', () => download('sequence.toml', new Blob([sequenceToml()], { type: 'application/toml' })));
+for (const format of ['png', 'svg']) {
+  $(`export-${format}`).addEventListener('click', async () => {
+    try {
+      const blob = await api('/api/figure', { element: state.element, steps: exportedSteps(), format });
+      download(`selaxis-figure.${format}`, blob);
+    } catch (err) { status(err.message, true); }
+  });
+}
+$('export-view').addEventListener('click', () => {
+  draw();
+  renderer.domElement.toBlob((blob) => download('selaxis-view.png', blob), 'image/png');
+});
+
+// ------------------------------------------------------------------ plan and workspace (jobs)
+async function runJob(path, body, progressId, cancelId, onDone) {
+  const job = await api(path, body);
+  const cancel = $(cancelId);
+  cancel.disabled = false;
+  cancel.onclick = () => api(`/api/jobs/${job.job}`, undefined, 'DELETE');
+  for (;;) {
+    const s = await api(`/api/jobs/${job.job}`);
+    const done = s.total ? ` ${Math.round((100 * s.done) / s.total)} %` : '';
+    $(progressId).textContent = `${s.kind} ${s.state}${done}, ${s.elapsed_s.toFixed(1)} s`;
+    if (s.state !== 'running') {
+      cancel.disabled = true;
+      if (s.state === 'done') onDone(s.result);
+      if (s.error) status(s.error, true);
+      return;
+    }
+    await new Promise((r) => setTimeout(r, 250));
+  }
+}
+
+$('plan').addEventListener('click', async () => {
+  try {
+    const target = parseList($('target').value.replace(/\s/g, ''), 3, false, 'target').map(Number);
+    $('plan-result').innerHTML = ''; $('plan-apply').disabled = true;
+    await runJob('/api/plan', { element: state.element, target, steps: Number($('plan-steps').value) }, 'plan-progress', 'plan-cancel', (plan) => {
+      state.plan = plan;
+      for (const st of plan.steps) {
+        const li = document.createElement('li');
+        li.textContent = `axes ${st.axes.join(' ')}  forces ${st.forces.map((f) => f.toFixed(3)).join(' ')} N`;
+        $('plan-result').append(li);
+      }
+      const li = document.createElement('li');
+      li.textContent = `tip ${fmt(plan.tip.position)} mm, ${plan.error_mm.toFixed(3)} mm away: ${plan.reachable ? 'reachable' : 'out of reach'}`;
+      $('plan-result').append(li);
+      $('plan-apply').disabled = plan.steps.length === 0;
+    });
+  } catch (err) { status(err.message, true); }
+});
+
+$('plan-apply').addEventListener('click', () => {
+  const steps = state.plan.steps;
+  state.steps = steps.slice(0, -1).map((s) => ({ axes: [...s.axes], forces: [...s.forces] }));
+  state.axes = [...steps[steps.length - 1].axes];
+  state.forces = [...steps[steps.length - 1].forces];
+  update(performance.now());
+});
+
+$('workspace').addEventListener('click', async () => {
+  try {
+    await runJob('/api/workspace', { element: state.element, mode: 'selective' }, 'workspace-progress', 'workspace-cancel', (ws) => {
+      disposeAll(cloud);
+      const g = new THREE.BufferGeometry().setFromPoints(ws.points.map((p) => new THREE.Vector3(...p)));
+      cloud.add(new THREE.Points(g, new THREE.PointsMaterial({ color: '#3182bd', size: 1.5, sizeAttenuation: true })));
+      $('workspace-progress').textContent += ` · ${ws.n_configurations} tips, ${ws.figure_of_merit} voxels; click a point to take it as the target`;
+      draw();
+    });
+  } catch (err) { status(err.message, true); }
+});
+
+// ------------------------------------------------------------------ element designs
+$('element-file').addEventListener('change', async (e) => {
+  const file = e.target.files[0];
+  if (!file) return;
+  try {
+    const info = await api('/api/element', { toml: await file.text(), name: file.name });
+    state.element = info.id; state.info = info;
+    state.steps = []; state.axes = new Array(info.n_segments).fill(0); state.forces = new Array(info.n_tendons).fill(0);
+    buildControls(); frame(); status(`loaded ${file.name}`, false);
+    update(performance.now());
+  } catch (err) { status(err.message, true); }
+});
+
+function frame() { state.needFrame = true; }
+
+async function start() {
+  const q = new URLSearchParams(location.search);
+  state.element = q.get('element') || 'default';
+  try {
+    state.info = await api(`/api/element?element=${encodeURIComponent(state.element)}`);
+  } catch (err) {
+    status(err.message, true);
+    state.element = 'default';
+    state.info = await api('/api/element');
+  }
+  buildControls();
+  readUrl();
+  frame();
+  window.addEventListener('resize', resize);
+  resize();
+  update(performance.now());
+}
+
+start();
