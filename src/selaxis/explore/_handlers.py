@@ -215,8 +215,11 @@ def scene_dict(
 
 def _check(el: Element, axes: np.ndarray, theta: np.ndarray, frozen: FrozenShape | None) -> dict[str, Any]:
     """The paper's inverse check: the forces that hold the shown angles (eq. 22), from the library."""
-    sol = inverse_statics(el, axes, theta, frozen=frozen)
-    return to_jsonable(inverse_dict(axes, sol))
+    # No search for a nearest configuration (it costs ~100 equilibria): the check only reports.
+    sol = inverse_statics(el, axes, theta, frozen=frozen, theta_tol=math.radians(1e-3), nearest=False)
+    out = to_jsonable(inverse_dict(axes, sol))
+    out.pop("nearest", None)  # not searched
+    return out
 
 
 # --------------------------------------------------------------------------- the endpoints

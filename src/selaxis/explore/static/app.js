@@ -13,7 +13,7 @@ const state = {
   axes: [], forces: [],        // the step being edited
   plan: null, planJob: null, cloudJob: null,
 };
-window.selaxis = { state, timings: [], renders: 0 };
+window.selaxis = { state, timings: [], renders: 0, idle: false };
 
 // ------------------------------------------------------------------ server calls
 async function api(path, body, method) {
@@ -41,7 +41,7 @@ function status(text, isError) {
 
 // ------------------------------------------------------------------ the 3-D view
 const view = $('view');
-const renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+const renderer = new THREE.WebGLRenderer({ antialias: false, preserveDrawingBuffer: true });
 renderer.setPixelRatio(window.devicePixelRatio || 1);
 view.appendChild(renderer.domElement);
 const scene = new THREE.Scene();
@@ -72,11 +72,17 @@ function resize() {
 
 function draw() { placeCamera(); renderer.render(scene, camera); }
 
+// Materials are made once per kind and colour and kept: a new material costs a program set-up
+// in the renderer on every shape (most of the draw time under a software WebGL).
+const materials = new Map();
+function material(kind, params) {
+  const key = kind + JSON.stringify(params);
+  if (!materials.has(key)) materials.set(key, new THREE[kind](params));
+  return materials.get(key);
+}
+
 function disposeAll(group) {
-  group.traverse((o) => {
-    if (o.geometry) o.geometry.dispose();
-    if (o.material) o.material.dispose();
-  });
+  group.traverse((o) => { if (o.geometry) o.geometry.dispose(); });
   group.clear();
 }
 
@@ -95,12 +101,12 @@ function facesMesh(faces) {
   const g = new THREE.BufferGeometry();
   g.setAttribute('position', new THREE.Float32BufferAttribute(pos, 3));
   g.setAttribute('color', new THREE.Float32BufferAttribute(col, 3));
-  const mesh = new THREE.Mesh(g, new THREE.MeshBasicMaterial({
+  const mesh = new THREE.Mesh(g, material('MeshBasicMaterial', {
     vertexColors: true, side: THREE.DoubleSide, polygonOffset: true, polygonOffsetFactor: 1, polygonOffsetUnits: 1,
   }));
   const eg = new THREE.BufferGeometry();
   eg.setAttribute('position', new THREE.Float32BufferAttribute(edges, 3));
-  const lines = new THREE.LineSegments(eg, new THREE.LineBasicMaterial({ color: '#404040' }));
+  const lines = new THREE.LineSegments(eg, material('LineBasicMaterial', { color: '#404040' }));
   return [mesh, lines];
 }
 
@@ -110,7 +116,7 @@ function tube(points, radius, color) {
     path.add(new THREE.LineCurve3(new THREE.Vector3(...points[k]), new THREE.Vector3(...points[k + 1])));
   }
   const g = new THREE.TubeGeometry(path, Math.max(2, 2 * (points.length - 1)), radius, 6, false);
-  return new THREE.Mesh(g, new THREE.MeshBasicMaterial({ color, depthTest: false }));
+  return new THREE.Mesh(g, material('MeshBasicMaterial', { color, depthTest: false }));
 }
 
 function polyline(points, material) {
@@ -126,18 +132,19 @@ function frameScene(sc) {
   for (const f of sc.faces) for (const p of f.points) box.expandByPoint(new THREE.Vector3(...p));
   box.getCenter(orbit.target);
   const size = box.getSize(new THREE.Vector3()).length();
-  orbit.radius = 0.62 * size / Math.tan((camera.fov * Math.PI) / 360);
+  orbit.radius = 0.52 * size / Math.tan((camera.fov * Math.PI) / 360);
   state.needFrame = false;
 }
 
 function drawScene(sc) {
+  const tStart = performance.now();
   if (state.needFrame) frameScene(sc);
   disposeAll(strip);
   strip.add(...facesMesh(sc.faces));
   // Lattice lines and tendons drawn over the plates (as the figures do): they lie inside the strip.
   for (const piece of sc.lattice) {
     const color = piece.melted ? sc.colors.melted : sc.colors.lattice;
-    const line = polyline(piece.points, new THREE.LineBasicMaterial({ color, depthTest: false }));
+    const line = polyline(piece.points, material('LineBasicMaterial', { color, depthTest: false }));
     line.renderOrder = 2;
     line.userData = { segment: piece.segment, axis: piece.axis };
     strip.add(line);
@@ -146,18 +153,21 @@ function drawScene(sc) {
   for (const t of sc.tendons) {
     const obj = t.pulled
       ? tube(t.points, 0.45, t.color)
-      : polyline(t.points, new THREE.LineDashedMaterial({ color: t.color, dashSize: 1.5, gapSize: 1.0, depthTest: false }));
+      : polyline(t.points, material('LineDashedMaterial', { color: t.color, dashSize: 1.5, gapSize: 1.0, depthTest: false }));
     obj.renderOrder = 3;
     strip.add(obj);
   }
   const T = sc.tip, p = new THREE.Vector3(T[0][3], T[1][3], T[2][3]);
-  ['#d62728', '#2ca02c', '#1f77b4'].forEach((color, k) => {
+  // Tip frame x, y, z: pure red, green, blue (the melted lines' red stays distinct).
+  ['#ff0000', '#00a000', '#0000ff'].forEach((color, k) => {
     const e = new THREE.Vector3(T[0][k], T[1][k], T[2][k]).multiplyScalar(TIP_FRAME).add(p);
-    const line = polyline([p.toArray(), e.toArray()], new THREE.LineBasicMaterial({ color, depthTest: false }));
+    const line = polyline([p.toArray(), e.toArray()], material('LineBasicMaterial', { color, depthTest: false }));
     line.renderOrder = 4;
     strip.add(line);
   });
+  const tBuilt = performance.now();
   draw();
+  window.selaxis.lastDraw = { build: tBuilt - tStart, render: performance.now() - tBuilt };
 }
 
 // Orbit (drag), zoom (wheel), pick (click without dragging).
@@ -265,12 +275,23 @@ const fmtForce = (f) => String(Math.round(f * 1000) / 1000);
 const fmt = (values, digits = 3) => values.map((v) => v.toFixed(digits)).join(', ');
 
 // ------------------------------------------------------------------ the URL holds the state
-function parseList(text, n, isInt, what) {
-  const parts = text.split(',').map(Number);
-  if (parts.length !== n || parts.some((v) => !Number.isFinite(v) || (isInt && !Number.isInteger(v)) || v < 0)) {
-    throw new Error(`${what}: give ${n} ${isInt ? 'axis indices' : 'tensions (N)'}, got "${text}"`);
+// kind: 'axes' (whole numbers >= 0), 'forces' (numbers >= 0, N) or 'position' (any numbers, mm).
+function parseList(text, n, kind, what) {
+  const parts = text.split(',').map((v) => (v.trim() === '' ? NaN : Number(v)));
+  const bad = (v) => !Number.isFinite(v) || (kind === 'axes' && !Number.isInteger(v)) || (kind !== 'position' && v < 0);
+  if (parts.length !== n || parts.some(bad)) {
+    const wanted = { axes: 'axis indices', forces: 'tensions >= 0 (N)', position: 'coordinates (mm)' }[kind];
+    throw new Error(`${what}: give ${n} ${wanted}, got "${text}"`);
   }
   return parts;
+}
+
+function checkAxes(axes, what) {
+  axes.forEach((a, i) => {
+    const n = state.info.candidates[i].length;
+    if (a > n) throw new Error(`${what}: segment ${i + 1} has no axis ${a}; allowed 0 (solid) to ${n}`);
+  });
+  return axes;
 }
 
 function readUrl() {
@@ -279,15 +300,19 @@ function readUrl() {
   state.forces = new Array(info.n_tendons).fill(0);
   state.steps = [];
   try {
-    if (q.get('axes')) state.axes = parseList(q.get('axes'), info.n_segments, true, 'axes');
-    if (q.get('forces')) state.forces = parseList(q.get('forces'), info.n_tendons, false, 'forces');
+    if (q.get('axes')) state.axes = checkAxes(parseList(q.get('axes'), info.n_segments, 'axes', 'axes'), 'axes');
+    if (q.get('forces')) state.forces = parseList(q.get('forces'), info.n_tendons, 'forces', 'forces');
     if (q.get('steps')) {
       state.steps = q.get('steps').split(';').map((s) => {
         const [a, f] = s.split(':');
-        return { axes: parseList(a, info.n_segments, true, 'steps'), forces: parseList(f || '', info.n_tendons, false, 'steps') };
+        return { axes: checkAxes(parseList(a || '', info.n_segments, 'axes', 'steps'), 'steps'), forces: parseList(f || '', info.n_tendons, 'forces', 'steps') };
       });
     }
-  } catch (err) { status(`address: ${err.message}`, true); state.keepError = true; }
+  } catch (err) {
+    // A bad address shows the flat strip and says why, rather than half of what was asked.
+    status(`address: ${err.message}`, true); state.keepError = true;
+    state.axes.fill(0); state.forces.fill(0); state.steps = [];
+  }
 }
 
 function writeUrl() {
@@ -304,6 +329,7 @@ function writeUrl() {
 let busy = false, waiting = null;
 
 function update(t0) {
+  window.selaxis.idle = false;
   waiting = { t0: waiting ? waiting.t0 : t0 };
   if (!busy) pump();
 }
@@ -331,10 +357,13 @@ async function pump() {
       const tReply = performance.now();
       showReadout(eq, v);
       drawScene(v.scene);
+      const tDrawn = performance.now();
       await new Promise((r) => requestAnimationFrame(() => r()));
       const tShown = performance.now();
       window.selaxis.renders += 1;
-      window.selaxis.timings.push({ total: tShown - t0, request: tReply - tSend, server: serverMs, draw: tShown - tReply });
+      window.selaxis.timings.push({
+        total: tShown - t0, request: tReply - tSend, server: serverMs, draw: tShown - tReply, build: tDrawn - tReply,
+      });
       if (state.keepError) state.keepError = false;   // an error in the address stays for the first shape
       else status(`${steps.length} step(s), shown in ${(tShown - t0).toFixed(0)} ms`, false);
     } catch (err) {
@@ -342,6 +371,7 @@ async function pump() {
     }
   }
   busy = false;
+  window.selaxis.idle = true;   // every change so far is drawn
   document.body.dataset.renders = window.selaxis.renders;
 }
 
@@ -363,7 +393,9 @@ function showReadout(eq, v) {
   $('tip').textContent = fmt(eq.tip.position);
   $('tip').dataset.mm = JSON.stringify(eq.tip.position);
   const c = v.check;
-  $('check').textContent = `forces back ${fmt(c.forces_nonneg)} N, residual ${c.residual.toExponential(1)} N·mm, ${c.reachable ? 'reachable' : 'NOT reachable'}`;
+  const atLimit = eq.at_limit.some((a) => a);
+  $('check').textContent = `forces back ${fmt(c.forces_nonneg)} N, residual ${c.residual.toExponential(1)} N·mm, `
+    + (c.reachable ? 'reachable' : 'not reachable') + (atLimit ? ' (a joint at its limit carries part of the load)' : '');
 }
 
 // For tests and scripts: the screen position (CSS pixels in the view) of a point a fraction s
@@ -454,7 +486,7 @@ async function runJob(path, body, progressId, cancelId, onDone) {
 
 $('plan').addEventListener('click', async () => {
   try {
-    const target = parseList($('target').value.replace(/\s/g, ''), 3, false, 'target').map(Number);
+    const target = parseList($('target').value, 3, 'position', 'target');
     $('plan-result').innerHTML = ''; $('plan-apply').disabled = true;
     await runJob('/api/plan', { element: state.element, target, steps: Number($('plan-steps').value) }, 'plan-progress', 'plan-cancel', (plan) => {
       state.plan = plan;
@@ -482,9 +514,9 @@ $('plan-apply').addEventListener('click', () => {
 $('workspace').addEventListener('click', async () => {
   try {
     await runJob('/api/workspace', { element: state.element, mode: 'selective' }, 'workspace-progress', 'workspace-cancel', (ws) => {
-      disposeAll(cloud);
+      disposeAll(cloud);   // (its material is shared and kept)
       const g = new THREE.BufferGeometry().setFromPoints(ws.points.map((p) => new THREE.Vector3(...p)));
-      cloud.add(new THREE.Points(g, new THREE.PointsMaterial({ color: '#3182bd', size: 1.5, sizeAttenuation: true })));
+      cloud.add(new THREE.Points(g, material('PointsMaterial', { color: '#3182bd', size: 1.5, sizeAttenuation: true })));
       $('workspace-progress').textContent += ` · ${ws.n_configurations} tips, ${ws.figure_of_merit} voxels; click a point to take it as the target`;
       draw();
     });

@@ -1,0 +1,265 @@
+"""The explorer in a real browser: headless Chromium driven by Playwright.
+
+Every number the page shows is compared with the library computed here; the screenshots are
+checked for the strip's colours where the physics puts them. Skipped (with the reason) only when
+no Chromium is installed: ``make test`` installs Debian's ``chromium`` when run as root.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+from playwright.sync_api import sync_playwright
+
+import selaxis as sx
+from conftest import SOLVED
+from selaxis._config import sequence_from_toml
+from selaxis.explore import BackgroundServer
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+#: Where to save the README's screenshot (set SELAXIS_SCREENSHOT=docs/images/explorer.png).
+SCREENSHOT = os.environ.get("SELAXIS_SCREENSHOT")
+VIEWPORT = {"width": 1280, "height": 760}
+#: Face and line colours of the figures (selaxis._scene, selaxis.plotting), RGB.
+UPPER, LOWER, MELTED = (158, 202, 225), (253, 174, 107), (214, 39, 40)
+
+
+def _chromium() -> str | None:
+    for path in (os.environ.get("SELAXIS_CHROMIUM"), shutil.which("chromium"), "/usr/bin/chromium"):
+        if path and os.path.exists(path):
+            return path
+    return None
+
+
+@pytest.fixture(scope="module")
+def browser():
+    path = _chromium()
+    if path is None:
+        pytest.skip(
+            "no Chromium found (tried $SELAXIS_CHROMIUM, chromium on PATH, /usr/bin/chromium): "
+            "install Debian's chromium (make test does so when run as root)"
+        )
+    with sync_playwright() as p:
+        # SwiftShader gives WebGL without a GPU (headless machines, CI).
+        b = p.chromium.launch(executable_path=path, args=["--enable-unsafe-swiftshader"])
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="module")
+def url():
+    with BackgroundServer() as u:
+        yield u
+
+
+@pytest.fixture
+def page(browser):
+    context = browser.new_context(viewport=VIEWPORT, accept_downloads=True)
+    pg = context.new_page()
+    errors: list[str] = []
+    pg.on("pageerror", lambda e: errors.append(str(e)))
+    yield pg
+    context.close()
+    assert not errors, errors
+
+
+def settle(page, renders_before: int = 0) -> None:
+    """Wait until every change made so far is drawn."""
+    page.wait_for_function(
+        f"window.selaxis && window.selaxis.idle && window.selaxis.renders > {renders_before}", timeout=30_000
+    )
+
+
+def renders(page) -> int:
+    return page.evaluate("window.selaxis.renders")
+
+
+def open_page(page, url: str, query: str = "") -> None:
+    page.goto(url + query)
+    settle(page)
+
+
+def shown(page, element_id: str, key: str = "deg") -> np.ndarray:
+    return np.array(json.loads(page.get_attribute(f"#{element_id}", f"data-{key}")))
+
+
+def click_line(page, segment: int, axis: int, s: float = 0.25) -> None:
+    """Click a point a fraction s along lattice line (segment, axis) where the page draws it."""
+    pos = page.evaluate(f"window.selaxis.screenOf({segment}, {axis}, {s})")
+    assert pos is not None, f"lattice line {axis} of segment {segment} is not drawn"
+    n = renders(page)
+    page.mouse.click(pos["x"], pos["y"])
+    settle(page, n)
+
+
+def state(page) -> dict:
+    return page.evaluate("window.selaxis.state")
+
+
+def colour_fraction(img: np.ndarray, rgb: tuple[int, int, int], tol: float = 30.0) -> float:
+    return float((np.linalg.norm(img - np.array(rgb), axis=-1) < tol).mean())
+
+
+def view_pixels(page, path: Path) -> np.ndarray:
+    page.locator("#view").screenshot(path=str(path))
+    with Image.open(path) as im:
+        return np.asarray(im.convert("RGB"), dtype=float)
+
+
+# --------------------------------------------------------------------------------------------- tests
+def test_shared_url_shows_the_library_equilibrium(page, url, element):
+    open_page(page, url, "?axes=1,0,3&forces=4,0")
+    eq = sx.forward_statics(element, (1, 0, 3), (4.0, 0.0))
+    np.testing.assert_allclose(shown(page, "theta"), eq.theta_deg, atol=SOLVED)
+    assert page.inner_text("#theta") == ", ".join(f"{v:.3f}" for v in eq.theta_deg)
+    np.testing.assert_allclose(shown(page, "tip", "mm"), eq.tip_position, atol=SOLVED)
+    assert page.input_value("#force-1") == "4" and page.input_value("#axis-3") == "3"
+    assert "stable" in page.inner_text("#stability")
+    # The paper's inverse check: the forces back from the shown angles.
+    assert page.inner_text("#check").startswith("forces back 4.000, 0.000 N")
+
+
+def test_click_a_lattice_line_melts_it_and_again_makes_it_solid(page, url, element):
+    open_page(page, url, "?axes=0,0,0&forces=4,0")
+    click_line(page, 1, 3)
+    assert state(page)["axes"] == [3, 0, 0]
+    eq = sx.forward_statics(element, (3, 0, 0), (4.0, 0.0))
+    np.testing.assert_allclose(shown(page, "theta"), eq.theta_deg, atol=SOLVED)
+    assert "axes=3,0,0" in page.url
+    # Another line of the same segment replaces it (one per segment) ...
+    click_line(page, 1, 1)
+    assert state(page)["axes"] == [1, 0, 0]
+    # ... and clicking the melted line again leaves the segment solid.
+    click_line(page, 1, 1)
+    assert state(page)["axes"] == [0, 0, 0]
+    np.testing.assert_allclose(
+        shown(page, "theta"), sx.forward_statics(element, (0, 0, 0), (4.0, 0.0)).theta_deg, atol=SOLVED
+    )
+
+
+def test_dragging_a_slider_updates_the_shape_while_dragging(page, url, element):
+    open_page(page, url, "?axes=1,0,3&forces=0,0")
+    box = page.locator("#force-1").bounding_box()
+    y = box["y"] + box["height"] / 2
+    start = renders(page)
+    page.mouse.move(box["x"] + 3, y)
+    page.mouse.down()
+    for k in range(1, 11):
+        page.mouse.move(box["x"] + 3 + k * 0.04 * box["width"], y)
+        page.wait_for_timeout(80)
+    during = renders(page) - start
+    page.mouse.up()
+    settle(page, start)
+    assert during >= 3, f"only {during} shapes drawn while dragging"
+    f = float(page.input_value("#force-1"))
+    assert 5.0 < f < 20.0
+    assert float(page.input_value("#force-1-value")) == f
+    eq = sx.forward_statics(element, (1, 0, 3), (f, 0.0))
+    np.testing.assert_allclose(shown(page, "theta"), eq.theta_deg, atol=SOLVED)
+
+
+def test_cool_melt_a_second_step_and_export_the_sequence(page, url, element, tmp_path):
+    open_page(page, url, "?axes=3,0,0&forces=4,0")
+    n = renders(page)
+    page.click("#cool")
+    settle(page, n)
+    assert state(page)["steps"] == [{"axes": [3, 0, 0], "forces": [4, 0]}]
+    click_line(page, 3, 3)
+    n = renders(page)
+    page.fill("#force-2-value", "4")
+    settle(page, n)
+    steps = [((3, 0, 0), (4.0, 0.0)), ((0, 0, 3), (0.0, 4.0))]
+    ref = sx.run_sequence(element, steps)
+    np.testing.assert_allclose(shown(page, "bend"), np.degrees(ref.bend), atol=SOLVED)
+    np.testing.assert_allclose(shown(page, "theta"), np.degrees(ref.steps[-1].theta), atol=SOLVED)
+    np.testing.assert_allclose(shown(page, "tip", "mm"), ref.tip_position, atol=SOLVED)
+    with page.expect_download() as download:
+        page.click("#export-toml")
+    path = tmp_path / "exported.toml"
+    download.value.save_as(path)
+    el, read, convex = sequence_from_toml(path)
+    assert el == element and convex == "arc"
+    assert [(a.tolist(), f.tolist()) for a, f in read] == [([3, 0, 0], [4.0, 0.0]), ([0, 0, 3], [0.0, 4.0])]
+    np.testing.assert_allclose(sx.run_sequence(el, read).bend, ref.bend, atol=SOLVED)
+    # The address holds both steps: opened anew it shows the same shape.
+    shared = page.url
+    assert "steps=3,0,0:4,0" in shared
+    page.goto(shared)
+    settle(page)
+    np.testing.assert_allclose(shown(page, "bend"), np.degrees(ref.bend), atol=SOLVED)
+    # Undo takes the frozen step back for editing.
+    n = renders(page)
+    page.click("#undo")
+    settle(page, n)
+    assert state(page)["steps"] == [] and state(page)["axes"] == [3, 0, 0]
+    np.testing.assert_allclose(shown(page, "theta"), np.degrees(ref.steps[0].theta), atol=SOLVED)
+
+
+def test_screenshots_draw_the_strip(page, url, tmp_path):
+    """Flat strip seen from above: its upper face, nothing melted. Fig. 5a: segment 3 folds up
+    past 90 deg, so its lower face turns to the camera; the two melted lines are red."""
+    open_page(page, url, "?axes=0,0,0&forces=0,0")
+    flat = view_pixels(page, tmp_path / "flat.png")
+    open_page(page, url, "?axes=1,0,3&forces=4,0")
+    bent = view_pixels(page, tmp_path / "bent.png")
+    if SCREENSHOT:
+        page.screenshot(path=SCREENSHOT)
+    assert colour_fraction(flat, UPPER) > 0.05
+    assert colour_fraction(flat, LOWER) < 0.001
+    assert colour_fraction(flat, MELTED) < 0.0005
+    assert colour_fraction(bent, UPPER) > 0.02
+    assert colour_fraction(bent, LOWER) > 0.01
+    assert colour_fraction(bent, MELTED) > 0.001
+    # Background white around the strip: the camera frames it rather than filling the view.
+    white = (flat > 245).all(axis=-1)
+    assert 0.3 < white.mean() < 0.97
+
+
+def test_a_bad_address_is_reported_and_the_page_still_works(page, url, element):
+    open_page(page, url, "?axes=9,9,9&forces=4,0")
+    assert page.get_attribute("#status", "class") == "error"
+    assert "axes" in page.inner_text("#status")
+    assert state(page)["axes"] == [0, 0, 0]
+    np.testing.assert_allclose(
+        shown(page, "theta"), sx.forward_statics(element, (0, 0, 0), (0.0, 0.0)).theta_deg, atol=SOLVED
+    )
+
+
+def test_plan_from_a_typed_target(page, url, element):
+    target = sx.forward_statics(element, (3, 0, 3), (6.0, 0.0)).tip_position
+    open_page(page, url)
+    page.fill("#target", ",".join(f"{v:.3f}" for v in target))
+    page.select_option("#plan-steps", "1")
+    page.click("#plan")
+    page.wait_for_function(
+        "!document.getElementById('plan-apply').disabled"
+        " || document.getElementById('status').className === 'error'",
+        timeout=120_000,
+    )
+    assert page.get_attribute("#status", "class") != "error", page.inner_text("#status")
+    n = renders(page)
+    page.click("#plan-apply")
+    settle(page, n)
+    assert np.linalg.norm(shown(page, "tip", "mm") - target) < 0.5
+    assert "reachable" in page.inner_text("#plan-result")
+
+
+def test_element_loaded_from_a_toml_file(page, url, tmp_path):
+    text = (EXAMPLES / "element.toml").read_text()
+    path = tmp_path / "four.toml"
+    path.write_text(
+        text.replace("segment_lengths = [20.0, 20.0, 20.0]", "segment_lengths = [20.0, 20.0, 20.0, 20.0]")
+    )
+    open_page(page, url)
+    n = renders(page)
+    page.set_input_files("#element-file", str(path))
+    settle(page, n)
+    assert page.locator("#segments select").count() == 4
+    assert len(shown(page, "theta")) == 4
+    assert "element=" in page.url
