@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 export MPLBACKEND := Agg
 
-.PHONY: demo test venv bench lint clean
+.PHONY: demo test venv bench lint clean browser
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -16,9 +16,18 @@ demo: $(BIN)/python
 	$(BIN)/selaxis demo --out docs/images
 
 # Installs with the test extras and runs the whole suite.
-test: $(BIN)/python
+test: $(BIN)/python browser
 	$(BIN)/python -m pip install --quiet -e ".[test]"
 	$(BIN)/python -m pytest
+
+# Headless Chromium for the explorer's browser tests: Debian's package, installed when missing and
+# running as root (CI); otherwise those tests skip and say why. Playwright drives it (test extra);
+# its own browser download is never used.
+browser:
+	@command -v chromium >/dev/null 2>&1 || [ "$$(id -u)" != 0 ] || ! command -v apt-get >/dev/null 2>&1 || \
+	  { echo "installing chromium (apt-get) for the browser tests"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; } || \
+	  echo "could not install chromium: the explorer's browser tests will skip"
 
 bench: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e .
