@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import sys
+from typing import Any
 
 import click
 import numpy as np
@@ -53,7 +54,7 @@ def equilibrium_dict(eq: Equilibrium) -> dict:
 
 def inverse_dict(axes: np.ndarray, sol: InverseStatics) -> dict:
     """An inverse-statics answer as plain data (what ``selaxis inverse --json`` prints)."""
-    out = {
+    out: dict[str, Any] = {
         "axes": axes,
         "theta_deg": np.degrees(sol.theta),
         "forces": sol.forces,

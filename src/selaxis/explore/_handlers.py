@@ -14,7 +14,7 @@ import hashlib
 import io
 import math
 import sys
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -28,7 +28,8 @@ from ..geometry import Element, as_axes
 from ..kinematics import FrozenShape, forward_kinematics
 from ..plotting import LATTICE, MELTED, TENDON_COLORS, _cut_axes
 from ..sequences import MeltState, run_sequence
-from ..statics import forward_statics, inverse_statics
+from ..statics import Method, forward_statics, inverse_statics
+from ..tendons import ConvexModel
 from ..workspace import MODES
 
 if sys.version_info >= (3, 11):
@@ -87,6 +88,10 @@ def _choice(body: dict[str, Any], key: str, allowed: tuple[str, ...], default: s
     if value not in allowed:
         raise InputError(f"{key}: must be one of {', '.join(allowed)}, got {value!r}")
     return value
+
+
+def _convex(body: dict[str, Any]) -> ConvexModel:
+    return cast(ConvexModel, _choice(body, "convex", ("arc", "chord"), "arc"))
 
 
 def _positive(body: dict[str, Any], key: str, default: float, unit: str) -> float:
@@ -230,9 +235,9 @@ def forward(elements: Elements, body: dict[str, Any]) -> dict[str, Any]:
     """
     el = elements.get(body)
     axes, forces = _axes(el, _field(body, "axes")), _forces(el, _field(body, "forces"))
-    method = _choice(body, "method", ("energy", "fixed-point"), "energy")
-    convex = _choice(body, "convex", ("arc", "chord"), "arc")
-    eq = forward_statics(el, axes, forces, method=method, convex=convex)  # type: ignore[arg-type]
+    method = cast(Method, _choice(body, "method", ("energy", "fixed-point"), "energy"))
+    convex = _convex(body)
+    eq = forward_statics(el, axes, forces, method=method, convex=convex)
     out = to_jsonable(equilibrium_dict(eq))
     if body.get("view"):
         poses = forward_kinematics(el, eq.axes, eq.theta)
@@ -253,8 +258,8 @@ def sequence(elements: Elements, body: dict[str, Any]) -> dict[str, Any]:
     """
     el = elements.get(body)
     steps = _steps(el, _field(body, "steps"))
-    convex = _choice(body, "convex", ("arc", "chord"), "arc")
-    state = run_sequence(el, steps, convex=convex)  # type: ignore[arg-type]
+    convex = _convex(body)
+    state = run_sequence(el, steps, convex=convex)
     out = to_jsonable(sequence_dict(state))
     if body.get("view"):
         out["view"] = _state_view(state)
@@ -288,14 +293,14 @@ def inverse(elements: Elements, body: dict[str, Any]) -> dict[str, Any]:
     theta = np.radians(_numbers(_field(body, "theta_deg"), "theta_deg", el.n_segments, float))
     force_max = _positive(body, "force_max", 50.0, "N")
     tol_deg = _positive(body, "tol_deg", 1e-3, "deg")  # the CLI's --tol default
-    convex = _choice(body, "convex", ("arc", "chord"), "arc")
+    convex = _convex(body)
     sol = inverse_statics(
         el,
         axes,
         theta,
         convex=convex,
         force_max=force_max,
-        theta_tol=math.radians(tol_deg),  # type: ignore[arg-type]
+        theta_tol=math.radians(tol_deg),
     )
     return to_jsonable(inverse_dict(axes, sol))
 
