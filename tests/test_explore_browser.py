@@ -263,3 +263,64 @@ def test_element_loaded_from_a_toml_file(page, url, tmp_path):
     assert page.locator("#segments select").count() == 4
     assert len(shown(page, "theta")) == 4
     assert "element=" in page.url
+
+
+def test_joint_limits_are_reported(page, url, element):
+    open_page(page, url, "?axes=3,3,3&forces=20,0")
+    eq = sx.forward_statics(element, (3, 3, 3), (20.0, 0.0))
+    assert eq.at_limit.all()
+    text = page.inner_text("#limits")
+    assert text.count("at limit") == 3
+    assert f"({np.degrees(eq.upper[0]):.1f}°)" in text
+    assert "limit carries part of the load" in page.inner_text("#check")
+
+
+def test_figure_and_view_exports(page, url, tmp_path):
+    open_page(page, url, "?axes=1,0,3&forces=4,0")
+    with page.expect_download() as download:
+        page.click("#export-svg")
+    svg = tmp_path / "figure.svg"
+    download.value.save_as(svg)
+    assert svg.read_bytes().lstrip().startswith(b"<?xml") and b"<svg" in svg.read_bytes()
+    with page.expect_download() as download:
+        page.click("#export-view")
+    png = tmp_path / "view.png"
+    download.value.save_as(png)
+    box = page.locator("#view").bounding_box()
+    with Image.open(png) as im:
+        assert im.size == (round(box["width"]), round(box["height"]))
+        pixels = np.asarray(im.convert("RGB"), dtype=float)
+    assert colour_fraction(pixels, UPPER) > 0.02 and colour_fraction(pixels, MELTED) > 0.001
+
+
+def test_workspace_cloud_point_becomes_the_target(page, url, element):
+    open_page(page, url)
+    page.click("#workspace")
+    page.wait_for_function(
+        "document.getElementById('workspace-progress').textContent.includes('tips')", timeout=120_000
+    )
+    tips = sx.workspace(element, "selective").tip_position
+    assert f"{len(tips)} tips" in page.inner_text("#workspace-progress")
+    # The cloud point farthest in the view from the strip's lattice lines, so the click hits it.
+    lines = page.evaluate(
+        "[1, 2, 3].flatMap(s => [1, 2, 3].map(a => window.selaxis.screenOf(s, a, 0.5)))"
+        ".concat([1, 2, 3].flatMap(s => [1, 2, 3].map(a => window.selaxis.screenOf(s, a, 0.1))))"
+    )
+    lines = np.array([[q["x"], q["y"]] for q in lines if q])
+    screen = np.array(
+        [[q["x"], q["y"]] for q in page.evaluate("ps => ps.map(window.selaxis.project)", tips.tolist())]
+    )
+    box = page.locator("#view").bounding_box()
+    inside = (
+        (screen[:, 0] > box["x"] + 20)
+        & (screen[:, 0] < box["x"] + box["width"] - 20)
+        & (screen[:, 1] > box["y"] + 20)
+        & (screen[:, 1] < box["y"] + box["height"] - 20)
+    )
+    far = np.linalg.norm(screen[:, None, :] - lines[None, :, :], axis=-1).min(axis=1)
+    k = int(np.argmax(np.where(inside, far, -1.0)))
+    page.mouse.click(*screen[k])
+    target = np.array([float(v) for v in page.input_value("#target").split(",")])
+    # The picked point is a tip of the cloud near the clicked one (within the pick radius, 1 mm).
+    assert np.linalg.norm(tips - target, axis=1).min() < 0.01
+    assert np.linalg.norm(target - tips[k]) < 3.0

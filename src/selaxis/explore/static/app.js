@@ -207,7 +207,8 @@ function pickAt(e) {
   const hit = raycaster.intersectObjects(lattice, false)[0];
   if (hit) return { line: hit.object.userData };
   const point = raycaster.intersectObjects(cloud.children, false)[0];
-  return point ? { point: point.point } : null;
+  // The cloud's own tip (hit.point is the nearest point on the ray, within the pick radius).
+  return point ? { point: new THREE.Vector3().fromBufferAttribute(point.object.geometry.attributes.position, point.index) } : null;
 }
 
 function onClick(e) {
@@ -408,8 +409,11 @@ window.selaxis.screenOf = (segment, axis, s = 0.5) => {
     const a = new THREE.Vector3().fromBufferAttribute(p, 0), b = new THREE.Vector3().fromBufferAttribute(p, p.count - 1);
     if (a.distanceTo(b) > bestLength) { bestLength = a.distanceTo(b); best = a.lerp(b, s); }
   }
-  if (!best) return null;
-  const ndc = best.project(camera), r = renderer.domElement.getBoundingClientRect();
+  return best ? window.selaxis.project(best.toArray()) : null;
+};
+// The screen position (CSS pixels) of a point p = [x, y, z] in mm, base frame.
+window.selaxis.project = (p) => {
+  const ndc = new THREE.Vector3(...p).project(camera), r = renderer.domElement.getBoundingClientRect();
   return { x: r.left + ((ndc.x + 1) / 2) * r.width, y: r.top + ((1 - ndc.y) / 2) * r.height };
 };
 
