@@ -106,6 +106,11 @@ def colour_fraction(img: np.ndarray, rgb: tuple[int, int, int], tol: float = 30.
     return float((np.linalg.norm(img - np.array(rgb), axis=-1) < tol).mean())
 
 
+def drawn_fraction(img: np.ndarray) -> float:
+    """Share of the view's pixels that are not background white."""
+    return float((img < 245).any(axis=-1).mean())
+
+
 def view_pixels(page, path: Path) -> np.ndarray:
     page.locator("#view").screenshot(path=str(path))
     with Image.open(path) as im:
@@ -324,3 +329,23 @@ def test_workspace_cloud_point_becomes_the_target(page, url, element):
     # The picked point is a tip of the cloud near the clicked one (within the pick radius, 1 mm).
     assert np.linalg.norm(tips - target, axis=1).min() < 0.01
     assert np.linalg.norm(target - tips[k]) < 3.0
+
+
+def test_orbit_and_zoom_move_the_camera_not_the_state(page, url, tmp_path):
+    open_page(page, url, "?axes=1,0,3&forces=4,0")
+    before = view_pixels(page, tmp_path / "before.png")
+    box = page.locator("#view").bounding_box()
+    cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    page.mouse.move(cx, cy)
+    page.mouse.wheel(0, -400)  # zoom in
+    page.wait_for_timeout(100)
+    zoomed = view_pixels(page, tmp_path / "zoomed.png")
+    assert drawn_fraction(zoomed) > 1.5 * drawn_fraction(before)
+    page.mouse.move(cx, cy)
+    page.mouse.down()
+    page.mouse.move(cx + 150, cy + 40, steps=8)
+    page.mouse.up()
+    page.wait_for_timeout(100)
+    turned = view_pixels(page, tmp_path / "turned.png")
+    assert np.abs(turned - zoomed).mean() > 1.0
+    assert state(page)["axes"] == [1, 0, 3]  # a drag is not a click: nothing melted
