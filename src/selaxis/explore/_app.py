@@ -25,6 +25,7 @@ import contextlib
 import json
 import threading
 import time
+import traceback
 from collections.abc import Callable
 from importlib import resources
 from typing import Any
@@ -81,8 +82,9 @@ def _guarded(fn: Callable[[Request], Any]) -> Callable[[Request], Any]:
             return _error(400, str(exc))
         except SelaxisError as exc:
             return _error(422, str(exc))
-        except ValueError as exc:  # e.g. a NaN found while writing the answer
-            return _error(500, f"internal error: {exc}")
+        except Exception as exc:  # a bug (or a NaN refused while writing the answer): say so, log it
+            traceback.print_exc()
+            return _error(500, f"internal error: {type(exc).__name__}: {exc}")
         response.headers["Server-Timing"] = f"compute;dur={(time.perf_counter() - t0) * 1e3:.2f}"
         return response
 

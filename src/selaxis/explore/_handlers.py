@@ -60,14 +60,23 @@ def _numbers(value: Any, key: str, n: int, kind: type) -> list[Any]:
         raise InputError(f"{key}: give {n} values, got {len(value)}")
     out = []
     for v in value:
-        ok = isinstance(v, (int, float)) and not isinstance(v, bool)
-        if kind is int:
-            ok = ok and float(v).is_integer()
-        if not ok or not math.isfinite(v):
+        x = _as_float(v)
+        if x is None or (kind is int and not x.is_integer()):
             what = "whole number" if kind is int else "finite number"
             raise InputError(f"{key}: {v!r} is not a {what}")
-        out.append(kind(v))
+        out.append(kind(x))
     return out
+
+
+def _as_float(v: Any) -> float | None:
+    """A JSON number as a finite float, or None (booleans, strings, inf, NaN, huge integers)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return None
+    try:
+        x = float(v)
+    except OverflowError:
+        return None
+    return x if math.isfinite(x) else None
 
 
 def _axes(el: Element, value: Any, key: str = "axes") -> np.ndarray:
@@ -96,13 +105,10 @@ def _convex(body: dict[str, Any]) -> ConvexModel:
 
 def _positive(body: dict[str, Any], key: str, default: float, unit: str) -> float:
     value = body.get(key, default)
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, (int, float))
-        or not (math.isfinite(value) and value > 0)
-    ):
+    x = _as_float(value)
+    if x is None or x <= 0:
         raise InputError(f"{key}: must be a positive number ({unit}), got {value!r}")
-    return float(value)
+    return x
 
 
 def _whole(body: dict[str, Any], key: str, default: int, lo: int, hi: int) -> int:

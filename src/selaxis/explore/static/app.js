@@ -260,7 +260,9 @@ function buildControls() {
 
 function syncControls() {
   state.axes.forEach((a, i) => { $(`axis-${i + 1}`).value = a; });
-  state.forces.forEach((f, k) => { $(`force-${k + 1}`).value = f; $(`force-${k + 1}-value`).value = f; });
+  // The control being typed in keeps its text (writing "4" back over "4." would stop the typing).
+  const set = (el, v) => { if (el !== document.activeElement) el.value = v; };
+  state.forces.forEach((f, k) => { set($(`force-${k + 1}`), f); set($(`force-${k + 1}-value`), f); });
   const ol = $('steps'); ol.innerHTML = '';
   for (const st of state.steps) {
     const li = document.createElement('li');
