@@ -194,32 +194,32 @@ def scene_dict(
 
     Faces are polygons cut along the fold lines (colour, whether outlined); lattice pieces carry
     the (segment, axis) they belong to, so a click names the line to melt; tendons are polylines,
-    ``pulled`` when their tension is positive.
+    ``pulled`` when their tension is positive. Plain lists (``tolist``), ready for JSON.
     """
     sc = _scene(el, bodies, tip, cut, melted, thickness=True)
     return {
         "faces": [
-            {"points": f, "color": c, "edged": e}
+            {"points": f.tolist(), "color": c, "edged": e}
             for f, c, e in zip(sc.faces, sc.colors, sc.edged, strict=True)
         ],
         "lattice": [
-            {"points": p, "segment": i + 1, "axis": j, "melted": False}
+            {"points": p.tolist(), "segment": i + 1, "axis": j, "melted": False}
             for p, (i, j) in zip(sc.lattice, sc.lattice_ids, strict=True)
         ]
         + [
-            {"points": p, "segment": i + 1, "axis": j, "melted": True}
+            {"points": p.tolist(), "segment": i + 1, "axis": j, "melted": True}
             for p, (i, j) in zip(sc.melted, sc.melted_ids, strict=True)
         ],
         "tendons": [
             {
-                "points": p,
+                "points": p.tolist(),
                 "pulled": bool(forces[t] > 0),
-                "force": forces[t],
+                "force": float(forces[t]),
                 "color": TENDON_COLORS[t % len(TENDON_COLORS)],
             }
             for t, p in enumerate(sc.tendons)
         ],
-        "tip": tip,
+        "tip": tip.tolist(),
         "colors": {"melted": MELTED, "lattice": LATTICE},
     }
 
@@ -248,7 +248,7 @@ def forward(elements: Elements, body: dict[str, Any]) -> dict[str, Any]:
     if body.get("view"):
         poses = forward_kinematics(el, eq.axes, eq.theta)
         out["view"] = {
-            "scene": to_jsonable(scene_dict(el, poses.bodies, poses.tip, eq.axes, eq.axes, eq.forces)),
+            "scene": scene_dict(el, poses.bodies, poses.tip, eq.axes, eq.axes, eq.forces),
             "check": _check(el, eq.axes, eq.theta, None),
             "bend_deg": out["theta_deg"],
         }
@@ -282,7 +282,7 @@ def _state_view(state: MeltState) -> dict[str, Any]:
         el, last.poses.bodies, last.poses.tip, _cut_axes(state, len(state.steps) - 1), last.axes, last.forces
     )
     return {
-        "scene": to_jsonable(scene),
+        "scene": scene,
         "check": _check(el, last.axes, last.theta, frozen),
         "equilibrium": to_jsonable(equilibrium_dict(last.equilibrium)),
         "bend_deg": np.degrees(state.bend).tolist(),

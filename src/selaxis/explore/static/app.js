@@ -345,18 +345,15 @@ async function pump() {
   busy = true;
   while (waiting) {
     const { t0 } = waiting; waiting = null;
-    writeUrl(); syncControls();
     const steps = allSteps();
     try {
       const tSend = performance.now();
-      let eq, v, serverMs;
-      if (steps.length === 1) {
-        const res = await api('/api/forward', { element: state.element, ...steps[0], view: true });
-        eq = res; v = res.view; serverMs = res._serverMs;
-      } else {
-        const res = await api('/api/sequence', { element: state.element, steps, view: true });
-        eq = res.view.equilibrium; v = res.view; serverMs = res._serverMs;
-      }
+      const reply = steps.length === 1
+        ? api('/api/forward', { element: state.element, ...steps[0], view: true })
+        : api('/api/sequence', { element: state.element, steps, view: true });
+      writeUrl(); syncControls();   // while the server works
+      const res = await reply;
+      const [eq, v, serverMs] = steps.length === 1 ? [res, res.view, res._serverMs] : [res.view.equilibrium, res.view, res._serverMs];
       const tReply = performance.now();
       showReadout(eq, v);
       drawScene(v.scene);
