@@ -122,6 +122,10 @@ def test_sequence_view_checks_the_last_step_from_its_frozen_reference(url, eleme
     state = sx.run_sequence(element, steps)
     np.testing.assert_allclose(out["view"]["bend_deg"], np.degrees(state.bend), atol=SOLVED)
     np.testing.assert_allclose(out["view"]["equilibrium"]["theta_deg"], np.degrees(state.steps[-1].theta))
+    # The faded shape is the one shown before cooling: step 1's plates.
+    status, one = call(url, "/api/sequence", {"steps": body["steps"][:1], "view": True})
+    assert one["view"]["previous"] is None
+    assert out["view"]["previous"] == [f["points"] for f in one["view"]["scene"]["faces"]]
     # Forces back from the last step's angles, measured from the shape frozen by step 1.
     np.testing.assert_allclose(out["view"]["check"]["forces_nonneg"], [0.0, 4.0], atol=1e-6)
     assert out["view"]["check"]["reachable"] is True

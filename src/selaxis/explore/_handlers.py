@@ -259,8 +259,9 @@ def sequence(elements: Elements, body: dict[str, Any]) -> dict[str, Any]:
     """``POST /api/sequence``: ``{"steps": [{"axes", "forces"}, ...]}`` -> ``selaxis sequence --json``.
 
     With ``"view": true`` it adds the last step drawn as :func:`~selaxis.plot_state` draws it
-    (each joint cut along the last line melted there), its equilibrium and the inverse check of
-    its angles from the frozen reference it started from.
+    (each joint cut along the last line melted there; ``previous``: the plates of the frozen shape
+    it started from, None for one step), its equilibrium and the inverse check of its angles from
+    the frozen reference it started from.
     """
     el = elements.get(body)
     steps = _steps(el, _field(body, "steps"))
@@ -278,11 +279,17 @@ def _state_view(state: MeltState) -> dict[str, Any]:
     frozen = FrozenShape.flat(el)
     for st in state.steps[:-1]:
         frozen = frozen.frozen_with(el, st.axes, st.theta)
-    scene = scene_dict(
-        el, last.poses.bodies, last.poses.tip, _cut_axes(state, len(state.steps) - 1), last.axes, last.forces
-    )
+    k = len(state.steps) - 1
+    scene = scene_dict(el, last.poses.bodies, last.poses.tip, _cut_axes(state, k), last.axes, last.forces)
+    # The frozen shape the step started from, drawn faded (as plot_state draws it): its plates only.
+    previous = None
+    if k > 0:
+        before, cut = state.steps[k - 1], _cut_axes(state, k - 1)
+        ghost = _scene(el, before.poses.bodies, before.poses.tip, cut, cut, thickness=True)
+        previous = [f.tolist() for f in ghost.faces]
     return {
         "scene": scene,
+        "previous": previous,
         "check": _check(el, last.axes, last.theta, frozen),
         "equilibrium": to_jsonable(equilibrium_dict(last.equilibrium)),
         "bend_deg": np.degrees(state.bend).tolist(),

@@ -136,11 +136,24 @@ function frameScene(sc) {
   state.needFrame = false;
 }
 
-function drawScene(sc) {
+function ghostMesh(faces) {
+  // The frozen shape before this step, faded grey (as the figures draw it): no depth writes, so
+  // the strip in front of or behind it stays whole.
+  const pos = [];
+  for (const p of faces) for (let k = 1; k + 1 < p.length; k++) pos.push(...p[0], ...p[k], ...p[k + 1]);
+  const g = new THREE.BufferGeometry();
+  g.setAttribute('position', new THREE.Float32BufferAttribute(pos, 3));
+  return new THREE.Mesh(g, material('MeshBasicMaterial', {
+    color: '#bdbdbd', transparent: true, opacity: 0.25, depthWrite: false, side: THREE.DoubleSide,
+  }));
+}
+
+function drawScene(sc, previous) {
   const tStart = performance.now();
   if (state.needFrame) frameScene(sc);
   disposeAll(strip);
   strip.add(...facesMesh(sc.faces));
+  if (previous) strip.add(ghostMesh(previous));
   // Lattice lines and tendons drawn over the plates (as the figures do): they lie inside the strip.
   for (const piece of sc.lattice) {
     const color = piece.melted ? sc.colors.melted : sc.colors.lattice;
@@ -356,7 +369,7 @@ async function pump() {
       const [eq, v, serverMs] = steps.length === 1 ? [res, res.view, res._serverMs] : [res.view.equilibrium, res.view, res._serverMs];
       const tReply = performance.now();
       showReadout(eq, v);
-      drawScene(v.scene);
+      drawScene(v.scene, v.previous);
       const tDrawn = performance.now();
       await new Promise((r) => requestAnimationFrame(() => r()));
       const tShown = performance.now();
