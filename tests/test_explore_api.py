@@ -289,3 +289,24 @@ def test_cli_explore_serves_and_reports_a_busy_port():
     finally:
         proc.terminate()
         proc.wait(timeout=10)
+
+
+def test_running_jobs_are_capped(url):
+    from selaxis.explore._jobs import MAX_RUNNING
+
+    body = {"mode": "successive", "samples_per_step": 50_000}
+    keys = [call(url, "/api/workspace", body)[1]["job"] for _ in range(MAX_RUNNING)]
+    try:
+        status, out = call(url, "/api/workspace", body)
+        assert status == 400 and out["error"].startswith("jobs:")
+    finally:
+        for key in keys:
+            call(url, f"/api/jobs/{key}", method="DELETE")
+    status, _ = call(url, "/api/plan", {"target": [30, 0, 20]})
+    assert status == 202
+
+
+def test_cli_explore_bad_element_file_is_one_line(tmp_path):
+    r = CliRunner().invoke(main, ["explore", "--no-browser", "--element", str(tmp_path / "missing.toml")])
+    assert r.exit_code == 2
+    assert r.output.startswith("selaxis: error:") and r.output.count("\n") == 1

@@ -39,6 +39,8 @@ else:  # pragma: no cover
 
 #: Largest tension a request may ask for, N (a guard against typing slips, far above the model's range).
 FORCE_LIMIT = 1000.0
+#: Uploaded element designs kept (the oldest is forgotten first).
+MAX_UPLOADS = 64
 #: Most tip points of a workspace cloud sent to the page.
 CLOUD_POINTS = 4000
 
@@ -159,7 +161,12 @@ class Elements:
             raise InputError(f"toml: {name}: not valid TOML: {exc}") from None
         el = element_from_dict(data, name)
         key = hashlib.sha1(text.encode()).hexdigest()[:12]
+        self._by_id.pop(key, None)
         self._by_id[key] = el
+        # Keep the default and the most recent uploads (dicts keep insertion order).
+        uploads = [k for k in self._by_id if k != "default"]
+        for old in uploads[: max(0, len(uploads) - MAX_UPLOADS)]:
+            del self._by_id[old]
         return key
 
 

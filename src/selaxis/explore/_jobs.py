@@ -18,11 +18,13 @@ import threading
 import time
 from typing import Any
 
-from .._errors import SelaxisError
+from .._errors import InputError, SelaxisError
 from ..geometry import Element
 
 #: Jobs kept (finished ones beyond this are forgotten, oldest first).
 KEEP = 32
+#: Jobs running at once (each is a process solving NumPy batches; more only share the cores).
+MAX_RUNNING = 4
 
 
 def _child() -> None:
@@ -129,6 +131,12 @@ class Jobs:
         self._ids = itertools.count(1)
 
     def start(self, kind: str, element: Element, kwargs: dict[str, Any]) -> dict[str, Any]:
+        running = [k for k, j in self._jobs.items() if j.state == "running"]
+        if len(running) >= MAX_RUNNING:
+            raise InputError(
+                f"jobs: {len(running)} jobs are running ({', '.join(running)}); "
+                f"cancel one (DELETE /api/jobs/ID) or wait, at most {MAX_RUNNING} run at once"
+            )
         key = f"{kind}-{next(self._ids)}"
         self._jobs[key] = _Job(key, kind, element, kwargs)
         finished = [k for k, j in self._jobs.items() if j.state != "running"]

@@ -481,8 +481,12 @@ $('export-view').addEventListener('click', () => {
 });
 
 // ------------------------------------------------------------------ plan and workspace (jobs)
+const jobs = {};   // the page's running job per kind: a new plan replaces the one still running
+
 async function runJob(path, body, progressId, cancelId, onDone) {
+  if (jobs[path]) await api(`/api/jobs/${jobs[path]}`, undefined, 'DELETE').catch(() => {});
   const job = await api(path, body);
+  jobs[path] = job.job;
   const cancel = $(cancelId);
   cancel.disabled = false;
   cancel.onclick = () => api(`/api/jobs/${job.job}`, undefined, 'DELETE');
@@ -491,6 +495,7 @@ async function runJob(path, body, progressId, cancelId, onDone) {
     const done = s.total ? ` ${Math.round((100 * s.done) / s.total)} %` : '';
     $(progressId).textContent = `${s.kind} ${s.state}${done}, ${s.elapsed_s.toFixed(1)} s`;
     if (s.state !== 'running') {
+      if (jobs[path] === job.job) delete jobs[path]; else return;   // replaced by a newer one
       cancel.disabled = true;
       if (s.state === 'done') onDone(s.result);
       if (s.error) status(s.error, true);
