@@ -155,9 +155,9 @@ def test_dragging_a_slider_updates_the_shape_while_dragging(page, url, element):
     start = renders(page)
     page.mouse.move(box["x"] + 3, y)
     page.mouse.down()
-    for k in range(1, 11):
-        page.mouse.move(box["x"] + 3 + k * 0.04 * box["width"], y)
-        page.wait_for_timeout(80)
+    for k in range(1, 16):  # 1.5 s of dragging to 40 % of the range
+        page.mouse.move(box["x"] + 3 + k * 0.4 / 15 * box["width"], y)
+        page.wait_for_timeout(100)
     during = renders(page) - start
     page.mouse.up()
     settle(page, start)
