@@ -13,6 +13,8 @@ __all__ = [
     "ElementFileError",
     "ConvergenceError",
     "UnreachableError",
+    "MissingDependencyError",
+    "ClusterError",
 ]
 
 
@@ -43,3 +45,14 @@ class ConvergenceError(SelaxisError, RuntimeError):
 
 class UnreachableError(SelaxisError):
     """A requested configuration or target cannot be reached by the element."""
+
+
+class MissingDependencyError(SelaxisError, ImportError):
+    """An optional dependency a requested feature needs is not installed.
+
+    The message says which extra to install (e.g. ``pip install 'selaxis[cluster]'``).
+    """
+
+
+class ClusterError(SelaxisError, RuntimeError):
+    """A Dask scheduler cannot be reached."""

@@ -23,6 +23,7 @@ never part of a plan.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -225,14 +226,16 @@ class _Pool:
     cost: NDArray[np.float64]  # (E,)
 
 
-def _sweep(element, goal, opt_axes, opt_tendon, levels, prefix: _Pool | None, parents: FrozenShape):
+def _sweep(
+    element, goal, opt_axes, opt_tendon, levels, prefix: _Pool | None, parents: FrozenShape, client=None
+):
     """Every option at every level from every parent state: a pool ordered (parent, option, level).
 
     ``prefix`` holds the earlier steps of each parent (None for the first step).
     """
     Q, L, S = len(opt_axes), len(levels), parents.batch_shape[0]
     fz = parents.take(np.repeat(np.arange(S), Q))
-    paths = solve_paths(element, np.tile(opt_axes, (S, 1)), np.tile(opt_tendon, S), levels, fz)
+    paths = solve_paths(element, np.tile(opt_axes, (S, 1)), np.tile(opt_tendon, S), levels, fz, client=client)
     ax_b = np.broadcast_to(np.tile(opt_axes, (S, 1))[:, None], (S * Q, L, element.n_segments))
     fz_b = FrozenShape(fz.rotations[:, None], fz.bend[:, None])
     cost = np.where(paths.valid, goal.cost(*goal.errors(element, ax_b, paths.theta, fz_b, paths.tip)), np.inf)
@@ -370,6 +373,7 @@ def plan(
     n_refine: int = 32,
     seed: int = 0,
     strict: bool = False,
+    client: Any = None,
 ) -> Plan:
     """Find melt steps that bring the tip to ``target`` (and optionally an orientation or shape).
 
@@ -404,6 +408,9 @@ def plan(
         Seed of the random half of the beam.
     strict : bool
         Raise :class:`UnreachableError` instead of returning an unreachable plan.
+    client : dask.distributed.Client, optional
+        Solve the candidate sweeps as tasks on its workers (the same tasks as without it, so the
+        same plan).
 
     Returns
     -------
@@ -441,7 +448,8 @@ def plan(
 
     # ---- one step: every option over the coarse grid, each option's best level refined
     grid = force_max * np.arange(n_coarse + 1) / n_coarse
-    pool = _sweep(element, goal, opt_axes, opt_tendon, grid, None, FrozenShape.flat(element).flattened((1,)))
+    flat = FrozenShape.flat(element).flattened((1,))
+    pool = _sweep(element, goal, opt_axes, opt_tendon, grid, None, flat, client)
     evaluated = pool.cost.size
     i = np.argmin(pool.cost.reshape(Q, -1), axis=1)
     lo, hi = grid[np.maximum(i - 1, 0)], grid[np.minimum(i + 1, n_coarse)]
@@ -471,7 +479,7 @@ def plan(
             break
         b = _beam(pool, budget // (Q * n_branch), rng)
         parents = pool.parents.take(pool.parent[b]).frozen_with(element, pool.axes[b, -1], pool.theta[b])
-        pool = _sweep(element, goal, opt_axes, opt_tendon, levels, _subset(pool, b), parents)
+        pool = _sweep(element, goal, opt_axes, opt_tendon, levels, _subset(pool, b), parents, client)
         evaluated += pool.cost.size
         top = np.argsort(pool.cost, kind="stable")[:n_refine]
         start = pool.force[top]

@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._arrays import positive_integer, positive_number, seed_value
+from ._distributed import run_tasks
 from ._errors import InputError
 from .geometry import Element
 from .kinematics import FrozenShape
@@ -89,6 +90,16 @@ class _Paths:
     valid: NDArray[np.bool_]  # (P, F): converged and stable
 
 
+def _solve_chunk(element, axes, tendon, force, frozen):
+    """One task of :func:`solve_paths`: forward statics of a chunk of paths (module level, so that
+    Dask workers can import it)."""
+    m = element.n_tendons
+    f = np.zeros((*force.shape, m))
+    np.put_along_axis(f, tendon[:, None, None], force[:, :, None], axis=-1)
+    eq = forward_statics(element, axes[:, None, :], f, frozen=frozen, strict=False)
+    return eq.tip, eq.theta, eq.converged & eq.stable
+
+
 def solve_paths(
     element: Element,
     axes: NDArray[np.int64],
@@ -99,8 +110,10 @@ def solve_paths(
     progress: Progress | None = None,
     done: int = 0,
     total: int | None = None,
+    client: Any = None,
+    chunk: int = CHUNK,
 ) -> _Paths:
-    """Forward statics of P (axes, tendon) paths at force magnitudes ``force``, in chunks.
+    """Forward statics of P (axes, tendon) paths at force magnitudes ``force``, in tasks.
 
     Parameters
     ----------
@@ -110,30 +123,38 @@ def solve_paths(
         Tension of the pulled tendon, N; the other tendons are slack.
     frozen : FrozenShape, optional
         Batch shape (P,) (or unbatched): the reference each path starts from.
+    client : dask.distributed.Client, optional
+        Run the tasks on its workers; None runs them here. The tasks are the same either way, so
+        the result is identical.
+    chunk : int
+        Equilibria per task (whole paths; at least one path per task).
     """
-    n, m = element.n_segments, element.n_tendons
+    n = element.n_segments
     P = len(axes)
     force = np.broadcast_to(np.asarray(force, dtype=np.float64), (P, np.shape(force)[-1]))
     F = force.shape[1]
-    tip = np.empty((P, F, 4, 4))
-    theta = np.empty((P, F, n))
-    valid = np.empty((P, F), dtype=bool)
     batched = frozen is not None and frozen.batch_shape != ()
-    step = max(1, CHUNK // max(F, 1))
+    step = max(1, positive_integer("chunk", chunk) // max(F, 1))
     total = P * F if total is None else total
-    for start in range(0, P, step):
-        s = slice(start, min(P, start + step))
-        f = np.zeros((s.stop - s.start, F, m))
-        np.put_along_axis(f, tendon[s, None, None], force[s, :, None], axis=-1)
+    slices = [slice(start, min(P, start + step)) for start in range(0, P, step)]
+    args = []
+    for s in slices:
         fz = frozen
         if batched:
             assert frozen is not None
             fz = FrozenShape(frozen.rotations[s, None], frozen.bend[s, None])
-        eq = forward_statics(element, axes[s, None, :], f, frozen=fz, strict=False)
-        tip[s], theta[s], valid[s] = eq.tip, eq.theta, eq.converged & eq.stable
+        args.append((element, axes[s], tendon[s], force[s], fz))
+    finished = [done]
+
+    def report(i: int) -> None:
         if progress is not None:
-            done += (s.stop - s.start) * F
-            progress(done, total)
+            finished[0] += (slices[i].stop - slices[i].start) * F
+            progress(finished[0], total)
+
+    parts = run_tasks(_solve_chunk, args, client, on_done=report)
+    if not parts:
+        return _Paths(np.empty((0, F, 4, 4)), np.empty((0, F, n)), np.empty((0, F), dtype=bool))
+    tip, theta, valid = (np.concatenate(a) for a in zip(*parts, strict=True))
     return _Paths(tip, theta, valid)
 
 
@@ -283,6 +304,8 @@ def workspace(
     angle_resolution: float = np.radians(10.0),
     seed: int = 0,
     progress: Progress | None = None,
+    client: Any = None,
+    chunk: int = CHUNK,
 ) -> WorkspaceResult:
     """Sweep the tip poses reachable in one melting mode and measure the covered region.
 
@@ -306,6 +329,11 @@ def workspace(
         Seed of the sampling of successive steps.
     progress : callable, optional
         ``progress(done, total)``, numbers of equilibria, after each batched chunk.
+    client : dask.distributed.Client, optional
+        Solve the chunks as tasks on its workers (None: here, one after the other). The chunks,
+        the random draws and therefore the result are the same with or without a client.
+    chunk : int
+        Equilibria per chunk (task), ``CHUNK`` by default: about 0.5 s of work and 50 MB.
 
     Returns
     -------
@@ -339,7 +367,11 @@ def workspace(
         element, np.zeros(element.n_segments, np.int64), np.zeros(element.n_tendons)
     ).tip
     starts = [np.broadcast_to(flat_tip, (len(axes), 4, 4))]
-    runs = [solve_paths(element, axes, tendon, levels, progress=progress, total=total)]
+    runs = [
+        solve_paths(
+            element, axes, tendon, levels, progress=progress, total=total, client=client, chunk=chunk
+        )
+    ]
     run_axes = [axes]
     state = flat.flattened((len(axes),))
     for k in range(n_later):
@@ -357,7 +389,16 @@ def workspace(
         done = (len(axes) + k * samples_per_step) * n_forces
         runs.append(
             solve_paths(
-                element, axes[opt], tendon[opt], levels, state, progress=progress, done=done, total=total
+                element,
+                axes[opt],
+                tendon[opt],
+                levels,
+                state,
+                progress=progress,
+                done=done,
+                total=total,
+                client=client,
+                chunk=chunk,
             )
         )
 

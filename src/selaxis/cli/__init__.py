@@ -11,7 +11,7 @@ import sys
 import click
 
 from .._errors import SelaxisError
-from . import _core, _figures, _workspace
+from . import _core, _design, _figures, _workspace
 
 
 class _Group(click.Group):
@@ -36,7 +36,7 @@ def main() -> None:
     """
 
 
-for _module in (_core, _figures, _workspace):
+for _module in (_core, _figures, _workspace, _design):
     _module.register(main)
 
 

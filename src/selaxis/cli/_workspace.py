@@ -9,6 +9,7 @@ from typing import Any
 import click
 import numpy as np
 
+from .._distributed import cluster_client
 from .._errors import InputError
 from ..geometry import Element
 from ..planning import Plan, plan
@@ -32,14 +33,15 @@ _PROGRESS_FROM = 50_000
 class _ProgressBar:
     """``progress(done, total)`` callback drawing a click progress bar once a sweep is long."""
 
-    def __init__(self, label: str) -> None:
+    def __init__(self, label: str, start_from: int = _PROGRESS_FROM) -> None:
         self.label = label
+        self.start_from = start_from
         self.bar: Any = None
         self.shown = 0
 
     def __call__(self, done: int, total: int) -> None:
         if self.bar is None:
-            if total < _PROGRESS_FROM:
+            if total < self.start_from:
                 return
             self.bar = click.progressbar(length=total, label=self.label, file=sys.stderr)
             self.bar.__enter__()
@@ -49,6 +51,22 @@ class _ProgressBar:
     def close(self) -> None:
         if self.bar is not None:
             self.bar.__exit__(None, None, None)
+
+
+def cluster_options(f):
+    """``--workers N`` (start a local Dask cluster) and ``--scheduler ADDRESS`` (use a running one)."""
+    f = click.option(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="Run the tasks on a running Dask scheduler, e.g. tcp://host:8786.",
+    )(f)
+    return click.option(
+        "--workers",
+        type=int,
+        default=None,
+        help="Start a local Dask cluster of N worker processes (default: everything in-process).",
+    )(f)
 
 
 def _rotation_from_rpy(text: str) -> np.ndarray:
@@ -125,34 +143,48 @@ def register(group: click.Group) -> None:
         default=None,
         help="Figure file: .png, .svg or .pdf.",
     )
+    @cluster_options
     @element_option
     @json_option
     def workspace_command(
-        modes, steps, force_max, n_forces, samples, resolution, seed, output, element_path, as_json
+        modes,
+        steps,
+        force_max,
+        n_forces,
+        samples,
+        resolution,
+        seed,
+        output,
+        workers,
+        scheduler,
+        element_path,
+        as_json,
     ):
         """Tip workspace under simultaneous, selective or successive melting, and its figure of merit."""
         out_path = None if output is None else output_path(output, FIGURE_FORMATS)
         el = load_element(element_path)
         names = list(MODES) if "all" in modes else list(dict.fromkeys(modes or ["selective"]))
         results = []
-        for name in names:
-            bar = _ProgressBar(f"{name} sweep")
-            try:
-                results.append(
-                    workspace(
-                        el,
-                        name,
-                        force_max=force_max,
-                        n_forces=n_forces,
-                        steps=steps,
-                        samples_per_step=samples,
-                        resolution=resolution,
-                        seed=seed,
-                        progress=bar,
+        with cluster_client(workers, scheduler) as client:
+            for name in names:
+                bar = _ProgressBar(f"{name} sweep")
+                try:
+                    results.append(
+                        workspace(
+                            el,
+                            name,
+                            force_max=force_max,
+                            n_forces=n_forces,
+                            steps=steps,
+                            samples_per_step=samples,
+                            resolution=resolution,
+                            seed=seed,
+                            progress=bar,
+                            client=client,
+                        )
                     )
-                )
-            finally:
-                bar.close()
+                finally:
+                    bar.close()
         if output:
             import matplotlib
 

@@ -1,0 +1,794 @@
+"""Design for a task: choose fold lines, segment lengths and tendon offsets (SPEC 9, larger elements).
+
+The paper selects axes on a fixed element; a designer asks which element to build so that a set of
+tip targets is reachable with few melt steps and little force. :func:`design` searches a few bounded
+design variables,
+
+- ``diagonal_angle_deg``: the two diagonal fold lines of every segment at +-angle from x, deg;
+- ``segment_length``: one length for all segments, or one range per segment, mm;
+- ``tendon_offset``: |z| of the tendons, mm;
+- ``segments``: the number of segments (an integer),
+
+with the planner inside: each candidate element is scored by planning every target
+(:func:`~selaxis.plan`) and taking the weighted mean of the errors the plans leave, plus optional
+terms for the largest plan force and the selective workspace.
+
+**The optimiser** is SciPy's differential evolution with ``integrality`` for ``segments``. The
+objective is a handful of bounded variables, one of them an integer, and it is non-smooth (the
+planner's discrete choice of axes jumps as the geometry changes, and a target switches between
+reached and missed), so gradient methods and CMA-ES's smooth-model assumption fit it badly, while
+differential evolution needs only values, handles bounds and integers natively, evaluates a whole
+generation at once (``vectorized``), which is what the scale-out needs, and is deterministic for a
+seed. It is already a dependency. A design that puts a fold line outside its segment (the angle
+below ``atan(width / length)``) is infeasible: it gets a penalty above every feasible value that
+grows with the violation, so the search is pushed back into the feasible set.
+
+The task is read from TOML (format in ``examples/task.toml``); degrees appear only there.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._arrays import as_float_array, positive_integer, positive_number, seed_value
+from ._config import read_toml
+from ._distributed import run_tasks
+from ._errors import ElementFileError, InputError
+from .geometry import TRANSVERSE_DEG, Element, FoldLine, Tendon
+from .planning import Plan, plan
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.figure import Figure
+
+__all__ = ["Target", "Task", "Evaluation", "Design", "DesignResult", "design", "element_to_toml"]
+
+#: Objective of an infeasible design, mm, before its violation (deg) is added: above any error.
+_PENALTY_MM = 1e4
+#: Orientation weight of the planner's cost, mm/rad (the planner's default).
+_ORIENTATION_WEIGHT = 20.0
+_VARIABLES = ("segments", "diagonal_angle_deg", "segment_length", "tendon_offset")
+
+
+# ------------------------------------------------------------------------------- the task
+@dataclass(frozen=True)
+class Target:
+    """One tip target of a task.
+
+    Attributes
+    ----------
+    position : ndarray, shape (3,)
+        Tip position in the base frame S, mm.
+    rotation : ndarray, shape (3, 3), or None
+        Tip orientation ``R_s_tip``.
+    shape : ndarray, shape (N, 3), or None
+        Mid-line points at the segment ends X_1 .. X_N, mm (needs a fixed number of segments).
+    weight : float
+        Weight of this target's error in the objective.
+    """
+
+    position: NDArray[np.float64]
+    rotation: NDArray[np.float64] | None = None
+    shape: NDArray[np.float64] | None = None
+    weight: float = 1.0
+
+
+@dataclass(frozen=True)
+class Task:
+    """What the designed element must do, and the design space.
+
+    Attributes
+    ----------
+    targets : tuple of Target
+    steps : int
+        Melt steps allowed per target.
+    force_max : float
+        Largest tension of any step, N.
+    tolerance_mm : float
+        A target is reached when the plan's error is at most this, mm.
+    angle_tolerance : float
+        Orientation tolerance, rad.
+    space : dict
+        Design variable -> (lo, hi) bounds; ``segment_length`` may instead hold one (lo, hi) per
+        segment. Units: deg for ``diagonal_angle_deg``, mm for lengths and offsets, a count for
+        ``segments``. Variables not given keep the base element's value.
+    force_weight : float
+        Objective term per N of the largest total force of any target's plan, mm/N.
+    workspace_weight : float
+        Objective reduction per 1,000 occupied 2 mm voxels of the selective workspace, mm.
+    """
+
+    targets: tuple[Target, ...]
+    steps: int = 1
+    force_max: float = 20.0
+    tolerance_mm: float = 0.5
+    angle_tolerance: float = math.radians(2.0)
+    space: dict[str, Any] = field(default_factory=dict)
+    force_weight: float = 0.0
+    workspace_weight: float = 0.0
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> Task:
+        """Read a task file (format in ``examples/task.toml``); errors name the file and key."""
+        return _task_from_dict(read_toml(path), str(path))
+
+
+def _pair(where: str, value: Any, integer: bool = False) -> tuple[float, float]:
+    ok = isinstance(value, list) and len(value) == 2
+    ok = ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+    if ok and integer:
+        ok = all(isinstance(v, int) for v in value)
+    if not ok or not all(math.isfinite(v) for v in value) or value[0] > value[1]:
+        kind = "whole numbers" if integer else "numbers"
+        raise ElementFileError(f"{where} must be [lo, hi] with lo <= hi ({kind}), got {value!r}")
+    return float(value[0]), float(value[1])
+
+
+def _check_keys(where: str, table: Any, allowed: set[str]) -> dict[str, Any]:
+    if not isinstance(table, dict):
+        raise ElementFileError(f"{where} must be a table, got {type(table).__name__}")
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise ElementFileError(f"{where}: unknown key {unknown[0]!r}; allowed: {', '.join(sorted(allowed))}")
+    return table
+
+
+def _target_from_dict(where: str, t: Any) -> Target:
+    _check_keys(where, t, {"position", "rotation_deg", "shape", "weight"})
+    if "position" not in t:
+        raise ElementFileError(f"{where}: missing key 'position' (x, y, z in mm)")
+    try:
+        pos = as_float_array(t["position"], f"{where}.position", 3, "mm")
+        if pos.shape != (3,):
+            raise InputError(f"{where}.position must be 3 numbers (mm), got shape {pos.shape}")
+        rot = None
+        if "rotation_deg" in t:
+            rpy = as_float_array(t["rotation_deg"], f"{where}.rotation_deg", 3, "deg")
+            if rpy.shape != (3,):
+                raise InputError(f"{where}.rotation_deg must be roll, pitch, yaw (deg), got {rpy.shape}")
+            from scipy.spatial.transform import Rotation
+
+            rot = Rotation.from_euler("xyz", rpy, degrees=True).as_matrix()
+        shape = None
+        if "shape" in t:
+            shape = as_float_array(t["shape"], f"{where}.shape", 3, "mm")
+            if shape.ndim != 2:
+                raise InputError(f"{where}.shape must be a list of [x, y, z] points (mm), got {shape.shape}")
+        weight = positive_number(f"{where}.weight", t.get("weight", 1.0))
+    except InputError as exc:
+        raise ElementFileError(str(exc)) from None
+    return Target(pos, rot, shape, weight)
+
+
+def _space_from_dict(where: str, sp: Any) -> dict[str, Any]:
+    _check_keys(where, sp, set(_VARIABLES))
+    space: dict[str, Any] = {}
+    if "segments" in sp:
+        lo, hi = _pair(f"{where}.segments", sp["segments"], integer=True)
+        if lo < 1:
+            raise ElementFileError(f"{where}.segments must be at least 1, got {sp['segments']!r}")
+        space["segments"] = (lo, hi)
+    if "diagonal_angle_deg" in sp:
+        lo, hi = _pair(f"{where}.diagonal_angle_deg", sp["diagonal_angle_deg"])
+        if not 0.0 < lo <= hi < TRANSVERSE_DEG:
+            raise ElementFileError(
+                f"{where}.diagonal_angle_deg must lie in (0, 90) deg (90 is the transverse line), got "
+                f"{sp['diagonal_angle_deg']!r}"
+            )
+        space["diagonal_angle_deg"] = (lo, hi)
+    if "segment_length" in sp:
+        v = sp["segment_length"]
+        if isinstance(v, list) and v and all(isinstance(x, list) for x in v):
+            ranges = tuple(_pair(f"{where}.segment_length[{i}]", x) for i, x in enumerate(v))
+            if "segments" in space and space["segments"] != (len(ranges), len(ranges)):
+                raise ElementFileError(
+                    f"{where}.segment_length gives {len(ranges)} ranges (one per segment), so segments "
+                    f"must be fixed at {len(ranges)}, got {sp['segments']!r}"
+                )
+            space["segments"] = (float(len(ranges)),) * 2
+        else:
+            ranges = _pair(f"{where}.segment_length", v)
+        for lo, _ in np.reshape(ranges, (-1, 2)):
+            if lo <= 0:
+                raise ElementFileError(f"{where}.segment_length must be positive (mm), got {v!r}")
+        space["segment_length"] = ranges
+    if "tendon_offset" in sp:
+        lo, hi = _pair(f"{where}.tendon_offset", sp["tendon_offset"])
+        if lo <= 0:
+            raise ElementFileError(
+                f"{where}.tendon_offset must be positive (mm), got {sp['tendon_offset']!r}"
+            )
+        space["tendon_offset"] = (lo, hi)
+    return space
+
+
+def _task_from_dict(data: dict[str, Any], source: str) -> Task:
+    _check_keys(source, data, {"task", "target", "space", "objectives"})
+    head = _check_keys(
+        f"{source}: [task]",
+        data.get("task", {}),
+        {"steps", "force_max", "tolerance_mm", "angle_tolerance_deg"},
+    )
+    targets = data.get("target")
+    if not isinstance(targets, list) or not targets:
+        raise ElementFileError(f"{source}: needs at least one [[target]] table")
+    obj = _check_keys(f"{source}: [objectives]", data.get("objectives", {}), {"force", "workspace"})
+    try:
+        weights = {k: float(obj.get(k, 0.0)) for k in ("force", "workspace")}
+        if any(not math.isfinite(w) or w < 0 for w in weights.values()):
+            raise ValueError
+    except (TypeError, ValueError):
+        raise ElementFileError(f"{source}: [objectives] weights must be numbers >= 0, got {obj!r}") from None
+    try:
+        task = Task(
+            targets=tuple(_target_from_dict(f"{source}: target[{i}]", t) for i, t in enumerate(targets)),
+            steps=positive_integer(f"{source}: [task] steps", head.get("steps", 1)),
+            force_max=positive_number(f"{source}: [task] force_max", head.get("force_max", 20.0), "N"),
+            tolerance_mm=positive_number(
+                f"{source}: [task] tolerance_mm", head.get("tolerance_mm", 0.5), "mm"
+            ),
+            angle_tolerance=math.radians(
+                positive_number(f"{source}: [task] angle_tolerance_deg", head.get("angle_tolerance_deg", 2.0))
+            ),
+            space=_space_from_dict(f"{source}: [space]", data.get("space", {})),
+            force_weight=weights["force"],
+            workspace_weight=weights["workspace"],
+        )
+    except InputError as exc:
+        raise ElementFileError(str(exc)) from None
+    return task
+
+
+# --------------------------------------------------------------------- variables <-> element
+@dataclass(frozen=True)
+class _Space:
+    """The search box: names, bounds and which are integers (internal)."""
+
+    names: tuple[str, ...]
+    lower: NDArray[np.float64]
+    upper: NDArray[np.float64]
+    integer: NDArray[np.bool_]
+    fixed: dict[str, float | int]  # ranges with lo == hi: not searched
+
+    @classmethod
+    def of(cls, task: Task) -> _Space:
+        names: list[str] = []
+        lo: list[float] = []
+        hi: list[float] = []
+        integer: list[bool] = []
+        for name in _VARIABLES:
+            if name not in task.space:
+                continue
+            bounds = task.space[name]
+            if name == "segment_length" and isinstance(bounds[0], tuple):
+                for i, b in enumerate(bounds):
+                    names.append(f"segment_length_{i + 1}")
+                    lo.append(b[0])
+                    hi.append(b[1])
+                    integer.append(False)
+                continue
+            names.append(name)
+            lo.append(bounds[0])
+            hi.append(bounds[1])
+            integer.append(name == "segments")
+        lower, upper, isint = np.array(lo), np.array(hi), np.array(integer, dtype=bool)
+        pinned = lower == upper
+        fixed = {
+            n: int(v) if i else float(v) for n, v, i, p in zip(names, lower, isint, pinned, strict=True) if p
+        }
+        free = ~pinned
+        return cls(
+            tuple(n for n, f in zip(names, free, strict=True) if f),
+            lower[free],
+            upper[free],
+            isint[free],
+            fixed,
+        )
+
+    def values(self, x: NDArray[np.float64]) -> dict[str, float | int]:
+        """Design values of a search vector, the fixed ones included (integers rounded)."""
+        v = {n: int(round(x)) if i else float(x) for n, x, i in zip(self.names, x, self.integer, strict=True)}
+        return {**self.fixed, **v}
+
+
+def _diagonal_angle(base: Element) -> float:
+    """The base element's diagonal angle, rad (its first non-transverse candidate), or 45 deg."""
+    for fl in base.candidates[0]:
+        if abs(fl.angle - math.pi / 2) > 1e-12:
+            return min(fl.angle, math.pi - fl.angle)
+    return math.pi / 4
+
+
+def _build(base: Element, v: dict[str, float | int]) -> Element:
+    """The element of design values ``v`` (missing ones from ``base``); raises InputError if invalid.
+
+    Every segment takes segment 1's candidates of ``base`` with the diagonals turned to +-angle
+    (their stiffness kept); tendons keep their y and side, with |z| = ``tendon_offset``, and are
+    fixed at the segment boundaries.
+    """
+    n = int(v.get("segments", base.n_segments))
+    if f"segment_length_{n}" in v:
+        lengths = tuple(float(v[f"segment_length_{i + 1}"]) for i in range(n))
+    elif "segment_length" in v:
+        lengths = (float(v["segment_length"]),) * n
+    elif n == base.n_segments:
+        lengths = base.segment_lengths
+    else:
+        lengths = (float(np.mean(base.segment_lengths)),) * n
+    angle = (
+        math.radians(float(v["diagonal_angle_deg"])) if "diagonal_angle_deg" in v else _diagonal_angle(base)
+    )
+    group = []
+    for fl in base.candidates[0]:
+        if abs(fl.angle - math.pi / 2) <= 1e-12:
+            group.append(fl)
+        else:
+            a = angle if fl.angle < math.pi / 2 else -angle
+            group.append(FoldLine(a, fl.stiffness, f"diagonal {math.degrees(a):+.4g}"))
+    tendons = base.tendons
+    thickness = base.thickness
+    if "tendon_offset" in v:
+        a = float(v["tendon_offset"])
+        tendons = tuple(Tendon(t.y, math.copysign(a, t.z), None, t.name) for t in base.tendons)
+        thickness = 2 * a
+    elif n != base.n_segments or lengths != base.segment_lengths:
+        tendons = tuple(Tendon(t.y, t.z, None, t.name) for t in base.tendons)
+    return Element(
+        segment_lengths=lengths,
+        width=base.width,
+        candidates=(tuple(group),) * n,
+        solid_stiffness=(base.solid_stiffness[0],) * n,
+        tendons=tendons,
+        thickness=thickness,
+        name="designed element",
+    )
+
+
+def _violation_deg(base: Element, v: dict[str, float | int]) -> float:
+    """How far (deg) the diagonal angle is below ``atan(width / length)`` of the shortest segment."""
+    if "diagonal_angle_deg" not in v:
+        return 0.0
+    n = int(v.get("segments", base.n_segments))
+    if f"segment_length_{n}" in v:
+        shortest = min(float(v[f"segment_length_{i + 1}"]) for i in range(n))
+    elif "segment_length" in v:
+        shortest = float(v["segment_length"])
+    else:
+        shortest = min(base.segment_lengths)
+    least = math.degrees(math.atan2(base.width, shortest))
+    return max(0.0, least - float(v["diagonal_angle_deg"]))
+
+
+# ----------------------------------------------------------------------------- evaluation
+@dataclass(frozen=True)
+class Evaluation:
+    """One design the search scored.
+
+    Attributes
+    ----------
+    variables : dict
+        Design variable -> value (deg, mm, or a count for ``segments``).
+    objective : float
+        Weighted mean target error plus the optional terms, mm (a penalty if infeasible).
+    errors_mm : ndarray, shape (T,)
+        Planner error per target (position plus orientation and shape terms), mm; NaN if infeasible.
+    max_force : float
+        Largest total force of any target's plan, N (NaN if infeasible).
+    voxels : int or None
+        Selective-workspace 2 mm voxels, if the task weighs the workspace.
+    feasible : bool
+    """
+
+    variables: dict[str, float | int]
+    objective: float
+    errors_mm: NDArray[np.float64]
+    max_force: float
+    voxels: int | None
+    feasible: bool
+
+
+def _target_error(p: Plan) -> float:
+    err = p.error_mm
+    if p.orientation_error_rad is not None:
+        err += _ORIENTATION_WEIGHT * p.orientation_error_rad
+    if p.shape_error_mm is not None:
+        err += p.shape_error_mm
+    return err
+
+
+def _plans(task: Task, element: Element) -> list[Plan]:
+    """Plan every target of the task on ``element`` (the planner inside the search)."""
+    out = []
+    for t in task.targets:
+        if t.shape is not None and t.shape.shape != (element.n_segments, 3):
+            raise InputError(
+                f"a target shape has {len(t.shape)} points but the design has {element.n_segments} "
+                "segments; fix segments in [space] to the number of shape points"
+            )
+        out.append(
+            plan(
+                element,
+                t.position,
+                steps=task.steps,
+                target_rotation=t.rotation,
+                target_shape=t.shape,
+                tol=task.tolerance_mm,
+                angle_tol=task.angle_tolerance,
+                force_max=task.force_max,
+            )
+        )
+    return out
+
+
+def _score(task: Task, element: Element, plans: list[Plan]) -> tuple[float, NDArray, float, int | None]:
+    errors = np.array([_target_error(p) for p in plans])
+    weights = np.array([t.weight for t in task.targets])
+    max_force = max(p.total_force for p in plans)
+    objective = float(weights @ errors / weights.sum()) + task.force_weight * max_force
+    voxels = None
+    if task.workspace_weight > 0:
+        from .workspace import workspace
+
+        voxels = workspace(element, "selective", force_max=task.force_max).figure_of_merit
+        objective -= task.workspace_weight * voxels / 1000.0
+    return objective, errors, max_force, voxels
+
+
+def _evaluate(task: Task, base: Element, space: _Space, x: NDArray[np.float64]) -> Evaluation:
+    """Score one design vector ``x`` (module level: a Dask task)."""
+    v = space.values(x)
+    violation = _violation_deg(base, v)
+    nan = np.full(len(task.targets), np.nan)
+    if violation > 0:
+        return Evaluation(v, _PENALTY_MM + violation, nan, math.nan, None, False)
+    try:
+        element = _build(base, v)
+    except InputError:  # another geometric check of Element (e.g. a fixation point off its body)
+        return Evaluation(v, 2 * _PENALTY_MM, nan, math.nan, None, False)
+    objective, errors, max_force, voxels = _score(task, element, _plans(task, element))
+    return Evaluation(v, objective, errors, max_force, voxels, True)
+
+
+def _evaluate_many(task: Task, base: Element, space: _Space, xs: NDArray[np.float64]) -> list[Evaluation]:
+    return [_evaluate(task, base, space, x) for x in xs]
+
+
+# ------------------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class Design:
+    """The best design found and what it does for each target.
+
+    Attributes
+    ----------
+    element : Element
+    variables : dict
+        Design variable -> value (deg, mm, or a count).
+    errors_mm : ndarray, shape (T,)
+        Error the plan leaves per target, mm.
+    plans : tuple of Plan
+        Per target: the melt steps (axes, forces) and the tip reached.
+    objective : float
+    reached : ndarray of bool, shape (T,)
+        Target within tolerance.
+    """
+
+    element: Element
+    variables: dict[str, float | int]
+    errors_mm: NDArray[np.float64]
+    plans: tuple[Plan, ...]
+    objective: float
+    reached: NDArray[np.bool_]
+
+    @property
+    def all_reached(self) -> bool:
+        return bool(self.reached.all())
+
+
+@dataclass(frozen=True)
+class DesignResult:
+    """What :func:`design` found.
+
+    Attributes
+    ----------
+    best : Design
+    history : tuple of Evaluation
+        Every design scored, in the order the search asked for them.
+    pareto : tuple of Evaluation
+        Feasible designs no other design beats in both mean target error and largest force (and
+        workspace, when weighed), sorted by error.
+    n_evaluations : int
+        Designs scored (cached repeats not counted).
+    seconds : float
+        Wall time of the search.
+    message : str
+        Why the search stopped.
+    base : Element
+        The element the variables not searched were taken from.
+    task : Task
+    """
+
+    best: Design
+    history: tuple[Evaluation, ...]
+    pareto: tuple[Evaluation, ...]
+    n_evaluations: int
+    seconds: float
+    message: str
+    base: Element
+    task: Task
+
+    @property
+    def evaluations_per_second(self) -> float:
+        return self.n_evaluations / max(self.seconds, 1e-12)
+
+
+def _pareto(history: tuple[Evaluation, ...], workspace: bool) -> tuple[Evaluation, ...]:
+    ok = [e for e in history if e.feasible]
+    seen, unique = set(), []
+    for e in ok:
+        key = tuple(sorted(e.variables.items()))
+        if key not in seen:
+            seen.add(key)
+            unique.append(e)
+    pts = np.array(
+        [[np.nanmean(e.errors_mm), e.max_force] + ([-(e.voxels or 0)] if workspace else []) for e in unique]
+    )
+    keep = []
+    for i, p in enumerate(pts):
+        dominated = np.any(np.all(pts <= p, axis=1) & np.any(pts < p, axis=1))
+        if not dominated:
+            keep.append(i)
+    return tuple(sorted((unique[i] for i in keep), key=lambda e: float(np.nanmean(e.errors_mm))))
+
+
+class _Search:
+    """The vectorised objective DE calls: scores a generation (in tasks), caches, records history."""
+
+    def __init__(self, task, base, space, client, budget, progress):
+        self.task, self.base, self.space, self.client = task, base, space, client
+        self.budget, self.progress = budget, progress
+        self.cache: dict[bytes, Evaluation] = {}
+        self.history: list[Evaluation] = []
+
+    def __call__(self, X: NDArray[np.float64]) -> NDArray[np.float64]:
+        xs = np.atleast_2d(X.T)  # DE passes (n_vars, S)
+        xs = np.where(self.space.integer, np.round(xs), xs)
+        keys = [x.tobytes() for x in xs]
+        new = list(dict.fromkeys(k for k in keys if k not in self.cache))
+        todo = [np.frombuffer(k) for k in new]
+        done = [len(self.history)]
+
+        def tick(_: int) -> None:
+            done[0] += 1
+            if self.progress is not None:
+                self.progress(min(done[0], self.budget), self.budget)
+
+        # one design per task: each plans every target (about 0.1 s per target)
+        results = run_tasks(
+            _evaluate, [(self.task, self.base, self.space, x) for x in todo], self.client, on_done=tick
+        )
+        self.cache.update(zip(new, results, strict=True))
+        evals = [self.cache[k] for k in keys]
+        self.history.extend(evals)
+        if self.progress is not None:
+            self.progress(min(len(self.history), self.budget), self.budget)
+        return np.array([e.objective for e in evals])
+
+
+def _population(n_vars: int, budget: int) -> int:
+    """Population size: 8 per variable (at least 8, at most 40), no more than half the budget."""
+    return int(max(4, min(40, max(8, 8 * n_vars), budget // 2)))
+
+
+def design(
+    task: Task | str | Path,
+    base: Element | None = None,
+    *,
+    budget: int = 200,
+    seed: int = 0,
+    client: Any = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> DesignResult:
+    """Search the design space of ``task`` for the element that best reaches its targets.
+
+    Parameters
+    ----------
+    task : Task or path of a task TOML file
+    base : Element, optional
+        Values of the variables not searched, stiffness and width (default: the paper's element).
+    budget : int
+        Most designs scored (differential evolution's population times its generations).
+    seed : int
+        Seed of the search; the same seed gives the same result, with or without a client.
+    client : dask.distributed.Client, optional
+        Score each generation's designs as tasks on its workers (one design per task).
+    progress : callable, optional
+        ``progress(done, total)`` in designs scored.
+
+    Returns
+    -------
+    DesignResult
+        ``best.element``, ``best.variables``, ``best.errors_mm``, ``best.plans``; ``history``;
+        ``pareto``.
+
+    Notes
+    -----
+    The objective of a design is
+
+    .. math:: J = \\frac{\\sum_t w_t e_t}{\\sum_t w_t} + c_F \\max_t F_t - c_W \\frac{V}{1000}
+
+    with e_t the planner's error for target t (mm, plus 20 mm/rad of orientation error and the
+    shape error where asked), F_t the total force of its plan (N), V the selective workspace in
+    2 mm voxels and c_F, c_W the task's ``[objectives]`` weights. The search stops at the budget,
+    when DE converges, or as soon as every target is within tolerance when no other objective is
+    weighed.
+    """
+    from scipy.optimize import differential_evolution
+
+    if isinstance(task, (str, Path)):
+        task = Task.from_toml(task)
+    if not isinstance(task, Task):
+        raise InputError(f"task must be a Task or a task file name, got {type(task).__name__}")
+    base = Element.default() if base is None else base
+    if not isinstance(base, Element):
+        raise InputError(f"base must be an Element, got {type(base).__name__}")
+    budget = positive_integer("budget", budget)
+    seed = seed_value("seed", seed)
+    space = _Space.of(task)
+    if not space.names:
+        raise InputError(
+            "the task's [space] names no design variable to search; "
+            "give at least one [lo, hi] range with lo < hi"
+        )
+    pop = _population(len(space.names), budget)
+    search = _Search(task, base, space, client, budget, progress)
+    stop_early = task.force_weight == 0 and task.workspace_weight == 0
+
+    def callback(intermediate_result):
+        best = min(search.history, key=lambda e: e.objective)
+        if stop_early and best.feasible and np.all(best.errors_mm <= task.tolerance_mm):
+            raise StopIteration
+
+    start = time.perf_counter()
+    res = differential_evolution(
+        search,
+        list(zip(space.lower, space.upper, strict=True)),
+        popsize=max(1, math.ceil(pop / len(space.names))),
+        maxiter=max(0, budget // pop - 1),
+        rng=np.random.default_rng(seed),
+        callback=callback,
+        polish=False,
+        integrality=space.integer,
+        vectorized=True,
+        updating="deferred",
+    )
+    seconds = time.perf_counter() - start
+    history = tuple(search.history)
+    best_eval = min(history, key=lambda e: e.objective)
+    if not best_eval.feasible:
+        raise InputError("no design in [space] is feasible: every diagonal leaves its segment")
+    element = _build(base, best_eval.variables)
+    plans = _plans(task, element)
+    objective_value, errors, _, _ = _score(task, element, plans)
+    best = Design(
+        element=element,
+        variables=best_eval.variables,
+        errors_mm=errors,
+        plans=tuple(plans),
+        objective=objective_value,
+        reached=errors <= task.tolerance_mm,
+    )
+    message = "every target within tolerance" if best.all_reached and stop_early else str(res.message)
+    return DesignResult(
+        best=best,
+        history=history,
+        pareto=_pareto(history, task.workspace_weight > 0),
+        n_evaluations=len(search.cache),
+        seconds=seconds,
+        message=message,
+        base=base,
+        task=task,
+    )
+
+
+# ------------------------------------------------------------------------------ TOML out
+def element_to_toml(element: Element) -> str:
+    """The element as TOML that :meth:`Element.from_toml` (and ``--element``) reads back.
+
+    One ``[[segment]]`` table per segment with its own length, solid stiffness and fold lines
+    (angles in degrees), then the tendons.
+    """
+    if not isinstance(element, Element):
+        raise InputError(f"element must be an Element, got {type(element).__name__}")
+    lines = [
+        "# Element written by selaxis design (mm, N, N·mm/rad; angles in degrees).",
+        f"name = {_quote(element.name)}",
+        f"width = {element.width!r}",
+        f"thickness = {element.thickness!r}",
+        "",
+    ]
+    for i, group in enumerate(element.candidates):
+        lines += ["[[segment]]", f"length = {element.segment_lengths[i]!r}"]
+        lines.append(f"solid_stiffness = {element.solid_stiffness[i]!r}")
+        axes = ", ".join(
+            f"{{ name = {_quote(fl.name)}, angle_deg = {math.degrees(fl.angle)!r}, "
+            f"stiffness = {fl.stiffness!r} }}"
+            for fl in group
+        )
+        lines += [f"axis = [{axes}]", ""]
+    for t in element.tendons:
+        lines += ["[[tendon]]", f"name = {_quote(t.name)}", f"y = {t.y!r}", f"z = {t.z!r}"]
+        if t.fixation_x is not None:
+            lines.append(f"fixation_x = [{', '.join(repr(x) for x in t.fixation_x)}]")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _quote(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+# ------------------------------------------------------------------------------ the figure
+def design_figure(result: DesignResult, *, compare_base: bool = True) -> Figure:
+    """Two panels: the objective over the search, and the best design's tip against each target.
+
+    Left: every design's objective in the order scored (infeasible ones left out) and the best so
+    far. Right: each target (cross) and the tip its plan reaches on the best design (circle), seen
+    from the side (x, z), labelled with the error; with ``compare_base`` also the nearest tip the
+    base element's plan reaches (grey square), planned here.
+    """
+    import matplotlib.pyplot as plt
+
+    if not isinstance(result, DesignResult):
+        raise InputError(f"result must be a DesignResult, got {type(result).__name__}")
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(10, 4.2))
+    obj = np.array([e.objective if e.feasible else np.nan for e in result.history])
+    k = np.arange(1, len(obj) + 1)
+    ax0.plot(k, obj, ".", color="tab:grey", ms=4, label="design scored")
+    ax0.plot(
+        k, np.fmin.accumulate(np.where(np.isnan(obj), np.inf, obj)), color="tab:blue", label="best so far"
+    )
+    ax0.axhline(result.task.tolerance_mm, ls="--", color="tab:red", lw=1, label="tolerance")
+    ax0.set_yscale("symlog", linthresh=max(1e-3, result.best.plans[0].tol_mm / 10))
+    ax0.set_xlabel("designs scored")
+    ax0.set_ylabel("objective (mm)")
+    ax0.set_title("differential evolution: objective over the search")
+    ax0.legend(frameon=False)
+    best = result.best
+    if compare_base:
+        for p in _plans(result.task, result.base):
+            ax1.plot([p.target[0], p.tip_position[0]], [p.target[2], p.tip_position[2]], ":", color="0.6")
+            ax1.plot(*p.tip_position[[0, 2]], "s", color="0.6", mfc="none", ms=7)
+        ax1.plot([], [], "s", color="0.6", mfc="none", label=f"base element ({_short(result.base)})")
+    for i, p in enumerate(best.plans):
+        c = f"C{i % 10}"
+        ax1.plot(*p.target[[0, 2]], "x", color=c, ms=9, mew=2)
+        ax1.plot(*p.tip_position[[0, 2]], "o", color=c, mfc="none", ms=9)
+        ax1.annotate(
+            f"target {i + 1}: {best.errors_mm[i]:.2f} mm",
+            p.tip_position[[0, 2]],
+            xytext=(6, 6),
+            textcoords="offset points",
+            fontsize=8,
+            color=c,
+        )
+    ax1.set_xlabel("x (mm)")
+    ax1.set_ylabel("z (mm)")
+    ax1.set_aspect("equal", adjustable="datalim")
+    values = ", ".join(f"{n} = {v:.4g}" for n, v in best.variables.items())
+    ax1.set_title(f"best design: {values}", fontsize=9)
+    ax1.plot([], [], "kx", label="target")
+    ax1.plot([], [], "ko", mfc="none", label="tip reached, best design")
+    ax1.legend(frameon=False, fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def _short(element: Element) -> str:
+    return f"diagonal {math.degrees(_diagonal_angle(element)):.4g} deg"
