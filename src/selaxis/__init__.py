@@ -7,13 +7,16 @@ Units: mm, N, rad, N·mm/rad. Conventions: ``docs/conventions.md``.
 """
 
 from ._errors import (
+    ClusterError,
     ConvergenceError,
     ElementFileError,
     InputError,
+    MissingDependencyError,
     SelaxisError,
     UnreachableError,
 )
 from .animation import animate_force_ramp, animate_sequence
+from .design import Design, DesignResult, Evaluation, Target, Task, design, design_figure, element_to_toml
 from .geometry import Element, FoldLine, Tendon, as_axes, axes_from_melted
 from .kinematics import FrozenShape, Poses, forward_kinematics, joint_twists, rotation_matrix, twist_exp
 from .obstacles import Box, Cylinder, Obstacle, Sphere, wrap_cylinder
@@ -84,4 +87,14 @@ __all__ = [
     "stiffness_matrix",
     "tendon_lengths",
     "twist_exp",
+    "ClusterError",
+    "MissingDependencyError",
+    "Design",
+    "DesignResult",
+    "Evaluation",
+    "Target",
+    "Task",
+    "design",
+    "design_figure",
+    "element_to_toml",
 ]

@@ -19,7 +19,7 @@ from typing import Any
 from ._arrays import positive_integer
 from ._errors import ClusterError, InputError, MissingDependencyError
 
-__all__ = ["cluster_client", "run_tasks", "require_distributed"]
+__all__ = ["cluster_client", "run_tasks", "require_distributed", "check_client"]
 
 _INSTALL = "pip install 'selaxis[cluster]'"
 
@@ -35,7 +35,10 @@ def require_distributed() -> Any:
     return distributed
 
 
-def _check_client(client: Any) -> None:
+def check_client(client: Any) -> None:
+    """Raise InputError unless ``client`` is None or a ``dask.distributed.Client``."""
+    if client is None:
+        return
     distributed = require_distributed()
     if not isinstance(client, distributed.Client):
         raise InputError(f"client must be a dask.distributed.Client or None, got {type(client).__name__}")
@@ -73,7 +76,7 @@ def run_tasks(
             if on_done is not None:
                 on_done(i)
         return out
-    _check_client(client)
+    check_client(client)
     distributed = require_distributed()
     # pure=False: the tasks are not hashed (hashing large arrays costs more than it saves)
     futures = [client.submit(func, *a, pure=False) for a in args]
@@ -103,7 +106,7 @@ def cluster_client(workers: int | None = None, scheduler: str | None = None) -> 
     if workers is not None:
         n = positive_integer("workers", workers)
         cluster = distributed.LocalCluster(
-            n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None
+            n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0"
         )
         try:
             with distributed.Client(cluster) as client:

@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 
 from ._arrays import as_float_array, positive_integer, positive_number, seed_value
 from ._config import read_toml
-from ._distributed import run_tasks
+from ._distributed import check_client, run_tasks
 from ._errors import ElementFileError, InputError
 from .geometry import TRANSVERSE_DEG, Element, FoldLine, Tendon
 from .planning import Plan, plan
@@ -48,7 +48,16 @@ from .planning import Plan, plan
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
-__all__ = ["Target", "Task", "Evaluation", "Design", "DesignResult", "design", "element_to_toml"]
+__all__ = [
+    "Target",
+    "Task",
+    "Evaluation",
+    "Design",
+    "DesignResult",
+    "design",
+    "design_figure",
+    "element_to_toml",
+]
 
 #: Objective of an infeasible design, mm, before its violation (deg) is added: above any error.
 _PENALTY_MM = 1e4
@@ -640,6 +649,7 @@ def design(
         raise InputError(f"base must be an Element, got {type(base).__name__}")
     budget = positive_integer("budget", budget)
     seed = seed_value("seed", seed)
+    check_client(client)
     space = _Space.of(task)
     if not space.names:
         raise InputError(

@@ -368,9 +368,7 @@ def workspace(
     ).tip
     starts = [np.broadcast_to(flat_tip, (len(axes), 4, 4))]
     runs = [
-        solve_paths(
-            element, axes, tendon, levels, progress=progress, total=total, client=client, chunk=chunk
-        )
+        solve_paths(element, axes, tendon, levels, progress=progress, total=total, client=client, chunk=chunk)
     ]
     run_axes = [axes]
     state = flat.flattened((len(axes),))

@@ -1,0 +1,264 @@
+"""Design search: targets made by a 62 deg element are reached by the designed element, not by the
+paper's; reproducible for a seed; the task file, the TOML written back, the CLI and the figure."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import selaxis as sx
+from conftest import SOLVED
+from selaxis._config import element_from_toml
+from selaxis.cli import main
+from selaxis.design import (
+    Design,
+    DesignResult,
+    Target,
+    Task,
+    _build,
+    _pareto,
+    _Space,
+    design,
+    design_figure,
+    element_to_toml,
+)
+from selaxis.geometry import K_DIAGONAL_MELTED, K_TRANSVERSE_MELTED, FoldLine
+
+TRUE_ANGLE_DEG = 62.0
+#: (axes, forces) of the one-step targets, made on the 62 deg element.
+CASES = [((1, 0, 0), (6.0, 0.0)), ((2, 0, 3), (5.0, 0.0)), ((0, 1, 2), (0.0, 8.0)), ((1, 2, 0), (7.0, 0.0))]
+
+
+def element_at(angle_deg: float) -> sx.Element:
+    group = (
+        FoldLine.from_degrees(angle_deg, K_DIAGONAL_MELTED),
+        FoldLine.from_degrees(-angle_deg, K_DIAGONAL_MELTED),
+        FoldLine.from_degrees(90.0, K_TRANSVERSE_MELTED),
+    )
+    return sx.Element.uniform(3, candidates=group)
+
+
+def targets_of(element: sx.Element, cases=CASES) -> tuple[Target, ...]:
+    return tuple(Target(sx.forward_statics(element, a, f).tip_position) for a, f in cases)
+
+
+@pytest.fixture(scope="module")
+def angle_task() -> Task:
+    return Task(targets=targets_of(element_at(TRUE_ANGLE_DEG)), space={"diagonal_angle_deg": (45.0, 80.0)})
+
+
+@pytest.fixture(scope="module")
+def angle_result(angle_task) -> DesignResult:
+    return design(angle_task, budget=60, seed=0)
+
+
+def small_task() -> Task:
+    """Two targets, two variables: a search that runs its whole budget (no early stop)."""
+    cases = [((1, 0, 0), (6.0, 0.0)), ((0, 1, 2), (0.0, 8.0))]
+    return Task(
+        targets=targets_of(element_at(TRUE_ANGLE_DEG), cases),
+        space={"diagonal_angle_deg": (45.0, 80.0), "tendon_offset": (2.0, 3.0)},
+        force_weight=0.01,
+    )
+
+
+def test_designed_element_reaches_targets_the_paper_element_misses(angle_task, angle_result):
+    best = angle_result.best
+    assert best.all_reached
+    assert np.all(best.errors_mm <= angle_task.tolerance_mm)
+    assert abs(best.variables["diagonal_angle_deg"] - TRUE_ANGLE_DEG) < 1.0
+    # independent check: replay every plan on the designed element through MeltState
+    for t, p, err in zip(angle_task.targets, best.plans, best.errors_mm, strict=True):
+        tip = p.replay(best.element).tip_position
+        assert np.linalg.norm(tip - t.position) == pytest.approx(err, abs=SOLVED)
+    # the paper's element (45 deg diagonals) misses every target
+    paper = [
+        sx.plan(sx.Element.default(), t.position, tol=angle_task.tolerance_mm).error_mm
+        for t in angle_task.targets
+    ]
+    assert min(paper) > angle_task.tolerance_mm
+
+
+def test_history_and_budget(angle_result):
+    assert 0 < angle_result.n_evaluations <= len(angle_result.history) <= 60
+    best = min(angle_result.history, key=lambda e: e.objective)
+    assert best.variables == angle_result.best.variables
+    np.testing.assert_array_equal(best.errors_mm, angle_result.best.errors_mm)
+    assert angle_result.evaluations_per_second > 0
+
+
+@pytest.fixture(scope="module")
+def small_result() -> DesignResult:
+    return design(small_task(), budget=16, seed=3)
+
+
+def test_reproducible_for_a_seed(small_result):
+    a, b = small_result, design(small_task(), budget=16, seed=3)
+    c = design(small_task(), budget=16, seed=4)
+    assert [e.variables for e in a.history] == [e.variables for e in b.history]
+    assert [e.objective for e in a.history] == [e.objective for e in b.history]
+    assert a.best.variables == b.best.variables
+    assert [e.variables for e in a.history] != [e.variables for e in c.history]
+    assert len(a.history) == 16  # population 16 for two variables: one generation within the budget
+
+
+def test_pareto_is_the_non_dominated_set(small_result):
+    res = small_result
+    pts = {
+        tuple(sorted(e.variables.items())): (float(np.mean(e.errors_mm)), e.max_force)
+        for e in res.history
+        if e.feasible
+    }
+    front = {tuple(sorted(e.variables.items())) for e in res.pareto}
+    for key, (err, force) in pts.items():
+        beaten = any(e2 <= err and f2 <= force and (e2 < err or f2 < force) for e2, f2 in pts.values())
+        assert (key in front) == (not beaten)
+    assert _pareto(res.history, False) == res.pareto
+
+
+def test_space_integer_and_fixed_variables():
+    task = Task(
+        targets=(Target(np.array([50.0, 0.0, 10.0])),),
+        space={"segments": (2.0, 5.0), "diagonal_angle_deg": (60.0, 60.0), "segment_length": (15.0, 25.0)},
+    )
+    space = _Space.of(task)
+    assert space.names == ("segments", "segment_length")
+    assert space.integer.tolist() == [True, False]
+    v = space.values(np.array([3.6, 17.5]))
+    assert v == {"diagonal_angle_deg": 60.0, "segments": 4, "segment_length": 17.5}
+    el = _build(sx.Element.default(), v)
+    assert el.n_segments == 4 and el.segment_lengths == (17.5,) * 4
+    assert math.degrees(el.candidates[0][0].angle) == pytest.approx(60.0)
+    assert math.degrees(el.candidates[0][1].angle) == pytest.approx(120.0)
+
+
+def test_infeasible_space_is_an_error():
+    # a 60 deg diagonal leaves a 10 mm segment of a 20 mm wide strip (needs >= 63.4 deg)
+    task = Task(
+        targets=(Target(np.array([20.0, 0.0, 5.0])),),
+        space={"diagonal_angle_deg": (50.0, 60.0), "segment_length": (10.0, 10.0)},
+    )
+    with pytest.raises(sx.InputError, match="feasible"):
+        design(task, budget=8)
+
+
+def test_element_toml_round_trip(tmp_path, angle_result):
+    el = angle_result.best.element
+    path = tmp_path / "best.toml"
+    path.write_text(element_to_toml(el))
+    back = element_from_toml(path)
+    assert back.segment_lengths == el.segment_lengths and back.tendons == el.tendons
+    np.testing.assert_allclose(back.fold_angles, el.fold_angles, rtol=0, atol=1e-14)
+    np.testing.assert_array_equal(back.stiffness_table, el.stiffness_table)
+    eq1 = sx.forward_statics(el, (1, 2, 3), (5.0, 0.0))
+    eq2 = sx.forward_statics(back, (1, 2, 3), (5.0, 0.0))
+    np.testing.assert_allclose(eq1.tip_position, eq2.tip_position, atol=SOLVED)
+
+
+def test_task_file_example_and_errors(tmp_path):
+    task = Task.from_toml("examples/task.toml")
+    assert task.steps == 1 and task.tolerance_mm == 0.5 and len(task.targets) == 4
+    assert task.space == {"diagonal_angle_deg": (45.0, 80.0)}
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[[target]]\nposition = [1, 2, 3]\n[space]\nangle = [1, 2]\n")
+    with pytest.raises(sx.ElementFileError, match="angle"):
+        Task.from_toml(bad)
+    bad.write_text("[[target]]\nposition = [1, 2]\n[space]\ndiagonal_angle_deg = [50, 60]\n")
+    with pytest.raises(sx.ElementFileError, match="position"):
+        Task.from_toml(bad)
+    bad.write_text("[[target]]\nposition = [1, 2, 3]\n[space]\ndiagonal_angle_deg = [60, 50]\n")
+    with pytest.raises(sx.ElementFileError, match="lo <= hi"):
+        Task.from_toml(bad)
+    bad.write_text("[space]\ndiagonal_angle_deg = [50, 60]\n")
+    with pytest.raises(sx.ElementFileError, match="target"):
+        Task.from_toml(bad)
+    bad.write_text(
+        "[[target]]\nposition = [1, 2, 3]\n[space]\nsegments = [2, 4]\n"
+        "segment_length = [[10, 20], [10, 20]]\n"
+    )
+    with pytest.raises(sx.ElementFileError, match="fixed at 2"):
+        Task.from_toml(bad)
+
+
+def test_bad_arguments(angle_task):
+    with pytest.raises(sx.InputError, match="budget"):
+        design(angle_task, budget=0)
+    with pytest.raises(sx.InputError, match="seed"):
+        design(angle_task, seed=-1)
+    with pytest.raises(sx.InputError, match="base"):
+        design(angle_task, base="paper")
+    with pytest.raises(sx.InputError, match="client"):
+        design(angle_task, client=object())
+
+
+def test_figure_draws_every_target(angle_result):
+    fig = design_figure(angle_result)
+    ax0, ax1 = fig.axes
+    assert len(ax0.lines[0].get_xdata()) == len(angle_result.history)
+    crosses = [ln for ln in ax1.lines if ln.get_marker() == "x" and len(ln.get_xdata())]
+    assert len(crosses) == len(angle_result.best.plans)
+    for ln, p in zip(crosses, angle_result.best.plans, strict=True):
+        assert (ln.get_xdata()[0], ln.get_ydata()[0]) == (p.target[0], p.target[2])
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+
+
+def write_small_task(path) -> None:
+    tips = [t.position for t in targets_of(element_at(TRUE_ANGLE_DEG), CASES[:2])]
+    text = "[task]\nsteps = 1\n" + "".join(
+        f"[[target]]\nposition = [{', '.join(repr(float(v)) for v in p)}]\n" for p in tips
+    )
+    path.write_text(text + "[space]\ndiagonal_angle_deg = [55.0, 70.0]\n")
+
+
+def test_cli_design_json_and_element_file(tmp_path):
+    task = tmp_path / "task.toml"
+    write_small_task(task)
+    out = tmp_path / "best.toml"
+    r = CliRunner().invoke(main, ["design", str(task), "--budget", "24", "--json", "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    data = json.loads(r.stdout)
+    assert data["all_reached"] is True
+    assert len(data["targets"]) == 2 and all(t["reached"] for t in data["targets"])
+    assert all(t["plan"]["steps"] for t in data["targets"])
+    angle = data["variables"]["diagonal_angle_deg"]
+    assert abs(angle - TRUE_ANGLE_DEG) < 2.0
+    # the written element loads with --element and reaches the first target's plan
+    step = data["targets"][0]["plan"]["steps"][0]
+    r2 = CliRunner().invoke(
+        main,
+        [
+            "forward",
+            "--element",
+            str(out),
+            "--axes",
+            ",".join(str(a) for a in step["axes"]),
+            "--forces",
+            ",".join(repr(f) for f in step["forces"]),
+            "--json",
+        ],
+    )
+    assert r2.exit_code == 0, r2.output
+    tip = np.array(json.loads(r2.stdout)["tip"]["position"])
+    np.testing.assert_allclose(tip, data["targets"][0]["plan"]["tip"]["position"], atol=SOLVED)
+
+
+def test_cli_design_errors(tmp_path):
+    r = CliRunner().invoke(main, ["design", str(tmp_path / "none.toml")])
+    assert r.exit_code == 2 and r.output.startswith("selaxis: error:") and "Traceback" not in r.output
+    task = tmp_path / "task.toml"
+    write_small_task(task)
+    r = CliRunner().invoke(main, ["design", str(task), "--workers", "2", "--scheduler", "tcp://x:1"])
+    assert r.exit_code == 2 and "not both" in r.output
+    r = CliRunner().invoke(main, ["design", str(task), "-o", "best.txt"])
+    assert r.exit_code == 2 and ".toml" in r.output
+
+
+def test_design_result_types(angle_result):
+    assert isinstance(angle_result.best, Design)
+    assert angle_result.best.reached.dtype == bool

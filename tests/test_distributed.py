@@ -1,0 +1,136 @@
+"""Scale-out on dask.distributed: a 2-worker local cluster (started and stopped here) gives the
+same workspace, plans and designs as the in-process run; the helper's errors."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import selaxis as sx
+from selaxis._distributed import cluster_client, require_distributed, run_tasks
+from selaxis.cli import main
+from selaxis.design import design
+from selaxis.workspace import solve_paths, workspace
+
+distributed = pytest.importorskip("distributed")  # the test extra installs it (selaxis[cluster])
+
+
+@pytest.fixture(scope="module")
+def client():
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=":0"
+    )
+    c = distributed.Client(cluster)
+    yield c
+    c.close()
+    cluster.close()
+
+
+def _square(x):
+    return x * x
+
+
+def test_run_tasks_keeps_the_order_and_reports_each_task(client):
+    seen = []
+    out = run_tasks(_square, [(i,) for i in range(7)], client, on_done=seen.append)
+    assert out == [i * i for i in range(7)]
+    assert sorted(seen) == list(range(7))
+    assert run_tasks(_square, [(i,) for i in range(7)], None) == out
+
+
+def test_the_tasks_run_on_both_workers(client):
+    from distributed import get_worker
+
+    def where(_):
+        return get_worker().address
+
+    futures = client.map(where, range(20), pure=False)
+    assert len(set(client.gather(futures))) == 2  # the cluster really has two workers
+
+
+@pytest.mark.parametrize("mode", ["selective", "successive"])
+def test_workspace_is_identical_on_the_cluster(client, mode):
+    el = sx.Element.default()
+    kw = dict(n_forces=8, steps=2, samples_per_step=300, chunk=200, seed=5)
+    here, there = workspace(el, mode, **kw), workspace(el, mode, client=client, **kw)
+    np.testing.assert_array_equal(here.tip, there.tip)
+    np.testing.assert_array_equal(here.n_steps, there.n_steps)
+    assert here.figure_of_merit == there.figure_of_merit
+    assert here.orientation_cells == there.orientation_cells
+    # and the chunked in-process sweep agrees with one batch to round-off
+    one = workspace(el, mode, **{**kw, "chunk": 10**6})
+    np.testing.assert_allclose(one.tip, here.tip, rtol=0, atol=1e-9)
+
+
+def test_solve_paths_splits_into_tasks(client):
+    el = sx.Element.default()
+    axes, tendon = sx.melt_options(el)
+    calls = []
+    paths = solve_paths(
+        el,
+        axes,
+        tendon,
+        np.linspace(1, 10, 5),
+        client=client,
+        chunk=100,
+        progress=lambda d, t: calls.append(d),
+    )
+    assert len(calls) == -(-len(axes) // 20)  # 20 paths of 5 forces per task
+    assert calls[-1] == len(axes) * 5
+    ref = solve_paths(el, axes, tendon, np.linspace(1, 10, 5), chunk=100)
+    np.testing.assert_array_equal(paths.tip, ref.tip)
+
+
+def test_plan_is_identical_on_the_cluster(client):
+    el = sx.Element.default()
+    here = sx.plan(el, (30.0, -20.0, 25.0), steps=2, budget=20_000)
+    there = sx.plan(el, (30.0, -20.0, 25.0), steps=2, budget=20_000, client=client)
+    assert here.error_mm == there.error_mm
+    for a, b in zip(here.steps, there.steps, strict=True):
+        np.testing.assert_array_equal(a.axes, b.axes)
+        np.testing.assert_array_equal(a.forces, b.forces)
+
+
+def test_design_is_identical_on_the_cluster(client):
+    from test_design import small_task
+
+    here = design(small_task(), budget=16, seed=3)
+    there = design(small_task(), budget=16, seed=3, client=client)
+    assert [e.variables for e in here.history] == [e.variables for e in there.history]
+    assert [e.objective for e in here.history] == [e.objective for e in there.history]
+    assert here.best.variables == there.best.variables
+    np.testing.assert_array_equal(here.best.errors_mm, there.best.errors_mm)
+
+
+def test_cli_workspace_with_local_workers_matches_in_process():
+    args = ["workspace", "--mode", "selective", "--n-forces", "6", "--json"]
+    r1 = CliRunner().invoke(main, args)
+    r2 = CliRunner().invoke(main, [*args, "--workers", "2"])
+    assert r1.exit_code == 0 and r2.exit_code == 0, r2.output
+    assert json.loads(r1.stdout) == json.loads(r2.stdout)
+
+
+def test_missing_distributed_is_a_clear_error(monkeypatch):
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed now fails
+    with pytest.raises(sx.MissingDependencyError, match=r"selaxis\[cluster\]"):
+        require_distributed()
+    with pytest.raises(sx.MissingDependencyError):
+        with cluster_client(workers=2):
+            pass
+    with cluster_client() as c:  # no flag: in-process, nothing imported
+        assert c is None
+
+
+def test_bad_cluster_arguments():
+    with pytest.raises(sx.InputError, match="not both"):
+        with cluster_client(workers=2, scheduler="tcp://127.0.0.1:1"):
+            pass
+    with pytest.raises(sx.InputError, match="workers"):
+        with cluster_client(workers=0):
+            pass
+    with pytest.raises(sx.InputError, match="client"):
+        workspace(sx.Element.default(), client="tcp://127.0.0.1:1")
