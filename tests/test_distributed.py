@@ -134,3 +134,17 @@ def test_bad_cluster_arguments():
             pass
     with pytest.raises(sx.InputError, match="client"):
         workspace(sx.Element.default(), client="tcp://127.0.0.1:1")
+
+
+def test_cli_scheduler_address_matches_in_process(client):
+    args = ["workspace", "--mode", "simultaneous", "--n-forces", "6", "--json"]
+    r1 = CliRunner().invoke(main, args)
+    r2 = CliRunner().invoke(main, [*args, "--scheduler", client.scheduler.address])
+    assert r1.exit_code == 0 and r2.exit_code == 0, r2.output
+    assert json.loads(r1.stdout) == json.loads(r2.stdout)
+
+
+def test_unreachable_scheduler_is_a_clear_error():
+    with pytest.raises(sx.ClusterError, match="cannot connect"):
+        with cluster_client(scheduler="tcp://127.0.0.1:1", timeout=1.0):
+            pass

@@ -16,7 +16,7 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any
 
-from ._arrays import positive_integer
+from ._arrays import positive_integer, positive_number
 from ._errors import ClusterError, InputError, MissingDependencyError
 
 __all__ = ["cluster_client", "run_tasks", "require_distributed", "check_client"]
@@ -90,12 +90,15 @@ def run_tasks(
 
 
 @contextmanager
-def cluster_client(workers: int | None = None, scheduler: str | None = None) -> Iterator[Any]:
+def cluster_client(
+    workers: int | None = None, scheduler: str | None = None, *, timeout: float = 10.0
+) -> Iterator[Any]:
     """A Dask client for ``--workers N`` (a local cluster started here) or ``--scheduler ADDRESS``.
 
     Yields None when neither is given (everything runs in-process). The local cluster has ``N``
     worker processes of one thread each (NumPy does the vectorising within a task) and is shut
     down on exit; a client to a running scheduler is closed, the cluster left running.
+    ``timeout`` (s) bounds the wait for the scheduler.
     """
     if workers is not None and scheduler is not None:
         raise InputError("give either workers (a local cluster) or scheduler (a running one), not both")
@@ -115,7 +118,7 @@ def cluster_client(workers: int | None = None, scheduler: str | None = None) -> 
             cluster.close()
         return
     try:
-        client = distributed.Client(scheduler, timeout="10s")
+        client = distributed.Client(scheduler, timeout=f"{positive_number('timeout', timeout, 's')}s")
     except (OSError, TimeoutError, ValueError) as exc:
         raise ClusterError(f"scheduler {scheduler!r}: cannot connect ({exc})") from None
     try:

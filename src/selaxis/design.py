@@ -67,6 +67,15 @@ _VARIABLES = ("segments", "diagonal_angle_deg", "segment_length", "tendon_offset
 
 
 # ------------------------------------------------------------------------------- the task
+def _read_only(obj: Any, name: str) -> None:
+    """Store a read-only copy of the array attribute ``name`` of a frozen dataclass (STYLE 17)."""
+    value = getattr(obj, name)
+    if value is not None:
+        arr = np.array(value, copy=True)
+        arr.setflags(write=False)
+        object.__setattr__(obj, name, arr)
+
+
 @dataclass(frozen=True)
 class Target:
     """One tip target of a task.
@@ -87,6 +96,10 @@ class Target:
     rotation: NDArray[np.float64] | None = None
     shape: NDArray[np.float64] | None = None
     weight: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("position", "rotation", "shape"):
+            _read_only(self, name)
 
 
 @dataclass(frozen=True)
@@ -194,6 +207,7 @@ def _space_from_dict(where: str, sp: Any) -> dict[str, Any]:
         space["diagonal_angle_deg"] = (lo, hi)
     if "segment_length" in sp:
         v = sp["segment_length"]
+        ranges: Any
         if isinstance(v, list) and v and all(isinstance(x, list) for x in v):
             ranges = tuple(_pair(f"{where}.segment_length[{i}]", x) for i, x in enumerate(v))
             if "segments" in space and space["segments"] != (len(ranges), len(ranges)):
@@ -402,6 +416,9 @@ class Evaluation:
     voxels: int | None
     feasible: bool
 
+    def __post_init__(self) -> None:
+        _read_only(self, "errors_mm")
+
 
 def _target_error(p: Plan) -> float:
     err = p.error_mm
@@ -495,6 +512,10 @@ class Design:
     objective: float
     reached: NDArray[np.bool_]
 
+    def __post_init__(self) -> None:
+        _read_only(self, "errors_mm")
+        _read_only(self, "reached")
+
     @property
     def all_reached(self) -> bool:
         return bool(self.reached.all())
@@ -559,7 +580,9 @@ def _pareto(history: tuple[Evaluation, ...], workspace: bool) -> tuple[Evaluatio
 class _Search:
     """The vectorised objective DE calls: scores a generation (in tasks), caches, records history."""
 
-    def __init__(self, task, base, space, client, budget, progress):
+    def __init__(
+        self, task: Task, base: Element, space: _Space, client: Any, budget: int, progress: Any
+    ) -> None:
         self.task, self.base, self.space, self.client = task, base, space, client
         self.budget, self.progress = budget, progress
         self.cache: dict[bytes, Evaluation] = {}

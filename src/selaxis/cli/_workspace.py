@@ -222,6 +222,7 @@ def register(group: click.Group) -> None:
         is_flag=True,
         help="Out of reach is an error (one line, status 2) instead of the nearest plan and status 1.",
     )
+    @cluster_options
     @element_option
     @json_option
     def plan_command(
@@ -234,6 +235,8 @@ def register(group: click.Group) -> None:
         force_max,
         seed,
         strict,
+        workers,
+        scheduler,
         element_path,
         as_json,
     ):
@@ -241,18 +244,20 @@ def register(group: click.Group) -> None:
         el = load_element(element_path)
         if target is None and target_shape is None:
             raise InputError("give --target X,Y,Z (mm) or --target-shape")
-        p = plan(
-            el,
-            None if target is None else parse_list(target, "--target (mm)"),
-            steps=steps,
-            target_rotation=None if target_rpy is None else _rotation_from_rpy(target_rpy),
-            target_shape=None if target_shape is None else _shape(el, target_shape),
-            tol=tol,
-            angle_tol=math.radians(angle_tol),
-            force_max=force_max,
-            seed=seed,
-            strict=strict,
-        )
+        with cluster_client(workers, scheduler) as client:
+            p = plan(
+                el,
+                None if target is None else parse_list(target, "--target (mm)"),
+                steps=steps,
+                target_rotation=None if target_rpy is None else _rotation_from_rpy(target_rpy),
+                target_shape=None if target_shape is None else _shape(el, target_shape),
+                tol=tol,
+                angle_tol=math.radians(angle_tol),
+                force_max=force_max,
+                seed=seed,
+                strict=strict,
+                client=client,
+            )
         if as_json:
             echo_json(plan_dict(p))
             if not p.reachable:

@@ -1,0 +1,47 @@
+"""Speed of the design search: designs scored per second, in-process and on a local Dask cluster.
+
+The task is the 1-variable design of ``examples/task.toml`` (the diagonal angle, four one-step
+targets) with a budget of 40 and no early stop at the tolerance, so every run scores the same
+designs. Run with ``python benchmarks/design.py [--workers 2]`` (the cluster needs the
+``cluster`` extra); prints one line per run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+
+from selaxis._distributed import cluster_client
+from selaxis.design import Task, design
+
+BUDGET = 40
+
+
+def run(task: Task, client, label: str) -> None:
+    t = time.perf_counter()
+    res = design(task, budget=BUDGET, seed=0, client=client)
+    wall = time.perf_counter() - t
+    angle = res.best.variables["diagonal_angle_deg"]
+    print(
+        f"{label:28s} {res.n_evaluations:4d} designs  {wall:6.1f} s  "
+        f"{res.n_evaluations / wall:6.2f} designs/s "
+        f"({res.n_evaluations * len(task.targets) / wall:6.2f} plans/s)"
+        f"  best angle {angle:.3f} deg, errors {res.best.errors_mm.max():.3f} mm max"
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--workers", type=int, default=2, help="local Dask workers (0: skip)")
+    args = parser.parse_args()
+    # a tiny force weight turns off the early stop, so every run scores BUDGET designs
+    task = dataclasses.replace(Task.from_toml("examples/task.toml"), force_weight=1e-9)
+    run(task, None, "in-process")
+    if args.workers:
+        with cluster_client(workers=args.workers) as client:
+            run(task, client, f"LocalCluster, {args.workers} workers")
+
+
+if __name__ == "__main__":
+    main()
