@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._arrays import as_float_array, positive_integer, positive_number, seed_value
-from ._config import read_toml
+from ._config import _check_keys, read_toml
 from ._distributed import check_client, run_tasks
 from ._errors import ElementFileError, InputError
 from .geometry import TRANSVERSE_DEG, Element, FoldLine, Tendon
@@ -151,15 +151,6 @@ def _pair(where: str, value: Any, integer: bool = False) -> tuple[float, float]:
         kind = "whole numbers" if integer else "numbers"
         raise ElementFileError(f"{where} must be [lo, hi] with lo <= hi ({kind}), got {value!r}")
     return float(value[0]), float(value[1])
-
-
-def _check_keys(where: str, table: Any, allowed: set[str]) -> dict[str, Any]:
-    if not isinstance(table, dict):
-        raise ElementFileError(f"{where} must be a table, got {type(table).__name__}")
-    unknown = sorted(set(table) - allowed)
-    if unknown:
-        raise ElementFileError(f"{where}: unknown key {unknown[0]!r}; allowed: {', '.join(sorted(allowed))}")
-    return table
 
 
 def _target_from_dict(where: str, t: Any) -> Target:
@@ -788,17 +779,23 @@ def design_figure(result: DesignResult, *, compare_base: bool = True) -> Figure:
         k, np.fmin.accumulate(np.where(np.isnan(obj), np.inf, obj)), color="tab:blue", label="best so far"
     )
     ax0.axhline(result.task.tolerance_mm, ls="--", color="tab:red", lw=1, label="tolerance")
-    ax0.set_yscale("symlog", linthresh=max(1e-3, result.best.plans[0].tol_mm / 10))
-    ax0.set_xlabel("designs scored")
+    if np.nanmin(obj) > 0:
+        ax0.set_yscale("log")
+    else:  # a workspace term can make the objective negative
+        ax0.set_yscale("symlog", linthresh=result.task.tolerance_mm / 10)
+    ax0.set_xlabel("evaluation (in search order, repeats included)")
     ax0.set_ylabel("objective (mm)")
     ax0.set_title("differential evolution: objective over the search")
     ax0.legend(frameon=False)
     best = result.best
     if compare_base:
-        for p in _plans(result.task, result.base):
+        base_plans = _plans(result.task, result.base)
+        for p in base_plans:
             ax1.plot([p.target[0], p.tip_position[0]], [p.target[2], p.tip_position[2]], ":", color="0.6")
             ax1.plot(*p.tip_position[[0, 2]], "s", color="0.6", mfc="none", ms=7)
-        ax1.plot([], [], "s", color="0.6", mfc="none", label=f"base element ({_short(result.base)})")
+        errors = ", ".join(f"{_target_error(p):.2f}" for p in base_plans)
+        label = f"base element ({_short(result.base)}): {errors} mm"
+        ax1.plot([], [], "s", color="0.6", mfc="none", label=label)
     for i, p in enumerate(best.plans):
         c = f"C{i % 10}"
         ax1.plot(*p.target[[0, 2]], "x", color=c, ms=9, mew=2)

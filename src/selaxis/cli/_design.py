@@ -19,7 +19,7 @@ from ._common import (
     output_path,
     save_figure,
 )
-from ._workspace import _ProgressBar, cluster_options, plan_dict
+from ._workspace import _ProgressBar, cluster_options, plan_dict, step_lines
 
 
 def result_dict(res: DesignResult, task: Task) -> dict:
@@ -53,15 +53,8 @@ def _echo_text(res: DesignResult, task: Task) -> None:
     for i, (p, err, ok) in enumerate(zip(best.plans, best.errors_mm, best.reached, strict=True), 1):
         target = ", ".join(f"{v:.3f}" for v in p.target)
         click.echo(f"target {i} ({target}) mm: {err:.3f} mm, {'reached' if ok else 'missed'}")
-        for k, s in enumerate(p.steps, 1):
-            melted = (
-                ", ".join(f"segment {j + 1} {el.axis_name(j, int(a))}" for j, a in enumerate(s.axes) if a)
-                or "nothing melted"
-            )
-            pulled = (
-                ", ".join(f"tendon {j + 1} {f:.3f} N" for j, f in enumerate(s.forces) if f > 0) or "no force"
-            )
-            click.echo(f"  step {k}: melt {melted}; pull {pulled}")
+        for line in step_lines(el, p):
+            click.echo(f"  {line}")
     click.echo(
         f"{res.n_evaluations} designs scored in {res.seconds:.1f} s "
         f"({res.evaluations_per_second:.2f} per second); {res.message}"

@@ -109,6 +109,22 @@ def plan_dict(p: Plan) -> dict:
     return out
 
 
+def step_lines(el: Element, p: Plan) -> list[str]:
+    """One line per melt step of a plan: what is melted and which tendon is pulled how hard."""
+    lines = []
+    for i, s in enumerate(p.steps, 1):
+        if not s.forces.any():
+            lines.append(f"step {i}: nothing to do (the flat strip is the nearest)")
+            continue
+        pulled = ", ".join(f"tendon {j + 1} {f:.3f} N" for j, f in enumerate(s.forces) if f > 0) or "no force"
+        melted = (
+            ", ".join(f"segment {j + 1} {el.axis_name(j, int(a))}" for j, a in enumerate(s.axes) if a)
+            or "nothing melted"
+        )
+        lines.append(f"step {i}: melt {melted}; pull {pulled}")
+    return lines
+
+
 def _vec(values) -> str:
     return "(" + ", ".join(f"{v:.3f}" for v in values) + ")"
 
@@ -263,18 +279,8 @@ def register(group: click.Group) -> None:
             if not p.reachable:
                 sys.exit(1)  # out of reach: the nearest plan was printed, the status says so
             return
-        for i, s in enumerate(p.steps, 1):
-            if not s.forces.any():
-                click.echo(f"step {i}: nothing to do (the flat strip is the nearest)")
-                continue
-            pulled = (
-                ", ".join(f"tendon {j + 1} {f:.3f} N" for j, f in enumerate(s.forces) if f > 0) or "no force"
-            )
-            melted = (
-                ", ".join(f"segment {j + 1} {el.axis_name(j, int(a))}" for j, a in enumerate(s.axes) if a)
-                or "nothing melted"
-            )
-            click.echo(f"step {i}: melt {melted}; pull {pulled}")
+        for line in step_lines(el, p):
+            click.echo(line)
         click.echo(f"tip (mm)  {_vec(p.tip_position)}, {p.error_mm:.3f} mm from the target {_vec(p.target)}")
         if p.orientation_error_rad is not None:
             click.echo(f"orientation error {math.degrees(p.orientation_error_rad):.3f} deg")
