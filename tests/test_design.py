@@ -263,3 +263,57 @@ def test_cli_design_errors(tmp_path):
 def test_design_result_types(angle_result):
     assert isinstance(angle_result.best, Design)
     assert angle_result.best.reached.dtype == bool
+
+
+def test_integer_segment_count_is_searched_as_an_integer():
+    two = sx.Element.uniform(2)
+    target = Target(sx.forward_statics(two, (3, 3), (5.0, 0.0)).tip_position)
+    task = Task(targets=(target,), space={"segments": (2.0, 4.0)})
+    calls = []
+    res = design(task, budget=8, seed=1, progress=lambda d, t: calls.append((d, t)))
+    counts = {e.variables["segments"] for e in res.history}
+    assert counts <= {2, 3, 4} and all(isinstance(c, int) for c in counts)
+    assert res.best.element.n_segments == res.best.variables["segments"]
+    assert res.best.all_reached
+    assert calls and calls[-1][1] == 8 and all(d <= 8 for d, _ in calls)
+
+
+def test_force_and_workspace_terms_of_the_objective():
+    from selaxis.design import _evaluate
+    from selaxis.workspace import workspace
+
+    task = Task(
+        targets=targets_of(element_at(TRUE_ANGLE_DEG), CASES[:2]),
+        space={"diagonal_angle_deg": (45.0, 80.0)},
+        force_weight=0.1,
+        workspace_weight=0.5,
+    )
+    space = _Space.of(task)
+    e = _evaluate(task, sx.Element.default(), space, np.array([TRUE_ANGLE_DEG]))
+    el = element_at(TRUE_ANGLE_DEG)
+    plans = [sx.plan(el, t.position) for t in task.targets]
+    voxels = workspace(el, "selective").figure_of_merit
+    assert e.voxels == voxels
+    assert e.max_force == pytest.approx(max(p.total_force for p in plans), abs=1e-12)
+    expected = np.mean([p.error_mm for p in plans]) + 0.1 * e.max_force - 0.5 * voxels / 1000
+    assert e.objective == pytest.approx(expected, abs=1e-12)
+
+
+def segment_ends(element: sx.Element, axes, forces) -> np.ndarray:
+    """Mid-line points at X_1 .. X_N: body k carries the reference point (X_k, 0, 0)."""
+    eq = sx.forward_statics(element, axes, forces)
+    bodies = sx.forward_kinematics(element, axes, eq.theta).bodies
+    x = element.boundaries[1:]
+    return np.array([bodies[k + 1] @ np.array([x[k], 0.0, 0.0, 1.0]) for k in range(len(x))])[:, :3]
+
+
+def test_shape_target_is_designed_and_checked():
+    shape = segment_ends(element_at(TRUE_ANGLE_DEG), (1, 0, 3), (5.0, 0.0))
+    task = Task(targets=(Target(shape[-1], shape=shape),), space={"diagonal_angle_deg": (50.0, 75.0)})
+    res = design(task, budget=16, seed=0)
+    assert res.best.all_reached
+    assert res.best.plans[0].shape_error_mm <= task.tolerance_mm
+    assert abs(res.best.variables["diagonal_angle_deg"] - TRUE_ANGLE_DEG) < 2.0
+    searched = Task(targets=task.targets, space={"segments": (2.0, 4.0)})
+    with pytest.raises(sx.InputError, match="segment count fixed"):
+        design(searched, budget=8)

@@ -424,11 +424,6 @@ def _plans(task: Task, element: Element) -> list[Plan]:
     """Plan every target of the task on ``element`` (the planner inside the search)."""
     out = []
     for t in task.targets:
-        if t.shape is not None and t.shape.shape != (element.n_segments, 3):
-            raise InputError(
-                f"a target shape has {len(t.shape)} points but the design has {element.n_segments} "
-                "segments; fix segments in [space] to the number of shape points"
-            )
         out.append(
             plan(
                 element,
@@ -568,6 +563,38 @@ def _pareto(history: tuple[Evaluation, ...], workspace: bool) -> tuple[Evaluatio
     return tuple(sorted((unique[i] for i in keep), key=lambda e: float(np.nanmean(e.errors_mm))))
 
 
+def _check_shapes(task: Task, base: Element, space: _Space) -> None:
+    """Shape targets need a fixed segment count equal to their number of points."""
+    n = None if "segments" in space.names else int(space.fixed.get("segments", base.n_segments))
+    for i, t in enumerate(task.targets):
+        if t.shape is not None and (n is None or t.shape.shape != (n, 3)):
+            raise InputError(
+                f"target {i + 1}: a shape of {len(t.shape)} points needs the segment count fixed at "
+                f"{len(t.shape)}, got {'a searched range' if n is None else n} (fix segments in [space])"
+            )
+
+
+class _Abort(BaseException):
+    """Carries an error of the objective through differential evolution unchanged (internal)."""
+
+
+def _run_de(search, space: _Space, pop: int, budget: int, seed: int, callback):
+    from scipy.optimize import differential_evolution
+
+    return differential_evolution(
+        search,
+        list(zip(space.lower, space.upper, strict=True)),
+        popsize=max(1, math.ceil(pop / len(space.names))),
+        maxiter=max(0, budget // pop - 1),
+        rng=np.random.default_rng(seed),
+        callback=callback,
+        polish=False,
+        integrality=space.integer,
+        vectorized=True,
+        updating="deferred",
+    )
+
+
 class _Search:
     """The vectorised objective DE calls: scores a generation (in tasks), caches, records history."""
 
@@ -580,6 +607,12 @@ class _Search:
         self.history: list[Evaluation] = []
 
     def __call__(self, X: NDArray[np.float64]) -> NDArray[np.float64]:
+        try:
+            return self._score(X)
+        except Exception as exc:  # DE would turn a ValueError into its own RuntimeError
+            raise _Abort(exc) from exc
+
+    def _score(self, X: NDArray[np.float64]) -> NDArray[np.float64]:
         xs = np.atleast_2d(X.T)  # DE passes (n_vars, S)
         xs = np.where(self.space.integer, np.round(xs), xs)
         keys = [x.tobytes() for x in xs]
@@ -652,8 +685,6 @@ def design(
     when DE converges, or as soon as every target is within tolerance when no other objective is
     weighed.
     """
-    from scipy.optimize import differential_evolution
-
     if isinstance(task, (str, Path)):
         task = Task.from_toml(task)
     if not isinstance(task, Task):
@@ -670,6 +701,7 @@ def design(
             "the task's [space] names no design variable to search; "
             "give at least one [lo, hi] range with lo < hi"
         )
+    _check_shapes(task, base, space)
     pop = _population(len(space.names), budget)
     search = _Search(task, base, space, client, budget, progress)
     stop_early = task.force_weight == 0 and task.workspace_weight == 0
@@ -680,18 +712,10 @@ def design(
             raise StopIteration
 
     start = time.perf_counter()
-    res = differential_evolution(
-        search,
-        list(zip(space.lower, space.upper, strict=True)),
-        popsize=max(1, math.ceil(pop / len(space.names))),
-        maxiter=max(0, budget // pop - 1),
-        rng=np.random.default_rng(seed),
-        callback=callback,
-        polish=False,
-        integrality=space.integer,
-        vectorized=True,
-        updating="deferred",
-    )
+    try:
+        res = _run_de(search, space, pop, budget, seed, callback)
+    except _Abort as abort:
+        raise abort.args[0] from None
     seconds = time.perf_counter() - start
     history = tuple(search.history)
     best_eval = min(history, key=lambda e: e.objective)
