@@ -104,7 +104,7 @@ def test_reproducible_for_a_seed(small_result):
     assert [e.objective for e in a.history] == [e.objective for e in b.history]
     assert a.best.variables == b.best.variables
     assert [e.variables for e in a.history] != [e.variables for e in c.history]
-    assert len(a.history) == 16  # population 16 for two variables: one generation within the budget
+    assert len(a.history) == 16  # population 8 (half the budget) and one more generation
 
 
 def test_pareto_is_the_non_dominated_set(small_result):
@@ -186,6 +186,10 @@ def test_task_file_example_and_errors(tmp_path):
 
 
 def test_bad_arguments(angle_task):
+    with pytest.raises(sx.InputError, match="unknown variable 'angle'"):
+        Task(targets=angle_task.targets, space={"angle": (45.0, 80.0)})
+    with pytest.raises(sx.InputError, match="targets"):
+        Task(targets=(), space={"diagonal_angle_deg": (45.0, 80.0)})
     with pytest.raises(sx.InputError, match="budget"):
         design(angle_task, budget=0)
     with pytest.raises(sx.InputError, match="seed"):

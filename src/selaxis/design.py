@@ -136,6 +136,14 @@ class Task:
     force_weight: float = 0.0
     workspace_weight: float = 0.0
 
+    def __post_init__(self) -> None:
+        if not self.targets or not all(isinstance(t, Target) for t in self.targets):
+            raise InputError(f"targets must be a non-empty sequence of Target, got {self.targets!r:.80}")
+        object.__setattr__(self, "targets", tuple(self.targets))
+        unknown = sorted(set(self.space) - set(_VARIABLES))
+        if unknown:
+            raise InputError(f"space: unknown variable {unknown[0]!r}; allowed: {', '.join(_VARIABLES)}")
+
     @classmethod
     def from_toml(cls, path: str | Path) -> Task:
         """Read a task file (format in ``examples/task.toml``); errors name the file and key."""
@@ -308,7 +316,7 @@ class _Space:
 
     def values(self, x: NDArray[np.float64]) -> dict[str, float | int]:
         """Design values of a search vector, the fixed ones included (integers rounded)."""
-        v = {n: int(round(x)) if i else float(x) for n, x, i in zip(self.names, x, self.integer, strict=True)}
+        v = {n: int(round(a)) if i else float(a) for n, a, i in zip(self.names, x, self.integer, strict=True)}
         return {**self.fixed, **v}
 
 
