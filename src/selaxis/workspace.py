@@ -47,8 +47,10 @@ MODES: tuple[Mode, ...] = ("simultaneous", "selective", "successive")
 #: Called as ``progress(done, total)`` with numbers of equilibria solved.
 Progress = Callable[[int, int], None]
 
-#: Equilibria per batched ``forward_statics`` call (about 50 MB of intermediate arrays).
-CHUNK = 40_000
+#: Equilibria per batched ``forward_statics`` call, and per task on a Dask cluster: 0.1 to 0.3 s
+#: of work (well above Dask's overhead of about a millisecond per task) and about 12 MB of
+#: intermediate arrays; the in-process sweep is as fast as with 40,000.
+CHUNK = 10_000
 
 #: Most sub-steps one polyline segment is split into when densifying (caps memory on long jumps).
 _MAX_SUBDIVISIONS = 256
@@ -333,7 +335,7 @@ def workspace(
         Solve the chunks as tasks on its workers (None: here, one after the other). The chunks,
         the random draws and therefore the result are the same with or without a client.
     chunk : int
-        Equilibria per chunk (task), ``CHUNK`` by default: about 0.5 s of work and 50 MB.
+        Equilibria per chunk (task), ``CHUNK`` by default (10,000).
 
     Returns
     -------
