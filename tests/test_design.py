@@ -137,6 +137,24 @@ def test_space_integer_and_fixed_variables():
     assert math.degrees(el.candidates[0][1].angle) == pytest.approx(120.0)
 
 
+def test_per_segment_lengths_and_tendon_offset():
+    task = Task(
+        targets=(Target(np.array([50.0, 0.0, 10.0])),),
+        space={"segment_length": ((15.0, 25.0), (18.0, 22.0)), "tendon_offset": (1.5, 3.0)},
+    )
+    space = _Space.of(task)
+    assert space.names == ("segment_length_1", "segment_length_2", "tendon_offset")
+    el = _build(sx.Element.default(), space.values(np.array([24.0, 21.0, 2.0])))
+    assert el.segment_lengths == (24.0, 21.0)
+    assert [t.z for t in el.tendons] == [2.0, -2.0]
+    np.testing.assert_array_equal(el.fixation_points[0, :, 0], [0.0, 24.0, 45.0])
+    # a 45 deg diagonal leaves a 19 mm segment of the 20 mm wide strip: infeasible, not planned
+    from selaxis.design import _evaluate
+
+    e = _evaluate(task, sx.Element.default(), space, np.array([24.0, 19.0, 2.0]))
+    assert not e.feasible and e.objective > 1e4 and np.isnan(e.errors_mm).all()
+
+
 def test_infeasible_space_is_an_error():
     # a 60 deg diagonal leaves a 10 mm segment of a 20 mm wide strip (needs >= 63.4 deg)
     task = Task(

@@ -6,6 +6,7 @@ lengths, coupling matrix, statics both ways), successive melting, workspaces and
 Units: mm, N, rad, N·mm/rad. Conventions: ``docs/conventions.md``.
 """
 
+from ._distributed import cluster_client
 from ._errors import (
     ClusterError,
     ConvergenceError,
@@ -97,4 +98,5 @@ __all__ = [
     "design",
     "design_figure",
     "element_to_toml",
+    "cluster_client",
 ]

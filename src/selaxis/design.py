@@ -328,6 +328,20 @@ def _diagonal_angle(base: Element) -> float:
     return math.pi / 4
 
 
+def _lengths(base: Element, v: dict[str, float | int]) -> tuple[float, ...]:
+    """Segment lengths of design values ``v``: one per segment, one shared, or the base's."""
+    if "segment_length_1" in v:  # one range per segment: the count is theirs
+        return tuple(
+            float(v[f"segment_length_{i + 1}"]) for i in range(len(v)) if f"segment_length_{i + 1}" in v
+        )
+    n = int(v.get("segments", base.n_segments))
+    if "segment_length" in v:
+        return (float(v["segment_length"]),) * n
+    if n == base.n_segments:
+        return base.segment_lengths
+    return (float(np.mean(base.segment_lengths)),) * n
+
+
 def _build(base: Element, v: dict[str, float | int]) -> Element:
     """The element of design values ``v`` (missing ones from ``base``); raises InputError if invalid.
 
@@ -335,15 +349,8 @@ def _build(base: Element, v: dict[str, float | int]) -> Element:
     (their stiffness kept); tendons keep their y and side, with |z| = ``tendon_offset``, and are
     fixed at the segment boundaries.
     """
-    n = int(v.get("segments", base.n_segments))
-    if f"segment_length_{n}" in v:
-        lengths = tuple(float(v[f"segment_length_{i + 1}"]) for i in range(n))
-    elif "segment_length" in v:
-        lengths = (float(v["segment_length"]),) * n
-    elif n == base.n_segments:
-        lengths = base.segment_lengths
-    else:
-        lengths = (float(np.mean(base.segment_lengths)),) * n
+    lengths = _lengths(base, v)
+    n = len(lengths)
     angle = (
         math.radians(float(v["diagonal_angle_deg"])) if "diagonal_angle_deg" in v else _diagonal_angle(base)
     )
@@ -377,14 +384,7 @@ def _violation_deg(base: Element, v: dict[str, float | int]) -> float:
     """How far (deg) the diagonal angle is below ``atan(width / length)`` of the shortest segment."""
     if "diagonal_angle_deg" not in v:
         return 0.0
-    n = int(v.get("segments", base.n_segments))
-    if f"segment_length_{n}" in v:
-        shortest = min(float(v[f"segment_length_{i + 1}"]) for i in range(n))
-    elif "segment_length" in v:
-        shortest = float(v["segment_length"])
-    else:
-        shortest = min(base.segment_lengths)
-    least = math.degrees(math.atan2(base.width, shortest))
+    least = math.degrees(math.atan2(base.width, min(_lengths(base, v))))
     return max(0.0, least - float(v["diagonal_angle_deg"]))
 
 
