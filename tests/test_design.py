@@ -210,6 +210,8 @@ def test_bad_arguments(angle_task):
         Task(targets=(), space={"diagonal_angle_deg": (45.0, 80.0)})
     with pytest.raises(sx.InputError, match="budget"):
         design(angle_task, budget=0)
+    with pytest.raises(sx.InputError, match="budget must be at least 5"):
+        design(angle_task, budget=4)
     with pytest.raises(sx.InputError, match="seed"):
         design(angle_task, seed=-1)
     with pytest.raises(sx.InputError, match="base"):
@@ -298,6 +300,7 @@ def test_integer_segment_count_is_searched_as_an_integer():
     assert res.best.element.n_segments == res.best.variables["segments"]
     assert res.best.all_reached
     assert calls and calls[-1][1] == 8 and all(d <= 8 for d, _ in calls)
+    assert len(res.history) <= 8
 
 
 def test_force_and_workspace_terms_of_the_objective():

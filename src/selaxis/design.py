@@ -586,14 +586,14 @@ class _Abort(BaseException):
     """Carries an error of the objective through differential evolution unchanged (internal)."""
 
 
-def _run_de(search, space: _Space, pop: int, budget: int, seed: int, callback):
+def _run_de(search, space: _Space, size: tuple[int, int], budget: int, seed: int, callback):
     from scipy.optimize import differential_evolution
 
     return differential_evolution(
         search,
         list(zip(space.lower, space.upper, strict=True)),
-        popsize=max(1, math.ceil(pop / len(space.names))),
-        maxiter=max(0, budget // pop - 1),
+        popsize=size[0],
+        maxiter=budget // size[1] - 1,  # generations after the first population
         rng=np.random.default_rng(seed),
         callback=callback,
         polish=False,
@@ -645,9 +645,18 @@ class _Search:
         return np.array([e.objective for e in evals])
 
 
-def _population(n_vars: int, budget: int) -> int:
-    """Population size: 8 per variable (at least 8, at most 40), no more than half the budget."""
-    return int(max(4, min(40, max(8, 8 * n_vars), budget // 2)))
+def _population(n_vars: int, budget: int) -> tuple[int, int]:
+    """DE's ``popsize`` multiplier and the population it makes: about 8 per variable, 8 to 40, at
+    most half the budget, at least 5 (SciPy's smallest); InputError if one population exceeds
+    the budget."""
+    wanted = min(40, max(8, 8 * n_vars), max(5, budget // 2))
+    multiplier = max(1, wanted // n_vars)
+    total = max(5, multiplier * n_vars)
+    if total > budget:
+        raise InputError(
+            f"budget must be at least {total} designs (one population for {n_vars} variables), got {budget}"
+        )
+    return multiplier, total
 
 
 def design(
@@ -710,7 +719,7 @@ def design(
             "give at least one [lo, hi] range with lo < hi"
         )
     _check_shapes(task, base, space)
-    pop = _population(len(space.names), budget)
+    size = _population(len(space.names), budget)
     search = _Search(task, base, space, client, budget, progress)
     stop_early = task.force_weight == 0 and task.workspace_weight == 0
 
@@ -721,7 +730,7 @@ def design(
 
     start = time.perf_counter()
     try:
-        res = _run_de(search, space, pop, budget, seed, callback)
+        res = _run_de(search, space, size, budget, seed, callback)
     except _Abort as abort:
         raise abort.args[0] from None
     seconds = time.perf_counter() - start
