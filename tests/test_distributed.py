@@ -66,6 +66,20 @@ def test_workspace_is_identical_on_the_cluster(client, mode):
     np.testing.assert_allclose(one.tip, here.tip, rtol=0, atol=1e-9)
 
 
+def test_workspace_passes_the_convex_model_to_the_statics(client):
+    el = sx.Element.default()
+    kw = dict(n_forces=6, chunk=300)
+    chord = workspace(el, "selective", convex="chord", client=client, **kw)
+    arc = workspace(el, "selective", **kw)
+    axes, tendon = sx.melt_options(el)
+    forces = np.zeros((len(axes), 6, 2))
+    forces[np.arange(len(axes)), :, tendon] = 20.0 * np.arange(1, 7) / 6
+    eq = sx.forward_statics(el, axes[:, None], forces, convex="chord", strict=False)
+    ok = eq.converged & eq.stable
+    np.testing.assert_array_equal(chord.tip[1:], eq.tip[ok])  # the flat strip comes first
+    assert not np.array_equal(chord.tip, arc.tip)
+
+
 def test_solve_paths_splits_into_tasks(client):
     el = sx.Element.default()
     axes, tendon = sx.melt_options(el)

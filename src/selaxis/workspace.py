@@ -92,13 +92,13 @@ class _Paths:
     valid: NDArray[np.bool_]  # (P, F): converged and stable
 
 
-def _solve_chunk(element, axes, tendon, force, frozen):
+def _solve_chunk(element, axes, tendon, force, frozen, convex):
     """One task of :func:`solve_paths`: forward statics of a chunk of paths (module level, so that
     Dask workers can import it)."""
     m = element.n_tendons
     f = np.zeros((*force.shape, m))
     np.put_along_axis(f, tendon[:, None, None], force[:, :, None], axis=-1)
-    eq = forward_statics(element, axes[:, None, :], f, frozen=frozen, strict=False)
+    eq = forward_statics(element, axes[:, None, :], f, frozen=frozen, convex=convex, strict=False)
     return eq.tip, eq.theta, eq.converged & eq.stable
 
 
@@ -114,6 +114,7 @@ def solve_paths(
     total: int | None = None,
     client: Any = None,
     chunk: int = CHUNK,
+    convex: str = "arc",
 ) -> _Paths:
     """Forward statics of P (axes, tendon) paths at force magnitudes ``force``, in tasks.
 
@@ -130,6 +131,8 @@ def solve_paths(
         the result is identical.
     chunk : int
         Equilibria per task (whole paths; at least one path per task).
+    convex : {"arc", "chord"}
+        Convex-side tendon model, passed to :func:`~selaxis.forward_statics`.
     """
     n = element.n_segments
     P = len(axes)
@@ -145,7 +148,7 @@ def solve_paths(
         if batched:
             assert frozen is not None
             fz = FrozenShape(frozen.rotations[s, None], frozen.bend[s, None])
-        args.append((element, axes[s], tendon[s], force[s], fz))
+        args.append((element, axes[s], tendon[s], force[s], fz, convex))
     finished = [done]
 
     def report(i: int) -> None:
@@ -308,6 +311,7 @@ def workspace(
     progress: Progress | None = None,
     client: Any = None,
     chunk: int = CHUNK,
+    convex: str = "arc",
 ) -> WorkspaceResult:
     """Sweep the tip poses reachable in one melting mode and measure the covered region.
 
@@ -336,6 +340,8 @@ def workspace(
         the random draws and therefore the result are the same with or without a client.
     chunk : int
         Equilibria per chunk (task), ``CHUNK`` by default (10,000).
+    convex : {"arc", "chord"}
+        Convex-side tendon model (the paper's arc by default), passed to forward statics.
 
     Returns
     -------
@@ -366,11 +372,21 @@ def workspace(
 
     flat = FrozenShape.flat(element)
     flat_tip = forward_statics(
-        element, np.zeros(element.n_segments, np.int64), np.zeros(element.n_tendons)
+        element, np.zeros(element.n_segments, np.int64), np.zeros(element.n_tendons), convex=convex
     ).tip
     starts = [np.broadcast_to(flat_tip, (len(axes), 4, 4))]
     runs = [
-        solve_paths(element, axes, tendon, levels, progress=progress, total=total, client=client, chunk=chunk)
+        solve_paths(
+            element,
+            axes,
+            tendon,
+            levels,
+            progress=progress,
+            total=total,
+            client=client,
+            chunk=chunk,
+            convex=convex,
+        )
     ]
     run_axes = [axes]
     state = flat.flattened((len(axes),))
@@ -399,6 +415,7 @@ def workspace(
                 total=total,
                 client=client,
                 chunk=chunk,
+                convex=convex,
             )
         )
 
