@@ -406,6 +406,8 @@ class Evaluation:
     voxels : int or None
         Selective-workspace 2 mm voxels, if the task weighs the workspace.
     feasible : bool
+    reached : ndarray of bool, shape (T,)
+        The plan meets every tolerance of the target (position, orientation, shape).
     """
 
     variables: dict[str, float | int]
@@ -414,9 +416,11 @@ class Evaluation:
     max_force: float
     voxels: int | None
     feasible: bool
+    reached: NDArray[np.bool_]
 
     def __post_init__(self) -> None:
         _read_only(self, "errors_mm")
+        _read_only(self, "reached")
 
 
 def _target_error(p: Plan) -> float:
@@ -467,13 +471,14 @@ def _evaluate(task: Task, base: Element, space: _Space, x: NDArray[np.float64]) 
     violation = _violation_deg(base, v)
     nan = np.full(len(task.targets), np.nan)
     if violation > 0:
-        return Evaluation(v, _PENALTY_MM + violation, nan, math.nan, None, False)
+        return Evaluation(v, _PENALTY_MM + violation, nan, math.nan, None, False, nan > 0)
     try:
         element = _build(base, v)
     except InputError:  # another geometric check of Element (e.g. a fixation point off its body)
-        return Evaluation(v, 2 * _PENALTY_MM, nan, math.nan, None, False)
-    objective, errors, max_force, voxels = _score(task, element, _plans(task, element))
-    return Evaluation(v, objective, errors, max_force, voxels, True)
+        return Evaluation(v, 2 * _PENALTY_MM, nan, math.nan, None, False, nan > 0)
+    plans = _plans(task, element)
+    objective, errors, max_force, voxels = _score(task, element, plans)
+    return Evaluation(v, objective, errors, max_force, voxels, True, np.array([p.reachable for p in plans]))
 
 
 def _evaluate_many(task: Task, base: Element, space: _Space, xs: NDArray[np.float64]) -> list[Evaluation]:
@@ -496,7 +501,7 @@ class Design:
         Per target: the melt steps (axes, forces) and the tip reached.
     objective : float
     reached : ndarray of bool, shape (T,)
-        Target within tolerance.
+        The plan meets every tolerance of the target (position, orientation, shape).
     """
 
     element: Element
@@ -725,7 +730,7 @@ def design(
 
     def callback(intermediate_result):
         best = min(search.history, key=lambda e: e.objective)
-        if stop_early and best.feasible and np.all(best.errors_mm <= task.tolerance_mm):
+        if stop_early and best.feasible and best.reached.all():
             raise StopIteration
 
     start = time.perf_counter()
@@ -747,7 +752,7 @@ def design(
         errors_mm=errors,
         plans=tuple(plans),
         objective=objective_value,
-        reached=errors <= task.tolerance_mm,
+        reached=np.array([p.reachable for p in plans]),
     )
     message = "every target within tolerance" if best.all_reached and stop_early else str(res.message)
     return DesignResult(

@@ -35,6 +35,7 @@ from ._errors import InputError
 from .geometry import Element
 from .kinematics import FrozenShape
 from .statics import forward_statics
+from .tendons import ConvexModel
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
@@ -114,7 +115,7 @@ def solve_paths(
     total: int | None = None,
     client: Any = None,
     chunk: int = CHUNK,
-    convex: str = "arc",
+    convex: ConvexModel = "arc",
 ) -> _Paths:
     """Forward statics of P (axes, tendon) paths at force magnitudes ``force``, in tasks.
 
@@ -311,7 +312,7 @@ def workspace(
     progress: Progress | None = None,
     client: Any = None,
     chunk: int = CHUNK,
-    convex: str = "arc",
+    convex: ConvexModel = "arc",
 ) -> WorkspaceResult:
     """Sweep the tip poses reachable in one melting mode and measure the covered region.
 
