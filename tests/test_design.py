@@ -342,3 +342,19 @@ def test_shape_target_is_designed_and_checked():
     searched = Task(targets=task.targets, space={"segments": (2.0, 4.0)})
     with pytest.raises(sx.InputError, match="segment count fixed"):
         design(searched, budget=8)
+
+
+def test_pose_target_reached_with_its_orientation():
+    eq = sx.forward_statics(element_at(TRUE_ANGLE_DEG), (2, 0, 3), (5.0, 0.0))
+    task = Task(
+        targets=(Target(eq.tip_position, rotation=eq.tip[:3, :3]),),
+        space={"diagonal_angle_deg": (50.0, 75.0)},
+    )
+    res = design(task, budget=16, seed=0)
+    p = res.best.plans[0]
+    assert res.best.all_reached and p.orientation_error_rad <= task.angle_tolerance
+    # the orientation error measured independently: the angle of R_tip^T R_target
+    R = p.tip[:3, :3].T @ eq.tip[:3, :3]
+    angle = np.arccos(np.clip((np.trace(R) - 1) / 2, -1.0, 1.0))
+    assert angle == pytest.approx(p.orientation_error_rad, abs=1e-6)
+    assert res.best.errors_mm[0] == pytest.approx(p.error_mm + 20.0 * p.orientation_error_rad, abs=1e-12)
