@@ -6,15 +6,19 @@ lengths, coupling matrix, statics both ways), successive melting, workspaces and
 Units: mm, N, rad, N·mm/rad. Conventions: ``docs/conventions.md``.
 """
 
+from ._distributed import cluster_client
 from ._errors import (
+    ClusterError,
     ConvergenceError,
     ElementFileError,
     InputError,
+    MissingDependencyError,
     SelaxisError,
     UnreachableError,
 )
 from .animation import animate_force_ramp, animate_sequence
 from .calibration import Calibration, MeasurementFileError, Measurements, calibrate, read_measurements
+from .design import Design, DesignResult, Evaluation, Target, Task, design, design_figure, element_to_toml
 from .dynamics import ForceProfile, Simulation, animate_simulation, grasp_pen, read_profile, simulate
 from .geometry import Element, FoldLine, Tendon, as_axes, axes_from_melted
 from .kinematics import FrozenShape, Poses, forward_kinematics, joint_twists, rotation_matrix, twist_exp
@@ -109,4 +113,15 @@ __all__ = [
     "stiffness_matrix",
     "tendon_lengths",
     "twist_exp",
+    "ClusterError",
+    "MissingDependencyError",
+    "Design",
+    "DesignResult",
+    "Evaluation",
+    "Target",
+    "Task",
+    "design",
+    "design_figure",
+    "element_to_toml",
+    "cluster_client",
 ]

@@ -10,6 +10,7 @@ from typing import Any
 import click
 import numpy as np
 
+from .._distributed import cluster_client
 from .._errors import InputError
 from ..geometry import Element
 from ..planning import Plan, plan
@@ -35,14 +36,15 @@ _PROGRESS_FROM = 50_000
 class _ProgressBar:
     """``progress(done, total)`` callback drawing a click progress bar once a sweep is long."""
 
-    def __init__(self, label: str) -> None:
+    def __init__(self, label: str, start_from: int = _PROGRESS_FROM) -> None:
         self.label = label
+        self.start_from = start_from
         self.bar: Any = None
         self.shown = 0
 
     def __call__(self, done: int, total: int) -> None:
         if self.bar is None:
-            if total < _PROGRESS_FROM:
+            if total < self.start_from:
                 return
             self.bar = click.progressbar(length=total, label=self.label, file=sys.stderr)
             self.bar.__enter__()
@@ -52,6 +54,22 @@ class _ProgressBar:
     def close(self) -> None:
         if self.bar is not None:
             self.bar.__exit__(None, None, None)
+
+
+def cluster_options(f):
+    """``--workers N`` (start a local Dask cluster) and ``--scheduler ADDRESS`` (use a running one)."""
+    f = click.option(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="Run the tasks on a running Dask scheduler, e.g. tcp://host:8786.",
+    )(f)
+    return click.option(
+        "--workers",
+        type=int,
+        default=None,
+        help="Start a local Dask cluster of N worker processes (default: everything in-process).",
+    )(f)
 
 
 def _rotation_from_rpy(text: str) -> np.ndarray:
@@ -97,6 +115,22 @@ def plan_dict(p: Plan) -> dict:
     return out
 
 
+def step_lines(el: Element, p: Plan) -> list[str]:
+    """One line per melt step of a plan: what is melted and which tendon is pulled how hard."""
+    lines = []
+    for i, s in enumerate(p.steps, 1):
+        if not s.forces.any():
+            lines.append(f"step {i}: nothing to do (the flat strip is the nearest)")
+            continue
+        pulled = ", ".join(f"tendon {j + 1} {f:.3f} N" for j, f in enumerate(s.forces) if f > 0) or "no force"
+        melted = (
+            ", ".join(f"segment {j + 1} {el.axis_name(j, int(a))}" for j, a in enumerate(s.axes) if a)
+            or "nothing melted"
+        )
+        lines.append(f"step {i}: melt {melted}; pull {pulled}")
+    return lines
+
+
 def _vec(values) -> str:
     return "(" + ", ".join(f"{v:.3f}" for v in values) + ")"
 
@@ -131,34 +165,48 @@ def register(group: click.Group) -> None:
         default=None,
         help="Figure file: .png, .svg or .pdf.",
     )
+    @cluster_options
     @element_option
     @json_option
     def workspace_command(
-        modes, steps, force_max, n_forces, samples, resolution, seed, output, element_path, as_json
+        modes,
+        steps,
+        force_max,
+        n_forces,
+        samples,
+        resolution,
+        seed,
+        output,
+        workers,
+        scheduler,
+        element_path,
+        as_json,
     ):
         """Tip workspace under simultaneous, selective or successive melting, and its figure of merit."""
         out_path = None if output is None else output_path(output, FIGURE_FORMATS)
         el = load_element(element_path)
         names = list(MODES) if "all" in modes else list(dict.fromkeys(modes or ["selective"]))
         results = []
-        for name in names:
-            bar = _ProgressBar(f"{name} sweep")
-            try:
-                results.append(
-                    workspace(
-                        el,
-                        name,
-                        force_max=force_max,
-                        n_forces=n_forces,
-                        steps=steps,
-                        samples_per_step=samples,
-                        resolution=resolution,
-                        seed=seed,
-                        progress=bar,
+        with cluster_client(workers, scheduler) as client:
+            for name in names:
+                bar = _ProgressBar(f"{name} sweep")
+                try:
+                    results.append(
+                        workspace(
+                            el,
+                            name,
+                            force_max=force_max,
+                            n_forces=n_forces,
+                            steps=steps,
+                            samples_per_step=samples,
+                            resolution=resolution,
+                            seed=seed,
+                            progress=bar,
+                            client=client,
+                        )
                     )
-                )
-            finally:
-                bar.close()
+                finally:
+                    bar.close()
         if output:
             import matplotlib
 
@@ -201,6 +249,7 @@ def register(group: click.Group) -> None:
         is_flag=True,
         help="Rank candidate plans by their expected tip error under the stiffness spread.",
     )
+    @cluster_options
     @element_option
     @functools.partial(uncertainty_options, seed=False)
     @json_option
@@ -215,6 +264,8 @@ def register(group: click.Group) -> None:
         seed,
         strict,
         robust,
+        workers,
+        scheduler,
         element_path,
         uncertainty,
         samples,
@@ -224,20 +275,22 @@ def register(group: click.Group) -> None:
         el = load_element(element_path)
         if target is None and target_shape is None:
             raise InputError("give --target X,Y,Z (mm) or --target-shape")
-        p = plan(
-            el,
-            None if target is None else parse_list(target, "--target (mm)"),
-            steps=steps,
-            target_rotation=None if target_rpy is None else _rotation_from_rpy(target_rpy),
-            target_shape=None if target_shape is None else _shape(el, target_shape),
-            tol=tol,
-            angle_tol=math.radians(angle_tol),
-            force_max=force_max,
-            seed=seed,
-            strict=strict,
-            robust=robust,
-            samples=samples,
-        )
+        with cluster_client(workers, scheduler) as client:
+            p = plan(
+                el,
+                None if target is None else parse_list(target, "--target (mm)"),
+                steps=steps,
+                target_rotation=None if target_rpy is None else _rotation_from_rpy(target_rpy),
+                target_shape=None if target_shape is None else _shape(el, target_shape),
+                tol=tol,
+                angle_tol=math.radians(angle_tol),
+                force_max=force_max,
+                seed=seed,
+                strict=strict,
+                robust=robust,
+                samples=samples,
+                client=client,
+            )
         u = None
         if uncertainty:
             plan_steps = [(s.axes, s.forces) for s in p.steps]
@@ -252,18 +305,8 @@ def register(group: click.Group) -> None:
             if not p.reachable:
                 sys.exit(1)  # out of reach: the nearest plan was printed, the status says so
             return
-        for i, s in enumerate(p.steps, 1):
-            if not s.forces.any():
-                click.echo(f"step {i}: nothing to do (the flat strip is the nearest)")
-                continue
-            pulled = (
-                ", ".join(f"tendon {j + 1} {f:.3f} N" for j, f in enumerate(s.forces) if f > 0) or "no force"
-            )
-            melted = (
-                ", ".join(f"segment {j + 1} {el.axis_name(j, int(a))}" for j, a in enumerate(s.axes) if a)
-                or "nothing melted"
-            )
-            click.echo(f"step {i}: melt {melted}; pull {pulled}")
+        for line in step_lines(el, p):
+            click.echo(line)
         click.echo(f"tip (mm)  {_vec(p.tip_position)}, {p.error_mm:.3f} mm from the target {_vec(p.target)}")
         if p.orientation_error_rad is not None:
             click.echo(f"orientation error {math.degrees(p.orientation_error_rad):.3f} deg")
