@@ -152,6 +152,25 @@ def test_tendons_chord_on_the_concave_side_and_arc_on_the_convex_side():
     assert _by_gid(ax, "force-label-2") == []
 
 
+def test_convex_tendon_drawn_along_the_geodesic_on_a_diagonal():
+    # Diagonal folds bent 60 deg: the lower (convex) tendon winds over each fold at radius |z| and
+    # its drawn length is the geodesic span sum (the helix drawn with 8 chords, so a hair shorter).
+    axes, theta = (1, 2, 1), np.radians([60.0, 60.0, 60.0])
+    ax = plot_configuration(EL, axes, theta, forces=(3.0, 0.0))
+    poses = selaxis.forward_kinematics(EL, axes, theta)
+    lower = np.column_stack(_by_gid(ax, "tendon-2")[0].get_data_3d())
+    for i in range(3):
+        q = poses.bodies[i, :3, :3] @ EL.joint_points[i] + poses.bodies[i, :3, 3]
+        u = poses.bodies[i, :3, :3] @ EL.axis_table[i, axes[i]]
+        rel = lower - q
+        dist = np.linalg.norm(rel - (rel @ u)[:, None] * u, axis=1)
+        assert np.sum(np.abs(dist - 2.5) < 1e-9) >= 9
+    drawn = np.linalg.norm(np.diff(lower, axis=0), axis=1).sum()
+    wrap = selaxis.tendon_lengths(EL, axes, theta)[1]
+    arc = selaxis.tendon_lengths(EL, axes, theta, convex="arc")[1]
+    assert wrap - 0.01 < drawn <= wrap + ATOL and arc - wrap > 1.0
+
+
 def test_angle_labels_tip_frame_and_faded_comparison():
     theta = _equilibrium((1, 0, 3), (4.0, 0.0))
     ax = plot_configuration(

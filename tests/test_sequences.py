@@ -73,7 +73,7 @@ def test_batched_states(element, rng):
 
 def test_sequence_file(tmp_path):
     el, steps, convex = sequence_from_toml("examples/steps.toml")
-    assert len(steps) == 2 and convex == "arc"
+    assert len(steps) == 2 and convex == "wrap"
     np.testing.assert_array_equal(steps[0][0], [3, 0, 0])
     bad = tmp_path / "bad.toml"
     bad.write_text("[[step]]\nmelt = [[1, 1], [1, 3]]\nforces = [1.0, 0.0]\n")

@@ -175,7 +175,7 @@ def test_zero_force_keeps_the_strip_flat(element):
 def test_equal_co_contraction_of_a_diagonal_is_held_at_the_kink(element):
     # With the paper's arc model the convex moment arm (a) exceeds the concave one (a / sqrt 2),
     # so equal tensions hold a diagonal joint flat at a kink of V.
-    eq = sx.forward_statics(element, (1, 1, 1), (5.0, 5.0))
+    eq = sx.forward_statics(element, (1, 1, 1), (5.0, 5.0), convex="arc")
     np.testing.assert_allclose(eq.theta, 0.0, atol=ROUNDOFF)
     assert eq.stable
 
@@ -258,10 +258,12 @@ def test_convergence_error_is_raised_not_returned(element):
         sx.forward_statics(element, (1, 0, 3), (4.0, 0.0), method="fixed-point", max_iter=2)
 
 
-def test_coarse_bracket_grid_finds_the_same_first_minimum_as_a_fine_one(element, rng):
+@pytest.mark.parametrize("convex", ["arc", "wrap"])
+def test_coarse_bracket_grid_finds_the_same_first_minimum_as_a_fine_one(element, rng, convex):
     # The solver brackets the first minimum on a coarse grid; a 50x finer grid must agree on
     # random axes, co-contraction and frozen references whose joints are re-bent about the line
-    # they were frozen about (where the arc model is exact, see docs/model.md).
+    # they were frozen about (where the arc model is exact, see docs/model.md). The wrap's
+    # convex-side slope is concave in theta, so its co-contracted diagonals use the grid.
     from selaxis._joint import solve_energy
     from selaxis.kinematics import FrozenShape
     from selaxis.statics import _problem
@@ -271,7 +273,7 @@ def test_coarse_bracket_grid_finds_the_same_first_minimum_as_a_fine_one(element,
     forces = rng.uniform(0.0, 25.0, size=(n, 2)) * (rng.random((n, 2)) < 0.7)
     frozen = FrozenShape.flat(element).frozen_with(element, axes, rng.uniform(-1.2, 1.2, (n, 3)))
     for fz in (None, frozen):
-        *_, prob = _problem(element, axes, forces, fz, "arc")
+        *_, prob = _problem(element, axes, forces, fz, convex)
         coarse = solve_energy(prob)
         fine = solve_energy(prob, n_grid=400)
         assert coarse.converged.all() and fine.converged.all()

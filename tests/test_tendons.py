@@ -45,7 +45,7 @@ def test_concave_side_is_the_chord_and_convex_side_the_arc(element, rng):
     for _ in range(20):
         axes = random_axes(rng, element, ())
         theta = random_theta(rng, (), 3)
-        arc = sx.tendon_lengths(element, axes, theta)
+        arc = sx.tendon_lengths(element, axes, theta, convex="arc")
         pos = np.clip(theta, 0, None)
         neg = np.clip(theta, None, 0)
         # Upper tendon: chord where theta > 0, 20 + 2.5 |theta| where theta < 0; lower mirrored.
@@ -108,7 +108,7 @@ def test_limits_match_spec(element):
     assert L(theta_star, 1) < min(L(theta_star - 1e-3, 1), L(theta_star + 1e-3, 1))
 
 
-@pytest.mark.parametrize("convex", ["arc", "chord"])
+@pytest.mark.parametrize("convex", ["wrap", "arc", "chord"])
 @pytest.mark.parametrize("shape", BATCH_SHAPES)
 def test_coupling_matrix_against_finite_differences(element, rng, shape, convex):
     axes = random_axes(rng, element, shape)
@@ -150,8 +150,31 @@ def _sympy_chord_derivative():
 _DCHORD = _sympy_chord_derivative()
 
 
-def _sympy_P(el, axes, theta, frozen=None):
-    """P from the symbolic chord on the concave side and the arc |z| sign(theta) on the convex side."""
+def _sympy_wrap_derivative():
+    """d/dtheta of the unrolled geodesic sqrt((p + |z| |bend0 + theta|)^2 + q^2) on one side."""
+    p, q, a, b0, side = sp.symbols("p q a b0 side", real=True)
+    span = sp.sqrt((p + a * side * (b0 + _t)) ** 2 + q**2)  # |bend| = side * bend on that side
+    return sp.lambdify((_t, p, q, a, b0, side), sp.diff(span, _t), "numpy")
+
+
+_DWRAP = _sympy_wrap_derivative()
+
+
+def _rodrigues(u, t):
+    U = np.array([[0, -u[2], u[1]], [u[2], 0, -u[0]], [-u[1], u[0], 0]])
+    return np.eye(3) + np.sin(t) * U + (1 - np.cos(t)) * U @ U
+
+
+def _wrap_constants(u, v, w, bend0):
+    """p (unrolled width across the fold at zero bend) and q (separation along the fold line)."""
+    q = abs(u @ (v - w))
+    flat = _rodrigues(u, -bend0) @ v - w  # the span where the summed bend is zero
+    return math.sqrt(max(flat @ flat - q * q, 0.0)), q
+
+
+def _sympy_P(el, axes, theta, frozen=None, convex="wrap"):
+    """P from the symbolic chord on the concave side and, on the convex side, the symbolic
+    geodesic (wrap) or the arc |z| sign(theta)."""
     n, m = el.n_segments, el.n_tendons
     P = np.zeros((n, m))
     for i in range(n):
@@ -166,30 +189,46 @@ def _sympy_P(el, axes, theta, frozen=None):
             w = el.fixation_points[j, i] - q
             if np.sign(bend) == np.sign(z):
                 P[i, j] = -_DCHORD(theta[i], u, v, w)
+            elif convex == "wrap":
+                b0 = bend - theta[i]
+                across, along = _wrap_constants(u, v, w, b0)
+                P[i, j] = -_DWRAP(theta[i], across, along, abs(z), b0, np.sign(bend))
             else:
                 P[i, j] = -abs(z) * np.sign(bend)
     return P
 
 
-def test_coupling_matrix_against_sympy(element, rng):
+@pytest.mark.parametrize("convex", ["wrap", "arc"])
+def test_coupling_matrix_against_sympy(element, rng, convex):
     for _ in range(30):
         axes = random_axes(rng, element, ())
         theta = random_theta(rng, (), 3)
         np.testing.assert_allclose(
-            sx.coupling_matrix(element, axes, theta), _sympy_P(element, axes, theta), atol=ROUNDOFF
+            sx.coupling_matrix(element, axes, theta, convex=convex),
+            _sympy_P(element, axes, theta, convex=convex),
+            atol=ROUNDOFF,
         )
 
 
-def test_coupling_matrix_against_sympy_in_a_frozen_reference(element, rng):
+@pytest.mark.parametrize("convex", ["wrap", "arc"])
+def test_coupling_matrix_against_sympy_in_a_frozen_reference(element, rng, convex):
     frozen = FrozenShape.flat(element).frozen_with(element, np.array([1, 3, 2]), np.array([0.5, -0.4, 0.3]))
     for _ in range(10):
         axes = random_axes(rng, element, ())
         theta = random_theta(rng, (), 3, low=0.6, high=1.0)
         np.testing.assert_allclose(
-            sx.coupling_matrix(element, axes, theta, frozen=frozen),
-            _sympy_P(element, axes, theta, frozen),
+            sx.coupling_matrix(element, axes, theta, frozen=frozen, convex=convex),
+            _sympy_P(element, axes, theta, frozen, convex),
             atol=ROUNDOFF,
         )
+    # Finite differences of the lengths in the frozen reference, every model.
+    axes = random_axes(rng, element, (4,))
+    theta = random_theta(rng, (4,), 3, low=0.6, high=1.0)
+    P = sx.coupling_matrix(element, axes, theta, frozen=frozen, convex=convex)
+    dL = central_difference(
+        lambda t: sx.tendon_lengths(element, axes, t, frozen=frozen, convex=convex), theta
+    )
+    np.testing.assert_allclose(P, -np.swapaxes(dL, -1, -2), rtol=FD_RTOL, atol=FD_ATOL)
 
 
 @settings(max_examples=25, deadline=None)
@@ -199,10 +238,11 @@ def test_coupling_matrix_on_random_elements(el, seed):
     axes = random_axes(rng, el, ())
     lo, hi = sx.joint_limits(el, axes)
     theta = random_theta(rng, (), el.n_segments, low=0.05, high=0.9) * np.minimum(hi, -lo) / np.pi
-    P = sx.coupling_matrix(el, axes, theta)
-    np.testing.assert_allclose(P, _sympy_P(el, axes, theta), atol=1e-11)
-    dL = central_difference(lambda t: sx.tendon_lengths(el, axes, t), theta)
-    np.testing.assert_allclose(P, -dL.T, rtol=FD_RTOL, atol=FD_ATOL)
+    for convex in ("wrap", "arc"):
+        P = sx.coupling_matrix(el, axes, theta, convex=convex)
+        np.testing.assert_allclose(P, _sympy_P(el, axes, theta, convex=convex), atol=1e-11)
+        dL = central_difference(lambda t, c=convex: sx.tendon_lengths(el, axes, t, convex=c), theta)
+        np.testing.assert_allclose(P, -dL.T, rtol=FD_RTOL, atol=FD_ATOL)
 
 
 def test_zero_and_tiny_angles(element):
@@ -214,6 +254,11 @@ def test_zero_and_tiny_angles(element):
     np.testing.assert_allclose(P0[:, 1], Ptiny_dn[:, 1], atol=RECOVERED)
     # Moment arms at the flat strip: a / sqrt(2) across a diagonal, a across a transverse line.
     np.testing.assert_allclose(P0[:, 0], [2.5 / math.sqrt(2), 2.5, 2.5], atol=ROUNDOFF)
+    # The geodesic's convex arm is the same |z| sin(gamma) (no kink at the flat strip); the
+    # paper's arc gives a on every line.
+    np.testing.assert_allclose(Ptiny_dn[:, 0], P0[:, 0], atol=RECOVERED)
+    P_arc = sx.coupling_matrix(element, [1, 0, 3], [-1e-9, -1e-9, -1e-9], convex="arc")
+    np.testing.assert_allclose(P_arc[:, 0], [2.5, 2.5, 2.5], atol=ROUNDOFF)
 
 
 def test_coupling_at_the_transverse_fold_is_finite(element):
@@ -228,3 +273,120 @@ def test_errors(element):
         sx.tendon_lengths(element, [1, 0, 3], [0, 0, 0], convex="spiral")
     with pytest.raises(sx.InputError, match="theta"):
         sx.coupling_matrix(element, [1, 0, 3], [[0, 0]])
+
+
+# -- geodesic wrap (convex="wrap") -----------------------------------------------------------
+def _one_joint_element(rng):
+    """A one-segment element with a random fold-line angle, fixation points and tendon offsets."""
+    length = rng.uniform(10.0, 40.0)
+    width = rng.uniform(0.5, 1.0) * length
+    half = math.degrees(math.atan(width / length))  # fold lines steeper than this stay inside
+    angle = rng.uniform(half, 180.0 - half)
+    y = rng.uniform(-0.4, 0.4) * width
+    # Fixation points on each side of every candidate: within the ends' margin the lines leave.
+    margin = 0.5 * width / math.tan(math.radians(half)) * 0.99
+    xs = (rng.uniform(0.0, length / 2 - margin + 1e-9), rng.uniform(length / 2 + margin, length))
+    z_up, z_dn = rng.uniform(0.3, 4.0), -rng.uniform(0.3, 4.0)
+    tendons = (sx.Tendon(y, z_up, xs), sx.Tendon(y, z_dn, xs))
+    cand = (sx.FoldLine.from_degrees(angle, 20.0),)
+    return sx.Element((length,), width, (cand,), (115.0,), tendons), math.radians(angle)
+
+
+def _geodesic_by_minimisation(a_pt, b_pt, q, d, z, bend):
+    """Shortest path on the convex face: straight on body A's face to the fold edge (at t_e along
+    the fold line), a helix of radius |z| over the fold to t_x, straight on body B's face. Body B
+    is taken in its own (unbent) coordinates, so its straight piece is a plain distance."""
+    from scipy.optimize import minimize
+
+    edge = lambda t: q + t * d + np.array([0.0, 0.0, z])  # noqa: E731
+
+    def length(t):
+        t_e, t_x = t
+        helix = math.hypot(abs(z) * abs(bend), t_x - t_e)  # the cylinder's geodesic
+        return np.linalg.norm(edge(t_e) - a_pt) + helix + np.linalg.norm(b_pt - edge(t_x))
+
+    t0 = np.array([(a_pt - q) @ d, (b_pt - q) @ d])
+    res = minimize(
+        length, t0, method="Nelder-Mead", options={"xatol": 1e-11, "fatol": 1e-13, "maxiter": 4000}
+    )
+    return res.fun
+
+
+def test_geodesic_spans_against_the_closed_form_and_a_shortest_path(rng):
+    for _ in range(12):
+        el, angle = _one_joint_element(rng)
+        d = np.array([math.cos(angle), math.sin(angle), 0.0])
+        n = np.array([math.sin(angle), -math.cos(angle), 0.0])
+        q = el.joint_points[0]
+        for j, sign in ((0, -1.0), (1, 1.0)):  # each tendon on its convex side
+            bend = sign * rng.uniform(0.05, 2.5)
+            a_pt, b_pt = el.fixation_points[j, 0], el.fixation_points[j, 1]
+            p_a, p_b = abs((a_pt - q) @ n), abs((b_pt - q) @ n)
+            along = abs((b_pt - a_pt) @ d)
+            z = el.tendon_z[j]
+            closed = math.hypot(p_a + p_b + abs(z) * abs(bend), along)
+            span = sx.tendon_lengths(el, [1], [bend])[j]
+            assert span == pytest.approx(closed, abs=EXACT)
+            assert span == pytest.approx(_geodesic_by_minimisation(a_pt, b_pt, q, d, z, bend), abs=1e-7)
+
+
+def test_wrap_is_the_arc_on_transverse_lines_and_shorter_on_diagonals(element, rng):
+    theta = random_theta(rng, (20,), 3)
+    transverse = np.full((20, 3), 3)
+    np.testing.assert_allclose(
+        sx.tendon_lengths(element, transverse, theta),
+        sx.tendon_lengths(element, transverse, theta, convex="arc"),
+        atol=EXACT,
+    )
+    diagonal = rng.integers(1, 3, size=(20, 3))
+    wrap = sx.tendon_lengths(element, diagonal, theta)
+    arc = sx.tendon_lengths(element, diagonal, theta, convex="arc")
+    # Shorter wherever the tendon is on the convex side of some joint, equal elsewhere.
+    convex_somewhere = np.stack([(theta < 0).any(-1), (theta > 0).any(-1)], -1)
+    assert np.all(np.where(convex_somewhere, wrap < arc, np.abs(wrap - arc) <= EXACT))
+
+
+def test_false_kink_gone_with_the_geodesic(element):
+    # The issue's example: with the arc, f2/f1 = 5/6 holds the diagonal joint exactly flat; the
+    # geodesic has no kink, so the joint bends toward the stronger tendon.
+    arc = sx.forward_statics(element, (1, 0, 3), (6, 5), convex="arc")
+    wrap = sx.forward_statics(element, (1, 0, 3), (6, 5))
+    assert arc.theta[0] == 0.0
+    assert math.degrees(wrap.theta[0]) == pytest.approx(7.2, abs=0.1)
+    # Independent check: a scalar root of k theta = P(theta) f on joint 1 alone.
+    from scipy.optimize import brentq
+
+    k = element.stiffness_table[0, 1]
+    torque = lambda t: k * t - sx.coupling_matrix(element, (1, 0, 3), [t, 0, 0])[0] @ [6, 5]  # noqa: E731
+    assert wrap.theta[0] == pytest.approx(brentq(torque, 1e-6, 1.0, xtol=1e-14), abs=1e-9)
+
+
+def _chord_crosses_the_fold_line(el, axes, theta, i, j):
+    """Whether the straight chord across joint i of tendon j (on its convex side) has passed the
+    fold line: in the plane normal to the rotation axis it lies on the other side of the axis
+    than it did at a small bend."""
+
+    def side(t):
+        th = np.zeros(el.n_segments)
+        th[i] = t
+        bodies = sx.forward_kinematics(el, axes, th).bodies
+        a = bodies[i][:3, :3] @ el.fixation_points[j, i] + bodies[i][:3, 3]
+        b = bodies[i + 1][:3, :3] @ el.fixation_points[j, i + 1] + bodies[i + 1][:3, 3]
+        u = el.axis_table[i, axes[i]]
+        return np.sign(np.cross(b - a, el.joint_points[i] - a) @ u)
+
+    return side(theta) != side(np.sign(theta) * 1e-3)
+
+
+def test_chord_flag_where_it_passes_through_the_fold(element):
+    cross_t = math.degrees(2 * math.atan(2.5 / 10.0))  # transverse: 28.07 deg
+    cross_d = math.degrees(2 * math.atan(2.5 / (10.0 / math.sqrt(2))))  # diagonal: 38.94 deg
+    for axis, cross in ((3, cross_t), (1, cross_d), (2, cross_d)):
+        model = sx.tendons.span_model(element, np.array([axis, 0, 0]), None, "chord")
+        for deg in (cross - 0.5, cross + 0.5, 60.0, 120.0):
+            for sign, j in ((1.0, 1), (-1.0, 0)):  # the convex tendon: lower for theta > 0
+                theta = np.array([sign * math.radians(deg), 0.0, 0.0])
+                flag = bool(model.through_fold(theta)[0, j])
+                assert flag == _chord_crosses_the_fold_line(element, [axis, 0, 0], theta[0], 0, j)
+                assert flag == (deg > cross)
+                assert not model.through_fold(theta)[0, 1 - j]  # the concave tendon never

@@ -201,7 +201,7 @@ def sequence_from_toml(path: str | Path, element: Element | None = None):
             out.append((ax, f))
         except InputError as exc:
             raise ElementFileError(f"{key}: {exc}") from None
-    convex = data.get("convex", "arc")
-    if convex not in ("arc", "chord"):
-        raise ElementFileError(f'{src}: \'convex\' must be "arc" or "chord", got {convex!r}')
+    convex = data.get("convex", "wrap")
+    if convex not in ("wrap", "arc", "chord"):
+        raise ElementFileError(f'{src}: \'convex\' must be "wrap", "arc" or "chord", got {convex!r}')
     return el, out, convex

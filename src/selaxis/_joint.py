@@ -64,10 +64,7 @@ class JointProblem:
 
         fm = replace(
             model,
-            d2min=cols(model.d2min),
-            rho=cols(model.rho),
-            delta=cols(model.delta),
-            chord_flat=cols(model.chord_flat),
+            **{name: cols(getattr(model, name)) for name in model.PER_TENDON},
             bend0=flat(model.bend0, batch + (n, 1)),
             z=model.z[order],
         )
@@ -160,7 +157,7 @@ def _descend(
     joint limit to bracket the first place where it turns non-negative; safeguarded Newton steps
     (bisection whenever Newton would leave the bracket, rows dropped as they converge) then close
     the bracket to ``tol``. If the derivative stays negative up to the limit, the joint rests
-    against it. With the default arc model and a single pulled tendon dV/dtheta is convex on each
+    against it. With the arc model and a single pulled tendon dV/dtheta is convex on each
     side of the reference, so its first up-crossing is its only one and the bracket is exact; the
     grid guards the other cases (co-contraction, frozen references, other geometries).
     """

@@ -2,8 +2,8 @@
 
 Pure NumPy (no matplotlib): :mod:`selaxis.plotting` turns a :class:`_Scene` into artists. Same
 conventions as the rest of the package (``docs/conventions.md``): mm, rad; the tendon on the
-concave side of a joint is the straight chord, on the convex side it wraps the fold as an arc of
-radius |z| (the paper's arc model).
+concave side of a joint is the straight chord, on the convex side it wraps the fold (a cylinder
+of radius |z|) along its geodesic, a helix (the default ``convex="wrap"`` model).
 """
 
 from __future__ import annotations
@@ -72,13 +72,6 @@ def _bend_sign(element: Element, cut: NDArray[np.int64], bodies: NDArray[np.floa
     u = element.axis_table[i, cut[i]]
     comp = float(rv @ u)
     return 0.0 if abs(comp) <= 1e3 * EPS else math.copysign(1.0, comp)
-
-
-def _fold_point(element: Element, i: int, cut_index: int, y: float) -> NDArray[np.float64]:
-    """Point (x, y) of fold line i at width position y, reference coordinates, shape (2,)."""
-    a = float(element.fold_angles[i, cut_index])
-    q = element.joint_points[i, :2]
-    return np.array([q[0] + (y - q[1]) * math.cos(a) / math.sin(a), y])
 
 
 @dataclass(frozen=True)
@@ -183,17 +176,28 @@ def _tendon_path(
     """Polyline of tendon t in the base frame, shape (k, 3).
 
     Across joint i the tendon is the straight chord between its fixation points on bodies i and
-    i + 1 where its face is concave (or the joint is flat); where its face is convex it runs on body
-    i to the fold line, wraps around the fold as an arc of radius |z| and runs on body i + 1 to the
-    next fixation point (the paper's arc model).
+    i + 1 where its face is concave (or the joint is flat); where its face is convex it follows the
+    geodesic of the face (``convex="wrap"``): unrolled, a straight line from one fixation point to
+    the other across the fold's cylinder of radius |z|, so it meets the fold line at ``t_e``,
+    winds over it as a helix and leaves it at ``t_x`` (positions along the fold line).
     """
     ref = element.fixation_points[t]
     z = element.tendons[t].z
     pts = [_apply(bodies[0], ref[0])]
     for i in range(element.n_segments):
         if bends[i] != 0.0 and bends[i] * z < 0:
-            cross = np.append(_fold_point(element, i, cut[i], element.tendons[t].y), z)
-            hinge = _hinge_transforms(bodies[i], bodies[i + 1], element.joint_points[i])
-            pts.extend(_apply(hinge, np.broadcast_to(cross, (len(hinge), 3))))
+            a = float(element.fold_angles[i, cut[i]])
+            d = np.array([math.cos(a), math.sin(a), 0.0])
+            n = np.array([math.sin(a), -math.cos(a), 0.0])
+            q = element.joint_points[i]
+            n_a, n_b = abs((ref[i] - q) @ n), abs((ref[i + 1] - q) @ n)
+            t_a, t_b = (ref[i] - q) @ d, (ref[i + 1] - q) @ d
+            wrap = abs(z) * float(np.linalg.norm(_relative_rotation(bodies[i], bodies[i + 1])))
+            total = n_a + wrap + n_b
+            hinge = _hinge_transforms(bodies[i], bodies[i + 1], q)
+            s = np.linspace(0.0, 1.0, len(hinge))[:, None]
+            along = t_a + (t_b - t_a) * (n_a + s * wrap) / total
+            cross = q + along * d + np.array([0.0, 0.0, z])
+            pts.extend(_apply(hinge, cross))
         pts.append(_apply(bodies[i + 1], ref[i + 1]))
     return np.array(pts)

@@ -161,7 +161,7 @@ def animate_sequence(
     steps: Sequence[tuple[ArrayLike, ArrayLike]],
     *,
     frames_per_step: int = 12,
-    convex: ConvexModel = "arc",
+    convex: ConvexModel = "wrap",
     fig: Any = None,
     interval_ms: float = 100.0,
 ) -> FuncAnimation:
@@ -173,7 +173,7 @@ def animate_sequence(
     steps : sequence of (axes, forces)
         As for :func:`selaxis.sequences.run_sequence`.
     frames_per_step : int
-    convex : {"arc", "chord"}
+    convex : {"wrap", "arc", "chord"}
     fig : Figure, optional
     interval_ms : float
 

@@ -13,8 +13,9 @@ configuration figure shows:
   the activated heaters so), the others grey; a line that is not its segment's fold line crosses
   the fold and is drawn in two pieces, one on each body;
 * every tendon through its fixation points: across a joint where its face is concave it is the
-  straight chord, where its face is convex it runs to the fold and wraps around it as a circular arc
-  of radius |z| (the paper's arc model, eqs. 6-7); a pulled tendon is drawn thick with its force.
+  straight chord, where its face is convex it follows the face's geodesic over the fold, a helix
+  of radius |z| (the default ``convex="wrap"``; on a transverse fold the paper's arc, eqs. 6-7); a
+  pulled tendon is drawn thick with its force.
 
 Lines and labels are drawn over the plates (an X-ray view), so a melted line on the far face is
 still seen. Every function takes ``ax=None`` (a new figure) and returns the Axes it drew on.
@@ -292,8 +293,8 @@ def plot_configuration(
 
     The plates are the rigid bodies cut along the fold lines of ``axes``, placed by
     :func:`selaxis.forward_kinematics` (``p_s = T_s_b @ [p_ref, 1]``); the red lattice lines are the
-    melted axes; tendons run as chords on the concave side of a bend and as arcs of radius |z| around
-    the fold on the convex side (see the module docstring).
+    melted axes; tendons run as chords on the concave side of a bend and as helices of radius |z|
+    over the fold on the convex side (the geodesic wrap; see the module docstring).
 
     Parameters
     ----------
@@ -517,7 +518,7 @@ def plot_angle_force(
     tendon: int = 0,
     force_max: float = 20.0,
     n_points: int = 81,
-    convex: str = "arc",
+    convex: str = "wrap",
 ) -> Axes:
     """Joint angles against the force on one tendon, from 0 to ``force_max`` (forward statics).
 
@@ -537,7 +538,7 @@ def plot_angle_force(
         N.
     n_points : int
         Number of forces, evenly spaced.
-    convex : {"arc", "chord"}
+    convex : {"wrap", "arc", "chord"}
         Span model of the convex side.
 
     Returns

@@ -74,7 +74,7 @@ class MeltState:
     element: Element
     frozen: FrozenShape | None = None
     steps: tuple[MeltStep, ...] = ()
-    convex: ConvexModel = "arc"
+    convex: ConvexModel = "wrap"
     method: Method = field(default="energy")
 
     def __post_init__(self) -> None:
@@ -154,7 +154,7 @@ def run_sequence(
     steps: Iterable[tuple[ArrayLike, ArrayLike]] | Sequence[tuple[ArrayLike, ArrayLike]],
     *,
     method: Method = "energy",
-    convex: ConvexModel = "arc",
+    convex: ConvexModel = "wrap",
 ) -> MeltState:
     """Apply ``(axes, forces)`` steps in order from the flat strip and return the final state."""
     state = MeltState(element, convex=convex, method=method)

@@ -69,7 +69,7 @@ def _problem(element, axes, forces, frozen, convex, *extra: tuple[int, ...]):
     batch = cases_shape(ax.shape[:-1], f.shape[:-1], *extra, frozen=fz)
     model = span_model(element, ax, fz, convex)
     if fz is None:  # flat reference: convexity and limits come from the element's table
-        smooth, limits = slope_convex(element, ax, convex), joint_limits(element, ax)
+        smooth, limits = slope_convex(element, ax, f, convex), joint_limits(element, ax)
     else:
         smooth, limits = None, None
     prob = JointProblem.build(_joint_stiffness(element, ax), f, model, batch, smooth, limits)
@@ -83,7 +83,7 @@ def potential_energy(
     forces: ArrayLike,
     *,
     frozen: FrozenShape | None = None,
-    convex: ConvexModel = "arc",
+    convex: ConvexModel = "wrap",
 ) -> NDArray[np.float64]:
     """Potential energy V = theta^T K theta / 2 + f^T L(theta), N·mm, shape (...).
 
@@ -99,7 +99,7 @@ def potential_energy(
     forces : array_like, shape (..., m)
         Tendon tensions, N.
     frozen : FrozenShape, optional
-    convex : {"arc", "chord"}
+    convex : {"wrap", "arc", "chord"}
     """
     th = as_float_array(theta, "theta", element.n_segments, "rad")
     _, _, _, batch, prob = _problem(element, axes, forces, frozen, convex, th.shape[:-1])
@@ -140,6 +140,9 @@ class Equilibrium(TipPose):
     tip : ndarray, shape (..., 4, 4)
         Tip pose ``T_s_tip``, mm.
     method : str
+    chord_through_fold : ndarray of bool, shape (..., N)
+        With ``convex="chord"``: a pulled tendon's straight chord on the convex side passes
+        through the fold line, where that model is unphysical (always False for "wrap", "arc").
     """
 
     theta: NDArray[np.float64]
@@ -156,6 +159,7 @@ class Equilibrium(TipPose):
     energy: NDArray[np.float64]
     tip: NDArray[np.float64]
     method: str
+    chord_through_fold: NDArray[np.bool_] | None = None
 
     @property
     def theta_deg(self) -> NDArray[np.float64]:
@@ -173,7 +177,7 @@ def forward_statics(
     *,
     method: Method = "energy",
     frozen: FrozenShape | None = None,
-    convex: ConvexModel = "arc",
+    convex: ConvexModel = "wrap",
     tol: float = 1e-10,
     max_iter: int | None = None,
     strict: bool = True,
@@ -197,7 +201,7 @@ def forward_statics(
         is slow and fails near the limits.
     frozen : FrozenShape, optional
         Frozen reference for successive melting; angles are measured from it.
-    convex : {"arc", "chord"}
+    convex : {"wrap", "arc", "chord"}
         Span model on the convex side of a bend.
     tol : float
         Tolerance on the angles, rad.
@@ -280,6 +284,9 @@ def forward_statics(
         energy=energy.reshape(shape_n).sum(-1),
         tip=tip,
         method=method,
+        chord_through_fold=(prob.model.through_fold(theta.reshape(-1)) & (prob.f > 0))
+        .any(-1)
+        .reshape(shape_n),
     )
 
 
@@ -336,7 +343,7 @@ def inverse_statics(
     theta: ArrayLike,
     *,
     frozen: FrozenShape | None = None,
-    convex: ConvexModel = "arc",
+    convex: ConvexModel = "wrap",
     theta_tol: float = 1e-6,
     force_max: float = 50.0,
     nearest: bool = True,
@@ -358,7 +365,7 @@ def inverse_statics(
     theta : array_like, shape (..., N)
         Desired joint angles, rad, from the reference (the frozen one if given).
     frozen : FrozenShape, optional
-    convex : {"arc", "chord"}
+    convex : {"wrap", "arc", "chord"}
     theta_tol : float
         Largest angle error (rad, any joint) for theta to count as reached.
     force_max : float

@@ -6,8 +6,21 @@ to a point on body i and depends on theta_i alone. Which way it runs depends on 
 * **concave side** (the joint bends toward the tendon's face: the bend and the tendon's z have the
   same sign): the tendon is taut and takes the straight chord ``||p_i - p_{i-1}||`` (the paper's
   eq. 4 with its misprint corrected: the Euclidean norm of the difference of the two points);
-* **convex side**: ``convex="arc"`` (default, the paper's eqs. 6-7) wraps the tendon around the
-  bend, span = flat span + |z| |bend|; ``convex="chord"`` takes the straight chord there too.
+* **convex side**: ``convex="wrap"`` (default) is the geodesic of the tendon's face, which wraps
+  the fold as a cylinder of radius |z| about the fold line. Unrolled the face is a plane and the
+  span a straight line,
+
+  .. math:: s = \\sqrt{(p_A + p_B + |z|\\,|\\beta|)^2 + q^2},
+
+  with ``p_A``, ``p_B`` the in-plane distances of the span's fixation points from the fold line,
+  ``q`` their separation along it and ``beta`` the bend: a helix over the fold. On a transverse
+  fold (q = 0) it is the paper's arc; its small-angle moment arm is ``|z| sin(gamma)``, gamma the
+  angle between the tendon and the fold line, the same as the concave chord's, so V has no kink
+  at the flat strip. ``convex="arc"`` is the paper's eqs. 6-7, span = flat span + |z| |bend|,
+  which treats every fold as if the tendon crossed it at right angles; ``convex="chord"`` takes
+  the straight chord there too (MuJoCo's spatial tendon without a wrapping object), which passes
+  through the fold line once ``|bend| > atan(|z| / p_A) + atan(|z| / p_B)`` (28 degrees on the
+  default transverse fold, 39 on a diagonal): :meth:`SpanModel.through_fold` flags it.
 
 At a bend of exactly zero, P uses the one-sided derivative in the direction the tendon pulls
 (its concave side), so that the paper's fixed-point iteration can start from the flat strip.
@@ -44,14 +57,17 @@ from ._errors import InputError
 from .geometry import Element, as_axes
 from .kinematics import FrozenShape, _check_frozen, cases_shape
 
-__all__ = ["tendon_lengths", "coupling_matrix", "joint_limits", "ConvexModel"]
+__all__ = ["tendon_lengths", "coupling_matrix", "joint_limits", "ConvexModel", "CONVEX_MODELS"]
 
-ConvexModel = Literal["arc", "chord"]
+ConvexModel = Literal["wrap", "arc", "chord"]
+
+#: The convex-side span models, the default first.
+CONVEX_MODELS: tuple[str, ...] = ("wrap", "arc", "chord")
 
 
 def _check_convex(convex: str) -> str:
-    if convex not in ("arc", "chord"):
-        raise InputError(f"convex must be 'arc' or 'chord', got {convex!r}")
+    if convex not in CONVEX_MODELS:
+        raise InputError(f"convex must be one of {', '.join(map(repr, CONVEX_MODELS))}, got {convex!r}")
     return convex
 
 
@@ -66,9 +82,14 @@ class SpanModel:
     rho: NDArray[np.float64]
     delta: NDArray[np.float64]
     chord_flat: NDArray[np.float64]  # chord where the summed bend is zero (continuity of the arc)
+    wrap_p: NDArray[np.float64]  # unrolled span across the fold, p_A + p_B, at zero bend
+    wrap_q: NDArray[np.float64]  # separation of the fixation points along the fold line
+    cross: NDArray[np.float64]  # bend beyond which the convex chord passes through the fold line
     bend0: NDArray[np.float64]  # (..., N, 1): frozen bend; the summed bend is bend0 + theta
     z: NDArray[np.float64]  # (m,)
     convex: str
+    #: The fields of shape (..., N, m), one value per joint and tendon.
+    PER_TENDON = ("d2min", "rho", "delta", "chord_flat", "wrap_p", "wrap_q", "cross")
     # Constants of the inner loop, derived in __post_init__.
     _two_rho: NDArray[np.float64] = field(init=False, repr=False, compare=False)
     _tiny: NDArray[np.float64] = field(init=False, repr=False, compare=False)
@@ -120,6 +141,16 @@ class SpanModel:
         if self.convex == "chord":
             return d, d1, d2
         absz = np.abs(self.z)
+        if self.convex == "wrap":
+            # s = sqrt(X^2 + q^2), X = p + |z| |beta|: s' = side |z| X / s, s'' = z^2 q^2 / s^3.
+            x = self.wrap_p + absz * np.abs(bend)
+            wrap = np.hypot(x, self.wrap_q)
+            safe = np.maximum(wrap, self._tiny)
+            return (
+                np.where(concave, d, wrap),
+                np.where(concave, d1, side * absz * x / safe),
+                np.where(concave, d2, (absz * self.wrap_q) ** 2 / safe**3),
+            )
         arc = self.chord_flat + absz * np.abs(bend)
         return (
             np.where(concave, d, arc),
@@ -131,11 +162,22 @@ class SpanModel:
         self, theta: NDArray[np.float64], direction: NDArray[np.float64] | float | None = None
     ) -> NDArray[np.float64]:
         """dspan/dtheta alone (the inner loop of the solver), (..., N, m)."""
-        th, _, side, concave = self._sides(theta, direction)
+        th, bend, side, concave = self._sides(theta, direction)
         _, d1 = self.chord(th, order=1)
         if self.convex == "chord":
             return d1
-        return np.where(concave, d1, side * np.abs(self.z))
+        absz = np.abs(self.z)
+        if self.convex == "wrap":
+            x = self.wrap_p + absz * np.abs(bend)
+            return np.where(concave, d1, side * absz * x / np.maximum(np.hypot(x, self.wrap_q), self._tiny))
+        return np.where(concave, d1, side * absz)
+
+    def through_fold(self, theta: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """Whether each span is a straight chord on the convex side that passes through the fold
+        line, (..., N, m), at ``theta`` (..., N); False on the concave side and for the models
+        that wrap the fold ("wrap", "arc")."""
+        _, bend, _, concave = self._sides(theta, None)
+        return (self.convex == "chord") & ~concave & (np.abs(bend) > self.cross)
 
     def limits(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Lower and upper joint limits, rad, each (..., N), measured from the current reference.
@@ -156,8 +198,11 @@ class SpanModel:
         return lo, hi
 
 
-def _span_constants(u, v, w, bend0, z, convex) -> SpanModel:
-    """The closed-form chord constants of the module docstring, broadcast over leading axes."""
+def _span_constants(u, v, w, bend0, z, convex, v_flat=None) -> SpanModel:
+    """The closed-form chord constants of the module docstring, broadcast over leading axes.
+
+    ``v`` may carry a frozen rotation; ``v_flat`` is then its flat-reference value (the
+    fold-crossing angle of the chord is measured from the flat strip)."""
     uv = (u * v).sum(-1)
     uw = (u * w).sum(-1)
     A = (v * v).sum(-1) + (w * w).sum(-1) - 2.0 * uv * uw
@@ -170,7 +215,18 @@ def _span_constants(u, v, w, bend0, z, convex) -> SpanModel:
     d2min = np.where(d2min < 1e2 * EPS * A, 0.0, d2min)
     flat = -bend0
     chord_flat = np.sqrt(np.maximum(A + B * np.cos(flat) + C * np.sin(flat), 0.0))
-    return SpanModel(d2min, rho, delta, chord_flat, bend0, z, convex)
+    # Geodesic wrap: the separation along the fold line is invariant under rotation about it; the
+    # rest of the flat span is the unrolled distance across it (p_A + p_B in the flat reference).
+    wrap_q = np.abs(uv - uw)
+    wrap_p = np.sqrt(np.maximum(chord_flat**2 - wrap_q**2, 0.0))
+    # In-plane distances from the fold line (its normal in the mid-plane is u x e_z); the convex
+    # chord passes through the fold line past atan(|z| / p_A) + atan(|z| / p_B).
+    normal = np.cross(u, np.array([0.0, 0.0, 1.0]))
+    vf = v if v_flat is None else v_flat
+    p_a, p_b = np.abs((normal * w).sum(-1)), np.abs((normal * vf).sum(-1))
+    absz = np.abs(z)
+    cross = np.arctan2(absz, p_a) + np.arctan2(absz, p_b)
+    return SpanModel(d2min, rho, delta, chord_flat, wrap_p, wrap_q, cross, bend0, z, convex)
 
 
 def _segment_vectors(element: Element):
@@ -183,7 +239,8 @@ def _segment_vectors(element: Element):
 @dataclass(frozen=True)
 class _ReferenceTable:
     """Span constants of every (segment, axis index, tendon) in the flat reference, (N, C+1, m),
-    and whether every span slope is convex on each side of the flat strip, (N, C+1)."""
+    and whether each tendon's span slope is convex going downhill to each side of the flat strip,
+    (2, N, C+1, m) (side +1 first)."""
 
     model: SpanModel
     slope_convex: NDArray[np.bool_]
@@ -199,31 +256,31 @@ def _reference_table(element: Element, convex: str) -> _ReferenceTable:
     v, w = _segment_vectors(element)
     model = _span_constants(u, v[:, None], w[:, None], np.zeros((n, 1, 1)), element.tendon_z, convex)
     # dV/dtheta = k theta + sum_j f_j s_j' is convex on a side of the reference for every f >= 0
-    # when each s_j' is; then its first up-crossing there is its only one (see _joint).
+    # when each pulled s_j' is; then its first up-crossing there is its only one (see _joint).
     lo, hi = model.limits()
     t = np.linspace(0.0, 1.0, 2049)[1:]
-    ok = np.ones(lo.shape, dtype=bool)
+    ok = []
+    grid = replace(
+        model,
+        **{f: getattr(model, f)[..., None, :] for f in SpanModel.PER_TENDON},
+        bend0=model.bend0[..., None, :],
+    )
     for side, bound in ((1.0, hi), (-1.0, lo)):
         theta = bound[..., None] * t  # (N, C+1, T)
-        grid = replace(
-            model,
-            **{f: getattr(model, f)[..., None, :] for f in ("d2min", "rho", "delta", "chord_flat")},
-            bend0=model.bend0[..., None, :],
-        )
         slope = grid.slopes(theta, side)  # (N, C+1, T, m)
         # Going downhill to the side `side`, the directional derivative is side * g(side * tau):
         # it is convex in tau where side * s' is convex in theta (second differences >= 0).
         second = slope[..., 2:, :] - 2 * slope[..., 1:-1, :] + slope[..., :-2, :]
         scale = np.abs(slope).max(axis=-2, keepdims=True) + 1.0
-        ok &= np.all(side * second >= -1e-9 * scale, axis=(-2, -1))
-    return _ReferenceTable(model, ok, lo, hi)
+        ok.append(np.all(side * second >= -1e-9 * scale, axis=-2))
+    return _ReferenceTable(model, np.stack(ok), lo, hi)
 
 
 def span_model(
     element: Element,
     axes: NDArray[np.int64],
     frozen: FrozenShape | None = None,
-    convex: str = "arc",
+    convex: str = "wrap",
 ) -> SpanModel:
     """Constants of the span model for validated ``axes`` (..., N) and an optional frozen reference."""
     n = element.n_segments
@@ -231,24 +288,32 @@ def span_model(
         # Flat reference: the constants depend on (segment, axis) only; gather them.
         ref = _reference_table(element, convex).model
         idx = (np.arange(n), axes)
-        return replace(
-            ref,
-            d2min=ref.d2min[idx],
-            rho=ref.rho[idx],
-            delta=ref.delta[idx],
-            chord_flat=ref.chord_flat[idx],
-            bend0=np.zeros((n, 1)),
-        )
+        return replace(ref, **{f: getattr(ref, f)[idx] for f in SpanModel.PER_TENDON}, bend0=np.zeros((n, 1)))
     u = element.axis_table[np.arange(n), axes][..., :, None, :]  # (..., N, 1, 3)
-    v, w = _segment_vectors(element)
-    v = (frozen.rotations[..., :, None, :, :] @ v[..., None])[..., 0]
-    return _span_constants(u, v, w, frozen.bend[..., None], element.tendon_z, convex)
+    v_flat, w = _segment_vectors(element)
+    v = (frozen.rotations[..., :, None, :, :] @ v_flat[..., None])[..., 0]
+    return _span_constants(u, v, w, frozen.bend[..., None], element.tendon_z, convex, v_flat)
 
 
-def slope_convex(element: Element, axes: NDArray[np.int64], convex: str = "arc") -> NDArray[np.bool_]:
-    """Whether each selected joint's dV/dtheta is convex going downhill to either side of the flat
-    strip for every f >= 0, (..., N); checked once per element on a fine grid."""
-    return _reference_table(element, convex).slope_convex[np.arange(element.n_segments), axes]
+def slope_convex(
+    element: Element, axes: NDArray[np.int64], forces: NDArray[np.float64], convex: str = "wrap"
+) -> NDArray[np.bool_]:
+    """Whether each selected joint's dV/dtheta is convex going downhill from the flat strip to
+    every side it can go under ``forces`` (..., m), shape (..., N); checked once per element on a
+    fine grid.
+
+    From the flat strip a joint can only go downhill toward a side some pulled tendon is concave
+    on (every span lengthens at first on its convex side), so only the pulled tendons' slopes on
+    those sides matter: one pulled tendon needs its concave-side chord alone to be convex.
+    """
+    ok = _reference_table(element, convex).slope_convex[:, np.arange(element.n_segments), axes]
+    pulled = (np.asarray(forces) > 0.0)[..., None, :]  # (..., 1, m)
+    result = np.ones(np.broadcast_shapes(ok.shape[1:-1], pulled.shape[:-1]), dtype=bool)
+    for k, sign in enumerate((1.0, -1.0)):
+        toward = pulled & (np.sign(element.tendon_z) == sign)  # pulled tendons concave on this side
+        reachable = toward.any(-1)
+        result &= ~reachable | np.all(ok[k] | ~pulled, axis=-1)
+    return result
 
 
 def _prepare(element, axes, theta, frozen, convex):
@@ -267,12 +332,13 @@ def tendon_lengths(
     theta: ArrayLike,
     *,
     frozen: FrozenShape | None = None,
-    convex: ConvexModel = "arc",
+    convex: ConvexModel = "wrap",
 ) -> NDArray[np.float64]:
     """Tendon lengths L_j(theta), the sum of their spans across every joint (SPEC 3).
 
     .. math:: L_j(\\theta) = \\sum_i s_{ij}(\\theta_i), \\quad s_{ij} = \\begin{cases}
               \\|p_{ij}(\\theta_i) - p_{i-1,j}\\| & \\text{concave side} \\\\
+              \\sqrt{(p_{ij} + |z_j|\\,|\\theta_i|)^2 + q_{ij}^2} & \\text{convex side (wrap)} \\\\
               s^0_{ij} + |z_j|\\,|\\theta_i| & \\text{convex side (arc)} \\end{cases}
 
     Parameters
@@ -283,8 +349,9 @@ def tendon_lengths(
         Joint angles, rad (positive: upper face concave).
     frozen : FrozenShape, optional
         Frozen reference (successive melting); ``theta`` is measured from it.
-    convex : {"arc", "chord"}
-        Model of a span on the convex side of its bend.
+    convex : {"wrap", "arc", "chord"}
+        Model of a span on the convex side of its bend: the geodesic wrap (default), the paper's
+        arc, or the straight chord.
 
     Returns
     -------
@@ -302,7 +369,7 @@ def coupling_matrix(
     theta: ArrayLike,
     *,
     frozen: FrozenShape | None = None,
-    convex: ConvexModel = "arc",
+    convex: ConvexModel = "wrap",
 ) -> NDArray[np.float64]:
     """Coupling matrix P = -(dL/dtheta)^T, so that joint torques are ``tau = P f`` (SPEC 4, eq. 11).
 
@@ -314,7 +381,7 @@ def coupling_matrix(
         Joint angles, rad. Where a bend is exactly zero each tendon's column uses the one-sided
         derivative toward the side it pulls.
     frozen : FrozenShape, optional
-    convex : {"arc", "chord"}
+    convex : {"wrap", "arc", "chord"}
 
     Returns
     -------

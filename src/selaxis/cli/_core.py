@@ -47,8 +47,20 @@ def equilibrium_dict(eq: Equilibrium) -> dict:
         "limit_margin_deg": np.degrees(eq.limit_margin),
         "energy": eq.energy,
         "method": eq.method,
+        "chord_through_fold": eq.chord_through_fold,
         "tip": pose_dict(eq.tip),
     }
+
+
+def warn_model_range(eq: Equilibrium) -> None:
+    """One line on stderr for each way the result leaves the model's range."""
+    if eq.chord_through_fold is not None and np.any(eq.chord_through_fold):
+        joints = sorted({int(i) + 1 for i in np.argwhere(eq.chord_through_fold)[:, -1]})
+        click.echo(
+            f"selaxis: warning: the straight chord passes through the fold at joint(s) "
+            f"{','.join(map(str, joints))}; convex='chord' is unphysical there (use --convex wrap)",
+            err=True,
+        )
 
 
 def _print_equilibrium(eq: Equilibrium) -> None:
@@ -73,7 +85,7 @@ def register(group: click.Group) -> None:
     @click.option(
         "--method", type=click.Choice(["energy", "fixed-point"]), default="energy", show_default=True
     )
-    @click.option("--convex", type=click.Choice(["arc", "chord"]), default="arc", show_default=True)
+    @click.option("--convex", type=click.Choice(["wrap", "arc", "chord"]), default="wrap", show_default=True)
     @element_option
     @json_option
     def forward(axes, forces, method, convex, element_path, as_json):
@@ -84,15 +96,16 @@ def register(group: click.Group) -> None:
         if f.size != el.n_tendons:
             raise InputError(f"--forces needs {el.n_tendons} tensions (N), got {f.size}")
         eq = forward_statics(el, ax, f, method=method, convex=convex)
+        warn_model_range(eq)
         if as_json:
-            echo_json(equilibrium_dict(eq))
+            echo_json({**equilibrium_dict(eq), "convex": convex})
         else:
             _print_equilibrium(eq)
 
     @group.command()
     @click.option("--axes", required=True, help="Axis index per segment, e.g. 1,0,3.")
     @click.option("--theta", required=True, help="Desired joint angles in degrees, e.g. 20,5,90.")
-    @click.option("--convex", type=click.Choice(["arc", "chord"]), default="arc", show_default=True)
+    @click.option("--convex", type=click.Choice(["wrap", "arc", "chord"]), default="wrap", show_default=True)
     @click.option(
         "--force-max", type=float, default=50.0, show_default=True, help="N, for the nearest search."
     )
@@ -205,6 +218,7 @@ def register(group: click.Group) -> None:
         for axes, forces in steps:
             state = state.step(axes, forces)
             st = state.steps[-1]
+            warn_model_range(st.equilibrium)
             rows.append(
                 {
                     "axes": st.axes,
@@ -214,12 +228,20 @@ def register(group: click.Group) -> None:
                     "converged": st.equilibrium.converged,
                     "stable": st.equilibrium.stable,
                     "at_limit": st.equilibrium.at_limit,
+                    "chord_through_fold": st.equilibrium.chord_through_fold,
                     "tip": pose_dict(st.poses.tip),
                     "bodies": [pose_dict(T) for T in st.poses.bodies],
                 }
             )
         if as_json:
-            echo_json({"steps": rows, "bend_deg": np.degrees(state.bend), "tip": pose_dict(state.tip)})
+            echo_json(
+                {
+                    "convex": convex,
+                    "steps": rows,
+                    "bend_deg": np.degrees(state.bend),
+                    "tip": pose_dict(state.tip),
+                }
+            )
             return
         for i, r in enumerate(rows, 1):
             click.echo(

@@ -1,0 +1,54 @@
+"""The physics options of issue 8 through the CLI, with --json."""
+
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import selaxis as sx
+from selaxis.cli import main
+
+
+def run(*args):
+    return CliRunner().invoke(main, list(args))
+
+
+@pytest.mark.parametrize("convex", ["wrap", "arc", "chord"])
+def test_forward_convex_models(convex):
+    r = run("forward", "--axes", "1,0,3", "--forces", "6,5", "--convex", convex, "--json")
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    eq = sx.forward_statics(sx.Element.default(), (1, 0, 3), (6.0, 5.0), convex=convex)
+    np.testing.assert_allclose(out["theta_rad"], eq.theta)
+    assert out["convex"] == convex
+    assert out["chord_through_fold"] == eq.chord_through_fold.tolist()
+
+
+def test_default_is_the_geodesic_wrap():
+    out = json.loads(run("forward", "--axes", "1,0,3", "--forces", "6,5", "--json").stdout)
+    assert out["convex"] == "wrap" and out["theta_deg"][0] == pytest.approx(7.15, abs=0.01)
+
+
+def test_chord_through_the_fold_warns_in_one_line():
+    r = run("forward", "--axes", "3,1,0", "--forces", "4,3", "--convex", "chord", "--json")
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    assert out["chord_through_fold"] == [True, False, False]
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("selaxis: warning:") and "joint(s) 1" in lines[0]
+    quiet = run("forward", "--axes", "3,1,0", "--forces", "4,3", "--json")
+    assert quiet.stderr == "" and json.loads(quiet.stdout)["chord_through_fold"] == [False] * 3
+
+
+def test_sequence_file_convex(tmp_path):
+    path = tmp_path / "steps.toml"
+    path.write_text('convex = "arc"\n[[step]]\nmelt = [[1, 1]]\nforces = [6.0, 5.0]\n')
+    out = json.loads(run("sequence", str(path), "--json").stdout)
+    assert out["convex"] == "arc" and out["steps"][0]["theta_deg"][0] == 0.0  # the arc's false kink
+    path.write_text("[[step]]\nmelt = [[1, 1]]\nforces = [6.0, 5.0]\n")
+    out = json.loads(run("sequence", str(path), "--json").stdout)
+    assert out["convex"] == "wrap" and out["steps"][0]["theta_deg"][0] == pytest.approx(7.15, abs=0.01)
+    path.write_text('convex = "helix"\n[[step]]\nmelt = [[1, 1]]\nforces = [6.0, 5.0]\n')
+    r = run("sequence", str(path))
+    assert r.exit_code != 0 and "wrap" in r.output and "Traceback" not in r.output
