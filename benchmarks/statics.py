@@ -5,7 +5,9 @@ Both are timed in the same process on the same random cases (these machines are 
 the ratio is meaningful). By default the fixed point solves every case one by one (about a minute
 or two); ``--serial N`` times only the first N of them for a quick estimate. Forces are drawn up
 to 6 N, where the paper's iteration mostly converges, so the baseline is not inflated by cases it
-cannot solve.
+cannot solve. The coupled path (self-weight couples the joints: one batched projected Newton
+over all joints together) is timed on the same cases with ``gravity=(0, 0, -9.81)``, side by side
+with the separable fast path (gravity off).
 """
 
 from __future__ import annotations
@@ -38,6 +40,10 @@ def main() -> None:
     eq = sx.forward_statics(el, axes, forces)
     batched = (time.perf_counter() - t0) / args.cases
 
+    t0 = time.perf_counter()
+    heavy = sx.forward_statics(el, axes, forces, gravity=(0.0, 0.0, -9.81), strict=False)
+    coupled = (time.perf_counter() - t0) / args.cases
+
     n_serial = args.cases if args.serial is None else min(args.serial, args.cases)
     converged = 0
     t0 = time.perf_counter()
@@ -49,6 +55,8 @@ def main() -> None:
     print(f"cases                      {args.cases}")
     ok = bool(eq.converged.all())
     print(f"batched energy solver      {batched * 1e6:10.2f} us per solve  (all converged: {ok})")
+    ok_c = bool(heavy.converged.all())
+    print(f"coupled, with gravity      {coupled * 1e6:10.2f} us per solve  (all converged: {ok_c})")
     print(f"fixed point, one by one    {serial * 1e6:10.2f} us per solve  ({converged}/{n_serial} conv.)")
     print(f"ratio                      {serial / batched:10.1f} x")
 

@@ -52,3 +52,53 @@ def test_sequence_file_convex(tmp_path):
     path.write_text('convex = "helix"\n[[step]]\nmelt = [[1, 1]]\nforces = [6.0, 5.0]\n')
     r = run("sequence", str(path))
     assert r.exit_code != 0 and "wrap" in r.output and "Traceback" not in r.output
+
+
+def test_forward_gravity_json():
+    r = run("forward", "--axes", "3,3,3", "--forces", "0,0", "--gravity", "0,0,-9.81", "--json")
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    eq = sx.forward_statics(sx.Element.default(), (3, 3, 3), (0.0, 0.0), gravity=(0, 0, -9.81))
+    np.testing.assert_allclose(out["theta_rad"], eq.theta)
+    assert out["gravity_m_s2"] == [0.0, 0.0, -9.81] and out["tip"]["position"][2] < -3.5
+    assert (
+        json.loads(run("forward", "--axes", "3,3,3", "--forces", "0,0", "--json").stdout)["gravity_m_s2"]
+        is None
+    )
+
+
+@pytest.mark.parametrize("bad", ["0,-9.81", "0,0,x", "0,0,nan"])
+def test_bad_gravity_is_one_line(bad):
+    r = run("forward", "--axes", "3,3,3", "--forces", "0,0", "--gravity", bad)
+    assert (
+        r.exit_code == 2 and r.output.startswith("selaxis: error: --gravity") and "Traceback" not in r.output
+    )
+
+
+def test_sequence_plan_and_workspace_with_gravity():
+    out = json.loads(run("sequence", "examples/steps.toml", "--gravity", "0,0,-9.81", "--json").stdout)
+    state = sx.run_sequence(
+        sx.Element.default(), [((3, 0, 0), (4.0, 0.0)), ((0, 0, 3), (0.0, 4.0))], gravity=(0, 0, -9.81)
+    )
+    np.testing.assert_allclose(out["tip"]["position"], state.tip_position)
+    assert out["gravity_m_s2"] == [0.0, 0.0, -9.81]
+    r = run("plan", "--target", "43.3,3.9,19.9", "--gravity", "0,0,-9.81", "--json")
+    assert r.exit_code == 0, r.output
+    p = json.loads(r.stdout)
+    assert p["gravity_m_s2"] == [0.0, 0.0, -9.81] and p["convex"] == "wrap"
+    # The replayed plan (with gravity) lands where the plan says.
+    replay = sx.MeltState(sx.Element.default(), gravity=(0, 0, -9.81))
+    for s in p["steps"]:
+        replay = replay.step(s["axes"], s["forces"])
+    np.testing.assert_allclose(replay.tip_position, p["tip"]["position"], atol=1e-9)
+    w = json.loads(run("workspace", "--gravity", "0,0,-9.81", "--convex", "arc", "--json").stdout)
+    assert w["gravity_m_s2"] == [0.0, 0.0, -9.81] and w["convex"] == "arc" and w["figure_of_merit"] > 0
+
+
+def test_solid_beyond_validity_warns():
+    r = run("forward", "--axes", "1,0,3", "--forces", "30,0", "--json")
+    out = json.loads(r.stdout)
+    assert out["solid_beyond_validity"] == [False, True, False]
+    assert "solid joint(s) 2" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    r = run("forward", "--axes", "1,0,3", "--forces", "4,0", "--json")
+    assert json.loads(r.stdout)["solid_beyond_validity"] == [False] * 3 and r.stderr == ""

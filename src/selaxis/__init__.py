@@ -15,6 +15,7 @@ from ._errors import (
 )
 from .animation import animate_force_ramp, animate_sequence
 from .geometry import Element, FoldLine, Tendon, as_axes, axes_from_melted
+from .gravity import gravity_energy, mass_properties
 from .kinematics import FrozenShape, Poses, forward_kinematics, joint_twists, rotation_matrix, twist_exp
 from .obstacles import Box, Cylinder, Obstacle, Sphere, wrap_cylinder
 from .outlines import body_outlines, lattice_lines
@@ -84,4 +85,6 @@ __all__ = [
     "stiffness_matrix",
     "tendon_lengths",
     "twist_exp",
+    "gravity_energy",
+    "mass_properties",
 ]

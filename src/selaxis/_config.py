@@ -5,6 +5,7 @@ Messages name the file and the offending key; degrees appear only here and at th
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -24,6 +25,8 @@ _ELEMENT_KEYS = {
     "name",
     "width",
     "thickness",
+    "density",
+    "solid_validity_deg",
     "segment_lengths",
     "solid_stiffness",
     "axis",
@@ -147,9 +150,18 @@ def element_from_dict(data: dict[str, Any], source: str = "element") -> Element:
             tendons=tuple(tendons),
             thickness=data.get("thickness", 2 * max(abs(t.z) for t in tendons)),
             name=str(data.get("name", "")),
+            density=data.get("density", 1100.0),
+            solid_validity=_degrees_to_rad(source, data, "solid_validity_deg", 10.0),
         )
     except InputError as exc:
         raise ElementFileError(f"{source}: {exc}") from None
+
+
+def _degrees_to_rad(source: str, data: dict[str, Any], key: str, default: float) -> float:
+    value = data.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ElementFileError(f"{source}: {key!r} must be a number (degrees), got {value!r}")
+    return math.radians(value)
 
 
 def element_from_toml(path: str | Path) -> Element:

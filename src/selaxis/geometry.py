@@ -176,7 +176,15 @@ class Element:
     tendons : sequence of Tendon
         The tendons, in the order of the force vector.
     thickness : float
-        Strip thickness, mm, used only for pictures.
+        Strip thickness, mm: the pictures' plates and, with ``self_contact``, the slabs the bodies
+        are (they must not interpenetrate).
+    name : str
+    density : float
+        Mass density, kg/m^3, uniform over the strip's box volume (length x width x thickness);
+        default 1100 (silicone). Used only when statics are given ``gravity``.
+    solid_validity : float
+        Largest bend, rad, up to which a solid segment is modelled as a linear spring; results
+        flag solid joints bent further (default 10 degrees, see ``docs/model.md``).
     """
 
     segment_lengths: tuple[float, ...]
@@ -186,6 +194,8 @@ class Element:
     tendons: tuple[Tendon, ...]
     thickness: float = 2 * _DEFAULT_OFFSET_MM
     name: str = field(default="", compare=False)
+    density: float = 1100.0
+    solid_validity: float = math.radians(10.0)
 
     def __post_init__(self) -> None:
         lengths = tuple(
@@ -197,6 +207,10 @@ class Element:
         object.__setattr__(self, "segment_lengths", lengths)
         object.__setattr__(self, "width", _finite_positive("width", self.width))
         object.__setattr__(self, "thickness", _finite_positive("thickness", self.thickness))
+        object.__setattr__(self, "density", _finite_positive("density (kg/m^3)", self.density))
+        object.__setattr__(
+            self, "solid_validity", _finite_positive("solid_validity (rad)", self.solid_validity)
+        )
         cands = tuple(tuple(c) for c in self.candidates)
         if len(cands) != n:
             raise InputError(f"candidates must list one group per segment ({n}), got {len(cands)}")

@@ -22,7 +22,7 @@ never part of a plan.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -30,9 +30,11 @@ from numpy.typing import ArrayLike, NDArray
 from ._arrays import as_float_array, positive_integer, positive_number, seed_value
 from ._errors import InputError, UnreachableError
 from .geometry import Element
+from .gravity import as_gravity
 from .kinematics import FrozenShape, TipPose, forward_kinematics
 from .sequences import MeltState
 from .statics import forward_statics
+from .tendons import ConvexModel, _check_convex
 from .workspace import melt_options, solve_paths
 
 __all__ = ["PlanStep", "Plan", "plan"]
@@ -84,6 +86,10 @@ class Plan(TipPose):
     angle_tol_rad : float
     n_evaluated : int
         Equilibria solved during the search.
+    convex : str
+        Convex-side span model the plan was computed (and is replayed) with.
+    gravity : tuple of float or None
+        Gravity, m/s^2, the plan was computed with (None: weightless).
     """
 
     steps: tuple[PlanStep, ...]
@@ -97,6 +103,8 @@ class Plan(TipPose):
     tol_mm: float
     angle_tol_rad: float
     n_evaluated: int
+    convex: str = "wrap"
+    gravity: tuple[float, ...] | None = None
 
     @property
     def total_force(self) -> float:
@@ -104,8 +112,8 @@ class Plan(TipPose):
         return float(sum(s.forces.sum() for s in self.steps))
 
     def replay(self, element: Element) -> MeltState:
-        """Run the plan through :class:`MeltState` from the flat strip."""
-        state = MeltState(element)
+        """Run the plan through :class:`MeltState` from the flat strip (with the plan's model)."""
+        state = MeltState(element, convex=self.convex, gravity=self.gravity)
         for s in self.steps:
             state = state.step(s.axes, s.forces)
         return state
@@ -120,6 +128,8 @@ class _Goal:
     weight: float  # mm/rad
     tol: float
     angle_tol: float
+    #: Keyword arguments of every equilibrium: the convex-side model and gravity.
+    statics: dict = field(default_factory=dict)
 
     def errors(self, element: Element, axes, theta, frozen, tip):
         """(position, orientation, shape) errors of the batch; None where not requested."""
@@ -166,7 +176,7 @@ def _sequence_errors(element, goal, axes, tendon, force):
     for j in range(k):
         f = np.zeros((B, element.n_tendons))
         f[np.arange(B), tendon[:, j]] = force[:, j]
-        eq = forward_statics(element, axes[:, j], f, frozen=frozen, strict=False)
+        eq = forward_statics(element, axes[:, j], f, frozen=frozen, strict=False, **goal.statics)
         ok &= eq.converged & eq.stable
         last = frozen
         frozen = frozen.frozen_with(element, axes[:, j], eq.theta)
@@ -232,7 +242,9 @@ def _sweep(element, goal, opt_axes, opt_tendon, levels, prefix: _Pool | None, pa
     """
     Q, L, S = len(opt_axes), len(levels), parents.batch_shape[0]
     fz = parents.take(np.repeat(np.arange(S), Q))
-    paths = solve_paths(element, np.tile(opt_axes, (S, 1)), np.tile(opt_tendon, S), levels, fz)
+    paths = solve_paths(
+        element, np.tile(opt_axes, (S, 1)), np.tile(opt_tendon, S), levels, fz, **goal.statics
+    )
     ax_b = np.broadcast_to(np.tile(opt_axes, (S, 1))[:, None], (S * Q, L, element.n_segments))
     fz_b = FrozenShape(fz.rotations[:, None], fz.bend[:, None])
     cost = np.where(paths.valid, goal.cost(*goal.errors(element, ax_b, paths.theta, fz_b, paths.tip)), np.inf)
@@ -306,7 +318,7 @@ def _finish(element, goal, best, evaluated) -> Plan:
         forces = np.zeros(element.n_tendons)
         forces[t] = f
         steps.append(PlanStep(np.array(a, dtype=np.int64), forces))
-    before = MeltState(element)
+    before = MeltState(element, **goal.statics)
     for s in steps[:-1]:
         before = before.step(s.axes, s.forces)
     state = before.step(steps[-1].axes, steps[-1].forces)
@@ -325,6 +337,8 @@ def _finish(element, goal, best, evaluated) -> Plan:
         tol_mm=goal.tol,
         angle_tol_rad=goal.angle_tol,
         n_evaluated=int(evaluated),
+        convex=goal.statics.get("convex", "wrap"),
+        gravity=goal.statics.get("gravity"),
     )
 
 
@@ -370,6 +384,8 @@ def plan(
     n_refine: int = 32,
     seed: int = 0,
     strict: bool = False,
+    convex: ConvexModel = "wrap",
+    gravity: ArrayLike | None = None,
 ) -> Plan:
     """Find melt steps that bring the tip to ``target`` (and optionally an orientation or shape).
 
@@ -404,6 +420,10 @@ def plan(
         Seed of the random half of the beam.
     strict : bool
         Raise :class:`UnreachableError` instead of returning an unreachable plan.
+    convex : {"wrap", "arc", "chord"}
+        Convex-side span model of every equilibrium.
+    gravity : array_like, shape (3,), optional
+        Gravity in the base frame, m/s^2 (None: the paper's weightless model).
 
     Returns
     -------
@@ -434,7 +454,12 @@ def plan(
     n_refine = positive_integer("n_refine", n_refine, "")
     weight = positive_number("orientation_weight", orientation_weight, "mm/rad")
     position, rotation, shape = _check_target(element, target, target_rotation, target_shape)
-    goal = _Goal(position, rotation, shape, weight, tol, angle_tol)
+    _check_convex(convex)
+    g = as_gravity(gravity)
+    if g is not None and g.shape != (3,):
+        raise InputError(f"gravity must be one vector (gx, gy, gz) in m/s^2, got shape {g.shape}")
+    physics = {"convex": convex, "gravity": None if g is None else tuple(float(x) for x in g)}
+    goal = _Goal(position, rotation, shape, weight, tol, angle_tol, physics)
     rng = np.random.default_rng(seed_value("seed", seed))
     opt_axes, opt_tendon = melt_options(element)
     Q = len(opt_axes)

@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._arrays import as_forces
 from ._errors import InputError
 from .geometry import Element, as_axes
+from .gravity import as_gravity
 from .kinematics import FrozenShape, Poses, forward_kinematics
 from .statics import Equilibrium, Method, forward_statics
 from .tendons import ConvexModel, _check_convex
@@ -76,11 +77,21 @@ class MeltState:
     steps: tuple[MeltStep, ...] = ()
     convex: ConvexModel = "wrap"
     method: Method = field(default="energy")
+    #: Gravity in the base frame, m/s^2, for every step's equilibrium (None: the paper's model).
+    gravity: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.element, Element):
             raise InputError(f"element must be an Element, got {type(self.element).__name__}")
         _check_convex(self.convex)
+        if self.gravity is not None:
+            g = as_gravity(self.gravity)
+            assert g is not None
+            if g.shape != (3,):
+                raise InputError(
+                    f"gravity of a MeltState must be one vector (gx, gy, gz), got shape {g.shape}"
+                )
+            object.__setattr__(self, "gravity", tuple(float(x) for x in g))
         if self.frozen is None:
             object.__setattr__(self, "frozen", FrozenShape.flat(self.element))
 
@@ -117,11 +128,12 @@ class MeltState:
             frozen=self.frozen,
             convex=self.convex,
             tol=tol,  # type: ignore[arg-type]
+            gravity=self.gravity,
         )
         poses = forward_kinematics(el, eq.axes, eq.theta, frozen=self.frozen)
         frozen = self.frozen.frozen_with(el, eq.axes, eq.theta)
         record = MeltStep(eq.axes, eq.forces, eq, poses, frozen.bend)
-        return MeltState(el, frozen, self.steps + (record,), self.convex, self.method)
+        return MeltState(el, frozen, self.steps + (record,), self.convex, self.method, self.gravity)
 
     # ---------------------------------------------------------------- the current shape
     @property
@@ -155,9 +167,10 @@ def run_sequence(
     *,
     method: Method = "energy",
     convex: ConvexModel = "wrap",
+    gravity: tuple[float, float, float] | None = None,
 ) -> MeltState:
     """Apply ``(axes, forces)`` steps in order from the flat strip and return the final state."""
-    state = MeltState(element, convex=convex, method=method)
+    state = MeltState(element, convex=convex, method=method, gravity=gravity)
     for i, item in enumerate(steps):
         try:
             axes, forces = item

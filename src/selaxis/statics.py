@@ -22,6 +22,7 @@ from ._errors import ConvergenceError, InputError
 from ._joint import JointProblem, solve_energy, solve_fixed_point
 from ._nnls import least_squares, nonnegative_least_squares
 from .geometry import Element, as_axes
+from .gravity import GravityModel, as_gravity, coupled_one_sided, gravity_energy, solve_coupled
 from .kinematics import FrozenShape, TipPose, _chain, _check_frozen, cases_shape
 from .tendons import ConvexModel, _check_convex, coupling_matrix, joint_limits, slope_convex, span_model
 
@@ -84,8 +85,9 @@ def potential_energy(
     *,
     frozen: FrozenShape | None = None,
     convex: ConvexModel = "wrap",
+    gravity: ArrayLike | None = None,
 ) -> NDArray[np.float64]:
-    """Potential energy V = theta^T K theta / 2 + f^T L(theta), N·mm, shape (...).
+    """Potential energy V = theta^T K theta / 2 + f^T L(theta) [- sum_b m_b g . c_b], N·mm, shape (...).
 
     The tendon term is the work of actuators holding constant tensions, so equilibria are the
     stationary points of V and stable equilibria its minima.
@@ -100,12 +102,17 @@ def potential_energy(
         Tendon tensions, N.
     frozen : FrozenShape, optional
     convex : {"wrap", "arc", "chord"}
+    gravity : array_like, shape (..., 3), optional
+        m/s^2 in the base frame; adds the bodies' weight (:func:`selaxis.gravity.gravity_energy`).
     """
     th = as_float_array(theta, "theta", element.n_segments, "rad")
     _, _, _, batch, prob = _problem(element, axes, forces, frozen, convex, th.shape[:-1])
     n = element.n_segments
     flat = np.broadcast_to(th, batch + (n,)).reshape(-1)
-    return prob.energy(flat).reshape(batch + (n,)).sum(-1)
+    energy = prob.energy(flat).reshape(batch + (n,)).sum(-1)
+    if gravity is not None:
+        energy = energy + gravity_energy(element, axes, th, gravity, frozen=frozen)
+    return energy
 
 
 @dataclass(frozen=True)
@@ -143,6 +150,9 @@ class Equilibrium(TipPose):
     chord_through_fold : ndarray of bool, shape (..., N)
         With ``convex="chord"``: a pulled tendon's straight chord on the convex side passes
         through the fold line, where that model is unphysical (always False for "wrap", "arc").
+    solid_beyond_validity : ndarray of bool, shape (..., N)
+        A solid joint (axis 0) bent further than ``element.solid_validity`` from its reference:
+        beyond the range where a solid segment is a linear spring (``docs/model.md``).
     """
 
     theta: NDArray[np.float64]
@@ -160,6 +170,7 @@ class Equilibrium(TipPose):
     tip: NDArray[np.float64]
     method: str
     chord_through_fold: NDArray[np.bool_] | None = None
+    solid_beyond_validity: NDArray[np.bool_] | None = None
 
     @property
     def theta_deg(self) -> NDArray[np.float64]:
@@ -181,6 +192,7 @@ def forward_statics(
     tol: float = 1e-10,
     max_iter: int | None = None,
     strict: bool = True,
+    gravity: ArrayLike | None = None,
 ) -> Equilibrium:
     """Joint angles at equilibrium for given axes and tendon forces (SPEC 5, the paper's eq. 21).
 
@@ -210,6 +222,12 @@ def forward_statics(
     strict : bool
         If True (default) raise :class:`ConvergenceError` when any case did not converge; if False
         return the result with ``converged`` False for those cases.
+    gravity : array_like, shape (..., 3), optional
+        Acceleration of gravity in the base frame, m/s^2 (``(0, 0, -9.81)``: the strip lies flat,
+        upper face up). The bodies weigh ``element.density`` over their slabs and the energy
+        gains ``-sum_b m_b g . c_b``, which couples the joints: they are then solved together
+        (:func:`selaxis.gravity.solve_coupled`, method "energy" only). None (default): the paper's
+        model, solved joint by joint.
 
     Returns
     -------
@@ -227,10 +245,17 @@ def forward_statics(
     tol = positive_number("tol", tol, "rad")
     if max_iter is not None:
         max_iter = positive_integer("max_iter", max_iter)
-    ax, f, fz, batch, prob = _problem(element, axes, forces, frozen, convex)
+    g_vec = as_gravity(gravity)
+    if g_vec is not None and method != "energy":
+        raise InputError("gravity needs method='energy' (the paper's fixed point has no self-weight)")
+    extra = () if g_vec is None else (g_vec.shape[:-1],)
+    ax, f, fz, batch, prob = _problem(element, axes, forces, frozen, convex, *extra)
+    grav = None if g_vec is None else GravityModel.build(element, ax, g_vec, fz, batch)
     # Overflow can only come from absurd inputs; it is caught below as non-finite results.
     with np.errstate(over="ignore", invalid="ignore"):
-        if method == "energy":
+        if grav is not None:  # self-weight couples the joints
+            sol = solve_coupled(prob, grav, tol=tol, max_iter=max_iter or 200)
+        elif method == "energy":
             sol = solve_energy(prob, tol=tol, max_iter=max_iter or 200)
         else:
             sol = solve_fixed_point(prob, tol=tol, max_iter=max_iter or 1000)
@@ -238,6 +263,10 @@ def forward_statics(
         # Stability: positive curvature on both sides of a free joint; a joint pushed against its
         # limit, or sitting at a kink of V with the one-sided slopes pointing inward, is held too.
         g_left, g_right, h_left, h_right, energy = prob.one_sided(theta)
+        if grav is not None:
+            g_left, g_right, h_left, h_right, energy = coupled_one_sided(
+                prob, grav, theta, (g_left, g_right, h_left, h_right, energy)
+            )
     at_hi = theta >= prob.upper - LIMIT_TOL
     at_lo = theta <= prob.lower + LIMIT_TOL
     kink = (g_left < 0.0) & (g_right > 0.0)
@@ -287,6 +316,7 @@ def forward_statics(
         chord_through_fold=(prob.model.through_fold(theta.reshape(-1)) & (prob.f > 0))
         .any(-1)
         .reshape(shape_n),
+        solid_beyond_validity=(ax == 0) & (np.abs(theta) > element.solid_validity),
     )
 
 

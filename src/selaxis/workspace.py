@@ -27,13 +27,15 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ._arrays import positive_integer, positive_number, seed_value
 from ._errors import InputError
 from .geometry import Element
+from .gravity import as_gravity
 from .kinematics import FrozenShape
 from .statics import forward_statics
+from .tendons import ConvexModel
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
@@ -99,6 +101,8 @@ def solve_paths(
     progress: Progress | None = None,
     done: int = 0,
     total: int | None = None,
+    convex: ConvexModel = "wrap",
+    gravity: ArrayLike | None = None,
 ) -> _Paths:
     """Forward statics of P (axes, tendon) paths at force magnitudes ``force``, in chunks.
 
@@ -110,6 +114,8 @@ def solve_paths(
         Tension of the pulled tendon, N; the other tendons are slack.
     frozen : FrozenShape, optional
         Batch shape (P,) (or unbatched): the reference each path starts from.
+    convex, gravity
+        Passed to :func:`~selaxis.forward_statics` (convex-side span model; gravity, m/s^2).
     """
     n, m = element.n_segments, element.n_tendons
     P = len(axes)
@@ -129,7 +135,9 @@ def solve_paths(
         if batched:
             assert frozen is not None
             fz = FrozenShape(frozen.rotations[s, None], frozen.bend[s, None])
-        eq = forward_statics(element, axes[s, None, :], f, frozen=fz, strict=False)
+        eq = forward_statics(
+            element, axes[s, None, :], f, frozen=fz, strict=False, convex=convex, gravity=gravity
+        )
         tip[s], theta[s], valid[s] = eq.tip, eq.theta, eq.converged & eq.stable
         if progress is not None:
             done += (s.stop - s.start) * F
@@ -203,6 +211,10 @@ class WorkspaceResult:
         (reference, axes, tendon) paths swept.
     n_dropped : int
         Equilibria dropped as unconverged or unstable.
+    convex : str
+        Convex-side span model used.
+    gravity : tuple of float or None
+        Gravity used, m/s^2 (None: weightless, the paper's model).
     """
 
     mode: str
@@ -218,6 +230,8 @@ class WorkspaceResult:
     samples_per_step: int
     n_paths: int
     n_dropped: int
+    convex: str = "wrap"
+    gravity: tuple[float, ...] | None = None
 
     @property
     def tip_position(self) -> NDArray[np.float64]:
@@ -268,6 +282,8 @@ class WorkspaceResult:
             "steps": self.steps,
             "samples_per_step": self.samples_per_step,
             "bounds_mm": {"min": self.tip_position.min(0), "max": self.tip_position.max(0)},
+            "convex": self.convex,
+            "gravity_m_s2": self.gravity,
         }
 
 
@@ -283,6 +299,8 @@ def workspace(
     angle_resolution: float = np.radians(10.0),
     seed: int = 0,
     progress: Progress | None = None,
+    convex: ConvexModel = "wrap",
+    gravity: ArrayLike | None = None,
 ) -> WorkspaceResult:
     """Sweep the tip poses reachable in one melting mode and measure the covered region.
 
@@ -306,6 +324,10 @@ def workspace(
         Seed of the sampling of successive steps.
     progress : callable, optional
         ``progress(done, total)``, numbers of equilibria, after each batched chunk.
+    convex : {"wrap", "arc", "chord"}
+        Convex-side span model of every equilibrium.
+    gravity : array_like, shape (3,), optional
+        Gravity in the base frame, m/s^2 (None: the paper's weightless model).
 
     Returns
     -------
@@ -333,13 +355,14 @@ def workspace(
     levels = force_max * np.arange(1, n_forces + 1) / n_forces
     total = (len(axes) + n_later * samples_per_step) * n_forces
     rng = np.random.default_rng(seed_value("seed", seed))
+    model = {"convex": convex, "gravity": as_gravity(gravity)}
 
     flat = FrozenShape.flat(element)
     flat_tip = forward_statics(
-        element, np.zeros(element.n_segments, np.int64), np.zeros(element.n_tendons)
+        element, np.zeros(element.n_segments, np.int64), np.zeros(element.n_tendons), **model
     ).tip
     starts = [np.broadcast_to(flat_tip, (len(axes), 4, 4))]
-    runs = [solve_paths(element, axes, tendon, levels, progress=progress, total=total)]
+    runs = [solve_paths(element, axes, tendon, levels, progress=progress, total=total, **model)]
     run_axes = [axes]
     state = flat.flattened((len(axes),))
     for k in range(n_later):
@@ -357,7 +380,15 @@ def workspace(
         done = (len(axes) + k * samples_per_step) * n_forces
         runs.append(
             solve_paths(
-                element, axes[opt], tendon[opt], levels, state, progress=progress, done=done, total=total
+                element,
+                axes[opt],
+                tendon[opt],
+                levels,
+                state,
+                progress=progress,
+                done=done,
+                total=total,
+                **model,
             )
         )
 
@@ -388,6 +419,8 @@ def workspace(
         samples_per_step=samples_per_step if n_later else 0,
         n_paths=sum(len(r.valid) for r in runs),
         n_dropped=int(sum((~r.valid).sum() for r in runs)),
+        convex=convex,
+        gravity=None if model["gravity"] is None else tuple(float(x) for x in model["gravity"].reshape(-1)),
     )
 
 

@@ -15,6 +15,7 @@ from ..kinematics import forward_kinematics
 from ..sequences import MeltState
 from ..statics import Equilibrium, forward_statics, inverse_statics
 from ._common import echo_json, element_option, json_option, load_element, parse_list, pose_dict
+from ._physics import convex_option, gravity_option, parse_gravity
 
 
 def _axes(el: Element, text: str) -> np.ndarray:
@@ -48,6 +49,7 @@ def equilibrium_dict(eq: Equilibrium) -> dict:
         "energy": eq.energy,
         "method": eq.method,
         "chord_through_fold": eq.chord_through_fold,
+        "solid_beyond_validity": eq.solid_beyond_validity,
         "tip": pose_dict(eq.tip),
     }
 
@@ -59,6 +61,13 @@ def warn_model_range(eq: Equilibrium) -> None:
         click.echo(
             f"selaxis: warning: the straight chord passes through the fold at joint(s) "
             f"{','.join(map(str, joints))}; convex='chord' is unphysical there (use --convex wrap)",
+            err=True,
+        )
+    if eq.solid_beyond_validity is not None and np.any(eq.solid_beyond_validity):
+        joints = sorted({int(i) + 1 for i in np.argwhere(eq.solid_beyond_validity)[:, -1]})
+        click.echo(
+            f"selaxis: warning: solid joint(s) {','.join(map(str, joints))} bent beyond the solid "
+            "validity angle; a solid segment is only a linear spring for small bends",
             err=True,
         )
 
@@ -85,27 +94,29 @@ def register(group: click.Group) -> None:
     @click.option(
         "--method", type=click.Choice(["energy", "fixed-point"]), default="energy", show_default=True
     )
-    @click.option("--convex", type=click.Choice(["wrap", "arc", "chord"]), default="wrap", show_default=True)
+    @convex_option
+    @gravity_option
     @element_option
     @json_option
-    def forward(axes, forces, method, convex, element_path, as_json):
+    def forward(axes, forces, method, convex, gravity_text, element_path, as_json):
         """Equilibrium shape for melted AXES and tendon FORCES (forward statics)."""
         el = load_element(element_path)
         ax = _axes(el, axes)
         f = np.array(parse_list(forces, "--forces"))
         if f.size != el.n_tendons:
             raise InputError(f"--forces needs {el.n_tendons} tensions (N), got {f.size}")
-        eq = forward_statics(el, ax, f, method=method, convex=convex)
+        gravity = parse_gravity(gravity_text)
+        eq = forward_statics(el, ax, f, method=method, convex=convex, gravity=gravity)
         warn_model_range(eq)
         if as_json:
-            echo_json({**equilibrium_dict(eq), "convex": convex})
+            echo_json({**equilibrium_dict(eq), "convex": convex, "gravity_m_s2": gravity})
         else:
             _print_equilibrium(eq)
 
     @group.command()
     @click.option("--axes", required=True, help="Axis index per segment, e.g. 1,0,3.")
     @click.option("--theta", required=True, help="Desired joint angles in degrees, e.g. 20,5,90.")
-    @click.option("--convex", type=click.Choice(["wrap", "arc", "chord"]), default="wrap", show_default=True)
+    @convex_option
     @click.option(
         "--force-max", type=float, default=50.0, show_default=True, help="N, for the nearest search."
     )
@@ -207,13 +218,15 @@ def register(group: click.Group) -> None:
 
     @group.command()
     @click.argument("steps_file", type=click.Path(dir_okay=False))
+    @gravity_option
     @element_option
     @json_option
-    def sequence(steps_file, element_path, as_json):
+    def sequence(steps_file, gravity_text, element_path, as_json):
         """Successive melting: run the [[step]] tables of STEPS_FILE (TOML) in order."""
         el0 = load_element(element_path) if element_path else None
         el, steps, convex = sequence_from_toml(steps_file, el0)
-        state = MeltState(el, convex=convex)
+        gravity = parse_gravity(gravity_text)
+        state = MeltState(el, convex=convex, gravity=gravity)
         rows = []
         for axes, forces in steps:
             state = state.step(axes, forces)
@@ -229,6 +242,7 @@ def register(group: click.Group) -> None:
                     "stable": st.equilibrium.stable,
                     "at_limit": st.equilibrium.at_limit,
                     "chord_through_fold": st.equilibrium.chord_through_fold,
+                    "solid_beyond_validity": st.equilibrium.solid_beyond_validity,
                     "tip": pose_dict(st.poses.tip),
                     "bodies": [pose_dict(T) for T in st.poses.bodies],
                 }
@@ -237,6 +251,7 @@ def register(group: click.Group) -> None:
             echo_json(
                 {
                     "convex": convex,
+                    "gravity_m_s2": gravity,
                     "steps": rows,
                     "bend_deg": np.degrees(state.bend),
                     "tip": pose_dict(state.tip),

@@ -24,6 +24,7 @@ from ._common import (
     pose_dict,
     save_figure,
 )
+from ._physics import convex_option, gravity_option, parse_gravity
 
 #: Sweeps with more equilibria than this show a progress bar (on standard error).
 _PROGRESS_FROM = 50_000
@@ -81,6 +82,8 @@ def plan_dict(p: Plan) -> dict:
         "steps": [{"axes": s.axes, "forces": s.forces} for s in p.steps],
         "total_force": p.total_force,
         "n_evaluated": p.n_evaluated,
+        "convex": p.convex,
+        "gravity_m_s2": p.gravity,
     }
     if p.orientation_error_rad is not None:
         out["orientation_error_deg"] = math.degrees(p.orientation_error_rad)
@@ -125,10 +128,23 @@ def register(group: click.Group) -> None:
         default=None,
         help="Figure file: .png, .svg or .pdf.",
     )
+    @convex_option
+    @gravity_option
     @element_option
     @json_option
     def workspace_command(
-        modes, steps, force_max, n_forces, samples, resolution, seed, output, element_path, as_json
+        modes,
+        steps,
+        force_max,
+        n_forces,
+        samples,
+        resolution,
+        seed,
+        output,
+        convex,
+        gravity_text,
+        element_path,
+        as_json,
     ):
         """Tip workspace under simultaneous, selective or successive melting, and its figure of merit."""
         out_path = None if output is None else output_path(output, FIGURE_FORMATS)
@@ -149,6 +165,8 @@ def register(group: click.Group) -> None:
                         resolution=resolution,
                         seed=seed,
                         progress=bar,
+                        convex=convex,
+                        gravity=parse_gravity(gravity_text),
                     )
                 )
             finally:
@@ -190,6 +208,8 @@ def register(group: click.Group) -> None:
         is_flag=True,
         help="Out of reach is an error (one line, status 2) instead of the nearest plan and status 1.",
     )
+    @convex_option
+    @gravity_option
     @element_option
     @json_option
     def plan_command(
@@ -202,6 +222,8 @@ def register(group: click.Group) -> None:
         force_max,
         seed,
         strict,
+        convex,
+        gravity_text,
         element_path,
         as_json,
     ):
@@ -220,6 +242,8 @@ def register(group: click.Group) -> None:
             force_max=force_max,
             seed=seed,
             strict=strict,
+            convex=convex,
+            gravity=parse_gravity(gravity_text),
         )
         if as_json:
             echo_json(plan_dict(p))

@@ -1,0 +1,43 @@
+"""CLI options of the physics beyond the paper: the convex-side model and gravity."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import click
+
+from .._errors import InputError
+from ..tendons import CONVEX_MODELS
+from ._common import parse_list
+
+
+def convex_option(f: Callable[..., Any]) -> Callable[..., Any]:
+    """``--convex {wrap,arc,chord}``: the convex-side span model (default the geodesic wrap)."""
+    return click.option(
+        "--convex",
+        type=click.Choice(list(CONVEX_MODELS)),
+        default=CONVEX_MODELS[0],
+        show_default=True,
+        help="Tendon on the convex side of a fold: geodesic wrap, the paper's arc, or straight chord.",
+    )(f)
+
+
+def gravity_option(f: Callable[..., Any]) -> Callable[..., Any]:
+    """``--gravity GX,GY,GZ`` in m/s^2 (base frame); absent: the paper's weightless model."""
+    return click.option(
+        "--gravity",
+        "gravity_text",
+        default=None,
+        metavar="GX,GY,GZ",
+        help="Gravity in the base frame, m/s^2, e.g. 0,0,-9.81 (strip flat, upper face up).",
+    )(f)
+
+
+def parse_gravity(text: str | None) -> tuple[float, float, float] | None:
+    if text is None:
+        return None
+    values = parse_list(text, "--gravity (m/s^2)")
+    if len(values) != 3:
+        raise InputError(f"--gravity needs 3 components GX,GY,GZ in m/s^2, got {len(values)}")
+    return (values[0], values[1], values[2])

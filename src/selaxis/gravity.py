@@ -1,0 +1,380 @@
+"""Self-weight of the strip: body masses, the gravity energy and the coupled statics it needs.
+
+The paper neglects gravity. The strip weighs about 65 mN (60 x 20 x 5 mm of silicone at
+1100 kg/m^3); held horizontal with every transverse line melted its tip sags by millimetres. Each
+rigid body b (the piece between two fold lines, a polygon in the mid-plane) is a slab of the
+element's ``thickness`` with uniform ``density``, so its mass is ``m_b = density * area_b *
+thickness`` and its centre of mass the polygon's centroid ``c_b`` (on the mid-plane). With
+gravity ``g`` (m/s^2, base frame) the potential energy gains
+
+.. math:: V_g(\\theta) = -\\sum_b m_b\\, g \\cdot c_b(\\theta)
+          \\qquad (\\text{kg} \\cdot \\text{m/s}^2 \\cdot \\text{mm} = \\text{N·mm}),
+
+and because ``c_b`` depends on every joint proximal to b, the energy no longer separates by joint.
+Its derivatives follow from ``dc_b/dtheta_i = omega_i' x (c_b - q_i')`` for b beyond joint i
+(``omega_i'``, ``q_i'`` the joint's axis and point carried by its proximal body). With
+``C_i = sum_{b > i} m_b c_b``, ``M_i = sum_{b > i} m_b`` and ``a_i = omega_i' x (C_i - M_i q_i')``,
+
+.. math:: \\partial_i V_g = -g \\cdot a_i, \\qquad
+          \\partial_i \\partial_j V_g = -g \\cdot (\\omega_i' \\times a_j) \\quad (i \\le j).
+
+:func:`solve_coupled` minimises the full energy ``V = sum_i V_i(theta_i) + V_g(theta)`` over all
+joints together (projected Newton with bounds, batched).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._arrays import EPS
+from ._errors import InputError
+from ._joint import JointProblem, JointSolution
+from .geometry import Element, as_axes
+from .kinematics import FrozenShape, _chain, _check_frozen
+
+__all__ = ["mass_properties", "gravity_energy", "as_gravity"]
+
+#: mm^3 to m^3.
+_MM3 = 1e-9
+
+
+def as_gravity(gravity: ArrayLike | None, name: str = "gravity") -> NDArray[np.float64] | None:
+    """Validate a gravity vector (m/s^2, base frame), shape (..., 3); None stays None."""
+    if gravity is None:
+        return None
+    try:
+        g = np.asarray(gravity, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be three numbers (gx, gy, gz) in m/s^2, got {gravity!r}") from None
+    if g.ndim == 0 or g.shape[-1] != 3:
+        raise InputError(f"{name} must have 3 components (gx, gy, gz) in m/s^2, got shape {g.shape}")
+    if not np.all(np.isfinite(g)):
+        raise InputError(f"{name} must be finite (m/s^2), got {gravity!r}")
+    return g
+
+
+def _polygon_area_centroid(poly: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+    """Area (mm^2) and centroid (2,) of a simple polygon (shoelace formula)."""
+    if len(poly) < 3:
+        return 0.0, np.zeros(2)
+    x, y = poly[:, 0], poly[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cross = x * yn - xn * y
+    area = 0.5 * cross.sum()
+    if abs(area) <= EPS:
+        return 0.0, poly.mean(axis=0)
+    cx = ((x + xn) * cross).sum() / (6.0 * area)
+    cy = ((y + yn) * cross).sum() / (6.0 * area)
+    return abs(area), np.array([cx, cy])
+
+
+@lru_cache(maxsize=64)
+def _part_table(element: Element) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Area (N, C+1, 2) and centroid (N, C+1, 2, 3) of the proximal (0) and distal (1) part of each
+    segment cut by each of its fold lines (axis 0: the transverse line a solid segment flexes about)."""
+    from .outlines import _clip
+
+    n = element.n_segments
+    n_c = element.axis_table.shape[1]
+    area = np.zeros((n, n_c, 2))
+    centroid = np.zeros((n, n_c, 2, 3))
+    x = element.boundaries
+    half = 0.5 * element.width
+    for i in range(n):
+        rect = np.array([[x[i], -half], [x[i + 1], -half], [x[i + 1], half], [x[i], half]])
+        q = element.joint_points[i, :2]
+        for a in range(int(element.n_candidates[i]) + 1):
+            ang = float(element.fold_angles[i, a])
+            normal = np.array([np.sin(ang), -np.cos(ang)])  # toward the distal side
+            for part, sign in ((0, -1.0), (1, 1.0)):
+                ar, c = _polygon_area_centroid(_clip(rect, q, sign * normal))
+                area[i, a, part] = ar
+                centroid[i, a, part, :2] = c
+    return area, centroid
+
+
+def mass_properties(element: Element, axes: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Mass and centre of mass of every rigid body for an axis selection.
+
+    Body b is the distal part of segment b (1-based) and the proximal part of segment b + 1, each
+    cut by its selected fold line; a slab of ``element.thickness`` with ``element.density``.
+
+    Parameters
+    ----------
+    element : Element
+    axes : array_like of int, shape (..., N)
+
+    Returns
+    -------
+    mass : ndarray, shape (..., N + 1)
+        kg.
+    centroid : ndarray, shape (..., N + 1, 3)
+        Centre of mass in the reference (flat) coordinates of the body, mm (z = 0, the mid-plane);
+        ``T_s_b @ [c, 1]`` places it.
+    """
+    ax = as_axes(element, axes)
+    area, cen = _part_table(element)
+    n = element.n_segments
+    idx = (np.arange(n), ax)
+    a = area[idx]  # (..., N, 2)
+    c = cen[idx]  # (..., N, 2, 3)
+    batch = ax.shape[:-1]
+    body_area = np.zeros(batch + (n + 1,))
+    moment = np.zeros(batch + (n + 1, 3))
+    body_area[..., :n] += a[..., 0]
+    body_area[..., 1:] += a[..., 1]
+    moment[..., :n, :] += a[..., 0, None] * c[..., 0, :]
+    moment[..., 1:, :] += a[..., 1, None] * c[..., 1, :]
+    mass = element.density * element.thickness * body_area * _MM3
+    centroid = moment / np.maximum(body_area, EPS)[..., None]
+    return mass, centroid
+
+
+@dataclass(frozen=True)
+class _GravityTerms:
+    energy: NDArray[np.float64]  # (M,)
+    gradient: NDArray[np.float64]  # (M, N)
+    hessian: NDArray[np.float64] | None  # (M, N, N)
+
+
+@dataclass(frozen=True)
+class GravityModel:
+    """Flat batch (M rows) of what V_g needs: axes, masses, centroids, gravity, frozen reference."""
+
+    element: Element
+    axes: NDArray[np.int64]  # (M, N)
+    mass: NDArray[np.float64]  # (M, N + 1)
+    centroid: NDArray[np.float64]  # (M, N + 1, 3)
+    gravity: NDArray[np.float64]  # (M, 3)
+    frozen: FrozenShape | None  # flattened to (M,) or None
+
+    @classmethod
+    def build(cls, element, axes, gravity, frozen, batch) -> GravityModel:
+        n = element.n_segments
+        ax = np.broadcast_to(axes, batch + (n,)).reshape(-1, n)
+        mass, centroid = mass_properties(element, ax)
+        g = np.broadcast_to(gravity, batch + (3,)).reshape(-1, 3)
+        fz = None if frozen is None else frozen.flattened(batch)
+        return cls(element, ax, mass, centroid, g, fz)
+
+    def terms(self, theta: NDArray[np.float64], hessian: bool = True) -> _GravityTerms:
+        """V_g (M,), its gradient (M, N) and Hessian (M, N, N) at ``theta`` (M, N)."""
+        el = self.element
+        n = el.n_segments
+        bodies, _ = _chain(el, self.axes, theta, self.frozen, keep_bodies=True)
+        assert bodies is not None
+        R, t = bodies[..., :3, :3], bodies[..., :3, 3]
+        c_world = (R @ self.centroid[..., None])[..., 0] + t  # (M, N + 1, 3)
+        mc = self.mass[..., None] * c_world
+        g = self.gravity
+        energy = -(mc @ g[:, :, None])[..., 0].sum(-1)
+        # Sums over the bodies beyond joint i (bodies i + 1 .. N).
+        C = np.flip(np.cumsum(np.flip(mc, -2), -2), -2)[..., 1:, :]  # (M, N, 3)
+        M = np.flip(np.cumsum(np.flip(self.mass, -1), -1), -1)[..., 1:]  # (M, N)
+        u = el.axis_table[np.arange(n), self.axes]  # (M, N, 3), in the proximal body's frame
+        omega = (R[..., :n, :, :] @ u[..., None])[..., 0]
+        q = (R[..., :n, :, :] @ el.joint_points[:, :, None])[..., 0] + t[..., :n, :]
+        a = np.cross(omega, C - M[..., None] * q)
+        gradient = -(a @ g[:, :, None])[..., 0]
+        if not hessian:
+            return _GravityTerms(energy, gradient, None)
+        # H_ij = -g . (omega_i x a_j) = -omega_i . (a_j x g) for i <= j; symmetric.
+        axg = np.cross(a, g[:, None, :])  # (M, N, 3)
+        full = -np.einsum("mik,mjk->mij", omega, axg)
+        upper = np.triu(np.ones((n, n), dtype=bool))
+        H = np.where(upper, full, np.swapaxes(full, -1, -2))
+        return _GravityTerms(energy, gradient, H)
+
+
+def gravity_energy(
+    element: Element,
+    axes: ArrayLike,
+    theta: ArrayLike,
+    gravity: ArrayLike,
+    *,
+    frozen: FrozenShape | None = None,
+) -> NDArray[np.float64]:
+    """Gravity's potential energy ``-sum_b m_b g . c_b(theta)``, N·mm, shape (...).
+
+    Parameters
+    ----------
+    element : Element
+    axes : array_like of int, shape (..., N)
+    theta : array_like, shape (..., N)
+        Joint angles, rad.
+    gravity : array_like, shape (..., 3)
+        Acceleration of gravity in the base frame, m/s^2 (e.g. (0, 0, -9.81)).
+    frozen : FrozenShape, optional
+    """
+    from ._arrays import as_float_array
+    from .kinematics import cases_shape
+
+    ax = as_axes(element, axes)
+    th = as_float_array(theta, "theta", element.n_segments, "rad")
+    g = as_gravity(gravity)
+    fz = _check_frozen(element, frozen)
+    batch = cases_shape(ax.shape[:-1], th.shape[:-1], g.shape[:-1], frozen=fz)
+    model = GravityModel.build(element, ax, g, fz, batch)
+    flat = np.broadcast_to(th, batch + (element.n_segments,)).reshape(-1, element.n_segments)
+    return model.terms(flat, hessian=False).energy.reshape(batch)
+
+
+# -- the coupled minimisation ---------------------------------------------------------------------
+#: Largest Newton step per iteration, rad: keeps the descent in the basin it starts in.
+_MAX_STEP = 0.25
+
+
+@dataclass(frozen=True)
+class CoupledState:
+    """Energy, gradient and Hessian of the full energy at theta (M, N)."""
+
+    energy: NDArray[np.float64]
+    gradient: NDArray[np.float64]
+    hessian: NDArray[np.float64]
+    scale: NDArray[np.float64]  # size of the torques that cancel, N·mm (M, N)
+
+
+def coupled_state(prob: JointProblem, grav: GravityModel, theta: NDArray[np.float64]) -> CoupledState:
+    """The full energy ``sum_i V_i + V_g`` and its exact derivatives at theta (M, N)."""
+    m_rows, n = theta.shape
+    flat = theta.reshape(-1)
+    s, s1, s2 = prob.model.spans(flat)
+    v = prob._v(flat, s).reshape(m_rows, n).sum(-1)
+    g = prob._g(flat, s1).reshape(m_rows, n)
+    h = prob._h(s2).reshape(m_rows, n)
+    terms = grav.terms(theta)
+    assert terms.hessian is not None
+    H = terms.hessian + h[..., None] * np.eye(n)
+    scale = (np.abs(prob.k * flat) + (prob.f * np.abs(s1)).sum(-1)).reshape(m_rows, n)
+    scale = scale + np.abs(terms.gradient) + EPS
+    return CoupledState(v + terms.energy, g + terms.gradient, H, scale)
+
+
+def _free(theta, gradient, lower, upper, tol):
+    """Joints not held at a bound by a gradient pushing outward."""
+    at_lo = (theta <= lower + tol) & (gradient > 0.0)
+    at_hi = (theta >= upper - tol) & (gradient < 0.0)
+    return ~(at_lo | at_hi)
+
+
+def _newton_direction(state: CoupledState, free: NDArray[np.bool_]) -> NDArray[np.float64]:
+    """Newton step on the free joints; negative curvature flipped (a descent direction always)."""
+    n = free.shape[-1]
+    mask = free[..., :, None] & free[..., None, :]
+    H = np.where(mask, state.hessian, np.eye(n))
+    lam, vec = np.linalg.eigh(H)
+    floor = 1e-8 * np.abs(lam).max(-1, keepdims=True) + EPS
+    lam = np.maximum(np.abs(lam), floor)
+    g = np.where(free, state.gradient, 0.0)
+    d = -(vec @ ((vec.swapaxes(-1, -2) @ g[..., None])[..., 0] / lam)[..., None])[..., 0]
+    d = np.where(free, d, 0.0)
+    big = np.abs(d).max(-1, keepdims=True)
+    return d * np.minimum(1.0, _MAX_STEP / np.maximum(big, EPS))
+
+
+def solve_coupled(
+    prob: JointProblem, grav: GravityModel, tol: float = 1e-10, max_iter: int = 200
+) -> JointSolution:
+    """Minimise the full energy over all joints at once, within the joint limits.
+
+    Projected Newton from the reference (theta = 0): each iteration fixes the joints a bound
+    holds (at the bound, gradient pushing outward), takes a Newton step on the others (exact
+    Hessian, negative curvature flipped, at most 0.25 rad), projects onto the limits and halves
+    the step until the energy decreases (Armijo). Converged when the step is below ``tol`` and the
+    projected gradient vanishes to round-off. Rows drop out as they converge.
+
+    Returns a :class:`JointSolution` over the flat rows (M * N,) of ``prob``.
+    """
+    m_rows = grav.axes.shape[0]
+    n = grav.element.n_segments
+    lower = prob.lower.reshape(m_rows, n)
+    upper = prob.upper.reshape(m_rows, n)
+    theta = np.zeros((m_rows, n))
+    iterations = np.zeros(m_rows, dtype=np.int64)
+    converged = np.zeros(m_rows, dtype=bool)
+    rows = np.arange(m_rows)
+    bound_tol = 64 * EPS * np.pi
+    sub_p, sub_g = prob, grav
+    for it in range(1, max_iter + 1):
+        th = theta[rows]
+        lo, hi = lower[rows], upper[rows]
+        state = coupled_state(sub_p, sub_g, th)
+        free = _free(th, state.gradient, lo, hi, bound_tol)
+        d = _newton_direction(state, free)
+        alpha = np.ones(rows.size)
+        accepted = np.zeros(rows.size, dtype=bool)
+        new = th.copy()
+        for _ in range(40):
+            trial = np.clip(th + alpha[:, None] * d, lo, hi)
+            e_trial = _energy(sub_p, sub_g, trial)
+            drop = (state.gradient * (trial - th)).sum(-1)
+            ok = e_trial <= state.energy + 1e-4 * drop + 64 * EPS * np.abs(state.energy)
+            take = ok & ~accepted
+            new[take] = trial[take]
+            accepted |= ok
+            if accepted.all():
+                break
+            alpha = np.where(accepted, alpha, 0.5 * alpha)
+        step = np.abs(new - th).max(-1)
+        proj = np.where(free, state.gradient, 0.0)
+        small = np.abs(proj) <= 1e-9 * state.scale
+        done = (step < tol) & small.all(-1) | (step == 0.0)
+        theta[rows] = new
+        iterations[rows] = it
+        converged[rows[done]] = small.all(-1)[done]
+        keep = ~done
+        if not keep.any():
+            rows = rows[:0]
+            break
+        rows = rows[keep]
+        sub_p, sub_g = _take(prob, grav, rows, n)
+    return JointSolution(theta.reshape(-1), np.repeat(iterations, n), np.repeat(converged, n))
+
+
+def _energy(prob: JointProblem, grav: GravityModel, theta: NDArray[np.float64]) -> NDArray[np.float64]:
+    m_rows, n = theta.shape
+    return prob.energy(theta.reshape(-1)).reshape(m_rows, n).sum(-1) + grav.terms(theta, hessian=False).energy
+
+
+def _take(prob: JointProblem, grav: GravityModel, rows: NDArray[np.intp], n: int):
+    """The cases ``rows`` of the problem (their N joint rows each) and of the gravity model."""
+    flat_rows = (rows[:, None] * n + np.arange(n)).reshape(-1)
+    fz = None if grav.frozen is None else grav.frozen.take(rows)
+    sub_g = GravityModel(
+        grav.element, grav.axes[rows], grav.mass[rows], grav.centroid[rows], grav.gravity[rows], fz
+    )
+    return prob.take(flat_rows), sub_g
+
+
+def coupled_one_sided(
+    prob: JointProblem, grav: GravityModel, theta_rows: NDArray[np.float64], one_sided: tuple
+) -> tuple[NDArray[np.float64], ...]:
+    """The per-joint diagnostics of forward statics for the full energy, flat rows (M * N,).
+
+    ``one_sided`` is ``prob.one_sided(theta_rows)`` (the separable part). Gravity's gradient is
+    smooth, so it adds to both one-sided derivatives. Curvature is no longer per joint: both
+    curvature entries carry +1 on every joint of a case whose Hessian, reduced to the joints no
+    bound holds, is positive definite, and -1 otherwise. The case's gravity energy is added on
+    its first joint, so that the energies summed over joints are the full energy.
+    """
+    g_l, g_r, _, _, energy = one_sided
+    n = grav.element.n_segments
+    theta = theta_rows.reshape(-1, n)
+    terms = grav.terms(theta)
+    assert terms.hessian is not None
+    G = terms.gradient.reshape(-1)
+    g_l, g_r = g_l + G, g_r + G
+    state = coupled_state(prob, grav, theta)
+    bound_tol = 64 * EPS * np.pi
+    free = _free(theta, state.gradient, prob.lower.reshape(-1, n), prob.upper.reshape(-1, n), bound_tol)
+    mask = free[..., :, None] & free[..., None, :]
+    lam = np.linalg.eigvalsh(np.where(mask, state.hessian, np.eye(n)))
+    sign = np.where((lam > 0.0).all(-1), 1.0, -1.0)
+    curvature = np.repeat(sign, n)
+    energy = energy.reshape(-1, n).copy()
+    energy[:, 0] += terms.energy
+    return g_l, g_r, curvature, curvature, energy.reshape(-1)

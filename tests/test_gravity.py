@@ -1,0 +1,203 @@
+"""Self-weight: body masses, the gravity energy's exact derivatives and the coupled solver."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+import selaxis as sx
+from conftest import BATCH_SHAPES, FD_ATOL, FD_RTOL, SOLVED, central_difference, random_axes, random_theta
+from selaxis.gravity import GravityModel, coupled_state, gravity_energy, mass_properties
+from selaxis.kinematics import FrozenShape
+from selaxis.outlines import body_outlines
+from selaxis.statics import _problem
+
+G = np.array([0.0, 0.0, -9.81])
+
+
+def _fan_area_centroid(poly):
+    """Area and centroid of a convex polygon as a fan of triangles from its first vertex."""
+    area, moment = 0.0, np.zeros(2)
+    for j in range(1, len(poly) - 1):
+        a, b, c = poly[0], poly[j], poly[j + 1]
+        t = 0.5 * abs((b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]))
+        area += t
+        moment += t * (a + b + c) / 3.0
+    return area, moment / area
+
+
+def test_masses_and_centroids_match_the_body_outlines(element, rng):
+    for _ in range(10):
+        axes = random_axes(rng, element, ())
+        mass, centroid = mass_properties(element, axes)
+        volume = element.length * element.width * element.thickness * 1e-9  # m^3
+        assert mass.sum() == pytest.approx(element.density * volume, rel=1e-12)
+        for b, poly in enumerate(body_outlines(element, axes)):
+            area, c = _fan_area_centroid(poly)
+            assert mass[b] == pytest.approx(element.density * area * element.thickness * 1e-9, rel=1e-12)
+            np.testing.assert_allclose(centroid[b, :2], c, atol=1e-12)
+    # The issue's number: the default strip weighs about 65 mN.
+    assert mass_properties(element, (0, 0, 0))[0].sum() * 9.81 * 1e3 == pytest.approx(64.7, abs=0.1)
+
+
+def _gravity_terms(element, axes, theta, g, fz, batch):
+    model = GravityModel.build(element, np.asarray(axes), g, fz, batch)
+    terms = model.terms(np.broadcast_to(theta, batch + (3,)).reshape(-1, 3))
+    return terms.gradient.reshape(batch + (3,)), terms.hessian.reshape(batch + (3, 3))
+
+
+@pytest.mark.parametrize("shape", BATCH_SHAPES)
+def test_gravity_gradient_and_hessian_against_finite_differences(element, rng, shape):
+    axes = random_axes(rng, element, shape)
+    theta = random_theta(rng, shape, 3)
+    g = rng.normal(size=tuple(shape) + (3,)) * 9.81
+    bent = FrozenShape.flat(element).frozen_with(element, np.array([1, 3, 2]), np.array([0.5, -0.4, 0.3]))
+    for fz in (None, bent):
+        V = gravity_energy(element, axes, theta, g, frozen=fz)
+        assert V.shape == tuple(shape)
+        grad, hess = _gravity_terms(element, axes, theta, g, fz, V.shape)
+        fd = central_difference(
+            lambda t, f=fz: gravity_energy(element, axes, t, g, frozen=f)[..., None], theta
+        )
+        np.testing.assert_allclose(grad, fd[..., 0, :], rtol=FD_RTOL, atol=FD_ATOL)
+        fd2 = central_difference(
+            lambda t, f=fz, b=V.shape: _gravity_terms(element, axes, t, g, f, b)[0], theta
+        )
+        np.testing.assert_allclose(hess, fd2, rtol=FD_RTOL, atol=FD_ATOL)
+        np.testing.assert_allclose(hess, np.swapaxes(hess, -1, -2), atol=1e-12)
+
+
+def test_full_energy_gradient_against_finite_differences(element, rng):
+    axes = random_axes(rng, element, (6,))
+    theta = random_theta(rng, (6,), 3)
+    forces = rng.uniform(0.0, 10.0, size=(6, 2))
+    *_, prob = _problem(element, axes, forces, None, "wrap")
+    model = GravityModel.build(element, axes, G, None, (6,))
+    state = coupled_state(prob, model, theta)
+    energy = lambda t: sx.potential_energy(element, axes, t, forces, gravity=G)  # noqa: E731
+    np.testing.assert_allclose(state.energy, energy(theta), rtol=1e-12)
+    fd = central_difference(lambda t: energy(t)[..., None], theta)[..., 0, :]
+    np.testing.assert_allclose(state.gradient, fd, rtol=FD_RTOL, atol=FD_ATOL)
+
+
+def test_coupled_solver_equals_the_separable_one_without_gravity(element, rng):
+    n = 300
+    axes = random_axes(rng, element, (n,))
+    forces = np.zeros((n, 2))
+    forces[np.arange(n), rng.integers(0, 2, n)] = rng.uniform(0.0, 8.0, n)
+    frozen = FrozenShape.flat(element).frozen_with(element, axes, rng.uniform(-0.8, 0.8, (n, 3)))
+    for fz in (None, frozen):
+        sep = sx.forward_statics(element, axes, forces, frozen=fz)
+        cpl = sx.forward_statics(element, axes, forces, frozen=fz, gravity=(0.0, 0.0, 0.0))
+        assert cpl.converged.all() and cpl.stable.all()
+        np.testing.assert_allclose(cpl.theta, sep.theta, atol=SOLVED)
+        np.testing.assert_allclose(cpl.energy, sep.energy, atol=SOLVED)
+
+
+def test_gravity_none_is_the_paper_model_bit_for_bit(element, rng):
+    axes = random_axes(rng, element, (50,))
+    forces = rng.uniform(0.0, 10.0, size=(50, 2))
+    a = sx.forward_statics(element, axes, forces)
+    b = sx.forward_statics(element, axes, forces, gravity=None)
+    for name in ("theta", "tip", "energy", "residual", "stable", "at_limit"):
+        assert np.array_equal(getattr(a, name), getattr(b, name))
+
+
+def test_single_joint_cantilever_closed_form():
+    # One transverse segment held horizontal, no tendon force: the distal half (mass m, centroid
+    # l/4 beyond the joint) sags until k theta = -m g (l/4) cos theta.
+    el = sx.Element(
+        (20.0,),
+        20.0,
+        ((sx.FoldLine.from_degrees(90.0, 2.0),),),
+        (115.0,),
+        (sx.Tendon(0, 2.5), sx.Tendon(0, -2.5)),
+    )
+    m = el.density * 10.0 * 20.0 * el.thickness * 1e-9
+    eq = sx.forward_statics(el, [1], [0.0, 0.0], gravity=G)
+    ref = brentq(lambda t: 2.0 * t + m * 9.81 * 5.0 * math.cos(t), -1.5, 0.0, xtol=1e-15)
+    assert eq.theta[0] == pytest.approx(ref, abs=1e-9)
+    assert eq.converged and eq.stable
+
+
+def test_the_default_strip_sags_about_4_mm(element):
+    eq = sx.forward_statics(element, (3, 3, 3), (0.0, 0.0), gravity=G)
+    assert eq.tip_position[2] == pytest.approx(-3.79, abs=0.01)
+    assert np.all(eq.theta < 0)
+    # Gravity along y (the strip on its edge): transverse hinges only turn in the x-z plane, so
+    # the weight has no moment about them.
+    side = sx.forward_statics(element, (3, 3, 3), (0.0, 0.0), gravity=(0.0, -9.81, 0.0))
+    np.testing.assert_allclose(side.theta, 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("shape", BATCH_SHAPES)
+def test_equilibrium_with_gravity_is_a_constrained_minimum(element, rng, shape):
+    axes = random_axes(rng, element, shape)
+    forces = rng.uniform(0.0, 6.0, size=tuple(shape) + (2,)) * (rng.random(tuple(shape) + (2,)) < 0.6)
+    g = rng.normal(size=3) * 9.81
+    eq = sx.forward_statics(element, axes, forces, gravity=g)
+    assert eq.theta.shape == tuple(shape) + (3,) and eq.converged.all()
+    energy = lambda t: sx.potential_energy(element, axes, t, forces, gravity=g)  # noqa: E731
+    fd = central_difference(lambda t: energy(t)[..., None], eq.theta)[..., 0, :]
+    free = ~eq.at_limit
+    assert np.all(np.abs(np.where(free, fd, 0.0)) < 1e-5)
+    # No small feasible move lowers the energy.
+    for _ in range(20):
+        d = rng.normal(size=eq.theta.shape) * 1e-3
+        moved = np.clip(eq.theta + d, eq.lower, eq.upper)
+        assert np.all(energy(moved) >= energy(eq.theta) - 1e-9)
+
+
+def test_melt_state_with_gravity(element):
+    s = sx.MeltState(element, gravity=(0.0, 0.0, -9.81)).step((3, 0, 0), (4.0, 0.0))
+    flat = sx.MeltState(element).step((3, 0, 0), (4.0, 0.0))
+    assert s.gravity == (0.0, 0.0, -9.81)
+    direct = sx.forward_statics(element, (3, 0, 0), (4.0, 0.0), gravity=G)
+    np.testing.assert_allclose(s.steps[0].theta, direct.theta, atol=1e-12)
+    assert not np.allclose(s.bend, flat.bend)
+    s2 = s.step((0, 0, 3), (0.0, 4.0))
+    direct2 = sx.forward_statics(element, (0, 0, 3), (0.0, 4.0), frozen=s.frozen, gravity=G)
+    np.testing.assert_allclose(s2.steps[1].theta, direct2.theta, atol=1e-12)
+
+
+def test_gravity_errors(element):
+    with pytest.raises(sx.InputError, match="gravity"):
+        sx.forward_statics(element, (3, 3, 3), (1.0, 0.0), gravity=(0.0, -9.81))
+    with pytest.raises(sx.InputError, match="gravity"):
+        sx.forward_statics(element, (3, 3, 3), (1.0, 0.0), gravity=(0.0, np.nan, 1.0))
+    with pytest.raises(sx.InputError, match="gravity"):
+        sx.forward_statics(element, (3, 3, 3), (1.0, 0.0), gravity=G, method="fixed-point")
+    with pytest.raises(sx.InputError, match="gravity"):
+        sx.MeltState(element, gravity=np.zeros((2, 3)))
+    with pytest.raises(sx.InputError, match="density"):
+        sx.Element((20.0,), 20.0, ((),), (115.0,), (sx.Tendon(0, 2.5),), density=-1.0)
+
+
+def test_solid_validity_flag(element, rng):
+    axes = random_axes(rng, element, (200,))
+    forces = rng.uniform(0.0, 30.0, size=(200, 2))
+    eq = sx.forward_statics(element, axes, forces)
+    expected = (axes == 0) & (np.degrees(np.abs(eq.theta)) > 10.0)
+    np.testing.assert_array_equal(eq.solid_beyond_validity, expected)
+    assert expected.any() and (~expected).any()
+    loose = sx.Element(
+        element.segment_lengths,
+        element.width,
+        element.candidates,
+        element.solid_stiffness,
+        element.tendons,
+        solid_validity=math.radians(160.0),
+    )
+    assert not sx.forward_statics(loose, (1, 0, 3), (30.0, 0.0)).solid_beyond_validity[1]
+    assert sx.forward_statics(element, (1, 0, 3), (30.0, 0.0)).solid_beyond_validity[1]
+
+
+def test_plan_and_workspace_take_gravity(element):
+    weightless = sx.workspace(element)
+    heavy = sx.workspace(element, gravity=G)
+    assert heavy.gravity == (0.0, 0.0, -9.81) and weightless.gravity is None
+    assert not np.allclose(heavy.tip_position[:50], weightless.tip_position[:50])
+    p = sx.plan(element, (43.3, 3.9, 19.9), gravity=G)
+    assert p.reachable and p.gravity == (0.0, 0.0, -9.81)
+    np.testing.assert_allclose(p.replay(element).tip_position, p.tip_position, atol=1e-9)
