@@ -102,3 +102,18 @@ def test_solid_beyond_validity_warns():
     assert "solid joint(s) 2" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     r = run("forward", "--axes", "1,0,3", "--forces", "4,0", "--json")
     assert json.loads(r.stdout)["solid_beyond_validity"] == [False] * 3 and r.stderr == ""
+
+
+def test_self_contact_through_the_cli():
+    r = run("forward", "--axes", "3,3,3", "--forces", "20,0", "--self-contact", "--json")
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    eq = sx.forward_statics(sx.Element.default(), (3, 3, 3), (20.0, 0.0), self_contact=True)
+    np.testing.assert_allclose(out["theta_rad"], eq.theta)
+    assert out["self_contact"] is True and out["touching"] == [[0, 3]]
+    plain = json.loads(run("forward", "--axes", "3,3,3", "--forces", "20,0", "--json").stdout)
+    assert plain["self_contact"] is None and plain["touching"] is None
+    seq = json.loads(run("sequence", "examples/steps.toml", "--self-contact", "--json").stdout)
+    assert [s["self_contact"] for s in seq["steps"]] == [False, False]
+    human = run("forward", "--axes", "3,3,3", "--forces", "20,0", "--self-contact").output
+    assert "contact       bodies 0 and 3" in human

@@ -79,6 +79,8 @@ class MeltState:
     method: Method = field(default="energy")
     #: Gravity in the base frame, m/s^2, for every step's equilibrium (None: the paper's model).
     gravity: tuple[float, float, float] | None = None
+    #: Bodies are slabs that must not interpenetrate (:func:`~selaxis.forward_statics`).
+    self_contact: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.element, Element):
@@ -129,11 +131,14 @@ class MeltState:
             convex=self.convex,
             tol=tol,  # type: ignore[arg-type]
             gravity=self.gravity,
+            self_contact=self.self_contact,
         )
         poses = forward_kinematics(el, eq.axes, eq.theta, frozen=self.frozen)
         frozen = self.frozen.frozen_with(el, eq.axes, eq.theta)
         record = MeltStep(eq.axes, eq.forces, eq, poses, frozen.bend)
-        return MeltState(el, frozen, self.steps + (record,), self.convex, self.method, self.gravity)
+        return MeltState(
+            el, frozen, self.steps + (record,), self.convex, self.method, self.gravity, self.self_contact
+        )
 
     # ---------------------------------------------------------------- the current shape
     @property
@@ -168,9 +173,10 @@ def run_sequence(
     method: Method = "energy",
     convex: ConvexModel = "wrap",
     gravity: tuple[float, float, float] | None = None,
+    self_contact: bool = False,
 ) -> MeltState:
     """Apply ``(axes, forces)`` steps in order from the flat strip and return the final state."""
-    state = MeltState(element, convex=convex, method=method, gravity=gravity)
+    state = MeltState(element, convex=convex, method=method, gravity=gravity, self_contact=self_contact)
     for i, item in enumerate(steps):
         try:
             axes, forces = item

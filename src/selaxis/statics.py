@@ -19,8 +19,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._arrays import EPS, as_float_array, as_forces, positive_integer, positive_number
 from ._errors import ConvergenceError, InputError
-from ._joint import JointProblem, solve_energy, solve_fixed_point
+from ._joint import JointProblem, JointSolution, solve_energy, solve_fixed_point
 from ._nnls import least_squares, nonnegative_least_squares
+from .contact import statics_contact
 from .geometry import Element, as_axes
 from .gravity import GravityModel, as_gravity, coupled_one_sided, gravity_energy, solve_coupled
 from .kinematics import FrozenShape, TipPose, _chain, _check_frozen, cases_shape
@@ -153,6 +154,12 @@ class Equilibrium(TipPose):
     solid_beyond_validity : ndarray of bool, shape (..., N)
         A solid joint (axis 0) bent further than ``element.solid_validity`` from its reference:
         beyond the range where a solid segment is a linear spring (``docs/model.md``).
+    touching : ndarray of bool, shape (..., N + 1, N + 1), or None
+        Which bodies touch (symmetric; bodies are slabs of ``element.thickness``); None when
+        forward statics ran with ``self_contact=False``. ``self_contact`` (shape (...)) is
+        whether any do. A case whose unconstrained equilibrium would interpenetrate is the
+        constrained one: bodies touching, the energy minimal among contact-free shapes; its
+        ``residual`` is then what the contacts and limits cannot carry (KKT residual).
     """
 
     theta: NDArray[np.float64]
@@ -171,6 +178,12 @@ class Equilibrium(TipPose):
     method: str
     chord_through_fold: NDArray[np.bool_] | None = None
     solid_beyond_validity: NDArray[np.bool_] | None = None
+    touching: NDArray[np.bool_] | None = None
+
+    @property
+    def self_contact(self) -> NDArray[np.bool_] | None:
+        """Some bodies touch, shape (...); None when contact was not checked."""
+        return None if self.touching is None else np.asarray(self.touching.any(axis=(-2, -1)))
 
     @property
     def theta_deg(self) -> NDArray[np.float64]:
@@ -193,6 +206,7 @@ def forward_statics(
     max_iter: int | None = None,
     strict: bool = True,
     gravity: ArrayLike | None = None,
+    self_contact: bool = False,
 ) -> Equilibrium:
     """Joint angles at equilibrium for given axes and tendon forces (SPEC 5, the paper's eq. 21).
 
@@ -228,6 +242,12 @@ def forward_statics(
         gains ``-sum_b m_b g . c_b``, which couples the joints: they are then solved together
         (:func:`selaxis.gravity.solve_coupled`, method "energy" only). None (default): the paper's
         model, solved joint by joint.
+    self_contact : bool
+        If True, bodies are slabs of ``element.thickness`` that must not interpenetrate: every
+        case is checked and one whose equilibrium would interpenetrate is re-solved with contact
+        (:mod:`selaxis.contact`; a constrained minimisation per such case, about 0.1 s each).
+        False (default): the paper's model, where bodies may pass through each other and
+        ``touching`` is None.
 
     Returns
     -------
@@ -259,6 +279,9 @@ def forward_statics(
             sol = solve_energy(prob, tol=tol, max_iter=max_iter or 200)
         else:
             sol = solve_fixed_point(prob, tol=tol, max_iter=max_iter or 1000)
+        contact = statics_contact(element, ax, batch, sol, fz, prob, grav, tol) if self_contact else None
+        if contact is not None:  # bodies are slabs: re-solve the cases that interpenetrate
+            sol = JointSolution(contact.theta, contact.iterations, contact.converged)
         theta = sol.theta
         # Stability: positive curvature on both sides of a free joint; a joint pushed against its
         # limit, or sitting at a kink of V with the one-sided slopes pointing inward, is held too.
@@ -275,6 +298,8 @@ def forward_statics(
     residual = np.maximum(np.maximum(g_left, -g_right), 0.0)
     residual = np.where(at_hi, np.maximum(g_left, 0.0), residual)
     residual = np.where(at_lo, np.maximum(-g_right, 0.0), residual)
+    if contact is not None:
+        residual, stable_joint = contact.override(residual, stable_joint, element.n_segments)
 
     n = element.n_segments
     shape_n = batch + (n,)
@@ -317,6 +342,7 @@ def forward_statics(
         .any(-1)
         .reshape(shape_n),
         solid_beyond_validity=(ax == 0) & (np.abs(theta) > element.solid_validity),
+        touching=None if contact is None else contact.touching.reshape(batch + (n + 1, n + 1)),
     )
 
 

@@ -15,7 +15,7 @@ from ..kinematics import forward_kinematics
 from ..sequences import MeltState
 from ..statics import Equilibrium, forward_statics, inverse_statics
 from ._common import echo_json, element_option, json_option, load_element, parse_list, pose_dict
-from ._physics import convex_option, gravity_option, parse_gravity
+from ._physics import contact_option, convex_option, gravity_option, parse_gravity, touching_pairs
 
 
 def _axes(el: Element, text: str) -> np.ndarray:
@@ -50,6 +50,8 @@ def equilibrium_dict(eq: Equilibrium) -> dict:
         "method": eq.method,
         "chord_through_fold": eq.chord_through_fold,
         "solid_beyond_validity": eq.solid_beyond_validity,
+        "self_contact": eq.self_contact,
+        "touching": touching_pairs(eq.touching),
         "tip": pose_dict(eq.tip),
     }
 
@@ -79,6 +81,9 @@ def _print_equilibrium(eq: Equilibrium) -> None:
     limits = ["limit" if a else "-" for a in eq.at_limit]
     click.echo(f"at limit      {' '.join(f'{s:>8}' for s in limits)}")
     click.echo(f"tip (mm)      {_fmt(eq.tip_position)}")
+    if eq.touching is not None:
+        pairs = touching_pairs(eq.touching)
+        click.echo("contact       " + (", ".join(f"bodies {a} and {b}" for a, b in pairs) or "none"))
     click.echo(
         f"converged {bool(eq.converged)} in {int(eq.iterations)} iterations, residual "
         f"{float(eq.residual):.2e} N·mm, {'stable' if eq.stable else 'UNSTABLE'} ({eq.method})"
@@ -96,9 +101,10 @@ def register(group: click.Group) -> None:
     )
     @convex_option
     @gravity_option
+    @contact_option
     @element_option
     @json_option
-    def forward(axes, forces, method, convex, gravity_text, element_path, as_json):
+    def forward(axes, forces, method, convex, gravity_text, self_contact, element_path, as_json):
         """Equilibrium shape for melted AXES and tendon FORCES (forward statics)."""
         el = load_element(element_path)
         ax = _axes(el, axes)
@@ -106,7 +112,9 @@ def register(group: click.Group) -> None:
         if f.size != el.n_tendons:
             raise InputError(f"--forces needs {el.n_tendons} tensions (N), got {f.size}")
         gravity = parse_gravity(gravity_text)
-        eq = forward_statics(el, ax, f, method=method, convex=convex, gravity=gravity)
+        eq = forward_statics(
+            el, ax, f, method=method, convex=convex, gravity=gravity, self_contact=self_contact
+        )
         warn_model_range(eq)
         if as_json:
             echo_json({**equilibrium_dict(eq), "convex": convex, "gravity_m_s2": gravity})
@@ -219,14 +227,15 @@ def register(group: click.Group) -> None:
     @group.command()
     @click.argument("steps_file", type=click.Path(dir_okay=False))
     @gravity_option
+    @contact_option
     @element_option
     @json_option
-    def sequence(steps_file, gravity_text, element_path, as_json):
+    def sequence(steps_file, gravity_text, self_contact, element_path, as_json):
         """Successive melting: run the [[step]] tables of STEPS_FILE (TOML) in order."""
         el0 = load_element(element_path) if element_path else None
         el, steps, convex = sequence_from_toml(steps_file, el0)
         gravity = parse_gravity(gravity_text)
-        state = MeltState(el, convex=convex, gravity=gravity)
+        state = MeltState(el, convex=convex, gravity=gravity, self_contact=self_contact)
         rows = []
         for axes, forces in steps:
             state = state.step(axes, forces)
@@ -243,6 +252,8 @@ def register(group: click.Group) -> None:
                     "at_limit": st.equilibrium.at_limit,
                     "chord_through_fold": st.equilibrium.chord_through_fold,
                     "solid_beyond_validity": st.equilibrium.solid_beyond_validity,
+                    "self_contact": st.equilibrium.self_contact,
+                    "touching": touching_pairs(st.equilibrium.touching),
                     "tip": pose_dict(st.poses.tip),
                     "bodies": [pose_dict(T) for T in st.poses.bodies],
                 }

@@ -178,8 +178,12 @@ def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple
             ("curl into a tight ball", BALL_CASE, axs[0]),
             ("extend as a rigid arm", ARM_CASE, axs[1]),
         ):
-            eq = forward_statics(el, axes, forces)
+            # Bodies are slabs: the tight ball stops where its end bodies touch.
+            eq = forward_statics(el, axes, forces, self_contact=True)
             limit = ", at the limit" if eq.at_limit.any() else ""
+            touch = np.argwhere(np.triu(eq.touching))
+            if touch.size:
+                limit += ", bodies " + "; ".join(f"{a} and {b}" for a, b in touch) + " touch"
             rows.append(
                 f"{name:<22}  axes {','.join(map(str, axes))}, upper {forces[0]:g} N: "
                 f"theta {_fmt(eq.theta_deg)} deg{limit}, tip {_fmt(eq.tip_position)} mm"

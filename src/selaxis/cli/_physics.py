@@ -34,6 +34,22 @@ def gravity_option(f: Callable[..., Any]) -> Callable[..., Any]:
     )(f)
 
 
+def contact_option(f: Callable[..., Any]) -> Callable[..., Any]:
+    """``--self-contact``: bodies are slabs that must not interpenetrate."""
+    return click.option(
+        "--self-contact",
+        is_flag=True,
+        help="Bodies are slabs of the element's thickness: re-solve shapes that interpenetrate.",
+    )(f)
+
+
+def touching_pairs(touching) -> list[list[int]] | None:
+    """The touching body pairs (a, b), a < b, of one case, or None when not checked."""
+    import numpy as np
+
+    return None if touching is None else np.argwhere(np.triu(touching)).tolist()
+
+
 def parse_gravity(text: str | None) -> tuple[float, float, float] | None:
     if text is None:
         return None

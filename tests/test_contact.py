@@ -1,0 +1,178 @@
+"""Self-contact: slab separations against independent distance computations, constrained shapes."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq, minimize
+
+import selaxis as sx
+from conftest import BATCH_SHAPES, random_axes
+from selaxis.contact import body_separation, contact_pairs
+from selaxis.outlines import body_outlines
+
+FOLD = math.pi - 2 * math.atan(2.5 / 10.0)
+
+
+def _slab_points(el, axes, theta, b):
+    """Vertices of body b's slab in the base frame, from the outlines and the kinematics."""
+    poly = body_outlines(el, axes)[b]
+    h = el.thickness / 2
+    pts = np.vstack([np.column_stack([poly, np.full(len(poly), z)]) for z in (h, -h)])
+    T = sx.forward_kinematics(el, axes, theta).bodies[b]
+    return pts @ T[:3, :3].T + T[:3, 3]
+
+
+def _hull_distance(A, B):
+    """Euclidean distance between two convex hulls: min |sum w_i a_i - sum v_j b_j| (a QP)."""
+    na, nb = len(A), len(B)
+
+    def f(x):
+        d = x[:na] @ A - x[na:] @ B
+        return d @ d, np.concatenate([2 * A @ d, -2 * B @ d])
+
+    cons = [
+        {"type": "eq", "fun": lambda x: x[:na].sum() - 1, "jac": lambda x: np.r_[np.ones(na), np.zeros(nb)]},
+        {"type": "eq", "fun": lambda x: x[na:].sum() - 1, "jac": lambda x: np.r_[np.zeros(na), np.ones(nb)]},
+    ]
+    x0 = np.r_[np.full(na, 1 / na), np.full(nb, 1 / nb)]
+    res = minimize(
+        f,
+        x0,
+        jac=True,
+        bounds=[(0, 1)] * (na + nb),
+        constraints=cons,
+        method="SLSQP",
+        options={"ftol": 1e-16, "maxiter": 500},
+    )
+    return math.sqrt(max(res.fun, 0.0))
+
+
+def _shrunk(P, delta):
+    c = P.mean(axis=0)
+    return c + (P - c) * (1 - delta)
+
+
+def test_separation_against_the_distance_of_the_hulls(element, rng):
+    checked = 0
+    for _ in range(40):
+        axes = random_axes(rng, element, ())
+        theta = rng.uniform(-2.6, 2.6, 3)
+        lo, hi = sx.joint_limits(element, axes)
+        theta = np.clip(theta, lo, hi)
+        sep = body_separation(element, axes, theta)
+        for a, b in contact_pairs(element, axes):
+            A, B = _slab_points(element, axes, theta, a), _slab_points(element, axes, theta, b)
+            dist = _hull_distance(A, B)
+            phi = sep[a, b]
+            assert sep[b, a] == phi
+            if phi > 1e-6:  # apart: the separating-axis gap is a lower bound of the distance
+                assert dist >= phi - 1e-6
+            elif phi < -1e-3:  # overlapping: the hulls meet, and still do a little shrunk
+                assert dist < 1e-6
+                assert _hull_distance(_shrunk(A, 1e-5), _shrunk(B, 1e-5)) < 1e-6
+            checked += 1
+    assert checked > 30
+
+
+@pytest.mark.parametrize("shape", BATCH_SHAPES)
+def test_separation_batch_shapes(element, rng, shape):
+    axes = random_axes(rng, element, shape)
+    theta = rng.uniform(-1.0, 1.0, size=tuple(shape) + (3,))
+    sep = body_separation(element, axes, theta)
+    assert sep.shape == tuple(shape) + (4, 4)
+    flat = sep.reshape(-1, 4, 4)
+    for i, (ax, th) in enumerate(
+        zip(np.broadcast_to(axes, tuple(shape) + (3,)).reshape(-1, 3), theta.reshape(-1, 3), strict=True)
+    ):
+        np.testing.assert_array_equal(flat[i], body_separation(element, ax, th))
+
+
+def test_pairs_skip_adjacent_bodies_and_bodies_joined_at_a_corner(element):
+    assert contact_pairs(element, (3, 3, 3)) == ((0, 2), (0, 3), (1, 3))
+    # Diagonals +45 then -45 meet at a corner of segment boundary 1: bodies 0 and 2 share it.
+    assert (0, 2) not in contact_pairs(element, (1, 2, 3))
+
+
+def _side_view_gap(theta, t=5.0):
+    """Distance between bodies 0 and 3 of an all-transverse curl drawn in the x-z plane: two
+    rectangles (length x thickness) placed by hand, their distance by segment-segment distances."""
+
+    def rect(start, angle, length):
+        d = np.array([math.cos(angle), math.sin(angle)])
+        nrm = np.array([-d[1], d[0]]) * t / 2
+        return [start + nrm, start + d * length + nrm, start + d * length - nrm, start - nrm]
+
+    ang = np.cumsum(np.r_[0.0, theta])
+    joints = [np.array([10.0, 0.0])]
+    for i, length in ((1, 20.0), (2, 20.0)):
+        joints.append(joints[-1] + length * np.array([math.cos(ang[i]), math.sin(ang[i])]))
+    r0 = rect(np.array([0.0, 0.0]), 0.0, 10.0)
+    r3 = rect(joints[2], ang[3], 10.0)
+
+    def seg_dist(p, q, r, s):
+        def pt(p, a, b):
+            u = np.clip((p - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1)
+            return np.linalg.norm(p - (a + u * (b - a)))
+
+        return min(pt(p, r, s), pt(q, r, s), pt(r, p, q), pt(s, p, q))
+
+    def inside(p, poly):
+        def cross2(u, v):
+            return u[0] * v[1] - u[1] * v[0]
+
+        sgn = [cross2(poly[(k + 1) % 4] - poly[k], p - poly[k]) for k in range(4)]
+        return all(s <= 0 for s in sgn) or all(s >= 0 for s in sgn)
+
+    if any(inside(p, r3) for p in r0) or any(inside(p, r0) for p in r3):
+        return -1.0
+    return min(seg_dist(r0[i], r0[(i + 1) % 4], r3[j], r3[(j + 1) % 4]) for i in range(4) for j in range(4))
+
+
+def test_tight_ball_is_contact_limited(element):
+    eq = sx.forward_statics(element, (3, 3, 3), (20.0, 0.0), self_contact=True)
+    assert eq.self_contact and eq.converged and eq.stable
+    np.testing.assert_array_equal(np.argwhere(np.triu(eq.touching)), [[0, 3]])
+    # The end joints fold to their limit; the middle one is held where the end bodies meet,
+    # found independently from the side view.
+    np.testing.assert_allclose(eq.theta[[0, 2]], FOLD, atol=1e-9)
+    mid = brentq(lambda m: _side_view_gap([FOLD, m, FOLD]) - 1e-12, 1.5, 2.6, xtol=1e-13)
+    assert eq.theta[1] == pytest.approx(mid, abs=1e-7)
+    # The paper's model passes the bodies through each other.
+    free = sx.forward_statics(element, (3, 3, 3), (20.0, 0.0))
+    assert free.touching is None and free.self_contact is None
+    assert body_separation(element, (3, 3, 3), free.theta).min() < -2.0
+
+
+def test_contact_onset_and_constrained_minimum(element, rng):
+    below = sx.forward_statics(element, (3, 3, 3), (4.0, 0.0), self_contact=True)
+    assert not below.self_contact and body_separation(element, (3, 3, 3), below.theta).min() > 1.0
+    eq = sx.forward_statics(element, (3, 3, 3), (5.0, 0.0), self_contact=True)
+    assert eq.self_contact and eq.converged and eq.residual < 1e-5
+    assert abs(body_separation(element, (3, 3, 3), eq.theta)[0, 3]) < 1e-9
+    # No small contact-free move lowers the energy.
+    energy = lambda t: float(sx.potential_energy(element, (3, 3, 3), t, (5.0, 0.0)))  # noqa: E731
+    e0 = energy(eq.theta)
+    tried = 0
+    for _ in range(200):
+        t = np.clip(eq.theta + rng.normal(size=3) * 1e-3, eq.lower, eq.upper)
+        if body_separation(element, (3, 3, 3), t).min() >= 0.0:
+            assert energy(t) >= e0 - 1e-9
+            tried += 1
+    assert tried > 20
+
+
+def test_batches_mix_free_and_contact_cases(element):
+    forces = np.array([[2.0, 0.0], [20.0, 0.0], [0.0, 20.0]])
+    eq = sx.forward_statics(element, (3, 3, 3), forces, self_contact=True)
+    np.testing.assert_array_equal(eq.self_contact, [False, True, True])
+    one = sx.forward_statics(element, (3, 3, 3), forces[1], self_contact=True)
+    np.testing.assert_allclose(eq.theta[1], one.theta, atol=1e-12)
+    np.testing.assert_allclose(eq.theta[2], -one.theta, atol=1e-7)  # mirror image
+    assert (body_separation(element, (3, 3, 3), eq.theta) >= -1e-9).all()
+
+
+def test_melt_state_freezes_the_contact_shape(element):
+    s = sx.MeltState(element, self_contact=True).step((3, 3, 3), (20.0, 0.0))
+    assert s.steps[0].equilibrium.self_contact
+    assert body_separation(element, (0, 0, 0), np.zeros(3), frozen=s.frozen).min() >= -1e-9
