@@ -64,7 +64,7 @@ class JointProblem:
 
         fm = replace(
             model,
-            **{name: cols(getattr(model, name)) for name in model.PER_TENDON},
+            **{name: cols(getattr(model, name)) for name in model.PER_TENDON},  # type: ignore[arg-type]
             bend0=flat(model.bend0, batch + (n, 1)),
             z=model.z[order],
         )

@@ -50,8 +50,8 @@ class _Slabs:
     normals: tuple[NDArray[np.float64], ...]  # (k + 2, 3) face normals per body
     edges: tuple[NDArray[np.float64], ...]  # (k + 1, 3) edge directions per body
     pairs: tuple[tuple[int, int], ...]  # the pairs checked
-    centre: NDArray[np.float64] | None = None  # (N + 1, 3) bounding-sphere centres
-    radius: NDArray[np.float64] | None = None  # (N + 1,) bounding-sphere radii
+    centre: NDArray[np.float64]  # (N + 1, 3) bounding-sphere centres
+    radius: NDArray[np.float64]  # (N + 1,) bounding-sphere radii
 
 
 def _slab(poly: NDArray[np.float64], half: float):
@@ -80,12 +80,12 @@ def _slabs(element: Element, axes: tuple[int, ...]) -> _Slabs:
     n = len(polys)
     candidates = [(a, b) for a in range(n) for b in range(a + 2, n)]
     eye = np.broadcast_to(np.eye(4), (1, n, 4, 4))
-    flat = _Slabs(verts, normals, edges, tuple(candidates))
+    centre = np.array([v.mean(axis=0) for v in verts])
+    radius = np.array([np.linalg.norm(v - c, axis=1).max() for v, c in zip(verts, centre, strict=True)])
+    flat = _Slabs(verts, normals, edges, tuple(candidates), centre, radius)
     gap = _separations(flat, eye)[0] if candidates else np.zeros(0)
     tol = 1e3 * EPS * (1.0 + element.length)
     pairs = tuple(p for p, g in zip(candidates, gap, strict=True) if g > tol)
-    centre = np.array([v.mean(axis=0) for v in verts])
-    radius = np.array([np.linalg.norm(v - c, axis=1).max() for v, c in zip(verts, centre, strict=True)])
     return _Slabs(verts, normals, edges, pairs, centre, radius)
 
 

@@ -216,6 +216,8 @@ def gravity_energy(
     ax = as_axes(element, axes)
     th = as_float_array(theta, "theta", element.n_segments, "rad")
     g = as_gravity(gravity)
+    if g is None:
+        raise InputError("gravity must be given (gx, gy, gz) in m/s^2, got None")
     fz = _check_frozen(element, frozen)
     batch = cases_shape(ax.shape[:-1], th.shape[:-1], g.shape[:-1], frozen=fz)
     model = GravityModel.build(element, ax, g, fz, batch)
@@ -321,11 +323,11 @@ def solve_coupled(
             alpha = np.where(accepted, alpha, 0.5 * alpha)
         step = np.abs(new - th).max(-1)
         proj = np.where(free, state.gradient, 0.0)
-        small = np.abs(proj) <= 1e-9 * state.scale
-        done = (step < tol) & small.all(-1) | (step == 0.0)
+        small: NDArray[np.bool_] = np.all(np.abs(proj) <= 1e-9 * state.scale, axis=-1)
+        done = (step < tol) & small | (step == 0.0)
         theta[rows] = new
         iterations[rows] = it
-        converged[rows[done]] = small.all(-1)[done]
+        converged[rows[done]] = small[done]
         keep = ~done
         if not keep.any():
             rows = rows[:0]

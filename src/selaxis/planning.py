@@ -113,7 +113,7 @@ class Plan(TipPose):
 
     def replay(self, element: Element) -> MeltState:
         """Run the plan through :class:`MeltState` from the flat strip (with the plan's model)."""
-        state = MeltState(element, convex=self.convex, gravity=self.gravity)
+        state = MeltState(element, convex=self.convex, gravity=self.gravity)  # type: ignore[arg-type]
         for s in self.steps:
             state = state.step(s.axes, s.forces)
         return state

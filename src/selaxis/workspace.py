@@ -355,14 +355,22 @@ def workspace(
     levels = force_max * np.arange(1, n_forces + 1) / n_forces
     total = (len(axes) + n_later * samples_per_step) * n_forces
     rng = np.random.default_rng(seed_value("seed", seed))
-    model = {"convex": convex, "gravity": as_gravity(gravity)}
+    g_vec = as_gravity(gravity)
 
     flat = FrozenShape.flat(element)
     flat_tip = forward_statics(
-        element, np.zeros(element.n_segments, np.int64), np.zeros(element.n_tendons), **model
+        element,
+        np.zeros(element.n_segments, np.int64),
+        np.zeros(element.n_tendons),
+        convex=convex,
+        gravity=g_vec,
     ).tip
     starts = [np.broadcast_to(flat_tip, (len(axes), 4, 4))]
-    runs = [solve_paths(element, axes, tendon, levels, progress=progress, total=total, **model)]
+    runs = [
+        solve_paths(
+            element, axes, tendon, levels, progress=progress, total=total, convex=convex, gravity=g_vec
+        )
+    ]
     run_axes = [axes]
     state = flat.flattened((len(axes),))
     for k in range(n_later):
@@ -388,7 +396,8 @@ def workspace(
                 progress=progress,
                 done=done,
                 total=total,
-                **model,
+                convex=convex,
+                gravity=g_vec,
             )
         )
 
@@ -420,7 +429,7 @@ def workspace(
         n_paths=sum(len(r.valid) for r in runs),
         n_dropped=int(sum((~r.valid).sum() for r in runs)),
         convex=convex,
-        gravity=None if model["gravity"] is None else tuple(float(x) for x in model["gravity"].reshape(-1)),
+        gravity=None if g_vec is None else tuple(float(x) for x in g_vec.reshape(-1)),
     )
 
 

@@ -82,7 +82,7 @@ def _print_equilibrium(eq: Equilibrium) -> None:
     click.echo(f"at limit      {' '.join(f'{s:>8}' for s in limits)}")
     click.echo(f"tip (mm)      {_fmt(eq.tip_position)}")
     if eq.touching is not None:
-        pairs = touching_pairs(eq.touching)
+        pairs = touching_pairs(eq.touching) or []
         click.echo("contact       " + (", ".join(f"bodies {a} and {b}" for a, b in pairs) or "none"))
     click.echo(
         f"converged {bool(eq.converged)} in {int(eq.iterations)} iterations, residual "

@@ -181,7 +181,7 @@ def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple
             # Bodies are slabs: the tight ball stops where its end bodies touch.
             eq = forward_statics(el, axes, forces, self_contact=True)
             limit = ", at the limit" if eq.at_limit.any() else ""
-            touch = np.argwhere(np.triu(eq.touching))
+            touch = np.argwhere(np.triu(np.asarray(eq.touching)))
             if touch.size:
                 limit += ", bodies " + "; ".join(f"{a} and {b}" for a, b in touch) + " touch"
             rows.append(
