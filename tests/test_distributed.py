@@ -70,14 +70,20 @@ def test_workspace_passes_the_convex_model_to_the_statics(client):
     el = sx.Element.default()
     kw = dict(n_forces=6, chunk=300)
     chord = workspace(el, "selective", convex="chord", client=client, **kw)
-    arc = workspace(el, "selective", **kw)
     axes, tendon = sx.melt_options(el)
     forces = np.zeros((len(axes), 6, 2))
     forces[np.arange(len(axes)), :, tendon] = 20.0 * np.arange(1, 7) / 6
     eq = sx.forward_statics(el, axes[:, None], forces, convex="chord", strict=False)
     ok = eq.converged & eq.stable
     np.testing.assert_array_equal(chord.tip[1:], eq.tip[ok])  # the flat strip comes first
-    assert not np.array_equal(chord.tip, arc.tip)
+    # One tendon pulled from the flat strip stays on its concave side, where every model takes the
+    # chord; the convex-side model matters once a frozen bend puts a pulled tendon on its convex
+    # side, as in successive melting.
+    kw2 = dict(n_forces=4, steps=2, samples_per_step=100, chunk=300)
+    wrap_s = workspace(el, "successive", client=client, **kw2)
+    chord_s = workspace(el, "successive", convex="chord", client=client, **kw2)
+    assert wrap_s.convex == "wrap" and chord_s.convex == "chord"
+    assert wrap_s.figure_of_merit != chord_s.figure_of_merit
 
 
 def test_solve_paths_splits_into_tasks(client):

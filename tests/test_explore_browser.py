@@ -189,7 +189,7 @@ def test_cool_melt_a_second_step_and_export_the_sequence(page, url, element, tmp
     path = tmp_path / "exported.toml"
     download.value.save_as(path)
     el, read, convex = sequence_from_toml(path)
-    assert el == element and convex == "arc"
+    assert el == element and convex == "wrap"  # no convex key: the library default
     assert [(a.tolist(), f.tolist()) for a, f in read] == [([3, 0, 0], [4.0, 0.0]), ([0, 0, 3], [0.0, 4.0])]
     np.testing.assert_allclose(sx.run_sequence(el, read).bend, ref.bend, atol=SOLVED)
     # The address holds both steps: opened anew it shows the same shape.

@@ -10,6 +10,7 @@ detect them), keeping the independent references of this file.
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import math
 import typing
@@ -22,7 +23,7 @@ from scipy.optimize import minimize, minimize_scalar
 import selaxis
 from selaxis import Element, InputError, MeltState
 from selaxis.kinematics import rotation_matrix
-from selaxis.mjcf import M_PER_MM, element_density, prism_inertia, to_mjcf
+from selaxis.mjcf import M_PER_MM, prism_inertia, to_mjcf
 from selaxis.outlines import body_outlines
 
 #: Named tolerances of this file.
@@ -85,7 +86,7 @@ def test_joint_and_motor_names_and_units():
 def test_inertia_matches_mujoco_mesh_integration(axes):
     """Our closed-form prism inertia against MuJoCo's own integration of the same meshes."""
     xml = to_mjcf(EL, axes, check=False)
-    density = element_density(EL)
+    density = EL.density
     mesh_xml = xml.replace('inertiafromgeom="false"', 'inertiafromgeom="true"')
     mesh_xml = mesh_xml.replace('class="strip"/>', f'class="strip" density="{density}"/>')
     mesh_xml = "\n".join(line for line in mesh_xml.splitlines() if "<inertial" not in line)
@@ -114,13 +115,9 @@ def test_prism_inertia_of_a_rectangle():
     np.testing.assert_allclose(inertia, expected, atol=1e-18)
 
 
-def test_density_helper_reads_the_element_field_when_present():
-    class Dense(Element):
-        density = 2000.0
-
-    dense = Dense(EL.segment_lengths, EL.width, EL.candidates, EL.solid_stiffness, EL.tendons)
-    assert element_density(EL) == 1100.0
-    assert element_density(dense) == 2000.0
+def test_masses_follow_the_element_density():
+    dense = dataclasses.replace(EL, density=2000.0)
+    assert EL.density == 1100.0
     m1, m2 = _model(to_mjcf(EL, (3, 3, 3))), _model(to_mjcf(dense, (3, 3, 3)))
     np.testing.assert_allclose(m2.body_mass[1:], m1.body_mass[1:] * 2000.0 / 1100.0)
     # 3 segments of 20 x 20 x 5 mm at 1100 kg/m^3.
@@ -319,7 +316,7 @@ def _gravity_statics(axes, forces, gravity, start):
     exists is compared too, see LIBRARY_GRAVITY)."""
     masses, centres = [], []
     for poly in body_outlines(EL, axes):
-        mass, com, _ = prism_inertia(poly, EL.thickness, element_density(EL))
+        mass, com, _ = prism_inertia(poly, EL.thickness, EL.density)
         masses.append(mass)
         centres.append(com / M_PER_MM)
     k = EL.stiffness_table[np.arange(3), axes]

@@ -21,6 +21,7 @@ from .calibration import Calibration, MeasurementFileError, Measurements, calibr
 from .design import Design, DesignResult, Evaluation, Target, Task, design, design_figure, element_to_toml
 from .dynamics import ForceProfile, Simulation, animate_simulation, grasp_pen, read_profile, simulate
 from .geometry import Element, FoldLine, Tendon, as_axes, axes_from_melted
+from .gravity import gravity_energy, mass_properties
 from .kinematics import FrozenShape, Poses, forward_kinematics, joint_twists, rotation_matrix, twist_exp
 from .mjcf import prism_inertia, to_mjcf
 from .obstacles import Box, Cylinder, Obstacle, Sphere, wrap_cylinder
@@ -124,4 +125,6 @@ __all__ = [
     "design_figure",
     "element_to_toml",
     "cluster_client",
+    "gravity_energy",
+    "mass_properties",
 ]

@@ -6,6 +6,7 @@ Messages name the file and the offending key; degrees appear only here and at th
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -25,6 +26,8 @@ _ELEMENT_KEYS = {
     "name",
     "width",
     "thickness",
+    "density",
+    "solid_validity_deg",
     "segment_lengths",
     "solid_stiffness",
     "solid_stiffness_std",
@@ -169,9 +172,18 @@ def element_from_dict(data: dict[str, Any], source: str = "element") -> Element:
             thickness=data.get("thickness", 2 * max(abs(t.z) for t in tendons)),
             name=str(data.get("name", "")),
             solid_stiffness_std=tuple(solid_stds),
+            density=data.get("density", 1100.0),
+            solid_validity=_degrees_to_rad(source, data, "solid_validity_deg", 10.0),
         )
     except InputError as exc:
         raise ElementFileError(f"{source}: {exc}") from None
+
+
+def _degrees_to_rad(source: str, data: dict[str, Any], key: str, default: float) -> float:
+    value = data.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ElementFileError(f"{source}: {key!r} must be a number (degrees), got {value!r}")
+    return math.radians(value)
 
 
 def element_from_toml(path: str | Path) -> Element:
@@ -223,9 +235,9 @@ def sequence_from_toml(path: str | Path, element: Element | None = None):
             out.append((ax, f))
         except InputError as exc:
             raise ElementFileError(f"{key}: {exc}") from None
-    convex = data.get("convex", "arc")
-    if convex not in ("arc", "chord"):
-        raise ElementFileError(f'{src}: \'convex\' must be "arc" or "chord", got {convex!r}')
+    convex = data.get("convex", "wrap")
+    if convex not in ("wrap", "arc", "chord"):
+        raise ElementFileError(f'{src}: \'convex\' must be "wrap", "arc" or "chord", got {convex!r}')
     return el, out, convex
 
 

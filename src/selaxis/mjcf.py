@@ -43,12 +43,11 @@ from .outlines import _single_axes, body_outlines
 from .sequences import MeltState
 from .tendons import joint_limits
 
-__all__ = ["to_mjcf", "prism_inertia", "element_density", "cut_axes", "MJCF_CONVEX", "DEFAULT_DAMPING_TIME"]
+__all__ = ["to_mjcf", "prism_inertia", "cut_axes", "MJCF_CONVEX", "DEFAULT_DAMPING_TIME"]
 
 #: mm -> m.
 M_PER_MM = 1e-3
 #: Default density of the strip, kg/m^3 (silicone rubber), used when the element has none.
-DEFAULT_DENSITY = 1100.0
 #: Default relaxation time of the hinge damping, s: damping c_i = k_i * tau.
 DEFAULT_DAMPING_TIME = 0.02
 #: Default time step, s: the lightest piece of the paper's element oscillates at about 300 Hz.
@@ -59,11 +58,6 @@ MJCF_CONVEX = ("wrap", "chord", "arc")
 _SOLREF_TIME = 0.002
 #: Upper end of the motors' control range, N.
 _FORCE_MAX = 1000.0
-
-
-def element_density(element: Element) -> float:
-    """Density of the strip, kg/m^3: ``element.density`` if the element has one, else 1100."""
-    return float(getattr(element, "density", DEFAULT_DENSITY))
 
 
 def prism_inertia(
@@ -443,7 +437,7 @@ def to_mjcf(
     g = _gravity(gravity)
     tau = positive_number("damping", damping, "s")
     dt = positive_number("timestep", timestep, "s")
-    density = element_density(element)
+    density = float(element.density)  # kg/m^3
     positive_number("density", density, "kg/m^3")
     xml = _document(lay, obs, g, tau, dt, density, convex)
     if check:

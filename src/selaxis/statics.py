@@ -19,9 +19,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._arrays import EPS, as_float_array, as_forces, positive_integer, positive_number
 from ._errors import ConvergenceError, InputError
-from ._joint import JointProblem, solve_energy, solve_fixed_point
+from ._joint import JointProblem, JointSolution, solve_energy, solve_fixed_point
 from ._nnls import least_squares, nonnegative_least_squares
+from .contact import statics_contact
 from .geometry import Element, as_axes
+from .gravity import GravityModel, as_gravity, coupled_one_sided, gravity_energy, solve_coupled
 from .kinematics import FrozenShape, TipPose, _chain, _check_frozen, cases_shape
 from .tendons import ConvexModel, _check_convex, coupling_matrix, joint_limits, slope_convex, span_model
 
@@ -69,7 +71,7 @@ def _problem(element, axes, forces, frozen, convex, *extra: tuple[int, ...]):
     batch = cases_shape(ax.shape[:-1], f.shape[:-1], *extra, frozen=fz)
     model = span_model(element, ax, fz, convex)
     if fz is None:  # flat reference: convexity and limits come from the element's table
-        smooth, limits = slope_convex(element, ax, convex), joint_limits(element, ax)
+        smooth, limits = slope_convex(element, ax, f, convex), joint_limits(element, ax)
     else:
         smooth, limits = None, None
     prob = JointProblem.build(_joint_stiffness(element, ax), f, model, batch, smooth, limits)
@@ -83,9 +85,10 @@ def potential_energy(
     forces: ArrayLike,
     *,
     frozen: FrozenShape | None = None,
-    convex: ConvexModel = "arc",
+    convex: ConvexModel = "wrap",
+    gravity: ArrayLike | None = None,
 ) -> NDArray[np.float64]:
-    """Potential energy V = theta^T K theta / 2 + f^T L(theta), N·mm, shape (...).
+    """Potential energy V = theta^T K theta / 2 + f^T L(theta) [- sum_b m_b g . c_b], N·mm, shape (...).
 
     The tendon term is the work of actuators holding constant tensions, so equilibria are the
     stationary points of V and stable equilibria its minima.
@@ -99,13 +102,18 @@ def potential_energy(
     forces : array_like, shape (..., m)
         Tendon tensions, N.
     frozen : FrozenShape, optional
-    convex : {"arc", "chord"}
+    convex : {"wrap", "arc", "chord"}
+    gravity : array_like, shape (..., 3), optional
+        m/s^2 in the base frame; adds the bodies' weight (:func:`selaxis.gravity.gravity_energy`).
     """
     th = as_float_array(theta, "theta", element.n_segments, "rad")
     _, _, _, batch, prob = _problem(element, axes, forces, frozen, convex, th.shape[:-1])
     n = element.n_segments
     flat = np.broadcast_to(th, batch + (n,)).reshape(-1)
-    return prob.energy(flat).reshape(batch + (n,)).sum(-1)
+    energy = prob.energy(flat).reshape(batch + (n,)).sum(-1)
+    if gravity is not None:
+        energy = energy + gravity_energy(element, axes, th, gravity, frozen=frozen)
+    return energy
 
 
 @dataclass(frozen=True)
@@ -140,6 +148,18 @@ class Equilibrium(TipPose):
     tip : ndarray, shape (..., 4, 4)
         Tip pose ``T_s_tip``, mm.
     method : str
+    chord_through_fold : ndarray of bool, shape (..., N)
+        With ``convex="chord"``: a pulled tendon's straight chord on the convex side passes
+        through the fold line, where that model is unphysical (always False for "wrap", "arc").
+    solid_beyond_validity : ndarray of bool, shape (..., N)
+        A solid joint (axis 0) bent further than ``element.solid_validity`` from its reference:
+        beyond the range where a solid segment is a linear spring (``docs/model.md``).
+    touching : ndarray of bool, shape (..., N + 1, N + 1), or None
+        Which bodies touch (symmetric; bodies are slabs of ``element.thickness``); None when
+        forward statics ran with ``self_contact=False``. ``self_contact`` (shape (...)) is
+        whether any do. A case whose unconstrained equilibrium would interpenetrate is the
+        constrained one: bodies touching, the energy minimal among contact-free shapes; its
+        ``residual`` is then what the contacts and limits cannot carry (KKT residual).
     """
 
     theta: NDArray[np.float64]
@@ -156,6 +176,14 @@ class Equilibrium(TipPose):
     energy: NDArray[np.float64]
     tip: NDArray[np.float64]
     method: str
+    chord_through_fold: NDArray[np.bool_] | None = None
+    solid_beyond_validity: NDArray[np.bool_] | None = None
+    touching: NDArray[np.bool_] | None = None
+
+    @property
+    def self_contact(self) -> NDArray[np.bool_] | None:
+        """Some bodies touch, shape (...); None when contact was not checked."""
+        return None if self.touching is None else np.asarray(self.touching.any(axis=(-2, -1)))
 
     @property
     def theta_deg(self) -> NDArray[np.float64]:
@@ -173,10 +201,12 @@ def forward_statics(
     *,
     method: Method = "energy",
     frozen: FrozenShape | None = None,
-    convex: ConvexModel = "arc",
+    convex: ConvexModel = "wrap",
     tol: float = 1e-10,
     max_iter: int | None = None,
     strict: bool = True,
+    gravity: ArrayLike | None = None,
+    self_contact: bool = False,
 ) -> Equilibrium:
     """Joint angles at equilibrium for given axes and tendon forces (SPEC 5, the paper's eq. 21).
 
@@ -197,7 +227,7 @@ def forward_statics(
         is slow and fails near the limits.
     frozen : FrozenShape, optional
         Frozen reference for successive melting; angles are measured from it.
-    convex : {"arc", "chord"}
+    convex : {"wrap", "arc", "chord"}
         Span model on the convex side of a bend.
     tol : float
         Tolerance on the angles, rad.
@@ -206,6 +236,18 @@ def forward_statics(
     strict : bool
         If True (default) raise :class:`ConvergenceError` when any case did not converge; if False
         return the result with ``converged`` False for those cases.
+    gravity : array_like, shape (..., 3), optional
+        Acceleration of gravity in the base frame, m/s^2 (``(0, 0, -9.81)``: the strip lies flat,
+        upper face up). The bodies weigh ``element.density`` over their slabs and the energy
+        gains ``-sum_b m_b g . c_b``, which couples the joints: they are then solved together
+        (:func:`selaxis.gravity.solve_coupled`, method "energy" only). None (default): the paper's
+        model, solved joint by joint.
+    self_contact : bool
+        If True, bodies are slabs of ``element.thickness`` that must not interpenetrate: every
+        case is checked and one whose equilibrium would interpenetrate is re-solved with contact
+        (:mod:`selaxis.contact`; a constrained minimisation per such case, about 0.1 s each).
+        False (default): the paper's model, where bodies may pass through each other and
+        ``touching`` is None.
 
     Returns
     -------
@@ -223,17 +265,31 @@ def forward_statics(
     tol = positive_number("tol", tol, "rad")
     if max_iter is not None:
         max_iter = positive_integer("max_iter", max_iter)
-    ax, f, fz, batch, prob = _problem(element, axes, forces, frozen, convex)
+    g_vec = as_gravity(gravity)
+    if g_vec is not None and method != "energy":
+        raise InputError("gravity needs method='energy' (the paper's fixed point has no self-weight)")
+    extra = () if g_vec is None else (g_vec.shape[:-1],)
+    ax, f, fz, batch, prob = _problem(element, axes, forces, frozen, convex, *extra)
+    grav = None if g_vec is None else GravityModel.build(element, ax, g_vec, fz, batch)
     # Overflow can only come from absurd inputs; it is caught below as non-finite results.
     with np.errstate(over="ignore", invalid="ignore"):
-        if method == "energy":
+        if grav is not None:  # self-weight couples the joints
+            sol = solve_coupled(prob, grav, tol=tol, max_iter=max_iter or 200)
+        elif method == "energy":
             sol = solve_energy(prob, tol=tol, max_iter=max_iter or 200)
         else:
             sol = solve_fixed_point(prob, tol=tol, max_iter=max_iter or 1000)
+        contact = statics_contact(element, ax, batch, sol, fz, prob, grav, tol) if self_contact else None
+        if contact is not None:  # bodies are slabs: re-solve the cases that interpenetrate
+            sol = JointSolution(contact.theta, contact.iterations, contact.converged)
         theta = sol.theta
         # Stability: positive curvature on both sides of a free joint; a joint pushed against its
         # limit, or sitting at a kink of V with the one-sided slopes pointing inward, is held too.
         g_left, g_right, h_left, h_right, energy = prob.one_sided(theta)
+        if grav is not None:
+            g_left, g_right, h_left, h_right, energy = coupled_one_sided(
+                prob, grav, theta, (g_left, g_right, h_left, h_right, energy)
+            )
     at_hi = theta >= prob.upper - LIMIT_TOL
     at_lo = theta <= prob.lower + LIMIT_TOL
     kink = (g_left < 0.0) & (g_right > 0.0)
@@ -242,6 +298,8 @@ def forward_statics(
     residual = np.maximum(np.maximum(g_left, -g_right), 0.0)
     residual = np.where(at_hi, np.maximum(g_left, 0.0), residual)
     residual = np.where(at_lo, np.maximum(-g_right, 0.0), residual)
+    if contact is not None:
+        residual, stable_joint = contact.override(residual, stable_joint, element.n_segments)
 
     n = element.n_segments
     shape_n = batch + (n,)
@@ -280,6 +338,11 @@ def forward_statics(
         energy=energy.reshape(shape_n).sum(-1),
         tip=tip,
         method=method,
+        chord_through_fold=(prob.model.through_fold(theta.reshape(-1)) & (prob.f > 0))
+        .any(-1)
+        .reshape(shape_n),
+        solid_beyond_validity=(ax == 0) & (np.abs(theta) > element.solid_validity),
+        touching=None if contact is None else contact.touching.reshape(batch + (n + 1, n + 1)),
     )
 
 
@@ -336,7 +399,7 @@ def inverse_statics(
     theta: ArrayLike,
     *,
     frozen: FrozenShape | None = None,
-    convex: ConvexModel = "arc",
+    convex: ConvexModel = "wrap",
     theta_tol: float = 1e-6,
     force_max: float = 50.0,
     nearest: bool = True,
@@ -358,7 +421,7 @@ def inverse_statics(
     theta : array_like, shape (..., N)
         Desired joint angles, rad, from the reference (the frozen one if given).
     frozen : FrozenShape, optional
-    convex : {"arc", "chord"}
+    convex : {"wrap", "arc", "chord"}
     theta_tol : float
         Largest angle error (rad, any joint) for theta to count as reached.
     force_max : float

@@ -27,12 +27,13 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ._arrays import positive_integer, positive_number, seed_value
 from ._distributed import run_tasks
 from ._errors import InputError
 from .geometry import Element
+from .gravity import as_gravity
 from .kinematics import FrozenShape
 from .statics import forward_statics
 from .tendons import ConvexModel
@@ -93,13 +94,15 @@ class _Paths:
     valid: NDArray[np.bool_]  # (P, F): converged and stable
 
 
-def _solve_chunk(element, axes, tendon, force, frozen, convex):
+def _solve_chunk(element, axes, tendon, force, frozen, convex, gravity):
     """One task of :func:`solve_paths`: forward statics of a chunk of paths (module level, so that
     Dask workers can import it)."""
     m = element.n_tendons
     f = np.zeros((*force.shape, m))
     np.put_along_axis(f, tendon[:, None, None], force[:, :, None], axis=-1)
-    eq = forward_statics(element, axes[:, None, :], f, frozen=frozen, convex=convex, strict=False)
+    eq = forward_statics(
+        element, axes[:, None, :], f, frozen=frozen, convex=convex, gravity=gravity, strict=False
+    )
     return eq.tip, eq.theta, eq.converged & eq.stable
 
 
@@ -115,7 +118,8 @@ def solve_paths(
     total: int | None = None,
     client: Any = None,
     chunk: int = CHUNK,
-    convex: ConvexModel = "arc",
+    convex: ConvexModel = "wrap",
+    gravity: ArrayLike | None = None,
 ) -> _Paths:
     """Forward statics of P (axes, tendon) paths at force magnitudes ``force``, in tasks.
 
@@ -132,8 +136,8 @@ def solve_paths(
         the result is identical.
     chunk : int
         Equilibria per task (whole paths; at least one path per task).
-    convex : {"arc", "chord"}
-        Convex-side tendon model, passed to :func:`~selaxis.forward_statics`.
+    convex, gravity
+        Passed to :func:`~selaxis.forward_statics` (convex-side span model; gravity, m/s^2).
     """
     n = element.n_segments
     P = len(axes)
@@ -149,7 +153,7 @@ def solve_paths(
         if batched:
             assert frozen is not None
             fz = FrozenShape(frozen.rotations[s, None], frozen.bend[s, None])
-        args.append((element, axes[s], tendon[s], force[s], fz, convex))
+        args.append((element, axes[s], tendon[s], force[s], fz, convex, gravity))
     finished = [done]
 
     def report(i: int) -> None:
@@ -230,6 +234,10 @@ class WorkspaceResult:
         (reference, axes, tendon) paths swept.
     n_dropped : int
         Equilibria dropped as unconverged or unstable.
+    convex : str
+        Convex-side span model used.
+    gravity : tuple of float or None
+        Gravity used, m/s^2 (None: weightless, the paper's model).
     """
 
     mode: str
@@ -245,6 +253,8 @@ class WorkspaceResult:
     samples_per_step: int
     n_paths: int
     n_dropped: int
+    convex: str = "wrap"
+    gravity: tuple[float, ...] | None = None
 
     @property
     def tip_position(self) -> NDArray[np.float64]:
@@ -295,6 +305,8 @@ class WorkspaceResult:
             "steps": self.steps,
             "samples_per_step": self.samples_per_step,
             "bounds_mm": {"min": self.tip_position.min(0), "max": self.tip_position.max(0)},
+            "convex": self.convex,
+            "gravity_m_s2": self.gravity,
         }
 
 
@@ -312,7 +324,8 @@ def workspace(
     progress: Progress | None = None,
     client: Any = None,
     chunk: int = CHUNK,
-    convex: ConvexModel = "arc",
+    convex: ConvexModel = "wrap",
+    gravity: ArrayLike | None = None,
 ) -> WorkspaceResult:
     """Sweep the tip poses reachable in one melting mode and measure the covered region.
 
@@ -341,8 +354,10 @@ def workspace(
         the random draws and therefore the result are the same with or without a client.
     chunk : int
         Equilibria per chunk (task), ``CHUNK`` by default (10,000).
-    convex : {"arc", "chord"}
-        Convex-side tendon model (the paper's arc by default), passed to forward statics.
+    convex : {"wrap", "arc", "chord"}
+        Convex-side span model of every equilibrium.
+    gravity : array_like, shape (3,), optional
+        Gravity in the base frame, m/s^2 (None: the paper's weightless model).
 
     Returns
     -------
@@ -370,10 +385,15 @@ def workspace(
     levels = force_max * np.arange(1, n_forces + 1) / n_forces
     total = (len(axes) + n_later * samples_per_step) * n_forces
     rng = np.random.default_rng(seed_value("seed", seed))
+    g_vec = as_gravity(gravity)
 
     flat = FrozenShape.flat(element)
     flat_tip = forward_statics(
-        element, np.zeros(element.n_segments, np.int64), np.zeros(element.n_tendons), convex=convex
+        element,
+        np.zeros(element.n_segments, np.int64),
+        np.zeros(element.n_tendons),
+        convex=convex,
+        gravity=g_vec,
     ).tip
     starts = [np.broadcast_to(flat_tip, (len(axes), 4, 4))]
     runs = [
@@ -387,6 +407,7 @@ def workspace(
             client=client,
             chunk=chunk,
             convex=convex,
+            gravity=g_vec,
         )
     ]
     run_axes = [axes]
@@ -417,6 +438,7 @@ def workspace(
                 client=client,
                 chunk=chunk,
                 convex=convex,
+                gravity=g_vec,
             )
         )
 
@@ -447,6 +469,8 @@ def workspace(
         samples_per_step=samples_per_step if n_later else 0,
         n_paths=sum(len(r.valid) for r in runs),
         n_dropped=int(sum((~r.valid).sum() for r in runs)),
+        convex=convex,
+        gravity=None if g_vec is None else tuple(float(x) for x in g_vec.reshape(-1)),
     )
 
 

@@ -18,6 +18,7 @@ from ..statics import Equilibrium, InverseStatics, forward_statics, inverse_stat
 from ..uncertainty import Uncertainty, propagate, propagate_sequence
 from ._calibrate import uncertainty_dict, uncertainty_note, uncertainty_options
 from ._common import echo_json, element_option, json_option, load_element, parse_list, pose_dict
+from ._physics import contact_option, convex_option, gravity_option, parse_gravity, touching_pairs
 
 
 def _axes(el: Element, text: str) -> np.ndarray:
@@ -50,8 +51,17 @@ def equilibrium_dict(eq: Equilibrium) -> dict:
         "limit_margin_deg": np.degrees(eq.limit_margin),
         "energy": eq.energy,
         "method": eq.method,
+        "chord_through_fold": eq.chord_through_fold,
+        "solid_beyond_validity": eq.solid_beyond_validity,
+        "self_contact": eq.self_contact,
+        "touching": touching_pairs(eq.touching),
         "tip": pose_dict(eq.tip),
     }
+
+
+def forward_dict(eq: Equilibrium, convex: str, gravity: tuple[float, float, float] | None) -> dict:
+    """A forward-statics answer as plain data (what ``selaxis forward --json`` prints)."""
+    return {**equilibrium_dict(eq), "convex": convex, "gravity_m_s2": gravity}
 
 
 def inverse_dict(axes: np.ndarray, sol: InverseStatics) -> dict:
@@ -88,12 +98,40 @@ def sequence_dict(state: MeltState) -> dict:
             "converged": st.equilibrium.converged,
             "stable": st.equilibrium.stable,
             "at_limit": st.equilibrium.at_limit,
+            "chord_through_fold": st.equilibrium.chord_through_fold,
+            "solid_beyond_validity": st.equilibrium.solid_beyond_validity,
+            "self_contact": st.equilibrium.self_contact,
+            "touching": touching_pairs(st.equilibrium.touching),
             "tip": pose_dict(st.poses.tip),
             "bodies": [pose_dict(T) for T in st.poses.bodies],
         }
         for st in state.steps
     ]
-    return {"steps": rows, "bend_deg": np.degrees(state.bend), "tip": pose_dict(state.tip)}
+    return {
+        "convex": state.convex,
+        "gravity_m_s2": state.gravity,
+        "steps": rows,
+        "bend_deg": np.degrees(state.bend),
+        "tip": pose_dict(state.tip),
+    }
+
+
+def warn_model_range(eq: Equilibrium) -> None:
+    """One line on stderr for each way the result leaves the model's range."""
+    if eq.chord_through_fold is not None and np.any(eq.chord_through_fold):
+        joints = sorted({int(i) + 1 for i in np.argwhere(eq.chord_through_fold)[:, -1]})
+        click.echo(
+            f"selaxis: warning: the straight chord passes through the fold at joint(s) "
+            f"{','.join(map(str, joints))}; convex='chord' is unphysical there (use --convex wrap)",
+            err=True,
+        )
+    if eq.solid_beyond_validity is not None and np.any(eq.solid_beyond_validity):
+        joints = sorted({int(i) + 1 for i in np.argwhere(eq.solid_beyond_validity)[:, -1]})
+        click.echo(
+            f"selaxis: warning: solid joint(s) {','.join(map(str, joints))} bent beyond the solid "
+            "validity angle; a solid segment is only a linear spring for small bends",
+            err=True,
+        )
 
 
 def _print_equilibrium(eq: Equilibrium) -> None:
@@ -103,6 +141,9 @@ def _print_equilibrium(eq: Equilibrium) -> None:
     limits = ["limit" if a else "-" for a in eq.at_limit]
     click.echo(f"at limit      {' '.join(f'{s:>8}' for s in limits)}")
     click.echo(f"tip (mm)      {_fmt(eq.tip_position)}")
+    if eq.touching is not None:
+        pairs = touching_pairs(eq.touching) or []
+        click.echo("contact       " + (", ".join(f"bodies {a} and {b}" for a, b in pairs) or "none"))
     click.echo(
         f"converged {bool(eq.converged)} in {int(eq.iterations)} iterations, residual "
         f"{float(eq.residual):.2e} N·mm, {'stable' if eq.stable else 'UNSTABLE'} ({eq.method})"
@@ -126,21 +167,40 @@ def register(group: click.Group) -> None:
     @click.option(
         "--method", type=click.Choice(["energy", "fixed-point"]), default="energy", show_default=True
     )
-    @click.option("--convex", type=click.Choice(["arc", "chord"]), default="arc", show_default=True)
+    @convex_option
+    @gravity_option
+    @contact_option
     @element_option
     @uncertainty_options
     @json_option
-    def forward(axes, forces, method, convex, element_path, uncertainty, samples, seed, as_json):
+    def forward(
+        axes,
+        forces,
+        method,
+        convex,
+        gravity_text,
+        self_contact,
+        element_path,
+        uncertainty,
+        samples,
+        seed,
+        as_json,
+    ):
         """Equilibrium shape for melted AXES and tendon FORCES (forward statics)."""
         el = load_element(element_path)
         ax = _axes(el, axes)
         f = np.array(parse_list(forces, "--forces"))
         if f.size != el.n_tendons:
             raise InputError(f"--forces needs {el.n_tendons} tensions (N), got {f.size}")
-        eq = forward_statics(el, ax, f, method=method, convex=convex)
+        gravity = parse_gravity(gravity_text)
+        eq = forward_statics(
+            el, ax, f, method=method, convex=convex, gravity=gravity, self_contact=self_contact
+        )
+        warn_model_range(eq)
         u = propagate(el, ax, f, samples=samples, seed=seed, convex=convex) if uncertainty else None
         if as_json:
-            echo_json(equilibrium_dict(eq) | ({} if u is None else uncertainty_dict(u)))
+            out = forward_dict(eq, convex, gravity)
+            echo_json(out | ({} if u is None else uncertainty_dict(u)))
             return
         _print_equilibrium(eq)
         if u is not None:
@@ -150,7 +210,7 @@ def register(group: click.Group) -> None:
     @group.command()
     @click.option("--axes", required=True, help="Axis index per segment, e.g. 1,0,3.")
     @click.option("--theta", required=True, help="Desired joint angles in degrees, e.g. 20,5,90.")
-    @click.option("--convex", type=click.Choice(["arc", "chord"]), default="arc", show_default=True)
+    @convex_option
     @click.option(
         "--force-max", type=float, default=50.0, show_default=True, help="N, for the nearest search."
     )
@@ -235,17 +295,22 @@ def register(group: click.Group) -> None:
 
     @group.command()
     @click.argument("steps_file", type=click.Path(dir_okay=False))
+    @gravity_option
+    @contact_option
     @element_option
     @uncertainty_options
     @json_option
-    def sequence(steps_file, element_path, uncertainty, samples, seed, as_json):
+    def sequence(steps_file, gravity_text, self_contact, element_path, uncertainty, samples, seed, as_json):
         """Successive melting: run the [[step]] tables of STEPS_FILE (TOML) in order."""
         el0 = load_element(element_path) if element_path else None
         el, steps, convex = sequence_from_toml(steps_file, el0)
+        gravity = parse_gravity(gravity_text)
         spread = (
             propagate_sequence(el, steps, samples=samples, seed=seed, convex=convex) if uncertainty else None
         )
-        state = run_sequence(el, steps, convex=convex)
+        state = run_sequence(el, steps, convex=convex, gravity=gravity, self_contact=self_contact)
+        for st in state.steps:
+            warn_model_range(st.equilibrium)
         out = sequence_dict(state)
         rows = out["steps"]
         if spread is not None:

@@ -28,6 +28,7 @@ from ._common import (
     pose_dict,
     save_figure,
 )
+from ._physics import convex_option, gravity_option, parse_gravity
 
 #: Sweeps with more equilibria than this show a progress bar (on standard error).
 _PROGRESS_FROM = 50_000
@@ -102,6 +103,8 @@ def plan_dict(p: Plan) -> dict:
         "steps": [{"axes": s.axes, "forces": s.forces} for s in p.steps],
         "total_force": p.total_force,
         "n_evaluated": p.n_evaluated,
+        "convex": p.convex,
+        "gravity_m_s2": p.gravity,
     }
     if p.orientation_error_rad is not None:
         out["orientation_error_deg"] = math.degrees(p.orientation_error_rad)
@@ -166,6 +169,8 @@ def register(group: click.Group) -> None:
         help="Figure file: .png, .svg or .pdf.",
     )
     @cluster_options
+    @convex_option
+    @gravity_option
     @element_option
     @json_option
     def workspace_command(
@@ -179,6 +184,8 @@ def register(group: click.Group) -> None:
         output,
         workers,
         scheduler,
+        convex,
+        gravity_text,
         element_path,
         as_json,
     ):
@@ -203,6 +210,8 @@ def register(group: click.Group) -> None:
                             seed=seed,
                             progress=bar,
                             client=client,
+                            convex=convex,
+                            gravity=parse_gravity(gravity_text),
                         )
                     )
                 finally:
@@ -250,6 +259,8 @@ def register(group: click.Group) -> None:
         help="Rank candidate plans by their expected tip error under the stiffness spread.",
     )
     @cluster_options
+    @convex_option
+    @gravity_option
     @element_option
     @functools.partial(uncertainty_options, seed=False)
     @json_option
@@ -266,6 +277,8 @@ def register(group: click.Group) -> None:
         robust,
         workers,
         scheduler,
+        convex,
+        gravity_text,
         element_path,
         uncertainty,
         samples,
@@ -290,11 +303,13 @@ def register(group: click.Group) -> None:
                 robust=robust,
                 samples=samples,
                 client=client,
+                convex=convex,
+                gravity=parse_gravity(gravity_text),
             )
         u = None
         if uncertainty:
             plan_steps = [(s.axes, s.forces) for s in p.steps]
-            u = propagate_sequence(el, plan_steps, samples=samples, seed=seed)[-1]
+            u = propagate_sequence(el, plan_steps, samples=samples, seed=seed, convex=convex)[-1]
         if as_json:
             out = plan_dict(p)
             if u is not None:

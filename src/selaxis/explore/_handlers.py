@@ -22,14 +22,14 @@ from .._config import element_from_dict
 from .._errors import InputError
 from .._scene import _scene
 from ..cli._common import to_jsonable
-from ..cli._core import equilibrium_dict, inverse_dict, sequence_dict
+from ..cli._core import equilibrium_dict, forward_dict, inverse_dict, sequence_dict
 from ..cli._workspace import plan_dict
 from ..geometry import Element, as_axes
 from ..kinematics import FrozenShape, forward_kinematics
 from ..plotting import LATTICE, MELTED, TENDON_COLORS, _cut_axes
 from ..sequences import MeltState, run_sequence
 from ..statics import Method, forward_statics, inverse_statics
-from ..tendons import ConvexModel
+from ..tendons import CONVEX_MODELS, ConvexModel
 from ..workspace import MODES
 
 if sys.version_info >= (3, 11):
@@ -102,7 +102,16 @@ def _choice(body: dict[str, Any], key: str, allowed: tuple[str, ...], default: s
 
 
 def _convex(body: dict[str, Any]) -> ConvexModel:
-    return cast(ConvexModel, _choice(body, "convex", ("arc", "chord"), "arc"))
+    return cast(ConvexModel, _choice(body, "convex", CONVEX_MODELS, "wrap"))
+
+
+def _gravity(body: dict[str, Any]) -> tuple[float, float, float] | None:
+    """Optional ``gravity``: [gx, gy, gz] in m/s^2 in the base frame (absent or null: weightless)."""
+    value = body.get("gravity")
+    if value is None:
+        return None
+    g = _numbers(value, "gravity", 3, float)
+    return (float(g[0]), float(g[1]), float(g[2]))
 
 
 def _positive(body: dict[str, Any], key: str, default: float, unit: str) -> float:
@@ -249,9 +258,9 @@ def forward(elements: Elements, body: dict[str, Any]) -> dict[str, Any]:
     el = elements.get(body)
     axes, forces = _axes(el, _field(body, "axes")), _forces(el, _field(body, "forces"))
     method = cast(Method, _choice(body, "method", ("energy", "fixed-point"), "energy"))
-    convex = _convex(body)
-    eq = forward_statics(el, axes, forces, method=method, convex=convex)
-    out = to_jsonable(equilibrium_dict(eq))
+    convex, gravity = _convex(body), _gravity(body)
+    eq = forward_statics(el, axes, forces, method=method, convex=convex, gravity=gravity)
+    out = to_jsonable(forward_dict(eq, convex, gravity))
     if body.get("view"):
         poses = forward_kinematics(el, eq.axes, eq.theta)
         out["view"] = {
@@ -272,8 +281,8 @@ def sequence(elements: Elements, body: dict[str, Any]) -> dict[str, Any]:
     """
     el = elements.get(body)
     steps = _steps(el, _field(body, "steps"))
-    convex = _convex(body)
-    state = run_sequence(el, steps, convex=convex)
+    convex, gravity = _convex(body), _gravity(body)
+    state = run_sequence(el, steps, convex=convex, gravity=gravity)
     out = to_jsonable(sequence_dict(state))
     if body.get("view"):
         out["view"] = _state_view(state)

@@ -1,0 +1,119 @@
+"""The physics options of issue 8 through the CLI, with --json."""
+
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import selaxis as sx
+from selaxis.cli import main
+
+
+def run(*args):
+    return CliRunner().invoke(main, list(args))
+
+
+@pytest.mark.parametrize("convex", ["wrap", "arc", "chord"])
+def test_forward_convex_models(convex):
+    r = run("forward", "--axes", "1,0,3", "--forces", "6,5", "--convex", convex, "--json")
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    eq = sx.forward_statics(sx.Element.default(), (1, 0, 3), (6.0, 5.0), convex=convex)
+    np.testing.assert_allclose(out["theta_rad"], eq.theta)
+    assert out["convex"] == convex
+    assert out["chord_through_fold"] == eq.chord_through_fold.tolist()
+
+
+def test_default_is_the_geodesic_wrap():
+    out = json.loads(run("forward", "--axes", "1,0,3", "--forces", "6,5", "--json").stdout)
+    assert out["convex"] == "wrap" and out["theta_deg"][0] == pytest.approx(7.15, abs=0.01)
+
+
+def test_chord_through_the_fold_warns_in_one_line():
+    r = run("forward", "--axes", "3,1,0", "--forces", "4,3", "--convex", "chord", "--json")
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    assert out["chord_through_fold"] == [True, False, False]
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("selaxis: warning:") and "joint(s) 1" in lines[0]
+    quiet = run("forward", "--axes", "3,1,0", "--forces", "4,3", "--json")
+    assert quiet.stderr == "" and json.loads(quiet.stdout)["chord_through_fold"] == [False] * 3
+
+
+def test_sequence_file_convex(tmp_path):
+    path = tmp_path / "steps.toml"
+    path.write_text('convex = "arc"\n[[step]]\nmelt = [[1, 1]]\nforces = [6.0, 5.0]\n')
+    out = json.loads(run("sequence", str(path), "--json").stdout)
+    assert out["convex"] == "arc" and out["steps"][0]["theta_deg"][0] == 0.0  # the arc's false kink
+    path.write_text("[[step]]\nmelt = [[1, 1]]\nforces = [6.0, 5.0]\n")
+    out = json.loads(run("sequence", str(path), "--json").stdout)
+    assert out["convex"] == "wrap" and out["steps"][0]["theta_deg"][0] == pytest.approx(7.15, abs=0.01)
+    path.write_text('convex = "helix"\n[[step]]\nmelt = [[1, 1]]\nforces = [6.0, 5.0]\n')
+    r = run("sequence", str(path))
+    assert r.exit_code != 0 and "wrap" in r.output and "Traceback" not in r.output
+
+
+def test_forward_gravity_json():
+    r = run("forward", "--axes", "3,3,3", "--forces", "0,0", "--gravity", "0,0,-9.81", "--json")
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    eq = sx.forward_statics(sx.Element.default(), (3, 3, 3), (0.0, 0.0), gravity=(0, 0, -9.81))
+    np.testing.assert_allclose(out["theta_rad"], eq.theta)
+    assert out["gravity_m_s2"] == [0.0, 0.0, -9.81] and out["tip"]["position"][2] < -3.5
+    assert (
+        json.loads(run("forward", "--axes", "3,3,3", "--forces", "0,0", "--json").stdout)["gravity_m_s2"]
+        is None
+    )
+
+
+@pytest.mark.parametrize("bad", ["0,-9.81", "0,0,x", "0,0,nan"])
+def test_bad_gravity_is_one_line(bad):
+    r = run("forward", "--axes", "3,3,3", "--forces", "0,0", "--gravity", bad)
+    assert (
+        r.exit_code == 2 and r.output.startswith("selaxis: error: --gravity") and "Traceback" not in r.output
+    )
+
+
+def test_sequence_plan_and_workspace_with_gravity():
+    out = json.loads(run("sequence", "examples/steps.toml", "--gravity", "0,0,-9.81", "--json").stdout)
+    state = sx.run_sequence(
+        sx.Element.default(), [((3, 0, 0), (4.0, 0.0)), ((0, 0, 3), (0.0, 4.0))], gravity=(0, 0, -9.81)
+    )
+    np.testing.assert_allclose(out["tip"]["position"], state.tip_position)
+    assert out["gravity_m_s2"] == [0.0, 0.0, -9.81]
+    r = run("plan", "--target", "43.3,3.9,19.9", "--gravity", "0,0,-9.81", "--json")
+    assert r.exit_code == 0, r.output
+    p = json.loads(r.stdout)
+    assert p["gravity_m_s2"] == [0.0, 0.0, -9.81] and p["convex"] == "wrap"
+    # The replayed plan (with gravity) lands where the plan says.
+    replay = sx.MeltState(sx.Element.default(), gravity=(0, 0, -9.81))
+    for s in p["steps"]:
+        replay = replay.step(s["axes"], s["forces"])
+    np.testing.assert_allclose(replay.tip_position, p["tip"]["position"], atol=1e-9)
+    w = json.loads(run("workspace", "--gravity", "0,0,-9.81", "--convex", "arc", "--json").stdout)
+    assert w["gravity_m_s2"] == [0.0, 0.0, -9.81] and w["convex"] == "arc" and w["figure_of_merit"] > 0
+
+
+def test_solid_beyond_validity_warns():
+    r = run("forward", "--axes", "1,0,3", "--forces", "30,0", "--json")
+    out = json.loads(r.stdout)
+    assert out["solid_beyond_validity"] == [False, True, False]
+    assert "solid joint(s) 2" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    r = run("forward", "--axes", "1,0,3", "--forces", "4,0", "--json")
+    assert json.loads(r.stdout)["solid_beyond_validity"] == [False] * 3 and r.stderr == ""
+
+
+def test_self_contact_through_the_cli():
+    r = run("forward", "--axes", "3,3,3", "--forces", "20,0", "--self-contact", "--json")
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    eq = sx.forward_statics(sx.Element.default(), (3, 3, 3), (20.0, 0.0), self_contact=True)
+    np.testing.assert_allclose(out["theta_rad"], eq.theta)
+    assert out["self_contact"] is True and out["touching"] == [[0, 3]]
+    plain = json.loads(run("forward", "--axes", "3,3,3", "--forces", "20,0", "--json").stdout)
+    assert plain["self_contact"] is None and plain["touching"] is None
+    seq = json.loads(run("sequence", "examples/steps.toml", "--self-contact", "--json").stdout)
+    assert [s["self_contact"] for s in seq["steps"]] == [False, False]
+    human = run("forward", "--axes", "3,3,3", "--forces", "20,0", "--self-contact").output
+    assert "contact       bodies 0 and 3" in human
