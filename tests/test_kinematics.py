@@ -70,6 +70,9 @@ def test_frozen_reference_is_poe_in_carried_twists(element, rng):
     # g_i = exp(xi_1' th_1) ... exp(xi_i' th_i) g_i(0)', xi_j' = Ad(Phi_1..Phi_{j-1}) xi_j (SPEC 6).
     ax0, th0 = random_axes(rng, element, ()), random_theta(rng, (), 3)
     frozen = FrozenShape.flat(element).frozen_with(element, ax0, th0)
+    # Only melted joints freeze (a solid one springs back).
+    th0 = np.where(ax0 != 0, th0, 0.0)
+    np.testing.assert_array_equal(frozen.bend, th0)
     ax1, th1 = random_axes(rng, element, ()), random_theta(rng, (), 3)
     got = sx.forward_kinematics(element, ax1, th1, frozen=frozen).bodies
     ref = sx.forward_kinematics(element, ax0, th0).bodies  # g_i(0)' is the frozen shape

@@ -10,9 +10,13 @@ from selaxis.sequences import MeltState, run_sequence
 def test_one_step_equals_forward_statics(element):
     s = MeltState(element).step((1, 0, 3), (4.0, 0.0))
     eq = sx.forward_statics(element, (1, 0, 3), (4.0, 0.0))
-    np.testing.assert_allclose(s.bend, eq.theta, atol=ROUNDOFF)
-    np.testing.assert_allclose(s.tip, eq.tip, atol=ROUNDOFF)
+    # Under load the step is forward statics; after cooling and release only the melted joints
+    # keep their angle, the solid segment 2 springs back flat.
     np.testing.assert_allclose(s.steps[0].poses.tip, eq.tip, atol=ROUNDOFF)
+    assert eq.theta[1] > 0.01
+    np.testing.assert_allclose(s.bend, [eq.theta[0], 0.0, eq.theta[2]], atol=ROUNDOFF)
+    released = sx.forward_kinematics(element, (1, 0, 3), [eq.theta[0], 0.0, eq.theta[2]])
+    np.testing.assert_allclose(s.tip, released.tip, atol=ROUNDOFF)
 
 
 def test_freezing_then_zero_force_keeps_the_shape(element):
@@ -27,10 +31,14 @@ def test_the_s_shape_needs_both_tendons(element):
     # Fig. 7: melt one joint, pull the upper tendon, cool; melt another, pull the lower one.
     s = run_sequence(element, [((3, 0, 0), (4.0, 0.0)), ((0, 0, 3), (0.0, 4.0))])
     assert s.bend[0] > 0.5 and s.bend[2] < -0.5
-    # No single step reaches that shape: with the same melted axes the inverse finds no
-    # non-negative forces.
+    # No single loading from the flat strip reaches that shape. Equal tensions do hold it (each
+    # transverse joint is bistable beyond its buckling tension), but applied from the flat strip
+    # they buckle both joints the same way.
     inv = sx.inverse_statics(element, (3, 0, 3), s.bend)
-    assert not inv.reachable and inv.residual > 1.0
+    assert inv.reachable and not inv.from_reference
+    np.testing.assert_allclose(inv.forces_nonneg[0], inv.forces_nonneg[1], rtol=1e-9)
+    replay = sx.forward_statics(element, (3, 0, 3), inv.forces_nonneg).theta
+    assert np.sign(replay[0]) == np.sign(replay[2])
     # Each tendon alone bends both melted joints the same way.
     for f in ((4.0, 0.0), (0.0, 4.0)):
         th = sx.forward_statics(element, (3, 0, 3), f).theta
@@ -46,7 +54,9 @@ def test_solid_joints_flex_about_their_frozen_shape(element):
     # since its frozen bend has lengthened the tendon's moment arm.
     assert np.all(extra > 0) and np.all(extra < 0.5 * melted)
     assert extra[0] > extra[1] == pytest.approx(extra[2])
-    np.testing.assert_allclose(s2.bend, s1.bend + extra, atol=ROUNDOFF)
+    # The flex is elastic: released, every solid joint springs back to its frozen shape.
+    np.testing.assert_array_equal(s2.bend, s1.bend)
+    np.testing.assert_allclose(s2.tip, s1.tip, atol=ROUNDOFF)
 
 
 def test_re_bending_the_same_axis_continues_from_the_frozen_bend(element):

@@ -6,6 +6,7 @@ Messages name the file and the offending key; degrees appear only here and at th
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -157,17 +158,36 @@ def element_from_toml(path: str | Path) -> Element:
     return element_from_dict(read_toml(path), str(path))
 
 
+@dataclass(frozen=True)
+class SequenceFile:
+    """A melt sequence read from TOML: the element, its ``(axes, forces)`` steps, the convex span
+    model and the memory model of cooled joints (``MeltState``)."""
+
+    element: Element
+    steps: list
+    convex: str
+    memory: str
+
+
 def sequence_from_toml(path: str | Path, element: Element | None = None):
-    """Read a melt sequence: ``(element, [(axes, forces), ...])``.
+    """Read a melt sequence: ``(element, [(axes, forces), ...], convex)`` (see ``read_sequence``
+    for the memory model too)."""
+    seq = read_sequence(path, element)
+    return seq.element, seq.steps, seq.convex
+
+
+def read_sequence(path: str | Path, element: Element | None = None) -> SequenceFile:
+    """Read a melt sequence file.
 
     The file may name an element file (``element = "file.toml"``, relative to the sequence file)
     or hold an ``[element]`` table; otherwise ``element`` (or the default element) is used. Each
     ``[[step]]`` gives ``axes = [...]`` (one index per segment) or ``melt = [[segment, axis], ...]``
-    (segments from 1) and ``forces = [...]`` in N.
+    (segments from 1) and ``forces = [...]`` in N. ``convex = "arc" | "chord"`` and
+    ``memory = "reference" | "cast"`` (cooled joints' memory, ``MeltState``) are optional.
     """
     data = read_toml(path)
     src = str(path)
-    _check_keys(src, data, {"element", "step", "convex"})
+    _check_keys(src, data, {"element", "step", "convex", "memory"})
     el = element
     if "element" in data and element is not None:
         raise ElementFileError(f"{src}: names its own element; do not also give one (--element)")
@@ -204,4 +224,7 @@ def sequence_from_toml(path: str | Path, element: Element | None = None):
     convex = data.get("convex", "arc")
     if convex not in ("arc", "chord"):
         raise ElementFileError(f'{src}: \'convex\' must be "arc" or "chord", got {convex!r}')
-    return el, out, convex
+    memory = data.get("memory", "reference")
+    if memory not in ("reference", "cast"):
+        raise ElementFileError(f'{src}: \'memory\' must be "reference" or "cast", got {memory!r}')
+    return SequenceFile(el, out, convex, memory)

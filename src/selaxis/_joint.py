@@ -31,6 +31,8 @@ class JointProblem:
     lower: NDArray[np.float64]
     upper: NDArray[np.float64]
     smooth: NDArray[np.bool_]  # dV/dtheta known convex going downhill either way (no grid needed)
+    # Angle (M,) at which the joint's spring is relaxed, from the reference; None means 0 there.
+    rest: NDArray[np.float64] | None = None
 
     @classmethod
     def build(
@@ -41,9 +43,16 @@ class JointProblem:
         batch: tuple[int, ...],
         smooth: NDArray[np.bool_] | None = None,
         limits: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+        rest: NDArray[np.float64] | None = None,
     ) -> JointProblem:
-        """Broadcast k (..., N), f (..., m), the model and ``smooth`` (..., N) to ``batch`` and
-        flatten to rows."""
+        """Broadcast k (..., N), f (..., m), the model, ``smooth`` and ``rest`` (..., N) to
+        ``batch`` and flatten to rows.
+
+        Limits computed from the model (a frozen reference) are widened to include the reference
+        itself: a joint whose reference lies beyond a limit of its new fold line (frozen about
+        another line, or exactly on its fold up to round-off) rests at the reference on that side
+        and can only move back (docs/model.md, "Successive melting").
+        """
         n = k.shape[-1]
         m = f.shape[-1]
         full = batch + (n, m)
@@ -51,7 +60,11 @@ class JointProblem:
         def flat(a: NDArray[Any], shape: tuple[int, ...]) -> NDArray[Any]:
             return np.ascontiguousarray(np.broadcast_to(a, shape)).reshape((-1,) + shape[len(batch) + 1 :])
 
-        lo, hi = model.limits() if limits is None else limits
+        if limits is None:
+            lo, hi = model.limits()
+            lo, hi = np.minimum(lo, 0.0), np.maximum(hi, 0.0)
+        else:
+            lo, hi = limits
         ff = flat(f[..., None, :], full)
         # A slack tendon adds nothing to V: keep, per row, only as many tendon columns as the
         # busiest row pulls (largest force first). One tendon at a time halves the work.
@@ -78,6 +91,7 @@ class JointProblem:
             lower=flat(lo, batch + (n,)),
             upper=flat(hi, batch + (n,)),
             smooth=flat(np.zeros(n, dtype=bool) if smooth is None else smooth, batch + (n,)),
+            rest=None if rest is None else flat(rest, batch + (n,)),
         )
 
     def take(self, idx: NDArray[np.intp]) -> JointProblem:
@@ -96,18 +110,24 @@ class JointProblem:
             self.lower[idx],
             self.upper[idx],
             self.smooth[idx],
+            None if self.rest is None else self.rest[idx],
         )
 
     # -- energy and its derivatives ---------------------------------------------------------
-    # V_i = k theta^2 / 2 + sum_j f_j s_ij; dV/dtheta = k theta - (P f)_i; d2V = k + sum_j f_j s_ij''.
+    # V_i = k (theta - rest)^2 / 2 + sum_j f_j s_ij; dV/dtheta = k (theta - rest) - (P f)_i;
+    # d2V = k + sum_j f_j s_ij''.
+    def _stretch(self, theta: NDArray[np.float64]) -> NDArray[np.float64]:
+        return theta if self.rest is None else theta - self.rest
+
     def _g(self, theta: NDArray[np.float64], s1: NDArray[np.float64]) -> NDArray[np.float64]:
-        return self.k * theta + (self.f * s1).sum(-1)
+        return self.k * self._stretch(theta) + (self.f * s1).sum(-1)
 
     def _h(self, s2: NDArray[np.float64]) -> NDArray[np.float64]:
         return self.k + (self.f * s2).sum(-1)
 
     def _v(self, theta: NDArray[np.float64], s: NDArray[np.float64]) -> NDArray[np.float64]:
-        return 0.5 * self.k * theta * theta + (self.f * s).sum(-1)
+        e = self._stretch(theta)
+        return 0.5 * self.k * e * e + (self.f * s).sum(-1)
 
     def gradient(self, theta: NDArray[np.float64], direction=None) -> NDArray[np.float64]:
         """dV_i/dtheta_i; one-sided toward ``direction`` at a zero bend."""
@@ -119,15 +139,20 @@ class JointProblem:
         return self._g(theta, s1), self._h(s2)
 
     def one_sided(self, theta: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
-        """g(theta-), g(theta+), h(theta-), h(theta+) and V(theta), with one evaluation of the
-        spans except at rows whose summed bend is exactly zero (the only place they differ)."""
+        """g(theta-), g(theta+), h(theta-), h(theta+), V(theta), and the sizes of the torques and
+        curvatures that cancel in g and h (``|k (theta - rest)| + sum_j f_j |s_j'|`` and
+        ``k + sum_j f_j |s_j''|``), with one evaluation of the spans except at rows whose summed
+        bend is exactly zero (the only place the two sides differ)."""
         s, s1, s2 = self.model.spans(theta, 1.0)
         g_r, h_r, energy = self._g(theta, s1), self._h(s2), self._v(theta, s)
+        torque = np.abs(self.k * self._stretch(theta)) + (self.f * np.abs(s1)).sum(-1) + EPS
+        curv = self.k + (self.f * np.abs(s2)).sum(-1)
         g_l, h_l = g_r.copy(), h_r.copy()
         kink = np.flatnonzero((self.model.bend0[:, 0] + theta) == 0.0)
         if kink.size:
             g_l[kink], h_l[kink] = self.take(kink).derivatives(theta[kink], -1.0)
-        return g_l, g_r, h_l, h_r, energy
+            torque[kink] = np.maximum(torque[kink], _torque_scale(self.take(kink), theta[kink], -1.0))
+        return g_l, g_r, h_l, h_r, energy, torque, curv
 
     def curvature(self, theta: NDArray[np.float64], direction=None) -> NDArray[np.float64]:
         """d2V_i/dtheta_i2."""
@@ -282,11 +307,65 @@ def _descend(
 #: Relative size of a torque (or energy) difference that counts as zero.
 _FLAT = 64 * EPS
 
+#: Joints this close to a limit (rad) rest on it: the solver puts a joint that the forces push
+#: against its limit exactly there, so a few ulps of pi suffice.
+LIMIT_TOL = 64 * EPS * np.pi
+
 
 def _torque_scale(prob: JointProblem, theta: NDArray[np.float64], direction: float) -> NDArray[np.float64]:
     """Size of the torques that cancel in dV/dtheta, N·mm (for dtype-scaled zero tests)."""
     s1 = prob.model.slopes(theta, direction)
-    return np.abs(prob.k * theta) + (prob.f * np.abs(s1)).sum(-1) + EPS
+    return np.abs(prob.k * prob._stretch(theta)) + (prob.f * np.abs(s1)).sum(-1) + EPS
+
+
+@dataclass(frozen=True)
+class JointDiagnosis:
+    """What a solution is, joint by joint (rows of a :class:`JointProblem`), from one-sided
+    derivatives of V at theta; used alike by forward and inverse statics."""
+
+    at_limit: NDArray[np.bool_]  # pushed onto (or resting on) a limit
+    stable: NDArray[np.bool_]  # a constrained local minimum above the noise of V
+    residual: NDArray[np.float64]  # N·mm; the part of dV/dtheta no contact or kink can carry
+    balanced: NDArray[np.bool_]  # residual within tolerance of zero and theta within the limits
+    within: NDArray[np.bool_]
+    energy: NDArray[np.float64]
+
+
+def diagnose(prob: JointProblem, theta: NDArray[np.float64], tol: float) -> JointDiagnosis:
+    """Stationarity, stability and contact of every row at ``theta`` (rad, from the reference).
+
+    * A joint on its upper (lower) limit is *at the limit* when the forces push it there
+      (dV/dtheta from the inside <= 0, resp. >= 0); the contact carries that torque, so the
+      residual is only what pulls it off the limit.
+    * Elsewhere the residual is how far zero lies outside [dV/dtheta-, dV/dtheta+]: |dV/dtheta|
+      at a smooth point, zero at a kink whose one-sided slopes point inward.
+    * *balanced*: the residual is below ``2 tol`` rad's worth of curvature (or stiffness) plus the round-off of the
+      torques involved (``_FLAT`` times ``|k (theta - rest)| + sum_j f_j |s_j'|``) and theta lies
+      within the limits.
+    * *stable*: a kink or limit holds the joint with slopes beyond that noise, or the curvature is
+      positive on both sides and above its own round-off (``_FLAT`` times ``k + sum_j f_j |s_j''|``):
+      a minimum whose curvature is lost in the noise has a barrier below the noise of V too.
+    """
+    g_l, g_r, h_l, h_r, energy, torque, curv = prob.one_sided(theta)
+    noise = _FLAT * torque
+    h_noise = _FLAT * curv
+    at_hi = theta >= prob.upper - LIMIT_TOL
+    at_lo = theta <= prob.lower + LIMIT_TOL
+    held = (at_hi & (g_l <= noise)) | (at_lo & (g_r >= -noise)) | ((g_l < -noise) & (g_r > noise))
+    stable = held | ((h_l > h_noise) & (h_r > h_noise))
+    residual = np.maximum(np.maximum(g_l, -g_r), 0.0)
+    residual = np.where(at_hi, np.maximum(g_l, 0.0), residual)
+    residual = np.where(at_lo, np.maximum(-g_r, 0.0), residual)
+    within = (theta >= prob.lower - LIMIT_TOL) & (theta <= prob.upper + LIMIT_TOL)
+    res_tol = 2.0 * tol * np.maximum(np.maximum(np.abs(h_l), np.abs(h_r)), prob.k) + noise
+    return JointDiagnosis(at_hi | at_lo, stable, residual, (residual <= res_tol) & within, within, energy)
+
+
+def _slope_at(prob: JointProblem, theta: NDArray[np.float64], direction: float):
+    """dV/dtheta and d2V/dtheta2 one-sided toward ``direction``, and the round-off of the slope."""
+    _, s1, s2 = prob.model.spans(theta, direction)
+    noise = _FLAT * (np.abs(prob.k * prob._stretch(theta)) + (prob.f * np.abs(s1)).sum(-1) + EPS)
+    return prob._g(theta, s1), prob._h(s2), noise
 
 
 def solve_energy(
@@ -301,23 +380,17 @@ def solve_energy(
     """
     m_rows = prob.k.shape[0]
     start = np.zeros(m_rows)
-    g_r, h_r = prob.derivatives(start, 1.0)
-    g_l, h_l = prob.derivatives(start, -1.0)
-    # A balanced maximum (equal co-contraction of a transverse joint: dV = 0 but d2V < 0) buckles:
-    # it counts as downhill both ways, and ties go to the positive side.
-    flat_r = np.zeros(m_rows, dtype=bool)
-    flat_l = np.zeros(m_rows, dtype=bool)
-    maybe = np.flatnonzero((h_r < 0.0) | (h_l < 0.0))  # only a negative curvature can be a maximum
-    if maybe.size:
-        sub = prob.take(maybe)
-        flat_r[maybe] = (np.abs(g_r[maybe]) <= _FLAT * _torque_scale(sub, start[maybe], 1.0)) & (
-            h_r[maybe] < 0
-        )
-        flat_l[maybe] = (np.abs(g_l[maybe]) <= _FLAT * _torque_scale(sub, start[maybe], -1.0)) & (
-            h_l[maybe] < 0
-        )
-    right = (g_r < 0.0) | flat_r
-    left = (g_l > 0.0) | flat_l
+    (g_r, h_r, noise_r), (g_l, h_l, noise_l) = (_slope_at(prob, start, d) for d in (1.0, -1.0))
+    # A slope within the round-off of the torques that cancel in it is no slope: the energy
+    # there is flat to within its noise, and a minimum reached by following such a slope would
+    # sit behind a barrier below that noise (docs/model.md). So the joint moves only where the
+    # slope is beyond the noise, or where the reference is a balanced maximum (equal
+    # co-contraction of a transverse joint: dV = 0 but d2V < 0), which buckles: it counts as
+    # downhill both ways, and ties go to the positive side.
+    flat_r = (np.abs(g_r) <= noise_r) & (h_r < 0.0)
+    flat_l = (np.abs(g_l) <= noise_l) & (h_l < 0.0)
+    right = (g_r < -noise_r) | flat_r
+    left = (g_l > noise_l) | flat_l
     theta = start.copy()
     iterations = np.zeros(m_rows, dtype=np.int64)
     converged = np.ones(m_rows, dtype=bool)

@@ -21,6 +21,7 @@ carried into the frozen reference, ``xi_j' = Ad(Phi_1 ... Phi_{j-1}) xi_j`` and
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -32,12 +33,18 @@ from .geometry import Element, as_axes
 
 __all__ = [
     "FrozenShape",
+    "Memory",
+    "springback_fraction",
     "Poses",
     "rotation_matrix",
     "twist_exp",
     "joint_twists",
     "forward_kinematics",
 ]
+
+
+#: How a cooled joint remembers its shape (docs/model.md, "Successive melting").
+Memory = Literal["reference", "cast"]
 
 
 def _unit_axes(axis: ArrayLike, name: str) -> NDArray[np.float64]:
@@ -152,9 +159,41 @@ class FrozenShape:
         return FrozenShape(rot, np.broadcast_to(self.bend, batch + (n,)).reshape(-1, n))
 
     def frozen_with(
-        self, element: Element, axes: NDArray[np.int64], theta: NDArray[np.float64]
+        self,
+        element: Element,
+        axes: NDArray[np.int64],
+        theta: NDArray[np.float64],
+        memory: Memory = "reference",
     ) -> FrozenShape:
-        """The reference after bending by ``theta`` about ``axes`` from this one and freezing."""
+        """The reference after a melt step that bent by ``theta`` about ``axes`` from this one,
+        cooled and was released.
+
+        Only melted joints (axis index >= 1) freeze; a solid joint's flex is elastic and springs
+        back, so it keeps its reference. With ``memory="reference"`` a melted joint keeps the
+        angle it cooled at; with ``memory="cast"`` it springs back toward the cast (flat) shape by
+        ``k_melt / k_solid`` of its summed bend (silicone at rest flat, lattice frozen
+        stress-free at the cooled angle; docs/model.md, "Successive melting"), the springback
+        turning about the line just melted.
+
+        Parameters
+        ----------
+        element : Element
+        axes : ndarray of int, shape (..., N)
+        theta : ndarray, shape (..., N)
+            The step's angles under load, rad, from this reference.
+        memory : {"reference", "cast"}
+
+        Returns
+        -------
+        FrozenShape
+        """
+        melted = np.asarray(axes) != 0
+        if memory == "cast":
+            keep = 1.0 - springback_fraction(element, axes)
+            theta = keep * (self.bend + theta) - self.bend
+        elif memory != "reference":
+            raise InputError(f"memory must be 'reference' or 'cast', got {memory!r}")
+        theta = np.where(melted, theta, 0.0)
         R = _joint_rotations(element, axes, theta)
         return FrozenShape(R @ self.rotations, self.bend + theta)
 
@@ -208,6 +247,33 @@ def joint_twists(element: Element, axes: ArrayLike) -> NDArray[np.float64]:
     w = element.axis_table[np.arange(element.n_segments), ax]
     q = element.joint_points
     return np.concatenate([-np.cross(w, q), w], axis=-1)
+
+
+def springback_fraction(element: Element, axes: ArrayLike) -> NDArray[np.float64]:
+    """Fraction of its summed bend a cooled joint gives back on release under the cast memory.
+
+    The solid joint is silicone plus lattice, ``k_solid = k_melt + k_lattice``; the silicone rests
+    at the cast (flat) shape and the lattice freezes stress-free at the cooled bend b, so the
+    released joint settles at ``b k_lattice / k_solid``, i.e. gives back
+
+    .. math:: r = k_{melt} / k_{solid}
+
+    (0.189 for a transverse line and 0.235 for a diagonal with the paper's Table I). Zero for a
+    solid (axis 0) selection.
+
+    Parameters
+    ----------
+    element : Element
+    axes : array_like of int, shape (..., N)
+
+    Returns
+    -------
+    ndarray, shape (..., N)
+    """
+    ax = as_axes(element, axes)
+    table = element.stiffness_table
+    n = np.arange(element.n_segments)
+    return np.where(ax != 0, table[n, ax] / table[n, 0], 0.0)
 
 
 def _joint_rotations(

@@ -1,11 +1,19 @@
-"""Successive melting (SPEC 6): melt, load, cool, and carry on from the frozen shape.
+"""Successive melting (SPEC 6): melt, load, cool, release, and carry on from the frozen shape.
 
-Each step melts an axis selection, applies tendon forces, finds the equilibrium from the current
-reference and freezes it: the bend becomes part of the reference, later twists are taken in it (an
-axis is carried by the body on its proximal side), and the next step's angles are measured from it.
-Joints not melted in a step are solid and flex with the solid stiffness about their frozen shape.
-The stiffness energy of a step is measured from that step's reference: cooling the lattice holds
-the shape, and a re-melted joint relaxes toward the shape it was frozen in.
+Each step melts an axis selection, applies tendon forces and finds the equilibrium from the
+current reference. The lattice then cools with the load still on, and the load is released:
+
+* only the joints melted in the step freeze; a solid joint's flex is elastic and springs back;
+* ``memory="reference"`` (default, the paper's: "each time a segment is deformed and then cooled,
+  the reference configuration ... must be updated"): a cooled joint keeps the angle it froze at,
+  which becomes part of the reference for the next step;
+* ``memory="cast"``: the silicone remembers its cast (flat) shape. The solid stiffness is silicone
+  plus lattice, ``k_solid = k_melt + k_lattice``, and the lattice freezes stress-free at the cooled
+  angle, so on release a cooled joint springs back by ``k_melt / k_solid`` of its summed bend, and
+  a re-melted joint is pulled toward flat by its melted stiffness.
+
+Later twists are taken in the frozen reference (an axis is carried by the body on its proximal
+side) and each step's angles are measured from it. See docs/model.md, "Successive melting".
 """
 
 from __future__ import annotations
@@ -19,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._arrays import as_forces
 from ._errors import InputError
 from .geometry import Element, as_axes
-from .kinematics import FrozenShape, Poses, forward_kinematics
+from .kinematics import FrozenShape, Memory, Poses, forward_kinematics
 from .statics import Equilibrium, Method, forward_statics
 from .tendons import ConvexModel, _check_convex
 
@@ -37,11 +45,12 @@ class MeltStep:
     forces : ndarray, shape (..., m)
         Tendon tensions of this step, N.
     equilibrium : Equilibrium
-        The step's equilibrium; ``equilibrium.theta`` is relative to the step's reference.
+        The step's equilibrium under load; ``equilibrium.theta`` is relative to the step's
+        reference.
     poses : Poses
-        Body and tip poses after the step (the cumulative shape).
+        Body and tip poses under the step's load (before cooling and release).
     bend : ndarray, shape (..., N)
-        Summed angle of every joint after the step, rad.
+        Summed angle of every joint after cooling and release, rad (the state's ``bend``).
     """
 
     axes: NDArray[np.int64]
@@ -61,7 +70,22 @@ class MeltState:
     """The element's shape after a sequence of melt-load-cool steps (immutable).
 
     ``MeltState(element)`` is the flat strip; ``state.step(axes, forces)`` returns the state after
-    one more step. Batch shapes broadcast through the steps, so a batch of sequences is one state.
+    one more step (melt, load, cool, release). Batch shapes broadcast through the steps, so a batch
+    of sequences is one state.
+
+    Parameters
+    ----------
+    element : Element
+    frozen : FrozenShape, optional
+        The current reference (default flat).
+    steps : tuple of MeltStep
+    convex : {"arc", "chord"}
+    method : {"energy", "fixed-point"}
+    memory : {"reference", "cast"}
+        How a cooled joint remembers its shape (module docstring): ``"reference"`` (default, the
+        paper's) keeps the cooled angle; ``"cast"`` springs back by ``k_melt / k_solid`` on
+        release and pulls a re-melted joint toward flat. ``"cast"`` needs every melted stiffness
+        below its segment's solid stiffness (``k_lattice > 0``).
 
     Examples
     --------
@@ -69,6 +93,9 @@ class MeltState:
     >>> s = MeltState(el).step((3, 0, 0), (4.0, 0.0)).step((0, 0, 3), (0.0, 4.0))
     >>> bool(s.bend[0] > 0 > s.bend[2])
     True
+    >>> c = MeltState(el, memory="cast").step((3, 0, 0), (4.0, 0.0))
+    >>> round(float(c.bend[0] / c.steps[0].theta[0]), 3)  # 1 - 21.7 / 115
+    0.811
     """
 
     element: Element
@@ -76,13 +103,19 @@ class MeltState:
     steps: tuple[MeltStep, ...] = ()
     convex: ConvexModel = "arc"
     method: Method = field(default="energy")
+    memory: Memory = "reference"
 
     def __post_init__(self) -> None:
         if not isinstance(self.element, Element):
             raise InputError(f"element must be an Element, got {type(self.element).__name__}")
         _check_convex(self.convex)
+        _check_memory(self.element, self.memory)
         if self.frozen is None:
             object.__setattr__(self, "frozen", FrozenShape.flat(self.element))
+        elif not isinstance(self.frozen, FrozenShape):
+            raise InputError(f"frozen must be a FrozenShape or None, got {type(self.frozen).__name__}")
+        else:
+            self.frozen.check(self.element)
 
     def step(
         self, axes: ArrayLike, forces: ArrayLike, *, method: Method | None = None, tol: float = 1e-10
@@ -109,6 +142,10 @@ class MeltState:
         ax = as_axes(el, axes)
         f = as_forces(forces, el.n_tendons)
         assert self.frozen is not None
+        rest = None
+        if self.memory == "cast":
+            # A melted joint's silicone pulls toward the cast: relaxed where the summed bend is 0.
+            rest = np.where(ax != 0, -self.frozen.bend, 0.0)
         eq = forward_statics(
             el,
             ax,
@@ -117,11 +154,12 @@ class MeltState:
             frozen=self.frozen,
             convex=self.convex,
             tol=tol,  # type: ignore[arg-type]
+            rest=rest,
         )
         poses = forward_kinematics(el, eq.axes, eq.theta, frozen=self.frozen)
-        frozen = self.frozen.frozen_with(el, eq.axes, eq.theta)
+        frozen = self.frozen.frozen_with(el, eq.axes, eq.theta, self.memory)
         record = MeltStep(eq.axes, eq.forces, eq, poses, frozen.bend)
-        return MeltState(el, frozen, self.steps + (record,), self.convex, self.method)
+        return MeltState(el, frozen, self.steps + (record,), self.convex, self.method, self.memory)
 
     # ---------------------------------------------------------------- the current shape
     @property
@@ -149,15 +187,33 @@ class MeltState:
         return self.poses.tip_position
 
 
+def _check_memory(element: Element, memory: object) -> None:
+    if memory not in ("reference", "cast"):
+        raise InputError(f"memory must be 'reference' or 'cast', got {memory!r}")
+    if memory == "cast":
+        table = element.stiffness_table
+        bad = np.argwhere(table[:, 1:] >= table[:, :1])
+        if bad.size:
+            i, j = (int(v) for v in bad[0])
+            raise InputError(
+                f"memory='cast' needs each melted stiffness below the solid one (k_lattice = k_solid - "
+                f"k_melt > 0); segment {i + 1} axis {j + 1} has {table[i, j + 1]:g} >= {table[i, 0]:g} N·mm/rad"
+            )
+
+
 def run_sequence(
     element: Element,
     steps: Iterable[tuple[ArrayLike, ArrayLike]] | Sequence[tuple[ArrayLike, ArrayLike]],
     *,
     method: Method = "energy",
     convex: ConvexModel = "arc",
+    memory: Memory = "reference",
 ) -> MeltState:
-    """Apply ``(axes, forces)`` steps in order from the flat strip and return the final state."""
-    state = MeltState(element, convex=convex, method=method)
+    """Apply ``(axes, forces)`` steps in order from the flat strip and return the final state.
+
+    ``memory`` is the cooled joints' memory model, see :class:`MeltState`.
+    """
+    state = MeltState(element, convex=convex, method=method, memory=memory)
     for i, item in enumerate(steps):
         try:
             axes, forces = item

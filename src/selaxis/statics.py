@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._arrays import EPS, as_float_array, as_forces, positive_integer, positive_number
 from ._errors import ConvergenceError, InputError
-from ._joint import JointProblem, solve_energy, solve_fixed_point
+from ._joint import LIMIT_TOL, JointProblem, diagnose, solve_energy, solve_fixed_point
 from ._nnls import least_squares, nonnegative_least_squares
 from .geometry import Element, as_axes
 from .kinematics import FrozenShape, TipPose, _chain, _check_frozen, cases_shape
@@ -33,11 +33,6 @@ __all__ = [
     "Equilibrium",
     "InverseStatics",
 ]
-
-#: Joints this close to a limit (rad) rest on it: the solver puts a joint that the forces push
-#: against its limit exactly there, so a few ulps of pi suffice.
-LIMIT_TOL = 64 * EPS * np.pi
-
 
 def _joint_stiffness(element: Element, axes: NDArray[np.int64]) -> NDArray[np.float64]:
     return element.stiffness_table[np.arange(element.n_segments), axes]
@@ -60,19 +55,27 @@ def stiffness_matrix(element: Element, axes: ArrayLike) -> NDArray[np.float64]:
     return k[..., :, None] * np.eye(element.n_segments)
 
 
-def _problem(element, axes, forces, frozen, convex, *extra: tuple[int, ...]):
+def _check_rest(element: Element, rest: ArrayLike | None) -> NDArray[np.float64] | None:
+    if rest is None:
+        return None
+    return as_float_array(rest, "rest", element.n_segments, "rad")
+
+
+def _problem(element, axes, forces, frozen, convex, *extra: tuple[int, ...], rest=None):
     """Validate the inputs and build the flat joint problem over their common batch shape."""
     ax = as_axes(element, axes)
     f = as_forces(forces, element.n_tendons)
     fz = _check_frozen(element, frozen)
     _check_convex(convex)
-    batch = cases_shape(ax.shape[:-1], f.shape[:-1], *extra, frozen=fz)
+    rs = _check_rest(element, rest)
+    rest_shape = () if rs is None else rs.shape[:-1]
+    batch = cases_shape(ax.shape[:-1], f.shape[:-1], rest_shape, *extra, frozen=fz)
     model = span_model(element, ax, fz, convex)
     if fz is None:  # flat reference: convexity and limits come from the element's table
         smooth, limits = slope_convex(element, ax, convex), joint_limits(element, ax)
     else:
         smooth, limits = None, None
-    prob = JointProblem.build(_joint_stiffness(element, ax), f, model, batch, smooth, limits)
+    prob = JointProblem.build(_joint_stiffness(element, ax), f, model, batch, smooth, limits, rs)
     return ax, f, fz, batch, prob
 
 
@@ -84,8 +87,9 @@ def potential_energy(
     *,
     frozen: FrozenShape | None = None,
     convex: ConvexModel = "arc",
+    rest: ArrayLike | None = None,
 ) -> NDArray[np.float64]:
-    """Potential energy V = theta^T K theta / 2 + f^T L(theta), N·mm, shape (...).
+    """Potential energy V = (theta - rest)^T K (theta - rest) / 2 + f^T L(theta), N·mm, shape (...).
 
     The tendon term is the work of actuators holding constant tensions, so equilibria are the
     stationary points of V and stable equilibria its minima.
@@ -100,9 +104,11 @@ def potential_energy(
         Tendon tensions, N.
     frozen : FrozenShape, optional
     convex : {"arc", "chord"}
+    rest : array_like, shape (..., N), optional
+        Angles (rad, from the reference) at which the joints' springs are relaxed; default 0.
     """
     th = as_float_array(theta, "theta", element.n_segments, "rad")
-    _, _, _, batch, prob = _problem(element, axes, forces, frozen, convex, th.shape[:-1])
+    _, _, _, batch, prob = _problem(element, axes, forces, frozen, convex, th.shape[:-1], rest=rest)
     n = element.n_segments
     flat = np.broadcast_to(th, batch + (n,)).reshape(-1)
     return prob.energy(flat).reshape(batch + (n,)).sum(-1)
@@ -120,17 +126,23 @@ class Equilibrium(TipPose):
         Tendon tensions applied, N.
     axes : ndarray of int, shape (..., N)
     converged : ndarray of bool, shape (...)
+        The solver converged, every joint lies within its limits and every ``residual`` is within
+        tolerance: at most ``2 tol`` times the joint's curvature (or stiffness) plus the round-off (64 eps) of the
+        torques that cancel in it.
     iterations : ndarray of int, shape (...)
         Largest iteration count over the joints of each case.
     residual : ndarray, shape (...)
         Largest stationarity residual over the joints, N·mm: ``|K theta - P f|`` at a free joint;
         at a joint against a limit only the part the contact cannot carry.
     stable : ndarray of bool, shape (...)
-        Every joint sits at a (constrained) local minimum of V with positive curvature.
+        Every joint sits at a (constrained) local minimum of V: positive curvature on both sides
+        (above its round-off), or held by a kink of V or a limit with slopes beyond round-off.
     at_limit : ndarray of bool, shape (..., N)
-        Joint rests at a limit (transverse fold / diagonal chord minimum).
+        Joint rests on a limit (transverse fold / diagonal chord minimum); the contact torque
+        that holds it there is left out of ``residual``.
     lower, upper : ndarray, shape (..., N)
-        The joint limits, rad.
+        The joint limits, rad, measured from the reference; from a frozen reference they are
+        widened to include the reference itself (docs/model.md, "Successive melting").
     limit_margin : ndarray, shape (..., N)
         Distance to the nearer limit, rad. A diagonal joint only approaches its chord minimum
         theta* as the force grows (the tendon's moment arm vanishes there), so this shows how close
@@ -177,6 +189,7 @@ def forward_statics(
     tol: float = 1e-10,
     max_iter: int | None = None,
     strict: bool = True,
+    rest: ArrayLike | None = None,
 ) -> Equilibrium:
     """Joint angles at equilibrium for given axes and tendon forces (SPEC 5, the paper's eq. 21).
 
@@ -206,10 +219,15 @@ def forward_statics(
     strict : bool
         If True (default) raise :class:`ConvergenceError` when any case did not converge; if False
         return the result with ``converged`` False for those cases.
+    rest : array_like, shape (..., N), optional
+        Angles (rad, from the reference) at which the joints' springs are relaxed, default 0 (the
+        reference). ``MeltState(..., memory="cast")`` uses it for joints pulled toward the cast.
 
     Returns
     -------
     Equilibrium
+        ``converged`` is not the solver's word alone: it also needs every joint within its limits
+        and the stationarity residual at the free joints within tolerance (see ``Equilibrium``).
 
     Raises
     ------
@@ -223,7 +241,7 @@ def forward_statics(
     tol = positive_number("tol", tol, "rad")
     if max_iter is not None:
         max_iter = positive_integer("max_iter", max_iter)
-    ax, f, fz, batch, prob = _problem(element, axes, forces, frozen, convex)
+    ax, f, fz, batch, prob = _problem(element, axes, forces, frozen, convex, rest=rest)
     # Overflow can only come from absurd inputs; it is caught below as non-finite results.
     with np.errstate(over="ignore", invalid="ignore"):
         if method == "energy":
@@ -231,22 +249,21 @@ def forward_statics(
         else:
             sol = solve_fixed_point(prob, tol=tol, max_iter=max_iter or 1000)
         theta = sol.theta
-        # Stability: positive curvature on both sides of a free joint; a joint pushed against its
-        # limit, or sitting at a kink of V with the one-sided slopes pointing inward, is held too.
-        g_left, g_right, h_left, h_right, energy = prob.one_sided(theta)
-    at_hi = theta >= prob.upper - LIMIT_TOL
-    at_lo = theta <= prob.lower + LIMIT_TOL
-    kink = (g_left < 0.0) & (g_right > 0.0)
-    held = (at_hi & (g_left <= 0.0)) | (at_lo & (g_right >= 0.0)) | kink
-    stable_joint = held | ((h_left > 0.0) & (h_right > 0.0))
-    residual = np.maximum(np.maximum(g_left, -g_right), 0.0)
-    residual = np.where(at_hi, np.maximum(g_left, 0.0), residual)
-    residual = np.where(at_lo, np.maximum(-g_right, 0.0), residual)
+        # Checked, not taken from the solver: the residual with the contact reactions excluded,
+        # the limits, and stability (positive curvature, or held by a kink or a limit).
+        diag = diagnose(prob, theta, tol)
+    residual = diag.residual
 
     n = element.n_segments
     shape_n = batch + (n,)
     theta = theta.reshape(shape_n)
-    converged = np.asarray(sol.converged.reshape(shape_n).all(-1))
+    if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(residual))):
+        # Only absurd inputs get here (forces or lengths near the float64 range); never pass on NaN.
+        raise ConvergenceError(
+            "forward statics produced non-finite values; the forces or the element's dimensions are "
+            "beyond what float64 arithmetic can resolve"
+        )
+    converged = np.asarray((sol.converged & diag.balanced).reshape(shape_n).all(-1))
     if strict and not converged.all():
         bad = np.argwhere(~converged)
         first = tuple(int(i) for i in bad[0]) if bad.size else ()
@@ -257,7 +274,7 @@ def forward_statics(
             + "strict=False to inspect them"
         )
     _, tip = _chain(element, np.broadcast_to(ax, shape_n), theta, fz, keep_bodies=False)
-    if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(tip)) and np.all(np.isfinite(residual))):
+    if not np.all(np.isfinite(tip)):
         # Only absurd inputs get here (forces or lengths near the float64 range); never pass on NaN.
         raise ConvergenceError(
             "forward statics produced non-finite values; the forces or the element's dimensions are "
@@ -270,14 +287,14 @@ def forward_statics(
         converged=converged,
         iterations=sol.iterations.reshape(shape_n).max(-1),
         residual=residual.reshape(shape_n).max(-1),
-        stable=stable_joint.reshape(shape_n).all(-1),
-        at_limit=(at_hi | at_lo).reshape(shape_n),
+        stable=diag.stable.reshape(shape_n).all(-1),
+        at_limit=diag.at_limit.reshape(shape_n),
         lower=prob.lower.reshape(shape_n),
         upper=prob.upper.reshape(shape_n),
         limit_margin=np.minimum(prob.upper - theta.reshape(-1), theta.reshape(-1) - prob.lower).reshape(
             shape_n
         ),
-        energy=energy.reshape(shape_n).sum(-1),
+        energy=diag.energy.reshape(shape_n).sum(-1),
         tip=tip,
         method=method,
     )

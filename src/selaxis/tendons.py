@@ -164,11 +164,16 @@ def _span_constants(u, v, w, bend0, z, convex) -> SpanModel:
     B = -2.0 * ((w * v).sum(-1) - uv * uw)
     C = -2.0 * (w * np.cross(u, v)).sum(-1)
     rho = np.hypot(B, C)
-    delta = np.arctan2(C, B)
+    flat = -bend0
+    # The chord's longest point delta is taken within half a turn of the flat strip, so that the
+    # physical range (between the chord minima delta -/+ pi around it) has |theta - delta| < pi:
+    # then the guarded derivative at a fold (SpanModel.chord) has the physical side's sign even
+    # when a frozen reference sits exactly on the fold, where atan2 alone would pick +-pi by
+    # round-off.
+    delta = flat + np.mod(np.arctan2(C, B) - flat + np.pi, 2.0 * np.pi) - np.pi
     # d^2 >= 0 always; round-off can leave A - rho at -1e-14 for a transverse fold.
     d2min = np.maximum(A - rho, 0.0)
     d2min = np.where(d2min < 1e2 * EPS * A, 0.0, d2min)
-    flat = -bend0
     chord_flat = np.sqrt(np.maximum(A + B * np.cos(flat) + C * np.sin(flat), 0.0))
     return SpanModel(d2min, rho, delta, chord_flat, bend0, z, convex)
 

@@ -8,7 +8,7 @@ import sys
 import click
 import numpy as np
 
-from .._config import sequence_from_toml
+from .._config import read_sequence
 from .._errors import InputError
 from ..geometry import Element, as_axes
 from ..kinematics import forward_kinematics
@@ -194,15 +194,23 @@ def register(group: click.Group) -> None:
 
     @group.command()
     @click.argument("steps_file", type=click.Path(dir_okay=False))
+    @click.option(
+        "--memory",
+        type=click.Choice(["reference", "cast"]),
+        default=None,
+        help="How cooled joints remember their shape: 'reference' keeps the cooled angle (the "
+        "paper's), 'cast' springs back by k_melt/k_solid toward the flat cast. Default: the file's "
+        "'memory' key, else reference.",
+    )
     @element_option
     @json_option
-    def sequence(steps_file, element_path, as_json):
+    def sequence(steps_file, memory, element_path, as_json):
         """Successive melting: run the [[step]] tables of STEPS_FILE (TOML) in order."""
         el0 = load_element(element_path) if element_path else None
-        el, steps, convex = sequence_from_toml(steps_file, el0)
-        state = MeltState(el, convex=convex)
+        seq = read_sequence(steps_file, el0)
+        state = MeltState(seq.element, convex=seq.convex, memory=memory or seq.memory)
         rows = []
-        for axes, forces in steps:
+        for axes, forces in seq.steps:
             state = state.step(axes, forces)
             st = state.steps[-1]
             rows.append(
@@ -214,18 +222,34 @@ def register(group: click.Group) -> None:
                     "converged": st.equilibrium.converged,
                     "stable": st.equilibrium.stable,
                     "at_limit": st.equilibrium.at_limit,
+                    "residual_nmm": st.equilibrium.residual,
                     "tip": pose_dict(st.poses.tip),
                     "bodies": [pose_dict(T) for T in st.poses.bodies],
                 }
             )
         if as_json:
-            echo_json({"steps": rows, "bend_deg": np.degrees(state.bend), "tip": pose_dict(state.tip)})
+            echo_json(
+                {
+                    "memory": state.memory,
+                    "steps": rows,
+                    "bend_deg": np.degrees(state.bend),
+                    "tip": pose_dict(state.tip),
+                }
+            )
             return
+        click.echo(f"memory: {state.memory}")
         for i, r in enumerate(rows, 1):
             click.echo(
                 f"step {i}: axes {_fmt(r['axes'], '{:d}')}  forces {_fmt(r['forces'], '{:.2f}')} N  "
                 f"theta {_fmt(r['theta_deg'], '{:8.3f}')} deg"
             )
+            flags = "converged" if r["converged"] else "NOT converged"
+            flags += ", stable" if r["stable"] else ", NOT stable"
+            if np.any(r["at_limit"]):
+                flags += f", at limit: joints {_fmt(np.flatnonzero(r['at_limit']) + 1, '{:d}')}"
+            click.echo(f"        {flags}; residual {float(r['residual_nmm']):.2e} N·mm")
             click.echo(
-                f"        shape {_fmt(r['bend_deg'], '{:8.3f}')} deg  tip {_fmt(r['tip']['position'])} mm"
+                f"        loaded tip {_fmt(r['tip']['position'])} mm; "
+                f"cooled and released shape {_fmt(r['bend_deg'], '{:8.3f}')} deg"
             )
+        click.echo(f"final tip {_fmt(pose_dict(state.tip)['position'])} mm")

@@ -16,7 +16,7 @@ from typing import Any
 import click
 import numpy as np
 
-from .._config import sequence_from_toml
+from .._config import read_sequence, sequence_from_toml
 from .._errors import InputError
 from ..geometry import Element, as_axes
 from ..sequences import MeltState
@@ -53,9 +53,9 @@ def _single_case(el: Element, axes: str | None, forces: str | None, sequence: st
 
 def _load_sequence(path: str, element_path: str | None) -> MeltState:
     el0 = load_element(element_path) if element_path else None
-    el, steps, convex = sequence_from_toml(path, el0)
-    state = MeltState(el, convex=convex)
-    for axes, forces in steps:
+    seq = read_sequence(path, el0)
+    state = MeltState(seq.element, convex=seq.convex, memory=seq.memory)  # type: ignore[arg-type]
+    for axes, forces in seq.steps:
         state = state.step(axes, forces)
     return state
 
