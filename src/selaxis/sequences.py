@@ -118,7 +118,13 @@ class MeltState:
             self.frozen.check(self.element)
 
     def step(
-        self, axes: ArrayLike, forces: ArrayLike, *, method: Method | None = None, tol: float = 1e-10
+        self,
+        axes: ArrayLike,
+        forces: ArrayLike,
+        *,
+        method: Method | None = None,
+        tol: float = 1e-10,
+        strict: bool = True,
     ) -> MeltState:
         """Melt ``axes``, pull with ``forces``, settle, cool: the state after one more step.
 
@@ -132,11 +138,14 @@ class MeltState:
             Forward-statics solver (default: the state's).
         tol : float
             Angle tolerance, rad.
+        strict : bool
+            If True (default) raise when a case did not converge; if False carry on and leave
+            ``steps[-1].equilibrium.converged`` False for it.
 
         Raises
         ------
         ConvergenceError
-            If the step's equilibrium did not converge.
+            If the step's equilibrium did not converge and ``strict`` is True.
         """
         el = self.element
         ax = as_axes(el, axes)
@@ -154,6 +163,7 @@ class MeltState:
             frozen=self.frozen,
             convex=self.convex,
             tol=tol,  # type: ignore[arg-type]
+            strict=strict,
             rest=rest,
         )
         poses = forward_kinematics(el, eq.axes, eq.theta, frozen=self.frozen)

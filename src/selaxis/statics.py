@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._arrays import EPS, as_float_array, as_forces, positive_integer, positive_number
 from ._errors import ConvergenceError, InputError
 from ._joint import LIMIT_TOL, JointProblem, diagnose, solve_energy, solve_fixed_point
-from ._nnls import least_squares, nonnegative_least_squares
+from ._nnls import least_squares, nonnegative_one_sided_least_squares, one_sided_residuals
 from .geometry import Element, as_axes
 from .kinematics import FrozenShape, TipPose, _chain, _check_frozen, cases_shape
 from .tendons import ConvexModel, _check_convex, coupling_matrix, joint_limits, slope_convex, span_model
@@ -311,17 +311,27 @@ class InverseStatics:
     forces : ndarray, shape (..., m)
         Least-squares forces ``P^+ K theta`` (the paper's eq. 22), N; may be negative.
     forces_nonneg : ndarray, shape (..., m)
-        Non-negative least-squares forces (tendons only pull), N.
+        Non-negative forces (tendons only pull), N, that come closest to holding theta: least
+        squares on the stationarity of every free joint, where a joint held exactly flat at a kink
+        of V (a diagonal between co-contracted tendons, a frozen joint back at zero summed bend)
+        only needs its one-sided slopes to point inward, and a joint on a limit only needs to be
+        pushed onto it (the same conditions forward statics checks).
+    forces_unique : ndarray of bool, shape (...)
+        Where theta is reachable: no other non-negative forces hold it stably. False where a range
+        of forces does (co-contraction along a null direction of the free joints' moment arms, a
+        kink or a limit with slack), and where theta is not reachable.
     residual : ndarray, shape (...)
-        ``||P f - K theta||`` with ``forces_nonneg``, N·mm.
+        Norm over the joints of the part of ``dV/dtheta`` that no kink or limit carries, with
+        ``forces_nonneg``, N·mm (``||P f - K theta||`` when every joint is free and smooth).
     residual_ls : ndarray, shape (...)
-        The same with the unconstrained ``forces``.
+        ``||P f - K theta||`` with the unconstrained ``forces``.
     stable : ndarray of bool, shape (...)
-        V has positive curvature at theta under ``forces_nonneg`` (every joint).
+        Every joint is at a (constrained) local minimum of V under ``forces_nonneg``, by the same
+        test as ``Equilibrium.stable``.
     within_limits : ndarray of bool, shape (...)
     reachable : ndarray of bool, shape (...)
-        Non-negative forces hold theta (residual within tolerance), inside the limits, stably
-        (positive definite Hessian of V); see ``from_reference`` for the loading path.
+        Non-negative forces hold theta (residual at most ``theta_tol`` times the stiffest joint),
+        inside the limits, stably; see ``from_reference`` for the loading path.
     from_reference : ndarray of bool, shape (...)
         Forward statics from the reference with ``forces_nonneg`` returns theta (to theta_tol).
     theta_nearest : ndarray, shape (..., N)
@@ -336,6 +346,7 @@ class InverseStatics:
     theta: NDArray[np.float64]
     forces: NDArray[np.float64]
     forces_nonneg: NDArray[np.float64]
+    forces_unique: NDArray[np.bool_]
     residual: NDArray[np.float64]
     residual_ls: NDArray[np.float64]
     stable: NDArray[np.bool_]
@@ -357,16 +368,22 @@ def inverse_statics(
     theta_tol: float = 1e-6,
     force_max: float = 50.0,
     nearest: bool = True,
+    rest: ArrayLike | None = None,
 ) -> InverseStatics:
     """Tendon forces that hold the joints at ``theta`` (SPEC 5, the paper's eq. 22).
 
     P is N x m (3 x 2 for the paper), so the paper's ``P^-1`` is a least-squares solve
-    ``f = P^+ K theta``; because tendons only pull, the non-negative least-squares solution is
-    also given. theta is *reachable* when those non-negative forces hold it (the residual
-    ``||P f - K theta||`` is at most ``theta_tol`` times the stiffest joint's stiffness), it lies
-    within the joint limits and the equilibrium is stable (the Hessian of V is positive
-    definite), so co-contraction solutions that buckle are not reachable. ``from_reference``
-    says whether forward statics from the reference with those forces lands there.
+    ``f = P^+ K theta``; because tendons only pull, non-negative forces are also given. These
+    solve the same conditions forward statics checks: ``K (theta - rest) = P f`` at every free
+    joint; at a joint held exactly flat at a kink of V (e.g. a diagonal whose concave moment arm
+    differs from its convex one) the one-sided slopes of V must point inward; at a joint on a
+    limit the forces must push it there. theta is *reachable* when such forces hold it (residual
+    at most ``theta_tol`` times the stiffest joint's stiffness), it lies within the joint limits
+    and the equilibrium is stable (the test of ``Equilibrium.stable``), so co-contraction
+    solutions that buckle are not reachable. Every stable forward equilibrium with no joint at a
+    limit is reachable this way; ``from_reference`` says whether forward statics from the
+    reference with those forces lands there (co-contraction can hold shapes that a load applied
+    from the reference does not reach), and ``forces_unique`` whether other forces hold it too.
 
     Parameters
     ----------
@@ -382,6 +399,8 @@ def inverse_statics(
         Largest tension (N) considered when searching for the nearest reachable configuration.
     nearest : bool
         Search for the nearest reachable configuration where theta is not reachable (default).
+    rest : array_like, shape (..., N), optional
+        Angles (rad, from the reference) at which the joints' springs are relaxed; default 0.
 
     Returns
     -------
@@ -394,34 +413,47 @@ def inverse_statics(
     ax = as_axes(element, axes)
     th = as_float_array(theta, "theta", element.n_segments, "rad")
     fz = _check_frozen(element, frozen)
+    _check_convex(convex)
+    rs = _check_rest(element, rest)
     n, m = element.n_segments, element.n_tendons
-    batch = cases_shape(ax.shape[:-1], th.shape[:-1], frozen=fz)
+    batch = cases_shape(ax.shape[:-1], th.shape[:-1], () if rs is None else rs.shape[:-1], frozen=fz)
     ax = np.broadcast_to(ax, batch + (n,))
     th = np.broadcast_to(th, batch + (n,))
+    k = _joint_stiffness(element, ax)
+    tau = k * (th if rs is None else th - rs)
     P = coupling_matrix(element, ax, th, frozen=fz, convex=convex)
-    tau = _joint_stiffness(element, ax) * th
     f_ls = least_squares(P, tau)
-    f_nn = nonnegative_least_squares(P, tau)
     res_ls = np.linalg.norm((P @ f_ls[..., None])[..., 0] - tau, axis=-1)
-    res = np.linalg.norm((P @ f_nn[..., None])[..., 0] - tau, axis=-1)
 
-    _, _, _, _, prob = _problem(element, ax, f_nn, fz, convex)
-    flat = th.reshape(-1)
-    curv = np.minimum(prob.curvature(flat, -1.0), prob.curvature(flat, 1.0)).reshape(batch + (n,))
-    stable = (curv > 0.0).all(-1)
-    lo, hi = prob.lower.reshape(batch + (n,)), prob.upper.reshape(batch + (n,))
-    within = ((th >= lo - LIMIT_TOL) & (th <= hi + LIMIT_TOL)).all(-1)
-    replay = forward_statics(element, ax, f_nn, frozen=fz, convex=convex, strict=False)
+    # dV/dtheta_i = k_i (theta_i - rest_i) + sum_j f_j s_ij', one-sided at a kink; linear in f.
+    model = span_model(element, ax, fz, convex)
+    s_left, s_right = model.slopes(th, -1.0), model.slopes(th, 1.0)
+    _, _, _, _, prob0 = _problem(element, ax, np.zeros(m), fz, convex, rest=rs)
+    lo, hi = prob0.lower.reshape(batch + (n,)), prob0.upper.reshape(batch + (n,))
+    left_on = th > lo + LIMIT_TOL  # on the lower limit only g_right >= 0 is asked for
+    right_on = th < hi - LIMIT_TOL
+    f_nn = nonnegative_one_sided_least_squares(tau, s_left, s_right, left_on, right_on)
+    f_nn = np.broadcast_to(f_nn, batch + (m,)).copy()
+    res = np.linalg.norm(one_sided_residuals(tau, s_left, s_right, left_on, right_on, f_nn), axis=-1)
+
+    diag = _diagnosis(element, ax, f_nn, fz, convex, rs, th, theta_tol)
+    stable = diag.stable.reshape(batch + (n,)).all(-1)
+    within = diag.within.reshape(batch + (n,)).all(-1)
+    replay = forward_statics(element, ax, f_nn, frozen=fz, convex=convex, strict=False, rest=rs)
     replay_ok = replay.converged & (np.abs(replay.theta - th).max(-1) <= theta_tol)
     # A torque error worth theta_tol of angle at the stiffest joint counts as zero.
-    res_tol = theta_tol * _joint_stiffness(element, ax).max(-1)
+    res_tol = theta_tol * k.max(-1)
     reachable = (res <= res_tol) & stable & within
+    unique = reachable & ~_other_forces_hold(
+        element, ax, th, fz, convex, rs, theta_tol, (tau, s_left, s_right, left_on, right_on), f_nn, reachable
+    )
 
     theta_near = np.where(reachable[..., None], th, replay.theta).reshape(-1, n)
-    forces_near = np.broadcast_to(f_nn, batch + (m,)).reshape(-1, m).copy()
+    forces_near = f_nn.reshape(-1, m).copy()
     if nearest and not reachable.all():
         sub = np.flatnonzero(~reachable.reshape(-1))
         flat_fz = None if fz is None else fz.flattened(batch)
+        flat_rest = None if rs is None else np.broadcast_to(rs, batch + (n,)).reshape(-1, n)
         t_near = np.empty((sub.size, n))
         f_near = np.empty((sub.size, m))
         # In chunks: the coarse search solves about 2 * 41 * m equilibria per target.
@@ -434,6 +466,7 @@ def inverse_statics(
                 None if flat_fz is None else flat_fz.take(rows),
                 convex,
                 force_max,
+                None if flat_rest is None else flat_rest[rows],
             )
         theta_near[sub] = t_near
         forces_near[sub] = f_near
@@ -443,6 +476,7 @@ def inverse_statics(
         theta=th.copy(),
         forces=f_ls,
         forces_nonneg=f_nn,
+        forces_unique=unique,
         residual=res,
         residual_ls=res_ls,
         stable=stable,
@@ -455,11 +489,66 @@ def inverse_statics(
     )
 
 
+def _diagnosis(element, ax, f, fz, convex, rest, th, tol):
+    """The forward-statics diagnosis of angles ``th`` under forces ``f`` (flat rows)."""
+    _, _, _, batch, prob = _problem(element, ax, f, fz, convex, th.shape[:-1], rest=rest)
+    flat = np.broadcast_to(th, batch + (element.n_segments,)).reshape(-1)
+    return diagnose(prob, flat, tol)
+
+
+def _other_forces_hold(element, ax, th, fz, convex, rest, tol, conditions, f, candidates):
+    """Whether forces other than ``f`` hold ``th`` stably too, shape (...), tested where
+    ``candidates``: along every null direction of the free, smooth joints' slopes (and their
+    pairwise sums), as far as f >= 0 and the one-sided conditions of kinks and limits allow."""
+    tau, s_left, s_right, left_on, right_on = conditions
+    batch, m = f.shape[:-1], f.shape[-1]
+    out = np.zeros(batch, dtype=bool)
+    same = np.abs(s_left - s_right) <= 1e3 * EPS * (np.abs(s_left) + np.abs(s_right) + 1.0)
+    smooth = left_on & right_on & same.all(-1)
+    A = np.where(smooth[..., None], s_left, 0.0)
+    _, sv, vt = np.linalg.svd(A)
+    sv = np.concatenate([sv, np.zeros(batch + (max(m - sv.shape[-1], 0),))], axis=-1)[..., :m]
+    null = sv <= 1e-9 * (sv.max(-1, keepdims=True) + 1.0)  # (..., m)
+    dirs = [(vt[..., i, :], null[..., i]) for i in range(m)]
+    for i in range(m):
+        for j in range(i + 1, m):
+            for sign in (1.0, -1.0):
+                d = vt[..., i, :] + sign * vt[..., j, :]
+                dirs.append((d / np.linalg.norm(d, axis=-1, keepdims=True), null[..., i] & null[..., j]))
+    g_l0 = tau + (s_left * f[..., None, :]).sum(-1)
+    g_r0 = tau + (s_right * f[..., None, :]).sum(-1)
+    scale = 1.0 + np.abs(f).max(-1)
+    for d0, ok in dirs:
+        for d in (d0, -d0):
+            live = candidates & ok & ~out
+            if not live.any():
+                continue
+            # Largest step t >= 0 keeping f + t d >= 0 and the inequality rows satisfied.
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t_f = np.where(d < 0, f / -d, np.inf).min(-1)
+                a_l = (s_left * d[..., None, :]).sum(-1)
+                a_r = (s_right * d[..., None, :]).sum(-1)
+                t_l = np.where(left_on & ~smooth & (a_l > 0), -g_l0 / a_l, np.inf).min(-1)
+                t_r = np.where(right_on & ~smooth & (a_r < 0), -g_r0 / a_r, np.inf).min(-1)
+            t_max = np.minimum(np.minimum(t_f, t_l), t_r)
+            live &= t_max > 1e-6 * scale
+            if not live.any():
+                continue
+            t = np.minimum(0.5 * t_max, 1e-3 * scale)
+            f_try = np.where(live[..., None], np.maximum(f + t[..., None] * d, 0.0), f)
+            diag = _diagnosis(element, ax, f_try, fz, convex, rest, th, tol)
+            n = th.shape[-1]
+            k = np.broadcast_to(_joint_stiffness(element, ax), batch + (n,)).reshape(-1)
+            held = (diag.stable & (diag.residual <= tol * k)).reshape(batch + (n,))
+            out |= live & held.all(-1)
+    return out
+
+
 #: Targets per chunk of the nearest-configuration search (bounds its memory).
 _NEAREST_CHUNK = 2000
 
 
-def _nearest_reachable(element, ax, th, fz, convex, force_max, n_grid=41, n_steps=30):
+def _nearest_reachable(element, ax, th, fz, convex, force_max, rest=None, n_grid=41, n_steps=30):
     """Closest equilibrium (in rad) to each target over forces in [0, force_max]^m.
 
     A coarse search over each tendon pulled alone, then damped Gauss-Newton steps on the forces
@@ -483,17 +572,18 @@ def _nearest_reachable(element, ax, th, fz, convex, force_max, n_grid=41, n_step
         frozen=fz_rep,
         convex=convex,
         strict=False,
+        rest=None if rest is None else rep(rest),
     )
     err = np.linalg.norm(eq.theta - th, axis=-1)
     err = np.where(eq.converged, err, np.inf)
     best = np.argmin(err, axis=0)
     f = cand[best]
     lam = np.full(k_cases, 1e-3)
-    cur = forward_statics(element, ax, f, frozen=fz, convex=convex, strict=False)
+    cur = forward_statics(element, ax, f, frozen=fz, convex=convex, strict=False, rest=rest)
     cur_theta, cur_at = cur.theta, cur.at_limit
     cur_err = np.linalg.norm(cur_theta - th, axis=-1)
     for _ in range(n_steps):
-        _, _, _, _, prob = _problem(element, ax, f, fz, convex)
+        _, _, _, _, prob = _problem(element, ax, f, fz, convex, rest=rest)
         flat = cur_theta.reshape(-1)
         h = np.maximum(prob.curvature(flat, 1.0), prob.curvature(flat, -1.0)).reshape(k_cases, n)
         P = coupling_matrix(element, ax, cur_theta, frozen=fz, convex=convex)
@@ -505,7 +595,7 @@ def _nearest_reachable(element, ax, th, fz, convex, force_max, n_grid=41, n_step
             ..., 0
         ]
         f_try = np.clip(f + step, 0.0, force_max)
-        trial = forward_statics(element, ax, f_try, frozen=fz, convex=convex, strict=False)
+        trial = forward_statics(element, ax, f_try, frozen=fz, convex=convex, strict=False, rest=rest)
         t_err = np.where(trial.converged, np.linalg.norm(trial.theta - th, axis=-1), np.inf)
         better = t_err < cur_err
         f = np.where(better[:, None], f_try, f)
