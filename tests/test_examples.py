@@ -25,5 +25,9 @@ def test_paper_example(tmp_path):
 
 def test_successive_example():
     out = _run("successive_s_shape.py")
-    assert "one step reaches it: False" in out
+    assert "one loading from the flat strip reaches it: False" in out
     assert "reachable True" in out
+    # The cast memory gives back k_melt / k_solid = 21.7 / 115 of each cooled transverse bend.
+    bends = [line.split("[")[1].split("]")[0].split() for line in out.splitlines()[:2]]
+    ref, cast = (float(b[0]) for b in bends)
+    assert abs(cast / ref - (1 - 21.7 / 115)) < 1e-4  # printed to 3 decimals

@@ -36,9 +36,10 @@ def _replay(el: Element, p: Plan) -> MeltState:
 
 
 def _check_executable(el: Element, p: Plan) -> None:
-    """Replaying the plan through MeltState gives the reported tip, and forces are in range."""
-    np.testing.assert_allclose(_replay(el, p).tip, p.tip, atol=1e-12)
-    np.testing.assert_allclose(p.replay(el).tip, p.tip, atol=1e-12)
+    """Replaying the plan through MeltState gives the reported tip (under the last step's load),
+    and forces are in range."""
+    np.testing.assert_allclose(_replay(el, p).steps[-1].poses.tip, p.tip, atol=1e-12)
+    np.testing.assert_allclose(p.replay(el).steps[-1].poses.tip, p.tip, atol=1e-12)
     for s in p.steps:
         assert s.axes.shape == (el.n_segments,) and s.forces.shape == (el.n_tendons,)
         assert np.all(s.forces >= 0) and np.all(s.forces <= 20.0) and np.count_nonzero(s.forces) <= 1
@@ -48,7 +49,7 @@ def _check_executable(el: Element, p: Plan) -> None:
 @pytest.mark.parametrize("seed", range(6))
 def test_targets_from_random_one_step_plans_are_reached(el, seed):
     seq = _random_sequence(el, np.random.default_rng(seed), 1)
-    target = MeltState(el).step(*seq[0]).tip_position
+    target = MeltState(el).step(*seq[0]).steps[-1].poses.tip_position
     p = plan(el, target, tol=TOL_MM)
     assert p.reachable and p.error_mm <= TOL_MM and p.nearest is None
     assert len(p.steps) == 1
@@ -63,7 +64,7 @@ def test_targets_from_random_two_step_plans_are_reached(el, seed):
     state = MeltState(el)
     for axes, forces in seq:
         state = state.step(axes, forces)
-    p = plan(el, state.tip_position, steps=2, tol=TOL_MM)
+    p = plan(el, state.steps[-1].poses.tip_position, steps=2, tol=TOL_MM)
     assert p.reachable and p.error_mm <= TOL_MM
     assert 1 <= len(p.steps) <= 2
     _check_executable(el, p)
@@ -96,10 +97,10 @@ def test_flat_target_needs_no_force(el):
 
 
 def test_orientation_and_shape_targets(el):
-    state = MeltState(el).step((1, 0, 3), (4.0, 0.0))
-    p = plan(el, state.tip_position, target_rotation=state.tip[:3, :3])
+    loaded = MeltState(el).step((1, 0, 3), (4.0, 0.0)).steps[-1].poses
+    p = plan(el, loaded.tip_position, target_rotation=loaded.tip[:3, :3])
     assert p.reachable and p.orientation_error_rad is not None and p.orientation_error_rad < np.radians(2.0)
-    bodies = state.poses.bodies[1:]
+    bodies = loaded.bodies[1:]
     shape = bodies[:, :3, 0] * el.boundaries[1:, None] + bodies[:, :3, 3]
     q = plan(el, target_shape=shape)
     assert q.reachable and q.shape_error_mm is not None and q.shape_error_mm < TOL_MM

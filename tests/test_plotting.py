@@ -252,10 +252,10 @@ def test_force_ramp_and_sequence_animations_write_gifs(tmp_path):
         im.seek(im.n_frames - 1)
         last = np.asarray(im.convert("RGB"), dtype=float)
     assert np.abs(first - last).mean() > 1.0  # the shape moves
-    # The last frame of the sequence is its final frozen shape, the first the flat strip.
+    # The last frame of the sequence is its final step under full load, the first the flat strip.
     frames = _sequence_frames(EL, [((3, 0, 0), (4.0, 0.0)), ((0, 0, 3), (0.0, 4.0))], 2, "arc")
     state = MeltState(EL).step((3, 0, 0), (4.0, 0.0)).step((0, 0, 3), (0.0, 4.0))
-    np.testing.assert_allclose(frames[-1]["poses"].bodies, state.poses.bodies, atol=1e-9)
+    np.testing.assert_allclose(frames[-1]["poses"].bodies, state.steps[-1].poses.bodies, atol=1e-9)
     np.testing.assert_allclose(frames[0]["poses"].bodies, np.broadcast_to(np.eye(4), (4, 4, 4)), atol=1e-12)
     assert [fr["melted"].tolist() for fr in frames] == [[3, 0, 0]] * 2 + [[0, 0, 3]] * 2
 

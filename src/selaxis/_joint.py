@@ -339,9 +339,9 @@ def diagnose(prob: JointProblem, theta: NDArray[np.float64], tol: float) -> Join
       residual is only what pulls it off the limit.
     * Elsewhere the residual is how far zero lies outside [dV/dtheta-, dV/dtheta+]: |dV/dtheta|
       at a smooth point, zero at a kink whose one-sided slopes point inward.
-    * *balanced*: the residual is below ``2 tol`` rad's worth of curvature (or stiffness) plus the round-off of the
-      torques involved (``_FLAT`` times ``|k (theta - rest)| + sum_j f_j |s_j'|``) and theta lies
-      within the limits.
+    * *balanced*: the residual is below ``2 tol`` rad's worth of curvature (or stiffness) plus
+      the round-off of the torques involved (``_FLAT`` times
+      ``|k (theta - rest)| + sum_j f_j |s_j'|``) and theta lies within the limits.
     * *stable*: a kink or limit holds the joint with slopes beyond that noise, or the curvature is
       positive on both sides and above its own round-off (``_FLAT`` times ``k + sum_j f_j |s_j''|``):
       a minimum whose curvature is lost in the noise has a barrier below the noise of V too.
@@ -409,7 +409,23 @@ def solve_energy(
         theta[pick] = sol.theta[better]
         iterations[both] += sol.iterations
         converged[pick] = sol.converged[better]
+    _snap_to_kinks(prob, theta, tol)
     return JointSolution(theta, iterations, converged)
+
+
+def _snap_to_kinks(prob: JointProblem, theta: NDArray[np.float64], tol: float) -> None:
+    """Put a joint that closed its bracket within ``tol`` of a kink of V (summed bend zero in a
+    frozen reference) exactly on the kink where the kink is the minimum, in place: a bracket
+    closing on a kink stops an ulp off it, where the one-sided slopes would show the jump as a
+    residual."""
+    kink = -prob.model.bend0[:, 0]
+    near = np.flatnonzero((np.abs(theta - kink) <= tol) & (theta != kink))
+    if near.size:
+        sub = prob.take(near)
+        g_l, _, noise_l = _slope_at(sub, kink[near], -1.0)
+        g_r, _, noise_r = _slope_at(sub, kink[near], 1.0)
+        hold = (g_l <= noise_l) & (g_r >= -noise_r)
+        theta[near[hold]] = kink[near[hold]]
 
 
 def solve_fixed_point(prob: JointProblem, tol: float = 1e-10, max_iter: int = 1000) -> JointSolution:

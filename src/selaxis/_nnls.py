@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import itertools
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -51,35 +53,69 @@ def nonnegative_least_squares(P: NDArray[np.float64], b: NDArray[np.float64]) ->
     return best
 
 
-def one_sided_residuals(
-    b: NDArray[np.float64],
-    s_left: NDArray[np.float64],
-    s_right: NDArray[np.float64],
-    left_on: NDArray[np.bool_],
-    right_on: NDArray[np.bool_],
-    f: NDArray[np.float64],
-) -> NDArray[np.float64]:
-    """Per-row residual ``max(g_l [left_on], -g_r [right_on], 0)`` of ``g = b + s f``, (..., n).
+@dataclass(frozen=True)
+class OneSidedRows:
+    """Linear conditions ``g = b + s f`` on forces f, one row per joint, batched.
 
     Row i asks ``g_l = b_i + s_left_i . f <= 0`` (unless ``left_on`` is False) and
     ``g_r = b_i + s_right_i . f >= 0`` (unless ``right_on`` is False): for a smooth row
     (``s_left == s_right``) that is ``g = 0``; for a kink, zero inside ``[g_l, g_r]``; for a row
-    held by a limit on one side, only the other inequality.
+    held by a limit on one side, only the other inequality. Shapes: b, left_on, right_on
+    (..., n); s_left, s_right (..., n, m).
     """
-    g_l = b + (s_left * f[..., None, :]).sum(-1)
-    g_r = b + (s_right * f[..., None, :]).sum(-1)
-    r = np.maximum(np.where(left_on, g_l, 0.0), np.where(right_on, -g_r, 0.0))
-    return np.maximum(r, 0.0)
+
+    b: NDArray[np.float64]
+    s_left: NDArray[np.float64]
+    s_right: NDArray[np.float64]
+    left_on: NDArray[np.bool_]
+    right_on: NDArray[np.bool_]
+
+    @property
+    def smooth(self) -> NDArray[np.bool_]:
+        """Rows that are one equation: both sides asked and the slopes equal. A kink smaller
+        than round-off is no kink (a transverse joint's one-sided slopes at the flat strip agree
+        up to a few ulps)."""
+        sl, sr = self.s_left, self.s_right
+        same = np.abs(sl - sr) <= 1e3 * EPS * (np.abs(sl) + np.abs(sr) + 1.0)
+        return self.left_on & self.right_on & np.all(same, axis=-1)
+
+    def slopes(self, f: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(g_l, g_r) at forces f (..., m)."""
+        return self.b + (self.s_left * f[..., None, :]).sum(-1), self.b + (
+            self.s_right * f[..., None, :]
+        ).sum(-1)
+
+    def residuals(self, f: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Per-row residual ``max(g_l [left_on], -g_r [right_on], 0)``, (..., n)."""
+        g_l, g_r = self.slopes(f)
+        r = np.maximum(np.where(self.left_on, g_l, 0.0), np.where(self.right_on, -g_r, 0.0))
+        return np.maximum(r, 0.0)
+
+    def flattened(self) -> OneSidedRows:
+        """Broadcast to the common batch shape, flattened to one batch axis."""
+        batch = np.broadcast_shapes(self.b.shape[:-1], self.s_left.shape[:-2], self.left_on.shape[:-1])
+        n, m = self.s_left.shape[-2:]
+
+        def flat(a: NDArray[Any], tail: tuple[int, ...]) -> NDArray[Any]:
+            return np.broadcast_to(a, batch + tail).reshape((-1,) + tail)
+
+        return OneSidedRows(
+            flat(self.b, (n,)),
+            flat(self.s_left, (n, m)),
+            flat(self.s_right, (n, m)),
+            flat(self.left_on, (n,)),
+            flat(self.right_on, (n,)),
+        )
+
+    def take(self, idx: NDArray[np.intp]) -> OneSidedRows:
+        """Cases ``idx`` of a flattened set."""
+        return OneSidedRows(
+            self.b[idx], self.s_left[idx], self.s_right[idx], self.left_on[idx], self.right_on[idx]
+        )
 
 
-def nonnegative_one_sided_least_squares(
-    b: NDArray[np.float64],
-    s_left: NDArray[np.float64],
-    s_right: NDArray[np.float64],
-    left_on: NDArray[np.bool_],
-    right_on: NDArray[np.bool_],
-) -> NDArray[np.float64]:
-    """argmin over f >= 0 of the norm of :func:`one_sided_residuals`, batched: (..., n), (..., n, m).
+def nonnegative_one_sided_least_squares(rows: OneSidedRows) -> NDArray[np.float64]:
+    """argmin over f >= 0 of the norm of ``rows.residuals(f)``, batched, shape (..., m).
 
     The objective is a convex piecewise quadratic; on each piece every inequality row is either
     violated on its left side, violated on its right side or satisfied, and the piece's quadratic
@@ -89,23 +125,20 @@ def nonnegative_one_sided_least_squares(
     few (joints held exactly flat, or on a limit), so the 3^K pieces are enumerated per group of
     cases with K such rows.
     """
-    batch = np.broadcast_shapes(b.shape[:-1], s_left.shape[:-2], left_on.shape[:-1])
-    n, m = s_left.shape[-2:]
-    flat = lambda a, tail: np.broadcast_to(a, batch + tail).reshape((-1,) + tail)  # noqa: E731
-    b_, sl, sr = flat(b, (n,)), flat(s_left, (n, m)), flat(s_right, (n, m))
-    lo_on, ro_on = flat(left_on, (n,)), flat(right_on, (n,))
-    # A kink smaller than round-off is no kink (a transverse joint's one-sided slopes at the flat
-    # strip agree up to a few ulps).
-    same = np.abs(sl - sr) <= 1e3 * EPS * (np.abs(sl) + np.abs(sr) + 1.0)
-    smooth = lo_on & ro_on & np.all(same, axis=-1)
+    batch = np.broadcast_shapes(rows.b.shape[:-1], rows.s_left.shape[:-2], rows.left_on.shape[:-1])
+    m = rows.s_left.shape[-1]
+    fl = rows.flattened()
+    smooth = fl.smooth
     constrained = ~smooth
     count = constrained.sum(-1)
-    out = np.zeros((b_.shape[0], m))
-    best = np.full(b_.shape[0], np.inf)
+    out = np.zeros((fl.b.shape[0], m))
+    best = np.full(fl.b.shape[0], np.inf)
     for k in np.unique(count):
-        rows = np.flatnonzero(count == k)
-        which = np.argsort(~constrained[rows], axis=-1, kind="stable")[:, :k]  # the K rows
-        base = np.where(smooth[rows, :, None], sl[rows], 0.0)
+        cases = np.flatnonzero(count == k)
+        sub = fl.take(cases)
+        which = np.argsort(~constrained[cases], axis=-1, kind="stable")[:, :k]  # the K rows
+        base = np.where(smooth[cases, :, None], sub.s_left, 0.0)
+        pick = np.arange(cases.size)
         for combo in range(3**k):
             A = base.copy()
             for r in range(k):
@@ -113,16 +146,13 @@ def nonnegative_one_sided_least_squares(
                 if state == 0:
                     continue
                 col = which[:, r]
-                pick = np.arange(rows.size)
-                src = sl if state == 1 else sr
-                on = (lo_on if state == 1 else ro_on)[rows, col]
-                A[pick, col] = np.where(on[:, None], src[rows, col], 0.0)
-            y = np.where(np.any(A != 0.0, axis=-1), -b_[rows], 0.0)
+                src = sub.s_left if state == 1 else sub.s_right
+                on = (sub.left_on if state == 1 else sub.right_on)[pick, col]
+                A[pick, col] = np.where(on[:, None], src[pick, col], 0.0)
+            y = np.where(np.any(A != 0.0, axis=-1), -sub.b, 0.0)
             f = nonnegative_least_squares(A, y)
-            res = np.linalg.norm(
-                one_sided_residuals(b_[rows], sl[rows], sr[rows], lo_on[rows], ro_on[rows], f), axis=-1
-            )
-            better = res < best[rows]
-            out[rows[better]] = f[better]
-            best[rows[better]] = res[better]
+            res = np.linalg.norm(sub.residuals(f), axis=-1)
+            better = res < best[cases]
+            out[cases[better]] = f[better]
+            best[cases[better]] = res[better]
     return out.reshape(batch + (m,))

@@ -67,7 +67,7 @@ class Plan(TipPose):
     steps : tuple of PlanStep
         In order; replay with ``MeltState(element).step(s.axes, s.forces)...``.
     tip : ndarray, shape (4, 4)
-        Tip pose ``T_s_tip`` after the replay, mm.
+        Tip pose ``T_s_tip`` after the replay with the last step's forces held, mm.
     target : ndarray, shape (3,)
         Target tip position, mm.
     error_mm : float
@@ -311,17 +311,20 @@ def _finish(element, goal, best, evaluated) -> Plan:
         before = before.step(s.axes, s.forces)
     state = before.step(steps[-1].axes, steps[-1].forces)
     last = state.steps[-1]
-    pos, ang, shp = goal.errors(element, last.axes, last.theta, before.frozen, state.tip)
+    # The plan is the shape under the last step's load (solid joints flexed; they spring back
+    # once it is released), which is what the search optimised.
+    tip = last.poses.tip
+    pos, ang, shp = goal.errors(element, last.axes, last.theta, before.frozen, tip)
     reachable = bool(goal.within(pos, ang, shp))
     return Plan(
         steps=tuple(steps),
-        tip=state.tip,
+        tip=tip,
         target=goal.position,
         error_mm=float(pos),
         orientation_error_rad=None if ang is None else float(ang),
         shape_error_mm=None if shp is None else float(shp),
         reachable=reachable,
-        nearest=None if reachable else state.tip_position.copy(),
+        nearest=None if reachable else tip[:3, 3].copy(),
         tol_mm=goal.tol,
         angle_tol_rad=goal.angle_tol,
         n_evaluated=int(evaluated),

@@ -207,7 +207,8 @@ def _check_memory(element: Element, memory: object) -> None:
             i, j = (int(v) for v in bad[0])
             raise InputError(
                 f"memory='cast' needs each melted stiffness below the solid one (k_lattice = k_solid - "
-                f"k_melt > 0); segment {i + 1} axis {j + 1} has {table[i, j + 1]:g} >= {table[i, 0]:g} N·mm/rad"
+                f"k_melt > 0); segment {i + 1} axis {j + 1} has {table[i, j + 1]:g} >= "
+                f"{table[i, 0]:g} N·mm/rad"
             )
 
 

@@ -17,10 +17,10 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import EPS, as_float_array, as_forces, positive_integer, positive_number
+from ._arrays import as_float_array, as_forces, positive_integer, positive_number
 from ._errors import ConvergenceError, InputError
 from ._joint import LIMIT_TOL, JointProblem, diagnose, solve_energy, solve_fixed_point
-from ._nnls import least_squares, nonnegative_one_sided_least_squares, one_sided_residuals
+from ._nnls import OneSidedRows, least_squares, nonnegative_one_sided_least_squares
 from .geometry import Element, as_axes
 from .kinematics import FrozenShape, TipPose, _chain, _check_frozen, cases_shape
 from .tendons import ConvexModel, _check_convex, coupling_matrix, joint_limits, slope_convex, span_model
@@ -33,6 +33,7 @@ __all__ = [
     "Equilibrium",
     "InverseStatics",
 ]
+
 
 def _joint_stiffness(element: Element, axes: NDArray[np.int64]) -> NDArray[np.float64]:
     return element.stiffness_table[np.arange(element.n_segments), axes]
@@ -127,8 +128,8 @@ class Equilibrium(TipPose):
     axes : ndarray of int, shape (..., N)
     converged : ndarray of bool, shape (...)
         The solver converged, every joint lies within its limits and every ``residual`` is within
-        tolerance: at most ``2 tol`` times the joint's curvature (or stiffness) plus the round-off (64 eps) of the
-        torques that cancel in it.
+        tolerance: at most ``2 tol`` times the joint's curvature (or stiffness) plus the round-off
+        (64 eps) of the torques that cancel in it.
     iterations : ndarray of int, shape (...)
         Largest iteration count over the joints of each case.
     residual : ndarray, shape (...)
@@ -430,22 +431,32 @@ def inverse_statics(
     s_left, s_right = model.slopes(th, -1.0), model.slopes(th, 1.0)
     _, _, _, _, prob0 = _problem(element, ax, np.zeros(m), fz, convex, rest=rs)
     lo, hi = prob0.lower.reshape(batch + (n,)), prob0.upper.reshape(batch + (n,))
-    left_on = th > lo + LIMIT_TOL  # on the lower limit only g_right >= 0 is asked for
-    right_on = th < hi - LIMIT_TOL
-    f_nn = nonnegative_one_sided_least_squares(tau, s_left, s_right, left_on, right_on)
-    f_nn = np.broadcast_to(f_nn, batch + (m,)).copy()
-    res = np.linalg.norm(one_sided_residuals(tau, s_left, s_right, left_on, right_on, f_nn), axis=-1)
+    # On the lower limit only g_right >= 0 is asked for, on the upper only g_left <= 0.
+    rows = OneSidedRows(tau, s_left, s_right, th > lo + LIMIT_TOL, th < hi - LIMIT_TOL)
+    f_nn = np.broadcast_to(nonnegative_one_sided_least_squares(rows), batch + (m,)).copy()
+    res = np.linalg.norm(rows.residuals(f_nn), axis=-1)
 
     diag = _diagnosis(element, ax, f_nn, fz, convex, rs, th, theta_tol)
     stable = diag.stable.reshape(batch + (n,)).all(-1)
     within = diag.within.reshape(batch + (n,)).all(-1)
-    replay = forward_statics(element, ax, f_nn, frozen=fz, convex=convex, strict=False, rest=rs)
-    replay_ok = replay.converged & (np.abs(replay.theta - th).max(-1) <= theta_tol)
     # A torque error worth theta_tol of angle at the stiffest joint counts as zero.
     res_tol = theta_tol * k.max(-1)
+    retry = np.flatnonzero(((res <= res_tol) & within & ~stable).reshape(-1))
+    if retry.size:
+        # The forces that hold theta are not unique and the least-squares ones buckle: look for
+        # stable ones among the others (curvature is linear in f, so this is a small LP).
+        curvatures = (model.spans(th, -1.0)[2], model.spans(th, 1.0)[2])
+        f_flat = f_nn.reshape(-1, m)
+        f_flat[retry] = _stable_forces(k, rows, curvatures, batch, retry, f_flat[retry], res_tol)
+        f_nn = f_flat.reshape(batch + (m,))
+        res = np.linalg.norm(rows.residuals(f_nn), axis=-1)
+        diag = _diagnosis(element, ax, f_nn, fz, convex, rs, th, theta_tol)
+        stable = diag.stable.reshape(batch + (n,)).all(-1)
+    replay = forward_statics(element, ax, f_nn, frozen=fz, convex=convex, strict=False, rest=rs)
+    replay_ok = replay.converged & (np.abs(replay.theta - th).max(-1) <= theta_tol)
     reachable = (res <= res_tol) & stable & within
     unique = reachable & ~_other_forces_hold(
-        element, ax, th, fz, convex, rs, theta_tol, (tau, s_left, s_right, left_on, right_on), f_nn, reachable
+        element, ax, th, fz, convex, rs, theta_tol, rows, f_nn, reachable
     )
 
     theta_near = np.where(reachable[..., None], th, replay.theta).reshape(-1, n)
@@ -496,15 +507,79 @@ def _diagnosis(element, ax, f, fz, convex, rest, th, tol):
     return diagnose(prob, flat, tol)
 
 
+def _stable_forces(k, conditions, curvatures, batch, cases, f0, res_tol):
+    """Non-negative forces that hold theta with every free joint's curvature positive, for the
+    flat case indices ``cases`` (f0 where there are none), one small linear programme per case.
+
+    Holding: equal rows ``b + s f = 0`` at free smooth joints, ``b + s_left f <= 0`` and
+    ``b + s_right f >= 0`` where a kink or limit allows; stability: ``k + sum_j f_j s_j'' >= c k``
+    on both sides of every free smooth joint and kink slopes inward by ``c 1e-4 k``, maximising
+    the margin c (up to 1/2).
+    """
+    from scipy.optimize import linprog
+
+    m = f0.shape[-1]
+    n = conditions.b.shape[-1]
+
+    def flat(a, tail):
+        return np.broadcast_to(a, batch + tail).reshape((-1,) + tail)
+
+    fl = conditions.flattened()
+    tau, sl, sr, lo_on, ro_on = fl.b, fl.s_left, fl.s_right, fl.left_on, fl.right_on
+    h_l, h_r = flat(curvatures[0], (n, m)), flat(curvatures[1], (n, m))
+    kk = flat(k, (n,))
+    out = f0.copy()
+    smooth = fl.smooth
+    for c, r in enumerate(cases):
+        a_eq, b_eq, a_ub, b_ub = [], [], [], []
+        for i in range(n):
+            if smooth[r, i]:
+                a_eq.append(np.append(sl[r, i], 0.0))
+                b_eq.append(-tau[r, i])
+                for h in (h_l, h_r):  # -(k + h f) + c k <= 0
+                    a_ub.append(np.append(-h[r, i], kk[r, i]))
+                    b_ub.append(kk[r, i])
+                continue
+            # A kink holds with both slopes pointing inward by a margin (1e-4 rad of stiffness
+            # per unit of c, far above round-off); a limit only needs the push onto it.
+            kink = lo_on[r, i] and ro_on[r, i]
+            margin = 1e-4 * kk[r, i] if kink else 0.0
+            if lo_on[r, i]:
+                a_ub.append(np.append(sl[r, i], margin))
+                b_ub.append(-tau[r, i])
+            if ro_on[r, i]:
+                a_ub.append(np.append(-sr[r, i], margin))
+                b_ub.append(tau[r, i])
+        cost = np.append(np.full(m, 1e-9), -1.0)  # the largest margin, then the smallest forces
+        sol = linprog(
+            cost,
+            A_ub=np.array(a_ub) if a_ub else None,
+            b_ub=np.array(b_ub) if b_ub else None,
+            A_eq=np.array(a_eq) if a_eq else None,
+            b_eq=np.array(b_eq) if b_eq else None,
+            bounds=[(0.0, None)] * m + [(None, 0.5)],
+            method="highs",
+        )
+        if sol.status == 0 and sol.x[-1] > 0.0:
+            f = np.maximum(sol.x[:m], 0.0)
+            if np.linalg.norm(fl.take(np.array([r])).residuals(f[None])) <= res_tol.reshape(-1)[r]:
+                out[c] = f
+    return out
+
+
 def _other_forces_hold(element, ax, th, fz, convex, rest, tol, conditions, f, candidates):
     """Whether forces other than ``f`` hold ``th`` stably too, shape (...), tested where
     ``candidates``: along every null direction of the free, smooth joints' slopes (and their
     pairwise sums), as far as f >= 0 and the one-sided conditions of kinks and limits allow."""
-    tau, s_left, s_right, left_on, right_on = conditions
+    s_left, s_right, left_on, right_on = (
+        conditions.s_left,
+        conditions.s_right,
+        conditions.left_on,
+        conditions.right_on,
+    )
     batch, m = f.shape[:-1], f.shape[-1]
     out = np.zeros(batch, dtype=bool)
-    same = np.abs(s_left - s_right) <= 1e3 * EPS * (np.abs(s_left) + np.abs(s_right) + 1.0)
-    smooth = left_on & right_on & same.all(-1)
+    smooth = conditions.smooth
     A = np.where(smooth[..., None], s_left, 0.0)
     _, sv, vt = np.linalg.svd(A)
     sv = np.concatenate([sv, np.zeros(batch + (max(m - sv.shape[-1], 0),))], axis=-1)[..., :m]
@@ -515,8 +590,7 @@ def _other_forces_hold(element, ax, th, fz, convex, rest, tol, conditions, f, ca
             for sign in (1.0, -1.0):
                 d = vt[..., i, :] + sign * vt[..., j, :]
                 dirs.append((d / np.linalg.norm(d, axis=-1, keepdims=True), null[..., i] & null[..., j]))
-    g_l0 = tau + (s_left * f[..., None, :]).sum(-1)
-    g_r0 = tau + (s_right * f[..., None, :]).sum(-1)
+    g_l0, g_r0 = conditions.slopes(f)
     scale = 1.0 + np.abs(f).max(-1)
     for d0, ok in dirs:
         for d in (d0, -d0):

@@ -1,0 +1,252 @@
+"""Fuzz the flags: random elements, random melt sequences, inverse round trips, bad inputs.
+
+Run: ``.venv/bin/python benchmarks/fuzz.py [--elements 400] [--sequences 100] [--seed 0]``.
+Each element gets ``--sequences`` random sequences of 2-4 melt steps (both tendons, zero-force
+steps, forces up to 1000 N, both memory models), run as one batch. For every step it checks,
+independently of the solver's own derivatives and diagnosis (one-sided finite differences of the
+public ``potential_energy`` and the public ``joint_limits``):
+
+* a step reported converged has a small stationarity residual at its free joints and theta within
+  its limits (widened to include the reference), and one reported stable is a local minimum;
+* a zero-force step keeps the frozen shape (reference memory; with the cast memory the solid
+  joints keep it and the melted ones relax to flat);
+* every stable equilibrium with no joint at a limit is reachable by inverse statics, whose
+  non-negative forces give the angles back through forward statics (the round trip).
+
+It also feeds bad inputs to the public functions and counts how many raise the project's
+``InputError``. The counts are printed; tests/test_fuzz.py runs a short version.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+import selaxis as sx
+from selaxis.sequences import MeltState
+
+#: Finite-difference step, rad, and the relative residual below which a joint counts as balanced.
+H = 1e-7
+RTOL = 1e-6
+
+
+@dataclass
+class Counts:
+    steps: int = 0
+    converged: int = 0
+    stable: int = 0
+    at_limit: int = 0
+    false_converged: int = 0
+    false_stable: int = 0
+    outside_limits: int = 0
+    zero_force_steps: int = 0
+    zero_force_moved: int = 0
+    round_trips: int = 0
+    unreachable: int = 0
+    not_returned: int = 0
+    non_unique: int = 0
+    bad_inputs: int = 0
+    bad_inputs_refused: int = 0
+    examples: list = field(default_factory=list)
+
+    def add(self, other: Counts) -> None:
+        for name in self.__dataclass_fields__:
+            if name != "examples":
+                setattr(self, name, getattr(self, name) + getattr(other, name))
+        self.examples += other.examples[: max(0, 5 - len(self.examples))]
+
+
+def random_element(rng: np.random.Generator) -> sx.Element:
+    n = int(rng.integers(1, 6))
+    length = float(rng.uniform(10.0, 40.0))
+    width = float(rng.uniform(5.0, 40.0))
+    offset = float(rng.uniform(0.5, 6.0))
+    solid = float(rng.uniform(40.0, 300.0))
+    diag = math.atan2(width, length)
+    k = rng.uniform(5.0, 0.9 * solid, 3)
+    cands = [
+        sx.FoldLine(diag, float(k[0])),
+        sx.FoldLine(-diag, float(k[1])),
+        sx.FoldLine(math.pi / 2, float(k[2])),
+    ]
+    return sx.Element.uniform(
+        n, length=length, width=width, offset=offset, solid_stiffness=solid, candidates=cands
+    )
+
+
+def random_forces(rng: np.random.Generator, b: int) -> np.ndarray:
+    """Zero, one tendon, the other, or both; magnitudes log-uniform from 1e-15 to 1000 N."""
+    mag = 10.0 ** rng.uniform(-3.0, 3.0, (b, 2))
+    mag[rng.random((b, 2)) < 0.03] = 1e-15
+    kind = rng.integers(0, 4, b)
+    f = np.zeros((b, 2))
+    f[kind == 1, 0] = mag[kind == 1, 0]
+    f[kind == 2, 1] = mag[kind == 2, 1]
+    f[kind == 3] = mag[kind == 3]
+    return f
+
+
+def fd_residual(el, axes, theta, forces, frozen, rest, lower, upper):
+    """Independent residual (N·mm) and local-minimum test per joint, from one-sided differences
+    of the public potential energy; a side beyond a limit is not asked."""
+    n = el.n_segments
+    eye = np.eye(n)[:, None, :]
+    stack = np.concatenate([theta[None], theta[None] + H * eye, theta[None] - H * eye])  # (2N+1, B, N)
+    V = sx.potential_energy(el, axes, stack, forces, frozen=frozen, rest=rest)
+    v0, vp, vm = V[0], V[1 : n + 1].T, V[n + 1 :].T  # (B,), (B, N), (B, N)
+    g_plus = (vp - v0[:, None]) / H
+    g_minus = (v0[:, None] - vm) / H
+    up_ok = theta + H <= upper
+    down_ok = theta - H >= lower
+    res = np.maximum(np.where(down_ok, g_minus, 0.0), np.where(up_ok, -g_plus, 0.0))
+    res = np.maximum(res, 0.0)
+    curv = np.abs(g_plus - g_minus) / H
+    k = el.stiffness_table[np.arange(n), axes]
+    rs = 0.0 if rest is None else rest
+    arm = np.abs(el.tendon_z).max() + np.asarray(el.segment_lengths)
+    scale = k * np.abs(theta - rs) + forces.sum(-1, keepdims=True) * arm + 1.0
+    noise = 1e-15 * (np.abs(v0)[:, None] + 1.0) / H
+    tol = RTOL * scale + H * curv + 100 * noise
+    # A local minimum: neither allowed neighbour lies lower than the noise of V.
+    drop = 100 * 1e-15 * (np.abs(v0)[:, None] + 1.0)
+    minimum = np.where(up_ok, vp >= v0[:, None] - drop, True) & np.where(
+        down_ok, vm >= v0[:, None] - drop, True
+    )
+    return res, tol, minimum
+
+
+def check_sequences(el, rng, n_seq: int, memory: str) -> tuple[Counts, list]:
+    """Run ``n_seq`` random 2-4 step sequences on ``el`` as one batch; return counts and the
+    stable, limit-free equilibria for the inverse round trip."""
+    c = Counts()
+    n = el.n_segments
+    n_steps = int(rng.integers(2, 5))
+    state = MeltState(el, memory=memory)
+    trips = []
+    for _ in range(n_steps):
+        axes = rng.integers(0, 4, (n_seq, n))
+        forces = random_forces(rng, n_seq)
+        before = state.frozen
+        rest = np.where(axes != 0, -before.bend, 0.0) if memory == "cast" else None
+        state = state.step(axes, forces, strict=False)
+        eq = state.steps[-1].equilibrium
+        lo, hi = sx.joint_limits(el, axes, frozen=before)
+        lo, hi = np.minimum(lo, 0.0), np.maximum(hi, 0.0)  # widened to include the reference
+        res, tol, minimum = fd_residual(el, axes, eq.theta, forces, before, rest, eq.lower, eq.upper)
+        outside = ((eq.theta < lo - 1e-12) | (eq.theta > hi + 1e-12)).any(-1)
+        bad_res = (res > tol).any(-1)
+        c.steps += n_seq
+        c.converged += int(eq.converged.sum())
+        c.stable += int((eq.converged & eq.stable).sum())
+        c.at_limit += int(eq.at_limit.any(-1).sum())
+        c.outside_limits += int(outside.sum())
+        false_conv = eq.converged & (bad_res | outside)
+        c.false_converged += int(false_conv.sum())
+        false_stab = eq.converged & eq.stable & ~minimum.all(-1)
+        c.false_stable += int(false_stab.sum())
+        for i in np.flatnonzero(false_conv | false_stab)[:2]:
+            c.examples.append(("flag", memory, axes[i].tolist(), forces[i].tolist(), eq.theta[i].tolist()))
+        zero = (forces == 0.0).all(-1)
+        c.zero_force_steps += int(zero.sum())
+        bend = state.frozen.bend
+        if memory == "reference":
+            expect = before.bend
+        else:
+            expect = np.where(axes != 0, 0.0, before.bend)
+        moved = zero & (np.abs(bend - expect).max(-1) > 1e-9)
+        c.zero_force_moved += int(moved.sum())
+        ok = eq.converged & eq.stable & ~eq.at_limit.any(-1)
+        idx = np.flatnonzero(ok)
+        if idx.size:
+            trips.append(
+                (
+                    axes[idx],
+                    eq.theta[idx],
+                    eq.forces[idx],
+                    before.flattened((n_seq,)).take(idx),
+                    None if rest is None else rest[idx],
+                )
+            )
+    return c, trips
+
+
+def check_round_trips(el, trips) -> Counts:
+    c = Counts()
+    for axes, theta, forces, frozen, rest in trips:
+        inv = sx.inverse_statics(el, axes, theta, frozen=frozen, rest=rest, nearest=False)
+        back = sx.forward_statics(el, axes, inv.forces_nonneg, frozen=frozen, rest=rest, strict=False)
+        returned = back.converged & (np.abs(back.theta - theta).max(-1) <= 1e-6)
+        c.round_trips += axes.shape[0]
+        c.unreachable += int((~inv.reachable).sum())
+        c.not_returned += int((inv.reachable & ~returned).sum())
+        c.non_unique += int((~inv.forces_unique).sum())
+        for i in np.flatnonzero(~inv.reachable | ~returned)[:2]:
+            c.examples.append(("inverse", axes[i].tolist(), forces[i].tolist(), theta[i].tolist()))
+    return c
+
+
+def bad_inputs(el) -> Counts:
+    """Every call must raise InputError (not return NaN, not a traceback of another kind)."""
+    c = Counts()
+    n = el.n_segments
+    good_ax = np.zeros(n, dtype=int)
+    calls = [
+        lambda: sx.forward_statics(el, good_ax, (np.nan, 0.0)),
+        lambda: sx.forward_statics(el, good_ax, (-1.0, 0.0)),
+        lambda: sx.forward_statics(el, good_ax, (np.inf, 0.0)),
+        lambda: sx.forward_statics(el, good_ax, (1.0,)),
+        lambda: sx.forward_statics(el, np.full(n, 9), (1.0, 0.0)),
+        lambda: sx.forward_statics(el, np.full(n, 0.5), (1.0, 0.0)),
+        lambda: sx.forward_statics(el, good_ax, (1.0, 0.0), rest=np.full(n, np.nan)),
+        lambda: sx.forward_statics(el, good_ax, (1.0, 0.0), tol=-1.0),
+        lambda: sx.inverse_statics(el, good_ax, np.full(n, np.nan)),
+        lambda: sx.inverse_statics(el, good_ax, np.zeros(n + 1)),
+        lambda: MeltState(el, memory="plastic"),
+        lambda: MeltState(el).step(good_ax, (True, False)),
+        lambda: sx.run_sequence(el, [(good_ax,)]),
+    ]
+    for call in calls:
+        c.bad_inputs += 1
+        try:
+            call()
+        except sx.InputError:
+            c.bad_inputs_refused += 1
+    return c
+
+
+def run(n_elements: int, n_sequences: int, seed: int = 0) -> Counts:
+    rng = np.random.default_rng(seed)
+    total = Counts()
+    for e in range(n_elements):
+        el = random_element(rng)
+        memory = ("reference", "cast")[e % 2]
+        c, trips = check_sequences(el, rng, n_sequences, memory)
+        total.add(c)
+        total.add(check_round_trips(el, trips))
+        if e % 10 == 0:
+            total.add(bad_inputs(el))
+    return total
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--elements", type=int, default=400)
+    ap.add_argument("--sequences", type=int, default=100)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    c = run(args.elements, args.sequences, args.seed)
+    for name in Counts.__dataclass_fields__:
+        if name != "examples":
+            print(f"{name:22s} {getattr(c, name)}")
+    print(f"seconds                {time.perf_counter() - t0:.1f}")
+    for ex in c.examples:
+        print("example", ex)
+
+
+if __name__ == "__main__":
+    main()
