@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -34,6 +36,25 @@ def as_forces(value: ArrayLike, n_tendons: int, name: str = "forces") -> NDArray
     if np.any(arr < 0):
         raise InputError(f"{name} must be non-negative (tendons only pull), got a minimum of {arr.min():g} N")
     return arr
+
+
+def frozen(a: NDArray[Any]) -> NDArray[Any]:
+    """Mark an array this code has just made, and shares with no one, read-only; return it.
+
+    Values that are held (an element's tables, a frozen shape, a cached table) must not change
+    under the caches keyed by equal values (STYLE point 17)."""
+    a.setflags(write=False)
+    return a
+
+
+def read_only(value: ArrayLike) -> NDArray[Any]:
+    """A read-only array with the values of ``value``: itself when it is already read-only, a
+    read-only copy otherwise (so that the caller's array stays theirs to write)."""
+    a = np.asarray(value)
+    if a.flags.writeable:
+        a = a.copy()
+        a.setflags(write=False)
+    return a
 
 
 def batch_shape(*shapes: tuple[int, ...]) -> tuple[int, ...]:

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import hat
+from ._arrays import frozen, hat
 from ._errors import InputError
 
 __all__ = [
@@ -162,6 +162,9 @@ def _default_candidates(
 @dataclass(frozen=True)
 class Element:
     """A strip of N segments with candidate fold lines and tendons (immutable).
+
+    Its derived arrays (``fixation_points``, ``stiffness_table``, ``fold_angles``, ...) are cached
+    and read-only: equal elements share cached tables, so none of them may change.
 
     Parameters
     ----------
@@ -326,13 +329,13 @@ class Element:
     @cached_property
     def n_candidates(self) -> NDArray[np.int64]:
         """Number of candidate fold lines per segment, shape (N,)."""
-        return np.array([len(g) for g in self.candidates], dtype=np.int64)
+        return frozen(np.array([len(g) for g in self.candidates], dtype=np.int64))
 
     # ----------------------------------------------------------------- derived arrays
     @cached_property
     def boundaries(self) -> NDArray[np.float64]:
         """Segment boundaries X_0 .. X_N along x, mm, shape (N + 1,)."""
-        return np.concatenate([[0.0], np.cumsum(self.segment_lengths)])
+        return frozen(np.concatenate([[0.0], np.cumsum(self.segment_lengths)]))
 
     @cached_property
     def length(self) -> float:
@@ -344,7 +347,7 @@ class Element:
         """Joint centres q_i = (X_{i-1} + l_i / 2, 0, 0), mm, shape (N, 3)."""
         q = np.zeros((self.n_segments, 3))
         q[:, 0] = self.boundaries[:-1] + 0.5 * np.asarray(self.segment_lengths)
-        return q
+        return frozen(q)
 
     @cached_property
     def fold_angles(self) -> NDArray[np.float64]:
@@ -356,7 +359,7 @@ class Element:
         for i, group in enumerate(self.candidates):
             for j, fl in enumerate(group):
                 table[i, j + 1] = fl.angle
-        return table
+        return frozen(table)
 
     @cached_property
     def stiffness_table(self) -> NDArray[np.float64]:
@@ -367,20 +370,20 @@ class Element:
         for i, group in enumerate(self.candidates):
             for j, fl in enumerate(group):
                 table[i, j + 1] = fl.stiffness
-        return table
+        return frozen(table)
 
     @cached_property
     def axis_table(self) -> NDArray[np.float64]:
         """Unit rotation axis per (segment, axis index), shape (N, C + 1, 3); see FoldLine."""
         ang = self.fold_angles
-        return np.stack([-np.cos(ang), -np.sin(ang), np.zeros_like(ang)], axis=-1)
+        return frozen(np.stack([-np.cos(ang), -np.sin(ang), np.zeros_like(ang)], axis=-1))
 
     @cached_property
     def axis_hat_tables(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``hat(u)`` and ``hat(u) @ hat(u)`` of every rotation axis, each (N, C + 1, 3, 3), for
         Rodrigues' formula ``R = I + sin(theta) hat(u) + (1 - cos(theta)) hat(u)^2``."""
         W = hat(np.nan_to_num(self.axis_table))
-        return W, W @ W
+        return frozen(W), frozen(W @ W)
 
     @cached_property
     def fixation_points(self) -> NDArray[np.float64]:
@@ -393,12 +396,12 @@ class Element:
             pts[j, :, 0] = xs
             pts[j, :, 1] = t.y
             pts[j, :, 2] = t.z
-        return pts
+        return frozen(pts)
 
     @cached_property
     def tendon_z(self) -> NDArray[np.float64]:
         """z offset of each tendon, mm, shape (m,)."""
-        return np.array([t.z for t in self.tendons])
+        return frozen(np.array([t.z for t in self.tendons]))
 
     def _check_fixations(self) -> None:
         n = self.n_segments

@@ -26,7 +26,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import EPS, as_float_array, batch_shape
+from ._arrays import EPS, as_float_array, batch_shape, frozen, read_only
 from ._arrays import hat as _hat
 from ._errors import InputError
 from .geometry import Element, as_axes
@@ -115,6 +115,8 @@ def twist_exp(xi: ArrayLike, theta: ArrayLike) -> NDArray[np.float64]:
 class FrozenShape:
     """A reference configuration with frozen bends (successive melting, SPEC 6).
 
+    Its arrays are read-only (writable ones given to the constructor are copied).
+
     Attributes
     ----------
     rotations : ndarray, shape (..., N, 3, 3)
@@ -129,11 +131,17 @@ class FrozenShape:
     rotations: NDArray[np.float64]
     bend: NDArray[np.float64]
 
+    def __post_init__(self) -> None:
+        # Held values are read-only; a writable array given here is copied, so that the caller's
+        # array stays theirs (STYLE point 17).
+        object.__setattr__(self, "rotations", read_only(np.asarray(self.rotations, dtype=np.float64)))
+        object.__setattr__(self, "bend", read_only(np.asarray(self.bend, dtype=np.float64)))
+
     @classmethod
     def flat(cls, element: Element) -> FrozenShape:
         """The straight, flat reference: nothing frozen."""
         n = element.n_segments
-        return cls(np.broadcast_to(np.eye(3), (n, 3, 3)).copy(), np.zeros(n))
+        return cls(frozen(np.broadcast_to(np.eye(3), (n, 3, 3)).copy()), frozen(np.zeros(n)))
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
@@ -150,7 +158,7 @@ class FrozenShape:
 
     def take(self, index: NDArray[np.intp]) -> FrozenShape:
         """The cases ``index`` along the first batch axis."""
-        return FrozenShape(self.rotations[index], self.bend[index])
+        return FrozenShape(frozen(self.rotations[index]), frozen(self.bend[index]))
 
     def flattened(self, batch: tuple[int, ...]) -> FrozenShape:
         """Broadcast to ``batch`` and flatten it into one batch axis."""
@@ -195,7 +203,7 @@ class FrozenShape:
             raise InputError(f"memory must be 'reference' or 'cast', got {memory!r}")
         theta = np.where(melted, theta, 0.0)
         R = _joint_rotations(element, axes, theta)
-        return FrozenShape(R @ self.rotations, self.bend + theta)
+        return FrozenShape(frozen(R @ self.rotations), frozen(self.bend + theta))
 
 
 class TipPose:

@@ -19,7 +19,7 @@ side) and each step's angles are measured from it. See docs/model.md, "Successiv
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -167,6 +167,8 @@ class MeltState:
             rest=rest,
         )
         poses = forward_kinematics(el, eq.axes, eq.theta, frozen=self.frozen)
+        _freeze_arrays(eq)  # the state holds them: read-only, like everything it holds
+        _freeze_arrays(poses)
         frozen = self.frozen.frozen_with(el, eq.axes, eq.theta, self.memory)
         record = MeltStep(eq.axes, eq.forces, eq, poses, frozen.bend)
         return MeltState(el, frozen, self.steps + (record,), self.convex, self.method, self.memory)
@@ -195,6 +197,14 @@ class MeltState:
     def tip_position(self) -> NDArray[np.float64]:
         """Tip position of the current shape, mm, shape (..., 3)."""
         return self.poses.tip_position
+
+
+def _freeze_arrays(result: object) -> None:
+    """Mark the array fields of a freshly made result (shared with no one) read-only."""
+    for f in fields(result):  # type: ignore[arg-type]
+        value = getattr(result, f.name)
+        if isinstance(value, np.ndarray):
+            value.setflags(write=False)
 
 
 def _check_memory(element: Element, memory: object) -> None:

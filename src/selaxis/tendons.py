@@ -221,6 +221,11 @@ def _reference_table(element: Element, convex: str) -> _ReferenceTable:
         second = slope[..., 2:, :] - 2 * slope[..., 1:-1, :] + slope[..., :-2, :]
         scale = np.abs(slope).max(axis=-2, keepdims=True) + 1.0
         ok &= np.all(side * second >= -1e-9 * scale, axis=(-2, -1))
+    # Cached per equal element: nothing may write into it (read-only, like the element's tables).
+    for name in ("d2min", "rho", "delta", "chord_flat", "bend0", "_two_rho", "_tiny", "_fold_ratio"):
+        getattr(model, name).setflags(write=False)
+    for a in (ok, lo, hi):
+        a.setflags(write=False)
     return _ReferenceTable(model, ok, lo, hi)
 
 
