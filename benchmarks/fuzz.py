@@ -40,6 +40,7 @@ class Counts:
     converged: int = 0
     stable: int = 0
     at_limit: int = 0
+    clamped: int = 0
     false_converged: int = 0
     false_stable: int = 0
     outside_limits: int = 0
@@ -135,7 +136,11 @@ def check_sequences(el, rng, n_seq: int, memory: str) -> tuple[Counts, list]:
         state = state.step(axes, forces, strict=False)
         eq = state.steps[-1].equilibrium
         lo, hi = sx.joint_limits(el, axes, frozen=before)
-        lo, hi = np.minimum(lo, 0.0), np.maximum(hi, 0.0)  # widened to include the reference
+        # Widened to include the reference; a reference beyond a limit clamps the joint there.
+        beyond = (lo > 1e-13) | (hi < -1e-13)
+        c.clamped += int(beyond.any(-1).sum())
+        lo = np.where(beyond, 0.0, np.minimum(lo, 0.0))
+        hi = np.where(beyond, 0.0, np.maximum(hi, 0.0))
         res, tol, minimum = fd_residual(el, axes, eq.theta, forces, before, rest, eq.lower, eq.upper)
         outside = ((eq.theta < lo - 1e-12) | (eq.theta > hi + 1e-12)).any(-1)
         bad_res = (res > tol).any(-1)

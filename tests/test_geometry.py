@@ -83,3 +83,50 @@ def test_foldline_angle_is_reduced_mod_pi():
 def test_scaled_stiffness(element):
     el2 = element.scaled_stiffness(2.0)
     np.testing.assert_allclose(el2.stiffness_table, 2 * element.stiffness_table)
+
+
+# ---------------------------------------------------------------- issue 7, reproduction 4
+def test_held_arrays_are_read_only_and_equal_elements_stay_equal():
+    el = sx.Element.default()
+    before = sx.forward_statics(el, (1, 0, 3), (4.0, 0.0)).theta
+    for name in (
+        "fixation_points",
+        "stiffness_table",
+        "fold_angles",
+        "axis_table",
+        "joint_points",
+        "boundaries",
+        "tendon_z",
+        "n_candidates",
+    ):
+        arr = getattr(el, name)
+        with pytest.raises(ValueError, match="read-only"):
+            arr[...] = 0
+    for arr in el.axis_hat_tables:
+        assert not arr.flags.writeable
+    # An equal element (sharing the cached tables) still gives the paper's answer.
+    again = sx.forward_statics(sx.Element.default(), (1, 0, 3), (4.0, 0.0)).theta
+    np.testing.assert_array_equal(again, before)
+    np.testing.assert_allclose(np.degrees(again), [21.705, 6.022, 96.278], atol=5e-4)
+
+
+def test_frozen_shapes_and_states_hold_read_only_copies():
+    el = sx.Element.default()
+    rot = np.broadcast_to(np.eye(3), (3, 3, 3)).copy()
+    bend = np.zeros(3)
+    fz = sx.FrozenShape(rot, bend)
+    rot[0, 0, 0] = 5.0  # the caller's array stays theirs; the frozen shape kept its own copy
+    assert fz.rotations[0, 0, 0] == 1.0 and not fz.rotations.flags.writeable
+    assert not fz.bend.flags.writeable
+    s = sx.MeltState(el).step((1, 0, 3), (4.0, 0.0))
+    step = s.steps[0]
+    held = [s.frozen.rotations, s.frozen.bend, step.axes, step.forces, step.bend, step.poses.bodies]
+    held += [step.equilibrium.theta, step.equilibrium.lower, step.equilibrium.tip]
+    assert not any(a.flags.writeable for a in held)
+    # A result nobody else holds may be written.
+    eq = sx.forward_statics(el, (1, 0, 3), (4.0, 0.0))
+    eq.theta[0] = 0.0
+    from selaxis.tendons import _reference_table
+
+    table = _reference_table(el, "arc")
+    assert not table.model.delta.flags.writeable and not table.lower.flags.writeable

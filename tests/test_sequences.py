@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 import selaxis as sx
-from conftest import ROUNDOFF
+from conftest import ROUNDOFF, SOLVED
 from selaxis._config import sequence_from_toml
 from selaxis.sequences import MeltState, run_sequence
 
@@ -101,3 +101,101 @@ def test_errors(element):
         MeltState("paper")
     with pytest.raises(sx.InputError, match="pair"):
         run_sequence(element, [(1, 0, 3)])
+
+
+# ---------------------------------------------------------------- issue 7, reproductions 1 and 2
+def test_solid_flex_springs_back_and_only_melted_joints_freeze(element):
+    loaded = MeltState(element).step((3, 0, 0), (10.0, 0.0))
+    s = loaded.step((0, 0, 0), (0.0, 0.0))
+    # Under 10 N the solid joints 2 and 3 flex by about 21.6 deg; released, they spring back.
+    assert np.all(np.degrees(loaded.steps[0].theta[1:]) > 20.0)
+    np.testing.assert_array_equal(s.bend[1:], 0.0)
+    np.testing.assert_array_equal(s.bend[0], loaded.steps[0].theta[0])
+    np.testing.assert_allclose(s.tip, sx.forward_kinematics(element, (3, 0, 0), s.bend).tip, atol=ROUNDOFF)
+
+
+@pytest.mark.parametrize(("axis", "k_melt"), [(3, 21.7), (1, 27.0)])
+def test_cast_memory_springs_back_by_k_melt_over_k_solid(element, axis, k_melt):
+    s = MeltState(element, memory="cast").step((axis, 0, 0), (6.0, 0.0))
+    theta = s.steps[0].theta[0]
+    # 19 % for a transverse line, 23 % for a diagonal (Table I: 21.7, 27.0 and 115 N·mm/rad).
+    np.testing.assert_allclose(s.bend[0], (1.0 - k_melt / 115.0) * theta, rtol=ROUNDOFF)
+    assert round(100 * k_melt / 115.0) == {3: 19, 1: 23}[axis]
+    np.testing.assert_array_equal(s.bend[1:], 0.0)
+
+
+def test_cast_memory_remelting_remembers_only_the_cast(element):
+    # The lattice melts again, so the silicone alone acts, at rest flat: the same force gives the
+    # same summed bend as a single step from the flat strip, whatever was frozen before.
+    s = MeltState(element, memory="cast").step((3, 0, 0), (10.0, 0.0)).step((3, 0, 0), (4.0, 0.0))
+    first = s.steps[0].theta[0] * (1.0 - 21.7 / 115.0)
+    once = sx.forward_statics(element, (3, 0, 0), (4.0, 0.0)).theta
+    np.testing.assert_allclose(first + s.steps[1].theta[0], once[0], atol=SOLVED)
+    # With no force a re-melted joint relaxes to flat; a solid one keeps its shape.
+    flat = MeltState(element, memory="cast").step((3, 0, 3), (8.0, 0.0)).step((3, 0, 0), (0.0, 0.0))
+    np.testing.assert_allclose(flat.bend[0], 0.0, atol=ROUNDOFF)
+    assert flat.bend[2] > 1.0
+    # The reference memory keeps it.
+    kept = MeltState(element).step((3, 0, 3), (8.0, 0.0)).step((3, 0, 0), (0.0, 0.0))
+    np.testing.assert_array_equal(kept.bend, kept.steps[0].bend)
+
+
+def test_cast_memory_needs_a_lattice_stiffer_than_nothing():
+    soft = sx.Element.uniform(2, solid_stiffness=20.0)  # below the melted 21.7 and 27.0
+    MeltState(soft)  # the reference memory does not care
+    with pytest.raises(sx.InputError, match="k_lattice"):
+        MeltState(soft, memory="cast")
+    with pytest.raises(sx.InputError, match="memory"):
+        MeltState(sx.Element.default(), memory="plastic")
+
+
+def test_a_reference_on_its_fold_is_at_the_limit_not_a_residual(element):
+    s = MeltState(element).step((0, 0, 3), (0.0, 0.004)).step((0, 0, 3), (100.0, 100.0))
+    # Step 2 folds joint 3 onto its lower fold, where the lower tendon's chord vanishes.
+    eq2 = s.steps[1].equilibrium
+    assert eq2.at_limit[2] and eq2.theta[2] == eq2.lower[2]
+    s = s.step((0, 0, 3), (20.0, 20.0))
+    eq = s.steps[-1].equilibrium
+    # The lower tendon (20 N on an arm of sqrt(10^2 + 2.5^2) mm at the fold) pushes harder into
+    # the fold than the upper one (20 N on the 2.5 mm arc) pulls out: it stays there, held.
+    assert eq.at_limit[2] and eq.theta[2] == 0.0 and eq.lower[2] == 0.0
+    assert eq.converged and eq.stable and eq.residual < 1e-9
+    # The upper tendon alone pulls it off the fold, continuously from zero force.
+    folded = MeltState(element).step((0, 0, 3), (0.0, 0.004)).step((0, 0, 3), (100.0, 100.0))
+    pulled = [folded.step((0, 0, 3), (f, 0.0)).steps[-1].equilibrium for f in (0.0, 1e-9, 5.0)]
+    assert pulled[0].theta[2] == 0.0 and 0.0 <= pulled[1].theta[2] < 1e-9 < pulled[2].theta[2]
+    assert all(e.converged and e.stable for e in pulled) and not pulled[2].at_limit[2]
+
+
+def test_a_reference_beyond_a_new_limit_never_jumps(element):
+    # A transverse joint frozen past its own fold (only a changed line can do that in practice):
+    # it is held at its reference, whatever the force, vanishing or not.
+    fz = sx.FrozenShape.flat(element).frozen_with(element, np.array([3, 0, 0]), np.array([2.8, 0.0, 0.0]))
+    lo, hi = sx.joint_limits(element, (3, 0, 0), frozen=fz)
+    assert hi[0] < 0.0
+    for f in ((0.0, 0.0), (1e-15, 0.0), (0.0, 1e-15), (1.0, 0.0), (0.0, 1.0), (20.0, 20.0)):
+        eq = sx.forward_statics(element, (3, 0, 0), f, frozen=fz)
+        assert eq.theta[0] == 0.0 and eq.at_limit[0] and eq.converged and eq.stable
+        assert eq.lower[0] == eq.upper[0] == 0.0
+
+
+def test_flags_on_the_cli(tmp_path):
+    from click.testing import CliRunner
+
+    from selaxis.cli import main
+
+    seq = tmp_path / "s.toml"
+    seq.write_text('memory = "cast"\n[[step]]\naxes = [3, 0, 0]\nforces = [4.0, 0.0]\n')
+    r = CliRunner().invoke(main, ["sequence", str(seq), "--json"])
+    assert r.exit_code == 0, r.output
+    import json
+
+    out = json.loads(r.output)
+    assert out["memory"] == "cast"
+    theta = out["steps"][0]["theta_deg"][0]
+    np.testing.assert_allclose(out["bend_deg"][0], theta * (1 - 21.7 / 115), rtol=1e-9)
+    r = CliRunner().invoke(main, ["sequence", str(seq), "--memory", "reference", "--json"])
+    assert json.loads(r.output)["bend_deg"][0] == theta
+    seq.write_text('memory = "wax"\n[[step]]\naxes = [3, 0, 0]\nforces = [4.0, 0.0]\n')
+    r = CliRunner().invoke(main, ["sequence", str(seq)])
+    assert r.exit_code != 0 and "memory" in r.output and "Traceback" not in r.output

@@ -348,3 +348,56 @@ def test_properties_on_random_elements(el, seed, tendon, force):
             t = eq.theta.copy()
             t[i] = np.clip(t[i] + h, eq.lower[i], eq.upper[i])
             assert sx.potential_energy(el, axes, t, f) >= V0 - SOLVED
+
+
+# ---------------------------------------------------------------- issue 7, reproduction 3
+def test_inverse_reaches_a_diagonal_held_flat_by_co_contraction(element):
+    eq = sx.forward_statics(element, (1, 0, 3), (4.0, 3.0))
+    np.testing.assert_allclose(eq.theta, [0.0, 0.0263, 0.786], atol=5e-4)
+    assert eq.theta[0] == 0.0 and eq.stable and eq.converged and not eq.at_limit.any()
+    inv = sx.inverse_statics(element, (1, 0, 3), eq.theta)
+    # Joint 1 sits on the kink of V (concave arm a / sqrt 2, convex arm a): it only needs its
+    # one-sided slopes to point inward, and joints 2 and 3 fix the two forces.
+    assert inv.reachable and inv.forces_unique and inv.from_reference
+    np.testing.assert_allclose(inv.forces_nonneg, [4.0, 3.0], atol=RECOVERED)
+    back = sx.forward_statics(element, (1, 0, 3), inv.forces_nonneg)
+    np.testing.assert_allclose(back.theta, eq.theta, atol=SOLVED)
+
+
+def test_inverse_says_when_forces_are_not_unique(element):
+    # A flat transverse joint held by equal tensions below its buckling tension: any equal pair
+    # holds it, so the forces are not unique; one tendon alone is unique.
+    one = sx.Element.uniform(1)
+    inv = sx.inverse_statics(one, (3,), (0.0,))
+    assert inv.reachable and not inv.forces_unique
+    eq = sx.forward_statics(element, (1, 0, 3), (4.0, 0.0))
+    inv = sx.inverse_statics(element, (1, 0, 3), eq.theta)
+    assert inv.reachable and inv.forces_unique
+    # Every joint alike and bent alike: one equation for two tensions, a co-contraction range.
+    eq = sx.forward_statics(element, (3, 3, 3), (2.0, 0.0))
+    inv = sx.inverse_statics(element, (3, 3, 3), eq.theta)
+    assert inv.reachable and not inv.forces_unique
+    # A target nothing reaches is not reachable, hence not "unique" either.
+    inv = sx.inverse_statics(element, (3, 0, 3), (0.0, 0.5, 0.0), nearest=False)
+    assert not inv.reachable and not inv.forces_unique
+
+
+def test_inverse_prefers_forces_that_hold_stably():
+    # One joint, two tendons: many force pairs balance the torque, and the least-squares pair
+    # need not be stable; the inverse looks among the others (here the original forces work).
+    one = sx.Element.uniform(1)
+    for f in ((0.0, 12.0), (3.0, 9.0), (7.0, 1.0)):
+        eq = sx.forward_statics(one, (1,), f)
+        inv = sx.inverse_statics(one, (1,), eq.theta)
+        assert inv.reachable and inv.stable and not inv.forces_unique
+        back = sx.forward_statics(one, (1,), inv.forces_nonneg)
+        np.testing.assert_allclose(back.theta, eq.theta, atol=SOLVED)
+
+
+def test_inverse_on_a_limit_needs_only_the_push(element):
+    eq = sx.forward_statics(element, (3, 3, 3), (20.0, 0.0))
+    assert eq.at_limit.all() and eq.stable
+    inv = sx.inverse_statics(element, (3, 3, 3), eq.theta)
+    assert inv.reachable and not inv.forces_unique and inv.residual == 0.0
+    back = sx.forward_statics(element, (3, 3, 3), inv.forces_nonneg)
+    np.testing.assert_allclose(back.theta, eq.theta, atol=SOLVED)

@@ -20,6 +20,13 @@ from numpy.typing import NDArray
 from ._arrays import EPS
 from .tendons import SpanModel
 
+#: Relative size of a torque (or energy) difference that counts as zero.
+_FLAT = 64 * EPS
+
+#: Joints this close to a limit (rad) rest on it: the solver puts a joint that the forces push
+#: against its limit exactly there, so a few ulps of pi suffice.
+LIMIT_TOL = 64 * EPS * np.pi
+
 
 @dataclass(frozen=True)
 class JointProblem:
@@ -48,10 +55,12 @@ class JointProblem:
         """Broadcast k (..., N), f (..., m), the model, ``smooth`` and ``rest`` (..., N) to
         ``batch`` and flatten to rows.
 
-        Limits computed from the model (a frozen reference) are widened to include the reference
-        itself: a joint whose reference lies beyond a limit of its new fold line (frozen about
-        another line, or exactly on its fold up to round-off) rests at the reference on that side
-        and can only move back (docs/model.md, "Successive melting").
+        Limits computed from the model (a frozen reference) must hold the reference itself. A
+        reference on a limit up to round-off widens the limit to it. A reference beyond a limit
+        of its new fold line (possible only when the line changed, through the summed-bend
+        approximation) clamps the joint at its reference for the step, both limits 0: its faces
+        are past the new line's fold, the model has no physical span there to move it through,
+        and a vanishing force must not make it jump (docs/model.md, "Successive melting").
         """
         n = k.shape[-1]
         m = f.shape[-1]
@@ -62,7 +71,9 @@ class JointProblem:
 
         if limits is None:
             lo, hi = model.limits()
-            lo, hi = np.minimum(lo, 0.0), np.maximum(hi, 0.0)
+            beyond = (lo > LIMIT_TOL) | (hi < -LIMIT_TOL)
+            lo = np.where(beyond, 0.0, np.minimum(lo, 0.0))
+            hi = np.where(beyond, 0.0, np.maximum(hi, 0.0))
         else:
             lo, hi = limits
         ff = flat(f[..., None, :], full)
@@ -304,14 +315,6 @@ def _descend(
     return JointSolution(theta, iterations, converged)
 
 
-#: Relative size of a torque (or energy) difference that counts as zero.
-_FLAT = 64 * EPS
-
-#: Joints this close to a limit (rad) rest on it: the solver puts a joint that the forces push
-#: against its limit exactly there, so a few ulps of pi suffice.
-LIMIT_TOL = 64 * EPS * np.pi
-
-
 def _torque_scale(prob: JointProblem, theta: NDArray[np.float64], direction: float) -> NDArray[np.float64]:
     """Size of the torques that cancel in dV/dtheta, N·mm (for dtype-scaled zero tests)."""
     s1 = prob.model.slopes(theta, direction)
@@ -351,11 +354,13 @@ def diagnose(prob: JointProblem, theta: NDArray[np.float64], tol: float) -> Join
     h_noise = _FLAT * curv
     at_hi = theta >= prob.upper - LIMIT_TOL
     at_lo = theta <= prob.lower + LIMIT_TOL
-    held = (at_hi & (g_l <= noise)) | (at_lo & (g_r >= -noise)) | ((g_l < -noise) & (g_r > noise))
+    clamped = at_hi & at_lo  # a reference beyond a limit of its new line (JointProblem.build)
+    held = (at_hi & (g_l <= noise)) | (at_lo & (g_r >= -noise)) | ((g_l < -noise) & (g_r > noise)) | clamped
     stable = held | ((h_l > h_noise) & (h_r > h_noise))
     residual = np.maximum(np.maximum(g_l, -g_r), 0.0)
     residual = np.where(at_hi, np.maximum(g_l, 0.0), residual)
     residual = np.where(at_lo, np.maximum(-g_r, 0.0), residual)
+    residual = np.where(clamped, 0.0, residual)
     within = (theta >= prob.lower - LIMIT_TOL) & (theta <= prob.upper + LIMIT_TOL)
     res_tol = 2.0 * tol * np.maximum(np.maximum(np.abs(h_l), np.abs(h_r)), prob.k) + noise
     return JointDiagnosis(at_hi | at_lo, stable, residual, (residual <= res_tol) & within, within, energy)
