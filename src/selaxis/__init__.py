@@ -15,7 +15,15 @@ from ._errors import (
 )
 from .animation import animate_force_ramp, animate_sequence
 from .geometry import Element, FoldLine, Tendon, as_axes, axes_from_melted
-from .kinematics import FrozenShape, Poses, forward_kinematics, joint_twists, rotation_matrix, twist_exp
+from .kinematics import (
+    FrozenShape,
+    Poses,
+    forward_kinematics,
+    joint_twists,
+    rotation_matrix,
+    springback_fraction,
+    twist_exp,
+)
 from .obstacles import Box, Cylinder, Obstacle, Sphere, wrap_cylinder
 from .outlines import body_outlines, lattice_lines
 from .planning import Plan, PlanStep, plan
@@ -75,6 +83,7 @@ __all__ = [
     "axes_from_melted",
     "coupling_matrix",
     "forward_kinematics",
+    "springback_fraction",
     "forward_statics",
     "inverse_statics",
     "joint_limits",

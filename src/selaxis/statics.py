@@ -288,7 +288,7 @@ def forward_statics(
         converged=converged,
         iterations=sol.iterations.reshape(shape_n).max(-1),
         residual=residual.reshape(shape_n).max(-1),
-        stable=diag.stable.reshape(shape_n).all(-1),
+        stable=np.asarray(diag.stable.reshape(shape_n).all(-1)),
         at_limit=diag.at_limit.reshape(shape_n),
         lower=prob.lower.reshape(shape_n),
         upper=prob.upper.reshape(shape_n),
@@ -432,9 +432,9 @@ def inverse_statics(
     _, _, _, _, prob0 = _problem(element, ax, np.zeros(m), fz, convex, rest=rs)
     lo, hi = prob0.lower.reshape(batch + (n,)), prob0.upper.reshape(batch + (n,))
     # On the lower limit only g_right >= 0 is asked for, on the upper only g_left <= 0.
-    rows = OneSidedRows(tau, s_left, s_right, th > lo + LIMIT_TOL, th < hi - LIMIT_TOL)
-    f_nn = np.broadcast_to(nonnegative_one_sided_least_squares(rows), batch + (m,)).copy()
-    res = np.linalg.norm(rows.residuals(f_nn), axis=-1)
+    conditions = OneSidedRows(tau, s_left, s_right, th > lo + LIMIT_TOL, th < hi - LIMIT_TOL)
+    f_nn = np.broadcast_to(nonnegative_one_sided_least_squares(conditions), batch + (m,)).copy()
+    res = np.linalg.norm(conditions.residuals(f_nn), axis=-1)
 
     diag = _diagnosis(element, ax, f_nn, fz, convex, rs, th, theta_tol)
     stable = diag.stable.reshape(batch + (n,)).all(-1)
@@ -447,16 +447,16 @@ def inverse_statics(
         # stable ones among the others (curvature is linear in f, so this is a small LP).
         curvatures = (model.spans(th, -1.0)[2], model.spans(th, 1.0)[2])
         f_flat = f_nn.reshape(-1, m)
-        f_flat[retry] = _stable_forces(k, rows, curvatures, batch, retry, f_flat[retry], res_tol)
+        f_flat[retry] = _stable_forces(k, conditions, curvatures, batch, retry, f_flat[retry], res_tol)
         f_nn = f_flat.reshape(batch + (m,))
-        res = np.linalg.norm(rows.residuals(f_nn), axis=-1)
+        res = np.linalg.norm(conditions.residuals(f_nn), axis=-1)
         diag = _diagnosis(element, ax, f_nn, fz, convex, rs, th, theta_tol)
         stable = diag.stable.reshape(batch + (n,)).all(-1)
     replay = forward_statics(element, ax, f_nn, frozen=fz, convex=convex, strict=False, rest=rs)
     replay_ok = replay.converged & (np.abs(replay.theta - th).max(-1) <= theta_tol)
     reachable = (res <= res_tol) & stable & within
     unique = reachable & ~_other_forces_hold(
-        element, ax, th, fz, convex, rs, theta_tol, rows, f_nn, reachable
+        element, ax, th, fz, convex, rs, theta_tol, conditions, f_nn, reachable
     )
 
     theta_near = np.where(reachable[..., None], th, replay.theta).reshape(-1, n)

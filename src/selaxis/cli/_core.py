@@ -125,6 +125,7 @@ def register(group: click.Group) -> None:
             "within_limits": sol.within_limits,
             "reachable": sol.reachable,
             "from_reference": sol.from_reference,
+            "forces_unique": sol.forces_unique,
         }
         if not sol.reachable:
             out["nearest"] = {
@@ -149,6 +150,8 @@ def register(group: click.Group) -> None:
                 else " (stable, but not reached from the flat strip by applying these forces at once)"
             )
             click.echo(f"reachable: yes{path}")
+            if not sol.forces_unique:
+                click.echo("forces not unique: other non-negative forces hold it stably too")
         else:
             why = []
             if sol.stable and sol.within_limits:
