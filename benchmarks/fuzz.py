@@ -9,7 +9,8 @@ public ``potential_energy`` and the public ``joint_limits``):
 * a step reported converged has a small stationarity residual at its free joints and theta within
   its limits (widened to include the reference), and one reported stable is a local minimum;
 * a zero-force step keeps the frozen shape (reference memory; with the cast memory the solid
-  joints keep it and the melted ones relax to flat);
+  joints keep it and the melted ones relax to flat, or spring back where they are clamped beyond
+  a new limit);
 * every stable equilibrium with no joint at a limit is reachable by inverse statics, whose
   non-negative forces give the angles back through forward statics (the round trip).
 
@@ -161,7 +162,10 @@ def check_sequences(el, rng, n_seq: int, memory: str) -> tuple[Counts, list]:
         if memory == "reference":
             expect = before.bend
         else:
-            expect = np.where(axes != 0, 0.0, before.bend)
+            # Melted joints relax to flat, unless clamped beyond a new limit: then they cool where
+            # they are and spring back by k_melt / k_solid.
+            clamped = np.where(beyond, (1.0 - sx.springback_fraction(el, axes)) * before.bend, 0.0)
+            expect = np.where(axes != 0, clamped, before.bend)
         moved = zero & (np.abs(bend - expect).max(-1) > 1e-9)
         c.zero_force_moved += int(moved.sum())
         ok = eq.converged & eq.stable & ~eq.at_limit.any(-1)

@@ -80,8 +80,14 @@ def test_melt_sequences_on_random_elements(el, steps, memory):
             assert np.all(eq.theta >= np.minimum(lo, 0.0) - 1e-12)
             assert np.all(eq.theta <= np.maximum(hi, 0.0) + 1e-12)
         if not f.any():
-            # A zero-force step keeps the frozen shape (cast: the melted joints relax to flat).
-            keep = before.bend if memory == "reference" else np.where(axes != 0, 0.0, before.bend)
+            # A zero-force step keeps the frozen shape (cast: the melted joints relax to flat,
+            # or spring back where a reference beyond a new limit clamps them).
+            keep = before.bend
+            if memory == "cast":
+                lo, hi = sx.joint_limits(el, axes, frozen=before)
+                beyond = (lo > 1e-13) | (hi < -1e-13)
+                back = np.where(beyond, (1.0 - sx.springback_fraction(el, axes)) * before.bend, 0.0)
+                keep = np.where(axes != 0, back, before.bend)
             np.testing.assert_allclose(state.bend, keep, atol=1e-12)
         if eq.converged and eq.stable and not eq.at_limit.any():
             inv = sx.inverse_statics(el, axes, eq.theta, frozen=before, rest=rest, nearest=False)

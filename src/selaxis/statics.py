@@ -455,9 +455,16 @@ def inverse_statics(
     replay = forward_statics(element, ax, f_nn, frozen=fz, convex=convex, strict=False, rest=rs)
     replay_ok = replay.converged & (np.abs(replay.theta - th).max(-1) <= theta_tol)
     reachable = (res <= res_tol) & stable & within
-    unique = reachable & ~_other_forces_hold(
-        element, ax, th, fz, convex, rs, theta_tol, conditions, f_nn, reachable
-    )
+    others = _other_forces_hold(element, ax, th, fz, convex, rs, theta_tol, conditions, f_nn, reachable)
+    unique = reachable & ~others
+    if np.any(others & ~replay_ok):
+        # Other forces hold theta too: prefer ones that a load applied from the reference brings
+        # there, so that forward statics with forces_nonneg gives the angles back.
+        f_nn, moved = _forces_from_reference(
+            element, ax, th, fz, convex, rs, theta_tol, conditions, f_nn, others & ~replay_ok
+        )
+        res = np.linalg.norm(conditions.residuals(f_nn), axis=-1)
+        replay_ok = replay_ok | moved
 
     theta_near = np.where(reachable[..., None], th, replay.theta).reshape(-1, n)
     forces_near = f_nn.reshape(-1, m).copy()
@@ -567,21 +574,15 @@ def _stable_forces(k, conditions, curvatures, batch, cases, f0, res_tol):
     return out
 
 
-def _other_forces_hold(element, ax, th, fz, convex, rest, tol, conditions, f, candidates):
-    """Whether forces other than ``f`` hold ``th`` stably too, shape (...), tested where
-    ``candidates``: along every null direction of the free, smooth joints' slopes (and their
-    pairwise sums), as far as f >= 0 and the one-sided conditions of kinks and limits allow."""
-    s_left, s_right, left_on, right_on = (
-        conditions.s_left,
-        conditions.s_right,
-        conditions.left_on,
-        conditions.right_on,
-    )
+def _null_moves(conditions: OneSidedRows, f: NDArray[np.float64]):
+    """Moves f + t d, 0 <= t <= t_max, that keep every free smooth joint's torque balance: along
+    each null direction of those joints' slopes (and the pairwise sums), as far as f >= 0 and the
+    one-sided conditions of kinks and limits allow. Yields (d (..., m), t_max (...)); t_max is 0
+    where d is not a null direction, and may be inf."""
+    s_left, s_right = conditions.s_left, conditions.s_right
     batch, m = f.shape[:-1], f.shape[-1]
-    out = np.zeros(batch, dtype=bool)
     smooth = conditions.smooth
-    A = np.where(smooth[..., None], s_left, 0.0)
-    _, sv, vt = np.linalg.svd(A)
+    _, sv, vt = np.linalg.svd(np.where(smooth[..., None], s_left, 0.0))
     sv = np.concatenate([sv, np.zeros(batch + (max(m - sv.shape[-1], 0),))], axis=-1)[..., :m]
     null = sv <= 1e-9 * (sv.max(-1, keepdims=True) + 1.0)  # (..., m)
     dirs = [(vt[..., i, :], null[..., i]) for i in range(m)]
@@ -591,31 +592,61 @@ def _other_forces_hold(element, ax, th, fz, convex, rest, tol, conditions, f, ca
                 d = vt[..., i, :] + sign * vt[..., j, :]
                 dirs.append((d / np.linalg.norm(d, axis=-1, keepdims=True), null[..., i] & null[..., j]))
     g_l0, g_r0 = conditions.slopes(f)
-    scale = 1.0 + np.abs(f).max(-1)
+    lo_ok = conditions.left_on & ~smooth
+    hi_ok = conditions.right_on & ~smooth
     for d0, ok in dirs:
         for d in (d0, -d0):
-            live = candidates & ok & ~out
-            if not live.any():
-                continue
-            # Largest step t >= 0 keeping f + t d >= 0 and the inequality rows satisfied.
             with np.errstate(divide="ignore", invalid="ignore"):
                 t_f = np.where(d < 0, f / -d, np.inf).min(-1)
                 a_l = (s_left * d[..., None, :]).sum(-1)
                 a_r = (s_right * d[..., None, :]).sum(-1)
-                t_l = np.where(left_on & ~smooth & (a_l > 0), -g_l0 / a_l, np.inf).min(-1)
-                t_r = np.where(right_on & ~smooth & (a_r < 0), -g_r0 / a_r, np.inf).min(-1)
-            t_max = np.minimum(np.minimum(t_f, t_l), t_r)
-            live &= t_max > 1e-6 * scale
-            if not live.any():
-                continue
+                t_l = np.where(lo_ok & (a_l > 0), -g_l0 / a_l, np.inf).min(-1)
+                t_r = np.where(hi_ok & (a_r < 0), -g_r0 / a_r, np.inf).min(-1)
+            yield d, np.where(ok, np.maximum(np.minimum(np.minimum(t_f, t_l), t_r), 0.0), 0.0)
+
+
+def _holds(element, ax, th, fz, convex, rest, tol, f):
+    """Forces f hold th stably: every joint stable with residual within tol rad of stiffness."""
+    batch, n = f.shape[:-1], th.shape[-1]
+    diag = _diagnosis(element, ax, f, fz, convex, rest, th, tol)
+    k = np.broadcast_to(_joint_stiffness(element, ax), batch + (n,)).reshape(-1)
+    return (diag.stable & (diag.residual <= tol * k)).reshape(batch + (n,)).all(-1)
+
+
+def _other_forces_hold(element, ax, th, fz, convex, rest, tol, conditions, f, candidates):
+    """Whether forces other than ``f`` hold ``th`` stably too, shape (...), tested where
+    ``candidates``, a short way along each of :func:`_null_moves`."""
+    out = np.zeros(f.shape[:-1], dtype=bool)
+    scale = 1.0 + np.abs(f).max(-1)
+    for d, t_max in _null_moves(conditions, f):
+        live = candidates & ~out & (t_max > 1e-6 * scale)
+        if live.any():
             t = np.minimum(0.5 * t_max, 1e-3 * scale)
             f_try = np.where(live[..., None], np.maximum(f + t[..., None] * d, 0.0), f)
-            diag = _diagnosis(element, ax, f_try, fz, convex, rest, th, tol)
-            n = th.shape[-1]
-            k = np.broadcast_to(_joint_stiffness(element, ax), batch + (n,)).reshape(-1)
-            held = (diag.stable & (diag.residual <= tol * k)).reshape(batch + (n,))
-            out |= live & held.all(-1)
+            out |= live & _holds(element, ax, th, fz, convex, rest, tol, f_try)
     return out
+
+
+def _forces_from_reference(element, ax, th, fz, convex, rest, tol, conditions, f, todo):
+    """Where ``todo``, look along :func:`_null_moves` for other forces that hold ``th`` stably and
+    that forward statics from the reference brings back to ``th`` (the loading path). Returns
+    the forces (f where none was found) and where one was found."""
+    f = f.copy()
+    found = np.zeros(f.shape[:-1], dtype=bool)
+    scale = 1.0 + np.abs(f).max(-1)
+    for d, t_max in _null_moves(conditions, f):
+        reach = np.minimum(t_max, 10.0 * scale)  # an unbounded co-contraction: up to 10x
+        for frac in (0.05, 0.25, 0.5, 0.75, 1.0):
+            live = todo & ~found & (t_max > 1e-6 * scale)
+            if not live.any():
+                break
+            f_try = np.where(live[..., None], np.maximum(f + (frac * reach)[..., None] * d, 0.0), f)
+            back = forward_statics(element, ax, f_try, frozen=fz, convex=convex, strict=False, rest=rest)
+            ok = live & back.converged & (np.abs(back.theta - th).max(-1) <= tol)
+            ok &= _holds(element, ax, th, fz, convex, rest, tol, f_try)
+            f = np.where(ok[..., None], f_try, f)
+            found |= ok
+    return f, found
 
 
 #: Targets per chunk of the nearest-configuration search (bounds its memory).
