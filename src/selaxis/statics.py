@@ -636,7 +636,7 @@ def _forces_from_reference(element, ax, th, fz, convex, rest, tol, conditions, f
     scale = 1.0 + np.abs(f).max(-1)
     for d, t_max in _null_moves(conditions, f):
         reach = np.minimum(t_max, 10.0 * scale)  # an unbounded co-contraction: up to 10x
-        for frac in np.linspace(0.05, 1.0, 20):
+        for frac in np.linspace(0.02, 1.0, 50):
             live = todo & ~found & (t_max > 1e-6 * scale)
             if not live.any():
                 break
