@@ -455,13 +455,14 @@ def inverse_statics(
     replay = forward_statics(element, ax, f_nn, frozen=fz, convex=convex, strict=False, rest=rs)
     replay_ok = replay.converged & (np.abs(replay.theta - th).max(-1) <= theta_tol)
     reachable = (res <= res_tol) & stable & within
-    others = _other_forces_hold(element, ax, th, fz, convex, rs, theta_tol, conditions, f_nn, reachable)
+    cases = _flat_cases(element, ax, th, fz, rs, batch)
+    others = _other_forces_hold(element, cases, convex, theta_tol, conditions, f_nn, reachable)
     unique = reachable & ~others
     if np.any(others & ~replay_ok):
         # Other forces hold theta too: prefer ones that a load applied from the reference brings
         # there, so that forward statics with forces_nonneg gives the angles back.
         f_nn, moved = _forces_from_reference(
-            element, ax, th, fz, convex, rs, theta_tol, conditions, f_nn, others & ~replay_ok
+            element, cases, convex, theta_tol, conditions, f_nn, others & ~replay_ok
         )
         res = np.linalg.norm(conditions.residuals(f_nn), axis=-1)
         replay_ok = replay_ok | moved
@@ -605,48 +606,78 @@ def _null_moves(conditions: OneSidedRows, f: NDArray[np.float64]):
             yield d, np.where(ok, np.maximum(np.minimum(np.minimum(t_f, t_l), t_r), 0.0), 0.0)
 
 
-def _holds(element, ax, th, fz, convex, rest, tol, f):
-    """Forces f hold th stably: every joint stable with residual within tol rad of stiffness."""
-    batch, n = f.shape[:-1], th.shape[-1]
+def _flat_cases(element, ax, th, fz, rest, batch):
+    """The per-case inputs flattened to one batch axis: (axes, theta, frozen, rest)."""
+    n = element.n_segments
+    flat = lambda a: np.broadcast_to(a, batch + (n,)).reshape(-1, n)  # noqa: E731
+    return (
+        flat(ax),
+        flat(th),
+        None if fz is None else fz.flattened(batch),
+        None if rest is None else flat(rest),
+    )
+
+
+def _holds(element, cases, idx, convex, tol, f):
+    """Forces f (len(idx), m) hold the flat cases ``idx`` stably: every joint stable with its
+    residual within ``tol`` rad's worth of its stiffness."""
+    ax, th, fz, rest = cases
+    ax, th = ax[idx], th[idx]
+    fz, rest = None if fz is None else fz.take(idx), None if rest is None else rest[idx]
     diag = _diagnosis(element, ax, f, fz, convex, rest, th, tol)
-    k = np.broadcast_to(_joint_stiffness(element, ax), batch + (n,)).reshape(-1)
-    return (diag.stable & (diag.residual <= tol * k)).reshape(batch + (n,)).all(-1)
+    k = _joint_stiffness(element, ax).reshape(-1)
+    return (diag.stable & (diag.residual <= tol * k)).reshape(th.shape).all(-1)
 
 
-def _other_forces_hold(element, ax, th, fz, convex, rest, tol, conditions, f, candidates):
-    """Whether forces other than ``f`` hold ``th`` stably too, shape (...), tested where
-    ``candidates``, a short way along each of :func:`_null_moves`."""
-    out = np.zeros(f.shape[:-1], dtype=bool)
-    scale = 1.0 + np.abs(f).max(-1)
+def _other_forces_hold(element, cases, convex, tol, conditions, f, candidates):
+    """Whether forces other than ``f`` (..., m) hold the cases stably too, shape (...), tested
+    where ``candidates``, a short way along each of :func:`_null_moves`."""
+    batch, m = f.shape[:-1], f.shape[-1]
+    out = np.zeros(int(np.prod(batch)), dtype=bool)
+    f_flat, cand = f.reshape(-1, m), np.broadcast_to(candidates, batch).reshape(-1)
+    scale = 1.0 + np.abs(f_flat).max(-1)
     for d, t_max in _null_moves(conditions, f):
-        live = candidates & ~out & (t_max > 1e-6 * scale)
-        if live.any():
-            t = np.minimum(0.5 * t_max, 1e-3 * scale)
-            f_try = np.where(live[..., None], np.maximum(f + t[..., None] * d, 0.0), f)
-            out |= live & _holds(element, ax, th, fz, convex, rest, tol, f_try)
-    return out
+        d, t_max = d.reshape(-1, m), t_max.reshape(-1)
+        idx = np.flatnonzero(cand & ~out & (t_max > 1e-6 * scale))
+        if idx.size:
+            t = np.minimum(0.5 * t_max[idx], 1e-3 * scale[idx])
+            f_try = np.maximum(f_flat[idx] + t[:, None] * d[idx], 0.0)
+            out[idx] |= _holds(element, cases, idx, convex, tol, f_try)
+    return out.reshape(batch)
 
 
-def _forces_from_reference(element, ax, th, fz, convex, rest, tol, conditions, f, todo):
-    """Where ``todo``, look along :func:`_null_moves` for other forces that hold ``th`` stably and
-    that forward statics from the reference brings back to ``th`` (the loading path). Returns
-    the forces (f where none was found) and where one was found."""
-    f = f.copy()
-    found = np.zeros(f.shape[:-1], dtype=bool)
-    scale = 1.0 + np.abs(f).max(-1)
+def _forces_from_reference(element, cases, convex, tol, conditions, f, todo):
+    """Where ``todo``, look along :func:`_null_moves` for other forces that hold the case stably
+    and that forward statics from the reference brings back to its theta (the loading path).
+    Returns the forces (f where none was found) and where one was found."""
+    batch, m = f.shape[:-1], f.shape[-1]
+    ax, th, fz, rest = cases
+    f_flat = f.reshape(-1, m).copy()
+    todo = np.broadcast_to(todo, batch).reshape(-1)
+    found = np.zeros(todo.shape, dtype=bool)
+    scale = 1.0 + np.abs(f_flat).max(-1)
     for d, t_max in _null_moves(conditions, f):
+        d, t_max = d.reshape(-1, m), t_max.reshape(-1)
         reach = np.minimum(t_max, 10.0 * scale)  # an unbounded co-contraction: up to 10x
         for frac in np.linspace(0.02, 1.0, 50):
-            live = todo & ~found & (t_max > 1e-6 * scale)
-            if not live.any():
+            idx = np.flatnonzero(todo & ~found & (t_max > 1e-6 * scale))
+            if not idx.size:
                 break
-            f_try = np.where(live[..., None], np.maximum(f + (frac * reach)[..., None] * d, 0.0), f)
-            back = forward_statics(element, ax, f_try, frozen=fz, convex=convex, strict=False, rest=rest)
-            ok = live & back.converged & (np.abs(back.theta - th).max(-1) <= tol)
-            ok &= _holds(element, ax, th, fz, convex, rest, tol, f_try)
-            f = np.where(ok[..., None], f_try, f)
-            found |= ok
-    return f, found
+            f_try = np.maximum(f_flat[idx] + (frac * reach[idx])[:, None] * d[idx], 0.0)
+            back = forward_statics(
+                element,
+                ax[idx],
+                f_try,
+                frozen=None if fz is None else fz.take(idx),
+                convex=convex,
+                strict=False,
+                rest=None if rest is None else rest[idx],
+            )
+            ok = back.converged & (np.abs(back.theta - th[idx]).max(-1) <= tol)
+            ok &= _holds(element, cases, idx, convex, tol, f_try)
+            f_flat[idx[ok]] = f_try[ok]
+            found[idx[ok]] = True
+    return f_flat.reshape(batch + (m,)), found.reshape(batch)
 
 
 #: Targets per chunk of the nearest-configuration search (bounds its memory).
