@@ -426,32 +426,9 @@ def inverse_statics(
     f_ls = least_squares(P, tau)
     res_ls = np.linalg.norm((P @ f_ls[..., None])[..., 0] - tau, axis=-1)
 
-    # dV/dtheta_i = k_i (theta_i - rest_i) + sum_j f_j s_ij', one-sided at a kink; linear in f.
-    model = span_model(element, ax, fz, convex)
-    s_left, s_right = model.slopes(th, -1.0), model.slopes(th, 1.0)
-    _, _, _, _, prob0 = _problem(element, ax, np.zeros(m), fz, convex, rest=rs)
-    lo, hi = prob0.lower.reshape(batch + (n,)), prob0.upper.reshape(batch + (n,))
-    # On the lower limit only g_right >= 0 is asked for, on the upper only g_left <= 0.
-    conditions = OneSidedRows(tau, s_left, s_right, th > lo + LIMIT_TOL, th < hi - LIMIT_TOL)
-    f_nn = np.broadcast_to(nonnegative_one_sided_least_squares(conditions), batch + (m,)).copy()
-    res = np.linalg.norm(conditions.residuals(f_nn), axis=-1)
-
-    diag = _diagnosis(element, ax, f_nn, fz, convex, rs, th, theta_tol)
-    stable = diag.stable.reshape(batch + (n,)).all(-1)
-    within = diag.within.reshape(batch + (n,)).all(-1)
-    # A torque error worth theta_tol of angle at the stiffest joint counts as zero.
+    hold = _holding_forces(element, ax, th, fz, convex, rs, tau, theta_tol)
+    f_nn, res, stable, within, conditions = hold.forces, hold.residual, hold.stable, hold.within, hold.rows
     res_tol = theta_tol * k.max(-1)
-    retry = np.flatnonzero(((res <= res_tol) & within & ~stable).reshape(-1))
-    if retry.size:
-        # The forces that hold theta are not unique and the least-squares ones buckle: look for
-        # stable ones among the others (curvature is linear in f, so this is a small LP).
-        curvatures = (model.spans(th, -1.0)[2], model.spans(th, 1.0)[2])
-        f_flat = f_nn.reshape(-1, m)
-        f_flat[retry] = _stable_forces(k, conditions, curvatures, batch, retry, f_flat[retry], res_tol)
-        f_nn = f_flat.reshape(batch + (m,))
-        res = np.linalg.norm(conditions.residuals(f_nn), axis=-1)
-        diag = _diagnosis(element, ax, f_nn, fz, convex, rs, th, theta_tol)
-        stable = diag.stable.reshape(batch + (n,)).all(-1)
     replay = forward_statics(element, ax, f_nn, frozen=fz, convex=convex, strict=False, rest=rs)
     replay_ok = replay.converged & (np.abs(replay.theta - th).max(-1) <= theta_tol)
     reachable = (res <= res_tol) & stable & within
@@ -471,24 +448,7 @@ def inverse_statics(
     forces_near = f_nn.reshape(-1, m).copy()
     if nearest and not reachable.all():
         sub = np.flatnonzero(~reachable.reshape(-1))
-        flat_fz = None if fz is None else fz.flattened(batch)
-        flat_rest = None if rs is None else np.broadcast_to(rs, batch + (n,)).reshape(-1, n)
-        t_near = np.empty((sub.size, n))
-        f_near = np.empty((sub.size, m))
-        # In chunks: the coarse search solves about 2 * 41 * m equilibria per target.
-        for c in range(0, sub.size, _NEAREST_CHUNK):
-            rows = sub[c : c + _NEAREST_CHUNK]
-            t_near[c : c + rows.size], f_near[c : c + rows.size] = _nearest_reachable(
-                element,
-                ax.reshape(-1, n)[rows],
-                th.reshape(-1, n)[rows],
-                None if flat_fz is None else flat_fz.take(rows),
-                convex,
-                force_max,
-                None if flat_rest is None else flat_rest[rows],
-            )
-        theta_near[sub] = t_near
-        forces_near[sub] = f_near
+        theta_near[sub], forces_near[sub] = _nearest_in_chunks(element, cases, sub, convex, force_max)
     theta_near = theta_near.reshape(batch + (n,))
     forces_near = forces_near.reshape(batch + (m,))
     return InverseStatics(
@@ -506,6 +466,71 @@ def inverse_statics(
         forces_nearest=forces_near,
         distance=np.linalg.norm(theta_near - th, axis=-1),
     )
+
+
+@dataclass(frozen=True)
+class _Holding:
+    """Non-negative forces that come closest to holding theta, and what they do there."""
+
+    forces: NDArray[np.float64]  # (..., m)
+    residual: NDArray[np.float64]  # (...)
+    stable: NDArray[np.bool_]  # (...)
+    within: NDArray[np.bool_]  # (...)
+    rows: OneSidedRows
+
+
+def _holding_forces(element, ax, th, fz, convex, rs, tau, theta_tol) -> _Holding:
+    """The forces of :func:`inverse_statics`: one-sided least squares over f >= 0, then, where
+    they hold theta but buckle, a stable choice among the other holding forces."""
+    batch, n, m = th.shape[:-1], element.n_segments, element.n_tendons
+    k = _joint_stiffness(element, ax)
+    # dV/dtheta_i = k_i (theta_i - rest_i) + sum_j f_j s_ij', one-sided at a kink; linear in f.
+    model = span_model(element, ax, fz, convex)
+    s_left, s_right = model.slopes(th, -1.0), model.slopes(th, 1.0)
+    _, _, _, _, prob0 = _problem(element, ax, np.zeros(m), fz, convex, rest=rs)
+    lo, hi = prob0.lower.reshape(batch + (n,)), prob0.upper.reshape(batch + (n,))
+    # On the lower limit only g_right >= 0 is asked for, on the upper only g_left <= 0.
+    rows = OneSidedRows(tau, s_left, s_right, th > lo + LIMIT_TOL, th < hi - LIMIT_TOL)
+    f_nn = np.broadcast_to(nonnegative_one_sided_least_squares(rows), batch + (m,)).copy()
+    res = np.linalg.norm(rows.residuals(f_nn), axis=-1)
+    diag = _diagnosis(element, ax, f_nn, fz, convex, rs, th, theta_tol)
+    stable = diag.stable.reshape(batch + (n,)).all(-1)
+    within = diag.within.reshape(batch + (n,)).all(-1)
+    # A torque error worth theta_tol of angle at the stiffest joint counts as zero.
+    res_tol = theta_tol * k.max(-1)
+    retry = np.flatnonzero(((res <= res_tol) & within & ~stable).reshape(-1))
+    if retry.size:
+        # The forces that hold theta are not unique and the least-squares ones buckle: look for
+        # stable ones among the others (curvature is linear in f, so this is a small LP).
+        curvatures = (model.spans(th, -1.0)[2], model.spans(th, 1.0)[2])
+        f_flat = f_nn.reshape(-1, m)
+        f_flat[retry] = _stable_forces(k, rows, curvatures, batch, retry, f_flat[retry], res_tol)
+        f_nn = f_flat.reshape(batch + (m,))
+        res = np.linalg.norm(rows.residuals(f_nn), axis=-1)
+        diag = _diagnosis(element, ax, f_nn, fz, convex, rs, th, theta_tol)
+        stable = diag.stable.reshape(batch + (n,)).all(-1)
+    return _Holding(f_nn, res, stable, within, rows)
+
+
+def _nearest_in_chunks(element, cases, sub, convex, force_max):
+    """:func:`_nearest_reachable` for the flat cases ``sub``, in chunks of targets."""
+    ax, th, fz, rest = cases
+    n, m = element.n_segments, element.n_tendons
+    t_near = np.empty((sub.size, n))
+    f_near = np.empty((sub.size, m))
+    # In chunks: the coarse search solves about 2 * 41 * m equilibria per target.
+    for c in range(0, sub.size, _NEAREST_CHUNK):
+        rows = sub[c : c + _NEAREST_CHUNK]
+        t_near[c : c + rows.size], f_near[c : c + rows.size] = _nearest_reachable(
+            element,
+            ax[rows],
+            th[rows],
+            None if fz is None else fz.take(rows),
+            convex,
+            force_max,
+            None if rest is None else rest[rows],
+        )
+    return t_near, f_near
 
 
 def _diagnosis(element, ax, f, fz, convex, rest, th, tol):
