@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 import selaxis as sx
-from conftest import ROUNDOFF, SOLVED
+from conftest import ANGLE_TOL, ROUNDOFF, SOLVED
 from selaxis._config import sequence_from_toml
 from selaxis.sequences import MeltState, run_sequence
 
@@ -199,3 +199,38 @@ def test_flags_on_the_cli(tmp_path):
     seq.write_text('memory = "wax"\n[[step]]\naxes = [3, 0, 0]\nforces = [4.0, 0.0]\n')
     r = CliRunner().invoke(main, ["sequence", str(seq)])
     assert r.exit_code != 0 and "memory" in r.output and "Traceback" not in r.output
+
+
+@pytest.mark.parametrize("shape", [(), (1,), (3, 2)])
+def test_cast_memory_and_rest_take_batch_shapes(element, rng, shape):
+    axes = rng.integers(0, 4, size=shape + (3,))
+    f = np.zeros(shape + (2,))
+    f[..., 0] = rng.uniform(1.0, 8.0, shape)
+    s = MeltState(element, memory="cast").step(axes, f).step(axes[..., ::-1], f[..., ::-1])
+    assert s.bend.shape == shape + (3,)
+    r = sx.springback_fraction(element, axes)
+    assert r.shape == shape + (3,)
+    flat_axes, flat_f = axes.reshape(-1, 3), f.reshape(-1, 2)
+    for i, (a, fi) in enumerate(zip(flat_axes, flat_f, strict=True)):
+        one = MeltState(element, memory="cast").step(a, fi).step(a[::-1], fi[::-1])
+        np.testing.assert_allclose(s.bend.reshape(-1, 3)[i], one.bend, atol=ROUNDOFF)
+    # rest broadcasts like the other inputs: a joint at rest at 0.1 rad with no force sits there.
+    rest = np.full(shape + (3,), 0.1)
+    eq = sx.forward_statics(element, axes, np.zeros(shape + (2,)), rest=rest)
+    np.testing.assert_allclose(eq.theta, rest, atol=ANGLE_TOL)
+    V = sx.potential_energy(element, axes, eq.theta, np.zeros(2), rest=rest)
+    np.testing.assert_allclose(V, 0.0, atol=ROUNDOFF)
+
+
+def test_sequence_animation_follows_the_memory_model(element):
+    from selaxis.animation import _sequence_frames
+
+    steps = [((3, 0, 0), (4.0, 0.0)), ((3, 0, 3), (0.0, 4.0))]
+    for memory in ("reference", "cast"):
+        frames = _sequence_frames(element, steps, 2, "arc", memory)
+        state = MeltState(element, memory=memory).step(*steps[0]).step(*steps[1])
+        np.testing.assert_allclose(frames[-1]["poses"].bodies, state.steps[-1].poses.bodies, atol=SOLVED)
+    # In the cast memory the re-melted joint 1 is pulled toward flat, so the shapes differ.
+    ref = _sequence_frames(element, steps, 2, "arc", "reference")[-1]["poses"].tip
+    cast = _sequence_frames(element, steps, 2, "arc", "cast")[-1]["poses"].tip
+    assert np.abs(ref - cast).max() > 1.0

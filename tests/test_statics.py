@@ -401,3 +401,13 @@ def test_inverse_on_a_limit_needs_only_the_push(element):
     assert inv.reachable and not inv.forces_unique and inv.residual == 0.0
     back = sx.forward_statics(element, (3, 3, 3), inv.forces_nonneg)
     np.testing.assert_allclose(back.theta, eq.theta, atol=SOLVED)
+
+
+def test_rest_is_checked_at_the_boundary(element):
+    for bad, word in (((0.1, 0.2), "rest"), ((np.nan, 0.0, 0.0), "rest"), ("flat", "rest")):
+        with pytest.raises(sx.InputError, match=word):
+            sx.forward_statics(element, (1, 0, 3), (4.0, 0.0), rest=bad)
+        with pytest.raises(sx.InputError, match=word):
+            sx.inverse_statics(element, (1, 0, 3), (0.1, 0.0, 0.1), rest=bad)
+    with pytest.raises(sx.InputError, match="do not broadcast"):
+        sx.forward_statics(element, np.zeros((2, 3), int), (4.0, 0.0), rest=np.zeros((3, 3)))

@@ -16,7 +16,7 @@ from ._arrays import as_forces
 from ._errors import InputError
 from ._scene import _scene
 from .geometry import Element
-from .kinematics import forward_kinematics
+from .kinematics import Memory, forward_kinematics
 from .outlines import _single_axes
 from .plotting import _cut_axes, _describe, _render, _set_equal_limits
 from .sequences import MeltState
@@ -121,12 +121,16 @@ def animate_force_ramp(
 
 
 def _sequence_frames(
-    element: Element, steps: Sequence[tuple[ArrayLike, ArrayLike]], frames_per_step: int, convex: ConvexModel
+    element: Element,
+    steps: Sequence[tuple[ArrayLike, ArrayLike]],
+    frames_per_step: int,
+    convex: ConvexModel,
+    memory: Memory = "reference",
 ) -> list[dict[str, Any]]:
     """Frames of a melt sequence: in each step the forces ramp up from the previous frozen shape."""
     if frames_per_step < 2:
         raise InputError(f"frames_per_step must be at least 2, got {frames_per_step}")
-    state = MeltState(element, convex=convex)
+    state = MeltState(element, convex=convex, memory=memory)
     frames: list[dict[str, Any]] = []
     for k, item in enumerate(steps):
         try:
@@ -136,7 +140,14 @@ def _sequence_frames(
         ax_sel = _single_axes(element, axes, f"steps[{k}] axes")
         f = as_forces(forces, element.n_tendons, f"steps[{k}] forces")
         ramp = np.linspace(0.0, 1.0, int(frames_per_step))[:, None] * f
-        eq = forward_statics(element, ax_sel, ramp, frozen=state.frozen, convex=convex)  # type: ignore[arg-type]
+        eq = forward_statics(
+            element,
+            ax_sel,
+            ramp,
+            frozen=state.frozen,
+            convex=convex,  # type: ignore[arg-type]
+            rest=state.rest(ax_sel),
+        )
         nxt = state.step(ax_sel, f)
         cut = _cut_axes(nxt, len(nxt.steps) - 1)
         for j in range(len(ramp)):
@@ -164,6 +175,7 @@ def animate_sequence(
     convex: ConvexModel = "arc",
     fig: Any = None,
     interval_ms: float = 100.0,
+    memory: Memory = "reference",
 ) -> FuncAnimation:
     """Animation of a melt sequence: in each step the force ramps up from the previous frozen shape.
 
@@ -176,10 +188,12 @@ def animate_sequence(
     convex : {"arc", "chord"}
     fig : Figure, optional
     interval_ms : float
+    memory : {"reference", "cast"}
+        The cooled joints' memory model, see :class:`~selaxis.sequences.MeltState`.
 
     Returns
     -------
     matplotlib.animation.FuncAnimation
     """
-    frames = _sequence_frames(element, steps, frames_per_step, convex)
+    frames = _sequence_frames(element, steps, frames_per_step, convex, memory)
     return _animate(frames, element, fig, interval_ms)

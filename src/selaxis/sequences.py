@@ -151,10 +151,7 @@ class MeltState:
         ax = as_axes(el, axes)
         f = as_forces(forces, el.n_tendons)
         assert self.frozen is not None
-        rest = None
-        if self.memory == "cast":
-            # A melted joint's silicone pulls toward the cast: relaxed where the summed bend is 0.
-            rest = np.where(ax != 0, -self.frozen.bend, 0.0)
+        rest = self.rest(ax)
         eq = forward_statics(
             el,
             ax,
@@ -172,6 +169,16 @@ class MeltState:
         frozen = self.frozen.frozen_with(el, eq.axes, eq.theta, self.memory)
         record = MeltStep(eq.axes, eq.forces, eq, poses, frozen.bend)
         return MeltState(el, frozen, self.steps + (record,), self.convex, self.method, self.memory)
+
+    def rest(self, axes: ArrayLike) -> NDArray[np.float64] | None:
+        """Angles (rad, from the current reference) at which the joints' springs are relaxed in a
+        step melting ``axes``, for ``forward_statics(..., rest=...)``; None (all zero) with the
+        reference memory. With the cast memory a melted joint's silicone pulls toward the cast,
+        relaxed where its summed bend is zero (``-bend``); a solid joint rests where it is."""
+        if self.memory != "cast":
+            return None
+        assert self.frozen is not None
+        return np.where(as_axes(self.element, axes) != 0, -self.frozen.bend, 0.0)
 
     # ---------------------------------------------------------------- the current shape
     @property

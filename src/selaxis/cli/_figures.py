@@ -16,7 +16,7 @@ from typing import Any
 import click
 import numpy as np
 
-from .._config import read_sequence, sequence_from_toml
+from .._config import read_sequence
 from .._errors import InputError
 from ..geometry import Element, as_axes
 from ..sequences import MeltState
@@ -342,10 +342,15 @@ def register(group: click.Group) -> None:
         case = _single_case(el, axes, forces, sequence)
         fig = plt.figure(figsize=(5.0, 4.2))
         if case is None:
-            el, steps, convex = sequence_from_toml(
-                sequence, load_element(element_path) if element_path else None
+            seq = read_sequence(sequence, load_element(element_path) if element_path else None)
+            anim = animation.animate_sequence(
+                seq.element,
+                seq.steps,
+                frames_per_step=frames,
+                convex=seq.convex,  # type: ignore[arg-type]
+                fig=fig,
+                memory=seq.memory,  # type: ignore[arg-type]
             )
-            anim = animation.animate_sequence(el, steps, frames_per_step=frames, convex=convex, fig=fig)
         else:
             anim = animation.animate_force_ramp(el, case[0], case[1], n_frames=frames, fig=fig)
         anim.save(out, writer=PillowWriter(fps=fps), dpi=dpi)
