@@ -143,7 +143,8 @@ class Equilibrium(TipPose):
         that holds it there is left out of ``residual``.
     lower, upper : ndarray, shape (..., N)
         The joint limits, rad, measured from the reference; from a frozen reference they are
-        widened to include the reference itself (docs/model.md, "Successive melting").
+        widened to include the reference itself, or both 0 (the joint clamped for the step) where
+        the reference lies beyond a limit of the new line (docs/model.md, "Successive melting").
     limit_margin : ndarray, shape (..., N)
         Distance to the nearer limit, rad. A diagonal joint only approaches its chord minimum
         theta* as the force grows (the tendon's moment arm vanishes there), so this shows how close
