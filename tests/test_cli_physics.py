@@ -86,11 +86,11 @@ def test_sequence_plan_and_workspace_with_gravity():
     assert r.exit_code == 0, r.output
     p = json.loads(r.stdout)
     assert p["gravity_m_s2"] == [0.0, 0.0, -9.81] and p["convex"] == "wrap"
-    # The replayed plan (with gravity) lands where the plan says.
+    # The replayed plan (with gravity) lands where the plan says: the tip under the last load.
     replay = sx.MeltState(sx.Element.default(), gravity=(0, 0, -9.81))
     for s in p["steps"]:
         replay = replay.step(s["axes"], s["forces"])
-    np.testing.assert_allclose(replay.tip_position, p["tip"]["position"], atol=1e-9)
+    np.testing.assert_allclose(replay.steps[-1].poses.tip[:3, 3], p["tip"]["position"], atol=1e-9)
     w = json.loads(run("workspace", "--gravity", "0,0,-9.81", "--convex", "arc", "--json").stdout)
     assert w["gravity_m_s2"] == [0.0, 0.0, -9.81] and w["convex"] == "arc" and w["figure_of_merit"] > 0
 

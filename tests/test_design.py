@@ -74,7 +74,7 @@ def test_designed_element_reaches_targets_the_paper_element_misses(angle_task, a
     assert angle_result.seconds < 60.0  # the speed bound: 1 variable, 4 one-step targets
     # independent check: replay every plan on the designed element through MeltState
     for t, p, err in zip(angle_task.targets, best.plans, best.errors_mm, strict=True):
-        tip = p.replay(best.element).tip_position
+        tip = p.replay(best.element).steps[-1].poses.tip[:3, 3]  # under the last step's load
         assert np.linalg.norm(tip - t.position) == pytest.approx(err, abs=SOLVED)
     # the paper's element (45 deg diagonals) misses every target
     paper = [

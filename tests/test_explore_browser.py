@@ -183,7 +183,8 @@ def test_cool_melt_a_second_step_and_export_the_sequence(page, url, element, tmp
     ref = sx.run_sequence(element, steps)
     np.testing.assert_allclose(shown(page, "bend"), np.degrees(ref.bend), atol=SOLVED)
     np.testing.assert_allclose(shown(page, "theta"), np.degrees(ref.steps[-1].theta), atol=SOLVED)
-    np.testing.assert_allclose(shown(page, "tip", "mm"), ref.tip_position, atol=SOLVED)
+    # The page draws the step under its load, and its tip readout is that shape's tip.
+    np.testing.assert_allclose(shown(page, "tip", "mm"), ref.steps[-1].poses.tip[:3, 3], atol=SOLVED)
     with page.expect_download() as download:
         page.click("#export-toml")
     path = tmp_path / "exported.toml"

@@ -200,4 +200,5 @@ def test_plan_and_workspace_take_gravity(element):
     assert not np.allclose(heavy.tip_position[:50], weightless.tip_position[:50])
     p = sx.plan(element, (43.3, 3.9, 19.9), gravity=G)
     assert p.reachable and p.gravity == (0.0, 0.0, -9.81)
-    np.testing.assert_allclose(p.replay(element).tip_position, p.tip_position, atol=1e-9)
+    # The plan's tip is the tip under the last step's load.
+    np.testing.assert_allclose(p.replay(element).steps[-1].poses.tip[:3, 3], p.tip_position, atol=1e-9)

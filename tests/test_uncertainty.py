@@ -40,7 +40,7 @@ def test_monte_carlo_equals_independent_solves():
     params, cov = unc.stiffness_spread(el)
     values = unc._draw(params, cov, 40, seed=1)
     steps, _ = unc._steps(el, [((1, 0, 3), (4.0, 0.0))])
-    (res,), _ = unc._evaluate(params, values, steps, None)
+    (res,), _ = unc._evaluate(params, values, steps, {})
     for s in range(0, 40, 7):
         eq = sx.forward_statics(params.apply(values[s]), (1, 0, 3), (4.0, 0.0))
         np.testing.assert_allclose(res[0][s], eq.theta, atol=SOLVED)

@@ -22,7 +22,15 @@ from .design import Design, DesignResult, Evaluation, Target, Task, design, desi
 from .dynamics import ForceProfile, Simulation, animate_simulation, grasp_pen, read_profile, simulate
 from .geometry import Element, FoldLine, Tendon, as_axes, axes_from_melted
 from .gravity import gravity_energy, mass_properties
-from .kinematics import FrozenShape, Poses, forward_kinematics, joint_twists, rotation_matrix, twist_exp
+from .kinematics import (
+    FrozenShape,
+    Poses,
+    forward_kinematics,
+    joint_twists,
+    rotation_matrix,
+    springback_fraction,
+    twist_exp,
+)
 from .mjcf import prism_inertia, to_mjcf
 from .obstacles import Box, Cylinder, Obstacle, Sphere, wrap_cylinder
 from .outlines import body_outlines, lattice_lines
@@ -105,6 +113,7 @@ __all__ = [
     "axes_from_melted",
     "coupling_matrix",
     "forward_kinematics",
+    "springback_fraction",
     "forward_statics",
     "inverse_statics",
     "joint_limits",

@@ -21,23 +21,30 @@ carried into the frozen reference, ``xi_j' = Ad(Phi_1 ... Phi_{j-1}) xi_j`` and
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import EPS, as_float_array, batch_shape
+from ._arrays import EPS, as_float_array, batch_shape, frozen, read_only
 from ._arrays import hat as _hat
 from ._errors import InputError
 from .geometry import Element, as_axes
 
 __all__ = [
     "FrozenShape",
+    "Memory",
+    "springback_fraction",
     "Poses",
     "rotation_matrix",
     "twist_exp",
     "joint_twists",
     "forward_kinematics",
 ]
+
+
+#: How a cooled joint remembers its shape (docs/model.md, "Successive melting").
+Memory = Literal["reference", "cast"]
 
 
 def _unit_axes(axis: ArrayLike, name: str) -> NDArray[np.float64]:
@@ -108,6 +115,8 @@ def twist_exp(xi: ArrayLike, theta: ArrayLike) -> NDArray[np.float64]:
 class FrozenShape:
     """A reference configuration with frozen bends (successive melting, SPEC 6).
 
+    Its arrays are read-only (writable ones given to the constructor are copied).
+
     Attributes
     ----------
     rotations : ndarray, shape (..., N, 3, 3)
@@ -122,11 +131,17 @@ class FrozenShape:
     rotations: NDArray[np.float64]
     bend: NDArray[np.float64]
 
+    def __post_init__(self) -> None:
+        # Held values are read-only; a writable array given here is copied, so that the caller's
+        # array stays theirs (STYLE point 17).
+        object.__setattr__(self, "rotations", read_only(np.asarray(self.rotations, dtype=np.float64)))
+        object.__setattr__(self, "bend", read_only(np.asarray(self.bend, dtype=np.float64)))
+
     @classmethod
     def flat(cls, element: Element) -> FrozenShape:
         """The straight, flat reference: nothing frozen."""
         n = element.n_segments
-        return cls(np.broadcast_to(np.eye(3), (n, 3, 3)).copy(), np.zeros(n))
+        return cls(frozen(np.broadcast_to(np.eye(3), (n, 3, 3)).copy()), frozen(np.zeros(n)))
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
@@ -143,7 +158,7 @@ class FrozenShape:
 
     def take(self, index: NDArray[np.intp]) -> FrozenShape:
         """The cases ``index`` along the first batch axis."""
-        return FrozenShape(self.rotations[index], self.bend[index])
+        return FrozenShape(frozen(self.rotations[index]), frozen(self.bend[index]))
 
     def flattened(self, batch: tuple[int, ...]) -> FrozenShape:
         """Broadcast to ``batch`` and flatten it into one batch axis."""
@@ -152,11 +167,43 @@ class FrozenShape:
         return FrozenShape(rot, np.broadcast_to(self.bend, batch + (n,)).reshape(-1, n))
 
     def frozen_with(
-        self, element: Element, axes: NDArray[np.int64], theta: NDArray[np.float64]
+        self,
+        element: Element,
+        axes: NDArray[np.int64],
+        theta: NDArray[np.float64],
+        memory: Memory = "reference",
     ) -> FrozenShape:
-        """The reference after bending by ``theta`` about ``axes`` from this one and freezing."""
+        """The reference after a melt step that bent by ``theta`` about ``axes`` from this one,
+        cooled and was released.
+
+        Only melted joints (axis index >= 1) freeze; a solid joint's flex is elastic and springs
+        back, so it keeps its reference. With ``memory="reference"`` a melted joint keeps the
+        angle it cooled at; with ``memory="cast"`` it springs back toward the cast (flat) shape by
+        ``k_melt / k_solid`` of its summed bend (silicone at rest flat, lattice frozen
+        stress-free at the cooled angle; docs/model.md, "Successive melting"), the springback
+        turning about the line just melted.
+
+        Parameters
+        ----------
+        element : Element
+        axes : ndarray of int, shape (..., N)
+        theta : ndarray, shape (..., N)
+            The step's angles under load, rad, from this reference.
+        memory : {"reference", "cast"}
+
+        Returns
+        -------
+        FrozenShape
+        """
+        melted = np.asarray(axes) != 0
+        if memory == "cast":
+            keep = 1.0 - springback_fraction(element, axes)
+            theta = keep * (self.bend + theta) - self.bend
+        elif memory != "reference":
+            raise InputError(f"memory must be 'reference' or 'cast', got {memory!r}")
+        theta = np.where(melted, theta, 0.0)
         R = _joint_rotations(element, axes, theta)
-        return FrozenShape(R @ self.rotations, self.bend + theta)
+        return FrozenShape(frozen(R @ self.rotations), frozen(self.bend + theta))
 
 
 class TipPose:
@@ -208,6 +255,33 @@ def joint_twists(element: Element, axes: ArrayLike) -> NDArray[np.float64]:
     w = element.axis_table[np.arange(element.n_segments), ax]
     q = element.joint_points
     return np.concatenate([-np.cross(w, q), w], axis=-1)
+
+
+def springback_fraction(element: Element, axes: ArrayLike) -> NDArray[np.float64]:
+    """Fraction of its summed bend a cooled joint gives back on release under the cast memory.
+
+    The solid joint is silicone plus lattice, ``k_solid = k_melt + k_lattice``; the silicone rests
+    at the cast (flat) shape and the lattice freezes stress-free at the cooled bend b, so the
+    released joint settles at ``b k_lattice / k_solid``, i.e. gives back
+
+    .. math:: r = k_{melt} / k_{solid}
+
+    (0.189 for a transverse line and 0.235 for a diagonal with the paper's Table I). Zero for a
+    solid (axis 0) selection.
+
+    Parameters
+    ----------
+    element : Element
+    axes : array_like of int, shape (..., N)
+
+    Returns
+    -------
+    ndarray, shape (..., N)
+    """
+    ax = as_axes(element, axes)
+    table = element.stiffness_table
+    n = np.arange(element.n_segments)
+    return np.where(ax != 0, table[n, ax] / table[n, 0], 0.0)
 
 
 def _joint_rotations(

@@ -1,17 +1,25 @@
-"""Successive melting (SPEC 6): melt, load, cool, and carry on from the frozen shape.
+"""Successive melting (SPEC 6): melt, load, cool, release, and carry on from the frozen shape.
 
-Each step melts an axis selection, applies tendon forces, finds the equilibrium from the current
-reference and freezes it: the bend becomes part of the reference, later twists are taken in it (an
-axis is carried by the body on its proximal side), and the next step's angles are measured from it.
-Joints not melted in a step are solid and flex with the solid stiffness about their frozen shape.
-The stiffness energy of a step is measured from that step's reference: cooling the lattice holds
-the shape, and a re-melted joint relaxes toward the shape it was frozen in.
+Each step melts an axis selection, applies tendon forces and finds the equilibrium from the
+current reference. The lattice then cools with the load still on, and the load is released:
+
+* only the joints melted in the step freeze; a solid joint's flex is elastic and springs back;
+* ``memory="reference"`` (default, the paper's: "each time a segment is deformed and then cooled,
+  the reference configuration ... must be updated"): a cooled joint keeps the angle it froze at,
+  which becomes part of the reference for the next step;
+* ``memory="cast"``: the silicone remembers its cast (flat) shape. The solid stiffness is silicone
+  plus lattice, ``k_solid = k_melt + k_lattice``, and the lattice freezes stress-free at the cooled
+  angle, so on release a cooled joint springs back by ``k_melt / k_solid`` of its summed bend, and
+  a re-melted joint is pulled toward flat by its melted stiffness.
+
+Later twists are taken in the frozen reference (an axis is carried by the body on its proximal
+side) and each step's angles are measured from it. See docs/model.md, "Successive melting".
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -20,7 +28,7 @@ from ._arrays import as_forces
 from ._errors import InputError
 from .geometry import Element, as_axes
 from .gravity import as_gravity
-from .kinematics import FrozenShape, Poses, forward_kinematics
+from .kinematics import FrozenShape, Memory, Poses, forward_kinematics
 from .statics import Equilibrium, Method, forward_statics
 from .tendons import ConvexModel, _check_convex
 
@@ -38,11 +46,12 @@ class MeltStep:
     forces : ndarray, shape (..., m)
         Tendon tensions of this step, N.
     equilibrium : Equilibrium
-        The step's equilibrium; ``equilibrium.theta`` is relative to the step's reference.
+        The step's equilibrium under load; ``equilibrium.theta`` is relative to the step's
+        reference.
     poses : Poses
-        Body and tip poses after the step (the cumulative shape).
+        Body and tip poses under the step's load (before cooling and release).
     bend : ndarray, shape (..., N)
-        Summed angle of every joint after the step, rad.
+        Summed angle of every joint after cooling and release, rad (the state's ``bend``).
     """
 
     axes: NDArray[np.int64]
@@ -62,7 +71,22 @@ class MeltState:
     """The element's shape after a sequence of melt-load-cool steps (immutable).
 
     ``MeltState(element)`` is the flat strip; ``state.step(axes, forces)`` returns the state after
-    one more step. Batch shapes broadcast through the steps, so a batch of sequences is one state.
+    one more step (melt, load, cool, release). Batch shapes broadcast through the steps, so a batch
+    of sequences is one state.
+
+    Parameters
+    ----------
+    element : Element
+    frozen : FrozenShape, optional
+        The current reference (default flat).
+    steps : tuple of MeltStep
+    convex : {"arc", "chord"}
+    method : {"energy", "fixed-point"}
+    memory : {"reference", "cast"}
+        How a cooled joint remembers its shape (module docstring): ``"reference"`` (default, the
+        paper's) keeps the cooled angle; ``"cast"`` springs back by ``k_melt / k_solid`` on
+        release and pulls a re-melted joint toward flat. ``"cast"`` needs every melted stiffness
+        below its segment's solid stiffness (``k_lattice > 0``).
 
     Examples
     --------
@@ -70,6 +94,9 @@ class MeltState:
     >>> s = MeltState(el).step((3, 0, 0), (4.0, 0.0)).step((0, 0, 3), (0.0, 4.0))
     >>> bool(s.bend[0] > 0 > s.bend[2])
     True
+    >>> c = MeltState(el, memory="cast").step((3, 0, 0), (4.0, 0.0))
+    >>> round(float(c.bend[0] / c.steps[0].theta[0]), 3)  # 1 - 21.7 / 115
+    0.811
     """
 
     element: Element
@@ -77,6 +104,7 @@ class MeltState:
     steps: tuple[MeltStep, ...] = ()
     convex: ConvexModel = "wrap"
     method: Method = field(default="energy")
+    memory: Memory = "reference"
     #: Gravity in the base frame, m/s^2, for every step's equilibrium (None: the paper's model).
     gravity: tuple[float, float, float] | None = None
     #: Bodies are slabs that must not interpenetrate (:func:`~selaxis.forward_statics`).
@@ -86,6 +114,7 @@ class MeltState:
         if not isinstance(self.element, Element):
             raise InputError(f"element must be an Element, got {type(self.element).__name__}")
         _check_convex(self.convex)
+        _check_memory(self.element, self.memory)
         if self.gravity is not None:
             g = as_gravity(self.gravity)
             assert g is not None
@@ -96,9 +125,19 @@ class MeltState:
             object.__setattr__(self, "gravity", tuple(float(x) for x in g))
         if self.frozen is None:
             object.__setattr__(self, "frozen", FrozenShape.flat(self.element))
+        elif not isinstance(self.frozen, FrozenShape):
+            raise InputError(f"frozen must be a FrozenShape or None, got {type(self.frozen).__name__}")
+        else:
+            self.frozen.check(self.element)
 
     def step(
-        self, axes: ArrayLike, forces: ArrayLike, *, method: Method | None = None, tol: float = 1e-10
+        self,
+        axes: ArrayLike,
+        forces: ArrayLike,
+        *,
+        method: Method | None = None,
+        tol: float = 1e-10,
+        strict: bool = True,
     ) -> MeltState:
         """Melt ``axes``, pull with ``forces``, settle, cool: the state after one more step.
 
@@ -112,16 +151,20 @@ class MeltState:
             Forward-statics solver (default: the state's).
         tol : float
             Angle tolerance, rad.
+        strict : bool
+            If True (default) raise when a case did not converge; if False carry on and leave
+            ``steps[-1].equilibrium.converged`` False for it.
 
         Raises
         ------
         ConvergenceError
-            If the step's equilibrium did not converge.
+            If the step's equilibrium did not converge and ``strict`` is True.
         """
         el = self.element
         ax = as_axes(el, axes)
         f = as_forces(forces, el.n_tendons)
         assert self.frozen is not None
+        rest = self.rest(ax)
         eq = forward_statics(
             el,
             ax,
@@ -132,13 +175,34 @@ class MeltState:
             tol=tol,  # type: ignore[arg-type]
             gravity=self.gravity,
             self_contact=self.self_contact,
+            strict=strict,
+            rest=rest,
         )
         poses = forward_kinematics(el, eq.axes, eq.theta, frozen=self.frozen)
-        frozen = self.frozen.frozen_with(el, eq.axes, eq.theta)
+        _freeze_arrays(eq)  # the state holds them: read-only, like everything it holds
+        _freeze_arrays(poses)
+        frozen = self.frozen.frozen_with(el, eq.axes, eq.theta, self.memory)
         record = MeltStep(eq.axes, eq.forces, eq, poses, frozen.bend)
         return MeltState(
-            el, frozen, self.steps + (record,), self.convex, self.method, self.gravity, self.self_contact
+            el,
+            frozen,
+            self.steps + (record,),
+            self.convex,
+            self.method,
+            self.memory,
+            self.gravity,
+            self.self_contact,
         )
+
+    def rest(self, axes: ArrayLike) -> NDArray[np.float64] | None:
+        """Angles (rad, from the current reference) at which the joints' springs are relaxed in a
+        step melting ``axes``, for ``forward_statics(..., rest=...)``; None (all zero) with the
+        reference memory. With the cast memory a melted joint's silicone pulls toward the cast,
+        relaxed where its summed bend is zero (``-bend``); a solid joint rests where it is."""
+        if self.memory != "cast":
+            return None
+        assert self.frozen is not None
+        return np.where(as_axes(self.element, axes) != 0, -self.frozen.bend, 0.0)
 
     # ---------------------------------------------------------------- the current shape
     @property
@@ -166,17 +230,46 @@ class MeltState:
         return self.poses.tip_position
 
 
+def _freeze_arrays(result: object) -> None:
+    """Mark the array fields of a freshly made result (shared with no one) read-only."""
+    for f in fields(result):  # type: ignore[arg-type]
+        value = getattr(result, f.name)
+        if isinstance(value, np.ndarray):
+            value.setflags(write=False)
+
+
+def _check_memory(element: Element, memory: object) -> None:
+    if memory not in ("reference", "cast"):
+        raise InputError(f"memory must be 'reference' or 'cast', got {memory!r}")
+    if memory == "cast":
+        table = element.stiffness_table
+        bad = np.argwhere(table[:, 1:] >= table[:, :1])
+        if bad.size:
+            i, j = (int(v) for v in bad[0])
+            raise InputError(
+                f"memory='cast' needs each melted stiffness below the solid one (k_lattice = k_solid - "
+                f"k_melt > 0); segment {i + 1} axis {j + 1} has {table[i, j + 1]:g} >= "
+                f"{table[i, 0]:g} N·mm/rad"
+            )
+
+
 def run_sequence(
     element: Element,
     steps: Iterable[tuple[ArrayLike, ArrayLike]] | Sequence[tuple[ArrayLike, ArrayLike]],
     *,
     method: Method = "energy",
     convex: ConvexModel = "wrap",
+    memory: Memory = "reference",
     gravity: tuple[float, float, float] | None = None,
     self_contact: bool = False,
 ) -> MeltState:
-    """Apply ``(axes, forces)`` steps in order from the flat strip and return the final state."""
-    state = MeltState(element, convex=convex, method=method, gravity=gravity, self_contact=self_contact)
+    """Apply ``(axes, forces)`` steps in order from the flat strip and return the final state.
+
+    ``memory`` is the cooled joints' memory model, see :class:`MeltState`.
+    """
+    state = MeltState(
+        element, convex=convex, method=method, memory=memory, gravity=gravity, self_contact=self_contact
+    )
     for i, item in enumerate(steps):
         try:
             axes, forces = item

@@ -17,10 +17,10 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import EPS, as_float_array, as_forces, positive_integer, positive_number
+from ._arrays import as_float_array, as_forces, positive_integer, positive_number
 from ._errors import ConvergenceError, InputError
-from ._joint import JointProblem, JointSolution, solve_energy, solve_fixed_point
-from ._nnls import least_squares, nonnegative_least_squares
+from ._joint import LIMIT_TOL, JointProblem, JointSolution, diagnose, solve_energy, solve_fixed_point
+from ._nnls import OneSidedRows, least_squares, nonnegative_one_sided_least_squares
 from .contact import statics_contact
 from .geometry import Element, as_axes
 from .gravity import GravityModel, as_gravity, coupled_one_sided, gravity_energy, solve_coupled
@@ -35,10 +35,6 @@ __all__ = [
     "Equilibrium",
     "InverseStatics",
 ]
-
-#: Joints this close to a limit (rad) rest on it: the solver puts a joint that the forces push
-#: against its limit exactly there, so a few ulps of pi suffice.
-LIMIT_TOL = 64 * EPS * np.pi
 
 
 def _joint_stiffness(element: Element, axes: NDArray[np.int64]) -> NDArray[np.float64]:
@@ -62,19 +58,27 @@ def stiffness_matrix(element: Element, axes: ArrayLike) -> NDArray[np.float64]:
     return k[..., :, None] * np.eye(element.n_segments)
 
 
-def _problem(element, axes, forces, frozen, convex, *extra: tuple[int, ...]):
+def _check_rest(element: Element, rest: ArrayLike | None) -> NDArray[np.float64] | None:
+    if rest is None:
+        return None
+    return as_float_array(rest, "rest", element.n_segments, "rad")
+
+
+def _problem(element, axes, forces, frozen, convex, *extra: tuple[int, ...], rest=None):
     """Validate the inputs and build the flat joint problem over their common batch shape."""
     ax = as_axes(element, axes)
     f = as_forces(forces, element.n_tendons)
     fz = _check_frozen(element, frozen)
     _check_convex(convex)
-    batch = cases_shape(ax.shape[:-1], f.shape[:-1], *extra, frozen=fz)
+    rs = _check_rest(element, rest)
+    rest_shape = () if rs is None else rs.shape[:-1]
+    batch = cases_shape(ax.shape[:-1], f.shape[:-1], rest_shape, *extra, frozen=fz)
     model = span_model(element, ax, fz, convex)
     if fz is None:  # flat reference: convexity and limits come from the element's table
         smooth, limits = slope_convex(element, ax, f, convex), joint_limits(element, ax)
     else:
         smooth, limits = None, None
-    prob = JointProblem.build(_joint_stiffness(element, ax), f, model, batch, smooth, limits)
+    prob = JointProblem.build(_joint_stiffness(element, ax), f, model, batch, smooth, limits, rs)
     return ax, f, fz, batch, prob
 
 
@@ -87,8 +91,10 @@ def potential_energy(
     frozen: FrozenShape | None = None,
     convex: ConvexModel = "wrap",
     gravity: ArrayLike | None = None,
+    rest: ArrayLike | None = None,
 ) -> NDArray[np.float64]:
-    """Potential energy V = theta^T K theta / 2 + f^T L(theta) [- sum_b m_b g . c_b], N·mm, shape (...).
+    """Potential energy V = (theta - rest)^T K (theta - rest) / 2 + f^T L(theta) [- sum_b m_b g . c_b],
+    N·mm, shape (...).
 
     The tendon term is the work of actuators holding constant tensions, so equilibria are the
     stationary points of V and stable equilibria its minima.
@@ -105,9 +111,11 @@ def potential_energy(
     convex : {"wrap", "arc", "chord"}
     gravity : array_like, shape (..., 3), optional
         m/s^2 in the base frame; adds the bodies' weight (:func:`selaxis.gravity.gravity_energy`).
+    rest : array_like, shape (..., N), optional
+        Angles (rad, from the reference) at which the joints' springs are relaxed; default 0.
     """
     th = as_float_array(theta, "theta", element.n_segments, "rad")
-    _, _, _, batch, prob = _problem(element, axes, forces, frozen, convex, th.shape[:-1])
+    _, _, _, batch, prob = _problem(element, axes, forces, frozen, convex, th.shape[:-1], rest=rest)
     n = element.n_segments
     flat = np.broadcast_to(th, batch + (n,)).reshape(-1)
     energy = prob.energy(flat).reshape(batch + (n,)).sum(-1)
@@ -128,17 +136,24 @@ class Equilibrium(TipPose):
         Tendon tensions applied, N.
     axes : ndarray of int, shape (..., N)
     converged : ndarray of bool, shape (...)
+        The solver converged, every joint lies within its limits and every ``residual`` is within
+        tolerance: at most ``2 tol`` times the joint's curvature (or stiffness) plus the round-off
+        (64 eps) of the torques that cancel in it.
     iterations : ndarray of int, shape (...)
         Largest iteration count over the joints of each case.
     residual : ndarray, shape (...)
         Largest stationarity residual over the joints, N·mm: ``|K theta - P f|`` at a free joint;
         at a joint against a limit only the part the contact cannot carry.
     stable : ndarray of bool, shape (...)
-        Every joint sits at a (constrained) local minimum of V with positive curvature.
+        Every joint sits at a (constrained) local minimum of V: positive curvature on both sides
+        (above its round-off), or held by a kink of V or a limit with slopes beyond round-off.
     at_limit : ndarray of bool, shape (..., N)
-        Joint rests at a limit (transverse fold / diagonal chord minimum).
+        Joint rests on a limit (transverse fold / diagonal chord minimum); the contact torque
+        that holds it there is left out of ``residual``.
     lower, upper : ndarray, shape (..., N)
-        The joint limits, rad.
+        The joint limits, rad, measured from the reference; from a frozen reference they are
+        widened to include the reference itself, or both 0 (the joint clamped for the step) where
+        the reference lies beyond a limit of the new line (docs/model.md, "Successive melting").
     limit_margin : ndarray, shape (..., N)
         Distance to the nearer limit, rad. A diagonal joint only approaches its chord minimum
         theta* as the force grows (the tendon's moment arm vanishes there), so this shows how close
@@ -207,6 +222,7 @@ def forward_statics(
     strict: bool = True,
     gravity: ArrayLike | None = None,
     self_contact: bool = False,
+    rest: ArrayLike | None = None,
 ) -> Equilibrium:
     """Joint angles at equilibrium for given axes and tendon forces (SPEC 5, the paper's eq. 21).
 
@@ -248,10 +264,15 @@ def forward_statics(
         (:mod:`selaxis.contact`; a constrained minimisation per such case, about 0.1 s each).
         False (default): the paper's model, where bodies may pass through each other and
         ``touching`` is None.
+    rest : array_like, shape (..., N), optional
+        Angles (rad, from the reference) at which the joints' springs are relaxed, default 0 (the
+        reference). ``MeltState(..., memory="cast")`` uses it for joints pulled toward the cast.
 
     Returns
     -------
     Equilibrium
+        ``converged`` is not the solver's word alone: it also needs every joint within its limits
+        and the stationarity residual at the free joints within tolerance (see ``Equilibrium``).
 
     Raises
     ------
@@ -269,7 +290,7 @@ def forward_statics(
     if g_vec is not None and method != "energy":
         raise InputError("gravity needs method='energy' (the paper's fixed point has no self-weight)")
     extra = () if g_vec is None else (g_vec.shape[:-1],)
-    ax, f, fz, batch, prob = _problem(element, axes, forces, frozen, convex, *extra)
+    ax, f, fz, batch, prob = _problem(element, axes, forces, frozen, convex, *extra, rest=rest)
     grav = None if g_vec is None else GravityModel.build(element, ax, g_vec, fz, batch)
     # Overflow can only come from absurd inputs; it is caught below as non-finite results.
     with np.errstate(over="ignore", invalid="ignore"):
@@ -283,28 +304,33 @@ def forward_statics(
         if contact is not None:  # bodies are slabs: re-solve the cases that interpenetrate
             sol = JointSolution(contact.theta, contact.iterations, contact.converged)
         theta = sol.theta
-        # Stability: positive curvature on both sides of a free joint; a joint pushed against its
-        # limit, or sitting at a kink of V with the one-sided slopes pointing inward, is held too.
-        g_left, g_right, h_left, h_right, energy = prob.one_sided(theta)
+        # Checked, not taken from the solver: the residual with the contact reactions excluded,
+        # the limits, and stability (positive curvature, or held by a kink or a limit). Gravity's
+        # torque is smooth: it adds to both one-sided slopes, and the Hessian of the whole case
+        # decides the curvature (selaxis.gravity.coupled_one_sided).
+        one_sided = prob.one_sided(theta)
         if grav is not None:
-            g_left, g_right, h_left, h_right, energy = coupled_one_sided(
-                prob, grav, theta, (g_left, g_right, h_left, h_right, energy)
-            )
-    at_hi = theta >= prob.upper - LIMIT_TOL
-    at_lo = theta <= prob.lower + LIMIT_TOL
-    kink = (g_left < 0.0) & (g_right > 0.0)
-    held = (at_hi & (g_left <= 0.0)) | (at_lo & (g_right >= 0.0)) | kink
-    stable_joint = held | ((h_left > 0.0) & (h_right > 0.0))
-    residual = np.maximum(np.maximum(g_left, -g_right), 0.0)
-    residual = np.where(at_hi, np.maximum(g_left, 0.0), residual)
-    residual = np.where(at_lo, np.maximum(-g_right, 0.0), residual)
-    if contact is not None:
+            g_l, g_r, h_l, h_r, energy = coupled_one_sided(prob, grav, theta, one_sided[:5])
+            torque = one_sided[5] + np.abs(g_l - one_sided[0])
+            one_sided = (g_l, g_r, h_l, h_r, energy, torque, one_sided[6])
+        diag = diagnose(prob, theta, tol, one_sided)
+    residual, stable_joint, balanced = diag.residual, diag.stable, diag.balanced
+    if contact is not None:  # the re-solved cases: their KKT residual, converged by the contact solve
         residual, stable_joint = contact.override(residual, stable_joint, element.n_segments)
+        balanced = balanced.reshape(-1, element.n_segments).copy()
+        balanced[contact.rows] = True
+        balanced = balanced.reshape(-1)
 
     n = element.n_segments
     shape_n = batch + (n,)
     theta = theta.reshape(shape_n)
-    converged = np.asarray(sol.converged.reshape(shape_n).all(-1))
+    if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(residual))):
+        # Only absurd inputs get here (forces or lengths near the float64 range); never pass on NaN.
+        raise ConvergenceError(
+            "forward statics produced non-finite values; the forces or the element's dimensions are "
+            "beyond what float64 arithmetic can resolve"
+        )
+    converged = np.asarray((sol.converged & balanced).reshape(shape_n).all(-1))
     if strict and not converged.all():
         bad = np.argwhere(~converged)
         first = tuple(int(i) for i in bad[0]) if bad.size else ()
@@ -315,7 +341,7 @@ def forward_statics(
             + "strict=False to inspect them",
         )
     _, tip = _chain(element, np.broadcast_to(ax, shape_n), theta, fz, keep_bodies=False)
-    if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(tip)) and np.all(np.isfinite(residual))):
+    if not np.all(np.isfinite(tip)):
         # Only absurd inputs get here (forces or lengths near the float64 range); never pass on NaN.
         raise ConvergenceError(
             "forward statics produced non-finite values; the forces or the element's dimensions are "
@@ -328,14 +354,14 @@ def forward_statics(
         converged=converged,
         iterations=sol.iterations.reshape(shape_n).max(-1),
         residual=residual.reshape(shape_n).max(-1),
-        stable=stable_joint.reshape(shape_n).all(-1),
-        at_limit=(at_hi | at_lo).reshape(shape_n),
+        stable=np.asarray(stable_joint.reshape(shape_n).all(-1)),
+        at_limit=diag.at_limit.reshape(shape_n),
         lower=prob.lower.reshape(shape_n),
         upper=prob.upper.reshape(shape_n),
         limit_margin=np.minimum(prob.upper - theta.reshape(-1), theta.reshape(-1) - prob.lower).reshape(
             shape_n
         ),
-        energy=energy.reshape(shape_n).sum(-1),
+        energy=diag.energy.reshape(shape_n).sum(-1),
         tip=tip,
         method=method,
         chord_through_fold=(prob.model.through_fold(theta.reshape(-1)) & (prob.f > 0))
@@ -357,17 +383,27 @@ class InverseStatics:
     forces : ndarray, shape (..., m)
         Least-squares forces ``P^+ K theta`` (the paper's eq. 22), N; may be negative.
     forces_nonneg : ndarray, shape (..., m)
-        Non-negative least-squares forces (tendons only pull), N.
+        Non-negative forces (tendons only pull), N, that come closest to holding theta: least
+        squares on the stationarity of every free joint, where a joint held exactly flat at a kink
+        of V (a diagonal between co-contracted tendons, a frozen joint back at zero summed bend)
+        only needs its one-sided slopes to point inward, and a joint on a limit only needs to be
+        pushed onto it (the same conditions forward statics checks).
+    forces_unique : ndarray of bool, shape (...)
+        Where theta is reachable: no other non-negative forces hold it stably. False where a range
+        of forces does (co-contraction along a null direction of the free joints' moment arms, a
+        kink or a limit with slack), and where theta is not reachable.
     residual : ndarray, shape (...)
-        ``||P f - K theta||`` with ``forces_nonneg``, N·mm.
+        Norm over the joints of the part of ``dV/dtheta`` that no kink or limit carries, with
+        ``forces_nonneg``, N·mm (``||P f - K theta||`` when every joint is free and smooth).
     residual_ls : ndarray, shape (...)
-        The same with the unconstrained ``forces``.
+        ``||P f - K theta||`` with the unconstrained ``forces``.
     stable : ndarray of bool, shape (...)
-        V has positive curvature at theta under ``forces_nonneg`` (every joint).
+        Every joint is at a (constrained) local minimum of V under ``forces_nonneg``, by the same
+        test as ``Equilibrium.stable``.
     within_limits : ndarray of bool, shape (...)
     reachable : ndarray of bool, shape (...)
-        Non-negative forces hold theta (residual within tolerance), inside the limits, stably
-        (positive definite Hessian of V); see ``from_reference`` for the loading path.
+        Non-negative forces hold theta (residual at most ``theta_tol`` times the stiffest joint),
+        inside the limits, stably; see ``from_reference`` for the loading path.
     from_reference : ndarray of bool, shape (...)
         Forward statics from the reference with ``forces_nonneg`` returns theta (to theta_tol).
     theta_nearest : ndarray, shape (..., N)
@@ -382,6 +418,7 @@ class InverseStatics:
     theta: NDArray[np.float64]
     forces: NDArray[np.float64]
     forces_nonneg: NDArray[np.float64]
+    forces_unique: NDArray[np.bool_]
     residual: NDArray[np.float64]
     residual_ls: NDArray[np.float64]
     stable: NDArray[np.bool_]
@@ -403,16 +440,22 @@ def inverse_statics(
     theta_tol: float = 1e-6,
     force_max: float = 50.0,
     nearest: bool = True,
+    rest: ArrayLike | None = None,
 ) -> InverseStatics:
     """Tendon forces that hold the joints at ``theta`` (SPEC 5, the paper's eq. 22).
 
     P is N x m (3 x 2 for the paper), so the paper's ``P^-1`` is a least-squares solve
-    ``f = P^+ K theta``; because tendons only pull, the non-negative least-squares solution is
-    also given. theta is *reachable* when those non-negative forces hold it (the residual
-    ``||P f - K theta||`` is at most ``theta_tol`` times the stiffest joint's stiffness), it lies
-    within the joint limits and the equilibrium is stable (the Hessian of V is positive
-    definite), so co-contraction solutions that buckle are not reachable. ``from_reference``
-    says whether forward statics from the reference with those forces lands there.
+    ``f = P^+ K theta``; because tendons only pull, non-negative forces are also given. These
+    solve the same conditions forward statics checks: ``K (theta - rest) = P f`` at every free
+    joint; at a joint held exactly flat at a kink of V (e.g. a diagonal whose concave moment arm
+    differs from its convex one) the one-sided slopes of V must point inward; at a joint on a
+    limit the forces must push it there. theta is *reachable* when such forces hold it (residual
+    at most ``theta_tol`` times the stiffest joint's stiffness), it lies within the joint limits
+    and the equilibrium is stable (the test of ``Equilibrium.stable``), so co-contraction
+    solutions that buckle are not reachable. Every stable forward equilibrium with no joint at a
+    limit is reachable this way; ``from_reference`` says whether forward statics from the
+    reference with those forces lands there (co-contraction can hold shapes that a load applied
+    from the reference does not reach), and ``forces_unique`` whether other forces hold it too.
 
     Parameters
     ----------
@@ -428,6 +471,8 @@ def inverse_statics(
         Largest tension (N) considered when searching for the nearest reachable configuration.
     nearest : bool
         Search for the nearest reachable configuration where theta is not reachable (default).
+    rest : array_like, shape (..., N), optional
+        Angles (rad, from the reference) at which the joints' springs are relaxed; default 0.
 
     Returns
     -------
@@ -440,55 +485,48 @@ def inverse_statics(
     ax = as_axes(element, axes)
     th = as_float_array(theta, "theta", element.n_segments, "rad")
     fz = _check_frozen(element, frozen)
+    _check_convex(convex)
+    rs = _check_rest(element, rest)
     n, m = element.n_segments, element.n_tendons
-    batch = cases_shape(ax.shape[:-1], th.shape[:-1], frozen=fz)
+    batch = cases_shape(ax.shape[:-1], th.shape[:-1], () if rs is None else rs.shape[:-1], frozen=fz)
     ax = np.broadcast_to(ax, batch + (n,))
     th = np.broadcast_to(th, batch + (n,))
+    k = _joint_stiffness(element, ax)
+    tau = k * (th if rs is None else th - rs)
     P = coupling_matrix(element, ax, th, frozen=fz, convex=convex)
-    tau = _joint_stiffness(element, ax) * th
     f_ls = least_squares(P, tau)
-    f_nn = nonnegative_least_squares(P, tau)
     res_ls = np.linalg.norm((P @ f_ls[..., None])[..., 0] - tau, axis=-1)
-    res = np.linalg.norm((P @ f_nn[..., None])[..., 0] - tau, axis=-1)
 
-    _, _, _, _, prob = _problem(element, ax, f_nn, fz, convex)
-    flat = th.reshape(-1)
-    curv = np.minimum(prob.curvature(flat, -1.0), prob.curvature(flat, 1.0)).reshape(batch + (n,))
-    stable = (curv > 0.0).all(-1)
-    lo, hi = prob.lower.reshape(batch + (n,)), prob.upper.reshape(batch + (n,))
-    within = ((th >= lo - LIMIT_TOL) & (th <= hi + LIMIT_TOL)).all(-1)
-    replay = forward_statics(element, ax, f_nn, frozen=fz, convex=convex, strict=False)
+    hold = _holding_forces(element, ax, th, fz, convex, rs, tau, theta_tol)
+    f_nn, res, stable, within, conditions = hold.forces, hold.residual, hold.stable, hold.within, hold.rows
+    res_tol = theta_tol * k.max(-1)
+    replay = forward_statics(element, ax, f_nn, frozen=fz, convex=convex, strict=False, rest=rs)
     replay_ok = replay.converged & (np.abs(replay.theta - th).max(-1) <= theta_tol)
-    # A torque error worth theta_tol of angle at the stiffest joint counts as zero.
-    res_tol = theta_tol * _joint_stiffness(element, ax).max(-1)
     reachable = (res <= res_tol) & stable & within
+    cases = _flat_cases(element, ax, th, fz, rs, batch)
+    others = _other_forces_hold(element, cases, convex, theta_tol, conditions, f_nn, reachable)
+    unique = reachable & ~others
+    if np.any(others & ~replay_ok):
+        # Other forces hold theta too: prefer ones that a load applied from the reference brings
+        # there, so that forward statics with forces_nonneg gives the angles back.
+        f_nn, moved = _forces_from_reference(
+            element, cases, convex, theta_tol, conditions, f_nn, others & ~replay_ok
+        )
+        res = np.linalg.norm(conditions.residuals(f_nn), axis=-1)
+        replay_ok = replay_ok | moved
 
     theta_near = np.where(reachable[..., None], th, replay.theta).reshape(-1, n)
-    forces_near = np.broadcast_to(f_nn, batch + (m,)).reshape(-1, m).copy()
+    forces_near = f_nn.reshape(-1, m).copy()
     if nearest and not reachable.all():
         sub = np.flatnonzero(~reachable.reshape(-1))
-        flat_fz = None if fz is None else fz.flattened(batch)
-        t_near = np.empty((sub.size, n))
-        f_near = np.empty((sub.size, m))
-        # In chunks: the coarse search solves about 2 * 41 * m equilibria per target.
-        for c in range(0, sub.size, _NEAREST_CHUNK):
-            rows = sub[c : c + _NEAREST_CHUNK]
-            t_near[c : c + rows.size], f_near[c : c + rows.size] = _nearest_reachable(
-                element,
-                ax.reshape(-1, n)[rows],
-                th.reshape(-1, n)[rows],
-                None if flat_fz is None else flat_fz.take(rows),
-                convex,
-                force_max,
-            )
-        theta_near[sub] = t_near
-        forces_near[sub] = f_near
+        theta_near[sub], forces_near[sub] = _nearest_in_chunks(element, cases, sub, convex, force_max)
     theta_near = theta_near.reshape(batch + (n,))
     forces_near = forces_near.reshape(batch + (m,))
     return InverseStatics(
         theta=th.copy(),
         forces=f_ls,
         forces_nonneg=f_nn,
+        forces_unique=unique,
         residual=res,
         residual_ls=res_ls,
         stable=stable,
@@ -501,11 +539,248 @@ def inverse_statics(
     )
 
 
+@dataclass(frozen=True)
+class _Holding:
+    """Non-negative forces that come closest to holding theta, and what they do there."""
+
+    forces: NDArray[np.float64]  # (..., m)
+    residual: NDArray[np.float64]  # (...)
+    stable: NDArray[np.bool_]  # (...)
+    within: NDArray[np.bool_]  # (...)
+    rows: OneSidedRows
+
+
+def _holding_forces(element, ax, th, fz, convex, rs, tau, theta_tol) -> _Holding:
+    """The forces of :func:`inverse_statics`: one-sided least squares over f >= 0, then, where
+    they hold theta but buckle, a stable choice among the other holding forces."""
+    batch, n, m = th.shape[:-1], element.n_segments, element.n_tendons
+    k = _joint_stiffness(element, ax)
+    # dV/dtheta_i = k_i (theta_i - rest_i) + sum_j f_j s_ij', one-sided at a kink; linear in f.
+    model = span_model(element, ax, fz, convex)
+    s_left, s_right = model.slopes(th, -1.0), model.slopes(th, 1.0)
+    _, _, _, _, prob0 = _problem(element, ax, np.zeros(m), fz, convex, rest=rs)
+    lo, hi = prob0.lower.reshape(batch + (n,)), prob0.upper.reshape(batch + (n,))
+    # On the lower limit only g_right >= 0 is asked for, on the upper only g_left <= 0.
+    rows = OneSidedRows(tau, s_left, s_right, th > lo + LIMIT_TOL, th < hi - LIMIT_TOL)
+    f_nn = np.broadcast_to(nonnegative_one_sided_least_squares(rows), batch + (m,)).copy()
+    res = np.linalg.norm(rows.residuals(f_nn), axis=-1)
+    diag = _diagnosis(element, ax, f_nn, fz, convex, rs, th, theta_tol)
+    stable = diag.stable.reshape(batch + (n,)).all(-1)
+    within = diag.within.reshape(batch + (n,)).all(-1)
+    # A torque error worth theta_tol of angle at the stiffest joint counts as zero.
+    res_tol = theta_tol * k.max(-1)
+    retry = np.flatnonzero(((res <= res_tol) & within & ~stable).reshape(-1))
+    if retry.size:
+        # The forces that hold theta are not unique and the least-squares ones buckle: look for
+        # stable ones among the others (curvature is linear in f, so this is a small LP).
+        curvatures = (model.spans(th, -1.0)[2], model.spans(th, 1.0)[2])
+        f_flat = f_nn.reshape(-1, m)
+        f_flat[retry] = _stable_forces(k, rows, curvatures, batch, retry, f_flat[retry], res_tol)
+        f_nn = f_flat.reshape(batch + (m,))
+        res = np.linalg.norm(rows.residuals(f_nn), axis=-1)
+        diag = _diagnosis(element, ax, f_nn, fz, convex, rs, th, theta_tol)
+        stable = diag.stable.reshape(batch + (n,)).all(-1)
+    return _Holding(f_nn, res, stable, within, rows)
+
+
+def _nearest_in_chunks(element, cases, sub, convex, force_max):
+    """:func:`_nearest_reachable` for the flat cases ``sub``, in chunks of targets."""
+    ax, th, fz, rest = cases
+    n, m = element.n_segments, element.n_tendons
+    t_near = np.empty((sub.size, n))
+    f_near = np.empty((sub.size, m))
+    # In chunks: the coarse search solves about 2 * 41 * m equilibria per target.
+    for c in range(0, sub.size, _NEAREST_CHUNK):
+        rows = sub[c : c + _NEAREST_CHUNK]
+        t_near[c : c + rows.size], f_near[c : c + rows.size] = _nearest_reachable(
+            element,
+            ax[rows],
+            th[rows],
+            None if fz is None else fz.take(rows),
+            convex,
+            force_max,
+            None if rest is None else rest[rows],
+        )
+    return t_near, f_near
+
+
+def _diagnosis(element, ax, f, fz, convex, rest, th, tol):
+    """The forward-statics diagnosis of angles ``th`` under forces ``f`` (flat rows)."""
+    _, _, _, batch, prob = _problem(element, ax, f, fz, convex, th.shape[:-1], rest=rest)
+    flat = np.broadcast_to(th, batch + (element.n_segments,)).reshape(-1)
+    return diagnose(prob, flat, tol)
+
+
+def _stable_forces(k, conditions, curvatures, batch, cases, f0, res_tol):
+    """Non-negative forces that hold theta with every free joint's curvature positive, for the
+    flat case indices ``cases`` (f0 where there are none), one small linear programme per case.
+
+    Holding: equal rows ``b + s f = 0`` at free smooth joints, ``b + s_left f <= 0`` and
+    ``b + s_right f >= 0`` where a kink or limit allows; stability: ``k + sum_j f_j s_j'' >= c k``
+    on both sides of every free smooth joint and kink slopes inward by ``c 1e-4 k``, maximising
+    the margin c (up to 1/2).
+    """
+    from scipy.optimize import linprog
+
+    m = f0.shape[-1]
+    n = conditions.b.shape[-1]
+
+    def flat(a, tail):
+        return np.broadcast_to(a, batch + tail).reshape((-1,) + tail)
+
+    fl = conditions.flattened()
+    tau, sl, sr, lo_on, ro_on = fl.b, fl.s_left, fl.s_right, fl.left_on, fl.right_on
+    h_l, h_r = flat(curvatures[0], (n, m)), flat(curvatures[1], (n, m))
+    kk = flat(k, (n,))
+    out = f0.copy()
+    smooth = fl.smooth
+    for c, r in enumerate(cases):
+        a_eq, b_eq, a_ub, b_ub = [], [], [], []
+        for i in range(n):
+            if smooth[r, i]:
+                a_eq.append(np.append(sl[r, i], 0.0))
+                b_eq.append(-tau[r, i])
+                for h in (h_l, h_r):  # -(k + h f) + c k <= 0
+                    a_ub.append(np.append(-h[r, i], kk[r, i]))
+                    b_ub.append(kk[r, i])
+                continue
+            # A kink holds with both slopes pointing inward by a margin (1e-4 rad of stiffness
+            # per unit of c, far above round-off); a limit only needs the push onto it.
+            kink = lo_on[r, i] and ro_on[r, i]
+            margin = 1e-4 * kk[r, i] if kink else 0.0
+            if lo_on[r, i]:
+                a_ub.append(np.append(sl[r, i], margin))
+                b_ub.append(-tau[r, i])
+            if ro_on[r, i]:
+                a_ub.append(np.append(-sr[r, i], margin))
+                b_ub.append(tau[r, i])
+        cost = np.append(np.full(m, 1e-9), -1.0)  # the largest margin, then the smallest forces
+        sol = linprog(
+            cost,
+            A_ub=np.array(a_ub) if a_ub else None,
+            b_ub=np.array(b_ub) if b_ub else None,
+            A_eq=np.array(a_eq) if a_eq else None,
+            b_eq=np.array(b_eq) if b_eq else None,
+            bounds=[(0.0, None)] * m + [(None, 0.5)],
+            method="highs",
+        )
+        if sol.status == 0 and sol.x[-1] > 0.0:
+            f = np.maximum(sol.x[:m], 0.0)
+            if np.linalg.norm(fl.take(np.array([r])).residuals(f[None])) <= res_tol.reshape(-1)[r]:
+                out[c] = f
+    return out
+
+
+def _null_moves(conditions: OneSidedRows, f: NDArray[np.float64]):
+    """Moves f + t d, 0 <= t <= t_max, that keep every free smooth joint's torque balance: along
+    each null direction of those joints' slopes (and the pairwise sums), as far as f >= 0 and the
+    one-sided conditions of kinks and limits allow. Yields (d (..., m), t_max (...)); t_max is 0
+    where d is not a null direction, and may be inf."""
+    s_left, s_right = conditions.s_left, conditions.s_right
+    batch, m = f.shape[:-1], f.shape[-1]
+    smooth = conditions.smooth
+    _, sv, vt = np.linalg.svd(np.where(smooth[..., None], s_left, 0.0))
+    sv = np.concatenate([sv, np.zeros(batch + (max(m - sv.shape[-1], 0),))], axis=-1)[..., :m]
+    null = sv <= 1e-9 * (sv.max(-1, keepdims=True) + 1.0)  # (..., m)
+    dirs = [(vt[..., i, :], null[..., i]) for i in range(m)]
+    for i in range(m):
+        for j in range(i + 1, m):
+            for sign in (1.0, -1.0):
+                d = vt[..., i, :] + sign * vt[..., j, :]
+                dirs.append((d / np.linalg.norm(d, axis=-1, keepdims=True), null[..., i] & null[..., j]))
+    g_l0, g_r0 = conditions.slopes(f)
+    lo_ok = conditions.left_on & ~smooth
+    hi_ok = conditions.right_on & ~smooth
+    for d0, ok in dirs:
+        for d in (d0, -d0):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t_f = np.where(d < 0, f / -d, np.inf).min(-1)
+                a_l = (s_left * d[..., None, :]).sum(-1)
+                a_r = (s_right * d[..., None, :]).sum(-1)
+                t_l = np.where(lo_ok & (a_l > 0), -g_l0 / a_l, np.inf).min(-1)
+                t_r = np.where(hi_ok & (a_r < 0), -g_r0 / a_r, np.inf).min(-1)
+            yield d, np.where(ok, np.maximum(np.minimum(np.minimum(t_f, t_l), t_r), 0.0), 0.0)
+
+
+def _flat_cases(element, ax, th, fz, rest, batch):
+    """The per-case inputs flattened to one batch axis: (axes, theta, frozen, rest)."""
+    n = element.n_segments
+    flat = lambda a: np.broadcast_to(a, batch + (n,)).reshape(-1, n)  # noqa: E731
+    return (
+        flat(ax),
+        flat(th),
+        None if fz is None else fz.flattened(batch),
+        None if rest is None else flat(rest),
+    )
+
+
+def _holds(element, cases, idx, convex, tol, f):
+    """Forces f (len(idx), m) hold the flat cases ``idx`` stably: every joint stable with its
+    residual within ``tol`` rad's worth of its stiffness."""
+    ax, th, fz, rest = cases
+    ax, th = ax[idx], th[idx]
+    fz, rest = None if fz is None else fz.take(idx), None if rest is None else rest[idx]
+    diag = _diagnosis(element, ax, f, fz, convex, rest, th, tol)
+    k = _joint_stiffness(element, ax).reshape(-1)
+    return (diag.stable & (diag.residual <= tol * k)).reshape(th.shape).all(-1)
+
+
+def _other_forces_hold(element, cases, convex, tol, conditions, f, candidates):
+    """Whether forces other than ``f`` (..., m) hold the cases stably too, shape (...), tested
+    where ``candidates``, a short way along each of :func:`_null_moves`."""
+    batch, m = f.shape[:-1], f.shape[-1]
+    out = np.zeros(int(np.prod(batch)), dtype=bool)
+    f_flat, cand = f.reshape(-1, m), np.broadcast_to(candidates, batch).reshape(-1)
+    scale = 1.0 + np.abs(f_flat).max(-1)
+    for d, t_max in _null_moves(conditions, f):
+        d, t_max = d.reshape(-1, m), t_max.reshape(-1)
+        idx = np.flatnonzero(cand & ~out & (t_max > 1e-6 * scale))
+        if idx.size:
+            t = np.minimum(0.5 * t_max[idx], 1e-3 * scale[idx])
+            f_try = np.maximum(f_flat[idx] + t[:, None] * d[idx], 0.0)
+            out[idx] |= _holds(element, cases, idx, convex, tol, f_try)
+    return out.reshape(batch)
+
+
+def _forces_from_reference(element, cases, convex, tol, conditions, f, todo):
+    """Where ``todo``, look along :func:`_null_moves` for other forces that hold the case stably
+    and that forward statics from the reference brings back to its theta (the loading path).
+    Returns the forces (f where none was found) and where one was found."""
+    batch, m = f.shape[:-1], f.shape[-1]
+    ax, th, fz, rest = cases
+    f_flat = f.reshape(-1, m).copy()
+    todo = np.broadcast_to(todo, batch).reshape(-1)
+    found = np.zeros(todo.shape, dtype=bool)
+    scale = 1.0 + np.abs(f_flat).max(-1)
+    for d, t_max in _null_moves(conditions, f):
+        d, t_max = d.reshape(-1, m), t_max.reshape(-1)
+        reach = np.minimum(t_max, 10.0 * scale)  # an unbounded co-contraction: up to 10x
+        for frac in np.linspace(0.02, 1.0, 50):
+            idx = np.flatnonzero(todo & ~found & (t_max > 1e-6 * scale))
+            if not idx.size:
+                break
+            f_try = np.maximum(f_flat[idx] + (frac * reach[idx])[:, None] * d[idx], 0.0)
+            back = forward_statics(
+                element,
+                ax[idx],
+                f_try,
+                frozen=None if fz is None else fz.take(idx),
+                convex=convex,
+                strict=False,
+                rest=None if rest is None else rest[idx],
+            )
+            ok = back.converged & (np.abs(back.theta - th[idx]).max(-1) <= tol)
+            ok &= _holds(element, cases, idx, convex, tol, f_try)
+            f_flat[idx[ok]] = f_try[ok]
+            found[idx[ok]] = True
+    return f_flat.reshape(batch + (m,)), found.reshape(batch)
+
+
 #: Targets per chunk of the nearest-configuration search (bounds its memory).
 _NEAREST_CHUNK = 2000
 
 
-def _nearest_reachable(element, ax, th, fz, convex, force_max, n_grid=41, n_steps=30):
+def _nearest_reachable(element, ax, th, fz, convex, force_max, rest=None, n_grid=41, n_steps=30):
     """Closest equilibrium (in rad) to each target over forces in [0, force_max]^m.
 
     A coarse search over each tendon pulled alone, then damped Gauss-Newton steps on the forces
@@ -529,17 +804,18 @@ def _nearest_reachable(element, ax, th, fz, convex, force_max, n_grid=41, n_step
         frozen=fz_rep,
         convex=convex,
         strict=False,
+        rest=None if rest is None else rep(rest),
     )
     err = np.linalg.norm(eq.theta - th, axis=-1)
     err = np.where(eq.converged, err, np.inf)
     best = np.argmin(err, axis=0)
     f = cand[best]
     lam = np.full(k_cases, 1e-3)
-    cur = forward_statics(element, ax, f, frozen=fz, convex=convex, strict=False)
+    cur = forward_statics(element, ax, f, frozen=fz, convex=convex, strict=False, rest=rest)
     cur_theta, cur_at = cur.theta, cur.at_limit
     cur_err = np.linalg.norm(cur_theta - th, axis=-1)
     for _ in range(n_steps):
-        _, _, _, _, prob = _problem(element, ax, f, fz, convex)
+        _, _, _, _, prob = _problem(element, ax, f, fz, convex, rest=rest)
         flat = cur_theta.reshape(-1)
         h = np.maximum(prob.curvature(flat, 1.0), prob.curvature(flat, -1.0)).reshape(k_cases, n)
         P = coupling_matrix(element, ax, cur_theta, frozen=fz, convex=convex)
@@ -551,7 +827,7 @@ def _nearest_reachable(element, ax, th, fz, convex, force_max, n_grid=41, n_step
             ..., 0
         ]
         f_try = np.clip(f + step, 0.0, force_max)
-        trial = forward_statics(element, ax, f_try, frozen=fz, convex=convex, strict=False)
+        trial = forward_statics(element, ax, f_try, frozen=fz, convex=convex, strict=False, rest=rest)
         t_err = np.where(trial.converged, np.linalg.norm(trial.theta - th, axis=-1), np.inf)
         better = t_err < cur_err
         f = np.where(better[:, None], f_try, f)

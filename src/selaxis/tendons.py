@@ -209,11 +209,16 @@ def _span_constants(u, v, w, bend0, z, convex, v_flat=None) -> SpanModel:
     B = -2.0 * ((w * v).sum(-1) - uv * uw)
     C = -2.0 * (w * np.cross(u, v)).sum(-1)
     rho = np.hypot(B, C)
-    delta = np.arctan2(C, B)
+    flat = -bend0
+    # The chord's longest point delta is taken within half a turn of the flat strip, so that the
+    # physical range (between the chord minima delta -/+ pi around it) has |theta - delta| < pi:
+    # then the guarded derivative at a fold (SpanModel.chord) has the physical side's sign even
+    # when a frozen reference sits exactly on the fold, where atan2 alone would pick +-pi by
+    # round-off.
+    delta = flat + np.mod(np.arctan2(C, B) - flat + np.pi, 2.0 * np.pi) - np.pi
     # d^2 >= 0 always; round-off can leave A - rho at -1e-14 for a transverse fold.
     d2min = np.maximum(A - rho, 0.0)
     d2min = np.where(d2min < 1e2 * EPS * A, 0.0, d2min)
-    flat = -bend0
     chord_flat = np.sqrt(np.maximum(A + B * np.cos(flat) + C * np.sin(flat), 0.0))
     # Geodesic wrap: the separation along the fold line is invariant under rotation about it; the
     # rest of the flat span is the unrolled distance across it (p_A + p_B in the flat reference).
@@ -273,7 +278,14 @@ def _reference_table(element: Element, convex: str) -> _ReferenceTable:
         second = slope[..., 2:, :] - 2 * slope[..., 1:-1, :] + slope[..., :-2, :]
         scale = np.abs(slope).max(axis=-2, keepdims=True) + 1.0
         ok.append(np.all(side * second >= -1e-9 * scale, axis=-2))
-    return _ReferenceTable(model, np.stack(ok), lo, hi)
+    convex_sides = np.stack(ok)
+    # Cached per equal element: nothing may write into it (read-only, like the element's tables).
+    for value in vars(model).values():
+        if isinstance(value, np.ndarray):
+            value.setflags(write=False)
+    for a in (convex_sides, lo, hi):
+        a.setflags(write=False)
+    return _ReferenceTable(model, convex_sides, lo, hi)
 
 
 def span_model(

@@ -35,6 +35,7 @@ from ._arrays import as_forces, batch_shape, positive_integer, seed_value
 from ._errors import InputError
 from ._parameters import GEOMETRY, ParameterSet, convex_keyword, parameter_set, stiffness_names
 from .geometry import Element, FoldLine, as_axes
+from .kinematics import Memory
 from .sequences import MeltState
 from .tendons import ConvexModel
 
@@ -176,9 +177,19 @@ def _steps(element: Element, steps) -> tuple[list[tuple[NDArray, NDArray]], tupl
     return [(np.broadcast_to(a, batch + (n,)), np.broadcast_to(f, batch + (m,))) for a, f in out], batch
 
 
-def _replay(element: Element, steps, convex: ConvexModel | None):
-    """Per step: (theta (..., N), loaded tip (..., 3), tip after the step (..., 3))."""
-    state = MeltState(element, **convex_keyword(convex))
+def _physics(convex: ConvexModel | None, memory: str, gravity: ArrayLike | None) -> dict:
+    """The MeltState keywords of a replay: the statics' own defaults where nothing is given."""
+    out: dict = dict(convex_keyword(convex))
+    out["memory"] = memory
+    if gravity is not None:
+        out["gravity"] = gravity
+    return out
+
+
+def _replay(element: Element, steps, physics: dict):
+    """Per step: (theta (..., N), loaded tip (..., 3), tip after the step (..., 3)); ``physics``
+    are the MeltState keywords (convex model, memory, gravity)."""
+    state = MeltState(element, **physics)
     out = []
     for axes, forces in steps:
         state = state.step(axes, forces)
@@ -224,14 +235,14 @@ def _expanded(params: ParameterSet, values: NDArray[np.float64], steps):
     return big, new_steps
 
 
-def _evaluate(params: ParameterSet, values: NDArray[np.float64], steps, convex: ConvexModel | None):
+def _evaluate(params: ParameterSet, values: NDArray[np.float64], steps, physics: dict):
     """Replay ``steps`` for every parameter row of ``values`` (S, P): per step, arrays with a
     leading sample axis, plus the nominal replay on the element itself."""
-    nominal = _replay(params.element, steps, convex)
+    nominal = _replay(params.element, steps, physics)
     if not any(n in GEOMETRY for n in params.names):  # geometry changes the whole element
         rows = np.concatenate([values, params.values[None]])
         big, big_steps = _expanded(params, rows, steps)
-        out = _replay(big, big_steps, convex)
+        out = _replay(big, big_steps, physics)
         scale = max(1.0, params.element.length)
         ok = all(
             np.abs(o[0][-1] - nom[0]).max(initial=0.0) <= _CHECK_TOL
@@ -240,7 +251,7 @@ def _evaluate(params: ParameterSet, values: NDArray[np.float64], steps, convex: 
         )
         if ok:
             return [tuple(a[:-1] for a in o) for o in out], nominal
-    per = [_replay(params.apply(v), steps, convex) for v in values]
+    per = [_replay(params.apply(v), steps, physics) for v in values]
     stacked = [tuple(np.stack([p[k][q] for p in per]) for q in range(3)) for k in range(len(steps))]
     return stacked, nominal
 
@@ -273,6 +284,9 @@ def propagate_sequence(
     covariance: ArrayLike | None = None,
     parameters: tuple[str, ...] | None = None,
     percentiles: tuple[float, ...] = PERCENTILES,
+    memory: Memory = "reference",
+    gravity: ArrayLike | None = None,
+    tip: str = "after",
 ) -> tuple[Uncertainty, ...]:
     """Spread of every step of a melt sequence (successive melting, :class:`MeltState`).
 
@@ -295,14 +309,27 @@ def propagate_sequence(
     parameters : tuple of str, optional
     percentiles : tuple of float
         In percent.
+    memory : {"reference", "cast"}
+        Memory model of the cooled joints (:class:`MeltState`).
+    gravity : array_like, shape (3,), optional
+        Gravity in the base frame, m/s^2, for every step (:class:`MeltState`).
+    tip : {"after", "loaded"}
+        Which tip each step reports: after the step (the cooled shape, load released; default) or
+        under the step's load (``MeltStep.poses``, what a plan's error is measured on).
 
     Returns
     -------
     tuple of Uncertainty
-        One per step: ``theta`` is the step's angles (from its reference), ``tip`` the tip after
-        the step (the cooled shape), as :class:`MeltState` reports them.
+        One per step: ``theta`` is the step's angles (from its reference), ``tip`` the tip chosen
+        by ``tip``, as :class:`MeltState` reports them.
     """
-    return _propagate(element, steps, samples, seed, method, convex, covariance, parameters, percentiles, 2)
+    if tip not in ("after", "loaded"):
+        raise InputError(f"tip must be 'after' or 'loaded', got {tip!r}")
+    physics = _physics(convex, memory, gravity)
+    tip_kind = 2 if tip == "after" else 1
+    return _propagate(
+        element, steps, samples, seed, method, physics, covariance, parameters, percentiles, tip_kind
+    )
 
 
 def propagate(
@@ -317,6 +344,7 @@ def propagate(
     covariance: ArrayLike | None = None,
     parameters: tuple[str, ...] | None = None,
     percentiles: tuple[float, ...] = PERCENTILES,
+    gravity: ArrayLike | None = None,
 ) -> Uncertainty:
     """Spread of the forward-statics equilibrium (angles and loaded tip) over the stiffness spread.
 
@@ -326,7 +354,7 @@ def propagate(
     axes : array_like of int, shape (..., N)
     forces : array_like, shape (..., m)
         Tendon tensions, N.
-    samples, seed, method, convex, covariance, parameters, percentiles
+    samples, seed, method, convex, covariance, parameters, percentiles, gravity
         As in :func:`propagate_sequence`.
 
     Returns
@@ -341,12 +369,13 @@ def propagate(
     >>> bool(u.theta_std[2] > u.theta_std[1])   # the transverse joint spreads most
     True
     """
+    physics = _physics(convex, "reference", gravity)
     return _propagate(
-        element, [(axes, forces)], samples, seed, method, convex, covariance, parameters, percentiles, 1
+        element, [(axes, forces)], samples, seed, method, physics, covariance, parameters, percentiles, 1
     )[0]
 
 
-def _propagate(element, steps, samples, seed, method, convex, covariance, parameters, percentiles, tip_kind):
+def _propagate(element, steps, samples, seed, method, physics, covariance, parameters, percentiles, tip_kind):
     if method not in ("monte-carlo", "linear"):
         raise InputError(f"method must be 'monte-carlo' or 'linear', got {method!r}")
     samples = positive_integer("samples", samples)
@@ -363,9 +392,9 @@ def _propagate(element, steps, samples, seed, method, convex, covariance, parame
     draws = _draw(params, cov, samples, seed) if method == "monte-carlo" else np.empty((0, P))
     rows = np.concatenate([plus, minus, draws]) if P else np.empty((0, 0))
     if len(rows):
-        results, nominal = _evaluate(params, rows, steps, convex)
+        results, nominal = _evaluate(params, rows, steps, physics)
     else:  # nothing spreads: every sample is the nominal
-        nominal = _replay(element, steps, convex)
+        nominal = _replay(element, steps, physics)
         results = [tuple(np.broadcast_to(a, (len(draws),) + a.shape) for a in nom) for nom in nominal]
     out = []
     scale = max(1.0, element.length)

@@ -9,7 +9,7 @@ from typing import Any
 import click
 import numpy as np
 
-from .._config import sequence_from_toml
+from .._config import read_sequence
 from .._errors import InputError
 from ..geometry import Element, as_axes
 from ..kinematics import forward_kinematics
@@ -77,6 +77,7 @@ def inverse_dict(axes: np.ndarray, sol: InverseStatics) -> dict:
         "within_limits": sol.within_limits,
         "reachable": sol.reachable,
         "from_reference": sol.from_reference,
+        "forces_unique": sol.forces_unique,
     }
     if not sol.reachable:
         out["nearest"] = {
@@ -98,6 +99,7 @@ def sequence_dict(state: MeltState) -> dict:
             "converged": st.equilibrium.converged,
             "stable": st.equilibrium.stable,
             "at_limit": st.equilibrium.at_limit,
+            "residual_nmm": st.equilibrium.residual,
             "chord_through_fold": st.equilibrium.chord_through_fold,
             "solid_beyond_validity": st.equilibrium.solid_beyond_validity,
             "self_contact": st.equilibrium.self_contact,
@@ -109,6 +111,7 @@ def sequence_dict(state: MeltState) -> dict:
     ]
     return {
         "convex": state.convex,
+        "memory": state.memory,
         "gravity_m_s2": state.gravity,
         "steps": rows,
         "bend_deg": np.degrees(state.bend),
@@ -197,7 +200,9 @@ def register(group: click.Group) -> None:
             el, ax, f, method=method, convex=convex, gravity=gravity, self_contact=self_contact
         )
         warn_model_range(eq)
-        u = propagate(el, ax, f, samples=samples, seed=seed, convex=convex) if uncertainty else None
+        u = None
+        if uncertainty:
+            u = propagate(el, ax, f, samples=samples, seed=seed, convex=convex, gravity=gravity)
         if as_json:
             out = forward_dict(eq, convex, gravity)
             echo_json(out | ({} if u is None else uncertainty_dict(u)))
@@ -250,6 +255,8 @@ def register(group: click.Group) -> None:
                 else " (stable, but not reached from the flat strip by applying these forces at once)"
             )
             click.echo(f"reachable: yes{path}")
+            if not sol.forces_unique:
+                click.echo("forces not unique: other non-negative forces hold it stably too")
         else:
             why = []
             if sol.stable and sol.within_limits:
@@ -295,20 +302,37 @@ def register(group: click.Group) -> None:
 
     @group.command()
     @click.argument("steps_file", type=click.Path(dir_okay=False))
+    @click.option(
+        "--memory",
+        type=click.Choice(["reference", "cast"]),
+        default=None,
+        help="How cooled joints remember their shape: 'reference' keeps the cooled angle (the "
+        "paper's), 'cast' springs back by k_melt/k_solid toward the flat cast. Default: the file's "
+        "'memory' key, else reference.",
+    )
     @gravity_option
     @contact_option
     @element_option
     @uncertainty_options
     @json_option
-    def sequence(steps_file, gravity_text, self_contact, element_path, uncertainty, samples, seed, as_json):
+    def sequence(
+        steps_file, memory, gravity_text, self_contact, element_path, uncertainty, samples, seed, as_json
+    ):
         """Successive melting: run the [[step]] tables of STEPS_FILE (TOML) in order."""
         el0 = load_element(element_path) if element_path else None
-        el, steps, convex = sequence_from_toml(steps_file, el0)
+        seq = read_sequence(steps_file, el0)
+        el, steps, convex, memory = seq.element, seq.steps, seq.convex, memory or seq.memory
         gravity = parse_gravity(gravity_text)
         spread = (
-            propagate_sequence(el, steps, samples=samples, seed=seed, convex=convex) if uncertainty else None
+            propagate_sequence(
+                el, steps, samples=samples, seed=seed, convex=convex, memory=memory, gravity=gravity
+            )
+            if uncertainty
+            else None
         )
-        state = run_sequence(el, steps, convex=convex, gravity=gravity, self_contact=self_contact)
+        state = run_sequence(
+            el, steps, convex=convex, memory=memory, gravity=gravity, self_contact=self_contact
+        )
         for st in state.steps:
             warn_model_range(st.equilibrium)
         out = sequence_dict(state)
@@ -321,13 +345,20 @@ def register(group: click.Group) -> None:
         if as_json:
             echo_json(out)
             return
+        click.echo(f"memory: {state.memory}")
         for i, r in enumerate(rows, 1):
             click.echo(
                 f"step {i}: axes {_fmt(r['axes'], '{:d}')}  forces {_fmt(r['forces'], '{:.2f}')} N  "
                 f"theta {_fmt(r['theta_deg'], '{:8.3f}')} deg"
             )
+            flags = "converged" if r["converged"] else "NOT converged"
+            flags += ", stable" if r["stable"] else ", NOT stable"
+            if np.any(r["at_limit"]):
+                flags += f", at limit: joints {_fmt(np.flatnonzero(r['at_limit']) + 1, '{:d}')}"
+            click.echo(f"        {flags}; residual {float(r['residual_nmm']):.2e} N·mm")
             click.echo(
-                f"        shape {_fmt(r['bend_deg'], '{:8.3f}')} deg  tip {_fmt(r['tip']['position'])} mm"
+                f"        loaded tip {_fmt(r['tip']['position'])} mm; "
+                f"cooled and released shape {_fmt(r['bend_deg'], '{:8.3f}')} deg"
             )
             if spread is not None:
                 u = spread[i - 1]
@@ -337,3 +368,4 @@ def register(group: click.Group) -> None:
                 )
         if spread is not None:
             click.echo(uncertainty_note(spread[-1]))
+        click.echo(f"final tip {_fmt(pose_dict(state.tip)['position'])} mm")

@@ -16,7 +16,7 @@ from typing import Any
 import click
 import numpy as np
 
-from .._config import sequence_from_toml
+from .._config import read_sequence
 from .._errors import InputError
 from ..geometry import Element, as_axes
 from ..sequences import MeltState
@@ -54,9 +54,9 @@ def _single_case(el: Element, axes: str | None, forces: str | None, sequence: st
 
 def _load_sequence(path: str, element_path: str | None) -> MeltState:
     el0 = load_element(element_path) if element_path else None
-    el, steps, convex = sequence_from_toml(path, el0)
-    state = MeltState(el, convex=convex)
-    for axes, forces in steps:
+    seq = read_sequence(path, el0)
+    state = MeltState(seq.element, convex=seq.convex, memory=seq.memory)  # type: ignore[arg-type]
+    for axes, forces in seq.steps:
         state = state.step(axes, forces)
     return state
 
@@ -361,10 +361,15 @@ def register(group: click.Group) -> None:
         case = _single_case(el, axes, forces, sequence)
         fig = plt.figure(figsize=(5.0, 4.2))
         if case is None:
-            el, steps, convex = sequence_from_toml(
-                sequence, load_element(element_path) if element_path else None
+            seq = read_sequence(sequence, load_element(element_path) if element_path else None)
+            anim = animation.animate_sequence(
+                seq.element,
+                seq.steps,
+                frames_per_step=frames,
+                convex=seq.convex,  # type: ignore[arg-type]
+                fig=fig,
+                memory=seq.memory,  # type: ignore[arg-type]
             )
-            anim = animation.animate_sequence(el, steps, frames_per_step=frames, convex=convex, fig=fig)
         else:
             anim = animation.animate_force_ramp(el, case[0], case[1], n_frames=frames, fig=fig)
         anim.save(out, writer=PillowWriter(fps=fps), dpi=dpi)
