@@ -359,7 +359,9 @@ def _expected_errors(element, goal, plans, samples, seed):
             for j in range(k)
         ]
         # the plan's error is measured under the last step's load, so the spread is too
-        last = propagate_sequence(element, steps, samples=samples, seed=seed, tip="loaded", **goal.statics)[-1]
+        last = propagate_sequence(element, steps, samples=samples, seed=seed, tip="loaded", **goal.statics)[
+            -1
+        ]
         out[idx] = last.expected_error(goal.position)
     return out
 

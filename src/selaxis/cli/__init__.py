@@ -32,7 +32,7 @@ class _Group(click.Group):
         # click prints its own usage errors as a usage block; run non-standalone and print them as
         # the one-line errors every other failure gives.
         try:
-            code = super().main(*args, standalone_mode=False, **kwargs)
+            code = super().main(*args, standalone_mode=False, **kwargs)  # type: ignore[call-overload]
         except click.UsageError as exc:
             where = f" (see '{exc.ctx.command_path} --help')" if exc.ctx is not None else ""
             click.echo(f"selaxis: error: {exc.format_message()}{where}", err=True)
