@@ -358,3 +358,20 @@ def test_pose_target_reached_with_its_orientation():
     angle = np.arccos(np.clip((np.trace(R) - 1) / 2, -1.0, 1.0))
     assert angle == pytest.approx(p.orientation_error_rad, abs=1e-6)
     assert res.best.errors_mm[0] == pytest.approx(p.error_mm + 20.0 * p.orientation_error_rad, abs=1e-12)
+
+
+def test_task_physics_reaches_the_planner(tmp_path):
+    """[task] convex and gravity are the model every plan of the search is made with."""
+    f = tmp_path / "task.toml"
+    f.write_text(
+        '[task]\nconvex = "arc"\ngravity = [0, 0, -9.81]\n[[target]]\nposition = [30.0, 0.0, 30.0]\n'
+    )
+    task = sx.Task.from_toml(f)
+    assert task.convex == "arc" and task.gravity == (0.0, 0.0, -9.81)
+    from selaxis.design import _plans
+
+    (p,) = _plans(task, sx.Element.default())
+    assert p.convex == "arc" and p.gravity == (0.0, 0.0, -9.81)
+    f.write_text('[task]\nconvex = "bogus"\n[[target]]\nposition = [30.0, 0.0, 30.0]\n')
+    with pytest.raises(sx.ElementFileError, match="convex"):
+        sx.Task.from_toml(f)

@@ -43,7 +43,9 @@ from ._config import _check_keys, read_toml
 from ._distributed import check_client, run_tasks
 from ._errors import ElementFileError, InputError
 from .geometry import TRANSVERSE_DEG, Element, FoldLine, Tendon
+from .gravity import as_gravity
 from .planning import Plan, plan
+from .tendons import _check_convex
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -125,6 +127,10 @@ class Task:
         Objective term per N of the largest total force of any target's plan, mm/N.
     workspace_weight : float
         Objective reduction per 1,000 occupied 2 mm voxels of the selective workspace, mm.
+    convex : {"wrap", "arc", "chord"}
+        Convex-side span model of every equilibrium of the search (TOML ``[task] convex``).
+    gravity : tuple of float or None
+        Gravity in the base frame, m/s^2 (TOML ``[task] gravity``); None: weightless.
     """
 
     targets: tuple[Target, ...]
@@ -135,8 +141,16 @@ class Task:
     space: dict[str, Any] = field(default_factory=dict)
     force_weight: float = 0.0
     workspace_weight: float = 0.0
+    convex: str = "wrap"
+    gravity: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
+        _check_convex(self.convex)
+        if self.gravity is not None:
+            g = as_gravity(self.gravity)
+            if g is None or g.shape != (3,):
+                raise InputError(f"gravity must be one vector (gx, gy, gz) in m/s^2, got {self.gravity!r}")
+            object.__setattr__(self, "gravity", (float(g[0]), float(g[1]), float(g[2])))
         if not self.targets or not all(isinstance(t, Target) for t in self.targets):
             raise InputError(f"targets must be a non-empty sequence of Target, got {self.targets!r:.80}")
         object.__setattr__(self, "targets", tuple(self.targets))
@@ -236,7 +250,7 @@ def _task_from_dict(data: dict[str, Any], source: str) -> Task:
     head = _check_keys(
         f"{source}: [task]",
         data.get("task", {}),
-        {"steps", "force_max", "tolerance_mm", "angle_tolerance_deg"},
+        {"steps", "force_max", "tolerance_mm", "angle_tolerance_deg", "convex", "gravity"},
     )
     targets = data.get("target")
     if not isinstance(targets, list) or not targets:
@@ -262,6 +276,8 @@ def _task_from_dict(data: dict[str, Any], source: str) -> Task:
             space=_space_from_dict(f"{source}: [space]", data.get("space", {})),
             force_weight=weights["force"],
             workspace_weight=weights["workspace"],
+            convex=head.get("convex", "wrap"),
+            gravity=head.get("gravity"),
         )
     except InputError as exc:
         raise ElementFileError(str(exc)) from None
@@ -446,6 +462,8 @@ def _plans(task: Task, element: Element) -> list[Plan]:
                 tol=task.tolerance_mm,
                 angle_tol=task.angle_tolerance,
                 force_max=task.force_max,
+                convex=task.convex,  # type: ignore[arg-type]
+                gravity=task.gravity,
             )
         )
     return out
@@ -460,7 +478,13 @@ def _score(task: Task, element: Element, plans: list[Plan]) -> tuple[float, NDAr
     if task.workspace_weight > 0:
         from .workspace import workspace
 
-        voxels = workspace(element, "selective", force_max=task.force_max).figure_of_merit
+        voxels = workspace(
+            element,
+            "selective",
+            force_max=task.force_max,
+            convex=task.convex,
+            gravity=task.gravity,  # type: ignore[arg-type]
+        ).figure_of_merit
         objective -= task.workspace_weight * voxels / 1000.0
     return objective, errors, max_force, voxels
 
