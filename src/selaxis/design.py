@@ -482,8 +482,8 @@ def _score(task: Task, element: Element, plans: list[Plan]) -> tuple[float, NDAr
             element,
             "selective",
             force_max=task.force_max,
-            convex=task.convex,
-            gravity=task.gravity,  # type: ignore[arg-type]
+            convex=task.convex,  # type: ignore[arg-type]
+            gravity=task.gravity,
         ).figure_of_merit
         objective -= task.workspace_weight * voxels / 1000.0
     return objective, errors, max_force, voxels
