@@ -155,4 +155,36 @@ def nonnegative_one_sided_least_squares(rows: OneSidedRows) -> NDArray[np.float6
             better = res < best[cases]
             out[cases[better]] = f[better]
             best[cases[better]] = res[better]
+    # A piece whose quadratic has many minimisers (fewer independent rows than tendons) may hand
+    # back one that leaves the piece, so the enumeration can miss forces that hold theta exactly.
+    # Where it found none, a linear programme decides whether any f >= 0 satisfies every row.
+    scale = np.abs(fl.b).sum(-1) + 1.0
+    for c in np.flatnonzero(best > 1e-9 * scale):
+        f = _holding_forces_lp(fl.take(np.array([c])))
+        if f is not None:
+            res = float(np.linalg.norm(fl.take(np.array([c])).residuals(f[None]), axis=-1)[0])
+            if res < best[c]:
+                out[c], best[c] = f, res
     return out.reshape(batch + (m,))
+
+
+def _holding_forces_lp(row: OneSidedRows) -> NDArray[np.float64] | None:
+    """The least total f >= 0 meeting every condition of one case exactly: ``g = 0`` on smooth
+    rows, ``g_l <= 0`` and ``g_r >= 0`` on the others (where asked); None if there is none."""
+    from scipy.optimize import linprog
+
+    b, sl, sr = row.b[0], row.s_left[0], row.s_right[0]
+    smooth = row.smooth[0]
+    left, right = row.left_on[0] & ~smooth, row.right_on[0] & ~smooth
+    a_ub = np.concatenate([sl[left], -sr[right]])
+    b_ub = np.concatenate([-b[left], b[right]])
+    res = linprog(
+        np.ones(sl.shape[-1]),
+        A_ub=a_ub if a_ub.size else None,
+        b_ub=b_ub if b_ub.size else None,
+        A_eq=sl[smooth] if smooth.any() else None,
+        b_eq=-b[smooth] if smooth.any() else None,
+        bounds=(0, None),
+        method="highs",
+    )
+    return res.x if res.status == 0 else None
