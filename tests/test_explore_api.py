@@ -310,3 +310,144 @@ def test_cli_explore_bad_element_file_is_one_line(tmp_path):
     r = CliRunner().invoke(main, ["explore", "--no-browser", "--element", str(tmp_path / "missing.toml")])
     assert r.exit_code == 2
     assert r.output.startswith("selaxis: error:") and r.output.count("\n") == 1
+
+
+# --------------------------------------------------------------------------- physics beyond the paper
+GRAVITY = [0.0, 0.0, -9.81]
+
+
+def test_forward_with_gravity_and_self_contact_is_the_cli_json(url):
+    body = {"axes": [1, 0, 3], "forces": [4, 0], "gravity": GRAVITY, "self_contact": True}
+    status, out = call(url, "/api/forward", body)
+    assert status == 200
+    cli = cli_json(
+        "forward", "--axes", "1,0,3", "--forces", "4,0", "--gravity", "0,0,-9.81", "--self-contact", "--json"
+    )
+    assert out == cli
+    assert out["gravity_m_s2"] == GRAVITY and out["self_contact"] is False and out["touching"] == []
+    # Gravity changes the shape (the strip's own weight pulls it down), self-contact off answers null.
+    status, plain = call(url, "/api/forward", {"axes": [1, 0, 3], "forces": [4, 0]})
+    assert plain["self_contact"] is None and plain["touching"] is None and plain["gravity_m_s2"] is None
+    assert abs(out["tip"]["position"][2] - plain["tip"]["position"][2]) > 0.01
+
+
+def test_self_contact_reports_the_touching_bodies(url, element):
+    # Three transverse lines pulled hard: the strip rolls up until its bodies meet.
+    body = {"axes": [3, 3, 3], "forces": [20, 0], "self_contact": True, "view": True}
+    status, out = call(url, "/api/forward", body)
+    assert status == 200
+    eq = sx.forward_statics(element, (3, 3, 3), (20.0, 0.0), self_contact=True)
+    pairs = np.argwhere(np.triu(eq.touching)).tolist()
+    assert out["touching"] == pairs and out["self_contact"] == bool(eq.self_contact)
+    np.testing.assert_allclose(out["theta_rad"], eq.theta, atol=SOLVED)
+    # Without contact the same load passes the bodies through each other: a different shape.
+    assert eq.self_contact and pairs  # the base and the tip body meet
+    free = sx.forward_statics(element, (3, 3, 3), (20.0, 0.0))
+    assert np.abs(free.theta - eq.theta).max() > 1e-3
+
+
+def test_forward_uncertainty_is_the_cli_json_and_the_library(url, element):
+    body = {"axes": [1, 0, 3], "forces": [4, 0], "uncertainty": {"samples": 300, "seed": 2}, "view": True}
+    status, out = call(url, "/api/forward", body)
+    assert status == 200
+    view = out.pop("view")
+    cli = cli_json(
+        "forward",
+        "--axes",
+        "1,0,3",
+        "--forces",
+        "4,0",
+        "--uncertainty",
+        "--samples",
+        "300",
+        "--seed",
+        "2",
+        "--json",
+    )
+    assert out == cli
+    u = sx.propagate(element, (1, 0, 3), (4.0, 0.0), samples=300, seed=2)
+    np.testing.assert_allclose(out["theta_std_deg"], np.degrees(u.theta_std), rtol=1e-12)
+    np.testing.assert_allclose(view["spread"]["tip_std_mm"], u.tip_std, rtol=1e-12)
+    np.testing.assert_allclose(view["spread"]["tip_mean_mm"], u.tip_mean, rtol=1e-12)
+    assert out["uncertainty"]["samples"] == 300
+    assert out["theta_std_deg"][2] > out["theta_std_deg"][1] > 0  # the transverse joint spreads most
+
+
+def test_sequence_memory_gravity_contact_and_spread_are_the_cli_json(url, element, tmp_path):
+    steps = [{"axes": [3, 0, 0], "forces": [4.0, 0.0]}, {"axes": [0, 0, 3], "forces": [0.0, 4.0]}]
+    status, out = call(
+        url, "/api/sequence", {"steps": steps, "memory": "cast", "gravity": GRAVITY, "self_contact": True}
+    )
+    assert status == 200
+    cli = cli_json(
+        "sequence",
+        str(EXAMPLES / "steps.toml"),
+        "--memory",
+        "cast",
+        "--gravity",
+        "0,0,-9.81",
+        "--self-contact",
+        "--json",
+    )
+    assert out == cli and out["memory"] == "cast"
+    # The cast memory springs back: a different shape from the paper's memory.
+    status, ref = call(url, "/api/sequence", {"steps": steps})
+    assert ref["memory"] == "reference"
+    assert np.abs(np.subtract(out["bend_deg"], ref["bend_deg"])).max() > 0.1
+    status, spread = call(url, "/api/sequence", {"steps": steps, "uncertainty": {"samples": 200}})
+    assert status == 200
+    assert spread == cli_json(
+        "sequence", str(EXAMPLES / "steps.toml"), "--uncertainty", "--samples", "200", "--json"
+    )
+
+
+def test_sequence_view_with_cast_memory_checks_from_the_cast_rest(url, element):
+    """The inverse check of the last step uses the reference and rest of the cast memory: the
+    forces back are the applied ones."""
+    steps = [((3, 0, 0), (4.0, 0.0)), ((3, 0, 3), (0.0, 4.0))]
+    body = {"steps": [{"axes": list(a), "forces": list(f)} for a, f in steps], "memory": "cast", "view": True}
+    status, out = call(url, "/api/sequence", body)
+    assert status == 200
+    state = sx.run_sequence(element, steps, memory="cast")
+    np.testing.assert_allclose(out["view"]["bend_deg"], np.degrees(state.bend), atol=SOLVED)
+    assert out["view"]["check"]["reachable"] is True
+    np.testing.assert_allclose(out["view"]["check"]["forces_nonneg"], [0.0, 4.0], atol=1e-6)
+
+
+def test_plan_takes_gravity_and_convex(url, element):
+    body = {"target": [30, -20, 25], "steps": 1, "gravity": GRAVITY, "convex": "arc"}
+    status, job = call(url, "/api/plan", body)
+    assert status == 202
+    s = wait_job(url, job["job"])
+    assert s["state"] == "done", s
+    ref = to_jsonable(plan_dict(sx.plan(element, (30, -20, 25), steps=1, gravity=GRAVITY, convex="arc")))
+    assert s["result"]["steps"] == ref["steps"] and s["result"]["gravity_m_s2"] == GRAVITY
+    np.testing.assert_allclose(s["result"]["tip"]["position"], ref["tip"]["position"], atol=SOLVED)
+
+
+PHYSICS_BAD = [
+    ("/api/forward", {"gravity": [0, 0]}, "gravity"),
+    ("/api/forward", {"gravity": "down"}, "gravity"),
+    ("/api/forward", {"self_contact": "yes"}, "self_contact"),
+    ("/api/forward", {"uncertainty": {"samples": 20_001}}, "uncertainty.samples"),
+    ("/api/forward", {"uncertainty": {"samples": 0}}, "uncertainty.samples"),
+    ("/api/forward", {"uncertainty": {"samples": 2.5}}, "uncertainty.samples"),
+    ("/api/forward", {"uncertainty": 100}, "uncertainty"),
+    ("/api/forward", {"uncertainty": {"samples": 10, "seed": -1}}, "uncertainty.seed"),
+    ("/api/sequence", {"memory": "elephant"}, "memory"),
+    ("/api/sequence", {"uncertainty": {"samples": 10, "tip": "middle"}}, "uncertainty.tip"),
+    ("/api/plan", {"target": [30, 0, 20], "gravity": [0, 0, "g"]}, "gravity"),
+    ("/api/plan", {"target": [30, 0, 20], "convex": "straight"}, "convex"),
+]
+
+
+@pytest.mark.parametrize(("path", "extra", "field"), PHYSICS_BAD)
+def test_bad_physics_fields_are_400_naming_the_field(url, path, extra, field):
+    base = {"axes": [1, 0, 3], "forces": [4, 0]}
+    if path == "/api/sequence":
+        base = {"steps": [base]}
+    elif path == "/api/plan":
+        base = {}
+    status, out = call(url, path, base | extra)
+    assert status == 400, out
+    assert out["error"].startswith(field + ":"), out["error"]

@@ -350,3 +350,98 @@ def test_orbit_and_zoom_move_the_camera_not_the_state(page, url, tmp_path):
     turned = view_pixels(page, tmp_path / "turned.png")
     assert np.abs(turned - zoomed).mean() > 1.0
     assert state(page)["axes"] == [1, 0, 3]  # a drag is not a click: nothing melted
+
+
+# --------------------------------------------------------------------- physics beyond the paper
+G = (0.0, 0.0, -9.81)
+
+
+def test_gravity_and_self_contact_toggles(page, url, element):
+    open_page(page, url, "?axes=3,3,3&forces=20,0")
+    assert page.inner_text("#physics").startswith("gravity off · self-contact off")
+    assert page.inner_text("#contact") == "not checked (self-contact off)"
+    n = renders(page)
+    page.select_option("#gravity", "-z")
+    settle(page, n)
+    assert "gravity=-z" in page.url
+    assert page.inner_text("#physics").startswith("gravity on (0, 0, -9.81) m/s²")
+    eq = sx.forward_statics(element, (3, 3, 3), (20.0, 0.0), gravity=G)
+    np.testing.assert_allclose(shown(page, "theta"), eq.theta_deg, atol=SOLVED)
+    n = renders(page)
+    page.check("#self-contact")
+    settle(page, n)
+    assert "contact=1" in page.url and "self-contact on" in page.inner_text("#physics")
+    eq = sx.forward_statics(element, (3, 3, 3), (20.0, 0.0), gravity=G, self_contact=True)
+    np.testing.assert_allclose(shown(page, "theta"), eq.theta_deg, atol=SOLVED)
+    pairs = np.argwhere(np.triu(eq.touching)).tolist()
+    assert eq.self_contact and pairs
+    assert shown(page, "contact", "touching").tolist() == pairs
+    assert page.inner_text("#contact") == ", ".join(f"bodies {a} and {b} touch" for a, b in pairs)
+    assert "weightless, contact-free model" in page.inner_text("#check")
+    # The shared address brings both toggles back.
+    page.goto(page.url)
+    settle(page)
+    assert page.input_value("#gravity") == "-z" and page.is_checked("#self-contact")
+    np.testing.assert_allclose(shown(page, "theta"), eq.theta_deg, atol=SOLVED)
+
+
+def test_uncertainty_spread_and_band(page, url, element):
+    open_page(page, url, "?axes=1,0,3&forces=4,0&uncertainty=200")
+    assert page.is_checked("#uncertainty") and page.input_value("#samples") == "200"
+    page.wait_for_function("document.getElementById('spread').dataset.tipStd", timeout=120_000)
+    u = sx.propagate(element, (1, 0, 3), (4.0, 0.0), samples=200)
+    np.testing.assert_allclose(shown(page, "spread", "theta-std"), np.degrees(u.theta_std), rtol=1e-9)
+    np.testing.assert_allclose(shown(page, "spread", "tip-std"), u.tip_std, rtol=1e-9)
+    text = page.inner_text("#spread")
+    assert (
+        text.startswith(f"θ std {np.degrees(u.theta_std[0]):.2f}")
+        and "tip std" in text
+        and "200 samples" in text
+    )
+    (band,) = page.evaluate("window.selaxis.band()")
+    np.testing.assert_allclose(band["center"], u.tip_mean, atol=1e-9)
+    np.testing.assert_allclose(band["radii"], np.maximum(u.tip_std, 0.05), atol=1e-9)
+    # Off again: no spread, no band, nothing in the address.
+    n = renders(page)
+    page.uncheck("#uncertainty")
+    settle(page, n)
+    assert page.inner_text("#spread") == "off" and page.evaluate("window.selaxis.band()") == []
+    assert "uncertainty" not in page.url
+
+
+def test_memory_and_gravity_reach_the_sequence_and_its_toml(page, url, element, tmp_path):
+    from selaxis._config import read_sequence
+
+    open_page(page, url, "?steps=3,0,0:4,0&axes=3,0,3&forces=0,4&gravity=-z")
+    steps = [((3, 0, 0), (4.0, 0.0)), ((3, 0, 3), (0.0, 4.0))]
+    ref = sx.run_sequence(element, steps, gravity=G)
+    np.testing.assert_allclose(shown(page, "bend"), np.degrees(ref.bend), atol=SOLVED)
+    assert "memory reference" in page.inner_text("#physics")
+    n = renders(page)
+    page.select_option("#memory", "cast")
+    settle(page, n)
+    assert "memory=cast" in page.url and "memory cast" in page.inner_text("#physics")
+    cast = sx.run_sequence(element, steps, gravity=G, memory="cast")
+    np.testing.assert_allclose(shown(page, "bend"), np.degrees(cast.bend), atol=SOLVED)
+    assert np.abs(cast.bend - ref.bend).max() > 1e-3  # the two memories differ here
+    np.testing.assert_allclose(shown(page, "theta"), np.degrees(cast.steps[-1].theta), atol=SOLVED)
+    with page.expect_download() as download:
+        page.click("#export-toml")
+    path = tmp_path / "cast.toml"
+    download.value.save_as(path)
+    seq = read_sequence(path)
+    assert seq.memory == "cast" and "--gravity 0,0,-9.81" in path.read_text()
+    replay = sx.run_sequence(seq.element, seq.steps, memory=seq.memory, gravity=G)
+    np.testing.assert_allclose(replay.bend, cast.bend, atol=SOLVED)
+
+
+def test_model_range_warnings_are_shown(page, url, element):
+    open_page(page, url, "?axes=1,0,3&forces=4,0")
+    eq = sx.forward_statics(element, (1, 0, 3), (4.0, 0.0))
+    assert not eq.solid_beyond_validity.any()
+    assert page.inner_text("#warnings") == "none"
+    open_page(page, url, "?axes=0,0,3&forces=10,0")
+    eq = sx.forward_statics(element, (0, 0, 3), (10.0, 0.0))
+    joints = ", ".join(str(i + 1) for i in np.flatnonzero(eq.solid_beyond_validity))
+    assert joints
+    assert f"solid joint(s) {joints} bent beyond the solid validity angle" in page.inner_text("#warnings")

@@ -21,15 +21,17 @@ import numpy as np
 from .._config import element_from_dict
 from .._errors import InputError
 from .._scene import _scene
+from ..cli._calibrate import uncertainty_dict
 from ..cli._common import to_jsonable
 from ..cli._core import equilibrium_dict, forward_dict, inverse_dict, sequence_dict
 from ..cli._workspace import plan_dict
 from ..geometry import Element, as_axes
-from ..kinematics import FrozenShape, forward_kinematics
+from ..kinematics import FrozenShape, Memory, forward_kinematics
 from ..plotting import LATTICE, MELTED, TENDON_COLORS, _cut_axes
 from ..sequences import MeltState, run_sequence
 from ..statics import Method, forward_statics, inverse_statics
 from ..tendons import CONVEX_MODELS, ConvexModel
+from ..uncertainty import propagate, propagate_sequence
 from ..workspace import MODES
 
 if sys.version_info >= (3, 11):
@@ -43,6 +45,9 @@ FORCE_LIMIT = 1000.0
 MAX_UPLOADS = 64
 #: Most tip points of a workspace cloud sent to the page.
 CLOUD_POINTS = 4000
+#: Most Monte Carlo samples an uncertainty request may ask for (the CLI's default 2000 takes a few
+#: seconds here; the bound keeps one request from holding a server thread for many minutes).
+MAX_SAMPLES = 20_000
 
 
 # --------------------------------------------------------------------------- body fields
@@ -114,6 +119,33 @@ def _gravity(body: dict[str, Any]) -> tuple[float, float, float] | None:
     return (float(g[0]), float(g[1]), float(g[2]))
 
 
+def _flag(body: dict[str, Any], key: str) -> bool:
+    value = body.get(key, False)
+    if not isinstance(value, bool):
+        raise InputError(f"{key}: must be true or false, got {value!r}")
+    return value
+
+
+def _memory(body: dict[str, Any]) -> Memory:
+    return cast(Memory, _choice(body, "memory", ("reference", "cast"), "reference"))
+
+
+def _uncertainty(body: dict[str, Any]) -> tuple[int, int, str] | None:
+    """Optional ``uncertainty``: ``{"samples": N, "seed": S}`` (as ``--uncertainty --samples N``),
+    for a sequence also ``"tip": "after" | "loaded"`` (:func:`~selaxis.propagate_sequence`)."""
+    value = body.get("uncertainty")
+    if value is None or value is False:
+        return None
+    if not isinstance(value, dict):
+        raise InputError(f'uncertainty: give {{"samples": N}} (1 .. {MAX_SAMPLES}), got {value!r}')
+    samples = _whole(value, "samples", 2000, 1, MAX_SAMPLES, "uncertainty.samples")
+    seed = _whole(value, "seed", 0, 0, 2**32 - 1, "uncertainty.seed")
+    tip = value.get("tip", "after")
+    if tip not in ("after", "loaded"):
+        raise InputError(f"uncertainty.tip: must be one of after, loaded, got {tip!r}")
+    return samples, seed, tip
+
+
 def _positive(body: dict[str, Any], key: str, default: float, unit: str) -> float:
     value = body.get(key, default)
     x = _as_float(value)
@@ -122,10 +154,10 @@ def _positive(body: dict[str, Any], key: str, default: float, unit: str) -> floa
     return x
 
 
-def _whole(body: dict[str, Any], key: str, default: int, lo: int, hi: int) -> int:
+def _whole(body: dict[str, Any], key: str, default: int, lo: int, hi: int, name: str | None = None) -> int:
     value = body.get(key, default)
     if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-        raise InputError(f"{key}: must be a whole number in {lo} .. {hi}, got {value!r}")
+        raise InputError(f"{name or key}: must be a whole number in {lo} .. {hi}, got {value!r}")
     return value
 
 
@@ -240,61 +272,130 @@ def scene_dict(
     }
 
 
-def _check(el: Element, axes: np.ndarray, theta: np.ndarray, frozen: FrozenShape | None) -> dict[str, Any]:
-    """The paper's inverse check: the forces that hold the shown angles (eq. 22), from the library."""
+def _check(
+    el: Element,
+    axes: np.ndarray,
+    theta: np.ndarray,
+    frozen: FrozenShape | None,
+    rest: np.ndarray | None = None,
+) -> dict[str, Any]:
+    """The paper's inverse check: the forces that hold the shown angles (eq. 22), from the library.
+
+    :func:`~selaxis.inverse_statics` is the weightless, contact-free model: with gravity or
+    self-contact on, the forces back differ from the applied ones by what the weight or the
+    contact carries (the page says so).
+    """
     # No search for a nearest configuration (it costs ~100 equilibria): the check only reports.
-    sol = inverse_statics(el, axes, theta, frozen=frozen, theta_tol=math.radians(1e-3), nearest=False)
+    sol = inverse_statics(
+        el, axes, theta, frozen=frozen, theta_tol=math.radians(1e-3), nearest=False, rest=rest
+    )
     out = to_jsonable(inverse_dict(axes, sol))
     out.pop("nearest", None)  # not searched
     return out
+
+
+def _spread_view(u: dict[str, Any], tip: np.ndarray) -> dict[str, Any]:
+    """What the page draws of a spread: the loaded tip's mean and std (mm) for the ±1 sigma band."""
+    return {"tip_mean_mm": u["tip_mean_mm"], "tip_std_mm": u["tip_std_mm"], "tip_mm": tip[:3, 3].tolist()}
 
 
 # --------------------------------------------------------------------------- the endpoints
 def forward(elements: Elements, body: dict[str, Any]) -> dict[str, Any]:
     """``POST /api/forward``: ``{"axes", "forces"}`` -> the ``selaxis forward --json`` object.
 
-    With ``"view": true`` it adds ``view`` (the scene to draw and the inverse check).
+    Optional ``method``, ``convex``, ``gravity`` ([gx, gy, gz], m/s^2), ``self_contact`` (bool)
+    and ``uncertainty`` (``{"samples": N, "seed": S}``: the Monte Carlo spread over the
+    stiffness stds, :func:`~selaxis.propagate`, as ``--uncertainty --samples N --seed S``; at
+    most :data:`MAX_SAMPLES` samples). With ``"view": true`` it adds ``view`` (the scene to draw
+    and the inverse check).
     """
     el = elements.get(body)
     axes, forces = _axes(el, _field(body, "axes")), _forces(el, _field(body, "forces"))
     method = cast(Method, _choice(body, "method", ("energy", "fixed-point"), "energy"))
-    convex, gravity = _convex(body), _gravity(body)
-    eq = forward_statics(el, axes, forces, method=method, convex=convex, gravity=gravity)
+    convex, gravity, contact, spread = (
+        _convex(body),
+        _gravity(body),
+        _flag(body, "self_contact"),
+        _uncertainty(body),
+    )
+    eq = forward_statics(
+        el, axes, forces, method=method, convex=convex, gravity=gravity, self_contact=contact
+    )
     out = to_jsonable(forward_dict(eq, convex, gravity))
+    if spread is not None:
+        u = propagate(el, axes, forces, samples=spread[0], seed=spread[1], convex=convex, gravity=gravity)
+        out |= to_jsonable(uncertainty_dict(u))
     if body.get("view"):
         poses = forward_kinematics(el, eq.axes, eq.theta)
         out["view"] = {
             "scene": scene_dict(el, poses.bodies, poses.tip, eq.axes, eq.axes, eq.forces),
             "check": _check(el, eq.axes, eq.theta, None),
             "bend_deg": out["theta_deg"],
+            "spread": None if spread is None else _spread_view(out, poses.tip),
         }
     return out
+
+
+def _run(el: Element, body: dict[str, Any]) -> MeltState:
+    """The sequence of ``body["steps"]`` with the body's physics (convex, memory, gravity, contact)."""
+    steps = _steps(el, _field(body, "steps"))
+    return run_sequence(
+        el,
+        steps,
+        convex=_convex(body),
+        memory=_memory(body),
+        gravity=_gravity(body),
+        self_contact=_flag(body, "self_contact"),
+    )
 
 
 def sequence(elements: Elements, body: dict[str, Any]) -> dict[str, Any]:
     """``POST /api/sequence``: ``{"steps": [{"axes", "forces"}, ...]}`` -> ``selaxis sequence --json``.
 
-    With ``"view": true`` it adds the last step drawn as :func:`~selaxis.plot_state` draws it
-    (each joint cut along the last line melted there; ``previous``: the plates of the frozen shape
-    it started from, None for one step), its equilibrium and the inverse check of its angles from
+    Optional ``convex``, ``memory`` ("reference" | "cast"), ``gravity``, ``self_contact`` and
+    ``uncertainty`` (as on ``/api/forward``, with :func:`~selaxis.propagate_sequence`). With
+    ``"view": true`` it adds the last step drawn as :func:`~selaxis.plot_state` draws it (each
+    joint cut along the last line melted there; ``previous``: the plates of the frozen shape it
+    started from, None for one step), its equilibrium and the inverse check of its angles from
     the frozen reference it started from.
     """
     el = elements.get(body)
-    steps = _steps(el, _field(body, "steps"))
-    convex, gravity = _convex(body), _gravity(body)
-    state = run_sequence(el, steps, convex=convex, gravity=gravity)
+    state = _run(el, body)
     out = to_jsonable(sequence_dict(state))
+    spread = _uncertainty(body)
+    if spread is not None:
+        us = propagate_sequence(
+            el,
+            [(st.axes, st.forces) for st in state.steps],
+            samples=spread[0],
+            seed=spread[1],
+            convex=state.convex,
+            memory=state.memory,
+            gravity=state.gravity,
+            tip=spread[2],
+        )
+        for row, u in zip(out["steps"], us, strict=True):
+            row.update(to_jsonable(uncertainty_dict(u)))
+        out["tip_std_mm"] = out["steps"][-1]["tip_std_mm"]
+        out["uncertainty"] = out["steps"][-1]["uncertainty"]
     if body.get("view"):
         out["view"] = _state_view(state)
+        last = out["steps"][-1]
+        out["view"]["spread"] = None if spread is None else _spread_view(last, state.steps[-1].poses.tip)
+        if spread is not None:
+            out["view"]["equilibrium"] |= {k: last[k] for k in ("theta_std_deg", "tip_std_mm", "uncertainty")}
     return out
 
 
 def _state_view(state: MeltState) -> dict[str, Any]:
     el, last = state.element, state.steps[-1]
     # The reference the last step started from, frozen as MeltState.step freezes it.
-    frozen = FrozenShape.flat(el)
+    before_last = MeltState(el, memory=state.memory)
     for st in state.steps[:-1]:
-        frozen = frozen.frozen_with(el, st.axes, st.theta)
+        assert before_last.frozen is not None
+        frozen = before_last.frozen.frozen_with(el, st.axes, st.theta, state.memory)
+        before_last = MeltState(el, frozen, memory=state.memory)
+    assert before_last.frozen is not None
     k = len(state.steps) - 1
     scene = scene_dict(el, last.poses.bodies, last.poses.tip, _cut_axes(state, k), last.axes, last.forces)
     # The frozen shape the step started from, drawn faded (as plot_state draws it): its plates only.
@@ -306,7 +407,7 @@ def _state_view(state: MeltState) -> dict[str, Any]:
     return {
         "scene": scene,
         "previous": previous,
-        "check": _check(el, last.axes, last.theta, frozen),
+        "check": _check(el, last.axes, last.theta, before_last.frozen, before_last.rest(last.axes)),
         "equilibrium": to_jsonable(equilibrium_dict(last.equilibrium)),
         "bend_deg": np.degrees(state.bend).tolist(),
     }
@@ -343,6 +444,8 @@ def plan_request(elements: Elements, body: dict[str, Any]) -> tuple[Element, dic
         "steps": _whole(body, "steps", 1, 1, 3),
         "tol": _positive(body, "tol", 0.5, "mm"),
         "force_max": _positive(body, "force_max", 20.0, "N"),
+        "convex": _convex(body),
+        "gravity": _gravity(body),
     }
     return el, kwargs
 
@@ -391,7 +494,7 @@ def figure(elements: Elements, body: dict[str, Any]) -> tuple[bytes, str]:
 
     el = elements.get(body)
     fmt = _choice(body, "format", ("png", "svg"), "png")
-    state = run_sequence(el, _steps(el, _field(body, "steps")))
+    state = _run(el, body)
     ax = plot_state(state, show_tip_frame=True)
     buf = io.BytesIO()
     ax.figure.savefig(buf, format=fmt, dpi=150, bbox_inches="tight")

@@ -6,12 +6,17 @@ import * as THREE from './vendor/three.module.min.js';
 const $ = (id) => document.getElementById(id);
 const FORCE_MAX = 30;          // slider range, N
 const TIP_FRAME = 10;          // tip frame axis length, mm
+// Gravity choices, m/s^2 in the base frame (the CLI's --gravity GX,GY,GZ).
+const GRAVITY = { none: null, '-z': [0, 0, -9.81], '+z': [0, 0, 9.81], '-y': [0, -9.81, 0] };
+const MAX_SAMPLES = 20000;     // the server's bound on Monte Carlo samples
+const PHYSICS = { gravity: 'none', contact: false, uncertainty: false, samples: 200, memory: 'reference' };
 
 const state = {
   element: 'default', info: null,
   steps: [],                   // frozen steps: [{axes, forces}]
   axes: [], forces: [],        // the step being edited
   plan: null, planJob: null, cloudJob: null,
+  physics: { ...PHYSICS },     // gravity choice, self-contact, uncertainty (samples), memory
 };
 window.selaxis = { state, timings: [], renders: 0, idle: false };
 
@@ -50,7 +55,8 @@ const camera = new THREE.PerspectiveCamera(35, 1, 1, 5000);
 camera.up.set(0, 0, 1);        // z up, as in the figures
 const strip = new THREE.Group();
 const cloud = new THREE.Group();
-scene.add(strip, cloud);
+const band = new THREE.Group();   // the ±1 sigma tip ellipsoid of the uncertainty
+scene.add(strip, cloud, band);
 const orbit = { target: new THREE.Vector3(30, 0, 0), radius: 150, azimuth: -Math.PI / 3, elevation: 0.6 };
 
 function placeCamera() {
@@ -287,6 +293,35 @@ function syncControls() {
   ol.append(li);
 }
 
+function physicsControls() {
+  const p = state.physics;
+  $('gravity').value = p.gravity; $('self-contact').checked = p.contact;
+  $('uncertainty').checked = p.uncertainty; $('samples').value = p.samples; $('memory').value = p.memory;
+}
+
+// The physics fields of a request (the server's defaults, the paper's model, are left out).
+function physicsBody(withMemory) {
+  const p = state.physics, out = {};
+  if (GRAVITY[p.gravity]) out.gravity = GRAVITY[p.gravity];
+  if (p.contact) out.self_contact = true;
+  if (withMemory) out.memory = p.memory;
+  return out;
+}
+
+$('gravity').addEventListener('change', () => { state.physics.gravity = $('gravity').value; update(performance.now()); });
+$('self-contact').addEventListener('change', () => { state.physics.contact = $('self-contact').checked; update(performance.now()); });
+$('uncertainty').addEventListener('change', () => { state.physics.uncertainty = $('uncertainty').checked; update(performance.now()); });
+$('memory').addEventListener('change', () => { state.physics.memory = $('memory').value; update(performance.now()); });
+$('samples').addEventListener('change', () => {
+  const v = Number($('samples').value);
+  if (!Number.isInteger(v) || v < 1 || v > MAX_SAMPLES) {
+    status(`samples: give a whole number in 1 .. ${MAX_SAMPLES}`, true);
+    $('samples').value = state.physics.samples;
+    return;
+  }
+  state.physics.samples = v; update(performance.now());
+});
+
 const fmtForce = (f) => String(Math.round(f * 1000) / 1000);
 const fmt = (values, digits = 3) => values.map((v) => v.toFixed(digits)).join(', ');
 
@@ -318,6 +353,30 @@ function readUrl() {
   try {
     if (q.get('axes')) state.axes = checkAxes(parseList(q.get('axes'), info.n_segments, 'axes', 'axes'), 'axes');
     if (q.get('forces')) state.forces = parseList(q.get('forces'), info.n_tendons, 'forces', 'forces');
+    const g = q.get('gravity');
+    if (g !== null) {
+      if (!(g in GRAVITY)) throw new Error(`gravity: one of ${Object.keys(GRAVITY).join(', ')}, got "${g}"`);
+      state.physics.gravity = g;
+    }
+    const m = q.get('memory');
+    if (m !== null) {
+      if (m !== 'reference' && m !== 'cast') throw new Error(`memory: reference or cast, got "${m}"`);
+      state.physics.memory = m;
+    }
+    const c = q.get('contact');
+    if (c !== null) {
+      if (c !== '0' && c !== '1') throw new Error(`contact: 0 or 1, got "${c}"`);
+      state.physics.contact = c === '1';
+    }
+    const u = q.get('uncertainty');
+    if (u !== null) {
+      const n = Number(u);
+      if (u.trim() === '' || !Number.isInteger(n) || n < 0 || n > MAX_SAMPLES) {
+        throw new Error(`uncertainty: the number of samples, 1 .. ${MAX_SAMPLES} (0: off), got "${u}"`);
+      }
+      state.physics.uncertainty = n > 0;
+      if (n > 0) state.physics.samples = n;
+    }
     if (q.get('steps')) {
       state.steps = q.get('steps').split(';').map((s) => {
         const [a, f] = s.split(':');
@@ -327,7 +386,7 @@ function readUrl() {
   } catch (err) {
     // A bad address shows the flat strip and says why, rather than half of what was asked.
     status(`address: ${err.message}`, true); state.keepError = true;
-    state.axes.fill(0); state.forces.fill(0); state.steps = [];
+    state.axes.fill(0); state.forces.fill(0); state.steps = []; state.physics = { ...PHYSICS };
   }
 }
 
@@ -337,6 +396,11 @@ function writeUrl() {
   if (state.steps.length) q.set('steps', state.steps.map((s) => `${s.axes.join(',')}:${s.forces.map(fmtForce).join(',')}`).join(';'));
   q.set('axes', state.axes.join(','));
   q.set('forces', state.forces.map(fmtForce).join(','));
+  const p = state.physics;
+  if (p.gravity !== PHYSICS.gravity) q.set('gravity', p.gravity);
+  if (p.contact) q.set('contact', '1');
+  if (p.memory !== PHYSICS.memory) q.set('memory', p.memory);
+  if (p.uncertainty) q.set('uncertainty', String(p.samples));
   history.replaceState(null, '', `?${q.toString().replace(/%2C/g, ',').replace(/%3A/g, ':').replace(/%3B/g, ';')}`);
 }
 
@@ -346,6 +410,7 @@ let busy = false, waiting = null;
 
 function update(t0) {
   window.selaxis.idle = false;
+  invalidateSpread();
   waiting = { t0: waiting ? waiting.t0 : t0 };
   if (!busy) pump();
 }
@@ -362,13 +427,13 @@ async function pump() {
     try {
       const tSend = performance.now();
       const reply = steps.length === 1
-        ? api('/api/forward', { element: state.element, ...steps[0], view: true })
-        : api('/api/sequence', { element: state.element, steps, view: true });
+        ? api('/api/forward', { element: state.element, ...steps[0], ...physicsBody(false), view: true })
+        : api('/api/sequence', { element: state.element, steps, ...physicsBody(true), view: true });
       writeUrl(); syncControls();   // while the server works
       const res = await reply;
       const [eq, v, serverMs] = steps.length === 1 ? [res, res.view, res._serverMs] : [res.view.equilibrium, res.view, res._serverMs];
       const tReply = performance.now();
-      showReadout(eq, v);
+      showReadout(eq, v, res);
       drawScene(v.scene, v.previous);
       const tDrawn = performance.now();
       await new Promise((r) => requestAnimationFrame(() => r()));
@@ -386,9 +451,62 @@ async function pump() {
   busy = false;
   window.selaxis.idle = true;   // every change so far is drawn
   document.body.dataset.renders = window.selaxis.renders;
+  if (state.physics.uncertainty) refreshSpread();
 }
 
-function showReadout(eq, v) {
+// ------------------------------------------------------------------ the uncertainty spread
+// Monte Carlo over the stiffness stds takes from a fraction of a second to seconds, so it is a
+// request of its own once the shape is shown (never in the drag loop); a newer change discards it.
+let spreadGen = 0;
+
+function invalidateSpread() {
+  spreadGen += 1;
+  disposeAll(band);
+  const el = $('spread');
+  delete el.dataset.thetaStd; delete el.dataset.tipStd;
+  el.textContent = state.physics.uncertainty ? '…' : 'off';
+}
+
+async function refreshSpread() {
+  const gen = spreadGen, steps = allSteps(), samples = state.physics.samples;
+  $('spread').textContent = `computing (${samples} samples) …`;
+  try {
+    const res = steps.length === 1
+      ? await api('/api/forward', { element: state.element, ...steps[0], ...physicsBody(false), uncertainty: { samples } })
+      : await api('/api/sequence', { element: state.element, steps, ...physicsBody(true), uncertainty: { samples, tip: 'loaded' } });
+    if (gen !== spreadGen) return;   // the state changed meanwhile
+    showSpread(steps.length === 1 ? res : res.steps[res.steps.length - 1]);
+  } catch (err) {
+    if (gen !== spreadGen) return;
+    $('spread').textContent = 'not computed';
+    status(err.message, true);
+  }
+}
+
+function showSpread(u) {
+  const el = $('spread');
+  el.textContent = `θ std ${fmt(u.theta_std_deg, 2)} deg; tip std ${fmt(u.tip_std_mm, 2)} mm`
+    + ` (${u.uncertainty.samples} samples)`;
+  el.dataset.thetaStd = JSON.stringify(u.theta_std_deg);
+  el.dataset.tipStd = JSON.stringify(u.tip_std_mm);
+  // The ±1 sigma band of the tip: an axis-aligned ellipsoid at the mean, radii the stds.
+  disposeAll(band);
+  const m = new THREE.Mesh(new THREE.SphereGeometry(1, 24, 16), material('MeshBasicMaterial', {
+    color: '#7b3294', transparent: true, opacity: 0.3, depthWrite: false,
+  }));
+  m.scale.set(...u.tip_std_mm.map((s) => Math.max(s, 0.05)));
+  m.position.set(...u.tip_mean_mm);
+  m.renderOrder = 5;
+  band.add(m);
+  draw();
+  window.selaxis.spreads = (window.selaxis.spreads || 0) + 1;
+}
+
+function jointList(flags) {
+  return flags.map((f, i) => (f ? i + 1 : 0)).filter((i) => i > 0).join(', ');
+}
+
+function showReadout(eq, v, res) {
   const th = $('theta');
   th.textContent = fmt(eq.theta_deg);
   th.dataset.deg = JSON.stringify(eq.theta_deg);
@@ -408,7 +526,28 @@ function showReadout(eq, v) {
   const c = v.check;
   const atLimit = eq.at_limit.some((a) => a);
   $('check').textContent = `forces back ${fmt(c.forces_nonneg)} N, residual ${c.residual.toExponential(1)} N·mm, `
-    + (c.reachable ? 'reachable' : 'not reachable') + (atLimit ? ' (a joint at its limit carries part of the load)' : '');
+    + (c.reachable ? 'reachable' : 'not reachable') + (atLimit ? ' (a joint at its limit carries part of the load)' : '')
+    + (res.gravity_m_s2 || eq.self_contact !== null ? '; the check is the weightless, contact-free model' : '');
+  const physics = [
+    res.gravity_m_s2 ? `gravity on (${res.gravity_m_s2.join(', ')}) m/s²` : 'gravity off',
+    eq.self_contact === null ? 'self-contact off' : 'self-contact on',
+  ];
+  physics.push(res.memory ? `memory ${res.memory}` : `memory ${state.physics.memory} (acts from the second step)`);
+  $('physics').textContent = physics.join(' · ');
+  const contact = $('contact');
+  contact.dataset.touching = JSON.stringify(eq.touching);
+  contact.className = eq.self_contact ? 'limit' : '';
+  contact.textContent = eq.touching === null ? 'not checked (self-contact off)'
+    : eq.touching.length ? eq.touching.map(([a, b]) => `bodies ${a} and ${b} touch`).join(', ') : 'none';
+  const warn = [];
+  if (eq.chord_through_fold && eq.chord_through_fold.some((f) => f)) {
+    warn.push(`chord through the fold at joint(s) ${jointList(eq.chord_through_fold)} (the chord model is unphysical there)`);
+  }
+  if (eq.solid_beyond_validity && eq.solid_beyond_validity.some((f) => f)) {
+    warn.push(`solid joint(s) ${jointList(eq.solid_beyond_validity)} bent beyond the solid validity angle`);
+  }
+  $('warnings').textContent = warn.length ? warn.join('; ') : 'none';
+  $('warnings').className = warn.length ? 'limit' : '';
 }
 
 // For tests and scripts: the screen position (CSS pixels in the view) of a point a fraction s
@@ -423,6 +562,8 @@ window.selaxis.screenOf = (segment, axis, s = 0.5) => {
   }
   return best ? window.selaxis.project(best.toArray()) : null;
 };
+// The uncertainty band drawn: [{center, radii}] in mm (empty when none is shown).
+window.selaxis.band = () => band.children.map((m) => ({ center: m.position.toArray(), radii: m.scale.toArray() }));
 // The screen position (CSS pixels) of a point p = [x, y, z] in mm, base frame.
 window.selaxis.project = (p) => {
   const ndc = new THREE.Vector3(...p).project(camera), r = renderer.domElement.getBoundingClientRect();
@@ -460,6 +601,10 @@ function exportedSteps() {
 function sequenceToml() {
   const lines = ['# A successive-melting sequence from the selaxis explorer.', '# Run it with `selaxis sequence FILE`.'];
   if (state.element !== 'default') lines.push(`# element: ${state.info.name || state.element} (give it with --element FILE)`);
+  const g = GRAVITY[state.physics.gravity];
+  if (g) lines.push(`# shown with gravity: add --gravity ${g.join(',')}`);
+  if (state.physics.contact) lines.push('# shown with self-contact: add --self-contact');
+  lines.push(`memory = "${state.physics.memory}"   # cooled joints' memory: "reference" or "cast"`);
   for (const st of exportedSteps()) {
     lines.push('', '[[step]]', `axes = [${st.axes.join(', ')}]`, `forces = [${st.forces.map((f) => Number(f).toString()).join(', ')}]`);
   }
@@ -470,7 +615,7 @@ $('export-toml').addEventListener('click', () => download('sequence.toml', new B
 for (const format of ['png', 'svg']) {
   $(`export-${format}`).addEventListener('click', async () => {
     try {
-      const blob = await api('/api/figure', { element: state.element, steps: exportedSteps(), format });
+      const blob = await api('/api/figure', { element: state.element, steps: exportedSteps(), ...physicsBody(true), format });
       download(`selaxis-figure.${format}`, blob);
     } catch (err) { status(err.message, true); }
   });
@@ -509,7 +654,9 @@ $('plan').addEventListener('click', async () => {
   try {
     const target = parseList($('target').value, 3, 'position', 'target');
     $('plan-result').innerHTML = ''; $('plan-apply').disabled = true;
-    await runJob('/api/plan', { element: state.element, target, steps: Number($('plan-steps').value) }, 'plan-progress', 'plan-cancel', (plan) => {
+    const body = { element: state.element, target, steps: Number($('plan-steps').value), convex: 'wrap', ...physicsBody(false) };
+    delete body.self_contact;   // the planner has no self-contact
+    await runJob('/api/plan', body, 'plan-progress', 'plan-cancel', (plan) => {
       state.plan = plan;
       for (const st of plan.steps) {
         const li = document.createElement('li');
@@ -571,6 +718,7 @@ async function start() {
   }
   buildControls();
   readUrl();
+  physicsControls();
   frame();
   window.addEventListener('resize', resize);
   resize();
