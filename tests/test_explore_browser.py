@@ -445,3 +445,33 @@ def test_model_range_warnings_are_shown(page, url, element):
     joints = ", ".join(str(i + 1) for i in np.flatnonzero(eq.solid_beyond_validity))
     assert joints
     assert f"solid joint(s) {joints} bent beyond the solid validity angle" in page.inner_text("#warnings")
+
+
+def test_bad_physics_in_the_address_and_the_samples_box(page, url, element):
+    open_page(page, url, "?axes=1,0,3&forces=4,0&gravity=sideways")
+    assert page.get_attribute("#status", "class") == "error"
+    assert page.inner_text("#status").startswith("address: gravity:")
+    assert page.input_value("#gravity") == "none" and state(page)["axes"] == [0, 0, 0]
+    open_page(page, url, "?axes=1,0,3&forces=4,0&uncertainty=20001")
+    assert page.inner_text("#status").startswith("address: uncertainty:")
+    assert not page.is_checked("#uncertainty")
+    # A sample count beyond the server's bound is refused on the page, the last good one kept.
+    page.fill("#samples", "20001")
+    page.dispatch_event("#samples", "change")
+    assert page.inner_text("#status").startswith("samples: give a whole number in 1 .. 20000")
+    assert page.input_value("#samples") == "200" and state(page)["physics"]["samples"] == 200
+
+
+def test_plan_and_figure_requests_carry_the_physics(page, url):
+    open_page(page, url, "?axes=1,0,3&forces=4,0&gravity=-y&contact=1&memory=cast")
+    page.fill("#target", "30,-20,25")
+    with page.expect_request("**/api/plan") as request:
+        page.click("#plan")
+    body = request.value.post_data_json
+    assert body["gravity"] == [0, -9.81, 0] and body["convex"] == "wrap" and "self_contact" not in body
+    page.wait_for_function("!document.getElementById('plan-cancel').disabled", timeout=30_000)
+    page.click("#plan-cancel")
+    with page.expect_request("**/api/figure") as request, page.expect_download():
+        page.click("#export-png")
+    body = request.value.post_data_json
+    assert body["gravity"] == [0, -9.81, 0] and body["self_contact"] is True and body["memory"] == "cast"
