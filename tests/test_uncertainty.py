@@ -219,3 +219,15 @@ def test_convex_is_passed_to_the_statics():
     eq = sx.forward_statics(el, (3, 0, 3), (4.0, 1.0), convex="chord")
     np.testing.assert_allclose(u.theta, eq.theta, atol=SOLVED)
     assert np.abs(u.theta - sx.forward_statics(el, (3, 0, 3), (4.0, 1.0)).theta).max() > 1e-3
+
+
+def test_cast_memory_sequences_propagate_and_match_independent_replays():
+    # The batched shortcut cannot pose a solid segment as a melted line under the cast memory
+    # (its melted stiffness must stay below the solid one): the samples are replayed one by one.
+    el = sx.Element.default()
+    steps = [((3, 0, 0), (4.0, 0.0)), ((0, 0, 3), (0.0, 4.0))]
+    u = sx.propagate_sequence(el, steps, samples=12, seed=3, memory="cast")
+    assert np.all(np.isfinite(u[-1].theta_std)) and u[-1].tip_samples.shape[0] == 12
+    nominal = sx.run_sequence(el, steps, memory="cast")
+    np.testing.assert_allclose(u[-1].tip, nominal.tip_position, atol=1e-9)
+    assert np.abs(nominal.tip_position - sx.run_sequence(el, steps).tip_position).max() > 0.1

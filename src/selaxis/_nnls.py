@@ -160,11 +160,11 @@ def nonnegative_one_sided_least_squares(rows: OneSidedRows) -> NDArray[np.float6
     # Where it found none, a linear programme decides whether any f >= 0 satisfies every row.
     scale = np.abs(fl.b).sum(-1) + 1.0
     for c in np.flatnonzero(best > 1e-9 * scale):
-        f = _holding_forces_lp(fl.take(np.array([c])))
-        if f is not None:
-            res = float(np.linalg.norm(fl.take(np.array([c])).residuals(f[None]), axis=-1)[0])
+        lp = _holding_forces_lp(fl.take(np.array([c])))
+        if lp is not None:
+            res = float(np.linalg.norm(fl.take(np.array([c])).residuals(lp[None]), axis=-1)[0])
             if res < best[c]:
-                out[c], best[c] = f, res
+                out[c], best[c] = lp, res
     return out.reshape(batch + (m,))
 
 

@@ -235,21 +235,38 @@ def _expanded(params: ParameterSet, values: NDArray[np.float64], steps):
     return big, new_steps
 
 
-def _evaluate(params: ParameterSet, values: NDArray[np.float64], steps, physics: dict):
+def _evaluate(params: ParameterSet, values: NDArray[np.float64], steps, physics: dict, tip_kind: int = 2):
     """Replay ``steps`` for every parameter row of ``values`` (S, P): per step, arrays with a
-    leading sample axis, plus the nominal replay on the element itself."""
+    leading sample axis, plus the nominal replay on the element itself.
+
+    The batched shortcut (one element holding every sample, see :func:`_expanded`) is used when
+    its replay of the nominal row matches the direct one in everything that is reported or that
+    a later step starts from: every step's angles and loaded tip, the tip after every step but
+    the last, and the last one's too when ``tip_kind`` (2) reports it. A solid segment stands
+    there as a melted line of solid stiffness, so it freezes where the strip springs back: the
+    check then fails on multi-step sequences and the samples are replayed one by one.
+    """
     nominal = _replay(params.element, steps, physics)
     if not any(n in GEOMETRY for n in params.names):  # geometry changes the whole element
         rows = np.concatenate([values, params.values[None]])
         big, big_steps = _expanded(params, rows, steps)
-        out = _replay(big, big_steps, physics)
+        try:
+            out = _replay(big, big_steps, physics)
+        except InputError:  # e.g. the cast memory refuses a solid segment posing as a melted line
+            out = None
         scale = max(1.0, params.element.length)
-        ok = all(
-            np.abs(o[0][-1] - nom[0]).max(initial=0.0) <= _CHECK_TOL
-            and np.abs(o[2][-1] - nom[2]).max(initial=0.0) <= _CHECK_TOL * scale
-            for o, nom in zip(out, nominal, strict=True)
-        )
-        if ok:
+        last = len(steps) - 1
+
+        def close(o, nom, k):
+            kinds = (0, 1, 2) if (k < last or tip_kind == 2) else (0, 1)
+            return all(
+                np.abs(o[q][-1] - nom[q]).max(initial=0.0) <= _CHECK_TOL * (1.0 if q == 0 else scale)
+                for q in kinds
+            )
+
+        if out is not None and all(
+            close(o, nom, k) for k, (o, nom) in enumerate(zip(out, nominal, strict=True))
+        ):
             return [tuple(a[:-1] for a in o) for o in out], nominal
     per = [_replay(params.apply(v), steps, physics) for v in values]
     stacked = [tuple(np.stack([p[k][q] for p in per]) for q in range(3)) for k in range(len(steps))]
@@ -392,7 +409,7 @@ def _propagate(element, steps, samples, seed, method, physics, covariance, param
     draws = _draw(params, cov, samples, seed) if method == "monte-carlo" else np.empty((0, P))
     rows = np.concatenate([plus, minus, draws]) if P else np.empty((0, 0))
     if len(rows):
-        results, nominal = _evaluate(params, rows, steps, physics)
+        results, nominal = _evaluate(params, rows, steps, physics, tip_kind)
     else:  # nothing spreads: every sample is the nominal
         nominal = _replay(element, steps, physics)
         results = [tuple(np.broadcast_to(a, (len(draws),) + a.shape) for a in nom) for nom in nominal]
