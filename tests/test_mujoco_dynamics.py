@@ -283,3 +283,27 @@ def test_cli_simulate_from_a_sequence_and_a_profile(tmp_path):
     state = selaxis.MeltState(EL).step((3, 0, 0), (4.0, 0.0))
     eq = selaxis.forward_statics(EL, (0, 0, 3), (0.0, 4.0), frozen=state.frozen)
     np.testing.assert_allclose(json.loads(r.output)["theta_deg"], np.degrees(eq.theta), atol=0.06)
+
+
+def test_cli_simulate_with_gravity_compares_with_the_gravity_statics():
+    r = CliRunner().invoke(
+        main,
+        [
+            "simulate",
+            "--axes",
+            "3,3,3",
+            "--forces",
+            "2,0",
+            "--duration",
+            "1.5",
+            "--gravity",
+            "0,0,-9.81",
+            "--json",
+        ],
+    )
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.output)
+    heavy = selaxis.forward_statics(Element.default(), (3, 3, 3), (2.0, 0.0), gravity=(0, 0, -9.81))
+    np.testing.assert_allclose(out["statics_theta_deg"], np.degrees(heavy.theta), atol=1e-9)
+    # MuJoCo's rest state with self-weight settles onto the same shape.
+    np.testing.assert_allclose(out["theta_deg"], out["statics_theta_deg"], atol=0.06)

@@ -188,7 +188,8 @@ def register(group: click.Group) -> None:
             )
         wall = time.perf_counter() - t0
         frozen = None if state is None else state.frozen
-        eq = forward_statics(el, ax, final, frozen=frozen)
+        g = _gravity(gravity)
+        eq = forward_statics(el, ax, final, frozen=frozen, gravity=g if any(g) else None)
         if out is not None:
             _write_gif(el, sim, out, frames)
         summary = {
@@ -209,8 +210,7 @@ def register(group: click.Group) -> None:
             f"simulated {sim.time[-1]:.3f} s in {wall:.2f} s wall ({sim.time[-1] / wall:.1f}x real time)"
         )
         click.echo(f"final theta (deg)   {_fmt(summary['theta_deg'])}")
-        label = "statics theta (deg)" if not any(_gravity(gravity)) else "statics w/o gravity"
-        click.echo(f"{label} {_fmt(summary['statics_theta_deg'])}")
+        click.echo(f"statics theta (deg) {_fmt(summary['statics_theta_deg'])}")
         click.echo(f"tip (mm)            {_fmt(sim.tip[-1])}")
         st = "no" if sim.settle_time is None else f"yes, at {sim.settle_time:.3f} s"
         click.echo(f"settled             {st}")
