@@ -146,3 +146,17 @@ def test_plots(sweeps):
     with pytest.raises(InputError, match="projection"):
         plot_workspace(results, projection="xx")
     plt.close("all")
+
+
+@pytest.mark.parametrize("d", [1, 2, 3])
+def test_cell_counting_with_1d_keys_matches_row_unique(d):
+    from selaxis.workspace import _count_distinct_rows
+
+    rng = np.random.default_rng(d)
+    for spread in (1, 3, 50, 10**6):
+        cells = rng.integers(-spread, spread + 1, size=(2000, d))
+        assert _count_distinct_rows(cells) == len(np.unique(cells, axis=0))
+    assert _count_distinct_rows(np.zeros((0, d), dtype=np.int64)) == 0
+    # ranges too large for one int64 key take the row sort, with the same count
+    huge = np.array([[-(2**40), 2**40, 0], [2**40, -(2**40), 1], [-(2**40), 2**40, 0]])[:, :d]
+    assert _count_distinct_rows(huge) == len(np.unique(huge, axis=0))

@@ -184,21 +184,43 @@ def _densify(
     a, b = a[keep], b[keep]
     length = np.linalg.norm(b[:, :3] - a[:, :3], axis=-1)
     k = np.clip(np.ceil(length / spacing).astype(np.int64), 1, _MAX_SUBDIVISIONS)
-    seg = np.repeat(np.arange(len(a)), k)
     # fraction along each segment: 0, 1/k, ..., (k-1)/k; the far end is the next segment's start
-    frac = (np.arange(len(seg)) - np.repeat(np.cumsum(k) - k, k)) / k[seg]
-    dense = a[seg] + frac[:, None] * (b[seg] - a[seg])
+    # (np.repeat rather than gathering by segment index: the same values, a third faster)
+    frac = (np.arange(int(k.sum())) - np.repeat(np.cumsum(k) - k, k)) / np.repeat(k.astype(np.float64), k)
+    dense = np.repeat(a, k, axis=0)
+    dense += frac[:, None] * np.repeat(b - a, k, axis=0)
     return np.concatenate([dense, chain.reshape(-1, chain.shape[-1])[ok.reshape(-1)]])
+
+
+def _count_distinct_rows(cells: NDArray[np.int64]) -> int:
+    """Number of distinct rows of integer cell indices (P, d).
+
+    Each row is packed into one int64 key (mixed radix over the index ranges, offset by the
+    minimum), and the 1-D keys are counted: the same count as ``np.unique(cells, axis=0)``, about
+    ten times faster, since sorting scalars beats sorting rows. Ranges too large for one int64
+    fall back to the row sort.
+    """
+    if cells.shape[0] == 0:
+        return 0
+    low = cells.min(axis=0)
+    size = cells.max(axis=0) - low + 1
+    if float(np.prod(size.astype(np.float64))) >= 2.0**62:
+        return len(np.unique(cells, axis=0))
+    key = np.zeros(cells.shape[0], dtype=np.int64)
+    for col in range(cells.shape[1]):
+        key = key * size[col] + (cells[:, col] - low[col])
+    key.sort()
+    return int(np.count_nonzero(np.diff(key))) + 1
 
 
 def _count_cells(
     position: NDArray[np.float64], direction: NDArray[np.float64], resolution: float, angle: float
 ):
-    voxels = np.unique(np.floor(position / resolution).astype(np.int64), axis=0)
+    voxels = _count_distinct_rows(np.floor(position / resolution).astype(np.int64))
     d = direction / np.linalg.norm(direction, axis=-1, keepdims=True)
     az = np.floor((np.arctan2(d[:, 1], d[:, 0]) + np.pi) / angle)
     el = np.floor((np.arcsin(np.clip(d[:, 2], -1.0, 1.0)) + np.pi / 2) / angle)
-    return len(voxels), len(np.unique(np.stack([az, el], axis=-1), axis=0))
+    return voxels, _count_distinct_rows(np.stack([az, el], axis=-1).astype(np.int64))
 
 
 # ---------------------------------------------------------------------------- the result
