@@ -17,6 +17,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import _kernel
 from ._arrays import as_float_array, as_forces, positive_integer, positive_number
 from ._errors import ConvergenceError, InputError
 from ._joint import LIMIT_TOL, JointProblem, JointSolution, diagnose, solve_energy, solve_fixed_point
@@ -223,6 +224,7 @@ def forward_statics(
     gravity: ArrayLike | None = None,
     self_contact: bool = False,
     rest: ArrayLike | None = None,
+    backend: str | None = None,
 ) -> Equilibrium:
     """Joint angles at equilibrium for given axes and tendon forces (SPEC 5, the paper's eq. 21).
 
@@ -290,11 +292,19 @@ def forward_statics(
     if g_vec is not None and method != "energy":
         raise InputError("gravity needs method='energy' (the paper's fixed point has no self-weight)")
     extra = () if g_vec is None else (g_vec.shape[:-1],)
+    wanted = _kernel.check_backend(backend)
     ax, f, fz, batch, prob = _problem(element, axes, forces, frozen, convex, *extra, rest=rest)
     grav = None if g_vec is None else GravityModel.build(element, ax, g_vec, fz, batch)
+    # The row solver (plain Python or compiled) covers the separable energy method; self-weight,
+    # self-contact and the fixed point run on NumPy whatever the backend asked for.
+    separable = grav is None and method == "energy" and not self_contact
+    kind = _kernel.choose(wanted, prob.k.shape[0]) if separable else "numpy"
     # Overflow can only come from absurd inputs; it is caught below as non-finite results.
-    with np.errstate(over="ignore", invalid="ignore"):
-        if grav is not None:  # self-weight couples the joints
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        if kind != "numpy":
+            sol, diag = _kernel.solve(prob, tol, max_iter or 200, kind)
+            contact = None
+        elif grav is not None:  # self-weight couples the joints
             sol = solve_coupled(prob, grav, tol=tol, max_iter=max_iter or 200)
         elif method == "energy":
             sol = solve_energy(prob, tol=tol, max_iter=max_iter or 200)
@@ -308,12 +318,13 @@ def forward_statics(
         # the limits, and stability (positive curvature, or held by a kink or a limit). Gravity's
         # torque is smooth: it adds to both one-sided slopes, and the Hessian of the whole case
         # decides the curvature (selaxis.gravity.coupled_one_sided).
-        one_sided = prob.one_sided(theta)
-        if grav is not None:
-            g_l, g_r, h_l, h_r, energy = coupled_one_sided(prob, grav, theta, one_sided[:5])
-            torque = one_sided[5] + np.abs(g_l - one_sided[0])
-            one_sided = (g_l, g_r, h_l, h_r, energy, torque, one_sided[6])
-        diag = diagnose(prob, theta, tol, one_sided)
+        if kind == "numpy":
+            one_sided = prob.one_sided(theta)
+            if grav is not None:
+                g_l, g_r, h_l, h_r, energy = coupled_one_sided(prob, grav, theta, one_sided[:5])
+                torque = one_sided[5] + np.abs(g_l - one_sided[0])
+                one_sided = (g_l, g_r, h_l, h_r, energy, torque, one_sided[6])
+            diag = diagnose(prob, theta, tol, one_sided)
     residual, stable_joint, balanced = diag.residual, diag.stable, diag.balanced
     if contact is not None:  # the re-solved cases: their KKT residual, converged by the contact solve
         residual, stable_joint = contact.override(residual, stable_joint, element.n_segments)

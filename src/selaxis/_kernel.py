@@ -1,0 +1,122 @@
+"""Backends of the separable statics solve: NumPy (the reference, :mod:`selaxis._joint`), the
+scalar row solver of :mod:`selaxis._rows` run by plain Python (a single small case: no batch
+machinery, no compiler), and the same row solver compiled by Numba (:mod:`selaxis._kernel_jit`,
+imported only when first used) for large batches.
+
+The row backends cover forward statics with ``method="energy"`` on any reference (flat or
+frozen), every convex model, co-contraction and ``rest``; self-weight (``gravity``), self-contact
+and ``method="fixed-point"`` always run on NumPy.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from ._errors import InputError
+from ._joint import JointDiagnosis, JointProblem, JointSolution
+from ._rows import MODEL_CODES, one_row
+
+BACKENDS = ("auto", "numpy", "compiled")
+#: Under "auto", batches of at least this many rows (joints x cases) use the compiled kernel.
+AUTO_COMPILED_ROWS = 20_000
+#: Under "auto", batches of at most this many rows take the plain-Python row solver.
+AUTO_PYTHON_ROWS = 12
+
+_jit = None
+
+
+def check_backend(backend: str | None) -> str:
+    """The backend asked for: the argument, else ``$SELAXIS_BACKEND``, else "auto"."""
+    name = "backend"
+    if backend is None:
+        backend, name = os.environ.get("SELAXIS_BACKEND", "auto"), "SELAXIS_BACKEND"
+    if backend not in BACKENDS:
+        raise InputError(f"{name} must be one of {', '.join(map(repr, BACKENDS))}, got {backend!r}")
+    return backend
+
+
+def compiled_available() -> bool:
+    """Whether Numba can be imported (the compiled backend can run)."""
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def choose(backend: str, rows: int) -> str:
+    """ "numpy", "python" (the row solver, uncompiled) or "compiled" for a batch of ``rows``."""
+    if backend == "compiled":
+        if not compiled_available():
+            raise InputError("backend='compiled' needs numba (pip install numba), which is not importable")
+        return "compiled"
+    if backend == "numpy":
+        return "numpy"
+    if rows <= AUTO_PYTHON_ROWS:
+        return "python"
+    if rows >= AUTO_COMPILED_ROWS and compiled_available():
+        return "compiled"
+    return "numpy"
+
+
+def _arrays(prob: JointProblem):
+    md = prob.model
+    m_rows = prob.k.shape[0]
+
+    def c(a):
+        return np.ascontiguousarray(a, dtype=np.float64)
+
+    rest = np.zeros(m_rows) if prob.rest is None else c(prob.rest)
+    return (
+        c(prob.k),
+        c(prob.f),
+        c(md.d2min),
+        c(md.rho),
+        c(md.delta),
+        c(md.chord_flat),
+        c(md.wrap_p),
+        c(md.wrap_q),
+        c(md.z),
+        c(md.bend0[:, 0]),
+        rest,
+        c(prob.lower),
+        c(prob.upper),
+        np.ascontiguousarray(prob.smooth, dtype=np.bool_),
+    )
+
+
+def solve(prob: JointProblem, tol: float, max_iter: int, kind: str, n_grid: int = 8):
+    """Solve and diagnose every row: (JointSolution, JointDiagnosis), as
+    ``_joint.solve_energy`` then ``_joint.diagnose`` would."""
+    arrays = _arrays(prob)
+    m_rows = prob.k.shape[0]
+    model = MODEL_CODES[prob.model.convex]
+    if kind == "compiled":
+        global _jit
+        if _jit is None:
+            from . import _kernel_jit
+
+            _jit = _kernel_jit
+        out = np.empty((m_rows, 9))
+        _jit.run(arrays, float(tol), int(max_iter), int(n_grid), model, out)
+    else:
+        # Python floats and lists: element access on them is several times quicker than on arrays.
+        lists = [a.tolist() for a in arrays]
+        tmp, ev, res = [0.0] * 3, [0.0] * 5, [0.0] * 9
+        rows = []
+        for r in range(m_rows):
+            one_row(r, lists, tol, max_iter, n_grid, model, tmp, ev, res)
+            rows.append(res[:])
+        out = np.array(rows, dtype=np.float64).reshape(m_rows, 9)
+    sol = JointSolution(out[:, 0].copy(), out[:, 1].astype(np.int64), out[:, 2] != 0.0)
+    diag = JointDiagnosis(
+        at_limit=out[:, 3] != 0.0,
+        stable=out[:, 4] != 0.0,
+        residual=out[:, 5].copy(),
+        balanced=out[:, 6] != 0.0,
+        within=out[:, 7] != 0.0,
+        energy=out[:, 8].copy(),
+    )
+    return sol, diag

@@ -1,0 +1,47 @@
+"""The row solver of :mod:`selaxis._rows` compiled by Numba, parallel over blocks of rows.
+
+Imported only when the compiled backend first runs (importing Numba takes a few tenths of a
+second; compiling, about 10-20 s once). Compiled code is cached on disk (``cache=True``): in the
+package's ``__pycache__`` when that is writable, else in Numba's per-user cache directory, or
+wherever ``NUMBA_CACHE_DIR`` points; a read-only install therefore works.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numba.extending import register_jitable
+
+from . import _rows
+
+for _fn in (
+    _rows._div,
+    _rows._sign,
+    _rows._span,
+    _rows._eval,
+    _rows._descend,
+    _rows.solve_row,
+    _rows.diagnose_row,
+    _rows.one_row,
+):
+    register_jitable(_fn)
+
+one_row = _rows.one_row
+
+#: Rows per block: one block's scratch arrays are allocated once.
+BLOCK = 256
+
+
+@numba.njit(parallel=True, cache=True, error_model="numpy")
+def run(arrays, tol, max_iter, n_grid, model, out):  # pragma: no cover - compiled
+    """Every row of ``arrays`` (see :func:`selaxis._rows.one_row`) into ``out`` (M, 9)."""
+    m_rows = arrays[0].shape[0]
+    n_blocks = (m_rows + BLOCK - 1) // BLOCK
+    for b in numba.prange(n_blocks):
+        tmp = np.empty(3)
+        ev = np.empty(5)
+        res = np.empty(9)
+        for r in range(b * BLOCK, min(m_rows, (b + 1) * BLOCK)):
+            one_row(r, arrays, tol, max_iter, n_grid, model, tmp, ev, res)
+            for q in range(9):
+                out[r, q] = res[q]

@@ -1,0 +1,158 @@
+"""The statics backends agree: NumPy (the reference), the plain-Python row solver and the
+compiled (Numba) kernel; what the kernel does not cover falls back to NumPy."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import selaxis as sx
+from conftest import random_elements
+from selaxis import FrozenShape, InputError, forward_statics
+from selaxis._kernel import AUTO_PYTHON_ROWS, compiled_available
+from selaxis.tendons import CONVEX_MODELS
+
+#: Backends agree on angles to this (rad), per the issue.
+AGREE = 1e-12
+
+FIELDS_EQUAL = (
+    "converged",
+    "iterations",
+    "stable",
+    "at_limit",
+    "chord_through_fold",
+    "solid_beyond_validity",
+)
+
+
+def _same(a: sx.Equilibrium, b: sx.Equilibrium) -> None:
+    np.testing.assert_allclose(a.theta, b.theta, rtol=0, atol=AGREE)
+    for name in FIELDS_EQUAL:
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    scale = 1.0 + np.abs(b.energy)
+    np.testing.assert_allclose(a.residual, b.residual, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.energy / scale, b.energy / scale, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a.tip, b.tip, rtol=0, atol=1e-9)
+
+
+def _cases(element: sx.Element, rng: np.random.Generator, c: int, frozen: bool, rest: bool):
+    n, m = element.n_segments, element.n_tendons
+    n_cand = element.axis_table.shape[1]
+    axes = rng.integers(0, n_cand, size=(c, n))
+    # one tendon, co-contraction and slack cases mixed
+    forces = rng.uniform(0.0, 25.0, size=(c, m)) * (rng.random((c, m)) < 0.7)
+    kw = {}
+    if frozen:
+        ax0 = rng.integers(1, n_cand, size=(c, n))
+        kw["frozen"] = FrozenShape.flat(element).frozen_with(element, ax0, rng.uniform(-1.0, 1.0, (c, n)))
+    if rest:
+        kw["rest"] = rng.uniform(-0.3, 0.3, (c, n))
+    return axes, forces, kw
+
+
+def _compare(element, rng, c, backend, convex, frozen, rest):
+    axes, forces, kw = _cases(element, rng, c, frozen, rest)
+    ref = forward_statics(element, axes, forces, convex=convex, strict=False, backend="numpy", **kw)
+    got = forward_statics(element, axes, forces, convex=convex, strict=False, backend=backend, **kw)
+    _same(got, ref)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(random_elements(), st.integers(0, 2**31), st.sampled_from(CONVEX_MODELS), st.booleans(), st.booleans())
+def test_python_rows_agree_with_numpy(element, seed, convex, frozen, rest):
+    """The plain-Python row solver (run on single small cases) on random elements."""
+    rng = np.random.default_rng(seed)
+    for _ in range(3):
+        axes, forces, kw = _cases(element, rng, 1, frozen, rest)
+        kw = {k: (v.take(np.array([0])) if isinstance(v, FrozenShape) else v[0]) for k, v in kw.items()}
+        ref = forward_statics(element, axes[0], forces[0], convex=convex, strict=False, backend="numpy", **kw)
+        # a single case of at most AUTO_PYTHON_ROWS joints takes the row solver under "auto"
+        got = forward_statics(element, axes[0], forces[0], convex=convex, strict=False, **kw)
+        _same(got, ref)
+
+
+def test_single_case_shapes_are_those_of_the_batched_path(element):
+    for backend in ("auto", "numpy"):
+        eq = forward_statics(element, [1, 2, 3], [4.0, 0.0], backend=backend)
+        assert eq.theta.shape == (3,) and eq.converged.shape == () and eq.tip.shape == (4, 4)
+    assert element.n_segments <= AUTO_PYTHON_ROWS
+
+
+needs_numba = pytest.mark.skipif(not compiled_available(), reason="numba is not importable")
+
+
+@pytest.fixture(scope="module")
+def compiled():
+    """Compile (or load from the cache) once for the module."""
+    el = sx.Element.uniform(2)
+    forward_statics(el, [[1, 2]], [[1.0, 0.0]], backend="compiled")
+    return "compiled"
+
+
+@needs_numba
+@pytest.mark.parametrize("convex", CONVEX_MODELS)
+@pytest.mark.parametrize("frozen", [False, True])
+def test_compiled_agrees_with_numpy(compiled, element, convex, frozen):
+    _compare(element, np.random.default_rng(7), 3000, compiled, convex, frozen, rest=False)
+
+
+@needs_numba
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(random_elements(), st.integers(0, 2**31), st.sampled_from(CONVEX_MODELS), st.booleans(), st.booleans())
+def test_compiled_agrees_on_random_elements(compiled, element, seed, convex, frozen, rest):
+    _compare(element, np.random.default_rng(seed), 400, "compiled", convex, frozen, rest)
+
+
+@needs_numba
+def test_compiled_co_contraction_and_equal_pulls(compiled, element):
+    """Equal co-contraction makes transverse joints buckle (both ways downhill): the same
+    branch is taken by the kernel."""
+    rng = np.random.default_rng(3)
+    axes = rng.integers(0, element.axis_table.shape[1], size=(500, 3))
+    f = rng.uniform(0.5, 20.0, size=(500, 1))
+    forces = np.concatenate([f, f * rng.choice([1.0, 0.5, 2.0], size=(500, 1))], axis=1)
+    ref = forward_statics(element, axes, forces, strict=False, backend="numpy")
+    _same(forward_statics(element, axes, forces, strict=False, backend="compiled"), ref)
+
+
+@needs_numba
+@pytest.mark.parametrize(
+    "kw",
+    [{"gravity": (0.0, 0.0, -9.81)}, {"self_contact": True}, {"method": "fixed-point"}],
+    ids=["gravity", "self_contact", "fixed-point"],
+)
+def test_what_the_kernel_does_not_cover_falls_back_to_numpy(element, kw):
+    axes, forces = np.array([[1, 2, 3], [3, 3, 3]]), np.array([[3.0, 0.0], [0.0, 2.0]])
+    ref = forward_statics(element, axes, forces, strict=False, backend="numpy", **kw)
+    got = forward_statics(element, axes, forces, strict=False, backend="compiled", **kw)
+    np.testing.assert_array_equal(got.theta, ref.theta)  # the very same NumPy path
+    np.testing.assert_array_equal(got.converged, ref.converged)
+
+
+def test_backend_is_checked_and_read_from_the_environment(element, monkeypatch):
+    with pytest.raises(InputError, match="backend"):
+        forward_statics(element, [1, 2, 3], [1.0, 0.0], backend="fortran")
+    monkeypatch.setenv("SELAXIS_BACKEND", "gpu")
+    with pytest.raises(InputError, match="SELAXIS_BACKEND"):
+        forward_statics(element, [1, 2, 3], [1.0, 0.0])
+    monkeypatch.setenv("SELAXIS_BACKEND", "numpy")
+    ref = forward_statics(element, [1, 2, 3], [1.0, 0.0], backend="numpy")
+    np.testing.assert_array_equal(forward_statics(element, [1, 2, 3], [1.0, 0.0]).theta, ref.theta)
+
+
+def test_small_cases_and_the_cli_never_import_the_compiler():
+    code = (
+        "import sys, selaxis; el = selaxis.Element.uniform(3);"
+        "selaxis.forward_statics(el, [1, 2, 3], [4.0, 0.0]);"
+        "selaxis.forward_statics(el, [[1, 2, 3]] * 50, [[4.0, 0.0]] * 50);"
+        "from click.testing import CliRunner; from selaxis.cli import main;"
+        "r = CliRunner().invoke(main, ['forward', '--axes', '1,2,3', '--forces', '4,0']);"
+        "print(r.exit_code, 'numba' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["0", "False"], out
