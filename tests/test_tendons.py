@@ -390,3 +390,47 @@ def test_chord_flag_where_it_passes_through_the_fold(element):
                 assert flag == _chord_crosses_the_fold_line(element, [axis, 0, 0], theta[0], 0, j)
                 assert flag == (deg > cross)
                 assert not model.through_fold(theta)[0, 1 - j]  # the concave tendon never
+
+
+def test_convexity_table_deduplicated_in_chunks_equals_the_full_grid(monkeypatch):
+    """The per-row convexity check, computed once per distinct row and in chunks, equals the
+    check on the full (N, C+1, 2048, m) grid."""
+    from dataclasses import replace
+
+    from selaxis import tendons as tn
+
+    rng = np.random.default_rng(5)
+    lengths = tuple(float(x) for x in rng.uniform(18.0, 30.0, 4)) + (20.0,) * 3
+    el = replace(sx.Element.uniform(7), segment_lengths=lengths)  # 4 distinct segments, 3 equal
+    monkeypatch.setattr(tn, "_CONVEX_CHUNK", 3)
+    for convex in tn.CONVEX_MODELS:
+        tn._reference_table.cache_clear()
+        ref = tn._reference_table(el, convex)
+        model, lo, hi = ref.model, ref.lower, ref.upper
+        grid = replace(
+            model,
+            **{f: getattr(model, f)[..., None, :] for f in tn.SpanModel.PER_TENDON},
+            bend0=model.bend0[..., None, :],
+        )
+        t = np.linspace(0.0, 1.0, 2049)[1:]
+        full = []
+        for side, bound in ((1.0, hi), (-1.0, lo)):
+            slope = grid.slopes(bound[..., None] * t, side)
+            second = slope[..., 2:, :] - 2 * slope[..., 1:-1, :] + slope[..., :-2, :]
+            scale = np.abs(slope).max(axis=-2, keepdims=True) + 1.0
+            full.append(np.all(side * second >= -1e-9 * scale, axis=-2))
+        np.testing.assert_array_equal(ref.slope_convex, np.stack(full))
+    tn._reference_table.cache_clear()
+
+
+def test_long_elements_build_in_bounded_time_and_memory():
+    """A 5,000-segment element: its tables are built from the distinct segments (this used to
+    take 6 GB and a minute)."""
+    import tracemalloc
+
+    el = sx.Element.uniform(5000)
+    tracemalloc.start()
+    eq = sx.forward_statics(el, np.ones(5000, dtype=int), [0.5, 0.0])
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert eq.converged and peak < 300e6, peak

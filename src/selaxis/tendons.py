@@ -253,6 +253,52 @@ class _ReferenceTable:
     upper: NDArray[np.float64]
 
 
+#: Span rows checked for convexity at a time: bounds the grid's memory (2048 points x m tendons
+#: x 8 bytes x a few temporaries per row, about 20 MB per chunk for two tendons).
+_CONVEX_CHUNK = 128
+
+
+def _slope_convex_sides(
+    model: SpanModel, lo: NDArray[np.float64], hi: NDArray[np.float64]
+) -> NDArray[np.bool_]:
+    """Whether each tendon's span slope is convex going downhill to each side of the flat strip,
+    (2, N, C+1, m), on a grid of 2048 points per side.
+
+    The answer depends only on a row's constants (and its limits, which follow from them), so it
+    is computed once per distinct row (a uniform element has one per axis candidate, whatever
+    its length) and in chunks of rows: memory stays bounded and the time is that of the distinct
+    segments, not O(N) grids of 2048 points.
+    """
+    shape = lo.shape  # (N, C+1)
+    cols = [getattr(model, f).reshape(-1, model.z.shape[-1]) for f in SpanModel.PER_TENDON]
+    keys = np.concatenate(cols + [lo.reshape(-1, 1), hi.reshape(-1, 1)], axis=1)
+    uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    u_lo, u_hi = uniq[:, -2], uniq[:, -1]
+    per = {
+        f: uniq[:, i * cols[0].shape[1] : (i + 1) * cols[0].shape[1]]
+        for i, f in enumerate(SpanModel.PER_TENDON)
+    }
+    t = np.linspace(0.0, 1.0, 2049)[1:]
+    out = np.empty((2, len(uniq), model.z.shape[-1]), dtype=bool)
+    for c in range(0, len(uniq), _CONVEX_CHUNK):
+        sl = slice(c, c + _CONVEX_CHUNK)
+        grid = replace(
+            model,
+            **{f: per[f][sl, None, :] for f in SpanModel.PER_TENDON},  # type: ignore[arg-type]
+            bend0=np.zeros((len(u_lo[sl]), 1, 1)),
+        )
+        for k, (side, bound) in enumerate(((1.0, u_hi[sl]), (-1.0, u_lo[sl]))):
+            theta = bound[:, None] * t  # (U, T)
+            slope = grid.slopes(theta, side)  # (U, T, m)
+            # Going downhill to the side `side`, the directional derivative is side * g(side * tau):
+            # it is convex in tau where side * s' is convex in theta (second differences >= 0).
+            second = slope[:, 2:, :] - 2 * slope[:, 1:-1, :] + slope[:, :-2, :]
+            scale = np.abs(slope).max(axis=-2, keepdims=True) + 1.0
+            out[k, sl] = np.all(side * second >= -1e-9 * scale, axis=-2)
+    return out[:, inverse].reshape((2,) + shape + (model.z.shape[-1],))
+
+
 @lru_cache(maxsize=64)
 def _reference_table(element: Element, convex: str) -> _ReferenceTable:
     n = element.n_segments
@@ -263,22 +309,7 @@ def _reference_table(element: Element, convex: str) -> _ReferenceTable:
     # dV/dtheta = k theta + sum_j f_j s_j' is convex on a side of the reference for every f >= 0
     # when each pulled s_j' is; then its first up-crossing there is its only one (see _joint).
     lo, hi = model.limits()
-    t = np.linspace(0.0, 1.0, 2049)[1:]
-    ok = []
-    grid = replace(
-        model,
-        **{f: getattr(model, f)[..., None, :] for f in SpanModel.PER_TENDON},
-        bend0=model.bend0[..., None, :],
-    )
-    for side, bound in ((1.0, hi), (-1.0, lo)):
-        theta = bound[..., None] * t  # (N, C+1, T)
-        slope = grid.slopes(theta, side)  # (N, C+1, T, m)
-        # Going downhill to the side `side`, the directional derivative is side * g(side * tau):
-        # it is convex in tau where side * s' is convex in theta (second differences >= 0).
-        second = slope[..., 2:, :] - 2 * slope[..., 1:-1, :] + slope[..., :-2, :]
-        scale = np.abs(slope).max(axis=-2, keepdims=True) + 1.0
-        ok.append(np.all(side * second >= -1e-9 * scale, axis=-2))
-    convex_sides = np.stack(ok)
+    convex_sides = _slope_convex_sides(model, lo, hi)
     # Cached per equal element: nothing may write into it (read-only, like the element's tables).
     for value in vars(model).values():
         if isinstance(value, np.ndarray):
