@@ -1,19 +1,27 @@
-"""Forward statics: one batched call against the paper's fixed point solved case by case.
+"""Statics speed: the paper-style solver against the NumPy and compiled backends, batched and
+single, forward and inverse, side by side in one process.
 
-Run: ``.venv/bin/python benchmarks/statics.py [--cases 100000] [--serial N]``.
-Both are timed in the same process on the same random cases (these machines are noisy, so only
-the ratio is meaningful). By default the fixed point solves every case one by one (about a minute
-or two); ``--serial N`` times only the first N of them for a quick estimate. Forces are drawn up
-to 6 N, where the paper's iteration mostly converges, so the baseline is not inflated by cases it
-cannot solve. The coupled path (self-weight couples the joints: one batched projected Newton
-over all joints together) is timed on the same cases with ``gravity=(0, 0, -9.81)``, side by side
-with the separable fast path (gravity off), and the self-contact path (every case checked, the
-interpenetrating ones re-solved one by one) on the first ``--contact`` cases.
+Run: ``.venv/bin/python benchmarks/statics.py [--cases 100000] [--serial 500]``.
+
+* **paper-style**: the paper's fixed point ``theta <- K^-1 P(theta) f`` (SymPy-free), one case per
+  call (``method="fixed-point"``), on the first ``--serial`` cases;
+* **forward, batched**: every case in one call, ``backend="numpy"`` and ``"compiled"`` (the Numba
+  kernel; its one-off compile or cache load is timed separately and left out);
+* **forward, single**: one case per call, ``backend="numpy"``, ``"auto"`` (the plain-Python row
+  solver: what the CLI and a control loop get) and ``"compiled"``;
+* **inverse**: ``inverse_statics`` on reachable targets (the equilibria just solved), batched and
+  one by one, with ``SELAXIS_BACKEND`` numpy and auto (its replay of forward statics follows it);
+* the coupled path (gravity) and self-contact, NumPy only (the kernel does not cover them).
+
+Forces are drawn up to 6 N, where the paper's iteration mostly converges, so the baseline is
+not inflated by cases it cannot solve. These machines are noisy: only ratios measured in the
+same run mean much.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -29,48 +37,97 @@ def random_cases(el: sx.Element, n: int, seed: int = 1):
     return axes, forces
 
 
+def per_case(fn, n: int) -> float:
+    """Seconds per case of ``fn()`` solving n cases (best of two when quick)."""
+    t0 = time.perf_counter()
+    fn()
+    first = time.perf_counter() - t0
+    if first < 2.0:
+        t0 = time.perf_counter()
+        fn()
+        first = min(first, time.perf_counter() - t0)
+    return first / n
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--cases", type=int, default=100_000)
-    ap.add_argument("--serial", type=int, default=None, help="time the fixed point on this many cases")
+    ap.add_argument("--serial", type=int, default=500, help="cases of the paper-style solver, one by one")
+    ap.add_argument("--single", type=int, default=300, help="single forward calls timed per backend")
+    ap.add_argument("--inverse", type=int, default=2000, help="inverse targets (batched; a tenth one by one)")
     ap.add_argument("--contact", type=int, default=2000, help="cases timed with self-contact")
     args = ap.parse_args()
     el = sx.Element.default()
     axes, forces = random_cases(el, args.cases)
+    rows = []
+
+    def row(label, seconds, note=""):
+        rows.append((label, seconds, note))
+
+    n_serial = min(args.serial, args.cases)
+    conv = [0]
+
+    def paper():
+        conv[0] = 0
+        for i in range(n_serial):
+            fp = sx.forward_statics(el, axes[i], forces[i], method="fixed-point", strict=False)
+            conv[0] += bool(fp.converged)
+
+    base = per_case(paper, n_serial)
+    row("paper-style fixed point, one by one", base, f"{conv[0]}/{n_serial} converged")
 
     t0 = time.perf_counter()
-    eq = sx.forward_statics(el, axes, forces)
-    batched = (time.perf_counter() - t0) / args.cases
+    sx.forward_statics(el, axes[:10], forces[:10], backend="compiled")
+    warm = time.perf_counter() - t0
+    for backend in ("numpy", "compiled"):
+        eq = sx.forward_statics(el, axes, forces, backend=backend)
+        s = per_case(lambda b=backend: sx.forward_statics(el, axes, forces, backend=b), args.cases)
+        row(
+            f"forward batched, {backend}", s, f"{args.cases} cases, all converged: {bool(eq.converged.all())}"
+        )
+    ref = sx.forward_statics(el, axes[: args.single], forces[: args.single], backend="numpy")
+    for backend in ("numpy", "auto", "compiled"):
 
-    t0 = time.perf_counter()
-    heavy = sx.forward_statics(el, axes, forces, gravity=(0.0, 0.0, -9.81), strict=False)
-    coupled = (time.perf_counter() - t0) / args.cases
+        def single(b=backend):
+            for i in range(args.single):
+                sx.forward_statics(el, axes[i], forces[i], backend=b)
 
-    n_contact = min(args.contact, args.cases)
-    t0 = time.perf_counter()
-    touch = sx.forward_statics(el, axes[:n_contact], forces[:n_contact], self_contact=True, strict=False)
-    contact = (time.perf_counter() - t0) / n_contact
+        row(f"forward single, {backend}", per_case(single, args.single), f"{args.single} calls")
 
-    n_serial = args.cases if args.serial is None else min(args.serial, args.cases)
-    converged = 0
-    t0 = time.perf_counter()
-    for i in range(n_serial):
-        fp = sx.forward_statics(el, axes[i], forces[i], method="fixed-point", strict=False)
-        converged += bool(fp.converged)
-    serial = (time.perf_counter() - t0) / n_serial
-
-    print(f"cases                      {args.cases}")
-    ok = bool(eq.converged.all())
-    print(f"batched energy solver      {batched * 1e6:10.2f} us per solve  (all converged: {ok})")
-    ok_c = bool(heavy.converged.all())
-    print(f"coupled, with gravity      {coupled * 1e6:10.2f} us per solve  (all converged: {ok_c})")
-    n_touch = int(touch.self_contact.sum())
-    print(
-        f"with self-contact          {contact * 1e6:10.2f} us per solve  ({n_touch}/{n_contact} in contact, "
-        f"all converged: {bool(touch.converged.all())})"
+    n_inv = min(args.inverse, args.cases)
+    n_inv1 = max(n_inv // 10, 1)
+    targets = (
+        ref.theta if n_inv <= args.single else sx.forward_statics(el, axes[:n_inv], forces[:n_inv]).theta
     )
-    print(f"fixed point, one by one    {serial * 1e6:10.2f} us per solve  ({converged}/{n_serial} conv.)")
-    print(f"ratio                      {serial / batched:10.1f} x")
+    for backend in ("numpy", "auto"):
+        os.environ["SELAXIS_BACKEND"] = backend
+        inv = sx.inverse_statics(el, axes[:n_inv], targets[:n_inv])
+        s = per_case(lambda: sx.inverse_statics(el, axes[:n_inv], targets[:n_inv]), n_inv)
+        row(f"inverse batched, {backend}", s, f"{n_inv} targets, {int(inv.reachable.sum())} reachable")
+
+        def inv_single():
+            for i in range(n_inv1):
+                sx.inverse_statics(el, axes[i], targets[i])
+
+        row(f"inverse single, {backend}", per_case(inv_single, n_inv1), f"{n_inv1} calls")
+    os.environ.pop("SELAXIS_BACKEND")
+
+    heavy = sx.forward_statics(el, axes, forces, gravity=(0.0, 0.0, -9.81), strict=False)
+    s = per_case(
+        lambda: sx.forward_statics(el, axes, forces, gravity=(0.0, 0.0, -9.81), strict=False), args.cases
+    )
+    row("coupled, with gravity (numpy)", s, f"all converged: {bool(heavy.converged.all())}")
+    n_c = min(args.contact, args.cases)
+    touch = sx.forward_statics(el, axes[:n_c], forces[:n_c], self_contact=True, strict=False)
+    s = per_case(
+        lambda: sx.forward_statics(el, axes[:n_c], forces[:n_c], self_contact=True, strict=False), n_c
+    )
+    row("with self-contact (numpy)", s, f"{int(touch.self_contact.sum())}/{n_c} in contact")
+
+    print(f"compiled kernel: first call (compile or cache load) {warm:.2f} s, not counted below")
+    print(f"{'':38s} {'us per solve':>13s} {'vs paper':>9s}")
+    for label, s, note in rows:
+        print(f"{label:38s} {s * 1e6:13.2f} {base / s:8.1f}x  {note}")
 
 
 if __name__ == "__main__":

@@ -1,15 +1,19 @@
 """Time of the selective workspace sweep and how it grows with the number of segments.
 
 Grid: every axis selection (4^N) x 2 tendons x 20 force levels in (0, 20 N], 2 mm voxels; the
-successive and simultaneous sweeps of the default element for comparison. Run with
-``python benchmarks/workspace.py``; prints a table (about a minute).
+successive and simultaneous sweeps of the default element for comparison. Beside each row, the
+paper-style solve (the fixed point, one case per call, on 200 of the sweep's cases with forces up
+to 6 N, where it mostly converges) and the ratio of its cost to the sweep's cost per
+equilibrium. Run with ``python benchmarks/workspace.py``; prints a table (about a minute).
 """
 
 from __future__ import annotations
 
 import time
 
-from selaxis import Element
+import numpy as np
+
+from selaxis import Element, forward_statics
 from selaxis.workspace import melt_options, workspace
 
 N_FORCES = 20
@@ -25,11 +29,23 @@ def timed(element: Element, mode: str, repeats: int, **kw):
     return best, res
 
 
+def paper_style(element: Element, n: int = 200) -> float:
+    """Seconds per solve of the paper's fixed point, one case per call."""
+    rng = np.random.default_rng(0)
+    axes = rng.integers(1, element.n_candidates + 1, size=(n, element.n_segments))
+    forces = np.zeros((n, element.n_tendons))
+    forces[np.arange(n), rng.integers(0, element.n_tendons, n)] = rng.uniform(0.0, 6.0, n)
+    t = time.perf_counter()
+    for i in range(n):
+        forward_statics(element, axes[i], forces[i], method="fixed-point", strict=False)
+    return (time.perf_counter() - t) / n
+
+
 def main() -> None:
     grid = f"4^N axis selections x 2 tendons x {N_FORCES} forces in (0, {FORCE_MAX:g} N], 2 mm voxels"
     print(f"selective sweep: {grid}")
-    head = ("mode", "N", "options", "equilibria", "time (s)", "us/equil.", "voxels")
-    print("{:13s} {:>2s} {:>8s} {:>11s} {:>9s} {:>10s} {:>8s}".format(*head))
+    head = ("mode", "N", "options", "equilibria", "time (s)", "us/equil.", "voxels", "paper us", "ratio")
+    print("{:13s} {:>2s} {:>8s} {:>11s} {:>9s} {:>10s} {:>8s} {:>9s} {:>7s}".format(*head))
     rows = [("selective", n, {}) for n in (3, 4, 5, 6)]
     rows += [("simultaneous", 3, {}), ("successive", 3, {"steps": 2, "samples_per_step": 4000})]
     for mode, n, kw in rows:
@@ -37,9 +53,11 @@ def main() -> None:
         q = len(melt_options(el, simultaneous=mode == "simultaneous")[0])
         equilibria = (q + kw.get("samples_per_step", 0) * (kw.get("steps", 1) - 1)) * N_FORCES
         seconds, res = timed(el, mode, 3 if n <= 4 else 1, **kw)
+        paper = paper_style(el)
+        per = seconds / equilibria
         print(
-            f"{mode:13s} {n:2d} {q:8d} {equilibria:11d} {seconds:9.2f} {1e6 * seconds / equilibria:10.1f} "
-            f"{res.figure_of_merit:8d}"
+            f"{mode:13s} {n:2d} {q:8d} {equilibria:11d} {seconds:9.2f} {1e6 * per:10.1f} "
+            f"{res.figure_of_merit:8d} {1e6 * paper:9.0f} {paper / per:6.0f}x"
         )
 
 
