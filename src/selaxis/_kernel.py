@@ -94,13 +94,8 @@ def solve(prob: JointProblem, tol: float, max_iter: int, kind: str, n_grid: int 
     m_rows = prob.k.shape[0]
     model = MODEL_CODES[prob.model.convex]
     if kind == "compiled":
-        global _jit
-        if _jit is None:
-            from . import _kernel_jit
-
-            _jit = _kernel_jit
         out = np.empty((m_rows, 9))
-        _jit.run(arrays, float(tol), int(max_iter), int(n_grid), model, out)
+        _load_jit().run(arrays, float(tol), int(max_iter), int(n_grid), model, out)
     else:
         # Python floats and lists: element access on them is several times quicker than on arrays.
         lists = [a.tolist() for a in arrays]
@@ -120,3 +115,73 @@ def solve(prob: JointProblem, tol: float, max_iter: int, kind: str, n_grid: int 
         energy=out[:, 8].copy(),
     )
     return sol, diag
+
+
+def _load_jit():
+    global _jit
+    if _jit is None:
+        from . import _kernel_jit
+
+        _jit = _kernel_jit
+    return _jit
+
+
+def solve_flat(element, convex: str, ax, f, tol: float, max_iter: int, n_grid: int = 8) -> dict:
+    """Forward statics from the flat reference with the compiled fused kernel: validated axes
+    (M, N) and forces (M, m). Returns the arrays of an Equilibrium over the flat batch."""
+    from .tendons import _reference_table
+
+    ref = _reference_table(element, convex)
+    md = ref.model
+    W, W2 = element.axis_hat_tables
+    tab = (
+        element.stiffness_table,
+        md.d2min,
+        md.rho,
+        md.delta,
+        md.chord_flat,
+        md.wrap_p,
+        md.wrap_q,
+        md.cross,
+        np.ascontiguousarray(md.z, dtype=np.float64),
+        ref.lower,
+        ref.upper,
+        ref.slope_convex,
+        W,
+        W2,
+        element.joint_points,
+        float(element.length),
+    )
+    m_cases, n = ax.shape
+    out = (
+        np.empty((m_cases, n)),
+        np.empty((m_cases, n), dtype=np.bool_),
+        np.empty((m_cases, n)),
+        np.empty((m_cases, n)),
+        np.empty((m_cases, n), dtype=np.bool_),
+        np.empty(m_cases),
+        np.empty(m_cases, dtype=np.bool_),
+        np.empty(m_cases),
+        np.empty(m_cases, dtype=np.bool_),
+        np.empty(m_cases),
+        np.empty((m_cases, 4, 4)),
+    )
+    axes = np.ascontiguousarray(ax, dtype=np.int64)
+    forces = np.ascontiguousarray(f, dtype=np.float64)
+    _load_jit().run_flat(tab, axes, forces, float(tol), int(max_iter), int(n_grid), MODEL_CODES[convex], out)
+    names = (
+        "theta",
+        "at_limit",
+        "lower",
+        "upper",
+        "chord_through_fold",
+        "iterations",
+        "converged",
+        "residual",
+        "stable",
+        "energy",
+        "tip",
+    )
+    result = dict(zip(names, out, strict=True))
+    result["iterations"] = result["iterations"].astype(np.int64)
+    return result

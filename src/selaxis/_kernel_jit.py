@@ -23,10 +23,12 @@ for _fn in (
     _rows.solve_row,
     _rows.diagnose_row,
     _rows.one_row,
+    _rows.flat_case,
 ):
     register_jitable(_fn)
 
 one_row = _rows.one_row
+flat_case = _rows.flat_case
 
 #: Rows per block: one block's scratch arrays are allocated once.
 BLOCK = 256
@@ -45,3 +47,19 @@ def run(arrays, tol, max_iter, n_grid, model, out):  # pragma: no cover - compil
             one_row(r, arrays, tol, max_iter, n_grid, model, tmp, ev, res)
             for q in range(9):
                 out[r, q] = res[q]
+
+
+@numba.njit(parallel=True, cache=True, error_model="numpy")
+def run_flat(tab, axes, forces, tol, max_iter, n_grid, model, out):  # pragma: no cover - compiled
+    """Every case of ``axes`` (M, N), ``forces`` (M, m) from the flat reference into ``out``
+    (see :func:`selaxis._rows.flat_case`)."""
+    m_cases = axes.shape[0]
+    block = max(BLOCK // max(axes.shape[1], 1), 1)
+    n_blocks = (m_cases + block - 1) // block
+    for b in numba.prange(n_blocks):
+        tmp = np.empty(3)
+        ev = np.empty(5)
+        res = np.empty(9)
+        sc = np.empty(30)
+        for j in range(b * block, min(m_cases, (b + 1) * block)):
+            flat_case(j, tab, axes, forces, tol, max_iter, n_grid, model, tmp, ev, res, sc, out)

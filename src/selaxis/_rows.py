@@ -88,8 +88,10 @@ def _eval(c, theta, direction, model, out):
     cv = 0.0
     bend = bend0 + theta
     for j in range(len(f)):
-        _span(c, theta, bend, direction, model, j, tmp)
         fj = f[j]
+        if fj == 0.0:  # a slack tendon adds nothing (the batched build drops its column too)
+            continue
+        _span(c, theta, bend, direction, model, j, tmp)
         v += fj * tmp[0]
         g += fj * tmp[1]
         h += fj * tmp[2]
@@ -307,3 +309,143 @@ def one_row(r, a, tol, max_iter, n_grid, model, tmp, ev, res):
     )
     solve_row(c, a[11][r], a[12][r], a[13][r], tol, max_iter, n_grid, model, ev, res)
     diagnose_row(c, res[0], a[11][r], a[12][r], tol, model, ev, res)
+
+
+def flat_case(j, tab, axes, forces, tol, max_iter, n_grid, model, tmp, ev, res, sc, out):
+    """Forward statics of case ``j`` from the flat reference straight from the element's tables,
+    without building a joint problem (what :func:`selaxis.statics._problem` gathers, then the
+    solve, the diagnosis and the tip pose of ``kinematics._chain``, fused).
+
+    ``tab``: stiffness (N, C+1); d2min, rho, delta, chord_flat, wrap_p, wrap_q, cross (N, C+1, m);
+    z (m,); lower, upper (N, C+1); slope_convex (2, N, C+1, m); hat(u), hat(u)^2 (N, C+1, 3, 3);
+    joint points (N, 3); the tip length. ``out``: theta, at_limit, lower, upper (M, N),
+    chord_through_fold (M, N), per case iterations, converged, residual, stable, energy (M,),
+    tip (M, 4, 4). ``sc``: scratch (30,) for the running pose.
+    """
+    stiff, d2min, rho, delta, chord_flat, wrap_p, wrap_q, cross, z = (
+        tab[0],
+        tab[1],
+        tab[2],
+        tab[3],
+        tab[4],
+        tab[5],
+        tab[6],
+        tab[7],
+        tab[8],
+    )
+    lower_t, upper_t, sconv, w1, w2, qpts, length = (
+        tab[9],
+        tab[10],
+        tab[11],
+        tab[12],
+        tab[13],
+        tab[14],
+        tab[15],
+    )
+    o_theta, o_at, o_lo, o_hi, o_fold, o_iter, o_conv, o_res, o_stab, o_en, o_tip = (
+        out[0],
+        out[1],
+        out[2],
+        out[3],
+        out[4],
+        out[5],
+        out[6],
+        out[7],
+        out[8],
+        out[9],
+        out[10],
+    )
+    f = forces[j]
+    m = len(f)
+    n = axes.shape[1]
+    it_max = 0.0
+    conv = True
+    res_max = 0.0
+    stab = True
+    energy = 0.0
+    # running pose: R_cum row-major in sc[0:9], R_i in sc[9:18], the product in sc[18:27], p_cum in sc[27:30]
+    for r in range(30):
+        sc[r] = 0.0
+    sc[0] = sc[4] = sc[8] = 1.0
+    for i in range(n):
+        a = axes[j, i]
+        smooth = True
+        for kk in range(2):
+            sign = 1.0 if kk == 0 else -1.0
+            reach = False
+            allok = True
+            for q in range(m):
+                if f[q] > 0.0:
+                    if _sign(z[q]) == sign:
+                        reach = True
+                    if not sconv[kk, i, a, q]:
+                        allok = False
+            if reach and not allok:
+                smooth = False
+        c = (
+            stiff[i, a],
+            f,
+            d2min[i, a],
+            rho[i, a],
+            delta[i, a],
+            chord_flat[i, a],
+            wrap_p[i, a],
+            wrap_q[i, a],
+            z,
+            0.0,
+            0.0,
+            tmp,
+        )
+        lo = lower_t[i, a]
+        hi = upper_t[i, a]
+        solve_row(c, lo, hi, smooth, tol, max_iter, n_grid, model, ev, res)
+        diagnose_row(c, res[0], lo, hi, tol, model, ev, res)
+        th = res[0]
+        o_theta[j, i] = th
+        o_at[j, i] = res[3] != 0.0
+        o_lo[j, i] = lo
+        o_hi[j, i] = hi
+        it_max = max(it_max, res[1])
+        conv = conv and res[2] != 0.0 and res[6] != 0.0
+        res_max = max(res_max, res[5])
+        stab = stab and res[4] != 0.0
+        energy += res[8]
+        fold = False
+        if model == 2:
+            side = _sign(th)
+            for q in range(m):
+                s_q = side if side != 0.0 else _sign(z[q])
+                if f[q] > 0.0 and s_q != _sign(z[q]) and abs(th) > cross[i, a, q]:
+                    fold = True
+        o_fold[j, i] = fold
+        # R_i = I + sin(th) W + (1 - cos(th)) W^2; t_i = q_i - R_i q_i; p += R_cum t_i; R_cum = R_cum R_i
+        sn = math.sin(th)
+        cs1 = 1.0 - math.cos(th)
+        for r in range(3):
+            for q in range(3):
+                sc[9 + 3 * r + q] = (1.0 if r == q else 0.0) + sn * w1[i, a, r, q] + cs1 * w2[i, a, r, q]
+        for r in range(3):
+            t_r = qpts[i, r] - (
+                sc[9 + 3 * r] * qpts[i, 0] + sc[10 + 3 * r] * qpts[i, 1] + sc[11 + 3 * r] * qpts[i, 2]
+            )
+            tmp[r] = t_r
+        for r in range(3):
+            sc[27 + r] += sc[3 * r] * tmp[0] + sc[3 * r + 1] * tmp[1] + sc[3 * r + 2] * tmp[2]
+        for r in range(3):
+            for q in range(3):
+                sc[18 + 3 * r + q] = (
+                    sc[3 * r] * sc[9 + q] + sc[3 * r + 1] * sc[12 + q] + sc[3 * r + 2] * sc[15 + q]
+                )
+        for r in range(9):
+            sc[r] = sc[18 + r]
+    o_iter[j] = it_max
+    o_conv[j] = conv
+    o_res[j] = res_max
+    o_stab[j] = stab
+    o_en[j] = energy
+    for r in range(3):
+        for s in range(3):
+            o_tip[j, r, s] = sc[3 * r + s]
+        o_tip[j, r, 3] = sc[27 + r] + sc[3 * r] * length
+        o_tip[j, 3, r] = 0.0
+    o_tip[j, 3, 3] = 1.0

@@ -210,6 +210,69 @@ class Equilibrium(TipPose):
 Method = Literal["energy", "fixed-point"]
 
 
+def _check_finite(*arrays: NDArray[np.float64]) -> None:
+    if not all(np.all(np.isfinite(a)) for a in arrays):
+        # Only absurd inputs get here (forces or lengths near the float64 range); never pass on NaN.
+        raise ConvergenceError(
+            "forward statics produced non-finite values; the forces or the element's dimensions are "
+            "beyond what float64 arithmetic can resolve"
+        )
+
+
+def _check_converged(converged: NDArray[np.bool_], strict: bool, method: str) -> None:
+    if strict and not converged.all():
+        bad = np.argwhere(~converged)
+        first = tuple(int(i) for i in bad[0]) if bad.size else ()
+        raise ConvergenceError(
+            f"forward statics ({method}) did not converge for {int((~converged).sum())} of "
+            f"{converged.size} cases (first at batch index {first})",
+            ("try method='energy', or " if method == "fixed-point" else "raise max_iter, or pass ")
+            + "strict=False to inspect them",
+        )
+
+
+def _flat_compiled(element, axes, forces, convex, wanted, tol, max_iter, strict) -> Equilibrium | None:
+    """Forward statics from the flat reference by the fused compiled kernel (tables to tip pose
+    in one pass), when the backend chosen for this batch is "compiled"; None otherwise."""
+    ax = as_axes(element, axes)
+    f = as_forces(forces, element.n_tendons)
+    _check_convex(convex)
+    batch = cases_shape(ax.shape[:-1], f.shape[:-1])
+    n, m = element.n_segments, element.n_tendons
+    if _kernel.choose(wanted, int(np.prod(batch)) * n) != "compiled":
+        return None
+    ax_b = np.broadcast_to(ax, batch + (n,))
+    f_b = np.broadcast_to(f, batch + (m,))
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        r = _kernel.solve_flat(element, convex, ax_b.reshape(-1, n), f_b.reshape(-1, m), tol, max_iter or 200)
+    _check_finite(r["theta"], r["residual"])
+    shape_n = batch + (n,)
+    converged = r["converged"].reshape(batch)
+    _check_converged(converged, strict, "energy")
+    _check_finite(r["tip"])
+    theta = r["theta"].reshape(shape_n)
+    lower, upper = r["lower"].reshape(shape_n), r["upper"].reshape(shape_n)
+    return Equilibrium(
+        theta=theta,
+        forces=f_b.copy(),
+        axes=ax_b.copy(),
+        converged=converged,
+        iterations=r["iterations"].reshape(batch),
+        residual=r["residual"].reshape(batch),
+        stable=r["stable"].reshape(batch),
+        at_limit=r["at_limit"].reshape(shape_n),
+        lower=lower,
+        upper=upper,
+        limit_margin=np.minimum(upper - theta, theta - lower),
+        energy=r["energy"].reshape(batch),
+        tip=r["tip"].reshape(batch + (4, 4)),
+        method="energy",
+        chord_through_fold=r["chord_through_fold"].reshape(shape_n),
+        solid_beyond_validity=(ax_b == 0) & (np.abs(theta) > element.solid_validity),
+        touching=None,
+    )
+
+
 def forward_statics(
     element: Element,
     axes: ArrayLike,
@@ -293,6 +356,10 @@ def forward_statics(
         raise InputError("gravity needs method='energy' (the paper's fixed point has no self-weight)")
     extra = () if g_vec is None else (g_vec.shape[:-1],)
     wanted = _kernel.check_backend(backend)
+    if g_vec is None and method == "energy" and not self_contact and frozen is None and rest is None:
+        fast = _flat_compiled(element, axes, forces, convex, wanted, tol, max_iter, strict)
+        if fast is not None:
+            return fast
     ax, f, fz, batch, prob = _problem(element, axes, forces, frozen, convex, *extra, rest=rest)
     grav = None if g_vec is None else GravityModel.build(element, ax, g_vec, fz, batch)
     # The row solver (plain Python or compiled) covers the separable energy method; self-weight,
@@ -335,29 +402,11 @@ def forward_statics(
     n = element.n_segments
     shape_n = batch + (n,)
     theta = theta.reshape(shape_n)
-    if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(residual))):
-        # Only absurd inputs get here (forces or lengths near the float64 range); never pass on NaN.
-        raise ConvergenceError(
-            "forward statics produced non-finite values; the forces or the element's dimensions are "
-            "beyond what float64 arithmetic can resolve"
-        )
+    _check_finite(theta, residual)
     converged = np.asarray((sol.converged & balanced).reshape(shape_n).all(-1))
-    if strict and not converged.all():
-        bad = np.argwhere(~converged)
-        first = tuple(int(i) for i in bad[0]) if bad.size else ()
-        raise ConvergenceError(
-            f"forward statics ({method}) did not converge for {int((~converged).sum())} of "
-            f"{converged.size} cases (first at batch index {first})",
-            ("try method='energy', or " if method == "fixed-point" else "raise max_iter, or pass ")
-            + "strict=False to inspect them",
-        )
+    _check_converged(converged, strict, method)
     _, tip = _chain(element, np.broadcast_to(ax, shape_n), theta, fz, keep_bodies=False)
-    if not np.all(np.isfinite(tip)):
-        # Only absurd inputs get here (forces or lengths near the float64 range); never pass on NaN.
-        raise ConvergenceError(
-            "forward statics produced non-finite values; the forces or the element's dimensions are "
-            "beyond what float64 arithmetic can resolve"
-        )
+    _check_finite(tip)
     return Equilibrium(
         theta=theta,
         forces=np.broadcast_to(f, batch + (element.n_tendons,)).copy(),
