@@ -156,3 +156,13 @@ def test_small_cases_and_the_cli_never_import_the_compiler():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.split() == ["0", "False"], out
+
+
+@pytest.mark.parametrize("backend", ["auto", "numpy", pytest.param("compiled", marks=needs_numba)])
+@pytest.mark.parametrize("batch", [(), (3,)])
+def test_absurd_forces_raise_on_every_backend(element, backend, batch):
+    from selaxis import ConvergenceError
+
+    axes = np.broadcast_to([1, 0, 3], batch + (3,))
+    with pytest.raises(ConvergenceError, match="non-finite"):
+        forward_statics(element, axes, np.full(batch + (2,), 1e308), backend=backend)

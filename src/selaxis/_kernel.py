@@ -46,14 +46,19 @@ def compiled_available() -> bool:
     return True
 
 
-def choose(backend: str, rows: int) -> str:
-    """ "numpy", "python" (the row solver, uncompiled) or "compiled" for a batch of ``rows``."""
+def choose(backend: str, rows: int, cases: int | None = None) -> str:
+    """The backend for a batch of ``rows`` joints: "numpy", "python" (the row solver,
+    uncompiled) or "compiled". ``cases``: the number of cases where the fused flat-reference
+    kernel would run; "auto" takes its variant for that size at any size once it is compiled
+    (or loaded from the cache) in this process."""
     if backend == "compiled":
         if not compiled_available():
             raise InputError("backend='compiled' needs numba (pip install numba), which is not importable")
         return "compiled"
     if backend == "numpy":
         return "numpy"
+    if _jit is not None and cases is not None and _jit.ready(cases):
+        return "compiled"  # already compiled in this process: no wait, and the quickest
     if rows <= AUTO_PYTHON_ROWS:
         return "python"
     if rows >= AUTO_COMPILED_ROWS and compiled_available():
@@ -89,7 +94,8 @@ def _arrays(prob: JointProblem):
 
 def solve(prob: JointProblem, tol: float, max_iter: int, kind: str, n_grid: int = 8):
     """Solve and diagnose every row: (JointSolution, JointDiagnosis), as
-    ``_joint.solve_energy`` then ``_joint.diagnose`` would."""
+    ``_joint.solve_energy`` then ``_joint.diagnose`` would; None where plain Python's math
+    raised on absurd values (the caller then takes the NumPy path)."""
     arrays = _arrays(prob)
     m_rows = prob.k.shape[0]
     model = MODEL_CODES[prob.model.convex]
@@ -101,9 +107,12 @@ def solve(prob: JointProblem, tol: float, max_iter: int, kind: str, n_grid: int 
         lists = [a.tolist() for a in arrays]
         tmp, ev, res = [0.0] * 3, [0.0] * 5, [0.0] * 9
         rows = []
-        for r in range(m_rows):
-            one_row(r, lists, tol, max_iter, n_grid, model, tmp, ev, res)
-            rows.append(res[:])
+        try:
+            for r in range(m_rows):
+                one_row(r, lists, tol, max_iter, n_grid, model, tmp, ev, res)
+                rows.append(res[:])
+        except (ArithmeticError, ValueError):  # Python's math raises where NumPy gives inf / NaN
+            return None
         out = np.array(rows, dtype=np.float64).reshape(m_rows, 9)
     sol = JointSolution(out[:, 0].copy(), out[:, 1].astype(np.int64), out[:, 2] != 0.0)
     diag = JointDiagnosis(

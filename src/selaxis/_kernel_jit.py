@@ -16,6 +16,8 @@ from . import _rows
 
 for _fn in (
     _rows._div,
+    _rows._max,
+    _rows._min,
     _rows._sign,
     _rows._span,
     _rows._eval,
@@ -49,17 +51,36 @@ def run(arrays, tol, max_iter, n_grid, model, out):  # pragma: no cover - compil
                 out[r, q] = res[q]
 
 
-@numba.njit(parallel=True, cache=True, error_model="numpy")
-def run_flat(tab, axes, forces, tol, max_iter, n_grid, model, out):  # pragma: no cover - compiled
+def _run_flat(tab, axes, forces, tol, max_iter, n_grid, model, out):  # pragma: no cover - compiled
     """Every case of ``axes`` (M, N), ``forces`` (M, m) from the flat reference into ``out``
     (see :func:`selaxis._rows.flat_case`)."""
     m_cases = axes.shape[0]
     block = max(BLOCK // max(axes.shape[1], 1), 1)
     n_blocks = (m_cases + block - 1) // block
-    for b in numba.prange(n_blocks):
+    for b in numba.prange(n_blocks):  # a plain range where compiled serial
         tmp = np.empty(3)
         ev = np.empty(5)
         res = np.empty(9)
         sc = np.empty(30)
         for j in range(b * block, min(m_cases, (b + 1) * block)):
             flat_case(j, tab, axes, forces, tol, max_iter, n_grid, model, tmp, ev, res, sc, out)
+
+
+#: Cases from which the fused kernel runs on threads; below, thread start-up costs more than it
+#: saves (a single case: about 1 ms on threads, microseconds serial).
+PARALLEL_CASES = 2000
+
+run_flat_parallel = numba.njit(parallel=True, cache=True, error_model="numpy")(_run_flat)
+run_flat_serial = numba.njit(cache=True, error_model="numpy")(_run_flat)
+
+
+def run_flat(tab, axes, forces, tol, max_iter, n_grid, model, out):
+    """:func:`_run_flat`, on threads for at least ``PARALLEL_CASES`` cases."""
+    fn = run_flat_parallel if axes.shape[0] >= PARALLEL_CASES else run_flat_serial
+    fn(tab, axes, forces, tol, max_iter, n_grid, model, out)
+
+
+def ready(n_cases: int) -> bool:
+    """Whether the variant for ``n_cases`` is compiled (or loaded) in this process already."""
+    fn = run_flat_parallel if n_cases >= PARALLEL_CASES else run_flat_serial
+    return bool(fn.signatures)

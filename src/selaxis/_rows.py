@@ -28,6 +28,20 @@ def _div(a, b):
     return a / b
 
 
+def _max(a, b):
+    """np.maximum: NaN if either is NaN (Python's max depends on the order)."""
+    if a != a or b != b:
+        return math.nan
+    return a if a >= b else b
+
+
+def _min(a, b):
+    """np.minimum, NaN-propagating like it."""
+    if a != a or b != b:
+        return math.nan
+    return a if a <= b else b
+
+
 def _sign(x):
     if x > 0.0:
         return 1.0
@@ -57,7 +71,7 @@ def _span(c, theta, bend, direction, model, j, out):
         else:
             c_over_d = 1.0 / math.sqrt(2.0 * rho_j + EPS)
         d1 = -rho_j * si * c_over_d
-        d2 = -(0.5 * rho_j * (co * co - si * si) + d1 * d1) / max(d, tiny)
+        d2 = -(0.5 * rho_j * (co * co - si * si) + d1 * d1) / _max(d, tiny)
         out[0] = d
         out[1] = d1
         out[2] = d2
@@ -65,7 +79,7 @@ def _span(c, theta, bend, direction, model, j, out):
         x = wrap_p[j] + absz * abs(bend)
         q = wrap_q[j]
         wrap = math.hypot(x, q)
-        safe = max(wrap, tiny)
+        safe = _max(wrap, tiny)
         out[0] = wrap
         out[1] = side * absz * x / safe
         out[2] = (absz * q) ** 2 / safe**3
@@ -109,14 +123,14 @@ def _descend(c, start, s, lower, upper, smooth, g0, h0, tol, max_iter, n_grid, m
     writes theta, iterations, converged into ``res[0:3]``."""
     bend0 = c[9]
     bound = upper if s > 0 else lower
-    span = max(s * (bound - start), 0.0)
+    span = _max(s * (bound - start), 0.0)
     lo = 0.0
     hi = span
     g_lo = s * g0
     _eval(c, bound, s, model, ev)
     g_hi = s * ev[0]
     if g_lo >= 0.0 and h0 < 0.0 and span > 0.0:
-        nudge = min(math.sqrt(EPS), 0.5 * span)
+        nudge = _min(math.sqrt(EPS), 0.5 * span)
         _eval(c, start + s * nudge, s, model, ev)
         g_n = s * ev[0]
         if g_n < 0.0:
@@ -264,7 +278,7 @@ def diagnose_row(c, theta, lower, upper, tol, model, ev, out):
     if c[9] + theta == 0.0:
         _eval(c, theta, -1.0, model, ev)
         g_l, h_l = ev[0], ev[1]
-        torque = max(torque, ev[3])
+        torque = _max(torque, ev[3])
     noise = _FLAT * torque
     h_noise = _FLAT * curv
     at_hi = theta >= upper - LIMIT_TOL
@@ -272,15 +286,15 @@ def diagnose_row(c, theta, lower, upper, tol, model, ev, out):
     clamped = at_hi and at_lo
     held = (at_hi and g_l <= noise) or (at_lo and g_r >= -noise) or (g_l < -noise and g_r > noise) or clamped
     stable = held or (h_l > h_noise and h_r > h_noise)
-    residual = max(max(g_l, -g_r), 0.0)
+    residual = _max(_max(g_l, -g_r), 0.0)
     if at_hi:
-        residual = max(g_l, 0.0)
+        residual = _max(g_l, 0.0)
     if at_lo:
-        residual = max(-g_r, 0.0)
+        residual = _max(-g_r, 0.0)
     if clamped:
         residual = 0.0
     within = theta >= lower - LIMIT_TOL and theta <= upper + LIMIT_TOL
-    res_tol = 2.0 * tol * max(max(abs(h_l), abs(h_r)), c[0]) + noise
+    res_tol = 2.0 * tol * _max(_max(abs(h_l), abs(h_r)), c[0]) + noise
     out[3] = 1.0 if (at_hi or at_lo) else 0.0
     out[4] = 1.0 if stable else 0.0
     out[5] = residual
@@ -407,7 +421,7 @@ def flat_case(j, tab, axes, forces, tol, max_iter, n_grid, model, tmp, ev, res, 
         o_hi[j, i] = hi
         it_max = max(it_max, res[1])
         conv = conv and res[2] != 0.0 and res[6] != 0.0
-        res_max = max(res_max, res[5])
+        res_max = _max(res_max, res[5])
         stab = stab and res[4] != 0.0
         energy += res[8]
         fold = False

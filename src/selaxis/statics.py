@@ -211,7 +211,7 @@ Method = Literal["energy", "fixed-point"]
 
 
 def _check_finite(*arrays: NDArray[np.float64]) -> None:
-    if not all(np.all(np.isfinite(a)) for a in arrays):
+    if not all(np.isfinite(a).all() for a in arrays):
         # Only absurd inputs get here (forces or lengths near the float64 range); never pass on NaN.
         raise ConvergenceError(
             "forward statics produced non-finite values; the forces or the element's dimensions are "
@@ -239,7 +239,8 @@ def _flat_compiled(element, axes, forces, convex, wanted, tol, max_iter, strict)
     _check_convex(convex)
     batch = cases_shape(ax.shape[:-1], f.shape[:-1])
     n, m = element.n_segments, element.n_tendons
-    if _kernel.choose(wanted, int(np.prod(batch)) * n) != "compiled":
+    cases = int(np.prod(batch))
+    if _kernel.choose(wanted, cases * n, cases) != "compiled":
         return None
     ax_b = np.broadcast_to(ax, batch + (n,))
     f_b = np.broadcast_to(f, batch + (m,))
@@ -368,8 +369,9 @@ def forward_statics(
     kind = _kernel.choose(wanted, prob.k.shape[0]) if separable else "numpy"
     # Overflow can only come from absurd inputs; it is caught below as non-finite results.
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        if kind != "numpy":
-            sol, diag = _kernel.solve(prob, tol, max_iter or 200, kind)
+        rows = _kernel.solve(prob, tol, max_iter or 200, kind) if kind != "numpy" else None
+        if rows is not None:
+            sol, diag = rows
             contact = None
         elif grav is not None:  # self-weight couples the joints
             sol = solve_coupled(prob, grav, tol=tol, max_iter=max_iter or 200)
@@ -385,7 +387,7 @@ def forward_statics(
         # the limits, and stability (positive curvature, or held by a kink or a limit). Gravity's
         # torque is smooth: it adds to both one-sided slopes, and the Hessian of the whole case
         # decides the curvature (selaxis.gravity.coupled_one_sided).
-        if kind == "numpy":
+        if rows is None:
             one_sided = prob.one_sided(theta)
             if grav is not None:
                 g_l, g_r, h_l, h_r, energy = coupled_one_sided(prob, grav, theta, one_sided[:5])
