@@ -89,8 +89,17 @@ needs_numba = pytest.mark.skipif(not compiled_available(), reason="numba is not 
 @pytest.fixture(scope="module")
 def compiled():
     """Compile (or load from the cache) once for the module."""
+    import warnings
+
+    from selaxis._kernel_jit import CompileWarning
+
     el = sx.Element.uniform(2)
-    forward_statics(el, [[1, 2]], [[1.0, 0.0]], backend="compiled")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CompileWarning)  # a fresh clone compiles here, once
+        forward_statics(el, [[1, 2]], [[1.0, 0.0]], backend="compiled")
+        forward_statics(el, [[1, 2]] * 2000, [[1.0, 0.0]] * 2000, backend="compiled")  # threads
+        fz = FrozenShape.flat(el).frozen_with(el, np.array([1, 1]), np.array([0.1, 0.2]))
+        forward_statics(el, [1, 2], [1.0, 0.0], frozen=fz, backend="compiled")  # the row kernel
     return "compiled"
 
 
@@ -166,3 +175,27 @@ def test_absurd_forces_raise_on_every_backend(element, backend, batch):
     axes = np.broadcast_to([1, 0, 3], batch + (3,))
     with pytest.raises(ConvergenceError, match="non-finite"):
         forward_statics(element, axes, np.full(batch + (2,), 1e308), backend=backend)
+
+
+@needs_numba
+def test_a_first_compile_is_announced(tmp_path):
+    from types import SimpleNamespace
+
+    from selaxis._kernel_jit import CompileWarning, announce
+
+    index = tmp_path / "kernel.nbi"
+    fake = SimpleNamespace(
+        signatures=[],
+        _cache=SimpleNamespace(_cache_file=SimpleNamespace(_index_path=str(index)), cache_path="."),
+    )
+    with pytest.warns(CompileWarning, match="compiling the statics kernel"):
+        announce(fake)
+    index.write_text("")
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        announce(fake)  # cached on disk: loads in a fraction of a second, nothing to say
+        fake.signatures = ["compiled"]
+        index.unlink()
+        announce(fake)  # already compiled in this process

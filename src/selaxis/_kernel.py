@@ -101,7 +101,7 @@ def solve(prob: JointProblem, tol: float, max_iter: int, kind: str, n_grid: int 
     model = MODEL_CODES[prob.model.convex]
     if kind == "compiled":
         out = np.empty((m_rows, 9))
-        _load_jit().run(arrays, float(tol), int(max_iter), int(n_grid), model, out)
+        _load_jit().run_rows(arrays, float(tol), int(max_iter), int(n_grid), model, out)
     else:
         # Python floats and lists: element access on them is several times quicker than on arrays.
         lists = [a.tolist() for a in arrays]

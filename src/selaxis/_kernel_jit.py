@@ -8,6 +8,9 @@ wherever ``NUMBA_CACHE_DIR`` points; a read-only install therefore works.
 
 from __future__ import annotations
 
+import os
+import warnings
+
 import numba
 import numpy as np
 from numba.extending import register_jitable
@@ -74,9 +77,38 @@ run_flat_parallel = numba.njit(parallel=True, cache=True, error_model="numpy")(_
 run_flat_serial = numba.njit(cache=True, error_model="numpy")(_run_flat)
 
 
+class CompileWarning(UserWarning):
+    """The statics kernel is being compiled (once per install; then loaded from the cache)."""
+
+
+def announce(fn, stacklevel: int = 2) -> None:
+    """Warn before ``fn`` compiles: not loaded in this process and nothing in its disk cache."""
+    if fn.signatures:
+        return
+    try:
+        index = fn._cache._cache_file._index_path
+        where = fn._cache.cache_path
+    except AttributeError:  # another Numba's internals: say nothing rather than fail
+        return
+    if not os.path.exists(index):
+        warnings.warn(
+            f"selaxis: compiling the statics kernel (about 10 s, once); cached in {where} "
+            "(NUMBA_CACHE_DIR to move it, SELAXIS_BACKEND=numpy to avoid it)",
+            CompileWarning,
+            stacklevel=stacklevel,
+        )
+
+
+def run_rows(arrays, tol, max_iter, n_grid, model, out) -> None:
+    """:func:`run`, announcing a first compile."""
+    announce(run, 5)  # the caller of forward_statics
+    run(arrays, tol, max_iter, n_grid, model, out)
+
+
 def run_flat(tab, axes, forces, tol, max_iter, n_grid, model, out):
     """:func:`_run_flat`, on threads for at least ``PARALLEL_CASES`` cases."""
     fn = run_flat_parallel if axes.shape[0] >= PARALLEL_CASES else run_flat_serial
+    announce(fn, 6)  # the caller of forward_statics
     fn(tab, axes, forces, tol, max_iter, n_grid, model, out)
 
 
