@@ -199,3 +199,18 @@ def test_a_first_compile_is_announced(tmp_path):
         fake.signatures = ["compiled"]
         index.unlink()
         announce(fake)  # already compiled in this process
+
+
+def test_a_reachable_single_inverse_target_skips_the_nearest_search(element, monkeypatch):
+    from selaxis import inverse_statics, statics
+
+    target = forward_statics(element, [1, 2, 3], [4.0, 0.0]).theta
+
+    def forbidden(*args, **kwargs):
+        raise AssertionError("the nearest-point search ran for a reachable target")
+
+    monkeypatch.setattr(statics, "_nearest_in_chunks", forbidden)
+    inv = inverse_statics(element, [1, 2, 3], target)
+    assert inv.reachable and np.array_equal(inv.theta_nearest, target)
+    with pytest.raises(AssertionError, match="nearest-point search"):  # and it would run where needed
+        inverse_statics(element, [1, 2, 3], [3.0, 3.0, 3.0])
