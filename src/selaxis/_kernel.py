@@ -46,19 +46,17 @@ def compiled_available() -> bool:
     return True
 
 
-def choose(backend: str, rows: int, cases: int | None = None) -> str:
+def choose(backend: str, rows: int) -> str:
     """The backend for a batch of ``rows`` joints: "numpy", "python" (the row solver,
-    uncompiled) or "compiled". ``cases``: the number of cases where the fused flat-reference
-    kernel would run; "auto" takes its variant for that size at any size once it is compiled
-    (or loaded from the cache) in this process."""
+    uncompiled) or "compiled". Under "auto" it depends on the batch size alone, never on what
+    ran before in the process, so the same call gives the same bits in every process (a
+    worker of a cluster, a fresh interpreter)."""
     if backend == "compiled":
         if not compiled_available():
             raise InputError("backend='compiled' needs numba (pip install numba), which is not importable")
         return "compiled"
     if backend == "numpy":
         return "numpy"
-    if _jit is not None and cases is not None and _jit.ready(cases):
-        return "compiled"  # already compiled in this process: no wait, and the quickest
     if rows <= AUTO_PYTHON_ROWS:
         return "python"
     if rows >= AUTO_COMPILED_ROWS and compiled_available():

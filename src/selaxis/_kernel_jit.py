@@ -110,9 +110,3 @@ def run_flat(tab, axes, forces, tol, max_iter, n_grid, model, out):
     fn = run_flat_parallel if axes.shape[0] >= PARALLEL_CASES else run_flat_serial
     announce(fn, 6)  # the caller of forward_statics
     fn(tab, axes, forces, tol, max_iter, n_grid, model, out)
-
-
-def ready(n_cases: int) -> bool:
-    """Whether the variant for ``n_cases`` is compiled (or loaded) in this process already."""
-    fn = run_flat_parallel if n_cases >= PARALLEL_CASES else run_flat_serial
-    return bool(fn.signatures)

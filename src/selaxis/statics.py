@@ -239,8 +239,7 @@ def _flat_compiled(element, axes, forces, convex, wanted, tol, max_iter, strict)
     _check_convex(convex)
     batch = cases_shape(ax.shape[:-1], f.shape[:-1])
     n, m = element.n_segments, element.n_tendons
-    cases = int(np.prod(batch))
-    if _kernel.choose(wanted, cases * n, cases) != "compiled":
+    if _kernel.choose(wanted, int(np.prod(batch)) * n) != "compiled":
         return None
     ax_b = np.broadcast_to(ax, batch + (n,))
     f_b = np.broadcast_to(f, batch + (m,))
