@@ -3,6 +3,7 @@ compiled (Numba) kernel; what the kernel does not cover falls back to NumPy."""
 
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 import sys
 
@@ -31,6 +32,10 @@ FIELDS_EQUAL = (
 
 
 def _same(a: sx.Equilibrium, b: sx.Equilibrium) -> None:
+    for fl in dataclasses.fields(b):
+        x, y = getattr(a, fl.name), getattr(b, fl.name)
+        assert type(x) is type(y) and np.shape(x) == np.shape(y), fl.name
+        assert getattr(x, "dtype", None) == getattr(y, "dtype", None), fl.name
     np.testing.assert_allclose(a.theta, b.theta, rtol=0, atol=AGREE)
     for name in FIELDS_EQUAL:
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
@@ -77,8 +82,10 @@ def test_python_rows_agree_with_numpy(element, seed, convex, frozen, rest):
 
 
 def test_single_case_shapes_are_those_of_the_batched_path(element):
-    for backend in ("auto", "numpy"):
+    ref = forward_statics(element, [1, 2, 3], [4.0, 0.0], backend="numpy")
+    for backend in ["auto", "numpy"] + (["compiled"] if compiled_available() else []):
         eq = forward_statics(element, [1, 2, 3], [4.0, 0.0], backend=backend)
+        _same(eq, ref)
         assert eq.theta.shape == (3,) and eq.converged.shape == () and eq.tip.shape == (4, 4)
     assert element.n_segments <= AUTO_PYTHON_ROWS
 
