@@ -1,0 +1,112 @@
+"""The row solver of :mod:`selaxis._rows` compiled by Numba, parallel over blocks of rows.
+
+Imported only when the compiled backend first runs (importing Numba takes a few tenths of a
+second; compiling, about 10-20 s once). Compiled code is cached on disk (``cache=True``): in the
+package's ``__pycache__`` when that is writable, else in Numba's per-user cache directory, or
+wherever ``NUMBA_CACHE_DIR`` points; a read-only install therefore works.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+
+import numba
+import numpy as np
+from numba.extending import register_jitable
+
+from . import _rows
+
+for _fn in (
+    _rows._div,
+    _rows._max,
+    _rows._min,
+    _rows._sign,
+    _rows._span,
+    _rows._eval,
+    _rows._descend,
+    _rows.solve_row,
+    _rows.diagnose_row,
+    _rows.one_row,
+    _rows.flat_case,
+):
+    register_jitable(_fn)
+
+one_row = _rows.one_row
+flat_case = _rows.flat_case
+
+#: Rows per block: one block's scratch arrays are allocated once.
+BLOCK = 256
+
+
+@numba.njit(parallel=True, cache=True, error_model="numpy")
+def run(arrays, tol, max_iter, n_grid, model, out):  # pragma: no cover - compiled
+    """Every row of ``arrays`` (see :func:`selaxis._rows.one_row`) into ``out`` (M, 9)."""
+    m_rows = arrays[0].shape[0]
+    n_blocks = (m_rows + BLOCK - 1) // BLOCK
+    for b in numba.prange(n_blocks):
+        tmp = np.empty(3)
+        ev = np.empty(5)
+        res = np.empty(9)
+        for r in range(b * BLOCK, min(m_rows, (b + 1) * BLOCK)):
+            one_row(r, arrays, tol, max_iter, n_grid, model, tmp, ev, res)
+            for q in range(9):
+                out[r, q] = res[q]
+
+
+def _run_flat(tab, axes, forces, tol, max_iter, n_grid, model, out):  # pragma: no cover - compiled
+    """Every case of ``axes`` (M, N), ``forces`` (M, m) from the flat reference into ``out``
+    (see :func:`selaxis._rows.flat_case`)."""
+    m_cases = axes.shape[0]
+    block = max(BLOCK // max(axes.shape[1], 1), 1)
+    n_blocks = (m_cases + block - 1) // block
+    for b in numba.prange(n_blocks):  # a plain range where compiled serial
+        tmp = np.empty(3)
+        ev = np.empty(5)
+        res = np.empty(9)
+        sc = np.empty(30)
+        for j in range(b * block, min(m_cases, (b + 1) * block)):
+            flat_case(j, tab, axes, forces, tol, max_iter, n_grid, model, tmp, ev, res, sc, out)
+
+
+#: Cases from which the fused kernel runs on threads; below, thread start-up costs more than it
+#: saves (a single case: about 1 ms on threads, microseconds serial).
+PARALLEL_CASES = 2000
+
+run_flat_parallel = numba.njit(parallel=True, cache=True, error_model="numpy")(_run_flat)
+run_flat_serial = numba.njit(cache=True, error_model="numpy")(_run_flat)
+
+
+class CompileWarning(UserWarning):
+    """The statics kernel is being compiled (once per install; then loaded from the cache)."""
+
+
+def announce(fn, stacklevel: int = 2) -> None:
+    """Warn before ``fn`` compiles: not loaded in this process and nothing in its disk cache."""
+    if fn.signatures:
+        return
+    try:
+        index = fn._cache._cache_file._index_path
+        where = fn._cache.cache_path
+    except AttributeError:  # another Numba's internals: say nothing rather than fail
+        return
+    if not os.path.exists(index):
+        warnings.warn(
+            f"selaxis: compiling the statics kernel (about 10 s, once); cached in {where} "
+            "(NUMBA_CACHE_DIR to move it, SELAXIS_BACKEND=numpy to avoid it)",
+            CompileWarning,
+            stacklevel=stacklevel,
+        )
+
+
+def run_rows(arrays, tol, max_iter, n_grid, model, out) -> None:
+    """:func:`run`, announcing a first compile."""
+    announce(run, 5)  # the caller of forward_statics
+    run(arrays, tol, max_iter, n_grid, model, out)
+
+
+def run_flat(tab, axes, forces, tol, max_iter, n_grid, model, out):
+    """:func:`_run_flat`, on threads for at least ``PARALLEL_CASES`` cases."""
+    fn = run_flat_parallel if axes.shape[0] >= PARALLEL_CASES else run_flat_serial
+    announce(fn, 6)  # the caller of forward_statics
+    fn(tab, axes, forces, tol, max_iter, n_grid, model, out)
