@@ -20,7 +20,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import minimize_scalar, nnls
 
 from ._arrays import as_float_array, positive_number
 from ._errors import InputError, UnreachableError
@@ -124,6 +123,7 @@ def tip_path_to_theta(
             d = np.linalg.norm(sweeps[j] - target, axis=1)
             g = int(np.argmin(d))
             lo, hi = grid[max(g - 1, 0)], grid[min(g + 1, len(grid) - 1)]
+            from scipy.optimize import minimize_scalar  # here: scipy.optimize costs 0.5 s to import
             res = minimize_scalar(
                 lambda x, j=j, target=target: float(np.linalg.norm(tip_of(j, x) - target)),
                 bounds=(lo, hi),
@@ -278,6 +278,7 @@ def _command(element, ax, frozen, theta, omega, th_d, f_ff, k_diag, gp, gd) -> N
     P_d = coupling_matrix(element, ax, th_d, frozen=frozen)
     P = coupling_matrix(element, ax, theta, frozen=frozen)
     tau = P_d @ f_ff + gp * k_diag * (th_d - theta) - gd * k_diag * omega
+    from scipy.optimize import nnls  # here: scipy.optimize costs 0.5 s to import
     f, _ = nnls(P, tau)
     return f
 
