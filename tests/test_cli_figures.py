@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -120,9 +123,12 @@ def test_angle_force_and_animations(tmp_path, steps_file):
 
 def test_demo_writes_every_figure_and_the_table(tmp_path):
     out = tmp_path / "demo"
-    res = _run("demo", "--out", str(out), "--dpi", "40")
+    res = _run("demo", "--out", str(out), "--dpi", "40", "--json")
     assert res.exit_code == 0, res.output
+    report = json.loads(res.stdout)
     names = {p.name for p in out.iterdir()}
+    assert {Path(f).name for f in report["files"]} == names
+    assert report["dpi"] == 40 and report["wall_s"] > 0 and report["units"]["wall_s"] == "s"
     assert names == {
         "fig5_configurations.png",
         "fig6_pen_wrap.png",
@@ -136,7 +142,7 @@ def test_demo_writes_every_figure_and_the_table(tmp_path):
     for name in names - {"ramp.gif"}:
         with Image.open(out / name) as im:
             assert im.width > 100 and im.height > 100
-    text = res.output
+    text = "\n".join(report["table"])
     # The paper's worked example and its inverse check: 4 N on the upper tendon comes back.
     assert "(a)    1,0,3" in text and "21.70" in text and "96.28" in text
     assert "forces 4.000 0.000 N" in text and "reachable yes" in text

@@ -35,7 +35,7 @@ def test_workspace_compares_modes_and_writes_the_figure(tmp_path):
         "successive",
         "--n-forces",
         "4",
-        "--samples",
+        "--paths",
         "200",
         "-o",
         str(png),

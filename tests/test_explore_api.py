@@ -53,7 +53,10 @@ def wait_job(url: str, key: str, timeout: float = 120.0) -> dict:
 def cli_json(*args: str) -> dict:
     r = CliRunner().invoke(main, list(args))
     assert r.exit_code in (0, 1), r.output
-    return json.loads(r.output)
+    out = json.loads(r.output)
+    # The CLI adds its units block (the same keys, so the same units); the API answers are the rest.
+    out.pop("units")
+    return out
 
 
 @pytest.fixture(scope="module")

@@ -241,10 +241,19 @@ def test_angle_force_curves_are_the_forward_statics_and_mark_the_limits():
         np.testing.assert_allclose(line.get_ydata(), np.degrees(eq.theta[:, i]), atol=1e-9)
         (limit,) = _by_gid(ax, f"limit-{i + 1}")
         assert limit.get_ydata()[0] == pytest.approx(np.degrees(eq.upper[0, i]))
-    # The transverse joint saturates (its faces meet) and is marked where it first does.
+    # The transverse joint saturates (its faces meet) and is marked at the force where it does:
+    # solved between the samples (not the first sampled force past it) and labelled with it.
     (mark,) = _by_gid(ax, "saturation-3")
     first = int(np.flatnonzero(eq.at_limit[:, 2])[0])
-    assert mark.get_xdata()[0] == pytest.approx(f[first])
+    fs = float(mark.get_xdata()[0])
+    assert f[first - 1] < fs < f[first]
+    assert abs(fs - f[first]) > 0.05  # the grid's 1 N spacing would be off by this much
+    tol = selaxis.plotting.angle_force_curve(EL, (1, 0, 3), tendon=0, force_max=30.0, n_points=31).force_tol
+    assert tol < 1e-3
+    probe = selaxis.forward_statics(EL, (1, 0, 3), np.array([[fs, 0.0], [fs - 2 * tol, 0.0]]))
+    assert probe.at_limit[0, 2] and not probe.at_limit[1, 2]
+    (label,) = _by_gid(ax, "saturation-label-3")
+    assert label.get_text() == f"limit at {fs:.3g} N"
     assert _by_gid(ax, "saturation-1") == []  # the diagonal stays below its limit up to 30 N
     lower = plot_angle_force(EL, (1, 0, 3), tendon=1, force_max=10.0, n_points=5)
     assert np.all(_by_gid(lower, "angle-3")[0].get_ydata()[1:] < 0)

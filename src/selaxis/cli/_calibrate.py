@@ -5,30 +5,17 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import get_args
 
 import click
 import numpy as np
 
 from .._config import element_to_toml
 from .._errors import InputError
+from .._parameters import GEOMETRY
 from ..calibration import Calibration, calibrate
-from ..tendons import ConvexModel
 from ..uncertainty import Uncertainty
-from ._common import echo_json, element_option, json_option, load_element
-
-#: Span models the statics accept (follows the library's ``ConvexModel``).
-CONVEX_CHOICES = get_args(ConvexModel)
-
-
-def convex_option(f):
-    """``--convex`` with the statics' own default when not given."""
-    return click.option(
-        "--convex",
-        type=click.Choice(CONVEX_CHOICES),
-        default=None,
-        help="Span model on the convex side of a bend (default: the library's).",
-    )(f)
+from ._common import SAMPLES, echo_json, element_option, json_option, load_element
+from ._physics import convex_option
 
 
 def uncertainty_options(f, seed: bool = True):
@@ -37,7 +24,9 @@ def uncertainty_options(f, seed: bool = True):
         f = click.option(
             "--seed", type=int, default=0, show_default=True, help="Seed of the Monte Carlo samples."
         )(f)
-    f = click.option("--samples", type=int, default=2000, show_default=True, help="Monte Carlo samples.")(f)
+    f = click.option("--samples", type=SAMPLES, default=2000, show_default=True, help="Monte Carlo samples.")(
+        f
+    )
     return click.option(
         "--uncertainty",
         is_flag=True,
@@ -164,6 +153,7 @@ def register(group: click.Group) -> None:
                             "std": _finite_or_none(cal.std[n]),
                             "identifiable": cal.identifiable[n],
                             "initial": cal.initial[n],
+                            "unit": "mm" if n in GEOMETRY else "N·mm/rad",
                         }
                         for n in cal.names
                     },

@@ -49,7 +49,124 @@ def element_option(f):
 
 
 def json_option(f):
-    return click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")(f)
+    return click.option(
+        "--json", "as_json", is_flag=True, help="Print one JSON object (units in its 'units' block)."
+    )(f)
+
+
+class PositiveNumber(click.ParamType):
+    """A finite number > 0 in ``unit``; click names the option in the one-line error."""
+
+    name = "number"
+
+    def __init__(self, unit: str) -> None:
+        self.unit = unit
+
+    def __repr__(self) -> str:
+        return f"PositiveNumber({self.unit!r})"
+
+    def convert(self, value: Any, param: Any, ctx: Any) -> float:
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            self.fail(f"{value!r} is not a number ({self.unit})", param, ctx)
+        if not (math.isfinite(v) and v > 0):
+            self.fail(f"{value!r} is not a positive finite number ({self.unit})", param, ctx)
+        return v
+
+
+#: Whole numbers of at least 1 (steps, force levels, paths) and of at least 2 (Monte Carlo samples).
+COUNT = click.IntRange(min=1)
+SAMPLES = click.IntRange(min=2)
+
+
+#: Default of ``--force-max`` on every command: the largest tendon tension searched or drawn, N.
+FORCE_MAX_N = 20.0
+
+#: Default and range of ``--dpi`` on every command that draws: a resolution a paper can use.
+DEFAULT_DPI = 150
+DPI_RANGE = click.IntRange(20, 600)
+
+
+def force_max_option(f):
+    """``--force-max N``: one option, one default on every command."""
+    return click.option(
+        "--force-max",
+        type=PositiveNumber("N"),
+        default=FORCE_MAX_N,
+        show_default=True,
+        help="Largest tendon tension, N.",
+    )(f)
+
+
+def dpi_option(f):
+    """``--dpi``: one default and one range on every command that writes a figure or animation."""
+    return click.option(
+        "--dpi", type=DPI_RANGE, default=DEFAULT_DPI, show_default=True, help="Resolution, dots per inch."
+    )(f)
+
+
+#: The JSON units scheme of every command: a key names its unit by a suffix (``theta_deg``,
+#: ``tip_mm``, ``time_s``) or is listed here; the printed object's ``units`` block repeats the unit of
+#: every key it holds, so a reader never guesses.  Keys absent from both are dimensionless (counts,
+#: flags, names, indices, rotation matrices); a group named with a unit (``limits_deg``) gives it to
+#: its members, and a fitted parameter states its own ``unit`` beside its value.
+UNITS = {
+    "forces": "N",
+    "forces_nonneg": "N",
+    "forces_std": "N",
+    "total_force": "N",
+    "force_max": "N",
+    "position": "mm",
+    "residual": "N·mm",
+    "residual_ls": "N·mm",
+    "energy": "N·mm",
+    "theta_rad": "rad",
+    "tol": "mm",
+    "covariance": "products of the parameters' units",
+}
+
+_SUFFIX_UNITS = {
+    "_deg": "deg",
+    "_rad": "rad",
+    "_mm": "mm",
+    "_N": "N",
+    "_nmm": "N·mm",
+    "_Nmm": "N·mm",
+    "_s": "s",
+    "_m_s2": "m/s^2",
+    "_px": "px",
+    "_mm3": "mm^3",
+}
+
+
+def unit_of(key: str) -> str | None:
+    """The unit of a JSON key under the scheme above, or None (dimensionless)."""
+    if key in UNITS:
+        return UNITS[key]
+    for suffix in sorted(_SUFFIX_UNITS, key=len, reverse=True):
+        if key.endswith(suffix):
+            return _SUFFIX_UNITS[suffix]
+    return None
+
+
+def units_block(obj: Any) -> dict[str, str]:
+    """``{key: unit}`` for every key with a unit anywhere in ``obj`` (sorted by key)."""
+    found: dict[str, str] = {}
+
+    def walk(v: Any) -> None:
+        if isinstance(v, dict):
+            for k, x in v.items():
+                u = unit_of(str(k))
+                if u is not None:
+                    found[str(k)] = u
+                walk(x)
+        elif isinstance(v, (list, tuple)):
+            for x in v:
+                walk(x)
+
+    walk(obj)
+    return dict(sorted(found.items()))
 
 
 def to_jsonable(value: Any) -> Any:
@@ -69,7 +186,9 @@ def to_jsonable(value: Any) -> Any:
 
 
 def echo_json(obj: dict[str, Any]) -> None:
-    click.echo(json.dumps(to_jsonable(obj), indent=2))
+    """Print ``obj`` as one JSON object with its ``units`` block (the scheme of :data:`UNITS`)."""
+    data = to_jsonable(obj)
+    click.echo(json.dumps({**data, "units": units_block(data)}, indent=2))
 
 
 def pose_dict(T: np.ndarray) -> dict[str, Any]:

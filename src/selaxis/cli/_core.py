@@ -17,8 +17,24 @@ from ..sequences import MeltState, run_sequence
 from ..statics import Equilibrium, InverseStatics, forward_statics, inverse_statics
 from ..uncertainty import Uncertainty, propagate, propagate_sequence
 from ._calibrate import uncertainty_dict, uncertainty_note, uncertainty_options
-from ._common import echo_json, element_option, json_option, load_element, parse_list, pose_dict
-from ._physics import contact_option, convex_option, gravity_option, parse_gravity, touching_pairs
+from ._common import (
+    PositiveNumber,
+    echo_json,
+    element_option,
+    force_max_option,
+    json_option,
+    load_element,
+    parse_list,
+    pose_dict,
+)
+from ._physics import (
+    contact_option,
+    convex_option,
+    convex_override_option,
+    gravity_option,
+    parse_gravity,
+    touching_pairs,
+)
 
 
 def _axes(el: Element, text: str) -> np.ndarray:
@@ -99,7 +115,7 @@ def sequence_dict(state: MeltState) -> dict:
             "converged": st.equilibrium.converged,
             "stable": st.equilibrium.stable,
             "at_limit": st.equilibrium.at_limit,
-            "residual_nmm": st.equilibrium.residual,
+            "residual_Nmm": st.equilibrium.residual,
             "chord_through_fold": st.equilibrium.chord_through_fold,
             "solid_beyond_validity": st.equilibrium.solid_beyond_validity,
             "self_contact": st.equilibrium.self_contact,
@@ -216,13 +232,11 @@ def register(group: click.Group) -> None:
     @click.option("--axes", required=True, help="Axis index per segment, e.g. 1,0,3.")
     @click.option("--theta", required=True, help="Desired joint angles in degrees, e.g. 20,5,90.")
     @convex_option
+    @force_max_option
     @click.option(
-        "--force-max", type=float, default=50.0, show_default=True, help="N, for the nearest search."
-    )
-    @click.option(
-        "--tol",
+        "--angle-tol",
         "tol_deg",
-        type=float,
+        type=PositiveNumber("deg"),
         default=1e-3,
         show_default=True,
         help="Angle error (deg) within which THETA counts as reached.",
@@ -231,8 +245,6 @@ def register(group: click.Group) -> None:
     @json_option
     def inverse(axes, theta, convex, force_max, tol_deg, element_path, as_json):
         """Tendon forces that hold the angles THETA (inverse statics)."""
-        if not (math.isfinite(tol_deg) and tol_deg > 0):
-            raise InputError(f"--tol must be a positive angle in degrees, got {tol_deg:g}")
         el = load_element(element_path)
         ax = _axes(el, axes)
         th = _theta_rad(el, theta)
@@ -310,18 +322,28 @@ def register(group: click.Group) -> None:
         "paper's), 'cast' springs back by k_melt/k_solid toward the flat cast. Default: the file's "
         "'memory' key, else reference.",
     )
+    @convex_override_option("the file's 'convex' key")
     @gravity_option
     @contact_option
     @element_option
     @uncertainty_options
     @json_option
     def sequence(
-        steps_file, memory, gravity_text, self_contact, element_path, uncertainty, samples, seed, as_json
+        steps_file,
+        memory,
+        convex,
+        gravity_text,
+        self_contact,
+        element_path,
+        uncertainty,
+        samples,
+        seed,
+        as_json,
     ):
         """Successive melting: run the [[step]] tables of STEPS_FILE (TOML) in order."""
         el0 = load_element(element_path) if element_path else None
         seq = read_sequence(steps_file, el0)
-        el, steps, convex, memory = seq.element, seq.steps, seq.convex, memory or seq.memory
+        el, steps, convex, memory = seq.element, seq.steps, convex or seq.convex, memory or seq.memory
         gravity = parse_gravity(gravity_text)
         spread = (
             propagate_sequence(
@@ -355,7 +377,7 @@ def register(group: click.Group) -> None:
             flags += ", stable" if r["stable"] else ", NOT stable"
             if np.any(r["at_limit"]):
                 flags += f", at limit: joints {_fmt(np.flatnonzero(r['at_limit']) + 1, '{:d}')}"
-            click.echo(f"        {flags}; residual {float(r['residual_nmm']):.2e} N·mm")
+            click.echo(f"        {flags}; residual {float(r['residual_Nmm']):.2e} N·mm")
             click.echo(
                 f"        loaded tip {_fmt(r['tip']['position'])} mm; "
                 f"cooled and released shape {_fmt(r['bend_deg'], '{:8.3f}')} deg"

@@ -12,6 +12,7 @@ from .._distributed import cluster_client
 from ..design import DesignResult, Task, design, design_figure, element_to_toml
 from ._common import (
     FIGURE_FORMATS,
+    dpi_option,
     echo_json,
     element_option,
     json_option,
@@ -87,7 +88,8 @@ def register(group: click.Group) -> None:
     @cluster_options
     @element_option
     @json_option
-    def design_command(task_path, budget, seed, output, plot, workers, scheduler, element_path, as_json):
+    @dpi_option
+    def design_command(task_path, budget, seed, output, plot, workers, scheduler, element_path, as_json, dpi):
         """Choose fold-line angle, segment lengths, tendon offset and segment count for a task file.
 
         Exit status 1 when the best design found misses a target.
@@ -109,7 +111,7 @@ def register(group: click.Group) -> None:
             import matplotlib
 
             matplotlib.use("Agg")
-            save_figure(design_figure(res), out_plot, 100)
+            save_figure(design_figure(res), out_plot, dpi)
         if as_json:
             out = result_dict(res, task)
             if output:

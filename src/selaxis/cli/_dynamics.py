@@ -24,6 +24,7 @@ from ..sequences import MeltState
 from ..statics import forward_statics
 from ._common import (
     FIGURE_FORMATS,
+    dpi_option,
     echo_json,
     element_option,
     json_option,
@@ -32,6 +33,7 @@ from ._common import (
     parse_list,
     save_figure,
 )
+from ._physics import convex_option
 
 
 def _axes_forces(el: Element, axes: str | None, forces: str | None, need_forces: bool):
@@ -126,7 +128,7 @@ def register(group: click.Group) -> None:
     @group.command()
     @click.option("--axes", default=None, help="Axes melted now, e.g. 1,0,3 (default: all solid).")
     @click.option("--forces", default=None, help="Tensions in N, used only to place --pen.")
-    @click.option("--convex", type=click.Choice(["wrap", "chord", "arc"]), default="wrap", show_default=True)
+    @convex_option
     @_common_options
     @click.option("-o", "--output", required=True, help="Output file: .xml (MJCF).")
     def mjcf(axes, forces, convex, sequence, gravity, pen, element_path, output):
@@ -158,8 +160,21 @@ def register(group: click.Group) -> None:
     @json_option
     @click.option("-o", "--output", default=None, help="Write the motion as a GIF (.gif).")
     @click.option("--frames", type=click.IntRange(2, 400), default=40, show_default=True)
+    @dpi_option
     def simulate(
-        axes, forces, duration, ramp, profile, sequence, gravity, pen, element_path, as_json, output, frames
+        axes,
+        forces,
+        duration,
+        ramp,
+        profile,
+        sequence,
+        gravity,
+        pen,
+        element_path,
+        as_json,
+        output,
+        frames,
+        dpi,
     ):
         """Simulate the element in MuJoCo under tendon FORCES (or a --profile) from rest."""
         from .. import dynamics as sim_mod
@@ -190,7 +205,7 @@ def register(group: click.Group) -> None:
         frozen = None if state is None else state.frozen
         eq = forward_statics(el, ax, final, frozen=frozen)
         if out is not None:
-            _write_gif(el, sim, out, frames)
+            _write_gif(el, sim, out, frames, dpi)
         summary = {
             "time_s": float(sim.time[-1]),
             "theta_deg": np.degrees(sim.theta[-1]),
@@ -240,8 +255,9 @@ def register(group: click.Group) -> None:
     @element_option
     @json_option
     @click.option("-o", "--output", default=None, help="Figure of desired vs simulated (.png/.svg/.pdf).")
+    @dpi_option
     def follow(
-        axes, path_file, tip, duration, hold, gain, no_feedback, gravity, element_path, as_json, output
+        axes, path_file, tip, duration, hold, gain, no_feedback, gravity, element_path, as_json, output, dpi
     ):
         """Follow a path of joint angles or tip positions in MuJoCo (inverse statics plus feedback)."""
         from .. import tracking as follow_mod
@@ -264,7 +280,7 @@ def register(group: click.Group) -> None:
         )
         if out is not None:
             fig = follow_mod.plot_tracking(tr)
-            save_figure(fig, out, 110)
+            save_figure(fig, out, dpi)
         summary = {
             "rms_error_deg": math.degrees(tr.rms_error),
             "max_error_deg": math.degrees(tr.max_error),
@@ -296,7 +312,7 @@ def _read_path(path: str, width: int) -> np.ndarray:
     return np.array(rows)
 
 
-def _write_gif(el: Element, sim, out: Path, frames: int) -> None:
+def _write_gif(el: Element, sim, out: Path, frames: int, dpi: int) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -309,7 +325,7 @@ def _write_gif(el: Element, sim, out: Path, frames: int) -> None:
     anim = animate_simulation(el, sim, n_frames=frames, fig=fig)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
-    anim.save(tmp, writer=PillowWriter(fps=12), dpi=70)
+    anim.save(tmp, writer=PillowWriter(fps=12), dpi=dpi)
     plt.close(fig)
     os.replace(tmp, out)
 

@@ -19,13 +19,23 @@ import numpy as np
 from .._config import read_sequence
 from .._errors import InputError
 from ..geometry import Element, as_axes
-from ..sequences import MeltState
+from ..sequences import MeltState, run_sequence
 from ..statics import forward_statics, inverse_statics
 from ._calibrate import uncertainty_options
-from ._common import FIGURE_FORMATS, element_option, load_element, output_path, parse_list, save_figure
-
-# Figures are for papers and READMEs: sharp but small files.
-DEFAULT_DPI = 110
+from ._common import (
+    DEFAULT_DPI,
+    FIGURE_FORMATS,
+    dpi_option,
+    echo_json,
+    element_option,
+    force_max_option,
+    json_option,
+    load_element,
+    output_path,
+    parse_list,
+    save_figure,
+)
+from ._physics import convex_option, convex_override_option
 
 
 def _view(text: str | None) -> tuple[float, float] | None:
@@ -52,13 +62,16 @@ def _single_case(el: Element, axes: str | None, forces: str | None, sequence: st
     return ax, f
 
 
-def _load_sequence(path: str, element_path: str | None) -> MeltState:
+def _load_sequence(path: str, element_path: str | None, convex: str | None = None) -> MeltState:
+    """Replay a sequence file (``--convex`` overrides the file's span model)."""
     el0 = load_element(element_path) if element_path else None
     seq = read_sequence(path, el0)
-    state = MeltState(seq.element, convex=seq.convex, memory=seq.memory)  # type: ignore[arg-type]
-    for axes, forces in seq.steps:
-        state = state.step(axes, forces)
-    return state
+    return run_sequence(
+        seq.element,
+        seq.steps,
+        convex=convex or seq.convex,
+        memory=seq.memory,  # type: ignore[arg-type]
+    )
 
 
 def _case_options(f: Callable[..., Any]) -> Callable[..., Any]:
@@ -216,7 +229,7 @@ def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple
         axes, forces = FIG5_CASES[0][1:]
         fig = plt.figure(figsize=(5.0, 4.2))
         anim = animation.animate_force_ramp(el, axes, forces, n_frames=12, fig=fig)
-        anim.save(out / "ramp.gif", writer=PillowWriter(fps=6), dpi=60)
+        anim.save(out / "ramp.gif", writer=PillowWriter(fps=6), dpi=dpi)
         plt.close(fig)
 
     def workspace_modes() -> None:
@@ -226,7 +239,7 @@ def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple
         rows.append(f"workspace  figure of merit: {results[0].metric}")
         for r in results:
             rows.append(f"  {r.mode:<13} {r.figure_of_merit:7d} voxels, {r.n_configurations} configurations")
-        save_figure(workspace_figure(results), out / "workspace.png", min(dpi, 80))
+        save_figure(workspace_figure(results), out / "workspace.png", dpi)
 
     def grasp() -> None:
         from ._dynamics import demo_grasp
@@ -275,8 +288,9 @@ def register(group: click.Group) -> None:
     @click.option("--tip-frame", is_flag=True, help="Draw the tip frame.")
     @click.option("--angles/--no-angles", default=True, show_default=True, help="Label the joint angles.")
     @click.option("--view", default=None, help="Viewing angles ELEV,AZIM in degrees.")
-    @click.option("--dpi", type=click.IntRange(20, 600), default=DEFAULT_DPI, show_default=True)
-    def plot(axes, forces, sequence, element_path, output, pen, tip_frame, angles, view, dpi):
+    @convex_override_option("a --sequence file's 'convex' key")
+    @dpi_option
+    def plot(axes, forces, sequence, element_path, output, pen, tip_frame, angles, view, convex, dpi):
         """Draw the equilibrium shape for AXES and FORCES, or a melt --sequence as a row of panels."""
         from .. import obstacles, plotting
 
@@ -285,13 +299,13 @@ def register(group: click.Group) -> None:
         el = load_element(element_path)
         case = _single_case(el, axes, forces, sequence)
         if case is None:
-            state = _load_sequence(sequence, element_path)
+            state = _load_sequence(sequence, element_path, convex)
             fig = plotting.plot_sequence(state, view=v, show_angles=angles, show_tip_frame=tip_frame)[
                 0
             ].figure
         else:
             ax_sel, f = case
-            eq = forward_statics(el, ax_sel, f)
+            eq = forward_statics(el, ax_sel, f, convex=convex or "wrap")
             obstacles = [obstacles.wrap_cylinder(el, ax_sel, eq.theta)] if pen else []
             fig = plotting.plot_configuration(
                 el,
@@ -311,31 +325,68 @@ def register(group: click.Group) -> None:
     @click.option(
         "--tendon", type=int, default=1, show_default=True, help="Pulled tendon (1 upper, 2 lower)."
     )
-    @click.option("--force-max", type=float, default=20.0, show_default=True, help="N.")
+    @force_max_option
     @click.option("--points", type=click.IntRange(2, 2000), default=81, show_default=True)
+    @convex_option
     @element_option
-    @click.option("-o", "--output", required=True, help="Output file: .png, .svg or .pdf.")
-    @click.option("--dpi", type=click.IntRange(20, 600), default=DEFAULT_DPI, show_default=True)
+    @click.option("-o", "--output", default=None, help="Output file: .png, .svg or .pdf.")
+    @dpi_option
     @uncertainty_options
-    def angle_force(axes, tendon, force_max, points, element_path, output, dpi, uncertainty, samples, seed):
-        """Joint angles against the force on one tendon, with the joint limits marked
-        (--uncertainty: bands of +-1 standard deviation over the stiffness spread)."""
+    @json_option
+    def angle_force(
+        axes,
+        tendon,
+        force_max,
+        points,
+        convex,
+        element_path,
+        output,
+        dpi,
+        uncertainty,
+        samples,
+        seed,
+        as_json,
+    ):
+        """Joint angles against the force on one tendon, with the joint limits marked and the force
+        where each joint saturates (--uncertainty: bands of +-1 standard deviation over the
+        stiffness spread). Give -o for a figure, --json for the numbers, or both."""
         from .. import plotting
 
-        out = output_path(output, FIGURE_FORMATS)
+        if output is None and not as_json:
+            raise InputError("give -o/--output FILE for the figure, --json for the numbers, or both")
+        out = None if output is None else output_path(output, FIGURE_FORMATS)
         el = load_element(element_path)
         ax_sel = as_axes(el, np.array(parse_list(axes, "--axes", int)), name="--axes")
         if not 1 <= tendon <= el.n_tendons:
             raise InputError(f"--tendon must be 1 .. {el.n_tendons}, got {tendon}")
-        curve = dict(tendon=tendon - 1, force_max=force_max, n_points=points)
-        if uncertainty:
-            from ..uncertainty import plot_angle_force_spread
+        if not (math.isfinite(force_max) and force_max > 0):
+            raise InputError(f"--force-max must be a finite positive force (N), got {force_max:g}")
+        curve = dict(tendon=tendon - 1, force_max=force_max, n_points=points, convex=convex)
+        if out is not None:
+            if uncertainty:
+                from ..uncertainty import plot_angle_force_spread
 
-            ax = plot_angle_force_spread(el, ax_sel, samples=samples, seed=seed, **curve)
-        else:
-            ax = plotting.plot_angle_force(el, ax_sel, **curve)
-        save_figure(ax.figure, out, dpi)
-        click.echo(f"wrote {out}")
+                ax = plot_angle_force_spread(el, ax_sel, samples=samples, seed=seed, **curve)
+            else:
+                ax = plotting.plot_angle_force(el, ax_sel, **curve)
+            save_figure(ax.figure, out, dpi)
+        if as_json:
+            c = plotting.angle_force_curve(el, ax_sel, **curve)
+            echo_json(
+                {
+                    "axes": ax_sel,
+                    "tendon": tendon,
+                    "convex": convex,
+                    "forces_N": c.forces,
+                    "theta_deg": np.degrees(c.theta),
+                    "limits_deg": np.degrees(c.limits),
+                    "saturation_forces_N": list(c.saturation_forces),
+                    "saturation_tol_N": c.force_tol,
+                    "figure": output,
+                }
+            )
+        elif out is not None:
+            click.echo(f"wrote {out}")
 
     @group.command()
     @_case_options
@@ -348,7 +399,7 @@ def register(group: click.Group) -> None:
         help="Frames of the force ramp (per step for --sequence).",
     )
     @click.option("--fps", type=click.IntRange(1, 60), default=8, show_default=True)
-    @click.option("--dpi", type=click.IntRange(20, 300), default=70, show_default=True)
+    @dpi_option
     def animate(axes, forces, sequence, element_path, output, frames, fps, dpi):
         """GIF of a force ramp from 0 to FORCES, or of a melt --sequence step by step."""
         import matplotlib.pyplot as plt
@@ -385,12 +436,18 @@ def register(group: click.Group) -> None:
         show_default=True,
         help="Directory for the figures.",
     )
-    @click.option("--dpi", type=click.IntRange(20, 600), default=DEFAULT_DPI, show_default=True)
-    def demo(out_dir, dpi):
+    @dpi_option
+    @json_option
+    def demo(out_dir, dpi, as_json):
         """Reproduce the paper's examples as figures: Fig 5 to 7, ball, arm, curves, workspace."""
         start = time.perf_counter()
         out = Path(out_dir)
         rows = run_demo(out, dpi)
+        seconds = time.perf_counter() - start
+        if as_json:
+            files = sorted(str(p) for p in out.iterdir() if p.suffix.lower() in (*FIGURE_FORMATS, ".gif"))
+            echo_json({"directory": str(out), "files": files, "table": rows, "dpi": dpi, "wall_s": seconds})
+            return
         for line in rows:
             click.echo(line)
-        click.echo(f"figures in {out}/ ({time.perf_counter() - start:.1f} s)")
+        click.echo(f"figures in {out}/ ({seconds:.1f} s)")

@@ -11,6 +11,8 @@ from .._errors import InputError
 from ..tendons import CONVEX_MODELS
 from ._common import parse_list
 
+_CONVEX_HELP = "Tendon on the convex side of a fold: geodesic wrap, the paper's arc, or straight chord."
+
 
 def convex_option(f: Callable[..., Any]) -> Callable[..., Any]:
     """``--convex {wrap,arc,chord}``: the convex-side span model (default the geodesic wrap)."""
@@ -19,8 +21,22 @@ def convex_option(f: Callable[..., Any]) -> Callable[..., Any]:
         type=click.Choice(list(CONVEX_MODELS)),
         default=CONVEX_MODELS[0],
         show_default=True,
-        help="Tendon on the convex side of a fold: geodesic wrap, the paper's arc, or straight chord.",
+        help=_CONVEX_HELP,
     )(f)
+
+
+def convex_override_option(source: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """``--convex`` with the same choices, whose default is taken from ``source`` (a file)."""
+
+    def deco(f: Callable[..., Any]) -> Callable[..., Any]:
+        return click.option(
+            "--convex",
+            type=click.Choice(list(CONVEX_MODELS)),
+            default=None,
+            help=f"{_CONVEX_HELP} Default: {source}, else wrap.",
+        )(f)
+
+    return deco
 
 
 def gravity_option(f: Callable[..., Any]) -> Callable[..., Any]:

@@ -18,9 +18,13 @@ from ..uncertainty import propagate_sequence
 from ..workspace import MODES, workspace, workspace_figure
 from ._calibrate import uncertainty_dict, uncertainty_note, uncertainty_options
 from ._common import (
+    COUNT,
     FIGURE_FORMATS,
+    PositiveNumber,
+    dpi_option,
     echo_json,
     element_option,
+    force_max_option,
     json_option,
     load_element,
     output_path,
@@ -149,17 +153,20 @@ def register(group: click.Group) -> None:
         multiple=True,
         help="Melting mode (repeat to compare; 'all' for the three). Default: selective.",
     )
-    @click.option("--steps", type=int, default=2, show_default=True, help="Most steps (successive).")
-    @click.option("--force-max", type=float, default=20.0, show_default=True, help="Largest tension, N.")
-    @click.option("--n-forces", type=int, default=20, show_default=True, help="Force levels per path.")
+    @click.option("--steps", type=COUNT, default=2, show_default=True, help="Most steps (successive).")
+    @force_max_option
+    @click.option("--n-forces", type=COUNT, default=20, show_default=True, help="Force levels per path.")
     @click.option(
-        "--samples",
-        type=int,
+        "--paths",
+        "samples",
+        type=COUNT,
         default=4000,
         show_default=True,
         help="Random paths per successive step after the first.",
     )
-    @click.option("--resolution", type=float, default=2.0, show_default=True, help="Voxel side, mm.")
+    @click.option(
+        "--resolution", type=PositiveNumber("mm"), default=2.0, show_default=True, help="Voxel side, mm."
+    )
     @click.option("--seed", type=int, default=0, show_default=True)
     @click.option(
         "-o",
@@ -168,6 +175,7 @@ def register(group: click.Group) -> None:
         default=None,
         help="Figure file: .png, .svg or .pdf.",
     )
+    @dpi_option
     @cluster_options
     @convex_option
     @gravity_option
@@ -182,6 +190,7 @@ def register(group: click.Group) -> None:
         resolution,
         seed,
         output,
+        dpi,
         workers,
         scheduler,
         convex,
@@ -220,7 +229,7 @@ def register(group: click.Group) -> None:
             import matplotlib
 
             matplotlib.use("Agg")
-            save_figure(workspace_figure(results), out_path, 80)
+            save_figure(workspace_figure(results), out_path, dpi)
         summaries = [r.summary() for r in results]
         if as_json:
             out = summaries[0] if len(summaries) == 1 else {"modes": summaries, "metric": results[0].metric}
@@ -241,12 +250,18 @@ def register(group: click.Group) -> None:
     @click.option("--target", help="Tip position X,Y,Z in mm.")
     @click.option("--target-rpy", default=None, help="Tip orientation as roll,pitch,yaw (degrees, xyz).")
     @click.option("--target-shape", default=None, help="Segment-end points x1,y1,z1,...,xN,yN,zN in mm.")
-    @click.option("--steps", type=int, default=1, show_default=True, help="Most melt steps.")
-    @click.option("--tol", type=float, default=0.5, show_default=True, help="Position tolerance, mm.")
+    @click.option("--steps", type=COUNT, default=1, show_default=True, help="Most melt steps.")
     @click.option(
-        "--angle-tol", type=float, default=2.0, show_default=True, help="Orientation tolerance, deg."
+        "--tol", type=PositiveNumber("mm"), default=0.5, show_default=True, help="Position tolerance, mm."
     )
-    @click.option("--force-max", type=float, default=20.0, show_default=True, help="Largest tension, N.")
+    @click.option(
+        "--angle-tol",
+        type=PositiveNumber("deg"),
+        default=2.0,
+        show_default=True,
+        help="Orientation tolerance, deg.",
+    )
+    @force_max_option
     @click.option("--seed", type=int, default=0, show_default=True)
     @click.option(
         "--strict",
