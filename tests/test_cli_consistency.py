@@ -77,7 +77,7 @@ def _leaves(obj, key=""):
 #: Keys of plain counts, indices, flags and ratios (no unit), as the scheme documents.
 _DIMENSIONLESS = {
     "axes", "converged", "iterations", "stable", "at_limit", "chord_through_fold", "self_contact",
-    "solid_beyond_validity", "rotation", "within_limits", "reachable", "from_reference",
+    "solid_beyond_validity", "beyond_limits", "rotation", "within_limits", "reachable", "from_reference",
     "forces_unique", "n_evaluated", "tendon", "touching", "samples", "seed", "linear_difference",
     "cells", "figure_of_merit", "n_configurations", "n_dropped", "n_forces", "n_paths",
     "samples_per_step", "steps", "line", "chi2", "n_measurements", "n_readings",

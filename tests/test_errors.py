@@ -43,7 +43,8 @@ def test_library_errors(call, match):
 
 
 def test_absurd_forces_raise_instead_of_returning_nan():
-    with pytest.raises(sx.ConvergenceError, match="non-finite"):
+    # Refused at the boundary, naming the argument, before the energies could overflow.
+    with pytest.raises(sx.InputError, match="forces must be at most"):
         sx.forward_statics(EL, (1, 0, 3), (1e308, 1e308))
 
 

@@ -54,11 +54,23 @@ def _holds_bool(items: list | tuple) -> bool:
     )
 
 
+#: Largest tendon tension accepted, N. A silicone strip tears long before (its tendons hold tens of
+#: N); far above it the energies (force times millimetres of tendon travel, squared stiffness terms)
+#: leave float64's range and a result would be inf or NaN, not an answer.
+FORCE_LIMIT_N = 1e6
+
+
 def as_forces(value: ArrayLike, n_tendons: int, name: str = "forces") -> NDArray[np.float64]:
-    """Tendon forces, N, shape (..., m): finite and non-negative (a tendon can only pull)."""
+    """Tendon forces, N, shape (..., m): finite, non-negative (a tendon can only pull) and at most
+    :data:`FORCE_LIMIT_N`."""
     arr = as_float_array(value, name, n_tendons, "N")
     if np.any(arr < 0):
         raise InputError(f"{name} must be non-negative (tendons only pull), got a minimum of {arr.min():g} N")
+    if np.any(arr > FORCE_LIMIT_N):
+        raise InputError(
+            f"{name} must be at most {FORCE_LIMIT_N:g} N (beyond it the model's energies overflow and a "
+            f"silicone strip has long torn), got {arr.max():g} N"
+        )
     return arr
 
 

@@ -71,11 +71,13 @@ class ParameterSet:
         solid_std = el.solid_stiffness_std or (0.0,) * el.n_segments
         for i in range(el.n_segments):
             stiff[(i, 0)] = (el.solid_stiffness[i], solid_std[i])
-        lengths, tendons = el.segment_lengths, el.tendons
+        lengths, tendons, thickness = el.segment_lengths, el.tendons, el.thickness
         for j, name in enumerate(self.names):
             v = float(values[j])
             if name == "tendon offset":
                 tendons = tuple(replace(t, z=math.copysign(v, t.z)) for t in tendons)
+                # A tendon lies within the strip: a larger offset means a thicker strip.
+                thickness = max(thickness, 2 * abs(v))
             elif name == "segment length":
                 lengths = (v,) * el.n_segments
             else:
@@ -92,6 +94,7 @@ class ParameterSet:
             solid_stiffness=tuple(stiff[(i, 0)][0] for i in range(el.n_segments)),
             solid_stiffness_std=tuple(stiff[(i, 0)][1] for i in range(el.n_segments)),
             tendons=tendons,
+            thickness=thickness,
         )
 
 

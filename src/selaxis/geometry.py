@@ -66,8 +66,20 @@ def _finite_nonnegative(name: str, value: Any) -> float:
     return x
 
 
+def _sequence(name: str, value: Any, unit: str) -> tuple[Any, ...]:
+    """``value`` as a tuple of items, refusing a string (``"555"`` is not three 5 mm segments) and
+    anything that is not a sequence of numbers."""
+    if isinstance(value, (str, bytes)) or value is None or np.ndim(value) == 0:
+        raise InputError(f"{name} must be a sequence of numbers ({unit}), got {value!r}")
+    try:
+        return tuple(value)
+    except TypeError:
+        raise InputError(f"{name} must be a sequence of numbers ({unit}), got {value!r}") from None
+
+
 def _finite(name: str, value: Any) -> float:
-    if isinstance(value, (bool, np.bool_)):
+    # float("5") would read a string as a number: a design's numbers must be numbers.
+    if isinstance(value, (bool, np.bool_, str, bytes)):
         raise InputError(f"{name} must be a number, got {value!r}")
     try:
         x = float(value)
@@ -225,7 +237,8 @@ class Element:
 
     def __post_init__(self) -> None:
         lengths = tuple(
-            _finite_positive(f"segment_lengths[{i}]", x) for i, x in enumerate(self.segment_lengths)
+            _finite_positive(f"segment_lengths[{i}]", x)
+            for i, x in enumerate(_sequence("segment_lengths", self.segment_lengths, "mm"))
         )
         if not lengths:
             raise InputError("an element needs at least one segment, got segment_lengths=()")
@@ -256,7 +269,8 @@ class Element:
                         f"{i + 1} (length {lengths[i]:g} mm) before crossing the {self.width:g} mm width"
                     )
         solid = tuple(
-            _finite_positive(f"solid_stiffness[{i}]", x) for i, x in enumerate(self.solid_stiffness)
+            _finite_positive(f"solid_stiffness[{i}]", x)
+            for i, x in enumerate(_sequence("solid_stiffness", self.solid_stiffness, "N·mm/rad"))
         )
         if len(solid) != n:
             raise InputError(f"solid_stiffness must have {n} values (one per segment), got {len(solid)}")
@@ -279,6 +293,13 @@ class Element:
                 raise InputError(f"tendons must hold Tendon values, got {t!r}")
             if abs(t.y) >= self.width / 2:
                 raise InputError(f"tendon y must lie inside the strip (|y| < {self.width / 2}), got {t.y}")
+            # A tendon runs on or inside a face: an offset beyond half the thickness would hang in
+            # the air, with a moment arm the strip does not have.
+            if abs(t.z) > self.thickness / 2 * (1 + 1e3 * np.finfo(float).eps):
+                raise InputError(
+                    f"tendon z must lie within the strip's thickness (|z| <= {self.thickness / 2:g} mm "
+                    f"for thickness {self.thickness:g} mm), got {t.z:g} mm"
+                )
         object.__setattr__(self, "tendons", tendons)
         self._check_fixations()
 

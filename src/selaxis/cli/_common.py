@@ -33,6 +33,16 @@ def parse_list(text: str, name: str, kind: type = float) -> list[Any]:
     return out
 
 
+def parse_forces(text: str, el: Element) -> np.ndarray:
+    """``--forces``: one tension per tendon, N, checked as the library checks them, named so."""
+    from .._arrays import as_forces
+
+    f = np.array(parse_list(text, "--forces"))
+    if f.size != el.n_tendons:
+        raise InputError(f"--forces needs {el.n_tendons} tensions (N), got {f.size}")
+    return as_forces(f, el.n_tendons, "--forces")
+
+
 def load_element(path: str | None) -> Element:
     """The element of ``--element FILE``, or the default element."""
     return Element.default() if path is None else Element.from_toml(path)

@@ -15,6 +15,7 @@ from ..geometry import Element, as_axes
 from ..kinematics import forward_kinematics
 from ..sequences import MeltState, run_sequence
 from ..statics import Equilibrium, InverseStatics, forward_statics, inverse_statics
+from ..tendons import joint_limits
 from ..uncertainty import Uncertainty, propagate, propagate_sequence
 from ._calibrate import uncertainty_dict, uncertainty_note, uncertainty_options
 from ._common import (
@@ -24,6 +25,7 @@ from ._common import (
     force_max_option,
     json_option,
     load_element,
+    parse_forces,
     parse_list,
     pose_dict,
 )
@@ -208,9 +210,7 @@ def register(group: click.Group) -> None:
         """Equilibrium shape for melted AXES and tendon FORCES (forward statics)."""
         el = load_element(element_path)
         ax = _axes(el, axes)
-        f = np.array(parse_list(forces, "--forces"))
-        if f.size != el.n_tendons:
-            raise InputError(f"--forces needs {el.n_tendons} tensions (N), got {f.size}")
+        f = parse_forces(forces, el)
         gravity = parse_gravity(gravity_text)
         eq = forward_statics(
             el, ax, f, method=method, convex=convex, gravity=gravity, self_contact=self_contact
@@ -295,11 +295,23 @@ def register(group: click.Group) -> None:
         ax = _axes(el, axes)
         th = _theta_rad(el, theta)
         poses = forward_kinematics(el, ax, th)
+        lower, upper = joint_limits(el, ax)
+        beyond = (th < lower) | (th > upper)
+        if np.any(beyond):
+            joints = ",".join(str(int(i) + 1) for i in np.flatnonzero(beyond))
+            click.echo(
+                f"selaxis: warning: joint(s) {joints} beyond their limits (the faces or tendons would "
+                f"pass through each other; lower {_fmt(np.degrees(lower), '{:.1f}')} deg, upper "
+                f"{_fmt(np.degrees(upper), '{:.1f}')} deg); the pose is geometry only",
+                err=True,
+            )
         if as_json:
             echo_json(
                 {
                     "axes": ax,
                     "theta_deg": np.degrees(th),
+                    "limits_deg": {"lower": np.degrees(lower), "upper": np.degrees(upper)},
+                    "beyond_limits": beyond,
                     "tip": pose_dict(poses.tip),
                     "bodies": [pose_dict(T) for T in poses.bodies],
                 }

@@ -30,6 +30,7 @@ from ._common import (
     json_option,
     load_element,
     output_path,
+    parse_forces,
     parse_list,
     save_figure,
 )
@@ -40,9 +41,7 @@ def _axes_forces(el: Element, axes: str | None, forces: str | None, need_forces:
     ax = None if axes is None else as_axes(el, np.array(parse_list(axes, "--axes", int)), name="--axes")
     f = None
     if forces is not None:
-        f = np.array(parse_list(forces, "--forces"))
-        if len(f) != el.n_tendons:
-            raise InputError(f"--forces needs {el.n_tendons} tensions (N), got {len(f)}")
+        f = parse_forces(forces, el)
     if need_forces and f is None:
         raise InputError("give --forces (tensions in N, e.g. 4,0) or --profile FILE")
     return ax, f

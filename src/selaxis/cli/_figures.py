@@ -32,6 +32,7 @@ from ._common import (
     json_option,
     load_element,
     output_path,
+    parse_forces,
     parse_list,
     save_figure,
 )
@@ -56,9 +57,7 @@ def _single_case(el: Element, axes: str | None, forces: str | None, sequence: st
     if axes is None or forces is None:
         raise InputError("give --axes and --forces (e.g. --axes 1,0,3 --forces 4,0), or --sequence FILE")
     ax = as_axes(el, np.array(parse_list(axes, "--axes", int)), name="--axes")
-    f = np.array(parse_list(forces, "--forces"))
-    if len(f) != el.n_tendons:
-        raise InputError(f"--forces needs {el.n_tendons} tensions (N), got {len(f)}")
+    f = parse_forces(forces, el)
     return ax, f
 
 

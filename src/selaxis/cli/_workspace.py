@@ -38,6 +38,47 @@ from ._physics import convex_option, gravity_option, parse_gravity
 _PROGRESS_FROM = 50_000
 
 
+#: A sweep estimated to take longer than this asks for ``--yes`` (or a smaller request), s.
+_ASK_ABOVE_S = 600.0
+
+
+def _equilibria_estimate(el: Element, mode: str, steps: int, paths: int, n_forces: int) -> int:
+    """Equilibria a workspace sweep solves: every (axes, pulled tendon) of one selective step at
+    ``n_forces`` levels, plus ``paths`` random paths at ``n_forces`` levels per successive step after
+    the first (docs/workspace.md); an upper bound for the simultaneous mode."""
+    per_step = int(np.prod([1 + len(c) for c in el.candidates])) * el.n_tendons * n_forces
+    return per_step + (max(steps - 1, 0) * paths * n_forces if mode == "successive" else 0)
+
+
+def _equilibria_per_second(el: Element, convex: str) -> float:
+    """This machine's rate of batched forward statics, measured on 2,048 random equilibria."""
+    import time
+
+    from ..statics import forward_statics
+
+    rng = np.random.default_rng(0)
+    n = 2048
+    axes = np.column_stack([rng.integers(0, len(c) + 1, n) for c in el.candidates])
+    forces = rng.uniform(0.0, 20.0, (n, el.n_tendons))
+    t0 = time.perf_counter()
+    forward_statics(el, axes, forces, convex=convex)  # type: ignore[arg-type]
+    return n / max(time.perf_counter() - t0, 1e-9)
+
+
+def _check_size(el: Element, names: list[str], steps: int, paths: int, n_forces: int, convex: str) -> None:
+    """Refuse (unless ``--yes``) a sweep that would take hours, stating the estimate."""
+    total = sum(_equilibria_estimate(el, m, steps, paths, n_forces) for m in names)
+    if total < 1_000_000:  # well under a minute at any measured rate: not worth measuring
+        return
+    rate = _equilibria_per_second(el, convex)
+    seconds = total / rate
+    if seconds > _ASK_ABOVE_S:
+        raise InputError(
+            f"this sweep solves about {total:,} equilibria, about {seconds / 3600:.1f} h here "
+            f"({rate:,.0f} per second); reduce --paths, --steps or --n-forces, or pass --yes"
+        )
+
+
 class _ProgressBar:
     """``progress(done, total)`` callback drawing a click progress bar once a sweep is long."""
 
@@ -176,6 +217,7 @@ def register(group: click.Group) -> None:
         help="Figure file: .png, .svg or .pdf.",
     )
     @dpi_option
+    @click.option("--yes", is_flag=True, help="Run a sweep estimated to take longer than 10 minutes.")
     @cluster_options
     @convex_option
     @gravity_option
@@ -191,6 +233,7 @@ def register(group: click.Group) -> None:
         seed,
         output,
         dpi,
+        yes,
         workers,
         scheduler,
         convex,
@@ -202,6 +245,8 @@ def register(group: click.Group) -> None:
         out_path = None if output is None else output_path(output, FIGURE_FORMATS)
         el = load_element(element_path)
         names = list(MODES) if "all" in modes else list(dict.fromkeys(modes or ["selective"]))
+        if not yes:
+            _check_size(el, names, steps, samples, n_forces, convex)
         results = []
         with cluster_client(workers, scheduler) as client:
             for name in names:
