@@ -72,4 +72,6 @@ def random_elements(draw):
     offsets = (draw(st.floats(0.5, 4.0)), -draw(st.floats(0.5, 4.0)))
     y = draw(st.floats(-0.2, 0.2)) * width
     tendons = tuple(sx.Tendon(y, z) for z in offsets)
-    return sx.Element(lengths, width, (cands,) * n, (115.0,) * n, tendons)
+    # The strip is as thick as its tendons' offsets (tendons run on the faces, as a TOML design's).
+    thickness = 2 * max(abs(z) for z in offsets)
+    return sx.Element(lengths, width, (cands,) * n, (115.0,) * n, tendons, thickness=thickness)

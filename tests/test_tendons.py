@@ -289,7 +289,8 @@ def _one_joint_element(rng):
     z_up, z_dn = rng.uniform(0.3, 4.0), -rng.uniform(0.3, 4.0)
     tendons = (sx.Tendon(y, z_up, xs), sx.Tendon(y, z_dn, xs))
     cand = (sx.FoldLine.from_degrees(angle, 20.0),)
-    return sx.Element((length,), width, (cand,), (115.0,), tendons), math.radians(angle)
+    thickness = 2 * max(z_up, -z_dn)  # tendons on the faces
+    return sx.Element((length,), width, (cand,), (115.0,), tendons, thickness=thickness), math.radians(angle)
 
 
 def _geodesic_by_minimisation(a_pt, b_pt, q, d, z, bend):

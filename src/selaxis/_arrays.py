@@ -47,6 +47,36 @@ def as_float_array(
     return arr
 
 
+def check_frozen_arrays(rotations: NDArray[np.float64], bend: NDArray[np.float64], n: int) -> None:
+    """Check a frozen shape's arrays for an element of ``n`` joints (see ``FrozenShape``).
+
+    ``rotations (..., n, 3, 3)`` must be rotations (orthonormal with determinant +1, to a tolerance
+    of ``1e6`` float64 epsilons, the round-off of long products of rotations), ``bend (..., n)``
+    finite angles in rad, and their batch shapes must broadcast together.
+    """
+    if rotations.shape[-3:] != (n, 3, 3) or bend.shape[-1:] != (n,):
+        raise InputError(
+            f"frozen shape must have rotations (..., {n}, 3, 3) and bend (..., {n}), got "
+            f"{rotations.shape} and {bend.shape}"
+        )
+    try:
+        np.broadcast_shapes(rotations.shape[:-3], bend.shape[:-1])
+    except ValueError:
+        raise InputError(
+            f"frozen shape: the batch shapes of rotations {rotations.shape[:-3]} and bend "
+            f"{bend.shape[:-1]} do not broadcast"
+        ) from None
+    tol = 1e6 * EPS
+    gram = np.einsum("...ji,...jk->...ik", rotations, rotations)
+    off = np.abs(gram - np.eye(3)).max(initial=0.0)
+    det = np.linalg.det(rotations) if rotations.size else np.ones(0)
+    if off > tol or np.any(np.abs(det - 1.0) > tol):
+        raise InputError(
+            "frozen shape: rotations must be rotation matrices (R^T R = I, det R = +1), got one off "
+            f"by {max(off, float(np.abs(det - 1.0).max(initial=0.0))):.3g}"
+        )
+
+
 def _holds_bool(items: list | tuple) -> bool:
     """Whether a nested list holds a boolean anywhere (``[True, 0]`` becomes an int array)."""
     return any(

@@ -54,6 +54,10 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raise ElementFileError(f"{p}: cannot be read ({exc.strerror})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ElementFileError(f"{p}: not valid TOML ({exc})") from None
+    except UnicodeDecodeError as exc:  # TOML is UTF-8 (TOML 1.0, "Spec")
+        raise ElementFileError(f"{p}: not UTF-8 text (byte {exc.start}); TOML files are UTF-8") from None
+    except RecursionError:  # arrays or tables nested thousands deep: not a design or a sequence
+        raise ElementFileError(f"{p}: nested too deeply to be read as TOML") from None
 
 
 def _check_keys(where: str, table: Any, allowed: set[str]) -> dict[str, Any]:

@@ -212,7 +212,8 @@ class Element:
         The tendons, in the order of the force vector.
     thickness : float
         Strip thickness, mm: the pictures' plates and, with ``self_contact``, the slabs the bodies
-        are (they must not interpenetrate).
+        are (they must not interpenetrate). At least ``2 max |z|`` of the tendons: a tendon runs on
+        or inside a face.
     name : str
     solid_stiffness_std : sequence of float, shape (N,), optional
         Standard deviation of each ``solid_stiffness``, N·mm/rad (default: zeros, known exactly).

@@ -26,7 +26,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import EPS, as_float_array, batch_shape, frozen, read_only
+from ._arrays import EPS, as_float_array, batch_shape, check_frozen_arrays, frozen, read_only
 from ._arrays import hat as _hat
 from ._errors import InputError
 from .geometry import Element, as_axes
@@ -134,8 +134,11 @@ class FrozenShape:
     def __post_init__(self) -> None:
         # Held values are read-only; a writable array given here is copied, so that the caller's
         # array stays theirs (STYLE point 17).
-        object.__setattr__(self, "rotations", read_only(np.asarray(self.rotations, dtype=np.float64)))
-        object.__setattr__(self, "bend", read_only(np.asarray(self.bend, dtype=np.float64)))
+        # Lists, booleans, complex and NaN are refused by name (as_float_array), not converted.
+        rot = as_float_array(self.rotations, "frozen rotations", 3)
+        bend = as_float_array(self.bend, "frozen bend", None, "rad")
+        object.__setattr__(self, "rotations", read_only(rot))
+        object.__setattr__(self, "bend", read_only(bend))
 
     @classmethod
     def flat(cls, element: Element) -> FrozenShape:
@@ -148,12 +151,8 @@ class FrozenShape:
         return tuple(self.bend.shape[:-1])
 
     def check(self, element: Element) -> FrozenShape:
-        n = element.n_segments
-        if self.rotations.shape[-3:] != (n, 3, 3) or self.bend.shape[-1:] != (n,):
-            raise InputError(
-                f"frozen shape must have rotations (..., {n}, 3, 3) and bend (..., {n}), got "
-                f"{self.rotations.shape} and {self.bend.shape}"
-            )
+        """This shape, checked against ``element`` (shapes, rotations, broadcasting batches)."""
+        check_frozen_arrays(self.rotations, self.bend, element.n_segments)
         return self
 
     def take(self, index: NDArray[np.intp]) -> FrozenShape:

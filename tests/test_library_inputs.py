@@ -1,0 +1,84 @@
+"""Bad library input raises InputError / ElementFileError naming the argument (not a NumPy error)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import selaxis
+from selaxis.cli import main
+from selaxis.kinematics import FrozenShape
+
+EL = selaxis.Element.default()
+I3 = np.eye(3)
+
+
+def _rz(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def test_a_frozen_shape_from_lists_is_the_same_as_from_arrays():
+    rot = np.stack([_rz(0.3), I3, _rz(-0.2)])
+    from_lists = FrozenShape(rot.tolist(), [0.3, 0.0, -0.2])
+    from_arrays = FrozenShape(rot, np.array([0.3, 0.0, -0.2]))
+    a = selaxis.forward_kinematics(EL, (1, 0, 3), (0.1, 0.0, 0.2), frozen=from_lists)
+    b = selaxis.forward_kinematics(EL, (1, 0, 3), (0.1, 0.0, 0.2), frozen=from_arrays)
+    np.testing.assert_array_equal(a.tip, b.tip)
+    assert not from_lists.rotations.flags.writeable
+
+
+@pytest.mark.parametrize(
+    ("rotations", "bend", "match"),
+    [
+        (np.stack([2 * I3] * 3), np.zeros(3), "rotation matrices"),  # scaled
+        (np.stack([np.diag([1.0, 1.0, -1.0])] * 3), np.zeros(3), "rotation matrices"),  # a mirror
+        (np.stack([I3 + 1e-6] * 3), np.zeros(3), "rotation matrices"),  # off by far more than round-off
+        (np.stack([I3] * 3), [0.0, np.nan, 0.0], "frozen bend must be finite"),
+        (np.broadcast_to(I3, (2, 3, 3, 3)), np.zeros((3, 3)), "do not broadcast"),
+        ([[1.0, 2.0], [3.0]], np.zeros(3), "frozen rotations"),
+        (np.stack([I3] * 3) + 0j, np.zeros(3), "real numbers"),
+        (np.stack([I3] * 3), [True, False, False], "booleans"),
+        (np.stack([I3] * 2), np.zeros(2), r"rotations \(\.\.\., 3, 3, 3\)"),  # two joints for three
+    ],
+)
+def test_a_frozen_shape_that_is_not_one_is_refused(rotations, bend, match):
+    with pytest.raises(selaxis.InputError, match=match):
+        fz = FrozenShape(rotations, bend)
+        selaxis.forward_statics(EL, (1, 0, 3), (4.0, 0.0), frozen=fz)
+
+
+def test_round_off_of_a_product_of_rotations_is_still_a_rotation():
+    r = I3
+    for _ in range(1000):
+        r = r @ _rz(0.1)
+    fz = FrozenShape(np.stack([r, I3, I3]), np.zeros(3))
+    assert fz.check(EL) is fz
+
+
+def test_a_batch_of_frozen_shapes_that_broadcasts_is_accepted():
+    fz = FrozenShape(np.broadcast_to(I3, (2, 1, 3, 3, 3)), np.zeros((1, 4, 3)))
+    assert fz.check(EL) is fz
+
+
+def _cli(*args):
+    return CliRunner().invoke(main, list(args))
+
+
+def test_a_toml_file_that_is_not_utf8_is_one_line(tmp_path):
+    f = tmp_path / "latin1.toml"
+    f.write_bytes('name = "Gr\xfcn"\n'.encode("latin-1"))
+    with pytest.raises(selaxis.ElementFileError, match="not UTF-8"):
+        selaxis.Element.from_toml(f)
+    r = _cli("forward", "--axes", "1,0,3", "--forces", "4,0", "--element", str(f))
+    assert r.exit_code == 2 and r.stderr.count("\n") == 1 and "not UTF-8" in r.stderr
+
+
+def test_a_deeply_nested_toml_file_is_one_line(tmp_path):
+    f = tmp_path / "deep.toml"
+    f.write_text("a = " + "[" * 5000 + "]" * 5000 + "\n", encoding="utf-8")
+    with pytest.raises(selaxis.ElementFileError, match="nested too deeply"):
+        selaxis.Element.from_toml(f)
+    r = _cli("sequence", str(f))
+    assert r.exit_code == 2 and r.stderr.count("\n") == 1 and "nested too deeply" in r.stderr
