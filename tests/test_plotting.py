@@ -324,3 +324,57 @@ def test_any_obstacle_is_drawn_with_its_own_surface():
         Sphere((0.0, 0.0, 0.0), 0.0)
     with pytest.raises(selaxis.InputError, match="Obstacle"):
         plot_configuration(EL, (3, 3, 3), theta, obstacles=["pen"])
+
+
+def _ink(fig, keep) -> np.ndarray:
+    """Pixels drawn by the artist ``keep`` alone (everything else hidden): a boolean mask."""
+    ax = keep.axes
+    hidden = [a for a in [*ax.get_children(), *fig.texts] if a is not keep and a.get_visible()]
+    for a in hidden:
+        a.set_visible(False)
+    ax.set_axis_off()
+    fig.canvas.draw()
+    img = np.asarray(fig.canvas.buffer_rgba())[..., :3]
+    for a in hidden:
+        a.set_visible(True)
+    ax.set_axis_on()
+    return np.any(img < 250, axis=-1)
+
+
+@pytest.mark.parametrize(
+    ("axes", "forces"),
+    [((0, 2, 2), (8.0, 0.0)), ((1, 1, 1), (14.0, 0.0)), ((1, 0, 3), (4.0, 0.0)), ((2, 3, 1), (0.0, 3.0))],
+)
+def test_force_labels_do_not_cover_the_angle_labels(axes, forces):
+    # Fig. 5c ("8 N" on "theta3") and Fig. 6 ("14 N" on "theta3"), checked by the pixels each draws.
+    eq = selaxis.forward_statics(EL, axes, forces)
+    ax = plot_configuration(EL, axes, eq.theta, forces=forces)
+    fig = ax.figure
+    fig.set_dpi(100)
+    force = [t for t in ax.texts if str(t.get_gid()).startswith("force-label-")]
+    angle = [t for t in ax.texts if str(t.get_gid()).startswith("angle-label-")]
+    assert len(force) == 1 and len(angle) == 3
+    f_ink = _ink(fig, force[0])
+    assert f_ink.sum() > 20
+    for a in angle:
+        assert not np.any(f_ink & _ink(fig, a)), a.get_text()
+    plt.close(fig)
+
+
+def test_a_configuration_has_a_legend_of_tendons_and_faces():
+    from selaxis._scene import LOWER_FACE, UPPER_FACE
+
+    ax = plot_configuration(EL, (1, 0, 3), (0.3, 0.1, 1.2), forces=(4.0, 0.0))
+    legend = ax.get_legend()
+    assert legend is not None and legend.get_gid() == "legend"
+    labels = [t.get_text() for t in legend.get_texts()]
+    assert labels[:2] == ["tendon 1: upper", "tendon 2: lower"]
+    assert {"upper face", "lower face", "melted line"} <= set(labels)
+    colours = dict(zip(labels, legend.legend_handles, strict=True))
+    assert matplotlib.colors.to_hex(colours["upper face"].get_facecolor()) == UPPER_FACE
+    assert matplotlib.colors.to_hex(colours["lower face"].get_facecolor()) == LOWER_FACE
+    # The tendon lines drawn on the strip have the legend's colours.
+    for t in (1, 2):
+        (line,) = _by_gid(ax, f"tendon-{t}")
+        assert line.get_color() == colours[labels[t - 1]].get_color()
+    plt.close(ax.figure)

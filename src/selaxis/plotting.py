@@ -196,6 +196,92 @@ def _draw_scene(
             ax.quiver(*T[:3, 3], *(size * T[:3, k]), color=c, linewidth=1.5, zorder=4.0)
 
 
+def _add_legend(ax: Axes3D, element: Element, forces: NDArray[np.float64] | None) -> None:
+    """Say which colour is which tendon and face, and what a red line is."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    from ._scene import LOWER_FACE, UPPER_FACE
+
+    handles: list[Any] = []
+    for t in range(element.n_tendons):
+        name = element.tendons[t].name or f"tendon {t + 1}"
+        side = "upper" if element.tendons[t].z > 0 else "lower"
+        pulled = forces is not None and forces[t] > 0
+        handles.append(
+            Line2D(
+                [],
+                [],
+                color=TENDON_COLORS[t % len(TENDON_COLORS)],
+                lw=2.0 if pulled or forces is None else 1.0,
+                ls="-" if pulled or forces is None else "--",
+                label=f"{name} ({side})" if name.startswith("tendon") else f"tendon {t + 1}: {name}",
+            )
+        )
+    handles += [
+        Patch(facecolor=UPPER_FACE, edgecolor="#404040", lw=0.5, label="upper face"),
+        Patch(facecolor=LOWER_FACE, edgecolor="#404040", lw=0.5, label="lower face"),
+        Line2D([], [], color=MELTED, lw=2.0, label="melted line"),
+    ]
+    # Below the axes, clear of the strip and of the tick labels.
+    legend = ax.legend(
+        handles=handles,
+        fontsize=6,
+        loc="upper center",
+        bbox_to_anchor=(0.5, 0.02),
+        ncol=3,
+        frameon=False,
+        columnspacing=1.0,
+        handlelength=1.6,
+    )
+    legend.set_gid("legend")
+
+
+def _separate_labels(ax: Axes3D) -> None:
+    """Move a force label off any joint-angle or other force label it would cover.
+
+    The labels are anchored at 3D points (the tendon's end, the joints); after projection two can
+    land on each other (the tip's force on the last joint's angle). Each force label that overlaps
+    an earlier-placed label is shifted up in steps of its own height until it is clear.
+    """
+    from matplotlib.transforms import ScaledTranslation
+    from mpl_toolkits.mplot3d import proj3d
+
+    texts = [t for t in ax.texts if str(t.get_gid()).startswith(("angle-label-", "force-label-"))]
+    if len(texts) < 2:
+        return
+    fig = ax.figure
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+    M = ax.get_proj()
+
+    def extent(t: Any) -> Any:
+        # A 3D text's window box at its projected anchor (as Text3D.draw places it).
+        x, y, z = t.get_position_3d()
+        px, py, _ = proj3d.proj_transform(x, y, z, M)
+        old = t._x, t._y
+        t._x, t._y = px, py
+        try:
+            return t.get_window_extent(renderer)
+        finally:
+            t._x, t._y = old
+
+    placed = [extent(t) for t in texts if str(t.get_gid()).startswith("angle-label-")]
+    for t in texts:
+        if not str(t.get_gid()).startswith("force-label-"):
+            continue
+        base = t.get_transform()
+        box = extent(t)
+        step = box.height / fig.dpi  # inches
+        shift = 0.0
+        for _ in range(8):
+            if not any(box.overlaps(b) for b in placed):
+                break
+            shift += step
+            t.set_transform(base + ScaledTranslation(0.0, shift, fig.dpi_scale_trans))
+            box = extent(t)
+        placed.append(box)
+
+
 def _check_view(view: ArrayLike) -> tuple[float, float]:
     """``(elev, azim)`` in degrees, two finite numbers."""
     v = as_float_array(view, "view (elev, azim in degrees)")
@@ -212,9 +298,10 @@ def _finish_axes(
     _set_equal_limits(ax, pts)
     elev, azim = DEFAULT_VIEW if view is None else _check_view(view)
     ax.view_init(elev=elev, azim=azim)
-    ax.set_xlabel("x (mm)", fontsize=8, labelpad=-2)
-    ax.set_ylabel("y (mm)", fontsize=8, labelpad=-2)
-    ax.set_zlabel("z (mm)", fontsize=8, labelpad=-2)
+    # A positive pad keeps each axis label clear of its tick labels.
+    ax.set_xlabel("x (mm)", fontsize=8, labelpad=2)
+    ax.set_ylabel("y (mm)", fontsize=8, labelpad=2)
+    ax.set_zlabel("z (mm)", fontsize=8, labelpad=2)
     ax.tick_params(labelsize=7, pad=0)
     from matplotlib.ticker import MaxNLocator
 
@@ -275,6 +362,8 @@ def _render(
     if extra_points is not None:
         pts.append(extra_points)
     _finish_axes(ax, np.concatenate(pts), view, title)
+    _add_legend(ax, element, forces)
+    _separate_labels(ax)
     return ax
 
 
