@@ -68,7 +68,7 @@ def _load_sequence(path: str, element_path: str | None, convex: str | None = Non
     return run_sequence(
         seq.element,
         seq.steps,
-        convex=convex or seq.convex,
+        convex=convex or seq.convex,  # type: ignore[arg-type]
         memory=seq.memory,  # type: ignore[arg-type]
     )
 
