@@ -82,3 +82,14 @@ def test_a_deeply_nested_toml_file_is_one_line(tmp_path):
         selaxis.Element.from_toml(f)
     r = _cli("sequence", str(f))
     assert r.exit_code == 2 and r.stderr.count("\n") == 1 and "nested too deeply" in r.stderr
+
+
+@pytest.mark.parametrize(
+    "module", ["geometry", "obstacles", "plotting", "animation", "outlines"], ids=lambda m: f"selaxis.{m}"
+)
+def test_public_names_are_sorted_and_exist(module):
+    import importlib
+
+    mod = importlib.import_module(f"selaxis.{module}")
+    assert list(mod.__all__) == sorted(mod.__all__)
+    assert all(hasattr(mod, name) for name in mod.__all__)

@@ -1,4 +1,4 @@
-"""Design for a task: choose fold lines, segment lengths and tendon offsets (SPEC 9, larger elements).
+"""Design for a task: choose fold lines, segment lengths and tendon offsets (docs/design.md).
 
 The paper selects axes on a fixed element; a designer asks which element to build so that a set of
 tip targets is reachable with few melt steps and little force. :func:`design` searches a few bounded

@@ -27,18 +27,18 @@ from ._arrays import frozen, hat
 from ._errors import InputError
 
 __all__ = [
-    "FoldLine",
-    "Tendon",
     "Element",
+    "FoldLine",
+    "TRANSVERSE_DEG",
+    "Tendon",
     "as_axes",
     "axes_from_melted",
-    "TRANSVERSE_DEG",
 ]
 
 #: Fold-line angle of a transverse line (along y), degrees.
 TRANSVERSE_DEG = 90.0
 
-# Default dimensions (SPEC 1.1; the paper gives none, these are a documented choice).
+# Default dimensions (the paper gives none; a documented choice, docs/model.md "Choices": Dimensions).
 _DEFAULT_LENGTH_MM = 20.0
 _DEFAULT_WIDTH_MM = 20.0
 _DEFAULT_OFFSET_MM = 2.5
@@ -307,7 +307,7 @@ class Element:
     # ----------------------------------------------------------------- constructors
     @classmethod
     def default(cls) -> Element:
-        """The paper's element with the values of SPEC 1.1.
+        """The paper's element with the default dimensions (docs/model.md, "Choices").
 
         Three 20 mm square segments, width 20 mm, tendons at z = +2.5 mm (upper, tendon 1) and
         z = -2.5 mm (lower, tendon 2) on y = 0, fixed at the segment boundaries; candidate axes

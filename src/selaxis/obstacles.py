@@ -18,7 +18,13 @@ from .geometry import Element
 from .kinematics import FrozenShape, forward_kinematics
 from .outlines import body_outlines, place_outlines
 
-__all__ = ["Obstacle", "Cylinder", "Sphere", "Box", "wrap_cylinder"]
+__all__ = [
+    "Box",
+    "Cylinder",
+    "Obstacle",
+    "Sphere",
+    "wrap_cylinder",
+]
 
 Grid = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]
 

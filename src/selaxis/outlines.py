@@ -1,4 +1,4 @@
-"""Outlines of the rigid bodies and of the lattice lines, in reference coordinates (SPEC 1.1).
+"""Outlines of the rigid bodies and of the lattice lines, in reference coordinates (docs/model.md).
 
 The strip is the rectangle ``[0, X_N] x [-W/2, W/2]`` of the mid-plane. The fold line of segment i
 for axis index a passes through the joint centre q_i at the angle ``fold_angles[i, a]`` from +x

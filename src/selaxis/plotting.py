@@ -497,7 +497,7 @@ def plot_state(
     view: tuple[float, float] | None = None,
     title: str | None = None,
 ) -> Axes3D:
-    """Draw the shape after one step of successive melting (SPEC 6).
+    """Draw the shape after one step of successive melting (docs/model.md, "Successive melting").
 
     The lattice lines melted in that step are red and its pulled tendons are thick; the shape
     before the step is drawn faded. Each joint is cut along the last line melted there so far (a

@@ -1,4 +1,4 @@
-"""Successive melting (SPEC 6): melt, load, cool, release, and carry on from the frozen shape.
+"""Successive melting (docs/model.md): melt, load, cool, release, and carry on from the frozen shape.
 
 Each step melts an axis selection, applies tendon forces and finds the equilibrium from the
 current reference. The lattice then cools with the load still on, and the load is released:
