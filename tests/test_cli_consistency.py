@@ -48,7 +48,10 @@ def test_an_option_has_one_default_and_one_type_everywhere(option):
 
 def test_dpi_default_is_for_print_and_the_model_has_convex_everywhere():
     assert DEFAULT_DPI >= 150
-    uses_model = ["forward", "inverse", "sequence", "plan", "workspace", "calibrate", "angle-force", "plot"]
+    uses_model = [
+        "forward", "inverse", "sequence", "plan", "workspace", "calibrate", "angle-force", "plot",
+        "animate", "mjcf",
+    ]  # fmt: skip
     assert [n for n in uses_model if "convex" not in _params(n)] == []
 
 

@@ -83,6 +83,7 @@ def animate_force_ramp(
     n_frames: int = 24,
     fig: Any = None,
     interval_ms: float = 100.0,
+    convex: ConvexModel = "wrap",
 ) -> FuncAnimation:
     """Animation of the equilibrium shape as the tendon forces ramp from 0 to ``forces``.
 
@@ -98,6 +99,8 @@ def animate_force_ramp(
     fig : Figure, optional
     interval_ms : float
         Delay between frames when shown on screen.
+    convex : {"wrap", "arc", "chord"}
+        Span model of the convex side (as in ``forward_statics``).
 
     Returns
     -------
@@ -110,7 +113,7 @@ def animate_force_ramp(
     if n_frames < 2:
         raise InputError(f"n_frames must be at least 2, got {n_frames}")
     ramp = np.linspace(0.0, 1.0, int(n_frames))[:, None] * f
-    eq = forward_statics(element, ax_sel, ramp)
+    eq = forward_statics(element, ax_sel, ramp, convex=convex)
     frames = []
     for k in range(len(ramp)):
         frames.append(

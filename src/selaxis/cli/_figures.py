@@ -168,9 +168,7 @@ def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple
         save_figure(fig, out / "fig6_pen_wrap.png", dpi)
 
     def fig7() -> None:
-        state = MeltState(el)
-        for axes, forces in FIG7_STEPS:
-            state = state.step(axes, forces)
+        state = run_sequence(el, FIG7_STEPS)
         for k, st in enumerate(state.steps, 1):
             rows.append(
                 f"Fig. 7    step {k}: axes {','.join(map(str, st.axes))}, "
@@ -398,8 +396,9 @@ def register(group: click.Group) -> None:
         help="Frames of the force ramp (per step for --sequence).",
     )
     @click.option("--fps", type=click.IntRange(1, 60), default=8, show_default=True)
+    @convex_override_option("a --sequence file's 'convex' key")
     @dpi_option
-    def animate(axes, forces, sequence, element_path, output, frames, fps, dpi):
+    def animate(axes, forces, sequence, element_path, output, frames, fps, convex, dpi):
         """GIF of a force ramp from 0 to FORCES, or of a melt --sequence step by step."""
         import matplotlib.pyplot as plt
         from matplotlib.animation import PillowWriter
@@ -416,12 +415,14 @@ def register(group: click.Group) -> None:
                 seq.element,
                 seq.steps,
                 frames_per_step=frames,
-                convex=seq.convex,  # type: ignore[arg-type]
+                convex=convex or seq.convex,  # type: ignore[arg-type]
                 fig=fig,
                 memory=seq.memory,  # type: ignore[arg-type]
             )
         else:
-            anim = animation.animate_force_ramp(el, case[0], case[1], n_frames=frames, fig=fig)
+            anim = animation.animate_force_ramp(
+                el, case[0], case[1], n_frames=frames, fig=fig, convex=convex or "wrap"
+            )
         anim.save(out, writer=PillowWriter(fps=fps), dpi=dpi)
         plt.close(fig)
         click.echo(f"wrote {out}")
