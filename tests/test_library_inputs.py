@@ -93,3 +93,30 @@ def test_public_names_are_sorted_and_exist(module):
     mod = importlib.import_module(f"selaxis.{module}")
     assert list(mod.__all__) == sorted(mod.__all__)
     assert all(hasattr(mod, name) for name in mod.__all__)
+
+
+def test_selaxis_io_writes_an_element_it_reads_back_equal(tmp_path):
+    import dataclasses
+
+    from selaxis import io
+
+    el = dataclasses.replace(EL, name="Grün", thickness=6.0, density=1250.0, solid_validity=0.3)
+    path = io.write_element(el, tmp_path / "sub" / "design.toml")
+    assert path.read_bytes().decode("utf-8").count("Grün") == 1
+    back = io.read_element(path)
+    assert back.density == 1250.0  # density and the solid validity angle were not written before
+    assert back.solid_validity == pytest.approx(0.3, rel=1e-15)
+    back = dataclasses.replace(back, solid_validity=0.3)  # the angle passes through degrees
+    assert back == el
+    assert selaxis.Element.from_toml(str(path)) == el
+    with pytest.raises(selaxis.InputError, match="must be an Element"):
+        io.write_element("not an element", tmp_path / "x.toml")
+
+
+def test_geometry_does_not_import_the_file_format():
+    import ast
+    from pathlib import Path
+
+    src = Path(selaxis.geometry.__file__).read_text(encoding="utf-8")
+    top = [n for n in ast.parse(src).body if isinstance(n, (ast.Import, ast.ImportFrom))]
+    assert not any(getattr(n, "module", "") in ("io", "_config") for n in top)

@@ -29,7 +29,7 @@ def test_a_tendon_outside_the_thickness_is_refused(thickness):
 
 
 def test_a_tendon_outside_the_thickness_in_a_file_is_one_cli_line(tmp_path):
-    text = selaxis._config.element_to_toml(EL).replace("thickness = 5.0", "thickness = 3.0")
+    text = selaxis.io.element_to_toml(EL).replace("thickness = 5.0", "thickness = 3.0")
     assert "thickness = 3.0" in text
     f = tmp_path / "thin.toml"
     f.write_text(text, encoding="utf-8")

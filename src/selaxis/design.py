@@ -39,10 +39,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._arrays import as_float_array, positive_integer, positive_number, seed_value
-from ._config import _check_keys, read_toml
 from ._distributed import check_client, run_tasks
 from ._errors import ElementFileError, InputError
 from .geometry import TRANSVERSE_DEG, Element, FoldLine, Tendon
+from .io import _check_keys, read_toml
 from .planning import Plan, plan
 
 if TYPE_CHECKING:  # pragma: no cover

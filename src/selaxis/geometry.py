@@ -363,10 +363,12 @@ class Element:
 
     @classmethod
     def from_toml(cls, path: str) -> Element:
-        """Load an element design from a TOML file (format in ``examples/element.toml``)."""
-        from ._config import element_from_toml
+        """Load an element design from a TOML file (format in ``examples/element.toml``); the same
+        as :func:`selaxis.io.read_element`, imported only when called so that geometry does not
+        depend on the file format."""
+        from .io import read_element
 
-        return element_from_toml(path)
+        return read_element(path)
 
     def scaled_stiffness(self, factor: float) -> Element:
         """A copy with every stiffness multiplied by ``factor``.

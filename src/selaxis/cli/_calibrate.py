@@ -9,10 +9,10 @@ from pathlib import Path
 import click
 import numpy as np
 
-from .._config import element_to_toml
 from .._errors import InputError
 from .._parameters import GEOMETRY
 from ..calibration import Calibration, calibrate
+from ..io import element_to_toml
 from ..uncertainty import Uncertainty
 from ._common import SAMPLES, echo_json, element_option, json_option, load_element
 from ._physics import convex_option

@@ -9,9 +9,9 @@ from typing import Any
 import click
 import numpy as np
 
-from .._config import read_sequence
 from .._errors import InputError
 from ..geometry import Element, as_axes
+from ..io import read_sequence
 from ..kinematics import forward_kinematics
 from ..sequences import MeltState, run_sequence
 from ..statics import Equilibrium, InverseStatics, forward_statics, inverse_statics
