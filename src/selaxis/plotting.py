@@ -228,7 +228,7 @@ def _add_legend(ax: Axes3D, element: Element, forces: NDArray[np.float64] | None
         handles=handles,
         fontsize=6,
         loc="upper center",
-        bbox_to_anchor=(0.5, 0.02),
+        bbox_to_anchor=(0.5, -0.16),
         ncol=3,
         frameon=False,
         columnspacing=1.0,
