@@ -34,7 +34,7 @@ from ._common import (
     parse_list,
     save_figure,
 )
-from ._physics import convex_option
+from ._physics import convex_option, parse_gravity
 
 
 def _axes_forces(el: Element, axes: str | None, forces: str | None, need_forces: bool):
@@ -57,12 +57,9 @@ def _state(el_path: str | None, sequence: str | None) -> tuple[Element, MeltStat
 
 
 def _gravity(text: str | None) -> tuple[float, float, float]:
-    if text is None:
-        return (0.0, 0.0, 0.0)
-    g = parse_list(text, "--gravity")
-    if len(g) != 3:
-        raise InputError(f"--gravity needs three values GX,GY,GZ in m/s^2, got {text!r}")
-    return (g[0], g[1], g[2])
+    """``--gravity`` as every command reads it; absent is no gravity (MuJoCo wants a vector)."""
+    g = parse_gravity(text)
+    return (0.0, 0.0, 0.0) if g is None else g
 
 
 def _pen(el: Element, ax, f, state: MeltState | None, pen: bool) -> list[Any]:
