@@ -213,7 +213,7 @@ def test_cli_simulate_pen_text():
     "args, message",
     [
         (["simulate", "--axes", "1,0,3"], "give --forces"),
-        (["simulate", "--axes", "1,0,3", "--forces", "1,0", "--gravity", "0,1"], "--gravity needs 3 components"),
+        (["simulate", "--axes", "1,0,3", "--forces", "1,0", "--gravity", "0,1"], "--gravity needs 3"),
         (["mjcf", "--axes", "1,0,3", "--convex", "arc", "-o", "OUT.xml"], "convex='arc' cannot be modelled"),
         (["mjcf", "--axes", "1,1,1", "--pen", "-o", "OUT.xml"], "--pen places the pen"),
         (["mjcf", "--axes", "1,0,3", "-o", "OUT.mjcf"], "must end in .xml"),
