@@ -177,10 +177,11 @@ def test_small_cases_and_the_cli_never_import_the_compiler():
 @pytest.mark.parametrize("backend", ["auto", "numpy", pytest.param("compiled", marks=needs_numba)])
 @pytest.mark.parametrize("batch", [(), (3,)])
 def test_absurd_forces_raise_on_every_backend(element, backend, batch):
-    from selaxis import ConvergenceError
+    # Forces past what the model serves (1e6 N) are refused at the boundary, before any backend.
+    from selaxis import InputError
 
     axes = np.broadcast_to([1, 0, 3], batch + (3,))
-    with pytest.raises(ConvergenceError, match="non-finite"):
+    with pytest.raises(InputError, match="forces"):
         forward_statics(element, axes, np.full(batch + (2,), 1e308), backend=backend)
 
 

@@ -43,7 +43,8 @@ def test_library_errors(call, match):
 
 
 def test_absurd_forces_raise_instead_of_returning_nan():
-    with pytest.raises(sx.ConvergenceError, match="non-finite"):
+    # Refused at the boundary, naming the argument, before the energies could overflow.
+    with pytest.raises(sx.InputError, match="forces must be at most"):
         sx.forward_statics(EL, (1, 0, 3), (1e308, 1e308))
 
 
@@ -66,7 +67,7 @@ def _bad_file(tmp_path, name, text):
 def test_files(tmp_path):
     seq = _bad_file(tmp_path, "s.toml", "[[step]]\nmelt = [[1.9, 2.7]]\nforces = [4.0, 0.0]\n")
     with pytest.raises(sx.ElementFileError, match="whole numbers"):
-        sx.run_sequence(EL, sx._config.sequence_from_toml(seq)[1])
+        sx.run_sequence(EL, sx.io.sequence_from_toml(seq)[1])
     el = _bad_file(tmp_path, "e.toml", "tendon = 5\n")
     with pytest.raises(sx.ElementFileError, match="array of tables"):
         sx.Element.from_toml(el)

@@ -241,10 +241,19 @@ def test_angle_force_curves_are_the_forward_statics_and_mark_the_limits():
         np.testing.assert_allclose(line.get_ydata(), np.degrees(eq.theta[:, i]), atol=1e-9)
         (limit,) = _by_gid(ax, f"limit-{i + 1}")
         assert limit.get_ydata()[0] == pytest.approx(np.degrees(eq.upper[0, i]))
-    # The transverse joint saturates (its faces meet) and is marked where it first does.
+    # The transverse joint saturates (its faces meet) and is marked at the force where it does:
+    # solved between the samples (not the first sampled force past it) and labelled with it.
     (mark,) = _by_gid(ax, "saturation-3")
     first = int(np.flatnonzero(eq.at_limit[:, 2])[0])
-    assert mark.get_xdata()[0] == pytest.approx(f[first])
+    fs = float(mark.get_xdata()[0])
+    assert f[first - 1] < fs < f[first]
+    assert abs(fs - f[first]) > 0.05  # the grid's 1 N spacing would be off by this much
+    tol = selaxis.plotting.angle_force_curve(EL, (1, 0, 3), tendon=0, force_max=30.0, n_points=31).force_tol
+    assert tol < 1e-3
+    probe = selaxis.forward_statics(EL, (1, 0, 3), np.array([[fs, 0.0], [fs - 2 * tol, 0.0]]))
+    assert probe.at_limit[0, 2] and not probe.at_limit[1, 2]
+    (label,) = _by_gid(ax, "saturation-label-3")
+    assert label.get_text() == f"limit at {fs:.3g} N"
     assert _by_gid(ax, "saturation-1") == []  # the diagonal stays below its limit up to 30 N
     lower = plot_angle_force(EL, (1, 0, 3), tendon=1, force_max=10.0, n_points=5)
     assert np.all(_by_gid(lower, "angle-3")[0].get_ydata()[1:] < 0)
@@ -315,3 +324,57 @@ def test_any_obstacle_is_drawn_with_its_own_surface():
         Sphere((0.0, 0.0, 0.0), 0.0)
     with pytest.raises(selaxis.InputError, match="Obstacle"):
         plot_configuration(EL, (3, 3, 3), theta, obstacles=["pen"])
+
+
+def _ink(fig, keep) -> np.ndarray:
+    """Pixels drawn by the artist ``keep`` alone (everything else hidden): a boolean mask."""
+    ax = keep.axes
+    hidden = [a for a in [*ax.get_children(), *fig.texts] if a is not keep and a.get_visible()]
+    for a in hidden:
+        a.set_visible(False)
+    ax.set_axis_off()
+    fig.canvas.draw()
+    img = np.asarray(fig.canvas.buffer_rgba())[..., :3]
+    for a in hidden:
+        a.set_visible(True)
+    ax.set_axis_on()
+    return np.any(img < 250, axis=-1)
+
+
+@pytest.mark.parametrize(
+    ("axes", "forces"),
+    [((0, 2, 2), (8.0, 0.0)), ((1, 1, 1), (14.0, 0.0)), ((1, 0, 3), (4.0, 0.0)), ((2, 3, 1), (0.0, 3.0))],
+)
+def test_force_labels_do_not_cover_the_angle_labels(axes, forces):
+    # Fig. 5c ("8 N" on "theta3") and Fig. 6 ("14 N" on "theta3"), checked by the pixels each draws.
+    eq = selaxis.forward_statics(EL, axes, forces)
+    ax = plot_configuration(EL, axes, eq.theta, forces=forces)
+    fig = ax.figure
+    fig.set_dpi(100)
+    force = [t for t in ax.texts if str(t.get_gid()).startswith("force-label-")]
+    angle = [t for t in ax.texts if str(t.get_gid()).startswith("angle-label-")]
+    assert len(force) == 1 and len(angle) == 3
+    f_ink = _ink(fig, force[0])
+    assert f_ink.sum() > 20
+    for a in angle:
+        assert not np.any(f_ink & _ink(fig, a)), a.get_text()
+    plt.close(fig)
+
+
+def test_a_configuration_has_a_legend_of_tendons_and_faces():
+    from selaxis._scene import LOWER_FACE, UPPER_FACE
+
+    ax = plot_configuration(EL, (1, 0, 3), (0.3, 0.1, 1.2), forces=(4.0, 0.0))
+    legend = ax.get_legend()
+    assert legend is not None and legend.get_gid() == "legend"
+    labels = [t.get_text() for t in legend.get_texts()]
+    assert labels[:2] == ["tendon 1: upper", "tendon 2: lower"]
+    assert {"upper face", "lower face", "melted line"} <= set(labels)
+    colours = dict(zip(labels, legend.legend_handles, strict=True))
+    assert matplotlib.colors.to_hex(colours["upper face"].get_facecolor()) == UPPER_FACE
+    assert matplotlib.colors.to_hex(colours["lower face"].get_facecolor()) == LOWER_FACE
+    # The tendon lines drawn on the strip have the legend's colours.
+    for t in (1, 2):
+        (line,) = _by_gid(ax, f"tendon-{t}")
+        assert line.get_color() == colours[labels[t - 1]].get_color()
+    plt.close(ax.figure)

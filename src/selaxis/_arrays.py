@@ -47,6 +47,36 @@ def as_float_array(
     return arr
 
 
+def check_frozen_arrays(rotations: NDArray[np.float64], bend: NDArray[np.float64], n: int) -> None:
+    """Check a frozen shape's arrays for an element of ``n`` joints (see ``FrozenShape``).
+
+    ``rotations (..., n, 3, 3)`` must be rotations (orthonormal with determinant +1, to a tolerance
+    of ``1e6`` float64 epsilons, the round-off of long products of rotations), ``bend (..., n)``
+    finite angles in rad, and their batch shapes must broadcast together.
+    """
+    if rotations.shape[-3:] != (n, 3, 3) or bend.shape[-1:] != (n,):
+        raise InputError(
+            f"frozen shape must have rotations (..., {n}, 3, 3) and bend (..., {n}), got "
+            f"{rotations.shape} and {bend.shape}"
+        )
+    try:
+        np.broadcast_shapes(rotations.shape[:-3], bend.shape[:-1])
+    except ValueError:
+        raise InputError(
+            f"frozen shape: the batch shapes of rotations {rotations.shape[:-3]} and bend "
+            f"{bend.shape[:-1]} do not broadcast"
+        ) from None
+    tol = 1e6 * EPS
+    gram = np.einsum("...ji,...jk->...ik", rotations, rotations)
+    off = np.abs(gram - np.eye(3)).max(initial=0.0)
+    det = np.linalg.det(rotations) if rotations.size else np.ones(0)
+    if off > tol or np.any(np.abs(det - 1.0) > tol):
+        raise InputError(
+            "frozen shape: rotations must be rotation matrices (R^T R = I, det R = +1), got one off "
+            f"by {max(off, float(np.abs(det - 1.0).max(initial=0.0))):.3g}"
+        )
+
+
 def _holds_bool(items: list | tuple) -> bool:
     """Whether a nested list holds a boolean anywhere (``[True, 0]`` becomes an int array)."""
     return any(
@@ -54,11 +84,23 @@ def _holds_bool(items: list | tuple) -> bool:
     )
 
 
+#: Largest tendon tension accepted, N. A silicone strip tears long before (its tendons hold tens of
+#: N); far above it the energies (force times millimetres of tendon travel, squared stiffness terms)
+#: leave float64's range and a result would be inf or NaN, not an answer.
+FORCE_LIMIT_N = 1e6
+
+
 def as_forces(value: ArrayLike, n_tendons: int, name: str = "forces") -> NDArray[np.float64]:
-    """Tendon forces, N, shape (..., m): finite and non-negative (a tendon can only pull)."""
+    """Tendon forces, N, shape (..., m): finite, non-negative (a tendon can only pull) and at most
+    :data:`FORCE_LIMIT_N`."""
     arr = as_float_array(value, name, n_tendons, "N")
     if np.any(arr < 0):
         raise InputError(f"{name} must be non-negative (tendons only pull), got a minimum of {arr.min():g} N")
+    if np.any(arr > FORCE_LIMIT_N):
+        raise InputError(
+            f"{name} must be at most {FORCE_LIMIT_N:g} N (beyond it the model's energies overflow and a "
+            f"silicone strip has long torn), got {arr.max():g} N"
+        )
     return arr
 
 

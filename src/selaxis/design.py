@@ -1,4 +1,4 @@
-"""Design for a task: choose fold lines, segment lengths and tendon offsets (SPEC 9, larger elements).
+"""Design for a task: choose fold lines, segment lengths and tendon offsets (docs/design.md).
 
 The paper selects axes on a fixed element; a designer asks which element to build so that a set of
 tip targets is reachable with few melt steps and little force. :func:`design` searches a few bounded
@@ -39,11 +39,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._arrays import as_float_array, positive_integer, positive_number, seed_value
-from ._config import _check_keys, read_toml
 from ._distributed import check_client, run_tasks
 from ._errors import ElementFileError, InputError
 from .geometry import TRANSVERSE_DEG, Element, FoldLine, Tendon
 from .gravity import as_gravity
+from .io import _check_keys, read_toml
 from .planning import Plan, plan
 from .tendons import _check_convex
 

@@ -27,18 +27,18 @@ from ._arrays import frozen, hat
 from ._errors import InputError
 
 __all__ = [
-    "FoldLine",
-    "Tendon",
     "Element",
+    "FoldLine",
+    "TRANSVERSE_DEG",
+    "Tendon",
     "as_axes",
     "axes_from_melted",
-    "TRANSVERSE_DEG",
 ]
 
 #: Fold-line angle of a transverse line (along y), degrees.
 TRANSVERSE_DEG = 90.0
 
-# Default dimensions (SPEC 1.1; the paper gives none, these are a documented choice).
+# Default dimensions (the paper gives none; a documented choice, docs/model.md "Choices": Dimensions).
 _DEFAULT_LENGTH_MM = 20.0
 _DEFAULT_WIDTH_MM = 20.0
 _DEFAULT_OFFSET_MM = 2.5
@@ -66,8 +66,20 @@ def _finite_nonnegative(name: str, value: Any) -> float:
     return x
 
 
+def _sequence(name: str, value: Any, unit: str) -> tuple[Any, ...]:
+    """``value`` as a tuple of items, refusing a string (``"555"`` is not three 5 mm segments) and
+    anything that is not a sequence of numbers."""
+    if isinstance(value, (str, bytes)) or value is None or np.ndim(value) == 0:
+        raise InputError(f"{name} must be a sequence of numbers ({unit}), got {value!r}")
+    try:
+        return tuple(value)
+    except TypeError:
+        raise InputError(f"{name} must be a sequence of numbers ({unit}), got {value!r}") from None
+
+
 def _finite(name: str, value: Any) -> float:
-    if isinstance(value, (bool, np.bool_)):
+    # float("5") would read a string as a number: a design's numbers must be numbers.
+    if isinstance(value, (bool, np.bool_, str, bytes)):
         raise InputError(f"{name} must be a number, got {value!r}")
     try:
         x = float(value)
@@ -200,7 +212,8 @@ class Element:
         The tendons, in the order of the force vector.
     thickness : float
         Strip thickness, mm: the pictures' plates and, with ``self_contact``, the slabs the bodies
-        are (they must not interpenetrate).
+        are (they must not interpenetrate). At least ``2 max |z|`` of the tendons: a tendon runs on
+        or inside a face.
     name : str
     solid_stiffness_std : sequence of float, shape (N,), optional
         Standard deviation of each ``solid_stiffness``, N·mm/rad (default: zeros, known exactly).
@@ -225,7 +238,8 @@ class Element:
 
     def __post_init__(self) -> None:
         lengths = tuple(
-            _finite_positive(f"segment_lengths[{i}]", x) for i, x in enumerate(self.segment_lengths)
+            _finite_positive(f"segment_lengths[{i}]", x)
+            for i, x in enumerate(_sequence("segment_lengths", self.segment_lengths, "mm"))
         )
         if not lengths:
             raise InputError("an element needs at least one segment, got segment_lengths=()")
@@ -256,7 +270,8 @@ class Element:
                         f"{i + 1} (length {lengths[i]:g} mm) before crossing the {self.width:g} mm width"
                     )
         solid = tuple(
-            _finite_positive(f"solid_stiffness[{i}]", x) for i, x in enumerate(self.solid_stiffness)
+            _finite_positive(f"solid_stiffness[{i}]", x)
+            for i, x in enumerate(_sequence("solid_stiffness", self.solid_stiffness, "N·mm/rad"))
         )
         if len(solid) != n:
             raise InputError(f"solid_stiffness must have {n} values (one per segment), got {len(solid)}")
@@ -279,13 +294,20 @@ class Element:
                 raise InputError(f"tendons must hold Tendon values, got {t!r}")
             if abs(t.y) >= self.width / 2:
                 raise InputError(f"tendon y must lie inside the strip (|y| < {self.width / 2}), got {t.y}")
+            # A tendon runs on or inside a face: an offset beyond half the thickness would hang in
+            # the air, with a moment arm the strip does not have.
+            if abs(t.z) > self.thickness / 2 * (1 + 1e3 * np.finfo(float).eps):
+                raise InputError(
+                    f"tendon z must lie within the strip's thickness (|z| <= {self.thickness / 2:g} mm "
+                    f"for thickness {self.thickness:g} mm), got {t.z:g} mm"
+                )
         object.__setattr__(self, "tendons", tendons)
         self._check_fixations()
 
     # ----------------------------------------------------------------- constructors
     @classmethod
     def default(cls) -> Element:
-        """The paper's element with the values of SPEC 1.1.
+        """The paper's element with the default dimensions (docs/model.md, "Choices").
 
         Three 20 mm square segments, width 20 mm, tendons at z = +2.5 mm (upper, tendon 1) and
         z = -2.5 mm (lower, tendon 2) on y = 0, fixed at the segment boundaries; candidate axes
@@ -341,10 +363,12 @@ class Element:
 
     @classmethod
     def from_toml(cls, path: str) -> Element:
-        """Load an element design from a TOML file (format in ``examples/element.toml``)."""
-        from ._config import element_from_toml
+        """Load an element design from a TOML file (format in ``examples/element.toml``); the same
+        as :func:`selaxis.io.read_element`, imported only when called so that geometry does not
+        depend on the file format."""
+        from .io import read_element
 
-        return element_from_toml(path)
+        return read_element(path)
 
     def scaled_stiffness(self, factor: float) -> Element:
         """A copy with every stiffness multiplied by ``factor``.

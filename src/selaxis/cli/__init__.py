@@ -9,6 +9,7 @@ JSON object on standard output.
 
 from __future__ import annotations
 
+import os
 import sys
 from typing import Any
 
@@ -27,6 +28,13 @@ def _fail(message: str, code: int) -> None:
     raise click.exceptions.Exit(code)
 
 
+def _quiet_stdout() -> None:
+    """Point standard output at /dev/null, so that the interpreter's last flush of what is still
+    buffered for a closed pipe raises nothing either (the recipe of Python's signal docs)."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+
+
 class _Group(click.Group):
     def main(self, *args: Any, standalone_mode: bool = True, **kwargs: Any) -> Any:  # type: ignore[override]
         # click prints its own usage errors as a usage block; run non-standalone and print them as
@@ -43,6 +51,9 @@ class _Group(click.Group):
         except click.Abort:
             click.echo("selaxis: aborted", err=True)
             code = 1
+        except BrokenPipeError:  # raised outside a command, e.g. while printing --help
+            _quiet_stdout()
+            code = 0
         code = code if isinstance(code, int) else 0
         if standalone_mode:
             sys.exit(code)
@@ -56,7 +67,7 @@ class _Group(click.Group):
         except SelaxisError as exc:
             _fail(str(exc), EXIT_INPUT)
         except BrokenPipeError:  # the reader went away (``selaxis ... | head``): not an error of ours
-            sys.stderr.close()
+            _quiet_stdout()
             raise click.exceptions.Exit(0) from None
         except OSError as exc:  # a file that cannot be read or written
             where = f"{exc.filename}: " if exc.filename else ""

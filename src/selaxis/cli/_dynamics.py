@@ -24,23 +24,24 @@ from ..sequences import MeltState
 from ..statics import forward_statics
 from ._common import (
     FIGURE_FORMATS,
+    dpi_option,
     echo_json,
     element_option,
     json_option,
     load_element,
     output_path,
+    parse_forces,
     parse_list,
     save_figure,
 )
+from ._physics import convex_option, parse_gravity
 
 
 def _axes_forces(el: Element, axes: str | None, forces: str | None, need_forces: bool):
     ax = None if axes is None else as_axes(el, np.array(parse_list(axes, "--axes", int)), name="--axes")
     f = None
     if forces is not None:
-        f = np.array(parse_list(forces, "--forces"))
-        if len(f) != el.n_tendons:
-            raise InputError(f"--forces needs {el.n_tendons} tensions (N), got {len(f)}")
+        f = parse_forces(forces, el)
     if need_forces and f is None:
         raise InputError("give --forces (tensions in N, e.g. 4,0) or --profile FILE")
     return ax, f
@@ -56,12 +57,9 @@ def _state(el_path: str | None, sequence: str | None) -> tuple[Element, MeltStat
 
 
 def _gravity(text: str | None) -> tuple[float, float, float]:
-    if text is None:
-        return (0.0, 0.0, 0.0)
-    g = parse_list(text, "--gravity")
-    if len(g) != 3:
-        raise InputError(f"--gravity needs three values GX,GY,GZ in m/s^2, got {text!r}")
-    return (g[0], g[1], g[2])
+    """``--gravity`` as every command reads it; absent is no gravity (MuJoCo wants a vector)."""
+    g = parse_gravity(text)
+    return (0.0, 0.0, 0.0) if g is None else g
 
 
 def _pen(el: Element, ax, f, state: MeltState | None, pen: bool) -> list[Any]:
@@ -126,7 +124,7 @@ def register(group: click.Group) -> None:
     @group.command()
     @click.option("--axes", default=None, help="Axes melted now, e.g. 1,0,3 (default: all solid).")
     @click.option("--forces", default=None, help="Tensions in N, used only to place --pen.")
-    @click.option("--convex", type=click.Choice(["wrap", "chord", "arc"]), default="wrap", show_default=True)
+    @convex_option
     @_common_options
     @click.option("-o", "--output", required=True, help="Output file: .xml (MJCF).")
     def mjcf(axes, forces, convex, sequence, gravity, pen, element_path, output):
@@ -158,8 +156,21 @@ def register(group: click.Group) -> None:
     @json_option
     @click.option("-o", "--output", default=None, help="Write the motion as a GIF (.gif).")
     @click.option("--frames", type=click.IntRange(2, 400), default=40, show_default=True)
+    @dpi_option
     def simulate(
-        axes, forces, duration, ramp, profile, sequence, gravity, pen, element_path, as_json, output, frames
+        axes,
+        forces,
+        duration,
+        ramp,
+        profile,
+        sequence,
+        gravity,
+        pen,
+        element_path,
+        as_json,
+        output,
+        frames,
+        dpi,
     ):
         """Simulate the element in MuJoCo under tendon FORCES (or a --profile) from rest."""
         from .. import dynamics as sim_mod
@@ -191,7 +202,7 @@ def register(group: click.Group) -> None:
         g = _gravity(gravity)
         eq = forward_statics(el, ax, final, frozen=frozen, gravity=g if any(g) else None)
         if out is not None:
-            _write_gif(el, sim, out, frames)
+            _write_gif(el, sim, out, frames, dpi)
         summary = {
             "time_s": float(sim.time[-1]),
             "theta_deg": np.degrees(sim.theta[-1]),
@@ -240,8 +251,9 @@ def register(group: click.Group) -> None:
     @element_option
     @json_option
     @click.option("-o", "--output", default=None, help="Figure of desired vs simulated (.png/.svg/.pdf).")
+    @dpi_option
     def follow(
-        axes, path_file, tip, duration, hold, gain, no_feedback, gravity, element_path, as_json, output
+        axes, path_file, tip, duration, hold, gain, no_feedback, gravity, element_path, as_json, output, dpi
     ):
         """Follow a path of joint angles or tip positions in MuJoCo (inverse statics plus feedback)."""
         from .. import tracking as follow_mod
@@ -264,7 +276,7 @@ def register(group: click.Group) -> None:
         )
         if out is not None:
             fig = follow_mod.plot_tracking(tr)
-            save_figure(fig, out, 110)
+            save_figure(fig, out, dpi)
         summary = {
             "rms_error_deg": math.degrees(tr.rms_error),
             "max_error_deg": math.degrees(tr.max_error),
@@ -296,7 +308,7 @@ def _read_path(path: str, width: int) -> np.ndarray:
     return np.array(rows)
 
 
-def _write_gif(el: Element, sim, out: Path, frames: int) -> None:
+def _write_gif(el: Element, sim, out: Path, frames: int, dpi: int) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -309,7 +321,7 @@ def _write_gif(el: Element, sim, out: Path, frames: int) -> None:
     anim = animate_simulation(el, sim, n_frames=frames, fig=fig)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
-    anim.save(tmp, writer=PillowWriter(fps=12), dpi=70)
+    anim.save(tmp, writer=PillowWriter(fps=12), dpi=dpi)
     plt.close(fig)
     os.replace(tmp, out)
 

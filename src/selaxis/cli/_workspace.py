@@ -18,9 +18,13 @@ from ..uncertainty import propagate_sequence
 from ..workspace import MODES, workspace, workspace_figure
 from ._calibrate import uncertainty_dict, uncertainty_note, uncertainty_options
 from ._common import (
+    COUNT,
     FIGURE_FORMATS,
+    PositiveNumber,
+    dpi_option,
     echo_json,
     element_option,
+    force_max_option,
     json_option,
     load_element,
     output_path,
@@ -32,6 +36,47 @@ from ._physics import convex_option, gravity_option, parse_gravity
 
 #: Sweeps with more equilibria than this show a progress bar (on standard error).
 _PROGRESS_FROM = 50_000
+
+
+#: A sweep estimated to take longer than this asks for ``--yes`` (or a smaller request), s.
+_ASK_ABOVE_S = 600.0
+
+
+def _equilibria_estimate(el: Element, mode: str, steps: int, paths: int, n_forces: int) -> int:
+    """Equilibria a workspace sweep solves: every (axes, pulled tendon) of one selective step at
+    ``n_forces`` levels, plus ``paths`` random paths at ``n_forces`` levels per successive step after
+    the first (docs/workspace.md); an upper bound for the simultaneous mode."""
+    per_step = int(np.prod([1 + len(c) for c in el.candidates])) * el.n_tendons * n_forces
+    return per_step + (max(steps - 1, 0) * paths * n_forces if mode == "successive" else 0)
+
+
+def _equilibria_per_second(el: Element, convex: str) -> float:
+    """This machine's rate of batched forward statics, measured on 2,048 random equilibria."""
+    import time
+
+    from ..statics import forward_statics
+
+    rng = np.random.default_rng(0)
+    n = 2048
+    axes = np.column_stack([rng.integers(0, len(c) + 1, n) for c in el.candidates])
+    forces = rng.uniform(0.0, 20.0, (n, el.n_tendons))
+    t0 = time.perf_counter()
+    forward_statics(el, axes, forces, convex=convex)  # type: ignore[arg-type]
+    return n / max(time.perf_counter() - t0, 1e-9)
+
+
+def _check_size(el: Element, names: list[str], steps: int, paths: int, n_forces: int, convex: str) -> None:
+    """Refuse (unless ``--yes``) a sweep that would take hours, stating the estimate."""
+    total = sum(_equilibria_estimate(el, m, steps, paths, n_forces) for m in names)
+    if total < 1_000_000:  # well under a minute at any measured rate: not worth measuring
+        return
+    rate = _equilibria_per_second(el, convex)
+    seconds = total / rate
+    if seconds > _ASK_ABOVE_S:
+        raise InputError(
+            f"this sweep solves about {total:,} equilibria, about {seconds / 3600:.1f} h here "
+            f"({rate:,.0f} per second); reduce --paths, --steps or --n-forces, or pass --yes"
+        )
 
 
 class _ProgressBar:
@@ -149,17 +194,20 @@ def register(group: click.Group) -> None:
         multiple=True,
         help="Melting mode (repeat to compare; 'all' for the three). Default: selective.",
     )
-    @click.option("--steps", type=int, default=2, show_default=True, help="Most steps (successive).")
-    @click.option("--force-max", type=float, default=20.0, show_default=True, help="Largest tension, N.")
-    @click.option("--n-forces", type=int, default=20, show_default=True, help="Force levels per path.")
+    @click.option("--steps", type=COUNT, default=2, show_default=True, help="Most steps (successive).")
+    @force_max_option
+    @click.option("--n-forces", type=COUNT, default=20, show_default=True, help="Force levels per path.")
     @click.option(
-        "--samples",
-        type=int,
+        "--paths",
+        "samples",
+        type=COUNT,
         default=4000,
         show_default=True,
         help="Random paths per successive step after the first.",
     )
-    @click.option("--resolution", type=float, default=2.0, show_default=True, help="Voxel side, mm.")
+    @click.option(
+        "--resolution", type=PositiveNumber("mm"), default=2.0, show_default=True, help="Voxel side, mm."
+    )
     @click.option("--seed", type=int, default=0, show_default=True)
     @click.option(
         "-o",
@@ -168,6 +216,8 @@ def register(group: click.Group) -> None:
         default=None,
         help="Figure file: .png, .svg or .pdf.",
     )
+    @dpi_option
+    @click.option("--yes", is_flag=True, help="Run a sweep estimated to take longer than 10 minutes.")
     @cluster_options
     @convex_option
     @gravity_option
@@ -182,6 +232,8 @@ def register(group: click.Group) -> None:
         resolution,
         seed,
         output,
+        dpi,
+        yes,
         workers,
         scheduler,
         convex,
@@ -193,6 +245,8 @@ def register(group: click.Group) -> None:
         out_path = None if output is None else output_path(output, FIGURE_FORMATS)
         el = load_element(element_path)
         names = list(MODES) if "all" in modes else list(dict.fromkeys(modes or ["selective"]))
+        if not yes:
+            _check_size(el, names, steps, samples, n_forces, convex)
         results = []
         with cluster_client(workers, scheduler) as client:
             for name in names:
@@ -220,7 +274,7 @@ def register(group: click.Group) -> None:
             import matplotlib
 
             matplotlib.use("Agg")
-            save_figure(workspace_figure(results), out_path, 80)
+            save_figure(workspace_figure(results), out_path, dpi)
         summaries = [r.summary() for r in results]
         if as_json:
             out = summaries[0] if len(summaries) == 1 else {"modes": summaries, "metric": results[0].metric}
@@ -241,12 +295,18 @@ def register(group: click.Group) -> None:
     @click.option("--target", help="Tip position X,Y,Z in mm.")
     @click.option("--target-rpy", default=None, help="Tip orientation as roll,pitch,yaw (degrees, xyz).")
     @click.option("--target-shape", default=None, help="Segment-end points x1,y1,z1,...,xN,yN,zN in mm.")
-    @click.option("--steps", type=int, default=1, show_default=True, help="Most melt steps.")
-    @click.option("--tol", type=float, default=0.5, show_default=True, help="Position tolerance, mm.")
+    @click.option("--steps", type=COUNT, default=1, show_default=True, help="Most melt steps.")
     @click.option(
-        "--angle-tol", type=float, default=2.0, show_default=True, help="Orientation tolerance, deg."
+        "--tol", type=PositiveNumber("mm"), default=0.5, show_default=True, help="Position tolerance, mm."
     )
-    @click.option("--force-max", type=float, default=20.0, show_default=True, help="Largest tension, N.")
+    @click.option(
+        "--angle-tol",
+        type=PositiveNumber("deg"),
+        default=2.0,
+        show_default=True,
+        help="Orientation tolerance, deg.",
+    )
+    @force_max_option
     @click.option("--seed", type=int, default=0, show_default=True)
     @click.option(
         "--strict",
