@@ -250,8 +250,9 @@ def read_sequence(path: str | Path, element: Element | None = None) -> SequenceF
     The file may name an element file (``element = "file.toml"``, relative to the sequence file)
     or hold an ``[element]`` table; otherwise ``element`` (or the default element) is used. Each
     ``[[step]]`` gives ``axes = [...]`` (one index per segment) or ``melt = [[segment, axis], ...]``
-    (segments from 1) and ``forces = [...]`` in N. ``convex = "wrap" | "arc" | "chord"`` (default "wrap") and
-    ``memory = "reference" | "cast"`` (cooled joints' memory, ``MeltState``) are optional.
+    (segments from 1) and ``forces = [...]`` in N. ``convex = "wrap" | "arc" | "chord"`` (default
+    "wrap") and ``memory = "reference" | "cast"`` (cooled joints' memory, ``MeltState``) are
+    optional.
     """
     data = read_toml(path)
     src = str(path)
