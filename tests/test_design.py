@@ -24,9 +24,9 @@ from selaxis.design import (
     _Space,
     design,
     design_figure,
-    element_to_toml,
 )
 from selaxis.geometry import K_DIAGONAL_MELTED, K_TRANSVERSE_MELTED, FoldLine
+from selaxis.io import element_to_toml
 
 TRUE_ANGLE_DEG = 62.0
 #: (axes, forces) of the one-step targets, made on the 62 deg element.
@@ -176,6 +176,16 @@ def test_element_toml_round_trip(tmp_path, angle_result):
     eq1 = sx.forward_statics(el, (1, 2, 3), (5.0, 0.0))
     eq2 = sx.forward_statics(back, (1, 2, 3), (5.0, 0.0))
     np.testing.assert_allclose(eq1.tip_position, eq2.tip_position, atol=SOLVED)
+    # Everything physical survives the file: density, solid validity and the stiffness spread.
+    import dataclasses
+
+    heavy = dataclasses.replace(
+        el, density=1500.0, solid_validity=0.3, solid_stiffness_std=(11.0,) * el.n_segments
+    )
+    path.write_text(element_to_toml(heavy))
+    back = element_from_toml(path)
+    assert back.density == 1500.0 and back.solid_validity == pytest.approx(0.3)
+    assert back.solid_stiffness_std == heavy.solid_stiffness_std
 
 
 def test_task_file_example_and_errors(tmp_path):

@@ -419,3 +419,15 @@ def test_what_mujoco_cannot_represent_is_one_clear_error():
         to_mjcf(EL, (1, 0, 3), damping=0.0)
     with pytest.raises(InputError, match="state must belong to the same element"):
         to_mjcf(Element.uniform(4), (0, 0, 0, 0), state=MeltState(EL))
+
+
+def test_cast_memory_state_relaxes_where_the_statics_do():
+    # memory="cast": a re-melted joint's spring is relaxed at -bend (springref), as MeltState.rest.
+    st = selaxis.MeltState(EL, memory="cast").step((3, 0, 0), (4.0, 0.0))
+    ax, f = (3, 0, 3), (2.0, 0.0)
+    sim = selaxis.simulate(EL, ax, f, state=st, duration=3.0)
+    eq = selaxis.forward_statics(EL, ax, f, frozen=st.frozen, rest=st.rest(ax))
+    assert sim.settled
+    np.testing.assert_allclose(sim.theta[-1], eq.theta, atol=1e-6)
+    ref = selaxis.MeltState(EL).step((3, 0, 0), (4.0, 0.0))  # the reference memory differs
+    assert np.abs(selaxis.forward_statics(EL, ax, f, frozen=ref.frozen).theta - eq.theta).max() > 0.1

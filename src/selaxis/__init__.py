@@ -18,10 +18,11 @@ from ._errors import (
 )
 from .animation import animate_force_ramp, animate_sequence
 from .calibration import Calibration, MeasurementFileError, Measurements, calibrate, read_measurements
-from .design import Design, DesignResult, Evaluation, Target, Task, design, design_figure, element_to_toml
+from .design import Design, DesignResult, Evaluation, Target, Task, design, design_figure
 from .dynamics import ForceProfile, Simulation, animate_simulation, grasp_pen, read_profile, simulate
 from .geometry import Element, FoldLine, Tendon, as_axes, axes_from_melted
 from .gravity import gravity_energy, mass_properties
+from .io import element_to_toml
 from .kinematics import (
     FrozenShape,
     Poses,

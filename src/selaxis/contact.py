@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._arrays import EPS, as_float_array
+from ._errors import InputError
 from .geometry import Element, as_axes
 from .kinematics import FrozenShape, _chain, _check_frozen, cases_shape
 
@@ -133,7 +134,7 @@ def contact_pairs(element: Element, axes: ArrayLike) -> tuple[tuple[int, int], .
     """The body pairs (a, b), a < b, checked for contact for one axis selection (N,)."""
     ax = as_axes(element, axes)
     if ax.ndim != 1:
-        raise ValueError("contact_pairs takes one axis selection, shape (N,)")
+        raise InputError(f"contact_pairs takes one axis selection, shape (N,), got shape {ax.shape}")
     return _slabs(element, tuple(int(a) for a in ax)).pairs
 
 

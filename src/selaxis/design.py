@@ -58,7 +58,6 @@ __all__ = [
     "DesignResult",
     "design",
     "design_figure",
-    "element_to_toml",
 ]
 
 #: Objective of an infeasible design, mm, before its violation (deg) is added: above any error.
@@ -789,43 +788,6 @@ def design(
         base=base,
         task=task,
     )
-
-
-# ------------------------------------------------------------------------------ TOML out
-def element_to_toml(element: Element) -> str:
-    """The element as TOML that :meth:`Element.from_toml` (and ``--element``) reads back.
-
-    One ``[[segment]]`` table per segment with its own length, solid stiffness and fold lines
-    (angles in degrees), then the tendons.
-    """
-    if not isinstance(element, Element):
-        raise InputError(f"element must be an Element, got {type(element).__name__}")
-    lines = [
-        "# Element written by selaxis design (mm, N, N·mm/rad; angles in degrees).",
-        f"name = {_quote(element.name)}",
-        f"width = {element.width!r}",
-        f"thickness = {element.thickness!r}",
-        "",
-    ]
-    for i, group in enumerate(element.candidates):
-        lines += ["[[segment]]", f"length = {element.segment_lengths[i]!r}"]
-        lines.append(f"solid_stiffness = {element.solid_stiffness[i]!r}")
-        axes = ", ".join(
-            f"{{ name = {_quote(fl.name)}, angle_deg = {math.degrees(fl.angle)!r}, "
-            f"stiffness = {fl.stiffness!r} }}"
-            for fl in group
-        )
-        lines += [f"axis = [{axes}]", ""]
-    for t in element.tendons:
-        lines += ["[[tendon]]", f"name = {_quote(t.name)}", f"y = {t.y!r}", f"z = {t.z!r}"]
-        if t.fixation_x is not None:
-            lines.append(f"fixation_x = [{', '.join(repr(x) for x in t.fixation_x)}]")
-        lines.append("")
-    return "\n".join(lines)
-
-
-def _quote(text: str) -> str:
-    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
 # ------------------------------------------------------------------------------ the figure

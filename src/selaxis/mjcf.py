@@ -12,7 +12,8 @@ damping, gravity and contact. What maps to what (details and limits in ``docs/mu
 * joint i is a hinge ``joint{i}`` through the joint centre ``q_i`` about the selected fold line (a
   solid segment: its transverse line with ``solid_stiffness``), expressed in the child frame as
   ``F_i^T u_i`` so that ``qpos == theta`` of selaxis with the same sign (positive bends the distal
-  part toward +z); stiffness k_i, ``springref`` 0, damping ``k_i * damping`` (a relaxation time);
+  part toward +z); stiffness k_i, ``springref`` the spring's rest angle (0, or ``-bend`` for a
+  re-melted joint of a ``memory="cast"`` state), damping ``k_i * damping`` (a relaxation time);
 * tendon j is a spatial tendon ``tendon{j}`` through its fixation sites; across each fold line it
   meets a wrapping cylinder of radius |z_j| on the fold line with a side site on its distal side,
   so MuJoCo takes the straight chord on the concave side and the geodesic wrap on the convex side,
@@ -132,6 +133,9 @@ class _Layout:
     stiffness: NDArray[np.float64]  # (N,), N m/rad
     lower: NDArray[np.float64]  # (N,), rad
     upper: NDArray[np.float64]
+    #: (N,) rad: where each hinge's spring is relaxed, ``MeltState.rest`` (the cast memory pulls a
+    #: re-melted joint toward flat, ``-bend``); zero otherwise.
+    springref: NDArray[np.float64]
 
 
 def _check_state(element: Element, state: MeltState | None) -> FrozenShape:
@@ -178,6 +182,7 @@ def _layout(element: Element, axes: ArrayLike, state: MeltState | None, convex: 
     lower, upper = joint_limits(element, ax, frozen=frozen)
     k = element.stiffness_table[np.arange(n), ax] * M_PER_MM
     u = element.axis_table[np.arange(n), ax]
+    rest = None if state is None else state.rest(ax)
     return _Layout(
         element,
         ax,
@@ -188,6 +193,7 @@ def _layout(element: Element, axes: ArrayLike, state: MeltState | None, convex: 
         k,
         lower,
         upper,
+        np.zeros(n) if rest is None else np.asarray(rest, dtype=np.float64).reshape(n),
     )
 
 
@@ -254,7 +260,8 @@ def _body_xml(lay: _Layout, b: int, density: float, damping: float) -> tuple[str
         k = lay.stiffness[i]
         lines.append(
             f'<joint name="joint{b}" type="hinge" pos="{_vec(q * M_PER_MM)}" axis="{_vec(axis)}" '
-            f'stiffness="{k:.17g}" springref="0" damping="{k * damping:.17g}" limited="true" '
+            f'stiffness="{k:.17g}" springref="{lay.springref[i]:.17g}" damping="{k * damping:.17g}" '
+            f'limited="true" '
             f'range="{lay.lower[i]:.17g} {lay.upper[i]:.17g}"/>'
         )
     full = [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2]]

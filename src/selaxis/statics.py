@@ -1,6 +1,7 @@
 """Statics both ways (SPEC 5; the paper's eqs. 14-22; Murray, Li & Sastry ch. 6 section 4).
 
-Equilibrium, ignoring inertia and gravity as the paper does,
+Equilibrium, ignoring inertia as the paper does (and gravity unless ``gravity=`` is given,
+see ``docs/model.md``),
 
 .. math:: K(w)\\,\\theta = P(\\theta, w)\\,f \\qquad \\text{(eq. 19)}
 
@@ -371,7 +372,6 @@ def forward_statics(
         rows = _kernel.solve(prob, tol, max_iter or 200, kind) if kind != "numpy" else None
         if rows is not None:
             sol, diag = rows
-            contact = None
         elif grav is not None:  # self-weight couples the joints
             sol = solve_coupled(prob, grav, tol=tol, max_iter=max_iter or 200)
         elif method == "energy":

@@ -9,7 +9,8 @@ import click
 import numpy as np
 
 from .._distributed import cluster_client
-from ..design import DesignResult, Task, design, design_figure, element_to_toml
+from ..design import DesignResult, Task, design, design_figure
+from ..io import element_to_toml
 from ._common import (
     FIGURE_FORMATS,
     dpi_option,

@@ -69,9 +69,16 @@ def _pen(el: Element, ax, f, state: MeltState | None, pen: bool) -> list[Any]:
 
     if f is None:
         raise InputError("--pen places the pen the statics shape grasps: give --forces too")
-    frozen = None if state is None else state.frozen
-    eq = forward_statics(el, ax, f, frozen=frozen)
-    return [grasp_pen(el, ax, eq.theta, frozen=frozen)]
+    eq = forward_statics(el, ax, f, **_statics_of(state, ax))
+    return [grasp_pen(el, ax, eq.theta, frozen=None if state is None else state.frozen)]
+
+
+def _statics_of(state: MeltState | None, ax) -> dict[str, Any]:
+    """The keywords that make forward statics the model of a melt state: its frozen reference,
+    its rest angles (the cast memory) and its convex-side model."""
+    if state is None:
+        return {}
+    return {"frozen": state.frozen, "rest": state.rest(ax), "convex": state.convex}
 
 
 def _write_text(path: str, text: str) -> Path:
@@ -198,9 +205,8 @@ def register(group: click.Group) -> None:
                 progress=update,
             )
         wall = time.perf_counter() - t0
-        frozen = None if state is None else state.frozen
         g = _gravity(gravity)
-        eq = forward_statics(el, ax, final, frozen=frozen, gravity=g if any(g) else None)
+        eq = forward_statics(el, ax, final, gravity=g if any(g) else None, **_statics_of(state, ax))
         if out is not None:
             _write_gif(el, sim, out, frames, dpi)
         summary = {

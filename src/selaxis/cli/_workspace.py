@@ -369,11 +369,21 @@ def register(group: click.Group) -> None:
         u = None
         if uncertainty:
             plan_steps = [(s.axes, s.forces) for s in p.steps]
-            u = propagate_sequence(el, plan_steps, samples=samples, seed=seed, convex=convex)[-1]
+            # the plan's model, and its tip under the last load (what its error is measured on)
+            u = propagate_sequence(
+                el,
+                plan_steps,
+                samples=samples,
+                seed=seed,
+                convex=convex,
+                gravity=parse_gravity(gravity_text),
+                tip="loaded",
+            )[-1]
         if as_json:
             out = plan_dict(p)
             if u is not None:
-                out["expected_error_mm"] = float(u.expected_error(p.target))
+                if p.expected_error_mm is None:  # --robust already ranked by (and reports) it
+                    out["expected_error_mm"] = float(u.expected_error(p.target))
                 spread = uncertainty_dict(u)
                 out |= {k: v for k, v in spread.items() if k.startswith("tip") or k == "uncertainty"}
             echo_json(out)

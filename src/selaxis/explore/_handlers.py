@@ -278,6 +278,7 @@ def _check(
     theta: np.ndarray,
     frozen: FrozenShape | None,
     rest: np.ndarray | None = None,
+    convex: ConvexModel = "wrap",
 ) -> dict[str, Any]:
     """The paper's inverse check: the forces that hold the shown angles (eq. 22), from the library.
 
@@ -287,7 +288,14 @@ def _check(
     """
     # No search for a nearest configuration (it costs ~100 equilibria): the check only reports.
     sol = inverse_statics(
-        el, axes, theta, frozen=frozen, theta_tol=math.radians(1e-3), nearest=False, rest=rest
+        el,
+        axes,
+        theta,
+        frozen=frozen,
+        theta_tol=math.radians(1e-3),
+        nearest=False,
+        rest=rest,
+        convex=convex,
     )
     out = to_jsonable(inverse_dict(axes, sol))
     out.pop("nearest", None)  # not searched
@@ -329,7 +337,7 @@ def forward(elements: Elements, body: dict[str, Any]) -> dict[str, Any]:
         poses = forward_kinematics(el, eq.axes, eq.theta)
         out["view"] = {
             "scene": scene_dict(el, poses.bodies, poses.tip, eq.axes, eq.axes, eq.forces),
-            "check": _check(el, eq.axes, eq.theta, None),
+            "check": _check(el, eq.axes, eq.theta, None, convex=convex),
             "bend_deg": out["theta_deg"],
             "spread": None if spread is None else _spread_view(out, poses.tip),
         }
@@ -407,7 +415,9 @@ def _state_view(state: MeltState) -> dict[str, Any]:
     return {
         "scene": scene,
         "previous": previous,
-        "check": _check(el, last.axes, last.theta, before_last.frozen, before_last.rest(last.axes)),
+        "check": _check(
+            el, last.axes, last.theta, before_last.frozen, before_last.rest(last.axes), state.convex
+        ),
         "equilibrium": to_jsonable(equilibrium_dict(last.equilibrium)),
         "bend_deg": np.degrees(state.bend).tolist(),
     }
