@@ -42,7 +42,7 @@ from ._arrays import as_float_array, positive_integer, positive_number, seed_val
 from ._distributed import check_client, run_tasks
 from ._errors import ElementFileError, InputError
 from .geometry import TRANSVERSE_DEG, Element, FoldLine, Tendon
-from .gravity import as_gravity
+from .gravity import one_gravity
 from .io import _check_keys, read_toml
 from .planning import Plan, plan
 from .tendons import _check_convex
@@ -145,11 +145,7 @@ class Task:
 
     def __post_init__(self) -> None:
         _check_convex(self.convex)
-        if self.gravity is not None:
-            g = as_gravity(self.gravity)
-            if g is None or g.shape != (3,):
-                raise InputError(f"gravity must be one vector (gx, gy, gz) in m/s^2, got {self.gravity!r}")
-            object.__setattr__(self, "gravity", (float(g[0]), float(g[1]), float(g[2])))
+        object.__setattr__(self, "gravity", one_gravity(self.gravity))
         if not self.targets or not all(isinstance(t, Target) for t in self.targets):
             raise InputError(f"targets must be a non-empty sequence of Target, got {self.targets!r:.80}")
         object.__setattr__(self, "targets", tuple(self.targets))

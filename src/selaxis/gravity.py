@@ -57,6 +57,17 @@ def as_gravity(gravity: ArrayLike | None, name: str = "gravity") -> NDArray[np.f
     return g
 
 
+def one_gravity(gravity: ArrayLike | None, name: str = "gravity") -> tuple[float, float, float] | None:
+    """One gravity vector (gx, gy, gz), m/s^2, as floats (a state, a plan, a task hold one); None
+    stays None."""
+    g = as_gravity(gravity, name)
+    if g is None:
+        return None
+    if g.shape != (3,):
+        raise InputError(f"{name} must be one vector (gx, gy, gz) in m/s^2, got shape {g.shape}")
+    return (float(g[0]), float(g[1]), float(g[2]))
+
+
 def _polygon_area_centroid(poly: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
     """Area (mm^2) and centroid (2,) of a simple polygon (shoelace formula)."""
     if len(poly) < 3:

@@ -200,10 +200,11 @@ def _layout(element: Element, axes: ArrayLike, state: MeltState | None, convex: 
 def cut_axes(element: Element, axes: NDArray[np.int64], state: MeltState | None) -> NDArray[np.int64]:
     """Fold line each piece is cut along: the axis melted now, else the last one melted there in
     the state's steps, else the transverse line (the drawing convention of selaxis.plotting)."""
-    cut = np.zeros(element.n_segments, dtype=np.int64)
-    for st in () if state is None else state.steps:
-        cut = np.where(st.axes != 0, st.axes, cut)
-    return np.where(axes != 0, axes, cut)
+    from .plotting import _cut_axes
+
+    if state is None:
+        return np.where(axes != 0, axes, 0)
+    return np.where(axes != 0, axes, _cut_axes(state, len(state.steps) - 1))
 
 
 # ----------------------------------------------------------------------------- XML writing

@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._arrays import as_float_array, positive_integer, positive_number, seed_value
 from ._errors import InputError, UnreachableError
 from .geometry import Element
-from .gravity import as_gravity
+from .gravity import one_gravity
 from .kinematics import FrozenShape, TipPose, forward_kinematics
 from .sequences import MeltState
 from .statics import forward_statics
@@ -545,10 +545,7 @@ def plan(
     samples = positive_integer("samples", samples, "")
     position, rotation, shape = _check_target(element, target, target_rotation, target_shape)
     _check_convex(convex)
-    g = as_gravity(gravity)
-    if g is not None and g.shape != (3,):
-        raise InputError(f"gravity must be one vector (gx, gy, gz) in m/s^2, got shape {g.shape}")
-    physics = {"convex": convex, "gravity": None if g is None else tuple(float(x) for x in g)}
+    physics = {"convex": convex, "gravity": one_gravity(gravity)}
     goal = _Goal(position, rotation, shape, weight, tol, angle_tol, physics)
     rng = np.random.default_rng(seed_value("seed", seed))
     opt_axes, opt_tendon = melt_options(element)

@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._arrays import as_forces
 from ._errors import InputError
 from .geometry import Element, as_axes
-from .gravity import as_gravity
+from .gravity import one_gravity
 from .kinematics import FrozenShape, Memory, Poses, forward_kinematics
 from .statics import Equilibrium, Method, forward_statics
 from .tendons import ConvexModel, _check_convex
@@ -115,14 +115,7 @@ class MeltState:
             raise InputError(f"element must be an Element, got {type(self.element).__name__}")
         _check_convex(self.convex)
         _check_memory(self.element, self.memory)
-        if self.gravity is not None:
-            g = as_gravity(self.gravity)
-            assert g is not None
-            if g.shape != (3,):
-                raise InputError(
-                    f"gravity of a MeltState must be one vector (gx, gy, gz), got shape {g.shape}"
-                )
-            object.__setattr__(self, "gravity", tuple(float(x) for x in g))
+        object.__setattr__(self, "gravity", one_gravity(self.gravity, "gravity of a MeltState"))
         if self.frozen is None:
             object.__setattr__(self, "frozen", FrozenShape.flat(self.element))
         elif not isinstance(self.frozen, FrozenShape):
