@@ -41,6 +41,25 @@ def _by_gid(ax, gid):
     return found
 
 
+def _tendon_lines(ax, t):
+    """The drawn pieces of tendon t (1-based): its visible line and its line behind the strip."""
+    return _by_gid(ax, f"tendon-{t}") + _by_gid(ax, f"tendon-{t}-hidden")
+
+
+def _tendon_points(ax, t):
+    """Every point drawn for tendon t, visible or hidden, shape (k, 3) (NaN run breaks dropped)."""
+    pts = np.concatenate([np.column_stack(line.get_data_3d()) for line in _tendon_lines(ax, t)])
+    return pts[~np.isnan(pts).any(axis=1)]
+
+
+def _tendon_length(ax, t):
+    """Drawn length of tendon t: its visible and hidden runs together, mm."""
+    return sum(
+        np.nansum(np.linalg.norm(np.diff(np.column_stack(line.get_data_3d()), axis=0), axis=1))
+        for line in _tendon_lines(ax, t)
+    )
+
+
 def _project(ax, pts):
     x, y, _ = proj3d.proj_transform(*np.asarray(pts, float).T, ax.get_proj())
     return np.column_stack([x, y])
@@ -124,8 +143,8 @@ def test_tendons_chord_on_the_concave_side_and_arc_on_the_convex_side():
     axes, theta = (3, 3, 3), np.radians([60.0, 60.0, 60.0])
     ax = plot_configuration(EL, axes, theta, forces=(3.0, 0.0))
     poses = selaxis.forward_kinematics(EL, axes, theta)
-    upper = np.column_stack(_by_gid(ax, "tendon-1")[0].get_data_3d())
-    lower = np.column_stack(_by_gid(ax, "tendon-2")[0].get_data_3d())
+    upper = _tendon_points(ax, 1)
+    lower = _tendon_points(ax, 2)
     expected_fix = [
         np.array(
             [poses.bodies[k, :3, :3] @ EL.fixation_points[t, k] + poses.bodies[k, :3, 3] for k in range(4)]
@@ -133,7 +152,19 @@ def test_tendons_chord_on_the_concave_side_and_arc_on_the_convex_side():
         for t in range(2)
     ]
     # Concave (upper) side: straight chords through the four fixation points only.
-    np.testing.assert_allclose(upper, expected_fix[0], atol=ATOL)
+    fix = expected_fix[0]
+    for p in fix:
+        assert np.min(np.linalg.norm(upper - p, axis=1)) < ATOL
+    for p in upper:
+        s = np.clip(
+            np.einsum("ij,ij->i", p - fix[:-1], fix[1:] - fix[:-1]) / np.sum((fix[1:] - fix[:-1]) ** 2, 1),
+            0,
+            1,
+        )
+        assert np.min(np.linalg.norm(fix[:-1] + s[:, None] * (fix[1:] - fix[:-1]) - p, axis=1)) < ATOL
+    assert _tendon_length(ax, 1) == pytest.approx(
+        np.linalg.norm(np.diff(fix, axis=0), axis=1).sum(), abs=1e-9
+    )
     # Convex (lower) side: passes every fixation point and wraps each fold at radius |z|.
     for p in expected_fix[1]:
         assert np.min(np.linalg.norm(lower - p, axis=1)) < ATOL
@@ -146,7 +177,7 @@ def test_tendons_chord_on_the_concave_side_and_arc_on_the_convex_side():
         # Distance to fold i's line: the arc around it has radius |z| = 2.5 mm.
         assert np.sum(np.abs(dist - 2.5) < 1e-9) >= 8
     # The pulled tendon is emphasised and labelled with its force.
-    lw = {t: _by_gid(ax, f"tendon-{t}")[0].get_linewidth() for t in (1, 2)}
+    lw = {t: _tendon_lines(ax, t)[0].get_linewidth() for t in (1, 2)}
     assert lw[1] > 2 * lw[2]
     assert _by_gid(ax, "force-label-1")[0].get_text().strip() == "3 N"
     assert _by_gid(ax, "force-label-2") == []
@@ -158,14 +189,14 @@ def test_convex_tendon_drawn_along_the_geodesic_on_a_diagonal():
     axes, theta = (1, 2, 1), np.radians([60.0, 60.0, 60.0])
     ax = plot_configuration(EL, axes, theta, forces=(3.0, 0.0))
     poses = selaxis.forward_kinematics(EL, axes, theta)
-    lower = np.column_stack(_by_gid(ax, "tendon-2")[0].get_data_3d())
+    lower = _tendon_points(ax, 2)
     for i in range(3):
         q = poses.bodies[i, :3, :3] @ EL.joint_points[i] + poses.bodies[i, :3, 3]
         u = poses.bodies[i, :3, :3] @ EL.axis_table[i, axes[i]]
         rel = lower - q
         dist = np.linalg.norm(rel - (rel @ u)[:, None] * u, axis=1)
         assert np.sum(np.abs(dist - 2.5) < 1e-9) >= 9
-    drawn = np.linalg.norm(np.diff(lower, axis=0), axis=1).sum()
+    drawn = _tendon_length(ax, 2)
     wrap = selaxis.tendon_lengths(EL, axes, theta)[1]
     arc = selaxis.tendon_lengths(EL, axes, theta, convex="arc")[1]
     assert wrap - 0.01 < drawn <= wrap + ATOL and arc - wrap > 1.0

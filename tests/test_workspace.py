@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from selaxis import Element, InputError, forward_statics
-from selaxis.workspace import WorkspaceResult, melt_options, plot_workspace, workspace, workspace_figure
+from selaxis.workspace import WorkspaceResult, melt_options, workspace
 
 N_FORCES = 8
 
@@ -128,24 +128,6 @@ def test_result_is_frozen_and_summarised(sweeps):
 def test_bad_arguments_name_themselves(el, kw, word):
     with pytest.raises(InputError, match=word):
         workspace(el, **kw)
-
-
-def test_plots(sweeps):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    results = list(sweeps.values())
-    ax = plot_workspace(results, projection="xz")
-    assert ax.get_xlabel() == "x (mm)" and ax.get_ylabel() == "z (mm)"
-    ax3 = plot_workspace(sweeps["selective"])
-    assert hasattr(ax3, "get_zlabel")
-    fig = workspace_figure(results)
-    assert len(fig.axes) == 4
-    with pytest.raises(InputError, match="projection"):
-        plot_workspace(results, projection="xx")
-    plt.close("all")
 
 
 @pytest.mark.parametrize("d", [1, 2, 3])

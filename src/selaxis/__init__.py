@@ -36,7 +36,14 @@ from .mjcf import prism_inertia, to_mjcf
 from .obstacles import Box, Cylinder, Obstacle, Sphere, wrap_cylinder
 from .outlines import body_outlines, lattice_lines
 from .planning import Plan, PlanStep, plan
-from .plotting import plot_angle_force, plot_configuration, plot_sequence, plot_state
+from .plotting import (
+    plot_angle_force,
+    plot_configuration,
+    plot_sequence,
+    plot_state,
+    plot_workspace,
+    workspace_figure,
+)
 from .sequences import MeltState, MeltStep, run_sequence
 from .statics import (
     Equilibrium,
@@ -49,7 +56,7 @@ from .statics import (
 from .tendons import coupling_matrix, joint_limits, tendon_lengths
 from .tracking import Tracking, follow, plot_tracking
 from .uncertainty import Uncertainty, plot_angle_force_spread, propagate, propagate_sequence
-from .workspace import WorkspaceResult, melt_options, plot_workspace, workspace, workspace_figure
+from .workspace import WorkspaceResult, melt_options, workspace
 
 __version__ = "0.1.0"
 

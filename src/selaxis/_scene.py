@@ -209,3 +209,69 @@ def _tendon_path(
             pts.extend(_apply(hinge, cross))
         pts.append(_apply(bodies[i + 1], ref[i + 1]))
     return np.array(pts)
+
+
+# ----------------------------------------------------------------------------- visibility
+def view_direction(elev: float, azim: float) -> NDArray[np.float64]:
+    """Unit vector from the scene toward the viewer for a view (elev, azim) in rad, z up.
+
+    matplotlib's camera (``Axes3D.view_init``) looks at the scene from
+    ``(cos elev cos azim, cos elev sin azim, sin elev)``; the figures use the orthographic
+    projection, so this one direction holds at every point.
+    """
+    return np.array([math.cos(elev) * math.cos(azim), math.cos(elev) * math.sin(azim), math.sin(elev)])
+
+
+def resample(path: NDArray[np.float64], step: float) -> NDArray[np.float64]:
+    """The polyline ``path`` (k, 3) with every segment split into pieces of at most ``step`` mm;
+    the original vertices are kept, shape (k', 3)."""
+    d = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    n = np.maximum(np.ceil(d / step).astype(int), 1)
+    s = [np.arange(m) / m for m in n]
+    pts = [a + si[:, None] * (b - a) for a, b, si in zip(path[:-1], path[1:], s, strict=True)]
+    return np.concatenate([*pts, path[-1:]])
+
+
+def occluded(
+    points: NDArray[np.float64], faces: list[NDArray[np.float64]], toward: NDArray[np.float64]
+) -> NDArray[np.bool_]:
+    """Which points (k, 3) the strip's faces hide from a viewer in direction ``toward`` (3,).
+
+    The rule (docs/figures.md, "Hidden tendons"): a point is hidden when the ray from it toward the
+    viewer, ``p + s u`` with ``s > 0``, passes through the inside of a face (every face is a planar
+    convex polygon). A point on a face whose outward normal n points away from the viewer
+    (``n . u < 0``) is hidden this way by its own slab, the face on the other side of the strip's
+    thickness; a point on a face turned toward the viewer is hidden only by another body in front
+    of it. Hits closer than ``1e-6`` of the scene's size (the face a point lies on) and faces seen
+    edge-on do not count.
+
+    Returns
+    -------
+    ndarray of bool, shape (k,)
+    """
+    if not faces or not len(points):
+        return np.zeros(len(points), dtype=bool)
+    kmax = max(len(f) for f in faces)
+    # Pad each polygon with its last vertex: the extra edges have zero length and test nothing.
+    V = np.stack([np.concatenate([f, np.repeat(f[-1:], kmax - len(f), axis=0)]) for f in faces])
+    E = np.roll(V, -1, axis=1) - V  # (F, K, 3) edges
+    area = 0.5 * np.cross(V, np.roll(V, -1, axis=1)).sum(axis=1)  # Newell's normal, (F, 3)
+    size = float(np.linalg.norm(area, axis=1).max())
+    scale = 1.0 + float(np.abs(V).max())
+    keep = np.linalg.norm(area, axis=1) > 1e-9 * max(size, 1.0)
+    V, E, area = V[keep], E[keep], area[keep]
+    n = area / np.linalg.norm(area, axis=1, keepdims=True)
+    denom = n @ toward  # (F,)
+    front = np.abs(denom) > 1e-9  # a face seen edge-on covers nothing
+    V, E, n, denom = V[front], E[front], n[front], denom[front]
+    s = np.einsum("fj,fj->f", n, V[:, 0])[None, :] - points @ n.T  # (k, F)
+    s = s / denom
+    X = points[:, None, :] + s[..., None] * toward  # hit points, (k, F, 3)
+    rel = X[:, :, None, :] - V[None]  # (k, F, K, 3)
+    side = np.einsum("fj,kfej->kfe", n, np.cross(E[None], rel))
+    # Strictly inside (by a margin): a ray grazing an edge or a seam between faces is not blocked.
+    edge_len = np.linalg.norm(E, axis=-1)  # (F, K)
+    margin = 1e-9 * scale * edge_len[None]
+    inside = np.all((side > margin) | (edge_len[None] == 0), axis=-1)
+    hit = inside & (s > 1e-6 * scale)
+    return np.asarray(hit.any(axis=1))

@@ -17,8 +17,8 @@ from ._errors import InputError
 from ._scene import _scene
 from .geometry import Element
 from .kinematics import Memory, forward_kinematics
-from .outlines import _single_axes
-from .plotting import _cut_axes, _describe, _render, _set_equal_limits
+from .outlines import _cut_axes, _single_axes
+from .plotting._draw import _describe, _render, _set_equal_limits
 from .sequences import MeltState
 from .statics import forward_statics
 from .tendons import ConvexModel

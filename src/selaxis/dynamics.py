@@ -505,7 +505,7 @@ def animate_simulation(
     from .animation import _animate
     from .kinematics import forward_kinematics
     from .mjcf import cut_axes
-    from .plotting import _describe
+    from .plotting._draw import _describe
 
     if not isinstance(sim, Simulation):
         raise InputError(f"sim must be a Simulation, got {type(sim).__name__}")
@@ -561,12 +561,12 @@ def plot_grasp(
     a1 = fig.add_subplot(1, 3, 1, projection="3d")
     a2 = fig.add_subplot(1, 3, 2, projection="3d")
     a3 = fig.add_subplot(1, 3, 3)
-    view = (8.0, math.degrees(math.atan2(pen.direction[1], pen.direction[0])) + 180.0)
+    view = (math.radians(8.0), math.atan2(pen.direction[1], pen.direction[0]) - math.pi)  # rad
     plot_configuration(
         element,
         axes,
         eq.theta,
-        a1,
+        ax=a1,
         forces=forces,
         obstacles=[fitted],
         view=view,
@@ -576,7 +576,7 @@ def plot_grasp(
         element,
         axes,
         sim.theta[-1],
-        a2,
+        ax=a2,
         forces=sim.forces[-1],
         obstacles=[pen],
         view=view,

@@ -200,7 +200,7 @@ def _layout(element: Element, axes: ArrayLike, state: MeltState | None, convex: 
 def cut_axes(element: Element, axes: NDArray[np.int64], state: MeltState | None) -> NDArray[np.int64]:
     """Fold line each piece is cut along: the axis melted now, else the last one melted there in
     the state's steps, else the transverse line (the drawing convention of selaxis.plotting)."""
-    from .plotting import _cut_axes
+    from .outlines import _cut_axes
 
     if state is None:
         return np.where(axes != 0, axes, 0)

@@ -16,7 +16,7 @@ from ._arrays import EPS, as_float_array, positive_number
 from ._errors import InputError
 from .geometry import Element
 from .kinematics import FrozenShape, forward_kinematics
-from .outlines import body_outlines, place_outlines
+from .outlines import _check_single, body_outlines, place_outlines
 
 __all__ = [
     "Box",
@@ -175,8 +175,6 @@ def wrap_cylinder(
     -------
     Cylinder
     """
-    from .plotting import _check_single
-
     ax, th = _check_single(element, axes, theta)
     poses = forward_kinematics(element, ax, th, frozen=frozen)
     c, w = _screw_axis(poses.tip)

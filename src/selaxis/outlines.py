@@ -15,14 +15,18 @@ its current place by the body's pose, ``p_s = T_s_b @ [x, y, z, 1]`` (see :mod:`
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import EPS
+from ._arrays import EPS, as_float_array
 from ._errors import InputError
 from .geometry import Element, as_axes
 from .kinematics import FrozenShape, forward_kinematics
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .sequences import MeltState
 
 __all__ = [
     "body_outlines",
@@ -42,6 +46,29 @@ def _single_axes(element: Element, axes: ArrayLike, name: str = "axes") -> NDArr
             f"{name} must be one selection of shape ({element.n_segments},), got shape {ax.shape}"
         )
     return ax
+
+
+def _check_single(
+    element: Element, axes: ArrayLike, theta: ArrayLike
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """One configuration: axes (N,) and joint angles theta (N,) in rad, validated."""
+    ax = _single_axes(element, axes)
+    th = as_float_array(theta, "theta", element.n_segments, "rad")
+    if th.ndim != 1:
+        raise InputError(
+            f"theta must be one configuration of shape ({element.n_segments},), got shape {th.shape}"
+        )
+    return ax, th
+
+
+def _cut_axes(state: MeltState, upto: int) -> NDArray[np.int64]:
+    """Fold line each joint is drawn cut along after steps 0..upto: the last axis melted there, or
+    the transverse line (index 0) of a joint never melted (a documented drawing choice: a joint
+    melted about two different lines in two steps is drawn cut along the later one)."""
+    cut = np.zeros(state.element.n_segments, dtype=np.int64)
+    for st in state.steps[: upto + 1]:
+        cut = np.where(st.axes != 0, st.axes, cut)
+    return cut
 
 
 def _strip_rectangle(element: Element) -> NDArray[np.float64]:

@@ -480,8 +480,8 @@ def _spread(values, nominal, h, cov, method, q) -> dict:
 def plot_angle_force_spread(
     element: Element,
     axes: ArrayLike,
-    ax=None,
     *,
+    ax=None,
     tendon: int = 0,
     force_max: float = 20.0,
     n_points: int = 81,
@@ -508,7 +508,7 @@ def plot_angle_force_spread(
     from .plotting import plot_angle_force
 
     ax = plot_angle_force(
-        element, axes, ax, tendon=tendon, force_max=force_max, n_points=n_points, **convex_keyword(convex)
+        element, axes, ax=ax, tendon=tendon, force_max=force_max, n_points=n_points, **convex_keyword(convex)
     )
     f = np.linspace(0.0, force_max, int(n_points))
     forces = np.zeros((len(f), element.n_tendons))

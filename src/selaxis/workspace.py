@@ -22,9 +22,9 @@ polyline. The same count is made for the tip's x-axis direction on a latitude-lo
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -38,10 +38,7 @@ from .kinematics import FrozenShape
 from .statics import forward_statics
 from .tendons import ConvexModel
 
-if TYPE_CHECKING:  # pragma: no cover
-    from matplotlib.axes import Axes
-
-__all__ = ["WorkspaceResult", "workspace", "melt_options", "plot_workspace", "workspace_figure"]
+__all__ = ["WorkspaceResult", "workspace", "melt_options"]
 
 Mode = Literal["selective", "simultaneous", "successive"]
 MODES: tuple[Mode, ...] = ("simultaneous", "selective", "successive")
@@ -56,8 +53,6 @@ CHUNK = 10_000
 
 #: Most sub-steps one polyline segment is split into when densifying (caps memory on long jumps).
 _MAX_SUBDIVISIONS = 256
-
-_COLOURS = {"simultaneous": "tab:orange", "selective": "tab:blue", "successive": "tab:green"}
 
 
 # ------------------------------------------------------------------------------- the options
@@ -494,106 +489,3 @@ def workspace(
         convex=convex,
         gravity=None if g_vec is None else tuple(float(x) for x in g_vec.reshape(-1)),
     )
-
-
-# ------------------------------------------------------------------------------- pictures
-_PROJECTIONS = {"xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}
-
-
-def _as_results(results: object) -> list[WorkspaceResult]:
-    """One result or a non-empty sequence of them, as a list."""
-    if isinstance(results, WorkspaceResult):
-        return [results]
-    if isinstance(results, Sequence) and results and all(isinstance(r, WorkspaceResult) for r in results):
-        return list(results)
-    raise InputError(
-        f"results must be a WorkspaceResult or a non-empty sequence of them, got {results!r:.80}"
-    )
-
-
-def plot_workspace(
-    results: WorkspaceResult | Sequence[WorkspaceResult],
-    *,
-    projection: str = "3d",
-    ax: Axes | None = None,
-    max_points: int = 20_000,
-    seed: int = 0,
-) -> Axes:
-    """Tip point clouds, one colour per mode, in 3D or projected on a coordinate plane.
-
-    Parameters
-    ----------
-    results : WorkspaceResult or sequence of them
-        Drawn in the order given (later ones on top).
-    projection : {"3d", "xy", "xz", "yz"}
-    ax : matplotlib Axes, optional
-        Must be a 3D axes for ``"3d"``; a new figure is made if omitted.
-    max_points : int
-        Random subsample per mode (seeded) to keep files small.
-    """
-    if projection != "3d" and projection not in _PROJECTIONS:
-        raise InputError(f"projection must be '3d', 'xy', 'xz' or 'yz', got {projection!r}")
-    results = _as_results(results)
-    max_points = positive_integer("max_points", max_points)
-    import matplotlib.pyplot as plt
-
-    if ax is None:
-        fig = plt.figure(figsize=(5, 4))
-        ax = (
-            fig.add_subplot(projection="3d", computed_zorder=False)
-            if projection == "3d"
-            else fig.add_subplot()
-        )
-    rng = np.random.default_rng(seed_value("seed", seed))
-    # the largest cloud first, so that the smaller ones stay visible on top of it
-    for res in sorted(results, key=lambda r: -r.n_configurations):
-        p = res.tip_position
-        if len(p) > max_points:
-            p = p[rng.choice(len(p), max_points, replace=False)]
-        label = f"{res.mode} ({res.figure_of_merit} voxels)"
-        colour = _COLOURS.get(res.mode)
-        if projection == "3d":
-            ax3: Any = ax  # an Axes3D
-            ax3.scatter(
-                p[:, 0], p[:, 1], p[:, 2], s=1, alpha=0.4, color=colour, label=label, depthshade=False
-            )
-            ax3.set_zlabel("z (mm)")
-        else:
-            i, j = _PROJECTIONS[projection]
-            ax.scatter(p[:, i], p[:, j], s=1, alpha=0.4, color=colour, label=label, rasterized=True)
-            ax.set_aspect("equal", adjustable="datalim")
-    names = "xyz"
-    i, j = _PROJECTIONS.get(projection, (0, 1))
-    ax.set_xlabel(f"{names[i]} (mm)")
-    ax.set_ylabel(f"{names[j]} (mm)")
-    return ax
-
-
-def workspace_figure(results: WorkspaceResult | Sequence[WorkspaceResult], *, max_points: int = 5_000):
-    """A figure of four panels: the 3D cloud and its xy, xz and yz projections, coloured by mode."""
-    import matplotlib.pyplot as plt
-
-    results = _as_results(results)
-    fig = plt.figure(figsize=(9, 7.5))
-    ax3 = fig.add_subplot(2, 2, 1, projection="3d", computed_zorder=False)
-    plot_workspace(results, ax=ax3, max_points=max_points)
-    for k, name in enumerate(_PROJECTIONS, start=2):
-        plot_workspace(results, projection=name, ax=fig.add_subplot(2, 2, k), max_points=max_points)
-    from matplotlib.lines import Line2D
-
-    handles = [
-        Line2D(
-            [],
-            [],
-            ls="",
-            marker="o",
-            color=_COLOURS.get(r.mode),
-            label=f"{r.mode} ({r.figure_of_merit} voxels)",
-        )
-        for r in results
-    ]
-    res0 = results[0]
-    fig.legend(handles=handles, loc="lower center", ncol=len(results), frameon=False)
-    fig.suptitle(f"Tip workspace, forces up to {res0.force_max:g} N, {res0.resolution:g} mm voxels")
-    fig.tight_layout(rect=(0, 0.05, 1, 0.97))
-    return fig

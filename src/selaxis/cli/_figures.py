@@ -15,12 +15,14 @@ from typing import Any
 
 import click
 import numpy as np
+from numpy.typing import NDArray
 
 from .._errors import InputError
 from ..geometry import Element, as_axes
 from ..io import read_sequence
 from ..sequences import MeltState, run_sequence
 from ..statics import forward_statics, inverse_statics
+from ..tendons import ConvexModel
 from ._calibrate import uncertainty_options
 from ._common import (
     DEFAULT_DPI,
@@ -45,10 +47,14 @@ def _view(text: str | None) -> tuple[float, float] | None:
     vals = parse_list(text, "--view")
     if len(vals) != 2:
         raise InputError(f"--view needs two angles ELEV,AZIM in degrees, got {text!r}")
-    return vals[0], vals[1]
+    if abs(vals[0]) > 180.0 or abs(vals[1]) > 360.0:
+        raise InputError(f"--view angles must be within 180 (ELEV) and 360 (AZIM) degrees, got {text!r}")
+    return math.radians(vals[0]), math.radians(vals[1])  # the library takes rad
 
 
-def _single_case(el: Element, axes: str | None, forces: str | None, sequence: str | None):
+def _single_case(
+    el: Element, axes: str | None, forces: str | None, sequence: str | None
+) -> tuple[NDArray[np.int64], NDArray[np.float64]] | None:
     """The (axes, forces) of ``--axes/--forces`` or the steps of ``--sequence``, not both."""
     if sequence is not None:
         if axes is not None or forces is not None:
@@ -106,6 +112,8 @@ FIG5_CASES = (
 FIG6_CASE = ((1, 1, 1), (14.0, 0.0))
 FIG7_STEPS = (((3, 0, 0), (4.0, 0.0)), ((0, 0, 3), (0.0, 4.0)))
 BALL_CASE = ((3, 3, 3), (20.0, 0.0))
+#: View of the ball and arm panels (elev, azim), rad.
+BALL_VIEW = (math.radians(20.0), math.radians(-100.0))
 ARM_CASE = ((0, 0, 0), (4.0, 0.0))
 
 
@@ -122,7 +130,7 @@ def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple
                 f"  ({label})    {','.join(map(str, axes))}     {_fmt(forces, '{:5.1f}')}     "
                 f"{_fmt(eq.theta_deg)}     {_fmt(eq.tip_position)}"
             )
-            plotting.plot_configuration(el, axes, eq.theta, ax, forces=forces)
+            plotting.plot_configuration(el, axes, eq.theta, ax=ax, forces=forces)
             ax.set_title(f"({label}) {ax.get_title()}", fontsize=9)
         axes, forces = FIG5_CASES[0][1:]
         eq = forward_statics(el, axes, forces)
@@ -147,21 +155,21 @@ def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple
             el,
             axes,
             eq.theta,
-            axs[0],
+            ax=axs[0],
             forces=forces,
             obstacles=[pen],
             title="parallel diagonals, upper 14 N, around a pen",
         )
         # Looking along the pen shows the strip closing around it.
-        az = math.degrees(math.atan2(pen.direction[1], pen.direction[0]))
+        az = math.atan2(pen.direction[1], pen.direction[0])
         plotting.plot_configuration(
             el,
             axes,
             eq.theta,
-            axs[1],
+            ax=axs[1],
             forces=forces,
             obstacles=[pen],
-            view=(8.0, az + 180.0),
+            view=(math.radians(8.0), az - math.pi),
             show_angles=False,
             title="seen along the pen",
         )
@@ -180,7 +188,7 @@ def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple
             f"tip {_fmt(state.tip_position)} mm"
         )
         fig, axs = _panels(len(state.steps) + 1)
-        plotting.plot_sequence(state, axs)
+        plotting.plot_sequence(state, axs=axs)
         save_figure(fig, out / "fig7_successive_melting.png", dpi)
 
     def ball_arm() -> None:
@@ -204,7 +212,7 @@ def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple
                 # The same force with every transverse line melted, faded, shows what solid segments resist.
                 compare = ((3, 3, 3), forward_statics(el, (3, 3, 3), forces).theta)
             plotting.plot_configuration(
-                el, axes, eq.theta, ax, forces=forces, compare=compare, view=(20.0, -100.0)
+                el, axes, eq.theta, ax=ax, forces=forces, compare=compare, view=BALL_VIEW
             )
             faded = "\n(faded: the same force with every transverse line melted)" if compare else ""
             ax.set_title(f"{name}: {ax.get_title()}{faded}", fontsize=9)
@@ -215,8 +223,8 @@ def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple
 
         axes, _ = FIG5_CASES[0][1:]
         fig, axs = plt.subplots(1, 2, figsize=(10.0, 3.8))
-        plotting.plot_angle_force(el, axes, axs[0], tendon=0, force_max=30.0)
-        plotting.plot_angle_force(el, axes, axs[1], tendon=1, force_max=30.0)
+        plotting.plot_angle_force(el, axes, ax=axs[0], tendon=0, force_max=30.0)
+        plotting.plot_angle_force(el, axes, ax=axs[1], tendon=1, force_max=30.0)
         save_figure(fig, out / "angle_force.png", dpi)
 
     def ramp() -> None:
@@ -230,13 +238,13 @@ def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple
         plt.close(fig)
 
     def workspace_modes() -> None:
-        from ..workspace import MODES, workspace, workspace_figure
+        from ..workspace import MODES, workspace
 
         results = [workspace(el, mode) for mode in MODES]
         rows.append(f"workspace  figure of merit: {results[0].metric}")
         for r in results:
             rows.append(f"  {r.mode:<13} {r.figure_of_merit:7d} voxels, {r.n_configurations} configurations")
-        save_figure(workspace_figure(results), out / "workspace.png", dpi)
+        save_figure(plotting.workspace_figure(results), out / "workspace.png", dpi)
 
     def grasp() -> None:
         from ._dynamics import demo_grasp
@@ -287,7 +295,19 @@ def register(group: click.Group) -> None:
     @click.option("--view", default=None, help="Viewing angles ELEV,AZIM in degrees.")
     @convex_override_option("a --sequence file's 'convex' key")
     @dpi_option
-    def plot(axes, forces, sequence, element_path, output, pen, tip_frame, angles, view, convex, dpi):
+    def plot(
+        axes: str | None,
+        forces: str | None,
+        sequence: str | None,
+        element_path: str | None,
+        output: str,
+        pen: bool,
+        tip_frame: bool,
+        angles: bool,
+        view: str | None,
+        convex: ConvexModel | None,
+        dpi: int,
+    ) -> None:
         """Draw the equilibrium shape for AXES and FORCES, or a melt --sequence as a row of panels."""
         from .. import obstacles, plotting
 
@@ -296,6 +316,7 @@ def register(group: click.Group) -> None:
         el = load_element(element_path)
         case = _single_case(el, axes, forces, sequence)
         if case is None:
+            assert sequence is not None  # _single_case returns None only for --sequence
             state = _load_sequence(sequence, element_path, convex)
             fig = plotting.plot_sequence(state, view=v, show_angles=angles, show_tip_frame=tip_frame)[
                 0
@@ -303,13 +324,13 @@ def register(group: click.Group) -> None:
         else:
             ax_sel, f = case
             eq = forward_statics(el, ax_sel, f, convex=convex or "wrap")
-            obstacles = [obstacles.wrap_cylinder(el, ax_sel, eq.theta)] if pen else []
+            pens = [obstacles.wrap_cylinder(el, ax_sel, eq.theta)] if pen else []
             fig = plotting.plot_configuration(
                 el,
                 ax_sel,
                 eq.theta,
                 forces=f,
-                obstacles=obstacles,
+                obstacles=pens,
                 show_angles=angles,
                 show_tip_frame=tip_frame,
                 view=v,
@@ -331,19 +352,19 @@ def register(group: click.Group) -> None:
     @uncertainty_options
     @json_option
     def angle_force(
-        axes,
-        tendon,
-        force_max,
-        points,
-        convex,
-        element_path,
-        output,
-        dpi,
-        uncertainty,
-        samples,
-        seed,
-        as_json,
-    ):
+        axes: str,
+        tendon: int,
+        force_max: float,
+        points: int,
+        convex: ConvexModel,
+        element_path: str | None,
+        output: str | None,
+        dpi: int,
+        uncertainty: bool,
+        samples: int,
+        seed: int,
+        as_json: bool,
+    ) -> None:
         """Joint angles against the force on one tendon, with the joint limits marked and the force
         where each joint saturates (--uncertainty: bands of +-1 standard deviation over the
         stiffness spread). Give -o for a figure, --json for the numbers, or both."""
@@ -358,7 +379,7 @@ def register(group: click.Group) -> None:
             raise InputError(f"--tendon must be 1 .. {el.n_tendons}, got {tendon}")
         if not (math.isfinite(force_max) and force_max > 0):
             raise InputError(f"--force-max must be a finite positive force (N), got {force_max:g}")
-        curve = dict(tendon=tendon - 1, force_max=force_max, n_points=points, convex=convex)
+        curve: dict[str, Any] = dict(tendon=tendon - 1, force_max=force_max, n_points=points, convex=convex)
         if out is not None:
             if uncertainty:
                 from ..uncertainty import plot_angle_force_spread
@@ -398,7 +419,17 @@ def register(group: click.Group) -> None:
     @click.option("--fps", type=click.IntRange(1, 60), default=8, show_default=True)
     @convex_override_option("a --sequence file's 'convex' key")
     @dpi_option
-    def animate(axes, forces, sequence, element_path, output, frames, fps, convex, dpi):
+    def animate(
+        axes: str | None,
+        forces: str | None,
+        sequence: str | None,
+        element_path: str | None,
+        output: str,
+        frames: int,
+        fps: int,
+        convex: ConvexModel | None,
+        dpi: int,
+    ) -> None:
         """GIF of a force ramp from 0 to FORCES, or of a melt --sequence step by step."""
         import matplotlib.pyplot as plt
         from matplotlib.animation import PillowWriter
@@ -410,6 +441,7 @@ def register(group: click.Group) -> None:
         case = _single_case(el, axes, forces, sequence)
         fig = plt.figure(figsize=(5.0, 4.2))
         if case is None:
+            assert sequence is not None  # _single_case returns None only for --sequence
             seq = read_sequence(sequence, load_element(element_path) if element_path else None)
             anim = animation.animate_sequence(
                 seq.element,
@@ -438,7 +470,7 @@ def register(group: click.Group) -> None:
     )
     @dpi_option
     @json_option
-    def demo(out_dir, dpi, as_json):
+    def demo(out_dir: str, dpi: int, as_json: bool) -> None:
         """Reproduce the paper's examples as figures: Fig 5 to 7, ball, arm, curves, workspace."""
         start = time.perf_counter()
         out = Path(out_dir)

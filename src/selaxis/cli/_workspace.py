@@ -5,7 +5,8 @@ from __future__ import annotations
 import functools
 import math
 import sys
-from typing import Any
+from collections.abc import Callable, Iterable
+from typing import Any, cast
 
 import click
 import numpy as np
@@ -14,8 +15,9 @@ from .._distributed import cluster_client
 from .._errors import InputError
 from ..geometry import Element
 from ..planning import Plan, plan
+from ..tendons import ConvexModel
 from ..uncertainty import propagate_sequence
-from ..workspace import MODES, workspace, workspace_figure
+from ..workspace import MODES, Mode, workspace
 from ._calibrate import uncertainty_dict, uncertainty_note, uncertainty_options
 from ._common import (
     COUNT,
@@ -102,7 +104,7 @@ class _ProgressBar:
             self.bar.__exit__(None, None, None)
 
 
-def cluster_options(f):
+def cluster_options(f: Callable[..., Any]) -> Callable[..., Any]:
     """``--workers N`` (start a local Dask cluster) and ``--scheduler ADDRESS`` (use a running one)."""
     f = click.option(
         "--scheduler",
@@ -179,7 +181,7 @@ def step_lines(el: Element, p: Plan) -> list[str]:
     return lines
 
 
-def _vec(values) -> str:
+def _vec(values: Iterable[float]) -> str:
     return "(" + ", ".join(f"{v:.3f}" for v in values) + ")"
 
 
@@ -224,27 +226,27 @@ def register(group: click.Group) -> None:
     @element_option
     @json_option
     def workspace_command(
-        modes,
-        steps,
-        force_max,
-        n_forces,
-        samples,
-        resolution,
-        seed,
-        output,
-        dpi,
-        yes,
-        workers,
-        scheduler,
-        convex,
-        gravity_text,
-        element_path,
-        as_json,
-    ):
+        modes: tuple[str, ...],
+        steps: int,
+        force_max: float,
+        n_forces: int,
+        samples: int,
+        resolution: float,
+        seed: int,
+        output: str | None,
+        dpi: int,
+        yes: bool,
+        workers: int | None,
+        scheduler: str | None,
+        convex: ConvexModel,
+        gravity_text: str | None,
+        element_path: str | None,
+        as_json: bool,
+    ) -> None:
         """Tip workspace under simultaneous, selective or successive melting, and its figure of merit."""
         out_path = None if output is None else output_path(output, FIGURE_FORMATS)
         el = load_element(element_path)
-        names = list(MODES) if "all" in modes else list(dict.fromkeys(modes or ["selective"]))
+        names: list[str] = list(MODES) if "all" in modes else list(dict.fromkeys(modes or ["selective"]))
         if not yes:
             _check_size(el, names, steps, samples, n_forces, convex)
         results = []
@@ -255,7 +257,7 @@ def register(group: click.Group) -> None:
                     results.append(
                         workspace(
                             el,
-                            name,
+                            cast(Mode, name),
                             force_max=force_max,
                             n_forces=n_forces,
                             steps=steps,
@@ -270,10 +272,12 @@ def register(group: click.Group) -> None:
                     )
                 finally:
                     bar.close()
-        if output:
+        if out_path is not None:
             import matplotlib
 
             matplotlib.use("Agg")
+            from ..plotting import workspace_figure
+
             save_figure(workspace_figure(results), out_path, dpi)
         summaries = [r.summary() for r in results]
         if as_json:
@@ -325,25 +329,25 @@ def register(group: click.Group) -> None:
     @functools.partial(uncertainty_options, seed=False)
     @json_option
     def plan_command(
-        target,
-        target_rpy,
-        target_shape,
-        steps,
-        tol,
-        angle_tol,
-        force_max,
-        seed,
-        strict,
-        robust,
-        workers,
-        scheduler,
-        convex,
-        gravity_text,
-        element_path,
-        uncertainty,
-        samples,
-        as_json,
-    ):
+        target: str | None,
+        target_rpy: str | None,
+        target_shape: str | None,
+        steps: int,
+        tol: float,
+        angle_tol: float,
+        force_max: float,
+        seed: int,
+        strict: bool,
+        robust: bool,
+        workers: int | None,
+        scheduler: str | None,
+        convex: ConvexModel,
+        gravity_text: str | None,
+        element_path: str | None,
+        uncertainty: bool,
+        samples: int,
+        as_json: bool,
+    ) -> None:
         """Which axes to melt, which tendon to pull and how hard, step by step, to reach a target."""
         el = load_element(element_path)
         if target is None and target_shape is None:
