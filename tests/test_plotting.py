@@ -306,6 +306,10 @@ def test_force_ramp_and_sequence_animations_write_gifs(tmp_path):
     anim.save(tmp_path / "seq.gif", writer=PillowWriter(fps=4), dpi=30)
     with Image.open(tmp_path / "seq.gif") as im:
         assert im.n_frames == 4
+    # The legend fits inside the frame (a GIF is saved without a tight bounding box).
+    renderer = fig.canvas.get_renderer()
+    box = fig.axes[0].get_legend().get_window_extent(renderer)
+    assert box.y0 >= 0 and box.x0 >= 0 and box.x1 <= fig.bbox.x1
     with Image.open(tmp_path / "ramp.gif") as im:
         first = np.asarray(im.convert("RGB"), dtype=float)
         im.seek(im.n_frames - 1)

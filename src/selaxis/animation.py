@@ -42,6 +42,8 @@ def _animate(
 
     if fig is None:
         fig = plt.figure(figsize=(5.0, 4.2))
+    # Room below the axes for the legend (a GIF is saved without a tight bounding box).
+    fig.subplots_adjust(bottom=0.2, top=0.95)
     ax = fig.add_subplot(projection="3d")
     scenes = [
         _scene(element, fr["poses"].bodies, fr["poses"].tip, fr["cut"], fr["cut"], True) for fr in frames
