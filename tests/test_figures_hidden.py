@@ -203,3 +203,41 @@ def test_cli_view_from_below_draws_the_upper_tendon_faded(tmp_path):
         main, ["plot", "--axes", "3,3,3", "--forces", "3,0", "--view", "0,400", "-o", str(tmp_path / "x.png")]
     )
     assert res.exit_code == 2 and "--view" in res.output
+
+
+def _moller_trumbore(points, faces, u, scale):
+    """Independent reference: each face fanned into triangles, each ray p + t u tested against
+    every triangle by its barycentric coordinates (Moller & Trumbore 1997)."""
+    hidden = np.zeros(len(points), dtype=bool)
+    for f in faces:
+        for b, c in zip(f[1:-1], f[2:], strict=True):
+            e1, e2 = b - f[0], c - f[0]
+            h = np.cross(u, e2)
+            det = e1 @ h
+            if abs(det) < 1e-12:
+                continue
+            s = points - f[0]
+            bu = (s @ h) / det
+            q = np.cross(s, e1)
+            bv = (q @ u) / det
+            t = (q @ e2) / det
+            hidden |= (bu > 1e-9) & (bv > 1e-9) & (bu + bv < 1 - 1e-9) & (t > 1e-6 * scale)
+    return hidden
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_occluded_matches_a_ray_triangle_reference_on_a_bent_strip(seed):
+    rng = np.random.default_rng(seed)
+    theta = rng.uniform(-2.0, 2.0, 3)
+    poses = selaxis.forward_kinematics(EL, (1, 3, 2), theta)
+    faces = _scene(EL, poses.bodies, poses.tip, np.array([1, 3, 2]), np.array([1, 3, 2]), True).faces
+    pts = np.concatenate(faces)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    probe = rng.uniform(lo - 2.0, hi + 2.0, (5000, 3))  # more than one chunk of the vectorised test
+    u = rng.normal(size=3)
+    u /= np.linalg.norm(u)
+    scale = 1.0 + np.abs(np.stack([np.abs(f).max() for f in faces])).max()
+    got = occluded(probe, faces, u)
+    want = _moller_trumbore(probe, faces, u, scale)
+    assert 100 < got.sum() < len(probe) - 100
+    np.testing.assert_array_equal(got, want)

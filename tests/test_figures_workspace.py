@@ -101,6 +101,20 @@ def test_figure_has_count_bars_three_projections_and_a_legend_of_voxels(results)
     assert legend.get_texts()[0].get_fontsize() >= 8
 
 
+def test_a_mode_with_no_configurations_keeps_its_legend_line(results):
+    import dataclasses
+
+    empty = dataclasses.replace(
+        results[0], mode="simultaneous", tip=np.zeros((0, 4, 4)), n_steps=np.zeros(0, int), figure_of_merit=0
+    )
+    fig = workspace_figure([empty, results[1]])
+    assert [t.get_text().split(":")[0] for t in fig.legends[0].get_texts()] == ["simultaneous", "selective"]
+    assert not [a for a in fig.axes[1].images if a.get_gid() == "density-simultaneous"]
+    plot_workspace([empty, results[1]])  # the 3D hulls skip it too
+    with pytest.raises(selaxis.InputError, match="no tip positions"):
+        workspace_figure([empty])
+
+
 def test_bad_arguments(results):
     with pytest.raises(selaxis.InputError, match="projection"):
         plot_workspace(results, projection="xx")

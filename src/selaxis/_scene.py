@@ -264,14 +264,19 @@ def occluded(
     denom = n @ toward  # (F,)
     front = np.abs(denom) > 1e-9  # a face seen edge-on covers nothing
     V, E, n, denom = V[front], E[front], n[front], denom[front]
-    s = np.einsum("fj,fj->f", n, V[:, 0])[None, :] - points @ n.T  # (k, F)
-    s = s / denom
-    X = points[:, None, :] + s[..., None] * toward  # hit points, (k, F, 3)
-    rel = X[:, :, None, :] - V[None]  # (k, F, K, 3)
-    side = np.einsum("fj,kfej->kfe", n, np.cross(E[None], rel))
-    # Strictly inside (by a margin): a ray grazing an edge or a seam between faces is not blocked.
+    offset = np.einsum("fj,fj->f", n, V[:, 0])
     edge_len = np.linalg.norm(E, axis=-1)  # (F, K)
+    # Strictly inside (by a margin): a ray grazing an edge or a seam between faces is not blocked.
     margin = 1e-9 * scale * edge_len[None]
-    inside = np.all((side > margin) | (edge_len[None] == 0), axis=-1)
-    hit = inside & (s > 1e-6 * scale)
-    return np.asarray(hit.any(axis=1))
+    out = np.zeros(len(points), dtype=bool)
+    # Points in chunks: the hit tests hold (chunk, F, K, 3) numbers, kept to about 8 MB.
+    chunk = max(1, 2**20 // max(1, V.shape[0] * V.shape[1]))
+    for a in range(0, len(points), chunk):
+        p = points[a : a + chunk]
+        s = (offset[None, :] - p @ n.T) / denom  # ray parameter of each face's plane, (k, F)
+        X = p[:, None, :] + s[..., None] * toward  # hit points, (k, F, 3)
+        rel = X[:, :, None, :] - V[None]  # (k, F, K, 3)
+        side = np.einsum("fj,kfej->kfe", n, np.cross(E[None], rel))
+        inside = np.all((side > margin) | (edge_len[None] == 0), axis=-1)
+        out[a : a + chunk] = np.any(inside & (s > 1e-6 * scale), axis=1)
+    return out

@@ -41,8 +41,10 @@ ALPHA_RANGE = (0.15, 0.85)
 def _as_results(results: object) -> list[WorkspaceResult]:
     """One result or a non-empty sequence of them, as a list."""
     if isinstance(results, WorkspaceResult):
-        return [results]
+        results = [results]
     if isinstance(results, Sequence) and results and all(isinstance(r, WorkspaceResult) for r in results):
+        if not any(r.n_configurations for r in results):
+            raise InputError("results hold no tip positions (every equilibrium was dropped)")
         return list(results)
     raise InputError(
         f"results must be a WorkspaceResult or a non-empty sequence of them, got {results!r:.80}"
@@ -101,6 +103,8 @@ def _draw_density(ax: Axes, results: list[WorkspaceResult], projection: str, cel
     lo, shape = _grid(results, dims, cell)
     extent = (lo[0], lo[0] + shape[0] * cell, lo[1], lo[1] + shape[1] * cell)
     for res in sorted(results, key=lambda r: -r.n_configurations):
+        if not res.n_configurations:
+            continue  # a mode with nothing to draw keeps its line in the legend
         p = res.tip_position[:, dims]
         counts = cell_counts(p, cell, lo, shape)
         top = counts.max()
@@ -130,6 +134,8 @@ def _draw_hulls_3d(ax: Any, results: list[WorkspaceResult]) -> None:
     allp = np.concatenate([r.tip_position for r in results])
     for res in sorted(results, key=lambda r: -r.n_configurations):
         p = res.tip_position
+        if not len(p):
+            continue
         try:
             hull = ConvexHull(p)
         except (QhullError, ValueError):
