@@ -98,21 +98,23 @@ def test_workspace_plots_moved_to_the_figures_side():
     assert selaxis.workspace_figure.__module__ == "selaxis.plotting._workspace"
 
 
-@pytest.mark.parametrize(
-    ("function", "name"),
-    [
-        (selaxis.plot_configuration, "ax"),
-        (selaxis.plot_state, "ax"),
-        (selaxis.plot_sequence, "axs"),
-        (selaxis.plot_angle_force, "ax"),
-        (selaxis.plot_workspace, "ax"),
-        (selaxis.plot_angle_force_spread, "ax"),
-    ],
-    ids=lambda f: getattr(f, "__name__", f),
-)
-def test_every_plot_function_takes_ax_as_keyword_only_none(function, name):
-    p = inspect.signature(function).parameters[name]
-    assert p.kind is inspect.Parameter.KEYWORD_ONLY and p.default is None
+PLOT_FUNCTIONS = sorted(n for n in selaxis.__all__ if n.startswith("plot_"))
+#: Functions that lay out a Figure of several panels of their own (they take ``fig``, not ``ax``).
+FIGURE_FUNCTIONS = {"plot_grasp", "plot_tracking"}
+
+
+@pytest.mark.parametrize("name", PLOT_FUNCTIONS)
+def test_every_plot_function_takes_ax_as_keyword_only_none(name):
+    params = inspect.signature(getattr(selaxis, name)).parameters
+    if name in FIGURE_FUNCTIONS:
+        assert "fig" in params and "ax" not in params
+        return
+    key = "axs" if name == "plot_sequence" else "ax"
+    assert params[key].kind is inspect.Parameter.KEYWORD_ONLY and params[key].default is None
+
+
+def test_the_convention_covers_the_figure_functions():
+    assert {"plot_configuration", "plot_state", "plot_angle_force", "plot_workspace"} <= set(PLOT_FUNCTIONS)
 
 
 def _size(path: Path) -> tuple[int, int]:
