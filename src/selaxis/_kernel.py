@@ -11,12 +11,15 @@ and ``method="fixed-point"`` always run on NumPy.
 from __future__ import annotations
 
 import os
+from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ._errors import InputError
 from ._joint import JointDiagnosis, JointProblem, JointSolution
-from ._rows import MODEL_CODES, one_row
+from ._rows import MODEL_CODES, flat_case, one_row, out_width, row_size
+from .geometry import Element
 
 BACKENDS = ("auto", "numpy", "compiled")
 #: Under "auto", batches of at least this many rows (joints x cases) use the compiled kernel.
@@ -24,7 +27,7 @@ AUTO_COMPILED_ROWS = 20_000
 #: Under "auto", batches of at most this many rows take the plain-Python row solver.
 AUTO_PYTHON_ROWS = 12
 
-_jit = None
+_jit: Any = None
 
 
 def check_backend(backend: str | None) -> str:
@@ -64,11 +67,11 @@ def choose(backend: str, rows: int) -> str:
     return "numpy"
 
 
-def _arrays(prob: JointProblem):
+def _arrays(prob: JointProblem) -> tuple[NDArray[Any], ...]:
     md = prob.model
     m_rows = prob.k.shape[0]
 
-    def c(a):
+    def c(a: NDArray[Any]) -> NDArray[np.float64]:
         return np.ascontiguousarray(a, dtype=np.float64)
 
     rest = np.zeros(m_rows) if prob.rest is None else c(prob.rest)
@@ -90,7 +93,9 @@ def _arrays(prob: JointProblem):
     )
 
 
-def solve(prob: JointProblem, tol: float, max_iter: int, kind: str, n_grid: int = 8):
+def solve(
+    prob: JointProblem, tol: float, max_iter: int, kind: str, n_grid: int = 8
+) -> tuple[JointSolution, JointDiagnosis] | None:
     """Solve and diagnose every row: (JointSolution, JointDiagnosis), as
     ``_joint.solve_energy`` then ``_joint.diagnose`` would; None where plain Python's math
     raised on absurd values (the caller then takes the NumPy path)."""
@@ -103,11 +108,11 @@ def solve(prob: JointProblem, tol: float, max_iter: int, kind: str, n_grid: int 
     else:
         # Python floats and lists: element access on them is several times quicker than on arrays.
         lists = [a.tolist() for a in arrays]
-        tmp, ev, res = [0.0] * 3, [0.0] * 5, [0.0] * 9
+        rb, ev, res = [0.0] * row_size(prob.f.shape[1]), [0.0] * 8, [0.0] * 9
         rows = []
         try:
             for r in range(m_rows):
-                one_row(r, lists, tol, max_iter, n_grid, model, tmp, ev, res)
+                one_row(r, lists, tol, max_iter, n_grid, model, rb, ev, res)
                 rows.append(res[:])
         except (ArithmeticError, ValueError):  # Python's math raises where NumPy gives inf / NaN
             return None
@@ -124,7 +129,7 @@ def solve(prob: JointProblem, tol: float, max_iter: int, kind: str, n_grid: int 
     return sol, diag
 
 
-def _load_jit():
+def _load_jit() -> Any:
     global _jit
     if _jit is None:
         from . import _kernel_jit
@@ -133,62 +138,104 @@ def _load_jit():
     return _jit
 
 
-def solve_flat(element, convex: str, ax, f, tol: float, max_iter: int, n_grid: int = 8) -> dict:
-    """Forward statics from the flat reference with the compiled fused kernel: validated axes
-    (M, N) and forces (M, m). Returns the arrays of an Equilibrium over the flat batch."""
+def flat_table(element: Element, convex: str) -> NDArray[np.float64]:
+    """The element's per-(segment, axis) constants packed into one read-only float64 array, the
+    layout of :func:`selaxis._rows.flat_case`: N (C+1) blocks of stiffness, limits, per tendon
+    the span constants and the convexity of its slope on either side, hat(u) and hat(u)^2; then
+    the joint points, the tendons' z, the tip length and the solid validity angle. One array,
+    so the compiled kernel has one signature for every element (no recompiling per layout).
+    Kept with the element, as its cached properties are (a dictionary lookup, not the hash of
+    an lru_cache key)."""
+    cache = element.__dict__.setdefault("_flat_tables", {})
+    if convex not in cache:
+        cache[convex] = _pack(element, convex)
+    return cache[convex]  # type: ignore[no-any-return]
+
+
+def _pack(element: Element, convex: str) -> NDArray[np.float64]:
     from .tendons import _reference_table
 
     ref = _reference_table(element, convex)
     md = ref.model
+    n, c1 = element.stiffness_table.shape
     W, W2 = element.axis_hat_tables
-    tab = (
-        element.stiffness_table,
-        md.d2min,
-        md.rho,
-        md.delta,
-        md.chord_flat,
-        md.wrap_p,
-        md.wrap_q,
-        md.cross,
-        np.ascontiguousarray(md.z, dtype=np.float64),
-        ref.lower,
-        ref.upper,
-        ref.slope_convex,
-        W,
-        W2,
-        element.joint_points,
-        float(element.length),
+    per = np.stack(
+        [md.d2min, md.rho, md.delta, md.chord_flat, md.wrap_p, md.wrap_q, md.cross]
+        + [ref.slope_convex[0].astype(np.float64), ref.slope_convex[1].astype(np.float64)],
+        axis=-1,
+    )  # (N, C+1, m, 9)
+    blocks = np.concatenate(
+        [
+            element.stiffness_table[..., None],
+            ref.lower[..., None],
+            ref.upper[..., None],
+            per.reshape(n, c1, -1),
+            np.reshape(W, (n, c1, 9)),
+            np.reshape(W2, (n, c1, 9)),
+        ],
+        axis=-1,
     )
-    m_cases, n = ax.shape
-    out = (
-        np.empty((m_cases, n)),
-        np.empty((m_cases, n), dtype=np.bool_),
-        np.empty((m_cases, n)),
-        np.empty((m_cases, n)),
-        np.empty((m_cases, n), dtype=np.bool_),
-        np.empty(m_cases),
-        np.empty(m_cases, dtype=np.bool_),
-        np.empty(m_cases),
-        np.empty(m_cases, dtype=np.bool_),
-        np.empty(m_cases),
-        np.empty((m_cases, 4, 4)),
+    tail = [
+        np.asarray(element.joint_points, dtype=np.float64).reshape(-1),
+        np.asarray(md.z, dtype=np.float64),
+    ]
+    tab = np.concatenate([blocks.reshape(-1), *tail, [float(element.length), float(element.solid_validity)]])
+    tab = np.ascontiguousarray(tab, dtype=np.float64)
+    tab.setflags(write=False)
+    return tab
+
+
+def _flat_list(element: Element, convex: str) -> list[float]:
+    cache = element.__dict__.setdefault("_flat_lists", {})
+    if convex not in cache:
+        cache[convex] = flat_table(element, convex).tolist()
+    return cache[convex]
+
+
+def solve_flat(
+    element: Element,
+    convex: str,
+    axes: Any,
+    forces: Any,
+    tol: float,
+    max_iter: int,
+    kind: str,
+    n_grid: int = 8,
+) -> NDArray[np.float64] | None:
+    """Forward statics from the flat reference by the fused row code of
+    :func:`selaxis._rows.flat_case`, for validated axes (M, N) and forces (M, m) (arrays, or
+    flat lists of one case for ``kind="python"``). Returns the (M, out_width(N)) output, or
+    None where plain Python's math raised on absurd values (the caller takes the NumPy path)."""
+    n, m = element.n_segments, element.n_tendons
+    c1 = element.stiffness_table.shape[1]
+    model = MODEL_CODES[convex]
+    width = out_width(n)
+    if kind == "python":
+        tab = _flat_list(element, convex)
+        m_cases = len(axes) // n
+        out = [0.0] * (width * m_cases)
+        rb, ev, res, sc = [0.0] * row_size(m), [0.0] * 8, [0.0] * 9, [0.0] * 30
+        try:
+            for j in range(m_cases):
+                flat_case(j, tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, rb, ev, res, sc, out)
+        except (ArithmeticError, ValueError):  # Python's math raises where NumPy gives inf / NaN
+            return None
+        return np.array(out).reshape(m_cases, width)
+    m_cases = axes.shape[0]
+    result = np.empty((m_cases, width))
+    ax = np.ascontiguousarray(axes, dtype=np.int64).reshape(-1)
+    f = np.ascontiguousarray(forces, dtype=np.float64).reshape(-1)
+    _load_jit().run_flat(
+        flat_table(element, convex),
+        n,
+        m,
+        c1,
+        ax,
+        f,
+        float(tol),
+        int(max_iter),
+        int(n_grid),
+        model,
+        result.reshape(-1),
     )
-    axes = np.ascontiguousarray(ax, dtype=np.int64)
-    forces = np.ascontiguousarray(f, dtype=np.float64)
-    _load_jit().run_flat(tab, axes, forces, float(tol), int(max_iter), int(n_grid), MODEL_CODES[convex], out)
-    names = (
-        "theta",
-        "at_limit",
-        "lower",
-        "upper",
-        "chord_through_fold",
-        "iterations",
-        "converged",
-        "residual",
-        "stable",
-        "energy",
-        "tip",
-    )
-    result = dict(zip(names, out, strict=True))
-    result["iterations"] = result["iterations"].astype(np.int64)
     return result

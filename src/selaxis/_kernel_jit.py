@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import warnings
+from typing import Any
 
 import numba
 import numpy as np
@@ -28,45 +29,51 @@ for _fn in (
     _rows.solve_row,
     _rows.diagnose_row,
     _rows.one_row,
+    _rows.row_size,
+    _rows.block_size,
+    _rows.out_width,
     _rows.flat_case,
 ):
     register_jitable(_fn)
 
 one_row = _rows.one_row
 flat_case = _rows.flat_case
+row_size = _rows.row_size
 
 #: Rows per block: one block's scratch arrays are allocated once.
 BLOCK = 256
 
 
 @numba.njit(parallel=True, cache=True, error_model="numpy")
-def run(arrays, tol, max_iter, n_grid, model, out):  # pragma: no cover - compiled
+def run(arrays, tol, max_iter, n_grid, model, out):  # type: ignore[no-untyped-def]  # pragma: no cover
     """Every row of ``arrays`` (see :func:`selaxis._rows.one_row`) into ``out`` (M, 9)."""
     m_rows = arrays[0].shape[0]
     n_blocks = (m_rows + BLOCK - 1) // BLOCK
+    size = row_size(arrays[1].shape[1])
     for b in numba.prange(n_blocks):
-        tmp = np.empty(3)
-        ev = np.empty(5)
+        rb = np.empty(size)
+        ev = np.empty(8)
         res = np.empty(9)
         for r in range(b * BLOCK, min(m_rows, (b + 1) * BLOCK)):
-            one_row(r, arrays, tol, max_iter, n_grid, model, tmp, ev, res)
+            one_row(r, arrays, tol, max_iter, n_grid, model, rb, ev, res)
             for q in range(9):
                 out[r, q] = res[q]
 
 
-def _run_flat(tab, axes, forces, tol, max_iter, n_grid, model, out):  # pragma: no cover - compiled
-    """Every case of ``axes`` (M, N), ``forces`` (M, m) from the flat reference into ``out``
-    (see :func:`selaxis._rows.flat_case`)."""
-    m_cases = axes.shape[0]
-    block = max(BLOCK // max(axes.shape[1], 1), 1)
+def _run_flat(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, out):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Every case of the flat ``axes`` (M * n,), ``forces`` (M * m,) from the flat reference into
+    the flat ``out`` (see :func:`selaxis._rows.flat_case`)."""
+    m_cases = axes.shape[0] // max(n, 1)
+    block = max(BLOCK // max(n, 1), 1)
     n_blocks = (m_cases + block - 1) // block
+    size = row_size(m)
     for b in numba.prange(n_blocks):  # a plain range where compiled serial
-        tmp = np.empty(3)
-        ev = np.empty(5)
+        rb = np.empty(size)
+        ev = np.empty(8)
         res = np.empty(9)
         sc = np.empty(30)
         for j in range(b * block, min(m_cases, (b + 1) * block)):
-            flat_case(j, tab, axes, forces, tol, max_iter, n_grid, model, tmp, ev, res, sc, out)
+            flat_case(j, tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, rb, ev, res, sc, out)
 
 
 #: Cases from which the fused kernel runs on threads; below, thread start-up costs more than it
@@ -81,9 +88,16 @@ class CompileWarning(UserWarning):
     """The statics kernel is being compiled (once per install; then loaded from the cache)."""
 
 
-def announce(fn, stacklevel: int = 2) -> None:
+#: Kernels known to be loaded in this process (checking ``signatures`` costs microseconds).
+_loaded: set[int] = set()
+
+
+def announce(fn: Any, stacklevel: int = 2) -> None:
     """Warn before ``fn`` compiles: not loaded in this process and nothing in its disk cache."""
+    if id(fn) in _loaded:
+        return
     if fn.signatures:
+        _loaded.add(id(fn))
         return
     try:
         index = fn._cache._cache_file._index_path
@@ -99,14 +113,28 @@ def announce(fn, stacklevel: int = 2) -> None:
         )
 
 
-def run_rows(arrays, tol, max_iter, n_grid, model, out) -> None:
+def run_rows(
+    arrays: tuple[np.ndarray, ...], tol: float, max_iter: int, n_grid: int, model: int, out: np.ndarray
+) -> None:
     """:func:`run`, announcing a first compile."""
     announce(run, 5)  # the caller of forward_statics
     run(arrays, tol, max_iter, n_grid, model, out)
 
 
-def run_flat(tab, axes, forces, tol, max_iter, n_grid, model, out):
+def run_flat(
+    tab: np.ndarray,
+    n: int,
+    m: int,
+    c1: int,
+    axes: np.ndarray,
+    forces: np.ndarray,
+    tol: float,
+    max_iter: int,
+    n_grid: int,
+    model: int,
+    out: np.ndarray,
+) -> None:
     """:func:`_run_flat`, on threads for at least ``PARALLEL_CASES`` cases."""
-    fn = run_flat_parallel if axes.shape[0] >= PARALLEL_CASES else run_flat_serial
+    fn = run_flat_parallel if axes.shape[0] >= PARALLEL_CASES * n else run_flat_serial
     announce(fn, 6)  # the caller of forward_statics
-    fn(tab, axes, forces, tol, max_iter, n_grid, model, out)
+    fn(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, out)

@@ -3,9 +3,11 @@ arithmetic: the same formulas and branches as the batched NumPy reference, writt
 Numba can compile it (:mod:`selaxis._kernel`) and plain Python can run it for a single case
 without the batch machinery (no compiler involved).
 
-Rows are those of a built :class:`selaxis._joint.JointProblem`: stiffness ``k`` (M,), forces
-``f`` (M, m), the span model's constants (M, m), its frozen bend ``bend0`` (M,), the limits and
-the ``smooth`` flags (M,), the springs' rest angles (M,; zeros where there is no rest).
+A row is one joint of one case, held in a small row buffer (:func:`row_size`): its stiffness,
+frozen bend and spring rest angle, and per tendon the span model's constants, the tendon's
+offset z and its force. :func:`one_row` fills it from a built :class:`selaxis._joint.JointProblem`,
+:func:`flat_case` from the element's packed per-(segment, axis) table; every container is flat
+(1-D arrays compiled, lists in plain Python), so one code runs both ways.
 ``model`` is 0 for "wrap", 1 for "arc", 2 for "chord". Divisions that NumPy lets become inf or
 NaN go through :func:`_div`, so that plain Python does the same.
 """
@@ -13,6 +15,7 @@ NaN go through :func:`_div`, so that plain Python does the same.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 EPS = 2.220446049250313e-16
 _FLAT = 64 * EPS
@@ -20,7 +23,8 @@ LIMIT_TOL = 64 * EPS * math.pi
 MODEL_CODES = {"wrap": 0, "arc": 1, "chord": 2}
 
 
-def _div(a, b):
+def _div(a: float, b: float) -> float:
+    """a / b with NumPy's inf / NaN where b is 0 (Python raises)."""
     if b == 0.0:
         if a == 0.0 or a != a:
             return math.nan
@@ -28,21 +32,22 @@ def _div(a, b):
     return a / b
 
 
-def _max(a, b):
+def _max(a: float, b: float) -> float:
     """np.maximum: NaN if either is NaN (Python's max depends on the order)."""
     if a != a or b != b:
         return math.nan
     return a if a >= b else b
 
 
-def _min(a, b):
+def _min(a: float, b: float) -> float:
     """np.minimum, NaN-propagating like it."""
     if a != a or b != b:
         return math.nan
     return a if a <= b else b
 
 
-def _sign(x):
+def _sign(x: float) -> float:
+    """np.sign of a non-NaN float."""
     if x > 0.0:
         return 1.0
     if x < 0.0:
@@ -50,88 +55,116 @@ def _sign(x):
     return 0.0
 
 
-def _span(c, theta, bend, direction, model, j, out):
-    """Span, slope and curvature of tendon j of row ``c`` (a tuple of the row's arrays) into ``out``."""
-    d2min, rho, delta, chord_flat, wrap_p, wrap_q, z = c[2], c[3], c[4], c[5], c[6], c[7], c[8]
-    zsign = _sign(z[j])
+#: Row buffer: k, bend0, rest, then per tendon j at ``_ROW + _PER * j``: d2min, rho, delta,
+#: chord_flat, wrap_p, wrap_q, z, f (the constants of one joint of one case).
+_ROW = 3
+_PER = 8
+
+
+def row_size(m: int) -> int:
+    """Length of the row buffer of a joint with ``m`` tendons."""
+    return _ROW + _PER * m
+
+
+def _span(rb: Any, o: int, theta: float, bend: float, direction: float, model: int, ev: Any) -> None:
+    """Span, slope and curvature of the tendon at offset ``o`` of row buffer ``rb`` into
+    ``ev[5:8]`` (tendons.SpanModel.spans, one value)."""
+    d2min, rho_j, delta, z = rb[o], rb[o + 1], rb[o + 2], rb[o + 6]
+    zsign = _sign(z)
     side = _sign(bend)
     if side == 0.0:
         side = zsign if direction == 0.0 else direction
     concave = side == zsign
-    rho_j = rho[j]
-    tiny = math.sqrt(EPS) * math.sqrt(rho_j + d2min[j] + EPS)
-    absz = abs(z[j])
+    tiny = math.sqrt(EPS) * math.sqrt(rho_j + d2min + EPS)
+    absz = abs(z)
     if concave or model == 2:
-        half = 0.5 * (theta - delta[j])
+        half = 0.5 * (theta - delta)
         co = math.cos(half)
         si = math.sin(half)
-        d = math.sqrt(d2min[j] + 2.0 * rho_j * co * co)
+        d = math.sqrt(d2min + 2.0 * rho_j * co * co)
         if d > tiny:
             c_over_d = co / d
         else:
             c_over_d = 1.0 / math.sqrt(2.0 * rho_j + EPS)
         d1 = -rho_j * si * c_over_d
         d2 = -(0.5 * rho_j * (co * co - si * si) + d1 * d1) / _max(d, tiny)
-        out[0] = d
-        out[1] = d1
-        out[2] = d2
+        ev[5] = d
+        ev[6] = d1
+        ev[7] = d2
     elif model == 0:
-        x = wrap_p[j] + absz * abs(bend)
-        q = wrap_q[j]
+        x = rb[o + 4] + absz * abs(bend)
+        q = rb[o + 5]
         wrap = math.hypot(x, q)
         safe = _max(wrap, tiny)
-        out[0] = wrap
-        out[1] = side * absz * x / safe
-        out[2] = (absz * q) ** 2 / safe**3
+        ev[5] = wrap
+        ev[6] = side * absz * x / safe
+        ev[7] = (absz * q) ** 2 / safe**3
     else:
-        out[0] = chord_flat[j] + absz * abs(bend)
-        out[1] = side * absz
-        out[2] = 0.0
+        ev[5] = rb[o + 3] + absz * abs(bend)
+        ev[6] = side * absz
+        ev[7] = 0.0
 
 
-def _eval(c, theta, direction, model, out):
-    """Into ``out``: dV/dtheta, d2V/dtheta2, V, the torque scale ``|k e| + sum f |s'|`` (+ EPS)
-    and the curvature scale ``k + sum f |s''|`` of row ``c`` at ``theta``, one-sided toward
-    ``direction`` at a zero summed bend (0: each tendon's own pulling side)."""
-    k, f, bend0, rest, tmp = c[0], c[1], c[9], c[10], c[11]
-    e = theta - rest
+def _eval(rb: Any, m: int, theta: float, direction: float, model: int, ev: Any) -> None:
+    """Into ``ev[0:5]``: dV/dtheta, d2V/dtheta2, V, the torque scale ``|k e| + sum f |s'|`` (+ EPS)
+    and the curvature scale ``k + sum f |s''|`` of row buffer ``rb`` at ``theta``, one-sided
+    toward ``direction`` at a zero summed bend (0: each tendon's own pulling side)."""
+    k = rb[0]
+    e = theta - rb[2]
     g = 0.0
     h = 0.0
     v = 0.0
     t = 0.0
     cv = 0.0
-    bend = bend0 + theta
-    for j in range(len(f)):
-        fj = f[j]
+    bend = rb[1] + theta
+    for j in range(m):
+        o = _ROW + _PER * j
+        fj = rb[o + 7]
         if fj == 0.0:  # a slack tendon adds nothing (the batched build drops its column too)
             continue
-        _span(c, theta, bend, direction, model, j, tmp)
-        v += fj * tmp[0]
-        g += fj * tmp[1]
-        h += fj * tmp[2]
-        t += fj * abs(tmp[1])
-        cv += fj * abs(tmp[2])
-    out[0] = k * e + g
-    out[1] = k + h
-    out[2] = 0.5 * k * e * e + v
-    out[3] = abs(k * e) + t + EPS
-    out[4] = k + cv
+        _span(rb, o, theta, bend, direction, model, ev)
+        v += fj * ev[5]
+        g += fj * ev[6]
+        h += fj * ev[7]
+        t += fj * abs(ev[6])
+        cv += fj * abs(ev[7])
+    ev[0] = k * e + g
+    ev[1] = k + h
+    ev[2] = 0.5 * k * e * e + v
+    ev[3] = abs(k * e) + t + EPS
+    ev[4] = k + cv
 
 
-def _descend(c, start, s, lower, upper, smooth, g0, h0, tol, max_iter, n_grid, model, ev, res):
+def _descend(
+    rb: Any,
+    m: int,
+    start: float,
+    s: float,
+    lower: float,
+    upper: float,
+    smooth: bool,
+    g0: float,
+    h0: float,
+    tol: float,
+    max_iter: int,
+    n_grid: int,
+    model: int,
+    ev: Any,
+    res: Any,
+) -> None:
     """From ``start`` downhill along ``s`` (+1 / -1) to the first minimum (_joint._descend);
     writes theta, iterations, converged into ``res[0:3]``."""
-    bend0 = c[9]
+    bend0 = rb[1]
     bound = upper if s > 0 else lower
     span = _max(s * (bound - start), 0.0)
     lo = 0.0
     hi = span
     g_lo = s * g0
-    _eval(c, bound, s, model, ev)
+    _eval(rb, m, bound, s, model, ev)
     g_hi = s * ev[0]
     if g_lo >= 0.0 and h0 < 0.0 and span > 0.0:
         nudge = _min(math.sqrt(EPS), 0.5 * span)
-        _eval(c, start + s * nudge, s, model, ev)
+        _eval(rb, m, start + s * nudge, s, model, ev)
         g_n = s * ev[0]
         if g_n < 0.0:
             lo = nudge
@@ -147,7 +180,7 @@ def _descend(c, start, s, lower, upper, smooth, g0, h0, tol, max_iter, n_grid, m
         dv_f = 0.0
         for idx in range(n_grid):
             tau = ((idx + 1) / n_grid) * span
-            _eval(c, start + s * tau, s, model, ev)
+            _eval(rb, m, start + s * tau, s, model, ev)
             dv = s * ev[0]
             if idx == 0:
                 dv_0 = dv
@@ -174,17 +207,17 @@ def _descend(c, start, s, lower, upper, smooth, g0, h0, tol, max_iter, n_grid, m
     on_kink = False
     if tau_kink > 0.0 and tau_kink < hi:
         tk = tau_kink
-        _eval(c, start + s * tk, s, model, ev)
+        _eval(rb, m, start + s * tk, s, model, ev)
         g_k = s * ev[0]
         if g_k >= 0.0:
             if not lo < tk:
-                _eval(c, start, s, model, ev)
+                _eval(rb, m, start, s, model, ev)
                 lo = 0.0
                 g_lo = s * ev[0]
             hi = tk
             g_hi = g_k
             found = True
-            _eval(c, start + s * tk, -s, model, ev)
+            _eval(rb, m, start + s * tk, -s, model, ev)
             on_kink = s * ev[0] < 0.0
     theta = start if found else bound
     iterations = 0
@@ -203,7 +236,7 @@ def _descend(c, start, s, lower, upper, smooth, g0, h0, tol, max_iter, n_grid, m
         hi_a = hi
         done = False
         for it in range(1, max_iter + 1):
-            _eval(c, start + s * x, s, model, ev)
+            _eval(rb, m, start + s * x, s, model, ev)
             g = s * ev[0]
             h = ev[1]
             if g < 0.0:
@@ -229,11 +262,23 @@ def _descend(c, start, s, lower, upper, smooth, g0, h0, tol, max_iter, n_grid, m
     res[2] = 1.0 if converged else 0.0
 
 
-def solve_row(c, lower, upper, smooth, tol, max_iter, n_grid, model, ev, res):
+def solve_row(
+    rb: Any,
+    m: int,
+    lower: float,
+    upper: float,
+    smooth: bool,
+    tol: float,
+    max_iter: int,
+    n_grid: int,
+    model: int,
+    ev: Any,
+    res: Any,
+) -> None:
     """_joint.solve_energy for one row: theta, iterations, converged into ``res[0:3]``."""
-    _eval(c, 0.0, 1.0, model, ev)
+    _eval(rb, m, 0.0, 1.0, model, ev)
     g_r, h_r, noise_r = ev[0], ev[1], _FLAT * ev[3]
-    _eval(c, 0.0, -1.0, model, ev)
+    _eval(rb, m, 0.0, -1.0, model, ev)
     g_l, h_l, noise_l = ev[0], ev[1], _FLAT * ev[3]
     right = (g_r < -noise_r) or (abs(g_r) <= noise_r and h_r < 0.0)
     left = (g_l > noise_l) or (abs(g_l) <= noise_l and h_l < 0.0)
@@ -242,26 +287,26 @@ def solve_row(c, lower, upper, smooth, tol, max_iter, n_grid, model, ev, res):
     converged = 1.0
     if right or left:
         if right:
-            _descend(c, 0.0, 1.0, lower, upper, smooth, g_r, h_r, tol, max_iter, n_grid, model, ev, res)
+            _descend(rb, m, 0.0, 1.0, lower, upper, smooth, g_r, h_r, tol, max_iter, n_grid, model, ev, res)
         else:
-            _descend(c, 0.0, -1.0, lower, upper, smooth, g_l, h_l, tol, max_iter, n_grid, model, ev, res)
+            _descend(rb, m, 0.0, -1.0, lower, upper, smooth, g_l, h_l, tol, max_iter, n_grid, model, ev, res)
         theta, iterations, converged = res[0], res[1], res[2]
     if right and left:
-        _descend(c, 0.0, -1.0, lower, upper, smooth, g_l, h_l, tol, max_iter, n_grid, model, ev, res)
-        _eval(c, res[0], 0.0, model, ev)
+        _descend(rb, m, 0.0, -1.0, lower, upper, smooth, g_l, h_l, tol, max_iter, n_grid, model, ev, res)
+        _eval(rb, m, res[0], 0.0, model, ev)
         e_new = ev[2]
-        _eval(c, theta, 0.0, model, ev)
+        _eval(rb, m, theta, 0.0, model, ev)
         e_old = ev[2]
         iterations += res[1]
         if e_new < e_old - _FLAT * abs(e_old):
             theta = res[0]
             converged = res[2]
     # _joint._snap_to_kinks
-    kink = -c[9]
+    kink = -rb[1]
     if abs(theta - kink) <= tol and theta != kink:
-        _eval(c, kink, -1.0, model, ev)
+        _eval(rb, m, kink, -1.0, model, ev)
         g_kl, noise_kl = ev[0], _FLAT * ev[3]
-        _eval(c, kink, 1.0, model, ev)
+        _eval(rb, m, kink, 1.0, model, ev)
         if g_kl <= noise_kl and ev[0] >= -_FLAT * ev[3]:
             theta = kink
     res[0] = theta
@@ -269,14 +314,16 @@ def solve_row(c, lower, upper, smooth, tol, max_iter, n_grid, model, ev, res):
     res[2] = converged
 
 
-def diagnose_row(c, theta, lower, upper, tol, model, ev, out):
+def diagnose_row(
+    rb: Any, m: int, theta: float, lower: float, upper: float, tol: float, model: int, ev: Any, out: Any
+) -> None:
     """_joint.diagnose for one row into ``out[3:9]``: at_limit, stable, residual, balanced,
     within, energy (booleans as 0.0 / 1.0)."""
-    _eval(c, theta, 1.0, model, ev)
+    _eval(rb, m, theta, 1.0, model, ev)
     g_r, h_r, energy, torque, curv = ev[0], ev[1], ev[2], ev[3], ev[4]
     g_l, h_l = g_r, h_r
-    if c[9] + theta == 0.0:
-        _eval(c, theta, -1.0, model, ev)
+    if rb[1] + theta == 0.0:
+        _eval(rb, m, theta, -1.0, model, ev)
         g_l, h_l = ev[0], ev[1]
         torque = _max(torque, ev[3])
     noise = _FLAT * torque
@@ -294,7 +341,7 @@ def diagnose_row(c, theta, lower, upper, tol, model, ev, out):
     if clamped:
         residual = 0.0
     within = theta >= lower - LIMIT_TOL and theta <= upper + LIMIT_TOL
-    res_tol = 2.0 * tol * _max(_max(abs(h_l), abs(h_r)), c[0]) + noise
+    res_tol = 2.0 * tol * _max(_max(abs(h_l), abs(h_r)), rb[0]) + noise
     out[3] = 1.0 if (at_hi or at_lo) else 0.0
     out[4] = 1.0 if stable else 0.0
     out[5] = residual
@@ -303,75 +350,87 @@ def diagnose_row(c, theta, lower, upper, tol, model, ev, out):
     out[8] = energy
 
 
-def one_row(r, a, tol, max_iter, n_grid, model, tmp, ev, res):
-    """Solve and diagnose row ``r`` into ``res`` (9): theta, iterations, converged, at_limit,
-    stable, residual, balanced, within, energy. ``a`` holds the rows' arrays: k, f, d2min, rho,
-    delta, chord_flat, wrap_p, wrap_q, z, bend0, rest, lower, upper, smooth."""
-    c = (
-        a[0][r],
-        a[1][r],
-        a[2][r],
-        a[3][r],
-        a[4][r],
-        a[5][r],
-        a[6][r],
-        a[7][r],
-        a[8][r],
-        a[9][r],
-        a[10][r],
-        tmp,
-    )
-    solve_row(c, a[11][r], a[12][r], a[13][r], tol, max_iter, n_grid, model, ev, res)
-    diagnose_row(c, res[0], a[11][r], a[12][r], tol, model, ev, res)
+def one_row(
+    r: int, a: Any, tol: float, max_iter: int, n_grid: int, model: int, rb: Any, ev: Any, res: Any
+) -> None:
+    """Solve and diagnose row ``r`` of a built joint problem into ``res`` (9): theta, iterations,
+    converged, at_limit, stable, residual, balanced, within, energy. ``a`` holds the rows'
+    arrays: k, f, d2min, rho, delta, chord_flat, wrap_p, wrap_q, z (M, m), bend0, rest,
+    lower, upper, smooth (M,); ``rb`` is a row buffer of :func:`row_size` (m)."""
+    m = len(a[1][r])
+    rb[0] = a[0][r]
+    rb[1] = a[9][r]
+    rb[2] = a[10][r]
+    for j in range(m):
+        o = _ROW + _PER * j
+        rb[o] = a[2][r][j]
+        rb[o + 1] = a[3][r][j]
+        rb[o + 2] = a[4][r][j]
+        rb[o + 3] = a[5][r][j]
+        rb[o + 4] = a[6][r][j]
+        rb[o + 5] = a[7][r][j]
+        rb[o + 6] = a[8][r][j]
+        rb[o + 7] = a[1][r][j]
+    solve_row(rb, m, a[11][r], a[12][r], a[13][r], tol, max_iter, n_grid, model, ev, res)
+    diagnose_row(rb, m, res[0], a[11][r], a[12][r], tol, model, ev, res)
 
 
-def flat_case(j, tab, axes, forces, tol, max_iter, n_grid, model, tmp, ev, res, sc, out):
-    """Forward statics of case ``j`` from the flat reference straight from the element's tables,
+# -- the fused flat-reference case -------------------------------------------------------------
+#: Per (segment, axis) block of the packed table (:func:`table_layout`): stiffness, lower, upper,
+#: then per tendon q at ``3 + 9 q``: d2min, rho, delta, chord_flat, wrap_p, wrap_q, cross, and
+#: whether the slope is convex toward + and toward - (1.0 / 0.0); then hat(u) and hat(u)^2,
+#: row-major (9 each).
+_TAB_PER = 9
+
+
+def block_size(m: int) -> int:
+    """Length of one (segment, axis) block of the packed table for ``m`` tendons."""
+    return 3 + _TAB_PER * m + 18
+
+
+def out_width(n: int) -> int:
+    """Columns per case of the fused kernel's output (:func:`flat_case`)."""
+    return 7 * n + 21
+
+
+def flat_case(
+    j: int,
+    tab: Any,
+    n: int,
+    m: int,
+    c1: int,
+    axes: Any,
+    forces: Any,
+    tol: float,
+    max_iter: int,
+    n_grid: int,
+    model: int,
+    rb: Any,
+    ev: Any,
+    res: Any,
+    sc: Any,
+    out: Any,
+) -> None:
+    """Forward statics of case ``j`` from the flat reference straight from the packed tables,
     without building a joint problem (what :func:`selaxis.statics._problem` gathers, then the
     solve, the diagnosis and the tip pose of ``kinematics._chain``, fused).
 
-    ``tab``: stiffness (N, C+1); d2min, rho, delta, chord_flat, wrap_p, wrap_q, cross (N, C+1, m);
-    z (m,); lower, upper (N, C+1); slope_convex (2, N, C+1, m); hat(u), hat(u)^2 (N, C+1, 3, 3);
-    joint points (N, 3); the tip length. ``out``: theta, at_limit, lower, upper (M, N),
-    chord_through_fold (M, N), per case iterations, converged, residual, stable, energy (M,),
-    tip (M, 4, 4). ``sc``: scratch (30,) for the running pose.
+    ``tab``: the packed table (``_kernel.flat_table``): ``n * c1`` blocks of :func:`block_size`,
+    then the joint points (n, 3), z (m,), the tip length and the solid validity angle. ``axes``
+    (M * n,) and ``forces`` (M * m,) are flat; ``out`` (M * :func:`out_width`) gets per case
+    theta, at_limit, lower, upper, limit_margin, chord_through_fold, solid_beyond_validity (n
+    each), iterations, converged, residual, stable, energy, and the tip pose (16, row-major);
+    booleans as 1.0 / 0.0. ``rb``, ``ev``, ``res``, ``sc``: scratch of :func:`row_size` (m), 8,
+    9 and 30.
     """
-    stiff, d2min, rho, delta, chord_flat, wrap_p, wrap_q, cross, z = (
-        tab[0],
-        tab[1],
-        tab[2],
-        tab[3],
-        tab[4],
-        tab[5],
-        tab[6],
-        tab[7],
-        tab[8],
-    )
-    lower_t, upper_t, sconv, w1, w2, qpts, length = (
-        tab[9],
-        tab[10],
-        tab[11],
-        tab[12],
-        tab[13],
-        tab[14],
-        tab[15],
-    )
-    o_theta, o_at, o_lo, o_hi, o_fold, o_iter, o_conv, o_res, o_stab, o_en, o_tip = (
-        out[0],
-        out[1],
-        out[2],
-        out[3],
-        out[4],
-        out[5],
-        out[6],
-        out[7],
-        out[8],
-        out[9],
-        out[10],
-    )
-    f = forces[j]
-    m = len(f)
-    n = axes.shape[1]
+    bs = block_size(m)
+    seg = n * c1 * bs
+    zo = seg + 3 * n
+    length = tab[zo + m]
+    validity = tab[zo + m + 1]
+    width = out_width(n)
+    ob = j * width
+    fb = j * m
     it_max = 0.0
     conv = True
     res_max = 0.0
@@ -380,71 +439,79 @@ def flat_case(j, tab, axes, forces, tol, max_iter, n_grid, model, tmp, ev, res, 
     # running pose: R_cum row-major in sc[0:9], R_i in sc[9:18], the product in sc[18:27], p_cum in sc[27:30]
     for r in range(30):
         sc[r] = 0.0
-    sc[0] = sc[4] = sc[8] = 1.0
+    sc[0] = 1.0
+    sc[4] = 1.0
+    sc[8] = 1.0
+    rb[1] = 0.0
+    rb[2] = 0.0
     for i in range(n):
-        a = axes[j, i]
+        a = axes[j * n + i]
+        base = (i * c1 + a) * bs
+        # smooth: for each side some pulled tendon is concave on, every pulled slope is convex
         smooth = True
         for kk in range(2):
             sign = 1.0 if kk == 0 else -1.0
             reach = False
             allok = True
             for q in range(m):
-                if f[q] > 0.0:
-                    if _sign(z[q]) == sign:
+                if forces[fb + q] > 0.0:
+                    if _sign(tab[zo + q]) == sign:
                         reach = True
-                    if not sconv[kk, i, a, q]:
+                    if tab[base + 3 + _TAB_PER * q + 7 + kk] == 0.0:
                         allok = False
             if reach and not allok:
                 smooth = False
-        c = (
-            stiff[i, a],
-            f,
-            d2min[i, a],
-            rho[i, a],
-            delta[i, a],
-            chord_flat[i, a],
-            wrap_p[i, a],
-            wrap_q[i, a],
-            z,
-            0.0,
-            0.0,
-            tmp,
-        )
-        lo = lower_t[i, a]
-        hi = upper_t[i, a]
-        solve_row(c, lo, hi, smooth, tol, max_iter, n_grid, model, ev, res)
-        diagnose_row(c, res[0], lo, hi, tol, model, ev, res)
+        rb[0] = tab[base]
+        for q in range(m):
+            o = _ROW + _PER * q
+            t = base + 3 + _TAB_PER * q
+            for u in range(6):
+                rb[o + u] = tab[t + u]
+            rb[o + 6] = tab[zo + q]
+            rb[o + 7] = forces[fb + q]
+        lo = tab[base + 1]
+        hi = tab[base + 2]
+        solve_row(rb, m, lo, hi, smooth, tol, max_iter, n_grid, model, ev, res)
+        diagnose_row(rb, m, res[0], lo, hi, tol, model, ev, res)
         th = res[0]
-        o_theta[j, i] = th
-        o_at[j, i] = res[3] != 0.0
-        o_lo[j, i] = lo
-        o_hi[j, i] = hi
+        out[ob + i] = th
+        out[ob + n + i] = res[3]
+        out[ob + 2 * n + i] = lo
+        out[ob + 3 * n + i] = hi
+        out[ob + 4 * n + i] = _min(hi - th, th - lo)
         it_max = max(it_max, res[1])
         conv = conv and res[2] != 0.0 and res[6] != 0.0
         res_max = _max(res_max, res[5])
         stab = stab and res[4] != 0.0
         energy += res[8]
-        fold = False
+        fold = 0.0
         if model == 2:
             side = _sign(th)
             for q in range(m):
-                s_q = side if side != 0.0 else _sign(z[q])
-                if f[q] > 0.0 and s_q != _sign(z[q]) and abs(th) > cross[i, a, q]:
-                    fold = True
-        o_fold[j, i] = fold
+                zq = _sign(tab[zo + q])
+                s_q = side if side != 0.0 else zq
+                if forces[fb + q] > 0.0 and s_q != zq and abs(th) > tab[base + 3 + _TAB_PER * q + 6]:
+                    fold = 1.0
+        out[ob + 5 * n + i] = fold
+        out[ob + 6 * n + i] = 1.0 if (a == 0 and abs(th) > validity) else 0.0
         # R_i = I + sin(th) W + (1 - cos(th)) W^2; t_i = q_i - R_i q_i; p += R_cum t_i; R_cum = R_cum R_i
         sn = math.sin(th)
         cs1 = 1.0 - math.cos(th)
+        w = base + 3 + _TAB_PER * m
         for r in range(3):
             for q in range(3):
-                sc[9 + 3 * r + q] = (1.0 if r == q else 0.0) + sn * w1[i, a, r, q] + cs1 * w2[i, a, r, q]
+                sc[9 + 3 * r + q] = (
+                    (1.0 if r == q else 0.0) + sn * tab[w + 3 * r + q] + cs1 * tab[w + 9 + 3 * r + q]
+                )
+        p0 = tab[seg + 3 * i]
+        p1 = tab[seg + 3 * i + 1]
+        p2 = tab[seg + 3 * i + 2]
         for r in range(3):
-            t_r = qpts[i, r] - (
-                sc[9 + 3 * r] * qpts[i, 0] + sc[10 + 3 * r] * qpts[i, 1] + sc[11 + 3 * r] * qpts[i, 2]
+            ev[5 + r] = (p0 if r == 0 else (p1 if r == 1 else p2)) - (
+                sc[9 + 3 * r] * p0 + sc[10 + 3 * r] * p1 + sc[11 + 3 * r] * p2
             )
-            tmp[r] = t_r
         for r in range(3):
-            sc[27 + r] += sc[3 * r] * tmp[0] + sc[3 * r + 1] * tmp[1] + sc[3 * r + 2] * tmp[2]
+            sc[27 + r] += sc[3 * r] * ev[5] + sc[3 * r + 1] * ev[6] + sc[3 * r + 2] * ev[7]
         for r in range(3):
             for q in range(3):
                 sc[18 + 3 * r + q] = (
@@ -452,14 +519,16 @@ def flat_case(j, tab, axes, forces, tol, max_iter, n_grid, model, tmp, ev, res, 
                 )
         for r in range(9):
             sc[r] = sc[18 + r]
-    o_iter[j] = it_max
-    o_conv[j] = conv
-    o_res[j] = res_max
-    o_stab[j] = stab
-    o_en[j] = energy
+    c = ob + 7 * n
+    out[c] = it_max
+    out[c + 1] = 1.0 if conv else 0.0
+    out[c + 2] = res_max
+    out[c + 3] = 1.0 if stab else 0.0
+    out[c + 4] = energy
+    t = c + 5
     for r in range(3):
-        for s in range(3):
-            o_tip[j, r, s] = sc[3 * r + s]
-        o_tip[j, r, 3] = sc[27 + r] + sc[3 * r] * length
-        o_tip[j, 3, r] = 0.0
-    o_tip[j, 3, 3] = 1.0
+        for q in range(3):
+            out[t + 4 * r + q] = sc[3 * r + q]
+        out[t + 4 * r + 3] = sc[27 + r] + sc[3 * r] * length
+        out[t + 12 + r] = 0.0
+    out[t + 15] = 1.0

@@ -13,13 +13,14 @@ inverse statics finds the forces that hold a given theta.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _kernel
-from ._arrays import as_float_array, as_forces, positive_integer, positive_number
+from ._arrays import FORCE_LIMIT_N, as_float_array, as_forces, positive_integer, positive_number
 from ._errors import ConvergenceError, InputError
 from ._joint import LIMIT_TOL, JointProblem, JointSolution, diagnose, solve_energy, solve_fixed_point
 from ._nnls import OneSidedRows, least_squares, nonnegative_one_sided_least_squares
@@ -232,44 +233,155 @@ def _check_converged(converged: NDArray[np.bool_], strict: bool, method: str) ->
         )
 
 
-def _flat_compiled(element, axes, forces, convex, wanted, tol, max_iter, strict) -> Equilibrium | None:
-    """Forward statics from the flat reference by the fused compiled kernel (tables to tip pose
-    in one pass), when the backend chosen for this batch is "compiled"; None otherwise."""
-    ax = as_axes(element, axes)
-    f = as_forces(forces, element.n_tendons)
-    _check_convex(convex)
-    batch = cases_shape(ax.shape[:-1], f.shape[:-1])
-    n, m = element.n_segments, element.n_tendons
-    if _kernel.choose(wanted, int(np.prod(batch)) * n) != "compiled":
+@lru_cache(maxsize=64)
+def _candidates(element: Element) -> tuple[int, ...]:
+    return tuple(int(c) for c in element.n_candidates)
+
+
+def _one_case(element: Element, axes: object, forces: object) -> tuple[list[int], list[float]] | None:
+    """Axes and forces of one plain case (1-D lists, tuples or arrays of ints and reals) as
+    Python lists, when they pass every check of ``as_axes`` and ``as_forces``; None otherwise,
+    and the full checks then run (and raise where they should). Microseconds, not the tens of
+    microseconds of the array checks."""
+    if isinstance(axes, np.ndarray):
+        if axes.ndim != 1 or axes.dtype.kind not in "iu":
+            return None
+        axes = axes.tolist()
+    if isinstance(forces, np.ndarray):
+        if forces.ndim != 1 or forces.dtype.kind not in "iuf":
+            return None
+        forces = forces.tolist()
+    if not isinstance(axes, (list, tuple)) or not isinstance(forces, (list, tuple)):
         return None
-    ax_b = np.broadcast_to(ax, batch + (n,))
-    f_b = np.broadcast_to(f, batch + (m,))
-    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        r = _kernel.solve_flat(element, convex, ax_b.reshape(-1, n), f_b.reshape(-1, m), tol, max_iter or 200)
-    _check_finite(r["theta"], r["residual"])
+    cand = _candidates(element)
+    if len(axes) != len(cand) or len(forces) != element.n_tendons:
+        return None
+    ax = []
+    for a, c in zip(axes, cand, strict=True):
+        if not (type(a) is int or isinstance(a, np.integer)) or not 0 <= a <= c:
+            return None
+        ax.append(int(a))
+    f = []
+    for x in forces:
+        if not (type(x) is float or type(x) is int or isinstance(x, np.floating | np.integer)):
+            return None
+        x = float(x)
+        if not 0.0 <= x <= FORCE_LIMIT_N:  # also refuses NaN
+            return None
+        f.append(x)
+    return ax, f
+
+
+def _flat_fused(
+    element: Element,
+    axes: ArrayLike,
+    forces: ArrayLike,
+    convex: str,
+    wanted: str,
+    tol: float,
+    max_iter: int | None,
+    strict: bool,
+) -> Equilibrium | None:
+    """Forward statics from the flat reference by the fused row code (tables to tip pose in one
+    pass, no joint-problem build: :func:`selaxis._rows.flat_case`), compiled for the batches the
+    backend gives to the kernel, in plain Python for one small case; None where the backend
+    chosen is NumPy (or plain Python's math refused absurd values), and the caller solves."""
+    if not isinstance(element, Element):
+        return None
+    n, m = element.n_segments, element.n_tendons
+    one = _one_case(element, axes, forces) if convex in _kernel.MODEL_CODES else None
+    if one is not None:
+        batch: tuple[int, ...] = ()
+        kind = _kernel.choose(wanted, n)
+        if kind == "numpy":
+            return None
+        ax_l, f_l = one
+        if kind == "python":
+            out = _kernel.solve_flat(element, convex, ax_l, f_l, tol, max_iter or 200, "python")
+        else:
+            ax_b, f_b = np.array(ax_l, dtype=np.int64), np.array(f_l)
+            out = _kernel.solve_flat(element, convex, ax_b[None], f_b[None], tol, max_iter or 200, kind)
+        if out is None:
+            return None
+        ax_b, f_b = np.array(ax_l, dtype=np.int64), np.array(f_l)
+    else:
+        ax = as_axes(element, axes)
+        f = as_forces(forces, m)
+        _check_convex(convex)
+        batch = cases_shape(ax.shape[:-1], f.shape[:-1])
+        kind = _kernel.choose(wanted, int(np.prod(batch)) * n)
+        if kind == "numpy":
+            return None
+        ax_b = np.broadcast_to(ax, batch + (n,)).copy()
+        f_b = np.broadcast_to(f, batch + (m,)).copy()
+        if kind == "python":
+            ax_in, f_in = ax_b.reshape(-1).tolist(), f_b.reshape(-1).tolist()
+        else:
+            ax_in, f_in = ax_b.reshape(-1, n), f_b.reshape(-1, m)
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            out = _kernel.solve_flat(element, convex, ax_in, f_in, tol, max_iter or 200, kind)
+        if out is None:
+            return None
+    return _fused_equilibrium(out, ax_b, f_b, batch, n, strict)
+
+
+def _fused_equilibrium(
+    out: NDArray[np.float64],
+    axes: NDArray[np.int64],
+    forces: NDArray[np.float64],
+    batch: tuple[int, ...],
+    n: int,
+    strict: bool,
+) -> Equilibrium:
+    """The Equilibrium of the fused kernel's output (M, out_width(n)) for the batch shape."""
+    _check_finite(out)
+    c = 7 * n  # per case: iterations, converged, residual, stable, energy; then the tip pose
+    if batch == ():  # one case: 1-D views of its row, scalars where the batched path has them
+        row = out[0]
+        flag = row[n:c] != 0.0  # at_limit, (3 n of limits and margin), chord_through_fold, solid_beyond
+        converged = np.asarray(row[c + 1] != 0.0)
+        _check_converged(converged, strict, "energy")
+        return Equilibrium(
+            theta=row[:n],
+            forces=forces,
+            axes=axes,
+            converged=converged,
+            iterations=np.int64(row[c]),
+            residual=row[c + 2],
+            stable=np.asarray(row[c + 3] != 0.0),
+            at_limit=flag[:n],
+            lower=row[2 * n : 3 * n],
+            upper=row[3 * n : 4 * n],
+            limit_margin=row[4 * n : c - 2 * n],
+            energy=row[c + 4],
+            tip=row[c + 5 :].reshape(4, 4),
+            method="energy",
+            chord_through_fold=flag[4 * n : 5 * n],
+            solid_beyond_validity=flag[5 * n :],
+            touching=None,
+        )
     shape_n = batch + (n,)
-    converged = r["converged"].reshape(batch)
+    per_case = out[:, c : c + 5]
+    converged = np.asarray(per_case[:, 1].reshape(batch) != 0.0)
     _check_converged(converged, strict, "energy")
-    _check_finite(r["tip"])
-    theta = r["theta"].reshape(shape_n)
-    lower, upper = r["lower"].reshape(shape_n), r["upper"].reshape(shape_n)
+    flags = out[:, n:c] != 0.0
     return Equilibrium(
-        theta=theta,
-        forces=f_b.copy(),
-        axes=ax_b.copy(),
+        theta=out[:, :n].reshape(shape_n),
+        forces=forces,
+        axes=axes,
         converged=converged,
-        iterations=r["iterations"].reshape(batch)[()],  # a scalar for one case, as on the NumPy path
-        residual=r["residual"].reshape(batch)[()],
-        stable=r["stable"].reshape(batch),
-        at_limit=r["at_limit"].reshape(shape_n),
-        lower=lower,
-        upper=upper,
-        limit_margin=np.minimum(upper - theta, theta - lower),
-        energy=r["energy"].reshape(batch)[()],
-        tip=r["tip"].reshape(batch + (4, 4)),
+        iterations=per_case[:, 0].astype(np.int64).reshape(batch),
+        residual=per_case[:, 2].reshape(batch),
+        stable=np.asarray(per_case[:, 3].reshape(batch) != 0.0),
+        at_limit=flags[:, :n].reshape(shape_n),
+        lower=out[:, 2 * n : 3 * n].reshape(shape_n),
+        upper=out[:, 3 * n : 4 * n].reshape(shape_n),
+        limit_margin=out[:, 4 * n : 5 * n].reshape(shape_n),
+        energy=per_case[:, 4].reshape(batch),
+        tip=out[:, c + 5 :].reshape(batch + (4, 4)),
         method="energy",
-        chord_through_fold=r["chord_through_fold"].reshape(shape_n),
-        solid_beyond_validity=(ax_b == 0) & (np.abs(theta) > element.solid_validity),
+        chord_through_fold=flags[:, 4 * n : 5 * n].reshape(shape_n),
+        solid_beyond_validity=flags[:, 5 * n :].reshape(shape_n),
         touching=None,
     )
 
@@ -358,7 +470,7 @@ def forward_statics(
     extra = () if g_vec is None else (g_vec.shape[:-1],)
     wanted = _kernel.check_backend(backend)
     if g_vec is None and method == "energy" and not self_contact and frozen is None and rest is None:
-        fast = _flat_compiled(element, axes, forces, convex, wanted, tol, max_iter, strict)
+        fast = _flat_fused(element, axes, forces, convex, wanted, tol, max_iter, strict)
         if fast is not None:
             return fast
     ax, f, fz, batch, prob = _problem(element, axes, forces, frozen, convex, *extra, rest=rest)
