@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 
 from selaxis import Element, InputError, forward_statics
+from selaxis._kernel import compiled_available
 from selaxis.workspace import WorkspaceResult, melt_options, plot_workspace, workspace, workspace_figure
+from selaxis.workspace import _count_paths
 
 N_FORCES = 8
 
@@ -160,3 +162,32 @@ def test_cell_counting_with_1d_keys_matches_row_unique(d):
     # ranges too large for one int64 key take the row sort, with the same count
     huge = np.array([[-(2**40), 2**40, 0], [2**40, -(2**40), 1], [-(2**40), 2**40, 0]])[:, :d]
     assert _count_distinct_rows(huge) == len(np.unique(huge, axis=0))
+
+
+@pytest.mark.skipif(not compiled_available(), reason="numba is not importable")
+def test_compiled_path_cells_count_what_densify_counts():
+    """The fused compiled densify-and-floor counts the same voxels and direction cells as the
+    NumPy reference (_densify then _count_cells), with invalid points breaking the polylines."""
+    rng = np.random.default_rng(5)
+    starts, points, valid = [], [], []
+    for p, f in ((40, 7), (25, 3)):
+        s = np.concatenate([rng.normal(0, 20, (p, 3)), rng.normal(0, 1, (p, 3))], axis=1)
+        walk = np.cumsum(rng.normal(0, 3, (p, f, 6)), axis=1) + s[:, None]
+        starts.append(s)
+        points.append(walk)
+        valid.append(rng.random((p, f)) < 0.8)
+    for resolution in (0.7, 2.0, 5.0):
+        ref = _count_paths(starts, points, valid, resolution, np.radians(10.0), backend="numpy")
+        got = _count_paths(starts, points, valid, resolution, np.radians(10.0), backend="compiled")
+        assert got == ref and ref[0] > 10
+
+
+@pytest.mark.skipif(not compiled_available(), reason="numba is not importable")
+def test_workspace_is_the_same_on_either_backend(el, monkeypatch):
+    kw = {"n_forces": 4, "steps": 2, "samples_per_step": 100}
+    monkeypatch.setenv("SELAXIS_BACKEND", "numpy")
+    ref = workspace(el, "successive", **kw)
+    monkeypatch.setenv("SELAXIS_BACKEND", "compiled")
+    got = workspace(el, "successive", **kw)
+    assert (got.figure_of_merit, got.orientation_cells) == (ref.figure_of_merit, ref.orientation_cells)
+    np.testing.assert_allclose(got.tip, ref.tip, rtol=0, atol=1e-9)

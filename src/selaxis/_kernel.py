@@ -239,3 +239,18 @@ def solve_flat(
         result.reshape(-1),
     )
     return result
+
+
+def path_cells(
+    chain: NDArray[np.float64],
+    ok: NDArray[np.bool_],
+    spacing: float,
+    resolution: float,
+    angle: float,
+    max_sub: int,
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """The compiled fused densify-and-floor of the workspace's tip paths
+    (:func:`selaxis._kernel_jit.path_cells`)."""
+    jit = _load_jit()
+    jit.announce(jit.path_cells, 4)
+    return jit.path_cells(chain, ok, float(spacing), float(resolution), float(angle), int(max_sub))  # type: ignore[no-any-return]

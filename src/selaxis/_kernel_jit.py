@@ -8,6 +8,7 @@ wherever ``NUMBA_CACHE_DIR`` points; a read-only install therefore works.
 
 from __future__ import annotations
 
+import math
 import os
 import warnings
 from typing import Any
@@ -138,3 +139,65 @@ def run_flat(
     fn = run_flat_parallel if axes.shape[0] >= PARALLEL_CASES * n else run_flat_serial
     announce(fn, 6)  # the caller of forward_statics
     fn(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, out)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def path_cells(chain, ok, spacing, resolution, angle, max_sub):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """The voxel cells (K, 3) and tip-direction cells (L, 2) that the polylines ``chain`` (P, F + 1,
+    6: position and x-axis direction) pass through, as ``workspace._densify`` then
+    ``workspace._count_cells`` find them: every segment with both ends ``ok`` split into
+    ``clip(ceil(length / spacing), 1, max_sub)`` steps, plus every ``ok`` point. A cell repeated
+    by the next point is written once (the count of distinct cells is the same)."""
+    n_paths, n_pts = ok.shape
+    total = 0
+    for p in range(n_paths):
+        for s in range(n_pts):
+            if ok[p, s]:
+                total += 1
+                if s + 1 < n_pts and ok[p, s + 1]:
+                    dx = chain[p, s + 1, 0] - chain[p, s, 0]
+                    dy = chain[p, s + 1, 1] - chain[p, s, 1]
+                    dz = chain[p, s + 1, 2] - chain[p, s, 2]
+                    k = math.ceil(math.sqrt(dx * dx + dy * dy + dz * dz) / spacing)
+                    total += min(max(k, 1), max_sub)
+    cells = np.empty((total, 3), dtype=np.int64)
+    dirs = np.empty((total, 2), dtype=np.int64)
+    n_c = 0
+    n_d = 0
+    point = np.empty(6)
+    for p in range(n_paths):
+        for s in range(n_pts):
+            if not ok[p, s]:
+                continue
+            k = 0
+            if s + 1 < n_pts and ok[p, s + 1]:
+                dx = chain[p, s + 1, 0] - chain[p, s, 0]
+                dy = chain[p, s + 1, 1] - chain[p, s, 1]
+                dz = chain[p, s + 1, 2] - chain[p, s, 2]
+                k = min(max(math.ceil(math.sqrt(dx * dx + dy * dy + dz * dz) / spacing), 1), max_sub)
+            for t in range(k + 1):  # the k steps of the segment, then (t = k) the point itself
+                if t < k:
+                    frac = t / k
+                    for c in range(6):
+                        a = chain[p, s, c]
+                        point[c] = a + frac * (chain[p, s + 1, c] - a)
+                else:
+                    for c in range(6):
+                        point[c] = chain[p, s, c]
+                x = math.floor(point[0] / resolution)
+                y = math.floor(point[1] / resolution)
+                z = math.floor(point[2] / resolution)
+                if n_c == 0 or x != cells[n_c - 1, 0] or y != cells[n_c - 1, 1] or z != cells[n_c - 1, 2]:
+                    cells[n_c, 0] = x
+                    cells[n_c, 1] = y
+                    cells[n_c, 2] = z
+                    n_c += 1
+                norm = math.sqrt(point[3] * point[3] + point[4] * point[4] + point[5] * point[5])
+                u0, u1, u2 = point[3] / norm, point[4] / norm, point[5] / norm
+                az = math.floor((math.atan2(u1, u0) + math.pi) / angle)
+                el = math.floor((math.asin(min(max(u2, -1.0), 1.0)) + math.pi / 2) / angle)
+                if n_d == 0 or az != dirs[n_d - 1, 0] or el != dirs[n_d - 1, 1]:
+                    dirs[n_d, 0] = az
+                    dirs[n_d, 1] = el
+                    n_d += 1
+    return cells[:n_c], dirs[:n_d]

@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import _kernel
 from ._arrays import positive_integer, positive_number, seed_value
 from ._distributed import run_tasks
 from ._errors import InputError
@@ -215,12 +216,40 @@ def _count_distinct_rows(cells: NDArray[np.int64]) -> int:
 
 def _count_cells(
     position: NDArray[np.float64], direction: NDArray[np.float64], resolution: float, angle: float
-):
+) -> tuple[int, int]:
     voxels = _count_distinct_rows(np.floor(position / resolution).astype(np.int64))
     d = direction / np.linalg.norm(direction, axis=-1, keepdims=True)
     az = np.floor((np.arctan2(d[:, 1], d[:, 0]) + np.pi) / angle)
     el = np.floor((np.arcsin(np.clip(d[:, 2], -1.0, 1.0)) + np.pi / 2) / angle)
     return voxels, _count_distinct_rows(np.stack([az, el], axis=-1).astype(np.int64))
+
+
+def _count_paths(
+    starts: list[NDArray[np.float64]],
+    points: list[NDArray[np.float64]],
+    valid: list[NDArray[np.bool_]],
+    resolution: float,
+    angle: float,
+    backend: str | None = None,
+) -> tuple[int, int]:
+    """Voxels and direction cells crossed by the polylines ``starts[r] -> points[r][:, 0] -> ...``
+    (start (P, 6), points (P, F, 6), valid (P, F) per run r): :func:`_densify` then
+    :func:`_count_cells` in NumPy, or both fused in one compiled pass (no dense array) where the
+    statics backend gives the paths' points to the kernel (``_kernel.choose``)."""
+    n_points = sum(v.size for v in valid)
+    if _kernel.choose(_kernel.check_backend(backend), n_points) != "compiled":
+        dense = np.concatenate(
+            [_densify(s, r, v, resolution / 2) for s, r, v in zip(starts, points, valid, strict=True)]
+        )
+        return _count_cells(dense[:, :3], dense[:, 3:], resolution, angle)
+    cells, dirs = [], []
+    for s, r, v in zip(starts, points, valid, strict=True):
+        chain = np.ascontiguousarray(np.concatenate([s[:, None], r], axis=1))
+        ok = np.ascontiguousarray(np.concatenate([np.ones((len(s), 1), bool), v], axis=1))
+        c, d = _kernel.path_cells(chain, ok, resolution / 2, resolution, angle, _MAX_SUBDIVISIONS)
+        cells.append(c)
+        dirs.append(d)
+    return _count_distinct_rows(np.concatenate(cells)), _count_distinct_rows(np.concatenate(dirs))
 
 
 # ---------------------------------------------------------------------------- the result
@@ -470,13 +499,9 @@ def workspace(
     pose6 = [
         np.concatenate([T[..., :3, 3], T[..., :3, 0]], axis=-1) for T in (*starts, *(r.tip for r in runs))
     ]
-    dense = np.concatenate(
-        [
-            _densify(s, r, run.valid, resolution / 2)
-            for s, r, run in zip(pose6[: len(runs)], pose6[len(runs) :], runs, strict=True)
-        ]
+    fom, cells = _count_paths(
+        pose6[: len(runs)], pose6[len(runs) :], [r.valid for r in runs], resolution, angle_resolution
     )
-    fom, cells = _count_cells(dense[:, :3], dense[:, 3:], resolution, angle_resolution)
     return WorkspaceResult(
         mode=mode,
         tip=np.concatenate(tips),
