@@ -10,7 +10,6 @@ import pytest
 from selaxis import Element, InputError, forward_statics
 from selaxis._kernel import compiled_available
 from selaxis.workspace import WorkspaceResult, melt_options, plot_workspace, workspace, workspace_figure
-from selaxis.workspace import _count_paths
 
 N_FORCES = 8
 
@@ -168,6 +167,8 @@ def test_cell_counting_with_1d_keys_matches_row_unique(d):
 def test_compiled_path_cells_count_what_densify_counts():
     """The fused compiled densify-and-floor counts the same voxels and direction cells as the
     NumPy reference (_densify then _count_cells), with invalid points breaking the polylines."""
+    from selaxis.workspace import _count_paths
+
     rng = np.random.default_rng(5)
     starts, points, valid = [], [], []
     for p, f in ((40, 7), (25, 3)):
