@@ -222,3 +222,44 @@ def test_a_reachable_single_inverse_target_skips_the_nearest_search(element, mon
     assert inv.reachable and np.array_equal(inv.theta_nearest, target)
     with pytest.raises(AssertionError, match="nearest-point search"):  # and it would run where needed
         inverse_statics(element, [1, 2, 3], [3.0, 3.0, 3.0])
+
+
+def test_a_single_inverse_target_on_the_scalar_path_is_the_batched_answer(element):
+    """One reachable target takes the scalar path (free smooth joints, unique forces); a kink, a
+    limit or co-contraction's null direction take the batched one. Either way a single call gives
+    what the same target gives inside a batch."""
+    from selaxis import inverse_statics, statics
+
+    rng = np.random.default_rng(11)
+    c = 120
+    axes = rng.integers(0, element.axis_table.shape[1], size=(c, 3))
+    forces = np.zeros((c, 2))
+    forces[np.arange(c), rng.integers(0, 2, c)] = rng.uniform(0.0, 15.0, c)
+    theta = forward_statics(element, axes, forces).theta
+    theta[:10] += rng.normal(0.0, 0.3, (10, 3))  # some unreachable
+    batch = inverse_statics(element, axes, theta)
+    lean = 0
+    for i in range(c):
+        one = inverse_statics(element, axes[i], theta[i])
+        lean += statics._inverse_one(element, axes[i].tolist(), theta[i].tolist(), "wrap", 1e-6) is not None
+        for fl in dataclasses.fields(one):
+            a, b = getattr(one, fl.name), getattr(batch, fl.name)[i]
+            assert np.shape(a) == np.shape(b) and np.asarray(a).dtype == np.asarray(b).dtype, fl.name
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-9, err_msg=f"{fl.name} of target {i}")
+    assert 0.25 * c < lean < c  # both paths were taken
+
+
+def test_scalar_nonnegative_least_squares_agrees_with_the_batched_one():
+    from selaxis._nnls import nonnegative_least_squares, nonnegative_least_squares_one
+
+    rng = np.random.default_rng(2)
+    for m in (1, 2, 3):
+        P = rng.normal(size=(200, 4, m))
+        b = rng.normal(size=(200, 4)) * 5.0
+        ref = nonnegative_least_squares(P, b)
+        got = np.array(
+            [nonnegative_least_squares_one(p.tolist(), y.tolist()) for p, y in zip(P, b, strict=True)]
+        )
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-10)
+        assert np.all(got >= 0.0) and np.any(got == 0.0) and np.any(got > 0.0)
+    assert nonnegative_least_squares_one([[1.0, 2.0], [2.0, 4.0]], [1.0, 1.0]) is None  # rank deficient

@@ -72,7 +72,7 @@ def test_full_energy_gradient_against_finite_differences(element, rng):
     axes = random_axes(rng, element, (6,))
     theta = random_theta(rng, (6,), 3)
     forces = rng.uniform(0.0, 10.0, size=(6, 2))
-    *_, prob = _problem(element, axes, forces, None, "wrap")
+    prob = _problem(element, axes, forces, None, "wrap").joints
     model = GravityModel.build(element, axes, G, None, (6,))
     state = coupled_state(prob, model, theta)
     energy = lambda t: sx.potential_energy(element, axes, t, forces, gravity=G)  # noqa: E731

@@ -184,11 +184,15 @@ def test_co_contraction_buckles_a_transverse_joint(element):
     # Equal large tensions on a transverse joint: theta = 0 balances but V has negative curvature.
     inv = sx.inverse_statics(element, (3, 3, 3), (0.0, 0.0, 0.0))
     assert inv.reachable  # zero forces hold it
-    # The Hessian check rejects the flat shape held by large co-contraction.
-    from selaxis.statics import _problem
-
-    *_, prob = _problem(element, np.array([3, 3, 3]), np.array([40.0, 40.0]), None, "arc")
-    assert np.all(prob.curvature(np.zeros(3), 1.0) < 0)
+    np.testing.assert_allclose(inv.forces_nonneg, 0.0, atol=1e-12)  # not a co-contraction
+    # Equal large tensions make the flat shape a maximum of V on every joint, so forces that
+    # held it by co-contraction would not be stable: forward statics leaves it, stably.
+    h = 1e-3
+    probe = [[0.0, 0.0, 0.0], [h, h, h], [-h, -h, -h]]
+    v = sx.potential_energy(element, (3, 3, 3), probe, [40.0, 40.0], convex="arc")
+    assert v[1] < v[0] and v[2] < v[0]
+    eq = sx.forward_statics(element, (3, 3, 3), [40.0, 40.0], convex="arc", self_contact=False)
+    assert eq.converged and eq.stable and np.all(np.abs(eq.theta) > 0.1)
 
 
 def test_unreachable_target_and_nearest(element):
@@ -273,7 +277,7 @@ def test_coarse_bracket_grid_finds_the_same_first_minimum_as_a_fine_one(element,
     forces = rng.uniform(0.0, 25.0, size=(n, 2)) * (rng.random((n, 2)) < 0.7)
     frozen = FrozenShape.flat(element).frozen_with(element, axes, rng.uniform(-1.2, 1.2, (n, 3)))
     for fz in (None, frozen):
-        *_, prob = _problem(element, axes, forces, fz, convex)
+        prob = _problem(element, axes, forces, fz, convex).joints
         coarse = solve_energy(prob)
         fine = solve_energy(prob, n_grid=400)
         assert coarse.converged.all() and fine.converged.all()

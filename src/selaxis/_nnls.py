@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -188,3 +189,50 @@ def _holding_forces_lp(row: OneSidedRows) -> NDArray[np.float64] | None:
         method="highs",
     )
     return res.x if res.status == 0 else None
+
+
+def _solve_small(G: list[list[float]], h: list[float]) -> list[float] | None:
+    """x with G x = h for a small symmetric positive definite G (Gaussian elimination with
+    partial pivoting, plain floats); None when G is singular to round-off."""
+    r = len(h)
+    a = [row[:] + [h[i]] for i, row in enumerate(G)]
+    size = max((abs(v) for row in G for v in row), default=0.0)
+    for c in range(r):
+        p = max(range(c, r), key=lambda i: abs(a[i][c]))
+        if abs(a[p][c]) <= 1e3 * EPS * size or size == 0.0:
+            return None
+        a[c], a[p] = a[p], a[c]
+        for i in range(c + 1, r):
+            q = a[i][c] / a[c][c]
+            for k in range(c, r + 1):
+                a[i][k] -= q * a[c][k]
+    x = [0.0] * r
+    for i in range(r - 1, -1, -1):
+        x[i] = (a[i][r] - sum(a[i][k] * x[k] for k in range(i + 1, r))) / a[i][i]
+    return x
+
+
+def nonnegative_least_squares_one(A: list[list[float]], y: list[float]) -> list[float] | None:
+    """:func:`nonnegative_least_squares` for one small problem in plain floats: A (n rows of m),
+    y (n); the same enumeration of column subsets and the same tolerances, each subset's least
+    squares by its normal equations (A full column rank). None where a subset's normal matrix is
+    singular to round-off (the caller then takes the batched path)."""
+    n, m = len(y), len(A[0])
+    norm_a = math.sqrt(sum(v * v for row in A for v in row))
+    norm_y = math.sqrt(sum(v * v for v in y))
+    scale = norm_a * norm_y + 1.0
+    best, best_res = [0.0] * m, norm_y
+    for r in range(1, m + 1):
+        for cols in itertools.combinations(range(m), r):
+            G = [[sum(A[i][p] * A[i][q] for i in range(n)) for q in cols] for p in cols]
+            h = [sum(A[i][p] * y[i] for i in range(n)) for p in cols]
+            x = _solve_small(G, h)
+            if x is None:
+                return None
+            f = [0.0] * m
+            for c, v in zip(cols, x, strict=True):
+                f[c] = v
+            res = math.sqrt(sum((sum(A[i][q] * f[q] for q in range(m)) - y[i]) ** 2 for i in range(n)))
+            if all(v >= -1e2 * EPS * scale for v in x) and res < best_res - 1e2 * EPS * scale:
+                best, best_res = [max(v, 0.0) for v in f], res
+    return best

@@ -12,6 +12,7 @@ inverse statics finds the forces that hold a given theta.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Literal
@@ -20,10 +21,15 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _kernel
-from ._arrays import FORCE_LIMIT_N, as_float_array, as_forces, positive_integer, positive_number
+from ._arrays import EPS, FORCE_LIMIT_N, as_float_array, as_forces, positive_integer, positive_number
 from ._errors import ConvergenceError, InputError
 from ._joint import LIMIT_TOL, JointProblem, JointSolution, diagnose, solve_energy, solve_fixed_point
-from ._nnls import OneSidedRows, least_squares, nonnegative_one_sided_least_squares
+from ._nnls import (
+    OneSidedRows,
+    least_squares,
+    nonnegative_least_squares_one,
+    nonnegative_one_sided_least_squares,
+)
 from .contact import statics_contact
 from .geometry import Element, as_axes
 from .gravity import GravityModel, as_gravity, coupled_one_sided, gravity_energy, solve_coupled
@@ -67,7 +73,27 @@ def _check_rest(element: Element, rest: ArrayLike | None) -> NDArray[np.float64]
     return as_float_array(rest, "rest", element.n_segments, "rad")
 
 
-def _problem(element, axes, forces, frozen, convex, *extra: tuple[int, ...], rest=None):
+@dataclass(frozen=True)
+class _Problem:
+    """What :func:`_problem` validated and built: the inputs, their common batch shape and the
+    flat joint problem over it."""
+
+    axes: NDArray[np.int64]  # (..., N)
+    forces: NDArray[np.float64]  # (..., m)
+    frozen: FrozenShape | None
+    batch: tuple[int, ...]
+    joints: JointProblem
+
+
+def _problem(
+    element: Element,
+    axes: ArrayLike,
+    forces: ArrayLike,
+    frozen: FrozenShape | None,
+    convex: str,
+    *extra: tuple[int, ...],
+    rest: ArrayLike | None = None,
+) -> _Problem:
     """Validate the inputs and build the flat joint problem over their common batch shape."""
     ax = as_axes(element, axes)
     f = as_forces(forces, element.n_tendons)
@@ -82,7 +108,7 @@ def _problem(element, axes, forces, frozen, convex, *extra: tuple[int, ...], res
     else:
         smooth, limits = None, None
     prob = JointProblem.build(_joint_stiffness(element, ax), f, model, batch, smooth, limits, rs)
-    return ax, f, fz, batch, prob
+    return _Problem(ax, f, fz, batch, prob)
 
 
 def potential_energy(
@@ -118,7 +144,8 @@ def potential_energy(
         Angles (rad, from the reference) at which the joints' springs are relaxed; default 0.
     """
     th = as_float_array(theta, "theta", element.n_segments, "rad")
-    _, _, _, batch, prob = _problem(element, axes, forces, frozen, convex, th.shape[:-1], rest=rest)
+    built = _problem(element, axes, forces, frozen, convex, th.shape[:-1], rest=rest)
+    batch, prob = built.batch, built.joints
     n = element.n_segments
     flat = np.broadcast_to(th, batch + (n,)).reshape(-1)
     energy = prob.energy(flat).reshape(batch + (n,)).sum(-1)
@@ -473,7 +500,8 @@ def forward_statics(
         fast = _flat_fused(element, axes, forces, convex, wanted, tol, max_iter, strict)
         if fast is not None:
             return fast
-    ax, f, fz, batch, prob = _problem(element, axes, forces, frozen, convex, *extra, rest=rest)
+    built = _problem(element, axes, forces, frozen, convex, *extra, rest=rest)
+    ax, f, fz, batch, prob = built.axes, built.forces, built.frozen, built.batch, built.joints
     grav = None if g_vec is None else GravityModel.build(element, ax, g_vec, fz, batch)
     # The row solver (plain Python or compiled) covers the separable energy method; self-weight,
     # self-contact and the fixed point run on NumPy whatever the backend asked for.
@@ -655,6 +683,11 @@ def inverse_statics(
         raise InputError(f"nearest must be True or False, got {nearest!r}")
     theta_tol = positive_number("theta_tol", theta_tol, "rad")
     force_max = positive_number("force_max", force_max, "N")
+    if frozen is None and rest is None and convex in _kernel.MODEL_CODES and isinstance(element, Element):
+        one = _one_target(element, axes, theta)  # one plain target: try the scalar path first
+        lean = None if one is None else _inverse_one(element, one[0], one[1], convex, theta_tol)
+        if lean is not None:
+            return lean
     ax = as_axes(element, axes)
     th = as_float_array(theta, "theta", element.n_segments, "rad")
     fz = _check_frozen(element, frozen)
@@ -712,6 +745,123 @@ def inverse_statics(
     )
 
 
+def _one_target(element: Element, axes: object, theta: object) -> tuple[list[int], list[float]] | None:
+    """Axes and angles of one plain target as Python lists when they pass the checks of
+    ``as_axes`` and ``as_float_array`` (else None: the full checks run)."""
+    one = _one_case(element, axes, [0.0] * element.n_tendons)
+    if one is None:
+        return None
+    if isinstance(theta, np.ndarray):
+        if theta.ndim != 1 or theta.dtype.kind not in "iuf":
+            return None
+        theta = theta.tolist()
+    if not isinstance(theta, (list, tuple)) or len(theta) != element.n_segments:
+        return None
+    th = []
+    for x in theta:
+        if not (type(x) is float or type(x) is int or isinstance(x, np.floating | np.integer)):
+            return None
+        x = float(x)
+        if not math.isfinite(x):
+            return None
+        th.append(x)
+    return one[0], th
+
+
+def _inverse_one(
+    element: Element, ax: list[int], th: list[float], convex: str, theta_tol: float
+) -> InverseStatics | None:
+    """:func:`inverse_statics` of one reachable target from the flat reference, in plain floats
+    (the packed table of :func:`selaxis._kernel.flat_table` and the row code of
+    :mod:`selaxis._rows`), for the common case: every joint free and smooth (no kink, no limit),
+    the free joints' moment arms of full column rank (so the holding forces are unique) and the
+    non-negative least squares exact to round-off. The same conditions and tolerances as the
+    batched path (:func:`_holding_forces`); None wherever that path has more to do (a kink or
+    limit, a null direction, buckling, an unreachable target and its nearest-point search)."""
+    from ._rows import _PER, _ROW, _span, block_size, diagnose_row, row_size
+
+    n, m = element.n_segments, element.n_tendons
+    tab = _kernel._flat_list(element, convex)
+    c1 = element.stiffness_table.shape[1]
+    bs = block_size(m)
+    zo = n * c1 * bs + 3 * n
+    model = _kernel.MODEL_CODES[convex]
+    rb, ev, out = [0.0] * row_size(m), [0.0] * 8, [0.0] * 9
+    rows = []  # per joint: its row buffer's constants, k, lower, upper, tau, s_left, s_right, s_P
+    for i in range(n):
+        base = (i * c1 + ax[i]) * bs
+        k, lo, hi, t = tab[base], tab[base + 1], tab[base + 2], th[i]
+        rb[0], rb[1], rb[2] = k, 0.0, 0.0
+        for q in range(m):
+            o, b = _ROW + _PER * q, base + 3 + 9 * q
+            rb[o : o + 6] = tab[b : b + 6]
+            rb[o + 6], rb[o + 7] = tab[zo + q], 1.0
+        slopes = []
+        for direction in (-1.0, 1.0, 0.0):  # left, right, and each tendon's pulling side (P)
+            one_side = []
+            for q in range(m):
+                _span(rb, _ROW + _PER * q, t, t, direction, model, ev)
+                one_side.append(ev[6])
+            slopes.append(one_side)
+        s_l, s_r = slopes[0], slopes[1]
+        same = all(abs(a - b) <= 1e3 * EPS * (abs(a) + abs(b) + 1.0) for a, b in zip(s_l, s_r, strict=True))
+        if not (t > lo + LIMIT_TOL and t < hi - LIMIT_TOL and same):
+            return None  # a kink or a limit: one-sided conditions, the batched enumeration
+        rows.append((rb[:], k, lo, hi, k * t, s_l, s_r, slopes[2]))
+    # every row smooth: non-negative least squares on dV/dtheta = tau + s f = 0
+    A = [r[5] for r in rows]
+    y = [-r[4] if any(v != 0.0 for v in r[5]) else 0.0 for r in rows]
+    sv = np.linalg.svd(np.array(A), compute_uv=False)
+    if len(sv) < m or sv.min() <= 1e-9 * (sv.max() + 1.0):
+        return None  # a null direction of the moment arms: other forces may hold it too
+    f = nonnegative_least_squares_one(A, y)
+    if f is None:
+        return None
+    # rows.residuals: max(g_left, -g_right, 0) per joint
+    g = [
+        max(
+            r[4] + sum(a * b for a, b in zip(r[5], f, strict=True)),
+            -(r[4] + sum(a * b for a, b in zip(r[6], f, strict=True))),
+            0.0,
+        )
+        for r in rows
+    ]
+    res = math.sqrt(sum(v * v for v in g))
+    if res > 1e-9 * (sum(abs(r[4]) for r in rows) + 1.0):
+        return None  # the batched path then asks a linear programme
+    stable = within = True
+    for r, t in zip(rows, th, strict=True):
+        rb[:] = r[0]
+        for q in range(m):
+            rb[_ROW + _PER * q + 7] = f[q]
+        diagnose_row(rb, m, t, r[2], r[3], theta_tol, model, ev, out)
+        stable = stable and out[4] != 0.0
+        within = within and out[7] != 0.0
+    if not (stable and within and res <= theta_tol * max(r[1] for r in rows)):
+        return None
+    replay = forward_statics(element, ax, f, convex=convex, strict=False, self_contact=False)
+    replay_ok = bool(replay.converged) and float(np.abs(replay.theta - np.array(th)).max()) <= theta_tol
+    P = -np.array([r[7] for r in rows])
+    tau = np.array([r[4] for r in rows])
+    f_ls = least_squares(P, tau)
+    yes = np.bool_(True)
+    return InverseStatics(
+        theta=np.array(th),
+        forces=f_ls,
+        forces_nonneg=np.array(f),
+        forces_unique=yes,
+        residual=np.float64(res),
+        residual_ls=np.linalg.norm(P @ f_ls - tau),
+        stable=yes,
+        within_limits=yes,
+        reachable=yes,
+        from_reference=np.bool_(replay_ok),
+        theta_nearest=np.array(th),
+        forces_nearest=np.array(f),
+        distance=np.float64(0.0),
+    )
+
+
 @dataclass(frozen=True)
 class _Holding:
     """Non-negative forces that come closest to holding theta, and what they do there."""
@@ -731,8 +881,11 @@ def _holding_forces(element, ax, th, fz, convex, rs, tau, theta_tol) -> _Holding
     # dV/dtheta_i = k_i (theta_i - rest_i) + sum_j f_j s_ij', one-sided at a kink; linear in f.
     model = span_model(element, ax, fz, convex)
     s_left, s_right = model.slopes(th, -1.0), model.slopes(th, 1.0)
-    _, _, _, _, prob0 = _problem(element, ax, np.zeros(m), fz, convex, rest=rs)
-    lo, hi = prob0.lower.reshape(batch + (n,)), prob0.upper.reshape(batch + (n,))
+    if fz is None:  # the flat reference's limits: the element's table (what _problem takes)
+        lo, hi = (np.broadcast_to(a, batch + (n,)) for a in joint_limits(element, ax))
+    else:  # a frozen one's, widened to hold the reference (JointProblem.build)
+        prob0 = _problem(element, ax, np.zeros(m), fz, convex, rest=rs).joints
+        lo, hi = prob0.lower.reshape(batch + (n,)), prob0.upper.reshape(batch + (n,))
     # On the lower limit only g_right >= 0 is asked for, on the upper only g_left <= 0.
     rows = OneSidedRows(tau, s_left, s_right, th > lo + LIMIT_TOL, th < hi - LIMIT_TOL)
     f_nn = np.broadcast_to(nonnegative_one_sided_least_squares(rows), batch + (m,)).copy()
@@ -779,9 +932,9 @@ def _nearest_in_chunks(element, cases, sub, convex, force_max):
 
 def _diagnosis(element, ax, f, fz, convex, rest, th, tol):
     """The forward-statics diagnosis of angles ``th`` under forces ``f`` (flat rows)."""
-    _, _, _, batch, prob = _problem(element, ax, f, fz, convex, th.shape[:-1], rest=rest)
-    flat = np.broadcast_to(th, batch + (element.n_segments,)).reshape(-1)
-    return diagnose(prob, flat, tol)
+    built = _problem(element, ax, f, fz, convex, th.shape[:-1], rest=rest)
+    flat = np.broadcast_to(th, built.batch + (element.n_segments,)).reshape(-1)
+    return diagnose(built.joints, flat, tol)
 
 
 def _stable_forces(k, conditions, curvatures, batch, cases, f0, res_tol):
@@ -855,6 +1008,8 @@ def _null_moves(conditions: OneSidedRows, f: NDArray[np.float64]):
     _, sv, vt = np.linalg.svd(np.where(smooth[..., None], s_left, 0.0))
     sv = np.concatenate([sv, np.zeros(batch + (max(m - sv.shape[-1], 0),))], axis=-1)[..., :m]
     null = sv <= 1e-9 * (sv.max(-1, keepdims=True) + 1.0)  # (..., m)
+    if not null.any():  # every t_max below would be 0: nothing to move along
+        return
     dirs = [(vt[..., i, :], null[..., i]) for i in range(m)]
     for i in range(m):
         for j in range(i + 1, m):
@@ -988,7 +1143,7 @@ def _nearest_reachable(element, ax, th, fz, convex, force_max, rest=None, n_grid
     cur_theta, cur_at = cur.theta, cur.at_limit
     cur_err = np.linalg.norm(cur_theta - th, axis=-1)
     for _ in range(n_steps):
-        _, _, _, _, prob = _problem(element, ax, f, fz, convex, rest=rest)
+        prob = _problem(element, ax, f, fz, convex, rest=rest).joints
         flat = cur_theta.reshape(-1)
         h = np.maximum(prob.curvature(flat, 1.0), prob.curvature(flat, -1.0)).reshape(k_cases, n)
         P = coupling_matrix(element, ax, cur_theta, frozen=fz, convex=convex)
