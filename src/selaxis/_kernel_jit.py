@@ -24,6 +24,7 @@ for _fn in (
     _rows._max,
     _rows._min,
     _rows._sign,
+    _rows.finish_row,
     _rows._span,
     _rows._eval,
     _rows._descend,

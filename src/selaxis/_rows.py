@@ -56,14 +56,22 @@ def _sign(x: float) -> float:
 
 
 #: Row buffer: k, bend0, rest, then per tendon j at ``_ROW + _PER * j``: d2min, rho, delta,
-#: chord_flat, wrap_p, wrap_q, z, f (the constants of one joint of one case).
+#: chord_flat, wrap_p, wrap_q, z, f (the constants of one joint of one case), and the chord's
+#: guard ``sqrt(EPS) sqrt(rho + d2min + EPS)`` (:func:`finish_row`, once per row, not per step).
 _ROW = 3
-_PER = 8
+_PER = 9
 
 
 def row_size(m: int) -> int:
     """Length of the row buffer of a joint with ``m`` tendons."""
     return _ROW + _PER * m
+
+
+def finish_row(rb: Any, m: int) -> None:
+    """Derive the per-tendon constants of a filled row buffer (SpanModel._tiny)."""
+    for j in range(m):
+        o = _ROW + _PER * j
+        rb[o + 8] = math.sqrt(EPS) * math.sqrt(rb[o + 1] + rb[o] + EPS)
 
 
 def _span(rb: Any, o: int, theta: float, bend: float, direction: float, model: int, ev: Any) -> None:
@@ -75,7 +83,7 @@ def _span(rb: Any, o: int, theta: float, bend: float, direction: float, model: i
     if side == 0.0:
         side = zsign if direction == 0.0 else direction
     concave = side == zsign
-    tiny = math.sqrt(EPS) * math.sqrt(rho_j + d2min + EPS)
+    tiny = rb[o + 8]
     absz = abs(z)
     if concave or model == 2:
         half = 0.5 * (theta - delta)
@@ -371,6 +379,7 @@ def one_row(
         rb[o + 5] = a[7][r][j]
         rb[o + 6] = a[8][r][j]
         rb[o + 7] = a[1][r][j]
+    finish_row(rb, m)
     solve_row(rb, m, a[11][r], a[12][r], a[13][r], tol, max_iter, n_grid, model, ev, res)
     diagnose_row(rb, m, res[0], a[11][r], a[12][r], tol, model, ev, res)
 
@@ -469,6 +478,7 @@ def flat_case(
                 rb[o + u] = tab[t + u]
             rb[o + 6] = tab[zo + q]
             rb[o + 7] = forces[fb + q]
+        finish_row(rb, m)
         lo = tab[base + 1]
         hi = tab[base + 2]
         solve_row(rb, m, lo, hi, smooth, tol, max_iter, n_grid, model, ev, res)

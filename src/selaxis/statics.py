@@ -778,7 +778,7 @@ def _inverse_one(
     non-negative least squares exact to round-off. The same conditions and tolerances as the
     batched path (:func:`_holding_forces`); None wherever that path has more to do (a kink or
     limit, a null direction, buckling, an unreachable target and its nearest-point search)."""
-    from ._rows import _PER, _ROW, _span, block_size, diagnose_row, row_size
+    from ._rows import _PER, _ROW, _span, block_size, diagnose_row, finish_row, row_size
 
     n, m = element.n_segments, element.n_tendons
     tab = _kernel._flat_list(element, convex)
@@ -796,6 +796,7 @@ def _inverse_one(
             o, b = _ROW + _PER * q, base + 3 + 9 * q
             rb[o : o + 6] = tab[b : b + 6]
             rb[o + 6], rb[o + 7] = tab[zo + q], 1.0
+        finish_row(rb, m)
         slopes = []
         for direction in (-1.0, 1.0, 0.0):  # left, right, and each tendon's pulling side (P)
             one_side = []
