@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from selaxis._nnls import OneSidedRows, nonnegative_one_sided_least_squares
 
@@ -34,3 +35,52 @@ def test_no_holding_forces_gives_the_least_residual():
     f = nonnegative_one_sided_least_squares(rows)
     np.testing.assert_allclose(f, [0.0, 0.0], atol=1e-12)
     assert np.linalg.norm(rows.residuals(f)) == 10.0
+
+
+def _brute_force_nnls(P, b):
+    """Independent reference: every subset of columns by lstsq, the best feasible one."""
+    import itertools
+
+    m = P.shape[1]
+    best, best_res = np.zeros(m), np.linalg.norm(b)
+    for r in range(1, m + 1):
+        for cols in itertools.combinations(range(m), r):
+            x = np.linalg.lstsq(P[:, cols], b, rcond=None)[0]
+            if np.all(x >= -1e-12):
+                f = np.zeros(m)
+                f[list(cols)] = np.maximum(x, 0.0)
+                res = np.linalg.norm(P @ f - b)
+                if res < best_res - 1e-12:
+                    best, best_res = f, res
+    return best
+
+
+@pytest.mark.parametrize("m", [1, 2, 3, 4, 5])
+def test_nonnegative_least_squares_enumerates_or_calls_scipy_exactly(m):
+    from selaxis._nnls import ENUMERATE_MAX, nonnegative_least_squares
+
+    rng = np.random.default_rng(m)
+    P = rng.normal(size=(30, 6, m))
+    b = rng.normal(size=(30, 6)) * 3.0
+    got = nonnegative_least_squares(P, b)
+    ref = np.array([_brute_force_nnls(p, y) for p, y in zip(P, b, strict=True)])
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-9)
+    assert (m > ENUMERATE_MAX) == (m >= 4)
+
+
+@pytest.mark.parametrize("m", [2, 5])
+def test_nonnegative_least_squares_broadcasts_like_its_batched_path(m):
+    """One P for a batch of right-hand sides (the SciPy fallback used to broadcast b to P's batch
+    shape, which fails for more right-hand sides than matrices), and the other way round."""
+    from selaxis._nnls import nonnegative_least_squares
+
+    rng = np.random.default_rng(7)
+    P = rng.normal(size=(6, m))  # more rows than tendons: one minimiser
+    b = rng.normal(size=(3, 2, 6))
+    got = nonnegative_least_squares(P, b)
+    assert got.shape == (3, 2, m)
+    for idx in np.ndindex(3, 2):
+        np.testing.assert_allclose(got[idx], _brute_force_nnls(P, b[idx]), rtol=0, atol=1e-9)
+    many = nonnegative_least_squares(np.broadcast_to(P, (5, 6, m)), b[0, 0])
+    assert many.shape == (5, m)
+    np.testing.assert_allclose(many, np.broadcast_to(_brute_force_nnls(P, b[0, 0]), (5, m)), atol=1e-9)

@@ -21,22 +21,32 @@ def least_squares(P: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.
     return (np.linalg.pinv(P) @ b[..., None])[..., 0]
 
 
-def nonnegative_least_squares(P: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """argmin ||P f - b|| subject to f >= 0, batched, exact for a few tendons.
+#: Most tendons for which the exact enumeration of column subsets runs (2^m batched solves);
+#: from 4 on, SciPy's active-set ``nnls`` per case is quicker.
+ENUMERATE_MAX = 3
 
-    The solution is the unconstrained least-squares solution on its set of positive components, so
-    trying every subset of columns and keeping the feasible one of least residual is exact; with m
-    tendons that is 2^m small solves, all batched (m is 2 for the paper's element).
+
+def nonnegative_least_squares(P: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """argmin ||P f - b|| subject to f >= 0, batched: P (..., n, m), b (..., n) -> f (..., m),
+    over the broadcast batch shape of P and b.
+
+    The solution is the unconstrained least-squares solution on its set of positive components,
+    so for up to :data:`ENUMERATE_MAX` tendons trying every subset of columns and keeping the
+    feasible one of least residual is exact: 2^m small solves, all batched (m is 2 for the
+    paper's element). More tendons go to SciPy's Lawson-Hanson ``nnls``, one case at a time.
     """
     m = P.shape[-1]
-    if m > 10:
-        from scipy.optimize import nnls
-
-        flatP = P.reshape((-1,) + P.shape[-2:])
-        flatb = np.broadcast_to(b, P.shape[:-1]).reshape(-1, P.shape[-2])
-        out = np.stack([nnls(Pi, bi)[0] for Pi, bi in zip(flatP, flatb, strict=True)])
-        return out.reshape(P.shape[:-2] + (m,))
     batch = np.broadcast_shapes(P.shape[:-2], b.shape[:-1])
+    if m > ENUMERATE_MAX:
+        from scipy.optimize import nnls  # here: scipy.optimize takes a while to import
+
+        n = P.shape[-2]
+        flat_p = np.broadcast_to(P, batch + (n, m)).reshape(-1, n, m)
+        flat_b = np.broadcast_to(b, batch + (n,)).reshape(-1, n)
+        out = np.zeros((flat_b.shape[0], m))
+        for i, (p_i, b_i) in enumerate(zip(flat_p, flat_b, strict=True)):
+            out[i] = nnls(p_i, b_i)[0]
+        return out.reshape(batch + (m,))
     best = np.zeros(batch + (m,))
     best_res = np.broadcast_to(np.linalg.norm(b, axis=-1), batch).copy()
     scale = np.linalg.norm(P, axis=(-2, -1)) * np.linalg.norm(b, axis=-1) + 1.0

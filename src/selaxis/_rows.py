@@ -74,9 +74,11 @@ def finish_row(rb: Any, m: int) -> None:
         rb[o + 8] = math.sqrt(EPS) * math.sqrt(rb[o + 1] + rb[o] + EPS)
 
 
-def _span(rb: Any, o: int, theta: float, bend: float, direction: float, model: int, ev: Any) -> None:
-    """Span, slope and curvature of the tendon at offset ``o`` of row buffer ``rb`` into
-    ``ev[5:8]`` (tendons.SpanModel.spans, one value)."""
+def _span(
+    rb: Any, o: int, theta: float, bend: float, direction: float, model: int
+) -> tuple[float, float, float]:
+    """Span, slope and curvature of the tendon at offset ``o`` of row buffer ``rb``
+    (tendons.SpanModel.spans, one value)."""
     d2min, rho_j, delta, z = rb[o], rb[o + 1], rb[o + 2], rb[o + 6]
     zsign = _sign(z)
     side = _sign(bend)
@@ -96,21 +98,14 @@ def _span(rb: Any, o: int, theta: float, bend: float, direction: float, model: i
             c_over_d = 1.0 / math.sqrt(2.0 * rho_j + EPS)
         d1 = -rho_j * si * c_over_d
         d2 = -(0.5 * rho_j * (co * co - si * si) + d1 * d1) / _max(d, tiny)
-        ev[5] = d
-        ev[6] = d1
-        ev[7] = d2
-    elif model == 0:
+        return d, d1, d2
+    if model == 0:
         x = rb[o + 4] + absz * abs(bend)
         q = rb[o + 5]
         wrap = math.hypot(x, q)
         safe = _max(wrap, tiny)
-        ev[5] = wrap
-        ev[6] = side * absz * x / safe
-        ev[7] = (absz * q) ** 2 / safe**3
-    else:
-        ev[5] = rb[o + 3] + absz * abs(bend)
-        ev[6] = side * absz
-        ev[7] = 0.0
+        return wrap, side * absz * x / safe, (absz * q) ** 2 / safe**3
+    return rb[o + 3] + absz * abs(bend), side * absz, 0.0
 
 
 def _eval(rb: Any, m: int, theta: float, direction: float, model: int, ev: Any) -> None:
@@ -130,12 +125,12 @@ def _eval(rb: Any, m: int, theta: float, direction: float, model: int, ev: Any) 
         fj = rb[o + 7]
         if fj == 0.0:  # a slack tendon adds nothing (the batched build drops its column too)
             continue
-        _span(rb, o, theta, bend, direction, model, ev)
-        v += fj * ev[5]
-        g += fj * ev[6]
-        h += fj * ev[7]
-        t += fj * abs(ev[6])
-        cv += fj * abs(ev[7])
+        s0, s1, s2 = _span(rb, o, theta, bend, direction, model)
+        v += fj * s0
+        g += fj * s1
+        h += fj * s2
+        t += fj * abs(s1)
+        cv += fj * abs(s2)
     ev[0] = k * e + g
     ev[1] = k + h
     ev[2] = 0.5 * k * e * e + v

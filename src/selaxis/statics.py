@@ -801,8 +801,7 @@ def _inverse_one(
         for direction in (-1.0, 1.0, 0.0):  # left, right, and each tendon's pulling side (P)
             one_side = []
             for q in range(m):
-                _span(rb, _ROW + _PER * q, t, t, direction, model, ev)
-                one_side.append(ev[6])
+                one_side.append(_span(rb, _ROW + _PER * q, t, t, direction, model)[1])
             slopes.append(one_side)
         s_l, s_r = slopes[0], slopes[1]
         same = all(abs(a - b) <= 1e3 * EPS * (abs(a) + abs(b) + 1.0) for a, b in zip(s_l, s_r, strict=True))
