@@ -1,4 +1,5 @@
-"""Forward kinematics by the product of exponentials (SPEC 2; Murray, Li & Sastry ch. 2-3).
+"""Forward kinematics by the product of exponentials (docs/model.md, "Geometry and
+kinematics"; Murray, Li & Sastry ch. 2-3).
 
 Twists follow Murray, Li & Sastry: ``xi = (v, omega)``, a revolute joint with unit axis ``omega``
 through point ``q`` has ``v = -omega x q``. Poses are homogeneous 4x4 matrices; ``T_s_b`` maps
@@ -6,9 +7,9 @@ coordinates in frame b to the base frame S, so ``p_s = T_s_b @ p_b`` and ``T_s_b
 ``T_s_c``. Every body frame coincides with S in the reference configuration, so a body point is
 given by its reference coordinates and ``T_s_b`` carries it to its current place.
 
-Successive melting (SPEC 6) freezes bends into the reference. A :class:`FrozenShape` holds, per
-joint, the frozen relative rotation ``F_i`` about the joint centre ``q_i`` in the proximal body's
-reference coordinates. Body i is then at
+Successive melting (docs/model.md, "Successive melting") freezes bends into the reference. A
+:class:`FrozenShape` holds, per joint, the frozen relative rotation ``F_i`` about the joint
+centre ``q_i`` in the proximal body's reference coordinates. Body i is then at
 
 .. math:: T_{s,b_i}(\\theta) = \\prod_{j \\le i} \\exp(\\hat\\xi_j \\theta_j) \\Phi_j,
           \\qquad \\Phi_j = \\begin{pmatrix} F_j & (I - F_j) q_j \\\\ 0 & 1 \\end{pmatrix},
@@ -113,7 +114,7 @@ def twist_exp(xi: ArrayLike, theta: ArrayLike) -> NDArray[np.float64]:
 
 @dataclass(frozen=True)
 class FrozenShape:
-    """A reference configuration with frozen bends (successive melting, SPEC 6).
+    """A reference configuration with frozen bends (docs/model.md, "Successive melting").
 
     Its arrays are read-only (writable ones given to the constructor are copied).
 
@@ -309,7 +310,8 @@ def _check_frozen(element: Element, frozen: FrozenShape | None) -> FrozenShape |
 def forward_kinematics(
     element: Element, axes: ArrayLike, theta: ArrayLike, *, frozen: FrozenShape | None = None
 ) -> Poses:
-    """Poses of every body and of the tip (product of exponentials, SPEC 2).
+    """Poses of every body and of the tip (product of exponentials, docs/model.md, "Geometry and
+    kinematics").
 
     .. math:: T_{s,b_i}(\\theta) = e^{\\hat\\xi_1\\theta_1} \\cdots e^{\\hat\\xi_i\\theta_i}\\,T_{s,b_i}(0)
 

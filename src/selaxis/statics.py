@@ -1,4 +1,5 @@
-"""Statics both ways (SPEC 5; the paper's eqs. 14-22; Murray, Li & Sastry ch. 6 section 4).
+"""Statics both ways (the paper's eqs. 14-22; docs/model.md, "Statics"; Murray, Li & Sastry ch. 6
+section 4).
 
 Equilibrium, ignoring inertia as the paper does (and gravity unless ``gravity=`` is given,
 see ``docs/model.md``),
@@ -429,7 +430,7 @@ def forward_statics(
     rest: ArrayLike | None = None,
     backend: str | None = None,
 ) -> Equilibrium:
-    """Joint angles at equilibrium for given axes and tendon forces (SPEC 5, the paper's eq. 21).
+    """Joint angles at equilibrium for given axes and tendon forces (the paper's eq. 21).
 
     Solves ``K theta = P(theta) f`` within the joint limits.
 
@@ -643,7 +644,7 @@ def inverse_statics(
     nearest: bool = True,
     rest: ArrayLike | None = None,
 ) -> InverseStatics:
-    """Tendon forces that hold the joints at ``theta`` (SPEC 5, the paper's eq. 22).
+    """Tendon forces that hold the joints at ``theta`` (the paper's eq. 22).
 
     P is N x m (3 x 2 for the paper), so the paper's ``P^-1`` is a least-squares solve
     ``f = P^+ K theta``; because tendons only pull, non-negative forces are also given. These

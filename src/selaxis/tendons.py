@@ -1,4 +1,5 @@
-"""Tendon lengths, the coupling matrix and the joint limits that follow from them (SPEC 3, 4).
+"""Tendon lengths, the coupling matrix and the joint limits that follow from them (the paper's
+eqs. 4-11; docs/model.md, "Tendon spans, coupling matrix and limits").
 
 A tendon is fixed at one point on every body, so its span across joint i joins a point on body i-1
 to a point on body i and depends on theta_i alone. Which way it runs depends on the side of the bend:
@@ -37,7 +38,7 @@ for a transverse fold it reaches zero there (the faces meet, ``pi - 2 atan(a / s
 diagonal it only reaches a minimum (about 141 degrees for the default element), beyond which the
 tendon would have to lengthen. These are the joint limits (:func:`joint_limits`).
 
-The coupling matrix is ``P = -(dL/dtheta)^T`` (SPEC 4; the paper's eq. 11 with h = const - L), so a
+The coupling matrix is ``P = -(dL/dtheta)^T`` (the paper's eq. 11 with h = const - L), so a
 tension in tendon 1 (upper, z > 0) gives positive torques. Its entries are the exact derivatives
 of the closed form above, which equal ``(p_i - p_{i-1}) . (xi_i'^ p_i) / d`` computed from the
 twist carried to the current configuration.
@@ -377,7 +378,8 @@ def tendon_lengths(
     frozen: FrozenShape | None = None,
     convex: ConvexModel = "wrap",
 ) -> NDArray[np.float64]:
-    """Tendon lengths L_j(theta), the sum of their spans across every joint (SPEC 3).
+    """Tendon lengths L_j(theta), the sum of their spans across every joint (the paper's
+    "extension functions", eqs. 4-7 with eq. 4's misprint corrected).
 
     .. math:: L_j(\\theta) = \\sum_i s_{ij}(\\theta_i), \\quad s_{ij} = \\begin{cases}
               \\|p_{ij}(\\theta_i) - p_{i-1,j}\\| & \\text{concave side} \\\\
@@ -414,7 +416,7 @@ def coupling_matrix(
     frozen: FrozenShape | None = None,
     convex: ConvexModel = "wrap",
 ) -> NDArray[np.float64]:
-    """Coupling matrix P = -(dL/dtheta)^T, so that joint torques are ``tau = P f`` (SPEC 4, eq. 11).
+    """Coupling matrix P = -(dL/dtheta)^T, so that joint torques are ``tau = P f`` (the paper's eq. 11).
 
     Parameters
     ----------
@@ -439,7 +441,8 @@ def coupling_matrix(
 def joint_limits(
     element: Element, axes: ArrayLike, *, frozen: FrozenShape | None = None
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Joint limits that follow from the tendon geometry (SPEC 3), rad.
+    """Joint limits that follow from the tendon geometry (docs/model.md, "Tendon spans,
+    coupling matrix and limits"), rad.
 
     The upper limit is where an upper tendon's chord is shortest: the self-contact fold
     ``pi - 2 atan(a / s)`` of a transverse joint, the chord minimum theta* of a diagonal one. The

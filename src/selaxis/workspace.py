@@ -1,4 +1,4 @@
-"""Workspace of the tip under simultaneous, selective and successive melting (SPEC 7).
+"""Workspace of the tip under simultaneous, selective and successive melting (docs/workspace.md).
 
 The paper claims selective melting "drastically improves the work space" over simultaneous
 melting. This module makes the claim measurable with one batched sweep per mode:
@@ -8,8 +8,9 @@ melting. This module makes the claim measurable with one batched sweep per mode:
 - ``"selective"``: any axis selection (0 solid included, 4^N for the default candidates), one
   tendon at a time, forces in (0, force_max], plus the flat strip;
 - ``"successive"``: sequences of up to ``steps`` selective steps, each frozen before the next
-  (SPEC 6). Step 1 is the full selective sweep; every later step draws ``samples_per_step``
-  (frozen state, axes, tendon) triples at random (seeded) and sweeps each over the force levels.
+  (docs/model.md, "Successive melting"). Step 1 is the full selective sweep; every later step
+  draws ``samples_per_step`` (frozen state, axes, tendon) triples at random (seeded) and sweeps
+  each over the force levels.
 
 A *path* is one (reference, axes, tendon) triple swept over the force levels; its tip moves along a
 curve that starts at the reference's tip. The figure of merit counts the voxels of side
