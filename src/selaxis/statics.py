@@ -14,9 +14,10 @@ inverse statics finds the forces that hold a given theta.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Literal
+from typing import Any, Literal, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -24,7 +25,15 @@ from numpy.typing import ArrayLike, NDArray
 from . import _kernel
 from ._arrays import EPS, FORCE_LIMIT_N, as_float_array, as_forces, positive_integer, positive_number
 from ._errors import ConvergenceError, InputError
-from ._joint import LIMIT_TOL, JointProblem, JointSolution, diagnose, solve_energy, solve_fixed_point
+from ._joint import (
+    LIMIT_TOL,
+    JointDiagnosis,
+    JointProblem,
+    JointSolution,
+    diagnose,
+    solve_energy,
+    solve_fixed_point,
+)
 from ._nnls import (
     OneSidedRows,
     least_squares,
@@ -36,6 +45,9 @@ from .geometry import Element, as_axes
 from .gravity import GravityModel, as_gravity, coupled_one_sided, gravity_energy, solve_coupled
 from .kinematics import FrozenShape, TipPose, _chain, _check_frozen, cases_shape
 from .tendons import ConvexModel, _check_convex, coupling_matrix, joint_limits, slope_convex, span_model
+
+#: Per-case inputs flattened to one batch axis (:func:`_flat_cases`): axes, theta, frozen, rest.
+_Cases = tuple[NDArray[np.int64], NDArray[np.float64], FrozenShape | None, NDArray[np.float64] | None]
 
 __all__ = [
     "stiffness_matrix",
@@ -91,7 +103,7 @@ def _problem(
     axes: ArrayLike,
     forces: ArrayLike,
     frozen: FrozenShape | None,
-    convex: str,
+    convex: ConvexModel,
     *extra: tuple[int, ...],
     rest: ArrayLike | None = None,
 ) -> _Problem:
@@ -304,7 +316,7 @@ def _flat_fused(
     element: Element,
     axes: ArrayLike,
     forces: ArrayLike,
-    convex: str,
+    convex: ConvexModel,
     wanted: str,
     tol: float,
     max_iter: int | None,
@@ -342,10 +354,8 @@ def _flat_fused(
             return None
         ax_b = np.broadcast_to(ax, batch + (n,)).copy()
         f_b = np.broadcast_to(f, batch + (m,)).copy()
-        if kind == "python":
-            ax_in, f_in = ax_b.reshape(-1).tolist(), f_b.reshape(-1).tolist()
-        else:
-            ax_in, f_in = ax_b.reshape(-1, n), f_b.reshape(-1, m)
+        ax_in: Any = ax_b.reshape(-1).tolist() if kind == "python" else ax_b.reshape(-1, n)
+        f_in: Any = f_b.reshape(-1).tolist() if kind == "python" else f_b.reshape(-1, m)
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             out = _kernel.solve_flat(element, convex, ax_in, f_in, tol, max_iter or 200, kind)
         if out is None:
@@ -374,7 +384,7 @@ def _fused_equilibrium(
             forces=forces,
             axes=axes,
             converged=converged,
-            iterations=np.int64(row[c]),
+            iterations=cast(NDArray[np.int64], np.int64(row[c])),  # a scalar, as batched
             residual=row[c + 2],
             stable=np.asarray(row[c + 3] != 0.0),
             at_limit=flag[:n],
@@ -770,7 +780,7 @@ def _one_target(element: Element, axes: object, theta: object) -> tuple[list[int
 
 
 def _inverse_one(
-    element: Element, ax: list[int], th: list[float], convex: str, theta_tol: float
+    element: Element, ax: list[int], th: list[float], convex: ConvexModel, theta_tol: float
 ) -> InverseStatics | None:
     """:func:`inverse_statics` of one reachable target from the flat reference, in plain floats
     (the packed table of :func:`selaxis._kernel.flat_table` and the row code of
@@ -846,21 +856,22 @@ def _inverse_one(
     tau = np.array([r[4] for r in rows])
     f_ls = least_squares(P, tau)
     yes = np.bool_(True)
-    return InverseStatics(
-        theta=np.array(th),
-        forces=f_ls,
-        forces_nonneg=np.array(f),
-        forces_unique=yes,
-        residual=np.float64(res),
-        residual_ls=np.linalg.norm(P @ f_ls - tau),
-        stable=yes,
-        within_limits=yes,
-        reachable=yes,
-        from_reference=np.bool_(replay_ok),
-        theta_nearest=np.array(th),
-        forces_nearest=np.array(f),
-        distance=np.float64(0.0),
-    )
+    fields: dict[str, Any] = {  # numpy scalars where the batched path gives them for one case
+        "theta": np.array(th),
+        "forces": f_ls,
+        "forces_nonneg": np.array(f),
+        "forces_unique": yes,
+        "residual": np.float64(res),
+        "residual_ls": np.linalg.norm(P @ f_ls - tau),
+        "stable": yes,
+        "within_limits": yes,
+        "reachable": yes,
+        "from_reference": np.bool_(replay_ok),
+        "theta_nearest": np.array(th),
+        "forces_nearest": np.array(f),
+        "distance": np.float64(0.0),
+    }
+    return InverseStatics(**fields)
 
 
 @dataclass(frozen=True)
@@ -874,7 +885,16 @@ class _Holding:
     rows: OneSidedRows
 
 
-def _holding_forces(element, ax, th, fz, convex, rs, tau, theta_tol) -> _Holding:
+def _holding_forces(
+    element: Element,
+    ax: NDArray[np.int64],
+    th: NDArray[np.float64],
+    fz: FrozenShape | None,
+    convex: ConvexModel,
+    rs: NDArray[np.float64] | None,
+    tau: NDArray[np.float64],
+    theta_tol: float,
+) -> _Holding:
     """The forces of :func:`inverse_statics`: one-sided least squares over f >= 0, then, where
     they hold theta but buckle, a stable choice among the other holding forces."""
     batch, n, m = th.shape[:-1], element.n_segments, element.n_tendons
@@ -907,10 +927,12 @@ def _holding_forces(element, ax, th, fz, convex, rs, tau, theta_tol) -> _Holding
         res = np.linalg.norm(rows.residuals(f_nn), axis=-1)
         diag = _diagnosis(element, ax, f_nn, fz, convex, rs, th, theta_tol)
         stable = diag.stable.reshape(batch + (n,)).all(-1)
-    return _Holding(f_nn, res, stable, within, rows)
+    return _Holding(f_nn, res, cast(NDArray[np.bool_], stable), cast(NDArray[np.bool_], within), rows)
 
 
-def _nearest_in_chunks(element, cases, sub, convex, force_max):
+def _nearest_in_chunks(
+    element: Element, cases: _Cases, sub: NDArray[np.intp], convex: ConvexModel, force_max: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """:func:`_nearest_reachable` for the flat cases ``sub``, in chunks of targets."""
     ax, th, fz, rest = cases
     n, m = element.n_segments, element.n_tendons
@@ -931,14 +953,31 @@ def _nearest_in_chunks(element, cases, sub, convex, force_max):
     return t_near, f_near
 
 
-def _diagnosis(element, ax, f, fz, convex, rest, th, tol):
+def _diagnosis(
+    element: Element,
+    ax: NDArray[np.int64],
+    f: NDArray[np.float64],
+    fz: FrozenShape | None,
+    convex: ConvexModel,
+    rest: NDArray[np.float64] | None,
+    th: NDArray[np.float64],
+    tol: float,
+) -> JointDiagnosis:
     """The forward-statics diagnosis of angles ``th`` under forces ``f`` (flat rows)."""
     built = _problem(element, ax, f, fz, convex, th.shape[:-1], rest=rest)
     flat = np.broadcast_to(th, built.batch + (element.n_segments,)).reshape(-1)
     return diagnose(built.joints, flat, tol)
 
 
-def _stable_forces(k, conditions, curvatures, batch, cases, f0, res_tol):
+def _stable_forces(
+    k: NDArray[np.float64],
+    conditions: OneSidedRows,
+    curvatures: tuple[NDArray[np.float64], NDArray[np.float64]],
+    batch: tuple[int, ...],
+    cases: NDArray[np.intp],
+    f0: NDArray[np.float64],
+    res_tol: NDArray[np.float64],
+) -> NDArray[np.float64]:
     """Non-negative forces that hold theta with every free joint's curvature positive, for the
     flat case indices ``cases`` (f0 where there are none), one small linear programme per case.
 
@@ -952,7 +991,7 @@ def _stable_forces(k, conditions, curvatures, batch, cases, f0, res_tol):
     m = f0.shape[-1]
     n = conditions.b.shape[-1]
 
-    def flat(a, tail):
+    def flat(a: NDArray[Any], tail: tuple[int, ...]) -> NDArray[Any]:
         return np.broadcast_to(a, batch + tail).reshape((-1,) + tail)
 
     fl = conditions.flattened()
@@ -998,7 +1037,9 @@ def _stable_forces(k, conditions, curvatures, batch, cases, f0, res_tol):
     return out
 
 
-def _null_moves(conditions: OneSidedRows, f: NDArray[np.float64]):
+def _null_moves(
+    conditions: OneSidedRows, f: NDArray[np.float64]
+) -> Iterator[tuple[NDArray[np.float64], NDArray[np.float64]]]:
     """Moves f + t d, 0 <= t <= t_max, that keep every free smooth joint's torque balance: along
     each null direction of those joints' slopes (and the pairwise sums), as far as f >= 0 and the
     one-sided conditions of kinks and limits allow. Yields (d (..., m), t_max (...)); t_max is 0
@@ -1031,7 +1072,14 @@ def _null_moves(conditions: OneSidedRows, f: NDArray[np.float64]):
             yield d, np.where(ok, np.maximum(np.minimum(np.minimum(t_f, t_l), t_r), 0.0), 0.0)
 
 
-def _flat_cases(element, ax, th, fz, rest, batch):
+def _flat_cases(
+    element: Element,
+    ax: NDArray[np.int64],
+    th: NDArray[np.float64],
+    fz: FrozenShape | None,
+    rest: NDArray[np.float64] | None,
+    batch: tuple[int, ...],
+) -> _Cases:
     """The per-case inputs flattened to one batch axis: (axes, theta, frozen, rest)."""
     n = element.n_segments
     flat = lambda a: np.broadcast_to(a, batch + (n,)).reshape(-1, n)  # noqa: E731
@@ -1043,7 +1091,14 @@ def _flat_cases(element, ax, th, fz, rest, batch):
     )
 
 
-def _holds(element, cases, idx, convex, tol, f):
+def _holds(
+    element: Element,
+    cases: _Cases,
+    idx: NDArray[np.intp],
+    convex: ConvexModel,
+    tol: float,
+    f: NDArray[np.float64],
+) -> NDArray[np.bool_]:
     """Forces f (len(idx), m) hold the flat cases ``idx`` stably: every joint stable with its
     residual within ``tol`` rad's worth of its stiffness."""
     ax, th, fz, rest = cases
@@ -1051,10 +1106,18 @@ def _holds(element, cases, idx, convex, tol, f):
     fz, rest = None if fz is None else fz.take(idx), None if rest is None else rest[idx]
     diag = _diagnosis(element, ax, f, fz, convex, rest, th, tol)
     k = _joint_stiffness(element, ax).reshape(-1)
-    return (diag.stable & (diag.residual <= tol * k)).reshape(th.shape).all(-1)
+    return cast(NDArray[np.bool_], (diag.stable & (diag.residual <= tol * k)).reshape(th.shape).all(-1))
 
 
-def _other_forces_hold(element, cases, convex, tol, conditions, f, candidates):
+def _other_forces_hold(
+    element: Element,
+    cases: _Cases,
+    convex: ConvexModel,
+    tol: float,
+    conditions: OneSidedRows,
+    f: NDArray[np.float64],
+    candidates: NDArray[np.bool_],
+) -> NDArray[np.bool_]:
     """Whether forces other than ``f`` (..., m) hold the cases stably too, shape (...), tested
     where ``candidates``, a short way along each of :func:`_null_moves`."""
     batch, m = f.shape[:-1], f.shape[-1]
@@ -1071,7 +1134,15 @@ def _other_forces_hold(element, cases, convex, tol, conditions, f, candidates):
     return out.reshape(batch)
 
 
-def _forces_from_reference(element, cases, convex, tol, conditions, f, todo):
+def _forces_from_reference(
+    element: Element,
+    cases: _Cases,
+    convex: ConvexModel,
+    tol: float,
+    conditions: OneSidedRows,
+    f: NDArray[np.float64],
+    todo: NDArray[np.bool_],
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Where ``todo``, look along :func:`_null_moves` for other forces that hold the case stably
     and that forward statics from the reference brings back to its theta (the loading path).
     Returns the forces (f where none was found) and where one was found."""
@@ -1109,7 +1180,17 @@ def _forces_from_reference(element, cases, convex, tol, conditions, f, todo):
 _NEAREST_CHUNK = 2000
 
 
-def _nearest_reachable(element, ax, th, fz, convex, force_max, rest=None, n_grid=41, n_steps=30):
+def _nearest_reachable(
+    element: Element,
+    ax: NDArray[np.int64],
+    th: NDArray[np.float64],
+    fz: FrozenShape | None,
+    convex: ConvexModel,
+    force_max: float,
+    rest: NDArray[np.float64] | None = None,
+    n_grid: int = 41,
+    n_steps: int = 30,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Closest equilibrium (in rad) to each target over forces in [0, force_max]^m.
 
     A coarse search over each tendon pulled alone, then damped Gauss-Newton steps on the forces
@@ -1119,10 +1200,10 @@ def _nearest_reachable(element, ax, th, fz, convex, force_max, rest=None, n_grid
     k_cases, n = th.shape
     m = element.n_tendons
     levels = np.linspace(0.0, force_max, n_grid)
-    cand = np.zeros((m, n_grid, m))
+    grid = np.zeros((m, n_grid, m))
     for j in range(m):
-        cand[j, :, j] = levels
-    cand = cand.reshape(-1, m)  # (C, m)
+        grid[j, :, j] = levels
+    cand = grid.reshape(-1, m)  # (C, m)
     C = cand.shape[0]
     rep = lambda a: np.repeat(a[None], C, axis=0)  # noqa: E731 - local broadcast helper
     fz_rep = None if fz is None else FrozenShape(rep(fz.rotations), rep(fz.bend))

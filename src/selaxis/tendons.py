@@ -118,7 +118,11 @@ class SpanModel:
         d2 = -(0.5 * self.rho * (c * c - s * s) + d1 * d1) / np.maximum(d, self._tiny)
         return d, d1, d2
 
-    def _sides(self, theta, direction):
+    def _sides(
+        self, theta: NDArray[np.float64], direction: NDArray[np.float64] | float | None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+        """theta (..., N, 1), the summed bend, its side (sign; at zero toward ``direction``, by
+        default each tendon's pulling side) and whether each span is on its concave side."""
         th = theta[..., None]
         bend = self.bend0 + th
         zsign = np.sign(self.z)
@@ -199,7 +203,15 @@ class SpanModel:
         return lo, hi
 
 
-def _span_constants(u, v, w, bend0, z, convex, v_flat=None) -> SpanModel:
+def _span_constants(
+    u: NDArray[np.float64],
+    v: NDArray[np.float64],
+    w: NDArray[np.float64],
+    bend0: NDArray[np.float64],
+    z: NDArray[np.float64],
+    convex: str,
+    v_flat: NDArray[np.float64] | None = None,
+) -> SpanModel:
     """The closed-form chord constants of the module docstring, broadcast over leading axes.
 
     ``v`` may carry a frozen rotation; ``v_flat`` is then its flat-reference value (the
@@ -235,7 +247,7 @@ def _span_constants(u, v, w, bend0, z, convex, v_flat=None) -> SpanModel:
     return SpanModel(d2min, rho, delta, chord_flat, wrap_p, wrap_q, cross, bend0, z, convex)
 
 
-def _segment_vectors(element: Element):
+def _segment_vectors(element: Element) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Fixation points relative to the joint centres: v on body i, w on body i-1, (N, m, 3)."""
     pts = element.fixation_points  # (m, N + 1, 3)
     q = element.joint_points[:, None, :]  # (N, 1, 3)
@@ -360,7 +372,10 @@ def slope_convex(
     return result
 
 
-def _prepare(element, axes, theta, frozen, convex):
+def _prepare(
+    element: Element, axes: ArrayLike, theta: ArrayLike, frozen: FrozenShape | None, convex: str
+) -> tuple[SpanModel, NDArray[np.float64]]:
+    """Validated inputs of the public span functions: the span model and theta (..., N)."""
     ax = as_axes(element, axes)
     th = as_float_array(theta, "theta", element.n_segments, "rad")
     fz = _check_frozen(element, frozen)

@@ -96,7 +96,15 @@ class _Paths:
     valid: NDArray[np.bool_]  # (P, F): converged and stable
 
 
-def _solve_chunk(element, axes, tendon, force, frozen, convex, gravity):
+def _solve_chunk(
+    element: Element,
+    axes: NDArray[np.int64],
+    tendon: NDArray[np.int64],
+    force: NDArray[np.float64],
+    frozen: FrozenShape | None,
+    convex: ConvexModel,
+    gravity: NDArray[np.float64] | None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
     """One task of :func:`solve_paths`: forward statics of a chunk of paths (module level, so that
     Dask workers can import it)."""
     m = element.n_tendons
@@ -173,7 +181,7 @@ def solve_paths(
 # ------------------------------------------------------------------------ the figure of merit
 def _densify(
     start: NDArray[np.float64], points: NDArray[np.float64], valid: NDArray[np.bool_], spacing: float
-):
+) -> NDArray[np.float64]:
     """Points along the polylines ``start -> points[:, 0] -> points[:, 1] ...``, at most ``spacing`` apart.
 
     start (P, d), points (P, F, d), valid (P, F); a segment with an invalid end is skipped.
