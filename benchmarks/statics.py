@@ -5,24 +5,30 @@ Run: ``.venv/bin/python benchmarks/statics.py [--cases 100000] [--serial 500]``.
 
 * **paper-style**: the paper's fixed point ``theta <- K^-1 P(theta) f`` (SymPy-free), one case per
   call (``method="fixed-point"``), on the first ``--serial`` cases;
-* **forward, batched**: every case in one call, ``backend="numpy"`` and ``"compiled"`` (the Numba
-  kernel; its one-off compile or cache load is timed separately and left out);
-* **forward, single**: one case per call, ``backend="numpy"``, ``"auto"`` (the plain-Python row
-  solver: what the CLI and a control loop get) and ``"compiled"``;
+* **forward, batched**: every case in one call, ``backend="numpy"`` and ``"compiled"`` (the fused
+  Numba kernel; its one-off compile or cache load is timed separately and left out);
+* **forward, single**: one case per call, ``backend="numpy"``, ``"auto"`` (the fused row code in
+  plain Python: what the CLI gets, no compiler) and ``"compiled"`` (the serial kernel: what a
+  control loop asks for);
 * **inverse**: ``inverse_statics`` on reachable targets (the equilibria just solved), batched and
-  one by one, with ``SELAXIS_BACKEND`` numpy and auto (its replay of forward statics follows it);
+  one by one, with ``SELAXIS_BACKEND`` numpy and auto (its replay of forward statics follows it;
+  one target takes the scalar path where its joints are free and its forces unique);
 * the coupled path (gravity) and self-contact, NumPy only (the kernel does not cover them).
 
 Forces are drawn up to 6 N, where the paper's iteration mostly converges, so the baseline is
-not inflated by cases it cannot solve. These machines are noisy: only ratios measured in the
-same run mean much.
+not inflated by cases it cannot solve. Every line passes ``self_contact=False``: the paper's model,
+so that the lines stay comparable whatever the default. These machines are noisy: only ratios
+measured in the same run mean much.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -49,6 +55,16 @@ def per_case(fn, n: int) -> float:
     return first / n
 
 
+def wall_time(cmd: list[str], repeats: int = 5) -> float:
+    """Best wall time of a fresh process, s."""
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, capture_output=True)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--cases", type=int, default=100_000)
@@ -70,34 +86,43 @@ def main() -> None:
     def paper():
         conv[0] = 0
         for i in range(n_serial):
-            fp = sx.forward_statics(el, axes[i], forces[i], method="fixed-point", strict=False)
+            fp = sx.forward_statics(
+                el, axes[i], forces[i], method="fixed-point", strict=False, self_contact=False
+            )
             conv[0] += bool(fp.converged)
 
     base = per_case(paper, n_serial)
     row("paper-style fixed point, one by one", base, f"{conv[0]}/{n_serial} converged")
 
     t0 = time.perf_counter()
-    sx.forward_statics(el, axes[:10], forces[:10], backend="compiled")
+    sx.forward_statics(el, axes[:10], forces[:10], backend="compiled", self_contact=False)
+    sx.forward_statics(el, axes[:3000], forces[:3000], backend="compiled", self_contact=False)  # threads
     warm = time.perf_counter() - t0
     for backend in ("numpy", "compiled"):
-        eq = sx.forward_statics(el, axes, forces, backend=backend)
-        s = per_case(lambda b=backend: sx.forward_statics(el, axes, forces, backend=b), args.cases)
+        eq = sx.forward_statics(el, axes, forces, backend=backend, self_contact=False)
+        s = per_case(
+            lambda b=backend: sx.forward_statics(el, axes, forces, backend=b, self_contact=False), args.cases
+        )
         row(
             f"forward batched, {backend}", s, f"{args.cases} cases, all converged: {bool(eq.converged.all())}"
         )
-    ref = sx.forward_statics(el, axes[: args.single], forces[: args.single], backend="numpy")
+    ref = sx.forward_statics(
+        el, axes[: args.single], forces[: args.single], backend="numpy", self_contact=False
+    )
     for backend in ("numpy", "auto", "compiled"):
 
         def single(b=backend):
             for i in range(args.single):
-                sx.forward_statics(el, axes[i], forces[i], backend=b)
+                sx.forward_statics(el, axes[i], forces[i], backend=b, self_contact=False)
 
         row(f"forward single, {backend}", per_case(single, args.single), f"{args.single} calls")
 
     n_inv = min(args.inverse, args.cases)
     n_inv1 = max(n_inv // 10, 1)
     targets = (
-        ref.theta if n_inv <= args.single else sx.forward_statics(el, axes[:n_inv], forces[:n_inv]).theta
+        ref.theta
+        if n_inv <= args.single
+        else sx.forward_statics(el, axes[:n_inv], forces[:n_inv], self_contact=False).theta
     )
     for backend in ("numpy", "auto"):
         os.environ["SELAXIS_BACKEND"] = backend
@@ -112,9 +137,10 @@ def main() -> None:
         row(f"inverse single, {backend}", per_case(inv_single, n_inv1), f"{n_inv1} calls")
     os.environ.pop("SELAXIS_BACKEND")
 
-    heavy = sx.forward_statics(el, axes, forces, gravity=(0.0, 0.0, -9.81), strict=False)
+    g = (0.0, 0.0, -9.81)
+    heavy = sx.forward_statics(el, axes, forces, gravity=g, strict=False, self_contact=False)
     s = per_case(
-        lambda: sx.forward_statics(el, axes, forces, gravity=(0.0, 0.0, -9.81), strict=False), args.cases
+        lambda: sx.forward_statics(el, axes, forces, gravity=g, strict=False, self_contact=False), args.cases
     )
     row("coupled, with gravity (numpy)", s, f"all converged: {bool(heavy.converged.all())}")
     n_c = min(args.contact, args.cases)
@@ -124,7 +150,15 @@ def main() -> None:
     )
     row("with self-contact (numpy)", s, f"{int(touch.self_contact.sum())}/{n_c} in contact")
 
+    script = Path(sys.executable).with_name("selaxis")  # the installed command, else the module
+    command = [str(script)] if script.exists() else [sys.executable, "-m", "selaxis"]
+    cli = wall_time([*command, "forward", "--axes", "1,0,3", "--forces", "4,0"])
+    numpy_import = wall_time([sys.executable, "-c", "import numpy"])
     print(f"compiled kernel: first call (compile or cache load) {warm:.2f} s, not counted below")
+    print(
+        f"CLI `selaxis forward --axes 1,0,3 --forces 4,0`: {cli:.2f} s wall, {cli / numpy_import:.1f}x "
+        f"`python -c 'import numpy'` ({numpy_import:.2f} s); best of 5"
+    )
     print(f"{'':38s} {'us per solve':>13s} {'vs paper':>9s}")
     for label, s, note in rows:
         print(f"{label:38s} {s * 1e6:13.2f} {base / s:8.1f}x  {note}")

@@ -808,12 +808,13 @@ def _inverse_one(
             rb[o : o + 6] = tab[b : b + 6]
             rb[o + 6], rb[o + 7] = tab[zo + q], 1.0
         finish_row(rb, m)
-        slopes = []
-        for direction in (-1.0, 1.0, 0.0):  # left, right, and each tendon's pulling side (P)
-            one_side = []
-            for q in range(m):
-                one_side.append(_span(rb, _ROW + _PER * q, t, t, direction, model)[1])
-            slopes.append(one_side)
+        # left, right, and each tendon's pulling side (P); they differ only at a zero bend
+        slopes = [
+            [_span(rb, _ROW + _PER * q, t, t, direction, model)[1] for q in range(m)]
+            for direction in ((-1.0, 1.0, 0.0) if t == 0.0 else (0.0,))
+        ]
+        if t != 0.0:
+            slopes *= 3
         s_l, s_r = slopes[0], slopes[1]
         same = all(abs(a - b) <= 1e3 * EPS * (abs(a) + abs(b) + 1.0) for a, b in zip(s_l, s_r, strict=True))
         if not (t > lo + LIMIT_TOL and t < hi - LIMIT_TOL and same):
