@@ -4,11 +4,14 @@ Grid: every axis selection (4^N) x 2 tendons x 20 force levels in (0, 20 N], 2 m
 successive and simultaneous sweeps of the default element for comparison. Beside each row, the
 paper-style solve (the fixed point, one case per call, on 200 of the sweep's cases with forces up
 to 6 N, where it mostly converges) and the ratio of its cost to the sweep's cost per
-equilibrium. Run with ``python benchmarks/workspace.py``; prints a table (about a minute).
+equilibrium. Every element's first sweep is timed (its tables are built in it); the compiled
+kernels are loaded once before the table, as in a session. Run with
+``python benchmarks/workspace.py``; prints a table (about a minute).
 """
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -37,12 +40,22 @@ def paper_style(element: Element, n: int = 200) -> float:
     forces[np.arange(n), rng.integers(0, element.n_tendons, n)] = rng.uniform(0.0, 6.0, n)
     t = time.perf_counter()
     for i in range(n):
-        forward_statics(element, axes[i], forces[i], method="fixed-point", strict=False)
+        forward_statics(element, axes[i], forces[i], method="fixed-point", strict=False, self_contact=False)
     return (time.perf_counter() - t) / n
+
+
+def warm_up() -> float:
+    """Load the compiled kernels (statics, cell counting) once, as a session would; seconds."""
+    os.environ["SELAXIS_BACKEND"] = "compiled"
+    t = time.perf_counter()
+    workspace(Element.uniform(2), "selective", n_forces=80)  # 2,560 cases: the threaded kernel too
+    os.environ.pop("SELAXIS_BACKEND")
+    return time.perf_counter() - t
 
 
 def main() -> None:
     grid = f"4^N axis selections x 2 tendons x {N_FORCES} forces in (0, {FORCE_MAX:g} N], 2 mm voxels"
+    print(f"compiled kernels: first call (compile or cache load) {warm_up():.2f} s, not counted below")
     print(f"selective sweep: {grid}")
     head = ("mode", "N", "options", "equilibria", "time (s)", "us/equil.", "voxels", "paper us", "ratio")
     print("{:13s} {:>2s} {:>8s} {:>11s} {:>9s} {:>10s} {:>8s} {:>9s} {:>7s}".format(*head))
