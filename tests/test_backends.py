@@ -247,6 +247,13 @@ def test_a_single_inverse_target_on_the_scalar_path_is_the_batched_answer(elemen
             assert np.shape(a) == np.shape(b) and np.asarray(a).dtype == np.asarray(b).dtype, fl.name
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-9, err_msg=f"{fl.name} of target {i}")
     assert 0.25 * c < lean < c  # both paths were taken
+    # equal moment-arm ratios on every joint: a null direction (co-contraction), on the scalar path
+    for axes_1 in ([3, 3, 3], [1, 1, 1]):
+        th1 = forward_statics(element, axes_1, [3.0, 0.0]).theta
+        lean_1 = statics._inverse_one(element, axes_1, th1.tolist(), "wrap", 1e-6)
+        ref_1 = inverse_statics(element, [axes_1], th1[None])
+        assert lean_1 is not None and lean_1.forces_unique == ref_1.forces_unique[0]
+        np.testing.assert_allclose(lean_1.forces_nonneg, ref_1.forces_nonneg[0], atol=1e-9)
 
 
 def test_scalar_nonnegative_least_squares_agrees_with_the_batched_one():
@@ -262,4 +269,10 @@ def test_scalar_nonnegative_least_squares_agrees_with_the_batched_one():
         )
         np.testing.assert_allclose(got, ref, rtol=0, atol=1e-10)
         assert np.all(got >= 0.0) and np.any(got == 0.0) and np.any(got > 0.0)
-    assert nonnegative_least_squares_one([[1.0, 2.0], [2.0, 4.0]], [1.0, 1.0]) is None  # rank deficient
+    # rank deficient: skipped for two tendons (what the batched path finds), refused for three
+    np.testing.assert_allclose(
+        nonnegative_least_squares_one([[1.0, 2.0], [2.0, 4.0]], [1.0, 1.0]),
+        nonnegative_least_squares(np.array([[1.0, 2.0], [2.0, 4.0]]), np.array([1.0, 1.0])),
+        atol=1e-12,
+    )
+    assert nonnegative_least_squares_one([[1.0, 2.0, 3.0], [2.0, 4.0, 6.0]], [1.0, 1.0]) is None

@@ -225,8 +225,11 @@ def _solve_small(G: list[list[float]], h: list[float]) -> list[float] | None:
 def nonnegative_least_squares_one(A: list[list[float]], y: list[float]) -> list[float] | None:
     """:func:`nonnegative_least_squares` for one small problem in plain floats: A (n rows of m),
     y (n); the same enumeration of column subsets and the same tolerances, each subset's least
-    squares by its normal equations (A full column rank). None where a subset's normal matrix is
-    singular to round-off (the caller then takes the batched path)."""
+    squares by its normal equations. A subset whose normal matrix is singular to round-off is
+    skipped for m <= 2 (its columns span one line or none, so its minimum-norm solution, which
+    the batched path takes, reaches at best the residual of a single column, never less by the
+    margin that counts as better); for more tendons the answer is then None (the caller takes
+    the batched path)."""
     n, m = len(y), len(A[0])
     norm_a = math.sqrt(sum(v * v for row in A for v in row))
     norm_y = math.sqrt(sum(v * v for v in y))
@@ -238,6 +241,8 @@ def nonnegative_least_squares_one(A: list[list[float]], y: list[float]) -> list[
             h = [sum(A[i][p] * y[i] for i in range(n)) for p in cols]
             x = _solve_small(G, h)
             if x is None:
+                if m <= 2:
+                    continue
                 return None
             f = [0.0] * m
             for c, v in zip(cols, x, strict=True):

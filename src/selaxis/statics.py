@@ -779,17 +779,27 @@ def _one_target(element: Element, axes: object, theta: object) -> tuple[list[int
     return one[0], th
 
 
-def _inverse_one(
-    element: Element, ax: list[int], th: list[float], convex: ConvexModel, theta_tol: float
-) -> InverseStatics | None:
-    """:func:`inverse_statics` of one reachable target from the flat reference, in plain floats
-    (the packed table of :func:`selaxis._kernel.flat_table` and the row code of
-    :mod:`selaxis._rows`), for the common case: every joint free and smooth (no kink, no limit),
-    the free joints' moment arms of full column rank (so the holding forces are unique) and the
-    non-negative least squares exact to round-off. The same conditions and tolerances as the
-    batched path (:func:`_holding_forces`); None wherever that path has more to do (a kink or
-    limit, a null direction, buckling, an unreachable target and its nearest-point search)."""
-    from ._rows import _PER, _ROW, _span, block_size, diagnose_row, finish_row, row_size
+@dataclass(frozen=True)
+class _ScalarJoint:
+    """One joint of one target for the scalar inverse path: its row buffer (forces unset), and
+    stiffness, limits, ``tau = k theta`` and the one-sided and pulling-side span slopes."""
+
+    buffer: list[float]
+    k: float
+    lower: float
+    upper: float
+    tau: float
+    s_left: list[float]
+    s_right: list[float]
+    s_pull: list[float]
+
+
+def _scalar_joints(
+    element: Element, ax: list[int], th: list[float], convex: ConvexModel
+) -> list[_ScalarJoint] | None:
+    """The joints of one flat-reference target, or None if one of them sits on a kink or a limit
+    (one-sided conditions: the batched enumeration handles those)."""
+    from ._rows import _PER, _ROW, _span, block_size, finish_row, row_size
 
     n, m = element.n_segments, element.n_tendons
     tab = _kernel._flat_list(element, convex)
@@ -797,8 +807,8 @@ def _inverse_one(
     bs = block_size(m)
     zo = n * c1 * bs + 3 * n
     model = _kernel.MODEL_CODES[convex]
-    rb, ev, out = [0.0] * row_size(m), [0.0] * 8, [0.0] * 9
-    rows = []  # per joint: its row buffer's constants, k, lower, upper, tau, s_left, s_right, s_P
+    rb = [0.0] * row_size(m)
+    joints = []
     for i in range(n):
         base = (i * c1 + ax[i]) * bs
         k, lo, hi, t = tab[base], tab[base + 1], tab[base + 2], th[i]
@@ -817,51 +827,122 @@ def _inverse_one(
             slopes *= 3
         s_l, s_r = slopes[0], slopes[1]
         same = all(abs(a - b) <= 1e3 * EPS * (abs(a) + abs(b) + 1.0) for a, b in zip(s_l, s_r, strict=True))
-        if not (t > lo + LIMIT_TOL and t < hi - LIMIT_TOL and same):
-            return None  # a kink or a limit: one-sided conditions, the batched enumeration
-        rows.append((rb[:], k, lo, hi, k * t, s_l, s_r, slopes[2]))
+        if not (t > lo + LIMIT_TOL and t < hi - LIMIT_TOL and same):  # OneSidedRows.smooth
+            return None
+        joints.append(_ScalarJoint(rb[:], k, lo, hi, k * t, s_l, s_r, slopes[2]))
+    return joints
+
+
+def _scalar_residual(joints: list[_ScalarJoint], f: list[float]) -> float:
+    """``||OneSidedRows.residuals(f)||``: per joint max(g_left, -g_right, 0)."""
+    total = 0.0
+    for j in joints:
+        g_l = j.tau + sum(a * b for a, b in zip(j.s_left, f, strict=True))
+        g_r = j.tau + sum(a * b for a, b in zip(j.s_right, f, strict=True))
+        r = max(g_l, -g_r, 0.0)
+        total += r * r
+    return math.sqrt(total)
+
+
+def _scalar_diagnosis(
+    joints: list[_ScalarJoint], th: list[float], f: list[float], tol: float, convex: ConvexModel
+) -> tuple[bool, bool, bool]:
+    """(stable, within, holds) of :func:`_diagnosis` and :func:`_holds` under forces f, every
+    joint by :func:`selaxis._rows.diagnose_row`: holds = stable with each residual within
+    ``tol`` times its stiffness."""
+    from ._rows import _PER, _ROW, diagnose_row
+
+    model = _kernel.MODEL_CODES[convex]
+    ev, out = [0.0] * 8, [0.0] * 9
+    stable = within = holds = True
+    for j, t in zip(joints, th, strict=True):
+        rb = j.buffer[:]
+        for q, fq in enumerate(f):
+            rb[_ROW + _PER * q + 7] = fq
+        diagnose_row(rb, len(f), t, j.lower, j.upper, tol, model, ev, out)
+        stable = stable and out[4] != 0.0
+        within = within and out[7] != 0.0
+        holds = holds and out[4] != 0.0 and out[5] <= tol * j.k
+    return stable, within, holds
+
+
+def _scalar_others_hold(
+    joints: list[_ScalarJoint],
+    th: list[float],
+    f: list[float],
+    tol: float,
+    convex: ConvexModel,
+    vt: NDArray[np.float64],
+    null: NDArray[np.bool_],
+) -> bool:
+    """:func:`_other_forces_hold` for one target whose joints are all smooth: a short move along
+    each null direction of the moment arms (and the pairwise sums, :func:`_null_moves`), as far
+    as f >= 0 allows, and whether the moved forces hold it stably too."""
+    m = len(f)
+    dirs = [(vt[i], bool(null[i])) for i in range(m)]
+    for i in range(m):
+        for k in range(i + 1, m):
+            for sign in (1.0, -1.0):
+                d = vt[i] + sign * vt[k]
+                dirs.append((d / np.linalg.norm(d), bool(null[i] and null[k])))
+    scale = 1.0 + max(abs(v) for v in f)
+    for d0, ok in dirs:
+        for d in (d0.tolist(), (-d0).tolist()):
+            if not ok:
+                continue
+            t_max = min((fq / -dq for fq, dq in zip(f, d, strict=True) if dq < 0), default=math.inf)
+            t_max = max(t_max, 0.0)
+            if t_max > 1e-6 * scale:
+                t = min(0.5 * t_max, 1e-3 * scale)
+                f_try = [max(fq + t * dq, 0.0) for fq, dq in zip(f, d, strict=True)]
+                if _scalar_diagnosis(joints, th, f_try, tol, convex)[2]:
+                    return True
+    return False
+
+
+def _inverse_one(
+    element: Element, ax: list[int], th: list[float], convex: ConvexModel, theta_tol: float
+) -> InverseStatics | None:
+    """:func:`inverse_statics` of one reachable target from the flat reference, in plain floats
+    (the packed table of :func:`selaxis._kernel.flat_table` and the row code of
+    :mod:`selaxis._rows`), for the common case: every joint free and smooth (no kink, no limit)
+    and the non-negative least squares exact to round-off. The same conditions and tolerances
+    as the batched path (:func:`_holding_forces`, :func:`_other_forces_hold`); None wherever that
+    path has more to do (a kink or limit, buckling, other holding forces that a load from the
+    reference reaches where these do not, an unreachable target and its nearest-point search)."""
+    m = element.n_tendons
+    joints = _scalar_joints(element, ax, th, convex)
+    if joints is None:
+        return None
     # every row smooth: non-negative least squares on dV/dtheta = tau + s f = 0
-    A = [r[5] for r in rows]
-    y = [-r[4] if any(v != 0.0 for v in r[5]) else 0.0 for r in rows]
-    sv = np.linalg.svd(np.array(A), compute_uv=False)
-    if len(sv) < m or sv.min() <= 1e-9 * (sv.max() + 1.0):
-        return None  # a null direction of the moment arms: other forces may hold it too
+    A = [j.s_left for j in joints]
+    _, sv, vt = np.linalg.svd(np.array(A))
+    sv = np.concatenate([sv, np.zeros(max(m - sv.size, 0))])[:m]
+    null = sv <= 1e-9 * (sv.max() + 1.0)
+    y = [-j.tau if any(v != 0.0 for v in j.s_left) else 0.0 for j in joints]
     f = nonnegative_least_squares_one(A, y)
     if f is None:
         return None
-    # rows.residuals: max(g_left, -g_right, 0) per joint
-    g = [
-        max(
-            r[4] + sum(a * b for a, b in zip(r[5], f, strict=True)),
-            -(r[4] + sum(a * b for a, b in zip(r[6], f, strict=True))),
-            0.0,
-        )
-        for r in rows
-    ]
-    res = math.sqrt(sum(v * v for v in g))
-    if res > 1e-9 * (sum(abs(r[4]) for r in rows) + 1.0):
+    res = _scalar_residual(joints, f)
+    if res > 1e-9 * (sum(abs(j.tau) for j in joints) + 1.0):
         return None  # the batched path then asks a linear programme
-    stable = within = True
-    for r, t in zip(rows, th, strict=True):
-        rb[:] = r[0]
-        for q in range(m):
-            rb[_ROW + _PER * q + 7] = f[q]
-        diagnose_row(rb, m, t, r[2], r[3], theta_tol, model, ev, out)
-        stable = stable and out[4] != 0.0
-        within = within and out[7] != 0.0
-    if not (stable and within and res <= theta_tol * max(r[1] for r in rows)):
+    stable, within, _ = _scalar_diagnosis(joints, th, f, theta_tol, convex)
+    if not (stable and within and res <= theta_tol * max(j.k for j in joints)):
         return None
     replay = forward_statics(element, ax, f, convex=convex, strict=False, self_contact=False)
     replay_ok = bool(replay.converged) and float(np.abs(replay.theta - np.array(th)).max()) <= theta_tol
-    P = -np.array([r[7] for r in rows])
-    tau = np.array([r[4] for r in rows])
+    others = bool(null.any()) and _scalar_others_hold(joints, th, f, theta_tol, convex, vt, null)
+    if others and not replay_ok:
+        return None  # look for forces a load from the reference reaches (_forces_from_reference)
+    P = -np.array([j.s_pull for j in joints])
+    tau = np.array([j.tau for j in joints])
     f_ls = least_squares(P, tau)
     yes = np.bool_(True)
     fields: dict[str, Any] = {  # numpy scalars where the batched path gives them for one case
         "theta": np.array(th),
         "forces": f_ls,
         "forces_nonneg": np.array(f),
-        "forces_unique": yes,
+        "forces_unique": np.bool_(not others),
         "residual": np.float64(res),
         "residual_ls": np.linalg.norm(P @ f_ls - tau),
         "stable": yes,
