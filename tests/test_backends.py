@@ -276,3 +276,16 @@ def test_scalar_nonnegative_least_squares_agrees_with_the_batched_one():
         atol=1e-12,
     )
     assert nonnegative_least_squares_one([[1.0, 2.0, 3.0], [2.0, 4.0, 6.0]], [1.0, 1.0]) is None
+
+
+@needs_numba
+def test_the_kernel_module_names_the_row_code_it_was_compiled_from():
+    """Numba's cache is keyed by the time stamp of _kernel_jit.py, not of the row code it
+    inlines: changing _rows.py must come with a new ROWS_DIGEST in _kernel_jit.py."""
+    import hashlib
+    from pathlib import Path
+
+    from selaxis import _kernel_jit, _rows
+
+    digest = hashlib.sha256(Path(_rows.__file__).read_bytes()).hexdigest()[:16]
+    assert _kernel_jit.ROWS_DIGEST == digest, f"set ROWS_DIGEST = {digest!r} in _kernel_jit.py"

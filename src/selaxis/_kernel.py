@@ -108,11 +108,11 @@ def solve(
     else:
         # Python floats and lists: element access on them is several times quicker than on arrays.
         lists = [a.tolist() for a in arrays]
-        rb, ev, res = [0.0] * row_size(prob.f.shape[1]), [0.0] * 8, [0.0] * 9
+        rb, res = [0.0] * row_size(prob.f.shape[1]), [0.0] * 9
         rows = []
         try:
             for r in range(m_rows):
-                one_row(r, lists, tol, max_iter, n_grid, model, rb, ev, res)
+                one_row(r, lists, tol, max_iter, n_grid, model, rb, res)
                 rows.append(res[:])
         except (ArithmeticError, ValueError):  # Python's math raises where NumPy gives inf / NaN
             return None

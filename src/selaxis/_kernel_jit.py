@@ -38,6 +38,11 @@ for _fn in (
 ):
     register_jitable(_fn)
 
+#: The first 16 hex digits of the sha256 of ``_rows.py``. Numba's disk cache is keyed by this
+#: file's time stamp alone, so a change of the row code must change this file too, or a stale
+#: kernel would load: tests/test_backends.py checks that the digest is current.
+ROWS_DIGEST = "d95cdf297aef3f90"
+
 one_row = _rows.one_row
 flat_case = _rows.flat_case
 row_size = _rows.row_size
@@ -54,10 +59,9 @@ def run(arrays, tol, max_iter, n_grid, model, out):  # type: ignore[no-untyped-d
     size = row_size(arrays[1].shape[1])
     for b in numba.prange(n_blocks):
         rb = np.empty(size)
-        ev = np.empty(8)
         res = np.empty(9)
         for r in range(b * BLOCK, min(m_rows, (b + 1) * BLOCK)):
-            one_row(r, arrays, tol, max_iter, n_grid, model, rb, ev, res)
+            one_row(r, arrays, tol, max_iter, n_grid, model, rb, res)
             for q in range(9):
                 out[r, q] = res[q]
 

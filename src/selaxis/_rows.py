@@ -108,8 +108,10 @@ def _span(
     return rb[o + 3] + absz * abs(bend), side * absz, 0.0
 
 
-def _eval(rb: Any, m: int, theta: float, direction: float, model: int, ev: Any) -> None:
-    """Into ``ev[0:5]``: dV/dtheta, d2V/dtheta2, V, the torque scale ``|k e| + sum f |s'|`` (+ EPS)
+def _eval(
+    rb: Any, m: int, theta: float, direction: float, model: int
+) -> tuple[float, float, float, float, float]:
+    """dV/dtheta, d2V/dtheta2, V, the torque scale ``|k e| + sum f |s'|`` (+ EPS)
     and the curvature scale ``k + sum f |s''|`` of row buffer ``rb`` at ``theta``, one-sided
     toward ``direction`` at a zero summed bend (0: each tendon's own pulling side)."""
     k = rb[0]
@@ -131,11 +133,7 @@ def _eval(rb: Any, m: int, theta: float, direction: float, model: int, ev: Any) 
         h += fj * s2
         t += fj * abs(s1)
         cv += fj * abs(s2)
-    ev[0] = k * e + g
-    ev[1] = k + h
-    ev[2] = 0.5 * k * e * e + v
-    ev[3] = abs(k * e) + t + EPS
-    ev[4] = k + cv
+    return k * e + g, k + h, 0.5 * k * e * e + v, abs(k * e) + t + EPS, k + cv
 
 
 def _descend(
@@ -152,7 +150,6 @@ def _descend(
     max_iter: int,
     n_grid: int,
     model: int,
-    ev: Any,
     res: Any,
 ) -> None:
     """From ``start`` downhill along ``s`` (+1 / -1) to the first minimum (_joint._descend);
@@ -163,12 +160,12 @@ def _descend(
     lo = 0.0
     hi = span
     g_lo = s * g0
-    _eval(rb, m, bound, s, model, ev)
-    g_hi = s * ev[0]
+    e5 = _eval(rb, m, bound, s, model)
+    g_hi = s * e5[0]
     if g_lo >= 0.0 and h0 < 0.0 and span > 0.0:
         nudge = _min(math.sqrt(EPS), 0.5 * span)
-        _eval(rb, m, start + s * nudge, s, model, ev)
-        g_n = s * ev[0]
+        e5 = _eval(rb, m, start + s * nudge, s, model)
+        g_n = s * e5[0]
         if g_n < 0.0:
             lo = nudge
             g_lo = g_n
@@ -183,8 +180,8 @@ def _descend(
         dv_f = 0.0
         for idx in range(n_grid):
             tau = ((idx + 1) / n_grid) * span
-            _eval(rb, m, start + s * tau, s, model, ev)
-            dv = s * ev[0]
+            e5 = _eval(rb, m, start + s * tau, s, model)
+            dv = s * e5[0]
             if idx == 0:
                 dv_0 = dv
             if dv >= 0.0:
@@ -210,18 +207,18 @@ def _descend(
     on_kink = False
     if tau_kink > 0.0 and tau_kink < hi:
         tk = tau_kink
-        _eval(rb, m, start + s * tk, s, model, ev)
-        g_k = s * ev[0]
+        e5 = _eval(rb, m, start + s * tk, s, model)
+        g_k = s * e5[0]
         if g_k >= 0.0:
             if not lo < tk:
-                _eval(rb, m, start, s, model, ev)
+                e5 = _eval(rb, m, start, s, model)
                 lo = 0.0
-                g_lo = s * ev[0]
+                g_lo = s * e5[0]
             hi = tk
             g_hi = g_k
             found = True
-            _eval(rb, m, start + s * tk, -s, model, ev)
-            on_kink = s * ev[0] < 0.0
+            e5 = _eval(rb, m, start + s * tk, -s, model)
+            on_kink = s * e5[0] < 0.0
     theta = start if found else bound
     iterations = 0
     converged = (not found) or span == 0.0
@@ -239,9 +236,9 @@ def _descend(
         hi_a = hi
         done = False
         for it in range(1, max_iter + 1):
-            _eval(rb, m, start + s * x, s, model, ev)
-            g = s * ev[0]
-            h = ev[1]
+            e5 = _eval(rb, m, start + s * x, s, model)
+            g = s * e5[0]
+            h = e5[1]
             if g < 0.0:
                 lo_a = x
             if g >= 0.0:
@@ -275,14 +272,13 @@ def solve_row(
     max_iter: int,
     n_grid: int,
     model: int,
-    ev: Any,
     res: Any,
 ) -> None:
     """_joint.solve_energy for one row: theta, iterations, converged into ``res[0:3]``."""
-    _eval(rb, m, 0.0, 1.0, model, ev)
-    g_r, h_r, noise_r = ev[0], ev[1], _FLAT * ev[3]
-    _eval(rb, m, 0.0, -1.0, model, ev)
-    g_l, h_l, noise_l = ev[0], ev[1], _FLAT * ev[3]
+    e5 = _eval(rb, m, 0.0, 1.0, model)
+    g_r, h_r, noise_r = e5[0], e5[1], _FLAT * e5[3]
+    e5 = _eval(rb, m, 0.0, -1.0, model)
+    g_l, h_l, noise_l = e5[0], e5[1], _FLAT * e5[3]
     right = (g_r < -noise_r) or (abs(g_r) <= noise_r and h_r < 0.0)
     left = (g_l > noise_l) or (abs(g_l) <= noise_l and h_l < 0.0)
     theta = 0.0
@@ -290,16 +286,16 @@ def solve_row(
     converged = 1.0
     if right or left:
         if right:
-            _descend(rb, m, 0.0, 1.0, lower, upper, smooth, g_r, h_r, tol, max_iter, n_grid, model, ev, res)
+            _descend(rb, m, 0.0, 1.0, lower, upper, smooth, g_r, h_r, tol, max_iter, n_grid, model, res)
         else:
-            _descend(rb, m, 0.0, -1.0, lower, upper, smooth, g_l, h_l, tol, max_iter, n_grid, model, ev, res)
+            _descend(rb, m, 0.0, -1.0, lower, upper, smooth, g_l, h_l, tol, max_iter, n_grid, model, res)
         theta, iterations, converged = res[0], res[1], res[2]
     if right and left:
-        _descend(rb, m, 0.0, -1.0, lower, upper, smooth, g_l, h_l, tol, max_iter, n_grid, model, ev, res)
-        _eval(rb, m, res[0], 0.0, model, ev)
-        e_new = ev[2]
-        _eval(rb, m, theta, 0.0, model, ev)
-        e_old = ev[2]
+        _descend(rb, m, 0.0, -1.0, lower, upper, smooth, g_l, h_l, tol, max_iter, n_grid, model, res)
+        e5 = _eval(rb, m, res[0], 0.0, model)
+        e_new = e5[2]
+        e5 = _eval(rb, m, theta, 0.0, model)
+        e_old = e5[2]
         iterations += res[1]
         if e_new < e_old - _FLAT * abs(e_old):
             theta = res[0]
@@ -307,10 +303,10 @@ def solve_row(
     # _joint._snap_to_kinks
     kink = -rb[1]
     if abs(theta - kink) <= tol and theta != kink:
-        _eval(rb, m, kink, -1.0, model, ev)
-        g_kl, noise_kl = ev[0], _FLAT * ev[3]
-        _eval(rb, m, kink, 1.0, model, ev)
-        if g_kl <= noise_kl and ev[0] >= -_FLAT * ev[3]:
+        e5 = _eval(rb, m, kink, -1.0, model)
+        g_kl, noise_kl = e5[0], _FLAT * e5[3]
+        e5 = _eval(rb, m, kink, 1.0, model)
+        if g_kl <= noise_kl and e5[0] >= -_FLAT * e5[3]:
             theta = kink
     res[0] = theta
     res[1] = iterations
@@ -318,17 +314,17 @@ def solve_row(
 
 
 def diagnose_row(
-    rb: Any, m: int, theta: float, lower: float, upper: float, tol: float, model: int, ev: Any, out: Any
+    rb: Any, m: int, theta: float, lower: float, upper: float, tol: float, model: int, out: Any
 ) -> None:
     """_joint.diagnose for one row into ``out[3:9]``: at_limit, stable, residual, balanced,
     within, energy (booleans as 0.0 / 1.0)."""
-    _eval(rb, m, theta, 1.0, model, ev)
-    g_r, h_r, energy, torque, curv = ev[0], ev[1], ev[2], ev[3], ev[4]
+    e5 = _eval(rb, m, theta, 1.0, model)
+    g_r, h_r, energy, torque, curv = e5[0], e5[1], e5[2], e5[3], e5[4]
     g_l, h_l = g_r, h_r
     if rb[1] + theta == 0.0:
-        _eval(rb, m, theta, -1.0, model, ev)
-        g_l, h_l = ev[0], ev[1]
-        torque = _max(torque, ev[3])
+        e5 = _eval(rb, m, theta, -1.0, model)
+        g_l, h_l = e5[0], e5[1]
+        torque = _max(torque, e5[3])
     noise = _FLAT * torque
     h_noise = _FLAT * curv
     at_hi = theta >= upper - LIMIT_TOL
@@ -353,9 +349,7 @@ def diagnose_row(
     out[8] = energy
 
 
-def one_row(
-    r: int, a: Any, tol: float, max_iter: int, n_grid: int, model: int, rb: Any, ev: Any, res: Any
-) -> None:
+def one_row(r: int, a: Any, tol: float, max_iter: int, n_grid: int, model: int, rb: Any, res: Any) -> None:
     """Solve and diagnose row ``r`` of a built joint problem into ``res`` (9): theta, iterations,
     converged, at_limit, stable, residual, balanced, within, energy. ``a`` holds the rows'
     arrays: k, f, d2min, rho, delta, chord_flat, wrap_p, wrap_q, z (M, m), bend0, rest,
@@ -375,8 +369,8 @@ def one_row(
         rb[o + 6] = a[8][r][j]
         rb[o + 7] = a[1][r][j]
     finish_row(rb, m)
-    solve_row(rb, m, a[11][r], a[12][r], a[13][r], tol, max_iter, n_grid, model, ev, res)
-    diagnose_row(rb, m, res[0], a[11][r], a[12][r], tol, model, ev, res)
+    solve_row(rb, m, a[11][r], a[12][r], a[13][r], tol, max_iter, n_grid, model, res)
+    diagnose_row(rb, m, res[0], a[11][r], a[12][r], tol, model, res)
 
 
 # -- the fused flat-reference case -------------------------------------------------------------
@@ -425,7 +419,7 @@ def flat_case(
     theta, at_limit, lower, upper, limit_margin, chord_through_fold, solid_beyond_validity (n
     each), iterations, converged, residual, stable, energy, and the tip pose (16, row-major);
     booleans as 1.0 / 0.0. ``rb``, ``ev``, ``res``, ``sc``: scratch of :func:`row_size` (m), 8,
-    9 and 30.
+    9 and 30 (``ev[5:8]`` holds the joint's translation while the pose is chained).
     """
     bs = block_size(m)
     seg = n * c1 * bs
@@ -476,8 +470,8 @@ def flat_case(
         finish_row(rb, m)
         lo = tab[base + 1]
         hi = tab[base + 2]
-        solve_row(rb, m, lo, hi, smooth, tol, max_iter, n_grid, model, ev, res)
-        diagnose_row(rb, m, res[0], lo, hi, tol, model, ev, res)
+        solve_row(rb, m, lo, hi, smooth, tol, max_iter, n_grid, model, res)
+        diagnose_row(rb, m, res[0], lo, hi, tol, model, res)
         th = res[0]
         out[ob + i] = th
         out[ob + n + i] = res[3]

@@ -853,13 +853,13 @@ def _scalar_diagnosis(
     from ._rows import _PER, _ROW, diagnose_row
 
     model = _kernel.MODEL_CODES[convex]
-    ev, out = [0.0] * 8, [0.0] * 9
+    out = [0.0] * 9
     stable = within = holds = True
     for j, t in zip(joints, th, strict=True):
         rb = j.buffer[:]
         for q, fq in enumerate(f):
             rb[_ROW + _PER * q + 7] = fq
-        diagnose_row(rb, len(f), t, j.lower, j.upper, tol, model, ev, out)
+        diagnose_row(rb, len(f), t, j.lower, j.upper, tol, model, out)
         stable = stable and out[4] != 0.0
         within = within and out[7] != 0.0
         holds = holds and out[4] != 0.0 and out[5] <= tol * j.k
