@@ -16,7 +16,6 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import Any, Literal, cast
 
 import numpy as np
@@ -273,9 +272,12 @@ def _check_converged(converged: NDArray[np.bool_], strict: bool, method: str) ->
         )
 
 
-@lru_cache(maxsize=64)
 def _candidates(element: Element) -> tuple[int, ...]:
-    return tuple(int(c) for c in element.n_candidates)
+    """The element's candidate counts as Python ints, kept with it (as its cached properties)."""
+    cached = element.__dict__.get("_candidate_counts")
+    if cached is None:
+        cached = element.__dict__["_candidate_counts"] = tuple(int(c) for c in element.n_candidates)
+    return cached  # type: ignore[no-any-return]
 
 
 def _one_case(element: Element, axes: object, forces: object) -> tuple[list[int], list[float]] | None:
@@ -336,14 +338,13 @@ def _flat_fused(
         if kind == "numpy":
             return None
         ax_l, f_l = one
+        ax_b, f_b = np.array(ax_l, dtype=np.int64), np.array(f_l)
         if kind == "python":
             out = _kernel.solve_flat(element, convex, ax_l, f_l, tol, max_iter or 200, "python")
         else:
-            ax_b, f_b = np.array(ax_l, dtype=np.int64), np.array(f_l)
             out = _kernel.solve_flat(element, convex, ax_b[None], f_b[None], tol, max_iter or 200, kind)
         if out is None:
             return None
-        ax_b, f_b = np.array(ax_l, dtype=np.int64), np.array(f_l)
     else:
         ax = as_axes(element, axes)
         f = as_forces(forces, m)
