@@ -247,9 +247,10 @@ def test_a_single_inverse_target_on_the_scalar_path_is_the_batched_answer(elemen
             assert np.shape(a) == np.shape(b) and np.asarray(a).dtype == np.asarray(b).dtype, fl.name
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-9, err_msg=f"{fl.name} of target {i}")
     assert 0.25 * c < lean < c  # both paths were taken
-    # equal moment-arm ratios on every joint: a null direction (co-contraction), on the scalar path
-    for axes_1 in ([3, 3, 3], [1, 1, 1]):
-        th1 = forward_statics(element, axes_1, [3.0, 0.0]).theta
+    # equal moment-arm ratios on every joint: a null direction (co-contraction); joints pulled
+    # onto their limits (one-sided conditions); all on the scalar path
+    for axes_1, f_1 in (([3, 3, 3], 3.0), ([1, 1, 1], 3.0), ([3, 0, 3], 20.0), ([3, 3, 3], 20.0)):
+        th1 = forward_statics(element, axes_1, [f_1, 0.0]).theta
         lean_1 = statics._inverse_one(element, axes_1, th1.tolist(), "wrap", 1e-6)
         ref_1 = inverse_statics(element, [axes_1], th1[None])
         assert lean_1 is not None and lean_1.forces_unique == ref_1.forces_unique[0]

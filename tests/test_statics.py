@@ -406,7 +406,7 @@ def test_inverse_on_a_limit_needs_only_the_push(element):
     eq = sx.forward_statics(element, (3, 3, 3), (20.0, 0.0))
     assert eq.at_limit.all() and eq.stable
     inv = sx.inverse_statics(element, (3, 3, 3), eq.theta)
-    assert inv.reachable and not inv.forces_unique and inv.residual == 0.0
+    assert inv.reachable and not inv.forces_unique and inv.residual <= 1e-12  # round-off of the push
     back = sx.forward_statics(element, (3, 3, 3), inv.forces_nonneg)
     np.testing.assert_allclose(back.theta, eq.theta, atol=SOLVED)
 

@@ -783,7 +783,8 @@ def _one_target(element: Element, axes: object, theta: object) -> tuple[list[int
 @dataclass(frozen=True)
 class _ScalarJoint:
     """One joint of one target for the scalar inverse path: its row buffer (forces unset), and
-    stiffness, limits, ``tau = k theta`` and the one-sided and pulling-side span slopes."""
+    stiffness, limits, ``tau = k theta``, the one-sided and pulling-side span slopes and which
+    one-sided conditions hold it (those of :class:`selaxis._nnls.OneSidedRows`)."""
 
     buffer: list[float]
     k: float
@@ -793,13 +794,15 @@ class _ScalarJoint:
     s_left: list[float]
     s_right: list[float]
     s_pull: list[float]
+    left_on: bool  # g_left <= 0 is asked (not on the lower limit); OneSidedRows
+    right_on: bool  # g_right >= 0 is asked (not on the upper limit)
+    smooth: bool  # both asked and the one-sided slopes equal: one equation
 
 
 def _scalar_joints(
     element: Element, ax: list[int], th: list[float], convex: ConvexModel
-) -> list[_ScalarJoint] | None:
-    """The joints of one flat-reference target, or None if one of them sits on a kink or a limit
-    (one-sided conditions: the batched enumeration handles those)."""
+) -> list[_ScalarJoint]:
+    """The joints of one flat-reference target."""
     from ._rows import _PER, _ROW, _span, block_size, finish_row, row_size
 
     n, m = element.n_segments, element.n_tendons
@@ -828,21 +831,47 @@ def _scalar_joints(
             slopes *= 3
         s_l, s_r = slopes[0], slopes[1]
         same = all(abs(a - b) <= 1e3 * EPS * (abs(a) + abs(b) + 1.0) for a, b in zip(s_l, s_r, strict=True))
-        if not (t > lo + LIMIT_TOL and t < hi - LIMIT_TOL and same):  # OneSidedRows.smooth
-            return None
-        joints.append(_ScalarJoint(rb[:], k, lo, hi, k * t, s_l, s_r, slopes[2]))
+        left_on, right_on = t > lo + LIMIT_TOL, t < hi - LIMIT_TOL
+        smooth = left_on and right_on and same  # OneSidedRows.smooth
+        joints.append(_ScalarJoint(rb[:], k, lo, hi, k * t, s_l, s_r, slopes[2], left_on, right_on, smooth))
     return joints
 
 
 def _scalar_residual(joints: list[_ScalarJoint], f: list[float]) -> float:
-    """``||OneSidedRows.residuals(f)||``: per joint max(g_left, -g_right, 0)."""
+    """``||OneSidedRows.residuals(f)||``: per joint max(g_left [left_on], -g_right [right_on], 0)."""
     total = 0.0
     for j in joints:
         g_l = j.tau + sum(a * b for a, b in zip(j.s_left, f, strict=True))
         g_r = j.tau + sum(a * b for a, b in zip(j.s_right, f, strict=True))
-        r = max(g_l, -g_r, 0.0)
+        r = max(g_l if j.left_on else 0.0, -g_r if j.right_on else 0.0, 0.0)
         total += r * r
     return math.sqrt(total)
+
+
+def _scalar_holding_forces(joints: list[_ScalarJoint], m: int) -> tuple[list[float], float] | None:
+    """:func:`selaxis._nnls.nonnegative_one_sided_least_squares` for one target: every piece of
+    the 3^K pieces of its K kink or limit rows (in the same order), a non-negative least squares
+    on each, the least true residual; (forces, residual), or None where a piece's least squares
+    is not exact in plain floats."""
+    constrained = [i for i, j in enumerate(joints) if not j.smooth]
+    best: tuple[list[float], float] | None = None
+    zero = [0.0] * m
+    for combo in range(3 ** len(constrained)):
+        rows = [j.s_left if j.smooth else zero for j in joints]
+        for r, i in enumerate(constrained):
+            state, j = (combo // 3**r) % 3, joints[i]
+            if state == 1 and j.left_on:
+                rows[i] = j.s_left
+            elif state == 2 and j.right_on:
+                rows[i] = j.s_right
+        y = [-j.tau if any(v != 0.0 for v in row) else 0.0 for j, row in zip(joints, rows, strict=True)]
+        f = nonnegative_least_squares_one(rows, y)
+        if f is None:
+            return None
+        res = _scalar_residual(joints, f)
+        if best is None or res < best[1]:
+            best = (f, res)
+    return best
 
 
 def _scalar_diagnosis(
@@ -887,11 +916,23 @@ def _scalar_others_hold(
                 d = vt[i] + sign * vt[k]
                 dirs.append((d / np.linalg.norm(d), bool(null[i] and null[k])))
     scale = 1.0 + max(abs(v) for v in f)
+
+    def dot(a: list[float], b: list[float]) -> float:
+        return sum(x * y for x, y in zip(a, b, strict=True))
+
     for d0, ok in dirs:
         for d in (d0.tolist(), (-d0).tolist()):
             if not ok:
                 continue
             t_max = min((fq / -dq for fq, dq in zip(f, d, strict=True) if dq < 0), default=math.inf)
+            for j in joints:  # as far as the one-sided conditions of kinks and limits allow
+                if j.smooth:
+                    continue
+                a_l, a_r = dot(j.s_left, d), dot(j.s_right, d)
+                if j.left_on and a_l > 0:
+                    t_max = min(t_max, -(j.tau + dot(j.s_left, f)) / a_l)
+                if j.right_on and a_r < 0:
+                    t_max = min(t_max, -(j.tau + dot(j.s_right, f)) / a_r)
             t_max = max(t_max, 0.0)
             if t_max > 1e-6 * scale:
                 t = min(0.5 * t_max, 1e-3 * scale)
@@ -906,25 +947,18 @@ def _inverse_one(
 ) -> InverseStatics | None:
     """:func:`inverse_statics` of one reachable target from the flat reference, in plain floats
     (the packed table of :func:`selaxis._kernel.flat_table` and the row code of
-    :mod:`selaxis._rows`), for the common case: every joint free and smooth (no kink, no limit)
-    and the non-negative least squares exact to round-off. The same conditions and tolerances
-    as the batched path (:func:`_holding_forces`, :func:`_other_forces_hold`); None wherever that
-    path has more to do (a kink or limit, buckling, other holding forces that a load from the
-    reference reaches where these do not, an unreachable target and its nearest-point search)."""
+    :mod:`selaxis._rows`): the same conditions, pieces and tolerances as the batched path
+    (:func:`_holding_forces`, :func:`_other_forces_hold`) with every least squares exact in
+    plain floats; None wherever that path has more to do (a linear programme for forces the
+    pieces miss or for stable ones among buckling ones, other holding forces that a load from
+    the reference reaches where these do not, an unreachable target and its nearest-point
+    search)."""
     m = element.n_tendons
     joints = _scalar_joints(element, ax, th, convex)
-    if joints is None:
+    held = _scalar_holding_forces(joints, m)
+    if held is None:
         return None
-    # every row smooth: non-negative least squares on dV/dtheta = tau + s f = 0
-    A = [j.s_left for j in joints]
-    _, sv, vt = np.linalg.svd(np.array(A))
-    sv = np.concatenate([sv, np.zeros(max(m - sv.size, 0))])[:m]
-    null = sv <= 1e-9 * (sv.max() + 1.0)
-    y = [-j.tau if any(v != 0.0 for v in j.s_left) else 0.0 for j in joints]
-    f = nonnegative_least_squares_one(A, y)
-    if f is None:
-        return None
-    res = _scalar_residual(joints, f)
+    f, res = held
     if res > 1e-9 * (sum(abs(j.tau) for j in joints) + 1.0):
         return None  # the batched path then asks a linear programme
     stable, within, _ = _scalar_diagnosis(joints, th, f, theta_tol, convex)
@@ -932,6 +966,10 @@ def _inverse_one(
         return None
     replay = forward_statics(element, ax, f, convex=convex, strict=False, self_contact=False)
     replay_ok = bool(replay.converged) and float(np.abs(replay.theta - np.array(th)).max()) <= theta_tol
+    # null directions of the free smooth joints' moment arms (_null_moves)
+    _, sv, vt = np.linalg.svd(np.array([j.s_left if j.smooth else [0.0] * m for j in joints]))
+    sv = np.concatenate([sv, np.zeros(max(m - sv.size, 0))])[:m]
+    null = sv <= 1e-9 * (sv.max() + 1.0)
     others = bool(null.any()) and _scalar_others_hold(joints, th, f, theta_tol, convex, vt, null)
     if others and not replay_ok:
         return None  # look for forces a load from the reference reaches (_forces_from_reference)
