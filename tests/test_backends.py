@@ -222,3 +222,71 @@ def test_a_reachable_single_inverse_target_skips_the_nearest_search(element, mon
     assert inv.reachable and np.array_equal(inv.theta_nearest, target)
     with pytest.raises(AssertionError, match="nearest-point search"):  # and it would run where needed
         inverse_statics(element, [1, 2, 3], [3.0, 3.0, 3.0])
+
+
+def test_a_single_inverse_target_on_the_scalar_path_is_the_batched_answer(element):
+    """One reachable target takes the scalar path (free smooth joints, unique forces); a kink, a
+    limit or co-contraction's null direction take the batched one. Either way a single call gives
+    what the same target gives inside a batch."""
+    from selaxis import inverse_statics, statics
+
+    rng = np.random.default_rng(11)
+    c = 120
+    axes = rng.integers(0, element.axis_table.shape[1], size=(c, 3))
+    forces = np.zeros((c, 2))
+    forces[np.arange(c), rng.integers(0, 2, c)] = rng.uniform(0.0, 15.0, c)
+    theta = forward_statics(element, axes, forces).theta
+    theta[:10] += rng.normal(0.0, 0.3, (10, 3))  # some unreachable
+    batch = inverse_statics(element, axes, theta)
+    lean = 0
+    for i in range(c):
+        one = inverse_statics(element, axes[i], theta[i])
+        lean += statics._inverse_one(element, axes[i].tolist(), theta[i].tolist(), "wrap", 1e-6) is not None
+        for fl in dataclasses.fields(one):
+            a, b = getattr(one, fl.name), getattr(batch, fl.name)[i]
+            assert np.shape(a) == np.shape(b) and np.asarray(a).dtype == np.asarray(b).dtype, fl.name
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-9, err_msg=f"{fl.name} of target {i}")
+    assert 0.25 * c < lean < c  # both paths were taken
+    # equal moment-arm ratios on every joint: a null direction (co-contraction); joints pulled
+    # onto their limits (one-sided conditions); all on the scalar path
+    for axes_1, f_1 in (([3, 3, 3], 3.0), ([1, 1, 1], 3.0), ([3, 0, 3], 20.0), ([3, 3, 3], 20.0)):
+        th1 = forward_statics(element, axes_1, [f_1, 0.0]).theta
+        lean_1 = statics._inverse_one(element, axes_1, th1.tolist(), "wrap", 1e-6)
+        ref_1 = inverse_statics(element, [axes_1], th1[None])
+        assert lean_1 is not None and lean_1.forces_unique == ref_1.forces_unique[0]
+        np.testing.assert_allclose(lean_1.forces_nonneg, ref_1.forces_nonneg[0], atol=1e-9)
+
+
+def test_scalar_nonnegative_least_squares_agrees_with_the_batched_one():
+    from selaxis._nnls import nonnegative_least_squares, nonnegative_least_squares_one
+
+    rng = np.random.default_rng(2)
+    for m in (1, 2, 3):
+        P = rng.normal(size=(200, 4, m))
+        b = rng.normal(size=(200, 4)) * 5.0
+        ref = nonnegative_least_squares(P, b)
+        got = np.array(
+            [nonnegative_least_squares_one(p.tolist(), y.tolist()) for p, y in zip(P, b, strict=True)]
+        )
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-10)
+        assert np.all(got >= 0.0) and np.any(got == 0.0) and np.any(got > 0.0)
+    # rank deficient: skipped for two tendons (what the batched path finds), refused for three
+    np.testing.assert_allclose(
+        nonnegative_least_squares_one([[1.0, 2.0], [2.0, 4.0]], [1.0, 1.0]),
+        nonnegative_least_squares(np.array([[1.0, 2.0], [2.0, 4.0]]), np.array([1.0, 1.0])),
+        atol=1e-12,
+    )
+    assert nonnegative_least_squares_one([[1.0, 2.0, 3.0], [2.0, 4.0, 6.0]], [1.0, 1.0]) is None
+
+
+@needs_numba
+def test_the_kernel_module_names_the_row_code_it_was_compiled_from():
+    """Numba's cache is keyed by the time stamp of _kernel_jit.py, not of the row code it
+    inlines: changing _rows.py must come with a new ROWS_DIGEST in _kernel_jit.py."""
+    import hashlib
+    from pathlib import Path
+
+    from selaxis import _kernel_jit, _rows
+
+    digest = hashlib.sha256(Path(_rows.__file__).read_bytes()).hexdigest()[:16]
+    assert _kernel_jit.ROWS_DIGEST == digest, f"set ROWS_DIGEST = {digest!r} in _kernel_jit.py"

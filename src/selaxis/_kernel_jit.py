@@ -8,8 +8,10 @@ wherever ``NUMBA_CACHE_DIR`` points; a read-only install therefore works.
 
 from __future__ import annotations
 
+import math
 import os
 import warnings
+from typing import Any
 
 import numba
 import numpy as np
@@ -22,51 +24,62 @@ for _fn in (
     _rows._max,
     _rows._min,
     _rows._sign,
+    _rows.finish_row,
     _rows._span,
     _rows._eval,
     _rows._descend,
     _rows.solve_row,
     _rows.diagnose_row,
     _rows.one_row,
+    _rows.row_size,
+    _rows.block_size,
+    _rows.out_width,
     _rows.flat_case,
 ):
     register_jitable(_fn)
 
+#: The first 16 hex digits of the sha256 of ``_rows.py``. Numba's disk cache is keyed by this
+#: file's time stamp alone, so a change of the row code must change this file too, or a stale
+#: kernel would load: tests/test_backends.py checks that the digest is current.
+ROWS_DIGEST = "d95cdf297aef3f90"
+
 one_row = _rows.one_row
 flat_case = _rows.flat_case
+row_size = _rows.row_size
 
 #: Rows per block: one block's scratch arrays are allocated once.
 BLOCK = 256
 
 
 @numba.njit(parallel=True, cache=True, error_model="numpy")
-def run(arrays, tol, max_iter, n_grid, model, out):  # pragma: no cover - compiled
+def run(arrays, tol, max_iter, n_grid, model, out):  # type: ignore[no-untyped-def]  # pragma: no cover
     """Every row of ``arrays`` (see :func:`selaxis._rows.one_row`) into ``out`` (M, 9)."""
     m_rows = arrays[0].shape[0]
     n_blocks = (m_rows + BLOCK - 1) // BLOCK
+    size = row_size(arrays[1].shape[1])
     for b in numba.prange(n_blocks):
-        tmp = np.empty(3)
-        ev = np.empty(5)
+        rb = np.empty(size)
         res = np.empty(9)
         for r in range(b * BLOCK, min(m_rows, (b + 1) * BLOCK)):
-            one_row(r, arrays, tol, max_iter, n_grid, model, tmp, ev, res)
+            one_row(r, arrays, tol, max_iter, n_grid, model, rb, res)
             for q in range(9):
                 out[r, q] = res[q]
 
 
-def _run_flat(tab, axes, forces, tol, max_iter, n_grid, model, out):  # pragma: no cover - compiled
-    """Every case of ``axes`` (M, N), ``forces`` (M, m) from the flat reference into ``out``
-    (see :func:`selaxis._rows.flat_case`)."""
-    m_cases = axes.shape[0]
-    block = max(BLOCK // max(axes.shape[1], 1), 1)
+def _run_flat(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, out):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Every case of the flat ``axes`` (M * n,), ``forces`` (M * m,) from the flat reference into
+    the flat ``out`` (see :func:`selaxis._rows.flat_case`)."""
+    m_cases = axes.shape[0] // max(n, 1)
+    block = max(BLOCK // max(n, 1), 1)
     n_blocks = (m_cases + block - 1) // block
+    size = row_size(m)
     for b in numba.prange(n_blocks):  # a plain range where compiled serial
-        tmp = np.empty(3)
-        ev = np.empty(5)
+        rb = np.empty(size)
+        ev = np.empty(8)
         res = np.empty(9)
         sc = np.empty(30)
         for j in range(b * block, min(m_cases, (b + 1) * block)):
-            flat_case(j, tab, axes, forces, tol, max_iter, n_grid, model, tmp, ev, res, sc, out)
+            flat_case(j, tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, rb, ev, res, sc, out)
 
 
 #: Cases from which the fused kernel runs on threads; below, thread start-up costs more than it
@@ -81,9 +94,16 @@ class CompileWarning(UserWarning):
     """The statics kernel is being compiled (once per install; then loaded from the cache)."""
 
 
-def announce(fn, stacklevel: int = 2) -> None:
+#: Kernels known to be loaded in this process (checking ``signatures`` costs microseconds).
+_loaded: set[int] = set()
+
+
+def announce(fn: Any, stacklevel: int = 2) -> None:
     """Warn before ``fn`` compiles: not loaded in this process and nothing in its disk cache."""
+    if id(fn) in _loaded:
+        return
     if fn.signatures:
+        _loaded.add(id(fn))
         return
     try:
         index = fn._cache._cache_file._index_path
@@ -99,14 +119,90 @@ def announce(fn, stacklevel: int = 2) -> None:
         )
 
 
-def run_rows(arrays, tol, max_iter, n_grid, model, out) -> None:
+def run_rows(
+    arrays: tuple[np.ndarray, ...], tol: float, max_iter: int, n_grid: int, model: int, out: np.ndarray
+) -> None:
     """:func:`run`, announcing a first compile."""
     announce(run, 5)  # the caller of forward_statics
     run(arrays, tol, max_iter, n_grid, model, out)
 
 
-def run_flat(tab, axes, forces, tol, max_iter, n_grid, model, out):
+def run_flat(
+    tab: np.ndarray,
+    n: int,
+    m: int,
+    c1: int,
+    axes: np.ndarray,
+    forces: np.ndarray,
+    tol: float,
+    max_iter: int,
+    n_grid: int,
+    model: int,
+    out: np.ndarray,
+) -> None:
     """:func:`_run_flat`, on threads for at least ``PARALLEL_CASES`` cases."""
-    fn = run_flat_parallel if axes.shape[0] >= PARALLEL_CASES else run_flat_serial
+    fn = run_flat_parallel if axes.shape[0] >= PARALLEL_CASES * n else run_flat_serial
     announce(fn, 6)  # the caller of forward_statics
-    fn(tab, axes, forces, tol, max_iter, n_grid, model, out)
+    fn(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, out)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def path_cells(chain, ok, spacing, resolution, angle, max_sub):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """The voxel cells (K, 3) and tip-direction cells (L, 2) that the polylines ``chain`` (P, F + 1,
+    6: position and x-axis direction) pass through, as ``workspace._densify`` then
+    ``workspace._count_cells`` find them: every segment with both ends ``ok`` split into
+    ``clip(ceil(length / spacing), 1, max_sub)`` steps, plus every ``ok`` point. A cell repeated
+    by the next point is written once (the count of distinct cells is the same)."""
+    n_paths, n_pts = ok.shape
+    total = 0
+    for p in range(n_paths):
+        for s in range(n_pts):
+            if ok[p, s]:
+                total += 1
+                if s + 1 < n_pts and ok[p, s + 1]:
+                    dx = chain[p, s + 1, 0] - chain[p, s, 0]
+                    dy = chain[p, s + 1, 1] - chain[p, s, 1]
+                    dz = chain[p, s + 1, 2] - chain[p, s, 2]
+                    k = math.ceil(math.sqrt(dx * dx + dy * dy + dz * dz) / spacing)
+                    total += min(max(k, 1), max_sub)
+    cells = np.empty((total, 3), dtype=np.int64)
+    dirs = np.empty((total, 2), dtype=np.int64)
+    n_c = 0
+    n_d = 0
+    point = np.empty(6)
+    for p in range(n_paths):
+        for s in range(n_pts):
+            if not ok[p, s]:
+                continue
+            k = 0
+            if s + 1 < n_pts and ok[p, s + 1]:
+                dx = chain[p, s + 1, 0] - chain[p, s, 0]
+                dy = chain[p, s + 1, 1] - chain[p, s, 1]
+                dz = chain[p, s + 1, 2] - chain[p, s, 2]
+                k = min(max(math.ceil(math.sqrt(dx * dx + dy * dy + dz * dz) / spacing), 1), max_sub)
+            for t in range(k + 1):  # the k steps of the segment, then (t = k) the point itself
+                if t < k:
+                    frac = t / k
+                    for c in range(6):
+                        a = chain[p, s, c]
+                        point[c] = a + frac * (chain[p, s + 1, c] - a)
+                else:
+                    for c in range(6):
+                        point[c] = chain[p, s, c]
+                x = math.floor(point[0] / resolution)
+                y = math.floor(point[1] / resolution)
+                z = math.floor(point[2] / resolution)
+                if n_c == 0 or x != cells[n_c - 1, 0] or y != cells[n_c - 1, 1] or z != cells[n_c - 1, 2]:
+                    cells[n_c, 0] = x
+                    cells[n_c, 1] = y
+                    cells[n_c, 2] = z
+                    n_c += 1
+                norm = math.sqrt(point[3] * point[3] + point[4] * point[4] + point[5] * point[5])
+                u0, u1, u2 = point[3] / norm, point[4] / norm, point[5] / norm
+                az = math.floor((math.atan2(u1, u0) + math.pi) / angle)
+                el = math.floor((math.asin(min(max(u2, -1.0), 1.0)) + math.pi / 2) / angle)
+                if n_d == 0 or az != dirs[n_d - 1, 0] or el != dirs[n_d - 1, 1]:
+                    dirs[n_d, 0] = az
+                    dirs[n_d, 1] = el
+                    n_d += 1
+    return cells[:n_c], dirs[:n_d]

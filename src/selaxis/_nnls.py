@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,22 +21,32 @@ def least_squares(P: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.
     return (np.linalg.pinv(P) @ b[..., None])[..., 0]
 
 
-def nonnegative_least_squares(P: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """argmin ||P f - b|| subject to f >= 0, batched, exact for a few tendons.
+#: Most tendons for which the exact enumeration of column subsets runs (2^m batched solves);
+#: from 4 on, SciPy's active-set ``nnls`` per case is quicker.
+ENUMERATE_MAX = 3
 
-    The solution is the unconstrained least-squares solution on its set of positive components, so
-    trying every subset of columns and keeping the feasible one of least residual is exact; with m
-    tendons that is 2^m small solves, all batched (m is 2 for the paper's element).
+
+def nonnegative_least_squares(P: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """argmin ||P f - b|| subject to f >= 0, batched: P (..., n, m), b (..., n) -> f (..., m),
+    over the broadcast batch shape of P and b.
+
+    The solution is the unconstrained least-squares solution on its set of positive components,
+    so for up to :data:`ENUMERATE_MAX` tendons trying every subset of columns and keeping the
+    feasible one of least residual is exact: 2^m small solves, all batched (m is 2 for the
+    paper's element). More tendons go to SciPy's Lawson-Hanson ``nnls``, one case at a time.
     """
     m = P.shape[-1]
-    if m > 10:
-        from scipy.optimize import nnls
-
-        flatP = P.reshape((-1,) + P.shape[-2:])
-        flatb = np.broadcast_to(b, P.shape[:-1]).reshape(-1, P.shape[-2])
-        out = np.stack([nnls(Pi, bi)[0] for Pi, bi in zip(flatP, flatb, strict=True)])
-        return out.reshape(P.shape[:-2] + (m,))
     batch = np.broadcast_shapes(P.shape[:-2], b.shape[:-1])
+    if m > ENUMERATE_MAX:
+        from scipy.optimize import nnls  # here: scipy.optimize takes a while to import
+
+        n = P.shape[-2]
+        flat_p = np.broadcast_to(P, batch + (n, m)).reshape(-1, n, m)
+        flat_b = np.broadcast_to(b, batch + (n,)).reshape(-1, n)
+        out = np.zeros((flat_b.shape[0], m))
+        for i, (p_i, b_i) in enumerate(zip(flat_p, flat_b, strict=True)):
+            out[i] = nnls(p_i, b_i)[0]
+        return out.reshape(batch + (m,))
     best = np.zeros(batch + (m,))
     best_res = np.broadcast_to(np.linalg.norm(b, axis=-1), batch).copy()
     scale = np.linalg.norm(P, axis=(-2, -1)) * np.linalg.norm(b, axis=-1) + 1.0
@@ -188,3 +199,55 @@ def _holding_forces_lp(row: OneSidedRows) -> NDArray[np.float64] | None:
         method="highs",
     )
     return res.x if res.status == 0 else None
+
+
+def _solve_small(G: list[list[float]], h: list[float]) -> list[float] | None:
+    """x with G x = h for a small symmetric positive definite G (Gaussian elimination with
+    partial pivoting, plain floats); None when G is singular to round-off."""
+    r = len(h)
+    a = [row[:] + [h[i]] for i, row in enumerate(G)]
+    size = max((abs(v) for row in G for v in row), default=0.0)
+    for c in range(r):
+        p = max(range(c, r), key=lambda i: abs(a[i][c]))
+        if abs(a[p][c]) <= 1e3 * EPS * size or size == 0.0:
+            return None
+        a[c], a[p] = a[p], a[c]
+        for i in range(c + 1, r):
+            q = a[i][c] / a[c][c]
+            for k in range(c, r + 1):
+                a[i][k] -= q * a[c][k]
+    x = [0.0] * r
+    for i in range(r - 1, -1, -1):
+        x[i] = (a[i][r] - sum(a[i][k] * x[k] for k in range(i + 1, r))) / a[i][i]
+    return x
+
+
+def nonnegative_least_squares_one(A: list[list[float]], y: list[float]) -> list[float] | None:
+    """:func:`nonnegative_least_squares` for one small problem in plain floats: A (n rows of m),
+    y (n); the same enumeration of column subsets and the same tolerances, each subset's least
+    squares by its normal equations. A subset whose normal matrix is singular to round-off is
+    skipped for m <= 2 (its columns span one line or none, so its minimum-norm solution, which
+    the batched path takes, reaches at best the residual of a single column, never less by the
+    margin that counts as better); for more tendons the answer is then None (the caller takes
+    the batched path)."""
+    n, m = len(y), len(A[0])
+    norm_a = math.sqrt(sum(v * v for row in A for v in row))
+    norm_y = math.sqrt(sum(v * v for v in y))
+    scale = norm_a * norm_y + 1.0
+    best, best_res = [0.0] * m, norm_y
+    for r in range(1, m + 1):
+        for cols in itertools.combinations(range(m), r):
+            G = [[sum(A[i][p] * A[i][q] for i in range(n)) for q in cols] for p in cols]
+            h = [sum(A[i][p] * y[i] for i in range(n)) for p in cols]
+            x = _solve_small(G, h)
+            if x is None:
+                if m <= 2:
+                    continue
+                return None
+            f = [0.0] * m
+            for c, v in zip(cols, x, strict=True):
+                f[c] = v
+            res = math.sqrt(sum((sum(A[i][q] * f[q] for q in range(m)) - y[i]) ** 2 for i in range(n)))
+            if all(v >= -1e2 * EPS * scale for v in x) and res < best_res - 1e2 * EPS * scale:
+                best, best_res = [max(v, 0.0) for v in f], res
+    return best

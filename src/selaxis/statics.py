@@ -1,4 +1,5 @@
-"""Statics both ways (SPEC 5; the paper's eqs. 14-22; Murray, Li & Sastry ch. 6 section 4).
+"""Statics both ways (the paper's eqs. 14-22; docs/model.md, "Statics"; Murray, Li & Sastry ch. 6
+section 4).
 
 Equilibrium, ignoring inertia as the paper does (and gravity unless ``gravity=`` is given,
 see ``docs/model.md``),
@@ -12,22 +13,40 @@ inverse statics finds the forces that hold a given theta.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _kernel
-from ._arrays import as_float_array, as_forces, positive_integer, positive_number
+from ._arrays import EPS, FORCE_LIMIT_N, as_float_array, as_forces, positive_integer, positive_number
 from ._errors import ConvergenceError, InputError
-from ._joint import LIMIT_TOL, JointProblem, JointSolution, diagnose, solve_energy, solve_fixed_point
-from ._nnls import OneSidedRows, least_squares, nonnegative_one_sided_least_squares
+from ._joint import (
+    LIMIT_TOL,
+    JointDiagnosis,
+    JointProblem,
+    JointSolution,
+    diagnose,
+    solve_energy,
+    solve_fixed_point,
+)
+from ._nnls import (
+    OneSidedRows,
+    least_squares,
+    nonnegative_least_squares_one,
+    nonnegative_one_sided_least_squares,
+)
 from .contact import statics_contact
 from .geometry import Element, as_axes
 from .gravity import GravityModel, as_gravity, coupled_one_sided, gravity_energy, solve_coupled
 from .kinematics import FrozenShape, TipPose, _chain, _check_frozen, cases_shape
 from .tendons import ConvexModel, _check_convex, coupling_matrix, joint_limits, slope_convex, span_model
+
+#: Per-case inputs flattened to one batch axis (:func:`_flat_cases`): axes, theta, frozen, rest.
+_Cases = tuple[NDArray[np.int64], NDArray[np.float64], FrozenShape | None, NDArray[np.float64] | None]
 
 __all__ = [
     "stiffness_matrix",
@@ -66,7 +85,27 @@ def _check_rest(element: Element, rest: ArrayLike | None) -> NDArray[np.float64]
     return as_float_array(rest, "rest", element.n_segments, "rad")
 
 
-def _problem(element, axes, forces, frozen, convex, *extra: tuple[int, ...], rest=None):
+@dataclass(frozen=True)
+class _Problem:
+    """What :func:`_problem` validated and built: the inputs, their common batch shape and the
+    flat joint problem over it."""
+
+    axes: NDArray[np.int64]  # (..., N)
+    forces: NDArray[np.float64]  # (..., m)
+    frozen: FrozenShape | None
+    batch: tuple[int, ...]
+    joints: JointProblem
+
+
+def _problem(
+    element: Element,
+    axes: ArrayLike,
+    forces: ArrayLike,
+    frozen: FrozenShape | None,
+    convex: ConvexModel,
+    *extra: tuple[int, ...],
+    rest: ArrayLike | None = None,
+) -> _Problem:
     """Validate the inputs and build the flat joint problem over their common batch shape."""
     ax = as_axes(element, axes)
     f = as_forces(forces, element.n_tendons)
@@ -81,7 +120,7 @@ def _problem(element, axes, forces, frozen, convex, *extra: tuple[int, ...], res
     else:
         smooth, limits = None, None
     prob = JointProblem.build(_joint_stiffness(element, ax), f, model, batch, smooth, limits, rs)
-    return ax, f, fz, batch, prob
+    return _Problem(ax, f, fz, batch, prob)
 
 
 def potential_energy(
@@ -117,7 +156,8 @@ def potential_energy(
         Angles (rad, from the reference) at which the joints' springs are relaxed; default 0.
     """
     th = as_float_array(theta, "theta", element.n_segments, "rad")
-    _, _, _, batch, prob = _problem(element, axes, forces, frozen, convex, th.shape[:-1], rest=rest)
+    built = _problem(element, axes, forces, frozen, convex, th.shape[:-1], rest=rest)
+    batch, prob = built.batch, built.joints
     n = element.n_segments
     flat = np.broadcast_to(th, batch + (n,)).reshape(-1)
     energy = prob.energy(flat).reshape(batch + (n,)).sum(-1)
@@ -232,44 +272,155 @@ def _check_converged(converged: NDArray[np.bool_], strict: bool, method: str) ->
         )
 
 
-def _flat_compiled(element, axes, forces, convex, wanted, tol, max_iter, strict) -> Equilibrium | None:
-    """Forward statics from the flat reference by the fused compiled kernel (tables to tip pose
-    in one pass), when the backend chosen for this batch is "compiled"; None otherwise."""
-    ax = as_axes(element, axes)
-    f = as_forces(forces, element.n_tendons)
-    _check_convex(convex)
-    batch = cases_shape(ax.shape[:-1], f.shape[:-1])
-    n, m = element.n_segments, element.n_tendons
-    if _kernel.choose(wanted, int(np.prod(batch)) * n) != "compiled":
+def _candidates(element: Element) -> tuple[int, ...]:
+    """The element's candidate counts as Python ints, kept with it (as its cached properties)."""
+    cached = element.__dict__.get("_candidate_counts")
+    if cached is None:
+        cached = element.__dict__["_candidate_counts"] = tuple(int(c) for c in element.n_candidates)
+    return cached  # type: ignore[no-any-return]
+
+
+def _one_case(element: Element, axes: object, forces: object) -> tuple[list[int], list[float]] | None:
+    """Axes and forces of one plain case (1-D lists, tuples or arrays of ints and reals) as
+    Python lists, when they pass every check of ``as_axes`` and ``as_forces``; None otherwise,
+    and the full checks then run (and raise where they should). Microseconds, not the tens of
+    microseconds of the array checks."""
+    if isinstance(axes, np.ndarray):
+        if axes.ndim != 1 or axes.dtype.kind not in "iu":
+            return None
+        axes = axes.tolist()
+    if isinstance(forces, np.ndarray):
+        if forces.ndim != 1 or forces.dtype.kind not in "iuf":
+            return None
+        forces = forces.tolist()
+    if not isinstance(axes, (list, tuple)) or not isinstance(forces, (list, tuple)):
         return None
-    ax_b = np.broadcast_to(ax, batch + (n,))
-    f_b = np.broadcast_to(f, batch + (m,))
-    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        r = _kernel.solve_flat(element, convex, ax_b.reshape(-1, n), f_b.reshape(-1, m), tol, max_iter or 200)
-    _check_finite(r["theta"], r["residual"])
+    cand = _candidates(element)
+    if len(axes) != len(cand) or len(forces) != element.n_tendons:
+        return None
+    ax = []
+    for a, c in zip(axes, cand, strict=True):
+        if not (type(a) is int or isinstance(a, np.integer)) or not 0 <= a <= c:
+            return None
+        ax.append(int(a))
+    f = []
+    for x in forces:
+        if not (type(x) is float or type(x) is int or isinstance(x, np.floating | np.integer)):
+            return None
+        x = float(x)
+        if not 0.0 <= x <= FORCE_LIMIT_N:  # also refuses NaN
+            return None
+        f.append(x)
+    return ax, f
+
+
+def _flat_fused(
+    element: Element,
+    axes: ArrayLike,
+    forces: ArrayLike,
+    convex: ConvexModel,
+    wanted: str,
+    tol: float,
+    max_iter: int | None,
+    strict: bool,
+) -> Equilibrium | None:
+    """Forward statics from the flat reference by the fused row code (tables to tip pose in one
+    pass, no joint-problem build: :func:`selaxis._rows.flat_case`), compiled for the batches the
+    backend gives to the kernel, in plain Python for one small case; None where the backend
+    chosen is NumPy (or plain Python's math refused absurd values), and the caller solves."""
+    if not isinstance(element, Element):
+        return None
+    n, m = element.n_segments, element.n_tendons
+    one = _one_case(element, axes, forces) if convex in _kernel.MODEL_CODES else None
+    if one is not None:
+        batch: tuple[int, ...] = ()
+        kind = _kernel.choose(wanted, n)
+        if kind == "numpy":
+            return None
+        ax_l, f_l = one
+        ax_b, f_b = np.array(ax_l, dtype=np.int64), np.array(f_l)
+        if kind == "python":
+            out = _kernel.solve_flat(element, convex, ax_l, f_l, tol, max_iter or 200, "python")
+        else:
+            out = _kernel.solve_flat(element, convex, ax_b[None], f_b[None], tol, max_iter or 200, kind)
+        if out is None:
+            return None
+    else:
+        ax = as_axes(element, axes)
+        f = as_forces(forces, m)
+        _check_convex(convex)
+        batch = cases_shape(ax.shape[:-1], f.shape[:-1])
+        kind = _kernel.choose(wanted, int(np.prod(batch)) * n)
+        if kind == "numpy":
+            return None
+        ax_b = np.broadcast_to(ax, batch + (n,)).copy()
+        f_b = np.broadcast_to(f, batch + (m,)).copy()
+        ax_in: Any = ax_b.reshape(-1).tolist() if kind == "python" else ax_b.reshape(-1, n)
+        f_in: Any = f_b.reshape(-1).tolist() if kind == "python" else f_b.reshape(-1, m)
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            out = _kernel.solve_flat(element, convex, ax_in, f_in, tol, max_iter or 200, kind)
+        if out is None:
+            return None
+    return _fused_equilibrium(out, ax_b, f_b, batch, n, strict)
+
+
+def _fused_equilibrium(
+    out: NDArray[np.float64],
+    axes: NDArray[np.int64],
+    forces: NDArray[np.float64],
+    batch: tuple[int, ...],
+    n: int,
+    strict: bool,
+) -> Equilibrium:
+    """The Equilibrium of the fused kernel's output (M, out_width(n)) for the batch shape."""
+    _check_finite(out)
+    c = 7 * n  # per case: iterations, converged, residual, stable, energy; then the tip pose
+    if batch == ():  # one case: 1-D views of its row, scalars where the batched path has them
+        row = out[0]
+        flag = row[n:c] != 0.0  # at_limit, (3 n of limits and margin), chord_through_fold, solid_beyond
+        converged = np.asarray(row[c + 1] != 0.0)
+        _check_converged(converged, strict, "energy")
+        return Equilibrium(
+            theta=row[:n],
+            forces=forces,
+            axes=axes,
+            converged=converged,
+            iterations=cast(NDArray[np.int64], np.int64(row[c])),  # a scalar, as batched
+            residual=row[c + 2],
+            stable=np.asarray(row[c + 3] != 0.0),
+            at_limit=flag[:n],
+            lower=row[2 * n : 3 * n],
+            upper=row[3 * n : 4 * n],
+            limit_margin=row[4 * n : c - 2 * n],
+            energy=row[c + 4],
+            tip=row[c + 5 :].reshape(4, 4),
+            method="energy",
+            chord_through_fold=flag[4 * n : 5 * n],
+            solid_beyond_validity=flag[5 * n :],
+            touching=None,
+        )
     shape_n = batch + (n,)
-    converged = r["converged"].reshape(batch)
+    per_case = out[:, c : c + 5]
+    converged = np.asarray(per_case[:, 1].reshape(batch) != 0.0)
     _check_converged(converged, strict, "energy")
-    _check_finite(r["tip"])
-    theta = r["theta"].reshape(shape_n)
-    lower, upper = r["lower"].reshape(shape_n), r["upper"].reshape(shape_n)
+    flags = out[:, n:c] != 0.0
     return Equilibrium(
-        theta=theta,
-        forces=f_b.copy(),
-        axes=ax_b.copy(),
+        theta=out[:, :n].reshape(shape_n),
+        forces=forces,
+        axes=axes,
         converged=converged,
-        iterations=r["iterations"].reshape(batch)[()],  # a scalar for one case, as on the NumPy path
-        residual=r["residual"].reshape(batch)[()],
-        stable=r["stable"].reshape(batch),
-        at_limit=r["at_limit"].reshape(shape_n),
-        lower=lower,
-        upper=upper,
-        limit_margin=np.minimum(upper - theta, theta - lower),
-        energy=r["energy"].reshape(batch)[()],
-        tip=r["tip"].reshape(batch + (4, 4)),
+        iterations=per_case[:, 0].astype(np.int64).reshape(batch),
+        residual=per_case[:, 2].reshape(batch),
+        stable=np.asarray(per_case[:, 3].reshape(batch) != 0.0),
+        at_limit=flags[:, :n].reshape(shape_n),
+        lower=out[:, 2 * n : 3 * n].reshape(shape_n),
+        upper=out[:, 3 * n : 4 * n].reshape(shape_n),
+        limit_margin=out[:, 4 * n : 5 * n].reshape(shape_n),
+        energy=per_case[:, 4].reshape(batch),
+        tip=out[:, c + 5 :].reshape(batch + (4, 4)),
         method="energy",
-        chord_through_fold=r["chord_through_fold"].reshape(shape_n),
-        solid_beyond_validity=(ax_b == 0) & (np.abs(theta) > element.solid_validity),
+        chord_through_fold=flags[:, 4 * n : 5 * n].reshape(shape_n),
+        solid_beyond_validity=flags[:, 5 * n :].reshape(shape_n),
         touching=None,
     )
 
@@ -290,7 +441,7 @@ def forward_statics(
     rest: ArrayLike | None = None,
     backend: str | None = None,
 ) -> Equilibrium:
-    """Joint angles at equilibrium for given axes and tendon forces (SPEC 5, the paper's eq. 21).
+    """Joint angles at equilibrium for given axes and tendon forces (the paper's eq. 21).
 
     Solves ``K theta = P(theta) f`` within the joint limits.
 
@@ -358,10 +509,11 @@ def forward_statics(
     extra = () if g_vec is None else (g_vec.shape[:-1],)
     wanted = _kernel.check_backend(backend)
     if g_vec is None and method == "energy" and not self_contact and frozen is None and rest is None:
-        fast = _flat_compiled(element, axes, forces, convex, wanted, tol, max_iter, strict)
+        fast = _flat_fused(element, axes, forces, convex, wanted, tol, max_iter, strict)
         if fast is not None:
             return fast
-    ax, f, fz, batch, prob = _problem(element, axes, forces, frozen, convex, *extra, rest=rest)
+    built = _problem(element, axes, forces, frozen, convex, *extra, rest=rest)
+    ax, f, fz, batch, prob = built.axes, built.forces, built.frozen, built.batch, built.joints
     grav = None if g_vec is None else GravityModel.build(element, ax, g_vec, fz, batch)
     # The row solver (plain Python or compiled) covers the separable energy method; self-weight,
     # self-contact and the fixed point run on NumPy whatever the backend asked for.
@@ -503,7 +655,7 @@ def inverse_statics(
     nearest: bool = True,
     rest: ArrayLike | None = None,
 ) -> InverseStatics:
-    """Tendon forces that hold the joints at ``theta`` (SPEC 5, the paper's eq. 22).
+    """Tendon forces that hold the joints at ``theta`` (the paper's eq. 22).
 
     P is N x m (3 x 2 for the paper), so the paper's ``P^-1`` is a least-squares solve
     ``f = P^+ K theta``; because tendons only pull, non-negative forces are also given. These
@@ -543,6 +695,11 @@ def inverse_statics(
         raise InputError(f"nearest must be True or False, got {nearest!r}")
     theta_tol = positive_number("theta_tol", theta_tol, "rad")
     force_max = positive_number("force_max", force_max, "N")
+    if frozen is None and rest is None and convex in _kernel.MODEL_CODES and isinstance(element, Element):
+        one = _one_target(element, axes, theta)  # one plain target: try the scalar path first
+        lean = None if one is None else _inverse_one(element, one[0], one[1], convex, theta_tol)
+        if lean is not None:
+            return lean
     ax = as_axes(element, axes)
     th = as_float_array(theta, "theta", element.n_segments, "rad")
     fz = _check_frozen(element, frozen)
@@ -600,6 +757,244 @@ def inverse_statics(
     )
 
 
+def _one_target(element: Element, axes: object, theta: object) -> tuple[list[int], list[float]] | None:
+    """Axes and angles of one plain target as Python lists when they pass the checks of
+    ``as_axes`` and ``as_float_array`` (else None: the full checks run)."""
+    one = _one_case(element, axes, [0.0] * element.n_tendons)
+    if one is None:
+        return None
+    if isinstance(theta, np.ndarray):
+        if theta.ndim != 1 or theta.dtype.kind not in "iuf":
+            return None
+        theta = theta.tolist()
+    if not isinstance(theta, (list, tuple)) or len(theta) != element.n_segments:
+        return None
+    th = []
+    for x in theta:
+        if not (type(x) is float or type(x) is int or isinstance(x, np.floating | np.integer)):
+            return None
+        x = float(x)
+        if not math.isfinite(x):
+            return None
+        th.append(x)
+    return one[0], th
+
+
+@dataclass(frozen=True)
+class _ScalarJoint:
+    """One joint of one target for the scalar inverse path: its row buffer (forces unset), and
+    stiffness, limits, ``tau = k theta``, the one-sided and pulling-side span slopes and which
+    one-sided conditions hold it (those of :class:`selaxis._nnls.OneSidedRows`)."""
+
+    buffer: list[float]
+    k: float
+    lower: float
+    upper: float
+    tau: float
+    s_left: list[float]
+    s_right: list[float]
+    s_pull: list[float]
+    left_on: bool  # g_left <= 0 is asked (not on the lower limit); OneSidedRows
+    right_on: bool  # g_right >= 0 is asked (not on the upper limit)
+    smooth: bool  # both asked and the one-sided slopes equal: one equation
+
+
+def _scalar_joints(
+    element: Element, ax: list[int], th: list[float], convex: ConvexModel
+) -> list[_ScalarJoint]:
+    """The joints of one flat-reference target."""
+    from ._rows import _PER, _ROW, _span, block_size, finish_row, row_size
+
+    n, m = element.n_segments, element.n_tendons
+    tab = _kernel._flat_list(element, convex)
+    c1 = element.stiffness_table.shape[1]
+    bs = block_size(m)
+    zo = n * c1 * bs + 3 * n
+    model = _kernel.MODEL_CODES[convex]
+    rb = [0.0] * row_size(m)
+    joints = []
+    for i in range(n):
+        base = (i * c1 + ax[i]) * bs
+        k, lo, hi, t = tab[base], tab[base + 1], tab[base + 2], th[i]
+        rb[0], rb[1], rb[2] = k, 0.0, 0.0
+        for q in range(m):
+            o, b = _ROW + _PER * q, base + 3 + 9 * q
+            rb[o : o + 6] = tab[b : b + 6]
+            rb[o + 6], rb[o + 7] = tab[zo + q], 1.0
+        finish_row(rb, m)
+        # left, right, and each tendon's pulling side (P); they differ only at a zero bend
+        slopes = [
+            [_span(rb, _ROW + _PER * q, t, t, direction, model)[1] for q in range(m)]
+            for direction in ((-1.0, 1.0, 0.0) if t == 0.0 else (0.0,))
+        ]
+        if t != 0.0:
+            slopes *= 3
+        s_l, s_r = slopes[0], slopes[1]
+        same = all(abs(a - b) <= 1e3 * EPS * (abs(a) + abs(b) + 1.0) for a, b in zip(s_l, s_r, strict=True))
+        left_on, right_on = t > lo + LIMIT_TOL, t < hi - LIMIT_TOL
+        smooth = left_on and right_on and same  # OneSidedRows.smooth
+        joints.append(_ScalarJoint(rb[:], k, lo, hi, k * t, s_l, s_r, slopes[2], left_on, right_on, smooth))
+    return joints
+
+
+def _scalar_residual(joints: list[_ScalarJoint], f: list[float]) -> float:
+    """``||OneSidedRows.residuals(f)||``: per joint max(g_left [left_on], -g_right [right_on], 0)."""
+    total = 0.0
+    for j in joints:
+        g_l = j.tau + sum(a * b for a, b in zip(j.s_left, f, strict=True))
+        g_r = j.tau + sum(a * b for a, b in zip(j.s_right, f, strict=True))
+        r = max(g_l if j.left_on else 0.0, -g_r if j.right_on else 0.0, 0.0)
+        total += r * r
+    return math.sqrt(total)
+
+
+def _scalar_holding_forces(joints: list[_ScalarJoint], m: int) -> tuple[list[float], float] | None:
+    """:func:`selaxis._nnls.nonnegative_one_sided_least_squares` for one target: every piece of
+    the 3^K pieces of its K kink or limit rows (in the same order), a non-negative least squares
+    on each, the least true residual; (forces, residual), or None where a piece's least squares
+    is not exact in plain floats."""
+    constrained = [i for i, j in enumerate(joints) if not j.smooth]
+    best: tuple[list[float], float] | None = None
+    zero = [0.0] * m
+    for combo in range(3 ** len(constrained)):
+        rows = [j.s_left if j.smooth else zero for j in joints]
+        for r, i in enumerate(constrained):
+            state, j = (combo // 3**r) % 3, joints[i]
+            if state == 1 and j.left_on:
+                rows[i] = j.s_left
+            elif state == 2 and j.right_on:
+                rows[i] = j.s_right
+        y = [-j.tau if any(v != 0.0 for v in row) else 0.0 for j, row in zip(joints, rows, strict=True)]
+        f = nonnegative_least_squares_one(rows, y)
+        if f is None:
+            return None
+        res = _scalar_residual(joints, f)
+        if best is None or res < best[1]:
+            best = (f, res)
+    return best
+
+
+def _scalar_diagnosis(
+    joints: list[_ScalarJoint], th: list[float], f: list[float], tol: float, convex: ConvexModel
+) -> tuple[bool, bool, bool]:
+    """(stable, within, holds) of :func:`_diagnosis` and :func:`_holds` under forces f, every
+    joint by :func:`selaxis._rows.diagnose_row`: holds = stable with each residual within
+    ``tol`` times its stiffness."""
+    from ._rows import _PER, _ROW, diagnose_row
+
+    model = _kernel.MODEL_CODES[convex]
+    out = [0.0] * 9
+    stable = within = holds = True
+    for j, t in zip(joints, th, strict=True):
+        rb = j.buffer[:]
+        for q, fq in enumerate(f):
+            rb[_ROW + _PER * q + 7] = fq
+        diagnose_row(rb, len(f), t, j.lower, j.upper, tol, model, out)
+        stable = stable and out[4] != 0.0
+        within = within and out[7] != 0.0
+        holds = holds and out[4] != 0.0 and out[5] <= tol * j.k
+    return stable, within, holds
+
+
+def _scalar_others_hold(
+    joints: list[_ScalarJoint],
+    th: list[float],
+    f: list[float],
+    tol: float,
+    convex: ConvexModel,
+    vt: NDArray[np.float64],
+    null: NDArray[np.bool_],
+) -> bool:
+    """:func:`_other_forces_hold` for one target whose joints are all smooth: a short move along
+    each null direction of the moment arms (and the pairwise sums, :func:`_null_moves`), as far
+    as f >= 0 allows, and whether the moved forces hold it stably too."""
+    m = len(f)
+    dirs = [(vt[i], bool(null[i])) for i in range(m)]
+    for i in range(m):
+        for k in range(i + 1, m):
+            for sign in (1.0, -1.0):
+                d = vt[i] + sign * vt[k]
+                dirs.append((d / np.linalg.norm(d), bool(null[i] and null[k])))
+    scale = 1.0 + max(abs(v) for v in f)
+
+    def dot(a: list[float], b: list[float]) -> float:
+        return sum(x * y for x, y in zip(a, b, strict=True))
+
+    for d0, ok in dirs:
+        for d in (d0.tolist(), (-d0).tolist()):
+            if not ok:
+                continue
+            t_max = min((fq / -dq for fq, dq in zip(f, d, strict=True) if dq < 0), default=math.inf)
+            for j in joints:  # as far as the one-sided conditions of kinks and limits allow
+                if j.smooth:
+                    continue
+                a_l, a_r = dot(j.s_left, d), dot(j.s_right, d)
+                if j.left_on and a_l > 0:
+                    t_max = min(t_max, -(j.tau + dot(j.s_left, f)) / a_l)
+                if j.right_on and a_r < 0:
+                    t_max = min(t_max, -(j.tau + dot(j.s_right, f)) / a_r)
+            t_max = max(t_max, 0.0)
+            if t_max > 1e-6 * scale:
+                t = min(0.5 * t_max, 1e-3 * scale)
+                f_try = [max(fq + t * dq, 0.0) for fq, dq in zip(f, d, strict=True)]
+                if _scalar_diagnosis(joints, th, f_try, tol, convex)[2]:
+                    return True
+    return False
+
+
+def _inverse_one(
+    element: Element, ax: list[int], th: list[float], convex: ConvexModel, theta_tol: float
+) -> InverseStatics | None:
+    """:func:`inverse_statics` of one reachable target from the flat reference, in plain floats
+    (the packed table of :func:`selaxis._kernel.flat_table` and the row code of
+    :mod:`selaxis._rows`): the same conditions, pieces and tolerances as the batched path
+    (:func:`_holding_forces`, :func:`_other_forces_hold`) with every least squares exact in
+    plain floats; None wherever that path has more to do (a linear programme for forces the
+    pieces miss or for stable ones among buckling ones, other holding forces that a load from
+    the reference reaches where these do not, an unreachable target and its nearest-point
+    search)."""
+    m = element.n_tendons
+    joints = _scalar_joints(element, ax, th, convex)
+    held = _scalar_holding_forces(joints, m)
+    if held is None:
+        return None
+    f, res = held
+    if res > 1e-9 * (sum(abs(j.tau) for j in joints) + 1.0):
+        return None  # the batched path then asks a linear programme
+    stable, within, _ = _scalar_diagnosis(joints, th, f, theta_tol, convex)
+    if not (stable and within and res <= theta_tol * max(j.k for j in joints)):
+        return None
+    replay = forward_statics(element, ax, f, convex=convex, strict=False, self_contact=False)
+    replay_ok = bool(replay.converged) and float(np.abs(replay.theta - np.array(th)).max()) <= theta_tol
+    # null directions of the free smooth joints' moment arms (_null_moves)
+    _, sv, vt = np.linalg.svd(np.array([j.s_left if j.smooth else [0.0] * m for j in joints]))
+    sv = np.concatenate([sv, np.zeros(max(m - sv.size, 0))])[:m]
+    null = sv <= 1e-9 * (sv.max() + 1.0)
+    others = bool(null.any()) and _scalar_others_hold(joints, th, f, theta_tol, convex, vt, null)
+    if others and not replay_ok:
+        return None  # look for forces a load from the reference reaches (_forces_from_reference)
+    P = -np.array([j.s_pull for j in joints])
+    tau = np.array([j.tau for j in joints])
+    f_ls = least_squares(P, tau)
+    yes = np.bool_(True)
+    fields: dict[str, Any] = {  # numpy scalars where the batched path gives them for one case
+        "theta": np.array(th),
+        "forces": f_ls,
+        "forces_nonneg": np.array(f),
+        "forces_unique": np.bool_(not others),
+        "residual": np.float64(res),
+        "residual_ls": np.linalg.norm(P @ f_ls - tau),
+        "stable": yes,
+        "within_limits": yes,
+        "reachable": yes,
+        "from_reference": np.bool_(replay_ok),
+        "theta_nearest": np.array(th),
+        "forces_nearest": np.array(f),
+        "distance": np.float64(0.0),
+    }
+    return InverseStatics(**fields)
+
+
 @dataclass(frozen=True)
 class _Holding:
     """Non-negative forces that come closest to holding theta, and what they do there."""
@@ -611,7 +1006,16 @@ class _Holding:
     rows: OneSidedRows
 
 
-def _holding_forces(element, ax, th, fz, convex, rs, tau, theta_tol) -> _Holding:
+def _holding_forces(
+    element: Element,
+    ax: NDArray[np.int64],
+    th: NDArray[np.float64],
+    fz: FrozenShape | None,
+    convex: ConvexModel,
+    rs: NDArray[np.float64] | None,
+    tau: NDArray[np.float64],
+    theta_tol: float,
+) -> _Holding:
     """The forces of :func:`inverse_statics`: one-sided least squares over f >= 0, then, where
     they hold theta but buckle, a stable choice among the other holding forces."""
     batch, n, m = th.shape[:-1], element.n_segments, element.n_tendons
@@ -619,8 +1023,11 @@ def _holding_forces(element, ax, th, fz, convex, rs, tau, theta_tol) -> _Holding
     # dV/dtheta_i = k_i (theta_i - rest_i) + sum_j f_j s_ij', one-sided at a kink; linear in f.
     model = span_model(element, ax, fz, convex)
     s_left, s_right = model.slopes(th, -1.0), model.slopes(th, 1.0)
-    _, _, _, _, prob0 = _problem(element, ax, np.zeros(m), fz, convex, rest=rs)
-    lo, hi = prob0.lower.reshape(batch + (n,)), prob0.upper.reshape(batch + (n,))
+    if fz is None:  # the flat reference's limits: the element's table (what _problem takes)
+        lo, hi = (np.broadcast_to(a, batch + (n,)) for a in joint_limits(element, ax))
+    else:  # a frozen one's, widened to hold the reference (JointProblem.build)
+        prob0 = _problem(element, ax, np.zeros(m), fz, convex, rest=rs).joints
+        lo, hi = prob0.lower.reshape(batch + (n,)), prob0.upper.reshape(batch + (n,))
     # On the lower limit only g_right >= 0 is asked for, on the upper only g_left <= 0.
     rows = OneSidedRows(tau, s_left, s_right, th > lo + LIMIT_TOL, th < hi - LIMIT_TOL)
     f_nn = np.broadcast_to(nonnegative_one_sided_least_squares(rows), batch + (m,)).copy()
@@ -641,10 +1048,12 @@ def _holding_forces(element, ax, th, fz, convex, rs, tau, theta_tol) -> _Holding
         res = np.linalg.norm(rows.residuals(f_nn), axis=-1)
         diag = _diagnosis(element, ax, f_nn, fz, convex, rs, th, theta_tol)
         stable = diag.stable.reshape(batch + (n,)).all(-1)
-    return _Holding(f_nn, res, stable, within, rows)
+    return _Holding(f_nn, res, cast(NDArray[np.bool_], stable), cast(NDArray[np.bool_], within), rows)
 
 
-def _nearest_in_chunks(element, cases, sub, convex, force_max):
+def _nearest_in_chunks(
+    element: Element, cases: _Cases, sub: NDArray[np.intp], convex: ConvexModel, force_max: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """:func:`_nearest_reachable` for the flat cases ``sub``, in chunks of targets."""
     ax, th, fz, rest = cases
     n, m = element.n_segments, element.n_tendons
@@ -665,14 +1074,31 @@ def _nearest_in_chunks(element, cases, sub, convex, force_max):
     return t_near, f_near
 
 
-def _diagnosis(element, ax, f, fz, convex, rest, th, tol):
+def _diagnosis(
+    element: Element,
+    ax: NDArray[np.int64],
+    f: NDArray[np.float64],
+    fz: FrozenShape | None,
+    convex: ConvexModel,
+    rest: NDArray[np.float64] | None,
+    th: NDArray[np.float64],
+    tol: float,
+) -> JointDiagnosis:
     """The forward-statics diagnosis of angles ``th`` under forces ``f`` (flat rows)."""
-    _, _, _, batch, prob = _problem(element, ax, f, fz, convex, th.shape[:-1], rest=rest)
-    flat = np.broadcast_to(th, batch + (element.n_segments,)).reshape(-1)
-    return diagnose(prob, flat, tol)
+    built = _problem(element, ax, f, fz, convex, th.shape[:-1], rest=rest)
+    flat = np.broadcast_to(th, built.batch + (element.n_segments,)).reshape(-1)
+    return diagnose(built.joints, flat, tol)
 
 
-def _stable_forces(k, conditions, curvatures, batch, cases, f0, res_tol):
+def _stable_forces(
+    k: NDArray[np.float64],
+    conditions: OneSidedRows,
+    curvatures: tuple[NDArray[np.float64], NDArray[np.float64]],
+    batch: tuple[int, ...],
+    cases: NDArray[np.intp],
+    f0: NDArray[np.float64],
+    res_tol: NDArray[np.float64],
+) -> NDArray[np.float64]:
     """Non-negative forces that hold theta with every free joint's curvature positive, for the
     flat case indices ``cases`` (f0 where there are none), one small linear programme per case.
 
@@ -686,7 +1112,7 @@ def _stable_forces(k, conditions, curvatures, batch, cases, f0, res_tol):
     m = f0.shape[-1]
     n = conditions.b.shape[-1]
 
-    def flat(a, tail):
+    def flat(a: NDArray[Any], tail: tuple[int, ...]) -> NDArray[Any]:
         return np.broadcast_to(a, batch + tail).reshape((-1,) + tail)
 
     fl = conditions.flattened()
@@ -732,7 +1158,9 @@ def _stable_forces(k, conditions, curvatures, batch, cases, f0, res_tol):
     return out
 
 
-def _null_moves(conditions: OneSidedRows, f: NDArray[np.float64]):
+def _null_moves(
+    conditions: OneSidedRows, f: NDArray[np.float64]
+) -> Iterator[tuple[NDArray[np.float64], NDArray[np.float64]]]:
     """Moves f + t d, 0 <= t <= t_max, that keep every free smooth joint's torque balance: along
     each null direction of those joints' slopes (and the pairwise sums), as far as f >= 0 and the
     one-sided conditions of kinks and limits allow. Yields (d (..., m), t_max (...)); t_max is 0
@@ -743,6 +1171,8 @@ def _null_moves(conditions: OneSidedRows, f: NDArray[np.float64]):
     _, sv, vt = np.linalg.svd(np.where(smooth[..., None], s_left, 0.0))
     sv = np.concatenate([sv, np.zeros(batch + (max(m - sv.shape[-1], 0),))], axis=-1)[..., :m]
     null = sv <= 1e-9 * (sv.max(-1, keepdims=True) + 1.0)  # (..., m)
+    if not null.any():  # every t_max below would be 0: nothing to move along
+        return
     dirs = [(vt[..., i, :], null[..., i]) for i in range(m)]
     for i in range(m):
         for j in range(i + 1, m):
@@ -763,7 +1193,14 @@ def _null_moves(conditions: OneSidedRows, f: NDArray[np.float64]):
             yield d, np.where(ok, np.maximum(np.minimum(np.minimum(t_f, t_l), t_r), 0.0), 0.0)
 
 
-def _flat_cases(element, ax, th, fz, rest, batch):
+def _flat_cases(
+    element: Element,
+    ax: NDArray[np.int64],
+    th: NDArray[np.float64],
+    fz: FrozenShape | None,
+    rest: NDArray[np.float64] | None,
+    batch: tuple[int, ...],
+) -> _Cases:
     """The per-case inputs flattened to one batch axis: (axes, theta, frozen, rest)."""
     n = element.n_segments
     flat = lambda a: np.broadcast_to(a, batch + (n,)).reshape(-1, n)  # noqa: E731
@@ -775,7 +1212,14 @@ def _flat_cases(element, ax, th, fz, rest, batch):
     )
 
 
-def _holds(element, cases, idx, convex, tol, f):
+def _holds(
+    element: Element,
+    cases: _Cases,
+    idx: NDArray[np.intp],
+    convex: ConvexModel,
+    tol: float,
+    f: NDArray[np.float64],
+) -> NDArray[np.bool_]:
     """Forces f (len(idx), m) hold the flat cases ``idx`` stably: every joint stable with its
     residual within ``tol`` rad's worth of its stiffness."""
     ax, th, fz, rest = cases
@@ -783,10 +1227,18 @@ def _holds(element, cases, idx, convex, tol, f):
     fz, rest = None if fz is None else fz.take(idx), None if rest is None else rest[idx]
     diag = _diagnosis(element, ax, f, fz, convex, rest, th, tol)
     k = _joint_stiffness(element, ax).reshape(-1)
-    return (diag.stable & (diag.residual <= tol * k)).reshape(th.shape).all(-1)
+    return cast(NDArray[np.bool_], (diag.stable & (diag.residual <= tol * k)).reshape(th.shape).all(-1))
 
 
-def _other_forces_hold(element, cases, convex, tol, conditions, f, candidates):
+def _other_forces_hold(
+    element: Element,
+    cases: _Cases,
+    convex: ConvexModel,
+    tol: float,
+    conditions: OneSidedRows,
+    f: NDArray[np.float64],
+    candidates: NDArray[np.bool_],
+) -> NDArray[np.bool_]:
     """Whether forces other than ``f`` (..., m) hold the cases stably too, shape (...), tested
     where ``candidates``, a short way along each of :func:`_null_moves`."""
     batch, m = f.shape[:-1], f.shape[-1]
@@ -803,7 +1255,15 @@ def _other_forces_hold(element, cases, convex, tol, conditions, f, candidates):
     return out.reshape(batch)
 
 
-def _forces_from_reference(element, cases, convex, tol, conditions, f, todo):
+def _forces_from_reference(
+    element: Element,
+    cases: _Cases,
+    convex: ConvexModel,
+    tol: float,
+    conditions: OneSidedRows,
+    f: NDArray[np.float64],
+    todo: NDArray[np.bool_],
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Where ``todo``, look along :func:`_null_moves` for other forces that hold the case stably
     and that forward statics from the reference brings back to its theta (the loading path).
     Returns the forces (f where none was found) and where one was found."""
@@ -841,7 +1301,17 @@ def _forces_from_reference(element, cases, convex, tol, conditions, f, todo):
 _NEAREST_CHUNK = 2000
 
 
-def _nearest_reachable(element, ax, th, fz, convex, force_max, rest=None, n_grid=41, n_steps=30):
+def _nearest_reachable(
+    element: Element,
+    ax: NDArray[np.int64],
+    th: NDArray[np.float64],
+    fz: FrozenShape | None,
+    convex: ConvexModel,
+    force_max: float,
+    rest: NDArray[np.float64] | None = None,
+    n_grid: int = 41,
+    n_steps: int = 30,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Closest equilibrium (in rad) to each target over forces in [0, force_max]^m.
 
     A coarse search over each tendon pulled alone, then damped Gauss-Newton steps on the forces
@@ -851,10 +1321,10 @@ def _nearest_reachable(element, ax, th, fz, convex, force_max, rest=None, n_grid
     k_cases, n = th.shape
     m = element.n_tendons
     levels = np.linspace(0.0, force_max, n_grid)
-    cand = np.zeros((m, n_grid, m))
+    grid = np.zeros((m, n_grid, m))
     for j in range(m):
-        cand[j, :, j] = levels
-    cand = cand.reshape(-1, m)  # (C, m)
+        grid[j, :, j] = levels
+    cand = grid.reshape(-1, m)  # (C, m)
     C = cand.shape[0]
     rep = lambda a: np.repeat(a[None], C, axis=0)  # noqa: E731 - local broadcast helper
     fz_rep = None if fz is None else FrozenShape(rep(fz.rotations), rep(fz.bend))
@@ -876,7 +1346,7 @@ def _nearest_reachable(element, ax, th, fz, convex, force_max, rest=None, n_grid
     cur_theta, cur_at = cur.theta, cur.at_limit
     cur_err = np.linalg.norm(cur_theta - th, axis=-1)
     for _ in range(n_steps):
-        _, _, _, _, prob = _problem(element, ax, f, fz, convex, rest=rest)
+        prob = _problem(element, ax, f, fz, convex, rest=rest).joints
         flat = cur_theta.reshape(-1)
         h = np.maximum(prob.curvature(flat, 1.0), prob.curvature(flat, -1.0)).reshape(k_cases, n)
         P = coupling_matrix(element, ax, cur_theta, frozen=fz, convex=convex)

@@ -1,4 +1,4 @@
-"""Workspace of the tip under simultaneous, selective and successive melting (SPEC 7).
+"""Workspace of the tip under simultaneous, selective and successive melting (docs/workspace.md).
 
 The paper claims selective melting "drastically improves the work space" over simultaneous
 melting. This module makes the claim measurable with one batched sweep per mode:
@@ -8,8 +8,9 @@ melting. This module makes the claim measurable with one batched sweep per mode:
 - ``"selective"``: any axis selection (0 solid included, 4^N for the default candidates), one
   tendon at a time, forces in (0, force_max], plus the flat strip;
 - ``"successive"``: sequences of up to ``steps`` selective steps, each frozen before the next
-  (SPEC 6). Step 1 is the full selective sweep; every later step draws ``samples_per_step``
-  (frozen state, axes, tendon) triples at random (seeded) and sweeps each over the force levels.
+  (docs/model.md, "Successive melting"). Step 1 is the full selective sweep; every later step
+  draws ``samples_per_step`` (frozen state, axes, tendon) triples at random (seeded) and sweeps
+  each over the force levels.
 
 A *path* is one (reference, axes, tendon) triple swept over the force levels; its tip moves along a
 curve that starts at the reference's tip. The figure of merit counts the voxels of side
@@ -29,6 +30,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import _kernel
 from ._arrays import positive_integer, positive_number, seed_value
 from ._distributed import run_tasks
 from ._errors import InputError
@@ -89,7 +91,15 @@ class _Paths:
     valid: NDArray[np.bool_]  # (P, F): converged and stable
 
 
-def _solve_chunk(element, axes, tendon, force, frozen, convex, gravity):
+def _solve_chunk(
+    element: Element,
+    axes: NDArray[np.int64],
+    tendon: NDArray[np.int64],
+    force: NDArray[np.float64],
+    frozen: FrozenShape | None,
+    convex: ConvexModel,
+    gravity: NDArray[np.float64] | None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
     """One task of :func:`solve_paths`: forward statics of a chunk of paths (module level, so that
     Dask workers can import it)."""
     m = element.n_tendons
@@ -166,7 +176,7 @@ def solve_paths(
 # ------------------------------------------------------------------------ the figure of merit
 def _densify(
     start: NDArray[np.float64], points: NDArray[np.float64], valid: NDArray[np.bool_], spacing: float
-):
+) -> NDArray[np.float64]:
     """Points along the polylines ``start -> points[:, 0] -> points[:, 1] ...``, at most ``spacing`` apart.
 
     start (P, d), points (P, F, d), valid (P, F); a segment with an invalid end is skipped.
@@ -210,12 +220,40 @@ def _count_distinct_rows(cells: NDArray[np.int64]) -> int:
 
 def _count_cells(
     position: NDArray[np.float64], direction: NDArray[np.float64], resolution: float, angle: float
-):
+) -> tuple[int, int]:
     voxels = _count_distinct_rows(np.floor(position / resolution).astype(np.int64))
     d = direction / np.linalg.norm(direction, axis=-1, keepdims=True)
     az = np.floor((np.arctan2(d[:, 1], d[:, 0]) + np.pi) / angle)
     el = np.floor((np.arcsin(np.clip(d[:, 2], -1.0, 1.0)) + np.pi / 2) / angle)
     return voxels, _count_distinct_rows(np.stack([az, el], axis=-1).astype(np.int64))
+
+
+def _count_paths(
+    starts: list[NDArray[np.float64]],
+    points: list[NDArray[np.float64]],
+    valid: list[NDArray[np.bool_]],
+    resolution: float,
+    angle: float,
+    backend: str | None = None,
+) -> tuple[int, int]:
+    """Voxels and direction cells crossed by the polylines ``starts[r] -> points[r][:, 0] -> ...``
+    (start (P, 6), points (P, F, 6), valid (P, F) per run r): :func:`_densify` then
+    :func:`_count_cells` in NumPy, or both fused in one compiled pass (no dense array) where the
+    statics backend gives the paths' points to the kernel (``_kernel.choose``)."""
+    n_points = sum(v.size for v in valid)
+    if _kernel.choose(_kernel.check_backend(backend), n_points) != "compiled":
+        dense = np.concatenate(
+            [_densify(s, r, v, resolution / 2) for s, r, v in zip(starts, points, valid, strict=True)]
+        )
+        return _count_cells(dense[:, :3], dense[:, 3:], resolution, angle)
+    cells, dirs = [], []
+    for s, r, v in zip(starts, points, valid, strict=True):
+        chain = np.ascontiguousarray(np.concatenate([s[:, None], r], axis=1))
+        ok = np.ascontiguousarray(np.concatenate([np.ones((len(s), 1), bool), v], axis=1))
+        c, d = _kernel.path_cells(chain, ok, resolution / 2, resolution, angle, _MAX_SUBDIVISIONS)
+        cells.append(c)
+        dirs.append(d)
+    return _count_distinct_rows(np.concatenate(cells)), _count_distinct_rows(np.concatenate(dirs))
 
 
 # ---------------------------------------------------------------------------- the result
@@ -465,13 +503,9 @@ def workspace(
     pose6 = [
         np.concatenate([T[..., :3, 3], T[..., :3, 0]], axis=-1) for T in (*starts, *(r.tip for r in runs))
     ]
-    dense = np.concatenate(
-        [
-            _densify(s, r, run.valid, resolution / 2)
-            for s, r, run in zip(pose6[: len(runs)], pose6[len(runs) :], runs, strict=True)
-        ]
+    fom, cells = _count_paths(
+        pose6[: len(runs)], pose6[len(runs) :], [r.valid for r in runs], resolution, angle_resolution
     )
-    fom, cells = _count_cells(dense[:, :3], dense[:, 3:], resolution, angle_resolution)
     return WorkspaceResult(
         mode=mode,
         tip=np.concatenate(tips),
