@@ -176,3 +176,100 @@ def test_melt_state_freezes_the_contact_shape(element):
     s = sx.MeltState(element, self_contact=True).step((3, 3, 3), (20.0, 0.0))
     assert s.steps[0].equilibrium.self_contact
     assert body_separation(element, (0, 0, 0), np.zeros(3), frozen=s.frozen).min() >= -1e-9
+
+
+# -- the compiled check and the batched constrained solve -----------------------------------------
+def _contact_batch(el, rng, m):
+    axes = random_axes(rng, el, (m,))
+    forces = rng.uniform(0.0, 20.0, (m, el.n_tendons))
+    return axes, forces
+
+
+def test_compiled_check_equals_the_numpy_check(element, rng):
+    from selaxis.contact import pair_separations
+
+    axes, forces = _contact_batch(element, rng, 400)
+    theta = sx.forward_statics(element, axes, forces, strict=False).theta
+    # A frozen reference too: the check poses the bodies itself in the compiled kernel.
+    fz = sx.FrozenShape(sx.kinematics._joint_rotations(element, axes, 0.3 * theta), 0.3 * theta)
+    for frozen in (None, fz):
+        for exact in (False, True):
+            a = pair_separations(element, axes, theta, frozen, exact=exact, kind="compiled")
+            b = pair_separations(element, axes, theta, frozen, exact=exact, kind="numpy")
+            np.testing.assert_array_equal(np.isinf(a), np.isinf(b))
+            fin = np.isfinite(a)
+            if exact:
+                np.testing.assert_allclose(a[fin], b[fin], atol=1e-12)
+            # Where either is below 1e-3 mm both are the separating-axis value.
+            near = fin & ((a <= 0.0) | (b <= 0.0))
+            assert near.sum() > 20
+            np.testing.assert_allclose(a[near], b[near], atol=1e-12)
+
+
+def test_batched_contact_solve_against_slsqp(element):
+    from selaxis.contact import _kkt_residual, constrained_equilibrium, pair_separations
+
+    # 13.33 N and 5 N on the all-transverse strip, and 20 N on both tendons' sides.
+    forces = np.array([[13.33, 0.0], [5.0, 0.0], [20.0, 0.0], [0.0, 20.0]])
+    eq = sx.forward_statics(element, (3, 3, 3), forces, self_contact=True)
+    assert eq.converged.all() and eq.stable.all() and eq.self_contact.all()
+    free = sx.forward_statics(element, (3, 3, 3), forces)
+    n = element.n_segments
+    for r in range(len(forces)):
+        _, _, _, _, prob = sx.statics._problem(element, (3, 3, 3), forces[r], None, "wrap")
+
+        def energy(_r, t, prob=prob):
+            return float(prob.energy(t).sum()), prob.gradient(t)
+
+        def phi(t):
+            return pair_separations(element, np.array([[3, 3, 3]]), t[None], None, exact=True)[0]
+
+        ref = constrained_equilibrium(
+            element, np.array([[3, 3, 3]]), free.theta[r][None], prob.lower[None], prob.upper[None],
+            None, energy, 1e-10,
+        )  # fmt: skip
+        if ref.converged[0]:  # SLSQP fails on 13.33 N (it stops short of the fold limit)
+            np.testing.assert_allclose(eq.theta[r], ref.theta[0], atol=2e-6)
+        # No contact-free shape nearby has lower energy.
+        rng = np.random.default_rng(r)
+        e0 = energy(0, eq.theta[r])[0]
+        for _ in range(100):
+            t = np.clip(eq.theta[r] + rng.normal(size=n) * 1e-3, prob.lower, prob.upper)
+            if phi(t).min() >= 0.0:
+                assert energy(0, t)[0] >= e0 - 1e-9
+        # KKT with non-negative multipliers (NNLS on finite differences of phi), independently.
+        kkt = _kkt_residual(eq.theta[r], phi, prob.gradient, prob.lower, prob.upper, n)
+        assert kkt < 1e-4 * (np.abs(prob.gradient(eq.theta[r])).max() + 1.0)
+        assert phi(eq.theta[r]).min() >= -1e-9
+
+
+def test_five_newton_curl_is_the_asymmetric_minimum(element):
+    # The symmetric touching shape is a saddle on the contact surface; the solver steps off it.
+    eq = sx.forward_statics(element, (3, 3, 3), (5.0, 0.0), self_contact=True)
+    sym = np.radians([134.41258044, 117.95755213, 134.41258044])
+    e_sym = float(sx.potential_energy(element, (3, 3, 3), sym, (5.0, 0.0)))
+    assert abs(body_separation(element, (3, 3, 3), sym)[0, 3]) < 1e-6
+    assert eq.energy < e_sym - 1e-3
+    assert abs(eq.theta[0] - eq.theta[2]) > 1e-2
+
+
+def test_random_batch_never_returns_interpenetrating_shapes(element, rng):
+    axes, forces = _contact_batch(element, rng, 300)
+    eq = sx.forward_statics(element, axes, forces, self_contact=True, strict=False)
+    sep = body_separation(element, axes, eq.theta)
+    assert eq.self_contact.sum() > 50
+    # Converged cases never interpenetrate beyond the contact tolerance.
+    ok = eq.converged
+    assert ok.mean() > 0.9
+    assert (sep[ok] >= -sx.contact.CONTACT_TOL * element.length).all()
+
+
+def test_contact_after_the_compiled_kernel_equals_the_numpy_path(element, rng):
+    axes, forces = _contact_batch(element, rng, 40)
+    a = sx.forward_statics(element, axes, forces, self_contact=True, strict=False, backend="compiled")
+    b = sx.forward_statics(element, axes, forces, self_contact=True, strict=False, backend="numpy")
+    assert a.self_contact.sum() > 5
+    np.testing.assert_array_equal(a.touching, b.touching)
+    np.testing.assert_array_equal(a.converged, b.converged)
+    np.testing.assert_allclose(a.theta, b.theta, atol=1e-9)
+    np.testing.assert_allclose(a.tip, b.tip, atol=1e-7)

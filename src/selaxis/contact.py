@@ -22,15 +22,18 @@ the minimum of the potential energy among contact-free shapes, bodies touching.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 from functools import lru_cache
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._arrays import EPS, as_float_array
 from ._errors import InputError
+from ._joint import JointProblem, JointSolution
 from .geometry import Element, as_axes
+from .gravity import GravityModel
 from .kinematics import FrozenShape, _chain, _check_frozen, cases_shape
 
 __all__ = ["body_separation", "contact_pairs", "CONTACT_TOL"]
@@ -106,7 +109,7 @@ def _axis_gaps(axes, va, vb):
     return np.where(np.linalg.norm(axes, axis=-1) > 0.5, gap, -np.inf).max(-1)
 
 
-def _separations(slabs: _Slabs, bodies: NDArray[np.float64]) -> NDArray[np.float64]:
+def _separations(slabs: _Slabs, bodies: NDArray[np.float64], close: float = 1e-3) -> NDArray[np.float64]:
     """phi of every checked pair for M cases of one axis selection: bodies (M, N + 1, 4, 4).
 
     The face normals are tried first; only where none separates (by more than the contact
@@ -119,13 +122,13 @@ def _separations(slabs: _Slabs, bodies: NDArray[np.float64]) -> NDArray[np.float
         va, vb = _place(Ta, slabs.vertices[a]), _place(Tb, slabs.vertices[b])
         faces = np.concatenate([_turn(Ta, slabs.normals[a]), _turn(Tb, slabs.normals[b])], axis=1)
         gap = _axis_gaps(faces, va, vb)
-        close = np.flatnonzero(gap <= 1e-3)
-        if close.size:
-            ea, eb = _turn(Ta[close], slabs.edges[a]), _turn(Tb[close], slabs.edges[b])
-            cross = np.cross(ea[:, :, None, :], eb[:, None, :, :]).reshape(close.size, -1, 3)
+        close_rows = np.flatnonzero(gap <= close)
+        if close_rows.size:
+            ea, eb = _turn(Ta[close_rows], slabs.edges[a]), _turn(Tb[close_rows], slabs.edges[b])
+            cross = np.cross(ea[:, :, None, :], eb[:, None, :, :]).reshape(close_rows.size, -1, 3)
             norm = np.linalg.norm(cross, axis=-1, keepdims=True)
             cross = np.where(norm > 1e3 * EPS, cross / np.maximum(norm, EPS), 0.0)  # parallel: none
-            gap[close] = np.maximum(gap[close], _axis_gaps(cross, va[close], vb[close]))
+            gap[close_rows] = np.maximum(gap[close_rows], _axis_gaps(cross, va[close_rows], vb[close_rows]))
         out[:, k] = gap
     return out
 
@@ -138,10 +141,24 @@ def contact_pairs(element: Element, axes: ArrayLike) -> tuple[tuple[int, int], .
     return _slabs(element, tuple(int(a) for a in ax)).pairs
 
 
-def _pair_matrix(element: Element, ax: NDArray[np.int64], bodies: NDArray[np.float64]):
-    """Separation of every body pair as a (M, N + 1, N + 1) matrix (+inf where not checked)."""
-    n_b = element.n_segments + 1
-    out = np.full((ax.shape[0], n_b, n_b), np.inf)
+def _all_pairs(n_bodies: int) -> NDArray[np.int64]:
+    """Every pair (a, b) of non-adjacent bodies, a < b - 1, shape (P, 2), in a fixed order."""
+    return np.array(
+        [(a, b) for a in range(n_bodies) for b in range(a + 2, n_bodies)], dtype=np.int64
+    ).reshape(-1, 2)
+
+
+#: Face-axis gap (mm) below which the edge-edge axes are tried too: phi is exact below it.
+_CLOSE = 1e-3
+#: Cases from which the check runs compiled under the "auto" backend.
+AUTO_COMPILED_CASES = 64
+
+
+def _numpy_pairs(element: Element, ax: NDArray[np.int64], bodies: NDArray[np.float64], exact: bool):
+    """phi (M, P) over :func:`_all_pairs` by the NumPy separating-axis test, grouped by axis key."""
+    n = element.n_segments
+    index = {(int(a), int(b)): k for k, (a, b) in enumerate(_all_pairs(n + 1))}
+    out = np.full((ax.shape[0], len(index)), np.inf)
     keys, inverse = np.unique(ax, axis=0, return_inverse=True)
     for g, key in enumerate(keys):
         rows = np.flatnonzero(inverse.reshape(-1) == g)
@@ -154,22 +171,131 @@ def _pair_matrix(element: Element, ax: NDArray[np.int64], bodies: NDArray[np.flo
         c = np.einsum("mbij,bj->mbi", T[..., :3, :3], slabs.centre) + T[..., :3, 3]
         a_idx, b_idx = np.array(slabs.pairs).T
         gap = np.linalg.norm(c[:, a_idx] - c[:, b_idx], axis=-1) - slabs.radius[a_idx] - slabs.radius[b_idx]
-        near = (gap <= 0.0).any(-1)
+        near = np.ones(rows.size, dtype=bool) if exact else (gap <= 0.0).any(-1)
         sep = gap.copy()
         if near.any():
-            sep[near] = _separations(slabs, T[near])
-        for k, (a, b) in enumerate(slabs.pairs):
-            out[rows, a, b] = out[rows, b, a] = sep[:, k]
+            sep[near] = _separations(slabs, T[near], np.inf if exact else _CLOSE)
+        cols = [index[p] for p in slabs.pairs]
+        out[np.ix_(rows, cols)] = sep
+    return out
+
+
+@lru_cache(maxsize=64)
+def _body_table(element: Element) -> tuple[NDArray[np.float64] | NDArray[np.int64], ...]:
+    """Slab geometry of body b for every pair of fold lines bounding it, for the compiled check:
+    vertices (B, C, C, K, 3) and their count, face normals and count, edge directions and count,
+    bounding-sphere centre (B, C, C, 3) and radius (B, C, C); indexed [b, proximal line's axis,
+    distal line's axis] (0 where the body has no such line)."""
+    from .outlines import _clip, _distal_normal, _strip_rectangle
+
+    n = element.n_segments
+    c = element.axis_table.shape[1]
+    half = 0.5 * element.thickness
+    rect = _strip_rectangle(element)
+    q = element.joint_points[:, :2]
+    parts: dict[tuple[int, int, int], tuple[NDArray[np.float64], ...]] = {}
+    for b in range(n + 1):
+        for a0 in range(c if b > 0 else 1):
+            for a1 in range(c if b < n else 1):
+                angles = (
+                    element.fold_angles[b - 1, a0] if b > 0 else 0.0,
+                    element.fold_angles[b, a1] if b < n else 0.0,
+                )
+                if not np.all(np.isfinite(angles)):
+                    continue
+                poly = rect
+                if b > 0:
+                    poly = _clip(poly, q[b - 1], _distal_normal(float(angles[0])))
+                if b < n:
+                    poly = _clip(poly, q[b], -_distal_normal(float(angles[1])))
+                if len(poly) >= 3:
+                    parts[(b, a0, a1)] = _slab(poly, half)
+    k = max((len(v[0]) for v in parts.values()), default=1)
+    V = np.zeros((n + 1, c, c, k, 3))
+    Nr = np.zeros((n + 1, c, c, k, 3))
+    Ed = np.zeros((n + 1, c, c, k, 3))
+    nv, nn, ne = (np.zeros((n + 1, c, c), dtype=np.int64) for _ in range(3))
+    cen = np.zeros((n + 1, c, c, 3))
+    rad = np.zeros((n + 1, c, c))
+    for (b, a0, a1), (verts, normals, edges) in parts.items():
+        V[b, a0, a1, : len(verts)] = verts
+        Nr[b, a0, a1, : len(normals)] = normals
+        Ed[b, a0, a1, : len(edges)] = edges
+        nv[b, a0, a1], nn[b, a0, a1], ne[b, a0, a1] = len(verts), len(normals), len(edges)
+        cen[b, a0, a1] = verts.mean(axis=0)
+        rad[b, a0, a1] = np.linalg.norm(verts - cen[b, a0, a1], axis=1).max()
+    return V, nv, Nr, nn, Ed, ne, cen, rad
+
+
+def check_kind(backend: str | None, cases: int) -> str:
+    """ "compiled" or "numpy": the contact check for ``cases`` cases under ``backend``."""
+    from . import _kernel
+
+    wanted = _kernel.check_backend(backend)
+    if wanted == "compiled" or (
+        wanted == "auto" and cases >= AUTO_COMPILED_CASES and _kernel.compiled_available()
+    ):
+        return "compiled" if _kernel.compiled_available() or wanted == "compiled" else "numpy"
+    return "numpy"
+
+
+def pair_separations(
+    element: Element,
+    ax_f: NDArray[np.int64],
+    th_f: NDArray[np.float64],
+    fz_f: FrozenShape | None,
+    *,
+    exact: bool = False,
+    kind: str = "numpy",
+) -> NDArray[np.float64]:
+    """phi (mm) of every pair of :func:`_all_pairs` for flat validated rows (M, N), shape (M, P).
+
+    ``+inf`` for pairs not checked (joined at a corner in the flat strip). Pairs whose bounding
+    spheres are apart get the spheres' gap (a lower bound of phi, positive) unless ``exact``;
+    wherever phi is at most 1e-3 mm (and everywhere with ``exact``) it is the separating-axis
+    value. ``kind`` is "numpy" or "compiled" (:mod:`selaxis._contact_jit`).
+    """
+    n = element.n_segments
+    if kind == "compiled":
+        from . import _contact_jit
+
+        W, W2 = element.axis_hat_tables
+        flat_tol = 1e3 * EPS * (1.0 + element.length)
+        margin, close = (np.inf, np.inf) if exact else (0.0, _CLOSE)
+        rot = None if fz_f is None else np.broadcast_to(fz_f.rotations, ax_f.shape + (3, 3))
+        return _contact_jit.separations(
+            ax_f, th_f, rot, np.ascontiguousarray(W), np.ascontiguousarray(W2),
+            np.ascontiguousarray(element.joint_points), _body_table(element), _all_pairs(n + 1),
+            flat_tol, margin, close,
+        )  # fmt: skip
+    bodies, _ = _chain(element, ax_f, th_f, fz_f, keep_bodies=True)
+    assert bodies is not None
+    return _numpy_pairs(element, ax_f, bodies, exact)
+
+
+def _pair_matrix(element: Element, pairs: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(M, P) pair values as the symmetric (M, N + 1, N + 1) matrix, +inf off the pairs."""
+    n_b = element.n_segments + 1
+    out = np.full((pairs.shape[0], n_b, n_b), np.inf)
+    a, b = _all_pairs(n_b).T
+    out[:, a, b] = out[:, b, a] = pairs
     return out
 
 
 def body_separation(
-    element: Element, axes: ArrayLike, theta: ArrayLike, *, frozen: FrozenShape | None = None
+    element: Element,
+    axes: ArrayLike,
+    theta: ArrayLike,
+    *,
+    frozen: FrozenShape | None = None,
+    backend: str | None = None,
 ) -> NDArray[np.float64]:
     """Separation phi (mm) of every pair of bodies, shape (..., N + 1, N + 1), symmetric.
 
     ``+inf`` for pairs not checked (the same body, adjacent bodies, bodies joined at a corner in
-    the flat strip). Positive: apart; zero: touching; negative: interpenetrating.
+    the flat strip). Positive: apart (a lower bound of the distance: the bounding spheres' gap
+    where those are apart); zero: touching; negative: interpenetrating (exact, the separating-
+    axis value, wherever phi < 1e-3 mm).
 
     Parameters
     ----------
@@ -178,6 +304,8 @@ def body_separation(
     theta : array_like, shape (..., N)
         Joint angles, rad.
     frozen : FrozenShape, optional
+    backend : {"auto", "numpy", "compiled"}, optional
+        As for :func:`~selaxis.forward_statics`; "auto" compiles the check (Numba) from 64 cases.
     """
     ax = as_axes(element, axes)
     th = as_float_array(theta, "theta", element.n_segments, "rad")
@@ -187,14 +315,17 @@ def body_separation(
     ax_f = np.broadcast_to(ax, batch + (n,)).reshape(-1, n)
     th_f = np.broadcast_to(th, batch + (n,)).reshape(-1, n)
     fz_f = None if fz is None else fz.flattened(batch)
-    return separations_flat(element, ax_f, th_f, fz_f).reshape(batch + (n + 1, n + 1))
+    kind = check_kind(backend, ax_f.shape[0])
+    return _pair_matrix(element, pair_separations(element, ax_f, th_f, fz_f, kind=kind)).reshape(
+        batch + (n + 1, n + 1)
+    )
 
 
-def separations_flat(element, ax_f, th_f, fz_f) -> NDArray[np.float64]:
-    """:func:`body_separation` for flat validated rows (M, N)."""
-    bodies, _ = _chain(element, ax_f, th_f, fz_f, keep_bodies=True)
-    assert bodies is not None
-    return _pair_matrix(element, ax_f, bodies)
+def separations_flat(
+    element: Element, ax_f: NDArray[np.int64], th_f: NDArray[np.float64], fz_f: FrozenShape | None
+) -> NDArray[np.float64]:
+    """:func:`body_separation` for flat validated rows (M, N), by NumPy."""
+    return _pair_matrix(element, pair_separations(element, ax_f, th_f, fz_f))
 
 
 # -- the constrained equilibrium ---------------------------------------------------------------
@@ -269,6 +400,281 @@ def constrained_equilibrium(
     return ContactSolution(theta, converged, iterations, residual)
 
 
+#: Finite-difference step (rad) of the separations' derivatives.
+_FD = 1e-5
+#: Pairs closer than this (relative to the element's length) join the working set.
+_NEAR = 1e-6
+
+
+def separation_jacobian(
+    element: Element,
+    ax: NDArray[np.int64],
+    theta: NDArray[np.float64],
+    fz: FrozenShape | None,
+    kind: str,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Exact phi (R, P), d phi / d theta (R, P, N) and d2 phi / d theta2 (R, P, N, N) by central
+    differences (step 1e-5 rad), all 1 + N (N + 1) evaluations in one batched check. Pairs not
+    checked: phi = +inf, derivatives 0."""
+    r, n = theta.shape
+    h = _FD
+    eye = np.eye(n)
+    pairs_ij = [(i, j) for i in range(n) for j in range(i + 1, n)]
+    diag2 = np.array([eye[i] + eye[j] for i, j in pairs_ij]).reshape(-1, n)
+    steps = h * np.concatenate([np.zeros((1, n)), eye, -eye, diag2, -diag2])
+    k = steps.shape[0]
+    th = (theta[None] + steps[:, None, :]).reshape(-1, n)
+    ax_s = np.broadcast_to(ax, (k, r, n)).reshape(-1, n)
+    fz_s = None if fz is None else fz.take(np.tile(np.arange(r), k))
+    sep = pair_separations(element, ax_s, th, fz_s, exact=True, kind=kind).reshape(k, r, -1)
+    phi = sep[0]
+    ok = np.isfinite(phi)
+    sep = np.where(ok, sep, 0.0)
+    plus, minus = sep[1 : n + 1], sep[n + 1 : 2 * n + 1]
+    jac = np.moveaxis((plus - minus) / (2 * h), 0, -1)  # (R, P, N)
+    hess = np.zeros(phi.shape + (n, n))
+    for i in range(n):
+        hess[..., i, i] = (plus[i] - 2 * sep[0] + minus[i]) / (h * h)
+    npair = len(pairs_ij)
+    for c, (i, j) in enumerate(pairs_ij):
+        pp, mm = sep[2 * n + 1 + c], sep[2 * n + 1 + npair + c]
+        v = (pp + mm - plus[i] - minus[i] - plus[j] - minus[j] + 2 * sep[0]) / (2 * h * h)
+        hess[..., i, j] = hess[..., j, i] = v
+    return phi, np.where(ok[..., None], jac, 0.0), np.where(ok[..., None, None], hess, 0.0)
+
+
+def _energy_terms(prob: JointProblem, grav: GravityModel | None, theta: NDArray[np.float64]):
+    """V (R,), dV/dtheta (R, N) and d2V/dtheta2 (R, N, N) of the full energy (right-sided at a
+    kink of the tendon term)."""
+    r, n = theta.shape
+    flat = theta.reshape(-1)
+    g, h = prob.derivatives(flat, 1.0)
+    energy = prob.energy(flat).reshape(r, n).sum(-1)
+    grad = g.reshape(r, n)
+    hess = h.reshape(r, n)[..., None] * np.eye(n)
+    if grav is not None:
+        terms = grav.terms(theta)
+        assert terms.hessian is not None
+        energy, grad, hess = energy + terms.energy, grad + terms.gradient, hess + terms.hessian
+    return energy, grad, hess
+
+
+def _eqp(hess, grad, jac, phi, work, fixed, target):
+    """Newton step d (R, N) and multipliers lam (R, P) of the equality-constrained QP
+    ``min g.d + d.H.d / 2`` with ``phi_k + J_k d = target`` on the working pairs and ``d_i = 0``
+    on the fixed joints: one batched (N + P)-square KKT solve."""
+    r, n = grad.shape
+    p = phi.shape[-1]
+    K = np.zeros((r, n + p, n + p))
+    rhs = np.zeros((r, n + p))
+    free = ~fixed
+    K[:, :n, :n] = np.where(free[..., :, None] & free[..., None, :], hess, 0.0) + np.where(
+        fixed[..., None], np.eye(n), 0.0
+    )
+    Jw = np.where(work[..., None] & free[..., None, :], jac, 0.0)  # (R, P, N)
+    K[:, :n, n:] = -np.swapaxes(Jw, -1, -2)
+    K[:, n:, :n] = Jw
+    # A pair outside the working set: lam_k = 0; a tiny compliance keeps dependent rows solvable.
+    K[:, n:, n:] = np.where(work[..., None], -1e-12, 1.0) * np.eye(p)
+    rhs[:, :n] = np.where(free, -grad, 0.0)
+    rhs[:, n:] = np.where(work, target - np.where(work, phi, 0.0), 0.0)
+    x = np.linalg.solve(K, rhs[..., None])[..., 0]
+    return x[:, :n], x[:, n:]
+
+
+def solve_contact(
+    element: Element,
+    ax: NDArray[np.int64],
+    theta0: NDArray[np.float64],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    frozen: FrozenShape | None,
+    prob: JointProblem,
+    grav: GravityModel | None,
+    kind: str,
+    tol: float,
+    max_iter: int = 60,
+) -> ContactSolution:
+    """The constrained equilibria of R interpenetrating cases at once (batched active-set SQP).
+
+    Each case starts from the contact-free shape nearest along the way from the reference to its
+    unconstrained equilibrium ``theta0`` (R, N): ``s * theta0`` with the largest s in [0, 1]
+    (bisection), the shape first reached under a slowly applied load. Each iteration linearises
+    the separations of the pairs in the working set (touching or pushing, ``phi`` and its Jacobian
+    by :func:`separation_jacobian`), holds the joints that a limit stops, and solves the KKT system
+    of ``min dV.d + d.H.d / 2`` subject to ``phi + J d = 0`` (H the exact Hessian of the energy);
+    pairs whose multiplier turns negative leave the working set, limits whose reaction turns
+    outward release. Steps are capped at 0.25 rad and projected onto the limits. A case converges
+    when the step is below ``tol``, every multiplier and limit reaction points the right way,
+    no pair interpenetrates by more than ``CONTACT_TOL`` and the KKT residual (the part of dV
+    neither the contacts nor the limits carry) is below 1e-5 of the torques.
+
+    ``prob`` holds the R * N joint rows of these cases, ``grav`` their gravity model (or None).
+    """
+    r, n = theta0.shape
+    limit = CONTACT_TOL * element.length
+    near = _NEAR * element.length
+    target = 1e-11 * element.length  # aim just on the contact-free side
+    # Bisection for the first contact along s * theta0, all cases at once.
+    lo_s, hi_s = np.zeros(r), np.ones(r)
+    for _ in range(40):
+        mid = 0.5 * (lo_s + hi_s)
+        ok = (
+            pair_separations(element, ax, mid[:, None] * theta0, frozen, exact=True, kind=kind).min(-1) >= 0.0
+        )
+        lo_s, hi_s = np.where(ok, mid, lo_s), np.where(ok, hi_s, mid)
+    theta = lo_s[:, None] * theta0
+    p = _all_pairs(n + 1).shape[0]
+    lam = np.zeros((r, p))
+    work = np.zeros((r, p), dtype=bool)
+    converged = np.zeros(r, dtype=bool)
+    iterations = np.zeros(r, dtype=np.int64)
+    residual = np.full(r, np.inf)
+    rows = np.arange(r)
+    bound_tol = 64 * EPS * np.pi
+    kappa = -prob.model.bend0[:, 0].reshape(r, n)  # where the summed bend is zero: a kink
+    for it in range(1, max_iter + 1):
+        if not rows.size:
+            break
+        th, lo, hi = theta[rows], lower[rows], upper[rows]
+        fz = None if frozen is None else frozen.take(rows)
+        flat_rows = (rows[:, None] * n + np.arange(n)).reshape(-1)
+        sub_p = prob.take(flat_rows)
+        sub_g = None if grav is None else _take_gravity(grav, rows)
+        phi, jac, phi_hess = separation_jacobian(element, ax[rows], th, fz, kind)
+        _, grad, hess = _energy_terms(sub_p, sub_g, th)
+        kink = kappa[rows]
+        at_k = th == kink
+        g_left = grad.copy()
+        if at_k.any():  # the one-sided slopes where the tendon term has a kink
+            idx = np.flatnonzero(at_k.reshape(-1))
+            g_l, _ = sub_p.take(idx).derivatives(th.reshape(-1)[idx], -1.0)
+            g_left.reshape(-1)[idx] += g_l - sub_p.take(idx).derivatives(th.reshape(-1)[idx], 1.0)[0]
+        w = work[rows] | (phi <= near)
+        lm = np.where(w, lam[rows], 0.0)
+        # The Hessian of the Lagrangian V - lam . phi (made positive definite for the steps).
+        lagr = hess - np.einsum("rp,rpij->rij", np.maximum(lm, 0.0), phi_hess)
+        hess = _convexified(lagr)
+        at_lo, at_hi = th <= lo + bound_tol, th >= hi - bound_tol
+        # Limit reactions with the current multipliers decide which joints a limit or kink holds.
+        push = (np.swapaxes(jac, -1, -2) @ lm[..., None])[..., 0]
+        held_k = at_k & (g_left - push <= 0.0) & (grad - push >= 0.0)
+        # A joint leaving a kink to the left descends along the left-sided slope.
+        grad = np.where(at_k & (g_left - push > 0.0), g_left, grad)
+        reaction = grad - push
+        fixed = (at_lo & (reaction > 0.0)) | (at_hi & (reaction < 0.0)) | held_k
+        for _ in range(p + n + 1):  # the active-set passes
+            d, lm = _eqp(hess, grad, jac, phi, w, fixed, target)
+            reaction = (
+                grad + (hess @ d[..., None])[..., 0] - (np.swapaxes(jac, -1, -2) @ lm[..., None])[..., 0]
+            )
+            left = reaction - grad + g_left
+            neg = w & (lm < 0.0)
+            wrong = fixed & ~at_k & ((at_lo & (reaction < 0.0)) | (at_hi & (reaction > 0.0)))
+            wrong |= fixed & at_k & ((reaction < 0.0) | (left > 0.0))
+            if not (neg.any() or wrong.any()):
+                break
+            drop = neg & (lm == np.where(neg, lm, np.inf).min(-1, keepdims=True))
+            w = w & ~drop
+            fixed = fixed & ~(wrong & ~neg.any(-1, keepdims=True))
+        big = np.abs(d).max(-1, keepdims=True)
+        d = d * np.minimum(1.0, 0.25 / np.maximum(big, EPS))
+        new = _line_search(element, ax[rows], th, d, lo, hi, kink, fz, sub_p, sub_g, phi, lm, grad, kind)
+        step = np.abs(new - th).max(-1)
+        # KKT at th: what neither the working contacts nor the holding limits carry.
+        free = ~fixed
+        kkt = np.abs(np.where(free, grad - (np.swapaxes(jac, -1, -2) @ lm[..., None])[..., 0], 0.0)).max(-1)
+        scale = np.abs(grad).max(-1) + 1.0
+        feasible = np.where(np.isfinite(phi), phi, np.inf).min(-1) >= -limit
+        apart = np.where(np.isfinite(phi), phi, np.inf).min(-1) >= 0.0
+        done = (
+            ((step < tol) | ((kkt <= 1e-2 * _KKT_RTOL * scale) & apart))
+            & feasible
+            & (kkt <= _KKT_RTOL * scale)
+            & ~(w & (lm < 0.0)).any(-1)
+        )
+        # A constrained saddle (negative curvature along the contact surface): step off it.
+        saddle, away = _negative_curvature(lagr, jac, w, fixed, scale)
+        off = done & saddle
+        new[off] = _project(th[off], th[off] + 0.05 * away[off], lo[off], hi[off], kink[off])
+        done &= ~saddle
+        theta[rows] = np.where(done[:, None], th, new)
+        lam[rows], work[rows] = lm, w
+        iterations[rows] = it
+        residual[rows] = kkt
+        converged[rows[done]] = True
+        rows = rows[~done]
+    return ContactSolution(theta, converged, iterations, residual)
+
+
+def _negative_curvature(lagr, jac, work, fixed, scale):
+    """Where the Hessian of the Lagrangian (R, N, N) has negative curvature along the contact-free
+    moves that keep the working pairs touching and the held joints still: (R,) and a unit
+    direction (R, N) of most negative curvature there."""
+    r, n = fixed.shape
+    rows = np.concatenate([np.where(work[..., None] & ~fixed[..., None, :], jac, 0.0), np.where(
+        fixed[..., None], np.eye(n), 0.0)], axis=1)  # fmt: skip
+    proj = np.eye(n) - np.linalg.pinv(rows, rcond=1e-10) @ rows
+    lam, vec = np.linalg.eigh(proj @ lagr @ proj)
+    return lam[:, 0] < -1e-6 * scale, vec[:, :, 0]
+
+
+def _convexified(hess: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The Hessians (R, N, N) with negative curvature flipped and tiny curvature floored, so that
+    every Newton step descends (as in :func:`selaxis.gravity.solve_coupled`)."""
+    lam, vec = np.linalg.eigh(hess)
+    lam = np.maximum(np.abs(lam), 1e-8 * np.abs(lam).max(-1, keepdims=True) + EPS)
+    return (vec * lam[..., None, :]) @ np.swapaxes(vec, -1, -2)
+
+
+def _merit(element, ax, theta, fz, prob, grav, rho, kind):
+    """l1 merit: energy plus rho times the summed interpenetration, (R,)."""
+    energy, _, _ = _energy_terms(prob, grav, theta)
+    phi = pair_separations(element, ax, theta, fz, exact=True, kind=kind)
+    return energy + rho * np.maximum(-np.where(np.isfinite(phi), phi, 0.0), 0.0).sum(-1)
+
+
+def _project(th, trial, lo, hi, kink):
+    """The trial angles within the limits, stopped at a kink of the tendon term they cross."""
+    trial = np.clip(trial, lo, hi)
+    cross = (th != kink) & (np.sign(trial - kink) != np.sign(th - kink))
+    return np.where(cross, kink, trial)
+
+
+def _line_search(element, ax, th, d, lo, hi, kink, fz, prob, grav, phi, lam, grad, kind):
+    """Backtracking on the l1 merit from th along d (projected onto the limits, stopped at kinks)."""
+    rho = 2.0 * np.abs(lam).max(-1) + 1.0
+    m0 = _merit(element, ax, th, fz, prob, grav, rho, kind)
+    viol = np.maximum(-np.where(np.isfinite(phi), phi, 0.0), 0.0).sum(-1)
+    alpha = np.ones(th.shape[0])
+    new = th.copy()
+    todo = np.ones(th.shape[0], dtype=bool)
+    for _ in range(30):
+        idx = np.flatnonzero(todo)
+        if not idx.size:
+            break
+        trial = _project(th[idx], th[idx] + alpha[idx, None] * d[idx], lo[idx], hi[idx], kink[idx])
+        fz_i = None if fz is None else fz.take(idx)
+        sub_p = prob.take((idx[:, None] * th.shape[1] + np.arange(th.shape[1])).reshape(-1))
+        sub_g = None if grav is None else _take_gravity(grav, idx)
+        m1 = _merit(element, ax[idx], trial, fz_i, sub_p, sub_g, rho[idx], kind)
+        decrease = (grad[idx] * (trial - th[idx])).sum(-1) - rho[idx] * viol[idx] * alpha[idx]
+        ok = m1 <= m0[idx] + 1e-4 * np.minimum(decrease, 0.0) + 64 * EPS * (np.abs(m0[idx]) + 1.0)
+        ok |= alpha[idx] < 1e-6
+        new[idx[ok]] = trial[ok]
+        todo[idx[ok]] = False
+        alpha[idx[~ok]] *= 0.5
+    return new
+
+
+def _take_gravity(grav: GravityModel, rows: NDArray[np.intp]) -> GravityModel:
+    """The cases ``rows`` of a gravity model."""
+    fz = None if grav.frozen is None else grav.frozen.take(rows)
+    return GravityModel(
+        grav.element, grav.axes[rows], grav.mass[rows], grav.centroid[rows], grav.gravity[rows], fz
+    )
+
+
 def _restore(x, phi, lower, upper, steps: int = 8):
     """Remove a remaining hair of overlap: Gauss-Newton steps on the most negative separation,
     moving only the joints no limit holds (the minimum-norm correction)."""
@@ -329,38 +735,6 @@ def _kkt_residual(theta, phi, gradient, lower, upper, n) -> float:
 
 
 @dataclass(frozen=True)
-class ContactResult:
-    """Forward statics after the contact check, flat over the M cases of a batch."""
-
-    theta: NDArray[np.float64]  # (M, N)
-    touching: NDArray[np.bool_]  # (M, N + 1, N + 1)
-    rows: NDArray[np.intp]  # cases re-solved with contact
-    solution: ContactSolution | None
-
-
-def resolve_contact(element, ax_f, theta_f, fz_f, lower, upper, energy, tol) -> ContactResult:
-    """Check every case of a batch for interpenetration; re-solve those that do with contact.
-
-    ``ax_f``, ``theta_f``, ``lower``, ``upper`` are (M, N), ``fz_f`` the flattened frozen
-    reference (or None); ``energy(rows)`` returns a callback ``(r, theta) -> (V, dV/dtheta)`` for
-    the cases ``rows``.
-    """
-    sep = separations_flat(element, ax_f, theta_f, fz_f)
-    limit = CONTACT_TOL * element.length
-    bad = np.flatnonzero((sep < -limit).any(axis=(-2, -1)))
-    theta = theta_f.copy()
-    solution = None
-    if bad.size:
-        fz_bad = None if fz_f is None else fz_f.take(bad)
-        solution = constrained_equilibrium(
-            element, ax_f[bad], theta_f[bad], lower[bad], upper[bad], fz_bad, energy(bad), tol
-        )
-        theta[bad] = solution.theta
-        sep[bad] = separations_flat(element, ax_f[bad], theta[bad], fz_bad)
-    return ContactResult(theta, np.abs(sep) <= 1e3 * limit, bad, solution)
-
-
-@dataclass(frozen=True)
 class StaticsContact:
     """The contact step of forward statics over flat joint rows (M * N,)."""
 
@@ -371,7 +745,16 @@ class StaticsContact:
     rows: NDArray[np.intp]  # cases re-solved
     residual: NDArray[np.float64]  # (len(rows),) KKT residual of those cases
 
-    def override(self, residual, stable_joint, n):
+    def merge(self, sol: JointSolution) -> JointSolution:
+        """The solution with the re-solved cases' angles, iteration counts and convergence."""
+        n = sol.theta.size // max(self.touching.shape[0], 1)
+        conv = sol.converged.reshape(-1, n).copy()
+        conv[self.rows] = self.converged.reshape(-1, n)[self.rows]
+        return JointSolution(self.theta, sol.iterations + self.iterations, conv.reshape(-1))
+
+    def override(
+        self, residual: NDArray[np.float64], stable_joint: NDArray[np.bool_], n: int
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Residual and stability per joint row: the re-solved cases get their KKT residual and
         count as stable when the constrained minimisation converged."""
         if not self.rows.size:
@@ -383,45 +766,106 @@ class StaticsContact:
         return residual.reshape(-1), stable_joint.reshape(-1)
 
 
-def statics_contact(element, ax, batch, sol, fz, prob, grav, tol) -> StaticsContact:
-    """Check the solved rows ``sol`` for interpenetration and re-solve the cases that do."""
+def _slsqp_energy(prob: JointProblem, grav: GravityModel | None, n: int):
+    """Energy callback ``(r, theta) -> (V, dV/dtheta)`` of case r for :func:`constrained_equilibrium`."""
+
+    def case(r: int, t: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+        sub = prob.take(r * n + np.arange(n))
+        g = None if grav is None else _take_gravity(grav, np.array([r]))
+        energy, grad, _ = _energy_terms(sub, g, t[None])
+        return float(energy[0]), grad[0]
+
+    return case
+
+
+def statics_contact(
+    element: Element,
+    ax: NDArray[np.int64],
+    batch: tuple[int, ...],
+    theta: NDArray[np.float64],
+    fz: FrozenShape | None,
+    prob: JointProblem,
+    grav: GravityModel | None,
+    tol: float,
+    backend: str | None = None,
+) -> StaticsContact:
+    """Check solved joint angles ``theta`` (flat rows (M * N,), any backend) for
+    interpenetration and re-solve the cases that do: :func:`solve_contact` on all of them at
+    once, the SLSQP minimisation (:func:`constrained_equilibrium`) on any it leaves unconverged.
+
+    ``prob`` is the batch's joint problem, ``grav`` its gravity model (or None).
+    """
     n = element.n_segments
-    ax_f = np.broadcast_to(ax, batch + (n,)).reshape(-1, n)
+    ax_f = np.ascontiguousarray(np.broadcast_to(ax, batch + (n,)).reshape(-1, n))
     fz_f = None if fz is None else fz.flattened(batch)
-    lower, upper = prob.lower.reshape(-1, n), prob.upper.reshape(-1, n)
-
-    def energy(rows):
-        from .gravity import GravityModel, coupled_state
-
-        def case(r, t):
-            idx = rows[r] * n + np.arange(n)
-            sub = prob.take(idx)
-            if grav is None:
-                return float(sub.energy(t).sum()), sub.gradient(t)
-            g = GravityModel(
-                element,
-                grav.axes[rows[r]][None],
-                grav.mass[rows[r]][None],
-                grav.centroid[rows[r]][None],
-                grav.gravity[rows[r]][None],
-                None if grav.frozen is None else grav.frozen.take(np.array([rows[r]])),
-            )
-            state = coupled_state(sub, g, t[None])
-            return float(state.energy[0]), state.gradient[0]
-
-        return case
-
-    found = resolve_contact(element, ax_f, sol.theta.reshape(-1, n), fz_f, lower, upper, energy, tol)
-    converged = sol.converged.copy()
-    iterations = sol.iterations.copy()
-    residual = np.zeros(0)
-    if found.solution is not None:
-        rows = found.rows
-        conv = converged.reshape(-1, n)
-        conv[rows] = found.solution.converged[:, None]
-        its = iterations.reshape(-1, n)
-        its[rows] = its[rows] + found.solution.iterations[:, None]
-        residual = found.solution.residual
+    th_f = theta.reshape(-1, n).copy()
+    kind = check_kind(backend, ax_f.shape[0])
+    sep = pair_separations(element, ax_f, th_f, fz_f, kind=kind)
+    limit = CONTACT_TOL * element.length
+    bad = np.flatnonzero((sep < -limit).any(-1))
+    converged = np.ones(ax_f.shape[0], dtype=bool)
+    iterations = np.zeros(ax_f.shape[0], dtype=np.int64)
+    residual = np.zeros(bad.size)
+    if bad.size:
+        lower, upper = prob.lower.reshape(-1, n)[bad], prob.upper.reshape(-1, n)[bad]
+        fz_b = None if fz_f is None else fz_f.take(bad)
+        sub_p = prob.take((bad[:, None] * n + np.arange(n)).reshape(-1))
+        sub_g = None if grav is None else _take_gravity(grav, bad)
+        kind_b = check_kind(backend, bad.size * (2 * n + 1))
+        sol = solve_contact(element, ax_f[bad], th_f[bad], lower, upper, fz_b, sub_p, sub_g, kind_b, tol)
+        theta_b, conv_b, its_b, res_b = sol.theta, sol.converged.copy(), sol.iterations, sol.residual.copy()
+        slow = np.flatnonzero(~conv_b)
+        if slow.size:  # the batched solve did not settle: the one-case-at-a-time minimisation
+            fz_s = None if fz_b is None else fz_b.take(slow)
+            sub_s = sub_p.take((slow[:, None] * n + np.arange(n)).reshape(-1))
+            grav_s = None if sub_g is None else _take_gravity(sub_g, slow)
+            ref = constrained_equilibrium(
+                element, ax_f[bad][slow], th_f[bad][slow], lower[slow], upper[slow], fz_s,
+                _slsqp_energy(sub_s, grav_s, n), tol,
+            )  # fmt: skip
+            theta_b[slow], conv_b[slow], res_b[slow] = ref.theta, ref.converged, ref.residual
+            its_b[slow] += ref.iterations
+        th_f[bad] = theta_b
+        converged[bad], iterations[bad], residual = conv_b, its_b, res_b
+        sep[bad] = pair_separations(element, ax_f[bad], theta_b, fz_b, kind=kind_b)
+    touching = _pair_matrix(element, sep)
     return StaticsContact(
-        found.theta.reshape(-1), converged, iterations, found.touching, found.rows, residual
+        th_f.reshape(-1),
+        np.repeat(converged, n),
+        np.repeat(iterations, n),
+        np.abs(touching) <= 1e3 * limit,
+        bad,
+        residual,
     )
+
+
+_E = TypeVar("_E")
+
+
+def checked_result(
+    element: Element, eq: _E, resolve: Callable[[NDArray[np.intp]], _E], backend: str | None
+) -> _E:
+    """A forward-statics result from the flat reference (any backend) with the contact check:
+    ``touching`` filled in, and the cases that interpenetrate replaced by ``resolve(rows)`` (their
+    flat indices), which solves them with contact."""
+    n = element.n_segments
+    theta = np.asarray(eq.theta)  # type: ignore[attr-defined]
+    batch = theta.shape[:-1]
+    ax_f = np.ascontiguousarray(np.asarray(eq.axes).reshape(-1, n))  # type: ignore[attr-defined]
+    th_f = theta.reshape(-1, n)
+    sep = pair_separations(element, ax_f, th_f, None, kind=check_kind(backend, ax_f.shape[0]))
+    bad = np.flatnonzero((sep < -CONTACT_TOL * element.length).any(-1))
+    touching = np.abs(_pair_matrix(element, sep)) <= 1e3 * CONTACT_TOL * element.length
+    changes: dict[str, object] = {}
+    if bad.size:
+        sub = resolve(bad)
+        for fl in fields(eq):  # type: ignore[arg-type]
+            value = getattr(eq, fl.name)
+            if isinstance(value, np.ndarray) and value.shape[: len(batch)] == batch and fl.name != "touching":
+                tail = value.shape[len(batch) :]
+                out = value.reshape((-1,) + tail).copy()
+                out[bad] = np.asarray(getattr(sub, fl.name)).reshape((-1,) + tail)
+                changes[fl.name] = out.reshape(value.shape)
+        touching.reshape(-1, n + 1, n + 1)[bad] = np.asarray(sub.touching).reshape(-1, n + 1, n + 1)  # type: ignore[attr-defined]
+    changes["touching"] = touching.reshape(batch + (n + 1, n + 1))
+    return replace(eq, **changes)  # type: ignore[type-var]

@@ -21,9 +21,9 @@ from numpy.typing import ArrayLike, NDArray
 from . import _kernel
 from ._arrays import as_float_array, as_forces, positive_integer, positive_number
 from ._errors import ConvergenceError, InputError
-from ._joint import LIMIT_TOL, JointProblem, JointSolution, diagnose, solve_energy, solve_fixed_point
+from ._joint import LIMIT_TOL, JointProblem, diagnose, solve_energy, solve_fixed_point
 from ._nnls import OneSidedRows, least_squares, nonnegative_one_sided_least_squares
-from .contact import statics_contact
+from .contact import checked_result, statics_contact
 from .geometry import Element, as_axes
 from .gravity import GravityModel, as_gravity, coupled_one_sided, gravity_energy, solve_coupled
 from .kinematics import FrozenShape, TipPose, _chain, _check_frozen, cases_shape
@@ -357,15 +357,23 @@ def forward_statics(
         raise InputError("gravity needs method='energy' (the paper's fixed point has no self-weight)")
     extra = () if g_vec is None else (g_vec.shape[:-1],)
     wanted = _kernel.check_backend(backend)
-    if g_vec is None and method == "energy" and not self_contact and frozen is None and rest is None:
+    if g_vec is None and method == "energy" and frozen is None and rest is None:
         fast = _flat_compiled(element, axes, forces, convex, wanted, tol, max_iter, strict)
+        if fast is not None and self_contact:  # check it; re-solve the cases that interpenetrate
+            n, m = element.n_segments, element.n_tendons
+            ax_c, f_c = fast.axes.reshape(-1, n), fast.forces.reshape(-1, m)
+            kw = dict(
+                convex=convex, tol=tol, max_iter=max_iter, strict=strict, backend="numpy", self_contact=True
+            )
+            again = lambda i: forward_statics(element, ax_c[i], f_c[i], **kw)  # noqa: E731
+            return checked_result(element, fast, again, backend)
         if fast is not None:
             return fast
     ax, f, fz, batch, prob = _problem(element, axes, forces, frozen, convex, *extra, rest=rest)
     grav = None if g_vec is None else GravityModel.build(element, ax, g_vec, fz, batch)
     # The row solver (plain Python or compiled) covers the separable energy method; self-weight,
     # self-contact and the fixed point run on NumPy whatever the backend asked for.
-    separable = grav is None and method == "energy" and not self_contact
+    separable = grav is None and method == "energy"
     kind = _kernel.choose(wanted, prob.k.shape[0]) if separable else "numpy"
     # Overflow can only come from absurd inputs; it is caught below as non-finite results.
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
@@ -378,15 +386,17 @@ def forward_statics(
             sol = solve_energy(prob, tol=tol, max_iter=max_iter or 200)
         else:
             sol = solve_fixed_point(prob, tol=tol, max_iter=max_iter or 1000)
-        contact = statics_contact(element, ax, batch, sol, fz, prob, grav, tol) if self_contact else None
+        contact = None
+        if self_contact:
+            contact = statics_contact(element, ax, batch, sol.theta, fz, prob, grav, tol, backend)
         if contact is not None:  # bodies are slabs: re-solve the cases that interpenetrate
-            sol = JointSolution(contact.theta, contact.iterations, contact.converged)
+            sol = contact.merge(sol)
         theta = sol.theta
         # Checked, not taken from the solver: the residual with the contact reactions excluded,
         # the limits, and stability (positive curvature, or held by a kink or a limit). Gravity's
         # torque is smooth: it adds to both one-sided slopes, and the Hessian of the whole case
         # decides the curvature (selaxis.gravity.coupled_one_sided).
-        if rows is None:
+        if rows is None or (contact is not None and contact.rows.size):
             one_sided = prob.one_sided(theta)
             if grav is not None:
                 g_l, g_r, h_l, h_r, energy = coupled_one_sided(prob, grav, theta, one_sided[:5])

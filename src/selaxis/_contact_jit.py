@@ -1,0 +1,205 @@
+"""The self-contact check of :mod:`selaxis.contact` compiled by Numba, parallel over cases.
+
+One pass per case: the body poses (the product of the joint rotations, frozen reference included,
+as :func:`selaxis.kinematics._chain`), then for every pair of non-adjacent bodies a bounding-sphere
+test and, only where the spheres come within ``margin``, the separating-axis test of the two slabs
+(face normals first, the edge-edge axes only where no face axis separates by more than ``close``).
+Imported only when the compiled check first runs; cached on disk like :mod:`selaxis._kernel_jit`.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from ._kernel_jit import announce
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _bodies(ax, th, fz, has_fz, W, W2, q, R, p):  # pragma: no cover - compiled
+    """Poses of the N + 1 bodies of one case into R (N + 1, 3, 3) and p (N + 1, 3)."""
+    n = ax.shape[0]
+    for a in range(3):
+        p[0, a] = 0.0
+        for b in range(3):
+            R[0, a, b] = 1.0 if a == b else 0.0
+    Ri = np.empty((3, 3))
+    Rf = np.empty((3, 3))
+    t = np.empty(3)
+    for i in range(n):
+        s, c = np.sin(th[i]), 1.0 - np.cos(th[i])
+        k = ax[i]
+        for a in range(3):
+            for b in range(3):
+                Ri[a, b] = (1.0 if a == b else 0.0) + s * W[i, k, a, b] + c * W2[i, k, a, b]
+        if has_fz:
+            for a in range(3):
+                for b in range(3):
+                    Rf[a, b] = Ri[a, 0] * fz[i, 0, b] + Ri[a, 1] * fz[i, 1, b] + Ri[a, 2] * fz[i, 2, b]
+            for a in range(3):
+                for b in range(3):
+                    Ri[a, b] = Rf[a, b]
+        for a in range(3):
+            t[a] = q[i, a] - (Ri[a, 0] * q[i, 0] + Ri[a, 1] * q[i, 1] + Ri[a, 2] * q[i, 2])
+        for a in range(3):
+            p[i + 1, a] = p[i, a] + R[i, a, 0] * t[0] + R[i, a, 1] * t[1] + R[i, a, 2] * t[2]
+            for b in range(3):
+                R[i + 1, a, b] = R[i, a, 0] * Ri[0, b] + R[i, a, 1] * Ri[1, b] + R[i, a, 2] * Ri[2, b]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _rotate(R, v, out):  # pragma: no cover - compiled
+    for a in range(3):
+        out[a] = R[a, 0] * v[0] + R[a, 1] * v[1] + R[a, 2] * v[2]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _axis_gap(nx, ny, nz, va, ka, vb, kb):  # pragma: no cover - compiled
+    """Gap between the projections of two placed vertex sets on the axis (nx, ny, nz)."""
+    lo_a, hi_a, lo_b, hi_b = np.inf, -np.inf, np.inf, -np.inf
+    for j in range(ka):
+        d = nx * va[j, 0] + ny * va[j, 1] + nz * va[j, 2]
+        lo_a, hi_a = min(lo_a, d), max(hi_a, d)
+    for j in range(kb):
+        d = nx * vb[j, 0] + ny * vb[j, 1] + nz * vb[j, 2]
+        lo_b, hi_b = min(lo_b, d), max(hi_b, d)
+    return max(lo_b - hi_a, lo_a - hi_b)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _sat(Ra, pa, Va, ka, Na, na, Ea, ea, Rb, pb, Vb, kb, Nb, nb, Eb, eb, close, va, vb, tmp, tmp2):
+    # pragma: no cover - compiled
+    """Separation phi of two placed slabs (the separating-axis test of contact.py)."""
+    for j in range(ka):
+        _rotate(Ra, Va[j], tmp)
+        for a in range(3):
+            va[j, a] = tmp[a] + pa[a]
+    for j in range(kb):
+        _rotate(Rb, Vb[j], tmp)
+        for a in range(3):
+            vb[j, a] = tmp[a] + pb[a]
+    best = -np.inf
+    for j in range(na):
+        _rotate(Ra, Na[j], tmp)
+        best = max(best, _axis_gap(tmp[0], tmp[1], tmp[2], va, ka, vb, kb))
+    for j in range(nb):
+        _rotate(Rb, Nb[j], tmp)
+        best = max(best, _axis_gap(tmp[0], tmp[1], tmp[2], va, ka, vb, kb))
+    if best > close:
+        return best
+    for i in range(ea):
+        _rotate(Ra, Ea[i], tmp)
+        for j in range(eb):
+            _rotate(Rb, Eb[j], tmp2)
+            cx = tmp[1] * tmp2[2] - tmp[2] * tmp2[1]
+            cy = tmp[2] * tmp2[0] - tmp[0] * tmp2[2]
+            cz = tmp[0] * tmp2[1] - tmp[1] * tmp2[0]
+            norm = np.sqrt(cx * cx + cy * cy + cz * cz)
+            if norm > 1e3 * 2.220446049250313e-16:  # parallel edges give no axis
+                best = max(best, _axis_gap(cx / norm, cy / norm, cz / norm, va, ka, vb, kb))
+    return best
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _key(ax, b, n):  # pragma: no cover - compiled
+    """Table indices of body b: the axes of the fold lines on its proximal and distal side."""
+    return (ax[b - 1] if b > 0 else 0), (ax[b] if b < n else 0)
+
+
+def _run(ax, th, fz, has_fz, W, W2, q, tab, pairs, flat_tol, margin, close, out):  # pragma: no cover
+    """phi (M, P) of every case and checked pair; +inf where a pair touches in the flat strip,
+    the bounding spheres' gap where it exceeds ``margin``."""
+    V, nv, Nr, nn, Ed, ne, cen, rad = tab
+    m_cases, n = ax.shape
+    n_pairs = pairs.shape[0]
+    k_max = V.shape[3]
+    for m in numba.prange(m_cases):
+        R = np.empty((n + 1, 3, 3))
+        p = np.empty((n + 1, 3))
+        I3 = np.eye(3)
+        z3 = np.zeros(3)
+        va = np.empty((k_max, 3))
+        vb = np.empty((k_max, 3))
+        tmp = np.empty(3)
+        tmp2 = np.empty(3)
+        ca = np.empty(3)
+        cb = np.empty(3)
+        _bodies(ax[m], th[m], fz[m * has_fz], has_fz > 0, W, W2, q, R, p)
+        for k in range(n_pairs):
+            a, b = pairs[k, 0], pairs[k, 1]
+            a0, a1 = _key(ax[m], a, n)
+            b0, b1 = _key(ax[m], b, n)
+            # In the flat strip: apart (checked) unless the spheres or the slabs meet there.
+            flat = np.sqrt(((cen[a, a0, a1] - cen[b, b0, b1]) ** 2).sum()) - rad[a, a0, a1] - rad[b, b0, b1]
+            if flat <= flat_tol:
+                flat = _sat(
+                    I3, z3, V[a, a0, a1], nv[a, a0, a1], Nr[a, a0, a1], nn[a, a0, a1], Ed[a, a0, a1],
+                    ne[a, a0, a1], I3, z3, V[b, b0, b1], nv[b, b0, b1], Nr[b, b0, b1], nn[b, b0, b1],
+                    Ed[b, b0, b1], ne[b, b0, b1], np.inf, va, vb, tmp, tmp2,
+                )  # fmt: skip
+            if flat <= flat_tol:
+                out[m, k] = np.inf
+                continue
+            _rotate(R[a], cen[a, a0, a1], ca)
+            _rotate(R[b], cen[b, b0, b1], cb)
+            d = 0.0
+            for c in range(3):
+                d += (ca[c] + p[a, c] - cb[c] - p[b, c]) ** 2
+            gap = np.sqrt(d) - rad[a, a0, a1] - rad[b, b0, b1]
+            if gap > margin:
+                out[m, k] = gap
+                continue
+            out[m, k] = _sat(
+                R[a], p[a], V[a, a0, a1], nv[a, a0, a1], Nr[a, a0, a1], nn[a, a0, a1], Ed[a, a0, a1],
+                ne[a, a0, a1], R[b], p[b], V[b, b0, b1], nv[b, b0, b1], Nr[b, b0, b1], nn[b, b0, b1],
+                Ed[b, b0, b1], ne[b, b0, b1], close, va, vb, tmp, tmp2,
+            )  # fmt: skip
+
+
+#: Cases from which the check runs on threads.
+PARALLEL_CASES = 2000
+
+run_parallel = numba.njit(parallel=True, cache=True, error_model="numpy")(_run)
+run_serial = numba.njit(cache=True, error_model="numpy")(_run)
+
+
+def separations(
+    ax: NDArray[np.int64],
+    th: NDArray[np.float64],
+    fz: NDArray[np.float64] | None,
+    W: NDArray[np.float64],
+    W2: NDArray[np.float64],
+    q: NDArray[np.float64],
+    tab: tuple[NDArray[np.float64] | NDArray[np.int64], ...],
+    pairs: NDArray[np.int64],
+    flat_tol: float,
+    margin: float,
+    close: float,
+) -> NDArray[np.float64]:
+    """phi (M, P) for flat rows ``ax``, ``th`` (M, N) and frozen rotations ``fz`` (M, N, 3, 3) or
+    None; ``tab`` the body table of :func:`selaxis.contact._body_table`."""
+    m_cases = ax.shape[0]
+    out = np.empty((m_cases, pairs.shape[0]))
+    if m_cases == 0 or pairs.shape[0] == 0:
+        return out
+    fn = run_parallel if m_cases >= PARALLEL_CASES else run_serial
+    announce(fn, 4)
+    has_fz = 0 if fz is None else 1
+    fz_a = np.ascontiguousarray(fz) if fz is not None else np.zeros((1, ax.shape[1], 3, 3))
+    fn(
+        np.ascontiguousarray(ax, dtype=np.int64),
+        np.ascontiguousarray(th, dtype=np.float64),
+        fz_a,
+        has_fz,
+        W,
+        W2,
+        q,
+        tab,
+        pairs,
+        flat_tol,
+        margin,
+        close,
+        out,
+    )
+    return out
