@@ -406,41 +406,184 @@ _FD = 1e-5
 _NEAR = 1e-6
 
 
-def separation_jacobian(
-    element: Element,
-    ax: NDArray[np.int64],
-    theta: NDArray[np.float64],
-    fz: FrozenShape | None,
-    kind: str,
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """Exact phi (R, P), d phi / d theta (R, P, N) and d2 phi / d theta2 (R, P, N, N) by central
-    differences (step 1e-5 rad), all 1 + N (N + 1) evaluations in one batched check. Pairs not
-    checked: phi = +inf, derivatives 0."""
+#: Contact points per pair in the constrained solve.
+_SLOTS = 8
+
+
+@dataclass(frozen=True)
+class _Features:
+    """The contact features of the constrained solve, slots (R, P, C): a separating axis (type 0
+    a face of body a, 1 a face of body b, 2 the cross product of an edge of each; its index, its
+    orientation) and a vertex u of a and v of b; ``key`` identifies a slot's feature."""
+
+    valid: NDArray[np.bool_]
+    kind: NDArray[np.int64]
+    i: NDArray[np.int64]
+    j: NDArray[np.int64]
+    sign: NDArray[np.float64]
+    u: NDArray[np.int64]
+    v: NDArray[np.int64]
+    key: NDArray[np.int64]
+
+
+def _body_keys(ax: NDArray[np.int64], n: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Table indices (R, N + 1) of every body: the axes of its proximal and distal fold line."""
+    zero = np.zeros(ax.shape[:-1] + (1,), dtype=np.int64)
+    return np.concatenate([zero, ax], -1), np.concatenate([ax, zero], -1)
+
+
+def _place_table(table, b, k0, k1, R, t):
+    """Rows of a body table ([b, k0, k1], (I, K, 3)) carried by poses R (I, 3, 3) (+ t (I, 3))."""
+    x = np.einsum("iab,ikb->ika", R, table[b, k0, k1])
+    return x if t is None else x + t[:, None, :]
+
+
+def _contact_features(
+    element: Element, ax: NDArray[np.int64], theta: NDArray[np.float64], fz: FrozenShape | None,
+    phi: NDArray[np.float64],
+) -> _Features:  # fmt: skip
+    """For every pair within 1 % of the length of contact (``phi``, (R, P)): its best separating
+    axis and the vertices on both sides that come within 1e-4 of the length of the extremes along
+    it: the contact points, each a smooth constraint ``n . (y_v - x_u) >= 0`` (one vertex where
+    the axis is a face normal of that body, whose support is the face)."""
+    V, nv, Nr, nn, Ed, ne, _, _ = _body_table(element)
+    n = element.n_segments
+    r, p = phi.shape
+    k = V.shape[3]
+    pairs = _all_pairs(n + 1)
+    shape = (r, p, _SLOTS)
+    out = _Features(
+        np.zeros(shape, bool), *(np.zeros(shape, np.int64) for _ in range(3)), np.ones(shape),
+        *(np.zeros(shape, np.int64) for _ in range(3)),
+    )  # fmt: skip
+    ri, ki = np.nonzero(np.isfinite(phi) & (phi <= 1e-2 * element.length))
+    if not ri.size:
+        return out
+    bodies, _ = _chain(element, ax, theta, fz, keep_bodies=True)
+    assert bodies is not None
+    k0, k1 = _body_keys(ax, n)
+    a, b = pairs[ki, 0], pairs[ki, 1]
+    Ra, Rb = bodies[ri, a, :3, :3], bodies[ri, b, :3, :3]
+    ka = (a, k0[ri, a], k1[ri, a])
+    kb = (b, k0[ri, b], k1[ri, b])
+    xa = _place_table(V, *ka, Ra, bodies[ri, a, :3, 3])
+    xb = _place_table(V, *kb, Rb, bodies[ri, b, :3, 3])
+    idx = np.arange(k)
+    ma, mb = idx < nv[ka][:, None], idx < nv[kb][:, None]
+    fa, fb = _place_table(Nr, *ka, Ra, None), _place_table(Nr, *kb, Rb, None)
+    ea, eb = _place_table(Ed, *ka, Ra, None), _place_table(Ed, *kb, Rb, None)
+    cross = np.cross(ea[:, :, None, :], eb[:, None, :, :])  # (I, K, K, 3)
+    norm = np.linalg.norm(cross, axis=-1)
+    m_cross = (idx < ne[ka][:, None])[:, :, None] & (idx < ne[kb][:, None])[:, None, :] & (norm > 1e-6)
+    cross = cross / np.maximum(norm, EPS)[..., None]
+    axes = np.concatenate([fa, fb, cross.reshape(-1, k * k, 3)], 1)  # (I, Q, 3)
+    m_axes = np.concatenate([idx < nn[ka][:, None], idx < nn[kb][:, None], m_cross.reshape(-1, k * k)], 1)
+    pa = np.einsum("iqc,ikc->iqk", axes, xa)
+    pb = np.einsum("iqc,ikc->iqk", axes, xb)
+    big = np.inf
+    gap_pos = np.where(mb[:, None], pb, big).min(-1) - np.where(ma[:, None], pa, -big).max(-1)
+    gap_neg = np.where(ma[:, None], pa, big).min(-1) - np.where(mb[:, None], pb, -big).max(-1)
+    gaps = np.where(m_axes[..., None], np.stack([gap_pos, gap_neg], -1), -big).reshape(len(ri), -1)
+    best = np.argmax(gaps, -1)
+    q, sgn = best // 2, np.where(best % 2 == 0, 1.0, -1.0)
+    sa = sgn[:, None] * pa[np.arange(len(ri)), q]  # (I, K) projections along the oriented axis
+    sb = sgn[:, None] * pb[np.arange(len(ri)), q]
+    sa = np.where(ma, sa, -big)
+    sb = np.where(mb, sb, big)
+    delta = 1e-4 * element.length
+    near_u = sa >= sa.max(-1, keepdims=True) - delta
+    near_v = sb <= sb.min(-1, keepdims=True) + delta
+    kind_ = np.where(q < k, 0, np.where(q < 2 * k, 1, 2))
+    near_u = np.where((kind_ == 0)[:, None], idx == np.argmax(sa, -1)[:, None], near_u)
+    near_v = np.where((kind_ == 1)[:, None], idx == np.argmin(sb, -1)[:, None], near_v)
+    score = np.where(near_u[:, :, None] & near_v[:, None, :], sb[:, None, :] - sa[:, :, None], big)
+    order = np.argsort(score.reshape(len(ri), -1), -1)[:, :_SLOTS]
+    ok = np.take_along_axis(score.reshape(len(ri), -1), order, -1) < big
+    fi = np.where(kind_ == 2, (q - 2 * k) // k, np.where(kind_ == 1, q - k, q))
+    fj = np.where(kind_ == 2, (q - 2 * k) % k, 0)
+    slot = (ri, ki)
+    out.valid[slot] = ok
+    out.kind[slot] = kind_[:, None]
+    out.i[slot] = fi[:, None]
+    out.j[slot] = fj[:, None]
+    out.sign[slot] = sgn[:, None]
+    out.u[slot] = order // k
+    out.v[slot] = order % k
+    out.key[slot] = ((((kind_ * k + fi) * k + fj) * 2 + (sgn > 0))[:, None] * k + order // k) * k + order % k
+    return out
+
+
+def _feature_values(
+    element: Element, ax: NDArray[np.int64], theta: NDArray[np.float64], fz: FrozenShape | None,
+    feat: _Features,
+) -> NDArray[np.float64]:  # fmt: skip
+    """The contact-point gaps ``n . (y_v - x_u)`` (R, P, C) of fixed features (0 where invalid)."""
+    V, _, Nr, _, Ed, _, _, _ = _body_table(element)
+    n = element.n_segments
+    out = np.zeros(feat.valid.shape)
+    ri, ki, ci = np.nonzero(feat.valid)
+    if not ri.size:
+        return out
+    bodies, _ = _chain(element, ax, theta, fz, keep_bodies=True)
+    assert bodies is not None
+    k0, k1 = _body_keys(ax, n)
+    pairs = _all_pairs(n + 1)
+    a, b = pairs[ki, 0], pairs[ki, 1]
+    ka, kb = (a, k0[ri, a], k1[ri, a]), (b, k0[ri, b], k1[ri, b])
+    Ra, Rb = bodies[ri, a, :3, :3], bodies[ri, b, :3, :3]
+    sl = (ri, ki, ci)
+    kind_, fi, fj = feat.kind[sl], feat.i[sl], feat.j[sl]
+    x = np.einsum("iab,ib->ia", Ra, V[ka][np.arange(ri.size), feat.u[sl]]) + bodies[ri, a, :3, 3]
+    y = np.einsum("iab,ib->ia", Rb, V[kb][np.arange(ri.size), feat.v[sl]]) + bodies[ri, b, :3, 3]
+    na = np.einsum("iab,ib->ia", Ra, Nr[ka][np.arange(ri.size), fi])
+    nb = np.einsum("iab,ib->ia", Rb, Nr[kb][np.arange(ri.size), fi])
+    c = np.cross(
+        np.einsum("iab,ib->ia", Ra, Ed[ka][np.arange(ri.size), fi]),
+        np.einsum("iab,ib->ia", Rb, Ed[kb][np.arange(ri.size), fj]),
+    )
+    c = c / np.maximum(np.linalg.norm(c, axis=-1, keepdims=True), EPS)
+    axis = np.where((kind_ == 0)[:, None], na, np.where((kind_ == 1)[:, None], nb, c))
+    out[sl] = feat.sign[sl] * ((y - x) * axis).sum(-1)
+    return out
+
+
+def contact_constraints(
+    element: Element, ax: NDArray[np.int64], theta: NDArray[np.float64], fz: FrozenShape | None,
+    feat: _Features,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:  # fmt: skip
+    """Contact-point gaps c (R, S), dc/dtheta (R, S, N) and d2c/dtheta2 (R, S, N, N) of fixed
+    features (S = P * C slots; +inf and zero derivatives where a slot is empty), by central
+    differences (step 1e-5 rad) of the smooth gaps, in one batched evaluation."""
     r, n = theta.shape
     h = _FD
     eye = np.eye(n)
     pairs_ij = [(i, j) for i in range(n) for j in range(i + 1, n)]
     diag2 = np.array([eye[i] + eye[j] for i, j in pairs_ij]).reshape(-1, n)
     steps = h * np.concatenate([np.zeros((1, n)), eye, -eye, diag2, -diag2])
-    k = steps.shape[0]
+    m = steps.shape[0]
     th = (theta[None] + steps[:, None, :]).reshape(-1, n)
-    ax_s = np.broadcast_to(ax, (k, r, n)).reshape(-1, n)
-    fz_s = None if fz is None else fz.take(np.tile(np.arange(r), k))
-    sep = pair_separations(element, ax_s, th, fz_s, exact=True, kind=kind).reshape(k, r, -1)
-    phi = sep[0]
-    ok = np.isfinite(phi)
-    sep = np.where(ok, sep, 0.0)
-    plus, minus = sep[1 : n + 1], sep[n + 1 : 2 * n + 1]
-    jac = np.moveaxis((plus - minus) / (2 * h), 0, -1)  # (R, P, N)
-    hess = np.zeros(phi.shape + (n, n))
+    ax_s = np.broadcast_to(ax, (m, r, n)).reshape(-1, n)
+    fz_s = None if fz is None else fz.take(np.tile(np.arange(r), m))
+    tile = lambda a: np.broadcast_to(a, (m,) + a.shape).reshape((-1,) + a.shape[1:])  # noqa: E731
+    feat_s = _Features(*(tile(getattr(feat, f.name)) for f in fields(feat)))
+    val = _feature_values(element, ax_s, th, fz_s, feat_s).reshape(m, r, -1)
+    c0, plus, minus = val[0], val[1 : n + 1], val[n + 1 : 2 * n + 1]
+    jac = np.moveaxis((plus - minus) / (2 * h), 0, -1)
+    hess = np.zeros(c0.shape + (n, n))
     for i in range(n):
-        hess[..., i, i] = (plus[i] - 2 * sep[0] + minus[i]) / (h * h)
+        hess[..., i, i] = (plus[i] - 2 * c0 + minus[i]) / (h * h)
     npair = len(pairs_ij)
-    for c, (i, j) in enumerate(pairs_ij):
-        pp, mm = sep[2 * n + 1 + c], sep[2 * n + 1 + npair + c]
-        v = (pp + mm - plus[i] - minus[i] - plus[j] - minus[j] + 2 * sep[0]) / (2 * h * h)
-        hess[..., i, j] = hess[..., j, i] = v
-    return phi, np.where(ok[..., None], jac, 0.0), np.where(ok[..., None, None], hess, 0.0)
+    for q, (i, j) in enumerate(pairs_ij):
+        pp, mm = val[2 * n + 1 + q], val[2 * n + 1 + npair + q]
+        hess[..., i, j] = hess[..., j, i] = (pp + mm - plus[i] - minus[i] - plus[j] - minus[j] + 2 * c0) / (
+            2 * h * h
+        )
+    ok = feat.valid.reshape(r, -1)
+    return (
+        np.where(ok, c0, np.inf),
+        np.where(ok[..., None], jac, 0.0),
+        np.where(ok[..., None, None], hess, 0.0),
+    )
 
 
 def _energy_terms(prob: JointProblem, grav: GravityModel | None, theta: NDArray[np.float64]):
@@ -459,27 +602,63 @@ def _energy_terms(prob: JointProblem, grav: GravityModel | None, theta: NDArray[
     return energy, grad, hess
 
 
-def _eqp(hess, grad, jac, phi, work, fixed, target):
-    """Newton step d (R, N) and multipliers lam (R, P) of the equality-constrained QP
-    ``min g.d + d.H.d / 2`` with ``phi_k + J_k d = target`` on the working pairs and ``d_i = 0``
-    on the fixed joints: one batched (N + P)-square KKT solve."""
+def _solve(K: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]:
+    """K x = rhs, batched; the pseudo-inverse where a matrix is singular (non-finite input)."""
+    try:
+        return np.linalg.solve(K, rhs[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        K = np.where(np.isfinite(K), K, 0.0)
+        return (np.linalg.pinv(K) @ np.where(np.isfinite(rhs), rhs, 0.0)[..., None])[..., 0]
+
+
+def _step_qp(hess, grad, jac, b, valid, d_lo, d_hi, held, iters: int = 80):
+    """``min g.d + d.H.d / 2`` subject to ``J d >= b`` on the valid contact points and
+    ``d_lo <= d <= d_hi``, with ``d = 0`` on the ``held`` joints: a batched primal-dual interior
+    point method (H positive definite; dependent or redundant contact points are harmless).
+    Returns d (R, N), the contact multipliers (R, S) and those of the lower and upper bounds."""
     r, n = grad.shape
-    p = phi.shape[-1]
-    K = np.zeros((r, n + p, n + p))
-    rhs = np.zeros((r, n + p))
-    free = ~fixed
-    K[:, :n, :n] = np.where(free[..., :, None] & free[..., None, :], hess, 0.0) + np.where(
-        fixed[..., None], np.eye(n), 0.0
+    free = ~held
+    eye = np.broadcast_to(np.eye(n), (r, n, n))
+    A = np.concatenate([np.where(valid[..., None] & free[..., None, :], jac, 0.0), eye, -eye], 1)
+    bb = np.concatenate([np.where(valid, b, -1.0), d_lo, -d_hi], 1)
+    on = np.concatenate([valid, free, free], 1)
+    A = np.where(on[..., None], A, 0.0)
+    bb = np.where(on, bb, -1.0)
+    H = np.where(free[..., :, None] & free[..., None, :], hess, 0.0) + np.where(
+        held[..., None], np.eye(n), 0.0
     )
-    Jw = np.where(work[..., None] & free[..., None, :], jac, 0.0)  # (R, P, N)
-    K[:, :n, n:] = -np.swapaxes(Jw, -1, -2)
-    K[:, n:, :n] = Jw
-    # A pair outside the working set: lam_k = 0; a tiny compliance keeps dependent rows solvable.
-    K[:, n:, n:] = np.where(work[..., None], -1e-12, 1.0) * np.eye(p)
-    rhs[:, :n] = np.where(free, -grad, 0.0)
-    rhs[:, n:] = np.where(work, target - np.where(work, phi, 0.0), 0.0)
-    x = np.linalg.solve(K, rhs[..., None])[..., 0]
-    return x[:, :n], x[:, n:]
+    g = np.where(free, grad, 0.0)
+    m = A.shape[1]
+    scale = np.abs(g).max(-1, keepdims=True) + 1.0
+    d = np.clip(np.zeros((r, n)), d_lo, d_hi)
+    sl = np.maximum((A @ d[..., None])[..., 0] - bb, 1e-2)
+    z = np.broadcast_to(scale, (r, m)).copy() * 1e-2
+    At = np.swapaxes(A, -1, -2)
+    for _ in range(iters):
+        mu = (sl * z).sum(-1, keepdims=True) / m
+        r_d = (H @ d[..., None])[..., 0] + g - (At @ z[..., None])[..., 0]
+        r_p = (A @ d[..., None])[..., 0] - bb - sl
+        go = (mu > 1e-15 * scale) | (np.abs(r_d).max(-1, keepdims=True) > 1e-12 * scale)
+        go |= np.abs(r_p).max(-1, keepdims=True) > 1e-13  # rows still converging
+        if not go.any():
+            break
+        r_c = sl * z - 0.1 * mu
+        D = np.minimum(z / sl, 1e14)
+        K = np.where(go[..., None], H + At @ (D[..., None] * A), np.eye(n))
+        K = K + 1e-13 * np.abs(K).max((-2, -1), keepdims=True) * np.eye(n)
+        rhs = np.where(go, -r_d - (At @ ((r_c + z * r_p) / sl)[..., None])[..., 0], 0.0)
+        dd = _solve(K, rhs)
+        ds = (A @ dd[..., None])[..., 0] + r_p
+        dz = -(r_c + z * ds) / sl
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a_s = np.where(ds < 0.0, -sl / ds, np.inf).min(-1)
+            a_z = np.where(dz < 0.0, -z / dz, np.inf).min(-1)
+        alpha = np.where(go, np.minimum(1.0, 0.99 * np.minimum(a_s, a_z))[:, None], 0.0)
+        d, sl, z = d + alpha * dd, sl + alpha * ds, z + alpha * dz
+        sl, z = np.maximum(sl, 1e-30), np.maximum(z, 1e-30)
+    p = valid.shape[-1]
+    z = np.where(on, z, 0.0)
+    return np.where(held, 0.0, d), z[:, :p], z[:, p : p + n], z[:, p + n :]
 
 
 def solve_contact(
@@ -524,14 +703,14 @@ def solve_contact(
         )
         lo_s, hi_s = np.where(ok, mid, lo_s), np.where(ok, hi_s, mid)
     theta = lo_s[:, None] * theta0
-    p = _all_pairs(n + 1).shape[0]
+    p = _all_pairs(n + 1).shape[0] * _SLOTS
     lam = np.zeros((r, p))
-    work = np.zeros((r, p), dtype=bool)
+    keys = np.full((r, p), -1, dtype=np.int64)
+    push_prev = np.zeros((r, n))
     converged = np.zeros(r, dtype=bool)
     iterations = np.zeros(r, dtype=np.int64)
     residual = np.full(r, np.inf)
     rows = np.arange(r)
-    bound_tol = 64 * EPS * np.pi
     kappa = -prob.model.bend0[:, 0].reshape(r, n)  # where the summed bend is zero: a kink
     for it in range(1, max_iter + 1):
         if not rows.size:
@@ -541,7 +720,10 @@ def solve_contact(
         flat_rows = (rows[:, None] * n + np.arange(n)).reshape(-1)
         sub_p = prob.take(flat_rows)
         sub_g = None if grav is None else _take_gravity(grav, rows)
-        phi, jac, phi_hess = separation_jacobian(element, ax[rows], th, fz, kind)
+        sep = pair_separations(element, ax[rows], th, fz, exact=True, kind=kind)
+        feat = _contact_features(element, ax[rows], th, fz, sep)
+        phi, jac, phi_hess = contact_constraints(element, ax[rows], th, fz, feat)
+        key = np.where(feat.valid, feat.key, -2).reshape(len(rows), -1)
         _, grad, hess = _energy_terms(sub_p, sub_g, th)
         kink = kappa[rows]
         at_k = th == kink
@@ -550,45 +732,37 @@ def solve_contact(
             idx = np.flatnonzero(at_k.reshape(-1))
             g_l, _ = sub_p.take(idx).derivatives(th.reshape(-1)[idx], -1.0)
             g_left.reshape(-1)[idx] += g_l - sub_p.take(idx).derivatives(th.reshape(-1)[idx], 1.0)[0]
-        w = work[rows] | (phi <= near)
-        lm = np.where(w, lam[rows], 0.0)
-        # The Hessian of the Lagrangian V - lam . phi (made positive definite for the steps).
+        valid = np.isfinite(phi)
+        lm = np.where(valid & (key == keys[rows]), lam[rows], 0.0)  # the same contact point as before
+        # The Hessian of the Lagrangian V - lam . c (made positive definite for the steps).
         lagr = hess - np.einsum("rp,rpij->rij", np.maximum(lm, 0.0), phi_hess)
         hess = _convexified(lagr)
-        at_lo, at_hi = th <= lo + bound_tol, th >= hi - bound_tol
-        # Limit reactions with the current multipliers decide which joints a limit or kink holds.
-        push = (np.swapaxes(jac, -1, -2) @ lm[..., None])[..., 0]
-        held_k = at_k & (g_left - push <= 0.0) & (grad - push >= 0.0)
-        # A joint leaving a kink to the left descends along the left-sided slope.
+        # A joint at a kink of the tendon term stays there while the contact reaction (from the
+        # last iteration) keeps both one-sided slopes pointing inward; leaving to the left, it
+        # descends along the left-sided slope.
+        push = push_prev[rows]
+        held = at_k & (g_left - push <= 0.0) & (grad - push >= 0.0)
         grad = np.where(at_k & (g_left - push > 0.0), g_left, grad)
-        reaction = grad - push
-        fixed = (at_lo & (reaction > 0.0)) | (at_hi & (reaction < 0.0)) | held_k
-        for _ in range(p + n + 1):  # the active-set passes
-            d, lm = _eqp(hess, grad, jac, phi, w, fixed, target)
-            reaction = (
-                grad + (hess @ d[..., None])[..., 0] - (np.swapaxes(jac, -1, -2) @ lm[..., None])[..., 0]
-            )
-            left = reaction - grad + g_left
-            neg = w & (lm < 0.0)
-            wrong = fixed & ~at_k & ((at_lo & (reaction < 0.0)) | (at_hi & (reaction > 0.0)))
-            wrong |= fixed & at_k & ((reaction < 0.0) | (left > 0.0))
-            if not (neg.any() or wrong.any()):
-                break
-            drop = neg & (lm == np.where(neg, lm, np.inf).min(-1, keepdims=True))
-            w = w & ~drop
-            fixed = fixed & ~(wrong & ~neg.any(-1, keepdims=True))
-        big = np.abs(d).max(-1, keepdims=True)
-        d = d * np.minimum(1.0, 0.25 / np.maximum(big, EPS))
-        new = _line_search(element, ax[rows], th, d, lo, hi, kink, fz, sub_p, sub_g, phi, lm, grad, kind)
+        # The QP of the step: linearised contact points, limits and a 0.25 rad trust region.
+        d_lo = np.where(held, 0.0, np.maximum(lo - th, -0.25))
+        d_hi = np.where(held, 0.0, np.minimum(hi - th, 0.25))
+        d, lm, z_lo, z_hi = _step_qp(
+            hess, grad, jac, target - np.where(valid, phi, 0.0), valid, d_lo, d_hi, held
+        )
+        w = valid & (phi <= near)
+        # Joints a limit holds: those whose bound carries a reaction in the step's QP.
+        react = 1e-9 * (np.abs(grad).max(-1, keepdims=True) + 1.0)
+        fixed = held | ((z_lo > react) & (th - lo <= 1e-9)) | ((z_hi > react) & (hi - th <= 1e-9))
+        new = _line_search(element, ax[rows], th, d, lo, hi, kink, fz, sub_p, sub_g, sep, lm, grad, kind)
         step = np.abs(new - th).max(-1)
         # KKT at th: what neither the working contacts nor the holding limits carry.
         free = ~fixed
         kkt = np.abs(np.where(free, grad - (np.swapaxes(jac, -1, -2) @ lm[..., None])[..., 0], 0.0)).max(-1)
         scale = np.abs(grad).max(-1) + 1.0
-        feasible = np.where(np.isfinite(phi), phi, np.inf).min(-1) >= -limit
-        apart = np.where(np.isfinite(phi), phi, np.inf).min(-1) >= 0.0
+        feasible = np.where(np.isfinite(sep), sep, np.inf).min(-1) >= -limit
+        apart = np.where(np.isfinite(sep), sep, np.inf).min(-1) >= 0.0
         done = (
-            ((step < tol) | ((kkt <= 1e-2 * _KKT_RTOL * scale) & apart))
+            ((step < tol) | ((kkt <= 1e-3 * _KKT_RTOL * scale) & apart))
             & feasible
             & (kkt <= _KKT_RTOL * scale)
             & ~(w & (lm < 0.0)).any(-1)
@@ -599,7 +773,8 @@ def solve_contact(
         new[off] = _project(th[off], th[off] + 0.05 * away[off], lo[off], hi[off], kink[off])
         done &= ~saddle
         theta[rows] = np.where(done[:, None], th, new)
-        lam[rows], work[rows] = lm, w
+        lam[rows], keys[rows] = lm, key
+        push_prev[rows] = (np.swapaxes(jac, -1, -2) @ lm[..., None])[..., 0]
         iterations[rows] = it
         residual[rows] = kkt
         converged[rows[done]] = True
@@ -643,7 +818,8 @@ def _project(th, trial, lo, hi, kink):
 
 def _line_search(element, ax, th, d, lo, hi, kink, fz, prob, grav, phi, lam, grad, kind):
     """Backtracking on the l1 merit from th along d (projected onto the limits, stopped at kinks)."""
-    rho = 2.0 * np.abs(lam).max(-1) + 1.0
+    # Exact penalty: beyond the contact forces (the multipliers), and at least the torques' size.
+    rho = 2.0 * np.abs(lam).sum(-1) + np.abs(grad).max(-1) + 1.0
     m0 = _merit(element, ax, th, fz, prob, grav, rho, kind)
     viol = np.maximum(-np.where(np.isfinite(phi), phi, 0.0), 0.0).sum(-1)
     alpha = np.ones(th.shape[0])
