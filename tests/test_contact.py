@@ -231,7 +231,9 @@ def test_batched_contact_solve_against_slsqp(element):
         if ref.converged[0]:  # SLSQP fails on 13.33 N (it stops short of the fold limit)
             # The same minimum, or its mirror image (the strip is symmetric end to end: at 5 N
             # the symmetric touching shape is a saddle between two mirror-image minima).
-            gap = min(np.abs(eq.theta[r] - ref.theta[0]).max(), np.abs(eq.theta[r] - ref.theta[0][::-1]).max())
+            gap = min(
+                np.abs(eq.theta[r] - ref.theta[0]).max(), np.abs(eq.theta[r] - ref.theta[0][::-1]).max()
+            )
             assert gap < 2e-6
             # Equal up to the contact force times the separation tolerance (1e-8 mm).
             assert energy(0, eq.theta[r])[0] == pytest.approx(energy(0, ref.theta[0])[0], abs=1e-6)
