@@ -450,6 +450,8 @@ def _contact_features(
     n = element.n_segments
     r, p = phi.shape
     k = V.shape[3]
+    kf = int(max(nn.max(), ne.max()))  # face normals and edges per body: fewer than vertices
+    Nr, Ed = Nr[..., :kf, :], Ed[..., :kf, :]
     pairs = _all_pairs(n + 1)
     shape = (r, p, _SLOTS)
     out = _Features(
@@ -468,16 +470,16 @@ def _contact_features(
     kb = (b, k0[ri, b], k1[ri, b])
     xa = _place_table(V, *ka, Ra, bodies[ri, a, :3, 3])
     xb = _place_table(V, *kb, Rb, bodies[ri, b, :3, 3])
-    idx = np.arange(k)
+    idx, idf = np.arange(k), np.arange(kf)
     ma, mb = idx < nv[ka][:, None], idx < nv[kb][:, None]
     fa, fb = _place_table(Nr, *ka, Ra, None), _place_table(Nr, *kb, Rb, None)
     ea, eb = _place_table(Ed, *ka, Ra, None), _place_table(Ed, *kb, Rb, None)
-    cross = np.cross(ea[:, :, None, :], eb[:, None, :, :])  # (I, K, K, 3)
+    cross = np.cross(ea[:, :, None, :], eb[:, None, :, :])  # (I, KF, KF, 3)
     norm = np.linalg.norm(cross, axis=-1)
-    m_cross = (idx < ne[ka][:, None])[:, :, None] & (idx < ne[kb][:, None])[:, None, :] & (norm > 1e-6)
+    m_cross = (idf < ne[ka][:, None])[:, :, None] & (idf < ne[kb][:, None])[:, None, :] & (norm > 1e-6)
     cross = cross / np.maximum(norm, EPS)[..., None]
-    axes = np.concatenate([fa, fb, cross.reshape(-1, k * k, 3)], 1)  # (I, Q, 3)
-    m_axes = np.concatenate([idx < nn[ka][:, None], idx < nn[kb][:, None], m_cross.reshape(-1, k * k)], 1)
+    axes = np.concatenate([fa, fb, cross.reshape(-1, kf * kf, 3)], 1)  # (I, Q, 3)
+    m_axes = np.concatenate([idf < nn[ka][:, None], idf < nn[kb][:, None], m_cross.reshape(-1, kf * kf)], 1)
     pa = np.einsum("iqc,ikc->iqk", axes, xa)
     pb = np.einsum("iqc,ikc->iqk", axes, xb)
     big = np.inf
@@ -493,14 +495,14 @@ def _contact_features(
     delta = 1e-4 * element.length
     near_u = sa >= sa.max(-1, keepdims=True) - delta
     near_v = sb <= sb.min(-1, keepdims=True) + delta
-    kind_ = np.where(q < k, 0, np.where(q < 2 * k, 1, 2))
+    kind_ = np.where(q < kf, 0, np.where(q < 2 * kf, 1, 2))
     near_u = np.where((kind_ == 0)[:, None], idx == np.argmax(sa, -1)[:, None], near_u)
     near_v = np.where((kind_ == 1)[:, None], idx == np.argmin(sb, -1)[:, None], near_v)
     score = np.where(near_u[:, :, None] & near_v[:, None, :], sb[:, None, :] - sa[:, :, None], big)
     order = np.argsort(score.reshape(len(ri), -1), -1)[:, :_SLOTS]
     ok = np.take_along_axis(score.reshape(len(ri), -1), order, -1) < big
-    fi = np.where(kind_ == 2, (q - 2 * k) // k, np.where(kind_ == 1, q - k, q))
-    fj = np.where(kind_ == 2, (q - 2 * k) % k, 0)
+    fi = np.where(kind_ == 2, (q - 2 * kf) // kf, np.where(kind_ == 1, q - kf, q))
+    fj = np.where(kind_ == 2, (q - 2 * kf) % kf, 0)
     slot = (ri, ki)
     out.valid[slot] = ok
     out.kind[slot] = kind_[:, None]
@@ -617,48 +619,62 @@ def _step_qp(hess, grad, jac, b, valid, d_lo, d_hi, held, iters: int = 80):
     point method (H positive definite; dependent or redundant contact points are harmless).
     Returns d (R, N), the contact multipliers (R, S) and those of the lower and upper bounds."""
     r, n = grad.shape
+    s_all = valid.shape[-1]
+    # Only the valid contact points, packed to the front of each row.
+    order = np.argsort(~valid, axis=-1, kind="stable")[:, : max(int(valid.sum(-1).max(initial=0)), 1)]
+    v_c = np.take_along_axis(valid, order, -1)
+    J_c = np.take_along_axis(jac, order[..., None], 1)
+    b_c = np.take_along_axis(b, order, -1)
     free = ~held
     eye = np.broadcast_to(np.eye(n), (r, n, n))
-    A = np.concatenate([np.where(valid[..., None] & free[..., None, :], jac, 0.0), eye, -eye], 1)
-    bb = np.concatenate([np.where(valid, b, -1.0), d_lo, -d_hi], 1)
-    on = np.concatenate([valid, free, free], 1)
+    A = np.concatenate([np.where(v_c[..., None] & free[..., None, :], J_c, 0.0), eye, -eye], 1)
+    on = np.concatenate([v_c, free, free], 1)
     A = np.where(on[..., None], A, 0.0)
-    bb = np.where(on, bb, -1.0)
-    H = np.where(free[..., :, None] & free[..., None, :], hess, 0.0) + np.where(
-        held[..., None], np.eye(n), 0.0
-    )
+    bb = np.where(on, np.concatenate([np.where(v_c, b_c, -1.0), d_lo, -d_hi], 1), -1.0)
+    H = np.where(free[..., :, None] & free[..., None, :], hess, 0.0)
+    H = H + np.where(held[..., None], np.eye(n), 0.0)
     g = np.where(free, grad, 0.0)
     m = A.shape[1]
     scale = np.abs(g).max(-1, keepdims=True) + 1.0
-    d = np.clip(np.zeros((r, n)), d_lo, d_hi)
+    d = np.zeros((r, n))
     sl = np.maximum((A @ d[..., None])[..., 0] - bb, 1e-2)
     z = np.broadcast_to(scale, (r, m)).copy() * 1e-2
-    At = np.swapaxes(A, -1, -2)
+    rows = np.arange(r)
     for _ in range(iters):
-        mu = (sl * z).sum(-1, keepdims=True) / m
-        r_d = (H @ d[..., None])[..., 0] + g - (At @ z[..., None])[..., 0]
-        r_p = (A @ d[..., None])[..., 0] - bb - sl
-        go = (mu > 1e-15 * scale) | (np.abs(r_d).max(-1, keepdims=True) > 1e-12 * scale)
-        go |= np.abs(r_p).max(-1, keepdims=True) > 1e-13  # rows still converging
-        if not go.any():
+        Ar, Hr, gr, br, sc = A[rows], H[rows], g[rows], bb[rows], scale[rows]
+        dr, sr, zr = d[rows], sl[rows], z[rows]
+        At = np.swapaxes(Ar, -1, -2)
+        mu = (sr * zr).sum(-1, keepdims=True) / m
+        r_d = (Hr @ dr[..., None])[..., 0] + gr - (At @ zr[..., None])[..., 0]
+        r_p = (Ar @ dr[..., None])[..., 0] - br - sr
+        go = (mu > 1e-15 * sc) | (np.abs(r_d).max(-1, keepdims=True) > 1e-12 * sc)
+        go = (go | (np.abs(r_p).max(-1, keepdims=True) > 1e-13))[:, 0]  # rows still converging
+        if not go.all():
+            rows, Ar, At, Hr, r_d, r_p, dr, sr, zr, mu = (
+                x[go] for x in (rows, Ar, At, Hr, r_d, r_p, dr, sr, zr, mu)
+            )
+        if not rows.size:
             break
-        r_c = sl * z - 0.1 * mu
-        D = np.minimum(z / sl, 1e14)
-        K = np.where(go[..., None], H + At @ (D[..., None] * A), np.eye(n))
+        r_c = sr * zr - 0.1 * mu
+        D = np.minimum(zr / sr, 1e14)
+        K = Hr + At @ (D[..., None] * Ar)
         K = K + 1e-13 * np.abs(K).max((-2, -1), keepdims=True) * np.eye(n)
-        rhs = np.where(go, -r_d - (At @ ((r_c + z * r_p) / sl)[..., None])[..., 0], 0.0)
+        rhs = -r_d - (At @ ((r_c + zr * r_p) / sr)[..., None])[..., 0]
         dd = _solve(K, rhs)
-        ds = (A @ dd[..., None])[..., 0] + r_p
-        dz = -(r_c + z * ds) / sl
+        ds = (Ar @ dd[..., None])[..., 0] + r_p
+        dz = -(r_c + zr * ds) / sr
         with np.errstate(divide="ignore", invalid="ignore"):
-            a_s = np.where(ds < 0.0, -sl / ds, np.inf).min(-1)
-            a_z = np.where(dz < 0.0, -z / dz, np.inf).min(-1)
-        alpha = np.where(go, np.minimum(1.0, 0.99 * np.minimum(a_s, a_z))[:, None], 0.0)
-        d, sl, z = d + alpha * dd, sl + alpha * ds, z + alpha * dz
-        sl, z = np.maximum(sl, 1e-30), np.maximum(z, 1e-30)
-    p = valid.shape[-1]
+            a_s = np.where(ds < 0.0, -sr / ds, np.inf).min(-1)
+            a_z = np.where(dz < 0.0, -zr / dz, np.inf).min(-1)
+        alpha = np.minimum(1.0, 0.99 * np.minimum(a_s, a_z))[:, None]
+        d[rows] = dr + alpha * dd
+        sl[rows] = np.maximum(sr + alpha * ds, 1e-30)
+        z[rows] = np.maximum(zr + alpha * dz, 1e-30)
     z = np.where(on, z, 0.0)
-    return np.where(held, 0.0, d), z[:, :p], z[:, p : p + n], z[:, p + n :]
+    p = order.shape[-1]
+    lam = np.zeros((r, s_all))
+    np.put_along_axis(lam, order, np.where(v_c, z[:, :p], 0.0), -1)
+    return np.where(held, 0.0, d), lam, z[:, p : p + n], z[:, p + n :]
 
 
 def solve_contact(
@@ -761,6 +777,9 @@ def solve_contact(
         scale = np.abs(grad).max(-1) + 1.0
         feasible = np.where(np.isfinite(sep), sep, np.inf).min(-1) >= -limit
         apart = np.where(np.isfinite(sep), sep, np.inf).min(-1) >= 0.0
+        # ... and the contact points that carry a force sit on the target separation.
+        pressed = valid & (lm > 1e-9 * scale[:, None])
+        apart &= ~(pressed & (np.abs(phi - target) > 1e-11 * element.length)).any(-1)
         done = (
             ((step < tol) | ((kkt <= 1e-3 * _KKT_RTOL * scale) & apart))
             & feasible
