@@ -613,7 +613,7 @@ def _solve(K: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float
         return (np.linalg.pinv(K) @ np.where(np.isfinite(rhs), rhs, 0.0)[..., None])[..., 0]
 
 
-def _step_qp(hess, grad, jac, b, valid, d_lo, d_hi, held, iters: int = 80):
+def _step_qp(hess, grad, jac, b, valid, d_lo, d_hi, held, iters: int = 50):
     """``min g.d + d.H.d / 2`` subject to ``J d >= b`` on the valid contact points and
     ``d_lo <= d <= d_hi``, with ``d = 0`` on the ``held`` joints: a batched primal-dual interior
     point method (H positive definite; dependent or redundant contact points are harmless).
@@ -637,39 +637,49 @@ def _step_qp(hess, grad, jac, b, valid, d_lo, d_hi, held, iters: int = 80):
     m = A.shape[1]
     scale = np.abs(g).max(-1, keepdims=True) + 1.0
     d = np.zeros((r, n))
-    sl = np.maximum((A @ d[..., None])[..., 0] - bb, 1e-2)
-    z = np.broadcast_to(scale, (r, m)).copy() * 1e-2
+    # Rows that are off (no contact point, a held joint's bounds) keep s = 1, z = 0.
+    sl = np.where(on, np.maximum((A @ d[..., None])[..., 0] - bb, 1e-2), 1.0)
+    z = np.where(on, scale * 1e-2, 0.0)
+    m_on = np.maximum(on.sum(-1, keepdims=True), 1)
     rows = np.arange(r)
     for _ in range(iters):
-        Ar, Hr, gr, br, sc = A[rows], H[rows], g[rows], bb[rows], scale[rows]
-        dr, sr, zr = d[rows], sl[rows], z[rows]
+        Ar, Hr, gr, br, sc, onr = A[rows], H[rows], g[rows], bb[rows], scale[rows], on[rows]
+        dr, sr, zr, m = d[rows], sl[rows], z[rows], m_on[rows]
         At = np.swapaxes(Ar, -1, -2)
         mu = (sr * zr).sum(-1, keepdims=True) / m
         r_d = (Hr @ dr[..., None])[..., 0] + gr - (At @ zr[..., None])[..., 0]
-        r_p = (Ar @ dr[..., None])[..., 0] - br - sr
+        r_p = np.where(onr, (Ar @ dr[..., None])[..., 0] - br - sr, 0.0)
         go = (mu > 1e-15 * sc) | (np.abs(r_d).max(-1, keepdims=True) > 1e-12 * sc)
         go = (go | (np.abs(r_p).max(-1, keepdims=True) > 1e-13))[:, 0]  # rows still converging
         if not go.all():
-            rows, Ar, At, Hr, r_d, r_p, dr, sr, zr, mu = (
-                x[go] for x in (rows, Ar, At, Hr, r_d, r_p, dr, sr, zr, mu)
+            rows, Ar, At, Hr, r_d, r_p, dr, sr, zr, mu, m, onr = (
+                x[go] for x in (rows, Ar, At, Hr, r_d, r_p, dr, sr, zr, mu, m, onr)
             )
         if not rows.size:
             break
-        r_c = sr * zr - 0.1 * mu
         D = np.minimum(zr / sr, 1e14)
         K = Hr + At @ (D[..., None] * Ar)
         K = K + 1e-13 * np.abs(K).max((-2, -1), keepdims=True) * np.eye(n)
-        rhs = -r_d - (At @ ((r_c + zr * r_p) / sr)[..., None])[..., 0]
-        dd = _solve(K, rhs)
-        ds = (Ar @ dd[..., None])[..., 0] + r_p
-        dz = -(r_c + zr * ds) / sr
-        with np.errstate(divide="ignore", invalid="ignore"):
-            a_s = np.where(ds < 0.0, -sr / ds, np.inf).min(-1)
-            a_z = np.where(dz < 0.0, -zr / dz, np.inf).min(-1)
-        alpha = np.minimum(1.0, 0.99 * np.minimum(a_s, a_z))[:, None]
+
+        def direction(r_c, K=K, At=At, Ar=Ar, r_d=r_d, r_p=r_p, sr=sr, zr=zr, onr=onr):
+            rhs = -r_d - (At @ ((r_c + zr * r_p) / sr)[..., None])[..., 0]
+            dd = _solve(K, rhs)
+            ds = np.where(onr, (Ar @ dd[..., None])[..., 0] + r_p, 0.0)
+            dz = np.where(onr, -(r_c + zr * ds) / sr, 0.0)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                a_s = np.where(ds < 0.0, -sr / ds, np.inf).min(-1)
+                a_z = np.where(dz < 0.0, -zr / dz, np.inf).min(-1)
+            return dd, ds, dz, np.minimum(1.0, np.minimum(a_s, a_z))[:, None]
+
+        # Mehrotra's predictor-corrector: the affine step sets the centring.
+        _, ds_a, dz_a, a_aff = direction(np.where(onr, sr * zr, 0.0))
+        mu_aff = ((sr + a_aff * ds_a) * (zr + a_aff * dz_a)).sum(-1, keepdims=True) / m
+        sigma = np.clip((mu_aff / np.maximum(mu, 1e-300)) ** 3, 0.0, 1.0)
+        dd, ds, dz, a_max = direction(np.where(onr, sr * zr + ds_a * dz_a - sigma * mu, 0.0))
+        alpha = np.minimum(1.0, 0.99 * a_max)
         d[rows] = dr + alpha * dd
-        sl[rows] = np.maximum(sr + alpha * ds, 1e-30)
-        z[rows] = np.maximum(zr + alpha * dz, 1e-30)
+        sl[rows] = np.where(onr, np.maximum(sr + alpha * ds, 1e-30), 1.0)
+        z[rows] = np.where(onr, np.maximum(zr + alpha * dz, 1e-30), 0.0)
     z = np.where(on, z, 0.0)
     p = order.shape[-1]
     lam = np.zeros((r, s_all))
