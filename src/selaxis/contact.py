@@ -658,7 +658,11 @@ def _step_qp(hess, grad, jac, b, valid, d_lo, d_hi, held, iters: int = 50):
         if not rows.size:
             break
         D = zr / sr
-        K = Hr + At @ (D[..., None] * Ar) + 1e-13 * (np.abs(Hr).max((-2, -1), keepdims=True) + 1.0) * np.eye(n)
+        K = (
+            Hr
+            + At @ (D[..., None] * Ar)
+            + 1e-13 * (np.abs(Hr).max((-2, -1), keepdims=True) + 1.0) * np.eye(n)
+        )
 
         def direction(r_c, K=K, At=At, Ar=Ar, r_d=r_d, r_p=r_p, sr=sr, zr=zr, onr=onr):
             rhs = -r_d - (At @ ((r_c + zr * r_p) / sr)[..., None])[..., 0]
