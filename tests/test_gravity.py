@@ -202,3 +202,36 @@ def test_plan_and_workspace_take_gravity(element):
     assert p.reachable and p.gravity == (0.0, 0.0, -9.81)
     # The plan's tip is the tip under the last step's load.
     np.testing.assert_allclose(p.replay(element).steps[-1].poses.tip[:3, 3], p.tip_position, atol=1e-9)
+
+
+# -- inverse statics with the weight --------------------------------------------------------------
+@pytest.mark.parametrize("g", [(0.0, 0.0, -9.81), (0.0, -9.81, 0.0), (0.0, 0.0, 9.81)])
+def test_inverse_statics_with_gravity_round_trips(element, g):
+    axes = np.array([[3, 3, 3], [1, 0, 3], [2, 3, 1]])
+    forces = np.array([[3.0, 0.0], [0.0, 4.0], [2.0, 0.5]])
+    eq = sx.forward_statics(element, axes, forces, gravity=g)
+    inv = sx.inverse_statics(element, axes, eq.theta, gravity=g)
+    assert inv.reachable.all() and inv.from_reference.all()
+    # The forces back, and forward statics with them (and the weight) returns the angles.
+    back = sx.forward_statics(element, axes, inv.forces_nonneg, gravity=g)
+    np.testing.assert_allclose(back.theta, eq.theta, atol=1e-7)
+    unique = inv.forces_unique
+    np.testing.assert_allclose(inv.forces_nonneg[unique], forces[unique], atol=1e-6)
+    # Without the weight the same angles need other forces (or none hold them).
+    plain = sx.inverse_statics(element, axes, eq.theta, nearest=False)
+    assert np.abs(plain.forces_nonneg - inv.forces_nonneg).max() > 1e-3 or not plain.reachable.all()
+
+
+def test_gravity_torque_against_finite_differences_of_the_energy(element, rng):
+    from selaxis.gravity import gravity_torque
+
+    axes = random_axes(rng, element, (4,))
+    theta = rng.uniform(-1.0, 1.0, (4, 3))
+    g = (1.0, -3.0, -9.0)
+    fd = central_difference(lambda t: gravity_energy(element, axes, t, g)[..., None], theta)[..., 0, :]
+    np.testing.assert_allclose(gravity_torque(element, axes, theta, g), fd, rtol=1e-6, atol=1e-8)
+
+
+def test_inverse_statics_gravity_is_checked(element):
+    with pytest.raises(sx.InputError, match="gravity"):
+        sx.inverse_statics(element, (3, 3, 3), (0.1, 0.1, 0.1), gravity=(0.0, 9.81))

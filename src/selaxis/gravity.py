@@ -391,3 +391,82 @@ def coupled_one_sided(
     energy = energy.reshape(-1, n).copy()
     energy[:, 0] += terms.energy
     return g_l, g_r, curvature, curvature, energy.reshape(-1)
+
+
+def coupled_diagnosis(prob: JointProblem, grav: GravityModel, theta_rows: NDArray[np.float64], tol: float):
+    """The forward-statics diagnosis (:func:`selaxis._joint.diagnose`) of flat joint rows
+    ``theta_rows`` (M * N,) under the full energy: gravity's torque on both one-sided slopes, the
+    whole case's Hessian for the curvature (:func:`coupled_one_sided`)."""
+    from ._joint import diagnose
+
+    one_sided = prob.one_sided(theta_rows)
+    g_l, g_r, h_l, h_r, energy = coupled_one_sided(prob, grav, theta_rows, one_sided[:5])
+    torque = one_sided[5] + np.abs(g_l - one_sided[0])
+    return diagnose(prob, theta_rows, tol, (g_l, g_r, h_l, h_r, energy, torque, one_sided[6]))
+
+
+def gravity_torque(
+    element: Element,
+    axes: ArrayLike,
+    theta: ArrayLike,
+    gravity: ArrayLike,
+    *,
+    frozen: FrozenShape | None = None,
+) -> NDArray[np.float64]:
+    """Gravity's generalised torque ``dV_g/dtheta`` (N·mm), shape (..., N): the torque the
+    tendons and springs must balance on top of their own at ``theta``.
+
+    Parameters are those of :func:`gravity_energy`.
+    """
+    from ._arrays import as_float_array
+    from .kinematics import cases_shape
+
+    ax = as_axes(element, axes)
+    th = as_float_array(theta, "theta", element.n_segments, "rad")
+    g = as_gravity(gravity)
+    if g is None:
+        raise InputError("gravity must be given (gx, gy, gz) in m/s^2, got None")
+    fz = _check_frozen(element, frozen)
+    n = element.n_segments
+    batch = cases_shape(ax.shape[:-1], th.shape[:-1], g.shape[:-1], frozen=fz)
+    model = GravityModel.build(element, ax, g, fz, batch)
+    flat = np.broadcast_to(th, batch + (n,)).reshape(-1, n)
+    return model.terms(flat, hessian=False).gradient.reshape(batch + (n,))
+
+
+def weight_as_rest(
+    element: Element,
+    ax: NDArray[np.int64],
+    theta: NDArray[np.float64],
+    gravity: NDArray[np.float64],
+    frozen: FrozenShape | None,
+    rest: NDArray[np.float64] | None,
+) -> NDArray[np.float64]:
+    """For inverse statics at fixed angles ``theta`` (..., N): the weight's torque ``G(theta)``
+    enters the balance ``k (theta - rest) + G = P f`` exactly like a shift of the springs' rest
+    angles, ``rest - G / k``; returned with the batch shape of ``theta``."""
+    k = element.stiffness_table[np.arange(element.n_segments), ax]
+    base = 0.0 if rest is None else rest
+    return base - gravity_torque(element, ax, theta, gravity, frozen=frozen) / k
+
+
+def weight_stable(
+    element: Element,
+    ax: NDArray[np.int64],
+    theta: NDArray[np.float64],
+    forces: NDArray[np.float64],
+    gravity: NDArray[np.float64],
+    frozen: FrozenShape | None,
+    convex: str,
+    rest: NDArray[np.float64] | None,
+    tol: float,
+) -> NDArray[np.bool_]:
+    """Whether ``forces`` (..., m) hold ``theta`` (..., N) at a (constrained) local minimum of the
+    full energy with gravity, shape (...): the test of ``Equilibrium.stable`` with the weight."""
+    from .statics import _problem
+
+    n = element.n_segments
+    _, _, fz, batch, prob = _problem(element, ax, forces, frozen, convex, theta.shape[:-1], rest=rest)
+    grav = GravityModel.build(element, ax, gravity, fz, batch)
+    flat = np.broadcast_to(theta, batch + (n,)).reshape(-1)
+    return coupled_diagnosis(prob, grav, flat, tol).stable.reshape(batch + (n,)).all(-1)

@@ -25,7 +25,16 @@ from ._joint import LIMIT_TOL, JointProblem, diagnose, solve_energy, solve_fixed
 from ._nnls import OneSidedRows, least_squares, nonnegative_one_sided_least_squares
 from .contact import checked_result, statics_contact
 from .geometry import Element, as_axes
-from .gravity import GravityModel, as_gravity, coupled_one_sided, gravity_energy, solve_coupled
+from .gravity import (
+    GravityModel,
+    as_gravity,
+    coupled_one_sided,
+    gravity_energy,
+    one_gravity,
+    solve_coupled,
+    weight_as_rest,
+    weight_stable,
+)
 from .kinematics import FrozenShape, TipPose, _chain, _check_frozen, cases_shape
 from .tendons import ConvexModel, _check_convex, coupling_matrix, joint_limits, slope_convex, span_model
 
@@ -512,6 +521,7 @@ def inverse_statics(
     force_max: float = 50.0,
     nearest: bool = True,
     rest: ArrayLike | None = None,
+    gravity: ArrayLike | None = None,
 ) -> InverseStatics:
     """Tendon forces that hold the joints at ``theta`` (SPEC 5, the paper's eq. 22).
 
@@ -544,6 +554,11 @@ def inverse_statics(
         Search for the nearest reachable configuration where theta is not reachable (default).
     rest : array_like, shape (..., N), optional
         Angles (rad, from the reference) at which the joints' springs are relaxed; default 0.
+    gravity : array_like, shape (3,), optional
+        m/s^2 in the base frame: the balance gains the weight's torque at theta,
+        ``K (theta - rest) + dV_g/dtheta = P f`` (:func:`selaxis.gravity.weight_as_rest`),
+        ``stable`` uses the full energy's Hessian and ``from_reference`` replays with gravity. The
+        nearest-configuration search keeps the weight's torque of the target shape.
 
     Returns
     -------
@@ -562,6 +577,9 @@ def inverse_statics(
     batch = cases_shape(ax.shape[:-1], th.shape[:-1], () if rs is None else rs.shape[:-1], frozen=fz)
     ax = np.broadcast_to(ax, batch + (n,))
     th = np.broadcast_to(th, batch + (n,))
+    g_vec, rs_own = one_gravity(gravity), rs
+    if g_vec is not None:  # the weight's torque at theta: a shift of the springs' rest angles
+        rs = weight_as_rest(element, ax, th, np.array(g_vec), fz, rs)
     k = _joint_stiffness(element, ax)
     tau = k * (th if rs is None else th - rs)
     P = coupling_matrix(element, ax, th, frozen=fz, convex=convex)
@@ -571,7 +589,12 @@ def inverse_statics(
     hold = _holding_forces(element, ax, th, fz, convex, rs, tau, theta_tol)
     f_nn, res, stable, within, conditions = hold.forces, hold.residual, hold.stable, hold.within, hold.rows
     res_tol = theta_tol * k.max(-1)
-    replay = forward_statics(element, ax, f_nn, frozen=fz, convex=convex, strict=False, rest=rs)
+    if g_vec is not None:  # stability and the replay with the weight itself
+        stable = weight_stable(element, ax, th, f_nn, np.array(g_vec), fz, convex, rs_own, theta_tol)
+    rs_replay = rs if g_vec is None else rs_own
+    replay = forward_statics(
+        element, ax, f_nn, frozen=fz, convex=convex, strict=False, rest=rs_replay, gravity=g_vec
+    )
     replay_ok = replay.converged & (np.abs(replay.theta - th).max(-1) <= theta_tol)
     reachable = (res <= res_tol) & stable & within
     cases = _flat_cases(element, ax, th, fz, rs, batch)
