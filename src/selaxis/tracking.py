@@ -25,13 +25,14 @@ from ._arrays import as_float_array, positive_number
 from ._errors import InputError, UnreachableError
 from .dynamics import _compile, _mujoco, _readonly, _rest_overlaps
 from .geometry import Element
+from .gravity import one_gravity
 from .kinematics import FrozenShape, forward_kinematics
 from .mjcf import DEFAULT_DAMPING_TIME, DEFAULT_TIMESTEP, to_mjcf
 from .obstacles import Obstacle
 from .outlines import _single_axes
 from .sequences import MeltState
 from .statics import forward_statics, inverse_statics, stiffness_matrix
-from .tendons import coupling_matrix
+from .tendons import ConvexModel, coupling_matrix
 
 __all__ = ["Tracking", "follow", "plot_tracking", "tip_path_to_theta"]
 
@@ -87,10 +88,14 @@ def tip_path_to_theta(
     frozen: FrozenShape | None = None,
     force_max: float = 30.0,
     tol: float = 0.5,
+    convex: ConvexModel = "wrap",
+    rest: ArrayLike | None = None,
+    gravity: ArrayLike | None = None,
 ) -> NDArray[np.float64]:
     """Joint angles (K, N) whose statics tip is nearest each target tip (K, 3), mm, pulling one
     tendon: for each target, the tension of each tendon alone in [0, force_max] is searched
-    (a grid, then a bounded scalar minimisation of the tip distance).
+    (a grid, then a bounded scalar minimisation of the tip distance). ``convex``, ``rest`` and
+    ``gravity`` are passed to :func:`~selaxis.forward_statics` (the model of a state).
 
     Raises
     ------
@@ -104,18 +109,19 @@ def tip_path_to_theta(
     fmax = positive_number("force_max", force_max, "N")
     m = element.n_tendons
     grid = np.linspace(0.0, fmax, 121)
+    model: dict[str, Any] = {"convex": convex, "rest": rest, "gravity": gravity}
     out = np.zeros((len(P), element.n_segments))
     sweeps = []
     for j in range(m):
         f = np.zeros((len(grid), m))
         f[:, j] = grid
-        eq = forward_statics(element, ax, f, frozen=frozen)
+        eq = forward_statics(element, ax, f, frozen=frozen, **model)
         sweeps.append(eq.tip_position)
 
     def tip_of(j: int, force: float) -> NDArray[np.float64]:
         f = np.zeros(m)
         f[j] = force
-        return forward_statics(element, ax, f, frozen=frozen).tip_position
+        return forward_statics(element, ax, f, frozen=frozen, **model).tip_position
 
     for k, target in enumerate(P):
         best = (np.inf, 0, 0.0)
@@ -124,6 +130,7 @@ def tip_path_to_theta(
             g = int(np.argmin(d))
             lo, hi = grid[max(g - 1, 0)], grid[min(g + 1, len(grid) - 1)]
             from scipy.optimize import minimize_scalar  # here: scipy.optimize costs 0.5 s to import
+
             res = minimize_scalar(
                 lambda x, j=j, target=target: float(np.linalg.norm(tip_of(j, x) - target)),
                 bounds=(lo, hi),
@@ -139,11 +146,14 @@ def tip_path_to_theta(
             )
         pull = np.zeros(m)
         pull[best[1]] = best[2]
-        out[k] = forward_statics(element, ax, pull, frozen=frozen).theta
+        out[k] = forward_statics(element, ax, pull, frozen=frozen, **model).theta
     return out
 
 
-def _desired_path(element, ax, path, target, frozen) -> NDArray[np.float64]:
+def _desired_path(
+    element: Element, ax: NDArray[np.int64], path: ArrayLike, target: str, frozen: FrozenShape | None,
+    model: dict[str, Any],
+) -> NDArray[np.float64]:  # fmt: skip
     if target == "theta":
         th = as_float_array(path, "path", element.n_segments, "rad")
         if th.ndim != 2 or len(th) < 2:
@@ -152,16 +162,20 @@ def _desired_path(element, ax, path, target, frozen) -> NDArray[np.float64]:
             )
         return th
     if target == "tip":
-        th = tip_path_to_theta(element, ax, path, frozen=frozen)
+        th = tip_path_to_theta(element, ax, path, frozen=frozen, **model)
         if len(th) < 2:
             raise InputError("a tip path needs at least two points")
         return th
     raise InputError(f"target must be 'theta' or 'tip', got {target!r}")
 
 
-def _feedforward(element, ax, path, frozen) -> NDArray[np.float64]:
-    """Non-negative inverse-statics tensions of every path point; refuses what they cannot hold."""
-    inv = inverse_statics(element, ax, path, frozen=frozen, nearest=False)
+def _feedforward(
+    element: Element, ax: NDArray[np.int64], path: NDArray[np.float64], frozen: FrozenShape | None,
+    model: dict[str, Any],
+) -> NDArray[np.float64]:  # fmt: skip
+    """Non-negative inverse-statics tensions of every path point in the state's model (convex-side
+    spans, cast memory, weight); refuses what they cannot hold."""
+    inv = inverse_statics(element, ax, path, frozen=frozen, nearest=False, **model)
     bad = np.flatnonzero(~inv.reachable)
     if bad.size:
         k = int(bad[0])
@@ -170,6 +184,17 @@ def _feedforward(element, ax, path, frozen) -> NDArray[np.float64]:
             f"(residual {float(inv.residual[k]):.3g} N·mm); give a path one tendon can reach"
         )
     return inv.forces_nonneg
+
+
+def _statics_model(state: MeltState | None, ax: NDArray[np.int64], gravity: ArrayLike) -> dict[str, Any]:
+    """The statics options the feed-forward shares with the simulation: the state's convex-side
+    model and cast memory (its springs' rest angles), and the weight (None when zero)."""
+    g = one_gravity(gravity)
+    return {
+        "convex": "wrap" if state is None else state.convex,
+        "rest": None if state is None else state.rest(ax),
+        "gravity": None if g is None or not any(g) else g,
+    }
 
 
 def follow(
@@ -233,8 +258,9 @@ def follow(
     gp = positive_number("gain", gain) if feedback else 0.0
     gd = positive_number("damping_gain", damping_gain, "s") if feedback else 0.0
     dt_c = positive_number("control_dt", control_dt, "s")
-    desired_path = _desired_path(element, ax, path, target, frozen)
-    ff_path = _feedforward(element, ax, desired_path, frozen)
+    statics = _statics_model(state, ax, gravity)
+    desired_path = _desired_path(element, ax, path, target, frozen, statics)
+    ff_path = _feedforward(element, ax, desired_path, frozen, statics)
     xml = to_mjcf(
         element,
         ax,
@@ -261,7 +287,9 @@ def follow(
             th_d = np.array([np.interp(t, knots, desired_path[:, i]) for i in range(element.n_segments)])
             f_ff = np.array([np.interp(t, knots, ff_path[:, j]) for j in range(element.n_tendons)])
             theta = data.qpos.copy()
-            f = _command(element, ax, frozen, theta, data.qvel.copy(), th_d, f_ff, k_diag, gp, gd)
+            f = _command(
+                element, ax, frozen, statics["convex"], theta, data.qvel.copy(), th_d, f_ff, k_diag, (gp, gd)
+            )
             data.ctrl[:] = f
             rows.append((t, th_d, theta, f.copy(), f_ff))
             if progress is not None:
@@ -271,14 +299,20 @@ def follow(
     return _tracking(element, ax, frozen, rows)
 
 
-def _command(element, ax, frozen, theta, omega, th_d, f_ff, k_diag, gp, gd) -> NDArray[np.float64]:
+def _command(
+    element: Element, ax: NDArray[np.int64], frozen: FrozenShape | None, convex: ConvexModel,
+    theta: NDArray[np.float64], omega: NDArray[np.float64], th_d: NDArray[np.float64],
+    f_ff: NDArray[np.float64], k_diag: NDArray[np.float64], gains: tuple[float, float],
+) -> NDArray[np.float64]:  # fmt: skip
     """Tensions for the desired torque, ``argmin_{f >= 0} |P(theta) f - tau*|``."""
+    gp, gd = gains
     if gp == 0.0 and gd == 0.0:
         return f_ff
-    P_d = coupling_matrix(element, ax, th_d, frozen=frozen)
-    P = coupling_matrix(element, ax, theta, frozen=frozen)
+    P_d = coupling_matrix(element, ax, th_d, frozen=frozen, convex=convex)
+    P = coupling_matrix(element, ax, theta, frozen=frozen, convex=convex)
     tau = P_d @ f_ff + gp * k_diag * (th_d - theta) - gd * k_diag * omega
     from scipy.optimize import nnls  # here: scipy.optimize costs 0.5 s to import
+
     f, _ = nnls(P, tau)
     return f
 

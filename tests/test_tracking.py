@@ -1,0 +1,51 @@
+"""Path following: the feed-forward is the inverse statics in the simulated model (weight, cast
+memory, convex-side spans of the state)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import selaxis as sx
+
+pytest.importorskip("mujoco")
+
+EL = sx.Element.default()
+
+
+def _path(axes, forces, **kw):
+    return sx.forward_statics(EL, axes, forces, **kw).theta
+
+
+def _at(tr, t):
+    return int(np.argmin(np.abs(tr.time - t)))
+
+
+def test_feedforward_carries_the_weight():
+    g = (0.0, 0.0, -9.81)
+    f = np.linspace(0.0, 3.0, 4)[:, None] * [1.0, 0.0]
+    path = _path((3, 3, 3), f, gravity=g)
+    tr = sx.follow(EL, (3, 3, 3), path, duration=0.3, hold=0.05, gravity=g, feedback=False)
+    k = _at(tr, 0.3)  # the last path point (held from there)
+    inv = sx.inverse_statics(EL, (3, 3, 3), path[-1], gravity=g)
+    np.testing.assert_allclose(tr.feedforward[k], inv.forces_nonneg, atol=1e-6)
+    # The weightless inverse asks for different tensions: the weight is in the feed-forward.
+    plain = sx.inverse_statics(EL, (3, 3, 3), path[-1], nearest=False)
+    assert np.abs(plain.forces_nonneg - tr.feedforward[k]).max() > 1e-3
+    np.testing.assert_allclose(inv.forces_nonneg, f[-1], atol=1e-6)  # and it is the applied one
+
+
+def test_feedforward_in_the_states_model():
+    # Joint 1 (a diagonal) bent and cooled, then re-melted: its spring pulls toward the cast.
+    state = sx.MeltState(EL, memory="cast", convex="arc").step((1, 0, 0), (3.0, 0.0))
+    ax = (1, 3, 3)
+    rest = state.rest(np.array(ax))
+    f = np.linspace(0.0, 2.0, 3)[:, None] * [0.0, 1.0]
+    path = _path(ax, f, frozen=state.frozen, convex="arc", rest=rest)
+    tr = sx.follow(EL, ax, path, duration=0.2, hold=0.05, state=state, feedback=False)
+    inv = sx.inverse_statics(EL, ax, path[-1], frozen=state.frozen, convex="arc", rest=rest)
+    np.testing.assert_allclose(tr.feedforward[_at(tr, 0.2)], inv.forces_nonneg, atol=1e-6)
+    np.testing.assert_allclose(inv.forces_nonneg, f[-1], atol=1e-6)
+    # In the reference memory and the wrap model the same angles need other tensions.
+    other = sx.inverse_statics(EL, ax, path[-1], frozen=state.frozen, nearest=False)
+    assert np.abs(other.forces_nonneg - inv.forces_nonneg).max() > 1e-3
