@@ -231,3 +231,24 @@ def test_cast_memory_sequences_propagate_and_match_independent_replays():
     nominal = sx.run_sequence(el, steps, memory="cast")
     np.testing.assert_allclose(u[-1].tip, nominal.tip_position, atol=1e-9)
     assert np.abs(nominal.tip_position - sx.run_sequence(el, steps).tip_position).max() > 0.1
+
+
+def test_spread_with_self_contact_is_contact_limited():
+    """Every sample of the curl at 12 N is its own contact-limited equilibrium (checked sample by
+    sample against a separately built element), and none interpenetrates."""
+    from selaxis.contact import body_separation
+
+    el = sx.Element.default()
+    u = sx.propagate(el, (3, 3, 3), (12.0, 0.0), samples=30, seed=2, self_contact=True)
+    free = sx.propagate(el, (3, 3, 3), (12.0, 0.0), samples=30, seed=2)
+    eq = sx.forward_statics(el, (3, 3, 3), (12.0, 0.0), self_contact=True)
+    np.testing.assert_allclose(u.theta, eq.theta, atol=SOLVED)
+    assert body_separation(el, (3, 3, 3), free.theta_samples).min() < -1.0  # the paper's model
+    assert body_separation(el, (3, 3, 3), u.theta_samples).min() >= -1e-8
+    params, cov = unc.stiffness_spread(el)
+    values = unc._draw(params, cov, 30, seed=2)
+    for s in range(0, 30, 6):
+        one = sx.forward_statics(params.apply(values[s]), (3, 3, 3), (12.0, 0.0), self_contact=True)
+        np.testing.assert_allclose(u.theta_samples[s], one.theta, atol=1e-7)
+    with pytest.raises(sx.InputError, match="self_contact"):
+        sx.propagate(el, (3, 3, 3), (12.0, 0.0), samples=3, self_contact="yes")

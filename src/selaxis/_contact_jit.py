@@ -107,7 +107,7 @@ def _key(ax, b, n):  # pragma: no cover - compiled
     return (ax[b - 1] if b > 0 else 0), (ax[b] if b < n else 0)
 
 
-def _run(ax, th, fz, has_fz, W, W2, q, tab, pairs, flat_tol, margin, close, out):  # pragma: no cover
+def _run(ax, gax, th, fz, has_fz, W, W2, q, tab, pairs, flat_tol, margin, close, out):  # pragma: no cover
     """phi (M, P) of every case and checked pair; +inf where a pair touches in the flat strip,
     the bounding spheres' gap where it exceeds ``margin``."""
     V, nv, Nr, nn, Ed, ne, cen, rad = tab
@@ -128,8 +128,8 @@ def _run(ax, th, fz, has_fz, W, W2, q, tab, pairs, flat_tol, margin, close, out)
         _bodies(ax[m], th[m], fz[m * has_fz], has_fz > 0, W, W2, q, R, p)
         for k in range(n_pairs):
             a, b = pairs[k, 0], pairs[k, 1]
-            a0, a1 = _key(ax[m], a, n)
-            b0, b1 = _key(ax[m], b, n)
+            a0, a1 = _key(gax[m], a, n)
+            b0, b1 = _key(gax[m], b, n)
             # In the flat strip: apart (checked) unless the spheres or the slabs meet there.
             flat = np.sqrt(((cen[a, a0, a1] - cen[b, b0, b1]) ** 2).sum()) - rad[a, a0, a1] - rad[b, b0, b1]
             if flat <= flat_tol:
@@ -166,6 +166,7 @@ run_serial = numba.njit(cache=True, error_model="numpy")(_run)
 
 def separations(
     ax: NDArray[np.int64],
+    gax: NDArray[np.int64],
     th: NDArray[np.float64],
     fz: NDArray[np.float64] | None,
     W: NDArray[np.float64],
@@ -178,7 +179,8 @@ def separations(
     close: float,
 ) -> NDArray[np.float64]:
     """phi (M, P) for flat rows ``ax``, ``th`` (M, N) and frozen rotations ``fz`` (M, N, 3, 3) or
-    None; ``tab`` the body table of :func:`selaxis.contact._body_table`."""
+    None; ``gax`` the line ids of ``ax`` and ``tab`` the body table of
+    :func:`selaxis.contact._body_table`."""
     m_cases = ax.shape[0]
     out = np.empty((m_cases, pairs.shape[0]))
     if m_cases == 0 or pairs.shape[0] == 0:
@@ -189,6 +191,7 @@ def separations(
     fz_a = np.ascontiguousarray(fz) if fz is not None else np.zeros((1, ax.shape[1], 3, 3))
     fn(
         np.ascontiguousarray(ax, dtype=np.int64),
+        np.ascontiguousarray(gax, dtype=np.int64),
         np.ascontiguousarray(th, dtype=np.float64),
         fz_a,
         has_fz,

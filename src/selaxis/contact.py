@@ -159,10 +159,12 @@ def _numpy_pairs(element: Element, ax: NDArray[np.int64], bodies: NDArray[np.flo
     n = element.n_segments
     index = {(int(a), int(b)): k for k, (a, b) in enumerate(_all_pairs(n + 1))}
     out = np.full((ax.shape[0], len(index)), np.inf)
-    keys, inverse = np.unique(ax, axis=0, return_inverse=True)
-    for g, key in enumerate(keys):
+    keys, first, inverse = np.unique(
+        _geometric_axes(element, ax), axis=0, return_index=True, return_inverse=True
+    )
+    for g in range(len(keys)):
         rows = np.flatnonzero(inverse.reshape(-1) == g)
-        slabs = _slabs(element, tuple(int(a) for a in key))
+        slabs = _slabs(element, tuple(int(a) for a in ax[first[g]]))
         if not slabs.pairs:
             continue
         # Bounding spheres first: only cases where some checked pair's spheres overlap go on to
@@ -181,26 +183,45 @@ def _numpy_pairs(element: Element, ax: NDArray[np.int64], bodies: NDArray[np.flo
 
 
 @lru_cache(maxsize=64)
+def _line_ids(element: Element) -> tuple[NDArray[np.int64], tuple[NDArray[np.float64], ...]]:
+    """The fold lines by their geometry: per segment, an id (N, C) for each axis index (equal
+    angles, equal id: an element that lists one line many times, each with its own stiffness, has
+    few distinct slabs) and the distinct angles."""
+    n = element.n_segments
+    ids = np.zeros(element.axis_table.shape[:2], dtype=np.int64)
+    angles = []
+    for i in range(n):
+        k = int(element.n_candidates[i]) + 1
+        uniq, inv = np.unique(element.fold_angles[i, :k], return_inverse=True)
+        ids[i, :k] = inv.reshape(-1)
+        angles.append(uniq)
+    return ids, tuple(angles)
+
+
+def _geometric_axes(element: Element, ax: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Axis indices (..., N) as line ids of :func:`_line_ids`."""
+    return _line_ids(element)[0][np.arange(element.n_segments), ax]
+
+
+@lru_cache(maxsize=64)
 def _body_table(element: Element) -> tuple[NDArray[np.float64] | NDArray[np.int64], ...]:
     """Slab geometry of body b for every pair of fold lines bounding it, for the compiled check:
     vertices (B, C, C, K, 3) and their count, face normals and count, edge directions and count,
-    bounding-sphere centre (B, C, C, 3) and radius (B, C, C); indexed [b, proximal line's axis,
-    distal line's axis] (0 where the body has no such line)."""
+    bounding-sphere centre (B, C, C, 3) and radius (B, C, C); indexed [b, proximal line's id,
+    distal line's id] (:func:`_line_ids`; 0 where the body has no such line)."""
     from .outlines import _clip, _distal_normal, _strip_rectangle
 
     n = element.n_segments
-    c = element.axis_table.shape[1]
+    lines = _line_ids(element)[1]
+    c = max(len(a) for a in lines)
     half = 0.5 * element.thickness
     rect = _strip_rectangle(element)
     q = element.joint_points[:, :2]
     parts: dict[tuple[int, int, int], tuple[NDArray[np.float64], ...]] = {}
     for b in range(n + 1):
-        for a0 in range(c if b > 0 else 1):
-            for a1 in range(c if b < n else 1):
-                angles = (
-                    element.fold_angles[b - 1, a0] if b > 0 else 0.0,
-                    element.fold_angles[b, a1] if b < n else 0.0,
-                )
+        for a0 in range(len(lines[b - 1]) if b > 0 else 1):
+            for a1 in range(len(lines[b]) if b < n else 1):
+                angles = (lines[b - 1][a0] if b > 0 else 0.0, lines[b][a1] if b < n else 0.0)
                 if not np.all(np.isfinite(angles)):
                     continue
                 poly = rect
@@ -263,8 +284,9 @@ def pair_separations(
         flat_tol = 1e3 * EPS * (1.0 + element.length)
         margin, close = (np.inf, np.inf) if exact else (0.0, _CLOSE)
         rot = None if fz_f is None else np.broadcast_to(fz_f.rotations, ax_f.shape + (3, 3))
+        gax = _geometric_axes(element, ax_f)
         return _contact_jit.separations(
-            ax_f, th_f, rot, np.ascontiguousarray(W), np.ascontiguousarray(W2),
+            ax_f, gax, th_f, rot, np.ascontiguousarray(W), np.ascontiguousarray(W2),
             np.ascontiguousarray(element.joint_points), _body_table(element), _all_pairs(n + 1),
             flat_tol, margin, close,
         )  # fmt: skip
@@ -463,7 +485,7 @@ def _contact_features(
         return out
     bodies, _ = _chain(element, ax, theta, fz, keep_bodies=True)
     assert bodies is not None
-    k0, k1 = _body_keys(ax, n)
+    k0, k1 = _body_keys(_geometric_axes(element, ax), n)
     a, b = pairs[ki, 0], pairs[ki, 1]
     Ra, Rb = bodies[ri, a, :3, :3], bodies[ri, b, :3, :3]
     ka = (a, k0[ri, a], k1[ri, a])
@@ -528,7 +550,7 @@ def _feature_values(
         return out
     bodies, _ = _chain(element, ax, theta, fz, keep_bodies=True)
     assert bodies is not None
-    k0, k1 = _body_keys(ax, n)
+    k0, k1 = _body_keys(_geometric_axes(element, ax), n)
     pairs = _all_pairs(n + 1)
     a, b = pairs[ki, 0], pairs[ki, 1]
     ka, kb = (a, k0[ri, a], k1[ri, a]), (b, k0[ri, b], k1[ri, b])

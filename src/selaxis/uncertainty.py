@@ -177,10 +177,13 @@ def _steps(element: Element, steps) -> tuple[list[tuple[NDArray, NDArray]], tupl
     return [(np.broadcast_to(a, batch + (n,)), np.broadcast_to(f, batch + (m,))) for a, f in out], batch
 
 
-def _physics(convex: ConvexModel | None, memory: str, gravity: ArrayLike | None) -> dict:
+def _physics(convex: ConvexModel | None, memory: str, gravity: ArrayLike | None, self_contact: bool) -> dict:
     """The MeltState keywords of a replay: the statics' own defaults where nothing is given."""
+    if not isinstance(self_contact, (bool, np.bool_)):
+        raise InputError(f"self_contact must be True or False, got {self_contact!r}")
     out: dict = dict(convex_keyword(convex))
     out["memory"] = memory
+    out["self_contact"] = bool(self_contact)
     if gravity is not None:
         out["gravity"] = gravity
     return out
@@ -304,6 +307,7 @@ def propagate_sequence(
     memory: Memory = "reference",
     gravity: ArrayLike | None = None,
     tip: str = "after",
+    self_contact: bool = False,
 ) -> tuple[Uncertainty, ...]:
     """Spread of every step of a melt sequence (successive melting, :class:`MeltState`).
 
@@ -333,6 +337,9 @@ def propagate_sequence(
     tip : {"after", "loaded"}
         Which tip each step reports: after the step (the cooled shape, load released; default) or
         under the step's load (``MeltStep.poses``, what a plan's error is measured on).
+    self_contact : bool
+        Bodies are slabs that must not interpenetrate, in every sample (:class:`MeltState`): a
+        sample whose shape would interpenetrate is its contact-limited equilibrium.
 
     Returns
     -------
@@ -342,7 +349,7 @@ def propagate_sequence(
     """
     if tip not in ("after", "loaded"):
         raise InputError(f"tip must be 'after' or 'loaded', got {tip!r}")
-    physics = _physics(convex, memory, gravity)
+    physics = _physics(convex, memory, gravity, self_contact)
     tip_kind = 2 if tip == "after" else 1
     return _propagate(
         element, steps, samples, seed, method, physics, covariance, parameters, percentiles, tip_kind
@@ -362,6 +369,7 @@ def propagate(
     parameters: tuple[str, ...] | None = None,
     percentiles: tuple[float, ...] = PERCENTILES,
     gravity: ArrayLike | None = None,
+    self_contact: bool = False,
 ) -> Uncertainty:
     """Spread of the forward-statics equilibrium (angles and loaded tip) over the stiffness spread.
 
@@ -371,7 +379,7 @@ def propagate(
     axes : array_like of int, shape (..., N)
     forces : array_like, shape (..., m)
         Tendon tensions, N.
-    samples, seed, method, convex, covariance, parameters, percentiles, gravity
+    samples, seed, method, convex, covariance, parameters, percentiles, gravity, self_contact
         As in :func:`propagate_sequence`.
 
     Returns
@@ -386,7 +394,7 @@ def propagate(
     >>> bool(u.theta_std[2] > u.theta_std[1])   # the transverse joint spreads most
     True
     """
-    physics = _physics(convex, "reference", gravity)
+    physics = _physics(convex, "reference", gravity, self_contact)
     return _propagate(
         element, [(axes, forces)], samples, seed, method, physics, covariance, parameters, percentiles, 1
     )[0]

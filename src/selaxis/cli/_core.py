@@ -218,7 +218,16 @@ def register(group: click.Group) -> None:
         warn_model_range(eq)
         u = None
         if uncertainty:
-            u = propagate(el, ax, f, samples=samples, seed=seed, convex=convex, gravity=gravity)
+            u = propagate(
+                el,
+                ax,
+                f,
+                samples=samples,
+                seed=seed,
+                convex=convex,
+                gravity=gravity,
+                self_contact=self_contact,
+            )
         if as_json:
             out = forward_dict(eq, convex, gravity)
             echo_json(out | ({} if u is None else uncertainty_dict(u)))
@@ -359,8 +368,15 @@ def register(group: click.Group) -> None:
         gravity = parse_gravity(gravity_text)
         spread = (
             propagate_sequence(
-                el, steps, samples=samples, seed=seed, convex=convex, memory=memory, gravity=gravity
-            )
+                el,
+                steps,
+                samples=samples,
+                seed=seed,
+                convex=convex,
+                memory=memory,
+                gravity=gravity,
+                self_contact=self_contact,
+            )  # fmt: skip
             if uncertainty
             else None
         )

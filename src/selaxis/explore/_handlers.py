@@ -331,7 +331,16 @@ def forward(elements: Elements, body: dict[str, Any]) -> dict[str, Any]:
     )
     out = to_jsonable(forward_dict(eq, convex, gravity))
     if spread is not None:
-        u = propagate(el, axes, forces, samples=spread[0], seed=spread[1], convex=convex, gravity=gravity)
+        u = propagate(
+            el,
+            axes,
+            forces,
+            samples=spread[0],
+            seed=spread[1],
+            convex=convex,
+            gravity=gravity,
+            self_contact=contact,
+        )
         out |= to_jsonable(uncertainty_dict(u))
     if body.get("view"):
         poses = forward_kinematics(el, eq.axes, eq.theta)
@@ -381,6 +390,7 @@ def sequence(elements: Elements, body: dict[str, Any]) -> dict[str, Any]:
             memory=state.memory,
             gravity=state.gravity,
             tip=spread[2],
+            self_contact=state.self_contact,
         )
         for row, u in zip(out["steps"], us, strict=True):
             row.update(to_jsonable(uncertainty_dict(u)))
