@@ -10,9 +10,14 @@ public ``potential_energy`` and the public ``joint_limits``):
   its limits (widened to include the reference), and one reported stable is a local minimum;
 * a zero-force step keeps the frozen shape (reference memory; with the cast memory the solid
   joints keep it and the melted ones relax to flat, or spring back where they are clamped beyond
-  a new limit);
+  a new limit), unless its bodies touch (self-contact);
 * every stable equilibrium with no joint at a limit is reachable by inverse statics, whose
-  non-negative forces give the angles back through forward statics (the round trip).
+  non-negative forces give the angles back through forward statics (the round trip);
+* with gravity (a random direction, 9.81 m/s^2, on a third of the elements) the same, on the full
+  energy (``potential_energy(..., gravity=)``, ``inverse_statics(..., gravity=)``);
+* with self-contact (half of the elements): no converged step interpenetrates
+  (``body_separation`` below ``-CONTACT_TOL * length``), and a converged contact-limited step is
+  a constrained minimum: no random contact-free shape within 1e-4 rad has lower energy.
 
 It also feeds bad inputs to the public functions and counts how many raise the project's
 ``InputError``. The counts are printed; tests/test_fuzz.py runs a short version.
@@ -28,6 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import selaxis as sx
+from selaxis.contact import CONTACT_TOL, body_separation
 from selaxis.sequences import MeltState
 
 #: Finite-difference step, rad, and the relative residual below which a joint counts as balanced.
@@ -51,6 +57,11 @@ class Counts:
     unreachable: int = 0
     not_returned: int = 0
     non_unique: int = 0
+    gravity_steps: int = 0
+    contact_steps: int = 0
+    contact_cases: int = 0
+    interpenetrating: int = 0
+    contact_not_minimum: int = 0
     bad_inputs: int = 0
     bad_inputs_refused: int = 0
     examples: list = field(default_factory=list)
@@ -92,13 +103,13 @@ def random_forces(rng: np.random.Generator, b: int) -> np.ndarray:
     return f
 
 
-def fd_residual(el, axes, theta, forces, frozen, rest, lower, upper):
+def fd_residual(el, axes, theta, forces, frozen, rest, lower, upper, gravity=None):
     """Independent residual (N·mm) and local-minimum test per joint, from one-sided differences
     of the public potential energy; a side beyond a limit is not asked."""
     n = el.n_segments
     eye = np.eye(n)[:, None, :]
     stack = np.concatenate([theta[None], theta[None] + H * eye, theta[None] - H * eye])  # (2N+1, B, N)
-    V = sx.potential_energy(el, axes, stack, forces, frozen=frozen, rest=rest)
+    V = sx.potential_energy(el, axes, stack, forces, frozen=frozen, rest=rest, gravity=gravity)
     v0, vp, vm = V[0], V[1 : n + 1].T, V[n + 1 :].T  # (B,), (B, N), (B, N)
     g_plus = (vp - v0[:, None]) / H
     g_minus = (v0[:, None] - vm) / H
@@ -121,13 +132,46 @@ def fd_residual(el, axes, theta, forces, frozen, rest, lower, upper):
     return res, tol, minimum
 
 
-def check_sequences(el, rng, n_seq: int, memory: str) -> tuple[Counts, list]:
+def contact_check(el, axes, eq, forces, frozen, rest, gravity, rng, c: Counts) -> np.ndarray:
+    """Count interpenetrating converged cases, and contact-limited ones that are not constrained
+    minima (a contact-free shape within 1e-4 rad has lower energy); returns the touching cases."""
+    limit = CONTACT_TOL * el.length
+    sep = body_separation(el, axes, eq.theta, frozen=frozen)
+    deep = eq.converged & (sep < -limit).any((-2, -1))
+    c.interpenetrating += int(deep.sum())
+    touch = np.asarray(eq.self_contact)
+    c.contact_cases += int(touch.sum())
+    idx = np.flatnonzero(eq.converged & touch)
+    if idx.size:
+        fz = frozen.flattened(eq.converged.shape).take(idx)
+        rs = None if rest is None else rest[idx]
+        kw = dict(frozen=fz, rest=rs, gravity=gravity)
+        v0 = sx.potential_energy(el, axes[idx], eq.theta[idx], forces[idx], **kw)
+        worse = np.zeros(idx.size, dtype=bool)
+        for _ in range(20):
+            t = np.clip(
+                eq.theta[idx] + 1e-4 * rng.normal(size=eq.theta[idx].shape), eq.lower[idx], eq.upper[idx]
+            )
+            free = (body_separation(el, axes[idx], t, frozen=fz) >= 0.0).all((-2, -1))
+            v = sx.potential_energy(el, axes[idx], t, forces[idx], **kw)
+            worse |= free & (v < v0 - 1e-9 * (np.abs(v0) + 1.0))
+        c.contact_not_minimum += int(worse.sum())
+        for i in idx[worse][:2]:
+            c.examples.append(("contact", axes[i].tolist(), forces[i].tolist(), eq.theta[i].tolist()))
+    for i in np.flatnonzero(deep)[:2]:
+        c.examples.append(("interpenetrating", axes[i].tolist(), forces[i].tolist(), eq.theta[i].tolist()))
+    return touch
+
+
+def check_sequences(
+    el, rng, n_seq: int, memory: str, gravity=None, self_contact: bool = False
+) -> tuple[Counts, list]:
     """Run ``n_seq`` random 2-4 step sequences on ``el`` as one batch; return counts and the
-    stable, limit-free equilibria for the inverse round trip."""
+    stable, limit-free equilibria (not touching) for the inverse round trip."""
     c = Counts()
     n = el.n_segments
     n_steps = int(rng.integers(2, 5))
-    state = MeltState(el, memory=memory)
+    state = MeltState(el, memory=memory, gravity=gravity, self_contact=self_contact)
     trips = []
     for _ in range(n_steps):
         axes = rng.integers(0, 4, (n_seq, n))
@@ -142,7 +186,13 @@ def check_sequences(el, rng, n_seq: int, memory: str) -> tuple[Counts, list]:
         c.clamped += int(beyond.any(-1).sum())
         lo = np.where(beyond, 0.0, np.minimum(lo, 0.0))
         hi = np.where(beyond, 0.0, np.maximum(hi, 0.0))
-        res, tol, minimum = fd_residual(el, axes, eq.theta, forces, before, rest, eq.lower, eq.upper)
+        res, tol, minimum = fd_residual(el, axes, eq.theta, forces, before, rest, eq.lower, eq.upper, gravity)
+        touch = np.zeros(n_seq, dtype=bool)
+        if self_contact:
+            c.contact_steps += n_seq
+            touch = contact_check(el, axes, eq, forces, before, rest, gravity, rng, c)
+        if gravity is not None:
+            c.gravity_steps += n_seq
         outside = ((eq.theta < lo - 1e-12) | (eq.theta > hi + 1e-12)).any(-1)
         bad_res = (res > tol).any(-1)
         c.steps += n_seq
@@ -150,9 +200,10 @@ def check_sequences(el, rng, n_seq: int, memory: str) -> tuple[Counts, list]:
         c.stable += int((eq.converged & eq.stable).sum())
         c.at_limit += int(eq.at_limit.any(-1).sum())
         c.outside_limits += int(outside.sum())
-        false_conv = eq.converged & (bad_res | outside)
+        # A contact-limited step is not stationary: contact_check tests it.
+        false_conv = eq.converged & (bad_res | outside) & ~touch
         c.false_converged += int(false_conv.sum())
-        false_stab = eq.converged & eq.stable & ~minimum.all(-1)
+        false_stab = eq.converged & eq.stable & ~minimum.all(-1) & ~touch
         c.false_stable += int(false_stab.sum())
         for i in np.flatnonzero(false_conv | false_stab)[:2]:
             c.examples.append(("flag", memory, axes[i].tolist(), forces[i].tolist(), eq.theta[i].tolist()))
@@ -167,8 +218,11 @@ def check_sequences(el, rng, n_seq: int, memory: str) -> tuple[Counts, list]:
             clamped = np.where(beyond, (1.0 - sx.springback_fraction(el, axes)) * before.bend, 0.0)
             expect = np.where(axes != 0, clamped, before.bend)
         moved = zero & (np.abs(bend - expect).max(-1) > 1e-9)
-        c.zero_force_moved += int(moved.sum())
-        ok = eq.converged & eq.stable & ~eq.at_limit.any(-1)
+        # With the weight a zero-force step sags; with self-contact a frozen shape cut along new
+        # fold lines can overlap, and the contact pushes it apart.
+        if gravity is None:
+            c.zero_force_moved += int((moved & ~touch).sum())
+        ok = eq.converged & eq.stable & ~eq.at_limit.any(-1) & ~touch
         idx = np.flatnonzero(ok)
         if idx.size:
             trips.append(
@@ -183,11 +237,13 @@ def check_sequences(el, rng, n_seq: int, memory: str) -> tuple[Counts, list]:
     return c, trips
 
 
-def check_round_trips(el, trips) -> Counts:
+def check_round_trips(el, trips, gravity=None) -> Counts:
     c = Counts()
     for axes, theta, forces, frozen, rest in trips:
-        inv = sx.inverse_statics(el, axes, theta, frozen=frozen, rest=rest, nearest=False)
-        back = sx.forward_statics(el, axes, inv.forces_nonneg, frozen=frozen, rest=rest, strict=False)
+        inv = sx.inverse_statics(el, axes, theta, frozen=frozen, rest=rest, nearest=False, gravity=gravity)
+        back = sx.forward_statics(
+            el, axes, inv.forces_nonneg, frozen=frozen, rest=rest, strict=False, gravity=gravity
+        )
         returned = back.converged & (np.abs(back.theta - theta).max(-1) <= 1e-6)
         c.round_trips += axes.shape[0]
         c.unreachable += int((~inv.reachable).sum())
@@ -233,9 +289,13 @@ def run(n_elements: int, n_sequences: int, seed: int = 0) -> Counts:
     for e in range(n_elements):
         el = random_element(rng)
         memory = ("reference", "cast")[e % 2]
-        c, trips = check_sequences(el, rng, n_sequences, memory)
+        gravity = None
+        if e % 3 == 1:  # a random direction, 9.81 m/s^2
+            g = rng.normal(size=3)
+            gravity = tuple(float(x) for x in 9.81 * g / np.linalg.norm(g))
+        c, trips = check_sequences(el, rng, n_sequences, memory, gravity, self_contact=e % 4 >= 2)
         total.add(c)
-        total.add(check_round_trips(el, trips))
+        total.add(check_round_trips(el, trips, gravity))
         if e % 10 == 0:
             total.add(bad_inputs(el))
     return total

@@ -32,6 +32,9 @@ def test_short_fuzz_finds_no_false_flags():
     assert c.zero_force_moved == 0
     assert c.unreachable == 0 and c.not_returned == 0, c.examples
     assert c.bad_inputs_refused == c.bad_inputs > 0
+    # Gravity and self-contact elements: nothing converged interpenetrates, contact is a minimum.
+    assert c.gravity_steps > 0 and c.contact_steps > 0 and c.contact_cases > 0
+    assert c.interpenetrating == 0 and c.contact_not_minimum == 0, c.examples
 
 
 def test_the_fuzz_check_catches_a_wrong_answer(element):
