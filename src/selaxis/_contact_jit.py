@@ -107,9 +107,12 @@ def _key(ax, b, n):  # pragma: no cover - compiled
     return (ax[b - 1] if b > 0 else 0), (ax[b] if b < n else 0)
 
 
-def _run(ax, gax, th, fz, has_fz, W, W2, q, tab, pairs, flat_tol, margin, close, out):  # pragma: no cover
-    """phi (M, P) of every case and checked pair; +inf where a pair touches in the flat strip,
-    the bounding spheres' gap where it exceeds ``margin``."""
+def _run(ax, gax, th, fz, has_fz, W, W2, q, tab, pairs, flat_gap, reach, flat_tol, margin, close, out):
+    # pragma: no cover - compiled
+    """phi (M, P) of every case and checked pair; +inf where a pair touches in the flat strip.
+    Where a lower bound exceeds ``margin`` it is returned instead: first the flat separation less
+    the largest motion the joints between the bodies allow (``reach[i]`` mm per rad of joint i),
+    then the bounding spheres' gap (the poses are computed only when needed)."""
     V, nv, Nr, nn, Ed, ne, cen, rad = tab
     m_cases, n = ax.shape
     n_pairs = pairs.shape[0]
@@ -117,30 +120,38 @@ def _run(ax, gax, th, fz, has_fz, W, W2, q, tab, pairs, flat_tol, margin, close,
     for m in numba.prange(m_cases):
         R = np.empty((n + 1, 3, 3))
         p = np.empty((n + 1, 3))
-        I3 = np.eye(3)
-        z3 = np.zeros(3)
         va = np.empty((k_max, 3))
         vb = np.empty((k_max, 3))
         tmp = np.empty(3)
         tmp2 = np.empty(3)
         ca = np.empty(3)
         cb = np.empty(3)
-        _bodies(ax[m], th[m], fz[m * has_fz], has_fz > 0, W, W2, q, R, p)
+        # How far each joint has turned from the flat strip (frozen rotation included).
+        turn = np.empty(n)
+        for i in range(n):
+            turn[i] = abs(th[m, i])
+            if has_fz > 0:
+                f = fz[m, i]
+                turn[i] += np.arccos(min(1.0, max(-1.0, 0.5 * (f[0, 0] + f[1, 1] + f[2, 2] - 1.0))))
+        posed = False
         for k in range(n_pairs):
             a, b = pairs[k, 0], pairs[k, 1]
             a0, a1 = _key(gax[m], a, n)
             b0, b1 = _key(gax[m], b, n)
-            # In the flat strip: apart (checked) unless the spheres or the slabs meet there.
-            flat = np.sqrt(((cen[a, a0, a1] - cen[b, b0, b1]) ** 2).sum()) - rad[a, a0, a1] - rad[b, b0, b1]
-            if flat <= flat_tol:
-                flat = _sat(
-                    I3, z3, V[a, a0, a1], nv[a, a0, a1], Nr[a, a0, a1], nn[a, a0, a1], Ed[a, a0, a1],
-                    ne[a, a0, a1], I3, z3, V[b, b0, b1], nv[b, b0, b1], Nr[b, b0, b1], nn[b, b0, b1],
-                    Ed[b, b0, b1], ne[b, b0, b1], np.inf, va, vb, tmp, tmp2,
-                )  # fmt: skip
-            if flat <= flat_tol:
+            flat = flat_gap[k, a0, a1, b0, b1]
+            if flat <= flat_tol:  # the pair meets in the flat strip: not a contact
                 out[m, k] = np.inf
                 continue
+            # The joints between the bodies move b, relative to a, by at most turn * reach each.
+            moved = 0.0
+            for i in range(a, b):
+                moved += turn[i] * reach[i]
+            if flat - moved > margin:
+                out[m, k] = flat - moved
+                continue
+            if not posed:
+                _bodies(ax[m], th[m], fz[m * has_fz], has_fz > 0, W, W2, q, R, p)
+                posed = True
             _rotate(R[a], cen[a, a0, a1], ca)
             _rotate(R[b], cen[b, b0, b1], cb)
             d = 0.0
@@ -155,6 +166,50 @@ def _run(ax, gax, th, fz, has_fz, W, W2, q, tab, pairs, flat_tol, margin, close,
                 ne[a, a0, a1], R[b], p[b], V[b, b0, b1], nv[b, b0, b1], Nr[b, b0, b1], nn[b, b0, b1],
                 Ed[b, b0, b1], ne[b, b0, b1], close, va, vb, tmp, tmp2,
             )  # fmt: skip
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _flat_pairs(tab, pairs, flat_tol, out):  # pragma: no cover - compiled
+    """out[k, a0, a1, b0, b1]: the separation of pair k with those fold lines in the flat strip
+    (the bounding spheres' gap where that exceeds ``flat_tol``, else the slabs')."""
+    V, nv, Nr, nn, Ed, ne, cen, rad = tab
+    c = V.shape[1]
+    k_max = V.shape[3]
+    I3 = np.eye(3)
+    z3 = np.zeros(3)
+    va = np.empty((k_max, 3))
+    vb = np.empty((k_max, 3))
+    tmp = np.empty(3)
+    tmp2 = np.empty(3)
+    for k in range(pairs.shape[0]):
+        a, b = pairs[k, 0], pairs[k, 1]
+        for a0 in range(c):
+            for a1 in range(c):
+                for b0 in range(c):
+                    for b1 in range(c):
+                        if nv[a, a0, a1] == 0 or nv[b, b0, b1] == 0:
+                            continue
+                        d = cen[a, a0, a1] - cen[b, b0, b1]
+                        flat = np.sqrt((d * d).sum()) - rad[a, a0, a1] - rad[b, b0, b1]
+                        if flat <= flat_tol:
+                            flat = _sat(
+                                I3, z3, V[a, a0, a1], nv[a, a0, a1], Nr[a, a0, a1], nn[a, a0, a1],
+                                Ed[a, a0, a1], ne[a, a0, a1], I3, z3, V[b, b0, b1], nv[b, b0, b1],
+                                Nr[b, b0, b1], nn[b, b0, b1], Ed[b, b0, b1], ne[b, b0, b1], np.inf,
+                                va, vb, tmp, tmp2,
+                            )  # fmt: skip
+                        out[k, a0, a1, b0, b1] = flat
+
+
+def flat_pairs(tab: tuple[NDArray[np.float64] | NDArray[np.int64], ...], pairs: NDArray[np.int64],
+               flat_tol: float) -> NDArray[np.float64]:  # fmt: skip
+    """The separation of every pair in the flat strip, per pair of fold lines of each body (see
+    :func:`_flat_pairs`), shape (P, C, C, C, C)."""
+    c = tab[0].shape[1]
+    out = np.full((pairs.shape[0], c, c, c, c), np.inf)
+    announce(_flat_pairs, 4)
+    _flat_pairs(tab, pairs, flat_tol, out)
+    return out
 
 
 #: Cases from which the check runs on threads.
@@ -174,6 +229,8 @@ def separations(
     q: NDArray[np.float64],
     tab: tuple[NDArray[np.float64] | NDArray[np.int64], ...],
     pairs: NDArray[np.int64],
+    flat_gap: NDArray[np.float64],
+    reach: NDArray[np.float64],
     flat_tol: float,
     margin: float,
     close: float,
@@ -200,6 +257,8 @@ def separations(
         q,
         tab,
         pairs,
+        flat_gap,
+        reach,
         flat_tol,
         margin,
         close,

@@ -248,6 +248,29 @@ def _body_table(element: Element) -> tuple[NDArray[np.float64] | NDArray[np.int6
     return V, nv, Nr, nn, Ed, ne, cen, rad
 
 
+def _flat_tol(element: Element) -> float:
+    """Separation (mm) at which two bodies count as meeting in the flat strip."""
+    return 1e3 * EPS * (1.0 + element.length)
+
+
+@lru_cache(maxsize=64)
+def _flat_gaps(element: Element) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The separation of every pair in the flat strip by the fold lines of both bodies (pairs
+    that meet there are not checked, :func:`contact_pairs`), and the reach of every joint: the
+    largest distance (mm) from its fold-line point to any point of the strip distal of it, so
+    that turning joint i by an angle moves those points by at most angle * reach (the strip does
+    not stretch: a point's distance from the joint is at most its distance along the strip)."""
+    from . import _contact_jit
+
+    gaps = _contact_jit.flat_pairs(
+        _body_table(element), _all_pairs(element.n_segments + 1), _flat_tol(element)
+    )
+    x0 = element.boundaries[:-1]
+    corner = np.hypot(element.length - x0, 0.5 * element.width + np.abs(element.joint_points[:, 1]))
+    reach = corner + element.thickness  # off the mid-plane too
+    return gaps, np.ascontiguousarray(reach)
+
+
 def check_kind(backend: str | None, cases: int) -> str:
     """ "compiled" or "numpy": the contact check for ``cases`` cases under ``backend``."""
     from . import _kernel
@@ -281,14 +304,13 @@ def pair_separations(
         from . import _contact_jit
 
         W, W2 = element.axis_hat_tables
-        flat_tol = 1e3 * EPS * (1.0 + element.length)
         margin, close = (np.inf, np.inf) if exact else (0.0, _CLOSE)
         rot = None if fz_f is None else np.broadcast_to(fz_f.rotations, ax_f.shape + (3, 3))
         gax = _geometric_axes(element, ax_f)
         return _contact_jit.separations(
             ax_f, gax, th_f, rot, np.ascontiguousarray(W), np.ascontiguousarray(W2),
             np.ascontiguousarray(element.joint_points), _body_table(element), _all_pairs(n + 1),
-            flat_tol, margin, close,
+            *_flat_gaps(element), _flat_tol(element), margin, close,
         )  # fmt: skip
     bodies, _ = _chain(element, ax_f, th_f, fz_f, keep_bodies=True)
     assert bodies is not None
