@@ -809,6 +809,13 @@ def solve_contact(
         lm = np.where(valid & (key == keys[rows]), lam[rows], 0.0)  # the same contact point as before
         # The Hessian of the Lagrangian V - lam . c (made positive definite for the steps).
         lagr = hess - np.einsum("rp,rpij->rij", np.maximum(lm, 0.0), phi_hess)
+        # A row with non-finite derivatives (absurd inputs) stops here, unconverged.
+        broken = ~(
+            np.isfinite(lagr).all((-2, -1)) & np.isfinite(grad).all(-1) & np.isfinite(jac).all((-2, -1))
+        )
+        lagr = np.where(broken[:, None, None], np.eye(n), lagr)
+        grad = np.where(broken[:, None], 0.0, grad)
+        jac = np.where(broken[:, None, None], 0.0, jac)
         hess = _convexified(lagr)
         # A joint at a kink of the tendon term stays there while the contact reaction (from the
         # last iteration) keeps both one-sided slopes pointing inward; leaving to the left, it
@@ -837,6 +844,8 @@ def solve_contact(
         # ... and the contact points that carry a force sit on the target separation.
         pressed = valid & (lm > 1e-9 * scale[:, None])
         apart &= ~(pressed & (np.abs(phi - target) > 1e-11 * element.length)).any(-1)
+        broken |= ~(np.isfinite(d).all(-1) & np.isfinite(lm).all(-1) & np.isfinite(new).all(-1))
+        new = np.where(broken[:, None], th, new)
         done = (
             ((step < tol) | ((kkt <= 1e-3 * _KKT_RTOL * scale) & apart))
             & feasible
@@ -847,14 +856,14 @@ def solve_contact(
         saddle, away = _negative_curvature(lagr, jac, w, fixed, scale)
         off = done & saddle
         new[off] = _project(th[off], th[off] + 0.05 * away[off], lo[off], hi[off], kink[off])
-        done &= ~saddle
+        done &= ~saddle & ~broken
         theta[rows] = np.where(done[:, None], th, new)
         lam[rows], keys[rows] = lm, key
         push_prev[rows] = (np.swapaxes(jac, -1, -2) @ lm[..., None])[..., 0]
         iterations[rows] = it
         residual[rows] = kkt
         converged[rows[done]] = True
-        rows = rows[~done]
+        rows = rows[~(done | broken)]
     return ContactSolution(theta, converged, iterations, residual)
 
 
