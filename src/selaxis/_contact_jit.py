@@ -9,6 +9,8 @@ Imported only when the compiled check first runs; cached on disk like :mod:`sela
 
 from __future__ import annotations
 
+from typing import Any
+
 import numba
 import numpy as np
 from numpy.typing import NDArray
@@ -17,7 +19,9 @@ from ._kernel_jit import announce
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _bodies(ax, th, fz, has_fz, W, W2, q, R, p):  # pragma: no cover - compiled
+def _bodies(
+    ax: Any, th: Any, fz: Any, has_fz: Any, W: Any, W2: Any, q: Any, R: Any, p: Any
+) -> None:  # pragma: no cover
     """Poses of the N + 1 bodies of one case into R (N + 1, 3, 3) and p (N + 1, 3)."""
     n = ax.shape[0]
     for a in range(3):
@@ -49,13 +53,13 @@ def _bodies(ax, th, fz, has_fz, W, W2, q, R, p):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _rotate(R, v, out):  # pragma: no cover - compiled
+def _rotate(R: Any, v: Any, out: Any) -> None:  # pragma: no cover - compiled
     for a in range(3):
         out[a] = R[a, 0] * v[0] + R[a, 1] * v[1] + R[a, 2] * v[2]
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _axis_gap(nx, ny, nz, va, ka, vb, kb):  # pragma: no cover - compiled
+def _axis_gap(nx: Any, ny: Any, nz: Any, va: Any, ka: Any, vb: Any, kb: Any) -> Any:  # pragma: no cover
     """Gap between the projections of two placed vertex sets on the axis (nx, ny, nz)."""
     lo_a, hi_a, lo_b, hi_b = np.inf, -np.inf, np.inf, -np.inf
     for j in range(ka):
@@ -68,8 +72,29 @@ def _axis_gap(nx, ny, nz, va, ka, vb, kb):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _sat(Ra, pa, Va, ka, Na, na, Ea, ea, Rb, pb, Vb, kb, Nb, nb, Eb, eb, close, va, vb, tmp, tmp2):
-    # pragma: no cover - compiled
+def _sat(
+    Ra: Any,
+    pa: Any,
+    Va: Any,
+    ka: Any,
+    Na: Any,
+    na: Any,
+    Ea: Any,
+    ea: Any,
+    Rb: Any,
+    pb: Any,
+    Vb: Any,
+    kb: Any,
+    Nb: Any,
+    nb: Any,
+    Eb: Any,
+    eb: Any,
+    close: Any,
+    va: Any,
+    vb: Any,
+    tmp: Any,
+    tmp2: Any,
+) -> Any:  # pragma: no cover - compiled
     """Separation phi of two placed slabs (the separating-axis test of contact.py)."""
     for j in range(ka):
         _rotate(Ra, Va[j], tmp)
@@ -102,13 +127,29 @@ def _sat(Ra, pa, Va, ka, Na, na, Ea, ea, Rb, pb, Vb, kb, Nb, nb, Eb, eb, close, 
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _key(ax, b, n):  # pragma: no cover - compiled
+def _key(ax: Any, b: Any, n: Any) -> Any:  # pragma: no cover - compiled
     """Table indices of body b: the axes of the fold lines on its proximal and distal side."""
     return (ax[b - 1] if b > 0 else 0), (ax[b] if b < n else 0)
 
 
-def _run(ax, gax, th, fz, has_fz, W, W2, q, tab, pairs, flat_gap, reach, flat_tol, margin, close, out):
-    # pragma: no cover - compiled
+def _run(
+    ax: Any,
+    gax: Any,
+    th: Any,
+    fz: Any,
+    has_fz: Any,
+    W: Any,
+    W2: Any,
+    q: Any,
+    tab: Any,
+    pairs: Any,
+    flat_gap: Any,
+    reach: Any,
+    flat_tol: Any,
+    margin: Any,
+    close: Any,
+    out: Any,
+) -> None:  # pragma: no cover - compiled
     """phi (M, P) of every case and checked pair; +inf where a pair touches in the flat strip.
     Where a lower bound exceeds ``margin`` it is returned instead: first the flat separation less
     the largest motion the joints between the bodies allow (``reach[i]`` mm per rad of joint i),
@@ -169,7 +210,7 @@ def _run(ax, gax, th, fz, has_fz, W, W2, q, tab, pairs, flat_gap, reach, flat_to
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _flat_pairs(tab, pairs, flat_tol, out):  # pragma: no cover - compiled
+def _flat_pairs(tab: Any, pairs: Any, flat_tol: Any, out: Any) -> None:  # pragma: no cover
     """out[k, a0, a1, b0, b1]: the separation of pair k with those fold lines in the flat strip
     (the bounding spheres' gap where that exceeds ``flat_tol``, else the slabs')."""
     V, nv, Nr, nn, Ed, ne, cen, rad = tab

@@ -24,7 +24,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
 from functools import lru_cache
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -58,7 +58,9 @@ class _Slabs:
     radius: NDArray[np.float64]  # (N + 1,) bounding-sphere radii
 
 
-def _slab(poly: NDArray[np.float64], half: float):
+def _slab(
+    poly: NDArray[np.float64], half: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     k = len(poly)
     top = np.column_stack([poly, np.full(k, half)])
     bottom = np.column_stack([poly, np.full(k, -half)])
@@ -101,7 +103,9 @@ def _turn(T: NDArray[np.float64], d: NDArray[np.float64]) -> NDArray[np.float64]
     return np.einsum("mij,kj->mki", T[:, :3, :3], d)
 
 
-def _axis_gaps(axes, va, vb):
+def _axis_gaps(
+    axes: NDArray[np.float64], va: NDArray[np.float64], vb: NDArray[np.float64]
+) -> NDArray[np.float64]:
     """Largest gap between the projections of two vertex sets over candidate axes (M, A, 3)."""
     pa = np.einsum("mak,mvk->mav", axes, va)
     pb = np.einsum("mak,mvk->mav", axes, vb)
@@ -154,7 +158,9 @@ _CLOSE = 1e-3
 AUTO_COMPILED_CASES = 64
 
 
-def _numpy_pairs(element: Element, ax: NDArray[np.int64], bodies: NDArray[np.float64], exact: bool):
+def _numpy_pairs(
+    element: Element, ax: NDArray[np.int64], bodies: NDArray[np.float64], exact: bool
+) -> NDArray[np.float64]:
     """phi (M, P) over :func:`_all_pairs` by the NumPy separating-axis test, grouped by axis key."""
     n = element.n_segments
     index = {(int(a), int(b)): k for k, (a, b) in enumerate(_all_pairs(n + 1))}
@@ -177,7 +183,7 @@ def _numpy_pairs(element: Element, ax: NDArray[np.int64], bodies: NDArray[np.flo
         sep = gap.copy()
         if near.any():
             sep[near] = _separations(slabs, T[near], np.inf if exact else _CLOSE)
-        cols = [index[p] for p in slabs.pairs]
+        cols = np.array([index[p] for p in slabs.pairs])
         out[np.ix_(rows, cols)] = sep
     return out
 
@@ -411,8 +417,11 @@ def constrained_equilibrium(
         fz = None if frozen is None else frozen.take(np.array([r]))
         slabs = _slabs(element, tuple(int(a) for a in ax[r]))
 
-        def phi(t, fz=fz, slabs=slabs, r=r):
+        def phi(
+            t: NDArray[np.float64], fz: FrozenShape | None = fz, slabs: _Slabs = slabs, r: int = r
+        ) -> NDArray[np.float64]:
             bodies, _ = _chain(element, ax[r][None], t[None], fz, keep_bodies=True)
+            assert bodies is not None
             return _separations(slabs, bodies)[0]
 
         lo_s, hi_s = 0.0, 1.0
@@ -437,7 +446,11 @@ def constrained_equilibrium(
         theta[r] = x
         iterations[r] = res.nit
         gap = phi(theta[r]).min()
-        residual[r] = _kkt_residual(theta[r], phi, lambda t, r=r: energy(r, t)[1], lower[r], upper[r], n)
+
+        def grad(t: NDArray[np.float64], r: int = r) -> NDArray[np.float64]:
+            return energy(r, t)[1]
+
+        residual[r] = _kkt_residual(theta[r], phi, grad, lower[r], upper[r], n)
         scale = np.abs(energy(r, theta[r])[1]).max() + 1.0
         converged[r] = gap >= 0.0 and residual[r] <= _KKT_RTOL * scale
         _ = tol
@@ -476,7 +489,14 @@ def _body_keys(ax: NDArray[np.int64], n: int) -> tuple[NDArray[np.int64], NDArra
     return np.concatenate([zero, ax], -1), np.concatenate([ax, zero], -1)
 
 
-def _place_table(table, b, k0, k1, R, t):
+def _place_table(
+    table: Any,
+    b: Any,
+    k0: Any,
+    k1: Any,
+    R: NDArray[np.float64],
+    t: NDArray[np.float64] | None,
+) -> NDArray[np.float64]:
     """Rows of a body table ([b, k0, k1], (I, K, 3)) carried by poses R (I, 3, 3) (+ t (I, 3))."""
     x = np.einsum("iab,ikb->ika", R, table[b, k0, k1])
     return x if t is None else x + t[:, None, :]
@@ -498,10 +518,10 @@ def _contact_features(
     Nr, Ed = Nr[..., :kf, :], Ed[..., :kf, :]
     pairs = _all_pairs(n + 1)
     shape = (r, p, _SLOTS)
+    ints = [np.zeros(shape, np.int64) for _ in range(6)]
     out = _Features(
-        np.zeros(shape, bool), *(np.zeros(shape, np.int64) for _ in range(3)), np.ones(shape),
-        *(np.zeros(shape, np.int64) for _ in range(3)),
-    )  # fmt: skip
+        np.zeros(shape, bool), ints[0], ints[1], ints[2], np.ones(shape), ints[3], ints[4], ints[5]
+    )
     ri, ki = np.nonzero(np.isfinite(phi) & (phi <= 1e-2 * element.length))
     if not ri.size:
         return out
@@ -632,7 +652,9 @@ def contact_constraints(
     )
 
 
-def _energy_terms(prob: JointProblem, grav: GravityModel | None, theta: NDArray[np.float64]):
+def _energy_terms(
+    prob: JointProblem, grav: GravityModel | None, theta: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """V (R,), dV/dtheta (R, N) and d2V/dtheta2 (R, N, N) of the full energy (right-sided at a
     kink of the tendon term)."""
     r, n = theta.shape
@@ -651,13 +673,25 @@ def _energy_terms(prob: JointProblem, grav: GravityModel | None, theta: NDArray[
 def _solve(K: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]:
     """K x = rhs, batched; the pseudo-inverse where a matrix is singular (non-finite input)."""
     try:
-        return np.linalg.solve(K, rhs[..., None])[..., 0]
+        return np.asarray(np.linalg.solve(K, rhs[..., None])[..., 0], dtype=np.float64)
     except np.linalg.LinAlgError:
         K = np.where(np.isfinite(K), K, 0.0)
-        return (np.linalg.pinv(K) @ np.where(np.isfinite(rhs), rhs, 0.0)[..., None])[..., 0]
+        return np.asarray(
+            (np.linalg.pinv(K) @ np.where(np.isfinite(rhs), rhs, 0.0)[..., None])[..., 0], dtype=np.float64
+        )
 
 
-def _step_qp(hess, grad, jac, b, valid, d_lo, d_hi, held, iters: int = 50):
+def _step_qp(
+    hess: NDArray[np.float64],
+    grad: NDArray[np.float64],
+    jac: NDArray[np.float64],
+    b: NDArray[np.float64],
+    valid: NDArray[np.bool_],
+    d_lo: NDArray[np.float64],
+    d_hi: NDArray[np.float64],
+    held: NDArray[np.bool_],
+    iters: int = 50,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """``min g.d + d.H.d / 2`` subject to ``J d >= b`` on the valid contact points and
     ``d_lo <= d <= d_hi``, with ``d = 0`` on the ``held`` joints: a batched primal-dual interior
     point method (H positive definite; dependent or redundant contact points are harmless).
@@ -708,7 +742,8 @@ def _step_qp(hess, grad, jac, b, valid, d_lo, d_hi, held, iters: int = 50):
             + 1e-13 * (np.abs(Hr).max((-2, -1), keepdims=True) + 1.0) * np.eye(n)
         )
 
-        def direction(r_c, K=K, At=At, Ar=Ar, r_d=r_d, r_p=r_p, sr=sr, zr=zr, onr=onr):
+        def direction(r_c: Any, K: Any = K, At: Any = At, Ar: Any = Ar, r_d: Any = r_d, r_p: Any = r_p,
+                      sr: Any = sr, zr: Any = zr, onr: Any = onr) -> tuple[Any, Any, Any, Any]:  # fmt: skip
             rhs = -r_d - (At @ ((r_c + zr * r_p) / sr)[..., None])[..., 0]
             dd = _solve(K, rhs)
             ds = np.where(onr, (Ar @ dd[..., None])[..., 0] + r_p, 0.0)
@@ -867,7 +902,13 @@ def solve_contact(
     return ContactSolution(theta, converged, iterations, residual)
 
 
-def _negative_curvature(lagr, jac, work, fixed, scale):
+def _negative_curvature(
+    lagr: NDArray[np.float64],
+    jac: NDArray[np.float64],
+    work: NDArray[np.bool_],
+    fixed: NDArray[np.bool_],
+    scale: NDArray[np.float64],
+) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
     """Where the Hessian of the Lagrangian (R, N, N) has negative curvature along the contact-free
     moves that keep the working pairs touching and the held joints still: (R,) and a unit
     direction (R, N) of most negative curvature there."""
@@ -887,21 +928,51 @@ def _convexified(hess: NDArray[np.float64]) -> NDArray[np.float64]:
     return (vec * lam[..., None, :]) @ np.swapaxes(vec, -1, -2)
 
 
-def _merit(element, ax, theta, fz, prob, grav, rho, kind):
+def _merit(
+    element: Element,
+    ax: NDArray[np.int64],
+    theta: NDArray[np.float64],
+    fz: FrozenShape | None,
+    prob: JointProblem,
+    grav: GravityModel | None,
+    rho: NDArray[np.float64],
+    kind: str,
+) -> NDArray[np.float64]:
     """l1 merit: energy plus rho times the summed interpenetration, (R,)."""
     energy, _, _ = _energy_terms(prob, grav, theta)
     phi = pair_separations(element, ax, theta, fz, exact=True, kind=kind)
     return energy + rho * np.maximum(-np.where(np.isfinite(phi), phi, 0.0), 0.0).sum(-1)
 
 
-def _project(th, trial, lo, hi, kink):
+def _project(
+    th: NDArray[np.float64],
+    trial: NDArray[np.float64],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    kink: NDArray[np.float64],
+) -> NDArray[np.float64]:
     """The trial angles within the limits, stopped at a kink of the tendon term they cross."""
     trial = np.clip(trial, lo, hi)
     cross = (th != kink) & (np.sign(trial - kink) != np.sign(th - kink))
     return np.where(cross, kink, trial)
 
 
-def _line_search(element, ax, th, d, lo, hi, kink, fz, prob, grav, phi, lam, grad, kind):
+def _line_search(
+    element: Element,
+    ax: NDArray[np.int64],
+    th: NDArray[np.float64],
+    d: NDArray[np.float64],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    kink: NDArray[np.float64],
+    fz: FrozenShape | None,
+    prob: JointProblem,
+    grav: GravityModel | None,
+    phi: NDArray[np.float64],
+    lam: NDArray[np.float64],
+    grad: NDArray[np.float64],
+    kind: str,
+) -> NDArray[np.float64]:
     """Backtracking on the l1 merit from th along d (projected onto the limits, stopped at kinks)."""
     # Exact penalty: beyond the contact forces (the multipliers), and at least the torques' size.
     rho = 2.0 * np.abs(lam).sum(-1) + np.abs(grad).max(-1) + 1.0
@@ -936,7 +1007,13 @@ def _take_gravity(grav: GravityModel, rows: NDArray[np.intp]) -> GravityModel:
     )
 
 
-def _restore(x, phi, lower, upper, steps: int = 8):
+def _restore(
+    x: NDArray[np.float64],
+    phi: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    steps: int = 8,
+) -> NDArray[np.float64]:
     """Remove a remaining hair of overlap: Gauss-Newton steps on the most negative separation,
     moving only the joints no limit holds (the minimum-norm correction)."""
     n = x.size
@@ -958,7 +1035,14 @@ def _restore(x, phi, lower, upper, steps: int = 8):
     return x
 
 
-def _kkt_residual(theta, phi, gradient, lower, upper, n) -> float:
+def _kkt_residual(
+    theta: NDArray[np.float64],
+    phi: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+    gradient: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    n: int,
+) -> float:
     """Largest part of dV/dtheta that the touching pairs and the limits cannot carry, N·mm.
 
     At a constrained minimum ``dV/dtheta = sum_k lambda_k dphi_k/dtheta + (limit reactions)`` with
@@ -1027,7 +1111,9 @@ class StaticsContact:
         return residual.reshape(-1), stable_joint.reshape(-1)
 
 
-def _slsqp_energy(prob: JointProblem, grav: GravityModel | None, n: int):
+def _slsqp_energy(
+    prob: JointProblem, grav: GravityModel | None, n: int
+) -> Callable[[int, NDArray[np.float64]], tuple[float, NDArray[np.float64]]]:
     """Energy callback ``(r, theta) -> (V, dV/dtheta)`` of case r for :func:`constrained_equilibrium`."""
 
     def case(r: int, t: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:

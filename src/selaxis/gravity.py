@@ -26,13 +26,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._arrays import EPS
 from ._errors import InputError
-from ._joint import JointProblem, JointSolution
+from ._joint import JointDiagnosis, JointProblem, JointSolution
 from .geometry import Element, as_axes
 from .kinematics import FrozenShape, _chain, _check_frozen
 
@@ -164,7 +165,9 @@ class GravityModel:
     frozen: FrozenShape | None  # flattened to (M,) or None
 
     @classmethod
-    def build(cls, element, axes, gravity, frozen, batch) -> GravityModel:
+    def build(
+        cls, element: Element, axes: Any, gravity: Any, frozen: FrozenShape | None, batch: tuple[int, ...]
+    ) -> GravityModel:
         n = element.n_segments
         ax = np.broadcast_to(axes, batch + (n,)).reshape(-1, n)
         mass, centroid = mass_properties(element, ax)
@@ -267,7 +270,13 @@ def coupled_state(prob: JointProblem, grav: GravityModel, theta: NDArray[np.floa
     return CoupledState(v + terms.energy, g + terms.gradient, H, scale)
 
 
-def _free(theta, gradient, lower, upper, tol):
+def _free(
+    theta: NDArray[np.float64],
+    gradient: NDArray[np.float64],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    tol: float,
+) -> NDArray[np.bool_]:
     """Joints not held at a bound by a gradient pushing outward."""
     at_lo = (theta <= lower + tol) & (gradient > 0.0)
     at_hi = (theta >= upper - tol) & (gradient < 0.0)
@@ -353,7 +362,9 @@ def _energy(prob: JointProblem, grav: GravityModel, theta: NDArray[np.float64]) 
     return prob.energy(theta.reshape(-1)).reshape(m_rows, n).sum(-1) + grav.terms(theta, hessian=False).energy
 
 
-def _take(prob: JointProblem, grav: GravityModel, rows: NDArray[np.intp], n: int):
+def _take(
+    prob: JointProblem, grav: GravityModel, rows: NDArray[np.intp], n: int
+) -> tuple[JointProblem, GravityModel]:
     """The cases ``rows`` of the problem (their N joint rows each) and of the gravity model."""
     flat_rows = (rows[:, None] * n + np.arange(n)).reshape(-1)
     fz = None if grav.frozen is None else grav.frozen.take(rows)
@@ -393,7 +404,9 @@ def coupled_one_sided(
     return g_l, g_r, curvature, curvature, energy.reshape(-1)
 
 
-def coupled_diagnosis(prob: JointProblem, grav: GravityModel, theta_rows: NDArray[np.float64], tol: float):
+def coupled_diagnosis(
+    prob: JointProblem, grav: GravityModel, theta_rows: NDArray[np.float64], tol: float
+) -> JointDiagnosis:
     """The forward-statics diagnosis (:func:`selaxis._joint.diagnose`) of flat joint rows
     ``theta_rows`` (M * N,) under the full energy: gravity's torque on both one-sided slopes, the
     whole case's Hessian for the curvature (:func:`coupled_one_sided`)."""
@@ -469,4 +482,4 @@ def weight_stable(
     _, _, fz, batch, prob = _problem(element, ax, forces, frozen, convex, theta.shape[:-1], rest=rest)
     grav = GravityModel.build(element, ax, gravity, fz, batch)
     flat = np.broadcast_to(theta, batch + (n,)).reshape(-1)
-    return coupled_diagnosis(prob, grav, flat, tol).stable.reshape(batch + (n,)).all(-1)
+    return np.asarray(coupled_diagnosis(prob, grav, flat, tol).stable.reshape(batch + (n,)).all(-1))

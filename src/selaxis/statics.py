@@ -371,10 +371,13 @@ def forward_statics(
         if fast is not None and self_contact:  # check it; re-solve the cases that interpenetrate
             n, m = element.n_segments, element.n_tendons
             ax_c, f_c = fast.axes.reshape(-1, n), fast.forces.reshape(-1, m)
-            kw = dict(
-                convex=convex, tol=tol, max_iter=max_iter, strict=strict, backend="numpy", self_contact=True
-            )
-            again = lambda i: forward_statics(element, ax_c[i], f_c[i], **kw)  # noqa: E731
+
+            def again(i: NDArray[np.intp]) -> Equilibrium:  # the cases that interpenetrate
+                return forward_statics(
+                    element, ax_c[i], f_c[i], convex=convex, tol=tol, max_iter=max_iter, strict=strict,
+                    backend="numpy", self_contact=True,
+                )  # fmt: skip
+
             return checked_result(element, fast, again, backend)
         if fast is not None:
             return fast

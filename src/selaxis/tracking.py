@@ -317,7 +317,9 @@ def _command(
     return f
 
 
-def _tracking(element, ax, frozen, rows) -> Tracking:
+def _tracking(
+    element: Element, ax: NDArray[np.int64], frozen: FrozenShape | None, rows: list[Any]
+) -> Tracking:
     time = np.array([r[0] for r in rows])
     desired = np.array([r[1] for r in rows])
     theta = np.array([r[2] for r in rows])

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from statistics import NormalDist
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -161,7 +162,7 @@ def _draw(params: ParameterSet, cov: NDArray[np.float64], samples: int, seed: in
 
 
 # ------------------------------------------------------------------------------ the evaluation
-def _steps(element: Element, steps) -> tuple[list[tuple[NDArray, NDArray]], tuple[int, ...]]:
+def _steps(element: Element, steps: Any) -> tuple[list[tuple[NDArray, NDArray]], tuple[int, ...]]:
     """Validated steps broadcast to their common batch shape."""
     out = []
     for i, item in enumerate(steps):
@@ -189,7 +190,7 @@ def _physics(convex: ConvexModel | None, memory: str, gravity: ArrayLike | None,
     return out
 
 
-def _replay(element: Element, steps, physics: dict):
+def _replay(element: Element, steps: Any, physics: dict) -> list[tuple[Any, Any, Any]]:
     """Per step: (theta (..., N), loaded tip (..., 3), tip after the step (..., 3)); ``physics``
     are the MeltState keywords (convex model, memory, gravity)."""
     state = MeltState(element, **physics)
@@ -201,7 +202,7 @@ def _replay(element: Element, steps, physics: dict):
     return out
 
 
-def _expanded(params: ParameterSet, values: NDArray[np.float64], steps):
+def _expanded(params: ParameterSet, values: NDArray[np.float64], steps: Any) -> tuple[Element, list[Any]]:
     """One element holding every sample's stiffness, and the steps' axes in it (see module doc)."""
     el = params.element
     S = len(values)
@@ -238,7 +239,9 @@ def _expanded(params: ParameterSet, values: NDArray[np.float64], steps):
     return big, new_steps
 
 
-def _evaluate(params: ParameterSet, values: NDArray[np.float64], steps, physics: dict, tip_kind: int = 2):
+def _evaluate(
+    params: ParameterSet, values: NDArray[np.float64], steps: Any, physics: dict, tip_kind: int = 2
+) -> tuple[list[Any], list[Any]]:
     """Replay ``steps`` for every parameter row of ``values`` (S, P): per step, arrays with a
     leading sample axis, plus the nominal replay on the element itself.
 
@@ -260,7 +263,7 @@ def _evaluate(params: ParameterSet, values: NDArray[np.float64], steps, physics:
         scale = max(1.0, params.element.length)
         last = len(steps) - 1
 
-        def close(o, nom, k):
+        def close(o: Any, nom: Any, k: int) -> bool:
             kinds = (0, 1, 2) if (k < last or tip_kind == 2) else (0, 1)
             return all(
                 np.abs(o[q][-1] - nom[q]).max(initial=0.0) <= _CHECK_TOL * (1.0 if q == 0 else scale)
@@ -286,7 +289,7 @@ def _linear_std(J: NDArray[np.float64], cov: NDArray[np.float64]) -> NDArray[np.
     return np.sqrt(np.maximum(np.einsum("...ip,pq,...iq->...i", J, cov, J), 0.0))
 
 
-def _relative_difference(linear, mc, scale) -> float:
+def _relative_difference(linear: Any, mc: Any, scale: float) -> float:
     spread = mc > 1e-6 * scale
     if not spread.any():
         return 0.0
@@ -295,7 +298,7 @@ def _relative_difference(linear, mc, scale) -> float:
 
 def propagate_sequence(
     element: Element,
-    steps,
+    steps: Any,
     *,
     samples: int = 2000,
     seed: int = 0,
@@ -400,7 +403,10 @@ def propagate(
     )[0]
 
 
-def _propagate(element, steps, samples, seed, method, physics, covariance, parameters, percentiles, tip_kind):
+def _propagate(
+    element: Element, steps: Any, samples: int, seed: int, method: str, physics: dict, covariance: Any,
+    parameters: Any, percentiles: Any, tip_kind: int,
+) -> tuple[Uncertainty, ...]:  # fmt: skip
     if method not in ("monte-carlo", "linear"):
         raise InputError(f"method must be 'monte-carlo' or 'linear', got {method!r}")
     samples = positive_integer("samples", samples)
@@ -464,7 +470,7 @@ def _fields(stats: dict) -> dict:
     }
 
 
-def _spread(values, nominal, h, cov, method, q) -> dict:
+def _spread(values: Any, nominal: Any, h: Any, cov: Any, method: str, q: Any) -> dict:
     """Statistics of one quantity from its evaluated rows: the 2P central-difference rows (plus,
     then minus), then the Monte Carlo samples. Arrays of float."""
     P = len(h)
@@ -488,7 +494,7 @@ def _spread(values, nominal, h, cov, method, q) -> dict:
 def plot_angle_force_spread(
     element: Element,
     axes: ArrayLike,
-    ax=None,
+    ax: Any = None,
     *,
     tendon: int = 0,
     force_max: float = 20.0,
@@ -496,7 +502,7 @@ def plot_angle_force_spread(
     samples: int = 2000,
     seed: int = 0,
     convex: ConvexModel | None = None,
-):
+) -> Any:
     """:func:`~selaxis.plot_angle_force` with a +-1 sigma band around each joint's curve: the
     central 68.3 % of the Monte Carlo samples over the stiffness spread (:func:`propagate`),
     which is mean +- std for a normal spread and, unlike it, never crosses a joint limit. The bands
