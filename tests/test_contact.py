@@ -280,3 +280,23 @@ def test_contact_after_the_compiled_kernel_equals_the_numpy_path(element, rng):
     np.testing.assert_array_equal(a.converged, b.converged)
     np.testing.assert_allclose(a.theta, b.theta, atol=1e-9)
     np.testing.assert_allclose(a.tip, b.tip, atol=1e-7)
+
+
+def test_cli_self_contact_flag_pair():
+    from click.testing import CliRunner
+
+    from selaxis.cli import main
+
+    on = CliRunner().invoke(
+        main, ["forward", "--axes", "3,3,3", "--forces", "20,0", "--self-contact", "--json"]
+    )
+    off = CliRunner().invoke(
+        main, ["forward", "--axes", "3,3,3", "--forces", "20,0", "--no-self-contact", "--json"]
+    )
+    default = CliRunner().invoke(main, ["forward", "--axes", "3,3,3", "--forces", "20,0", "--json"])
+    import json
+
+    a, b, c = (json.loads(r.output) for r in (on, off, default))
+    assert a["self_contact"] is True and b["self_contact"] is None and c == b
+    np.testing.assert_allclose(np.array(a["theta_rad"])[[0, 2]], FOLD, atol=1e-9)
+    assert a["touching"] == [[0, 3]]

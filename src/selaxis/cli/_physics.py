@@ -51,11 +51,13 @@ def gravity_option(f: Callable[..., Any]) -> Callable[..., Any]:
 
 
 def contact_option(f: Callable[..., Any]) -> Callable[..., Any]:
-    """``--self-contact``: bodies are slabs that must not interpenetrate."""
+    """``--self-contact/--no-self-contact``: bodies are slabs that must not interpenetrate (off by
+    default: the paper's model)."""
     return click.option(
-        "--self-contact",
-        is_flag=True,
-        help="Bodies are slabs of the element's thickness: re-solve shapes that interpenetrate.",
+        "--self-contact/--no-self-contact",
+        default=False,
+        help="Bodies are slabs of the element's thickness: re-solve shapes that interpenetrate "
+        "(default off, the paper's model).",
     )(f)
 
 
