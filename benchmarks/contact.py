@@ -1,0 +1,107 @@
+"""Cost of self-contact: the compiled check per case and the batched constrained solve per case.
+
+Run: ``.venv/bin/python benchmarks/contact.py [--cases 100000] [--solve 2000] [--seed 0]``.
+The paper element, random axis selections, random forces 0-20 N on both tendons:
+
+* the check (``selaxis.contact.pair_separations``, compiled and NumPy) on the solved angles of
+  ``--cases`` cases, and on a near-flat batch (forces 0-3 N) where the pose-free bound decides;
+* forward statics of ``--solve`` cases with and without ``self_contact``: the interpenetrating
+  cases, what the batched SQP costs per case, how many it leaves to SLSQP and how many neither
+  settles; every converged result is checked for interpenetration.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+import selaxis as sx
+import selaxis.contact as C
+
+
+def best_of(fn, repeats: int = 3) -> float:
+    best = np.inf
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def batch(el: sx.Element, rng: np.random.Generator, m: int, f_max: float) -> tuple[np.ndarray, np.ndarray]:
+    axes = np.stack([rng.integers(0, int(c) + 1, m) for c in el.n_candidates], -1)
+    return axes, rng.uniform(0.0, f_max, (m, el.n_tendons))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--cases", type=int, default=100_000)
+    ap.add_argument("--solve", type=int, default=2000)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    el = sx.Element.default()
+    rng = np.random.default_rng(args.seed)
+    limit = C.CONTACT_TOL * el.length
+    for f_max in (20.0, 3.0):
+        axes, forces = batch(el, rng, args.cases, f_max)
+        theta = sx.forward_statics(el, axes, forces, strict=False).theta
+        C.pair_separations(el, axes[:8], theta[:8], None, kind="compiled")  # compile / load
+        k = min(args.cases, 20_000)
+        t_c = best_of(lambda a=axes, t=theta: C.pair_separations(el, a, t, None, kind="compiled"))
+        t_n = best_of(lambda a=axes[:k], t=theta[:k]: C.pair_separations(el, a, t, None, kind="numpy"), 1)
+        sep = C.pair_separations(el, axes, theta, None, kind="compiled")
+        bad = int((sep < -limit).any(-1).sum())
+        print(
+            f"check, forces 0-{f_max:g} N: compiled {1e6 * t_c / args.cases:6.2f} us/case, "
+            f"NumPy {1e6 * t_n / k:6.1f} us/case; {bad}/{args.cases} interpenetrate in the paper's model"
+        )
+
+    axes, forces = batch(el, rng, args.solve, 20.0)
+    times: dict[str, float] = {}
+    counts: dict[str, int] = {}
+    solve, slsqp = C.solve_contact, C.constrained_equilibrium
+
+    def timed_solve(*a, **k):  # type: ignore[no-untyped-def]
+        t = time.perf_counter()
+        sol = solve(*a, **k)
+        times["sqp"] = times.get("sqp", 0.0) + time.perf_counter() - t
+        counts["sqp"] = counts.get("sqp", 0) + len(sol.converged)
+        counts["left"] = counts.get("left", 0) + int((~sol.converged).sum())
+        return sol
+
+    def timed_slsqp(*a, **k):  # type: ignore[no-untyped-def]
+        t = time.perf_counter()
+        sol = slsqp(*a, **k)
+        times["slsqp"] = times.get("slsqp", 0.0) + time.perf_counter() - t
+        return sol
+
+    C.solve_contact, C.constrained_equilibrium = timed_solve, timed_slsqp
+    sx.forward_statics(el, axes[:20], forces[:20], strict=False, self_contact=True)  # warm up
+    times.clear()
+    counts.clear()
+    t = time.perf_counter()
+    sx.forward_statics(el, axes, forces, strict=False)
+    t_free = time.perf_counter() - t
+    t = time.perf_counter()
+    eq = sx.forward_statics(el, axes, forces, strict=False, self_contact=True)
+    t_all = time.perf_counter() - t
+    C.solve_contact, C.constrained_equilibrium = solve, slsqp
+    sep = C.body_separation(el, axes, eq.theta)
+    deep = int((eq.converged & (sep < -limit).any((-2, -1))).sum())
+    n_sqp = max(counts.get("sqp", 0), 1)
+    print(
+        f"forward statics of {args.solve} cases: paper's model {1e6 * t_free / args.solve:.1f} us/case, "
+        f"with self-contact {1e6 * t_all / args.solve:.0f} us/case"
+    )
+    print(
+        f"  re-solved with contact: {counts.get('sqp', 0)} cases, batched SQP "
+        f"{1e3 * times.get('sqp', 0.0) / n_sqp:.2f} ms/case; {counts.get('left', 0)} left to SLSQP "
+        f"({times.get('slsqp', 0.0):.2f} s); not converged {int((~eq.converged).sum())}; "
+        f"converged and interpenetrating {deep}"
+    )
+
+
+if __name__ == "__main__":
+    main()
