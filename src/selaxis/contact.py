@@ -22,15 +22,18 @@ the minimum of the potential energy among contact-free shapes, bodies touching.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 from functools import lru_cache
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._arrays import EPS, as_float_array
 from ._errors import InputError
+from ._joint import JointProblem, JointSolution
 from .geometry import Element, as_axes
+from .gravity import GravityModel
 from .kinematics import FrozenShape, _chain, _check_frozen, cases_shape
 
 __all__ = ["body_separation", "contact_pairs", "CONTACT_TOL"]
@@ -55,7 +58,9 @@ class _Slabs:
     radius: NDArray[np.float64]  # (N + 1,) bounding-sphere radii
 
 
-def _slab(poly: NDArray[np.float64], half: float):
+def _slab(
+    poly: NDArray[np.float64], half: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     k = len(poly)
     top = np.column_stack([poly, np.full(k, half)])
     bottom = np.column_stack([poly, np.full(k, -half)])
@@ -98,7 +103,9 @@ def _turn(T: NDArray[np.float64], d: NDArray[np.float64]) -> NDArray[np.float64]
     return np.einsum("mij,kj->mki", T[:, :3, :3], d)
 
 
-def _axis_gaps(axes, va, vb):
+def _axis_gaps(
+    axes: NDArray[np.float64], va: NDArray[np.float64], vb: NDArray[np.float64]
+) -> NDArray[np.float64]:
     """Largest gap between the projections of two vertex sets over candidate axes (M, A, 3)."""
     pa = np.einsum("mak,mvk->mav", axes, va)
     pb = np.einsum("mak,mvk->mav", axes, vb)
@@ -106,7 +113,7 @@ def _axis_gaps(axes, va, vb):
     return np.where(np.linalg.norm(axes, axis=-1) > 0.5, gap, -np.inf).max(-1)
 
 
-def _separations(slabs: _Slabs, bodies: NDArray[np.float64]) -> NDArray[np.float64]:
+def _separations(slabs: _Slabs, bodies: NDArray[np.float64], close: float = 1e-3) -> NDArray[np.float64]:
     """phi of every checked pair for M cases of one axis selection: bodies (M, N + 1, 4, 4).
 
     The face normals are tried first; only where none separates (by more than the contact
@@ -119,13 +126,13 @@ def _separations(slabs: _Slabs, bodies: NDArray[np.float64]) -> NDArray[np.float
         va, vb = _place(Ta, slabs.vertices[a]), _place(Tb, slabs.vertices[b])
         faces = np.concatenate([_turn(Ta, slabs.normals[a]), _turn(Tb, slabs.normals[b])], axis=1)
         gap = _axis_gaps(faces, va, vb)
-        close = np.flatnonzero(gap <= 1e-3)
-        if close.size:
-            ea, eb = _turn(Ta[close], slabs.edges[a]), _turn(Tb[close], slabs.edges[b])
-            cross = np.cross(ea[:, :, None, :], eb[:, None, :, :]).reshape(close.size, -1, 3)
+        close_rows = np.flatnonzero(gap <= close)
+        if close_rows.size:
+            ea, eb = _turn(Ta[close_rows], slabs.edges[a]), _turn(Tb[close_rows], slabs.edges[b])
+            cross = np.cross(ea[:, :, None, :], eb[:, None, :, :]).reshape(close_rows.size, -1, 3)
             norm = np.linalg.norm(cross, axis=-1, keepdims=True)
             cross = np.where(norm > 1e3 * EPS, cross / np.maximum(norm, EPS), 0.0)  # parallel: none
-            gap[close] = np.maximum(gap[close], _axis_gaps(cross, va[close], vb[close]))
+            gap[close_rows] = np.maximum(gap[close_rows], _axis_gaps(cross, va[close_rows], vb[close_rows]))
         out[:, k] = gap
     return out
 
@@ -138,14 +145,32 @@ def contact_pairs(element: Element, axes: ArrayLike) -> tuple[tuple[int, int], .
     return _slabs(element, tuple(int(a) for a in ax)).pairs
 
 
-def _pair_matrix(element: Element, ax: NDArray[np.int64], bodies: NDArray[np.float64]):
-    """Separation of every body pair as a (M, N + 1, N + 1) matrix (+inf where not checked)."""
-    n_b = element.n_segments + 1
-    out = np.full((ax.shape[0], n_b, n_b), np.inf)
-    keys, inverse = np.unique(ax, axis=0, return_inverse=True)
-    for g, key in enumerate(keys):
+def _all_pairs(n_bodies: int) -> NDArray[np.int64]:
+    """Every pair (a, b) of non-adjacent bodies, a < b - 1, shape (P, 2), in a fixed order."""
+    return np.array(
+        [(a, b) for a in range(n_bodies) for b in range(a + 2, n_bodies)], dtype=np.int64
+    ).reshape(-1, 2)
+
+
+#: Face-axis gap (mm) below which the edge-edge axes are tried too: phi is exact below it.
+_CLOSE = 1e-3
+#: Cases from which the check runs compiled under the "auto" backend.
+AUTO_COMPILED_CASES = 64
+
+
+def _numpy_pairs(
+    element: Element, ax: NDArray[np.int64], bodies: NDArray[np.float64], exact: bool
+) -> NDArray[np.float64]:
+    """phi (M, P) over :func:`_all_pairs` by the NumPy separating-axis test, grouped by axis key."""
+    n = element.n_segments
+    index = {(int(a), int(b)): k for k, (a, b) in enumerate(_all_pairs(n + 1))}
+    out = np.full((ax.shape[0], len(index)), np.inf)
+    keys, first, inverse = np.unique(
+        _geometric_axes(element, ax), axis=0, return_index=True, return_inverse=True
+    )
+    for g in range(len(keys)):
         rows = np.flatnonzero(inverse.reshape(-1) == g)
-        slabs = _slabs(element, tuple(int(a) for a in key))
+        slabs = _slabs(element, tuple(int(a) for a in ax[first[g]]))
         if not slabs.pairs:
             continue
         # Bounding spheres first: only cases where some checked pair's spheres overlap go on to
@@ -154,22 +179,173 @@ def _pair_matrix(element: Element, ax: NDArray[np.int64], bodies: NDArray[np.flo
         c = np.einsum("mbij,bj->mbi", T[..., :3, :3], slabs.centre) + T[..., :3, 3]
         a_idx, b_idx = np.array(slabs.pairs).T
         gap = np.linalg.norm(c[:, a_idx] - c[:, b_idx], axis=-1) - slabs.radius[a_idx] - slabs.radius[b_idx]
-        near = (gap <= 0.0).any(-1)
+        near = np.ones(rows.size, dtype=bool) if exact else (gap <= 0.0).any(-1)
         sep = gap.copy()
         if near.any():
-            sep[near] = _separations(slabs, T[near])
-        for k, (a, b) in enumerate(slabs.pairs):
-            out[rows, a, b] = out[rows, b, a] = sep[:, k]
+            sep[near] = _separations(slabs, T[near], np.inf if exact else _CLOSE)
+        cols = np.array([index[p] for p in slabs.pairs])
+        out[np.ix_(rows, cols)] = sep
+    return out
+
+
+@lru_cache(maxsize=64)
+def _line_ids(element: Element) -> tuple[NDArray[np.int64], tuple[NDArray[np.float64], ...]]:
+    """The fold lines by their geometry: per segment, an id (N, C) for each axis index (equal
+    angles, equal id: an element that lists one line many times, each with its own stiffness, has
+    few distinct slabs) and the distinct angles."""
+    n = element.n_segments
+    ids = np.zeros(element.axis_table.shape[:2], dtype=np.int64)
+    angles = []
+    for i in range(n):
+        k = int(element.n_candidates[i]) + 1
+        uniq, inv = np.unique(element.fold_angles[i, :k], return_inverse=True)
+        ids[i, :k] = inv.reshape(-1)
+        angles.append(uniq)
+    return ids, tuple(angles)
+
+
+def _geometric_axes(element: Element, ax: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Axis indices (..., N) as line ids of :func:`_line_ids`."""
+    return _line_ids(element)[0][np.arange(element.n_segments), ax]
+
+
+@lru_cache(maxsize=64)
+def _body_table(element: Element) -> tuple[NDArray[np.float64] | NDArray[np.int64], ...]:
+    """Slab geometry of body b for every pair of fold lines bounding it, for the compiled check:
+    vertices (B, C, C, K, 3) and their count, face normals and count, edge directions and count,
+    bounding-sphere centre (B, C, C, 3) and radius (B, C, C); indexed [b, proximal line's id,
+    distal line's id] (:func:`_line_ids`; 0 where the body has no such line)."""
+    from .outlines import _clip, _distal_normal, _strip_rectangle
+
+    n = element.n_segments
+    lines = _line_ids(element)[1]
+    c = max(len(a) for a in lines)
+    half = 0.5 * element.thickness
+    rect = _strip_rectangle(element)
+    q = element.joint_points[:, :2]
+    parts: dict[tuple[int, int, int], tuple[NDArray[np.float64], ...]] = {}
+    for b in range(n + 1):
+        for a0 in range(len(lines[b - 1]) if b > 0 else 1):
+            for a1 in range(len(lines[b]) if b < n else 1):
+                angles = (lines[b - 1][a0] if b > 0 else 0.0, lines[b][a1] if b < n else 0.0)
+                if not np.all(np.isfinite(angles)):
+                    continue
+                poly = rect
+                if b > 0:
+                    poly = _clip(poly, q[b - 1], _distal_normal(float(angles[0])))
+                if b < n:
+                    poly = _clip(poly, q[b], -_distal_normal(float(angles[1])))
+                if len(poly) >= 3:
+                    parts[(b, a0, a1)] = _slab(poly, half)
+    k = max((len(v[0]) for v in parts.values()), default=1)
+    V = np.zeros((n + 1, c, c, k, 3))
+    Nr = np.zeros((n + 1, c, c, k, 3))
+    Ed = np.zeros((n + 1, c, c, k, 3))
+    nv, nn, ne = (np.zeros((n + 1, c, c), dtype=np.int64) for _ in range(3))
+    cen = np.zeros((n + 1, c, c, 3))
+    rad = np.zeros((n + 1, c, c))
+    for (b, a0, a1), (verts, normals, edges) in parts.items():
+        V[b, a0, a1, : len(verts)] = verts
+        Nr[b, a0, a1, : len(normals)] = normals
+        Ed[b, a0, a1, : len(edges)] = edges
+        nv[b, a0, a1], nn[b, a0, a1], ne[b, a0, a1] = len(verts), len(normals), len(edges)
+        cen[b, a0, a1] = verts.mean(axis=0)
+        rad[b, a0, a1] = np.linalg.norm(verts - cen[b, a0, a1], axis=1).max()
+    return V, nv, Nr, nn, Ed, ne, cen, rad
+
+
+def _flat_tol(element: Element) -> float:
+    """Separation (mm) at which two bodies count as meeting in the flat strip."""
+    return 1e3 * EPS * (1.0 + element.length)
+
+
+@lru_cache(maxsize=64)
+def _flat_gaps(element: Element) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The separation of every pair in the flat strip by the fold lines of both bodies (pairs
+    that meet there are not checked, :func:`contact_pairs`), and the reach of every joint: the
+    largest distance (mm) from its fold-line point to any point of the strip distal of it, so
+    that turning joint i by an angle moves those points by at most angle * reach (the strip does
+    not stretch: a point's distance from the joint is at most its distance along the strip)."""
+    from . import _contact_jit
+
+    gaps = _contact_jit.flat_pairs(
+        _body_table(element), _all_pairs(element.n_segments + 1), _flat_tol(element)
+    )
+    x0 = element.boundaries[:-1]
+    corner = np.hypot(element.length - x0, 0.5 * element.width + np.abs(element.joint_points[:, 1]))
+    reach = corner + element.thickness  # off the mid-plane too
+    return gaps, np.ascontiguousarray(reach)
+
+
+def check_kind(backend: str | None, cases: int) -> str:
+    """ "compiled" or "numpy": the contact check for ``cases`` cases under ``backend``."""
+    from . import _kernel
+
+    wanted = _kernel.check_backend(backend)
+    if wanted == "compiled" or (
+        wanted == "auto" and cases >= AUTO_COMPILED_CASES and _kernel.compiled_available()
+    ):
+        return "compiled" if _kernel.compiled_available() or wanted == "compiled" else "numpy"
+    return "numpy"
+
+
+def pair_separations(
+    element: Element,
+    ax_f: NDArray[np.int64],
+    th_f: NDArray[np.float64],
+    fz_f: FrozenShape | None,
+    *,
+    exact: bool = False,
+    kind: str = "numpy",
+) -> NDArray[np.float64]:
+    """phi (mm) of every pair of :func:`_all_pairs` for flat validated rows (M, N), shape (M, P).
+
+    ``+inf`` for pairs not checked (joined at a corner in the flat strip). Pairs whose bounding
+    spheres are apart get the spheres' gap (a lower bound of phi, positive) unless ``exact``;
+    wherever phi is at most 1e-3 mm (and everywhere with ``exact``) it is the separating-axis
+    value. ``kind`` is "numpy" or "compiled" (:mod:`selaxis._contact_jit`).
+    """
+    n = element.n_segments
+    if kind == "compiled":
+        from . import _contact_jit
+
+        W, W2 = element.axis_hat_tables
+        margin, close = (np.inf, np.inf) if exact else (0.0, _CLOSE)
+        rot = None if fz_f is None else np.broadcast_to(fz_f.rotations, ax_f.shape + (3, 3))
+        gax = _geometric_axes(element, ax_f)
+        return _contact_jit.separations(
+            ax_f, gax, th_f, rot, np.ascontiguousarray(W), np.ascontiguousarray(W2),
+            np.ascontiguousarray(element.joint_points), _body_table(element), _all_pairs(n + 1),
+            *_flat_gaps(element), _flat_tol(element), margin, close,
+        )  # fmt: skip
+    bodies, _ = _chain(element, ax_f, th_f, fz_f, keep_bodies=True)
+    assert bodies is not None
+    return _numpy_pairs(element, ax_f, bodies, exact)
+
+
+def _pair_matrix(element: Element, pairs: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(M, P) pair values as the symmetric (M, N + 1, N + 1) matrix, +inf off the pairs."""
+    n_b = element.n_segments + 1
+    out = np.full((pairs.shape[0], n_b, n_b), np.inf)
+    a, b = _all_pairs(n_b).T
+    out[:, a, b] = out[:, b, a] = pairs
     return out
 
 
 def body_separation(
-    element: Element, axes: ArrayLike, theta: ArrayLike, *, frozen: FrozenShape | None = None
+    element: Element,
+    axes: ArrayLike,
+    theta: ArrayLike,
+    *,
+    frozen: FrozenShape | None = None,
+    backend: str | None = None,
 ) -> NDArray[np.float64]:
     """Separation phi (mm) of every pair of bodies, shape (..., N + 1, N + 1), symmetric.
 
     ``+inf`` for pairs not checked (the same body, adjacent bodies, bodies joined at a corner in
-    the flat strip). Positive: apart; zero: touching; negative: interpenetrating.
+    the flat strip). Positive: apart (a lower bound of the distance: the bounding spheres' gap
+    where those are apart); zero: touching; negative: interpenetrating (exact, the separating-
+    axis value, wherever phi < 1e-3 mm).
 
     Parameters
     ----------
@@ -178,6 +354,8 @@ def body_separation(
     theta : array_like, shape (..., N)
         Joint angles, rad.
     frozen : FrozenShape, optional
+    backend : {"auto", "numpy", "compiled"}, optional
+        As for :func:`~selaxis.forward_statics`; "auto" compiles the check (Numba) from 64 cases.
     """
     ax = as_axes(element, axes)
     th = as_float_array(theta, "theta", element.n_segments, "rad")
@@ -187,14 +365,17 @@ def body_separation(
     ax_f = np.broadcast_to(ax, batch + (n,)).reshape(-1, n)
     th_f = np.broadcast_to(th, batch + (n,)).reshape(-1, n)
     fz_f = None if fz is None else fz.flattened(batch)
-    return separations_flat(element, ax_f, th_f, fz_f).reshape(batch + (n + 1, n + 1))
+    kind = check_kind(backend, ax_f.shape[0])
+    return _pair_matrix(element, pair_separations(element, ax_f, th_f, fz_f, kind=kind)).reshape(
+        batch + (n + 1, n + 1)
+    )
 
 
-def separations_flat(element, ax_f, th_f, fz_f) -> NDArray[np.float64]:
-    """:func:`body_separation` for flat validated rows (M, N)."""
-    bodies, _ = _chain(element, ax_f, th_f, fz_f, keep_bodies=True)
-    assert bodies is not None
-    return _pair_matrix(element, ax_f, bodies)
+def separations_flat(
+    element: Element, ax_f: NDArray[np.int64], th_f: NDArray[np.float64], fz_f: FrozenShape | None
+) -> NDArray[np.float64]:
+    """:func:`body_separation` for flat validated rows (M, N), by NumPy."""
+    return _pair_matrix(element, pair_separations(element, ax_f, th_f, fz_f))
 
 
 # -- the constrained equilibrium ---------------------------------------------------------------
@@ -236,8 +417,11 @@ def constrained_equilibrium(
         fz = None if frozen is None else frozen.take(np.array([r]))
         slabs = _slabs(element, tuple(int(a) for a in ax[r]))
 
-        def phi(t, fz=fz, slabs=slabs, r=r):
+        def phi(
+            t: NDArray[np.float64], fz: FrozenShape | None = fz, slabs: _Slabs = slabs, r: int = r
+        ) -> NDArray[np.float64]:
             bodies, _ = _chain(element, ax[r][None], t[None], fz, keep_bodies=True)
+            assert bodies is not None
             return _separations(slabs, bodies)[0]
 
         lo_s, hi_s = 0.0, 1.0
@@ -262,14 +446,574 @@ def constrained_equilibrium(
         theta[r] = x
         iterations[r] = res.nit
         gap = phi(theta[r]).min()
-        residual[r] = _kkt_residual(theta[r], phi, lambda t, r=r: energy(r, t)[1], lower[r], upper[r], n)
+
+        def grad(t: NDArray[np.float64], r: int = r) -> NDArray[np.float64]:
+            return energy(r, t)[1]
+
+        residual[r] = _kkt_residual(theta[r], phi, grad, lower[r], upper[r], n)
         scale = np.abs(energy(r, theta[r])[1]).max() + 1.0
         converged[r] = gap >= 0.0 and residual[r] <= _KKT_RTOL * scale
         _ = tol
     return ContactSolution(theta, converged, iterations, residual)
 
 
-def _restore(x, phi, lower, upper, steps: int = 8):
+#: Finite-difference step (rad) of the separations' derivatives.
+_FD = 1e-5
+#: Pairs closer than this (relative to the element's length) join the working set.
+_NEAR = 1e-6
+
+
+#: Contact points per pair in the constrained solve.
+_SLOTS = 8
+
+
+@dataclass(frozen=True)
+class _Features:
+    """The contact features of the constrained solve, slots (R, P, C): a separating axis (type 0
+    a face of body a, 1 a face of body b, 2 the cross product of an edge of each; its index, its
+    orientation) and a vertex u of a and v of b; ``key`` identifies a slot's feature."""
+
+    valid: NDArray[np.bool_]
+    kind: NDArray[np.int64]
+    i: NDArray[np.int64]
+    j: NDArray[np.int64]
+    sign: NDArray[np.float64]
+    u: NDArray[np.int64]
+    v: NDArray[np.int64]
+    key: NDArray[np.int64]
+
+
+def _body_keys(ax: NDArray[np.int64], n: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Table indices (R, N + 1) of every body: the axes of its proximal and distal fold line."""
+    zero = np.zeros(ax.shape[:-1] + (1,), dtype=np.int64)
+    return np.concatenate([zero, ax], -1), np.concatenate([ax, zero], -1)
+
+
+def _place_table(
+    table: Any,
+    b: Any,
+    k0: Any,
+    k1: Any,
+    R: NDArray[np.float64],
+    t: NDArray[np.float64] | None,
+) -> NDArray[np.float64]:
+    """Rows of a body table ([b, k0, k1], (I, K, 3)) carried by poses R (I, 3, 3) (+ t (I, 3))."""
+    x = np.einsum("iab,ikb->ika", R, table[b, k0, k1])
+    return x if t is None else x + t[:, None, :]
+
+
+def _contact_features(
+    element: Element, ax: NDArray[np.int64], theta: NDArray[np.float64], fz: FrozenShape | None,
+    phi: NDArray[np.float64],
+) -> _Features:  # fmt: skip
+    """For every pair within 1 % of the length of contact (``phi``, (R, P)): its best separating
+    axis and the vertices on both sides that come within 1e-4 of the length of the extremes along
+    it: the contact points, each a smooth constraint ``n . (y_v - x_u) >= 0`` (one vertex where
+    the axis is a face normal of that body, whose support is the face)."""
+    V, nv, Nr, nn, Ed, ne, _, _ = _body_table(element)
+    n = element.n_segments
+    r, p = phi.shape
+    k = V.shape[3]
+    kf = int(max(nn.max(), ne.max()))  # face normals and edges per body: fewer than vertices
+    Nr, Ed = Nr[..., :kf, :], Ed[..., :kf, :]
+    pairs = _all_pairs(n + 1)
+    shape = (r, p, _SLOTS)
+    ints = [np.zeros(shape, np.int64) for _ in range(6)]
+    out = _Features(
+        np.zeros(shape, bool), ints[0], ints[1], ints[2], np.ones(shape), ints[3], ints[4], ints[5]
+    )
+    ri, ki = np.nonzero(np.isfinite(phi) & (phi <= 1e-2 * element.length))
+    if not ri.size:
+        return out
+    bodies, _ = _chain(element, ax, theta, fz, keep_bodies=True)
+    assert bodies is not None
+    k0, k1 = _body_keys(_geometric_axes(element, ax), n)
+    a, b = pairs[ki, 0], pairs[ki, 1]
+    Ra, Rb = bodies[ri, a, :3, :3], bodies[ri, b, :3, :3]
+    ka = (a, k0[ri, a], k1[ri, a])
+    kb = (b, k0[ri, b], k1[ri, b])
+    xa = _place_table(V, *ka, Ra, bodies[ri, a, :3, 3])
+    xb = _place_table(V, *kb, Rb, bodies[ri, b, :3, 3])
+    idx, idf = np.arange(k), np.arange(kf)
+    ma, mb = idx < nv[ka][:, None], idx < nv[kb][:, None]
+    fa, fb = _place_table(Nr, *ka, Ra, None), _place_table(Nr, *kb, Rb, None)
+    ea, eb = _place_table(Ed, *ka, Ra, None), _place_table(Ed, *kb, Rb, None)
+    cross = np.cross(ea[:, :, None, :], eb[:, None, :, :])  # (I, KF, KF, 3)
+    norm = np.linalg.norm(cross, axis=-1)
+    m_cross = (idf < ne[ka][:, None])[:, :, None] & (idf < ne[kb][:, None])[:, None, :] & (norm > 1e-6)
+    cross = cross / np.maximum(norm, EPS)[..., None]
+    axes = np.concatenate([fa, fb, cross.reshape(-1, kf * kf, 3)], 1)  # (I, Q, 3)
+    m_axes = np.concatenate([idf < nn[ka][:, None], idf < nn[kb][:, None], m_cross.reshape(-1, kf * kf)], 1)
+    pa = np.einsum("iqc,ikc->iqk", axes, xa)
+    pb = np.einsum("iqc,ikc->iqk", axes, xb)
+    big = np.inf
+    gap_pos = np.where(mb[:, None], pb, big).min(-1) - np.where(ma[:, None], pa, -big).max(-1)
+    gap_neg = np.where(ma[:, None], pa, big).min(-1) - np.where(mb[:, None], pb, -big).max(-1)
+    gaps = np.where(m_axes[..., None], np.stack([gap_pos, gap_neg], -1), -big).reshape(len(ri), -1)
+    best = np.argmax(gaps, -1)
+    q, sgn = best // 2, np.where(best % 2 == 0, 1.0, -1.0)
+    sa = sgn[:, None] * pa[np.arange(len(ri)), q]  # (I, K) projections along the oriented axis
+    sb = sgn[:, None] * pb[np.arange(len(ri)), q]
+    sa = np.where(ma, sa, -big)
+    sb = np.where(mb, sb, big)
+    delta = 1e-4 * element.length
+    near_u = sa >= sa.max(-1, keepdims=True) - delta
+    near_v = sb <= sb.min(-1, keepdims=True) + delta
+    kind_ = np.where(q < kf, 0, np.where(q < 2 * kf, 1, 2))
+    near_u = np.where((kind_ == 0)[:, None], idx == np.argmax(sa, -1)[:, None], near_u)
+    near_v = np.where((kind_ == 1)[:, None], idx == np.argmin(sb, -1)[:, None], near_v)
+    score = np.where(near_u[:, :, None] & near_v[:, None, :], sb[:, None, :] - sa[:, :, None], big)
+    order = np.argsort(score.reshape(len(ri), -1), -1)[:, :_SLOTS]
+    ok = np.take_along_axis(score.reshape(len(ri), -1), order, -1) < big
+    fi = np.where(kind_ == 2, (q - 2 * kf) // kf, np.where(kind_ == 1, q - kf, q))
+    fj = np.where(kind_ == 2, (q - 2 * kf) % kf, 0)
+    slot = (ri, ki)
+    out.valid[slot] = ok
+    out.kind[slot] = kind_[:, None]
+    out.i[slot] = fi[:, None]
+    out.j[slot] = fj[:, None]
+    out.sign[slot] = sgn[:, None]
+    out.u[slot] = order // k
+    out.v[slot] = order % k
+    out.key[slot] = ((((kind_ * k + fi) * k + fj) * 2 + (sgn > 0))[:, None] * k + order // k) * k + order % k
+    return out
+
+
+def _feature_values(
+    element: Element, ax: NDArray[np.int64], theta: NDArray[np.float64], fz: FrozenShape | None,
+    feat: _Features,
+) -> NDArray[np.float64]:  # fmt: skip
+    """The contact-point gaps ``n . (y_v - x_u)`` (R, P, C) of fixed features (0 where invalid)."""
+    V, _, Nr, _, Ed, _, _, _ = _body_table(element)
+    n = element.n_segments
+    out = np.zeros(feat.valid.shape)
+    ri, ki, ci = np.nonzero(feat.valid)
+    if not ri.size:
+        return out
+    bodies, _ = _chain(element, ax, theta, fz, keep_bodies=True)
+    assert bodies is not None
+    k0, k1 = _body_keys(_geometric_axes(element, ax), n)
+    pairs = _all_pairs(n + 1)
+    a, b = pairs[ki, 0], pairs[ki, 1]
+    ka, kb = (a, k0[ri, a], k1[ri, a]), (b, k0[ri, b], k1[ri, b])
+    Ra, Rb = bodies[ri, a, :3, :3], bodies[ri, b, :3, :3]
+    sl = (ri, ki, ci)
+    kind_, fi, fj = feat.kind[sl], feat.i[sl], feat.j[sl]
+    x = np.einsum("iab,ib->ia", Ra, V[ka][np.arange(ri.size), feat.u[sl]]) + bodies[ri, a, :3, 3]
+    y = np.einsum("iab,ib->ia", Rb, V[kb][np.arange(ri.size), feat.v[sl]]) + bodies[ri, b, :3, 3]
+    na = np.einsum("iab,ib->ia", Ra, Nr[ka][np.arange(ri.size), fi])
+    nb = np.einsum("iab,ib->ia", Rb, Nr[kb][np.arange(ri.size), fi])
+    c = np.cross(
+        np.einsum("iab,ib->ia", Ra, Ed[ka][np.arange(ri.size), fi]),
+        np.einsum("iab,ib->ia", Rb, Ed[kb][np.arange(ri.size), fj]),
+    )
+    c = c / np.maximum(np.linalg.norm(c, axis=-1, keepdims=True), EPS)
+    axis = np.where((kind_ == 0)[:, None], na, np.where((kind_ == 1)[:, None], nb, c))
+    out[sl] = feat.sign[sl] * ((y - x) * axis).sum(-1)
+    return out
+
+
+def contact_constraints(
+    element: Element, ax: NDArray[np.int64], theta: NDArray[np.float64], fz: FrozenShape | None,
+    feat: _Features,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:  # fmt: skip
+    """Contact-point gaps c (R, S), dc/dtheta (R, S, N) and d2c/dtheta2 (R, S, N, N) of fixed
+    features (S = P * C slots; +inf and zero derivatives where a slot is empty), by central
+    differences (step 1e-5 rad) of the smooth gaps, in one batched evaluation."""
+    r, n = theta.shape
+    h = _FD
+    eye = np.eye(n)
+    pairs_ij = [(i, j) for i in range(n) for j in range(i + 1, n)]
+    diag2 = np.array([eye[i] + eye[j] for i, j in pairs_ij]).reshape(-1, n)
+    steps = h * np.concatenate([np.zeros((1, n)), eye, -eye, diag2, -diag2])
+    m = steps.shape[0]
+    th = (theta[None] + steps[:, None, :]).reshape(-1, n)
+    ax_s = np.broadcast_to(ax, (m, r, n)).reshape(-1, n)
+    fz_s = None if fz is None else fz.take(np.tile(np.arange(r), m))
+    tile = lambda a: np.broadcast_to(a, (m,) + a.shape).reshape((-1,) + a.shape[1:])  # noqa: E731
+    feat_s = _Features(*(tile(getattr(feat, f.name)) for f in fields(feat)))
+    val = _feature_values(element, ax_s, th, fz_s, feat_s).reshape(m, r, -1)
+    c0, plus, minus = val[0], val[1 : n + 1], val[n + 1 : 2 * n + 1]
+    jac = np.moveaxis((plus - minus) / (2 * h), 0, -1)
+    hess = np.zeros(c0.shape + (n, n))
+    for i in range(n):
+        hess[..., i, i] = (plus[i] - 2 * c0 + minus[i]) / (h * h)
+    npair = len(pairs_ij)
+    for q, (i, j) in enumerate(pairs_ij):
+        pp, mm = val[2 * n + 1 + q], val[2 * n + 1 + npair + q]
+        hess[..., i, j] = hess[..., j, i] = (pp + mm - plus[i] - minus[i] - plus[j] - minus[j] + 2 * c0) / (
+            2 * h * h
+        )
+    ok = feat.valid.reshape(r, -1)
+    return (
+        np.where(ok, c0, np.inf),
+        np.where(ok[..., None], jac, 0.0),
+        np.where(ok[..., None, None], hess, 0.0),
+    )
+
+
+def _energy_terms(
+    prob: JointProblem, grav: GravityModel | None, theta: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """V (R,), dV/dtheta (R, N) and d2V/dtheta2 (R, N, N) of the full energy (right-sided at a
+    kink of the tendon term)."""
+    r, n = theta.shape
+    flat = theta.reshape(-1)
+    g, h = prob.derivatives(flat, 1.0)
+    energy = prob.energy(flat).reshape(r, n).sum(-1)
+    grad = g.reshape(r, n)
+    hess = h.reshape(r, n)[..., None] * np.eye(n)
+    if grav is not None:
+        terms = grav.terms(theta)
+        assert terms.hessian is not None
+        energy, grad, hess = energy + terms.energy, grad + terms.gradient, hess + terms.hessian
+    return energy, grad, hess
+
+
+def _solve(K: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]:
+    """K x = rhs, batched; the pseudo-inverse where a matrix is singular (non-finite input)."""
+    try:
+        return np.asarray(np.linalg.solve(K, rhs[..., None])[..., 0], dtype=np.float64)
+    except np.linalg.LinAlgError:
+        K = np.where(np.isfinite(K), K, 0.0)
+        return np.asarray(
+            (np.linalg.pinv(K) @ np.where(np.isfinite(rhs), rhs, 0.0)[..., None])[..., 0], dtype=np.float64
+        )
+
+
+def _step_qp(
+    hess: NDArray[np.float64],
+    grad: NDArray[np.float64],
+    jac: NDArray[np.float64],
+    b: NDArray[np.float64],
+    valid: NDArray[np.bool_],
+    d_lo: NDArray[np.float64],
+    d_hi: NDArray[np.float64],
+    held: NDArray[np.bool_],
+    iters: int = 50,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """``min g.d + d.H.d / 2`` subject to ``J d >= b`` on the valid contact points and
+    ``d_lo <= d <= d_hi``, with ``d = 0`` on the ``held`` joints: a batched primal-dual interior
+    point method (H positive definite; dependent or redundant contact points are harmless).
+    Returns d (R, N), the contact multipliers (R, S) and those of the lower and upper bounds."""
+    r, n = grad.shape
+    s_all = valid.shape[-1]
+    # Only the valid contact points, packed to the front of each row.
+    order = np.argsort(~valid, axis=-1, kind="stable")[:, : max(int(valid.sum(-1).max(initial=0)), 1)]
+    v_c = np.take_along_axis(valid, order, -1)
+    J_c = np.take_along_axis(jac, order[..., None], 1)
+    b_c = np.take_along_axis(b, order, -1)
+    free = ~held
+    eye = np.broadcast_to(np.eye(n), (r, n, n))
+    A = np.concatenate([np.where(v_c[..., None] & free[..., None, :], J_c, 0.0), eye, -eye], 1)
+    on = np.concatenate([v_c, free, free], 1)
+    A = np.where(on[..., None], A, 0.0)
+    bb = np.where(on, np.concatenate([np.where(v_c, b_c, -1.0), d_lo, -d_hi], 1), -1.0)
+    H = np.where(free[..., :, None] & free[..., None, :], hess, 0.0)
+    H = H + np.where(held[..., None], np.eye(n), 0.0)
+    g = np.where(free, grad, 0.0)
+    m = A.shape[1]
+    scale = np.abs(g).max(-1, keepdims=True) + 1.0
+    d = np.zeros((r, n))
+    # Rows that are off (no contact point, a held joint's bounds) keep s = 1, z = 0.
+    sl = np.where(on, np.maximum((A @ d[..., None])[..., 0] - bb, 1e-2), 1.0)
+    z = np.where(on, scale * 1e-2, 0.0)
+    m_on = np.maximum(on.sum(-1, keepdims=True), 1)
+    rows = np.arange(r)
+    for _ in range(iters):
+        Ar, Hr, gr, br, sc, onr = A[rows], H[rows], g[rows], bb[rows], scale[rows], on[rows]
+        dr, sr, zr, m = d[rows], sl[rows], z[rows], m_on[rows]
+        At = np.swapaxes(Ar, -1, -2)
+        mu = (sr * zr).sum(-1, keepdims=True) / m
+        r_d = (Hr @ dr[..., None])[..., 0] + gr - (At @ zr[..., None])[..., 0]
+        r_p = np.where(onr, (Ar @ dr[..., None])[..., 0] - br - sr, 0.0)
+        go = (mu > 1e-15 * sc) | (np.abs(r_d).max(-1, keepdims=True) > 1e-12 * sc)
+        go = (go | (np.abs(r_p).max(-1, keepdims=True) > 1e-13))[:, 0]  # rows still converging
+        if not go.all():
+            rows, Ar, At, Hr, r_d, r_p, dr, sr, zr, mu, m, onr = (
+                x[go] for x in (rows, Ar, At, Hr, r_d, r_p, dr, sr, zr, mu, m, onr)
+            )
+        if not rows.size:
+            break
+        D = zr / sr
+        K = (
+            Hr
+            + At @ (D[..., None] * Ar)
+            + 1e-13 * (np.abs(Hr).max((-2, -1), keepdims=True) + 1.0) * np.eye(n)
+        )
+
+        def direction(r_c: Any, K: Any = K, At: Any = At, Ar: Any = Ar, r_d: Any = r_d, r_p: Any = r_p,
+                      sr: Any = sr, zr: Any = zr, onr: Any = onr) -> tuple[Any, Any, Any, Any]:  # fmt: skip
+            rhs = -r_d - (At @ ((r_c + zr * r_p) / sr)[..., None])[..., 0]
+            dd = _solve(K, rhs)
+            ds = np.where(onr, (Ar @ dd[..., None])[..., 0] + r_p, 0.0)
+            dz = np.where(onr, -(r_c + zr * ds) / sr, 0.0)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                a_s = np.where(ds < 0.0, -sr / ds, np.inf).min(-1)
+                a_z = np.where(dz < 0.0, -zr / dz, np.inf).min(-1)
+            return dd, ds, dz, np.minimum(1.0, np.minimum(a_s, a_z))[:, None]
+
+        # Mehrotra's predictor-corrector: the affine step sets the centring.
+        _, ds_a, dz_a, a_aff = direction(np.where(onr, sr * zr, 0.0))
+        mu_aff = ((sr + a_aff * ds_a) * (zr + a_aff * dz_a)).sum(-1, keepdims=True) / m
+        sigma = np.clip((mu_aff / np.maximum(mu, 1e-300)) ** 3, 0.0, 1.0)
+        dd, ds, dz, a_max = direction(np.where(onr, sr * zr + ds_a * dz_a - sigma * mu, 0.0))
+        alpha = np.minimum(1.0, 0.99 * a_max)
+        d[rows] = dr + alpha * dd
+        sl[rows] = np.where(onr, np.maximum(sr + alpha * ds, 1e-30), 1.0)
+        z[rows] = np.where(onr, np.maximum(zr + alpha * dz, 1e-30), 0.0)
+    z = np.where(on, z, 0.0)
+    p = order.shape[-1]
+    lam = np.zeros((r, s_all))
+    np.put_along_axis(lam, order, np.where(v_c, z[:, :p], 0.0), -1)
+    return np.where(held, 0.0, d), lam, z[:, p : p + n], z[:, p + n :]
+
+
+def solve_contact(
+    element: Element,
+    ax: NDArray[np.int64],
+    theta0: NDArray[np.float64],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    frozen: FrozenShape | None,
+    prob: JointProblem,
+    grav: GravityModel | None,
+    kind: str,
+    tol: float,
+    max_iter: int = 60,
+) -> ContactSolution:
+    """The constrained equilibria of R interpenetrating cases at once (batched active-set SQP).
+
+    Each case starts from the contact-free shape nearest along the way from the reference to its
+    unconstrained equilibrium ``theta0`` (R, N): ``s * theta0`` with the largest s in [0, 1]
+    (bisection), the shape first reached under a slowly applied load. Each iteration linearises
+    the separations of the pairs in the working set (touching or pushing, ``phi`` and its Jacobian
+    by :func:`separation_jacobian`), holds the joints that a limit stops, and solves the KKT system
+    of ``min dV.d + d.H.d / 2`` subject to ``phi + J d = 0`` (H the exact Hessian of the energy);
+    pairs whose multiplier turns negative leave the working set, limits whose reaction turns
+    outward release. Steps are capped at 0.25 rad and projected onto the limits. A case converges
+    when the step is below ``tol``, every multiplier and limit reaction points the right way,
+    no pair interpenetrates by more than ``CONTACT_TOL`` and the KKT residual (the part of dV
+    neither the contacts nor the limits carry) is below 1e-5 of the torques.
+
+    ``prob`` holds the R * N joint rows of these cases, ``grav`` their gravity model (or None).
+    """
+    r, n = theta0.shape
+    limit = CONTACT_TOL * element.length
+    near = _NEAR * element.length
+    target = 1e-11 * element.length  # aim just on the contact-free side
+    # Bisection for the first contact along s * theta0, all cases at once.
+    lo_s, hi_s = np.zeros(r), np.ones(r)
+    for _ in range(40):
+        mid = 0.5 * (lo_s + hi_s)
+        ok = (
+            pair_separations(element, ax, mid[:, None] * theta0, frozen, exact=True, kind=kind).min(-1) >= 0.0
+        )
+        lo_s, hi_s = np.where(ok, mid, lo_s), np.where(ok, hi_s, mid)
+    theta = lo_s[:, None] * theta0
+    p = _all_pairs(n + 1).shape[0] * _SLOTS
+    lam = np.zeros((r, p))
+    keys = np.full((r, p), -1, dtype=np.int64)
+    push_prev = np.zeros((r, n))
+    converged = np.zeros(r, dtype=bool)
+    iterations = np.zeros(r, dtype=np.int64)
+    residual = np.full(r, np.inf)
+    rows = np.arange(r)
+    kappa = -prob.model.bend0[:, 0].reshape(r, n)  # where the summed bend is zero: a kink
+    for it in range(1, max_iter + 1):
+        if not rows.size:
+            break
+        th, lo, hi = theta[rows], lower[rows], upper[rows]
+        fz = None if frozen is None else frozen.take(rows)
+        flat_rows = (rows[:, None] * n + np.arange(n)).reshape(-1)
+        sub_p = prob.take(flat_rows)
+        sub_g = None if grav is None else _take_gravity(grav, rows)
+        sep = pair_separations(element, ax[rows], th, fz, exact=True, kind=kind)
+        feat = _contact_features(element, ax[rows], th, fz, sep)
+        phi, jac, phi_hess = contact_constraints(element, ax[rows], th, fz, feat)
+        key = np.where(feat.valid, feat.key, -2).reshape(len(rows), -1)
+        _, grad, hess = _energy_terms(sub_p, sub_g, th)
+        kink = kappa[rows]
+        at_k = th == kink
+        g_left = grad.copy()
+        if at_k.any():  # the one-sided slopes where the tendon term has a kink
+            idx = np.flatnonzero(at_k.reshape(-1))
+            g_l, _ = sub_p.take(idx).derivatives(th.reshape(-1)[idx], -1.0)
+            g_left.reshape(-1)[idx] += g_l - sub_p.take(idx).derivatives(th.reshape(-1)[idx], 1.0)[0]
+        valid = np.isfinite(phi)
+        lm = np.where(valid & (key == keys[rows]), lam[rows], 0.0)  # the same contact point as before
+        # The Hessian of the Lagrangian V - lam . c (made positive definite for the steps).
+        lagr = hess - np.einsum("rp,rpij->rij", np.maximum(lm, 0.0), phi_hess)
+        # A row with non-finite derivatives (absurd inputs) stops here, unconverged.
+        broken = ~(
+            np.isfinite(lagr).all((-2, -1)) & np.isfinite(grad).all(-1) & np.isfinite(jac).all((-2, -1))
+        )
+        lagr = np.where(broken[:, None, None], np.eye(n), lagr)
+        grad = np.where(broken[:, None], 0.0, grad)
+        jac = np.where(broken[:, None, None], 0.0, jac)
+        hess = _convexified(lagr)
+        # A joint at a kink of the tendon term stays there while the contact reaction (from the
+        # last iteration) keeps both one-sided slopes pointing inward; leaving to the left, it
+        # descends along the left-sided slope.
+        push = push_prev[rows]
+        held = at_k & (g_left - push <= 0.0) & (grad - push >= 0.0)
+        grad = np.where(at_k & (g_left - push > 0.0), g_left, grad)
+        # The QP of the step: linearised contact points, limits and a 0.25 rad trust region.
+        d_lo = np.where(held, 0.0, np.maximum(lo - th, -0.25))
+        d_hi = np.where(held, 0.0, np.minimum(hi - th, 0.25))
+        d, lm, z_lo, z_hi = _step_qp(
+            hess, grad, jac, target - np.where(valid, phi, 0.0), valid, d_lo, d_hi, held
+        )
+        w = valid & (phi <= near)
+        # Joints a limit holds: those whose bound carries a reaction in the step's QP.
+        react = 1e-9 * (np.abs(grad).max(-1, keepdims=True) + 1.0)
+        fixed = held | ((z_lo > react) & (th - lo <= 1e-9)) | ((z_hi > react) & (hi - th <= 1e-9))
+        new = _line_search(element, ax[rows], th, d, lo, hi, kink, fz, sub_p, sub_g, sep, lm, grad, kind)
+        step = np.abs(new - th).max(-1)
+        # KKT at th: what neither the working contacts nor the holding limits carry.
+        free = ~fixed
+        kkt = np.abs(np.where(free, grad - (np.swapaxes(jac, -1, -2) @ lm[..., None])[..., 0], 0.0)).max(-1)
+        scale = np.abs(grad).max(-1) + 1.0
+        feasible = np.where(np.isfinite(sep), sep, np.inf).min(-1) >= -limit
+        apart = np.where(np.isfinite(sep), sep, np.inf).min(-1) >= 0.0
+        # ... and the contact points that carry a force sit on the target separation.
+        pressed = valid & (lm > 1e-9 * scale[:, None])
+        apart &= ~(pressed & (np.abs(phi - target) > 1e-11 * element.length)).any(-1)
+        broken |= ~(np.isfinite(d).all(-1) & np.isfinite(lm).all(-1) & np.isfinite(new).all(-1))
+        new = np.where(broken[:, None], th, new)
+        done = (
+            ((step < tol) | ((kkt <= 1e-3 * _KKT_RTOL * scale) & apart))
+            & feasible
+            & (kkt <= _KKT_RTOL * scale)
+            & ~(w & (lm < 0.0)).any(-1)
+        )
+        # A constrained saddle (negative curvature along the contact surface): step off it.
+        saddle, away = _negative_curvature(lagr, jac, w, fixed, scale)
+        off = done & saddle
+        new[off] = _project(th[off], th[off] + 0.05 * away[off], lo[off], hi[off], kink[off])
+        done &= ~saddle & ~broken
+        theta[rows] = np.where(done[:, None], th, new)
+        lam[rows], keys[rows] = lm, key
+        push_prev[rows] = (np.swapaxes(jac, -1, -2) @ lm[..., None])[..., 0]
+        iterations[rows] = it
+        residual[rows] = kkt
+        converged[rows[done]] = True
+        rows = rows[~(done | broken)]
+    return ContactSolution(theta, converged, iterations, residual)
+
+
+def _negative_curvature(
+    lagr: NDArray[np.float64],
+    jac: NDArray[np.float64],
+    work: NDArray[np.bool_],
+    fixed: NDArray[np.bool_],
+    scale: NDArray[np.float64],
+) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+    """Where the Hessian of the Lagrangian (R, N, N) has negative curvature along the contact-free
+    moves that keep the working pairs touching and the held joints still: (R,) and a unit
+    direction (R, N) of most negative curvature there."""
+    r, n = fixed.shape
+    rows = np.concatenate([np.where(work[..., None] & ~fixed[..., None, :], jac, 0.0), np.where(
+        fixed[..., None], np.eye(n), 0.0)], axis=1)  # fmt: skip
+    proj = np.eye(n) - np.linalg.pinv(rows, rcond=1e-10) @ rows
+    lam, vec = np.linalg.eigh(proj @ lagr @ proj)
+    return lam[:, 0] < -1e-6 * scale, vec[:, :, 0]
+
+
+def _convexified(hess: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The Hessians (R, N, N) with negative curvature flipped and tiny curvature floored, so that
+    every Newton step descends (as in :func:`selaxis.gravity.solve_coupled`)."""
+    lam, vec = np.linalg.eigh(hess)
+    lam = np.maximum(np.abs(lam), 1e-8 * np.abs(lam).max(-1, keepdims=True) + EPS)
+    return (vec * lam[..., None, :]) @ np.swapaxes(vec, -1, -2)
+
+
+def _merit(
+    element: Element,
+    ax: NDArray[np.int64],
+    theta: NDArray[np.float64],
+    fz: FrozenShape | None,
+    prob: JointProblem,
+    grav: GravityModel | None,
+    rho: NDArray[np.float64],
+    kind: str,
+) -> NDArray[np.float64]:
+    """l1 merit: energy plus rho times the summed interpenetration, (R,)."""
+    energy, _, _ = _energy_terms(prob, grav, theta)
+    phi = pair_separations(element, ax, theta, fz, exact=True, kind=kind)
+    return energy + rho * np.maximum(-np.where(np.isfinite(phi), phi, 0.0), 0.0).sum(-1)
+
+
+def _project(
+    th: NDArray[np.float64],
+    trial: NDArray[np.float64],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    kink: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """The trial angles within the limits, stopped at a kink of the tendon term they cross."""
+    trial = np.clip(trial, lo, hi)
+    cross = (th != kink) & (np.sign(trial - kink) != np.sign(th - kink))
+    return np.where(cross, kink, trial)
+
+
+def _line_search(
+    element: Element,
+    ax: NDArray[np.int64],
+    th: NDArray[np.float64],
+    d: NDArray[np.float64],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    kink: NDArray[np.float64],
+    fz: FrozenShape | None,
+    prob: JointProblem,
+    grav: GravityModel | None,
+    phi: NDArray[np.float64],
+    lam: NDArray[np.float64],
+    grad: NDArray[np.float64],
+    kind: str,
+) -> NDArray[np.float64]:
+    """Backtracking on the l1 merit from th along d (projected onto the limits, stopped at kinks)."""
+    # Exact penalty: beyond the contact forces (the multipliers), and at least the torques' size.
+    rho = 2.0 * np.abs(lam).sum(-1) + np.abs(grad).max(-1) + 1.0
+    m0 = _merit(element, ax, th, fz, prob, grav, rho, kind)
+    viol = np.maximum(-np.where(np.isfinite(phi), phi, 0.0), 0.0).sum(-1)
+    alpha = np.ones(th.shape[0])
+    new = th.copy()
+    todo = np.ones(th.shape[0], dtype=bool)
+    for _ in range(30):
+        idx = np.flatnonzero(todo)
+        if not idx.size:
+            break
+        trial = _project(th[idx], th[idx] + alpha[idx, None] * d[idx], lo[idx], hi[idx], kink[idx])
+        fz_i = None if fz is None else fz.take(idx)
+        sub_p = prob.take((idx[:, None] * th.shape[1] + np.arange(th.shape[1])).reshape(-1))
+        sub_g = None if grav is None else _take_gravity(grav, idx)
+        m1 = _merit(element, ax[idx], trial, fz_i, sub_p, sub_g, rho[idx], kind)
+        decrease = (grad[idx] * (trial - th[idx])).sum(-1) - rho[idx] * viol[idx] * alpha[idx]
+        ok = m1 <= m0[idx] + 1e-4 * np.minimum(decrease, 0.0) + 64 * EPS * (np.abs(m0[idx]) + 1.0)
+        ok |= alpha[idx] < 1e-6
+        new[idx[ok]] = trial[ok]
+        todo[idx[ok]] = False
+        alpha[idx[~ok]] *= 0.5
+    return new
+
+
+def _take_gravity(grav: GravityModel, rows: NDArray[np.intp]) -> GravityModel:
+    """The cases ``rows`` of a gravity model."""
+    fz = None if grav.frozen is None else grav.frozen.take(rows)
+    return GravityModel(
+        grav.element, grav.axes[rows], grav.mass[rows], grav.centroid[rows], grav.gravity[rows], fz
+    )
+
+
+def _restore(
+    x: NDArray[np.float64],
+    phi: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    steps: int = 8,
+) -> NDArray[np.float64]:
     """Remove a remaining hair of overlap: Gauss-Newton steps on the most negative separation,
     moving only the joints no limit holds (the minimum-norm correction)."""
     n = x.size
@@ -291,7 +1035,14 @@ def _restore(x, phi, lower, upper, steps: int = 8):
     return x
 
 
-def _kkt_residual(theta, phi, gradient, lower, upper, n) -> float:
+def _kkt_residual(
+    theta: NDArray[np.float64],
+    phi: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+    gradient: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    n: int,
+) -> float:
     """Largest part of dV/dtheta that the touching pairs and the limits cannot carry, N·mm.
 
     At a constrained minimum ``dV/dtheta = sum_k lambda_k dphi_k/dtheta + (limit reactions)`` with
@@ -329,38 +1080,6 @@ def _kkt_residual(theta, phi, gradient, lower, upper, n) -> float:
 
 
 @dataclass(frozen=True)
-class ContactResult:
-    """Forward statics after the contact check, flat over the M cases of a batch."""
-
-    theta: NDArray[np.float64]  # (M, N)
-    touching: NDArray[np.bool_]  # (M, N + 1, N + 1)
-    rows: NDArray[np.intp]  # cases re-solved with contact
-    solution: ContactSolution | None
-
-
-def resolve_contact(element, ax_f, theta_f, fz_f, lower, upper, energy, tol) -> ContactResult:
-    """Check every case of a batch for interpenetration; re-solve those that do with contact.
-
-    ``ax_f``, ``theta_f``, ``lower``, ``upper`` are (M, N), ``fz_f`` the flattened frozen
-    reference (or None); ``energy(rows)`` returns a callback ``(r, theta) -> (V, dV/dtheta)`` for
-    the cases ``rows``.
-    """
-    sep = separations_flat(element, ax_f, theta_f, fz_f)
-    limit = CONTACT_TOL * element.length
-    bad = np.flatnonzero((sep < -limit).any(axis=(-2, -1)))
-    theta = theta_f.copy()
-    solution = None
-    if bad.size:
-        fz_bad = None if fz_f is None else fz_f.take(bad)
-        solution = constrained_equilibrium(
-            element, ax_f[bad], theta_f[bad], lower[bad], upper[bad], fz_bad, energy(bad), tol
-        )
-        theta[bad] = solution.theta
-        sep[bad] = separations_flat(element, ax_f[bad], theta[bad], fz_bad)
-    return ContactResult(theta, np.abs(sep) <= 1e3 * limit, bad, solution)
-
-
-@dataclass(frozen=True)
 class StaticsContact:
     """The contact step of forward statics over flat joint rows (M * N,)."""
 
@@ -371,7 +1090,16 @@ class StaticsContact:
     rows: NDArray[np.intp]  # cases re-solved
     residual: NDArray[np.float64]  # (len(rows),) KKT residual of those cases
 
-    def override(self, residual, stable_joint, n):
+    def merge(self, sol: JointSolution) -> JointSolution:
+        """The solution with the re-solved cases' angles, iteration counts and convergence."""
+        n = sol.theta.size // max(self.touching.shape[0], 1)
+        conv = sol.converged.reshape(-1, n).copy()
+        conv[self.rows] = self.converged.reshape(-1, n)[self.rows]
+        return JointSolution(self.theta, sol.iterations + self.iterations, conv.reshape(-1))
+
+    def override(
+        self, residual: NDArray[np.float64], stable_joint: NDArray[np.bool_], n: int
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Residual and stability per joint row: the re-solved cases get their KKT residual and
         count as stable when the constrained minimisation converged."""
         if not self.rows.size:
@@ -383,45 +1111,108 @@ class StaticsContact:
         return residual.reshape(-1), stable_joint.reshape(-1)
 
 
-def statics_contact(element, ax, batch, sol, fz, prob, grav, tol) -> StaticsContact:
-    """Check the solved rows ``sol`` for interpenetration and re-solve the cases that do."""
+def _slsqp_energy(
+    prob: JointProblem, grav: GravityModel | None, n: int
+) -> Callable[[int, NDArray[np.float64]], tuple[float, NDArray[np.float64]]]:
+    """Energy callback ``(r, theta) -> (V, dV/dtheta)`` of case r for :func:`constrained_equilibrium`."""
+
+    def case(r: int, t: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+        sub = prob.take(r * n + np.arange(n))
+        g = None if grav is None else _take_gravity(grav, np.array([r]))
+        energy, grad, _ = _energy_terms(sub, g, t[None])
+        return float(energy[0]), grad[0]
+
+    return case
+
+
+def statics_contact(
+    element: Element,
+    ax: NDArray[np.int64],
+    batch: tuple[int, ...],
+    theta: NDArray[np.float64],
+    fz: FrozenShape | None,
+    prob: JointProblem,
+    grav: GravityModel | None,
+    tol: float,
+    backend: str | None = None,
+) -> StaticsContact:
+    """Check solved joint angles ``theta`` (flat rows (M * N,), any backend) for
+    interpenetration and re-solve the cases that do: :func:`solve_contact` on all of them at
+    once, the SLSQP minimisation (:func:`constrained_equilibrium`) on any it leaves unconverged.
+
+    ``prob`` is the batch's joint problem, ``grav`` its gravity model (or None).
+    """
     n = element.n_segments
-    ax_f = np.broadcast_to(ax, batch + (n,)).reshape(-1, n)
+    ax_f = np.ascontiguousarray(np.broadcast_to(ax, batch + (n,)).reshape(-1, n))
     fz_f = None if fz is None else fz.flattened(batch)
-    lower, upper = prob.lower.reshape(-1, n), prob.upper.reshape(-1, n)
-
-    def energy(rows):
-        from .gravity import GravityModel, coupled_state
-
-        def case(r, t):
-            idx = rows[r] * n + np.arange(n)
-            sub = prob.take(idx)
-            if grav is None:
-                return float(sub.energy(t).sum()), sub.gradient(t)
-            g = GravityModel(
-                element,
-                grav.axes[rows[r]][None],
-                grav.mass[rows[r]][None],
-                grav.centroid[rows[r]][None],
-                grav.gravity[rows[r]][None],
-                None if grav.frozen is None else grav.frozen.take(np.array([rows[r]])),
-            )
-            state = coupled_state(sub, g, t[None])
-            return float(state.energy[0]), state.gradient[0]
-
-        return case
-
-    found = resolve_contact(element, ax_f, sol.theta.reshape(-1, n), fz_f, lower, upper, energy, tol)
-    converged = sol.converged.copy()
-    iterations = sol.iterations.copy()
-    residual = np.zeros(0)
-    if found.solution is not None:
-        rows = found.rows
-        conv = converged.reshape(-1, n)
-        conv[rows] = found.solution.converged[:, None]
-        its = iterations.reshape(-1, n)
-        its[rows] = its[rows] + found.solution.iterations[:, None]
-        residual = found.solution.residual
+    th_f = theta.reshape(-1, n).copy()
+    kind = check_kind(backend, ax_f.shape[0])
+    sep = pair_separations(element, ax_f, th_f, fz_f, kind=kind)
+    limit = CONTACT_TOL * element.length
+    bad = np.flatnonzero((sep < -limit).any(-1))
+    converged = np.ones(ax_f.shape[0], dtype=bool)
+    iterations = np.zeros(ax_f.shape[0], dtype=np.int64)
+    residual = np.zeros(bad.size)
+    if bad.size:
+        lower, upper = prob.lower.reshape(-1, n)[bad], prob.upper.reshape(-1, n)[bad]
+        fz_b = None if fz_f is None else fz_f.take(bad)
+        sub_p = prob.take((bad[:, None] * n + np.arange(n)).reshape(-1))
+        sub_g = None if grav is None else _take_gravity(grav, bad)
+        kind_b = check_kind(backend, bad.size * (2 * n + 1))
+        sol = solve_contact(element, ax_f[bad], th_f[bad], lower, upper, fz_b, sub_p, sub_g, kind_b, tol)
+        theta_b, conv_b, its_b, res_b = sol.theta, sol.converged.copy(), sol.iterations, sol.residual.copy()
+        slow = np.flatnonzero(~conv_b)
+        if slow.size:  # the batched solve did not settle: the one-case-at-a-time minimisation
+            fz_s = None if fz_b is None else fz_b.take(slow)
+            sub_s = sub_p.take((slow[:, None] * n + np.arange(n)).reshape(-1))
+            grav_s = None if sub_g is None else _take_gravity(sub_g, slow)
+            ref = constrained_equilibrium(
+                element, ax_f[bad][slow], th_f[bad][slow], lower[slow], upper[slow], fz_s,
+                _slsqp_energy(sub_s, grav_s, n), tol,
+            )  # fmt: skip
+            theta_b[slow], conv_b[slow], res_b[slow] = ref.theta, ref.converged, ref.residual
+            its_b[slow] += ref.iterations
+        th_f[bad] = theta_b
+        converged[bad], iterations[bad], residual = conv_b, its_b, res_b
+        sep[bad] = pair_separations(element, ax_f[bad], theta_b, fz_b, kind=kind_b)
+    touching = _pair_matrix(element, sep)
     return StaticsContact(
-        found.theta.reshape(-1), converged, iterations, found.touching, found.rows, residual
+        th_f.reshape(-1),
+        np.repeat(converged, n),
+        np.repeat(iterations, n),
+        np.abs(touching) <= 1e3 * limit,
+        bad,
+        residual,
     )
+
+
+_E = TypeVar("_E")
+
+
+def checked_result(
+    element: Element, eq: _E, resolve: Callable[[NDArray[np.intp]], _E], backend: str | None
+) -> _E:
+    """A forward-statics result from the flat reference (any backend) with the contact check:
+    ``touching`` filled in, and the cases that interpenetrate replaced by ``resolve(rows)`` (their
+    flat indices), which solves them with contact."""
+    n = element.n_segments
+    theta = np.asarray(eq.theta)  # type: ignore[attr-defined]
+    batch = theta.shape[:-1]
+    ax_f = np.ascontiguousarray(np.asarray(eq.axes).reshape(-1, n))  # type: ignore[attr-defined]
+    th_f = theta.reshape(-1, n)
+    sep = pair_separations(element, ax_f, th_f, None, kind=check_kind(backend, ax_f.shape[0]))
+    bad = np.flatnonzero((sep < -CONTACT_TOL * element.length).any(-1))
+    touching = np.abs(_pair_matrix(element, sep)) <= 1e3 * CONTACT_TOL * element.length
+    changes: dict[str, object] = {}
+    if bad.size:
+        sub = resolve(bad)
+        for fl in fields(eq):  # type: ignore[arg-type]
+            value = getattr(eq, fl.name)
+            if isinstance(value, np.ndarray) and value.shape[: len(batch)] == batch and fl.name != "touching":
+                tail = value.shape[len(batch) :]
+                out = value.reshape((-1,) + tail).copy()
+                out[bad] = np.asarray(getattr(sub, fl.name)).reshape((-1,) + tail)
+                changes[fl.name] = out.reshape(value.shape)
+        touching.reshape(-1, n + 1, n + 1)[bad] = np.asarray(sub.touching).reshape(-1, n + 1, n + 1)  # type: ignore[attr-defined]
+    changes["touching"] = touching.reshape(batch + (n + 1, n + 1))
+    return replace(eq, **changes)  # type: ignore[type-var]

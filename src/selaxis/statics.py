@@ -28,7 +28,6 @@ from ._joint import (
     LIMIT_TOL,
     JointDiagnosis,
     JointProblem,
-    JointSolution,
     diagnose,
     solve_energy,
     solve_fixed_point,
@@ -39,9 +38,18 @@ from ._nnls import (
     nonnegative_least_squares_one,
     nonnegative_one_sided_least_squares,
 )
-from .contact import statics_contact
+from .contact import checked_result, statics_contact
 from .geometry import Element, as_axes
-from .gravity import GravityModel, as_gravity, coupled_one_sided, gravity_energy, solve_coupled
+from .gravity import (
+    GravityModel,
+    as_gravity,
+    coupled_one_sided,
+    gravity_energy,
+    one_gravity,
+    solve_coupled,
+    weight_as_rest,
+    weight_stable,
+)
 from .kinematics import FrozenShape, TipPose, _chain, _check_frozen, cases_shape
 from .tendons import ConvexModel, _check_convex, coupling_matrix, joint_limits, slope_convex, span_model
 
@@ -508,8 +516,19 @@ def forward_statics(
         raise InputError("gravity needs method='energy' (the paper's fixed point has no self-weight)")
     extra = () if g_vec is None else (g_vec.shape[:-1],)
     wanted = _kernel.check_backend(backend)
-    if g_vec is None and method == "energy" and not self_contact and frozen is None and rest is None:
+    if g_vec is None and method == "energy" and frozen is None and rest is None:
         fast = _flat_fused(element, axes, forces, convex, wanted, tol, max_iter, strict)
+        if fast is not None and self_contact:  # check it; re-solve the cases that interpenetrate
+            n, m = element.n_segments, element.n_tendons
+            ax_c, f_c = fast.axes.reshape(-1, n), fast.forces.reshape(-1, m)
+
+            def again(i: NDArray[np.intp]) -> Equilibrium:  # the cases that interpenetrate
+                return forward_statics(
+                    element, ax_c[i], f_c[i], convex=convex, tol=tol, max_iter=max_iter, strict=strict,
+                    backend="numpy", self_contact=True,
+                )  # fmt: skip
+
+            return checked_result(element, fast, again, backend)
         if fast is not None:
             return fast
     built = _problem(element, axes, forces, frozen, convex, *extra, rest=rest)
@@ -517,7 +536,7 @@ def forward_statics(
     grav = None if g_vec is None else GravityModel.build(element, ax, g_vec, fz, batch)
     # The row solver (plain Python or compiled) covers the separable energy method; self-weight,
     # self-contact and the fixed point run on NumPy whatever the backend asked for.
-    separable = grav is None and method == "energy" and not self_contact
+    separable = grav is None and method == "energy"
     kind = _kernel.choose(wanted, prob.k.shape[0]) if separable else "numpy"
     # Overflow can only come from absurd inputs; it is caught below as non-finite results.
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
@@ -530,15 +549,17 @@ def forward_statics(
             sol = solve_energy(prob, tol=tol, max_iter=max_iter or 200)
         else:
             sol = solve_fixed_point(prob, tol=tol, max_iter=max_iter or 1000)
-        contact = statics_contact(element, ax, batch, sol, fz, prob, grav, tol) if self_contact else None
+        contact = None
+        if self_contact:
+            contact = statics_contact(element, ax, batch, sol.theta, fz, prob, grav, tol, backend)
         if contact is not None:  # bodies are slabs: re-solve the cases that interpenetrate
-            sol = JointSolution(contact.theta, contact.iterations, contact.converged)
+            sol = contact.merge(sol)
         theta = sol.theta
         # Checked, not taken from the solver: the residual with the contact reactions excluded,
         # the limits, and stability (positive curvature, or held by a kink or a limit). Gravity's
         # torque is smooth: it adds to both one-sided slopes, and the Hessian of the whole case
         # decides the curvature (selaxis.gravity.coupled_one_sided).
-        if rows is None:
+        if rows is None or (contact is not None and contact.rows.size):
             one_sided = prob.one_sided(theta)
             if grav is not None:
                 g_l, g_r, h_l, h_r, energy = coupled_one_sided(prob, grav, theta, one_sided[:5])
@@ -654,6 +675,7 @@ def inverse_statics(
     force_max: float = 50.0,
     nearest: bool = True,
     rest: ArrayLike | None = None,
+    gravity: ArrayLike | None = None,
 ) -> InverseStatics:
     """Tendon forces that hold the joints at ``theta`` (the paper's eq. 22).
 
@@ -686,6 +708,11 @@ def inverse_statics(
         Search for the nearest reachable configuration where theta is not reachable (default).
     rest : array_like, shape (..., N), optional
         Angles (rad, from the reference) at which the joints' springs are relaxed; default 0.
+    gravity : array_like, shape (3,), optional
+        m/s^2 in the base frame: the balance gains the weight's torque at theta,
+        ``K (theta - rest) + dV_g/dtheta = P f`` (:func:`selaxis.gravity.weight_as_rest`),
+        ``stable`` uses the full energy's Hessian and ``from_reference`` replays with gravity. The
+        nearest-configuration search keeps the weight's torque of the target shape.
 
     Returns
     -------
@@ -709,6 +736,9 @@ def inverse_statics(
     batch = cases_shape(ax.shape[:-1], th.shape[:-1], () if rs is None else rs.shape[:-1], frozen=fz)
     ax = np.broadcast_to(ax, batch + (n,))
     th = np.broadcast_to(th, batch + (n,))
+    g_vec, rs_own = one_gravity(gravity), rs
+    if g_vec is not None:  # the weight's torque at theta: a shift of the springs' rest angles
+        rs = weight_as_rest(element, ax, th, np.array(g_vec), fz, rs)
     k = _joint_stiffness(element, ax)
     tau = k * (th if rs is None else th - rs)
     P = coupling_matrix(element, ax, th, frozen=fz, convex=convex)
@@ -718,7 +748,12 @@ def inverse_statics(
     hold = _holding_forces(element, ax, th, fz, convex, rs, tau, theta_tol)
     f_nn, res, stable, within, conditions = hold.forces, hold.residual, hold.stable, hold.within, hold.rows
     res_tol = theta_tol * k.max(-1)
-    replay = forward_statics(element, ax, f_nn, frozen=fz, convex=convex, strict=False, rest=rs)
+    if g_vec is not None:  # stability and the replay with the weight itself
+        stable = weight_stable(element, ax, th, f_nn, np.array(g_vec), fz, convex, rs_own, theta_tol)
+    rs_replay = rs if g_vec is None else rs_own
+    replay = forward_statics(
+        element, ax, f_nn, frozen=fz, convex=convex, strict=False, rest=rs_replay, gravity=g_vec
+    )
     replay_ok = replay.converged & (np.abs(replay.theta - th).max(-1) <= theta_tol)
     reachable = (res <= res_tol) & stable & within
     cases = _flat_cases(element, ax, th, fz, rs, batch)

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from statistics import NormalDist
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -161,7 +162,7 @@ def _draw(params: ParameterSet, cov: NDArray[np.float64], samples: int, seed: in
 
 
 # ------------------------------------------------------------------------------ the evaluation
-def _steps(element: Element, steps) -> tuple[list[tuple[NDArray, NDArray]], tuple[int, ...]]:
+def _steps(element: Element, steps: Any) -> tuple[list[tuple[NDArray, NDArray]], tuple[int, ...]]:
     """Validated steps broadcast to their common batch shape."""
     out = []
     for i, item in enumerate(steps):
@@ -177,16 +178,19 @@ def _steps(element: Element, steps) -> tuple[list[tuple[NDArray, NDArray]], tupl
     return [(np.broadcast_to(a, batch + (n,)), np.broadcast_to(f, batch + (m,))) for a, f in out], batch
 
 
-def _physics(convex: ConvexModel | None, memory: str, gravity: ArrayLike | None) -> dict:
+def _physics(convex: ConvexModel | None, memory: str, gravity: ArrayLike | None, self_contact: bool) -> dict:
     """The MeltState keywords of a replay: the statics' own defaults where nothing is given."""
+    if not isinstance(self_contact, (bool, np.bool_)):
+        raise InputError(f"self_contact must be True or False, got {self_contact!r}")
     out: dict = dict(convex_keyword(convex))
     out["memory"] = memory
+    out["self_contact"] = bool(self_contact)
     if gravity is not None:
         out["gravity"] = gravity
     return out
 
 
-def _replay(element: Element, steps, physics: dict):
+def _replay(element: Element, steps: Any, physics: dict) -> list[tuple[Any, Any, Any]]:
     """Per step: (theta (..., N), loaded tip (..., 3), tip after the step (..., 3)); ``physics``
     are the MeltState keywords (convex model, memory, gravity)."""
     state = MeltState(element, **physics)
@@ -198,7 +202,7 @@ def _replay(element: Element, steps, physics: dict):
     return out
 
 
-def _expanded(params: ParameterSet, values: NDArray[np.float64], steps):
+def _expanded(params: ParameterSet, values: NDArray[np.float64], steps: Any) -> tuple[Element, list[Any]]:
     """One element holding every sample's stiffness, and the steps' axes in it (see module doc)."""
     el = params.element
     S = len(values)
@@ -235,7 +239,9 @@ def _expanded(params: ParameterSet, values: NDArray[np.float64], steps):
     return big, new_steps
 
 
-def _evaluate(params: ParameterSet, values: NDArray[np.float64], steps, physics: dict, tip_kind: int = 2):
+def _evaluate(
+    params: ParameterSet, values: NDArray[np.float64], steps: Any, physics: dict, tip_kind: int = 2
+) -> tuple[list[Any], list[Any]]:
     """Replay ``steps`` for every parameter row of ``values`` (S, P): per step, arrays with a
     leading sample axis, plus the nominal replay on the element itself.
 
@@ -257,7 +263,7 @@ def _evaluate(params: ParameterSet, values: NDArray[np.float64], steps, physics:
         scale = max(1.0, params.element.length)
         last = len(steps) - 1
 
-        def close(o, nom, k):
+        def close(o: Any, nom: Any, k: int) -> bool:
             kinds = (0, 1, 2) if (k < last or tip_kind == 2) else (0, 1)
             return all(
                 np.abs(o[q][-1] - nom[q]).max(initial=0.0) <= _CHECK_TOL * (1.0 if q == 0 else scale)
@@ -283,7 +289,7 @@ def _linear_std(J: NDArray[np.float64], cov: NDArray[np.float64]) -> NDArray[np.
     return np.sqrt(np.maximum(np.einsum("...ip,pq,...iq->...i", J, cov, J), 0.0))
 
 
-def _relative_difference(linear, mc, scale) -> float:
+def _relative_difference(linear: Any, mc: Any, scale: float) -> float:
     spread = mc > 1e-6 * scale
     if not spread.any():
         return 0.0
@@ -292,7 +298,7 @@ def _relative_difference(linear, mc, scale) -> float:
 
 def propagate_sequence(
     element: Element,
-    steps,
+    steps: Any,
     *,
     samples: int = 2000,
     seed: int = 0,
@@ -304,6 +310,7 @@ def propagate_sequence(
     memory: Memory = "reference",
     gravity: ArrayLike | None = None,
     tip: str = "after",
+    self_contact: bool = False,
 ) -> tuple[Uncertainty, ...]:
     """Spread of every step of a melt sequence (successive melting, :class:`MeltState`).
 
@@ -333,6 +340,9 @@ def propagate_sequence(
     tip : {"after", "loaded"}
         Which tip each step reports: after the step (the cooled shape, load released; default) or
         under the step's load (``MeltStep.poses``, what a plan's error is measured on).
+    self_contact : bool
+        Bodies are slabs that must not interpenetrate, in every sample (:class:`MeltState`): a
+        sample whose shape would interpenetrate is its contact-limited equilibrium.
 
     Returns
     -------
@@ -342,7 +352,7 @@ def propagate_sequence(
     """
     if tip not in ("after", "loaded"):
         raise InputError(f"tip must be 'after' or 'loaded', got {tip!r}")
-    physics = _physics(convex, memory, gravity)
+    physics = _physics(convex, memory, gravity, self_contact)
     tip_kind = 2 if tip == "after" else 1
     return _propagate(
         element, steps, samples, seed, method, physics, covariance, parameters, percentiles, tip_kind
@@ -362,6 +372,7 @@ def propagate(
     parameters: tuple[str, ...] | None = None,
     percentiles: tuple[float, ...] = PERCENTILES,
     gravity: ArrayLike | None = None,
+    self_contact: bool = False,
 ) -> Uncertainty:
     """Spread of the forward-statics equilibrium (angles and loaded tip) over the stiffness spread.
 
@@ -371,7 +382,7 @@ def propagate(
     axes : array_like of int, shape (..., N)
     forces : array_like, shape (..., m)
         Tendon tensions, N.
-    samples, seed, method, convex, covariance, parameters, percentiles, gravity
+    samples, seed, method, convex, covariance, parameters, percentiles, gravity, self_contact
         As in :func:`propagate_sequence`.
 
     Returns
@@ -386,13 +397,16 @@ def propagate(
     >>> bool(u.theta_std[2] > u.theta_std[1])   # the transverse joint spreads most
     True
     """
-    physics = _physics(convex, "reference", gravity)
+    physics = _physics(convex, "reference", gravity, self_contact)
     return _propagate(
         element, [(axes, forces)], samples, seed, method, physics, covariance, parameters, percentiles, 1
     )[0]
 
 
-def _propagate(element, steps, samples, seed, method, physics, covariance, parameters, percentiles, tip_kind):
+def _propagate(
+    element: Element, steps: Any, samples: int, seed: int, method: str, physics: dict, covariance: Any,
+    parameters: Any, percentiles: Any, tip_kind: int,
+) -> tuple[Uncertainty, ...]:  # fmt: skip
     if method not in ("monte-carlo", "linear"):
         raise InputError(f"method must be 'monte-carlo' or 'linear', got {method!r}")
     samples = positive_integer("samples", samples)
@@ -456,7 +470,7 @@ def _fields(stats: dict) -> dict:
     }
 
 
-def _spread(values, nominal, h, cov, method, q) -> dict:
+def _spread(values: Any, nominal: Any, h: Any, cov: Any, method: str, q: Any) -> dict:
     """Statistics of one quantity from its evaluated rows: the 2P central-difference rows (plus,
     then minus), then the Monte Carlo samples. Arrays of float."""
     P = len(h)
@@ -481,14 +495,14 @@ def plot_angle_force_spread(
     element: Element,
     axes: ArrayLike,
     *,
-    ax=None,
+    ax: Any = None,
     tendon: int = 0,
     force_max: float = 20.0,
     n_points: int = 81,
     samples: int = 2000,
     seed: int = 0,
     convex: ConvexModel | None = None,
-):
+) -> Any:
     """:func:`~selaxis.plot_angle_force` with a +-1 sigma band around each joint's curve: the
     central 68.3 % of the Monte Carlo samples over the stiffness spread (:func:`propagate`),
     which is mean +- std for a normal spread and, unlike it, never crosses a joint limit. The bands
