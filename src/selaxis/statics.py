@@ -722,7 +722,8 @@ def inverse_statics(
         raise InputError(f"nearest must be True or False, got {nearest!r}")
     theta_tol = positive_number("theta_tol", theta_tol, "rad")
     force_max = positive_number("force_max", force_max, "N")
-    if frozen is None and rest is None and convex in _kernel.MODEL_CODES and isinstance(element, Element):
+    plain = gravity is None and frozen is None and rest is None
+    if plain and convex in _kernel.MODEL_CODES and isinstance(element, Element):
         one = _one_target(element, axes, theta)  # one plain target: try the scalar path first
         lean = None if one is None else _inverse_one(element, one[0], one[1], convex, theta_tol)
         if lean is not None:
