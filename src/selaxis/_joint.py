@@ -5,8 +5,9 @@ Each tendon's span across joint i depends on theta_i alone and K is diagonal, so
 .. math:: V(\\theta) = \\tfrac12 \\theta^T K \\theta + f^T L(\\theta)
           = \\sum_i \\Big( \\tfrac12 k_i \\theta_i^2 + \\sum_j f_j s_{ij}(\\theta_i) \\Big),
 
-and the N-dimensional minimisation of SPEC 5 is exactly N independent scalar ones. Here every
-(case, joint) pair of a batch is one row of a flat problem, solved together with NumPy.
+and the N-dimensional minimisation behind the paper's eq. 21 (docs/model.md, "Statics") is exactly
+N independent scalar ones. Here every (case, joint) pair of a batch is one row of a flat problem,
+solved together with NumPy.
 """
 
 from __future__ import annotations
@@ -137,11 +138,15 @@ class JointProblem:
         e = self._stretch(theta)
         return 0.5 * self.k * e * e + (self.f * s).sum(-1)
 
-    def gradient(self, theta: NDArray[np.float64], direction=None) -> NDArray[np.float64]:
+    def gradient(
+        self, theta: NDArray[np.float64], direction: float | NDArray[np.float64] | None = None
+    ) -> NDArray[np.float64]:
         """dV_i/dtheta_i; one-sided toward ``direction`` at a zero bend."""
         return self._g(theta, self.model.slopes(theta, direction))
 
-    def derivatives(self, theta: NDArray[np.float64], direction=None) -> tuple[NDArray[np.float64], ...]:
+    def derivatives(
+        self, theta: NDArray[np.float64], direction: float | NDArray[np.float64] | None = None
+    ) -> tuple[NDArray[np.float64], ...]:
         """(dV/dtheta, d2V/dtheta2) from one evaluation of the spans."""
         _, s1, s2 = self.model.spans(theta, direction)
         return self._g(theta, s1), self._h(s2)
@@ -162,7 +167,9 @@ class JointProblem:
             torque[kink] = np.maximum(torque[kink], _torque_scale(self.take(kink), theta[kink], -1.0))
         return g_l, g_r, h_l, h_r, energy, torque, curv
 
-    def curvature(self, theta: NDArray[np.float64], direction=None) -> NDArray[np.float64]:
+    def curvature(
+        self, theta: NDArray[np.float64], direction: float | NDArray[np.float64] | None = None
+    ) -> NDArray[np.float64]:
         """d2V_i/dtheta_i2."""
         return self._h(self.model.spans(theta, direction)[2])
 
@@ -176,6 +183,151 @@ class JointSolution:
     theta: NDArray[np.float64]
     iterations: NDArray[np.int64]
     converged: NDArray[np.bool_]
+
+
+@dataclass
+class _Bracket:
+    """Per row of a descent: the bracket [lo, hi] in tau (distance travelled from the start along
+    the direction) with the directional derivative ``g_lo < 0`` at lo and ``g_hi`` at hi, and
+    whether a first up-crossing of it was found before the limit (mutable: each phase narrows it)."""
+
+    start: NDArray[np.float64]
+    s: NDArray[np.float64]  # direction, +1 / -1
+    bound: NDArray[np.float64]  # the limit the descent heads for
+    span: NDArray[np.float64]  # distance from the start to that limit
+    lo: NDArray[np.float64]
+    hi: NDArray[np.float64]
+    g_lo: NDArray[np.float64]
+    g_hi: NDArray[np.float64]
+    h0: NDArray[np.float64]  # d2V/dtheta2 at the start, one-sided toward the descent
+    found: NDArray[np.bool_]
+
+
+def _open_bracket(
+    prob: JointProblem,
+    start: NDArray[np.float64],
+    s: NDArray[np.float64],
+    at_start: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
+) -> _Bracket:
+    """The whole way from the start to the limit, as a smooth row brackets it."""
+    bound = np.where(s > 0, prob.upper, prob.lower)
+    span = np.maximum(s * (bound - start), 0.0)
+    # dV/dtheta and d2V/dtheta2 at the start, one-sided toward the descent (reused if given).
+    g0, h0 = prob.derivatives(start, s) if at_start is None else at_start
+    g_hi = s * prob.gradient(bound, s)
+    lo = np.zeros(start.shape[0])
+    return _Bracket(start, s, bound, span, lo, span.copy(), s * g0, g_hi, h0, found=g_hi >= 0.0)
+
+
+def _leave_balanced_maximum(prob: JointProblem, b: _Bracket) -> None:
+    """Starting on a balanced maximum (dV = 0, d2V < 0) the bracket opens a hair past the start,
+    where the directional derivative is already negative."""
+    top = np.flatnonzero((b.g_lo >= 0.0) & (b.h0 < 0.0) & (b.span > 0.0))
+    if top.size:
+        s, nudge = b.s[top], np.minimum(np.sqrt(EPS), 0.5 * b.span[top])
+        g_n = s * prob.take(top).gradient(b.start[top] + s * nudge, s)
+        b.lo[top] = np.where(g_n < 0.0, nudge, b.lo[top])
+        b.g_lo[top] = np.where(g_n < 0.0, g_n, b.g_lo[top])
+
+
+def _grid_bracket(prob: JointProblem, b: _Bracket, n_grid: int) -> None:
+    """On rows not known smooth, sample the directional derivative at ``n_grid`` points up to the
+    limit and bracket its first up-crossing between neighbouring samples."""
+    rough = np.flatnonzero(~prob.smooth)
+    if not rough.size:
+        return
+    sub, s_r, st_r = prob.take(rough), b.s[rough], b.start[rough]
+    tau = (np.arange(1, n_grid + 1) / n_grid)[:, None] * b.span[rough][None, :]  # (G, R)
+    dV = s_r * sub.gradient(st_r + s_r * tau, s_r)
+    up = dV >= 0.0
+    first = np.argmax(up, axis=0)
+    cols = np.arange(rough.size)
+    prev = np.maximum(first - 1, 0)
+    b.found[rough] = up.any(axis=0)
+    b.lo[rough] = np.where(first > 0, tau[prev, cols], 0.0)
+    b.g_lo[rough] = np.where(first > 0, dV[prev, cols], b.g_lo[rough])
+    b.hi[rough] = np.where(b.found[rough], tau[first, cols], b.span[rough])
+    b.g_hi[rough] = dV[first, cols]
+
+
+def _kink_bracket(prob: JointProblem, b: _Bracket) -> NDArray[np.intp]:
+    """In a frozen reference V has a kink where the summed bend crosses zero (a tendon changes
+    side); a minimum can sit exactly there, narrower than any grid cell, so test it directly.
+    Narrows the bracket to end at the kink where the derivative turns there; returns the rows
+    whose minimum is the kink itself (still going downhill on arrival)."""
+    s, start = b.s, b.start
+    tau_kink = s * (-prob.model.bend0[:, 0] - start)
+    kinked = np.flatnonzero((tau_kink > 0.0) & (tau_kink < b.hi))
+    if not kinked.size:
+        return np.zeros(0, dtype=np.intp)
+    tk = tau_kink[kinked]
+    g_k = s[kinked] * prob.take(kinked).gradient(start[kinked] + s[kinked] * tk, s[kinked])
+    stop = g_k >= 0.0
+    rows_k = kinked[stop]
+    # Bracket [lo, kink]; lo is the grid point before the first up-crossing, or the start.
+    keep_lo = b.lo[rows_k] < tk[stop]
+    g_start = s[rows_k] * prob.take(rows_k).gradient(start[rows_k], s[rows_k])
+    b.lo[rows_k] = np.where(keep_lo, b.lo[rows_k], 0.0)
+    b.g_lo[rows_k] = np.where(keep_lo, b.g_lo[rows_k], g_start)
+    b.hi[rows_k] = tk[stop]
+    b.g_hi[rows_k] = g_k[stop]
+    b.found[rows_k] = True
+    # Still going downhill on arrival: the minimum is the kink itself, exactly.
+    sub_k = prob.take(rows_k)
+    g_arrive = s[rows_k] * sub_k.gradient(start[rows_k] + s[rows_k] * tk[stop], -s[rows_k])
+    return rows_k[g_arrive < 0.0]
+
+
+def _first_guess(prob: JointProblem, b: _Bracket, rows: NDArray[np.intp]) -> NDArray[np.float64]:
+    """Where the iteration starts in the bracket of ``rows``: on a smooth row the Newton step from
+    the reference (for a convex derivative the tangent's zero lies past the root, so the
+    iteration then descends onto it); elsewhere regula falsi inside the grid bracket."""
+    lo, hi, g_lo, g_hi, h0 = b.lo[rows], b.hi[rows], b.g_lo[rows], b.g_hi[rows], b.h0[rows]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = lo - g_lo * (hi - lo) / (g_hi - g_lo)
+        tangent = -g_lo / h0
+    use_tangent = prob.smooth[rows] & (h0 > 0) & (tangent > lo) & (tangent < hi)
+    x = np.where(use_tangent, tangent, x)
+    return np.where(np.isfinite(x), x, 0.5 * (lo + hi))
+
+
+def _close_bracket(
+    prob: JointProblem, b: _Bracket, rows: NDArray[np.intp], tol: float, max_iter: int
+) -> JointSolution:
+    """Safeguarded Newton on the bracketed ``rows`` (bisection whenever Newton would leave the
+    bracket), dropping rows as they converge to ``tol``: the solution of those rows, in order."""
+    theta = np.empty(rows.size)
+    iterations = np.full(rows.size, max_iter, dtype=np.int64)
+    converged = np.zeros(rows.size, dtype=bool)
+    live = np.arange(rows.size)  # positions in ``rows`` still iterating
+    x = _first_guess(prob, b, rows)
+    lo_a, hi_a = b.lo[rows], b.hi[rows]
+    sub = prob.take(rows)
+    s_a, st_a = b.s[rows], b.start[rows]
+    for it in range(1, max_iter + 1):
+        g, h = sub.derivatives(st_a + s_a * x, s_a)
+        g = s_a * g
+        lo_a = np.where(g < 0.0, x, lo_a)
+        hi_a = np.where(g >= 0.0, x, hi_a)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            newton = x - g / h
+        ok = (h > 0.0) & (newton >= lo_a) & (newton <= hi_a)
+        x_new = np.where(ok, newton, 0.5 * (lo_a + hi_a))
+        done = (np.abs(x_new - x) < 0.5 * tol) | (hi_a - lo_a < tol)
+        x = x_new
+        if done.any():
+            idx = live[done]
+            theta[idx] = st_a[done] + s_a[done] * x[done]
+            iterations[idx] = it
+            converged[idx] = True
+            keep = ~done
+            live, x, lo_a, hi_a = live[keep], x[keep], lo_a[keep], hi_a[keep]
+            s_a, st_a = s_a[keep], st_a[keep]
+            if not live.size:
+                break
+            sub = sub.take(np.flatnonzero(keep))
+    theta[live] = st_a + s_a * x  # not converged within max_iter: where it stopped
+    return JointSolution(theta, iterations, converged)
 
 
 def _descend(
@@ -197,68 +349,14 @@ def _descend(
     side of the reference, so its first up-crossing is its only one and the bracket is exact; the
     grid guards the other cases (co-contraction, frozen references, other geometries).
     """
-    s = direction
-    bound = np.where(s > 0, prob.upper, prob.lower)
-    span = np.maximum(s * (bound - start), 0.0)
-    m_rows = start.shape[0]
-    # Bracket [lo, hi] in tau (distance travelled from the start) with the directional
-    # derivative g_lo < 0 at lo and g_hi at hi; a smooth row brackets the whole way to its limit.
-    lo = np.zeros(m_rows)
-    hi = span.copy()
-    # dV/dtheta and d2V/dtheta2 at the start, one-sided toward the descent (reused if given).
-    g0, h0 = prob.derivatives(start, s) if at_start is None else at_start
-    g_lo = s * g0
-    g_hi = s * prob.gradient(bound, s)
-    # Starting on a balanced maximum (dV = 0, d2V < 0) the bracket opens a hair past the start,
-    # where the directional derivative is already negative.
-    top = np.flatnonzero((g_lo >= 0.0) & (h0 < 0.0) & (span > 0.0))
-    if top.size:
-        nudge = np.minimum(np.sqrt(EPS), 0.5 * span[top])
-        g_n = s[top] * prob.take(top).gradient(start[top] + s[top] * nudge, s[top])
-        lo[top] = np.where(g_n < 0.0, nudge, lo[top])
-        g_lo[top] = np.where(g_n < 0.0, g_n, g_lo[top])
-    found = g_hi >= 0.0
-    rough = np.flatnonzero(~prob.smooth)
-    if rough.size:
-        sub, s_r, st_r = prob.take(rough), s[rough], start[rough]
-        tau = (np.arange(1, n_grid + 1) / n_grid)[:, None] * span[rough][None, :]  # (G, R)
-        dV = s_r * sub.gradient(st_r + s_r * tau, s_r)
-        up = dV >= 0.0
-        first = np.argmax(up, axis=0)
-        cols = np.arange(rough.size)
-        prev = np.maximum(first - 1, 0)
-        found[rough] = up.any(axis=0)
-        lo[rough] = np.where(first > 0, tau[prev, cols], 0.0)
-        g_lo[rough] = np.where(first > 0, dV[prev, cols], g_lo[rough])
-        hi[rough] = np.where(found[rough], tau[first, cols], span[rough])
-        g_hi[rough] = dV[first, cols]
-    # In a frozen reference V has a kink where the summed bend crosses zero (a tendon changes
-    # side); a minimum can sit exactly there, narrower than any grid cell, so test it directly.
-    tau_kink = s * (-prob.model.bend0[:, 0] - start)
-    kinked = np.flatnonzero((tau_kink > 0.0) & (tau_kink < hi))
-    if kinked.size:
-        tk = tau_kink[kinked]
-        g_k = s[kinked] * prob.take(kinked).gradient(start[kinked] + s[kinked] * tk, s[kinked])
-        stop = g_k >= 0.0
-        rows_k = kinked[stop]
-        # Bracket [lo, kink]; lo is the grid point before the first up-crossing, or the start.
-        keep_lo = lo[rows_k] < tk[stop]
-        g_start = s[rows_k] * prob.take(rows_k).gradient(start[rows_k], s[rows_k])
-        lo[rows_k] = np.where(keep_lo, lo[rows_k], 0.0)
-        g_lo[rows_k] = np.where(keep_lo, g_lo[rows_k], g_start)
-        hi[rows_k] = tk[stop]
-        g_hi[rows_k] = g_k[stop]
-        found[rows_k] = True
-        # Still going downhill on arrival: the minimum is the kink itself, exactly.
-        sub_k = prob.take(rows_k)
-        g_arrive = s[rows_k] * sub_k.gradient(start[rows_k] + s[rows_k] * tk[stop], -s[rows_k])
-        on_kink = rows_k[g_arrive < 0.0]
-    else:
-        on_kink = np.zeros(0, dtype=np.intp)
-
-    theta = np.where(found, start, bound)
+    b = _open_bracket(prob, start, direction, at_start)
+    _leave_balanced_maximum(prob, b)
+    _grid_bracket(prob, b, n_grid)
+    on_kink = _kink_bracket(prob, b)
+    # A row whose derivative stays negative up to the limit rests against it.
+    theta = np.where(b.found, start, b.bound)
     iterations = np.zeros(start.shape, dtype=np.int64)
-    converged = ~found | (span == 0.0)
+    converged = ~b.found | (b.span == 0.0)
     if on_kink.size:
         # The kink is where the summed bend is zero: theta = -bend0 exactly, so that the one-sided
         # derivatives of the diagnostics see it.
@@ -266,49 +364,8 @@ def _descend(
         converged[on_kink] = True
     rows = np.flatnonzero(~converged)
     if rows.size:
-        # Start: on a smooth row the Newton step from the reference (for a convex derivative the
-        # tangent's zero lies past the root, so the iteration then descends onto it); elsewhere
-        # regula falsi inside the grid bracket.
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x = lo[rows] - g_lo[rows] * (hi[rows] - lo[rows]) / (g_hi[rows] - g_lo[rows])
-            tangent = -g_lo[rows] / h0[rows]
-        use_tangent = prob.smooth[rows] & (h0[rows] > 0) & (tangent > lo[rows]) & (tangent < hi[rows])
-        x = np.where(use_tangent, tangent, x)
-        x = np.where(np.isfinite(x), x, 0.5 * (lo[rows] + hi[rows]))
-        lo_a, hi_a = lo[rows], hi[rows]
-        sub = prob.take(rows)
-        s_a, st_a = s[rows], start[rows]
-        for it in range(1, max_iter + 1):
-            g, h = sub.derivatives(st_a + s_a * x, s_a)
-            g = s_a * g
-            lo_a = np.where(g < 0.0, x, lo_a)
-            hi_a = np.where(g >= 0.0, x, hi_a)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                newton = x - g / h
-            ok = (h > 0.0) & (newton >= lo_a) & (newton <= hi_a)
-            x_new = np.where(ok, newton, 0.5 * (lo_a + hi_a))
-            done = (np.abs(x_new - x) < 0.5 * tol) | (hi_a - lo_a < tol)
-            x = x_new
-            if done.any():
-                idx = rows[done]
-                theta[idx] = st_a[done] + s_a[done] * x[done]
-                iterations[idx] = it
-                converged[idx] = True
-                keep = ~done
-                rows, x, lo_a, hi_a, s_a, st_a = (
-                    rows[keep],
-                    x[keep],
-                    lo_a[keep],
-                    hi_a[keep],
-                    s_a[keep],
-                    st_a[keep],
-                )
-                if not rows.size:
-                    break
-                sub = sub.take(np.flatnonzero(keep))
-        if rows.size:  # not converged within max_iter: report where it stopped
-            theta[rows] = st_a + s_a * x
-            iterations[rows] = max_iter
+        closed = _close_bracket(prob, b, rows, tol, max_iter)
+        theta[rows], iterations[rows], converged[rows] = closed.theta, closed.iterations, closed.converged
     return JointSolution(theta, iterations, converged)
 
 
@@ -368,7 +425,9 @@ def diagnose(
     return JointDiagnosis(at_hi | at_lo, stable, residual, (residual <= res_tol) & within, within, energy)
 
 
-def _slope_at(prob: JointProblem, theta: NDArray[np.float64], direction: float):
+def _slope_at(
+    prob: JointProblem, theta: NDArray[np.float64], direction: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """dV/dtheta and d2V/dtheta2 one-sided toward ``direction``, and the round-off of the slope."""
     _, s1, s2 = prob.model.spans(theta, direction)
     noise = _FLAT * (np.abs(prob.k * prob._stretch(theta)) + (prob.f * np.abs(s1)).sum(-1) + EPS)

@@ -1,4 +1,5 @@
-"""Planning: which axes to melt, which tendon to pull, how hard and in which order (SPEC 9).
+"""Planning: which axes to melt, which tendon to pull, how hard and in which order
+(docs/workspace.md, "Planning: which axes to melt").
 
 The paper leaves as future work "an intelligent method of determining which axes need to be
 melted" for a desired result. :func:`plan` searches the discrete space of melt steps (axis
@@ -471,7 +472,8 @@ def plan(
         Tip position, mm, in the base frame S. May be omitted when ``target_shape`` is given
         (its last point is the tip).
     steps : int
-        Most melt steps (each melted, loaded and frozen before the next, SPEC 6); fewer are tried
+        Most melt steps (each melted, loaded and frozen before the next; docs/model.md,
+        "Successive melting"); fewer are tried
         first.
     target_rotation : array_like, shape (3, 3), optional
         Tip orientation ``R_s_tip``; weighted by ``orientation_weight`` (mm/rad) in the search.
