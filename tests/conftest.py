@@ -61,6 +61,15 @@ def central_difference(fun, theta, h=FD_STEP):
     return np.stack(cols, axis=-1)
 
 
+@pytest.fixture(scope="session")
+def small_result() -> sx.DesignResult:
+    """``design(small_task(), budget=16, seed=3)``: one search shared by the design and cluster tests
+    (both in the pytest-xdist group "design", so one worker computes it once)."""
+    from test_design import small_task
+
+    return sx.design(small_task(), budget=16, seed=3)
+
+
 @st.composite
 def random_elements(draw):
     """Random valid elements: 1-5 segments, own lengths, two fold-line angles, offset tendons."""

@@ -28,6 +28,9 @@ from selaxis.design import (
 from selaxis.geometry import K_DIAGONAL_MELTED, K_TRANSVERSE_MELTED, FoldLine
 from selaxis.io import element_to_toml
 
+#: One pytest-xdist worker runs every design test (and the cluster's): they share the searches.
+pytestmark = pytest.mark.xdist_group("design")
+
 TRUE_ANGLE_DEG = 62.0
 #: (axes, forces) of the one-step targets, made on the 62 deg element.
 CASES = [((1, 0, 0), (6.0, 0.0)), ((2, 0, 3), (5.0, 0.0)), ((0, 1, 2), (0.0, 8.0)), ((1, 2, 0), (7.0, 0.0))]
@@ -90,11 +93,6 @@ def test_history_and_budget(angle_result):
     assert best.variables == angle_result.best.variables
     np.testing.assert_array_equal(best.errors_mm, angle_result.best.errors_mm)
     assert angle_result.evaluations_per_second > 0
-
-
-@pytest.fixture(scope="module")
-def small_result() -> DesignResult:
-    return design(small_task(), budget=16, seed=3)
 
 
 def test_reproducible_for_a_seed(small_result):

@@ -16,6 +16,9 @@ from selaxis.cli import main
 from selaxis.design import design
 from selaxis.workspace import solve_paths, workspace
 
+#: With the design tests on one pytest-xdist worker: the cluster test reuses their search.
+pytestmark = pytest.mark.xdist_group("design")
+
 distributed = pytest.importorskip("distributed")  # the test extra installs it (selaxis[cluster])
 
 
@@ -115,10 +118,10 @@ def test_plan_is_identical_on_the_cluster(client):
         np.testing.assert_array_equal(a.forces, b.forces)
 
 
-def test_design_is_identical_on_the_cluster(client):
+def test_design_is_identical_on_the_cluster(client, small_result):
     from test_design import small_task
 
-    here = design(small_task(), budget=16, seed=3)
+    here = small_result  # design(small_task(), budget=16, seed=3), shared with test_design
     there = design(small_task(), budget=16, seed=3, client=client)
     assert [e.variables for e in here.history] == [e.variables for e in there.history]
     assert [e.objective for e in here.history] == [e.objective for e in there.history]

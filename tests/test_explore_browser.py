@@ -22,6 +22,9 @@ from conftest import SOLVED
 from selaxis._config import sequence_from_toml
 from selaxis.explore import BackgroundServer
 
+#: One pytest-xdist worker drives the browser: Chromium starts once.
+pytestmark = pytest.mark.xdist_group("browser")
+
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 #: Where to save the README's screenshot (set SELAXIS_SCREENSHOT=docs/images/explorer.png).
 SCREENSHOT = os.environ.get("SELAXIS_SCREENSHOT")

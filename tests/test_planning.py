@@ -12,6 +12,9 @@ from selaxis.planning import Plan, plan
 from selaxis.sequences import MeltState
 
 TOL_MM = 0.5
+#: A quick multi-step search (a tenth of the default beam, a quarter of the refined sequences): the
+#: plans of these targets are found with it just as with the defaults, in a third of the time.
+QUICK = {"budget": 20_000, "n_refine": 8}
 
 
 @pytest.fixture(scope="module")
@@ -64,14 +67,14 @@ def test_targets_from_random_two_step_plans_are_reached(el, seed):
     state = MeltState(el)
     for axes, forces in seq:
         state = state.step(axes, forces)
-    p = plan(el, state.steps[-1].poses.tip_position, steps=2, tol=TOL_MM)
+    p = plan(el, state.steps[-1].poses.tip_position, steps=2, tol=TOL_MM, **QUICK)
     assert p.reachable and p.error_mm <= TOL_MM
     assert 1 <= len(p.steps) <= 2
     _check_executable(el, p)
 
 
 def test_out_of_reach_target_is_reported_with_the_nearest_point(el):
-    p = plan(el, (200.0, 0.0, 0.0), steps=2)
+    p = plan(el, (200.0, 0.0, 0.0), steps=2, **QUICK)
     assert not p.reachable
     assert p.nearest is not None
     # the strip is 60 mm long: nothing is nearer than its straight tip
@@ -132,3 +135,15 @@ def test_plan_is_frozen(el):
 def test_malformed_input_names_the_argument(el, kw, word):
     with pytest.raises(InputError, match=word):
         plan(el, **kw)
+
+
+def test_progress_reports_each_search_stage_once(el):
+    calls: list[tuple[int, int]] = []
+    far = plan(el, (200.0, 0.0, 0.0), steps=2, progress=lambda d, t: calls.append((d, t)), **QUICK)
+    assert calls == [(0, 2), (1, 2), (2, 2)] and not far.reachable
+    calls.clear()
+    # reached in one step: the two-step stage is skipped, the end still reported
+    near = plan(el, (el.length, 0.0, 0.0), steps=3, progress=lambda d, t: calls.append((d, t)))
+    assert calls == [(0, 3), (1, 3), (3, 3)] and near.reachable
+    with pytest.raises(InputError, match="progress"):
+        plan(el, (el.length, 0.0, 0.0), progress="yes")

@@ -20,6 +20,10 @@ from click.testing import CliRunner
 
 from selaxis.cli import main
 
+#: The commands run in order in one scratch directory (a later one reads an earlier one's file), so
+#: one pytest-xdist worker runs them all.
+pytestmark = pytest.mark.xdist_group("readme")
+
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
 

@@ -11,6 +11,8 @@ import selaxis as sx
 from selaxis.cli import main
 
 TARGET = (25.0, 10.0, 30.0)
+#: A quarter of the default beam: the nominal search still prefers another plan than the robust one.
+QUICK = {"budget": 50_000}
 
 
 def _expected(el, p, seed, samples=1000):
@@ -22,16 +24,20 @@ def _expected(el, p, seed, samples=1000):
 @pytest.fixture(scope="module")
 def plans():
     el = sx.Element.default()
-    return el, sx.plan(el, TARGET, steps=2, tol=1.0), sx.plan(el, TARGET, steps=2, tol=1.0, robust=True)
+    return (
+        el,
+        sx.plan(el, TARGET, steps=2, tol=1.0, **QUICK),
+        sx.plan(el, TARGET, steps=2, tol=1.0, robust=True, **QUICK),
+    )
 
 
 def test_robust_plan_has_lower_expected_error_on_fresh_samples(plans):
-    """Chosen with seed 0 and 200 samples, checked on 1000 other samples (seed 123)."""
+    """Chosen with seed 0 and 200 samples, checked on 400 other samples (seed 123)."""
     el, nominal, robust = plans
     assert [s.axes.tolist() for s in robust.steps] != [s.axes.tolist() for s in nominal.steps]
     assert robust.reachable and nominal.reachable  # both within the nominal tolerance
-    e_robust, e_nominal = _expected(el, robust, 123), _expected(el, nominal, 123)
-    # 1.21 against 1.48 mm (wrap model, springback); the Monte Carlo error of each mean is ~0.02 mm
+    e_robust, e_nominal = _expected(el, robust, 123, 400), _expected(el, nominal, 123, 400)
+    # 1.21 against 2.16 mm (wrap model, springback); the Monte Carlo error of each mean is ~0.03 mm
     assert e_robust < 0.9 * e_nominal, (e_robust, e_nominal)
     # both numbers the robust plan reports, against a replay of the two plans
     assert robust.expected_error_mm == pytest.approx(_expected(el, robust, 0, 200), rel=1e-9)

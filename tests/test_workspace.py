@@ -58,12 +58,22 @@ def test_successive_with_one_step_equals_selective(el, sweeps):
 def test_selective_covers_at_least_simultaneous_on_the_same_grid(el, resolution):
     kw = {"n_forces": N_FORCES, "resolution": resolution}
     sim, sel = workspace(el, "simultaneous", **kw), workspace(el, "selective", **kw)
-    assert sel.figure_of_merit >= sim.figure_of_merit
-    assert sel.orientation_cells >= sim.orientation_cells
+    # The simultaneous options are a subset of the selective ones, so ">=" would hold by
+    # construction; the paper's claim is that leaving segments solid adds a lot: at every
+    # resolution the selective cloud is well over half as large again (1.9 to 2.2 times).
+    assert sel.figure_of_merit > 1.5 * sim.figure_of_merit
+    assert sel.orientation_cells > sim.orientation_cells
+    # A witness: only the first segment melted (diagonal), 20 N on the upper tendon. Its tip, solved
+    # on its own, is in the selective cloud and far (16.5 mm) from every simultaneous tip.
+    tip = forward_statics(el, [1, 0, 0], [20.0, 0.0]).tip_position
+    assert np.min(np.linalg.norm(sel.tip_position - tip, axis=1)) < 1e-9
+    assert np.min(np.linalg.norm(sim.tip_position - tip, axis=1)) > 10.0
 
 
 def test_successive_covers_at_least_selective(sweeps):
-    assert sweeps["successive"].figure_of_merit >= sweeps["selective"].figure_of_merit
+    # Its first step is the selective sweep (">=" by construction): a second step must add to it,
+    # over three times the selective voxels at 500 samples a step.
+    assert sweeps["successive"].figure_of_merit > 2 * sweeps["selective"].figure_of_merit
     assert set(np.unique(sweeps["successive"].n_steps)) == {0, 1, 2}
 
 

@@ -23,6 +23,7 @@ never part of a plan.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -131,6 +132,15 @@ class Plan(TipPose):
 
 # --------------------------------------------------------------------------- the objective
 @dataclass(frozen=True)
+class _Errors:
+    """Errors of a batch of tip poses from the goal, each (B,); None where not requested."""
+
+    position: NDArray[np.float64]  # mm
+    orientation: NDArray[np.float64] | None  # rad
+    shape: NDArray[np.float64] | None  # RMS of the segment ends, mm
+
+
+@dataclass(frozen=True)
 class _Goal:
     position: NDArray[np.float64]  # (3,)
     rotation: NDArray[np.float64] | None  # (3, 3)
@@ -139,10 +149,17 @@ class _Goal:
     tol: float
     angle_tol: float
     #: Keyword arguments of every equilibrium: the convex-side model and gravity.
-    statics: dict = field(default_factory=dict)
+    statics: dict[str, Any] = field(default_factory=dict)
 
-    def errors(self, element: Element, axes, theta, frozen, tip):
-        """(position, orientation, shape) errors of the batch; None where not requested."""
+    def errors(
+        self,
+        element: Element,
+        axes: NDArray[np.int64],
+        theta: NDArray[np.float64],
+        frozen: FrozenShape | None,
+        tip: NDArray[np.float64],
+    ) -> _Errors:
+        """Position, orientation and shape errors of the batch of tip poses ``tip`` (..., 4, 4)."""
         pos = np.linalg.norm(tip[..., :3, 3] - self.position, axis=-1)
         ang = None
         if self.rotation is not None:
@@ -155,57 +172,85 @@ class _Goal:
             x = element.boundaries[1:]
             pts = bodies[..., :3, 0] * x[:, None] + bodies[..., :3, 3]
             shp = np.sqrt((np.linalg.norm(pts - self.shape, axis=-1) ** 2).mean(-1))
-        return pos, ang, shp
+        return _Errors(pos, ang, shp)
 
-    def cost(self, pos, ang, shp):
-        c = pos.copy()
-        if ang is not None:
-            c = c + self.weight * ang
-        if shp is not None:
-            c = c + shp
+    def cost(self, e: _Errors) -> NDArray[np.float64]:
+        """The search's objective: position error + weight x orientation error + shape error, mm."""
+        c = e.position.copy()
+        if e.orientation is not None:
+            c = c + self.weight * e.orientation
+        if e.shape is not None:
+            c = c + e.shape
         return c
 
-    def within(self, pos, ang, shp):
-        ok = pos <= self.tol
-        if ang is not None:
-            ok = ok & (ang <= self.angle_tol)
-        if shp is not None:
-            ok = ok & (shp <= self.tol)
+    def within(self, e: _Errors) -> NDArray[np.bool_]:
+        """Every requested error within its tolerance."""
+        ok = e.position <= self.tol
+        if e.orientation is not None:
+            ok = ok & (e.orientation <= self.angle_tol)
+        if e.shape is not None:
+            ok = ok & (e.shape <= self.tol)
         return ok
 
 
-def _sequence_errors(element, goal, axes, tendon, force):
-    """Errors of batched sequences: axes (B, k, N), tendon (B, k), force (B, k).
+@dataclass(frozen=True)
+class _Sequences:
+    """A batch of B candidate melt sequences of k steps, one tendon pulled per step."""
 
-    Returns (position, orientation, shape, ok), each (B,) (None where not requested); ``ok`` is
-    False where any step's equilibrium is unconverged or unstable.
-    """
-    B, k = tendon.shape
+    axes: NDArray[np.int64]  # (B, k, N)
+    tendon: NDArray[np.int64]  # (B, k)
+    force: NDArray[np.float64]  # (B, k), N
+
+
+@dataclass(frozen=True)
+class _Choice:
+    """One candidate sequence of k steps and whether it reaches the goal."""
+
+    axes: NDArray[np.int64]  # (k, N)
+    tendon: NDArray[np.int64]  # (k,)
+    force: NDArray[np.float64]  # (k,), N
+    reaches: bool
+
+
+def _sequence_errors(element: Element, goal: _Goal, seqs: _Sequences) -> tuple[_Errors, NDArray[np.bool_]]:
+    """Errors of batched sequences and whether each is usable (B,): False where any step's
+    equilibrium is unconverged or unstable."""
+    B, k = seqs.tendon.shape
     frozen = FrozenShape.flat(element).flattened((B,))
     ok = np.ones(B, dtype=bool)
     for j in range(k):
         f = np.zeros((B, element.n_tendons))
-        f[np.arange(B), tendon[:, j]] = force[:, j]
-        eq = forward_statics(element, axes[:, j], f, frozen=frozen, strict=False, **goal.statics)
+        f[np.arange(B), seqs.tendon[:, j]] = seqs.force[:, j]
+        eq = forward_statics(element, seqs.axes[:, j], f, frozen=frozen, strict=False, **goal.statics)
         ok &= eq.converged & eq.stable
         last = frozen
-        frozen = frozen.frozen_with(element, axes[:, j], eq.theta)
-    return (*goal.errors(element, axes[:, -1], eq.theta, last, eq.tip), ok)
+        frozen = frozen.frozen_with(element, seqs.axes[:, j], eq.theta)
+    return goal.errors(element, seqs.axes[:, -1], eq.theta, last, eq.tip), ok
 
 
-def _sequence_cost(element, goal, axes, tendon, force):
+def _sequence_cost(element: Element, goal: _Goal, seqs: _Sequences) -> NDArray[np.float64]:
     """Cost of batched sequences, shape (B,); inf where a step is unstable or unconverged."""
-    *err, ok = _sequence_errors(element, goal, axes, tendon, force)
-    return np.where(ok, goal.cost(*err), np.inf)
+    err, ok = _sequence_errors(element, goal, seqs)
+    return np.where(ok, goal.cost(err), np.inf)
 
 
-def _refine(element, goal, axes, tendon, force, lo, hi, force_max, rounds):
+def _refine(
+    element: Element,
+    goal: _Goal,
+    seqs: _Sequences,
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    force_max: float,
+    rounds: int,
+) -> _Sequences:
     """Coordinate-wise batched golden-section search of every step's force.
 
-    ``force`` (B, k) start; ``lo``, ``hi`` (B, k) first brackets. Never returns a worse point.
+    ``seqs.force`` (B, k) is the start; ``lo``, ``hi`` (B, k) the first brackets. Returns the
+    sequences with the refined forces, never worse than the start.
     """
-    force = force.copy()
-    best = _sequence_cost(element, goal, axes, tendon, force)
+    axes, tendon, force = seqs.axes, seqs.tendon, seqs.force.copy()
+    best = _sequence_cost(element, goal, seqs)
+    twice = _Sequences(np.concatenate([axes, axes]), np.concatenate([tendon, tendon]), force)
     width = hi - lo
     for r in range(rounds):
         for j in range(force.shape[1]):
@@ -215,20 +260,15 @@ def _refine(element, goal, axes, tendon, force, lo, hi, force_max, rounds):
                 c, d = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
                 trial = np.concatenate([force, force])
                 trial[:, j] = np.concatenate([c, d])
-                fc, fd = np.split(
-                    _sequence_cost(
-                        element, goal, np.concatenate([axes, axes]), np.concatenate([tendon, tendon]), trial
-                    ),
-                    2,
-                )
+                fc, fd = np.split(_sequence_cost(element, goal, replace(twice, force=trial)), 2)
                 left = fc < fd
                 b, a = np.where(left, d, b), np.where(left, a, c)
             x = force.copy()
             x[:, j] = (a + b) / 2
-            fx = _sequence_cost(element, goal, axes, tendon, x)
+            fx = _sequence_cost(element, goal, _Sequences(axes, tendon, x))
             better = fx < best
             force[better], best[better] = x[better], fx[better]
-    return force, best
+    return _Sequences(axes, tendon, force)
 
 
 # ------------------------------------------------------------------------------ the search
@@ -244,10 +284,32 @@ class _Pool:
     parent: NDArray[np.intp]  # (E,): index into parents
     cost: NDArray[np.float64]  # (E,)
 
+    def take(self, index: NDArray[np.intp]) -> _Pool:
+        """The entries ``index`` (the parents kept whole)."""
+        return _Pool(
+            self.axes[index],
+            self.tendon[index],
+            self.force[index],
+            self.theta[index],
+            self.parents,
+            self.parent[index],
+            self.cost[index],
+        )
+
+    def sequences(self, index: NDArray[np.intp]) -> _Sequences:
+        return _Sequences(self.axes[index], self.tendon[index], self.force[index])
+
 
 def _sweep(
-    element, goal, opt_axes, opt_tendon, levels, prefix: _Pool | None, parents: FrozenShape, client=None
-):
+    element: Element,
+    goal: _Goal,
+    opt_axes: NDArray[np.int64],
+    opt_tendon: NDArray[np.int64],
+    levels: NDArray[np.float64],
+    prefix: _Pool | None,
+    parents: FrozenShape,
+    client: Any = None,
+) -> _Pool:
     """Every option at every level from every parent state: a pool ordered (parent, option, level).
 
     ``prefix`` holds the earlier steps of each parent (None for the first step).
@@ -265,7 +327,7 @@ def _sweep(
     )
     ax_b = np.broadcast_to(np.tile(opt_axes, (S, 1))[:, None], (S * Q, L, element.n_segments))
     fz_b = FrozenShape(fz.rotations[:, None], fz.bend[:, None])
-    cost = np.where(paths.valid, goal.cost(*goal.errors(element, ax_b, paths.theta, fz_b, paths.tip)), np.inf)
+    cost = np.where(paths.valid, goal.cost(goal.errors(element, ax_b, paths.theta, fz_b, paths.tip)), np.inf)
     e = np.arange(S * Q * L)
     ib, q, lv = e // (Q * L), (e // L) % Q, e % L
     head_axes = prefix.axes[ib] if prefix else np.empty((len(e), 0, element.n_segments), np.int64)
@@ -282,18 +344,6 @@ def _sweep(
     )
 
 
-def _subset(pool: _Pool, index: NDArray[np.intp]) -> _Pool:
-    return _Pool(
-        pool.axes[index],
-        pool.tendon[index],
-        pool.force[index],
-        pool.theta[index],
-        pool.parents,
-        pool.parent[index],
-        pool.cost[index],
-    )
-
-
 def _beam(pool: _Pool, size: int, rng: np.random.Generator) -> NDArray[np.intp]:
     """Entries to expand: the ``size // 2`` (rounded up) cheapest, the rest drawn at random."""
     usable = np.flatnonzero(np.isfinite(pool.cost))
@@ -303,37 +353,40 @@ def _beam(pool: _Pool, size: int, rng: np.random.Generator) -> NDArray[np.intp]:
     return np.concatenate([near, rng.choice(rest, min(len(rest), size // 2), replace=False)])
 
 
-def _ranked(element, goal, candidates):
-    """Every candidate with its sort key, preferred first: reachable ones by (steps, total force,
-    cost), then the rest by cost. candidates : list of (axes (B, k, N), tendon (B, k), force (B, k)).
+#: Sort key of a candidate, preferred first: (0, 0, steps, total force, cost) for one that reaches
+#: the goal, (1, cost to 1e-9 mm, steps, total force, 0) for one that does not (cost inf: unusable).
+_Key = tuple[int, float, int, float, float]
 
-    Returns a list of (key, (axes (k, N), tendon (k,), force (k,))), where ``key[0] == 0`` marks a
-    candidate that reaches the target and ``key[1]`` is finite only for usable ones.
-    """
+
+def _ranked(element: Element, goal: _Goal, candidates: list[_Sequences]) -> list[tuple[_Key, _Choice]]:
+    """Every candidate with its sort key (:data:`_Key`), preferred first: reachable ones by
+    (steps, total force, cost), then the rest by cost."""
     rows = []
-    for axes, tendon, force in candidates:
-        *err, ok = _sequence_errors(element, goal, axes, tendon, force)
-        cost = np.where(ok, goal.cost(*err), np.inf)
-        reach = ok & goal.within(*err)
-        n_eff = np.maximum((force > 0).sum(1), 1)
-        for b in range(len(tendon)):
+    for seqs in candidates:
+        err, ok = _sequence_errors(element, goal, seqs)
+        cost = np.where(ok, goal.cost(err), np.inf)
+        reach = ok & goal.within(err)
+        n_eff = np.maximum((seqs.force > 0).sum(1), 1)
+        for b in range(len(seqs.tendon)):
+            total = float(seqs.force[b].sum())
+            key: _Key
             if reach[b]:
-                key = (0, 0.0, int(n_eff[b]), float(force[b].sum()), float(cost[b]))
+                key = (0, 0.0, int(n_eff[b]), total, float(cost[b]))
             else:  # nearest first; equally near (to 1e-9 mm) plans by steps and force
-                key = (1, round(float(cost[b]), 9), int(n_eff[b]), float(force[b].sum()), 0.0)
-            rows.append((key, (axes[b], tendon[b], force[b])))
+                key = (1, round(float(cost[b]), 9), int(n_eff[b]), total, 0.0)
+            rows.append((key, _Choice(seqs.axes[b], seqs.tendon[b], seqs.force[b], bool(reach[b]))))
     rows.sort(key=lambda r: r[0])
     return rows
 
 
-def _select(element, goal, candidates):
-    """The preferred candidate (see :func:`_ranked`) and whether it reaches the target."""
-    key, best = _ranked(element, goal, candidates)[0]
-    return best, key[0] == 0
+def _select(element: Element, goal: _Goal, candidates: list[_Sequences]) -> _Choice:
+    """The preferred candidate (see :func:`_ranked`)."""
+    return _ranked(element, goal, candidates)[0][1]
 
 
-def _plan_steps(element, axes, tendon, force):
+def _plan_steps(element: Element, choice: _Choice) -> list[PlanStep]:
     """The melt steps a candidate is replayed as: steps without force dropped (at least one)."""
+    axes, tendon, force = choice.axes, choice.tendon, choice.force
     keep = force > 0
     if not keep.any():
         axes, tendon, force, keep = np.zeros_like(axes[:1]), tendon[:1], np.zeros(1), np.ones(1, bool)
@@ -345,7 +398,9 @@ def _plan_steps(element, axes, tendon, force):
     return steps
 
 
-def _expected_errors(element, goal, plans, samples, seed):
+def _expected_errors(
+    element: Element, goal: _Goal, plans: list[list[PlanStep]], samples: int, seed: int
+) -> NDArray[np.float64]:
     """Mean tip distance from the target over the stiffness spread for each list of PlanSteps,
     plans of equal length batched into one Monte Carlo run."""
     from .uncertainty import propagate_sequence
@@ -367,7 +422,19 @@ def _expected_errors(element, goal, plans, samples, seed):
     return out
 
 
-def _robust_select(element, goal, candidates, n_robust, samples, seed):
+@dataclass(frozen=True)
+class _RobustChoice:
+    """The robust ranking's choice and the expected tip errors (mm) of it and of the nominal one
+    (None when nothing usable was compared)."""
+
+    choice: _Choice
+    expected_mm: float | None
+    nominal_expected_mm: float | None
+
+
+def _robust_select(
+    element: Element, goal: _Goal, candidates: list[_Sequences], n_robust: int, samples: int, seed: int
+) -> _RobustChoice:
     """Among the ``n_robust`` nominally preferred candidates (those within tolerance if there are
     any, else every usable one), the one with the lowest expected tip error under the stiffness
     spread; also the expected error of the nominal choice."""
@@ -375,18 +442,16 @@ def _robust_select(element, goal, candidates, n_robust, samples, seed):
     rows = [r for r in ranked if r[0][0] == 0] or [r for r in ranked if np.isfinite(r[0][1])]
     rows = rows[:n_robust]
     if not rows:  # nothing usable to compare: the nominal choice stands
-        key, best = ranked[0]
-        return (best, key[0] == 0), None, None
-    plans = [_plan_steps(element, *best) for _, best in rows]
+        return _RobustChoice(ranked[0][1], None, None)
+    plans = [_plan_steps(element, choice) for _, choice in rows]
     expected = _expected_errors(element, goal, plans, samples, seed)
     i = int(np.argmin(expected))  # the first of equals: nominal order breaks ties
-    return (rows[i][1], rows[i][0][0] == 0), float(expected[i]), float(expected[0])
+    return _RobustChoice(rows[i][1], float(expected[i]), float(expected[0]))
 
 
-def _finish(element, goal, best, evaluated) -> Plan:
+def _finish(element: Element, goal: _Goal, choice: _Choice, evaluated: int) -> Plan:
     """Drop steps without force, replay through MeltState and report the replayed tip."""
-    (axes, tendon, force), _ = best
-    steps = _plan_steps(element, axes, tendon, force)
+    steps = _plan_steps(element, choice)
     before = MeltState(element, **goal.statics)
     for s in steps[:-1]:
         before = before.step(s.axes, s.forces)
@@ -395,15 +460,15 @@ def _finish(element, goal, best, evaluated) -> Plan:
     # The plan is the shape under the last step's load (solid joints flexed; they spring back
     # once it is released), which is what the search optimised.
     tip = last.poses.tip
-    pos, ang, shp = goal.errors(element, last.axes, last.theta, before.frozen, tip)
-    reachable = bool(goal.within(pos, ang, shp))
+    err = goal.errors(element, last.axes, last.theta, before.frozen, tip)
+    reachable = bool(goal.within(err))
     return Plan(
         steps=tuple(steps),
         tip=tip,
         target=goal.position,
-        error_mm=float(pos),
-        orientation_error_rad=None if ang is None else float(ang),
-        shape_error_mm=None if shp is None else float(shp),
+        error_mm=float(err.position),
+        orientation_error_rad=None if err.orientation is None else float(err.orientation),
+        shape_error_mm=None if err.shape is None else float(err.shape),
         reachable=reachable,
         nearest=None if reachable else tip[:3, 3].copy(),
         tol_mm=goal.tol,
@@ -414,7 +479,18 @@ def _finish(element, goal, best, evaluated) -> Plan:
     )
 
 
-def _check_target(element, target, target_rotation, target_shape):
+def _goal(
+    element: Element,
+    target: ArrayLike | None,
+    target_rotation: ArrayLike | None,
+    target_shape: ArrayLike | None,
+    weight: float,
+    tol: float,
+    angle_tol: float,
+    statics: dict[str, Any],
+) -> _Goal:
+    """The checked goal of a plan: the target position (or the last point of the shape), rotation
+    and shape."""
     n = element.n_segments
     shape = None
     if target_shape is not None:
@@ -436,7 +512,7 @@ def _check_target(element, target, target_rotation, target_shape):
         rotation = as_float_array(target_rotation, "target_rotation", 3)
         if rotation.shape != (3, 3) or not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-6):
             raise InputError("target_rotation must be a 3 x 3 rotation matrix (orthonormal)")
-    return position, rotation, shape
+    return _Goal(position, rotation, shape, weight, tol, angle_tol, statics)
 
 
 def plan(
@@ -462,6 +538,7 @@ def plan(
     client: Any = None,
     convex: ConvexModel = "wrap",
     gravity: ArrayLike | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Plan:
     """Find melt steps that bring the tip to ``target`` (and optionally an orientation or shape).
 
@@ -513,6 +590,10 @@ def plan(
         Convex-side span model of every equilibrium.
     gravity : array_like, shape (3,), optional
         Gravity in the base frame, m/s^2 (None: the paper's weightless model).
+    progress : callable, optional
+        ``progress(done, total)`` in search stages: called with (0, steps) at the start, (k, steps)
+        when the k-step search is done, and (steps, steps) at the end (the search stops early
+        once a target is reached, so a stage can be skipped).
 
     Returns
     -------
@@ -545,13 +626,24 @@ def plan(
     if not isinstance(robust, (bool, np.bool_)):
         raise InputError(f"robust must be True or False, got {robust!r}")
     samples = positive_integer("samples", samples, "")
-    position, rotation, shape = _check_target(element, target, target_rotation, target_shape)
+    if progress is not None and not callable(progress):
+        raise InputError(f"progress must be a callable progress(done, total), got {progress!r}")
+    goal = _goal(element, target, target_rotation, target_shape, weight, tol, angle_tol, {})
     _check_convex(convex)
-    physics = {"convex": convex, "gravity": one_gravity(gravity)}
-    goal = _Goal(position, rotation, shape, weight, tol, angle_tol, physics)
+    goal = replace(goal, statics={"convex": convex, "gravity": one_gravity(gravity)})
     rng = np.random.default_rng(seed_value("seed", seed))
     opt_axes, opt_tendon = melt_options(element)
     Q = len(opt_axes)
+    reported = -1
+
+    def report(done: int) -> None:
+        """``progress(done, n_steps)``, once per stage."""
+        nonlocal reported
+        if progress is not None and done > reported:
+            reported = done
+            progress(done, n_steps)
+
+    report(0)
 
     # ---- one step: every option over the coarse grid, each option's best level refined
     grid = force_max * np.arange(n_coarse + 1) / n_coarse
@@ -560,61 +652,58 @@ def plan(
     evaluated = pool.cost.size
     i = np.argmin(pool.cost.reshape(Q, -1), axis=1)
     lo, hi = grid[np.maximum(i - 1, 0)], grid[np.minimum(i + 1, n_coarse)]
-    f1, _ = _refine(
-        element,
-        goal,
-        opt_axes[:, None],
-        opt_tendon[:, None],
-        grid[i][:, None],
-        lo[:, None],
-        hi[:, None],
-        force_max,
-        1,
-    )
+    one = _Sequences(opt_axes[:, None], opt_tendon[:, None], grid[i][:, None])
+    candidates = [_refine(element, goal, one, lo[:, None], hi[:, None], force_max, 1)]
     evaluated += (2 * _GOLDEN_ITERATIONS + 2) * Q
-    candidates = [(opt_axes[:, None], opt_tendon[:, None], f1)]
     best = _select(element, goal, candidates)
+    report(1)
 
     # ---- more steps, only while the target is not reached; the beam's first pool is the one-step
     # sweep at the n_branch levels nearest force_max * (1 .. n_branch) / n_branch
     levels = force_max * np.arange(1, n_branch + 1) / n_branch
     on_grid = np.isin(np.arange(len(grid)), np.searchsorted(grid, levels - 1e-9 * force_max))
-    pool = _subset(pool, np.flatnonzero(np.tile(on_grid, Q)))
+    pool = pool.take(np.flatnonzero(np.tile(on_grid, Q)))
     spacing = force_max / n_branch
-    for _ in range(2, n_steps + 1):
-        if best[1]:
+    for k in range(2, n_steps + 1):
+        if best.reaches:
             break
         b = _beam(pool, budget // (Q * n_branch), rng)
         parents = pool.parents.take(pool.parent[b]).frozen_with(element, pool.axes[b, -1], pool.theta[b])
-        pool = _sweep(element, goal, opt_axes, opt_tendon, levels, _subset(pool, b), parents, client)
+        pool = _sweep(element, goal, opt_axes, opt_tendon, levels, pool.take(b), parents, client)
         evaluated += pool.cost.size
         top = np.argsort(pool.cost, kind="stable")[:n_refine]
         start = pool.force[top]
-        f, _ = _refine(
+        refined = _refine(
             element,
             goal,
-            pool.axes[top],
-            pool.tendon[top],
-            start,
+            pool.sequences(top),
             np.clip(start - spacing, 0.0, force_max),
             np.clip(start + spacing, 0.0, force_max),
             force_max,
             3,
         )
         evaluated += 3 * start.shape[1] * (2 * _GOLDEN_ITERATIONS + 1) * len(top)
-        candidates.append((pool.axes[top], pool.tendon[top], f))
+        candidates.append(refined)
         best = _select(element, goal, candidates)
-    expected = nominal_expected = None
+        report(k)
+    robust_choice = None
     if robust:
-        best, expected, nominal_expected = _robust_select(
+        robust_choice = _robust_select(
             element, goal, candidates, positive_integer("n_robust", n_robust), samples, seed
         )
+        best = robust_choice.choice
     result = _finish(element, goal, best, evaluated)
-    if robust:
-        result = replace(result, expected_error_mm=expected, nominal_expected_error_mm=nominal_expected)
+    if robust_choice is not None:
+        result = replace(
+            result,
+            expected_error_mm=robust_choice.expected_mm,
+            nominal_expected_error_mm=robust_choice.nominal_expected_mm,
+        )
+    report(n_steps)
     if strict and not result.reachable:
         raise UnreachableError(
-            f"target {position.tolist()} mm is out of reach within {n_steps} step(s) and {force_max:g} N: "
+            f"target {goal.position.tolist()} mm is out of reach within {n_steps} step(s) and "
+            f"{force_max:g} N: "
             f"nearest tip found {np.round(result.tip_position, 3).tolist()} mm, {result.error_mm:.3f} mm away"
         )
     return result
