@@ -67,7 +67,7 @@ def _bad_file(tmp_path, name, text):
 def test_files(tmp_path):
     seq = _bad_file(tmp_path, "s.toml", "[[step]]\nmelt = [[1.9, 2.7]]\nforces = [4.0, 0.0]\n")
     with pytest.raises(sx.ElementFileError, match="whole numbers"):
-        sx.run_sequence(EL, sx.io.sequence_from_toml(seq)[1])
+        sx.run_sequence(EL, sx.io.read_sequence(seq).steps)
     el = _bad_file(tmp_path, "e.toml", "tendon = 5\n")
     with pytest.raises(sx.ElementFileError, match="array of tables"):
         sx.Element.from_toml(el)

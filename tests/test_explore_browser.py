@@ -19,8 +19,8 @@ from playwright.sync_api import sync_playwright
 
 import selaxis as sx
 from conftest import SOLVED
-from selaxis._config import sequence_from_toml
 from selaxis.explore import BackgroundServer
+from selaxis.io import read_sequence
 
 #: One pytest-xdist worker drives the browser: Chromium starts once.
 pytestmark = pytest.mark.xdist_group("browser")
@@ -192,8 +192,9 @@ def test_cool_melt_a_second_step_and_export_the_sequence(page, url, element, tmp
         page.click("#export-toml")
     path = tmp_path / "exported.toml"
     download.value.save_as(path)
-    el, read, convex = sequence_from_toml(path)
-    assert el == element and convex == "wrap"  # no convex key: the library default
+    seq = read_sequence(path)
+    el, read = seq.element, seq.steps
+    assert el == element and seq.convex == "wrap"  # no convex key: the library default
     assert [(a.tolist(), f.tolist()) for a, f in read] == [([3, 0, 0], [4.0, 0.0]), ([0, 0, 3], [0.0, 4.0])]
     np.testing.assert_allclose(sx.run_sequence(el, read).bend, ref.bend, atol=SOLVED)
     # The address holds both steps: opened anew it shows the same shape.

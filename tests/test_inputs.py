@@ -51,10 +51,9 @@ def test_real_numbers_of_any_numeric_type_are_accepted():
 
 
 def test_toml_booleans_where_numbers_belong(tmp_path):
-    from selaxis._config import sequence_from_toml
+    from selaxis.io import read_sequence
 
     f = tmp_path / "steps.toml"
     f.write_text("[[step]]\naxes = [3, 0, 0]\nforces = [true, 0]\n")
     with pytest.raises(InputError, match="booleans"):
-        _, steps, _ = sequence_from_toml(f)
-        selaxis.run_sequence(EL, steps)
+        selaxis.run_sequence(EL, read_sequence(f).steps)

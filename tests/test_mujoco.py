@@ -23,7 +23,7 @@ from scipy.optimize import minimize, minimize_scalar
 import selaxis
 from selaxis import Element, InputError, MeltState
 from selaxis.kinematics import rotation_matrix
-from selaxis.mjcf import M_PER_MM, prism_inertia, to_mjcf
+from selaxis.mjcf import M_PER_MM, _prism_inertia, to_mjcf
 from selaxis.outlines import body_outlines
 
 #: Named tolerances of this file.
@@ -108,7 +108,7 @@ def test_inertia_matches_mujoco_mesh_integration(axes):
 
 def test_prism_inertia_of_a_rectangle():
     """A 20 x 10 mm plate 5 mm thick: m = rho V, Ixx = m (w^2 + t^2) / 12, Izz = m (l^2 + w^2) / 12."""
-    mass, com, inertia = prism_inertia([[0, 0], [20, 0], [20, 10], [0, 10]], 5.0, 1000.0)
+    mass, com, inertia = _prism_inertia([[0, 0], [20, 0], [20, 10], [0, 10]], 5.0, 1000.0)
     assert mass == pytest.approx(1000.0 * 20e-3 * 10e-3 * 5e-3)
     np.testing.assert_allclose(com, [10e-3, 5e-3, 0.0])
     expected = mass / 12 * np.diag([10e-3**2 + 5e-3**2, 20e-3**2 + 5e-3**2, 20e-3**2 + 10e-3**2])
@@ -316,7 +316,7 @@ def _gravity_statics(axes, forces, gravity, start):
     exists is compared too, see LIBRARY_GRAVITY)."""
     masses, centres = [], []
     for poly in body_outlines(EL, axes):
-        mass, com, _ = prism_inertia(poly, EL.thickness, EL.density)
+        mass, com, _ = _prism_inertia(poly, EL.thickness, EL.density)
         masses.append(mass)
         centres.append(com / M_PER_MM)
     k = EL.stiffness_table[np.arange(3), axes]

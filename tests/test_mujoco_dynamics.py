@@ -13,7 +13,7 @@ from click.testing import CliRunner
 import selaxis
 from selaxis import Element, ForceProfile, InputError, UnreachableError
 from selaxis.cli import main
-from selaxis.dynamics import settling
+from selaxis.dynamics import _settling
 
 matplotlib.use("Agg")
 
@@ -74,10 +74,10 @@ def test_profile_from_csv_drives_the_simulation(tmp_path):
 def test_settling_rule():
     t = np.linspace(0, 1, 101)
     theta = np.exp(-t / 0.05)[:, None] * np.ones((1, 2))
-    ok, when = settling(t, theta, after=0.0, tol=1e-3, window=0.1)
+    ok, when = _settling(t, theta, after=0.0, tol=1e-3, window=0.1)
     assert ok and when == pytest.approx(t[np.argmax(np.exp(-t / 0.05) - np.exp(-1 / 0.05) <= 1e-3)])
     still_moving = np.sin(20 * t)[:, None]
-    assert settling(t, still_moving, 0.0, 1e-3, 0.1) == (False, None)
+    assert _settling(t, still_moving, 0.0, 1e-3, 0.1) == (False, None)
 
 
 def test_unstable_or_bad_arguments_are_refused():

@@ -3,7 +3,7 @@ import pytest
 
 import selaxis as sx
 from conftest import ANGLE_TOL, ROUNDOFF, SOLVED
-from selaxis._config import sequence_from_toml
+from selaxis.io import read_sequence
 from selaxis.sequences import MeltState, run_sequence
 
 
@@ -82,16 +82,17 @@ def test_batched_states(element, rng):
 
 
 def test_sequence_file(tmp_path):
-    el, steps, convex = sequence_from_toml("examples/steps.toml")
-    assert len(steps) == 2 and convex == "wrap"
+    seq = read_sequence("examples/steps.toml")
+    steps = seq.steps
+    assert len(steps) == 2 and seq.convex == "wrap" and seq.memory == "reference"
     np.testing.assert_array_equal(steps[0][0], [3, 0, 0])
     bad = tmp_path / "bad.toml"
     bad.write_text("[[step]]\nmelt = [[1, 1], [1, 3]]\nforces = [1.0, 0.0]\n")
     with pytest.raises(sx.ElementFileError, match="two axes"):
-        sequence_from_toml(bad)
+        read_sequence(bad)
     bad.write_text("[[step]]\naxes = [1, 0, 3]\n")
     with pytest.raises(sx.ElementFileError, match="forces"):
-        sequence_from_toml(bad)
+        read_sequence(bad)
 
 
 def test_errors(element):

@@ -10,6 +10,5 @@ from .io import (  # noqa: F401
     read_element,
     read_sequence,
     read_toml,
-    sequence_from_toml,
     write_element,
 )

@@ -38,7 +38,7 @@ from .geometry import Element, as_axes
 from .statics import forward_statics
 from .tendons import ConvexModel
 
-__all__ = ["Measurements", "MeasurementFileError", "Calibration", "read_measurements", "calibrate"]
+__all__ = ["Calibration", "MeasurementFileError", "Measurements", "calibrate", "read_measurements"]
 
 #: A parameter direction whose scaled singular value is below this fraction of the largest is not
 #: determined by the data.

@@ -50,15 +50,7 @@ from .tendons import _check_convex
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
-__all__ = [
-    "Target",
-    "Task",
-    "Evaluation",
-    "Design",
-    "DesignResult",
-    "design",
-    "design_figure",
-]
+__all__ = ["Design", "DesignResult", "Evaluation", "Target", "Task", "design", "design_figure"]
 
 #: Objective of an infeasible design, mm, before its violation (deg) is added: above any error.
 _PENALTY_MM = 1e4

@@ -196,7 +196,7 @@ class ForceProfile:
         return np.stack(cols, axis=-1)
 
 
-def numeric_rows(path: str | Path) -> list[tuple[int, list[float]]]:
+def _numeric_rows(path: str | Path) -> list[tuple[int, list[float]]]:
     """The rows of a CSV file as (line number, finite numbers); blank lines, ``#`` comments and a
     header line are skipped. Any other cell that is not a finite number is one InputError naming
     the file and row."""
@@ -229,7 +229,7 @@ def read_profile(path: str | Path, n_tendons: int | None = None) -> ForceProfile
         negative tension, times not increasing).
     """
     rows: list[list[float]] = []
-    for lineno, values in numeric_rows(path):
+    for lineno, values in _numeric_rows(path):
         width = 1 + n_tendons if n_tendons is not None else len(rows[0]) if rows else len(values)
         if len(values) != width or width < 2:
             raise InputError(
@@ -334,7 +334,7 @@ def _record(rec: _Recorder, mujoco, model, data, tip_site, obstacle_ids, ctrl) -
     rec.self_contact.append(self_force)
 
 
-def settling(
+def _settling(
     time: NDArray[np.float64], theta: NDArray[np.float64], after: float, tol: float, window: float
 ) -> tuple[bool, float | None]:
     """Whether and when the angles settled: the first sample time ``>= after`` from which every
@@ -449,7 +449,7 @@ def simulate(
     theta = np.array(rec.theta)
     if not np.all(np.isfinite(theta)):
         raise InputError("the simulation became unstable (non-finite angles); use a smaller timestep")
-    settled, settle_time = settling(time, theta, profile.end, tol, window)
+    settled, settle_time = _settling(time, theta, profile.end, tol, window)
     from .geometry import as_axes
 
     return Simulation(
@@ -504,7 +504,7 @@ def animate_simulation(
     """
     from .animation import _animate
     from .kinematics import forward_kinematics
-    from .mjcf import cut_axes
+    from .mjcf import _cut_axes
     from .plotting import _describe
 
     if not isinstance(sim, Simulation):
@@ -513,7 +513,7 @@ def animate_simulation(
         raise InputError(f"n_frames must be at least 2, got {n_frames}")
     frozen = None if sim.state is None else sim.state.frozen
     bend0 = 0.0 if sim.state is None else sim.state.bend
-    cut = cut_axes(element, sim.axes, sim.state)
+    cut = _cut_axes(element, sim.axes, sim.state)
     idx = np.unique(np.linspace(0, len(sim.time) - 1, int(n_frames)).round().astype(int))
     frames = [
         {

@@ -237,13 +237,6 @@ class SequenceFile:
     memory: str
 
 
-def sequence_from_toml(path: str | Path, element: Element | None = None):
-    """Read a melt sequence: ``(element, [(axes, forces), ...], convex)`` (see ``read_sequence``
-    for the memory model too)."""
-    seq = read_sequence(path, element)
-    return seq.element, seq.steps, seq.convex
-
-
 def read_sequence(path: str | Path, element: Element | None = None) -> SequenceFile:
     """Read a melt sequence file.
 

@@ -44,7 +44,7 @@ from .outlines import _single_axes, body_outlines
 from .sequences import MeltState
 from .tendons import joint_limits
 
-__all__ = ["to_mjcf", "prism_inertia", "cut_axes", "MJCF_CONVEX", "DEFAULT_DAMPING_TIME"]
+__all__ = ["DEFAULT_DAMPING_TIME", "MJCF_CONVEX", "to_mjcf"]
 
 #: mm -> m.
 M_PER_MM = 1e-3
@@ -61,7 +61,7 @@ _SOLREF_TIME = 0.002
 _FORCE_MAX = 1000.0
 
 
-def prism_inertia(
+def _prism_inertia(
     polygon: ArrayLike, thickness: float, density: float
 ) -> tuple[float, NDArray[np.float64], NDArray[np.float64]]:
     """Mass, centre of mass and inertia of a convex polygon extruded to ``thickness`` about z = 0.
@@ -187,7 +187,7 @@ def _layout(element: Element, axes: ArrayLike, state: MeltState | None, convex: 
         element,
         ax,
         frozen,
-        body_outlines(element, cut_axes(element, ax, state)),
+        body_outlines(element, _cut_axes(element, ax, state)),
         np.asarray(frozen.rotations),
         u,
         k,
@@ -197,14 +197,14 @@ def _layout(element: Element, axes: ArrayLike, state: MeltState | None, convex: 
     )
 
 
-def cut_axes(element: Element, axes: NDArray[np.int64], state: MeltState | None) -> NDArray[np.int64]:
+def _cut_axes(element: Element, axes: NDArray[np.int64], state: MeltState | None) -> NDArray[np.int64]:
     """Fold line each piece is cut along: the axis melted now, else the last one melted there in
     the state's steps, else the transverse line (the drawing convention of selaxis.plotting)."""
-    from .plotting import _cut_axes
+    from .plotting import _cut_axes as _cut_axes_of_state
 
     if state is None:
         return np.where(axes != 0, axes, 0)
-    return np.where(axes != 0, axes, _cut_axes(state, len(state.steps) - 1))
+    return np.where(axes != 0, axes, _cut_axes_of_state(state, len(state.steps) - 1))
 
 
 # ----------------------------------------------------------------------------- XML writing
@@ -245,7 +245,7 @@ def _body_xml(lay: _Layout, b: int, density: float, damping: float) -> tuple[str
     """Opening tag and contents of body ``b`` (its mesh geom, inertial, joint and sites)."""
     el = lay.element
     t = el.thickness
-    mass, com, inertia = prism_inertia(lay.outlines[b], t, density)
+    mass, com, inertia = _prism_inertia(lay.outlines[b], t, density)
     lines = []
     if b == 0:
         open_tag = '<body name="body0">'

@@ -40,7 +40,7 @@ from .statics import forward_statics
 from .tendons import ConvexModel, _check_convex
 from .workspace import melt_options, solve_paths
 
-__all__ = ["PlanStep", "Plan", "plan"]
+__all__ = ["Plan", "PlanStep", "plan"]
 
 _GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
 #: Golden-section iterations per coordinate: the bracket shrinks by 0.618**40 ~ 4e-9.

@@ -51,15 +51,21 @@ class _Group(click.Group):
         except click.Abort:
             click.echo("selaxis: aborted", err=True)
             code = 1
-        except BrokenPipeError:  # raised outside a command, e.g. while printing --help
-            _quiet_stdout()
-            code = 0
         code = code if isinstance(code, int) else 0
         if standalone_mode:
             sys.exit(code)
         return code
 
-    def invoke(self, ctx: click.Context):  # type: ignore[override]
+    def make_context(self, *args: Any, **kwargs: Any) -> click.Context:
+        # The group's own --help is printed while its context is made, before any command runs;
+        # click turns a broken pipe there (``selaxis --help | head``) into exit status 1.
+        try:
+            return super().make_context(*args, **kwargs)
+        except BrokenPipeError:
+            _quiet_stdout()
+            raise click.exceptions.Exit(0) from None
+
+    def invoke(self, ctx: click.Context) -> Any:
         try:
             return super().invoke(ctx)
         except ConvergenceError as exc:

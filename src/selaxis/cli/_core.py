@@ -290,11 +290,19 @@ def register(group: click.Group) -> None:
     @element_option
     @json_option
     def fk(axes, theta, element_path, as_json):
-        """Body and tip poses for AXES at angles THETA (forward kinematics)."""
+        """Body and tip poses for AXES at angles THETA (forward kinematics).
+
+        Body i (0 the base piece, N the tip piece) is shown by its mid-line point at the segment
+        boundary X_i (mm, where the tendons are fixed). --json also gives each body's pose T_s_i:
+        a product-of-exponentials map of the flat reference, so its translation is where the map
+        carries the base origin, not a point of the body.
+        """
         el = load_element(element_path)
         ax = _axes(el, axes)
         th = _theta_rad(el, theta)
         poses = forward_kinematics(el, ax, th)
+        # Body i carries the mid-line point (X_i, 0, 0) of the flat strip: p = T_s_i (X_i, 0, 0).
+        points = poses.bodies[:, :3, 0] * el.boundaries[:, None] + poses.bodies[:, :3, 3]
         lower, upper = joint_limits(el, ax)
         beyond = (th < lower) | (th > upper)
         if np.any(beyond):
@@ -313,16 +321,19 @@ def register(group: click.Group) -> None:
                     "limits_deg": {"lower": np.degrees(lower), "upper": np.degrees(upper)},
                     "beyond_limits": beyond,
                     "tip": pose_dict(poses.tip),
-                    "bodies": [pose_dict(T) for T in poses.bodies],
+                    "bodies": [
+                        {"x_mm": x, "point_mm": p, "rotation": T[:3, :3], "translation_mm": T[:3, 3]}
+                        for x, p, T in zip(el.boundaries, points, poses.bodies, strict=True)
+                    ],
                 }
             )
             return
-        for i, T in enumerate(poses.bodies):
-            click.echo(f"body {i}  origin (mm) {_fmt(T[:3, 3])}")
-        click.echo(f"tip     (mm)        {_fmt(poses.tip_position)}")
+        for i, (x, p) in enumerate(zip(el.boundaries, points, strict=True)):
+            click.echo(f"body {i}  at X = {x:4.1f} (mm) {_fmt(p)}")
+        click.echo(f"tip               (mm) {_fmt(poses.tip_position)}")
         R = poses.tip_rotation
         for r in range(3):
-            click.echo(f"        rotation    {_fmt(R[r], '{:8.4f}')}")
+            click.echo(f"        rotation       {_fmt(R[r], '{:8.4f}')}")
 
     @group.command()
     @click.argument("steps_file", type=click.Path(dir_okay=False))

@@ -302,10 +302,10 @@ def register(group: click.Group) -> None:
 
 
 def _read_path(path: str, width: int) -> np.ndarray:
-    from ..dynamics import numeric_rows
+    from ..dynamics import _numeric_rows
 
     rows = []
-    for lineno, vals in numeric_rows(path):
+    for lineno, vals in _numeric_rows(path):
         if len(vals) != width:
             raise InputError(f"{path}: row {lineno} must hold {width} finite numbers, got {len(vals)}")
         rows.append(vals)
