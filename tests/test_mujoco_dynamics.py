@@ -174,6 +174,32 @@ def test_cli_mjcf_from_a_sequence(tmp_path):
     assert body1.get("quat") != "1 0 0 0"
 
 
+def test_cli_mjcf_sequence_takes_the_file_convex_key_unless_convex_is_given(tmp_path):
+    """As in ``selaxis sequence``: the file's ``convex`` wins over the default, --convex over both,
+    and one model makes the frozen shape and the exported tendons."""
+    from selaxis import run_sequence, to_mjcf
+    from selaxis.io import read_sequence
+
+    seq = tmp_path / "steps.toml"
+    seq.write_text('convex = "chord"\n[[step]]\naxes = [3, 0, 0]\nforces = [4.0, 0.0]\n')
+    steps, el = read_sequence(seq).steps, selaxis.Element.default()
+    ax = np.zeros(3, dtype=np.int64)
+
+    def cli(*extra):
+        out = tmp_path / "state.xml"
+        r = CliRunner().invoke(main, ["mjcf", "--sequence", str(seq), *extra, "-o", str(out)])
+        assert r.exit_code == 0, r.output
+        return out.read_text()
+
+    chord = to_mjcf(el, ax, state=run_sequence(el, steps, convex="chord"), convex="chord")
+    wrap = to_mjcf(el, ax, state=run_sequence(el, steps, convex="wrap"), convex="wrap")
+    assert chord != wrap  # the two models differ in the file, so the test can tell them apart
+    assert cli() == chord
+    assert cli("--convex", "wrap") == wrap
+    r = CliRunner().invoke(main, ["sequence", str(seq), "--json"])
+    assert json.loads(r.stdout)["convex"] == "chord"
+
+
 def test_cli_simulate_json_and_gif(tmp_path):
     gif = tmp_path / "motion.gif"
     r = CliRunner().invoke(

@@ -34,7 +34,7 @@ from ._common import (
     parse_list,
     save_figure,
 )
-from ._physics import convex_option, parse_gravity
+from ._physics import convex_override_option, parse_gravity
 
 
 def _axes_forces(el: Element, axes: str | None, forces: str | None, need_forces: bool):
@@ -47,12 +47,16 @@ def _axes_forces(el: Element, axes: str | None, forces: str | None, need_forces:
     return ax, f
 
 
-def _state(el_path: str | None, sequence: str | None) -> tuple[Element, MeltState | None]:
+def _state(
+    el_path: str | None, sequence: str | None, convex: str | None = None
+) -> tuple[Element, MeltState | None]:
+    """The element and the melt state of ``--sequence`` (None without one), replayed with
+    ``--convex`` where given, else with the file's own ``convex`` key (as ``selaxis sequence``)."""
     if sequence is None:
         return load_element(el_path), None
     from ._figures import _load_sequence
 
-    state = _load_sequence(sequence, el_path)
+    state = _load_sequence(sequence, el_path, convex)
     return state.element, state
 
 
@@ -131,7 +135,7 @@ def register(group: click.Group) -> None:
     @group.command()
     @click.option("--axes", default=None, help="Axes melted now, e.g. 1,0,3 (default: all solid).")
     @click.option("--forces", default=None, help="Tensions in N, used only to place --pen.")
-    @convex_option
+    @convex_override_option("the --sequence file's 'convex' key")
     @_common_options
     @click.option("-o", "--output", required=True, help="Output file: .xml (MJCF).")
     def mjcf(axes, forces, convex, sequence, gravity, pen, element_path, output):
@@ -139,7 +143,9 @@ def register(group: click.Group) -> None:
         from ..mjcf import to_mjcf
 
         output_path(output, (".xml",))
-        el, state = _state(element_path, sequence)
+        el, state = _state(element_path, sequence, convex)
+        # One model for the frozen shape and the exported tendons: --convex, else the file's key.
+        convex = state.convex if state is not None else (convex or "wrap")
         ax, f = _axes_forces(el, axes, forces, need_forces=False)
         if ax is None:
             ax = np.zeros(el.n_segments, dtype=np.int64)
