@@ -235,6 +235,11 @@ def test_workspace_job_reports_progress_and_cancels(url, element):
     ref = sx.workspace(element, "selective", n_forces=5)
     assert s["result"]["figure_of_merit"] == ref.figure_of_merit
     assert len(s["result"]["points"]) == min(ref.n_configurations, 4000)
+    # in the page's convex-side model (one tendon pulled at a time: the same cloud as the wrap's)
+    status, job = call(url, "/api/workspace", {"mode": "selective", "n_forces": 5, "convex": "arc"})
+    s = wait_job(url, job["job"])
+    arc = sx.workspace(element, "selective", n_forces=5, convex="arc")
+    assert s["result"]["convex"] == "arc" and s["result"]["figure_of_merit"] == arc.figure_of_merit
 
 
 def test_figure_export(url):
@@ -423,6 +428,7 @@ def test_plan_takes_gravity_and_convex(url, element):
     assert status == 202
     s = wait_job(url, job["job"])
     assert s["state"] == "done", s
+    assert s["done"] == s["total"] == 1  # plan's progress: its one search stage
     ref = to_jsonable(plan_dict(sx.plan(element, (30, -20, 25), steps=1, gravity=GRAVITY, convex="arc")))
     assert s["result"]["steps"] == ref["steps"] and s["result"]["gravity_m_s2"] == GRAVITY
     np.testing.assert_allclose(s["result"]["tip"]["position"], ref["tip"]["position"], atol=SOLVED)

@@ -389,6 +389,38 @@ def test_gravity_and_self_contact_toggles(page, url, element):
     np.testing.assert_allclose(shown(page, "theta"), eq.theta_deg, atol=SOLVED)
 
 
+def test_convex_model_choice_reaches_shape_plan_address_and_export(page, url, element, tmp_path):
+    # Co-contraction on a diagonal: the lower tendon runs on the convex side of joint 1 (11.0 deg
+    # with the geodesic wrap, 6.6 deg with the paper's arc).
+    open_page(page, url, "?axes=1,0,3&forces=4,2")
+    assert page.input_value("#convex") == "wrap" and "convex side wrap" in page.inner_text("#physics")
+    wrap = sx.forward_statics(element, (1, 0, 3), (4.0, 2.0), convex="wrap")
+    arc = sx.forward_statics(element, (1, 0, 3), (4.0, 2.0), convex="arc")
+    assert abs(wrap.theta_deg[0] - arc.theta_deg[0]) > 4.0  # the choice shows
+    np.testing.assert_allclose(shown(page, "theta"), wrap.theta_deg, atol=SOLVED)
+    n = renders(page)
+    page.select_option("#convex", "arc")
+    settle(page, n)
+    assert "convex=arc" in page.url and "convex side arc" in page.inner_text("#physics")
+    np.testing.assert_allclose(shown(page, "theta"), arc.theta_deg, atol=SOLVED)
+    page.fill("#target", "30,-20,25")
+    with page.expect_request("**/api/plan") as request:
+        page.click("#plan")
+    assert request.value.post_data_json["convex"] == "arc"
+    page.wait_for_function("!document.getElementById('plan-cancel').disabled", timeout=30_000)
+    page.click("#plan-cancel")
+    with page.expect_download() as download:
+        page.click("#export-toml")
+    path = tmp_path / "arc.toml"
+    download.value.save_as(path)
+    assert read_sequence(path).convex == "arc"
+    # The shared address brings the choice back.
+    page.goto(page.url)
+    settle(page)
+    assert page.input_value("#convex") == "arc"
+    np.testing.assert_allclose(shown(page, "theta"), arc.theta_deg, atol=SOLVED)
+
+
 def test_uncertainty_spread_and_band(page, url, element):
     open_page(page, url, "?axes=1,0,3&forces=4,0&uncertainty=200")
     assert page.is_checked("#uncertainty") and page.input_value("#samples") == "200"

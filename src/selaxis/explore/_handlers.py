@@ -465,7 +465,7 @@ def run_plan(el: Element, kwargs: dict[str, Any], progress: Any) -> dict[str, An
 
     kwargs = dict(kwargs)
     target = kwargs.pop("target")
-    return to_jsonable(plan_dict(plan(el, target, **kwargs)))
+    return to_jsonable(plan_dict(plan(el, target, progress=progress, **kwargs)))
 
 
 def workspace_request(elements: Elements, body: dict[str, Any]) -> tuple[Element, dict[str, Any]]:
@@ -477,6 +477,7 @@ def workspace_request(elements: Elements, body: dict[str, Any]) -> tuple[Element
         "n_forces": _whole(body, "n_forces", 20, 1, 200),
         "steps": _whole(body, "steps", 2, 1, 4),
         "samples_per_step": _whole(body, "samples_per_step", 1000, 1, 100_000),
+        "convex": _convex(body),
     }
     return el, kwargs
 

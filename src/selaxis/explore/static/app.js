@@ -9,14 +9,15 @@ const TIP_FRAME = 10;          // tip frame axis length, mm
 // Gravity choices, m/s^2 in the base frame (the CLI's --gravity GX,GY,GZ).
 const GRAVITY = { none: null, '-z': [0, 0, -9.81], '+z': [0, 0, 9.81], '-y': [0, -9.81, 0] };
 const MAX_SAMPLES = 20000;     // the server's bound on Monte Carlo samples
-const PHYSICS = { gravity: 'none', contact: false, uncertainty: false, samples: 200, memory: 'reference' };
+const PHYSICS = { gravity: 'none', contact: false, uncertainty: false, samples: 200, memory: 'reference', convex: 'wrap' };
+const CONVEX = ['wrap', 'arc', 'chord'];   // the convex-side span models (the CLI's --convex)
 
 const state = {
   element: 'default', info: null,
   steps: [],                   // frozen steps: [{axes, forces}]
   axes: [], forces: [],        // the step being edited
   plan: null, planJob: null, cloudJob: null,
-  physics: { ...PHYSICS },     // gravity choice, self-contact, uncertainty (samples), memory
+  physics: { ...PHYSICS },     // gravity choice, self-contact, uncertainty (samples), memory, convex
 };
 window.selaxis = { state, timings: [], renders: 0, idle: false };
 
@@ -297,6 +298,7 @@ function physicsControls() {
   const p = state.physics;
   $('gravity').value = p.gravity; $('self-contact').checked = p.contact;
   $('uncertainty').checked = p.uncertainty; $('samples').value = p.samples; $('memory').value = p.memory;
+  $('convex').value = p.convex;
 }
 
 // The physics fields of a request (the server's defaults, the paper's model, are left out).
@@ -305,6 +307,7 @@ function physicsBody(withMemory) {
   if (GRAVITY[p.gravity]) out.gravity = GRAVITY[p.gravity];
   if (p.contact) out.self_contact = true;
   if (withMemory) out.memory = p.memory;
+  if (p.convex !== PHYSICS.convex) out.convex = p.convex;
   return out;
 }
 
@@ -312,6 +315,7 @@ $('gravity').addEventListener('change', () => { state.physics.gravity = $('gravi
 $('self-contact').addEventListener('change', () => { state.physics.contact = $('self-contact').checked; update(performance.now()); });
 $('uncertainty').addEventListener('change', () => { state.physics.uncertainty = $('uncertainty').checked; update(performance.now()); });
 $('memory').addEventListener('change', () => { state.physics.memory = $('memory').value; update(performance.now()); });
+$('convex').addEventListener('change', () => { state.physics.convex = $('convex').value; update(performance.now()); });
 $('samples').addEventListener('change', () => {
   const v = Number($('samples').value);
   if (!Number.isInteger(v) || v < 1 || v > MAX_SAMPLES) {
@@ -363,6 +367,11 @@ function readUrl() {
       if (m !== 'reference' && m !== 'cast') throw new Error(`memory: reference or cast, got "${m}"`);
       state.physics.memory = m;
     }
+    const cv = q.get('convex');
+    if (cv !== null) {
+      if (!CONVEX.includes(cv)) throw new Error(`convex: one of ${CONVEX.join(', ')}, got "${cv}"`);
+      state.physics.convex = cv;
+    }
     const c = q.get('contact');
     if (c !== null) {
       if (c !== '0' && c !== '1') throw new Error(`contact: 0 or 1, got "${c}"`);
@@ -400,6 +409,7 @@ function writeUrl() {
   if (p.gravity !== PHYSICS.gravity) q.set('gravity', p.gravity);
   if (p.contact) q.set('contact', '1');
   if (p.memory !== PHYSICS.memory) q.set('memory', p.memory);
+  if (p.convex !== PHYSICS.convex) q.set('convex', p.convex);
   if (p.uncertainty) q.set('uncertainty', String(p.samples));
   history.replaceState(null, '', `?${q.toString().replace(/%2C/g, ',').replace(/%3A/g, ':').replace(/%3B/g, ';')}`);
 }
@@ -533,6 +543,7 @@ function showReadout(eq, v, res) {
     eq.self_contact === null ? 'self-contact off' : 'self-contact on',
   ];
   physics.push(res.memory ? `memory ${res.memory}` : `memory ${state.physics.memory} (acts from the second step)`);
+  physics.push(`convex side ${res.convex}`);
   $('physics').textContent = physics.join(' · ');
   const contact = $('contact');
   contact.dataset.touching = JSON.stringify(eq.touching);
@@ -605,6 +616,7 @@ function sequenceToml() {
   if (g) lines.push(`# shown with gravity: add --gravity ${g.join(',')}`);
   if (state.physics.contact) lines.push('# shown with self-contact: add --self-contact');
   lines.push(`memory = "${state.physics.memory}"   # cooled joints' memory: "reference" or "cast"`);
+  if (state.physics.convex !== PHYSICS.convex) lines.push(`convex = "${state.physics.convex}"   # convex-side span model`);
   for (const st of exportedSteps()) {
     lines.push('', '[[step]]', `axes = [${st.axes.join(', ')}]`, `forces = [${st.forces.map((f) => Number(f).toString()).join(', ')}]`);
   }
@@ -654,7 +666,7 @@ $('plan').addEventListener('click', async () => {
   try {
     const target = parseList($('target').value, 3, 'position', 'target');
     $('plan-result').innerHTML = ''; $('plan-apply').disabled = true;
-    const body = { element: state.element, target, steps: Number($('plan-steps').value), convex: 'wrap', ...physicsBody(false) };
+    const body = { element: state.element, target, steps: Number($('plan-steps').value), ...physicsBody(false), convex: state.physics.convex };
     delete body.self_contact;   // the planner has no self-contact
     await runJob('/api/plan', body, 'plan-progress', 'plan-cancel', (plan) => {
       state.plan = plan;
@@ -681,7 +693,7 @@ $('plan-apply').addEventListener('click', () => {
 
 $('workspace').addEventListener('click', async () => {
   try {
-    await runJob('/api/workspace', { element: state.element, mode: 'selective' }, 'workspace-progress', 'workspace-cancel', (ws) => {
+    await runJob('/api/workspace', { element: state.element, mode: 'selective', convex: state.physics.convex }, 'workspace-progress', 'workspace-cancel', (ws) => {
       disposeAll(cloud);   // (its material is shared and kept)
       const g = new THREE.BufferGeometry().setFromPoints(ws.points.map((p) => new THREE.Vector3(...p)));
       cloud.add(new THREE.Points(g, material('PointsMaterial', { color: '#3182bd', size: 1.5, sizeAttenuation: true })));
