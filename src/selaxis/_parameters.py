@@ -98,13 +98,15 @@ class ParameterSet:
         )
 
 
-def _group(entries: list[tuple[str, int, int, float, float]]):
+def _group(
+    entries: list[tuple[str, int, int, float, float]],
+) -> list[tuple[str, tuple[tuple[int, int], ...], float, float]]:
     """Merge (name, segment, axis, value, std) rows into parameters; split a name whose members
     disagree in value or std into one parameter per segment."""
     by_name: dict[str, list[tuple[int, int, float, float]]] = {}
     for name, i, a, v, s in entries:
         by_name.setdefault(name, []).append((i, a, v, s))
-    out = []
+    out: list[tuple[str, tuple[tuple[int, int], ...], float, float]] = []
     for name, rows in by_name.items():
         if len({(v, s) for _, _, v, s in rows}) == 1:
             out.append((name, tuple((i, a) for i, a, _, _ in rows), rows[0][2], rows[0][3]))

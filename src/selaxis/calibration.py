@@ -23,10 +23,11 @@ from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -130,7 +131,7 @@ class Measurements:
         return cls(ax.copy(), f.copy(), th, tp, s_th, s_tp, given, np.arange(1, M + 1))
 
 
-def _readings(value, shape, name) -> NDArray[np.float64]:
+def _readings(value: ArrayLike | None, shape: tuple[int, ...], name: str) -> NDArray[np.float64]:
     if value is None:
         return np.full(shape, np.nan)
     arr = np.array(value, dtype=float)
@@ -141,7 +142,7 @@ def _readings(value, shape, name) -> NDArray[np.float64]:
     return arr
 
 
-def _sigma(value, M, default, name) -> NDArray[np.float64]:
+def _sigma(value: ArrayLike | None, M: int, default: float, name: str) -> NDArray[np.float64]:
     if value is None:
         return np.full(M, default)
     arr = np.broadcast_to(as_float_array(value, name), (M,)).copy()
@@ -174,7 +175,7 @@ def _cell_number(text: str, column: str) -> float | None:
     return v
 
 
-def _parse_row(element: Element, row: dict[str, str]):
+def _parse_row(element: Element, row: dict[str, str]) -> tuple[Any, ...]:
     n, m = element.n_segments, element.n_tendons
     try:
         ax = [int(t) for t in row["axes"].split()]
@@ -340,7 +341,7 @@ class Calibration:
     converged: bool
 
 
-def _fit_names(full: ParameterSet, fit) -> list[str]:
+def _fit_names(full: ParameterSet, fit: Sequence[str] | None) -> list[str]:
     if fit is None:
         return stiffness_names(full)
     names = [fit] if isinstance(fit, str) else list(fit)
@@ -366,20 +367,20 @@ class _Model:
         self.has_theta = np.isfinite(meas.theta)
         self.has_tip = np.isfinite(meas.tip)
 
-    def predict(self, values):
+    def predict(self, values: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         eq = forward_statics(
             self.params.apply(values), self.meas.axes, self.meas.forces, **convex_keyword(self.convex)
         )
         return eq.theta, eq.tip_position
 
-    def weighted(self, values) -> NDArray[np.float64]:
+    def weighted(self, values: NDArray[np.float64]) -> NDArray[np.float64]:
         theta, tip = self.predict(values)
         m = self.meas
         r_th = (theta - m.theta) / m.sigma_theta[:, None]
         r_tip = (tip - m.tip) / m.sigma_tip[:, None]
         return np.concatenate([r_th[self.has_theta], r_tip[self.has_tip]])
 
-    def jacobian(self, values) -> NDArray[np.float64]:
+    def jacobian(self, values: NDArray[np.float64]) -> NDArray[np.float64]:
         """Central differences of the weighted residuals, (R, P); forward ones on a lower bound."""
         cols = []
         for j in range(len(values)):
@@ -407,7 +408,9 @@ def _lower_scale(element: Element, names: list[str]) -> NDArray[np.float64]:
     return low
 
 
-def _solve(model: _Model, x0: NDArray[np.float64], live: NDArray[np.intp]):
+def _solve(
+    model: _Model, x0: NDArray[np.float64], live: NDArray[np.intp]
+) -> tuple[NDArray[np.float64], bool]:
     """Least-squares values of the ``live`` parameters (others stay at x0), and convergence."""
     from scipy.optimize import least_squares
 
@@ -415,7 +418,7 @@ def _solve(model: _Model, x0: NDArray[np.float64], live: NDArray[np.intp]):
     if not live.size:
         return x, True
 
-    def residual(u):
+    def residual(u: NDArray[np.float64]) -> NDArray[np.float64]:
         trial = x0.copy()
         trial[live] = u * x0[live]
         return model.weighted(trial)

@@ -602,7 +602,14 @@ class _Abort(BaseException):
     """Carries an error of the objective through differential evolution unchanged (internal)."""
 
 
-def _run_de(search, space: _Space, size: tuple[int, int], budget: int, seed: int, callback):
+def _run_de(
+    search: _Search,
+    space: _Space,
+    size: tuple[int, int],
+    budget: int,
+    seed: int,
+    callback: Callable[[Any], None],
+) -> Any:
     from scipy.optimize import differential_evolution
 
     return differential_evolution(
@@ -739,7 +746,7 @@ def design(
     search = _Search(task, base, space, client, budget, progress)
     stop_early = task.force_weight == 0 and task.workspace_weight == 0
 
-    def callback(intermediate_result):
+    def callback(intermediate_result: Any) -> None:
         best = min(search.history, key=lambda e: e.objective)
         if stop_early and best.feasible and best.reached.all():
             raise StopIteration

@@ -50,7 +50,7 @@ def _readonly(*arrays: NDArray[Any]) -> None:
         a.setflags(write=False)
 
 
-def _mujoco():
+def _mujoco() -> Any:
     try:
         import mujoco
     except ImportError:  # pragma: no cover - installed by `pip install selaxis[dynamics]`
@@ -324,7 +324,15 @@ def _contact_forces(mujoco: Any, model: Any, data: Any, obstacle_ids: NDArray[np
     return on_obstacle, self_force
 
 
-def _record(rec: _Recorder, mujoco, model, data, tip_site, obstacle_ids, ctrl) -> None:
+def _record(
+    rec: _Recorder,
+    mujoco: Any,
+    model: Any,
+    data: Any,
+    tip_site: int,
+    obstacle_ids: Any,
+    ctrl: NDArray[np.float64],
+) -> None:
     rec.time.append(float(data.time))
     rec.theta.append(data.qpos.copy())
     rec.tip.append(data.site_xpos[tip_site] / M_PER_MM)
@@ -467,7 +475,18 @@ def simulate(
     )
 
 
-def _run(mujoco, model, data, profile, duration, dt_sample, rec, tip_site, obstacle_ids, progress) -> None:
+def _run(
+    mujoco: Any,
+    model: Any,
+    data: Any,
+    profile: ForceProfile,
+    duration: float,
+    dt_sample: float,
+    rec: _Recorder,
+    tip_site: int,
+    obstacle_ids: Any,
+    progress: Callable[[float], None] | None,
+) -> None:
     """Step to ``duration``, setting the tensions every step and sampling every ``dt_sample``."""
     dt = float(model.opt.timestep)
     n_steps = int(round(duration / dt))

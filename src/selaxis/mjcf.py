@@ -230,7 +230,7 @@ def _fold_frame(u: NDArray[np.float64]) -> NDArray[np.float64]:
 def _polygon_distance(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
     """Distance between two disjoint convex polygons (k, 2): the least vertex-to-edge distance."""
 
-    def one_way(p, poly):
+    def one_way(p: NDArray[np.float64], poly: NDArray[np.float64]) -> float:
         best = np.inf
         for s, e in zip(poly, np.roll(poly, -1, axis=0), strict=True):
             d = e - s
@@ -456,7 +456,15 @@ def to_mjcf(
     return xml
 
 
-def _document(lay, obs, g, tau, dt, density, convex) -> str:
+def _document(
+    lay: _Layout,
+    obs: tuple[Obstacle, ...],
+    g: NDArray[np.float64],
+    tau: float,
+    dt: float,
+    density: float,
+    convex: str,
+) -> str:
     el = lay.element
     bodies = [_body_xml(lay, b, density, tau) for b in range(el.n_segments + 1)]
     # Nest the chain: body b is a child of body b - 1.

@@ -4,7 +4,9 @@ shared by the other commands."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import click
 import numpy as np
@@ -18,7 +20,7 @@ from ._common import SAMPLES, echo_json, element_option, json_option, load_eleme
 from ._physics import convex_option
 
 
-def uncertainty_options(f, seed: bool = True):
+def uncertainty_options(f: Callable[..., Any], seed: bool = True) -> Callable[..., Any]:
     """``--uncertainty``, ``--samples`` and (unless the command has one) ``--seed``."""
     if seed:
         f = click.option(
@@ -34,7 +36,7 @@ def uncertainty_options(f, seed: bool = True):
     )(f)
 
 
-def _finite_or_none(values):
+def _finite_or_none(values: Any) -> list[float | None] | float | None:
     """Lists for JSON: NaN (a reading not taken) and inf (undetermined) become null."""
     arr = np.asarray(values, dtype=float)
     return (
@@ -129,7 +131,14 @@ def register(group: click.Group) -> None:
     @convex_option
     @element_option
     @json_option
-    def calibrate_command(measurements, fit, output, convex, element_path, as_json):
+    def calibrate_command(
+        measurements: str,
+        fit: str | None,
+        output: str | None,
+        convex: Any,
+        element_path: str | None,
+        as_json: bool,
+    ) -> None:
         """Fit the element's stiffnesses to the measured equilibria in MEASUREMENTS (CSV)."""
         el = load_element(element_path)
         names = None

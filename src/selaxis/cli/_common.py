@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -48,7 +49,7 @@ def load_element(path: str | None) -> Element:
     return Element.default() if path is None else Element.from_toml(path)
 
 
-def element_option(f):
+def element_option(f: Callable[..., Any]) -> Callable[..., Any]:
     return click.option(
         "--element",
         "element_path",
@@ -58,7 +59,7 @@ def element_option(f):
     )(f)
 
 
-def json_option(f):
+def json_option(f: Callable[..., Any]) -> Callable[..., Any]:
     return click.option(
         "--json", "as_json", is_flag=True, help="Print one JSON object (units in its 'units' block)."
     )(f)
@@ -98,7 +99,7 @@ DEFAULT_DPI = 150
 DPI_RANGE = click.IntRange(20, 600)
 
 
-def force_max_option(f):
+def force_max_option(f: Callable[..., Any]) -> Callable[..., Any]:
     """``--force-max N``: one option, one default on every command."""
     return click.option(
         "--force-max",
@@ -109,7 +110,7 @@ def force_max_option(f):
     )(f)
 
 
-def dpi_option(f):
+def dpi_option(f: Callable[..., Any]) -> Callable[..., Any]:
     """``--dpi``: one default and one range on every command that writes a figure or animation."""
     return click.option(
         "--dpi", type=DPI_RANGE, default=DEFAULT_DPI, show_default=True, help="Resolution, dots per inch."

@@ -50,7 +50,7 @@ def _theta_rad(el: Element, text: str) -> np.ndarray:
     return np.radians(vals)
 
 
-def _fmt(values, fmt="{:8.3f}") -> str:
+def _fmt(values: Any, fmt: str = "{:8.3f}") -> str:
     return " ".join(fmt.format(v) for v in np.atleast_1d(values))
 
 
@@ -195,18 +195,18 @@ def register(group: click.Group) -> None:
     @uncertainty_options
     @json_option
     def forward(
-        axes,
-        forces,
-        method,
-        convex,
-        gravity_text,
-        self_contact,
-        element_path,
-        uncertainty,
-        samples,
-        seed,
-        as_json,
-    ):
+        axes: str,
+        forces: str,
+        method: Any,
+        convex: Any,
+        gravity_text: str | None,
+        self_contact: bool,
+        element_path: str | None,
+        uncertainty: bool,
+        samples: int,
+        seed: int,
+        as_json: bool,
+    ) -> None:
         """Equilibrium shape for melted AXES and tendon FORCES (forward statics)."""
         el = load_element(element_path)
         ax = _axes(el, axes)
@@ -243,7 +243,15 @@ def register(group: click.Group) -> None:
     )
     @element_option
     @json_option
-    def inverse(axes, theta, convex, force_max, tol_deg, element_path, as_json):
+    def inverse(
+        axes: str,
+        theta: str,
+        convex: Any,
+        force_max: float,
+        tol_deg: float,
+        element_path: str | None,
+        as_json: bool,
+    ) -> None:
         """Tendon forces that hold the angles THETA (inverse statics)."""
         el = load_element(element_path)
         ax = _axes(el, axes)
@@ -289,7 +297,7 @@ def register(group: click.Group) -> None:
     @click.option("--theta", required=True, help="Joint angles in degrees, e.g. 20,5,90.")
     @element_option
     @json_option
-    def fk(axes, theta, element_path, as_json):
+    def fk(axes: str, theta: str, element_path: str | None, as_json: bool) -> None:
         """Body and tip poses for AXES at angles THETA (forward kinematics).
 
         Body i (0 the base piece, N the tip piece) is shown by its mid-line point at the segment
@@ -352,17 +360,17 @@ def register(group: click.Group) -> None:
     @uncertainty_options
     @json_option
     def sequence(
-        steps_file,
-        memory,
-        convex,
-        gravity_text,
-        self_contact,
-        element_path,
-        uncertainty,
-        samples,
-        seed,
-        as_json,
-    ):
+        steps_file: str,
+        memory: Any,
+        convex: Any,
+        gravity_text: str | None,
+        self_contact: bool,
+        element_path: str | None,
+        uncertainty: bool,
+        samples: int,
+        seed: int,
+        as_json: bool,
+    ) -> None:
         """Successive melting: run the [[step]] tables of STEPS_FILE (TOML) in order."""
         el0 = load_element(element_path) if element_path else None
         seq = read_sequence(steps_file, el0)

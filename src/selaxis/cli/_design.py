@@ -90,7 +90,18 @@ def register(group: click.Group) -> None:
     @element_option
     @json_option
     @dpi_option
-    def design_command(task_path, budget, seed, output, plot, workers, scheduler, element_path, as_json, dpi):
+    def design_command(
+        task_path: str,
+        budget: int,
+        seed: int,
+        output: str | None,
+        plot: str | None,
+        workers: int | None,
+        scheduler: str | None,
+        element_path: str | None,
+        as_json: bool,
+        dpi: int,
+    ) -> None:
         """Choose fold-line angle, segment lengths, tendon offset and segment count for a task file.
 
         Exit status 1 when the best design found misses a target.

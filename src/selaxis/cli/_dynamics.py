@@ -12,11 +12,13 @@ import os
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import click
 import numpy as np
+from numpy.typing import NDArray
 
 from .._errors import InputError
 from ..geometry import Element, as_axes
@@ -37,7 +39,8 @@ from ._common import (
 from ._physics import convex_override_option, parse_gravity
 
 
-def _axes_forces(el: Element, axes: str | None, forces: str | None, need_forces: bool):
+def _axes_forces(el: Element, axes: str | None, forces: str | None, need_forces: bool) -> tuple[Any, Any]:
+    """``--axes`` (None if not given) and ``--forces`` (None if not given; required with ``need_forces``)."""
     ax = None if axes is None else as_axes(el, np.array(parse_list(axes, "--axes", int)), name="--axes")
     f = None
     if forces is not None:
@@ -66,7 +69,9 @@ def _gravity(text: str | None) -> tuple[float, float, float]:
     return (0.0, 0.0, 0.0) if g is None else g
 
 
-def _pen(el: Element, ax, f, state: MeltState | None, pen: bool) -> list[Any]:
+def _pen(
+    el: Element, ax: Any, f: NDArray[np.float64] | None, state: MeltState | None, pen: bool
+) -> list[Any]:
     if not pen:
         return []
     from ..dynamics import grasp_pen
@@ -77,7 +82,7 @@ def _pen(el: Element, ax, f, state: MeltState | None, pen: bool) -> list[Any]:
     return [grasp_pen(el, ax, eq.theta, frozen=None if state is None else state.frozen)]
 
 
-def _statics_of(state: MeltState | None, ax) -> dict[str, Any]:
+def _statics_of(state: MeltState | None, ax: Any) -> dict[str, Any]:
     """The keywords that make forward statics the model of a melt state: its frozen reference,
     its rest angles (the cast memory) and its convex-side model."""
     if state is None:
@@ -99,7 +104,7 @@ def _fmt(values: Any, fmt: str = "{:8.3f}") -> str:
     return " ".join(fmt.format(v) for v in np.atleast_1d(values))
 
 
-def _progress_bar(label: str, enabled: bool):
+def _progress_bar(label: str, enabled: bool) -> tuple[Any, Callable[[float], None] | None]:
     """A click progress bar on standard error fed with fractions, or a silent stand-in."""
     import contextlib
 
@@ -117,7 +122,7 @@ def _progress_bar(label: str, enabled: bool):
     return bar, update
 
 
-def _common_options(f):
+def _common_options(f: Callable[..., Any]) -> Callable[..., Any]:
     f = click.option(
         "--sequence",
         type=click.Path(dir_okay=False),
@@ -138,7 +143,16 @@ def register(group: click.Group) -> None:
     @convex_override_option("the --sequence file's 'convex' key")
     @_common_options
     @click.option("-o", "--output", required=True, help="Output file: .xml (MJCF).")
-    def mjcf(axes, forces, convex, sequence, gravity, pen, element_path, output):
+    def mjcf(
+        axes: str | None,
+        forces: str | None,
+        convex: str | None,
+        sequence: str | None,
+        gravity: str | None,
+        pen: bool,
+        element_path: str | None,
+        output: str,
+    ) -> None:
         """Write the MuJoCo model (MJCF, SI units) of the element with AXES melted."""
         from ..mjcf import to_mjcf
 
@@ -171,20 +185,20 @@ def register(group: click.Group) -> None:
     @click.option("--frames", type=click.IntRange(2, 400), default=40, show_default=True)
     @dpi_option
     def simulate(
-        axes,
-        forces,
-        duration,
-        ramp,
-        profile,
-        sequence,
-        gravity,
-        pen,
-        element_path,
-        as_json,
-        output,
-        frames,
-        dpi,
-    ):
+        axes: str,
+        forces: str | None,
+        duration: float,
+        ramp: float,
+        profile: str | None,
+        sequence: str | None,
+        gravity: str | None,
+        pen: bool,
+        element_path: str | None,
+        as_json: bool,
+        output: str | None,
+        frames: int,
+        dpi: int,
+    ) -> None:
         """Simulate the element in MuJoCo under tendon FORCES (or a --profile) from rest."""
         from .. import dynamics as sim_mod
 
@@ -265,8 +279,19 @@ def register(group: click.Group) -> None:
     @click.option("-o", "--output", default=None, help="Figure of desired vs simulated (.png/.svg/.pdf).")
     @dpi_option
     def follow(
-        axes, path_file, tip, duration, hold, gain, no_feedback, gravity, element_path, as_json, output, dpi
-    ):
+        axes: str,
+        path_file: str,
+        tip: bool,
+        duration: float,
+        hold: float,
+        gain: float,
+        no_feedback: bool,
+        gravity: str | None,
+        element_path: str | None,
+        as_json: bool,
+        output: str | None,
+        dpi: int,
+    ) -> None:
         """Follow a path of joint angles or tip positions in MuJoCo (inverse statics plus feedback)."""
         from .. import tracking as follow_mod
 
@@ -320,7 +345,7 @@ def _read_path(path: str, width: int) -> np.ndarray:
     return np.array(rows)
 
 
-def _write_gif(el: Element, sim, out: Path, frames: int, dpi: int) -> None:
+def _write_gif(el: Element, sim: Any, out: Path, frames: int, dpi: int) -> None:
     import matplotlib
 
     matplotlib.use("Agg")

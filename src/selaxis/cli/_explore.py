@@ -20,7 +20,7 @@ def register(group: click.Group) -> None:
         help="Address to bind (the default keeps the explorer local to this machine).",
     )
     @click.option("--no-browser", is_flag=True, help="Do not open the page in the default browser.")
-    def explore(element_path, port, host, no_browser):
+    def explore(element_path: str | None, port: int, host: str, no_browser: bool) -> None:
         """Serve the interactive explorer and open it in the browser (Ctrl-C stops it).
 
         Click lattice lines to melt them, drag the tendon forces, cool and melt in steps, plan a

@@ -59,7 +59,7 @@ def contact_option(f: Callable[..., Any]) -> Callable[..., Any]:
     )(f)
 
 
-def touching_pairs(touching) -> list[list[int]] | None:
+def touching_pairs(touching: Any) -> list[list[int]] | None:
     """The touching body pairs (a, b), a < b, of one case, or None when not checked."""
     import numpy as np
 

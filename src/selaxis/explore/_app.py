@@ -26,7 +26,7 @@ import json
 import threading
 import time
 import traceback
-from collections.abc import Callable
+from collections.abc import AsyncIterator, Callable
 from importlib import resources
 from typing import Any
 
@@ -110,7 +110,9 @@ def create_app(element: Element | None = None) -> Starlette:
     jobs = Jobs()
     figure_lock = threading.Lock()  # pyplot is not thread-safe
 
-    def json_call(handler: Callable[[_handlers.Elements, dict[str, Any]], dict[str, Any]]):
+    def json_call(
+        handler: Callable[[_handlers.Elements, dict[str, Any]], dict[str, Any]],
+    ) -> Callable[[Request], Any]:
         async def call(request: Request) -> Response:
             body = await _body(request)
             return _Json(await run_in_threadpool(handler, elements, body))
@@ -129,14 +131,14 @@ def create_app(element: Element | None = None) -> Starlette:
 
     def job_start(
         check: Callable[[_handlers.Elements, dict[str, Any]], tuple[Element, dict[str, Any]]], kind: str
-    ):
+    ) -> Callable[[Request], Any]:
         async def start(request: Request) -> Response:
             el, kwargs = check(elements, await _body(request))
             return _Json(jobs.start(kind, el, kwargs), status_code=202)
 
         return _guarded(start)
 
-    def _job(request: Request):
+    def _job(request: Request) -> Any:
         job = jobs.get(request.path_params["key"])
         if job is None:
             raise InputError(f"job: no job {request.path_params['key']!r}")
@@ -176,7 +178,7 @@ def create_app(element: Element | None = None) -> Starlette:
     ]
 
     @contextlib.asynccontextmanager
-    async def lifespan(app: Starlette):
+    async def lifespan(app: Starlette) -> AsyncIterator[None]:
         # One request before the first real one, so the page's first shape does not wait for the
         # lazy imports and first-call set-up of the solver and the scene (about a second).
         el = elements.get({})
