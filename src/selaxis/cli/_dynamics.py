@@ -36,7 +36,7 @@ from ._common import (
     parse_list,
     save_figure,
 )
-from ._physics import convex_override_option, parse_gravity
+from ._physics import convex_override_option, gravity_option, parse_gravity
 
 
 def _axes_forces(el: Element, axes: str | None, forces: str | None, need_forces: bool) -> tuple[Any, Any]:
@@ -129,7 +129,7 @@ def _common_options(f: Callable[..., Any]) -> Callable[..., Any]:
         default=None,
         help="Start from the frozen shape of a melt sequence (TOML [[step]] tables).",
     )(f)
-    f = click.option("--gravity", default=None, help="Gravity GX,GY,GZ in m/s^2 (default none).")(f)
+    f = gravity_option(f)
     f = click.option("--pen", is_flag=True, help="Add the pen the statics shape grasps (Fig. 6).")(f)
     return element_option(f)
 
@@ -148,7 +148,7 @@ def register(group: click.Group) -> None:
         forces: str | None,
         convex: str | None,
         sequence: str | None,
-        gravity: str | None,
+        gravity_text: str | None,
         pen: bool,
         element_path: str | None,
         output: str,
@@ -164,7 +164,7 @@ def register(group: click.Group) -> None:
         if ax is None:
             ax = np.zeros(el.n_segments, dtype=np.int64)
         obstacles = _pen(el, ax, f, state, pen)
-        xml = to_mjcf(el, ax, state=state, obstacles=obstacles, gravity=_gravity(gravity), convex=convex)
+        xml = to_mjcf(el, ax, state=state, obstacles=obstacles, gravity=_gravity(gravity_text), convex=convex)
         out = _write_text(output, xml)
         click.echo(f"wrote {out}")
 
@@ -191,7 +191,7 @@ def register(group: click.Group) -> None:
         ramp: float,
         profile: str | None,
         sequence: str | None,
-        gravity: str | None,
+        gravity_text: str | None,
         pen: bool,
         element_path: str | None,
         as_json: bool,
@@ -221,11 +221,11 @@ def register(group: click.Group) -> None:
                 ramp=ramp,
                 state=state,
                 obstacles=obstacles,
-                gravity=_gravity(gravity),
+                gravity=_gravity(gravity_text),
                 progress=update,
             )
         wall = time.perf_counter() - t0
-        g = _gravity(gravity)
+        g = _gravity(gravity_text)
         eq = forward_statics(el, ax, final, gravity=g if any(g) else None, **_statics_of(state, ax))
         if out is not None:
             _write_gif(el, sim, out, frames, dpi)
@@ -273,7 +273,7 @@ def register(group: click.Group) -> None:
         "--gain", type=float, default=2.0, show_default=True, help="Proportional gain (x stiffness)."
     )
     @click.option("--no-feedback", is_flag=True, help="Feed-forward (inverse statics) only.")
-    @click.option("--gravity", default=None, help="Gravity GX,GY,GZ in m/s^2 (default none).")
+    @gravity_option
     @element_option
     @json_option
     @click.option("-o", "--output", default=None, help="Figure of desired vs simulated (.png/.svg/.pdf).")
@@ -286,7 +286,7 @@ def register(group: click.Group) -> None:
         hold: float,
         gain: float,
         no_feedback: bool,
-        gravity: str | None,
+        gravity_text: str | None,
         element_path: str | None,
         as_json: bool,
         output: str | None,
@@ -309,7 +309,7 @@ def register(group: click.Group) -> None:
             target="tip" if tip else "theta",
             gain=gain,
             feedback=not no_feedback,
-            gravity=_gravity(gravity),
+            gravity=_gravity(gravity_text),
         )
         if out is not None:
             fig = follow_mod.plot_tracking(tr)
