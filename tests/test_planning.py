@@ -1,4 +1,5 @@
-"""Planning (SPEC 9): targets from known plans are reached, out-of-reach targets are reported."""
+"""Planning (docs/workspace.md, "Planning: which axes to melt"): targets from known plans are reached,
+out-of-reach targets are reported."""
 
 from __future__ import annotations
 
