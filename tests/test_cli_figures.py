@@ -121,7 +121,18 @@ def test_angle_force_and_animations(tmp_path, steps_file):
         assert im.n_frames == 4
 
 
-def test_demo_writes_every_figure_and_the_table(tmp_path):
+def test_demo_writes_every_figure_and_the_table(tmp_path, monkeypatch):
+    # A quick setting: 300 instead of 4000 random second steps in the successive workspace and a
+    # 4-frame force ramp (the demo's own sizes take about 5 s more); every figure, every line of
+    # the table and the workspace ordering below are the same kind of result.
+    import functools
+    import importlib
+
+    sweeps = importlib.import_module("selaxis.workspace")  # (selaxis.workspace is the function)
+    animation = importlib.import_module("selaxis.animation")
+    monkeypatch.setattr(sweeps, "workspace", functools.partial(sweeps.workspace, samples_per_step=300))
+    ramp = animation.animate_force_ramp
+    monkeypatch.setattr(animation, "animate_force_ramp", lambda *a, **k: ramp(*a, **{**k, "n_frames": 4}))
     out = tmp_path / "demo"
     res = _run("demo", "--out", str(out), "--dpi", "40", "--json")
     assert res.exit_code == 0, res.output
