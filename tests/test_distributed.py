@@ -129,6 +129,26 @@ def test_design_is_identical_on_the_cluster(client, small_result):
     np.testing.assert_array_equal(here.best.errors_mm, there.best.errors_mm)
 
 
+def test_design_stops_at_the_same_design_on_the_cluster(client):
+    """The early stop (every target reached) ends the history at the same design with or without
+    a client, although the cluster scores the whole generation at once."""
+    from test_design import TRUE_ANGLE_DEG, element_at, targets_of
+
+    task = sx.Task(
+        targets=targets_of(element_at(TRUE_ANGLE_DEG), [((1, 0, 0), (6.0, 0.0))]),
+        space={"diagonal_angle_deg": (45.0, 80.0)},
+    )
+    here = design(task, budget=40, seed=1)
+    there = design(task, budget=40, seed=1, client=client)
+    assert here.best.all_reached and here.message == "every target within tolerance"
+    assert len(here.history) < 40  # it stopped early
+    assert [e.variables for e in here.history] == [e.variables for e in there.history]
+    assert (
+        here.n_evaluations == there.n_evaluations == len({tuple(e.variables.items()) for e in here.history})
+    )
+    assert here.best.variables == there.best.variables
+
+
 def test_cli_workspace_with_local_workers_matches_in_process():
     args = ["workspace", "--mode", "selective", "--n-forces", "6", "--json"]
     r1 = CliRunner().invoke(main, args)

@@ -602,13 +602,17 @@ class _Abort(BaseException):
     """Carries an error of the objective through differential evolution unchanged (internal)."""
 
 
+class _Reached(BaseException):
+    """Ends the search from inside the objective: the best design so far reaches every target."""
+
+
 def _run_de(
     search: _Search,
     space: _Space,
     size: tuple[int, int],
     budget: int,
     seed: int,
-    callback: Callable[[Any], None],
+    callback: Callable[[Any], None] | None = None,
 ) -> Any:
     from scipy.optimize import differential_evolution
 
@@ -630,12 +634,21 @@ class _Search:
     """The vectorised objective DE calls: scores a generation (in tasks), caches, records history."""
 
     def __init__(
-        self, task: Task, base: Element, space: _Space, client: Any, budget: int, progress: Any
+        self,
+        task: Task,
+        base: Element,
+        space: _Space,
+        client: Any,
+        budget: int,
+        progress: Any,
+        stop_early: bool = False,
     ) -> None:
         self.task, self.base, self.space, self.client = task, base, space, client
-        self.budget, self.progress = budget, progress
+        self.budget, self.progress, self.stop_early = budget, progress, stop_early
         self.cache: dict[bytes, Evaluation] = {}
         self.history: list[Evaluation] = []
+        #: Designs in the history (a client may have scored more of a generation than it used).
+        self.seen: set[bytes] = set()
 
     def __call__(self, X: NDArray[np.float64]) -> NDArray[np.float64]:
         try:
@@ -648,7 +661,6 @@ class _Search:
         xs = np.where(self.space.integer, np.round(xs), xs)
         keys = [x.tobytes() for x in xs]
         new = list(dict.fromkeys(k for k in keys if k not in self.cache))
-        todo = [np.frombuffer(k) for k in new]
         done = [len(self.history)]
 
         def tick(_: int) -> None:
@@ -656,16 +668,28 @@ class _Search:
             if self.progress is not None:
                 self.progress(min(done[0], self.budget), self.budget)
 
-        # one design per task: each plans every target (about 0.1 s per target)
-        results = run_tasks(
-            _evaluate, [(self.task, self.base, self.space, x) for x in todo], self.client, on_done=tick
-        )
-        self.cache.update(zip(new, results, strict=True))
-        evals = [self.cache[k] for k in keys]
-        self.history.extend(evals)
+        def task(k: bytes) -> tuple[Task, Element, _Space, NDArray[np.float64]]:
+            return (self.task, self.base, self.space, np.frombuffer(k))
+
+        if self.client is not None or not self.stop_early:
+            # one design per task: each plans every target (about 0.1 s per target)
+            results = run_tasks(_evaluate, [task(k) for k in new], self.client, on_done=tick)
+            self.cache.update(zip(new, results, strict=True))
+        for k in keys:
+            if k not in self.cache:  # in process with an early stop: one design at a time
+                self.cache[k] = _evaluate(*task(k))
+                tick(0)
+            self.history.append(self.cache[k])
+            self.seen.add(k)
+            # As soon as the best design scored reaches every target (the same design, and the same
+            # history, with or without a client: the history stops at it in generation order).
+            if self.stop_early:
+                best = min(self.history, key=lambda e: e.objective)
+                if best.feasible and best.reached.all():
+                    raise _Reached
         if self.progress is not None:
             self.progress(min(len(self.history), self.budget), self.budget)
-        return np.array([e.objective for e in evals])
+        return np.array([self.cache[k].objective for k in keys])
 
 
 def _population(n_vars: int, budget: int) -> tuple[int, int]:
@@ -743,19 +767,17 @@ def design(
         )
     _check_shapes(task, base, space)
     size = _population(len(space.names), budget)
-    search = _Search(task, base, space, client, budget, progress)
     stop_early = task.force_weight == 0 and task.workspace_weight == 0
-
-    def callback(intermediate_result: Any) -> None:
-        best = min(search.history, key=lambda e: e.objective)
-        if stop_early and best.feasible and best.reached.all():
-            raise StopIteration
+    search = _Search(task, base, space, client, budget, progress, stop_early)
 
     start = time.perf_counter()
+    stopped = "every target within tolerance"
     try:
-        res = _run_de(search, space, size, budget, seed, callback)
+        stopped = str(_run_de(search, space, size, budget, seed).message)
     except _Abort as abort:
         raise abort.args[0] from None
+    except _Reached:
+        pass
     seconds = time.perf_counter() - start
     history = tuple(search.history)
     best_eval = min(history, key=lambda e: e.objective)
@@ -772,12 +794,12 @@ def design(
         objective=objective_value,
         reached=np.array([p.reachable for p in plans]),
     )
-    message = "every target within tolerance" if best.all_reached and stop_early else str(res.message)
+    message = "every target within tolerance" if best.all_reached and stop_early else stopped
     return DesignResult(
         best=best,
         history=history,
         pareto=_pareto(history, task.workspace_weight > 0),
-        n_evaluations=len(search.cache),
+        n_evaluations=len(search.seen),
         seconds=seconds,
         message=message,
         base=base,
