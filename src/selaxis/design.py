@@ -478,18 +478,26 @@ def _score(task: Task, element: Element, plans: list[Plan]) -> tuple[float, NDAr
 
 def _evaluate(task: Task, base: Element, space: _Space, x: NDArray[np.float64]) -> Evaluation:
     """Score one design vector ``x`` (module level: a Dask task)."""
+    return _evaluate_with_plans(task, base, space, x)[0]
+
+
+def _evaluate_with_plans(
+    task: Task, base: Element, space: _Space, x: NDArray[np.float64]
+) -> tuple[Evaluation, list[Plan] | None]:
+    """The evaluation of ``x`` and its plans (None for an infeasible design)."""
     v = space.values(x)
     violation = _violation_deg(base, v)
     nan = np.full(len(task.targets), np.nan)
     if violation > 0:
-        return Evaluation(v, _PENALTY_MM + violation, nan, math.nan, None, False, nan > 0)
+        return Evaluation(v, _PENALTY_MM + violation, nan, math.nan, None, False, nan > 0), None
     try:
         element = _build(base, v)
     except InputError:  # another geometric check of Element (e.g. a fixation point off its body)
-        return Evaluation(v, 2 * _PENALTY_MM, nan, math.nan, None, False, nan > 0)
+        return Evaluation(v, 2 * _PENALTY_MM, nan, math.nan, None, False, nan > 0), None
     plans = _plans(task, element)
     objective, errors, max_force, voxels = _score(task, element, plans)
-    return Evaluation(v, objective, errors, max_force, voxels, True, np.array([p.reachable for p in plans]))
+    reached = np.array([p.reachable for p in plans])
+    return Evaluation(v, objective, errors, max_force, voxels, True, reached), plans
 
 
 def _evaluate_many(task: Task, base: Element, space: _Space, xs: NDArray[np.float64]) -> list[Evaluation]:
@@ -647,8 +655,11 @@ class _Search:
         self.budget, self.progress, self.stop_early = budget, progress, stop_early
         self.cache: dict[bytes, Evaluation] = {}
         self.history: list[Evaluation] = []
+        self.keys: list[bytes] = []  # of the history's designs
         #: Designs in the history (a client may have scored more of a generation than it used).
         self.seen: set[bytes] = set()
+        #: The plans of the designs scored in this process (by key), for the result.
+        self.plans: dict[bytes, list[Plan] | None] = {}
 
     def __call__(self, X: NDArray[np.float64]) -> NDArray[np.float64]:
         try:
@@ -671,15 +682,16 @@ class _Search:
         def task(k: bytes) -> tuple[Task, Element, _Space, NDArray[np.float64]]:
             return (self.task, self.base, self.space, np.frombuffer(k))
 
-        if self.client is not None or not self.stop_early:
+        if self.client is not None:
             # one design per task: each plans every target (about 0.1 s per target)
             results = run_tasks(_evaluate, [task(k) for k in new], self.client, on_done=tick)
             self.cache.update(zip(new, results, strict=True))
         for k in keys:
-            if k not in self.cache:  # in process with an early stop: one design at a time
-                self.cache[k] = _evaluate(*task(k))
+            if k not in self.cache:  # in process: one design at a time, its plans kept
+                self.cache[k], self.plans[k] = _evaluate_with_plans(*task(k))
                 tick(0)
             self.history.append(self.cache[k])
+            self.keys.append(k)
             self.seen.add(k)
             # As soon as the best design scored reaches every target (the same design, and the same
             # history, with or without a client: the history stops at it in generation order).
@@ -780,11 +792,12 @@ def design(
         pass
     seconds = time.perf_counter() - start
     history = tuple(search.history)
-    best_eval = min(history, key=lambda e: e.objective)
+    i_best = min(range(len(history)), key=lambda j: history[j].objective)  # the first of equals
+    best_eval = history[i_best]
     if not best_eval.feasible:
         raise InputError("no design in [space] is feasible: every diagonal leaves its segment")
     element = _build(base, best_eval.variables)
-    plans = _plans(task, element)
+    plans = search.plans.get(search.keys[i_best]) or _plans(task, element)  # planned here, or anew
     objective_value, errors, _, _ = _score(task, element, plans)
     best = Design(
         element=element,
