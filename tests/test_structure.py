@@ -29,6 +29,7 @@ def test_internal_helpers_are_private():
     for module, name in [
         (mjcf, "prism_inertia"),
         (mjcf, "cut_axes"),
+        (mjcf, "_cut_axes"),
         (dynamics, "numeric_rows"),
         (dynamics, "settling"),
         (io, "sequence_from_toml"),

@@ -523,7 +523,7 @@ def animate_simulation(
     """
     from .animation import _animate
     from .kinematics import forward_kinematics
-    from .mjcf import _cut_axes
+    from .mjcf import _piece_axes
     from .plotting import _describe
 
     if not isinstance(sim, Simulation):
@@ -532,7 +532,7 @@ def animate_simulation(
         raise InputError(f"n_frames must be at least 2, got {n_frames}")
     frozen = None if sim.state is None else sim.state.frozen
     bend0 = 0.0 if sim.state is None else sim.state.bend
-    cut = _cut_axes(element, sim.axes, sim.state)
+    cut = _piece_axes(element, sim.axes, sim.state)
     idx = np.unique(np.linspace(0, len(sim.time) - 1, int(n_frames)).round().astype(int))
     frames = [
         {

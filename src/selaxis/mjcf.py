@@ -187,7 +187,7 @@ def _layout(element: Element, axes: ArrayLike, state: MeltState | None, convex: 
         element,
         ax,
         frozen,
-        body_outlines(element, _cut_axes(element, ax, state)),
+        body_outlines(element, _piece_axes(element, ax, state)),
         np.asarray(frozen.rotations),
         u,
         k,
@@ -197,14 +197,14 @@ def _layout(element: Element, axes: ArrayLike, state: MeltState | None, convex: 
     )
 
 
-def _cut_axes(element: Element, axes: NDArray[np.int64], state: MeltState | None) -> NDArray[np.int64]:
+def _piece_axes(element: Element, axes: NDArray[np.int64], state: MeltState | None) -> NDArray[np.int64]:
     """Fold line each piece is cut along: the axis melted now, else the last one melted there in
     the state's steps, else the transverse line (the drawing convention of selaxis.plotting)."""
-    from .plotting import _cut_axes as _cut_axes_of_state
+    from .plotting import _cut_axes
 
     if state is None:
         return np.where(axes != 0, axes, 0)
-    return np.where(axes != 0, axes, _cut_axes_of_state(state, len(state.steps) - 1))
+    return np.where(axes != 0, axes, _cut_axes(state, len(state.steps) - 1))
 
 
 # ----------------------------------------------------------------------------- XML writing
