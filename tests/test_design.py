@@ -60,8 +60,9 @@ def angle_result(angle_task) -> DesignResult:
 
 
 def small_task() -> Task:
-    """Two targets, two variables: a search that runs its whole budget (no early stop)."""
-    cases = [((1, 0, 0), (6.0, 0.0)), ((0, 1, 2), (0.0, 8.0))]
+    """One target, two variables: a search that runs its whole budget (no early stop: the force
+    is weighed too)."""
+    cases = [((0, 1, 2), (0.0, 8.0))]
     return Task(
         targets=targets_of(element_at(TRUE_ANGLE_DEG), cases),
         space={"diagonal_angle_deg": (45.0, 80.0), "tendon_offset": (2.0, 3.0)},
