@@ -30,6 +30,15 @@ RECOVERED = 1e-8
 BATCH_SHAPES = [(), (1,), (3, 2)]
 
 
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Under pytest-xdist (``--dist loadgroup``) a module runs on one worker unless its tests name
+    a group of their own (``xdist_group``): its module-scoped fixtures (servers, sweeps, searches)
+    are made once, not once per worker."""
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(item.module.__name__ if item.module else "other"))
+
+
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20261213)
