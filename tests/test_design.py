@@ -93,6 +93,10 @@ def test_history_and_budget(angle_result):
     best = min(angle_result.history, key=lambda e: e.objective)
     assert best.variables == angle_result.best.variables
     np.testing.assert_array_equal(best.errors_mm, angle_result.best.errors_mm)
+    # recomposed from the plans themselves: no force or workspace term, equal target weights
+    plans = angle_result.best.plans
+    np.testing.assert_array_equal(angle_result.best.errors_mm, [p.error_mm for p in plans])
+    assert angle_result.best.objective == pytest.approx(np.mean([p.error_mm for p in plans]), rel=1e-12)
     assert angle_result.evaluations_per_second > 0
 
 
