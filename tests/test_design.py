@@ -28,6 +28,9 @@ from selaxis.design import (
 from selaxis.geometry import K_DIAGONAL_MELTED, K_TRANSVERSE_MELTED, FoldLine
 from selaxis.io import element_to_toml
 
+#: One pytest-xdist worker runs every design test (and the cluster's): they share the searches.
+pytestmark = pytest.mark.xdist_group("design")
+
 TRUE_ANGLE_DEG = 62.0
 #: (axes, forces) of the one-step targets, made on the 62 deg element.
 CASES = [((1, 0, 0), (6.0, 0.0)), ((2, 0, 3), (5.0, 0.0)), ((0, 1, 2), (0.0, 8.0)), ((1, 2, 0), (7.0, 0.0))]
@@ -57,8 +60,9 @@ def angle_result(angle_task) -> DesignResult:
 
 
 def small_task() -> Task:
-    """Two targets, two variables: a search that runs its whole budget (no early stop)."""
-    cases = [((1, 0, 0), (6.0, 0.0)), ((0, 1, 2), (0.0, 8.0))]
+    """One target, two variables: a search that runs its whole budget (no early stop: the force
+    is weighed too)."""
+    cases = [((0, 1, 2), (0.0, 8.0))]
     return Task(
         targets=targets_of(element_at(TRUE_ANGLE_DEG), cases),
         space={"diagonal_angle_deg": (45.0, 80.0), "tendon_offset": (2.0, 3.0)},
@@ -89,12 +93,11 @@ def test_history_and_budget(angle_result):
     best = min(angle_result.history, key=lambda e: e.objective)
     assert best.variables == angle_result.best.variables
     np.testing.assert_array_equal(best.errors_mm, angle_result.best.errors_mm)
+    # recomposed from the plans themselves: no force or workspace term, equal target weights
+    plans = angle_result.best.plans
+    np.testing.assert_array_equal(angle_result.best.errors_mm, [p.error_mm for p in plans])
+    assert angle_result.best.objective == pytest.approx(np.mean([p.error_mm for p in plans]), rel=1e-12)
     assert angle_result.evaluations_per_second > 0
-
-
-@pytest.fixture(scope="module")
-def small_result() -> DesignResult:
-    return design(small_task(), budget=16, seed=3)
 
 
 def test_reproducible_for_a_seed(small_result):

@@ -19,8 +19,11 @@ from playwright.sync_api import sync_playwright
 
 import selaxis as sx
 from conftest import SOLVED
-from selaxis._config import sequence_from_toml
 from selaxis.explore import BackgroundServer
+from selaxis.io import read_sequence
+
+#: One pytest-xdist worker drives the browser: Chromium starts once.
+pytestmark = pytest.mark.xdist_group("browser")
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 #: Where to save the README's screenshot (set SELAXIS_SCREENSHOT=docs/images/explorer.png).
@@ -189,8 +192,9 @@ def test_cool_melt_a_second_step_and_export_the_sequence(page, url, element, tmp
         page.click("#export-toml")
     path = tmp_path / "exported.toml"
     download.value.save_as(path)
-    el, read, convex = sequence_from_toml(path)
-    assert el == element and convex == "wrap"  # no convex key: the library default
+    seq = read_sequence(path)
+    el, read = seq.element, seq.steps
+    assert el == element and seq.convex == "wrap"  # no convex key: the library default
     assert [(a.tolist(), f.tolist()) for a, f in read] == [([3, 0, 0], [4.0, 0.0]), ([0, 0, 3], [0.0, 4.0])]
     np.testing.assert_allclose(sx.run_sequence(el, read).bend, ref.bend, atol=SOLVED)
     # The address holds both steps: opened anew it shows the same shape.
@@ -383,6 +387,38 @@ def test_gravity_and_self_contact_toggles(page, url, element):
     settle(page)
     assert page.input_value("#gravity") == "-z" and page.is_checked("#self-contact")
     np.testing.assert_allclose(shown(page, "theta"), eq.theta_deg, atol=SOLVED)
+
+
+def test_convex_model_choice_reaches_shape_plan_address_and_export(page, url, element, tmp_path):
+    # Co-contraction on a diagonal: the lower tendon runs on the convex side of joint 1 (11.0 deg
+    # with the geodesic wrap, 6.6 deg with the paper's arc).
+    open_page(page, url, "?axes=1,0,3&forces=4,2")
+    assert page.input_value("#convex") == "wrap" and "convex side wrap" in page.inner_text("#physics")
+    wrap = sx.forward_statics(element, (1, 0, 3), (4.0, 2.0), convex="wrap")
+    arc = sx.forward_statics(element, (1, 0, 3), (4.0, 2.0), convex="arc")
+    assert abs(wrap.theta_deg[0] - arc.theta_deg[0]) > 4.0  # the choice shows
+    np.testing.assert_allclose(shown(page, "theta"), wrap.theta_deg, atol=SOLVED)
+    n = renders(page)
+    page.select_option("#convex", "arc")
+    settle(page, n)
+    assert "convex=arc" in page.url and "convex side arc" in page.inner_text("#physics")
+    np.testing.assert_allclose(shown(page, "theta"), arc.theta_deg, atol=SOLVED)
+    page.fill("#target", "30,-20,25")
+    with page.expect_request("**/api/plan") as request:
+        page.click("#plan")
+    assert request.value.post_data_json["convex"] == "arc"
+    page.wait_for_function("!document.getElementById('plan-cancel').disabled", timeout=30_000)
+    page.click("#plan-cancel")
+    with page.expect_download() as download:
+        page.click("#export-toml")
+    path = tmp_path / "arc.toml"
+    download.value.save_as(path)
+    assert read_sequence(path).convex == "arc"
+    # The shared address brings the choice back.
+    page.goto(page.url)
+    settle(page)
+    assert page.input_value("#convex") == "arc"
+    np.testing.assert_allclose(shown(page, "theta"), arc.theta_deg, atol=SOLVED)
 
 
 def test_uncertainty_spread_and_band(page, url, element):

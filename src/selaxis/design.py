@@ -50,15 +50,7 @@ from .tendons import _check_convex
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
-__all__ = [
-    "Target",
-    "Task",
-    "Evaluation",
-    "Design",
-    "DesignResult",
-    "design",
-    "design_figure",
-]
+__all__ = ["Design", "DesignResult", "Evaluation", "Target", "Task", "design", "design_figure"]
 
 #: Objective of an infeasible design, mm, before its violation (deg) is added: above any error.
 _PENALTY_MM = 1e4
@@ -486,18 +478,26 @@ def _score(task: Task, element: Element, plans: list[Plan]) -> tuple[float, NDAr
 
 def _evaluate(task: Task, base: Element, space: _Space, x: NDArray[np.float64]) -> Evaluation:
     """Score one design vector ``x`` (module level: a Dask task)."""
+    return _evaluate_with_plans(task, base, space, x)[0]
+
+
+def _evaluate_with_plans(
+    task: Task, base: Element, space: _Space, x: NDArray[np.float64]
+) -> tuple[Evaluation, list[Plan] | None]:
+    """The evaluation of ``x`` and its plans (None for an infeasible design)."""
     v = space.values(x)
     violation = _violation_deg(base, v)
     nan = np.full(len(task.targets), np.nan)
     if violation > 0:
-        return Evaluation(v, _PENALTY_MM + violation, nan, math.nan, None, False, nan > 0)
+        return Evaluation(v, _PENALTY_MM + violation, nan, math.nan, None, False, nan > 0), None
     try:
         element = _build(base, v)
     except InputError:  # another geometric check of Element (e.g. a fixation point off its body)
-        return Evaluation(v, 2 * _PENALTY_MM, nan, math.nan, None, False, nan > 0)
+        return Evaluation(v, 2 * _PENALTY_MM, nan, math.nan, None, False, nan > 0), None
     plans = _plans(task, element)
     objective, errors, max_force, voxels = _score(task, element, plans)
-    return Evaluation(v, objective, errors, max_force, voxels, True, np.array([p.reachable for p in plans]))
+    reached = np.array([p.reachable for p in plans])
+    return Evaluation(v, objective, errors, max_force, voxels, True, reached), plans
 
 
 def _evaluate_many(task: Task, base: Element, space: _Space, xs: NDArray[np.float64]) -> list[Evaluation]:
@@ -610,7 +610,18 @@ class _Abort(BaseException):
     """Carries an error of the objective through differential evolution unchanged (internal)."""
 
 
-def _run_de(search, space: _Space, size: tuple[int, int], budget: int, seed: int, callback):
+class _Reached(BaseException):
+    """Ends the search from inside the objective: the best design so far reaches every target."""
+
+
+def _run_de(
+    search: _Search,
+    space: _Space,
+    size: tuple[int, int],
+    budget: int,
+    seed: int,
+    callback: Callable[[Any], None] | None = None,
+) -> Any:
     from scipy.optimize import differential_evolution
 
     return differential_evolution(
@@ -631,12 +642,24 @@ class _Search:
     """The vectorised objective DE calls: scores a generation (in tasks), caches, records history."""
 
     def __init__(
-        self, task: Task, base: Element, space: _Space, client: Any, budget: int, progress: Any
+        self,
+        task: Task,
+        base: Element,
+        space: _Space,
+        client: Any,
+        budget: int,
+        progress: Any,
+        stop_early: bool = False,
     ) -> None:
         self.task, self.base, self.space, self.client = task, base, space, client
-        self.budget, self.progress = budget, progress
+        self.budget, self.progress, self.stop_early = budget, progress, stop_early
         self.cache: dict[bytes, Evaluation] = {}
         self.history: list[Evaluation] = []
+        self.keys: list[bytes] = []  # of the history's designs
+        #: Designs in the history (a client may have scored more of a generation than it used).
+        self.seen: set[bytes] = set()
+        #: The plans of the designs scored in this process (by key), for the result.
+        self.plans: dict[bytes, list[Plan] | None] = {}
 
     def __call__(self, X: NDArray[np.float64]) -> NDArray[np.float64]:
         try:
@@ -649,7 +672,6 @@ class _Search:
         xs = np.where(self.space.integer, np.round(xs), xs)
         keys = [x.tobytes() for x in xs]
         new = list(dict.fromkeys(k for k in keys if k not in self.cache))
-        todo = [np.frombuffer(k) for k in new]
         done = [len(self.history)]
 
         def tick(_: int) -> None:
@@ -657,16 +679,29 @@ class _Search:
             if self.progress is not None:
                 self.progress(min(done[0], self.budget), self.budget)
 
-        # one design per task: each plans every target (about 0.1 s per target)
-        results = run_tasks(
-            _evaluate, [(self.task, self.base, self.space, x) for x in todo], self.client, on_done=tick
-        )
-        self.cache.update(zip(new, results, strict=True))
-        evals = [self.cache[k] for k in keys]
-        self.history.extend(evals)
+        def task(k: bytes) -> tuple[Task, Element, _Space, NDArray[np.float64]]:
+            return (self.task, self.base, self.space, np.frombuffer(k))
+
+        if self.client is not None:
+            # one design per task: each plans every target (about 0.1 s per target)
+            results = run_tasks(_evaluate, [task(k) for k in new], self.client, on_done=tick)
+            self.cache.update(zip(new, results, strict=True))
+        for k in keys:
+            if k not in self.cache:  # in process: one design at a time, its plans kept
+                self.cache[k], self.plans[k] = _evaluate_with_plans(*task(k))
+                tick(0)
+            self.history.append(self.cache[k])
+            self.keys.append(k)
+            self.seen.add(k)
+            # As soon as the best design scored reaches every target (the same design, and the same
+            # history, with or without a client: the history stops at it in generation order).
+            if self.stop_early:
+                best = min(self.history, key=lambda e: e.objective)
+                if best.feasible and best.reached.all():
+                    raise _Reached
         if self.progress is not None:
             self.progress(min(len(self.history), self.budget), self.budget)
-        return np.array([e.objective for e in evals])
+        return np.array([self.cache[k].objective for k in keys])
 
 
 def _population(n_vars: int, budget: int) -> tuple[int, int]:
@@ -744,26 +779,25 @@ def design(
         )
     _check_shapes(task, base, space)
     size = _population(len(space.names), budget)
-    search = _Search(task, base, space, client, budget, progress)
     stop_early = task.force_weight == 0 and task.workspace_weight == 0
-
-    def callback(intermediate_result):
-        best = min(search.history, key=lambda e: e.objective)
-        if stop_early and best.feasible and best.reached.all():
-            raise StopIteration
+    search = _Search(task, base, space, client, budget, progress, stop_early)
 
     start = time.perf_counter()
+    stopped = "every target within tolerance"
     try:
-        res = _run_de(search, space, size, budget, seed, callback)
+        stopped = str(_run_de(search, space, size, budget, seed).message)
     except _Abort as abort:
         raise abort.args[0] from None
+    except _Reached:
+        pass
     seconds = time.perf_counter() - start
     history = tuple(search.history)
-    best_eval = min(history, key=lambda e: e.objective)
+    i_best = min(range(len(history)), key=lambda j: history[j].objective)  # the first of equals
+    best_eval = history[i_best]
     if not best_eval.feasible:
         raise InputError("no design in [space] is feasible: every diagonal leaves its segment")
     element = _build(base, best_eval.variables)
-    plans = _plans(task, element)
+    plans = search.plans.get(search.keys[i_best]) or _plans(task, element)  # planned here, or anew
     objective_value, errors, _, _ = _score(task, element, plans)
     best = Design(
         element=element,
@@ -773,12 +807,12 @@ def design(
         objective=objective_value,
         reached=np.array([p.reachable for p in plans]),
     )
-    message = "every target within tolerance" if best.all_reached and stop_early else str(res.message)
+    message = "every target within tolerance" if best.all_reached and stop_early else stopped
     return DesignResult(
         best=best,
         history=history,
         pareto=_pareto(history, task.workspace_weight > 0),
-        n_evaluations=len(search.cache),
+        n_evaluations=len(search.seen),
         seconds=seconds,
         message=message,
         base=base,

@@ -50,7 +50,7 @@ def _readonly(*arrays: NDArray[Any]) -> None:
         a.setflags(write=False)
 
 
-def _mujoco():
+def _mujoco() -> Any:
     try:
         import mujoco
     except ImportError:  # pragma: no cover - installed by `pip install selaxis[dynamics]`
@@ -196,7 +196,7 @@ class ForceProfile:
         return np.stack(cols, axis=-1)
 
 
-def numeric_rows(path: str | Path) -> list[tuple[int, list[float]]]:
+def _numeric_rows(path: str | Path) -> list[tuple[int, list[float]]]:
     """The rows of a CSV file as (line number, finite numbers); blank lines, ``#`` comments and a
     header line are skipped. Any other cell that is not a finite number is one InputError naming
     the file and row."""
@@ -229,7 +229,7 @@ def read_profile(path: str | Path, n_tendons: int | None = None) -> ForceProfile
         negative tension, times not increasing).
     """
     rows: list[list[float]] = []
-    for lineno, values in numeric_rows(path):
+    for lineno, values in _numeric_rows(path):
         width = 1 + n_tendons if n_tendons is not None else len(rows[0]) if rows else len(values)
         if len(values) != width or width < 2:
             raise InputError(
@@ -324,7 +324,15 @@ def _contact_forces(mujoco: Any, model: Any, data: Any, obstacle_ids: NDArray[np
     return on_obstacle, self_force
 
 
-def _record(rec: _Recorder, mujoco, model, data, tip_site, obstacle_ids, ctrl) -> None:
+def _record(
+    rec: _Recorder,
+    mujoco: Any,
+    model: Any,
+    data: Any,
+    tip_site: int,
+    obstacle_ids: Any,
+    ctrl: NDArray[np.float64],
+) -> None:
     rec.time.append(float(data.time))
     rec.theta.append(data.qpos.copy())
     rec.tip.append(data.site_xpos[tip_site] / M_PER_MM)
@@ -334,7 +342,7 @@ def _record(rec: _Recorder, mujoco, model, data, tip_site, obstacle_ids, ctrl) -
     rec.self_contact.append(self_force)
 
 
-def settling(
+def _settling(
     time: NDArray[np.float64], theta: NDArray[np.float64], after: float, tol: float, window: float
 ) -> tuple[bool, float | None]:
     """Whether and when the angles settled: the first sample time ``>= after`` from which every
@@ -449,7 +457,7 @@ def simulate(
     theta = np.array(rec.theta)
     if not np.all(np.isfinite(theta)):
         raise InputError("the simulation became unstable (non-finite angles); use a smaller timestep")
-    settled, settle_time = settling(time, theta, profile.end, tol, window)
+    settled, settle_time = _settling(time, theta, profile.end, tol, window)
     from .geometry import as_axes
 
     return Simulation(
@@ -467,7 +475,18 @@ def simulate(
     )
 
 
-def _run(mujoco, model, data, profile, duration, dt_sample, rec, tip_site, obstacle_ids, progress) -> None:
+def _run(
+    mujoco: Any,
+    model: Any,
+    data: Any,
+    profile: ForceProfile,
+    duration: float,
+    dt_sample: float,
+    rec: _Recorder,
+    tip_site: int,
+    obstacle_ids: Any,
+    progress: Callable[[float], None] | None,
+) -> None:
     """Step to ``duration``, setting the tensions every step and sampling every ``dt_sample``."""
     dt = float(model.opt.timestep)
     n_steps = int(round(duration / dt))
@@ -504,7 +523,7 @@ def animate_simulation(
     """
     from .animation import _animate
     from .kinematics import forward_kinematics
-    from .mjcf import cut_axes
+    from .mjcf import _piece_axes
     from .plotting._draw import _describe
 
     if not isinstance(sim, Simulation):
@@ -513,7 +532,7 @@ def animate_simulation(
         raise InputError(f"n_frames must be at least 2, got {n_frames}")
     frozen = None if sim.state is None else sim.state.frozen
     bend0 = 0.0 if sim.state is None else sim.state.bend
-    cut = cut_axes(element, sim.axes, sim.state)
+    cut = _piece_axes(element, sim.axes, sim.state)
     idx = np.unique(np.linspace(0, len(sim.time) - 1, int(n_frames)).round().astype(int))
     frames = [
         {

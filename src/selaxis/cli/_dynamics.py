@@ -12,11 +12,13 @@ import os
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import click
 import numpy as np
+from numpy.typing import NDArray
 
 from .._errors import InputError
 from ..geometry import Element, as_axes
@@ -34,10 +36,11 @@ from ._common import (
     parse_list,
     save_figure,
 )
-from ._physics import convex_option, parse_gravity
+from ._physics import convex_override_option, gravity_option, parse_gravity
 
 
-def _axes_forces(el: Element, axes: str | None, forces: str | None, need_forces: bool):
+def _axes_forces(el: Element, axes: str | None, forces: str | None, need_forces: bool) -> tuple[Any, Any]:
+    """``--axes`` (None if not given) and ``--forces`` (None if not given; required with ``need_forces``)."""
     ax = None if axes is None else as_axes(el, np.array(parse_list(axes, "--axes", int)), name="--axes")
     f = None
     if forces is not None:
@@ -47,12 +50,16 @@ def _axes_forces(el: Element, axes: str | None, forces: str | None, need_forces:
     return ax, f
 
 
-def _state(el_path: str | None, sequence: str | None) -> tuple[Element, MeltState | None]:
+def _state(
+    el_path: str | None, sequence: str | None, convex: str | None = None
+) -> tuple[Element, MeltState | None]:
+    """The element and the melt state of ``--sequence`` (None without one), replayed with
+    ``--convex`` where given, else with the file's own ``convex`` key (as ``selaxis sequence``)."""
     if sequence is None:
         return load_element(el_path), None
     from ._figures import _load_sequence
 
-    state = _load_sequence(sequence, el_path)
+    state = _load_sequence(sequence, el_path, convex)
     return state.element, state
 
 
@@ -62,7 +69,9 @@ def _gravity(text: str | None) -> tuple[float, float, float]:
     return (0.0, 0.0, 0.0) if g is None else g
 
 
-def _pen(el: Element, ax, f, state: MeltState | None, pen: bool) -> list[Any]:
+def _pen(
+    el: Element, ax: Any, f: NDArray[np.float64] | None, state: MeltState | None, pen: bool
+) -> list[Any]:
     if not pen:
         return []
     from ..dynamics import grasp_pen
@@ -73,7 +82,7 @@ def _pen(el: Element, ax, f, state: MeltState | None, pen: bool) -> list[Any]:
     return [grasp_pen(el, ax, eq.theta, frozen=None if state is None else state.frozen)]
 
 
-def _statics_of(state: MeltState | None, ax) -> dict[str, Any]:
+def _statics_of(state: MeltState | None, ax: Any) -> dict[str, Any]:
     """The keywords that make forward statics the model of a melt state: its frozen reference,
     its rest angles (the cast memory) and its convex-side model."""
     if state is None:
@@ -95,7 +104,7 @@ def _fmt(values: Any, fmt: str = "{:8.3f}") -> str:
     return " ".join(fmt.format(v) for v in np.atleast_1d(values))
 
 
-def _progress_bar(label: str, enabled: bool):
+def _progress_bar(label: str, enabled: bool) -> tuple[Any, Callable[[float], None] | None]:
     """A click progress bar on standard error fed with fractions, or a silent stand-in."""
     import contextlib
 
@@ -113,14 +122,14 @@ def _progress_bar(label: str, enabled: bool):
     return bar, update
 
 
-def _common_options(f):
+def _common_options(f: Callable[..., Any]) -> Callable[..., Any]:
     f = click.option(
         "--sequence",
         type=click.Path(dir_okay=False),
         default=None,
         help="Start from the frozen shape of a melt sequence (TOML [[step]] tables).",
     )(f)
-    f = click.option("--gravity", default=None, help="Gravity GX,GY,GZ in m/s^2 (default none).")(f)
+    f = gravity_option(f)
     f = click.option("--pen", is_flag=True, help="Add the pen the statics shape grasps (Fig. 6).")(f)
     return element_option(f)
 
@@ -131,20 +140,31 @@ def register(group: click.Group) -> None:
     @group.command()
     @click.option("--axes", default=None, help="Axes melted now, e.g. 1,0,3 (default: all solid).")
     @click.option("--forces", default=None, help="Tensions in N, used only to place --pen.")
-    @convex_option
+    @convex_override_option("the --sequence file's 'convex' key")
     @_common_options
     @click.option("-o", "--output", required=True, help="Output file: .xml (MJCF).")
-    def mjcf(axes, forces, convex, sequence, gravity, pen, element_path, output):
+    def mjcf(
+        axes: str | None,
+        forces: str | None,
+        convex: str | None,
+        sequence: str | None,
+        gravity_text: str | None,
+        pen: bool,
+        element_path: str | None,
+        output: str,
+    ) -> None:
         """Write the MuJoCo model (MJCF, SI units) of the element with AXES melted."""
         from ..mjcf import to_mjcf
 
         output_path(output, (".xml",))
-        el, state = _state(element_path, sequence)
+        el, state = _state(element_path, sequence, convex)
+        # One model for the frozen shape and the exported tendons: --convex, else the file's key.
+        convex = state.convex if state is not None else (convex or "wrap")
         ax, f = _axes_forces(el, axes, forces, need_forces=False)
         if ax is None:
             ax = np.zeros(el.n_segments, dtype=np.int64)
         obstacles = _pen(el, ax, f, state, pen)
-        xml = to_mjcf(el, ax, state=state, obstacles=obstacles, gravity=_gravity(gravity), convex=convex)
+        xml = to_mjcf(el, ax, state=state, obstacles=obstacles, gravity=_gravity(gravity_text), convex=convex)
         out = _write_text(output, xml)
         click.echo(f"wrote {out}")
 
@@ -165,20 +185,20 @@ def register(group: click.Group) -> None:
     @click.option("--frames", type=click.IntRange(2, 400), default=40, show_default=True)
     @dpi_option
     def simulate(
-        axes,
-        forces,
-        duration,
-        ramp,
-        profile,
-        sequence,
-        gravity,
-        pen,
-        element_path,
-        as_json,
-        output,
-        frames,
-        dpi,
-    ):
+        axes: str,
+        forces: str | None,
+        duration: float,
+        ramp: float,
+        profile: str | None,
+        sequence: str | None,
+        gravity_text: str | None,
+        pen: bool,
+        element_path: str | None,
+        as_json: bool,
+        output: str | None,
+        frames: int,
+        dpi: int,
+    ) -> None:
         """Simulate the element in MuJoCo under tendon FORCES (or a --profile) from rest."""
         from .. import dynamics as sim_mod
 
@@ -201,11 +221,11 @@ def register(group: click.Group) -> None:
                 ramp=ramp,
                 state=state,
                 obstacles=obstacles,
-                gravity=_gravity(gravity),
+                gravity=_gravity(gravity_text),
                 progress=update,
             )
         wall = time.perf_counter() - t0
-        g = _gravity(gravity)
+        g = _gravity(gravity_text)
         eq = forward_statics(el, ax, final, gravity=g if any(g) else None, **_statics_of(state, ax))
         if out is not None:
             _write_gif(el, sim, out, frames, dpi)
@@ -253,14 +273,25 @@ def register(group: click.Group) -> None:
         "--gain", type=float, default=2.0, show_default=True, help="Proportional gain (x stiffness)."
     )
     @click.option("--no-feedback", is_flag=True, help="Feed-forward (inverse statics) only.")
-    @click.option("--gravity", default=None, help="Gravity GX,GY,GZ in m/s^2 (default none).")
+    @gravity_option
     @element_option
     @json_option
     @click.option("-o", "--output", default=None, help="Figure of desired vs simulated (.png/.svg/.pdf).")
     @dpi_option
     def follow(
-        axes, path_file, tip, duration, hold, gain, no_feedback, gravity, element_path, as_json, output, dpi
-    ):
+        axes: str,
+        path_file: str,
+        tip: bool,
+        duration: float,
+        hold: float,
+        gain: float,
+        no_feedback: bool,
+        gravity_text: str | None,
+        element_path: str | None,
+        as_json: bool,
+        output: str | None,
+        dpi: int,
+    ) -> None:
         """Follow a path of joint angles or tip positions in MuJoCo (inverse statics plus feedback)."""
         from .. import tracking as follow_mod
 
@@ -278,7 +309,7 @@ def register(group: click.Group) -> None:
             target="tip" if tip else "theta",
             gain=gain,
             feedback=not no_feedback,
-            gravity=_gravity(gravity),
+            gravity=_gravity(gravity_text),
         )
         if out is not None:
             fig = follow_mod.plot_tracking(tr)
@@ -302,10 +333,10 @@ def register(group: click.Group) -> None:
 
 
 def _read_path(path: str, width: int) -> np.ndarray:
-    from ..dynamics import numeric_rows
+    from ..dynamics import _numeric_rows
 
     rows = []
-    for lineno, vals in numeric_rows(path):
+    for lineno, vals in _numeric_rows(path):
         if len(vals) != width:
             raise InputError(f"{path}: row {lineno} must hold {width} finite numbers, got {len(vals)}")
         rows.append(vals)
@@ -314,7 +345,7 @@ def _read_path(path: str, width: int) -> np.ndarray:
     return np.array(rows)
 
 
-def _write_gif(el: Element, sim, out: Path, frames: int, dpi: int) -> None:
+def _write_gif(el: Element, sim: Any, out: Path, frames: int, dpi: int) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
