@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 from selaxis import Element, forward_statics
-from selaxis.workspace import melt_options, workspace
+from selaxis.workspace import melt_options, sweep_workspace
 
 N_FORCES = 20
 FORCE_MAX = 20.0
@@ -27,7 +27,7 @@ def timed(element: Element, mode: str, repeats: int, **kw):
     best, res = float("inf"), None
     for _ in range(repeats):
         t = time.perf_counter()
-        res = workspace(element, mode, force_max=FORCE_MAX, n_forces=N_FORCES, **kw)
+        res = sweep_workspace(element, mode, force_max=FORCE_MAX, n_forces=N_FORCES, **kw)
         best = min(best, time.perf_counter() - t)
     return best, res
 
@@ -48,7 +48,7 @@ def warm_up() -> float:
     """Load the compiled kernels (statics, cell counting) once, as a session would; seconds."""
     os.environ["SELAXIS_BACKEND"] = "compiled"
     t = time.perf_counter()
-    workspace(Element.uniform(2), "selective", n_forces=80)  # 2,560 cases: the threaded kernel too
+    sweep_workspace(Element.uniform(2), "selective", n_forces=80)  # 2,560 cases: the threaded kernel too
     os.environ.pop("SELAXIS_BACKEND")
     return time.perf_counter() - t
 

@@ -126,11 +126,13 @@ def test_demo_writes_every_figure_and_the_table(tmp_path, monkeypatch):
     # 4-frame force ramp (the demo's own sizes take about 5 s more); every figure, every line of
     # the table and the workspace ordering below are the same kind of result.
     import functools
-    import importlib
 
-    sweeps = importlib.import_module("selaxis.workspace")  # (selaxis.workspace is the function)
-    animation = importlib.import_module("selaxis.animation")
-    monkeypatch.setattr(sweeps, "workspace", functools.partial(sweeps.workspace, samples_per_step=300))
+    from selaxis import animation
+    from selaxis import workspace as sweeps
+
+    monkeypatch.setattr(
+        sweeps, "sweep_workspace", functools.partial(sweeps.sweep_workspace, samples_per_step=300)
+    )
     ramp = animation.animate_force_ramp
     monkeypatch.setattr(animation, "animate_force_ramp", lambda *a, **k: ramp(*a, **{**k, "n_frames": 4}))
     out = tmp_path / "demo"

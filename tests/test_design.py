@@ -318,7 +318,7 @@ def test_integer_segment_count_is_searched_as_an_integer():
 
 def test_force_and_workspace_terms_of_the_objective():
     from selaxis.design import _evaluate
-    from selaxis.workspace import workspace
+    from selaxis.workspace import sweep_workspace
 
     task = Task(
         targets=targets_of(element_at(TRUE_ANGLE_DEG), CASES[:2]),
@@ -330,7 +330,7 @@ def test_force_and_workspace_terms_of_the_objective():
     e = _evaluate(task, sx.Element.default(), space, np.array([TRUE_ANGLE_DEG]))
     el = element_at(TRUE_ANGLE_DEG)
     plans = [sx.plan(el, t.position) for t in task.targets]
-    voxels = workspace(el, "selective").figure_of_merit
+    voxels = sweep_workspace(el, "selective").figure_of_merit
     assert e.voxels == voxels
     assert e.max_force == pytest.approx(max(p.total_force for p in plans), abs=1e-12)
     expected = np.mean([p.error_mm for p in plans]) + 0.1 * e.max_force - 0.5 * voxels / 1000

@@ -14,7 +14,7 @@ import selaxis as sx
 from selaxis._distributed import cluster_client, require_distributed, run_tasks
 from selaxis.cli import main
 from selaxis.design import design
-from selaxis.workspace import solve_paths, workspace
+from selaxis.workspace import solve_paths, sweep_workspace
 
 #: With the design tests on one pytest-xdist worker: the cluster test reuses their search.
 pytestmark = pytest.mark.xdist_group("design")
@@ -59,20 +59,20 @@ def test_the_tasks_run_on_both_workers(client):
 def test_workspace_is_identical_on_the_cluster(client, mode):
     el = sx.Element.default()
     kw = dict(n_forces=8, steps=2, samples_per_step=300, chunk=200, seed=5)
-    here, there = workspace(el, mode, **kw), workspace(el, mode, client=client, **kw)
+    here, there = sweep_workspace(el, mode, **kw), sweep_workspace(el, mode, client=client, **kw)
     np.testing.assert_array_equal(here.tip, there.tip)
     np.testing.assert_array_equal(here.n_steps, there.n_steps)
     assert here.figure_of_merit == there.figure_of_merit
     assert here.orientation_cells == there.orientation_cells
     # and the chunked in-process sweep agrees with one batch to round-off
-    one = workspace(el, mode, **{**kw, "chunk": 10**6})
+    one = sweep_workspace(el, mode, **{**kw, "chunk": 10**6})
     np.testing.assert_allclose(one.tip, here.tip, rtol=0, atol=1e-9)
 
 
 def test_workspace_passes_the_convex_model_to_the_statics(client):
     el = sx.Element.default()
     kw = dict(n_forces=6, chunk=300)
-    chord = workspace(el, "selective", convex="chord", client=client, **kw)
+    chord = sweep_workspace(el, "selective", convex="chord", client=client, **kw)
     axes, tendon = sx.melt_options(el)
     forces = np.zeros((len(axes), 6, 2))
     forces[np.arange(len(axes)), :, tendon] = 20.0 * np.arange(1, 7) / 6
@@ -83,8 +83,8 @@ def test_workspace_passes_the_convex_model_to_the_statics(client):
     # chord; the convex-side model matters once a frozen bend puts a pulled tendon on its convex
     # side, as in successive melting.
     kw2 = dict(n_forces=4, steps=2, samples_per_step=100, chunk=300)
-    wrap_s = workspace(el, "successive", client=client, **kw2)
-    chord_s = workspace(el, "successive", convex="chord", client=client, **kw2)
+    wrap_s = sweep_workspace(el, "successive", client=client, **kw2)
+    chord_s = sweep_workspace(el, "successive", convex="chord", client=client, **kw2)
     assert wrap_s.convex == "wrap" and chord_s.convex == "chord"
     assert wrap_s.figure_of_merit != chord_s.figure_of_merit
 
@@ -176,7 +176,7 @@ def test_bad_cluster_arguments():
         with cluster_client(workers=0):
             pass
     with pytest.raises(sx.InputError, match="client"):
-        workspace(sx.Element.default(), client="tcp://127.0.0.1:1")
+        sweep_workspace(sx.Element.default(), client="tcp://127.0.0.1:1")
 
 
 def test_cli_scheduler_address_matches_in_process(client):

@@ -232,13 +232,13 @@ def test_workspace_job_reports_progress_and_cancels(url, element):
     status, job = call(url, "/api/workspace", {"mode": "selective", "n_forces": 5})
     s = wait_job(url, job["job"])
     assert s["state"] == "done" and s["done"] == s["total"] > 0
-    ref = sx.workspace(element, "selective", n_forces=5)
+    ref = sx.sweep_workspace(element, "selective", n_forces=5)
     assert s["result"]["figure_of_merit"] == ref.figure_of_merit
     assert len(s["result"]["points"]) == min(ref.n_configurations, 4000)
     # in the page's convex-side model (one tendon pulled at a time: the same cloud as the wrap's)
     status, job = call(url, "/api/workspace", {"mode": "selective", "n_forces": 5, "convex": "arc"})
     s = wait_job(url, job["job"])
-    arc = sx.workspace(element, "selective", n_forces=5, convex="arc")
+    arc = sx.sweep_workspace(element, "selective", n_forces=5, convex="arc")
     assert s["result"]["convex"] == "arc" and s["result"]["figure_of_merit"] == arc.figure_of_merit
 
 

@@ -309,7 +309,7 @@ def test_workspace_cloud_point_becomes_the_target(page, url, element):
     page.wait_for_function(
         "document.getElementById('workspace-progress').textContent.includes('tips')", timeout=120_000
     )
-    tips = sx.workspace(element, "selective").tip_position
+    tips = sx.sweep_workspace(element, "selective").tip_position
     assert f"{len(tips)} tips" in page.inner_text("#workspace-progress")
     # The cloud point farthest in the view from the strip's lattice lines, so the click hits it.
     lines = page.evaluate(

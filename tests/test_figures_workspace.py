@@ -24,7 +24,7 @@ EL = selaxis.Element.default()
 
 @pytest.fixture(scope="module")
 def results():
-    return [selaxis.workspace(EL, m, n_forces=8) for m in ("simultaneous", "selective")]
+    return [selaxis.sweep_workspace(EL, m, n_forces=8) for m in ("simultaneous", "selective")]
 
 
 @pytest.fixture(autouse=True)

@@ -194,8 +194,8 @@ def test_solid_validity_flag(element, rng):
 
 
 def test_plan_and_workspace_take_gravity(element):
-    weightless = sx.workspace(element)
-    heavy = sx.workspace(element, gravity=G)
+    weightless = sx.sweep_workspace(element)
+    heavy = sx.sweep_workspace(element, gravity=G)
     assert heavy.gravity == (0.0, 0.0, -9.81) and weightless.gravity is None
     assert not np.allclose(heavy.tip_position[:50], weightless.tip_position[:50])
     p = sx.plan(element, (43.3, 3.9, 19.9), gravity=G)

@@ -24,6 +24,16 @@ def test_public_names_are_sorted_and_exist():
         assert module.__all__ == sorted(module.__all__), module.__name__
 
 
+def test_no_function_shadows_its_module():
+    # every concept module stays reachable as ``selaxis.<module>`` (the sweep used to be named
+    # after its module and hid it)
+    import types
+
+    for name in ("geometry", "kinematics", "tendons", "statics", "sequences", "workspace", "planning"):
+        assert isinstance(getattr(sx, name), types.ModuleType), name
+    assert sx.workspace.sweep_workspace is sx.sweep_workspace
+
+
 def test_internal_helpers_are_private():
     # helpers of the MuJoCo export, the dynamics and the reader, not part of the API
     for module, name in [

@@ -9,7 +9,7 @@ import pytest
 
 from selaxis import Element, InputError, forward_statics
 from selaxis._kernel import compiled_available
-from selaxis.workspace import WorkspaceResult, melt_options, workspace
+from selaxis.workspace import WorkspaceResult, melt_options, sweep_workspace
 
 N_FORCES = 8
 
@@ -23,9 +23,9 @@ def el() -> Element:
 def sweeps(el) -> dict[str, WorkspaceResult]:
     kw = {"n_forces": N_FORCES}
     return {
-        "simultaneous": workspace(el, "simultaneous", **kw),
-        "selective": workspace(el, "selective", **kw),
-        "successive": workspace(el, "successive", steps=2, samples_per_step=500, **kw),
+        "simultaneous": sweep_workspace(el, "simultaneous", **kw),
+        "selective": sweep_workspace(el, "selective", **kw),
+        "successive": sweep_workspace(el, "successive", steps=2, samples_per_step=500, **kw),
     }
 
 
@@ -48,7 +48,7 @@ def test_selective_cloud_is_the_flat_strip_and_every_option_at_every_level(el, s
 
 
 def test_successive_with_one_step_equals_selective(el, sweeps):
-    one = workspace(el, "successive", steps=1, n_forces=N_FORCES)
+    one = sweep_workspace(el, "successive", steps=1, n_forces=N_FORCES)
     sel = sweeps["selective"]
     np.testing.assert_array_equal(one.tip, sel.tip)
     assert one.figure_of_merit == sel.figure_of_merit
@@ -58,7 +58,7 @@ def test_successive_with_one_step_equals_selective(el, sweeps):
 @pytest.mark.parametrize("resolution", [1.0, 2.0, 5.0])
 def test_selective_covers_at_least_simultaneous_on_the_same_grid(el, resolution):
     kw = {"n_forces": N_FORCES, "resolution": resolution}
-    sim, sel = workspace(el, "simultaneous", **kw), workspace(el, "selective", **kw)
+    sim, sel = sweep_workspace(el, "simultaneous", **kw), sweep_workspace(el, "selective", **kw)
     # The simultaneous options are a subset of the selective ones, so ">=" would hold by
     # construction; the paper's claim is that leaving segments solid adds a lot: at every
     # resolution the selective cloud is well over half as large again (1.9 to 2.2 times).
@@ -80,20 +80,20 @@ def test_successive_covers_at_least_selective(sweeps):
 
 def test_figure_of_merit_does_not_depend_on_force_sampling(el):
     # the paths are densified, so the count measures the region, not the number of samples
-    coarse, fine = (workspace(el, "selective", n_forces=n).figure_of_merit for n in (10, 40))
+    coarse, fine = (sweep_workspace(el, "selective", n_forces=n).figure_of_merit for n in (10, 40))
     assert abs(coarse - fine) <= 0.05 * fine
 
 
 def test_successive_sampling_is_seeded(el):
-    a, b = (workspace(el, "successive", n_forces=4, samples_per_step=200, seed=s) for s in (3, 3))
+    a, b = (sweep_workspace(el, "successive", n_forces=4, samples_per_step=200, seed=s) for s in (3, 3))
     np.testing.assert_array_equal(a.tip, b.tip)
-    c = workspace(el, "successive", n_forces=4, samples_per_step=200, seed=4)
+    c = sweep_workspace(el, "successive", n_forces=4, samples_per_step=200, seed=4)
     assert not np.array_equal(a.tip, c.tip)
 
 
 def test_progress_reports_every_equilibrium(el):
     calls = []
-    workspace(
+    sweep_workspace(
         el,
         "successive",
         n_forces=4,
@@ -107,7 +107,7 @@ def test_progress_reports_every_equilibrium(el):
 
 @pytest.mark.parametrize("n", [1, 4])
 def test_other_segment_counts(n):
-    res = workspace(Element.uniform(n), "selective", n_forces=4)
+    res = sweep_workspace(Element.uniform(n), "selective", n_forces=4)
     assert res.n_configurations == 1 + 4**n * 2 * 4 - res.n_dropped
     assert res.figure_of_merit > 0
 
@@ -138,7 +138,7 @@ def test_result_is_frozen_and_summarised(sweeps):
 )
 def test_bad_arguments_name_themselves(el, kw, word):
     with pytest.raises(InputError, match=word):
-        workspace(el, **kw)
+        sweep_workspace(el, **kw)
 
 
 @pytest.mark.parametrize("d", [1, 2, 3])
@@ -179,8 +179,8 @@ def test_compiled_path_cells_count_what_densify_counts():
 def test_workspace_is_the_same_on_either_backend(el, monkeypatch):
     kw = {"n_forces": 4, "steps": 2, "samples_per_step": 100}
     monkeypatch.setenv("SELAXIS_BACKEND", "numpy")
-    ref = workspace(el, "successive", **kw)
+    ref = sweep_workspace(el, "successive", **kw)
     monkeypatch.setenv("SELAXIS_BACKEND", "compiled")
-    got = workspace(el, "successive", **kw)
+    got = sweep_workspace(el, "successive", **kw)
     assert (got.figure_of_merit, got.orientation_cells) == (ref.figure_of_merit, ref.orientation_cells)
     np.testing.assert_allclose(got.tip, ref.tip, rtol=0, atol=1e-9)

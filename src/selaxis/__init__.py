@@ -56,7 +56,7 @@ from .statics import (
 from .tendons import coupling_matrix, joint_limits, tendon_lengths
 from .tracking import Tracking, follow, plot_tracking
 from .uncertainty import Uncertainty, plot_angle_force_spread, propagate, propagate_sequence
-from .workspace import WorkspaceResult, melt_options, workspace
+from .workspace import WorkspaceResult, melt_options, sweep_workspace
 
 __version__ = "0.1.0"
 
@@ -138,10 +138,10 @@ __all__ = [
     "simulate",
     "springback_fraction",
     "stiffness_matrix",
+    "sweep_workspace",
     "tendon_lengths",
     "to_mjcf",
     "twist_exp",
-    "workspace",
     "workspace_figure",
     "wrap_cylinder",
 ]

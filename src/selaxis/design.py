@@ -463,9 +463,9 @@ def _score(task: Task, element: Element, plans: list[Plan]) -> tuple[float, NDAr
     objective = float(weights @ errors / weights.sum()) + task.force_weight * max_force
     voxels = None
     if task.workspace_weight > 0:
-        from .workspace import workspace
+        from .workspace import sweep_workspace
 
-        voxels = workspace(
+        voxels = sweep_workspace(
             element,
             "selective",
             force_max=task.force_max,

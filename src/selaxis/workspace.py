@@ -40,7 +40,7 @@ from .kinematics import FrozenShape
 from .statics import forward_statics
 from .tendons import ConvexModel
 
-__all__ = ["WorkspaceResult", "workspace", "melt_options"]
+__all__ = ["WorkspaceResult", "melt_options", "sweep_workspace"]
 
 Mode = Literal["selective", "simultaneous", "successive"]
 MODES: tuple[Mode, ...] = ("simultaneous", "selective", "successive")
@@ -365,7 +365,7 @@ class WorkspaceResult:
         }
 
 
-def workspace(
+def sweep_workspace(
     element: Element,
     mode: Mode = "selective",
     *,

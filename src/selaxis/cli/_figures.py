@@ -238,9 +238,9 @@ def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple
         plt.close(fig)
 
     def workspace_modes() -> None:
-        from ..workspace import MODES, workspace
+        from ..workspace import MODES, sweep_workspace
 
-        results = [workspace(el, mode) for mode in MODES]
+        results = [sweep_workspace(el, mode) for mode in MODES]
         rows.append(f"workspace  figure of merit: {results[0].metric}")
         for r in results:
             rows.append(f"  {r.mode:<13} {r.figure_of_merit:7d} voxels, {r.n_configurations} configurations")

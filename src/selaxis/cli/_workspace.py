@@ -17,7 +17,7 @@ from ..geometry import Element
 from ..planning import Plan, plan
 from ..tendons import ConvexModel
 from ..uncertainty import propagate_sequence
-from ..workspace import MODES, Mode, workspace
+from ..workspace import MODES, Mode, sweep_workspace
 from ._calibrate import uncertainty_dict, uncertainty_note, uncertainty_options
 from ._common import (
     COUNT,
@@ -255,7 +255,7 @@ def register(group: click.Group) -> None:
                 bar = _ProgressBar(f"{name} sweep")
                 try:
                     results.append(
-                        workspace(
+                        sweep_workspace(
                             el,
                             cast(Mode, name),
                             force_max=force_max,

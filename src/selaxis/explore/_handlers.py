@@ -3,7 +3,7 @@
 Each handler checks its body (a bad field raises :class:`~selaxis.InputError` naming it, which the
 app answers with HTTP 400) and then calls the public library: :func:`~selaxis.forward_statics`,
 :func:`~selaxis.inverse_statics`, :func:`~selaxis.run_sequence`, :func:`~selaxis.plan`,
-:func:`~selaxis.workspace`. The answers are the CLI's ``--json`` objects (built by the same
+:func:`~selaxis.sweep_workspace`. The answers are the CLI's ``--json`` objects (built by the same
 functions), so the explorer and ``selaxis ... --json`` never disagree. Degrees at this edge, as on
 the CLI; mm and N throughout.
 """
@@ -479,7 +479,7 @@ def run_plan(el: Element, kwargs: dict[str, Any], progress: Any) -> dict[str, An
 
 
 def workspace_request(elements: Elements, body: dict[str, Any]) -> tuple[Element, dict[str, Any]]:
-    """Checked arguments of :func:`selaxis.workspace` for ``POST /api/workspace`` (run as a job)."""
+    """Checked arguments of :func:`selaxis.sweep_workspace` for ``POST /api/workspace`` (run as a job)."""
     el = elements.get(body)
     kwargs = {
         "mode": _choice(body, "mode", tuple(MODES), "selective"),
@@ -493,9 +493,9 @@ def workspace_request(elements: Elements, body: dict[str, Any]) -> tuple[Element
 
 
 def run_workspace(el: Element, kwargs: dict[str, Any], progress: Any) -> dict[str, Any]:
-    from ..workspace import workspace
+    from ..workspace import sweep_workspace
 
-    res = workspace(el, progress=progress, **kwargs)
+    res = sweep_workspace(el, progress=progress, **kwargs)
     pts = res.tip_position
     if len(pts) > CLOUD_POINTS:
         pts = pts[np.random.default_rng(0).choice(len(pts), CLOUD_POINTS, replace=False)]
