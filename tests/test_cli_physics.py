@@ -35,7 +35,7 @@ def test_chord_through_the_fold_warns_in_one_line():
     assert r.exit_code == 0, r.output
     out = json.loads(r.stdout)
     assert out["chord_through_fold"] == [True, False, False]
-    lines = r.stderr.strip().splitlines()
+    lines = [x for x in r.stderr.strip().splitlines() if "chord" in x]  # (bodies 0-2 also cross)
     assert len(lines) == 1 and lines[0].startswith("selaxis: warning:") and "joint(s) 1" in lines[0]
     quiet = run("forward", "--axes", "3,1,0", "--forces", "4,3", "--json")
     assert quiet.stderr == "" and json.loads(quiet.stdout)["chord_through_fold"] == [False] * 3
@@ -99,7 +99,8 @@ def test_solid_beyond_validity_warns():
     r = run("forward", "--axes", "1,0,3", "--forces", "30,0", "--json")
     out = json.loads(r.stdout)
     assert out["solid_beyond_validity"] == [False, True, False]
-    assert "solid joint(s) 2" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    solid = [x for x in r.stderr.strip().splitlines() if "solid" in x]  # (the fold also crosses bodies)
+    assert len(solid) == 1 and "solid joint(s) 2" in solid[0]
     r = run("forward", "--axes", "1,0,3", "--forces", "4,0", "--json")
     assert json.loads(r.stdout)["solid_beyond_validity"] == [False] * 3 and r.stderr == ""
 

@@ -296,7 +296,27 @@ def test_cli_self_contact_flag_pair():
     default = CliRunner().invoke(main, ["forward", "--axes", "3,3,3", "--forces", "20,0", "--json"])
     import json
 
-    a, b, c = (json.loads(r.output) for r in (on, off, default))
+    a, b, c = (json.loads(r.stdout) for r in (on, off, default))
     assert a["self_contact"] is True and b["self_contact"] is None and c == b
     np.testing.assert_allclose(np.array(a["theta_rad"])[[0, 2]], FOLD, atol=1e-9)
     assert a["touching"] == [[0, 3]]
+
+
+def test_cli_warns_when_the_paper_model_passes_bodies_through_each_other():
+    from click.testing import CliRunner
+
+    from selaxis.cli import main
+
+    def run(*args: str):
+        return CliRunner().invoke(main, ["forward", *args])
+
+    curl = run("--axes", "3,3,3", "--forces", "20,0")
+    assert curl.exit_code == 0
+    # an independent check of the warning's pairs: the separating-axis values of that shape
+    el = sx.Element.default()
+    phi = body_separation(el, (3, 3, 3), sx.forward_statics(el, (3, 3, 3), (20, 0)).theta)
+    crossing = [f"{a}-{b}" for a, b in np.argwhere(np.triu(phi < 0))]
+    assert crossing == ["0-2", "0-3", "1-3"]
+    assert f"bodies {', '.join(crossing)} pass through each other" in curl.stderr
+    assert "pass through" not in run("--axes", "3,3,3", "--forces", "20,0", "--self-contact").stderr
+    assert "pass through" not in run("--axes", "1,0,3", "--forces", "4,0").stderr

@@ -137,8 +137,13 @@ def sequence_dict(state: MeltState) -> dict:
     }
 
 
-def warn_model_range(eq: Equilibrium) -> None:
-    """One line on stderr for each way the result leaves the model's range."""
+def warn_model_range(eq: Equilibrium, element: Element | None = None) -> None:
+    """One line on stderr for each way the result leaves the model's range.
+
+    With ``element`` (a result from a flat reference), a result solved without self-contact is
+    also checked for bodies that pass through each other (:func:`selaxis.contact.body_separation`,
+    microseconds for one case): the paper's model does not know the strip's thickness.
+    """
     if eq.chord_through_fold is not None and np.any(eq.chord_through_fold):
         joints = sorted({int(i) + 1 for i in np.argwhere(eq.chord_through_fold)[:, -1]})
         click.echo(
@@ -153,6 +158,18 @@ def warn_model_range(eq: Equilibrium) -> None:
             "validity angle; a solid segment is only a linear spring for small bends",
             err=True,
         )
+    if element is not None and eq.self_contact is None:
+        from ..contact import CONTACT_TOL, body_separation
+
+        phi = body_separation(element, eq.axes, eq.theta)
+        pairs = np.argwhere(np.triu(phi < -CONTACT_TOL * element.length).any(axis=tuple(range(phi.ndim - 2))))
+        if len(pairs):
+            names = ", ".join(f"{a}-{b}" for a, b in pairs)
+            click.echo(
+                f"selaxis: warning: bodies {names} pass through each other in this shape (the paper's "
+                "model ignores the thickness); --self-contact gives the contact-limited shape",
+                err=True,
+            )
 
 
 def _print_equilibrium(eq: Equilibrium) -> None:
@@ -215,7 +232,7 @@ def register(group: click.Group) -> None:
         eq = forward_statics(
             el, ax, f, method=method, convex=convex, gravity=gravity, self_contact=self_contact
         )
-        warn_model_range(eq)
+        warn_model_range(eq, el if not self_contact else None)
         u = None
         if uncertainty:
             u = propagate(
