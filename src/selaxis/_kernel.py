@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from ._errors import InputError
 from ._joint import JointDiagnosis, JointProblem, JointSolution
-from ._rows import MODEL_CODES, flat_case, one_row, out_width, row_size
+from ._rows import MODEL_CODES, flat_case, one_row, out_width, row_size, tendon_constants
 from .geometry import Element
 
 BACKENDS = ("auto", "numpy", "compiled")
@@ -166,6 +166,24 @@ def _pack(element: Element, convex: str) -> NDArray[np.float64]:
         + [ref.slope_convex[0].astype(np.float64), ref.slope_convex[1].astype(np.float64)],
         axis=-1,
     )  # (N, C+1, m, 9)
+    m = md.z.shape[-1]
+    model = MODEL_CODES[convex]
+    z = np.broadcast_to(md.z, (n, c1, m)).tolist()
+    lower, upper, spans = ref.lower.tolist(), ref.upper.tolist(), per[..., :6].tolist()
+    memo: dict[tuple[float, ...], list[float]] = {}  # equal segments share their constants
+
+    def constants(args: tuple[float, ...]) -> list[float]:
+        if args not in memo:
+            memo[args] = tendon_constants(*args, model)
+        return memo[args]
+
+    fixed = [
+        [
+            [v for q in range(m) for v in constants((*spans[i][a][q], z[i][a][q], lower[i][a], upper[i][a]))]
+            for a in range(c1)
+        ]
+        for i in range(n)
+    ]  # (N, C+1, 7 m): the row code's values at theta = 0 and at the limits
     blocks = np.concatenate(
         [
             element.stiffness_table[..., None],
@@ -174,6 +192,7 @@ def _pack(element: Element, convex: str) -> NDArray[np.float64]:
             per.reshape(n, c1, -1),
             np.reshape(W, (n, c1, 9)),
             np.reshape(W2, (n, c1, 9)),
+            np.array(fixed, dtype=np.float64).reshape(n, c1, -1),
         ],
         axis=-1,
     )

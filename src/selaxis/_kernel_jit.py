@@ -29,6 +29,7 @@ for _fn in (
     _rows._eval,
     _rows._descend,
     _rows.solve_row,
+    _rows.solve_from,
     _rows.diagnose_row,
     _rows.one_row,
     _rows.row_size,
@@ -41,7 +42,7 @@ for _fn in (
 #: The first 16 hex digits of the sha256 of ``_rows.py``. Numba's disk cache is keyed by this
 #: file's time stamp alone, so a change of the row code must change this file too, or a stale
 #: kernel would load: tests/test_backends.py checks that the digest is current.
-ROWS_DIGEST = "d95cdf297aef3f90"
+ROWS_DIGEST = "9cd9c6fa1039c88a"
 
 one_row = _rows.one_row
 flat_case = _rows.flat_case

@@ -146,6 +146,7 @@ def _descend(
     smooth: bool,
     g0: float,
     h0: float,
+    g_bound: float,
     tol: float,
     max_iter: int,
     n_grid: int,
@@ -153,15 +154,15 @@ def _descend(
     res: Any,
 ) -> None:
     """From ``start`` downhill along ``s`` (+1 / -1) to the first minimum (_joint._descend);
-    writes theta, iterations, converged into ``res[0:3]``."""
+    ``g_bound`` is dV/dtheta at the limit ahead, one-sided toward ``s``. Writes theta,
+    iterations, converged into ``res[0:3]``."""
     bend0 = rb[1]
     bound = upper if s > 0 else lower
     span = _max(s * (bound - start), 0.0)
     lo = 0.0
     hi = span
     g_lo = s * g0
-    e5 = _eval(rb, m, bound, s, model)
-    g_hi = s * e5[0]
+    g_hi = s * g_bound
     if g_lo >= 0.0 and h0 < 0.0 and span > 0.0:
         nudge = _min(math.sqrt(EPS), 0.5 * span)
         e5 = _eval(rb, m, start + s * nudge, s, model)
@@ -279,19 +280,74 @@ def solve_row(
     g_r, h_r, noise_r = e5[0], e5[1], _FLAT * e5[3]
     e5 = _eval(rb, m, 0.0, -1.0, model)
     g_l, h_l, noise_l = e5[0], e5[1], _FLAT * e5[3]
+    solve_from(
+        rb,
+        m,
+        lower,
+        upper,
+        smooth,
+        g_r,
+        h_r,
+        noise_r,
+        g_l,
+        h_l,
+        noise_l,
+        False,
+        0.0,
+        0.0,
+        tol,
+        max_iter,
+        n_grid,
+        model,
+        res,
+    )
+
+
+def solve_from(
+    rb: Any,
+    m: int,
+    lower: float,
+    upper: float,
+    smooth: bool,
+    g_r: float,
+    h_r: float,
+    noise_r: float,
+    g_l: float,
+    h_l: float,
+    noise_l: float,
+    have_bounds: bool,
+    g_upper: float,
+    g_lower: float,
+    tol: float,
+    max_iter: int,
+    n_grid: int,
+    model: int,
+    res: Any,
+) -> None:
+    """:func:`solve_row` from the one-sided dV/dtheta, d2V/dtheta2 and torque noise at theta = 0
+    (right, left); with ``have_bounds``, dV/dtheta at the upper limit (toward +) and the lower
+    (toward -) are given, else evaluated where needed."""
     right = (g_r < -noise_r) or (abs(g_r) <= noise_r and h_r < 0.0)
     left = (g_l > noise_l) or (abs(g_l) <= noise_l and h_l < 0.0)
     theta = 0.0
     iterations = 0.0
     converged = 1.0
+    if not have_bounds and right:
+        g_upper = _eval(rb, m, upper, 1.0, model)[0]
+    if not have_bounds and left:
+        g_lower = _eval(rb, m, lower, -1.0, model)[0]
     if right or left:
         if right:
-            _descend(rb, m, 0.0, 1.0, lower, upper, smooth, g_r, h_r, tol, max_iter, n_grid, model, res)
+            _descend(
+                rb, m, 0.0, 1.0, lower, upper, smooth, g_r, h_r, g_upper, tol, max_iter, n_grid, model, res
+            )
         else:
-            _descend(rb, m, 0.0, -1.0, lower, upper, smooth, g_l, h_l, tol, max_iter, n_grid, model, res)
+            _descend(
+                rb, m, 0.0, -1.0, lower, upper, smooth, g_l, h_l, g_lower, tol, max_iter, n_grid, model, res
+            )
         theta, iterations, converged = res[0], res[1], res[2]
     if right and left:
-        _descend(rb, m, 0.0, -1.0, lower, upper, smooth, g_l, h_l, tol, max_iter, n_grid, model, res)
+        _descend(rb, m, 0.0, -1.0, lower, upper, smooth, g_l, h_l, g_lower, tol, max_iter, n_grid, model, res)
         e5 = _eval(rb, m, res[0], 0.0, model)
         e_new = e5[2]
         e5 = _eval(rb, m, theta, 0.0, model)
@@ -377,13 +433,46 @@ def one_row(r: int, a: Any, tol: float, max_iter: int, n_grid: int, model: int, 
 #: Per (segment, axis) block of the packed table (:func:`table_layout`): stiffness, lower, upper,
 #: then per tendon q at ``3 + 9 q``: d2min, rho, delta, chord_flat, wrap_p, wrap_q, cross, and
 #: whether the slope is convex toward + and toward - (1.0 / 0.0); then hat(u) and hat(u)^2,
-#: row-major (9 each).
+#: row-major (9 each); then per tendon q at ``3 + 9 m + 18 + 7 q`` what the row code would
+#: evaluate at points fixed by the table (:func:`tendon_constants`): the chord's guard, slope
+#: and curvature at theta = 0 toward + and toward -, the slope at the upper limit (toward +) and
+#: at the lower (toward -).
 _TAB_PER = 9
+_PRE_PER = 7
 
 
 def block_size(m: int) -> int:
     """Length of one (segment, axis) block of the packed table for ``m`` tendons."""
-    return 3 + _TAB_PER * m + 18
+    return 3 + (_TAB_PER + _PRE_PER) * m + 18
+
+
+def tendon_constants(
+    d2min: float,
+    rho: float,
+    delta: float,
+    chord_flat: float,
+    wrap_p: float,
+    wrap_q: float,
+    z: float,
+    lower: float,
+    upper: float,
+    model: int,
+) -> list[float]:
+    """The last ``_PRE_PER`` entries of a tendon in a block of the packed table: the values
+    :func:`_span` gives on the flat reference (zero frozen bend) at theta = 0 (toward + and -)
+    and at the limits, computed by the same code, so that the fused kernel reads what it would
+    have evaluated (plain Python; NaN where Python's math refuses absurd values)."""
+    rb = [0.0] * row_size(1)
+    rb[_ROW : _ROW + 8] = [d2min, rho, delta, chord_flat, wrap_p, wrap_q, z, 1.0]
+    try:
+        finish_row(rb, 1)
+        right = _span(rb, _ROW, 0.0, 0.0, 1.0, model)
+        left = _span(rb, _ROW, 0.0, 0.0, -1.0, model)
+        at_upper = _span(rb, _ROW, upper, 0.0 + upper, 1.0, model)[1]
+        at_lower = _span(rb, _ROW, lower, 0.0 + lower, -1.0, model)[1]
+    except (ArithmeticError, ValueError):
+        return [math.nan] * _PRE_PER
+    return [rb[_ROW + 8], right[1], right[2], left[1], left[2], at_upper, at_lower]
 
 
 def out_width(n: int) -> int:
@@ -459,18 +548,63 @@ def flat_case(
                         allok = False
             if reach and not allok:
                 smooth = False
-        rb[0] = tab[base]
+        k = tab[base]
+        rb[0] = k
+        pre = base + 3 + _TAB_PER * m + 18
+        # dV/dtheta, d2V/dtheta2 and the torque scale at 0 (toward +, -), dV/dtheta at the limits:
+        # _eval's sums, in its order, of the table's values at these fixed points
+        g_r = 0.0
+        h_r = 0.0
+        t_r = 0.0
+        g_l = 0.0
+        h_l = 0.0
+        t_l = 0.0
+        g_u = 0.0
+        g_d = 0.0
         for q in range(m):
             o = _ROW + _PER * q
             t = base + 3 + _TAB_PER * q
             for u in range(6):
                 rb[o + u] = tab[t + u]
+            fq = forces[fb + q]
             rb[o + 6] = tab[zo + q]
-            rb[o + 7] = forces[fb + q]
-        finish_row(rb, m)
+            rb[o + 7] = fq
+            p = pre + _PRE_PER * q
+            rb[o + 8] = tab[p]
+            if fq == 0.0:
+                continue
+            g_r += fq * tab[p + 1]
+            h_r += fq * tab[p + 2]
+            t_r += fq * abs(tab[p + 1])
+            g_l += fq * tab[p + 3]
+            h_l += fq * tab[p + 4]
+            t_l += fq * abs(tab[p + 3])
+            g_u += fq * tab[p + 5]
+            g_d += fq * tab[p + 6]
         lo = tab[base + 1]
         hi = tab[base + 2]
-        solve_row(rb, m, lo, hi, smooth, tol, max_iter, n_grid, model, res)
+        ke = k * (0.0 - 0.0)
+        solve_from(
+            rb,
+            m,
+            lo,
+            hi,
+            smooth,
+            ke + g_r,
+            k + h_r,
+            _FLAT * (abs(ke) + t_r + EPS),
+            ke + g_l,
+            k + h_l,
+            _FLAT * (abs(ke) + t_l + EPS),
+            True,
+            k * (hi - 0.0) + g_u,
+            k * (lo - 0.0) + g_d,
+            tol,
+            max_iter,
+            n_grid,
+            model,
+            res,
+        )
         diagnose_row(rb, m, res[0], lo, hi, tol, model, res)
         th = res[0]
         out[ob + i] = th
