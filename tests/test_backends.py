@@ -290,3 +290,16 @@ def test_the_kernel_module_names_the_row_code_it_was_compiled_from():
 
     digest = hashlib.sha256(Path(_rows.__file__).read_bytes()).hexdigest()[:16]
     assert _kernel_jit.ROWS_DIGEST == digest, f"set ROWS_DIGEST = {digest!r} in _kernel_jit.py"
+
+
+@needs_numba
+def test_the_serial_and_threaded_kernels_have_their_own_cache_entries():
+    """Numba names a disk-cache entry by the function's name and line, not by ``parallel``: one
+    function compiled both ways made the serial kernel load the threaded one now and then (a
+    single case then took milliseconds). Each must be its own function."""
+    from selaxis import _kernel_jit as kj
+
+    serial, threaded = kj.run_flat_serial, kj.run_flat_parallel
+    assert serial.py_func is not threaded.py_func
+    assert serial._cache._cache_file._index_path != threaded._cache._cache_file._index_path
+    assert serial.targetoptions.get("parallel") is not True and threaded.targetoptions["parallel"]

@@ -67,28 +67,45 @@ def run(arrays, tol, max_iter, n_grid, model, out):  # type: ignore[no-untyped-d
                 out[r, q] = res[q]
 
 
-def _run_flat(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, out):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """Every case of the flat ``axes`` (M * n,), ``forces`` (M * m,) from the flat reference into
-    the flat ``out`` (see :func:`selaxis._rows.flat_case`)."""
+def _flat_block(b, block, tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, out):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Cases ``b * block`` to ``(b + 1) * block`` of :func:`run_flat_serial` with their scratch."""
     m_cases = axes.shape[0] // max(n, 1)
+    rb = np.empty(row_size(m))
+    ev = np.empty(8)
+    res = np.empty(9)
+    sc = np.empty(30)
+    for j in range(b * block, min(m_cases, (b + 1) * block)):
+        flat_case(j, tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, rb, ev, res, sc, out)
+
+
+register_jitable(_flat_block)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def run_flat_serial(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, out):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Every case of the flat ``axes`` (M * n,), ``forces`` (M * m,) from the flat reference into
+    the flat ``out`` (see :func:`selaxis._rows.flat_case`), on the calling thread."""
     block = max(BLOCK // max(n, 1), 1)
-    n_blocks = (m_cases + block - 1) // block
-    size = row_size(m)
-    for b in numba.prange(n_blocks):  # a plain range where compiled serial
-        rb = np.empty(size)
-        ev = np.empty(8)
-        res = np.empty(9)
-        sc = np.empty(30)
-        for j in range(b * block, min(m_cases, (b + 1) * block)):
-            flat_case(j, tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, rb, ev, res, sc, out)
+    n_blocks = (axes.shape[0] // max(n, 1) + block - 1) // block
+    for b in range(n_blocks):
+        _flat_block(b, block, tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, out)
+
+
+@numba.njit(parallel=True, cache=True, error_model="numpy")
+def run_flat_parallel(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, out):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """:func:`run_flat_serial` on threads, over blocks of cases. A function of its own, not the
+    serial one compiled twice: Numba's disk cache names an entry by the function's name and
+    line, not by ``parallel``, so one source compiled both ways made each load the other's code
+    at random (a single case on threads: milliseconds)."""
+    block = max(BLOCK // max(n, 1), 1)
+    n_blocks = (axes.shape[0] // max(n, 1) + block - 1) // block
+    for b in numba.prange(n_blocks):
+        _flat_block(b, block, tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, out)
 
 
 #: Cases from which the fused kernel runs on threads; below, thread start-up costs more than it
 #: saves (a single case: about 1 ms on threads, microseconds serial).
 PARALLEL_CASES = 2000
-
-run_flat_parallel = numba.njit(parallel=True, cache=True, error_model="numpy")(_run_flat)
-run_flat_serial = numba.njit(cache=True, error_model="numpy")(_run_flat)
 
 
 class CompileWarning(UserWarning):
@@ -141,7 +158,7 @@ def run_flat(
     model: int,
     out: np.ndarray,
 ) -> None:
-    """:func:`_run_flat`, on threads for at least ``PARALLEL_CASES`` cases."""
+    """:func:`run_flat_serial`, or :func:`run_flat_parallel` for at least ``PARALLEL_CASES`` cases."""
     fn = run_flat_parallel if axes.shape[0] >= PARALLEL_CASES * n else run_flat_serial
     announce(fn, 6)  # the caller of forward_statics
     fn(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, out)
