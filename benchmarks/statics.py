@@ -6,7 +6,8 @@ Run: ``.venv/bin/python benchmarks/statics.py [--cases 100000] [--serial 500]``.
 * **paper-style**: the paper's fixed point ``theta <- K^-1 P(theta) f`` (SymPy-free), one case per
   call (``method="fixed-point"``), on the first ``--serial`` cases;
 * **forward, batched**: every case in one call, ``backend="numpy"`` and ``"compiled"`` (the fused
-  Numba kernel; its one-off compile or cache load is timed separately and left out);
+  Numba kernel; its one-off compile or cache load is timed separately and left out), the latter
+  also on one thread (``numba.set_num_threads(1)``), to show what the threads add;
 * **forward, single**: one case per call, ``backend="numpy"``, ``"auto"`` (the fused row code in
   plain Python: what the CLI gets, no compiler) and ``"compiled"`` (the serial kernel: what a
   control loop asks for);
@@ -106,6 +107,15 @@ def main() -> None:
         row(
             f"forward batched, {backend}", s, f"{args.cases} cases, all converged: {bool(eq.converged.all())}"
         )
+    import numba  # the compiled line again on one thread: what the second core adds
+
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    s = per_case(
+        lambda: sx.forward_statics(el, axes, forces, backend="compiled", self_contact=False), args.cases
+    )
+    numba.set_num_threads(threads)
+    row("forward batched, compiled, 1 thread", s, f"{args.cases} cases (the line above: {threads} threads)")
     ref = sx.forward_statics(
         el, axes[: args.single], forces[: args.single], backend="numpy", self_contact=False
     )
