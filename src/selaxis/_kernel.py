@@ -172,14 +172,15 @@ def _pack(element: Element, convex: str) -> NDArray[np.float64]:
     lower, upper, spans = ref.lower.tolist(), ref.upper.tolist(), per[..., :6].tolist()
     memo: dict[tuple[float, ...], list[float]] = {}  # equal segments share their constants
 
-    def constants(args: tuple[float, ...]) -> list[float]:
-        if args not in memo:
-            memo[args] = tendon_constants(*args, model)
-        return memo[args]
+    def constants(sp: list[float], z_q: float, lo: float, hi: float) -> list[float]:
+        key = (*sp, z_q, lo, hi)
+        if key not in memo:
+            memo[key] = tendon_constants(sp[0], sp[1], sp[2], sp[3], sp[4], sp[5], z_q, lo, hi, model)
+        return memo[key]
 
     fixed = [
         [
-            [v for q in range(m) for v in constants((*spans[i][a][q], z[i][a][q], lower[i][a], upper[i][a]))]
+            [v for q in range(m) for v in constants(spans[i][a][q], z[i][a][q], lower[i][a], upper[i][a])]
             for a in range(c1)
         ]
         for i in range(n)
