@@ -25,7 +25,6 @@ for _fn in (
     _rows._min,
     _rows._sign,
     _rows.finish_row,
-    _rows._span,
     _rows._eval,
     _rows._descend,
     _rows.solve_row,
@@ -38,6 +37,9 @@ for _fn in (
     _rows.flat_case,
 ):
     register_jitable(_fn)
+# Inlined where it is called (Numba's IR inlining): about 8 % off the fused kernel, bitwise the
+# same results, no longer compile. Inlining _eval as well saved 3 % more but tripled the compile.
+register_jitable(inline="always")(_rows._span)
 
 #: The first 16 hex digits of the sha256 of ``_rows.py``. Numba's disk cache is keyed by this
 #: file's time stamp alone, so a change of the row code must change this file too, or a stale
