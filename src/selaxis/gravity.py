@@ -225,19 +225,29 @@ def gravity_energy(
         Acceleration of gravity in the base frame, m/s^2 (e.g. (0, 0, -9.81)).
     frozen : FrozenShape, optional
     """
+    terms, batch = _public_terms(element, axes, theta, gravity, frozen)
+    return terms.energy.reshape(batch)
+
+
+def _public_terms(
+    element: Element, axes: ArrayLike, theta: ArrayLike, gravity: ArrayLike, frozen: FrozenShape | None
+) -> tuple[_GravityTerms, tuple[int, ...]]:
+    """Validated inputs of :func:`gravity_energy` and :func:`gravity_torque`, and gravity's energy
+    and gradient at every case (flat rows) with the cases' batch shape."""
     from ._arrays import as_float_array
     from .kinematics import cases_shape
 
     ax = as_axes(element, axes)
-    th = as_float_array(theta, "theta", element.n_segments, "rad")
+    n = element.n_segments
+    th = as_float_array(theta, "theta", n, "rad")
     g = as_gravity(gravity)
     if g is None:
         raise InputError("gravity must be given (gx, gy, gz) in m/s^2, got None")
     fz = _check_frozen(element, frozen)
     batch = cases_shape(ax.shape[:-1], th.shape[:-1], g.shape[:-1], frozen=fz)
     model = GravityModel.build(element, ax, g, fz, batch)
-    flat = np.broadcast_to(th, batch + (element.n_segments,)).reshape(-1, element.n_segments)
-    return model.terms(flat, hessian=False).energy.reshape(batch)
+    flat = np.broadcast_to(th, batch + (n,)).reshape(-1, n)
+    return model.terms(flat, hessian=False), batch
 
 
 # -- the coupled minimisation ---------------------------------------------------------------------
@@ -432,20 +442,8 @@ def gravity_torque(
 
     Parameters are those of :func:`gravity_energy`.
     """
-    from ._arrays import as_float_array
-    from .kinematics import cases_shape
-
-    ax = as_axes(element, axes)
-    th = as_float_array(theta, "theta", element.n_segments, "rad")
-    g = as_gravity(gravity)
-    if g is None:
-        raise InputError("gravity must be given (gx, gy, gz) in m/s^2, got None")
-    fz = _check_frozen(element, frozen)
-    n = element.n_segments
-    batch = cases_shape(ax.shape[:-1], th.shape[:-1], g.shape[:-1], frozen=fz)
-    model = GravityModel.build(element, ax, g, fz, batch)
-    flat = np.broadcast_to(th, batch + (n,)).reshape(-1, n)
-    return model.terms(flat, hessian=False).gradient.reshape(batch + (n,))
+    terms, batch = _public_terms(element, axes, theta, gravity, frozen)
+    return terms.gradient.reshape(batch + (element.n_segments,))
 
 
 def weight_as_rest(
