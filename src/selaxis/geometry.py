@@ -431,23 +431,22 @@ class Element:
     def fold_angles(self) -> NDArray[np.float64]:
         """Fold-line angle per (segment, axis index), rad, shape (N, C + 1); index 0 is the solid
         segment's transverse line, missing candidates are NaN."""
-        n, c = self.n_segments, int(self.n_candidates.max(initial=0))
-        table = np.full((n, c + 1), np.nan)
-        table[:, 0] = math.radians(TRANSVERSE_DEG)
-        for i, group in enumerate(self.candidates):
-            for j, fl in enumerate(group):
-                table[i, j + 1] = fl.angle
-        return frozen(table)
+        return self._candidate_table(math.radians(TRANSVERSE_DEG), "angle")
 
     @cached_property
     def stiffness_table(self) -> NDArray[np.float64]:
         """Joint stiffness per (segment, axis index), N·mm/rad, shape (N, C + 1); index 0 solid."""
+        return self._candidate_table(self.solid_stiffness, "stiffness")
+
+    def _candidate_table(self, solid: float | tuple[float, ...], field: str) -> NDArray[np.float64]:
+        """Per (segment, axis index), shape (N, C + 1): ``solid`` at index 0, the candidate fold
+        lines' ``field`` at 1.., NaN where a segment has fewer candidates."""
         n, c = self.n_segments, int(self.n_candidates.max(initial=0))
         table = np.full((n, c + 1), np.nan)
-        table[:, 0] = self.solid_stiffness
+        table[:, 0] = solid
         for i, group in enumerate(self.candidates):
             for j, fl in enumerate(group):
-                table[i, j + 1] = fl.stiffness
+                table[i, j + 1] = getattr(fl, field)
         return frozen(table)
 
     @cached_property
