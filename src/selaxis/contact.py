@@ -502,6 +502,26 @@ def _place_table(
     return x if t is None else x + t[:, None, :]
 
 
+def _pair_bodies(
+    element: Element,
+    ax: NDArray[np.int64],
+    theta: NDArray[np.float64],
+    fz: FrozenShape | None,
+    ri: NDArray[np.int64],
+    ki: NDArray[np.int64],
+) -> tuple[tuple[Any, Any, Any], tuple[Any, Any, Any], NDArray[np.float64], NDArray[np.float64]]:
+    """For pairs ``ki`` of cases ``ri`` (each (I,)): the body-table keys ``(b, k0, k1)`` of both
+    bodies of each pair and their poses, (I, 4, 4) each."""
+    n = element.n_segments
+    bodies, _ = _chain(element, ax, theta, fz, keep_bodies=True)
+    assert bodies is not None
+    k0, k1 = _body_keys(_geometric_axes(element, ax), n)
+    pairs = _all_pairs(n + 1)
+    a, b = pairs[ki, 0], pairs[ki, 1]
+    ka, kb = (a, k0[ri, a], k1[ri, a]), (b, k0[ri, b], k1[ri, b])
+    return ka, kb, bodies[ri, a], bodies[ri, b]
+
+
 def _contact_features(
     element: Element, ax: NDArray[np.int64], theta: NDArray[np.float64], fz: FrozenShape | None,
     phi: NDArray[np.float64],
@@ -511,12 +531,10 @@ def _contact_features(
     it: the contact points, each a smooth constraint ``n . (y_v - x_u) >= 0`` (one vertex where
     the axis is a face normal of that body, whose support is the face)."""
     V, nv, Nr, nn, Ed, ne, _, _ = _body_table(element)
-    n = element.n_segments
     r, p = phi.shape
     k = V.shape[3]
     kf = int(max(nn.max(), ne.max()))  # face normals and edges per body: fewer than vertices
     Nr, Ed = Nr[..., :kf, :], Ed[..., :kf, :]
-    pairs = _all_pairs(n + 1)
     shape = (r, p, _SLOTS)
     ints = [np.zeros(shape, np.int64) for _ in range(6)]
     out = _Features(
@@ -525,15 +543,10 @@ def _contact_features(
     ri, ki = np.nonzero(np.isfinite(phi) & (phi <= 1e-2 * element.length))
     if not ri.size:
         return out
-    bodies, _ = _chain(element, ax, theta, fz, keep_bodies=True)
-    assert bodies is not None
-    k0, k1 = _body_keys(_geometric_axes(element, ax), n)
-    a, b = pairs[ki, 0], pairs[ki, 1]
-    Ra, Rb = bodies[ri, a, :3, :3], bodies[ri, b, :3, :3]
-    ka = (a, k0[ri, a], k1[ri, a])
-    kb = (b, k0[ri, b], k1[ri, b])
-    xa = _place_table(V, *ka, Ra, bodies[ri, a, :3, 3])
-    xb = _place_table(V, *kb, Rb, bodies[ri, b, :3, 3])
+    ka, kb, Ta, Tb = _pair_bodies(element, ax, theta, fz, ri, ki)
+    Ra, Rb = Ta[:, :3, :3], Tb[:, :3, :3]
+    xa = _place_table(V, *ka, Ra, Ta[:, :3, 3])
+    xb = _place_table(V, *kb, Rb, Tb[:, :3, 3])
     idx, idf = np.arange(k), np.arange(kf)
     ma, mb = idx < nv[ka][:, None], idx < nv[kb][:, None]
     fa, fb = _place_table(Nr, *ka, Ra, None), _place_table(Nr, *kb, Rb, None)
@@ -585,22 +598,16 @@ def _feature_values(
 ) -> NDArray[np.float64]:  # fmt: skip
     """The contact-point gaps ``n . (y_v - x_u)`` (R, P, C) of fixed features (0 where invalid)."""
     V, _, Nr, _, Ed, _, _, _ = _body_table(element)
-    n = element.n_segments
     out = np.zeros(feat.valid.shape)
     ri, ki, ci = np.nonzero(feat.valid)
     if not ri.size:
         return out
-    bodies, _ = _chain(element, ax, theta, fz, keep_bodies=True)
-    assert bodies is not None
-    k0, k1 = _body_keys(_geometric_axes(element, ax), n)
-    pairs = _all_pairs(n + 1)
-    a, b = pairs[ki, 0], pairs[ki, 1]
-    ka, kb = (a, k0[ri, a], k1[ri, a]), (b, k0[ri, b], k1[ri, b])
-    Ra, Rb = bodies[ri, a, :3, :3], bodies[ri, b, :3, :3]
+    ka, kb, Ta, Tb = _pair_bodies(element, ax, theta, fz, ri, ki)
+    Ra, Rb = Ta[:, :3, :3], Tb[:, :3, :3]
     sl = (ri, ki, ci)
     kind_, fi, fj = feat.kind[sl], feat.i[sl], feat.j[sl]
-    x = np.einsum("iab,ib->ia", Ra, V[ka][np.arange(ri.size), feat.u[sl]]) + bodies[ri, a, :3, 3]
-    y = np.einsum("iab,ib->ia", Rb, V[kb][np.arange(ri.size), feat.v[sl]]) + bodies[ri, b, :3, 3]
+    x = np.einsum("iab,ib->ia", Ra, V[ka][np.arange(ri.size), feat.u[sl]]) + Ta[:, :3, 3]
+    y = np.einsum("iab,ib->ia", Rb, V[kb][np.arange(ri.size), feat.v[sl]]) + Tb[:, :3, 3]
     na = np.einsum("iab,ib->ia", Ra, Nr[ka][np.arange(ri.size), fi])
     nb = np.einsum("iab,ib->ia", Rb, Nr[kb][np.arange(ri.size), fi])
     c = np.cross(
