@@ -67,6 +67,14 @@ def _compile(xml: str) -> Any:
         raise InputError(f"MuJoCo cannot compile the exported model: {str(exc).splitlines()[0]}") from None
 
 
+def _checked_model(xml: str, n_obstacles: int) -> Any:
+    """The MuJoCo model of exported MJCF text, refused where one of its ``n_obstacles`` obstacles
+    overlaps the strip at rest (:func:`_rest_overlaps`)."""
+    model = _compile(xml)
+    _rest_overlaps(model, n_obstacles)
+    return model
+
+
 def _obstacle_geoms(model: Any, n_obstacles: int) -> NDArray[np.int64]:
     mujoco = _mujoco()
     return np.array(
@@ -443,8 +451,7 @@ def simulate(
         timestep=timestep,
         check=False,
     )
-    model = _compile(xml)
-    _rest_overlaps(model, len(obs))
+    model = _checked_model(xml, len(obs))
     data = mujoco.MjData(model)
     if initial_theta is not None:
         data.qpos[:] = as_float_array(initial_theta, "initial_theta", element.n_segments, "rad")

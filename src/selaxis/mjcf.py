@@ -449,10 +449,9 @@ def to_mjcf(
     positive_number("density", density, "kg/m^3")
     xml = _document(lay, obs, g, tau, dt, density, convex)
     if check:
-        from .dynamics import _compile, _rest_overlaps
+        from .dynamics import _checked_model
 
-        model = _compile(xml)
-        _rest_overlaps(model, len(obs))
+        _checked_model(xml, len(obs))
     return xml
 
 

@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._arrays import as_float_array, positive_number
 from ._errors import InputError, UnreachableError
-from .dynamics import _compile, _mujoco, _readonly, _rest_overlaps
+from .dynamics import _checked_model, _mujoco, _readonly
 from .geometry import Element
 from .gravity import one_gravity
 from .kinematics import FrozenShape, forward_kinematics
@@ -271,8 +271,7 @@ def follow(
         timestep=timestep,
         check=False,
     )
-    model = _compile(xml)
-    _rest_overlaps(model, len(tuple(obstacles)))
+    model = _checked_model(xml, len(tuple(obstacles)))
     data = mujoco.MjData(model)
     knots = np.linspace(0.0, T, len(desired_path))
     k_diag = np.diag(stiffness_matrix(element, ax))
