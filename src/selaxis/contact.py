@@ -948,7 +948,13 @@ def _merit(
     """l1 merit: energy plus rho times the summed interpenetration, (R,)."""
     energy, _, _ = _energy_terms(prob, grav, theta)
     phi = pair_separations(element, ax, theta, fz, exact=True, kind=kind)
-    return energy + rho * np.maximum(-np.where(np.isfinite(phi), phi, 0.0), 0.0).sum(-1)
+    return energy + rho * _interpenetration(phi)
+
+
+def _interpenetration(phi: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Summed interpenetration of the checked pairs, sum max(-phi, 0) (mm), (R,): the merit's
+    penalty, and the violation its predicted decrease removes."""
+    return np.maximum(-np.where(np.isfinite(phi), phi, 0.0), 0.0).sum(-1)
 
 
 def _project(
@@ -984,7 +990,7 @@ def _line_search(
     # Exact penalty: beyond the contact forces (the multipliers), and at least the torques' size.
     rho = 2.0 * np.abs(lam).sum(-1) + np.abs(grad).max(-1) + 1.0
     m0 = _merit(element, ax, th, fz, prob, grav, rho, kind)
-    viol = np.maximum(-np.where(np.isfinite(phi), phi, 0.0), 0.0).sum(-1)
+    viol = _interpenetration(phi)
     alpha = np.ones(th.shape[0])
     new = th.copy()
     todo = np.ones(th.shape[0], dtype=bool)
