@@ -19,7 +19,7 @@ from .geometry import Element
 from .kinematics import Memory, forward_kinematics
 from .outlines import _cut_axes, _single_axes
 from .plotting._draw import _describe, _render, _set_equal_limits
-from .sequences import MeltState
+from .sequences import MeltState, _step_pairs
 from .statics import forward_statics
 from .tendons import ConvexModel
 
@@ -143,11 +143,7 @@ def _sequence_frames(
         raise InputError(f"frames_per_step must be at least 2, got {frames_per_step}")
     state = MeltState(element, convex=convex, memory=memory)
     frames: list[dict[str, Any]] = []
-    for k, item in enumerate(steps):
-        try:
-            axes, forces = item
-        except (TypeError, ValueError):
-            raise InputError(f"step {k + 1} must be an (axes, forces) pair, got {item!r}") from None
+    for k, axes, forces in _step_pairs(steps):
         ax_sel = _single_axes(element, axes, f"steps[{k}] axes")
         f = as_forces(forces, element.n_tendons, f"steps[{k}] forces")
         ramp = np.linspace(0.0, 1.0, int(frames_per_step))[:, None] * f

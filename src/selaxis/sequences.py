@@ -18,8 +18,9 @@ side) and each step's angles are measured from it. See docs/model.md, "Successiv
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field, fields
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -263,10 +264,17 @@ def run_sequence(
     state = MeltState(
         element, convex=convex, method=method, memory=memory, gravity=gravity, self_contact=self_contact
     )
-    for i, item in enumerate(steps):
+    for _, axes, forces in _step_pairs(steps):
+        state = state.step(axes, forces)
+    return state
+
+
+def _step_pairs(steps: Iterable[Any]) -> Iterator[tuple[int, Any, Any]]:
+    """``(k, axes, forces)`` of every step of a sequence, k 0-based, unpacked as they are reached;
+    a step that is no ``(axes, forces)`` pair raises InputError naming it (1-based)."""
+    for k, item in enumerate(steps):
         try:
             axes, forces = item
         except (TypeError, ValueError):
-            raise InputError(f"step {i + 1} must be an (axes, forces) pair, got {item!r}") from None
-        state = state.step(axes, forces)
-    return state
+            raise InputError(f"step {k + 1} must be an (axes, forces) pair, got {item!r}") from None
+        yield k, axes, forces

@@ -37,7 +37,7 @@ from ._errors import InputError
 from ._parameters import GEOMETRY, ParameterSet, convex_keyword, parameter_set, stiffness_names
 from .geometry import Element, FoldLine, as_axes
 from .kinematics import Memory
-from .sequences import MeltState
+from .sequences import MeltState, _step_pairs
 from .tendons import ConvexModel
 
 __all__ = ["Uncertainty", "propagate", "propagate_sequence", "plot_angle_force_spread", "stiffness_spread"]
@@ -165,11 +165,7 @@ def _draw(params: ParameterSet, cov: NDArray[np.float64], samples: int, seed: in
 def _steps(element: Element, steps: Any) -> tuple[list[tuple[NDArray, NDArray]], tuple[int, ...]]:
     """Validated steps broadcast to their common batch shape."""
     out = []
-    for i, item in enumerate(steps):
-        try:
-            axes, forces = item
-        except (TypeError, ValueError):
-            raise InputError(f"step {i + 1} must be an (axes, forces) pair, got {item!r}") from None
+    for _, axes, forces in _step_pairs(steps):
         out.append((as_axes(element, axes), as_forces(forces, element.n_tendons)))
     if not out:
         raise InputError("a sequence needs at least one (axes, forces) step")
