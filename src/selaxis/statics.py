@@ -297,29 +297,38 @@ def _one_case(element: Element, axes: object, forces: object) -> tuple[list[int]
         if axes.ndim != 1 or axes.dtype.kind not in "iu":
             return None
         axes = axes.tolist()
-    if isinstance(forces, np.ndarray):
-        if forces.ndim != 1 or forces.dtype.kind not in "iuf":
-            return None
-        forces = forces.tolist()
-    if not isinstance(axes, (list, tuple)) or not isinstance(forces, (list, tuple)):
+    if not isinstance(axes, (list, tuple)):
         return None
     cand = _candidates(element)
-    if len(axes) != len(cand) or len(forces) != element.n_tendons:
+    if len(axes) != len(cand):
         return None
     ax = []
     for a, c in zip(axes, cand, strict=True):
         if not (type(a) is int or isinstance(a, np.integer)) or not 0 <= a <= c:
             return None
         ax.append(int(a))
-    f = []
-    for x in forces:
+    f = _plain_reals(forces, element.n_tendons, 0.0, FORCE_LIMIT_N)
+    return None if f is None else (ax, f)
+
+
+def _plain_reals(values: object, n: int, low: float, high: float) -> list[float] | None:
+    """``values`` as a list of n Python floats when it is a 1-D list, tuple or real array of n
+    real numbers, each finite and within [low, high]; None otherwise (the full checks then run)."""
+    if isinstance(values, np.ndarray):
+        if values.ndim != 1 or values.dtype.kind not in "iuf":
+            return None
+        values = values.tolist()
+    if not isinstance(values, (list, tuple)) or len(values) != n:
+        return None
+    out = []
+    for x in values:
         if not (type(x) is float or type(x) is int or isinstance(x, np.floating | np.integer)):
             return None
         x = float(x)
-        if not 0.0 <= x <= FORCE_LIMIT_N:  # also refuses NaN
+        if not (low <= x <= high and math.isfinite(x)):  # also refuses NaN
             return None
-        f.append(x)
-    return ax, f
+        out.append(x)
+    return out
 
 
 def _flat_fused(
@@ -799,21 +808,8 @@ def _one_target(element: Element, axes: object, theta: object) -> tuple[list[int
     one = _one_case(element, axes, [0.0] * element.n_tendons)
     if one is None:
         return None
-    if isinstance(theta, np.ndarray):
-        if theta.ndim != 1 or theta.dtype.kind not in "iuf":
-            return None
-        theta = theta.tolist()
-    if not isinstance(theta, (list, tuple)) or len(theta) != element.n_segments:
-        return None
-    th = []
-    for x in theta:
-        if not (type(x) is float or type(x) is int or isinstance(x, np.floating | np.integer)):
-            return None
-        x = float(x)
-        if not math.isfinite(x):
-            return None
-        th.append(x)
-    return one[0], th
+    th = _plain_reals(theta, element.n_segments, -math.inf, math.inf)
+    return None if th is None else (one[0], th)
 
 
 @dataclass(frozen=True)
