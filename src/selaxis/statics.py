@@ -1062,11 +1062,19 @@ def _holding_forces(
         lo, hi = prob0.lower.reshape(batch + (n,)), prob0.upper.reshape(batch + (n,))
     # On the lower limit only g_right >= 0 is asked for, on the upper only g_left <= 0.
     rows = OneSidedRows(tau, s_left, s_right, th > lo + LIMIT_TOL, th < hi - LIMIT_TOL)
+
+    def judged(f: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_]]:
+        """The torque residual of forces f (..., m), and whether they hold theta stably and
+        within the limits, each (...)."""
+        diag = _diagnosis(element, ax, f, fz, convex, rs, th, theta_tol)
+        return (
+            np.linalg.norm(rows.residuals(f), axis=-1),
+            cast(NDArray[np.bool_], diag.stable.reshape(batch + (n,)).all(-1)),
+            cast(NDArray[np.bool_], diag.within.reshape(batch + (n,)).all(-1)),
+        )
+
     f_nn = np.broadcast_to(nonnegative_one_sided_least_squares(rows), batch + (m,)).copy()
-    res = np.linalg.norm(rows.residuals(f_nn), axis=-1)
-    diag = _diagnosis(element, ax, f_nn, fz, convex, rs, th, theta_tol)
-    stable = diag.stable.reshape(batch + (n,)).all(-1)
-    within = diag.within.reshape(batch + (n,)).all(-1)
+    res, stable, within = judged(f_nn)
     # A torque error worth theta_tol of angle at the stiffest joint counts as zero.
     res_tol = theta_tol * k.max(-1)
     retry = np.flatnonzero(((res <= res_tol) & within & ~stable).reshape(-1))
@@ -1077,10 +1085,8 @@ def _holding_forces(
         f_flat = f_nn.reshape(-1, m)
         f_flat[retry] = _stable_forces(k, rows, curvatures, batch, retry, f_flat[retry], res_tol)
         f_nn = f_flat.reshape(batch + (m,))
-        res = np.linalg.norm(rows.residuals(f_nn), axis=-1)
-        diag = _diagnosis(element, ax, f_nn, fz, convex, rs, th, theta_tol)
-        stable = diag.stable.reshape(batch + (n,)).all(-1)
-    return _Holding(f_nn, res, cast(NDArray[np.bool_], stable), cast(NDArray[np.bool_], within), rows)
+        res, stable, _ = judged(f_nn)
+    return _Holding(f_nn, res, stable, within, rows)
 
 
 def _nearest_in_chunks(
