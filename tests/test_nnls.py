@@ -27,6 +27,35 @@ def test_kink_row_whose_pieces_have_many_minimisers():
     assert np.linalg.norm(rows.residuals(f)) <= 1e-9
 
 
+def test_linear_programme_forces_are_never_negative(monkeypatch):
+    # HiGHS meets f >= 0 only to its feasibility tolerance: the fuzz (with gravity) once got
+    # -7.6e-10 N from it, which the next step refused as a pushing tendon. The answer is clipped.
+    import types
+
+    import scipy.optimize
+
+    from selaxis._nnls import _holding_forces_lp
+
+    rows = OneSidedRows(
+        np.array([165.30707103]),
+        np.array([[-3.21717349, -2.92948655]]),
+        np.array([[-5.97266669, 2.81387539]]),
+        np.array([True]),
+        np.array([True]),
+    )
+    exact = _holding_forces_lp(rows)
+    assert exact is not None and np.all(exact >= 0.0)
+    g_l, g_r = rows.slopes(exact)
+    assert g_l[0] <= 1e-9 and g_r[0] >= -1e-9  # the LP's forces meet both one-sided conditions
+
+    def sloppy(*args, **kwargs):  # what HiGHS may return: a bound missed by round-off
+        return types.SimpleNamespace(status=0, x=np.array([-7.6e-10, exact[1]]))
+
+    monkeypatch.setattr(scipy.optimize, "linprog", sloppy)
+    f = _holding_forces_lp(rows)
+    assert f is not None and f[0] == 0.0 and f[1] == exact[1]
+
+
 def test_no_holding_forces_gives_the_least_residual():
     # Both slopes push the same way whatever f >= 0 does: nothing holds the joint.
     rows = OneSidedRows(

@@ -198,7 +198,10 @@ def _holding_forces_lp(row: OneSidedRows) -> NDArray[np.float64] | None:
         bounds=(0, None),
         method="highs",
     )
-    return res.x if res.status == 0 else None
+    if res.status != 0:
+        return None
+    # HiGHS meets the bounds to its feasibility tolerance (1e-7): a force of -1e-10 N is a zero.
+    return np.maximum(res.x, 0.0)
 
 
 def _solve_small(G: list[list[float]], h: list[float]) -> list[float] | None:
