@@ -53,6 +53,7 @@ class Counts:
     outside_limits: int = 0
     zero_force_steps: int = 0
     zero_force_moved: int = 0
+    zero_force_moved_unconverged: int = 0
     round_trips: int = 0
     unreachable: int = 0
     not_returned: int = 0
@@ -220,8 +221,11 @@ def check_sequences(
         moved = zero & (np.abs(bend - expect).max(-1) > 1e-9)
         # With the weight a zero-force step sags; with self-contact a frozen shape cut along new
         # fold lines can overlap, and the contact pushes it apart.
+        # A step flagged unconverged (a contact solve that failed) may leave the shape anywhere;
+        # it is counted apart: the flag says so.
         if gravity is None:
-            c.zero_force_moved += int((moved & ~touch).sum())
+            c.zero_force_moved += int((moved & ~touch & eq.converged).sum())
+            c.zero_force_moved_unconverged += int((moved & ~touch & ~eq.converged).sum())
         ok = eq.converged & eq.stable & ~eq.at_limit.any(-1) & ~touch
         idx = np.flatnonzero(ok)
         if idx.size:
