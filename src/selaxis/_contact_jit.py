@@ -248,7 +248,7 @@ def flat_pairs(tab: tuple[NDArray[np.float64] | NDArray[np.int64], ...], pairs: 
     :func:`_flat_pairs`), shape (P, C, C, C, C)."""
     c = tab[0].shape[1]
     out = np.full((pairs.shape[0], c, c, c, c), np.inf)
-    announce(_flat_pairs, 4)
+    announce(_flat_pairs, 4, "the contact check")
     _flat_pairs(tab, pairs, flat_tol, out)
     return out
 
@@ -284,7 +284,7 @@ def separations(
     if m_cases == 0 or pairs.shape[0] == 0:
         return out
     fn = run_parallel if m_cases >= PARALLEL_CASES else run_serial
-    announce(fn, 4)
+    announce(fn, 4, "the contact check")
     has_fz = 0 if fz is None else 1
     fz_a = np.ascontiguousarray(fz) if fz is not None else np.zeros((1, ax.shape[1], 3, 3))
     fn(

@@ -274,5 +274,5 @@ def path_cells(
     """The compiled fused densify-and-floor of the workspace's tip paths
     (:func:`selaxis._kernel_jit.path_cells`)."""
     jit = _load_jit()
-    jit.announce(jit.path_cells, 4)
+    jit.announce(jit.path_cells, 4, "the workspace cell count")
     return jit.path_cells(chain, ok, float(spacing), float(resolution), float(angle), int(max_sub))  # type: ignore[no-any-return]

@@ -118,8 +118,10 @@ class CompileWarning(UserWarning):
 _loaded: set[int] = set()
 
 
-def announce(fn: Any, stacklevel: int = 2) -> None:
-    """Warn before ``fn`` compiles: not loaded in this process and nothing in its disk cache."""
+def announce(fn: Any, stacklevel: int = 2, what: str = "the statics kernel") -> None:
+    """Warn before ``fn`` compiles: not loaded in this process and nothing in its disk cache.
+    ``what`` names it in the message (the statics kernel, the workspace cell count, the contact
+    check)."""
     if id(fn) in _loaded:
         return
     if fn.signatures:
@@ -132,7 +134,7 @@ def announce(fn: Any, stacklevel: int = 2) -> None:
         return
     if not os.path.exists(index):
         warnings.warn(
-            f"selaxis: compiling the statics kernel (about 10 s, once); cached in {where} "
+            f"selaxis: compiling {what} (once, several seconds); cached in {where} "
             "(NUMBA_CACHE_DIR to move it, SELAXIS_BACKEND=numpy to avoid it)",
             CompileWarning,
             stacklevel=stacklevel,
