@@ -320,3 +320,16 @@ def test_cli_warns_when_the_paper_model_passes_bodies_through_each_other():
     assert f"bodies {', '.join(crossing)} pass through each other" in curl.stderr
     assert "pass through" not in run("--axes", "3,3,3", "--forces", "20,0", "--self-contact").stderr
     assert "pass through" not in run("--axes", "1,0,3", "--forces", "4,0").stderr
+
+
+def test_a_single_contact_case_reports_what_its_batch_reports():
+    # The single-case path returns numpy scalars (iterations, residual); the contact re-solve
+    # used to leave them at the unconstrained solve's 0 iterations and zero residual.
+    el = sx.Element.default()
+    one = sx.forward_statics(el, (3, 3, 3), (20.0, 0.0), self_contact=True)
+    batch = sx.forward_statics(el, [(3, 3, 3)] * 2, [(20.0, 0.0)] * 2, self_contact=True)
+    assert bool(one.self_contact) and int(one.iterations) > 0
+    assert int(one.iterations) == int(batch.iterations[0])
+    assert float(one.residual) == pytest.approx(float(batch.residual[0]), rel=1e-9, abs=1e-15)
+    np.testing.assert_array_equal(one.touching, batch.touching[0])
+    np.testing.assert_allclose(one.theta, batch.theta[0], atol=1e-12)

@@ -1221,7 +1221,9 @@ def checked_result(
         sub = resolve(bad)
         for fl in fields(eq):  # type: ignore[arg-type]
             value = getattr(eq, fl.name)
-            if isinstance(value, np.ndarray) and value.shape[: len(batch)] == batch and fl.name != "touching":
+            # (a single case's scalars, np.float64 / np.int64, are replaced too)
+            arrayish = isinstance(value, (np.ndarray, np.generic))
+            if arrayish and value.shape[: len(batch)] == batch and fl.name != "touching":
                 tail = value.shape[len(batch) :]
                 out = value.reshape((-1,) + tail).copy()
                 out[bad] = np.asarray(getattr(sub, fl.name)).reshape((-1,) + tail)
