@@ -500,10 +500,6 @@ def _evaluate_with_plans(
     return Evaluation(v, objective, errors, max_force, voxels, True, reached), plans
 
 
-def _evaluate_many(task: Task, base: Element, space: _Space, xs: NDArray[np.float64]) -> list[Evaluation]:
-    return [_evaluate(task, base, space, x) for x in xs]
-
-
 # ------------------------------------------------------------------------------- results
 @dataclass(frozen=True)
 class Design:
@@ -797,15 +793,16 @@ def design(
     if not best_eval.feasible:
         raise InputError("no design in [space] is feasible: every diagonal leaves its segment")
     element = _build(base, best_eval.variables)
-    plans = search.plans.get(search.keys[i_best]) or _plans(task, element)  # planned here, or anew
-    objective_value, errors, _, _ = _score(task, element, plans)
+    # Its plans were kept by the search, or are planned anew (deterministic: the same plans the
+    # search scored); its score is the search's, not computed a second time.
+    plans = search.plans.get(search.keys[i_best]) or _plans(task, element)
     best = Design(
         element=element,
         variables=best_eval.variables,
-        errors_mm=errors,
+        errors_mm=best_eval.errors_mm,
         plans=tuple(plans),
-        objective=objective_value,
-        reached=np.array([p.reachable for p in plans]),
+        objective=best_eval.objective,
+        reached=best_eval.reached,
     )
     message = "every target within tolerance" if best.all_reached and stop_early else stopped
     return DesignResult(

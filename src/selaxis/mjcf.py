@@ -203,7 +203,7 @@ def _piece_axes(element: Element, axes: NDArray[np.int64], state: MeltState | No
     from .outlines import _cut_axes
 
     if state is None:
-        return np.where(axes != 0, axes, 0)
+        return axes
     return np.where(axes != 0, axes, _cut_axes(state, len(state.steps) - 1))
 
 

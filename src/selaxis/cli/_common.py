@@ -12,7 +12,7 @@ import click
 import numpy as np
 
 from .._errors import InputError
-from ..geometry import Element
+from ..geometry import Element, as_axes
 
 
 def parse_list(text: str, name: str, kind: type = float) -> list[Any]:
@@ -32,6 +32,11 @@ def parse_list(text: str, name: str, kind: type = float) -> list[Any]:
     if not out:
         raise InputError(f"{name}: give a comma-separated list, got {text!r}")
     return out
+
+
+def parse_axes(text: str, el: Element) -> np.ndarray:
+    """``--axes``: one axis index per segment (0 = solid), checked as the library checks them."""
+    return as_axes(el, np.array(parse_list(text, "--axes", int)), name="--axes")
 
 
 def parse_forces(text: str, el: Element) -> np.ndarray:

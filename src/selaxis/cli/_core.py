@@ -10,7 +10,7 @@ import click
 import numpy as np
 
 from .._errors import InputError
-from ..geometry import Element, as_axes
+from ..geometry import Element
 from ..io import read_sequence
 from ..kinematics import forward_kinematics
 from ..sequences import MeltState, run_sequence
@@ -25,6 +25,7 @@ from ._common import (
     force_max_option,
     json_option,
     load_element,
+    parse_axes,
     parse_forces,
     parse_list,
     pose_dict,
@@ -37,10 +38,6 @@ from ._physics import (
     parse_gravity,
     touching_pairs,
 )
-
-
-def _axes(el: Element, text: str) -> np.ndarray:
-    return as_axes(el, np.array(parse_list(text, "--axes", int)), name="--axes")
 
 
 def _theta_rad(el: Element, text: str) -> np.ndarray:
@@ -226,7 +223,7 @@ def register(group: click.Group) -> None:
     ) -> None:
         """Equilibrium shape for melted AXES and tendon FORCES (forward statics)."""
         el = load_element(element_path)
-        ax = _axes(el, axes)
+        ax = parse_axes(axes, el)
         f = parse_forces(forces, el)
         gravity = parse_gravity(gravity_text)
         eq = forward_statics(
@@ -280,7 +277,7 @@ def register(group: click.Group) -> None:
     ) -> None:
         """Tendon forces that hold the angles THETA (inverse statics)."""
         el = load_element(element_path)
-        ax = _axes(el, axes)
+        ax = parse_axes(axes, el)
         th = _theta_rad(el, theta)
         sol = inverse_statics(el, ax, th, convex=convex, force_max=force_max, theta_tol=math.radians(tol_deg))
         out = inverse_dict(ax, sol)
@@ -332,7 +329,7 @@ def register(group: click.Group) -> None:
         carries the base origin, not a point of the body.
         """
         el = load_element(element_path)
-        ax = _axes(el, axes)
+        ax = parse_axes(axes, el)
         th = _theta_rad(el, theta)
         poses = forward_kinematics(el, ax, th)
         # Body i carries the mid-line point (X_i, 0, 0) of the flat strip: p = T_s_i (X_i, 0, 0).

@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._errors import InputError
-from ..geometry import Element, as_axes
+from ..geometry import Element
 from ..sequences import MeltState
 from ..statics import forward_statics
 from ._common import (
@@ -32,8 +32,8 @@ from ._common import (
     json_option,
     load_element,
     output_path,
+    parse_axes,
     parse_forces,
-    parse_list,
     save_figure,
 )
 from ._physics import convex_override_option, gravity_option, parse_gravity
@@ -41,7 +41,7 @@ from ._physics import convex_override_option, gravity_option, parse_gravity
 
 def _axes_forces(el: Element, axes: str | None, forces: str | None, need_forces: bool) -> tuple[Any, Any]:
     """``--axes`` (None if not given) and ``--forces`` (None if not given; required with ``need_forces``)."""
-    ax = None if axes is None else as_axes(el, np.array(parse_list(axes, "--axes", int)), name="--axes")
+    ax = None if axes is None else parse_axes(axes, el)
     f = None
     if forces is not None:
         f = parse_forces(forces, el)

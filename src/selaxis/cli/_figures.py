@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._errors import InputError
-from ..geometry import Element, as_axes
+from ..geometry import Element
 from ..io import read_sequence
 from ..sequences import MeltState, run_sequence
 from ..statics import forward_statics, inverse_statics
@@ -34,6 +34,7 @@ from ._common import (
     json_option,
     load_element,
     output_path,
+    parse_axes,
     parse_forces,
     parse_list,
     save_figure,
@@ -62,7 +63,7 @@ def _single_case(
         return None
     if axes is None or forces is None:
         raise InputError("give --axes and --forces (e.g. --axes 1,0,3 --forces 4,0), or --sequence FILE")
-    ax = as_axes(el, np.array(parse_list(axes, "--axes", int)), name="--axes")
+    ax = parse_axes(axes, el)
     f = parse_forces(forces, el)
     return ax, f
 
@@ -374,7 +375,7 @@ def register(group: click.Group) -> None:
             raise InputError("give -o/--output FILE for the figure, --json for the numbers, or both")
         out = None if output is None else output_path(output, FIGURE_FORMATS)
         el = load_element(element_path)
-        ax_sel = as_axes(el, np.array(parse_list(axes, "--axes", int)), name="--axes")
+        ax_sel = parse_axes(axes, el)
         if not 1 <= tendon <= el.n_tendons:
             raise InputError(f"--tendon must be 1 .. {el.n_tendons}, got {tendon}")
         if not (math.isfinite(force_max) and force_max > 0):

@@ -27,7 +27,8 @@ from ..cli._core import equilibrium_dict, forward_dict, inverse_dict, sequence_d
 from ..cli._workspace import plan_dict
 from ..geometry import Element, as_axes
 from ..kinematics import FrozenShape, Memory, forward_kinematics
-from ..plotting import LATTICE, MELTED, TENDON_COLORS, _cut_axes
+from ..outlines import _cut_axes
+from ..plotting import LATTICE, MELTED, TENDON_COLORS
 from ..sequences import MeltState, run_sequence
 from ..statics import Method, forward_statics, inverse_statics
 from ..tendons import CONVEX_MODELS, ConvexModel

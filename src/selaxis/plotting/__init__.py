@@ -31,8 +31,6 @@ Modules: :mod:`._draw` (scene to artists, visibility), :mod:`._configuration` (c
 melt sequences), :mod:`._curves` (angle-force), :mod:`._workspace` (workspace density and hulls).
 """
 
-# _cut_axes is kept importable here for selaxis.explore (the rule lives with the outlines).
-from ..outlines import _cut_axes as _cut_axes
 from ._configuration import plot_configuration, plot_sequence, plot_state
 from ._curves import AngleForceCurve, angle_force_curve, plot_angle_force
 from ._draw import DEFAULT_VIEW, LATTICE, MELTED, TENDON_COLORS
