@@ -171,9 +171,10 @@ def nonnegative_one_sided_least_squares(rows: OneSidedRows) -> NDArray[np.float6
     # Where it found none, a linear programme decides whether any f >= 0 satisfies every row.
     scale = np.abs(fl.b).sum(-1) + 1.0
     for c in np.flatnonzero(best > 1e-9 * scale):
-        lp = _holding_forces_lp(fl.take(np.array([c])))
+        row = fl.take(np.array([c]))
+        lp = _holding_forces_lp(row)
         if lp is not None:
-            res = float(np.linalg.norm(fl.take(np.array([c])).residuals(lp[None]), axis=-1)[0])
+            res = float(np.linalg.norm(row.residuals(lp[None]), axis=-1)[0])
             if res < best[c]:
                 out[c], best[c] = lp, res
     return out.reshape(batch + (m,))

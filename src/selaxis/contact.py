@@ -33,7 +33,7 @@ from ._arrays import EPS, as_float_array
 from ._errors import InputError
 from ._joint import JointProblem, JointSolution
 from .geometry import Element, as_axes
-from .gravity import GravityModel
+from .gravity import GravityModel, _energy
 from .kinematics import FrozenShape, _chain, _check_frozen, cases_shape
 
 __all__ = ["body_separation", "contact_pairs", "CONTACT_TOL"]
@@ -285,7 +285,7 @@ def check_kind(backend: str | None, cases: int) -> str:
     if wanted == "compiled" or (
         wanted == "auto" and cases >= AUTO_COMPILED_CASES and _kernel.compiled_available()
     ):
-        return "compiled" if _kernel.compiled_available() or wanted == "compiled" else "numpy"
+        return "compiled"
     return "numpy"
 
 
@@ -369,13 +369,6 @@ def body_separation(
     return _pair_matrix(element, pair_separations(element, ax_f, th_f, fz_f, kind=kind)).reshape(
         batch + (n + 1, n + 1)
     )
-
-
-def separations_flat(
-    element: Element, ax_f: NDArray[np.int64], th_f: NDArray[np.float64], fz_f: FrozenShape | None
-) -> NDArray[np.float64]:
-    """:func:`body_separation` for flat validated rows (M, N), by NumPy."""
-    return _pair_matrix(element, pair_separations(element, ax_f, th_f, fz_f))
 
 
 # -- the constrained equilibrium ---------------------------------------------------------------
@@ -946,7 +939,7 @@ def _merit(
     kind: str,
 ) -> NDArray[np.float64]:
     """l1 merit: energy plus rho times the summed interpenetration, (R,)."""
-    energy, _, _ = _energy_terms(prob, grav, theta)
+    energy = _energy(prob, grav, theta)  # (no derivatives: this runs at every line-search trial)
     phi = pair_separations(element, ax, theta, fz, exact=True, kind=kind)
     return energy + rho * _interpenetration(phi)
 

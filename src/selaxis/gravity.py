@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._arrays import EPS
 from ._errors import InputError
-from ._joint import JointDiagnosis, JointProblem, JointSolution
+from ._joint import LIMIT_TOL, JointDiagnosis, JointProblem, JointSolution, diagnose
 from .geometry import Element, as_axes
 from .kinematics import FrozenShape, _chain, _check_frozen
 from .tendons import ConvexModel
@@ -330,7 +330,7 @@ def solve_coupled(
     iterations = np.zeros(m_rows, dtype=np.int64)
     converged = np.zeros(m_rows, dtype=bool)
     rows = np.arange(m_rows)
-    bound_tol = 64 * EPS * np.pi
+    bound_tol = LIMIT_TOL
     sub_p, sub_g = prob, grav
     for it in range(1, max_iter + 1):
         th = theta[rows]
@@ -368,9 +368,12 @@ def solve_coupled(
     return JointSolution(theta.reshape(-1), np.repeat(iterations, n), np.repeat(converged, n))
 
 
-def _energy(prob: JointProblem, grav: GravityModel, theta: NDArray[np.float64]) -> NDArray[np.float64]:
+def _energy(prob: JointProblem, grav: GravityModel | None, theta: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The full energy of each case (M,) at theta (M, N), without derivatives; the joints'
+    alone when ``grav`` is None."""
     m_rows, n = theta.shape
-    return prob.energy(theta.reshape(-1)).reshape(m_rows, n).sum(-1) + grav.terms(theta, hessian=False).energy
+    joints = prob.energy(theta.reshape(-1)).reshape(m_rows, n).sum(-1)
+    return joints if grav is None else joints + grav.terms(theta, hessian=False).energy
 
 
 def _take(
@@ -399,12 +402,11 @@ def coupled_one_sided(
     g_l, g_r, _, _, energy = one_sided
     n = grav.element.n_segments
     theta = theta_rows.reshape(-1, n)
-    terms = grav.terms(theta)
-    assert terms.hessian is not None
+    terms = grav.terms(theta, hessian=False)  # (coupled_state below takes the Hessian)
     G = terms.gradient.reshape(-1)
     g_l, g_r = g_l + G, g_r + G
     state = coupled_state(prob, grav, theta)
-    bound_tol = 64 * EPS * np.pi
+    bound_tol = LIMIT_TOL
     free = _free(theta, state.gradient, prob.lower.reshape(-1, n), prob.upper.reshape(-1, n), bound_tol)
     mask = free[..., :, None] & free[..., None, :]
     lam = np.linalg.eigvalsh(np.where(mask, state.hessian, np.eye(n)))
@@ -421,8 +423,6 @@ def coupled_diagnosis(
     """The forward-statics diagnosis (:func:`selaxis._joint.diagnose`) of flat joint rows
     ``theta_rows`` (M * N,) under the full energy: gravity's torque on both one-sided slopes, the
     whole case's Hessian for the curvature (:func:`coupled_one_sided`)."""
-    from ._joint import diagnose
-
     one_sided = prob.one_sided(theta_rows)
     g_l, g_r, h_l, h_r, energy = coupled_one_sided(prob, grav, theta_rows, one_sided[:5])
     torque = one_sided[5] + np.abs(g_l - one_sided[0])

@@ -43,7 +43,7 @@ from .geometry import Element, as_axes
 from .gravity import (
     GravityModel,
     as_gravity,
-    coupled_one_sided,
+    coupled_diagnosis,
     gravity_energy,
     one_gravity,
     solve_coupled,
@@ -569,12 +569,7 @@ def forward_statics(
         # torque is smooth: it adds to both one-sided slopes, and the Hessian of the whole case
         # decides the curvature (selaxis.gravity.coupled_one_sided).
         if rows is None or (contact is not None and contact.rows.size):
-            one_sided = prob.one_sided(theta)
-            if grav is not None:
-                g_l, g_r, h_l, h_r, energy = coupled_one_sided(prob, grav, theta, one_sided[:5])
-                torque = one_sided[5] + np.abs(g_l - one_sided[0])
-                one_sided = (g_l, g_r, h_l, h_r, energy, torque, one_sided[6])
-            diag = diagnose(prob, theta, tol, one_sided)
+            diag = diagnose(prob, theta, tol) if grav is None else coupled_diagnosis(prob, grav, theta, tol)
     residual, stable_joint, balanced = diag.residual, diag.stable, diag.balanced
     if contact is not None:  # the re-solved cases: their KKT residual, converged by the contact solve
         residual, stable_joint = contact.override(residual, stable_joint, element.n_segments)
