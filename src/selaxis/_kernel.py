@@ -13,6 +13,7 @@ row by row over a built joint problem (:func:`solve`).
 from __future__ import annotations
 
 import os
+import threading
 from typing import Any
 
 import numpy as np
@@ -53,9 +54,10 @@ def compiled_available() -> bool:
 
 def choose(backend: str, rows: int) -> str:
     """The backend for a batch of ``rows`` joints: "numpy", "python" (the row solver,
-    uncompiled) or "compiled". Under "auto" it depends on the batch size alone, never on what
-    ran before in the process, so the same call gives the same bits in every process (a
-    worker of a cluster, a fresh interpreter)."""
+    uncompiled) or "compiled". Under "auto" the batch size picks NumPy or the row code, never
+    what ran before in the process, so the same call gives the same bits in every process (a
+    worker of a cluster, a fresh interpreter); :func:`choose_single` then picks how the row code
+    of a single case runs, which does not show in the bits either."""
     if backend == "compiled":
         if not compiled_available():
             raise InputError("backend='compiled' needs numba (pip install numba), which is not importable")
@@ -67,6 +69,60 @@ def choose(backend: str, rows: int) -> str:
     if rows >= AUTO_COMPILED_ROWS and compiled_available():
         return "compiled"
     return "numpy"
+
+
+#: Under "auto", a process's single cases run in plain Python until it has made this many
+#: (a loop: a controller, the explorer); then the compiled serial kernel is loaded from Numba's
+#: disk cache in a background thread, never compiled there, and takes the later single cases.
+AUTO_LOAD_CALLS = 500
+
+_single_calls = 0
+_serial_loaded = False
+
+
+def choose_single(backend: str, n: int) -> str:
+    """The backend for one case of ``n`` joints from the flat reference (the fused row code of
+    :func:`solve_flat`): as :func:`choose`, except that under "auto" a case of at most
+    :data:`AUTO_PYTHON_ROWS` joints takes the compiled serial kernel where it is already loaded
+    in this process (a batch ran on it, or the load after :data:`AUTO_LOAD_CALLS` single
+    calls), and plain Python otherwise: no import of Numba for a one-off call (the CLI), no
+    compile ever, and 4-5x less time per call in a loop. The two run the same float operations
+    in the same order and give the same bits (tests/test_single_calls.py), so which one ran
+    never shows in a result."""
+    global _single_calls
+    if backend != "auto" or n > AUTO_PYTHON_ROWS:
+        return choose(backend, n)
+    if _serial_ready():
+        return "compiled"
+    _single_calls += 1
+    if _single_calls == AUTO_LOAD_CALLS:
+        threading.Thread(target=_load_serial, name="selaxis-load-kernel", daemon=True).start()
+    return "python"
+
+
+def _serial_ready() -> bool:
+    """The compiled serial kernel is loaded in this process (then it stays loaded)."""
+    global _serial_loaded
+    if not _serial_loaded and _jit is not None and _jit.run_flat_serial.signatures:
+        _serial_loaded = True
+    return _serial_loaded
+
+
+def _load_serial() -> None:
+    """Load the compiled serial kernel from Numba's disk cache by solving one case on it; nothing
+    where there is no fresh cache (no compile unasked: ``backend="compiled"`` or a large batch
+    compiles it, announced) or no Numba."""
+    try:
+        if not compiled_available():
+            return
+        jit = _load_jit()
+        # Numba's own index of the cache: empty when missing or stale (its source changed).
+        if not jit.run_flat_serial._cache._cache_file._load_index():
+            return
+        el = Element.uniform(1)
+        solve_flat(el, "wrap", np.ones((1, 1), np.int64), np.zeros((1, el.n_tendons)), 1e-10, 200, "compiled")
+    except Exception:  # another Numba's internals, an unreadable cache: stay in plain Python
+        return
 
 
 def _arrays(prob: JointProblem) -> tuple[NDArray[Any], ...]:

@@ -102,9 +102,13 @@ def _span(
     if model == 0:
         x = rb[o + 4] + absz * abs(bend)
         q = rb[o + 5]
-        wrap = math.hypot(x, q)
+        # sqrt and products, not math.hypot and **: CPython's hypot is its own algorithm and its
+        # ** calls pow, where Numba calls the C library's hypot and multiplies, so the plain-Python
+        # and the compiled row code would differ in the last bits (tests/test_single_calls.py).
+        wrap = math.sqrt(x * x + q * q)
         safe = _max(wrap, tiny)
-        return wrap, side * absz * x / safe, (absz * q) ** 2 / safe**3
+        aq = absz * q
+        return wrap, side * absz * x / safe, aq * aq / (safe * safe * safe)
     return rb[o + 3] + absz * abs(bend), side * absz, 0.0
 
 

@@ -343,7 +343,8 @@ def _flat_fused(
 ) -> Equilibrium | None:
     """Forward statics from the flat reference by the fused row code (tables to tip pose in one
     pass, no joint-problem build: :func:`selaxis._rows.flat_case`), compiled for the batches the
-    backend gives to the kernel, in plain Python for one small case; None where the backend
+    backend gives to the kernel; one small case in plain Python or on the compiled serial kernel
+    where it is loaded (:func:`selaxis._kernel.choose_single`, the same bits); None where the backend
     chosen is NumPy (or plain Python's math refused absurd values), and the caller solves."""
     if not isinstance(element, Element):
         return None
@@ -351,7 +352,7 @@ def _flat_fused(
     one = _one_case(element, axes, forces) if convex in _kernel.MODEL_CODES else None
     if one is not None:
         batch: tuple[int, ...] = ()
-        kind = _kernel.choose(wanted, n)
+        kind = _kernel.choose_single(wanted, n)
         if kind == "numpy":
             return None
         ax_l, f_l = one
@@ -1375,7 +1376,10 @@ def _nearest_reachable(
     best = np.argmin(err, axis=0)
     f = cand[best]
     lam = np.full(k_cases, 1e-3)
-    cur = forward_statics(element, ax, f, frozen=fz, convex=convex, strict=False, rest=rest)
+    # The damped steps amplify the last bits of each solve: on NumPy whatever the chunk's size,
+    # so that a target gives the same answer alone as in a batch (a chunk of 1-3 targets would
+    # otherwise take the plain-Python row code, and a larger one NumPy).
+    cur = forward_statics(element, ax, f, frozen=fz, convex=convex, strict=False, rest=rest, backend="numpy")
     cur_theta, cur_at = cur.theta, cur.at_limit
     cur_err = np.linalg.norm(cur_theta - th, axis=-1)
     for _ in range(n_steps):
@@ -1391,7 +1395,9 @@ def _nearest_reachable(
             ..., 0
         ]
         f_try = np.clip(f + step, 0.0, force_max)
-        trial = forward_statics(element, ax, f_try, frozen=fz, convex=convex, strict=False, rest=rest)
+        trial = forward_statics(
+            element, ax, f_try, frozen=fz, convex=convex, strict=False, rest=rest, backend="numpy"
+        )
         t_err = np.where(trial.converged, np.linalg.norm(trial.theta - th, axis=-1), np.inf)
         better = t_err < cur_err
         f = np.where(better[:, None], f_try, f)

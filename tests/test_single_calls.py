@@ -1,0 +1,158 @@
+"""Single calls: under ``backend="auto"`` one case runs the fused row code in plain Python or on
+the compiled serial kernel (once it is loaded in the process, :func:`selaxis._kernel.choose_single`).
+Both must give the same bits, so that which one ran never shows; a one-off call (the CLI) never
+imports Numba and nothing is ever compiled unasked."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import selaxis as sx
+from conftest import random_elements
+from selaxis import _kernel, forward_statics
+from selaxis._kernel import AUTO_LOAD_CALLS, AUTO_PYTHON_ROWS, compiled_available, solve_flat
+from selaxis.tendons import CONVEX_MODELS
+
+pytestmark = pytest.mark.skipif(not compiled_available(), reason="numba is not importable")
+
+
+@pytest.fixture(scope="module")
+def loaded():
+    """The serial kernel compiled (a fresh clone) or loaded from its cache, once for the module."""
+    from selaxis._kernel_jit import CompileWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CompileWarning)
+        forward_statics(sx.Element.uniform(2), [[1, 2]], [[1.0, 0.0]], backend="compiled")
+    return True
+
+
+def _random_cases(element: sx.Element, rng: np.random.Generator, c: int):
+    """Axes and forces: one tendon, co-contraction, slack, and forces up to 60 N (joints on
+    their limits)."""
+    n, m = element.n_segments, element.n_tendons
+    axes = rng.integers(0, element.axis_table.shape[1], size=(c, n))
+    scale = rng.choice([3.0, 25.0, 60.0], size=(c, 1))
+    forces = rng.uniform(0.0, 1.0, size=(c, m)) * scale * (rng.random((c, m)) < 0.7)
+    return axes, forces
+
+
+def _same_bits(element: sx.Element, convex: str, axes: np.ndarray, forces: np.ndarray) -> None:
+    for ax, f in zip(axes, forces, strict=True):
+        plain = solve_flat(element, convex, ax.tolist(), f.tolist(), 1e-10, 200, "python")
+        comp = solve_flat(element, convex, ax[None], f[None], 1e-10, 200, "compiled")
+        assert plain is not None
+        # every output: angles, flags, limits, residual, energy, tip pose; bit for bit
+        assert np.array_equal(plain, comp), (ax, f, np.abs(plain - comp).max())
+
+
+@pytest.mark.parametrize("convex", CONVEX_MODELS)
+@pytest.mark.parametrize("n", [1, 3, 6])
+def test_plain_python_and_the_compiled_kernel_give_the_same_bits(loaded, convex, n):
+    element = sx.Element.default() if n == 3 else sx.Element.uniform(n)
+    axes, forces = _random_cases(element, np.random.default_rng(n), 400)
+    _same_bits(element, convex, axes, forces)
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(random_elements(), st.integers(0, 2**31), st.sampled_from(CONVEX_MODELS))
+def test_the_same_bits_on_random_elements(loaded, element, seed, convex):
+    axes, forces = _random_cases(element, np.random.default_rng(seed), 40)
+    _same_bits(element, convex, axes, forces)
+
+
+def test_a_single_call_is_the_same_result_on_either_path(loaded, element, monkeypatch):
+    """Through the public call: the Equilibrium of the plain-Python path is the compiled one's,
+    field by field and bit for bit, and both match the NumPy reference."""
+    axes, forces = _random_cases(element, np.random.default_rng(7), 60)
+    for ax, f in zip(axes, forces, strict=True):
+        comp = forward_statics(element, ax, f, backend="compiled", strict=False)
+        with monkeypatch.context() as mp:
+            mp.setattr(_kernel, "_serial_ready", lambda: False)
+            assert _kernel.choose_single("auto", element.n_segments) == "python"
+            plain = forward_statics(element, ax, f, strict=False)
+        for fl in dataclasses.fields(comp):
+            a, b = getattr(plain, fl.name), getattr(comp, fl.name)
+            assert type(a) is type(b) and np.array_equal(a, b), fl.name
+        ref = forward_statics(element, ax, f, backend="numpy", strict=False)
+        np.testing.assert_allclose(comp.theta, ref.theta, rtol=0, atol=1e-12)
+
+
+def test_the_single_case_rule(loaded, monkeypatch):
+    assert _kernel.choose_single("auto", 3) == "compiled"  # loaded by the fixture
+    assert _kernel.choose_single("numpy", 3) == "numpy"
+    assert _kernel.choose_single("compiled", 3) == "compiled"
+    assert _kernel.choose_single("auto", AUTO_PYTHON_ROWS + 1) == "numpy"  # as a batch of that size
+    monkeypatch.setattr(_kernel, "_serial_ready", lambda: False)
+    monkeypatch.setattr(_kernel, "_single_calls", 0)
+    assert _kernel.choose_single("auto", 3) == "python"
+    assert _kernel._single_calls == 1  # counted toward the load in a loop
+
+
+def _run(code: str, env: dict[str, str] | None = None) -> list[str]:
+    full = {**os.environ, **(env or {})}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=full)
+    assert out.returncode == 0, out.stderr
+    return out.stdout.split()
+
+
+#: A fresh process: one call, then a loop of single calls, then the same case again.
+_LOOP = f"""
+import sys, threading, warnings
+warnings.simplefilter("error")  # a compile warning would fail the run
+import selaxis
+from selaxis import _kernel
+el = selaxis.Element.default()
+first = selaxis.forward_statics(el, [1, 2, 3], [4.0, 0.0])
+print('numba' in sys.modules)
+for i in range({AUTO_LOAD_CALLS}):
+    selaxis.forward_statics(el, [1, 2, 3], [1.0 + i / 100, 0.5])
+for t in threading.enumerate():
+    if t.name == "selaxis-load-kernel":
+        t.join()
+print(_kernel.choose_single("auto", 3))
+again = selaxis.forward_statics(el, [1, 2, 3], [4.0, 0.0])
+print(bool((first.theta == again.theta).all() and (first.tip == again.tip).all()))
+print(bool(_kernel._jit is not None and _kernel._jit.run_flat_serial.stats.cache_misses))
+"""
+
+
+def test_a_loop_of_single_calls_loads_the_cached_kernel_in_the_background(loaded):
+    # a one-off call does not import Numba; after the loop the cached kernel takes the calls
+    # (loaded, not compiled), with the same answer as before
+    assert _run(_LOOP) == ["False", "compiled", "True", "False"]
+
+
+def test_without_a_cache_single_calls_stay_in_plain_python(tmp_path):
+    # an empty cache directory: the background load finds nothing and compiles nothing
+    out = _run(_LOOP, {"NUMBA_CACHE_DIR": str(tmp_path)})
+    assert out[:3] == ["False", "python", "True"], out
+    assert not list(tmp_path.rglob("*.nbi"))
+
+
+def test_the_cli_forward_command_does_not_import_numba():
+    cmd = [
+        sys.executable,
+        "-X",
+        "importtime",
+        "-m",
+        "selaxis",
+        "forward",
+        "--axes",
+        "1,0,3",
+        "--forces",
+        "4,0",
+    ]
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    assert "theta" in out.stdout.lower() or out.stdout.strip(), out.stdout
+    imported = {line.split("|")[-1].strip().split(".")[0] for line in out.stderr.splitlines() if "|" in line}
+    assert "selaxis" in imported and "numba" not in imported
