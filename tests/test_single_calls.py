@@ -156,3 +156,48 @@ def test_the_cli_forward_command_does_not_import_numba():
     assert "theta" in out.stdout.lower() or out.stdout.strip(), out.stdout
     imported = {line.split("|")[-1].strip().split(".")[0] for line in out.stderr.splitlines() if "|" in line}
     assert "selaxis" in imported and "numba" not in imported
+
+
+def _inverse_cases(element: sx.Element, rng: np.random.Generator):
+    """Targets of every kind: co-contraction (both tendons: kinks where a diagonal stays flat),
+    joints pulled onto their limits, a joint exactly flat, unreachable perturbations."""
+    c, n = 48, element.n_segments
+    axes = rng.integers(0, element.axis_table.shape[1], size=(c, n))
+    forces = rng.uniform(0.0, 1.0, (c, 2)) * rng.choice([4.0, 15.0, 60.0], (c, 1))
+    forces[: c // 3] = forces[: c // 3, :1]  # equal pulls: co-contraction
+    theta = forward_statics(element, axes, forces, strict=False).theta
+    theta[-8:-4, 0] = 0.0  # a joint exactly flat, the others as solved
+    theta[-4:] += rng.normal(0.0, 0.4, (4, n))  # unreachable
+    return axes, theta
+
+
+def test_single_inverse_calls_are_the_batched_answer_for_every_kind_of_target(element):
+    """Kinks, limits, co-contraction and unreachable targets: one call gives what the target gives
+    inside a batch, whichever path (scalar, or the batched code for one) it takes."""
+    from selaxis import inverse_statics, statics
+
+    axes, theta = _inverse_cases(element, np.random.default_rng(5))
+    batch = inverse_statics(element, axes, theta)
+    assert batch.reachable.any() and not batch.reachable.all()
+    assert (~batch.forces_unique & batch.reachable).any()  # some co-contraction
+    scalar = [
+        statics._inverse_one(element, a.tolist(), t.tolist(), "wrap", 1e-6) is not None
+        for a, t in zip(axes, theta, strict=True)
+    ]
+    assert any(scalar) and not all(scalar)  # both paths taken
+    singles = [inverse_statics(element, a, t) for a, t in zip(axes, theta, strict=True)]
+    for fl in dataclasses.fields(batch):
+        got = np.array([getattr(one, fl.name) for one in singles])
+        assert got.dtype == getattr(batch, fl.name).dtype, fl.name
+        np.testing.assert_allclose(got, getattr(batch, fl.name), rtol=0, atol=1e-9, err_msg=fl.name)
+
+
+def test_least_squares_is_the_pseudo_inverse_bit_for_bit():
+    from selaxis._nnls import least_squares
+
+    rng = np.random.default_rng(4)
+    for shape in [(3, 2), (5, 3, 2), (4, 2, 3), (2, 1), (1, 3)]:
+        P, b = rng.normal(size=shape), rng.normal(size=shape[:-1])
+        assert np.array_equal(least_squares(P, b), (np.linalg.pinv(P) @ b[..., None])[..., 0])
+    P = np.array([[1.0, 2.0], [2.0, 4.0], [0.0, 0.0]])  # rank one: the minimum-norm solution
+    np.testing.assert_allclose(least_squares(P, np.array([1.0, 1.0, 1.0])), [0.12, 0.24], atol=1e-15)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import operator
 from dataclasses import dataclass
 from typing import Any
 
@@ -18,7 +19,15 @@ def least_squares(P: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.
 
     P (..., n, m), b (..., n) -> f (..., m). This is the paper's "P^-1" in its eq. 22.
     """
-    return (np.linalg.pinv(P) @ b[..., None])[..., 0]
+    if P.size == 0:
+        return (np.linalg.pinv(P) @ b[..., None])[..., 0]
+    # np.linalg.pinv's steps with its default cutoff (1e-15 of the largest singular value), the
+    # same bits, without its argument handling (a third of a single inverse call's linear algebra)
+    u, s, vt = np.linalg.svd(P, full_matrices=False)
+    large = s > 1e-15 * s.max(-1, keepdims=True)
+    s_inv = np.divide(1.0, s, out=np.zeros_like(s), where=large)
+    pinv = np.swapaxes(vt, -1, -2) @ (s_inv[..., None] * np.swapaxes(u, -1, -2))
+    return (pinv @ b[..., None])[..., 0]
 
 
 #: Most tendons for which the exact enumeration of column subsets runs (2^m batched solves);
@@ -209,8 +218,10 @@ def _solve_small(G: list[list[float]], h: list[float]) -> list[float] | None:
     """x with G x = h for a small symmetric positive definite G (Gaussian elimination with
     partial pivoting, plain floats); None when G is singular to round-off."""
     r = len(h)
-    a = [row[:] + [h[i]] for i, row in enumerate(G)]
     size = max((abs(v) for row in G for v in row), default=0.0)
+    if r == 1:  # the steps below for one unknown
+        return None if abs(G[0][0]) <= 1e3 * EPS * size or size == 0.0 else [h[0] / G[0][0]]
+    a = [row[:] + [h[i]] for i, row in enumerate(G)]
     for c in range(r):
         p = max(range(c, r), key=lambda i: abs(a[i][c]))
         if abs(a[p][c]) <= 1e3 * EPS * size or size == 0.0:
@@ -234,16 +245,17 @@ def nonnegative_least_squares_one(A: list[list[float]], y: list[float]) -> list[
     the batched path takes, reaches at best the residual of a single column, never less by the
     margin that counts as better); for more tendons the answer is then None (the caller takes
     the batched path)."""
-    n, m = len(y), len(A[0])
+    m = len(A[0])
     norm_a = math.sqrt(sum(v * v for row in A for v in row))
-    norm_y = math.sqrt(sum(v * v for v in y))
+    norm_y = math.sqrt(sum(map(operator.mul, y, y)))
     scale = norm_a * norm_y + 1.0
     best, best_res = [0.0] * m, norm_y
+    columns = list(zip(*A, strict=True))  # sums over the rows in order, as generator sums did
+    gram = [[sum(map(operator.mul, a, b)) for b in columns] for a in columns]
+    moment = [sum(map(operator.mul, a, y)) for a in columns]
     for r in range(1, m + 1):
         for cols in itertools.combinations(range(m), r):
-            G = [[sum(A[i][p] * A[i][q] for i in range(n)) for q in cols] for p in cols]
-            h = [sum(A[i][p] * y[i] for i in range(n)) for p in cols]
-            x = _solve_small(G, h)
+            x = _solve_small([[gram[p][q] for q in cols] for p in cols], [moment[p] for p in cols])
             if x is None:
                 if m <= 2:
                     continue
@@ -251,7 +263,9 @@ def nonnegative_least_squares_one(A: list[list[float]], y: list[float]) -> list[
             f = [0.0] * m
             for c, v in zip(cols, x, strict=True):
                 f[c] = v
-            res = math.sqrt(sum((sum(A[i][q] * f[q] for q in range(m)) - y[i]) ** 2 for i in range(n)))
+            res = math.sqrt(
+                sum((sum(map(operator.mul, row, f)) - yi) ** 2 for row, yi in zip(A, y, strict=True))
+            )
             if all(v >= -1e2 * EPS * scale for v in x) and res < best_res - 1e2 * EPS * scale:
                 best, best_res = [max(v, 0.0) for v in f], res
     return best

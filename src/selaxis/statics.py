@@ -930,28 +930,20 @@ def _scalar_others_hold(
     f: list[float],
     tol: float,
     convex: ConvexModel,
-    vt: NDArray[np.float64],
-    null: NDArray[np.bool_],
+    dirs: list[tuple[NDArray[np.float64], NDArray[np.bool_]]],
 ) -> bool:
-    """:func:`_other_forces_hold` for one target whose joints are all smooth: a short move along
-    each null direction of the moment arms (and the pairwise sums, :func:`_null_moves`), as far
-    as f >= 0 allows, and whether the moved forces hold it stably too."""
-    m = len(f)
-    dirs = [(vt[i], bool(null[i])) for i in range(m)]
-    for i in range(m):
-        for k in range(i + 1, m):
-            for sign in (1.0, -1.0):
-                d = vt[i] + sign * vt[k]
-                dirs.append((d / np.linalg.norm(d), bool(null[i] and null[k])))
+    """:func:`_other_forces_hold` for one target: a short move along each of its
+    :func:`_null_directions` that is a null direction, as far as f >= 0 and the one-sided
+    conditions of kinks and limits allow, and whether the moved forces hold it stably too."""
     scale = 1.0 + max(abs(v) for v in f)
 
     def dot(a: list[float], b: list[float]) -> float:
         return sum(x * y for x, y in zip(a, b, strict=True))
 
     for d0, ok in dirs:
+        if not ok:
+            continue
         for d in (d0.tolist(), (-d0).tolist()):
-            if not ok:
-                continue
             t_max = min((fq / -dq for fq, dq in zip(f, d, strict=True) if dq < 0), default=math.inf)
             for j in joints:  # as far as the one-sided conditions of kinks and limits allow
                 if j.smooth:
@@ -994,11 +986,9 @@ def _inverse_one(
         return None
     replay = forward_statics(element, ax, f, convex=convex, strict=False, self_contact=False)
     replay_ok = bool(replay.converged) and float(np.abs(replay.theta - np.array(th)).max()) <= theta_tol
-    # null directions of the free smooth joints' moment arms (_null_moves)
-    _, sv, vt = np.linalg.svd(np.array([j.s_left if j.smooth else [0.0] * m for j in joints]))
-    sv = np.concatenate([sv, np.zeros(max(m - sv.size, 0))])[:m]
-    null = sv <= 1e-9 * (sv.max() + 1.0)
-    others = bool(null.any()) and _scalar_others_hold(joints, th, f, theta_tol, convex, vt, null)
+    # co-contraction along a null direction of the free smooth joints' moment arms (_null_moves)
+    dirs = _null_directions(np.array([j.s_left if j.smooth else [0.0] * m for j in joints]))
+    others = dirs is not None and _scalar_others_hold(joints, th, f, theta_tol, convex, dirs)
     if others and not replay_ok:
         return None  # look for forces a load from the reference reaches (_forces_from_reference)
     P = -np.array([j.s_pull for j in joints])
@@ -1192,6 +1182,28 @@ def _stable_forces(
     return out
 
 
+def _null_directions(
+    arms: NDArray[np.float64],
+) -> list[tuple[NDArray[np.float64], NDArray[np.bool_]]] | None:
+    """The directions of co-contraction for the moment arms ``arms`` (..., n, m) of the free smooth
+    joints (zero rows elsewhere): each right singular vector and the normalised pairwise sums
+    and differences, with whether it is a null direction (singular value below 1e-9 of the
+    largest + 1), each (..., m) and (...); None where none is (nothing to move along)."""
+    batch, m = arms.shape[:-2], arms.shape[-1]
+    _, sv, vt = np.linalg.svd(arms)
+    sv = np.concatenate([sv, np.zeros(batch + (max(m - sv.shape[-1], 0),))], axis=-1)[..., :m]
+    null = sv <= 1e-9 * (sv.max(-1, keepdims=True) + 1.0)  # (..., m)
+    if not null.any():
+        return None
+    dirs = [(vt[..., i, :], null[..., i]) for i in range(m)]
+    for i in range(m):
+        for j in range(i + 1, m):
+            for sign in (1.0, -1.0):
+                d = vt[..., i, :] + sign * vt[..., j, :]
+                dirs.append((d / np.linalg.norm(d, axis=-1, keepdims=True), null[..., i] & null[..., j]))
+    return dirs
+
+
 def _null_moves(
     conditions: OneSidedRows, f: NDArray[np.float64]
 ) -> Iterator[tuple[NDArray[np.float64], NDArray[np.float64]]]:
@@ -1200,19 +1212,10 @@ def _null_moves(
     one-sided conditions of kinks and limits allow. Yields (d (..., m), t_max (...)); t_max is 0
     where d is not a null direction, and may be inf."""
     s_left, s_right = conditions.s_left, conditions.s_right
-    batch, m = f.shape[:-1], f.shape[-1]
     smooth = conditions.smooth
-    _, sv, vt = np.linalg.svd(np.where(smooth[..., None], s_left, 0.0))
-    sv = np.concatenate([sv, np.zeros(batch + (max(m - sv.shape[-1], 0),))], axis=-1)[..., :m]
-    null = sv <= 1e-9 * (sv.max(-1, keepdims=True) + 1.0)  # (..., m)
-    if not null.any():  # every t_max below would be 0: nothing to move along
+    dirs = _null_directions(np.where(smooth[..., None], s_left, 0.0))
+    if dirs is None:  # every t_max below would be 0: nothing to move along
         return
-    dirs = [(vt[..., i, :], null[..., i]) for i in range(m)]
-    for i in range(m):
-        for j in range(i + 1, m):
-            for sign in (1.0, -1.0):
-                d = vt[..., i, :] + sign * vt[..., j, :]
-                dirs.append((d / np.linalg.norm(d, axis=-1, keepdims=True), null[..., i] & null[..., j]))
     g_l0, g_r0 = conditions.slopes(f)
     lo_ok = conditions.left_on & ~smooth
     hi_ok = conditions.right_on & ~smooth
