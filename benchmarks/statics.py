@@ -8,9 +8,11 @@ Run: ``.venv/bin/python benchmarks/statics.py [--cases 100000] [--serial 500]``.
 * **forward, batched**: every case in one call, ``backend="numpy"`` and ``"compiled"`` (the fused
   Numba kernel; its one-off compile or cache load is timed separately and left out), the latter
   also on one thread (``numba.set_num_threads(1)``), to show what the threads add;
-* **forward, single**: one case per call, ``backend="numpy"``, ``"auto"`` (the fused row code in
-  plain Python: what the CLI gets, no compiler) and ``"compiled"`` (the serial kernel: what a
-  control loop asks for);
+* **forward, single**: one case per call, ``backend="numpy"``, ``"auto"`` and ``"compiled"`` (the
+  serial kernel). In this process the kernel is loaded, so "auto" takes it too (the same bits as
+  plain Python; so does a loop of single calls once the kernel loads from its cache); the
+  "fresh process" lines time "auto" in a new interpreter, before any load: the fused row code in
+  plain Python, what a one-off call and the CLI get (no Numba imported);
 * **inverse**: ``inverse_statics`` on reachable targets (the equilibria just solved), batched and
   one by one, with ``SELAXIS_BACKEND`` numpy and auto (its replay of forward statics follows it;
   one target takes the scalar path where its joints are free and its forces unique);
@@ -64,6 +66,32 @@ def wall_time(cmd: list[str], repeats: int = 5) -> float:
         subprocess.run(cmd, check=True, capture_output=True)
         best = min(best, time.perf_counter() - t0)
     return best
+
+
+def fresh_single(what: str, n: int) -> tuple[float, bool]:
+    """Seconds per single ``what`` ("forward" or "inverse") call under "auto" in a fresh process
+    (fewer calls than ``AUTO_LOAD_CALLS``: plain Python throughout), and whether Numba got imported."""
+    code = f"""
+import sys, time
+sys.path.insert(0, {str(Path(__file__).parent)!r})
+import selaxis as sx
+from statics import random_cases
+el = sx.Element.default()
+axes, forces = random_cases(el, {n})
+theta = sx.forward_statics(el, axes, forces, self_contact=False).theta
+if {what!r} == "forward":
+    call = lambda i: sx.forward_statics(el, axes[i], forces[i], self_contact=False)
+else:
+    call = lambda i: sx.inverse_statics(el, axes[i], theta[i])
+call(0)
+t0 = time.perf_counter()
+for i in range({n}):
+    call(i)
+print((time.perf_counter() - t0) / {n}, "numba" in sys.modules)
+"""
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
+    seconds, numba = out.stdout.split()
+    return float(seconds), numba == "True"
 
 
 def main() -> None:
@@ -126,6 +154,8 @@ def main() -> None:
                 sx.forward_statics(el, axes[i], forces[i], backend=b, self_contact=False)
 
         row(f"forward single, {backend}", per_case(single, args.single), f"{args.single} calls")
+    s, numba = fresh_single("forward", args.single)
+    row("forward single, auto, fresh process", s, f"{args.single} calls, Numba imported: {numba}")
 
     n_inv = min(args.inverse, args.cases)
     n_inv1 = max(n_inv // 10, 1)
@@ -146,6 +176,8 @@ def main() -> None:
 
         row(f"inverse single, {backend}", per_case(inv_single, n_inv1), f"{n_inv1} calls")
     os.environ.pop("SELAXIS_BACKEND")
+    s, numba = fresh_single("inverse", n_inv1)
+    row("inverse single, auto, fresh process", s, f"{n_inv1} calls, Numba imported: {numba}")
 
     g = (0.0, 0.0, -9.81)
     heavy = sx.forward_statics(el, axes, forces, gravity=g, strict=False, self_contact=False)

@@ -502,6 +502,11 @@ def forward_statics(
     rest : array_like, shape (..., N), optional
         Angles (rad, from the reference) at which the joints' springs are relaxed, default 0 (the
         reference). ``MeltState(..., memory="cast")`` uses it for joints pulled toward the cast.
+    backend : {"auto", "numpy", "compiled"}, optional
+        How the joints are solved (default ``$SELAXIS_BACKEND``, else "auto"; README, "Statics
+        backends"): "auto" takes NumPy or the row code by batch size, and runs a single case's
+        row code in plain Python or on the compiled kernel once it is loaded in the process
+        (:func:`selaxis._kernel.choose_single`), which give the same bits.
 
     Returns
     -------
