@@ -403,7 +403,7 @@ def _fused_equilibrium(
             forces=forces,
             axes=axes,
             converged=converged,
-            iterations=cast(NDArray[np.int64], np.int64(row[c])),  # a scalar, as batched
+            iterations=cast("NDArray[np.int64]", np.int64(row[c])),  # a scalar, as batched
             residual=row[c + 2],
             stable=np.asarray(row[c + 3] != 0.0),
             at_limit=flag[:n],
