@@ -113,3 +113,49 @@ def test_nonnegative_least_squares_broadcasts_like_its_batched_path(m):
     many = nonnegative_least_squares(np.broadcast_to(P, (5, 6, m)), b[0, 0])
     assert many.shape == (5, m)
     np.testing.assert_allclose(many, np.broadcast_to(_brute_force_nnls(P, b[0, 0]), (5, m)), atol=1e-9)
+
+
+def _two_columns(rng: np.random.Generator, n: int, sigma_min: float) -> np.ndarray:
+    """An n x 2 matrix with singular values 1 and sigma_min, scaled by 10^[-3, 3]."""
+    u, _ = np.linalg.qr(rng.normal(size=(n, 2)))
+    v, _ = np.linalg.qr(rng.normal(size=(2, 2)))
+    return 10.0 ** rng.uniform(-3, 3) * (u * np.array([1.0, sigma_min])) @ v.T
+
+
+def test_plain_least_squares_of_two_columns_is_the_pseudo_inverse_where_it_answers():
+    from selaxis._nnls import least_squares, least_squares_one
+
+    rng = np.random.default_rng(8)
+    answered = 0
+    for _ in range(2000):
+        n = int(rng.integers(2, 7))
+        A = _two_columns(rng, n, 10.0 ** rng.uniform(-12, 0))
+        b = rng.normal(size=n) * 10.0 ** rng.uniform(-2, 2)
+        got = least_squares_one(A.tolist(), b.tolist())
+        sv = np.linalg.svd(A, compute_uv=False)
+        if got is None:
+            assert sv[1] ** 2 <= 1.01e-4 * (sv**2).sum()  # refused only where ill conditioned
+            continue
+        answered += 1
+        ref = least_squares(A, b)
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-11 * (np.abs(ref).max() + 1e-300))
+    assert 200 < answered < 2000  # both branches ran
+    assert least_squares_one([[1.0, 2.0, 3.0]], [1.0]) is None  # three columns: the array path
+
+
+def test_a_certain_full_rank_has_no_null_direction_by_the_svd():
+    from selaxis._nnls import surely_full_rank
+
+    rng = np.random.default_rng(9)
+    said = 0
+    for _ in range(3000):
+        A = _two_columns(rng, int(rng.integers(1, 6)), 10.0 ** rng.uniform(-14, 0))
+        A[rng.random(A.shape[0]) < 0.2] = 0.0  # rows of joints that are not free and smooth
+        sv = np.concatenate([np.linalg.svd(A, compute_uv=False), [0.0, 0.0]])[:2]
+        null = sv <= 1e-9 * (sv.max() + 1.0)  # the test of statics._null_directions
+        if surely_full_rank(A.tolist()):
+            said += 1
+            assert not null.any()
+    assert said > 400
+    assert not surely_full_rank([[1.0, 2.0], [2.0, 4.0]])  # parallel moment arms
+    assert not surely_full_rank([[0.0, 0.0]])

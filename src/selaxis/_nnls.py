@@ -30,6 +30,45 @@ def least_squares(P: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.
     return (pinv @ b[..., None])[..., 0]
 
 
+def _gram_two(A: list[list[float]]) -> tuple[float, float, float, float, float]:
+    """The Gram matrix ``A^T A`` (g00, g01, g11) of n rows of two columns, with its trace and the
+    smaller eigenvalue, det / lambda_max (no cancellation in the subtraction of the larger)."""
+    g00 = sum(a * a for a, _ in A)
+    g01 = sum(a * b for a, b in A)
+    g11 = sum(b * b for _, b in A)
+    tr = g00 + g11
+    lam_max = 0.5 * tr + math.sqrt(0.25 * (g00 - g11) ** 2 + g01 * g01)
+    lam_min = (g00 * g11 - g01 * g01) / lam_max if lam_max > 0.0 else 0.0
+    return g00, g01, g11, tr, lam_min
+
+
+def least_squares_one(A: list[list[float]], b: list[float]) -> list[float] | None:
+    """:func:`least_squares` for one problem of two columns in plain floats, by the normal
+    equations where ``A`` is well conditioned (``lambda_min(A^T A) > 1e-4 lambda_max``: the
+    solve then loses at most about 1e4 eps: it agrees with the pseudo-inverse to about 1e-12
+    relative); None otherwise, and for other column counts (the caller takes the array path)."""
+    if not A or len(A[0]) != 2:
+        return None
+    g00, g01, g11, tr, lam_min = _gram_two(A)
+    if not lam_min > 1e-4 * tr:
+        return None
+    h0 = sum(row[0] * y for row, y in zip(A, b, strict=True))
+    h1 = sum(row[1] * y for row, y in zip(A, b, strict=True))
+    det = g00 * g11 - g01 * g01
+    return [(g11 * h0 - g01 * h1) / det, (g00 * h1 - g01 * h0) / det]
+
+
+def surely_full_rank(A: list[list[float]]) -> bool:
+    """``A`` (n rows of two columns) has no singular value within 1e-9 of the largest (+ 1), the
+    null test of the co-contraction directions, and that is certain in plain floats: the smaller
+    eigenvalue of ``A^T A`` exceeds 1e-10 of (its trace + 1), far beyond its round-off (a few eps
+    of the trace). False when unsure, or for other column counts: the caller then runs the SVD."""
+    if not A or len(A[0]) != 2:
+        return False
+    *_, tr, lam_min = _gram_two(A)
+    return lam_min > 1e-10 * (tr + 1.0)
+
+
 #: Most tendons for which the exact enumeration of column subsets runs (2^m batched solves);
 #: from 4 on, SciPy's active-set ``nnls`` per case is quicker.
 ENUMERATE_MAX = 3

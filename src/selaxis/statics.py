@@ -35,8 +35,10 @@ from ._joint import (
 from ._nnls import (
     OneSidedRows,
     least_squares,
+    least_squares_one,
     nonnegative_least_squares_one,
     nonnegative_one_sided_least_squares,
+    surely_full_rank,
 )
 from .contact import checked_result, statics_contact
 from .geometry import Element, as_axes
@@ -992,13 +994,16 @@ def _inverse_one(
     replay = forward_statics(element, ax, f, convex=convex, strict=False, self_contact=False)
     replay_ok = bool(replay.converged) and float(np.abs(replay.theta - np.array(th)).max()) <= theta_tol
     # co-contraction along a null direction of the free smooth joints' moment arms (_null_moves)
-    dirs = _null_directions(np.array([j.s_left if j.smooth else [0.0] * m for j in joints]))
+    arms = [j.s_left if j.smooth else [0.0] * m for j in joints]
+    dirs = None if surely_full_rank(arms) else _null_directions(np.array(arms))
     others = dirs is not None and _scalar_others_hold(joints, th, f, theta_tol, convex, dirs)
     if others and not replay_ok:
         return None  # look for forces a load from the reference reaches (_forces_from_reference)
-    P = -np.array([j.s_pull for j in joints])
+    pulls = [[-s for s in j.s_pull] for j in joints]
     tau = np.array([j.tau for j in joints])
-    f_ls = least_squares(P, tau)
+    plain_ls = least_squares_one(pulls, tau.tolist())
+    P = np.array(pulls)
+    f_ls = least_squares(P, tau) if plain_ls is None else np.array(plain_ls)
     yes = np.bool_(True)
     fields: dict[str, Any] = {  # numpy scalars where the batched path gives them for one case
         "theta": np.array(th),
