@@ -40,6 +40,7 @@ from ._nnls import (
     nonnegative_one_sided_least_squares,
     surely_full_rank,
 )
+from ._rows import _PER, _ROW, _span, block_size, diagnose_row, finish_row, row_size
 from .contact import checked_result, statics_contact
 from .geometry import Element, as_axes
 from .gravity import (
@@ -815,7 +816,7 @@ def _one_target(element: Element, axes: object, theta: object) -> tuple[list[int
     return None if th is None else (one[0], th)
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class _ScalarJoint:
     """One joint of one target for the scalar inverse path: its row buffer (forces unset), and
     stiffness, limits, ``tau = k theta``, the one-sided and pulling-side span slopes and which
@@ -838,8 +839,6 @@ def _scalar_joints(
     element: Element, ax: list[int], th: list[float], convex: ConvexModel
 ) -> list[_ScalarJoint]:
     """The joints of one flat-reference target."""
-    from ._rows import _PER, _ROW, _span, block_size, finish_row, row_size
-
     n, m = element.n_segments, element.n_tendons
     tab = _kernel._flat_list(element, convex)
     c1 = element.stiffness_table.shape[1]
@@ -915,8 +914,6 @@ def _scalar_diagnosis(
     """(stable, within, holds) of :func:`_diagnosis` and :func:`_holds` under forces f, every
     joint by :func:`selaxis._rows.diagnose_row`: holds = stable with each residual within
     ``tol`` times its stiffness."""
-    from ._rows import _PER, _ROW, diagnose_row
-
     model = _kernel.MODEL_CODES[convex]
     out = [0.0] * 9
     stable = within = holds = True
