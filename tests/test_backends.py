@@ -299,7 +299,7 @@ def test_the_serial_and_threaded_kernels_have_their_own_cache_entries():
     single case then took milliseconds). Each must be its own function."""
     from selaxis import _kernel_jit as kj
 
-    serial, threaded = kj.run_flat_serial, kj.run_flat_parallel
+    serial, threaded = kj.run_fields_serial, kj.run_fields_parallel
     assert serial.py_func is not threaded.py_func
     assert serial._cache._cache_file._index_path != threaded._cache._cache_file._index_path
     assert serial.targetoptions.get("parallel") is not True and threaded.targetoptions["parallel"]

@@ -263,6 +263,54 @@ def solve_flat(
     return result
 
 
+def solve_flat_fields(
+    element: Element,
+    convex: str,
+    axes: NDArray[np.int64],
+    forces: NDArray[np.float64],
+    tol: float,
+    max_iter: int,
+    n_grid: int = 8,
+) -> Any:
+    """:func:`solve_flat` compiled, for validated C-contiguous axes (M, N) int64 and forces
+    (M, m) float64, written straight into the Equilibrium's arrays: a
+    :class:`selaxis._kernel_jit.Fields` of (M, N), (M,) and (M, 4, 4) arrays, or None where a
+    value came out non-finite (only absurd inputs; the caller raises)."""
+    jit = _load_jit()
+    n, m = element.n_segments, element.n_tendons
+    m_cases = axes.shape[0]
+    e = np.empty
+    fields = jit.Fields(
+        theta=e((m_cases, n)),
+        at_limit=e((m_cases, n), dtype=np.bool_),
+        lower=e((m_cases, n)),
+        upper=e((m_cases, n)),
+        limit_margin=e((m_cases, n)),
+        chord_through_fold=e((m_cases, n), dtype=np.bool_),
+        solid_beyond_validity=e((m_cases, n), dtype=np.bool_),
+        iterations=e(m_cases, dtype=np.int64),
+        converged=e(m_cases, dtype=np.bool_),
+        residual=e(m_cases),
+        stable=e(m_cases, dtype=np.bool_),
+        energy=e(m_cases),
+        tip=e((m_cases, 4, 4)),
+    )
+    bad = jit.run_fields(
+        flat_table(element, convex),
+        n,
+        m,
+        element.stiffness_table.shape[1],
+        axes.reshape(-1),
+        forces.reshape(-1),
+        float(tol),
+        int(max_iter),
+        int(n_grid),
+        MODEL_CODES[convex],
+        fields,
+    )
+    return None if bad else fields
+
+
 def path_cells(
     chain: NDArray[np.float64],
     ok: NDArray[np.bool_],

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import os
 import warnings
-from typing import Any
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
@@ -36,7 +36,7 @@ for _fn in (
     _rows.out_width,
     _rows.flat_case,
 ):
-    register_jitable(_fn)
+    register_jitable(_nrt=False)(_fn)
 # Inlined where it is called (Numba's IR inlining): about 8 % off the fused kernel, bitwise the
 # same results, no longer compile. Inlining _eval as well saved 3 % more but tripled the compile.
 register_jitable(inline="always")(_rows._span)
@@ -49,6 +49,7 @@ ROWS_DIGEST = "9cd9c6fa1039c88a"
 one_row = _rows.one_row
 flat_case = _rows.flat_case
 row_size = _rows.row_size
+out_width = _rows.out_width
 
 #: Rows per block: one block's scratch arrays are allocated once.
 BLOCK = 256
@@ -93,16 +94,96 @@ def run_flat_serial(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, o
         _flat_block(b, block, tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, out)
 
 
-@numba.njit(parallel=True, cache=True, error_model="numpy")
-def run_flat_parallel(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, out):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """:func:`run_flat_serial` on threads, over blocks of cases. A function of its own, not the
-    serial one compiled twice: Numba's disk cache names an entry by the function's name and
-    line, not by ``parallel``, so one source compiled both ways made each load the other's code
-    at random (a single case on threads: milliseconds)."""
+class Fields(NamedTuple):
+    """The fused kernel's output as the Equilibrium's fields, per case (M, ...) or (M, n)."""
+
+    theta: np.ndarray
+    at_limit: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    limit_margin: np.ndarray
+    chord_through_fold: np.ndarray
+    solid_beyond_validity: np.ndarray
+    iterations: np.ndarray
+    converged: np.ndarray
+    residual: np.ndarray
+    stable: np.ndarray
+    energy: np.ndarray
+    tip: np.ndarray
+
+
+def _fields_block(b, block, tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, fields):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Cases ``b * block`` to ``(b + 1) * block`` by :func:`selaxis._rows.flat_case` into a
+    block's scratch, then scattered into ``fields`` (:class:`Fields`); the number of cases with
+    a non-finite value (only absurd inputs have one: the caller raises)."""
+    width = out_width(n)
+    m_cases = axes.shape[0] // max(n, 1)
+    j0 = b * block
+    j1 = min(m_cases, j0 + block)
+    rb = np.empty(row_size(m))
+    ev = np.empty(8)
+    res = np.empty(9)
+    sc = np.empty(30)
+    out = np.empty((j1 - j0) * width)
+    ax = axes[j0 * n : j1 * n]
+    f = forces[j0 * m : j1 * m]
+    bad = 0
+    for jj in range(j1 - j0):
+        flat_case(jj, tab, n, m, c1, ax, f, tol, max_iter, n_grid, model, rb, ev, res, sc, out)
+        o = jj * width
+        j = j0 + jj
+        nan_check = 0.0
+        for v in range(width):
+            nan_check += out[o + v] * 0.0  # NaN if any value is inf or NaN
+        bad += 0 if nan_check == 0.0 else 1
+        for i in range(n):
+            fields.theta[j, i] = out[o + i]
+            fields.at_limit[j, i] = out[o + n + i] != 0.0
+            fields.lower[j, i] = out[o + 2 * n + i]
+            fields.upper[j, i] = out[o + 3 * n + i]
+            fields.limit_margin[j, i] = out[o + 4 * n + i]
+            fields.chord_through_fold[j, i] = out[o + 5 * n + i] != 0.0
+            fields.solid_beyond_validity[j, i] = out[o + 6 * n + i] != 0.0
+        c = o + 7 * n
+        fields.iterations[j] = np.int64(out[c])
+        fields.converged[j] = out[c + 1] != 0.0
+        fields.residual[j] = out[c + 2]
+        fields.stable[j] = out[c + 3] != 0.0
+        fields.energy[j] = out[c + 4]
+        for r in range(4):
+            for q in range(4):
+                fields.tip[j, r, q] = out[c + 5 + 4 * r + q]
+    return bad
+
+
+register_jitable(_fields_block)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def run_fields_serial(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, fields):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Every case of the flat ``axes`` (M * n,), ``forces`` (M * m,) from the flat reference
+    straight into the Equilibrium's arrays ``fields`` (:class:`Fields`), on the calling thread;
+    returns the number of cases with a non-finite value."""
     block = max(BLOCK // max(n, 1), 1)
     n_blocks = (axes.shape[0] // max(n, 1) + block - 1) // block
+    bad = 0
+    for b in range(n_blocks):
+        bad += _fields_block(b, block, tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, fields)
+    return bad
+
+
+@numba.njit(parallel=True, cache=True, error_model="numpy")
+def run_fields_parallel(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, fields):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """:func:`run_fields_serial` on threads, over blocks of cases. A function of its own, not the
+    serial one compiled twice: Numba's disk cache names an entry by the function's name and
+    line, not by ``parallel``, so one source compiled both ways made each load the other's code
+    at random (a small batch on threads: milliseconds)."""
+    block = max(BLOCK // max(n, 1), 1)
+    n_blocks = (axes.shape[0] // max(n, 1) + block - 1) // block
+    bad = 0
     for b in numba.prange(n_blocks):
-        _flat_block(b, block, tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, out)
+        bad += _fields_block(b, block, tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, fields)
+    return bad
 
 
 #: Cases from which the fused kernel runs on threads; below, thread start-up costs more than it
@@ -162,10 +243,30 @@ def run_flat(
     model: int,
     out: np.ndarray,
 ) -> None:
-    """:func:`run_flat_serial`, or :func:`run_flat_parallel` for at least ``PARALLEL_CASES`` cases."""
-    fn = run_flat_parallel if axes.shape[0] >= PARALLEL_CASES * n else run_flat_serial
-    announce(fn, 6)  # the caller of forward_statics
-    fn(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, out)
+    """:func:`run_flat_serial` (the single calls' kernel: a case or a few, never worth threads;
+    batches take :func:`run_fields`)."""
+    announce(run_flat_serial, 6)  # the caller of forward_statics
+    run_flat_serial(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, out)
+
+
+def run_fields(
+    tab: np.ndarray,
+    n: int,
+    m: int,
+    c1: int,
+    axes: np.ndarray,
+    forces: np.ndarray,
+    tol: float,
+    max_iter: int,
+    n_grid: int,
+    model: int,
+    fields: Fields,
+) -> int:
+    """:func:`run_fields_serial`, or :func:`run_fields_parallel` for at least ``PARALLEL_CASES``
+    cases; the number of cases with a non-finite value."""
+    fn = run_fields_parallel if axes.shape[0] >= PARALLEL_CASES * n else run_fields_serial
+    announce(fn, 7)  # the caller of forward_statics
+    return fn(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, fields)  # type: ignore[no-any-return]
 
 
 @numba.njit(cache=True, error_model="numpy")

@@ -261,11 +261,15 @@ Method = Literal["energy", "fixed-point"]
 
 def _check_finite(*arrays: NDArray[np.float64]) -> None:
     if not all(np.isfinite(a).all() for a in arrays):
-        # Only absurd inputs get here (forces or lengths near the float64 range); never pass on NaN.
-        raise ConvergenceError(
-            "forward statics produced non-finite values; the forces or the element's dimensions are "
-            "beyond what float64 arithmetic can resolve"
-        )
+        raise _non_finite()
+
+
+def _non_finite() -> ConvergenceError:
+    # Only absurd inputs get here (forces or lengths near the float64 range); never pass on NaN.
+    return ConvergenceError(
+        "forward statics produced non-finite values; the forces or the element's dimensions are "
+        "beyond what float64 arithmetic can resolve"
+    )
 
 
 def _check_converged(converged: NDArray[np.bool_], strict: bool, method: str) -> None:
@@ -370,8 +374,16 @@ def _flat_fused(
         kind = _kernel.choose(wanted, int(np.prod(batch)) * n)
         if kind == "numpy":
             return None
-        ax_b = np.broadcast_to(ax, batch + (n,)).copy()
+        # as_axes made ax (a new array); as_forces may hand back the caller's own array
+        ax_b = ax if ax.shape == batch + (n,) else np.broadcast_to(ax, batch + (n,)).copy()
         f_b = np.broadcast_to(f, batch + (m,)).copy()
+        if kind == "compiled" and batch != ():
+            fields = _kernel.solve_flat_fields(
+                element, convex, ax_b.reshape(-1, n), f_b.reshape(-1, m), tol, max_iter or 200
+            )
+            if fields is None:
+                raise _non_finite()
+            return _fields_equilibrium(fields, ax_b, f_b, batch, n, strict)
         ax_in: Any = ax_b.reshape(-1).tolist() if kind == "python" else ax_b.reshape(-1, n)
         f_in: Any = f_b.reshape(-1).tolist() if kind == "python" else f_b.reshape(-1, m)
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
@@ -438,6 +450,40 @@ def _fused_equilibrium(
         method="energy",
         chord_through_fold=flags[:, 4 * n : 5 * n].reshape(shape_n),
         solid_beyond_validity=flags[:, 5 * n :].reshape(shape_n),
+        touching=None,
+    )
+
+
+def _fields_equilibrium(
+    fields: Any,
+    axes: NDArray[np.int64],
+    forces: NDArray[np.float64],
+    batch: tuple[int, ...],
+    n: int,
+    strict: bool,
+) -> Equilibrium:
+    """The Equilibrium of the compiled kernel's fields (:class:`selaxis._kernel_jit.Fields`, per
+    case (M, ...)) for the batch shape: views, no pass over the data."""
+    shape_n = batch + (n,)
+    converged = fields.converged.reshape(batch)
+    _check_converged(converged, strict, "energy")
+    return Equilibrium(
+        theta=fields.theta.reshape(shape_n),
+        forces=forces,
+        axes=axes,
+        converged=converged,
+        iterations=fields.iterations.reshape(batch),
+        residual=fields.residual.reshape(batch),
+        stable=fields.stable.reshape(batch),
+        at_limit=fields.at_limit.reshape(shape_n),
+        lower=fields.lower.reshape(shape_n),
+        upper=fields.upper.reshape(shape_n),
+        limit_margin=fields.limit_margin.reshape(shape_n),
+        energy=fields.energy.reshape(batch),
+        tip=fields.tip.reshape(batch + (4, 4)),
+        method="energy",
+        chord_through_fold=fields.chord_through_fold.reshape(shape_n),
+        solid_beyond_validity=fields.solid_beyond_validity.reshape(shape_n),
         touching=None,
     )
 
