@@ -136,6 +136,70 @@ def test_compiled_co_contraction_and_equal_pulls(compiled, element):
     _same(forward_statics(element, axes, forces, strict=False, backend="compiled"), ref)
 
 
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(random_elements(), st.integers(0, 2**31), st.sampled_from(CONVEX_MODELS))
+def test_the_lockstep_order_gives_the_bits_of_the_case_by_case_order(element, seed, convex):
+    """The batched kernel runs the Newton steps of many joints in lockstep
+    (``_rows.lockstep_cases``); run uncompiled on blocks of cases, it gives exactly the output
+    of ``_rows.flat_case`` case by case (the same arithmetic, in another order)."""
+    from selaxis import _kernel, _rows
+
+    rng = np.random.default_rng(seed)
+    n, m, c1 = element.n_segments, element.n_tendons, element.stiffness_table.shape[1]
+    axes, forces, _ = _cases(element, rng, 40, frozen=False, rest=False)
+    ax, f = axes.reshape(-1).tolist(), forces.reshape(-1).tolist()
+    ref = _kernel.solve_flat(element, convex, ax, f, 1e-10, 200, "python")
+    tab = _kernel.flat_table(element, convex).tolist()
+    width, model = _rows.out_width(n), _rows.MODEL_CODES[convex]
+    got = []
+    for j0 in range(0, 40, 15):  # blocks of 15, 15, 10 cases
+        j1 = min(40, j0 + 15)
+        joints = (j1 - j0) * n
+        out = [0.0] * ((j1 - j0) * width)
+        _rows.lockstep_cases(
+            j0, j1, tab, n, m, c1, ax, f, 1e-10, 200, 8, model,
+            [[0.0] * _rows.row_size(m) for _ in range(joints)], [[0.0] * 9 for _ in range(joints)],
+            [0.0] * (2 * _rows._DESCENT * joints), [0] * (2 * joints), [False] * (2 * joints),
+            [0.0] * 8, [0.0] * 9, [0.0] * 30, out,
+        )  # fmt: skip
+        got += out
+    np.testing.assert_array_equal(np.array(got).reshape(40, width), ref)
+
+
+@needs_numba
+@pytest.mark.parametrize(
+    "shapes", [((1, 3), (1, 2)), ((3, 2, 3), (3, 2, 2)), ((3,), (4, 2)), ((5, 1, 3), (4, 2))]
+)
+def test_compiled_batches_of_every_shape(compiled, element, shapes):
+    """The batched kernel's arrays become the Equilibrium's fields at the batch shape, broadcast
+    inputs included, as the NumPy path makes them."""
+    rng = np.random.default_rng(11)
+    axes = rng.integers(0, element.axis_table.shape[1], size=shapes[0])
+    forces = rng.uniform(0.0, 10.0, size=shapes[1])
+    ref = forward_statics(element, axes, forces, strict=False, backend="numpy")
+    got = forward_statics(element, axes, forces, strict=False, backend="compiled")
+    _same(got, ref)
+    np.testing.assert_array_equal(got.axes, ref.axes)
+    np.testing.assert_array_equal(got.forces, ref.forces)
+    assert not np.shares_memory(got.forces, forces) and not np.shares_memory(got.axes, axes)
+
+
+@needs_numba
+def test_the_batched_kernel_reports_non_finite_values(compiled, element, monkeypatch):
+    """The kernel checks its own output: forces far past the model's range (the public
+    functions refuse them first) overflow, and it says so instead of passing on inf or NaN;
+    forward statics turns that into a ConvergenceError."""
+    from selaxis import ConvergenceError, _kernel
+
+    axes = np.tile(np.array([1, 0, 3], dtype=np.int64), (4, 1))
+    fine = _kernel.solve_flat_fields(element, "wrap", axes, np.full((4, 2), 3.0), 1e-10, 200)
+    assert fine is not None and np.isfinite(fine.theta).all() and np.isfinite(fine.tip).all()
+    assert _kernel.solve_flat_fields(element, "wrap", axes, np.full((4, 2), 1e308), 1e-10, 200) is None
+    monkeypatch.setattr(_kernel, "solve_flat_fields", lambda *args, **kw: None)
+    with pytest.raises(ConvergenceError, match="non-finite"):
+        forward_statics(element, axes, np.full((4, 2), 3.0), backend="compiled")
+
+
 @needs_numba
 @pytest.mark.parametrize(
     "kw",

@@ -27,14 +27,24 @@ for _fn in (
     _rows.finish_row,
     _rows._eval,
     _rows._descend,
+    _rows._bracket,
+    _rows._step,
     _rows.solve_row,
     _rows.solve_from,
+    _rows._sides,
+    _rows._settle,
     _rows.diagnose_row,
     _rows.one_row,
     _rows.row_size,
     _rows.block_size,
     _rows.out_width,
     _rows.flat_case,
+    _rows._begin_case,
+    _rows._setup_joint,
+    _rows._finish_joint,
+    _rows._end_case,
+    _rows.lockstep_cases,
+    _rows._steps_in_lockstep,
 ):
     register_jitable(_nrt=False)(_fn)
 # Inlined where it is called (Numba's IR inlining): about 8 % off the fused kernel, bitwise the
@@ -44,15 +54,20 @@ register_jitable(inline="always")(_rows._span)
 #: The first 16 hex digits of the sha256 of ``_rows.py``. Numba's disk cache is keyed by this
 #: file's time stamp alone, so a change of the row code must change this file too, or a stale
 #: kernel would load: tests/test_backends.py checks that the digest is current.
-ROWS_DIGEST = "9cd9c6fa1039c88a"
+ROWS_DIGEST = "d56df105ec18833f"
 
 one_row = _rows.one_row
 flat_case = _rows.flat_case
+lockstep_cases = _rows.lockstep_cases
 row_size = _rows.row_size
 out_width = _rows.out_width
 
 #: Rows per block: one block's scratch arrays are allocated once.
 BLOCK = 256
+#: Joints per block of the batched kernel (:func:`run_fields_serial`): its scratch (about 0.4 kB a
+#: joint for two tendons) stays in the core's cache, and its allocation is paid once per some
+#: hundred cases.
+LOCKSTEP_JOINTS = 768
 
 
 @numba.njit(parallel=True, cache=True, error_model="numpy")
@@ -113,23 +128,48 @@ class Fields(NamedTuple):
 
 
 def _fields_block(b, block, tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, fields):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """Cases ``b * block`` to ``(b + 1) * block`` by :func:`selaxis._rows.flat_case` into a
+    """Cases ``b * block`` to ``(b + 1) * block`` by :func:`selaxis._rows.lockstep_cases` into a
     block's scratch, then scattered into ``fields`` (:class:`Fields`); the number of cases with
     a non-finite value (only absurd inputs have one: the caller raises)."""
     width = out_width(n)
     m_cases = axes.shape[0] // max(n, 1)
     j0 = b * block
     j1 = min(m_cases, j0 + block)
-    rb = np.empty(row_size(m))
+    n_joints = (j1 - j0) * n
+    rbs = np.empty((n_joints, row_size(m)))
+    pres = np.empty((n_joints, 9))
+    ds = np.empty(2 * n_joints * _rows._DESCENT)
+    jobs = np.empty(2 * n_joints, dtype=np.int64)
+    done = np.empty(2 * n_joints, dtype=np.bool_)
     ev = np.empty(8)
     res = np.empty(9)
     sc = np.empty(30)
     out = np.empty((j1 - j0) * width)
-    ax = axes[j0 * n : j1 * n]
-    f = forces[j0 * m : j1 * m]
+    lockstep_cases(
+        j0,
+        j1,
+        tab,
+        n,
+        m,
+        c1,
+        axes,
+        forces,
+        tol,
+        max_iter,
+        n_grid,
+        model,
+        rbs,
+        pres,
+        ds,
+        jobs,
+        done,
+        ev,
+        res,
+        sc,
+        out,
+    )
     bad = 0
     for jj in range(j1 - j0):
-        flat_case(jj, tab, n, m, c1, ax, f, tol, max_iter, n_grid, model, rb, ev, res, sc, out)
         o = jj * width
         j = j0 + jj
         nan_check = 0.0
@@ -164,7 +204,7 @@ def run_fields_serial(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model,
     """Every case of the flat ``axes`` (M * n,), ``forces`` (M * m,) from the flat reference
     straight into the Equilibrium's arrays ``fields`` (:class:`Fields`), on the calling thread;
     returns the number of cases with a non-finite value."""
-    block = max(BLOCK // max(n, 1), 1)
+    block = max(LOCKSTEP_JOINTS // max(n, 1), 1)
     n_blocks = (axes.shape[0] // max(n, 1) + block - 1) // block
     bad = 0
     for b in range(n_blocks):
@@ -178,7 +218,7 @@ def run_fields_parallel(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, mode
     serial one compiled twice: Numba's disk cache names an entry by the function's name and
     line, not by ``parallel``, so one source compiled both ways made each load the other's code
     at random (a small batch on threads: milliseconds)."""
-    block = max(BLOCK // max(n, 1), 1)
+    block = max(LOCKSTEP_JOINTS // max(n, 1), 1)
     n_blocks = (axes.shape[0] // max(n, 1) + block - 1) // block
     bad = 0
     for b in numba.prange(n_blocks):

@@ -155,7 +155,41 @@ def _descend(
 ) -> None:
     """From ``start`` downhill along ``s`` (+1 / -1) to the first minimum (_joint._descend);
     ``g_bound`` is dV/dtheta at the limit ahead, one-sided toward ``s``. Writes theta,
-    iterations, converged into ``res[0:3]``."""
+    iterations, converged into ``res[0:3]`` (and uses ``res[3:6]``): the bracket, then the
+    safeguarded Newton steps."""
+    _bracket(rb, m, start, s, lower, upper, smooth, g0, h0, g_bound, n_grid, model, res, 0)
+    if res[2] == 0.0:
+        done = False
+        for it in range(1, max_iter + 1):
+            if _step(rb, m, start, s, tol, model, res, 0):
+                res[1] = it
+                res[2] = 1.0
+                done = True
+                break
+        if not done:
+            res[1] = max_iter
+        res[0] = start + s * res[3]
+
+
+def _bracket(
+    rb: Any,
+    m: int,
+    start: float,
+    s: float,
+    lower: float,
+    upper: float,
+    smooth: bool,
+    g0: float,
+    h0: float,
+    g_bound: float,
+    n_grid: int,
+    model: int,
+    st: Any,
+    o: int,
+) -> None:
+    """:func:`_descend` up to its Newton steps: theta, iterations (0), converged into
+    ``st[o:o + 3]``; where steps are needed (converged 0), their start x and bracket
+    ``[lo, hi]`` (distances along ``s`` from ``start``) into ``st[o + 3:o + 6]``."""
     bend0 = rb[1]
     bound = upper if s > 0 else lower
     span = _max(s * (bound - start), 0.0)
@@ -233,34 +267,36 @@ def _descend(
             x = tangent
         if not math.isfinite(x):
             x = 0.5 * (lo + hi)
-        lo_a = lo
-        hi_a = hi
-        done = False
-        for it in range(1, max_iter + 1):
-            e5 = _eval(rb, m, start + s * x, s, model)
-            g = s * e5[0]
-            h = e5[1]
-            if g < 0.0:
-                lo_a = x
-            if g >= 0.0:
-                hi_a = x
-            newton = x - _div(g, h)
-            if h > 0.0 and newton >= lo_a and newton <= hi_a:
-                x_new = newton
-            else:
-                x_new = 0.5 * (lo_a + hi_a)
-            done = abs(x_new - x) < 0.5 * tol or hi_a - lo_a < tol
-            x = x_new
-            if done:
-                iterations = it
-                converged = True
-                break
-        theta = start + s * x
-        if not done:
-            iterations = max_iter
-    res[0] = theta
-    res[1] = iterations
-    res[2] = 1.0 if converged else 0.0
+        st[o + 3] = x
+        st[o + 4] = lo
+        st[o + 5] = hi
+    st[o] = theta
+    st[o + 1] = iterations
+    st[o + 2] = 1.0 if converged else 0.0
+
+
+def _step(rb: Any, m: int, start: float, s: float, tol: float, model: int, st: Any, o: int) -> bool:
+    """One safeguarded Newton step of :func:`_descend` on x, lo, hi in ``st[o + 3:o + 6]``
+    (updated); whether it is the last (the step or the bracket below ``tol``)."""
+    x = st[o + 3]
+    lo_a = st[o + 4]
+    hi_a = st[o + 5]
+    e5 = _eval(rb, m, start + s * x, s, model)
+    g = s * e5[0]
+    h = e5[1]
+    if g < 0.0:
+        lo_a = x
+    if g >= 0.0:
+        hi_a = x
+    newton = x - _div(g, h)
+    if h > 0.0 and newton >= lo_a and newton <= hi_a:
+        x_new = newton
+    else:
+        x_new = 0.5 * (lo_a + hi_a)
+    st[o + 3] = x_new
+    st[o + 4] = lo_a
+    st[o + 5] = hi_a
+    return abs(x_new - x) < 0.5 * tol or hi_a - lo_a < tol
 
 
 def solve_row(
@@ -327,8 +363,7 @@ def solve_from(
     """:func:`solve_row` from the one-sided dV/dtheta, d2V/dtheta2 and torque noise at theta = 0
     (right, left); with ``have_bounds``, dV/dtheta at the upper limit (toward +) and the lower
     (toward -) are given, else evaluated where needed."""
-    right = (g_r < -noise_r) or (abs(g_r) <= noise_r and h_r < 0.0)
-    left = (g_l > noise_l) or (abs(g_l) <= noise_l and h_l < 0.0)
+    right, left = _sides(g_r, h_r, noise_r, g_l, h_l, noise_l)
     theta = 0.0
     iterations = 0.0
     converged = 1.0
@@ -348,14 +383,44 @@ def solve_from(
         theta, iterations, converged = res[0], res[1], res[2]
     if right and left:
         _descend(rb, m, 0.0, -1.0, lower, upper, smooth, g_l, h_l, g_lower, tol, max_iter, n_grid, model, res)
-        e5 = _eval(rb, m, res[0], 0.0, model)
+    _settle(rb, m, right and left, theta, iterations, converged, res[0], res[1], res[2], tol, model, res)
+
+
+def _sides(
+    g_r: float, h_r: float, noise_r: float, g_l: float, h_l: float, noise_l: float
+) -> tuple[bool, bool]:
+    """Whether V goes downhill from theta = 0 toward + and toward - (beyond its round-off)."""
+    right = (g_r < -noise_r) or (abs(g_r) <= noise_r and h_r < 0.0)
+    left = (g_l > noise_l) or (abs(g_l) <= noise_l and h_l < 0.0)
+    return right, left
+
+
+def _settle(
+    rb: Any,
+    m: int,
+    both: bool,
+    theta: float,
+    iterations: float,
+    converged: float,
+    theta_l: float,
+    iterations_l: float,
+    converged_l: float,
+    tol: float,
+    model: int,
+    res: Any,
+) -> None:
+    """The end of :func:`solve_from` after its descents (theta, iterations, converged of the
+    first; with ``both``, the second's, toward -, is taken where its energy is lower), kinks
+    snapped: into ``res[0:3]``."""
+    if both:
+        e5 = _eval(rb, m, theta_l, 0.0, model)
         e_new = e5[2]
         e5 = _eval(rb, m, theta, 0.0, model)
         e_old = e5[2]
-        iterations += res[1]
+        iterations += iterations_l
         if e_new < e_old - _FLAT * abs(e_old):
-            theta = res[0]
-            converged = res[2]
+            theta = theta_l
+            converged = converged_l
     # _joint._snap_to_kinks
     kink = -rb[1]
     if abs(theta - kink) <= tol and theta != kink:
@@ -510,154 +575,211 @@ def flat_case(
     booleans as 1.0 / 0.0. ``rb``, ``ev``, ``res``, ``sc``: scratch of :func:`row_size` (m), 8,
     9 and 30 (``ev[5:8]`` holds the joint's translation while the pose is chained).
     """
-    bs = block_size(m)
-    seg = n * c1 * bs
-    zo = seg + 3 * n
-    length = tab[zo + m]
-    validity = tab[zo + m + 1]
-    width = out_width(n)
-    ob = j * width
     fb = j * m
-    it_max = 0.0
-    conv = True
-    res_max = 0.0
-    stab = True
-    energy = 0.0
-    # running pose: R_cum row-major in sc[0:9], R_i in sc[9:18], the product in sc[18:27], p_cum in sc[27:30]
-    for r in range(30):
-        sc[r] = 0.0
-    sc[0] = 1.0
-    sc[4] = 1.0
-    sc[8] = 1.0
-    rb[1] = 0.0
-    rb[2] = 0.0
+    _begin_case(ev, sc)
     for i in range(n):
         a = axes[j * n + i]
-        base = (i * c1 + a) * bs
-        # smooth: for each side some pulled tendon is concave on, every pulled slope is convex
-        smooth = True
-        for kk in range(2):
-            sign = 1.0 if kk == 0 else -1.0
-            reach = False
-            allok = True
-            for q in range(m):
-                if forces[fb + q] > 0.0:
-                    if _sign(tab[zo + q]) == sign:
-                        reach = True
-                    if tab[base + 3 + _TAB_PER * q + 7 + kk] == 0.0:
-                        allok = False
-            if reach and not allok:
-                smooth = False
-        k = tab[base]
-        rb[0] = k
-        pre = base + 3 + _TAB_PER * m + 18
-        # dV/dtheta, d2V/dtheta2 and the torque scale at 0 (toward +, -), dV/dtheta at the limits:
-        # _eval's sums, in its order, of the table's values at these fixed points
-        g_r = 0.0
-        h_r = 0.0
-        t_r = 0.0
-        g_l = 0.0
-        h_l = 0.0
-        t_l = 0.0
-        g_u = 0.0
-        g_d = 0.0
-        for q in range(m):
-            o = _ROW + _PER * q
-            t = base + 3 + _TAB_PER * q
-            for u in range(6):
-                rb[o + u] = tab[t + u]
-            fq = forces[fb + q]
-            rb[o + 6] = tab[zo + q]
-            rb[o + 7] = fq
-            p = pre + _PRE_PER * q
-            rb[o + 8] = tab[p]
-            if fq == 0.0:
-                continue
-            g_r += fq * tab[p + 1]
-            h_r += fq * tab[p + 2]
-            t_r += fq * abs(tab[p + 1])
-            g_l += fq * tab[p + 3]
-            h_l += fq * tab[p + 4]
-            t_l += fq * abs(tab[p + 3])
-            g_u += fq * tab[p + 5]
-            g_d += fq * tab[p + 6]
+        _setup_joint(tab, i, a, n, m, c1, forces, fb, rb, res)
+        base = (i * c1 + a) * block_size(m)
         lo = tab[base + 1]
         hi = tab[base + 2]
-        ke = k * (0.0 - 0.0)
+        # res holds the joint's values at 0 and at the limits (_setup_joint) until solve_from writes it
         solve_from(
             rb,
             m,
             lo,
             hi,
-            smooth,
-            ke + g_r,
-            k + h_r,
-            _FLAT * (abs(ke) + t_r + EPS),
-            ke + g_l,
-            k + h_l,
-            _FLAT * (abs(ke) + t_l + EPS),
+            res[0] != 0.0,
+            res[1],
+            res[2],
+            res[3],
+            res[4],
+            res[5],
+            res[6],
             True,
-            k * (hi - 0.0) + g_u,
-            k * (lo - 0.0) + g_d,
+            res[7],
+            res[8],
             tol,
             max_iter,
             n_grid,
             model,
             res,
         )
-        diagnose_row(rb, m, res[0], lo, hi, tol, model, res)
-        th = res[0]
-        out[ob + i] = th
-        out[ob + n + i] = res[3]
-        out[ob + 2 * n + i] = lo
-        out[ob + 3 * n + i] = hi
-        out[ob + 4 * n + i] = _min(hi - th, th - lo)
-        it_max = max(it_max, res[1])
-        conv = conv and res[2] != 0.0 and res[6] != 0.0
-        res_max = _max(res_max, res[5])
-        stab = stab and res[4] != 0.0
-        energy += res[8]
-        fold = 0.0
-        if model == 2:
-            side = _sign(th)
-            for q in range(m):
-                zq = _sign(tab[zo + q])
-                s_q = side if side != 0.0 else zq
-                if forces[fb + q] > 0.0 and s_q != zq and abs(th) > tab[base + 3 + _TAB_PER * q + 6]:
-                    fold = 1.0
-        out[ob + 5 * n + i] = fold
-        out[ob + 6 * n + i] = 1.0 if (a == 0 and abs(th) > validity) else 0.0
-        # R_i = I + sin(th) W + (1 - cos(th)) W^2; t_i = q_i - R_i q_i; p += R_cum t_i; R_cum = R_cum R_i
-        sn = math.sin(th)
-        cs1 = 1.0 - math.cos(th)
-        w = base + 3 + _TAB_PER * m
-        for r in range(3):
-            for q in range(3):
-                sc[9 + 3 * r + q] = (
-                    (1.0 if r == q else 0.0) + sn * tab[w + 3 * r + q] + cs1 * tab[w + 9 + 3 * r + q]
-                )
-        p0 = tab[seg + 3 * i]
-        p1 = tab[seg + 3 * i + 1]
-        p2 = tab[seg + 3 * i + 2]
-        for r in range(3):
-            ev[5 + r] = (p0 if r == 0 else (p1 if r == 1 else p2)) - (
-                sc[9 + 3 * r] * p0 + sc[10 + 3 * r] * p1 + sc[11 + 3 * r] * p2
+        _finish_joint(tab, i, a, n, m, c1, forces, fb, tol, model, rb, ev, res, sc, out, j * out_width(n))
+    _end_case(tab, n, m, c1, ev, sc, out, j * out_width(n))
+
+
+def _begin_case(ev: Any, sc: Any) -> None:
+    """Zero a case's running sums (``ev[0:5]``: iterations, converged, residual, stable,
+    energy) and its pose (``sc``: identity rotation, zero translation)."""
+    ev[0] = 0.0
+    ev[1] = 1.0
+    ev[2] = 0.0
+    ev[3] = 1.0
+    ev[4] = 0.0
+    # running pose: R_cum row-major in sc[0:9], R_i in sc[9:18], the product in sc[18:27], p_cum in sc[27:30]
+    for r in range(30):
+        sc[r] = 0.0
+    sc[0] = 1.0
+    sc[4] = 1.0
+    sc[8] = 1.0
+
+
+def _setup_joint(
+    tab: Any, i: int, a: int, n: int, m: int, c1: int, forces: Any, fb: int, rb: Any, pre: Any
+) -> None:
+    """Joint ``i`` on axis ``a`` of a case with forces at ``fb``: its row buffer ``rb`` from the
+    packed table, and into ``pre[0:9]`` whether it is smooth, then dV/dtheta, d2V/dtheta2 and
+    the torque noise at 0 toward + and toward -, and dV/dtheta at the upper and the lower limit
+    (the arguments of :func:`solve_from`)."""
+    bs = block_size(m)
+    zo = n * c1 * bs + 3 * n
+    base = (i * c1 + a) * bs
+    # smooth: for each side some pulled tendon is concave on, every pulled slope is convex
+    smooth = True
+    for kk in range(2):
+        sign = 1.0 if kk == 0 else -1.0
+        reach = False
+        allok = True
+        for q in range(m):
+            if forces[fb + q] > 0.0:
+                if _sign(tab[zo + q]) == sign:
+                    reach = True
+                if tab[base + 3 + _TAB_PER * q + 7 + kk] == 0.0:
+                    allok = False
+        if reach and not allok:
+            smooth = False
+    k = tab[base]
+    rb[0] = k
+    rb[1] = 0.0
+    rb[2] = 0.0
+    pre_at = base + 3 + _TAB_PER * m + 18
+    # dV/dtheta, d2V/dtheta2 and the torque scale at 0 (toward +, -), dV/dtheta at the limits:
+    # _eval's sums, in its order, of the table's values at these fixed points
+    g_r = 0.0
+    h_r = 0.0
+    t_r = 0.0
+    g_l = 0.0
+    h_l = 0.0
+    t_l = 0.0
+    g_u = 0.0
+    g_d = 0.0
+    for q in range(m):
+        o = _ROW + _PER * q
+        t = base + 3 + _TAB_PER * q
+        for u in range(6):
+            rb[o + u] = tab[t + u]
+        fq = forces[fb + q]
+        rb[o + 6] = tab[zo + q]
+        rb[o + 7] = fq
+        p = pre_at + _PRE_PER * q
+        rb[o + 8] = tab[p]
+        if fq == 0.0:
+            continue
+        g_r += fq * tab[p + 1]
+        h_r += fq * tab[p + 2]
+        t_r += fq * abs(tab[p + 1])
+        g_l += fq * tab[p + 3]
+        h_l += fq * tab[p + 4]
+        t_l += fq * abs(tab[p + 3])
+        g_u += fq * tab[p + 5]
+        g_d += fq * tab[p + 6]
+    lo = tab[base + 1]
+    hi = tab[base + 2]
+    ke = k * (0.0 - 0.0)
+    pre[0] = 1.0 if smooth else 0.0
+    pre[1] = ke + g_r
+    pre[2] = k + h_r
+    pre[3] = _FLAT * (abs(ke) + t_r + EPS)
+    pre[4] = ke + g_l
+    pre[5] = k + h_l
+    pre[6] = _FLAT * (abs(ke) + t_l + EPS)
+    pre[7] = k * (hi - 0.0) + g_u
+    pre[8] = k * (lo - 0.0) + g_d
+
+
+def _finish_joint(
+    tab: Any,
+    i: int,
+    a: int,
+    n: int,
+    m: int,
+    c1: int,
+    forces: Any,
+    fb: int,
+    tol: float,
+    model: int,
+    rb: Any,
+    ev: Any,
+    res: Any,
+    sc: Any,
+    out: Any,
+    ob: int,
+) -> None:
+    """Joint ``i`` solved (theta, iterations, converged in ``res[0:3]``): diagnosed, written
+    into the case's output at ``ob``, added to its running sums and chained onto its pose."""
+    bs = block_size(m)
+    seg = n * c1 * bs
+    zo = seg + 3 * n
+    base = (i * c1 + a) * bs
+    lo = tab[base + 1]
+    hi = tab[base + 2]
+    diagnose_row(rb, m, res[0], lo, hi, tol, model, res)
+    th = res[0]
+    out[ob + i] = th
+    out[ob + n + i] = res[3]
+    out[ob + 2 * n + i] = lo
+    out[ob + 3 * n + i] = hi
+    out[ob + 4 * n + i] = _min(hi - th, th - lo)
+    ev[0] = max(ev[0], res[1])
+    ev[1] = 1.0 if (ev[1] != 0.0 and res[2] != 0.0 and res[6] != 0.0) else 0.0
+    ev[2] = _max(ev[2], res[5])
+    ev[3] = 1.0 if (ev[3] != 0.0 and res[4] != 0.0) else 0.0
+    ev[4] += res[8]
+    fold = 0.0
+    if model == 2:
+        side = _sign(th)
+        for q in range(m):
+            zq = _sign(tab[zo + q])
+            s_q = side if side != 0.0 else zq
+            if forces[fb + q] > 0.0 and s_q != zq and abs(th) > tab[base + 3 + _TAB_PER * q + 6]:
+                fold = 1.0
+    out[ob + 5 * n + i] = fold
+    out[ob + 6 * n + i] = 1.0 if (a == 0 and abs(th) > tab[zo + m + 1]) else 0.0
+    # R_i = I + sin(th) W + (1 - cos(th)) W^2; t_i = q_i - R_i q_i; p += R_cum t_i; R_cum = R_cum R_i
+    sn = math.sin(th)
+    cs1 = 1.0 - math.cos(th)
+    w = base + 3 + _TAB_PER * m
+    for r in range(3):
+        for q in range(3):
+            sc[9 + 3 * r + q] = (
+                (1.0 if r == q else 0.0) + sn * tab[w + 3 * r + q] + cs1 * tab[w + 9 + 3 * r + q]
             )
-        for r in range(3):
-            sc[27 + r] += sc[3 * r] * ev[5] + sc[3 * r + 1] * ev[6] + sc[3 * r + 2] * ev[7]
-        for r in range(3):
-            for q in range(3):
-                sc[18 + 3 * r + q] = (
-                    sc[3 * r] * sc[9 + q] + sc[3 * r + 1] * sc[12 + q] + sc[3 * r + 2] * sc[15 + q]
-                )
-        for r in range(9):
-            sc[r] = sc[18 + r]
+    p0 = tab[seg + 3 * i]
+    p1 = tab[seg + 3 * i + 1]
+    p2 = tab[seg + 3 * i + 2]
+    for r in range(3):
+        ev[5 + r] = (p0 if r == 0 else (p1 if r == 1 else p2)) - (
+            sc[9 + 3 * r] * p0 + sc[10 + 3 * r] * p1 + sc[11 + 3 * r] * p2
+        )
+    for r in range(3):
+        sc[27 + r] += sc[3 * r] * ev[5] + sc[3 * r + 1] * ev[6] + sc[3 * r + 2] * ev[7]
+    for r in range(3):
+        for q in range(3):
+            sc[18 + 3 * r + q] = (
+                sc[3 * r] * sc[9 + q] + sc[3 * r + 1] * sc[12 + q] + sc[3 * r + 2] * sc[15 + q]
+            )
+    for r in range(9):
+        sc[r] = sc[18 + r]
+
+
+def _end_case(tab: Any, n: int, m: int, c1: int, ev: Any, sc: Any, out: Any, ob: int) -> None:
+    """A case's running sums and tip pose (the last body's pose times the tip offset) into its
+    output at ``ob``."""
+    length = tab[n * c1 * block_size(m) + 3 * n + m]
     c = ob + 7 * n
-    out[c] = it_max
-    out[c + 1] = 1.0 if conv else 0.0
-    out[c + 2] = res_max
-    out[c + 3] = 1.0 if stab else 0.0
-    out[c + 4] = energy
+    for r in range(5):
+        out[c + r] = ev[r]
     t = c + 5
     for r in range(3):
         for q in range(3):
@@ -665,3 +787,141 @@ def flat_case(
         out[t + 4 * r + 3] = sc[27 + r] + sc[3 * r] * length
         out[t + 12 + r] = 0.0
     out[t + 15] = 1.0
+
+
+# -- many cases in lockstep ---------------------------------------------------------------------
+#: Per descent in the lockstep scratch ``ds``: theta, iterations, converged, x, lo, hi (as
+#: :func:`_bracket` writes them), and its direction s; two descents per joint.
+_DESCENT = 7
+
+
+def lockstep_cases(
+    j0: int,
+    j1: int,
+    tab: Any,
+    n: int,
+    m: int,
+    c1: int,
+    axes: Any,
+    forces: Any,
+    tol: float,
+    max_iter: int,
+    n_grid: int,
+    model: int,
+    rbs: Any,
+    pres: Any,
+    ds: Any,
+    jobs: Any,
+    done: Any,
+    ev: Any,
+    res: Any,
+    sc: Any,
+    out: Any,
+) -> None:
+    """Cases ``j0`` to ``j1 - 1`` as :func:`flat_case` solves them, with the same arithmetic in
+    another order: every joint set up and bracketed, then the Newton steps of all their
+    descents run in lockstep (one step of each per sweep: the steps of different joints do not
+    wait on each other, where one joint's steps do), then each joint settled, diagnosed and
+    chained. Case ``j`` goes to ``out`` at ``(j - j0) * out_width(n)``. Scratch for J =
+    (j1 - j0) n joints: ``rbs`` (J, row_size(m)), ``pres`` (J, 9), ``ds`` (2 J _DESCENT),
+    ``jobs`` (2 J ints), ``done`` (2 J booleans); ``ev``, ``res``, ``sc`` as for flat_case."""
+    bs = block_size(m)
+    n_jobs = 0
+    for jj in range(j1 - j0):
+        j = j0 + jj
+        for i in range(n):
+            a = axes[j * n + i]
+            jt = jj * n + i
+            rb = rbs[jt]
+            pre = pres[jt]
+            _setup_joint(tab, i, a, n, m, c1, forces, j * m, rb, pre)
+            lo = tab[(i * c1 + a) * bs + 1]
+            hi = tab[(i * c1 + a) * bs + 2]
+            right, left = _sides(pre[1], pre[2], pre[3], pre[4], pre[5], pre[6])
+            o = 2 * _DESCENT * jt
+            if right:
+                _bracket(rb, m, 0.0, 1.0, lo, hi, pre[0] != 0.0, pre[1], pre[2], pre[7], n_grid, model, ds, o)
+                ds[o + 6] = 1.0
+            elif left:
+                _bracket(
+                    rb, m, 0.0, -1.0, lo, hi, pre[0] != 0.0, pre[4], pre[5], pre[8], n_grid, model, ds, o
+                )
+                ds[o + 6] = -1.0
+            if (right or left) and ds[o + 2] == 0.0:
+                jobs[n_jobs] = 2 * jt
+                n_jobs += 1
+            if right and left:
+                o += _DESCENT
+                _bracket(
+                    rb, m, 0.0, -1.0, lo, hi, pre[0] != 0.0, pre[4], pre[5], pre[8], n_grid, model, ds, o
+                )
+                ds[o + 6] = -1.0
+                if ds[o + 2] == 0.0:
+                    jobs[n_jobs] = 2 * jt + 1
+                    n_jobs += 1
+    _steps_in_lockstep(rbs, m, ds, jobs, done, n_jobs, tol, max_iter, model)
+    width = out_width(n)
+    for jj in range(j1 - j0):
+        j = j0 + jj
+        _begin_case(ev, sc)
+        for i in range(n):
+            a = axes[j * n + i]
+            jt = jj * n + i
+            rb = rbs[jt]
+            pre = pres[jt]
+            right, left = _sides(pre[1], pre[2], pre[3], pre[4], pre[5], pre[6])
+            o = 2 * _DESCENT * jt
+            theta = 0.0
+            iterations = 0.0
+            converged = 1.0
+            if right or left:
+                theta, iterations, converged = ds[o], ds[o + 1], ds[o + 2]
+            b = o + _DESCENT
+            _settle(
+                rb,
+                m,
+                right and left,
+                theta,
+                iterations,
+                converged,
+                ds[b],
+                ds[b + 1],
+                ds[b + 2],
+                tol,
+                model,
+                res,
+            )
+            _finish_joint(tab, i, a, n, m, c1, forces, j * m, tol, model, rb, ev, res, sc, out, jj * width)
+        _end_case(tab, n, m, c1, ev, sc, out, jj * width)
+
+
+def _steps_in_lockstep(
+    rbs: Any, m: int, ds: Any, jobs: Any, done: Any, n_jobs: int, tol: float, max_iter: int, model: int
+) -> None:
+    """The Newton steps of :func:`_descend` (from ``start`` 0) for the descents ``jobs[:n_jobs]``
+    (descent ``d`` of joint ``d // 2`` at ``ds[_DESCENT d]``), one step of each active descent per
+    sweep, until each is done or has taken ``max_iter``: theta, iterations, converged into
+    ``ds``, as :func:`_descend` writes them."""
+    active = n_jobs
+    it = 0
+    while active > 0 and it < max_iter:
+        it += 1
+        for k in range(active):
+            d = jobs[k]
+            done[k] = _step(rbs[d // 2], m, 0.0, ds[_DESCENT * d + 6], tol, model, ds, _DESCENT * d)
+        kept = 0
+        for k in range(active):
+            d = jobs[k]
+            if done[k]:
+                o = _DESCENT * d
+                ds[o] = 0.0 + ds[o + 6] * ds[o + 3]
+                ds[o + 1] = it
+                ds[o + 2] = 1.0
+            else:
+                jobs[kept] = d
+                kept += 1
+        active = kept
+    for k in range(active):  # no convergence within max_iter: converged stays 0
+        o = _DESCENT * jobs[k]
+        ds[o] = 0.0 + ds[o + 6] * ds[o + 3]
+        ds[o + 1] = max_iter
