@@ -54,7 +54,7 @@ register_jitable(inline="always")(_rows._span)
 #: The first 16 hex digits of the sha256 of ``_rows.py``. Numba's disk cache is keyed by this
 #: file's time stamp alone, so a change of the row code must change this file too, or a stale
 #: kernel would load: tests/test_backends.py checks that the digest is current.
-ROWS_DIGEST = "d56df105ec18833f"
+ROWS_DIGEST = "f9e78c061c896359"
 
 one_row = _rows.one_row
 flat_case = _rows.flat_case

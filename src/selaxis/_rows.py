@@ -159,16 +159,17 @@ def _descend(
     safeguarded Newton steps."""
     _bracket(rb, m, start, s, lower, upper, smooth, g0, h0, g_bound, n_grid, model, res, 0)
     if res[2] == 0.0:
+        x, lo_a, hi_a = res[3], res[4], res[5]
         done = False
         for it in range(1, max_iter + 1):
-            if _step(rb, m, start, s, tol, model, res, 0):
+            x, lo_a, hi_a, done = _step(rb, m, start, s, x, lo_a, hi_a, tol, model)
+            if done:
                 res[1] = it
                 res[2] = 1.0
-                done = True
                 break
         if not done:
             res[1] = max_iter
-        res[0] = start + s * res[3]
+        res[0] = start + s * x
 
 
 def _bracket(
@@ -275,12 +276,11 @@ def _bracket(
     st[o + 2] = 1.0 if converged else 0.0
 
 
-def _step(rb: Any, m: int, start: float, s: float, tol: float, model: int, st: Any, o: int) -> bool:
-    """One safeguarded Newton step of :func:`_descend` on x, lo, hi in ``st[o + 3:o + 6]``
-    (updated); whether it is the last (the step or the bracket below ``tol``)."""
-    x = st[o + 3]
-    lo_a = st[o + 4]
-    hi_a = st[o + 5]
+def _step(
+    rb: Any, m: int, start: float, s: float, x: float, lo_a: float, hi_a: float, tol: float, model: int
+) -> tuple[float, float, float, bool]:
+    """One safeguarded Newton step of :func:`_descend` from x in the bracket ``[lo_a, hi_a]``:
+    the next x, the bracket, and whether it is the last (the step or the bracket below ``tol``)."""
     e5 = _eval(rb, m, start + s * x, s, model)
     g = s * e5[0]
     h = e5[1]
@@ -293,10 +293,7 @@ def _step(rb: Any, m: int, start: float, s: float, tol: float, model: int, st: A
         x_new = newton
     else:
         x_new = 0.5 * (lo_a + hi_a)
-    st[o + 3] = x_new
-    st[o + 4] = lo_a
-    st[o + 5] = hi_a
-    return abs(x_new - x) < 0.5 * tol or hi_a - lo_a < tol
+    return x_new, lo_a, hi_a, abs(x_new - x) < 0.5 * tol or hi_a - lo_a < tol
 
 
 def solve_row(
@@ -907,8 +904,14 @@ def _steps_in_lockstep(
     while active > 0 and it < max_iter:
         it += 1
         for k in range(active):
-            d = jobs[k]
-            done[k] = _step(rbs[d // 2], m, 0.0, ds[_DESCENT * d + 6], tol, model, ds, _DESCENT * d)
+            o = _DESCENT * jobs[k]
+            x, lo_a, hi_a, last = _step(
+                rbs[jobs[k] // 2], m, 0.0, ds[o + 6], ds[o + 3], ds[o + 4], ds[o + 5], tol, model
+            )
+            ds[o + 3] = x
+            ds[o + 4] = lo_a
+            ds[o + 5] = hi_a
+            done[k] = last
         kept = 0
         for k in range(active):
             d = jobs[k]
