@@ -7,7 +7,9 @@ Run: ``.venv/bin/python benchmarks/statics.py [--cases 100000] [--serial 500]``.
   call (``method="fixed-point"``), on the first ``--serial`` cases;
 * **forward, batched**: every case in one call, ``backend="numpy"`` and ``"compiled"`` (the fused
   Numba kernel; its one-off compile or cache load is timed separately and left out), the latter
-  also on one thread (``numba.set_num_threads(1)``), to show what the threads add;
+  also on one thread (``numba.set_num_threads(1)``), to show what the threads add, and that
+  line and the paper-style one again in CPU time of the calling thread (a last line: on a machine
+  shared with other jobs, wall times swing with their load, the thread's CPU time much less);
 * **forward, single**: one case per call, ``backend="numpy"``, ``"auto"`` (the fused row code in
   plain Python: what the CLI gets, no compiler) and ``"compiled"`` (the serial kernel: what a
   control loop asks for);
@@ -54,6 +56,17 @@ def per_case(fn, n: int) -> float:
         fn()
         first = min(first, time.perf_counter() - t0)
     return first / n
+
+
+def cpu_per_case(fn, n: int) -> float:
+    """CPU seconds of the calling thread per case of ``fn()`` (best of two): what other jobs on a
+    shared machine change least (they take the core away, not this thread's cycles)."""
+    best = float("inf")
+    for _ in range(2):
+        t0 = time.thread_time()
+        fn()
+        best = min(best, time.thread_time() - t0)
+    return best / n
 
 
 def wall_time(cmd: list[str], repeats: int = 5) -> float:
@@ -114,8 +127,12 @@ def main() -> None:
     s = per_case(
         lambda: sx.forward_statics(el, axes, forces, backend="compiled", self_contact=False), args.cases
     )
+    cpu_kernel = cpu_per_case(
+        lambda: sx.forward_statics(el, axes, forces, backend="compiled", self_contact=False), args.cases
+    )  # one thread: all of the work runs on the calling thread
     numba.set_num_threads(threads)
     row("forward batched, compiled, 1 thread", s, f"{args.cases} cases (the line above: {threads} threads)")
+    cpu_paper = cpu_per_case(paper, n_serial)
     ref = sx.forward_statics(
         el, axes[: args.single], forces[: args.single], backend="numpy", self_contact=False
     )
@@ -172,6 +189,11 @@ def main() -> None:
     print(f"{'':38s} {'us per solve':>13s} {'vs paper':>9s}")
     for label, s, note in rows:
         print(f"{label:38s} {s * 1e6:13.2f} {base / s:8.1f}x  {note}")
+    print(
+        f"CPU time of the calling thread (other jobs on the machine change it least): paper-style "
+        f"{cpu_paper * 1e6:.2f} us, forward batched compiled on 1 thread {cpu_kernel * 1e6:.3f} us per "
+        f"case: {cpu_paper / cpu_kernel:.0f}x"
+    )
 
 
 if __name__ == "__main__":
