@@ -305,7 +305,7 @@ def run_fields(
     """:func:`run_fields_serial`, or :func:`run_fields_parallel` for at least ``PARALLEL_CASES``
     cases; the number of cases with a non-finite value."""
     fn = run_fields_parallel if axes.shape[0] >= PARALLEL_CASES * n else run_fields_serial
-    announce(fn, 7)  # the caller of forward_statics
+    announce(fn, 6)  # the caller of forward_statics
     return fn(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, fields)  # type: ignore[no-any-return]
 
 
