@@ -185,6 +185,17 @@ def test_compiled_batches_of_every_shape(compiled, element, shapes):
 
 
 @needs_numba
+@pytest.mark.parametrize("max_iter", [1, 3])
+def test_compiled_agrees_where_the_steps_run_out(compiled, element, max_iter):
+    """With a few Newton steps allowed most descents stop unconverged: the lockstep kernel stops
+    each where the NumPy reference does, with the same angle, count and flags."""
+    axes, forces, _ = _cases(element, np.random.default_rng(max_iter), 2000, frozen=False, rest=False)
+    ref = forward_statics(element, axes, forces, max_iter=max_iter, strict=False, backend="numpy")
+    _same(forward_statics(element, axes, forces, max_iter=max_iter, strict=False, backend="compiled"), ref)
+    assert (~ref.converged).sum() > 500 and ref.converged.any()
+
+
+@needs_numba
 def test_the_batched_kernel_reports_non_finite_values(compiled, element, monkeypatch):
     """The kernel checks its own output: forces far past the model's range (the public
     functions refuse them first) overflow, and it says so instead of passing on inf or NaN;
