@@ -6,8 +6,10 @@ imported only when first used) for large batches.
 The row backends cover forward statics with ``method="energy"`` on any reference (flat or
 frozen), every convex model, co-contraction and ``rest``; self-weight (``gravity``), self-contact
 and ``method="fixed-point"`` always run on NumPy. From the flat reference they run fused, case
-by case, from one packed table per element (:func:`flat_table`, :func:`solve_flat`); otherwise
-row by row over a built joint problem (:func:`solve`).
+by case, from one packed table per element (:func:`flat_table`, :func:`solve_flat`; compiled
+batches through :func:`solve_flat_fields`, which runs blocks of cases with their Newton steps in
+lockstep and writes the Equilibrium's arrays); otherwise row by row over a built joint problem
+(:func:`solve`).
 """
 
 from __future__ import annotations
