@@ -32,24 +32,26 @@ for _fn in (
     _rows.solve_row,
     _rows.solve_from,
     _rows._sides,
-    _rows._settle,
-    _rows.diagnose_row,
     _rows.one_row,
     _rows.row_size,
     _rows.block_size,
     _rows.out_width,
     _rows.flat_case,
     _rows._begin_case,
-    _rows._setup_joint,
-    _rows._finish_joint,
     _rows._end_case,
     _rows.lockstep_cases,
     _rows._steps_in_lockstep,
 ):
+    # Without NRT: the row code allocates nothing, and Numba's reference counting put an atomic
+    # increment and decrement of every array argument around each call (13 % of the kernel).
     register_jitable(_nrt=False)(_fn)
 # Inlined where it is called (Numba's IR inlining): about 8 % off the fused kernel, bitwise the
 # same results, no longer compile. Inlining _eval as well saved 3 % more but tripled the compile.
 register_jitable(inline="always")(_rows._span)
+# The steps around a joint's solve, called once or twice each: inlined, 10 % off the batched
+# kernel (the calls passed each array as seven values), for about 3 s more of a first compile.
+for _step_fn in (_rows._setup_joint, _rows._finish_joint, _rows._settle, _rows.diagnose_row):
+    register_jitable(inline="always", _nrt=False)(_step_fn)
 
 #: The first 16 hex digits of the sha256 of ``_rows.py``. Numba's disk cache is keyed by this
 #: file's time stamp alone, so a change of the row code must change this file too, or a stale
