@@ -111,6 +111,7 @@ def main() -> None:
     t0 = time.perf_counter()
     sx.forward_statics(el, axes[:10], forces[:10], backend="compiled", self_contact=False)
     sx.forward_statics(el, axes[:3000], forces[:3000], backend="compiled", self_contact=False)  # threads
+    sx.forward_statics(el, axes[0], forces[0], backend="compiled", self_contact=False)  # single calls
     warm = time.perf_counter() - t0
     for backend in ("numpy", "compiled"):
         eq = sx.forward_statics(el, axes, forces, backend=backend, self_contact=False)
