@@ -6,8 +6,10 @@ imported only when first used) for large batches.
 The row backends cover forward statics with ``method="energy"`` on any reference (flat or
 frozen), every convex model, co-contraction and ``rest``; self-weight (``gravity``), self-contact
 and ``method="fixed-point"`` always run on NumPy. From the flat reference they run fused, case
-by case, from one packed table per element (:func:`flat_table`, :func:`solve_flat`); otherwise
-row by row over a built joint problem (:func:`solve`).
+by case, from one packed table per element (:func:`flat_table`, :func:`solve_flat`; compiled
+batches through :func:`solve_flat_fields`, which runs blocks of cases with their Newton steps in
+lockstep and writes the Equilibrium's arrays); otherwise row by row over a built joint problem
+(:func:`solve`).
 """
 
 from __future__ import annotations
@@ -317,6 +319,54 @@ def solve_flat(
         result.reshape(-1),
     )
     return result
+
+
+def solve_flat_fields(
+    element: Element,
+    convex: str,
+    axes: NDArray[np.int64],
+    forces: NDArray[np.float64],
+    tol: float,
+    max_iter: int,
+    n_grid: int = 8,
+) -> Any:
+    """:func:`solve_flat` compiled, for validated C-contiguous axes (M, N) int64 and forces
+    (M, m) float64, written straight into the Equilibrium's arrays: a
+    :class:`selaxis._kernel_jit.Fields` of (M, N), (M,) and (M, 4, 4) arrays, or None where a
+    value came out non-finite (only absurd inputs; the caller raises)."""
+    jit = _load_jit()
+    n, m = element.n_segments, element.n_tendons
+    m_cases = axes.shape[0]
+    e = np.empty
+    fields = jit.Fields(
+        theta=e((m_cases, n)),
+        at_limit=e((m_cases, n), dtype=np.bool_),
+        lower=e((m_cases, n)),
+        upper=e((m_cases, n)),
+        limit_margin=e((m_cases, n)),
+        chord_through_fold=e((m_cases, n), dtype=np.bool_),
+        solid_beyond_validity=e((m_cases, n), dtype=np.bool_),
+        iterations=e(m_cases, dtype=np.int64),
+        converged=e(m_cases, dtype=np.bool_),
+        residual=e(m_cases),
+        stable=e(m_cases, dtype=np.bool_),
+        energy=e(m_cases),
+        tip=e((m_cases, 4, 4)),
+    )
+    bad = jit.run_fields(
+        flat_table(element, convex),
+        n,
+        m,
+        element.stiffness_table.shape[1],
+        axes.reshape(-1),
+        forces.reshape(-1),
+        float(tol),
+        int(max_iter),
+        int(n_grid),
+        MODEL_CODES[convex],
+        fields,
+    )
+    return None if bad else fields
 
 
 def path_cells(

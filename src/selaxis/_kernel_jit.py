@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import os
 import warnings
-from typing import Any
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
@@ -27,31 +27,49 @@ for _fn in (
     _rows.finish_row,
     _rows._eval,
     _rows._descend,
+    _rows._bracket,
+    _rows._step,
     _rows.solve_row,
     _rows.solve_from,
-    _rows.diagnose_row,
+    _rows._sides,
     _rows.one_row,
     _rows.row_size,
     _rows.block_size,
     _rows.out_width,
     _rows.flat_case,
+    _rows._begin_case,
+    _rows._end_case,
+    _rows.lockstep_cases,
+    _rows._steps_in_lockstep,
 ):
-    register_jitable(_fn)
+    # Without NRT: the row code allocates nothing, and Numba's reference counting put an atomic
+    # increment and decrement of every array argument around each call (13 % of the kernel).
+    register_jitable(_nrt=False)(_fn)
 # Inlined where it is called (Numba's IR inlining): about 8 % off the fused kernel, bitwise the
 # same results, no longer compile. Inlining _eval as well saved 3 % more but tripled the compile.
 register_jitable(inline="always")(_rows._span)
+# The steps around a joint's solve, called once or twice each: inlined, 10 % off the batched
+# kernel (the calls passed each array as seven values), for about 3 s more of a first compile.
+for _step_fn in (_rows._setup_joint, _rows._finish_joint, _rows._settle, _rows.diagnose_row):
+    register_jitable(inline="always", _nrt=False)(_step_fn)
 
 #: The first 16 hex digits of the sha256 of ``_rows.py``. Numba's disk cache is keyed by this
 #: file's time stamp alone, so a change of the row code must change this file too, or a stale
 #: kernel would load: tests/test_backends.py checks that the digest is current.
-ROWS_DIGEST = "019ce1e1d91fba0d"
+ROWS_DIGEST = "91f150ba356d3174"
 
 one_row = _rows.one_row
 flat_case = _rows.flat_case
+lockstep_cases = _rows.lockstep_cases
 row_size = _rows.row_size
+out_width = _rows.out_width
 
 #: Rows per block: one block's scratch arrays are allocated once.
 BLOCK = 256
+#: Joints per block of the batched kernel (:func:`run_fields_serial`): its scratch (about 0.4 kB a
+#: joint for two tendons) stays in the core's cache, and its allocation is paid once per some
+#: hundred cases.
+LOCKSTEP_JOINTS = 768
 
 
 @numba.njit(parallel=True, cache=True, error_model="numpy")
@@ -93,16 +111,121 @@ def run_flat_serial(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, o
         _flat_block(b, block, tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, out)
 
 
+class Fields(NamedTuple):
+    """The fused kernel's output as the Equilibrium's fields, per case (M, ...) or (M, n)."""
+
+    theta: np.ndarray
+    at_limit: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    limit_margin: np.ndarray
+    chord_through_fold: np.ndarray
+    solid_beyond_validity: np.ndarray
+    iterations: np.ndarray
+    converged: np.ndarray
+    residual: np.ndarray
+    stable: np.ndarray
+    energy: np.ndarray
+    tip: np.ndarray
+
+
+def _fields_block(b, block, tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, fields):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Cases ``b * block`` to ``(b + 1) * block`` by :func:`selaxis._rows.lockstep_cases` into a
+    block's scratch, then scattered into ``fields`` (:class:`Fields`); the number of cases with
+    a non-finite value (only absurd inputs have one: the caller raises)."""
+    width = out_width(n)
+    m_cases = axes.shape[0] // max(n, 1)
+    j0 = b * block
+    j1 = min(m_cases, j0 + block)
+    n_joints = (j1 - j0) * n
+    rbs = np.empty((n_joints, row_size(m)))
+    pres = np.empty((n_joints, 9))
+    ds = np.empty(2 * n_joints * _rows._DESCENT)
+    jobs = np.empty(2 * n_joints, dtype=np.int64)
+    done = np.empty(2 * n_joints, dtype=np.bool_)
+    ev = np.empty(8)
+    res = np.empty(9)
+    sc = np.empty(30)
+    out = np.empty((j1 - j0) * width)
+    lockstep_cases(
+        j0,
+        j1,
+        tab,
+        n,
+        m,
+        c1,
+        axes,
+        forces,
+        tol,
+        max_iter,
+        n_grid,
+        model,
+        rbs,
+        pres,
+        ds,
+        jobs,
+        done,
+        ev,
+        res,
+        sc,
+        out,
+    )
+    bad = 0
+    for jj in range(j1 - j0):
+        o = jj * width
+        j = j0 + jj
+        nan_check = 0.0
+        for v in range(width):
+            nan_check += out[o + v] * 0.0  # NaN if any value is inf or NaN
+        bad += 0 if nan_check == 0.0 else 1
+        for i in range(n):
+            fields.theta[j, i] = out[o + i]
+            fields.at_limit[j, i] = out[o + n + i] != 0.0
+            fields.lower[j, i] = out[o + 2 * n + i]
+            fields.upper[j, i] = out[o + 3 * n + i]
+            fields.limit_margin[j, i] = out[o + 4 * n + i]
+            fields.chord_through_fold[j, i] = out[o + 5 * n + i] != 0.0
+            fields.solid_beyond_validity[j, i] = out[o + 6 * n + i] != 0.0
+        c = o + 7 * n
+        fields.iterations[j] = np.int64(out[c])
+        fields.converged[j] = out[c + 1] != 0.0
+        fields.residual[j] = out[c + 2]
+        fields.stable[j] = out[c + 3] != 0.0
+        fields.energy[j] = out[c + 4]
+        for r in range(4):
+            for q in range(4):
+                fields.tip[j, r, q] = out[c + 5 + 4 * r + q]
+    return bad
+
+
+register_jitable(_fields_block)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def run_fields_serial(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, fields):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Every case of the flat ``axes`` (M * n,), ``forces`` (M * m,) from the flat reference
+    straight into the Equilibrium's arrays ``fields`` (:class:`Fields`), on the calling thread;
+    returns the number of cases with a non-finite value."""
+    block = max(LOCKSTEP_JOINTS // max(n, 1), 1)
+    n_blocks = (axes.shape[0] // max(n, 1) + block - 1) // block
+    bad = 0
+    for b in range(n_blocks):
+        bad += _fields_block(b, block, tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, fields)
+    return bad
+
+
 @numba.njit(parallel=True, cache=True, error_model="numpy")
-def run_flat_parallel(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, out):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """:func:`run_flat_serial` on threads, over blocks of cases. A function of its own, not the
+def run_fields_parallel(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, fields):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """:func:`run_fields_serial` on threads, over blocks of cases. A function of its own, not the
     serial one compiled twice: Numba's disk cache names an entry by the function's name and
     line, not by ``parallel``, so one source compiled both ways made each load the other's code
-    at random (a single case on threads: milliseconds)."""
-    block = max(BLOCK // max(n, 1), 1)
+    at random (a small batch on threads: milliseconds)."""
+    block = max(LOCKSTEP_JOINTS // max(n, 1), 1)
     n_blocks = (axes.shape[0] // max(n, 1) + block - 1) // block
+    bad = 0
     for b in numba.prange(n_blocks):
-        _flat_block(b, block, tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, out)
+        bad += _fields_block(b, block, tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, fields)
+    return bad
 
 
 #: Cases from which the fused kernel runs on threads; below, thread start-up costs more than it
@@ -162,10 +285,30 @@ def run_flat(
     model: int,
     out: np.ndarray,
 ) -> None:
-    """:func:`run_flat_serial`, or :func:`run_flat_parallel` for at least ``PARALLEL_CASES`` cases."""
-    fn = run_flat_parallel if axes.shape[0] >= PARALLEL_CASES * n else run_flat_serial
+    """:func:`run_flat_serial` (the single calls' kernel: a case or a few, never worth threads;
+    batches take :func:`run_fields`)."""
+    announce(run_flat_serial, 6)  # the caller of forward_statics
+    run_flat_serial(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, out)
+
+
+def run_fields(
+    tab: np.ndarray,
+    n: int,
+    m: int,
+    c1: int,
+    axes: np.ndarray,
+    forces: np.ndarray,
+    tol: float,
+    max_iter: int,
+    n_grid: int,
+    model: int,
+    fields: Fields,
+) -> int:
+    """:func:`run_fields_serial`, or :func:`run_fields_parallel` for at least ``PARALLEL_CASES``
+    cases; the number of cases with a non-finite value."""
+    fn = run_fields_parallel if axes.shape[0] >= PARALLEL_CASES * n else run_fields_serial
     announce(fn, 6)  # the caller of forward_statics
-    fn(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, out)
+    return fn(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, fields)  # type: ignore[no-any-return]
 
 
 @numba.njit(cache=True, error_model="numpy")
