@@ -218,8 +218,8 @@ def test_batched_contact_solve_against_slsqp(element):
     for r in range(len(forces)):
         prob = sx.statics._problem(element, (3, 3, 3), forces[r], None, "wrap").joints
 
-        def energy(_r, t, prob=prob):
-            return float(prob.energy(t).sum()), prob.gradient(t)
+        def energy(_r, t, side=None, prob=prob):
+            return float(prob.energy(t).sum()), prob.gradient(t, side)
 
         def phi(t):
             return pair_separations(element, np.array([[3, 3, 3]]), t[None], None, exact=True)[0]
@@ -333,3 +333,64 @@ def test_a_single_contact_case_reports_what_its_batch_reports():
     assert float(one.residual) == pytest.approx(float(batch.residual[0]), rel=1e-9, abs=1e-15)
     np.testing.assert_array_equal(one.touching, batch.touching[0])
     np.testing.assert_allclose(one.theta, batch.theta[0], atol=1e-12)
+
+
+def _kinked_contact_case():
+    """The fuzz's false flag (benchmarks/fuzz.py, 120 elements, seed 0): a random 3-segment
+    element and cast-memory melt sequence whose last step pulls all three +diagonals with 0.15 N.
+    The contact holds joint 2; joints 1 and 3 start on kinks of the tendon term (summed bend 0)."""
+    length, width = 22.79228069248823, 19.4030819881771
+    diag = math.atan2(width, length)
+    el = sx.Element.uniform(
+        3, length=length, width=width, offset=4.648428711298129, solid_stiffness=146.29714331993625,
+        candidates=[sx.FoldLine(diag, 83.27898142539229), sx.FoldLine(-diag, 12.088663114667499),
+                    sx.FoldLine(math.pi / 2, 48.59163071109589)],
+    )  # fmt: skip
+    state = sx.MeltState(el, memory="cast", self_contact=True)
+    for axes, forces in (((3, 0, 2), (24.38028473536297, 0.0)), ((2, 1, 0), (0.0, 79.57441776445455)),
+                         ((2, 0, 1), (0.0, 0.0))):  # fmt: skip
+        state = state.step(axes, forces)
+    axes, forces = np.array([1, 1, 1]), np.array([0.1503976688634165, 0.0])
+    rest = np.where(axes != 0, -state.frozen.bend, 0.0)  # the cast memory's springs
+    return el, state, axes, forces, rest
+
+
+def _lower_contact_free_neighbour(el, axes, forces, frozen, rest, theta, lower, upper, rng, size):
+    """Whether a random contact-free shape within about ``size`` rad of theta has lower energy."""
+
+    def energy(t):
+        return sx.potential_energy(el, axes, t, forces, frozen=frozen, rest=rest)
+
+    t = np.clip(theta + size * rng.normal(size=(400, 3)), lower, upper)
+    free = (body_separation(el, axes, t, frozen=frozen) >= 0.0).all((-2, -1))
+    assert free.sum() > 50
+    return bool((energy(t)[free] < energy(theta) - 1e-9 * (abs(energy(theta)) + 1.0)).any())
+
+
+def test_a_contact_shape_on_tendon_kinks_is_a_constrained_minimum(rng):
+    from selaxis.contact import _kkt_residual, pair_separations
+
+    el, state, axes, forces, rest = _kinked_contact_case()
+    eq = state.step(axes, forces).steps[-1].equilibrium
+    assert eq.converged and eq.self_contact and eq.stable
+    fz = state.frozen
+    args = (el, axes, forces, fz, rest)
+    # Independently: no contact-free shape nearby has lower energy.
+    for size in (1e-4, 1e-3):
+        assert not _lower_contact_free_neighbour(*args, eq.theta, eq.lower, eq.upper, rng, size)
+    # The shape the solver used to return (its own check held each kinked joint by the slopes of
+    # its two sides one joint at a time), both kinked joints flat, is not a minimum: a
+    # contact-free shape 1e-4 rad away has lower energy, and the KKT check over every piece (each
+    # side of each kink) sees it.
+    old = np.array([0.0, 0.6541696399837448, 0.0])
+    assert _lower_contact_free_neighbour(*args, old, eq.lower, eq.upper, rng, 1e-4)
+    prob = sx.statics._problem(el, axes, forces, fz, "wrap", rest=rest).joints
+    kink = -prob.model.bend0[:, 0]
+    assert np.count_nonzero(old == kink) == 2
+
+    def phi(t):
+        return pair_separations(el, axes[None], t[None], fz, exact=True)[0]
+
+    scale = np.abs(prob.gradient(old)).max() + 1.0
+    assert _kkt_residual(old, phi, prob.gradient, prob.lower, prob.upper, 3, kink) > 1e-3 * scale
+    assert _kkt_residual(eq.theta, phi, prob.gradient, prob.lower, prob.upper, 3, kink) < 1e-5 * scale

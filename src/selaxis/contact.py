@@ -33,7 +33,7 @@ from ._arrays import EPS, as_float_array
 from ._errors import InputError
 from ._joint import JointProblem, JointSolution
 from .geometry import Element, as_axes
-from .gravity import GravityModel, _energy
+from .gravity import GravityModel, _energy, case_rows, coupled_state, take_cases
 from .kinematics import FrozenShape, _chain, _check_frozen, cases_shape
 
 __all__ = ["body_separation", "contact_pairs", "CONTACT_TOL"]
@@ -387,15 +387,18 @@ def constrained_equilibrium(
     lower: NDArray[np.float64],
     upper: NDArray[np.float64],
     frozen: FrozenShape | None,
-    energy: Callable[[int, NDArray[np.float64]], tuple[float, NDArray[np.float64]]],
+    energy: EnergyCallback,
     tol: float,
+    kink: NDArray[np.float64] | None = None,
 ) -> ContactSolution:
     """Minimise the energy of each case among contact-free shapes (SLSQP, one case at a time).
 
-    ``theta0`` (R, N) are the unconstrained equilibria, which interpenetrate; ``energy(r, theta)``
-    returns case r's energy and gradient. Each case starts from the contact-free shape nearest
-    along the way from the reference to ``theta0`` (``s * theta0``, the largest s in [0, 1]
-    found by bisection), the shape reached first under a slowly applied load, and is minimised
+    ``theta0`` (R, N) are the unconstrained equilibria, which interpenetrate; ``energy(r, theta,
+    side)`` returns case r's energy and gradient; ``kink`` (R, N) the angles where the tendon term
+    has a kink (the check of the result asks both sides there), or None. Each case starts from
+    the contact-free shape nearest along the way from the reference to ``theta0`` (``s *
+    theta0``, the largest s in [0, 1] found by bisection), the shape reached first under a
+    slowly applied load, and is minimised
     with ``phi_ab >= 0`` for every checked pair and the joint limits as bounds.
     """
     from scipy.optimize import minimize
@@ -423,7 +426,7 @@ def constrained_equilibrium(
             lo_s, hi_s = (mid, hi_s) if phi(mid * theta0[r]).min() >= 0.0 else (lo_s, mid)
         start = lo_s * theta0[r]
         res = minimize(
-            lambda t, r=r: energy(r, t),
+            lambda t, r=r: energy(r, t, None),
             start,
             jac=True,
             method="SLSQP",
@@ -440,11 +443,12 @@ def constrained_equilibrium(
         iterations[r] = res.nit
         gap = phi(theta[r]).min()
 
-        def grad(t: NDArray[np.float64], r: int = r) -> NDArray[np.float64]:
-            return energy(r, t)[1]
+        def grad(t: NDArray[np.float64], side: NDArray[np.float64] | None, r: int = r) -> NDArray[np.float64]:
+            return energy(r, t, side)[1]
 
-        residual[r] = _kkt_residual(theta[r], phi, grad, lower[r], upper[r], n)
-        scale = np.abs(energy(r, theta[r])[1]).max() + 1.0
+        kink_r = None if kink is None else kink[r]
+        residual[r] = _kkt_residual(theta[r], phi, grad, lower[r], upper[r], n, kink_r)
+        scale = np.abs(energy(r, theta[r], None)[1]).max() + 1.0
         converged[r] = gap >= 0.0 and residual[r] <= _KKT_RTOL * scale
         _ = tol
     return ContactSolution(theta, converged, iterations, residual)
@@ -652,24 +656,6 @@ def contact_constraints(
     )
 
 
-def _energy_terms(
-    prob: JointProblem, grav: GravityModel | None, theta: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """V (R,), dV/dtheta (R, N) and d2V/dtheta2 (R, N, N) of the full energy (right-sided at a
-    kink of the tendon term)."""
-    r, n = theta.shape
-    flat = theta.reshape(-1)
-    g, h = prob.derivatives(flat, 1.0)
-    energy = prob.energy(flat).reshape(r, n).sum(-1)
-    grad = g.reshape(r, n)
-    hess = h.reshape(r, n)[..., None] * np.eye(n)
-    if grav is not None:
-        terms = grav.terms(theta)
-        assert terms.hessian is not None
-        energy, grad, hess = energy + terms.energy, grad + terms.gradient, hess + terms.hessian
-    return energy, grad, hess
-
-
 def _solve(K: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]:
     """K x = rhs, batched; the pseudo-inverse where a matrix is singular (non-finite input)."""
     try:
@@ -782,19 +768,23 @@ def solve_contact(
     tol: float,
     max_iter: int = 60,
 ) -> ContactSolution:
-    """The constrained equilibria of R interpenetrating cases at once (batched active-set SQP).
+    """The constrained equilibria of R interpenetrating cases at once (batched SQP).
 
     Each case starts from the contact-free shape nearest along the way from the reference to its
     unconstrained equilibrium ``theta0`` (R, N): ``s * theta0`` with the largest s in [0, 1]
-    (bisection), the shape first reached under a slowly applied load. Each iteration linearises
-    the separations of the pairs in the working set (touching or pushing, ``phi`` and its Jacobian
-    by :func:`separation_jacobian`), holds the joints that a limit stops, and solves the KKT system
-    of ``min dV.d + d.H.d / 2`` subject to ``phi + J d = 0`` (H the exact Hessian of the energy);
-    pairs whose multiplier turns negative leave the working set, limits whose reaction turns
-    outward release. Steps are capped at 0.25 rad and projected onto the limits. A case converges
-    when the step is below ``tol``, every multiplier and limit reaction points the right way,
-    no pair interpenetrates by more than ``CONTACT_TOL`` and the KKT residual (the part of dV
-    neither the contacts nor the limits carry) is below 1e-5 of the torques.
+    (bisection), the shape first reached under a slowly applied load. Each iteration takes the
+    contact points of the pairs within 1 % of the length of touching (:func:`_contact_features`:
+    smooth gaps ``n . (y_v - x_u)``, their derivatives by :func:`contact_constraints`) and solves
+    the QP ``min g.d + d.H.d / 2`` subject to the linearised gaps, the limits and a 0.25 rad trust
+    region (H the exact Hessian of the Lagrangian, made positive definite; :func:`_step_qp`). On
+    a joint at a kink of the tendon term (summed bend zero) the energy is smooth piece by piece:
+    one QP per piece (each side of each such joint, that side's derivatives, the joint kept on
+    it) and the best piece's step (:func:`_pieces`). A backtracking line search on the l1 merit
+    takes the step, stopped at kinks. A case converges when the step is below ``tol`` (or the KKT
+    residual is round-off with every pair apart), nothing interpenetrates by more than
+    ``CONTACT_TOL``, no working multiplier is negative and the KKT residual (the part of dV
+    neither the contacts nor the limits carry), on every piece, is below 1e-5 of the torques; a
+    constrained saddle (negative curvature along the contact surface) is stepped off instead.
 
     ``prob`` holds the R * N joint rows of these cases, ``grav`` their gravity model (or None).
     """
@@ -814,7 +804,6 @@ def solve_contact(
     p = _all_pairs(n + 1).shape[0] * _SLOTS
     lam = np.zeros((r, p))
     keys = np.full((r, p), -1, dtype=np.int64)
-    push_prev = np.zeros((r, n))
     converged = np.zeros(r, dtype=bool)
     iterations = np.zeros(r, dtype=np.int64)
     residual = np.full(r, np.inf)
@@ -823,56 +812,31 @@ def solve_contact(
     for it in range(1, max_iter + 1):
         if not rows.size:
             break
-        th, lo, hi = theta[rows], lower[rows], upper[rows]
+        th, lo, hi, kink = theta[rows], lower[rows], upper[rows], kappa[rows]
         fz = None if frozen is None else frozen.take(rows)
-        flat_rows = (rows[:, None] * n + np.arange(n)).reshape(-1)
-        sub_p = prob.take(flat_rows)
-        sub_g = None if grav is None else _take_gravity(grav, rows)
+        sub_p, sub_g = take_cases(prob, grav, rows, n)
         sep = pair_separations(element, ax[rows], th, fz, exact=True, kind=kind)
         feat = _contact_features(element, ax[rows], th, fz, sep)
         phi, jac, phi_hess = contact_constraints(element, ax[rows], th, fz, feat)
         key = np.where(feat.valid, feat.key, -2).reshape(len(rows), -1)
-        _, grad, hess = _energy_terms(sub_p, sub_g, th)
-        kink = kappa[rows]
-        at_k = th == kink
-        g_left = grad.copy()
-        if at_k.any():  # the one-sided slopes where the tendon term has a kink
-            idx = np.flatnonzero(at_k.reshape(-1))
-            g_l, _ = sub_p.take(idx).derivatives(th.reshape(-1)[idx], -1.0)
-            g_left.reshape(-1)[idx] += g_l - sub_p.take(idx).derivatives(th.reshape(-1)[idx], 1.0)[0]
         valid = np.isfinite(phi)
         lm = np.where(valid & (key == keys[rows]), lam[rows], 0.0)  # the same contact point as before
-        # The Hessian of the Lagrangian V - lam . c (made positive definite for the steps).
-        lagr = hess - np.einsum("rp,rpij->rij", np.maximum(lm, 0.0), phi_hess)
-        # A row with non-finite derivatives (absurd inputs) stops here, unconverged.
-        broken = ~(
-            np.isfinite(lagr).all((-2, -1)) & np.isfinite(grad).all(-1) & np.isfinite(jac).all((-2, -1))
-        )
-        lagr = np.where(broken[:, None, None], np.eye(n), lagr)
-        grad = np.where(broken[:, None], 0.0, grad)
-        jac = np.where(broken[:, None, None], 0.0, jac)
-        hess = _convexified(lagr)
-        # A joint at a kink of the tendon term stays there while the contact reaction (from the
-        # last iteration) keeps both one-sided slopes pointing inward; leaving to the left, it
-        # descends along the left-sided slope.
-        push = push_prev[rows]
-        held = at_k & (g_left - push <= 0.0) & (grad - push >= 0.0)
-        grad = np.where(at_k & (g_left - push > 0.0), g_left, grad)
-        # The QP of the step: linearised contact points, limits and a 0.25 rad trust region.
-        d_lo = np.where(held, 0.0, np.maximum(lo - th, -0.25))
-        d_hi = np.where(held, 0.0, np.minimum(hi - th, 0.25))
-        d, lm, z_lo, z_hi = _step_qp(
-            hess, grad, jac, target - np.where(valid, phi, 0.0), valid, d_lo, d_hi, held
-        )
+        # At a kink of the tendon term the energy is smooth only piece by piece: one step problem
+        # per side of every joint sitting on a kink (pieces), each with that side's derivatives and
+        # the joint kept on that side. The best piece's step is taken; the case is a minimum
+        # only when no piece admits a descent (every piece's KKT residual vanishes).
+        pc = _pieces(th, lo, hi, kink)
+        step_ = _piece_steps(th[pc.case], lo[pc.case], hi[pc.case], pc, sub_p.take(case_rows(pc.case, n)),
+                             None if sub_g is None else sub_g.take(pc.case), phi[pc.case], jac[pc.case],
+                             phi_hess[pc.case], lm[pc.case], target)  # fmt: skip
+        kkt = np.maximum.reduceat(step_.kkt, pc.start)
+        broken = np.logical_or.reduceat(step_.broken, pc.start)
+        best = _argmin_reduceat(step_.model, pc.start)
+        d, lm, grad, fixed = step_.d[best], step_.lm[best], step_.grad[best], step_.fixed[best]
+        lagr, jac = step_.lagr[best], step_.jac[best]
         w = valid & (phi <= near)
-        # Joints a limit holds: those whose bound carries a reaction in the step's QP.
-        react = 1e-9 * (np.abs(grad).max(-1, keepdims=True) + 1.0)
-        fixed = held | ((z_lo > react) & (th - lo <= 1e-9)) | ((z_hi > react) & (hi - th <= 1e-9))
         new = _line_search(element, ax[rows], th, d, lo, hi, kink, fz, sub_p, sub_g, sep, lm, grad, kind)
         step = np.abs(new - th).max(-1)
-        # KKT at th: what neither the working contacts nor the holding limits carry.
-        free = ~fixed
-        kkt = np.abs(np.where(free, grad - (np.swapaxes(jac, -1, -2) @ lm[..., None])[..., 0], 0.0)).max(-1)
         scale = np.abs(grad).max(-1) + 1.0
         feasible = np.where(np.isfinite(sep), sep, np.inf).min(-1) >= -limit
         apart = np.where(np.isfinite(sep), sep, np.inf).min(-1) >= 0.0
@@ -894,12 +858,115 @@ def solve_contact(
         done &= ~saddle & ~broken
         theta[rows] = np.where(done[:, None], th, new)
         lam[rows], keys[rows] = lm, key
-        push_prev[rows] = (np.swapaxes(jac, -1, -2) @ lm[..., None])[..., 0]
         iterations[rows] = it
         residual[rows] = kkt
         converged[rows[done]] = True
         rows = rows[~(done | broken)]
     return ContactSolution(theta, converged, iterations, residual)
+
+
+@dataclass(frozen=True)
+class _Pieces:
+    """The smooth pieces of the energy at R cases' angles, E >= R rows: piece e belongs to case
+    ``case[e]`` (grouped by case, the first of case c at ``start[c]``); on a joint at a kink
+    (``at_kink``) it takes the side ``side[e]`` (+1 or -1; +1 elsewhere)."""
+
+    case: NDArray[np.intp]  # (E,)
+    side: NDArray[np.float64]  # (E, N)
+    at_kink: NDArray[np.bool_]  # (E, N)
+    start: NDArray[np.intp]  # (R,)
+
+
+def _pieces(
+    th: NDArray[np.float64], lo: NDArray[np.float64], hi: NDArray[np.float64], kink: NDArray[np.float64]
+) -> _Pieces:
+    """Every choice of side for the joints of each case that sit on a kink of the tendon term
+    between their limits (2^K pieces for K such joints); a kink on a limit has one side only."""
+    r = th.shape[0]
+    at_k = th == kink
+    two = at_k & (th > lo) & (th < hi)
+    base = np.where(at_k & (th >= hi), -1.0, 1.0)
+    count = 2 ** two.sum(-1)
+    start = np.cumsum(count) - count
+    case = np.repeat(np.arange(r), count)
+    local = np.arange(case.size) - start[case]
+    bit = (local[:, None] >> np.maximum(np.cumsum(two, -1) - 1, 0)[case]) & 1
+    side = np.where(two[case], np.where(bit == 1, -1.0, 1.0), base[case])
+    return _Pieces(case, side, at_k[case], start)
+
+
+@dataclass(frozen=True)
+class _PieceStep:
+    """The step problem of each piece (E rows): step d, contact multipliers lm, the energy's
+    gradient on the piece, the joints a limit or the kink holds, the Hessian of the Lagrangian,
+    the contact Jacobian (zero on a broken row), the KKT residual, the step's model value
+    ``g.d + d.H.d / 2`` and whether the row's derivatives are not finite."""
+
+    d: NDArray[np.float64]
+    lm: NDArray[np.float64]
+    grad: NDArray[np.float64]
+    fixed: NDArray[np.bool_]
+    lagr: NDArray[np.float64]
+    jac: NDArray[np.float64]
+    kkt: NDArray[np.float64]
+    model: NDArray[np.float64]
+    broken: NDArray[np.bool_]
+
+
+def _piece_steps(
+    th: NDArray[np.float64],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    pc: _Pieces,
+    prob: JointProblem,
+    grav: GravityModel | None,
+    phi: NDArray[np.float64],
+    jac: NDArray[np.float64],
+    phi_hess: NDArray[np.float64],
+    lm: NDArray[np.float64],
+    target: float,
+) -> _PieceStep:
+    """The QP step of every piece (rows of ``th`` ... ``lm`` are the pieces'): linearised contact
+    points, the limits, a 0.25 rad trust region, and a joint at a kink kept on its piece's side."""
+    n = th.shape[1]
+    state = coupled_state(prob, grav, th, pc.side)
+    grad, hess = state.gradient, state.hessian
+    valid = np.isfinite(phi)
+    # The Hessian of the Lagrangian V - lam . c (made positive definite for the steps).
+    lagr = hess - np.einsum("rp,rpij->rij", np.maximum(lm, 0.0), phi_hess)
+    # A row with non-finite derivatives (absurd inputs) stops here, unconverged.
+    broken = ~(np.isfinite(lagr).all((-2, -1)) & np.isfinite(grad).all(-1) & np.isfinite(jac).all((-2, -1)))
+    lagr = np.where(broken[:, None, None], np.eye(n), lagr)
+    grad = np.where(broken[:, None], 0.0, grad)
+    jac = np.where(broken[:, None, None], 0.0, jac)
+    H = _convexified(lagr)
+    held = hi - lo <= 0.0  # a joint clamped between equal limits
+    kink_lo, kink_hi = pc.at_kink & (pc.side > 0.0), pc.at_kink & (pc.side < 0.0)
+    d_lo = np.where(held | kink_lo, 0.0, np.maximum(lo - th, -0.25))
+    d_hi = np.where(held | kink_hi, 0.0, np.minimum(hi - th, 0.25))
+    d, lm, z_lo, z_hi = _step_qp(H, grad, jac, target - np.where(valid, phi, 0.0), valid, d_lo, d_hi, held)
+    # Joints a limit (or the kink) holds: those whose bound carries a reaction in the step's QP.
+    react = 1e-9 * (np.abs(grad).max(-1, keepdims=True) + 1.0)
+    fixed = (
+        held
+        | ((z_lo > react) & ((th - lo <= 1e-9) | kink_lo))
+        | ((z_hi > react) & ((hi - th <= 1e-9) | kink_hi))
+    )
+    # A held joint stays exactly on its bound (the interior point leaves it a hair off, which
+    # on a kink would put it on the other piece).
+    d = np.where(fixed, np.clip(0.0, d_lo, d_hi), d)
+    # KKT at th: what neither the working contacts nor the holding limits carry.
+    carried = (np.swapaxes(jac, -1, -2) @ lm[..., None])[..., 0]
+    kkt = np.abs(np.where(fixed, 0.0, grad - carried)).max(-1)
+    model = (grad * d).sum(-1) + 0.5 * np.einsum("ri,rij,rj->r", d, H, d)
+    model = np.where(np.isfinite(model), model, 0.0)
+    return _PieceStep(d, lm, grad, fixed, lagr, jac, kkt, model, broken)
+
+
+def _argmin_reduceat(values: NDArray[np.float64], start: NDArray[np.intp]) -> NDArray[np.intp]:
+    """Index of the smallest value of each group of consecutive rows (groups start at ``start``)."""
+    group = np.repeat(np.arange(start.size), np.diff(np.append(start, values.size)))
+    return np.lexsort((values, group))[start]
 
 
 def _negative_curvature(
@@ -993,8 +1060,7 @@ def _line_search(
             break
         trial = _project(th[idx], th[idx] + alpha[idx, None] * d[idx], lo[idx], hi[idx], kink[idx])
         fz_i = None if fz is None else fz.take(idx)
-        sub_p = prob.take((idx[:, None] * th.shape[1] + np.arange(th.shape[1])).reshape(-1))
-        sub_g = None if grav is None else _take_gravity(grav, idx)
+        sub_p, sub_g = take_cases(prob, grav, idx, th.shape[1])
         m1 = _merit(element, ax[idx], trial, fz_i, sub_p, sub_g, rho[idx], kind)
         decrease = (grad[idx] * (trial - th[idx])).sum(-1) - rho[idx] * viol[idx] * alpha[idx]
         ok = m1 <= m0[idx] + 1e-4 * np.minimum(decrease, 0.0) + 64 * EPS * (np.abs(m0[idx]) + 1.0)
@@ -1003,14 +1069,6 @@ def _line_search(
         todo[idx[ok]] = False
         alpha[idx[~ok]] *= 0.5
     return new
-
-
-def _take_gravity(grav: GravityModel, rows: NDArray[np.intp]) -> GravityModel:
-    """The cases ``rows`` of a gravity model."""
-    fz = None if grav.frozen is None else grav.frozen.take(rows)
-    return GravityModel(
-        grav.element, grav.axes[rows], grav.mass[rows], grav.centroid[rows], grav.gravity[rows], fz
-    )
 
 
 def _restore(
@@ -1044,45 +1102,50 @@ def _restore(
 def _kkt_residual(
     theta: NDArray[np.float64],
     phi: Callable[[NDArray[np.float64]], NDArray[np.float64]],
-    gradient: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+    gradient: Callable[[NDArray[np.float64], NDArray[np.float64] | None], NDArray[np.float64]],
     lower: NDArray[np.float64],
     upper: NDArray[np.float64],
     n: int,
+    kink: NDArray[np.float64] | None = None,
 ) -> float:
     """Largest part of dV/dtheta that the touching pairs and the limits cannot carry, N·mm.
 
     At a constrained minimum ``dV/dtheta = sum_k lambda_k dphi_k/dtheta + (limit reactions)`` with
-    every lambda_k >= 0; the multipliers are fitted by non-negative least squares.
+    every lambda_k >= 0; the multipliers are fitted by non-negative least squares. Joints within
+    1e-7 rad of a kink of the tendon term (``kink`` (N,), where the summed bend is zero; None:
+    none) have two one-sided slopes: the energy is smooth on each side, and the point must be a
+    constrained minimum of every piece (each choice of side, that side's slopes, the joint kept on
+    it by a one-sided bound of its own), or some move descends; the worst piece's residual counts.
+    ``gradient(theta, side)`` gives dV/dtheta with ``side`` (N,) picking the slopes on the kinks.
     """
     from scipy.optimize import nnls
 
-    g = gradient(theta)
     h = 1e-7
+    on_kink = np.zeros(n, dtype=bool) if kink is None else np.abs(theta - kink) <= _SNAP
+    if kink is not None:
+        theta = np.where(on_kink, kink, theta)
     p0 = phi(theta)
-    active = np.flatnonzero(p0 <= 1e-5)
     cols = []
-    for k in active:
+    for k in np.flatnonzero(p0 <= 1e-5):
         col = np.empty(n)
         for i in range(n):
             e = np.zeros(n)
             e[i] = h
             col[i] = (phi(theta + e)[k] - phi(theta - e)[k]) / (2 * h)
         cols.append(col)
-    lim = _SNAP
-    for i in range(n):
-        e = np.zeros(n)
-        if theta[i] >= upper[i] - lim:
-            e[i] = -1.0  # the limit pushes down: a reaction along -e_i
-            cols.append(e)
-        if theta[i] <= lower[i] + lim:
-            e = np.zeros(n)
-            e[i] = 1.0
-            cols.append(e)
-    if not cols:
-        return float(np.abs(g).max())
-    A = np.column_stack(cols)
-    lam, _ = nnls(A, g)
-    return float(np.abs(g - A @ lam).max())
+    eye = np.eye(n)
+    cols += [-eye[i] for i in range(n) if theta[i] >= upper[i] - _SNAP]  # the limit pushes down
+    cols += [eye[i] for i in range(n) if theta[i] <= lower[i] + _SNAP]
+    two = np.flatnonzero(on_kink & (theta > lower + _SNAP) & (theta < upper - _SNAP))
+    worst = 0.0
+    for piece in range(2**two.size):
+        side = np.ones(n)
+        side[two] = np.where((piece >> np.arange(two.size)) & 1, -1.0, 1.0)
+        g = gradient(theta, side if kink is not None else None)
+        A = np.column_stack(cols + [side[i] * eye[i] for i in two]) if cols or two.size else None
+        lam = nnls(A, g)[0] if A is not None else None
+        worst = max(worst, float(np.abs(g if A is None else g - A @ lam).max()))
+    return worst
 
 
 @dataclass(frozen=True)
@@ -1117,16 +1180,26 @@ class StaticsContact:
         return residual.reshape(-1), stable_joint.reshape(-1)
 
 
-def _slsqp_energy(
-    prob: JointProblem, grav: GravityModel | None, n: int
-) -> Callable[[int, NDArray[np.float64]], tuple[float, NDArray[np.float64]]]:
-    """Energy callback ``(r, theta) -> (V, dV/dtheta)`` of case r for :func:`constrained_equilibrium`."""
+#: An energy callback ``(r, theta, side) -> (V, dV/dtheta)`` of case r (N·mm, N·mm/rad);
+#: ``side`` (N,) of +1 / -1, or None, picks the one-sided derivative on a kink of the tendon term.
+EnergyCallback = Callable[
+    [int, NDArray[np.float64], NDArray[np.float64] | None], tuple[float, NDArray[np.float64]]
+]
 
-    def case(r: int, t: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
-        sub = prob.take(r * n + np.arange(n))
-        g = None if grav is None else _take_gravity(grav, np.array([r]))
-        energy, grad, _ = _energy_terms(sub, g, t[None])
-        return float(energy[0]), grad[0]
+
+def _slsqp_energy(prob: JointProblem, grav: GravityModel | None, n: int) -> EnergyCallback:
+    """The energy callback of case r for :func:`constrained_equilibrium` (no Hessian: SLSQP
+    builds its own)."""
+
+    def case(
+        r: int, t: NDArray[np.float64], side: NDArray[np.float64] | None = None
+    ) -> tuple[float, NDArray[np.float64]]:
+        sub, g = take_cases(prob, grav, np.array([r]), n)
+        energy, grad = float(sub.energy(t).sum()), sub.gradient(t, side)
+        if g is not None:
+            terms = g.terms(t[None], hessian=False)
+            energy, grad = energy + float(terms.energy[0]), grad + terms.gradient[0]
+        return energy, grad
 
     return case
 
@@ -1162,19 +1235,17 @@ def statics_contact(
     if bad.size:
         lower, upper = prob.lower.reshape(-1, n)[bad], prob.upper.reshape(-1, n)[bad]
         fz_b = None if fz_f is None else fz_f.take(bad)
-        sub_p = prob.take((bad[:, None] * n + np.arange(n)).reshape(-1))
-        sub_g = None if grav is None else _take_gravity(grav, bad)
+        sub_p, sub_g = take_cases(prob, grav, bad, n)
         kind_b = check_kind(backend, bad.size * (2 * n + 1))
         sol = solve_contact(element, ax_f[bad], th_f[bad], lower, upper, fz_b, sub_p, sub_g, kind_b, tol)
         theta_b, conv_b, its_b, res_b = sol.theta, sol.converged.copy(), sol.iterations, sol.residual.copy()
         slow = np.flatnonzero(~conv_b)
         if slow.size:  # the batched solve did not settle: the one-case-at-a-time minimisation
             fz_s = None if fz_b is None else fz_b.take(slow)
-            sub_s = sub_p.take((slow[:, None] * n + np.arange(n)).reshape(-1))
-            grav_s = None if sub_g is None else _take_gravity(sub_g, slow)
+            sub_s, grav_s = take_cases(sub_p, sub_g, slow, n)
             ref = constrained_equilibrium(
                 element, ax_f[bad][slow], th_f[bad][slow], lower[slow], upper[slow], fz_s,
-                _slsqp_energy(sub_s, grav_s, n), tol,
+                _slsqp_energy(sub_s, grav_s, n), tol, -sub_s.model.bend0[:, 0].reshape(-1, n),
             )  # fmt: skip
             theta_b[slow], conv_b[slow], res_b[slow] = ref.theta, ref.converged, ref.residual
             its_b[slow] += ref.iterations

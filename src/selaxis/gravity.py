@@ -176,6 +176,13 @@ class GravityModel:
         fz = None if frozen is None else frozen.flattened(batch)
         return cls(element, ax, mass, centroid, g, fz)
 
+    def take(self, rows: NDArray[np.intp]) -> GravityModel:
+        """The cases ``rows`` (M',) of the model."""
+        fz = None if self.frozen is None else self.frozen.take(rows)
+        return GravityModel(
+            self.element, self.axes[rows], self.mass[rows], self.centroid[rows], self.gravity[rows], fz
+        )
+
     def terms(self, theta: NDArray[np.float64], hessian: bool = True) -> _GravityTerms:
         """V_g (M,), its gradient (M, N) and Hessian (M, N, N) at ``theta`` (M, N)."""
         el = self.element
@@ -265,20 +272,31 @@ class CoupledState:
     scale: NDArray[np.float64]  # size of the torques that cancel, N·mm (M, N)
 
 
-def coupled_state(prob: JointProblem, grav: GravityModel, theta: NDArray[np.float64]) -> CoupledState:
-    """The full energy ``sum_i V_i + V_g`` and its exact derivatives at theta (M, N)."""
+def coupled_state(
+    prob: JointProblem,
+    grav: GravityModel | None,
+    theta: NDArray[np.float64],
+    direction: NDArray[np.float64] | float | None = None,
+) -> CoupledState:
+    """The full energy ``sum_i V_i + V_g`` and its exact derivatives at theta (M, N); the joints'
+    alone when ``grav`` is None. ``direction`` (+1 or -1, broadcastable to (M, N)) picks the
+    one-sided derivatives where a joint's summed bend is zero (a kink of the tendon term), as for
+    :meth:`selaxis.tendons.SpanModel.spans`."""
     m_rows, n = theta.shape
     flat = theta.reshape(-1)
-    s, s1, s2 = prob.model.spans(flat)
+    side = None if direction is None else np.broadcast_to(direction, theta.shape).reshape(-1)
+    s, s1, s2 = prob.model.spans(flat, side)
     v = prob._v(flat, s).reshape(m_rows, n).sum(-1)
     g = prob._g(flat, s1).reshape(m_rows, n)
-    h = prob._h(s2).reshape(m_rows, n)
+    H = prob._h(s2).reshape(m_rows, n)[..., None] * np.eye(n)
+    scale = (np.abs(prob.k * flat) + (prob.f * np.abs(s1)).sum(-1)).reshape(m_rows, n) + EPS
+    if grav is None:
+        return CoupledState(v, g, H, scale)
     terms = grav.terms(theta)
     assert terms.hessian is not None
-    H = terms.hessian + h[..., None] * np.eye(n)
-    scale = (np.abs(prob.k * flat) + (prob.f * np.abs(s1)).sum(-1)).reshape(m_rows, n)
-    scale = scale + np.abs(terms.gradient) + EPS
-    return CoupledState(v + terms.energy, g + terms.gradient, H, scale)
+    return CoupledState(
+        v + terms.energy, g + terms.gradient, H + terms.hessian, scale + np.abs(terms.gradient)
+    )
 
 
 def _free(
@@ -364,7 +382,7 @@ def solve_coupled(
             rows = rows[:0]
             break
         rows = rows[keep]
-        sub_p, sub_g = _take(prob, grav, rows, n)
+        sub_p, sub_g = prob.take(case_rows(rows, n)), grav.take(rows)
     return JointSolution(theta.reshape(-1), np.repeat(iterations, n), np.repeat(converged, n))
 
 
@@ -376,16 +394,16 @@ def _energy(prob: JointProblem, grav: GravityModel | None, theta: NDArray[np.flo
     return joints if grav is None else joints + grav.terms(theta, hessian=False).energy
 
 
-def _take(
-    prob: JointProblem, grav: GravityModel, rows: NDArray[np.intp], n: int
-) -> tuple[JointProblem, GravityModel]:
+def case_rows(rows: NDArray[np.intp], n: int) -> NDArray[np.intp]:
+    """The flat joint rows (M' * N,) of cases ``rows`` (M',): case r holds rows r * N .. r * N + N - 1."""
+    return (np.asarray(rows)[:, None] * n + np.arange(n)).reshape(-1)
+
+
+def take_cases(
+    prob: JointProblem, grav: GravityModel | None, rows: NDArray[np.intp], n: int
+) -> tuple[JointProblem, GravityModel | None]:
     """The cases ``rows`` of the problem (their N joint rows each) and of the gravity model."""
-    flat_rows = (rows[:, None] * n + np.arange(n)).reshape(-1)
-    fz = None if grav.frozen is None else grav.frozen.take(rows)
-    sub_g = GravityModel(
-        grav.element, grav.axes[rows], grav.mass[rows], grav.centroid[rows], grav.gravity[rows], fz
-    )
-    return prob.take(flat_rows), sub_g
+    return prob.take(case_rows(rows, n)), None if grav is None else grav.take(rows)
 
 
 def coupled_one_sided(
