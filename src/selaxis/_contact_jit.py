@@ -306,3 +306,96 @@ def separations(
         out,
     )
     return out
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _feature_gaps(
+    ax: Any,
+    gax: Any,
+    th: Any,
+    steps: Any,
+    fz: Any,
+    has_fz: Any,
+    W: Any,
+    W2: Any,
+    q: Any,
+    V: Any,
+    Nr: Any,
+    Ed: Any,
+    pairs: Any,
+    slot_start: Any,
+    slot: Any,
+    out: Any,
+) -> None:  # pragma: no cover - compiled
+    """out[s, j]: the gap ``sign * n . (y_v - x_u)`` of contact point s (the rows of ``slot``:
+    pair, axis kind, face or edge i, edge j, sign, vertex u, vertex v; those of case c from
+    ``slot_start[c]``) at the angles ``th[c] + steps[j]``."""
+    m_cases, n = ax.shape
+    R = np.empty((n + 1, 3, 3))
+    p = np.empty((n + 1, 3))
+    x = np.empty(3)
+    y = np.empty(3)
+    e1 = np.empty(3)
+    e2 = np.empty(3)
+    t = np.empty(n)
+    for c in range(m_cases):
+        if slot_start[c + 1] == slot_start[c]:
+            continue
+        for j in range(steps.shape[0]):
+            for i in range(n):
+                t[i] = th[c, i] + steps[j, i]
+            _bodies(ax[c], t, fz[c * has_fz], has_fz > 0, W, W2, q, R, p)
+            for s in range(slot_start[c], slot_start[c + 1]):
+                k, kind, fi, fj, u, v = slot[s, 0], slot[s, 1], slot[s, 2], slot[s, 3], slot[s, 5], slot[s, 6]
+                a, b = pairs[k, 0], pairs[k, 1]
+                a0, a1 = _key(gax[c], a, n)
+                b0, b1 = _key(gax[c], b, n)
+                _rotate(R[a], V[a, a0, a1, u], x)
+                _rotate(R[b], V[b, b0, b1, v], y)
+                if kind == 0:
+                    _rotate(R[a], Nr[a, a0, a1, fi], e1)
+                elif kind == 1:
+                    _rotate(R[b], Nr[b, b0, b1, fi], e1)
+                else:
+                    _rotate(R[a], Ed[a, a0, a1, fi], e2)
+                    _rotate(R[b], Ed[b, b0, b1, fj], x)  # (x is free until re-placed below)
+                    cx = e2[1] * x[2] - e2[2] * x[1]
+                    cy = e2[2] * x[0] - e2[0] * x[2]
+                    cz = e2[0] * x[1] - e2[1] * x[0]
+                    norm = max(np.sqrt(cx * cx + cy * cy + cz * cz), 2.220446049250313e-16)
+                    e1[0], e1[1], e1[2] = cx / norm, cy / norm, cz / norm
+                    _rotate(R[a], V[a, a0, a1, u], x)
+                gap = 0.0
+                for d in range(3):
+                    gap += (y[d] + p[b, d] - x[d] - p[a, d]) * e1[d]
+                out[s, j] = slot[s, 4] * gap
+
+
+def feature_gaps(
+    ax: NDArray[np.int64],
+    gax: NDArray[np.int64],
+    th: NDArray[np.float64],
+    steps: NDArray[np.float64],
+    fz: NDArray[np.float64] | None,
+    W: NDArray[np.float64],
+    W2: NDArray[np.float64],
+    q: NDArray[np.float64],
+    tab: tuple[NDArray[np.float64] | NDArray[np.int64], ...],
+    pairs: NDArray[np.int64],
+    slot_start: NDArray[np.int64],
+    slot: NDArray[np.int64],
+) -> NDArray[np.float64]:
+    """The contact-point gaps (S, J) of :func:`_feature_gaps` for cases (M, N), angle steps
+    (J, N) and frozen rotations ``fz`` (M, N, 3, 3) or None."""
+    out = np.zeros((slot.shape[0], steps.shape[0]))
+    if slot.shape[0] == 0:
+        return out
+    announce(_feature_gaps, 4, "the contact check")
+    has_fz = 0 if fz is None else 1
+    fz_a = np.ascontiguousarray(fz) if fz is not None else np.zeros((1, ax.shape[1], 3, 3))
+    _feature_gaps(
+        np.ascontiguousarray(ax, dtype=np.int64), np.ascontiguousarray(gax, dtype=np.int64),
+        np.ascontiguousarray(th), np.ascontiguousarray(steps), fz_a, has_fz, W, W2, q, tab[0], tab[2],
+        tab[4], pairs, np.ascontiguousarray(slot_start), np.ascontiguousarray(slot), out,
+    )  # fmt: skip
+    return out

@@ -617,13 +617,39 @@ def _feature_values(
     return out
 
 
+def _compiled_feature_values(
+    element: Element, ax: NDArray[np.int64], theta: NDArray[np.float64], fz: FrozenShape | None,
+    feat: _Features, steps: NDArray[np.float64],
+) -> NDArray[np.float64]:  # fmt: skip
+    """The gaps of :func:`_feature_values` at ``theta + steps[j]`` for every step (J, N), shape
+    (J, R, P * C), by the compiled kernel (:func:`selaxis._contact_jit.feature_gaps`)."""
+    from . import _contact_jit
+
+    r, n = theta.shape
+    ri, ki, ci = np.nonzero(feat.valid)  # grouped by case (C order)
+    sl = (ri, ki, ci)
+    sign = feat.sign[sl].astype(np.int64)
+    slot = np.stack([ki, feat.kind[sl], feat.i[sl], feat.j[sl], sign, feat.u[sl], feat.v[sl]], -1)
+    W, W2 = element.axis_hat_tables
+    rot = None if fz is None else np.broadcast_to(fz.rotations, ax.shape + (3, 3))
+    gaps = _contact_jit.feature_gaps(
+        ax, _geometric_axes(element, ax), theta, steps, rot, np.ascontiguousarray(W),
+        np.ascontiguousarray(W2), np.ascontiguousarray(element.joint_points), _body_table(element),
+        _all_pairs(n + 1), np.searchsorted(ri, np.arange(r + 1)), slot,
+    )  # fmt: skip
+    out = np.zeros((steps.shape[0],) + feat.valid.shape)
+    out[:, ri, ki, ci] = gaps.T
+    return out.reshape(steps.shape[0], r, -1)
+
+
 def contact_constraints(
     element: Element, ax: NDArray[np.int64], theta: NDArray[np.float64], fz: FrozenShape | None,
-    feat: _Features,
+    feat: _Features, kind: str = "numpy",
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:  # fmt: skip
     """Contact-point gaps c (R, S), dc/dtheta (R, S, N) and d2c/dtheta2 (R, S, N, N) of fixed
     features (S = P * C slots; +inf and zero derivatives where a slot is empty), by central
-    differences (step 1e-5 rad) of the smooth gaps, in one batched evaluation."""
+    differences (step 1e-5 rad) of the smooth gaps, in one batched evaluation (NumPy, or the
+    compiled kernel with ``kind="compiled"``)."""
     r, n = theta.shape
     h = _FD
     eye = np.eye(n)
@@ -631,12 +657,15 @@ def contact_constraints(
     diag2 = np.array([eye[i] + eye[j] for i, j in pairs_ij]).reshape(-1, n)
     steps = h * np.concatenate([np.zeros((1, n)), eye, -eye, diag2, -diag2])
     m = steps.shape[0]
-    th = (theta[None] + steps[:, None, :]).reshape(-1, n)
-    ax_s = np.broadcast_to(ax, (m, r, n)).reshape(-1, n)
-    fz_s = None if fz is None else fz.take(np.tile(np.arange(r), m))
-    tile = lambda a: np.broadcast_to(a, (m,) + a.shape).reshape((-1,) + a.shape[1:])  # noqa: E731
-    feat_s = _Features(*(tile(getattr(feat, f.name)) for f in fields(feat)))
-    val = _feature_values(element, ax_s, th, fz_s, feat_s).reshape(m, r, -1)
+    if kind == "compiled":
+        val = _compiled_feature_values(element, ax, theta, fz, feat, steps)
+    else:
+        th = (theta[None] + steps[:, None, :]).reshape(-1, n)
+        ax_s = np.broadcast_to(ax, (m, r, n)).reshape(-1, n)
+        fz_s = None if fz is None else fz.take(np.tile(np.arange(r), m))
+        tile = lambda a: np.broadcast_to(a, (m,) + a.shape).reshape((-1,) + a.shape[1:])  # noqa: E731
+        feat_s = _Features(*(tile(getattr(feat, f.name)) for f in fields(feat)))
+        val = _feature_values(element, ax_s, th, fz_s, feat_s).reshape(m, r, -1)
     c0, plus, minus = val[0], val[1 : n + 1], val[n + 1 : 2 * n + 1]
     jac = np.moveaxis((plus - minus) / (2 * h), 0, -1)
     hess = np.zeros(c0.shape + (n, n))
@@ -817,7 +846,7 @@ def solve_contact(
         sub_p, sub_g = take_cases(prob, grav, rows, n)
         sep = pair_separations(element, ax[rows], th, fz, exact=True, kind=kind)
         feat = _contact_features(element, ax[rows], th, fz, sep)
-        phi, jac, phi_hess = contact_constraints(element, ax[rows], th, fz, feat)
+        phi, jac, phi_hess = contact_constraints(element, ax[rows], th, fz, feat, kind)
         key = np.where(feat.valid, feat.key, -2).reshape(len(rows), -1)
         valid = np.isfinite(phi)
         lm = np.where(valid & (key == keys[rows]), lam[rows], 0.0)  # the same contact point as before
@@ -835,7 +864,9 @@ def solve_contact(
         d, lm, grad, fixed = step_.d[best], step_.lm[best], step_.grad[best], step_.fixed[best]
         lagr, jac = step_.lagr[best], step_.jac[best]
         w = valid & (phi <= near)
-        new = _line_search(element, ax[rows], th, d, lo, hi, kink, fz, sub_p, sub_g, sep, lm, grad, kind)
+        new = _line_search(
+            element, ax[rows], th, d, lo, hi, kink, fz, sub_p, sub_g, sep, lm, grad, kind, target
+        )
         step = np.abs(new - th).max(-1)
         scale = np.abs(grad).max(-1) + 1.0
         feasible = np.where(np.isfinite(sep), sep, np.inf).min(-1) >= -limit
@@ -1004,17 +1035,20 @@ def _merit(
     grav: GravityModel | None,
     rho: NDArray[np.float64],
     kind: str,
+    target: float,
 ) -> NDArray[np.float64]:
-    """l1 merit: energy plus rho times the summed interpenetration, (R,)."""
+    """l1 merit: energy plus rho times the summed shortfall of the separations, (R,)."""
     energy = _energy(prob, grav, theta)  # (no derivatives: this runs at every line-search trial)
     phi = pair_separations(element, ax, theta, fz, exact=True, kind=kind)
-    return energy + rho * _interpenetration(phi)
+    return energy + rho * _shortfall(phi, target)
 
 
-def _interpenetration(phi: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Summed interpenetration of the checked pairs, sum max(-phi, 0) (mm), (R,): the merit's
-    penalty, and the violation its predicted decrease removes."""
-    return np.maximum(-np.where(np.isfinite(phi), phi, 0.0), 0.0).sum(-1)
+def _shortfall(phi: NDArray[np.float64], target: float) -> NDArray[np.float64]:
+    """Summed shortfall of the checked pairs' separations from the step's aim, sum max(target -
+    phi, 0) (mm), (R,): the merit's penalty, and the violation its predicted decrease removes.
+    Measured from the aim (a hair on the contact-free side), not from zero, so that the steps
+    that close the last hair to it count as progress."""
+    return np.maximum(target - np.where(np.isfinite(phi), phi, np.inf), 0.0).sum(-1)
 
 
 def _project(
@@ -1045,12 +1079,13 @@ def _line_search(
     lam: NDArray[np.float64],
     grad: NDArray[np.float64],
     kind: str,
+    target: float,
 ) -> NDArray[np.float64]:
     """Backtracking on the l1 merit from th along d (projected onto the limits, stopped at kinks)."""
     # Exact penalty: beyond the contact forces (the multipliers), and at least the torques' size.
     rho = 2.0 * np.abs(lam).sum(-1) + np.abs(grad).max(-1) + 1.0
-    m0 = _merit(element, ax, th, fz, prob, grav, rho, kind)
-    viol = _interpenetration(phi)
+    m0 = _merit(element, ax, th, fz, prob, grav, rho, kind, target)
+    viol = _shortfall(phi, target)
     alpha = np.ones(th.shape[0])
     new = th.copy()
     todo = np.ones(th.shape[0], dtype=bool)
@@ -1061,7 +1096,7 @@ def _line_search(
         trial = _project(th[idx], th[idx] + alpha[idx, None] * d[idx], lo[idx], hi[idx], kink[idx])
         fz_i = None if fz is None else fz.take(idx)
         sub_p, sub_g = take_cases(prob, grav, idx, th.shape[1])
-        m1 = _merit(element, ax[idx], trial, fz_i, sub_p, sub_g, rho[idx], kind)
+        m1 = _merit(element, ax[idx], trial, fz_i, sub_p, sub_g, rho[idx], kind, target)
         decrease = (grad[idx] * (trial - th[idx])).sum(-1) - rho[idx] * viol[idx] * alpha[idx]
         ok = m1 <= m0[idx] + 1e-4 * np.minimum(decrease, 0.0) + 64 * EPS * (np.abs(m0[idx]) + 1.0)
         ok |= alpha[idx] < 1e-6
