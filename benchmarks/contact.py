@@ -7,7 +7,10 @@ The paper element, random axis selections, random forces 0-20 N on both tendons:
   ``--cases`` cases, and on a near-flat batch (forces 0-3 N) where the pose-free bound decides;
 * forward statics of ``--solve`` cases with and without ``self_contact``: the interpenetrating
   cases, what the batched SQP costs per case, how many it leaves to SLSQP and how many neither
-  settles; every converged result is checked for interpenetration.
+  settles; every converged result is checked for interpenetration;
+* the constrained solve alone on those interpenetrating cases, per case: the batched SQP with its
+  NumPy and its compiled pieces, and the one-case-at-a-time SLSQP reference on ``--reference`` of
+  them, all in this process.
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ def main() -> None:
     ap.add_argument("--cases", type=int, default=100_000)
     ap.add_argument("--solve", type=int, default=2000)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--reference", type=int, default=20)
     args = ap.parse_args()
     el = sx.Element.default()
     rng = np.random.default_rng(args.seed)
@@ -63,7 +67,10 @@ def main() -> None:
     counts: dict[str, int] = {}
     solve, slsqp = C.solve_contact, C.constrained_equilibrium
 
+    captured: list = []
+
     def timed_solve(*a, **k):  # type: ignore[no-untyped-def]
+        captured.append((a, k))
         t = time.perf_counter()
         sol = solve(*a, **k)
         times["sqp"] = times.get("sqp", 0.0) + time.perf_counter() - t
@@ -81,6 +88,7 @@ def main() -> None:
     sx.forward_statics(el, axes[:20], forces[:20], strict=False, self_contact=True)  # warm up
     times.clear()
     counts.clear()
+    captured.clear()
     t = time.perf_counter()
     sx.forward_statics(el, axes, forces, strict=False)
     t_free = time.perf_counter() - t
@@ -101,6 +109,42 @@ def main() -> None:
         f"({times.get('slsqp', 0.0):.2f} s); not converged {int((~eq.converged).sum())}; "
         f"converged and interpenetrating {deep}"
     )
+    if captured:
+        side_by_side(captured, args.reference)
+
+
+def side_by_side(captured: list, n_reference: int) -> None:
+    """The constrained solve of the captured contact cases: NumPy and compiled pieces of the batched
+    SQP, and SLSQP on the first ``n_reference`` of them (per case, one process)."""
+    from selaxis.gravity import take_cases
+
+    (el, ax, th0, lo, hi, fz, prob, grav, _kind, tol), kw = captured[0]
+    r, n = th0.shape
+    out = []
+    for kind in ("numpy", "compiled"):
+        t = time.perf_counter()
+        sol = C.solve_contact(el, ax, th0, lo, hi, fz, prob, grav, kind, tol, **kw)
+        out.append(
+            f"{kind} {1e3 * (time.perf_counter() - t) / r:.2f} ms/case ({int((~sol.converged).sum())} left)"
+        )
+    k = min(n_reference, r)
+    idx = np.arange(k)
+    sub, sub_g = take_cases(prob, grav, idx, n)
+    energy = C._slsqp_energy(sub, sub_g, n)
+    t = time.perf_counter()
+    C.constrained_equilibrium(
+        el,
+        ax[:k],
+        th0[:k],
+        lo[:k],
+        hi[:k],
+        None if fz is None else fz.take(idx),
+        energy,
+        tol,
+        -sub.model.bend0[:, 0].reshape(k, n),
+    )
+    out.append(f"SLSQP reference {1e3 * (time.perf_counter() - t) / k:.1f} ms/case ({k} cases)")
+    print(f"  constrained solve of the {r} cases alone: " + "; ".join(out))
 
 
 if __name__ == "__main__":
