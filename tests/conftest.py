@@ -30,13 +30,48 @@ RECOVERED = 1e-8
 BATCH_SHAPES = [(), (1,), (3, 2)]
 
 
+#: pytest-xdist groups that take longest (seconds on an idle 2-core machine), handed out first so
+#: that no worker is left with a long one while the other has finished (a group not listed comes
+#: after these, in collection order). Only the order: every test runs. A name ending in "-" is a
+#: prefix (the README's commands are one group each: tests/test_readme.py).
+SLOW_GROUPS = (
+    "design",
+    "readme-design-",
+    "browser",
+    "test_lint",
+    "test_examples",
+    "readme-animate-",
+    "readme-plan-",
+    "test_explore_api",
+    "test_robust_planning",
+    "test_reliability",
+    "test_mujoco",
+    "test_statics",
+)
+
+
+def _rank(group: str) -> int:
+    for rank, name in enumerate(SLOW_GROUPS):
+        if group == name or (name.endswith("-") and group.startswith(name)):
+            return rank
+    return len(SLOW_GROUPS)
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Under pytest-xdist (``--dist loadgroup``) a module runs on one worker unless its tests name
     a group of their own (``xdist_group``): its module-scoped fixtures (servers, sweeps, searches)
-    are made once, not once per worker."""
+    are made once, not once per worker. The slow groups come first (:data:`SLOW_GROUPS`; with
+    ``--no-loadscope-reorder`` xdist hands the groups out in this order)."""
     for item in items:
         if item.get_closest_marker("xdist_group") is None:
             item.add_marker(pytest.mark.xdist_group(item.module.__name__ if item.module else "other"))
+    items.sort(key=lambda item: _rank(_group(item)))
+
+
+def _group(item: pytest.Item) -> str:
+    mark = item.get_closest_marker("xdist_group")
+    assert mark is not None
+    return str(mark.args[0] if mark.args else mark.kwargs.get("name", ""))
 
 
 @pytest.fixture

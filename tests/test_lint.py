@@ -25,9 +25,11 @@ def test_ruff_is_clean(command):
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
 
-def test_mypy_is_clean_with_every_function_annotated(tmp_path):
+def test_mypy_is_clean_with_every_function_annotated():
     config = (ROOT / "pyproject.toml").read_text()
     assert "disallow_untyped_defs = true" in config
-    proc = _run("mypy", "--cache-dir", str(tmp_path / "mypy"))
+    # mypy's incremental cache (.mypy_cache, git-ignored) re-checks only what changed: about 12 s
+    # on a clean clone (CI), 1-2 s after that
+    proc = _run("mypy")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "Success" in proc.stdout

@@ -148,3 +148,30 @@ def test_progress_reports_each_search_stage_once(el):
     assert calls == [(0, 3), (1, 3), (3, 3)] and near.reachable
     with pytest.raises(InputError, match="progress"):
         plan(el, (el.length, 0.0, 0.0), progress="yes")
+
+
+#: Reached (the paper's worked example), near misses (targets of a 62 deg element), a pose target
+#: and one far out of reach.
+SKIPPED_OPTION_TARGETS = [
+    {"target": (43.317, 4.442, 20.901)},
+    {"target": (27.831, 16.616, 43.163)},
+    {"target": (18.369, 10.282, -23.857)},
+    {"target": (30.0, -20.0, 25.0), "target_rotation": np.eye(3)},
+    {"target": (200.0, 0.0, 0.0)},
+]
+
+
+@pytest.mark.parametrize("kwargs", SKIPPED_OPTION_TARGETS, ids=lambda k: str(k["target"]))
+def test_options_not_refined_would_not_change_the_plan(el, kwargs, monkeypatch):
+    from selaxis import planning
+
+    quick = plan(el, **kwargs)
+    monkeypatch.setattr(planning, "_worth_refining", lambda goal, tip, cost: np.ones(len(cost), bool))
+    every = plan(el, **kwargs)  # every option refined
+    far = kwargs["target"][0] == 200.0  # every option is as far: none is skipped
+    assert quick.n_evaluated == every.n_evaluated if far else quick.n_evaluated < every.n_evaluated
+    assert quick.reachable == every.reachable and len(quick.steps) == len(every.steps)
+    for a, b in zip(quick.steps, every.steps, strict=True):
+        np.testing.assert_array_equal(a.axes, b.axes)
+        np.testing.assert_array_equal(a.forces, b.forces)
+    np.testing.assert_array_equal(quick.tip, every.tip)

@@ -4,9 +4,10 @@ Every fenced block is read: a line ``$ selaxis ...`` is a command and the lines 
 next ``$`` line or the block's end, are its output. A README line ``...`` stands for any number of
 lines; on a line that reports wall-clock time only the words are compared, not the numbers, and a
 residual at round-off (below 1e-12) equals any other. In a
-block of bare ``selaxis ...`` lines (no ``$``) every command must succeed. Blocks run in order in one
+block of bare ``selaxis ...`` lines (no ``$``) every command must succeed. Blocks run in order in a
 scratch directory that holds the repository's ``examples/``, so a later command can use an earlier
-one's file.
+one's file: such a command runs after that one on the same pytest-xdist worker (one group), every
+other command in a group of its own, so that both workers share the README's commands.
 """
 
 from __future__ import annotations
@@ -19,10 +20,6 @@ import pytest
 from click.testing import CliRunner
 
 from selaxis.cli import main
-
-#: The commands run in order in one scratch directory (a later one reads an earlier one's file), so
-#: one pytest-xdist worker runs them all.
-pytestmark = pytest.mark.xdist_group("readme")
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
@@ -80,7 +77,23 @@ def _matches(expected: list[str], actual: list[str]) -> bool:
     return bool(actual) and _same(head, actual[0]) and _matches(rest, actual[1:])
 
 
+def _groups(commands: list[tuple[str, list[str] | None]]) -> list[str]:
+    """The pytest-xdist group of each command: that of the command which wrote a file it reads
+    (``-o``, ``--out``, ``--plot``), else one of its own, ``readme-<command>-<number>``."""
+    writer: dict[str, str] = {}
+    groups = []
+    for k, (command, _) in enumerate(commands):
+        args = shlex.split(command, comments=True)
+        group = next((writer[a] for a in args if a in writer), f"readme-{args[1]}-{k + 1}")
+        for flag, value in zip(args, args[1:], strict=False):
+            if flag in ("-o", "--out", "--plot"):
+                writer[value] = group
+        groups.append(group)
+    return groups
+
+
 COMMANDS = _commands()
+GROUPS = _groups(COMMANDS)
 
 
 def test_the_readme_has_its_commands():
@@ -96,7 +109,23 @@ def scratch(tmp_path_factory):
     return d
 
 
-@pytest.mark.parametrize(("command", "expected"), COMMANDS, ids=[c for c, _ in COMMANDS])
+def test_a_command_reading_an_earlier_file_runs_after_it_on_one_worker():
+    def index(word: str) -> int:
+        return next(k for k, (c, _) in enumerate(COMMANDS) if word in c)
+
+    design, reader, animate = index("-o best.toml"), index("--element best.toml"), index("animate")
+    assert reader > design and GROUPS[reader] == GROUPS[design]
+    assert GROUPS[animate] != GROUPS[design]  # independent commands can run on both workers
+
+
+@pytest.mark.parametrize(
+    ("command", "expected"),
+    [
+        pytest.param(command, expected, marks=pytest.mark.xdist_group(group))
+        for (command, expected), group in zip(COMMANDS, GROUPS, strict=True)
+    ],
+    ids=[c for c, _ in COMMANDS],
+)
 def test_a_readme_command_runs_as_written(command, expected, scratch, monkeypatch):
     monkeypatch.chdir(scratch)
     args = shlex.split(command, comments=True)

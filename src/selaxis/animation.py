@@ -74,7 +74,19 @@ def _animate(
         _set_equal_limits(ax, allpts)
         return []
 
-    return FuncAnimation(fig, draw, frames=len(frames), interval=interval_ms, blit=False)
+    class _Animation(FuncAnimation):
+        def save(self, *args: Any, **kwargs: Any) -> None:
+            """:meth:`FuncAnimation.save`, each frame drawn once: after drawing a frame the
+            animation asks the canvas for an idle redraw, which on Agg is a full second draw
+            before the one that grabs the frame."""
+            canvas = fig.canvas
+            canvas.draw_idle = lambda *a, **k: None  # type: ignore[method-assign]
+            try:
+                super().save(*args, **kwargs)
+            finally:
+                del canvas.draw_idle
+
+    return _Animation(fig, draw, frames=len(frames), interval=interval_ms, blit=False)
 
 
 def animate_force_ramp(

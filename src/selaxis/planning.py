@@ -7,7 +7,8 @@ selection x tendon, one tendon pulled per step) with coarse batched sweeps and r
 continuously:
 
 1. **one step**: every (axes, tendon) option at ``n_coarse`` force levels in [0, force_max]; the
-   best level of each option is refined by a batched golden-section search on the force.
+   best level of each option that could still make the plan (:func:`_worth_refining`) is refined
+   by a batched golden-section search on the force.
 2. **k steps** (only if fewer steps did not reach the target): ``n_branch`` force levels per step
    from a beam of frozen states of the previous step, as many states as ``budget`` equilibria
    allow, half the ones whose tips are nearest the target and half drawn at random (seeded);
@@ -280,6 +281,7 @@ class _Pool:
     tendon: NDArray[np.int64]  # (E, k)
     force: NDArray[np.float64]  # (E, k)
     theta: NDArray[np.float64]  # (E, N): angles of the last step
+    tip: NDArray[np.float64]  # (E, 3): tip position after the last step, mm
     parents: FrozenShape  # (S,): references the last steps started from
     parent: NDArray[np.intp]  # (E,): index into parents
     cost: NDArray[np.float64]  # (E,)
@@ -291,6 +293,7 @@ class _Pool:
             self.tendon[index],
             self.force[index],
             self.theta[index],
+            self.tip[index],
             self.parents,
             self.parent[index],
             self.cost[index],
@@ -338,10 +341,36 @@ def _sweep(
         tendon=np.concatenate([head_tendon, opt_tendon[q][:, None]], axis=1),
         force=np.concatenate([head_force, levels[lv][:, None]], axis=1),
         theta=paths.theta.reshape(-1, element.n_segments),
+        tip=paths.tip[..., :3, 3].reshape(-1, 3),
         parents=parents,
         parent=ib,
         cost=cost.reshape(-1),
     )
+
+
+def _worth_refining(goal: _Goal, tip: NDArray[np.float64], cost: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Options (Q,) whose refined force could make the plan: of the one-step sweep's tips ``tip``
+    (Q, L, 3) and costs ``cost`` (Q, L), those whose bracket around their cheapest level can bring
+    the tip within ``max(tol, cheapest cost of any option)`` of the target.
+
+    Over the bracket the tip stays within twice its distance to either neighbouring level (the
+    path between levels is near straight; measured on random targets it stays within 0.44 of that
+    distance), so the position error, a lower bound of the cost, is at least the distance at the
+    cheapest level minus that. An option above the bar can neither reach the target nor be the
+    nearest plan: refining it would not change the plan.
+    """
+    Q, L = cost.shape
+    q, i = np.arange(Q), np.argmin(cost, axis=1)
+    here = tip[q, i]
+    step = np.maximum(
+        np.linalg.norm(tip[q, np.maximum(i - 1, 0)] - here, axis=-1),
+        np.linalg.norm(tip[q, np.minimum(i + 1, L - 1)] - here, axis=-1),
+    )
+    lowest = np.linalg.norm(here - goal.position, axis=-1) - 2.0 * step
+    usable = np.isfinite(cost[q, i])
+    if not usable.any():  # nothing usable: every option stays (the nearest of none)
+        return np.ones(Q, dtype=bool)
+    return usable & (lowest <= max(goal.tol, float(cost[q, i].min())))
 
 
 def _beam(pool: _Pool, size: int, rng: np.random.Generator) -> NDArray[np.intp]:
@@ -650,11 +679,16 @@ def plan(
     flat = FrozenShape.flat(element).flattened((1,))
     pool = _sweep(element, goal, opt_axes, opt_tendon, grid, None, flat, client)
     evaluated = pool.cost.size
-    i = np.argmin(pool.cost.reshape(Q, -1), axis=1)
+    cost = pool.cost.reshape(Q, -1)
+    # the robust ranking compares the nearest usable plans too: every option is refined for it
+    q = np.flatnonzero(
+        np.ones(Q, bool) if robust else _worth_refining(goal, pool.tip.reshape(Q, -1, 3), cost)
+    )
+    i = np.argmin(cost[q], axis=1)
     lo, hi = grid[np.maximum(i - 1, 0)], grid[np.minimum(i + 1, n_coarse)]
-    one = _Sequences(opt_axes[:, None], opt_tendon[:, None], grid[i][:, None])
+    one = _Sequences(opt_axes[q, None], opt_tendon[q, None], grid[i][:, None])
     candidates = [_refine(element, goal, one, lo[:, None], hi[:, None], force_max, 1)]
-    evaluated += (2 * _GOLDEN_ITERATIONS + 2) * Q
+    evaluated += (2 * _GOLDEN_ITERATIONS + 2) * len(q)
     best = _select(element, goal, candidates)
     report(1)
 
