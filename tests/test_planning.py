@@ -175,3 +175,17 @@ def test_options_not_refined_would_not_change_the_plan(el, kwargs, monkeypatch):
         np.testing.assert_array_equal(a.axes, b.axes)
         np.testing.assert_array_equal(a.forces, b.forces)
     np.testing.assert_array_equal(quick.tip, every.tip)
+
+
+def test_plan_cost_is_the_searched_objective_with_its_weight(el):
+    from scipy.spatial.transform import Rotation
+
+    target_rotation = Rotation.from_euler("xyz", [10.0, -20.0, 5.0], degrees=True).as_matrix()
+    p = plan(el, (30.0, -20.0, 25.0), target_rotation=target_rotation, orientation_weight=5.0)
+    # independently: the rotation angle between the replayed tip and the target orientation
+    angle = Rotation.from_matrix(target_rotation.T @ p.tip[:3, :3]).magnitude()
+    assert p.orientation_error_rad == pytest.approx(angle, abs=1e-9)
+    assert p.orientation_weight == 5.0
+    assert p.cost_mm == pytest.approx(p.error_mm + 5.0 * angle, abs=1e-9)
+    position_only = plan(el, (43.317, 4.442, 20.901))
+    assert position_only.cost_mm == position_only.error_mm

@@ -54,8 +54,6 @@ __all__ = ["Design", "DesignResult", "Evaluation", "Target", "Task", "design", "
 
 #: Objective of an infeasible design, mm, before its violation (deg) is added: above any error.
 _PENALTY_MM = 1e4
-#: Orientation weight of the planner's cost, mm/rad (the planner's default).
-_ORIENTATION_WEIGHT = 20.0
 _VARIABLES = ("segments", "diagonal_angle_deg", "segment_length", "tendon_offset")
 
 
@@ -426,15 +424,6 @@ class Evaluation:
         _read_only(self, "reached")
 
 
-def _target_error(p: Plan) -> float:
-    err = p.error_mm
-    if p.orientation_error_rad is not None:
-        err += _ORIENTATION_WEIGHT * p.orientation_error_rad
-    if p.shape_error_mm is not None:
-        err += p.shape_error_mm
-    return err
-
-
 def _plans(task: Task, element: Element) -> list[Plan]:
     """Plan every target of the task on ``element`` (the planner inside the search)."""
     out = []
@@ -457,7 +446,7 @@ def _plans(task: Task, element: Element) -> list[Plan]:
 
 
 def _score(task: Task, element: Element, plans: list[Plan]) -> tuple[float, NDArray, float, int | None]:
-    errors = np.array([_target_error(p) for p in plans])
+    errors = np.array([p.cost_mm for p in plans])
     weights = np.array([t.weight for t in task.targets])
     max_force = max(p.total_force for p in plans)
     objective = float(weights @ errors / weights.sum()) + task.force_weight * max_force
@@ -852,7 +841,7 @@ def design_figure(result: DesignResult, *, compare_base: bool = True) -> Figure:
         for p in base_plans:
             ax1.plot([p.target[0], p.tip_position[0]], [p.target[2], p.tip_position[2]], ":", color="0.6")
             ax1.plot(*p.tip_position[[0, 2]], "s", color="0.6", mfc="none", ms=7)
-        errors = ", ".join(f"{_target_error(p):.2f}" for p in base_plans)
+        errors = ", ".join(f"{p.cost_mm:.2f}" for p in base_plans)
         label = f"base element ({_short(result.base)}): {errors} mm"
         ax1.plot([], [], "s", color="0.6", mfc="none", label=label)
     for i, p in enumerate(best.plans):

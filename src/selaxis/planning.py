@@ -36,7 +36,7 @@ from ._errors import InputError, UnreachableError
 from .geometry import Element
 from .gravity import one_gravity
 from .kinematics import FrozenShape, TipPose, forward_kinematics
-from .sequences import MeltState
+from .sequences import MeltState, run_sequence
 from .statics import forward_statics
 from .tendons import ConvexModel, _check_convex
 from .workspace import melt_options, solve_paths
@@ -71,7 +71,7 @@ class Plan(TipPose):
     Attributes
     ----------
     steps : tuple of PlanStep
-        In order; replay with ``MeltState(element).step(s.axes, s.forces)...``.
+        In order; replay with :meth:`replay` (``run_sequence``).
     tip : ndarray, shape (4, 4)
         Tip pose ``T_s_tip`` after the replay with the last step's forces held, mm.
     target : ndarray, shape (3,)
@@ -100,6 +100,8 @@ class Plan(TipPose):
         Convex-side span model the plan was computed (and is replayed) with.
     gravity : tuple of float or None
         Gravity, m/s^2, the plan was computed with (None: weightless).
+    orientation_weight : float
+        Weight of the orientation error in the search's cost, mm/rad (:attr:`cost_mm`).
     """
 
     steps: tuple[PlanStep, ...]
@@ -117,6 +119,18 @@ class Plan(TipPose):
     nominal_expected_error_mm: float | None = None
     convex: str = "wrap"
     gravity: tuple[float, ...] | None = None
+    orientation_weight: float = 20.0
+
+    @property
+    def cost_mm(self) -> float:
+        """The search's cost of the plan, mm: ``error_mm + orientation_weight *
+        orientation_error_rad + shape_error_mm`` (the terms of the target asked for)."""
+
+        def arr(x: float | None) -> NDArray[np.float64] | None:
+            return None if x is None else np.array(x)
+
+        errors = _Errors(np.array(self.error_mm), arr(self.orientation_error_rad), arr(self.shape_error_mm))
+        return float(_cost(errors, self.orientation_weight))
 
     @property
     def total_force(self) -> float:
@@ -125,10 +139,12 @@ class Plan(TipPose):
 
     def replay(self, element: Element) -> MeltState:
         """Run the plan through :class:`MeltState` from the flat strip (with the plan's model)."""
-        state = MeltState(element, convex=self.convex, gravity=self.gravity)  # type: ignore[arg-type]
-        for s in self.steps:
-            state = state.step(s.axes, s.forces)
-        return state
+        return run_sequence(
+            element,
+            [(s.axes, s.forces) for s in self.steps],
+            convex=self.convex,  # type: ignore[arg-type]
+            gravity=self.gravity,  # type: ignore[arg-type]
+        )
 
 
 # --------------------------------------------------------------------------- the objective
@@ -139,6 +155,17 @@ class _Errors:
     position: NDArray[np.float64]  # mm
     orientation: NDArray[np.float64] | None  # rad
     shape: NDArray[np.float64] | None  # RMS of the segment ends, mm
+
+
+def _cost(e: _Errors, weight: float) -> NDArray[np.float64]:
+    """The search's objective: position error + ``weight`` (mm/rad) x orientation error + shape
+    error, mm (of a batch during the search, of a plan's errors in :attr:`Plan.cost_mm`)."""
+    c = e.position.copy()
+    if e.orientation is not None:
+        c = c + weight * e.orientation
+    if e.shape is not None:
+        c = c + e.shape
+    return c
 
 
 @dataclass(frozen=True)
@@ -176,13 +203,8 @@ class _Goal:
         return _Errors(pos, ang, shp)
 
     def cost(self, e: _Errors) -> NDArray[np.float64]:
-        """The search's objective: position error + weight x orientation error + shape error, mm."""
-        c = e.position.copy()
-        if e.orientation is not None:
-            c = c + self.weight * e.orientation
-        if e.shape is not None:
-            c = c + e.shape
-        return c
+        """The search's objective (:func:`_cost`), mm."""
+        return _cost(e, self.weight)
 
     def within(self, e: _Errors) -> NDArray[np.bool_]:
         """Every requested error within its tolerance."""
@@ -387,30 +409,30 @@ def _beam(pool: _Pool, size: int, rng: np.random.Generator) -> NDArray[np.intp]:
 _Key = tuple[int, float, int, float, float]
 
 
-def _ranked(element: Element, goal: _Goal, candidates: list[_Sequences]) -> list[tuple[_Key, _Choice]]:
-    """Every candidate with its sort key (:data:`_Key`), preferred first: reachable ones by
-    (steps, total force, cost), then the rest by cost."""
-    rows = []
-    for seqs in candidates:
-        err, ok = _sequence_errors(element, goal, seqs)
-        cost = np.where(ok, goal.cost(err), np.inf)
-        reach = ok & goal.within(err)
-        n_eff = np.maximum((seqs.force > 0).sum(1), 1)
-        for b in range(len(seqs.tendon)):
-            total = float(seqs.force[b].sum())
-            key: _Key
-            if reach[b]:
-                key = (0, 0.0, int(n_eff[b]), total, float(cost[b]))
-            else:  # nearest first; equally near (to 1e-9 mm) plans by steps and force
-                key = (1, round(float(cost[b]), 9), int(n_eff[b]), total, 0.0)
-            rows.append((key, _Choice(seqs.axes[b], seqs.tendon[b], seqs.force[b], bool(reach[b]))))
+#: Candidates with their sort keys, preferred first (:func:`_ranked`).
+_Ranking = list[tuple[_Key, _Choice]]
+
+
+def _ranked(element: Element, goal: _Goal, ranking: _Ranking, seqs: _Sequences) -> _Ranking:
+    """``ranking`` with the candidates ``seqs`` added by their sort keys (:data:`_Key`), preferred
+    first: reachable ones by (steps, total force, cost), then the rest by cost. Each batch of
+    candidates is replayed once, when it is added (the sort is stable: equal keys keep the order
+    the candidates were found in)."""
+    err, ok = _sequence_errors(element, goal, seqs)
+    cost = np.where(ok, goal.cost(err), np.inf)
+    reach = ok & goal.within(err)
+    n_eff = np.maximum((seqs.force > 0).sum(1), 1)
+    rows = list(ranking)
+    for b in range(len(seqs.tendon)):
+        total = float(seqs.force[b].sum())
+        key: _Key
+        if reach[b]:
+            key = (0, 0.0, int(n_eff[b]), total, float(cost[b]))
+        else:  # nearest first; equally near (to 1e-9 mm) plans by steps and force
+            key = (1, round(float(cost[b]), 9), int(n_eff[b]), total, 0.0)
+        rows.append((key, _Choice(seqs.axes[b], seqs.tendon[b], seqs.force[b], bool(reach[b]))))
     rows.sort(key=lambda r: r[0])
     return rows
-
-
-def _select(element: Element, goal: _Goal, candidates: list[_Sequences]) -> _Choice:
-    """The preferred candidate (see :func:`_ranked`)."""
-    return _ranked(element, goal, candidates)[0][1]
 
 
 def _plan_steps(element: Element, choice: _Choice) -> list[PlanStep]:
@@ -462,12 +484,11 @@ class _RobustChoice:
 
 
 def _robust_select(
-    element: Element, goal: _Goal, candidates: list[_Sequences], n_robust: int, samples: int, seed: int
+    element: Element, goal: _Goal, ranked: _Ranking, n_robust: int, samples: int, seed: int
 ) -> _RobustChoice:
-    """Among the ``n_robust`` nominally preferred candidates (those within tolerance if there are
-    any, else every usable one), the one with the lowest expected tip error under the stiffness
-    spread; also the expected error of the nominal choice."""
-    ranked = _ranked(element, goal, candidates)
+    """Among the ``n_robust`` nominally preferred candidates of ``ranked`` (those within tolerance
+    if there are any, else every usable one), the one with the lowest expected tip error under the
+    stiffness spread; also the expected error of the nominal choice."""
     rows = [r for r in ranked if r[0][0] == 0] or [r for r in ranked if np.isfinite(r[0][1])]
     rows = rows[:n_robust]
     if not rows:  # nothing usable to compare: the nominal choice stands
@@ -481,9 +502,7 @@ def _robust_select(
 def _finish(element: Element, goal: _Goal, choice: _Choice, evaluated: int) -> Plan:
     """Drop steps without force, replay through MeltState and report the replayed tip."""
     steps = _plan_steps(element, choice)
-    before = MeltState(element, **goal.statics)
-    for s in steps[:-1]:
-        before = before.step(s.axes, s.forces)
+    before = run_sequence(element, [(s.axes, s.forces) for s in steps[:-1]], **goal.statics)
     state = before.step(steps[-1].axes, steps[-1].forces)
     last = state.steps[-1]
     # The plan is the shape under the last step's load (solid joints flexed; they spring back
@@ -505,6 +524,7 @@ def _finish(element: Element, goal: _Goal, choice: _Choice, evaluated: int) -> P
         n_evaluated=int(evaluated),
         convex=goal.statics.get("convex", "wrap"),
         gravity=goal.statics.get("gravity"),
+        orientation_weight=goal.weight,
     )
 
 
@@ -687,9 +707,9 @@ def plan(
     i = np.argmin(cost[q], axis=1)
     lo, hi = grid[np.maximum(i - 1, 0)], grid[np.minimum(i + 1, n_coarse)]
     one = _Sequences(opt_axes[q, None], opt_tendon[q, None], grid[i][:, None])
-    candidates = [_refine(element, goal, one, lo[:, None], hi[:, None], force_max, 1)]
+    ranked = _ranked(element, goal, [], _refine(element, goal, one, lo[:, None], hi[:, None], force_max, 1))
     evaluated += (2 * _GOLDEN_ITERATIONS + 2) * len(q)
-    best = _select(element, goal, candidates)
+    best = ranked[0][1]
     report(1)
 
     # ---- more steps, only while the target is not reached; the beam's first pool is the one-step
@@ -717,13 +737,13 @@ def plan(
             3,
         )
         evaluated += 3 * start.shape[1] * (2 * _GOLDEN_ITERATIONS + 1) * len(top)
-        candidates.append(refined)
-        best = _select(element, goal, candidates)
+        ranked = _ranked(element, goal, ranked, refined)
+        best = ranked[0][1]
         report(k)
     robust_choice = None
     if robust:
         robust_choice = _robust_select(
-            element, goal, candidates, positive_integer("n_robust", n_robust), samples, seed
+            element, goal, ranked, positive_integer("n_robust", n_robust), samples, seed
         )
         best = robust_choice.choice
     result = _finish(element, goal, best, evaluated)
