@@ -19,15 +19,16 @@ BUDGET = 40
 
 
 def run(task: Task, client, label: str) -> None:
-    t = time.perf_counter()
+    t, cpu = time.perf_counter(), time.process_time()
     res = design(task, budget=BUDGET, seed=0, client=client)
-    wall = time.perf_counter() - t
+    wall, cpu = time.perf_counter() - t, time.process_time() - cpu
     angle = res.best.variables["diagonal_angle_deg"]
     print(
         f"{label:28s} {res.n_evaluations:4d} designs  {wall:6.1f} s  "
         f"{res.n_evaluations / wall:6.2f} designs/s "
         f"({res.n_evaluations * len(task.targets) / wall:6.2f} plans/s)"
         f"  best angle {angle:.3f} deg, errors {res.best.errors_mm.max():.3f} mm max"
+        + ("" if client else f"; CPU {cpu:.1f} s")  # a machine shared with other jobs: its own share
     )
 
 
