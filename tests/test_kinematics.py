@@ -33,7 +33,8 @@ def test_flat_reference(element):
 
 
 def test_product_of_exponentials(element, rng):
-    # forward_kinematics equals the plain product of twist exponentials (SPEC 2).
+    # forward_kinematics equals the plain product of twist exponentials (docs/model.md, "Geometry
+    # and kinematics").
     for _ in range(10):
         axes = random_axes(rng, element, ())
         theta = random_theta(rng, (), 3)
@@ -67,7 +68,8 @@ def test_diagonal_fold_keeps_fold_line_fixed(element):
 
 
 def test_frozen_reference_is_poe_in_carried_twists(element, rng):
-    # g_i = exp(xi_1' th_1) ... exp(xi_i' th_i) g_i(0)', xi_j' = Ad(Phi_1..Phi_{j-1}) xi_j (SPEC 6).
+    # g_i = exp(xi_1' th_1) ... exp(xi_i' th_i) g_i(0)', xi_j' = Ad(Phi_1..Phi_{j-1}) xi_j
+    # (docs/model.md, "Successive melting").
     ax0, th0 = random_axes(rng, element, ()), random_theta(rng, (), 3)
     frozen = FrozenShape.flat(element).frozen_with(element, ax0, th0)
     # Only melted joints freeze (a solid one springs back).

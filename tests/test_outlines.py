@@ -1,4 +1,5 @@
-"""Body outlines and lattice lines in the reference (SPEC 1.1): cut along the fold lines."""
+"""Body outlines and lattice lines in the reference (docs/model.md, "Geometry and kinematics"):
+cut along the fold lines."""
 
 from __future__ import annotations
 

@@ -88,3 +88,14 @@ def test_fk_prints_points_of_the_bodies_not_the_map_of_the_origin():
     text = CliRunner().invoke(main, ["fk", "--axes", "0,0,3", "--theta", "0,0,90"]).output
     assert "origin" not in text
     assert text.splitlines()[3].split()[-3:] == ["50.000", "0.000", "10.000"]
+
+
+def test_comments_cite_the_documentation_not_a_file_the_repository_lacks():
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    files = [*root.glob("src/selaxis/**/*.py"), *root.glob("tests/*.py"), *root.glob("benchmarks/*.py")]
+    cited = [f"{f.name}:{n}" for f in files for n, line in enumerate(f.read_text().splitlines(), 1)
+             if re.search(r"\bSPEC \d", line)]  # fmt: skip
+    assert not cited, cited

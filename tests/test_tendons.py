@@ -76,8 +76,9 @@ def test_lengths_in_a_frozen_reference_match_the_placed_points(element, rng):
 
 
 def test_coupling_matrix_equals_the_twist_form(element, rng):
-    # SPEC 4: dp/dtheta_i = xi_i'^ p for a point beyond joint i, with xi_i' the twist carried to
-    # the current configuration; on the concave side P_ij = -(p_i - p_{i-1}) . (w' x (p_i - q')) / d.
+    # docs/model.md, "Tendon spans, coupling matrix and limits": dp/dtheta_i = xi_i'^ p for a point
+    # beyond joint i, with xi_i' the twist carried to the current configuration; on the concave
+    # side P_ij = -(p_i - p_{i-1}) . (w' x (p_i - q')) / d.
     for _ in range(20):
         axes = random_axes(rng, element, ())
         theta = np.abs(random_theta(rng, (), 3))  # upper tendon on its concave side everywhere

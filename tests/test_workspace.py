@@ -1,4 +1,4 @@
-"""Workspace sweeps: the three melting modes and their figure of merit (SPEC 7)."""
+"""Workspace sweeps: the three melting modes and their figure of merit (docs/workspace.md)."""
 
 from __future__ import annotations
 
