@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import selaxis as sx
@@ -62,6 +62,15 @@ forces = st.one_of(
     st.lists(st.tuples(st.integers(0, 2**31 - 1), forces), min_size=2, max_size=4),
     st.sampled_from(["reference", "cast"]),
 )
+@example(  # found by hypothesis: 311 N folds a joint to 1.6e-7 rad, its moment arm to 6e-9 mm
+    sx.Element(
+        (10.0, 10.0), 10.0,
+        ((sx.FoldLine.from_degrees(85.0, 10.0), sx.FoldLine.from_degrees(97.0, 11.0)),) * 2,
+        (115.0,) * 2, (sx.Tendon(0.0, 1.0), sx.Tendon(0.0, -1.0)), thickness=2.0,
+    ),
+    [(0, (26.0, 0.0)), (0, (307.0, 0.0)), (0, (313.0, 0.0)), (0, (311.0, 0.0))],
+    "reference",
+)  # fmt: skip
 def test_melt_sequences_on_random_elements(el, steps, memory):
     state = MeltState(el, memory=memory)
     n = el.n_segments
@@ -98,4 +107,8 @@ def test_melt_sequences_on_random_elements(el, steps, memory):
             back = sx.forward_statics(el, axes, inv.forces_nonneg, frozen=before, rest=rest)
             np.testing.assert_allclose(back.theta, eq.theta, atol=ROUND_TRIP)
             if inv.forces_unique:
-                np.testing.assert_allclose(inv.forces_nonneg, f, rtol=1e-6, atol=1e-6)
+                # The angles fix the forces only to their residuals over the moment arms: near a
+                # full fold (arms of 1e-9 mm at 300 N) a 1e-12 N·mm residual leaves 1e-3 N open.
+                arms = np.linalg.svd(sx.coupling_matrix(el, axes, eq.theta, frozen=before), compute_uv=False)
+                open_n = 10.0 * (eq.residual + inv.residual) / arms.min()
+                np.testing.assert_allclose(inv.forces_nonneg, f, rtol=1e-6, atol=1e-6 + open_n)
