@@ -62,6 +62,7 @@ def _cases(element: sx.Element, rng: np.random.Generator, c: int, frozen: bool, 
 
 def _compare(element, rng, c, backend, convex, frozen, rest):
     axes, forces, kw = _cases(element, rng, c, frozen, rest)
+    kw["self_contact"] = False  # the separable kernel (the paper's model), the contact step apart
     ref = forward_statics(element, axes, forces, convex=convex, strict=False, backend="numpy", **kw)
     got = forward_statics(element, axes, forces, convex=convex, strict=False, backend=backend, **kw)
     _same(got, ref)
@@ -75,6 +76,7 @@ def test_python_rows_agree_with_numpy(element, seed, convex, frozen, rest):
     for _ in range(3):
         axes, forces, kw = _cases(element, rng, 1, frozen, rest)
         kw = {k: (v.take(np.array([0])) if isinstance(v, FrozenShape) else v[0]) for k, v in kw.items()}
+        kw["self_contact"] = False  # the row solver (the paper's model), the contact step apart
         ref = forward_statics(element, axes[0], forces[0], convex=convex, strict=False, backend="numpy", **kw)
         # a single case of at most AUTO_PYTHON_ROWS joints takes the row solver under "auto"
         got = forward_statics(element, axes[0], forces[0], convex=convex, strict=False, **kw)
@@ -132,8 +134,8 @@ def test_compiled_co_contraction_and_equal_pulls(compiled, element):
     axes = rng.integers(0, element.axis_table.shape[1], size=(500, 3))
     f = rng.uniform(0.5, 20.0, size=(500, 1))
     forces = np.concatenate([f, f * rng.choice([1.0, 0.5, 2.0], size=(500, 1))], axis=1)
-    ref = forward_statics(element, axes, forces, strict=False, backend="numpy")
-    _same(forward_statics(element, axes, forces, strict=False, backend="compiled"), ref)
+    ref = forward_statics(element, axes, forces, strict=False, backend="numpy", self_contact=False)
+    _same(forward_statics(element, axes, forces, strict=False, backend="compiled", self_contact=False), ref)
 
 
 @needs_numba

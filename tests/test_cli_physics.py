@@ -112,9 +112,59 @@ def test_self_contact_through_the_cli():
     eq = sx.forward_statics(sx.Element.default(), (3, 3, 3), (20.0, 0.0), self_contact=True)
     np.testing.assert_allclose(out["theta_rad"], eq.theta)
     assert out["self_contact"] is True and out["touching"] == [[0, 3]]
-    plain = json.loads(run("forward", "--axes", "3,3,3", "--forces", "20,0", "--json").stdout)
+    plain = json.loads(
+        run("forward", "--axes", "3,3,3", "--forces", "20,0", "--no-self-contact", "--json").stdout
+    )
     assert plain["self_contact"] is None and plain["touching"] is None
     seq = json.loads(run("sequence", "examples/steps.toml", "--self-contact", "--json").stdout)
     assert [s["self_contact"] for s in seq["steps"]] == [False, False]
     human = run("forward", "--axes", "3,3,3", "--forces", "20,0", "--self-contact").output
     assert "contact       bodies 0 and 3" in human
+
+
+def test_self_contact_is_the_cli_default_and_the_paper_model_warns():
+    """Without a flag the 20 N curl is contact-limited (the library's default, bodies apart by an
+    independent separation check) and silent; --no-self-contact gives the paper's interpenetrating
+    shape and the one-line warning."""
+    from selaxis.contact import CONTACT_TOL, body_separation
+
+    el = sx.Element.default()
+    r = run("forward", "--axes", "3,3,3", "--forces", "20,0", "--json")
+    assert r.exit_code == 0 and "pass through" not in r.stderr
+    out = json.loads(r.stdout)
+    assert out["self_contact"] is True and out["touching"] == [[0, 3]]
+    phi = body_separation(el, (3, 3, 3), out["theta_rad"])
+    assert phi.min() >= -CONTACT_TOL * el.length and phi.min() <= 1e-6
+    paper = run("forward", "--axes", "3,3,3", "--forces", "20,0", "--no-self-contact", "--json")
+    theta = json.loads(paper.stdout)["theta_rad"]
+    assert body_separation(el, (3, 3, 3), theta).min() < -1.0  # mm: through each other
+    assert paper.stderr.count("pass through each other") == 1
+
+
+def test_sequence_warns_per_step_only_under_no_self_contact(tmp_path):
+    """A sequence whose second step (from the frozen first) curls through itself: warned from that
+    step's own reference with --no-self-contact, contact-limited by default."""
+    f = tmp_path / "curl.toml"
+    one, two = "axes = [3, 0, 0]\nforces = [5.0, 0.0]", "axes = [0, 3, 3]\nforces = [20.0, 0.0]"
+    f.write_text(f"[[step]]\n{one}\n\n[[step]]\n{two}\n")
+    paper = run("sequence", str(f), "--no-self-contact", "--json")
+    assert paper.exit_code == 0, paper.output
+    assert paper.stderr.count("pass through each other") == 1
+    plain = run("sequence", str(f), "--json")
+    assert "pass through" not in plain.stderr
+    steps = json.loads(plain.stdout)["steps"]
+    assert [s["self_contact"] for s in steps] == [False, True] and steps[1]["touching"]
+
+
+def test_workspace_and_plan_json_say_how_contact_was_treated():
+    ws = json.loads(run("workspace", "--n-forces", "2", "--json").stdout)
+    assert ws["self_contact"] is True and ws["contact_limited"] == "drop" and ws["n_contact"] > 0
+    off = json.loads(run("workspace", "--n-forces", "2", "--no-self-contact", "--json").stdout)
+    assert off["self_contact"] is False and off["n_contact"] == 0
+    # every option at both levels, plus the flat strip: the dropped shapes are what is missing
+    assert ws["n_configurations"] + ws["n_contact"] == off["n_configurations"] == 128 * 2 + 1
+    r = run("plan", "--target", "43.317,4.442,20.901", "--json")
+    p = json.loads(r.stdout)
+    assert r.exit_code == 0 and p["self_contact"] is False and p["touching"] == []
+    p = json.loads(run("plan", "--target", "43.317,4.442,20.901", "--no-self-contact", "--json").stdout)
+    assert p["self_contact"] is None and p["touching"] is None

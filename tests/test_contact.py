@@ -139,7 +139,7 @@ def test_tight_ball_is_contact_limited(element):
     mid = brentq(lambda m: _side_view_gap([FOLD, m, FOLD]) - 1e-12, 1.5, 2.6, xtol=1e-13)
     assert eq.theta[1] == pytest.approx(mid, abs=1e-7)
     # The paper's model passes the bodies through each other.
-    free = sx.forward_statics(element, (3, 3, 3), (20.0, 0.0))
+    free = sx.forward_statics(element, (3, 3, 3), (20.0, 0.0), self_contact=False)
     assert free.touching is None and free.self_contact is None
     assert body_separation(element, (3, 3, 3), free.theta).min() < -2.0
 
@@ -189,7 +189,7 @@ def test_compiled_check_equals_the_numpy_check(element, rng):
     from selaxis.contact import pair_separations
 
     axes, forces = _contact_batch(element, rng, 400)
-    theta = sx.forward_statics(element, axes, forces, strict=False).theta
+    theta = sx.forward_statics(element, axes, forces, strict=False, self_contact=False).theta
     # A frozen reference too: the check poses the bodies itself in the compiled kernel.
     fz = sx.FrozenShape(sx.kinematics._joint_rotations(element, axes, 0.3 * theta), 0.3 * theta)
     for frozen in (None, fz):
@@ -213,7 +213,7 @@ def test_batched_contact_solve_against_slsqp(element):
     forces = np.array([[13.33, 0.0], [5.0, 0.0], [20.0, 0.0], [0.0, 20.0]])
     eq = sx.forward_statics(element, (3, 3, 3), forces, self_contact=True)
     assert eq.converged.all() and eq.stable.all() and eq.self_contact.all()
-    free = sx.forward_statics(element, (3, 3, 3), forces)
+    free = sx.forward_statics(element, (3, 3, 3), forces, self_contact=False)
     n = element.n_segments
     for r in range(len(forces)):
         prob = sx.statics._problem(element, (3, 3, 3), forces[r], None, "wrap").joints
@@ -297,7 +297,7 @@ def test_cli_self_contact_flag_pair():
     import json
 
     a, b, c = (json.loads(r.stdout) for r in (on, off, default))
-    assert a["self_contact"] is True and b["self_contact"] is None and c == b
+    assert a["self_contact"] is True and b["self_contact"] is None and c == a  # on by default
     np.testing.assert_allclose(np.array(a["theta_rad"])[[0, 2]], FOLD, atol=1e-9)
     assert a["touching"] == [[0, 3]]
 
@@ -310,15 +310,16 @@ def test_cli_warns_when_the_paper_model_passes_bodies_through_each_other():
     def run(*args: str):
         return CliRunner().invoke(main, ["forward", *args])
 
-    curl = run("--axes", "3,3,3", "--forces", "20,0")
+    curl = run("--axes", "3,3,3", "--forces", "20,0", "--no-self-contact")
     assert curl.exit_code == 0
     # an independent check of the warning's pairs: the separating-axis values of that shape
     el = sx.Element.default()
-    phi = body_separation(el, (3, 3, 3), sx.forward_statics(el, (3, 3, 3), (20, 0)).theta)
+    phi = body_separation(el, (3, 3, 3), sx.forward_statics(el, (3, 3, 3), (20, 0), self_contact=False).theta)
     crossing = [f"{a}-{b}" for a, b in np.argwhere(np.triu(phi < 0))]
     assert crossing == ["0-2", "0-3", "1-3"]
     assert f"bodies {', '.join(crossing)} pass through each other" in curl.stderr
     assert "pass through" not in run("--axes", "3,3,3", "--forces", "20,0", "--self-contact").stderr
+    assert "pass through" not in run("--axes", "3,3,3", "--forces", "20,0").stderr  # the default
     assert "pass through" not in run("--axes", "1,0,3", "--forces", "4,0").stderr
 
 

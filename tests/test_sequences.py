@@ -235,3 +235,24 @@ def test_sequence_animation_follows_the_memory_model(element):
     ref = _sequence_frames(element, steps, 2, "arc", "reference")[-1]["poses"].tip
     cast = _sequence_frames(element, steps, 2, "arc", "cast")[-1]["poses"].tip
     assert np.abs(ref - cast).max() > 1.0
+
+
+def test_steps_are_contact_limited_by_default(element):
+    """A step whose equilibrium would pass bodies through each other is its contact-limited
+    equilibrium (the bodies apart by the pair separations, from the step's own frozen reference);
+    ``self_contact=False`` keeps the paper's interpenetrating shape."""
+    from selaxis.contact import CONTACT_TOL, body_separation
+
+    first = MeltState(element).step((3, 0, 0), (5.0, 0.0))
+    real = first.step((0, 3, 3), (20.0, 0.0))
+    paper = MeltState(element, self_contact=False).step((3, 0, 0), (5.0, 0.0)).step((0, 3, 3), (20.0, 0.0))
+    assert real.self_contact and not paper.self_contact
+    limit = -CONTACT_TOL * element.length
+    phi = body_separation(element, (0, 3, 3), real.steps[-1].theta, frozen=first.frozen)
+    assert phi.min() >= limit and real.steps[-1].equilibrium.self_contact
+    phi_paper = body_separation(element, (0, 3, 3), paper.steps[-1].theta, frozen=first.frozen)
+    assert phi_paper.min() < -1.0 and paper.steps[-1].equilibrium.touching is None  # mm
+    # the step is forward statics with contact from that reference
+    eq = sx.forward_statics(element, (0, 3, 3), (20.0, 0.0), frozen=first.frozen, self_contact=True)
+    np.testing.assert_allclose(real.steps[-1].theta, eq.theta, atol=1e-12)
+    assert run_sequence(element, [((3, 0, 0), (5.0, 0.0)), ((0, 3, 3), (20.0, 0.0))]).self_contact

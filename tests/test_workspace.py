@@ -7,9 +7,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from selaxis import Element, InputError, forward_statics
+from selaxis import Element, InputError, forward_statics, plan
 from selaxis._kernel import compiled_available
-from selaxis.workspace import WorkspaceResult, melt_options, sweep_workspace
+from selaxis.contact import CONTACT_TOL, body_separation
+from selaxis.sequences import MeltState
+from selaxis.workspace import WorkspaceResult, melt_options, solve_paths, sweep_workspace
 
 N_FORCES = 8
 
@@ -39,7 +41,8 @@ def test_options_count_every_selection_and_tendon(el):
 
 def test_selective_cloud_is_the_flat_strip_and_every_option_at_every_level(el, sweeps):
     res = sweeps["selective"]
-    assert res.n_configurations == 1 + 128 * N_FORCES - res.n_dropped
+    # with self-contact (default) the shapes whose bodies would interpenetrate are dropped too
+    assert res.n_configurations == 1 + 128 * N_FORCES - res.n_dropped - res.n_contact
     assert res.tip.shape == (res.n_configurations, 4, 4)
     np.testing.assert_allclose(res.tip_position[0], [el.length, 0, 0], atol=1e-12)
     # spot check against a direct solve: option (1, 0, 3), tendon 1, at the top force
@@ -108,7 +111,7 @@ def test_progress_reports_every_equilibrium(el):
 @pytest.mark.parametrize("n", [1, 4])
 def test_other_segment_counts(n):
     res = sweep_workspace(Element.uniform(n), "selective", n_forces=4)
-    assert res.n_configurations == 1 + 4**n * 2 * 4 - res.n_dropped
+    assert res.n_configurations == 1 + 4**n * 2 * 4 - res.n_dropped - res.n_contact
     assert res.figure_of_merit > 0
 
 
@@ -134,6 +137,8 @@ def test_result_is_frozen_and_summarised(sweeps):
         ({"resolution": -1.0}, "resolution"),
         ({"mode": "successive", "steps": 0}, "steps"),
         ({"mode": "successive", "samples_per_step": 0}, "samples_per_step"),
+        ({"self_contact": "yes"}, "self_contact"),
+        ({"contact_limited": "ignore"}, "contact_limited"),
     ],
 )
 def test_bad_arguments_name_themselves(el, kw, word):
@@ -184,3 +189,88 @@ def test_workspace_is_the_same_on_either_backend(el, monkeypatch):
     got = sweep_workspace(el, "successive", **kw)
     assert (got.figure_of_merit, got.orientation_cells) == (ref.figure_of_merit, ref.orientation_cells)
     np.testing.assert_allclose(got.tip, ref.tip, rtol=0, atol=1e-9)
+
+
+# ------------------------------------------------------------------------------ self-contact
+def _every_option(el, levels):
+    """Forward statics of every selective option at ``levels`` in the paper's model (P, F, ...)."""
+    axes, tendon = melt_options(el)
+    f = np.zeros((len(axes), len(levels), el.n_tendons))
+    f[np.arange(len(axes)), :, tendon] = levels
+    return axes, forward_statics(el, axes[:, None], f, self_contact=False)
+
+
+def test_the_sweep_drops_exactly_the_interpenetrating_shapes(el):
+    """Default sweep = the paper's sweep less the shapes whose bodies interpenetrate, counted here
+    from the pair separations of the paper's equilibria."""
+    n_forces = 4
+    paper = sweep_workspace(el, "selective", n_forces=n_forces, self_contact=False)
+    drop = sweep_workspace(el, "selective", n_forces=n_forces)
+    axes, eq = _every_option(el, 20.0 * np.arange(1, n_forces + 1) / n_forces)
+    phi = body_separation(el, np.broadcast_to(axes[:, None], eq.theta.shape), eq.theta)
+    through = (phi < -CONTACT_TOL * el.length).any(axis=(-2, -1))
+    assert 0 < through.sum() < through.size and paper.n_contact == 0
+    assert drop.n_contact == int(through.sum()) and drop.self_contact and drop.contact_limited == "drop"
+    assert drop.n_configurations == paper.n_configurations - drop.n_contact
+    kept = np.concatenate([paper.tip[:1], eq.tip[~through & eq.converged & eq.stable]])  # flat first
+    np.testing.assert_allclose(np.sort(drop.tip_position, axis=0), np.sort(kept[:, :3, 3], axis=0), atol=1e-9)
+    assert drop.figure_of_merit < paper.figure_of_merit  # the curls through itself are gone
+    assert drop.summary()["n_contact"] == drop.n_contact
+
+
+def test_solved_paths_are_the_contact_limited_equilibria(el):
+    """With contact_limited="solve" every point of a path is forward statics with self-contact:
+    the same angles, bodies apart or touching (never through each other), contact where they touch."""
+    axes = np.array([[3, 3, 3], [3, 3, 0], [1, 0, 3]])
+    tendon = np.array([0, 0, 1])
+    levels = np.array([2.0, 20.0])
+    paths = solve_paths(el, axes, tendon, levels, contact_limited="solve")
+    f = np.zeros((3, 2, 2))
+    f[np.arange(3), :, tendon] = levels
+    ref = forward_statics(el, axes[:, None], f, self_contact=True, strict=False)
+    np.testing.assert_allclose(paths.theta, ref.theta, atol=1e-12)
+    assert paths.valid.all()
+    phi = body_separation(el, np.broadcast_to(axes[:, None], ref.theta.shape), paths.theta)
+    assert phi.min() >= -CONTACT_TOL * el.length
+    np.testing.assert_array_equal(paths.contact, ref.self_contact)
+    assert paths.contact[0, 1] and not paths.contact[0, 0]  # the curl touches at 20 N, not at 2 N
+
+
+def test_a_solved_sweep_keeps_every_shape(el):
+    kw = {"n_forces": 1, "force_max": 20.0}
+    solved = sweep_workspace(el, "simultaneous", contact_limited="solve", **kw)
+    drop = sweep_workspace(el, "simultaneous", **kw)
+    assert solved.n_configurations == 1 + 54 - solved.n_dropped
+    assert solved.n_contact >= drop.n_contact > 0  # touching shapes include the dropped ones' limits
+    assert solved.n_configurations > drop.n_configurations
+
+
+def test_a_plan_never_returns_an_interpenetrating_shape(el):
+    """Aimed at the tip of the paper's 20 N curl (bodies through each other): without self-contact
+    the plan reaches it; with it (default) the replayed plan keeps its bodies apart."""
+    target = forward_statics(el, (3, 3, 3), (20.0, 0.0), self_contact=False).tip_position
+    paper = plan(el, target, self_contact=False)
+    assert paper.reachable and paper.touching is None and not paper.self_contact
+    real = plan(el, target)
+    assert real.self_contact and real.touching is not None
+    state = MeltState(el, self_contact=False)
+    for st in real.steps:
+        before, state = state.frozen, state.step(st.axes, st.forces)
+    phi = body_separation(el, state.steps[-1].axes, state.steps[-1].theta, frozen=before)
+    assert phi.min() >= -CONTACT_TOL * el.length
+    np.testing.assert_allclose(real.tip, state.steps[-1].poses.tip, atol=1e-9)
+
+
+def test_a_design_task_takes_self_contact(tmp_path):
+    from selaxis._errors import ElementFileError
+    from selaxis.design import Task
+
+    body = "\n[[target]]\nposition = [40.0, 0.0, 20.0]\n"
+    f = tmp_path / "task.toml"
+    f.write_text("[task]\nsteps = 1\n" + body)
+    assert Task.from_toml(f).self_contact is True
+    f.write_text("[task]\nself_contact = false\n" + body)
+    assert Task.from_toml(f).self_contact is False
+    f.write_text('[task]\nself_contact = "no"\n' + body)
+    with pytest.raises(ElementFileError, match="self_contact"):
+        Task.from_toml(f)

@@ -122,6 +122,9 @@ class Task:
         Convex-side span model of every equilibrium of the search (TOML ``[task] convex``).
     gravity : tuple of float or None
         Gravity in the base frame, m/s^2 (TOML ``[task] gravity``); None: weightless.
+    self_contact : bool
+        Bodies are slabs that must not interpenetrate in the plans and the workspace sweep
+        (TOML ``[task] self_contact``, default true; false: the paper's model).
     """
 
     targets: tuple[Target, ...]
@@ -134,9 +137,12 @@ class Task:
     workspace_weight: float = 0.0
     convex: str = "wrap"
     gravity: tuple[float, float, float] | None = None
+    self_contact: bool = True
 
     def __post_init__(self) -> None:
         _check_convex(self.convex)
+        if not isinstance(self.self_contact, (bool, np.bool_)):
+            raise InputError(f"self_contact must be true or false, got {self.self_contact!r}")
         object.__setattr__(self, "gravity", one_gravity(self.gravity))
         if not self.targets or not all(isinstance(t, Target) for t in self.targets):
             raise InputError(f"targets must be a non-empty sequence of Target, got {self.targets!r:.80}")
@@ -237,7 +243,7 @@ def _task_from_dict(data: dict[str, Any], source: str) -> Task:
     head = _check_keys(
         f"{source}: [task]",
         data.get("task", {}),
-        {"steps", "force_max", "tolerance_mm", "angle_tolerance_deg", "convex", "gravity"},
+        {"steps", "force_max", "tolerance_mm", "angle_tolerance_deg", "convex", "gravity", "self_contact"},
     )
     targets = data.get("target")
     if not isinstance(targets, list) or not targets:
@@ -265,6 +271,7 @@ def _task_from_dict(data: dict[str, Any], source: str) -> Task:
             workspace_weight=weights["workspace"],
             convex=head.get("convex", "wrap"),
             gravity=head.get("gravity"),
+            self_contact=head.get("self_contact", True),
         )
     except InputError as exc:
         raise ElementFileError(str(exc)) from None
@@ -451,6 +458,7 @@ def _plans(task: Task, element: Element) -> list[Plan]:
                 force_max=task.force_max,
                 convex=task.convex,  # type: ignore[arg-type]
                 gravity=task.gravity,
+                self_contact=task.self_contact,
             )
         )
     return out
@@ -471,6 +479,7 @@ def _score(task: Task, element: Element, plans: list[Plan]) -> tuple[float, NDAr
             force_max=task.force_max,
             convex=task.convex,  # type: ignore[arg-type]
             gravity=task.gravity,
+            self_contact=task.self_contact,
         ).figure_of_merit
         objective -= task.workspace_weight * voxels / 1000.0
     return objective, errors, max_force, voxels

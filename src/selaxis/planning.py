@@ -36,9 +36,8 @@ from .geometry import Element
 from .gravity import one_gravity
 from .kinematics import FrozenShape, TipPose, forward_kinematics
 from .sequences import MeltState
-from .statics import forward_statics
 from .tendons import ConvexModel, _check_convex
-from .workspace import melt_options, solve_paths
+from .workspace import melt_options, solve_paths, sweep_statics
 
 __all__ = ["Plan", "PlanStep", "plan"]
 
@@ -99,6 +98,11 @@ class Plan(TipPose):
         Convex-side span model the plan was computed (and is replayed) with.
     gravity : tuple of float or None
         Gravity, m/s^2, the plan was computed with (None: weightless).
+    self_contact : bool
+        Bodies were slabs that must not interpenetrate: the search left out shapes whose bodies
+        would, and the replay is contact-limited (False: the paper's model).
+    touching : ndarray of bool, shape (N + 1, N + 1), or None
+        Which bodies touch in the replayed shape under the last load (None without self-contact).
     """
 
     steps: tuple[PlanStep, ...]
@@ -116,6 +120,8 @@ class Plan(TipPose):
     nominal_expected_error_mm: float | None = None
     convex: str = "wrap"
     gravity: tuple[float, ...] | None = None
+    self_contact: bool = True
+    touching: NDArray[np.bool_] | None = None
 
     @property
     def total_force(self) -> float:
@@ -124,7 +130,8 @@ class Plan(TipPose):
 
     def replay(self, element: Element) -> MeltState:
         """Run the plan through :class:`MeltState` from the flat strip (with the plan's model)."""
-        state = MeltState(element, convex=self.convex, gravity=self.gravity)  # type: ignore[arg-type]
+        model: dict[str, Any] = {"convex": self.convex, "gravity": self.gravity}
+        state = MeltState(element, self_contact=self.self_contact, **model)
         for s in self.steps:
             state = state.step(s.axes, s.forces)
         return state
@@ -221,8 +228,9 @@ def _sequence_errors(element: Element, goal: _Goal, seqs: _Sequences) -> tuple[_
     for j in range(k):
         f = np.zeros((B, element.n_tendons))
         f[np.arange(B), seqs.tendon[:, j]] = seqs.force[:, j]
-        eq = forward_statics(element, seqs.axes[:, j], f, frozen=frozen, strict=False, **goal.statics)
-        ok &= eq.converged & eq.stable
+        # shapes whose bodies would interpenetrate are unusable (docs/workspace.md, self-contact)
+        eq, usable, _ = sweep_statics(element, seqs.axes[:, j], f, frozen, **goal.statics)
+        ok &= usable
         last = frozen
         frozen = frozen.frozen_with(element, seqs.axes[:, j], eq.theta)
     return goal.errors(element, seqs.axes[:, -1], eq.theta, last, eq.tip), ok
@@ -476,6 +484,8 @@ def _finish(element: Element, goal: _Goal, choice: _Choice, evaluated: int) -> P
         n_evaluated=int(evaluated),
         convex=goal.statics.get("convex", "wrap"),
         gravity=goal.statics.get("gravity"),
+        self_contact=goal.statics.get("self_contact", True),
+        touching=last.equilibrium.touching,
     )
 
 
@@ -538,6 +548,7 @@ def plan(
     client: Any = None,
     convex: ConvexModel = "wrap",
     gravity: ArrayLike | None = None,
+    self_contact: bool = True,
     progress: Callable[[int, int], None] | None = None,
 ) -> Plan:
     """Find melt steps that bring the tip to ``target`` (and optionally an orientation or shape).
@@ -590,6 +601,11 @@ def plan(
         Convex-side span model of every equilibrium.
     gravity : array_like, shape (3,), optional
         Gravity in the base frame, m/s^2 (None: the paper's weightless model).
+    self_contact : bool
+        True (default): bodies are slabs that must not interpenetrate; the search leaves out
+        every candidate shape whose bodies would (as the workspace sweep does,
+        ``contact_limited="drop"``), and the plan's replay is contact-limited. False: the
+        paper's model.
     progress : callable, optional
         ``progress(done, total)`` in search stages: called with (0, steps) at the start, (k, steps)
         when the k-step search is done, and (steps, steps) at the end (the search stops early
@@ -630,7 +646,10 @@ def plan(
         raise InputError(f"progress must be a callable progress(done, total), got {progress!r}")
     goal = _goal(element, target, target_rotation, target_shape, weight, tol, angle_tol, {})
     _check_convex(convex)
-    goal = replace(goal, statics={"convex": convex, "gravity": one_gravity(gravity)})
+    if not isinstance(self_contact, (bool, np.bool_)):
+        raise InputError(f"self_contact must be True or False, got {self_contact!r}")
+    statics = {"convex": convex, "gravity": one_gravity(gravity), "self_contact": bool(self_contact)}
+    goal = replace(goal, statics=statics)
     rng = np.random.default_rng(seed_value("seed", seed))
     opt_axes, opt_tendon = melt_options(element)
     Q = len(opt_axes)

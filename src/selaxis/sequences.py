@@ -88,6 +88,13 @@ class MeltState:
         paper's) keeps the cooled angle; ``"cast"`` springs back by ``k_melt / k_solid`` on
         release and pulls a re-melted joint toward flat. ``"cast"`` needs every melted stiffness
         below its segment's solid stiffness (``k_lattice > 0``).
+    gravity : tuple of float, optional
+        m/s^2, in the base frame, for every step (None: weightless, the paper's model).
+    self_contact : bool
+        True (default): bodies are slabs of ``element.thickness`` that must not interpenetrate,
+        and a step whose equilibrium would is its contact-limited equilibrium
+        (:func:`~selaxis.forward_statics`); ``steps[k].equilibrium.touching`` says which touch.
+        False: the paper's model.
 
     Examples
     --------
@@ -108,8 +115,9 @@ class MeltState:
     memory: Memory = "reference"
     #: Gravity in the base frame, m/s^2, for every step's equilibrium (None: the paper's model).
     gravity: tuple[float, float, float] | None = None
-    #: Bodies are slabs that must not interpenetrate (:func:`~selaxis.forward_statics`).
-    self_contact: bool = False
+    #: Bodies are slabs that must not interpenetrate (:func:`~selaxis.forward_statics`); False:
+    #: the paper's model, where they may pass through each other.
+    self_contact: bool = True
 
     def __post_init__(self) -> None:
         if not isinstance(self.element, Element):
@@ -255,11 +263,12 @@ def run_sequence(
     convex: ConvexModel = "wrap",
     memory: Memory = "reference",
     gravity: tuple[float, float, float] | None = None,
-    self_contact: bool = False,
+    self_contact: bool = True,
 ) -> MeltState:
     """Apply ``(axes, forces)`` steps in order from the flat strip and return the final state.
 
-    ``memory`` is the cooled joints' memory model, see :class:`MeltState`.
+    ``memory`` is the cooled joints' memory model, ``self_contact`` whether bodies are slabs
+    that must not interpenetrate (default; False: the paper's model), see :class:`MeltState`.
     """
     state = MeltState(
         element, convex=convex, method=method, memory=memory, gravity=gravity, self_contact=self_contact

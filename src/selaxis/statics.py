@@ -454,7 +454,7 @@ def forward_statics(
     max_iter: int | None = None,
     strict: bool = True,
     gravity: ArrayLike | None = None,
-    self_contact: bool = False,
+    self_contact: bool = True,
     rest: ArrayLike | None = None,
     backend: str | None = None,
 ) -> Equilibrium:
@@ -493,11 +493,12 @@ def forward_statics(
         (:func:`selaxis.gravity.solve_coupled`, method "energy" only). None (default): the paper's
         model, solved joint by joint.
     self_contact : bool
-        If True, bodies are slabs of ``element.thickness`` that must not interpenetrate: every
-        case is checked and one whose equilibrium would interpenetrate is re-solved with contact
-        (:mod:`selaxis.contact`; a constrained minimisation per such case, about 0.1 s each).
-        False (default): the paper's model, where bodies may pass through each other and
-        ``touching`` is None.
+        True (default): bodies are slabs of ``element.thickness`` that must not interpenetrate;
+        every case is checked (compiled, microseconds per case) and one whose equilibrium would
+        interpenetrate is re-solved with contact (:mod:`selaxis.contact`, a constrained
+        minimisation of the few such cases). False: the paper's model, where bodies may pass
+        through each other and ``touching`` is None; batched callers that want it (and no check)
+        pass it explicitly.
     rest : array_like, shape (..., N), optional
         Angles (rad, from the reference) at which the joints' springs are relaxed, default 0 (the
         reference). ``MeltState(..., memory="cast")`` uses it for joints pulled toward the cast.

@@ -91,11 +91,14 @@ def tip_path_to_theta(
     convex: ConvexModel = "wrap",
     rest: ArrayLike | None = None,
     gravity: ArrayLike | None = None,
+    self_contact: bool = True,
 ) -> NDArray[np.float64]:
     """Joint angles (K, N) whose statics tip is nearest each target tip (K, 3), mm, pulling one
     tendon: for each target, the tension of each tendon alone in [0, force_max] is searched
-    (a grid, then a bounded scalar minimisation of the tip distance). ``convex``, ``rest`` and
-    ``gravity`` are passed to :func:`~selaxis.forward_statics` (the model of a state).
+    (a grid, then a bounded scalar minimisation of the tip distance). ``convex``, ``rest``,
+    ``gravity`` and ``self_contact`` are passed to :func:`~selaxis.forward_statics` (the model of
+    a state): by default the angles are contact-limited equilibria where the bodies would
+    otherwise interpenetrate.
 
     Raises
     ------
@@ -109,7 +112,7 @@ def tip_path_to_theta(
     fmax = positive_number("force_max", force_max, "N")
     m = element.n_tendons
     grid = np.linspace(0.0, fmax, 121)
-    model: dict[str, Any] = {"convex": convex, "rest": rest, "gravity": gravity}
+    model: dict[str, Any] = {"convex": convex, "rest": rest, "gravity": gravity, "self_contact": self_contact}
     out = np.zeros((len(P), element.n_segments))
     sweeps = []
     for j in range(m):
@@ -152,7 +155,7 @@ def tip_path_to_theta(
 
 def _desired_path(
     element: Element, ax: NDArray[np.int64], path: ArrayLike, target: str, frozen: FrozenShape | None,
-    model: dict[str, Any],
+    model: dict[str, Any], self_contact: bool,
 ) -> NDArray[np.float64]:  # fmt: skip
     if target == "theta":
         th = as_float_array(path, "path", element.n_segments, "rad")
@@ -162,7 +165,7 @@ def _desired_path(
             )
         return th
     if target == "tip":
-        th = tip_path_to_theta(element, ax, path, frozen=frozen, **model)
+        th = tip_path_to_theta(element, ax, path, frozen=frozen, self_contact=self_contact, **model)
         if len(th) < 2:
             raise InputError("a tip path needs at least two points")
         return th
@@ -228,6 +231,9 @@ def follow(
     duration, hold : float
         s.
     target : {"theta", "tip"}
+        With "tip" the path's joint angles are statics equilibria (:func:`tip_path_to_theta`) in
+        the state's model, contact-limited where the bodies would interpenetrate unless the
+        state has ``self_contact=False`` (no state: contact on).
     state, obstacles, gravity, damping, timestep
         As for :func:`selaxis.simulate`.
     gain : float
@@ -259,7 +265,8 @@ def follow(
     gd = positive_number("damping_gain", damping_gain, "s") if feedback else 0.0
     dt_c = positive_number("control_dt", control_dt, "s")
     statics = _statics_model(state, ax, gravity)
-    desired_path = _desired_path(element, ax, path, target, frozen, statics)
+    contact = True if state is None else state.self_contact
+    desired_path = _desired_path(element, ax, path, target, frozen, statics, contact)
     ff_path = _feedforward(element, ax, desired_path, frozen, statics)
     xml = to_mjcf(
         element,

@@ -306,7 +306,7 @@ def propagate_sequence(
     memory: Memory = "reference",
     gravity: ArrayLike | None = None,
     tip: str = "after",
-    self_contact: bool = False,
+    self_contact: bool = True,
 ) -> tuple[Uncertainty, ...]:
     """Spread of every step of a melt sequence (successive melting, :class:`MeltState`).
 
@@ -337,8 +337,9 @@ def propagate_sequence(
         Which tip each step reports: after the step (the cooled shape, load released; default) or
         under the step's load (``MeltStep.poses``, what a plan's error is measured on).
     self_contact : bool
-        Bodies are slabs that must not interpenetrate, in every sample (:class:`MeltState`): a
-        sample whose shape would interpenetrate is its contact-limited equilibrium.
+        True (default): bodies are slabs that must not interpenetrate, in every sample
+        (:class:`MeltState`): a sample whose shape would interpenetrate is its contact-limited
+        equilibrium. False: the paper's model.
 
     Returns
     -------
@@ -368,7 +369,7 @@ def propagate(
     parameters: tuple[str, ...] | None = None,
     percentiles: tuple[float, ...] = PERCENTILES,
     gravity: ArrayLike | None = None,
-    self_contact: bool = False,
+    self_contact: bool = True,
 ) -> Uncertainty:
     """Spread of the forward-statics equilibrium (angles and loaded tip) over the stiffness spread.
 

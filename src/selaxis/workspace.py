@@ -18,6 +18,13 @@ curve that starts at the reference's tip. The figure of merit counts the voxels 
 ``resolution / 2`` so that the count measures the region covered rather than how densely the force
 was sampled. Points whose equilibrium did not converge or is unstable are dropped and break the
 polyline. The same count is made for the tip's x-axis direction on a latitude-longitude grid.
+
+Self-contact (``self_contact=True``, the default): bodies are slabs that must not interpenetrate.
+Every equilibrium of the sweep is checked (compiled, microseconds per case); with
+``contact_limited="drop"`` (default) one whose bodies would interpenetrate is no shape of the
+real strip and is dropped like an unconverged point (the count is the region reached without
+self-contact, a lower bound), with ``"solve"`` it is replaced by its contact-limited equilibrium
+(the constrained solve of :mod:`selaxis.contact`, exact but far slower: docs/workspace.md).
 """
 
 from __future__ import annotations
@@ -37,13 +44,17 @@ from ._errors import InputError
 from .geometry import Element
 from .gravity import as_gravity
 from .kinematics import FrozenShape
-from .statics import forward_statics
+from .statics import Equilibrium, forward_statics
 from .tendons import ConvexModel
 
-__all__ = ["WorkspaceResult", "melt_options", "sweep_workspace"]
+__all__ = ["WorkspaceResult", "interpenetrating", "melt_options", "sweep_workspace"]
 
 Mode = Literal["selective", "simultaneous", "successive"]
 MODES: tuple[Mode, ...] = ("simultaneous", "selective", "successive")
+
+#: What a sweep does with an equilibrium whose bodies would interpenetrate (module docstring).
+ContactLimited = Literal["drop", "solve"]
+CONTACT_LIMITED: tuple[ContactLimited, ...] = ("drop", "solve")
 
 #: Called as ``progress(done, total)`` with numbers of equilibria solved.
 Progress = Callable[[int, int], None]
@@ -82,13 +93,60 @@ def melt_options(
     return np.repeat(sel, m, axis=0), np.tile(np.arange(m, dtype=np.int64), len(sel))
 
 
+def interpenetrating(
+    element: Element, axes: ArrayLike, theta: ArrayLike, frozen: FrozenShape | None = None
+) -> NDArray[np.bool_]:
+    """Cases whose bodies (slabs of ``element.thickness``) interpenetrate, shape (...): some pair's
+    separation (:func:`selaxis.contact.body_separation`) below ``-CONTACT_TOL * length``, the
+    criterion by which forward statics re-solves a case with contact."""
+    from .contact import CONTACT_TOL, body_separation
+
+    phi = body_separation(element, axes, theta, frozen=frozen)
+    return np.asarray((phi < -CONTACT_TOL * element.length).any(axis=(-2, -1)))
+
+
+def sweep_statics(
+    element: Element,
+    axes: ArrayLike,
+    forces: ArrayLike,
+    frozen: FrozenShape | None,
+    *,
+    convex: ConvexModel = "wrap",
+    gravity: ArrayLike | None = None,
+    self_contact: bool = True,
+    contact_limited: ContactLimited = "drop",
+) -> tuple[Equilibrium, NDArray[np.bool_], NDArray[np.bool_]]:
+    """Forward statics of a sweep's batch (``strict=False``) and its treatment of self-contact.
+
+    Returns the equilibria, ``usable`` (converged, stable and, with ``contact_limited="drop"``,
+    not interpenetrating) and ``contact``: the cases dropped as interpenetrating ("drop") or
+    whose bodies touch in the contact-limited equilibrium ("solve"); all False without
+    ``self_contact``.
+    """
+    if contact_limited not in CONTACT_LIMITED:
+        raise InputError(f"contact_limited must be 'drop' or 'solve', got {contact_limited!r}")
+    solve = bool(self_contact) and contact_limited == "solve"
+    eq = forward_statics(
+        element, axes, forces, frozen=frozen, convex=convex, gravity=gravity, strict=False, self_contact=solve
+    )
+    usable = eq.converged & eq.stable
+    if not self_contact:
+        return eq, usable, np.zeros(usable.shape, dtype=bool)
+    if solve:
+        assert eq.self_contact is not None
+        return eq, usable, eq.self_contact
+    contact = interpenetrating(element, eq.axes, eq.theta, frozen)
+    return eq, usable & ~contact, contact
+
+
 @dataclass(frozen=True)
 class _Paths:
     """Equilibria of P paths at F force levels each (internal)."""
 
     tip: NDArray[np.float64]  # (P, F, 4, 4)
     theta: NDArray[np.float64]  # (P, F, N)
-    valid: NDArray[np.bool_]  # (P, F): converged and stable
+    valid: NDArray[np.bool_]  # (P, F): usable (:func:`sweep_statics`)
+    contact: NDArray[np.bool_]  # (P, F): dropped as interpenetrating, or touching when solved
 
 
 def _solve_chunk(
@@ -97,18 +155,15 @@ def _solve_chunk(
     tendon: NDArray[np.int64],
     force: NDArray[np.float64],
     frozen: FrozenShape | None,
-    convex: ConvexModel,
-    gravity: NDArray[np.float64] | None,
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+    statics: dict[str, Any],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_]]:
     """One task of :func:`solve_paths`: forward statics of a chunk of paths (module level, so that
-    Dask workers can import it)."""
+    Dask workers can import it); ``statics`` are :func:`sweep_statics`'s keywords."""
     m = element.n_tendons
     f = np.zeros((*force.shape, m))
     np.put_along_axis(f, tendon[:, None, None], force[:, :, None], axis=-1)
-    eq = forward_statics(
-        element, axes[:, None, :], f, frozen=frozen, convex=convex, gravity=gravity, strict=False
-    )
-    return eq.tip, eq.theta, eq.converged & eq.stable
+    eq, usable, contact = sweep_statics(element, axes[:, None, :], f, frozen, **statics)
+    return eq.tip, eq.theta, usable, contact
 
 
 def solve_paths(
@@ -125,6 +180,8 @@ def solve_paths(
     chunk: int = CHUNK,
     convex: ConvexModel = "wrap",
     gravity: ArrayLike | None = None,
+    self_contact: bool = True,
+    contact_limited: ContactLimited = "drop",
 ) -> _Paths:
     """Forward statics of P (axes, tendon) paths at force magnitudes ``force``, in tasks.
 
@@ -141,8 +198,9 @@ def solve_paths(
         the result is identical.
     chunk : int
         Equilibria per task (whole paths; at least one path per task).
-    convex, gravity
-        Passed to :func:`~selaxis.forward_statics` (convex-side span model; gravity, m/s^2).
+    convex, gravity, self_contact, contact_limited
+        Passed to :func:`sweep_statics` (convex-side span model; gravity, m/s^2; the treatment of
+        equilibria whose bodies would interpenetrate).
     """
     n = element.n_segments
     P = len(axes)
@@ -152,13 +210,16 @@ def solve_paths(
     step = max(1, positive_integer("chunk", chunk) // max(F, 1))
     total = P * F if total is None else total
     slices = [slice(start, min(P, start + step)) for start in range(0, P, step)]
+    statics = {
+        "convex": convex, "gravity": gravity, "self_contact": self_contact, "contact_limited": contact_limited
+    }  # fmt: skip
     args = []
     for s in slices:
         fz = frozen
         if batched:
             assert frozen is not None
             fz = FrozenShape(frozen.rotations[s, None], frozen.bend[s, None])
-        args.append((element, axes[s], tendon[s], force[s], fz, convex, gravity))
+        args.append((element, axes[s], tendon[s], force[s], fz, statics))
     finished = [done]
 
     def report(i: int) -> None:
@@ -168,9 +229,10 @@ def solve_paths(
 
     parts = run_tasks(_solve_chunk, args, client, on_done=report)
     if not parts:
-        return _Paths(np.empty((0, F, 4, 4)), np.empty((0, F, n)), np.empty((0, F), dtype=bool))
-    tip, theta, valid = (np.concatenate(a) for a in zip(*parts, strict=True))
-    return _Paths(tip, theta, valid)
+        none = np.empty((0, F), dtype=bool)
+        return _Paths(np.empty((0, F, 4, 4)), np.empty((0, F, n)), none, none)
+    tip, theta, valid, contact = (np.concatenate(a) for a in zip(*parts, strict=True))
+    return _Paths(tip, theta, valid, contact)
 
 
 # ------------------------------------------------------------------------ the figure of merit
@@ -293,6 +355,14 @@ class WorkspaceResult:
         Convex-side span model used.
     gravity : tuple of float or None
         Gravity used, m/s^2 (None: weightless, the paper's model).
+    self_contact : bool
+        Bodies were slabs that must not interpenetrate (False: the paper's model).
+    contact_limited : str
+        ``"drop"`` or ``"solve"``: the treatment of equilibria whose bodies would interpenetrate.
+    n_contact : int
+        With "drop": equilibria dropped because their bodies would interpenetrate (not in
+        ``n_dropped``); with "solve": contact-limited configurations (bodies touching) among
+        those swept; 0 without self-contact.
     """
 
     mode: str
@@ -310,6 +380,9 @@ class WorkspaceResult:
     n_dropped: int
     convex: str = "wrap"
     gravity: tuple[float, ...] | None = None
+    self_contact: bool = True
+    contact_limited: str = "drop"
+    n_contact: int = 0
 
     @property
     def tip_position(self) -> NDArray[np.float64]:
@@ -362,6 +435,9 @@ class WorkspaceResult:
             "bounds_mm": {"min": self.tip_position.min(0), "max": self.tip_position.max(0)},
             "convex": self.convex,
             "gravity_m_s2": self.gravity,
+            "self_contact": self.self_contact,
+            "contact_limited": self.contact_limited,
+            "n_contact": self.n_contact,
         }
 
 
@@ -381,6 +457,8 @@ def sweep_workspace(
     chunk: int = CHUNK,
     convex: ConvexModel = "wrap",
     gravity: ArrayLike | None = None,
+    self_contact: bool = True,
+    contact_limited: ContactLimited = "drop",
 ) -> WorkspaceResult:
     """Sweep the tip poses reachable in one melting mode and measure the covered region.
 
@@ -413,6 +491,15 @@ def sweep_workspace(
         Convex-side span model of every equilibrium.
     gravity : array_like, shape (3,), optional
         Gravity in the base frame, m/s^2 (None: the paper's weightless model).
+    self_contact : bool
+        True (default): bodies are slabs that must not interpenetrate; every equilibrium is
+        checked. False: the paper's model (bodies may pass through each other).
+    contact_limited : {"drop", "solve"}
+        With self-contact, what becomes of an equilibrium whose bodies would interpenetrate:
+        ``"drop"`` (default) leaves it out like an unconverged point, so the figure of merit counts
+        the region reached without self-contact (a lower bound of the real strip's);
+        ``"solve"`` replaces it by its contact-limited equilibrium (exact; each such case costs
+        a constrained minimisation, far more than the sweep's other cases, docs/workspace.md).
 
     Returns
     -------
@@ -441,6 +528,16 @@ def sweep_workspace(
     total = (len(axes) + n_later * samples_per_step) * n_forces
     rng = np.random.default_rng(seed_value("seed", seed))
     g_vec = as_gravity(gravity)
+    if not isinstance(self_contact, (bool, np.bool_)):
+        raise InputError(f"self_contact must be True or False, got {self_contact!r}")
+    if contact_limited not in CONTACT_LIMITED:
+        raise InputError(f"contact_limited must be 'drop' or 'solve', got {contact_limited!r}")
+    physics: dict[str, Any] = {
+        "convex": convex,
+        "gravity": g_vec,
+        "self_contact": bool(self_contact),
+        "contact_limited": contact_limited,
+    }
 
     flat = FrozenShape.flat(element)
     flat_tip = forward_statics(
@@ -449,6 +546,7 @@ def sweep_workspace(
         np.zeros(element.n_tendons),
         convex=convex,
         gravity=g_vec,
+        self_contact=False,  # the flat strip: no two bodies meet
     ).tip
     starts = [np.broadcast_to(flat_tip, (len(axes), 4, 4))]
     runs = [
@@ -461,8 +559,7 @@ def sweep_workspace(
             total=total,
             client=client,
             chunk=chunk,
-            convex=convex,
-            gravity=g_vec,
+            **physics,
         )
     ]
     run_axes = [axes]
@@ -492,8 +589,7 @@ def sweep_workspace(
                 total=total,
                 client=client,
                 chunk=chunk,
-                convex=convex,
-                gravity=g_vec,
+                **physics,
             )
         )
 
@@ -519,7 +615,11 @@ def sweep_workspace(
         steps=n_later + 1,
         samples_per_step=samples_per_step if n_later else 0,
         n_paths=sum(len(r.valid) for r in runs),
-        n_dropped=int(sum((~r.valid).sum() for r in runs)),
+        # (equilibria dropped as interpenetrating are n_contact's, not n_dropped's)
+        n_dropped=int(sum((~r.valid & ~(r.contact & (contact_limited == "drop"))).sum() for r in runs)),
         convex=convex,
         gravity=None if g_vec is None else tuple(float(x) for x in g_vec.reshape(-1)),
+        self_contact=bool(self_contact),
+        contact_limited=contact_limited,
+        n_contact=int(sum(r.contact.sum() for r in runs)),
     )

@@ -12,7 +12,7 @@ import numpy as np
 from .._errors import InputError
 from ..geometry import Element
 from ..io import read_sequence
-from ..kinematics import forward_kinematics
+from ..kinematics import FrozenShape, forward_kinematics
 from ..sequences import MeltState, run_sequence
 from ..statics import Equilibrium, InverseStatics, forward_statics, inverse_statics
 from ..tendons import joint_limits
@@ -134,12 +134,13 @@ def sequence_dict(state: MeltState) -> dict:
     }
 
 
-def warn_model_range(eq: Equilibrium, element: Element | None = None) -> None:
+def warn_model_range(eq: Equilibrium, element: Element | None = None, frozen: Any = None) -> None:
     """One line on stderr for each way the result leaves the model's range.
 
-    With ``element`` (a result from a flat reference), a result solved without self-contact is
-    also checked for bodies that pass through each other (:func:`selaxis.contact.body_separation`,
-    microseconds for one case): the paper's model does not know the strip's thickness.
+    With ``element`` (and ``frozen``, the result's reference, None: flat), a result solved
+    without self-contact (``--no-self-contact``) is also checked for bodies that pass through
+    each other (:func:`selaxis.contact.body_separation`, microseconds for one case): the
+    paper's model does not know the strip's thickness.
     """
     if eq.chord_through_fold is not None and np.any(eq.chord_through_fold):
         joints = sorted({int(i) + 1 for i in np.argwhere(eq.chord_through_fold)[:, -1]})
@@ -158,13 +159,13 @@ def warn_model_range(eq: Equilibrium, element: Element | None = None) -> None:
     if element is not None and eq.self_contact is None:
         from ..contact import CONTACT_TOL, body_separation
 
-        phi = body_separation(element, eq.axes, eq.theta)
+        phi = body_separation(element, eq.axes, eq.theta, frozen=frozen)
         pairs = np.argwhere(np.triu(phi < -CONTACT_TOL * element.length).any(axis=tuple(range(phi.ndim - 2))))
         if len(pairs):
             names = ", ".join(f"{a}-{b}" for a, b in pairs)
             click.echo(
                 f"selaxis: warning: bodies {names} pass through each other in this shape (the paper's "
-                "model ignores the thickness); --self-contact gives the contact-limited shape",
+                "model ignores the thickness); without --no-self-contact it is the contact-limited shape",
                 err=True,
             )
 
@@ -416,8 +417,10 @@ def register(group: click.Group) -> None:
         state = run_sequence(
             el, steps, convex=convex, memory=memory, gravity=gravity, self_contact=self_contact
         )
-        for st in state.steps:
-            warn_model_range(st.equilibrium)
+        reference = FrozenShape.flat(el)
+        for st in state.steps:  # each step from its own reference (the shape cooled before it)
+            warn_model_range(st.equilibrium, el if not self_contact else None, reference)
+            reference = reference.frozen_with(el, st.axes, st.theta, state.memory)
         out = sequence_dict(state)
         rows = out["steps"]
         if spread is not None:

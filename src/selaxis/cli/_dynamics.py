@@ -84,10 +84,15 @@ def _pen(
 
 def _statics_of(state: MeltState | None, ax: Any) -> dict[str, Any]:
     """The keywords that make forward statics the model of a melt state: its frozen reference,
-    its rest angles (the cast memory) and its convex-side model."""
+    its rest angles (the cast memory), its convex-side model and its self-contact."""
     if state is None:
         return {}
-    return {"frozen": state.frozen, "rest": state.rest(ax), "convex": state.convex}
+    return {
+        "frozen": state.frozen,
+        "rest": state.rest(ax),
+        "convex": state.convex,
+        "self_contact": state.self_contact,
+    }
 
 
 def _write_text(path: str, text: str) -> Path:

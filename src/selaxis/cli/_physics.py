@@ -51,13 +51,15 @@ def gravity_option(f: Callable[..., Any]) -> Callable[..., Any]:
 
 
 def contact_option(f: Callable[..., Any]) -> Callable[..., Any]:
-    """``--self-contact/--no-self-contact``: bodies are slabs that must not interpenetrate (off by
-    default: the paper's model)."""
+    """``--self-contact/--no-self-contact``: bodies are slabs that must not interpenetrate (on by
+    default; ``--no-self-contact`` is the paper's model)."""
     return click.option(
         "--self-contact/--no-self-contact",
-        default=False,
-        help="Bodies are slabs of the element's thickness: re-solve shapes that interpenetrate "
-        "(default off, the paper's model).",
+        default=True,
+        show_default=True,
+        help="Bodies are slabs of the element's thickness that must not interpenetrate: a shape "
+        "that would is its contact-limited equilibrium. --no-self-contact: the paper's model, "
+        "where bodies may pass through each other.",
     )(f)
 
 

@@ -17,7 +17,7 @@ from ..geometry import Element
 from ..planning import Plan, plan
 from ..tendons import ConvexModel
 from ..uncertainty import propagate_sequence
-from ..workspace import MODES, Mode, sweep_workspace
+from ..workspace import CONTACT_LIMITED, MODES, Mode, sweep_workspace
 from ._calibrate import uncertainty_dict, uncertainty_note, uncertainty_options
 from ._common import (
     COUNT,
@@ -34,7 +34,7 @@ from ._common import (
     pose_dict,
     save_figure,
 )
-from ._physics import convex_option, gravity_option, parse_gravity
+from ._physics import contact_option, convex_option, gravity_option, parse_gravity, touching_pairs
 
 #: Sweeps with more equilibria than this show a progress bar (on standard error).
 _PROGRESS_FROM = 50_000
@@ -52,33 +52,49 @@ def _equilibria_estimate(el: Element, mode: str, steps: int, paths: int, n_force
     return per_step + (max(steps - 1, 0) * paths * n_forces if mode == "successive" else 0)
 
 
-def _equilibria_per_second(el: Element, convex: str) -> float:
-    """This machine's rate of batched forward statics, measured on 2,048 random equilibria."""
+def _equilibria_per_second(el: Element, physics: dict[str, Any]) -> float:
+    """This machine's rate of a sweep's batched forward statics (with its self-contact
+    treatment, :func:`selaxis.workspace.sweep_statics`), measured on 2,048 random equilibria (128
+    when contact-limited ones are solved, each a constrained minimisation)."""
     import time
 
-    from ..statics import forward_statics
+    from ..workspace import sweep_statics
 
     rng = np.random.default_rng(0)
-    n = 2048
+    n = 128 if physics["self_contact"] and physics["contact_limited"] == "solve" else 2048
     axes = np.column_stack([rng.integers(0, len(c) + 1, n) for c in el.candidates])
     forces = rng.uniform(0.0, 20.0, (n, el.n_tendons))
     t0 = time.perf_counter()
-    forward_statics(el, axes, forces, convex=convex)  # type: ignore[arg-type]
+    sweep_statics(el, axes, forces, None, **physics)
     return n / max(time.perf_counter() - t0, 1e-9)
 
 
-def _check_size(el: Element, names: list[str], steps: int, paths: int, n_forces: int, convex: str) -> None:
+def _check_size(
+    el: Element, names: list[str], steps: int, paths: int, n_forces: int, physics: dict[str, Any]
+) -> None:
     """Refuse (unless ``--yes``) a sweep that would take hours, stating the estimate."""
     total = sum(_equilibria_estimate(el, m, steps, paths, n_forces) for m in names)
-    if total < 1_000_000:  # well under a minute at any measured rate: not worth measuring
+    solve = physics["self_contact"] and physics["contact_limited"] == "solve"
+    if total < (1_000 if solve else 1_000_000):  # well under a minute at any measured rate
         return
-    rate = _equilibria_per_second(el, convex)
+    rate = _equilibria_per_second(el, physics)
     seconds = total / rate
     if seconds > _ASK_ABOVE_S:
         raise InputError(
             f"this sweep solves about {total:,} equilibria, about {seconds / 3600:.1f} h here "
-            f"({rate:,.0f} per second); reduce --paths, --steps or --n-forces, or pass --yes"
+            f"({rate:,.0f} per second); reduce --paths, --steps or --n-forces"
+            + (", or --contact-limited drop" if solve else "")
+            + ", or pass --yes"
         )
+
+
+def _contact_note(r: Any) -> str:
+    """What a sweep did with self-contact, for its line of text."""
+    if not r.self_contact:
+        return " (no self-contact: bodies may pass through each other)"
+    if r.contact_limited == "drop":
+        return f", {r.n_contact} interpenetrating shapes dropped"
+    return f", {r.n_contact} contact-limited"
 
 
 class _ProgressBar:
@@ -152,6 +168,9 @@ def plan_dict(p: Plan) -> dict:
         "n_evaluated": p.n_evaluated,
         "convex": p.convex,
         "gravity_m_s2": p.gravity,
+        # None under --no-self-contact (not checked), as forward --json
+        "self_contact": None if p.touching is None else bool(np.any(p.touching)),
+        "touching": touching_pairs(p.touching),
     }
     if p.orientation_error_rad is not None:
         out["orientation_error_deg"] = math.degrees(p.orientation_error_rad)
@@ -223,6 +242,16 @@ def register(group: click.Group) -> None:
     @cluster_options
     @convex_option
     @gravity_option
+    @contact_option
+    @click.option(
+        "--contact-limited",
+        type=click.Choice(list(CONTACT_LIMITED)),
+        default="drop",
+        show_default=True,
+        help="With self-contact, shapes whose bodies would interpenetrate are dropped (the count is "
+        "the region reached without self-contact) or solved (their contact-limited equilibria; "
+        "exact, far slower).",
+    )
     @element_option
     @json_option
     def workspace_command(
@@ -240,6 +269,8 @@ def register(group: click.Group) -> None:
         scheduler: str | None,
         convex: ConvexModel,
         gravity_text: str | None,
+        self_contact: bool,
+        contact_limited: str,
         element_path: str | None,
         as_json: bool,
     ) -> None:
@@ -247,8 +278,12 @@ def register(group: click.Group) -> None:
         out_path = None if output is None else output_path(output, FIGURE_FORMATS)
         el = load_element(element_path)
         names: list[str] = list(MODES) if "all" in modes else list(dict.fromkeys(modes or ["selective"]))
+        physics: dict[str, Any] = {
+            "convex": convex, "gravity": parse_gravity(gravity_text), "self_contact": self_contact,
+            "contact_limited": contact_limited,
+        }  # fmt: skip
         if not yes:
-            _check_size(el, names, steps, samples, n_forces, convex)
+            _check_size(el, names, steps, samples, n_forces, physics)
         results = []
         with cluster_client(workers, scheduler) as client:
             for name in names:
@@ -266,8 +301,7 @@ def register(group: click.Group) -> None:
                             seed=seed,
                             progress=bar,
                             client=client,
-                            convex=convex,
-                            gravity=parse_gravity(gravity_text),
+                            **physics,
                         )
                     )
                 finally:
@@ -291,6 +325,7 @@ def register(group: click.Group) -> None:
             click.echo(
                 f"{r.mode:13s} {r.figure_of_merit:8d} voxels ({r.volume_mm3:.0f} mm^3), "
                 f"{r.orientation_cells} direction cells, {r.n_configurations} configurations"
+                + _contact_note(r)
             )
         if output:
             click.echo(f"figure written to {output}")
@@ -325,6 +360,7 @@ def register(group: click.Group) -> None:
     @cluster_options
     @convex_option
     @gravity_option
+    @contact_option
     @element_option
     @functools.partial(uncertainty_options, seed=False)
     @json_option
@@ -343,6 +379,7 @@ def register(group: click.Group) -> None:
         scheduler: str | None,
         convex: ConvexModel,
         gravity_text: str | None,
+        self_contact: bool,
         element_path: str | None,
         uncertainty: bool,
         samples: int,
@@ -369,6 +406,7 @@ def register(group: click.Group) -> None:
                 client=client,
                 convex=convex,
                 gravity=parse_gravity(gravity_text),
+                self_contact=self_contact,
             )
         u = None
         if uncertainty:
@@ -382,6 +420,7 @@ def register(group: click.Group) -> None:
                 convex=convex,
                 gravity=parse_gravity(gravity_text),
                 tip="loaded",
+                self_contact=self_contact,
             )[-1]
         if as_json:
             out = plan_dict(p)

@@ -120,8 +120,8 @@ def _gravity(body: dict[str, Any]) -> tuple[float, float, float] | None:
     return (float(g[0]), float(g[1]), float(g[2]))
 
 
-def _flag(body: dict[str, Any], key: str) -> bool:
-    value = body.get(key, False)
+def _flag(body: dict[str, Any], key: str, default: bool = False) -> bool:
+    value = body.get(key, default)
     if not isinstance(value, bool):
         raise InputError(f"{key}: must be true or false, got {value!r}")
     return value
@@ -312,11 +312,11 @@ def _spread_view(u: dict[str, Any], tip: np.ndarray) -> dict[str, Any]:
 def forward(elements: Elements, body: dict[str, Any]) -> dict[str, Any]:
     """``POST /api/forward``: ``{"axes", "forces"}`` -> the ``selaxis forward --json`` object.
 
-    Optional ``method``, ``convex``, ``gravity`` ([gx, gy, gz], m/s^2), ``self_contact`` (bool)
-    and ``uncertainty`` (``{"samples": N, "seed": S}``: the Monte Carlo spread over the
-    stiffness stds, :func:`~selaxis.propagate`, as ``--uncertainty --samples N --seed S``; at
-    most :data:`MAX_SAMPLES` samples). With ``"view": true`` it adds ``view`` (the scene to draw
-    and the inverse check).
+    Optional ``method``, ``convex``, ``gravity`` ([gx, gy, gz], m/s^2), ``self_contact`` (bool,
+    default true; false: the paper's model) and ``uncertainty`` (``{"samples": N, "seed": S}``:
+    the Monte Carlo spread over the stiffness stds, :func:`~selaxis.propagate`, as
+    ``--uncertainty --samples N --seed S``; at most :data:`MAX_SAMPLES` samples). With
+    ``"view": true`` it adds ``view`` (the scene to draw and the inverse check).
     """
     el = elements.get(body)
     axes, forces = _axes(el, _field(body, "axes")), _forces(el, _field(body, "forces"))
@@ -324,7 +324,7 @@ def forward(elements: Elements, body: dict[str, Any]) -> dict[str, Any]:
     convex, gravity, contact, spread = (
         _convex(body),
         _gravity(body),
-        _flag(body, "self_contact"),
+        _flag(body, "self_contact", True),
         _uncertainty(body),
     )
     eq = forward_statics(
@@ -363,7 +363,7 @@ def _run(el: Element, body: dict[str, Any]) -> MeltState:
         convex=_convex(body),
         memory=_memory(body),
         gravity=_gravity(body),
-        self_contact=_flag(body, "self_contact"),
+        self_contact=_flag(body, "self_contact", True),
     )
 
 
@@ -467,6 +467,7 @@ def plan_request(elements: Elements, body: dict[str, Any]) -> tuple[Element, dic
         "force_max": _positive(body, "force_max", 20.0, "N"),
         "convex": _convex(body),
         "gravity": _gravity(body),
+        "self_contact": _flag(body, "self_contact", True),
     }
     return el, kwargs
 
@@ -489,6 +490,7 @@ def workspace_request(elements: Elements, body: dict[str, Any]) -> tuple[Element
         "steps": _whole(body, "steps", 2, 1, 4),
         "samples_per_step": _whole(body, "samples_per_step", 1000, 1, 100_000),
         "convex": _convex(body),
+        "self_contact": _flag(body, "self_contact", True),
     }
     return el, kwargs
 

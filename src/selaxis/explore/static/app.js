@@ -9,7 +9,7 @@ const TIP_FRAME = 10;          // tip frame axis length, mm
 // Gravity choices, m/s^2 in the base frame (the CLI's --gravity GX,GY,GZ).
 const GRAVITY = { none: null, '-z': [0, 0, -9.81], '+z': [0, 0, 9.81], '-y': [0, -9.81, 0] };
 const MAX_SAMPLES = 20000;     // the server's bound on Monte Carlo samples
-const PHYSICS = { gravity: 'none', contact: false, uncertainty: false, samples: 200, memory: 'reference', convex: 'wrap' };
+const PHYSICS = { gravity: 'none', contact: true, uncertainty: false, samples: 200, memory: 'reference', convex: 'wrap' };
 const CONVEX = ['wrap', 'arc', 'chord'];   // the convex-side span models (the CLI's --convex)
 
 const state = {
@@ -301,11 +301,12 @@ function physicsControls() {
   $('convex').value = p.convex;
 }
 
-// The physics fields of a request (the server's defaults, the paper's model, are left out).
+// The physics fields of a request (the server's defaults are left out: weightless, with
+// self-contact).
 function physicsBody(withMemory) {
   const p = state.physics, out = {};
   if (GRAVITY[p.gravity]) out.gravity = GRAVITY[p.gravity];
-  if (p.contact) out.self_contact = true;
+  if (!p.contact) out.self_contact = false;
   if (withMemory) out.memory = p.memory;
   if (p.convex !== PHYSICS.convex) out.convex = p.convex;
   return out;
@@ -407,7 +408,7 @@ function writeUrl() {
   q.set('forces', state.forces.map(fmtForce).join(','));
   const p = state.physics;
   if (p.gravity !== PHYSICS.gravity) q.set('gravity', p.gravity);
-  if (p.contact) q.set('contact', '1');
+  if (p.contact !== PHYSICS.contact) q.set('contact', p.contact ? '1' : '0');
   if (p.memory !== PHYSICS.memory) q.set('memory', p.memory);
   if (p.convex !== PHYSICS.convex) q.set('convex', p.convex);
   if (p.uncertainty) q.set('uncertainty', String(p.samples));
@@ -537,7 +538,7 @@ function showReadout(eq, v, res) {
   const atLimit = eq.at_limit.some((a) => a);
   $('check').textContent = `forces back ${fmt(c.forces_nonneg)} N, residual ${c.residual.toExponential(1)} N·mm, `
     + (c.reachable ? 'reachable' : 'not reachable') + (atLimit ? ' (a joint at its limit carries part of the load)' : '')
-    + (res.gravity_m_s2 || eq.self_contact !== null ? '; the check is the weightless, contact-free model' : '');
+    + (res.gravity_m_s2 || eq.self_contact ? '; the check is the weightless, contact-free model' : '');
   const physics = [
     res.gravity_m_s2 ? `gravity on (${res.gravity_m_s2.join(', ')}) m/s²` : 'gravity off',
     eq.self_contact === null ? 'self-contact off' : 'self-contact on',
@@ -614,7 +615,7 @@ function sequenceToml() {
   if (state.element !== 'default') lines.push(`# element: ${state.info.name || state.element} (give it with --element FILE)`);
   const g = GRAVITY[state.physics.gravity];
   if (g) lines.push(`# shown with gravity: add --gravity ${g.join(',')}`);
-  if (state.physics.contact) lines.push('# shown with self-contact: add --self-contact');
+  if (!state.physics.contact) lines.push('# shown without self-contact (the paper\'s model): add --no-self-contact');
   lines.push(`memory = "${state.physics.memory}"   # cooled joints' memory: "reference" or "cast"`);
   if (state.physics.convex !== PHYSICS.convex) lines.push(`convex = "${state.physics.convex}"   # convex-side span model`);
   for (const st of exportedSteps()) {
@@ -667,7 +668,6 @@ $('plan').addEventListener('click', async () => {
     const target = parseList($('target').value, 3, 'position', 'target');
     $('plan-result').innerHTML = ''; $('plan-apply').disabled = true;
     const body = { element: state.element, target, steps: Number($('plan-steps').value), ...physicsBody(false), convex: state.physics.convex };
-    delete body.self_contact;   // the planner has no self-contact
     await runJob('/api/plan', body, 'plan-progress', 'plan-cancel', (plan) => {
       state.plan = plan;
       for (const st of plan.steps) {
@@ -693,7 +693,7 @@ $('plan-apply').addEventListener('click', () => {
 
 $('workspace').addEventListener('click', async () => {
   try {
-    await runJob('/api/workspace', { element: state.element, mode: 'selective', convex: state.physics.convex }, 'workspace-progress', 'workspace-cancel', (ws) => {
+    await runJob('/api/workspace', { element: state.element, mode: 'selective', convex: state.physics.convex, ...(state.physics.contact ? {} : { self_contact: false }) }, 'workspace-progress', 'workspace-cancel', (ws) => {
       disposeAll(cloud);   // (its material is shared and kept)
       const g = new THREE.BufferGeometry().setFromPoints(ws.points.map((p) => new THREE.Vector3(...p)));
       cloud.add(new THREE.Points(g, material('PointsMaterial', { color: '#3182bd', size: 1.5, sizeAttenuation: true })));
