@@ -71,12 +71,12 @@ def test_workspace_is_identical_on_the_cluster(client, mode):
 
 def test_workspace_passes_the_convex_model_to_the_statics(client):
     el = sx.Element.default()
-    kw = dict(n_forces=6, chunk=300)
+    kw = dict(n_forces=6, chunk=300, self_contact=False)  # the paper's sweep: each point a plain solve
     chord = sweep_workspace(el, "selective", convex="chord", client=client, **kw)
     axes, tendon = sx.melt_options(el)
     forces = np.zeros((len(axes), 6, 2))
     forces[np.arange(len(axes)), :, tendon] = 20.0 * np.arange(1, 7) / 6
-    eq = sx.forward_statics(el, axes[:, None], forces, convex="chord", strict=False)
+    eq = sx.forward_statics(el, axes[:, None], forces, convex="chord", strict=False, self_contact=False)
     ok = eq.converged & eq.stable
     np.testing.assert_array_equal(chord.tip[1:], eq.tip[ok])  # the flat strip comes first
     # One tendon pulled from the flat strip stays on its concave side, where every model takes the

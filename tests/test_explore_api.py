@@ -333,9 +333,12 @@ def test_forward_with_gravity_and_self_contact_is_the_cli_json(url):
     )
     assert out == cli
     assert out["gravity_m_s2"] == GRAVITY and out["self_contact"] is False and out["touching"] == []
-    # Gravity changes the shape (the strip's own weight pulls it down), self-contact off answers null.
+    # Gravity changes the shape (the strip's own weight pulls it down); self-contact is on unless
+    # turned off, which answers null (not checked).
     status, plain = call(url, "/api/forward", {"axes": [1, 0, 3], "forces": [4, 0]})
-    assert plain["self_contact"] is None and plain["touching"] is None and plain["gravity_m_s2"] is None
+    assert plain["self_contact"] is False and plain["touching"] == [] and plain["gravity_m_s2"] is None
+    status, paper = call(url, "/api/forward", {"axes": [1, 0, 3], "forces": [4, 0], "self_contact": False})
+    assert paper["self_contact"] is None and paper["touching"] is None
     assert abs(out["tip"]["position"][2] - plain["tip"]["position"][2]) > 0.01
 
 
@@ -350,7 +353,7 @@ def test_self_contact_reports_the_touching_bodies(url, element):
     np.testing.assert_allclose(out["theta_rad"], eq.theta, atol=SOLVED)
     # Without contact the same load passes the bodies through each other: a different shape.
     assert eq.self_contact and pairs  # the base and the tip body meet
-    free = sx.forward_statics(element, (3, 3, 3), (20.0, 0.0))
+    free = sx.forward_statics(element, (3, 3, 3), (20.0, 0.0), self_contact=False)
     assert np.abs(free.theta - eq.theta).max() > 1e-3
 
 

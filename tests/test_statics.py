@@ -37,7 +37,8 @@ def test_paper_worked_example(element):
 def test_forward_then_inverse_returns_the_forces(element, rng, shape):
     axes = random_axes(rng, element, shape)
     forces = _random_one_tendon_forces(rng, shape)
-    eq = sx.forward_statics(element, axes, forces)
+    # the paper's model both ways (inverse statics knows no contact)
+    eq = sx.forward_statics(element, axes, forces, self_contact=False)
     assert eq.theta.shape == tuple(shape) + (3,)
     assert eq.converged.shape == tuple(shape) and eq.tip.shape == tuple(shape) + (4, 4)
     free = ~eq.at_limit.any(-1)
@@ -49,7 +50,7 @@ def test_forward_then_inverse_returns_the_forces(element, rng, shape):
 def test_round_trip_many_cases(element, rng):
     axes = random_axes(rng, element, (400,))
     forces = _random_one_tendon_forces(rng, (400,), f_max=6.0)
-    eq = sx.forward_statics(element, axes, forces)
+    eq = sx.forward_statics(element, axes, forces, self_contact=False)  # the paper's model both ways
     free = ~eq.at_limit.any(-1)
     assert free.mean() > 0.9
     inv = sx.inverse_statics(element, axes[free], eq.theta[free])
@@ -81,7 +82,8 @@ def test_single_transverse_joint_closed_form():
 
 def test_transverse_joint_hits_its_fold(element):
     fold = math.pi - 2 * math.atan(0.25)
-    eq = sx.forward_statics(element, (3, 3, 3), (30.0, 0.0))
+    # the paper's model (with self-contact the end bodies meet first: tests/test_contact.py)
+    eq = sx.forward_statics(element, (3, 3, 3), (30.0, 0.0), self_contact=False)
     assert eq.at_limit.all() and eq.stable and eq.converged
     np.testing.assert_allclose(eq.theta, fold, atol=ROUNDOFF)
     assert eq.residual == 0.0
@@ -100,7 +102,8 @@ def test_diagonal_joint_stays_below_its_chord_minimum(element):
 @pytest.mark.parametrize("axes", [(1, 0, 3), (3, 3, 3), (2, 1, 0), (0, 0, 0)])
 @pytest.mark.parametrize("forces", [(4.0, 0.0), (0.0, 7.0), (3.0, 1.0), (14.0, 0.0)])
 def test_equilibrium_is_an_energy_minimum(element, axes, forces):
-    eq = sx.forward_statics(element, axes, forces)
+    # unconstrained minimality: the paper's model (a contact-limited shape is a constrained minimum)
+    eq = sx.forward_statics(element, axes, forces, self_contact=False)
     lo, hi = eq.lower, eq.upper
     V0 = sx.potential_energy(element, axes, eq.theta, forces)
     assert V0 == pytest.approx(float(eq.energy), abs=ROUNDOFF)
@@ -308,7 +311,7 @@ def test_frozen_kink_minima_are_exact_and_stable(element, rng):
     n = 5000
     a1, a2 = random_axes(rng, element, (n,)), random_axes(rng, element, (n,))
     f1, f2 = rng.uniform(0.0, 15.0, (n, 2)), rng.uniform(0.0, 15.0, (n, 2))
-    s = sx.MeltState(element).step(a1, f1).step(a2, f2)
+    s = sx.MeltState(element, self_contact=False).step(a1, f1).step(a2, f2)  # the paper's kinks
     eq = s.steps[-1].equilibrium
     assert eq.converged.all() and eq.stable.all()
     assert eq.residual.max() < 1e-8
@@ -320,7 +323,7 @@ def test_limit_margin_shows_the_diagonal_approaching_its_chord_minimum(element):
     eq = sx.forward_statics(element, (1, 1, 1), (1e6, 0.0))
     assert not eq.at_limit.any()
     assert np.all((eq.limit_margin > 0) & (eq.limit_margin < 1e-3))
-    eq = sx.forward_statics(element, (3, 3, 3), (30.0, 0.0))
+    eq = sx.forward_statics(element, (3, 3, 3), (30.0, 0.0), self_contact=False)  # the paper's model
     assert eq.at_limit.all() and np.all(eq.limit_margin == 0.0)
 
 
@@ -341,7 +344,7 @@ def test_properties_on_random_elements(el, seed, tendon, force):
     axes = random_axes(rng, el, ())
     f = np.zeros(2)
     f[tendon] = force
-    eq = sx.forward_statics(el, axes, f)
+    eq = sx.forward_statics(el, axes, f, self_contact=False)  # the paper's model both ways
     assert eq.converged and eq.stable
     free = ~eq.at_limit
     if free.all():
@@ -403,11 +406,11 @@ def test_inverse_prefers_forces_that_hold_stably():
 
 
 def test_inverse_on_a_limit_needs_only_the_push(element):
-    eq = sx.forward_statics(element, (3, 3, 3), (20.0, 0.0))
+    eq = sx.forward_statics(element, (3, 3, 3), (20.0, 0.0), self_contact=False)  # every joint at its fold
     assert eq.at_limit.all() and eq.stable
     inv = sx.inverse_statics(element, (3, 3, 3), eq.theta)
     assert inv.reachable and not inv.forces_unique and inv.residual <= 1e-12  # round-off of the push
-    back = sx.forward_statics(element, (3, 3, 3), inv.forces_nonneg)
+    back = sx.forward_statics(element, (3, 3, 3), inv.forces_nonneg, self_contact=False)
     np.testing.assert_allclose(back.theta, eq.theta, atol=SOLVED)
 
 

@@ -201,21 +201,36 @@ def _every_option(el, levels):
 
 
 def test_the_sweep_drops_exactly_the_interpenetrating_shapes(el):
-    """Default sweep = the paper's sweep less the shapes whose bodies interpenetrate, counted here
-    from the pair separations of the paper's equilibria."""
+    """Default sweep = the paper's sweep less the shapes whose bodies interpenetrate (counted here
+    from the pair separations of the paper's equilibria), each such path ending at its contact
+    onset: a shape whose bodies just touch, in place of its first dropped level."""
     n_forces = 4
+    levels = 20.0 * np.arange(1, n_forces + 1) / n_forces
     paper = sweep_workspace(el, "selective", n_forces=n_forces, self_contact=False)
     drop = sweep_workspace(el, "selective", n_forces=n_forces)
-    axes, eq = _every_option(el, 20.0 * np.arange(1, n_forces + 1) / n_forces)
+    axes, eq = _every_option(el, levels)
     phi = body_separation(el, np.broadcast_to(axes[:, None], eq.theta.shape), eq.theta)
     through = (phi < -CONTACT_TOL * el.length).any(axis=(-2, -1))
-    assert 0 < through.sum() < through.size and paper.n_contact == 0
-    assert drop.n_contact == int(through.sum()) and drop.self_contact and drop.contact_limited == "drop"
+    hit = np.flatnonzero(through.any(axis=1))
+    assert 0 < through.sum() < through.size and paper.n_contact == 0 and eq.stable.all()
+    assert drop.n_contact == int(through.sum()) - hit.size  # the first of each path: its onset
+    assert (
+        drop.self_contact and drop.contact_limited == "drop" and drop.summary()["n_contact"] == drop.n_contact
+    )
     assert drop.n_configurations == paper.n_configurations - drop.n_contact
-    kept = np.concatenate([paper.tip[:1], eq.tip[~through & eq.converged & eq.stable]])  # flat first
-    np.testing.assert_allclose(np.sort(drop.tip_position, axis=0), np.sort(kept[:, :3, 3], axis=0), atol=1e-9)
+    # every contact-free equilibrium of the paper's sweep is in the cloud
+    free = eq.tip_position[~through]
+    gap = np.linalg.norm(free[:, None] - drop.tip_position[None], axis=-1).min(axis=1)
+    assert gap.max() < 1e-9
+    # the onsets: contact-free, the bodies within 0.05 mm of touching, between the two levels
+    tendon = melt_options(el)[1]
+    paths = solve_paths(el, axes[hit], tendon[hit], levels, onset=True)
+    first = through[hit].argmax(axis=1)
+    onset = paths.theta[np.arange(hit.size), first]
+    gap = body_separation(el, axes[hit], onset).min(axis=(-2, -1))
+    assert np.all(gap >= -CONTACT_TOL * el.length) and np.all(gap < 0.05)
+    assert paths.valid[np.arange(hit.size), first].all()
     assert drop.figure_of_merit < paper.figure_of_merit  # the curls through itself are gone
-    assert drop.summary()["n_contact"] == drop.n_contact
 
 
 def test_solved_paths_are_the_contact_limited_equilibria(el):
@@ -237,12 +252,12 @@ def test_solved_paths_are_the_contact_limited_equilibria(el):
 
 
 def test_a_solved_sweep_keeps_every_shape(el):
-    kw = {"n_forces": 1, "force_max": 20.0}
+    kw = {"n_forces": 2, "force_max": 20.0}
     solved = sweep_workspace(el, "simultaneous", contact_limited="solve", **kw)
     drop = sweep_workspace(el, "simultaneous", **kw)
-    assert solved.n_configurations == 1 + 54 - solved.n_dropped
-    assert solved.n_contact >= drop.n_contact > 0  # touching shapes include the dropped ones' limits
-    assert solved.n_configurations > drop.n_configurations
+    assert solved.n_configurations == 1 + 54 * 2 - solved.n_dropped
+    assert solved.n_contact > 0 and drop.n_contact > 0
+    assert drop.n_configurations == 1 + 54 * 2 - drop.n_dropped - drop.n_contact
 
 
 def test_a_plan_never_returns_an_interpenetrating_shape(el):

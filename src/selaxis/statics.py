@@ -757,9 +757,10 @@ def inverse_statics(
     if g_vec is not None:  # stability and the replay with the weight itself
         stable = weight_stable(element, ax, th, f_nn, np.array(g_vec), fz, convex, rs_own, theta_tol)
     rs_replay = rs if g_vec is None else rs_own
-    replay = forward_statics(
-        element, ax, f_nn, frozen=fz, convex=convex, strict=False, rest=rs_replay, gravity=g_vec
-    )
+    replay = forward_statics(  # inverse statics knows no contact: nor do its replays
+        element, ax, f_nn, frozen=fz, convex=convex, strict=False, rest=rs_replay, gravity=g_vec,
+        self_contact=False,
+    )  # fmt: skip
     replay_ok = replay.converged & (np.abs(replay.theta - th).max(-1) <= theta_tol)
     reachable = (res <= res_tol) & stable & within
     cases = _flat_cases(element, ax, th, fz, rs, batch)
@@ -1322,6 +1323,7 @@ def _forces_from_reference(
                 frozen=None if fz is None else fz.take(idx),
                 convex=convex,
                 strict=False,
+                self_contact=False,
                 rest=None if rest is None else rest[idx],
             )
             ok = back.converged & (np.abs(back.theta - th[idx]).max(-1) <= tol)
@@ -1370,13 +1372,16 @@ def _nearest_reachable(
         convex=convex,
         strict=False,
         rest=None if rest is None else rep(rest),
+        self_contact=False,
     )
     err = np.linalg.norm(eq.theta - th, axis=-1)
     err = np.where(eq.converged, err, np.inf)
     best = np.argmin(err, axis=0)
     f = cand[best]
     lam = np.full(k_cases, 1e-3)
-    cur = forward_statics(element, ax, f, frozen=fz, convex=convex, strict=False, rest=rest)
+    cur = forward_statics(
+        element, ax, f, frozen=fz, convex=convex, strict=False, rest=rest, self_contact=False
+    )
     cur_theta, cur_at = cur.theta, cur.at_limit
     cur_err = np.linalg.norm(cur_theta - th, axis=-1)
     for _ in range(n_steps):
@@ -1392,7 +1397,9 @@ def _nearest_reachable(
             ..., 0
         ]
         f_try = np.clip(f + step, 0.0, force_max)
-        trial = forward_statics(element, ax, f_try, frozen=fz, convex=convex, strict=False, rest=rest)
+        trial = forward_statics(
+            element, ax, f_try, frozen=fz, convex=convex, strict=False, rest=rest, self_contact=False
+        )
         t_err = np.where(trial.converged, np.linalg.norm(trial.theta - th, axis=-1), np.inf)
         better = t_err < cur_err
         f = np.where(better[:, None], f_try, f)

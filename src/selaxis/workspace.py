@@ -22,8 +22,9 @@ polyline. The same count is made for the tip's x-axis direction on a latitude-lo
 Self-contact (``self_contact=True``, the default): bodies are slabs that must not interpenetrate.
 Every equilibrium of the sweep is checked (compiled, microseconds per case); with
 ``contact_limited="drop"`` (default) one whose bodies would interpenetrate is no shape of the
-real strip and is dropped like an unconverged point (the count is the region reached without
-self-contact, a lower bound), with ``"solve"`` it is replaced by its contact-limited equilibrium
+real strip and is dropped like an unconverged point, the path ending at its contact onset (the
+count is the region reached without self-contact, a lower bound); with ``"solve"`` it is
+replaced by its contact-limited equilibrium
 (the constrained solve of :mod:`selaxis.contact`, exact but far slower: docs/workspace.md).
 """
 
@@ -101,7 +102,10 @@ def interpenetrating(
     criterion by which forward statics re-solves a case with contact."""
     from .contact import CONTACT_TOL, body_separation
 
-    phi = body_separation(element, axes, theta, frozen=frozen)
+    # compiled even for small batches where it is available (a sweep's onset bisection checks a
+    # few dozen cases at a time, many times), unless the environment asks for NumPy
+    compiled = _kernel.check_backend(None) == "auto" and _kernel.compiled_available()
+    phi = body_separation(element, axes, theta, frozen=frozen, backend="compiled" if compiled else None)
     return np.asarray((phi < -CONTACT_TOL * element.length).any(axis=(-2, -1)))
 
 
@@ -149,6 +153,54 @@ class _Paths:
     contact: NDArray[np.bool_]  # (P, F): dropped as interpenetrating, or touching when solved
 
 
+#: Bisection steps of a path's contact onset: the force bracket shrinks to 2^-12 of a level's spacing
+#: (on the default element the onset's bodies end within 0.05 mm of touching).
+_ONSET_STEPS = 12
+
+
+def _pulled(element: Element, tendon: NDArray[np.int64], force: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Tensions (P, F, m): tendon ``tendon[p]`` pulled with ``force[p, :]``, the others slack."""
+    f = np.zeros((*force.shape, element.n_tendons))
+    np.put_along_axis(f, tendon[:, None, None], force[:, :, None], axis=-1)
+    return f
+
+
+#: ``solve(rows, force)``: a sweep's statics (:func:`sweep_statics`) of paths ``rows`` of a chunk
+#: at one force each (R,), results of batch shape (R, 1).
+_RowSolve = Callable[
+    [NDArray[np.intp], NDArray[np.float64]], tuple[Equilibrium, NDArray[np.bool_], NDArray[np.bool_]]
+]
+
+
+def _contact_onset(
+    solve: _RowSolve,
+    force: NDArray[np.float64],
+    eq: Equilibrium,
+    usable: NDArray[np.bool_],
+    contact: NDArray[np.bool_],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_]]:
+    """With interpenetrating shapes dropped: each path's first interpenetrating level replaced by
+    its contact onset, the shape at the largest contact-free force below it (bisected between
+    that level and the one before, or 0), where the path's curve then ends. So the count does not
+    depend on where the force levels fall relative to the onset."""
+    tip, theta = eq.tip.copy(), eq.theta.copy()
+    usable, contact = usable.copy(), contact.copy()
+    rows = np.flatnonzero(contact.any(axis=1))
+    if not rows.size:
+        return tip, theta, usable, contact
+    first = contact[rows].argmax(axis=1)
+    lo = np.where(first > 0, force[rows, np.maximum(first - 1, 0)], 0.0)
+    hi = force[rows, first]
+    for _ in range(_ONSET_STEPS):  # lo contact-free, hi interpenetrating
+        mid = 0.5 * (lo + hi)
+        through = solve(rows, mid)[2][:, 0]
+        lo, hi = np.where(through, lo, mid), np.where(through, mid, hi)
+    at, ok, through = solve(rows, lo)
+    tip[rows, first], theta[rows, first] = at.tip[:, 0], at.theta[:, 0]
+    usable[rows, first], contact[rows, first] = ok[:, 0], through[:, 0]
+    return tip, theta, usable, contact
+
+
 def _solve_chunk(
     element: Element,
     axes: NDArray[np.int64],
@@ -156,14 +208,28 @@ def _solve_chunk(
     force: NDArray[np.float64],
     frozen: FrozenShape | None,
     statics: dict[str, Any],
+    onset: bool = False,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_]]:
     """One task of :func:`solve_paths`: forward statics of a chunk of paths (module level, so that
-    Dask workers can import it); ``statics`` are :func:`sweep_statics`'s keywords."""
-    m = element.n_tendons
-    f = np.zeros((*force.shape, m))
-    np.put_along_axis(f, tendon[:, None, None], force[:, :, None], axis=-1)
-    eq, usable, contact = sweep_statics(element, axes[:, None, :], f, frozen, **statics)
-    return eq.tip, eq.theta, usable, contact
+    Dask workers can import it); ``statics`` are :func:`sweep_statics`'s keywords, ``onset``
+    whether dropped paths end at their contact onset (:func:`_contact_onset`)."""
+    eq, usable, contact = sweep_statics(
+        element, axes[:, None, :], _pulled(element, tendon, force), frozen, **statics
+    )
+    if not (onset and statics["self_contact"] and statics["contact_limited"] == "drop"):
+        return eq.tip, eq.theta, usable, contact
+
+    def solve(
+        rows: NDArray[np.intp], f: NDArray[np.float64]
+    ) -> tuple[Equilibrium, NDArray[np.bool_], NDArray[np.bool_]]:
+        fz = frozen
+        if frozen is not None and frozen.batch_shape != ():
+            fz = FrozenShape(frozen.rotations[rows], frozen.bend[rows])
+        return sweep_statics(
+            element, axes[rows, None, :], _pulled(element, tendon[rows], f[:, None]), fz, **statics
+        )
+
+    return _contact_onset(solve, force, eq, usable, contact)
 
 
 def solve_paths(
@@ -182,6 +248,7 @@ def solve_paths(
     gravity: ArrayLike | None = None,
     self_contact: bool = True,
     contact_limited: ContactLimited = "drop",
+    onset: bool = False,
 ) -> _Paths:
     """Forward statics of P (axes, tendon) paths at force magnitudes ``force``, in tasks.
 
@@ -201,6 +268,10 @@ def solve_paths(
     convex, gravity, self_contact, contact_limited
         Passed to :func:`sweep_statics` (convex-side span model; gravity, m/s^2; the treatment of
         equilibria whose bodies would interpenetrate).
+    onset : bool
+        With interpenetrating shapes dropped, end each such path at its contact onset (the
+        shape at the largest contact-free force, bisected) in place of its first dropped level;
+        that point is at a force between the levels.
     """
     n = element.n_segments
     P = len(axes)
@@ -219,7 +290,7 @@ def solve_paths(
         if batched:
             assert frozen is not None
             fz = FrozenShape(frozen.rotations[s, None], frozen.bend[s, None])
-        args.append((element, axes[s], tendon[s], force[s], fz, statics))
+        args.append((element, axes[s], tendon[s], force[s], fz, statics, onset))
     finished = [done]
 
     def report(i: int) -> None:
@@ -496,8 +567,9 @@ def sweep_workspace(
         checked. False: the paper's model (bodies may pass through each other).
     contact_limited : {"drop", "solve"}
         With self-contact, what becomes of an equilibrium whose bodies would interpenetrate:
-        ``"drop"`` (default) leaves it out like an unconverged point, so the figure of merit counts
-        the region reached without self-contact (a lower bound of the real strip's);
+        ``"drop"`` (default) leaves it out like an unconverged point and ends the path at its
+        contact onset (the shape at the largest contact-free force, bisected), so the figure of
+        merit counts the region reached without self-contact (a lower bound of the real strip's);
         ``"solve"`` replaces it by its contact-limited equilibrium (exact; each such case costs
         a constrained minimisation, far more than the sweep's other cases, docs/workspace.md).
 
@@ -559,6 +631,7 @@ def sweep_workspace(
             total=total,
             client=client,
             chunk=chunk,
+            onset=True,
             **physics,
         )
     ]
@@ -589,6 +662,7 @@ def sweep_workspace(
                 total=total,
                 client=client,
                 chunk=chunk,
+                onset=True,
                 **physics,
             )
         )
