@@ -237,7 +237,7 @@ def test_a_single_inverse_target_on_the_scalar_path_is_the_batched_answer(elemen
     axes = rng.integers(0, element.axis_table.shape[1], size=(c, 3))
     forces = np.zeros((c, 2))
     forces[np.arange(c), rng.integers(0, 2, c)] = rng.uniform(0.0, 15.0, c)
-    theta = forward_statics(element, axes, forces).theta
+    theta = forward_statics(element, axes, forces, self_contact=False).theta  # inverse's own model
     theta[:10] += rng.normal(0.0, 0.3, (10, 3))  # some unreachable
     batch = inverse_statics(element, axes, theta)
     lean = 0
@@ -252,7 +252,7 @@ def test_a_single_inverse_target_on_the_scalar_path_is_the_batched_answer(elemen
     # equal moment-arm ratios on every joint: a null direction (co-contraction); joints pulled
     # onto their limits (one-sided conditions); all on the scalar path
     for axes_1, f_1 in (([3, 3, 3], 3.0), ([1, 1, 1], 3.0), ([3, 0, 3], 20.0), ([3, 3, 3], 20.0)):
-        th1 = forward_statics(element, axes_1, [f_1, 0.0]).theta
+        th1 = forward_statics(element, axes_1, [f_1, 0.0], self_contact=False).theta
         lean_1 = statics._inverse_one(element, axes_1, th1.tolist(), "wrap", 1e-6)
         ref_1 = inverse_statics(element, [axes_1], th1[None])
         assert lean_1 is not None and lean_1.forces_unique == ref_1.forces_unique[0]

@@ -276,8 +276,9 @@ def test_element_loaded_from_a_toml_file(page, url, tmp_path):
 
 
 def test_joint_limits_are_reported(page, url, element):
-    open_page(page, url, "?axes=3,3,3&forces=20,0")
-    eq = sx.forward_statics(element, (3, 3, 3), (20.0, 0.0))
+    # the paper's model (contact=0): every joint at its fold
+    open_page(page, url, "?axes=3,3,3&forces=20,0&contact=0")
+    eq = sx.forward_statics(element, (3, 3, 3), (20.0, 0.0), self_contact=False)
     assert eq.at_limit.all()
     text = page.inner_text("#limits")
     assert text.count("at limit") == 3
@@ -362,19 +363,25 @@ G = (0.0, 0.0, -9.81)
 
 def test_gravity_and_self_contact_toggles(page, url, element):
     open_page(page, url, "?axes=3,3,3&forces=20,0")
-    assert page.inner_text("#physics").startswith("gravity off · self-contact off")
+    # self-contact is on by default (as in the library and the CLI); off is the paper's model
+    assert page.inner_text("#physics").startswith("gravity off · self-contact on")
+    assert page.is_checked("#self-contact") and "contact=" not in page.url
+    n = renders(page)
+    page.uncheck("#self-contact")
+    settle(page, n)
+    assert "contact=0" in page.url and "self-contact off" in page.inner_text("#physics")
     assert page.inner_text("#contact") == "not checked (self-contact off)"
     n = renders(page)
     page.select_option("#gravity", "-z")
     settle(page, n)
     assert "gravity=-z" in page.url
     assert page.inner_text("#physics").startswith("gravity on (0, 0, -9.81) m/s²")
-    eq = sx.forward_statics(element, (3, 3, 3), (20.0, 0.0), gravity=G)
+    eq = sx.forward_statics(element, (3, 3, 3), (20.0, 0.0), gravity=G, self_contact=False)
     np.testing.assert_allclose(shown(page, "theta"), eq.theta_deg, atol=SOLVED)
     n = renders(page)
     page.check("#self-contact")
     settle(page, n)
-    assert "contact=1" in page.url and "self-contact on" in page.inner_text("#physics")
+    assert "contact=" not in page.url and "self-contact on" in page.inner_text("#physics")
     eq = sx.forward_statics(element, (3, 3, 3), (20.0, 0.0), gravity=G, self_contact=True)
     np.testing.assert_allclose(shown(page, "theta"), eq.theta_deg, atol=SOLVED)
     pairs = np.argwhere(np.triu(eq.touching)).tolist()
@@ -499,15 +506,16 @@ def test_bad_physics_in_the_address_and_the_samples_box(page, url, element):
 
 
 def test_plan_and_figure_requests_carry_the_physics(page, url):
-    open_page(page, url, "?axes=1,0,3&forces=4,0&gravity=-y&contact=1&memory=cast")
+    # self-contact off (the server's default is on: only "off" is sent)
+    open_page(page, url, "?axes=1,0,3&forces=4,0&gravity=-y&contact=0&memory=cast")
     page.fill("#target", "30,-20,25")
     with page.expect_request("**/api/plan") as request:
         page.click("#plan")
     body = request.value.post_data_json
-    assert body["gravity"] == [0, -9.81, 0] and body["convex"] == "wrap" and "self_contact" not in body
+    assert body["gravity"] == [0, -9.81, 0] and body["convex"] == "wrap" and body["self_contact"] is False
     page.wait_for_function("!document.getElementById('plan-cancel').disabled", timeout=30_000)
     page.click("#plan-cancel")
     with page.expect_request("**/api/figure") as request, page.expect_download():
         page.click("#export-png")
     body = request.value.post_data_json
-    assert body["gravity"] == [0, -9.81, 0] and body["self_contact"] is True and body["memory"] == "cast"
+    assert body["gravity"] == [0, -9.81, 0] and body["self_contact"] is False and body["memory"] == "cast"

@@ -88,8 +88,11 @@ def test_coupled_solver_equals_the_separable_one_without_gravity(element, rng):
     forces[np.arange(n), rng.integers(0, 2, n)] = rng.uniform(0.0, 8.0, n)
     frozen = FrozenShape.flat(element).frozen_with(element, axes, rng.uniform(-0.8, 0.8, (n, 3)))
     for fz in (None, frozen):
-        sep = sx.forward_statics(element, axes, forces, frozen=fz)
-        cpl = sx.forward_statics(element, axes, forces, frozen=fz, gravity=(0.0, 0.0, 0.0))
+        # the two solvers of the paper's energy (contact apart: it re-solves either the same way)
+        sep = sx.forward_statics(element, axes, forces, frozen=fz, self_contact=False)
+        cpl = sx.forward_statics(
+            element, axes, forces, frozen=fz, gravity=(0.0, 0.0, 0.0), self_contact=False
+        )
         assert cpl.converged.all() and cpl.stable.all()
         np.testing.assert_allclose(cpl.theta, sep.theta, atol=SOLVED)
         np.testing.assert_allclose(cpl.energy, sep.energy, atol=SOLVED)
@@ -177,7 +180,7 @@ def test_gravity_errors(element):
 def test_solid_validity_flag(element, rng):
     axes = random_axes(rng, element, (200,))
     forces = rng.uniform(0.0, 30.0, size=(200, 2))
-    eq = sx.forward_statics(element, axes, forces)
+    eq = sx.forward_statics(element, axes, forces, self_contact=False)  # the flag on the paper's shapes
     expected = (axes == 0) & (np.degrees(np.abs(eq.theta)) > 10.0)
     np.testing.assert_array_equal(eq.solid_beyond_validity, expected)
     assert expected.any() and (~expected).any()

@@ -24,12 +24,20 @@ def el() -> Element:
 
 
 def _random_sequence(el: Element, rng: np.random.Generator, k: int):
-    seq = []
-    for _ in range(k):
-        forces = np.zeros(el.n_tendons)
-        forces[rng.integers(el.n_tendons)] = rng.uniform(1.0, 20.0)
-        seq.append((rng.integers(0, 4, el.n_segments), forces))
-    return seq
+    """k random steps whose shapes keep every body apart: the planner searches contact-free
+    shapes (docs/workspace.md, "Self-contact"), so a contact-limited target is not one it must
+    reach; sequences whose bodies touch are drawn again."""
+    while True:
+        seq = []
+        for _ in range(k):
+            forces = np.zeros(el.n_tendons)
+            forces[rng.integers(el.n_tendons)] = rng.uniform(1.0, 20.0)
+            seq.append((rng.integers(0, 4, el.n_segments), forces))
+        state = MeltState(el)
+        for axes, f in seq:
+            state = state.step(axes, f)
+        if not any(st.equilibrium.self_contact for st in state.steps):
+            return seq
 
 
 def _replay(el: Element, p: Plan) -> MeltState:

@@ -73,7 +73,9 @@ def test_linear_agrees_with_monte_carlo_where_nearly_linear():
 
 
 def test_a_joint_at_its_limit_does_not_spread():
-    u = sx.propagate(sx.Element.default(), (3, 3, 3), (20.0, 0.0), samples=200)
+    # every joint at its fold: the paper's model (with self-contact the middle joint is held by
+    # the end bodies meeting, also independent of the stiffness; tests/test_contact.py)
+    u = sx.propagate(sx.Element.default(), (3, 3, 3), (20.0, 0.0), samples=200, self_contact=False)
     np.testing.assert_allclose(u.theta_std, 0.0, atol=1e-12)
     np.testing.assert_allclose(u.tip_std, 0.0, atol=1e-9)
 
@@ -240,7 +242,7 @@ def test_spread_with_self_contact_is_contact_limited():
 
     el = sx.Element.default()
     u = sx.propagate(el, (3, 3, 3), (12.0, 0.0), samples=30, seed=2, self_contact=True)
-    free = sx.propagate(el, (3, 3, 3), (12.0, 0.0), samples=30, seed=2)
+    free = sx.propagate(el, (3, 3, 3), (12.0, 0.0), samples=30, seed=2, self_contact=False)
     eq = sx.forward_statics(el, (3, 3, 3), (12.0, 0.0), self_contact=True)
     np.testing.assert_allclose(u.theta, eq.theta, atol=SOLVED)
     assert body_separation(el, (3, 3, 3), free.theta_samples).min() < -1.0  # the paper's model
