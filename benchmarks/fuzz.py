@@ -245,9 +245,10 @@ def check_round_trips(el, trips, gravity=None) -> Counts:
     c = Counts()
     for axes, theta, forces, frozen, rest in trips:
         inv = sx.inverse_statics(el, axes, theta, frozen=frozen, rest=rest, nearest=False, gravity=gravity)
-        back = sx.forward_statics(
-            el, axes, inv.forces_nonneg, frozen=frozen, rest=rest, strict=False, gravity=gravity
-        )
+        back = sx.forward_statics(  # the round trip of inverse statics' own (contact-free) model
+            el, axes, inv.forces_nonneg, frozen=frozen, rest=rest, strict=False, gravity=gravity,
+            self_contact=False,
+        )  # fmt: skip
         returned = back.converged & (np.abs(back.theta - theta).max(-1) <= 1e-6)
         c.round_trips += axes.shape[0]
         c.unreachable += int((~inv.reachable).sum())

@@ -94,4 +94,6 @@ def test_the_workspace_estimate_is_the_count_it_solves():
     out = json.loads(r.stdout)
     est = _equilibria_estimate(EL, "successive", 2, 50, 4)
     assert est == 128 * 4 + 50 * 4
-    assert abs(out["n_configurations"] - est) <= 1  # the flat strip is counted once more
+    # the flat strip is counted once more; the shapes dropped as interpenetrating (self-contact)
+    # or unconverged were solved too
+    assert abs(out["n_configurations"] + out["n_contact"] + out["n_dropped"] - est) <= 1

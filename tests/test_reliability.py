@@ -63,7 +63,8 @@ forces = st.one_of(
     st.sampled_from(["reference", "cast"]),
 )
 def test_melt_sequences_on_random_elements(el, steps, memory):
-    state = MeltState(el, memory=memory)
+    # the unconstrained residual and limits are the paper's model's (contact: the fuzz's own check)
+    state = MeltState(el, memory=memory, self_contact=False)
     n = el.n_segments
     for seed, f in steps:
         axes = np.random.default_rng(seed).integers(0, el.n_candidates + 1, n)
