@@ -62,6 +62,7 @@ def _cases(element: sx.Element, rng: np.random.Generator, c: int, frozen: bool, 
 
 def _compare(element, rng, c, backend, convex, frozen, rest):
     axes, forces, kw = _cases(element, rng, c, frozen, rest)
+    kw["self_contact"] = False  # the separable kernel (the paper's model), the contact step apart
     ref = forward_statics(element, axes, forces, convex=convex, strict=False, backend="numpy", **kw)
     got = forward_statics(element, axes, forces, convex=convex, strict=False, backend=backend, **kw)
     _same(got, ref)
@@ -75,6 +76,7 @@ def test_python_rows_agree_with_numpy(element, seed, convex, frozen, rest):
     for _ in range(3):
         axes, forces, kw = _cases(element, rng, 1, frozen, rest)
         kw = {k: (v.take(np.array([0])) if isinstance(v, FrozenShape) else v[0]) for k, v in kw.items()}
+        kw["self_contact"] = False  # the row solver (the paper's model), the contact step apart
         ref = forward_statics(element, axes[0], forces[0], convex=convex, strict=False, backend="numpy", **kw)
         # a single case of at most AUTO_PYTHON_ROWS joints takes the row solver under "auto"
         got = forward_statics(element, axes[0], forces[0], convex=convex, strict=False, **kw)
@@ -132,8 +134,8 @@ def test_compiled_co_contraction_and_equal_pulls(compiled, element):
     axes = rng.integers(0, element.axis_table.shape[1], size=(500, 3))
     f = rng.uniform(0.5, 20.0, size=(500, 1))
     forces = np.concatenate([f, f * rng.choice([1.0, 0.5, 2.0], size=(500, 1))], axis=1)
-    ref = forward_statics(element, axes, forces, strict=False, backend="numpy")
-    _same(forward_statics(element, axes, forces, strict=False, backend="compiled"), ref)
+    ref = forward_statics(element, axes, forces, strict=False, backend="numpy", self_contact=False)
+    _same(forward_statics(element, axes, forces, strict=False, backend="compiled", self_contact=False), ref)
 
 
 @settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -310,7 +312,7 @@ def test_a_single_inverse_target_on_the_scalar_path_is_the_batched_answer(elemen
     axes = rng.integers(0, element.axis_table.shape[1], size=(c, 3))
     forces = np.zeros((c, 2))
     forces[np.arange(c), rng.integers(0, 2, c)] = rng.uniform(0.0, 15.0, c)
-    theta = forward_statics(element, axes, forces).theta
+    theta = forward_statics(element, axes, forces, self_contact=False).theta  # inverse's own model
     theta[:10] += rng.normal(0.0, 0.3, (10, 3))  # some unreachable
     batch = inverse_statics(element, axes, theta)
     lean = 0
@@ -325,7 +327,7 @@ def test_a_single_inverse_target_on_the_scalar_path_is_the_batched_answer(elemen
     # equal moment-arm ratios on every joint: a null direction (co-contraction); joints pulled
     # onto their limits (one-sided conditions); all on the scalar path
     for axes_1, f_1 in (([3, 3, 3], 3.0), ([1, 1, 1], 3.0), ([3, 0, 3], 20.0), ([3, 3, 3], 20.0)):
-        th1 = forward_statics(element, axes_1, [f_1, 0.0]).theta
+        th1 = forward_statics(element, axes_1, [f_1, 0.0], self_contact=False).theta
         lean_1 = statics._inverse_one(element, axes_1, th1.tolist(), "wrap", 1e-6)
         ref_1 = inverse_statics(element, [axes_1], th1[None])
         assert lean_1 is not None and lean_1.forces_unique == ref_1.forces_unique[0]

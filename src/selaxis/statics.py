@@ -504,7 +504,7 @@ def forward_statics(
     max_iter: int | None = None,
     strict: bool = True,
     gravity: ArrayLike | None = None,
-    self_contact: bool = False,
+    self_contact: bool = True,
     rest: ArrayLike | None = None,
     backend: str | None = None,
 ) -> Equilibrium:
@@ -543,11 +543,12 @@ def forward_statics(
         (:func:`selaxis.gravity.solve_coupled`, method "energy" only). None (default): the paper's
         model, solved joint by joint.
     self_contact : bool
-        If True, bodies are slabs of ``element.thickness`` that must not interpenetrate: every
-        case is checked and one whose equilibrium would interpenetrate is re-solved with contact
-        (:mod:`selaxis.contact`; a constrained minimisation per such case, about 0.1 s each).
-        False (default): the paper's model, where bodies may pass through each other and
-        ``touching`` is None.
+        True (default): bodies are slabs of ``element.thickness`` that must not interpenetrate;
+        every case is checked (compiled, microseconds per case) and one whose equilibrium would
+        interpenetrate is re-solved with contact (:mod:`selaxis.contact`, a constrained
+        minimisation of the few such cases). False: the paper's model, where bodies may pass
+        through each other and ``touching`` is None; batched callers that want it (and no check)
+        pass it explicitly.
     rest : array_like, shape (..., N), optional
         Angles (rad, from the reference) at which the joints' springs are relaxed, default 0 (the
         reference). ``MeltState(..., memory="cast")`` uses it for joints pulled toward the cast.
@@ -811,9 +812,10 @@ def inverse_statics(
     if g_vec is not None:  # stability and the replay with the weight itself
         stable = weight_stable(element, ax, th, f_nn, np.array(g_vec), fz, convex, rs_own, theta_tol)
     rs_replay = rs if g_vec is None else rs_own
-    replay = forward_statics(
-        element, ax, f_nn, frozen=fz, convex=convex, strict=False, rest=rs_replay, gravity=g_vec
-    )
+    replay = forward_statics(  # inverse statics knows no contact: nor do its replays
+        element, ax, f_nn, frozen=fz, convex=convex, strict=False, rest=rs_replay, gravity=g_vec,
+        self_contact=False,
+    )  # fmt: skip
     replay_ok = replay.converged & (np.abs(replay.theta - th).max(-1) <= theta_tol)
     reachable = (res <= res_tol) & stable & within
     cases = _flat_cases(element, ax, th, fz, rs, batch)
@@ -1378,6 +1380,7 @@ def _forces_from_reference(
                 frozen=None if fz is None else fz.take(idx),
                 convex=convex,
                 strict=False,
+                self_contact=False,
                 rest=None if rest is None else rest[idx],
             )
             ok = back.converged & (np.abs(back.theta - th[idx]).max(-1) <= tol)
@@ -1426,6 +1429,7 @@ def _nearest_reachable(
         convex=convex,
         strict=False,
         rest=None if rest is None else rep(rest),
+        self_contact=False,
     )
     err = np.linalg.norm(eq.theta - th, axis=-1)
     err = np.where(eq.converged, err, np.inf)
@@ -1435,7 +1439,9 @@ def _nearest_reachable(
     # The damped steps amplify the last bits of each solve: on NumPy whatever the chunk's size,
     # so that a target gives the same answer alone as in a batch (a chunk of 1-3 targets would
     # otherwise take the plain-Python row code, and a larger one NumPy).
-    cur = forward_statics(element, ax, f, frozen=fz, convex=convex, strict=False, rest=rest, backend="numpy")
+    cur = forward_statics(
+        element, ax, f, frozen=fz, convex=convex, strict=False, rest=rest, backend="numpy", self_contact=False
+    )
     cur_theta, cur_at = cur.theta, cur.at_limit
     cur_err = np.linalg.norm(cur_theta - th, axis=-1)
     for _ in range(n_steps):
@@ -1452,7 +1458,15 @@ def _nearest_reachable(
         ]
         f_try = np.clip(f + step, 0.0, force_max)
         trial = forward_statics(
-            element, ax, f_try, frozen=fz, convex=convex, strict=False, rest=rest, backend="numpy"
+            element,
+            ax,
+            f_try,
+            frozen=fz,
+            convex=convex,
+            strict=False,
+            rest=rest,
+            backend="numpy",
+            self_contact=False,
         )
         t_err = np.where(trial.converged, np.linalg.norm(trial.theta - th, axis=-1), np.inf)
         better = t_err < cur_err
