@@ -335,16 +335,24 @@ def test_a_single_contact_case_reports_what_its_batch_reports():
     np.testing.assert_allclose(one.theta, batch.theta[0], atol=1e-12)
 
 
+def _fuzz_element(length, width, offset, solid, k):
+    """A 3-segment element as benchmarks/fuzz.py draws them: segment length and width (mm), tendon
+    offset (mm), solid stiffness and the melted stiffness of the +diagonal, the -diagonal and the
+    transverse line (N·mm/rad)."""
+    diag = math.atan2(width, length)
+    return sx.Element.uniform(
+        3, length=length, width=width, offset=offset, solid_stiffness=solid,
+        candidates=[sx.FoldLine(diag, k[0]), sx.FoldLine(-diag, k[1]), sx.FoldLine(math.pi / 2, k[2])],
+    )  # fmt: skip
+
+
 def _kinked_contact_case():
     """The fuzz's false flag (benchmarks/fuzz.py, 120 elements, seed 0): a random 3-segment
     element and cast-memory melt sequence whose last step pulls all three +diagonals with 0.15 N.
     The contact holds joint 2; joints 1 and 3 start on kinks of the tendon term (summed bend 0)."""
-    length, width = 22.79228069248823, 19.4030819881771
-    diag = math.atan2(width, length)
-    el = sx.Element.uniform(
-        3, length=length, width=width, offset=4.648428711298129, solid_stiffness=146.29714331993625,
-        candidates=[sx.FoldLine(diag, 83.27898142539229), sx.FoldLine(-diag, 12.088663114667499),
-                    sx.FoldLine(math.pi / 2, 48.59163071109589)],
+    el = _fuzz_element(
+        22.79228069248823, 19.4030819881771, 4.648428711298129, 146.29714331993625,
+        (83.27898142539229, 12.088663114667499, 48.59163071109589),
     )  # fmt: skip
     state = sx.MeltState(el, memory="cast", self_contact=True)
     for axes, forces in (((3, 0, 2), (24.38028473536297, 0.0)), ((2, 1, 0), (0.0, 79.57441776445455)),
@@ -355,11 +363,13 @@ def _kinked_contact_case():
     return el, state, axes, forces, rest
 
 
-def _lower_contact_free_neighbour(el, axes, forces, frozen, rest, theta, lower, upper, rng, size):
+def _lower_contact_free_neighbour(
+    el, axes, forces, frozen, rest, theta, lower, upper, rng, size, gravity=None
+):
     """Whether a random contact-free shape within about ``size`` rad of theta has lower energy."""
 
     def energy(t):
-        return sx.potential_energy(el, axes, t, forces, frozen=frozen, rest=rest)
+        return sx.potential_energy(el, axes, t, forces, frozen=frozen, rest=rest, gravity=gravity)
 
     t = np.clip(theta + size * rng.normal(size=(400, 3)), lower, upper)
     free = (body_separation(el, axes, t, frozen=frozen) >= 0.0).all((-2, -1))
@@ -394,3 +404,67 @@ def test_a_contact_shape_on_tendon_kinks_is_a_constrained_minimum(rng):
     scale = np.abs(prob.gradient(old)).max() + 1.0
     assert _kkt_residual(old, phi, prob.gradient, prob.lower, prob.upper, 3, kink) > 1e-3 * scale
     assert _kkt_residual(eq.theta, phi, prob.gradient, prob.lower, prob.upper, 3, kink) < 1e-5 * scale
+
+
+def _tied_axes_case():
+    """The fuzz's false flag (benchmarks/fuzz.py, 120 elements, 30 sequences, seed 0, element 58):
+    a random 3-segment element under gravity, reference memory; after a first step the second
+    pulls the lower tendon with 0.036 N on axes (3, 1, 3). Bodies 1 and 3 touch there."""
+    el = _fuzz_element(
+        25.733265180100815, 26.894680911165356, 2.3628368357260423, 79.02780552275681,
+        (54.518047025988345, 20.623716444032887, 61.6119850239844),
+    )  # fmt: skip
+    gravity = (-4.746105870925027, 6.54423603522951, 5.5572973446788465)
+    state = sx.MeltState(el, memory="reference", gravity=gravity, self_contact=True)
+    state = state.step((2, 0, 3), (0.003831183334747296, 104.51512636199332))
+    return el, gravity, state, np.array([3, 1, 3]), np.array([0.0, 0.036079078733906714])
+
+
+def test_a_contact_shape_where_separating_axes_tie_is_a_constrained_minimum():
+    from selaxis.contact import _NEAR, _certified, _contact_features, pair_separations
+    from selaxis.gravity import GravityModel, as_gravity
+
+    el, gravity, state, axes, forces = _tied_axes_case()
+    eq = state.step(axes, forces).steps[-1].equilibrium
+    assert eq.converged and eq.self_contact and eq.stable
+    fz = state.frozen
+    args = (el, axes, forces, fz, None)
+    # Independently: no contact-free shape nearby has lower energy.
+    for size, seed in ((1e-4, 1), (1e-3, 2)):
+        rng = np.random.default_rng(seed)
+        assert not _lower_contact_free_neighbour(*args, eq.theta, eq.lower, eq.upper, rng, size, gravity)
+    # The shape the solver used to return is not a minimum: a contact-free shape 1e-4 rad away
+    # has lower energy. There several separating axes of bodies 1 and 3 tie (the pair is apart
+    # when any of them separates); the solver took the contact points of one, which blocks the
+    # descent that another allows, and its check asked the same one.
+    old = np.array([-0.0107728359759355, 0.0, 0.0])
+    rng = np.random.default_rng(3)
+    assert _lower_contact_free_neighbour(*args, old, eq.lower, eq.upper, rng, 1e-4, gravity)
+    fz1 = fz.flattened((1,))  # the internal functions take flat rows
+    sep = pair_separations(el, axes[None], old[None], fz1, exact=True)
+    feat = _contact_features(el, axes[None], old[None], fz1, sep)
+    touching = sep[0] <= _NEAR * el.length
+    assert touching.sum() == 1 and feat.ties[0][touching][0] >= 2
+    # The check over every choice of tied axis refuses the old shape and accepts the new one.
+    prob = sx.statics._problem(el, axes, forces, fz, "wrap").joints
+    grav = GravityModel.build(el, axes, as_gravity(gravity), fz1, (1,))
+    lower, upper = eq.lower[None], eq.upper[None]
+    for theta, minimum in ((old, False), (eq.theta, True)):
+        ok = _certified(el, axes[None], theta[None], lower, upper, fz1, prob, grav, "numpy")[1]
+        assert bool(ok[0]) is minimum
+
+
+def test_axis_choices_are_every_combination_of_tied_axes():
+    import itertools
+
+    from selaxis.contact import _axis_choices
+
+    ties = np.array([[1, 3, 1, 2], [1, 1, 1, 1], [4, 1, 5, 2]])
+    ch = _axis_choices(ties, cap=32)
+    assert ch.complete.tolist() == [True, True, False]
+    for c in range(2):
+        rows = ch.rank[ch.case == c]
+        want = sorted(itertools.product(*(range(t) for t in ties[c])))
+        assert sorted(map(tuple, rows.tolist())) == want
+    assert (ch.case == 2).sum() == 32 and len(set(map(tuple, ch.rank[ch.case == 2].tolist()))) == 32
+    assert ch.start.tolist() == [0, 6, 7]

@@ -462,13 +462,19 @@ _NEAR = 1e-6
 
 #: Contact points per pair in the constrained solve.
 _SLOTS = 8
+#: Separating axes whose gap is within this (relative to the length) of a pair's best tie with it.
+_TIE = 1e-9
+#: Most choices of tied axes (combinations over a case's touching pairs) one case's step tries.
+_CHOICES = 64
 
 
 @dataclass(frozen=True)
 class _Features:
     """The contact features of the constrained solve, slots (R, P, C): a separating axis (type 0
     a face of body a, 1 a face of body b, 2 the cross product of an edge of each; its index, its
-    orientation) and a vertex u of a and v of b; ``key`` identifies a slot's feature."""
+    orientation) and a vertex u of a and v of b; ``key`` identifies a slot's feature. ``ties``
+    (R, P) counts each pair's separating axes (with orientation) tied with its best within
+    ``_TIE`` of the length (1 on a pair without contact points)."""
 
     valid: NDArray[np.bool_]
     kind: NDArray[np.int64]
@@ -478,6 +484,7 @@ class _Features:
     u: NDArray[np.int64]
     v: NDArray[np.int64]
     key: NDArray[np.int64]
+    ties: NDArray[np.int64]
 
 
 def _body_keys(ax: NDArray[np.int64], n: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
@@ -521,12 +528,15 @@ def _pair_bodies(
 
 def _contact_features(
     element: Element, ax: NDArray[np.int64], theta: NDArray[np.float64], fz: FrozenShape | None,
-    phi: NDArray[np.float64],
+    phi: NDArray[np.float64], rank: NDArray[np.int64] | None = None,
 ) -> _Features:  # fmt: skip
     """For every pair within 1 % of the length of contact (``phi``, (R, P)): its best separating
     axis and the vertices on both sides that come within 1e-4 of the length of the extremes along
     it: the contact points, each a smooth constraint ``n . (y_v - x_u) >= 0`` (one vertex where
-    the axis is a face normal of that body, whose support is the face)."""
+    the axis is a face normal of that body, whose support is the face).
+
+    Where several axes tie for the best (``ties``), ``rank`` (R, P) picks the pair's axis among
+    them: 0 the best, k the (k+1)-th best of the tied ones (None: the best everywhere)."""
     V, nv, Nr, nn, Ed, ne, _, _ = _body_table(element)
     r, p = phi.shape
     k = V.shape[3]
@@ -535,8 +545,9 @@ def _contact_features(
     shape = (r, p, _SLOTS)
     ints = [np.zeros(shape, np.int64) for _ in range(6)]
     out = _Features(
-        np.zeros(shape, bool), ints[0], ints[1], ints[2], np.ones(shape), ints[3], ints[4], ints[5]
-    )
+        np.zeros(shape, bool), ints[0], ints[1], ints[2], np.ones(shape), ints[3], ints[4], ints[5],
+        np.ones((r, p), np.int64),
+    )  # fmt: skip
     ri, ki = np.nonzero(np.isfinite(phi) & (phi <= 1e-2 * element.length))
     if not ri.size:
         return out
@@ -560,7 +571,20 @@ def _contact_features(
     gap_pos = np.where(mb[:, None], pb, big).min(-1) - np.where(ma[:, None], pa, -big).max(-1)
     gap_neg = np.where(ma[:, None], pa, big).min(-1) - np.where(mb[:, None], pb, -big).max(-1)
     gaps = np.where(m_axes[..., None], np.stack([gap_pos, gap_neg], -1), -big).reshape(len(ri), -1)
-    best = np.argmax(gaps, -1)
+    # The axes tied with the best: each gives other contact points (the pair may separate along
+    # any of them), and ``rank`` picks one. Axes that are the same function of the angles (the
+    # normals of parallel faces of one body, the cross products of parallel edges) count once.
+    order = np.argsort(-gaps, -1, kind="stable")
+    top = np.take_along_axis(gaps, order, -1)
+    cls = np.take_along_axis(np.repeat(_axis_classes(fa, fb, ea, eb, m_axes), 2, -1), order, -1)
+    tied = top >= top[:, :1] - _TIE * element.length
+    seen = (cls[:, :, None] == cls[:, None, :]) & tied[:, None, :] & np.tri(cls.shape[-1], k=-1, dtype=bool)
+    first = tied & ~seen.any(-1)  # (I, G) in the sorted order
+    ties = first.sum(-1)
+    pick = np.zeros(len(ri), np.int64) if rank is None else np.minimum(rank[ri, ki], ties - 1)
+    # The position in the sorted order of the pick-th first-of-its-class tied axis.
+    at = np.argmax(np.cumsum(first, -1) > pick[:, None], -1)
+    best = order[np.arange(len(ri)), at]
     q, sgn = best // 2, np.where(best % 2 == 0, 1.0, -1.0)
     sa = sgn[:, None] * pa[np.arange(len(ri)), q]  # (I, K) projections along the oriented axis
     sb = sgn[:, None] * pb[np.arange(len(ri)), q]
@@ -586,7 +610,27 @@ def _contact_features(
     out.u[slot] = order // k
     out.v[slot] = order % k
     out.key[slot] = ((((kind_ * k + fi) * k + fj) * 2 + (sgn > 0))[:, None] * k + order // k) * k + order % k
+    out.ties[slot] = ties
     return out
+
+
+def _axis_classes(
+    fa: NDArray[np.float64], fb: NDArray[np.float64], ea: NDArray[np.float64], eb: NDArray[np.float64],
+    mask: NDArray[np.bool_],
+) -> NDArray[np.int64]:  # fmt: skip
+    """A class per candidate axis of :func:`_contact_features` ((I, Q), faces of a, faces of b,
+    cross products of an edge of each), equal for axes that are the same function of the angles:
+    normals of parallel faces of one body (they turn together), cross products of parallel edges."""
+    kf = fa.shape[1]
+
+    def first_parallel(d: NDArray[np.float64]) -> NDArray[np.int64]:
+        par = np.linalg.norm(np.cross(d[:, :, None, :], d[:, None, :, :]), axis=-1) < 1e-9
+        return np.asarray(np.argmax(par, -1), dtype=np.int64)  # the first direction parallel to each
+
+    ca, cb = first_parallel(ea), first_parallel(eb)
+    cross = 2 * kf + ca[:, :, None] * kf + cb[:, None, :]
+    out = np.concatenate([first_parallel(fa), kf + first_parallel(fb), cross.reshape(-1, kf * kf)], 1)
+    return np.where(mask, out, -1 - np.arange(out.shape[1]))  # masked axes: each its own class
 
 
 def _feature_values(
@@ -808,12 +852,15 @@ def solve_contact(
     region (H the exact Hessian of the Lagrangian, made positive definite; :func:`_step_qp`). On
     a joint at a kink of the tendon term (summed bend zero) the energy is smooth piece by piece:
     one QP per piece (each side of each such joint, that side's derivatives, the joint kept on
-    it) and the best piece's step (:func:`_pieces`). A backtracking line search on the l1 merit
-    takes the step, stopped at kinks. A case converges when the step is below ``tol`` (or the KKT
+    it), and likewise one QP per choice of separating axis where a touching pair's axes tie (the
+    pair is apart when any axis separates it; :func:`_step_problems`), and the best piece's step.
+    A backtracking line search on the l1 merit takes the step, stopped at kinks. A case
+    converges when the step is below ``tol`` (or the KKT
     residual is round-off with every pair apart), nothing interpenetrates by more than
     ``CONTACT_TOL``, no working multiplier is negative and the KKT residual (the part of dV
-    neither the contacts nor the limits carry), on every piece, is below 1e-5 of the torques; a
-    constrained saddle (negative curvature along the contact surface) is stepped off instead.
+    neither the contacts nor the limits carry), on every piece (every choice of tied axis too), is
+    below 1e-5 of the torques; a constrained saddle (negative curvature along the contact surface)
+    is stepped off instead.
 
     ``prob`` holds the R * N joint rows of these cases, ``grav`` their gravity model (or None).
     """
@@ -844,25 +891,11 @@ def solve_contact(
         th, lo, hi, kink = theta[rows], lower[rows], upper[rows], kappa[rows]
         fz = None if frozen is None else frozen.take(rows)
         sub_p, sub_g = take_cases(prob, grav, rows, n)
-        sep = pair_separations(element, ax[rows], th, fz, exact=True, kind=kind)
-        feat = _contact_features(element, ax[rows], th, fz, sep)
-        phi, jac, phi_hess = contact_constraints(element, ax[rows], th, fz, feat, kind)
-        key = np.where(feat.valid, feat.key, -2).reshape(len(rows), -1)
+        sp = _step_problems(element, ax[rows], th, lo, hi, kink, fz, sub_p, sub_g, kind, target,
+                            lam[rows], keys[rows])  # fmt: skip
+        sep, kkt, broken, phi, key, step_ = sp.sep, sp.kkt, sp.broken, sp.phi, sp.key, sp.step
+        d, lm, grad, fixed, lagr, jac = step_.d, step_.lm, step_.grad, step_.fixed, step_.lagr, step_.jac
         valid = np.isfinite(phi)
-        lm = np.where(valid & (key == keys[rows]), lam[rows], 0.0)  # the same contact point as before
-        # At a kink of the tendon term the energy is smooth only piece by piece: one step problem
-        # per side of every joint sitting on a kink (pieces), each with that side's derivatives and
-        # the joint kept on that side. The best piece's step is taken; the case is a minimum
-        # only when no piece admits a descent (every piece's KKT residual vanishes).
-        pc = _pieces(th, lo, hi, kink)
-        step_ = _piece_steps(th[pc.case], lo[pc.case], hi[pc.case], pc, sub_p.take(case_rows(pc.case, n)),
-                             None if sub_g is None else sub_g.take(pc.case), phi[pc.case], jac[pc.case],
-                             phi_hess[pc.case], lm[pc.case], target)  # fmt: skip
-        kkt = np.maximum.reduceat(step_.kkt, pc.start)
-        broken = np.logical_or.reduceat(step_.broken, pc.start)
-        best = _argmin_reduceat(step_.model, pc.start)
-        d, lm, grad, fixed = step_.d[best], step_.lm[best], step_.grad[best], step_.fixed[best]
-        lagr, jac = step_.lagr[best], step_.jac[best]
         w = valid & (phi <= near)
         new = _line_search(
             element, ax[rows], th, d, lo, hi, kink, fz, sub_p, sub_g, sep, lm, grad, kind, target
@@ -881,6 +914,7 @@ def solve_contact(
             & feasible
             & (kkt <= _KKT_RTOL * scale)
             & ~(w & (lm < 0.0)).any(-1)
+            & sp.complete
         )
         # A constrained saddle (negative curvature along the contact surface): step off it.
         saddle, away = _negative_curvature(lagr, jac, w, fixed, scale)
@@ -894,6 +928,105 @@ def solve_contact(
         converged[rows[done]] = True
         rows = rows[~(done | broken)]
     return ContactSolution(theta, converged, iterations, residual)
+
+
+@dataclass(frozen=True)
+class _StepProblems:
+    """One SQP iteration's step problems of R cases (:func:`_step_problems`): the separations
+    (R, P), the worst KKT residual over every piece (R,), whether a row broke, whether every
+    choice of tied axes was tried (R,), and the best piece's contact gaps, their keys (R, S) and
+    step (a :class:`_PieceStep` of R rows)."""
+
+    sep: NDArray[np.float64]
+    kkt: NDArray[np.float64]
+    broken: NDArray[np.bool_]
+    complete: NDArray[np.bool_]
+    phi: NDArray[np.float64]
+    key: NDArray[np.int64]
+    step: _PieceStep
+
+
+def _step_problems(
+    element: Element, ax: NDArray[np.int64], th: NDArray[np.float64], lo: NDArray[np.float64],
+    hi: NDArray[np.float64], kink: NDArray[np.float64], fz: FrozenShape | None, prob: JointProblem,
+    grav: GravityModel | None, kind: str, target: float, lam: NDArray[np.float64],
+    keys: NDArray[np.int64],
+) -> _StepProblems:  # fmt: skip
+    """The step problems of R cases at ``th`` (R, N), one per piece, and the best piece's step.
+
+    The feasible set is not smooth in two ways, and each gives pieces: at a kink of the tendon
+    term the energy is smooth only on each side of it (one piece per side of every joint sitting
+    on a kink, that side's derivatives, the joint kept on it; :func:`_pieces`); and two convex
+    slabs are apart when *some* axis separates them, so where several axes of a touching pair
+    tie for the best, the feasible set near ``th`` is the union of each axis's (one piece per
+    choice of tied axis, with that axis's contact points; :func:`_axis_choices`). The best
+    piece's step is taken; a case is a minimum only when no piece admits a descent (the worst
+    piece's KKT residual vanishes). ``lam`` and ``keys`` (R, S) are the last iteration's
+    multipliers and contact-point keys (a contact point kept keeps its multiplier)."""
+    n = th.shape[1]
+    near = _NEAR * element.length
+    sep = pair_separations(element, ax, th, fz, exact=True, kind=kind)
+    feat = _contact_features(element, ax, th, fz, sep)
+    ch = _axis_choices(np.where(sep <= near, feat.ties, 1))
+    c = ch.case
+    fz_c = None if fz is None else fz.take(c)
+    if c.size > th.shape[0]:  # some touching pair's axis is tied: each choice's contact points
+        feat = _contact_features(element, ax[c], th[c], fz_c, sep[c], ch.rank)
+    phi, jac, phi_hess = contact_constraints(element, ax[c], th[c], fz_c, feat, kind)
+    key = np.where(feat.valid, feat.key, -2).reshape(c.size, -1)
+    lm = np.where(np.isfinite(phi) & (key == keys[c]), lam[c], 0.0)  # the same contact point as before
+    pc, v = _with_choices(_pieces(th, lo, hi, kink), ch)
+    step_ = _piece_steps(th[pc.case], lo[pc.case], hi[pc.case], pc, prob.take(case_rows(pc.case, n)),
+                         None if grav is None else grav.take(pc.case), phi[v], jac[v], phi_hess[v], lm[v],
+                         target)  # fmt: skip
+    best = _argmin_reduceat(step_.model, pc.start)
+    chosen = _PieceStep(*(getattr(step_, f.name)[best] for f in fields(step_)))
+    return _StepProblems(
+        sep, np.maximum.reduceat(step_.kkt, pc.start), np.logical_or.reduceat(step_.broken, pc.start),
+        ch.complete, phi[v[best]], key[v[best]], chosen,
+    )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class _Choices:
+    """The choices of tied separating axes of R cases, V >= R rows: choice row e belongs to case
+    ``case[e]`` (grouped by case, the first of case c at ``start[c]``) and takes axis ``rank[e, p]``
+    among pair p's tied ones (:func:`_contact_features`); ``complete`` (R,): every combination is
+    there (at most ``_CHOICES`` of them)."""
+
+    case: NDArray[np.intp]  # (V,)
+    rank: NDArray[np.int64]  # (V, P)
+    start: NDArray[np.intp]  # (R,)
+    complete: NDArray[np.bool_]  # (R,)
+
+
+def _axis_choices(ties: NDArray[np.int64], cap: int = _CHOICES) -> _Choices:
+    """Every combination of tied axes over the pairs of each case (``ties`` (R, P), 1 on a pair
+    without a tie); a case with more than ``cap`` combinations gets the first ``cap`` (the first
+    pairs' choices varying fastest) and is marked incomplete."""
+    r = ties.shape[0]
+    total = np.prod(ties.astype(np.float64), -1)
+    count = np.minimum(total, cap).astype(np.intp)
+    start = np.cumsum(count) - count
+    case = np.repeat(np.arange(r), count)
+    local = np.arange(case.size) - start[case]
+    stride = np.minimum(np.cumprod(ties.astype(np.float64), -1) / ties, cap + 1).astype(np.int64)
+    rank = (local[:, None] // stride[case]) % ties[case]
+    return _Choices(case, rank, start, total <= cap)
+
+
+def _with_choices(pc: _Pieces, ch: _Choices) -> tuple[_Pieces, NDArray[np.intp]]:
+    """The pieces of every kink piece with every choice of tied axes of its case, and each new
+    piece's choice row."""
+    r = pc.start.size
+    kinks = np.diff(np.append(pc.start, pc.case.size))
+    choices = np.diff(np.append(ch.start, ch.case.size))
+    count = kinks * choices
+    start = np.cumsum(count) - count
+    case = np.repeat(np.arange(r), count)
+    local = np.arange(case.size) - start[case]
+    k = pc.start[case] + local // choices[case]
+    return _Pieces(case, pc.side[k], pc.at_kink[k], start), ch.start[case] + local % choices[case]
 
 
 @dataclass(frozen=True)
@@ -1282,7 +1415,12 @@ def statics_contact(
                 element, ax_f[bad][slow], th_f[bad][slow], lower[slow], upper[slow], fz_s,
                 _slsqp_energy(sub_s, grav_s, n), tol, -sub_s.model.bend0[:, 0].reshape(-1, n),
             )  # fmt: skip
-            theta_b[slow], conv_b[slow], res_b[slow] = ref.theta, ref.converged, ref.residual
+            # Its own check differentiates phi, the best axis's gap: where axes tie that misses
+            # the moves only another tied axis allows. The batched one asks every piece.
+            kkt, ok = _certified(element, ax_f[bad][slow], ref.theta, lower[slow], upper[slow], fz_s,
+                                 sub_s, grav_s, kind_b)  # fmt: skip
+            theta_b[slow], conv_b[slow] = ref.theta, ref.converged & ok
+            res_b[slow] = np.maximum(ref.residual, kkt)
             its_b[slow] += ref.iterations
         th_f[bad] = theta_b
         converged[bad], iterations[bad], residual = conv_b, its_b, res_b
@@ -1296,6 +1434,25 @@ def statics_contact(
         bad,
         residual,
     )
+
+
+def _certified(
+    element: Element, ax: NDArray[np.int64], theta: NDArray[np.float64], lower: NDArray[np.float64],
+    upper: NDArray[np.float64], fz: FrozenShape | None, prob: JointProblem, grav: GravityModel | None,
+    kind: str,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:  # fmt: skip
+    """The KKT residual over every piece (:func:`_step_problems`: each side of each kink, each
+    choice of tied separating axes) of R contact-free shapes ``theta`` (R, N), N·mm, and whether
+    each is a constrained minimum by it (the residual below ``_KKT_RTOL`` of the torques, every
+    piece asked)."""
+    r, n = theta.shape
+    kink = -prob.model.bend0[:, 0].reshape(r, n)
+    th = np.where(np.abs(theta - kink) <= _SNAP, kink, theta)
+    s = _all_pairs(n + 1).shape[0] * _SLOTS
+    sp = _step_problems(element, ax, th, lower, upper, kink, fz, prob, grav, kind, 1e-11 * element.length,
+                        np.zeros((r, s)), np.full((r, s), -1, dtype=np.int64))  # fmt: skip
+    scale = np.abs(sp.step.grad).max(-1) + 1.0
+    return sp.kkt, sp.complete & ~sp.broken & (sp.kkt <= _KKT_RTOL * scale)
 
 
 _E = TypeVar("_E")
