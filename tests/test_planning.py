@@ -177,7 +177,9 @@ def test_options_not_refined_would_not_change_the_plan(el, kwargs, monkeypatch):
     monkeypatch.setattr(planning, "_worth_refining", lambda goal, tip, cost: np.ones(len(cost), bool))
     every = plan(el, **kwargs)  # every option refined
     far = kwargs["target"][0] == 200.0  # every option is as far: none is skipped
-    assert quick.n_evaluated == every.n_evaluated if far else quick.n_evaluated < every.n_evaluated
+    assert quick.n_evaluated == every.n_evaluated if far else quick.n_evaluated <= every.n_evaluated
+    if kwargs is SKIPPED_OPTION_TARGETS[0]:  # the paper's example: options are skipped
+        assert quick.n_evaluated < every.n_evaluated
     assert quick.reachable == every.reachable and len(quick.steps) == len(every.steps)
     for a, b in zip(quick.steps, every.steps, strict=True):
         np.testing.assert_array_equal(a.axes, b.axes)

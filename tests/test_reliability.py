@@ -105,7 +105,9 @@ def test_melt_sequences_on_random_elements(el, steps, memory):
         if eq.converged and eq.stable and not eq.at_limit.any():
             inv = sx.inverse_statics(el, axes, eq.theta, frozen=before, rest=rest, nearest=False)
             assert inv.reachable
-            back = sx.forward_statics(el, axes, inv.forces_nonneg, frozen=before, rest=rest)
+            back = sx.forward_statics(
+                el, axes, inv.forces_nonneg, frozen=before, rest=rest, self_contact=False
+            )
             np.testing.assert_allclose(back.theta, eq.theta, atol=ROUND_TRIP)
             if inv.forces_unique:
                 # The angles fix the forces only to their residuals over the moment arms: near a

@@ -151,7 +151,13 @@ def test_cast_memory_needs_a_lattice_stiffer_than_nothing():
 
 
 def test_a_reference_on_its_fold_is_at_the_limit_not_a_residual(element):
-    s = MeltState(element).step((0, 0, 3), (0.0, 0.004)).step((0, 0, 3), (100.0, 100.0))
+    # With self-contact, step 2's fold is contact-limited (bodies touch; joint 3 still ends on
+    # its fold, to the constrained solve's last bit); the paper's model is tested through.
+    touched = MeltState(element).step((0, 0, 3), (0.0, 0.004)).step((0, 0, 3), (100.0, 100.0))
+    eq2 = touched.steps[1].equilibrium
+    assert eq2.touching.any() and eq2.at_limit[2] and abs(eq2.theta[2] - eq2.lower[2]) < 1e-12
+    paper = MeltState(element, self_contact=False)
+    s = paper.step((0, 0, 3), (0.0, 0.004)).step((0, 0, 3), (100.0, 100.0))
     # Step 2 folds joint 3 onto its lower fold, where the lower tendon's chord vanishes.
     eq2 = s.steps[1].equilibrium
     assert eq2.at_limit[2] and eq2.theta[2] == eq2.lower[2]
@@ -162,7 +168,7 @@ def test_a_reference_on_its_fold_is_at_the_limit_not_a_residual(element):
     assert eq.at_limit[2] and eq.theta[2] == 0.0 and eq.lower[2] == 0.0
     assert eq.converged and eq.stable and eq.residual < 1e-9
     # The upper tendon alone pulls it off the fold, continuously from zero force.
-    folded = MeltState(element).step((0, 0, 3), (0.0, 0.004)).step((0, 0, 3), (100.0, 100.0))
+    folded = paper.step((0, 0, 3), (0.0, 0.004)).step((0, 0, 3), (100.0, 100.0))
     pulled = [folded.step((0, 0, 3), (f, 0.0)).steps[-1].equilibrium for f in (0.0, 1e-9, 5.0)]
     assert pulled[0].theta[2] == 0.0 and 0.0 <= pulled[1].theta[2] < 1e-9 < pulled[2].theta[2]
     assert all(e.converged and e.stable for e in pulled) and not pulled[2].at_limit[2]

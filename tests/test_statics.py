@@ -219,11 +219,16 @@ def test_stiffness_matrix(element):
 def test_batched_forward_statics_matches_one_by_one(element, rng):
     axes = random_axes(rng, element, (3, 2))
     forces = _random_one_tendon_forces(rng, (3, 2), f_max=25.0)
-    eq = sx.forward_statics(element, axes, forces)
-    for idx in np.ndindex(3, 2):
-        one = sx.forward_statics(element, axes[idx], forces[idx])
-        np.testing.assert_allclose(eq.theta[idx], one.theta, atol=ROUNDOFF)
-        np.testing.assert_array_equal(eq.at_limit[idx], one.at_limit)
+    for contact in (False, True):
+        eq = sx.forward_statics(element, axes, forces, self_contact=contact)
+        for idx in np.ndindex(3, 2):
+            one = sx.forward_statics(element, axes[idx], forces[idx], self_contact=contact)
+            # A contact-limited case is solved to the constrained solve's tolerance, in a batch
+            # as alone (its iterations depend on the batch's other cases); the rest to roundoff.
+            touching = contact and bool(one.touching.any())
+            np.testing.assert_allclose(eq.theta[idx], one.theta, atol=1e-6 if touching else ROUNDOFF)
+            np.testing.assert_array_equal(eq.at_limit[idx], one.at_limit)
+            assert eq.converged[idx] and one.converged
 
 
 def test_broadcasting_axes_against_forces(element):

@@ -432,7 +432,14 @@ def test_long_elements_build_in_bounded_time_and_memory():
 
     el = sx.Element.uniform(5000)
     tracemalloc.start()
-    eq = sx.forward_statics(el, np.ones(5000, dtype=int), [0.5, 0.0])
+    eq = sx.forward_statics(el, np.ones(5000, dtype=int), [0.5, 0.0], self_contact=False)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     assert eq.converged and peak < 300e6, peak
+    # The self-contact check visits every pair of bodies: such an element is refused by name.
+    with pytest.raises(sx.InputError, match="at most 200 segments.*self_contact=False"):
+        sx.forward_statics(el, np.ones(5000, dtype=int), [0.5, 0.0])
+    # At the limit it is served: checked, contact-free (a loose coil).
+    el = sx.Element.uniform(200)
+    eq = sx.forward_statics(el, np.ones(200, dtype=int), [0.5, 0.0])
+    assert eq.converged and eq.touching is not None and not eq.touching.any()

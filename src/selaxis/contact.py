@@ -146,10 +146,27 @@ def contact_pairs(element: Element, axes: ArrayLike) -> tuple[tuple[int, int], .
 
 
 def _all_pairs(n_bodies: int) -> NDArray[np.int64]:
-    """Every pair (a, b) of non-adjacent bodies, a < b - 1, shape (P, 2), in a fixed order."""
-    return np.array(
-        [(a, b) for a in range(n_bodies) for b in range(a + 2, n_bodies)], dtype=np.int64
-    ).reshape(-1, 2)
+    """Every pair (a, b) of non-adjacent bodies, a < b - 1, shape (P, 2), in a fixed order (by
+    a, then b)."""
+    a, b = np.triu_indices(n_bodies, k=2)
+    return np.stack([a, b], axis=-1).astype(np.int64)
+
+
+#: Self-contact is checked for elements of at most this many segments: the check visits every
+#: pair of non-adjacent bodies, (N - 1) N / 2 of them, and a case's result carries the
+#: (N + 1, N + 1) touching matrix.
+MAX_CONTACT_SEGMENTS = 200
+
+
+def check_contact_size(element: object) -> None:
+    """Raise InputError for an element too long for the self-contact check."""
+    if isinstance(element, Element) and element.n_segments > MAX_CONTACT_SEGMENTS:
+        n = element.n_segments
+        raise InputError(
+            f"self_contact: checked for elements of at most {MAX_CONTACT_SEGMENTS} segments; this one "
+            f"has {n} ({(n - 1) * n // 2:,} body pairs to check per case): pass self_contact=False "
+            "for the paper's model, in which bodies may pass through each other"
+        )
 
 
 #: Face-axis gap (mm) below which the edge-edge axes are tried too: phi is exact below it.

@@ -41,7 +41,7 @@ from ._nnls import (
     surely_full_rank,
 )
 from ._rows import _PER, _ROW, _span, block_size, diagnose_row, finish_row, row_size
-from .contact import checked_result, statics_contact
+from .contact import check_contact_size, checked_result, statics_contact
 from .geometry import Element, as_axes
 from .gravity import (
     GravityModel,
@@ -548,7 +548,9 @@ def forward_statics(
         interpenetrate is re-solved with contact (:mod:`selaxis.contact`, a constrained
         minimisation of the few such cases). False: the paper's model, where bodies may pass
         through each other and ``touching`` is None; batched callers that want it (and no check)
-        pass it explicitly.
+        pass it explicitly. The check serves elements of at most
+        :data:`selaxis.contact.MAX_CONTACT_SEGMENTS` (200) segments; a longer one raises
+        InputError unless ``self_contact=False``.
     rest : array_like, shape (..., N), optional
         Angles (rad, from the reference) at which the joints' springs are relaxed, default 0 (the
         reference). ``MeltState(..., memory="cast")`` uses it for joints pulled toward the cast.
@@ -581,6 +583,8 @@ def forward_statics(
         raise InputError("gravity needs method='energy' (the paper's fixed point has no self-weight)")
     extra = () if g_vec is None else (g_vec.shape[:-1],)
     wanted = _kernel.check_backend(backend)
+    if self_contact:
+        check_contact_size(element)
     if g_vec is None and method == "energy" and frozen is None and rest is None:
         fast = _flat_fused(element, axes, forces, convex, wanted, tol, max_iter, strict)
         if fast is not None and self_contact:  # check it; re-solve the cases that interpenetrate
