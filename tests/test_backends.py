@@ -192,8 +192,9 @@ def test_compiled_agrees_where_the_steps_run_out(compiled, element, max_iter):
     """With a few Newton steps allowed most descents stop unconverged: the lockstep kernel stops
     each where the NumPy reference does, with the same angle, count and flags."""
     axes, forces, _ = _cases(element, np.random.default_rng(max_iter), 2000, frozen=False, rest=False)
-    ref = forward_statics(element, axes, forces, max_iter=max_iter, strict=False, backend="numpy")
-    _same(forward_statics(element, axes, forces, max_iter=max_iter, strict=False, backend="compiled"), ref)
+    kw = {"max_iter": max_iter, "strict": False, "self_contact": False}  # the kernels' own steps
+    ref = forward_statics(element, axes, forces, backend="numpy", **kw)
+    _same(forward_statics(element, axes, forces, backend="compiled", **kw), ref)
     assert (~ref.converged).sum() > 500 and ref.converged.any()
 
 
