@@ -5,8 +5,10 @@ successive and simultaneous sweeps of the default element for comparison. Beside
 paper-style solve (the fixed point, one case per call, on 200 of the sweep's cases with forces up
 to 6 N, where it mostly converges) and the ratio of its cost to the sweep's cost per
 equilibrium. Every element's first sweep is timed (its tables are built in it); the compiled
-kernels are loaded once before the table, as in a session. Run with
-``python benchmarks/workspace.py``; prints a table (about a minute).
+kernels are loaded once before the table, as in a session. Each row runs twice: ``contact`` "off"
+is the paper's model (``self_contact=False``: no check), "drop" the default (every equilibrium
+checked for self-contact, interpenetrating ones left out at their bisected contact onset). Run
+with ``python benchmarks/workspace.py``; prints a table (about a minute).
 """
 
 from __future__ import annotations
@@ -57,21 +59,23 @@ def main() -> None:
     grid = f"4^N axis selections x 2 tendons x {N_FORCES} forces in (0, {FORCE_MAX:g} N], 2 mm voxels"
     print(f"compiled kernels: first call (compile or cache load) {warm_up():.2f} s, not counted below")
     print(f"selective sweep: {grid}")
-    head = ("mode", "N", "options", "equilibria", "time (s)", "us/equil.", "voxels", "paper us", "ratio")
-    print("{:13s} {:>2s} {:>8s} {:>11s} {:>9s} {:>10s} {:>8s} {:>9s} {:>7s}".format(*head))
+    head = ("mode", "N", "contact", "options", "equilibria", "time (s)", "us/equil.", "voxels", "paper us")
+    print("{:13s} {:>2s} {:>7s} {:>8s} {:>11s} {:>9s} {:>10s} {:>8s} {:>9s}   ratio".format(*head))
     rows = [("selective", n, {}) for n in (3, 4, 5, 6)]
     rows += [("simultaneous", 3, {}), ("successive", 3, {"steps": 2, "samples_per_step": 4000})]
     for mode, n, kw in rows:
         el = Element.uniform(n)
         q = len(melt_options(el, simultaneous=mode == "simultaneous")[0])
         equilibria = (q + kw.get("samples_per_step", 0) * (kw.get("steps", 1) - 1)) * N_FORCES
-        seconds, res = timed(el, mode, 3 if n <= 4 else 1, **kw)
         paper = paper_style(el)
-        per = seconds / equilibria
-        print(
-            f"{mode:13s} {n:2d} {q:8d} {equilibria:11d} {seconds:9.2f} {1e6 * per:10.1f} "
-            f"{res.figure_of_merit:8d} {1e6 * paper:9.0f} {paper / per:6.0f}x"
-        )
+        for contact in (False, True):
+            seconds, res = timed(el, mode, 3 if n <= 4 else 1, self_contact=contact, **kw)
+            per = seconds / equilibria
+            label = "drop" if contact else "off"
+            print(
+                f"{mode:13s} {n:2d} {label:>7s} {q:8d} {equilibria:11d} {seconds:9.2f} "
+                f"{1e6 * per:10.1f} {res.figure_of_merit:8d} {1e6 * paper:9.0f} {paper / per:6.0f}x"
+            )
 
 
 if __name__ == "__main__":
