@@ -244,7 +244,9 @@ def check_sequences(
 def check_round_trips(el, trips, gravity=None) -> Counts:
     c = Counts()
     for axes, theta, forces, frozen, rest in trips:
-        inv = sx.inverse_statics(el, axes, theta, frozen=frozen, rest=rest, nearest=False, gravity=gravity)
+        inv = sx.inverse_statics(  # the paper's (contact-free) model, as the replay below
+            el, axes, theta, frozen=frozen, rest=rest, nearest=False, gravity=gravity, self_contact=False
+        )
         back = sx.forward_statics(  # the round trip of inverse statics' own (contact-free) model
             el, axes, inv.forces_nonneg, frozen=frozen, rest=rest, strict=False, gravity=gravity,
             self_contact=False,

@@ -315,12 +315,15 @@ def test_a_single_inverse_target_on_the_scalar_path_is_the_batched_answer(elemen
     forces[np.arange(c), rng.integers(0, 2, c)] = rng.uniform(0.0, 15.0, c)
     theta = forward_statics(element, axes, forces, self_contact=False).theta  # inverse's own model
     theta[:10] += rng.normal(0.0, 0.3, (10, 3))  # some unreachable
-    batch = inverse_statics(element, axes, theta)
+    batch = inverse_statics(element, axes, theta, self_contact=False)
     lean = 0
     for i in range(c):
-        one = inverse_statics(element, axes[i], theta[i])
+        one = inverse_statics(element, axes[i], theta[i], self_contact=False)
         lean += statics._inverse_one(element, axes[i].tolist(), theta[i].tolist(), "wrap", 1e-6) is not None
         for fl in dataclasses.fields(one):
+            if getattr(batch, fl.name) is None:  # interpenetrating: not checked in this model
+                assert getattr(one, fl.name) is None, fl.name
+                continue
             a, b = getattr(one, fl.name), getattr(batch, fl.name)[i]
             assert np.shape(a) == np.shape(b) and np.asarray(a).dtype == np.asarray(b).dtype, fl.name
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-9, err_msg=f"{fl.name} of target {i}")

@@ -81,6 +81,7 @@ def _leaves(obj, key=""):
 _DIMENSIONLESS = {
     "axes", "converged", "iterations", "stable", "at_limit", "chord_through_fold", "self_contact",
     "solid_beyond_validity", "beyond_limits", "rotation", "within_limits", "reachable", "from_reference",
+    "interpenetrating",
     "forces_unique", "n_evaluated", "tendon", "touching", "samples", "seed", "linear_difference",
     "cells", "figure_of_merit", "n_configurations", "n_dropped", "n_contact", "n_forces", "n_paths",
     "samples_per_step", "steps", "line", "chi2", "n_measurements", "n_readings",

@@ -469,3 +469,40 @@ def test_axis_choices_are_every_combination_of_tied_axes():
         assert sorted(map(tuple, rows.tolist())) == want
     assert (ch.case == 2).sum() == 32 and len(set(map(tuple, ch.rank[ch.case == 2].tolist()))) == 32
     assert ch.start.tolist() == [0, 6, 7]
+
+
+def test_inverse_calls_a_shape_whose_bodies_interpenetrate_unreachable(element):
+    """The paper's forces hold the 20 N curl of the model without contact, but forward statics
+    never returns it: under self-contact (the default) it is not reachable, and the nearest
+    configuration is the contact-limited shape those forces give."""
+    import json
+
+    from click.testing import CliRunner
+
+    from selaxis.cli import main
+
+    free = sx.forward_statics(element, (3, 3, 3), (20.0, 0.0), self_contact=False)
+    assert body_separation(element, (3, 3, 3), free.theta).min() < -0.1  # independently: through
+    paper = sx.inverse_statics(element, (3, 3, 3), free.theta, self_contact=False)
+    assert paper.reachable and paper.interpenetrating is None
+    inv = sx.inverse_statics(element, (3, 3, 3), free.theta)
+    assert inv.interpenetrating and not inv.reachable and not inv.forces_unique
+    np.testing.assert_allclose(inv.forces_nonneg, paper.forces_nonneg)
+    eq = sx.forward_statics(element, (3, 3, 3), inv.forces_nonneg)  # the default model
+    assert eq.converged and eq.touching.any()
+    np.testing.assert_allclose(inv.theta_nearest, eq.theta, atol=1e-9)
+    assert body_separation(element, (3, 3, 3), inv.theta_nearest).min() > -1e-5
+    assert inv.distance > 0.1
+    # A contact-free target keeps its answer, in a batch with the other.
+    ok = sx.forward_statics(element, (1, 0, 3), (4.0, 0.0))
+    both = sx.inverse_statics(element, [(3, 3, 3), (1, 0, 3)], np.stack([free.theta, ok.theta]))
+    assert both.reachable.tolist() == [False, True] and both.interpenetrating.tolist() == [True, False]
+    np.testing.assert_allclose(both.forces_nonneg[1], (4.0, 0.0), atol=1e-9)
+    # The CLI says why, and --no-self-contact is the paper's answer.
+    theta = ",".join(f"{d:.6f}" for d in np.degrees(free.theta))
+    run = CliRunner().invoke(main, ["inverse", "--axes", "3,3,3", "--theta", theta])
+    assert run.exit_code == 1 and "bodies pass through each other" in run.output
+    run = CliRunner().invoke(main, ["inverse", "--axes", "3,3,3", "--theta", theta, "--json"])
+    assert run.exit_code == 1 and json.loads(run.output)["interpenetrating"] is True
+    run = CliRunner().invoke(main, ["inverse", "--axes", "3,3,3", "--theta", theta, "--no-self-contact"])
+    assert run.exit_code == 0 and "reachable: yes" in run.output

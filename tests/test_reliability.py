@@ -103,7 +103,9 @@ def test_melt_sequences_on_random_elements(el, steps, memory):
                 keep = np.where(axes != 0, back, before.bend)
             np.testing.assert_allclose(state.bend, keep, atol=1e-12)
         if eq.converged and eq.stable and not eq.at_limit.any():
-            inv = sx.inverse_statics(el, axes, eq.theta, frozen=before, rest=rest, nearest=False)
+            inv = sx.inverse_statics(
+                el, axes, eq.theta, frozen=before, rest=rest, nearest=False, self_contact=False
+            )
             assert inv.reachable
             back = sx.forward_statics(
                 el, axes, inv.forces_nonneg, frozen=before, rest=rest, self_contact=False

@@ -53,7 +53,7 @@ def test_round_trip_many_cases(element, rng):
     eq = sx.forward_statics(element, axes, forces, self_contact=False)  # the paper's model both ways
     free = ~eq.at_limit.any(-1)
     assert free.mean() > 0.9
-    inv = sx.inverse_statics(element, axes[free], eq.theta[free])
+    inv = sx.inverse_statics(element, axes[free], eq.theta[free], self_contact=False)
     np.testing.assert_allclose(inv.forces_nonneg, forces[free], rtol=ROUND_TRIP_RTOL, atol=SOLVED)
     assert inv.reachable.all() and inv.from_reference.all()
     # The paper's P^+ K theta is the same where P has full rank; where the two columns are parallel
@@ -391,7 +391,7 @@ def test_inverse_says_when_forces_are_not_unique(element):
     assert inv.reachable and inv.forces_unique
     # Every joint alike and bent alike: one equation for two tensions, a co-contraction range.
     eq = sx.forward_statics(element, (3, 3, 3), (2.0, 0.0))
-    inv = sx.inverse_statics(element, (3, 3, 3), eq.theta)
+    inv = sx.inverse_statics(element, (3, 3, 3), eq.theta, self_contact=False)
     assert inv.reachable and not inv.forces_unique
     # A target nothing reaches is not reachable, hence not "unique" either.
     inv = sx.inverse_statics(element, (3, 0, 3), (0.0, 0.5, 0.0), nearest=False)
@@ -413,7 +413,7 @@ def test_inverse_prefers_forces_that_hold_stably():
 def test_inverse_on_a_limit_needs_only_the_push(element):
     eq = sx.forward_statics(element, (3, 3, 3), (20.0, 0.0), self_contact=False)  # every joint at its fold
     assert eq.at_limit.all() and eq.stable
-    inv = sx.inverse_statics(element, (3, 3, 3), eq.theta)
+    inv = sx.inverse_statics(element, (3, 3, 3), eq.theta, self_contact=False)
     assert inv.reachable and not inv.forces_unique and inv.residual <= 1e-12  # round-off of the push
     back = sx.forward_statics(element, (3, 3, 3), inv.forces_nonneg, self_contact=False)
     np.testing.assert_allclose(back.theta, eq.theta, atol=SOLVED)

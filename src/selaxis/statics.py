@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Literal, cast
 
 import numpy as np
@@ -41,7 +41,7 @@ from ._nnls import (
     surely_full_rank,
 )
 from ._rows import _PER, _ROW, _span, block_size, diagnose_row, finish_row, row_size
-from .contact import check_contact_size, checked_result, statics_contact
+from .contact import CONTACT_TOL, body_separation, check_contact_size, checked_result, statics_contact
 from .geometry import Element, as_axes
 from .gravity import (
     GravityModel,
@@ -711,6 +711,11 @@ class InverseStatics:
         Forces that produce ``theta_nearest``, N.
     distance : ndarray, shape (...)
         ``||theta_nearest - theta||``, rad.
+    interpenetrating : ndarray of bool, shape (...), or None
+        Where theta itself passes bodies through each other (slabs of ``element.thickness``):
+        never reachable, and ``theta_nearest`` / ``forces_nearest`` are then the contact-limited
+        shape that forward statics gives with ``forces_nonneg`` (where those hold theta in the
+        paper's model) or the paper's nearest configuration. None with ``self_contact=False``.
     """
 
     theta: NDArray[np.float64]
@@ -726,6 +731,7 @@ class InverseStatics:
     theta_nearest: NDArray[np.float64]
     forces_nearest: NDArray[np.float64]
     distance: NDArray[np.float64]
+    interpenetrating: NDArray[np.bool_] | None = None
 
 
 def inverse_statics(
@@ -740,6 +746,7 @@ def inverse_statics(
     nearest: bool = True,
     rest: ArrayLike | None = None,
     gravity: ArrayLike | None = None,
+    self_contact: bool = True,
 ) -> InverseStatics:
     """Tendon forces that hold the joints at ``theta`` (the paper's eq. 22).
 
@@ -777,11 +784,82 @@ def inverse_statics(
         ``K (theta - rest) + dV_g/dtheta = P f`` (:func:`selaxis.gravity.weight_as_rest`),
         ``stable`` uses the full energy's Hessian and ``from_reference`` replays with gravity. The
         nearest-configuration search keeps the weight's torque of the target shape.
+    self_contact : bool
+        True (default): a theta whose bodies pass through each other is not reachable
+        (``interpenetrating``), as forward statics never returns it. The forces are those of the
+        paper's model either way: a shape that touches but does not interpenetrate is held by
+        them without contact reactions. False: the paper's model alone.
 
     Returns
     -------
     InverseStatics
     """
+    sol = _inverse_model(
+        element, axes, theta, frozen, convex, theta_tol, force_max, nearest, rest, gravity
+    )  # fmt: skip
+    return (
+        _without_interpenetration(element, sol, axes, frozen, convex, rest, gravity) if self_contact else sol
+    )
+
+
+def _without_interpenetration(
+    element: Element,
+    sol: InverseStatics,
+    axes: ArrayLike,
+    frozen: FrozenShape | None,
+    convex: ConvexModel,
+    rest: ArrayLike | None,
+    gravity: ArrayLike | None,
+) -> InverseStatics:
+    """``sol`` with targets whose bodies interpenetrate marked unreachable (see
+    :attr:`InverseStatics.interpenetrating`)."""
+    check_contact_size(element)
+    n = element.n_segments
+    sep = body_separation(element, axes, sol.theta, frozen=frozen)
+    bad = np.asarray((sep < -CONTACT_TOL * element.length).any(axis=(-2, -1)))
+    if not bad.any():
+        return replace(sol, interpenetrating=bad)
+    batch = bad.shape
+    ax = np.broadcast_to(as_axes(element, axes), batch + (n,))
+    near_t, near_f = sol.theta_nearest.copy(), sol.forces_nearest.copy()
+    held = bad & sol.reachable  # the paper's forces hold theta: where they really bring the strip
+    if held.any():
+        idx = np.flatnonzero(held.reshape(-1))
+        fz = None if frozen is None else _check_frozen(element, frozen)
+        fz_i = None if fz is None else fz.flattened(batch).take(idx)
+        rs = None if rest is None else np.broadcast_to(np.asarray(rest, dtype=float), batch + (n,))
+        f_i = sol.forces_nonneg.reshape(-1, element.n_tendons)[idx]
+        eq = forward_statics(
+            element, ax.reshape(-1, n)[idx], f_i, frozen=fz_i, convex=convex, strict=False,
+            rest=None if rs is None else rs.reshape(-1, n)[idx], gravity=gravity,
+        )  # fmt: skip
+        near_t.reshape(-1, n)[idx] = eq.theta
+        near_f.reshape(-1, element.n_tendons)[idx] = f_i
+    return replace(
+        sol,
+        reachable=sol.reachable & ~bad,
+        forces_unique=sol.forces_unique & ~bad,
+        from_reference=sol.from_reference & ~bad,
+        theta_nearest=near_t,
+        forces_nearest=near_f,
+        distance=np.linalg.norm(near_t - sol.theta, axis=-1),
+        interpenetrating=bad,
+    )
+
+
+def _inverse_model(
+    element: Element,
+    axes: ArrayLike,
+    theta: ArrayLike,
+    frozen: FrozenShape | None,
+    convex: ConvexModel,
+    theta_tol: float,
+    force_max: float,
+    nearest: bool,
+    rest: ArrayLike | None,
+    gravity: ArrayLike | None,
+) -> InverseStatics:
+    """:func:`inverse_statics` in the paper's model (no contact)."""
     if not isinstance(nearest, (bool, np.bool_)):
         raise InputError(f"nearest must be True or False, got {nearest!r}")
     theta_tol = positive_number("theta_tol", theta_tol, "rad")

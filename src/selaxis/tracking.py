@@ -182,6 +182,11 @@ def _feedforward(
     bad = np.flatnonzero(~inv.reachable)
     if bad.size:
         k = int(bad[0])
+        if inv.interpenetrating is not None and inv.interpenetrating.reshape(-1)[k]:
+            raise UnreachableError(
+                f"path[{k}] = {np.round(path[k], 6).tolist()} rad passes bodies through each other "
+                "(self-contact); give a path whose shapes stay apart"
+            )
         raise UnreachableError(
             f"path[{k}] = {np.round(path[k], 6).tolist()} rad is not held by non-negative tensions "
             f"(residual {float(inv.residual[k]):.3g} N·mm); give a path one tendon can reach"

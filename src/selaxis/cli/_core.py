@@ -93,6 +93,7 @@ def inverse_dict(axes: np.ndarray, sol: InverseStatics) -> dict:
         "reachable": sol.reachable,
         "from_reference": sol.from_reference,
         "forces_unique": sol.forces_unique,
+        "interpenetrating": sol.interpenetrating,
     }
     if not sol.reachable:
         out["nearest"] = {
@@ -265,6 +266,7 @@ def register(group: click.Group) -> None:
         show_default=True,
         help="Angle error (deg) within which THETA counts as reached.",
     )
+    @contact_option
     @element_option
     @json_option
     def inverse(
@@ -273,6 +275,7 @@ def register(group: click.Group) -> None:
         convex: Any,
         force_max: float,
         tol_deg: float,
+        self_contact: bool,
         element_path: str | None,
         as_json: bool,
     ) -> None:
@@ -280,7 +283,10 @@ def register(group: click.Group) -> None:
         el = load_element(element_path)
         ax = parse_axes(axes, el)
         th = _theta_rad(el, theta)
-        sol = inverse_statics(el, ax, th, convex=convex, force_max=force_max, theta_tol=math.radians(tol_deg))
+        sol = inverse_statics(
+            el, ax, th, convex=convex, force_max=force_max, theta_tol=math.radians(tol_deg),
+            self_contact=self_contact,
+        )  # fmt: skip
         out = inverse_dict(ax, sol)
         if as_json:
             echo_json(out)
@@ -303,7 +309,9 @@ def register(group: click.Group) -> None:
                 click.echo("forces not unique: other non-negative forces hold it stably too")
         else:
             why = []
-            if sol.stable and sol.within_limits:
+            if sol.interpenetrating is not None and bool(sol.interpenetrating):
+                why.append("bodies pass through each other in this shape")
+            elif sol.stable and sol.within_limits:
                 why.append("no non-negative forces hold it")
             if not sol.stable:
                 why.append("unstable")
