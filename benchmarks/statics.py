@@ -22,7 +22,9 @@ Run: ``.venv/bin/python benchmarks/statics.py [--cases 100000] [--serial 500]``.
 
 Forces are drawn up to 6 N, where the paper's iteration mostly converges, so the baseline is
 not inflated by cases it cannot solve. Every line passes ``self_contact=False``: the paper's model,
-so that the lines stay comparable whatever the default. These machines are noisy: only ratios
+so that the lines stay comparable whatever the default; but two: "with self-contact" and
+"inverse single, auto, self-contact", the default, which checks the target shape for bodies that
+pass through each other. These machines are noisy: only ratios
 measured in the same run mean much.
 """
 
@@ -95,7 +97,7 @@ theta = sx.forward_statics(el, axes, forces, self_contact=False).theta
 if {what!r} == "forward":
     call = lambda i: sx.forward_statics(el, axes[i], forces[i], self_contact=False)
 else:
-    call = lambda i: sx.inverse_statics(el, axes[i], theta[i])
+    call = lambda i: sx.inverse_statics(el, axes[i], theta[i], self_contact=False)
 call(0)
 t0 = time.perf_counter()
 for i in range({n}):
@@ -184,15 +186,20 @@ def main() -> None:
     )
     for backend in ("numpy", "auto"):
         os.environ["SELAXIS_BACKEND"] = backend
-        inv = sx.inverse_statics(el, axes[:n_inv], targets[:n_inv])
-        s = per_case(lambda: sx.inverse_statics(el, axes[:n_inv], targets[:n_inv]), n_inv)
+        inv = sx.inverse_statics(el, axes[:n_inv], targets[:n_inv], self_contact=False)
+        s = per_case(lambda: sx.inverse_statics(el, axes[:n_inv], targets[:n_inv], self_contact=False), n_inv)
         row(f"inverse batched, {backend}", s, f"{n_inv} targets, {int(inv.reachable.sum())} reachable")
 
-        def inv_single():
+        def inv_single(contact: bool = False) -> None:
             for i in range(n_inv1):
-                sx.inverse_statics(el, axes[i], targets[i])
+                sx.inverse_statics(el, axes[i], targets[i], self_contact=contact)
 
         row(f"inverse single, {backend}", per_case(inv_single, n_inv1), f"{n_inv1} calls")
+    row(  # the default checks the target for interpenetration (compiled: the check is loaded here)
+        "inverse single, auto, self-contact",
+        per_case(lambda: inv_single(True), n_inv1),
+        f"{n_inv1} calls, the default (target checked)",
+    )
     os.environ.pop("SELAXIS_BACKEND")
     s, numba = fresh_single("inverse", n_inv1)
     row("inverse single, auto, fresh process", s, f"{n_inv1} calls, Numba imported: {numba}")

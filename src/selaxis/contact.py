@@ -306,6 +306,21 @@ def check_kind(backend: str | None, cases: int) -> str:
     return "numpy"
 
 
+def interpenetrating(
+    element: Element, ax_f: NDArray[np.int64], th_f: NDArray[np.float64], fz_f: FrozenShape | None
+) -> NDArray[np.bool_]:
+    """Which flat validated rows (M, N) pass bodies through each other (beyond ``CONTACT_TOL``
+    of the length), shape (M,). A yes/no answer, so a few cases take the compiled check where it
+    is already loaded in this process (no import of Numba, no compile), NumPy otherwise."""
+    import sys
+
+    jit = sys.modules.get("selaxis._contact_jit")
+    warm = jit is not None and bool(jit.run_serial.signatures)
+    kind = "compiled" if warm else check_kind(None, ax_f.shape[0])
+    sep = pair_separations(element, ax_f, th_f, fz_f, kind=kind)
+    return np.asarray((sep < -CONTACT_TOL * element.length).any(-1))
+
+
 def pair_separations(
     element: Element,
     ax_f: NDArray[np.int64],

@@ -41,7 +41,7 @@ from ._nnls import (
     surely_full_rank,
 )
 from ._rows import _PER, _ROW, _span, block_size, diagnose_row, finish_row, row_size
-from .contact import CONTACT_TOL, body_separation, check_contact_size, checked_result, statics_contact
+from .contact import check_contact_size, checked_result, interpenetrating, statics_contact
 from .geometry import Element, as_axes
 from .gravity import (
     GravityModel,
@@ -815,18 +815,19 @@ def _without_interpenetration(
     :attr:`InverseStatics.interpenetrating`)."""
     check_contact_size(element)
     n = element.n_segments
-    sep = body_separation(element, axes, sol.theta, frozen=frozen)
-    bad = np.asarray((sep < -CONTACT_TOL * element.length).any(axis=(-2, -1)))
+    batch = sol.reachable.shape
+    ax = np.broadcast_to(as_axes(element, axes), batch + (n,))
+    fz = None if frozen is None else _check_frozen(element, frozen)
+    fz_f = None if fz is None else fz.flattened(batch)
+    th_f = np.ascontiguousarray(sol.theta.reshape(-1, n))
+    bad = interpenetrating(element, np.ascontiguousarray(ax.reshape(-1, n)), th_f, fz_f).reshape(batch)
     if not bad.any():
         return replace(sol, interpenetrating=bad)
-    batch = bad.shape
-    ax = np.broadcast_to(as_axes(element, axes), batch + (n,))
     near_t, near_f = sol.theta_nearest.copy(), sol.forces_nearest.copy()
     held = bad & sol.reachable  # the paper's forces hold theta: where they really bring the strip
     if held.any():
         idx = np.flatnonzero(held.reshape(-1))
-        fz = None if frozen is None else _check_frozen(element, frozen)
-        fz_i = None if fz is None else fz.flattened(batch).take(idx)
+        fz_i = None if fz_f is None else fz_f.take(idx)
         rs = None if rest is None else np.broadcast_to(np.asarray(rest, dtype=float), batch + (n,))
         f_i = sol.forces_nonneg.reshape(-1, element.n_tendons)[idx]
         eq = forward_statics(
