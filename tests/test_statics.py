@@ -42,7 +42,7 @@ def test_forward_then_inverse_returns_the_forces(element, rng, shape):
     assert eq.theta.shape == tuple(shape) + (3,)
     assert eq.converged.shape == tuple(shape) and eq.tip.shape == tuple(shape) + (4, 4)
     free = ~eq.at_limit.any(-1)
-    inv = sx.inverse_statics(element, axes, eq.theta)
+    inv = sx.inverse_statics(element, axes, eq.theta, self_contact=False)
     np.testing.assert_allclose(inv.forces_nonneg[free], forces[free], rtol=ROUND_TRIP_RTOL, atol=SOLVED)
     assert np.all(inv.reachable[free])
 
@@ -353,7 +353,7 @@ def test_properties_on_random_elements(el, seed, tendon, force):
     assert eq.converged and eq.stable
     free = ~eq.at_limit
     if free.all():
-        inv = sx.inverse_statics(el, axes, eq.theta, nearest=False)
+        inv = sx.inverse_statics(el, axes, eq.theta, nearest=False, self_contact=False)
         np.testing.assert_allclose(inv.forces_nonneg, f, rtol=ROUND_TRIP_RTOL, atol=RECOVERED)
         assert inv.reachable
     V0 = sx.potential_energy(el, axes, eq.theta, f)
