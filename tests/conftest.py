@@ -6,9 +6,17 @@ import os
 
 import numpy as np
 import pytest
+from hypothesis import settings
 from hypothesis import strategies as st
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+# Property tests draw new examples on every run where they are developed; CI (.ci/run sets
+# SELAXIS_CI) draws the same ones every time, so that what lands is what was run here, and a
+# failure found by a fresh draw is reproduced and kept as an @example before it lands.
+settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("SELAXIS_CI"):
+    settings.load_profile("ci")
 
 import selaxis as sx  # noqa: E402
 
