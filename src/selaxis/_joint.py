@@ -266,14 +266,14 @@ def _kink_bracket(prob: JointProblem, b: _Bracket) -> NDArray[np.intp]:
     rows_k = kinked[stop]
     # Bracket [lo, kink]; lo is the grid point before the first up-crossing, or the start.
     keep_lo = b.lo[rows_k] < tk[stop]
-    g_start = s[rows_k] * prob.take(rows_k).gradient(start[rows_k], s[rows_k])
+    sub_k = prob.take(rows_k)
+    g_start = s[rows_k] * sub_k.gradient(start[rows_k], s[rows_k])
     b.lo[rows_k] = np.where(keep_lo, b.lo[rows_k], 0.0)
     b.g_lo[rows_k] = np.where(keep_lo, b.g_lo[rows_k], g_start)
     b.hi[rows_k] = tk[stop]
     b.g_hi[rows_k] = g_k[stop]
     b.found[rows_k] = True
     # Still going downhill on arrival: the minimum is the kink itself, exactly.
-    sub_k = prob.take(rows_k)
     g_arrive = s[rows_k] * sub_k.gradient(start[rows_k] + s[rows_k] * tk[stop], -s[rows_k])
     return rows_k[g_arrive < 0.0]
 

@@ -90,7 +90,7 @@ def _slabs(element: Element, axes: tuple[int, ...]) -> _Slabs:
     radius = np.array([np.linalg.norm(v - c, axis=1).max() for v, c in zip(verts, centre, strict=True)])
     flat = _Slabs(verts, normals, edges, tuple(candidates), centre, radius)
     gap = _separations(flat, eye)[0] if candidates else np.zeros(0)
-    tol = 1e3 * EPS * (1.0 + element.length)
+    tol = _flat_tol(element)
     pairs = tuple(p for p, g in zip(candidates, gap, strict=True) if g > tol)
     return _Slabs(verts, normals, edges, pairs, centre, radius)
 
@@ -307,16 +307,22 @@ def check_kind(backend: str | None, cases: int) -> str:
 
 
 def interpenetrating(
-    element: Element, ax_f: NDArray[np.int64], th_f: NDArray[np.float64], fz_f: FrozenShape | None
+    element: Element,
+    ax_f: NDArray[np.int64],
+    th_f: NDArray[np.float64],
+    fz_f: FrozenShape | None,
+    kind: str | None = None,
 ) -> NDArray[np.bool_]:
     """Which flat validated rows (M, N) pass bodies through each other (beyond ``CONTACT_TOL``
-    of the length), shape (M,). A yes/no answer, so a few cases take the compiled check where it
-    is already loaded in this process (no import of Numba, no compile), NumPy otherwise."""
+    of the length), shape (M,). ``kind`` as :func:`pair_separations`; None: a yes/no answer, so
+    a few cases take the compiled check where it is already loaded in this process (no import of
+    Numba, no compile), NumPy otherwise."""
     import sys
 
-    jit = sys.modules.get("selaxis._contact_jit")
-    warm = jit is not None and bool(jit.run_serial.signatures)
-    kind = "compiled" if warm else check_kind(None, ax_f.shape[0])
+    if kind is None:
+        jit = sys.modules.get("selaxis._contact_jit")
+        warm = jit is not None and bool(jit.run_serial.signatures)
+        kind = "compiled" if warm else check_kind(None, ax_f.shape[0])
     sep = pair_separations(element, ax_f, th_f, fz_f, kind=kind)
     return np.asarray((sep < -CONTACT_TOL * element.length).any(-1))
 

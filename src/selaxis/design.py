@@ -650,8 +650,6 @@ class _Search:
         self.cache: dict[bytes, Evaluation] = {}
         self.history: list[Evaluation] = []
         self.keys: list[bytes] = []  # of the history's designs
-        #: Designs in the history (a client may have scored more of a generation than it used).
-        self.seen: set[bytes] = set()
         #: The plans of the designs scored in this process (by key), for the result.
         self.plans: dict[bytes, list[Plan] | None] = {}
 
@@ -686,7 +684,6 @@ class _Search:
                 tick(0)
             self.history.append(self.cache[k])
             self.keys.append(k)
-            self.seen.add(k)
             # As soon as the best design scored reaches every target (the same design, and the same
             # history, with or without a client: the history stops at it in generation order).
             if self.stop_early:
@@ -807,7 +804,7 @@ def design(
         best=best,
         history=history,
         pareto=_pareto(history, task.workspace_weight > 0),
-        n_evaluations=len(search.seen),
+        n_evaluations=len(set(search.keys)),  # designs in the history (a client may score more)
         seconds=seconds,
         message=message,
         base=base,

@@ -39,12 +39,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _kernel
-from ._arrays import positive_integer, positive_number, seed_value
+from ._arrays import as_float_array, positive_integer, positive_number, seed_value
 from ._distributed import run_tasks
 from ._errors import InputError
-from .geometry import Element
+from .geometry import Element, as_axes
 from .gravity import as_gravity
-from .kinematics import FrozenShape
+from .kinematics import FrozenShape, _check_frozen, cases_shape
 from .statics import Equilibrium, forward_statics
 from .tendons import ConvexModel
 
@@ -100,13 +100,21 @@ def interpenetrating(
     """Cases whose bodies (slabs of ``element.thickness``) interpenetrate, shape (...): some pair's
     separation (:func:`selaxis.contact.body_separation`) below ``-CONTACT_TOL * length``, the
     criterion by which forward statics re-solves a case with contact."""
-    from .contact import CONTACT_TOL, body_separation
+    from . import contact
 
+    ax = as_axes(element, axes)
+    th = as_float_array(theta, "theta", element.n_segments, "rad")
+    frozen = _check_frozen(element, frozen)
+    batch = cases_shape(ax.shape[:-1], th.shape[:-1], frozen=frozen)
+    n = element.n_segments
+    ax_f = np.ascontiguousarray(np.broadcast_to(ax, batch + (n,)).reshape(-1, n))
+    th_f = np.ascontiguousarray(np.broadcast_to(th, batch + (n,)).reshape(-1, n))
     # compiled even for small batches where it is available (a sweep's onset bisection checks a
     # few dozen cases at a time, many times), unless the environment asks for NumPy
     compiled = _kernel.check_backend(None) == "auto" and _kernel.compiled_available()
-    phi = body_separation(element, axes, theta, frozen=frozen, backend="compiled" if compiled else None)
-    return np.asarray((phi < -CONTACT_TOL * element.length).any(axis=(-2, -1)))
+    kind = "compiled" if compiled else contact.check_kind(None, ax_f.shape[0])
+    fz_f = None if frozen is None else frozen.flattened(batch)
+    return contact.interpenetrating(element, ax_f, th_f, fz_f, kind).reshape(batch)
 
 
 def sweep_statics(

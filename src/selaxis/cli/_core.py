@@ -231,7 +231,7 @@ def register(group: click.Group) -> None:
         eq = forward_statics(
             el, ax, f, method=method, convex=convex, gravity=gravity, self_contact=self_contact
         )
-        warn_model_range(eq, el if not self_contact else None)
+        warn_model_range(eq, el)
         u = None
         if uncertainty:
             u = propagate(
@@ -427,8 +427,9 @@ def register(group: click.Group) -> None:
         )
         reference = FrozenShape.flat(el)
         for st in state.steps:  # each step from its own reference (the shape cooled before it)
-            warn_model_range(st.equilibrium, el if not self_contact else None, reference)
-            reference = reference.frozen_with(el, st.axes, st.theta, state.memory)
+            warn_model_range(st.equilibrium, el, reference)
+            if not self_contact:  # the reference is only read to check for bodies passing through
+                reference = reference.frozen_with(el, st.axes, st.theta, state.memory)
         out = sequence_dict(state)
         rows = out["steps"]
         if spread is not None:
