@@ -69,6 +69,10 @@ def test_human_output():
         (("inverse", "--axes", "1,0,3", "--theta", "20,5,9", "--tol", "-1"), "--tol"),
         (("forward", "--axes", "1,0,3", "--forces", "4"), "--forces needs 2 tensions"),
         (("sequence", "nope.toml"), "no such file"),
+        (("plan", "--target", "30,-20"), "--target needs 3 numbers"),
+        (("plan", "--target", "30,-20,25", "--target-rpy", "1,2"), "--target-rpy needs 3 angles"),
+        (("forward", "--axes", "1,0,3", "--forces", "4,0", "--gravity", "0,0"), "--gravity needs 3"),
+        (("plot", "--axes", "1,0,3", "--forces", "4,0", "--view", "10", "-o", "x.png"), "--view needs 2"),
     ],
 )
 def test_errors_are_one_line_and_exit_2(args, match):

@@ -15,8 +15,14 @@ from .._errors import InputError
 from ..geometry import Element, as_axes
 
 
-def parse_list(text: str, name: str, kind: type = float) -> list[Any]:
-    """Parse ``"1,0,3"`` into a list; a bad item is one clear error naming the option."""
+def parse_list(
+    text: str, name: str, kind: type = float, count: int | None = None, items: str = "numbers"
+) -> list[Any]:
+    """Parse ``"1,0,3"`` into a list; a bad item is one clear error naming the option.
+
+    ``name`` is the option as the user sees it, with its unit in parentheses; with ``count``, a
+    list of another length is the error "``--option`` needs ``count`` ``items``, got n".
+    """
     parts = [p.strip() for p in text.split(",")] if text.strip() else []
     out = []
     for p in parts:
@@ -31,6 +37,8 @@ def parse_list(text: str, name: str, kind: type = float) -> list[Any]:
         out.append(v)
     if not out:
         raise InputError(f"{name}: give a comma-separated list, got {text!r}")
+    if count is not None and len(out) != count:
+        raise InputError(f"{name.split(' (')[0]} needs {count} {items}, got {len(out)}")
     return out
 
 
@@ -43,9 +51,7 @@ def parse_forces(text: str, el: Element) -> np.ndarray:
     """``--forces``: one tension per tendon, N, checked as the library checks them, named so."""
     from .._arrays import as_forces
 
-    f = np.array(parse_list(text, "--forces"))
-    if f.size != el.n_tendons:
-        raise InputError(f"--forces needs {el.n_tendons} tensions (N), got {f.size}")
+    f = np.array(parse_list(text, "--forces", count=el.n_tendons, items="tensions (N)"))
     return as_forces(f, el.n_tendons, "--forces")
 
 

@@ -9,7 +9,6 @@ from typing import Any
 import click
 import numpy as np
 
-from .._errors import InputError
 from ..geometry import Element
 from ..io import read_sequence
 from ..kinematics import FrozenShape, forward_kinematics
@@ -41,9 +40,7 @@ from ._physics import (
 
 
 def _theta_rad(el: Element, text: str) -> np.ndarray:
-    vals = parse_list(text, "--theta (degrees)")
-    if len(vals) != el.n_segments:
-        raise InputError(f"--theta needs {el.n_segments} angles (degrees), got {len(vals)}")
+    vals = parse_list(text, "--theta (degrees)", count=el.n_segments, items="angles (degrees)")
     return np.radians(vals)
 
 

@@ -45,9 +45,7 @@ from ._physics import convex_option, convex_override_option
 def _view(text: str | None) -> tuple[float, float] | None:
     if text is None:
         return None
-    vals = parse_list(text, "--view")
-    if len(vals) != 2:
-        raise InputError(f"--view needs two angles ELEV,AZIM in degrees, got {text!r}")
+    vals = parse_list(text, "--view (degrees)", count=2, items="angles ELEV,AZIM in degrees")
     if abs(vals[0]) > 180.0 or abs(vals[1]) > 360.0:
         raise InputError(f"--view angles must be within 180 (ELEV) and 360 (AZIM) degrees, got {text!r}")
     return math.radians(vals[0]), math.radians(vals[1])  # the library takes rad

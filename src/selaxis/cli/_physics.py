@@ -7,7 +7,6 @@ from typing import Any
 
 import click
 
-from .._errors import InputError
 from ..tendons import CONVEX_MODELS
 from ._common import parse_list
 
@@ -73,7 +72,5 @@ def touching_pairs(touching: Any) -> list[list[int]] | None:
 def parse_gravity(text: str | None) -> tuple[float, float, float] | None:
     if text is None:
         return None
-    values = parse_list(text, "--gravity (m/s^2)")
-    if len(values) != 3:
-        raise InputError(f"--gravity needs 3 components GX,GY,GZ in m/s^2, got {len(values)}")
+    values = parse_list(text, "--gravity (m/s^2)", count=3, items="components GX,GY,GZ in m/s^2")
     return (values[0], values[1], values[2])

@@ -137,21 +137,19 @@ def cluster_options(f: Callable[..., Any]) -> Callable[..., Any]:
 
 
 def _rotation_from_rpy(text: str) -> np.ndarray:
-    rpy = parse_list(text, "--target-rpy (degrees)")
-    if len(rpy) != 3:
-        raise InputError(f"--target-rpy needs 3 angles (roll, pitch, yaw in degrees), got {len(rpy)}")
+    rpy = parse_list(text, "--target-rpy (degrees)", count=3, items="angles (roll, pitch, yaw in degrees)")
     from scipy.spatial.transform import Rotation
 
     return Rotation.from_euler("xyz", rpy, degrees=True).as_matrix()
 
 
 def _shape(el: Element, text: str) -> np.ndarray:
-    vals = parse_list(text, "--target-shape (mm)")
-    if len(vals) != 3 * el.n_segments:
-        raise InputError(
-            f"--target-shape needs {3 * el.n_segments} numbers (x, y, z of the {el.n_segments} "
-            f"segment ends, mm), got {len(vals)}"
-        )
+    vals = parse_list(
+        text,
+        "--target-shape (mm)",
+        count=3 * el.n_segments,
+        items=f"numbers (x, y, z of the {el.n_segments} segment ends, mm)",
+    )
     return np.reshape(vals, (el.n_segments, 3))
 
 
@@ -392,7 +390,9 @@ def register(group: click.Group) -> None:
         with cluster_client(workers, scheduler) as client:
             p = plan(
                 el,
-                None if target is None else parse_list(target, "--target (mm)"),
+                None
+                if target is None
+                else parse_list(target, "--target (mm)", count=3, items="numbers X,Y,Z (mm)"),
                 steps=steps,
                 target_rotation=None if target_rpy is None else _rotation_from_rpy(target_rpy),
                 target_shape=None if target_shape is None else _shape(el, target_shape),
