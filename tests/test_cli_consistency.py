@@ -201,3 +201,21 @@ def test_an_animation_at_the_default_dpi_is_readable(tmp_path):
     assert r.exit_code == 0, r.output
     with Image.open(gif) as im:
         assert im.width >= 640
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ("plot", "--axes", "1,0,3", "--forces", "4,0", "-o", "{d}/x.png", "--dpi", "30"),
+        ("animate", "--axes", "1,0,3", "--forces", "4,0", "-o", "{d}/x.gif", "--frames", "2", "--dpi", "30"),
+        ("angle-force", "--axes", "1,0,3", "--samples", "3", "-o", "{d}/a.png", "--dpi", "30"),
+        ("mjcf", "--axes", "1,0,3", "-o", "{d}/m.xml"),
+    ],
+    ids=lambda a: a[0],
+)
+def test_every_command_that_writes_a_file_creates_its_folder(tmp_path, args):
+    folder = tmp_path / "new" / "folder"
+    r = _run(*(a.format(d=folder) for a in args))
+    assert r.exit_code == 0, r.output
+    written = list(folder.iterdir())
+    assert len(written) == 1 and written[0].stat().st_size > 0

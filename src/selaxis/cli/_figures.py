@@ -454,6 +454,7 @@ def register(group: click.Group) -> None:
             anim = animation.animate_force_ramp(
                 el, case[0], case[1], n_frames=frames, fig=fig, convex=convex or "wrap"
             )
+        out.parent.mkdir(parents=True, exist_ok=True)  # as save_figure does for every figure
         anim.save(out, writer=PillowWriter(fps=fps), dpi=dpi)
         plt.close(fig)
         click.echo(f"wrote {out}")
