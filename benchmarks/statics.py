@@ -22,9 +22,10 @@ Run: ``.venv/bin/python benchmarks/statics.py [--cases 100000] [--serial 500]``.
 
 Forces are drawn up to 6 N, where the paper's iteration mostly converges, so the baseline is
 not inflated by cases it cannot solve. Every line passes ``self_contact=False``: the paper's model,
-so that the lines stay comparable whatever the default; but two: "with self-contact" and
-"inverse single, auto, self-contact", the default, which checks the target shape for bodies that
-pass through each other. These machines are noisy: only ratios
+so that the lines stay comparable whatever the default; but three: "with self-contact",
+"forward single, auto, self-contact" and "inverse single, auto, self-contact", the default, which
+checks each shape for bodies that pass through each other (and solves the contact-limited
+equilibrium where they would). These machines are noisy: only ratios
 measured in the same run mean much.
 """
 
@@ -174,6 +175,17 @@ def main() -> None:
                 sx.forward_statics(el, axes[i], forces[i], backend=b, self_contact=False)
 
         row(f"forward single, {backend}", per_case(single, args.single), f"{args.single} calls")
+
+    def single_default() -> None:  # the default: the shape is checked, contact solved where met
+        for i in range(args.single):
+            sx.forward_statics(el, axes[i], forces[i])
+
+    n_touch = int(sx.forward_statics(el, axes[: args.single], forces[: args.single]).self_contact.sum())
+    row(
+        "forward single, auto, self-contact",
+        per_case(single_default, args.single),
+        f"{args.single} calls, the default ({n_touch} in contact)",
+    )
     s, numba = fresh_single("forward", args.single)
     row("forward single, auto, fresh process", s, f"{args.single} calls, Numba imported: {numba}")
 
