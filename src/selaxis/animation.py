@@ -7,6 +7,7 @@ imported lazily; save the returned animation with ``anim.save("ramp.gif", writer
 from __future__ import annotations
 
 from collections.abc import Sequence
+from itertools import pairwise
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -19,7 +20,7 @@ from .geometry import Element
 from .kinematics import Memory, forward_kinematics
 from .outlines import _cut_axes, _single_axes
 from .plotting._draw import _describe, _render, _set_equal_limits
-from .sequences import MeltState, _step_pairs
+from .sequences import MeltState, _states, _step_pairs
 from .statics import forward_statics
 from .tendons import ConvexModel
 
@@ -153,11 +154,18 @@ def _sequence_frames(
     """Frames of a melt sequence: in each step the forces ramp up from the previous frozen shape."""
     if frames_per_step < 2:
         raise InputError(f"frames_per_step must be at least 2, got {frames_per_step}")
-    state = MeltState(element, convex=convex, memory=memory)
+    checked = [
+        (
+            _single_axes(element, axes, f"steps[{k}] axes"),
+            as_forces(forces, element.n_tendons, f"steps[{k}] forces"),
+        )
+        for k, axes, forces in _step_pairs(steps)
+    ]
+    if not checked:
+        raise InputError("steps must hold at least one (axes, forces) pair")
+    states = pairwise(_states(MeltState(element, convex=convex, memory=memory), checked))
     frames: list[dict[str, Any]] = []
-    for k, axes, forces in _step_pairs(steps):
-        ax_sel = _single_axes(element, axes, f"steps[{k}] axes")
-        f = as_forces(forces, element.n_tendons, f"steps[{k}] forces")
+    for k, ((state, nxt), (ax_sel, f)) in enumerate(zip(states, checked, strict=True)):
         ramp = np.linspace(0.0, 1.0, int(frames_per_step))[:, None] * f
         eq = forward_statics(
             element,
@@ -167,8 +175,7 @@ def _sequence_frames(
             convex=convex,  # type: ignore[arg-type]
             rest=state.rest(ax_sel),
         )
-        nxt = state.step(ax_sel, f)
-        cut = _cut_axes(nxt, len(nxt.steps) - 1)
+        cut = _cut_axes(nxt, k)
         for j in range(len(ramp)):
             frames.append(
                 {
@@ -180,9 +187,6 @@ def _sequence_frames(
                     "title": f"step {k + 1}: " + _describe(element, ax_sel, ramp[j]),
                 }
             )
-        state = nxt
-    if not frames:
-        raise InputError("steps must hold at least one (axes, forces) pair")
     return frames
 
 

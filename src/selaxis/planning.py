@@ -36,7 +36,7 @@ from ._errors import InputError, UnreachableError
 from .geometry import Element
 from .gravity import one_gravity
 from .kinematics import FrozenShape, TipPose, forward_kinematics
-from .sequences import MeltState, run_sequence
+from .sequences import MeltState, _states, run_sequence
 from .tendons import ConvexModel, _check_convex
 from .workspace import melt_options, solve_paths, sweep_statics
 
@@ -510,8 +510,7 @@ def _robust_select(
 def _finish(element: Element, goal: _Goal, choice: _Choice, evaluated: int) -> Plan:
     """Drop steps without force, replay through MeltState and report the replayed tip."""
     steps = _plan_steps(element, choice)
-    before = run_sequence(element, [(s.axes, s.forces) for s in steps[:-1]], **goal.statics)
-    state = before.step(steps[-1].axes, steps[-1].forces)
+    *_, before, state = _states(MeltState(element, **goal.statics), [(s.axes, s.forces) for s in steps])
     last = state.steps[-1]
     # The plan is the shape under the last step's load (solid joints flexed; they spring back
     # once it is released), which is what the search optimised.

@@ -270,12 +270,22 @@ def run_sequence(
     ``memory`` is the cooled joints' memory model, ``self_contact`` whether bodies are slabs
     that must not interpenetrate (default; False: the paper's model), see :class:`MeltState`.
     """
-    state = MeltState(
+    start = MeltState(
         element, convex=convex, method=method, memory=memory, gravity=gravity, self_contact=self_contact
     )
+    *_, state = _states(start, steps)
+    return state
+
+
+def _states(start: MeltState, steps: Iterable[Any]) -> Iterator[MeltState]:
+    """``start``, then the state after each ``(axes, forces)`` step of ``steps`` in turn: the one
+    replay loop (:func:`run_sequence` keeps the last; a caller needing every step's state, or the
+    one before the last step, reads them here instead of stepping a MeltState by hand)."""
+    state = start
+    yield state
     for _, axes, forces in _step_pairs(steps):
         state = state.step(axes, forces)
-    return state
+        yield state
 
 
 def _step_pairs(steps: Iterable[Any]) -> Iterator[tuple[int, Any, Any]]:

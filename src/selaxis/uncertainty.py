@@ -26,6 +26,7 @@ samples are solved one element at a time instead, so the result never depends on
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from itertools import islice
 from statistics import NormalDist
 from typing import Any
 
@@ -37,7 +38,7 @@ from ._errors import InputError
 from ._parameters import GEOMETRY, ParameterSet, convex_keyword, parameter_set, stiffness_names
 from .geometry import Element, FoldLine, as_axes
 from .kinematics import Memory
-from .sequences import MeltState, _step_pairs
+from .sequences import MeltState, _states, _step_pairs
 from .tendons import ConvexModel
 
 __all__ = ["Uncertainty", "propagate", "propagate_sequence", "plot_angle_force_spread", "stiffness_spread"]
@@ -189,13 +190,8 @@ def _physics(convex: ConvexModel | None, memory: str, gravity: ArrayLike | None,
 def _replay(element: Element, steps: Any, physics: dict) -> list[tuple[Any, Any, Any]]:
     """Per step: (theta (..., N), loaded tip (..., 3), tip after the step (..., 3)); ``physics``
     are the MeltState keywords (convex model, memory, gravity)."""
-    state = MeltState(element, **physics)
-    out = []
-    for axes, forces in steps:
-        state = state.step(axes, forces)
-        eq = state.steps[-1].equilibrium
-        out.append((eq.theta, eq.tip[..., :3, 3], state.tip_position))
-    return out
+    states = islice(_states(MeltState(element, **physics), steps), 1, None)
+    return [(s.steps[-1].theta, s.steps[-1].equilibrium.tip[..., :3, 3], s.tip_position) for s in states]
 
 
 def _expanded(params: ParameterSet, values: NDArray[np.float64], steps: Any) -> tuple[Element, list[Any]]:

@@ -29,7 +29,7 @@ from ..geometry import Element, as_axes
 from ..kinematics import FrozenShape, Memory, forward_kinematics
 from ..outlines import _cut_axes
 from ..plotting import LATTICE, MELTED, TENDON_COLORS
-from ..sequences import MeltState, run_sequence
+from ..sequences import MeltState, _states
 from ..statics import Method, forward_statics, inverse_statics
 from ..tendons import CONVEX_MODELS, ConvexModel
 from ..uncertainty import propagate, propagate_sequence
@@ -354,17 +354,18 @@ def forward(elements: Elements, body: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _run(el: Element, body: dict[str, Any]) -> MeltState:
-    """The sequence of ``body["steps"]`` with the body's physics (convex, memory, gravity, contact)."""
+def _run(el: Element, body: dict[str, Any]) -> list[MeltState]:
+    """Every state of the sequence of ``body["steps"]`` from the flat strip (the last is its
+    result), with the body's physics (convex, memory, gravity, contact)."""
     steps = _steps(el, _field(body, "steps"))
-    return run_sequence(
+    start = MeltState(
         el,
-        steps,
         convex=_convex(body),
         memory=_memory(body),
         gravity=_gravity(body),
         self_contact=_flag(body, "self_contact", True),
     )
+    return list(_states(start, steps))
 
 
 def sequence(elements: Elements, body: dict[str, Any]) -> dict[str, Any]:
@@ -378,7 +379,8 @@ def sequence(elements: Elements, body: dict[str, Any]) -> dict[str, Any]:
     the frozen reference it started from.
     """
     el = elements.get(body)
-    state = _run(el, body)
+    states = _run(el, body)
+    state = states[-1]
     out = to_jsonable(sequence_dict(state))
     spread = _uncertainty(body)
     if spread is not None:
@@ -398,7 +400,7 @@ def sequence(elements: Elements, body: dict[str, Any]) -> dict[str, Any]:
         out["tip_std_mm"] = out["steps"][-1]["tip_std_mm"]
         out["uncertainty"] = out["steps"][-1]["uncertainty"]
     if body.get("view"):
-        out["view"] = _state_view(state)
+        out["view"] = _state_view(states[-2], state)
         last = out["steps"][-1]
         out["view"]["spread"] = None if spread is None else _spread_view(last, state.steps[-1].poses.tip)
         if spread is not None:
@@ -406,14 +408,9 @@ def sequence(elements: Elements, body: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _state_view(state: MeltState) -> dict[str, Any]:
+def _state_view(before_last: MeltState, state: MeltState) -> dict[str, Any]:
+    """The view of ``state``'s last step; ``before_last`` is the state that step started from."""
     el, last = state.element, state.steps[-1]
-    # The reference the last step started from, frozen as MeltState.step freezes it.
-    before_last = MeltState(el, memory=state.memory)
-    for st in state.steps[:-1]:
-        assert before_last.frozen is not None
-        frozen = before_last.frozen.frozen_with(el, st.axes, st.theta, state.memory)
-        before_last = MeltState(el, frozen, memory=state.memory)
     assert before_last.frozen is not None
     k = len(state.steps) - 1
     scene = scene_dict(el, last.poses.bodies, last.poses.tip, _cut_axes(state, k), last.axes, last.forces)
@@ -518,8 +515,7 @@ def figure(elements: Elements, body: dict[str, Any]) -> tuple[bytes, str]:
 
     el = elements.get(body)
     fmt = _choice(body, "format", ("png", "svg"), "png")
-    state = _run(el, body)
-    ax = plot_state(state, show_tip_frame=True)
+    ax = plot_state(_run(el, body)[-1], show_tip_frame=True)
     buf = io.BytesIO()
     ax.figure.savefig(buf, format=fmt, dpi=150, bbox_inches="tight")
     plt.close(ax.figure)
