@@ -74,3 +74,165 @@ def test_sequence_frames_ramp_each_step_to_run_sequences_shape(memory):
         np.testing.assert_allclose(last["forces"], STEPS[k][1])
         np.testing.assert_allclose(last["poses"].tip, state.steps[-1].poses.tip, atol=1e-9)
         np.testing.assert_allclose(last["angles"], before.bend + state.steps[-1].theta, atol=1e-9)
+
+
+# ------------------------------------------------------------------ one set of validators
+def test_the_true_or_false_check_is_written_once():
+    where = [
+        name for name, _ in _modules() if "must be True or False" in (SRC / name).read_text(encoding="utf-8")
+    ]
+    assert where == ["_arrays.py"]
+
+
+def _target():
+    return sx.forward_statics(EL, (1, 0, 3), (2.0, 0.0), self_contact=False)
+
+
+@pytest.mark.parametrize(
+    "call, name",
+    [
+        (lambda v: sx.inverse_statics(EL, (1, 0, 3), _target().theta, nearest=v), "nearest"),
+        (lambda v: sx.propagate(EL, (1, 0, 3), (2.0, 0.0), samples=8, self_contact=v), "self_contact"),
+        (lambda v: sx.propagate_sequence(EL, STEPS[:1], samples=8, self_contact=v), "self_contact"),
+        (lambda v: sx.sweep_workspace(EL, "simultaneous", n_forces=2, self_contact=v), "self_contact"),
+        (lambda v: sx.plan(EL, (60.0, 0.0, 20.0), self_contact=v), "self_contact"),
+        (lambda v: sx.plan(EL, (60.0, 0.0, 20.0), robust=v), "robust"),
+    ],
+)
+@pytest.mark.parametrize("value", [1, 0, "yes", None])
+def test_every_flag_refuses_what_is_not_true_or_false(call, name, value):
+    with pytest.raises(sx.InputError, match=f"{name} must be True or False, got {value!r}"):
+        call(value)
+
+
+def test_the_design_task_flag_uses_the_same_check():
+    from selaxis.design import Target, Task
+
+    with pytest.raises(sx.InputError, match="self_contact must be True or False"):
+        Task(targets=(Target(np.array([60.0, 0.0, 20.0])),), self_contact=1)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    "call, match",
+    [
+        (
+            lambda: sx.animate_force_ramp(EL, (1, 0, 3), (4.0, 0.0), n_frames=2.5),
+            "n_frames must be a whole number >= 2",
+        ),
+        (
+            lambda: sx.animate_force_ramp(EL, (1, 0, 3), (4.0, 0.0), n_frames=True),
+            "n_frames must be a whole number",
+        ),
+        (lambda: _sequence_frames(EL, STEPS, 1, "wrap"), "frames_per_step must be a whole number >= 2"),
+        (
+            lambda: _sequence_frames(EL, [((3, 0, 0), [[1.0, 0.0]] * 2)], 2, "wrap"),
+            r"steps\[0\] forces must have shape \(2,\)",
+        ),
+        (lambda: sx.animate_force_ramp(EL, (1, 0, 3), [[4.0, 0.0]] * 2), r"forces must have shape \(2,\)"),
+        (
+            lambda: sx.plotting.angle_force_curve(EL, (1, 0, 3), tendon=1.0),
+            "tendon must be a whole number >= 0",
+        ),
+        (lambda: sx.plotting.angle_force_curve(EL, (1, 0, 3), tendon=2), r"tendon must be in 0 \.\. 1"),
+        (
+            lambda: sx.plotting.angle_force_curve(EL, (1, 0, 3), force_max="5"),
+            "force_max must be a finite positive",
+        ),
+        (
+            lambda: sx.plotting.angle_force_curve(EL, (1, 0, 3), force_max=np.nan),
+            "force_max must be a finite positive",
+        ),
+        (
+            lambda: sx.plotting.angle_force_curve(EL, (1, 0, 3), n_points=1),
+            "n_points must be a whole number >= 2",
+        ),
+        (lambda: sx.Element.uniform(n_segments=2.0), "n_segments must be a whole number >= 1"),
+        (lambda: sx.Element.uniform(3, length="5"), "length must be a finite positive number"),
+        (lambda: sx.Element.uniform(3, length=-1.0), "length must be a finite positive number"),
+        (
+            lambda: sx.FoldLine(np.pi / 2, 10.0, stiffness_std=-1.0),
+            "stiffness_std must be a finite number >= 0",
+        ),
+        (lambda: sx.FoldLine(np.inf, 10.0), "angle must be a finite number"),
+    ],
+)
+def test_figures_and_geometry_check_their_numbers_with_the_shared_validators(call, match):
+    with pytest.raises(sx.InputError, match=match):
+        call()
+
+
+@pytest.mark.parametrize("value, ok", [(0, True), (0.5, True), (-1.0, False), ("x", False), (np.nan, False)])
+def test_the_hold_of_a_tracked_path_is_a_duration_at_least_zero(value, ok):
+    from selaxis import _arrays
+
+    if ok:
+        assert _arrays.nonnegative_number("hold", value, "s") == float(value)
+    else:
+        with pytest.raises(sx.InputError, match=r"hold must be a finite number >= 0 \(s\)"):
+            _arrays.nonnegative_number("hold", value, "s")
+
+
+# ------------------------------------------------------------------ NNLS: enumeration and SciPy
+@pytest.mark.parametrize("m", [2, 3, 4, 5, 6])
+@pytest.mark.parametrize("batch", [(), (4,), (3, 2)])
+def test_the_enumeration_and_scipys_nnls_agree(monkeypatch, batch, m):
+    from selaxis import _nnls
+
+    rng = np.random.default_rng(10 * m + len(batch))
+    P = rng.normal(size=batch + (7, m))
+    b = rng.normal(size=batch + (7,)) * 3.0
+    shared = P[(0,) * len(batch)] if batch else P  # one matrix for every right-hand side
+    default = _nnls.nonnegative_least_squares(P, b)
+    default_shared = _nnls.nonnegative_least_squares(shared, b)
+    monkeypatch.setattr(_nnls, "ENUMERATE_MAX", 99)
+    enumerated = _nnls.nonnegative_least_squares(P, b)
+    enumerated_shared = _nnls.nonnegative_least_squares(shared, b)
+    monkeypatch.setattr(_nnls, "ENUMERATE_MAX", 0)
+    scipy = _nnls.nonnegative_least_squares(P, b)
+    scipy_shared = _nnls.nonnegative_least_squares(shared, b)
+    for got in (default, enumerated, scipy, default_shared, enumerated_shared, scipy_shared):
+        assert got.shape == batch + (m,)
+        assert np.all(got >= 0.0)
+    np.testing.assert_allclose(enumerated, scipy, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(enumerated_shared, scipy_shared, rtol=0, atol=1e-9)
+    # the default takes the enumeration up to three tendons and SciPy above, bit for bit
+    np.testing.assert_array_equal(default, enumerated if m <= 3 else scipy)
+    np.testing.assert_array_equal(default_shared, enumerated_shared if m <= 3 else scipy_shared)
+    # and each is a minimum: no f >= 0 nearby has a smaller residual (KKT: P^T (P f - b) >= 0,
+    # zero where f > 0)
+    grad = np.einsum("...nm,...n->...m", P, np.einsum("...nm,...m->...n", P, scipy) - b)
+    assert np.all(grad >= -1e-8)
+    np.testing.assert_allclose(np.where(scipy > 1e-9, grad, 0.0), 0.0, atol=1e-8)
+
+
+# ------------------------------------------------------------------ the planner's ranking
+def test_the_planner_ranks_named_keys_reaching_plans_first():
+    from selaxis import planning
+    from selaxis.workspace import melt_options
+
+    opt_axes, opt_tendon = melt_options(EL)
+    pull = np.zeros(EL.n_tendons)
+    pull[opt_tendon[0]] = 6.0
+    reached = sx.forward_statics(EL, opt_axes[0], pull).tip[:3, 3]  # one candidate hits it
+    goal = planning._goal(EL, reached, None, None, 20.0, 0.5, np.radians(2.0), {})
+    forces = np.array([0.0, 2.0, 6.0, 12.0])
+    seqs = planning._Sequences(
+        np.repeat(opt_axes[:, None], len(forces), 0),
+        np.repeat(opt_tendon[:, None], len(forces), 0),
+        np.tile(forces, len(opt_axes))[:, None],
+    )
+    ranking = planning._ranked(EL, goal, [], seqs)
+    assert len(ranking) == len(seqs.tendon)
+    assert all(isinstance(r, planning._Ranked) and isinstance(r.key, planning._Key) for r in ranking)
+    for r in ranking:
+        assert r.key.misses == (0 if r.choice.reaches else 1)
+        assert r.key.steps == max(int((r.choice.force > 0).sum()), 1)
+        assert r.key.total_force == float(r.choice.force.sum())
+    hits = [r for r in ranking if r.choice.reaches]
+    misses = [r for r in ranking if not r.choice.reaches]
+    assert hits and misses and [id(r) for r in ranking] == [id(r) for r in hits + misses]  # reaching first
+    # those that reach by fewest steps, then least force; the others nearest first
+    order = [(r.key.steps, r.key.total_force) for r in hits]
+    assert order == sorted(order)
+    near = [r.key.distance for r in misses]
+    assert near == sorted(near)

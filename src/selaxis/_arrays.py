@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -104,6 +105,14 @@ def as_forces(value: ArrayLike, n_tendons: int, name: str = "forces") -> NDArray
     return arr
 
 
+def single_forces(value: ArrayLike, n_tendons: int, name: str = "forces") -> NDArray[np.float64]:
+    """One set of tendon forces (:func:`as_forces` without a batch), N, shape (m,)."""
+    arr = as_forces(value, n_tendons, name)
+    if arr.ndim != 1:
+        raise InputError(f"{name} must have shape ({n_tendons},), got shape {arr.shape}")
+    return arr
+
+
 def frozen(a: NDArray[Any]) -> NDArray[Any]:
     """Mark an array this code has just made, and shares with no one, read-only; return it.
 
@@ -144,28 +153,64 @@ def hat(w: NDArray[np.float64]) -> NDArray[np.float64]:
     )
 
 
-def _positive(name: str, value: object, unit: str, integer: bool) -> float:
-    ok = not isinstance(value, (bool, np.bool_))
-    if integer:
-        ok = ok and isinstance(value, (int, np.integer))
+def _unit(unit: str) -> str:
+    return f" ({unit})" if unit else ""
+
+
+def finite_number(name: str, value: object, unit: str = "") -> float:
+    """A finite real scalar as a float; booleans and strings are not numbers (``float("5")`` would
+    read one)."""
+    x = None
+    if not isinstance(value, (bool, np.bool_, str, bytes)):
+        try:
+            x = float(value)  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            pass
+    if x is None or not math.isfinite(x):
+        raise InputError(f"{name} must be a finite number{_unit(unit)}, got {value!r}")
+    return x
+
+
+def _signed(name: str, value: object, unit: str, positive: bool) -> float:
+    """A finite number > 0 (``positive``) or >= 0."""
     try:
-        ok = ok and bool(np.isfinite(value)) and value > 0  # type: ignore[operator, call-overload]
-    except TypeError:
-        ok = False
-    if not ok:
-        kind = "a whole number >= 1" if integer else "a positive number"
-        raise InputError(f"{name} must be {kind}{' (' + unit + ')' if unit else ''}, got {value!r}")
-    return float(value)  # type: ignore[arg-type]
+        x = finite_number(name, value, unit)
+    except InputError:
+        x = math.nan
+    if not (x > 0.0 if positive else x >= 0.0):
+        kind = "a finite positive number" if positive else "a finite number >= 0"
+        raise InputError(f"{name} must be {kind}{_unit(unit)}, got {value!r}")
+    return x
 
 
 def positive_number(name: str, value: object, unit: str = "") -> float:
     """A finite positive scalar; booleans are not numbers."""
-    return _positive(name, value, unit, integer=False)
+    return _signed(name, value, unit, positive=True)
+
+
+def nonnegative_number(name: str, value: object, unit: str = "") -> float:
+    """A finite scalar >= 0; booleans are not numbers."""
+    return _signed(name, value, unit, positive=False)
+
+
+def whole_number(name: str, value: object, low: int = 1, unit: str = "") -> int:
+    """An integer >= ``low``; booleans and floats (even 2.0) are not whole numbers here."""
+    ok = isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+    if not (ok and value >= low):  # type: ignore[operator]
+        raise InputError(f"{name} must be a whole number >= {low}{_unit(unit)}, got {value!r}")
+    return int(value)  # type: ignore[call-overload]
 
 
 def positive_integer(name: str, value: object, unit: str = "") -> int:
     """A whole number >= 1; booleans are not numbers."""
-    return int(_positive(name, value, unit, integer=True))
+    return whole_number(name, value, 1, unit)
+
+
+def boolean(name: str, value: object) -> bool:
+    """True or False (NumPy's booleans too); 1, 0 or "yes" are not."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise InputError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
 
 
 def seed_value(name: str, value: object) -> int:

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._arrays import as_forces
+from ._arrays import single_forces, whole_number
 from ._errors import InputError
 from ._scene import _scene
 from .geometry import Element
@@ -122,12 +122,8 @@ def animate_force_ramp(
     matplotlib.animation.FuncAnimation
     """
     ax_sel = _single_axes(element, axes)
-    f = as_forces(forces, element.n_tendons)
-    if f.ndim != 1:
-        raise InputError(f"forces must have shape ({element.n_tendons},), got shape {f.shape}")
-    if n_frames < 2:
-        raise InputError(f"n_frames must be at least 2, got {n_frames}")
-    ramp = np.linspace(0.0, 1.0, int(n_frames))[:, None] * f
+    f = single_forces(forces, element.n_tendons)
+    ramp = np.linspace(0.0, 1.0, whole_number("n_frames", n_frames, 2))[:, None] * f
     eq = forward_statics(element, ax_sel, ramp, convex=convex)
     frames = []
     for k in range(len(ramp)):
@@ -152,12 +148,11 @@ def _sequence_frames(
     memory: Memory = "reference",
 ) -> list[dict[str, Any]]:
     """Frames of a melt sequence: in each step the forces ramp up from the previous frozen shape."""
-    if frames_per_step < 2:
-        raise InputError(f"frames_per_step must be at least 2, got {frames_per_step}")
+    n_ramp = whole_number("frames_per_step", frames_per_step, 2)
     checked = [
         (
             _single_axes(element, axes, f"steps[{k}] axes"),
-            as_forces(forces, element.n_tendons, f"steps[{k}] forces"),
+            single_forces(forces, element.n_tendons, f"steps[{k}] forces"),
         )
         for k, axes, forces in _step_pairs(steps)
     ]
@@ -166,7 +161,7 @@ def _sequence_frames(
     states = pairwise(_states(MeltState(element, convex=convex, memory=memory), checked))
     frames: list[dict[str, Any]] = []
     for k, ((state, nxt), (ax_sel, f)) in enumerate(zip(states, checked, strict=True)):
-        ramp = np.linspace(0.0, 1.0, int(frames_per_step))[:, None] * f
+        ramp = np.linspace(0.0, 1.0, n_ramp)[:, None] * f
         eq = forward_statics(
             element,
             ax_sel,

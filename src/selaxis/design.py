@@ -38,7 +38,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ._arrays import as_float_array, positive_integer, positive_number, seed_value
+from ._arrays import as_float_array, boolean, positive_integer, positive_number, seed_value
 from ._distributed import check_client, run_tasks
 from ._errors import ElementFileError, InputError
 from .geometry import TRANSVERSE_DEG, Element, FoldLine, Tendon
@@ -139,8 +139,7 @@ class Task:
 
     def __post_init__(self) -> None:
         _check_convex(self.convex)
-        if not isinstance(self.self_contact, (bool, np.bool_)):
-            raise InputError(f"self_contact must be true or false, got {self.self_contact!r}")
+        object.__setattr__(self, "self_contact", boolean("self_contact", self.self_contact))
         object.__setattr__(self, "gravity", one_gravity(self.gravity))
         if not self.targets or not all(isinstance(t, Target) for t in self.targets):
             raise InputError(f"targets must be a non-empty sequence of Target, got {self.targets!r:.80}")

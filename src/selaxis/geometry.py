@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import frozen, hat
+from ._arrays import finite_number, frozen, hat, nonnegative_number, positive_integer, positive_number
 from ._errors import InputError
 
 __all__ = [
@@ -52,20 +52,6 @@ K_DIAGONAL_MELTED_STD = 1.0
 K_SOLID_STD = 11.0
 
 
-def _finite_positive(name: str, value: Any) -> float:
-    x = _finite(name, value)
-    if x <= 0.0:
-        raise InputError(f"{name} must be a finite positive number, got {value!r}")
-    return x
-
-
-def _finite_nonnegative(name: str, value: Any) -> float:
-    x = _finite(name, value)
-    if x < 0.0:
-        raise InputError(f"{name} must be a finite number >= 0, got {value!r}")
-    return x
-
-
 def _sequence(name: str, value: Any, unit: str) -> tuple[Any, ...]:
     """``value`` as a tuple of items, refusing a string (``"555"`` is not three 5 mm segments) and
     anything that is not a sequence of numbers."""
@@ -75,19 +61,6 @@ def _sequence(name: str, value: Any, unit: str) -> tuple[Any, ...]:
         return tuple(value)
     except TypeError:
         raise InputError(f"{name} must be a sequence of numbers ({unit}), got {value!r}") from None
-
-
-def _finite(name: str, value: Any) -> float:
-    # float("5") would read a string as a number: a design's numbers must be numbers.
-    if isinstance(value, (bool, np.bool_, str, bytes)):
-        raise InputError(f"{name} must be a number, got {value!r}")
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(x):
-        raise InputError(f"{name} must be finite, got {value!r}")
-    return x
 
 
 @dataclass(frozen=True)
@@ -114,16 +87,16 @@ class FoldLine:
     stiffness_std: float = 0.0
 
     def __post_init__(self) -> None:
-        angle = _finite("fold line angle", self.angle) % math.pi
+        angle = finite_number("fold line angle", self.angle) % math.pi
         # A line within a few ulps of the x axis cannot bend the strip about y.
         if angle < 1e3 * np.finfo(float).eps or math.pi - angle < 1e3 * np.finfo(float).eps:
             raise InputError(
                 f"fold line angle must not be parallel to the strip (x axis), got {self.angle!r} rad"
             )
         object.__setattr__(self, "angle", angle)
-        object.__setattr__(self, "stiffness", _finite_positive("fold line stiffness", self.stiffness))
+        object.__setattr__(self, "stiffness", positive_number("fold line stiffness", self.stiffness))
         object.__setattr__(
-            self, "stiffness_std", _finite_nonnegative("fold line stiffness_std", self.stiffness_std)
+            self, "stiffness_std", nonnegative_number("fold line stiffness_std", self.stiffness_std)
         )
 
     @classmethod
@@ -131,7 +104,7 @@ class FoldLine:
         cls, angle_deg: float, stiffness: float, name: str = "", stiffness_std: float = 0.0
     ) -> FoldLine:
         """Build a fold line from an angle in degrees (from +x toward +y)."""
-        return cls(math.radians(_finite("angle_deg", angle_deg)), stiffness, name, stiffness_std)
+        return cls(math.radians(finite_number("angle_deg", angle_deg)), stiffness, name, stiffness_std)
 
     @property
     def rotation_axis(self) -> NDArray[np.float64]:
@@ -164,8 +137,8 @@ class Tendon:
     name: str = ""
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "y", _finite("tendon y", self.y))
-        z = _finite("tendon z", self.z)
+        object.__setattr__(self, "y", finite_number("tendon y", self.y))
+        z = finite_number("tendon z", self.z)
         if z == 0.0:
             raise InputError("tendon z must be non-zero (a tendon on the mid-plane has no moment arm)")
         object.__setattr__(self, "z", z)
@@ -173,7 +146,7 @@ class Tendon:
             object.__setattr__(
                 self,
                 "fixation_x",
-                tuple(_finite("tendon fixation_x", x) for x in self.fixation_x),
+                tuple(finite_number("tendon fixation_x", x) for x in self.fixation_x),
             )
 
 
@@ -238,18 +211,18 @@ class Element:
 
     def __post_init__(self) -> None:
         lengths = tuple(
-            _finite_positive(f"segment_lengths[{i}]", x)
+            positive_number(f"segment_lengths[{i}]", x)
             for i, x in enumerate(_sequence("segment_lengths", self.segment_lengths, "mm"))
         )
         if not lengths:
             raise InputError("an element needs at least one segment, got segment_lengths=()")
         n = len(lengths)
         object.__setattr__(self, "segment_lengths", lengths)
-        object.__setattr__(self, "width", _finite_positive("width", self.width))
-        object.__setattr__(self, "thickness", _finite_positive("thickness", self.thickness))
-        object.__setattr__(self, "density", _finite_positive("density (kg/m^3)", self.density))
+        object.__setattr__(self, "width", positive_number("width", self.width))
+        object.__setattr__(self, "thickness", positive_number("thickness", self.thickness))
+        object.__setattr__(self, "density", positive_number("density (kg/m^3)", self.density))
         object.__setattr__(
-            self, "solid_validity", _finite_positive("solid_validity (rad)", self.solid_validity)
+            self, "solid_validity", positive_number("solid_validity (rad)", self.solid_validity)
         )
         cands = tuple(tuple(c) for c in self.candidates)
         if len(cands) != n:
@@ -270,7 +243,7 @@ class Element:
                         f"{i + 1} (length {lengths[i]:g} mm) before crossing the {self.width:g} mm width"
                     )
         solid = tuple(
-            _finite_positive(f"solid_stiffness[{i}]", x)
+            positive_number(f"solid_stiffness[{i}]", x)
             for i, x in enumerate(_sequence("solid_stiffness", self.solid_stiffness, "N·mm/rad"))
         )
         if len(solid) != n:
@@ -284,7 +257,7 @@ class Element:
         object.__setattr__(
             self,
             "solid_stiffness_std",
-            tuple(_finite_nonnegative(f"solid_stiffness_std[{i}]", x) for i, x in enumerate(solid_std)),
+            tuple(nonnegative_number(f"solid_stiffness_std[{i}]", x) for i, x in enumerate(solid_std)),
         )
         tendons = tuple(self.tendons)
         if not tendons:
@@ -345,12 +318,11 @@ class Element:
             Candidate fold lines shared by every segment (default: the paper's three, with the
             diagonals running corner to corner of a ``length`` x ``width`` segment).
         """
-        if isinstance(n_segments, bool) or not isinstance(n_segments, (int, np.integer)) or n_segments < 1:
-            raise InputError(f"n_segments must be an integer >= 1, got {n_segments!r}")
-        length = _finite_positive("length", length)
-        width = _finite_positive("width", width)
+        n_segments = positive_integer("n_segments", n_segments)
+        length = positive_number("length", length)
+        width = positive_number("width", width)
         group = tuple(candidates) if candidates is not None else _default_candidates(length, width)
-        offset = _finite_positive("offset", offset)
+        offset = positive_number("offset", offset)
         return cls(
             segment_lengths=(length,) * int(n_segments),
             width=width,
@@ -377,7 +349,7 @@ class Element:
         joint's cross-section, so ``factor = I_new / I_ref`` (or ``E_new / E_ref``) carries Table I
         to another geometry or material.
         """
-        f = _finite_positive("factor", factor)
+        f = positive_number("factor", factor)
         cands = tuple(
             tuple(FoldLine(c.angle, c.stiffness * f, c.name, c.stiffness_std * f) for c in group)
             for group in self.candidates

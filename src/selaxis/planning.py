@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import as_float_array, positive_integer, positive_number, seed_value
+from ._arrays import as_float_array, boolean, positive_integer, positive_number, seed_value
 from ._errors import InputError, UnreachableError
 from .geometry import Element
 from .gravity import one_gravity
@@ -412,20 +412,35 @@ def _beam(pool: _Pool, size: int, rng: np.random.Generator) -> NDArray[np.intp]:
     return np.concatenate([near, rng.choice(rest, min(len(rest), size // 2), replace=False)])
 
 
-#: Sort key of a candidate, preferred first: (0, 0, steps, total force, cost) for one that reaches
-#: the goal, (1, cost to 1e-9 mm, steps, total force, 0) for one that does not (cost inf: unusable).
-_Key = tuple[int, float, int, float, float]
+@dataclass(frozen=True, order=True)
+class _Key:
+    """Sort key of a candidate, preferred first (compared field by field, in this order): one that
+    reaches the goal by (steps, total force, cost), then the others by cost (to 1e-9 mm; inf:
+    unusable), equally near ones by steps and total force."""
+
+    misses: int  # 0: reaches the goal, 1: does not
+    distance: float  # the cost rounded to 1e-9 mm where it misses, else 0
+    steps: int  # steps with force
+    total_force: float  # N
+    cost: float  # the cost where it reaches, else 0
+
+
+@dataclass(frozen=True)
+class _Ranked:
+    """A candidate and its sort key."""
+
+    key: _Key
+    choice: _Choice
 
 
 #: Candidates with their sort keys, preferred first (:func:`_ranked`).
-_Ranking = list[tuple[_Key, _Choice]]
+_Ranking = list[_Ranked]
 
 
 def _ranked(element: Element, goal: _Goal, ranking: _Ranking, seqs: _Sequences) -> _Ranking:
-    """``ranking`` with the candidates ``seqs`` added by their sort keys (:data:`_Key`), preferred
-    first: reachable ones by (steps, total force, cost), then the rest by cost. Each batch of
-    candidates is replayed once, when it is added (the sort is stable: equal keys keep the order
-    the candidates were found in)."""
+    """``ranking`` with the candidates ``seqs`` added by their sort keys (:class:`_Key`), preferred
+    first. Each batch of candidates is replayed once, when it is added (the sort is stable: equal
+    keys keep the order the candidates were found in)."""
     err, ok = _sequence_errors(element, goal, seqs)
     cost = np.where(ok, goal.cost(err), np.inf)
     reach = ok & goal.within(err)
@@ -433,13 +448,12 @@ def _ranked(element: Element, goal: _Goal, ranking: _Ranking, seqs: _Sequences) 
     rows = list(ranking)
     for b in range(len(seqs.tendon)):
         total = float(seqs.force[b].sum())
-        key: _Key
         if reach[b]:
-            key = (0, 0.0, int(n_eff[b]), total, float(cost[b]))
-        else:  # nearest first; equally near (to 1e-9 mm) plans by steps and force
-            key = (1, round(float(cost[b]), 9), int(n_eff[b]), total, 0.0)
-        rows.append((key, _Choice(seqs.axes[b], seqs.tendon[b], seqs.force[b], bool(reach[b]))))
-    rows.sort(key=lambda r: r[0])
+            key = _Key(0, 0.0, int(n_eff[b]), total, float(cost[b]))
+        else:
+            key = _Key(1, round(float(cost[b]), 9), int(n_eff[b]), total, 0.0)
+        rows.append(_Ranked(key, _Choice(seqs.axes[b], seqs.tendon[b], seqs.force[b], bool(reach[b]))))
+    rows.sort(key=lambda r: r.key)
     return rows
 
 
@@ -497,14 +511,14 @@ def _robust_select(
     """Among the ``n_robust`` nominally preferred candidates of ``ranked`` (those within tolerance
     if there are any, else every usable one), the one with the lowest expected tip error under the
     stiffness spread; also the expected error of the nominal choice."""
-    rows = [r for r in ranked if r[0][0] == 0] or [r for r in ranked if np.isfinite(r[0][1])]
+    rows = [r for r in ranked if r.key.misses == 0] or [r for r in ranked if np.isfinite(r.key.distance)]
     rows = rows[:n_robust]
     if not rows:  # nothing usable to compare: the nominal choice stands
-        return _RobustChoice(ranked[0][1], None, None)
-    plans = [_plan_steps(element, choice) for _, choice in rows]
+        return _RobustChoice(ranked[0].choice, None, None)
+    plans = [_plan_steps(element, r.choice) for r in rows]
     expected = _expected_errors(element, goal, plans, samples, seed)
     i = int(np.argmin(expected))  # the first of equals: nominal order breaks ties
-    return _RobustChoice(rows[i][1], float(expected[i]), float(expected[0]))
+    return _RobustChoice(rows[i].choice, float(expected[i]), float(expected[0]))
 
 
 def _finish(element: Element, goal: _Goal, choice: _Choice, evaluated: int) -> Plan:
@@ -687,15 +701,13 @@ def plan(
     budget = positive_integer("budget", budget, "")
     n_refine = positive_integer("n_refine", n_refine, "")
     weight = positive_number("orientation_weight", orientation_weight, "mm/rad")
-    if not isinstance(robust, (bool, np.bool_)):
-        raise InputError(f"robust must be True or False, got {robust!r}")
+    robust = boolean("robust", robust)
     samples = positive_integer("samples", samples, "")
     if progress is not None and not callable(progress):
         raise InputError(f"progress must be a callable progress(done, total), got {progress!r}")
     goal = _goal(element, target, target_rotation, target_shape, weight, tol, angle_tol, {})
     _check_convex(convex)
-    if not isinstance(self_contact, (bool, np.bool_)):
-        raise InputError(f"self_contact must be True or False, got {self_contact!r}")
+    self_contact = boolean("self_contact", self_contact)
     statics = {"convex": convex, "gravity": one_gravity(gravity), "self_contact": bool(self_contact)}
     goal = replace(goal, statics=statics)
     rng = np.random.default_rng(seed_value("seed", seed))
@@ -727,7 +739,7 @@ def plan(
     one = _Sequences(opt_axes[q, None], opt_tendon[q, None], grid[i][:, None])
     ranked = _ranked(element, goal, [], _refine(element, goal, one, lo[:, None], hi[:, None], force_max, 1))
     evaluated += (2 * _GOLDEN_ITERATIONS + 2) * len(q)
-    best = ranked[0][1]
+    best = ranked[0].choice
     report(1)
 
     # ---- more steps, only while the target is not reached; the beam's first pool is the one-step
@@ -756,7 +768,7 @@ def plan(
         )
         evaluated += 3 * start.shape[1] * (2 * _GOLDEN_ITERATIONS + 1) * len(top)
         ranked = _ranked(element, goal, ranked, refined)
-        best = ranked[0][1]
+        best = ranked[0].choice
         report(k)
     robust_choice = None
     if robust:

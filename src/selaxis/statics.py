@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _kernel
-from ._arrays import EPS, FORCE_LIMIT_N, as_float_array, as_forces, positive_integer, positive_number
+from ._arrays import EPS, FORCE_LIMIT_N, as_float_array, as_forces, boolean, positive_integer, positive_number
 from ._errors import ConvergenceError, InputError
 from ._joint import (
     LIMIT_TOL,
@@ -861,8 +861,7 @@ def _inverse_model(
     gravity: ArrayLike | None,
 ) -> InverseStatics:
     """:func:`inverse_statics` in the paper's model (no contact)."""
-    if not isinstance(nearest, (bool, np.bool_)):
-        raise InputError(f"nearest must be True or False, got {nearest!r}")
+    nearest = boolean("nearest", nearest)
     theta_tol = positive_number("theta_tol", theta_tol, "rad")
     force_max = positive_number("force_max", force_max, "N")
     plain = gravity is None and frozen is None and rest is None

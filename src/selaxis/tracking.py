@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import as_float_array, positive_number
+from ._arrays import as_float_array, nonnegative_number, positive_number
 from ._errors import InputError, UnreachableError
 from .dynamics import _checked_model, _mujoco, _readonly
 from .geometry import Element
@@ -263,9 +263,7 @@ def follow(
     ax = _single_axes(element, axes)
     frozen = None if state is None else state.frozen
     T = positive_number("duration", duration, "s")
-    hold = float(hold)
-    if not np.isfinite(hold) or hold < 0:
-        raise InputError(f"hold must be a duration >= 0 s, got {hold!r}")
+    hold = nonnegative_number("hold", hold, "s")
     gp = positive_number("gain", gain) if feedback else 0.0
     gd = positive_number("damping_gain", damping_gain, "s") if feedback else 0.0
     dt_c = positive_number("control_dt", control_dt, "s")

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import as_forces, batch_shape, positive_integer, seed_value
+from ._arrays import as_forces, batch_shape, boolean, positive_integer, seed_value
 from ._errors import InputError
 from ._parameters import GEOMETRY, ParameterSet, convex_keyword, parameter_set, stiffness_names
 from .geometry import Element, FoldLine, as_axes
@@ -177,8 +177,7 @@ def _steps(element: Element, steps: Any) -> tuple[list[tuple[NDArray, NDArray]],
 
 def _physics(convex: ConvexModel | None, memory: str, gravity: ArrayLike | None, self_contact: bool) -> dict:
     """The MeltState keywords of a replay: the statics' own defaults where nothing is given."""
-    if not isinstance(self_contact, (bool, np.bool_)):
-        raise InputError(f"self_contact must be True or False, got {self_contact!r}")
+    self_contact = boolean("self_contact", self_contact)
     out: dict = dict(convex_keyword(convex))
     out["memory"] = memory
     out["self_contact"] = bool(self_contact)

@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _kernel
-from ._arrays import as_float_array, positive_integer, positive_number, seed_value
+from ._arrays import as_float_array, boolean, positive_integer, positive_number, seed_value
 from ._distributed import run_tasks
 from ._errors import InputError
 from .geometry import Element, as_axes
@@ -608,8 +608,7 @@ def sweep_workspace(
     total = (len(axes) + n_later * samples_per_step) * n_forces
     rng = np.random.default_rng(seed_value("seed", seed))
     g_vec = as_gravity(gravity)
-    if not isinstance(self_contact, (bool, np.bool_)):
-        raise InputError(f"self_contact must be True or False, got {self_contact!r}")
+    self_contact = boolean("self_contact", self_contact)
     if contact_limited not in CONTACT_LIMITED:
         raise InputError(f"contact_limited must be 'drop' or 'solve', got {contact_limited!r}")
     physics: dict[str, Any] = {

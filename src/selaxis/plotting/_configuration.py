@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._arrays import as_forces
+from .._arrays import single_forces
 from .._errors import InputError
 from ..geometry import Element
 from ..kinematics import FrozenShape, forward_kinematics
@@ -87,9 +87,7 @@ def plot_configuration(
     Axes3D
     """
     ax_sel, th = _check_single(element, axes, theta)
-    f = None if forces is None else as_forces(forces, element.n_tendons)
-    if f is not None and f.ndim != 1:
-        raise InputError(f"forces must have shape ({element.n_tendons},), got shape {f.shape}")
+    f = None if forces is None else single_forces(forces, element.n_tendons)
     mel = ax_sel if melted is None else _single_axes(element, melted, "melted")
     poses = forward_kinematics(element, ax_sel, th, frozen=frozen)
     ghost = ghost_cut = None

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._arrays import positive_number, whole_number
 from .._errors import InputError
 from ..geometry import Element
 from ..outlines import _single_axes
@@ -115,15 +116,10 @@ def angle_force_curve(
     AngleForceCurve
     """
     ax_sel = _single_axes(element, axes)
-    if isinstance(tendon, bool) or not isinstance(tendon, (int, np.integer)):
-        raise InputError(f"tendon must be an integer index, got {tendon!r}")
-    if not 0 <= tendon < element.n_tendons:
+    if not whole_number("tendon", tendon, 0) < element.n_tendons:
         raise InputError(f"tendon must be in 0 .. {element.n_tendons - 1}, got {tendon}")
-    if not (math.isfinite(force_max) and force_max > 0):
-        raise InputError(f"force_max must be a finite positive number (N), got {force_max!r}")
-    if n_points < 2:
-        raise InputError(f"n_points must be at least 2, got {n_points}")
-    f = np.linspace(0.0, force_max, int(n_points))
+    force_max = positive_number("force_max", force_max, "N")
+    f = np.linspace(0.0, force_max, whole_number("n_points", n_points, 2))
     eq = forward_statics(element, ax_sel, _pulled(element, tendon, f), convex=convex)  # type: ignore[arg-type]
     bound = eq.upper[0] if element.tendons[tendon].z > 0 else eq.lower[0]
     saturation: list[float | None] = []
