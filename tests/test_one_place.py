@@ -5,6 +5,8 @@ should say what they carry (named steps and small dataclasses instead of tuples)
 from __future__ import annotations
 
 import ast
+import importlib
+import types
 from pathlib import Path
 
 import numpy as np
@@ -236,3 +238,104 @@ def test_the_planner_ranks_named_keys_reaching_plans_first():
     assert order == sorted(order)
     near = [r.key.distance for r in misses]
     assert near == sorted(near)
+
+
+# ------------------------------------------------------------------ named steps and objects
+def _function(module: str, name: str) -> ast.FunctionDef:
+    tree = ast.parse((SRC / module).read_text(encoding="utf-8"))
+    return next(n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef) and n.name == name)
+
+
+def test_the_joint_descent_is_a_sequence_of_named_steps():
+    fn = _function("_joint.py", "_descend")
+    called = {n.func.id for n in ast.walk(fn) if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)}
+    steps = {"_open_bracket", "_leave_balanced_maximum", "_grid_bracket", "_kink_bracket", "_close_bracket"}
+    assert steps <= called
+    assert fn.end_lineno - fn.lineno < 45  # was 130 lines of five phases
+    for step in steps:
+        one = _function("_joint.py", step)
+        assert ast.get_docstring(one), step
+
+
+def test_the_statics_problem_is_a_named_object():
+    from dataclasses import fields, is_dataclass
+
+    from selaxis import statics
+
+    built = statics._problem(EL, (1, 0, 3), [[2.0, 0.0], [0.0, 3.0]], None, "wrap")
+    assert is_dataclass(built) and not isinstance(built, tuple)
+    assert [f.name for f in fields(built)] == ["axes", "forces", "frozen", "batch", "joints"]
+    assert built.batch == (2,) and built.forces.shape == (2, 2) and built.frozen is None
+    assert built.joints.k.shape[0] == 2 * EL.n_segments  # one row per joint and case
+
+
+def test_no_test_compares_an_expression_with_itself():
+    """A result compared with itself passes whatever the code does (issue 12's tautologies)."""
+    found = []
+    for path in sorted((SRC.parents[1] / "tests").glob("test_*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            pairs = []
+            if isinstance(node, ast.Call) and len(node.args) >= 2:
+                name = ast.unparse(node.func)
+                if any(
+                    k in name for k in ("assert_allclose", "assert_array_equal", "assert_equal", "isclose")
+                ):
+                    pairs.append((node.args[0], node.args[1]))
+            if isinstance(node, ast.Compare):
+                pairs += list(zip([node.left, *node.comparators[:-1]], node.comparators, strict=True))
+            for a, b in pairs:
+                if ast.unparse(a) == ast.unparse(b):
+                    found.append(f"{path.name}:{node.lineno}")
+    assert found == []
+
+
+# ------------------------------------------------------------------ work done once
+def test_gravitys_diagnosis_evaluates_its_terms_once(monkeypatch):
+    from selaxis import gravity, statics
+
+    g = np.array([0.0, 0.0, -9.81])
+    eq = sx.forward_statics(EL, (1, 0, 3), [[2.0, 0.0], [0.0, 3.0]], gravity=g, self_contact=False)
+    p = statics._problem(EL, eq.axes, eq.forces, None, "wrap", eq.theta.shape[:-1])
+    grav = gravity.GravityModel.build(EL, eq.axes, g, None, p.batch)
+    flat = eq.theta.reshape(-1)
+    calls = []
+    terms = gravity.GravityModel.terms
+    monkeypatch.setattr(
+        gravity.GravityModel, "terms", lambda self, *a, **k: calls.append(k) or terms(self, *a, **k)
+    )
+    diag = gravity.coupled_diagnosis(p.joints, grav, flat, 1e-10)
+    assert len(calls) == 1
+    # the diagnosis is forward statics' own: the equilibrium it reported stable and balanced
+    assert diag.stable.all() and diag.balanced.all() and eq.stable.all()
+    # the slopes carry gravity's torque, summed with the joints' (one-sided at theta)
+    g_l, g_r, *_ = p.joints.one_sided(flat)
+    torque = terms(grav, eq.theta).gradient.reshape(-1)
+    np.testing.assert_allclose(
+        gravity.coupled_one_sided(p.joints, grav, flat, p.joints.one_sided(flat)[:5])[0], g_l + torque
+    )
+
+
+def test_designs_early_stop_keeps_its_best_instead_of_rescanning(monkeypatch):
+    design = importlib.import_module("selaxis.design")  # selaxis.design is the function
+
+    # canned scores: objective = the design's first variable; it reaches every target below 1
+    def fake(task, base, space, x):
+        obj = float(x[0])
+        e = design.Evaluation({"v": obj}, obj, np.array([obj]), 1.0, None, True, np.array([obj < 1.0]))
+        return e, None
+
+    monkeypatch.setattr(design, "_evaluate_with_plans", fake)
+    space = types.SimpleNamespace(integer=np.array([False]))
+    search = design._Search(None, None, space, None, 100, None, stop_early=True)  # type: ignore[arg-type]
+    search(np.array([[5.0, 3.0, 3.0, 4.0]]))  # DE passes (n_vars, S)
+    assert search.best is search.history[1]  # the first of the two least
+    assert search.best is min(search.history, key=lambda e: e.objective)
+    with pytest.raises(design._Reached):
+        search(np.array([[2.0, 0.5, 0.2]]))
+    assert [e.objective for e in search.history] == [5.0, 3.0, 3.0, 4.0, 2.0, 0.5]  # stops at 0.5
+    assert search.best is search.history[-1]
+    # without the early stop every design is scored
+    search = design._Search(None, None, space, None, 100, None)  # type: ignore[arg-type]
+    out = search(np.array([[2.0, 0.5, 0.2]]))
+    np.testing.assert_array_equal(out, [2.0, 0.5, 0.2])
+    assert search.best is search.history[2]

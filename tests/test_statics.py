@@ -196,6 +196,9 @@ def test_co_contraction_buckles_a_transverse_joint(element):
     assert v[1] < v[0] and v[2] < v[0]
     eq = sx.forward_statics(element, (3, 3, 3), [40.0, 40.0], convex="arc", self_contact=False)
     assert eq.converged and eq.stable and np.all(np.abs(eq.theta) > 0.1)
+    # the buckled shape it reports is downhill of the flat one, in the public energy
+    v_eq = sx.potential_energy(element, (3, 3, 3), eq.theta, [40.0, 40.0], convex="arc")
+    assert v_eq < v[0] - 1.0
 
 
 def test_unreachable_target_and_nearest(element):

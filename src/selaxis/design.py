@@ -649,6 +649,8 @@ class _Search:
         self.cache: dict[bytes, Evaluation] = {}
         self.history: list[Evaluation] = []
         self.keys: list[bytes] = []  # of the history's designs
+        #: The first of the history's least objectives (kept as it grows, not rescanned).
+        self.best: Evaluation | None = None
         #: The plans of the designs scored in this process (by key), for the result.
         self.plans: dict[bytes, list[Plan] | None] = {}
 
@@ -681,14 +683,15 @@ class _Search:
             if k not in self.cache:  # in process: one design at a time, its plans kept
                 self.cache[k], self.plans[k] = _evaluate_with_plans(*task(k))
                 tick(0)
-            self.history.append(self.cache[k])
+            scored = self.cache[k]
+            self.history.append(scored)
             self.keys.append(k)
+            if self.best is None or scored.objective < self.best.objective:
+                self.best = scored
             # As soon as the best design scored reaches every target (the same design, and the same
             # history, with or without a client: the history stops at it in generation order).
-            if self.stop_early:
-                best = min(self.history, key=lambda e: e.objective)
-                if best.feasible and best.reached.all():
-                    raise _Reached
+            if self.stop_early and self.best.feasible and self.best.reached.all():
+                raise _Reached
         if self.progress is not None:
             self.progress(min(len(self.history), self.budget), self.budget)
         return np.array([self.cache[k].objective for k in keys])

@@ -277,11 +277,13 @@ def coupled_state(
     grav: GravityModel | None,
     theta: NDArray[np.float64],
     direction: NDArray[np.float64] | float | None = None,
+    terms: _GravityTerms | None = None,
 ) -> CoupledState:
     """The full energy ``sum_i V_i + V_g`` and its exact derivatives at theta (M, N); the joints'
     alone when ``grav`` is None. ``direction`` (+1 or -1, broadcastable to (M, N)) picks the
     one-sided derivatives where a joint's summed bend is zero (a kink of the tendon term), as for
-    :meth:`selaxis.tendons.SpanModel.spans`."""
+    :meth:`selaxis.tendons.SpanModel.spans`. ``terms`` is ``grav.terms(theta)`` where the caller
+    has it already."""
     m_rows, n = theta.shape
     flat = theta.reshape(-1)
     side = None if direction is None else np.broadcast_to(direction, theta.shape).reshape(-1)
@@ -292,7 +294,7 @@ def coupled_state(
     scale = (np.abs(prob.k * flat) + (prob.f * np.abs(s1)).sum(-1)).reshape(m_rows, n) + EPS
     if grav is None:
         return CoupledState(v, g, H, scale)
-    terms = grav.terms(theta)
+    terms = grav.terms(theta) if terms is None else terms
     assert terms.hessian is not None
     return CoupledState(
         v + terms.energy, g + terms.gradient, H + terms.hessian, scale + np.abs(terms.gradient)
@@ -420,10 +422,10 @@ def coupled_one_sided(
     g_l, g_r, _, _, energy = one_sided
     n = grav.element.n_segments
     theta = theta_rows.reshape(-1, n)
-    terms = grav.terms(theta, hessian=False)  # (coupled_state below takes the Hessian)
+    terms = grav.terms(theta)  # once, for the slopes here and the Hessian of coupled_state
     G = terms.gradient.reshape(-1)
     g_l, g_r = g_l + G, g_r + G
-    state = coupled_state(prob, grav, theta)
+    state = coupled_state(prob, grav, theta, terms=terms)
     bound_tol = LIMIT_TOL
     free = _free(theta, state.gradient, prob.lower.reshape(-1, n), prob.upper.reshape(-1, n), bound_tol)
     mask = free[..., :, None] & free[..., None, :]
