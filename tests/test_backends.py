@@ -288,14 +288,14 @@ def test_a_first_compile_is_announced(tmp_path):
 
 
 def test_a_reachable_single_inverse_target_skips_the_nearest_search(element, monkeypatch):
-    from selaxis import inverse_statics, statics
+    from selaxis import _inverse, inverse_statics
 
     target = forward_statics(element, [1, 2, 3], [4.0, 0.0]).theta
 
     def forbidden(*args, **kwargs):
         raise AssertionError("the nearest-point search ran for a reachable target")
 
-    monkeypatch.setattr(statics, "_nearest_in_chunks", forbidden)
+    monkeypatch.setattr(_inverse, "_nearest_in_chunks", forbidden)
     inv = inverse_statics(element, [1, 2, 3], target)
     assert inv.reachable and np.array_equal(inv.theta_nearest, target)
     with pytest.raises(AssertionError, match="nearest-point search"):  # and it would run where needed
@@ -306,7 +306,7 @@ def test_a_single_inverse_target_on_the_scalar_path_is_the_batched_answer(elemen
     """One reachable target takes the scalar path (free smooth joints, unique forces); a kink, a
     limit or co-contraction's null direction take the batched one. Either way a single call gives
     what the same target gives inside a batch."""
-    from selaxis import inverse_statics, statics
+    from selaxis import _inverse, inverse_statics
 
     rng = np.random.default_rng(11)
     c = 120
@@ -319,7 +319,7 @@ def test_a_single_inverse_target_on_the_scalar_path_is_the_batched_answer(elemen
     lean = 0
     for i in range(c):
         one = inverse_statics(element, axes[i], theta[i], self_contact=False)
-        lean += statics._inverse_one(element, axes[i].tolist(), theta[i].tolist(), "wrap", 1e-6) is not None
+        lean += _inverse._inverse_one(element, axes[i].tolist(), theta[i].tolist(), "wrap", 1e-6) is not None
         for fl in dataclasses.fields(one):
             if getattr(batch, fl.name) is None:  # interpenetrating: not checked in this model
                 assert getattr(one, fl.name) is None, fl.name
@@ -332,7 +332,7 @@ def test_a_single_inverse_target_on_the_scalar_path_is_the_batched_answer(elemen
     # onto their limits (one-sided conditions); all on the scalar path
     for axes_1, f_1 in (([3, 3, 3], 3.0), ([1, 1, 1], 3.0), ([3, 0, 3], 20.0), ([3, 3, 3], 20.0)):
         th1 = forward_statics(element, axes_1, [f_1, 0.0], self_contact=False).theta
-        lean_1 = statics._inverse_one(element, axes_1, th1.tolist(), "wrap", 1e-6)
+        lean_1 = _inverse._inverse_one(element, axes_1, th1.tolist(), "wrap", 1e-6)
         ref_1 = inverse_statics(element, [axes_1], th1[None], self_contact=False)
         assert lean_1 is not None and lean_1.forces_unique == ref_1.forces_unique[0]
         np.testing.assert_allclose(lean_1.forces_nonneg, ref_1.forces_nonneg[0], atol=1e-9)

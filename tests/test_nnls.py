@@ -152,7 +152,7 @@ def test_a_certain_full_rank_has_no_null_direction_by_the_svd():
         A = _two_columns(rng, int(rng.integers(1, 6)), 10.0 ** rng.uniform(-14, 0))
         A[rng.random(A.shape[0]) < 0.2] = 0.0  # rows of joints that are not free and smooth
         sv = np.concatenate([np.linalg.svd(A, compute_uv=False), [0.0, 0.0]])[:2]
-        null = sv <= 1e-9 * (sv.max() + 1.0)  # the test of statics._null_directions
+        null = sv <= 1e-9 * (sv.max() + 1.0)  # the test of _inverse._null_directions
         if surely_full_rank(A.tolist()):
             said += 1
             assert not null.any()

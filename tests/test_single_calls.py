@@ -174,14 +174,14 @@ def _inverse_cases(element: sx.Element, rng: np.random.Generator):
 def test_single_inverse_calls_are_the_batched_answer_for_every_kind_of_target(element):
     """Kinks, limits, co-contraction and unreachable targets: one call gives what the target gives
     inside a batch, whichever path (scalar, or the batched code for one) it takes."""
-    from selaxis import inverse_statics, statics
+    from selaxis import _inverse, inverse_statics
 
     axes, theta = _inverse_cases(element, np.random.default_rng(5))
     batch = inverse_statics(element, axes, theta)
     assert batch.reachable.any() and not batch.reachable.all()
     assert (~batch.forces_unique & batch.reachable).any()  # some co-contraction
     scalar = [
-        statics._inverse_one(element, a.tolist(), t.tolist(), "wrap", 1e-6) is not None
+        _inverse._inverse_one(element, a.tolist(), t.tolist(), "wrap", 1e-6) is not None
         for a, t in zip(axes, theta, strict=True)
     ]
     assert any(scalar) and not all(scalar)  # both paths taken
