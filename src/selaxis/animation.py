@@ -7,19 +7,20 @@ imported lazily; save the returned animation with ``anim.save("ramp.gif", writer
 from __future__ import annotations
 
 from collections.abc import Sequence
+from itertools import pairwise
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._arrays import as_forces
+from ._arrays import single_forces, whole_number
 from ._errors import InputError
 from ._scene import _scene
 from .geometry import Element
 from .kinematics import Memory, forward_kinematics
 from .outlines import _cut_axes, _single_axes
 from .plotting._draw import _describe, _render, _set_equal_limits
-from .sequences import MeltState, _step_pairs
+from .sequences import MeltState, _states, _step_pairs
 from .statics import forward_statics
 from .tendons import ConvexModel
 
@@ -121,12 +122,8 @@ def animate_force_ramp(
     matplotlib.animation.FuncAnimation
     """
     ax_sel = _single_axes(element, axes)
-    f = as_forces(forces, element.n_tendons)
-    if f.ndim != 1:
-        raise InputError(f"forces must have shape ({element.n_tendons},), got shape {f.shape}")
-    if n_frames < 2:
-        raise InputError(f"n_frames must be at least 2, got {n_frames}")
-    ramp = np.linspace(0.0, 1.0, int(n_frames))[:, None] * f
+    f = single_forces(forces, element.n_tendons)
+    ramp = np.linspace(0.0, 1.0, whole_number("n_frames", n_frames, 2))[:, None] * f
     eq = forward_statics(element, ax_sel, ramp, convex=convex)
     frames = []
     for k in range(len(ramp)):
@@ -151,14 +148,20 @@ def _sequence_frames(
     memory: Memory = "reference",
 ) -> list[dict[str, Any]]:
     """Frames of a melt sequence: in each step the forces ramp up from the previous frozen shape."""
-    if frames_per_step < 2:
-        raise InputError(f"frames_per_step must be at least 2, got {frames_per_step}")
-    state = MeltState(element, convex=convex, memory=memory)
+    n_ramp = whole_number("frames_per_step", frames_per_step, 2)
+    checked = [
+        (
+            _single_axes(element, axes, f"steps[{k}] axes"),
+            single_forces(forces, element.n_tendons, f"steps[{k}] forces"),
+        )
+        for k, axes, forces in _step_pairs(steps)
+    ]
+    if not checked:
+        raise InputError("steps must hold at least one (axes, forces) pair")
+    states = pairwise(_states(MeltState(element, convex=convex, memory=memory), checked))
     frames: list[dict[str, Any]] = []
-    for k, axes, forces in _step_pairs(steps):
-        ax_sel = _single_axes(element, axes, f"steps[{k}] axes")
-        f = as_forces(forces, element.n_tendons, f"steps[{k}] forces")
-        ramp = np.linspace(0.0, 1.0, int(frames_per_step))[:, None] * f
+    for k, ((state, nxt), (ax_sel, f)) in enumerate(zip(states, checked, strict=True)):
+        ramp = np.linspace(0.0, 1.0, n_ramp)[:, None] * f
         eq = forward_statics(
             element,
             ax_sel,
@@ -167,8 +170,7 @@ def _sequence_frames(
             convex=convex,  # type: ignore[arg-type]
             rest=state.rest(ax_sel),
         )
-        nxt = state.step(ax_sel, f)
-        cut = _cut_axes(nxt, len(nxt.steps) - 1)
+        cut = _cut_axes(nxt, k)
         for j in range(len(ramp)):
             frames.append(
                 {
@@ -180,9 +182,6 @@ def _sequence_frames(
                     "title": f"step {k + 1}: " + _describe(element, ax_sel, ramp[j]),
                 }
             )
-        state = nxt
-    if not frames:
-        raise InputError("steps must hold at least one (axes, forces) pair")
     return frames
 
 

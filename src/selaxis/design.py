@@ -38,7 +38,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ._arrays import as_float_array, positive_integer, positive_number, seed_value
+from ._arrays import as_float_array, boolean, positive_integer, positive_number, seed_value
 from ._distributed import check_client, run_tasks
 from ._errors import ElementFileError, InputError
 from .geometry import TRANSVERSE_DEG, Element, FoldLine, Tendon
@@ -139,8 +139,7 @@ class Task:
 
     def __post_init__(self) -> None:
         _check_convex(self.convex)
-        if not isinstance(self.self_contact, (bool, np.bool_)):
-            raise InputError(f"self_contact must be true or false, got {self.self_contact!r}")
+        object.__setattr__(self, "self_contact", boolean("self_contact", self.self_contact))
         object.__setattr__(self, "gravity", one_gravity(self.gravity))
         if not self.targets or not all(isinstance(t, Target) for t in self.targets):
             raise InputError(f"targets must be a non-empty sequence of Target, got {self.targets!r:.80}")
@@ -650,6 +649,8 @@ class _Search:
         self.cache: dict[bytes, Evaluation] = {}
         self.history: list[Evaluation] = []
         self.keys: list[bytes] = []  # of the history's designs
+        #: The first of the history's least objectives (kept as it grows, not rescanned).
+        self.best: Evaluation | None = None
         #: The plans of the designs scored in this process (by key), for the result.
         self.plans: dict[bytes, list[Plan] | None] = {}
 
@@ -682,14 +683,15 @@ class _Search:
             if k not in self.cache:  # in process: one design at a time, its plans kept
                 self.cache[k], self.plans[k] = _evaluate_with_plans(*task(k))
                 tick(0)
-            self.history.append(self.cache[k])
+            scored = self.cache[k]
+            self.history.append(scored)
             self.keys.append(k)
+            if self.best is None or scored.objective < self.best.objective:
+                self.best = scored
             # As soon as the best design scored reaches every target (the same design, and the same
             # history, with or without a client: the history stops at it in generation order).
-            if self.stop_early:
-                best = min(self.history, key=lambda e: e.objective)
-                if best.feasible and best.reached.all():
-                    raise _Reached
+            if self.stop_early and self.best.feasible and self.best.reached.all():
+                raise _Reached
         if self.progress is not None:
             self.progress(min(len(self.history), self.budget), self.budget)
         return np.array([self.cache[k].objective for k in keys])

@@ -26,18 +26,19 @@ samples are solved one element at a time instead, so the result never depends on
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from itertools import islice
 from statistics import NormalDist
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import as_forces, batch_shape, positive_integer, seed_value
+from ._arrays import as_forces, batch_shape, boolean, positive_integer, seed_value
 from ._errors import InputError
 from ._parameters import GEOMETRY, ParameterSet, convex_keyword, parameter_set, stiffness_names
 from .geometry import Element, FoldLine, as_axes
 from .kinematics import Memory
-from .sequences import MeltState, _step_pairs
+from .sequences import MeltState, _states, _step_pairs
 from .tendons import ConvexModel
 
 __all__ = ["Uncertainty", "propagate", "propagate_sequence", "plot_angle_force_spread", "stiffness_spread"]
@@ -176,8 +177,7 @@ def _steps(element: Element, steps: Any) -> tuple[list[tuple[NDArray, NDArray]],
 
 def _physics(convex: ConvexModel | None, memory: str, gravity: ArrayLike | None, self_contact: bool) -> dict:
     """The MeltState keywords of a replay: the statics' own defaults where nothing is given."""
-    if not isinstance(self_contact, (bool, np.bool_)):
-        raise InputError(f"self_contact must be True or False, got {self_contact!r}")
+    self_contact = boolean("self_contact", self_contact)
     out: dict = dict(convex_keyword(convex))
     out["memory"] = memory
     out["self_contact"] = bool(self_contact)
@@ -189,13 +189,8 @@ def _physics(convex: ConvexModel | None, memory: str, gravity: ArrayLike | None,
 def _replay(element: Element, steps: Any, physics: dict) -> list[tuple[Any, Any, Any]]:
     """Per step: (theta (..., N), loaded tip (..., 3), tip after the step (..., 3)); ``physics``
     are the MeltState keywords (convex model, memory, gravity)."""
-    state = MeltState(element, **physics)
-    out = []
-    for axes, forces in steps:
-        state = state.step(axes, forces)
-        eq = state.steps[-1].equilibrium
-        out.append((eq.theta, eq.tip[..., :3, 3], state.tip_position))
-    return out
+    states = islice(_states(MeltState(element, **physics), steps), 1, None)
+    return [(s.steps[-1].theta, s.steps[-1].equilibrium.tip[..., :3, 3], s.tip_position) for s in states]
 
 
 def _expanded(params: ParameterSet, values: NDArray[np.float64], steps: Any) -> tuple[Element, list[Any]]:
