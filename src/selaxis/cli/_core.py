@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import sys
 from typing import Any
@@ -11,8 +12,8 @@ import numpy as np
 
 from ..geometry import Element
 from ..io import read_sequence
-from ..kinematics import FrozenShape, forward_kinematics
-from ..sequences import MeltState, run_sequence
+from ..kinematics import forward_kinematics
+from ..sequences import MeltState, _states
 from ..statics import Equilibrium, InverseStatics, forward_statics, inverse_statics
 from ..tendons import joint_limits
 from ..uncertainty import Uncertainty, propagate, propagate_sequence
@@ -419,14 +420,11 @@ def register(group: click.Group) -> None:
             if uncertainty
             else None
         )
-        state = run_sequence(
-            el, steps, convex=convex, memory=memory, gravity=gravity, self_contact=self_contact
-        )
-        reference = FrozenShape.flat(el)
-        for st in state.steps:  # each step from its own reference (the shape cooled before it)
-            warn_model_range(st.equilibrium, el, reference)
-            if not self_contact:  # the reference is only read to check for bodies passing through
-                reference = reference.frozen_with(el, st.axes, st.theta, state.memory)
+        start = MeltState(el, convex=convex, memory=memory, gravity=gravity, self_contact=self_contact)
+        states = list(_states(start, steps))
+        state = states[-1]
+        for before, after in itertools.pairwise(states):  # each step from the shape cooled before it
+            warn_model_range(after.steps[-1].equilibrium, el, before.frozen)
         out = sequence_dict(state)
         rows = out["steps"]
         if spread is not None:
