@@ -110,8 +110,9 @@ def test_solve_paths_splits_into_tasks(client):
 
 def test_plan_is_identical_on_the_cluster(client):
     el = sx.Element.default()
-    here = sx.plan(el, (30.0, -20.0, 25.0), steps=2, budget=20_000)
-    there = sx.plan(el, (30.0, -20.0, 25.0), steps=2, budget=20_000, client=client)
+    quick = {"budget": 20_000, "n_refine": 8}  # the beam's size does not change what is compared
+    here = sx.plan(el, (30.0, -20.0, 25.0), steps=2, **quick)
+    there = sx.plan(el, (30.0, -20.0, 25.0), steps=2, client=client, **quick)
     assert here.error_mm == there.error_mm
     for a, b in zip(here.steps, there.steps, strict=True):
         np.testing.assert_array_equal(a.axes, b.axes)

@@ -82,8 +82,16 @@ def test_targets_from_random_two_step_plans_are_reached(el, seed):
     _check_executable(el, p)
 
 
-def test_out_of_reach_target_is_reported_with_the_nearest_point(el):
-    p = plan(el, (200.0, 0.0, 0.0), steps=2, **QUICK)
+@pytest.fixture(scope="module")
+def far(el) -> tuple[Plan, list[tuple[int, int]]]:
+    """The two-step search for a target out of reach, and its progress calls: one search for the
+    two tests that read it (the search does not depend on whether progress is reported)."""
+    calls: list[tuple[int, int]] = []
+    return plan(el, (200.0, 0.0, 0.0), steps=2, progress=lambda d, t: calls.append((d, t)), **QUICK), calls
+
+
+def test_out_of_reach_target_is_reported_with_the_nearest_point(el, far):
+    p = far[0]
     assert not p.reachable
     assert p.nearest is not None
     # the strip is 60 mm long: nothing is nearer than its straight tip
@@ -146,11 +154,10 @@ def test_malformed_input_names_the_argument(el, kw, word):
         plan(el, **kw)
 
 
-def test_progress_reports_each_search_stage_once(el):
+def test_progress_reports_each_search_stage_once(el, far):
+    far_plan, far_calls = far
+    assert far_calls == [(0, 2), (1, 2), (2, 2)] and not far_plan.reachable
     calls: list[tuple[int, int]] = []
-    far = plan(el, (200.0, 0.0, 0.0), steps=2, progress=lambda d, t: calls.append((d, t)), **QUICK)
-    assert calls == [(0, 2), (1, 2), (2, 2)] and not far.reachable
-    calls.clear()
     # reached in one step: the two-step stage is skipped, the end still reported
     near = plan(el, (el.length, 0.0, 0.0), steps=3, progress=lambda d, t: calls.append((d, t)))
     assert calls == [(0, 3), (1, 3), (3, 3)] and near.reachable

@@ -13,6 +13,9 @@ from selaxis.cli import main
 TARGET = (25.0, 10.0, 30.0)
 #: A quarter of the default beam: the nominal search still prefers another plan than the robust one.
 QUICK = {"budget": 50_000}
+#: Monte Carlo samples of the robust ranking (half the default): the robust choice is the same plan
+#: as with 200 (1.21 against 2.16 mm expected error on fresh samples, either way).
+SAMPLES = 100
 
 
 def _expected(el, p, seed, samples=1000):
@@ -27,21 +30,21 @@ def plans():
     return (
         el,
         sx.plan(el, TARGET, steps=2, tol=1.0, **QUICK),
-        sx.plan(el, TARGET, steps=2, tol=1.0, robust=True, **QUICK),
+        sx.plan(el, TARGET, steps=2, tol=1.0, robust=True, samples=SAMPLES, **QUICK),
     )
 
 
 def test_robust_plan_has_lower_expected_error_on_fresh_samples(plans):
-    """Chosen with seed 0 and 200 samples, checked on 400 other samples (seed 123)."""
+    """Chosen with seed 0 and 100 samples, checked on 200 other samples (seed 123)."""
     el, nominal, robust = plans
     assert [s.axes.tolist() for s in robust.steps] != [s.axes.tolist() for s in nominal.steps]
     assert robust.reachable and nominal.reachable  # both within the nominal tolerance
-    e_robust, e_nominal = _expected(el, robust, 123, 400), _expected(el, nominal, 123, 400)
-    # 1.21 against 2.16 mm (wrap model, springback); the Monte Carlo error of each mean is ~0.03 mm
+    e_robust, e_nominal = _expected(el, robust, 123, 200), _expected(el, nominal, 123, 200)
+    # 1.22 against 2.16 mm (wrap model, springback); the Monte Carlo error of each mean is ~0.04 mm
     assert e_robust < 0.9 * e_nominal, (e_robust, e_nominal)
     # both numbers the robust plan reports, against a replay of the two plans
-    assert robust.expected_error_mm == pytest.approx(_expected(el, robust, 0, 200), rel=1e-9)
-    assert robust.nominal_expected_error_mm == pytest.approx(_expected(el, nominal, 0, 200), rel=1e-9)
+    assert robust.expected_error_mm == pytest.approx(_expected(el, robust, 0, SAMPLES), rel=1e-9)
+    assert robust.nominal_expected_error_mm == pytest.approx(_expected(el, nominal, 0, SAMPLES), rel=1e-9)
     assert robust.error_mm <= robust.tol_mm and nominal.expected_error_mm is None
 
 
