@@ -38,23 +38,33 @@ RECOVERED = 1e-8
 BATCH_SHAPES = [(), (1,), (3, 2)]
 
 
-#: pytest-xdist groups that take longest (seconds on an idle 2-core machine), handed out first so
-#: that no worker is left with a long one while the other has finished (a group not listed comes
-#: after these, in collection order). Only the order: every test runs. A name ending in "-" is a
-#: prefix (the README's commands are one group each: tests/test_readme.py).
+#: pytest-xdist groups that take longest, handed out first, longest first (CPU seconds of each on a
+#: 2-core machine, measured with the per-test CPU time, in brackets), so that no worker is left
+#: with a long one while the other has finished (a group not listed comes after these, in
+#: collection order). Only the order: every test runs. A name ending in "-" is a prefix (the
+#: README's commands are one group each: tests/test_readme.py). test_lint is ~1 s with mypy's
+#: cache, 12 s or more on a clean clone (CI), so it goes early.
 SLOW_GROUPS = (
-    "design",
-    "readme-design-",
-    "browser",
+    "design",  # test_design and test_distributed (47)
+    "browser",  # Chromium's CPU included (21)
+    "test_explore_api",  # (15)
+    "test_calibration",  # (15)
+    "test_robust_planning",  # (14)
     "test_lint",
-    "test_examples",
-    "readme-animate-",
-    "readme-plan-",
-    "test_explore_api",
-    "test_robust_planning",
-    "test_reliability",
-    "test_mujoco",
-    "test_statics",
+    "test_contact",  # (12)
+    "test_planning",  # (11)
+    "readme-design-",  # (10)
+    "test_single_calls",  # (10)
+    "test_examples",  # (7)
+    "test_cli_figures",  # (7)
+    "test_figures_layering",  # (6)
+    "test_uncertainty",  # (6)
+    "test_reliability",  # (6)
+    "readme-plan-",  # (5 each)
+    "test_mujoco_dynamics",  # (5)
+    "readme-animate-",  # (4)
+    "test_mujoco",  # (4)
+    "test_statics",  # (4)
 )
 
 

@@ -46,7 +46,7 @@ def wait_job(url: str, key: str, timeout: float = 120.0) -> dict:
         assert status == 200
         if s["state"] != "running":
             return s
-        time.sleep(0.2)
+        time.sleep(0.05)
     raise AssertionError(f"job {key} still running after {timeout} s")
 
 
@@ -224,7 +224,7 @@ def test_workspace_job_reports_progress_and_cancels(url, element):
         _, s = call(url, f"/api/jobs/{job['job']}")
         if s["done"] > 0 or time.monotonic() - t0 > 60:
             break
-        time.sleep(0.2)
+        time.sleep(0.05)
     assert s["state"] == "running" and 0 < s["done"] < s["total"]
     status, s = call(url, f"/api/jobs/{job['job']}", method="DELETE")
     assert status == 200 and s["state"] == "cancelled"
