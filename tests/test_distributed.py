@@ -3,6 +3,7 @@ same workspace, plans and designs as the in-process run; the helper's errors."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import sys
 
@@ -19,11 +20,16 @@ from selaxis.workspace import solve_paths, sweep_workspace
 #: With the design tests on one pytest-xdist worker: the cluster test reuses their search.
 pytestmark = pytest.mark.xdist_group("design")
 
-distributed = pytest.importorskip("distributed")  # the test extra installs it (selaxis[cluster])
+# The test extra installs dask.distributed (selaxis[cluster]); it is imported where a cluster starts,
+# not here: every pytest-xdist worker imports this module to collect it.
+if importlib.util.find_spec("distributed") is None:
+    pytest.skip("dask.distributed is not installed (selaxis[cluster])", allow_module_level=True)
 
 
 @pytest.fixture(scope="module")
 def client():
+    import distributed
+
     cluster = distributed.LocalCluster(
         n_workers=2, threads_per_worker=1, processes=False, dashboard_address=":0"
     )

@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
-from playwright.sync_api import sync_playwright
 
 import selaxis as sx
 from conftest import SOLVED
@@ -48,6 +47,8 @@ def browser():
             "no Chromium found (tried $SELAXIS_CHROMIUM, chromium on PATH, /usr/bin/chromium): "
             "install Debian's chromium (make test does so when run as root)"
         )
+    from playwright.sync_api import sync_playwright  # here, not at collection on every worker
+
     with sync_playwright() as p:
         # SwiftShader gives WebGL without a GPU (headless machines, CI).
         b = p.chromium.launch(executable_path=path, args=["--enable-unsafe-swiftshader"])

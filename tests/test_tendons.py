@@ -1,10 +1,10 @@
 """Tendon lengths and the coupling matrix against geometry, finite differences and SymPy."""
 
+import functools
 import math
 
 import numpy as np
 import pytest
-import sympy as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -132,33 +132,30 @@ def test_every_sign_pattern(element, rng):
 
 
 # -- SymPy derivation -----------------------------------------------------------------------------
-_t = sp.Symbol("theta", real=True)
-_u = sp.symbols("u0:3", real=True)
-_v = sp.symbols("v0:3", real=True)
-_w = sp.symbols("w0:3", real=True)
+# Derived on first use, not at import: every pytest-xdist worker imports this module to collect it,
+# and only the one running these tests needs SymPy.
+@functools.cache
+def _sympy_derivatives():
+    """(d chord / d theta, d wrap span / d theta) as NumPy functions, derived symbolically.
 
+    The chord: d/dtheta ||R(u, theta) v - w|| from Rodrigues' matrix, called (theta, u, v, w).
+    The wrap: d/dtheta of the unrolled geodesic sqrt((p + |z| |bend0 + theta|)^2 + q^2) on one
+    side, called (theta, p, q, |z|, bend0, side).
+    """
+    import sympy as sp
 
-def _sympy_chord_derivative():
-    """d/dtheta ||R(u, theta) v - w|| derived symbolically from Rodrigues' matrix."""
-    u = sp.Matrix(_u)
+    t = sp.Symbol("theta", real=True)
+    us, vs, ws = (sp.symbols(f"{c}0:3", real=True) for c in "uvw")
+    u = sp.Matrix(us)
     U = sp.Matrix([[0, -u[2], u[1]], [u[2], 0, -u[0]], [-u[1], u[0], 0]])
-    R = sp.eye(3) + sp.sin(_t) * U + (1 - sp.cos(_t)) * U * U
-    diff = R * sp.Matrix(_v) - sp.Matrix(_w)
+    R = sp.eye(3) + sp.sin(t) * U + (1 - sp.cos(t)) * U * U
+    diff = R * sp.Matrix(vs) - sp.Matrix(ws)
     chord = sp.sqrt(diff.dot(diff))
-    return sp.lambdify((_t, _u, _v, _w), sp.diff(chord, _t), "numpy")
-
-
-_DCHORD = _sympy_chord_derivative()
-
-
-def _sympy_wrap_derivative():
-    """d/dtheta of the unrolled geodesic sqrt((p + |z| |bend0 + theta|)^2 + q^2) on one side."""
+    d_chord = sp.lambdify((t, us, vs, ws), sp.diff(chord, t), "numpy")
     p, q, a, b0, side = sp.symbols("p q a b0 side", real=True)
-    span = sp.sqrt((p + a * side * (b0 + _t)) ** 2 + q**2)  # |bend| = side * bend on that side
-    return sp.lambdify((_t, p, q, a, b0, side), sp.diff(span, _t), "numpy")
-
-
-_DWRAP = _sympy_wrap_derivative()
+    span = sp.sqrt((p + a * side * (b0 + t)) ** 2 + q**2)  # |bend| = side * bend on that side
+    d_wrap = sp.lambdify((t, p, q, a, b0, side), sp.diff(span, t), "numpy")
+    return d_chord, d_wrap
 
 
 def _rodrigues(u, t):
@@ -177,6 +174,7 @@ def _sympy_P(el, axes, theta, frozen=None, convex="wrap"):
     """P from the symbolic chord on the concave side and, on the convex side, the symbolic
     geodesic (wrap) or the arc |z| sign(theta)."""
     n, m = el.n_segments, el.n_tendons
+    d_chord, d_wrap = _sympy_derivatives()
     P = np.zeros((n, m))
     for i in range(n):
         u = el.axis_table[i, axes[i]]
@@ -189,11 +187,11 @@ def _sympy_P(el, axes, theta, frozen=None, convex="wrap"):
                 v = frozen.rotations[i] @ v
             w = el.fixation_points[j, i] - q
             if np.sign(bend) == np.sign(z):
-                P[i, j] = -_DCHORD(theta[i], u, v, w)
+                P[i, j] = -d_chord(theta[i], u, v, w)
             elif convex == "wrap":
                 b0 = bend - theta[i]
                 across, along = _wrap_constants(u, v, w, b0)
-                P[i, j] = -_DWRAP(theta[i], across, along, abs(z), b0, np.sign(bend))
+                P[i, j] = -d_wrap(theta[i], across, along, abs(z), b0, np.sign(bend))
             else:
                 P[i, j] = -abs(z) * np.sign(bend)
     return P
