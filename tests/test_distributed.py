@@ -3,6 +3,7 @@ same workspace, plans and designs as the in-process run; the helper's errors."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import sys
 
@@ -19,11 +20,16 @@ from selaxis.workspace import solve_paths, sweep_workspace
 #: With the design tests on one pytest-xdist worker: the cluster test reuses their search.
 pytestmark = pytest.mark.xdist_group("design")
 
-distributed = pytest.importorskip("distributed")  # the test extra installs it (selaxis[cluster])
+# The test extra installs dask.distributed (selaxis[cluster]); it is imported where a cluster starts,
+# not here: every pytest-xdist worker imports this module to collect it.
+if importlib.util.find_spec("distributed") is None:
+    pytest.skip("dask.distributed is not installed (selaxis[cluster])", allow_module_level=True)
 
 
 @pytest.fixture(scope="module")
 def client():
+    import distributed
+
     cluster = distributed.LocalCluster(
         n_workers=2, threads_per_worker=1, processes=False, dashboard_address=":0"
     )
@@ -110,8 +116,9 @@ def test_solve_paths_splits_into_tasks(client):
 
 def test_plan_is_identical_on_the_cluster(client):
     el = sx.Element.default()
-    here = sx.plan(el, (30.0, -20.0, 25.0), steps=2, budget=20_000)
-    there = sx.plan(el, (30.0, -20.0, 25.0), steps=2, budget=20_000, client=client)
+    quick = {"budget": 20_000, "n_refine": 8}  # the beam's size does not change what is compared
+    here = sx.plan(el, (30.0, -20.0, 25.0), steps=2, **quick)
+    there = sx.plan(el, (30.0, -20.0, 25.0), steps=2, client=client, **quick)
     assert here.error_mm == there.error_mm
     for a, b in zip(here.steps, there.steps, strict=True):
         np.testing.assert_array_equal(a.axes, b.axes)
