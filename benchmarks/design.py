@@ -13,14 +13,14 @@ import dataclasses
 import time
 
 from selaxis._distributed import cluster_client
-from selaxis.design import Task, design
+from selaxis.design import Task, design_element
 
 BUDGET = 40
 
 
 def run(task: Task, client, label: str) -> None:
     t, cpu = time.perf_counter(), time.process_time()
-    res = design(task, budget=BUDGET, seed=0, client=client)
+    res = design_element(task, budget=BUDGET, seed=0, client=client)
     wall, cpu = time.perf_counter() - t, time.process_time() - cpu
     angle = res.best.variables["diagonal_angle_deg"]
     print(

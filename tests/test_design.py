@@ -22,7 +22,7 @@ from selaxis.design import (
     _build,
     _pareto,
     _Space,
-    design,
+    design_element,
     design_figure,
 )
 from selaxis.geometry import K_DIAGONAL_MELTED, K_TRANSVERSE_MELTED, FoldLine
@@ -56,7 +56,7 @@ def angle_task() -> Task:
 
 @pytest.fixture(scope="module")
 def angle_result(angle_task) -> DesignResult:
-    return design(angle_task, budget=60, seed=0)
+    return design_element(angle_task, budget=60, seed=0)
 
 
 def small_task() -> Task:
@@ -101,8 +101,8 @@ def test_history_and_budget(angle_result):
 
 
 def test_reproducible_for_a_seed(small_result):
-    a, b = small_result, design(small_task(), budget=16, seed=3)
-    c = design(small_task(), budget=16, seed=4)
+    a, b = small_result, design_element(small_task(), budget=16, seed=3)
+    c = design_element(small_task(), budget=16, seed=4)
     assert [e.variables for e in a.history] == [e.variables for e in b.history]
     assert [e.objective for e in a.history] == [e.objective for e in b.history]
     assert a.best.variables == b.best.variables
@@ -165,7 +165,7 @@ def test_infeasible_space_is_an_error():
         space={"diagonal_angle_deg": (50.0, 60.0), "segment_length": (10.0, 10.0)},
     )
     with pytest.raises(sx.InputError, match="feasible"):
-        design(task, budget=8)
+        design_element(task, budget=8)
 
 
 def test_element_toml_round_trip(tmp_path, angle_result):
@@ -222,15 +222,15 @@ def test_bad_arguments(angle_task):
     with pytest.raises(sx.InputError, match="targets"):
         Task(targets=(), space={"diagonal_angle_deg": (45.0, 80.0)})
     with pytest.raises(sx.InputError, match="budget"):
-        design(angle_task, budget=0)
+        design_element(angle_task, budget=0)
     with pytest.raises(sx.InputError, match="budget must be at least 5"):
-        design(angle_task, budget=4)
+        design_element(angle_task, budget=4)
     with pytest.raises(sx.InputError, match="seed"):
-        design(angle_task, seed=-1)
+        design_element(angle_task, seed=-1)
     with pytest.raises(sx.InputError, match="base"):
-        design(angle_task, base="paper")
+        design_element(angle_task, base="paper")
     with pytest.raises(sx.InputError, match="client"):
-        design(angle_task, client=object())
+        design_element(angle_task, client=object())
 
 
 def test_figure_draws_every_target(angle_result):
@@ -307,7 +307,7 @@ def test_integer_segment_count_is_searched_as_an_integer():
     target = Target(sx.forward_statics(two, (3, 3), (5.0, 0.0)).tip_position)
     task = Task(targets=(target,), space={"segments": (2.0, 4.0)})
     calls = []
-    res = design(task, budget=8, seed=1, progress=lambda d, t: calls.append((d, t)))
+    res = design_element(task, budget=8, seed=1, progress=lambda d, t: calls.append((d, t)))
     counts = {e.variables["segments"] for e in res.history}
     assert counts <= {2, 3, 4} and all(isinstance(c, int) for c in counts)
     assert res.best.element.n_segments == res.best.variables["segments"]
@@ -348,13 +348,13 @@ def segment_ends(element: sx.Element, axes, forces) -> np.ndarray:
 def test_shape_target_is_designed_and_checked():
     shape = segment_ends(element_at(TRUE_ANGLE_DEG), (1, 0, 3), (5.0, 0.0))
     task = Task(targets=(Target(shape[-1], shape=shape),), space={"diagonal_angle_deg": (50.0, 75.0)})
-    res = design(task, budget=16, seed=0)
+    res = design_element(task, budget=16, seed=0)
     assert res.best.all_reached
     assert res.best.plans[0].shape_error_mm <= task.tolerance_mm
     assert abs(res.best.variables["diagonal_angle_deg"] - TRUE_ANGLE_DEG) < 2.0
     searched = Task(targets=task.targets, space={"segments": (2.0, 4.0)})
     with pytest.raises(sx.InputError, match="segment count fixed"):
-        design(searched, budget=8)
+        design_element(searched, budget=8)
 
 
 def test_pose_target_reached_with_its_orientation():
@@ -363,7 +363,7 @@ def test_pose_target_reached_with_its_orientation():
         targets=(Target(eq.tip_position, rotation=eq.tip[:3, :3]),),
         space={"diagonal_angle_deg": (50.0, 75.0)},
     )
-    res = design(task, budget=16, seed=0)
+    res = design_element(task, budget=16, seed=0)
     p = res.best.plans[0]
     assert res.best.all_reached and p.orientation_error_rad <= task.angle_tolerance
     # the orientation error measured independently: the angle of R_tip^T R_target

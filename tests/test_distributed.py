@@ -14,7 +14,7 @@ from click.testing import CliRunner
 import selaxis as sx
 from selaxis._distributed import cluster_client, require_distributed, run_tasks
 from selaxis.cli import main
-from selaxis.design import design
+from selaxis.design import design_element
 from selaxis.workspace import solve_paths, sweep_workspace
 
 #: With the design tests on one pytest-xdist worker: the cluster test reuses their search.
@@ -128,8 +128,8 @@ def test_plan_is_identical_on_the_cluster(client):
 def test_design_is_identical_on_the_cluster(client, small_result):
     from test_design import small_task
 
-    here = small_result  # design(small_task(), budget=16, seed=3), shared with test_design
-    there = design(small_task(), budget=16, seed=3, client=client)
+    here = small_result  # design_element(small_task(), budget=16, seed=3), shared with test_design
+    there = design_element(small_task(), budget=16, seed=3, client=client)
     assert [e.variables for e in here.history] == [e.variables for e in there.history]
     assert [e.objective for e in here.history] == [e.objective for e in there.history]
     assert here.best.variables == there.best.variables
@@ -145,8 +145,8 @@ def test_design_stops_at_the_same_design_on_the_cluster(client):
         targets=targets_of(element_at(TRUE_ANGLE_DEG), [((1, 0, 0), (6.0, 0.0))]),
         space={"diagonal_angle_deg": (45.0, 80.0)},
     )
-    here = design(task, budget=40, seed=1)
-    there = design(task, budget=40, seed=1, client=client)
+    here = design_element(task, budget=40, seed=1)
+    there = design_element(task, budget=40, seed=1, client=client)
     assert here.best.all_reached and here.message == "every target within tolerance"
     assert len(here.history) < 40  # it stopped early
     assert [e.variables for e in here.history] == [e.variables for e in there.history]

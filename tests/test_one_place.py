@@ -5,7 +5,6 @@ should say what they carry (named steps and small dataclasses instead of tuples)
 from __future__ import annotations
 
 import ast
-import importlib
 import types
 from pathlib import Path
 
@@ -316,7 +315,7 @@ def test_gravitys_diagnosis_evaluates_its_terms_once(monkeypatch):
 
 
 def test_designs_early_stop_keeps_its_best_instead_of_rescanning(monkeypatch):
-    design = importlib.import_module("selaxis.design")  # selaxis.design is the function
+    design = sx.design
 
     # canned scores: objective = the design's first variable; it reaches every target below 1
     def fake(task, base, space, x):

@@ -27,11 +27,17 @@ def test_public_names_are_sorted_and_exist():
 def test_no_function_shadows_its_module():
     # every concept module stays reachable as ``selaxis.<module>`` (the sweep used to be named
     # after its module and hid it)
+    import importlib
+    import pkgutil
     import types
 
-    for name in ("geometry", "kinematics", "tendons", "statics", "sequences", "workspace", "planning"):
+    public = [m.name for m in pkgutil.iter_modules(sx.__path__) if not m.name.startswith("_")]
+    assert {"geometry", "statics", "workspace", "design"} <= set(public)
+    for name in public:
+        importlib.import_module(f"selaxis.{name}")
         assert isinstance(getattr(sx, name), types.ModuleType), name
     assert sx.workspace.sweep_workspace is sx.sweep_workspace
+    assert sx.design.design_element is sx.design_element
 
 
 def test_internal_helpers_are_private():

@@ -18,7 +18,7 @@ from ._errors import (
 )
 from .animation import animate_force_ramp, animate_sequence
 from .calibration import Calibration, MeasurementFileError, Measurements, calibrate, read_measurements
-from .design import Design, DesignResult, Evaluation, Target, Task, design, design_figure
+from .design import Design, DesignResult, Evaluation, Target, Task, design_element, design_figure
 from .dynamics import ForceProfile, Simulation, animate_simulation, grasp_pen, read_profile, simulate
 from .geometry import Element, FoldLine, Tendon, as_axes, axes_from_melted
 from .gravity import gravity_energy, mass_properties
@@ -106,7 +106,7 @@ __all__ = [
     "calibrate",
     "cluster_client",
     "coupling_matrix",
-    "design",
+    "design_element",
     "design_figure",
     "element_to_toml",
     "follow",

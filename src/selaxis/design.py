@@ -1,7 +1,7 @@
 """Design for a task: choose fold lines, segment lengths and tendon offsets (docs/design.md).
 
 The paper selects axes on a fixed element; a designer asks which element to build so that a set of
-tip targets is reachable with few melt steps and little force. :func:`design` searches a few bounded
+tip targets is reachable with few melt steps and little force. :func:`design_element` searches a few bounded
 design variables,
 
 - ``diagonal_angle_deg``: the two diagonal fold lines of every segment at +-angle from x, deg;
@@ -50,7 +50,7 @@ from .tendons import _check_convex
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
-__all__ = ["Design", "DesignResult", "Evaluation", "Target", "Task", "design", "design_figure"]
+__all__ = ["Design", "DesignResult", "Evaluation", "Target", "Task", "design_element", "design_figure"]
 
 #: Objective of an infeasible design, mm, before its violation (deg) is added: above any error.
 _PENALTY_MM = 1e4
@@ -534,7 +534,7 @@ class Design:
 
 @dataclass(frozen=True)
 class DesignResult:
-    """What :func:`design` found.
+    """What :func:`design_element` found.
 
     Attributes
     ----------
@@ -711,7 +711,7 @@ def _population(n_vars: int, budget: int) -> tuple[int, int]:
     return multiplier, total
 
 
-def design(
+def design_element(
     task: Task | str | Path,
     base: Element | None = None,
     *,

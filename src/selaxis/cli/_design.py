@@ -9,7 +9,7 @@ import click
 import numpy as np
 
 from .._distributed import cluster_client
-from ..design import DesignResult, Task, design, design_figure
+from ..design import DesignResult, Task, design_element, design_figure
 from ..io import element_to_toml
 from ._common import (
     FIGURE_FORMATS,
@@ -113,7 +113,7 @@ def register(group: click.Group) -> None:
         bar = _ProgressBar("design search", start_from=0)
         try:
             with cluster_client(workers, scheduler) as client:
-                res = design(task, base, budget=budget, seed=seed, client=client, progress=bar)
+                res = design_element(task, base, budget=budget, seed=seed, client=client, progress=bar)
         finally:
             bar.close()
         if out_toml is not None:
