@@ -1,15 +1,22 @@
 """The self-contact check of :mod:`selaxis.contact` compiled by Numba, parallel over cases.
 
 One pass per case: the body poses (the product of the joint rotations, frozen reference included,
-as :func:`selaxis.kinematics._chain`), then for every pair of non-adjacent bodies a bounding-sphere
-test and, only where the spheres come within ``margin``, the separating-axis test of the two slabs
-(face normals first, the edge-edge axes only where no face axis separates by more than ``close``).
+as :func:`selaxis.kinematics._chain`), then for every pair of non-adjacent bodies a bound from the
+flat strip and the joints' turn, a bounding-sphere test and, only where those come within
+``margin``, the separating-axis test of the two slabs (face normals first, the edge-edge axes only
+where no face axis separates by more than ``close``). Each slab is placed once per case, at its
+first pair that needs it; the work arrays are allocated once per block of cases.
+
+A yes/no answer (``verdict``, :func:`interpenetrating`) stops a case at its first interpenetrating
+pair and a pair at its first axis that separates by ``stop`` (``-CONTACT_TOL * length``) or more,
+and first tries the two top faces' normals without placing the slabs: the same verdict as phi's,
+as phi is the maximum over the axes and each shortcut proves a pair apart.
 Imported only when the compiled check first runs; cached on disk like :mod:`selaxis._kernel_jit`.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
@@ -19,18 +26,16 @@ from ._kernel_jit import announce
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _bodies(
-    ax: Any, th: Any, fz: Any, has_fz: Any, W: Any, W2: Any, q: Any, R: Any, p: Any
-) -> None:  # pragma: no cover
-    """Poses of the N + 1 bodies of one case into R (N + 1, 3, 3) and p (N + 1, 3)."""
+def _bodies_into(
+    ax: Any, th: Any, fz: Any, has_fz: Any, W: Any, W2: Any, q: Any, R: Any, p: Any, Ri: Any, Rf: Any, t: Any
+) -> None:  # pragma: no cover - compiled
+    """Poses of the N + 1 bodies of one case into R (N + 1, 3, 3) and p (N + 1, 3); Ri, Rf (3, 3)
+    and t (3,) are scratch."""
     n = ax.shape[0]
     for a in range(3):
         p[0, a] = 0.0
         for b in range(3):
             R[0, a, b] = 1.0 if a == b else 0.0
-    Ri = np.empty((3, 3))
-    Rf = np.empty((3, 3))
-    t = np.empty(3)
     for i in range(n):
         s, c = np.sin(th[i]), 1.0 - np.cos(th[i])
         k = ax[i]
@@ -53,6 +58,14 @@ def _bodies(
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _bodies(
+    ax: Any, th: Any, fz: Any, has_fz: Any, W: Any, W2: Any, q: Any, R: Any, p: Any
+) -> None:  # pragma: no cover
+    """Poses of the N + 1 bodies of one case into R (N + 1, 3, 3) and p (N + 1, 3)."""
+    _bodies_into(ax, th, fz, has_fz, W, W2, q, R, p, np.empty((3, 3)), np.empty((3, 3)), np.empty(3))
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _rotate(R: Any, v: Any, out: Any) -> None:  # pragma: no cover - compiled
     for a in range(3):
         out[a] = R[a, 0] * v[0] + R[a, 1] * v[1] + R[a, 2] * v[2]
@@ -72,58 +85,89 @@ def _axis_gap(nx: Any, ny: Any, nz: Any, va: Any, ka: Any, vb: Any, kb: Any) -> 
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _place(
+    R: Any, p: Any, V: Any, k: Any, Nr: Any, nn: Any, Ed: Any, ne: Any, v: Any, nrm: Any, e: Any
+) -> None:  # pragma: no cover
+    """One slab in the base frame: its k vertices placed by (R, p) into v, its nn face normals and
+    ne edge directions turned by R into nrm and e."""
+    for j in range(k):
+        _rotate(R, V[j], v[j])
+        for a in range(3):
+            v[j, a] += p[a]
+    for j in range(nn):
+        _rotate(R, Nr[j], nrm[j])
+    for j in range(ne):
+        _rotate(R, Ed[j], e[j])
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _sat(
-    Ra: Any,
-    pa: Any,
-    Va: Any,
+    va: Any,
     ka: Any,
     Na: Any,
     na: Any,
     Ea: Any,
     ea: Any,
-    Rb: Any,
-    pb: Any,
-    Vb: Any,
+    vb: Any,
     kb: Any,
     Nb: Any,
     nb: Any,
     Eb: Any,
     eb: Any,
     close: Any,
-    va: Any,
-    vb: Any,
-    tmp: Any,
-    tmp2: Any,
+    stop: Any,
 ) -> Any:  # pragma: no cover - compiled
-    """Separation phi of two placed slabs (the separating-axis test of contact.py)."""
-    for j in range(ka):
-        _rotate(Ra, Va[j], tmp)
-        for a in range(3):
-            va[j, a] = tmp[a] + pa[a]
-    for j in range(kb):
-        _rotate(Rb, Vb[j], tmp)
-        for a in range(3):
-            vb[j, a] = tmp[a] + pb[a]
+    """Separation phi of two placed slabs (:func:`_place`; the separating-axis test of
+    contact.py). The largest face-axis gap where that exceeds ``close``, and the best gap so far
+    as soon as an axis gives ``stop`` or more: a lower bound of phi, which answers "phi <
+    stop?" (no) exactly, as phi is the maximum over the axes."""
     best = -np.inf
     for j in range(na):
-        _rotate(Ra, Na[j], tmp)
-        best = max(best, _axis_gap(tmp[0], tmp[1], tmp[2], va, ka, vb, kb))
+        best = max(best, _axis_gap(Na[j, 0], Na[j, 1], Na[j, 2], va, ka, vb, kb))
+        if best >= stop:
+            return best
     for j in range(nb):
-        _rotate(Rb, Nb[j], tmp)
-        best = max(best, _axis_gap(tmp[0], tmp[1], tmp[2], va, ka, vb, kb))
+        best = max(best, _axis_gap(Nb[j, 0], Nb[j, 1], Nb[j, 2], va, ka, vb, kb))
+        if best >= stop:
+            return best
     if best > close:
         return best
     for i in range(ea):
-        _rotate(Ra, Ea[i], tmp)
         for j in range(eb):
-            _rotate(Rb, Eb[j], tmp2)
-            cx = tmp[1] * tmp2[2] - tmp[2] * tmp2[1]
-            cy = tmp[2] * tmp2[0] - tmp[0] * tmp2[2]
-            cz = tmp[0] * tmp2[1] - tmp[1] * tmp2[0]
+            cx = Ea[i, 1] * Eb[j, 2] - Ea[i, 2] * Eb[j, 1]
+            cy = Ea[i, 2] * Eb[j, 0] - Ea[i, 0] * Eb[j, 2]
+            cz = Ea[i, 0] * Eb[j, 1] - Ea[i, 1] * Eb[j, 0]
             norm = np.sqrt(cx * cx + cy * cy + cz * cz)
             if norm > 1e3 * 2.220446049250313e-16:  # parallel edges give no axis
                 best = max(best, _axis_gap(cx / norm, cy / norm, cz / norm, va, ka, vb, kb))
+                if best >= stop:
+                    return best
     return best
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _normal_gap(
+    Ra: Any, pa: Any, Va: Any, ka: Any, Rb: Any, pb: Any, Vb: Any, kb: Any
+) -> Any:  # pragma: no cover
+    """Gap between two slabs along body a's z axis (its top face's normal, R_a e_z), without
+    placing them: a spans n . p_a + [min z, max z] of its own vertices, b the values
+    n . p_b + (R_b^T n) . v of its vertices v (the same projections as the separating-axis
+    test's on that axis, up to rounding)."""
+    lo_a, hi_a = np.inf, -np.inf
+    for j in range(ka):
+        lo_a, hi_a = min(lo_a, Va[j, 2]), max(hi_a, Va[j, 2])
+    s = 0.0
+    for c in range(3):
+        s += Ra[c, 2] * (pa[c] - pb[c])
+    m0 = Rb[0, 0] * Ra[0, 2] + Rb[1, 0] * Ra[1, 2] + Rb[2, 0] * Ra[2, 2]
+    m1 = Rb[0, 1] * Ra[0, 2] + Rb[1, 1] * Ra[1, 2] + Rb[2, 1] * Ra[2, 2]
+    m2 = Rb[0, 2] * Ra[0, 2] + Rb[1, 2] * Ra[1, 2] + Rb[2, 2] * Ra[2, 2]
+    lo_b, hi_b = np.inf, -np.inf
+    for j in range(kb):
+        d = m0 * Vb[j, 0] + m1 * Vb[j, 1] + m2 * Vb[j, 2]
+        lo_b, hi_b = min(lo_b, d), max(hi_b, d)
+    # (in a's frame along n: a spans [lo_a, hi_a], b spans n . (p_b - p_a) + [lo_b, hi_b])
+    return max(lo_b - s - hi_a, lo_a - hi_b + s)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -132,81 +176,151 @@ def _key(ax: Any, b: Any, n: Any) -> Any:  # pragma: no cover - compiled
     return (ax[b - 1] if b > 0 else 0), (ax[b] if b < n else 0)
 
 
-def _run(
+@numba.njit(cache=True, error_model="numpy")
+def _scratch(n: Any, k_max: Any) -> Any:  # pragma: no cover - compiled
+    """Work arrays of one case of N joints (one set per block of cases, not per case): body
+    rotations and positions, each body's placed slab (:func:`_place`: vertices, normals, edges)
+    and whether it is placed yet, two 3-vectors, per-joint turn and line ids, and the scratch of
+    :func:`_bodies_into`."""
+    return (
+        np.empty((n + 1, 3, 3)), np.empty((n + 1, 3)), np.empty((n + 1, k_max, 3)),
+        np.empty((n + 1, k_max, 3)), np.empty((n + 1, k_max, 3)), np.zeros(n + 1, dtype=np.bool_),
+        np.empty(3), np.empty(3), np.empty(n), np.empty(n, dtype=np.int64), np.empty((3, 3)),
+        np.empty((3, 3)), np.empty(3),
+    )  # fmt: skip
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _case(
     ax: Any,
-    gax: Any,
     th: Any,
     fz: Any,
     has_fz: Any,
+    tab: Any,
+    margin: Any,
+    close: Any,
+    stop: Any,
+    verdict: Any,
+    out: Any,
+    scratch: Any,
+) -> Any:  # pragma: no cover - compiled
+    """phi (P,) of one case's checked pairs into ``out`` (:func:`_run`; ``tab`` its element
+    arrays, ids to flat_tol). With ``verdict``, only whether some pair's phi is below ``stop``:
+    True at the first such pair (the later ones are not visited), each pair's test stops at its
+    first axis that separates by ``stop``, and a pair apart along a top face's normal
+    (:func:`_normal_gap`) is not placed. The poses are computed at the first pair that needs
+    them, each slab placed at its first pair."""
+    ids, W, W2, q, V, nv, Nr, nn, Ed, ne, cen, rad, pairs, flat_gap, reach, flat_tol = tab
+    R, p, pv, pn, pe, placed, ca, cb, turn, gax, Ri, Rf, t = scratch
+    n = ax.shape[0]
+    for i in range(n):
+        gax[i] = ids[i, ax[i]]
+        # How far each joint has turned from the flat strip (frozen rotation included).
+        turn[i] = abs(th[i])
+        if has_fz > 0:
+            f = fz[i]
+            turn[i] += np.arccos(min(1.0, max(-1.0, 0.5 * (f[0, 0] + f[1, 1] + f[2, 2] - 1.0))))
+    placed[:] = False
+    sat_stop = stop if verdict else np.inf
+    posed = False
+    for k in range(pairs.shape[0]):
+        a, b = pairs[k, 0], pairs[k, 1]
+        a0, a1 = _key(gax, a, n)
+        b0, b1 = _key(gax, b, n)
+        flat = flat_gap[k, a0, a1, b0, b1]
+        if flat <= flat_tol:  # the pair meets in the flat strip: not a contact
+            out[k] = np.inf
+            continue
+        # The joints between the bodies move b, relative to a, by at most turn * reach each.
+        moved = 0.0
+        for i in range(a, b):
+            moved += turn[i] * reach[i]
+        if flat - moved > margin:
+            out[k] = flat - moved
+            continue
+        if not posed:
+            _bodies_into(ax, th, fz, has_fz > 0, W, W2, q, R, p, Ri, Rf, t)
+            posed = True
+        _rotate(R[a], cen[a, a0, a1], ca)
+        _rotate(R[b], cen[b, b0, b1], cb)
+        d = 0.0
+        for c in range(3):
+            d += (ca[c] + p[a, c] - cb[c] - p[b, c]) ** 2
+        gap = np.sqrt(d) - rad[a, a0, a1] - rad[b, b0, b1]
+        if gap > margin:
+            out[k] = gap
+            continue
+        # A yes/no answer tries the top faces' normals unplaced first: apart along one of them by
+        # more than flat_tol (1e3 eps (1 + length): far above these sums' rounding, far below
+        # CONTACT_TOL) is apart, phi >= that gap, as the normals are separating-axis candidates.
+        if verdict:
+            gap = max(
+                _normal_gap(R[a], p[a], V[a, a0, a1], nv[a, a0, a1], R[b], p[b], V[b, b0, b1], nv[b, b0, b1]),
+                _normal_gap(R[b], p[b], V[b, b0, b1], nv[b, b0, b1], R[a], p[a], V[a, a0, a1], nv[a, a0, a1]),
+            )
+            if gap > flat_tol:
+                out[k] = gap
+                continue
+        for i, i0, i1 in ((a, a0, a1), (b, b0, b1)):
+            if not placed[i]:
+                _place(R[i], p[i], V[i, i0, i1], nv[i, i0, i1], Nr[i, i0, i1], nn[i, i0, i1],
+                       Ed[i, i0, i1], ne[i, i0, i1], pv[i], pn[i], pe[i])  # fmt: skip
+                placed[i] = True
+        out[k] = _sat(
+            pv[a], nv[a, a0, a1], pn[a], nn[a, a0, a1], pe[a], ne[a, a0, a1], pv[b], nv[b, b0, b1],
+            pn[b], nn[b, b0, b1], pe[b], ne[b, b0, b1], close, sat_stop,
+        )  # fmt: skip
+        if verdict and out[k] < stop:
+            return True
+    return False
+
+
+#: Cases per block of the threaded check: each block allocates its work arrays once.
+CASE_BLOCK = 64
+
+
+def _run(
+    ax: Any,
+    th: Any,
+    fz: Any,
+    has_fz: Any,
+    ids: Any,
     W: Any,
     W2: Any,
     q: Any,
-    tab: Any,
+    V: Any,
+    nv: Any,
+    Nr: Any,
+    nn: Any,
+    Ed: Any,
+    ne: Any,
+    cen: Any,
+    rad: Any,
     pairs: Any,
     flat_gap: Any,
     reach: Any,
     flat_tol: Any,
     margin: Any,
     close: Any,
+    stop: Any,
+    verdict: Any,
     out: Any,
+    hit: Any,
 ) -> None:  # pragma: no cover - compiled
-    """phi (M, P) of every case and checked pair; +inf where a pair touches in the flat strip.
-    Where a lower bound exceeds ``margin`` it is returned instead: first the flat separation less
-    the largest motion the joints between the bodies allow (``reach[i]`` mm per rad of joint i),
-    then the bounding spheres' gap (the poses are computed only when needed)."""
-    V, nv, Nr, nn, Ed, ne, cen, rad = tab
+    """phi (M, P) of every case and checked pair into ``out``; +inf where a pair touches in the
+    flat strip. Where a lower bound exceeds ``margin`` it is returned instead: first the flat
+    separation less the largest motion the joints between the bodies allow (``reach[i]`` mm per
+    rad of joint i), then the bounding spheres' gap (the poses are computed only when needed).
+    With ``verdict``, ``hit[m]`` says whether some pair's phi is below ``stop`` and ``out`` is
+    left partly unfilled (:func:`_case`). ``ids`` (N, C + 1) maps axis indices to line ids."""
     m_cases, n = ax.shape
-    n_pairs = pairs.shape[0]
-    k_max = V.shape[3]
-    for m in numba.prange(m_cases):
-        R = np.empty((n + 1, 3, 3))
-        p = np.empty((n + 1, 3))
-        va = np.empty((k_max, 3))
-        vb = np.empty((k_max, 3))
-        tmp = np.empty(3)
-        tmp2 = np.empty(3)
-        ca = np.empty(3)
-        cb = np.empty(3)
-        # How far each joint has turned from the flat strip (frozen rotation included).
-        turn = np.empty(n)
-        for i in range(n):
-            turn[i] = abs(th[m, i])
-            if has_fz > 0:
-                f = fz[m, i]
-                turn[i] += np.arccos(min(1.0, max(-1.0, 0.5 * (f[0, 0] + f[1, 1] + f[2, 2] - 1.0))))
-        posed = False
-        for k in range(n_pairs):
-            a, b = pairs[k, 0], pairs[k, 1]
-            a0, a1 = _key(gax[m], a, n)
-            b0, b1 = _key(gax[m], b, n)
-            flat = flat_gap[k, a0, a1, b0, b1]
-            if flat <= flat_tol:  # the pair meets in the flat strip: not a contact
-                out[m, k] = np.inf
-                continue
-            # The joints between the bodies move b, relative to a, by at most turn * reach each.
-            moved = 0.0
-            for i in range(a, b):
-                moved += turn[i] * reach[i]
-            if flat - moved > margin:
-                out[m, k] = flat - moved
-                continue
-            if not posed:
-                _bodies(ax[m], th[m], fz[m * has_fz], has_fz > 0, W, W2, q, R, p)
-                posed = True
-            _rotate(R[a], cen[a, a0, a1], ca)
-            _rotate(R[b], cen[b, b0, b1], cb)
-            d = 0.0
-            for c in range(3):
-                d += (ca[c] + p[a, c] - cb[c] - p[b, c]) ** 2
-            gap = np.sqrt(d) - rad[a, a0, a1] - rad[b, b0, b1]
-            if gap > margin:
-                out[m, k] = gap
-                continue
-            out[m, k] = _sat(
-                R[a], p[a], V[a, a0, a1], nv[a, a0, a1], Nr[a, a0, a1], nn[a, a0, a1], Ed[a, a0, a1],
-                ne[a, a0, a1], R[b], p[b], V[b, b0, b1], nv[b, b0, b1], Nr[b, b0, b1], nn[b, b0, b1],
-                Ed[b, b0, b1], ne[b, b0, b1], close, va, vb, tmp, tmp2,
-            )  # fmt: skip
+    for blk in numba.prange((m_cases + CASE_BLOCK - 1) // CASE_BLOCK):
+        scratch = _scratch(n, V.shape[3])
+        tab = (ids, W, W2, q, V, nv, Nr, nn, Ed, ne, cen, rad, pairs, flat_gap, reach, flat_tol)
+        for m in range(blk * CASE_BLOCK, min(m_cases, (blk + 1) * CASE_BLOCK)):
+            hit[m] = _case(
+                ax[m], th[m], fz[m * has_fz], has_fz, tab, margin, close, stop, verdict, out[m], scratch
+            )
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -215,13 +329,6 @@ def _flat_pairs(tab: Any, pairs: Any, flat_tol: Any, out: Any) -> None:  # pragm
     (the bounding spheres' gap where that exceeds ``flat_tol``, else the slabs')."""
     V, nv, Nr, nn, Ed, ne, cen, rad = tab
     c = V.shape[1]
-    k_max = V.shape[3]
-    I3 = np.eye(3)
-    z3 = np.zeros(3)
-    va = np.empty((k_max, 3))
-    vb = np.empty((k_max, 3))
-    tmp = np.empty(3)
-    tmp2 = np.empty(3)
     for k in range(pairs.shape[0]):
         a, b = pairs[k, 0], pairs[k, 1]
         for a0 in range(c):
@@ -232,12 +339,11 @@ def _flat_pairs(tab: Any, pairs: Any, flat_tol: Any, out: Any) -> None:  # pragm
                             continue
                         d = cen[a, a0, a1] - cen[b, b0, b1]
                         flat = np.sqrt((d * d).sum()) - rad[a, a0, a1] - rad[b, b0, b1]
-                        if flat <= flat_tol:
+                        if flat <= flat_tol:  # (in the flat strip the slabs are as tabulated)
                             flat = _sat(
-                                I3, z3, V[a, a0, a1], nv[a, a0, a1], Nr[a, a0, a1], nn[a, a0, a1],
-                                Ed[a, a0, a1], ne[a, a0, a1], I3, z3, V[b, b0, b1], nv[b, b0, b1],
-                                Nr[b, b0, b1], nn[b, b0, b1], Ed[b, b0, b1], ne[b, b0, b1], np.inf,
-                                va, vb, tmp, tmp2,
+                                V[a, a0, a1], nv[a, a0, a1], Nr[a, a0, a1], nn[a, a0, a1], Ed[a, a0, a1],
+                                ne[a, a0, a1], V[b, b0, b1], nv[b, b0, b1], Nr[b, b0, b1], nn[b, b0, b1],
+                                Ed[b, b0, b1], ne[b, b0, b1], np.inf, np.inf,
                             )  # fmt: skip
                         out[k, a0, a1, b0, b1] = flat
 
@@ -260,52 +366,56 @@ run_parallel = numba.njit(parallel=True, cache=True, error_model="numpy")(_run)
 run_serial = numba.njit(cache=True, error_model="numpy")(_run)
 
 
-def separations(
+class CheckTables(NamedTuple):
+    """One element's arrays of the compiled check (:func:`selaxis.contact._check_tables`), in
+    :func:`_run`'s order after the case arguments, so that a call passes them without a lookup."""
+
+    ids: NDArray[np.int64]  # (N, C + 1) line id of each axis index
+    W: NDArray[np.float64]  # (N, C + 1, 3, 3) hat(u)
+    W2: NDArray[np.float64]  # (N, C + 1, 3, 3) hat(u)^2
+    q: NDArray[np.float64]  # (N, 3) fold-line points
+    V: NDArray[np.float64]  # the body table (B, C, C, ...) of contact._body_table
+    nv: NDArray[np.int64]
+    Nr: NDArray[np.float64]
+    nn: NDArray[np.int64]
+    Ed: NDArray[np.float64]
+    ne: NDArray[np.int64]
+    cen: NDArray[np.float64]
+    rad: NDArray[np.float64]
+    pairs: NDArray[np.int64]  # (P, 2) every non-adjacent pair
+    flat_gap: NDArray[np.float64]  # (P, C, C, C, C)
+    reach: NDArray[np.float64]  # (N,) mm per rad
+    flat_tol: float  # mm
+    no_frozen: NDArray[np.float64]  # (1, N, 3, 3) stand-in for absent frozen rotations
+
+
+def check(
     ax: NDArray[np.int64],
-    gax: NDArray[np.int64],
     th: NDArray[np.float64],
     fz: NDArray[np.float64] | None,
-    W: NDArray[np.float64],
-    W2: NDArray[np.float64],
-    q: NDArray[np.float64],
-    tab: tuple[NDArray[np.float64] | NDArray[np.int64], ...],
-    pairs: NDArray[np.int64],
-    flat_gap: NDArray[np.float64],
-    reach: NDArray[np.float64],
-    flat_tol: float,
+    tables: CheckTables,
     margin: float,
     close: float,
-) -> NDArray[np.float64]:
-    """phi (M, P) for flat rows ``ax``, ``th`` (M, N) and frozen rotations ``fz`` (M, N, 3, 3) or
-    None; ``gax`` the line ids of ``ax`` and ``tab`` the body table of
-    :func:`selaxis.contact._body_table`."""
+    stop: float,
+    verdict: bool,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """phi (M, P) and the verdicts (M,) of :func:`_run` (threaded from ``PARALLEL_CASES`` cases)
+    for flat rows ``ax``, ``th`` (M, N) and frozen rotations ``fz`` (M, N, 3, 3) or None; the
+    verdicts only with ``verdict`` (then phi is partly unfilled), phi only without."""
     m_cases = ax.shape[0]
-    out = np.empty((m_cases, pairs.shape[0]))
-    if m_cases == 0 or pairs.shape[0] == 0:
-        return out
+    out = np.empty((m_cases, tables.pairs.shape[0]))
+    hit = np.zeros(m_cases, dtype=np.bool_)
+    if m_cases == 0 or tables.pairs.shape[0] == 0:
+        return out, hit
     fn = run_parallel if m_cases >= PARALLEL_CASES else run_serial
-    announce(fn, 4, "the contact check")
+    announce(fn, 5, "the contact check")
     has_fz = 0 if fz is None else 1
-    fz_a = np.ascontiguousarray(fz) if fz is not None else np.zeros((1, ax.shape[1], 3, 3))
+    fz_a = tables.no_frozen if fz is None else np.ascontiguousarray(fz, dtype=np.float64)
     fn(
-        np.ascontiguousarray(ax, dtype=np.int64),
-        np.ascontiguousarray(gax, dtype=np.int64),
-        np.ascontiguousarray(th, dtype=np.float64),
-        fz_a,
-        has_fz,
-        W,
-        W2,
-        q,
-        tab,
-        pairs,
-        flat_gap,
-        reach,
-        flat_tol,
-        margin,
-        close,
-        out,
-    )
-    return out
+        np.ascontiguousarray(ax, dtype=np.int64), np.ascontiguousarray(th, dtype=np.float64), fz_a,
+        has_fz, *tables[:-1], margin, close, stop, verdict, out, hit,
+    )  # fmt: skip
+    return out, hit
 
 
 @numba.njit(cache=True, error_model="numpy")

@@ -24,7 +24,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
 from functools import lru_cache
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -35,6 +35,9 @@ from ._joint import JointProblem, JointSolution
 from .geometry import Element, as_axes
 from .gravity import GravityModel, _energy, case_rows, coupled_state, take_cases
 from .kinematics import FrozenShape, _chain, _check_frozen, cases_shape
+
+if TYPE_CHECKING:
+    from ._contact_jit import CheckTables
 
 __all__ = ["body_separation", "contact_pairs", "CONTACT_TOL"]
 
@@ -145,11 +148,19 @@ def contact_pairs(element: Element, axes: ArrayLike) -> tuple[tuple[int, int], .
     return _slabs(element, tuple(int(a) for a in ax)).pairs
 
 
+@lru_cache(maxsize=64)
 def _all_pairs(n_bodies: int) -> NDArray[np.int64]:
     """Every pair (a, b) of non-adjacent bodies, a < b - 1, shape (P, 2), in a fixed order (by
-    a, then b)."""
+    a, then b; :func:`_pair_column` gives a pair's row). Cached, so not to be written to (left
+    writable: Numba types a read-only array apart, which would compile the kernels again)."""
     a, b = np.triu_indices(n_bodies, k=2)
     return np.stack([a, b], axis=-1).astype(np.int64)
+
+
+def _pair_column(a: NDArray[np.int64], b: NDArray[np.int64], n_bodies: int) -> NDArray[np.int64]:
+    """Rows of pairs (a, b), a < b - 1, in :func:`_all_pairs`: the pairs of every a' < a come
+    first, n_bodies - 2 - a' of them, then b - a - 2 of a's own."""
+    return a * (n_bodies - 2) - a * (a - 1) // 2 + b - a - 2
 
 
 #: Self-contact is checked for elements of at most this many segments: the check visits every
@@ -180,8 +191,7 @@ def _numpy_pairs(
 ) -> NDArray[np.float64]:
     """phi (M, P) over :func:`_all_pairs` by the NumPy separating-axis test, grouped by axis key."""
     n = element.n_segments
-    index = {(int(a), int(b)): k for k, (a, b) in enumerate(_all_pairs(n + 1))}
-    out = np.full((ax.shape[0], len(index)), np.inf)
+    out = np.full((ax.shape[0], _all_pairs(n + 1).shape[0]), np.inf)
     keys, first, inverse = np.unique(
         _geometric_axes(element, ax), axis=0, return_index=True, return_inverse=True
     )
@@ -200,8 +210,7 @@ def _numpy_pairs(
         sep = gap.copy()
         if near.any():
             sep[near] = _separations(slabs, T[near], np.inf if exact else _CLOSE)
-        cols = np.array([index[p] for p in slabs.pairs])
-        out[np.ix_(rows, cols)] = sep
+        out[np.ix_(rows, _pair_column(a_idx, b_idx, n + 1))] = sep
     return out
 
 
@@ -294,6 +303,23 @@ def _flat_gaps(element: Element) -> tuple[NDArray[np.float64], NDArray[np.float6
     return gaps, np.ascontiguousarray(reach)
 
 
+@lru_cache(maxsize=64)
+def _check_tables(element: Element) -> CheckTables:
+    """The element's arrays of the compiled check, contiguous, in one tuple
+    (:class:`selaxis._contact_jit.CheckTables`): built once per element, so that a call of the
+    check passes them as they are (a single case pays microseconds)."""
+    from . import _contact_jit
+
+    n = element.n_segments
+    W, W2 = element.axis_hat_tables
+    gaps, reach = _flat_gaps(element)
+    return _contact_jit.CheckTables._make((
+        np.ascontiguousarray(_line_ids(element)[0]), np.ascontiguousarray(W), np.ascontiguousarray(W2),
+        np.ascontiguousarray(element.joint_points), *_body_table(element), _all_pairs(n + 1), gaps,
+        reach, _flat_tol(element), np.zeros((1, n, 3, 3)),
+    ))  # fmt: skip
+
+
 def check_kind(backend: str | None, cases: int) -> str:
     """ "compiled" or "numpy": the contact check for ``cases`` cases under ``backend``."""
     from . import _kernel
@@ -306,6 +332,21 @@ def check_kind(backend: str | None, cases: int) -> str:
     return "numpy"
 
 
+#: The compiled check is loaded in this process (then it stays loaded; see :func:`_check_warm`).
+_warm = False
+
+
+def _check_warm() -> bool:
+    """Whether the compiled check has run in this process (so a call costs no import, no load)."""
+    global _warm
+    if not _warm:
+        import sys
+
+        jit = sys.modules.get("selaxis._contact_jit")
+        _warm = jit is not None and bool(jit.run_serial.signatures)
+    return _warm
+
+
 def interpenetrating(
     element: Element,
     ax_f: NDArray[np.int64],
@@ -314,17 +355,23 @@ def interpenetrating(
     kind: str | None = None,
 ) -> NDArray[np.bool_]:
     """Which flat validated rows (M, N) pass bodies through each other (beyond ``CONTACT_TOL``
-    of the length), shape (M,). ``kind`` as :func:`pair_separations`; None: a yes/no answer, so
-    a few cases take the compiled check where it is already loaded in this process (no import of
-    Numba, no compile), NumPy otherwise."""
-    import sys
-
+    of the length), shape (M,): ``(pair_separations(...) < -CONTACT_TOL * length).any(-1)``.
+    ``kind`` as :func:`pair_separations`; None: a yes/no answer, so a few cases take the
+    compiled check where it is already loaded in this process (no import of Numba, no
+    compile), NumPy otherwise. The compiled verdict stops at a case's first interpenetrating
+    pair and at a pair's first axis that separates by more than ``-CONTACT_TOL * length``: the
+    same answer, as phi is the maximum over the axes."""
     if kind is None:
-        jit = sys.modules.get("selaxis._contact_jit")
-        warm = jit is not None and bool(jit.run_serial.signatures)
-        kind = "compiled" if warm else check_kind(None, ax_f.shape[0])
+        kind = "compiled" if _check_warm() else check_kind(None, ax_f.shape[0])
+    limit = -CONTACT_TOL * element.length
+    if kind == "compiled":
+        from . import _contact_jit
+
+        rot = None if fz_f is None else np.broadcast_to(fz_f.rotations, ax_f.shape + (3, 3))
+        # (close: a pair's test returns at a gap >= limit before that matters)
+        return _contact_jit.check(ax_f, th_f, rot, _check_tables(element), 0.0, np.inf, limit, True)[1]
     sep = pair_separations(element, ax_f, th_f, fz_f, kind=kind)
-    return np.asarray((sep < -CONTACT_TOL * element.length).any(-1))
+    return np.asarray((sep < limit).any(-1))
 
 
 def pair_separations(
@@ -343,19 +390,12 @@ def pair_separations(
     wherever phi is at most 1e-3 mm (and everywhere with ``exact``) it is the separating-axis
     value. ``kind`` is "numpy" or "compiled" (:mod:`selaxis._contact_jit`).
     """
-    n = element.n_segments
     if kind == "compiled":
         from . import _contact_jit
 
-        W, W2 = element.axis_hat_tables
         margin, close = (np.inf, np.inf) if exact else (0.0, _CLOSE)
         rot = None if fz_f is None else np.broadcast_to(fz_f.rotations, ax_f.shape + (3, 3))
-        gax = _geometric_axes(element, ax_f)
-        return _contact_jit.separations(
-            ax_f, gax, th_f, rot, np.ascontiguousarray(W), np.ascontiguousarray(W2),
-            np.ascontiguousarray(element.joint_points), _body_table(element), _all_pairs(n + 1),
-            *_flat_gaps(element), _flat_tol(element), margin, close,
-        )  # fmt: skip
+        return _contact_jit.check(ax_f, th_f, rot, _check_tables(element), margin, close, np.inf, False)[0]
     bodies, _ = _chain(element, ax_f, th_f, fz_f, keep_bodies=True)
     assert bodies is not None
     return _numpy_pairs(element, ax_f, bodies, exact)

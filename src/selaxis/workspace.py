@@ -127,8 +127,10 @@ def sweep_statics(
     gravity: ArrayLike | None = None,
     self_contact: bool = True,
     contact_limited: ContactLimited = "drop",
+    backend: str | None = None,
 ) -> tuple[Equilibrium, NDArray[np.bool_], NDArray[np.bool_]]:
-    """Forward statics of a sweep's batch (``strict=False``) and its treatment of self-contact.
+    """Forward statics of a sweep's batch (``strict=False``, on ``backend``) and its treatment
+    of self-contact.
 
     Returns the equilibria, ``usable`` (converged, stable and, with ``contact_limited="drop"``,
     not interpenetrating) and ``contact``: the cases dropped as interpenetrating ("drop") or
@@ -139,8 +141,9 @@ def sweep_statics(
         raise InputError(f"contact_limited must be 'drop' or 'solve', got {contact_limited!r}")
     solve = bool(self_contact) and contact_limited == "solve"
     eq = forward_statics(
-        element, axes, forces, frozen=frozen, convex=convex, gravity=gravity, strict=False, self_contact=solve
-    )
+        element, axes, forces, frozen=frozen, convex=convex, gravity=gravity, strict=False,
+        self_contact=solve, backend=backend,
+    )  # fmt: skip
     usable = eq.converged & eq.stable
     if not self_contact:
         return eq, usable, np.zeros(usable.shape, dtype=bool)
@@ -190,23 +193,48 @@ def _contact_onset(
     """With interpenetrating shapes dropped: each path's first interpenetrating level replaced by
     its contact onset, the shape at the largest contact-free force below it (bisected between
     that level and the one before, or 0), where the path's curve then ends. So the count does not
-    depend on where the force levels fall relative to the onset."""
+    depend on where the force levels fall relative to the onset. The onset's shape is the one
+    solved where the bisection last moved ``lo`` (the level before, as the sweep solved it, where
+    it never moved); only paths whose bracket starts at force 0 and never moves are solved again,
+    at 0."""
     tip, theta = eq.tip.copy(), eq.theta.copy()
     usable, contact = usable.copy(), contact.copy()
     rows = np.flatnonzero(contact.any(axis=1))
     if not rows.size:
         return tip, theta, usable, contact
     first = contact[rows].argmax(axis=1)
-    lo = np.where(first > 0, force[rows, np.maximum(first - 1, 0)], 0.0)
+    before = np.maximum(first - 1, 0)
+    lo = np.where(first > 0, force[rows, before], 0.0)
     hi = force[rows, first]
+    # the shape at lo: the sweep's own at the level before (row -1 where lo is 0 and unsolved)
+    at_tip, at_theta = tip[rows, before], theta[rows, before]
+    at_ok, at_through = usable[rows, before], contact[rows, before]
+    moved = first > 0
     for _ in range(_ONSET_STEPS):  # lo contact-free, hi interpenetrating
         mid = 0.5 * (lo + hi)
-        through = solve(rows, mid)[2][:, 0]
-        lo, hi = np.where(through, lo, mid), np.where(through, mid, hi)
-    at, ok, through = solve(rows, lo)
-    tip[rows, first], theta[rows, first] = at.tip[:, 0], at.theta[:, 0]
-    usable[rows, first], contact[rows, first] = ok[:, 0], through[:, 0]
+        at, ok, through = solve(rows, mid)
+        up = ~through[:, 0]
+        lo, hi = np.where(up, mid, lo), np.where(up, hi, mid)
+        at_tip[up], at_theta[up] = at.tip[up, 0], at.theta[up, 0]
+        at_ok[up], at_through[up] = ok[up, 0], through[up, 0]
+        moved |= up
+    if not moved.all():  # brackets from force 0 that never moved: the shape at 0
+        again = np.flatnonzero(~moved)
+        at, ok, through = solve(rows[again], lo[again])
+        at_tip[again], at_theta[again] = at.tip[:, 0], at.theta[:, 0]
+        at_ok[again], at_through[again] = ok[:, 0], through[:, 0]
+    tip[rows, first], theta[rows, first] = at_tip, at_theta
+    usable[rows, first], contact[rows, first] = at_ok, at_through
     return tip, theta, usable, contact
+
+
+def _onset_backend() -> str | None:
+    """The statics backend of the onset bisection's re-solves: compiled where the check is (the
+    bisection solves a few hundred cases at a time, a dozen times per chunk: NumPy's per-call
+    cost would dominate), unless the environment asks for another; a rule of the install and the
+    environment only, so that every process of a cluster makes the same choice."""
+    compiled = _kernel.check_backend(None) == "auto" and _kernel.compiled_available()
+    return "compiled" if compiled else None
 
 
 def _solve_chunk(
@@ -234,8 +262,9 @@ def _solve_chunk(
         if frozen is not None and frozen.batch_shape != ():
             fz = FrozenShape(frozen.rotations[rows], frozen.bend[rows])
         return sweep_statics(
-            element, axes[rows, None, :], _pulled(element, tendon[rows], f[:, None]), fz, **statics
-        )
+            element, axes[rows, None, :], _pulled(element, tendon[rows], f[:, None]), fz, **statics,
+            backend=_onset_backend(),
+        )  # fmt: skip
 
     return _contact_onset(solve, force, eq, usable, contact)
 
