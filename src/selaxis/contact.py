@@ -303,8 +303,26 @@ def _flat_gaps(element: Element) -> tuple[NDArray[np.float64], NDArray[np.float6
     return gaps, np.ascontiguousarray(reach)
 
 
-@lru_cache(maxsize=64)
+#: The last element checked and its tables, one tuple (replaced whole, so threads never see an
+#: element with another's tables): a loop of single cases on one element finds them by identity,
+#: without hashing the element (microseconds) for the cache of :func:`_build_tables`.
+_last_tables: tuple[Any, Any] = (None, None)
+
+
 def _check_tables(element: Element) -> CheckTables:
+    """The element's arrays of the compiled check (:func:`_build_tables`)."""
+    global _last_tables
+    last = _last_tables
+    if last[0] is element:
+        tables: CheckTables = last[1]
+        return tables
+    tables = _build_tables(element)
+    _last_tables = (element, tables)
+    return tables
+
+
+@lru_cache(maxsize=64)
+def _build_tables(element: Element) -> CheckTables:
     """The element's arrays of the compiled check, contiguous, in one tuple
     (:class:`selaxis._contact_jit.CheckTables`): built once per element, so that a call of the
     check passes them as they are (a single case pays microseconds)."""
