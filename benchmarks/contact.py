@@ -21,6 +21,7 @@ import time
 import numpy as np
 
 import selaxis as sx
+import selaxis._contact_solver as S
 import selaxis.contact as C
 
 
@@ -65,7 +66,7 @@ def main() -> None:
     axes, forces = batch(el, rng, args.solve, 20.0)
     times: dict[str, float] = {}
     counts: dict[str, int] = {}
-    solve, slsqp = C.solve_contact, C.constrained_equilibrium
+    solve, slsqp = S.solve_contact, S.constrained_equilibrium
 
     captured: list = []
 
@@ -84,7 +85,7 @@ def main() -> None:
         times["slsqp"] = times.get("slsqp", 0.0) + time.perf_counter() - t
         return sol
 
-    C.solve_contact, C.constrained_equilibrium = timed_solve, timed_slsqp
+    S.solve_contact, S.constrained_equilibrium = timed_solve, timed_slsqp
     sx.forward_statics(el, axes[:20], forces[:20], strict=False, self_contact=True)  # warm up
     times.clear()
     counts.clear()
@@ -95,7 +96,7 @@ def main() -> None:
     t = time.perf_counter()
     eq = sx.forward_statics(el, axes, forces, strict=False, self_contact=True)
     t_all = time.perf_counter() - t
-    C.solve_contact, C.constrained_equilibrium = solve, slsqp
+    S.solve_contact, S.constrained_equilibrium = solve, slsqp
     sep = C.body_separation(el, axes, eq.theta)
     deep = int((eq.converged & (sep < -limit).any((-2, -1))).sum())
     n_sqp = max(counts.get("sqp", 0), 1)
@@ -130,7 +131,7 @@ def side_by_side(captured: list, n_reference: int) -> None:
     k = min(n_reference, r)
     idx = np.arange(k)
     sub, sub_g = take_cases(prob, grav, idx, n)
-    energy = C._slsqp_energy(sub, sub_g, n)
+    energy = S._slsqp_energy(sub, sub_g, n)
     t = time.perf_counter()
     C.constrained_equilibrium(
         el,

@@ -207,7 +207,8 @@ def test_compiled_check_equals_the_numpy_check(element, rng):
 
 
 def test_batched_contact_solve_against_slsqp(element):
-    from selaxis.contact import _kkt_residual, constrained_equilibrium, pair_separations
+    from selaxis._contact_solver import _kkt_residual, constrained_equilibrium
+    from selaxis.contact import pair_separations
 
     # 13.33 N and 5 N on the all-transverse strip, and 20 N on both tendons' sides.
     forces = np.array([[13.33, 0.0], [5.0, 0.0], [20.0, 0.0], [0.0, 20.0]])
@@ -379,7 +380,8 @@ def _lower_contact_free_neighbour(
 
 
 def test_a_contact_shape_on_tendon_kinks_is_a_constrained_minimum(rng):
-    from selaxis.contact import _kkt_residual, pair_separations
+    from selaxis._contact_solver import _kkt_residual
+    from selaxis.contact import pair_separations
 
     el, state, axes, forces, rest = _kinked_contact_case()
     eq = state.step(axes, forces).steps[-1].equilibrium
@@ -422,7 +424,8 @@ def _tied_axes_case():
 
 
 def test_a_contact_shape_where_separating_axes_tie_is_a_constrained_minimum():
-    from selaxis.contact import _NEAR, _certified, _contact_features, pair_separations
+    from selaxis._contact_solver import _NEAR, _certified, _contact_features
+    from selaxis.contact import pair_separations
     from selaxis.gravity import GravityModel, as_gravity
 
     el, gravity, state, axes, forces = _tied_axes_case()
@@ -458,7 +461,7 @@ def test_a_contact_shape_where_separating_axes_tie_is_a_constrained_minimum():
 def test_axis_choices_are_every_combination_of_tied_axes():
     import itertools
 
-    from selaxis.contact import _axis_choices
+    from selaxis._contact_solver import _axis_choices
 
     ties = np.array([[1, 3, 1, 2], [1, 1, 1, 1], [4, 1, 5, 2]])
     ch = _axis_choices(ties, cap=32)

@@ -1,0 +1,1156 @@
+"""The constrained equilibrium under self-contact (:mod:`selaxis.contact`'s solver).
+
+Where an equilibrium passes bodies through each other (:func:`selaxis.contact.interpenetrating`),
+:func:`statics_contact` re-solves it: the minimum of the potential energy among contact-free
+shapes, bodies touching. :func:`solve_contact` is the batched sequential-QP method (contact
+features and their smooth gaps, one QP per smooth piece, an l1-merit line search), and
+:func:`constrained_equilibrium` the one-case-at-a-time SLSQP minimisation it falls back on;
+:func:`checked_result` applies the check and the re-solve to a result of the compiled fast path.
+The public names are importable from :mod:`selaxis.contact`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, fields, replace
+from typing import Any, TypeVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._arrays import EPS
+from ._joint import JointProblem, JointSolution
+from .contact import (
+    _KKT_RTOL,
+    _SNAP,
+    CONTACT_TOL,
+    _all_pairs,
+    _body_table,
+    _geometric_axes,
+    _pair_matrix,
+    _separations,
+    _Slabs,
+    _slabs,
+    check_kind,
+    pair_separations,
+)
+from .geometry import Element
+from .gravity import GravityModel, _energy, case_rows, coupled_state, take_cases
+from .kinematics import FrozenShape, _chain
+
+
+@dataclass(frozen=True)
+class ContactSolution:
+    theta: NDArray[np.float64]  # (R, N)
+    converged: NDArray[np.bool_]  # (R,)
+    iterations: NDArray[np.int64]  # (R,)
+    residual: NDArray[np.float64]  # (R,) KKT residual, N·mm
+
+
+def constrained_equilibrium(
+    element: Element,
+    ax: NDArray[np.int64],
+    theta0: NDArray[np.float64],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    frozen: FrozenShape | None,
+    energy: EnergyCallback,
+    tol: float,
+    kink: NDArray[np.float64] | None = None,
+) -> ContactSolution:
+    """Minimise the energy of each case among contact-free shapes (SLSQP, one case at a time).
+
+    ``theta0`` (R, N) are the unconstrained equilibria, which interpenetrate; ``energy(r, theta,
+    side)`` returns case r's energy and gradient; ``kink`` (R, N) the angles where the tendon term
+    has a kink (the check of the result asks both sides there), or None. Each case starts from
+    the contact-free shape nearest along the way from the reference to ``theta0`` (``s *
+    theta0``, the largest s in [0, 1] found by bisection), the shape reached first under a
+    slowly applied load, and is minimised
+    with ``phi_ab >= 0`` for every checked pair and the joint limits as bounds.
+    """
+    from scipy.optimize import minimize
+
+    n = element.n_segments
+    rows = theta0.shape[0]
+    theta = np.empty_like(theta0)
+    converged = np.zeros(rows, dtype=bool)
+    iterations = np.zeros(rows, dtype=np.int64)
+    residual = np.zeros(rows)
+    for r in range(rows):
+        fz = None if frozen is None else frozen.take(np.array([r]))
+        slabs = _slabs(element, tuple(int(a) for a in ax[r]))
+
+        def phi(
+            t: NDArray[np.float64], fz: FrozenShape | None = fz, slabs: _Slabs = slabs, r: int = r
+        ) -> NDArray[np.float64]:
+            bodies, _ = _chain(element, ax[r][None], t[None], fz, keep_bodies=True)
+            assert bodies is not None
+            return _separations(slabs, bodies)[0]
+
+        lo_s, hi_s = 0.0, 1.0
+        for _ in range(50):
+            mid = 0.5 * (lo_s + hi_s)
+            lo_s, hi_s = (mid, hi_s) if phi(mid * theta0[r]).min() >= 0.0 else (lo_s, mid)
+        start = lo_s * theta0[r]
+        res = minimize(
+            lambda t, r=r: energy(r, t, None),
+            start,
+            jac=True,
+            method="SLSQP",
+            bounds=list(zip(lower[r], upper[r], strict=True)),
+            constraints=[{"type": "ineq", "fun": phi}],
+            options={"ftol": 1e-12, "maxiter": 200},
+        )
+        # SLSQP stops within about 1e-8 rad of a bound it rests on: put such joints on it, and
+        # pull a hair of remaining overlap back toward the contact-free start.
+        x = np.clip(res.x, lower[r], upper[r])
+        x = np.where(upper[r] - x < _SNAP, upper[r], np.where(x - lower[r] < _SNAP, lower[r], x))
+        x = _restore(x, phi, lower[r], upper[r])
+        theta[r] = x
+        iterations[r] = res.nit
+        gap = phi(theta[r]).min()
+
+        def grad(t: NDArray[np.float64], side: NDArray[np.float64] | None, r: int = r) -> NDArray[np.float64]:
+            return energy(r, t, side)[1]
+
+        kink_r = None if kink is None else kink[r]
+        residual[r] = _kkt_residual(theta[r], phi, grad, lower[r], upper[r], n, kink_r)
+        scale = np.abs(energy(r, theta[r], None)[1]).max() + 1.0
+        converged[r] = gap >= 0.0 and residual[r] <= _KKT_RTOL * scale
+        _ = tol
+    return ContactSolution(theta, converged, iterations, residual)
+
+
+#: Finite-difference step (rad) of the separations' derivatives.
+_FD = 1e-5
+#: Pairs closer than this (relative to the element's length) join the working set.
+_NEAR = 1e-6
+
+
+#: Contact points per pair in the constrained solve.
+_SLOTS = 8
+#: Separating axes whose gap is within this (relative to the length) of a pair's best tie with it.
+_TIE = 1e-9
+#: Most choices of tied axes (combinations over a case's touching pairs) one case's step tries.
+_CHOICES = 64
+
+
+@dataclass(frozen=True)
+class _Features:
+    """The contact features of the constrained solve, slots (R, P, C): a separating axis (type 0
+    a face of body a, 1 a face of body b, 2 the cross product of an edge of each; its index, its
+    orientation) and a vertex u of a and v of b; ``key`` identifies a slot's feature. ``ties``
+    (R, P) counts each pair's separating axes (with orientation) tied with its best within
+    ``_TIE`` of the length (1 on a pair without contact points)."""
+
+    valid: NDArray[np.bool_]
+    kind: NDArray[np.int64]
+    i: NDArray[np.int64]
+    j: NDArray[np.int64]
+    sign: NDArray[np.float64]
+    u: NDArray[np.int64]
+    v: NDArray[np.int64]
+    key: NDArray[np.int64]
+    ties: NDArray[np.int64]
+
+
+def _body_keys(ax: NDArray[np.int64], n: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Table indices (R, N + 1) of every body: the axes of its proximal and distal fold line."""
+    zero = np.zeros(ax.shape[:-1] + (1,), dtype=np.int64)
+    return np.concatenate([zero, ax], -1), np.concatenate([ax, zero], -1)
+
+
+def _place_table(
+    table: Any,
+    b: Any,
+    k0: Any,
+    k1: Any,
+    R: NDArray[np.float64],
+    t: NDArray[np.float64] | None,
+) -> NDArray[np.float64]:
+    """Rows of a body table ([b, k0, k1], (I, K, 3)) carried by poses R (I, 3, 3) (+ t (I, 3))."""
+    x = np.einsum("iab,ikb->ika", R, table[b, k0, k1])
+    return x if t is None else x + t[:, None, :]
+
+
+def _pair_bodies(
+    element: Element,
+    ax: NDArray[np.int64],
+    theta: NDArray[np.float64],
+    fz: FrozenShape | None,
+    ri: NDArray[np.int64],
+    ki: NDArray[np.int64],
+) -> tuple[tuple[Any, Any, Any], tuple[Any, Any, Any], NDArray[np.float64], NDArray[np.float64]]:
+    """For pairs ``ki`` of cases ``ri`` (each (I,)): the body-table keys ``(b, k0, k1)`` of both
+    bodies of each pair and their poses, (I, 4, 4) each."""
+    n = element.n_segments
+    bodies, _ = _chain(element, ax, theta, fz, keep_bodies=True)
+    assert bodies is not None
+    k0, k1 = _body_keys(_geometric_axes(element, ax), n)
+    pairs = _all_pairs(n + 1)
+    a, b = pairs[ki, 0], pairs[ki, 1]
+    ka, kb = (a, k0[ri, a], k1[ri, a]), (b, k0[ri, b], k1[ri, b])
+    return ka, kb, bodies[ri, a], bodies[ri, b]
+
+
+def _contact_features(
+    element: Element, ax: NDArray[np.int64], theta: NDArray[np.float64], fz: FrozenShape | None,
+    phi: NDArray[np.float64], rank: NDArray[np.int64] | None = None,
+) -> _Features:  # fmt: skip
+    """For every pair within 1 % of the length of contact (``phi``, (R, P)): its best separating
+    axis and the vertices on both sides that come within 1e-4 of the length of the extremes along
+    it: the contact points, each a smooth constraint ``n . (y_v - x_u) >= 0`` (one vertex where
+    the axis is a face normal of that body, whose support is the face).
+
+    Where several axes tie for the best (``ties``), ``rank`` (R, P) picks the pair's axis among
+    them: 0 the best, k the (k+1)-th best of the tied ones (None: the best everywhere)."""
+    V, nv, Nr, nn, Ed, ne, _, _ = _body_table(element)
+    r, p = phi.shape
+    k = V.shape[3]
+    kf = int(max(nn.max(), ne.max()))  # face normals and edges per body: fewer than vertices
+    Nr, Ed = Nr[..., :kf, :], Ed[..., :kf, :]
+    shape = (r, p, _SLOTS)
+    ints = [np.zeros(shape, np.int64) for _ in range(6)]
+    out = _Features(
+        np.zeros(shape, bool), ints[0], ints[1], ints[2], np.ones(shape), ints[3], ints[4], ints[5],
+        np.ones((r, p), np.int64),
+    )  # fmt: skip
+    ri, ki = np.nonzero(np.isfinite(phi) & (phi <= 1e-2 * element.length))
+    if not ri.size:
+        return out
+    ka, kb, Ta, Tb = _pair_bodies(element, ax, theta, fz, ri, ki)
+    Ra, Rb = Ta[:, :3, :3], Tb[:, :3, :3]
+    xa = _place_table(V, *ka, Ra, Ta[:, :3, 3])
+    xb = _place_table(V, *kb, Rb, Tb[:, :3, 3])
+    idx, idf = np.arange(k), np.arange(kf)
+    ma, mb = idx < nv[ka][:, None], idx < nv[kb][:, None]
+    fa, fb = _place_table(Nr, *ka, Ra, None), _place_table(Nr, *kb, Rb, None)
+    ea, eb = _place_table(Ed, *ka, Ra, None), _place_table(Ed, *kb, Rb, None)
+    cross = np.cross(ea[:, :, None, :], eb[:, None, :, :])  # (I, KF, KF, 3)
+    norm = np.linalg.norm(cross, axis=-1)
+    m_cross = (idf < ne[ka][:, None])[:, :, None] & (idf < ne[kb][:, None])[:, None, :] & (norm > 1e-6)
+    cross = cross / np.maximum(norm, EPS)[..., None]
+    axes = np.concatenate([fa, fb, cross.reshape(-1, kf * kf, 3)], 1)  # (I, Q, 3)
+    m_axes = np.concatenate([idf < nn[ka][:, None], idf < nn[kb][:, None], m_cross.reshape(-1, kf * kf)], 1)
+    pa = np.einsum("iqc,ikc->iqk", axes, xa)
+    pb = np.einsum("iqc,ikc->iqk", axes, xb)
+    big = np.inf
+    gap_pos = np.where(mb[:, None], pb, big).min(-1) - np.where(ma[:, None], pa, -big).max(-1)
+    gap_neg = np.where(ma[:, None], pa, big).min(-1) - np.where(mb[:, None], pb, -big).max(-1)
+    gaps = np.where(m_axes[..., None], np.stack([gap_pos, gap_neg], -1), -big).reshape(len(ri), -1)
+    # The axes tied with the best: each gives other contact points (the pair may separate along
+    # any of them), and ``rank`` picks one. Axes that are the same function of the angles (the
+    # normals of parallel faces of one body, the cross products of parallel edges) count once.
+    order = np.argsort(-gaps, -1, kind="stable")
+    top = np.take_along_axis(gaps, order, -1)
+    cls = np.take_along_axis(np.repeat(_axis_classes(fa, fb, ea, eb, m_axes), 2, -1), order, -1)
+    tied = top >= top[:, :1] - _TIE * element.length
+    seen = (cls[:, :, None] == cls[:, None, :]) & tied[:, None, :] & np.tri(cls.shape[-1], k=-1, dtype=bool)
+    first = tied & ~seen.any(-1)  # (I, G) in the sorted order
+    ties = first.sum(-1)
+    pick = np.zeros(len(ri), np.int64) if rank is None else np.minimum(rank[ri, ki], ties - 1)
+    # The position in the sorted order of the pick-th first-of-its-class tied axis.
+    at = np.argmax(np.cumsum(first, -1) > pick[:, None], -1)
+    best = order[np.arange(len(ri)), at]
+    q, sgn = best // 2, np.where(best % 2 == 0, 1.0, -1.0)
+    sa = sgn[:, None] * pa[np.arange(len(ri)), q]  # (I, K) projections along the oriented axis
+    sb = sgn[:, None] * pb[np.arange(len(ri)), q]
+    sa = np.where(ma, sa, -big)
+    sb = np.where(mb, sb, big)
+    delta = 1e-4 * element.length
+    near_u = sa >= sa.max(-1, keepdims=True) - delta
+    near_v = sb <= sb.min(-1, keepdims=True) + delta
+    kind_ = np.where(q < kf, 0, np.where(q < 2 * kf, 1, 2))
+    near_u = np.where((kind_ == 0)[:, None], idx == np.argmax(sa, -1)[:, None], near_u)
+    near_v = np.where((kind_ == 1)[:, None], idx == np.argmin(sb, -1)[:, None], near_v)
+    score = np.where(near_u[:, :, None] & near_v[:, None, :], sb[:, None, :] - sa[:, :, None], big)
+    order = np.argsort(score.reshape(len(ri), -1), -1)[:, :_SLOTS]
+    ok = np.take_along_axis(score.reshape(len(ri), -1), order, -1) < big
+    fi = np.where(kind_ == 2, (q - 2 * kf) // kf, np.where(kind_ == 1, q - kf, q))
+    fj = np.where(kind_ == 2, (q - 2 * kf) % kf, 0)
+    slot = (ri, ki)
+    out.valid[slot] = ok
+    out.kind[slot] = kind_[:, None]
+    out.i[slot] = fi[:, None]
+    out.j[slot] = fj[:, None]
+    out.sign[slot] = sgn[:, None]
+    out.u[slot] = order // k
+    out.v[slot] = order % k
+    out.key[slot] = ((((kind_ * k + fi) * k + fj) * 2 + (sgn > 0))[:, None] * k + order // k) * k + order % k
+    out.ties[slot] = ties
+    return out
+
+
+def _axis_classes(
+    fa: NDArray[np.float64], fb: NDArray[np.float64], ea: NDArray[np.float64], eb: NDArray[np.float64],
+    mask: NDArray[np.bool_],
+) -> NDArray[np.int64]:  # fmt: skip
+    """A class per candidate axis of :func:`_contact_features` ((I, Q), faces of a, faces of b,
+    cross products of an edge of each), equal for axes that are the same function of the angles:
+    normals of parallel faces of one body (they turn together), cross products of parallel edges."""
+    kf = fa.shape[1]
+
+    def first_parallel(d: NDArray[np.float64]) -> NDArray[np.int64]:
+        par = np.linalg.norm(np.cross(d[:, :, None, :], d[:, None, :, :]), axis=-1) < 1e-9
+        return np.asarray(np.argmax(par, -1), dtype=np.int64)  # the first direction parallel to each
+
+    ca, cb = first_parallel(ea), first_parallel(eb)
+    cross = 2 * kf + ca[:, :, None] * kf + cb[:, None, :]
+    out = np.concatenate([first_parallel(fa), kf + first_parallel(fb), cross.reshape(-1, kf * kf)], 1)
+    return np.where(mask, out, -1 - np.arange(out.shape[1]))  # masked axes: each its own class
+
+
+def _feature_values(
+    element: Element, ax: NDArray[np.int64], theta: NDArray[np.float64], fz: FrozenShape | None,
+    feat: _Features,
+) -> NDArray[np.float64]:  # fmt: skip
+    """The contact-point gaps ``n . (y_v - x_u)`` (R, P, C) of fixed features (0 where invalid)."""
+    V, _, Nr, _, Ed, _, _, _ = _body_table(element)
+    out = np.zeros(feat.valid.shape)
+    ri, ki, ci = np.nonzero(feat.valid)
+    if not ri.size:
+        return out
+    ka, kb, Ta, Tb = _pair_bodies(element, ax, theta, fz, ri, ki)
+    Ra, Rb = Ta[:, :3, :3], Tb[:, :3, :3]
+    sl = (ri, ki, ci)
+    kind_, fi, fj = feat.kind[sl], feat.i[sl], feat.j[sl]
+    x = np.einsum("iab,ib->ia", Ra, V[ka][np.arange(ri.size), feat.u[sl]]) + Ta[:, :3, 3]
+    y = np.einsum("iab,ib->ia", Rb, V[kb][np.arange(ri.size), feat.v[sl]]) + Tb[:, :3, 3]
+    na = np.einsum("iab,ib->ia", Ra, Nr[ka][np.arange(ri.size), fi])
+    nb = np.einsum("iab,ib->ia", Rb, Nr[kb][np.arange(ri.size), fi])
+    c = np.cross(
+        np.einsum("iab,ib->ia", Ra, Ed[ka][np.arange(ri.size), fi]),
+        np.einsum("iab,ib->ia", Rb, Ed[kb][np.arange(ri.size), fj]),
+    )
+    c = c / np.maximum(np.linalg.norm(c, axis=-1, keepdims=True), EPS)
+    axis = np.where((kind_ == 0)[:, None], na, np.where((kind_ == 1)[:, None], nb, c))
+    out[sl] = feat.sign[sl] * ((y - x) * axis).sum(-1)
+    return out
+
+
+def _compiled_feature_values(
+    element: Element, ax: NDArray[np.int64], theta: NDArray[np.float64], fz: FrozenShape | None,
+    feat: _Features, steps: NDArray[np.float64],
+) -> NDArray[np.float64]:  # fmt: skip
+    """The gaps of :func:`_feature_values` at ``theta + steps[j]`` for every step (J, N), shape
+    (J, R, P * C), by the compiled kernel (:func:`selaxis._contact_jit.feature_gaps`)."""
+    from . import _contact_jit
+
+    r, n = theta.shape
+    ri, ki, ci = np.nonzero(feat.valid)  # grouped by case (C order)
+    sl = (ri, ki, ci)
+    sign = feat.sign[sl].astype(np.int64)
+    slot = np.stack([ki, feat.kind[sl], feat.i[sl], feat.j[sl], sign, feat.u[sl], feat.v[sl]], -1)
+    W, W2 = element.axis_hat_tables
+    rot = None if fz is None else np.broadcast_to(fz.rotations, ax.shape + (3, 3))
+    gaps = _contact_jit.feature_gaps(
+        ax, _geometric_axes(element, ax), theta, steps, rot, np.ascontiguousarray(W),
+        np.ascontiguousarray(W2), np.ascontiguousarray(element.joint_points), _body_table(element),
+        _all_pairs(n + 1), np.searchsorted(ri, np.arange(r + 1)), slot,
+    )  # fmt: skip
+    out = np.zeros((steps.shape[0],) + feat.valid.shape)
+    out[:, ri, ki, ci] = gaps.T
+    return out.reshape(steps.shape[0], r, -1)
+
+
+def contact_constraints(
+    element: Element, ax: NDArray[np.int64], theta: NDArray[np.float64], fz: FrozenShape | None,
+    feat: _Features, kind: str = "numpy",
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:  # fmt: skip
+    """Contact-point gaps c (R, S), dc/dtheta (R, S, N) and d2c/dtheta2 (R, S, N, N) of fixed
+    features (S = P * C slots; +inf and zero derivatives where a slot is empty), by central
+    differences (step 1e-5 rad) of the smooth gaps, in one batched evaluation (NumPy, or the
+    compiled kernel with ``kind="compiled"``)."""
+    r, n = theta.shape
+    h = _FD
+    eye = np.eye(n)
+    pairs_ij = [(i, j) for i in range(n) for j in range(i + 1, n)]
+    diag2 = np.array([eye[i] + eye[j] for i, j in pairs_ij]).reshape(-1, n)
+    steps = h * np.concatenate([np.zeros((1, n)), eye, -eye, diag2, -diag2])
+    m = steps.shape[0]
+    if kind == "compiled":
+        val = _compiled_feature_values(element, ax, theta, fz, feat, steps)
+    else:
+        th = (theta[None] + steps[:, None, :]).reshape(-1, n)
+        ax_s = np.broadcast_to(ax, (m, r, n)).reshape(-1, n)
+        fz_s = None if fz is None else fz.take(np.tile(np.arange(r), m))
+        tile = lambda a: np.broadcast_to(a, (m,) + a.shape).reshape((-1,) + a.shape[1:])  # noqa: E731
+        feat_s = _Features(*(tile(getattr(feat, f.name)) for f in fields(feat)))
+        val = _feature_values(element, ax_s, th, fz_s, feat_s).reshape(m, r, -1)
+    c0, plus, minus = val[0], val[1 : n + 1], val[n + 1 : 2 * n + 1]
+    jac = np.moveaxis((plus - minus) / (2 * h), 0, -1)
+    hess = np.zeros(c0.shape + (n, n))
+    for i in range(n):
+        hess[..., i, i] = (plus[i] - 2 * c0 + minus[i]) / (h * h)
+    npair = len(pairs_ij)
+    for q, (i, j) in enumerate(pairs_ij):
+        pp, mm = val[2 * n + 1 + q], val[2 * n + 1 + npair + q]
+        hess[..., i, j] = hess[..., j, i] = (pp + mm - plus[i] - minus[i] - plus[j] - minus[j] + 2 * c0) / (
+            2 * h * h
+        )
+    ok = feat.valid.reshape(r, -1)
+    return (
+        np.where(ok, c0, np.inf),
+        np.where(ok[..., None], jac, 0.0),
+        np.where(ok[..., None, None], hess, 0.0),
+    )
+
+
+def _solve(K: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]:
+    """K x = rhs, batched; the pseudo-inverse where a matrix is singular (non-finite input)."""
+    try:
+        return np.asarray(np.linalg.solve(K, rhs[..., None])[..., 0], dtype=np.float64)
+    except np.linalg.LinAlgError:
+        K = np.where(np.isfinite(K), K, 0.0)
+        return np.asarray(
+            (np.linalg.pinv(K) @ np.where(np.isfinite(rhs), rhs, 0.0)[..., None])[..., 0], dtype=np.float64
+        )
+
+
+def _step_qp(
+    hess: NDArray[np.float64],
+    grad: NDArray[np.float64],
+    jac: NDArray[np.float64],
+    b: NDArray[np.float64],
+    valid: NDArray[np.bool_],
+    d_lo: NDArray[np.float64],
+    d_hi: NDArray[np.float64],
+    held: NDArray[np.bool_],
+    iters: int = 50,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """``min g.d + d.H.d / 2`` subject to ``J d >= b`` on the valid contact points and
+    ``d_lo <= d <= d_hi``, with ``d = 0`` on the ``held`` joints: a batched primal-dual interior
+    point method (H positive definite; dependent or redundant contact points are harmless).
+    Returns d (R, N), the contact multipliers (R, S) and those of the lower and upper bounds."""
+    r, n = grad.shape
+    s_all = valid.shape[-1]
+    # Only the valid contact points, packed to the front of each row.
+    order = np.argsort(~valid, axis=-1, kind="stable")[:, : max(int(valid.sum(-1).max(initial=0)), 1)]
+    v_c = np.take_along_axis(valid, order, -1)
+    J_c = np.take_along_axis(jac, order[..., None], 1)
+    b_c = np.take_along_axis(b, order, -1)
+    free = ~held
+    eye = np.broadcast_to(np.eye(n), (r, n, n))
+    A = np.concatenate([np.where(v_c[..., None] & free[..., None, :], J_c, 0.0), eye, -eye], 1)
+    on = np.concatenate([v_c, free, free], 1)
+    A = np.where(on[..., None], A, 0.0)
+    bb = np.where(on, np.concatenate([np.where(v_c, b_c, -1.0), d_lo, -d_hi], 1), -1.0)
+    H = np.where(free[..., :, None] & free[..., None, :], hess, 0.0)
+    H = H + np.where(held[..., None], np.eye(n), 0.0)
+    g = np.where(free, grad, 0.0)
+    m = A.shape[1]
+    scale = np.abs(g).max(-1, keepdims=True) + 1.0
+    d = np.zeros((r, n))
+    # Rows that are off (no contact point, a held joint's bounds) keep s = 1, z = 0.
+    sl = np.where(on, np.maximum((A @ d[..., None])[..., 0] - bb, 1e-2), 1.0)
+    z = np.where(on, scale * 1e-2, 0.0)
+    m_on = np.maximum(on.sum(-1, keepdims=True), 1)
+    rows = np.arange(r)
+    for _ in range(iters):
+        Ar, Hr, gr, br, sc, onr = A[rows], H[rows], g[rows], bb[rows], scale[rows], on[rows]
+        dr, sr, zr, m = d[rows], sl[rows], z[rows], m_on[rows]
+        At = np.swapaxes(Ar, -1, -2)
+        mu = (sr * zr).sum(-1, keepdims=True) / m
+        r_d = (Hr @ dr[..., None])[..., 0] + gr - (At @ zr[..., None])[..., 0]
+        r_p = np.where(onr, (Ar @ dr[..., None])[..., 0] - br - sr, 0.0)
+        go = (mu > 1e-15 * sc) | (np.abs(r_d).max(-1, keepdims=True) > 1e-12 * sc)
+        go = (go | (np.abs(r_p).max(-1, keepdims=True) > 1e-13))[:, 0]  # rows still converging
+        if not go.all():
+            rows, Ar, At, Hr, r_d, r_p, dr, sr, zr, mu, m, onr = (
+                x[go] for x in (rows, Ar, At, Hr, r_d, r_p, dr, sr, zr, mu, m, onr)
+            )
+        if not rows.size:
+            break
+        D = zr / sr
+        K = (
+            Hr
+            + At @ (D[..., None] * Ar)
+            + 1e-13 * (np.abs(Hr).max((-2, -1), keepdims=True) + 1.0) * np.eye(n)
+        )
+
+        def direction(r_c: Any, K: Any = K, At: Any = At, Ar: Any = Ar, r_d: Any = r_d, r_p: Any = r_p,
+                      sr: Any = sr, zr: Any = zr, onr: Any = onr) -> tuple[Any, Any, Any, Any]:  # fmt: skip
+            rhs = -r_d - (At @ ((r_c + zr * r_p) / sr)[..., None])[..., 0]
+            dd = _solve(K, rhs)
+            ds = np.where(onr, (Ar @ dd[..., None])[..., 0] + r_p, 0.0)
+            dz = np.where(onr, -(r_c + zr * ds) / sr, 0.0)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                a_s = np.where(ds < 0.0, -sr / ds, np.inf).min(-1)
+                a_z = np.where(dz < 0.0, -zr / dz, np.inf).min(-1)
+            return dd, ds, dz, np.minimum(1.0, np.minimum(a_s, a_z))[:, None]
+
+        # Mehrotra's predictor-corrector: the affine step sets the centring.
+        _, ds_a, dz_a, a_aff = direction(np.where(onr, sr * zr, 0.0))
+        mu_aff = ((sr + a_aff * ds_a) * (zr + a_aff * dz_a)).sum(-1, keepdims=True) / m
+        sigma = np.clip((mu_aff / np.maximum(mu, 1e-300)) ** 3, 0.0, 1.0)
+        dd, ds, dz, a_max = direction(np.where(onr, sr * zr + ds_a * dz_a - sigma * mu, 0.0))
+        alpha = np.minimum(1.0, 0.99 * a_max)
+        d[rows] = dr + alpha * dd
+        sl[rows] = np.where(onr, np.maximum(sr + alpha * ds, 1e-30), 1.0)
+        z[rows] = np.where(onr, np.maximum(zr + alpha * dz, 1e-30), 0.0)
+    z = np.where(on, z, 0.0)
+    p = order.shape[-1]
+    lam = np.zeros((r, s_all))
+    np.put_along_axis(lam, order, np.where(v_c, z[:, :p], 0.0), -1)
+    return np.where(held, 0.0, d), lam, z[:, p : p + n], z[:, p + n :]
+
+
+def solve_contact(
+    element: Element,
+    ax: NDArray[np.int64],
+    theta0: NDArray[np.float64],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    frozen: FrozenShape | None,
+    prob: JointProblem,
+    grav: GravityModel | None,
+    kind: str,
+    tol: float,
+    max_iter: int = 60,
+) -> ContactSolution:
+    """The constrained equilibria of R interpenetrating cases at once (batched SQP).
+
+    Each case starts from the contact-free shape nearest along the way from the reference to its
+    unconstrained equilibrium ``theta0`` (R, N): ``s * theta0`` with the largest s in [0, 1]
+    (bisection), the shape first reached under a slowly applied load. Each iteration takes the
+    contact points of the pairs within 1 % of the length of touching (:func:`_contact_features`:
+    smooth gaps ``n . (y_v - x_u)``, their derivatives by :func:`contact_constraints`) and solves
+    the QP ``min g.d + d.H.d / 2`` subject to the linearised gaps, the limits and a 0.25 rad trust
+    region (H the exact Hessian of the Lagrangian, made positive definite; :func:`_step_qp`). On
+    a joint at a kink of the tendon term (summed bend zero) the energy is smooth piece by piece:
+    one QP per piece (each side of each such joint, that side's derivatives, the joint kept on
+    it), and likewise one QP per choice of separating axis where a touching pair's axes tie (the
+    pair is apart when any axis separates it; :func:`_step_problems`), and the best piece's step.
+    A backtracking line search on the l1 merit takes the step, stopped at kinks. A case
+    converges when the step is below ``tol`` (or the KKT
+    residual is round-off with every pair apart), nothing interpenetrates by more than
+    ``CONTACT_TOL``, no working multiplier is negative and the KKT residual (the part of dV
+    neither the contacts nor the limits carry), on every piece (every choice of tied axis too), is
+    below 1e-5 of the torques; a constrained saddle (negative curvature along the contact surface)
+    is stepped off instead.
+
+    ``prob`` holds the R * N joint rows of these cases, ``grav`` their gravity model (or None).
+    """
+    r, n = theta0.shape
+    limit = CONTACT_TOL * element.length
+    near = _NEAR * element.length
+    target = 1e-11 * element.length  # aim just on the contact-free side
+    # Bisection for the first contact along s * theta0, all cases at once.
+    lo_s, hi_s = np.zeros(r), np.ones(r)
+    for _ in range(40):
+        mid = 0.5 * (lo_s + hi_s)
+        ok = (
+            pair_separations(element, ax, mid[:, None] * theta0, frozen, exact=True, kind=kind).min(-1) >= 0.0
+        )
+        lo_s, hi_s = np.where(ok, mid, lo_s), np.where(ok, hi_s, mid)
+    theta = lo_s[:, None] * theta0
+    p = _all_pairs(n + 1).shape[0] * _SLOTS
+    lam = np.zeros((r, p))
+    keys = np.full((r, p), -1, dtype=np.int64)
+    converged = np.zeros(r, dtype=bool)
+    iterations = np.zeros(r, dtype=np.int64)
+    residual = np.full(r, np.inf)
+    rows = np.arange(r)
+    kappa = -prob.model.bend0[:, 0].reshape(r, n)  # where the summed bend is zero: a kink
+    for it in range(1, max_iter + 1):
+        if not rows.size:
+            break
+        th, lo, hi, kink = theta[rows], lower[rows], upper[rows], kappa[rows]
+        fz = None if frozen is None else frozen.take(rows)
+        sub_p, sub_g = take_cases(prob, grav, rows, n)
+        sp = _step_problems(element, ax[rows], th, lo, hi, kink, fz, sub_p, sub_g, kind, target,
+                            lam[rows], keys[rows])  # fmt: skip
+        sep, kkt, broken, phi, key, step_ = sp.sep, sp.kkt, sp.broken, sp.phi, sp.key, sp.step
+        d, lm, grad, fixed, lagr, jac = step_.d, step_.lm, step_.grad, step_.fixed, step_.lagr, step_.jac
+        valid = np.isfinite(phi)
+        w = valid & (phi <= near)
+        new = _line_search(
+            element, ax[rows], th, d, lo, hi, kink, fz, sub_p, sub_g, sep, lm, grad, kind, target
+        )
+        step = np.abs(new - th).max(-1)
+        scale = np.abs(grad).max(-1) + 1.0
+        feasible = np.where(np.isfinite(sep), sep, np.inf).min(-1) >= -limit
+        apart = np.where(np.isfinite(sep), sep, np.inf).min(-1) >= 0.0
+        # ... and the contact points that carry a force sit on the target separation.
+        pressed = valid & (lm > 1e-9 * scale[:, None])
+        apart &= ~(pressed & (np.abs(phi - target) > 1e-11 * element.length)).any(-1)
+        broken |= ~(np.isfinite(d).all(-1) & np.isfinite(lm).all(-1) & np.isfinite(new).all(-1))
+        new = np.where(broken[:, None], th, new)
+        done = (
+            ((step < tol) | ((kkt <= 1e-3 * _KKT_RTOL * scale) & apart))
+            & feasible
+            & (kkt <= _KKT_RTOL * scale)
+            & ~(w & (lm < 0.0)).any(-1)
+            & sp.complete
+        )
+        # A constrained saddle (negative curvature along the contact surface): step off it.
+        saddle, away = _negative_curvature(lagr, jac, w, fixed, scale)
+        off = done & saddle
+        new[off] = _project(th[off], th[off] + 0.05 * away[off], lo[off], hi[off], kink[off])
+        done &= ~saddle & ~broken
+        theta[rows] = np.where(done[:, None], th, new)
+        lam[rows], keys[rows] = lm, key
+        iterations[rows] = it
+        residual[rows] = kkt
+        converged[rows[done]] = True
+        rows = rows[~(done | broken)]
+    return ContactSolution(theta, converged, iterations, residual)
+
+
+@dataclass(frozen=True)
+class _StepProblems:
+    """One SQP iteration's step problems of R cases (:func:`_step_problems`): the separations
+    (R, P), the worst KKT residual over every piece (R,), whether a row broke, whether every
+    choice of tied axes was tried (R,), and the best piece's contact gaps, their keys (R, S) and
+    step (a :class:`_PieceStep` of R rows)."""
+
+    sep: NDArray[np.float64]
+    kkt: NDArray[np.float64]
+    broken: NDArray[np.bool_]
+    complete: NDArray[np.bool_]
+    phi: NDArray[np.float64]
+    key: NDArray[np.int64]
+    step: _PieceStep
+
+
+def _step_problems(
+    element: Element, ax: NDArray[np.int64], th: NDArray[np.float64], lo: NDArray[np.float64],
+    hi: NDArray[np.float64], kink: NDArray[np.float64], fz: FrozenShape | None, prob: JointProblem,
+    grav: GravityModel | None, kind: str, target: float, lam: NDArray[np.float64],
+    keys: NDArray[np.int64],
+) -> _StepProblems:  # fmt: skip
+    """The step problems of R cases at ``th`` (R, N), one per piece, and the best piece's step.
+
+    The feasible set is not smooth in two ways, and each gives pieces: at a kink of the tendon
+    term the energy is smooth only on each side of it (one piece per side of every joint sitting
+    on a kink, that side's derivatives, the joint kept on it; :func:`_pieces`); and two convex
+    slabs are apart when *some* axis separates them, so where several axes of a touching pair
+    tie for the best, the feasible set near ``th`` is the union of each axis's (one piece per
+    choice of tied axis, with that axis's contact points; :func:`_axis_choices`). The best
+    piece's step is taken; a case is a minimum only when no piece admits a descent (the worst
+    piece's KKT residual vanishes). ``lam`` and ``keys`` (R, S) are the last iteration's
+    multipliers and contact-point keys (a contact point kept keeps its multiplier)."""
+    n = th.shape[1]
+    near = _NEAR * element.length
+    sep = pair_separations(element, ax, th, fz, exact=True, kind=kind)
+    feat = _contact_features(element, ax, th, fz, sep)
+    ch = _axis_choices(np.where(sep <= near, feat.ties, 1))
+    c = ch.case
+    fz_c = None if fz is None else fz.take(c)
+    if c.size > th.shape[0]:  # some touching pair's axis is tied: each choice's contact points
+        feat = _contact_features(element, ax[c], th[c], fz_c, sep[c], ch.rank)
+    phi, jac, phi_hess = contact_constraints(element, ax[c], th[c], fz_c, feat, kind)
+    key = np.where(feat.valid, feat.key, -2).reshape(c.size, -1)
+    lm = np.where(np.isfinite(phi) & (key == keys[c]), lam[c], 0.0)  # the same contact point as before
+    pc, v = _with_choices(_pieces(th, lo, hi, kink), ch)
+    step_ = _piece_steps(th[pc.case], lo[pc.case], hi[pc.case], pc, prob.take(case_rows(pc.case, n)),
+                         None if grav is None else grav.take(pc.case), phi[v], jac[v], phi_hess[v], lm[v],
+                         target)  # fmt: skip
+    best = _argmin_reduceat(step_.model, pc.start)
+    chosen = _PieceStep(*(getattr(step_, f.name)[best] for f in fields(step_)))
+    return _StepProblems(
+        sep, np.maximum.reduceat(step_.kkt, pc.start), np.logical_or.reduceat(step_.broken, pc.start),
+        ch.complete, phi[v[best]], key[v[best]], chosen,
+    )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class _Choices:
+    """The choices of tied separating axes of R cases, V >= R rows: choice row e belongs to case
+    ``case[e]`` (grouped by case, the first of case c at ``start[c]``) and takes axis ``rank[e, p]``
+    among pair p's tied ones (:func:`_contact_features`); ``complete`` (R,): every combination is
+    there (at most ``_CHOICES`` of them)."""
+
+    case: NDArray[np.intp]  # (V,)
+    rank: NDArray[np.int64]  # (V, P)
+    start: NDArray[np.intp]  # (R,)
+    complete: NDArray[np.bool_]  # (R,)
+
+
+def _axis_choices(ties: NDArray[np.int64], cap: int = _CHOICES) -> _Choices:
+    """Every combination of tied axes over the pairs of each case (``ties`` (R, P), 1 on a pair
+    without a tie); a case with more than ``cap`` combinations gets the first ``cap`` (the first
+    pairs' choices varying fastest) and is marked incomplete."""
+    r = ties.shape[0]
+    total = np.prod(ties.astype(np.float64), -1)
+    count = np.minimum(total, cap).astype(np.intp)
+    start = np.cumsum(count) - count
+    case = np.repeat(np.arange(r), count)
+    local = np.arange(case.size) - start[case]
+    stride = np.minimum(np.cumprod(ties.astype(np.float64), -1) / ties, cap + 1).astype(np.int64)
+    rank = (local[:, None] // stride[case]) % ties[case]
+    return _Choices(case, rank, start, total <= cap)
+
+
+def _with_choices(pc: _Pieces, ch: _Choices) -> tuple[_Pieces, NDArray[np.intp]]:
+    """The pieces of every kink piece with every choice of tied axes of its case, and each new
+    piece's choice row."""
+    r = pc.start.size
+    kinks = np.diff(np.append(pc.start, pc.case.size))
+    choices = np.diff(np.append(ch.start, ch.case.size))
+    count = kinks * choices
+    start = np.cumsum(count) - count
+    case = np.repeat(np.arange(r), count)
+    local = np.arange(case.size) - start[case]
+    k = pc.start[case] + local // choices[case]
+    return _Pieces(case, pc.side[k], pc.at_kink[k], start), ch.start[case] + local % choices[case]
+
+
+@dataclass(frozen=True)
+class _Pieces:
+    """The smooth pieces of the energy at R cases' angles, E >= R rows: piece e belongs to case
+    ``case[e]`` (grouped by case, the first of case c at ``start[c]``); on a joint at a kink
+    (``at_kink``) it takes the side ``side[e]`` (+1 or -1; +1 elsewhere)."""
+
+    case: NDArray[np.intp]  # (E,)
+    side: NDArray[np.float64]  # (E, N)
+    at_kink: NDArray[np.bool_]  # (E, N)
+    start: NDArray[np.intp]  # (R,)
+
+
+def _pieces(
+    th: NDArray[np.float64], lo: NDArray[np.float64], hi: NDArray[np.float64], kink: NDArray[np.float64]
+) -> _Pieces:
+    """Every choice of side for the joints of each case that sit on a kink of the tendon term
+    between their limits (2^K pieces for K such joints); a kink on a limit has one side only."""
+    r = th.shape[0]
+    at_k = th == kink
+    two = at_k & (th > lo) & (th < hi)
+    base = np.where(at_k & (th >= hi), -1.0, 1.0)
+    count = 2 ** two.sum(-1)
+    start = np.cumsum(count) - count
+    case = np.repeat(np.arange(r), count)
+    local = np.arange(case.size) - start[case]
+    bit = (local[:, None] >> np.maximum(np.cumsum(two, -1) - 1, 0)[case]) & 1
+    side = np.where(two[case], np.where(bit == 1, -1.0, 1.0), base[case])
+    return _Pieces(case, side, at_k[case], start)
+
+
+@dataclass(frozen=True)
+class _PieceStep:
+    """The step problem of each piece (E rows): step d, contact multipliers lm, the energy's
+    gradient on the piece, the joints a limit or the kink holds, the Hessian of the Lagrangian,
+    the contact Jacobian (zero on a broken row), the KKT residual, the step's model value
+    ``g.d + d.H.d / 2`` and whether the row's derivatives are not finite."""
+
+    d: NDArray[np.float64]
+    lm: NDArray[np.float64]
+    grad: NDArray[np.float64]
+    fixed: NDArray[np.bool_]
+    lagr: NDArray[np.float64]
+    jac: NDArray[np.float64]
+    kkt: NDArray[np.float64]
+    model: NDArray[np.float64]
+    broken: NDArray[np.bool_]
+
+
+def _piece_steps(
+    th: NDArray[np.float64],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    pc: _Pieces,
+    prob: JointProblem,
+    grav: GravityModel | None,
+    phi: NDArray[np.float64],
+    jac: NDArray[np.float64],
+    phi_hess: NDArray[np.float64],
+    lm: NDArray[np.float64],
+    target: float,
+) -> _PieceStep:
+    """The QP step of every piece (rows of ``th`` ... ``lm`` are the pieces'): linearised contact
+    points, the limits, a 0.25 rad trust region, and a joint at a kink kept on its piece's side."""
+    n = th.shape[1]
+    state = coupled_state(prob, grav, th, pc.side)
+    grad, hess = state.gradient, state.hessian
+    valid = np.isfinite(phi)
+    # The Hessian of the Lagrangian V - lam . c (made positive definite for the steps).
+    lagr = hess - np.einsum("rp,rpij->rij", np.maximum(lm, 0.0), phi_hess)
+    # A row with non-finite derivatives (absurd inputs) stops here, unconverged.
+    broken = ~(np.isfinite(lagr).all((-2, -1)) & np.isfinite(grad).all(-1) & np.isfinite(jac).all((-2, -1)))
+    lagr = np.where(broken[:, None, None], np.eye(n), lagr)
+    grad = np.where(broken[:, None], 0.0, grad)
+    jac = np.where(broken[:, None, None], 0.0, jac)
+    H = _convexified(lagr)
+    held = hi - lo <= 0.0  # a joint clamped between equal limits
+    kink_lo, kink_hi = pc.at_kink & (pc.side > 0.0), pc.at_kink & (pc.side < 0.0)
+    d_lo = np.where(held | kink_lo, 0.0, np.maximum(lo - th, -0.25))
+    d_hi = np.where(held | kink_hi, 0.0, np.minimum(hi - th, 0.25))
+    d, lm, z_lo, z_hi = _step_qp(H, grad, jac, target - np.where(valid, phi, 0.0), valid, d_lo, d_hi, held)
+    # Joints a limit (or the kink) holds: those whose bound carries a reaction in the step's QP.
+    react = 1e-9 * (np.abs(grad).max(-1, keepdims=True) + 1.0)
+    fixed = (
+        held
+        | ((z_lo > react) & ((th - lo <= 1e-9) | kink_lo))
+        | ((z_hi > react) & ((hi - th <= 1e-9) | kink_hi))
+    )
+    # A held joint stays exactly on its bound (the interior point leaves it a hair off, which
+    # on a kink would put it on the other piece).
+    d = np.where(fixed, np.clip(0.0, d_lo, d_hi), d)
+    # KKT at th: what neither the working contacts nor the holding limits carry.
+    carried = (np.swapaxes(jac, -1, -2) @ lm[..., None])[..., 0]
+    kkt = np.abs(np.where(fixed, 0.0, grad - carried)).max(-1)
+    model = (grad * d).sum(-1) + 0.5 * np.einsum("ri,rij,rj->r", d, H, d)
+    model = np.where(np.isfinite(model), model, 0.0)
+    return _PieceStep(d, lm, grad, fixed, lagr, jac, kkt, model, broken)
+
+
+def _argmin_reduceat(values: NDArray[np.float64], start: NDArray[np.intp]) -> NDArray[np.intp]:
+    """Index of the smallest value of each group of consecutive rows (groups start at ``start``)."""
+    group = np.repeat(np.arange(start.size), np.diff(np.append(start, values.size)))
+    return np.lexsort((values, group))[start]
+
+
+def _negative_curvature(
+    lagr: NDArray[np.float64],
+    jac: NDArray[np.float64],
+    work: NDArray[np.bool_],
+    fixed: NDArray[np.bool_],
+    scale: NDArray[np.float64],
+) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+    """Where the Hessian of the Lagrangian (R, N, N) has negative curvature along the contact-free
+    moves that keep the working pairs touching and the held joints still: (R,) and a unit
+    direction (R, N) of most negative curvature there."""
+    r, n = fixed.shape
+    rows = np.concatenate([np.where(work[..., None] & ~fixed[..., None, :], jac, 0.0), np.where(
+        fixed[..., None], np.eye(n), 0.0)], axis=1)  # fmt: skip
+    proj = np.eye(n) - np.linalg.pinv(rows, rcond=1e-10) @ rows
+    lam, vec = np.linalg.eigh(proj @ lagr @ proj)
+    return lam[:, 0] < -1e-6 * scale, vec[:, :, 0]
+
+
+def _convexified(hess: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The Hessians (R, N, N) with negative curvature flipped and tiny curvature floored, so that
+    every Newton step descends (as in :func:`selaxis.gravity.solve_coupled`)."""
+    lam, vec = np.linalg.eigh(hess)
+    lam = np.maximum(np.abs(lam), 1e-8 * np.abs(lam).max(-1, keepdims=True) + EPS)
+    return (vec * lam[..., None, :]) @ np.swapaxes(vec, -1, -2)
+
+
+def _merit(
+    element: Element,
+    ax: NDArray[np.int64],
+    theta: NDArray[np.float64],
+    fz: FrozenShape | None,
+    prob: JointProblem,
+    grav: GravityModel | None,
+    rho: NDArray[np.float64],
+    kind: str,
+    target: float,
+) -> NDArray[np.float64]:
+    """l1 merit: energy plus rho times the summed shortfall of the separations, (R,)."""
+    energy = _energy(prob, grav, theta)  # (no derivatives: this runs at every line-search trial)
+    phi = pair_separations(element, ax, theta, fz, exact=True, kind=kind)
+    return energy + rho * _shortfall(phi, target)
+
+
+def _shortfall(phi: NDArray[np.float64], target: float) -> NDArray[np.float64]:
+    """Summed shortfall of the checked pairs' separations from the step's aim, sum max(target -
+    phi, 0) (mm), (R,): the merit's penalty, and the violation its predicted decrease removes.
+    Measured from the aim (a hair on the contact-free side), not from zero, so that the steps
+    that close the last hair to it count as progress."""
+    return np.maximum(target - np.where(np.isfinite(phi), phi, np.inf), 0.0).sum(-1)
+
+
+def _project(
+    th: NDArray[np.float64],
+    trial: NDArray[np.float64],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    kink: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """The trial angles within the limits, stopped at a kink of the tendon term they cross."""
+    trial = np.clip(trial, lo, hi)
+    cross = (th != kink) & (np.sign(trial - kink) != np.sign(th - kink))
+    return np.where(cross, kink, trial)
+
+
+def _line_search(
+    element: Element,
+    ax: NDArray[np.int64],
+    th: NDArray[np.float64],
+    d: NDArray[np.float64],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    kink: NDArray[np.float64],
+    fz: FrozenShape | None,
+    prob: JointProblem,
+    grav: GravityModel | None,
+    phi: NDArray[np.float64],
+    lam: NDArray[np.float64],
+    grad: NDArray[np.float64],
+    kind: str,
+    target: float,
+) -> NDArray[np.float64]:
+    """Backtracking on the l1 merit from th along d (projected onto the limits, stopped at kinks)."""
+    # Exact penalty: beyond the contact forces (the multipliers), and at least the torques' size.
+    rho = 2.0 * np.abs(lam).sum(-1) + np.abs(grad).max(-1) + 1.0
+    m0 = _merit(element, ax, th, fz, prob, grav, rho, kind, target)
+    viol = _shortfall(phi, target)
+    alpha = np.ones(th.shape[0])
+    new = th.copy()
+    todo = np.ones(th.shape[0], dtype=bool)
+    for _ in range(30):
+        idx = np.flatnonzero(todo)
+        if not idx.size:
+            break
+        trial = _project(th[idx], th[idx] + alpha[idx, None] * d[idx], lo[idx], hi[idx], kink[idx])
+        fz_i = None if fz is None else fz.take(idx)
+        sub_p, sub_g = take_cases(prob, grav, idx, th.shape[1])
+        m1 = _merit(element, ax[idx], trial, fz_i, sub_p, sub_g, rho[idx], kind, target)
+        decrease = (grad[idx] * (trial - th[idx])).sum(-1) - rho[idx] * viol[idx] * alpha[idx]
+        ok = m1 <= m0[idx] + 1e-4 * np.minimum(decrease, 0.0) + 64 * EPS * (np.abs(m0[idx]) + 1.0)
+        ok |= alpha[idx] < 1e-6
+        new[idx[ok]] = trial[ok]
+        todo[idx[ok]] = False
+        alpha[idx[~ok]] *= 0.5
+    return new
+
+
+def _restore(
+    x: NDArray[np.float64],
+    phi: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    steps: int = 8,
+) -> NDArray[np.float64]:
+    """Remove a remaining hair of overlap: Gauss-Newton steps on the most negative separation,
+    moving only the joints no limit holds (the minimum-norm correction)."""
+    n = x.size
+    free = (upper - x > _SNAP) & (x - lower > _SNAP)
+    for _ in range(steps):
+        p = phi(x)
+        k = int(np.argmin(p))
+        if p[k] >= 0.0 or not free.any():
+            break
+        grad = np.zeros(n)
+        for i in np.flatnonzero(free):
+            e = np.zeros(n)
+            e[i] = 1e-7
+            grad[i] = (phi(x + e)[k] - phi(x - e)[k]) / 2e-7
+        if not np.any(grad):
+            break
+        # Aim a little past zero so that round-off leaves the pair touching, not overlapping.
+        x = np.clip(x + (1e-12 - p[k]) * grad / (grad @ grad) * 1.01, lower, upper)
+    return x
+
+
+def _kkt_residual(
+    theta: NDArray[np.float64],
+    phi: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+    gradient: Callable[[NDArray[np.float64], NDArray[np.float64] | None], NDArray[np.float64]],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    n: int,
+    kink: NDArray[np.float64] | None = None,
+) -> float:
+    """Largest part of dV/dtheta that the touching pairs and the limits cannot carry, N·mm.
+
+    At a constrained minimum ``dV/dtheta = sum_k lambda_k dphi_k/dtheta + (limit reactions)`` with
+    every lambda_k >= 0; the multipliers are fitted by non-negative least squares. Joints within
+    1e-7 rad of a kink of the tendon term (``kink`` (N,), where the summed bend is zero; None:
+    none) have two one-sided slopes: the energy is smooth on each side, and the point must be a
+    constrained minimum of every piece (each choice of side, that side's slopes, the joint kept on
+    it by a one-sided bound of its own), or some move descends; the worst piece's residual counts.
+    ``gradient(theta, side)`` gives dV/dtheta with ``side`` (N,) picking the slopes on the kinks.
+    """
+    from scipy.optimize import nnls
+
+    h = 1e-7
+    on_kink = np.zeros(n, dtype=bool) if kink is None else np.abs(theta - kink) <= _SNAP
+    if kink is not None:
+        theta = np.where(on_kink, kink, theta)
+    p0 = phi(theta)
+    cols = []
+    for k in np.flatnonzero(p0 <= 1e-5):
+        col = np.empty(n)
+        for i in range(n):
+            e = np.zeros(n)
+            e[i] = h
+            col[i] = (phi(theta + e)[k] - phi(theta - e)[k]) / (2 * h)
+        cols.append(col)
+    eye = np.eye(n)
+    cols += [-eye[i] for i in range(n) if theta[i] >= upper[i] - _SNAP]  # the limit pushes down
+    cols += [eye[i] for i in range(n) if theta[i] <= lower[i] + _SNAP]
+    two = np.flatnonzero(on_kink & (theta > lower + _SNAP) & (theta < upper - _SNAP))
+    worst = 0.0
+    for piece in range(2**two.size):
+        side = np.ones(n)
+        side[two] = np.where((piece >> np.arange(two.size)) & 1, -1.0, 1.0)
+        g = gradient(theta, side if kink is not None else None)
+        A = np.column_stack(cols + [side[i] * eye[i] for i in two]) if cols or two.size else None
+        lam = nnls(A, g)[0] if A is not None else None
+        worst = max(worst, float(np.abs(g if A is None else g - A @ lam).max()))
+    return worst
+
+
+@dataclass(frozen=True)
+class StaticsContact:
+    """The contact step of forward statics over flat joint rows (M * N,)."""
+
+    theta: NDArray[np.float64]  # (M * N,)
+    converged: NDArray[np.bool_]  # (M * N,)
+    iterations: NDArray[np.int64]  # (M * N,)
+    touching: NDArray[np.bool_]  # (M, N + 1, N + 1)
+    rows: NDArray[np.intp]  # cases re-solved
+    residual: NDArray[np.float64]  # (len(rows),) KKT residual of those cases
+
+    def merge(self, sol: JointSolution) -> JointSolution:
+        """The solution with the re-solved cases' angles, iteration counts and convergence."""
+        n = sol.theta.size // max(self.touching.shape[0], 1)
+        conv = sol.converged.reshape(-1, n).copy()
+        conv[self.rows] = self.converged.reshape(-1, n)[self.rows]
+        return JointSolution(self.theta, sol.iterations + self.iterations, conv.reshape(-1))
+
+    def override(
+        self, residual: NDArray[np.float64], stable_joint: NDArray[np.bool_], n: int
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Residual and stability per joint row: the re-solved cases get their KKT residual and
+        count as stable when the constrained minimisation converged."""
+        if not self.rows.size:
+            return residual, stable_joint
+        residual = residual.reshape(-1, n).copy()
+        stable_joint = stable_joint.reshape(-1, n).copy()
+        residual[self.rows] = self.residual[:, None]
+        stable_joint[self.rows] = self.converged.reshape(-1, n)[self.rows]
+        return residual.reshape(-1), stable_joint.reshape(-1)
+
+
+#: An energy callback ``(r, theta, side) -> (V, dV/dtheta)`` of case r (N·mm, N·mm/rad);
+#: ``side`` (N,) of +1 / -1, or None, picks the one-sided derivative on a kink of the tendon term.
+EnergyCallback = Callable[
+    [int, NDArray[np.float64], NDArray[np.float64] | None], tuple[float, NDArray[np.float64]]
+]
+
+
+def _slsqp_energy(prob: JointProblem, grav: GravityModel | None, n: int) -> EnergyCallback:
+    """The energy callback of case r for :func:`constrained_equilibrium` (no Hessian: SLSQP
+    builds its own)."""
+
+    def case(
+        r: int, t: NDArray[np.float64], side: NDArray[np.float64] | None = None
+    ) -> tuple[float, NDArray[np.float64]]:
+        sub, g = take_cases(prob, grav, np.array([r]), n)
+        energy, grad = float(sub.energy(t).sum()), sub.gradient(t, side)
+        if g is not None:
+            terms = g.terms(t[None], hessian=False)
+            energy, grad = energy + float(terms.energy[0]), grad + terms.gradient[0]
+        return energy, grad
+
+    return case
+
+
+def statics_contact(
+    element: Element,
+    ax: NDArray[np.int64],
+    batch: tuple[int, ...],
+    theta: NDArray[np.float64],
+    fz: FrozenShape | None,
+    prob: JointProblem,
+    grav: GravityModel | None,
+    tol: float,
+    backend: str | None = None,
+) -> StaticsContact:
+    """Check solved joint angles ``theta`` (flat rows (M * N,), any backend) for
+    interpenetration and re-solve the cases that do: :func:`solve_contact` on all of them at
+    once, the SLSQP minimisation (:func:`constrained_equilibrium`) on any it leaves unconverged.
+
+    ``prob`` is the batch's joint problem, ``grav`` its gravity model (or None).
+    """
+    n = element.n_segments
+    ax_f = np.ascontiguousarray(np.broadcast_to(ax, batch + (n,)).reshape(-1, n))
+    fz_f = None if fz is None else fz.flattened(batch)
+    th_f = theta.reshape(-1, n).copy()
+    kind = check_kind(backend, ax_f.shape[0])
+    sep = pair_separations(element, ax_f, th_f, fz_f, kind=kind)
+    limit = CONTACT_TOL * element.length
+    bad = np.flatnonzero((sep < -limit).any(-1))
+    converged = np.ones(ax_f.shape[0], dtype=bool)
+    iterations = np.zeros(ax_f.shape[0], dtype=np.int64)
+    residual = np.zeros(bad.size)
+    if bad.size:
+        lower, upper = prob.lower.reshape(-1, n)[bad], prob.upper.reshape(-1, n)[bad]
+        fz_b = None if fz_f is None else fz_f.take(bad)
+        sub_p, sub_g = take_cases(prob, grav, bad, n)
+        kind_b = check_kind(backend, bad.size * (2 * n + 1))
+        sol = solve_contact(element, ax_f[bad], th_f[bad], lower, upper, fz_b, sub_p, sub_g, kind_b, tol)
+        theta_b, conv_b, its_b, res_b = sol.theta, sol.converged.copy(), sol.iterations, sol.residual.copy()
+        slow = np.flatnonzero(~conv_b)
+        if slow.size:  # the batched solve did not settle: the one-case-at-a-time minimisation
+            fz_s = None if fz_b is None else fz_b.take(slow)
+            sub_s, grav_s = take_cases(sub_p, sub_g, slow, n)
+            ref = constrained_equilibrium(
+                element, ax_f[bad][slow], th_f[bad][slow], lower[slow], upper[slow], fz_s,
+                _slsqp_energy(sub_s, grav_s, n), tol, -sub_s.model.bend0[:, 0].reshape(-1, n),
+            )  # fmt: skip
+            # Its own check differentiates phi, the best axis's gap: where axes tie that misses
+            # the moves only another tied axis allows. The batched one asks every piece.
+            kkt, ok = _certified(element, ax_f[bad][slow], ref.theta, lower[slow], upper[slow], fz_s,
+                                 sub_s, grav_s, kind_b)  # fmt: skip
+            theta_b[slow], conv_b[slow] = ref.theta, ref.converged & ok
+            res_b[slow] = np.maximum(ref.residual, kkt)
+            its_b[slow] += ref.iterations
+        th_f[bad] = theta_b
+        converged[bad], iterations[bad], residual = conv_b, its_b, res_b
+        sep[bad] = pair_separations(element, ax_f[bad], theta_b, fz_b, kind=kind_b)
+    touching = _pair_matrix(element, sep)
+    return StaticsContact(
+        th_f.reshape(-1),
+        np.repeat(converged, n),
+        np.repeat(iterations, n),
+        np.abs(touching) <= 1e3 * limit,
+        bad,
+        residual,
+    )
+
+
+def _certified(
+    element: Element, ax: NDArray[np.int64], theta: NDArray[np.float64], lower: NDArray[np.float64],
+    upper: NDArray[np.float64], fz: FrozenShape | None, prob: JointProblem, grav: GravityModel | None,
+    kind: str,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:  # fmt: skip
+    """The KKT residual over every piece (:func:`_step_problems`: each side of each kink, each
+    choice of tied separating axes) of R contact-free shapes ``theta`` (R, N), N·mm, and whether
+    each is a constrained minimum by it (the residual below ``_KKT_RTOL`` of the torques, every
+    piece asked)."""
+    r, n = theta.shape
+    kink = -prob.model.bend0[:, 0].reshape(r, n)
+    th = np.where(np.abs(theta - kink) <= _SNAP, kink, theta)
+    s = _all_pairs(n + 1).shape[0] * _SLOTS
+    sp = _step_problems(element, ax, th, lower, upper, kink, fz, prob, grav, kind, 1e-11 * element.length,
+                        np.zeros((r, s)), np.full((r, s), -1, dtype=np.int64))  # fmt: skip
+    scale = np.abs(sp.step.grad).max(-1) + 1.0
+    return sp.kkt, sp.complete & ~sp.broken & (sp.kkt <= _KKT_RTOL * scale)
+
+
+_E = TypeVar("_E")
+
+
+def checked_result(
+    element: Element, eq: _E, resolve: Callable[[NDArray[np.intp]], _E], backend: str | None
+) -> _E:
+    """A forward-statics result from the flat reference (any backend) with the contact check:
+    ``touching`` filled in, and the cases that interpenetrate replaced by ``resolve(rows)`` (their
+    flat indices), which solves them with contact."""
+    n = element.n_segments
+    theta = np.asarray(eq.theta)  # type: ignore[attr-defined]
+    batch = theta.shape[:-1]
+    ax_f = np.ascontiguousarray(np.asarray(eq.axes).reshape(-1, n))  # type: ignore[attr-defined]
+    th_f = theta.reshape(-1, n)
+    sep = pair_separations(element, ax_f, th_f, None, kind=check_kind(backend, ax_f.shape[0]))
+    bad = np.flatnonzero((sep < -CONTACT_TOL * element.length).any(-1))
+    touching = np.abs(_pair_matrix(element, sep)) <= 1e3 * CONTACT_TOL * element.length
+    changes: dict[str, object] = {}
+    if bad.size:
+        sub = resolve(bad)
+        for fl in fields(eq):  # type: ignore[arg-type]
+            value = getattr(eq, fl.name)
+            # (a single case's scalars, np.float64 / np.int64, are replaced too)
+            arrayish = isinstance(value, (np.ndarray, np.generic))
+            if arrayish and value.shape[: len(batch)] == batch and fl.name != "touching":
+                tail = value.shape[len(batch) :]
+                out = value.reshape((-1,) + tail).copy()
+                out[bad] = np.asarray(getattr(sub, fl.name)).reshape((-1,) + tail)
+                changes[fl.name] = out.reshape(value.shape)
+        touching.reshape(-1, n + 1, n + 1)[bad] = np.asarray(sub.touching).reshape(-1, n + 1, n + 1)  # type: ignore[attr-defined]
+    changes["touching"] = touching.reshape(batch + (n + 1, n + 1))
+    return replace(eq, **changes)  # type: ignore[type-var]
