@@ -10,7 +10,12 @@ The paper element, random axis selections, random forces 0-20 N on both tendons:
   settles; every converged result is checked for interpenetration;
 * the constrained solve alone on those interpenetrating cases, per case: the batched SQP with its
   NumPy and its compiled pieces, and the one-case-at-a-time SLSQP reference on ``--reference`` of
-  them, all in this process.
+  them, all in this process;
+* single calls on the mix of ``benchmarks/statics.py`` (one tendon, 0-6 N; ``--single`` of its
+  interpenetrating cases): ``forward_statics`` one case at a time, its contact-limited solve
+  with NumPy pieces (``SELAXIS_BACKEND=numpy``) and compiled ones (the compiled check is loaded
+  here), beside the paper-style fixed point and the paper's model on the same inputs, in CPU
+  time of the calling thread (what other jobs on a shared machine change least).
 """
 
 from __future__ import annotations
@@ -21,16 +26,20 @@ import time
 import numpy as np
 
 import selaxis as sx
-import selaxis._contact_solver as S
 import selaxis.contact as C
 
+try:
+    import selaxis._contact_solver as S
+except ImportError:  # before the solver had a module of its own
+    S = C
 
-def best_of(fn, repeats: int = 3) -> float:
+
+def best_of(fn, repeats: int = 3, clock=time.perf_counter) -> float:  # type: ignore[no-untyped-def]
     best = np.inf
     for _ in range(repeats):
-        t = time.perf_counter()
+        t = clock()
         fn()
-        best = min(best, time.perf_counter() - t)
+        best = min(best, clock() - t)
     return best
 
 
@@ -45,6 +54,7 @@ def main() -> None:
     ap.add_argument("--solve", type=int, default=2000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--reference", type=int, default=20)
+    ap.add_argument("--single", type=int, default=40, help="single contact-limited calls timed")
     args = ap.parse_args()
     el = sx.Element.default()
     rng = np.random.default_rng(args.seed)
@@ -112,6 +122,7 @@ def main() -> None:
     )
     if captured:
         side_by_side(captured, args.reference)
+    single_calls(el, args.single)
 
 
 def side_by_side(captured: list, n_reference: int) -> None:
@@ -146,6 +157,58 @@ def side_by_side(captured: list, n_reference: int) -> None:
     )
     out.append(f"SLSQP reference {1e3 * (time.perf_counter() - t) / k:.1f} ms/case ({k} cases)")
     print(f"  constrained solve of the {r} cases alone: " + "; ".join(out))
+
+
+def thread_time(fn) -> float:  # type: ignore[no-untyped-def]
+    """CPU seconds of the calling thread, best of two."""
+    return best_of(fn, 2, time.thread_time)
+
+
+def single_calls(el: sx.Element, count: int) -> None:
+    """One call per case on the statics benchmark's mix: the interpenetrating cases' forward
+    statics with contact (NumPy and compiled pieces), the paper-style fixed point and the paper's
+    model on them, per call."""
+    import os
+
+    rng = np.random.default_rng(1)
+    m = 4000
+    axes = rng.integers(0, el.n_candidates + 1, size=(m, el.n_segments))
+    forces = np.zeros((m, el.n_tendons))
+    forces[np.arange(m), rng.integers(0, el.n_tendons, m)] = rng.uniform(0.0, 6.0, m)
+    theta = sx.forward_statics(el, axes, forces, strict=False, self_contact=False).theta
+    sep = C.pair_separations(el, axes, theta, None, kind="compiled")
+    bad = np.flatnonzero((sep < -C.CONTACT_TOL * el.length).any(-1))[:count]
+    k = bad.size
+
+    def calls(**kw):  # type: ignore[no-untyped-def]
+        return [sx.forward_statics(el, axes[i], forces[i], strict=False, **kw) for i in bad]
+
+    out = {}
+    for label, env in (("NumPy pieces", "numpy"), ("compiled pieces", None)):
+        if env is None:
+            os.environ.pop("SELAXIS_BACKEND", None)
+        else:
+            os.environ["SELAXIS_BACKEND"] = env
+        calls()  # warm up (loads or compiles the compiled pieces)
+        out[label] = (thread_time(calls) / k, calls())
+    os.environ.pop("SELAXIS_BACKEND", None)
+    paper = thread_time(lambda: calls(method="fixed-point", self_contact=False)) / k
+    free = thread_time(lambda: calls(self_contact=False)) / k
+    (t_n, a), (t_c, b) = out.values()
+    diff = np.array([np.abs(x.theta - y.theta).max() for x, y in zip(a, b, strict=True)])
+    mirror = np.array([np.abs(x.theta - y.theta[::-1]).max() for x, y in zip(a, b, strict=True)])
+    same = int((diff <= 1e-7).sum())
+    mirrored = int(((diff > 1e-7) & (mirror <= 1e-7)).sum())
+    conv = sum(bool(x.converged) for x in b)
+    print(
+        f"single calls, {k} interpenetrating cases of the statics mix (CPU time per call): "
+        f"contact-limited, NumPy pieces {1e3 * t_n:.2f} ms, compiled pieces {1e3 * t_c:.2f} ms "
+        f"({t_n / t_c:.1f}x); paper-style fixed point {1e3 * paper:.2f} ms, paper's model "
+        f"{1e3 * free:.3f} ms; contact-limited / paper-style: NumPy {t_n / paper:.1f}, compiled "
+        f"{t_c / paper:.1f}; {conv}/{k} converged; shapes of the two within 1e-7 rad: {same}, the mirror "
+        f"image (symmetric cases): {mirrored}, largest difference otherwise "
+        f"{np.where(diff <= 1e-7, 0.0, np.minimum(diff, mirror)).max():.1e} rad"
+    )
 
 
 if __name__ == "__main__":

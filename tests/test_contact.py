@@ -509,3 +509,93 @@ def test_inverse_calls_a_shape_whose_bodies_interpenetrate_unreachable(element):
     assert run.exit_code == 1 and json.loads(run.output)["interpenetrating"] is True
     run = CliRunner().invoke(main, ["inverse", "--axes", "3,3,3", "--theta", theta, "--no-self-contact"])
     assert run.exit_code == 0 and "reachable: yes" in run.output
+
+
+# -- the compiled pieces of the constrained solve against the NumPy ones --------------------------
+def test_compiled_step_qp_equals_the_numpy_interior_point(rng):
+    from selaxis import _contact_solve_jit
+    from selaxis._contact_solver import _step_qp
+
+    r, n, s = 60, 4, 10
+    M = rng.normal(size=(r, n, n))
+    H = M @ np.swapaxes(M, -1, -2) + 0.1 * np.eye(n)
+    grad = rng.normal(size=(r, n)) * 10.0
+    jac = rng.normal(size=(r, s, n))
+    valid = rng.random((r, s)) < 0.4
+    valid[0] = False  # no contact point at all
+    d_lo, d_hi = -rng.uniform(0.0, 0.25, (r, n)), rng.uniform(0.0, 0.25, (r, n))
+    held = rng.random((r, n)) < 0.15
+    held[1] = True  # every joint held
+    # Feasible: a point d0 within the bounds (still on the held joints) meets every contact.
+    d0 = np.where(held, 0.0, rng.uniform(d_lo, d_hi))
+    b = np.einsum("rsn,rn->rs", jac, d0) - rng.uniform(0.0, 0.05, (r, s))
+    ref = _step_qp(H, grad, jac, b, valid, d_lo, d_hi, held)
+    *out, ok = _contact_solve_jit.step_qp(H, grad, jac, b, valid, d_lo, d_hi, held, 50)
+    assert ok.all()
+    for a, e in zip(out, ref, strict=True):
+        np.testing.assert_allclose(a, e, atol=1e-8 * (np.abs(e).max() + 1.0))
+    d = out[0]
+    assert (d[held] == 0.0).all() and (out[1][~valid] == 0.0).all()
+    # The step is feasible for the linearised contacts and the bounds, independently.
+    lin = np.einsum("rsn,rn->rs", jac, np.where(held, 0.0, d))
+    assert (lin[valid] >= b[valid] - 1e-9).all() or (~valid).all()
+    assert (d >= d_lo - 1e-12).all() and (d <= d_hi + 1e-12).all()
+
+
+def _captured_contact_cases(el, monkeypatch, axes, forces, frozen=None):
+    """The arguments forward statics hands the constrained solve (the interpenetrating cases)."""
+    import selaxis._contact_solver as S
+
+    captured = []
+    solve = S.solve_contact
+
+    def grab(*args, **kw):
+        captured.append(args)
+        return solve(*args, **kw)
+
+    monkeypatch.setattr(S, "solve_contact", grab)
+    sx.forward_statics(el, axes, forces, frozen=frozen, strict=False, backend="numpy")
+    monkeypatch.setattr(S, "solve_contact", solve)
+    assert len(captured) == 1
+    return captured[0]
+
+
+def test_compiled_contact_solve_equals_the_numpy_solve(element, rng, monkeypatch):
+    import selaxis._contact_solver as S
+    from selaxis import _contact_solve_jit
+
+    axes, forces = _contact_batch(element, rng, 120)
+    args = _captured_contact_cases(element, monkeypatch, axes, forces)
+    el, ax, theta0, lo, hi, fz, prob, grav, _, tol = args
+    assert ax.shape[0] > 15
+    common = (el, ax, theta0, lo, hi, fz, prob, grav)
+    # The onset of contact along s * theta0: the compiled bisection and the NumPy one.
+    s_c = _contact_solve_jit.onset(
+        ax, S._check_args(el)[1][np.arange(3), ax], theta0, None, S._check_args(el)[0], 40
+    )
+    np.testing.assert_allclose(s_c, S._onset(el, ax, theta0, None, "numpy"), atol=1e-10)
+    a = S.solve_contact(*common, "compiled", tol)
+    b = S.solve_contact(*common, "numpy", tol)
+    np.testing.assert_array_equal(a.converged, b.converged)
+    assert a.converged.mean() > 0.9
+    energy = prob.energy(a.theta.reshape(-1)).reshape(-1, 3).sum(-1)
+    energy_b = prob.energy(b.theta.reshape(-1)).reshape(-1, 3).sum(-1)
+    np.testing.assert_allclose(energy, energy_b, rtol=1e-9, atol=1e-9)
+    # The same shape, or its mirror image where the case is symmetric end to end (a saddle
+    # between two mirror-image minima, which round-off decides).
+    same = np.abs(a.theta - b.theta).max(-1) <= 1e-7
+    mirror = np.abs(a.theta - b.theta[:, ::-1]).max(-1) <= 1e-7
+    assert (same | mirror).all() and same.mean() > 0.8
+    # No interpenetration, and no lower-energy contact-free shape nearby (independently).
+    sep = body_separation(el, ax, a.theta)
+    assert (sep[a.converged] >= -sx.contact.CONTACT_TOL * el.length).all()
+    for r in np.flatnonzero(a.converged)[:6]:
+        assert not _lower_contact_free_neighbour(
+            el, ax[r], forces[np.flatnonzero(_interpenetrating_rows(el, axes, forces))[r]], None, None,
+            a.theta[r], lo[r], hi[r], rng, 1e-4,
+        )  # fmt: skip
+
+
+def _interpenetrating_rows(el, axes, forces):
+    theta = sx.forward_statics(el, axes, forces, strict=False, self_contact=False).theta
+    return (body_separation(el, axes, theta) < -sx.contact.CONTACT_TOL * el.length).any((-2, -1))

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
+from functools import lru_cache
 from typing import Any, TypeVar
 
 import numpy as np
@@ -26,7 +27,10 @@ from .contact import (
     CONTACT_TOL,
     _all_pairs,
     _body_table,
+    _flat_gaps,
+    _flat_tol,
     _geometric_axes,
+    _line_ids,
     _pair_matrix,
     _separations,
     _Slabs,
@@ -37,6 +41,87 @@ from .contact import (
 from .geometry import Element
 from .gravity import GravityModel, _energy, case_rows, coupled_state, take_cases
 from .kinematics import FrozenShape, _chain
+
+#: Halvings of the bisection for the contact onset along ``s * theta0``.
+_ONSET_HALVINGS = 40
+
+#: The compiled check's element tables, by element (the last few; the element kept with them).
+_CHECK_ARGS: dict[int, tuple[Element, tuple[Any, ...], NDArray[np.int64]]] = {}
+
+
+def _check_args(element: Element) -> tuple[tuple[Any, ...], NDArray[np.int64]]:
+    """The compiled check's tables ``(W, W2, q, tab, pairs, flat_gap, reach, flat_tol)`` and the
+    line-id table (N, C) of ``element``, built once: the solve evaluates the separations of a few
+    cases dozens of times, where hashing the element for each table's cache would cost more than
+    the check itself."""
+    hit = _CHECK_ARGS.get(id(element))
+    if hit is not None and hit[0] is element:
+        return hit[1], hit[2]
+    W, W2 = element.axis_hat_tables
+    args = (
+        np.ascontiguousarray(W), np.ascontiguousarray(W2), np.ascontiguousarray(element.joint_points),
+        _body_table(element), _all_pairs(element.n_segments + 1), *_flat_gaps(element), _flat_tol(element),
+    )  # fmt: skip
+    if len(_CHECK_ARGS) >= 8:
+        _CHECK_ARGS.clear()
+    _CHECK_ARGS[id(element)] = (element, args, _line_ids(element)[0])
+    return args, _line_ids(element)[0]
+
+
+def solve_kind(backend: str | None, cases: int) -> str:
+    """ "compiled" or "numpy": how the constrained solve of ``cases`` evaluations runs. As
+    :func:`selaxis.contact.check_kind`, and compiled too wherever Numba is already imported in
+    this process (the compiled pieces then load from their disk cache; a one-off process that
+    never imported Numba does not pay for the import), unless ``$SELAXIS_BACKEND`` is "numpy".
+    The solve is a minimisation to a tolerance: the kind changes round-off, not the result
+    (:mod:`selaxis._contact_solve_jit`)."""
+    import os
+    import sys
+
+    kind = check_kind(backend, cases)
+    if kind == "numpy" and "numba" in sys.modules and os.environ.get("SELAXIS_BACKEND") != "numpy":
+        return "compiled"
+    return kind
+
+
+def _exact_separations(
+    element: Element, ax: NDArray[np.int64], theta: NDArray[np.float64], fz: FrozenShape | None, kind: str
+) -> NDArray[np.float64]:
+    """phi (R, P) of every pair, exact (the separating-axis value everywhere): as
+    :func:`selaxis.contact.pair_separations` with ``exact=True``, the compiled one called
+    directly with the element's tables."""
+    if kind != "compiled":
+        return pair_separations(element, ax, theta, fz, exact=True, kind=kind)
+    from . import _contact_jit
+
+    args, ids = _check_args(element)
+    gax = ids[np.arange(element.n_segments), ax]
+    rot = None if fz is None else np.broadcast_to(fz.rotations, ax.shape + (3, 3))
+    W, W2, q, tab, pairs, flat_gap, reach, flat_tol = args
+    return _contact_jit.separations(
+        ax, gax, theta, rot, W, W2, q, tab, pairs, flat_gap, reach, flat_tol, np.inf, np.inf
+    )
+
+
+def _onset(
+    element: Element, ax: NDArray[np.int64], theta0: NDArray[np.float64], fz: FrozenShape | None, kind: str
+) -> NDArray[np.float64]:
+    """The largest s in [0, 1] (bisection, to 2**-40) with ``s * theta0`` (R, N) contact-free
+    (no pair's phi negative): where a slowly applied load first brings bodies into contact."""
+    r = theta0.shape[0]
+    if kind == "compiled":
+        from . import _contact_solve_jit
+
+        args, ids = _check_args(element)
+        gax = ids[np.arange(element.n_segments), ax]
+        rot = None if fz is None else np.broadcast_to(fz.rotations, ax.shape + (3, 3))
+        return _contact_solve_jit.onset(ax, gax, theta0, rot, args, _ONSET_HALVINGS)
+    lo_s, hi_s = np.zeros(r), np.ones(r)
+    for _ in range(_ONSET_HALVINGS):
+        mid = 0.5 * (lo_s + hi_s)
+        ok = _exact_separations(element, ax, mid[:, None] * theta0, fz, kind).min(-1) >= 0.0
+        lo_s, hi_s = np.where(ok, mid, lo_s), np.where(ok, hi_s, mid)
+    return lo_s
 
 
 @dataclass(frozen=True)
@@ -243,7 +328,7 @@ def _contact_features(
     # normals of parallel faces of one body, the cross products of parallel edges) count once.
     order = np.argsort(-gaps, -1, kind="stable")
     top = np.take_along_axis(gaps, order, -1)
-    cls = np.take_along_axis(np.repeat(_axis_classes(fa, fb, ea, eb, m_axes), 2, -1), order, -1)
+    cls = np.take_along_axis(np.repeat(_axis_classes(element, ka, kb, m_axes), 2, -1), order, -1)
     tied = top >= top[:, :1] - _TIE * element.length
     seen = (cls[:, :, None] == cls[:, None, :]) & tied[:, None, :] & np.tri(cls.shape[-1], k=-1, dtype=bool)
     first = tied & ~seen.any(-1)  # (I, G) in the sorted order
@@ -281,50 +366,73 @@ def _contact_features(
     return out
 
 
-def _axis_classes(
-    fa: NDArray[np.float64], fb: NDArray[np.float64], ea: NDArray[np.float64], eb: NDArray[np.float64],
-    mask: NDArray[np.bool_],
-) -> NDArray[np.int64]:  # fmt: skip
-    """A class per candidate axis of :func:`_contact_features` ((I, Q), faces of a, faces of b,
-    cross products of an edge of each), equal for axes that are the same function of the angles:
-    normals of parallel faces of one body (they turn together), cross products of parallel edges."""
-    kf = fa.shape[1]
+@lru_cache(maxsize=64)
+def _parallel_table(element: Element) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """For every slab of the body table (:func:`selaxis.contact._body_table`, [b, k0, k1]) the
+    first face normal parallel to each (B, C, C, K) and the first edge direction parallel to each:
+    a body's directions turn together, so which are parallel does not depend on the angles."""
+    _, _, Nr, nn, Ed, ne, _, _ = _body_table(element)
+    kf = int(max(nn.max(), ne.max()))
 
     def first_parallel(d: NDArray[np.float64]) -> NDArray[np.int64]:
-        par = np.linalg.norm(np.cross(d[:, :, None, :], d[:, None, :, :]), axis=-1) < 1e-9
+        par = np.linalg.norm(np.cross(d[..., :, None, :], d[..., None, :, :]), axis=-1) < 1e-9
         return np.asarray(np.argmax(par, -1), dtype=np.int64)  # the first direction parallel to each
 
-    ca, cb = first_parallel(ea), first_parallel(eb)
+    return first_parallel(np.asarray(Nr, dtype=np.float64)[..., :kf, :]), first_parallel(
+        np.asarray(Ed, dtype=np.float64)[..., :kf, :]
+    )
+
+
+def _axis_classes(
+    element: Element, ka: tuple[Any, Any, Any], kb: tuple[Any, Any, Any], mask: NDArray[np.bool_]
+) -> NDArray[np.int64]:
+    """A class per candidate axis of :func:`_contact_features` ((I, Q), faces of a, faces of b,
+    cross products of an edge of each; ``ka``, ``kb`` the bodies' table keys), equal for axes that
+    are the same function of the angles: normals of parallel faces of one body (they turn
+    together), cross products of parallel edges."""
+    normals, edges = _parallel_table(element)
+    kf = normals.shape[-1]
+    ca, cb = edges[ka], edges[kb]
     cross = 2 * kf + ca[:, :, None] * kf + cb[:, None, :]
-    out = np.concatenate([first_parallel(fa), kf + first_parallel(fb), cross.reshape(-1, kf * kf)], 1)
+    out = np.concatenate([normals[ka], kf + normals[kb], cross.reshape(-1, kf * kf)], 1)
     return np.where(mask, out, -1 - np.arange(out.shape[1]))  # masked axes: each its own class
+
+
+#: The fields of :class:`_Features` that fix a contact point's gap (:func:`_feature_values`).
+_SLOT_FIELDS = ("valid", "kind", "i", "j", "sign", "u", "v")
 
 
 def _feature_values(
     element: Element, ax: NDArray[np.int64], theta: NDArray[np.float64], fz: FrozenShape | None,
-    feat: _Features,
+    slots: dict[str, NDArray[Any]],
 ) -> NDArray[np.float64]:  # fmt: skip
-    """The contact-point gaps ``n . (y_v - x_u)`` (R, P, C) of fixed features (0 where invalid)."""
+    """The contact-point gaps ``n . (y_v - x_u)`` (R, P, C) of fixed features (0 where invalid);
+    ``slots`` holds the :data:`_SLOT_FIELDS` of :class:`_Features`, each (R, P, C)."""
     V, _, Nr, _, Ed, _, _, _ = _body_table(element)
-    out = np.zeros(feat.valid.shape)
-    ri, ki, ci = np.nonzero(feat.valid)
+    valid = slots["valid"]
+    out = np.zeros(valid.shape)
+    ri, ki, ci = np.nonzero(valid)
     if not ri.size:
         return out
     ka, kb, Ta, Tb = _pair_bodies(element, ax, theta, fz, ri, ki)
     Ra, Rb = Ta[:, :3, :3], Tb[:, :3, :3]
     sl = (ri, ki, ci)
-    kind_, fi, fj = feat.kind[sl], feat.i[sl], feat.j[sl]
-    x = np.einsum("iab,ib->ia", Ra, V[ka][np.arange(ri.size), feat.u[sl]]) + Ta[:, :3, 3]
-    y = np.einsum("iab,ib->ia", Rb, V[kb][np.arange(ri.size), feat.v[sl]]) + Tb[:, :3, 3]
-    na = np.einsum("iab,ib->ia", Ra, Nr[ka][np.arange(ri.size), fi])
-    nb = np.einsum("iab,ib->ia", Rb, Nr[kb][np.arange(ri.size), fi])
+    kind_, fi, fj = slots["kind"][sl], slots["i"][sl], slots["j"][sl]
+    at = np.arange(ri.size)
+    x = np.einsum("iab,ib->ia", Ra, V[ka][at, slots["u"][sl]]) + Ta[:, :3, 3]
+    y = np.einsum("iab,ib->ia", Rb, V[kb][at, slots["v"][sl]]) + Tb[:, :3, 3]
+    # Each slot's axis, by its kind only: a face of a, a face of b, an edge of each crossed.
+    axis = np.empty((ri.size, 3))
+    for k, (R, table, key) in enumerate(((Ra, Nr, ka), (Rb, Nr, kb))):
+        on = kind_ == k
+        axis[on] = np.einsum("iab,ib->ia", R[on], table[key][at[on], fi[on]])
+    on = kind_ == 2
     c = np.cross(
-        np.einsum("iab,ib->ia", Ra, Ed[ka][np.arange(ri.size), fi]),
-        np.einsum("iab,ib->ia", Rb, Ed[kb][np.arange(ri.size), fj]),
+        np.einsum("iab,ib->ia", Ra[on], Ed[ka][at[on], fi[on]]),
+        np.einsum("iab,ib->ia", Rb[on], Ed[kb][at[on], fj[on]]),
     )
-    c = c / np.maximum(np.linalg.norm(c, axis=-1, keepdims=True), EPS)
-    axis = np.where((kind_ == 0)[:, None], na, np.where((kind_ == 1)[:, None], nb, c))
-    out[sl] = feat.sign[sl] * ((y - x) * axis).sum(-1)
+    axis[on] = c / np.maximum(np.linalg.norm(c, axis=-1, keepdims=True), EPS)
+    out[sl] = slots["sign"][sl] * ((y - x) * axis).sum(-1)
     return out
 
 
@@ -375,8 +483,8 @@ def contact_constraints(
         ax_s = np.broadcast_to(ax, (m, r, n)).reshape(-1, n)
         fz_s = None if fz is None else fz.take(np.tile(np.arange(r), m))
         tile = lambda a: np.broadcast_to(a, (m,) + a.shape).reshape((-1,) + a.shape[1:])  # noqa: E731
-        feat_s = _Features(*(tile(getattr(feat, f.name)) for f in fields(feat)))
-        val = _feature_values(element, ax_s, th, fz_s, feat_s).reshape(m, r, -1)
+        slots = {name: tile(getattr(feat, name)) for name in _SLOT_FIELDS}
+        val = _feature_values(element, ax_s, th, fz_s, slots).reshape(m, r, -1)
     c0, plus, minus = val[0], val[1 : n + 1], val[n + 1 : 2 * n + 1]
     jac = np.moveaxis((plus - minus) / (2 * h), 0, -1)
     hess = np.zeros(c0.shape + (n, n))
@@ -495,6 +603,23 @@ def _step_qp(
     return np.where(held, 0.0, d), lam, z[:, p : p + n], z[:, p + n :]
 
 
+def _compiled_step_qp(
+    hess: NDArray[np.float64], grad: NDArray[np.float64], jac: NDArray[np.float64], b: NDArray[np.float64],
+    valid: NDArray[np.bool_], d_lo: NDArray[np.float64], d_hi: NDArray[np.float64], held: NDArray[np.bool_],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:  # fmt: skip
+    """:func:`_step_qp` by the compiled interior point (:func:`selaxis._contact_solve_jit.step_qp`,
+    the same iteration); rows whose systems it finds not positive definite by :func:`_step_qp`."""
+    from . import _contact_solve_jit
+
+    d, lam, z_lo, z_hi, ok = _contact_solve_jit.step_qp(hess, grad, jac, b, valid, d_lo, d_hi, held, 50)
+    bad = np.flatnonzero(~ok)
+    if bad.size:
+        again = _step_qp(hess[bad], grad[bad], jac[bad], b[bad], valid[bad], d_lo[bad], d_hi[bad], held[bad])
+        for out, value in zip((d, lam, z_lo, z_hi), again, strict=True):
+            out[bad] = value
+    return d, lam, z_lo, z_hi
+
+
 def solve_contact(
     element: Element,
     ax: NDArray[np.int64],
@@ -536,14 +661,7 @@ def solve_contact(
     near = _NEAR * element.length
     target = 1e-11 * element.length  # aim just on the contact-free side
     # Bisection for the first contact along s * theta0, all cases at once.
-    lo_s, hi_s = np.zeros(r), np.ones(r)
-    for _ in range(40):
-        mid = 0.5 * (lo_s + hi_s)
-        ok = (
-            pair_separations(element, ax, mid[:, None] * theta0, frozen, exact=True, kind=kind).min(-1) >= 0.0
-        )
-        lo_s, hi_s = np.where(ok, mid, lo_s), np.where(ok, hi_s, mid)
-    theta = lo_s[:, None] * theta0
+    theta = _onset(element, ax, theta0, frozen, kind)[:, None] * theta0
     p = _all_pairs(n + 1).shape[0] * _SLOTS
     lam = np.zeros((r, p))
     keys = np.full((r, p), -1, dtype=np.int64)
@@ -632,7 +750,7 @@ def _step_problems(
     multipliers and contact-point keys (a contact point kept keeps its multiplier)."""
     n = th.shape[1]
     near = _NEAR * element.length
-    sep = pair_separations(element, ax, th, fz, exact=True, kind=kind)
+    sep = _exact_separations(element, ax, th, fz, kind)
     feat = _contact_features(element, ax, th, fz, sep)
     ch = _axis_choices(np.where(sep <= near, feat.ties, 1))
     c = ch.case
@@ -645,7 +763,7 @@ def _step_problems(
     pc, v = _with_choices(_pieces(th, lo, hi, kink), ch)
     step_ = _piece_steps(th[pc.case], lo[pc.case], hi[pc.case], pc, prob.take(case_rows(pc.case, n)),
                          None if grav is None else grav.take(pc.case), phi[v], jac[v], phi_hess[v], lm[v],
-                         target)  # fmt: skip
+                         target, kind)  # fmt: skip
     best = _argmin_reduceat(step_.model, pc.start)
     chosen = _PieceStep(*(getattr(step_, f.name)[best] for f in fields(step_)))
     return _StepProblems(
@@ -756,6 +874,7 @@ def _piece_steps(
     phi_hess: NDArray[np.float64],
     lm: NDArray[np.float64],
     target: float,
+    kind: str = "numpy",
 ) -> _PieceStep:
     """The QP step of every piece (rows of ``th`` ... ``lm`` are the pieces'): linearised contact
     points, the limits, a 0.25 rad trust region, and a joint at a kink kept on its piece's side."""
@@ -775,7 +894,8 @@ def _piece_steps(
     kink_lo, kink_hi = pc.at_kink & (pc.side > 0.0), pc.at_kink & (pc.side < 0.0)
     d_lo = np.where(held | kink_lo, 0.0, np.maximum(lo - th, -0.25))
     d_hi = np.where(held | kink_hi, 0.0, np.minimum(hi - th, 0.25))
-    d, lm, z_lo, z_hi = _step_qp(H, grad, jac, target - np.where(valid, phi, 0.0), valid, d_lo, d_hi, held)
+    args = (H, grad, jac, target - np.where(valid, phi, 0.0), valid, d_lo, d_hi, held)
+    d, lm, z_lo, z_hi = _compiled_step_qp(*args) if kind == "compiled" else _step_qp(*args)
     # Joints a limit (or the kink) holds: those whose bound carries a reaction in the step's QP.
     react = 1e-9 * (np.abs(grad).max(-1, keepdims=True) + 1.0)
     fixed = (
@@ -839,7 +959,7 @@ def _merit(
 ) -> NDArray[np.float64]:
     """l1 merit: energy plus rho times the summed shortfall of the separations, (R,)."""
     energy = _energy(prob, grav, theta)  # (no derivatives: this runs at every line-search trial)
-    phi = pair_separations(element, ax, theta, fz, exact=True, kind=kind)
+    phi = _exact_separations(element, ax, theta, fz, kind)
     return energy + rho * _shortfall(phi, target)
 
 
@@ -1071,7 +1191,7 @@ def statics_contact(
         lower, upper = prob.lower.reshape(-1, n)[bad], prob.upper.reshape(-1, n)[bad]
         fz_b = None if fz_f is None else fz_f.take(bad)
         sub_p, sub_g = take_cases(prob, grav, bad, n)
-        kind_b = check_kind(backend, bad.size * (2 * n + 1))
+        kind_b = solve_kind(backend, bad.size * (2 * n + 1))
         sol = solve_contact(element, ax_f[bad], th_f[bad], lower, upper, fz_b, sub_p, sub_g, kind_b, tol)
         theta_b, conv_b, its_b, res_b = sol.theta, sol.converged.copy(), sol.iterations, sol.residual.copy()
         slow = np.flatnonzero(~conv_b)

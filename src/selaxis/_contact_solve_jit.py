@@ -1,0 +1,314 @@
+"""Compiled pieces of the constrained contact solve (:mod:`selaxis._contact_solver`), by Numba.
+
+Two steps of the solve cost NumPy call overhead on tiny arrays rather than arithmetic, and run
+here when the compiled contact check (:mod:`selaxis._contact_jit`) is loaded in the process:
+
+* :func:`onset`: the bisection for the first contact along ``s * theta0``, every case's 40
+  halvings in one call, each on the exact separations of :func:`selaxis._contact_jit.run_serial`;
+* :func:`step_qp`: the step QP's primal-dual interior-point method, the same iteration as
+  :func:`selaxis._contact_solver._step_qp` (Mehrotra's predictor-corrector) row by row, with a
+  Cholesky factorisation of the reduced system; a row whose system is not positive definite is
+  flagged and solved by the NumPy method instead.
+
+Cached on disk like :mod:`selaxis._kernel_jit`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from ._contact_jit import run_serial
+from ._kernel_jit import announce
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _onset(
+    ax: Any, gax: Any, th0: Any, fz: Any, has_fz: Any, W: Any, W2: Any, q: Any, tab: Any,
+    pairs: Any, flat_gap: Any, reach: Any, flat_tol: Any, halvings: Any, out: Any,
+) -> None:  # pragma: no cover - compiled  # fmt: skip
+    """out[c]: the largest s (to 2**-halvings) with every pair of case c apart or touching
+    (phi >= 0, exact) at ``s * th0[c]``."""
+    m_cases, n = ax.shape
+    th = np.empty((1, n))
+    sep = np.empty((1, pairs.shape[0]))
+    for c in range(m_cases):
+        lo, hi = 0.0, 1.0
+        f = fz[c * has_fz : c * has_fz + 1]
+        for _ in range(halvings):
+            mid = 0.5 * (lo + hi)
+            for i in range(n):
+                th[0, i] = mid * th0[c, i]
+            run_serial(
+                ax[c : c + 1], gax[c : c + 1], th, f, has_fz, W, W2, q, tab, pairs, flat_gap, reach,
+                flat_tol, np.inf, np.inf, sep,
+            )  # fmt: skip
+            if sep.min() >= 0.0:
+                lo = mid
+            else:
+                hi = mid
+        out[c] = lo
+
+
+def onset(
+    ax: NDArray[np.int64],
+    gax: NDArray[np.int64],
+    th0: NDArray[np.float64],
+    fz: NDArray[np.float64] | None,
+    args: tuple[Any, ...],
+    halvings: int,
+) -> NDArray[np.float64]:
+    """The contact onset s (M,) of flat rows ``ax``, ``th0`` (M, N) (line ids ``gax``, frozen
+    rotations ``fz`` (M, N, 3, 3) or None); ``args`` are the check's element tables ``(W, W2, q,
+    tab, pairs, flat_gap, reach, flat_tol)``."""
+    out = np.zeros(ax.shape[0])
+    if ax.shape[0] == 0:
+        return out
+    announce(_onset, 4, "the contact solve")
+    has_fz = 0 if fz is None else 1
+    fz_a = np.ascontiguousarray(fz) if fz is not None else np.zeros((1, ax.shape[1], 3, 3))
+    W, W2, q, tab, pairs, flat_gap, reach, flat_tol = args
+    _onset(
+        np.ascontiguousarray(ax, dtype=np.int64), np.ascontiguousarray(gax, dtype=np.int64),
+        np.ascontiguousarray(th0, dtype=np.float64), fz_a, has_fz, W, W2, q, tab, pairs, flat_gap,
+        reach, flat_tol, halvings, out,
+    )  # fmt: skip
+    return out
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _cholesky_solve(K: Any, rhs: Any, L: Any, x: Any) -> bool:  # pragma: no cover - compiled
+    """x = K^-1 rhs by Cholesky (K symmetric); False where K is not positive definite."""
+    n = K.shape[0]
+    for j in range(n):
+        s = K[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not s > 0.0:  # (also NaN)
+            return False
+        L[j, j] = np.sqrt(s)
+        for i in range(j + 1, n):
+            t = K[i, j]
+            for k in range(j):
+                t -= L[i, k] * L[j, k]
+            L[i, j] = t / L[j, j]
+    for i in range(n):
+        t = rhs[i]
+        for k in range(i):
+            t -= L[i, k] * x[k]
+        x[i] = t / L[i, i]
+    for i in range(n - 1, -1, -1):
+        t = x[i]
+        for k in range(i + 1, n):
+            t -= L[k, i] * x[k]
+        x[i] = t / L[i, i]
+    return True
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _direction(
+    K: Any, A: Any, r_d: Any, r_p: Any, s: Any, z: Any, r_c: Any, L: Any, dd: Any, ds: Any, dz: Any
+) -> Any:  # pragma: no cover - compiled
+    """One Newton direction of the interior point (``direction`` of the NumPy method); returns
+    the largest step in (0, 1] keeping s and z positive, or -1 where K is not positive definite."""
+    m, n = A.shape
+    rhs = np.empty(n)
+    for i in range(n):
+        rhs[i] = -r_d[i]
+    for k in range(m):
+        w = (r_c[k] + z[k] * r_p[k]) / s[k]
+        for i in range(n):
+            rhs[i] -= A[k, i] * w
+    if not _cholesky_solve(K, rhs, L, dd):
+        return -1.0
+    a_max = 1.0
+    for k in range(m):
+        t = r_p[k]
+        for i in range(n):
+            t += A[k, i] * dd[i]
+        ds[k] = t
+        dz[k] = -(r_c[k] + z[k] * t) / s[k]
+        if ds[k] < 0.0:
+            a_max = min(a_max, -s[k] / ds[k])
+        if dz[k] < 0.0:
+            a_max = min(a_max, -z[k] / dz[k])
+    return a_max
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _qp_row(
+    H: Any, g: Any, A: Any, b: Any, iters: Any, d: Any, z: Any
+) -> bool:  # pragma: no cover - compiled
+    """The interior point of one row: ``min g.d + d.H.d / 2`` s.t. ``A d >= b`` (the on rows
+    only), into d (N,) and the multipliers z (M,); False where a system was not positive
+    definite."""
+    m, n = A.shape
+    scale = 1.0
+    for i in range(n):
+        scale = max(scale, abs(g[i]) + 1.0)
+    h_max = 0.0
+    for i in range(n):
+        d[i] = 0.0
+        for j in range(n):
+            h_max = max(h_max, abs(H[i, j]))
+    s = np.empty(m)
+    for k in range(m):
+        s[k] = max(-b[k], 1e-2)
+        z[k] = scale * 1e-2
+    m_on = max(m, 1)
+    r_d, r_p = np.empty(n), np.empty(m)
+    K, L = np.empty((n, n)), np.zeros((n, n))
+    dd, ds, dz = np.empty(n), np.empty(m), np.empty(m)
+    dd_a, ds_a, dz_a = np.empty(n), np.empty(m), np.empty(m)
+    r_c = np.empty(m)
+    for _ in range(iters):
+        mu = 0.0
+        for k in range(m):
+            mu += s[k] * z[k]
+        mu /= m_on
+        r_big = 0.0
+        for i in range(n):
+            t = g[i]
+            for j in range(n):
+                t += H[i, j] * d[j]
+            for k in range(m):
+                t -= A[k, i] * z[k]
+            r_d[i] = t
+            r_big = max(r_big, abs(t))
+        p_big = 0.0
+        for k in range(m):
+            t = -b[k] - s[k]
+            for i in range(n):
+                t += A[k, i] * d[i]
+            r_p[k] = t
+            p_big = max(p_big, abs(t))
+        if not (mu > 1e-15 * scale or r_big > 1e-12 * scale or p_big > 1e-13):
+            break
+        ridge = 1e-13 * (h_max + 1.0)
+        for i in range(n):
+            for j in range(n):
+                t = H[i, j]
+                for k in range(m):
+                    t += A[k, i] * (z[k] / s[k]) * A[k, j]
+                K[i, j] = t
+            K[i, i] += ridge
+        # Mehrotra's predictor-corrector: the affine step sets the centring.
+        for k in range(m):
+            r_c[k] = s[k] * z[k]
+        a_aff = _direction(K, A, r_d, r_p, s, z, r_c, L, dd_a, ds_a, dz_a)
+        if a_aff < 0.0:
+            return False
+        mu_aff = 0.0
+        for k in range(m):
+            mu_aff += (s[k] + a_aff * ds_a[k]) * (z[k] + a_aff * dz_a[k])
+        mu_aff /= m_on
+        sigma = min(max((mu_aff / max(mu, 1e-300)) ** 3, 0.0), 1.0)
+        for k in range(m):
+            r_c[k] = s[k] * z[k] + ds_a[k] * dz_a[k] - sigma * mu
+        a_max = _direction(K, A, r_d, r_p, s, z, r_c, L, dd, ds, dz)
+        if a_max < 0.0:
+            return False
+        alpha = min(1.0, 0.99 * a_max)
+        for i in range(n):
+            d[i] += alpha * dd[i]
+        for k in range(m):
+            s[k] = max(s[k] + alpha * ds[k], 1e-30)
+            z[k] = max(z[k] + alpha * dz[k], 1e-30)
+    return True
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _step_qp(
+    hess: Any, grad: Any, jac: Any, b: Any, valid: Any, d_lo: Any, d_hi: Any, held: Any, iters: Any,
+    d: Any, lam: Any, z_lo: Any, z_hi: Any, ok: Any,
+) -> None:  # pragma: no cover - compiled  # fmt: skip
+    """Row by row: the on constraints (valid contact points, the bounds of the free joints) as
+    a dense system, the interior point, the multipliers back in their slots."""
+    r, n = grad.shape
+    s_all = valid.shape[1]
+    for row in range(r):
+        nv = 0
+        for k in range(s_all):
+            if valid[row, k]:
+                nv += 1
+        nf = 0
+        for i in range(n):
+            if not held[row, i]:
+                nf += 1
+        m = nv + 2 * nf
+        A = np.zeros((m, n))
+        bb = np.empty(m)
+        H = np.zeros((n, n))
+        g = np.zeros(n)
+        e = 0
+        for k in range(s_all):
+            if valid[row, k]:
+                for i in range(n):
+                    if not held[row, i]:
+                        A[e, i] = jac[row, k, i]
+                bb[e] = b[row, k]
+                e += 1
+        for i in range(n):
+            if not held[row, i]:
+                A[e, i] = 1.0
+                bb[e] = d_lo[row, i]
+                A[e + nf, i] = -1.0
+                bb[e + nf] = -d_hi[row, i]
+                e += 1
+        for i in range(n):
+            if held[row, i]:
+                H[i, i] = 1.0
+                continue
+            g[i] = grad[row, i]
+            for j in range(n):
+                if not held[row, j]:
+                    H[i, j] = hess[row, i, j]
+        z = np.empty(m)
+        dr = np.empty(n)
+        ok[row] = _qp_row(H, g, A, bb, iters, dr, z)
+        e = 0
+        for k in range(s_all):
+            lam[row, k] = 0.0
+            if valid[row, k]:
+                lam[row, k] = z[e]
+                e += 1
+        for i in range(n):
+            d[row, i] = 0.0 if held[row, i] else dr[i]
+            z_lo[row, i] = 0.0
+            z_hi[row, i] = 0.0
+            if not held[row, i]:
+                z_lo[row, i] = z[e]
+                z_hi[row, i] = z[e + nf]
+                e += 1
+
+
+def step_qp(
+    hess: NDArray[np.float64],
+    grad: NDArray[np.float64],
+    jac: NDArray[np.float64],
+    b: NDArray[np.float64],
+    valid: NDArray[np.bool_],
+    d_lo: NDArray[np.float64],
+    d_hi: NDArray[np.float64],
+    held: NDArray[np.bool_],
+    iters: int,
+) -> tuple[
+    NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]
+]:
+    """d (R, N), the contact multipliers (R, S), those of the lower and upper bounds (R, N) of
+    :func:`selaxis._contact_solver._step_qp`, and whether each row's systems were positive
+    definite (R,) (where not, the other results of the row are not to be used)."""
+    r, n = grad.shape
+    d, lam, z_lo, z_hi = np.zeros((r, n)), np.zeros((r, valid.shape[1])), np.zeros((r, n)), np.zeros((r, n))
+    ok = np.ones(r, dtype=np.bool_)
+    if r == 0:
+        return d, lam, z_lo, z_hi, ok
+    announce(_step_qp, 4, "the contact solve")
+    c = np.ascontiguousarray
+    _step_qp(
+        c(hess), c(grad), c(jac), c(b), c(valid), c(d_lo), c(d_hi), c(held), iters, d, lam, z_lo, z_hi, ok
+    )  # fmt: skip
+    return d, lam, z_lo, z_hi, ok
