@@ -599,3 +599,32 @@ def test_compiled_contact_solve_equals_the_numpy_solve(element, rng, monkeypatch
 def _interpenetrating_rows(el, axes, forces):
     theta = sx.forward_statics(el, axes, forces, strict=False, self_contact=False).theta
     return (body_separation(el, axes, theta) < -sx.contact.CONTACT_TOL * el.length).any((-2, -1))
+
+
+def test_a_contact_step_problem_that_breaks_down_leaves_the_case_unconverged(element, monkeypatch):
+    # The fuzz found a random element (a held joint, gravity) whose step QP diverges to NaN; the
+    # case's KKT residual was NaN and forward statics raised instead of flagging it.
+    import selaxis._contact_solver as S
+
+    def diverged(hess, grad, jac, b, valid, d_lo, d_hi, held):
+        r, n = grad.shape
+        nan = np.full((r, n), np.nan)
+        return nan, np.full(valid.shape, np.nan), nan, nan
+
+    monkeypatch.setattr(S, "_step_qp", diverged)
+    monkeypatch.setattr(S, "_compiled_step_qp", diverged)
+    forces = np.array([[20.0, 0.0], [0.0, 0.0]])  # the tight ball, and the flat strip
+    eq = sx.forward_statics(element, (3, 3, 3), forces, strict=False)
+    assert eq.converged.tolist() == [False, True]
+    assert np.isfinite(eq.residual).all() and np.isfinite(eq.theta).all()
+    # The residual stated is the largest torque at the shape returned (no contact force counted),
+    # by central differences of the public energy.
+    h, theta = 1e-6, eq.theta[0]
+    grad = [
+        (sx.potential_energy(element, (3, 3, 3), theta + e, forces[0])
+         - sx.potential_energy(element, (3, 3, 3), theta - e, forces[0])) / (2 * h)
+        for e in h * np.eye(3)
+    ]  # fmt: skip
+    assert eq.residual[0] == pytest.approx(np.full(3, np.abs(grad).max()), rel=1e-5)
+    with pytest.raises(sx.ConvergenceError):
+        sx.forward_statics(element, (3, 3, 3), forces[0])

@@ -612,7 +612,12 @@ def _compiled_step_qp(
     from . import _contact_solve_jit
 
     d, lam, z_lo, z_hi, ok = _contact_solve_jit.step_qp(hess, grad, jac, b, valid, d_lo, d_hi, held, 50)
-    bad = np.flatnonzero(~ok)
+    # Non-finite input or output (absurd inputs): the NumPy method, whose pseudo-inverse handles it.
+    finite = np.isfinite(hess).all((-2, -1)) & np.isfinite(grad).all(-1) & np.isfinite(jac).all((-2, -1))
+    finite &= np.isfinite(np.where(valid, b, 0.0)).all(-1) & ~np.isnan(d_lo).any(-1) & ~np.isnan(d_hi).any(-1)
+    for out in (d, lam, z_lo, z_hi):
+        finite &= np.isfinite(out.reshape(out.shape[0], -1)).all(-1)
+    bad = np.flatnonzero(~(ok & finite))
     if bad.size:
         again = _step_qp(hess[bad], grad[bad], jac[bad], b[bad], valid[bad], d_lo[bad], d_hi[bad], held[bad])
         for out, value in zip((d, lam, z_lo, z_hi), again, strict=True):
@@ -1209,6 +1214,12 @@ def statics_contact(
             theta_b[slow], conv_b[slow] = ref.theta, ref.converged & ok
             res_b[slow] = np.maximum(ref.residual, kkt)
             its_b[slow] += ref.iterations
+        lost = np.flatnonzero(~np.isfinite(res_b))
+        if lost.size:  # a step problem broke down (its QP diverged): unconverged, and as residual
+            # the largest torque, which bounds the part no contact carries (multipliers zero).
+            energy = _slsqp_energy(sub_p, sub_g, n)
+            res_b[lost] = [np.abs(energy(int(j), theta_b[j], None)[1]).max() for j in lost]
+            conv_b[lost] = False
         th_f[bad] = theta_b
         converged[bad], iterations[bad], residual = conv_b, its_b, res_b
         sep[bad] = pair_separations(element, ax_f[bad], theta_b, fz_b, kind=kind_b)
