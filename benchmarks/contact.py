@@ -61,7 +61,7 @@ def main() -> None:
     limit = C.CONTACT_TOL * el.length
     for f_max in (20.0, 3.0):
         axes, forces = batch(el, rng, args.cases, f_max)
-        theta = sx.forward_statics(el, axes, forces, strict=False).theta
+        theta = sx.forward_statics(el, axes, forces, strict=False, self_contact=False).theta
         C.pair_separations(el, axes[:8], theta[:8], None, kind="compiled")  # compile / load
         k = min(args.cases, 20_000)
         t_c = best_of(lambda a=axes, t=theta: C.pair_separations(el, a, t, None, kind="compiled"))
@@ -101,7 +101,7 @@ def main() -> None:
     counts.clear()
     captured.clear()
     t = time.perf_counter()
-    sx.forward_statics(el, axes, forces, strict=False)
+    sx.forward_statics(el, axes, forces, strict=False, self_contact=False)
     t_free = time.perf_counter() - t
     t = time.perf_counter()
     eq = sx.forward_statics(el, axes, forces, strict=False, self_contact=True)
@@ -125,6 +125,17 @@ def main() -> None:
     single_calls(el, args.single)
 
 
+def loop_onset(el, ax, theta0, fz, kind):  # type: ignore[no-untyped-def]
+    """The onset bisection as a Python loop over halvings, each a call of the check (as before
+    the bisection was compiled)."""
+    lo_s, hi_s = np.zeros(theta0.shape[0]), np.ones(theta0.shape[0])
+    for _ in range(40):
+        mid = 0.5 * (lo_s + hi_s)
+        ok = S._exact_separations(el, ax, mid[:, None] * theta0, fz, kind).min(-1) >= 0.0
+        lo_s, hi_s = np.where(ok, mid, lo_s), np.where(ok, hi_s, mid)
+    return lo_s
+
+
 def side_by_side(captured: list, n_reference: int) -> None:
     """The constrained solve of the captured contact cases: NumPy and compiled pieces of the batched
     SQP, and SLSQP on the first ``n_reference`` of them (per case, one process)."""
@@ -133,12 +144,21 @@ def side_by_side(captured: list, n_reference: int) -> None:
     (el, ax, th0, lo, hi, fz, prob, grav, _kind, tol), kw = captured[0]
     r, n = th0.shape
     out = []
-    for kind in ("numpy", "compiled"):
+    # "compiled, earlier pieces": the compiled separations and contact gaps with the NumPy step
+    # QP and onset bisection, as the compiled kind ran before those were compiled too.
+    earlier = S is not C and hasattr(S, "_compiled_step_qp")
+    kinds = ("numpy", "compiled") + (("compiled, earlier pieces",) if earlier else ())
+    for kind in kinds:
+        if kind.startswith("compiled, "):
+            saved = S._compiled_step_qp, S._onset
+            S._compiled_step_qp, S._onset = S._step_qp, loop_onset
         t = time.perf_counter()
-        sol = C.solve_contact(el, ax, th0, lo, hi, fz, prob, grav, kind, tol, **kw)
+        sol = C.solve_contact(el, ax, th0, lo, hi, fz, prob, grav, kind.split(",")[0], tol, **kw)
         out.append(
             f"{kind} {1e3 * (time.perf_counter() - t) / r:.2f} ms/case ({int((~sol.converged).sum())} left)"
         )
+        if kind.startswith("compiled, "):
+            S._compiled_step_qp, S._onset = saved
     k = min(n_reference, r)
     idx = np.arange(k)
     sub, sub_g = take_cases(prob, grav, idx, n)

@@ -191,7 +191,11 @@ def check_sequences(
         touch = np.zeros(n_seq, dtype=bool)
         if self_contact:
             c.contact_steps += n_seq
-            touch = contact_check(el, axes, eq, forces, before, rest, gravity, rng, c)
+            # Its neighbours come from a stream of their own (one draw here whatever the results),
+            # so that later draws do not depend on how many cases converged in contact: two
+            # versions of the solver then meet the same elements, sequences and forces.
+            probe = np.random.default_rng(int(rng.integers(2**62)))
+            touch = contact_check(el, axes, eq, forces, before, rest, gravity, probe, c)
         if gravity is not None:
             c.gravity_steps += n_seq
         outside = ((eq.theta < lo - 1e-12) | (eq.theta > hi + 1e-12)).any(-1)
