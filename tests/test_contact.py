@@ -628,3 +628,19 @@ def test_a_contact_step_problem_that_breaks_down_leaves_the_case_unconverged(ele
     assert eq.residual[0] == pytest.approx(np.full(3, np.abs(grad).max()), rel=1e-5)
     with pytest.raises(sx.ConvergenceError):
         sx.forward_statics(element, (3, 3, 3), forces[0])
+
+
+def test_the_contact_solve_runs_compiled_only_where_its_pieces_need_no_compile(monkeypatch):
+    import selaxis._contact_solver as S
+    from selaxis import _contact_solve_jit
+
+    monkeypatch.delenv("SELAXIS_BACKEND", raising=False)
+    monkeypatch.setattr(_contact_solve_jit, "ready", lambda: True)
+    assert S.solve_kind(None, 1) == "compiled"  # Numba is imported in this process
+    assert S.solve_kind("numpy", 1) == "compiled"  # (forward statics re-solves on "numpy")
+    monkeypatch.setattr(_contact_solve_jit, "ready", lambda: False)  # nothing cached: no compile
+    assert S.solve_kind(None, 1) == "numpy"
+    assert S.solve_kind(None, 10_000) == "compiled"  # a large batch compiles, as the check does
+    monkeypatch.setattr(_contact_solve_jit, "ready", lambda: True)
+    monkeypatch.setenv("SELAXIS_BACKEND", "numpy")
+    assert S.solve_kind(None, 1) == "numpy"

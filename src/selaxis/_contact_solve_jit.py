@@ -15,12 +15,14 @@ Cached on disk like :mod:`selaxis._kernel_jit`.
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from . import _contact_jit
 from ._contact_jit import run_serial
 from ._kernel_jit import announce
 
@@ -312,3 +314,26 @@ def step_qp(
         c(hess), c(grad), c(jac), c(b), c(valid), c(d_lo), c(d_hi), c(held), iters, d, lam, z_lo, z_hi, ok
     )  # fmt: skip
     return d, lam, z_lo, z_hi, ok
+
+
+def ready() -> bool:
+    """Whether every compiled piece of the constrained solve of one case is loaded or in its disk
+    cache (so a call loads it instead of compiling it): the check's kernel, the contact gaps, the
+    flat-strip table, the onset bisection and the step QP."""
+    pieces: tuple[Any, ...] = (
+        run_serial,
+        _contact_jit._feature_gaps,
+        _contact_jit._flat_pairs,
+        _onset,
+        _step_qp,
+    )
+    for fn in pieces:
+        if fn.signatures:
+            continue
+        try:
+            index = fn._cache._cache_file._index_path
+        except AttributeError:  # another Numba's internals: do not guess
+            return False
+        if not os.path.exists(index):
+            return False
+    return True

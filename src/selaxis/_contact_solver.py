@@ -71,16 +71,19 @@ def _check_args(element: Element) -> tuple[tuple[Any, ...], NDArray[np.int64]]:
 def solve_kind(backend: str | None, cases: int) -> str:
     """ "compiled" or "numpy": how the constrained solve of ``cases`` evaluations runs. As
     :func:`selaxis.contact.check_kind`, and compiled too wherever Numba is already imported in
-    this process (the compiled pieces then load from their disk cache; a one-off process that
-    never imported Numba does not pay for the import), unless ``$SELAXIS_BACKEND`` is "numpy".
-    The solve is a minimisation to a tolerance: the kind changes round-off, not the result
-    (:mod:`selaxis._contact_solve_jit`)."""
+    this process and the compiled pieces are loaded or in their disk cache (a one-off process
+    that never imported Numba does not pay for the import, and a small case never waits for a
+    compile), unless ``$SELAXIS_BACKEND`` is "numpy". The solve is a minimisation to a
+    tolerance: the kind changes round-off, not the result (:mod:`selaxis._contact_solve_jit`)."""
     import os
     import sys
 
     kind = check_kind(backend, cases)
     if kind == "numpy" and "numba" in sys.modules and os.environ.get("SELAXIS_BACKEND") != "numpy":
-        return "compiled"
+        from . import _contact_solve_jit
+
+        if _contact_solve_jit.ready():
+            return "compiled"
     return kind
 
 
