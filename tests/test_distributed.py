@@ -84,7 +84,9 @@ def test_workspace_passes_the_convex_model_to_the_statics(client):
     forces[np.arange(len(axes)), :, tendon] = 20.0 * np.arange(1, 7) / 6
     eq = sx.forward_statics(el, axes[:, None], forces, convex="chord", strict=False, self_contact=False)
     ok = eq.converged & eq.stable
-    np.testing.assert_array_equal(chord.tip[1:], eq.tip[ok])  # the flat strip comes first
+    # the flat strip comes first; the sweep runs on the compiled kernel where Numba is installed,
+    # this call (768 cases, "auto") on NumPy: the backends agree to round-off
+    np.testing.assert_allclose(chord.tip[1:], eq.tip[ok], rtol=0, atol=1e-9)
     # One tendon pulled from the flat strip stays on its concave side, where every model takes the
     # chord; the convex-side model matters once a frozen bend puts a pulled tendon on its convex
     # side, as in successive melting.

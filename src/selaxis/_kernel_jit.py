@@ -72,19 +72,35 @@ BLOCK = 256
 LOCKSTEP_JOINTS = 768
 
 
+def _rows_block(b, arrays, tol, max_iter, n_grid, model, out):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Rows ``b * BLOCK`` to ``(b + 1) * BLOCK`` of :func:`run` with their scratch."""
+    m_rows = arrays[0].shape[0]
+    rb = np.empty(row_size(arrays[1].shape[1]))
+    res = np.empty(9)
+    for r in range(b * BLOCK, min(m_rows, (b + 1) * BLOCK)):
+        one_row(r, arrays, tol, max_iter, n_grid, model, rb, res)
+        for q in range(9):
+            out[r, q] = res[q]
+
+
+register_jitable(_rows_block)
+
+
 @numba.njit(parallel=True, cache=True, error_model="numpy")
 def run(arrays, tol, max_iter, n_grid, model, out):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """Every row of ``arrays`` (see :func:`selaxis._rows.one_row`) into ``out`` (M, 9)."""
-    m_rows = arrays[0].shape[0]
-    n_blocks = (m_rows + BLOCK - 1) // BLOCK
-    size = row_size(arrays[1].shape[1])
-    for b in numba.prange(n_blocks):
-        rb = np.empty(size)
-        res = np.empty(9)
-        for r in range(b * BLOCK, min(m_rows, (b + 1) * BLOCK)):
-            one_row(r, arrays, tol, max_iter, n_grid, model, rb, res)
-            for q in range(9):
-                out[r, q] = res[q]
+    """Every row of ``arrays`` (see :func:`selaxis._rows.one_row`) into ``out`` (M, 9), on threads
+    over blocks of rows."""
+    for b in numba.prange((arrays[0].shape[0] + BLOCK - 1) // BLOCK):
+        _rows_block(b, arrays, tol, max_iter, n_grid, model, out)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def run_serial(arrays, tol, max_iter, n_grid, model, out):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """:func:`run` on the calling thread (a function of its own: see :func:`run_fields_parallel`),
+    for batches below ``PARALLEL_ROWS`` rows, where starting the threads costs more than they
+    save (a sweep's many small batches: a planner's force refinement, an onset bisection)."""
+    for b in range((arrays[0].shape[0] + BLOCK - 1) // BLOCK):
+        _rows_block(b, arrays, tol, max_iter, n_grid, model, out)
 
 
 def _flat_block(b, block, tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, out):  # type: ignore[no-untyped-def]  # pragma: no cover
@@ -231,6 +247,9 @@ def run_fields_parallel(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, mode
 #: Cases from which the fused kernel runs on threads; below, thread start-up costs more than it
 #: saves (a single case: about 1 ms on threads, microseconds serial).
 PARALLEL_CASES = 2000
+#: Rows (joints, over all cases) from which the rows kernel (:func:`run`) runs on threads: as many
+#: as ``PARALLEL_CASES`` cases of three joints.
+PARALLEL_ROWS = 3 * PARALLEL_CASES
 
 
 class CompileWarning(UserWarning):
@@ -267,9 +286,11 @@ def announce(fn: Any, stacklevel: int = 2, what: str = "the statics kernel") -> 
 def run_rows(
     arrays: tuple[np.ndarray, ...], tol: float, max_iter: int, n_grid: int, model: int, out: np.ndarray
 ) -> None:
-    """:func:`run`, announcing a first compile."""
-    announce(run, 5)  # the caller of forward_statics
-    run(arrays, tol, max_iter, n_grid, model, out)
+    """:func:`run` (from ``PARALLEL_ROWS`` rows on) or :func:`run_serial`, announcing a first
+    compile; the two give the same bits (each row is solved alone)."""
+    fn = run if arrays[0].shape[0] >= PARALLEL_ROWS else run_serial
+    announce(fn, 5)  # the caller of forward_statics
+    fn(arrays, tol, max_iter, n_grid, model, out)
 
 
 def run_flat(

@@ -117,6 +117,17 @@ def interpenetrating(
     return contact.interpenetrating(element, ax_f, th_f, fz_f, kind).reshape(batch)
 
 
+def _sweep_backend() -> str | None:
+    """The statics backend of a sweep's batches: compiled where Numba is installed, unless the
+    environment asks for another. A sweep solves many small batches in turn (an onset
+    bisection's re-solves, the planner's force refinement, a design's plans), where NumPy's
+    per-call cost (about 2 ms) dominates; a rule of the install and the environment only, not
+    of the batch size or of what ran before, so every process of a cluster makes the same choice
+    (the kernel compiles once per install, announced, or loads from its cache)."""
+    compiled = _kernel.check_backend(None) == "auto" and _kernel.compiled_available()
+    return "compiled" if compiled else None
+
+
 def sweep_statics(
     element: Element,
     axes: ArrayLike,
@@ -132,6 +143,9 @@ def sweep_statics(
     """Forward statics of a sweep's batch (``strict=False``, on ``backend``) and its treatment
     of self-contact.
 
+    ``backend`` None is the sweeps' rule (:func:`_sweep_backend`): the compiled kernel wherever
+    Numba is installed, whatever the batch's size, unless ``$SELAXIS_BACKEND`` asks for another.
+
     Returns the equilibria, ``usable`` (converged, stable and, with ``contact_limited="drop"``,
     not interpenetrating) and ``contact``: the cases dropped as interpenetrating ("drop") or
     whose bodies touch in the contact-limited equilibrium ("solve"); all False without
@@ -140,6 +154,7 @@ def sweep_statics(
     if contact_limited not in CONTACT_LIMITED:
         raise InputError(f"contact_limited must be 'drop' or 'solve', got {contact_limited!r}")
     solve = bool(self_contact) and contact_limited == "solve"
+    backend = _sweep_backend() if backend is None else backend
     eq = forward_statics(
         element, axes, forces, frozen=frozen, convex=convex, gravity=gravity, strict=False,
         self_contact=solve, backend=backend,
@@ -228,15 +243,6 @@ def _contact_onset(
     return tip, theta, usable, contact
 
 
-def _onset_backend() -> str | None:
-    """The statics backend of the onset bisection's re-solves: compiled where the check is (the
-    bisection solves a few hundred cases at a time, a dozen times per chunk: NumPy's per-call
-    cost would dominate), unless the environment asks for another; a rule of the install and the
-    environment only, so that every process of a cluster makes the same choice."""
-    compiled = _kernel.check_backend(None) == "auto" and _kernel.compiled_available()
-    return "compiled" if compiled else None
-
-
 def _solve_chunk(
     element: Element,
     axes: NDArray[np.int64],
@@ -262,9 +268,8 @@ def _solve_chunk(
         if frozen is not None and frozen.batch_shape != ():
             fz = FrozenShape(frozen.rotations[rows], frozen.bend[rows])
         return sweep_statics(
-            element, axes[rows, None, :], _pulled(element, tendon[rows], f[:, None]), fz, **statics,
-            backend=_onset_backend(),
-        )  # fmt: skip
+            element, axes[rows, None, :], _pulled(element, tendon[rows], f[:, None]), fz, **statics
+        )
 
     return _contact_onset(solve, force, eq, usable, contact)
 
