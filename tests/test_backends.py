@@ -384,3 +384,47 @@ def test_the_serial_and_threaded_kernels_have_their_own_cache_entries():
     assert serial.py_func is not threaded.py_func
     assert serial._cache._cache_file._index_path != threaded._cache._cache_file._index_path
     assert serial.targetoptions.get("parallel") is not True and threaded.targetoptions["parallel"]
+
+
+def test_the_rows_kernel_gives_the_same_bits_on_threads_and_serially(compiled, element, monkeypatch):
+    # A frozen reference takes the rows kernel; from PARALLEL_ROWS rows it runs on threads, below
+    # serially: the same row gives the same bits either way (each row is solved alone).
+    from selaxis import _kernel_jit
+
+    calls = []
+    announce = _kernel_jit.announce
+    monkeypatch.setattr(  # which kernel run_rows takes: it announces the one it calls
+        _kernel_jit,
+        "announce",
+        lambda fn, *a, **k: (calls.append(fn.py_func.__name__), announce(fn, *a, **k)),
+    )
+    c = _kernel_jit.PARALLEL_ROWS // element.n_segments + 50
+    axes, forces, kw = _cases(element, np.random.default_rng(3), c, frozen=True, rest=False)
+    big = forward_statics(element, axes, forces, backend="compiled", strict=False, **kw)
+    small_kw = {"frozen": FrozenShape(kw["frozen"].rotations[:300], kw["frozen"].bend[:300])}
+    small = forward_statics(element, axes[:300], forces[:300], backend="compiled", strict=False, **small_kw)
+    assert [c for c in calls if c.startswith("run")] == ["run", "run_serial"]
+    for name in ("theta", "tip", "energy", "residual", "converged", "stable", "at_limit"):
+        np.testing.assert_array_equal(getattr(big, name)[:300], getattr(small, name), err_msg=name)
+
+
+def test_sweeps_take_the_compiled_kernel_by_the_install_and_the_environment_only(
+    compiled, element, monkeypatch
+):
+    from selaxis import workspace
+
+    monkeypatch.delenv("SELAXIS_BACKEND", raising=False)
+    assert workspace._sweep_backend() == "compiled"
+    monkeypatch.setenv("SELAXIS_BACKEND", "numpy")
+    assert workspace._sweep_backend() is None
+    # a sweep's small batch under "auto" is the compiled kernel's answer, bit for bit, not NumPy's
+    monkeypatch.delenv("SELAXIS_BACKEND")
+    axes, forces, _ = _cases(element, np.random.default_rng(5), 40, frozen=False, rest=False)
+    eq, usable, _ = workspace.sweep_statics(element, axes, forces, None, self_contact=False)
+    ref = forward_statics(element, axes, forces, backend="compiled", strict=False, self_contact=False)
+    np.testing.assert_array_equal(eq.theta, ref.theta)
+    np.testing.assert_array_equal(usable, ref.converged & ref.stable)
+    monkeypatch.setenv("SELAXIS_BACKEND", "numpy")
+    eq_n, _, _ = workspace.sweep_statics(element, axes, forces, None, self_contact=False)
+    ref_n = forward_statics(element, axes, forces, backend="numpy", strict=False, self_contact=False)
+    np.testing.assert_array_equal(eq_n.theta, ref_n.theta)

@@ -15,7 +15,7 @@ import selaxis as sx
 from selaxis._distributed import cluster_client, require_distributed, run_tasks
 from selaxis.cli import main
 from selaxis.design import design_element
-from selaxis.workspace import solve_paths, sweep_workspace
+from selaxis.workspace import _sweep_backend, solve_paths, sweep_workspace
 
 #: With the design tests on one pytest-xdist worker: the cluster test reuses their search.
 pytestmark = pytest.mark.xdist_group("design")
@@ -82,11 +82,12 @@ def test_workspace_passes_the_convex_model_to_the_statics(client):
     axes, tendon = sx.melt_options(el)
     forces = np.zeros((len(axes), 6, 2))
     forces[np.arange(len(axes)), :, tendon] = 20.0 * np.arange(1, 7) / 6
-    eq = sx.forward_statics(el, axes[:, None], forces, convex="chord", strict=False, self_contact=False)
+    eq = sx.forward_statics(  # on the sweeps' backend (compiled where Numba is installed)
+        el, axes[:, None], forces, convex="chord", strict=False, self_contact=False,
+        backend=_sweep_backend(),
+    )  # fmt: skip
     ok = eq.converged & eq.stable
-    # the flat strip comes first; the sweep runs on the compiled kernel where Numba is installed,
-    # this call (768 cases, "auto") on NumPy: the backends agree to round-off
-    np.testing.assert_allclose(chord.tip[1:], eq.tip[ok], rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(chord.tip[1:], eq.tip[ok])  # the flat strip comes first
     # One tendon pulled from the flat strip stays on its concave side, where every model takes the
     # chord; the convex-side model matters once a frozen bend puts a pulled tendon on its convex
     # side, as in successive melting.

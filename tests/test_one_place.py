@@ -324,17 +324,19 @@ def test_designs_early_stop_keeps_its_best_instead_of_rescanning(monkeypatch):
         return e, None
 
     monkeypatch.setattr(design, "_evaluate_with_plans", fake)
-    space = types.SimpleNamespace(integer=np.array([False]))
+    space = types.SimpleNamespace(integer=np.array([False, False]))
     search = design._Search(None, None, space, None, 100, None, stop_early=True)  # type: ignore[arg-type]
-    search(np.array([[5.0, 3.0, 3.0, 4.0]]))  # DE passes (n_vars, S)
+    # DE passes (n_vars, S); designs 2 and 3 differ (second variable) but score the same 3.0
+    search(np.array([[5.0, 3.0, 3.0, 4.0], [0.0, 1.0, 2.0, 0.0]]))
+    assert search.history[1] is not search.history[2]
     assert search.best is search.history[1]  # the first of the two least
     assert search.best is min(search.history, key=lambda e: e.objective)
     with pytest.raises(design._Reached):
-        search(np.array([[2.0, 0.5, 0.2]]))
+        search(np.array([[2.0, 0.5, 0.2], [0.0, 0.0, 0.0]]))
     assert [e.objective for e in search.history] == [5.0, 3.0, 3.0, 4.0, 2.0, 0.5]  # stops at 0.5
     assert search.best is search.history[-1]
     # without the early stop every design is scored
     search = design._Search(None, None, space, None, 100, None)  # type: ignore[arg-type]
-    out = search(np.array([[2.0, 0.5, 0.2]]))
+    out = search(np.array([[2.0, 0.5, 0.2], [0.0, 0.0, 0.0]]))
     np.testing.assert_array_equal(out, [2.0, 0.5, 0.2])
     assert search.best is search.history[2]

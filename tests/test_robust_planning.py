@@ -14,7 +14,7 @@ TARGET = (25.0, 10.0, 30.0)
 #: A quarter of the default beam: the nominal search still prefers another plan than the robust one.
 QUICK = {"budget": 50_000}
 #: Monte Carlo samples of the robust ranking (half the default): the robust choice is the same plan
-#: as with 200 (1.21 against 2.16 mm expected error on fresh samples, either way).
+#: as with 200 (1.22 against 2.16 mm expected error on fresh samples, either way).
 SAMPLES = 100
 
 

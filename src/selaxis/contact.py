@@ -377,7 +377,11 @@ def interpenetrating(
     pair and at a pair's first axis that separates by more than ``-CONTACT_TOL * length``: the
     same answer, as phi is the maximum over the axes."""
     if kind is None:
-        kind = "compiled" if _check_warm() else check_kind(None, ax_f.shape[0])
+        from . import _kernel
+
+        kind = check_kind(None, ax_f.shape[0])
+        if kind == "numpy" and _kernel.check_backend(None) == "auto" and _check_warm():
+            kind = "compiled"  # a yes/no verdict: the same answer on either (tested)
     limit = -CONTACT_TOL * element.length
     if kind == "compiled":
         from . import _contact_jit

@@ -785,7 +785,8 @@ def design_element(
         pass
     seconds = time.perf_counter() - start
     history = tuple(search.history)
-    i_best = min(range(len(history)), key=lambda j: history[j].objective)  # the first of equals
+    # the first of the least objectives, kept by the search as it grew
+    i_best = next(j for j, e in enumerate(history) if e is search.best)
     best_eval = history[i_best]
     if not best_eval.feasible:
         raise InputError("no design in [space] is feasible: every diagonal leaves its segment")

@@ -111,8 +111,7 @@ def interpenetrating(
     th_f = np.ascontiguousarray(np.broadcast_to(th, batch + (n,)).reshape(-1, n))
     # compiled even for small batches where it is available (a sweep's onset bisection checks a
     # few dozen cases at a time, many times), unless the environment asks for NumPy
-    compiled = _kernel.check_backend(None) == "auto" and _kernel.compiled_available()
-    kind = "compiled" if compiled else contact.check_kind(None, ax_f.shape[0])
+    kind = "compiled" if _sweep_backend() == "compiled" else contact.check_kind(None, ax_f.shape[0])
     fz_f = None if frozen is None else frozen.flattened(batch)
     return contact.interpenetrating(element, ax_f, th_f, fz_f, kind).reshape(batch)
 
@@ -138,12 +137,10 @@ def sweep_statics(
     gravity: ArrayLike | None = None,
     self_contact: bool = True,
     contact_limited: ContactLimited = "drop",
-    backend: str | None = None,
 ) -> tuple[Equilibrium, NDArray[np.bool_], NDArray[np.bool_]]:
-    """Forward statics of a sweep's batch (``strict=False``, on ``backend``) and its treatment
-    of self-contact.
+    """Forward statics of a sweep's batch (``strict=False``) and its treatment of self-contact.
 
-    ``backend`` None is the sweeps' rule (:func:`_sweep_backend`): the compiled kernel wherever
+    The statics run on the sweeps' backend (:func:`_sweep_backend`): the compiled kernel wherever
     Numba is installed, whatever the batch's size, unless ``$SELAXIS_BACKEND`` asks for another.
 
     Returns the equilibria, ``usable`` (converged, stable and, with ``contact_limited="drop"``,
@@ -154,7 +151,7 @@ def sweep_statics(
     if contact_limited not in CONTACT_LIMITED:
         raise InputError(f"contact_limited must be 'drop' or 'solve', got {contact_limited!r}")
     solve = bool(self_contact) and contact_limited == "solve"
-    backend = _sweep_backend() if backend is None else backend
+    backend = _sweep_backend()
     eq = forward_statics(
         element, axes, forces, frozen=frozen, convex=convex, gravity=gravity, strict=False,
         self_contact=solve, backend=backend,
@@ -413,8 +410,8 @@ def _count_paths(
 ) -> tuple[int, int]:
     """Voxels and direction cells crossed by the polylines ``starts[r] -> points[r][:, 0] -> ...``
     (start (P, 6), points (P, F, 6), valid (P, F) per run r): :func:`_densify` then
-    :func:`_count_cells` in NumPy, or both fused in one compiled pass (no dense array) where the
-    statics backend gives the paths' points to the kernel (``_kernel.choose``)."""
+    :func:`_count_cells` in NumPy, or both fused in one compiled pass (no dense array) for as many
+    points as the batched kernel would take (``_kernel.choose``; the counts are the same)."""
     n_points = sum(v.size for v in valid)
     if _kernel.choose(_kernel.check_backend(backend), n_points) != "compiled":
         dense = np.concatenate(
