@@ -204,17 +204,27 @@ def single_calls(el: sx.Element, count: int) -> None:
         return [sx.forward_statics(el, axes[i], forces[i], strict=False, **kw) for i in bad]
 
     out = {}
-    for label, env in (("NumPy pieces", "numpy"), ("compiled pieces", None)):
+    features = S._contact_features
+    # (the compiled pieces but the contact features by NumPy: the solve before they were compiled)
+    numpy_features = lambda *a: features(*a[:6], "numpy")  # noqa: E731
+    for label, env, feat in (
+        ("NumPy pieces", "numpy", features),
+        ("compiled pieces", None, features),
+        ("compiled, NumPy features", None, numpy_features),
+    ):
         if env is None:
             os.environ.pop("SELAXIS_BACKEND", None)
         else:
             os.environ["SELAXIS_BACKEND"] = env
+        S._contact_features = feat
         calls()  # warm up (loads or compiles the compiled pieces)
         out[label] = (thread_time(calls) / k, calls())
+        S._contact_features = features
     os.environ.pop("SELAXIS_BACKEND", None)
     paper = thread_time(lambda: calls(method="fixed-point", self_contact=False)) / k
     free = thread_time(lambda: calls(self_contact=False)) / k
-    (t_n, a), (t_c, b) = out.values()
+    (t_n, a), (t_c, b), (t_f, c) = out.values()
+    diff_f = max(np.abs(x.theta - y.theta).max() for x, y in zip(b, c, strict=True))
     diff = np.array([np.abs(x.theta - y.theta).max() for x, y in zip(a, b, strict=True)])
     mirror = np.array([np.abs(x.theta - y.theta[::-1]).max() for x, y in zip(a, b, strict=True)])
     same = int((diff <= 1e-7).sum())
@@ -228,6 +238,11 @@ def single_calls(el: sx.Element, count: int) -> None:
         f"{t_c / paper:.1f}; {conv}/{k} converged; shapes of the two within 1e-7 rad: {same}, the mirror "
         f"image (symmetric cases): {mirrored}, largest difference otherwise "
         f"{np.where(diff <= 1e-7, 0.0, np.minimum(diff, mirror)).max():.1e} rad"
+    )
+    print(
+        f"single calls, the same cases: compiled pieces with the contact features by NumPy "
+        f"{1e3 * t_f:.2f} ms, with them compiled {1e3 * t_c:.2f} ms ({t_f / t_c:.2f}x); largest "
+        f"difference of the shapes {diff_f:.1e} rad"
     )
 
 

@@ -542,6 +542,49 @@ def test_compiled_step_qp_equals_the_numpy_interior_point(rng):
     assert (d >= d_lo - 1e-12).all() and (d <= d_hi + 1e-12).all()
 
 
+def test_compiled_contact_features_equal_the_numpy_ones(element, rng, monkeypatch):
+    from dataclasses import fields
+
+    import selaxis._contact_solver as S
+
+    axes, forces = _contact_batch(element, rng, 120)
+    el, ax, theta0, *_ = _captured_contact_cases(element, monkeypatch, axes, forces)
+    r, n = theta0.shape
+    # Shapes near contact: the onset along s * theta0, a little past it (bodies overlapping),
+    # and a frozen reference (the poses then include it).
+    s = S._onset(el, ax, theta0, None, "numpy")[:, None]
+    fz = sx.FrozenShape(sx.kinematics._joint_rotations(el, ax, 0.1 * theta0), 0.1 * theta0).flattened((r,))
+    checked = 0
+    for theta, frozen in ((s * theta0, None), ((s + 0.02) * theta0, None), (s * theta0, fz)):
+        sep = S.pair_separations(el, ax, theta, frozen, exact=True)
+        near = np.isfinite(sep) & (sep <= 1e-2 * el.length)
+        assert near.any(-1).mean() > 0.9
+        for rank in (None, rng.integers(0, 4, sep.shape)):
+            a = S._contact_features(el, ax, theta, frozen, sep, rank, "numpy")
+            b = S._contact_features(el, ax, theta, frozen, sep, rank, "compiled")
+            for f in fields(a):
+                np.testing.assert_array_equal(getattr(b, f.name), getattr(a, f.name), err_msg=f.name)
+            checked += int(near.sum())
+            assert a.valid[near].any(-1).all() and not a.valid[~near].any()
+    assert checked > 200
+    # Tied separating axes: the case of the tie test, every choice of its tied axis.
+    el, _, state, axes1, _ = _tied_axes_case()
+    fz1 = state.frozen.flattened((1,))
+    old = np.array([[-0.0107728359759355, 0.0, 0.0]])
+    sep = S.pair_separations(el, axes1[None], old, fz1, exact=True)
+    base = S._contact_features(el, axes1[None], old, fz1, sep)
+    assert base.ties.max() >= 2
+    keys = set()
+    for k in range(int(base.ties.max())):
+        rank = np.full(sep.shape, k)
+        a = S._contact_features(el, axes1[None], old, fz1, sep, rank, "numpy")
+        b = S._contact_features(el, axes1[None], old, fz1, sep, rank, "compiled")
+        for f in fields(a):
+            np.testing.assert_array_equal(getattr(b, f.name), getattr(a, f.name), err_msg=f.name)
+        keys.add(tuple(a.key[a.valid]))
+    assert len(keys) == int(base.ties.max())  # each choice its own contact points
+
+
 def _captured_contact_cases(el, monkeypatch, axes, forces, frozen=None):
     """The arguments forward statics hands the constrained solve (the interpenetrating cases)."""
     import selaxis._contact_solver as S

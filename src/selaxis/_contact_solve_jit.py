@@ -1,6 +1,6 @@
 """Compiled pieces of the constrained contact solve (:mod:`selaxis._contact_solver`), by Numba.
 
-Two steps of the solve cost NumPy call overhead on tiny arrays rather than arithmetic, and run
+Three steps of the solve cost NumPy call overhead on tiny arrays rather than arithmetic, and run
 here when the compiled contact check (:mod:`selaxis._contact_jit`) is loaded in the process:
 
 * :func:`onset`: the bisection for the first contact along ``s * theta0``, every case's 40
@@ -8,7 +8,10 @@ here when the compiled contact check (:mod:`selaxis._contact_jit`) is loaded in 
 * :func:`step_qp`: the step QP's primal-dual interior-point method, the same iteration as
   :func:`selaxis._contact_solver._step_qp` (Mehrotra's predictor-corrector) row by row, with a
   Cholesky factorisation of the reduced system; a row whose system is not positive definite is
-  flagged and solved by the NumPy method instead.
+  flagged and solved by the NumPy method instead;
+* :func:`features`: the contact points of the pairs near contact
+  (:func:`selaxis._contact_solver._contact_features`), pair by pair, the same float operations
+  and the same stable orderings, so the same slots.
 
 Cached on disk like :mod:`selaxis._kernel_jit`.
 """
@@ -317,13 +320,14 @@ def step_qp(
 def ready() -> bool:
     """Whether every compiled piece of the constrained solve of one case is loaded or in its disk
     cache (so a call loads it instead of compiling it): the check's kernel, the contact gaps, the
-    flat-strip table, the onset bisection and the step QP."""
+    flat-strip table, the onset bisection, the step QP and the contact features."""
     pieces: tuple[Any, ...] = (
         run_serial,
         _contact_jit._feature_gaps,
         _contact_jit._flat_pairs,
         _onset,
         _step_qp,
+        _features,
     )
     for fn in pieces:
         if fn.signatures:
@@ -335,3 +339,172 @@ def ready() -> bool:
         if not os.path.exists(index):
             return False
     return True
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _dot(a0: Any, a1: Any, a2: Any, b: Any) -> Any:  # pragma: no cover - compiled
+    """(a0, a1, a2) . b summed as NumPy's einsum sums a contraction over three terms, the first
+    and the last first (so that :func:`_features` gives the bits of the NumPy features; the
+    test of the two finds any other order)."""
+    return (a0 * b[0] + a2 * b[2]) + a1 * b[1]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _features(
+    V: Any, nv: Any, Nr: Any, nn: Any, Ed: Any, ne: Any, par_n: Any, par_e: Any, ka: Any, kb: Any,
+    Ta: Any, Tb: Any, rank: Any, kf: Any, tie: Any, delta: Any, ok: Any, kind: Any, fi: Any, fj: Any,
+    sgn: Any, u: Any, v: Any, ties: Any,
+) -> None:  # pragma: no cover - compiled  # fmt: skip
+    """Row by row (a pair of a case near contact): the contact features of
+    :func:`selaxis._contact_solver._contact_features`, the same float operations in the same
+    order (:func:`_dot`; the norms as ``np.linalg.norm``'s, in order) and the same stable
+    orderings, so the same slots. ``ka``, ``kb`` (I, 3) the bodies'
+    table keys, ``Ta``, ``Tb`` (I, 4, 4) their poses, ``rank`` (I,) the tied axis to pick, ``kf``
+    the face normals and edges per body, ``tie`` and ``delta`` (mm) the tolerances; into ``ok``,
+    ``u``, ``v`` (I, S) and ``kind``, ``fi``, ``fj``, ``sgn``, ``ties`` (I,)."""
+    rows = ka.shape[0]
+    k = V.shape[3]
+    n_slots = ok.shape[1]
+    nq = 2 * kf + kf * kf
+    xa, xb = np.empty((k, 3)), np.empty((k, 3))
+    axes = np.empty((nq, 3))
+    m_axes = np.zeros(nq, dtype=np.bool_)
+    cls = np.empty(nq, dtype=np.int64)
+    pa, pb = np.empty((nq, k)), np.empty((nq, k))
+    ea, eb = np.empty((kf, 3)), np.empty((kf, 3))
+    neg = np.empty(2 * nq)
+    first = np.empty(2 * nq, dtype=np.bool_)
+    sa, sb = np.empty(k), np.empty(k)
+    near_u, near_v = np.empty(k, dtype=np.bool_), np.empty(k, dtype=np.bool_)
+    score = np.empty(k * k)
+    for r in range(rows):
+        a, a0, a1 = ka[r, 0], ka[r, 1], ka[r, 2]
+        b, b0, b1 = kb[r, 0], kb[r, 1], kb[r, 2]
+        na, nb = nv[a, a0, a1], nv[b, b0, b1]
+        for side in range(2):
+            T = Ta[r] if side == 0 else Tb[r]
+            c, c0, c1 = (a, a0, a1) if side == 0 else (b, b0, b1)
+            x = xa if side == 0 else xb
+            e = ea if side == 0 else eb
+            for j in range(k):
+                for i in range(3):
+                    x[j, i] = _dot(T[i, 0], T[i, 1], T[i, 2], V[c, c0, c1, j]) + T[i, 3]
+            for j in range(kf):
+                q = side * kf + j
+                for i in range(3):
+                    axes[q, i] = _dot(T[i, 0], T[i, 1], T[i, 2], Nr[c, c0, c1, j])
+                    e[j, i] = _dot(T[i, 0], T[i, 1], T[i, 2], Ed[c, c0, c1, j])
+                m_axes[q] = j < nn[c, c0, c1]
+                cls[q] = side * kf + par_n[c, c0, c1, j]
+        for j1 in range(kf):
+            for j2 in range(kf):
+                q = 2 * kf + j1 * kf + j2
+                c0_ = ea[j1, 1] * eb[j2, 2] - ea[j1, 2] * eb[j2, 1]
+                c1_ = ea[j1, 2] * eb[j2, 0] - ea[j1, 0] * eb[j2, 2]
+                c2_ = ea[j1, 0] * eb[j2, 1] - ea[j1, 1] * eb[j2, 0]
+                norm = np.sqrt(c0_ * c0_ + c1_ * c1_ + c2_ * c2_)
+                m_axes[q] = (j1 < ne[a, a0, a1]) and (j2 < ne[b, b0, b1]) and norm > 1e-6
+                s = max(norm, 2.220446049250313e-16)
+                axes[q, 0], axes[q, 1], axes[q, 2] = c0_ / s, c1_ / s, c2_ / s
+                cls[q] = 2 * kf + par_e[a, a0, a1, j1] * kf + par_e[b, b0, b1, j2]
+        for q in range(nq):
+            if not m_axes[q]:
+                cls[q] = -1 - q  # a masked axis: a class of its own
+            lo_a, hi_a, lo_b, hi_b = np.inf, -np.inf, np.inf, -np.inf
+            for j in range(k):
+                pa[q, j] = _dot(axes[q, 0], axes[q, 1], axes[q, 2], xa[j])
+                pb[q, j] = _dot(axes[q, 0], axes[q, 1], axes[q, 2], xb[j])
+                if j < na:
+                    lo_a, hi_a = min(lo_a, pa[q, j]), max(hi_a, pa[q, j])
+                if j < nb:
+                    lo_b, hi_b = min(lo_b, pb[q, j]), max(hi_b, pb[q, j])
+            gp, gn = (lo_b - hi_a, lo_a - hi_b) if m_axes[q] else (-np.inf, -np.inf)
+            neg[2 * q], neg[2 * q + 1] = -gp, -gn
+        order = np.argsort(neg, kind="mergesort")  # stable, as the NumPy path's
+        top0 = -neg[order[0]]
+        count = 0
+        pick = -1
+        for g in range(2 * nq):
+            tied = -neg[order[g]] >= top0 - tie
+            first[g] = tied
+            if tied:
+                for h in range(g):
+                    if first[h] and cls[order[h] // 2] == cls[order[g] // 2]:
+                        first[g] = False  # (first[h] implies tied[h]; a class counts once)
+                        break
+                # (a tied non-first axis of a class whose first is tied still blocks nothing new)
+            if first[g]:
+                count += 1
+        ties[r] = count
+        want = min(rank[r], count - 1)
+        seen = 0
+        for g in range(2 * nq):
+            if first[g]:
+                if seen == want:
+                    pick = g
+                    break
+                seen += 1
+        if pick < 0:
+            pick = 0
+        best = order[pick]
+        q = best // 2
+        sg = 1.0 if best % 2 == 0 else -1.0
+        kd = 0 if q < kf else (1 if q < 2 * kf else 2)
+        hi_u, lo_v = -np.inf, np.inf
+        arg_u, arg_v = 0, 0
+        for j in range(k):
+            sa[j] = sg * pa[q, j] if j < na else -np.inf
+            sb[j] = sg * pb[q, j] if j < nb else np.inf
+            if sa[j] > hi_u:
+                hi_u, arg_u = sa[j], j
+            if sb[j] < lo_v:
+                lo_v, arg_v = sb[j], j
+        for j in range(k):
+            near_u[j] = (j == arg_u) if kd == 0 else sa[j] >= hi_u - delta
+            near_v[j] = (j == arg_v) if kd == 1 else sb[j] <= lo_v + delta
+        for i in range(k):
+            for j in range(k):
+                score[i * k + j] = sb[j] - sa[i] if near_u[i] and near_v[j] else np.inf
+        o2 = np.argsort(score, kind="mergesort")
+        for s in range(n_slots):
+            ok[r, s] = score[o2[s]] < np.inf
+            u[r, s] = o2[s] // k
+            v[r, s] = o2[s] % k
+        kind[r] = kd
+        fi[r] = (q - 2 * kf) // kf if kd == 2 else (q - kf if kd == 1 else q)
+        fj[r] = (q - 2 * kf) % kf if kd == 2 else 0
+        sgn[r] = sg
+
+
+def features(
+    tables: tuple[NDArray[Any], ...],
+    parallel: tuple[NDArray[np.int64], NDArray[np.int64]],
+    ka: NDArray[np.int64],
+    kb: NDArray[np.int64],
+    Ta: NDArray[np.float64],
+    Tb: NDArray[np.float64],
+    rank: NDArray[np.int64],
+    kf: int,
+    tie: float,
+    delta: float,
+    slots: int,
+) -> tuple[NDArray[Any], ...]:
+    """The features of I rows (:func:`_features`): ok, u, v (I, slots) and kind, fi, fj, sgn,
+    ties (I,). ``tables`` the body table (:func:`selaxis.contact._body_table`: V, nv, Nr, nn, Ed,
+    ne), ``parallel`` its parallel directions (:func:`selaxis._contact_solver._parallel_table`)."""
+    rows = ka.shape[0]
+    ok = np.zeros((rows, slots), dtype=np.bool_)
+    u, v = np.zeros((rows, slots), np.int64), np.zeros((rows, slots), np.int64)
+    kind, fi, fj, ties = (np.zeros(rows, np.int64) for _ in range(4))
+    sgn = np.ones(rows)
+    if rows == 0:
+        return ok, kind, fi, fj, sgn, u, v, ties
+    announce(_features, 4, "the contact solve")
+    c = np.ascontiguousarray
+    V, nv, Nr, nn, Ed, ne = (c(t) for t in tables[:6])
+    _features(
+        V, nv, Nr, nn, Ed, ne, c(parallel[0]), c(parallel[1]), c(ka, dtype=np.int64), c(kb, dtype=np.int64),
+        c(Ta, dtype=np.float64), c(Tb, dtype=np.float64), c(rank, dtype=np.int64), kf, tie, delta, ok, kind,
+        fi, fj, sgn, u, v, ties,
+    )  # fmt: skip
+    return ok, kind, fi, fj, sgn, u, v, ties

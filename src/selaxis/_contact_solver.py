@@ -238,7 +238,7 @@ def _pair_bodies(
 
 def _contact_features(
     element: Element, ax: NDArray[np.int64], theta: NDArray[np.float64], fz: FrozenShape | None,
-    phi: NDArray[np.float64], rank: NDArray[np.int64] | None = None,
+    phi: NDArray[np.float64], rank: NDArray[np.int64] | None = None, kind: str = "numpy",
 ) -> _Features:  # fmt: skip
     """For every pair within 1 % of the length of contact (``phi``, (R, P)): its best separating
     axis and the vertices on both sides that come within 1e-4 of the length of the extremes along
@@ -246,7 +246,11 @@ def _contact_features(
     the axis is a face normal of that body, whose support is the face).
 
     Where several axes tie for the best (``ties``), ``rank`` (R, P) picks the pair's axis among
-    them: 0 the best, k the (k+1)-th best of the tied ones (None: the best everywhere)."""
+    them: 0 the best, k the (k+1)-th best of the tied ones (None: the best everywhere).
+
+    Both orderings are stable (equal gaps, equal scores: the lower index first), so that the
+    compiled rows (``kind="compiled"``, :func:`selaxis._contact_solve_jit.features`: the same
+    float operations in the same order) keep the same slots."""
     V, nv, Nr, nn, Ed, ne, _, _ = _body_table(element)
     r, p = phi.shape
     k = V.shape[3]
@@ -262,6 +266,15 @@ def _contact_features(
     if not ri.size:
         return out
     ka, kb, Ta, Tb = _pair_bodies(element, ax, theta, fz, ri, ki)
+    if kind == "compiled" and k * k >= _SLOTS:
+        from . import _contact_solve_jit
+
+        pick = np.zeros(len(ri), np.int64) if rank is None else rank[ri, ki]
+        ok, kind_, fi, fj, sgn, u, v, ties = _contact_solve_jit.features(
+            (V, nv, Nr, nn, Ed, ne), _parallel_table(element), np.stack(ka, -1), np.stack(kb, -1), Ta, Tb,
+            pick, kf, _TIE * element.length, 1e-4 * element.length, _SLOTS,
+        )  # fmt: skip
+        return _filled(out, (ri, ki), k, ok, kind_, fi, fj, sgn, u, v, ties)
     Ra, Rb = Ta[:, :3, :3], Tb[:, :3, :3]
     xa = _place_table(V, *ka, Ra, Ta[:, :3, 3])
     xb = _place_table(V, *kb, Rb, Tb[:, :3, 3])
@@ -307,19 +320,28 @@ def _contact_features(
     near_u = np.where((kind_ == 0)[:, None], idx == np.argmax(sa, -1)[:, None], near_u)
     near_v = np.where((kind_ == 1)[:, None], idx == np.argmin(sb, -1)[:, None], near_v)
     score = np.where(near_u[:, :, None] & near_v[:, None, :], sb[:, None, :] - sa[:, :, None], big)
-    order = np.argsort(score.reshape(len(ri), -1), -1)[:, :_SLOTS]
+    order = np.argsort(score.reshape(len(ri), -1), -1, kind="stable")[:, :_SLOTS]
     ok = np.take_along_axis(score.reshape(len(ri), -1), order, -1) < big
     fi = np.where(kind_ == 2, (q - 2 * kf) // kf, np.where(kind_ == 1, q - kf, q))
     fj = np.where(kind_ == 2, (q - 2 * kf) % kf, 0)
-    slot = (ri, ki)
+    return _filled(out, (ri, ki), k, ok, kind_, fi, fj, sgn, order // k, order % k, ties)
+
+
+def _filled(
+    out: _Features, slot: tuple[NDArray[np.intp], NDArray[np.intp]], k: int, ok: NDArray[np.bool_],
+    kind_: NDArray[np.int64], fi: NDArray[np.int64], fj: NDArray[np.int64], sgn: NDArray[np.float64],
+    u: NDArray[np.int64], v: NDArray[np.int64], ties: NDArray[np.int64],
+) -> _Features:  # fmt: skip
+    """``out`` with the features of the pairs ``slot`` (I rows: ``ok``, ``u``, ``v`` (I, C), the
+    rest (I,)) put in place, their keys made (``k`` vertices per body)."""
     out.valid[slot] = ok
     out.kind[slot] = kind_[:, None]
     out.i[slot] = fi[:, None]
     out.j[slot] = fj[:, None]
     out.sign[slot] = sgn[:, None]
-    out.u[slot] = order // k
-    out.v[slot] = order % k
-    out.key[slot] = ((((kind_ * k + fi) * k + fj) * 2 + (sgn > 0))[:, None] * k + order // k) * k + order % k
+    out.u[slot] = u
+    out.v[slot] = v
+    out.key[slot] = ((((kind_ * k + fi) * k + fj) * 2 + (sgn > 0))[:, None] * k + u) * k + v
     out.ties[slot] = ties
     return out
 
@@ -714,12 +736,12 @@ def _step_problems(
     n = th.shape[1]
     near = _NEAR * element.length
     sep = pair_separations(element, ax, th, fz, exact=True, kind=kind)
-    feat = _contact_features(element, ax, th, fz, sep)
+    feat = _contact_features(element, ax, th, fz, sep, None, kind)
     ch = _axis_choices(np.where(sep <= near, feat.ties, 1))
     c = ch.case
     fz_c = None if fz is None else fz.take(c)
     if c.size > th.shape[0]:  # some touching pair's axis is tied: each choice's contact points
-        feat = _contact_features(element, ax[c], th[c], fz_c, sep[c], ch.rank)
+        feat = _contact_features(element, ax[c], th[c], fz_c, sep[c], ch.rank, kind)
     phi, jac, phi_hess = contact_constraints(element, ax[c], th[c], fz_c, feat, kind)
     key = np.where(feat.valid, feat.key, -2).reshape(c.size, -1)
     lm = np.where(np.isfinite(phi) & (key == keys[c]), lam[c], 0.0)  # the same contact point as before
