@@ -131,7 +131,7 @@ def loop_onset(el, ax, theta0, fz, kind):  # type: ignore[no-untyped-def]
     lo_s, hi_s = np.zeros(theta0.shape[0]), np.ones(theta0.shape[0])
     for _ in range(40):
         mid = 0.5 * (lo_s + hi_s)
-        ok = S._exact_separations(el, ax, mid[:, None] * theta0, fz, kind).min(-1) >= 0.0
+        ok = S.pair_separations(el, ax, mid[:, None] * theta0, fz, exact=True, kind=kind).min(-1) >= 0.0
         lo_s, hi_s = np.where(ok, mid, lo_s), np.where(ok, hi_s, mid)
     return lo_s
 
