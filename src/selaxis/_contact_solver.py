@@ -49,8 +49,11 @@ def solve_kind(backend: str | None, cases: int) -> str:
     :func:`selaxis.contact.check_kind`, and compiled too wherever Numba is already imported in
     this process and the compiled pieces are loaded or in their disk cache (a one-off process
     that never imported Numba does not pay for the import, and a small case never waits for a
-    compile), unless ``$SELAXIS_BACKEND`` is "numpy". The solve is a minimisation to a
-    tolerance: the kind changes round-off, not the result (:mod:`selaxis._contact_solve_jit`)."""
+    compile), unless ``$SELAXIS_BACKEND`` is "numpy" (forward statics re-solves its
+    interpenetrating cases with ``backend="numpy"`` for the joints, so that is the switch). The
+    solve is a minimisation to a tolerance: the kind changes round-off, not the result
+    (:mod:`selaxis._contact_solve_jit`); it is the one choice that depends on what the process
+    loaded before, so a contact-limited shape's last bits may too."""
     import os
     import sys
 
