@@ -22,8 +22,6 @@ from numpy.typing import NDArray
 from ._arrays import EPS
 from ._joint import JointProblem, JointSolution
 from .contact import (
-    _KKT_RTOL,
-    _SNAP,
     CONTACT_TOL,
     _all_pairs,
     _body_table,
@@ -40,6 +38,10 @@ from .geometry import Element
 from .gravity import GravityModel, _energy, case_rows, coupled_state, take_cases
 from .kinematics import FrozenShape, _chain
 
+#: Joints this close to a limit (rad) after the constrained minimisation rest on it.
+_SNAP = 1e-7
+#: KKT residual, relative to the largest torque, accepted as a constrained equilibrium.
+_KKT_RTOL = 1e-5
 #: Halvings of the bisection for the contact onset along ``s * theta0``.
 _ONSET_HALVINGS = 40
 

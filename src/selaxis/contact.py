@@ -40,10 +40,6 @@ __all__ = ["body_separation", "contact_pairs", "CONTACT_TOL"]
 
 #: Separation (mm, relative to the element's length) within which two bodies count as touching.
 CONTACT_TOL = 1e-7
-#: Joints this close to a limit (rad) after the constrained minimisation rest on it.
-_SNAP = 1e-7
-#: KKT residual, relative to the largest torque, accepted as a constrained equilibrium.
-_KKT_RTOL = 1e-5
 
 
 @dataclass(frozen=True)
