@@ -10,7 +10,7 @@ here when the compiled contact check (:mod:`selaxis._contact_jit`) is loaded in 
   Cholesky factorisation of the reduced system; a row whose system is not positive definite is
   flagged and solved by the NumPy method instead;
 * :func:`features`: the contact points of the pairs near contact
-  (:func:`selaxis._contact_solver._contact_features`), pair by pair, the same float operations
+  (:func:`selaxis._contact_points._contact_features`), pair by pair, the same float operations
   and the same stable orderings, so the same slots.
 
 Cached on disk like :mod:`selaxis._kernel_jit`.
@@ -356,7 +356,7 @@ def _features(
     sgn: Any, u: Any, v: Any, ties: Any,
 ) -> None:  # pragma: no cover - compiled  # fmt: skip
     """Row by row (a pair of a case near contact): the contact features of
-    :func:`selaxis._contact_solver._contact_features`, the same float operations in the same
+    :func:`selaxis._contact_points._contact_features`, the same float operations in the same
     order (:func:`_dot`; the norms as ``np.linalg.norm``'s, in order) and the same stable
     orderings, so the same slots. ``ka``, ``kb`` (I, 3) the bodies'
     table keys, ``Ta``, ``Tb`` (I, 4, 4) their poses, ``rank`` (I,) the tied axis to pick, ``kf``
@@ -491,7 +491,7 @@ def features(
 ) -> tuple[NDArray[Any], ...]:
     """The features of I rows (:func:`_features`): ok, u, v (I, slots) and kind, fi, fj, sgn,
     ties (I,). ``tables`` the body table (:func:`selaxis.contact._body_table`: V, nv, Nr, nn, Ed,
-    ne), ``parallel`` its parallel directions (:func:`selaxis._contact_solver._parallel_table`)."""
+    ne), ``parallel`` its parallel directions (:func:`selaxis._contact_points._parallel_table`)."""
     rows = ka.shape[0]
     ok = np.zeros((rows, slots), dtype=np.bool_)
     u, v = np.zeros((rows, slots), np.int64), np.zeros((rows, slots), np.int64)
