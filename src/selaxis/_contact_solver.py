@@ -33,7 +33,7 @@ from .contact import (
     pair_separations,
 )
 from .geometry import Element
-from .gravity import GravityModel, _energy, case_rows, coupled_state, take_cases
+from .gravity import GravityModel, _energy, coupled_state, take_cases
 from .kinematics import FrozenShape, _chain
 
 #: Joints this close to a limit (rad) after the constrained minimisation rest on it.
@@ -355,8 +355,9 @@ def solve_contact(
         )
         step = np.abs(new - th).max(-1)
         scale = np.abs(grad).max(-1) + 1.0
-        feasible = np.where(np.isfinite(sep), sep, np.inf).min(-1) >= -limit
-        apart = np.where(np.isfinite(sep), sep, np.inf).min(-1) >= 0.0
+        closest = np.where(np.isfinite(sep), sep, np.inf).min(-1)
+        feasible = closest >= -limit
+        apart = closest >= 0.0
         # ... and the contact points that carry a force sit on the target separation.
         pressed = valid & (lm > 1e-9 * scale[:, None])
         apart &= ~(pressed & (np.abs(phi - target) > 1e-11 * element.length)).any(-1)
@@ -429,9 +430,8 @@ def _step_problems(
     key = np.where(feat.valid, feat.key, -2).reshape(c.size, -1)
     lm = np.where(np.isfinite(phi) & (key == keys[c]), lam[c], 0.0)  # the same contact point as before
     pc, v = _with_choices(_pieces(th, lo, hi, kink), ch)
-    step_ = _piece_steps(th[pc.case], lo[pc.case], hi[pc.case], pc, prob.take(case_rows(pc.case, n)),
-                         None if grav is None else grav.take(pc.case), phi[v], jac[v], phi_hess[v], lm[v],
-                         target, kind)  # fmt: skip
+    step_ = _piece_steps(th[pc.case], lo[pc.case], hi[pc.case], pc, *take_cases(prob, grav, pc.case, n),
+                         phi[v], jac[v], phi_hess[v], lm[v], target, kind)  # fmt: skip
     best = _argmin_reduceat(step_.model, pc.start)
     chosen = _PieceStep(*(getattr(step_, f.name)[best] for f in fields(step_)))
     return _StepProblems(
@@ -672,8 +672,8 @@ def _line_search(
     """Backtracking on the l1 merit from th along d (projected onto the limits, stopped at kinks)."""
     # Exact penalty: beyond the contact forces (the multipliers), and at least the torques' size.
     rho = 2.0 * np.abs(lam).sum(-1) + np.abs(grad).max(-1) + 1.0
-    m0 = _merit(element, ax, th, fz, prob, grav, rho, kind, target)
-    viol = _shortfall(phi, target)
+    viol = _shortfall(phi, target)  # phi: the separations at th, which _merit would compute again
+    m0 = _energy(prob, grav, th) + rho * viol
     alpha = np.ones(th.shape[0])
     new = th.copy()
     todo = np.ones(th.shape[0], dtype=bool)

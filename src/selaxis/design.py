@@ -649,8 +649,10 @@ class _Search:
         self.cache: dict[bytes, Evaluation] = {}
         self.history: list[Evaluation] = []
         self.keys: list[bytes] = []  # of the history's designs
-        #: The first of the history's least objectives (kept as it grows, not rescanned).
+        #: The first of the history's least objectives (kept as it grows, not rescanned), and its
+        #: index in the history.
         self.best: Evaluation | None = None
+        self.i_best = -1
         #: The plans of the designs scored in this process (by key), for the result.
         self.plans: dict[bytes, list[Plan] | None] = {}
 
@@ -687,7 +689,7 @@ class _Search:
             self.history.append(scored)
             self.keys.append(k)
             if self.best is None or scored.objective < self.best.objective:
-                self.best = scored
+                self.best, self.i_best = scored, len(self.history) - 1
             # As soon as the best design scored reaches every target (the same design, and the same
             # history, with or without a client: the history stops at it in generation order).
             if self.stop_early and self.best.feasible and self.best.reached.all():
@@ -785,8 +787,7 @@ def design_element(
         pass
     seconds = time.perf_counter() - start
     history = tuple(search.history)
-    # the first of the least objectives, kept by the search as it grew
-    i_best = next(j for j, e in enumerate(history) if e is search.best)
+    i_best = search.i_best  # the first of the least objectives, kept by the search as it grew
     best_eval = history[i_best]
     if not best_eval.feasible:
         raise InputError("no design in [space] is feasible: every diagonal leaves its segment")

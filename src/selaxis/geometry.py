@@ -324,13 +324,13 @@ class Element:
         group = tuple(candidates) if candidates is not None else _default_candidates(length, width)
         offset = positive_number("offset", offset)
         return cls(
-            segment_lengths=(length,) * int(n_segments),
+            segment_lengths=(length,) * n_segments,
             width=width,
-            candidates=(group,) * int(n_segments),
-            solid_stiffness=(solid_stiffness,) * int(n_segments),
+            candidates=(group,) * n_segments,
+            solid_stiffness=(solid_stiffness,) * n_segments,
             tendons=(Tendon(0.0, offset, name="upper"), Tendon(0.0, -offset, name="lower")),
             thickness=2 * offset,
-            solid_stiffness_std=(solid_stiffness_std,) * int(n_segments),
+            solid_stiffness_std=(solid_stiffness_std,) * n_segments,
         )
 
     @classmethod

@@ -47,6 +47,10 @@ _GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
 _GOLDEN_ITERATIONS = 40
 
 
+#: mm of tip error per rad of orientation error in a plan's cost (:attr:`Plan.cost_mm`).
+ORIENTATION_WEIGHT = 20.0
+
+
 @dataclass(frozen=True)
 class PlanStep:
     """One melt step of a plan.
@@ -125,7 +129,7 @@ class Plan(TipPose):
     gravity: tuple[float, ...] | None = None
     self_contact: bool = True
     touching: NDArray[np.bool_] | None = None
-    orientation_weight: float = 20.0
+    orientation_weight: float = ORIENTATION_WEIGHT
 
     @property
     def cost_mm(self) -> float:
@@ -596,7 +600,7 @@ def plan(
     target_shape: ArrayLike | None = None,
     tol: float = 0.5,
     angle_tol: float = np.radians(2.0),
-    orientation_weight: float = 20.0,
+    orientation_weight: float = ORIENTATION_WEIGHT,
     force_max: float = 20.0,
     n_coarse: int = 24,
     n_branch: int = 4,
@@ -708,7 +712,7 @@ def plan(
     goal = _goal(element, target, target_rotation, target_shape, weight, tol, angle_tol, {})
     _check_convex(convex)
     self_contact = boolean("self_contact", self_contact)
-    statics = {"convex": convex, "gravity": one_gravity(gravity), "self_contact": bool(self_contact)}
+    statics = {"convex": convex, "gravity": one_gravity(gravity), "self_contact": self_contact}
     goal = replace(goal, statics=statics)
     rng = np.random.default_rng(seed_value("seed", seed))
     opt_axes, opt_tendon = melt_options(element)

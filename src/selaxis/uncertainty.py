@@ -180,7 +180,7 @@ def _physics(convex: ConvexModel | None, memory: str, gravity: ArrayLike | None,
     self_contact = boolean("self_contact", self_contact)
     out: dict = dict(convex_keyword(convex))
     out["memory"] = memory
-    out["self_contact"] = bool(self_contact)
+    out["self_contact"] = self_contact
     if gravity is not None:
         out["gravity"] = gravity
     return out

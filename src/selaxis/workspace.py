@@ -645,7 +645,7 @@ def sweep_workspace(
     physics: dict[str, Any] = {
         "convex": convex,
         "gravity": g_vec,
-        "self_contact": bool(self_contact),
+        "self_contact": self_contact,
         "contact_limited": contact_limited,
     }
 
@@ -731,7 +731,7 @@ def sweep_workspace(
         n_dropped=int(sum((~r.valid & ~(r.contact & (contact_limited == "drop"))).sum() for r in runs)),
         convex=convex,
         gravity=None if g_vec is None else tuple(float(x) for x in g_vec.reshape(-1)),
-        self_contact=bool(self_contact),
+        self_contact=self_contact,
         contact_limited=contact_limited,
         n_contact=int(sum(r.contact.sum() for r in runs)),
     )

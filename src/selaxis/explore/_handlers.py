@@ -120,6 +120,11 @@ def _gravity(body: dict[str, Any]) -> tuple[float, float, float] | None:
     return (float(g[0]), float(g[1]), float(g[2]))
 
 
+def _contact(body: dict[str, Any]) -> bool:
+    """Optional ``self_contact`` (default true, as in the library)."""
+    return _flag(body, "self_contact", True)
+
+
 def _flag(body: dict[str, Any], key: str, default: bool = False) -> bool:
     value = body.get(key, default)
     if not isinstance(value, bool):
@@ -324,7 +329,7 @@ def forward(elements: Elements, body: dict[str, Any]) -> dict[str, Any]:
     convex, gravity, contact, spread = (
         _convex(body),
         _gravity(body),
-        _flag(body, "self_contact", True),
+        _contact(body),
         _uncertainty(body),
     )
     eq = forward_statics(
@@ -363,7 +368,7 @@ def _run(el: Element, body: dict[str, Any]) -> list[MeltState]:
         convex=_convex(body),
         memory=_memory(body),
         gravity=_gravity(body),
-        self_contact=_flag(body, "self_contact", True),
+        self_contact=_contact(body),
     )
     return list(_states(start, steps))
 
@@ -464,7 +469,7 @@ def plan_request(elements: Elements, body: dict[str, Any]) -> tuple[Element, dic
         "force_max": _positive(body, "force_max", 20.0, "N"),
         "convex": _convex(body),
         "gravity": _gravity(body),
-        "self_contact": _flag(body, "self_contact", True),
+        "self_contact": _contact(body),
     }
     return el, kwargs
 
@@ -487,7 +492,7 @@ def workspace_request(elements: Elements, body: dict[str, Any]) -> tuple[Element
         "steps": _whole(body, "steps", 2, 1, 4),
         "samples_per_step": _whole(body, "samples_per_step", 1000, 1, 100_000),
         "convex": _convex(body),
-        "self_contact": _flag(body, "self_contact", True),
+        "self_contact": _contact(body),
     }
     return el, kwargs
 
