@@ -19,7 +19,6 @@ from __future__ import annotations
 from typing import Any, NamedTuple
 
 import numba
-import numba.extending
 import numpy as np
 from numpy.typing import NDArray
 
@@ -205,7 +204,7 @@ def _case(
     out: Any,
     scratch: Any,
 ) -> Any:  # pragma: no cover - compiled
-    """phi (P,) of one case's checked pairs into ``out`` (:func:`run_serial`; ``tab`` its element
+    """phi (P,) of one case's checked pairs into ``out`` (:func:`_run`; ``tab`` its element
     arrays, ids to flat_tol). With ``verdict``, only whether some pair's phi is below ``stop``:
     True at the first such pair (the later ones are not visited), each pair's test stops at its
     first axis that separates by ``stop``, and a pair apart along a top face's normal
@@ -280,26 +279,7 @@ def _case(
 CASE_BLOCK = 64
 
 
-def _cases_block(blk: Any, ax: Any, th: Any, fz: Any, has_fz: Any, ids: Any, W: Any, W2: Any, q: Any,
-                 V: Any, nv: Any, Nr: Any, nn: Any, Ed: Any, ne: Any, cen: Any, rad: Any, pairs: Any,
-                 flat_gap: Any, reach: Any, flat_tol: Any, margin: Any, close: Any, stop: Any,
-                 verdict: Any, out: Any, hit: Any) -> None:  # pragma: no cover - compiled  # fmt: skip
-    """Cases ``blk * CASE_BLOCK`` to ``(blk + 1) * CASE_BLOCK`` of :func:`run_serial` with their
-    work arrays (allocated once per block)."""
-    m_cases, n = ax.shape
-    scratch = _scratch(n, V.shape[3])
-    tab = (ids, W, W2, q, V, nv, Nr, nn, Ed, ne, cen, rad, pairs, flat_gap, reach, flat_tol)
-    for m in range(blk * CASE_BLOCK, min(m_cases, (blk + 1) * CASE_BLOCK)):
-        hit[m] = _case(
-            ax[m], th[m], fz[m * has_fz], has_fz, tab, margin, close, stop, verdict, out[m], scratch
-        )
-
-
-numba.extending.register_jitable(_cases_block)
-
-
-@numba.njit(cache=True, error_model="numpy")
-def run_serial(
+def _run(
     ax: Any,
     th: Any,
     fz: Any,
@@ -333,101 +313,14 @@ def run_serial(
     rad of joint i), then the bounding spheres' gap (the poses are computed only when needed).
     With ``verdict``, ``hit[m]`` says whether some pair's phi is below ``stop`` and ``out`` is
     left partly unfilled (:func:`_case`). ``ids`` (N, C + 1) maps axis indices to line ids."""
-    for blk in range((ax.shape[0] + CASE_BLOCK - 1) // CASE_BLOCK):
-        _cases_block(
-            blk,
-            ax,
-            th,
-            fz,
-            has_fz,
-            ids,
-            W,
-            W2,
-            q,
-            V,
-            nv,
-            Nr,
-            nn,
-            Ed,
-            ne,
-            cen,
-            rad,
-            pairs,
-            flat_gap,
-            reach,
-            flat_tol,
-            margin,
-            close,
-            stop,
-            verdict,
-            out,
-            hit,
-        )
-
-
-@numba.njit(parallel=True, cache=True, error_model="numpy")
-def run_parallel(
-    ax: Any,
-    th: Any,
-    fz: Any,
-    has_fz: Any,
-    ids: Any,
-    W: Any,
-    W2: Any,
-    q: Any,
-    V: Any,
-    nv: Any,
-    Nr: Any,
-    nn: Any,
-    Ed: Any,
-    ne: Any,
-    cen: Any,
-    rad: Any,
-    pairs: Any,
-    flat_gap: Any,
-    reach: Any,
-    flat_tol: Any,
-    margin: Any,
-    close: Any,
-    stop: Any,
-    verdict: Any,
-    out: Any,
-    hit: Any,
-) -> None:  # pragma: no cover - compiled
-    """:func:`run_serial` on threads over blocks of cases. A function of its own, not the serial
-    one compiled twice: Numba's disk cache names an entry by the function's name and line, not by
-    ``parallel``, so one source compiled both ways shares one cache entry (see
-    :func:`selaxis._kernel_jit.run_fields_parallel`)."""
-    for blk in numba.prange((ax.shape[0] + CASE_BLOCK - 1) // CASE_BLOCK):
-        _cases_block(
-            blk,
-            ax,
-            th,
-            fz,
-            has_fz,
-            ids,
-            W,
-            W2,
-            q,
-            V,
-            nv,
-            Nr,
-            nn,
-            Ed,
-            ne,
-            cen,
-            rad,
-            pairs,
-            flat_gap,
-            reach,
-            flat_tol,
-            margin,
-            close,
-            stop,
-            verdict,
-            out,
-            hit,
-        )
+    m_cases, n = ax.shape
+    for blk in numba.prange((m_cases + CASE_BLOCK - 1) // CASE_BLOCK):
+        scratch = _scratch(n, V.shape[3])
+        tab = (ids, W, W2, q, V, nv, Nr, nn, Ed, ne, cen, rad, pairs, flat_gap, reach, flat_tol)
+        for m in range(blk * CASE_BLOCK, min(m_cases, (blk + 1) * CASE_BLOCK)):
+            hit[m] = _case(
+                ax[m], th[m], fz[m * has_fz], has_fz, tab, margin, close, stop, verdict, out[m], scratch
+            )
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -469,10 +362,13 @@ def flat_pairs(tab: tuple[NDArray[np.float64] | NDArray[np.int64], ...], pairs: 
 #: Cases from which the check runs on threads.
 PARALLEL_CASES = 2000
 
+run_parallel = numba.njit(parallel=True, cache=True, error_model="numpy")(_run)
+run_serial = numba.njit(cache=True, error_model="numpy")(_run)
+
 
 class CheckTables(NamedTuple):
     """One element's arrays of the compiled check (:func:`selaxis.contact._check_tables`), in
-    :func:`run_serial`'s order after the case arguments, so that a call passes them without a lookup."""
+    :func:`_run`'s order after the case arguments, so that a call passes them without a lookup."""
 
     ids: NDArray[np.int64]  # (N, C + 1) line id of each axis index
     W: NDArray[np.float64]  # (N, C + 1, 3, 3) hat(u)
@@ -503,7 +399,7 @@ def check(
     stop: float,
     verdict: bool,
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-    """phi (M, P) and the verdicts (M,) of :func:`run_serial` (threaded from ``PARALLEL_CASES`` cases)
+    """phi (M, P) and the verdicts (M,) of :func:`_run` (threaded from ``PARALLEL_CASES`` cases)
     for flat rows ``ax``, ``th`` (M, N) and frozen rotations ``fz`` (M, N, 3, 3) or None; the
     verdicts only with ``verdict`` (then phi is partly unfilled), phi only without."""
     m_cases = ax.shape[0]
