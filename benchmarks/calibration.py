@@ -1,6 +1,11 @@
-"""Speed of calibration and uncertainty propagation (seconds, median of a few runs).
+"""Speed of calibration and uncertainty propagation (CPU seconds, median of a few runs).
 
-* a 60-measurement, 4-parameter fit (synthetic measurements of the default element, 0.5 deg noise);
+* a 60-measurement, 4-parameter fit (synthetic measurements of the default element, 0.5 deg noise;
+  7 of the 60 shapes are contact-limited under the self-contact default), on the sweeps' backend
+  (what ``calibrate`` uses: compiled wherever Numba is installed, ``workspace._sweep_backend``) and,
+  in the same process, on NumPy alone (``SELAXIS_BACKEND=numpy``: what a 60-case batch ran on
+  before the fit followed the sweeps' rule), with their ratio and the largest difference of the
+  fitted values in units of their std;
 * Monte Carlo with 2,000 samples on the paper example (one case), including the linearised estimate;
 * the same for a 2-step melt sequence.
 """
@@ -9,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import time
 
 import numpy as np
@@ -22,10 +28,23 @@ def _timed(fn, repeats):
     times = []
     for _ in range(repeats):
         _reference_table.cache_clear()  # every run starts cold: no element table cached
-        t = time.perf_counter()
+        t = time.process_time()
         out = fn()
-        times.append(time.perf_counter() - t)
+        times.append(time.process_time() - t)
     return float(np.median(times)), out
+
+
+def _on_numpy(fn):
+    """``fn()`` with ``SELAXIS_BACKEND=numpy`` (every piece of the statics on NumPy)."""
+    before = os.environ.get("SELAXIS_BACKEND")
+    os.environ["SELAXIS_BACKEND"] = "numpy"
+    try:
+        return fn()
+    finally:
+        if before is None:
+            del os.environ["SELAXIS_BACKEND"]
+        else:
+            os.environ["SELAXIS_BACKEND"] = before
 
 
 def main() -> None:
@@ -41,10 +60,16 @@ def main() -> None:
     theta = sx.forward_statics(device, axes, forces).theta + rng.normal(size=(60, 3)) * math.radians(0.5)
     meas = sx.Measurements.from_arrays(el, axes, forces, theta=theta, sigma_theta=math.radians(0.5))
     t_fit, cal = _timed(lambda: sx.calibrate(el, meas), args.repeats)
+    t_np, cal_np = _on_numpy(lambda: _timed(lambda: sx.calibrate(el, meas), args.repeats))
     t_mc, u = _timed(lambda: sx.propagate(el, (1, 0, 3), (4.0, 0.0), samples=2000), args.repeats)
     steps = [((3, 0, 0), (4.0, 0.0)), ((0, 0, 3), (0.0, 4.0))]
     t_seq, _ = _timed(lambda: sx.propagate_sequence(el, steps, samples=2000), args.repeats)
+    shift = max(abs(cal.parameters[n] - cal_np.parameters[n]) / cal.std[n] for n in cal.names)
     print(f"{'fit, 60 measurements, 4 parameters':<44}{t_fit:8.3f} s  (converged {cal.converged})")
+    print(
+        f"{'  the same fit on NumPy alone':<44}{t_np:8.3f} s  ({t_np / t_fit:.1f}x the sweeps' backend; "
+        f"fitted values {shift:.1e} std apart)"
+    )
     std3 = math.degrees(u.theta_std[2])
     print(f"{'propagate, 2000 samples, one case':<44}{t_mc:8.3f} s  (theta3 std {std3:.2f} deg)")
     print(f"{'propagate_sequence, 2000 samples, 2 steps':<44}{t_seq:8.3f} s")

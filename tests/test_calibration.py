@@ -268,3 +268,58 @@ def test_convex_is_passed_to_the_statics():
     arc, chord = sx.calibrate(el, m, fit="transverse"), sx.calibrate(el, m, fit="transverse", convex="chord")
     assert arc.parameters["transverse"] == pytest.approx(21.7, rel=1e-6)  # the data's own model
     assert abs(chord.parameters["transverse"] - 21.7) > 0.1
+
+
+def _contact_measurements():
+    """Twelve measurements of the TRUE device, three of whose shapes are contact-limited (their
+    bodies would interpenetrate in the paper's model), with 0.5 deg noise."""
+    el = sx.Element.default()
+    device = parameter_set(el, geometry=False).apply(TRUE)
+    rng = np.random.default_rng(21)
+    axes = np.vstack([[[3, 2, 2], [2, 2, 3], [1, 1, 3]], rng.integers(0, 4, size=(9, 3))])
+    forces = np.zeros((12, 2))
+    forces[:3] = [[5.6, 0.0], [5.9, 0.0], [0.0, 5.6]]
+    forces[np.arange(3, 12), rng.integers(0, 2, 9)] = rng.uniform(0.5, 3.0, 9)
+    eq = sx.forward_statics(device, axes, forces)
+    paper = sx.forward_statics(device, axes, forces, self_contact=False)
+    limited = np.abs(eq.theta - paper.theta).max(-1) > 1e-6
+    theta = eq.theta + rng.normal(size=eq.theta.shape) * math.radians(0.5)
+    meas = sx.Measurements.from_arrays(el, axes, forces, theta=theta, sigma_theta=math.radians(0.5))
+    return el, meas, limited
+
+
+def test_fit_runs_on_the_sweeps_backend(monkeypatch):
+    """A fit is a sweep of repeated small solves: every evaluation asks for the sweeps' backend
+    (compiled wherever Numba is installed, whatever the batch size), the one rule of
+    :func:`selaxis.workspace._sweep_backend`."""
+    from selaxis import calibration, workspace
+
+    asked = []
+    solve = calibration.forward_statics
+
+    def spy(*args, **kwargs):
+        asked.append(kwargs.get("backend", "not given"))
+        return solve(*args, **kwargs)
+
+    monkeypatch.setattr(calibration, "forward_statics", spy)
+    el, meas, _ = _contact_measurements()
+    sx.calibrate(el, meas, fit=["transverse", "solid"])
+    assert asked and set(asked) == {workspace._sweep_backend()}
+
+
+def test_fit_with_contact_limited_shapes_agrees_across_backends(monkeypatch):
+    """Measurements with contact-limited shapes: the fit on the sweeps' backend (compiled where
+    Numba is installed) and on NumPy alone give the same parameters, well within their std, and
+    recover the device's stiffnesses."""
+    el, meas, limited = _contact_measurements()
+    assert limited.sum() >= 2  # the fit re-solves contact-limited cases at every evaluation
+    fit = ["transverse", "solid"]
+    default = sx.calibrate(el, meas, fit=fit)
+    monkeypatch.setenv("SELAXIS_BACKEND", "numpy")
+    numpy_only = sx.calibrate(el, meas, fit=fit)
+    assert default.converged and numpy_only.converged
+    for name, true in zip(fit, TRUE[2:], strict=True):
+        a, b, std = default.parameters[name], numpy_only.parameters[name], default.std[name]
+        assert abs(a - b) <= 1e-3 * std, (name, a, b, std)
+        assert abs(a - true) < 4 * std, (name, a, true, std)
+    assert default.chi2 == pytest.approx(numpy_only.chi2, rel=1e-6)

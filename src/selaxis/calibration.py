@@ -38,12 +38,18 @@ from ._parameters import GEOMETRY, ParameterSet, convex_keyword, parameter_set, 
 from .geometry import Element, as_axes
 from .statics import forward_statics
 from .tendons import ConvexModel
+from .workspace import _sweep_backend
 
 __all__ = ["Calibration", "MeasurementFileError", "Measurements", "calibrate", "read_measurements"]
 
 #: A parameter direction whose scaled singular value is below this fraction of the largest is not
 #: determined by the data.
 IDENTIFIABLE_RTOL = 1e-6
+#: Relative step of the solver's forward-difference Jacobian (SciPy's default is sqrt(eps), 1.5e-8):
+#: a contact-limited shape is solved to a tolerance, not to round-off, and its last digits differ
+#: between backends; at 1.5e-8 that noise is a large part of a difference quotient and the steps
+#: wander, while at 1e-5 (the step of the covariance's central differences) it is not.
+DIFF_STEP = 1e-5
 #: Default reading uncertainties when a row gives none (relative weights then).
 DEFAULT_SIGMA_DEG = 1.0
 DEFAULT_SIGMA_MM = 1.0
@@ -368,9 +374,13 @@ class _Model:
         self.has_tip = np.isfinite(meas.tip)
 
     def predict(self, values: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        # A fit is a sweep of repeated small solves (one per evaluation of the residuals): the
+        # sweeps' backend, so that its few contact-limited re-solves and its checks run compiled
+        # wherever Numba is installed instead of on NumPy for a batch too small for "auto".
         eq = forward_statics(
-            self.params.apply(values), self.meas.axes, self.meas.forces, **convex_keyword(self.convex)
-        )
+            self.params.apply(values), self.meas.axes, self.meas.forces, backend=_sweep_backend(),
+            **convex_keyword(self.convex),
+        )  # fmt: skip
         return eq.theta, eq.tip_position
 
     def weighted(self, values: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -426,8 +436,9 @@ def _solve(
     # Fit the scale factors u = p / p0 (well conditioned), bounded to stay valid elements.
     lower = _lower_scale(model.params.element, [model.params.names[j] for j in live])
     sol = least_squares(
-        residual, np.ones(live.size), bounds=(lower, 1e3), method="trf", xtol=1e-12, ftol=1e-12, gtol=1e-12
-    )
+        residual, np.ones(live.size), bounds=(lower, 1e3), method="trf", xtol=1e-12, ftol=1e-12, gtol=1e-12,
+        diff_step=DIFF_STEP,
+    )  # fmt: skip
     x[live] = sol.x * x0[live]
     return x, bool(sol.status > 0)
 
