@@ -7,6 +7,10 @@ implementation) and the compiled phi at the same threshold, on random shapes tha
 through themselves, with frozen references, single cases and threaded batches.
 """
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -139,3 +143,36 @@ def test_onset_of_a_path_in_contact_from_its_first_level():
     assert len(calls) == _ONSET_STEPS + 1 and calls[-1][0] == 0.0
     np.testing.assert_array_equal(theta[0, 0], np.zeros(3))
     assert not hit[0, 0] and hit[0, 1] and usable[0, 0]
+
+
+def test_threaded_and_serial_check_have_their_own_cache_entries():
+    """One body compiled two ways under two names: Numba's disk cache names an index file by the
+    function's module, qualified name and first line (not by ``parallel``), so each variant has
+    a file of its own and a small batch can never load the threaded code from the cache."""
+    serial, threaded = _contact_jit.run_serial, _contact_jit.run_parallel
+    assert serial.py_func.__code__ is threaded.py_func.__code__  # the same body, not a copy
+    assert threaded.targetoptions.get("parallel") is True and not serial.targetoptions.get("parallel")
+    index = [fn._cache._cache_file._index_path for fn in (serial, threaded)]
+    assert index[0] != index[1]
+    assert os.path.dirname(index[0]) == os.path.dirname(index[1])
+    assert "_run_serial-" in os.path.basename(index[0]) and "_run_parallel-" in os.path.basename(index[1])
+
+
+def test_a_small_batch_runs_no_threaded_code():
+    """A fresh process that checks a few cases runs the serial code: Numba's threading layer is
+    never started (the threaded variant's code, compiled or loaded from the cache, would start
+    it)."""
+    code = (
+        "import numpy as np, numba, selaxis as sx\n"
+        "from selaxis import contact, _contact_jit\n"
+        "el = sx.Element.default()\n"
+        "ax = np.array([[3, 2, 2], [1, 1, 3]]); th = np.array([[1.5, 1.2, 1.4], [0.1, 0.2, 0.3]])\n"
+        "contact.interpenetrating(el, ax, th, None, 'compiled')\n"
+        "assert _contact_jit.run_serial.signatures and not _contact_jit.run_parallel.signatures\n"
+        "try:\n"
+        "    print(numba.threading_layer())\n"
+        "except ValueError:\n"
+        "    print('no threads')\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "no threads", out.stdout + out.stderr

@@ -16,6 +16,7 @@ Imported only when the compiled check first runs; cached on disk like :mod:`sela
 
 from __future__ import annotations
 
+import types
 from typing import Any, NamedTuple
 
 import numba
@@ -362,8 +363,22 @@ def flat_pairs(tab: tuple[NDArray[np.float64] | NDArray[np.int64], ...], pairs: 
 #: Cases from which the check runs on threads.
 PARALLEL_CASES = 2000
 
-run_parallel = numba.njit(parallel=True, cache=True, error_model="numpy")(_run)
-run_serial = numba.njit(cache=True, error_model="numpy")(_run)
+
+def _named(name: str) -> Any:
+    """:func:`_run` as a function of its own ``name``: the same code object (one body, nothing
+    copied), another function object. Numba's disk cache names a function's index file by its
+    module, ``__qualname__`` and first line (``numba.core.caching._CacheImpl``) and keys entries
+    by signature and target, not by ``parallel``: ``_run`` compiled both ways under one name
+    shared one entry, and a small batch could load the threaded code another process had
+    compiled (or the other way round). Under two names each variant has its own index file."""
+    fn = types.FunctionType(_run.__code__, _run.__globals__, name, _run.__defaults__, _run.__closure__)
+    fn.__qualname__ = name
+    fn.__doc__ = _run.__doc__
+    return fn
+
+
+run_parallel = numba.njit(parallel=True, cache=True, error_model="numpy")(_named("_run_parallel"))
+run_serial = numba.njit(cache=True, error_model="numpy")(_named("_run_serial"))
 
 
 class CheckTables(NamedTuple):
