@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import selaxis as sx
+from selaxis.workspace import interpenetrating
 
 pytest.importorskip("mujoco")
 
@@ -49,3 +50,18 @@ def test_feedforward_in_the_states_model():
     # In the reference memory and the wrap model the same angles need other tensions.
     other = sx.inverse_statics(EL, ax, path[-1], frozen=state.frozen, nearest=False)
     assert np.abs(other.forces_nonneg - inv.forces_nonneg).max() > 1e-3
+
+
+def test_feedforward_honours_the_states_self_contact():
+    """A path of the paper's model whose last shape passes bodies through each other: refused
+    under the default self-contact, followed with the applied tensions as feed-forward in a state
+    with ``self_contact=False`` (the inverse statics there is the paper's model too)."""
+    ax = (3, 2, 2)
+    f = np.linspace(0.0, 5.6, 3)[:, None] * [1.0, 0.0]
+    path = _path(ax, f, self_contact=False)
+    assert interpenetrating(EL, ax, path[-1])
+    with pytest.raises(sx.UnreachableError, match="passes bodies through each other"):
+        sx.follow(EL, ax, path, duration=0.2, hold=0.05, feedback=False)
+    state = sx.MeltState(EL, self_contact=False)
+    tr = sx.follow(EL, ax, path, duration=0.2, hold=0.05, state=state, feedback=False)
+    np.testing.assert_allclose(tr.feedforward[_at(tr, 0.2)], f[-1], atol=1e-6)

@@ -155,7 +155,7 @@ def tip_path_to_theta(
 
 def _desired_path(
     element: Element, ax: NDArray[np.int64], path: ArrayLike, target: str, frozen: FrozenShape | None,
-    model: dict[str, Any], self_contact: bool,
+    model: dict[str, Any],
 ) -> NDArray[np.float64]:  # fmt: skip
     if target == "theta":
         th = as_float_array(path, "path", element.n_segments, "rad")
@@ -165,7 +165,7 @@ def _desired_path(
             )
         return th
     if target == "tip":
-        th = tip_path_to_theta(element, ax, path, frozen=frozen, self_contact=self_contact, **model)
+        th = tip_path_to_theta(element, ax, path, frozen=frozen, **model)
         if len(th) < 2:
             raise InputError("a tip path needs at least two points")
         return th
@@ -177,7 +177,7 @@ def _feedforward(
     model: dict[str, Any],
 ) -> NDArray[np.float64]:  # fmt: skip
     """Non-negative inverse-statics tensions of every path point in the state's model (convex-side
-    spans, cast memory, weight); refuses what they cannot hold."""
+    spans, cast memory, weight, self-contact); refuses what they cannot hold."""
     inv = inverse_statics(element, ax, path, frozen=frozen, nearest=False, **model)
     bad = np.flatnonzero(~inv.reachable)
     if bad.size:
@@ -195,13 +195,15 @@ def _feedforward(
 
 
 def _statics_model(state: MeltState | None, ax: NDArray[np.int64], gravity: ArrayLike) -> dict[str, Any]:
-    """The statics options the feed-forward shares with the simulation: the state's convex-side
-    model and cast memory (its springs' rest angles), and the weight (None when zero)."""
+    """The statics options the feed-forward and the desired path share with the simulation: the
+    state's convex-side model, cast memory (its springs' rest angles) and self-contact (on without
+    a state), and the weight (None when zero)."""
     g = one_gravity(gravity)
     return {
         "convex": "wrap" if state is None else state.convex,
         "rest": None if state is None else state.rest(ax),
         "gravity": None if g is None or not any(g) else g,
+        "self_contact": True if state is None else state.self_contact,
     }
 
 
@@ -240,7 +242,8 @@ def follow(
         the state's model, contact-limited where the bodies would interpenetrate unless the
         state has ``self_contact=False`` (no state: contact on).
     state, obstacles, gravity, damping, timestep
-        As for :func:`selaxis.simulate`.
+        As for :func:`selaxis.simulate`. The feed-forward (and a "tip" path's angles) are solved
+        in the state's statics model, its ``self_contact`` included.
     gain : float
         Proportional gain g_p (dimensionless, in units of the joint stiffness).
     damping_gain : float
@@ -268,8 +271,7 @@ def follow(
     gd = positive_number("damping_gain", damping_gain, "s") if feedback else 0.0
     dt_c = positive_number("control_dt", control_dt, "s")
     statics = _statics_model(state, ax, gravity)
-    contact = True if state is None else state.self_contact
-    desired_path = _desired_path(element, ax, path, target, frozen, statics, contact)
+    desired_path = _desired_path(element, ax, path, target, frozen, statics)
     ff_path = _feedforward(element, ax, desired_path, frozen, statics)
     xml = to_mjcf(
         element,
