@@ -7,8 +7,10 @@ to 6 N, where it mostly converges) and the ratio of its cost to the sweep's cost
 equilibrium. Every element's first sweep is timed (its tables are built in it); the compiled
 kernels are loaded once before the table, as in a session. Each row runs twice: ``contact`` "off"
 is the paper's model (``self_contact=False``: no check), "drop" the default (every equilibrium
-checked for self-contact, interpenetrating ones left out at their bisected contact onset). Run
-with ``python benchmarks/workspace.py``; prints a table (about a minute).
+checked for self-contact, interpenetrating ones left out at their bisected contact onset); the
+default element is ``Element.uniform(3)``, so the N = 3 rows are its "off" and "drop" lines
+(``benchmarks/workspace_contact.py`` adds the "solve" lines, in this table's format, and times
+no other). Run with ``python benchmarks/workspace.py``; prints a table (about a minute).
 """
 
 from __future__ import annotations
@@ -55,27 +57,45 @@ def warm_up() -> float:
     return time.perf_counter() - t
 
 
-def main() -> None:
+#: The successive rows' options.
+SUCCESSIVE = {"steps": 2, "samples_per_step": 4000}
+
+
+def print_head() -> None:
     grid = f"4^N axis selections x 2 tendons x {N_FORCES} forces in (0, {FORCE_MAX:g} N], 2 mm voxels"
-    print(f"compiled kernels: first call (compile or cache load) {warm_up():.2f} s, not counted below")
     print(f"selective sweep: {grid}")
-    head = ("mode", "N", "contact", "options", "equilibria", "time (s)", "us/equil.", "voxels", "paper us")
-    print("{:13s} {:>2s} {:>7s} {:>8s} {:>11s} {:>9s} {:>10s} {:>8s} {:>9s}   ratio".format(*head))
+    head = ("mode", "N", "contact", "options", "equilibria", "time (s)", "us/equil.", "voxels", "configs",
+            "n_contact", "paper us")  # fmt: skip
+    widths = ("13s", ">2s", ">7s", ">8s", ">11s", ">9s", ">10s", ">8s", ">8s", ">9s", ">9s")
+    print(" ".join(f"{h:{w}}" for h, w in zip(head, widths, strict=True)) + "   ratio")
+
+
+def print_row(mode: str, n: int, treatment: str, repeats: int, paper: float, **kw) -> None:
+    """Time one sweep of ``Element.uniform(n)`` (``treatment`` "off", "drop" or "solve") and print
+    its row: cost per equilibrium beside the paper-style solve's ``paper`` (s per solve)."""
+    el = Element.uniform(n)
+    q = len(melt_options(el, simultaneous=mode == "simultaneous")[0])
+    equilibria = (q + kw.get("samples_per_step", 0) * (kw.get("steps", 1) - 1)) * N_FORCES
+    contact = {"self_contact": False} if treatment == "off" else {"contact_limited": treatment}
+    seconds, res = timed(el, mode, repeats, **contact, **kw)
+    per = seconds / equilibria
+    print(
+        f"{mode:13s} {n:2d} {treatment:>7s} {q:8d} {equilibria:11d} {seconds:9.2f} {1e6 * per:10.1f} "
+        f"{res.figure_of_merit:8d} {res.n_configurations:8d} {res.n_contact:9d} {1e6 * paper:9.0f} "
+        f"{paper / per:6.3g}x",
+        flush=True,
+    )
+
+
+def main() -> None:
+    print(f"compiled kernels: first call (compile or cache load) {warm_up():.2f} s, not counted below")
+    print_head()
     rows = [("selective", n, {}) for n in (3, 4, 5, 6)]
-    rows += [("simultaneous", 3, {}), ("successive", 3, {"steps": 2, "samples_per_step": 4000})]
+    rows += [("simultaneous", 3, {}), ("successive", 3, SUCCESSIVE)]
     for mode, n, kw in rows:
-        el = Element.uniform(n)
-        q = len(melt_options(el, simultaneous=mode == "simultaneous")[0])
-        equilibria = (q + kw.get("samples_per_step", 0) * (kw.get("steps", 1) - 1)) * N_FORCES
-        paper = paper_style(el)
-        for contact in (False, True):
-            seconds, res = timed(el, mode, 3 if n <= 4 else 1, self_contact=contact, **kw)
-            per = seconds / equilibria
-            label = "drop" if contact else "off"
-            print(
-                f"{mode:13s} {n:2d} {label:>7s} {q:8d} {equilibria:11d} {seconds:9.2f} "
-                f"{1e6 * per:10.1f} {res.figure_of_merit:8d} {1e6 * paper:9.0f} {paper / per:6.0f}x"
-            )
+        paper = paper_style(Element.uniform(n))
+        for treatment in ("off", "drop"):
+            print_row(mode, n, treatment, 3 if n <= 4 else 1, paper, **kw)
 
 
 if __name__ == "__main__":

@@ -1,10 +1,12 @@
-"""Cost of self-contact in the workspace sweep, on the default element (docs/workspace.md).
+"""Cost of solving self-contact in the workspace sweep, on the default element (docs/workspace.md).
 
-Times one ``sweep_workspace`` per mode with self-contact off (the paper's model), on with the
-default treatment (interpenetrating equilibria dropped), and on with them solved (the
-constrained solve of every contact-limited case), after a warm-up call (compilation and the
-Numba cache load are not counted). The solved sweep is run on the selective mode only unless
-``--solve-all`` is given: with today's constrained solve it takes minutes on the others.
+Times ``sweep_workspace(..., contact_limited="solve")`` (the constrained solve of every
+contact-limited case) on the selective mode, and on the others with ``--solve-all`` (with today's
+constrained solve it takes minutes there), after the warm-up of ``benchmarks/workspace.py``
+(compilation and the Numba cache load are not counted). The rows are in that script's format,
+by its helper; the same sweeps with self-contact off (the paper's model) and with the default
+treatment ("drop") are its N = 3 rows (the default element is ``Element.uniform(3)``): this
+script does not time them again.
 
 Run: ``python benchmarks/workspace_contact.py [--samples N] [--solve-all]``.
 """
@@ -12,36 +14,26 @@ Run: ``python benchmarks/workspace_contact.py [--samples N] [--solve-all]``.
 from __future__ import annotations
 
 import argparse
-import time
+
+from workspace import SUCCESSIVE, paper_style, print_head, print_row, warm_up
 
 from selaxis import Element
-from selaxis.workspace import sweep_workspace
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--samples", type=int, default=4000, help="successive paths per later step")
+    parser.add_argument("--samples", type=int, default=SUCCESSIVE["samples_per_step"],
+                        help="successive paths per later step")  # fmt: skip
     parser.add_argument("--solve-all", action="store_true", help="also solve contact in every mode")
     args = parser.parse_args()
-    el = Element.default()
-    # warm-up: the compiled kernels loaded, serial and threaded (from 2,000 cases a chunk)
-    sweep_workspace(el, "successive", samples_per_step=200)
-    cases = [(False, "drop"), (True, "drop"), (True, "solve")]
-    for mode in ("simultaneous", "selective", "successive"):
-        for contact, treatment in cases:
-            if treatment == "solve" and mode != "selective" and not args.solve_all:
-                continue
-            t0 = time.perf_counter()
-            r = sweep_workspace(
-                el, mode, samples_per_step=args.samples, self_contact=contact, contact_limited=treatment
-            )
-            dt = time.perf_counter() - t0
-            label = "off" if not contact else treatment
-            print(
-                f"{mode:13s} contact {label:5s} {dt:8.3f} s  figure of merit {r.figure_of_merit:6d} voxels, "
-                f"{r.n_configurations:6d} configurations, n_contact {r.n_contact:6d}, dropped {r.n_dropped}",
-                flush=True,
-            )
+    print(f"compiled kernels: first call (compile or cache load) {warm_up():.2f} s, not counted below")
+    print("(the 'off' and 'drop' lines of these sweeps: python benchmarks/workspace.py, N = 3)")
+    print_head()
+    paper = paper_style(Element.default())
+    modes = ("simultaneous", "selective", "successive") if args.solve_all else ("selective",)
+    for mode in modes:
+        kw = {**SUCCESSIVE, "samples_per_step": args.samples} if mode == "successive" else {}
+        print_row(mode, 3, "solve", 1, paper, **kw)
 
 
 if __name__ == "__main__":
