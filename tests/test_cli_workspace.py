@@ -7,6 +7,7 @@ import json
 import pytest
 from click.testing import CliRunner
 
+import selaxis as sx
 from selaxis.cli import main
 
 
@@ -98,3 +99,29 @@ def test_plan_bad_input_is_one_line_and_exit_2(args, word):
     r = run("plan", *args)
     assert r.exit_code == 2
     assert word in r.output and "Traceback" not in r.output
+
+
+def test_one_rule_says_whether_a_sweep_solves_contact(monkeypatch):
+    """``solves_contact`` is the library's and the CLI's test: only self-contact with
+    ``contact_limited="solve"`` solves; the size check measures that rate (on 128 cases) and
+    names ``--contact-limited drop`` only then, and without self-contact a solve request is the
+    paper's sweep (no estimate under a million equilibria)."""
+    from selaxis.cli import _workspace as cli_ws
+    from selaxis.workspace import solves_contact
+
+    assert solves_contact(True, "solve") and not solves_contact(True, "drop")
+    assert not solves_contact(False, "solve") and not solves_contact(False, "drop")
+    measured = []
+
+    def rate(el, physics, solve):
+        measured.append(solve)
+        return 1.0  # one equilibrium per second: every sweep here would take far too long
+
+    monkeypatch.setattr(cli_ws, "_equilibria_per_second", rate)
+    el = sx.Element.default()
+    physics = {"self_contact": True, "contact_limited": "solve", "convex": "wrap", "gravity": None}
+    with pytest.raises(sx.InputError, match="--contact-limited drop"):
+        cli_ws._check_size(el, ["selective"], 1, 0, 20, physics)
+    assert measured == [True]
+    cli_ws._check_size(el, ["selective"], 1, 0, 20, {**physics, "self_contact": False})
+    assert measured == [True]  # 2,560 equilibria of the paper's model: not estimated

@@ -127,6 +127,13 @@ def _sweep_backend() -> str | None:
     return "compiled" if compiled else None
 
 
+def solves_contact(self_contact: bool, contact_limited: str) -> bool:
+    """Whether a sweep with these options solves its contact-limited cases (a constrained
+    minimisation each, ``contact_limited="solve"`` under self-contact) instead of checking every
+    shape and dropping the ones that interpenetrate, or not checking at all (the paper's model)."""
+    return bool(self_contact) and contact_limited == "solve"
+
+
 def sweep_statics(
     element: Element,
     axes: ArrayLike,
@@ -150,7 +157,7 @@ def sweep_statics(
     """
     if contact_limited not in CONTACT_LIMITED:
         raise InputError(f"contact_limited must be 'drop' or 'solve', got {contact_limited!r}")
-    solve = bool(self_contact) and contact_limited == "solve"
+    solve = solves_contact(self_contact, contact_limited)
     backend = _sweep_backend()
     eq = forward_statics(
         element, axes, forces, frozen=frozen, convex=convex, gravity=gravity, strict=False,

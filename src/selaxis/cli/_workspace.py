@@ -17,7 +17,7 @@ from ..geometry import Element
 from ..planning import Plan, plan
 from ..tendons import ConvexModel
 from ..uncertainty import propagate_sequence
-from ..workspace import CONTACT_LIMITED, MODES, Mode, sweep_workspace
+from ..workspace import CONTACT_LIMITED, MODES, Mode, solves_contact, sweep_workspace
 from ._calibrate import uncertainty_dict, uncertainty_note, uncertainty_options
 from ._common import (
     COUNT,
@@ -52,16 +52,16 @@ def _equilibria_estimate(el: Element, mode: str, steps: int, paths: int, n_force
     return per_step + (max(steps - 1, 0) * paths * n_forces if mode == "successive" else 0)
 
 
-def _equilibria_per_second(el: Element, physics: dict[str, Any]) -> float:
+def _equilibria_per_second(el: Element, physics: dict[str, Any], solve: bool) -> float:
     """This machine's rate of a sweep's batched forward statics (with its self-contact
     treatment, :func:`selaxis.workspace.sweep_statics`), measured on 2,048 random equilibria (128
-    when contact-limited ones are solved, each a constrained minimisation)."""
+    when contact-limited ones are solved, ``solve``: each a constrained minimisation)."""
     import time
 
     from ..workspace import sweep_statics
 
     rng = np.random.default_rng(0)
-    n = 128 if physics["self_contact"] and physics["contact_limited"] == "solve" else 2048
+    n = 128 if solve else 2048
     axes = np.column_stack([rng.integers(0, len(c) + 1, n) for c in el.candidates])
     forces = rng.uniform(0.0, 20.0, (n, el.n_tendons))
     t0 = time.perf_counter()
@@ -74,10 +74,10 @@ def _check_size(
 ) -> None:
     """Refuse (unless ``--yes``) a sweep that would take hours, stating the estimate."""
     total = sum(_equilibria_estimate(el, m, steps, paths, n_forces) for m in names)
-    solve = physics["self_contact"] and physics["contact_limited"] == "solve"
+    solve = solves_contact(physics["self_contact"], physics["contact_limited"])
     if total < (1_000 if solve else 1_000_000):  # well under a minute at any measured rate
         return
-    rate = _equilibria_per_second(el, physics)
+    rate = _equilibria_per_second(el, physics, solve)
     seconds = total / rate
     if seconds > _ASK_ABOVE_S:
         raise InputError(
