@@ -20,14 +20,14 @@ import time
 import numpy as np
 
 import selaxis as sx
+from selaxis import _geometry_cache
 from selaxis._parameters import parameter_set
-from selaxis.tendons import _reference_table
 
 
 def _timed(fn, repeats):
     times = []
     for _ in range(repeats):
-        _reference_table.cache_clear()  # every run starts cold: no element table cached
+        _geometry_cache.clear_all()  # every run starts cold: no element table cached
         t = time.process_time()
         out = fn()
         times.append(time.process_time() - t)

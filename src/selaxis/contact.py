@@ -30,6 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._arrays import EPS, as_float_array
 from ._errors import InputError
+from ._geometry_cache import geometry_cache
 from .geometry import Element, as_axes
 from .kinematics import FrozenShape, _chain, _check_frozen, cases_shape
 
@@ -69,7 +70,7 @@ def _slab(
     return np.vstack([top, bottom]), normals, edges
 
 
-@lru_cache(maxsize=512)
+@geometry_cache(maxsize=512)
 def _slabs(element: Element, axes: tuple[int, ...]) -> _Slabs:
     from .outlines import body_outlines
 
@@ -207,7 +208,7 @@ def _numpy_pairs(
     return out
 
 
-@lru_cache(maxsize=64)
+@geometry_cache(maxsize=64)
 def _line_ids(element: Element) -> tuple[NDArray[np.int64], tuple[NDArray[np.float64], ...]]:
     """The fold lines by their geometry: per segment, an id (N, C) for each axis index (equal
     angles, equal id: an element that lists one line many times, each with its own stiffness, has
@@ -228,7 +229,7 @@ def _geometric_axes(element: Element, ax: NDArray[np.int64]) -> NDArray[np.int64
     return _line_ids(element)[0][np.arange(element.n_segments), ax]
 
 
-@lru_cache(maxsize=64)
+@geometry_cache(maxsize=64)
 def _body_table(element: Element) -> tuple[NDArray[np.float64] | NDArray[np.int64], ...]:
     """Slab geometry of body b for every pair of fold lines bounding it, for the compiled check:
     vertices (B, C, C, K, 3) and their count, face normals and count, edge directions and count,
@@ -278,7 +279,7 @@ def _flat_tol(element: Element) -> float:
     return 1e3 * EPS * (1.0 + element.length)
 
 
-@lru_cache(maxsize=64)
+@geometry_cache(maxsize=64)
 def _flat_gaps(element: Element) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """The separation of every pair in the flat strip by the fold lines of both bodies (pairs
     that meet there are not checked, :func:`contact_pairs`), and the reach of every joint: the
@@ -314,7 +315,7 @@ def _check_tables(element: Element) -> CheckTables:
     return tables
 
 
-@lru_cache(maxsize=64)
+@geometry_cache(maxsize=64)
 def _build_tables(element: Element) -> CheckTables:
     """The element's arrays of the compiled check, contiguous, in one tuple
     (:class:`selaxis._contact_jit.CheckTables`): built once per element, so that a call of the

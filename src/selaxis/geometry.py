@@ -448,6 +448,15 @@ class Element:
         return frozen(pts)
 
     @cached_property
+    def geometry_key(self) -> tuple[Any, ...]:
+        """Every field but the stiffnesses, their standard deviations and the names: equal for
+        elements that differ only in stiffness (a calibration's trial elements), which share the
+        tables of their geometry (:func:`selaxis._geometry_cache.geometry_cache`)."""
+        angles = tuple(tuple(c.angle for c in group) for group in self.candidates)
+        return (self.segment_lengths, self.width, angles, self.tendons, self.thickness, self.density,
+                self.solid_validity)  # fmt: skip
+
+    @cached_property
     def tendon_z(self) -> NDArray[np.float64]:
         """z offset of each tendon, mm, shape (m,)."""
         return frozen(np.array([t.z for t in self.tendons]))

@@ -47,7 +47,6 @@ twist carried to the current configuration.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from functools import lru_cache
 from typing import Literal
 
 import numpy as np
@@ -55,6 +54,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._arrays import EPS, as_float_array
 from ._errors import InputError
+from ._geometry_cache import geometry_cache
 from .geometry import Element, as_axes
 from .kinematics import FrozenShape, _check_frozen, cases_shape
 
@@ -312,7 +312,7 @@ def _slope_convex_sides(
     return out[:, inverse].reshape((2,) + shape + (model.z.shape[-1],))
 
 
-@lru_cache(maxsize=64)
+@geometry_cache(maxsize=64)
 def _reference_table(element: Element, convex: str) -> _ReferenceTable:
     n = element.n_segments
     table = np.nan_to_num(element.axis_table)  # missing candidates are never selected
