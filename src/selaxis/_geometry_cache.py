@@ -11,8 +11,6 @@ first element that asked for it.
 from __future__ import annotations
 
 import functools
-import threading
-from collections import OrderedDict
 from collections.abc import Callable
 from typing import Any, TypeVar
 
@@ -28,31 +26,39 @@ def clear_all() -> None:
         clear()
 
 
+class _Geometry:
+    """An element seen through its geometry: hashed and compared by ``geometry_key`` alone, so
+    that ``functools.lru_cache`` finds the table of an equal geometry, whatever the stiffnesses."""
+
+    __slots__ = ("element", "key")
+
+    def __init__(self, element: Any) -> None:
+        self.element = element
+        self.key = element.geometry_key
+
+    def __hash__(self) -> int:
+        return hash(self.key)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, _Geometry) and self.key == other.key
+
+
 def geometry_cache(maxsize: int) -> Callable[[_F], _F]:
-    """Decorator: ``fn(element, *args)`` cached by ``(element.geometry_key, args)``, the
-    ``maxsize`` most recently used kept (``cache_clear()`` empties it, as lru_cache's). Only for
+    """Decorator: ``fn(element, *args)`` cached by ``(element.geometry_key, args)`` in a
+    ``functools.lru_cache`` of ``maxsize`` entries (``cache_clear()`` empties it). Only for
     tables that do not depend on the stiffnesses, their stds or the names (tested per table)."""
 
     def decorate(fn: _F) -> _F:
-        cache: OrderedDict[tuple[Any, ...], Any] = OrderedDict()
-        lock = threading.Lock()  # (the table itself is built outside it; two threads may both)
+        @functools.lru_cache(maxsize=maxsize)
+        def by_geometry(geometry: _Geometry, *args: Any) -> Any:
+            return fn(geometry.element, *args)
 
         @functools.wraps(fn)
         def cached(element: Any, *args: Any) -> Any:
-            key = (element.geometry_key, args)
-            with lock:
-                if key in cache:
-                    cache.move_to_end(key)
-                    return cache[key]
-            value = fn(element, *args)
-            with lock:
-                cache[key] = value
-                while len(cache) > maxsize:
-                    cache.popitem(last=False)
-            return value
+            return by_geometry(_Geometry(element), *args)
 
-        cached.cache_clear = cache.clear  # type: ignore[attr-defined]
-        _CLEARS.append(cache.clear)
+        cached.cache_clear = by_geometry.cache_clear  # type: ignore[attr-defined]
+        _CLEARS.append(by_geometry.cache_clear)
         return cached  # type: ignore[return-value]
 
     return decorate
