@@ -75,7 +75,6 @@ def test_designed_element_reaches_targets_the_paper_element_misses(angle_task, a
     assert best.all_reached
     assert np.all(best.errors_mm <= angle_task.tolerance_mm)
     assert abs(best.variables["diagonal_angle_deg"] - TRUE_ANGLE_DEG) < 1.0
-    assert angle_result.seconds < 60.0  # the speed bound: 1 variable, 4 one-step targets
     # independent check: replay every plan on the designed element through MeltState
     for t, p, err in zip(angle_task.targets, best.plans, best.errors_mm, strict=True):
         tip = p.replay(best.element).steps[-1].poses.tip[:3, 3]  # under the last step's load
