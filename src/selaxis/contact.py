@@ -175,6 +175,19 @@ def check_contact_size(element: object) -> None:
 
 #: Face-axis gap (mm) below which the edge-edge axes are tried too: phi is exact below it.
 _CLOSE = 1e-3
+#: Bodies whose |phi| is at most this many CONTACT_TOL of the length count as touching
+#: (``Equilibrium.touching``); :func:`pair_separations` is exact up to there.
+TOUCH_FACTOR = 1e3
+
+
+def touching_tol(element: Element) -> float:
+    """|phi| (mm) up to which two bodies count as touching: ``TOUCH_FACTOR * CONTACT_TOL *
+    length``. The non-exact :func:`pair_separations` gives the separating-axis value wherever phi
+    is at most this (not only a lower bound), so every backend and batch size names the same
+    pairs touching."""
+    return TOUCH_FACTOR * CONTACT_TOL * element.length
+
+
 #: Cases from which the check runs compiled under the "auto" backend.
 AUTO_COMPILED_CASES = 64
 
@@ -199,10 +212,11 @@ def _numpy_pairs(
         c = np.einsum("mbij,bj->mbi", T[..., :3, :3], slabs.centre) + T[..., :3, 3]
         a_idx, b_idx = np.array(slabs.pairs).T
         gap = np.linalg.norm(c[:, a_idx] - c[:, b_idx], axis=-1) - slabs.radius[a_idx] - slabs.radius[b_idx]
-        near = np.ones(rows.size, dtype=bool) if exact else (gap <= 0.0).any(-1)
+        margin = touching_tol(element)
+        near = np.ones(rows.size, dtype=bool) if exact else (gap <= margin).any(-1)
         sep = gap.copy()
         if near.any():
-            sep[near] = _separations(slabs, T[near], np.inf if exact else _CLOSE)
+            sep[near] = _separations(slabs, T[near], np.inf if exact else max(_CLOSE, margin))
         out[np.ix_(rows, _pair_column(a_idx, b_idx, n + 1))] = sep
     return out
 
@@ -347,6 +361,23 @@ def check_kind(backend: str | None, cases: int) -> str:
 _warm = False
 
 
+def verdict_kind(backend: str | None, cases: int) -> str:
+    """ "compiled" or "numpy": the check for ``cases`` cases whose answer is which pairs
+    interpenetrate and which touch (the non-exact :func:`pair_separations`): as
+    :func:`check_kind`, and compiled for a few cases too under "auto" where the compiled check is
+    already loaded in this process (no import of Numba, no compile; 5-10 us for a case instead of
+    the NumPy check's few hundred). Either kind gives the same answer (below
+    :func:`touching_tol` both are the separating-axis value; tests/test_statics_single.py), so
+    which one ran never shows in a result. Not for exact phi (the contact solve's own kind)."""
+    kind = check_kind(backend, cases)
+    if kind == "numpy" and _check_warm():
+        from . import _kernel
+
+        if _kernel.check_backend(backend) == "auto":
+            return "compiled"
+    return kind
+
+
 def _check_warm() -> bool:
     """Whether the compiled check has run in this process (so a call costs no import, no load)."""
     global _warm
@@ -373,11 +404,7 @@ def interpenetrating(
     pair and at a pair's first axis that separates by more than ``-CONTACT_TOL * length``: the
     same answer, as phi is the maximum over the axes."""
     if kind is None:
-        from . import _kernel
-
-        kind = check_kind(None, ax_f.shape[0])
-        if kind == "numpy" and _kernel.check_backend(None) == "auto" and _check_warm():
-            kind = "compiled"  # a yes/no verdict: the same answer on either (tested)
+        kind = verdict_kind(None, ax_f.shape[0])  # a yes/no verdict: the same answer on either
     limit = -CONTACT_TOL * element.length
     if kind == "compiled":
         from . import _contact_jit
@@ -401,19 +428,35 @@ def pair_separations(
     """phi (mm) of every pair of :func:`_all_pairs` for flat validated rows (M, N), shape (M, P).
 
     ``+inf`` for pairs not checked (joined at a corner in the flat strip). Pairs whose bounding
-    spheres are apart get the spheres' gap (a lower bound of phi, positive) unless ``exact``;
-    wherever phi is at most 1e-3 mm (and everywhere with ``exact``) it is the separating-axis
-    value. ``kind`` is "numpy" or "compiled" (:mod:`selaxis._contact_jit`).
+    spheres are apart by more than :func:`touching_tol` get a lower bound of phi (the spheres'
+    gap, or the compiled check's bound from the flat strip) unless ``exact``; wherever phi is at
+    most ``max(1e-3 mm, touching_tol)`` (and everywhere with ``exact``) it is the separating-axis
+    value, so that which pairs touch does not depend on ``kind``. ``kind`` is "numpy" or
+    "compiled" (:mod:`selaxis._contact_jit`).
     """
     if kind == "compiled":
         from . import _contact_jit
 
-        margin, close = (np.inf, np.inf) if exact else (0.0, _CLOSE)
+        tt = touching_tol(element)
+        margin, close = (np.inf, np.inf) if exact else (tt, max(_CLOSE, tt))
         rot = None if fz_f is None else np.broadcast_to(fz_f.rotations, ax_f.shape + (3, 3))
         return _contact_jit.check(ax_f, th_f, rot, _check_tables(element), margin, close, np.inf, False)[0]
     bodies, _ = _chain(element, ax_f, th_f, fz_f, keep_bodies=True)
     assert bodies is not None
     return _numpy_pairs(element, ax_f, bodies, exact)
+
+
+def touching_apart(
+    element: Element, ax: NDArray[np.int64], th: NDArray[np.float64], kind: str
+) -> NDArray[np.bool_] | None:
+    """Which bodies touch, (N + 1, N + 1), for one validated case ``ax``, ``th`` (N,) from the
+    flat reference, checked by ``kind`` (:func:`verdict_kind`); None where some interpenetrate
+    (then the contact solve has work to do). The test and the matrix of
+    :func:`selaxis.contact.checked_result`, without the batch machinery of many cases."""
+    sep = pair_separations(element, ax[None], th[None], None, kind=kind)
+    if (sep < -CONTACT_TOL * element.length).any():
+        return None
+    return np.abs(_pair_matrix(element, sep)[0]) <= touching_tol(element)
 
 
 def _pair_matrix(element: Element, pairs: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -438,7 +481,7 @@ def body_separation(
     ``+inf`` for pairs not checked (the same body, adjacent bodies, bodies joined at a corner in
     the flat strip). Positive: apart (a lower bound of the distance: the bounding spheres' gap
     where those are apart); zero: touching; negative: interpenetrating (exact, the separating-
-    axis value, wherever phi < 1e-3 mm).
+    axis value, wherever phi is at most 1e-3 mm or :func:`touching_tol`).
 
     Parameters
     ----------
