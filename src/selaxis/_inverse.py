@@ -31,7 +31,16 @@ from .contact import check_contact_size, interpenetrating
 from .geometry import Element, as_axes
 from .gravity import one_gravity, weight_as_rest, weight_stable
 from .kinematics import FrozenShape, _check_frozen, cases_shape
-from .statics import _check_rest, _joint_stiffness, _one_case, _plain_reals, _problem, forward_statics
+from .statics import (
+    Equilibrium,
+    _check_rest,
+    _joint_stiffness,
+    _one_case,
+    _plain_reals,
+    _problem,
+    contact_checked,
+    forward_statics,
+)
 from .tendons import ConvexModel, _check_convex, coupling_matrix, joint_limits, span_model
 
 #: Per-case inputs flattened to one batch axis (:func:`_flat_cases`): axes, theta, frozen, rest.
@@ -162,46 +171,57 @@ def inverse_statics(
     -------
     InverseStatics
     """
-    sol = _inverse_model(
+    if self_contact:  # before any work: the check serves elements up to 200 segments
+        check_contact_size(element)
+    solved = _inverse_model(
         element, axes, theta, frozen, convex, theta_tol, force_max, nearest, rest, gravity
     )  # fmt: skip
-    return (
-        _without_interpenetration(element, sol, axes, frozen, convex, rest, gravity) if self_contact else sol
-    )
+    if not self_contact:
+        return solved.sol
+    return _without_interpenetration(element, solved, convex, gravity)
+
+
+@dataclass(frozen=True)
+class _Solved:
+    """The paper model's answer and the inputs it validated, for the contact check."""
+
+    sol: InverseStatics
+    axes: NDArray[np.int64]  # (..., N), broadcast to the batch
+    frozen: FrozenShape | None
+    rest: NDArray[np.float64] | None  # the springs' rest angles given (..., N) or None
+    #: One target's forward statics (paper's model) under forces_nonneg, from the flat reference
+    #: (what the scalar path replayed), else None.
+    replay: Equilibrium | None = None
 
 
 def _without_interpenetration(
-    element: Element,
-    sol: InverseStatics,
-    axes: ArrayLike,
-    frozen: FrozenShape | None,
-    convex: ConvexModel,
-    rest: ArrayLike | None,
-    gravity: ArrayLike | None,
+    element: Element, solved: _Solved, convex: ConvexModel, gravity: ArrayLike | None
 ) -> InverseStatics:
-    """``sol`` with targets whose bodies interpenetrate marked unreachable (see
-    :attr:`InverseStatics.interpenetrating`)."""
-    check_contact_size(element)
+    """The paper model's answer with targets whose bodies interpenetrate marked unreachable (see
+    :attr:`InverseStatics.interpenetrating`); its inputs are the validated ones."""
+    sol = solved.sol
     n = element.n_segments
     batch = sol.reachable.shape
-    ax = np.broadcast_to(as_axes(element, axes), batch + (n,))
-    fz = None if frozen is None else _check_frozen(element, frozen)
-    fz_f = None if fz is None else fz.flattened(batch)
+    ax_f = np.ascontiguousarray(solved.axes.reshape(-1, n))
+    fz_f = None if solved.frozen is None else solved.frozen.flattened(batch)
     th_f = np.ascontiguousarray(sol.theta.reshape(-1, n))
-    bad = interpenetrating(element, np.ascontiguousarray(ax.reshape(-1, n)), th_f, fz_f).reshape(batch)
+    bad = interpenetrating(element, ax_f, th_f, fz_f).reshape(batch)
     if not bad.any():
         return replace(sol, interpenetrating=bad)
     near_t, near_f = sol.theta_nearest.copy(), sol.forces_nearest.copy()
     held = bad & sol.reachable  # the paper's forces hold theta: where they really bring the strip
     if held.any():
         idx = np.flatnonzero(held.reshape(-1))
-        fz_i = None if fz_f is None else fz_f.take(idx)
-        rs = None if rest is None else np.broadcast_to(np.asarray(rest, dtype=float), batch + (n,))
         f_i = sol.forces_nonneg.reshape(-1, element.n_tendons)[idx]
-        eq = forward_statics(
-            element, ax.reshape(-1, n)[idx], f_i, frozen=fz_i, convex=convex, strict=False,
-            rest=None if rs is None else rs.reshape(-1, n)[idx], gravity=gravity,
-        )  # fmt: skip
+        if solved.replay is not None:  # the replay's shape, checked, and solved with contact
+            eq = contact_checked(element, solved.replay, convex, 1e-10, None, False, None)
+        else:
+            fz_i = None if fz_f is None else fz_f.take(idx)
+            rs = None if solved.rest is None else np.broadcast_to(solved.rest, batch + (n,)).reshape(-1, n)
+            eq = forward_statics(
+                element, ax_f[idx], f_i, frozen=fz_i, convex=convex, strict=False,
+                rest=None if rs is None else rs[idx], gravity=gravity,
+            )  # fmt: skip
         near_t.reshape(-1, n)[idx] = eq.theta
         near_f.reshape(-1, element.n_tendons)[idx] = f_i
     return replace(
@@ -227,17 +247,17 @@ def _inverse_model(
     nearest: bool,
     rest: ArrayLike | None,
     gravity: ArrayLike | None,
-) -> InverseStatics:
-    """:func:`inverse_statics` in the paper's model (no contact)."""
+) -> _Solved:
+    """:func:`inverse_statics` in the paper's model (no contact), with the inputs validated."""
     nearest = boolean("nearest", nearest)
     theta_tol = positive_number("theta_tol", theta_tol, "rad")
     force_max = positive_number("force_max", force_max, "N")
     plain = gravity is None and frozen is None and rest is None
     if plain and convex in _kernel.MODEL_CODES and isinstance(element, Element):
         one = _one_target(element, axes, theta)  # one plain target: try the scalar path first
-        lean = None if one is None else _inverse_one(element, one[0], one[1], convex, theta_tol)
+        lean = None if one is None else _lean_one(element, one[0], one[1], convex, theta_tol)
         if lean is not None:
-            return lean
+            return _Solved(lean[0], lean[1].axes, None, None, lean[1])
     ax = as_axes(element, axes)
     th = as_float_array(theta, "theta", element.n_segments, "rad")
     fz = _check_frozen(element, frozen)
@@ -287,7 +307,7 @@ def _inverse_model(
         theta_near[sub], forces_near[sub] = _nearest_in_chunks(element, cases, sub, convex, force_max)
     theta_near = theta_near.reshape(batch + (n,))
     forces_near = forces_near.reshape(batch + (m,))
-    return InverseStatics(
+    sol = InverseStatics(
         theta=th.copy(),
         forces=f_ls,
         forces_nonneg=f_nn,
@@ -302,6 +322,7 @@ def _inverse_model(
         forces_nearest=forces_near,
         distance=np.linalg.norm(theta_near - th, axis=-1),
     )
+    return _Solved(sol, ax, fz, rs_own)
 
 
 def _one_target(element: Element, axes: object, theta: object) -> tuple[list[int], list[float]] | None:
@@ -467,6 +488,14 @@ def _scalar_others_hold(
 def _inverse_one(
     element: Element, ax: list[int], th: list[float], convex: ConvexModel, theta_tol: float
 ) -> InverseStatics | None:
+    """:func:`_lean_one`'s answer alone."""
+    lean = _lean_one(element, ax, th, convex, theta_tol)
+    return None if lean is None else lean[0]
+
+
+def _lean_one(
+    element: Element, ax: list[int], th: list[float], convex: ConvexModel, theta_tol: float
+) -> tuple[InverseStatics, Equilibrium] | None:
     """:func:`inverse_statics` of one reachable target from the flat reference, in plain floats
     (the packed table of :func:`selaxis._kernel.flat_table` and the row code of
     :mod:`selaxis._rows`): the same conditions, pieces and tolerances as the batched path
@@ -474,7 +503,7 @@ def _inverse_one(
     plain floats; None wherever that path has more to do (a linear programme for forces the
     pieces miss or for stable ones among buckling ones, other holding forces that a load from
     the reference reaches where these do not, an unreachable target and its nearest-point
-    search)."""
+    search). With the answer, the replay: forward statics (the paper's model) of its forces."""
     m = element.n_tendons
     joints = _scalar_joints(element, ax, th, convex)
     held = _scalar_holding_forces(joints, m)
@@ -515,7 +544,7 @@ def _inverse_one(
         "forces_nearest": np.array(f),
         "distance": np.float64(0.0),
     }
-    return InverseStatics(**fields)
+    return InverseStatics(**fields), replay
 
 
 @dataclass(frozen=True)

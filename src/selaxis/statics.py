@@ -14,7 +14,7 @@ inverse statics finds the forces that hold a given theta.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Literal, cast
 
 import numpy as np
@@ -24,7 +24,7 @@ from . import _kernel
 from ._arrays import FORCE_LIMIT_N, as_float_array, as_forces, positive_integer, positive_number
 from ._errors import ConvergenceError, InputError
 from ._joint import JointProblem, diagnose, solve_energy, solve_fixed_point
-from .contact import check_contact_size, checked_result, statics_contact
+from .contact import check_contact_size, checked_result, statics_contact, touching_apart, verdict_kind
 from .geometry import Element, as_axes
 from .gravity import GravityModel, as_gravity, coupled_diagnosis, gravity_energy, solve_coupled
 from .kinematics import FrozenShape, TipPose, _chain, _check_frozen, cases_shape
@@ -552,25 +552,66 @@ def forward_statics(
     g_vec = as_gravity(gravity)
     if g_vec is not None and method != "energy":
         raise InputError("gravity needs method='energy' (the paper's fixed point has no self-weight)")
-    extra = () if g_vec is None else (g_vec.shape[:-1],)
     wanted = _kernel.check_backend(backend)
     if self_contact:
         check_contact_size(element)
     if g_vec is None and method == "energy" and frozen is None and rest is None:
         fast = _flat_fused(element, axes, forces, convex, wanted, tol, max_iter, strict)
-        if fast is not None and self_contact:  # check it; re-solve the cases that interpenetrate
-            n, m = element.n_segments, element.n_tendons
-            ax_c, f_c = fast.axes.reshape(-1, n), fast.forces.reshape(-1, m)
-
-            def again(i: NDArray[np.intp]) -> Equilibrium:  # the cases that interpenetrate
-                return forward_statics(
-                    element, ax_c[i], f_c[i], convex=convex, tol=tol, max_iter=max_iter, strict=strict,
-                    backend="numpy", self_contact=True,
-                )  # fmt: skip
-
-            return checked_result(element, fast, again, backend)
         if fast is not None:
-            return fast
+            if not self_contact:
+                return fast
+            return contact_checked(element, fast, convex, tol, max_iter, strict, backend)
+    return _solve(element, axes, forces, method, frozen, convex, tol, max_iter, strict, g_vec, rest,
+                  self_contact, wanted, backend)  # fmt: skip
+
+
+def contact_checked(
+    element: Element,
+    fast: Equilibrium,
+    convex: ConvexModel,
+    tol: float,
+    max_iter: int | None,
+    strict: bool,
+    backend: str | None,
+) -> Equilibrium:
+    """Forward statics with self-contact from the paper's equilibria ``fast`` from the flat
+    reference (the fused row code's): each shape checked once (compiled where the check is
+    loaded, :func:`selaxis.contact.verdict_kind`), and the cases that interpenetrate solved again
+    with contact, from the NumPy solve of their joints (what every batch size starts the contact
+    solve from, so a case gives the same bits alone and in a batch)."""
+    if fast.theta.ndim == 1:  # one case: its check alone, the batch machinery only for contact
+        touching = touching_apart(element, fast.axes, fast.theta, verdict_kind(backend, 1))
+        if touching is not None:
+            return replace(fast, touching=touching)
+    n, m = element.n_segments, element.n_tendons
+    ax_c, f_c = fast.axes.reshape(-1, n), fast.forces.reshape(-1, m)
+
+    def again(i: NDArray[np.intp]) -> Equilibrium:  # the cases that interpenetrate
+        return _solve(element, ax_c[i], f_c[i], "energy", None, convex, tol, max_iter, strict, None, None,
+                      True, "numpy", "numpy")  # fmt: skip
+
+    return checked_result(element, fast, again, verdict_kind(backend, ax_c.shape[0]))
+
+
+def _solve(
+    element: Element,
+    axes: ArrayLike,
+    forces: ArrayLike,
+    method: Method,
+    frozen: FrozenShape | None,
+    convex: ConvexModel,
+    tol: float,
+    max_iter: int | None,
+    strict: bool,
+    g_vec: NDArray[np.float64] | None,
+    rest: ArrayLike | None,
+    self_contact: bool,
+    wanted: str,
+    backend: str | None,
+) -> Equilibrium:
+    """Forward statics over a built joint problem (any reference, gravity, the fixed point,
+    self-contact), for the arguments :func:`forward_statics` checked (``wanted`` its backend)."""
+    extra = () if g_vec is None else (g_vec.shape[:-1],)
     built = _problem(element, axes, forces, frozen, convex, *extra, rest=rest)
     ax, f, fz, batch, prob = built.axes, built.forces, built.frozen, built.batch, built.joints
     grav = None if g_vec is None else GravityModel.build(element, ax, g_vec, fz, batch)

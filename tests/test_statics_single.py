@@ -1,0 +1,172 @@
+"""The default single calls (self-contact on) take a lean path: the fused row code, one check of
+the shape (compiled where it is loaded, NumPy otherwise), the contact solve only for a shape that
+interpenetrates; the inverse checks its target once and does not solve its replay again. Each
+must give the bits the batched machinery gives for the same case."""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+
+import numpy as np
+import pytest
+
+import selaxis as sx
+from selaxis import contact
+from selaxis._kernel import compiled_available
+
+pytestmark = pytest.mark.skipif(not compiled_available(), reason="numba is not importable")
+
+
+def _quiet(fn, *args, **kwargs):
+    """``fn(*args, **kwargs)`` without the compile notices (a fresh clone compiles once)."""
+    from selaxis._kernel_jit import CompileWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CompileWarning)
+        return fn(*args, **kwargs)
+
+
+def _cases(element: sx.Element, m: int, seed: int):
+    """Axes and forces up to 12 N on one or both tendons: a fifth or so interpenetrate."""
+    rng = np.random.default_rng(seed)
+    axes = rng.integers(0, element.n_candidates + 1, size=(m, element.n_segments))
+    forces = rng.uniform(0.0, 12.0, (m, element.n_tendons)) * (rng.random((m, element.n_tendons)) < 0.7)
+    return axes, forces
+
+
+def _assert_same_bits(one, batch, i: int | None) -> None:
+    """Every field of the result ``one`` equals case i of ``batch`` (or ``batch`` itself), bits
+    and dtype, None where None."""
+    for fl in dataclasses.fields(one):
+        a, b = getattr(one, fl.name), getattr(batch, fl.name)
+        if isinstance(a, str) or a is None:
+            assert a == b, fl.name
+            continue
+        b = b if i is None else b[i]
+        a, b = np.asarray(a), np.asarray(b)
+        assert a.dtype == b.dtype and a.shape == b.shape, fl.name
+        assert np.array_equal(a, b), (fl.name, i)
+
+
+@pytest.mark.parametrize("self_contact", [True, False])
+def test_single_forward_calls_give_the_batch_bits(element, self_contact, monkeypatch):
+    """One call per case (plain Python or the compiled serial kernel, the check compiled or
+    NumPy) against the compiled batch, which checks all cases at once; and against the batch
+    machinery run on one case. The contact solve of the cases that interpenetrate is the
+    XX, so those are
+    bit for bit against the batch of one, which hands the case off as the single call does."""
+    axes, forces = _cases(element, 90, 3)
+    batch = _quiet(
+        sx.forward_statics, element, axes, forces, strict=False, self_contact=self_contact, backend="compiled"
+    )
+    if self_contact:
+        touching = batch.self_contact
+        assert 5 <= touching.sum() <= 60  # both kinds of case
+    for warm in (True, False):  # the check compiled (loaded by the batch) or NumPy's
+        if not warm:
+            monkeypatch.setattr(contact, "_check_warm", lambda: False)
+        for i in range(len(axes)):
+            if not warm and self_contact and not touching[i] and i % 3:
+                continue  # NumPy's check on a third of the free cases (the contact ones all)
+            one = sx.forward_statics(element, axes[i], forces[i], strict=False, self_contact=self_contact)
+            solved_with_contact = self_contact and touching[i]
+            if solved_with_contact:
+                np.testing.assert_allclose(one.theta, batch.theta[i], rtol=0, atol=1e-7)
+                np.testing.assert_array_equal(one.touching, batch.touching[i])
+            else:
+                _assert_same_bits(one, batch, i)
+            if i % 5 == 0 or solved_with_contact:
+                of_one = sx.forward_statics(
+                    element, axes[i][None], forces[i][None], strict=False, self_contact=self_contact
+                )
+                _assert_same_bits(one, of_one, 0)
+
+
+def test_touching_pairs_are_those_of_the_exact_separation():
+    """Which pairs touch does not depend on the check's kind: wherever either gives |phi| within
+    the touching tolerance it is the separating-axis value, so ``touching`` is what the exact
+    separation says. Shapes of the paper's model, where a bound of the compiled check (from the
+    flat strip and the bounding spheres, returned where above 0) came within the tolerance for
+    pairs a millimetre apart, and contact-limited shapes, whose pairs touch."""
+    from selaxis import _contact_jit
+
+    el = sx.Element.default()
+    rng = np.random.default_rng(5)  # benchmarks/statics.py's cases, seed 5
+    n = 20_000
+    axes = rng.integers(0, el.n_candidates + 1, size=(n, el.n_segments))
+    forces = np.zeros((n, el.n_tendons))
+    forces[np.arange(n), rng.integers(0, el.n_tendons, n)] = rng.uniform(0.0, 6.0, n)
+    rows = np.r_[2608, 2616, 3363, 5601, 14488, 15223, 16194, 17283, 17788, 18645, 0:200]
+    paper = _quiet(sx.forward_statics, el, axes[rows], forces[rows], backend="compiled", self_contact=False)
+    ax2, f2 = _cases(el, 60, 3)
+    limited = _quiet(sx.forward_statics, el, ax2, f2, strict=False)
+    ax = np.concatenate([axes[rows], ax2])
+    theta = np.concatenate([paper.theta, limited.theta])
+    tol = contact.touching_tol(el)
+    exact = contact.pair_separations(el, ax, theta, None, exact=True, kind="numpy")
+    want = np.abs(exact) <= tol
+    assert want.any() and not want.all()
+    # the bounds alone (no separating-axis test above 0 mm) call far pairs touching here
+    bound = _contact_jit.check(ax, theta, None, contact._check_tables(el), 0.0, 1e-3, np.inf, False)[0]
+    assert ((np.abs(bound) <= tol) & (exact > 100 * tol)).sum() >= 5
+    for kind in ("compiled", "numpy"):
+        sep = _quiet(contact.pair_separations, el, ax, theta, None, kind=kind)
+        np.testing.assert_array_equal(np.abs(sep) <= tol, want, err_msg=kind)
+        np.testing.assert_array_equal(
+            sep < -contact.CONTACT_TOL * el.length, exact < -contact.CONTACT_TOL * el.length
+        )
+
+
+def _inverse_targets(element: sx.Element):
+    """Reachable targets (equilibria of the paper's model), some of which interpenetrate, and a
+    few unreachable ones (pushed off)."""
+    axes, forces = _cases(element, 60, 11)
+    theta = _quiet(sx.forward_statics, element, axes, forces, strict=False, self_contact=False).theta.copy()
+    theta[-3:] += np.random.default_rng(2).normal(0.0, 0.4, (3, element.n_segments))
+    return axes, theta
+
+
+def test_single_inverse_calls_check_the_target_as_the_batched_path(element):
+    """The default single inverse (self-contact): the paper model's answer, the target checked
+    once, and for one that interpenetrates but is held, the contact-limited shape of its forces
+    from the replay already solved: every field the bits of the paper's answer with the batched
+    hand-off (forward statics with contact of those forces, a batch of one)."""
+    axes, theta = _inverse_targets(element)
+    checked = sx.inverse_statics(element, axes, theta)  # the batched path, every target at once
+    inter = checked.interpenetrating
+    assert (inter & checked.forces_unique).sum() == 0
+    held = inter & _quiet(sx.inverse_statics, element, axes, theta, self_contact=False).reachable
+    assert held.sum() >= 3 and (~inter).sum() >= 10
+    for i in range(len(axes)):
+        one = sx.inverse_statics(element, axes[i], theta[i])
+        paper = sx.inverse_statics(element, axes[i], theta[i], self_contact=False)
+        assert one.interpenetrating == inter[i]
+        if not inter[i]:
+            _assert_same_bits(one, dataclasses.replace(paper, interpenetrating=np.bool_(False)), None)
+            continue
+        if held[i]:  # the batched hand-off: forward statics with contact, the same forces
+            eq = sx.forward_statics(element, axes[i][None], paper.forces_nonneg[None], strict=False)
+            assert eq.self_contact[0]
+            near_t, near_f = eq.theta[0], paper.forces_nonneg
+        else:
+            near_t, near_f = paper.theta_nearest, paper.forces_nearest
+        want = dataclasses.replace(
+            paper,
+            reachable=np.bool_(False),
+            forces_unique=np.bool_(False),
+            from_reference=np.bool_(False),
+            theta_nearest=near_t,
+            forces_nearest=near_f,
+            distance=np.linalg.norm(near_t - paper.theta, axis=-1),
+            interpenetrating=np.bool_(True),
+        )
+        _assert_same_bits(one, want, None)
+        # and, to round-off, the target's answer inside the batch
+        np.testing.assert_allclose(one.theta_nearest, checked.theta_nearest[i], rtol=0, atol=1e-9)
+
+
+def test_a_long_element_is_refused_before_any_inverse_work():
+    el = sx.Element.uniform(contact.MAX_CONTACT_SEGMENTS + 1)
+    with pytest.raises(sx.InputError, match="self_contact"):
+        sx.inverse_statics(el, np.zeros(el.n_segments, dtype=int), "not angles")
