@@ -454,9 +454,12 @@ def touching_apart(
     (then the contact solve has work to do). The test and the matrix of
     :func:`selaxis.contact.checked_result`, without the batch machinery of many cases."""
     sep = pair_separations(element, ax[None], th[None], None, kind=kind)
-    if (sep < -CONTACT_TOL * element.length).any():
+    low, tol, n_b = sep.min(initial=np.inf), touching_tol(element), element.n_segments + 1
+    if low < -CONTACT_TOL * element.length:
         return None
-    return np.abs(_pair_matrix(element, sep)[0]) <= touching_tol(element)
+    if low > tol:  # the common case: no pair near, nothing touches
+        return np.zeros((n_b, n_b), dtype=bool)
+    return np.abs(_pair_matrix(element, sep)[0]) <= tol
 
 
 def _pair_matrix(element: Element, pairs: NDArray[np.float64]) -> NDArray[np.float64]:

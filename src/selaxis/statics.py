@@ -318,12 +318,15 @@ def _flat_fused(
     tol: float,
     max_iter: int | None,
     strict: bool,
+    check: bool = False,
 ) -> Equilibrium | None:
     """Forward statics from the flat reference by the fused row code (tables to tip pose in one
     pass, no joint-problem build: :func:`selaxis._rows.flat_case`), compiled for the batches the
     backend gives to the kernel; one small case in plain Python or on the compiled serial kernel
     where it is loaded (:func:`selaxis._kernel.choose_single`, the same bits); None where the backend
-    chosen is NumPy (or plain Python's math refused absurd values), and the caller solves."""
+    chosen is NumPy (or plain Python's math refused absurd values), and the caller solves. With
+    ``check``, one case's shape is checked for self-contact too: ``touching`` filled in where no
+    bodies interpenetrate (None where some do: the caller solves it with contact)."""
     if not isinstance(element, Element):
         return None
     n, m = element.n_segments, element.n_tendons
@@ -341,6 +344,9 @@ def _flat_fused(
             out = _kernel.solve_flat(element, convex, ax_b[None], f_b[None], tol, max_iter or 200, kind)
         if out is None:
             return None
+        _check_finite(out)  # before the contact check reads the angles
+        touching = touching_apart(element, ax_b, out[0, :n], verdict_kind(wanted, 1)) if check else None
+        return _fused_equilibrium(out, ax_b, f_b, batch, n, strict, touching)
     else:
         ax = as_axes(element, axes)
         f = as_forces(forces, m)
@@ -365,6 +371,7 @@ def _flat_fused(
             out = _kernel.solve_flat(element, convex, ax_in, f_in, tol, max_iter or 200, kind)
         if out is None:
             return None
+        _check_finite(out)
     return _fused_equilibrium(out, ax_b, f_b, batch, n, strict)
 
 
@@ -375,9 +382,10 @@ def _fused_equilibrium(
     batch: tuple[int, ...],
     n: int,
     strict: bool,
+    touching: NDArray[np.bool_] | None = None,
 ) -> Equilibrium:
-    """The Equilibrium of the fused kernel's output (M, out_width(n)) for the batch shape."""
-    _check_finite(out)
+    """The Equilibrium of the fused kernel's output (M, out_width(n)), finite, for the batch
+    shape; ``touching`` that of one case."""
     c = 7 * n  # per case: iterations, converged, residual, stable, energy; then the tip pose
     if batch == ():  # one case: 1-D views of its row, scalars where the batched path has them
         row = out[0]
@@ -401,7 +409,7 @@ def _fused_equilibrium(
             method="energy",
             chord_through_fold=flag[4 * n : 5 * n],
             solid_beyond_validity=flag[5 * n :],
-            touching=None,
+            touching=touching,
         )
     shape_n = batch + (n,)
     per_case = out[:, c : c + 5]
@@ -556,11 +564,11 @@ def forward_statics(
     if self_contact:
         check_contact_size(element)
     if g_vec is None and method == "energy" and frozen is None and rest is None:
-        fast = _flat_fused(element, axes, forces, convex, wanted, tol, max_iter, strict)
+        fast = _flat_fused(element, axes, forces, convex, wanted, tol, max_iter, strict, self_contact)
         if fast is not None:
-            if not self_contact:
+            if not self_contact or fast.touching is not None:  # one case found apart, or no check
                 return fast
-            return contact_checked(element, fast, convex, tol, max_iter, strict, backend)
+            return contact_checked(element, fast, convex, tol, max_iter, strict, wanted)
     return _solve(element, axes, forces, method, frozen, convex, tol, max_iter, strict, g_vec, rest,
                   self_contact, wanted, backend)  # fmt: skip
 
