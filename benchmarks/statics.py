@@ -25,7 +25,10 @@ not inflated by cases it cannot solve. Every line passes ``self_contact=False``:
 so that the lines stay comparable whatever the default; but three: "with self-contact",
 "forward single, auto, self-contact" and "inverse single, auto, self-contact", the default, which
 checks each shape for bodies that pass through each other (and solves the contact-limited
-equilibrium where they would). These machines are noisy: only ratios
+equilibrium where they would). The two default single calls are timed again at the end in CPU
+time of the calling thread, all and split: the cases without contact (the check alone) and with
+it (the contact solve; for the inverse, targets that interpenetrate, whose nearest shape is the
+contact-limited one), each group with its share of the default's time. These machines are noisy: only ratios
 measured in the same run mean much.
 """
 
@@ -110,6 +113,26 @@ print((time.perf_counter() - t0) / {n}, "numba" in sys.modules)
     return float(seconds), numba == "True"
 
 
+def split(lines: list, what: str, calls, contact: np.ndarray, names: tuple[str, str]) -> None:
+    """The default single calls in CPU time of the calling thread (what the machine's other jobs
+    change least), all of them and apart for the cases without and with contact (``contact``
+    (M,) bool), each group with its share of the whole: which part limits the default's ratio.
+    Appends (label, seconds per call, note) to ``lines``."""
+    every = np.arange(contact.size)
+    lines.append(
+        (f"{what} single default, all", cpu_per_case(lambda: calls(every), every.size), f"{every.size} calls")
+    )
+    groups = [
+        (name, c) for name, c in zip(names, (np.flatnonzero(~contact), np.flatnonzero(contact)), strict=True)
+    ]
+    times = [cpu_per_case(lambda c=c: calls(c), c.size) if c.size else 0.0 for _, c in groups]
+    whole = sum(t * c.size for t, (_, c) in zip(times, groups, strict=True))
+    for t, (name, c) in zip(times, groups, strict=True):
+        if c.size:
+            share = 100 * t * c.size / whole
+            lines.append((f"  {name}", t, f"{c.size} calls, {share:.0f} % of the time"))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--cases", type=int, default=100_000)
@@ -121,6 +144,7 @@ def main() -> None:
     el = sx.Element.default()
     axes, forces = random_cases(el, args.cases)
     rows = []
+    cpu_lines: list = []  # the default single calls' split, CPU time (split())
 
     def row(label, seconds, note=""):
         rows.append((label, seconds, note))
@@ -176,16 +200,17 @@ def main() -> None:
 
         row(f"forward single, {backend}", per_case(single, args.single), f"{args.single} calls")
 
-    def single_default() -> None:  # the default: the shape is checked, contact solved where met
-        for i in range(args.single):
+    def single_default(cases) -> None:  # the default: the shape is checked, contact solved where met
+        for i in cases:
             sx.forward_statics(el, axes[i], forces[i])
 
-    n_touch = int(sx.forward_statics(el, axes[: args.single], forces[: args.single]).self_contact.sum())
+    touch = sx.forward_statics(el, axes[: args.single], forces[: args.single]).self_contact
     row(
         "forward single, auto, self-contact",
-        per_case(single_default, args.single),
-        f"{args.single} calls, the default ({n_touch} in contact)",
+        per_case(lambda: single_default(range(args.single)), args.single),
+        f"{args.single} calls, the default ({int(touch.sum())} in contact)",
     )
+    split(cpu_lines, "forward", single_default, touch, ("without contact", "with contact (solved)"))
     s, numba = fresh_single("forward", args.single)
     row("forward single, auto, fresh process", s, f"{args.single} calls, Numba imported: {numba}")
 
@@ -207,11 +232,18 @@ def main() -> None:
                 sx.inverse_statics(el, axes[i], targets[i], self_contact=contact)
 
         row(f"inverse single, {backend}", per_case(inv_single, n_inv1), f"{n_inv1} calls")
+    inter = sx.inverse_statics(el, axes[:n_inv1], targets[:n_inv1]).interpenetrating
     row(  # the default checks the target for interpenetration (compiled: the check is loaded here)
         "inverse single, auto, self-contact",
         per_case(lambda: inv_single(True), n_inv1),
-        f"{n_inv1} calls, the default (target checked)",
+        f"{n_inv1} calls, the default (target checked; {int(inter.sum())} interpenetrate)",
     )
+
+    def inv_default(cases) -> None:
+        for i in cases:
+            sx.inverse_statics(el, axes[i], targets[i])
+
+    split(cpu_lines, "inverse", inv_default, inter, ("target apart", "target interpenetrates"))
     os.environ.pop("SELAXIS_BACKEND")
     s, numba = fresh_single("inverse", n_inv1)
     row("inverse single, auto, fresh process", s, f"{n_inv1} calls, Numba imported: {numba}")
@@ -238,14 +270,20 @@ def main() -> None:
         f"CLI `selaxis forward --axes 1,0,3 --forces 4,0`: {cli:.2f} s wall, {cli / numpy_import:.1f}x "
         f"`python -c 'import numpy'` ({numpy_import:.2f} s); best of 5"
     )
-    print(f"{'':38s} {'us per solve':>13s} {'vs paper':>9s}")
+    print(f"{'':52s} {'us per solve':>13s} {'vs paper':>9s}")
     for label, s, note in rows:
-        print(f"{label:38s} {s * 1e6:13.2f} {base / s:8.1f}x  {note}")
+        print(f"{label:52s} {s * 1e6:13.2f} {base / s:8.1f}x  {note}")
     print(
         f"CPU time of the calling thread (other jobs on the machine change it least): paper-style "
         f"{cpu_paper * 1e6:.2f} us, forward batched compiled on 1 thread {cpu_kernel * 1e6:.3f} us per "
         f"case: {cpu_paper / cpu_kernel:.0f}x"
     )
+    print(
+        "the default single calls, split; CPU time of the calling thread "
+        f"(paper-style {cpu_paper * 1e6:.1f} us):"
+    )
+    for label, s, note in cpu_lines:
+        print(f"  {label:50s} {s * 1e6:13.2f} {cpu_paper / s:8.1f}x  {note}")
 
 
 if __name__ == "__main__":
