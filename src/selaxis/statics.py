@@ -568,7 +568,8 @@ def forward_statics(
         if fast is not None:
             if not self_contact or fast.touching is not None:  # one case found apart, or no check
                 return fast
-            return contact_checked(element, fast, convex, tol, max_iter, strict, wanted)
+            single = fast.theta.ndim == 1  # then its check found bodies interpenetrating
+            return contact_checked(element, fast, convex, tol, max_iter, strict, wanted, single)
     return _solve(element, axes, forces, method, frozen, convex, tol, max_iter, strict, g_vec, rest,
                   self_contact, wanted, backend)  # fmt: skip
 
@@ -581,13 +582,15 @@ def contact_checked(
     max_iter: int | None,
     strict: bool,
     backend: str | None,
+    apart_checked: bool = False,
 ) -> Equilibrium:
     """Forward statics with self-contact from the paper's equilibria ``fast`` from the flat
-    reference (the fused row code's): each shape checked once (compiled where the check is
-    loaded, :func:`selaxis.contact.verdict_kind`), and the cases that interpenetrate solved again
-    with contact, from the NumPy solve of their joints (what every batch size starts the contact
-    solve from, so a case gives the same bits alone and in a batch)."""
-    if fast.theta.ndim == 1:  # one case: its check alone, the batch machinery only for contact
+    reference (the fused row code's): each shape checked (compiled where the check is loaded,
+    :func:`selaxis.contact.verdict_kind`), and the cases that interpenetrate solved again with
+    contact, from the NumPy solve of their joints (what every batch size starts the contact
+    solve from, so a case gives the same bits alone and in a batch). ``apart_checked``: ``fast``
+    is one case already found to interpenetrate (:func:`_flat_fused` with ``check``)."""
+    if fast.theta.ndim == 1 and not apart_checked:  # one case: its check alone, then contact
         touching = touching_apart(element, fast.axes, fast.theta, verdict_kind(backend, 1))
         if touching is not None:
             return replace(fast, touching=touching)
