@@ -170,3 +170,20 @@ def test_a_long_element_is_refused_before_any_inverse_work():
     el = sx.Element.uniform(contact.MAX_CONTACT_SEGMENTS + 1)
     with pytest.raises(sx.InputError, match="self_contact"):
         sx.inverse_statics(el, np.zeros(el.n_segments, dtype=int), "not angles")
+
+
+def test_the_verdict_kind_takes_the_loaded_check_only_under_auto(monkeypatch):
+    """A few cases take the compiled check only where it is already loaded and the backend is
+    "auto"; an explicit backend is obeyed, and from 64 cases "auto" compiles as check_kind."""
+    monkeypatch.delenv("SELAXIS_BACKEND", raising=False)
+    for warm in (False, True):
+        monkeypatch.setattr(contact, "_check_warm", lambda warm=warm: warm)
+        assert contact.verdict_kind(None, 1) == ("compiled" if warm else "numpy")
+        assert contact.verdict_kind("auto", 63) == ("compiled" if warm else "numpy")
+        assert contact.verdict_kind("numpy", 1) == "numpy"
+        assert contact.verdict_kind("numpy", 10_000) == "numpy"
+        assert contact.verdict_kind("compiled", 1) == "compiled"
+        assert contact.verdict_kind(None, contact.AUTO_COMPILED_CASES) == "compiled"
+        monkeypatch.setenv("SELAXIS_BACKEND", "numpy")
+        assert contact.verdict_kind(None, 1) == "numpy"
+        monkeypatch.delenv("SELAXIS_BACKEND")
