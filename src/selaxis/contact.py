@@ -52,6 +52,9 @@ class _Slabs:
     pairs: tuple[tuple[int, int], ...]  # the pairs checked
     centre: NDArray[np.float64]  # (N + 1, 3) bounding-sphere centres
     radius: NDArray[np.float64]  # (N + 1,) bounding-sphere radii
+    #: The checked pairs' bodies a, b (P,) each and their columns in :func:`_all_pairs`
+    #: (read-only; None on the candidates' set :func:`_slabs` starts from).
+    pair_index: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]] | None = None
 
 
 def _slab(
@@ -88,7 +91,11 @@ def _slabs(element: Element, axes: tuple[int, ...]) -> _Slabs:
     gap = _separations(flat, eye)[0] if candidates else np.zeros(0)
     tol = _flat_tol(element)
     pairs = tuple(p for p, g in zip(candidates, gap, strict=True) if g > tol)
-    return _Slabs(verts, normals, edges, pairs, centre, radius)
+    a_idx, b_idx = np.array(pairs, dtype=np.int64).reshape(-1, 2).T.copy()
+    index = (a_idx, b_idx, _pair_column(a_idx, b_idx, n))
+    for arr in index:
+        arr.setflags(write=False)
+    return _Slabs(verts, normals, edges, pairs, centre, radius, index)
 
 
 def _place(T: NDArray[np.float64], p: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -198,27 +205,35 @@ def _numpy_pairs(
     """phi (M, P) over :func:`_all_pairs` by the NumPy separating-axis test, grouped by axis key."""
     n = element.n_segments
     out = np.full((ax.shape[0], _all_pairs(n + 1).shape[0]), np.inf)
-    keys, first, inverse = np.unique(
-        _geometric_axes(element, ax), axis=0, return_index=True, return_inverse=True
-    )
-    for g in range(len(keys)):
-        rows = np.flatnonzero(inverse.reshape(-1) == g)
-        slabs = _slabs(element, tuple(int(a) for a in ax[first[g]]))
+    for rows, ax_g in _axis_groups(element, ax):
+        slabs = _slabs(element, tuple(int(a) for a in ax_g))
         if not slabs.pairs:
             continue
         # Bounding spheres first: only cases where some checked pair's spheres overlap go on to
         # the separating-axis test; the others are apart by at least the spheres' gap.
         T = bodies[rows]
         c = np.einsum("mbij,bj->mbi", T[..., :3, :3], slabs.centre) + T[..., :3, 3]
-        a_idx, b_idx = np.array(slabs.pairs).T
+        assert slabs.pair_index is not None
+        a_idx, b_idx, columns = slabs.pair_index
         gap = np.linalg.norm(c[:, a_idx] - c[:, b_idx], axis=-1) - slabs.radius[a_idx] - slabs.radius[b_idx]
         margin = touching_tol(element)
         near = np.ones(rows.size, dtype=bool) if exact else (gap <= margin).any(-1)
         sep = gap.copy()
         if near.any():
             sep[near] = _separations(slabs, T[near], np.inf if exact else max(_CLOSE, margin))
-        out[np.ix_(rows, _pair_column(a_idx, b_idx, n + 1))] = sep
+        out[np.ix_(rows, columns)] = sep
     return out
+
+
+def _axis_groups(element: Element, ax: NDArray[np.int64]) -> list[tuple[NDArray[np.intp], NDArray[np.int64]]]:
+    """The cases (M, N) grouped by their fold lines' geometry: (rows, axes of the group's first
+    case) per group; one case is its own group (no sorting of keys)."""
+    if ax.shape[0] == 1:
+        return [(np.zeros(1, dtype=np.intp), ax[0])]
+    keys, first, inverse = np.unique(
+        _geometric_axes(element, ax), axis=0, return_index=True, return_inverse=True
+    )
+    return [(np.flatnonzero(inverse.reshape(-1) == g), ax[first[g]]) for g in range(len(keys))]
 
 
 @lru_cache(maxsize=64)
