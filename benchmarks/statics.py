@@ -14,7 +14,8 @@ Run: ``.venv/bin/python benchmarks/statics.py [--cases 100000] [--serial 500]``.
   serial kernel). In this process the kernel is loaded, so "auto" takes it too (the same bits as
   plain Python; so does a loop of single calls once the kernel loads from its cache); the
   "fresh process" lines time "auto" in a new interpreter, before any load: the fused row code in
-  plain Python, what a one-off call and the CLI get (no Numba imported);
+  plain Python, what a one-off call and the CLI get (no Numba imported); one of them with the
+  default self-contact (the NumPy check, and the contact solve on NumPy pieces where met);
 * **inverse**: ``inverse_statics`` on reachable targets (the equilibria just solved), batched and
   one by one, with ``SELAXIS_BACKEND`` numpy and auto (its replay of forward statics follows it;
   one target takes the scalar path where its joints are free and its forces unique);
@@ -22,8 +23,9 @@ Run: ``.venv/bin/python benchmarks/statics.py [--cases 100000] [--serial 500]``.
 
 Forces are drawn up to 6 N, where the paper's iteration mostly converges, so the baseline is
 not inflated by cases it cannot solve. Every line passes ``self_contact=False``: the paper's model,
-so that the lines stay comparable whatever the default; but three: "with self-contact",
-"forward single, auto, self-contact" and "inverse single, auto, self-contact", the default, which
+so that the lines stay comparable whatever the default; but four: "with self-contact",
+"forward single, auto, self-contact" (and its fresh-process line) and "inverse single, auto,
+self-contact", the default, which
 checks each shape for bodies that pass through each other (and solves the contact-limited
 equilibrium where they would). The two default single calls are timed again at the end in CPU
 time of the calling thread, all and split: the cases without contact (the check alone) and with
@@ -87,9 +89,10 @@ def wall_time(cmd: list[str], repeats: int = 5) -> float:
     return best
 
 
-def fresh_single(what: str, n: int) -> tuple[float, bool]:
+def fresh_single(what: str, n: int, contact: bool = False) -> tuple[float, bool]:
     """Seconds per single ``what`` ("forward" or "inverse") call under "auto" in a fresh process
-    (fewer calls than ``AUTO_LOAD_CALLS``: plain Python throughout), and whether Numba got imported."""
+    (fewer calls than ``AUTO_LOAD_CALLS``: plain Python throughout), and whether Numba got imported;
+    ``contact``: the default (self-contact), else the paper's model."""
     code = f"""
 import sys, time
 sys.path.insert(0, {str(Path(__file__).parent)!r})
@@ -99,9 +102,9 @@ el = sx.Element.default()
 axes, forces = random_cases(el, {n})
 theta = sx.forward_statics(el, axes, forces, self_contact=False).theta
 if {what!r} == "forward":
-    call = lambda i: sx.forward_statics(el, axes[i], forces[i], self_contact=False)
+    call = lambda i: sx.forward_statics(el, axes[i], forces[i], self_contact={contact!r})
 else:
-    call = lambda i: sx.inverse_statics(el, axes[i], theta[i], self_contact=False)
+    call = lambda i: sx.inverse_statics(el, axes[i], theta[i], self_contact={contact!r})
 call(0)
 t0 = time.perf_counter()
 for i in range({n}):
@@ -213,6 +216,13 @@ def main() -> None:
     split(cpu_lines, "forward", single_default, touch, ("without contact", "with contact (solved)"))
     s, numba = fresh_single("forward", args.single)
     row("forward single, auto, fresh process", s, f"{args.single} calls, Numba imported: {numba}")
+    s, numba = fresh_single("forward", args.single, contact=True)
+    row(
+        "forward single, auto, self-contact, fresh process",
+        s,
+        f"{args.single} calls, the default (the NumPy check; contact solved on NumPy pieces), "
+        f"Numba imported: {numba}",
+    )
 
     n_inv = min(args.inverse, args.cases)
     n_inv1 = max(n_inv // 10, 1)
