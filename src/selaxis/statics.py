@@ -523,7 +523,9 @@ def forward_statics(
         model, solved joint by joint.
     self_contact : bool
         True (default): bodies are slabs of ``element.thickness`` that must not interpenetrate;
-        every case is checked (compiled, microseconds per case) and one whose equilibrium would
+        every case is checked (compiled, microseconds per case, for batches from 64 cases and
+        for any call once the compiled check is loaded in the process; NumPy otherwise, some
+        170 us for one case; the same answer either way) and one whose equilibrium would
         interpenetrate is re-solved with contact (:mod:`selaxis.contact`, a constrained
         minimisation of the few such cases). False: the paper's model, where bodies may pass
         through each other and ``touching`` is None; batched callers that want it (and no check)
