@@ -14,7 +14,7 @@ inverse statics finds the forces that hold a given theta.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Literal, cast
 
 import numpy as np
@@ -24,7 +24,7 @@ from . import _kernel
 from ._arrays import FORCE_LIMIT_N, as_float_array, as_forces, positive_integer, positive_number
 from ._errors import ConvergenceError, InputError
 from ._joint import JointProblem, diagnose, solve_energy, solve_fixed_point
-from .contact import check_contact_size, checked_result, statics_contact
+from .contact import check_contact_size, checked_result, statics_contact, touching_apart, verdict_kind
 from .geometry import Element, as_axes
 from .gravity import GravityModel, as_gravity, coupled_diagnosis, gravity_energy, solve_coupled
 from .kinematics import FrozenShape, TipPose, _chain, _check_frozen, cases_shape
@@ -318,12 +318,15 @@ def _flat_fused(
     tol: float,
     max_iter: int | None,
     strict: bool,
+    check: bool = False,
 ) -> Equilibrium | None:
     """Forward statics from the flat reference by the fused row code (tables to tip pose in one
     pass, no joint-problem build: :func:`selaxis._rows.flat_case`), compiled for the batches the
     backend gives to the kernel; one small case in plain Python or on the compiled serial kernel
     where it is loaded (:func:`selaxis._kernel.choose_single`, the same bits); None where the backend
-    chosen is NumPy (or plain Python's math refused absurd values), and the caller solves."""
+    chosen is NumPy (or plain Python's math refused absurd values), and the caller solves. With
+    ``check``, one case's shape is checked for self-contact too: ``touching`` filled in where no
+    bodies interpenetrate (None where some do: the caller solves it with contact)."""
     if not isinstance(element, Element):
         return None
     n, m = element.n_segments, element.n_tendons
@@ -341,6 +344,9 @@ def _flat_fused(
             out = _kernel.solve_flat(element, convex, ax_b[None], f_b[None], tol, max_iter or 200, kind)
         if out is None:
             return None
+        _check_finite(out)  # before the contact check reads the angles
+        touching = touching_apart(element, ax_b, out[0, :n], verdict_kind(wanted, 1)) if check else None
+        return _fused_equilibrium(out, ax_b, f_b, batch, n, strict, touching)
     else:
         ax = as_axes(element, axes)
         f = as_forces(forces, m)
@@ -365,6 +371,7 @@ def _flat_fused(
             out = _kernel.solve_flat(element, convex, ax_in, f_in, tol, max_iter or 200, kind)
         if out is None:
             return None
+        _check_finite(out)
     return _fused_equilibrium(out, ax_b, f_b, batch, n, strict)
 
 
@@ -375,9 +382,10 @@ def _fused_equilibrium(
     batch: tuple[int, ...],
     n: int,
     strict: bool,
+    touching: NDArray[np.bool_] | None = None,
 ) -> Equilibrium:
-    """The Equilibrium of the fused kernel's output (M, out_width(n)) for the batch shape."""
-    _check_finite(out)
+    """The Equilibrium of the fused kernel's output (M, out_width(n)), finite, for the batch
+    shape; ``touching`` that of one case."""
     c = 7 * n  # per case: iterations, converged, residual, stable, energy; then the tip pose
     if batch == ():  # one case: 1-D views of its row, scalars where the batched path has them
         row = out[0]
@@ -401,7 +409,7 @@ def _fused_equilibrium(
             method="energy",
             chord_through_fold=flag[4 * n : 5 * n],
             solid_beyond_validity=flag[5 * n :],
-            touching=None,
+            touching=touching,
         )
     shape_n = batch + (n,)
     per_case = out[:, c : c + 5]
@@ -515,7 +523,9 @@ def forward_statics(
         model, solved joint by joint.
     self_contact : bool
         True (default): bodies are slabs of ``element.thickness`` that must not interpenetrate;
-        every case is checked (compiled, microseconds per case) and one whose equilibrium would
+        every case is checked (compiled, microseconds per case, for batches from 64 cases and
+        for any call once the compiled check is loaded in the process; NumPy otherwise, some
+        170 us for one case; the same answer either way) and one whose equilibrium would
         interpenetrate is re-solved with contact (:mod:`selaxis.contact`, a constrained
         minimisation of the few such cases). False: the paper's model, where bodies may pass
         through each other and ``touching`` is None; batched callers that want it (and no check)
@@ -552,25 +562,69 @@ def forward_statics(
     g_vec = as_gravity(gravity)
     if g_vec is not None and method != "energy":
         raise InputError("gravity needs method='energy' (the paper's fixed point has no self-weight)")
-    extra = () if g_vec is None else (g_vec.shape[:-1],)
     wanted = _kernel.check_backend(backend)
     if self_contact:
         check_contact_size(element)
     if g_vec is None and method == "energy" and frozen is None and rest is None:
-        fast = _flat_fused(element, axes, forces, convex, wanted, tol, max_iter, strict)
-        if fast is not None and self_contact:  # check it; re-solve the cases that interpenetrate
-            n, m = element.n_segments, element.n_tendons
-            ax_c, f_c = fast.axes.reshape(-1, n), fast.forces.reshape(-1, m)
-
-            def again(i: NDArray[np.intp]) -> Equilibrium:  # the cases that interpenetrate
-                return forward_statics(
-                    element, ax_c[i], f_c[i], convex=convex, tol=tol, max_iter=max_iter, strict=strict,
-                    backend="numpy", self_contact=True,
-                )  # fmt: skip
-
-            return checked_result(element, fast, again, backend)
+        fast = _flat_fused(element, axes, forces, convex, wanted, tol, max_iter, strict, self_contact)
         if fast is not None:
-            return fast
+            if not self_contact or fast.touching is not None:  # one case found apart, or no check
+                return fast
+            single = fast.theta.ndim == 1  # then its check found bodies interpenetrating
+            return contact_checked(element, fast, convex, tol, max_iter, strict, wanted, single)
+    return _solve(element, axes, forces, method, frozen, convex, tol, max_iter, strict, g_vec, rest,
+                  self_contact, wanted, backend)  # fmt: skip
+
+
+def contact_checked(
+    element: Element,
+    fast: Equilibrium,
+    convex: ConvexModel,
+    tol: float,
+    max_iter: int | None,
+    strict: bool,
+    backend: str | None,
+    apart_checked: bool = False,
+) -> Equilibrium:
+    """Forward statics with self-contact from the paper's equilibria ``fast`` from the flat
+    reference (the fused row code's): each shape checked (compiled where the check is loaded,
+    :func:`selaxis.contact.verdict_kind`), and the cases that interpenetrate solved again with
+    contact, from the NumPy solve of their joints (what every batch size starts the contact
+    solve from, so a case gives the same bits alone and in a batch). ``apart_checked``: ``fast``
+    is one case already found to interpenetrate (:func:`_flat_fused` with ``check``)."""
+    if fast.theta.ndim == 1 and not apart_checked:  # one case: its check alone, then contact
+        touching = touching_apart(element, fast.axes, fast.theta, verdict_kind(backend, 1))
+        if touching is not None:
+            return replace(fast, touching=touching)
+    n, m = element.n_segments, element.n_tendons
+    ax_c, f_c = fast.axes.reshape(-1, n), fast.forces.reshape(-1, m)
+
+    def again(i: NDArray[np.intp]) -> Equilibrium:  # the cases that interpenetrate
+        return _solve(element, ax_c[i], f_c[i], "energy", None, convex, tol, max_iter, strict, None, None,
+                      True, "numpy", "numpy")  # fmt: skip
+
+    return checked_result(element, fast, again, verdict_kind(backend, ax_c.shape[0]))
+
+
+def _solve(
+    element: Element,
+    axes: ArrayLike,
+    forces: ArrayLike,
+    method: Method,
+    frozen: FrozenShape | None,
+    convex: ConvexModel,
+    tol: float,
+    max_iter: int | None,
+    strict: bool,
+    g_vec: NDArray[np.float64] | None,
+    rest: ArrayLike | None,
+    self_contact: bool,
+    wanted: str,
+    backend: str | None,
+) -> Equilibrium:
+    """Forward statics over a built joint problem (any reference, gravity, the fixed point,
+    self-contact), for the arguments :func:`forward_statics` checked (``wanted`` its backend)."""
+    extra = () if g_vec is None else (g_vec.shape[:-1],)
     built = _problem(element, axes, forces, frozen, convex, *extra, rest=rest)
     ax, f, fz, batch, prob = built.axes, built.forces, built.frozen, built.batch, built.joints
     grav = None if g_vec is None else GravityModel.build(element, ax, g_vec, fz, batch)
