@@ -317,10 +317,18 @@ def step_qp(
     return d, lam, z_lo, z_hi, ok
 
 
+#: Every piece of :func:`ready` is loaded in this process (then they stay loaded).
+_loaded = False
+
+
 def ready() -> bool:
     """Whether every compiled piece of the constrained solve of one case is loaded or in its disk
     cache (so a call loads it instead of compiling it): the check's kernel, the contact gaps, the
-    flat-strip table, the onset bisection, the step QP and the contact features."""
+    flat-strip table, the onset bisection, the step QP and the contact features. Once all are
+    loaded the answer is remembered (asking a dispatcher for its signatures costs microseconds)."""
+    global _loaded
+    if _loaded:
+        return True
     pieces: tuple[Any, ...] = (
         run_serial,
         _contact_jit._feature_gaps,
@@ -329,6 +337,7 @@ def ready() -> bool:
         _step_qp,
         _features,
     )
+    _loaded = all(fn.signatures for fn in pieces)
     for fn in pieces:
         if fn.signatures:
             continue

@@ -66,6 +66,21 @@ def solve_kind(backend: str | None, cases: int) -> str:
     return kind
 
 
+def _loaded_check_kind(backend: str | None, cases: int) -> str:
+    """As :func:`selaxis.contact.check_kind`, and "compiled" for a few cases too where the
+    backend is "auto" and the compiled check is loaded in this process already (no import, no
+    compile; as :func:`selaxis.contact.interpenetrating` decides): a single call's check then
+    costs microseconds, not the NumPy check's millisecond. The separations are the same to
+    round-off."""
+    from . import _kernel
+    from .contact import _check_warm
+
+    kind = check_kind(backend, cases)
+    if kind == "numpy" and _kernel.check_backend(backend) == "auto" and _check_warm():
+        return "compiled"
+    return kind
+
+
 def _onset(
     element: Element, ax: NDArray[np.int64], theta0: NDArray[np.float64], fz: FrozenShape | None, kind: str
 ) -> NDArray[np.float64]:
@@ -370,10 +385,14 @@ def solve_contact(
             & ~(w & (lm < 0.0)).any(-1)
             & sp.complete
         )
-        # A constrained saddle (negative curvature along the contact surface): step off it.
-        saddle, away = _negative_curvature(lagr, jac, w, fixed, scale)
-        off = done & saddle
-        new[off] = _project(th[off], th[off] + 0.05 * away[off], lo[off], hi[off], kink[off])
+        # A constrained saddle (negative curvature along the contact surface): step off it. Only
+        # a case that would stop here needs the test (the others step on anyway).
+        saddle = np.zeros(done.shape, dtype=bool)
+        ask = np.flatnonzero(done)
+        if ask.size:
+            saddle[ask], away = _negative_curvature(lagr[ask], jac[ask], w[ask], fixed[ask], scale[ask])
+            off, away = ask[saddle[ask]], away[saddle[ask]]
+            new[off] = _project(th[off], th[off] + 0.05 * away, lo[off], hi[off], kink[off])
         done &= ~saddle & ~broken
         theta[rows] = np.where(done[:, None], th, new)
         lam[rows], keys[rows] = lm, key
@@ -432,6 +451,8 @@ def _step_problems(
     pc, v = _with_choices(_pieces(th, lo, hi, kink), ch)
     step_ = _piece_steps(th[pc.case], lo[pc.case], hi[pc.case], pc, *take_cases(prob, grav, pc.case, n),
                          phi[v], jac[v], phi_hess[v], lm[v], target, kind)  # fmt: skip
+    if pc.case.size == th.shape[0]:  # one piece per case: it is the best
+        return _StepProblems(sep, step_.kkt, step_.broken, ch.complete, phi[v], key[v], step_)
     best = _argmin_reduceat(step_.model, pc.start)
     chosen = _PieceStep(*(getattr(step_, f.name)[best] for f in fields(step_)))
     return _StepProblems(
@@ -458,6 +479,9 @@ def _axis_choices(ties: NDArray[np.int64], cap: int = _CHOICES) -> _Choices:
     without a tie); a case with more than ``cap`` combinations gets the first ``cap`` (the first
     pairs' choices varying fastest) and is marked incomplete."""
     r = ties.shape[0]
+    if (ties == 1).all():  # no tie anywhere (the usual case): one choice per case
+        one = np.arange(r)
+        return _Choices(one, np.zeros(ties.shape, np.int64), one, np.ones(r, dtype=bool))
     total = np.prod(ties.astype(np.float64), -1)
     count = np.minimum(total, cap).astype(np.intp)
     start = np.cumsum(count) - count
@@ -472,6 +496,8 @@ def _with_choices(pc: _Pieces, ch: _Choices) -> tuple[_Pieces, NDArray[np.intp]]
     """The pieces of every kink piece with every choice of tied axes of its case, and each new
     piece's choice row."""
     r = pc.start.size
+    if pc.case.size == r and ch.case.size == r:  # one piece and one choice per case
+        return pc, ch.start
     kinks = np.diff(np.append(pc.start, pc.case.size))
     choices = np.diff(np.append(ch.start, ch.case.size))
     count = kinks * choices
@@ -501,6 +527,9 @@ def _pieces(
     between their limits (2^K pieces for K such joints); a kink on a limit has one side only."""
     r = th.shape[0]
     at_k = th == kink
+    if not at_k.any():  # no joint on a kink (the usual case): one piece per case
+        one = np.arange(r)
+        return _Pieces(one, np.ones(th.shape), at_k, one)
     two = at_k & (th > lo) & (th < hi)
     base = np.where(at_k & (th >= hi), -1.0, 1.0)
     count = 2 ** two.sum(-1)
@@ -584,6 +613,8 @@ def _piece_steps(
 
 def _argmin_reduceat(values: NDArray[np.float64], start: NDArray[np.intp]) -> NDArray[np.intp]:
     """Index of the smallest value of each group of consecutive rows (groups start at ``start``)."""
+    if start.size == values.size:  # a row per group
+        return np.arange(start.size)
     group = np.repeat(np.arange(start.size), np.diff(np.append(start, values.size)))
     return np.lexsort((values, group))[start]
 
@@ -848,7 +879,9 @@ def statics_contact(
     ax_f = np.ascontiguousarray(np.broadcast_to(ax, batch + (n,)).reshape(-1, n))
     fz_f = None if fz is None else fz.flattened(batch)
     th_f = theta.reshape(-1, n).copy()
-    kind = check_kind(backend, ax_f.shape[0])
+    # (the compiled check wherever the compiled solve would run: a re-solve of a few cases on
+    # backend "numpy" for the joints need not check them by NumPy)
+    kind = solve_kind(backend, ax_f.shape[0])
     sep = pair_separations(element, ax_f, th_f, fz_f, kind=kind)
     limit = CONTACT_TOL * element.length
     bad = np.flatnonzero((sep < -limit).any(-1))
@@ -930,7 +963,7 @@ def checked_result(
     batch = theta.shape[:-1]
     ax_f = np.ascontiguousarray(np.asarray(eq.axes).reshape(-1, n))  # type: ignore[attr-defined]
     th_f = theta.reshape(-1, n)
-    sep = pair_separations(element, ax_f, th_f, None, kind=check_kind(backend, ax_f.shape[0]))
+    sep = pair_separations(element, ax_f, th_f, None, kind=_loaded_check_kind(backend, ax_f.shape[0]))
     bad = np.flatnonzero((sep < -CONTACT_TOL * element.length).any(-1))
     touching = np.abs(_pair_matrix(element, sep)) <= 1e3 * CONTACT_TOL * element.length
     changes: dict[str, object] = {}

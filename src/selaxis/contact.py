@@ -382,11 +382,20 @@ def interpenetrating(
     if kind == "compiled":
         from . import _contact_jit
 
-        rot = None if fz_f is None else np.broadcast_to(fz_f.rotations, ax_f.shape + (3, 3))
+        rot = None if fz_f is None else _writeable(np.broadcast_to(fz_f.rotations, ax_f.shape + (3, 3)))
         # (close: a pair's test returns at a gap >= limit before that matters)
-        return _contact_jit.check(ax_f, th_f, rot, _check_tables(element), 0.0, np.inf, limit, True)[1]
+        return _contact_jit.check(
+            _writeable(ax_f), th_f, rot, _check_tables(element), 0.0, np.inf, limit, True
+        )[1]
     sep = pair_separations(element, ax_f, th_f, fz_f, kind=kind)
     return np.asarray((sep < limit).any(-1))
+
+
+def _writeable(a: NDArray[Any]) -> NDArray[Any]:
+    """``a``, or a copy of it where it is read-only (a frozen shape's rotations, a result's axes,
+    a broadcast view): Numba's dispatcher finds no fast match for a read-only array and resolves
+    the overload again at every call, milliseconds for the check's kernel."""
+    return a if a.flags.writeable else np.array(a)
 
 
 def pair_separations(
@@ -409,8 +418,10 @@ def pair_separations(
         from . import _contact_jit
 
         margin, close = (np.inf, np.inf) if exact else (0.0, _CLOSE)
-        rot = None if fz_f is None else np.broadcast_to(fz_f.rotations, ax_f.shape + (3, 3))
-        return _contact_jit.check(ax_f, th_f, rot, _check_tables(element), margin, close, np.inf, False)[0]
+        rot = None if fz_f is None else _writeable(np.broadcast_to(fz_f.rotations, ax_f.shape + (3, 3)))
+        return _contact_jit.check(
+            _writeable(ax_f), th_f, rot, _check_tables(element), margin, close, np.inf, False
+        )[0]
     bodies, _ = _chain(element, ax_f, th_f, fz_f, keep_bodies=True)
     assert bodies is not None
     return _numpy_pairs(element, ax_f, bodies, exact)
