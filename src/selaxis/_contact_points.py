@@ -20,6 +20,7 @@ from ._arrays import EPS
 from .contact import (
     _all_pairs,
     _body_table,
+    _check_tables,
     _geometric_axes,
 )
 from .geometry import Element
@@ -112,7 +113,8 @@ def _contact_features(
     Both orderings are stable (equal gaps, equal scores: the lower index first), so that the
     compiled rows (``kind="compiled"``, :func:`selaxis._contact_solve_jit.features`: the same
     float operations in the same order) keep the same slots."""
-    V, nv, Nr, nn, Ed, ne, _, _ = _body_table(element)
+    # (the compiled kind finds the body table among the check's arrays without hashing the element)
+    V, nv, Nr, nn, Ed, ne, _, _ = _check_tables(element)[4:12] if kind == "compiled" else _body_table(element)
     r, p = phi.shape
     k = V.shape[3]
     kf = int(max(nn.max(), ne.max()))  # face normals and edges per body: fewer than vertices
@@ -132,7 +134,7 @@ def _contact_features(
 
         pick = np.zeros(len(ri), np.int64) if rank is None else rank[ri, ki]
         ok, kind_, fi, fj, sgn, u, v, ties = _contact_solve_jit.features(
-            (V, nv, Nr, nn, Ed, ne), _parallel_table(element), np.stack(ka, -1), np.stack(kb, -1), Ta, Tb,
+            (V, nv, Nr, nn, Ed, ne), _parallel(element), np.stack(ka, -1), np.stack(kb, -1), Ta, Tb,
             pick, kf, _TIE * element.length, 1e-4 * element.length, _SLOTS,
         )  # fmt: skip
         return _filled(out, (ri, ki), k, ok, kind_, fi, fj, sgn, u, v, ties)
@@ -207,6 +209,23 @@ def _filled(
     return out
 
 
+#: The last element asked and its parallel table (:func:`_parallel`), one tuple replaced whole.
+_last_parallel: tuple[Any, Any] = (None, None)
+
+
+def _parallel(element: Element) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """:func:`_parallel_table`, found by identity for the element of the last call (a loop of
+    single cases on one element does not hash it, microseconds, at every step)."""
+    global _last_parallel
+    last = _last_parallel
+    if last[0] is element:
+        table: tuple[NDArray[np.int64], NDArray[np.int64]] = last[1]
+        return table
+    table = _parallel_table(element)
+    _last_parallel = (element, table)
+    return table
+
+
 @lru_cache(maxsize=64)
 def _parallel_table(element: Element) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """For every slab of the body table (:func:`selaxis.contact._body_table`, [b, k0, k1]) the
@@ -231,7 +250,7 @@ def _axis_classes(
     cross products of an edge of each; ``ka``, ``kb`` the bodies' table keys), equal for axes that
     are the same function of the angles: normals of parallel faces of one body (they turn
     together), cross products of parallel edges."""
-    normals, edges = _parallel_table(element)
+    normals, edges = _parallel(element)
     kf = normals.shape[-1]
     ca, cb = edges[ka], edges[kb]
     cross = 2 * kf + ca[:, :, None] * kf + cb[:, None, :]
@@ -290,16 +309,25 @@ def _compiled_feature_values(
     sl = (ri, ki, ci)
     sign = feat.sign[sl].astype(np.int64)
     slot = np.stack([ki, feat.kind[sl], feat.i[sl], feat.j[sl], sign, feat.u[sl], feat.v[sl]], -1)
-    W, W2 = element.axis_hat_tables
-    rot = None if fz is None else np.broadcast_to(fz.rotations, ax.shape + (3, 3))
+    tb = _check_tables(element)  # (the compiled check's arrays: built once per element)
+    rot = None if fz is None else np.array(np.broadcast_to(fz.rotations, ax.shape + (3, 3)))
     gaps = _contact_jit.feature_gaps(
-        ax, _geometric_axes(element, ax), theta, steps, rot, np.ascontiguousarray(W),
-        np.ascontiguousarray(W2), np.ascontiguousarray(element.joint_points), _body_table(element),
-        _all_pairs(n + 1), np.searchsorted(ri, np.arange(r + 1)), slot,
+        ax, tb.ids[np.arange(n), ax], theta, steps, rot, tb.W, tb.W2, tb.q, tuple(tb[4:12]), tb.pairs,
+        np.searchsorted(ri, np.arange(r + 1)), slot,
     )  # fmt: skip
     out = np.zeros((steps.shape[0],) + feat.valid.shape)
     out[:, ri, ki, ci] = gaps.T
     return out.reshape(steps.shape[0], r, -1)
+
+
+@lru_cache(maxsize=64)
+def fd_steps(n: int) -> NDArray[np.float64]:
+    """The angle steps (J, N) of :func:`contact_constraints`' central differences: none, +h e_i,
+    -h e_i, then +h (e_i + e_j) and -h (e_i + e_j) for i < j (h = 1e-5 rad). Shared (cached):
+    not to be written. (Writeable all the same: Numba's dispatcher is slow on read-only arrays.)"""
+    eye = np.eye(n)
+    diag2 = np.array([eye[i] + eye[j] for i in range(n) for j in range(i + 1, n)]).reshape(-1, n)
+    return np.ascontiguousarray(_FD * np.concatenate([np.zeros((1, n)), eye, -eye, diag2, -diag2]))
 
 
 def contact_constraints(
@@ -312,10 +340,8 @@ def contact_constraints(
     compiled kernel with ``kind="compiled"``)."""
     r, n = theta.shape
     h = _FD
-    eye = np.eye(n)
     pairs_ij = [(i, j) for i in range(n) for j in range(i + 1, n)]
-    diag2 = np.array([eye[i] + eye[j] for i, j in pairs_ij]).reshape(-1, n)
-    steps = h * np.concatenate([np.zeros((1, n)), eye, -eye, diag2, -diag2])
+    steps = fd_steps(n)
     m = steps.shape[0]
     if kind == "compiled":
         val = _compiled_feature_values(element, ax, theta, fz, feat, steps)

@@ -323,13 +323,17 @@ _loaded = False
 
 def ready() -> bool:
     """Whether every compiled piece of the constrained solve of one case is loaded or in its disk
-    cache (so a call loads it instead of compiling it): the check's kernel, the contact gaps, the
-    flat-strip table, the onset bisection, the step QP and the contact features. Once all are
+    cache (so a call loads it instead of compiling it): the compiled SQP loop, the check's kernel,
+    the contact gaps, the flat-strip table, the onset bisection, the step QP and the contact
+    features. Once all are
     loaded the answer is remembered (asking a dispatcher for its signatures costs microseconds)."""
     global _loaded
     if _loaded:
         return True
+    from . import _contact_loop_jit
+
     pieces: tuple[Any, ...] = (
+        _contact_loop_jit._solve,
         run_serial,
         _contact_jit._feature_gaps,
         _contact_jit._flat_pairs,

@@ -19,7 +19,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._arrays import EPS
-from ._contact_points import _CHOICES, _NEAR, _SLOTS, _contact_features, contact_constraints
+from ._contact_points import (
+    _CHOICES,
+    _FD,
+    _NEAR,
+    _SLOTS,
+    _contact_features,
+    _parallel,
+    contact_constraints,
+    fd_steps,
+)
 from ._joint import JointProblem, JointSolution
 from .contact import (
     CONTACT_TOL,
@@ -352,8 +361,21 @@ def solve_contact(
     iterations = np.zeros(r, dtype=np.int64)
     residual = np.full(r, np.inf)
     rows = np.arange(r)
+    if kind == "compiled" and grav is None and _check_tables(element).V.shape[3] ** 2 >= _SLOTS:
+        # The whole loop compiled, case by case; an iteration it does not cover (a joint on a
+        # kink, tied axes, a QP to solve by pseudo-inverse, a saddle) is handed back to the loop
+        # below with the state it started from.
+        from . import _contact_loop_jit as L
+
+        theta, lam, keys, iterations, residual, status = _compiled_loop(
+            element, ax, theta, lower, upper, frozen, prob, tol, max_iter
+        )
+        converged = status == L.CONVERGED
+        rows = np.flatnonzero(status == L.HANDED_BACK)
+    base = iterations.copy()  # iterations taken before the loop below
     kappa = -prob.model.bend0[:, 0].reshape(r, n)  # where the summed bend is zero: a kink
     for it in range(1, max_iter + 1):
+        rows = rows[base[rows] + it <= max_iter]
         if not rows.size:
             break
         th, lo, hi, kink = theta[rows], lower[rows], upper[rows], kappa[rows]
@@ -396,11 +418,41 @@ def solve_contact(
         done &= ~saddle & ~broken
         theta[rows] = np.where(done[:, None], th, new)
         lam[rows], keys[rows] = lm, key
-        iterations[rows] = it
+        iterations[rows] = base[rows] + it
         residual[rows] = kkt
         converged[rows[done]] = True
         rows = rows[~(done | broken)]
     return ContactSolution(theta, converged, iterations, residual)
+
+
+def _compiled_loop(
+    element: Element, ax: NDArray[np.int64], theta: NDArray[np.float64], lower: NDArray[np.float64],
+    upper: NDArray[np.float64], frozen: FrozenShape | None, prob: JointProblem, tol: float, max_iter: int,
+) -> tuple[NDArray[Any], ...]:  # fmt: skip
+    """:func:`selaxis._contact_loop_jit.solve` of R cases from ``theta`` (R, N), the contact
+    onset (no self-weight): angles, multipliers, keys, iterations, residual and status."""
+    from . import _contact_loop_jit as L
+
+    r, n = theta.shape
+    tb = _check_tables(element)
+    m = prob.model
+    f = np.ascontiguousarray(prob.f, dtype=np.float64)
+
+    def per_tendon(a: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.ascontiguousarray(np.broadcast_to(a, f.shape), dtype=np.float64)
+
+    rest = np.zeros(r * n) if prob.rest is None else np.ascontiguousarray(prob.rest, dtype=np.float64)
+    energy = (
+        np.ascontiguousarray(prob.k, dtype=np.float64), f, *(per_tendon(getattr(m, name)) for name in (
+            "d2min", "rho", "delta", "chord_flat", "wrap_p", "wrap_q", "z")),
+        np.ascontiguousarray(m.bend0[:, 0], dtype=np.float64), rest, L.CONVEX_CODES[m.convex],
+    )  # fmt: skip
+    rot = None if frozen is None else np.broadcast_to(frozen.rotations, ax.shape + (3, 3))
+    kf = int(max(tb.nn.max(), tb.ne.max()))
+    return L.solve(
+        ax, tb.ids[np.arange(n), ax], theta, lower, upper, rot, energy, tb, _parallel(element), kf,
+        float(element.length), fd_steps(n), _FD, tol, max_iter, _KKT_RTOL, _SLOTS,
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,498 @@
+"""The whole SQP loop of the constrained contact solve for one case at a time, by Numba.
+
+:func:`selaxis._contact_solver.solve_contact`'s iteration (exact separations, contact features,
+their gaps' central differences, the Hessian of the Lagrangian made positive definite, the step
+QP, the l1-merit line search, the convergence test and the saddle test) in one compiled call per
+batch, on the pieces the other compiled modules hold: the check's separations and body poses
+(:mod:`selaxis._contact_jit`), the contact features and the step QP
+(:mod:`selaxis._contact_solve_jit`). A single contact-limited solve is then a handful of compiled
+calls instead of thousands of NumPy ones.
+
+It covers the smooth iterations of a case without self-weight: an iteration where a joint sits
+on a kink of the tendon term (the energy is smooth only piece by piece), where a touching pair's
+separating axes tie (one step problem per choice of axis), where a step QP is not positive
+definite or anything is not finite, or where the converged shape is a constrained saddle, is
+handed back (:data:`HANDED_BACK`) with the state it started from, and the NumPy loop takes it
+from there, so that every such case gets the reference's treatment. The float operations follow
+the NumPy functions' order; eigen-decompositions and pseudo-inverses come from another LAPACK
+call, so results agree to round-off, not bit for bit (tests/test_contact_solve.py).
+
+Cached on disk like :mod:`selaxis._kernel_jit`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from ._contact_jit import CheckTables, _bodies, _case, _feature_gaps, _key, _scratch
+from ._contact_solve_jit import _features, _step_qp
+from ._kernel_jit import announce
+
+#: Status of a case after :func:`solve`: converged; stopped unconverged (iteration cap); handed
+#: back to the NumPy loop at the iteration it could not take (its state as that iteration found it).
+CONVERGED, UNCONVERGED, HANDED_BACK = 0, 1, 2
+
+_EPS = 2.220446049250313e-16
+#: Convex-side span models by code (:class:`selaxis.tendons.SpanModel`'s ``convex``).
+CONVEX_CODES = {"chord": 0, "wrap": 1, "arc": 2}
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _joint(j: Any, t: Any, direction: Any, en: Any, order: Any) -> Any:  # pragma: no cover - compiled
+    """V, dV/dtheta and d2V/dtheta2 of joint row j at angle t (``order`` 0: V only), as
+    :meth:`selaxis._joint.JointProblem` with :meth:`selaxis.tendons.SpanModel.spans`; at a zero
+    summed bend the side is ``direction`` (0: each tendon's pulling side). ``en`` holds the
+    problem's arrays (k, f, d2min, rho, delta, chord_flat, wrap_p, wrap_q, z, bend0, rest, convex)."""
+    k, f, d2min, rho, delta, chord_flat, wrap_p, wrap_q, z, bend0, rest, convex = en
+    e = t - rest[j]
+    bend = bend0[j] + t
+    v_s, g_s, h_s = 0.0, 0.0, 0.0
+    for c in range(f.shape[1]):
+        zsign = np.sign(z[j, c])
+        side = np.sign(bend)
+        if side == 0.0:
+            side = zsign if direction == 0.0 else direction
+        half = 0.5 * (t - delta[j, c])
+        cc, ss = np.cos(half), np.sin(half)
+        two_rho = 2.0 * rho[j, c]
+        tiny = np.sqrt(_EPS) * np.sqrt(rho[j, c] + d2min[j, c] + _EPS)
+        d = np.sqrt(d2min[j, c] + two_rho * cc * cc)
+        c_over_d = cc / d if d > tiny else 1.0 / np.sqrt(2.0 * rho[j, c] + _EPS)
+        d1 = -rho[j, c] * ss * c_over_d
+        d2 = -(0.5 * rho[j, c] * (cc * cc - ss * ss) + d1 * d1) / max(d, tiny)
+        s0, s1, s2 = d, d1, d2
+        if convex != 0 and side != zsign:  # the convex side: the fold is wrapped
+            absz = abs(z[j, c])
+            if convex == 1:
+                x = wrap_p[j, c] + absz * abs(bend)
+                wrap = np.hypot(x, wrap_q[j, c])
+                safe = max(wrap, tiny)
+                s0, s1, s2 = wrap, side * absz * x / safe, (absz * wrap_q[j, c]) ** 2 / safe**3
+            else:
+                s0, s1, s2 = chord_flat[j, c] + absz * abs(bend), side * absz, 0.0
+        v_s += f[j, c] * s0
+        if order > 0:
+            g_s += f[j, c] * s1
+            h_s += f[j, c] * s2
+    return 0.5 * k[j] * e * e + v_s, k[j] * e + g_s, k[j] + h_s
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _energy(base: Any, th: Any, en: Any) -> Any:  # pragma: no cover - compiled
+    """The case's energy at ``th`` (N,), its joints the rows from ``base``."""
+    total = 0.0
+    for i in range(th.shape[0]):
+        total += _joint(base + i, th[i], 0.0, en, 0)[0]
+    return total
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _project(th: Any, trial: Any, lo: Any, hi: Any, kink: Any) -> None:  # pragma: no cover
+    """:func:`selaxis._contact_solver._project` in place on ``trial``."""
+    for i in range(th.shape[0]):
+        t = min(max(trial[i], lo[i]), hi[i])
+        if th[i] != kink[i] and np.sign(t - kink[i]) != np.sign(th[i] - kink[i]):
+            t = kink[i]
+        trial[i] = t
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _shortfall(sep: Any, target: Any) -> Any:  # pragma: no cover - compiled
+    total = 0.0
+    for p in range(sep.shape[0]):
+        if np.isfinite(sep[p]):
+            total += max(target - sep[p], 0.0)
+    return total
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _separations(
+    ax: Any, th: Any, fz: Any, has_fz: Any, tab: Any, sep: Any, scratch: Any
+) -> None:  # pragma: no cover - compiled
+    """The exact separations (P,) of one case (every pair by the separating axes)."""
+    _case(ax, th, fz, has_fz, tab, np.inf, np.inf, np.inf, False, sep, scratch)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _constraints(
+    ax: Any, gax: Any, th: Any, fz: Any, has_fz: Any, tab: Any, par: Any, kf: Any, length: Any,
+    steps: Any, h: Any, sep: Any, phi: Any, jac: Any, phess: Any, key: Any, R: Any, p: Any,
+) -> Any:  # pragma: no cover - compiled  # fmt: skip
+    """The contact points of one case at ``th`` (:func:`selaxis._contact_points._contact_features`
+    on the pairs within 1 % of the length, each pair's best axis) and their gaps, first and
+    second derivatives by central differences (:func:`selaxis._contact_points.contact_constraints`)
+    into ``phi`` (S,) (+inf where a slot is empty), ``jac`` (S, N), ``phess`` (S, N, N) and their
+    keys (-2 where empty). False where a touching pair's axes tie (the NumPy loop's pieces)."""
+    ids, W, W2, q, V, nv, Nr, nn, Ed, ne, cen, rad, pairs, flat_gap, reach, flat_tol = tab
+    n = th.shape[0]
+    n_pairs = pairs.shape[0]
+    n_slots = phi.shape[0] // n_pairs
+    k = V.shape[3]
+    near = 1e-6 * length
+    phi[:] = np.inf
+    jac[:] = 0.0
+    phess[:] = 0.0
+    key[:] = -2
+    rows = 0
+    for pk in range(n_pairs):
+        if np.isfinite(sep[pk]) and sep[pk] <= 1e-2 * length:
+            rows += 1
+    if rows == 0:
+        return True
+    which = np.empty(rows, np.int64)
+    ka, kb = np.empty((rows, 3), np.int64), np.empty((rows, 3), np.int64)
+    Ta, Tb = np.zeros((rows, 4, 4)), np.zeros((rows, 4, 4))
+    _bodies(ax, th, fz, has_fz > 0, W, W2, q, R, p)
+    r = 0
+    for pk in range(n_pairs):
+        if not (np.isfinite(sep[pk]) and sep[pk] <= 1e-2 * length):
+            continue
+        which[r] = pk
+        for side in range(2):
+            b = pairs[pk, side]
+            b0, b1 = _key(gax, b, n)
+            kk = ka if side == 0 else kb
+            T = Ta if side == 0 else Tb
+            kk[r, 0], kk[r, 1], kk[r, 2] = b, b0, b1
+            for i in range(3):
+                for j in range(3):
+                    T[r, i, j] = R[b, i, j]
+                T[r, i, 3] = p[b, i]
+            T[r, 3, 3] = 1.0
+        r += 1
+    ok = np.zeros((rows, n_slots), dtype=np.bool_)
+    u, v = np.zeros((rows, n_slots), np.int64), np.zeros((rows, n_slots), np.int64)
+    kind, fi = np.zeros(rows, np.int64), np.zeros(rows, np.int64)
+    fj, ties = np.zeros(rows, np.int64), np.zeros(rows, np.int64)
+    sgn = np.ones(rows)
+    _features(
+        V, nv, Nr, nn, Ed, ne, par[0], par[1], ka, kb, Ta, Tb, np.zeros(rows, np.int64), kf, 1e-9 * length,
+        1e-4 * length, ok, kind, fi, fj, sgn, u, v, ties,
+    )  # fmt: skip
+    count = 0
+    for r in range(rows):
+        if sep[which[r]] <= near and ties[r] > 1:
+            return False  # one step problem per choice of tied axis: the NumPy loop's
+        for s in range(n_slots):
+            if ok[r, s]:
+                count += 1
+    slot = np.empty((count, 7), np.int64)
+    at = np.empty(count, np.int64)
+    e = 0
+    for r in range(rows):
+        pos = 1 if sgn[r] > 0 else 0
+        for s in range(n_slots):
+            if ok[r, s]:
+                slot[e, 0], slot[e, 1], slot[e, 2], slot[e, 3] = which[r], kind[r], fi[r], fj[r]
+                slot[e, 4], slot[e, 5], slot[e, 6] = int(sgn[r]), u[r, s], v[r, s]
+                at[e] = which[r] * n_slots + s
+                key[at[e]] = ((((kind[r] * k + fi[r]) * k + fj[r]) * 2 + pos) * k + u[r, s]) * k + v[r, s]
+                e += 1
+    if count == 0:
+        return True
+    val = np.empty((count, steps.shape[0]))
+    start = np.array([0, count], dtype=np.int64)
+    _feature_gaps(ax.reshape(1, n), gax.reshape(1, n), th.reshape(1, n), steps, fz.reshape((1,) + fz.shape),
+                  has_fz, W, W2, q, V, Nr, Ed, pairs, start, slot, val)  # fmt: skip
+    n_two = n * (n - 1) // 2
+    for e in range(count):
+        s = at[e]
+        c0 = val[e, 0]
+        phi[s] = c0
+        for i in range(n):
+            plus, minus = val[e, 1 + i], val[e, 1 + n + i]
+            jac[s, i] = (plus - minus) / (2 * h)
+            phess[s, i, i] = (plus - 2 * c0 + minus) / (h * h)
+        m = 0
+        for i in range(n):
+            for j in range(i + 1, n):
+                pp, mm = val[e, 1 + 2 * n + m], val[e, 1 + 2 * n + n_two + m]
+                t = (
+                    pp + mm - val[e, 1 + i] - val[e, 1 + n + i] - val[e, 1 + j] - val[e, 1 + n + j] + 2 * c0
+                ) / (2 * h * h)
+                phess[s, i, j] = t
+                phess[s, j, i] = t
+                m += 1
+    return True
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _convexified(A: Any, out: Any) -> None:  # pragma: no cover - compiled
+    """:func:`selaxis._contact_solver._convexified` of one matrix into ``out``."""
+    lam, vec = np.linalg.eigh(A)
+    n = A.shape[0]
+    big = 0.0
+    for i in range(n):
+        big = max(big, abs(lam[i]))
+    for i in range(n):
+        lam[i] = max(abs(lam[i]), 1e-8 * big + _EPS)
+    for i in range(n):
+        for j in range(n):
+            t = 0.0
+            for m in range(n):
+                t += vec[i, m] * lam[m] * vec[j, m]
+            out[i, j] = t
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _saddle(lagr: Any, jac: Any, work: Any, fixed: Any, scale: Any) -> bool:  # pragma: no cover
+    """:func:`selaxis._contact_solver._negative_curvature`'s verdict for one case."""
+    s, n = jac.shape
+    rows = np.zeros((s + n, n))
+    for a in range(s):
+        if work[a]:
+            for i in range(n):
+                if not fixed[i]:
+                    rows[a, i] = jac[a, i]
+    for i in range(n):
+        if fixed[i]:
+            rows[s + i, i] = 1.0
+    proj = np.eye(n) - np.linalg.pinv(rows, rcond=1e-10) @ rows
+    lam = np.linalg.eigvalsh(proj @ lagr @ proj)
+    return lam[0] < -1e-6 * scale
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _solve(
+    ax: Any, gax: Any, theta: Any, lower: Any, upper: Any, fz: Any, has_fz: Any, en: Any, tab: Any,
+    par: Any, kf: Any, length: Any, steps: Any, h: Any, tol: Any, max_iter: Any, kkt_rtol: Any, lam: Any,
+    keys: Any, iterations: Any, residual: Any, status: Any,
+) -> None:  # pragma: no cover - compiled  # fmt: skip
+    """Case by case, :func:`selaxis._contact_solver.solve_contact`'s iterations from ``theta``
+    (R, N) (the contact onset) on, updating ``theta``, ``lam`` and ``keys`` (R, S),
+    ``iterations``, ``residual`` and ``status`` (R,) (see the module docstring)."""
+    r_cases, n = theta.shape
+    n_pairs = tab[12].shape[0]
+    s_all = lam.shape[1]
+    limit = 1e-7 * length  # CONTACT_TOL
+    near = 1e-6 * length
+    target = 1e-11 * length
+    scratch = _scratch(n, tab[4].shape[3])
+    R, p = np.empty((n + 1, 3, 3)), np.empty((n + 1, 3))
+    sep, sep_t = np.empty(n_pairs), np.empty(n_pairs)
+    phi, jac, phess = np.empty(s_all), np.empty((s_all, n)), np.empty((s_all, n, n))
+    key = np.empty(s_all, np.int64)
+    lm = np.empty(s_all)
+    H1 = np.empty((1, n, n))
+    lagr = np.empty((n, n))
+    g1, jac1, b1, valid1 = (
+        np.empty((1, n)),
+        np.empty((1, s_all, n)),
+        np.empty((1, s_all)),
+        np.empty((1, s_all), np.bool_),
+    )
+    lo1, hi1, held1 = np.empty((1, n)), np.empty((1, n)), np.empty((1, n), np.bool_)
+    d1, lam1, zlo1, zhi1, ok1 = (
+        np.empty((1, n)),
+        np.empty((1, s_all)),
+        np.empty((1, n)),
+        np.empty((1, n)),
+        np.empty(1, np.bool_),
+    )
+    grad, kink, trial, new = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    fixed = np.empty(n, np.bool_)
+    work = np.empty(s_all, np.bool_)
+    for c in range(r_cases):
+        th = theta[c]
+        lo, hi = lower[c], upper[c]
+        f_c = fz[c * has_fz]
+        base = c * n
+        for i in range(n):
+            kink[i] = -en[9][base + i]
+        status[c] = UNCONVERGED
+        for it in range(1, max_iter + 1):
+            on_kink = False
+            for i in range(n):
+                on_kink |= th[i] == kink[i]
+            if on_kink:  # the energy is smooth piece by piece here: the NumPy loop's pieces
+                status[c] = HANDED_BACK
+                break
+            _separations(ax[c], th, f_c, has_fz, tab, sep, scratch)
+            if not _constraints(ax[c], gax[c], th, f_c, has_fz, tab, par, kf, length, steps, h, sep, phi,
+                                jac, phess, key, R, p):  # fmt: skip
+                status[c] = HANDED_BACK
+                break
+            for s in range(s_all):
+                lm[s] = lam[c, s] if (np.isfinite(phi[s]) and key[s] == keys[c, s]) else 0.0
+            # The step problem (one piece: no kink, no tie): the energy's derivatives, the
+            # Hessian of the Lagrangian made positive definite, the bounds, the QP.
+            finite = True
+            big_g = 0.0
+            for i in range(n):
+                _, gi, hi_ = _joint(base + i, th[i], 1.0, en, 2)
+                grad[i] = gi
+                big_g = max(big_g, abs(gi))
+                for j in range(n):
+                    lagr[i, j] = hi_ if i == j else 0.0
+                finite &= np.isfinite(gi) and np.isfinite(hi_)
+            for s in range(s_all):
+                w = max(lm[s], 0.0)
+                for i in range(n):
+                    finite &= np.isfinite(jac[s, i])
+                    for j in range(n):
+                        lagr[i, j] -= w * phess[s, i, j]
+            for i in range(n):
+                for j in range(n):
+                    finite &= np.isfinite(lagr[i, j])
+            if not finite:  # a row the NumPy loop marks broken
+                status[c] = HANDED_BACK
+                break
+            _convexified(lagr, H1[0])
+            for i in range(n):
+                held1[0, i] = hi[i] - lo[i] <= 0.0
+                lo1[0, i] = 0.0 if held1[0, i] else max(lo[i] - th[i], -0.25)
+                hi1[0, i] = 0.0 if held1[0, i] else min(hi[i] - th[i], 0.25)
+                g1[0, i] = grad[i]
+            for s in range(s_all):
+                valid1[0, s] = np.isfinite(phi[s])
+                b1[0, s] = target - (phi[s] if valid1[0, s] else 0.0)
+                for i in range(n):
+                    jac1[0, s, i] = jac[s, i]
+            _step_qp(H1, g1, jac1, b1, valid1, lo1, hi1, held1, 50, d1, lam1, zlo1, zhi1, ok1)
+            good = ok1[0]
+            for i in range(n):
+                good &= np.isfinite(d1[0, i]) and np.isfinite(zlo1[0, i]) and np.isfinite(zhi1[0, i])
+            for s in range(s_all):
+                good &= np.isfinite(lam1[0, s])
+            if not good:  # not positive definite or not finite: the NumPy method's pseudo-inverse
+                status[c] = HANDED_BACK
+                break
+            react = 1e-9 * (big_g + 1.0)
+            for i in range(n):
+                fixed[i] = (
+                    held1[0, i]
+                    or (zlo1[0, i] > react and th[i] - lo[i] <= 1e-9)
+                    or (zhi1[0, i] > react and hi[i] - th[i] <= 1e-9)
+                )
+                if fixed[i]:
+                    d1[0, i] = min(max(0.0, lo1[0, i]), hi1[0, i])
+            kkt = 0.0
+            for i in range(n):
+                if not fixed[i]:
+                    carried = 0.0
+                    for s in range(s_all):
+                        carried += jac[s, i] * lam1[0, s]
+                    kkt = max(kkt, abs(grad[i] - carried))
+            # The line search on the l1 merit (:func:`selaxis._contact_solver._line_search`).
+            rho = 0.0
+            for s in range(s_all):
+                rho += abs(lam1[0, s])
+            rho = 2.0 * rho + big_g + 1.0
+            viol = _shortfall(sep, target)
+            m0 = _energy(base, th, en) + rho * viol
+            alpha = 1.0
+            for i in range(n):
+                new[i] = th[i]
+            for _ in range(30):
+                for i in range(n):
+                    trial[i] = th[i] + alpha * d1[0, i]
+                _project(th, trial, lo, hi, kink)
+                _separations(ax[c], trial, f_c, has_fz, tab, sep_t, scratch)
+                m1 = _energy(base, trial, en) + rho * _shortfall(sep_t, target)
+                decrease = 0.0
+                for i in range(n):
+                    decrease += grad[i] * (trial[i] - th[i])
+                decrease -= rho * viol * alpha
+                if m1 <= m0 + 1e-4 * min(decrease, 0.0) + 64 * _EPS * (abs(m0) + 1.0) or alpha < 1e-6:
+                    for i in range(n):
+                        new[i] = trial[i]
+                    break
+                alpha *= 0.5
+            # Converged? (as the NumPy loop decides)
+            step = 0.0
+            for i in range(n):
+                step = max(step, abs(new[i] - th[i]))
+            scale = big_g + 1.0
+            closest = np.inf
+            for pk in range(n_pairs):
+                if np.isfinite(sep[pk]):
+                    closest = min(closest, sep[pk])
+            apart = closest >= 0.0
+            negative = False
+            for s in range(s_all):
+                valid = np.isfinite(phi[s])
+                work[s] = valid and phi[s] <= near
+                if valid and lam1[0, s] > 1e-9 * scale and abs(phi[s] - target) > 1e-11 * length:
+                    apart = False
+                negative |= work[s] and lam1[0, s] < 0.0
+            for i in range(n):
+                if not np.isfinite(new[i]):
+                    finite = False
+            if not finite:
+                status[c] = HANDED_BACK
+                break
+            done = (
+                (step < tol or (kkt <= 1e-3 * kkt_rtol * scale and apart))
+                and closest >= -limit
+                and kkt <= kkt_rtol * scale
+                and not negative
+            )
+            if done and _saddle(lagr, jac, work, fixed, scale):  # step off it: the NumPy loop's
+                status[c] = HANDED_BACK
+                break
+            for s in range(s_all):
+                lam[c, s] = lam1[0, s]
+                keys[c, s] = key[s]
+            iterations[c] = it
+            residual[c] = kkt
+            if done:
+                status[c] = CONVERGED
+                break
+            for i in range(n):
+                th[i] = new[i]
+
+
+def _c(a: NDArray[Any], dtype: Any = np.float64) -> NDArray[Any]:
+    """``a`` contiguous and writeable (Numba's dispatcher resolves the overload again at every
+    call for a read-only array, milliseconds for a function of this many arguments)."""
+    return np.require(a, dtype=dtype, requirements=("C", "W"))
+
+
+def solve(
+    ax: NDArray[np.int64],
+    gax: NDArray[np.int64],
+    theta: NDArray[np.float64],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    fz: NDArray[np.float64] | None,
+    energy: tuple[Any, ...],
+    tables: CheckTables,
+    parallel: tuple[NDArray[np.int64], NDArray[np.int64]],
+    kf: int,
+    length: float,
+    steps: NDArray[np.float64],
+    h: float,
+    tol: float,
+    max_iter: int,
+    kkt_rtol: float,
+    slots: int,
+) -> tuple[NDArray[Any], ...]:
+    """The compiled iterations of R cases from ``theta`` (R, N), the contact onset: the angles
+    (R, N), multipliers and contact-point keys (R, S), iterations, KKT residual and status (R,)
+    (:data:`CONVERGED`, :data:`UNCONVERGED` or :data:`HANDED_BACK`: the state at the iteration the
+    NumPy loop is to take). ``energy`` the joint problem's arrays (:func:`_joint`), ``tables`` the
+    check's, ``parallel`` the body table's parallel directions, ``steps`` (J, N) the central
+    differences' steps of size ``h``."""
+    r, n = theta.shape
+    s_all = tables.pairs.shape[0] * slots
+    th = np.array(theta, dtype=np.float64)
+    lam = np.zeros((r, s_all))
+    keys = np.full((r, s_all), -1, dtype=np.int64)
+    iterations = np.zeros(r, dtype=np.int64)
+    residual = np.full(r, np.inf)
+    status = np.full(r, UNCONVERGED, dtype=np.int64)
+    if r == 0:
+        return th, lam, keys, iterations, residual, status
+    announce(_solve, 4, "the contact solve")
+    has_fz = 0 if fz is None else 1
+    fz_a = tables.no_frozen if fz is None else np.array(fz, dtype=np.float64)
+    _solve(
+        _c(ax, np.int64), _c(gax, np.int64), th, _c(lower), _c(upper), fz_a, has_fz,
+        tuple(_c(a) if isinstance(a, np.ndarray) else a for a in energy), tuple(tables[:-1]), parallel, kf,
+        length, _c(steps), h, tol, max_iter, kkt_rtol, lam, keys, iterations, residual, status,
+    )  # fmt: skip
+    return th, lam, keys, iterations, residual, status
