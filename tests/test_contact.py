@@ -585,8 +585,9 @@ def test_compiled_contact_features_equal_the_numpy_ones(element, rng, monkeypatc
     assert len(keys) == int(base.ties.max())  # each choice its own contact points
 
 
-def _captured_contact_cases(el, monkeypatch, axes, forces, frozen=None):
-    """The arguments forward statics hands the constrained solve (the interpenetrating cases)."""
+def _captured_contact_cases(el, monkeypatch, axes, forces, frozen=None, **kw):
+    """The arguments forward statics hands the constrained solve (the interpenetrating cases);
+    ``kw`` more arguments of forward statics."""
     import selaxis._contact_solver as S
 
     captured = []
@@ -597,7 +598,7 @@ def _captured_contact_cases(el, monkeypatch, axes, forces, frozen=None):
         return solve(*args, **kw)
 
     monkeypatch.setattr(S, "solve_contact", grab)
-    sx.forward_statics(el, axes, forces, frozen=frozen, strict=False, backend="numpy")
+    sx.forward_statics(el, axes, forces, frozen=frozen, strict=False, backend="numpy", **kw)
     monkeypatch.setattr(S, "solve_contact", solve)
     assert len(captured) == 1
     return captured[0]

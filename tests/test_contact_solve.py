@@ -1,0 +1,173 @@
+"""The compiled SQP loop of the contact-limited solve (selaxis._contact_loop_jit) against the NumPy
+loop it repeats: random elements, every convex-side span model, relaxed springs away from the
+reference, frozen references, and the iterations it hands back to NumPy."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import selaxis as sx
+from test_contact import _captured_contact_cases, _contact_batch, _fuzz_element, _kinked_contact_case
+
+pytest.importorskip("numba")
+
+#: Shapes of the two loops agree to this (rad): both stop on a step below tol = 1e-10 or a KKT
+#: residual of round-off, and their eigen-decompositions come from different LAPACK calls.
+SAME_SHAPE = 1e-7
+
+
+def _solve_both(args):
+    """The contact solve of captured cases by the compiled kind (the compiled loop) and by NumPy,
+    and the compiled loop's statuses from the onset."""
+    import selaxis._contact_solver as S
+
+    el, ax, theta0, lo, hi, fz, prob, grav, _, tol = args
+    common = (el, ax, theta0, lo, hi, fz, prob, grav)
+    a = S.solve_contact(*common, "compiled", tol)
+    b = S.solve_contact(*common, "numpy", tol)
+    start = S._onset(el, ax, theta0, fz, "compiled")[:, None] * theta0
+    status = S._compiled_loop(el, ax, start, lo, hi, fz, prob, tol, 60)[5]
+    return a, b, status
+
+
+def _assert_same(args, a, b, status):
+    """The compiled kind's solve ``a`` against the NumPy one ``b``: every case the compiled loop
+    ran to its end converges in both to the same shape; a handed-back case continues on the NumPy
+    loop with the compiled pieces, whose round-off can take a hard case elsewhere, so there the
+    flags may differ, and a shape converged in only one of the two is checked independently (a
+    constrained minimum by the KKT test over every piece, nothing interpenetrating)."""
+    import selaxis._contact_solver as S
+    from selaxis import _contact_loop_jit as L
+
+    el, ax, _, lo, hi, fz, prob, grav, _, _ = args
+    n = el.n_segments
+    loop = status == L.CONVERGED
+    assert a.converged[loop].all() and b.converged[loop].all()
+    both = a.converged & b.converged
+    energy = prob.energy(a.theta.reshape(-1)).reshape(-1, n).sum(-1)
+    energy_b = prob.energy(b.theta.reshape(-1)).reshape(-1, n).sum(-1)
+    np.testing.assert_allclose(energy[both], energy_b[both], rtol=1e-9, atol=1e-9)
+    # The same shape, or its mirror image where the case is symmetric end to end (a saddle
+    # between two mirror-image minima, which round-off decides).
+    diff = np.minimum(np.abs(a.theta - b.theta).max(-1), np.abs(a.theta - b.theta[:, ::-1]).max(-1))
+    assert (diff[loop] <= SAME_SHAPE).all() and (diff[both] <= 10 * SAME_SHAPE).all()
+    assert (a.converged == b.converged).mean() >= 0.9
+    for sol in (a, b):
+        one = np.flatnonzero(sol.converged & ~both)
+        assert (status[one] == L.HANDED_BACK).all()
+        if one.size:
+            fz_o = None if fz is None else fz.take(one)
+            sub, sub_g = S.take_cases(prob, grav, one, n)
+            _, ok = S._certified(el, ax[one], sol.theta[one], lo[one], hi[one], fz_o, sub, sub_g, "numpy")
+            assert ok.all()
+    sep = S.pair_separations(el, ax, a.theta, fz, exact=True)
+    assert (sep[a.converged] >= -sx.contact.CONTACT_TOL * el.length).all()
+    return diff <= SAME_SHAPE
+
+
+@pytest.mark.parametrize("convex", ["wrap", "arc", "chord"])
+def test_compiled_loop_equals_the_numpy_loop_for_every_span_model(element, rng, monkeypatch, convex):
+    from selaxis import _contact_loop_jit as L
+
+    axes, forces = _contact_batch(element, rng, 100)
+    # Springs relaxed a little away from the reference: the energy's rest angles count too.
+    rest = rng.uniform(-0.05, 0.05, axes.shape)
+    args = _captured_contact_cases(element, monkeypatch, axes, forces, convex=convex, rest=rest)
+    assert args[6].model.convex == convex and args[6].rest is not None
+    a, b, status = _solve_both(args)
+    same = _assert_same(args, a, b, status)
+    assert a.converged.mean() > 0.8 and same.mean() > 0.8
+    # Cases run to their end in the compiled loop; others are handed back (kinks, ties: this
+    # batch of 0-20 N on both tendons has many).
+    assert (status == L.CONVERGED).sum() >= 5
+    assert set(np.unique(status)) <= {L.CONVERGED, L.UNCONVERGED, L.HANDED_BACK}
+
+
+def test_compiled_loop_equals_the_numpy_loop_on_random_elements_and_frozen_references(rng, monkeypatch):
+    from selaxis.kinematics import _joint_rotations
+
+    checked = 0
+    for _ in range(3):
+        el = _fuzz_element(
+            rng.uniform(15.0, 30.0), rng.uniform(12.0, 30.0), rng.uniform(1.0, 5.0), rng.uniform(60.0, 150.0),
+            tuple(rng.uniform(10.0, 90.0, 3)),
+        )  # fmt: skip
+        axes, forces = _contact_batch(el, rng, 80)
+        for frozen in (None, "frozen"):
+            fz = None
+            if frozen:
+                prev = sx.forward_statics(el, axes, 0.1 * forces, strict=False, self_contact=False).theta
+                fz = sx.FrozenShape(_joint_rotations(el, axes, prev), prev)
+            try:
+                args = _captured_contact_cases(el, monkeypatch, axes, forces, frozen=fz)
+            except AssertionError:  # no case of this batch interpenetrates
+                continue
+            a, b, status = _solve_both(args)
+            _assert_same(args, a, b, status)
+            checked += a.converged.size
+    assert checked > 30
+
+
+def test_compiled_loop_hands_kinked_iterations_back(monkeypatch):
+    from selaxis import _contact_loop_jit as L
+
+    el, state, axes, forces, rest = _kinked_contact_case()
+    args = _captured_contact_cases(
+        el, monkeypatch, axes[None], forces[None], frozen=state.frozen, rest=rest[None]
+    )
+    # (the case's joints 1 and 3 start on kinks of the tendon term)
+    a, b, status = _solve_both(args)
+    assert status.tolist() == [L.HANDED_BACK]
+    _assert_same(args, a, b, status)
+    assert a.converged.all()
+
+
+def test_compiled_loop_hands_non_finite_cases_back_and_they_end_unconverged(element, rng, monkeypatch):
+    import selaxis._contact_solver as S
+    from selaxis import _contact_loop_jit as L
+
+    axes, forces = _contact_batch(element, rng, 60)
+    el, ax, theta0, lo, hi, fz, prob, grav, _, tol = _captured_contact_cases(
+        element, monkeypatch, axes, forces
+    )
+    # Case 0's first joint infinitely stiff: its torque is not finite.
+    k = prob.k.copy()
+    k[0] = np.inf
+    bad = replace(prob, k=k)
+    start = S._onset(el, ax, theta0, fz, "compiled")[:, None] * theta0
+    theta, _, _, its, _, status = S._compiled_loop(el, ax, start, lo, hi, fz, bad, tol, 60)
+    assert status[0] == L.HANDED_BACK and its[0] == 0 and (theta[0] == start[0]).all()
+    ref = S._compiled_loop(el, ax, start, lo, hi, fz, prob, tol, 60)
+    np.testing.assert_array_equal(theta[1:], ref[0][1:])  # the other cases as without it
+    with np.errstate(invalid="ignore", over="ignore"):
+        a = S.solve_contact(el, ax, theta0, lo, hi, fz, bad, grav, "compiled", tol)
+        b = S.solve_contact(el, ax, theta0, lo, hi, fz, bad, grav, "numpy", tol)
+    assert not a.converged[0] and not b.converged[0]
+    keep = np.arange(1, ax.shape[0])  # the others as without it
+    np.testing.assert_array_equal(
+        a.theta[keep], S.solve_contact(el, ax, theta0, lo, hi, fz, prob, grav, "compiled", tol).theta[keep]
+    )
+
+
+def test_a_single_contact_call_agrees_with_the_numpy_backend(element, monkeypatch):
+    # The statics benchmark's mix: one tendon, 0-6 N; single calls of its interpenetrating cases.
+    rng = np.random.default_rng(1)
+    m = 600
+    axes = rng.integers(0, element.n_candidates + 1, size=(m, element.n_segments))
+    forces = np.zeros((m, element.n_tendons))
+    forces[np.arange(m), rng.integers(0, element.n_tendons, m)] = rng.uniform(0.0, 6.0, m)
+    theta = sx.forward_statics(element, axes, forces, strict=False, self_contact=False).theta
+    sep = sx.contact.body_separation(element, axes, theta)
+    bad = np.flatnonzero((sep < -sx.contact.CONTACT_TOL * element.length).any((-2, -1)))[:8]
+    assert bad.size >= 4
+    compiled = [sx.forward_statics(element, axes[i], forces[i], strict=False) for i in bad]
+    monkeypatch.setenv("SELAXIS_BACKEND", "numpy")
+    reference = [sx.forward_statics(element, axes[i], forces[i], strict=False) for i in bad]
+    for x, y in zip(compiled, reference, strict=True):
+        assert bool(x.converged) == bool(y.converged) and bool(x.stable) == bool(y.stable)
+        d = min(np.abs(x.theta - y.theta).max(), np.abs(x.theta - y.theta[::-1]).max())
+        assert d <= SAME_SHAPE
+        np.testing.assert_array_equal(x.touching, y.touching)
