@@ -655,6 +655,9 @@ def test_a_contact_step_problem_that_breaks_down_leaves_the_case_unconverged(ele
 
     monkeypatch.setattr(S, "_step_qp", diverged)
     monkeypatch.setattr(S, "_compiled_step_qp", diverged)
+    # (the NumPy loop's QP: the compiled loop has its own, and hands such rows to this one,
+    # tests/test_contact_solve.py)
+    monkeypatch.setenv("SELAXIS_BACKEND", "numpy")
     forces = np.array([[20.0, 0.0], [0.0, 0.0]])  # the tight ball, and the flat strip
     eq = sx.forward_statics(element, (3, 3, 3), forces, strict=False)
     assert eq.converged.tolist() == [False, True]

@@ -8,16 +8,21 @@ batch, on the pieces the other compiled modules hold: the check's separations an
 (:mod:`selaxis._contact_solve_jit`). A single contact-limited solve is then a handful of compiled
 calls instead of thousands of NumPy ones.
 
-It covers the smooth iterations of a case without self-weight: an iteration where a joint sits
-on a kink of the tendon term (the energy is smooth only piece by piece), where a touching pair's
-separating axes tie (one step problem per choice of axis), where a step QP is not positive
-definite or anything is not finite, or where the converged shape is a constrained saddle, is
-handed back (:data:`HANDED_BACK`) with the state it started from, and the NumPy loop takes it
-from there, so that every such case gets the reference's treatment. The float operations follow
-the NumPy functions' order; eigen-decompositions and pseudo-inverses come from another LAPACK
-call, so results agree to round-off, not bit for bit (tests/test_contact_solve.py).
+It covers every iteration of a case without self-weight, the pieces included (each side of
+each joint on a kink of the tendon term, each choice of tied separating axes: one step problem
+per piece, the best piece's step), except three, which it hands back (:data:`HANDED_BACK`) with
+the state the iteration started from, so that the NumPy loop takes the case from there and it
+gets the reference's treatment: a step QP that is not positive definite (the NumPy method's
+pseudo-inverse) or anything not finite (a broken row), a converged shape that is a constrained
+saddle (the step off it along the NumPy eigenvector), and more choices of tied axes than fit in
+memory. The float operations follow the NumPy functions' order; eigen-decompositions and
+pseudo-inverses come from another LAPACK call, so results agree to round-off, not bit for bit
+(tests/test_contact_solve.py).
 
-Cached on disk like :mod:`selaxis._kernel_jit`.
+Cached on disk like :mod:`selaxis._kernel_jit`. Numba keys a cache entry on its own file only:
+its code links the compiled pieces of the modules it calls, so after an edit of one of those
+(:mod:`selaxis._contact_jit`, :mod:`selaxis._contact_solve_jit`) delete this module's cache
+files (``__pycache__/_contact_loop_jit.*.nbi``, ``.nbc``); a fresh clone compiles them afresh.
 """
 
 from __future__ import annotations
@@ -118,37 +123,25 @@ def _separations(
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _constraints(
-    ax: Any, gax: Any, th: Any, fz: Any, has_fz: Any, tab: Any, par: Any, kf: Any, length: Any,
-    steps: Any, h: Any, sep: Any, phi: Any, jac: Any, phess: Any, key: Any, R: Any, p: Any,
-) -> Any:  # pragma: no cover - compiled  # fmt: skip
-    """The contact points of one case at ``th`` (:func:`selaxis._contact_points._contact_features`
-    on the pairs within 1 % of the length, each pair's best axis) and their gaps, first and
-    second derivatives by central differences (:func:`selaxis._contact_points.contact_constraints`)
-    into ``phi`` (S,) (+inf where a slot is empty), ``jac`` (S, N), ``phess`` (S, N, N) and their
-    keys (-2 where empty). False where a touching pair's axes tie (the NumPy loop's pieces)."""
-    ids, W, W2, q, V, nv, Nr, nn, Ed, ne, cen, rad, pairs, flat_gap, reach, flat_tol = tab
+def _near_pairs(
+    ax: Any, gax: Any, th: Any, fz: Any, has_fz: Any, tab: Any, length: Any, sep: Any, R: Any, p: Any
+) -> Any:  # pragma: no cover - compiled
+    """The pairs within 1 % of the length of contact (their indices (I,)), both bodies' table keys
+    (I, 3) and poses (I, 4, 4) at ``th``, as :func:`selaxis._contact_points._pair_bodies`."""
+    W, W2, q, pairs = tab[1], tab[2], tab[3], tab[12]
     n = th.shape[0]
-    n_pairs = pairs.shape[0]
-    n_slots = phi.shape[0] // n_pairs
-    k = V.shape[3]
-    near = 1e-6 * length
-    phi[:] = np.inf
-    jac[:] = 0.0
-    phess[:] = 0.0
-    key[:] = -2
     rows = 0
-    for pk in range(n_pairs):
+    for pk in range(pairs.shape[0]):
         if np.isfinite(sep[pk]) and sep[pk] <= 1e-2 * length:
             rows += 1
-    if rows == 0:
-        return True
     which = np.empty(rows, np.int64)
     ka, kb = np.empty((rows, 3), np.int64), np.empty((rows, 3), np.int64)
     Ta, Tb = np.zeros((rows, 4, 4)), np.zeros((rows, 4, 4))
+    if rows == 0:
+        return which, ka, kb, Ta, Tb
     _bodies(ax, th, fz, has_fz > 0, W, W2, q, R, p)
     r = 0
-    for pk in range(n_pairs):
+    for pk in range(pairs.shape[0]):
         if not (np.isfinite(sep[pk]) and sep[pk] <= 1e-2 * length):
             continue
         which[r] = pk
@@ -164,22 +157,49 @@ def _constraints(
                 T[r, i, 3] = p[b, i]
             T[r, 3, 3] = 1.0
         r += 1
+    return which, ka, kb, Ta, Tb
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _constraints(
+    ax: Any, gax: Any, th: Any, fz: Any, has_fz: Any, tab: Any, par: Any, kf: Any, length: Any,
+    steps: Any, h: Any, near: Any, rank: Any, phi: Any, jac: Any, phess: Any, key: Any, ties: Any,
+) -> None:  # pragma: no cover - compiled  # fmt: skip
+    """The contact points of one case at ``th`` (:func:`selaxis._contact_points._contact_features`
+    on the pairs ``near`` (:func:`_near_pairs`), pair ``which[r]`` taking its ``rank[r]``-th tied
+    axis) and their gaps, first and second derivatives by central differences
+    (:func:`selaxis._contact_points.contact_constraints`) into ``phi`` (S,) (+inf where a slot is
+    empty), ``jac`` (S, N), ``phess`` (S, N, N) and their keys (-2 where empty); ``ties`` (I,)
+    each near pair's count of tied axes."""
+    V, nv, Nr, nn, Ed, ne = tab[4], tab[5], tab[6], tab[7], tab[8], tab[9]
+    W, W2, q, pairs = tab[1], tab[2], tab[3], tab[12]
+    which, ka, kb, Ta, Tb = near
+    n = th.shape[0]
+    n_slots = phi.shape[0] // pairs.shape[0]
+    k = V.shape[3]
+    phi[:] = np.inf
+    jac[:] = 0.0
+    phess[:] = 0.0
+    key[:] = -2
+    rows = which.shape[0]
+    if rows == 0:
+        return
     ok = np.zeros((rows, n_slots), dtype=np.bool_)
     u, v = np.zeros((rows, n_slots), np.int64), np.zeros((rows, n_slots), np.int64)
     kind, fi = np.zeros(rows, np.int64), np.zeros(rows, np.int64)
-    fj, ties = np.zeros(rows, np.int64), np.zeros(rows, np.int64)
+    fj = np.zeros(rows, np.int64)
     sgn = np.ones(rows)
     _features(
-        V, nv, Nr, nn, Ed, ne, par[0], par[1], ka, kb, Ta, Tb, np.zeros(rows, np.int64), kf, 1e-9 * length,
-        1e-4 * length, ok, kind, fi, fj, sgn, u, v, ties,
+        V, nv, Nr, nn, Ed, ne, par[0], par[1], ka, kb, Ta, Tb, rank, kf, 1e-9 * length, 1e-4 * length, ok,
+        kind, fi, fj, sgn, u, v, ties,
     )  # fmt: skip
     count = 0
     for r in range(rows):
-        if sep[which[r]] <= near and ties[r] > 1:
-            return False  # one step problem per choice of tied axis: the NumPy loop's
         for s in range(n_slots):
             if ok[r, s]:
                 count += 1
+    if count == 0:
+        return
     slot = np.empty((count, 7), np.int64)
     at = np.empty(count, np.int64)
     e = 0
@@ -192,8 +212,6 @@ def _constraints(
                 at[e] = which[r] * n_slots + s
                 key[at[e]] = ((((kind[r] * k + fi[r]) * k + fj[r]) * 2 + pos) * k + u[r, s]) * k + v[r, s]
                 e += 1
-    if count == 0:
-        return True
     val = np.empty((count, steps.shape[0]))
     start = np.array([0, count], dtype=np.int64)
     _feature_gaps(ax.reshape(1, n), gax.reshape(1, n), th.reshape(1, n), steps, fz.reshape((1,) + fz.shape),
@@ -217,7 +235,6 @@ def _constraints(
                 phess[s, i, j] = t
                 phess[s, j, i] = t
                 m += 1
-    return True
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -257,10 +274,109 @@ def _saddle(lagr: Any, jac: Any, work: Any, fixed: Any, scale: Any) -> bool:  # 
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _piece_step(
+    base: Any, th: Any, lo: Any, hi: Any, side: Any, at_k: Any, en: Any, phi: Any, jac: Any, phess: Any,
+    lm: Any, target: Any, qp: Any, lagr: Any, grad: Any, fixed: Any,
+) -> Any:  # pragma: no cover - compiled  # fmt: skip
+    """The step problem of one piece (``side`` (N,) on the kinked joints ``at_k``) with one
+    choice's contact points (``phi``, ``jac``, ``phess``, their multipliers ``lm`` carried over),
+    as :func:`selaxis._contact_solver._piece_steps`: the step, multipliers and bound reactions
+    into ``qp``'s outputs, the Lagrangian's Hessian, the gradient and the held joints into
+    ``lagr``, ``grad``, ``fixed``. Returns (usable, KKT residual, model value, largest torque);
+    not usable where anything is not finite or the QP not positive definite (the NumPy loop's)."""
+    H1, g1, jac1, b1, valid1, lo1, hi1, held1, d1, lam1, zlo1, zhi1, ok1 = qp
+    n = th.shape[0]
+    s_all = phi.shape[0]
+    finite = True
+    big_g = 0.0
+    for i in range(n):
+        _, gi, hi_ = _joint(base + i, th[i], side[i], en, 2)
+        grad[i] = gi
+        big_g = max(big_g, abs(gi))
+        for j in range(n):
+            lagr[i, j] = hi_ if i == j else 0.0
+        finite &= np.isfinite(gi) and np.isfinite(hi_)
+    for s in range(s_all):
+        w = max(lm[s], 0.0)
+        for i in range(n):
+            finite &= np.isfinite(jac[s, i])
+            for j in range(n):
+                lagr[i, j] -= w * phess[s, i, j]
+    for i in range(n):
+        for j in range(n):
+            finite &= np.isfinite(lagr[i, j])
+    if not finite:
+        return False, np.inf, 0.0, big_g
+    _convexified(lagr, H1[0])
+    for i in range(n):
+        held1[0, i] = hi[i] - lo[i] <= 0.0
+        kink_lo, kink_hi = at_k[i] and side[i] > 0.0, at_k[i] and side[i] < 0.0
+        lo1[0, i] = 0.0 if (held1[0, i] or kink_lo) else max(lo[i] - th[i], -0.25)
+        hi1[0, i] = 0.0 if (held1[0, i] or kink_hi) else min(hi[i] - th[i], 0.25)
+        g1[0, i] = grad[i]
+    for s in range(s_all):
+        valid1[0, s] = np.isfinite(phi[s])
+        b1[0, s] = target - (phi[s] if valid1[0, s] else 0.0)
+        for i in range(n):
+            jac1[0, s, i] = jac[s, i]
+    _step_qp(H1, g1, jac1, b1, valid1, lo1, hi1, held1, 50, d1, lam1, zlo1, zhi1, ok1)
+    good = ok1[0]
+    for i in range(n):
+        good &= np.isfinite(d1[0, i]) and np.isfinite(zlo1[0, i]) and np.isfinite(zhi1[0, i])
+    for s in range(s_all):
+        good &= np.isfinite(lam1[0, s])
+    if not good:
+        return False, np.inf, 0.0, big_g
+    react = 1e-9 * (big_g + 1.0)
+    for i in range(n):
+        kink_lo, kink_hi = at_k[i] and side[i] > 0.0, at_k[i] and side[i] < 0.0
+        fixed[i] = (
+            held1[0, i]
+            or (zlo1[0, i] > react and (th[i] - lo[i] <= 1e-9 or kink_lo))
+            or (zhi1[0, i] > react and (hi[i] - th[i] <= 1e-9 or kink_hi))
+        )
+        if fixed[i]:
+            d1[0, i] = min(max(0.0, lo1[0, i]), hi1[0, i])
+    kkt = 0.0
+    for i in range(n):
+        if not fixed[i]:
+            carried = 0.0
+            for s in range(s_all):
+                carried += jac[s, i] * lam1[0, s]
+            kkt = max(kkt, abs(grad[i] - carried))
+    lin, quad = 0.0, 0.0
+    for i in range(n):
+        lin += grad[i] * d1[0, i]
+        for j in range(n):
+            quad += d1[0, i] * H1[0, i, j] * d1[0, j]
+    model = lin + 0.5 * quad
+    return True, kkt, model if np.isfinite(model) else 0.0, big_g
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _choices(ties: Any, cap: Any) -> Any:  # pragma: no cover - compiled
+    """The combinations of tied axes of one case's near pairs (``ties`` (I,), 1 where a pair has
+    no tie or is not touching), as :func:`selaxis._contact_solver._axis_choices`: the rank of
+    each pair's axis per choice (V, I) and whether every combination is there (at most ``cap``)."""
+    rows = ties.shape[0]
+    total = 1.0
+    stride = np.empty(rows, np.int64)
+    for r in range(rows):
+        stride[r] = int(min(total, cap + 1.0))  # the product of the earlier pairs' ties
+        total *= ties[r]
+    count = int(min(total, cap))
+    rank = np.empty((count, rows), np.int64)
+    for e in range(count):
+        for r in range(rows):
+            rank[e, r] = (e // stride[r]) % ties[r]
+    return rank, total <= cap
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _solve(
     ax: Any, gax: Any, theta: Any, lower: Any, upper: Any, fz: Any, has_fz: Any, en: Any, tab: Any,
-    par: Any, kf: Any, length: Any, steps: Any, h: Any, tol: Any, max_iter: Any, kkt_rtol: Any, lam: Any,
-    keys: Any, iterations: Any, residual: Any, status: Any,
+    par: Any, kf: Any, length: Any, steps: Any, h: Any, tol: Any, max_iter: Any, kkt_rtol: Any, cap: Any,
+    lam: Any, keys: Any, iterations: Any, residual: Any, status: Any,
 ) -> None:  # pragma: no cover - compiled  # fmt: skip
     """Case by case, :func:`selaxis._contact_solver.solve_contact`'s iterations from ``theta``
     (R, N) (the contact onset) on, updating ``theta``, ``lam`` and ``keys`` (R, S),
@@ -269,33 +385,24 @@ def _solve(
     n_pairs = tab[12].shape[0]
     s_all = lam.shape[1]
     limit = 1e-7 * length  # CONTACT_TOL
-    near = 1e-6 * length
+    near_tol = 1e-6 * length  # _NEAR
     target = 1e-11 * length
     scratch = _scratch(n, tab[4].shape[3])
     R, p = np.empty((n + 1, 3, 3)), np.empty((n + 1, 3))
     sep, sep_t = np.empty(n_pairs), np.empty(n_pairs)
-    phi, jac, phess = np.empty(s_all), np.empty((s_all, n)), np.empty((s_all, n, n))
-    key = np.empty(s_all, np.int64)
-    lm = np.empty(s_all)
-    H1 = np.empty((1, n, n))
-    lagr = np.empty((n, n))
-    g1, jac1, b1, valid1 = (
-        np.empty((1, n)),
-        np.empty((1, s_all, n)),
-        np.empty((1, s_all)),
-        np.empty((1, s_all), np.bool_),
-    )
-    lo1, hi1, held1 = np.empty((1, n)), np.empty((1, n)), np.empty((1, n), np.bool_)
-    d1, lam1, zlo1, zhi1, ok1 = (
-        np.empty((1, n)),
-        np.empty((1, s_all)),
-        np.empty((1, n)),
-        np.empty((1, n)),
-        np.empty(1, np.bool_),
-    )
-    grad, kink, trial, new = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    fixed = np.empty(n, np.bool_)
+    qp = (
+        np.empty((1, n, n)), np.empty((1, n)), np.empty((1, s_all, n)), np.empty((1, s_all)),
+        np.empty((1, s_all), np.bool_), np.empty((1, n)), np.empty((1, n)), np.empty((1, n), np.bool_),
+        np.empty((1, n)), np.empty((1, s_all)), np.empty((1, n)), np.empty((1, n)), np.empty(1, np.bool_),
+    )  # fmt: skip
+    lagr, lagr_b = np.empty((n, n)), np.empty((n, n))
+    grad, grad_b, d_b = np.empty(n), np.empty(n), np.empty(n)
+    fixed, fixed_b = np.empty(n, np.bool_), np.empty(n, np.bool_)
+    lm_b = np.empty(s_all)
+    kink, trial, new, side = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    at_k, two = np.empty(n, np.bool_), np.empty(n, np.bool_)
     work = np.empty(s_all, np.bool_)
+    lm = np.empty(s_all)
     for c in range(r_cases):
         th = theta[c]
         lo, hi = lower[c], upper[c]
@@ -305,82 +412,87 @@ def _solve(
             kink[i] = -en[9][base + i]
         status[c] = UNCONVERGED
         for it in range(1, max_iter + 1):
-            on_kink = False
-            for i in range(n):
-                on_kink |= th[i] == kink[i]
-            if on_kink:  # the energy is smooth piece by piece here: the NumPy loop's pieces
-                status[c] = HANDED_BACK
-                break
             _separations(ax[c], th, f_c, has_fz, tab, sep, scratch)
-            if not _constraints(ax[c], gax[c], th, f_c, has_fz, tab, par, kf, length, steps, h, sep, phi,
-                                jac, phess, key, R, p):  # fmt: skip
+            near = _near_pairs(ax[c], gax[c], th, f_c, has_fz, tab, length, sep, R, p)
+            rows = near[0].shape[0]
+            # The choices of tied axes (each touching pair may separate along any of its tied
+            # axes) and their contact points: choice 0 takes every pair's best.
+            ties = np.ones(rows, np.int64)
+            phi0, jac0, ph0 = np.empty((1, s_all)), np.empty((1, s_all, n)), np.empty((1, s_all, n, n))
+            key0 = np.empty((1, s_all), np.int64)
+            _constraints(ax[c], gax[c], th, f_c, has_fz, tab, par, kf, length, steps, h, near,
+                         np.zeros(rows, np.int64), phi0[0], jac0[0], ph0[0], key0[0], ties)  # fmt: skip
+            for r in range(rows):
+                if sep[near[0][r]] > near_tol:
+                    ties[r] = 1
+            rank, complete = _choices(ties, cap)
+            count = rank.shape[0]
+            if count > 1 and count * s_all * n * n > 4_000_000:  # too large to hold: the NumPy loop's
                 status[c] = HANDED_BACK
                 break
-            for s in range(s_all):
-                lm[s] = lam[c, s] if (np.isfinite(phi[s]) and key[s] == keys[c, s]) else 0.0
-            # The step problem (one piece: no kink, no tie): the energy's derivatives, the
-            # Hessian of the Lagrangian made positive definite, the bounds, the QP.
-            finite = True
+            phiV, jacV, phV, keyV = phi0, jac0, ph0, key0
+            if count > 1:
+                phiV, jacV = np.empty((count, s_all)), np.empty((count, s_all, n))
+                phV, keyV = np.empty((count, s_all, n, n)), np.empty((count, s_all), np.int64)
+                spare = np.ones(rows, np.int64)
+                for e in range(count):
+                    _constraints(ax[c], gax[c], th, f_c, has_fz, tab, par, kf, length, steps, h, near,
+                                 rank[e], phiV[e], jacV[e], phV[e], keyV[e], spare)  # fmt: skip
+            # The pieces: each side of each joint on a kink of the tendon term between its limits.
+            n_two = 0
+            for i in range(n):
+                at_k[i] = th[i] == kink[i]
+                two[i] = at_k[i] and th[i] > lo[i] and th[i] < hi[i]
+                n_two += 1 if two[i] else 0
+            if n_two > 10:
+                status[c] = HANDED_BACK
+                break
+            # Every piece with every choice (pieces first, as the NumPy rows): the best step.
+            kkt = 0.0
+            best_model = np.inf
+            best_e = -1
+            usable = True
+            for piece in range(2**n_two):
+                bit = 0
+                for i in range(n):
+                    if two[i]:
+                        side[i] = -1.0 if (piece >> bit) & 1 else 1.0
+                        bit += 1
+                    else:
+                        side[i] = -1.0 if (at_k[i] and th[i] >= hi[i]) else 1.0
+                for e in range(count):
+                    for s in range(s_all):
+                        ok_s = np.isfinite(phiV[e, s]) and keyV[e, s] == keys[c, s]
+                        lm[s] = lam[c, s] if ok_s else 0.0
+                    good, kkt_e, model, big_g = _piece_step(
+                        base, th, lo, hi, side, at_k, en, phiV[e], jacV[e], phV[e], lm, target, qp, lagr,
+                        grad, fixed,
+                    )  # fmt: skip
+                    if not good:
+                        usable = False
+                        break
+                    kkt = max(kkt, kkt_e)
+                    if best_e < 0 or model < best_model:
+                        best_model, best_e = model, e
+                        for i in range(n):
+                            d_b[i], grad_b[i], fixed_b[i] = qp[8][0, i], grad[i], fixed[i]
+                            for j in range(n):
+                                lagr_b[i, j] = lagr[i, j]
+                        for s in range(s_all):
+                            lm_b[s] = qp[9][0, s]
+                if not usable:
+                    break
+            if not usable:  # a step problem to solve by pseudo-inverse, or not finite
+                status[c] = HANDED_BACK
+                break
+            phi, jac, key = phiV[best_e], jacV[best_e], keyV[best_e]
             big_g = 0.0
             for i in range(n):
-                _, gi, hi_ = _joint(base + i, th[i], 1.0, en, 2)
-                grad[i] = gi
-                big_g = max(big_g, abs(gi))
-                for j in range(n):
-                    lagr[i, j] = hi_ if i == j else 0.0
-                finite &= np.isfinite(gi) and np.isfinite(hi_)
-            for s in range(s_all):
-                w = max(lm[s], 0.0)
-                for i in range(n):
-                    finite &= np.isfinite(jac[s, i])
-                    for j in range(n):
-                        lagr[i, j] -= w * phess[s, i, j]
-            for i in range(n):
-                for j in range(n):
-                    finite &= np.isfinite(lagr[i, j])
-            if not finite:  # a row the NumPy loop marks broken
-                status[c] = HANDED_BACK
-                break
-            _convexified(lagr, H1[0])
-            for i in range(n):
-                held1[0, i] = hi[i] - lo[i] <= 0.0
-                lo1[0, i] = 0.0 if held1[0, i] else max(lo[i] - th[i], -0.25)
-                hi1[0, i] = 0.0 if held1[0, i] else min(hi[i] - th[i], 0.25)
-                g1[0, i] = grad[i]
-            for s in range(s_all):
-                valid1[0, s] = np.isfinite(phi[s])
-                b1[0, s] = target - (phi[s] if valid1[0, s] else 0.0)
-                for i in range(n):
-                    jac1[0, s, i] = jac[s, i]
-            _step_qp(H1, g1, jac1, b1, valid1, lo1, hi1, held1, 50, d1, lam1, zlo1, zhi1, ok1)
-            good = ok1[0]
-            for i in range(n):
-                good &= np.isfinite(d1[0, i]) and np.isfinite(zlo1[0, i]) and np.isfinite(zhi1[0, i])
-            for s in range(s_all):
-                good &= np.isfinite(lam1[0, s])
-            if not good:  # not positive definite or not finite: the NumPy method's pseudo-inverse
-                status[c] = HANDED_BACK
-                break
-            react = 1e-9 * (big_g + 1.0)
-            for i in range(n):
-                fixed[i] = (
-                    held1[0, i]
-                    or (zlo1[0, i] > react and th[i] - lo[i] <= 1e-9)
-                    or (zhi1[0, i] > react and hi[i] - th[i] <= 1e-9)
-                )
-                if fixed[i]:
-                    d1[0, i] = min(max(0.0, lo1[0, i]), hi1[0, i])
-            kkt = 0.0
-            for i in range(n):
-                if not fixed[i]:
-                    carried = 0.0
-                    for s in range(s_all):
-                        carried += jac[s, i] * lam1[0, s]
-                    kkt = max(kkt, abs(grad[i] - carried))
+                big_g = max(big_g, abs(grad_b[i]))
             # The line search on the l1 merit (:func:`selaxis._contact_solver._line_search`).
             rho = 0.0
             for s in range(s_all):
-                rho += abs(lam1[0, s])
+                rho += abs(lm_b[s])
             rho = 2.0 * rho + big_g + 1.0
             viol = _shortfall(sep, target)
             m0 = _energy(base, th, en) + rho * viol
@@ -389,13 +501,13 @@ def _solve(
                 new[i] = th[i]
             for _ in range(30):
                 for i in range(n):
-                    trial[i] = th[i] + alpha * d1[0, i]
+                    trial[i] = th[i] + alpha * d_b[i]
                 _project(th, trial, lo, hi, kink)
                 _separations(ax[c], trial, f_c, has_fz, tab, sep_t, scratch)
                 m1 = _energy(base, trial, en) + rho * _shortfall(sep_t, target)
                 decrease = 0.0
                 for i in range(n):
-                    decrease += grad[i] * (trial[i] - th[i])
+                    decrease += grad_b[i] * (trial[i] - th[i])
                 decrease -= rho * viol * alpha
                 if m1 <= m0 + 1e-4 * min(decrease, 0.0) + 64 * _EPS * (abs(m0) + 1.0) or alpha < 1e-6:
                     for i in range(n):
@@ -404,8 +516,13 @@ def _solve(
                 alpha *= 0.5
             # Converged? (as the NumPy loop decides)
             step = 0.0
+            finite = True
             for i in range(n):
                 step = max(step, abs(new[i] - th[i]))
+                finite &= np.isfinite(new[i])
+            if not finite:
+                status[c] = HANDED_BACK
+                break
             scale = big_g + 1.0
             closest = np.inf
             for pk in range(n_pairs):
@@ -415,27 +532,22 @@ def _solve(
             negative = False
             for s in range(s_all):
                 valid = np.isfinite(phi[s])
-                work[s] = valid and phi[s] <= near
-                if valid and lam1[0, s] > 1e-9 * scale and abs(phi[s] - target) > 1e-11 * length:
+                work[s] = valid and phi[s] <= near_tol
+                if valid and lm_b[s] > 1e-9 * scale and abs(phi[s] - target) > 1e-11 * length:
                     apart = False
-                negative |= work[s] and lam1[0, s] < 0.0
-            for i in range(n):
-                if not np.isfinite(new[i]):
-                    finite = False
-            if not finite:
-                status[c] = HANDED_BACK
-                break
+                negative |= work[s] and lm_b[s] < 0.0
             done = (
                 (step < tol or (kkt <= 1e-3 * kkt_rtol * scale and apart))
                 and closest >= -limit
                 and kkt <= kkt_rtol * scale
                 and not negative
+                and complete
             )
-            if done and _saddle(lagr, jac, work, fixed, scale):  # step off it: the NumPy loop's
+            if done and _saddle(lagr_b, jac, work, fixed_b, scale):  # step off it: the NumPy loop's
                 status[c] = HANDED_BACK
                 break
             for s in range(s_all):
-                lam[c, s] = lam1[0, s]
+                lam[c, s] = lm_b[s]
                 keys[c, s] = key[s]
             iterations[c] = it
             residual[c] = kkt
@@ -470,6 +582,7 @@ def solve(
     max_iter: int,
     kkt_rtol: float,
     slots: int,
+    cap: int,
 ) -> tuple[NDArray[Any], ...]:
     """The compiled iterations of R cases from ``theta`` (R, N), the contact onset: the angles
     (R, N), multipliers and contact-point keys (R, S), iterations, KKT residual and status (R,)
@@ -493,6 +606,6 @@ def solve(
     _solve(
         _c(ax, np.int64), _c(gax, np.int64), th, _c(lower), _c(upper), fz_a, has_fz,
         tuple(_c(a) if isinstance(a, np.ndarray) else a for a in energy), tuple(tables[:-1]), parallel, kf,
-        length, _c(steps), h, tol, max_iter, kkt_rtol, lam, keys, iterations, residual, status,
+        length, _c(steps), h, tol, max_iter, kkt_rtol, cap, lam, keys, iterations, residual, status,
     )  # fmt: skip
     return th, lam, keys, iterations, residual, status

@@ -180,8 +180,11 @@ def _contact_features(
     near_u = sa >= sa.max(-1, keepdims=True) - delta
     near_v = sb <= sb.min(-1, keepdims=True) + delta
     kind_ = np.where(q < kf, 0, np.where(q < 2 * kf, 1, 2))
-    near_u = np.where((kind_ == 0)[:, None], idx == np.argmax(sa, -1)[:, None], near_u)
-    near_v = np.where((kind_ == 1)[:, None], idx == np.argmin(sb, -1)[:, None], near_v)
+    # On a face normal of a body its face's vertices are equally far along the axis, the same
+    # gap as functions of the angles: one of them, the first (not the extreme by round-off, so
+    # that the contact point's key, which carries its multiplier, stays put from step to step).
+    near_u = np.where((kind_ == 0)[:, None], idx == np.argmax(near_u, -1)[:, None], near_u)
+    near_v = np.where((kind_ == 1)[:, None], idx == np.argmax(near_v, -1)[:, None], near_v)
     score = np.where(near_u[:, :, None] & near_v[:, None, :], sb[:, None, :] - sa[:, :, None], big)
     order = np.argsort(score.reshape(len(ri), -1), -1, kind="stable")[:, :_SLOTS]
     ok = np.take_along_axis(score.reshape(len(ri), -1), order, -1) < big

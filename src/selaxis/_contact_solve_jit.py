@@ -35,7 +35,7 @@ def _onset(
     ax: Any, th0: Any, fz: Any, has_fz: Any, tab: Any, halvings: Any, out: Any
 ) -> None:  # pragma: no cover
     """out[c]: the largest s (to 2**-halvings) with every pair of case c apart or touching
-    (phi >= 0, exact) at ``s * th0[c]``; ``tab`` the check's element arrays (ids to flat_tol)."""
+    (phi >= 0) at ``s * th0[c]``; ``tab`` the check's element arrays (ids to flat_tol)."""
     ids, W, W2, q, V, nv, Nr, nn, Ed, ne, cen, rad, pairs, flat_gap, reach, flat_tol = tab
     m_cases, n = ax.shape
     th = np.empty((1, n))
@@ -48,11 +48,14 @@ def _onset(
             mid = 0.5 * (lo + hi)
             for i in range(n):
                 th[0, i] = mid * th0[c, i]
+            # A yes/no answer (some pair's phi below 0, the check's verdict): it stops at the first
+            # such pair and proves the others apart by its bounds, the same answer as the exact
+            # separations' minimum, a fraction of the work.
             run_serial(
                 ax[c : c + 1], th, f, has_fz, ids, W, W2, q, V, nv, Nr, nn, Ed, ne, cen, rad, pairs,
-                flat_gap, reach, flat_tol, np.inf, np.inf, np.inf, False, sep, hit,
+                flat_gap, reach, flat_tol, 0.0, np.inf, 0.0, True, sep, hit,
             )  # fmt: skip
-            if sep.min() >= 0.0:
+            if not hit[0]:
                 lo = mid
             else:
                 hi = mid
@@ -317,7 +320,7 @@ def step_qp(
     return d, lam, z_lo, z_hi, ok
 
 
-#: Every piece of :func:`ready` is loaded in this process (then they stay loaded).
+#: Every piece of :func:`ready` was found loaded or in its disk cache in this process.
 _loaded = False
 
 
@@ -325,8 +328,8 @@ def ready() -> bool:
     """Whether every compiled piece of the constrained solve of one case is loaded or in its disk
     cache (so a call loads it instead of compiling it): the compiled SQP loop, the check's kernel,
     the contact gaps, the flat-strip table, the onset bisection, the step QP and the contact
-    features. Once all are
-    loaded the answer is remembered (asking a dispatcher for its signatures costs microseconds)."""
+    features. A yes is remembered (asking for signatures and cache files costs a tenth of a
+    millisecond, and the pieces the loop calls inside it never show signatures of their own)."""
     global _loaded
     if _loaded:
         return True
@@ -341,7 +344,6 @@ def ready() -> bool:
         _step_qp,
         _features,
     )
-    _loaded = all(fn.signatures for fn in pieces)
     for fn in pieces:
         if fn.signatures:
             continue
@@ -351,6 +353,7 @@ def ready() -> bool:
             return False
         if not os.path.exists(index):
             return False
+    _loaded = True
     return True
 
 
@@ -464,17 +467,25 @@ def _features(
         sg = 1.0 if best % 2 == 0 else -1.0
         kd = 0 if q < kf else (1 if q < 2 * kf else 2)
         hi_u, lo_v = -np.inf, np.inf
-        arg_u, arg_v = 0, 0
         for j in range(k):
             sa[j] = sg * pa[q, j] if j < na else -np.inf
             sb[j] = sg * pb[q, j] if j < nb else np.inf
-            if sa[j] > hi_u:
-                hi_u, arg_u = sa[j], j
-            if sb[j] < lo_v:
-                lo_v, arg_v = sb[j], j
+            hi_u = max(hi_u, sa[j])
+            lo_v = min(lo_v, sb[j])
+        # (on a face normal, its face's first vertex: see the NumPy features)
+        arg_u, arg_v = -1, -1
         for j in range(k):
-            near_u[j] = (j == arg_u) if kd == 0 else sa[j] >= hi_u - delta
-            near_v[j] = (j == arg_v) if kd == 1 else sb[j] <= lo_v + delta
+            near_u[j] = sa[j] >= hi_u - delta
+            near_v[j] = sb[j] <= lo_v + delta
+            if near_u[j] and arg_u < 0:
+                arg_u = j
+            if near_v[j] and arg_v < 0:
+                arg_v = j
+        for j in range(k):
+            if kd == 0:
+                near_u[j] = j == arg_u
+            if kd == 1:
+                near_v[j] = j == arg_v
         for i in range(k):
             for j in range(k):
                 score[i * k + j] = sb[j] - sa[i] if near_u[i] and near_v[j] else np.inf

@@ -362,9 +362,9 @@ def solve_contact(
     residual = np.full(r, np.inf)
     rows = np.arange(r)
     if kind == "compiled" and grav is None and _check_tables(element).V.shape[3] ** 2 >= _SLOTS:
-        # The whole loop compiled, case by case; an iteration it does not cover (a joint on a
-        # kink, tied axes, a QP to solve by pseudo-inverse, a saddle) is handed back to the loop
-        # below with the state it started from.
+        # The whole loop compiled, case by case; an iteration it does not cover (a QP to solve
+        # by pseudo-inverse, a non-finite row, a saddle) is handed back to the loop below with
+        # the state it started from.
         from . import _contact_loop_jit as L
 
         theta, lam, keys, iterations, residual, status = _compiled_loop(
@@ -451,7 +451,7 @@ def _compiled_loop(
     kf = int(max(tb.nn.max(), tb.ne.max()))
     return L.solve(
         ax, tb.ids[np.arange(n), ax], theta, lower, upper, rot, energy, tb, _parallel(element), kf,
-        float(element.length), fd_steps(n), _FD, tol, max_iter, _KKT_RTOL, _SLOTS,
+        float(element.length), fd_steps(n), _FD, tol, max_iter, _KKT_RTOL, _SLOTS, _CHOICES,
     )  # fmt: skip
 
 
