@@ -9,13 +9,15 @@ The paper element, random axis selections, random forces 0-20 N on both tendons:
   cases, what the batched SQP costs per case, how many it leaves to SLSQP and how many neither
   settles; every converged result is checked for interpenetration;
 * the constrained solve alone on those interpenetrating cases, per case: the batched SQP with its
-  NumPy and its compiled pieces, and the one-case-at-a-time SLSQP reference on ``--reference`` of
-  them, all in this process;
+  NumPy pieces, the compiled loop and the compiled pieces in the NumPy loop, and the
+  one-case-at-a-time SLSQP reference on ``--reference`` of them, all in this process;
 * single calls on the mix of ``benchmarks/statics.py`` (one tendon, 0-6 N; ``--single`` of its
   interpenetrating cases): ``forward_statics`` one case at a time, its contact-limited solve
-  with NumPy pieces (``SELAXIS_BACKEND=numpy``) and compiled ones (the compiled check is loaded
-  here), beside the paper-style fixed point and the paper's model on the same inputs, in CPU
-  time of the calling thread (what other jobs on a shared machine change least).
+  with NumPy pieces (``SELAXIS_BACKEND=numpy``), the compiled SQP loop (the compiled check is
+  loaded here) and the compiled pieces in the NumPy loop (as before the loop was compiled),
+  beside the paper-style fixed point and the paper's model on the same inputs, and the
+  constrained solve alone, in CPU time of the calling thread (what other jobs on a shared
+  machine change least).
 """
 
 from __future__ import annotations
@@ -125,15 +127,22 @@ def main() -> None:
     single_calls(el, args.single)
 
 
-def loop_onset(el, ax, theta0, fz, kind):  # type: ignore[no-untyped-def]
-    """The onset bisection as a Python loop over halvings, each a call of the check (as before
-    the bisection was compiled)."""
-    lo_s, hi_s = np.zeros(theta0.shape[0]), np.ones(theta0.shape[0])
-    for _ in range(40):
-        mid = 0.5 * (lo_s + hi_s)
-        ok = S.pair_separations(el, ax, mid[:, None] * theta0, fz, exact=True, kind=kind).min(-1) >= 0.0
-        lo_s, hi_s = np.where(ok, mid, lo_s), np.where(ok, hi_s, mid)
-    return lo_s
+def numpy_loop(el, ax, theta, lower, upper, frozen, prob, tol, max_iter):  # type: ignore[no-untyped-def]
+    """The compiled loop handing every case back at its first iteration: the NumPy loop with the
+    compiled pieces (as before the loop was compiled)."""
+    from selaxis import _contact_loop_jit as L
+
+    r, n = theta.shape
+    s = C._all_pairs(n + 1).shape[0] * S._SLOTS
+    status = np.full(r, L.HANDED_BACK)
+    return (
+        theta.copy(),
+        np.zeros((r, s)),
+        np.full((r, s), -1),
+        np.zeros(r, np.int64),
+        np.full(r, np.inf),
+        status,
+    )
 
 
 def side_by_side(captured: list, n_reference: int) -> None:
@@ -144,21 +153,21 @@ def side_by_side(captured: list, n_reference: int) -> None:
     (el, ax, th0, lo, hi, fz, prob, grav, _kind, tol), kw = captured[0]
     r, n = th0.shape
     out = []
-    # "compiled, earlier pieces": the compiled separations and contact gaps with the NumPy step
-    # QP and onset bisection, as the compiled kind ran before those were compiled too.
-    earlier = S is not C and hasattr(S, "_compiled_step_qp")
-    kinds = ("numpy", "compiled") + (("compiled, earlier pieces",) if earlier else ())
+    # "compiled pieces, NumPy loop": the compiled pieces (separations, features, gaps, step QP,
+    # onset) in the NumPy loop, as the compiled kind ran before the whole loop was compiled.
+    earlier = hasattr(S, "_compiled_loop")
+    kinds = ("numpy", "compiled") + (("compiled pieces, NumPy loop",) if earlier else ())
     for kind in kinds:
-        if kind.startswith("compiled, "):
-            saved = S._compiled_step_qp, S._onset
-            S._compiled_step_qp, S._onset = S._step_qp, loop_onset
-        t = time.perf_counter()
-        sol = C.solve_contact(el, ax, th0, lo, hi, fz, prob, grav, kind.split(",")[0], tol, **kw)
+        if kind.startswith("compiled "):
+            saved = S._compiled_loop
+            S._compiled_loop = numpy_loop
+        t = time.thread_time()
+        sol = C.solve_contact(el, ax, th0, lo, hi, fz, prob, grav, kind.split(" ")[0], tol, **kw)
         out.append(
-            f"{kind} {1e3 * (time.perf_counter() - t) / r:.2f} ms/case ({int((~sol.converged).sum())} left)"
+            f"{kind} {1e3 * (time.thread_time() - t) / r:.2f} ms/case ({int((~sol.converged).sum())} left)"
         )
-        if kind.startswith("compiled, "):
-            S._compiled_step_qp, S._onset = saved
+        if kind.startswith("compiled "):
+            S._compiled_loop = saved
     k = min(n_reference, r)
     idx = np.arange(k)
     sub, sub_g = take_cases(prob, grav, idx, n)
@@ -204,26 +213,42 @@ def single_calls(el: sx.Element, count: int) -> None:
         return [sx.forward_statics(el, axes[i], forces[i], strict=False, **kw) for i in bad]
 
     out = {}
-    features = S._contact_features
-    # (the compiled pieces but the contact features by NumPy: the solve before they were compiled)
-    numpy_features = lambda *a: features(*a[:6], "numpy")  # noqa: E731
-    for label, env, feat in (
-        ("NumPy pieces", "numpy", features),
-        ("compiled pieces", None, features),
-        ("compiled, NumPy features", None, numpy_features),
+    loop = S._compiled_loop
+    # (the compiled pieces in the NumPy loop: the solve before the loop was compiled)
+    for label, env, fn in (
+        ("NumPy pieces", "numpy", loop),
+        ("compiled loop", None, loop),
+        ("compiled pieces, NumPy loop", None, numpy_loop),
     ):
         if env is None:
             os.environ.pop("SELAXIS_BACKEND", None)
         else:
             os.environ["SELAXIS_BACKEND"] = env
-        S._contact_features = feat
+        S._compiled_loop = fn
         calls()  # warm up (loads or compiles the compiled pieces)
         out[label] = (thread_time(calls) / k, calls())
-        S._contact_features = features
+        S._compiled_loop = loop
     os.environ.pop("SELAXIS_BACKEND", None)
     paper = thread_time(lambda: calls(method="fixed-point", self_contact=False)) / k
     free = thread_time(lambda: calls(self_contact=False)) / k
     (t_n, a), (t_c, b), (t_f, c) = out.values()
+    # The constrained solve alone, inside those calls (CPU time of solve_contact, best of two).
+    spent = [0.0]
+    solve = S.solve_contact
+
+    def timed(*args, **kw):  # type: ignore[no-untyped-def]
+        t = time.thread_time()
+        sol = solve(*args, **kw)
+        spent[0] += time.thread_time() - t
+        return sol
+
+    S.solve_contact = timed
+    t_s = np.inf
+    for _ in range(2):
+        spent[0] = 0.0
+        calls()
+        t_s = min(t_s, spent[0] / k)
+    S.solve_contact = solve
     diff_f = max(np.abs(x.theta - y.theta).max() for x, y in zip(b, c, strict=True))
     diff = np.array([np.abs(x.theta - y.theta).max() for x, y in zip(a, b, strict=True)])
     mirror = np.array([np.abs(x.theta - y.theta[::-1]).max() for x, y in zip(a, b, strict=True)])
@@ -232,7 +257,7 @@ def single_calls(el: sx.Element, count: int) -> None:
     conv = sum(bool(x.converged) for x in b)
     print(
         f"single calls, {k} interpenetrating cases of the statics mix (CPU time per call): "
-        f"contact-limited, NumPy pieces {1e3 * t_n:.2f} ms, compiled pieces {1e3 * t_c:.2f} ms "
+        f"contact-limited, NumPy pieces {1e3 * t_n:.2f} ms, compiled loop {1e3 * t_c:.2f} ms "
         f"({t_n / t_c:.1f}x); paper-style fixed point {1e3 * paper:.2f} ms, paper's model "
         f"{1e3 * free:.3f} ms; contact-limited / paper-style: NumPy {t_n / paper:.1f}, compiled "
         f"{t_c / paper:.1f}; {conv}/{k} converged; shapes of the two within 1e-7 rad: {same}, the mirror "
@@ -240,9 +265,10 @@ def single_calls(el: sx.Element, count: int) -> None:
         f"{np.where(diff <= 1e-7, 0.0, np.minimum(diff, mirror)).max():.1e} rad"
     )
     print(
-        f"single calls, the same cases: compiled pieces with the contact features by NumPy "
-        f"{1e3 * t_f:.2f} ms, with them compiled {1e3 * t_c:.2f} ms ({t_f / t_c:.2f}x); largest "
-        f"difference of the shapes {diff_f:.1e} rad"
+        f"single calls, the same cases: compiled pieces in the NumPy loop {1e3 * t_f:.2f} ms, the "
+        f"compiled loop {1e3 * t_c:.2f} ms ({t_f / t_c:.2f}x); largest difference of the shapes "
+        f"{diff_f:.1e} rad; the constrained solve alone (solve_contact) in the compiled loop "
+        f"{1e3 * t_s:.3f} ms per call"
     )
 
 
