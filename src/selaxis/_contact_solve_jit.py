@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _contact_jit
-from ._contact_jit import run_serial
+from ._contact_jit import _case, _scratch, run_serial
 from ._kernel_jit import announce
 
 
@@ -36,26 +36,21 @@ def _onset(
 ) -> None:  # pragma: no cover
     """out[c]: the largest s (to 2**-halvings) with every pair of case c apart or touching
     (phi >= 0) at ``s * th0[c]``; ``tab`` the check's element arrays (ids to flat_tol)."""
-    ids, W, W2, q, V, nv, Nr, nn, Ed, ne, cen, rad, pairs, flat_gap, reach, flat_tol = tab
     m_cases, n = ax.shape
-    th = np.empty((1, n))
-    sep = np.empty((1, pairs.shape[0]))
-    hit = np.zeros(1, dtype=np.bool_)
+    th = np.empty(n)
+    sep = np.empty(tab[12].shape[0])
+    scratch = _scratch(n, tab[4].shape[3])  # (the check's work arrays, once for every halving)
     for c in range(m_cases):
         lo, hi = 0.0, 1.0
-        f = fz[c * has_fz : c * has_fz + 1]
+        f = fz[c * has_fz]
         for _ in range(halvings):
             mid = 0.5 * (lo + hi)
             for i in range(n):
-                th[0, i] = mid * th0[c, i]
+                th[i] = mid * th0[c, i]
             # A yes/no answer (some pair's phi below 0, the check's verdict): it stops at the first
             # such pair and proves the others apart by its bounds, the same answer as the exact
             # separations' minimum, a fraction of the work.
-            run_serial(
-                ax[c : c + 1], th, f, has_fz, ids, W, W2, q, V, nv, Nr, nn, Ed, ne, cen, rad, pairs,
-                flat_gap, reach, flat_tol, 0.0, np.inf, 0.0, True, sep, hit,
-            )  # fmt: skip
-            if not hit[0]:
+            if not _case(ax[c], th, f, has_fz, tab, 0.0, np.inf, 0.0, True, sep, scratch):
                 lo = mid
             else:
                 hi = mid
