@@ -178,3 +178,18 @@ def test_a_single_contact_call_agrees_with_the_numpy_backend(element, monkeypatc
         d = min(np.abs(x.theta - y.theta).max(), np.abs(x.theta - y.theta[::-1]).max())
         assert d <= SAME_SHAPE
         np.testing.assert_array_equal(x.touching, y.touching)
+
+
+def test_touching_is_decided_on_exact_separations(rng):
+    # A batch large enough for the compiled check: its bounds (the flat strip's gap less the
+    # joints' reach) must not call bodies touching that are apart (a long loose coil, where
+    # those bounds come within the touching distance of 1e-4 of the length).
+    from selaxis.contact import CONTACT_TOL, _pair_matrix, pair_separations
+
+    el = sx.Element.uniform(40)
+    axes = np.ones((64, 40), dtype=int)
+    forces = np.stack([rng.uniform(0.1, 0.6, 64), np.zeros(64)], -1)
+    eq = sx.forward_statics(el, axes, forces, strict=False)
+    sep = pair_separations(el, axes, eq.theta, None, exact=True, kind="numpy")
+    expected = np.abs(_pair_matrix(el, sep)) <= 1e3 * CONTACT_TOL * el.length
+    np.testing.assert_array_equal(eq.touching, expected)

@@ -90,6 +90,25 @@ def _loaded_check_kind(backend: str | None, cases: int) -> str:
     return kind
 
 
+def _checked_separations(
+    element: Element, ax_f: NDArray[np.int64], th_f: NDArray[np.float64], fz_f: FrozenShape | None, kind: str
+) -> NDArray[np.float64]:
+    """The separations (M, P) that decide a result's interpenetration and ``touching`` (pairs
+    within ``1e3 * CONTACT_TOL`` of the length): :func:`selaxis.contact.pair_separations`; on the
+    compiled check a pair's lower bound stands in for phi only where it exceeds that distance
+    (the check's default returns any positive bound, and a loose one, the flat strip's gap less
+    the joints' reach, would call apart bodies touching), everywhere else the exact value."""
+    if kind != "compiled":
+        return pair_separations(element, ax_f, th_f, fz_f, kind=kind)
+    from . import _contact_jit
+    from .contact import _writeable
+
+    near = 1e3 * CONTACT_TOL * element.length
+    rot = None if fz_f is None else _writeable(np.broadcast_to(fz_f.rotations, ax_f.shape + (3, 3)))
+    tables = _check_tables(element)
+    return _contact_jit.check(_writeable(ax_f), th_f, rot, tables, near, np.inf, np.inf, False)[0]
+
+
 def _onset(
     element: Element, ax: NDArray[np.int64], theta0: NDArray[np.float64], fz: FrozenShape | None, kind: str
 ) -> NDArray[np.float64]:
@@ -934,7 +953,7 @@ def statics_contact(
     # (the compiled check wherever the compiled solve would run: a re-solve of a few cases on
     # backend "numpy" for the joints need not check them by NumPy)
     kind = solve_kind(backend, ax_f.shape[0])
-    sep = pair_separations(element, ax_f, th_f, fz_f, kind=kind)
+    sep = _checked_separations(element, ax_f, th_f, fz_f, kind)
     limit = CONTACT_TOL * element.length
     bad = np.flatnonzero((sep < -limit).any(-1))
     converged = np.ones(ax_f.shape[0], dtype=bool)
@@ -970,7 +989,7 @@ def statics_contact(
             conv_b[lost] = False
         th_f[bad] = theta_b
         converged[bad], iterations[bad], residual = conv_b, its_b, res_b
-        sep[bad] = pair_separations(element, ax_f[bad], theta_b, fz_b, kind=kind_b)
+        sep[bad] = _checked_separations(element, ax_f[bad], theta_b, fz_b, kind_b)
     touching = _pair_matrix(element, sep)
     return StaticsContact(
         th_f.reshape(-1),
@@ -1015,7 +1034,7 @@ def checked_result(
     batch = theta.shape[:-1]
     ax_f = np.ascontiguousarray(np.asarray(eq.axes).reshape(-1, n))  # type: ignore[attr-defined]
     th_f = theta.reshape(-1, n)
-    sep = pair_separations(element, ax_f, th_f, None, kind=_loaded_check_kind(backend, ax_f.shape[0]))
+    sep = _checked_separations(element, ax_f, th_f, None, _loaded_check_kind(backend, ax_f.shape[0]))
     bad = np.flatnonzero((sep < -CONTACT_TOL * element.length).any(-1))
     touching = np.abs(_pair_matrix(element, sep)) <= 1e3 * CONTACT_TOL * element.length
     changes: dict[str, object] = {}
