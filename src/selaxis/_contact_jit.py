@@ -404,6 +404,13 @@ class CheckTables(NamedTuple):
     no_frozen: NDArray[np.float64]  # (1, N, 3, 3) stand-in for absent frozen rotations
 
 
+def _operand(a: NDArray[Any], dtype: type) -> NDArray[Any]:
+    """``a`` as a C-contiguous, writeable array of ``dtype`` (copied only where it is not): Numba's
+    dispatcher finds no fast match for a read-only array (a result's axes, a broadcast view, a
+    frozen shape's rotations) and resolves the overload again at every call, milliseconds each."""
+    return np.require(a, dtype=dtype, requirements=("C", "W"))
+
+
 def check(
     ax: NDArray[np.int64],
     th: NDArray[np.float64],
@@ -425,9 +432,9 @@ def check(
     fn = run_parallel if m_cases >= PARALLEL_CASES else run_serial
     announce(fn, 5, "the contact check")
     has_fz = 0 if fz is None else 1
-    fz_a = tables.no_frozen if fz is None else np.ascontiguousarray(fz, dtype=np.float64)
+    fz_a = tables.no_frozen if fz is None else _operand(fz, np.float64)
     fn(
-        np.ascontiguousarray(ax, dtype=np.int64), np.ascontiguousarray(th, dtype=np.float64), fz_a,
+        _operand(ax, np.int64), _operand(th, np.float64), fz_a,
         has_fz, *tables[:-1], margin, close, stop, verdict, out, hit,
     )  # fmt: skip
     return out, hit

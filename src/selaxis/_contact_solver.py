@@ -19,7 +19,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._arrays import EPS
-from ._contact_points import _CHOICES, _NEAR, _SLOTS, _contact_features, contact_constraints
+from ._contact_points import (
+    _CHOICES,
+    _FD,
+    _NEAR,
+    _SLOTS,
+    _contact_features,
+    _parallel,
+    contact_constraints,
+    fd_steps,
+)
 from ._joint import JointProblem, JointSolution
 from .contact import (
     CONTACT_TOL,
@@ -63,6 +72,21 @@ def solve_kind(backend: str | None, cases: int) -> str:
 
         if _contact_solve_jit.ready():
             return "compiled"
+    return kind
+
+
+def _loaded_check_kind(backend: str | None, cases: int) -> str:
+    """As :func:`selaxis.contact.check_kind`, and "compiled" for a few cases too where the
+    backend is "auto" and the compiled check is loaded in this process already (no import, no
+    compile; as :func:`selaxis.contact.interpenetrating` decides): a single call's check then
+    costs microseconds, not the NumPy check's millisecond. The separations are the same to
+    round-off."""
+    from . import _kernel
+    from .contact import _check_warm
+
+    kind = check_kind(backend, cases)
+    if kind == "numpy" and _kernel.check_backend(backend) == "auto" and _check_warm():
+        return "compiled"
     return kind
 
 
@@ -337,8 +361,21 @@ def solve_contact(
     iterations = np.zeros(r, dtype=np.int64)
     residual = np.full(r, np.inf)
     rows = np.arange(r)
+    if kind == "compiled" and grav is None and _check_tables(element).V.shape[3] ** 2 >= _SLOTS:
+        # The whole loop compiled, case by case; an iteration it does not cover (a QP to solve
+        # by pseudo-inverse, a non-finite row, a saddle) is handed back to the loop below with
+        # the state it started from.
+        from . import _contact_loop_jit as L
+
+        theta, lam, keys, iterations, residual, status = _compiled_loop(
+            element, ax, theta, lower, upper, frozen, prob, tol, max_iter
+        )
+        converged = status == L.CONVERGED
+        rows = np.flatnonzero(status == L.HANDED_BACK)
+    base = iterations.copy()  # iterations taken before the loop below
     kappa = -prob.model.bend0[:, 0].reshape(r, n)  # where the summed bend is zero: a kink
     for it in range(1, max_iter + 1):
+        rows = rows[base[rows] + it <= max_iter]
         if not rows.size:
             break
         th, lo, hi, kink = theta[rows], lower[rows], upper[rows], kappa[rows]
@@ -370,18 +407,52 @@ def solve_contact(
             & ~(w & (lm < 0.0)).any(-1)
             & sp.complete
         )
-        # A constrained saddle (negative curvature along the contact surface): step off it.
-        saddle, away = _negative_curvature(lagr, jac, w, fixed, scale)
-        off = done & saddle
-        new[off] = _project(th[off], th[off] + 0.05 * away[off], lo[off], hi[off], kink[off])
+        # A constrained saddle (negative curvature along the contact surface): step off it. Only
+        # a case that would stop here needs the test (the others step on anyway).
+        saddle = np.zeros(done.shape, dtype=bool)
+        ask = np.flatnonzero(done)
+        if ask.size:
+            saddle[ask], away = _negative_curvature(lagr[ask], jac[ask], w[ask], fixed[ask], scale[ask])
+            off, away = ask[saddle[ask]], away[saddle[ask]]
+            new[off] = _project(th[off], th[off] + 0.05 * away, lo[off], hi[off], kink[off])
         done &= ~saddle & ~broken
         theta[rows] = np.where(done[:, None], th, new)
         lam[rows], keys[rows] = lm, key
-        iterations[rows] = it
+        iterations[rows] = base[rows] + it
         residual[rows] = kkt
         converged[rows[done]] = True
         rows = rows[~(done | broken)]
     return ContactSolution(theta, converged, iterations, residual)
+
+
+def _compiled_loop(
+    element: Element, ax: NDArray[np.int64], theta: NDArray[np.float64], lower: NDArray[np.float64],
+    upper: NDArray[np.float64], frozen: FrozenShape | None, prob: JointProblem, tol: float, max_iter: int,
+) -> tuple[NDArray[Any], ...]:  # fmt: skip
+    """:func:`selaxis._contact_loop_jit.solve` of R cases from ``theta`` (R, N), the contact
+    onset (no self-weight): angles, multipliers, keys, iterations, residual and status."""
+    from . import _contact_loop_jit as L
+
+    r, n = theta.shape
+    tb = _check_tables(element)
+    m = prob.model
+    f = np.ascontiguousarray(prob.f, dtype=np.float64)
+
+    def per_tendon(a: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.ascontiguousarray(np.broadcast_to(a, f.shape), dtype=np.float64)
+
+    rest = np.zeros(r * n) if prob.rest is None else np.ascontiguousarray(prob.rest, dtype=np.float64)
+    energy = (
+        np.ascontiguousarray(prob.k, dtype=np.float64), f, *(per_tendon(getattr(m, name)) for name in (
+            "d2min", "rho", "delta", "chord_flat", "wrap_p", "wrap_q", "z")),
+        np.ascontiguousarray(m.bend0[:, 0], dtype=np.float64), rest, L.CONVEX_CODES[m.convex],
+    )  # fmt: skip
+    rot = None if frozen is None else np.broadcast_to(frozen.rotations, ax.shape + (3, 3))
+    kf = int(max(tb.nn.max(), tb.ne.max()))
+    return L.solve(
+        ax, tb.ids[np.arange(n), ax], theta, lower, upper, rot, energy, tb, _parallel(element), kf,
+        float(element.length), fd_steps(n), _FD, tol, max_iter, _KKT_RTOL, _SLOTS, _CHOICES,
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -432,6 +503,8 @@ def _step_problems(
     pc, v = _with_choices(_pieces(th, lo, hi, kink), ch)
     step_ = _piece_steps(th[pc.case], lo[pc.case], hi[pc.case], pc, *take_cases(prob, grav, pc.case, n),
                          phi[v], jac[v], phi_hess[v], lm[v], target, kind)  # fmt: skip
+    if pc.case.size == th.shape[0]:  # one piece per case: it is the best
+        return _StepProblems(sep, step_.kkt, step_.broken, ch.complete, phi[v], key[v], step_)
     best = _argmin_reduceat(step_.model, pc.start)
     chosen = _PieceStep(*(getattr(step_, f.name)[best] for f in fields(step_)))
     return _StepProblems(
@@ -458,6 +531,9 @@ def _axis_choices(ties: NDArray[np.int64], cap: int = _CHOICES) -> _Choices:
     without a tie); a case with more than ``cap`` combinations gets the first ``cap`` (the first
     pairs' choices varying fastest) and is marked incomplete."""
     r = ties.shape[0]
+    if (ties == 1).all():  # no tie anywhere (the usual case): one choice per case
+        one = np.arange(r)
+        return _Choices(one, np.zeros(ties.shape, np.int64), one, np.ones(r, dtype=bool))
     total = np.prod(ties.astype(np.float64), -1)
     count = np.minimum(total, cap).astype(np.intp)
     start = np.cumsum(count) - count
@@ -472,6 +548,8 @@ def _with_choices(pc: _Pieces, ch: _Choices) -> tuple[_Pieces, NDArray[np.intp]]
     """The pieces of every kink piece with every choice of tied axes of its case, and each new
     piece's choice row."""
     r = pc.start.size
+    if pc.case.size == r and ch.case.size == r:  # one piece and one choice per case
+        return pc, ch.start
     kinks = np.diff(np.append(pc.start, pc.case.size))
     choices = np.diff(np.append(ch.start, ch.case.size))
     count = kinks * choices
@@ -501,6 +579,9 @@ def _pieces(
     between their limits (2^K pieces for K such joints); a kink on a limit has one side only."""
     r = th.shape[0]
     at_k = th == kink
+    if not at_k.any():  # no joint on a kink (the usual case): one piece per case
+        one = np.arange(r)
+        return _Pieces(one, np.ones(th.shape), at_k, one)
     two = at_k & (th > lo) & (th < hi)
     base = np.where(at_k & (th >= hi), -1.0, 1.0)
     count = 2 ** two.sum(-1)
@@ -584,6 +665,8 @@ def _piece_steps(
 
 def _argmin_reduceat(values: NDArray[np.float64], start: NDArray[np.intp]) -> NDArray[np.intp]:
     """Index of the smallest value of each group of consecutive rows (groups start at ``start``)."""
+    if start.size == values.size:  # a row per group
+        return np.arange(start.size)
     group = np.repeat(np.arange(start.size), np.diff(np.append(start, values.size)))
     return np.lexsort((values, group))[start]
 
@@ -848,7 +931,9 @@ def statics_contact(
     ax_f = np.ascontiguousarray(np.broadcast_to(ax, batch + (n,)).reshape(-1, n))
     fz_f = None if fz is None else fz.flattened(batch)
     th_f = theta.reshape(-1, n).copy()
-    kind = check_kind(backend, ax_f.shape[0])
+    # (the compiled check wherever the compiled solve would run: a re-solve of a few cases on
+    # backend "numpy" for the joints need not check them by NumPy)
+    kind = solve_kind(backend, ax_f.shape[0])
     sep = pair_separations(element, ax_f, th_f, fz_f, kind=kind)
     limit = CONTACT_TOL * element.length
     bad = np.flatnonzero((sep < -limit).any(-1))
@@ -930,7 +1015,7 @@ def checked_result(
     batch = theta.shape[:-1]
     ax_f = np.ascontiguousarray(np.asarray(eq.axes).reshape(-1, n))  # type: ignore[attr-defined]
     th_f = theta.reshape(-1, n)
-    sep = pair_separations(element, ax_f, th_f, None, kind=check_kind(backend, ax_f.shape[0]))
+    sep = pair_separations(element, ax_f, th_f, None, kind=_loaded_check_kind(backend, ax_f.shape[0]))
     bad = np.flatnonzero((sep < -CONTACT_TOL * element.length).any(-1))
     touching = np.abs(_pair_matrix(element, sep)) <= 1e3 * CONTACT_TOL * element.length
     changes: dict[str, object] = {}
