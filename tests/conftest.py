@@ -10,6 +10,11 @@ from hypothesis import settings
 from hypothesis import strategies as st
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+# Numba's threads (the OpenMP layer) spin for a while after each threaded call by default: with
+# two pytest-xdist workers on two cores that spinning took the CPU the other worker needed (a
+# two-step plan: 3.5 s of CPU spinning, 1.9 s waiting passively; the same threads, the same bits).
+# Set before the first threaded call loads the OpenMP runtime; subprocesses inherit it.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 # Property tests draw new examples on every run where they are developed; CI (.ci/run sets
 # SELAXIS_CI) draws the same ones every time, so that what lands is what was run here, and a
