@@ -388,7 +388,10 @@ def test_the_serial_and_threaded_kernels_have_their_own_cache_entries():
 
 def test_the_rows_kernel_gives_the_same_bits_on_threads_and_serially(compiled, element, monkeypatch):
     # A frozen reference takes the rows kernel; from PARALLEL_ROWS rows it runs on threads, below
-    # serially: the same row gives the same bits either way (each row is solved alone).
+    # serially: the same row gives the same bits either way (each row is solved alone). The
+    # kernels' own rows, the contact step apart (as the other kernel tests here): under the
+    # self-contact default ~20 of these random frozen shapes took the contact solve's SLSQP
+    # fallback, 11 of the test's 12 s of CPU, none of it the rows kernel.
     from selaxis import _kernel_jit
 
     calls = []
@@ -400,9 +403,11 @@ def test_the_rows_kernel_gives_the_same_bits_on_threads_and_serially(compiled, e
     )
     c = _kernel_jit.PARALLEL_ROWS // element.n_segments + 50
     axes, forces, kw = _cases(element, np.random.default_rng(3), c, frozen=True, rest=False)
-    big = forward_statics(element, axes, forces, backend="compiled", strict=False, **kw)
+    big = forward_statics(element, axes, forces, backend="compiled", strict=False, self_contact=False, **kw)
     small_kw = {"frozen": FrozenShape(kw["frozen"].rotations[:300], kw["frozen"].bend[:300])}
-    small = forward_statics(element, axes[:300], forces[:300], backend="compiled", strict=False, **small_kw)
+    small = forward_statics(
+        element, axes[:300], forces[:300], backend="compiled", strict=False, self_contact=False, **small_kw
+    )
     assert [c for c in calls if c.startswith("run")] == ["run", "run_serial"]
     for name in ("theta", "tip", "energy", "residual", "converged", "stable", "at_limit"):
         np.testing.assert_array_equal(getattr(big, name)[:300], getattr(small, name), err_msg=name)
