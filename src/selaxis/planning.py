@@ -37,6 +37,7 @@ from .geometry import Element
 from .gravity import one_gravity
 from .kinematics import FrozenShape, TipPose, forward_kinematics
 from .sequences import MeltState, _states, run_sequence
+from .statics import Equilibrium
 from .tendons import ConvexModel, _check_convex
 from .workspace import melt_options, solve_paths, sweep_statics
 
@@ -246,26 +247,64 @@ class _Choice:
     reaches: bool
 
 
-def _sequence_errors(element: Element, goal: _Goal, seqs: _Sequences) -> tuple[_Errors, NDArray[np.bool_]]:
-    """Errors of batched sequences and whether each is usable (B,): False where any step's
-    equilibrium is unconverged or unstable."""
-    B, k = seqs.tendon.shape
-    frozen = FrozenShape.flat(element).flattened((B,))
-    ok = np.ones(B, dtype=bool)
-    for j in range(k):
-        f = np.zeros((B, element.n_tendons))
-        f[np.arange(B), seqs.tendon[:, j]] = seqs.force[:, j]
-        # shapes whose bodies would interpenetrate are unusable (docs/workspace.md, self-contact)
-        eq, usable, _ = sweep_statics(element, seqs.axes[:, j], f, frozen, **goal.statics)
+@dataclass(frozen=True)
+class _Prefix:
+    """The state of a batch of sequences after their first ``steps`` steps (internal)."""
+
+    steps: int
+    frozen: FrozenShape  # (B,): the reference after those steps
+    ok: NDArray[np.bool_]  # (B,): every one of those steps usable
+
+    def take(self, index: NDArray[np.intp]) -> _Prefix:
+        return _Prefix(self.steps, self.frozen.take(index), self.ok[index])
+
+
+def _prefix(
+    element: Element, goal: _Goal, seqs: _Sequences, steps: int, start: _Prefix | None = None
+) -> _Prefix:
+    """The state after the first ``steps`` steps of ``seqs``, from ``start`` (None: the flat
+    strip). Each case is solved alone, so it is the same state in any batch."""
+    B = seqs.tendon.shape[0]
+    if start is None:
+        start = _Prefix(0, FrozenShape.flat(element).flattened((B,)), np.ones(B, dtype=bool))
+    frozen, ok = start.frozen, start.ok.copy()
+    for j in range(start.steps, steps):
+        eq, usable = _step(element, goal, seqs, j, frozen)
         ok &= usable
-        last = frozen
         frozen = frozen.frozen_with(element, seqs.axes[:, j], eq.theta)
-    return goal.errors(element, seqs.axes[:, -1], eq.theta, last, eq.tip), ok
+    return _Prefix(steps, frozen, ok)
 
 
-def _sequence_cost(element: Element, goal: _Goal, seqs: _Sequences) -> NDArray[np.float64]:
-    """Cost of batched sequences, shape (B,); inf where a step is unstable or unconverged."""
-    err, ok = _sequence_errors(element, goal, seqs)
+def _step(
+    element: Element, goal: _Goal, seqs: _Sequences, j: int, frozen: FrozenShape
+) -> tuple[Equilibrium, NDArray[np.bool_]]:
+    """Step ``j`` of every sequence from the references ``frozen``: its equilibria and usable."""
+    B = seqs.tendon.shape[0]
+    f = np.zeros((B, element.n_tendons))
+    f[np.arange(B), seqs.tendon[:, j]] = seqs.force[:, j]
+    # shapes whose bodies would interpenetrate are unusable (docs/workspace.md, self-contact)
+    eq, usable, _ = sweep_statics(element, seqs.axes[:, j], f, frozen, **goal.statics)
+    return eq, usable
+
+
+def _sequence_errors(
+    element: Element, goal: _Goal, seqs: _Sequences, start: _Prefix | None = None
+) -> tuple[_Errors, NDArray[np.bool_]]:
+    """Errors of batched sequences and whether each is usable (B,): False where any step's
+    equilibrium is unconverged or unstable. ``start``: the state after their first steps, which
+    are then not solved again (fewer steps than the sequences have)."""
+    k = seqs.tendon.shape[1]
+    before = _prefix(element, goal, seqs, k - 1, start)
+    eq, usable = _step(element, goal, seqs, k - 1, before.frozen)
+    return goal.errors(element, seqs.axes[:, -1], eq.theta, before.frozen, eq.tip), before.ok & usable
+
+
+def _sequence_cost(
+    element: Element, goal: _Goal, seqs: _Sequences, start: _Prefix | None = None
+) -> NDArray[np.float64]:
+    """Cost of batched sequences, shape (B,); inf where a step is unstable or unconverged
+    (``start``: :func:`_sequence_errors`)."""
+    err, ok = _sequence_errors(element, goal, seqs, start)
     return np.where(ok, goal.cost(err), np.inf)
 
 
@@ -281,26 +320,30 @@ def _refine(
     """Coordinate-wise batched golden-section search of every step's force.
 
     ``seqs.force`` (B, k) is the start; ``lo``, ``hi`` (B, k) the first brackets. Returns the
-    sequences with the refined forces, never worse than the start.
+    sequences with the refined forces, never worse than the start. While step j's force is
+    searched the steps before it are fixed: their state is solved once, not at every trial.
     """
     axes, tendon, force = seqs.axes, seqs.tendon, seqs.force.copy()
     best = _sequence_cost(element, goal, seqs)
     twice = _Sequences(np.concatenate([axes, axes]), np.concatenate([tendon, tendon]), force)
+    both = np.tile(np.arange(len(tendon)), 2)
     width = hi - lo
     for r in range(rounds):
         for j in range(force.shape[1]):
+            before = _prefix(element, goal, _Sequences(axes, tendon, force), j) if j else None
+            before_twice = before.take(both) if before else None
             a = np.clip(force[:, j] - width[:, j] / 2 ** (2 * r), 0.0, force_max) if r else lo[:, j]
             b = np.clip(force[:, j] + width[:, j] / 2 ** (2 * r), 0.0, force_max) if r else hi[:, j]
             for _ in range(_GOLDEN_ITERATIONS):
                 c, d = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
                 trial = np.concatenate([force, force])
                 trial[:, j] = np.concatenate([c, d])
-                fc, fd = np.split(_sequence_cost(element, goal, replace(twice, force=trial)), 2)
+                fc, fd = np.split(_sequence_cost(element, goal, replace(twice, force=trial), before_twice), 2)
                 left = fc < fd
                 b, a = np.where(left, d, b), np.where(left, a, c)
             x = force.copy()
             x[:, j] = (a + b) / 2
-            fx = _sequence_cost(element, goal, _Sequences(axes, tendon, x))
+            fx = _sequence_cost(element, goal, _Sequences(axes, tendon, x), before)
             better = fx < best
             force[better], best[better] = x[better], fx[better]
     return _Sequences(axes, tendon, force)
