@@ -44,32 +44,38 @@ BATCH_SHAPES = [(), (1,), (3, 2)]
 
 
 #: pytest-xdist groups that take longest, handed out first, longest first (CPU seconds of each on a
-#: 2-core machine, measured with the per-test CPU time, in brackets), so that no worker is left
-#: with a long one while the other has finished (a group not listed comes after these, in
-#: collection order). Only the order: every test runs. A name ending in "-" is a prefix (the
-#: README's commands are one group each: tests/test_readme.py). test_lint is ~1 s with mypy's
-#: cache, 12 s or more on a clean clone (CI), so it goes early.
+#: 2-core machine, measured with the per-test CPU time (process and reaped children, so Chromium
+#: and job processes count), in brackets), so that no worker is left with a long one while the
+#: other has finished (a group not listed comes after these, in collection order). Only the
+#: order: every test runs. A name ending in "-" is a prefix (the README's commands are one group
+#: each: tests/test_readme.py). test_lint is ~1 s with mypy's cache, 12 s or more on a clean clone
+#: (CI), so it goes early. xdist gives each worker two groups at the start, then one more each
+#: time it finishes one.
 SLOW_GROUPS = (
-    "design",  # test_design and test_distributed (47)
-    "browser",  # Chromium's CPU included (21)
-    "test_explore_api",  # (15)
-    "test_calibration",  # (15)
-    "test_robust_planning",  # (14)
+    "design",  # test_design and test_distributed (23)
+    "browser",  # Chromium's CPU included (18)
+    "test_calibration",  # (13)
+    "test_explore_api",  # job processes included (12)
+    "test_reliability",  # (11)
     "test_lint",
-    "test_contact",  # (12)
-    "test_planning",  # (11)
-    "readme-design-",  # (10)
-    "test_single_calls",  # (10)
-    "test_examples",  # (7)
-    "test_cli_figures",  # (7)
-    "test_figures_layering",  # (6)
-    "test_uncertainty",  # (6)
-    "test_reliability",  # (6)
-    "readme-plan-",  # (5 each)
-    "test_mujoco_dynamics",  # (5)
-    "readme-animate-",  # (4)
+    "test_contact",  # (8)
+    "test_robust_planning",  # (7)
+    "test_single_calls",  # (7)
+    "test_cli_figures",  # (5)
+    "test_uncertainty",  # (5)
+    "test_figures_layering",  # (5)
+    "readme-design-",  # (4)
+    "test_planning",  # (4)
     "test_mujoco",  # (4)
-    "test_statics",  # (4)
+    "readme-animate-",  # (3)
+    "test_tendons",  # (3)
+    "test_examples",  # (3)
+    "test_mujoco_dynamics",  # (3)
+    "test_statics",  # (3)
+    "test_contact_check",  # (3)
+    "test_plotting",  # (3)
+    "test_backends",  # (2)
+    "readme-plan-",  # (2 each)
 )
 
 
