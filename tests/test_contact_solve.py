@@ -193,3 +193,26 @@ def test_touching_is_decided_on_exact_separations(rng):
     sep = pair_separations(el, axes, eq.theta, None, exact=True, kind="numpy")
     expected = np.abs(_pair_matrix(el, sep)) <= 1e3 * CONTACT_TOL * el.length
     np.testing.assert_array_equal(eq.touching, expected)
+
+
+@pytest.mark.parametrize(
+    ("module", "sources"),
+    [
+        ("_contact_solve_jit", ("_contact_jit",)),
+        ("_contact_loop_jit", ("_contact_jit", "_contact_solve_jit")),
+    ],
+)
+def test_compiled_modules_name_the_compiled_code_they_link(module, sources):
+    """Numba's cache is keyed by the time stamp of a function's own file, not of the compiled
+    functions it calls from other modules: a change of those must come with a new
+    DEPENDS_DIGEST in the caller's file (which invalidates its cache)."""
+    import hashlib
+    import importlib
+    from pathlib import Path
+
+    h = hashlib.sha256()
+    for name in sources:
+        h.update(Path(importlib.import_module(f"selaxis.{name}").__file__).read_bytes())
+    digest = h.hexdigest()[:16]
+    mod = importlib.import_module(f"selaxis.{module}")
+    assert mod.DEPENDS_DIGEST == digest, f"set DEPENDS_DIGEST = {digest!r} in {module}.py"

@@ -19,10 +19,11 @@ memory. The float operations follow the NumPy functions' order; eigen-decomposit
 pseudo-inverses come from another LAPACK call, so results agree to round-off, not bit for bit
 (tests/test_contact_solve.py).
 
-Cached on disk like :mod:`selaxis._kernel_jit`. Numba keys a cache entry on its own file only:
-its code links the compiled pieces of the modules it calls, so after an edit of one of those
-(:mod:`selaxis._contact_jit`, :mod:`selaxis._contact_solve_jit`) delete this module's cache
-files (``__pycache__/_contact_loop_jit.*.nbi``, ``.nbc``); a fresh clone compiles them afresh.
+Cached on disk like :mod:`selaxis._kernel_jit`. Numba keys a cache entry on its own file only,
+while its code links the compiled pieces of the modules it calls: :data:`DEPENDS_DIGEST` names
+their sources, so that an edit of one of them (:mod:`selaxis._contact_jit`,
+:mod:`selaxis._contact_solve_jit`) must change this file too (a test checks the digest), which
+invalidates its cache.
 """
 
 from __future__ import annotations
@@ -36,6 +37,10 @@ from numpy.typing import NDArray
 from ._contact_jit import CheckTables, _bodies, _case, _feature_gaps, _key, _scratch
 from ._contact_solve_jit import _features, _step_qp
 from ._kernel_jit import announce
+
+#: The first 16 hex digits of the sha256 of ``_contact_jit.py`` and ``_contact_solve_jit.py``
+#: read one after the other (see the module's docstring; tests/test_contact_solve.py).
+DEPENDS_DIGEST = "d57789d00efc0260"
 
 #: Status of a case after :func:`solve`: converged; stopped unconverged (iteration cap); handed
 #: back to the NumPy loop at the iteration it could not take (its state as that iteration found it).

@@ -29,6 +29,12 @@ from . import _contact_jit
 from ._contact_jit import _case, _scratch, run_serial
 from ._kernel_jit import announce
 
+#: The first 16 hex digits of the sha256 of ``_contact_jit.py``, whose compiled pieces this
+#: module's code links. Numba's disk cache is keyed by this file's time stamp alone, so a change
+#: there must change this file too, or stale code would load: tests/test_contact_solve.py checks
+#: that the digest is current.
+DEPENDS_DIGEST = "97d80a9d1ebd06e3"
+
 
 @numba.njit(cache=True, error_model="numpy")
 def _onset(
