@@ -53,9 +53,10 @@ def _assert_same_bits(one, batch, i: int | None) -> None:
 def test_single_forward_calls_give_the_batch_bits(element, self_contact, monkeypatch):
     """One call per case (plain Python or the compiled serial kernel, the check compiled or
     NumPy) against the compiled batch, which checks all cases at once; and against the batch
-    machinery run on one case. The contact solve of the cases that interpenetrate is the
-    XX, so those are
-    bit for bit against the batch of one, which hands the case off as the single call does."""
+    machinery run on one case. A case that interpenetrates goes to the contact solve from the
+    fused path's equilibrium (not solved again), alone or in a batch: bit for bit against the
+    batch of one, and against the compiled batch to the solve's tolerance with its flags (the
+    NumPy backend's too: it starts from the row code's bits)."""
     axes, forces = _cases(element, 90, 3)
     batch = _quiet(
         sx.forward_statics, element, axes, forces, strict=False, self_contact=self_contact, backend="compiled"
@@ -63,6 +64,14 @@ def test_single_forward_calls_give_the_batch_bits(element, self_contact, monkeyp
     if self_contact:
         touching = batch.self_contact
         assert 5 <= touching.sum() <= 60  # both kinds of case
+        ref = sx.forward_statics(element, axes, forces, strict=False, backend="numpy")
+        for name in ("converged", "stable", "touching"):
+            np.testing.assert_array_equal(getattr(batch, name), getattr(ref, name), err_msg=name)
+        np.testing.assert_allclose(batch.theta, ref.theta, rtol=0, atol=1e-9)
+        assert (
+            batch.converged[touching].mean() > 0.9
+            and (batch.residual[touching & batch.converged] < 1e-3).all()
+        )
     for warm in (True, False):  # the check compiled (loaded by the batch) or NumPy's
         if not warm:
             monkeypatch.setattr(contact, "_check_warm", lambda: False)
@@ -74,6 +83,7 @@ def test_single_forward_calls_give_the_batch_bits(element, self_contact, monkeyp
             if solved_with_contact:
                 np.testing.assert_allclose(one.theta, batch.theta[i], rtol=0, atol=1e-7)
                 np.testing.assert_array_equal(one.touching, batch.touching[i])
+                assert (one.converged, one.stable) == (batch.converged[i], batch.stable[i])
             else:
                 _assert_same_bits(one, batch, i)
             if i % 5 == 0 or solved_with_contact:

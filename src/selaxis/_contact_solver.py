@@ -920,26 +920,38 @@ def statics_contact(
     grav: GravityModel | None,
     tol: float,
     backend: str | None = None,
+    checked: bool = False,
+    restart: Callable[[NDArray[np.intp]], NDArray[np.float64] | None] | None = None,
 ) -> StaticsContact:
     """Check solved joint angles ``theta`` (flat rows (M * N,), any backend) for
     interpenetration and re-solve the cases that do: :func:`solve_contact` on all of them at
     once, the SLSQP minimisation (:func:`constrained_equilibrium`) on any it leaves unconverged.
 
-    ``prob`` is the batch's joint problem, ``grav`` its gravity model (or None).
+    ``prob`` is the batch's joint problem, ``grav`` its gravity model (or None); ``checked``:
+    every case is known to interpenetrate (the caller's check found it), none is checked again;
+    ``restart(bad)``: the start of the contact solve of the cases ``bad`` (R, N) in place of their
+    ``theta`` (or None: ``theta``).
     """
     n = element.n_segments
     ax_f = np.ascontiguousarray(np.broadcast_to(ax, batch + (n,)).reshape(-1, n))
     fz_f = None if fz is None else fz.flattened(batch)
     th_f = theta.reshape(-1, n).copy()
-    # (the compiled check wherever the compiled solve would run: a re-solve of a few cases on
-    # backend "numpy" for the joints need not check them by NumPy)
-    kind = solve_kind(backend, ax_f.shape[0])
-    sep = pair_separations(element, ax_f, th_f, fz_f, kind=kind)
     limit = CONTACT_TOL * element.length
-    bad = np.flatnonzero((sep < -limit).any(-1))
+    if checked:  # (all rows are re-solved below, and their separations computed afresh there)
+        bad = np.arange(ax_f.shape[0])
+        sep = np.empty((ax_f.shape[0], _all_pairs(n + 1).shape[0]))
+    else:
+        # (the compiled check wherever the compiled solve would run: a re-solve of a few cases
+        # on backend "numpy" for the joints need not check them by NumPy)
+        sep = pair_separations(element, ax_f, th_f, fz_f, kind=solve_kind(backend, ax_f.shape[0]))
+        bad = np.flatnonzero((sep < -limit).any(-1))
     converged = np.ones(ax_f.shape[0], dtype=bool)
     iterations = np.zeros(ax_f.shape[0], dtype=np.int64)
     residual = np.zeros(bad.size)
+    if bad.size and restart is not None:
+        again = restart(bad)
+        if again is not None:
+            th_f[bad] = again
     if bad.size:
         lower, upper = prob.lower.reshape(-1, n)[bad], prob.upper.reshape(-1, n)[bad]
         fz_b = None if fz_f is None else fz_f.take(bad)
@@ -1005,19 +1017,27 @@ _E = TypeVar("_E")
 
 
 def checked_result(
-    element: Element, eq: _E, resolve: Callable[[NDArray[np.intp]], _E], backend: str | None
+    element: Element,
+    eq: _E,
+    resolve: Callable[[NDArray[np.intp]], _E],
+    backend: str | None,
+    bad: NDArray[np.intp] | None = None,
 ) -> _E:
     """A forward-statics result from the flat reference (any backend) with the contact check:
     ``touching`` filled in, and the cases that interpenetrate replaced by ``resolve(rows)`` (their
-    flat indices), which solves them with contact."""
+    flat indices), which solves them with contact. ``bad``: those rows, known to the caller, when
+    they are all of ``eq``'s (a single case found interpenetrating); then nothing is checked."""
     n = element.n_segments
     theta = np.asarray(eq.theta)  # type: ignore[attr-defined]
     batch = theta.shape[:-1]
-    ax_f = np.ascontiguousarray(np.asarray(eq.axes).reshape(-1, n))  # type: ignore[attr-defined]
-    th_f = theta.reshape(-1, n)
-    sep = pair_separations(element, ax_f, th_f, None, kind=_loaded_check_kind(backend, ax_f.shape[0]))
-    bad = np.flatnonzero((sep < -CONTACT_TOL * element.length).any(-1))
-    touching = np.abs(_pair_matrix(element, sep)) <= 1e3 * CONTACT_TOL * element.length
+    if bad is None:
+        ax_f = np.ascontiguousarray(np.asarray(eq.axes).reshape(-1, n))  # type: ignore[attr-defined]
+        th_f = theta.reshape(-1, n)
+        sep = pair_separations(element, ax_f, th_f, None, kind=_loaded_check_kind(backend, ax_f.shape[0]))
+        bad = np.flatnonzero((sep < -CONTACT_TOL * element.length).any(-1))
+        touching = np.abs(_pair_matrix(element, sep)) <= 1e3 * CONTACT_TOL * element.length
+    else:
+        touching = np.zeros((int(np.prod(batch)), n + 1, n + 1), dtype=bool)  # all rows in bad
     changes: dict[str, object] = {}
     if bad.size:
         sub = resolve(bad)

@@ -14,6 +14,7 @@ inverse statics finds the forces that hold a given theta.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any, Literal, cast
 
@@ -23,10 +24,10 @@ from numpy.typing import ArrayLike, NDArray
 from . import _kernel
 from ._arrays import FORCE_LIMIT_N, as_float_array, as_forces, positive_integer, positive_number
 from ._errors import ConvergenceError, InputError
-from ._joint import JointProblem, diagnose, solve_energy, solve_fixed_point
+from ._joint import JointProblem, JointSolution, diagnose, solve_energy, solve_fixed_point
 from .contact import check_contact_size, checked_result, statics_contact, touching_apart, verdict_kind
 from .geometry import Element, as_axes
-from .gravity import GravityModel, as_gravity, coupled_diagnosis, gravity_energy, solve_coupled
+from .gravity import GravityModel, as_gravity, case_rows, coupled_diagnosis, gravity_energy, solve_coupled
 from .kinematics import FrozenShape, TipPose, _chain, _check_frozen, cases_shape
 from .tendons import ConvexModel, _check_convex, joint_limits, slope_convex, span_model
 
@@ -589,21 +590,37 @@ def contact_checked(
     """Forward statics with self-contact from the paper's equilibria ``fast`` from the flat
     reference (the fused row code's): each shape checked (compiled where the check is loaded,
     :func:`selaxis.contact.verdict_kind`), and the cases that interpenetrate solved again with
-    contact, from the NumPy solve of their joints (what every batch size starts the contact
-    solve from, so a case gives the same bits alone and in a batch). ``apart_checked``: ``fast``
-    is one case already found to interpenetrate (:func:`_flat_fused` with ``check``)."""
+    contact, the constrained solve started from their equilibria in ``fast`` (not solved again:
+    every fused path, plain Python, the serial and the parallel kernel, gives the same bits, so a
+    case gives the same bits alone and in a batch). ``apart_checked``: ``fast`` is one case
+    already found to interpenetrate (:func:`_flat_fused` with ``check``), not checked again."""
     if fast.theta.ndim == 1 and not apart_checked:  # one case: its check alone, then contact
         touching = touching_apart(element, fast.axes, fast.theta, verdict_kind(backend, 1))
         if touching is not None:
             return replace(fast, touching=touching)
     n, m = element.n_segments, element.n_tendons
     ax_c, f_c = fast.axes.reshape(-1, n), fast.forces.reshape(-1, m)
+    th_c, its_c = fast.theta.reshape(-1, n), np.asarray(fast.iterations).reshape(-1)
 
     def again(i: NDArray[np.intp]) -> Equilibrium:  # the cases that interpenetrate
         return _solve(element, ax_c[i], f_c[i], "energy", None, convex, tol, max_iter, strict, None, None,
-                      True, "numpy", "numpy")  # fmt: skip
+                      True, "numpy", "numpy", start=(th_c[i], its_c[i]))  # fmt: skip
 
-    return checked_result(element, fast, again, verdict_kind(backend, ax_c.shape[0]))
+    known = np.zeros(1, dtype=np.intp) if apart_checked else None
+    return checked_result(element, fast, again, verdict_kind(backend, ax_c.shape[0]), known)
+
+
+def _row_start(
+    prob: JointProblem, n: int, tol: float, max_iter: int | None
+) -> Callable[[NDArray[np.intp]], NDArray[np.float64] | None]:
+    """The joints of cases ``bad`` solved by the row code in plain Python (the bits of the fused
+    and the compiled paths), (R, N); None where plain Python's math refused absurd values."""
+
+    def start(bad: NDArray[np.intp]) -> NDArray[np.float64] | None:
+        rows = _kernel.solve(prob.take(case_rows(bad, n)), tol, max_iter or 200, "python")
+        return None if rows is None else rows[0].theta.reshape(-1, n)
+
+    return start
 
 
 def _solve(
@@ -621,9 +638,13 @@ def _solve(
     self_contact: bool,
     wanted: str,
     backend: str | None,
+    start: tuple[NDArray[np.float64], NDArray[np.int64]] | None = None,
 ) -> Equilibrium:
     """Forward statics over a built joint problem (any reference, gravity, the fixed point,
-    self-contact), for the arguments :func:`forward_statics` checked (``wanted`` its backend)."""
+    self-contact), for the arguments :func:`forward_statics` checked (``wanted`` its backend).
+    ``start``: the cases' equilibria of the paper's model (R, N) and their iteration counts (R,),
+    already solved (by the fused row code) and found to interpenetrate: the joints are not solved
+    again, and every case goes to the contact solve from there, unchecked."""
     extra = () if g_vec is None else (g_vec.shape[:-1],)
     built = _problem(element, axes, forces, frozen, convex, *extra, rest=rest)
     ax, f, fz, batch, prob = built.axes, built.forces, built.frozen, built.batch, built.joints
@@ -631,11 +652,19 @@ def _solve(
     # The row solver (plain Python or compiled) covers the separable energy method; self-weight,
     # self-contact and the fixed point run on NumPy whatever the backend asked for.
     separable = grav is None and method == "energy"
-    kind = _kernel.choose(wanted, prob.k.shape[0]) if separable else "numpy"
+    kind = _kernel.choose(wanted, prob.k.shape[0]) if separable and start is None else "numpy"
     # Overflow can only come from absurd inputs; it is caught below as non-finite results.
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         rows = _kernel.solve(prob, tol, max_iter or 200, kind) if kind != "numpy" else None
-        if rows is not None:
+        if start is not None:  # solved already (the joints of each case are independent)
+            theta0, its0 = start
+            n = element.n_segments
+            sol = JointSolution(
+                np.ascontiguousarray(theta0, dtype=np.float64).reshape(-1),
+                np.repeat(np.asarray(its0, dtype=np.int64).reshape(-1), n),
+                np.ones(theta0.size, dtype=bool),
+            )
+        elif rows is not None:
             sol, diag = rows
         elif grav is not None:  # self-weight couples the joints
             sol = solve_coupled(prob, grav, tol=tol, max_iter=max_iter or 200)
@@ -645,7 +674,13 @@ def _solve(
             sol = solve_fixed_point(prob, tol=tol, max_iter=max_iter or 1000)
         contact = None
         if self_contact:
-            contact = statics_contact(element, ax, batch, sol.theta, fz, prob, grav, tol, backend)
+            # From the NumPy solve, the contact solve starts where the row code would have put the
+            # joints (its bits, not NumPy's round-off): where a shape has two mirror-image contact
+            # minima the last bit of the start picks one, and every backend must pick the same.
+            fresh = separable and rows is None and start is None  # the NumPy solve ran
+            restart = _row_start(prob, element.n_segments, tol, max_iter) if fresh else None
+            contact = statics_contact(element, ax, batch, sol.theta, fz, prob, grav, tol, backend,
+                                      start is not None, restart)  # fmt: skip
         if contact is not None:  # bodies are slabs: re-solve the cases that interpenetrate
             sol = contact.merge(sol)
         theta = sol.theta
