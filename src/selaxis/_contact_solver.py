@@ -439,7 +439,9 @@ def _compiled_loop(
     f = np.ascontiguousarray(prob.f, dtype=np.float64)
 
     def per_tendon(a: NDArray[np.float64]) -> NDArray[np.float64]:
-        return np.ascontiguousarray(np.broadcast_to(a, f.shape), dtype=np.float64)
+        if a.shape != f.shape:  # (np.broadcast_to costs more than the rest of this for one case)
+            a = np.broadcast_to(a, f.shape)
+        return np.ascontiguousarray(a, dtype=np.float64)
 
     rest = np.zeros(r * n) if prob.rest is None else np.ascontiguousarray(prob.rest, dtype=np.float64)
     energy = (
