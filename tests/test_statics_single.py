@@ -197,3 +197,16 @@ def test_the_verdict_kind_takes_the_loaded_check_only_under_auto(monkeypatch):
         monkeypatch.setenv("SELAXIS_BACKEND", "numpy")
         assert contact.verdict_kind(None, 1) == "numpy"
         monkeypatch.delenv("SELAXIS_BACKEND")
+
+
+def test_a_single_case_of_other_input_types_is_checked_before_the_hand_off(element):
+    """One case whose inputs the plain path does not take (an object array of forces) goes
+    through the fused batch code; it too is checked before the contact solve takes it unchecked:
+    the plain call's bits whether or not it meets contact."""
+    axes, forces = _cases(element, 40, 3)
+    touching = sx.forward_statics(element, axes, forces, strict=False).self_contact
+    assert touching.any() and not touching.all()
+    for i in range(len(axes)):
+        plain = sx.forward_statics(element, axes[i], forces[i], strict=False)
+        other = sx.forward_statics(element, axes[i], np.array(forces[i], dtype=object), strict=False)
+        _assert_same_bits(other, plain, None)

@@ -327,7 +327,7 @@ def _flat_fused(
     where it is loaded (:func:`selaxis._kernel.choose_single`, the same bits); None where the backend
     chosen is NumPy (or plain Python's math refused absurd values), and the caller solves. With
     ``check``, one case's shape is checked for self-contact too: ``touching`` filled in where no
-    bodies interpenetrate (None where some do: the caller solves it with contact)."""
+    bodies interpenetrate (None where some do: the caller solves it with contact, unchecked)."""
     if not isinstance(element, Element):
         return None
     n, m = element.n_segments, element.n_tendons
@@ -373,6 +373,9 @@ def _flat_fused(
         if out is None:
             return None
         _check_finite(out)
+        if check and batch == ():  # one case of other input types: checked as the plain one above
+            touching = touching_apart(element, ax_b, out[0, :n], verdict_kind(wanted, 1))
+            return _fused_equilibrium(out, ax_b, f_b, batch, n, strict, touching)
     return _fused_equilibrium(out, ax_b, f_b, batch, n, strict)
 
 
