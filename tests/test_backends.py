@@ -174,12 +174,15 @@ def test_the_lockstep_order_gives_the_bits_of_the_case_by_case_order(element, se
 )
 def test_compiled_batches_of_every_shape(compiled, element, shapes):
     """The batched kernel's arrays become the Equilibrium's fields at the batch shape, broadcast
-    inputs included, as the NumPy path makes them."""
+    inputs included, as the NumPy path makes them. (The kernels' own rows: a contact-limited
+    shape is a minimisation to a tolerance whose kind follows the backend asked for, and
+    tests/test_contact_solve.py compares the two kinds.)"""
     rng = np.random.default_rng(11)
     axes = rng.integers(0, element.axis_table.shape[1], size=shapes[0])
     forces = rng.uniform(0.0, 10.0, size=shapes[1])
-    ref = forward_statics(element, axes, forces, strict=False, backend="numpy")
-    got = forward_statics(element, axes, forces, strict=False, backend="compiled")
+    kw = {"strict": False, "self_contact": False}
+    ref = forward_statics(element, axes, forces, backend="numpy", **kw)
+    got = forward_statics(element, axes, forces, backend="compiled", **kw)
     _same(got, ref)
     np.testing.assert_array_equal(got.axes, ref.axes)
     np.testing.assert_array_equal(got.forces, ref.forces)

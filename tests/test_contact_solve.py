@@ -216,3 +216,30 @@ def test_compiled_modules_name_the_compiled_code_they_link(module, sources):
     digest = h.hexdigest()[:16]
     mod = importlib.import_module(f"selaxis.{module}")
     assert mod.DEPENDS_DIGEST == digest, f"set DEPENDS_DIGEST = {digest!r} in {module}.py"
+
+
+def test_a_compiled_batch_solves_its_contact_cases_compiled(monkeypatch):
+    """``backend="compiled"`` (what sweeps and a calibration fit ask for) reaches the contact
+    solve of the cases that interpenetrate, whatever the batch size and whatever this process
+    loaded before: the constrained solve runs compiled (before, the re-solve passed "numpy" on,
+    and a fit on a fresh install ran every evaluation's contact cases on NumPy pieces)."""
+    import selaxis._contact_solve_jit as J
+    import selaxis._contact_solver as S
+
+    el = sx.Element.default()
+    rng = np.random.default_rng(4)
+    axes, forces = _contact_batch(el, rng, 40)
+    kinds = []
+    real = S.solve_contact
+
+    def spy(*args, **kw):
+        kinds.append(args[8])
+        return real(*args, **kw)
+
+    monkeypatch.setattr(S, "solve_contact", spy)
+    monkeypatch.setattr(J, "ready", lambda: False)  # as on a fresh install: nothing in the cache
+    eq = sx.forward_statics(el, axes, forces, strict=False, backend="compiled")
+    assert eq.touching.any() and kinds and set(kinds) == {"compiled"}
+    kinds.clear()
+    sx.forward_statics(el, axes, forces, strict=False, backend="numpy")
+    assert kinds and set(kinds) == {"numpy"}

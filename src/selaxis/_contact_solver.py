@@ -54,15 +54,17 @@ _ONSET_HALVINGS = 40
 
 
 def solve_kind(backend: str | None, cases: int) -> str:
-    """ "compiled" or "numpy": how the constrained solve of ``cases`` evaluations runs. As
-    :func:`selaxis.contact.check_kind`, and compiled too wherever Numba is already imported in
+    """ "compiled" or "numpy": how the constrained solve of ``cases`` evaluations runs, for the
+    ``backend`` forward statics was given. As :func:`selaxis.contact.check_kind` (so
+    ``backend="compiled"``, what sweeps and a calibration fit ask for, compiles the solve once,
+    announced, where nothing is cached), and compiled too wherever Numba is already imported in
     this process and the compiled pieces are loaded or in their disk cache (a one-off process
     that never imported Numba does not pay for the import, and a small case never waits for a
-    compile), unless ``$SELAXIS_BACKEND`` is "numpy" (forward statics re-solves its
-    interpenetrating cases with ``backend="numpy"`` for the joints, so that is the switch). The
-    solve is a minimisation to a tolerance: the kind changes round-off, not the result
-    (:mod:`selaxis._contact_solve_jit`); it is the one choice that depends on what the process
-    loaded before, so a contact-limited shape's last bits may too."""
+    compile), unless ``$SELAXIS_BACKEND`` is "numpy": an explicit ``backend="numpy"`` chooses
+    the joints' solver, and takes the loaded pieces too, so that the backends agree on a
+    contact-limited shape. The solve is a minimisation to a tolerance: the kind changes
+    round-off, not the result (:mod:`selaxis._contact_solve_jit`); it is the one choice that
+    depends on what the process loaded before, so a contact-limited shape's last bits may too."""
     import os
     import sys
 

@@ -607,7 +607,7 @@ def contact_checked(
 
     def again(i: NDArray[np.intp]) -> Equilibrium:  # the cases that interpenetrate
         return _solve(element, ax_c[i], f_c[i], "energy", None, convex, tol, max_iter, strict, None, None,
-                      True, "numpy", "numpy", start=(th_c[i], its_c[i]))  # fmt: skip
+                      True, "numpy", backend, start=(th_c[i], its_c[i]))  # fmt: skip
 
     known = np.zeros(1, dtype=np.intp) if apart_checked else None
     return checked_result(element, fast, again, verdict_kind(backend, ax_c.shape[0]), known)
