@@ -16,6 +16,7 @@ import argparse
 import math
 import os
 import time
+from unittest.mock import patch
 
 import numpy as np
 
@@ -36,15 +37,8 @@ def _timed(fn, repeats):
 
 def _on_numpy(fn):
     """``fn()`` with ``SELAXIS_BACKEND=numpy`` (every piece of the statics on NumPy)."""
-    before = os.environ.get("SELAXIS_BACKEND")
-    os.environ["SELAXIS_BACKEND"] = "numpy"
-    try:
+    with patch.dict(os.environ, {"SELAXIS_BACKEND": "numpy"}):
         return fn()
-    finally:
-        if before is None:
-            del os.environ["SELAXIS_BACKEND"]
-        else:
-            os.environ["SELAXIS_BACKEND"] = before
 
 
 def main() -> None:

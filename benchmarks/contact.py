@@ -23,17 +23,16 @@ The paper element, random axis selections, random forces 0-20 N on both tendons:
 from __future__ import annotations
 
 import argparse
+import os
 import time
+from contextlib import nullcontext
+from unittest.mock import patch
 
 import numpy as np
 
 import selaxis as sx
+import selaxis._contact_solver as S
 import selaxis.contact as C
-
-try:
-    import selaxis._contact_solver as S
-except ImportError:  # before the solver had a module of its own
-    S = C
 
 
 def best_of(fn, repeats: int = 3, clock=time.perf_counter) -> float:  # type: ignore[no-untyped-def]
@@ -97,18 +96,20 @@ def main() -> None:
         times["slsqp"] = times.get("slsqp", 0.0) + time.perf_counter() - t
         return sol
 
-    S.solve_contact, S.constrained_equilibrium = timed_solve, timed_slsqp
-    sx.forward_statics(el, axes[:20], forces[:20], strict=False, self_contact=True)  # warm up
-    times.clear()
-    counts.clear()
-    captured.clear()
-    t = time.perf_counter()
-    sx.forward_statics(el, axes, forces, strict=False, self_contact=False)
-    t_free = time.perf_counter() - t
-    t = time.perf_counter()
-    eq = sx.forward_statics(el, axes, forces, strict=False, self_contact=True)
-    t_all = time.perf_counter() - t
-    S.solve_contact, S.constrained_equilibrium = solve, slsqp
+    with (
+        patch.object(S, "solve_contact", timed_solve),
+        patch.object(S, "constrained_equilibrium", timed_slsqp),
+    ):
+        sx.forward_statics(el, axes[:20], forces[:20], strict=False, self_contact=True)  # warm up
+        times.clear()
+        counts.clear()
+        captured.clear()
+        t = time.perf_counter()
+        sx.forward_statics(el, axes, forces, strict=False, self_contact=False)
+        t_free = time.perf_counter() - t
+        t = time.perf_counter()
+        eq = sx.forward_statics(el, axes, forces, strict=False, self_contact=True)
+        t_all = time.perf_counter() - t
     sep = C.body_separation(el, axes, eq.theta)
     deep = int((eq.converged & (sep < -limit).any((-2, -1))).sum())
     n_sqp = max(counts.get("sqp", 0), 1)
@@ -155,19 +156,13 @@ def side_by_side(captured: list, n_reference: int) -> None:
     out = []
     # "compiled pieces, NumPy loop": the compiled pieces (separations, features, gaps, step QP,
     # onset) in the NumPy loop, as the compiled kind ran before the whole loop was compiled.
-    earlier = hasattr(S, "_compiled_loop")
-    kinds = ("numpy", "compiled") + (("compiled pieces, NumPy loop",) if earlier else ())
-    for kind in kinds:
-        if kind.startswith("compiled "):
-            saved = S._compiled_loop
-            S._compiled_loop = numpy_loop
-        t = time.thread_time()
-        sol = C.solve_contact(el, ax, th0, lo, hi, fz, prob, grav, kind.split(" ")[0], tol, **kw)
-        out.append(
-            f"{kind} {1e3 * (time.thread_time() - t) / r:.2f} ms/case ({int((~sol.converged).sum())} left)"
-        )
-        if kind.startswith("compiled "):
-            S._compiled_loop = saved
+    for kind in ("numpy", "compiled", "compiled pieces, NumPy loop"):
+        pieces = kind.startswith("compiled ")
+        with patch.object(S, "_compiled_loop", numpy_loop) if pieces else nullcontext():
+            t = time.thread_time()
+            sol = C.solve_contact(el, ax, th0, lo, hi, fz, prob, grav, kind.split(" ")[0], tol, **kw)
+            spent = time.thread_time() - t
+        out.append(f"{kind} {1e3 * spent / r:.2f} ms/case ({int((~sol.converged).sum())} left)")
     k = min(n_reference, r)
     idx = np.arange(k)
     sub, sub_g = take_cases(prob, grav, idx, n)
@@ -197,8 +192,6 @@ def single_calls(el: sx.Element, count: int) -> None:
     """One call per case on the statics benchmark's mix: the interpenetrating cases' forward
     statics with contact (NumPy and compiled pieces), the paper-style fixed point and the paper's
     model on them, per call."""
-    import os
-
     rng = np.random.default_rng(1)
     m = 4000
     axes = rng.integers(0, el.n_candidates + 1, size=(m, el.n_segments))
@@ -213,22 +206,18 @@ def single_calls(el: sx.Element, count: int) -> None:
         return [sx.forward_statics(el, axes[i], forces[i], strict=False, **kw) for i in bad]
 
     out = {}
-    loop = S._compiled_loop
     # (the compiled pieces in the NumPy loop: the solve before the loop was compiled)
     for label, env, fn in (
-        ("NumPy pieces", "numpy", loop),
-        ("compiled loop", None, loop),
+        ("NumPy pieces", "numpy", S._compiled_loop),
+        ("compiled loop", None, S._compiled_loop),
         ("compiled pieces, NumPy loop", None, numpy_loop),
     ):
-        if env is None:
+        with patch.dict(os.environ), patch.object(S, "_compiled_loop", fn):
             os.environ.pop("SELAXIS_BACKEND", None)
-        else:
-            os.environ["SELAXIS_BACKEND"] = env
-        S._compiled_loop = fn
-        calls()  # warm up (loads or compiles the compiled pieces)
-        out[label] = (thread_time(calls) / k, calls())
-        S._compiled_loop = loop
-    os.environ.pop("SELAXIS_BACKEND", None)
+            if env is not None:
+                os.environ["SELAXIS_BACKEND"] = env
+            calls()  # warm up (loads or compiles the compiled pieces)
+            out[label] = (thread_time(calls) / k, calls())
     paper = thread_time(lambda: calls(method="fixed-point", self_contact=False)) / k
     free = thread_time(lambda: calls(self_contact=False)) / k
     (t_n, a), (t_c, b), (t_f, c) = out.values()
@@ -242,13 +231,12 @@ def single_calls(el: sx.Element, count: int) -> None:
         spent[0] += time.thread_time() - t
         return sol
 
-    S.solve_contact = timed
     t_s = np.inf
-    for _ in range(2):
-        spent[0] = 0.0
-        calls()
-        t_s = min(t_s, spent[0] / k)
-    S.solve_contact = solve
+    with patch.object(S, "solve_contact", timed):
+        for _ in range(2):
+            spent[0] = 0.0
+            calls()
+            t_s = min(t_s, spent[0] / k)
     diff_f = max(np.abs(x.theta - y.theta).max() for x, y in zip(b, c, strict=True))
     diff = np.array([np.abs(x.theta - y.theta).max() for x, y in zip(a, b, strict=True)])
     mirror = np.array([np.abs(x.theta - y.theta[::-1]).max() for x, y in zip(a, b, strict=True)])

@@ -322,7 +322,7 @@ def test_a_single_inverse_target_on_the_scalar_path_is_the_batched_answer(elemen
     lean = 0
     for i in range(c):
         one = inverse_statics(element, axes[i], theta[i], self_contact=False)
-        lean += _inverse._inverse_one(element, axes[i].tolist(), theta[i].tolist(), "wrap", 1e-6) is not None
+        lean += _inverse._lean_one(element, axes[i].tolist(), theta[i].tolist(), "wrap", 1e-6) is not None
         for fl in dataclasses.fields(one):
             if getattr(batch, fl.name) is None:  # interpenetrating: not checked in this model
                 assert getattr(one, fl.name) is None, fl.name
@@ -335,7 +335,8 @@ def test_a_single_inverse_target_on_the_scalar_path_is_the_batched_answer(elemen
     # onto their limits (one-sided conditions); all on the scalar path
     for axes_1, f_1 in (([3, 3, 3], 3.0), ([1, 1, 1], 3.0), ([3, 0, 3], 20.0), ([3, 3, 3], 20.0)):
         th1 = forward_statics(element, axes_1, [f_1, 0.0], self_contact=False).theta
-        lean_1 = _inverse._inverse_one(element, axes_1, th1.tolist(), "wrap", 1e-6)
+        lean = _inverse._lean_one(element, axes_1, th1.tolist(), "wrap", 1e-6)
+        lean_1 = None if lean is None else lean[0]
         ref_1 = inverse_statics(element, [axes_1], th1[None], self_contact=False)
         assert lean_1 is not None and lean_1.forces_unique == ref_1.forces_unique[0]
         np.testing.assert_allclose(lean_1.forces_nonneg, ref_1.forces_nonneg[0], atol=1e-9)

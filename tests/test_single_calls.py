@@ -181,7 +181,7 @@ def test_single_inverse_calls_are_the_batched_answer_for_every_kind_of_target(el
     assert batch.reachable.any() and not batch.reachable.all()
     assert (~batch.forces_unique & batch.reachable).any()  # some co-contraction
     scalar = [
-        _inverse._inverse_one(element, a.tolist(), t.tolist(), "wrap", 1e-6) is not None
+        _inverse._lean_one(element, a.tolist(), t.tolist(), "wrap", 1e-6) is not None
         for a, t in zip(axes, theta, strict=True)
     ]
     assert any(scalar) and not all(scalar)  # both paths taken

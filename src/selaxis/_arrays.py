@@ -215,6 +215,4 @@ def boolean(name: str, value: object) -> bool:
 
 def seed_value(name: str, value: object) -> int:
     """A random seed: a whole number >= 0."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < 0:
-        raise InputError(f"{name} must be a whole number >= 0, got {value!r}")
-    return int(value)
+    return whole_number(name, value, 0)

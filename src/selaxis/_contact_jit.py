@@ -404,8 +404,10 @@ class CheckTables(NamedTuple):
     no_frozen: NDArray[np.float64]  # (1, N, 3, 3) stand-in for absent frozen rotations
 
 
-def _operand(a: NDArray[Any], dtype: type) -> NDArray[Any]:
-    """``a`` as a C-contiguous, writeable array of ``dtype`` (copied only where it is not): Numba's
+def _operand(a: NDArray[Any], dtype: Any = None) -> NDArray[Any]:
+    """``a`` as a C-contiguous, writeable array of ``dtype`` (its own by default; copied only where
+    it is not), for every Python wrapper of a compiled function (:mod:`selaxis._contact_solve_jit`,
+    :mod:`selaxis._contact_loop_jit` too): Numba's
     dispatcher finds no fast match for a read-only array (a result's axes, a broadcast view, a
     frozen shape's rotations) and resolves the overload again at every call, milliseconds each."""
     return np.require(a, dtype=dtype, requirements=("C", "W"))
@@ -524,10 +526,9 @@ def feature_gaps(
         return out
     announce(_feature_gaps, 4, "the contact check")
     has_fz = 0 if fz is None else 1
-    fz_a = np.ascontiguousarray(fz) if fz is not None else np.zeros((1, ax.shape[1], 3, 3))
+    fz_a = _operand(fz) if fz is not None else np.zeros((1, ax.shape[1], 3, 3))
     _feature_gaps(
-        np.ascontiguousarray(ax, dtype=np.int64), np.ascontiguousarray(gax, dtype=np.int64),
-        np.ascontiguousarray(th), np.ascontiguousarray(steps), fz_a, has_fz, W, W2, q, tab[0], tab[2],
-        tab[4], pairs, np.ascontiguousarray(slot_start), np.ascontiguousarray(slot), out,
+        _operand(ax, np.int64), _operand(gax, np.int64), _operand(th), _operand(steps), fz_a, has_fz,
+        W, W2, q, tab[0], tab[2], tab[4], pairs, _operand(slot_start), _operand(slot), out,
     )  # fmt: skip
     return out

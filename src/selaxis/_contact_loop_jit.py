@@ -35,12 +35,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._contact_jit import CheckTables, _bodies, _case, _feature_gaps, _key, _scratch
+from ._contact_jit import _operand as _c
 from ._contact_solve_jit import _features, _step_qp
 from ._kernel_jit import announce
 
 #: The first 16 hex digits of the sha256 of ``_contact_jit.py`` and ``_contact_solve_jit.py``
 #: read one after the other (see the module's docstring; tests/test_contact_solve.py).
-DEPENDS_DIGEST = "d57789d00efc0260"
+DEPENDS_DIGEST = "2e8f1fce548d83c6"
 
 #: Status of a case after :func:`solve`: converged; stopped unconverged (iteration cap); handed
 #: back to the NumPy loop at the iteration it could not take (its state as that iteration found it).
@@ -563,12 +564,6 @@ def _solve(
                 th[i] = new[i]
 
 
-def _c(a: NDArray[Any], dtype: Any = np.float64) -> NDArray[Any]:
-    """``a`` contiguous and writeable (Numba's dispatcher resolves the overload again at every
-    call for a read-only array, milliseconds for a function of this many arguments)."""
-    return np.require(a, dtype=dtype, requirements=("C", "W"))
-
-
 def solve(
     ax: NDArray[np.int64],
     gax: NDArray[np.int64],
@@ -609,8 +604,9 @@ def solve(
     has_fz = 0 if fz is None else 1
     fz_a = tables.no_frozen if fz is None else np.array(fz, dtype=np.float64)
     _solve(
-        _c(ax, np.int64), _c(gax, np.int64), th, _c(lower), _c(upper), fz_a, has_fz,
-        tuple(_c(a) if isinstance(a, np.ndarray) else a for a in energy), tuple(tables[:-1]), parallel, kf,
-        length, _c(steps), h, tol, max_iter, kkt_rtol, cap, lam, keys, iterations, residual, status,
+        _c(ax, np.int64), _c(gax, np.int64), th, _c(lower, np.float64), _c(upper, np.float64), fz_a, has_fz,
+        tuple(_c(a, np.float64) if isinstance(a, np.ndarray) else a for a in energy), tuple(tables[:-1]),
+        parallel, kf, length, _c(steps, np.float64), h, tol, max_iter, kkt_rtol, cap, lam, keys, iterations,
+        residual, status,
     )  # fmt: skip
     return th, lam, keys, iterations, residual, status

@@ -313,7 +313,7 @@ def _compiled_feature_values(
     sign = feat.sign[sl].astype(np.int64)
     slot = np.stack([ki, feat.kind[sl], feat.i[sl], feat.j[sl], sign, feat.u[sl], feat.v[sl]], -1)
     tb = _check_tables(element)  # (the compiled check's arrays: built once per element)
-    rot = None if fz is None else np.array(np.broadcast_to(fz.rotations, ax.shape + (3, 3)))
+    rot = None if fz is None else np.broadcast_to(fz.rotations, ax.shape + (3, 3))
     gaps = _contact_jit.feature_gaps(
         ax, tb.ids[np.arange(n), ax], theta, steps, rot, tb.W, tb.W2, tb.q, tuple(tb[4:12]), tb.pairs,
         np.searchsorted(ri, np.arange(r + 1)), slot,

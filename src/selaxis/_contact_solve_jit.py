@@ -26,14 +26,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _contact_jit
-from ._contact_jit import _case, _scratch, run_serial
+from ._contact_jit import _case, _operand, _scratch, run_serial
 from ._kernel_jit import announce
 
 #: The first 16 hex digits of the sha256 of ``_contact_jit.py``, whose compiled pieces this
 #: module's code links. Numba's disk cache is keyed by this file's time stamp alone, so a change
 #: there must change this file too, or stale code would load: tests/test_contact_solve.py checks
 #: that the digest is current.
-DEPENDS_DIGEST = "97d80a9d1ebd06e3"
+DEPENDS_DIGEST = "9ef85392734a5a98"
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -78,10 +78,9 @@ def onset(
         return out
     announce(_onset, 4, "the contact solve")
     has_fz = 0 if fz is None else 1
-    fz_a = tables.no_frozen if fz is None else np.ascontiguousarray(fz, dtype=np.float64)
+    fz_a = tables.no_frozen if fz is None else _operand(fz, np.float64)
     _onset(
-        np.ascontiguousarray(ax, dtype=np.int64), np.ascontiguousarray(th0, dtype=np.float64), fz_a, has_fz,
-        tuple(tables[:-1]), halvings, out,
+        _operand(ax, np.int64), _operand(th0, np.float64), fz_a, has_fz, tuple(tables[:-1]), halvings, out
     )  # fmt: skip
     return out
 
@@ -314,7 +313,7 @@ def step_qp(
     if r == 0:
         return d, lam, z_lo, z_hi, ok
     announce(_step_qp, 4, "the contact solve")
-    c = np.ascontiguousarray
+    c = _operand
     _step_qp(
         c(hess), c(grad), c(jac), c(b), c(valid), c(d_lo), c(d_hi), c(held), iters, d, lam, z_lo, z_hi, ok
     )  # fmt: skip
@@ -525,7 +524,7 @@ def features(
     if rows == 0:
         return ok, kind, fi, fj, sgn, u, v, ties
     announce(_features, 4, "the contact solve")
-    c = np.ascontiguousarray
+    c = _operand
     V, nv, Nr, nn, Ed, ne = (c(t) for t in tables[:6])
     _features(
         V, nv, Nr, nn, Ed, ne, c(parallel[0]), c(parallel[1]), c(ka, dtype=np.int64), c(kb, dtype=np.int64),

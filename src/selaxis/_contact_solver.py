@@ -34,12 +34,12 @@ from .contact import (
     CONTACT_TOL,
     _all_pairs,
     _check_tables,
-    _pair_matrix,
     _separations,
     _Slabs,
     _slabs,
     check_kind,
     pair_separations,
+    touching_matrix,
 )
 from .geometry import Element
 from .gravity import GravityModel, _energy, coupled_state, take_cases
@@ -74,21 +74,6 @@ def solve_kind(backend: str | None, cases: int) -> str:
 
         if _contact_solve_jit.ready():
             return "compiled"
-    return kind
-
-
-def _loaded_check_kind(backend: str | None, cases: int) -> str:
-    """As :func:`selaxis.contact.check_kind`, and "compiled" for a few cases too where the
-    backend is "auto" and the compiled check is loaded in this process already (no import, no
-    compile; as :func:`selaxis.contact.interpenetrating` decides): a single call's check then
-    costs microseconds, not the NumPy check's millisecond. The separations are the same to
-    round-off."""
-    from . import _kernel
-    from .contact import _check_warm
-
-    kind = check_kind(backend, cases)
-    if kind == "numpy" and _kernel.check_backend(backend) == "auto" and _check_warm():
-        return "compiled"
     return kind
 
 
@@ -987,12 +972,11 @@ def statics_contact(
         th_f[bad] = theta_b
         converged[bad], iterations[bad], residual = conv_b, its_b, res_b
         sep[bad] = pair_separations(element, ax_f[bad], theta_b, fz_b, kind=kind_b)
-    touching = _pair_matrix(element, sep)
     return StaticsContact(
         th_f.reshape(-1),
         np.repeat(converged, n),
         np.repeat(iterations, n),
-        np.abs(touching) <= 1e3 * limit,
+        touching_matrix(element, sep),
         bad,
         residual,
     )
@@ -1024,24 +1008,25 @@ def checked_result(
     element: Element,
     eq: _E,
     resolve: Callable[[NDArray[np.intp]], _E],
-    backend: str | None,
+    kind: str,
     bad: NDArray[np.intp] | None = None,
 ) -> _E:
     """A forward-statics result from the flat reference (any backend) with the contact check:
     ``touching`` filled in, and the cases that interpenetrate replaced by ``resolve(rows)`` (their
-    flat indices), which solves them with contact. ``bad``: those rows, known to the caller, when
-    they are all of ``eq``'s (a single case found interpenetrating); then nothing is checked."""
+    flat indices), which solves them with contact; ``kind`` the check's
+    (:func:`selaxis.contact.verdict_kind`). ``bad``: those rows, known to the caller, when they
+    are all of ``eq``'s (a single case found interpenetrating); then nothing is checked."""
     n = element.n_segments
     theta = np.asarray(eq.theta)  # type: ignore[attr-defined]
     batch = theta.shape[:-1]
     if bad is None:
         ax_f = np.ascontiguousarray(np.asarray(eq.axes).reshape(-1, n))  # type: ignore[attr-defined]
         th_f = theta.reshape(-1, n)
-        sep = pair_separations(element, ax_f, th_f, None, kind=_loaded_check_kind(backend, ax_f.shape[0]))
+        sep = pair_separations(element, ax_f, th_f, None, kind=kind)
         bad = np.flatnonzero((sep < -CONTACT_TOL * element.length).any(-1))
-        touching = np.abs(_pair_matrix(element, sep)) <= 1e3 * CONTACT_TOL * element.length
+        touching: NDArray[np.bool_] | None = touching_matrix(element, sep)
     else:
-        touching = np.zeros((int(np.prod(batch)), n + 1, n + 1), dtype=bool)  # all rows in bad
+        touching = None  # all rows in bad: every row's from the re-solve
     changes: dict[str, object] = {}
     if bad.size:
         sub = resolve(bad)
@@ -1054,6 +1039,11 @@ def checked_result(
                 out = value.reshape((-1,) + tail).copy()
                 out[bad] = np.asarray(getattr(sub, fl.name)).reshape((-1,) + tail)
                 changes[fl.name] = out.reshape(value.shape)
-        touching.reshape(-1, n + 1, n + 1)[bad] = np.asarray(sub.touching).reshape(-1, n + 1, n + 1)  # type: ignore[attr-defined]
+        sub_touching = np.asarray(sub.touching).reshape(-1, n + 1, n + 1)  # type: ignore[attr-defined]
+        if touching is None:
+            touching = sub_touching
+        else:
+            touching[bad] = sub_touching
+    assert touching is not None  # (bad, given, is never empty)
     changes["touching"] = touching.reshape(batch + (n + 1, n + 1))
     return replace(eq, **changes)  # type: ignore[type-var]

@@ -32,6 +32,7 @@ from .geometry import Element, as_axes
 from .gravity import one_gravity, weight_as_rest, weight_stable
 from .kinematics import FrozenShape, _check_frozen, cases_shape
 from .statics import (
+    TOL,
     Equilibrium,
     _check_rest,
     _joint_stiffness,
@@ -214,7 +215,7 @@ def _without_interpenetration(
         idx = np.flatnonzero(held.reshape(-1))
         f_i = sol.forces_nonneg.reshape(-1, element.n_tendons)[idx]
         if solved.replay is not None:  # the replay's shape, checked, and solved with contact
-            eq = contact_checked(element, solved.replay, convex, 1e-10, None, False, None)
+            eq = contact_checked(element, solved.replay, convex, TOL, None, False, None)
         else:
             fz_i = None if fz_f is None else fz_f.take(idx)
             rs = None if solved.rest is None else np.broadcast_to(solved.rest, batch + (n,)).reshape(-1, n)
@@ -485,14 +486,6 @@ def _scalar_others_hold(
     return False
 
 
-def _inverse_one(
-    element: Element, ax: list[int], th: list[float], convex: ConvexModel, theta_tol: float
-) -> InverseStatics | None:
-    """:func:`_lean_one`'s answer alone."""
-    lean = _lean_one(element, ax, th, convex, theta_tol)
-    return None if lean is None else lean[0]
-
-
 def _lean_one(
     element: Element, ax: list[int], th: list[float], convex: ConvexModel, theta_tol: float
 ) -> tuple[InverseStatics, Equilibrium] | None:
@@ -515,7 +508,7 @@ def _lean_one(
     stable, within, _ = _scalar_diagnosis(joints, th, f, theta_tol, convex)
     if not (stable and within and res <= theta_tol * max(j.k for j in joints)):
         return None
-    replay = forward_statics(element, ax, f, convex=convex, strict=False, self_contact=False)
+    replay = forward_statics(element, ax, f, convex=convex, tol=TOL, strict=False, self_contact=False)
     replay_ok = bool(replay.converged) and float(np.abs(replay.theta - np.array(th)).max()) <= theta_tol
     # co-contraction along a null direction of the free smooth joints' moment arms (_null_moves)
     arms = [j.s_left if j.smooth else [0.0] * m for j in joints]

@@ -475,7 +475,13 @@ def touching_apart(
         return None
     if low > tol:  # the common case: no pair near, nothing touches
         return np.zeros((n_b, n_b), dtype=bool)
-    return np.abs(_pair_matrix(element, sep)[0]) <= tol
+    return touching_matrix(element, sep)[0]
+
+
+def touching_matrix(element: Element, sep: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Which bodies touch, (M, N + 1, N + 1), from the non-exact pair separations ``sep`` (M, P):
+    |phi| at most :func:`touching_tol` (the ``touching`` of a result)."""
+    return np.abs(_pair_matrix(element, sep)) <= touching_tol(element)
 
 
 def _pair_matrix(element: Element, pairs: NDArray[np.float64]) -> NDArray[np.float64]:

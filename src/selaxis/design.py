@@ -651,10 +651,14 @@ class _Search:
         self.keys: list[bytes] = []  # of the history's designs
         #: The first of the history's least objectives (kept as it grows, not rescanned), and its
         #: index in the history.
-        self.best: Evaluation | None = None
-        self.i_best = -1
+        self.i_best = -1  # index in history of the first of the least objectives
         #: The plans of the designs scored in this process (by key), for the result.
         self.plans: dict[bytes, list[Plan] | None] = {}
+
+    @property
+    def best(self) -> Evaluation | None:
+        """The first of the least objectives scored so far (None before any)."""
+        return None if self.i_best < 0 else self.history[self.i_best]
 
     def __call__(self, X: NDArray[np.float64]) -> NDArray[np.float64]:
         try:
@@ -688,11 +692,12 @@ class _Search:
             scored = self.cache[k]
             self.history.append(scored)
             self.keys.append(k)
-            if self.best is None or scored.objective < self.best.objective:
-                self.best, self.i_best = scored, len(self.history) - 1
+            if self.i_best < 0 or scored.objective < self.history[self.i_best].objective:
+                self.i_best = len(self.history) - 1
+            best = self.history[self.i_best]
             # As soon as the best design scored reaches every target (the same design, and the same
             # history, with or without a client: the history stops at it in generation order).
-            if self.stop_early and self.best.feasible and self.best.reached.all():
+            if self.stop_early and best.feasible and best.reached.all():
                 raise _Reached
         if self.progress is not None:
             self.progress(min(len(self.history), self.budget), self.budget)

@@ -449,7 +449,8 @@ class Element:
 
     @cached_property
     def geometry_key(self) -> tuple[Any, ...]:
-        """Every field but the stiffnesses, their standard deviations and the names: equal for
+        """Every field but the stiffnesses, their standard deviations and the element's and fold
+        lines' names (the tendons enter whole, their names too): equal for
         elements that differ only in stiffness (a calibration's trial elements), which share the
         tables of their geometry (:func:`selaxis._geometry_cache.geometry_cache`)."""
         angles = tuple(tuple(c.angle for c in group) for group in self.candidates)

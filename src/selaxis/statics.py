@@ -80,6 +80,10 @@ class _Problem:
     joints: JointProblem
 
 
+#: Forward statics' default tolerance (``tol``): the residual, N·mm, a joint's solve stops at.
+TOL = 1e-10
+
+
 def _problem(
     element: Element,
     axes: ArrayLike,
@@ -343,11 +347,6 @@ def _flat_fused(
             out = _kernel.solve_flat(element, convex, ax_l, f_l, tol, max_iter or 200, "python")
         else:
             out = _kernel.solve_flat(element, convex, ax_b[None], f_b[None], tol, max_iter or 200, kind)
-        if out is None:
-            return None
-        _check_finite(out)  # before the contact check reads the angles
-        touching = touching_apart(element, ax_b, out[0, :n], verdict_kind(wanted, 1)) if check else None
-        return _fused_equilibrium(out, ax_b, f_b, batch, n, strict, touching)
     else:
         ax = as_axes(element, axes)
         f = as_forces(forces, m)
@@ -370,13 +369,13 @@ def _flat_fused(
         f_in: Any = f_b.reshape(-1).tolist() if kind == "python" else f_b.reshape(-1, m)
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             out = _kernel.solve_flat(element, convex, ax_in, f_in, tol, max_iter or 200, kind)
-        if out is None:
-            return None
-        _check_finite(out)
-        if check and batch == ():  # one case of other input types: checked as the plain one above
-            touching = touching_apart(element, ax_b, out[0, :n], verdict_kind(wanted, 1))
-            return _fused_equilibrium(out, ax_b, f_b, batch, n, strict, touching)
-    return _fused_equilibrium(out, ax_b, f_b, batch, n, strict)
+    if out is None:
+        return None
+    _check_finite(out)  # before the contact check reads the angles
+    touching = None
+    if check and batch == ():  # one case (of any input types)
+        touching = touching_apart(element, ax_b, out[0, :n], verdict_kind(wanted, 1))
+    return _fused_equilibrium(out, ax_b, f_b, batch, n, strict, touching)
 
 
 def _fused_equilibrium(
@@ -483,7 +482,7 @@ def forward_statics(
     method: Method = "energy",
     frozen: FrozenShape | None = None,
     convex: ConvexModel = "wrap",
-    tol: float = 1e-10,
+    tol: float = TOL,
     max_iter: int | None = None,
     strict: bool = True,
     gravity: ArrayLike | None = None,

@@ -109,9 +109,7 @@ def interpenetrating(
     n = element.n_segments
     ax_f = np.ascontiguousarray(np.broadcast_to(ax, batch + (n,)).reshape(-1, n))
     th_f = np.ascontiguousarray(np.broadcast_to(th, batch + (n,)).reshape(-1, n))
-    # compiled even for small batches where it is available (a sweep's onset bisection checks a
-    # few dozen cases at a time, many times), unless the environment asks for NumPy
-    kind = "compiled" if _sweep_backend() == "compiled" else contact.check_kind(None, ax_f.shape[0])
+    kind = contact.check_kind(_sweep_backend(), ax_f.shape[0])
     fz_f = None if frozen is None else frozen.flattened(batch)
     return contact.interpenetrating(element, ax_f, th_f, fz_f, kind).reshape(batch)
 

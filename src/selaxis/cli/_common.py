@@ -228,6 +228,21 @@ def output_path(path: str, allowed: tuple[str, ...], option: str = "--output") -
     return out
 
 
+def save_animation(anim: Any, fig: Any, out: Path, fps: int, dpi: int) -> None:
+    """Write an animation as a GIF (creating its folder; through a temporary file beside it, so a
+    failed write never leaves half a GIF), then close its figure."""
+    import os
+
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import PillowWriter
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
+    anim.save(tmp, writer=PillowWriter(fps=fps), dpi=dpi)
+    plt.close(fig)
+    os.replace(tmp, out)
+
+
 def save_figure(fig: Any, out: Path, dpi: int) -> None:
     """Write a figure (creating its folder), then close it."""
     import matplotlib.pyplot as plt

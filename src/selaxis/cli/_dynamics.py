@@ -34,6 +34,7 @@ from ._common import (
     output_path,
     parse_axes,
     parse_forces,
+    save_animation,
     save_figure,
 )
 from ._physics import convex_override_option, gravity_option, parse_gravity
@@ -355,17 +356,12 @@ def _write_gif(el: Element, sim: Any, out: Path, frames: int, dpi: int) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.animation import PillowWriter
 
     from ..dynamics import animate_simulation
 
     fig = plt.figure(figsize=(5.0, 4.2))
     anim = animate_simulation(el, sim, n_frames=frames, fig=fig)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
-    anim.save(tmp, writer=PillowWriter(fps=12), dpi=dpi)
-    plt.close(fig)
-    os.replace(tmp, out)
+    save_animation(anim, fig, out, 12, dpi)
 
 
 def demo_grasp(el: Element, out: Path, dpi: int, rows: list[str]) -> None:

@@ -37,6 +37,7 @@ from ._common import (
     parse_axes,
     parse_forces,
     parse_list,
+    save_animation,
     save_figure,
 )
 from ._physics import convex_option, convex_override_option
@@ -228,13 +229,11 @@ def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple
 
     def ramp() -> None:
         import matplotlib.pyplot as plt
-        from matplotlib.animation import PillowWriter
 
         axes, forces = FIG5_CASES[0][1:]
         fig = plt.figure(figsize=(5.0, 4.2))
         anim = animation.animate_force_ramp(el, axes, forces, n_frames=12, fig=fig)
-        anim.save(out / "ramp.gif", writer=PillowWriter(fps=6), dpi=dpi)
-        plt.close(fig)
+        save_animation(anim, fig, out / "ramp.gif", 6, dpi)
 
     def workspace_modes() -> None:
         from ..workspace import MODES, sweep_workspace
@@ -431,7 +430,6 @@ def register(group: click.Group) -> None:
     ) -> None:
         """GIF of a force ramp from 0 to FORCES, or of a melt --sequence step by step."""
         import matplotlib.pyplot as plt
-        from matplotlib.animation import PillowWriter
 
         from .. import animation
 
@@ -454,9 +452,7 @@ def register(group: click.Group) -> None:
             anim = animation.animate_force_ramp(
                 el, case[0], case[1], n_frames=frames, fig=fig, convex=convex or "wrap"
             )
-        out.parent.mkdir(parents=True, exist_ok=True)  # as save_figure does for every figure
-        anim.save(out, writer=PillowWriter(fps=fps), dpi=dpi)
-        plt.close(fig)
+        save_animation(anim, fig, out, fps, dpi)
         click.echo(f"wrote {out}")
 
     @group.command()
