@@ -10,8 +10,11 @@ import warnings
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import selaxis as sx
+from conftest import random_elements
 from selaxis import contact
 from selaxis._kernel import compiled_available
 
@@ -210,3 +213,138 @@ def test_a_single_case_of_other_input_types_is_checked_before_the_hand_off(eleme
         plain = sx.forward_statics(element, axes[i], forces[i], strict=False)
         other = sx.forward_statics(element, axes[i], np.array(forces[i], dtype=object), strict=False)
         _assert_same_bits(other, plain, None)
+
+
+def _near_touching(element: sx.Element):
+    """Contact-limited equilibria (bodies touching: |phi| within the touching tolerance) and the
+    same shapes turned by relative steps of 1e-9 to 1e-3 either way: pairs just inside, on and
+    just outside the tolerance, and some interpenetrating."""
+    axes, forces = _cases(element, 60, 3)
+    eq = _quiet(sx.forward_statics, element, axes, forces, strict=False)
+    held = eq.self_contact
+    ax, th = axes[held], eq.theta[held]
+    steps = np.array([0.0, 1e-9, -1e-9, 1e-6, -1e-6, 1e-4, -1e-4, 1e-3, -1e-3])
+    return np.repeat(ax, len(steps), axis=0), (th[:, None, :] * (1.0 + steps[:, None])).reshape(
+        -1, th.shape[-1]
+    )
+
+
+def _touching_reference(element: sx.Element, ax, th):
+    """The NumPy separating-axis test, exact phi of every pair: which bodies touch (|phi| within
+    the touching tolerance), None where a pair interpenetrates."""
+    exact = contact.pair_separations(element, ax[None], th[None], None, exact=True, kind="numpy")
+    if (exact < -contact.CONTACT_TOL * element.length).any():
+        return None
+    return contact.touching_matrix(element, exact)[0]
+
+
+def _assert_single_check(element: sx.Element, axes, theta) -> tuple[int, int]:
+    """The single compiled check (touching_apart, compiled) against the NumPy reference, case by
+    case; the counts of cases that interpenetrate and that touch."""
+    inter = touch = 0
+    for ax, th in zip(axes, theta, strict=True):
+        want = _touching_reference(element, ax, th)
+        got = _quiet(contact.touching_apart, element, ax, th, "compiled")
+        numpy_kind = contact.touching_apart(element, ax, th, "numpy")
+        for t in (got, numpy_kind):
+            assert (t is None) == (want is None)
+            if want is not None:
+                assert t.dtype == bool and t.shape == want.shape
+                np.testing.assert_array_equal(t, want)
+        inter += want is None
+        touch += want is not None and bool(want.any())
+    return inter, touch
+
+
+def test_the_single_compiled_check_names_the_separating_axis_pairs(element):
+    """One case checked by the compiled kernel with the operands kept with the element gives the
+    verdict and the touching pairs of the NumPy separating-axis test's exact phi: on shapes at,
+    just inside and just outside contact, on random shapes that pass through themselves, and on
+    inputs the check copies (a read-only view, another dtype)."""
+    axes, theta = _near_touching(element)
+    inter, touch = _assert_single_check(element, axes, theta)
+    assert inter >= 5 and touch >= 5 and len(axes) - inter - touch >= 5  # every kind of answer
+    ax_r, f_r = _cases(element, 60, 11)  # the paper's model: 12 of them pass through themselves
+    th_r = _quiet(sx.forward_statics, element, ax_r, f_r, strict=False, self_contact=False).theta
+    inter, _ = _assert_single_check(element, ax_r, th_r)
+    assert 5 <= inter <= 55
+    ro = theta[0].copy()
+    ro.setflags(write=False)
+    for ax, th in ((axes[0].astype(np.int32), theta[0]), (axes[0], ro), (axes[0], theta[0][::1])):
+        got = contact.touching_apart(element, ax, th, "compiled")
+        want = _touching_reference(element, axes[0], theta[0])
+        assert (got is None) == (want is None) and (want is None or np.array_equal(got, want))
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(random_elements(), st.integers(0, 2**31))
+def test_the_single_compiled_check_on_random_elements(el, seed):
+    rng = np.random.default_rng(seed)
+    axes = rng.integers(0, el.n_candidates + 1, size=(12, el.n_segments))
+    theta = rng.uniform(-2.0, 2.0, (12, el.n_segments))
+    _assert_single_check(el, axes, theta)
+
+
+def test_the_backend_is_read_at_every_single_call(element, monkeypatch):
+    """$SELAXIS_BACKEND changed between two calls is obeyed by the next: the compiled kernel and
+    check under "auto" (loaded), neither under "numpy", the compiled check under "compiled"
+    where "auto" would take NumPy's; the same answer each time."""
+    from selaxis import _kernel
+
+    _quiet(sx.forward_statics, element, [1, 2, 3], [4.0, 0.0], backend="compiled")  # loads both
+    _quiet(contact.touching_apart, element, np.array([1, 2, 3]), np.zeros(3), "compiled")
+    calls: list[str] = []
+    solve_one, one_check = _kernel.solve_one, contact._one_check
+    monkeypatch.setattr(_kernel, "solve_one", lambda *a: calls.append("kernel") or solve_one(*a))
+    monkeypatch.setattr(contact, "_one_check", lambda el: calls.append("check") or one_check(el))
+    monkeypatch.delenv("SELAXIS_BACKEND", raising=False)
+    ax, f = [1, 2, 3], [4.0, 0.0]
+    auto = sx.forward_statics(element, ax, f)
+    assert calls == ["kernel", "check"]
+    monkeypatch.setenv("SELAXIS_BACKEND", "numpy")
+    numpy_run = sx.forward_statics(element, ax, f)
+    assert calls == ["kernel", "check"]  # neither ran
+    np.testing.assert_allclose(numpy_run.theta, auto.theta, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(numpy_run.touching, auto.touching)
+    monkeypatch.setenv("SELAXIS_BACKEND", "compiled")
+    monkeypatch.setattr(contact, "_check_warm", lambda: False)  # "auto" would check with NumPy now
+    compiled = sx.forward_statics(element, ax, f)
+    assert calls == ["kernel", "check"] * 2
+    _assert_same_bits(compiled, auto, None)
+    monkeypatch.setenv("SELAXIS_BACKEND", "fast")
+    with pytest.raises(sx.InputError, match="SELAXIS_BACKEND"):
+        sx.forward_statics(element, ax, f)
+
+
+def test_a_single_result_is_a_whole_frozen_equilibrium(element):
+    """The single path builds its Equilibrium without the dataclass's __init__: every field is
+    there, it stays frozen, and the dataclass's own machinery (replace, equality of fields)
+    sees the same result."""
+    one = sx.forward_statics(element, [1, 2, 3], [4.0, 0.0])
+    assert set(vars(one)) == {fl.name for fl in dataclasses.fields(sx.Equilibrium)}
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        one.theta = np.zeros(3)  # type: ignore[misc]
+    _assert_same_bits(dataclasses.replace(one), one, None)
+    _assert_same_bits(one, sx.forward_statics(element, [[1, 2, 3]], [[4.0, 0.0]]), 0)
+
+
+def test_a_single_output_row_is_tested_for_non_finite_values(element, monkeypatch):
+    """The single path tests the kernel's row by its sum: a NaN or an inf anywhere raises, finite
+    values whose sum overflows do not."""
+    from selaxis import _kernel
+
+    _quiet(sx.forward_statics, element, [1, 2, 3], [4.0, 0.0], backend="compiled")
+    good = _kernel.solve_one(element, "wrap", np.array([1, 2, 3]), np.array([4.0, 0.0]), 1e-10, 200)
+    n = element.n_segments
+    for where, value, raises in ((0, np.nan, True), (7 * n + 4, np.inf, True), (7 * n + 4, 1e308, False)):
+        row = good.copy()
+        row[where] = value
+        if not raises:
+            row[7 * n + 2] = 1e308  # (residual and energy: a sum beyond float64)
+        monkeypatch.setattr(_kernel, "solve_one", lambda *a, row=row: row.copy())
+        call = lambda: sx.forward_statics(element, [1, 2, 3], [4.0, 0.0], backend="compiled", strict=False)  # noqa: E731
+        if raises:
+            with pytest.raises(sx.ConvergenceError, match="non-finite"):
+                call()
+        else:
+            assert call().energy == 1e308

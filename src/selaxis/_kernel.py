@@ -321,6 +321,37 @@ def solve_flat(
     return result
 
 
+def solve_one(
+    element: Element,
+    convex: str,
+    axes: NDArray[np.int64],
+    forces: NDArray[np.float64],
+    tol: float,
+    max_iter: int,
+) -> NDArray[np.float64]:
+    """:func:`solve_flat` compiled for one validated case: axes (N,) int64 and forces (m,) float64,
+    C-contiguous and writeable (the single call's own arrays); the output row (out_width(N),).
+    The serial kernel is called with the operands :func:`_one_operands` keeps with the element."""
+    tab, n, m, c1, model = _one_operands(element, convex)
+    out = np.empty(out_width(n))
+    jit = _load_jit()
+    jit.announce(jit.run_flat_serial, 6)  # the caller of forward_statics
+    jit.run_flat_serial(tab, n, m, c1, axes, forces, float(tol), int(max_iter), 8, model, out)
+    return out
+
+
+def _one_operands(element: Element, convex: str) -> tuple[NDArray[np.float64], int, int, int, int]:
+    """The element's packed table (:func:`flat_table`), N, m, C + 1 and the convex model's code,
+    kept with the element per convex model (as :func:`flat_table`)."""
+    cache = element.__dict__.setdefault("_one_operands", {})
+    ops = cache.get(convex)
+    if ops is None:
+        tab = flat_table(element, convex)
+        ops = cache[convex] = (tab, element.n_segments, element.n_tendons, element.stiffness_table.shape[1],
+                               MODEL_CODES[convex])  # fmt: skip
+    return ops  # type: ignore[no-any-return]
+
+
 def solve_flat_fields(
     element: Element,
     convex: str,

@@ -23,11 +23,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import _kernel
 from ._arrays import EPS, as_float_array
 from ._errors import InputError
 from ._geometry_cache import geometry_cache
@@ -363,8 +364,6 @@ def _build_tables(element: Element) -> CheckTables:
 
 def check_kind(backend: str | None, cases: int) -> str:
     """ "compiled" or "numpy": the contact check for ``cases`` cases under ``backend``."""
-    from . import _kernel
-
     wanted = _kernel.check_backend(backend)
     if wanted == "compiled" or (
         wanted == "auto" and cases >= AUTO_COMPILED_CASES and _kernel.compiled_available()
@@ -385,12 +384,10 @@ def verdict_kind(backend: str | None, cases: int) -> str:
     the NumPy check's few hundred). Either kind gives the same answer (below
     :func:`touching_tol` both are the separating-axis value; tests/test_statics_single.py), so
     which one ran never shows in a result. Not for exact phi (the contact solve's own kind)."""
-    kind = check_kind(backend, cases)
-    if kind == "numpy" and _check_warm():
-        from . import _kernel
-
-        if _kernel.check_backend(backend) == "auto":
-            return "compiled"
+    wanted = _kernel.check_backend(backend)  # (read once: $SELAXIS_BACKEND where backend is None)
+    kind = check_kind(wanted, cases)
+    if kind == "numpy" and wanted == "auto" and _check_warm():
+        return "compiled"
     return kind
 
 
@@ -468,14 +465,75 @@ def touching_apart(
     """Which bodies touch, (N + 1, N + 1), for one validated case ``ax``, ``th`` (N,) from the
     flat reference, checked by ``kind`` (:func:`verdict_kind`); None where some interpenetrate
     (then the contact solve has work to do). The test and the matrix of
-    :func:`selaxis.contact.checked_result`, without the batch machinery of many cases."""
-    sep = pair_separations(element, ax[None], th[None], None, kind=kind)
-    low, tol, n_b = sep.min(initial=np.inf), touching_tol(element), element.n_segments + 1
-    if low < -CONTACT_TOL * element.length:
+    :func:`selaxis.contact.checked_result`, without the batch machinery of many cases: the
+    compiled kind calls the check's kernel with the operands :func:`_one_check` keeps with the
+    element (the non-exact :func:`pair_separations`' own, so the same phi)."""
+    if kind != "compiled":
+        sep = pair_separations(element, ax[None], th[None], None, kind=kind)
+        limit, tol = -CONTACT_TOL * element.length, touching_tol(element)
+        return _touching_of(element, sep, sep.min(initial=np.inf), limit, tol)
+    one = _one_check(element)
+    sep = np.empty((1, one.pairs))
+    if one.pairs:
+        unused = np.zeros(1, dtype=bool)  # (the verdicts: not asked for)
+        one.run(_case_operand(ax, np.int64), _case_operand(th, np.float64), *one.operands, sep, unused)
+    # (a few pairs: Python's min of the list is quicker than NumPy's reduction, and the same value)
+    low = min(sep[0].tolist(), default=np.inf) if one.pairs <= 64 else sep.min()
+    return _touching_of(element, sep, low, one.limit, one.tol)
+
+
+def _touching_of(
+    element: Element, sep: NDArray[np.float64], low: float, limit: float, tol: float
+) -> NDArray[np.bool_] | None:
+    """:func:`touching_apart` of one case's non-exact pair separations ``sep`` (1, P) and their
+    minimum ``low``: None below the interpenetration ``limit`` (mm), else which bodies touch
+    (:func:`touching_matrix`; none where ``low`` exceeds the touching tolerance ``tol``)."""
+    if low < limit:
         return None
     if low > tol:  # the common case: no pair near, nothing touches
+        n_b = element.n_segments + 1
         return np.zeros((n_b, n_b), dtype=bool)
     return touching_matrix(element, sep)[0]
+
+
+def _case_operand(a: NDArray[Any], dtype: type) -> NDArray[Any]:
+    """One case's row ``a`` (N,) as a (1, N) operand of the compiled check: a view where ``a`` is
+    already C-contiguous, aligned, writeable and of ``dtype`` (the single call's own arrays),
+    else a copy (:func:`selaxis._contact_jit._operand`)."""
+    if a.dtype.type is dtype and a.flags.carray:
+        return a[None]
+    return np.require(a[None], dtype=dtype, requirements=("C", "W"))
+
+
+class _OneCheck(NamedTuple):
+    """What the compiled check of one case needs besides the case (:func:`touching_apart`)."""
+
+    run: Any  # the serial kernel, selaxis._contact_jit.run_serial
+    operands: tuple[Any, ...]  # its arguments between the case's rows and the outputs
+    pairs: int  # P
+    limit: float  # phi (mm) below which a pair interpenetrates: -CONTACT_TOL * length
+    tol: float  # touching_tol
+
+
+def _one_check(element: Element) -> _OneCheck:
+    """The element's :class:`_OneCheck`, built at its first single compiled check and kept with
+    it (as its cached properties are: a dictionary lookup): the operands of
+    :func:`pair_separations`' compiled, non-exact call (no frozen reference), in
+    :func:`selaxis._contact_jit._run`'s order, so a call passes them as they are."""
+    one: _OneCheck | None = element.__dict__.get("_one_check")
+    if one is not None:
+        return one
+    from . import _contact_jit
+
+    tables = _check_tables(element)
+    tt = touching_tol(element)
+    operands = (tables.no_frozen, 0, *tables[:-1], tt, max(_CLOSE, tt), np.inf, False)
+    _contact_jit.announce(_contact_jit.run_serial, 4, "the contact check")  # before a first compile
+    one = _OneCheck(
+        _contact_jit.run_serial, operands, tables.pairs.shape[0], -CONTACT_TOL * element.length, tt
+    )  # fmt: skip
+    element.__dict__["_one_check"] = one
+    return one
 
 
 def touching_matrix(element: Element, sep: NDArray[np.float64]) -> NDArray[np.bool_]:

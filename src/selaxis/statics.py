@@ -337,38 +337,28 @@ def _flat_fused(
     n, m = element.n_segments, element.n_tendons
     one = _one_case(element, axes, forces) if convex in _kernel.MODEL_CODES else None
     if one is not None:
-        batch: tuple[int, ...] = ()
-        kind = _kernel.choose_single(wanted, n)
-        if kind == "numpy":
-            return None
-        ax_l, f_l = one
-        ax_b, f_b = np.array(ax_l, dtype=np.int64), np.array(f_l)
-        if kind == "python":
-            out = _kernel.solve_flat(element, convex, ax_l, f_l, tol, max_iter or 200, "python")
-        else:
-            out = _kernel.solve_flat(element, convex, ax_b[None], f_b[None], tol, max_iter or 200, kind)
-    else:
-        ax = as_axes(element, axes)
-        f = as_forces(forces, m)
-        _check_convex(convex)
-        batch = cases_shape(ax.shape[:-1], f.shape[:-1])
-        kind = _kernel.choose(wanted, int(np.prod(batch)) * n)
-        if kind == "numpy":
-            return None
-        # as_axes made ax (a new array); as_forces may hand back the caller's own array
-        ax_b = ax if ax.shape == batch + (n,) else np.broadcast_to(ax, batch + (n,)).copy()
-        f_b = np.broadcast_to(f, batch + (m,)).copy()
-        if kind == "compiled" and batch != ():
-            fields = _kernel.solve_flat_fields(
-                element, convex, ax_b.reshape(-1, n), f_b.reshape(-1, m), tol, max_iter or 200
-            )
-            if fields is None:
-                raise _non_finite()
-            return _fields_equilibrium(fields, ax_b, f_b, batch, n, strict)
-        ax_in: Any = ax_b.reshape(-1).tolist() if kind == "python" else ax_b.reshape(-1, n)
-        f_in: Any = f_b.reshape(-1).tolist() if kind == "python" else f_b.reshape(-1, m)
-        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            out = _kernel.solve_flat(element, convex, ax_in, f_in, tol, max_iter or 200, kind)
+        return _flat_one(element, one, convex, wanted, tol, max_iter or 200, strict, check)
+    ax = as_axes(element, axes)
+    f = as_forces(forces, m)
+    _check_convex(convex)
+    batch = cases_shape(ax.shape[:-1], f.shape[:-1])
+    kind = _kernel.choose(wanted, int(np.prod(batch)) * n)
+    if kind == "numpy":
+        return None
+    # as_axes made ax (a new array); as_forces may hand back the caller's own array
+    ax_b = ax if ax.shape == batch + (n,) else np.broadcast_to(ax, batch + (n,)).copy()
+    f_b = np.broadcast_to(f, batch + (m,)).copy()
+    if kind == "compiled" and batch != ():
+        fields = _kernel.solve_flat_fields(
+            element, convex, ax_b.reshape(-1, n), f_b.reshape(-1, m), tol, max_iter or 200
+        )
+        if fields is None:
+            raise _non_finite()
+        return _fields_equilibrium(fields, ax_b, f_b, batch, n, strict)
+    ax_in: Any = ax_b.reshape(-1).tolist() if kind == "python" else ax_b.reshape(-1, n)
+    f_in: Any = f_b.reshape(-1).tolist() if kind == "python" else f_b.reshape(-1, m)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        out = _kernel.solve_flat(element, convex, ax_in, f_in, tol, max_iter or 200, kind)
     if out is None:
         return None
     _check_finite(out)  # before the contact check reads the angles
@@ -376,6 +366,89 @@ def _flat_fused(
     if check and batch == ():  # one case (of any input types)
         touching = touching_apart(element, ax_b, out[0, :n], verdict_kind(wanted, 1))
     return _fused_equilibrium(out, ax_b, f_b, batch, n, strict, touching)
+
+
+def _flat_one(
+    element: Element,
+    case: tuple[list[int], list[float]],
+    convex: ConvexModel,
+    wanted: str,
+    tol: float,
+    max_iter: int,
+    strict: bool,
+    check: bool,
+) -> Equilibrium | None:
+    """:func:`_flat_fused` for one plain case (:func:`_one_case`'s lists): the fused row code in
+    plain Python or on the compiled serial kernel (:func:`selaxis._kernel.choose_single`), the
+    shape checked for self-contact with ``check`` (:func:`selaxis.contact.touching_apart`), and
+    the Equilibrium built from the output row without the batch machinery (:func:`_one_result`)."""
+    n = element.n_segments
+    kind = _kernel.choose_single(wanted, n)
+    if kind == "numpy":
+        return None
+    ax_l, f_l = case
+    ax_b, f_b = np.array(ax_l, dtype=np.int64), np.array(f_l)
+    if kind == "python":
+        out = _kernel.solve_flat(element, convex, ax_l, f_l, tol, max_iter, "python")
+        if out is None:
+            return None
+        row = out[0]
+    else:
+        row = _kernel.solve_one(element, convex, ax_b, f_b, tol, max_iter)
+    # A finite sum means every value is finite (an inf or NaN makes the sum inf or NaN); only a
+    # sum that is not (absurd inputs, or finite values whose sum overflows) needs the full test.
+    # (Python's sum of floats: no overflow warning, and quicker than NumPy's on a row this short)
+    if not math.isfinite(sum(row.tolist())):
+        _check_finite(row)  # before the contact check reads the angles
+    touching = touching_apart(element, ax_b, row[:n], verdict_kind(wanted, 1)) if check else None
+    return _one_result(row, ax_b, f_b, n, strict, touching)
+
+
+def _one_result(
+    row: NDArray[np.float64],
+    axes: NDArray[np.int64],
+    forces: NDArray[np.float64],
+    n: int,
+    strict: bool,
+    touching: NDArray[np.bool_] | None,
+) -> Equilibrium:
+    """The Equilibrium of one case's finite output row (out_width(n),) of the fused kernel: the
+    fields of :func:`_fused_equilibrium` for the batch shape (), views of the row and its flags."""
+    c = 7 * n  # iterations, converged, residual, stable, energy; then the tip pose
+    # (one cast for every flag: at_limit, (3 n of limits and margin), chord_through_fold,
+    # solid_beyond_validity, iterations, converged, residual, stable; a float's cast to bool is
+    # its != 0)
+    flag = row[n : c + 4].astype(bool)
+    if strict and not flag[6 * n + 1]:
+        _check_converged(flag[6 * n + 1, ...], strict, "energy")
+    # A frozen dataclass's __init__ sets each field through object.__setattr__ (the Python docs'
+    # "tiny performance penalty" of frozen=True): some 3 us for these 17 fields, a sixth of a
+    # single call. Equilibrium has no __post_init__: its instance is the dictionary of its fields
+    # (every one, tests/test_statics_single.py), frozen as any other.
+    result = _new(Equilibrium)
+    result.__dict__.update(
+        theta=row[:n],
+        forces=forces,
+        axes=axes,
+        converged=flag[6 * n + 1, ...],  # a 0-d array, as batched
+        iterations=np.int64(int(row[c])),  # a scalar, as batched
+        residual=row[c + 2],
+        stable=flag[6 * n + 3, ...],
+        at_limit=flag[:n],
+        lower=row[2 * n : 3 * n],
+        upper=row[3 * n : 4 * n],
+        limit_margin=row[4 * n : c - 2 * n],
+        energy=row[c + 4],
+        tip=row[c + 5 :].reshape(4, 4),
+        method="energy",
+        chord_through_fold=flag[4 * n : 5 * n],
+        solid_beyond_validity=flag[5 * n : 6 * n],
+        touching=touching,
+    )
+    return cast(Equilibrium, result)
+
+
+_new = object.__new__
 
 
 def _fused_equilibrium(
@@ -389,31 +462,9 @@ def _fused_equilibrium(
 ) -> Equilibrium:
     """The Equilibrium of the fused kernel's output (M, out_width(n)), finite, for the batch
     shape; ``touching`` that of one case."""
-    c = 7 * n  # per case: iterations, converged, residual, stable, energy; then the tip pose
     if batch == ():  # one case: 1-D views of its row, scalars where the batched path has them
-        row = out[0]
-        flag = row[n:c] != 0.0  # at_limit, (3 n of limits and margin), chord_through_fold, solid_beyond
-        converged = np.asarray(row[c + 1] != 0.0)
-        _check_converged(converged, strict, "energy")
-        return Equilibrium(
-            theta=row[:n],
-            forces=forces,
-            axes=axes,
-            converged=converged,
-            iterations=cast("NDArray[np.int64]", np.int64(row[c])),  # a scalar, as batched
-            residual=row[c + 2],
-            stable=np.asarray(row[c + 3] != 0.0),
-            at_limit=flag[:n],
-            lower=row[2 * n : 3 * n],
-            upper=row[3 * n : 4 * n],
-            limit_margin=row[4 * n : c - 2 * n],
-            energy=row[c + 4],
-            tip=row[c + 5 :].reshape(4, 4),
-            method="energy",
-            chord_through_fold=flag[4 * n : 5 * n],
-            solid_beyond_validity=flag[5 * n :],
-            touching=touching,
-        )
+        return _one_result(out[0], axes, forces, n, strict, touching)
+    c = 7 * n  # per case: iterations, converged, residual, stable, energy; then the tip pose
     shape_n = batch + (n,)
     per_case = out[:, c : c + 5]
     converged = np.asarray(per_case[:, 1].reshape(batch) != 0.0)
@@ -559,7 +610,7 @@ def forward_statics(
     """
     if method not in ("energy", "fixed-point"):
         raise InputError(f"method must be 'energy' or 'fixed-point', got {method!r}")
-    tol = positive_number("tol", tol, "rad")
+    tol = TOL if tol is TOL else positive_number("tol", tol, "rad")  # (the default: checked once)
     if max_iter is not None:
         max_iter = positive_integer("max_iter", max_iter)
     g_vec = as_gravity(gravity)
