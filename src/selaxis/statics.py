@@ -287,9 +287,13 @@ def _one_case(element: Element, axes: object, forces: object) -> tuple[list[int]
         return None
     ax = []
     for a, c in zip(axes, cand, strict=True):
-        if not (type(a) is int or isinstance(a, np.integer)) or not 0 <= a <= c:
+        if type(a) is not int:  # (not bool: a bool's type is bool)
+            if not isinstance(a, np.integer):
+                return None
+            a = int(a)
+        if not 0 <= a <= c:
             return None
-        ax.append(int(a))
+        ax.append(a)
     f = _plain_reals(forces, element.n_tendons, 0.0, FORCE_LIMIT_N)
     return None if f is None else (ax, f)
 
@@ -305,9 +309,10 @@ def _plain_reals(values: object, n: int, low: float, high: float) -> list[float]
         return None
     out = []
     for x in values:
-        if not (type(x) is float or type(x) is int or isinstance(x, np.floating | np.integer)):
-            return None
-        x = float(x)
+        if type(x) is not float:
+            if not (type(x) is int or isinstance(x, np.floating | np.integer)):
+                return None
+            x = float(x)
         if not (low <= x <= high and math.isfinite(x)):  # also refuses NaN
             return None
         out.append(x)
