@@ -348,3 +348,16 @@ def test_a_single_output_row_is_tested_for_non_finite_values(element, monkeypatc
                 call()
         else:
             assert call().energy == 1e308
+
+
+def test_the_single_check_keeps_its_tables_off_the_element():
+    """The single compiled check keeps its operands beside the element, not in it: an element's
+    pickle (what a worker process is sent) does not carry the check's tables, whose flat-strip
+    gaps alone grow with the (N - 1) N / 2 pairs."""
+    import pickle
+
+    el = sx.Element.uniform(30)
+    _quiet(sx.forward_statics, el, np.ones(30, dtype=int), [2.0, 0.0], backend="compiled")
+    one = contact._one_check(el)
+    assert contact._last_tables[0] is el and contact._last_tables[2] is one
+    assert len(pickle.dumps(el)) < contact._check_tables(el).flat_gap.nbytes

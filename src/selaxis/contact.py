@@ -327,10 +327,12 @@ def _flat_gaps(element: Element) -> tuple[NDArray[np.float64], NDArray[np.float6
     return gaps, np.ascontiguousarray(reach)
 
 
-#: The last element checked and its tables, one tuple (replaced whole, so threads never see an
-#: element with another's tables): a loop of single cases on one element finds them by identity,
-#: without hashing the element (microseconds) for the cache of :func:`_build_tables`.
-_last_tables: tuple[Any, Any] = (None, None)
+#: The last element checked, its tables and its :class:`_OneCheck` (None until a single compiled
+#: check asks for it), one tuple (replaced whole, so threads never see an element with another's
+#: tables): a loop of single cases on one element finds them by identity, without hashing the
+#: element (microseconds) for the cache of :func:`_build_tables`. (Not kept with the element: its
+#: pickle, sent to a worker, would carry the tables, (N - 1) N / 2 pairs of them.)
+_last_tables: tuple[Any, Any, Any] = (None, None, None)
 
 
 def _check_tables(element: Element) -> CheckTables:
@@ -341,7 +343,7 @@ def _check_tables(element: Element) -> CheckTables:
         tables: CheckTables = last[1]
         return tables
     tables = _build_tables(element)
-    _last_tables = (element, tables)
+    _last_tables = (element, tables, None)
     return tables
 
 
@@ -517,11 +519,13 @@ class _OneCheck(NamedTuple):
 
 def _one_check(element: Element) -> _OneCheck:
     """The element's :class:`_OneCheck`, built at its first single compiled check and kept with
-    it (as its cached properties are: a dictionary lookup): the operands of
-    :func:`pair_separations`' compiled, non-exact call (no frozen reference), in
-    :func:`selaxis._contact_jit._run`'s order, so a call passes them as they are."""
-    one: _OneCheck | None = element.__dict__.get("_one_check")
-    if one is not None:
+    its tables (``_last_tables``): the operands of :func:`pair_separations`' compiled, non-exact
+    call (no frozen reference), in :func:`selaxis._contact_jit._run`'s order, so a call passes
+    them as they are."""
+    global _last_tables
+    last = _last_tables
+    if last[0] is element and last[2] is not None:
+        one: _OneCheck = last[2]
         return one
     from . import _contact_jit
 
@@ -532,7 +536,7 @@ def _one_check(element: Element) -> _OneCheck:
     one = _OneCheck(
         _contact_jit.run_serial, operands, tables.pairs.shape[0], -CONTACT_TOL * element.length, tt
     )  # fmt: skip
-    element.__dict__["_one_check"] = one
+    _last_tables = (element, tables, one)
     return one
 
 
