@@ -243,3 +243,74 @@ def test_a_compiled_batch_solves_its_contact_cases_compiled(monkeypatch):
     kinds.clear()
     sx.forward_statics(el, axes, forces, strict=False, backend="numpy")
     assert kinds and set(kinds) == {"numpy"}
+
+
+def _same_fields(a, b):
+    """Every field of two Equilibrium results the same: type, dtype, shape and bits (signed zeros
+    and NaNs too)."""
+    from dataclasses import fields
+
+    for fl in fields(a):
+        x, y = getattr(a, fl.name), getattr(b, fl.name)
+        assert type(x) is type(y), fl.name
+        if isinstance(x, np.ndarray):
+            assert (x.dtype, x.shape) == (y.dtype, y.shape), fl.name
+            assert np.array_equal(x.reshape(-1).view(np.uint8), y.reshape(-1).view(np.uint8)), fl.name
+        else:
+            assert x == y, fl.name
+
+
+@pytest.mark.parametrize("convex", ["wrap", "chord"])
+def test_a_single_contact_call_is_the_batched_contact_solve_bit_for_bit(monkeypatch, convex):
+    """One interpenetrating case from the flat reference takes the compiled solve straight from
+    the element's tables (_contact_solver.single_contact): the same bits in every field as the
+    batched path it skips (the joint problem, statics_contact, the diagnosis, the merge), and the
+    same angles as the case in a batch. Where the compiled loop does not finish the case alone
+    (handed back to the NumPy loop, or unconverged for SLSQP), the single call takes that path."""
+    import selaxis._contact_solver as S
+    from selaxis import _contact_loop_jit as L
+
+    el = sx.Element.default()
+    rng = np.random.default_rng(0)
+    axes = rng.integers(0, el.n_candidates + 1, size=(200, el.n_segments))
+    forces = rng.uniform(0.0, 20.0, (200, el.n_tendons)) * (rng.random((200, el.n_tendons)) < 0.7)
+    batch = sx.forward_statics(el, axes, forces, convex=convex, strict=False)
+    lean_fn = S.single_contact
+    outcome = []
+
+    def spy(*args, **kw):
+        out = lean_fn(*args, **kw)
+        outcome.append(out is not None)
+        return out
+
+    statuses = []
+    loop = S._compiled_loop
+
+    def loop_spy(*args, **kw):
+        out = loop(*args, **kw)
+        statuses.append(int(out[5][0]))
+        return out
+
+    lean = fallback = 0
+    for i in np.flatnonzero(batch.self_contact):
+        free = sx.forward_statics(el, axes[i], forces[i], convex=convex, strict=False, self_contact=False)
+        if not sx.contact.interpenetrating(el, free.axes[None], free.theta[None], None)[0]:
+            continue  # touching at its own equilibrium: nothing to solve
+        outcome.clear()
+        with monkeypatch.context() as mp:
+            mp.setattr(S, "single_contact", spy)
+            new = sx.forward_statics(el, axes[i], forces[i], convex=convex, strict=False)
+        with monkeypatch.context() as mp:
+            mp.setattr(S, "single_contact", lambda *a, **k: None)
+            statuses.clear()
+            mp.setattr(S, "_compiled_loop", loop_spy)
+            old = sx.forward_statics(el, axes[i], forces[i], convex=convex, strict=False)
+        _same_fields(new, old)
+        assert outcome == [statuses == [L.CONVERGED]]  # the lean path exactly where the loop finishes
+        if outcome[0]:  # (a case the NumPy loop takes on is solved with the batch's other such
+            # cases, whose batched linear algebra may differ from one case's in the last bits)
+            np.testing.assert_array_equal(new.theta, batch.theta[i])
+            np.testing.assert_array_equal(new.touching, batch.touching[i])
+        lean += outcome[0]
+        fallback += not outcome[0]
+    assert lean >= 10 and fallback >= 1

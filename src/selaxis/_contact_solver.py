@@ -1047,3 +1047,124 @@ def checked_result(
     assert touching is not None  # (bad, given, is never empty)
     changes["touching"] = touching.reshape(batch + (n + 1, n + 1))
     return replace(eq, **changes)  # type: ignore[type-var]
+
+
+@dataclass(frozen=True)
+class _SingleTables:
+    """What the contact solve of one case from the flat reference reads of its element, built
+    once per element and span model (:func:`_single_tables`): the flat reference's span model
+    (N, C+1, m) and limits (N, C+1), the joint stiffness table, the compiled check's tables and
+    the loop's constants (:func:`_compiled_loop`'s arguments that do not depend on the case)."""
+
+    rows: NDArray[np.intp]  # (N,) 0 .. N-1
+    model: Any  # selaxis.tendons.SpanModel, (N, C+1, m)
+    lower: NDArray[np.float64]
+    upper: NDArray[np.float64]
+    stiffness: NDArray[np.float64]
+    tables: Any  # selaxis._contact_jit.CheckTables
+    parallel: tuple[NDArray[np.int64], NDArray[np.int64]]
+    kf: int
+    steps: NDArray[np.float64]
+    zeros: NDArray[np.float64]  # (N,) bend0 and rest of the flat reference
+
+
+#: The element, span model and tables of the last call of :func:`_single_tables` (found by
+#: identity: a loop of single cases on one element does not hash it), one tuple replaced whole.
+_last_single: tuple[Any, str, _SingleTables | None] = (None, "", None)
+
+
+def _single_tables(element: Element, convex: str) -> _SingleTables:
+    global _last_single
+    last = _last_single
+    if last[0] is element and last[1] == convex and last[2] is not None:
+        return last[2]
+    from .tendons import _reference_table
+
+    n = element.n_segments
+    tb = _check_tables(element)
+    single = _SingleTables(
+        np.arange(n), _reference_table(element, convex).model, _reference_table(element, "arc").lower,
+        _reference_table(element, "arc").upper, element.stiffness_table, tb, _parallel(element),
+        int(max(tb.nn.max(), tb.ne.max())), fd_steps(n), np.zeros(n),
+    )  # fmt: skip
+    _last_single = (element, convex, single)
+    return single
+
+
+def single_contact(
+    element: Element, theta0: NDArray[np.float64], ax: NDArray[np.int64], forces: NDArray[np.float64],
+    its0: int, convex: str, tol: float, backend: str | None,
+) -> dict[str, Any] | None:  # fmt: skip
+    """The contact-limited equilibrium of one case from the flat reference whose paper-model
+    equilibrium ``theta0`` (N,) (``its0`` iterations) interpenetrates, as the fields of its
+    Equilibrium: what :func:`statics_contact` and forward statics' diagnosis make of it, the
+    same bits, built straight from the element's tables (no joint problem, no batch machinery)
+    around the compiled onset and SQP loop. None where that path does not finish the case alone
+    (the solve is not compiled, the loop hands the case back to the NumPy loop or stops
+    unconverged, anything not finite): the caller then takes the batched path, which starts
+    the same compiled calls again and goes on where they stopped."""
+    from . import _contact_loop_jit as L
+    from . import _contact_solve_jit
+
+    n = element.n_segments
+    if solve_kind(backend, 2 * n + 1) != "compiled":
+        return None
+    st = _single_tables(element, convex)
+    tb = st.tables
+    if tb.V.shape[3] ** 2 < _SLOTS:
+        return None
+    # The joint problem of JointProblem.build for one case: the pulled tendons' columns (the
+    # busiest first, every joint the same), the rows of the flat reference's tables.
+    keep = max(int((forces > 0).sum()), 1)
+    order = np.argsort(-forces, kind="stable")[:keep]
+    idx = (st.rows, ax)
+    ref = st.model
+    cols = {name: np.ascontiguousarray(getattr(ref, name)[idx][:, order]) for name in ref.PER_TENDON}
+    f = np.ascontiguousarray(np.broadcast_to(forces[order], (n, keep)))
+    z = np.ascontiguousarray(np.broadcast_to(ref.z[order], (n, keep)))
+    k, lower, upper = st.stiffness[idx], st.lower[idx], st.upper[idx]
+    energy = (k, f, cols["d2min"], cols["rho"], cols["delta"], cols["chord_flat"], cols["wrap_p"],
+              cols["wrap_q"], z, st.zeros, st.zeros, L.CONVEX_CODES[convex])  # fmt: skip
+    ax_1, th0_1 = ax[None], theta0[None]
+    s = _contact_solve_jit.onset(ax_1, th0_1, None, tb, _ONSET_HALVINGS)
+    th, _, _, its, res, status = L.solve(
+        ax_1, tb.ids[st.rows, ax][None], s[:, None] * th0_1, lower[None], upper[None], None, energy, tb,
+        st.parallel, st.kf, float(element.length), st.steps, _FD, tol, 60, _KKT_RTOL, _SLOTS, _CHOICES,
+    )  # fmt: skip
+    theta = th[0]
+    residual = res[0]
+    if status[0] != L.CONVERGED or not (np.isfinite(residual) and np.isfinite(theta).all()):
+        return None
+    from ._joint import LIMIT_TOL
+    from .tendons import SpanModel
+
+    sep = pair_separations(element, ax_1, th, None, kind="compiled")
+    # Forward statics' diagnosis of the joint problem (selaxis._joint.diagnose): the energy from
+    # the right-hand spans, the joints on their limits.
+    model = SpanModel(**cols, bend0=st.zeros[:, None], z=z, convex=convex)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        energy_j = 0.5 * k * theta * theta + (f * model.spans(theta, 1.0)[0]).sum(-1)
+        through = (model.through_fold(theta) & (f > 0)).any(-1)
+    _, tip = _chain(element, ax_1, th, None, keep_bodies=False)
+    if not np.isfinite(tip).all():
+        return None
+    # (a single case's scalars are 0-d arrays, as the batched path's merge leaves them)
+    return {
+        "theta": theta,
+        "forces": forces.copy(),
+        "axes": ax.copy(),
+        "converged": np.ones((), dtype=bool),
+        "iterations": np.asarray(its0 + its[0], dtype=np.int64).reshape(()),
+        "residual": np.asarray(residual, dtype=np.float64).reshape(()),
+        "stable": np.ones((), dtype=bool),
+        "at_limit": (theta >= upper - LIMIT_TOL) | (theta <= lower + LIMIT_TOL),
+        "lower": lower,
+        "upper": upper,
+        "limit_margin": np.minimum(upper - theta, theta - lower),
+        "energy": energy_j.reshape(1, n).sum(-1).reshape(()),
+        "tip": tip[0],
+        "method": "energy",
+        "chord_through_fold": through,
+        "solid_beyond_validity": (ax == 0) & (np.abs(theta) > element.solid_validity),
+        "touching": touching_matrix(element, sep)[0],
+    }

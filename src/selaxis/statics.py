@@ -596,10 +596,20 @@ def contact_checked(
     every fused path, plain Python, the serial and the parallel kernel, gives the same bits, so a
     case gives the same bits alone and in a batch). ``apart_checked``: ``fast`` is one case
     already found to interpenetrate (:func:`_flat_fused` with ``check``), not checked again."""
-    if fast.theta.ndim == 1 and not apart_checked:  # one case: its check alone, then contact
-        touching = touching_apart(element, fast.axes, fast.theta, verdict_kind(backend, 1))
-        if touching is not None:
-            return replace(fast, touching=touching)
+    if fast.theta.ndim == 1:  # one case: its check alone, then contact
+        if not apart_checked:
+            touching = touching_apart(element, fast.axes, fast.theta, verdict_kind(backend, 1))
+            if touching is not None:
+                return replace(fast, touching=touching)
+            apart_checked = True
+        # The compiled solve straight from the element's tables; the batched path below where it
+        # does not finish the case alone.
+        from ._contact_solver import single_contact
+
+        lean = single_contact(element, fast.theta, fast.axes, fast.forces, int(fast.iterations), convex, tol,
+                              backend)  # fmt: skip
+        if lean is not None:
+            return Equilibrium(**lean)
     n, m = element.n_segments, element.n_tendons
     ax_c, f_c = fast.axes.reshape(-1, n), fast.forces.reshape(-1, m)
     th_c, its_c = fast.theta.reshape(-1, n), np.asarray(fast.iterations).reshape(-1)
