@@ -17,7 +17,8 @@ The paper element, random axis selections, random forces 0-20 N on both tendons:
   loaded here) and the compiled pieces in the NumPy loop (as before the loop was compiled),
   beside the paper-style fixed point and the paper's model on the same inputs, and the
   constrained solve alone, in CPU time of the calling thread (what other jobs on a shared
-  machine change least).
+  machine change least); and the compiled single call straight from the element's tables
+  (``selaxis._contact_solver.single_contact``) beside the batched path it skips.
 """
 
 from __future__ import annotations
@@ -206,13 +207,17 @@ def single_calls(el: sx.Element, count: int) -> None:
         return [sx.forward_statics(el, axes[i], forces[i], strict=False, **kw) for i in bad]
 
     out = {}
-    # (the compiled pieces in the NumPy loop: the solve before the loop was compiled)
-    for label, env, fn in (
-        ("NumPy pieces", "numpy", S._compiled_loop),
-        ("compiled loop", None, S._compiled_loop),
-        ("compiled pieces, NumPy loop", None, numpy_loop),
+    # (the compiled pieces in the NumPy loop: the solve before the loop was compiled; "batched
+    # path": the compiled loop reached through the joint problem and statics_contact, as before
+    # a single case took S.single_contact)
+    off = patch.object(S, "single_contact", lambda *a, **k: None)
+    for label, env, fn, lean in (
+        ("NumPy pieces", "numpy", S._compiled_loop, True),
+        ("compiled loop", None, S._compiled_loop, True),
+        ("compiled pieces, NumPy loop", None, numpy_loop, False),
+        ("batched path", None, S._compiled_loop, False),
     ):
-        with patch.dict(os.environ), patch.object(S, "_compiled_loop", fn):
+        with patch.dict(os.environ), patch.object(S, "_compiled_loop", fn), nullcontext() if lean else off:
             os.environ.pop("SELAXIS_BACKEND", None)
             if env is not None:
                 os.environ["SELAXIS_BACKEND"] = env
@@ -220,7 +225,7 @@ def single_calls(el: sx.Element, count: int) -> None:
             out[label] = (thread_time(calls) / k, calls())
     paper = thread_time(lambda: calls(method="fixed-point", self_contact=False)) / k
     free = thread_time(lambda: calls(self_contact=False)) / k
-    (t_n, a), (t_c, b), (t_f, c) = out.values()
+    (t_n, a), (t_c, b), (t_f, c), (t_b, d) = out.values()
     # The constrained solve alone, inside those calls (CPU time of solve_contact, best of two).
     spent = [0.0]
     solve = S.solve_contact
@@ -232,7 +237,7 @@ def single_calls(el: sx.Element, count: int) -> None:
         return sol
 
     t_s = np.inf
-    with patch.object(S, "solve_contact", timed):
+    with patch.object(S, "solve_contact", timed), off:
         for _ in range(2):
             spent[0] = 0.0
             calls()
@@ -257,6 +262,16 @@ def single_calls(el: sx.Element, count: int) -> None:
         f"compiled loop {1e3 * t_c:.2f} ms ({t_f / t_c:.2f}x); largest difference of the shapes "
         f"{diff_f:.1e} rad; the constrained solve alone (solve_contact) in the compiled loop "
         f"{1e3 * t_s:.3f} ms per call"
+    )
+    same_b = sum(
+        np.array_equal(x.theta, y.theta) and np.array_equal(x.touching, y.touching)
+        for x, y in zip(b, d, strict=True)
+    )
+    print(
+        f"single contact-limited calls, the same cases: straight from the tables (single_contact) "
+        f"{1e6 * t_c:.0f} us, through the batched path {1e6 * t_b:.0f} us ({t_b / t_c:.1f}x); "
+        f"paper-style fixed point {1e6 * paper:.0f} us, {paper / t_c:.1f}x the contact-limited call; "
+        f"the same angles and touching pairs both ways: {same_b}/{k}"
     )
 
 

@@ -314,3 +314,26 @@ def test_a_single_contact_call_is_the_batched_contact_solve_bit_for_bit(monkeypa
         lean += outcome[0]
         fallback += not outcome[0]
     assert lean >= 10 and fallback >= 1
+
+
+def test_compiled_loop_gives_the_exact_separations_of_its_converged_cases(element, rng, monkeypatch):
+    # (the single contact call's touching pairs come from them, not from another check)
+    import selaxis._contact_solver as S
+    from selaxis import _contact_loop_jit as L
+    from selaxis.contact import pair_separations
+
+    axes, forces = _contact_batch(element, rng, 60)
+    el, ax, theta0, lo, hi, fz, prob, grav, _, tol = _captured_contact_cases(
+        element, monkeypatch, axes, forces
+    )
+    start = S._onset(el, ax, theta0, fz, "compiled")[:, None] * theta0
+    captured = []
+    real = L.solve
+    monkeypatch.setattr(L, "solve", lambda *a, **k: captured.append(a) or real(*a, **k))
+    S._compiled_loop(el, ax, start, lo, hi, fz, prob, tol, 60)
+    sep = np.full((ax.shape[0], el.n_segments * (el.n_segments + 1) // 2 - el.n_segments), np.nan)
+    theta, *_, status = real(*captured[0], sep)
+    done = status == L.CONVERGED
+    assert done.sum() >= 5
+    expected = pair_separations(el, ax[done], theta[done], None, exact=True, kind="compiled")
+    np.testing.assert_array_equal(sep[done], expected)

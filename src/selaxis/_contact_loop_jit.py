@@ -382,11 +382,12 @@ def _choices(ties: Any, cap: Any) -> Any:  # pragma: no cover - compiled
 def _solve(
     ax: Any, gax: Any, theta: Any, lower: Any, upper: Any, fz: Any, has_fz: Any, en: Any, tab: Any,
     par: Any, kf: Any, length: Any, steps: Any, h: Any, tol: Any, max_iter: Any, kkt_rtol: Any, cap: Any,
-    lam: Any, keys: Any, iterations: Any, residual: Any, status: Any,
+    lam: Any, keys: Any, iterations: Any, residual: Any, status: Any, sep_out: Any,
 ) -> None:  # pragma: no cover - compiled  # fmt: skip
     """Case by case, :func:`selaxis._contact_solver.solve_contact`'s iterations from ``theta``
     (R, N) (the contact onset) on, updating ``theta``, ``lam`` and ``keys`` (R, S),
-    ``iterations``, ``residual`` and ``status`` (R,) (see the module docstring)."""
+    ``iterations``, ``residual`` and ``status`` (R,) (see the module docstring), and into
+    ``sep_out`` (R, P) a converged case's exact separations at its angles."""
     r_cases, n = theta.shape
     n_pairs = tab[12].shape[0]
     s_all = lam.shape[1]
@@ -417,8 +418,10 @@ def _solve(
         for i in range(n):
             kink[i] = -en[9][base + i]
         status[c] = UNCONVERGED
+        known = False  # sep holds the separations at th (the line search's accepted trial)
         for it in range(1, max_iter + 1):
-            _separations(ax[c], th, f_c, has_fz, tab, sep, scratch)
+            if not known:
+                _separations(ax[c], th, f_c, has_fz, tab, sep, scratch)
             near = _near_pairs(ax[c], gax[c], th, f_c, has_fz, tab, length, sep, R, p)
             rows = near[0].shape[0]
             # The choices of tied axes (each touching pair may separate along any of its tied
@@ -505,6 +508,7 @@ def _solve(
             alpha = 1.0
             for i in range(n):
                 new[i] = th[i]
+            known = False
             for _ in range(30):
                 for i in range(n):
                     trial[i] = th[i] + alpha * d_b[i]
@@ -518,6 +522,7 @@ def _solve(
                 if m1 <= m0 + 1e-4 * min(decrease, 0.0) + 64 * _EPS * (abs(m0) + 1.0) or alpha < 1e-6:
                     for i in range(n):
                         new[i] = trial[i]
+                    known = True
                     break
                 alpha *= 0.5
             # Converged? (as the NumPy loop decides)
@@ -559,9 +564,14 @@ def _solve(
             residual[c] = kkt
             if done:
                 status[c] = CONVERGED
+                for pk in range(n_pairs):
+                    sep_out[c, pk] = sep[pk]
                 break
             for i in range(n):
                 th[i] = new[i]
+            if known:  # the next iteration's separations, computed by the line search
+                for pk in range(n_pairs):
+                    sep[pk] = sep_t[pk]
 
 
 def solve(
@@ -583,13 +593,19 @@ def solve(
     kkt_rtol: float,
     slots: int,
     cap: int,
+    separations: NDArray[np.float64] | None = None,
+    operands: bool = False,
 ) -> tuple[NDArray[Any], ...]:
     """The compiled iterations of R cases from ``theta`` (R, N), the contact onset: the angles
     (R, N), multipliers and contact-point keys (R, S), iterations, KKT residual and status (R,)
     (:data:`CONVERGED`, :data:`UNCONVERGED` or :data:`HANDED_BACK`: the state at the iteration the
     NumPy loop is to take). ``energy`` the joint problem's arrays (:func:`_joint`), ``tables`` the
     check's, ``parallel`` the body table's parallel directions, ``steps`` (J, N) the central
-    differences' steps of size ``h``."""
+    differences' steps of size ``h``. ``separations`` (R, P), if given, receives each converged
+    case's exact separations at its angles (:func:`selaxis.contact.pair_separations` with
+    ``exact``, the same bits); ``operands``: every array is already C-contiguous, writeable and
+    of its dtype (as :func:`selaxis._contact_jit._operand` makes them; a single case's caller
+    saves the checks)."""
     r, n = theta.shape
     s_all = tables.pairs.shape[0] * slots
     th = np.array(theta, dtype=np.float64)
@@ -603,10 +619,13 @@ def solve(
     announce(_solve, 4, "the contact solve")
     has_fz = 0 if fz is None else 1
     fz_a = tables.no_frozen if fz is None else np.array(fz, dtype=np.float64)
+    sep = np.empty((r, tables.pairs.shape[0])) if separations is None else separations
+    if not operands:
+        ax, gax = _c(ax, np.int64), _c(gax, np.int64)
+        lower, upper, steps = _c(lower, np.float64), _c(upper, np.float64), _c(steps, np.float64)
+        energy = tuple(_c(a, np.float64) if isinstance(a, np.ndarray) else a for a in energy)
     _solve(
-        _c(ax, np.int64), _c(gax, np.int64), th, _c(lower, np.float64), _c(upper, np.float64), fz_a, has_fz,
-        tuple(_c(a, np.float64) if isinstance(a, np.ndarray) else a for a in energy), tuple(tables[:-1]),
-        parallel, kf, length, _c(steps, np.float64), h, tol, max_iter, kkt_rtol, cap, lam, keys, iterations,
-        residual, status,
+        ax, gax, th, lower, upper, fz_a, has_fz, energy, tuple(tables[:-1]), parallel, kf, length, steps, h,
+        tol, max_iter, kkt_rtol, cap, lam, keys, iterations, residual, status, sep,
     )  # fmt: skip
     return th, lam, keys, iterations, residual, status

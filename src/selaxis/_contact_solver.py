@@ -1054,7 +1054,8 @@ class _SingleTables:
     """What the contact solve of one case from the flat reference reads of its element, built
     once per element and span model (:func:`_single_tables`): the flat reference's span model
     (N, C+1, m) and limits (N, C+1), the joint stiffness table, the compiled check's tables and
-    the loop's constants (:func:`_compiled_loop`'s arguments that do not depend on the case)."""
+    the loop's constants (:func:`_compiled_loop`'s arguments that do not depend on the case),
+    and the rows of those tables of the axes and pulled tendons met so far (:func:`_single_rows`)."""
 
     rows: NDArray[np.intp]  # (N,) 0 .. N-1
     model: Any  # selaxis.tendons.SpanModel, (N, C+1, m)
@@ -1066,6 +1067,22 @@ class _SingleTables:
     kf: int
     steps: NDArray[np.float64]
     zeros: NDArray[np.float64]  # (N,) bend0 and rest of the flat reference
+    met: dict[bytes, _SingleRows]
+
+
+@dataclass(frozen=True)
+class _SingleRows:
+    """One axis selection's rows of :class:`_SingleTables` with the tendons ``order`` (the pulled
+    ones, the busiest first: JointProblem.build's columns): stiffness, limits, line ids (N,),
+    the span model (N, K) and its constants in the compiled loop's order (:func:`_compiled_loop`)."""
+
+    order: NDArray[np.intp]
+    k: NDArray[np.float64]
+    lower: NDArray[np.float64]
+    upper: NDArray[np.float64]
+    gax: NDArray[np.int64]
+    model: Any  # selaxis.tendons.SpanModel, (N, K)
+    constants: tuple[NDArray[np.float64], ...]  # d2min, rho, delta, chord_flat, wrap_p, wrap_q, z
 
 
 #: The element, span model and tables of the last call of :func:`_single_tables` (found by
@@ -1085,10 +1102,36 @@ def _single_tables(element: Element, convex: str) -> _SingleTables:
     single = _SingleTables(
         np.arange(n), _reference_table(element, convex).model, _reference_table(element, "arc").lower,
         _reference_table(element, "arc").upper, element.stiffness_table, tb, _parallel(element),
-        int(max(tb.nn.max(), tb.ne.max())), fd_steps(n), np.zeros(n),
+        int(max(tb.nn.max(), tb.ne.max())), fd_steps(n), np.zeros(n), {},
     )  # fmt: skip
     _last_single = (element, convex, single)
     return single
+
+
+def _single_rows(st: _SingleTables, ax: NDArray[np.int64], forces: NDArray[np.float64]) -> _SingleRows:
+    """The rows of ``st`` for the axes ``ax`` (N,) and the tendons ``forces`` (m,) pulls, kept
+    (a few hundred axis selections and pull patterns at most)."""
+    from .tendons import SpanModel
+
+    # JointProblem.build's columns: the pulled tendons, the busiest first (every joint the same).
+    order = np.argsort(-forces, kind="stable")[: max(int((forces > 0).sum()), 1)]
+    key = ax.tobytes() + order.tobytes()
+    rows = st.met.get(key)
+    if rows is not None:
+        return rows
+    idx, ref, n = (st.rows, ax), st.model, ax.shape[0]
+    cols = {name: np.ascontiguousarray(getattr(ref, name)[idx][:, order]) for name in ref.PER_TENDON}
+    z = np.ascontiguousarray(np.broadcast_to(ref.z[order], (n, order.size)))
+    model = SpanModel(**cols, bend0=st.zeros[:, None], z=z, convex=ref.convex)
+    constants = tuple(cols[name] for name in ("d2min", "rho", "delta", "chord_flat", "wrap_p", "wrap_q")) + (
+        z,
+    )
+    rows = _SingleRows(order, st.stiffness[idx], st.lower[idx], st.upper[idx], st.tables.ids[idx], model,
+                       constants)  # fmt: skip
+    if len(st.met) >= 512:
+        st.met.clear()
+    st.met[key] = rows
+    return rows
 
 
 def single_contact(
@@ -1113,42 +1156,37 @@ def single_contact(
     tb = st.tables
     if tb.V.shape[3] ** 2 < _SLOTS:
         return None
-    # The joint problem of JointProblem.build for one case: the pulled tendons' columns (the
-    # busiest first, every joint the same), the rows of the flat reference's tables.
-    keep = max(int((forces > 0).sum()), 1)
-    order = np.argsort(-forces, kind="stable")[:keep]
-    idx = (st.rows, ax)
-    ref = st.model
-    cols = {name: np.ascontiguousarray(getattr(ref, name)[idx][:, order]) for name in ref.PER_TENDON}
-    f = np.ascontiguousarray(np.broadcast_to(forces[order], (n, keep)))
-    z = np.ascontiguousarray(np.broadcast_to(ref.z[order], (n, keep)))
-    k, lower, upper = st.stiffness[idx], st.lower[idx], st.upper[idx]
-    energy = (k, f, cols["d2min"], cols["rho"], cols["delta"], cols["chord_flat"], cols["wrap_p"],
-              cols["wrap_q"], z, st.zeros, st.zeros, L.CONVEX_CODES[convex])  # fmt: skip
-    ax_1, th0_1 = ax[None], theta0[None]
+    ax = np.ascontiguousarray(ax, dtype=np.int64)
+    rows = _single_rows(st, ax, forces)
+    k, lower, upper = rows.k, rows.lower, rows.upper
+    f = np.tile(forces[rows.order], (n, 1))  # (a new array, as the loop's operands must be)
+    energy = (k, f, *rows.constants, st.zeros, st.zeros, L.CONVEX_CODES[convex])
+    ax_1, th0_1 = ax[None], np.array(theta0, dtype=np.float64)[None]
     s = _contact_solve_jit.onset(ax_1, th0_1, None, tb, _ONSET_HALVINGS)
+    sep = np.empty((1, tb.pairs.shape[0]))
     th, _, _, its, res, status = L.solve(
-        ax_1, tb.ids[st.rows, ax][None], s[:, None] * th0_1, lower[None], upper[None], None, energy, tb,
-        st.parallel, st.kf, float(element.length), st.steps, _FD, tol, 60, _KKT_RTOL, _SLOTS, _CHOICES,
+        ax_1, rows.gax[None], s[:, None] * th0_1, lower[None], upper[None], None, energy, tb, st.parallel,
+        st.kf, float(element.length), st.steps, _FD, tol, 60, _KKT_RTOL, _SLOTS, _CHOICES, sep, True,
     )  # fmt: skip
     theta = th[0]
     residual = res[0]
     if status[0] != L.CONVERGED or not (np.isfinite(residual) and np.isfinite(theta).all()):
         return None
     from ._joint import LIMIT_TOL
-    from .tendons import SpanModel
 
-    sep = pair_separations(element, ax_1, th, None, kind="compiled")
     # Forward statics' diagnosis of the joint problem (selaxis._joint.diagnose): the energy from
     # the right-hand spans, the joints on their limits.
-    model = SpanModel(**cols, bend0=st.zeros[:, None], z=z, convex=convex)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        energy_j = 0.5 * k * theta * theta + (f * model.spans(theta, 1.0)[0]).sum(-1)
-        through = (model.through_fold(theta) & (f > 0)).any(-1)
+        energy_j = 0.5 * k * theta * theta + (f * rows.model.spans(theta, 1.0)[0]).sum(-1)
+        if convex == "chord":
+            through = (rows.model.through_fold(theta) & (f > 0)).any(-1)
+        else:  # (the models that wrap the fold never pass a chord through it)
+            through = np.zeros(n, dtype=bool)
     _, tip = _chain(element, ax_1, th, None, keep_bodies=False)
     if not np.isfinite(tip).all():
         return None
-    # (a single case's scalars are 0-d arrays, as the batched path's merge leaves them)
+    # (a single case's scalars are 0-d arrays, as the batched path's merge leaves them; the
+    # touching pairs from the exact separations, the same as the check's wherever they touch)
     return {
         "theta": theta,
         "forces": forces.copy(),
@@ -1158,8 +1196,8 @@ def single_contact(
         "residual": np.asarray(residual, dtype=np.float64).reshape(()),
         "stable": np.ones((), dtype=bool),
         "at_limit": (theta >= upper - LIMIT_TOL) | (theta <= lower + LIMIT_TOL),
-        "lower": lower,
-        "upper": upper,
+        "lower": lower.copy(),
+        "upper": upper.copy(),
         "limit_margin": np.minimum(upper - theta, theta - lower),
         "energy": energy_j.reshape(1, n).sum(-1).reshape(()),
         "tip": tip[0],
