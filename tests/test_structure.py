@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -105,3 +106,46 @@ def test_comments_cite_the_documentation_not_a_file_the_repository_lacks():
     cited = [f"{f.name}:{n}" for f in files for n, line in enumerate(f.read_text().splitlines(), 1)
              if re.search(r"\bSPEC \d", line)]  # fmt: skip
     assert not cited, cited
+
+
+def test_lazy_names_are_the_ones_type_checkers_see():
+    """``selaxis/__init__.py`` lists each lazily loaded name twice: in the ``if TYPE_CHECKING:``
+    imports (what mypy and editors see) and in ``_LAZY_MODULES`` (what ``__getattr__`` loads). The
+    two lists must agree, and every public name must be its defining module's own object."""
+    import ast
+    import importlib
+
+    tree = ast.parse(Path(sx.__file__).read_text())
+    block = next(n for n in tree.body if isinstance(n, ast.If) and ast.unparse(n.test) == "TYPE_CHECKING")
+    seen = {
+        (node.module, a.name) for node in block.body if isinstance(node, ast.ImportFrom) for a in node.names
+    }
+    assert seen == {(m, n) for m, names in sx._LAZY_MODULES.items() for n in names}
+    eager = {n for n in sx.__all__ if n not in sx._LAZY}
+    assert eager == {"ClusterError", "ConvergenceError", "ElementFileError", "InputError",
+                     "MissingDependencyError", "SelaxisError", "UnreachableError"}  # fmt: skip
+    for name in sx.__all__:
+        home = importlib.import_module(f"selaxis.{sx._LAZY.get(name, '_errors')}")
+        assert getattr(sx, name) is getattr(home, name), name
+    assert set(sx.__all__) <= set(dir(sx))
+
+
+def test_the_package_loads_names_and_submodules_on_first_use():
+    code = (
+        "import sys, selaxis as sx\n"
+        "assert 'selaxis.workspace' not in sys.modules\n"
+        "assert sx.workspace.sweep_workspace is sx.sweep_workspace\n"  # a submodule, not imported
+        "from selaxis import plot_state, Element\n"
+        "assert plot_state.__module__.startswith('selaxis.plotting') and 'plot_state' in vars(sx)\n"
+        "for bad in ('no_such_name', '__wrapped__'):\n"
+        "    try:\n"
+        "        getattr(sx, bad)\n"
+        "    except AttributeError as exc:\n"
+        "        assert repr(bad) in str(exc)\n"
+        "    else:\n"
+        "        raise AssertionError(bad)\n"
+        "from selaxis import *\n"
+        "assert sorted(n for n in sx.__all__ if n not in globals()) == []\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr

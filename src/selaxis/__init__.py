@@ -6,7 +6,9 @@ lengths, coupling matrix, statics both ways), successive melting, workspaces and
 Units: mm, N, rad, N·mm/rad. Conventions: ``docs/conventions.md``.
 """
 
-from ._distributed import cluster_client
+from importlib import import_module as _import_module
+from typing import TYPE_CHECKING, Any
+
 from ._errors import (
     ClusterError,
     ConvergenceError,
@@ -16,49 +18,130 @@ from ._errors import (
     SelaxisError,
     UnreachableError,
 )
-from .animation import animate_force_ramp, animate_sequence
-from .calibration import Calibration, MeasurementFileError, Measurements, calibrate, read_measurements
-from .design import Design, DesignResult, Evaluation, Target, Task, design_element, design_figure
-from .dynamics import ForceProfile, Simulation, animate_simulation, grasp_pen, read_profile, simulate
-from .geometry import Element, FoldLine, Tendon, as_axes, axes_from_melted
-from .gravity import gravity_energy, mass_properties
-from .io import element_to_toml
-from .kinematics import (
-    FrozenShape,
-    Poses,
-    forward_kinematics,
-    joint_twists,
-    rotation_matrix,
-    springback_fraction,
-    twist_exp,
-)
-from .mjcf import to_mjcf
-from .obstacles import Box, Cylinder, Obstacle, Sphere, wrap_cylinder
-from .outlines import body_outlines, lattice_lines
-from .planning import Plan, PlanStep, plan
-from .plotting import (
-    plot_angle_force,
-    plot_configuration,
-    plot_sequence,
-    plot_state,
-    plot_workspace,
-    workspace_figure,
-)
-from .sequences import MeltState, MeltStep, run_sequence
-from .statics import (
-    Equilibrium,
-    InverseStatics,
-    forward_statics,
-    inverse_statics,
-    potential_energy,
-    stiffness_matrix,
-)
-from .tendons import coupling_matrix, joint_limits, tendon_lengths
-from .tracking import Tracking, follow, plot_tracking
-from .uncertainty import Uncertainty, plot_angle_force_spread, propagate, propagate_sequence
-from .workspace import WorkspaceResult, melt_options, sweep_workspace
+
+if TYPE_CHECKING:  # what mypy and editors see; at run time ``__getattr__`` loads these on first use
+    from ._distributed import cluster_client
+    from .animation import animate_force_ramp, animate_sequence
+    from .calibration import Calibration, MeasurementFileError, Measurements, calibrate, read_measurements
+    from .design import Design, DesignResult, Evaluation, Target, Task, design_element, design_figure
+    from .dynamics import ForceProfile, Simulation, animate_simulation, grasp_pen, read_profile, simulate
+    from .geometry import Element, FoldLine, Tendon, as_axes, axes_from_melted
+    from .gravity import gravity_energy, mass_properties
+    from .io import element_to_toml
+    from .kinematics import (
+        FrozenShape,
+        Poses,
+        forward_kinematics,
+        joint_twists,
+        rotation_matrix,
+        springback_fraction,
+        twist_exp,
+    )
+    from .mjcf import to_mjcf
+    from .obstacles import Box, Cylinder, Obstacle, Sphere, wrap_cylinder
+    from .outlines import body_outlines, lattice_lines
+    from .planning import Plan, PlanStep, plan
+    from .plotting import (
+        plot_angle_force,
+        plot_configuration,
+        plot_sequence,
+        plot_state,
+        plot_workspace,
+        workspace_figure,
+    )
+    from .sequences import MeltState, MeltStep, run_sequence
+    from .statics import (
+        Equilibrium,
+        InverseStatics,
+        forward_statics,
+        inverse_statics,
+        potential_energy,
+        stiffness_matrix,
+    )
+    from .tendons import coupling_matrix, joint_limits, tendon_lengths
+    from .tracking import Tracking, follow, plot_tracking
+    from .uncertainty import Uncertainty, plot_angle_force_spread, propagate, propagate_sequence
+    from .workspace import WorkspaceResult, melt_options, sweep_workspace
 
 __version__ = "0.1.0"
+
+#: The public names loaded on first use, by the module that defines them (the imports above, for
+#: type checkers; tests/test_structure.py checks that the two lists agree). ``import selaxis``
+#: thus costs the errors module alone, and ``selaxis forward`` loads the statics, not the figures,
+#: the animations, the dynamics, the design search or the cluster code.
+_LAZY_MODULES: dict[str, tuple[str, ...]] = {
+    "_distributed": ("cluster_client",),
+    "animation": ("animate_force_ramp", "animate_sequence"),
+    "calibration": ("Calibration", "MeasurementFileError", "Measurements", "calibrate", "read_measurements"),
+    "design": ("Design", "DesignResult", "Evaluation", "Target", "Task", "design_element", "design_figure"),
+    "dynamics": ("ForceProfile", "Simulation", "animate_simulation", "grasp_pen", "read_profile", "simulate"),
+    "geometry": ("Element", "FoldLine", "Tendon", "as_axes", "axes_from_melted"),
+    "gravity": ("gravity_energy", "mass_properties"),
+    "io": ("element_to_toml",),
+    "kinematics": (
+        "FrozenShape",
+        "Poses",
+        "forward_kinematics",
+        "joint_twists",
+        "rotation_matrix",
+        "springback_fraction",
+        "twist_exp",
+    ),
+    "mjcf": ("to_mjcf",),
+    "obstacles": ("Box", "Cylinder", "Obstacle", "Sphere", "wrap_cylinder"),
+    "outlines": ("body_outlines", "lattice_lines"),
+    "planning": ("Plan", "PlanStep", "plan"),
+    "plotting": (
+        "plot_angle_force",
+        "plot_configuration",
+        "plot_sequence",
+        "plot_state",
+        "plot_workspace",
+        "workspace_figure",
+    ),
+    "sequences": ("MeltState", "MeltStep", "run_sequence"),
+    "statics": (
+        "Equilibrium",
+        "InverseStatics",
+        "forward_statics",
+        "inverse_statics",
+        "potential_energy",
+        "stiffness_matrix",
+    ),
+    "tendons": ("coupling_matrix", "joint_limits", "tendon_lengths"),
+    "tracking": ("Tracking", "follow", "plot_tracking"),
+    "uncertainty": ("Uncertainty", "plot_angle_force_spread", "propagate", "propagate_sequence"),
+    "workspace": ("WorkspaceResult", "melt_options", "sweep_workspace"),
+}
+_LAZY = {name: module for module, names in _LAZY_MODULES.items() for name in names}
+
+
+def _load(name: str) -> Any:
+    """``selaxis.<name>``: a public name from its module, or a submodule, imported on first use
+    (PEP 562) and kept in the package's namespace, so that later look-ups do not come here."""
+    missing = AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    module = _LAZY.get(name)
+    if module is not None:
+        value = getattr(_import_module(f"{__name__}.{module}"), name)
+    elif name.startswith("__"):  # dunder probes (``__wrapped__``, ``__test__``) are no submodules
+        raise missing
+    else:  # a submodule not imported yet, e.g. ``selaxis.statics`` after ``import selaxis``
+        try:
+            value = _import_module(f"{__name__}.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"{__name__}.{name}":
+                raise  # the submodule exists but needs something not installed
+            raise missing from None
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
+
+if not TYPE_CHECKING:  # hidden from mypy, which would otherwise accept any ``selaxis.<typo>``
+    __getattr__ = _load
 
 #: Sorted; internal helpers stay private to their modules.
 __all__ = [
