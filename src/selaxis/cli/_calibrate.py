@@ -6,18 +6,18 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 import numpy as np
 
 from .._errors import InputError
-from .._parameters import GEOMETRY
-from ..calibration import Calibration, calibrate
-from ..io import element_to_toml
-from ..uncertainty import Uncertainty
 from ._common import SAMPLES, echo_json, element_option, json_option, load_element
 from ._physics import convex_option
+
+if TYPE_CHECKING:  # the fit and the spread are imported by the commands that use them
+    from ..calibration import Calibration
+    from ..uncertainty import Uncertainty
 
 
 def uncertainty_options(f: Callable[..., Any], seed: bool = True) -> Callable[..., Any]:
@@ -140,6 +140,10 @@ def register(group: click.Group) -> None:
         as_json: bool,
     ) -> None:
         """Fit the element's stiffnesses to the measured equilibria in MEASUREMENTS (CSV)."""
+        from .._parameters import GEOMETRY
+        from ..calibration import calibrate
+        from ..io import element_to_toml
+
         el = load_element(element_path)
         names = None
         if fit is not None:

@@ -5,18 +5,15 @@ from __future__ import annotations
 import itertools
 import math
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 import numpy as np
 
 from ..geometry import Element
-from ..io import read_sequence
 from ..kinematics import forward_kinematics
-from ..sequences import MeltState, _states
 from ..statics import Equilibrium, InverseStatics, forward_statics, inverse_statics
 from ..tendons import joint_limits
-from ..uncertainty import Uncertainty, propagate, propagate_sequence
 from ._calibrate import uncertainty_dict, uncertainty_note, uncertainty_options
 from ._common import (
     PositiveNumber,
@@ -38,6 +35,10 @@ from ._physics import (
     parse_gravity,
     touching_pairs,
 )
+
+if TYPE_CHECKING:  # imported by the commands that use them: `selaxis forward` needs neither
+    from ..sequences import MeltState
+    from ..uncertainty import Uncertainty
 
 
 def _theta_rad(el: Element, text: str) -> np.ndarray:
@@ -232,6 +233,8 @@ def register(group: click.Group) -> None:
         warn_model_range(eq, el)
         u = None
         if uncertainty:
+            from ..uncertainty import propagate
+
             u = propagate(
                 el,
                 ax,
@@ -402,6 +405,10 @@ def register(group: click.Group) -> None:
         as_json: bool,
     ) -> None:
         """Successive melting: run the [[step]] tables of STEPS_FILE (TOML) in order."""
+        from ..io import read_sequence
+        from ..sequences import MeltState, _states
+        from ..uncertainty import propagate_sequence
+
         el0 = load_element(element_path) if element_path else None
         seq = read_sequence(steps_file, el0)
         el, steps, convex, memory = seq.element, seq.steps, convex or seq.convex, memory or seq.memory

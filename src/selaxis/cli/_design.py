@@ -4,13 +4,11 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 import numpy as np
 
-from .._distributed import cluster_client
-from ..design import DesignResult, Task, design_element, design_figure
-from ..io import element_to_toml
 from ._common import (
     FIGURE_FORMATS,
     dpi_option,
@@ -22,6 +20,9 @@ from ._common import (
     save_figure,
 )
 from ._workspace import _ProgressBar, cluster_options, plan_dict, step_lines
+
+if TYPE_CHECKING:  # the design search is imported by the command
+    from ..design import DesignResult, Task
 
 
 def result_dict(res: DesignResult, task: Task) -> dict:
@@ -106,6 +107,10 @@ def register(group: click.Group) -> None:
 
         Exit status 1 when the best design found misses a target.
         """
+        from .._distributed import cluster_client
+        from ..design import Task, design_element, design_figure
+        from ..io import element_to_toml
+
         out_toml = None if output is None else output_path(output, (".toml",))
         out_plot = None if plot is None else output_path(plot, FIGURE_FORMATS, "--plot")
         task = Task.from_toml(task_path)

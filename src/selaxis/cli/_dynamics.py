@@ -14,7 +14,7 @@ import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 import numpy as np
@@ -22,7 +22,6 @@ from numpy.typing import NDArray
 
 from .._errors import InputError
 from ..geometry import Element
-from ..sequences import MeltState
 from ..statics import forward_statics
 from ._common import (
     FIGURE_FORMATS,
@@ -38,6 +37,9 @@ from ._common import (
     save_figure,
 )
 from ._physics import convex_override_option, gravity_option, parse_gravity
+
+if TYPE_CHECKING:  # a melt state comes from ``--sequence``, read by the command that has one
+    from ..sequences import MeltState
 
 
 def _axes_forces(el: Element, axes: str | None, forces: str | None, need_forces: bool) -> tuple[Any, Any]:

@@ -11,7 +11,7 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 import numpy as np
@@ -19,8 +19,6 @@ from numpy.typing import NDArray
 
 from .._errors import InputError
 from ..geometry import Element
-from ..io import read_sequence
-from ..sequences import MeltState, run_sequence
 from ..statics import forward_statics, inverse_statics
 from ..tendons import ConvexModel
 from ._calibrate import uncertainty_options
@@ -41,6 +39,9 @@ from ._common import (
     save_figure,
 )
 from ._physics import convex_option, convex_override_option
+
+if TYPE_CHECKING:  # the replay of a sequence file is imported where a command reads one
+    from ..sequences import MeltState
 
 
 def _view(text: str | None) -> tuple[float, float] | None:
@@ -69,6 +70,9 @@ def _single_case(
 
 def _load_sequence(path: str, element_path: str | None, convex: str | None = None) -> MeltState:
     """Replay a sequence file (``--convex`` overrides the file's span model)."""
+    from ..io import read_sequence
+    from ..sequences import run_sequence
+
     el0 = load_element(element_path) if element_path else None
     seq = read_sequence(path, el0)
     return run_sequence(
@@ -120,6 +124,7 @@ ARM_CASE = ((0, 0, 0), (4.0, 0.0))
 def _demo_tasks(el: Element, out: Path, dpi: int, rows: list[str]) -> list[tuple[str, Callable[[], None]]]:
     """The demo's figures, each a (file name, job) pair; jobs append lines to ``rows``."""
     from .. import animation, obstacles, plotting
+    from ..sequences import run_sequence
 
     def fig5() -> None:
         fig, axs = _panels(len(FIG5_CASES))
@@ -432,6 +437,7 @@ def register(group: click.Group) -> None:
         import matplotlib.pyplot as plt
 
         from .. import animation
+        from ..io import read_sequence
 
         out = output_path(output, (".gif",))
         el = load_element(element_path)

@@ -6,18 +6,15 @@ import functools
 import math
 import sys
 from collections.abc import Callable, Iterable
-from typing import Any, cast
+from typing import TYPE_CHECKING, Any, cast
 
 import click
 import numpy as np
 
-from .._distributed import cluster_client
 from .._errors import InputError
 from ..geometry import Element
-from ..planning import Plan, plan
 from ..tendons import ConvexModel
-from ..uncertainty import propagate_sequence
-from ..workspace import CONTACT_LIMITED, MODES, Mode, solves_contact, sweep_workspace
+from ..workspace import CONTACT_LIMITED, MODES
 from ._calibrate import uncertainty_dict, uncertainty_note, uncertainty_options
 from ._common import (
     COUNT,
@@ -35,6 +32,10 @@ from ._common import (
     save_figure,
 )
 from ._physics import contact_option, convex_option, gravity_option, parse_gravity, touching_pairs
+
+if TYPE_CHECKING:  # the planner and the sweeps are imported by the commands that run them
+    from ..planning import Plan
+    from ..workspace import Mode
 
 #: Sweeps with more equilibria than this show a progress bar (on standard error).
 _PROGRESS_FROM = 50_000
@@ -73,6 +74,8 @@ def _check_size(
     el: Element, names: list[str], steps: int, paths: int, n_forces: int, physics: dict[str, Any]
 ) -> None:
     """Refuse (unless ``--yes``) a sweep that would take hours, stating the estimate."""
+    from ..workspace import solves_contact
+
     total = sum(_equilibria_estimate(el, m, steps, paths, n_forces) for m in names)
     solve = solves_contact(physics["self_contact"], physics["contact_limited"])
     if total < (1_000 if solve else 1_000_000):  # well under a minute at any measured rate
@@ -273,6 +276,9 @@ def register(group: click.Group) -> None:
         as_json: bool,
     ) -> None:
         """Tip workspace under simultaneous, selective or successive melting, and its figure of merit."""
+        from .._distributed import cluster_client
+        from ..workspace import sweep_workspace
+
         out_path = None if output is None else output_path(output, FIGURE_FORMATS)
         el = load_element(element_path)
         names: list[str] = list(MODES) if "all" in modes else list(dict.fromkeys(modes or ["selective"]))
@@ -290,7 +296,7 @@ def register(group: click.Group) -> None:
                     results.append(
                         sweep_workspace(
                             el,
-                            cast(Mode, name),
+                            cast("Mode", name),
                             force_max=force_max,
                             n_forces=n_forces,
                             steps=steps,
@@ -384,6 +390,10 @@ def register(group: click.Group) -> None:
         as_json: bool,
     ) -> None:
         """Which axes to melt, which tendon to pull and how hard, step by step, to reach a target."""
+        from .._distributed import cluster_client
+        from ..planning import plan
+        from ..uncertainty import propagate_sequence
+
         el = load_element(element_path)
         if target is None and target_shape is None:
             raise InputError("give --target X,Y,Z (mm) or --target-shape")

@@ -1,0 +1,129 @@
+"""What ``import selaxis`` and ``selaxis forward`` load (issue 9: the CLI's start-up time).
+
+The package loads its sub-modules on first use (``selaxis.__getattr__``, PEP 562) and each CLI
+command imports what it needs when it runs, so a one-off call does not pay for the figures, the
+dynamics, the cluster code or the compiler. Each case runs in a fresh interpreter and lists
+``sys.modules`` there; no timing is asserted (``benchmarks/statics.py`` prints the CLI's wall
+time against ``python -c "import numpy"``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+STEPS = str(Path(__file__).resolve().parents[1] / "examples" / "steps.toml")
+
+#: Third-party packages a one-off call must not load: figures (matplotlib, Pillow), the cluster
+#: (dask, distributed), the dynamics (mujoco), the compiler (numba: the default single call runs
+#: in plain Python until a process has made 500 of them), SciPy and the explorer's server.
+HEAVY = (
+    "matplotlib",
+    "PIL",
+    "dask",
+    "distributed",
+    "mujoco",
+    "numba",
+    "llvmlite",
+    "scipy",
+    "starlette",
+    "uvicorn",
+)
+
+#: selaxis modules ``selaxis forward`` does not use: figures, animations, replays, planning,
+#: design, calibration, uncertainty, dynamics, the MuJoCo export, the explorer. (The CLI's
+#: registration reads the sweep's mode names from ``selaxis.workspace``, whose own code is all that
+#: costs beyond the statics; the cluster code it imports is a few functions, dask stays unloaded.)
+UNUSED_BY_FORWARD = (
+    "selaxis.animation",
+    "selaxis.calibration",
+    "selaxis.design",
+    "selaxis.dynamics",
+    "selaxis.explore",
+    "selaxis.io",
+    "selaxis.mjcf",
+    "selaxis.obstacles",
+    "selaxis.planning",
+    "selaxis.plotting",
+    "selaxis.sequences",
+    "selaxis.tracking",
+    "selaxis.uncertainty",
+    "selaxis._scene",
+)
+
+_LIST_MODULES = "import json, sys; print(json.dumps(sorted(sys.modules)))"
+
+
+def _modules_after(code: str) -> list[str]:
+    """``sys.modules`` of a fresh interpreter after running ``code`` (its last line of output)."""
+    env = {k: v for k, v in os.environ.items() if k != "SELAXIS_BACKEND"}  # the default backend
+    proc = subprocess.run(
+        [sys.executable, "-c", f"{code}\n{_LIST_MODULES}"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout.splitlines()[-1])
+
+
+def _loaded(modules: list[str], names: tuple[str, ...]) -> list[str]:
+    return sorted(n for n in names if any(m == n or m.startswith(n + ".") for m in modules))
+
+
+def _cli(*args: str) -> str:
+    """Code that runs ``selaxis ARGS`` in-process and fails unless it succeeds."""
+    return (
+        "from selaxis.cli import main\n"
+        f"assert main({list(args)!r}, standalone_mode=False) == 0\n"
+        "import sys; sys.stdout.flush()"
+    )
+
+
+def test_import_selaxis_loads_only_the_errors():
+    modules = _modules_after("import selaxis")
+    assert [m for m in modules if m.startswith("selaxis")] == ["selaxis", "selaxis._errors"]
+    assert "numpy" not in modules
+    assert _loaded(modules, HEAVY) == []
+
+
+def test_a_public_name_loads_its_module_and_not_the_others():
+    modules = _modules_after(
+        "from selaxis import forward_statics, Element; import selaxis as sx; sx.InputError"
+    )
+    assert "selaxis.statics" in modules and "selaxis.geometry" in modules
+    assert _loaded(modules, HEAVY) == []
+    assert _loaded(modules, UNUSED_BY_FORWARD) == []
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ("forward", "--axes", "1,0,3", "--forces", "4,0"),  # the README's example
+        ("forward", "--axes", "1,0,3", "--forces", "4,0", "--json"),
+        ("forward", "--axes", "1,0,3", "--forces", "4,0", "--no-self-contact"),
+    ],
+)
+def test_selaxis_forward_loads_only_what_it_uses(args):
+    modules = _modules_after(_cli(*args))
+    assert "selaxis.statics" in modules  # it did run the statics
+    assert _loaded(modules, HEAVY) == []
+    assert _loaded(modules, UNUSED_BY_FORWARD) == []
+
+
+def test_the_commands_that_need_more_still_load_it(tmp_path):
+    """The other side of the laziness: a command that draws gets matplotlib, a sequence its replay
+    (so the listings above can show a module, and a lazy import that fails would fail here)."""
+    modules = _modules_after(_cli("sequence", STEPS))
+    assert {"selaxis.sequences", "selaxis.io"} <= set(modules)
+    modules = _modules_after(
+        _cli("plot", "--axes", "1,0,3", "--forces", "4,0", "-o", str(tmp_path / "a.png"))
+    )
+    assert _loaded(modules, ("matplotlib", "selaxis.plotting")) == ["matplotlib", "selaxis.plotting"]
+    assert (tmp_path / "a.png").stat().st_size > 0
