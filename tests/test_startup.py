@@ -35,13 +35,19 @@ HEAVY = (
     "uvicorn",
 )
 
-#: selaxis modules ``selaxis forward`` does not use: figures, animations, replays, planning,
-#: design, calibration, uncertainty, dynamics, the MuJoCo export, the explorer. (The CLI's
-#: registration reads the sweep's mode names from ``selaxis.workspace``, whose own code is all that
-#: costs beyond the statics; the cluster code it imports is a few functions, dask stays unloaded.)
+#: selaxis modules ``selaxis forward`` does not use: figures, animations, replays, sweeps,
+#: planning, design, calibration, uncertainty, dynamics, the MuJoCo export, the explorer, the
+#: cluster code, and the CLI's other command groups.
 UNUSED_BY_FORWARD = (
+    "selaxis._distributed",
+    "selaxis._scene",
     "selaxis.animation",
     "selaxis.calibration",
+    "selaxis.cli._design",
+    "selaxis.cli._dynamics",
+    "selaxis.cli._explore",
+    "selaxis.cli._figures",
+    "selaxis.cli._workspace",
     "selaxis.design",
     "selaxis.dynamics",
     "selaxis.explore",
@@ -53,7 +59,7 @@ UNUSED_BY_FORWARD = (
     "selaxis.sequences",
     "selaxis.tracking",
     "selaxis.uncertainty",
-    "selaxis._scene",
+    "selaxis.workspace",
 )
 
 _LIST_MODULES = "import json, sys; print(json.dumps(sorted(sys.modules)))"
@@ -127,3 +133,21 @@ def test_the_commands_that_need_more_still_load_it(tmp_path):
     )
     assert _loaded(modules, ("matplotlib", "selaxis.plotting")) == ["matplotlib", "selaxis.plotting"]
     assert (tmp_path / "a.png").stat().st_size > 0
+
+
+def test_the_command_groups_register_the_commands_they_are_listed_with():
+    """The CLI imports a command group when one of its commands runs, found by name in
+    ``COMMAND_GROUPS``; each group's ``register`` must add exactly the commands listed for it."""
+    import importlib
+
+    import click
+
+    from selaxis.cli import COMMAND_GROUPS, main
+
+    for module, names in COMMAND_GROUPS.items():
+        group = click.Group()
+        importlib.import_module(f"selaxis.cli.{module}").register(group)
+        assert tuple(group.commands) == names, module
+    listed = [n for names in COMMAND_GROUPS.values() for n in names]
+    assert sorted(main.commands) == sorted(listed) and len(set(listed)) == len(listed)
+    assert main.get_command(click.Context(main), "no-such-command") is None

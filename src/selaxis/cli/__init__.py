@@ -5,18 +5,23 @@ block. Exit status: 0 success; 1 the answer is printed but says the request cann
 unreachable configuration or target); 2 bad input (library input errors, files, and click's own
 option, choice, range and path errors alike); 3 a solver did not converge. ``--json`` prints one
 JSON object on standard output.
+
+Each command group is a module of this package with a ``register(group)`` function; a group's
+module (and the library code it imports) is loaded when one of its commands runs, or when the
+help lists them all, so ``selaxis forward`` compiles neither the figures' nor the sweeps' commands.
 """
 
 from __future__ import annotations
 
+import importlib
 import os
 import sys
+from collections.abc import MutableMapping
 from typing import Any
 
 import click
 
 from .._errors import ConvergenceError, SelaxisError
-from . import _calibrate, _core, _design, _dynamics, _explore, _figures, _workspace
 
 #: Exit status of bad input, and of a solver that did not converge (see the module docstring).
 EXIT_INPUT = 2
@@ -35,7 +40,53 @@ def _quiet_stdout() -> None:
     os.dup2(devnull, sys.stdout.fileno())
 
 
+#: The command groups, in the order of their registration, and the commands each registers
+#: (tests/test_startup.py checks this against what their ``register`` functions add).
+COMMAND_GROUPS: dict[str, tuple[str, ...]] = {
+    "_core": ("forward", "inverse", "fk", "sequence"),
+    "_figures": ("plot", "angle-force", "animate", "demo"),
+    "_workspace": ("workspace", "plan"),
+    "_calibrate": ("calibrate",),
+    "_dynamics": ("mjcf", "simulate", "follow"),
+    "_explore": ("explore",),
+    "_design": ("design",),
+}
+
+
 class _Group(click.Group):
+    """The ``selaxis`` group: one-line errors, and command groups registered on first use."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        self._pending = dict(COMMAND_GROUPS)  # groups not registered yet
+        super().__init__(*args, **kwargs)
+
+    def _register(self, module: str) -> None:
+        if self._pending.pop(module, None) is not None:
+            importlib.import_module(f"{__name__}.{module}").register(self)
+
+    @property
+    def commands(self) -> MutableMapping[str, click.Command]:
+        """Every command (``main.commands``, the help's list): all groups registered."""
+        for module in list(self._pending):
+            self._register(module)
+        return self._commands
+
+    @commands.setter
+    def commands(self, value: MutableMapping[str, click.Command]) -> None:
+        self._commands = value
+
+    def add_command(self, cmd: click.Command, name: str | None = None) -> None:
+        name = name or cmd.name
+        if name is None:
+            raise TypeError("Command has no name.")
+        self._commands[name] = cmd  # not through ``commands``, which would register every group
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        for module, names in list(self._pending.items()):
+            if cmd_name in names:
+                self._register(module)
+        return self._commands.get(cmd_name)
+
     def main(self, *args: Any, standalone_mode: bool = True, **kwargs: Any) -> Any:  # type: ignore[override]
         # click prints its own usage errors as a usage block; run non-standalone and print them as
         # the one-line errors every other failure gives.
@@ -87,10 +138,6 @@ def main() -> None:
 
     Angles on this command line are in degrees, lengths in mm, forces in N.
     """
-
-
-for _module in (_core, _figures, _workspace, _calibrate, _dynamics, _explore, _design):
-    _module.register(main)
 
 
 if __name__ == "__main__":  # pragma: no cover
