@@ -37,9 +37,11 @@ HEAVY = (
 
 #: selaxis modules ``selaxis forward`` does not use: figures, animations, replays, sweeps,
 #: planning, design, calibration, uncertainty, dynamics, the MuJoCo export, the explorer, the
-#: cluster code, and the CLI's other command groups.
+#: cluster code, the inverse statics, and the CLI's other command groups.
 UNUSED_BY_FORWARD = (
     "selaxis._distributed",
+    "selaxis._inverse",
+    "selaxis._nnls",
     "selaxis._scene",
     "selaxis.animation",
     "selaxis.calibration",

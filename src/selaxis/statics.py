@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any, Literal, cast
+from typing import TYPE_CHECKING, Any, Literal, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -732,5 +732,20 @@ def _solve(
     )
 
 
-# Inverse statics lives in its own module; its public names are this module's.
-from ._inverse import InverseStatics, inverse_statics  # noqa: E402
+# Inverse statics lives in its own module; its public names are this module's, loaded on first use
+# (PEP 562), so that a forward solve alone (``selaxis forward``) does not load the inverse's code.
+if TYPE_CHECKING:
+    from ._inverse import InverseStatics, inverse_statics
+
+
+def _inverse_name(name: str) -> Any:
+    if name not in ("InverseStatics", "inverse_statics"):
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    from . import _inverse
+
+    value = globals()[name] = getattr(_inverse, name)
+    return value
+
+
+if not TYPE_CHECKING:  # hidden from mypy, which would otherwise accept any ``statics.<typo>``
+    __getattr__ = _inverse_name

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..geometry import Element
 from ..kinematics import forward_kinematics
-from ..statics import Equilibrium, InverseStatics, forward_statics, inverse_statics
+from ..statics import Equilibrium, forward_statics
 from ..tendons import joint_limits
 from ._calibrate import uncertainty_dict, uncertainty_note, uncertainty_options
 from ._common import (
@@ -38,6 +38,7 @@ from ._physics import (
 
 if TYPE_CHECKING:  # imported by the commands that use them: `selaxis forward` needs neither
     from ..sequences import MeltState
+    from ..statics import InverseStatics
     from ..uncertainty import Uncertainty
 
 
@@ -281,6 +282,8 @@ def register(group: click.Group) -> None:
         as_json: bool,
     ) -> None:
         """Tendon forces that hold the angles THETA (inverse statics)."""
+        from ..statics import inverse_statics
+
         el = load_element(element_path)
         ax = parse_axes(axes, el)
         th = _theta_rad(el, theta)
