@@ -37,8 +37,11 @@ HEAVY = (
 
 #: selaxis modules ``selaxis forward`` does not use: figures, animations, replays, sweeps,
 #: planning, design, calibration, uncertainty, dynamics, the MuJoCo export, the explorer, the
-#: cluster code, the inverse statics, and the CLI's other command groups.
+#: cluster code, the inverse statics, the contact solver (a shape found apart needs none of it),
+#: and the CLI's other command groups.
 UNUSED_BY_FORWARD = (
+    "selaxis._contact_points",
+    "selaxis._contact_solver",
     "selaxis._distributed",
     "selaxis._inverse",
     "selaxis._nnls",
@@ -96,7 +99,7 @@ def _cli(*args: str) -> str:
 
 def test_import_selaxis_loads_only_the_errors():
     modules = _modules_after("import selaxis")
-    assert [m for m in modules if m.startswith("selaxis")] == ["selaxis", "selaxis._errors"]
+    assert [m for m in modules if m.startswith("selaxis")] == ["selaxis", "selaxis._errors", "selaxis._lazy"]
     assert "numpy" not in modules
     assert _loaded(modules, HEAVY) == []
 
@@ -126,8 +129,12 @@ def test_selaxis_forward_loads_only_what_it_uses(args):
 
 
 def test_the_commands_that_need_more_still_load_it(tmp_path):
-    """The other side of the laziness: a command that draws gets matplotlib, a sequence its replay
-    (so the listings above can show a module, and a lazy import that fails would fail here)."""
+    """The other side of the laziness: a command that draws gets matplotlib, a sequence its replay,
+    a contact-limited shape the contact solver (so the listings above can show a module, and a lazy
+    import that fails would fail here)."""
+    modules = _modules_after(_cli("forward", "--axes", "3,3,3", "--forces", "20,0"))  # curls into contact
+    assert "selaxis._contact_solver" in modules
+    assert _loaded(modules, HEAVY) == []  # solved in NumPy: Numba is not loaded in this process
     modules = _modules_after(_cli("sequence", STEPS))
     assert {"selaxis.sequences", "selaxis.io"} <= set(modules)
     modules = _modules_after(

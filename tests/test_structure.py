@@ -125,7 +125,7 @@ def test_lazy_names_are_the_ones_type_checkers_see():
     assert eager == {"ClusterError", "ConvergenceError", "ElementFileError", "InputError",
                      "MissingDependencyError", "SelaxisError", "UnreachableError"}  # fmt: skip
     for name in sx.__all__:
-        home = importlib.import_module(f"selaxis.{sx._LAZY.get(name, '_errors')}")
+        home = importlib.import_module(sx._LAZY.get(name, "selaxis._errors"))
         assert getattr(sx, name) is getattr(home, name), name
     assert set(sx.__all__) <= set(dir(sx))
 

@@ -6,8 +6,7 @@ lengths, coupling matrix, statics both ways), successive melting, workspaces and
 Units: mm, N, rad, N·mm/rad. Conventions: ``docs/conventions.md``.
 """
 
-from importlib import import_module as _import_module
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from ._errors import (
     ClusterError,
@@ -18,6 +17,7 @@ from ._errors import (
     SelaxisError,
     UnreachableError,
 )
+from ._lazy import lazy_getattr
 
 if TYPE_CHECKING:  # what mypy and editors see; at run time ``__getattr__`` loads these on first use
     from ._distributed import cluster_client
@@ -113,27 +113,7 @@ _LAZY_MODULES: dict[str, tuple[str, ...]] = {
     "uncertainty": ("Uncertainty", "plot_angle_force_spread", "propagate", "propagate_sequence"),
     "workspace": ("WorkspaceResult", "melt_options", "sweep_workspace"),
 }
-_LAZY = {name: module for module, names in _LAZY_MODULES.items() for name in names}
-
-
-def _load(name: str) -> Any:
-    """``selaxis.<name>``: a public name from its module, or a submodule, imported on first use
-    (PEP 562) and kept in the package's namespace, so that later look-ups do not come here."""
-    missing = AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    module = _LAZY.get(name)
-    if module is not None:
-        value = getattr(_import_module(f"{__name__}.{module}"), name)
-    elif name.startswith("__"):  # dunder probes (``__wrapped__``, ``__test__``) are no submodules
-        raise missing
-    else:  # a submodule not imported yet, e.g. ``selaxis.statics`` after ``import selaxis``
-        try:
-            value = _import_module(f"{__name__}.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name != f"{__name__}.{name}":
-                raise  # the submodule exists but needs something not installed
-            raise missing from None
-    globals()[name] = value
-    return value
+_LAZY = {name: f"{__name__}.{module}" for module, names in _LAZY_MODULES.items() for name in names}
 
 
 def __dir__() -> list[str]:
@@ -141,7 +121,7 @@ def __dir__() -> list[str]:
 
 
 if not TYPE_CHECKING:  # hidden from mypy, which would otherwise accept any ``selaxis.<typo>``
-    __getattr__ = _load
+    __getattr__ = lazy_getattr(__name__, _LAZY, submodules=True)
 
 #: Sorted; internal helpers stay private to their modules.
 __all__ = [

@@ -31,6 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._arrays import EPS, as_float_array
 from ._errors import InputError
 from ._geometry_cache import geometry_cache
+from ._lazy import lazy_getattr
 from .geometry import Element, as_axes
 from .kinematics import FrozenShape, _chain, _check_frozen, cases_shape
 
@@ -532,14 +533,28 @@ def body_separation(
     )
 
 
-# The constrained solver lives in its own module; its public names are importable from here.
-from ._contact_solver import (  # noqa: E402, F401
-    ContactSolution,
-    EnergyCallback,
-    StaticsContact,
-    checked_result,
-    constrained_equilibrium,
-    contact_constraints,
-    solve_contact,
-    statics_contact,
+# The constrained solver lives in its own module; its public names are importable from here,
+# loaded on first use (PEP 562): a shape checked and found apart needs none of its code.
+_SOLVER_NAMES = (
+    "ContactSolution",
+    "EnergyCallback",
+    "StaticsContact",
+    "checked_result",
+    "constrained_equilibrium",
+    "contact_constraints",
+    "solve_contact",
+    "statics_contact",
 )
+if TYPE_CHECKING:
+    from ._contact_solver import (  # noqa: F401
+        ContactSolution,
+        EnergyCallback,
+        StaticsContact,
+        checked_result,
+        constrained_equilibrium,
+        contact_constraints,
+        solve_contact,
+        statics_contact,
+    )
+else:  # hidden from mypy, which would otherwise accept any ``contact.<typo>``
+    __getattr__ = lazy_getattr(__name__, dict.fromkeys(_SOLVER_NAMES, f"{__package__}._contact_solver"))

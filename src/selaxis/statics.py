@@ -25,7 +25,8 @@ from . import _kernel
 from ._arrays import FORCE_LIMIT_N, as_float_array, as_forces, positive_integer, positive_number
 from ._errors import ConvergenceError, InputError
 from ._joint import JointProblem, JointSolution, diagnose, solve_energy, solve_fixed_point
-from .contact import check_contact_size, checked_result, statics_contact, touching_apart, verdict_kind
+from ._lazy import lazy_getattr
+from .contact import check_contact_size, touching_apart, verdict_kind
 from .geometry import Element, as_axes
 from .gravity import GravityModel, as_gravity, case_rows, coupled_diagnosis, gravity_energy, solve_coupled
 from .kinematics import FrozenShape, TipPose, _chain, _check_frozen, cases_shape
@@ -608,6 +609,8 @@ def contact_checked(
         return _solve(element, ax_c[i], f_c[i], "energy", None, convex, tol, max_iter, strict, None, None,
                       True, "numpy", backend, start=(th_c[i], its_c[i]))  # fmt: skip
 
+    from .contact import checked_result  # the solver's code, loaded once a case may interpenetrate
+
     known = np.zeros(1, dtype=np.intp) if apart_checked else None
     return checked_result(element, fast, again, verdict_kind(backend, ax_c.shape[0]), known)
 
@@ -681,6 +684,8 @@ def _solve(
             # minima the last bit of the start picks one, and every backend must pick the same.
             fresh = separable and rows is None and start is None  # the NumPy solve ran
             restart = _row_start(prob, element.n_segments, tol, max_iter) if fresh else None
+            from .contact import statics_contact  # the solver's code, loaded when contact is solved
+
             contact = statics_contact(element, ax, batch, sol.theta, fz, prob, grav, tol, backend,
                                       start is not None, restart)  # fmt: skip
         if contact is not None:  # bodies are slabs: re-solve the cases that interpenetrate
@@ -736,16 +741,6 @@ def _solve(
 # (PEP 562), so that a forward solve alone (``selaxis forward``) does not load the inverse's code.
 if TYPE_CHECKING:
     from ._inverse import InverseStatics, inverse_statics
-
-
-def _inverse_name(name: str) -> Any:
-    if name not in ("InverseStatics", "inverse_statics"):
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    from . import _inverse
-
-    value = globals()[name] = getattr(_inverse, name)
-    return value
-
-
-if not TYPE_CHECKING:  # hidden from mypy, which would otherwise accept any ``statics.<typo>``
-    __getattr__ = _inverse_name
+else:  # hidden from mypy, which would otherwise accept any ``statics.<typo>``
+    _INVERSE = f"{__package__}._inverse"
+    __getattr__ = lazy_getattr(__name__, {"InverseStatics": _INVERSE, "inverse_statics": _INVERSE})
