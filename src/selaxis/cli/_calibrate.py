@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import click
@@ -140,6 +139,8 @@ def register(group: click.Group) -> None:
         as_json: bool,
     ) -> None:
         """Fit the element's stiffnesses to the measured equilibria in MEASUREMENTS (CSV)."""
+        from pathlib import Path
+
         from .._parameters import GEOMETRY
         from ..calibration import calibrate
         from ..io import element_to_toml

@@ -5,14 +5,16 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Callable
-from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 import numpy as np
 
 from .._errors import InputError
 from ..geometry import Element, as_axes
+
+if TYPE_CHECKING:  # pathlib is imported by the commands that write files
+    from pathlib import Path
 
 
 def parse_list(
@@ -222,6 +224,8 @@ FIGURE_FORMATS = (".png", ".svg", ".pdf")
 
 
 def output_path(path: str, allowed: tuple[str, ...], option: str = "--output") -> Path:
+    from pathlib import Path
+
     out = Path(path)
     if out.suffix.lower() not in allowed:
         raise InputError(f"{option}: {path!r} must end in {', '.join(allowed)} (the format is taken from it)")
