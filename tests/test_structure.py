@@ -133,7 +133,7 @@ def test_lazy_names_are_the_ones_type_checkers_see():
 def test_the_package_loads_names_and_submodules_on_first_use():
     code = (
         "import sys, selaxis as sx\n"
-        "assert 'selaxis.workspace' not in sys.modules\n"
+        "assert 'selaxis.workspace' not in sys.modules and 'workspace' in dir(sx)\n"
         "assert sx.workspace.sweep_workspace is sx.sweep_workspace\n"  # a submodule, not imported
         "from selaxis import plot_state, Element\n"
         "assert plot_state.__module__.startswith('selaxis.plotting') and 'plot_state' in vars(sx)\n"

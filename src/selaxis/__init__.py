@@ -17,7 +17,7 @@ from ._errors import (
     SelaxisError,
     UnreachableError,
 )
-from ._lazy import lazy_getattr
+from ._lazy import lazy_getattr as _lazy_getattr
 
 if TYPE_CHECKING:  # what mypy and editors see; at run time ``__getattr__`` loads these on first use
     from ._distributed import cluster_client
@@ -117,11 +117,14 @@ _LAZY = {name: f"{__name__}.{module}" for module, names in _LAZY_MODULES.items()
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+    import pkgutil  # the public submodules too, loaded or not (an eager package listed them)
+
+    modules = {m.name for m in pkgutil.iter_modules(__path__) if not m.name.startswith("_")}
+    return sorted(set(globals()) | set(__all__) | modules)
 
 
 if not TYPE_CHECKING:  # hidden from mypy, which would otherwise accept any ``selaxis.<typo>``
-    __getattr__ = lazy_getattr(__name__, _LAZY, submodules=True)
+    __getattr__ = _lazy_getattr(__name__, _LAZY, submodules=True)
 
 #: Sorted; internal helpers stay private to their modules.
 __all__ = [
