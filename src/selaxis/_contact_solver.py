@@ -1146,12 +1146,12 @@ def single_contact(
     (the solve is not compiled, the loop hands the case back to the NumPy loop or stops
     unconverged, anything not finite): the caller then takes the batched path, which starts
     the same compiled calls again and goes on where they stopped."""
+    n = element.n_segments
+    if solve_kind(backend, 2 * n + 1) != "compiled":
+        return None  # (before the imports below: they load Numba)
     from . import _contact_loop_jit as L
     from . import _contact_solve_jit
 
-    n = element.n_segments
-    if solve_kind(backend, 2 * n + 1) != "compiled":
-        return None
     st = _single_tables(element, convex)
     tb = st.tables
     if tb.V.shape[3] ** 2 < _SLOTS:
