@@ -472,13 +472,14 @@ def _feature_gaps(
     e1 = np.empty(3)
     e2 = np.empty(3)
     t = np.empty(n)
+    Ri, Rf, tr = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)  # (_bodies_into's, once per call)
     for c in range(m_cases):
         if slot_start[c + 1] == slot_start[c]:
             continue
         for j in range(steps.shape[0]):
             for i in range(n):
                 t[i] = th[c, i] + steps[j, i]
-            _bodies(ax[c], t, fz[c * has_fz], has_fz > 0, W, W2, q, R, p)
+            _bodies_into(ax[c], t, fz[c * has_fz], has_fz > 0, W, W2, q, R, p, Ri, Rf, tr)
             for s in range(slot_start[c], slot_start[c + 1]):
                 k, kind, fi, fj, u, v = slot[s, 0], slot[s, 1], slot[s, 2], slot[s, 3], slot[s, 5], slot[s, 6]
                 a, b = pairs[k, 0], pairs[k, 1]

@@ -41,7 +41,7 @@ from ._kernel_jit import announce
 
 #: The first 16 hex digits of the sha256 of ``_contact_jit.py`` and ``_contact_solve_jit.py``
 #: read one after the other (see the module's docstring; tests/test_contact_solve.py).
-DEPENDS_DIGEST = "2e8f1fce548d83c6"
+DEPENDS_DIGEST = "0c7c635e30ec1c3b"
 
 #: Status of a case after :func:`solve`: converged; stopped unconverged (iteration cap); handed
 #: back to the NumPy loop at the iteration it could not take (its state as that iteration found it).
@@ -410,6 +410,9 @@ def _solve(
     at_k, two = np.empty(n, np.bool_), np.empty(n, np.bool_)
     work = np.empty(s_all, np.bool_)
     lm = np.empty(s_all)
+    # Choice 0's contact points (every iteration's :func:`_constraints` writes them whole).
+    phi0, jac0, ph0 = np.empty((1, s_all)), np.empty((1, s_all, n)), np.empty((1, s_all, n, n))
+    key0 = np.empty((1, s_all), np.int64)
     for c in range(r_cases):
         th = theta[c]
         lo, hi = lower[c], upper[c]
@@ -427,8 +430,6 @@ def _solve(
             # The choices of tied axes (each touching pair may separate along any of its tied
             # axes) and their contact points: choice 0 takes every pair's best.
             ties = np.ones(rows, np.int64)
-            phi0, jac0, ph0 = np.empty((1, s_all)), np.empty((1, s_all, n)), np.empty((1, s_all, n, n))
-            key0 = np.empty((1, s_all), np.int64)
             _constraints(ax[c], gax[c], th, f_c, has_fz, tab, par, kf, length, steps, h, near,
                          np.zeros(rows, np.int64), phi0[0], jac0[0], ph0[0], key0[0], ties)  # fmt: skip
             for r in range(rows):
@@ -444,7 +445,9 @@ def _solve(
                 phiV, jacV = np.empty((count, s_all)), np.empty((count, s_all, n))
                 phV, keyV = np.empty((count, s_all, n, n)), np.empty((count, s_all), np.int64)
                 spare = np.ones(rows, np.int64)
-                for e in range(count):
+                # (choice 0, every pair's best axis, is the one above: copied, not computed again)
+                phiV[0], jacV[0], phV[0], keyV[0] = phi0[0], jac0[0], ph0[0], key0[0]
+                for e in range(1, count):
                     _constraints(ax[c], gax[c], th, f_c, has_fz, tab, par, kf, length, steps, h, near,
                                  rank[e], phiV[e], jacV[e], phV[e], keyV[e], spare)  # fmt: skip
             # The pieces: each side of each joint on a kink of the tendon term between its limits.

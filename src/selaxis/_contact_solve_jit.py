@@ -33,7 +33,7 @@ from ._kernel_jit import announce
 #: module's code links. Numba's disk cache is keyed by this file's time stamp alone, so a change
 #: there must change this file too, or stale code would load: tests/test_contact_solve.py checks
 #: that the digest is current.
-DEPENDS_DIGEST = "9ef85392734a5a98"
+DEPENDS_DIGEST = "0f3584e49922d844"
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -116,12 +116,13 @@ def _cholesky_solve(K: Any, rhs: Any, L: Any, x: Any) -> bool:  # pragma: no cov
 
 @numba.njit(cache=True, error_model="numpy")
 def _direction(
-    K: Any, A: Any, r_d: Any, r_p: Any, s: Any, z: Any, r_c: Any, L: Any, dd: Any, ds: Any, dz: Any
-) -> Any:  # pragma: no cover - compiled
+    K: Any, A: Any, r_d: Any, r_p: Any, s: Any, z: Any, r_c: Any, L: Any, dd: Any, ds: Any, dz: Any,
+    rhs: Any,
+) -> Any:  # pragma: no cover - compiled  # fmt: skip
     """One Newton direction of the interior point (``direction`` of the NumPy method); returns
-    the largest step in (0, 1] keeping s and z positive, or -1 where K is not positive definite."""
+    the largest step in (0, 1] keeping s and z positive, or -1 where K is not positive definite.
+    ``rhs`` (N,) is scratch (the caller's, once per QP, not once per direction)."""
     m, n = A.shape
-    rhs = np.empty(n)
     for i in range(n):
         rhs[i] = -r_d[i]
     for k in range(m):
@@ -169,7 +170,7 @@ def _qp_row(
     K, L = np.empty((n, n)), np.zeros((n, n))
     dd, ds, dz = np.empty(n), np.empty(m), np.empty(m)
     dd_a, ds_a, dz_a = np.empty(n), np.empty(m), np.empty(m)
-    r_c = np.empty(m)
+    r_c, w, rhs = np.empty(m), np.empty(m), np.empty(n)
     for _ in range(iters):
         mu = 0.0
         for k in range(m):
@@ -194,17 +195,19 @@ def _qp_row(
         if not (mu > 1e-15 * scale or r_big > 1e-12 * scale or p_big > 1e-13):
             break
         ridge = 1e-13 * (h_max + 1.0)
+        for k in range(m):  # (the quotients once, not once per entry of K: the same bits)
+            w[k] = z[k] / s[k]
         for i in range(n):
             for j in range(n):
                 t = H[i, j]
                 for k in range(m):
-                    t += A[k, i] * (z[k] / s[k]) * A[k, j]
+                    t += A[k, i] * w[k] * A[k, j]
                 K[i, j] = t
             K[i, i] += ridge
         # Mehrotra's predictor-corrector: the affine step sets the centring.
         for k in range(m):
             r_c[k] = s[k] * z[k]
-        a_aff = _direction(K, A, r_d, r_p, s, z, r_c, L, dd_a, ds_a, dz_a)
+        a_aff = _direction(K, A, r_d, r_p, s, z, r_c, L, dd_a, ds_a, dz_a, rhs)
         if a_aff < 0.0:
             return False
         mu_aff = 0.0
@@ -214,7 +217,7 @@ def _qp_row(
         sigma = min(max((mu_aff / max(mu, 1e-300)) ** 3, 0.0), 1.0)
         for k in range(m):
             r_c[k] = s[k] * z[k] + ds_a[k] * dz_a[k] - sigma * mu
-        a_max = _direction(K, A, r_d, r_p, s, z, r_c, L, dd, ds, dz)
+        a_max = _direction(K, A, r_d, r_p, s, z, r_c, L, dd, ds, dz, rhs)
         if a_max < 0.0:
             return False
         alpha = min(1.0, 0.99 * a_max)

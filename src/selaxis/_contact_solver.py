@@ -1159,7 +1159,8 @@ def single_contact(
     ax = np.ascontiguousarray(ax, dtype=np.int64)
     rows = _single_rows(st, ax, forces)
     k, lower, upper = rows.k, rows.lower, rows.upper
-    f = np.tile(forces[rows.order], (n, 1))  # (a new array, as the loop's operands must be)
+    f = np.empty((n, rows.order.size))  # (a new array, as the loop's operands must be)
+    f[:] = forces[rows.order]
     energy = (k, f, *rows.constants, st.zeros, st.zeros, L.CONVEX_CODES[convex])
     ax_1, th0_1 = ax[None], np.array(theta0, dtype=np.float64)[None]
     s = _contact_solve_jit.onset(ax_1, th0_1, None, tb, _ONSET_HALVINGS)
