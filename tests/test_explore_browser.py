@@ -7,6 +7,7 @@ no Chromium is installed: ``make test`` installs Debian's ``chromium`` when run 
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -62,14 +63,26 @@ def url():
         yield u
 
 
-@pytest.fixture
-def page(browser):
+@pytest.fixture(scope="module")
+def _tab(browser):
+    """One browser context and tab for the module (a context per test cost ~0.25 s each, and each
+    fetched and parsed the page's scripts afresh), with the page errors it has seen."""
     context = browser.new_context(viewport=VIEWPORT, accept_downloads=True)
     pg = context.new_page()
     errors: list[str] = []
     pg.on("pageerror", lambda e: errors.append(str(e)))
-    yield pg
+    yield pg, errors
     context.close()
+
+
+@pytest.fixture
+def page(_tab):
+    """The module's tab, blank at the start of each test (every test opens its own address, so
+    nothing of the last one's page is left: no state, no handlers), and no page error during it."""
+    pg, errors = _tab
+    pg.goto("about:blank")
+    errors.clear()
+    yield pg
     assert not errors, errors
 
 
@@ -153,15 +166,20 @@ def test_click_a_lattice_line_melts_it_and_again_makes_it_solid(page, url, eleme
 
 
 def test_dragging_a_slider_updates_the_shape_while_dragging(page, url, element):
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
     open_page(page, url, "?axes=1,0,3&forces=0,0")
     box = page.locator("#force-1").bounding_box()
     y = box["y"] + box["height"] / 2
     start = renders(page)
     page.mouse.move(box["x"] + 3, y)
     page.mouse.down()
-    for k in range(1, 16):  # 1.5 s of dragging to 40 % of the range
+    for k in range(1, 16):  # up to 1.5 s of dragging to 40 % of the range
+        n = renders(page)
         page.mouse.move(box["x"] + 3 + k * 0.4 / 15 * box["width"], y)
-        page.wait_for_timeout(100)
+        # on to the next move once this one's shape is drawn, after 100 ms at the latest
+        with contextlib.suppress(PlaywrightTimeout):
+            page.wait_for_function(f"window.selaxis.renders > {n}", timeout=100)
     during = renders(page) - start
     page.mouse.up()
     settle(page, start)
