@@ -246,17 +246,14 @@ def test_segment_length_stays_valid():
     assert cal.element.segment_lengths == (cal.parameters["segment length"],) * 3
 
 
-def test_example_file_is_what_its_script_writes():
-    import subprocess
-    import sys
+def test_example_file_is_what_its_script_writes(capsys):
+    # run as ``python examples/make_measurements.py`` would (``__name__ == "__main__"``), in this
+    # process: without an interpreter and imports of its own (tests/test_examples.py does the same)
+    import runpy
 
-    out = subprocess.run(
-        [sys.executable, str(EXAMPLE.parent / "make_measurements.py")],
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout
-    assert out == EXAMPLE.read_text()
+    capsys.readouterr()
+    runpy.run_path(str(EXAMPLE.parent / "make_measurements.py"), run_name="__main__")
+    assert capsys.readouterr().out == EXAMPLE.read_text()
 
 
 def test_convex_is_passed_to_the_statics():
