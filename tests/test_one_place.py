@@ -5,6 +5,7 @@ should say what they carry (named steps and small dataclasses instead of tuples)
 from __future__ import annotations
 
 import ast
+import functools
 import types
 from pathlib import Path
 
@@ -20,9 +21,13 @@ EL = sx.Element.default()
 STEPS = [((3, 0, 0), (4.0, 0.0)), ((0, 0, 3), (0.0, 4.0)), ((0, 2, 0), (2.0, 2.0))]
 
 
+@functools.cache
 def _modules():
-    for path in sorted(SRC.rglob("*.py")):
-        yield path.relative_to(SRC).as_posix(), ast.parse(path.read_text(encoding="utf-8"))
+    """(name, syntax tree) of every module, parsed once for the module's tests (they only read them)."""
+    return tuple(
+        (path.relative_to(SRC).as_posix(), ast.parse(path.read_text(encoding="utf-8")))
+        for path in sorted(SRC.rglob("*.py"))
+    )
 
 
 def _loops(tree):
