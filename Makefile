@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 export MPLBACKEND := Agg
 
-.PHONY: demo test venv bench lint clean browser
+.PHONY: demo test venv bench lint clean browser coverage
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -36,6 +36,11 @@ bench: $(BIN)/python
 	$(BIN)/python benchmarks/calibration.py
 	$(BIN)/python -m pip install --quiet -e ".[dynamics]"
 	$(BIN)/python benchmarks/dynamics.py
+
+# Line coverage of src/selaxis by the whole suite (pytest-cov, dev extra), missing lines listed.
+coverage: $(BIN)/python browser
+	$(BIN)/python -m pip install --quiet -e ".[dev]"
+	$(BIN)/python -m pytest --cov=selaxis --cov-report=term-missing:skip-covered
 
 lint: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e ".[dev]"

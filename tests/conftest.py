@@ -43,39 +43,46 @@ RECOVERED = 1e-8
 BATCH_SHAPES = [(), (1,), (3, 2)]
 
 
-#: pytest-xdist groups that take longest, handed out first, longest first (CPU seconds of each on a
-#: 2-core machine, measured with the per-test CPU time (process and reaped children, so Chromium
-#: and job processes count), in brackets), so that no worker is left with a long one while the
-#: other has finished (a group not listed comes after these, in collection order). Only the
-#: order: every test runs. A name ending in "-" is a prefix (the README's commands are one group
-#: each: tests/test_readme.py). test_lint is ~1 s with mypy's cache, 12 s or more on a clean clone
-#: (CI), so it goes early. xdist gives each worker two groups at the start, then one more each
-#: time it finishes one.
+#: pytest-xdist groups that take longest, handed out first, longest first (in brackets: the sum of
+#: each group's test durations, seconds, in one full run on this 2-core machine while other jobs
+#: ran, about twice the idle machine's), so that no worker is left with a long one while the other
+#: has finished (a group not listed comes after these, in collection order). Only the order: every
+#: test runs. A name ending in "-" is a prefix (the README's commands are one group each:
+#: tests/test_readme.py). test_lint is ~1 s with mypy's cache, 12 s or more on a clean clone (CI),
+#: so it goes early. xdist gives each worker two groups at the start, then one more each time it
+#: finishes one. Re-rank from ``pytest --durations=0`` when a group's time changes much.
 SLOW_GROUPS = (
-    "design",  # test_design and test_distributed (23)
-    "browser",  # Chromium's CPU included (18)
-    "test_calibration",  # (13)
-    "test_explore_api",  # job processes included (12)
-    "test_reliability",  # (11)
+    "design",  # test_design and test_distributed (60)
+    "browser",  # test_explore_browser (48)
+    "test_contact_solve",  # (32)
+    "test_reliability",  # (30)
+    "test_explore_api",  # job processes included (27)
     "test_lint",
-    "test_contact",  # (8)
-    "test_robust_planning",  # (7)
-    "test_single_calls",  # (7)
-    "test_cli_figures",  # (5)
+    "test_contact",  # (14)
+    "test_calibration",  # (10)
+    "test_robust_planning",  # (9)
+    "test_single_calls",  # (9)
+    "test_cli_figures",  # (9)
+    "test_mujoco_dynamics",  # (7)
+    "test_examples",  # (7)
+    "test_one_place",  # (6)
+    "test_figures_layering",  # (6)
+    "test_backends",  # (5)
+    "test_plotting",  # (5)
+    "test_gravity",  # (5)
+    "test_statics",  # (5)
     "test_uncertainty",  # (5)
-    "test_figures_layering",  # (5)
-    "readme-design-",  # (4)
+    "readme-animate-",  # (4.5)
+    "test_mujoco",  # (4.4)
+    "readme-design-",  # (4.3)
     "test_planning",  # (4)
-    "test_mujoco",  # (4)
-    "readme-animate-",  # (3)
-    "test_tendons",  # (3)
-    "test_examples",  # (3)
-    "test_mujoco_dynamics",  # (3)
-    "test_statics",  # (3)
-    "test_contact_check",  # (3)
-    "test_plotting",  # (3)
-    "test_backends",  # (2)
-    "readme-plan-",  # (2 each)
+    "test_contact_check",  # (4)
+    "test_figures_workspace",  # (4)
+    "readme-plan-",  # (3.4 each)
+    "test_figures_hidden",  # (3.3)
+    "test_structure",  # (3.3)
+    "test_statics_single",  # (2.9)
+    "test_tendons",  # (2.8)
 )
 
 
