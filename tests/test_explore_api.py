@@ -310,8 +310,10 @@ def test_running_jobs_are_capped(url):
     finally:
         for key in keys:
             call(url, f"/api/jobs/{key}", method="DELETE")
-    status, _ = call(url, "/api/plan", {"target": [30, 0, 20]})
+    status, job = call(url, "/api/plan", {"target": [30, 0, 20]})
     assert status == 202
+    # not waited for: cancelled rather than left solving beside the next tests until the server stops
+    call(url, f"/api/jobs/{job['job']}", method="DELETE")
 
 
 def test_cli_explore_bad_element_file_is_one_line(tmp_path):
