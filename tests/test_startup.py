@@ -160,3 +160,31 @@ def test_the_command_groups_register_the_commands_they_are_listed_with():
     listed = [n for names in COMMAND_GROUPS.values() for n in names]
     assert sorted(main.commands) == sorted(listed) and len(set(listed)) == len(listed)
     assert main.get_command(click.Context(main), "no-such-command") is None
+
+
+def test_a_command_group_whose_import_fails_fails_again_at_the_next_call(monkeypatch):
+    """A group leaves the pending list only once it is registered: an import that fails (a broken
+    install, an optional dependency) fails again at the next call in a long-lived process (the
+    explorer, a CliRunner session), rather than its commands turning into "No such command"."""
+    import importlib
+
+    import click
+
+    import selaxis.cli as cli
+
+    group = cli._Group(name="selaxis")
+    real = importlib.import_module
+
+    def broken(name: str, *args: object) -> object:
+        if name == "selaxis.cli._design":
+            raise ImportError("a broken install")
+        return real(name, *args)
+
+    monkeypatch.setattr(cli.importlib, "import_module", broken)
+    ctx = click.Context(group)
+    for _ in range(2):
+        with pytest.raises(ImportError, match="a broken install"):
+            group.get_command(ctx, "design")
+    monkeypatch.setattr(cli.importlib, "import_module", real)
+    assert group.get_command(ctx, "design") is not None
+    assert group.get_command(ctx, "forward") is not None

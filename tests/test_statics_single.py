@@ -320,6 +320,8 @@ def test_a_single_result_is_a_whole_frozen_equilibrium(element):
     """The single path builds its Equilibrium without the dataclass's __init__: every field is
     there, it stays frozen, and the dataclass's own machinery (replace, equality of fields)
     sees the same result."""
+    # (the single path skips __init__, so a __post_init__ added later would never run there)
+    assert not hasattr(sx.Equilibrium, "__post_init__")
     one = sx.forward_statics(element, [1, 2, 3], [4.0, 0.0])
     assert set(vars(one)) == {fl.name for fl in dataclasses.fields(sx.Equilibrium)}
     with pytest.raises(dataclasses.FrozenInstanceError):

@@ -61,8 +61,11 @@ class _Group(click.Group):
         super().__init__(*args, **kwargs)
 
     def _register(self, module: str) -> None:
-        if self._pending.pop(module, None) is not None:
+        if module in self._pending:
+            # (imported and registered before it leaves the pending list: an import that fails
+            # fails again at the next call, instead of the group's commands going missing)
             importlib.import_module(f"{__name__}.{module}").register(self)
+            del self._pending[module]
 
     @property
     def commands(self) -> MutableMapping[str, click.Command]:
