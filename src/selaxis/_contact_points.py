@@ -117,7 +117,7 @@ def _contact_features(
     V, nv, Nr, nn, Ed, ne, _, _ = _check_tables(element)[4:12] if kind == "compiled" else _body_table(element)
     r, p = phi.shape
     k = V.shape[3]
-    kf = int(max(nn.max(), ne.max()))  # face normals and edges per body: fewer than vertices
+    kf = face_edge_slots(nn, ne)
     Nr, Ed = Nr[..., :kf, :], Ed[..., :kf, :]
     shape = (r, p, _SLOTS)
     ints = [np.zeros(shape, np.int64) for _ in range(6)]
@@ -235,7 +235,7 @@ def _parallel_table(element: Element) -> tuple[NDArray[np.int64], NDArray[np.int
     first face normal parallel to each (B, C, C, K) and the first edge direction parallel to each:
     a body's directions turn together, so which are parallel does not depend on the angles."""
     _, _, Nr, nn, Ed, ne, _, _ = _body_table(element)
-    kf = int(max(nn.max(), ne.max()))
+    kf = face_edge_slots(nn, ne)
 
     def first_parallel(d: NDArray[np.float64]) -> NDArray[np.int64]:
         par = np.linalg.norm(np.cross(d[..., :, None, :], d[..., None, :, :]), axis=-1) < 1e-9
@@ -321,6 +321,12 @@ def _compiled_feature_values(
     out = np.zeros((steps.shape[0],) + feat.valid.shape)
     out[:, ri, ki, ci] = gaps.T
     return out.reshape(steps.shape[0], r, -1)
+
+
+def face_edge_slots(nn: NDArray[Any], ne: NDArray[Any]) -> int:
+    """The slots of face normals and edge directions a body needs (fewer than its vertices): the
+    most of either over the body table's counts ``nn``, ``ne``."""
+    return int(max(nn.max(), ne.max()))
 
 
 @lru_cache(maxsize=64)

@@ -27,6 +27,7 @@ from ._contact_points import (
     _contact_features,
     _parallel,
     contact_constraints,
+    face_edge_slots,
     fd_steps,
 )
 from ._joint import JointProblem, JointSolution
@@ -75,6 +76,16 @@ def solve_kind(backend: str | None, cases: int) -> str:
         if _contact_solve_jit.ready():
             return "compiled"
     return kind
+
+
+#: Iterations of the SQP before a case is left unconverged (for SLSQP).
+MAX_ITER = 60
+
+
+def _loop_fits(tables: Any) -> bool:
+    """Whether the compiled loop's contact slots cover the element's body table (every pair of
+    vertex counts: :data:`_SLOTS` at most)."""
+    return bool(tables.V.shape[3] ** 2 >= _SLOTS)
 
 
 def _onset(
@@ -310,7 +321,7 @@ def solve_contact(
     grav: GravityModel | None,
     kind: str,
     tol: float,
-    max_iter: int = 60,
+    max_iter: int = MAX_ITER,
 ) -> ContactSolution:
     """The constrained equilibria of R interpenetrating cases at once (batched SQP).
 
@@ -348,7 +359,7 @@ def solve_contact(
     iterations = np.zeros(r, dtype=np.int64)
     residual = np.full(r, np.inf)
     rows = np.arange(r)
-    if kind == "compiled" and grav is None and _check_tables(element).V.shape[3] ** 2 >= _SLOTS:
+    if kind == "compiled" and grav is None and _loop_fits(_check_tables(element)):
         # The whole loop compiled, case by case; an iteration it does not cover (a QP to solve
         # by pseudo-inverse, a non-finite row, a saddle) is handed back to the loop below with
         # the state it started from.
@@ -437,7 +448,7 @@ def _compiled_loop(
         np.ascontiguousarray(m.bend0[:, 0], dtype=np.float64), rest, L.CONVEX_CODES[m.convex],
     )  # fmt: skip
     rot = None if frozen is None else np.broadcast_to(frozen.rotations, ax.shape + (3, 3))
-    kf = int(max(tb.nn.max(), tb.ne.max()))
+    kf = face_edge_slots(tb.nn, tb.ne)
     return L.solve(
         ax, tb.ids[np.arange(n), ax], theta, lower, upper, rot, energy, tb, _parallel(element), kf,
         float(element.length), fd_steps(n), _FD, tol, max_iter, _KKT_RTOL, _SLOTS, _CHOICES,
@@ -654,8 +665,6 @@ def _piece_steps(
 
 def _argmin_reduceat(values: NDArray[np.float64], start: NDArray[np.intp]) -> NDArray[np.intp]:
     """Index of the smallest value of each group of consecutive rows (groups start at ``start``)."""
-    if start.size == values.size:  # a row per group
-        return np.arange(start.size)
     group = np.repeat(np.arange(start.size), np.diff(np.append(start, values.size)))
     return np.lexsort((values, group))[start]
 
@@ -1102,7 +1111,7 @@ def _single_tables(element: Element, convex: str) -> _SingleTables:
     single = _SingleTables(
         np.arange(n), _reference_table(element, convex).model, _reference_table(element, "arc").lower,
         _reference_table(element, "arc").upper, element.stiffness_table, tb, _parallel(element),
-        int(max(tb.nn.max(), tb.ne.max())), fd_steps(n), np.zeros(n), {},
+        face_edge_slots(tb.nn, tb.ne), fd_steps(n), np.zeros(n), {},
     )  # fmt: skip
     _last_single = (element, convex, single)
     return single
@@ -1150,11 +1159,10 @@ def single_contact(
     if solve_kind(backend, 2 * n + 1) != "compiled":
         return None  # (before the imports below: they load Numba)
     from . import _contact_loop_jit as L
-    from . import _contact_solve_jit
 
     st = _single_tables(element, convex)
     tb = st.tables
-    if tb.V.shape[3] ** 2 < _SLOTS:
+    if not _loop_fits(tb):
         return None
     ax = np.ascontiguousarray(ax, dtype=np.int64)
     rows = _single_rows(st, ax, forces)
@@ -1163,11 +1171,11 @@ def single_contact(
     f[:] = forces[rows.order]
     energy = (k, f, *rows.constants, st.zeros, st.zeros, L.CONVEX_CODES[convex])
     ax_1, th0_1 = ax[None], np.array(theta0, dtype=np.float64)[None]
-    s = _contact_solve_jit.onset(ax_1, th0_1, None, tb, _ONSET_HALVINGS)
+    s = _onset(element, ax_1, th0_1, None, "compiled")
     sep = np.empty((1, tb.pairs.shape[0]))
     th, _, _, its, res, status = L.solve(
         ax_1, rows.gax[None], s[:, None] * th0_1, lower[None], upper[None], None, energy, tb, st.parallel,
-        st.kf, float(element.length), st.steps, _FD, tol, 60, _KKT_RTOL, _SLOTS, _CHOICES, sep, True,
+        st.kf, float(element.length), st.steps, _FD, tol, MAX_ITER, _KKT_RTOL, _SLOTS, _CHOICES, sep, True,
     )  # fmt: skip
     theta = th[0]
     residual = res[0]

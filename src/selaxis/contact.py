@@ -208,6 +208,7 @@ def _numpy_pairs(
     """phi (M, P) over :func:`_all_pairs` by the NumPy separating-axis test, grouped by axis key."""
     n = element.n_segments
     out = np.full((ax.shape[0], _all_pairs(n + 1).shape[0]), np.inf)
+    margin = touching_tol(element)
     for rows, ax_g in _axis_groups(element, ax):
         slabs = _slabs(element, tuple(int(a) for a in ax_g))
         if not slabs.pairs:
@@ -219,7 +220,6 @@ def _numpy_pairs(
         assert slabs.pair_index is not None
         a_idx, b_idx, columns = slabs.pair_index
         gap = np.linalg.norm(c[:, a_idx] - c[:, b_idx], axis=-1) - slabs.radius[a_idx] - slabs.radius[b_idx]
-        margin = touching_tol(element)
         near = np.ones(rows.size, dtype=bool) if exact else (gap <= margin).any(-1)
         sep = gap.copy()
         if near.any():
