@@ -585,9 +585,9 @@ def test_compiled_contact_features_equal_the_numpy_ones(element, rng, monkeypatc
     assert len(keys) == int(base.ties.max())  # each choice its own contact points
 
 
-def _captured_contact_cases(el, monkeypatch, axes, forces, frozen=None, **kw):
+def _captured_contact_cases(el, monkeypatch, axes, forces, **statics):
     """The arguments forward statics hands the constrained solve (the interpenetrating cases);
-    ``kw`` more arguments of forward statics."""
+    ``statics`` more arguments of forward statics (``frozen``, ``convex``, ``rest``, ...)."""
     import selaxis._contact_solver as S
 
     captured = []
@@ -598,7 +598,7 @@ def _captured_contact_cases(el, monkeypatch, axes, forces, frozen=None, **kw):
         return solve(*args, **kw)
 
     monkeypatch.setattr(S, "solve_contact", grab)
-    sx.forward_statics(el, axes, forces, frozen=frozen, strict=False, backend="numpy", **kw)
+    sx.forward_statics(el, axes, forces, strict=False, backend="numpy", **statics)
     monkeypatch.setattr(S, "solve_contact", solve)
     assert len(captured) == 1
     return captured[0]

@@ -649,9 +649,9 @@ class _Search:
         self.cache: dict[bytes, Evaluation] = {}
         self.history: list[Evaluation] = []
         self.keys: list[bytes] = []  # of the history's designs
-        #: The first of the history's least objectives (kept as it grows, not rescanned), and its
-        #: index in the history.
-        self.i_best = -1  # index in history of the first of the least objectives
+        #: Index in the history of the first of its least objectives (kept as it grows, not
+        #: rescanned; :attr:`best`).
+        self.i_best = -1
         #: The plans of the designs scored in this process (by key), for the result.
         self.plans: dict[bytes, list[Plan] | None] = {}
 
@@ -692,7 +692,7 @@ class _Search:
             scored = self.cache[k]
             self.history.append(scored)
             self.keys.append(k)
-            if self.i_best < 0 or scored.objective < self.history[self.i_best].objective:
+            if self.best is None or scored.objective < self.best.objective:
                 self.i_best = len(self.history) - 1
             best = self.history[self.i_best]
             # As soon as the best design scored reaches every target (the same design, and the same

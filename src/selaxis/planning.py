@@ -321,7 +321,8 @@ def _refine(
 
     ``seqs.force`` (B, k) is the start; ``lo``, ``hi`` (B, k) the first brackets. Returns the
     sequences with the refined forces, never worse than the start. While step j's force is
-    searched the steps before it are fixed: their state is solved once, not at every trial.
+    searched the steps before it are fixed: their state is solved once, not at every trial, and
+    carried on from the state before the step searched last.
     """
     axes, tendon, force = seqs.axes, seqs.tendon, seqs.force.copy()
     best = _sequence_cost(element, goal, seqs)
@@ -329,8 +330,11 @@ def _refine(
     both = np.tile(np.arange(len(tendon)), 2)
     width = hi - lo
     for r in range(rounds):
+        before = None
         for j in range(force.shape[1]):
-            before = _prefix(element, goal, _Sequences(axes, tendon, force), j) if j else None
+            # steps 0..j-1: the state before step j-1 carried on (their forces, refined earlier
+            # this round, stay fixed while step j-1's changed), not solved again from the flat strip
+            before = _prefix(element, goal, _Sequences(axes, tendon, force), j, before) if j else None
             before_twice = before.take(both) if before else None
             a = np.clip(force[:, j] - width[:, j] / 2 ** (2 * r), 0.0, force_max) if r else lo[:, j]
             b = np.clip(force[:, j] + width[:, j] / 2 ** (2 * r), 0.0, force_max) if r else hi[:, j]
