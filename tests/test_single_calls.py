@@ -201,3 +201,196 @@ def test_least_squares_is_the_pseudo_inverse_bit_for_bit():
         assert np.array_equal(least_squares(P, b), (np.linalg.pinv(P) @ b[..., None])[..., 0])
     P = np.array([[1.0, 2.0], [2.0, 4.0], [0.0, 0.0]])  # rank one: the minimum-norm solution
     np.testing.assert_allclose(least_squares(P, np.array([1.0, 1.0, 1.0])), [0.12, 0.24], atol=1e-15)
+
+
+# -- the default single call: its solve and its self-contact check in one compiled call --------
+
+
+@pytest.fixture(scope="module")
+def fused():
+    """The compiled solve-and-check (selaxis._single_jit) compiled or loaded, once for the module."""
+    from selaxis._kernel_jit import CompileWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CompileWarning)
+        forward_statics(sx.Element.default(), [1, 2, 3], [4.0, 0.0], backend="compiled")
+    from selaxis import _single_jit
+
+    assert _single_jit.solve_checked.signatures
+    return True
+
+
+def test_the_solve_and_check_module_digest_names_the_compiled_code_it_links():
+    """Numba's cache is keyed by the time stamp of a function's own file, not of the compiled
+    functions it calls from other modules: a change of _kernel_jit.py or _contact_jit.py must
+    come with a new DEPENDS_DIGEST in _single_jit.py (which invalidates its cache)."""
+    import hashlib
+    from pathlib import Path
+
+    from selaxis import _contact_jit, _kernel_jit, _single_jit
+
+    h = hashlib.sha256()
+    for mod in (_kernel_jit, _contact_jit):
+        h.update(Path(mod.__file__).read_bytes())
+    digest = h.hexdigest()[:16]
+    assert _single_jit.DEPENDS_DIGEST == digest, f"set DEPENDS_DIGEST = {digest!r} in _single_jit.py"
+
+
+def _separate(element: sx.Element, convex: str, ax: np.ndarray, f: np.ndarray):
+    """The row of the serial kernel alone and the verdict of the single compiled check alone
+    (the two calls the fused one replaces): (row, touching or None)."""
+    row = _kernel.solve_one(element, convex, ax, f, 1e-10, 200)
+    return row, sx.contact.touching_apart(element, ax, row[: element.n_segments], "compiled")
+
+
+def _fused_call(element: sx.Element, convex: str, ax: np.ndarray, f: np.ndarray):
+    """The fused call's row, verdict and phi."""
+    out = _kernel.solve_one(element, convex, ax, f, 1e-10, 200, "compiled")
+    width = _kernel.out_width(element.n_segments)
+    assert out.shape == (width + 1 + (element.n_segments - 1) * element.n_segments // 2,)
+    return out[:width], out[width], out[width + 1 :]
+
+
+def _assert_fused_is_separate(element: sx.Element, convex: str, axes, forces) -> dict[float, int]:
+    """Case by case: the fused call's row is the serial kernel's, bit for bit, and its verdict
+    that of the separate check (and of the NumPy check); the counts of each verdict."""
+    counts = {sx.contact.APART: 0, sx.contact.TOUCHING: 0, sx.contact.INTERPENETRATING: 0}
+    for ax, f in zip(axes, forces, strict=True):
+        ax, f = np.array(ax, dtype=np.int64), np.array(f, dtype=np.float64)
+        row, verdict, sep = _fused_call(element, convex, ax, f)
+        want_row, want = _separate(element, convex, ax, f)
+        assert np.array_equal(row, want_row), (ax, f)
+        numpy_kind = sx.contact.touching_apart(element, ax, row[: element.n_segments], "numpy")
+        assert (numpy_kind is None) == (want is None) and (want is None or np.array_equal(numpy_kind, want))
+        if want is None:
+            assert verdict == sx.contact.INTERPENETRATING
+        elif want.any():
+            assert verdict == sx.contact.TOUCHING
+            np.testing.assert_array_equal(sx.contact.touching_matrix(element, sep[None])[0], want)
+        else:
+            assert verdict == sx.contact.APART
+        counts[float(verdict)] += 1
+    return counts
+
+
+def _near_touching_forces(element: sx.Element, axes, forces, steps=(0.0, 1e-7, -1e-7, 3e-2, -3e-2)):
+    """For each case whose equilibrium interpenetrates, its forces scaled to the onset of
+    contact (bisection on the scale, 30 halvings, the NumPy exact separations) and by the
+    relative ``steps`` about it: shapes just apart, touching and just interpenetrating."""
+    limit = -sx.contact.CONTACT_TOL * element.length
+    out_ax, out_f = [], []
+
+    def inter(ax, f):
+        th = forward_statics(element, ax, f, strict=False, self_contact=False).theta
+        sep = sx.contact.pair_separations(element, ax[None], th[None], None, exact=True)
+        return bool((sep < limit).any())
+
+    for ax, f in zip(axes, forces, strict=True):
+        if not inter(ax, f):
+            continue
+        lo, hi = 0.0, 1.0
+        for _ in range(30):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (lo, mid) if inter(ax, mid * f) else (mid, hi)
+        for s in steps:
+            out_ax.append(ax)
+            out_f.append(lo * (1.0 + s) * f)
+    return np.array(out_ax), np.array(out_f)
+
+
+@pytest.mark.parametrize("convex", CONVEX_MODELS)
+def test_the_fused_solve_and_check_is_the_two_calls(fused, element, convex):
+    """The default element: random cases (a fifth interpenetrate) and cases at the onset of
+    contact (touching, just apart, just interpenetrating): the same bits and the same verdict
+    as the serial kernel and the compiled check called one after the other."""
+    rng = np.random.default_rng(3)
+    axes = rng.integers(0, element.n_candidates + 1, size=(60, element.n_segments))
+    forces = rng.uniform(0.0, 12.0, (60, 2)) * (rng.random((60, 2)) < 0.7)
+    counts = _assert_fused_is_separate(element, convex, axes, forces)
+    assert counts[sx.contact.APART] >= 10 and counts[sx.contact.INTERPENETRATING] >= 5
+    near_ax, near_f = _near_touching_forces(element, axes[:30], forces[:30])
+    counts = _assert_fused_is_separate(element, convex, near_ax, near_f)
+    assert min(counts.values()) >= 2, counts  # every verdict met
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(random_elements(), st.integers(0, 2**31), st.sampled_from(CONVEX_MODELS))
+def test_the_fused_solve_and_check_on_random_elements(fused, element, seed, convex):
+    if element.n_segments > AUTO_PYTHON_ROWS:
+        return  # (single calls of longer elements take the batched path)
+    axes, forces = _random_cases(element, np.random.default_rng(seed), 12)
+    _assert_fused_is_separate(element, convex, axes, forces)
+    near_ax, near_f = _near_touching_forces(element, axes[:4], forces[:4], (0.0, 3e-2, -3e-2))
+    _assert_fused_is_separate(element, convex, near_ax, near_f)
+
+
+def test_a_default_single_call_is_the_same_result_with_or_without_the_fused_call(fused, element, monkeypatch):
+    """Through the public call, field by field and bit for bit: the fused call (loaded) and the
+    two calls (the fused one unavailable: not loaded yet under "auto"), contact solved or not."""
+    rng = np.random.default_rng(11)
+    axes = rng.integers(0, element.n_candidates + 1, size=(40, element.n_segments))
+    forces = rng.uniform(0.0, 12.0, (40, 2)) * (rng.random((40, 2)) < 0.7)
+    near_ax, near_f = _near_touching_forces(element, axes[:10], forces[:10])
+    calls = []
+    real = _kernel._checked_kernel
+    monkeypatch.setattr(_kernel, "_checked_kernel", lambda b: calls.append(b) or real(b))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sx.forward_statics(element, axes, forces, strict=False)  # (loads the compiled check)
+    for ax, f in zip(np.concatenate([axes, near_ax]), np.concatenate([forces, near_f]), strict=True):
+        calls.clear()
+        one = forward_statics(element, ax, f, strict=False)
+        assert calls == ["auto"]  # (the check compiled and loaded: the fused call was asked for)
+        with monkeypatch.context() as mp:
+            mp.setattr(_kernel, "_checked_kernel", lambda b: None)
+            two = forward_statics(element, ax, f, strict=False)
+        for fl in dataclasses.fields(one):
+            a, b = getattr(one, fl.name), getattr(two, fl.name)
+            assert type(a) is type(b), fl.name
+            if a is not None and not isinstance(a, str):
+                assert a.dtype == b.dtype and a.shape == b.shape, fl.name
+            assert np.array_equal(a, b) if a is not None else b is None, fl.name
+
+
+def test_a_non_finite_row_of_the_fused_call_raises(fused, element, monkeypatch):
+    """A value of the fused call's row not finite (only absurd inputs give one; here set by
+    hand, with the NaN verdict the kernel then writes): the single call raises, as on the two
+    calls' path."""
+    real = _kernel._checked_kernel("compiled")
+    width = _kernel.out_width(element.n_segments)
+
+    def broken(*args):
+        real(*args)
+        args[-1][[4, width]] = np.inf, np.nan
+
+    monkeypatch.setattr(_kernel, "_checked_kernel", lambda b: broken)
+    with pytest.raises(sx.ConvergenceError, match="non-finite"):
+        forward_statics(element, [1, 2, 3], [4.0, 0.0], backend="compiled", strict=False)
+
+
+_FUSED_LOOP = """
+import threading, warnings
+warnings.simplefilter("error")  # a compile warning would fail the run
+import numpy as np
+import selaxis
+from selaxis import _kernel, _single_jit
+el = selaxis.Element.default()
+rng = np.random.default_rng(0)
+axes = rng.integers(0, 4, (100, 3))
+selaxis.forward_statics(el, axes, np.full((100, 2), 2.0), backend="compiled")  # the check, loaded
+selaxis.forward_statics(el, [1, 2, 3], [4.0, 0.0], backend="compiled", self_contact=False)  # the kernel
+first = selaxis.forward_statics(el, [1, 2, 3], [4.0, 0.0])  # (the fused call not loaded: two calls)
+for t in threading.enumerate():
+    if t.name == "selaxis-load-check":
+        t.join()
+again = selaxis.forward_statics(el, [1, 2, 3], [4.0, 0.0])
+print(_kernel._checked is not None, bool(_single_jit.solve_checked.stats.cache_misses))
+print(all(np.array_equal(getattr(first, k), getattr(again, k)) for k in ("theta", "tip", "touching")))
+"""
+
+
+def test_under_auto_the_fused_call_loads_from_its_cache_in_the_background(fused):
+    """Under "auto" a loop of default single calls with both compiled pieces loaded takes the two
+    calls until the fused one has loaded from the disk cache (in a background thread, never
+    compiled: no compile warning), then the fused one, with the same answer."""
+    assert _run(_FUSED_LOOP) == ["True", "False", "True"]

@@ -328,16 +328,89 @@ def solve_one(
     forces: NDArray[np.float64],
     tol: float,
     max_iter: int,
+    check: str | None = None,
 ) -> NDArray[np.float64]:
     """:func:`solve_flat` compiled for one validated case: axes (N,) int64 and forces (m,) float64,
     C-contiguous and writeable (the single call's own arrays); the output row (out_width(N),).
-    The serial kernel is called with the operands :func:`_one_operands` keeps with the element."""
+    The serial kernel is called with the operands :func:`_one_operands` keeps with the element.
+
+    ``check``: the backend ("auto" or "compiled") under which the caller found the compiled
+    self-contact check to be the one to run. Where the compiled solve-and-check
+    (:func:`selaxis._single_jit.solve_checked`) is loaded (or for "compiled", compiled,
+    announced), the case is solved and checked in that one call, and the row is followed by its
+    verdict and the pairs' phi (:func:`selaxis._single_jit.extra_width` values); otherwise (and
+    without ``check``) the row alone, and the caller checks the shape itself."""
     tab, n, m, c1, model = _one_operands(element, convex)
+    if check is not None:
+        fused = _checked_kernel(check)
+        if fused is not None:
+            one = (_contact or _contact_module())._one_check(element)
+            out = np.empty(out_width(n) + 1 + one.pairs)
+            fused(tab, n, m, c1, axes, forces, float(tol), int(max_iter), 8, model, one.floats, one.ints, out)
+            return out
     out = np.empty(out_width(n))
     jit = _load_jit()
     jit.announce(jit.run_flat_serial, 6)  # the caller of forward_statics
     jit.run_flat_serial(tab, n, m, c1, axes, forces, float(tol), int(max_iter), 8, model, out)
     return out
+
+
+#: :mod:`selaxis.contact` (which imports this module), once a single call has asked for it.
+_contact: Any = None
+
+
+def _contact_module() -> Any:
+    global _contact
+    from . import contact
+
+    _contact = contact
+    return contact
+
+
+#: The compiled solve-and-check of one case once loaded in this process (its entry point,
+#: :func:`selaxis._single_jit.entry`), and whether its load from the disk cache has started.
+_checked: Any = None
+_checked_loading = False
+
+
+def _checked_kernel(backend: str) -> Any:
+    """The compiled solve-and-check of one case (:func:`solve_one`'s ``check``): where loaded, its
+    entry point; not loaded, under "compiled" the dispatcher (which compiles, announced, or loads
+    from the disk cache), under "auto" None (no compile unasked) and its load from the disk cache
+    started in a background thread, once, for the later calls (nothing where there is no fresh
+    cache). Loaded or not, the same bits: the call runs the serial kernel's and the check's own
+    compiled code."""
+    global _checked, _checked_loading
+    if _checked is not None:
+        return _checked
+    from . import _single_jit
+
+    fn = _single_jit.solve_checked
+    if fn.signatures:
+        _checked = _single_jit.entry(fn)
+        return _checked
+    if backend == "compiled":
+        _load_jit().announce(fn, 7, "the single call's solve and check")  # the caller of forward_statics
+        return fn
+    if not _checked_loading:
+        _checked_loading = True
+        threading.Thread(target=_load_checked, name="selaxis-load-check", daemon=True).start()
+    return None
+
+
+def _load_checked() -> None:
+    """Load the compiled solve-and-check from Numba's disk cache by running one case on it; nothing
+    where its cache is missing or stale (as :func:`_load_serial`)."""
+    try:
+        from . import _single_jit
+
+        fn: Any = _single_jit.solve_checked
+        if not fn._cache._cache_file._load_index():
+            return
+        el = Element.uniform(1)
+        solve_one(el, "wrap", np.ones(1, np.int64), np.zeros(el.n_tendons), 1e-10, 200, "compiled")
+    except Exception:  # another Numba's internals, an unreadable cache: stay with two calls
+        return
 
 
 def _one_operands(element: Element, convex: str) -> tuple[NDArray[np.float64], int, int, int, int]:

@@ -508,6 +508,15 @@ def _case_operand(a: NDArray[Any], dtype: type) -> NDArray[Any]:
     return np.require(a[None], dtype=dtype, requirements=("C", "W"))
 
 
+#: The verdict the compiled solve-and-check of one case (:func:`selaxis._single_jit.solve_checked`)
+#: writes after its output row: no bodies touch, some touch, some interpenetrate (the contact
+#: solve has work to do), or the check gave a NaN (the case is checked again by
+#: :func:`touching_apart`, whose answer that is); a NaN there: some value of the row is not
+#: finite, and the shape was not checked. (Compiled into that module: a change of these values
+#: must change its file too, to renew its disk cache.)
+APART, TOUCHING, INTERPENETRATING, UNCHECKED = 0.0, 1.0, 2.0, 3.0
+
+
 class _OneCheck(NamedTuple):
     """What the compiled check of one case needs besides the case (:func:`touching_apart`)."""
 
@@ -516,6 +525,10 @@ class _OneCheck(NamedTuple):
     pairs: int  # P
     limit: float  # phi (mm) below which a pair interpenetrates: -CONTACT_TOL * length
     tol: float  # touching_tol
+    #: The same operands packed into one float and one int array (:func:`_packed_check`), for
+    #: the one compiled call that solves a case and checks it (:mod:`selaxis._single_jit`).
+    floats: NDArray[np.float64]
+    ints: NDArray[np.int64]
 
 
 def _one_check(element: Element) -> _OneCheck:
@@ -534,11 +547,49 @@ def _one_check(element: Element) -> _OneCheck:
     tt = touching_tol(element)
     operands = (tables.no_frozen, 0, *tables[:-1], tt, max(_CLOSE, tt), np.inf, False)
     _contact_jit.announce(_contact_jit.run_serial, 4, "the contact check")  # before a first compile
+    floats, ints = _packed_tables(element)
     one = _OneCheck(
-        _contact_jit.run_serial, operands, tables.pairs.shape[0], -CONTACT_TOL * element.length, tt
+        _contact_jit.run_serial, operands, tables.pairs.shape[0], -CONTACT_TOL * element.length, tt, floats,
+        ints,
     )  # fmt: skip
     _last_tables = (element, tables, one)
     return one
+
+
+@geometry_cache(maxsize=64)
+def _packed_tables(element: Element) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """The element's :func:`_packed_check` with the non-exact check's values (those of
+    :func:`pair_separations`' compiled call), built once per geometry."""
+    tables = _check_tables(element)
+    tt = touching_tol(element)
+    return _packed_check(
+        tables, (tables.flat_tol, tt, max(_CLOSE, tt), np.inf, -CONTACT_TOL * element.length, tt)
+    )
+
+
+def _packed_check(
+    tables: CheckTables, head: tuple[float, ...]
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """The check's tables of one element in two flat arrays, the layout
+    :func:`selaxis._single_jit.solve_checked` unpacks: the floats ``head`` (flat_tol, margin,
+    close, stop, the interpenetration limit, the touching tolerance), then W, W2, q, V, Nr, Ed,
+    cen, rad, flat_gap, reach and zeros standing for the frozen rotations (N, 3, 3), each
+    C-ordered; the ints N, C + 1, B, C, K, P, 0 (no frozen reference), 0 (phi, not a yes/no
+    verdict), then ids, nv, nn, ne, pairs. Two operands instead of seventeen: a call pays the
+    dispatcher per argument."""
+    t = tables
+    n, c1 = t.ids.shape
+    b, c, _, k, _ = t.V.shape
+    p = t.pairs.shape[0]
+    ints = np.concatenate(
+        [np.array([n, c1, b, c, k, p, 0, 0])] + [np.ravel(a) for a in (t.ids, t.nv, t.nn, t.ne, t.pairs)]
+    ).astype(np.int64)
+    floats = np.concatenate(
+        [np.array(head, dtype=np.float64)]
+        + [np.ravel(a) for a in (t.W, t.W2, t.q, t.V, t.Nr, t.Ed, t.cen, t.rad, t.flat_gap, t.reach)]
+        + [np.zeros(n * 9)]
+    ).astype(np.float64)
+    return floats, ints
 
 
 def touching_matrix(element: Element, sep: NDArray[np.float64]) -> NDArray[np.bool_]:

@@ -26,7 +26,15 @@ from ._arrays import FORCE_LIMIT_N, as_float_array, as_forces, positive_integer,
 from ._errors import ConvergenceError, InputError
 from ._joint import JointProblem, JointSolution, diagnose, solve_energy, solve_fixed_point
 from ._lazy import lazy_getattr
-from .contact import check_contact_size, touching_apart, verdict_kind
+from .contact import (
+    APART,
+    INTERPENETRATING,
+    TOUCHING,
+    check_contact_size,
+    touching_apart,
+    touching_matrix,
+    verdict_kind,
+)
 from .geometry import Element, as_axes
 from .gravity import GravityModel, as_gravity, case_rows, coupled_diagnosis, gravity_energy, solve_coupled
 from .kinematics import FrozenShape, TipPose, _chain, _check_frozen, cases_shape
@@ -394,19 +402,34 @@ def _flat_one(
         return None
     ax_l, f_l = case
     ax_b, f_b = np.array(ax_l, dtype=np.int64), np.array(f_l)
+    check_kind = verdict_kind(wanted, 1) if check else None
     if kind == "python":
         out = _kernel.solve_flat(element, convex, ax_l, f_l, tol, max_iter, "python")
         if out is None:
             return None
         row = out[0]
-    else:
-        row = _kernel.solve_one(element, convex, ax_b, f_b, tol, max_iter)
+    else:  # solved and checked in one compiled call where the check is compiled too
+        row = _kernel.solve_one(
+            element, convex, ax_b, f_b, tol, max_iter, wanted if check_kind == "compiled" else None
+        )
+    width = 7 * n + 21  # (_rows.out_width)
+    if row.shape[0] > width:  # the compiled call checked the shape too (selaxis._single_jit)
+        verdict = row[width]
+        if verdict == APART:
+            return _one_result(row, ax_b, f_b, n, strict, np.zeros((n + 1, n + 1), dtype=bool))
+        if verdict == INTERPENETRATING:
+            return _one_result(row, ax_b, f_b, n, strict, None)
+        if verdict == TOUCHING:
+            return _one_result(row, ax_b, f_b, n, strict, touching_matrix(element, row[None, width + 1 :])[0])
+        if verdict != verdict:  # NaN: some value of the row is not finite
+            _check_finite(row)
+        row = row[:width]  # (UNCHECKED: the check gave a NaN; its own call says what that means)
     # A finite sum means every value is finite (an inf or NaN makes the sum inf or NaN); only a
     # sum that is not (absurd inputs, or finite values whose sum overflows) needs the full test.
     # (Python's sum of floats: no overflow warning, and quicker than NumPy's on a row this short)
-    if not math.isfinite(sum(row.tolist())):
+    elif not math.isfinite(sum(row.tolist())):
         _check_finite(row)  # before the contact check reads the angles
-    touching = touching_apart(element, ax_b, row[:n], verdict_kind(wanted, 1)) if check else None
+    touching = touching_apart(element, ax_b, row[:n], check_kind) if check_kind is not None else None
     return _one_result(row, ax_b, f_b, n, strict, touching)
 
 
@@ -445,7 +468,7 @@ def _one_result(
         upper=row[3 * n : 4 * n],
         limit_margin=row[4 * n : c - 2 * n],
         energy=row[c + 4],
-        tip=row[c + 5 :].reshape(4, 4),
+        tip=row[c + 5 : c + 21].reshape(4, 4),
         method="energy",
         chord_through_fold=flag[4 * n : 5 * n],
         solid_beyond_validity=flag[5 * n : 6 * n],
