@@ -12,7 +12,9 @@ Run: ``.venv/bin/python benchmarks/statics.py [--cases 100000] [--serial 500]``.
   shared with other jobs, wall times swing with their load, the thread's CPU time much less);
 * **forward, single**: one case per call, ``backend="numpy"``, ``"auto"`` and ``"compiled"`` (the
   serial kernel). In this process the kernel is loaded, so "auto" takes it too (the same bits as
-  plain Python; so does a loop of single calls once the kernel loads from its cache); the
+  plain Python; so does a loop of single calls once the kernel loads from its cache; the
+  default single call, with the compiled check loaded too, solves and checks a case in one
+  compiled call, loaded here with the kernel, under "auto" from its cache in the background); the
   "fresh process" lines time "auto" in a new interpreter, before any load: the fused row code in
   plain Python, what a one-off call and the CLI get (no Numba imported); one of them with the
   default self-contact (the NumPy check, and the contact solve on NumPy pieces where met);
@@ -170,6 +172,7 @@ def main() -> None:
     sx.forward_statics(el, axes[:10], forces[:10], backend="compiled", self_contact=False)
     sx.forward_statics(el, axes[:3000], forces[:3000], backend="compiled", self_contact=False)  # threads
     sx.forward_statics(el, axes[0], forces[0], backend="compiled", self_contact=False)  # single calls
+    sx.forward_statics(el, axes[0], forces[0], backend="compiled")  # the default's solve-and-check
     warm = time.perf_counter() - t0
     for backend in ("numpy", "compiled"):
         eq = sx.forward_statics(el, axes, forces, backend=backend, self_contact=False)

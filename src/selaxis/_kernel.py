@@ -341,18 +341,56 @@ def solve_one(
     verdict and the pairs' phi (:func:`selaxis._single_jit.extra_width` values); otherwise (and
     without ``check``) the row alone, and the caller checks the shape itself."""
     tab, n, m, c1, model = _one_operands(element, convex)
+    # (the compiled entry points below take these types unchecked: anything else, the dispatcher)
+    plain = axes.dtype is _INT64 and forces.dtype is _FLOAT64
     if check is not None:
         fused = _checked_kernel(check)
         if fused is not None:
             one = (_contact or _contact_module())._one_check(element)
             out = np.empty(out_width(n) + 1 + one.pairs)
+            if not plain:
+                from . import _single_jit
+
+                fused = _single_jit.solve_checked
             fused(tab, n, m, c1, axes, forces, float(tol), int(max_iter), 8, model, one.floats, one.ints, out)
             return out
     out = np.empty(out_width(n))
-    jit = _load_jit()
-    jit.announce(jit.run_flat_serial, 6)  # the caller of forward_statics
-    jit.run_flat_serial(tab, n, m, c1, axes, forces, float(tol), int(max_iter), 8, model, out)
+    serial = _serial_entry if plain else None
+    if serial is None:
+        serial = _serial_kernel()
+    serial(tab, n, m, c1, axes, forces, float(tol), int(max_iter), 8, model, out)
     return out
+
+
+def entry(fn: Any) -> Any:
+    """The compiled entry point of the Numba dispatcher ``fn`` where it has exactly one signature
+    (a call then skips the dispatcher's type resolution: some 0.3 us of the 0.5 us it costs for
+    the single calls' arguments), else ``fn``. Only for callers that pass that signature's types
+    every time (it unboxes its arguments unchecked)."""
+    try:
+        sigs = fn.signatures
+        if len(sigs) == 1:
+            return fn.overloads[sigs[0]].entry_point
+    except (AttributeError, KeyError):  # another Numba's internals: the dispatcher
+        pass
+    return fn
+
+
+_INT64, _FLOAT64 = np.dtype(np.int64), np.dtype(np.float64)
+#: The serial kernel's compiled entry point once it is loaded (:func:`_serial_kernel`).
+_serial_entry: Any = None
+
+
+def _serial_kernel() -> Any:
+    """The serial kernel's dispatcher (announcing a first compile); once it is loaded, its entry
+    point is kept for :func:`solve_one` (:func:`entry`)."""
+    global _serial_entry
+    jit = _load_jit()
+    fn = jit.run_flat_serial
+    if fn.signatures:
+        _serial_entry = entry(fn)
+    jit.announce(fn, 7)  # the caller of forward_statics
+    return fn
 
 
 #: :mod:`selaxis.contact` (which imports this module), once a single call has asked for it.
@@ -368,7 +406,7 @@ def _contact_module() -> Any:
 
 
 #: The compiled solve-and-check of one case once loaded in this process (its entry point,
-#: :func:`selaxis._single_jit.entry`), and whether its load from the disk cache has started.
+#: :func:`entry`), and whether its load from the disk cache has started.
 _checked: Any = None
 _checked_loading = False
 
@@ -387,7 +425,7 @@ def _checked_kernel(backend: str) -> Any:
 
     fn = _single_jit.solve_checked
     if fn.signatures:
-        _checked = _single_jit.entry(fn)
+        _checked = entry(fn)
         return _checked
     if backend == "compiled":
         _load_jit().announce(fn, 7, "the single call's solve and check")  # the caller of forward_statics

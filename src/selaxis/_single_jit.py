@@ -18,8 +18,6 @@ invalidates its cache.
 
 from __future__ import annotations
 
-from typing import Any
-
 import numba
 import numpy as np
 
@@ -107,16 +105,3 @@ def solve_checked(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, fch
 def extra_width(p: int) -> int:
     """Values :func:`solve_checked` writes after the output row for P pairs: the verdict, phi."""
     return 1 + p
-
-
-def entry(fn: Any) -> Any:
-    """``fn``'s compiled entry point where it has exactly one signature (a call then skips the
-    dispatcher's type resolution: some 0.3 us of the 0.5 us it costs for these arguments), else
-    ``fn``. Only for callers that pass that signature's types every time."""
-    try:
-        sigs = fn.signatures
-        if len(sigs) == 1:
-            return fn.overloads[sigs[0]].entry_point
-    except (AttributeError, KeyError):  # another Numba's internals: the dispatcher
-        pass
-    return fn

@@ -388,10 +388,9 @@ def verdict_kind(backend: str | None, cases: int) -> str:
     :func:`touching_tol` both are the separating-axis value; tests/test_statics_single.py), so
     which one ran never shows in a result. Not for exact phi (the contact solve's own kind)."""
     wanted = _kernel.check_backend(backend)  # (read once: $SELAXIS_BACKEND where backend is None)
-    kind = check_kind(wanted, cases)
-    if kind == "numpy" and wanted == "auto" and _check_warm():
-        return "compiled"
-    return kind
+    if wanted == "auto" and cases < AUTO_COMPILED_CASES:  # (check_kind's "numpy")
+        return "compiled" if _check_warm() else "numpy"
+    return check_kind(wanted, cases)
 
 
 def _check_warm() -> bool:
