@@ -394,3 +394,25 @@ def test_under_auto_the_fused_call_loads_from_its_cache_in_the_background(fused)
     calls until the fused one has loaded from the disk cache (in a background thread, never
     compiled: no compile warning), then the fused one, with the same answer."""
     assert _run(_FUSED_LOOP) == ["True", "False", "True"]
+
+
+def test_the_kernel_inside_the_loaded_solve_and_check_counts_as_loaded(fused):
+    """The solve-and-check loaded from its cache links the serial kernel's code while the
+    kernel's own dispatcher stays empty: under "auto" single cases then take the compiled path
+    (the default's fused call, and the paper's model on the kernel, loaded from its cache, which
+    the fused call's compile wrote: no compile warning), with the plain-Python bits."""
+    code = """
+import warnings
+warnings.simplefilter("error")  # a compile warning would fail the run
+import numpy as np
+import selaxis
+from selaxis import _kernel, _kernel_jit, _single_jit
+el = selaxis.Element.default()
+one = selaxis.forward_statics(el, [1, 2, 3], [4.0, 0.0], backend="compiled")
+print(bool(_single_jit.solve_checked.signatures), bool(_kernel_jit.run_flat_serial.signatures))
+print(_kernel.choose_single("auto", 3))
+paper = selaxis.forward_statics(el, [1, 2, 3], [4.0, 0.0], self_contact=False)
+print(bool(_kernel_jit.run_flat_serial.stats.cache_misses))
+print(np.array_equal(paper.theta, one.theta) and np.array_equal(paper.tip, one.tip))
+"""
+    assert _run(code) == ["True", "False", "compiled", "False", "True"]

@@ -15,6 +15,7 @@ lockstep and writes the Equilibrium's arrays); otherwise row by row over a built
 from __future__ import annotations
 
 import os
+import sys
 import threading
 from typing import Any
 
@@ -103,10 +104,15 @@ def choose_single(backend: str, n: int) -> str:
 
 
 def _serial_ready() -> bool:
-    """The compiled serial kernel is loaded in this process (then it stays loaded)."""
+    """The compiled serial kernel is loaded in this process (then it stays loaded): by itself, or
+    inside the single call's solve-and-check (:mod:`selaxis._single_jit`, which links its code;
+    loaded from the disk cache the kernel's own dispatcher stays empty, and its cache is there:
+    the solve-and-check's compile wrote it)."""
     global _serial_loaded
-    if not _serial_loaded and _jit is not None and _jit.run_flat_serial.signatures:
-        _serial_loaded = True
+    if not _serial_loaded and _jit is not None:
+        fused = sys.modules.get(f"{__package__}._single_jit")
+        if _jit.run_flat_serial.signatures or (fused is not None and fused.solve_checked.signatures):
+            _serial_loaded = True
     return _serial_loaded
 
 
