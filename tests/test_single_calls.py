@@ -396,6 +396,38 @@ def test_under_auto_the_fused_call_loads_from_its_cache_in_the_background(fused)
     assert _run(_FUSED_LOOP) == ["True", "False", "True"]
 
 
+_LOOP_WITHOUT_A_BATCH = """
+import threading, warnings
+warnings.simplefilter("error")  # a compile warning would fail the run
+import numpy as np
+import selaxis
+from selaxis import _kernel, contact, statics
+el = selaxis.Element.default()
+selaxis.forward_statics(el, [1, 2, 3], [4.0, 0.0], backend="compiled", self_contact=False)  # the kernel
+checks = []
+real = statics.touching_apart
+statics.touching_apart = lambda *a: checks.append(1) or real(*a)
+first = selaxis.forward_statics(el, [1, 2, 3], [4.0, 0.0])  # (the fused call not loaded yet)
+for t in threading.enumerate():
+    if t.name == "selaxis-load-check":
+        t.join()
+n_first = len(checks)
+again = [selaxis.forward_statics(el, [1, 2, 3], [4.0, 0.0]) for _ in range(3)]
+print(contact._check_warm(), _kernel._checked is not None, n_first, len(checks))
+print(all(np.array_equal(getattr(first, k), getattr(a, k))
+          for a in again for k in ("theta", "tip", "touching")))
+"""
+
+
+def test_a_loop_of_single_calls_alone_gets_the_fused_call(fused):
+    """A process that only makes single calls (a controller's loop: no batch ever loads the
+    compiled check by itself) still gets the fused solve-and-check once its kernel is loaded:
+    the first call checks the shape on its own (the NumPy check) and starts the fused call's load
+    from the disk cache, the later ones are solved and checked in that one call (no separate
+    check any more), with the same answer."""
+    assert _run(_LOOP_WITHOUT_A_BATCH) == ["False", "True", "1", "1", "True"]
+
+
 def test_the_kernel_inside_the_loaded_solve_and_check_counts_as_loaded(fused):
     """The solve-and-check loaded from its cache links the serial kernel's code while the
     kernel's own dispatcher stays empty: under "auto" single cases then take the compiled path

@@ -408,10 +408,9 @@ def _flat_one(
         if out is None:
             return None
         row = out[0]
-    else:  # solved and checked in one compiled call where the check is compiled too
-        row = _kernel.solve_one(
-            element, convex, ax_b, f_b, tol, max_iter, wanted if check_kind == "compiled" else None
-        )
+    else:  # solved and checked in one compiled call where that call is loaded (or, under
+        # "auto", its load from the disk cache started: a loop of single calls gets it too)
+        row = _kernel.solve_one(element, convex, ax_b, f_b, tol, max_iter, wanted if check else None)
     width = 7 * n + 21  # (_rows.out_width)
     if row.shape[0] > width:  # the compiled call checked the shape too (selaxis._single_jit)
         verdict = row[width]
