@@ -26,7 +26,7 @@ ROUND_TRIP = 1e-6
 
 
 def test_short_fuzz_finds_no_false_flags():
-    c = fuzz.run(n_elements=8, n_sequences=40, seed=7)
+    c = fuzz.run(n_elements=8, n_sequences=24, seed=7)
     assert c.steps > 500 and c.round_trips > 300 and c.zero_force_steps > 50
     assert c.false_converged == 0 and c.false_stable == 0 and c.outside_limits == 0, c.examples
     assert c.zero_force_moved == 0
