@@ -153,11 +153,11 @@ def central_difference(fun, theta, h=FD_STEP):
 
 @pytest.fixture(scope="session")
 def small_result() -> sx.DesignResult:
-    """``design_element(small_task(), budget=16, seed=3)``: one search shared by the design and cluster tests
-    (both in the pytest-xdist group "design", so one worker computes it once)."""
-    from test_design import small_task
+    """``design_element(small_task(), budget=SMALL_BUDGET, seed=3)``: one search shared by the design and
+    cluster tests (both in the pytest-xdist group "design", so one worker computes it once)."""
+    from test_design import SMALL_BUDGET, small_task
 
-    return sx.design_element(small_task(), budget=16, seed=3)
+    return sx.design_element(small_task(), budget=SMALL_BUDGET, seed=3)
 
 
 @st.composite

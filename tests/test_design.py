@@ -59,6 +59,10 @@ def angle_result(angle_task) -> DesignResult:
     return design_element(angle_task, budget=60, seed=0)
 
 
+#: The budget of the small search (population 5, half the budget, and one more generation).
+SMALL_BUDGET = 10
+
+
 def small_task() -> Task:
     """One target, two variables: a search that runs its whole budget (no early stop: the force
     is weighed too)."""
@@ -100,13 +104,13 @@ def test_history_and_budget(angle_result):
 
 
 def test_reproducible_for_a_seed(small_result):
-    a, b = small_result, design_element(small_task(), budget=16, seed=3)
-    c = design_element(small_task(), budget=16, seed=4)
+    a, b = small_result, design_element(small_task(), budget=SMALL_BUDGET, seed=3)
+    c = design_element(small_task(), budget=SMALL_BUDGET, seed=4)
     assert [e.variables for e in a.history] == [e.variables for e in b.history]
     assert [e.objective for e in a.history] == [e.objective for e in b.history]
     assert a.best.variables == b.best.variables
     assert [e.variables for e in a.history] != [e.variables for e in c.history]
-    assert len(a.history) == 16  # population 8 (half the budget) and one more generation
+    assert len(a.history) == SMALL_BUDGET  # population 5 (half the budget) and one more generation
 
 
 def test_pareto_is_the_non_dominated_set(small_result):

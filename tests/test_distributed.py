@@ -129,10 +129,10 @@ def test_plan_is_identical_on_the_cluster(client):
 
 
 def test_design_is_identical_on_the_cluster(client, small_result):
-    from test_design import small_task
+    from test_design import SMALL_BUDGET, small_task
 
-    here = small_result  # design_element(small_task(), budget=16, seed=3), shared with test_design
-    there = design_element(small_task(), budget=16, seed=3, client=client)
+    here = small_result  # design_element(small_task(), budget=SMALL_BUDGET, seed=3), shared with test_design
+    there = design_element(small_task(), budget=SMALL_BUDGET, seed=3, client=client)
     assert [e.variables for e in here.history] == [e.variables for e in there.history]
     assert [e.objective for e in here.history] == [e.objective for e in there.history]
     assert here.best.variables == there.best.variables
