@@ -100,11 +100,19 @@ def interpenetrating(
     """Cases whose bodies (slabs of ``element.thickness``) interpenetrate, shape (...): some pair's
     separation (:func:`selaxis.contact.body_separation`) below ``-CONTACT_TOL * length``, the
     criterion by which forward statics re-solves a case with contact."""
-    from . import contact
-
     ax = as_axes(element, axes)
     th = as_float_array(theta, "theta", element.n_segments, "rad")
-    frozen = _check_frozen(element, frozen)
+    return _interpenetrating(element, ax, th, _check_frozen(element, frozen))
+
+
+def _interpenetrating(
+    element: Element, ax: NDArray[np.int64], th: NDArray[np.float64], frozen: FrozenShape | None
+) -> NDArray[np.bool_]:
+    """:func:`interpenetrating` of checked arguments: ``frozen`` is not checked again (its
+    rotations' orthonormality: half the time of this check of a 64-case batch), as where forward
+    statics has just solved ``th`` from it."""
+    from . import contact
+
     batch = cases_shape(ax.shape[:-1], th.shape[:-1], frozen=frozen)
     n = element.n_segments
     ax_f = np.ascontiguousarray(np.broadcast_to(ax, batch + (n,)).reshape(-1, n))
@@ -167,7 +175,9 @@ def sweep_statics(
     if solve:
         assert eq.self_contact is not None
         return eq, usable, eq.self_contact
-    contact = interpenetrating(element, eq.axes, eq.theta, frozen)
+    # (frozen: checked by forward_statics above)
+    th = as_float_array(eq.theta, "theta", element.n_segments, "rad")
+    contact = _interpenetrating(element, as_axes(element, eq.axes), th, frozen)
     return eq, usable & ~contact, contact
 
 
