@@ -4,10 +4,12 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from scipy.optimize import brentq, minimize
 
 import selaxis as sx
-from conftest import BATCH_SHAPES, random_axes
+from conftest import BATCH_SHAPES, random_axes, random_elements
 from selaxis.contact import body_separation, contact_pairs
 from selaxis.outlines import body_outlines
 
@@ -689,3 +691,63 @@ def test_the_contact_solve_runs_compiled_only_where_its_pieces_need_no_compile(m
     monkeypatch.setattr(_contact_solve_jit, "ready", lambda: True)
     monkeypatch.setenv("SELAXIS_BACKEND", "numpy")
     assert S.solve_kind(None, 1) == "numpy"
+
+
+def _finish_angles(el, prob, rng, r):
+    """Angles (R, N) within the limits of ``prob`` where the finish's branches change: random ones,
+    exactly on each limit and a hair (LIMIT_TOL's size) inside or outside it (a transverse joint's
+    limit is its fold, where the chord vanishes), zero and a hair either side (the kink of the
+    tendon term, where the spans switch side), and, for the chord model, a hair either side of
+    the bend where a tendon's chord passes through the fold line."""
+    from selaxis._joint import LIMIT_TOL
+
+    n = el.n_segments
+    lo, hi = prob.lower.reshape(r, n), prob.upper.reshape(r, n)
+    cross = prob.model.cross[:, 0].reshape(r, n)
+    th = lo + (hi - lo) * rng.random((r, n))
+    kind = rng.integers(0, 9, (r, n))
+    kind[:8] = np.arange(8)[:, None]  # each kind on every joint at least once
+    hair = LIMIT_TOL * rng.choice([-2.0, -0.5, 0.5, 2.0], (r, n))
+    side = rng.choice([-1.0, 1.0], (r, n))
+    picks = (th, lo, hi, lo + hair, hi + hair, np.zeros((r, n)), 1e-12 * side,
+             side * (cross + 1e-12 * rng.choice([-1.0, 1.0], (r, n))), th)  # fmt: skip
+    th = np.choose(kind, picks)
+    return np.clip(th, lo - 4 * LIMIT_TOL, hi + 4 * LIMIT_TOL)
+
+
+@pytest.mark.parametrize("convex", ["wrap", "arc", "chord"])
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(el=random_elements(), seed=st.integers(0, 2**31))
+def test_the_compiled_finish_equals_numpys_energy_tip_and_flags(convex, el, seed):
+    """The compiled finish of contact-limited cases (selaxis._finish_jit) against NumPy's
+    expressions: the energy of the joint diagnosis (SpanModel.spans from the +1 side at a zero
+    bend) to 1e-12 relative, the tip of forward_kinematics to 1e-12 (rotation) and 1e-12 of the
+    length (position), the flags and margins exactly, the touching pairs as touching_matrix's."""
+    from selaxis._contact_solver import compiled_finish
+    from selaxis._joint import diagnose
+    from selaxis.contact import _all_pairs, touching_matrix, touching_tol
+    from selaxis.statics import _problem
+
+    rng = np.random.default_rng(seed)
+    r, n = 24, el.n_segments
+    axes = rng.integers(0, el.n_candidates + 1, size=(r, n))
+    forces = rng.uniform(0.0, 12.0, (r, el.n_tendons)) * (rng.random((r, el.n_tendons)) < 0.7)
+    prob = _problem(el, axes, forces, None, convex).joints
+    th = _finish_angles(el, prob, rng, r)
+    tol = touching_tol(el)
+    sep = tol * rng.choice([-2.0, -1.0, -0.5, 0.0, 0.5, 1.0, 2.0], (r, _all_pairs(n + 1).shape[0]))
+    got = compiled_finish(el, axes, th, prob, sep)
+    diag = diagnose(prob, th.reshape(-1), 1e-10)
+    energy = diag.energy.reshape(r, n).sum(-1)
+    assert (np.abs(got.energy - energy) <= 1e-12 * np.abs(energy) + 1e-300).all()
+    tip = sx.forward_kinematics(el, axes, th).tip
+    np.testing.assert_allclose(got.tip[:, :3, :3], tip[:, :3, :3], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(got.tip[:, :3, 3], tip[:, :3, 3], rtol=0, atol=1e-12 * el.length)
+    np.testing.assert_array_equal(got.tip[:, 3], tip[:, 3])
+    np.testing.assert_array_equal(got.at_limit, diag.at_limit.reshape(r, n))
+    through = (prob.model.through_fold(th.reshape(-1)) & (prob.f > 0)).any(-1).reshape(r, n)
+    np.testing.assert_array_equal(got.through, through)
+    lo, hi = prob.lower.reshape(r, n), prob.upper.reshape(r, n)
+    np.testing.assert_array_equal(got.margin, np.minimum(hi - th, th - lo))
+    np.testing.assert_array_equal(got.solid, (axes == 0) & (np.abs(th) > el.solid_validity))
+    np.testing.assert_array_equal(got.touching, touching_matrix(el, sep))

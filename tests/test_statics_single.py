@@ -363,3 +363,59 @@ def test_the_single_check_keeps_its_tables_off_the_element():
     one = contact._one_check(el)
     assert contact._last_tables[0] is el and contact._last_tables[2] is one
     assert len(pickle.dumps(el)) < contact._check_tables(el).flat_gap.nbytes
+
+
+def test_contact_cases_finish_by_numpy_under_the_numpy_backend_and_compiled_otherwise(element, monkeypatch):
+    """A contact-limited case's energy and tip: under the default the compiled finish
+    (selaxis._finish_jit, called once per single case and once per batch for the cases solved
+    with contact), the same bits alone and in a batch, and within 1e-12 of NumPy's expressions (the
+    joint diagnosis' energy, the kinematic chain); under backend "numpy" those expressions, bit
+    for bit, alone and in a batch, the compiled finish never called."""
+    from selaxis import _finish_jit
+    from selaxis._joint import diagnose
+    from selaxis.kinematics import _chain
+    from selaxis.statics import _problem
+
+    calls = []
+    finish = _finish_jit.finish
+
+    def counted(*args, **kwargs):
+        calls.append(args[1].shape[0])
+        return finish(*args, **kwargs)
+
+    monkeypatch.setattr(_finish_jit, "finish", counted)
+    axes, forces = _cases(element, 60, 5)
+    batch = _quiet(sx.forward_statics, element, axes, forces, strict=False, backend="compiled")
+    idx = np.flatnonzero(batch.self_contact)[:8]
+    assert idx.size == 8
+    resolved = []  # the cases whose paper-model shape interpenetrates (re-solved with contact)
+    for backend in (None, "numpy"):
+        calls.clear()
+        both = sx.forward_statics(element, axes[idx], forces[idx], strict=False, backend=backend)
+        if backend is None:
+            assert len(calls) == 1 and calls[0] >= 4
+            in_batch = calls[0]
+        else:
+            assert calls == []
+        for j, i in enumerate(idx):
+            calls.clear()
+            one = sx.forward_statics(element, axes[i], forces[i], strict=False, backend=backend)
+            if backend is None:
+                assert calls in ([], [1])
+                if calls:
+                    resolved.append(j)
+            else:
+                assert calls == []
+            if j not in resolved:  # (a shape that only touches: the paper model's, not at issue)
+                continue
+            _assert_same_bits(one, both, j)
+            prob = _problem(element, axes[i], forces[i], None, "wrap").joints
+            energy = diagnose(prob, one.theta, 1e-10).energy.sum(-1)
+            tip = _chain(element, axes[i], one.theta, None, keep_bodies=False)[1]
+            if backend == "numpy":
+                assert np.array_equal(one.energy, energy) and np.array_equal(one.tip, tip)
+            else:
+                assert abs(one.energy - energy) <= 1e-12 * abs(energy)
+                np.testing.assert_allclose(one.tip, tip, rtol=0, atol=1e-12 * element.length)
+        if backend is None:
+            assert len(resolved) == in_batch

@@ -11,6 +11,7 @@ The public names are importable from :mod:`selaxis.contact`.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
 from typing import Any, TypeVar
@@ -31,6 +32,7 @@ from ._contact_points import (
     fd_steps,
 )
 from ._joint import JointProblem, JointSolution
+from ._kernel import check_backend
 from .contact import (
     CONTACT_TOL,
     _all_pairs,
@@ -41,6 +43,7 @@ from .contact import (
     check_kind,
     pair_separations,
     touching_matrix,
+    touching_tol,
 )
 from .geometry import Element
 from .gravity import GravityModel, _energy, coupled_state, take_cases
@@ -1064,7 +1067,9 @@ class _SingleTables:
     once per element and span model (:func:`_single_tables`): the flat reference's span model
     (N, C+1, m) and limits (N, C+1), the joint stiffness table, the compiled check's tables and
     the loop's constants (:func:`_compiled_loop`'s arguments that do not depend on the case),
-    and the rows of those tables of the axes and pulled tendons met so far (:func:`_single_rows`)."""
+    the compiled finish's (:func:`selaxis._finish_jit.finish`: the chain's tables, the pairs and
+    the touching tolerance), and the rows of those tables of the axes and pulled tendons met so
+    far (:func:`_single_rows`)."""
 
     rows: NDArray[np.intp]  # (N,) 0 .. N-1
     model: Any  # selaxis.tendons.SpanModel, (N, C+1, m)
@@ -1072,25 +1077,31 @@ class _SingleTables:
     upper: NDArray[np.float64]
     stiffness: NDArray[np.float64]
     tables: Any  # selaxis._contact_jit.CheckTables
+    fits: bool  # _loop_fits(tables)
     parallel: tuple[NDArray[np.int64], NDArray[np.int64]]
     kf: int
     steps: NDArray[np.float64]
     zeros: NDArray[np.float64]  # (N,) bend0 and rest of the flat reference
-    met: dict[bytes, _SingleRows]
+    code: int  # the span model's code in the compiled modules
+    chain: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float, float]
+    pairs: NDArray[np.int64]  # (P, 2) the checked pairs, selaxis.contact._all_pairs
+    touch_tol: float
+    met: dict[tuple[bytes, tuple[int, ...]], _SingleRows]
 
 
 @dataclass(frozen=True)
 class _SingleRows:
     """One axis selection's rows of :class:`_SingleTables` with the tendons ``order`` (the pulled
     ones, the busiest first: JointProblem.build's columns): stiffness, limits, line ids (N,),
-    the span model (N, K) and its constants in the compiled loop's order (:func:`_compiled_loop`)."""
+    the span constants (8, N, K) in :data:`selaxis._finish_jit.CONSTANTS`' order and those the
+    compiled loop reads, views of them in its order (:func:`_compiled_loop`)."""
 
     order: NDArray[np.intp]
     k: NDArray[np.float64]
     lower: NDArray[np.float64]
     upper: NDArray[np.float64]
     gax: NDArray[np.int64]
-    model: Any  # selaxis.tendons.SpanModel, (N, K)
+    cst: NDArray[np.float64]
     constants: tuple[NDArray[np.float64], ...]  # d2min, rho, delta, chord_flat, wrap_p, wrap_q, z
 
 
@@ -1104,43 +1115,68 @@ def _single_tables(element: Element, convex: str) -> _SingleTables:
     last = _last_single
     if last[0] is element and last[1] == convex and last[2] is not None:
         return last[2]
+    from ._contact_loop_jit import CONVEX_CODES
     from .tendons import _reference_table
 
     n = element.n_segments
     tb = _check_tables(element)
     single = _SingleTables(
         np.arange(n), _reference_table(element, convex).model, _reference_table(element, "arc").lower,
-        _reference_table(element, "arc").upper, element.stiffness_table, tb, _parallel(element),
-        face_edge_slots(tb.nn, tb.ne), fd_steps(n), np.zeros(n), {},
+        _reference_table(element, "arc").upper, element.stiffness_table, tb, _loop_fits(tb),
+        _parallel(element), face_edge_slots(tb.nn, tb.ne), fd_steps(n), np.zeros(n), CONVEX_CODES[convex],
+        _chain_tables(element), _all_pairs(n + 1), touching_tol(element), {},
     )  # fmt: skip
     _last_single = (element, convex, single)
     return single
 
 
+def _chain_tables(element: Element) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
+                                             float, float]:  # fmt: skip
+    """The element's arrays of :func:`selaxis._finish_jit.finish`'s ``chain``."""
+    W, W2 = element.axis_hat_tables
+    q = np.ascontiguousarray(element.joint_points, dtype=np.float64)
+    return W, W2, q, float(element.length), float(element.solid_validity)
+
+
 def _single_rows(st: _SingleTables, ax: NDArray[np.int64], forces: NDArray[np.float64]) -> _SingleRows:
     """The rows of ``st`` for the axes ``ax`` (N,) and the tendons ``forces`` (m,) pulls, kept
     (a few hundred axis selections and pull patterns at most)."""
-    from .tendons import SpanModel
+    from ._finish_jit import CONSTANTS
 
-    # JointProblem.build's columns: the pulled tendons, the busiest first (every joint the same).
-    order = np.argsort(-forces, kind="stable")[: max(int((forces > 0).sum()), 1)]
-    key = ax.tobytes() + order.tobytes()
+    # JointProblem.build's columns: the pulled tendons, the busiest first (every joint the same;
+    # np.argsort(-forces, kind="stable"), in plain Python: quicker on a few tendons).
+    fl = forces.tolist()
+    pulled = sorted(range(len(fl)), key=lambda j: -fl[j])[: max(sum(x > 0.0 for x in fl), 1)]
+    key = (ax.tobytes(), tuple(pulled))
     rows = st.met.get(key)
     if rows is not None:
         return rows
-    idx, ref, n = (st.rows, ax), st.model, ax.shape[0]
-    cols = {name: np.ascontiguousarray(getattr(ref, name)[idx][:, order]) for name in ref.PER_TENDON}
-    z = np.ascontiguousarray(np.broadcast_to(ref.z[order], (n, order.size)))
-    model = SpanModel(**cols, bend0=st.zeros[:, None], z=z, convex=ref.convex)
-    constants = tuple(cols[name] for name in ("d2min", "rho", "delta", "chord_flat", "wrap_p", "wrap_q")) + (
-        z,
-    )
-    rows = _SingleRows(order, st.stiffness[idx], st.lower[idx], st.upper[idx], st.tables.ids[idx], model,
+    idx, ref, n, order = (st.rows, ax), st.model, ax.shape[0], np.array(pulled, dtype=np.intp)
+    cst = np.empty((len(CONSTANTS), n, order.size))
+    for i, name in enumerate(CONSTANTS):
+        cst[i] = ref.z[order] if name == "z" else getattr(ref, name)[idx][:, order]
+    constants = tuple(cst[CONSTANTS.index(name)] for name in ("d2min", "rho", "delta", "chord_flat", "wrap_p",
+                                                              "wrap_q", "z"))  # fmt: skip
+    rows = _SingleRows(order, st.stiffness[idx], st.lower[idx], st.upper[idx], st.tables.ids[idx], cst,
                        constants)  # fmt: skip
     if len(st.met) >= 512:
         st.met.clear()
     st.met[key] = rows
     return rows
+
+
+#: The compiled loop's and the finish's modules, once imported (a relative import in a function
+#: costs microseconds of importlib at every call).
+_jit: tuple[Any, Any] | None = None
+
+
+def _single_jit() -> tuple[Any, Any]:
+    global _jit
+    if _jit is None:
+        from . import _contact_loop_jit, _finish_jit
+
+        _jit = (_contact_loop_jit, _finish_jit)
+    return _jit
 
 
 def single_contact(
@@ -1149,69 +1185,119 @@ def single_contact(
 ) -> dict[str, Any] | None:  # fmt: skip
     """The contact-limited equilibrium of one case from the flat reference whose paper-model
     equilibrium ``theta0`` (N,) (``its0`` iterations) interpenetrates, as the fields of its
-    Equilibrium: what :func:`statics_contact` and forward statics' diagnosis make of it, the
-    same bits, built straight from the element's tables (no joint problem, no batch machinery)
-    around the compiled onset and SQP loop. None where that path does not finish the case alone
-    (the solve is not compiled, the loop hands the case back to the NumPy loop or stops
-    unconverged, anything not finite): the caller then takes the batched path, which starts
-    the same compiled calls again and goes on where they stopped."""
+    Equilibrium: what :func:`statics_contact` and forward statics' finish make of it, the same
+    bits, built straight from the element's tables (no joint problem, no batch machinery)
+    around the compiled onset, SQP loop and finish (:func:`selaxis._finish_jit.finish`, which
+    the batched path's finish of such cases calls too: :func:`compiled_finish`). None where that
+    path does not finish the case alone (the solve is not compiled, the backend is "numpy",
+    whose results come from NumPy's expressions throughout, the loop hands the case back to the
+    NumPy loop or stops unconverged, anything not finite): the caller then takes the batched
+    path, which starts the same compiled calls again and goes on where they stopped."""
     n = element.n_segments
-    if solve_kind(backend, 2 * n + 1) != "compiled":
+    if not finishes_compiled(backend, 1, n):
         return None  # (before the imports below: they load Numba)
-    from . import _contact_loop_jit as L
-
+    L, F = _single_jit()
     st = _single_tables(element, convex)
-    tb = st.tables
-    if not _loop_fits(tb):
+    if not st.fits:
         return None
+    tb = st.tables
     ax = np.ascontiguousarray(ax, dtype=np.int64)
     rows = _single_rows(st, ax, forces)
     k, lower, upper = rows.k, rows.lower, rows.upper
     f = np.empty((n, rows.order.size))  # (a new array, as the loop's operands must be)
     f[:] = forces[rows.order]
-    energy = (k, f, *rows.constants, st.zeros, st.zeros, L.CONVEX_CODES[convex])
     ax_1, th0_1 = ax[None], np.array(theta0, dtype=np.float64)[None]
     s = _onset(element, ax_1, th0_1, None, "compiled")
-    sep = np.empty((1, tb.pairs.shape[0]))
+    sep = np.empty((1, st.pairs.shape[0]))
     th, _, _, its, res, status = L.solve(
-        ax_1, rows.gax[None], s[:, None] * th0_1, lower[None], upper[None], None, energy, tb, st.parallel,
-        st.kf, float(element.length), st.steps, _FD, tol, MAX_ITER, _KKT_RTOL, _SLOTS, _CHOICES, sep, True,
+        ax_1, rows.gax[None], s[:, None] * th0_1, lower[None], upper[None], None,
+        (k, f, *rows.constants, st.zeros, st.zeros, st.code), tb, st.parallel, st.kf, st.chain[3], st.steps,
+        _FD, tol, MAX_ITER, _KKT_RTOL, _SLOTS, _CHOICES, sep, True,
     )  # fmt: skip
-    theta = th[0]
-    residual = res[0]
-    if status[0] != L.CONVERGED or not (np.isfinite(residual) and np.isfinite(theta).all()):
+    theta, residual = th[0], float(res[0])
+    # (a sum is finite only where every term is: Python's sum of floats, quicker on a short row)
+    if status[0] != L.CONVERGED or not math.isfinite(residual + sum(theta.tolist())):
         return None
-    from ._joint import LIMIT_TOL
-
-    # Forward statics' diagnosis of the joint problem (selaxis._joint.diagnose): the energy from
-    # the right-hand spans, the joints on their limits.
-    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        energy_j = 0.5 * k * theta * theta + (f * rows.model.spans(theta, 1.0)[0]).sum(-1)
-        if convex == "chord":
-            through = (rows.model.through_fold(theta) & (f > 0)).any(-1)
-        else:  # (the models that wrap the fold never pass a chord through it)
-            through = np.zeros(n, dtype=bool)
-    _, tip = _chain(element, ax_1, th, None, keep_bodies=False)
-    if not np.isfinite(tip).all():
+    # Forward statics' finish: the energy from the right-hand spans, the joints on their limits,
+    # the tip, the touching pairs from the exact separations (the same as the check's wherever
+    # they touch).
+    energy, at_limit, margin, through, solid, tip, touching = F.finish(
+        ax_1, th, k, f, rows.cst, st.code, lower, upper, st.chain, (sep, st.pairs, st.touch_tol)
+    )
+    if not math.isfinite(sum(tip.reshape(-1).tolist())):
         return None
-    # (a single case's scalars are 0-d arrays, as the batched path's merge leaves them; the
-    # touching pairs from the exact separations, the same as the check's wherever they touch)
+    assert touching is not None
+    # (a single case's scalars are 0-d arrays, as the batched path's merge leaves them)
     return {
         "theta": theta,
         "forces": forces.copy(),
         "axes": ax.copy(),
         "converged": np.ones((), dtype=bool),
         "iterations": np.asarray(its0 + its[0], dtype=np.int64).reshape(()),
-        "residual": np.asarray(residual, dtype=np.float64).reshape(()),
+        "residual": res.reshape(()),
         "stable": np.ones((), dtype=bool),
-        "at_limit": (theta >= upper - LIMIT_TOL) | (theta <= lower + LIMIT_TOL),
+        "at_limit": at_limit[0],
         "lower": lower.copy(),
         "upper": upper.copy(),
-        "limit_margin": np.minimum(upper - theta, theta - lower),
-        "energy": energy_j.reshape(1, n).sum(-1).reshape(()),
+        "limit_margin": margin[0],
+        "energy": energy.reshape(()),
         "tip": tip[0],
         "method": "energy",
-        "chord_through_fold": through,
-        "solid_beyond_validity": (ax == 0) & (np.abs(theta) > element.solid_validity),
-        "touching": touching_matrix(element, sep)[0],
+        "chord_through_fold": through[0],
+        "solid_beyond_validity": solid[0],
+        "touching": touching[0],
     }
+
+
+@dataclass(frozen=True)
+class ContactFinish:
+    """What forward statics reports of R contact-limited cases besides their angles, from the
+    compiled finish (:func:`compiled_finish`): energy (R,), N·mm, the joints at a limit, the limit
+    margins (rad), the chord-through-fold and solid-beyond-validity flags (R, N), the tip pose
+    (R, 4, 4), mm, and the touching pairs (R, N + 1, N + 1) where asked."""
+
+    energy: NDArray[np.float64]
+    at_limit: NDArray[np.bool_]
+    margin: NDArray[np.float64]
+    through: NDArray[np.bool_]
+    solid: NDArray[np.bool_]
+    tip: NDArray[np.float64]
+    touching: NDArray[np.bool_] | None
+
+
+def finishes_compiled(backend: str | None, cases: int, n: int) -> bool:
+    """Whether ``cases`` contact-limited cases of forward statics on an element of ``n``
+    segments (from the flat reference, under ``backend``) finish through the compiled
+    :func:`selaxis._finish_jit.finish`: where their solve runs compiled (:func:`solve_kind`, as
+    :func:`statics_contact` and :func:`single_contact` ask it) and the backend is not "numpy"
+    (whose results come from NumPy's expressions throughout)."""
+    return check_backend(backend) != "numpy" and solve_kind(backend, cases * (2 * n + 1)) == "compiled"
+
+
+def compiled_finish(
+    element: Element, ax: NDArray[np.int64], theta: NDArray[np.float64], prob: JointProblem,
+    sep: NDArray[np.float64] | None = None,
+) -> ContactFinish:  # fmt: skip
+    """:func:`selaxis._finish_jit.finish` of R cases from the flat reference (no rest angles), axes
+    ``ax`` and angles ``theta`` (R, N), their joint rows ``prob`` (R N rows): the finish of the
+    batched contact path, the same call the single one (:func:`single_contact`) makes; with the
+    touching pairs of the separations ``sep`` (R, P) where given."""
+    from ._contact_loop_jit import CONVEX_CODES
+    from ._finish_jit import CONSTANTS, finish
+
+    r, n = theta.shape
+    m = prob.model
+    f = np.ascontiguousarray(prob.f, dtype=np.float64)
+    cst = np.empty((len(CONSTANTS),) + f.shape)
+    for i, name in enumerate(CONSTANTS):
+        cst[i] = getattr(m, name)  # (broadcast to the joint rows)
+    assert prob.rest is None and not m.bend0.any()  # (the finish measures bends from the flat strip)
+    touch = None if sep is None else (np.ascontiguousarray(sep, dtype=np.float64), _all_pairs(n + 1),
+                                      touching_tol(element))  # fmt: skip
+    energy, at_limit, margin, through, solid, tip, touching = finish(
+        np.ascontiguousarray(ax, dtype=np.int64), np.ascontiguousarray(theta, dtype=np.float64),
+        np.ascontiguousarray(prob.k, dtype=np.float64), f, cst, CONVEX_CODES[m.convex],
+        np.ascontiguousarray(prob.lower, dtype=np.float64),
+        np.ascontiguousarray(prob.upper, dtype=np.float64), _chain_tables(element), touch,
+    )  # fmt: skip
+    return ContactFinish(energy, at_limit, margin, through, solid, tip, touching)

@@ -665,8 +665,10 @@ def contact_checked(
 
         lean = single_contact(element, fast.theta, fast.axes, fast.forces, int(fast.iterations), convex, tol,
                               backend)  # fmt: skip
-        if lean is not None:
-            return Equilibrium(**lean)
+        if lean is not None:  # (every field, built as _one_result builds one: no __init__)
+            result = _new(Equilibrium)
+            result.__dict__.update(lean)
+            return cast(Equilibrium, result)
     n, m = element.n_segments, element.n_tendons
     ax_c, f_c = fast.axes.reshape(-1, n), fast.forces.reshape(-1, m)
     th_c, its_c = fast.theta.reshape(-1, n), np.asarray(fast.iterations).reshape(-1)
@@ -757,26 +759,55 @@ def _solve(
         if contact is not None:  # bodies are slabs: re-solve the cases that interpenetrate
             sol = contact.merge(sol)
         theta = sol.theta
+        n = element.n_segments
+        fin = None
+        if contact is not None and contact.rows.size and fz is None and grav is None and prob.rest is None:
+            # The cases solved with contact from the flat reference: the compiled finish where the
+            # solve ran compiled, the single call's (selaxis._contact_solver.single_contact), so
+            # that a case gives the same bits alone and in any batch.
+            from ._contact_solver import compiled_finish, finishes_compiled
+
+            if finishes_compiled(backend, contact.rows.size, n):
+                ax_c = np.broadcast_to(ax, batch + (n,)).reshape(-1, n)[contact.rows]
+                sub = prob.take(case_rows(contact.rows, n))
+                fin = compiled_finish(element, ax_c, theta.reshape(-1, n)[contact.rows], sub)
+        # Every case re-solved: the contact solve's residual and stability replace the diagnosis'
+        # whole (StaticsContact.override), and the finish has the rest.
+        whole = fin is not None and contact is not None and contact.rows.size * n == theta.size
         # Checked, not taken from the solver: the residual with the contact reactions excluded,
         # the limits, and stability (positive curvature, or held by a kink or a limit). Gravity's
         # torque is smooth: it adds to both one-sided slopes, and the Hessian of the whole case
         # decides the curvature (selaxis.gravity.coupled_one_sided).
-        if rows is None or (contact is not None and contact.rows.size):
+        if not whole and (rows is None or (contact is not None and contact.rows.size)):
             diag = diagnose(prob, theta, tol) if grav is None else coupled_diagnosis(prob, grav, theta, tol)
-    residual, stable_joint, balanced = diag.residual, diag.stable, diag.balanced
+    if fin is None or not whole:
+        residual, stable_joint, balanced, at_limit = diag.residual, diag.stable, diag.balanced, diag.at_limit
+    else:  # (each of the first three the contact solve's on every row, just below)
+        residual, at_limit = np.zeros(theta.shape), fin.at_limit
+        stable_joint, balanced = np.zeros(theta.shape, dtype=bool), np.zeros(theta.shape, dtype=bool)
     if contact is not None:  # the re-solved cases: their KKT residual, converged by the contact solve
         residual, stable_joint = contact.override(residual, stable_joint, element.n_segments)
         balanced = balanced.reshape(-1, element.n_segments).copy()
         balanced[contact.rows] = True
         balanced = balanced.reshape(-1)
 
-    n = element.n_segments
     shape_n = batch + (n,)
     theta = theta.reshape(shape_n)
     _check_finite(theta, residual)
     converged = np.asarray((sol.converged & balanced).reshape(shape_n).all(-1))
     _check_converged(converged, strict, method)
-    _, tip = _chain(element, np.broadcast_to(ax, shape_n), theta, fz, keep_bodies=False)
+    if fin is not None and whole:
+        tip, energy, through = fin.tip.reshape(batch + (4, 4)), fin.energy.reshape(batch), fin.through
+    else:
+        _, tip = _chain(element, np.broadcast_to(ax, shape_n), theta, fz, keep_bodies=False)
+        energy = diag.energy.reshape(shape_n).sum(-1)
+        through = np.asarray((prob.model.through_fold(theta.reshape(-1)) & (prob.f > 0)).any(-1))
+        if fin is not None and contact is not None:  # the contact cases' from the compiled finish
+            tip.reshape(-1, 4, 4)[contact.rows] = fin.tip
+            energy = energy.reshape(-1)
+            energy[contact.rows] = fin.energy
+            energy = energy.reshape(batch)
+            through.reshape(-1, n)[contact.rows] = fin.through
     _check_finite(tip)
     return Equilibrium(
         theta=theta,
@@ -786,18 +817,16 @@ def _solve(
         iterations=sol.iterations.reshape(shape_n).max(-1),
         residual=residual.reshape(shape_n).max(-1),
         stable=np.asarray(stable_joint.reshape(shape_n).all(-1)),
-        at_limit=diag.at_limit.reshape(shape_n),
+        at_limit=at_limit.reshape(shape_n),
         lower=prob.lower.reshape(shape_n),
         upper=prob.upper.reshape(shape_n),
         limit_margin=np.minimum(prob.upper - theta.reshape(-1), theta.reshape(-1) - prob.lower).reshape(
             shape_n
         ),
-        energy=diag.energy.reshape(shape_n).sum(-1),
+        energy=energy,
         tip=tip,
         method=method,
-        chord_through_fold=(prob.model.through_fold(theta.reshape(-1)) & (prob.f > 0))
-        .any(-1)
-        .reshape(shape_n),
+        chord_through_fold=through.reshape(shape_n),
         solid_beyond_validity=(ax == 0) & (np.abs(theta) > element.solid_validity),
         touching=None if contact is None else contact.touching.reshape(batch + (n + 1, n + 1)),
     )
