@@ -419,3 +419,4 @@ def test_contact_cases_finish_by_numpy_under_the_numpy_backend_and_compiled_othe
                 np.testing.assert_allclose(one.tip, tip, rtol=0, atol=1e-12 * element.length)
         if backend is None:
             assert len(resolved) == in_batch
+    assert len(_finish_jit._finish.signatures) == 1  # one compile serves both paths

@@ -1132,9 +1132,11 @@ def _single_tables(element: Element, convex: str) -> _SingleTables:
 
 def _chain_tables(element: Element) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
                                              float, float]:  # fmt: skip
-    """The element's arrays of :func:`selaxis._finish_jit.finish`'s ``chain``."""
-    W, W2 = element.axis_hat_tables
-    q = np.ascontiguousarray(element.joint_points, dtype=np.float64)
+    """The element's arrays of :func:`selaxis._finish_jit.finish`'s ``chain``, writeable copies (as
+    every operand of the finish: Numba types a read-only array apart, which would compile it
+    again for the other path)."""
+    W, W2 = (np.array(a, dtype=np.float64) for a in element.axis_hat_tables)
+    q = np.array(element.joint_points, dtype=np.float64)
     return W, W2, q, float(element.length), float(element.solid_validity)
 
 
@@ -1287,17 +1289,17 @@ def compiled_finish(
 
     r, n = theta.shape
     m = prob.model
-    f = np.ascontiguousarray(prob.f, dtype=np.float64)
+    f = np.array(prob.f, dtype=np.float64)  # (copies: C-contiguous and writeable, as the single call's)
     cst = np.empty((len(CONSTANTS),) + f.shape)
     for i, name in enumerate(CONSTANTS):
         cst[i] = getattr(m, name)  # (broadcast to the joint rows)
     assert prob.rest is None and not m.bend0.any()  # (the finish measures bends from the flat strip)
-    touch = None if sep is None else (np.ascontiguousarray(sep, dtype=np.float64), _all_pairs(n + 1),
-                                      touching_tol(element))  # fmt: skip
+    touch = None
+    if sep is not None:
+        touch = (np.array(sep, dtype=np.float64), _all_pairs(n + 1), touching_tol(element))
     energy, at_limit, margin, through, solid, tip, touching = finish(
-        np.ascontiguousarray(ax, dtype=np.int64), np.ascontiguousarray(theta, dtype=np.float64),
-        np.ascontiguousarray(prob.k, dtype=np.float64), f, cst, CONVEX_CODES[m.convex],
-        np.ascontiguousarray(prob.lower, dtype=np.float64),
-        np.ascontiguousarray(prob.upper, dtype=np.float64), _chain_tables(element), touch,
+        np.array(ax, dtype=np.int64), np.array(theta, dtype=np.float64), np.array(prob.k, dtype=np.float64),
+        f, cst, CONVEX_CODES[m.convex], np.array(prob.lower, dtype=np.float64),
+        np.array(prob.upper, dtype=np.float64), _chain_tables(element), touch,
     )  # fmt: skip
     return ContactFinish(energy, at_limit, margin, through, solid, tip, touching)

@@ -149,7 +149,8 @@ def finish(
     (R, 4, 4) and touching (R, N + 1, N + 1) (None unless ``touch`` is given) of R cases from the
     flat reference.
 
-    Operands C-contiguous, of their dtypes: ``ax``, ``th`` (R, N); ``k``, ``lower``, ``upper``
+    Operands C-contiguous, writeable (Numba types a read-only array apart: one signature serves
+    every caller) and of their dtypes: ``ax``, ``th`` (R, N); ``k``, ``lower``, ``upper``
     (R N,) and ``f`` (R N, K) the joint rows (``JointProblem``'s); ``cst`` (8, R N, K) the span
     constants :data:`CONSTANTS`; ``convex`` the model's code
     (:data:`selaxis._contact_loop_jit.CONVEX_CODES`); ``chain`` the element's ``axis_hat_tables``,
