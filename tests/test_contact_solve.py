@@ -198,7 +198,7 @@ def test_touching_is_decided_on_exact_separations(rng):
 @pytest.mark.parametrize(
     ("module", "sources"),
     [
-        ("_contact_solve_jit", ("_contact_jit",)),
+        ("_contact_solve_jit", ("_contact_jit", "_onset_rule")),
         ("_contact_loop_jit", ("_contact_jit", "_contact_solve_jit")),
     ],
 )
@@ -337,3 +337,33 @@ def test_compiled_loop_gives_the_exact_separations_of_its_converged_cases(elemen
     assert done.sum() >= 5
     expected = pair_separations(el, ax[done], theta[done], None, exact=True, kind="compiled")
     np.testing.assert_array_equal(sep[done], expected)
+
+
+def test_the_onset_is_the_bisection_result_in_a_quarter_of_its_evaluations(element, rng, monkeypatch):
+    """The contact onset along ``s * theta0`` (selaxis._onset_rule): contact-free at s, in contact
+    at s + 2**-40, s on that grid; the compiled and the NumPy root finder give the same s, and so
+    does a plain bisection of 40 halvings (written out here), in a fraction of the evaluations."""
+    import selaxis._contact_solver as S
+    from selaxis import _contact_solve_jit
+
+    axes, forces = _contact_batch(element, rng, 120)
+    el, ax, theta0, *_ = _captured_contact_cases(element, monkeypatch, axes, forces)
+    assert ax.shape[0] > 15
+    tables = sx.contact._check_tables(el)
+    evals = np.zeros(ax.shape[0], dtype=np.int64)
+    s = _contact_solve_jit.onset(ax, theta0, None, tables, 40, evals)
+    np.testing.assert_array_equal(S._onset(el, ax, theta0, None, "numpy"), s)
+    step = 2.0**-40
+    np.testing.assert_array_equal(np.floor(s / step) * step, s)
+
+    def smallest(t):
+        return S.pair_separations(el, ax, t[:, None] * theta0, None, exact=True).min(-1)
+
+    assert (smallest(s) >= 0.0).all() and (smallest(s + step) < 0.0).all()
+    lo, hi = np.zeros(s.shape), np.ones(s.shape)
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        free = smallest(mid) >= 0.0
+        lo, hi = np.where(free, mid, lo), np.where(free, hi, mid)
+    np.testing.assert_array_equal(s, lo)
+    assert evals.max() <= 20 and evals.mean() < 14

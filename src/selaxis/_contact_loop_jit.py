@@ -36,12 +36,12 @@ from numpy.typing import NDArray
 
 from ._contact_jit import CheckTables, _bodies, _case, _feature_gaps, _key, _scratch
 from ._contact_jit import _operand as _c
-from ._contact_solve_jit import _features, _step_qp
+from ._contact_solve_jit import _features, _qp_work, _step_qp_into
 from ._kernel_jit import announce
 
 #: The first 16 hex digits of the sha256 of ``_contact_jit.py`` and ``_contact_solve_jit.py``
 #: read one after the other (see the module's docstring; tests/test_contact_solve.py).
-DEPENDS_DIGEST = "0c7c635e30ec1c3b"
+DEPENDS_DIGEST = "ecd8304c2684d09a"
 
 #: Status of a case after :func:`solve`: converged; stopped unconverged (iteration cap); handed
 #: back to the NumPy loop at the iteration it could not take (its state as that iteration found it).
@@ -282,13 +282,14 @@ def _saddle(lagr: Any, jac: Any, work: Any, fixed: Any, scale: Any) -> bool:  # 
 @numba.njit(cache=True, error_model="numpy")
 def _piece_step(
     base: Any, th: Any, lo: Any, hi: Any, side: Any, at_k: Any, en: Any, phi: Any, jac: Any, phess: Any,
-    lm: Any, target: Any, qp: Any, lagr: Any, grad: Any, fixed: Any,
+    lm: Any, target: Any, qp: Any, lagr: Any, grad: Any, fixed: Any, work: Any,
 ) -> Any:  # pragma: no cover - compiled  # fmt: skip
     """The step problem of one piece (``side`` (N,) on the kinked joints ``at_k``) with one
     choice's contact points (``phi``, ``jac``, ``phess``, their multipliers ``lm`` carried over),
     as :func:`selaxis._contact_solver._piece_steps`: the step, multipliers and bound reactions
     into ``qp``'s outputs, the Lagrangian's Hessian, the gradient and the held joints into
-    ``lagr``, ``grad``, ``fixed``. Returns (usable, KKT residual, model value, largest torque);
+    ``lagr``, ``grad``, ``fixed`` (``work`` the QP's work arrays, :func:`_qp_work`). Returns
+    (usable, KKT residual, model value, largest torque);
     not usable where anything is not finite or the QP not positive definite (the NumPy loop's)."""
     H1, g1, jac1, b1, valid1, lo1, hi1, held1, d1, lam1, zlo1, zhi1, ok1 = qp
     n = th.shape[0]
@@ -325,7 +326,7 @@ def _piece_step(
         b1[0, s] = target - (phi[s] if valid1[0, s] else 0.0)
         for i in range(n):
             jac1[0, s, i] = jac[s, i]
-    _step_qp(H1, g1, jac1, b1, valid1, lo1, hi1, held1, 50, d1, lam1, zlo1, zhi1, ok1)
+    _step_qp_into(H1, g1, jac1, b1, valid1, lo1, hi1, held1, 50, d1, lam1, zlo1, zhi1, ok1, work)
     good = ok1[0]
     for i in range(n):
         good &= np.isfinite(d1[0, i]) and np.isfinite(zlo1[0, i]) and np.isfinite(zhi1[0, i])
@@ -402,6 +403,7 @@ def _solve(
         np.empty((1, s_all), np.bool_), np.empty((1, n)), np.empty((1, n)), np.empty((1, n), np.bool_),
         np.empty((1, n)), np.empty((1, s_all)), np.empty((1, n)), np.empty((1, n)), np.empty(1, np.bool_),
     )  # fmt: skip
+    qp_work = _qp_work(n, s_all + 2 * n)  # (the step QPs' work arrays, once per call)
     lagr, lagr_b = np.empty((n, n)), np.empty((n, n))
     grad, grad_b, d_b = np.empty(n), np.empty(n), np.empty(n)
     fixed, fixed_b = np.empty(n, np.bool_), np.empty(n, np.bool_)
@@ -478,7 +480,7 @@ def _solve(
                         lm[s] = lam[c, s] if ok_s else 0.0
                     good, kkt_e, model, big_g = _piece_step(
                         base, th, lo, hi, side, at_k, en, phiV[e], jacV[e], phV[e], lm, target, qp, lagr,
-                        grad, fixed,
+                        grad, fixed, qp_work,
                     )  # fmt: skip
                     if not good:
                         usable = False

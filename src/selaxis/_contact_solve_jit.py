@@ -3,8 +3,9 @@
 Three steps of the solve cost NumPy call overhead on tiny arrays rather than arithmetic, and run
 here when the compiled contact check (:mod:`selaxis._contact_jit`) is loaded in the process:
 
-* :func:`onset`: the bisection for the first contact along ``s * theta0``, every case's 40
-  halvings in one call, each on the exact separations of :func:`selaxis._contact_jit.run_serial`;
+* :func:`onset`: the first contact along ``s * theta0`` (the root finder of
+  :mod:`selaxis._onset_rule` on the smallest exact separation of :func:`selaxis._contact_jit._case`),
+  every case in one call;
 * :func:`step_qp`: the step QP's primal-dual interior-point method, the same iteration as
   :func:`selaxis._contact_solver._step_qp` (Mehrotra's predictor-corrector) row by row, with a
   Cholesky factorisation of the reduced system; a row whose system is not positive definite is
@@ -25,42 +26,59 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from . import _contact_jit
+from . import _contact_jit, _onset_rule
 from ._contact_jit import _case, _operand, _scratch, run_serial
 from ._kernel_jit import announce
 
-#: The first 16 hex digits of the sha256 of ``_contact_jit.py``, whose compiled pieces this
-#: module's code links. Numba's disk cache is keyed by this file's time stamp alone, so a change
-#: there must change this file too, or stale code would load: tests/test_contact_solve.py checks
-#: that the digest is current.
-DEPENDS_DIGEST = "0f3584e49922d844"
+#: The first 16 hex digits of the sha256 of ``_contact_jit.py`` and ``_onset_rule.py`` read one
+#: after the other, whose compiled pieces this module's code links. Numba's disk cache is keyed
+#: by this file's time stamp alone, so a change there must change this file too, or stale code
+#: would load: tests/test_contact_solve.py checks that the digest is current.
+DEPENDS_DIGEST = "93995769cb350ccb"
+
+
+#: The onset's root finder (:mod:`selaxis._onset_rule`), compiled.
+_start = numba.njit(cache=True, error_model="numpy")(_onset_rule.start)
+_step = numba.njit(cache=True, error_model="numpy")(_onset_rule.step)
+_take = numba.njit(cache=True, error_model="numpy")(_onset_rule.take)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _onset_min(
+    ax: Any, th0: Any, s: Any, f: Any, has_fz: Any, tab: Any, th: Any, sep: Any, scratch: Any
+) -> Any:  # pragma: no cover - compiled
+    """The smallest exact separation of one case's checked pairs at ``s * th0`` (+inf if none)."""
+    for i in range(th0.shape[0]):
+        th[i] = s * th0[i]
+    _case(ax, th, f, has_fz, tab, np.inf, np.inf, np.inf, False, sep, scratch)
+    low = np.inf
+    for k in range(sep.shape[0]):
+        low = min(low, sep[k])
+    return low
 
 
 @numba.njit(cache=True, error_model="numpy")
 def _onset(
-    ax: Any, th0: Any, fz: Any, has_fz: Any, tab: Any, halvings: Any, out: Any
-) -> None:  # pragma: no cover
-    """out[c]: the largest s (to 2**-halvings) with every pair of case c apart or touching
-    (phi >= 0) at ``s * th0[c]``; ``tab`` the check's element arrays (ids to flat_tol)."""
+    ax: Any, th0: Any, fz: Any, has_fz: Any, tab: Any, tol: Any, out: Any, evals: Any
+) -> None:  # pragma: no cover - compiled
+    """out[c]: the contact onset s of case c along ``s * th0[c]`` (:mod:`selaxis._onset_rule`:
+    contact-free at out[c], in contact within ``tol`` above), ``evals[c]`` the evaluations of
+    its smallest exact separation; ``tab`` the check's element arrays (ids to flat_tol)."""
     m_cases, n = ax.shape
     th = np.empty(n)
     sep = np.empty(tab[12].shape[0])
-    scratch = _scratch(n, tab[4].shape[3])  # (the check's work arrays, once for every halving)
+    scratch = _scratch(n, tab[4].shape[3])  # (the check's work arrays, once for every evaluation)
     for c in range(m_cases):
-        lo, hi = 0.0, 1.0
         f = fz[c * has_fz]
-        for _ in range(halvings):
-            mid = 0.5 * (lo + hi)
-            for i in range(n):
-                th[i] = mid * th0[c, i]
-            # A yes/no answer (some pair's phi below 0, the check's verdict): it stops at the first
-            # such pair and proves the others apart by its bounds, the same answer as the exact
-            # separations' minimum, a fraction of the work.
-            if not _case(ax[c], th, f, has_fz, tab, 0.0, np.inf, 0.0, True, sep, scratch):
-                lo = mid
-            else:
-                hi = mid
-        out[c] = lo
+        fa = _onset_min(ax[c], th0[c], 0.0, f, has_fz, tab, th, sep, scratch)
+        st = _start(fa, _onset_min(ax[c], th0[c], 1.0, f, has_fz, tab, th, sep, scratch))
+        count = 2
+        while st[4] - st[0] > tol:
+            x = _step(st, tol, count - 2)
+            st = _take(st, x, _onset_min(ax[c], th0[c], x, f, has_fz, tab, th, sep, scratch))
+            count += 1
+        out[c] = st[0]
+        evals[c] = count
 
 
 def onset(
@@ -69,18 +87,23 @@ def onset(
     fz: NDArray[np.float64] | None,
     tables: _contact_jit.CheckTables,
     halvings: int,
+    evals: NDArray[np.int64] | None = None,
 ) -> NDArray[np.float64]:
     """The contact onset s (M,) of flat rows ``ax``, ``th0`` (M, N) (frozen rotations ``fz``
-    (M, N, 3, 3) or None); ``tables`` the element's arrays of the compiled check
-    (:func:`selaxis.contact._check_tables`)."""
-    out = np.zeros(ax.shape[0])
-    if ax.shape[0] == 0:
+    (M, N, 3, 3) or None), to 2**-``halvings``; ``tables`` the element's arrays of the compiled
+    check (:func:`selaxis.contact._check_tables`); ``evals`` (M,), if given, receives each case's
+    count of separations evaluated."""
+    m_cases = ax.shape[0]
+    out = np.zeros(m_cases)
+    count = np.zeros(m_cases, dtype=np.int64) if evals is None else evals
+    if m_cases == 0:
         return out
     announce(_onset, 4, "the contact solve")
     has_fz = 0 if fz is None else 1
     fz_a = tables.no_frozen if fz is None else _operand(fz, np.float64)
     _onset(
-        _operand(ax, np.int64), _operand(th0, np.float64), fz_a, has_fz, tuple(tables[:-1]), halvings, out
+        _operand(ax, np.int64), _operand(th0, np.float64), fz_a, has_fz, tuple(tables[:-1]), 2.0**-halvings,
+        out, count,
     )  # fmt: skip
     return out
 
@@ -146,12 +169,24 @@ def _direction(
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _qp_work(n: Any, m: Any) -> Any:  # pragma: no cover - compiled
+    """The work arrays of :func:`_step_qp_into` for rows of N joints and at most M constraints:
+    the row's system (A, b, H, g, z, d) and the interior point's vectors and matrices, allocated
+    once per solve instead of once per row and QP (every entry is written before it is read)."""
+    return (
+        np.empty((m, n)), np.empty(m), np.empty((n, n)), np.empty(n), np.empty(m), np.empty(n),
+        np.empty(m), np.empty(n), np.empty(m), np.empty((n, n)), np.empty((n, n)), np.empty(n), np.empty(m),
+        np.empty(m), np.empty(n), np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(n),
+    )  # fmt: skip
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _qp_row(
-    H: Any, g: Any, A: Any, b: Any, iters: Any, d: Any, z: Any
+    H: Any, g: Any, A: Any, b: Any, iters: Any, d: Any, z: Any, work: Any
 ) -> bool:  # pragma: no cover - compiled
     """The interior point of one row: ``min g.d + d.H.d / 2`` s.t. ``A d >= b`` (the on rows
     only), into d (N,) and the multipliers z (M,); False where a system was not positive
-    definite."""
+    definite. ``work`` :func:`_qp_work`'s arrays (of at least these sizes)."""
     m, n = A.shape
     scale = 1.0
     for i in range(n):
@@ -161,16 +196,15 @@ def _qp_row(
         d[i] = 0.0
         for j in range(n):
             h_max = max(h_max, abs(H[i, j]))
-    s = np.empty(m)
+    s, r_d, r_p = work[6][:m], work[7][:n], work[8][:m]
+    K, L = work[9][:n, :n], work[10][:n, :n]  # (L: Cholesky reads only what it wrote)
+    dd, ds, dz = work[11][:n], work[12][:m], work[13][:m]
+    dd_a, ds_a, dz_a = work[14][:n], work[15][:m], work[16][:m]
+    r_c, w, rhs = work[17][:m], work[18][:m], work[19][:n]
     for k in range(m):
         s[k] = max(-b[k], 1e-2)
         z[k] = scale * 1e-2
     m_on = max(m, 1)
-    r_d, r_p = np.empty(n), np.empty(m)
-    K, L = np.empty((n, n)), np.zeros((n, n))
-    dd, ds, dz = np.empty(n), np.empty(m), np.empty(m)
-    dd_a, ds_a, dz_a = np.empty(n), np.empty(m), np.empty(m)
-    r_c, w, rhs = np.empty(m), np.empty(m), np.empty(n)
     for _ in range(iters):
         mu = 0.0
         for k in range(m):
@@ -236,6 +270,17 @@ def _step_qp(
 ) -> None:  # pragma: no cover - compiled  # fmt: skip
     """Row by row: the on constraints (valid contact points, the bounds of the free joints) as
     a dense system, the interior point, the multipliers back in their slots."""
+    n = grad.shape[1]
+    work = _qp_work(n, valid.shape[1] + 2 * n)
+    _step_qp_into(hess, grad, jac, b, valid, d_lo, d_hi, held, iters, d, lam, z_lo, z_hi, ok, work)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _step_qp_into(
+    hess: Any, grad: Any, jac: Any, b: Any, valid: Any, d_lo: Any, d_hi: Any, held: Any, iters: Any,
+    d: Any, lam: Any, z_lo: Any, z_hi: Any, ok: Any, work: Any,
+) -> None:  # pragma: no cover - compiled  # fmt: skip
+    """:func:`_step_qp` on the work arrays ``work`` (:func:`_qp_work`, for S + 2 N constraints)."""
     r, n = grad.shape
     s_all = valid.shape[1]
     for row in range(r):
@@ -248,10 +293,10 @@ def _step_qp(
             if not held[row, i]:
                 nf += 1
         m = nv + 2 * nf
-        A = np.zeros((m, n))
-        bb = np.empty(m)
-        H = np.zeros((n, n))
-        g = np.zeros(n)
+        A, bb, H, g, z, dr = work[0][:m], work[1][:m], work[2], work[3], work[4][:m], work[5]
+        A[:] = 0.0
+        H[:] = 0.0
+        g[:] = 0.0
         e = 0
         for k in range(s_all):
             if valid[row, k]:
@@ -275,9 +320,7 @@ def _step_qp(
             for j in range(n):
                 if not held[row, j]:
                     H[i, j] = hess[row, i, j]
-        z = np.empty(m)
-        dr = np.empty(n)
-        ok[row] = _qp_row(H, g, A, bb, iters, dr, z)
+        ok[row] = _qp_row(H, g, A, bb, iters, dr, z, work)
         e = 0
         for k in range(s_all):
             lam[row, k] = 0.0

@@ -50,7 +50,7 @@ from .kinematics import FrozenShape, _chain
 _SNAP = 1e-7
 #: KKT residual, relative to the largest torque, accepted as a constrained equilibrium.
 _KKT_RTOL = 1e-5
-#: Halvings of the bisection for the contact onset along ``s * theta0``.
+#: The contact onset along ``s * theta0`` is bracketed to 2**-_ONSET_HALVINGS (:func:`_onset`).
 _ONSET_HALVINGS = 40
 
 
@@ -91,20 +91,39 @@ def _loop_fits(tables: Any) -> bool:
 def _onset(
     element: Element, ax: NDArray[np.int64], theta0: NDArray[np.float64], fz: FrozenShape | None, kind: str
 ) -> NDArray[np.float64]:
-    """The largest s in [0, 1] (bisection, to 2**-40) with ``s * theta0`` (R, N) contact-free
-    (no pair's phi negative): where a slowly applied load first brings bodies into contact."""
+    """The contact onset s in [0, 1] of ``s * theta0`` (R, N): where a slowly applied load first
+    brings bodies into contact, contact-free (no pair's exact phi negative) at s and in contact
+    within 2**-40 above it, found by :mod:`selaxis._onset_rule` on the smallest exact separation
+    (its compiled twin where ``kind`` is "compiled"; here case by case between evaluations
+    batched over the cases still open: the same steps)."""
+    from . import _onset_rule as rule
+
     r = theta0.shape[0]
     if kind == "compiled":
         from . import _contact_solve_jit
 
         rot = None if fz is None else np.broadcast_to(fz.rotations, ax.shape + (3, 3))
         return _contact_solve_jit.onset(ax, theta0, rot, _check_tables(element), _ONSET_HALVINGS)
-    lo_s, hi_s = np.zeros(r), np.ones(r)
-    for _ in range(_ONSET_HALVINGS):
-        mid = 0.5 * (lo_s + hi_s)
-        ok = pair_separations(element, ax, mid[:, None] * theta0, fz, exact=True, kind=kind).min(-1) >= 0.0
-        lo_s, hi_s = np.where(ok, mid, lo_s), np.where(ok, hi_s, mid)
-    return lo_s
+    tol = 2.0**-_ONSET_HALVINGS
+
+    def smallest(rows: NDArray[np.intp], s: NDArray[np.float64]) -> NDArray[np.float64]:
+        part = None if fz is None else fz.take(rows)
+        th = s[:, None] * theta0[rows]
+        return pair_separations(element, ax[rows], th, part, exact=True, kind=kind).min(-1, initial=np.inf)
+
+    every = np.arange(r)
+    ends = [smallest(every, np.full(r, e)) for e in (0.0, 1.0)]
+    state = [rule.start(float(fa), float(fb)) for fa, fb in zip(*ends, strict=True)]
+    steps = 0
+    while True:
+        open_ = np.array([c for c in range(r) if state[c][4] - state[c][0] > tol], dtype=np.intp)
+        if open_.size == 0:
+            break
+        x = np.array([rule.step(state[c], tol, steps) for c in open_])
+        for c, xc, fc in zip(open_, x, smallest(open_, x), strict=True):
+            state[c] = rule.take(state[c], float(xc), float(fc))
+        steps += 1
+    return np.array([st[0] for st in state], dtype=np.float64)
 
 
 @dataclass(frozen=True)
