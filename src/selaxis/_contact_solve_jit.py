@@ -412,6 +412,17 @@ def _dot(a0: Any, a1: Any, a2: Any, b: Any) -> Any:  # pragma: no cover - compil
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _before(x: Any, i: Any, y: Any, j: Any) -> bool:  # pragma: no cover - compiled
+    """Whether entry i of value x comes before entry j of value y in a stable ascending sort
+    with NaN last (np.argsort's order with ``kind="mergesort"``)."""
+    if x != x:
+        return y != y and i < j
+    if y != y:
+        return True
+    return x < y or (x == y and i < j)
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _features(
     V: Any, nv: Any, Nr: Any, nn: Any, Ed: Any, ne: Any, par_n: Any, par_e: Any, ka: Any, kb: Any,
     Ta: Any, Tb: Any, rank: Any, kf: Any, tie: Any, delta: Any, ok: Any, kind: Any, fi: Any, fj: Any,
@@ -420,7 +431,8 @@ def _features(
     """Row by row (a pair of a case near contact): the contact features of
     :func:`selaxis._contact_points._contact_features`, the same float operations in the same
     order (:func:`_dot`; the norms as ``np.linalg.norm``'s, in order) and the same stable
-    orderings, so the same slots. ``ka``, ``kb`` (I, 3) the bodies'
+    orderings (the parts of them it reads, without sorting whole arrays: :func:`_before`), so
+    the same slots. ``ka``, ``kb`` (I, 3) the bodies'
     table keys, ``Ta``, ``Tb`` (I, 4, 4) their poses, ``rank`` (I,) the tied axis to pick, ``kf``
     the face normals and edges per body, ``tie`` and ``delta`` (mm) the tolerances; into ``ok``,
     ``u``, ``v`` (I, S) and ``kind``, ``fi``, ``fj``, ``sgn``, ``ties`` (I,)."""
@@ -439,6 +451,7 @@ def _features(
     sa, sb = np.empty(k), np.empty(k)
     near_u, near_v = np.empty(k, dtype=np.bool_), np.empty(k, dtype=np.bool_)
     score = np.empty(k * k)
+    tied, o2 = np.empty(2 * nq, dtype=np.int64), np.empty(n_slots, dtype=np.int64)
     for r in range(rows):
         a, a0, a1 = ka[r, 0], ka[r, 1], ka[r, 2]
         b, b0, b1 = kb[r, 0], kb[r, 1], kb[r, 2]
@@ -482,33 +495,42 @@ def _features(
                     lo_b, hi_b = min(lo_b, pb[q, j]), max(hi_b, pb[q, j])
             gp, gn = (lo_b - hi_a, lo_a - hi_b) if m_axes[q] else (-np.inf, -np.inf)
             neg[2 * q], neg[2 * q + 1] = -gp, -gn
-        order = np.argsort(neg, kind="mergesort")  # stable, as the NumPy path's
-        top0 = -neg[order[0]]
+        # The stable ascending order of neg (NaN last, as np.argsort's) matters only on its
+        # prefix of tied axes (within tie of the top gap), which is what is sorted here.
+        m0 = 0
+        for g in range(1, 2 * nq):
+            if _before(neg[g], g, neg[m0], m0):
+                m0 = g
+        top0 = -neg[m0]
+        nt = 0
+        for g in range(2 * nq):
+            if -neg[g] >= top0 - tie:
+                pos = nt
+                while pos > 0 and _before(neg[g], g, neg[tied[pos - 1]], tied[pos - 1]):
+                    tied[pos] = tied[pos - 1]
+                    pos -= 1
+                tied[pos] = g
+                nt += 1
         count = 0
         pick = -1
-        for g in range(2 * nq):
-            tied = -neg[order[g]] >= top0 - tie
-            first[g] = tied
-            if tied:
-                for h in range(g):
-                    if first[h] and cls[order[h] // 2] == cls[order[g] // 2]:
-                        first[g] = False  # (first[h] implies tied[h]; a class counts once)
-                        break
-                # (a tied non-first axis of a class whose first is tied still blocks nothing new)
+        for g in range(nt):
+            first[g] = True
+            for h in range(g):
+                if first[h] and cls[tied[h] // 2] == cls[tied[g] // 2]:
+                    first[g] = False  # (a class counts once)
+                    break
             if first[g]:
                 count += 1
         ties[r] = count
         want = min(rank[r], count - 1)
         seen = 0
-        for g in range(2 * nq):
+        for g in range(nt):
             if first[g]:
                 if seen == want:
                     pick = g
                     break
                 seen += 1
-        if pick < 0:
-            pick = 0
-        best = order[pick]
+        best = tied[pick] if pick >= 0 else m0
         q = best // 2
         sg = 1.0 if best % 2 == 0 else -1.0
         kd = 0 if q < kf else (1 if q < 2 * kf else 2)
@@ -535,7 +557,17 @@ def _features(
         for i in range(k):
             for j in range(k):
                 score[i * k + j] = sb[j] - sa[i] if near_u[i] and near_v[j] else np.inf
-        o2 = np.argsort(score, kind="mergesort")
+        # The first n_slots of score's stable ascending order (np.argsort's), kept in o2.
+        kept = 0
+        for idx in range(k * k):
+            pos = kept
+            while pos > 0 and _before(score[idx], idx, score[o2[pos - 1]], o2[pos - 1]):
+                pos -= 1
+            if pos < n_slots:
+                for t in range(min(kept, n_slots - 1), pos, -1):
+                    o2[t] = o2[t - 1]
+                o2[pos] = idx
+                kept = min(kept + 1, n_slots)
         for s in range(n_slots):
             ok[r, s] = score[o2[s]] < np.inf
             u[r, s] = o2[s] // k
