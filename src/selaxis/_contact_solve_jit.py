@@ -34,7 +34,7 @@ from ._kernel_jit import announce
 #: after the other, whose compiled pieces this module's code links. Numba's disk cache is keyed
 #: by this file's time stamp alone, so a change there must change this file too, or stale code
 #: would load: tests/test_contact_solve.py checks that the digest is current.
-DEPENDS_DIGEST = "93995769cb350ccb"
+DEPENDS_DIGEST = "27d1c22820a272aa"
 
 
 #: The onset's root finder (:mod:`selaxis._onset_rule`), compiled.

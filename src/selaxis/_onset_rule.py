@@ -35,8 +35,6 @@ from typing import Any
 #: Secant steps before the rule only halves (the default element's cases need at most 11).
 SECANT_STEPS = 20
 
-State = tuple[float, float, float, float, float, float, float, float, float, float, float, float]
-
 
 def start(fa: Any, fb: Any) -> Any:
     """The state of the bracket [0, 1] with f(0) = ``fa`` and f(1) = ``fb``."""
