@@ -41,7 +41,7 @@ from ._kernel_jit import announce
 
 #: The first 16 hex digits of the sha256 of ``_contact_jit.py`` and ``_contact_solve_jit.py``
 #: read one after the other (see the module's docstring; tests/test_contact_solve.py).
-DEPENDS_DIGEST = "88d981523bdf09c0"
+DEPENDS_DIGEST = "f02373161ff2141f"
 
 #: Status of a case after :func:`solve`: converged; stopped unconverged (iteration cap); handed
 #: back to the NumPy loop at the iteration it could not take (its state as that iteration found it).

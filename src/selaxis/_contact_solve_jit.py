@@ -34,12 +34,12 @@ from ._kernel_jit import announce
 #: after the other, whose compiled pieces this module's code links. Numba's disk cache is keyed
 #: by this file's time stamp alone, so a change there must change this file too, or stale code
 #: would load: tests/test_contact_solve.py checks that the digest is current.
-DEPENDS_DIGEST = "27d1c22820a272aa"
+DEPENDS_DIGEST = "d841d61c0e0f3040"
 
 
 #: The onset's root finder (:mod:`selaxis._onset_rule`), compiled.
 _start = numba.njit(cache=True, error_model="numpy")(_onset_rule.start)
-_step = numba.njit(cache=True, error_model="numpy")(_onset_rule.step)
+_next = numba.njit(cache=True, error_model="numpy")(_onset_rule.next_point)
 _take = numba.njit(cache=True, error_model="numpy")(_onset_rule.take)
 
 
@@ -74,7 +74,7 @@ def _onset(
         st = _start(fa, _onset_min(ax[c], th0[c], 1.0, f, has_fz, tab, th, sep, scratch))
         count = 2
         while st[4] - st[0] > tol:
-            x = _step(st, tol, count - 2)
+            x = _next(st, tol, count - 2)
             st = _take(st, x, _onset_min(ax[c], th0[c], x, f, has_fz, tab, th, sep, scratch))
             count += 1
         out[c] = st[0]

@@ -119,7 +119,7 @@ def _onset(
         open_ = np.array([c for c in range(r) if state[c][4] - state[c][0] > tol], dtype=np.intp)
         if open_.size == 0:
             break
-        x = np.array([rule.step(state[c], tol, steps) for c in open_])
+        x = np.array([rule.next_point(state[c], tol, steps) for c in open_])
         for c, xc, fc in zip(open_, x, smallest(open_, x), strict=True):
             state[c] = rule.take(state[c], float(xc), float(fc))
         steps += 1

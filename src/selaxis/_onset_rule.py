@@ -43,7 +43,7 @@ def start(fa: Any, fb: Any) -> Any:
     return (0.0, fa, nan, nan, 1.0, fb, nan, nan, 0.0, 2.0, 2.0, halve)
 
 
-def step(st: Any, tol: Any, k: Any) -> Any:
+def next_point(st: Any, tol: Any, k: Any) -> Any:
     """The next s to evaluate f at, for the bracket ``st`` after ``k`` steps (``b - a > tol``)."""
     a, fa, a0, fa0, b, fb, b0, fb0, last, _, d2, halve = st
     w = b - a
