@@ -503,6 +503,28 @@ def _solve(
             big_g = 0.0
             for i in range(n):
                 big_g = max(big_g, abs(grad_b[i]))
+            # Converged? (as the NumPy loop decides) Every test but the step's length reads the
+            # state at th, so it comes first: where the step is shorter than tol from within the
+            # limits, whatever length the line search gives it stays so (alpha <= 1, and the
+            # projection onto the limits and the kink only shortens it), and a converged case
+            # needs no line search (the same result: its angles are th, not the step's end).
+            scale = big_g + 1.0
+            closest = np.inf
+            for pk in range(n_pairs):
+                if np.isfinite(sep[pk]):
+                    closest = min(closest, sep[pk])
+            apart = closest >= 0.0
+            negative = False
+            for s in range(s_all):
+                valid = np.isfinite(phi[s])
+                work[s] = valid and phi[s] <= near_tol
+                if valid and lm_b[s] > 1e-9 * scale and abs(phi[s] - target) > 1e-11 * length:
+                    apart = False
+                negative |= work[s] and lm_b[s] < 0.0
+            rest = closest >= -limit and kkt <= kkt_rtol * scale and not negative and complete
+            short = rest
+            for i in range(n):
+                short &= abs(d_b[i]) < tol and lo[i] <= th[i] <= hi[i]
             # The line search on the l1 merit (:func:`selaxis._contact_solver._line_search`).
             rho = 0.0
             for s in range(s_all):
@@ -514,7 +536,7 @@ def _solve(
             for i in range(n):
                 new[i] = th[i]
             known = False
-            for _ in range(30):
+            for _ in range(0 if short else 30):
                 for i in range(n):
                     trial[i] = th[i] + alpha * d_b[i]
                 _project(th, trial, lo, hi, kink)
@@ -530,7 +552,6 @@ def _solve(
                     known = True
                     break
                 alpha *= 0.5
-            # Converged? (as the NumPy loop decides)
             step = 0.0
             finite = True
             for i in range(n):
@@ -539,26 +560,7 @@ def _solve(
             if not finite:
                 status[c] = HANDED_BACK
                 break
-            scale = big_g + 1.0
-            closest = np.inf
-            for pk in range(n_pairs):
-                if np.isfinite(sep[pk]):
-                    closest = min(closest, sep[pk])
-            apart = closest >= 0.0
-            negative = False
-            for s in range(s_all):
-                valid = np.isfinite(phi[s])
-                work[s] = valid and phi[s] <= near_tol
-                if valid and lm_b[s] > 1e-9 * scale and abs(phi[s] - target) > 1e-11 * length:
-                    apart = False
-                negative |= work[s] and lm_b[s] < 0.0
-            done = (
-                (step < tol or (kkt <= 1e-3 * kkt_rtol * scale and apart))
-                and closest >= -limit
-                and kkt <= kkt_rtol * scale
-                and not negative
-                and complete
-            )
+            done = short or ((step < tol or (kkt <= 1e-3 * kkt_rtol * scale and apart)) and rest)
             if done and _saddle(lagr_b, jac, work, fixed_b, scale):  # step off it: the NumPy loop's
                 status[c] = HANDED_BACK
                 break

@@ -12,6 +12,8 @@ The public names are importable from :mod:`selaxis.contact`.
 from __future__ import annotations
 
 import math
+import os
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
 from typing import Any, TypeVar
@@ -19,6 +21,7 @@ from typing import Any, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from . import _onset_rule as rule
 from ._arrays import EPS
 from ._contact_points import (
     _CHOICES,
@@ -69,16 +72,25 @@ def solve_kind(backend: str | None, cases: int) -> str:
     contact-limited shape. The solve is a minimisation to a tolerance: the kind changes
     round-off, not the result (:mod:`selaxis._contact_solve_jit`); it is the one choice that
     depends on what the process loaded before, so a contact-limited shape's last bits may too."""
-    import os
-    import sys
-
     kind = check_kind(backend, cases)
     if kind == "numpy" and "numba" in sys.modules and os.environ.get("SELAXIS_BACKEND") != "numpy":
-        from . import _contact_solve_jit
-
-        if _contact_solve_jit.ready():
+        if _solve_jit().ready():
             return "compiled"
     return kind
+
+
+#: :mod:`selaxis._contact_solve_jit` once imported here (it loads Numba: not at this module's
+#: import; and a relative import in a function costs importlib's time at every call).
+_solve_jit_module: Any = None
+
+
+def _solve_jit() -> Any:
+    global _solve_jit_module
+    if _solve_jit_module is None:
+        from . import _contact_solve_jit
+
+        _solve_jit_module = _contact_solve_jit
+    return _solve_jit_module
 
 
 #: Iterations of the SQP before a case is left unconverged (for SLSQP).
@@ -99,14 +111,10 @@ def _onset(
     within 2**-40 above it, found by :mod:`selaxis._onset_rule` on the smallest exact separation
     (its compiled twin where ``kind`` is "compiled"; here case by case between evaluations
     batched over the cases still open: the same steps)."""
-    from . import _onset_rule as rule
-
     r = theta0.shape[0]
     if kind == "compiled":
-        from . import _contact_solve_jit
-
         rot = None if fz is None else np.broadcast_to(fz.rotations, ax.shape + (3, 3))
-        return _contact_solve_jit.onset(ax, theta0, rot, _check_tables(element), _ONSET_HALVINGS)
+        return _solve_jit().onset(ax, theta0, rot, _check_tables(element), _ONSET_HALVINGS)
     tol = 2.0**-_ONSET_HALVINGS
 
     def smallest(rows: NDArray[np.intp], s: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -316,9 +324,7 @@ def _compiled_step_qp(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:  # fmt: skip
     """:func:`_step_qp` by the compiled interior point (:func:`selaxis._contact_solve_jit.step_qp`,
     the same iteration); rows whose systems it finds not positive definite by :func:`_step_qp`."""
-    from . import _contact_solve_jit
-
-    d, lam, z_lo, z_hi, ok = _contact_solve_jit.step_qp(hess, grad, jac, b, valid, d_lo, d_hi, held, 50)
+    d, lam, z_lo, z_hi, ok = _solve_jit().step_qp(hess, grad, jac, b, valid, d_lo, d_hi, held, 50)
     # Non-finite input or output (absurd inputs): the NumPy method, whose pseudo-inverse handles it.
     finite = np.isfinite(hess).all((-2, -1)) & np.isfinite(grad).all(-1) & np.isfinite(jac).all((-2, -1))
     finite &= np.isfinite(np.where(valid, b, 0.0)).all(-1) & ~np.isnan(d_lo).any(-1) & ~np.isnan(d_hi).any(-1)
@@ -1162,8 +1168,7 @@ def _chain_tables(element: Element) -> tuple[NDArray[np.float64], NDArray[np.flo
 def _single_rows(st: _SingleTables, ax: NDArray[np.int64], forces: NDArray[np.float64]) -> _SingleRows:
     """The rows of ``st`` for the axes ``ax`` (N,) and the tendons ``forces`` (m,) pulls, kept
     (a few hundred axis selections and pull patterns at most)."""
-    from ._finish_jit import CONSTANTS
-
+    CONSTANTS = _single_jit()[1].CONSTANTS
     # JointProblem.build's columns: the pulled tendons, the busiest first (every joint the same;
     # np.argsort(-forces, kind="stable"), in plain Python: quicker on a few tendons).
     fl = forces.tolist()
