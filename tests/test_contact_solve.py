@@ -367,3 +367,26 @@ def test_the_onset_is_the_bisection_result_in_a_quarter_of_its_evaluations(eleme
         lo, hi = np.where(free, mid, lo), np.where(free, hi, mid)
     np.testing.assert_array_equal(s, lo)
     assert evals.max() <= 20 and evals.mean() < 14
+
+
+def test_ready_asks_for_every_compiled_piece_a_contact_limited_call_runs(monkeypatch, tmp_path):
+    """``_contact_solve_jit.ready`` (which lets "auto" take the compiled solve, never compiling
+    unasked) answers yes only where the finish of a contact-limited case is loaded or cached too,
+    as the loop, the onset and the other pieces: the finish not cached, no; cached, yes."""
+    from types import SimpleNamespace
+
+    from selaxis import _contact_jit, _contact_loop_jit, _contact_solve_jit, _finish_jit
+
+    loaded = SimpleNamespace(signatures=["compiled"])
+    index = SimpleNamespace(_index_path=str(tmp_path / "x.nbi"))  # (no such file)
+    missing = SimpleNamespace(signatures=[], _cache=SimpleNamespace(_cache_file=index))
+    for mod, name in ((_contact_loop_jit, "_solve"), (_contact_solve_jit, "run_serial"),
+                      (_contact_jit, "_feature_gaps"), (_contact_jit, "_flat_pairs"),
+                      (_contact_solve_jit, "_onset"), (_contact_solve_jit, "_step_qp"),
+                      (_contact_solve_jit, "_features")):  # fmt: skip
+        monkeypatch.setattr(mod, name, loaded)
+    monkeypatch.setattr(_contact_solve_jit, "_loaded", False)
+    monkeypatch.setattr(_finish_jit, "_finish", missing)
+    assert not _contact_solve_jit.ready()
+    monkeypatch.setattr(_finish_jit, "_finish", loaded)
+    assert _contact_solve_jit.ready()

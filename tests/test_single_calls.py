@@ -448,3 +448,40 @@ print(bool(_kernel_jit.run_flat_serial.stats.cache_misses))
 print(np.array_equal(paper.theta, one.theta) and np.array_equal(paper.tip, one.tip))
 """
     assert _run(code) == ["True", "False", "compiled", "False", "True"]
+
+
+def test_a_compiled_entry_point_is_kept_only_for_the_plain_signature():
+    """``_kernel.entry`` skips Numba's dispatcher only where the one compiled signature is the
+    plain one its callers pass (C-contiguous int64/float64 arrays): compiled first for int32 or
+    a strided array, the dispatcher stays, which unboxes each call's own
+    types (an entry point for int32 would read int64 axes wrongly)."""
+    import numba
+
+    def twice(a, out):
+        for i in range(a.shape[0]):
+            out[i] = 2 * a[i]
+
+    plain = np.arange(3, dtype=np.int64)
+    for first in (plain.astype(np.int32), np.arange(6, dtype=np.int64)[::2]):
+        fn = numba.njit(twice)
+        fn(first, np.empty(3))
+        assert _kernel.entry(fn) is fn
+        out = np.empty(3)
+        _kernel.entry(fn)(plain, out)
+        assert out.tolist() == [0.0, 2.0, 4.0]
+    fn = numba.njit(twice)
+    fn(plain, np.empty(3))
+    point = _kernel.entry(fn)
+    assert point is not fn
+    out = np.empty(3)
+    point(np.array([1, 2, 5], dtype=np.int64), out)
+    assert out.tolist() == [2.0, 4.0, 10.0]
+
+
+def test_the_fused_calls_own_verdict_codes_are_contacts():
+    """The solve-and-check compiles its own copy of the verdict codes (Numba's cache of its file
+    would keep old values of another module's): the copy is contact's."""
+    from selaxis import _single_jit, contact
+
+    for name in ("APART", "TOUCHING", "INTERPENETRATING", "UNCHECKED"):
+        assert getattr(_single_jit, name) == getattr(contact, name), name

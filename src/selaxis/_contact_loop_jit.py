@@ -41,7 +41,7 @@ from ._kernel_jit import announce
 
 #: The first 16 hex digits of the sha256 of ``_contact_jit.py`` and ``_contact_solve_jit.py``
 #: read one after the other (see the module's docstring; tests/test_contact_solve.py).
-DEPENDS_DIGEST = "f02373161ff2141f"
+DEPENDS_DIGEST = "7b228a45b250aed0"
 
 #: Status of a case after :func:`solve`: converged; stopped unconverged (iteration cap); handed
 #: back to the NumPy loop at the iteration it could not take (its state as that iteration found it).
@@ -505,9 +505,10 @@ def _solve(
                 big_g = max(big_g, abs(grad_b[i]))
             # Converged? (as the NumPy loop decides) Every test but the step's length reads the
             # state at th, so it comes first: where the step is shorter than tol from within the
-            # limits, whatever length the line search gives it stays so (alpha <= 1, and the
-            # projection onto the limits and the kink only shortens it), and a converged case
-            # needs no line search (the same result: its angles are th, not the step's end).
+            # limits, with room for the rounding of th + alpha d (half an ulp of it), whatever
+            # length the line search gives it stays so (alpha <= 1, and the projection onto the
+            # limits and the kink only shortens it), and a converged case needs no line search
+            # (the same result: its angles are th, not the step's end).
             scale = big_g + 1.0
             closest = np.inf
             for pk in range(n_pairs):
@@ -524,7 +525,8 @@ def _solve(
             rest = closest >= -limit and kkt <= kkt_rtol * scale and not negative and complete
             short = rest
             for i in range(n):
-                short &= abs(d_b[i]) < tol and lo[i] <= th[i] <= hi[i]
+                room = abs(d_b[i]) + _EPS * (abs(th[i]) + abs(d_b[i]))
+                short &= room < tol and lo[i] <= th[i] <= hi[i]
             # The line search on the l1 merit (:func:`selaxis._contact_solver._line_search`).
             rho = 0.0
             for s in range(s_all):

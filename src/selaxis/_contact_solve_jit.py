@@ -373,16 +373,18 @@ _loaded = False
 def ready() -> bool:
     """Whether every compiled piece of the constrained solve of one case is loaded or in its disk
     cache (so a call loads it instead of compiling it): the compiled SQP loop, the check's kernel,
-    the contact gaps, the flat-strip table, the onset bisection, the step QP and the contact
-    features. A yes is remembered (asking for signatures and cache files costs a tenth of a
-    millisecond, and the pieces the loop calls inside it never show signatures of their own)."""
+    the contact gaps, the flat-strip table, the onset, the step QP, the contact features and the
+    finish of a contact-limited case (:mod:`selaxis._finish_jit`). A yes is remembered (asking
+    for signatures and cache files costs a tenth of a millisecond, and the pieces the loop calls
+    inside it never show signatures of their own)."""
     global _loaded
     if _loaded:
         return True
-    from . import _contact_loop_jit
+    from . import _contact_loop_jit, _finish_jit
 
     pieces: tuple[Any, ...] = (
         _contact_loop_jit._solve,
+        _finish_jit._finish,
         run_serial,
         _contact_jit._feature_gaps,
         _contact_jit._flat_pairs,

@@ -162,7 +162,7 @@ def constrained_equilibrium(
     side)`` returns case r's energy and gradient; ``kink`` (R, N) the angles where the tendon term
     has a kink (the check of the result asks both sides there), or None. Each case starts from
     the contact-free shape nearest along the way from the reference to ``theta0`` (``s *
-    theta0``, the largest s in [0, 1] found by bisection), the shape reached first under a
+    theta0``, the contact onset s of :func:`_onset`), the shape reached first under a
     slowly applied load, and is minimised
     with ``phi_ab >= 0`` for every checked pair and the joint limits as bounds.
     """
@@ -354,8 +354,8 @@ def solve_contact(
     """The constrained equilibria of R interpenetrating cases at once (batched SQP).
 
     Each case starts from the contact-free shape nearest along the way from the reference to its
-    unconstrained equilibrium ``theta0`` (R, N): ``s * theta0`` with the largest s in [0, 1]
-    (bisection), the shape first reached under a slowly applied load. Each iteration takes the
+    unconstrained equilibrium ``theta0`` (R, N): ``s * theta0`` with s the contact onset
+    (:func:`_onset`), the shape first reached under a slowly applied load. Each iteration takes the
     contact points of the pairs within 1 % of the length of touching (:func:`_contact_features`:
     smooth gaps ``n . (y_v - x_u)``, their derivatives by :func:`contact_constraints`) and solves
     the QP ``min g.d + d.H.d / 2`` subject to the linearised gaps, the limits and a 0.25 rad trust

@@ -375,11 +375,30 @@ def entry(fn: Any) -> Any:
     every time (it unboxes its arguments unchecked)."""
     try:
         sigs = fn.signatures
-        if len(sigs) == 1:
+        if len(sigs) == 1 and _plain_signature(sigs[0]):
             return fn.overloads[sigs[0]].entry_point
     except (AttributeError, KeyError):  # another Numba's internals: the dispatcher
         pass
     return fn
+
+
+def _plain_signature(sig: tuple[Any, ...]) -> bool:
+    """Whether every array of the compiled signature ``sig`` is C-contiguous and of dtype int64
+    or float64, as the callers of :func:`entry` pass theirs (their arguments' dtypes checked):
+    where an earlier call compiled another signature first (int32 axes, a strided array), its
+    entry point would unbox a plain call's arrays wrongly, so those calls keep the dispatcher.
+    (Read-only or not is a flag of the type only: the same memory is unboxed either way.) Arrays
+    inside tuples are looked at too."""
+    from numba.core import types
+
+    for t in sig:
+        if isinstance(t, types.BaseTuple):
+            if not _plain_signature(tuple(getattr(t, "types", ()))):  # (Tuple, UniTuple)
+                return False
+        elif isinstance(t, types.Array):
+            if t.layout != "C" or t.dtype not in (types.int64, types.float64):
+                return False
+    return True
 
 
 _INT64, _FLOAT64 = np.dtype(np.int64), np.dtype(np.float64)

@@ -23,11 +23,15 @@ import numpy as np
 
 from ._contact_jit import _case, _scratch
 from ._kernel_jit import out_width, run_flat_serial
-from .contact import APART, INTERPENETRATING, TOUCHING, UNCHECKED
 
 #: The first 16 hex digits of the sha256 of ``_kernel_jit.py`` and ``_contact_jit.py`` read one
 #: after the other (see the module's docstring).
 DEPENDS_DIGEST = "fec47bd71e1d20ec"
+
+#: The verdicts :func:`solve_checked` writes (:data:`selaxis.contact.APART`, ...), written out
+#: here because they are compiled in: Numba's cache of this file would keep old values if they
+#: changed elsewhere (tests/test_single_calls.py checks they equal contact's).
+APART, TOUCHING, INTERPENETRATING, UNCHECKED = 0.0, 1.0, 2.0, 3.0
 
 #: Values at the head of the packed float operand: flat_tol, margin, close, stop, limit, tol.
 FLOAT_HEAD = 6

@@ -511,8 +511,8 @@ def _case_operand(a: NDArray[Any], dtype: type) -> NDArray[Any]:
 #: writes after its output row: no bodies touch, some touch, some interpenetrate (the contact
 #: solve has work to do), or the check gave a NaN (the case is checked again by
 #: :func:`touching_apart`, whose answer that is); a NaN there: some value of the row is not
-#: finite, and the shape was not checked. (Compiled into that module: a change of these values
-#: must change its file too, to renew its disk cache.)
+#: finite, and the shape was not checked. (That module compiles its own copy of these values,
+#: which a test keeps equal to these.)
 APART, TOUCHING, INTERPENETRATING, UNCHECKED = 0.0, 1.0, 2.0, 3.0
 
 
