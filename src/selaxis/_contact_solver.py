@@ -36,6 +36,7 @@ from ._contact_points import (
 )
 from ._joint import JointProblem, JointSolution
 from ._kernel import check_backend
+from ._lazy import module
 from .contact import (
     CONTACT_TOL,
     _all_pairs,
@@ -74,23 +75,15 @@ def solve_kind(backend: str | None, cases: int) -> str:
     depends on what the process loaded before, so a contact-limited shape's last bits may too."""
     kind = check_kind(backend, cases)
     if kind == "numpy" and "numba" in sys.modules and os.environ.get("SELAXIS_BACKEND") != "numpy":
-        if _solve_jit().ready():
+        if module(_SOLVE_JIT).ready():
             return "compiled"
     return kind
 
 
-#: :mod:`selaxis._contact_solve_jit` once imported here (it loads Numba: not at this module's
-#: import; and a relative import in a function costs importlib's time at every call).
-_solve_jit_module: Any = None
-
-
-def _solve_jit() -> Any:
-    global _solve_jit_module
-    if _solve_jit_module is None:
-        from . import _contact_solve_jit
-
-        _solve_jit_module = _contact_solve_jit
-    return _solve_jit_module
+#: The compiled modules (they load Numba: imported where first needed, :func:`module`).
+_SOLVE_JIT = f"{__package__}._contact_solve_jit"
+_LOOP_JIT = f"{__package__}._contact_loop_jit"
+_FINISH_JIT = f"{__package__}._finish_jit"
 
 
 #: Iterations of the SQP before a case is left unconverged (for SLSQP).
@@ -114,7 +107,7 @@ def _onset(
     r = theta0.shape[0]
     if kind == "compiled":
         rot = None if fz is None else np.broadcast_to(fz.rotations, ax.shape + (3, 3))
-        return _solve_jit().onset(ax, theta0, rot, _check_tables(element), _ONSET_HALVINGS)
+        return module(_SOLVE_JIT).onset(ax, theta0, rot, _check_tables(element), _ONSET_HALVINGS)
     tol = 2.0**-_ONSET_HALVINGS
 
     def smallest(rows: NDArray[np.intp], s: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -324,7 +317,7 @@ def _compiled_step_qp(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:  # fmt: skip
     """:func:`_step_qp` by the compiled interior point (:func:`selaxis._contact_solve_jit.step_qp`,
     the same iteration); rows whose systems it finds not positive definite by :func:`_step_qp`."""
-    d, lam, z_lo, z_hi, ok = _solve_jit().step_qp(hess, grad, jac, b, valid, d_lo, d_hi, held, 50)
+    d, lam, z_lo, z_hi, ok = module(_SOLVE_JIT).step_qp(hess, grad, jac, b, valid, d_lo, d_hi, held, 50)
     # Non-finite input or output (absurd inputs): the NumPy method, whose pseudo-inverse handles it.
     finite = np.isfinite(hess).all((-2, -1)) & np.isfinite(grad).all(-1) & np.isfinite(jac).all((-2, -1))
     finite &= np.isfinite(np.where(valid, b, 0.0)).all(-1) & ~np.isnan(d_lo).any(-1) & ~np.isnan(d_hi).any(-1)
@@ -1168,7 +1161,6 @@ def _chain_tables(element: Element) -> tuple[NDArray[np.float64], NDArray[np.flo
 def _single_rows(st: _SingleTables, ax: NDArray[np.int64], forces: NDArray[np.float64]) -> _SingleRows:
     """The rows of ``st`` for the axes ``ax`` (N,) and the tendons ``forces`` (m,) pulls, kept
     (a few hundred axis selections and pull patterns at most)."""
-    CONSTANTS = _single_jit()[1].CONSTANTS
     # JointProblem.build's columns: the pulled tendons, the busiest first (every joint the same;
     # np.argsort(-forces, kind="stable"), in plain Python: quicker on a few tendons).
     fl = forces.tolist()
@@ -1177,6 +1169,7 @@ def _single_rows(st: _SingleTables, ax: NDArray[np.int64], forces: NDArray[np.fl
     rows = st.met.get(key)
     if rows is not None:
         return rows
+    CONSTANTS = module(_FINISH_JIT).CONSTANTS
     idx, ref, n, order = (st.rows, ax), st.model, ax.shape[0], np.array(pulled, dtype=np.intp)
     cst = np.empty((len(CONSTANTS), n, order.size))
     for i, name in enumerate(CONSTANTS):
@@ -1189,20 +1182,6 @@ def _single_rows(st: _SingleTables, ax: NDArray[np.int64], forces: NDArray[np.fl
         st.met.clear()
     st.met[key] = rows
     return rows
-
-
-#: The compiled loop's and the finish's modules, once imported (a relative import in a function
-#: costs microseconds of importlib at every call).
-_jit: tuple[Any, Any] | None = None
-
-
-def _single_jit() -> tuple[Any, Any]:
-    global _jit
-    if _jit is None:
-        from . import _contact_loop_jit, _finish_jit
-
-        _jit = (_contact_loop_jit, _finish_jit)
-    return _jit
 
 
 def single_contact(
@@ -1222,7 +1201,7 @@ def single_contact(
     n = element.n_segments
     if not finishes_compiled(backend, 1, n):
         return None  # (before the imports below: they load Numba)
-    L, F = _single_jit()
+    L, F = module(_LOOP_JIT), module(_FINISH_JIT)
     st = _single_tables(element, convex)
     if not st.fits:
         return None

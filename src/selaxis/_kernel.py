@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from ._errors import InputError
 from ._joint import JointDiagnosis, JointProblem, JointSolution
+from ._lazy import module
 from ._rows import MODEL_CODES, flat_case, one_row, out_width, row_size, tendon_constants
 from .geometry import Element
 
@@ -117,19 +118,28 @@ def _serial_ready() -> bool:
 
 
 def _load_serial() -> None:
-    """Load the compiled serial kernel from Numba's disk cache by solving one case on it; nothing
-    where there is no fresh cache (no compile unasked: ``backend="compiled"`` or a large batch
-    compiles it, announced) or no Numba."""
+    """Load the compiled serial kernel from Numba's disk cache (:func:`_load_from_cache`)."""
+
+    def run() -> None:
+        el = Element.uniform(1)
+        solve_flat(el, "wrap", np.ones((1, 1), np.int64), np.zeros((1, el.n_tendons)), 1e-10, 200, "compiled")
+
+    _load_from_cache(lambda: _load_jit().run_flat_serial, run)
+
+
+def _load_from_cache(dispatcher: Any, run: Any) -> None:
+    """Load the compiled function ``dispatcher()`` from Numba's disk cache by running one case on
+    it (``run()``); nothing where there is no fresh cache (no compile unasked:
+    ``backend="compiled"`` or a large batch compiles it, announced) or no Numba. For a
+    background thread: the calls meanwhile go on without it."""
     try:
         if not compiled_available():
             return
-        jit = _load_jit()
         # Numba's own index of the cache: empty when missing or stale (its source changed).
-        if not jit.run_flat_serial._cache._cache_file._load_index():
+        if not dispatcher()._cache._cache_file._load_index():
             return
-        el = Element.uniform(1)
-        solve_flat(el, "wrap", np.ones((1, 1), np.int64), np.zeros((1, el.n_tendons)), 1e-10, 200, "compiled")
-    except Exception:  # another Numba's internals, an unreadable cache: stay in plain Python
+        run()
+    except Exception:  # another Numba's internals, an unreadable cache: go on without it
         return
 
 
@@ -352,12 +362,10 @@ def solve_one(
     if check is not None:
         fused = _checked_kernel(check)
         if fused is not None:
-            one = (_contact or _contact_module())._one_check(element)
+            one = module(_CONTACT)._one_check(element)
             out = np.empty(out_width(n) + 1 + one.pairs)
             if not plain:
-                from . import _single_jit
-
-                fused = _single_jit.solve_checked
+                fused = module(_SINGLE_JIT).solve_checked
             fused(tab, n, m, c1, axes, forces, float(tol), int(max_iter), 8, model, one.floats, one.ints, out)
             return out
     out = np.empty(out_width(n))
@@ -418,16 +426,9 @@ def _serial_kernel() -> Any:
     return fn
 
 
-#: :mod:`selaxis.contact` (which imports this module), once a single call has asked for it.
-_contact: Any = None
-
-
-def _contact_module() -> Any:
-    global _contact
-    from . import contact
-
-    _contact = contact
-    return contact
+#: :mod:`selaxis.contact` (which imports this module) and the compiled solve-and-check, imported
+#: where a single call first needs them (:func:`selaxis._lazy.module`).
+_CONTACT, _SINGLE_JIT = f"{__package__}.contact", f"{__package__}._single_jit"
 
 
 #: The compiled solve-and-check of one case once loaded in this process (its entry point,
@@ -446,9 +447,7 @@ def _checked_kernel(backend: str) -> Any:
     global _checked, _checked_loading
     if _checked is not None:
         return _checked
-    from . import _single_jit
-
-    fn = _single_jit.solve_checked
+    fn = module(_SINGLE_JIT).solve_checked
     if fn.signatures:
         _checked = entry(fn)
         return _checked
@@ -462,18 +461,13 @@ def _checked_kernel(backend: str) -> Any:
 
 
 def _load_checked() -> None:
-    """Load the compiled solve-and-check from Numba's disk cache by running one case on it; nothing
-    where its cache is missing or stale (as :func:`_load_serial`)."""
-    try:
-        from . import _single_jit
+    """Load the compiled solve-and-check from Numba's disk cache (:func:`_load_from_cache`)."""
 
-        fn: Any = _single_jit.solve_checked
-        if not fn._cache._cache_file._load_index():
-            return
+    def run() -> None:
         el = Element.uniform(1)
         solve_one(el, "wrap", np.ones(1, np.int64), np.zeros(el.n_tendons), 1e-10, 200, "compiled")
-    except Exception:  # another Numba's internals, an unreadable cache: stay with two calls
-        return
+
+    _load_from_cache(lambda: module(_SINGLE_JIT).solve_checked, run)
 
 
 def _one_operands(element: Element, convex: str) -> tuple[NDArray[np.float64], int, int, int, int]:

@@ -48,3 +48,12 @@ def lazy_getattr(module: str, homes: Mapping[str, str], submodules: bool = False
         return value
 
     return __getattr__
+
+
+def module(name: str) -> Any:
+    """The module of full name ``name``, imported on its first use and then found in
+    ``sys.modules`` (well under a microsecond, where an ``import`` statement in a function runs
+    importlib's machinery, microseconds, at every call): for the hot paths that reach the
+    compiled modules, which load Numba, only once they need them."""
+    found = sys.modules.get(name)
+    return found if found is not None else import_module(name)

@@ -449,12 +449,7 @@ def _one_result(
     flag = row[n : c + 4].astype(bool)
     if strict and not flag[6 * n + 1]:
         _check_converged(flag[6 * n + 1, ...], strict, "energy")
-    # A frozen dataclass's __init__ sets each field through object.__setattr__ (the Python docs'
-    # "tiny performance penalty" of frozen=True): some 3 us for these 17 fields, a sixth of a
-    # single call. Equilibrium has no __post_init__: its instance is the dictionary of its fields
-    # (every one, tests/test_statics_single.py), frozen as any other.
-    result = _new(Equilibrium)
-    result.__dict__.update(
+    return _bare_equilibrium(
         theta=row[:n],
         forces=forces,
         axes=axes,
@@ -473,6 +468,16 @@ def _one_result(
         solid_beyond_validity=flag[5 * n : 6 * n],
         touching=touching,
     )
+
+
+def _bare_equilibrium(**fields: Any) -> Equilibrium:
+    """The Equilibrium of ``fields`` (every one) without the dataclass's ``__init__``: a frozen
+    dataclass's sets each field through object.__setattr__ (the Python docs' "tiny performance
+    penalty" of frozen=True), some 3 us for these 17 fields, a sixth of a single call.
+    Equilibrium has no __post_init__: its instance is the dictionary of its fields (every one,
+    tests/test_statics_single.py), frozen as any other."""
+    result = _new(Equilibrium)
+    result.__dict__.update(fields)
     return cast(Equilibrium, result)
 
 
@@ -687,10 +692,8 @@ def contact_checked(
 
         lean = single_contact(element, fast.theta, fast.axes, fast.forces, int(fast.iterations), convex, tol,
                               backend)  # fmt: skip
-        if lean is not None:  # (every field, built as _one_result builds one: no __init__)
-            result = _new(Equilibrium)
-            result.__dict__.update(lean)
-            return cast(Equilibrium, result)
+        if lean is not None:
+            return _bare_equilibrium(**lean)
     n, m = element.n_segments, element.n_tendons
     ax_c, f_c = fast.axes.reshape(-1, n), fast.forces.reshape(-1, m)
     th_c, its_c = fast.theta.reshape(-1, n), np.asarray(fast.iterations).reshape(-1)
