@@ -199,7 +199,7 @@ def test_touching_is_decided_on_exact_separations(rng):
     ("module", "sources"),
     [
         ("_contact_solve_jit", ("_contact_jit", "_onset_rule")),
-        ("_contact_loop_jit", ("_contact_jit", "_contact_solve_jit")),
+        ("_contact_loop_jit", ("_contact_jit", "_contact_solve_jit", "_finish_jit")),
     ],
 )
 def test_compiled_modules_name_the_compiled_code_they_link(module, sources):
@@ -317,7 +317,9 @@ def test_a_single_contact_call_is_the_batched_contact_solve_bit_for_bit(monkeypa
 
 
 def test_compiled_loop_gives_the_exact_separations_of_its_converged_cases(element, rng, monkeypatch):
-    # (the single contact call's touching pairs come from them, not from another check)
+    # (the single contact call's touching pairs come from them, not from another check): exact
+    # within 1 % of the length of contact, where every touching pair is, and a lower bound above
+    # that elsewhere (a pair far apart need not test its edge-edge axes)
     import selaxis._contact_solver as S
     from selaxis import _contact_loop_jit as L
     from selaxis.contact import pair_separations
@@ -336,7 +338,12 @@ def test_compiled_loop_gives_the_exact_separations_of_its_converged_cases(elemen
     done = status == L.CONVERGED
     assert done.sum() >= 5
     expected = pair_separations(el, ax[done], theta[done], None, exact=True, kind="compiled")
-    np.testing.assert_array_equal(sep[done], expected)
+    near = expected <= L._RANGE * el.length
+    assert near.any() and (~near).any()
+    np.testing.assert_array_equal(sep[done][near], expected[near])
+    far = sep[done][~near]
+    assert (far > L._RANGE * el.length).all() and (far <= expected[~near]).all()
+    assert (far < expected[~near]).any()  # (some pairs skipped their edge-edge axes)
 
 
 def test_the_onset_is_the_bisection_result_in_a_quarter_of_its_evaluations(element, rng, monkeypatch):
@@ -380,10 +387,10 @@ def test_ready_asks_for_every_compiled_piece_a_contact_limited_call_runs(monkeyp
     loaded = SimpleNamespace(signatures=["compiled"])
     index = SimpleNamespace(_index_path=str(tmp_path / "x.nbi"))  # (no such file)
     missing = SimpleNamespace(signatures=[], _cache=SimpleNamespace(_cache_file=index))
-    for mod, name in ((_contact_loop_jit, "_solve"), (_contact_solve_jit, "run_serial"),
-                      (_contact_jit, "_feature_gaps"), (_contact_jit, "_flat_pairs"),
-                      (_contact_solve_jit, "_onset"), (_contact_solve_jit, "_step_qp"),
-                      (_contact_solve_jit, "_features")):  # fmt: skip
+    for mod, name in ((_contact_loop_jit, "_single"), (_contact_loop_jit, "_solve"),
+                      (_contact_solve_jit, "run_serial"), (_contact_jit, "_feature_gaps"),
+                      (_contact_jit, "_flat_pairs"), (_contact_solve_jit, "_onset"),
+                      (_contact_solve_jit, "_step_qp"), (_contact_solve_jit, "_features")):  # fmt: skip
         monkeypatch.setattr(mod, name, loaded)
     monkeypatch.setattr(_contact_solve_jit, "_loaded", False)
     monkeypatch.setattr(_finish_jit, "_finish", missing)

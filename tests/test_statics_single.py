@@ -367,11 +367,12 @@ def test_the_single_check_keeps_its_tables_off_the_element():
 
 def test_contact_cases_finish_by_numpy_under_the_numpy_backend_and_compiled_otherwise(element, monkeypatch):
     """A contact-limited case's energy and tip: under the default the compiled finish
-    (selaxis._finish_jit, called once per single case and once per batch for the cases solved
-    with contact), the same bits alone and in a batch, and within 1e-12 of NumPy's expressions (the
-    joint diagnosis' energy, the kinematic chain); under backend "numpy" those expressions, bit
-    for bit, alone and in a batch, the compiled finish never called."""
-    from selaxis import _finish_jit
+    (selaxis._finish_jit: inside the single case's one compiled call, _contact_loop_jit.single,
+    and once per batch for the cases solved with contact), the same bits alone and in a batch,
+    and within 1e-12 of NumPy's expressions (the joint diagnosis' energy, the kinematic chain);
+    under backend "numpy" those expressions, bit for bit, alone and in a batch, the compiled
+    finish never called."""
+    from selaxis import _contact_loop_jit, _finish_jit
     from selaxis._joint import diagnose
     from selaxis.kinematics import _chain
     from selaxis.statics import _problem
@@ -384,6 +385,9 @@ def test_contact_cases_finish_by_numpy_under_the_numpy_backend_and_compiled_othe
         return finish(*args, **kwargs)
 
     monkeypatch.setattr(_finish_jit, "finish", counted)
+    singles = []
+    single = _contact_loop_jit.single
+    monkeypatch.setattr(_contact_loop_jit, "single", lambda *args: singles.append(1) or single(*args))
     axes, forces = _cases(element, 60, 5)
     batch = _quiet(sx.forward_statics, element, axes, forces, strict=False, backend="compiled")
     idx = np.flatnonzero(batch.self_contact)[:8]
@@ -399,13 +403,14 @@ def test_contact_cases_finish_by_numpy_under_the_numpy_backend_and_compiled_othe
             assert calls == []
         for j, i in enumerate(idx):
             calls.clear()
+            singles.clear()
             one = sx.forward_statics(element, axes[i], forces[i], strict=False, backend=backend)
             if backend is None:
-                assert calls in ([], [1])
-                if calls:
+                assert calls in ([], [1]) and singles in ([], [1])
+                if calls or singles:
                     resolved.append(j)
             else:
-                assert calls == []
+                assert calls == [] and singles == []
             if j not in resolved:  # (a shape that only touches: the paper model's, not at issue)
                 continue
             _assert_same_bits(one, both, j)

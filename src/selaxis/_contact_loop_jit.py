@@ -6,7 +6,13 @@ QP, the l1-merit line search, the convergence test and the saddle test) in one c
 batch, on the pieces the other compiled modules hold: the check's separations and body poses
 (:mod:`selaxis._contact_jit`), the contact features and the step QP
 (:mod:`selaxis._contact_solve_jit`). A single contact-limited solve is then a handful of compiled
-calls instead of thousands of NumPy ones.
+calls instead of thousands of NumPy ones; one case from the flat reference (the single forward
+call) is one: :func:`single`, the onset, the loop and forward statics' finish
+(:mod:`selaxis._finish_jit`) together.
+
+The separations the loop reads are exact within 1 % of the length of contact (the pairs that
+get contact points) and lower bounds above that (:func:`_separations`): each test reads the
+same there as on exact values, and a pair far apart skips its edge-edge axes.
 
 It covers every iteration of a case without self-weight, the pieces included (each side of
 each joint on a kink of the tendon term, each choice of tied separating axes: one step problem
@@ -22,8 +28,8 @@ pseudo-inverses come from another LAPACK call, so results agree to round-off, no
 Cached on disk like :mod:`selaxis._kernel_jit`. Numba keys a cache entry on its own file only,
 while its code links the compiled pieces of the modules it calls: :data:`DEPENDS_DIGEST` names
 their sources, so that an edit of one of them (:mod:`selaxis._contact_jit`,
-:mod:`selaxis._contact_solve_jit`) must change this file too (a test checks the digest), which
-invalidates its cache.
+:mod:`selaxis._contact_solve_jit`, :mod:`selaxis._finish_jit`) must change this file too (a test
+checks the digest), which invalidates its cache.
 """
 
 from __future__ import annotations
@@ -36,18 +42,23 @@ from numpy.typing import NDArray
 
 from ._contact_jit import CheckTables, _bodies, _case, _feature_gaps, _key, _scratch
 from ._contact_jit import _operand as _c
-from ._contact_solve_jit import _features, _qp_work, _step_qp_into
+from ._contact_solve_jit import _features_into, _features_work, _onset_case, _qp_work, _step_qp_into
+from ._finish_jit import _finish
 from ._kernel_jit import announce
 
-#: The first 16 hex digits of the sha256 of ``_contact_jit.py`` and ``_contact_solve_jit.py``
-#: read one after the other (see the module's docstring; tests/test_contact_solve.py).
-DEPENDS_DIGEST = "7b228a45b250aed0"
+#: The first 16 hex digits of the sha256 of ``_contact_jit.py``, ``_contact_solve_jit.py`` and
+#: ``_finish_jit.py`` read one after the other (see the module's docstring;
+#: tests/test_contact_solve.py).
+DEPENDS_DIGEST = "8029305b220f66f3"
 
 #: Status of a case after :func:`solve`: converged; stopped unconverged (iteration cap); handed
 #: back to the NumPy loop at the iteration it could not take (its state as that iteration found it).
 CONVERGED, UNCONVERGED, HANDED_BACK = 0, 1, 2
 
 _EPS = 2.220446049250313e-16
+#: Pairs within this (relative to the length) of contact get contact points: their separations
+#: are computed exactly, the others' only as bounds above it (``_contact_points._RANGE``).
+_RANGE = 1e-2
 #: Convex-side span models by code (:class:`selaxis.tendons.SpanModel`'s ``convex``).
 CONVEX_CODES = {"chord": 0, "wrap": 1, "arc": 2}
 
@@ -122,10 +133,15 @@ def _shortfall(sep: Any, target: Any) -> Any:  # pragma: no cover - compiled
 
 @numba.njit(cache=True, error_model="numpy")
 def _separations(
-    ax: Any, th: Any, fz: Any, has_fz: Any, tab: Any, sep: Any, scratch: Any
+    ax: Any, th: Any, fz: Any, has_fz: Any, tab: Any, close: Any, sep: Any, scratch: Any
 ) -> None:  # pragma: no cover - compiled
-    """The exact separations (P,) of one case (every pair by the separating axes)."""
-    _case(ax, th, fz, has_fz, tab, np.inf, np.inf, np.inf, False, sep, scratch)
+    """The separations (P,) of one case by the separating axes: exact wherever at most ``close``
+    (mm), a lower bound above ``close`` elsewhere (a pair whose face axes separate it by more
+    skips its edge-edge axes, :func:`selaxis._contact_jit._sat`). With ``close`` the range of the
+    pairs near contact, every test of the loop reads the same as on exact values: which pairs are
+    near (and tie), the closest pair's sign, the merit's shortfall (which only pairs below the
+    aim, far inside the range, add to) and the touching pairs."""
+    _case(ax, th, fz, has_fz, tab, np.inf, close, np.inf, False, sep, scratch)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -138,7 +154,7 @@ def _near_pairs(
     n = th.shape[0]
     rows = 0
     for pk in range(pairs.shape[0]):
-        if np.isfinite(sep[pk]) and sep[pk] <= 1e-2 * length:
+        if np.isfinite(sep[pk]) and sep[pk] <= _RANGE * length:
             rows += 1
     which = np.empty(rows, np.int64)
     ka, kb = np.empty((rows, 3), np.int64), np.empty((rows, 3), np.int64)
@@ -148,7 +164,7 @@ def _near_pairs(
     _bodies(ax, th, fz, has_fz > 0, W, W2, q, R, p)
     r = 0
     for pk in range(pairs.shape[0]):
-        if not (np.isfinite(sep[pk]) and sep[pk] <= 1e-2 * length):
+        if not (np.isfinite(sep[pk]) and sep[pk] <= _RANGE * length):
             continue
         which[r] = pk
         for side in range(2):
@@ -170,13 +186,14 @@ def _near_pairs(
 def _constraints(
     ax: Any, gax: Any, th: Any, fz: Any, has_fz: Any, tab: Any, par: Any, kf: Any, length: Any,
     steps: Any, h: Any, near: Any, rank: Any, phi: Any, jac: Any, phess: Any, key: Any, ties: Any,
+    work: Any,
 ) -> None:  # pragma: no cover - compiled  # fmt: skip
     """The contact points of one case at ``th`` (:func:`selaxis._contact_points._contact_features`
     on the pairs ``near`` (:func:`_near_pairs`), pair ``which[r]`` taking its ``rank[r]``-th tied
     axis) and their gaps, first and second derivatives by central differences
     (:func:`selaxis._contact_points.contact_constraints`) into ``phi`` (S,) (+inf where a slot is
     empty), ``jac`` (S, N), ``phess`` (S, N, N) and their keys (-2 where empty); ``ties`` (I,)
-    each near pair's count of tied axes."""
+    each near pair's count of tied axes; ``work`` :func:`_constraints_work`'s arrays."""
     V, nv, Nr, nn, Ed, ne = tab[4], tab[5], tab[6], tab[7], tab[8], tab[9]
     W, W2, q, pairs = tab[1], tab[2], tab[3], tab[12]
     which, ka, kb, Ta, Tb = near
@@ -190,14 +207,10 @@ def _constraints(
     rows = which.shape[0]
     if rows == 0:
         return
-    ok = np.zeros((rows, n_slots), dtype=np.bool_)
-    u, v = np.zeros((rows, n_slots), np.int64), np.zeros((rows, n_slots), np.int64)
-    kind, fi = np.zeros(rows, np.int64), np.zeros(rows, np.int64)
-    fj = np.zeros(rows, np.int64)
-    sgn = np.ones(rows)
-    _features(
+    f_work, ok, u, v, kind, fi, fj, sgn, slot, at, val, start = work
+    _features_into(
         V, nv, Nr, nn, Ed, ne, par[0], par[1], ka, kb, Ta, Tb, rank, kf, 1e-9 * length, 1e-4 * length, ok,
-        kind, fi, fj, sgn, u, v, ties,
+        kind, fi, fj, sgn, u, v, ties, f_work,
     )  # fmt: skip
     count = 0
     for r in range(rows):
@@ -206,8 +219,6 @@ def _constraints(
                 count += 1
     if count == 0:
         return
-    slot = np.empty((count, 7), np.int64)
-    at = np.empty(count, np.int64)
     e = 0
     for r in range(rows):
         pos = 1 if sgn[r] > 0 else 0
@@ -218,8 +229,7 @@ def _constraints(
                 at[e] = which[r] * n_slots + s
                 key[at[e]] = ((((kind[r] * k + fi[r]) * k + fj[r]) * 2 + pos) * k + u[r, s]) * k + v[r, s]
                 e += 1
-    val = np.empty((count, steps.shape[0]))
-    start = np.array([0, count], dtype=np.int64)
+    start[0], start[1] = 0, count  # (slot and val: rows 0 .. count - 1)
     _feature_gaps(ax.reshape(1, n), gax.reshape(1, n), th.reshape(1, n), steps, fz.reshape((1,) + fz.shape),
                   has_fz, W, W2, q, V, Nr, Ed, pairs, start, slot, val)  # fmt: skip
     n_two = n * (n - 1) // 2
@@ -241,6 +251,20 @@ def _constraints(
                 phess[s, i, j] = t
                 phess[s, j, i] = t
                 m += 1
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _constraints_work(n_pairs: Any, n_slots: Any, k: Any, kf: Any, n_steps: Any) -> Any:  # pragma: no cover
+    """The work arrays of :func:`_constraints` (the features', per near pair and per contact
+    point), allocated once per solve instead of once per iteration: every entry it reads is
+    written in the same call first."""
+    rows, count = n_pairs, n_pairs * n_slots
+    return (
+        _features_work(k, kf, n_slots), np.empty((rows, n_slots), np.bool_),
+        np.empty((rows, n_slots), np.int64), np.empty((rows, n_slots), np.int64), np.empty(rows, np.int64),
+        np.empty(rows, np.int64), np.empty(rows, np.int64), np.empty(rows), np.empty((count, 7), np.int64),
+        np.empty(count, np.int64), np.empty((count, n_steps)), np.empty(2, np.int64),
+    )  # fmt: skip
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -383,17 +407,20 @@ def _choices(ties: Any, cap: Any) -> Any:  # pragma: no cover - compiled
 def _solve(
     ax: Any, gax: Any, theta: Any, lower: Any, upper: Any, fz: Any, has_fz: Any, en: Any, tab: Any,
     par: Any, kf: Any, length: Any, steps: Any, h: Any, tol: Any, max_iter: Any, kkt_rtol: Any, cap: Any,
-    lam: Any, keys: Any, iterations: Any, residual: Any, status: Any, sep_out: Any,
+    lam: Any, keys: Any, iterations: Any, residual: Any, status: Any, sep_out: Any, held: Any,
 ) -> None:  # pragma: no cover - compiled  # fmt: skip
     """Case by case, :func:`selaxis._contact_solver.solve_contact`'s iterations from ``theta``
     (R, N) (the contact onset) on, updating ``theta``, ``lam`` and ``keys`` (R, S),
     ``iterations``, ``residual`` and ``status`` (R,) (see the module docstring), and into
-    ``sep_out`` (R, P) a converged case's exact separations at its angles."""
+    ``sep_out`` (R, P) a converged case's separations at its angles (:func:`_separations`:
+    exact within ``_RANGE`` of the length, bounds above it). Where ``held[c]``, ``sep_out[c]``
+    holds case c's separations at its start already (the onset's), not computed again."""
     r_cases, n = theta.shape
     n_pairs = tab[12].shape[0]
     s_all = lam.shape[1]
     limit = 1e-7 * length  # CONTACT_TOL
     near_tol = 1e-6 * length  # _NEAR
+    close = _RANGE * length
     target = 1e-11 * length
     scratch = _scratch(n, tab[4].shape[3])
     R, p = np.empty((n + 1, 3, 3)), np.empty((n + 1, 3))
@@ -404,6 +431,7 @@ def _solve(
         np.empty((1, n)), np.empty((1, s_all)), np.empty((1, n)), np.empty((1, n)), np.empty(1, np.bool_),
     )  # fmt: skip
     qp_work = _qp_work(n, s_all + 2 * n)  # (the step QPs' work arrays, once per call)
+    c_work = _constraints_work(n_pairs, s_all // n_pairs, tab[4].shape[3], kf, steps.shape[0])
     lagr, lagr_b = np.empty((n, n)), np.empty((n, n))
     grad, grad_b, d_b = np.empty(n), np.empty(n), np.empty(n)
     fixed, fixed_b = np.empty(n, np.bool_), np.empty(n, np.bool_)
@@ -423,17 +451,21 @@ def _solve(
         for i in range(n):
             kink[i] = -en[9][base + i]
         status[c] = UNCONVERGED
-        known = False  # sep holds the separations at th (the line search's accepted trial)
+        known = held[c]  # sep holds the separations at th (the onset's, the line search's trial)
+        if known:
+            for pk in range(n_pairs):
+                sep[pk] = sep_out[c, pk]
         for it in range(1, max_iter + 1):
             if not known:
-                _separations(ax[c], th, f_c, has_fz, tab, sep, scratch)
+                _separations(ax[c], th, f_c, has_fz, tab, close, sep, scratch)
             near = _near_pairs(ax[c], gax[c], th, f_c, has_fz, tab, length, sep, R, p)
             rows = near[0].shape[0]
             # The choices of tied axes (each touching pair may separate along any of its tied
             # axes) and their contact points: choice 0 takes every pair's best.
             ties = np.ones(rows, np.int64)
             _constraints(ax[c], gax[c], th, f_c, has_fz, tab, par, kf, length, steps, h, near,
-                         np.zeros(rows, np.int64), phi0[0], jac0[0], ph0[0], key0[0], ties)  # fmt: skip
+                         np.zeros(rows, np.int64), phi0[0], jac0[0], ph0[0], key0[0], ties,
+                         c_work)  # fmt: skip
             for r in range(rows):
                 if sep[near[0][r]] > near_tol:
                     ties[r] = 1
@@ -451,7 +483,7 @@ def _solve(
                 phiV[0], jacV[0], phV[0], keyV[0] = phi0[0], jac0[0], ph0[0], key0[0]
                 for e in range(1, count):
                     _constraints(ax[c], gax[c], th, f_c, has_fz, tab, par, kf, length, steps, h, near,
-                                 rank[e], phiV[e], jacV[e], phV[e], keyV[e], spare)  # fmt: skip
+                                 rank[e], phiV[e], jacV[e], phV[e], keyV[e], spare, c_work)  # fmt: skip
             # The pieces: each side of each joint on a kink of the tendon term between its limits.
             n_two = 0
             for i in range(n):
@@ -542,7 +574,7 @@ def _solve(
                 for i in range(n):
                     trial[i] = th[i] + alpha * d_b[i]
                 _project(th, trial, lo, hi, kink)
-                _separations(ax[c], trial, f_c, has_fz, tab, sep_t, scratch)
+                _separations(ax[c], trial, f_c, has_fz, tab, close, sep_t, scratch)
                 m1 = _energy(base, trial, en) + rho * _shortfall(sep_t, target)
                 decrease = 0.0
                 for i in range(n):
@@ -603,7 +635,6 @@ def solve(
     slots: int,
     cap: int,
     separations: NDArray[np.float64] | None = None,
-    operands: bool = False,
 ) -> tuple[NDArray[Any], ...]:
     """The compiled iterations of R cases from ``theta`` (R, N), the contact onset: the angles
     (R, N), multipliers and contact-point keys (R, S), iterations, KKT residual and status (R,)
@@ -611,10 +642,9 @@ def solve(
     NumPy loop is to take). ``energy`` the joint problem's arrays (:func:`_joint`), ``tables`` the
     check's, ``parallel`` the body table's parallel directions, ``steps`` (J, N) the central
     differences' steps of size ``h``. ``separations`` (R, P), if given, receives each converged
-    case's exact separations at its angles (:func:`selaxis.contact.pair_separations` with
-    ``exact``, the same bits); ``operands``: every array is already C-contiguous, writeable and
-    of its dtype (as :func:`selaxis._contact_jit._operand` makes them; a single case's caller
-    saves the checks)."""
+    case's separations at its angles: those of :func:`selaxis.contact.pair_separations` with
+    ``exact`` (the same bits) within ``_RANGE`` of the length (every touching pair's), a lower
+    bound above that elsewhere (:func:`_separations`)."""
     r, n = theta.shape
     s_all = tables.pairs.shape[0] * slots
     th = np.array(theta, dtype=np.float64)
@@ -629,12 +659,69 @@ def solve(
     has_fz = 0 if fz is None else 1
     fz_a = tables.no_frozen if fz is None else np.array(fz, dtype=np.float64)
     sep = np.empty((r, tables.pairs.shape[0])) if separations is None else separations
-    if not operands:
-        ax, gax = _c(ax, np.int64), _c(gax, np.int64)
-        lower, upper, steps = _c(lower, np.float64), _c(upper, np.float64), _c(steps, np.float64)
-        energy = tuple(_c(a, np.float64) if isinstance(a, np.ndarray) else a for a in energy)
+    ax, gax = _c(ax, np.int64), _c(gax, np.int64)
+    lower, upper, steps = _c(lower, np.float64), _c(upper, np.float64), _c(steps, np.float64)
+    energy = tuple(_c(a, np.float64) if isinstance(a, np.ndarray) else a for a in energy)
     _solve(
         ax, gax, th, lower, upper, fz_a, has_fz, energy, tuple(tables[:-1]), parallel, kf, length, steps, h,
-        tol, max_iter, kkt_rtol, cap, lam, keys, iterations, residual, status, sep,
+        tol, max_iter, kkt_rtol, cap, lam, keys, iterations, residual, status, sep, np.zeros(r, np.bool_),
     )  # fmt: skip
     return th, lam, keys, iterations, residual, status
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _single(
+    ax: Any, gax: Any, th0: Any, lower: Any, upper: Any, k: Any, f: Any, cst: Any, convex: Any, zeros: Any,
+    tab: Any, par: Any, kf: Any, steps: Any, h: Any, tol: Any, max_iter: Any, kkt_rtol: Any, slots: Any,
+    cap: Any, onset_tol: Any, f0: Any, chain: Any, limit_tol: Any, touch_tol: Any,
+) -> Any:  # pragma: no cover - compiled  # fmt: skip
+    """One case from the flat reference, its paper-model equilibrium ``th0`` (N,)
+    interpenetrating: the contact onset (:func:`selaxis._contact_solve_jit._onset_case`), the
+    loop from there (:func:`_solve`, the onset's separations at its start handed on) and, where
+    it converges, the finish (:func:`selaxis._finish_jit._finish`) in one call: the steps and the
+    bits of the batched path's three calls (the onset, :func:`solve`, the finish), without their
+    dispatch. ``k``, ``lower``, ``upper`` (N,), ``f`` (N, K) and ``cst`` (8, N, K) the joint rows
+    (:data:`selaxis._finish_jit.CONSTANTS`), ``zeros`` (N,) their bend0 and rest, ``chain`` the
+    finish's element arrays (W, W2, q, length, solid_validity); ``f0`` (1,) the onset's f(0)
+    where known, else NaN, which it then receives. Returns the angles (N,), iterations, KKT
+    residual, status (:data:`CONVERGED` ...), and the finish's energy, at_limit, margin,
+    through, solid (N,), tip (4, 4) and touching (N + 1, N + 1) (zeros unless converged)."""
+    n = ax.shape[0]
+    length = chain[3]
+    n_pairs = tab[12].shape[0]
+    fz = np.zeros((1, n, 3, 3))
+    sep, sep_w, th_w = np.empty((1, n_pairs)), np.empty(n_pairs), np.empty(n)
+    held = np.zeros(1, np.bool_)
+    scratch = _scratch(n, tab[4].shape[3])
+    s, _, fa, known = _onset_case(
+        ax, th0, fz[0], 0, tab, onset_tol, _RANGE * length, f0[0], th_w, sep_w, sep[0], scratch
+    )  # fmt: skip
+    f0[0], held[0] = fa, known
+    th = np.empty((1, n))
+    for i in range(n):
+        th[0, i] = s * th0[i]  # (the batched path's onset[:, None] * theta0)
+    s_all = n_pairs * slots
+    lam, keys = np.zeros((1, s_all)), np.full((1, s_all), -1, np.int64)
+    its, res = np.zeros(1, np.int64), np.full(1, np.inf)
+    status = np.full(1, UNCONVERGED, np.int64)
+    en = (k, f, cst[0], cst[1], cst[2], cst[3], cst[4], cst[5], cst[7], zeros, zeros, convex)
+    ax2, gax2 = ax.reshape(1, n), gax.reshape(1, n)
+    _solve(ax2, gax2, th, lower.reshape(1, n), upper.reshape(1, n), fz, 0, en, tab, par, kf, length, steps,
+           h, tol, max_iter, kkt_rtol, cap, lam, keys, its, res, status, sep, held)  # fmt: skip
+    energy, margin, tip = np.zeros(1), np.zeros((1, n)), np.zeros((1, 4, 4))
+    flags = np.zeros((3, 1, n), np.bool_)  # at_limit, through, solid (as finish() passes them)
+    at_limit, through, solid = flags[0], flags[1], flags[2]
+    touching = np.zeros((1, n + 1, n + 1), np.bool_)
+    if status[0] == CONVERGED:
+        _finish(ax2, th, k, f, cst, convex, lower, upper, limit_tol, chain[0], chain[1], chain[2], length,
+                chain[4], sep, tab[12], touch_tol, energy, at_limit, margin, through, solid, tip,
+                touching)  # fmt: skip
+    return (th[0], its[0], res[0], status[0], energy[0], at_limit[0], margin[0], through[0], solid[0], tip[0],
+            touching[0])  # fmt: skip
+
+
+def single(*operands: Any) -> tuple[Any, ...]:
+    """:func:`_single` of one case (its operands C-contiguous, writeable where the batched path's
+    are, and of their dtypes, as :func:`selaxis._contact_solver.single_contact` keeps them)."""
+    announce(_single, 4, "the contact solve")
+    return _single(*operands)  # type: ignore[no-any-return]

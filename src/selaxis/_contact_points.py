@@ -30,6 +30,9 @@ from .kinematics import FrozenShape, _chain
 _FD = 1e-5
 #: Pairs closer than this (relative to the element's length) join the working set.
 _NEAR = 1e-6
+#: Pairs within this (relative to the length) of contact get contact points; the solve needs
+#: their separations exact, the others' only as bounds above it (the compiled loop's too).
+_RANGE = 1e-2
 
 
 #: Contact points per pair in the constrained solve.
@@ -125,7 +128,7 @@ def _contact_features(
         np.zeros(shape, bool), ints[0], ints[1], ints[2], np.ones(shape), ints[3], ints[4], ints[5],
         np.ones((r, p), np.int64),
     )  # fmt: skip
-    ri, ki = np.nonzero(np.isfinite(phi) & (phi <= 1e-2 * element.length))
+    ri, ki = np.nonzero(np.isfinite(phi) & (phi <= _RANGE * element.length))
     if not ri.size:
         return out
     ka, kb, Ta, Tb = _pair_bodies(element, ax, theta, fz, ri, ki)

@@ -45,40 +45,70 @@ _take = numba.njit(cache=True, error_model="numpy")(_onset_rule.take)
 
 @numba.njit(cache=True, error_model="numpy")
 def _onset_min(
-    ax: Any, th0: Any, s: Any, f: Any, has_fz: Any, tab: Any, th: Any, sep: Any, scratch: Any
+    ax: Any, th0: Any, s: Any, f: Any, has_fz: Any, tab: Any, close: Any, th: Any, sep: Any, scratch: Any
 ) -> Any:  # pragma: no cover - compiled
-    """The smallest exact separation of one case's checked pairs at ``s * th0`` (+inf if none)."""
+    """The smallest exact separation of one case's checked pairs at ``s * th0`` (+inf if none),
+    each pair's into ``sep``: exact wherever at most ``close`` (mm), elsewhere a lower bound above
+    it (:func:`selaxis._contact_jit._sat`: a pair whose face axes already separate it by more
+    than ``close`` skips its edge-edge axes, most of the test's work). The smallest is exact
+    either way: a pair whose exact value is at most ``close`` is tested on every axis, and a
+    bound above ``close`` only ever stands for a larger exact value; where every value is above
+    ``close`` (none need be exact) they are computed again on every axis."""
     for i in range(th0.shape[0]):
         th[i] = s * th0[i]
-    _case(ax, th, f, has_fz, tab, np.inf, np.inf, np.inf, False, sep, scratch)
+    _case(ax, th, f, has_fz, tab, np.inf, close, np.inf, False, sep, scratch)
     low = np.inf
     for k in range(sep.shape[0]):
         low = min(low, sep[k])
+    if low > close:
+        _case(ax, th, f, has_fz, tab, np.inf, np.inf, np.inf, False, sep, scratch)
+        low = np.inf
+        for k in range(sep.shape[0]):
+            low = min(low, sep[k])
     return low
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _onset_case(
+    ax: Any, th0: Any, f: Any, has_fz: Any, tab: Any, tol: Any, close: Any, f0: Any, th: Any, sep: Any,
+    sep_a: Any, scratch: Any,
+) -> Any:  # pragma: no cover - compiled  # fmt: skip
+    """The contact onset s of one case along ``s * th0`` (:mod:`selaxis._onset_rule`: contact-free
+    at s, in contact within ``tol`` above), its count of evaluations of the smallest exact
+    separation (:func:`_onset_min`, ``close`` its range of exact values), f(0) and whether
+    ``sep_a`` holds the separations at ``s * th0`` (those of the latest contact-free point). f(0)
+    depends on the axes alone: ``f0`` is it where known (NaN: evaluated here, and then counted)."""
+    fa, held, ends = f0, False, 1
+    if not fa == fa:  # (NaN: not known)
+        fa, held, ends = _onset_min(ax, th0, 0.0, f, has_fz, tab, close, th, sep_a, scratch), True, 2
+    st = _start(fa, _onset_min(ax, th0, 1.0, f, has_fz, tab, close, th, sep, scratch))
+    steps = 0
+    while st[4] - st[0] > tol:
+        x = _next(st, tol, steps)
+        fx = _onset_min(ax, th0, x, f, has_fz, tab, close, th, sep, scratch)
+        st = _take(st, x, fx)
+        if fx >= 0.0:  # x is the new contact-free end (as _take decides): keep its separations
+            sep_a[:] = sep
+            held = True
+        steps += 1
+    return st[0], ends + steps, fa, held
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _onset(
-    ax: Any, th0: Any, fz: Any, has_fz: Any, tab: Any, tol: Any, out: Any, evals: Any
+    ax: Any, th0: Any, fz: Any, has_fz: Any, tab: Any, tol: Any, close: Any, out: Any, evals: Any
 ) -> None:  # pragma: no cover - compiled
-    """out[c]: the contact onset s of case c along ``s * th0[c]`` (:mod:`selaxis._onset_rule`:
-    contact-free at out[c], in contact within ``tol`` above), ``evals[c]`` the evaluations of
-    its smallest exact separation; ``tab`` the check's element arrays (ids to flat_tol)."""
+    """out[c]: the contact onset s of case c along ``s * th0[c]`` (:func:`_onset_case`),
+    ``evals[c]`` the evaluations of its smallest exact separation; ``tab`` the check's element
+    arrays (ids to flat_tol)."""
     m_cases, n = ax.shape
     th = np.empty(n)
-    sep = np.empty(tab[12].shape[0])
+    sep, sep_a = np.empty(tab[12].shape[0]), np.empty(tab[12].shape[0])
     scratch = _scratch(n, tab[4].shape[3])  # (the check's work arrays, once for every evaluation)
     for c in range(m_cases):
-        f = fz[c * has_fz]
-        fa = _onset_min(ax[c], th0[c], 0.0, f, has_fz, tab, th, sep, scratch)
-        st = _start(fa, _onset_min(ax[c], th0[c], 1.0, f, has_fz, tab, th, sep, scratch))
-        count = 2
-        while st[4] - st[0] > tol:
-            x = _next(st, tol, count - 2)
-            st = _take(st, x, _onset_min(ax[c], th0[c], x, f, has_fz, tab, th, sep, scratch))
-            count += 1
-        out[c] = st[0]
-        evals[c] = count
+        out[c], evals[c], _, _ = _onset_case(
+            ax[c], th0[c], fz[c * has_fz], has_fz, tab, tol, close, np.nan, th, sep, sep_a, scratch
+        )
 
 
 def onset(
@@ -88,11 +118,13 @@ def onset(
     tables: _contact_jit.CheckTables,
     halvings: int,
     evals: NDArray[np.int64] | None = None,
+    close: float = np.inf,
 ) -> NDArray[np.float64]:
     """The contact onset s (M,) of flat rows ``ax``, ``th0`` (M, N) (frozen rotations ``fz``
     (M, N, 3, 3) or None), to 2**-``halvings``; ``tables`` the element's arrays of the compiled
     check (:func:`selaxis.contact._check_tables`); ``evals`` (M,), if given, receives each case's
-    count of separations evaluated."""
+    count of separations evaluated; ``close`` (mm) the range in which the separations of every
+    pair are evaluated exactly (:func:`_onset_min`: the result does not depend on it)."""
     m_cases = ax.shape[0]
     out = np.zeros(m_cases)
     count = np.zeros(m_cases, dtype=np.int64) if evals is None else evals
@@ -103,7 +135,7 @@ def onset(
     fz_a = tables.no_frozen if fz is None else _operand(fz, np.float64)
     _onset(
         _operand(ax, np.int64), _operand(th0, np.float64), fz_a, has_fz, tuple(tables[:-1]), 2.0**-halvings,
-        out, count,
+        float(close), out, count,
     )  # fmt: skip
     return out
 
@@ -372,17 +404,19 @@ _loaded = False
 
 def ready() -> bool:
     """Whether every compiled piece of the constrained solve of one case is loaded or in its disk
-    cache (so a call loads it instead of compiling it): the compiled SQP loop, the check's kernel,
-    the contact gaps, the flat-strip table, the onset, the step QP, the contact features and the
-    finish of a contact-limited case (:mod:`selaxis._finish_jit`). A yes is remembered (asking
-    for signatures and cache files costs a tenth of a millisecond, and the pieces the loop calls
-    inside it never show signatures of their own)."""
+    cache (so a call loads it instead of compiling it): the single case's onset, loop and finish
+    in one, the compiled SQP loop, the check's kernel, the contact gaps, the flat-strip table,
+    the onset, the step QP, the contact features and the finish of a contact-limited case
+    (:mod:`selaxis._finish_jit`). A yes is remembered (asking for signatures and cache files
+    costs a tenth of a millisecond, and the pieces the loop calls inside it never show
+    signatures of their own)."""
     global _loaded
     if _loaded:
         return True
     from . import _contact_loop_jit, _finish_jit
 
     pieces: tuple[Any, ...] = (
+        _contact_loop_jit._single,
         _contact_loop_jit._solve,
         _finish_jit._finish,
         run_serial,
@@ -438,22 +472,38 @@ def _features(
     table keys, ``Ta``, ``Tb`` (I, 4, 4) their poses, ``rank`` (I,) the tied axis to pick, ``kf``
     the face normals and edges per body, ``tie`` and ``delta`` (mm) the tolerances; into ``ok``,
     ``u``, ``v`` (I, S) and ``kind``, ``fi``, ``fj``, ``sgn``, ``ties`` (I,)."""
+    work = _features_work(V.shape[3], kf, ok.shape[1])
+    _features_into(V, nv, Nr, nn, Ed, ne, par_n, par_e, ka, kb, Ta, Tb, rank, kf, tie, delta, ok, kind, fi,
+                   fj, sgn, u, v, ties, work)  # fmt: skip
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _features_work(k: Any, kf: Any, n_slots: Any) -> Any:  # pragma: no cover - compiled
+    """The work arrays of :func:`_features_into` for bodies of at most ``k`` vertices, ``kf``
+    face normals and edges and ``n_slots`` slots per pair, allocated once per solve instead of
+    once per call (every entry is written before it is read)."""
+    nq = 2 * kf + kf * kf
+    return (
+        np.empty((k, 3)), np.empty((k, 3)), np.empty((nq, 3)), np.empty(nq, dtype=np.bool_),
+        np.empty(nq, dtype=np.int64), np.empty((nq, k)), np.empty((nq, k)), np.empty((kf, 3)),
+        np.empty((kf, 3)), np.empty(2 * nq), np.empty(2 * nq, dtype=np.bool_), np.empty(k), np.empty(k),
+        np.empty(k, dtype=np.bool_), np.empty(k, dtype=np.bool_), np.empty(k * k),
+        np.empty(2 * nq, dtype=np.int64), np.empty(n_slots, dtype=np.int64),
+    )  # fmt: skip
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _features_into(
+    V: Any, nv: Any, Nr: Any, nn: Any, Ed: Any, ne: Any, par_n: Any, par_e: Any, ka: Any, kb: Any,
+    Ta: Any, Tb: Any, rank: Any, kf: Any, tie: Any, delta: Any, ok: Any, kind: Any, fi: Any, fj: Any,
+    sgn: Any, u: Any, v: Any, ties: Any, work: Any,
+) -> None:  # pragma: no cover - compiled  # fmt: skip
+    """:func:`_features` on the work arrays ``work`` (:func:`_features_work`)."""
     rows = ka.shape[0]
     k = V.shape[3]
     n_slots = ok.shape[1]
     nq = 2 * kf + kf * kf
-    xa, xb = np.empty((k, 3)), np.empty((k, 3))
-    axes = np.empty((nq, 3))
-    m_axes = np.zeros(nq, dtype=np.bool_)
-    cls = np.empty(nq, dtype=np.int64)
-    pa, pb = np.empty((nq, k)), np.empty((nq, k))
-    ea, eb = np.empty((kf, 3)), np.empty((kf, 3))
-    neg = np.empty(2 * nq)
-    first = np.empty(2 * nq, dtype=np.bool_)
-    sa, sb = np.empty(k), np.empty(k)
-    near_u, near_v = np.empty(k, dtype=np.bool_), np.empty(k, dtype=np.bool_)
-    score = np.empty(k * k)
-    tied, o2 = np.empty(2 * nq, dtype=np.int64), np.empty(n_slots, dtype=np.int64)
+    xa, xb, axes, m_axes, cls, pa, pb, ea, eb, neg, first, sa, sb, near_u, near_v, score, tied, o2 = work
     for r in range(rows):
         a, a0, a1 = ka[r, 0], ka[r, 1], ka[r, 2]
         b, b0, b1 = kb[r, 0], kb[r, 1], kb[r, 2]

@@ -27,6 +27,7 @@ from ._contact_points import (
     _CHOICES,
     _FD,
     _NEAR,
+    _RANGE,
     _SLOTS,
     _contact_features,
     _parallel,
@@ -34,7 +35,7 @@ from ._contact_points import (
     face_edge_slots,
     fd_steps,
 )
-from ._joint import JointProblem, JointSolution
+from ._joint import LIMIT_TOL, JointProblem, JointSolution
 from ._kernel import check_backend
 from ._lazy import module
 from .contact import (
@@ -107,7 +108,8 @@ def _onset(
     r = theta0.shape[0]
     if kind == "compiled":
         rot = None if fz is None else np.broadcast_to(fz.rotations, ax.shape + (3, 3))
-        return module(_SOLVE_JIT).onset(ax, theta0, rot, _check_tables(element), _ONSET_HALVINGS)
+        close = _RANGE * element.length  # (the loop's exact range: the result does not depend on it)
+        return module(_SOLVE_JIT).onset(ax, theta0, rot, _check_tables(element), _ONSET_HALVINGS, close=close)
     tol = 2.0**-_ONSET_HALVINGS
 
     def smallest(rows: NDArray[np.intp], s: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -1084,10 +1086,11 @@ class _SingleTables:
     """What the contact solve of one case from the flat reference reads of its element, built
     once per element and span model (:func:`_single_tables`): the flat reference's span model
     (N, C+1, m) and limits (N, C+1), the joint stiffness table, the compiled check's tables and
-    the loop's constants (:func:`_compiled_loop`'s arguments that do not depend on the case),
-    the compiled finish's (:func:`selaxis._finish_jit.finish`: the chain's tables, the pairs and
-    the touching tolerance), and the rows of those tables of the axes and pulled tendons met so
-    far (:func:`_single_rows`)."""
+    the loop's constants (:func:`_compiled_loop`'s arguments that do not depend on the case,
+    the check's tables as the compiled loop takes them), the compiled finish's
+    (:func:`selaxis._finish_jit.finish`: the chain's tables, the pairs and the touching
+    tolerance), and the rows of those tables of the axes and pulled tendons met so far
+    (:func:`_single_rows`)."""
 
     rows: NDArray[np.intp]  # (N,) 0 .. N-1
     model: Any  # selaxis.tendons.SpanModel, (N, C+1, m)
@@ -1095,6 +1098,7 @@ class _SingleTables:
     upper: NDArray[np.float64]
     stiffness: NDArray[np.float64]
     tables: Any  # selaxis._contact_jit.CheckTables
+    operands: tuple[Any, ...]  # tables[:-1]
     fits: bool  # _loop_fits(tables)
     parallel: tuple[NDArray[np.int64], NDArray[np.int64]]
     kf: int
@@ -1111,8 +1115,9 @@ class _SingleTables:
 class _SingleRows:
     """One axis selection's rows of :class:`_SingleTables` with the tendons ``order`` (the pulled
     ones, the busiest first: JointProblem.build's columns): stiffness, limits, line ids (N,),
-    the span constants (8, N, K) in :data:`selaxis._finish_jit.CONSTANTS`' order and those the
-    compiled loop reads, views of them in its order (:func:`_compiled_loop`)."""
+    the span constants (8, N, K) in :data:`selaxis._finish_jit.CONSTANTS`' order, and the
+    smallest exact separation of the flat strip with these axes (the contact onset's f(0),
+    :func:`selaxis._contact_loop_jit.single`; NaN until the first call has it)."""
 
     order: NDArray[np.intp]
     k: NDArray[np.float64]
@@ -1120,7 +1125,7 @@ class _SingleRows:
     upper: NDArray[np.float64]
     gax: NDArray[np.int64]
     cst: NDArray[np.float64]
-    constants: tuple[NDArray[np.float64], ...]  # d2min, rho, delta, chord_flat, wrap_p, wrap_q, z
+    f0: NDArray[np.float64]  # (1,)
 
 
 #: The element, span model and tables of the last call of :func:`_single_tables` (found by
@@ -1140,7 +1145,7 @@ def _single_tables(element: Element, convex: str) -> _SingleTables:
     tb = _check_tables(element)
     single = _SingleTables(
         np.arange(n), _reference_table(element, convex).model, _reference_table(element, "arc").lower,
-        _reference_table(element, "arc").upper, element.stiffness_table, tb, _loop_fits(tb),
+        _reference_table(element, "arc").upper, element.stiffness_table, tb, tuple(tb[:-1]), _loop_fits(tb),
         _parallel(element), face_edge_slots(tb.nn, tb.ne), fd_steps(n), np.zeros(n), CONVEX_CODES[convex],
         _chain_tables(element), _all_pairs(n + 1), touching_tol(element), {},
     )  # fmt: skip
@@ -1174,14 +1179,54 @@ def _single_rows(st: _SingleTables, ax: NDArray[np.int64], forces: NDArray[np.fl
     cst = np.empty((len(CONSTANTS), n, order.size))
     for i, name in enumerate(CONSTANTS):
         cst[i] = ref.z[order] if name == "z" else getattr(ref, name)[idx][:, order]
-    constants = tuple(cst[CONSTANTS.index(name)] for name in ("d2min", "rho", "delta", "chord_flat", "wrap_p",
-                                                              "wrap_q", "z"))  # fmt: skip
     rows = _SingleRows(order, st.stiffness[idx], st.lower[idx], st.upper[idx], st.tables.ids[idx], cst,
-                       constants)  # fmt: skip
+                       np.full(1, np.nan))  # fmt: skip
     if len(st.met) >= 512:
         st.met.clear()
     st.met[key] = rows
     return rows
+
+
+def _single_operands(
+    st: _SingleTables, rows: _SingleRows, ax: NDArray[np.int64], theta0: NDArray[np.float64],
+    forces: NDArray[np.float64], tol: float,
+) -> tuple[Any, ...]:  # fmt: skip
+    """The operands of :func:`selaxis._contact_loop_jit.single` for one case (axes ``ax`` (N,),
+    C-contiguous int64, its rows ``rows``, paper-model angles ``theta0`` and ``forces``)."""
+    f = np.empty((ax.shape[0], rows.order.size))  # (a new array, as the loop's operands must be)
+    f[:] = forces[rows.order]
+    return (
+        ax, rows.gax, np.array(theta0, dtype=np.float64), rows.lower, rows.upper, rows.k, f, rows.cst,
+        st.code, st.zeros, st.operands, st.parallel, st.kf, st.steps, _FD, tol, MAX_ITER, _KKT_RTOL, _SLOTS,
+        _CHOICES, 2.0**-_ONSET_HALVINGS, rows.f0, st.chain, LIMIT_TOL, st.touch_tol,
+    )  # fmt: skip
+
+
+def _prepare_single(element: Element, convex: str) -> None:
+    """Compile :func:`selaxis._contact_loop_jit.single` (announced, once) where it is neither
+    loaded nor in its disk cache, without running it: the batched contact solve from the flat
+    reference compiles its pieces (the loop, the finish) when it first runs compiled, and so
+    that the single calls of the same kind take the compiled path after it (as
+    :func:`solve_kind` sees them ready), it compiles theirs with them."""
+    import numba
+
+    L = module(_LOOP_JIT)
+    if L._single.signatures:
+        return
+    try:
+        if os.path.exists(L._single._cache._cache_file._index_path):
+            return
+    except AttributeError:  # another Numba's internals: compile it
+        pass
+    st = _single_tables(element, convex)
+    if not st.fits:
+        return
+    n, m = element.n_segments, element.n_tendons
+    ax, ones = np.zeros(n, dtype=np.int64), np.ones(m)
+    rows = _single_rows(st, ax, ones)
+    ops = _single_operands(st, rows, ax, np.zeros(n), ones, 1.0)  # (only their types count)
+    L.announce(L._single, 4, "the contact solve")
+    L._single.compile(tuple(numba.typeof(x) for x in ops))
 
 
 def single_contact(
@@ -1191,9 +1236,10 @@ def single_contact(
     """The contact-limited equilibrium of one case from the flat reference whose paper-model
     equilibrium ``theta0`` (N,) (``its0`` iterations) interpenetrates, as the fields of its
     Equilibrium: what :func:`statics_contact` and forward statics' finish make of it, the same
-    bits, built straight from the element's tables (no joint problem, no batch machinery)
-    around the compiled onset, SQP loop and finish (:func:`selaxis._finish_jit.finish`, which
-    the batched path's finish of such cases calls too: :func:`compiled_finish`). None where that
+    bits, built straight from the element's tables (no joint problem, no batch machinery):
+    the compiled onset, SQP loop and finish in one call (:func:`selaxis._contact_loop_jit.single`:
+    the functions the batched path calls one after the other, :func:`_onset`,
+    :func:`_compiled_loop` and :func:`compiled_finish`). None where that
     path does not finish the case alone (the solve is not compiled, the backend is "numpy",
     whose results come from NumPy's expressions throughout, the loop hands the case back to the
     NumPy loop or stops unconverged, anything not finite): the caller then takes the batched
@@ -1201,56 +1247,41 @@ def single_contact(
     n = element.n_segments
     if not finishes_compiled(backend, 1, n):
         return None  # (before the imports below: they load Numba)
-    L, F = module(_LOOP_JIT), module(_FINISH_JIT)
+    L = module(_LOOP_JIT)
     st = _single_tables(element, convex)
     if not st.fits:
         return None
-    tb = st.tables
     ax = np.ascontiguousarray(ax, dtype=np.int64)
     rows = _single_rows(st, ax, forces)
-    k, lower, upper = rows.k, rows.lower, rows.upper
-    f = np.empty((n, rows.order.size))  # (a new array, as the loop's operands must be)
-    f[:] = forces[rows.order]
-    ax_1, th0_1 = ax[None], np.array(theta0, dtype=np.float64)[None]
-    s = _onset(element, ax_1, th0_1, None, "compiled")
-    sep = np.empty((1, st.pairs.shape[0]))
-    th, _, _, its, res, status = L.solve(
-        ax_1, rows.gax[None], s[:, None] * th0_1, lower[None], upper[None], None,
-        (k, f, *rows.constants, st.zeros, st.zeros, st.code), tb, st.parallel, st.kf, st.chain[3], st.steps,
-        _FD, tol, MAX_ITER, _KKT_RTOL, _SLOTS, _CHOICES, sep, True,
-    )  # fmt: skip
-    theta, residual = th[0], float(res[0])
+    # The onset, the SQP loop and forward statics' finish (the energy from the right-hand spans,
+    # the joints on their limits, the tip, the touching pairs from the exact separations, the
+    # same as the check's wherever they touch) in one compiled call.
+    out = L.single(*_single_operands(st, rows, ax, theta0, forces, tol))
+    theta, its, res, status, energy, at_limit, margin, through, solid, tip, touching = out
     # (a sum is finite only where every term is: Python's sum of floats, quicker on a short row)
-    if status[0] != L.CONVERGED or not math.isfinite(residual + sum(theta.tolist())):
+    if status != L.CONVERGED or not math.isfinite(res + sum(theta.tolist())):
         return None
-    # Forward statics' finish: the energy from the right-hand spans, the joints on their limits,
-    # the tip, the touching pairs from the exact separations (the same as the check's wherever
-    # they touch).
-    energy, at_limit, margin, through, solid, tip, touching = F.finish(
-        ax_1, th, k, f, rows.cst, st.code, lower, upper, st.chain, (sep, st.pairs, st.touch_tol)
-    )
     if not math.isfinite(sum(tip.reshape(-1).tolist())):
         return None
-    assert touching is not None
     # (a single case's scalars are 0-d arrays, as the batched path's merge leaves them)
     return {
         "theta": theta,
         "forces": forces.copy(),
         "axes": ax.copy(),
         "converged": np.ones((), dtype=bool),
-        "iterations": np.asarray(its0 + its[0], dtype=np.int64).reshape(()),
-        "residual": res.reshape(()),
+        "iterations": np.asarray(its0 + its, dtype=np.int64).reshape(()),
+        "residual": np.asarray(res, dtype=np.float64).reshape(()),
         "stable": np.ones((), dtype=bool),
-        "at_limit": at_limit[0],
-        "lower": lower.copy(),
-        "upper": upper.copy(),
-        "limit_margin": margin[0],
-        "energy": energy.reshape(()),
-        "tip": tip[0],
+        "at_limit": at_limit,
+        "lower": rows.lower.copy(),
+        "upper": rows.upper.copy(),
+        "limit_margin": margin,
+        "energy": np.asarray(energy, dtype=np.float64).reshape(()),
+        "tip": tip,
         "method": "energy",
-        "chord_through_fold": through[0],
-        "solid_beyond_validity": solid[0],
-        "touching": touching[0],
+        "chord_through_fold": through,
+        "solid_beyond_validity": solid,
+        "touching": touching,
     }
 
 
@@ -1292,6 +1323,7 @@ def compiled_finish(
 
     r, n = theta.shape
     m = prob.model
+    _prepare_single(element, m.convex)
     f = np.array(prob.f, dtype=np.float64)  # (copies: C-contiguous and writeable, as the single call's)
     cst = np.empty((len(CONSTANTS),) + f.shape)
     for i, name in enumerate(CONSTANTS):
