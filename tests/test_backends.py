@@ -242,6 +242,28 @@ def test_backend_is_checked_and_read_from_the_environment(element, monkeypatch):
     np.testing.assert_array_equal(forward_statics(element, [1, 2, 3], [1.0, 0.0]).theta, ref.theta)
 
 
+def test_the_environment_variable_is_read_afresh_at_every_call(monkeypatch):
+    """``$SELAXIS_BACKEND`` as os.environ has it at each call: set, changed, removed, set to the
+    empty string; and where os.environ is replaced by another mapping, that mapping's value."""
+    import os
+
+    from selaxis._kernel import environ_backend
+
+    monkeypatch.delenv("SELAXIS_BACKEND", raising=False)
+    assert environ_backend() == "auto"
+    for value in ("numpy", "compiled", "", "gpu"):
+        monkeypatch.setenv("SELAXIS_BACKEND", value)
+        assert environ_backend() == value == os.environ.get("SELAXIS_BACKEND")
+    os.environ["SELAXIS_BACKEND"] = "numpy"  # (monkeypatch restores the variable afterwards)
+    assert environ_backend() == "numpy"
+    del os.environ["SELAXIS_BACKEND"]
+    assert environ_backend() == "auto"
+    monkeypatch.setattr(os, "environ", {"SELAXIS_BACKEND": "compiled"})
+    assert environ_backend() == "compiled"
+    monkeypatch.setattr(os, "environ", {})
+    assert environ_backend() == "auto"
+
+
 def test_small_cases_and_the_cli_never_import_the_compiler():
     code = (
         "import sys, selaxis; el = selaxis.Element.uniform(3);"

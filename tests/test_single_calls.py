@@ -87,6 +87,43 @@ def test_a_single_call_is_the_same_result_on_either_path(loaded, element, monkey
         np.testing.assert_allclose(comp.theta, ref.theta, rtol=0, atol=1e-12)
 
 
+def test_one_case_of_any_plain_container_is_the_same_result_and_the_same_errors(loaded, element):
+    """A single case given as a list, a tuple, an array of any integer (axes) or real (forces)
+    dtype, a strided or read-only view, or a masked array: the same Equilibrium, bit for bit, with
+    arrays of its own (int64 axes, float64 forces, not the caller's); bad values in any of them
+    raise the full checks' InputError naming the argument."""
+    ax, f = [1, 2, 3], [4.0, 0.5]
+    strided = np.zeros(6)
+    strided[::2] = [4.0, 0.5, 0.0]
+    read_only = np.array(f)
+    read_only.setflags(write=False)
+    axes_forms = [tuple(ax), np.array(ax, dtype=np.int32), np.array(ax, dtype=np.uint8),
+                  np.array(ax)[::-1][::-1], np.ma.array(ax), [np.int16(a) for a in ax]]  # fmt: skip
+    force_forms = [tuple(f), np.array(f, dtype=np.float32), np.array([4, 0]), strided[:4:2], read_only,
+                   np.ma.array(f), [np.float32(x) for x in f]]  # fmt: skip
+    for a_in in [ax, *axes_forms]:
+        for f_in in [f, *force_forms]:
+            one = forward_statics(element, a_in, f_in, strict=False)
+            want = forward_statics(element, ax, [float(x) for x in f_in], strict=False)
+            for fl in dataclasses.fields(one):
+                a, b = getattr(one, fl.name), getattr(want, fl.name)
+                assert type(a) is type(b) and np.array_equal(a, b), fl.name
+            assert one.axes.dtype == np.int64 and one.forces.dtype == np.float64
+            assert not np.shares_memory(one.axes, a_in) and not np.shares_memory(one.forces, f_in)
+            assert one.axes.flags.c_contiguous and one.forces.flags.c_contiguous
+    bad_axes = [[1, 2, 4], [-1, 2, 3], [1, 2], [1, 2, 3, 1], np.array([1, 2, 4])]
+    bad_axes += [np.array([1, 2, 4], np.int8), np.array([1.5, 2, 3]), np.array([-1, 2, 3], np.int16)]
+    for bad in bad_axes:
+        with pytest.raises(sx.InputError, match="axes"):
+            forward_statics(element, bad, f)
+    bad_forces = [[-1.0, 0.0], [np.nan, 0.0], [np.inf, 0.0], [2e6, 0.0], [1.0], np.array([np.nan, 0.0]),
+                  np.array([-1.0, 0.0], np.float32), np.array([2e6, 0.0]), np.array([True, False]),
+                  np.array([1j, 0])]  # fmt: skip
+    for bad in bad_forces:
+        with pytest.raises(sx.InputError, match="forces"):
+            forward_statics(element, ax, bad)
+
+
 def test_the_single_case_rule(loaded, monkeypatch):
     assert _kernel.choose_single("auto", 3) == "compiled"  # loaded by the fixture
     assert _kernel.choose_single("numpy", 3) == "numpy"

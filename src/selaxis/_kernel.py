@@ -38,13 +38,41 @@ _jit: Any = None
 
 
 def check_backend(backend: str | None) -> str:
-    """The backend asked for: the argument, else ``$SELAXIS_BACKEND``, else "auto"."""
+    """The backend asked for: the argument, else ``$SELAXIS_BACKEND`` (read at every call,
+    :func:`environ_backend`), else "auto"."""
     name = "backend"
     if backend is None:
-        backend, name = os.environ.get("SELAXIS_BACKEND", "auto"), "SELAXIS_BACKEND"
+        backend, name = environ_backend(), "SELAXIS_BACKEND"
     if backend not in BACKENDS:
         raise InputError(f"{name} must be one of {', '.join(map(repr, BACKENDS))}, got {backend!r}")
     return backend
+
+
+def _environ_storage(name: str) -> tuple[dict[Any, Any] | None, Any]:
+    """``os.environ``'s own storage (a dict of encoded names to encoded values: CPython's
+    os._Environ since Python 3.2) and ``name`` encoded as its key; (None, None) where
+    os.environ is another kind of mapping (then :func:`environ_backend` asks it alone)."""
+    data, encode = getattr(os.environ, "_data", None), getattr(os.environ, "encodekey", None)
+    if type(data) is not dict or not callable(encode):
+        return None, None
+    return data, encode(name)
+
+
+#: ``os.environ`` as this module found it, its storage and the variable's key there.
+_ENVIRON = os.environ
+_ENVIRON_DATA, _BACKEND_KEY = _environ_storage("SELAXIS_BACKEND")
+
+
+def environ_backend() -> str:
+    """``$SELAXIS_BACKEND``, else "auto", read afresh at every call (a change between two calls,
+    by ``os.environ[...] = ...`` or a test's ``monkeypatch.setenv``, is obeyed by the next).
+    Where the variable is not set, ``os.environ.get`` raises and catches two KeyErrors, 0.7 us,
+    a twentieth of a default single call; so whether it is set is asked of os.environ's own
+    storage (one dict lookup, where ``os.environ`` is still the mapping found at import), and a
+    set variable is read through ``os.environ`` itself: the same value either way."""
+    if _ENVIRON_DATA is not None and os.environ is _ENVIRON and _BACKEND_KEY not in _ENVIRON_DATA:
+        return "auto"
+    return os.environ.get("SELAXIS_BACKEND", "auto")
 
 
 def compiled_available() -> bool:
@@ -356,23 +384,23 @@ def solve_one(
     announced), the case is solved and checked in that one call, and the row is followed by its
     verdict and the pairs' phi (:func:`selaxis._single_jit.extra_width` values); otherwise (and
     without ``check``) the row alone, and the caller checks the shape itself."""
-    tab, n, m, c1, model = _one_operands(element, convex)
+    tab, n, m, c1, model, width = _one_operands(element, convex)
     # (the compiled entry points below take these types unchecked: anything else, the dispatcher)
     plain = axes.dtype is _INT64 and forces.dtype is _FLOAT64
     if check is not None:
         fused = _checked_kernel(check)
         if fused is not None:
             one = module(_CONTACT)._one_check(element)
-            out = np.empty(out_width(n) + 1 + one.pairs)
+            out = np.empty(width + 1 + one.pairs)
             if not plain:
                 fused = module(_SINGLE_JIT).solve_checked
-            fused(tab, n, m, c1, axes, forces, float(tol), int(max_iter), 8, model, one.floats, one.ints, out)
+            fused(tab, n, m, c1, axes, forces, tol, max_iter, 8, model, one.floats, one.ints, out)
             return out
-    out = np.empty(out_width(n))
+    out = np.empty(width)
     serial = _serial_entry if plain else None
     if serial is None:
         serial = _serial_kernel()
-    serial(tab, n, m, c1, axes, forces, float(tol), int(max_iter), 8, model, out)
+    serial(tab, n, m, c1, axes, forces, tol, max_iter, 8, model, out)
     return out
 
 
@@ -470,15 +498,18 @@ def _load_checked() -> None:
     _load_from_cache(lambda: module(_SINGLE_JIT).solve_checked, run)
 
 
-def _one_operands(element: Element, convex: str) -> tuple[NDArray[np.float64], int, int, int, int]:
-    """The element's packed table (:func:`flat_table`), N, m, C + 1 and the convex model's code,
-    kept with the element per convex model (as :func:`flat_table`)."""
-    cache = element.__dict__.setdefault("_one_operands", {})
+def _one_operands(element: Element, convex: str) -> tuple[NDArray[np.float64], int, int, int, int, int]:
+    """The element's packed table (:func:`flat_table`), N, m, C + 1, the convex model's code and
+    the output row's width (:func:`selaxis._rows.out_width`), kept with the element per convex
+    model (as :func:`flat_table`)."""
+    cache = element.__dict__.get("_one_operands")
+    if cache is None:
+        cache = element.__dict__["_one_operands"] = {}
     ops = cache.get(convex)
     if ops is None:
-        tab = flat_table(element, convex)
-        ops = cache[convex] = (tab, element.n_segments, element.n_tendons, element.stiffness_table.shape[1],
-                               MODEL_CODES[convex])  # fmt: skip
+        n, c1 = element.stiffness_table.shape
+        ops = cache[convex] = (flat_table(element, convex), n, element.n_tendons, c1, MODEL_CODES[convex],
+                               out_width(n))  # fmt: skip
     return ops  # type: ignore[no-any-return]
 
 

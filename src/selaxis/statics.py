@@ -285,35 +285,58 @@ def _one_case(element: Element, axes: object, forces: object) -> tuple[list[int]
     Python lists, when they pass every check of ``as_axes`` and ``as_forces``; None otherwise,
     and the full checks then run (and raise where they should). Microseconds, not the tens of
     microseconds of the array checks."""
-    if isinstance(axes, np.ndarray):
-        if axes.ndim != 1 or axes.dtype.kind not in "iu":
+    ax = _plain_ints(axes, _candidates(element))
+    if ax is None:
+        return None
+    f = _plain_reals(forces, element.n_tendons, 0.0, FORCE_LIMIT_N)
+    return None if f is None else (ax, f)
+
+
+def _plain_ints(values: object, high: tuple[int, ...]) -> list[int] | None:
+    """``values`` as a list of Python ints when it is a 1-D list, tuple or integer array of
+    ``len(high)`` integers (not booleans), each ``0 <= values[i] <= high[i]``; None otherwise
+    (the full checks then run)."""
+    if type(values) is np.ndarray:  # (a plain array: its tolist() holds Python ints only)
+        if values.ndim != 1 or values.dtype.kind not in "iu":
             return None
-        axes = axes.tolist()
-    if not isinstance(axes, (list, tuple)):
+        ints = values.tolist()
+        if len(ints) != len(high):
+            return None
+        for a, c in zip(ints, high, strict=True):
+            if not 0 <= a <= c:
+                return None
+        return ints  # type: ignore[no-any-return]
+    if isinstance(values, np.ndarray):  # (a subclass: a masked array's tolist() holds None)
+        values = values.tolist() if values.ndim == 1 and values.dtype.kind in "iu" else None
+    if not isinstance(values, (list, tuple)) or len(values) != len(high):
         return None
-    cand = _candidates(element)
-    if len(axes) != len(cand):
-        return None
-    ax = []
-    for a, c in zip(axes, cand, strict=True):
+    out = []
+    for a, c in zip(values, high, strict=True):
         if type(a) is not int:  # (not bool: a bool's type is bool)
             if not isinstance(a, np.integer):
                 return None
             a = int(a)
         if not 0 <= a <= c:
             return None
-        ax.append(a)
-    f = _plain_reals(forces, element.n_tendons, 0.0, FORCE_LIMIT_N)
-    return None if f is None else (ax, f)
+        out.append(a)
+    return out
 
 
 def _plain_reals(values: object, n: int, low: float, high: float) -> list[float] | None:
     """``values`` as a list of n Python floats when it is a 1-D list, tuple or real array of n
     real numbers, each finite and within [low, high]; None otherwise (the full checks then run)."""
-    if isinstance(values, np.ndarray):
-        if values.ndim != 1 or values.dtype.kind not in "iuf":
+    if type(values) is np.ndarray and values.dtype.kind == "f":  # (tolist(): Python floats only)
+        if values.ndim != 1:
             return None
-        values = values.tolist()
+        reals = values.tolist()
+        if len(reals) != n:
+            return None
+        for x in reals:
+            if not (low <= x <= high and math.isfinite(x)):  # also refuses NaN
+                return None
+        return reals  # type: ignore[no-any-return]
+    if isinstance(values, np.ndarray):
+        values = values.tolist() if values.ndim == 1 and values.dtype.kind in "iuf" else None
     if not isinstance(values, (list, tuple)) or len(values) != n:
         return None
     out = []
@@ -326,6 +349,15 @@ def _plain_reals(values: object, n: int, low: float, high: float) -> list[float]
             return None
         out.append(x)
     return out
+
+
+def _own_array(values: object, plain: list[Any], dtype: type) -> NDArray[Any]:
+    """A new C-contiguous array of ``dtype`` holding ``plain``, the checked values of ``values``
+    (:func:`_plain_ints`, :func:`_plain_reals`): the result's own, shared with no caller; a cast
+    copy where ``values`` is a plain array (the same values: the check read them from it)."""
+    if type(values) is np.ndarray:
+        return values.astype(dtype)
+    return np.array(plain, dtype=dtype)
 
 
 def _flat_fused(
@@ -341,17 +373,15 @@ def _flat_fused(
 ) -> Equilibrium | None:
     """Forward statics from the flat reference by the fused row code (tables to tip pose in one
     pass, no joint-problem build: :func:`selaxis._rows.flat_case`), compiled for the batches the
-    backend gives to the kernel; one small case in plain Python or on the compiled serial kernel
-    where it is loaded (:func:`selaxis._kernel.choose_single`, the same bits); None where the backend
-    chosen is NumPy (or plain Python's math refused absurd values), and the caller solves. With
-    ``check``, one case's shape is checked for self-contact too: ``touching`` filled in where no
-    bodies interpenetrate (None where some do: the caller solves it with contact, unchecked)."""
+    backend gives to the kernel, in plain Python for a few rows; None where the backend chosen is
+    NumPy (or plain Python's math refused absurd values), and the caller solves. (One plain case
+    takes :func:`_flat_one` instead.) With ``check``, one case's shape (of inputs
+    :func:`_one_case` does not take) is checked for self-contact too: ``touching`` filled in
+    where no bodies interpenetrate (None where some do: the caller solves it with contact,
+    unchecked)."""
     if not isinstance(element, Element):
         return None
     n, m = element.n_segments, element.n_tendons
-    one = _one_case(element, axes, forces) if convex in _kernel.MODEL_CODES else None
-    if one is not None:
-        return _flat_one(element, one, convex, wanted, tol, max_iter or 200, strict, check)
     ax = as_axes(element, axes)
     f = as_forces(forces, m)
     _check_convex(convex)
@@ -384,6 +414,8 @@ def _flat_fused(
 
 def _flat_one(
     element: Element,
+    axes: object,
+    forces: object,
     case: tuple[list[int], list[float]],
     convex: ConvexModel,
     wanted: str,
@@ -392,17 +424,18 @@ def _flat_one(
     strict: bool,
     check: bool,
 ) -> Equilibrium | None:
-    """:func:`_flat_fused` for one plain case (:func:`_one_case`'s lists): the fused row code in
-    plain Python or on the compiled serial kernel (:func:`selaxis._kernel.choose_single`), the
-    shape checked for self-contact with ``check`` (:func:`selaxis.contact.touching_apart`), and
-    the Equilibrium built from the output row without the batch machinery (:func:`_one_result`)."""
-    n = element.n_segments
+    """:func:`_flat_fused` for one plain case ``axes``, ``forces`` (``case``: :func:`_one_case`'s
+    lists of their values): the fused row code in plain Python or on the compiled serial kernel
+    where it is loaded (:func:`selaxis._kernel.choose_single`, the same bits), the shape checked
+    for self-contact with ``check``
+    (:func:`selaxis.contact.touching_apart`), and the Equilibrium built from the output row
+    without the batch machinery (:func:`_one_result`)."""
+    ax_l, f_l = case
+    n = len(ax_l)
     kind = _kernel.choose_single(wanted, n)
     if kind == "numpy":
         return None
-    ax_l, f_l = case
-    ax_b, f_b = np.array(ax_l, dtype=np.int64), np.array(f_l)
-    check_kind = verdict_kind(wanted, 1) if check else None
+    ax_b, f_b = _own_array(axes, ax_l, np.int64), _own_array(forces, f_l, np.float64)
     if kind == "python":
         out = _kernel.solve_flat(element, convex, ax_l, f_l, tol, max_iter, "python")
         if out is None:
@@ -413,7 +446,7 @@ def _flat_one(
         row = _kernel.solve_one(element, convex, ax_b, f_b, tol, max_iter, wanted if check else None)
     width = 7 * n + 21  # (_rows.out_width)
     if row.shape[0] > width:  # the compiled call checked the shape too (selaxis._single_jit)
-        verdict = row[width]
+        verdict = row.item(width)  # (a Python float: quicker to compare than NumPy's scalar)
         if verdict == APART:
             return _one_result(row, ax_b, f_b, n, strict, np.zeros((n + 1, n + 1), dtype=bool))
         if verdict == INTERPENETRATING:
@@ -428,7 +461,7 @@ def _flat_one(
     # (Python's sum of floats: no overflow warning, and quicker than NumPy's on a row this short)
     elif not math.isfinite(sum(row.tolist())):
         _check_finite(row)  # before the contact check reads the angles
-    touching = touching_apart(element, ax_b, row[:n], check_kind) if check_kind is not None else None
+    touching = touching_apart(element, ax_b, row[:n], verdict_kind(wanted, 1)) if check else None
     return _one_result(row, ax_b, f_b, n, strict, touching)
 
 
@@ -449,33 +482,52 @@ def _one_result(
     flag = row[n : c + 4].astype(bool)
     if strict and not flag[6 * n + 1]:
         _check_converged(flag[6 * n + 1, ...], strict, "energy")
-    return _bare_equilibrium(
-        theta=row[:n],
-        forces=forces,
-        axes=axes,
-        converged=flag[6 * n + 1, ...],  # a 0-d array, as batched
-        iterations=np.int64(int(row[c])),  # a scalar, as batched
-        residual=row[c + 2],
-        stable=flag[6 * n + 3, ...],
-        at_limit=flag[:n],
-        lower=row[2 * n : 3 * n],
-        upper=row[3 * n : 4 * n],
-        limit_margin=row[4 * n : c - 2 * n],
-        energy=row[c + 4],
-        tip=row[c + 5 : c + 21].reshape(4, 4),
-        method="energy",
-        chord_through_fold=flag[4 * n : 5 * n],
-        solid_beyond_validity=flag[5 * n : 6 * n],
-        touching=touching,
+    return _equilibrium_of(
+        {
+            "theta": row[:n],
+            "forces": forces,
+            "axes": axes,
+            "converged": flag[6 * n + 1, ...],  # a 0-d array, as batched
+            "iterations": _iterations(row[c]),  # a scalar, as batched
+            "residual": row[c + 2],
+            "stable": flag[6 * n + 3, ...],
+            "at_limit": flag[:n],
+            "lower": row[2 * n : 3 * n],
+            "upper": row[3 * n : 4 * n],
+            "limit_margin": row[4 * n : c - 2 * n],
+            "energy": row[c + 4],
+            "tip": row[c + 5 : c + 21].reshape(4, 4),
+            "method": "energy",
+            "chord_through_fold": flag[4 * n : 5 * n],
+            "solid_beyond_validity": flag[5 * n : 6 * n],
+            "touching": touching,
+        }
     )
 
 
+#: NumPy's int64 scalars of the iteration counts a single call meets (the default cap 200 and up
+#: to the fixed point's 1000): made once, as a scalar is immutable; 0.2 us less than making one.
+_ITERATIONS = tuple(np.int64(i) for i in range(1001))
+
+
+def _iterations(count: np.float64) -> np.int64:
+    """The int64 scalar of a whole iteration count held as a float (an output row's)."""
+    i = int(count)
+    return _ITERATIONS[i] if 0 <= i <= 1000 else np.int64(i)
+
+
 def _bare_equilibrium(**fields: Any) -> Equilibrium:
+    """:func:`_equilibrium_of` the keyword arguments ``fields``."""
+    return _equilibrium_of(fields)
+
+
+def _equilibrium_of(fields: dict[str, Any]) -> Equilibrium:
     """The Equilibrium of ``fields`` (every one) without the dataclass's ``__init__``: a frozen
     dataclass's sets each field through object.__setattr__ (the Python docs' "tiny performance
     penalty" of frozen=True), some 3 us for these 17 fields, a sixth of a single call.
     Equilibrium has no __post_init__: its instance is the dictionary of its fields (every one,
-    tests/test_statics_single.py), frozen as any other."""
+    tests/test_statics_single.py), frozen as any other. (A dictionary passed as one argument:
+    17 keyword arguments gathered into ``**fields`` cost 0.9 us more.)"""
     result = _new(Equilibrium)
     result.__dict__.update(fields)
     return cast(Equilibrium, result)
@@ -653,7 +705,16 @@ def forward_statics(
     if self_contact:
         check_contact_size(element)
     if g_vec is None and method == "energy" and frozen is None and rest is None:
-        fast = _flat_fused(element, axes, forces, convex, wanted, tol, max_iter, strict, self_contact)
+        # one plain case (1-D lists or arrays: the common call) takes the lean path, any other
+        # the fused batch code
+        plain = isinstance(element, Element) and convex in _kernel.MODEL_CODES
+        one = _one_case(element, axes, forces) if plain else None
+        if one is not None:
+            fast = _flat_one(
+                element, axes, forces, one, convex, wanted, tol, max_iter or 200, strict, self_contact
+            )
+        else:
+            fast = _flat_fused(element, axes, forces, convex, wanted, tol, max_iter, strict, self_contact)
         if fast is not None:
             if not self_contact or fast.touching is not None:  # one case found apart, or no check
                 return fast
@@ -679,7 +740,8 @@ def contact_checked(
     contact, the constrained solve started from their equilibria in ``fast`` (not solved again:
     every fused path, plain Python, the serial and the parallel kernel, gives the same bits, so a
     case gives the same bits alone and in a batch). ``apart_checked``: ``fast`` is one case
-    already found to interpenetrate (:func:`_flat_fused` with ``check``), not checked again."""
+    already found to interpenetrate (:func:`_flat_one` or :func:`_flat_fused` with ``check``), not
+    checked again."""
     if fast.theta.ndim == 1:  # one case: its check alone, then contact
         if not apart_checked:
             touching = touching_apart(element, fast.axes, fast.theta, verdict_kind(backend, 1))
