@@ -522,3 +522,49 @@ def test_the_fused_calls_own_verdict_codes_are_contacts():
 
     for name in ("APART", "TOUCHING", "INTERPENETRATING", "UNCHECKED"):
         assert getattr(_single_jit, name) == getattr(contact, name), name
+    from selaxis import statics
+
+    assert (_single_jit.SOLVED, _single_jit.REFUSED) == (statics._SOLVED, statics._REFUSED)
+    assert len({_single_jit.APART, _single_jit.TOUCHING, _single_jit.INTERPENETRATING, _single_jit.UNCHECKED,
+                _single_jit.SOLVED, _single_jit.REFUSED}) == 6  # fmt: skip
+
+
+def test_the_fused_call_refuses_exactly_the_values_the_plain_checks_refuse(fused):
+    """1-D int64 axes and float64 forces go to the compiled solve-and-check unchecked: it refuses
+    (verdict REFUSED, nothing solved) exactly the cases whose values ``_one_case`` refuses (axes
+    outside 0 to the segment's candidates, forces negative, above the limit or not finite; the
+    bounds themselves and -0.0 taken), and a refused case raises the full checks' InputError."""
+    from selaxis import _single_jit, statics
+    from selaxis._arrays import FORCE_LIMIT_N
+
+    el = sx.Element.uniform(4)
+    el = dataclasses.replace(el, candidates=el.candidates[:2] + (el.candidates[2][:1],) + el.candidates[3:])
+    high = el.n_candidates.tolist()
+    rng = np.random.default_rng(2)
+    specials = [0.0, -0.0, 3.0, FORCE_LIMIT_N, np.nextafter(FORCE_LIMIT_N, np.inf), -1e-300, np.nan, np.inf]
+    refused = taken = 0
+    for _ in range(300):
+        axes = rng.integers(0, np.array(high) + 1)
+        if rng.random() < 0.2:
+            i = rng.integers(el.n_segments)
+            axes[i] = rng.choice([-1, high[i] + 1])
+        m = el.n_tendons
+        forces = rng.choice(specials, m) if rng.random() < 0.5 else rng.uniform(0, 30, m)
+        for check in ("auto", None):
+            row = _kernel.solve_fused(el, "wrap", axes.copy(), forces.copy(), 1e-10, 200, check)
+            verdict = row[_kernel.out_width(el.n_segments)]
+            plain = statics._one_case(el, axes, forces)
+            assert (verdict == _single_jit.REFUSED) == (plain is None), (axes, forces)
+        if plain is None:
+            refused += 1
+            with pytest.raises(sx.InputError, match="axes|forces"):
+                forward_statics(el, axes, forces)
+        else:
+            taken += 1
+            assert verdict == _single_jit.SOLVED
+            one = forward_statics(el, axes, forces, strict=False, self_contact=False)
+            ref = forward_statics(el, axes.tolist(), forces.tolist(), strict=False, self_contact=False)
+            for fl in dataclasses.fields(one):
+                a, b = getattr(one, fl.name), getattr(ref, fl.name)
+                assert type(a) is type(b) and np.array_equal(a, b), fl.name
+    assert refused >= 50 and taken >= 50

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ._arrays import FORCE_LIMIT_N, frozen
 from ._errors import InputError
 from ._joint import JointDiagnosis, JointProblem, JointSolution
 from ._lazy import module
@@ -384,23 +385,71 @@ def solve_one(
     announced), the case is solved and checked in that one call, and the row is followed by its
     verdict and the pairs' phi (:func:`selaxis._single_jit.extra_width` values); otherwise (and
     without ``check``) the row alone, and the caller checks the shape itself."""
-    tab, n, m, c1, model, width = _one_operands(element, convex)
+    tab, n, m, c1, model, width, high = _one_operands(element, convex)
     # (the compiled entry points below take these types unchecked: anything else, the dispatcher)
     plain = axes.dtype is _INT64 and forces.dtype is _FLOAT64
     if check is not None:
         fused = _checked_kernel(check)
         if fused is not None:
-            one = module(_CONTACT)._one_check(element)
-            out = np.empty(width + 1 + one.pairs)
             if not plain:
                 fused = module(_SINGLE_JIT).solve_checked
-            fused(tab, n, m, c1, axes, forces, tol, max_iter, 8, model, one.floats, one.ints, out)
-            return out
+            return _run_checked(fused, element, convex, axes, forces, tol, max_iter, True)
     out = np.empty(width)
     serial = _serial_entry if plain else None
     if serial is None:
         serial = _serial_kernel()
     serial(tab, n, m, c1, axes, forces, tol, max_iter, 8, model, out)
+    return out
+
+
+def solve_fused(
+    element: Element,
+    convex: str,
+    axes: NDArray[np.int64],
+    forces: NDArray[np.float64],
+    tol: float,
+    max_iter: int,
+    check: str | None,
+) -> NDArray[np.float64] | None:
+    """One case whose values are not checked yet (axes (N,) int64 and forces (m,) float64,
+    C-contiguous, the single call's own copies) by the compiled solve-and-check alone: its
+    output row, then the verdict (``selaxis._single_jit.REFUSED`` where a value is one the
+    plain checks refuse: nothing solved) and with ``check`` the pairs' phi, as
+    :func:`solve_one`. ``check``: the backend under which the shape is to be checked too (as
+    :func:`solve_one`'s, through :func:`_checked_kernel`); None: solved only, and only where
+    the solve-and-check is loaded already. None where it is not (nothing ran)."""
+    fused = _checked_kernel(check) if check is not None else _checked
+    if fused is None:
+        return None
+    return _run_checked(fused, element, convex, axes, forces, tol, max_iter, check is not None)
+
+
+#: The check's operands of a call that does not check (the compiled call's types: no tables).
+_NO_FLOATS, _NO_INTS = np.zeros(0), np.zeros(0, dtype=np.int64)
+
+
+def _run_checked(
+    fused: Any,
+    element: Element,
+    convex: str,
+    axes: NDArray[np.int64],
+    forces: NDArray[np.float64],
+    tol: float,
+    max_iter: int,
+    check: bool,
+) -> NDArray[np.float64]:
+    """The compiled solve-and-check ``fused`` (an entry point or the dispatcher) of one case, with
+    the operands kept with the element (:func:`_one_operands`) and, with ``check``, its check's
+    (:func:`selaxis.contact._one_check`); the row, the verdict and the pairs' phi."""
+    tab, n, m, c1, model, width, high = _one_operands(element, convex)
+    if check:
+        one = module(_CONTACT)._one_check(element)
+        floats, ints, pairs = one.floats, one.ints, one.pairs
+    else:
+        floats, ints, pairs = _NO_FLOATS, _NO_INTS, 0
+    out = np.empty(width + 1 + pairs)
+    fused(tab, n, m, c1, high, FORCE_LIMIT_N, axes, forces, tol, max_iter, 8, model, int(check), floats, ints,
+          out)  # fmt: skip
     return out
 
 
@@ -498,18 +547,20 @@ def _load_checked() -> None:
     _load_from_cache(lambda: module(_SINGLE_JIT).solve_checked, run)
 
 
-def _one_operands(element: Element, convex: str) -> tuple[NDArray[np.float64], int, int, int, int, int]:
-    """The element's packed table (:func:`flat_table`), N, m, C + 1, the convex model's code and
-    the output row's width (:func:`selaxis._rows.out_width`), kept with the element per convex
-    model (as :func:`flat_table`)."""
+def _one_operands(element: Element, convex: str) -> tuple[NDArray[np.float64], int, int, int, int, int, Any]:
+    """The element's packed table (:func:`flat_table`), N, m, C + 1, the convex model's code, the
+    output row's width (:func:`selaxis._rows.out_width`) and the candidate counts (N,) int64
+    (read-only, as the table: the compiled calls' one signature), kept with the element per
+    convex model (as :func:`flat_table`)."""
     cache = element.__dict__.get("_one_operands")
     if cache is None:
         cache = element.__dict__["_one_operands"] = {}
     ops = cache.get(convex)
     if ops is None:
         n, c1 = element.stiffness_table.shape
+        high = frozen(np.array(element.n_candidates, dtype=np.int64))
         ops = cache[convex] = (flat_table(element, convex), n, element.n_tendons, c1, MODEL_CODES[convex],
-                               out_width(n))  # fmt: skip
+                               out_width(n), high)  # fmt: skip
     return ops  # type: ignore[no-any-return]
 
 

@@ -1,9 +1,11 @@
 """One case's forward statics from the flat reference and its self-contact check in one compiled
-call (the default single call, :func:`selaxis.forward_statics` with ``self_contact=True``).
+call (the default single call, :func:`selaxis.forward_statics` with ``self_contact=True``; and,
+where this call is loaded, the paper's model's single call, unchecked).
 
-:func:`solve_checked` runs the fused row code of the serial kernel
-(:func:`selaxis._kernel_jit.run_flat_serial`, the same compiled code and so the same bits) and
-then, where every value of its output row is finite, the check of one case
+:func:`solve_checked` tests the case's values as the single call's plain checks do (an array's
+values are not tested in Python: a microsecond less), runs the fused row code of the serial
+kernel (:func:`selaxis._kernel_jit.run_flat_serial`, the same compiled code and so the same
+bits) and then, where every value of its output row is finite, the check of one case
 (:func:`selaxis._contact_jit._case`, non-exact: the operands of
 :func:`selaxis.contact.pair_separations`' compiled call, so the same phi), and gives the verdict
 of :func:`selaxis.contact.touching_apart`: one dispatch instead of two, and the check's tables
@@ -32,6 +34,9 @@ DEPENDS_DIGEST = "fec47bd71e1d20ec"
 #: here because they are compiled in: Numba's cache of this file would keep old values if they
 #: changed elsewhere (tests/test_single_calls.py checks they equal contact's).
 APART, TOUCHING, INTERPENETRATING, UNCHECKED = 0.0, 1.0, 2.0, 3.0
+#: Its verdicts besides: solved, not checked (``check`` 0); an input value the plain checks
+#: refuse (not solved).
+SOLVED, REFUSED = 4.0, 5.0
 
 #: Values at the head of the packed float operand: flat_tol, margin, close, stop, limit, tol.
 FLOAT_HEAD = 6
@@ -40,19 +45,37 @@ INT_HEAD = 8
 
 
 @numba.njit(cache=True, error_model="numpy")
-def solve_checked(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, fchk, ichk, out):  # type: ignore[no-untyped-def]  # pragma: no cover
+def solve_checked(  # type: ignore[no-untyped-def]  # pragma: no cover
+    tab, n, m, c1, high, limit, axes, forces, tol, max_iter, n_grid, model, check, fchk, ichk, out
+):
     """One case (axes (n,), forces (m,)) by :func:`selaxis._kernel_jit.run_flat_serial` into
     ``out[:out_width(n)]``; then its verdict (:data:`selaxis.contact.APART`, ...) into
-    ``out[out_width(n)]`` and the non-exact phi of every pair into the P values after it
-    (:func:`selaxis._contact_jit._case`
-    with the operands unpacked from ``fchk``, ``ichk``: :func:`selaxis.contact._packed_check`)."""
+    ``out[out_width(n)]`` and, with ``check``, the non-exact phi of every pair into the P values
+    after it (:func:`selaxis._contact_jit._case` with the operands unpacked from ``fchk``,
+    ``ichk``: :func:`selaxis.contact._packed_check`); without, the verdict :data:`SOLVED`.
+
+    The values are checked first as :func:`selaxis.statics._one_case` checks them, each axis
+    index within 0 to ``high[i]`` (segment i's candidates) and each force within 0 to ``limit``
+    N (so finite): where one is not, the verdict :data:`REFUSED`, nothing solved (the caller's
+    full checks then say what is wrong)."""
     width = out_width(n)
+    for i in range(n):
+        if axes[i] < 0 or axes[i] > high[i]:
+            out[width] = REFUSED
+            return
+    for j in range(m):
+        if not (forces[j] >= 0.0 and forces[j] <= limit):  # (NaN too)
+            out[width] = REFUSED
+            return
     row = out[:width]
     run_flat_serial(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, row)
     for v in range(width):
         if not np.isfinite(row[v]):
             out[width] = np.nan
             return
+    if check == 0:
+        out[width] = SOLVED
+        return
     nj, c1_, b, c, k, p, has_fz = ichk[0], ichk[1], ichk[2], ichk[3], ichk[4], ichk[5], ichk[6]
     verdict = ichk[7] != 0
     # (one reshape per run of equal shapes: each costs a call of Numba's reshape helper)
@@ -107,5 +130,6 @@ def solve_checked(tab, n, m, c1, axes, forces, tol, max_iter, n_grid, model, fch
 
 
 def extra_width(p: int) -> int:
-    """Values :func:`solve_checked` writes after the output row for P pairs: the verdict, phi."""
+    """Values :func:`solve_checked` writes after the output row for P pairs: the verdict, phi
+    (P = 0 without ``check``)."""
     return 1 + p

@@ -412,11 +412,14 @@ def _flat_fused(
     return _fused_equilibrium(out, ax_b, f_b, batch, n, strict, touching)
 
 
+#: What :func:`_flat_one` answers for inputs that are not one plain case.
+_NOT_PLAIN: Any = object()
+
+
 def _flat_one(
     element: Element,
     axes: object,
     forces: object,
-    case: tuple[list[int], list[float]],
     convex: ConvexModel,
     wanted: str,
     tol: float,
@@ -424,31 +427,81 @@ def _flat_one(
     strict: bool,
     check: bool,
 ) -> Equilibrium | None:
-    """:func:`_flat_fused` for one plain case ``axes``, ``forces`` (``case``: :func:`_one_case`'s
-    lists of their values): the fused row code in plain Python or on the compiled serial kernel
-    where it is loaded (:func:`selaxis._kernel.choose_single`, the same bits), the shape checked
-    for self-contact with ``check``
-    (:func:`selaxis.contact.touching_apart`), and the Equilibrium built from the output row
-    without the batch machinery (:func:`_one_result`)."""
-    ax_l, f_l = case
-    n = len(ax_l)
+    """:func:`_flat_fused` for one plain case (as :func:`_one_case` takes): the fused row code in
+    plain Python or on the compiled serial kernel where it is loaded
+    (:func:`selaxis._kernel.choose_single`, the same bits), the shape checked for self-contact
+    with ``check`` (:func:`selaxis.contact.touching_apart`), and the Equilibrium built from the
+    output row without the batch machinery (:func:`_one_result`); :data:`_NOT_PLAIN` for other
+    inputs (the caller's full checks take them). 1-D int64 axes and float64 forces arrays (the
+    common call) are checked by the compiled solve-and-check itself where it is loaded
+    (:func:`selaxis._kernel.solve_fused`: the values :func:`_one_case` would test, for a
+    microsecond less), each in Python otherwise."""
+    n, m = element.n_segments, element.n_tendons
+    exact = (
+        type(axes) is np.ndarray
+        and type(forces) is np.ndarray
+        and axes.dtype is _INT64
+        and forces.dtype is _FLOAT64
+        and axes.shape == (n,)
+        and forces.shape == (m,)
+    )
+    case = None if exact else _one_case(element, axes, forces)
+    if not exact and case is None:
+        return _NOT_PLAIN
     kind = _kernel.choose_single(wanted, n)
     if kind == "numpy":
         return None
-    ax_b, f_b = _own_array(axes, ax_l, np.int64), _own_array(forces, f_l, np.float64)
+    if exact:  # (the result's own copies: C-contiguous, the caller's arrays stay theirs)
+        ax_b, f_b = cast("NDArray[np.int64]", axes).copy(), cast("NDArray[np.float64]", forces).copy()
+        if kind == "compiled":
+            row = _kernel.solve_fused(element, convex, ax_b, f_b, tol, max_iter, wanted if check else None)
+            if row is not None:
+                if row.item(7 * n + 21) == _REFUSED:
+                    return _NOT_PLAIN
+                return _row_result(element, row, ax_b, f_b, n, strict, check, wanted)
+        case = _one_case(element, axes, forces)  # (where the compiled call is not loaded)
+    if case is None:
+        return _NOT_PLAIN
+    if not exact:
+        ax_b, f_b = _own_array(axes, case[0], np.int64), _own_array(forces, case[1], np.float64)
     if kind == "python":
-        out = _kernel.solve_flat(element, convex, ax_l, f_l, tol, max_iter, "python")
+        out = _kernel.solve_flat(element, convex, case[0], case[1], tol, max_iter, "python")
         if out is None:
             return None
         row = out[0]
     else:  # solved and checked in one compiled call where that call is loaded (or, under
         # "auto", its load from the disk cache started: a loop of single calls gets it too)
         row = _kernel.solve_one(element, convex, ax_b, f_b, tol, max_iter, wanted if check else None)
+    return _row_result(element, row, ax_b, f_b, n, strict, check, wanted)
+
+
+_INT64, _FLOAT64 = np.dtype(np.int64), np.dtype(np.float64)
+#: The verdict of the compiled solve-and-check for values the plain checks refuse
+#: (:data:`selaxis._single_jit.REFUSED`, which a test keeps equal).
+_REFUSED = 5.0
+
+
+def _row_result(
+    element: Element,
+    row: NDArray[np.float64],
+    ax_b: NDArray[np.int64],
+    f_b: NDArray[np.float64],
+    n: int,
+    strict: bool,
+    check: bool,
+    wanted: str,
+) -> Equilibrium:
+    """The Equilibrium of one case's output row (out_width(n),) and, where the compiled
+    solve-and-check ran, its verdict after it: the row tested for non-finite values, the shape
+    checked for self-contact with ``check`` where that call did not (``touching`` None where
+    bodies interpenetrate)."""
     width = 7 * n + 21  # (_rows.out_width)
-    if row.shape[0] > width:  # the compiled call checked the shape too (selaxis._single_jit)
+    if row.shape[0] > width:  # the compiled solve-and-check ran (selaxis._single_jit)
         verdict = row.item(width)  # (a Python float: quicker to compare than NumPy's scalar)
         if verdict == APART:
             return _one_result(row, ax_b, f_b, n, strict, np.zeros((n + 1, n + 1), dtype=bool))
+        if verdict == _SOLVED:  # (not checked: asked not to)
+            return _one_result(row, ax_b, f_b, n, strict, None)
         if verdict == INTERPENETRATING:
             return _one_result(row, ax_b, f_b, n, strict, None)
         if verdict == TOUCHING:
@@ -463,6 +516,10 @@ def _flat_one(
         _check_finite(row)  # before the contact check reads the angles
     touching = touching_apart(element, ax_b, row[:n], verdict_kind(wanted, 1)) if check else None
     return _one_result(row, ax_b, f_b, n, strict, touching)
+
+
+#: The verdict of the compiled solve-and-check asked not to check (:data:`selaxis._single_jit.SOLVED`).
+_SOLVED = 4.0
 
 
 def _one_result(
@@ -707,13 +764,11 @@ def forward_statics(
     if g_vec is None and method == "energy" and frozen is None and rest is None:
         # one plain case (1-D lists or arrays: the common call) takes the lean path, any other
         # the fused batch code
-        plain = isinstance(element, Element) and convex in _kernel.MODEL_CODES
-        one = _one_case(element, axes, forces) if plain else None
-        if one is not None:
-            fast = _flat_one(
-                element, axes, forces, one, convex, wanted, tol, max_iter or 200, strict, self_contact
-            )
-        else:
+        fast = _NOT_PLAIN
+        if isinstance(element, Element) and convex in _kernel.MODEL_CODES:
+            its = max_iter or 200
+            fast = _flat_one(element, axes, forces, convex, wanted, tol, its, strict, self_contact)
+        if fast is _NOT_PLAIN:
             fast = _flat_fused(element, axes, forces, convex, wanted, tol, max_iter, strict, self_contact)
         if fast is not None:
             if not self_contact or fast.touching is not None:  # one case found apart, or no check
