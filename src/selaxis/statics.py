@@ -545,7 +545,7 @@ def _one_result(
             "forces": forces,
             "axes": axes,
             "converged": flag[6 * n + 1, ...],  # a 0-d array, as batched
-            "iterations": _iterations(row[c]),  # a scalar, as batched
+            "iterations": _iterations(row.item(c)),  # a scalar, as batched
             "residual": row[c + 2],
             "stable": flag[6 * n + 3, ...],
             "at_limit": flag[:n],
@@ -567,7 +567,7 @@ def _one_result(
 _ITERATIONS = tuple(np.int64(i) for i in range(1001))
 
 
-def _iterations(count: np.float64) -> np.int64:
+def _iterations(count: float) -> np.int64:
     """The int64 scalar of a whole iteration count held as a float (an output row's)."""
     i = int(count)
     return _ITERATIONS[i] if 0 <= i <= 1000 else np.int64(i)
