@@ -397,3 +397,33 @@ def test_ready_asks_for_every_compiled_piece_a_contact_limited_call_runs(monkeyp
     assert not _contact_solve_jit.ready()
     monkeypatch.setattr(_finish_jit, "_finish", loaded)
     assert _contact_solve_jit.ready()
+
+
+def test_a_compiled_batch_compiles_every_piece_the_single_calls_ask_for(monkeypatch):
+    """The first compiled contact batch compiles, with its own pieces, those a later process's
+    auto single calls need to find in the cache before they take the compiled solve (``ready``):
+    the single call's entry and the step QP and contact features a handed-back case runs.
+    Before, a fresh install's batch left the step QP and the features uncompiled, so every later
+    process's contact-limited single call ran on NumPy pieces (about 100 times slower). Each is
+    compiled for the types its real calls have: the pieces run by a real batch on the NumPy
+    loop with compiled pieces first, the preparation forced after it adds no signature."""
+    import selaxis._contact_solve_jit as J
+    import selaxis._contact_solver as S
+    from selaxis import _contact_loop_jit as L
+
+    el = sx.Element.default()
+    axes, forces = _contact_batch(el, np.random.default_rng(5), 20)
+    with monkeypatch.context() as mp:
+        mp.setattr(S, "_loop_fits", lambda tables: False)  # (the NumPy loop, compiled pieces)
+        eq = sx.forward_statics(el, axes, forces, strict=False, backend="compiled")
+    assert eq.touching.any()
+    i = np.flatnonzero(eq.touching.any((-2, -1)))[0]
+    one = sx.forward_statics(el, axes[i], forces[i], strict=False)
+    pieces = (J._step_qp, J._features, L._single)
+    assert one.touching.any() and all(fn.signatures for fn in pieces)
+    counts = [len(fn.signatures) for fn in pieces]
+    asked = []
+    monkeypatch.setattr(S, "_in_hand", lambda fn: asked.append(fn) or False)  # (as on a fresh install)
+    S._prepare_single(el, "wrap")
+    assert set(map(id, asked)) == set(map(id, pieces))
+    assert [len(fn.signatures) for fn in pieces] == counts

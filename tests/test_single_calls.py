@@ -73,6 +73,12 @@ def test_the_same_bits_on_random_elements(loaded, element, seed, convex):
 def test_a_single_call_is_the_same_result_on_either_path(loaded, element, monkeypatch):
     """Through the public call: the Equilibrium of the plain-Python path is the compiled one's,
     field by field and bit for bit, and both match the NumPy reference."""
+    from selaxis import _contact_solve_jit
+
+    # (the kernel's paths compared: a contact-limited case's constrained solve takes the compiled
+    # kind in all three calls, as where the cache holds its pieces, whatever this process's cache
+    # holds; on a cold one "auto" and "numpy" would take the NumPy pieces, whose round-off differs)
+    monkeypatch.setattr(_contact_solve_jit, "ready", lambda: True)
     axes, forces = _random_cases(element, np.random.default_rng(7), 60)
     for ax, f in zip(axes, forces, strict=True):
         comp = forward_statics(element, ax, f, backend="compiled", strict=False)

@@ -1202,26 +1202,46 @@ def _single_operands(
     )  # fmt: skip
 
 
+def _in_hand(fn: Any) -> bool:
+    """Whether the compiled function ``fn`` is loaded or in its disk cache (another Numba's
+    internals: no)."""
+    if fn.signatures:
+        return True
+    try:
+        return os.path.exists(fn._cache._cache_file._index_path)
+    except AttributeError:
+        return False
+
+
 def _prepare_single(element: Element, convex: str) -> None:
-    """Compile :func:`selaxis._contact_loop_jit.single` (announced, once) where it is neither
-    loaded nor in its disk cache, without running it: the batched contact solve from the flat
-    reference compiles its pieces (the loop, the finish) when it first runs compiled, and so
-    that the single calls of the same kind take the compiled path after it (as
-    :func:`solve_kind` sees them ready), it compiles theirs with them."""
+    """Compile (announced, once) what the single calls of this kind run, where it is neither
+    loaded nor in its disk cache: the batched contact solve from the flat reference compiles
+    its own pieces (the loop, the finish) when it first runs compiled, and so that the single
+    calls take the compiled path after it, also in later processes (as :func:`solve_kind` sees
+    them ready), it compiles theirs with them: :func:`selaxis._contact_loop_jit.single` by its
+    signature, without running it, and the step QP and the contact features that a case the
+    compiled loop hands back runs in the loop of :func:`solve_contact`, each on one trivial row
+    (the flat strip, a pair at zero separation; an unconstrained QP) so that they are compiled
+    for the types their calls have."""
     import numba
 
-    L = module(_LOOP_JIT)
-    if L._single.signatures:
+    L, J = module(_LOOP_JIT), module(_SOLVE_JIT)
+    n, m = element.n_segments, element.n_tendons
+    if not _in_hand(J._step_qp):
+        s = _all_pairs(n + 1).shape[0] * _SLOTS
+        none, out = np.zeros((1, s), dtype=bool), np.zeros((1, n), dtype=bool)
+        J.step_qp(np.eye(n)[None], np.zeros((1, n)), np.zeros((1, s, n)), np.zeros((1, s)), none,
+                  -np.ones((1, n)), np.ones((1, n)), out, 50)  # fmt: skip
+    if not _in_hand(J._features):
+        phi = np.full((1, _all_pairs(n + 1).shape[0]), np.inf)
+        phi[0, 0] = 0.0
+        flat = np.zeros((1, n))
+        _contact_features(element, flat.astype(np.int64), flat, None, phi, kind="compiled")
+    if _in_hand(L._single):
         return
-    try:
-        if os.path.exists(L._single._cache._cache_file._index_path):
-            return
-    except AttributeError:  # another Numba's internals: compile it
-        pass
     st = _single_tables(element, convex)
     if not st.fits:
         return
-    n, m = element.n_segments, element.n_tendons
     ax, ones = np.zeros(n, dtype=np.int64), np.ones(m)
     rows = _single_rows(st, ax, ones)
     ops = _single_operands(st, rows, ax, np.zeros(n), ones, 1.0)  # (only their types count)
