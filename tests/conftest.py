@@ -5,19 +5,21 @@ from __future__ import annotations
 import os
 import sys
 
-import numpy as np
-import pytest
-from hypothesis import settings
-from hypothesis import strategies as st
-
 # The suite keeps its bytecode (__pycache__ is ignored by git) even where the shell sets
 # PYTHONDONTWRITEBYTECODE (this machine's do): without it every pytest-xdist worker rewrote the
 # asserts of every test module and compiled selaxis from source on every run (collection 4.7 s of
 # CPU per worker instead of 2.1 s), and so did every subprocess that imports selaxis (the CLI's
-# and the explorer's job processes read the files the workers write). Set before selaxis and the
-# test modules are imported (numpy, pytest and hypothesis come with theirs); the results are the
-# same, only not compiled anew.
+# and the explorer's job processes read the files the workers write). Hypothesis too: pytest
+# rewrites the asserts of every module of a package that brings a pytest plugin, so hypothesis
+# is compiled anew (its own .pyc files unused) unless pytest may write its rewritten ones: 0.7 s
+# of CPU in the controller and in each worker. Set before numpy and hypothesis are imported; the
+# results are the same, only not compiled anew.
 sys.dont_write_bytecode = False
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from hypothesis import settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 # Numba's threads (the OpenMP layer) spin for a while after each threaded call by default: with
