@@ -400,30 +400,44 @@ def test_ready_asks_for_every_compiled_piece_a_contact_limited_call_runs(monkeyp
 
 
 def test_a_compiled_batch_compiles_every_piece_the_single_calls_ask_for(monkeypatch):
-    """The first compiled contact batch compiles, with its own pieces, those a later process's
-    auto single calls need to find in the cache before they take the compiled solve (``ready``):
-    the single call's entry and the step QP and contact features a handed-back case runs.
-    Before, a fresh install's batch left the step QP and the features uncompiled, so every later
-    process's contact-limited single call ran on NumPy pieces (about 100 times slower). Each is
-    compiled for the types its real calls have: the pieces run by a real batch on the NumPy
-    loop with compiled pieces first, the preparation forced after it adds no signature."""
+    """A compiled contact batch compiles, with its own pieces, those a later process's "auto"
+    calls need to find in the cache before they take the compiled solve (``ready``) and that the
+    batch may not run itself: the single call's entry, the step QP and contact features a
+    handed-back case runs, the finish a frozen reference's batch never reaches. Before, a fresh
+    install's batch left the step QP and the features uncompiled, and a frozen one the finish
+    and the single entry too, so every later process's contact solves ran on NumPy pieces
+    (about 100 times slower). Each is compiled for the types its real calls have: the pieces
+    run by real calls first, the preparation forced after them adds no signature; and a frozen
+    reference's compiled batch asks for the preparation."""
     import selaxis._contact_solve_jit as J
     import selaxis._contact_solver as S
     from selaxis import _contact_loop_jit as L
+    from selaxis import _finish_jit as F
+    from selaxis.kinematics import _joint_rotations
 
     el = sx.Element.default()
     axes, forces = _contact_batch(el, np.random.default_rng(5), 20)
     with monkeypatch.context() as mp:
         mp.setattr(S, "_loop_fits", lambda tables: False)  # (the NumPy loop, compiled pieces)
+        mp.setattr(S, "_last_single", (None, "", None))  # (its tables are not kept past this)
         eq = sx.forward_statics(el, axes, forces, strict=False, backend="compiled")
+    monkeypatch.setattr(S, "_last_single", (None, "", None))
     assert eq.touching.any()
     i = np.flatnonzero(eq.touching.any((-2, -1)))[0]
     one = sx.forward_statics(el, axes[i], forces[i], strict=False)
-    pieces = (J._step_qp, J._features, L._single)
+    pieces = (J._step_qp, J._features, F._finish, L._single)
     assert one.touching.any() and all(fn.signatures for fn in pieces)
     counts = [len(fn.signatures) for fn in pieces]
     asked = []
     monkeypatch.setattr(S, "_in_hand", lambda fn: asked.append(fn) or False)  # (as on a fresh install)
+    monkeypatch.setattr(S, "_prepared", False)
     S._prepare_single(el, "wrap")
     assert set(map(id, asked)) == set(map(id, pieces))
     assert [len(fn.signatures) for fn in pieces] == counts
+    # A frozen reference's compiled batch (no single call, no compiled finish) prepares them too.
+    prepared = []
+    monkeypatch.setattr(S, "_prepare_single", lambda element, convex: prepared.append(convex))
+    prev = sx.forward_statics(el, axes, 0.1 * forces, strict=False, self_contact=False).theta
+    fz = sx.FrozenShape(_joint_rotations(el, axes, prev), prev)
+    frozen = sx.forward_statics(el, axes, forces, frozen=fz, strict=False, backend="compiled")
+    assert frozen.touching.any() and prepared

@@ -528,6 +528,10 @@ def test_the_fused_calls_own_verdict_codes_are_contacts():
 
     for name in ("APART", "TOUCHING", "INTERPENETRATING", "UNCHECKED"):
         assert getattr(_single_jit, name) == getattr(contact, name), name
+    from selaxis import _contact_loop_jit, _contact_points
+
+    # (the same for the range within which the compiled loop's separations are exact)
+    assert _contact_loop_jit._RANGE == _contact_points._RANGE
     from selaxis import statics
 
     assert (_single_jit.SOLVED, _single_jit.REFUSED) == (statics._SOLVED, statics._REFUSED)

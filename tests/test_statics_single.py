@@ -406,8 +406,10 @@ def test_contact_cases_finish_by_numpy_under_the_numpy_backend_and_compiled_othe
             singles.clear()
             one = sx.forward_statics(element, axes[i], forces[i], strict=False, backend=backend)
             if backend is None:
-                assert calls in ([], [1]) and singles in ([], [1])
-                if calls or singles:
+                # (a case the paper model leaves only touching: neither; one re-solved with
+                # contact: the single case's one compiled call, the batched finish never)
+                assert (calls, singles) in (([], []), ([], [1]))
+                if singles:
                     resolved.append(j)
             else:
                 assert calls == [] and singles == []

@@ -1,6 +1,7 @@
 """The whole SQP loop of the constrained contact solve for one case at a time, by Numba.
 
-:func:`selaxis._contact_solver.solve_contact`'s iteration (exact separations, contact features,
+:func:`selaxis._contact_solver.solve_contact`'s iteration (separations, exact within 1 % of the
+length, contact features,
 their gaps' central differences, the Hessian of the Lagrangian made positive definite, the step
 QP, the l1-merit line search, the convergence test and the saddle test) in one compiled call per
 batch, on the pieces the other compiled modules hold: the check's separations and body poses
@@ -49,7 +50,7 @@ from ._kernel_jit import announce
 #: The first 16 hex digits of the sha256 of ``_contact_jit.py``, ``_contact_solve_jit.py`` and
 #: ``_finish_jit.py`` read one after the other (see the module's docstring;
 #: tests/test_contact_solve.py).
-DEPENDS_DIGEST = "8029305b220f66f3"
+DEPENDS_DIGEST = "fcdb133fd1c35272"
 
 #: Status of a case after :func:`solve`: converged; stopped unconverged (iteration cap); handed
 #: back to the NumPy loop at the iteration it could not take (its state as that iteration found it).

@@ -457,6 +457,7 @@ def _compiled_loop(
     r, n = theta.shape
     tb = _check_tables(element)
     m = prob.model
+    _prepare_single(element, m.convex)
     f = np.ascontiguousarray(prob.f, dtype=np.float64)
 
     def per_tendon(a: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -1213,40 +1214,53 @@ def _in_hand(fn: Any) -> bool:
         return False
 
 
+#: Every piece :func:`_prepare_single` makes sure of was found loaded or in its disk cache.
+_prepared = False
+
+
 def _prepare_single(element: Element, convex: str) -> None:
-    """Compile (announced, once) what the single calls of this kind run, where it is neither
-    loaded nor in its disk cache: the batched contact solve from the flat reference compiles
-    its own pieces (the loop, the finish) when it first runs compiled, and so that the single
-    calls take the compiled path after it, also in later processes (as :func:`solve_kind` sees
-    them ready), it compiles theirs with them: :func:`selaxis._contact_loop_jit.single` by its
-    signature, without running it, and the step QP and the contact features that a case the
-    compiled loop hands back runs in the loop of :func:`solve_contact`, each on one trivial row
-    (the flat strip, a pair at zero separation; an unconstrained QP) so that they are compiled
-    for the types their calls have."""
+    """Compile (announced, once) the pieces of the constrained solve that a compiled contact
+    batch may not run itself, where neither loaded nor in the disk cache, so that later
+    processes find every piece :func:`selaxis._contact_solve_jit.ready` asks for and "auto"
+    takes the compiled solve (:func:`solve_kind`) for single calls and small batches too: the
+    single call's entry (:func:`selaxis._contact_loop_jit.single`, by its signature, without
+    running it), the step QP and the contact features that a case the compiled loop hands back
+    runs in the loop of :func:`solve_contact`, and the finish a frozen reference's batch never
+    reaches; the last three each on one trivial row (the flat strip, a pair at zero separation,
+    an unconstrained QP) so that they are compiled for the types their calls have. Called by
+    every compiled loop (:func:`_compiled_loop`) and the batched finish."""
+    global _prepared
+    if _prepared:
+        return
     import numba
 
-    L, J = module(_LOOP_JIT), module(_SOLVE_JIT)
+    L, J, F = module(_LOOP_JIT), module(_SOLVE_JIT), module(_FINISH_JIT)
     n, m = element.n_segments, element.n_tendons
+    pairs = _all_pairs(n + 1).shape[0]
+    flat = np.zeros((1, n))
     if not _in_hand(J._step_qp):
-        s = _all_pairs(n + 1).shape[0] * _SLOTS
+        s = pairs * _SLOTS
         none, out = np.zeros((1, s), dtype=bool), np.zeros((1, n), dtype=bool)
-        J.step_qp(np.eye(n)[None], np.zeros((1, n)), np.zeros((1, s, n)), np.zeros((1, s)), none,
-                  -np.ones((1, n)), np.ones((1, n)), out, 50)  # fmt: skip
+        J.step_qp(np.eye(n)[None], flat, np.zeros((1, s, n)), np.zeros((1, s)), none, flat - 1.0, flat + 1.0,
+                  out, 50)  # fmt: skip
     if not _in_hand(J._features):
-        phi = np.full((1, _all_pairs(n + 1).shape[0]), np.inf)
+        phi = np.full((1, pairs), np.inf)
         phi[0, 0] = 0.0
-        flat = np.zeros((1, n))
         _contact_features(element, flat.astype(np.int64), flat, None, phi, kind="compiled")
-    if _in_hand(L._single):
-        return
-    st = _single_tables(element, convex)
-    if not st.fits:
-        return
-    ax, ones = np.zeros(n, dtype=np.int64), np.ones(m)
-    rows = _single_rows(st, ax, ones)
-    ops = _single_operands(st, rows, ax, np.zeros(n), ones, 1.0)  # (only their types count)
-    L.announce(L._single, 4, "the contact solve")
-    L._single.compile(tuple(numba.typeof(x) for x in ops))
+    if not _in_hand(F._finish):
+        ones = np.ones(n)
+        F.finish(flat.astype(np.int64), flat, ones, np.zeros((n, m)), np.zeros((len(F.CONSTANTS), n, m)),
+                 L.CONVEX_CODES[convex], -ones, ones, _chain_tables(element), None)  # fmt: skip
+    if not _in_hand(L._single):
+        st = _single_tables(element, convex)
+        if not st.fits:
+            return
+        ax, ones = np.zeros(n, dtype=np.int64), np.ones(m)
+        rows = _single_rows(st, ax, ones)
+        ops = _single_operands(st, rows, ax, np.zeros(n), ones, 1.0)  # (only their types count)
+        L.announce(L._single, 4, "the contact solve")
+        L._single.compile(tuple(numba.typeof(x) for x in ops))
+    _prepared = True
 
 
 def single_contact(
@@ -1274,8 +1288,8 @@ def single_contact(
     ax = np.ascontiguousarray(ax, dtype=np.int64)
     rows = _single_rows(st, ax, forces)
     # The onset, the SQP loop and forward statics' finish (the energy from the right-hand spans,
-    # the joints on their limits, the tip, the touching pairs from the exact separations, the
-    # same as the check's wherever they touch) in one compiled call.
+    # the joints on their limits, the tip, the touching pairs from the separations, exact near
+    # contact, the same as the check's wherever they touch) in one compiled call.
     out = L.single(*_single_operands(st, rows, ax, theta0, forces, tol))
     theta, its, res, status, energy, at_limit, margin, through, solid, tip, touching = out
     # (a sum is finite only where every term is: Python's sum of floats, quicker on a short row)

@@ -506,6 +506,8 @@ def _row_result(
             return _one_result(row, ax_b, f_b, n, strict, None)
         if verdict == TOUCHING:
             return _one_result(row, ax_b, f_b, n, strict, touching_matrix(element, row[None, width + 1 :])[0])
+        if verdict == _REFUSED:  # (only where _flat_one left the values to that call: it looks first)
+            raise AssertionError("the compiled single call refused values the input checks passed")
         if verdict != verdict:  # NaN: some value of the row is not finite
             _check_finite(row)
         row = row[:width]  # (UNCHECKED: the check gave a NaN; its own call says what that means)
