@@ -424,7 +424,7 @@ def test_a_compiled_batch_compiles_every_piece_the_single_calls_ask_for(monkeypa
     monkeypatch.setattr(S, "_last_single", (None, "", None))
     assert eq.touching.any()
     i = np.flatnonzero(eq.touching.any((-2, -1)))[0]
-    one = sx.forward_statics(el, axes[i], forces[i], strict=False)
+    one = sx.forward_statics(el, axes[i], forces[i], strict=False, backend="compiled")
     pieces = (J._step_qp, J._features, F._finish, L._single)
     assert one.touching.any() and all(fn.signatures for fn in pieces)
     counts = [len(fn.signatures) for fn in pieces]
