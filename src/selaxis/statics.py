@@ -14,7 +14,9 @@ inverse statics finds the forces that hold a given theta.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any, Literal, cast
 
@@ -38,7 +40,7 @@ from .contact import (
 from .geometry import Element, as_axes
 from .gravity import GravityModel, as_gravity, case_rows, coupled_diagnosis, gravity_energy, solve_coupled
 from .kinematics import FrozenShape, TipPose, _chain, _check_frozen, cases_shape
-from .tendons import ConvexModel, _check_convex, joint_limits, slope_convex, span_model
+from .tendons import ConvexModel, SpanModel, _check_convex, joint_limits, slope_convex, span_model
 
 __all__ = [
     "stiffness_matrix",
@@ -89,6 +91,73 @@ class _Problem:
     joints: JointProblem
 
 
+@dataclass(frozen=True)
+class _Reference:
+    """What a joint problem takes from the element, the axes, a frozen reference and the convex
+    model alone, not from the forces: the checked reference and its span model (the element
+    held, so that its id in the memo's key stays its own)."""
+
+    element: Element
+    frozen: FrozenShape | None
+    model: SpanModel
+
+
+#: Keys of :func:`_reference_key`: the element's id, the convex model, the axes' and the frozen
+#: reference's shapes and bytes.
+_ReferenceKey = tuple[Any, ...]
+
+#: The memo of :func:`reusing_references` (None outside it), least recently used first.
+_REFERENCES: ContextVar[dict[_ReferenceKey, _Reference] | None] = ContextVar("_REFERENCES", default=None)
+
+#: References the memo keeps: a refinement's trials alternate between a few (axes, reference) pairs.
+_REFERENCES_KEPT = 8
+
+
+@contextmanager
+def reusing_references() -> Iterator[None]:
+    """Inside it, forward statics from a frozen reference remembers what depends on the element,
+    the axes, the reference and the convex model alone (the reference's check and its span model,
+    about half of a small batch's call) for calls that change only the forces, as the planner's
+    golden-section trials do. A memo keyed on the contents of those inputs: the same bits as
+    without it."""
+    token = _REFERENCES.set({})
+    try:
+        yield
+    finally:
+        _REFERENCES.reset(token)
+
+
+def _reference_key(
+    element: Element, ax: NDArray[np.int64], frozen: object, convex: object
+) -> _ReferenceKey | None:
+    """The memo's key of these inputs (None outside :func:`reusing_references`, and for the flat
+    reference or inputs the checks have yet to refuse)."""
+    if _REFERENCES.get() is None or not isinstance(frozen, FrozenShape) or not isinstance(convex, str):
+        return None
+    rot, bend = frozen.rotations, frozen.bend
+    return (id(element), convex, ax.shape, ax.tobytes(), rot.shape, rot.tobytes(), bend.shape, bend.tobytes())
+
+
+def _remembered(key: _ReferenceKey | None) -> _Reference | None:
+    """The memo's entry of ``key`` (None: not remembered), made the most recently used."""
+    memo = _REFERENCES.get()
+    if key is None or memo is None or key not in memo:
+        return None
+    known = memo[key] = memo.pop(key)
+    return known
+
+
+def _remember(key: _ReferenceKey | None, known: _Reference) -> _Reference:
+    """``known``, kept in the memo under ``key`` (not where ``key`` is None), the least recently
+    used entry dropped past :data:`_REFERENCES_KEPT`."""
+    memo = _REFERENCES.get()
+    if key is not None and memo is not None:
+        memo[key] = known
+        if len(memo) > _REFERENCES_KEPT:
+            del memo[next(iter(memo))]
+    return known
+
+
 #: Forward statics' default tolerance (``tol``): the residual, N·mm, a joint's solve stops at.
 TOL = 1e-10
 
@@ -102,15 +171,20 @@ def _problem(
     *extra: tuple[int, ...],
     rest: ArrayLike | None = None,
 ) -> _Problem:
-    """Validate the inputs and build the flat joint problem over their common batch shape."""
+    """Validate the inputs and build the flat joint problem over their common batch shape (the
+    frozen reference's check and span model remembered inside :func:`reusing_references`)."""
     ax = as_axes(element, axes)
     f = as_forces(forces, element.n_tendons)
-    fz = _check_frozen(element, frozen)
+    key = _reference_key(element, ax, frozen, convex)
+    known = _remembered(key)
+    fz = _check_frozen(element, frozen) if known is None else known.frozen
     _check_convex(convex)
     rs = _check_rest(element, rest)
     rest_shape = () if rs is None else rs.shape[:-1]
     batch = cases_shape(ax.shape[:-1], f.shape[:-1], rest_shape, *extra, frozen=fz)
-    model = span_model(element, ax, fz, convex)
+    if known is None:
+        known = _remember(key, _Reference(element, fz, span_model(element, ax, fz, convex)))
+    model = known.model
     if fz is None:  # flat reference: convexity and limits come from the element's table
         smooth, limits = slope_convex(element, ax, f, convex), joint_limits(element, ax)
     else:
