@@ -206,3 +206,34 @@ def test_plan_cost_is_the_searched_objective_with_its_weight(el):
     assert p.cost_mm == pytest.approx(p.error_mm + 5.0 * angle, abs=1e-9)
     position_only = plan(el, (43.317, 4.442, 20.901))
     assert position_only.cost_mm == position_only.error_mm
+
+
+def test_reused_references_give_the_same_bits(el):
+    """The golden-section trials' memo (statics.reusing_references): forward statics from frozen
+    references inside it, alternating between two (axes, reference) pairs and changing the forces,
+    equals the statics outside it field by field (the same axes from two references: two entries);
+    a new reference is still checked."""
+    from selaxis import statics
+    from selaxis.kinematics import FrozenShape
+
+    rng = np.random.default_rng(7)
+    axes = rng.integers(1, 4, (6, el.n_segments))
+    flat = FrozenShape.flat(el).flattened((6,))
+    refs = [flat, flat.frozen_with(el, axes, statics.forward_statics(el, axes, [6.0, 0.0]).theta)]
+    calls = [(i % 2, rng.uniform(0.0, 20.0, (6, el.n_tendons))) for i in range(6)]
+
+    def solve(i, f):
+        return statics.forward_statics(el, axes, f, frozen=refs[i], strict=False, self_contact=False)
+
+    outside = [solve(i, f) for i, f in calls]
+    assert statics._REFERENCES.get() is None
+    with statics.reusing_references():
+        inside = [solve(i, f) for i, f in calls]
+        assert len(statics._REFERENCES.get()) == 2  # one entry per (axes, reference) pair
+        bad = FrozenShape(np.broadcast_to(2.0 * np.eye(3), (el.n_segments, 3, 3)), np.zeros(el.n_segments))
+        with pytest.raises(InputError, match="rotation"):
+            statics.forward_statics(el, axes[0], [1.0, 0.0], frozen=bad)
+    assert statics._REFERENCES.get() is None
+    for a, b in zip(outside, inside, strict=True):
+        for name in (f.name for f in dataclasses.fields(a)):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
