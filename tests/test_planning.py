@@ -211,8 +211,8 @@ def test_plan_cost_is_the_searched_objective_with_its_weight(el):
 def test_reused_references_give_the_same_bits(el):
     """The golden-section trials' memo (statics.reusing_references): forward statics from frozen
     references inside it, alternating between two (axes, reference) pairs and changing the forces,
-    equals the statics outside it field by field (the same axes from two references: two entries);
-    a new reference is still checked."""
+    equals the statics outside it field by field (the same axes from two references: two entries,
+    forces on other tendon columns: other joint problems); a new reference is still checked."""
     from selaxis import statics
     from selaxis.kinematics import FrozenShape
 
@@ -220,7 +220,10 @@ def test_reused_references_give_the_same_bits(el):
     axes = rng.integers(1, 4, (6, el.n_segments))
     flat = FrozenShape.flat(el).flattened((6,))
     refs = [flat, flat.frozen_with(el, axes, statics.forward_statics(el, axes, [6.0, 0.0]).theta)]
-    calls = [(i % 2, rng.uniform(0.0, 20.0, (6, el.n_tendons))) for i in range(6)]
+    both = rng.uniform(1.0, 20.0, (6, el.n_tendons))
+    one = both * [0.0, 1.0]  # the second tendon's column only; none pulled: the first's
+    forces = [both, one, 0.5 * both, np.zeros_like(one), 2.0 * both, 2.0 * one]
+    calls = [(i % 2, f) for i, f in enumerate(forces)]
 
     def solve(i, f):
         return statics.forward_statics(el, axes, f, frozen=refs[i], strict=False, self_contact=False)
@@ -229,7 +232,9 @@ def test_reused_references_give_the_same_bits(el):
     assert statics._REFERENCES.get() is None
     with statics.reusing_references():
         inside = [solve(i, f) for i, f in calls]
-        assert len(statics._REFERENCES.get()) == 2  # one entry per (axes, reference) pair
+        memo = statics._REFERENCES.get()
+        assert len(memo) == 2  # one entry per (axes, reference) pair
+        assert sorted(len(r.problems) for r in memo.values()) == [1, 2]  # one per tendon columns
         bad = FrozenShape(np.broadcast_to(2.0 * np.eye(3), (el.n_segments, 3, 3)), np.zeros(el.n_segments))
         with pytest.raises(InputError, match="rotation"):
             statics.forward_statics(el, axes[0], [1.0, 0.0], frozen=bad)

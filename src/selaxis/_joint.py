@@ -29,6 +29,22 @@ _FLAT = 64 * EPS
 LIMIT_TOL = 64 * EPS * np.pi
 
 
+def tendon_columns(
+    f: NDArray[np.float64], batch: tuple[int, ...], n: int
+) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
+    """The tensions ``f`` (..., m) of a problem over ``batch`` with ``n`` joints, one row per
+    (case, joint) (M, m), and the tendon columns each row keeps (M, kept).
+
+    A slack tendon adds nothing to V: every row keeps only as many tendon columns as the busiest
+    row pulls (at least one), largest force first. One tendon at a time halves the work.
+    """
+    m = f.shape[-1]
+    ff = np.ascontiguousarray(np.broadcast_to(f[..., None, :], batch + (n, m))).reshape(-1, m)
+    order = np.argsort(-ff, axis=-1, kind="stable")
+    keep = max(int((ff > 0).sum(-1).max(initial=0)), 1)
+    return ff, order[:, :keep]
+
+
 @dataclass(frozen=True)
 class JointProblem:
     """Flat batch of scalar joint problems: stiffness k (M,), forces f (M, m), span model (M, m)."""
@@ -77,12 +93,7 @@ class JointProblem:
             hi = np.where(beyond, 0.0, np.maximum(hi, 0.0))
         else:
             lo, hi = limits
-        ff = flat(f[..., None, :], full)
-        # A slack tendon adds nothing to V: keep, per row, only as many tendon columns as the
-        # busiest row pulls (largest force first). One tendon at a time halves the work.
-        order = np.argsort(-ff, axis=-1, kind="stable")
-        keep = max(int((ff > 0).sum(-1).max(initial=0)), 1)
-        order = order[:, :keep]
+        ff, order = tendon_columns(f, batch, n)
 
         def cols(a: NDArray[np.float64]) -> NDArray[np.float64]:
             return np.take_along_axis(flat(a, full), order, axis=-1)
@@ -93,15 +104,21 @@ class JointProblem:
             bend0=flat(model.bend0, batch + (n, 1)),
             z=model.z[order],
         )
-        return cls(
+        problem = cls(
             k=flat(k, batch + (n,)),
-            f=np.take_along_axis(ff, order, axis=-1),
+            f=ff,
             model=fm,
             lower=flat(lo, batch + (n,)),
             upper=flat(hi, batch + (n,)),
             smooth=flat(np.zeros(n, dtype=bool) if smooth is None else smooth, batch + (n,)),
             rest=None if rest is None else flat(rest, batch + (n,)),
         )
+        return problem.with_forces(ff, order)
+
+    def with_forces(self, ff: NDArray[np.float64], order: NDArray[np.intp]) -> JointProblem:
+        """This problem with the forces ``ff`` (M, m) on the tendon columns ``order`` it was built
+        for (:func:`tendon_columns`: those of the forces it was built with)."""
+        return replace(self, f=np.take_along_axis(ff, order, axis=-1))
 
     def take(self, idx: NDArray[np.intp]) -> JointProblem:
         """The rows ``idx`` (the problem itself when that is every row, in order)."""

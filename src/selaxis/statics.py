@@ -17,7 +17,7 @@ import math
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any, Literal, cast
 
 import numpy as np
@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from . import _kernel
 from ._arrays import FORCE_LIMIT_N, as_float_array, as_forces, positive_integer, positive_number
 from ._errors import ConvergenceError, InputError
-from ._joint import JointProblem, JointSolution, diagnose, solve_energy, solve_fixed_point
+from ._joint import JointProblem, JointSolution, diagnose, solve_energy, solve_fixed_point, tendon_columns
 from ._lazy import lazy_getattr
 from .contact import (
     APART,
@@ -100,6 +100,21 @@ class _Reference:
     element: Element
     frozen: FrozenShape | None
     model: SpanModel
+    #: The joint problems built on it, by batch shape and tendon columns (:meth:`problem`).
+    problems: dict[tuple[Any, ...], JointProblem] = field(default_factory=dict)
+
+    def problem(self, k: NDArray[np.float64], f: NDArray[np.float64], batch: tuple[int, ...]) -> JointProblem:
+        """The joint problem of stiffness ``k`` (..., N) (of the axes of the memo's key) and forces
+        ``f`` (..., m) over ``batch`` on this frozen reference: what does not depend on the forces'
+        values (the tendon columns gathered, the limits) remembered per batch and tendon columns
+        (:func:`selaxis._joint.tendon_columns`), the forces put in."""
+        ff, order = tendon_columns(f, batch, k.shape[-1])
+        columns = (batch, order.shape, order.tobytes())
+        if columns not in self.problems:
+            if len(self.problems) >= _REFERENCES_KEPT:
+                self.problems.clear()
+            self.problems[columns] = JointProblem.build(k, f, self.model, batch)
+        return self.problems[columns].with_forces(ff, order)
 
 
 #: Keys of :func:`_reference_key`: the element's id, the convex model, the axes' and the frozen
@@ -189,7 +204,11 @@ def _problem(
         smooth, limits = slope_convex(element, ax, f, convex), joint_limits(element, ax)
     else:
         smooth, limits = None, None
-    prob = JointProblem.build(_joint_stiffness(element, ax), f, model, batch, smooth, limits, rs)
+    k = _joint_stiffness(element, ax)
+    if key is not None and rs is None:  # remembered: a frozen reference's (no smoothness, limits)
+        prob = known.problem(k, f, batch)
+    else:
+        prob = JointProblem.build(k, f, model, batch, smooth, limits, rs)
     return _Problem(ax, f, fz, batch, prob)
 
 
