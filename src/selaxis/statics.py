@@ -124,17 +124,20 @@ _ReferenceKey = tuple[Any, ...]
 #: The memo of :func:`reusing_references` (None outside it), least recently used first.
 _REFERENCES: ContextVar[dict[_ReferenceKey, _Reference] | None] = ContextVar("_REFERENCES", default=None)
 
-#: References the memo keeps: a refinement's trials alternate between a few (axes, reference) pairs.
+#: References the memo keeps (and joint problems per reference): a refinement's trials alternate
+#: between a few (axes, reference) pairs, each pulling the same tendons.
 _REFERENCES_KEPT = 8
 
 
 @contextmanager
 def reusing_references() -> Iterator[None]:
     """Inside it, forward statics from a frozen reference remembers what depends on the element,
-    the axes, the reference and the convex model alone (the reference's check and its span model,
-    about half of a small batch's call) for calls that change only the forces, as the planner's
-    golden-section trials do. A memo keyed on the contents of those inputs: the same bits as
-    without it."""
+    the axes, the reference and the convex model alone (the reference's check, its span model and
+    the joint problem's gathered tendon columns and limits: most of building a small batch's
+    problem, which was about half of its call) for calls that change only the forces, as the
+    planner's golden-section trials do. A memo keyed on the contents of those inputs (and on the
+    tendon columns the forces pull): the same bits as without it. The remembered arrays are the
+    read-only ones the problem would hold anyway."""
     token = _REFERENCES.set({})
     try:
         yield
