@@ -1089,7 +1089,7 @@ class _SingleTables:
     (N, C+1, m) and limits (N, C+1), the joint stiffness table, the compiled check's tables and
     the loop's constants (:func:`_compiled_loop`'s arguments that do not depend on the case,
     the check's tables as the compiled loop takes them), the compiled finish's
-    (:func:`selaxis._finish_jit.finish`: the chain's tables, the pairs and the touching
+    (:func:`selaxis._finish_jit.finish`: the chain's tables and the touching
     tolerance), and the rows of those tables of the axes and pulled tendons met so far
     (:func:`_single_rows`)."""
 
@@ -1107,7 +1107,6 @@ class _SingleTables:
     zeros: NDArray[np.float64]  # (N,) bend0 and rest of the flat reference
     code: int  # the span model's code in the compiled modules
     chain: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float, float]
-    pairs: NDArray[np.int64]  # (P, 2) the checked pairs, selaxis.contact._all_pairs
     touch_tol: float
     met: dict[tuple[bytes, tuple[int, ...]], _SingleRows]
 
@@ -1148,7 +1147,7 @@ def _single_tables(element: Element, convex: str) -> _SingleTables:
         np.arange(n), _reference_table(element, convex).model, _reference_table(element, "arc").lower,
         _reference_table(element, "arc").upper, element.stiffness_table, tb, tuple(tb[:-1]), _loop_fits(tb),
         _parallel(element), face_edge_slots(tb.nn, tb.ne), fd_steps(n), np.zeros(n), CONVEX_CODES[convex],
-        _chain_tables(element), _all_pairs(n + 1), touching_tol(element), {},
+        _chain_tables(element), touching_tol(element), {},
     )  # fmt: skip
     _last_single = (element, convex, single)
     return single
@@ -1341,7 +1340,8 @@ def finishes_compiled(backend: str | None, cases: int, n: int) -> bool:
     :func:`selaxis._finish_jit.finish`: where their solve runs compiled (:func:`solve_kind`, as
     :func:`statics_contact` and :func:`single_contact` ask it) and the backend is not "numpy"
     (whose results come from NumPy's expressions throughout)."""
-    return check_backend(backend) != "numpy" and solve_kind(backend, cases * (2 * n + 1)) == "compiled"
+    wanted = check_backend(backend)  # (read once: $SELAXIS_BACKEND where backend is None)
+    return wanted != "numpy" and solve_kind(wanted, cases * (2 * n + 1)) == "compiled"
 
 
 def compiled_finish(

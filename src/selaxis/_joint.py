@@ -104,16 +104,15 @@ class JointProblem:
             bend0=flat(model.bend0, batch + (n, 1)),
             z=model.z[order],
         )
-        problem = cls(
+        return cls(
             k=flat(k, batch + (n,)),
-            f=ff,
+            f=np.take_along_axis(ff, order, axis=-1),
             model=fm,
             lower=flat(lo, batch + (n,)),
             upper=flat(hi, batch + (n,)),
             smooth=flat(np.zeros(n, dtype=bool) if smooth is None else smooth, batch + (n,)),
             rest=None if rest is None else flat(rest, batch + (n,)),
         )
-        return problem.with_forces(ff, order)
 
     def with_forces(self, ff: NDArray[np.float64], order: NDArray[np.intp]) -> JointProblem:
         """This problem with the forces ``ff`` (M, m) on the tendon columns ``order`` it was built

@@ -385,7 +385,6 @@ def solve_one(
     announced), the case is solved and checked in that one call, and the row is followed by its
     verdict and the pairs' phi (:func:`selaxis._single_jit.extra_width` values); otherwise (and
     without ``check``) the row alone, and the caller checks the shape itself."""
-    tab, n, m, c1, model, width, high = _one_operands(element, convex)
     # (the compiled entry points below take these types unchecked: anything else, the dispatcher)
     plain = axes.dtype is _INT64 and forces.dtype is _FLOAT64
     if check is not None:
@@ -394,6 +393,7 @@ def solve_one(
             if not plain:
                 fused = module(_SINGLE_JIT).solve_checked
             return _run_checked(fused, element, convex, axes, forces, tol, max_iter, True)
+    tab, n, m, c1, model, width, high = _one_operands(element, convex)
     out = np.empty(width)
     serial = _serial_entry if plain else None
     if serial is None:

@@ -308,6 +308,7 @@ def _sequence_cost(
     return np.where(ok, goal.cost(err), np.inf)
 
 
+@reusing_references()
 def _refine(
     element: Element,
     goal: _Goal,
@@ -325,36 +326,33 @@ def _refine(
     carried on from the state before the step searched last. The trials change only forces:
     their statics reuse each (axes, reference) pair's span model (:func:`reusing_references`).
     """
-    with reusing_references():
-        axes, tendon, force = seqs.axes, seqs.tendon, seqs.force.copy()
-        best = _sequence_cost(element, goal, seqs)
-        twice = _Sequences(np.concatenate([axes, axes]), np.concatenate([tendon, tendon]), force)
-        both = np.tile(np.arange(len(tendon)), 2)
-        width = hi - lo
-        for r in range(rounds):
-            before = None
-            for j in range(force.shape[1]):
-                # steps 0..j-1: the state before step j-1 carried on (their forces, refined earlier
-                # this round, stay fixed while step j-1's changed), not solved again from the flat strip
-                before = _prefix(element, goal, _Sequences(axes, tendon, force), j, before) if j else None
-                before_twice = before.take(both) if before else None
-                a = np.clip(force[:, j] - width[:, j] / 2 ** (2 * r), 0.0, force_max) if r else lo[:, j]
-                b = np.clip(force[:, j] + width[:, j] / 2 ** (2 * r), 0.0, force_max) if r else hi[:, j]
-                for _ in range(_GOLDEN_ITERATIONS):
-                    c, d = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
-                    trial = np.concatenate([force, force])
-                    trial[:, j] = np.concatenate([c, d])
-                    fc, fd = np.split(
-                        _sequence_cost(element, goal, replace(twice, force=trial), before_twice), 2
-                    )
-                    left = fc < fd
-                    b, a = np.where(left, d, b), np.where(left, a, c)
-                x = force.copy()
-                x[:, j] = (a + b) / 2
-                fx = _sequence_cost(element, goal, _Sequences(axes, tendon, x), before)
-                better = fx < best
-                force[better], best[better] = x[better], fx[better]
-        return _Sequences(axes, tendon, force)
+    axes, tendon, force = seqs.axes, seqs.tendon, seqs.force.copy()
+    best = _sequence_cost(element, goal, seqs)
+    twice = _Sequences(np.concatenate([axes, axes]), np.concatenate([tendon, tendon]), force)
+    both = np.tile(np.arange(len(tendon)), 2)
+    width = hi - lo
+    for r in range(rounds):
+        before = None
+        for j in range(force.shape[1]):
+            # steps 0..j-1: the state before step j-1 carried on (their forces, refined earlier
+            # this round, stay fixed while step j-1's changed), not solved again from the flat strip
+            before = _prefix(element, goal, _Sequences(axes, tendon, force), j, before) if j else None
+            before_twice = before.take(both) if before else None
+            a = np.clip(force[:, j] - width[:, j] / 2 ** (2 * r), 0.0, force_max) if r else lo[:, j]
+            b = np.clip(force[:, j] + width[:, j] / 2 ** (2 * r), 0.0, force_max) if r else hi[:, j]
+            for _ in range(_GOLDEN_ITERATIONS):
+                c, d = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
+                trial = np.concatenate([force, force])
+                trial[:, j] = np.concatenate([c, d])
+                fc, fd = np.split(_sequence_cost(element, goal, replace(twice, force=trial), before_twice), 2)
+                left = fc < fd
+                b, a = np.where(left, d, b), np.where(left, a, c)
+            x = force.copy()
+            x[:, j] = (a + b) / 2
+            fx = _sequence_cost(element, goal, _Sequences(axes, tendon, x), before)
+            better = fx < best
+            force[better], best[better] = x[better], fx[better]
+    return _Sequences(axes, tendon, force)
 
 
 # ------------------------------------------------------------------------------ the search

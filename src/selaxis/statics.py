@@ -110,11 +110,13 @@ class _Reference:
         (:func:`selaxis._joint.tendon_columns`), the forces put in."""
         ff, order = tendon_columns(f, batch, k.shape[-1])
         columns = (batch, order.shape, order.tobytes())
-        if columns not in self.problems:
-            if len(self.problems) >= _REFERENCES_KEPT:
-                self.problems.clear()
-            self.problems[columns] = JointProblem.build(k, f, self.model, batch)
-        return self.problems[columns].with_forces(ff, order)
+        known = self.problems.get(columns)
+        if known is not None:
+            return known.with_forces(ff, order)
+        if len(self.problems) >= _REFERENCES_KEPT:
+            self.problems.clear()
+        built = self.problems[columns] = JointProblem.build(k, f, self.model, batch)
+        return built
 
 
 #: Keys of :func:`_reference_key`: the element's id, the convex model, the axes' and the frozen
@@ -596,9 +598,7 @@ def _row_result(
         verdict = row.item(width)  # (a Python float: quicker to compare than NumPy's scalar)
         if verdict == APART:
             return _one_result(row, ax_b, f_b, n, strict, np.zeros((n + 1, n + 1), dtype=bool))
-        if verdict == _SOLVED:  # (not checked: asked not to)
-            return _one_result(row, ax_b, f_b, n, strict, None)
-        if verdict == INTERPENETRATING:
+        if verdict == _SOLVED or verdict == INTERPENETRATING:  # (not checked, as asked; or to be re-solved)
             return _one_result(row, ax_b, f_b, n, strict, None)
         if verdict == TOUCHING:
             return _one_result(row, ax_b, f_b, n, strict, touching_matrix(element, row[None, width + 1 :])[0])
@@ -669,11 +669,6 @@ def _iterations(count: float) -> np.int64:
     """The int64 scalar of a whole iteration count held as a float (an output row's)."""
     i = int(count)
     return _ITERATIONS[i] if 0 <= i <= 1000 else np.int64(i)
-
-
-def _bare_equilibrium(**fields: Any) -> Equilibrium:
-    """:func:`_equilibrium_of` the keyword arguments ``fields``."""
-    return _equilibrium_of(fields)
 
 
 def _equilibrium_of(fields: dict[str, Any]) -> Equilibrium:
@@ -908,7 +903,7 @@ def contact_checked(
         lean = single_contact(element, fast.theta, fast.axes, fast.forces, int(fast.iterations), convex, tol,
                               backend)  # fmt: skip
         if lean is not None:
-            return _bare_equilibrium(**lean)
+            return _equilibrium_of(lean)
     n, m = element.n_segments, element.n_tendons
     ax_c, f_c = fast.axes.reshape(-1, n), fast.forces.reshape(-1, m)
     th_c, its_c = fast.theta.reshape(-1, n), np.asarray(fast.iterations).reshape(-1)
@@ -1020,7 +1015,7 @@ def _solve(
         # decides the curvature (selaxis.gravity.coupled_one_sided).
         if not whole and (rows is None or (contact is not None and contact.rows.size)):
             diag = diagnose(prob, theta, tol) if grav is None else coupled_diagnosis(prob, grav, theta, tol)
-    if fin is None or not whole:
+    if fin is None or not whole:  # (fin tested for the type checker: whole implies it)
         residual, stable_joint, balanced, at_limit = diag.residual, diag.stable, diag.balanced, diag.at_limit
     else:  # (each of the first three the contact solve's on every row, just below)
         residual, at_limit = np.zeros(theta.shape), fin.at_limit

@@ -175,9 +175,8 @@ def sweep_statics(
     if solve:
         assert eq.self_contact is not None
         return eq, usable, eq.self_contact
-    # (frozen: checked by forward_statics above)
-    th = as_float_array(eq.theta, "theta", element.n_segments, "rad")
-    contact = _interpenetrating(element, as_axes(element, eq.axes), th, frozen)
+    # (frozen, the axes and theta: checked and built by forward_statics above)
+    contact = _interpenetrating(element, eq.axes, eq.theta, frozen)
     return eq, usable & ~contact, contact
 
 
