@@ -78,10 +78,12 @@ def test_fk_flags_angles_beyond_the_joint_limits():
 
 
 def test_a_workspace_of_hours_asks_for_yes():
-    r = _run("workspace", "--mode", "successive", "--steps", "3", "--paths", "10000000")
+    # (hours at any rate this machine measures: 4e10 equilibria; 4e8 took under 10 minutes at the
+    # compiled kernel's rate, so the sweep ran, and filled the memory, instead of being refused)
+    r = _run("workspace", "--mode", "successive", "--steps", "3", "--paths", "1000000000")
     assert r.exit_code == 2
     line = r.stderr.strip()
-    assert "400,002,560 equilibria" in line and " h here" in line and "--yes" in line
+    assert "40,000,002,560 equilibria" in line and " h here" in line and "--yes" in line
 
 
 def test_the_workspace_estimate_is_the_count_it_solves():
