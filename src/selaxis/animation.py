@@ -46,13 +46,17 @@ def _animate(
     # Room below the axes for the legend (a GIF is saved without a tight bounding box).
     fig.subplots_adjust(bottom=0.2, top=0.95)
     ax = fig.add_subplot(projection="3d")
+    # Each frame's scene, made once: its points fix the limits of all frames, then it is drawn.
     scenes = [
-        _scene(element, fr["poses"].bodies, fr["poses"].tip, fr["cut"], fr["cut"], True) for fr in frames
+        _scene(element, fr["poses"].bodies, fr["poses"].tip, fr["cut"], fr["melted"], True) for fr in frames
     ]
     allpts = np.concatenate([s.points() for s in scenes])
 
     def draw(k: int) -> list[Any]:
-        ax.cla()
+        # The limits are the same in every frame, so the axes stay (their ticks, panes and axis
+        # labels are made once, not again after a clear): only the last frame's artists go.
+        for artist in [*ax.collections, *ax.lines, *ax.texts, *ax.patches]:
+            artist.remove()
         fr = frames[k]
         _render(
             element,
@@ -71,9 +75,15 @@ def _animate(
             view=None,
             title=fr["title"],
             extra_points=allpts,
+            scene=scenes[k],
         )
         _set_equal_limits(ax, allpts)
         return []
+
+    def first() -> list[Any]:
+        # Saving draws every frame after this, the first one included: draw it here only for a
+        # figure shown on screen.
+        return [] if fig.canvas.is_saving() else draw(0)
 
     class _Animation(FuncAnimation):
         def save(self, *args: Any, **kwargs: Any) -> None:
@@ -87,7 +97,7 @@ def _animate(
             finally:
                 del canvas.draw_idle
 
-    return _Animation(fig, draw, frames=len(frames), interval=interval_ms, blit=False)
+    return _Animation(fig, draw, frames=len(frames), init_func=first, interval=interval_ms, blit=False)
 
 
 def animate_force_ramp(

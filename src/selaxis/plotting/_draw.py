@@ -386,11 +386,14 @@ def _render(
     view: tuple[float, float] | None,
     title: str | None,
     extra_points: NDArray[np.float64] | None = None,
+    scene: _Scene | None = None,
 ) -> Axes3D:
     """Draw the configuration ``poses`` cut along ``cut`` (optionally a faded ``compare`` shape
-    and obstacles) and finish the axes: the one drawing path of every 3D figure and animation."""
+    and obstacles) and finish the axes: the one drawing path of every 3D figure and animation.
+    ``scene`` is that configuration's scene if the caller has made it already."""
     ax = _new_3d_axes(ax)
-    scene = _scene(element, poses.bodies, poses.tip, cut, melted, thickness)
+    if scene is None:
+        scene = _scene(element, poses.bodies, poses.tip, cut, melted, thickness)
     pts = [scene.points()]
     for obstacle in obstacles:
         if not isinstance(obstacle, Obstacle):
