@@ -252,12 +252,22 @@ def save_figure(fig: Any, out: Path, dpi: int) -> None:
     import matplotlib.pyplot as plt
 
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=dpi, bbox_inches="tight")
-    plt.close(fig)
-    if out.suffix.lower() == ".png":
-        # A 256-colour palette keeps the flat-shaded figures sharp at a third of the size.
-        from PIL import Image
+    if out.suffix.lower() != ".png":
+        fig.savefig(out, dpi=dpi, bbox_inches="tight")
+        plt.close(fig)
+        return
+    import io
 
-        with Image.open(out) as im:
-            small = im.convert("RGB").quantize(256, dither=Image.Dither.NONE)
-        small.save(out, optimize=True)
+    from PIL import Image
+
+    # The pixels go to the palette step through an uncompressed TIFF in memory (the same RGBA
+    # pixels a full-colour PNG would hold, without compressing them into a file and reading
+    # them back).
+    buf = io.BytesIO()
+    fig.savefig(buf, format="tiff", dpi=dpi, bbox_inches="tight")
+    plt.close(fig)
+    buf.seek(0)
+    # A 256-colour palette keeps the flat-shaded figures sharp at a third of the size.
+    with Image.open(buf) as im:
+        small = im.convert("RGB").quantize(256, dither=Image.Dither.NONE)
+    small.save(out, optimize=True)
