@@ -133,16 +133,16 @@ class Box(Obstacle):
 
 def _screw_axis(T: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Point on and direction of the screw axis of a rigid motion (4, 4) with a non-zero rotation."""
-    from scipy.spatial.transform import Rotation
+    from ._scene import rotation_vector
 
-    rotvec = Rotation.from_matrix(T[:3, :3]).as_rotvec()
+    rotvec = rotation_vector(T[:3, :3])
     angle = float(np.linalg.norm(rotvec))
     if angle <= 1e3 * EPS:
         raise InputError("the configuration is not bent, so it has no axis to wrap around")
     w = rotvec / angle
     p = T[:3, 3]
     # (I - R) c = p - (w . p) w has a line of solutions along w; lstsq picks the one nearest the origin.
-    c = np.linalg.lstsq(np.eye(3) - T[:3, :3], p - (w @ p) * w, rcond=None)[0]
+    c = np.asarray(np.linalg.lstsq(np.eye(3) - T[:3, :3], p - (w @ p) * w, rcond=None)[0], dtype=np.float64)
     return c, w
 
 
