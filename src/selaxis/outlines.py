@@ -94,24 +94,30 @@ def _clip(
     # the corner exactly instead of a sliver.
     tol = 64 * EPS * (1.0 + np.abs(poly).max())
     side = np.where(np.abs(side) <= tol, 0.0, side)
-    out: list[NDArray[np.float64]] = []
-    k = len(poly)
+    # The walk in plain floats (the same IEEE operations as on NumPy scalars, without their
+    # per-operation overhead: the scenes and contact tables clip thousands of polygons).
+    pts = poly.tolist()
+    sides = side.tolist()
+    out: list[list[float]] = []
+    k = len(pts)
     for j in range(k):
-        p, q = poly[j], poly[(j + 1) % k]
-        sp, sq = side[j], side[(j + 1) % k]
+        (px, py), (qx, qy) = pts[j], pts[(j + 1) % k]
+        sp, sq = sides[j], sides[(j + 1) % k]
         if sp >= 0:
-            out.append(p)
+            out.append([px, py])
         if (sp > 0 > sq) or (sp < 0 < sq):
-            out.append(p + (q - p) * (sp / (sp - sq)))
+            r = sp / (sp - sq)
+            out.append([px + (qx - px) * r, py + (qy - py) * r])
     if not out:
         return np.zeros((0, 2))
-    res = np.array(out)
     # Drop repeated vertices (a line through a corner produces one twice).
-    keep = np.ones(len(res), dtype=bool)
-    for j in range(len(res)):
-        if np.all(np.abs(res[j] - res[j - 1]) <= tol) and len(res) > 1:
-            keep[j] = False
-    return res[keep]
+    tol_f = float(tol)
+    kept = [
+        v
+        for j, v in enumerate(out)
+        if not (len(out) > 1 and abs(v[0] - out[j - 1][0]) <= tol_f and abs(v[1] - out[j - 1][1]) <= tol_f)
+    ]
+    return np.array(kept).reshape(-1, 2)
 
 
 def body_outlines(element: Element, axes: ArrayLike) -> tuple[NDArray[np.float64], ...]:
