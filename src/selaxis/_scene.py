@@ -75,16 +75,22 @@ def _relative_rotation(Ta: NDArray[np.float64], Tb: NDArray[np.float64]) -> NDAr
 
 
 def _hinge_transforms(
-    Ta: NDArray[np.float64], Tb: NDArray[np.float64], q: NDArray[np.float64], steps: int = _ARC_STEPS
+    Ta: NDArray[np.float64],
+    Tb: NDArray[np.float64],
+    q: NDArray[np.float64],
+    steps: int = _ARC_STEPS,
+    rv: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
     """Poses interpolated from body a to body b about the joint centre q, shape (steps + 1, 4, 4).
 
     Body b is body a rotated about a line through q (kinematics: ``[R, (I - R) q]``), so turning
-    through a fraction s of that rotation sweeps the hinge.
+    through a fraction s of that rotation sweeps the hinge. ``rv`` is b's rotation vector relative
+    to a (:func:`_relative_rotation`) if the caller has it.
     """
     from .kinematics import rotation_matrix
 
-    rv = _relative_rotation(Ta, Tb)
+    if rv is None:
+        rv = _relative_rotation(Ta, Tb)
     angle = float(np.linalg.norm(rv))
     u = rv / angle if angle > 0 else np.array([0.0, -1.0, 0.0])
     s = np.linspace(0.0, 1.0, steps + 1)
@@ -101,9 +107,28 @@ def _apply(T: NDArray[np.float64], p: NDArray[np.float64]) -> NDArray[np.float64
     return (T[..., :3, :3] @ p[..., None])[..., 0] + T[..., :3, 3]
 
 
-def _bend_sign(element: Element, cut: NDArray[np.int64], bodies: NDArray[np.float64], i: int) -> float:
-    """Sign of the bend at joint i: +1 if the upper face is concave, -1 if the lower one, 0 if flat."""
-    rv = _relative_rotation(bodies[i], bodies[i + 1])
+class _Hinges:
+    """The joints of one configuration: each body's rotation relative to the one before it and
+    each hinge's sweep (:func:`_hinge_transforms`), made once and shared by the faces and by every
+    tendon that wraps a fold."""
+
+    def __init__(self, element: Element, bodies: NDArray[np.float64]) -> None:
+        self._bodies = bodies
+        self._centres = element.joint_points
+        self.rotations = [_relative_rotation(bodies[i], bodies[i + 1]) for i in range(element.n_segments)]
+        self._sweeps: dict[int, NDArray[np.float64]] = {}
+
+    def sweep(self, i: int) -> NDArray[np.float64]:
+        """The poses across joint i, shape (_ARC_STEPS + 1, 4, 4)."""
+        if i not in self._sweeps:
+            b = self._bodies
+            self._sweeps[i] = _hinge_transforms(b[i], b[i + 1], self._centres[i], rv=self.rotations[i])
+        return self._sweeps[i]
+
+
+def _bend_sign(element: Element, cut: NDArray[np.int64], rv: NDArray[np.float64], i: int) -> float:
+    """Sign of the bend at joint i (``rv``: the distal body's rotation vector relative to the
+    proximal one): +1 if the upper face is concave, -1 if the lower one, 0 if flat."""
     u = element.axis_table[i, cut[i]]
     comp = float(rv @ u)
     return 0.0 if abs(comp) <= 1e3 * EPS else math.copysign(1.0, comp)
@@ -161,11 +186,12 @@ def _scene(
                 colors.append(WALL)
                 edged.append(False)
     # The convex face of every bent joint wraps around the fold (a fan of thin quads).
-    bends = np.array([_bend_sign(element, cut, bodies, i) for i in range(n)])
+    hinges = _Hinges(element, bodies)
+    bends = np.array([_bend_sign(element, cut, hinges.rotations[i], i) for i in range(n)])
     for i in range(n):
         if thickness and bends[i] != 0.0:
             z = -bends[i] * h
-            hinge = _hinge_transforms(bodies[i], bodies[i + 1], element.joint_points[i])
+            hinge = hinges.sweep(i)
             ends = fold_line_segment(element, i, int(cut[i]))
             edge = np.column_stack([ends, [z, z]])
             ring = np.stack([_apply(hinge, e[None, :].repeat(len(hinge), 0)) for e in edge], axis=1)
@@ -190,7 +216,7 @@ def _scene(
                 world = place_outlines((piece,), bodies[b : b + 1])[0]
                 (melted_pieces if melted[i] == j else plain_pieces).append(world)
                 (melted_ids if melted[i] == j else plain_ids).append((i, j))
-    tendons = [_tendon_path(element, bodies, cut, bends, t) for t in range(element.n_tendons)]
+    tendons = [_tendon_path(element, bodies, cut, bends, hinges, t) for t in range(element.n_tendons)]
     fix = np.stack([_apply(bodies, element.fixation_points[t]) for t in range(element.n_tendons)])
     joints = np.array([_apply(bodies[i], element.joint_points[i]) for i in range(n)])
     return _Scene(
@@ -214,7 +240,12 @@ def _on_fold(
 
 
 def _tendon_path(
-    element: Element, bodies: NDArray[np.float64], cut: NDArray[np.int64], bends: NDArray[np.float64], t: int
+    element: Element,
+    bodies: NDArray[np.float64],
+    cut: NDArray[np.int64],
+    bends: NDArray[np.float64],
+    hinges: _Hinges,
+    t: int,
 ) -> NDArray[np.float64]:
     """Polyline of tendon t in the base frame, shape (k, 3).
 
@@ -235,9 +266,9 @@ def _tendon_path(
             q = element.joint_points[i]
             n_a, n_b = abs((ref[i] - q) @ n), abs((ref[i + 1] - q) @ n)
             t_a, t_b = (ref[i] - q) @ d, (ref[i + 1] - q) @ d
-            wrap = abs(z) * float(np.linalg.norm(_relative_rotation(bodies[i], bodies[i + 1])))
+            wrap = abs(z) * float(np.linalg.norm(hinges.rotations[i]))
             total = n_a + wrap + n_b
-            hinge = _hinge_transforms(bodies[i], bodies[i + 1], q)
+            hinge = hinges.sweep(i)
             s = np.linspace(0.0, 1.0, len(hinge))[:, None]
             along = t_a + (t_b - t_a) * (n_a + s * wrap) / total
             cross = q + along * d + np.array([0.0, 0.0, z])
