@@ -435,5 +435,6 @@ def test_rotation_vector_has_scipys_bits():
             np.diag([np.pi, np.pi, np.pi]),
         ]
     )
-    for R in Rotation.from_rotvec(rotvecs).as_matrix():
-        np.testing.assert_array_equal(rotation_vector(R), Rotation.from_matrix(R).as_rotvec())
+    matrices = Rotation.from_rotvec(rotvecs).as_matrix()
+    ours = np.array([rotation_vector(R) for R in matrices])
+    np.testing.assert_array_equal(ours, Rotation.from_matrix(matrices).as_rotvec())
