@@ -32,24 +32,65 @@ LOWER_FACE = "#fdae6b"
 WALL = "#e0e0e0"
 
 
+def rotation_vector(R: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Rotation vector (axis times angle in rad, angle in [0, pi]) of a rotation matrix (3, 3).
+
+    The steps of ``scipy.spatial.transform.Rotation.from_matrix(R).as_rotvec()`` for an orthogonal
+    R (Markley's quaternion from the largest of the trace and the diagonal, normalised, made
+    canonical, then ``angle = 2 atan2(|q_xyz|, q_w)`` and ``rotvec = angle / sin(angle / 2) q_xyz``,
+    a Taylor series below 1e-3 rad), on one matrix in plain floats: the same bits, without
+    importing scipy.spatial (a fifth of a second for every figure command) or its per-call
+    overhead. R must be a rotation to round-off (scipy would first orthogonalise one that is not).
+    """
+    m = R.tolist()
+    trace = m[0][0] + m[1][1] + m[2][2]
+    decision = (m[0][0], m[1][1], m[2][2], trace)
+    choice = max(range(4), key=decision.__getitem__)  # the first largest, as numpy's argmax
+    q = [0.0, 0.0, 0.0, 0.0]  # (x, y, z, w)
+    if choice == 3:
+        q = [m[2][1] - m[1][2], m[0][2] - m[2][0], m[1][0] - m[0][1], 1 + trace]
+    else:
+        i, j, k = choice, (choice + 1) % 3, (choice + 2) % 3
+        q[i] = 1 - trace + 2 * m[i][i]
+        q[j] = m[j][i] + m[i][j]
+        q[k] = m[k][i] + m[i][k]
+        q[3] = m[k][j] - m[j][k]
+    norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    x, y, z, w = (c / norm for c in q)
+    # Canonical sign: w >= 0, and for w == 0 the first non-zero of x, y, z positive.
+    if w < 0 or (w == 0 and (x < 0 or (x == 0 and (y < 0 or (y == 0 and z < 0))))):
+        x, y, z, w = -x, -y, -z, -w
+    angle = 2 * math.atan2(math.sqrt(x * x + y * y + z * z), w)
+    if angle <= 1e-3:
+        a2 = angle * angle
+        scale = 2 + a2 / 12 + 7 * a2 * a2 / 2880
+    else:
+        scale = angle / math.sin(angle / 2)
+    return np.array([scale * x, scale * y, scale * z])
+
+
 def _relative_rotation(Ta: NDArray[np.float64], Tb: NDArray[np.float64]) -> NDArray[np.float64]:
     """Rotation vector of body b relative to body a (in a's reference coordinates), shape (3,)."""
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_matrix(Ta[:3, :3].T @ Tb[:3, :3]).as_rotvec()
+    return rotation_vector(Ta[:3, :3].T @ Tb[:3, :3])
 
 
 def _hinge_transforms(
-    Ta: NDArray[np.float64], Tb: NDArray[np.float64], q: NDArray[np.float64], steps: int = _ARC_STEPS
+    Ta: NDArray[np.float64],
+    Tb: NDArray[np.float64],
+    q: NDArray[np.float64],
+    steps: int = _ARC_STEPS,
+    rv: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
     """Poses interpolated from body a to body b about the joint centre q, shape (steps + 1, 4, 4).
 
     Body b is body a rotated about a line through q (kinematics: ``[R, (I - R) q]``), so turning
-    through a fraction s of that rotation sweeps the hinge.
+    through a fraction s of that rotation sweeps the hinge. ``rv`` is b's rotation vector relative
+    to a (:func:`_relative_rotation`) if the caller has it.
     """
     from .kinematics import rotation_matrix
 
-    rv = _relative_rotation(Ta, Tb)
+    if rv is None:
+        rv = _relative_rotation(Ta, Tb)
     angle = float(np.linalg.norm(rv))
     u = rv / angle if angle > 0 else np.array([0.0, -1.0, 0.0])
     s = np.linspace(0.0, 1.0, steps + 1)
@@ -66,9 +107,28 @@ def _apply(T: NDArray[np.float64], p: NDArray[np.float64]) -> NDArray[np.float64
     return (T[..., :3, :3] @ p[..., None])[..., 0] + T[..., :3, 3]
 
 
-def _bend_sign(element: Element, cut: NDArray[np.int64], bodies: NDArray[np.float64], i: int) -> float:
-    """Sign of the bend at joint i: +1 if the upper face is concave, -1 if the lower one, 0 if flat."""
-    rv = _relative_rotation(bodies[i], bodies[i + 1])
+class _Hinges:
+    """The joints of one configuration: each body's rotation relative to the one before it and
+    each hinge's sweep (:func:`_hinge_transforms`), made once and shared by the faces and by every
+    tendon that wraps a fold."""
+
+    def __init__(self, element: Element, bodies: NDArray[np.float64]) -> None:
+        self._bodies = bodies
+        self._centres = element.joint_points
+        self.rotations = [_relative_rotation(bodies[i], bodies[i + 1]) for i in range(element.n_segments)]
+        self._sweeps: dict[int, NDArray[np.float64]] = {}
+
+    def sweep(self, i: int) -> NDArray[np.float64]:
+        """The poses across joint i, shape (_ARC_STEPS + 1, 4, 4)."""
+        if i not in self._sweeps:
+            b = self._bodies
+            self._sweeps[i] = _hinge_transforms(b[i], b[i + 1], self._centres[i], rv=self.rotations[i])
+        return self._sweeps[i]
+
+
+def _bend_sign(element: Element, cut: NDArray[np.int64], rv: NDArray[np.float64], i: int) -> float:
+    """Sign of the bend at joint i (``rv``: the distal body's rotation vector relative to the
+    proximal one): +1 if the upper face is concave, -1 if the lower one, 0 if flat."""
     u = element.axis_table[i, cut[i]]
     comp = float(rv @ u)
     return 0.0 if abs(comp) <= 1e3 * EPS else math.copysign(1.0, comp)
@@ -126,11 +186,12 @@ def _scene(
                 colors.append(WALL)
                 edged.append(False)
     # The convex face of every bent joint wraps around the fold (a fan of thin quads).
-    bends = np.array([_bend_sign(element, cut, bodies, i) for i in range(n)])
+    hinges = _Hinges(element, bodies)
+    bends = np.array([_bend_sign(element, cut, hinges.rotations[i], i) for i in range(n)])
     for i in range(n):
         if thickness and bends[i] != 0.0:
             z = -bends[i] * h
-            hinge = _hinge_transforms(bodies[i], bodies[i + 1], element.joint_points[i])
+            hinge = hinges.sweep(i)
             ends = fold_line_segment(element, i, int(cut[i]))
             edge = np.column_stack([ends, [z, z]])
             ring = np.stack([_apply(hinge, e[None, :].repeat(len(hinge), 0)) for e in edge], axis=1)
@@ -155,7 +216,7 @@ def _scene(
                 world = place_outlines((piece,), bodies[b : b + 1])[0]
                 (melted_pieces if melted[i] == j else plain_pieces).append(world)
                 (melted_ids if melted[i] == j else plain_ids).append((i, j))
-    tendons = [_tendon_path(element, bodies, cut, bends, t) for t in range(element.n_tendons)]
+    tendons = [_tendon_path(element, bodies, cut, bends, hinges, t) for t in range(element.n_tendons)]
     fix = np.stack([_apply(bodies, element.fixation_points[t]) for t in range(element.n_tendons)])
     joints = np.array([_apply(bodies[i], element.joint_points[i]) for i in range(n)])
     return _Scene(
@@ -179,7 +240,12 @@ def _on_fold(
 
 
 def _tendon_path(
-    element: Element, bodies: NDArray[np.float64], cut: NDArray[np.int64], bends: NDArray[np.float64], t: int
+    element: Element,
+    bodies: NDArray[np.float64],
+    cut: NDArray[np.int64],
+    bends: NDArray[np.float64],
+    hinges: _Hinges,
+    t: int,
 ) -> NDArray[np.float64]:
     """Polyline of tendon t in the base frame, shape (k, 3).
 
@@ -200,9 +266,9 @@ def _tendon_path(
             q = element.joint_points[i]
             n_a, n_b = abs((ref[i] - q) @ n), abs((ref[i + 1] - q) @ n)
             t_a, t_b = (ref[i] - q) @ d, (ref[i + 1] - q) @ d
-            wrap = abs(z) * float(np.linalg.norm(_relative_rotation(bodies[i], bodies[i + 1])))
+            wrap = abs(z) * float(np.linalg.norm(hinges.rotations[i]))
             total = n_a + wrap + n_b
-            hinge = _hinge_transforms(bodies[i], bodies[i + 1], q)
+            hinge = hinges.sweep(i)
             s = np.linspace(0.0, 1.0, len(hinge))[:, None]
             along = t_a + (t_b - t_a) * (n_a + s * wrap) / total
             cross = q + along * d + np.array([0.0, 0.0, z])
