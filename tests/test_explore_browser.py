@@ -272,6 +272,10 @@ def test_plan_from_a_typed_target(page, url, element):
         timeout=120_000,
     )
     assert page.get_attribute("#status", "class") != "error", page.inner_text("#status")
+    # The job's state was asked for soon at first (25 ms, then twice as long each time), then
+    # four times a second.
+    waits = page.evaluate("window.selaxis.pollWaits")
+    assert waits and waits == [min(25 * 2**k, 250) for k in range(len(waits))]
     n = renders(page)
     page.click("#plan-apply")
     settle(page, n)

@@ -149,7 +149,7 @@ def create_app(element: Element | None = None) -> Starlette:
 
     async def job_delete(request: Request) -> Response:
         job = _job(request)
-        job.cancel()
+        jobs.cancel(job)
         return _Json(job.status())
 
     async def figure(request: Request) -> Response:
@@ -184,9 +184,12 @@ def create_app(element: Element | None = None) -> Starlette:
         el = elements.get({})
         warm = {"axes": [0] * el.n_segments, "forces": [0.0] * el.n_tendons, "view": True}
         await run_in_threadpool(_handlers.forward, elements, warm)
+        # The job server loads the library in its own process, so the first job need not wait.
+        jobs.warm()
         yield
-        jobs.cancel_all()
+        await run_in_threadpool(jobs.close)
 
     app = Starlette(routes=routes, lifespan=lifespan)
     app.state.elements = elements
+    app.state.jobs = jobs
     return app

@@ -640,6 +640,10 @@ $('export-view').addEventListener('click', () => {
 
 // ------------------------------------------------------------------ plan and workspace (jobs)
 const jobs = {};   // the page's running job per kind: a new plan replaces the one still running
+// A job's state is asked for at once, then after 25, 50, 100 and 200 ms, then every 250 ms: a
+// short job's result shows as soon as it is ready, a long one is asked about four times a second.
+const POLL_FIRST_MS = 25, POLL_MS = 250;
+window.selaxis.pollWaits = [];   // the waits between one job's state requests, ms (for tests)
 
 async function runJob(path, body, progressId, cancelId, onDone) {
   if (jobs[path]) await api(`/api/jobs/${jobs[path]}`, undefined, 'DELETE').catch(() => {});
@@ -648,7 +652,8 @@ async function runJob(path, body, progressId, cancelId, onDone) {
   const cancel = $(cancelId);
   cancel.disabled = false;
   cancel.onclick = () => api(`/api/jobs/${job.job}`, undefined, 'DELETE');
-  for (;;) {
+  const waits = window.selaxis.pollWaits = [];
+  for (let wait = POLL_FIRST_MS; ; wait = Math.min(2 * wait, POLL_MS)) {
     const s = await api(`/api/jobs/${job.job}`);
     const done = s.total ? ` ${Math.round((100 * s.done) / s.total)} %` : '';
     $(progressId).textContent = `${s.kind} ${s.state}${done}, ${s.elapsed_s.toFixed(1)} s`;
@@ -659,7 +664,8 @@ async function runJob(path, body, progressId, cancelId, onDone) {
       if (s.error) status(s.error, true);
       return;
     }
-    await new Promise((r) => setTimeout(r, 250));
+    waits.push(wait);
+    await new Promise((r) => setTimeout(r, wait));
   }
 }
 
