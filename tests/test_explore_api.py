@@ -385,7 +385,10 @@ def test_job_server_without_fork_runs_each_job_in_a_fresh_process(element):
 
     from selaxis.explore._jobs import _FRAME
 
-    code = "import selaxis.explore._jobs as j\nj._fork_safe = lambda: False\nj._serve()"
+    # (no warm-up: a job server that may not fork has nothing to share with its jobs)
+    code = (
+        "import selaxis.explore._jobs as j\nj._fork_safe = lambda: False\nj._warm = lambda: None\nj._serve()"
+    )
     proc = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE)
     try:
         data = pickle.dumps(("start", "w", "workspace", element, {"mode": "selective", "n_forces": 5}))

@@ -77,10 +77,10 @@ def _tab(browser):
 
 @pytest.fixture
 def page(_tab):
-    """The module's tab, blank at the start of each test (every test opens its own address, so
-    nothing of the last one's page is left: no state, no handlers), and no page error during it."""
+    """The module's tab, and no page error during the test. Every test starts by opening its own
+    address, a new document, so nothing of the last one's page is left: no state, no handlers
+    (a detour through about:blank first cost a navigation, ~0.1 s of Chromium's CPU, per test)."""
     pg, errors = _tab
-    pg.goto("about:blank")
     errors.clear()
     yield pg
     assert not errors, errors
@@ -120,7 +120,10 @@ def state(page) -> dict:
 
 
 def colour_fraction(img: np.ndarray, rgb: tuple[int, int, int], tol: float = 30.0) -> float:
-    return float((np.linalg.norm(img - np.array(rgb), axis=-1) < tol).mean())
+    """Share of pixels within ``tol`` of ``rgb`` (Euclidean in RGB; squared on both sides, which for
+    these whole-number distances picks the same pixels as the norm, without its square roots)."""
+    d = img - np.array(rgb)
+    return float((np.einsum("...k,...k->...", d, d) < tol * tol).mean())
 
 
 def drawn_fraction(img: np.ndarray) -> float:

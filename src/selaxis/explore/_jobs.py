@@ -435,4 +435,11 @@ class Jobs:
 
 
 if __name__ == "__main__":
-    _one() if sys.argv[1:] == ["--one"] else _serve()
+    if sys.argv[1:] == ["--one"]:
+        _one()
+    else:
+        _serve()
+        # Its jobs are ended and reaped: skip the interpreter's teardown (a third of a second with
+        # Numba loaded), which the explorer's shutdown would wait for.
+        sys.stdout.flush()
+        os._exit(0)
