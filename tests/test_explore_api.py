@@ -215,9 +215,10 @@ def test_element_loaded_from_toml(url, tmp_path):
 def test_plan_job_equals_the_library(url, element):
     status, job = call(url, "/api/plan", {"target": [30, -20, 25], "steps": 1})
     assert status == 202 and job["state"] == "running"
+    # the reference computed while the job runs in its own process
+    ref = to_jsonable(plan_dict(sx.plan(element, (30, -20, 25), steps=1)))
     s = wait_job(url, job["job"])
     assert s["state"] == "done", s
-    ref = to_jsonable(plan_dict(sx.plan(element, (30, -20, 25), steps=1)))
     assert s["result"]["steps"] == ref["steps"]
     np.testing.assert_allclose(s["result"]["tip"]["position"], ref["tip"]["position"], atol=SOLVED)
 
@@ -236,15 +237,15 @@ def test_workspace_job_reports_progress_and_cancels(url, element):
     assert status == 200 and s["state"] == "cancelled"
     # A small sweep runs to the end and gives the library's figure of merit.
     status, job = call(url, "/api/workspace", {"mode": "selective", "n_forces": 5})
+    ref = sx.sweep_workspace(element, "selective", n_forces=5)
     s = wait_job(url, job["job"])
     assert s["state"] == "done" and s["done"] == s["total"] > 0
-    ref = sx.sweep_workspace(element, "selective", n_forces=5)
     assert s["result"]["figure_of_merit"] == ref.figure_of_merit
     assert len(s["result"]["points"]) == min(ref.n_configurations, 4000)
     # in the page's convex-side model (one tendon pulled at a time: the same cloud as the wrap's)
     status, job = call(url, "/api/workspace", {"mode": "selective", "n_forces": 5, "convex": "arc"})
-    s = wait_job(url, job["job"])
     arc = sx.sweep_workspace(element, "selective", n_forces=5, convex="arc")
+    s = wait_job(url, job["job"])
     assert s["result"]["convex"] == "arc" and s["result"]["figure_of_merit"] == arc.figure_of_merit
 
 
@@ -523,10 +524,10 @@ def test_plan_takes_gravity_and_convex(url, element):
     body = {"target": [30, -20, 25], "steps": 1, "gravity": GRAVITY, "convex": "arc"}
     status, job = call(url, "/api/plan", body)
     assert status == 202
+    ref = to_jsonable(plan_dict(sx.plan(element, (30, -20, 25), steps=1, gravity=GRAVITY, convex="arc")))
     s = wait_job(url, job["job"])
     assert s["state"] == "done", s
     assert s["done"] == s["total"] == 1  # plan's progress: its one search stage
-    ref = to_jsonable(plan_dict(sx.plan(element, (30, -20, 25), steps=1, gravity=GRAVITY, convex="arc")))
     assert s["result"]["steps"] == ref["steps"] and s["result"]["gravity_m_s2"] == GRAVITY
     np.testing.assert_allclose(s["result"]["tip"]["position"], ref["tip"]["position"], atol=SOLVED)
 

@@ -333,10 +333,10 @@ def test_figure_and_view_exports(page, url, tmp_path):
 def test_workspace_cloud_point_becomes_the_target(page, url, element):
     open_page(page, url)
     page.click("#workspace")
+    tips = sx.sweep_workspace(element, "selective").tip_position  # while the page's job runs
     page.wait_for_function(
         "document.getElementById('workspace-progress').textContent.includes('tips')", timeout=120_000
     )
-    tips = sx.sweep_workspace(element, "selective").tip_position
     assert f"{len(tips)} tips" in page.inner_text("#workspace-progress")
     # The cloud point farthest in the view from the strip's lattice lines, so the click hits it.
     lines = page.evaluate(
