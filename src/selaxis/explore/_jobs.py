@@ -19,6 +19,7 @@ and itself.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import json
 import os
@@ -85,16 +86,12 @@ def _one() -> None:
 
 
 def _warm() -> None:
-    """Imports and first calls a job would otherwise pay for (about a second): a shape with its
-    view and a small serial sweep, which load the compiled solvers from Numba's disk cache."""
+    """Imports and first calls a job would otherwise pay for (about a second): a small serial
+    sweep, which loads the compiled solvers from Numba's disk cache (in 0.7 s of CPU here)."""
     from .. import planning  # noqa: F401  (imported by every plan)
     from . import _handlers
 
-    el = Element.default()
-    _handlers.forward(
-        _handlers.Elements(el), {"axes": [0] * el.n_segments, "forces": [0.0] * el.n_tendons, "view": True}
-    )
-    _handlers.run_workspace(el, {"mode": "selective", "n_forces": 2}, lambda done, total: None)
+    _handlers.run_workspace(Element.default(), {"mode": "selective", "n_forces": 2}, lambda done, total: None)
 
 
 def _fork_safe() -> bool:
@@ -276,6 +273,7 @@ class _Job:
         self.started = time.monotonic()
         self.finished: float | None = None
         self.lock = threading.Lock()
+        self.server: _Server | None = None  # the job server running it
 
     def finish(self, state: str, result: Any = None, error: str | None = None) -> None:
         """(Under ``lock``.)"""
@@ -350,10 +348,12 @@ class _Server:
         # The job server ended (a crash, or the explorer closing it): its jobs cannot answer.
         err = b"".join(self._stderr).decode(errors="replace").strip().splitlines()
         for job in list(self._jobs.values()):
-            with job.lock:
-                job.finish(
-                    "error", error="internal error: the job server ended" + (f": {err[-1]}" if err else "")
-                )
+            if job.server is self:  # (not those of a job server started since)
+                with job.lock:
+                    job.finish(
+                        "error",
+                        error="internal error: the job server ended" + (f": {err[-1]}" if err else ""),
+                    )
 
     def _read_stderr(self) -> None:
         assert self.process.stderr is not None
@@ -406,7 +406,8 @@ class Jobs:
             )
         key = f"{kind}-{next(self._ids)}"
         self._jobs[key] = job = _Job(key, kind)
-        self._job_server().send("start", key, kind, element, kwargs)
+        job.server = self._job_server()
+        job.server.send("start", key, kind, element, kwargs)
         finished = [k for k, j in self._jobs.items() if j.state != "running"]
         for k in finished[: max(0, len(self._jobs) - KEEP)]:
             del self._jobs[k]
@@ -420,8 +421,9 @@ class Jobs:
         with job.lock:
             running = job.state == "running"
             job.finish("cancelled")
-        if running and self._server is not None and self._server.alive():
-            self._server.send("cancel", job.key)
+        if running and job.server is not None and job.server.alive():
+            with contextlib.suppress(OSError):  # it ended meanwhile, and its jobs with it
+                job.server.send("cancel", job.key)
 
     def close(self) -> None:
         """Cancel every running job and end the job server."""
