@@ -346,30 +346,34 @@ def _wait_for(condition, timeout: float = 60.0) -> None:
 @pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="reads child processes from Linux's /proc")
 def test_jobs_are_forked_by_a_job_server_started_ahead_and_ended_with_the_explorer():
     """The job server starts with the explorer and loads the library before any job; a job is a
-    fork of it (the same command line, not a fresh Python); stopping the explorer ends both."""
+    fork of it (the same command line, not a fresh Python). A job server that dies fails its
+    running jobs (saying so) and ends them; the next job starts a new one; stopping the explorer
+    ends the job server and its running job."""
+    long = {"mode": "successive", "samples_per_step": 50_000}
+
+    def job_process(url: str) -> tuple[str, int, int]:
+        status, job = call(url, "/api/workspace", long)
+        assert status == 202
+        server = background.app.state.jobs._server
+        _wait_for(lambda: _children(server.process.pid))
+        (child,) = _children(server.process.pid)
+        return job["job"], child, server.process.pid
+
     background = BackgroundServer()
     with background as url:
-        server = background.app.state.jobs._server
-        assert server is not None and server.alive()
-        _wait_for(lambda: server.ready)
-        status, job = call(url, "/api/workspace", {"mode": "successive", "samples_per_step": 50_000})
-        assert status == 202
-        _wait_for(lambda: call(url, f"/api/jobs/{job['job']}")[1]["done"] > 0)
-        (child,) = _children(server.process.pid)
-        with (
-            open(f"/proc/{child}/cmdline", "rb") as f,
-            open(f"/proc/{server.process.pid}/cmdline", "rb") as g,
-        ):
+        first = background.app.state.jobs._server
+        assert first is not None and first.alive()
+        _wait_for(lambda: first.ready)
+        key, child, pid = job_process(url)
+        with open(f"/proc/{child}/cmdline", "rb") as f, open(f"/proc/{pid}/cmdline", "rb") as g:
             assert f.read() == g.read()
-        # A job server that dies fails its running jobs (saying so); the next job starts a new one.
-        server.process.kill()
-        _wait_for(lambda: call(url, f"/api/jobs/{job['job']}")[1]["state"] == "error")
-        assert "the job server ended" in call(url, f"/api/jobs/{job['job']}")[1]["error"]
-        status, again = call(url, "/api/workspace", {"mode": "selective", "n_forces": 5})
-        assert wait_job(url, again["job"])["state"] == "done"
-        restarted = background.app.state.jobs._server
-        assert restarted is not server and restarted.alive()
-    _wait_for(lambda: _ended(child) and restarted.process.poll() is not None, timeout=10)
+        first.process.kill()
+        _wait_for(lambda: call(url, f"/api/jobs/{key}")[1]["state"] == "error")
+        assert "the job server ended" in call(url, f"/api/jobs/{key}")[1]["error"]
+        _wait_for(lambda: _ended(child), timeout=10)
+        key, child, pid = job_process(url)
+        assert pid != first.process.pid and call(url, f"/api/jobs/{key}")[1]["state"] == "running"
+    _wait_for(lambda: _ended(child) and _ended(pid), timeout=10)
 
 
 def test_a_crashed_job_reports_its_last_line(background, element):
