@@ -143,6 +143,9 @@ def _serve() -> None:
                     _die_with_parent()
                     if os.getppid() != server:  # it died before the call
                         os._exit(1)
+                    # Only the job server reads the pipes: a write after it died fails at once.
+                    for fd in [r, *children]:
+                        os.close(fd)
                     os.dup2(stderr.fileno(), 2)
                     devnull = os.open(os.devnull, os.O_RDWR)
                     os.dup2(devnull, 0)
