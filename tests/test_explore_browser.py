@@ -77,10 +77,10 @@ def _tab(browser):
 
 @pytest.fixture
 def page(_tab):
-    """The module's tab, blank at the start of each test (every test opens its own address, so
-    nothing of the last one's page is left: no state, no handlers), and no page error during it."""
+    """The module's tab, and no page error during the test. Every test starts by opening its own
+    address, a new document, so nothing of the last one's page is left: no state, no handlers
+    (a detour through about:blank first cost a navigation, ~0.1 s of Chromium's CPU, per test)."""
     pg, errors = _tab
-    pg.goto("about:blank")
     errors.clear()
     yield pg
     assert not errors, errors
@@ -120,7 +120,10 @@ def state(page) -> dict:
 
 
 def colour_fraction(img: np.ndarray, rgb: tuple[int, int, int], tol: float = 30.0) -> float:
-    return float((np.linalg.norm(img - np.array(rgb), axis=-1) < tol).mean())
+    """Share of pixels within ``tol`` of ``rgb`` (Euclidean in RGB; squared on both sides, which for
+    these whole-number distances picks the same pixels as the norm, without its square roots)."""
+    d = img - np.array(rgb)
+    return float((np.einsum("...k,...k->...", d, d) < tol * tol).mean())
 
 
 def drawn_fraction(img: np.ndarray) -> float:
@@ -272,6 +275,10 @@ def test_plan_from_a_typed_target(page, url, element):
         timeout=120_000,
     )
     assert page.get_attribute("#status", "class") != "error", page.inner_text("#status")
+    # The job's state was asked for soon at first (25 ms, then twice as long each time), then
+    # four times a second.
+    waits = page.evaluate("window.selaxis.pollWaits")
+    assert waits and waits == [min(25 * 2**k, 250) for k in range(len(waits))]
     n = renders(page)
     page.click("#plan-apply")
     settle(page, n)
@@ -326,10 +333,10 @@ def test_figure_and_view_exports(page, url, tmp_path):
 def test_workspace_cloud_point_becomes_the_target(page, url, element):
     open_page(page, url)
     page.click("#workspace")
+    tips = sx.sweep_workspace(element, "selective").tip_position  # while the page's job runs
     page.wait_for_function(
         "document.getElementById('workspace-progress').textContent.includes('tips')", timeout=120_000
     )
-    tips = sx.sweep_workspace(element, "selective").tip_position
     assert f"{len(tips)} tips" in page.inner_text("#workspace-progress")
     # The cloud point farthest in the view from the strip's lattice lines, so the click hits it.
     lines = page.evaluate(
