@@ -47,17 +47,28 @@ CONTACT_TOL = 1e-7
 
 @dataclass(frozen=True)
 class _Slabs:
-    """Reference geometry of the bodies of one axis selection (each body's own frame)."""
+    """Reference geometry of the bodies of one axis selection (each body's own frame), stacked:
+    each body's rows padded to the longest by repeating its last one (a repeated vertex, face
+    normal or edge changes no projection's minimum or maximum and no separation), so that
+    :func:`_separations` takes every pair at once. Arrays read-only."""
 
-    vertices: tuple[NDArray[np.float64], ...]  # (2k, 3) per body
-    normals: tuple[NDArray[np.float64], ...]  # (k + 2, 3) face normals per body
-    edges: tuple[NDArray[np.float64], ...]  # (k + 1, 3) edge directions per body
+    vertices: NDArray[np.float64]  # (N + 1, 2k, 3): the 2k vertices of each body
+    normals: NDArray[np.float64]  # (N + 1, k + 2, 3): face normals
+    edges: NDArray[np.float64]  # (N + 1, k + 1, 3): edge directions
     pairs: tuple[tuple[int, int], ...]  # the pairs checked
     centre: NDArray[np.float64]  # (N + 1, 3) bounding-sphere centres
     radius: NDArray[np.float64]  # (N + 1,) bounding-sphere radii
     #: The checked pairs' bodies a, b (P,) each and their columns in :func:`_all_pairs`
-    #: (read-only; None on the candidates' set :func:`_slabs` starts from).
+    #: (None on the candidates' set :func:`_slabs` starts from).
     pair_index: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]] | None = None
+
+
+def _stacked(parts: list[NDArray[np.float64]]) -> NDArray[np.float64]:
+    """Arrays (k_i, 3) as one (len(parts), max k_i, 3), each padded with copies of its last row."""
+    k = max(len(p) for p in parts)
+    out = np.stack([np.concatenate([p, np.repeat(p[-1:], k - len(p), axis=0)]) for p in parts])
+    out.setflags(write=False)
+    return out
 
 
 def _slab(
@@ -82,41 +93,44 @@ def _slabs(element: Element, axes: tuple[int, ...]) -> _Slabs:
     polys = body_outlines(element, np.array(axes))
     half = 0.5 * element.thickness
     parts = [_slab(p, half) for p in polys]
-    verts = tuple(p[0] for p in parts)
-    normals = tuple(p[1] for p in parts)
-    edges = tuple(p[2] for p in parts)
+    verts, normals, edges = (_stacked([p[i] for p in parts]) for i in range(3))
     n = len(polys)
     candidates = [(a, b) for a in range(n) for b in range(a + 2, n)]
     eye = np.broadcast_to(np.eye(4), (1, n, 4, 4))
-    centre = np.array([v.mean(axis=0) for v in verts])
-    radius = np.array([np.linalg.norm(v - c, axis=1).max() for v, c in zip(verts, centre, strict=True)])
-    flat = _Slabs(verts, normals, edges, tuple(candidates), centre, radius)
+    centre = np.array([p[0].mean(axis=0) for p in parts])
+    radius = np.array([np.linalg.norm(p[0] - c, axis=1).max() for p, c in zip(parts, centre, strict=True)])
+    index = _index(candidates, n)
+    flat = _Slabs(verts, normals, edges, tuple(candidates), centre, radius, index)
     gap = _separations(flat, eye)[0] if candidates else np.zeros(0)
     tol = _flat_tol(element)
     pairs = tuple(p for p, g in zip(candidates, gap, strict=True) if g > tol)
+    return _Slabs(verts, normals, edges, pairs, centre, radius, _index(pairs, n))
+
+
+def _index(
+    pairs: list[tuple[int, int]] | tuple[tuple[int, int], ...], n_bodies: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """The pairs' bodies a, b (P,) each and their columns in :func:`_all_pairs`, read-only."""
     a_idx, b_idx = np.array(pairs, dtype=np.int64).reshape(-1, 2).T.copy()
-    index = (a_idx, b_idx, _pair_column(a_idx, b_idx, n))
+    index = (a_idx, b_idx, _pair_column(a_idx, b_idx, n_bodies))
     for arr in index:
         arr.setflags(write=False)
-    return _Slabs(verts, normals, edges, pairs, centre, radius, index)
-
-
-def _place(T: NDArray[np.float64], p: NDArray[np.float64]) -> NDArray[np.float64]:
-    return np.einsum("mij,kj->mki", T[:, :3, :3], p) + T[:, None, :3, 3]
-
-
-def _turn(T: NDArray[np.float64], d: NDArray[np.float64]) -> NDArray[np.float64]:
-    return np.einsum("mij,kj->mki", T[:, :3, :3], d)
+    return index
 
 
 def _axis_gaps(
     axes: NDArray[np.float64], va: NDArray[np.float64], vb: NDArray[np.float64]
 ) -> NDArray[np.float64]:
-    """Largest gap between the projections of two vertex sets over candidate axes (M, A, 3)."""
-    pa = np.einsum("mak,mvk->mav", axes, va)
-    pb = np.einsum("mak,mvk->mav", axes, vb)
+    """Largest gap between the projections of two vertex sets (..., V, 3) over candidate axes
+    (..., A, 3); an axis of length below 0.5 (a parallel pair's edge cross) is none."""
+    pa = np.einsum("...ak,...vk->...av", axes, va)
+    pb = np.einsum("...ak,...vk->...av", axes, vb)
     gap = np.maximum(pb.min(-1) - pa.max(-1), pa.min(-1) - pb.max(-1))
     return np.where(np.linalg.norm(axes, axis=-1) > 0.5, gap, -np.inf).max(-1)
+
+
+#: Pair rows (cases times pairs) :func:`_separations` takes at once: its temporaries stay some MB.
+_SEPARATION_BLOCK = 2048
 
 
 def _separations(slabs: _Slabs, bodies: NDArray[np.float64], close: float = 1e-3) -> NDArray[np.float64]:
@@ -125,22 +139,40 @@ def _separations(slabs: _Slabs, bodies: NDArray[np.float64], close: float = 1e-3
     The face normals are tried first; only where none separates (by more than the contact
     tolerance) are the edge-edge axes added. A separating face axis proves the pair apart, and
     the full set of axes gives the exact separation where it matters (touching or overlapping).
+    Every pair of a block of cases at once (the same products and sums per element as one pair
+    at a time: the same bits).
     """
-    out = np.empty((bodies.shape[0], len(slabs.pairs)))
-    for k, (a, b) in enumerate(slabs.pairs):
-        Ta, Tb = bodies[:, a], bodies[:, b]
-        va, vb = _place(Ta, slabs.vertices[a]), _place(Tb, slabs.vertices[b])
-        faces = np.concatenate([_turn(Ta, slabs.normals[a]), _turn(Tb, slabs.normals[b])], axis=1)
-        gap = _axis_gaps(faces, va, vb)
-        close_rows = np.flatnonzero(gap <= close)
-        if close_rows.size:
-            ea, eb = _turn(Ta[close_rows], slabs.edges[a]), _turn(Tb[close_rows], slabs.edges[b])
-            cross = np.cross(ea[:, :, None, :], eb[:, None, :, :]).reshape(close_rows.size, -1, 3)
-            norm = np.linalg.norm(cross, axis=-1, keepdims=True)
-            cross = np.where(norm > 1e3 * EPS, cross / np.maximum(norm, EPS), 0.0)  # parallel: none
-            gap[close_rows] = np.maximum(gap[close_rows], _axis_gaps(cross, va[close_rows], vb[close_rows]))
-        out[:, k] = gap
+    m = bodies.shape[0]
+    assert slabs.pair_index is not None
+    a, b, _ = slabs.pair_index
+    out = np.empty((m, a.size))
+    if not a.size:
+        return out
+    step = max(1, _SEPARATION_BLOCK // a.size)
+    for lo in range(0, m, step):
+        out[lo : lo + step] = _block_separations(slabs, bodies[lo : lo + step], a, b, close)
     return out
+
+
+def _block_separations(
+    slabs: _Slabs, bodies: NDArray[np.float64], a: NDArray[np.int64], b: NDArray[np.int64], close: float
+) -> NDArray[np.float64]:
+    """:func:`_separations` of a block of cases (M, P) over the pairs (a, b) (P,) each."""
+    R = bodies[..., :3, :3]
+    placed = np.einsum("mbij,bkj->mbki", R, slabs.vertices) + bodies[:, :, None, :3, 3]
+    turned = np.einsum("mbij,bkj->mbki", R, slabs.normals)
+    va, vb = placed[:, a], placed[:, b]  # (M, P, V, 3)
+    gap = _axis_gaps(np.concatenate([turned[:, a], turned[:, b]], axis=2), va, vb)
+    mi, pi = np.nonzero(gap <= close)
+    if mi.size:
+        ai, bi = a[pi], b[pi]
+        ea = np.einsum("qij,qkj->qki", R[mi, ai], slabs.edges[ai])
+        eb = np.einsum("qij,qkj->qki", R[mi, bi], slabs.edges[bi])
+        cross = np.cross(ea[:, :, None, :], eb[:, None, :, :]).reshape(mi.size, -1, 3)
+        norm = np.linalg.norm(cross, axis=-1, keepdims=True)
+        cross = np.where(norm > 1e3 * EPS, cross / np.maximum(norm, EPS), 0.0)  # parallel: none
+        gap[mi, pi] = np.maximum(gap[mi, pi], _axis_gaps(cross, va[mi, pi], vb[mi, pi]))
+    return gap
 
 
 def contact_pairs(element: Element, axes: ArrayLike) -> tuple[tuple[int, int], ...]:
