@@ -126,7 +126,22 @@ def _axis_gaps(
     pa = np.einsum("...ak,...vk->...av", axes, va)
     pb = np.einsum("...ak,...vk->...av", axes, vb)
     gap = np.maximum(pb.min(-1) - pa.max(-1), pa.min(-1) - pb.max(-1))
-    return np.where(np.linalg.norm(axes, axis=-1) > 0.5, gap, -np.inf).max(-1)
+    return np.where(_norm(axes) > 0.5, gap, -np.inf).max(-1)
+
+
+def _norm(x: NDArray[np.float64], keepdims: bool = False) -> NDArray[np.float64]:
+    """``np.linalg.norm(x, axis=-1, keepdims=keepdims)`` for real x, by the sum it computes there
+    (the same bits) without its dispatch: the separating-axis test takes tiny arrays."""
+    sq = x * x
+    return np.sqrt(np.add.reduce(sq, axis=-1, keepdims=True) if keepdims else np.add.reduce(sq, axis=-1))
+
+
+def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``np.cross(a, b)`` of 3-vectors on the last axis, broadcast, by its own products and
+    differences (the same bits) without its axis moves: tiny arrays, called per case."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 #: Pair rows (cases times pairs) :func:`_separations` takes at once: its temporaries stay some MB.
@@ -168,8 +183,8 @@ def _block_separations(
         ai, bi = a[pi], b[pi]
         ea = np.einsum("qij,qkj->qki", R[mi, ai], slabs.edges[ai])
         eb = np.einsum("qij,qkj->qki", R[mi, bi], slabs.edges[bi])
-        cross = np.cross(ea[:, :, None, :], eb[:, None, :, :]).reshape(mi.size, -1, 3)
-        norm = np.linalg.norm(cross, axis=-1, keepdims=True)
+        cross = _cross(ea[:, :, None, :], eb[:, None, :, :]).reshape(mi.size, -1, 3)
+        norm = _norm(cross, keepdims=True)
         cross = np.where(norm > 1e3 * EPS, cross / np.maximum(norm, EPS), 0.0)  # parallel: none
         gap[mi, pi] = np.maximum(gap[mi, pi], _axis_gaps(cross, va[mi, pi], vb[mi, pi]))
     return gap
