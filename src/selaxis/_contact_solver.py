@@ -172,13 +172,23 @@ def constrained_equilibrium(
     for r in range(rows):
         fz = None if frozen is None else frozen.take(np.array([r]))
         slabs = _slabs(element, tuple(int(a) for a in ax[r]))
+        last: list[Any] = [None, None]  # the last angles asked and their phi (read-only)
 
         def phi(
-            t: NDArray[np.float64], fz: FrozenShape | None = fz, slabs: _Slabs = slabs, r: int = r
-        ) -> NDArray[np.float64]:
-            bodies, _ = _chain(element, ax[r][None], t[None], fz, keep_bodies=True)
-            assert bodies is not None
-            return _separations(slabs, bodies)[0]
+            t: NDArray[np.float64], fz: FrozenShape | None = fz, slabs: _Slabs = slabs, r: int = r,
+            last: list[Any] = last,
+        ) -> NDArray[np.float64]:  # fmt: skip
+            # SLSQP asks the constraint at the same angles twice (its value, then the finite
+            # differences' base point): the second time is the first's answer.
+            key = t.tobytes()
+            if key != last[0]:
+                bodies, _ = _chain(element, ax[r][None], t[None], fz, keep_bodies=True)
+                assert bodies is not None
+                value = _separations(slabs, bodies)[0]
+                value.setflags(write=False)
+                last[0], last[1] = key, value
+            out: NDArray[np.float64] = last[1]
+            return out
 
         lo_s, hi_s = 0.0, 1.0
         for _ in range(50):
@@ -853,14 +863,13 @@ def _kkt_residual(
     if kink is not None:
         theta = np.where(on_kink, kink, theta)
     p0 = phi(theta)
-    cols = []
-    for k in np.flatnonzero(p0 <= 1e-5):
-        col = np.empty(n)
-        for i in range(n):
-            e = np.zeros(n)
-            e[i] = h
-            col[i] = (phi(theta + e)[k] - phi(theta - e)[k]) / (2 * h)
-        cols.append(col)
+    near = np.flatnonzero(p0 <= 1e-5)
+    steps = []  # phi at theta +- h along each joint, taken once for every near pair
+    for i in range(n if near.size else 0):
+        e = np.zeros(n)
+        e[i] = h
+        steps.append((phi(theta + e), phi(theta - e)))
+    cols = [np.array([(up[k] - down[k]) / (2 * h) for up, down in steps]) for k in near]
     eye = np.eye(n)
     cols += [-eye[i] for i in range(n) if theta[i] >= upper[i] - _SNAP]  # the limit pushes down
     cols += [eye[i] for i in range(n) if theta[i] <= lower[i] + _SNAP]
