@@ -10,6 +10,7 @@ from scipy.optimize import brentq, minimize
 
 import selaxis as sx
 from conftest import BATCH_SHAPES, random_axes, random_elements
+from selaxis import contact
 from selaxis.contact import body_separation, contact_pairs
 from selaxis.outlines import body_outlines
 
@@ -88,6 +89,24 @@ def test_separation_batch_shapes(element, rng, shape):
         zip(np.broadcast_to(axes, tuple(shape) + (3,)).reshape(-1, 3), theta.reshape(-1, 3), strict=True)
     ):
         np.testing.assert_array_equal(flat[i], body_separation(element, ax, th))
+
+
+@pytest.mark.parametrize("block", [5, 40])
+def test_separations_in_blocks_of_cases_and_pairs_are_the_whole_batch_bit_for_bit(rng, monkeypatch, block):
+    """The separating-axis test takes its cases, and a long element's pairs, in blocks (block 5:
+    one case, a 6-segment element's pairs in three blocks; 40: two cases at once): each pair's
+    phi does not depend on the block it was computed in."""
+    from selaxis.contact import pair_separations
+
+    el = sx.Element.uniform(6)
+    axes = random_axes(rng, el, (12,))
+    forces = rng.uniform(0.0, 25.0, (12, el.n_tendons))  # (the paper's model: many curl through)
+    theta = sx.forward_statics(el, axes, forces, strict=False, self_contact=False).theta
+    whole = [pair_separations(el, axes, theta, None, exact=e) for e in (False, True)]
+    assert (whole[1] < 0.0).any() and (whole[1] > 0.0).any()  # touching and apart pairs both
+    monkeypatch.setattr(contact, "_SEPARATION_BLOCK", block)
+    for exact, ref in zip((False, True), whole, strict=True):
+        assert pair_separations(el, axes, theta, None, exact=exact).tobytes() == ref.tobytes()
 
 
 def test_pairs_skip_adjacent_bodies_and_bodies_joined_at_a_corner(element):

@@ -144,7 +144,8 @@ def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
-#: Pair rows (cases times pairs) :func:`_separations` takes at once: its temporaries stay some MB.
+#: Pair rows (cases times pairs) :func:`_separations` takes at once (a long element's pairs in
+#: blocks of this many too): its temporaries stay some MB.
 _SEPARATION_BLOCK = 2048
 
 
@@ -163,9 +164,11 @@ def _separations(slabs: _Slabs, bodies: NDArray[np.float64], close: float = 1e-3
     out = np.empty((m, a.size))
     if not a.size:
         return out
-    step = max(1, _SEPARATION_BLOCK // a.size)
-    for lo in range(0, m, step):
-        out[lo : lo + step] = _block_separations(slabs, bodies[lo : lo + step], a, b, close)
+    rows, cols = max(1, _SEPARATION_BLOCK // a.size), min(a.size, _SEPARATION_BLOCK)
+    for lo in range(0, m, rows):
+        for p in range(0, a.size, cols):  # (more than one block of pairs: a long element)
+            part = (slice(lo, lo + rows), slice(p, p + cols))
+            out[part] = _block_separations(slabs, bodies[part[0]], a[part[1]], b[part[1]], close)
     return out
 
 
