@@ -22,7 +22,7 @@ carried into the frozen reference, ``xi_j' = Ad(Phi_1 ... Phi_{j-1}) xi_j`` and
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -156,15 +156,27 @@ class FrozenShape:
         check_frozen_arrays(self.rotations, self.bend, element.n_segments)
         return self
 
+    @classmethod
+    def _of_checked(cls, rotations: NDArray[np.float64], bend: NDArray[np.float64]) -> FrozenShape:
+        """A frozen shape of arrays taken from checked ones (their cases picked, broadcast or
+        reshaped: float64 and finite already), made read-only where they are not, without the
+        constructor's checks again (a third of a small batch's ``take``)."""
+        shape = object.__new__(cls)
+        object.__setattr__(shape, "rotations", read_only(rotations))
+        object.__setattr__(shape, "bend", read_only(bend))
+        return shape
+
     def take(self, index: NDArray[np.intp]) -> FrozenShape:
         """The cases ``index`` along the first batch axis."""
-        return FrozenShape(frozen(self.rotations[index]), frozen(self.bend[index]))
+        return FrozenShape._of_checked(frozen(self.rotations[index]), frozen(self.bend[index]))
 
     def flattened(self, batch: tuple[int, ...]) -> FrozenShape:
         """Broadcast to ``batch`` and flatten it into one batch axis."""
         n = self.bend.shape[-1]
+        if len(batch) == 1 and self.rotations.shape[:-3] == batch and self.bend.shape[:-1] == batch:
+            return self  # (already so)
         rot = np.broadcast_to(self.rotations, batch + (n, 3, 3)).reshape(-1, n, 3, 3)
-        return FrozenShape(rot, np.broadcast_to(self.bend, batch + (n,)).reshape(-1, n))
+        return FrozenShape._of_checked(rot, np.broadcast_to(self.bend, batch + (n,)).reshape(-1, n))
 
     def frozen_with(
         self,
@@ -291,12 +303,29 @@ def _joint_rotations(
     W, W2 = element.axis_hat_tables
     idx = (np.arange(element.n_segments), axes)
     t = theta[..., None, None]
-    return np.eye(3) + np.sin(t) * W[idx] + (1.0 - np.cos(t)) * W2[idx]
+    return _EYE3 + np.sin(t) * W[idx] + (1.0 - np.cos(t)) * W2[idx]
+
+
+#: The 3x3 identity, made once (read-only): the small batches' kinematics add it at every call.
+_EYE3 = frozen(np.eye(3))
 
 
 def cases_shape(*shapes: tuple[int, ...], frozen: FrozenShape | None = None) -> tuple[int, ...]:
     """Common batch shape of the inputs' leading dimensions and a frozen reference's."""
-    return batch_shape(*shapes, *(() if frozen is None else (frozen.batch_shape,)))
+    if frozen is not None:
+        shapes = (*shapes, frozen.batch_shape)
+    # The common case, every input of one batch shape or none (()), without NumPy's broadcast
+    # machinery (some microseconds a call, for the small batches of the planner's trials).
+    given = [s for s in shapes if s != ()]
+    if all(s == given[0] for s in given[1:]):
+        return tuple(given[0]) if given else ()
+    return batch_shape(*shapes)
+
+
+def broadcast_cases(a: NDArray[Any], shape: tuple[int, ...]) -> NDArray[Any]:
+    """``np.broadcast_to(a, shape)``, or ``a`` itself where it has that shape already (the same
+    values without the call's cost; callers only read the result, or copy it)."""
+    return a if a.shape == shape else np.broadcast_to(a, shape)
 
 
 def _check_frozen(element: Element, frozen: FrozenShape | None) -> FrozenShape | None:
@@ -351,20 +380,21 @@ def _chain(
     R = _joint_rotations(element, ax, th)  # (..., N, 3, 3)
     if fz is not None:
         R = R @ fz.rotations
-    R = np.broadcast_to(R, batch + (n, 3, 3))
+    R = broadcast_cases(R, batch + (n, 3, 3))
     q = element.joint_points
     # Relative transform of body i in body i-1: rotation R_i about q_i, i.e. [R_i, (I - R_i) q_i];
     # composed as 3x3 rotations and translations (cheaper than 4x4 products for large batches).
     t = q - (R @ q[:, :, None])[..., 0]  # (..., N, 3)
+    t_col = t[..., None]  # (..., N, 3, 1): the columns the loop takes, its views made once
     bodies = None
     if keep_bodies:
         bodies = np.zeros(batch + (n + 1, 4, 4))
         bodies[..., :, 3, 3] = 1.0
-        bodies[..., 0, :3, :3] = np.eye(3)
-    R_cum = np.broadcast_to(np.eye(3), batch + (3, 3))
+        bodies[..., 0, :3, :3] = _EYE3
+    R_cum = broadcast_cases(_EYE3, batch + (3, 3))
     p_cum = np.zeros(batch + (3,))
     for i in range(n):
-        p_cum = p_cum + (R_cum @ t[..., i, :, None])[..., 0]
+        p_cum = p_cum + (R_cum @ t_col[..., i, :, :])[..., 0]
         R_cum = R_cum @ R[..., i, :, :]
         if bodies is not None:
             bodies[..., i + 1, :3, :3] = R_cum
