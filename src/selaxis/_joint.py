@@ -117,7 +117,8 @@ class JointProblem:
     def with_forces(self, ff: NDArray[np.float64], order: NDArray[np.intp]) -> JointProblem:
         """This problem with the forces ``ff`` (M, m) on the tendon columns ``order`` it was built
         for (:func:`tendon_columns`: those of the forces it was built with)."""
-        return replace(self, f=np.take_along_axis(ff, order, axis=-1))
+        taken = np.take_along_axis(ff, order, axis=-1)
+        return JointProblem(self.k, taken, self.model, self.lower, self.upper, self.smooth, self.rest)
 
     def take(self, idx: NDArray[np.intp]) -> JointProblem:
         """The rows ``idx`` (the problem itself when that is every row, in order)."""

@@ -39,7 +39,7 @@ from .contact import (
 )
 from .geometry import Element, as_axes
 from .gravity import GravityModel, as_gravity, case_rows, coupled_diagnosis, gravity_energy, solve_coupled
-from .kinematics import FrozenShape, TipPose, _chain, _check_frozen, cases_shape
+from .kinematics import FrozenShape, TipPose, _chain, _check_frozen, broadcast_cases, cases_shape
 from .tendons import ConvexModel, SpanModel, _check_convex, joint_limits, slope_convex, span_model
 
 __all__ = [
@@ -1034,9 +1034,12 @@ def _solve(
     if fin is not None and whole:
         tip, energy, through = fin.tip.reshape(batch + (4, 4)), fin.energy.reshape(batch), fin.through
     else:
-        _, tip = _chain(element, np.broadcast_to(ax, shape_n), theta, fz, keep_bodies=False)
+        _, tip = _chain(element, broadcast_cases(ax, shape_n), theta, fz, keep_bodies=False)
         energy = diag.energy.reshape(shape_n).sum(-1)
-        through = np.asarray((prob.model.through_fold(theta.reshape(-1)) & (prob.f > 0)).any(-1))
+        if prob.model.convex == "chord":
+            through = np.asarray((prob.model.through_fold(theta.reshape(-1)) & (prob.f > 0)).any(-1))
+        else:  # the models that wrap the fold never pass through it (SpanModel.through_fold)
+            through = np.zeros(prob.f.shape[0], dtype=bool)
         if fin is not None and contact is not None:  # the contact cases' from the compiled finish
             tip.reshape(-1, 4, 4)[contact.rows] = fin.tip
             energy = energy.reshape(-1)
@@ -1046,8 +1049,8 @@ def _solve(
     _check_finite(tip)
     return Equilibrium(
         theta=theta,
-        forces=np.broadcast_to(f, batch + (element.n_tendons,)).copy(),
-        axes=np.broadcast_to(ax, shape_n).copy(),
+        forces=broadcast_cases(f, batch + (element.n_tendons,)).copy(),
+        axes=broadcast_cases(ax, shape_n).copy(),
         converged=converged,
         iterations=sol.iterations.reshape(shape_n).max(-1),
         residual=residual.reshape(shape_n).max(-1),

@@ -44,7 +44,7 @@ from ._distributed import run_tasks
 from ._errors import InputError
 from .geometry import Element, as_axes
 from .gravity import as_gravity
-from .kinematics import FrozenShape, _check_frozen, cases_shape
+from .kinematics import FrozenShape, _check_frozen, broadcast_cases, cases_shape
 from .statics import Equilibrium, forward_statics
 from .tendons import ConvexModel
 
@@ -115,8 +115,8 @@ def _interpenetrating(
 
     batch = cases_shape(ax.shape[:-1], th.shape[:-1], frozen=frozen)
     n = element.n_segments
-    ax_f = np.ascontiguousarray(np.broadcast_to(ax, batch + (n,)).reshape(-1, n))
-    th_f = np.ascontiguousarray(np.broadcast_to(th, batch + (n,)).reshape(-1, n))
+    ax_f = np.ascontiguousarray(broadcast_cases(ax, batch + (n,)).reshape(-1, n))
+    th_f = np.ascontiguousarray(broadcast_cases(th, batch + (n,)).reshape(-1, n))
     kind = contact.check_kind(_sweep_backend(), ax_f.shape[0])
     fz_f = None if frozen is None else frozen.flattened(batch)
     return contact.interpenetrating(element, ax_f, th_f, fz_f, kind).reshape(batch)
