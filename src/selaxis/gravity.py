@@ -25,13 +25,13 @@ joints together (projected Newton with bounds, batched).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import EPS
+from ._arrays import EPS, frozen
 from ._errors import InputError
 from ._joint import LIMIT_TOL, JointDiagnosis, JointProblem, JointSolution, diagnose
 from .geometry import Element, as_axes
@@ -183,21 +183,44 @@ class GravityModel:
             self.element, self.axes[rows], self.mass[rows], self.centroid[rows], self.gravity[rows], fz
         )
 
-    def terms(self, theta: NDArray[np.float64], hessian: bool = True) -> _GravityTerms:
-        """V_g (M,), its gradient (M, N) and Hessian (M, N, N) at ``theta`` (M, N)."""
-        el = self.element
-        n = el.n_segments
-        bodies, _ = _chain(el, self.axes, theta, self.frozen, keep_bodies=True)
+    @cached_property
+    def _joint_axes(self) -> NDArray[np.float64]:
+        """The selected joints' unit axes u (M, N, 3) in the proximal body's frame: the axes'
+        alone, looked up once per model, not at every one of a solve's iterations."""
+        return self.element.axis_table[np.arange(self.element.n_segments), self.axes]
+
+    @cached_property
+    def _mass_beyond(self) -> NDArray[np.float64]:
+        """Mass of the bodies beyond joint i (bodies i + 1 .. N), (M, N): the axes' alone."""
+        return np.flip(np.cumsum(np.flip(self.mass, -1), -1), -1)[..., 1:]
+
+    def _weights(
+        self, theta: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """The bodies' rotations (M, N + 1, 3, 3) and origins (M, N + 1, 3), their weighted
+        centroids m_b c_b (M, N + 1, 3) and V_g (M,) at ``theta`` (M, N)."""
+        bodies, _ = _chain(self.element, self.axes, theta, self.frozen, keep_bodies=True)
         assert bodies is not None
         R, t = bodies[..., :3, :3], bodies[..., :3, 3]
         c_world = (R @ self.centroid[..., None])[..., 0] + t  # (M, N + 1, 3)
         mc = self.mass[..., None] * c_world
+        energy = -(mc @ self.gravity[:, :, None])[..., 0].sum(-1)
+        return R, t, mc, energy
+
+    def energy(self, theta: NDArray[np.float64]) -> NDArray[np.float64]:
+        """V_g (M,) at ``theta`` (M, N) alone (a line search's trials): :meth:`terms`' energy."""
+        return self._weights(theta)[3]
+
+    def terms(self, theta: NDArray[np.float64], hessian: bool = True) -> _GravityTerms:
+        """V_g (M,), its gradient (M, N) and Hessian (M, N, N) at ``theta`` (M, N)."""
+        el = self.element
+        n = el.n_segments
+        R, t, mc, energy = self._weights(theta)
         g = self.gravity
-        energy = -(mc @ g[:, :, None])[..., 0].sum(-1)
         # Sums over the bodies beyond joint i (bodies i + 1 .. N).
         C = np.flip(np.cumsum(np.flip(mc, -2), -2), -2)[..., 1:, :]  # (M, N, 3)
-        M = np.flip(np.cumsum(np.flip(self.mass, -1), -1), -1)[..., 1:]  # (M, N)
-        u = el.axis_table[np.arange(n), self.axes]  # (M, N, 3), in the proximal body's frame
+        M = self._mass_beyond  # (M, N)
+        u = self._joint_axes  # (M, N, 3), in the proximal body's frame
         omega = (R[..., :n, :, :] @ u[..., None])[..., 0]
         q = (R[..., :n, :, :] @ el.joint_points[:, :, None])[..., 0] + t[..., :n, :]
         a = np.cross(omega, C - M[..., None] * q)
@@ -207,9 +230,20 @@ class GravityModel:
         # H_ij = -g . (omega_i x a_j) = -omega_i . (a_j x g) for i <= j; symmetric.
         axg = np.cross(a, g[:, None, :])  # (M, N, 3)
         full = -np.einsum("mik,mjk->mij", omega, axg)
-        upper = np.triu(np.ones((n, n), dtype=bool))
-        H = np.where(upper, full, np.swapaxes(full, -1, -2))
+        H = np.where(_upper(n), full, np.swapaxes(full, -1, -2))
         return _GravityTerms(energy, gradient, H)
+
+
+@lru_cache(maxsize=32)
+def _upper(n: int) -> NDArray[np.bool_]:
+    """The upper triangle (diagonal included) of an n x n matrix, (n, n), read-only."""
+    return frozen(np.triu(np.ones((n, n), dtype=bool)))
+
+
+@lru_cache(maxsize=32)
+def _identity(n: int) -> NDArray[np.float64]:
+    """The n x n identity, read-only: made once, not at every Newton iteration."""
+    return frozen(np.eye(n))
 
 
 def gravity_energy(
@@ -290,7 +324,7 @@ def coupled_state(
     s, s1, s2 = prob.model.spans(flat, side)
     v = prob._v(flat, s).reshape(m_rows, n).sum(-1)
     g = prob._g(flat, s1).reshape(m_rows, n)
-    H = prob._h(s2).reshape(m_rows, n)[..., None] * np.eye(n)
+    H = prob._h(s2).reshape(m_rows, n)[..., None] * _identity(n)
     scale = (np.abs(prob.k * flat) + (prob.f * np.abs(s1)).sum(-1)).reshape(m_rows, n) + EPS
     if grav is None:
         return CoupledState(v, g, H, scale)
@@ -318,7 +352,7 @@ def _newton_direction(state: CoupledState, free: NDArray[np.bool_]) -> NDArray[n
     """Newton step on the free joints; negative curvature flipped (a descent direction always)."""
     n = free.shape[-1]
     mask = free[..., :, None] & free[..., None, :]
-    H = np.where(mask, state.hessian, np.eye(n))
+    H = np.where(mask, state.hessian, _identity(n))
     lam, vec = np.linalg.eigh(H)
     floor = 1e-8 * np.abs(lam).max(-1, keepdims=True) + EPS
     lam = np.maximum(np.abs(lam), floor)
@@ -393,7 +427,7 @@ def _energy(prob: JointProblem, grav: GravityModel | None, theta: NDArray[np.flo
     alone when ``grav`` is None."""
     m_rows, n = theta.shape
     joints = prob.energy(theta.reshape(-1)).reshape(m_rows, n).sum(-1)
-    return joints if grav is None else joints + grav.terms(theta, hessian=False).energy
+    return joints if grav is None else joints + grav.energy(theta)
 
 
 def case_rows(rows: NDArray[np.intp], n: int) -> NDArray[np.intp]:
@@ -429,7 +463,7 @@ def coupled_one_sided(
     bound_tol = LIMIT_TOL
     free = _free(theta, state.gradient, prob.lower.reshape(-1, n), prob.upper.reshape(-1, n), bound_tol)
     mask = free[..., :, None] & free[..., None, :]
-    lam = np.linalg.eigvalsh(np.where(mask, state.hessian, np.eye(n)))
+    lam = np.linalg.eigvalsh(np.where(mask, state.hessian, _identity(n)))
     sign = np.where((lam > 0.0).all(-1), 1.0, -1.0)
     curvature = np.repeat(sign, n)
     energy = energy.reshape(-1, n).copy()
