@@ -469,20 +469,24 @@ class Element:
                 raise InputError(
                     f"tendon {j + 1} fixation_x must have N + 1 = {n + 1} values, got {len(t.fixation_x)}"
                 )
-        pts = self.fixation_points
-        q = self.joint_points
-        ang = self.fold_angles
+        # Python floats: some twenty dot products of two numbers each, which as NumPy calls cost
+        # more than half of building a small element (a design builds hundreds).
+        pts = self.fixation_points[:, :, :2].tolist()
+        q = self.joint_points[:, :2].tolist()
+        ang = self.fold_angles.tolist()
         for i in range(n):
+            qx, qy = q[i]
             for a in range(int(self.n_candidates[i]) + 1):
                 # Normal of fold line (i, a) pointing distally (+x side).
-                normal = np.array([math.sin(ang[i, a]), -math.cos(ang[i, a])])
+                nx, ny = math.sin(ang[i][a]), -math.cos(ang[i][a])
                 for j in range(self.n_tendons):
-                    before = (pts[j, i, :2] - q[i, :2]) @ normal
-                    after = (pts[j, i + 1, :2] - q[i, :2]) @ normal
+                    (bx, by), (ax, ay) = pts[j][i], pts[j][i + 1]
+                    before = (bx - qx) * nx + (by - qy) * ny
+                    after = (ax - qx) * nx + (ay - qy) * ny
                     if not (before < 0.0 < after):
                         raise InputError(
-                            f"tendon {j + 1} fixation points {i} and {i + 1} (x = {pts[j, i, 0]:g}, "
-                            f"{pts[j, i + 1, 0]:g}) must lie on either side of fold line {a} of "
+                            f"tendon {j + 1} fixation points {i} and {i + 1} (x = {bx:g}, "
+                            f"{ax:g}) must lie on either side of fold line {a} of "
                             f"segment {i + 1}"
                         )
 
