@@ -892,7 +892,7 @@ def _nearest_reachable(
     cand = grid.reshape(-1, m)  # (C, m)
     C = cand.shape[0]
     rep = lambda a: np.repeat(a[None], C, axis=0)  # noqa: E731 - local broadcast helper
-    fz_rep = None if fz is None else FrozenShape(rep(fz.rotations), rep(fz.bend))
+    fz_rep = None if fz is None else FrozenShape._of_checked(rep(fz.rotations), rep(fz.bend))
     eq = forward_statics(
         element,
         rep(ax),

@@ -35,7 +35,7 @@ from ._arrays import as_float_array, boolean, positive_integer, positive_number,
 from ._errors import InputError, UnreachableError
 from .geometry import Element
 from .gravity import one_gravity
-from .kinematics import FrozenShape, TipPose, forward_kinematics
+from .kinematics import FrozenShape, TipPose, _chain
 from .sequences import MeltState, _states, run_sequence
 from .statics import Equilibrium, reusing_references
 from .tendons import ConvexModel, _check_convex
@@ -208,7 +208,11 @@ class _Goal:
             ang = 2.0 * np.arcsin(np.clip(chord, 0.0, 1.0))
         shp = None
         if self.shape is not None:
-            bodies = forward_kinematics(element, axes, theta, frozen=frozen).bodies[..., 1:, :, :]
+            # (the search's own axes, equilibria and references: their kinematics without the
+            # public function's checks of them again, the rotations' orthonormality the dearest)
+            bodies, _ = _chain(element, axes, theta, frozen, keep_bodies=True)
+            assert bodies is not None
+            bodies = bodies[..., 1:, :, :]
             x = element.boundaries[1:]
             pts = bodies[..., :3, 0] * x[:, None] + bodies[..., :3, 3]
             shp = np.sqrt((np.linalg.norm(pts - self.shape, axis=-1) ** 2).mean(-1))
@@ -412,7 +416,7 @@ def _sweep(
         **goal.statics,
     )
     ax_b = np.broadcast_to(np.tile(opt_axes, (S, 1))[:, None], (S * Q, L, element.n_segments))
-    fz_b = FrozenShape(fz.rotations[:, None], fz.bend[:, None])
+    fz_b = FrozenShape._of_checked(fz.rotations[:, None], fz.bend[:, None])
     cost = np.where(paths.valid, goal.cost(goal.errors(element, ax_b, paths.theta, fz_b, paths.tip)), np.inf)
     e = np.arange(S * Q * L)
     ib, q, lv = e // (Q * L), (e // L) % Q, e % L

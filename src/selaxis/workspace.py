@@ -277,7 +277,7 @@ def _solve_chunk(
     ) -> tuple[Equilibrium, NDArray[np.bool_], NDArray[np.bool_]]:
         fz = frozen
         if frozen is not None and frozen.batch_shape != ():
-            fz = FrozenShape(frozen.rotations[rows], frozen.bend[rows])
+            fz = frozen.take(rows)
         return sweep_statics(
             element, axes[rows, None, :], _pulled(element, tendon[rows], f[:, None]), fz, **statics
         )
@@ -342,7 +342,7 @@ def solve_paths(
         fz = frozen
         if batched:
             assert frozen is not None
-            fz = FrozenShape(frozen.rotations[s, None], frozen.bend[s, None])
+            fz = FrozenShape._of_checked(frozen.rotations[s, None], frozen.bend[s, None])
         args.append((element, axes[s], tendon[s], force[s], fz, statics, onset))
     finished = [done]
 
