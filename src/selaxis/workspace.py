@@ -45,7 +45,7 @@ from ._errors import InputError
 from .geometry import Element, as_axes
 from .gravity import as_gravity
 from .kinematics import FrozenShape, _check_frozen, broadcast_cases, cases_shape
-from .statics import Equilibrium, forward_statics
+from .statics import Equilibrium, forward_statics, reusing_references
 from .tendons import ConvexModel
 
 __all__ = ["WorkspaceResult", "interpenetrating", "melt_options", "sweep_workspace"]
@@ -282,7 +282,10 @@ def _solve_chunk(
             element, axes[rows, None, :], _pulled(element, tendon[rows], f[:, None]), fz, **statics
         )
 
-    return _contact_onset(solve, force, eq, usable, contact)
+    # The bisection re-solves the same paths (axes and references) at other forces only: their
+    # statics reuse each reference's check, span model and problem (the same bits).
+    with reusing_references():
+        return _contact_onset(solve, force, eq, usable, contact)
 
 
 def solve_paths(
