@@ -140,6 +140,15 @@ def batch_shape(*shapes: tuple[int, ...]) -> tuple[int, ...]:
         raise InputError(f"batch shapes {', '.join(str(s) for s in shapes)} do not broadcast") from None
 
 
+def cross3(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``np.cross(a, b)`` of float64 3-vectors along the last axis (broadcast), its very operations
+    (each component ``a_i b_j - a_j b_i``, the same bits) without its axis handling and copies,
+    which cost several times the products on the small arrays of span constants and gravity."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def hat(w: NDArray[np.float64]) -> NDArray[np.float64]:
     """Skew matrix of vectors, (..., 3) -> (..., 3, 3): ``hat(w) @ p == cross(w, p)``."""
     z = np.zeros_like(w[..., 0])

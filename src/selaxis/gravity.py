@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import EPS, frozen
+from ._arrays import EPS, cross3, frozen
 from ._errors import InputError
 from ._joint import LIMIT_TOL, JointDiagnosis, JointProblem, JointSolution, diagnose
 from .geometry import Element, as_axes
@@ -223,12 +223,12 @@ class GravityModel:
         u = self._joint_axes  # (M, N, 3), in the proximal body's frame
         omega = (R[..., :n, :, :] @ u[..., None])[..., 0]
         q = (R[..., :n, :, :] @ el.joint_points[:, :, None])[..., 0] + t[..., :n, :]
-        a = np.cross(omega, C - M[..., None] * q)
+        a = cross3(omega, C - M[..., None] * q)
         gradient = -(a @ g[:, :, None])[..., 0]
         if not hessian:
             return _GravityTerms(energy, gradient, None)
         # H_ij = -g . (omega_i x a_j) = -omega_i . (a_j x g) for i <= j; symmetric.
-        axg = np.cross(a, g[:, None, :])  # (M, N, 3)
+        axg = cross3(a, g[:, None, :])  # (M, N, 3)
         full = -np.einsum("mik,mjk->mij", omega, axg)
         H = np.where(_upper(n), full, np.swapaxes(full, -1, -2))
         return _GravityTerms(energy, gradient, H)

@@ -52,7 +52,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import EPS, as_float_array
+from ._arrays import EPS, as_float_array, cross3
 from ._errors import InputError
 from ._geometry_cache import geometry_cache
 from .geometry import Element, as_axes
@@ -220,7 +220,7 @@ def _span_constants(
     uw = (u * w).sum(-1)
     A = (v * v).sum(-1) + (w * w).sum(-1) - 2.0 * uv * uw
     B = -2.0 * ((w * v).sum(-1) - uv * uw)
-    C = -2.0 * (w * np.cross(u, v)).sum(-1)
+    C = -2.0 * (w * cross3(u, v)).sum(-1)
     rho = np.hypot(B, C)
     flat = -bend0
     # The chord's longest point delta is taken within half a turn of the flat strip, so that the
@@ -239,7 +239,7 @@ def _span_constants(
     wrap_p = np.sqrt(np.maximum(chord_flat**2 - wrap_q**2, 0.0))
     # In-plane distances from the fold line (its normal in the mid-plane is u x e_z); the convex
     # chord passes through the fold line past atan(|z| / p_A) + atan(|z| / p_B).
-    normal = np.cross(u, np.array([0.0, 0.0, 1.0]))
+    normal = cross3(u, np.array([0.0, 0.0, 1.0]))
     vf = v if v_flat is None else v_flat
     p_a, p_b = np.abs((normal * w).sum(-1)), np.abs((normal * vf).sum(-1))
     absz = np.abs(z)
