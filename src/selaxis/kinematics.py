@@ -143,9 +143,14 @@ class FrozenShape:
 
     @classmethod
     def flat(cls, element: Element) -> FrozenShape:
-        """The straight, flat reference: nothing frozen."""
-        n = element.n_segments
-        return cls(frozen(np.broadcast_to(np.eye(3), (n, 3, 3)).copy()), frozen(np.zeros(n)))
+        """The straight, flat reference: nothing frozen (made once per element and kept with it,
+        as its cached tables are: the planner starts every trial's sequences from it)."""
+        known = element.__dict__.get("_flat_reference")
+        if type(known) is not cls:
+            n = element.n_segments
+            known = cls(frozen(np.broadcast_to(np.eye(3), (n, 3, 3)).copy()), frozen(np.zeros(n)))
+            element.__dict__["_flat_reference"] = known
+        return known
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
