@@ -44,8 +44,8 @@ from ._distributed import run_tasks
 from ._errors import InputError
 from .geometry import Element, as_axes
 from .gravity import as_gravity
-from .kinematics import FrozenShape, _check_frozen, cases_shape
-from .statics import Equilibrium, forward_statics
+from .kinematics import FrozenShape, _check_frozen, broadcast_cases, cases_shape
+from .statics import Equilibrium, forward_statics, reusing_references
 from .tendons import ConvexModel
 
 __all__ = ["WorkspaceResult", "interpenetrating", "melt_options", "sweep_workspace"]
@@ -115,8 +115,8 @@ def _interpenetrating(
 
     batch = cases_shape(ax.shape[:-1], th.shape[:-1], frozen=frozen)
     n = element.n_segments
-    ax_f = np.ascontiguousarray(np.broadcast_to(ax, batch + (n,)).reshape(-1, n))
-    th_f = np.ascontiguousarray(np.broadcast_to(th, batch + (n,)).reshape(-1, n))
+    ax_f = np.ascontiguousarray(broadcast_cases(ax, batch + (n,)).reshape(-1, n))
+    th_f = np.ascontiguousarray(broadcast_cases(th, batch + (n,)).reshape(-1, n))
     kind = contact.check_kind(_sweep_backend(), ax_f.shape[0])
     fz_f = None if frozen is None else frozen.flattened(batch)
     return contact.interpenetrating(element, ax_f, th_f, fz_f, kind).reshape(batch)
@@ -277,12 +277,15 @@ def _solve_chunk(
     ) -> tuple[Equilibrium, NDArray[np.bool_], NDArray[np.bool_]]:
         fz = frozen
         if frozen is not None and frozen.batch_shape != ():
-            fz = FrozenShape(frozen.rotations[rows], frozen.bend[rows])
+            fz = frozen.take(rows)
         return sweep_statics(
             element, axes[rows, None, :], _pulled(element, tendon[rows], f[:, None]), fz, **statics
         )
 
-    return _contact_onset(solve, force, eq, usable, contact)
+    # The bisection re-solves the same paths (axes and references) at other forces only: their
+    # statics reuse each reference's check, span model and problem (the same bits).
+    with reusing_references():
+        return _contact_onset(solve, force, eq, usable, contact)
 
 
 def solve_paths(
@@ -342,7 +345,7 @@ def solve_paths(
         fz = frozen
         if batched:
             assert frozen is not None
-            fz = FrozenShape(frozen.rotations[s, None], frozen.bend[s, None])
+            fz = FrozenShape._of_checked(frozen.rotations[s, None], frozen.bend[s, None])
         args.append((element, axes[s], tendon[s], force[s], fz, statics, onset))
     finished = [done]
 
