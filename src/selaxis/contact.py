@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _kernel
-from ._arrays import EPS, as_float_array
+from ._arrays import EPS, as_float_array, cross3
 from ._errors import InputError
 from ._geometry_cache import geometry_cache
 from ._lazy import lazy_getattr
@@ -136,14 +136,6 @@ def _norm(x: NDArray[np.float64], keepdims: bool = False) -> NDArray[np.float64]
     return np.sqrt(np.add.reduce(sq, axis=-1, keepdims=True) if keepdims else np.add.reduce(sq, axis=-1))
 
 
-def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``np.cross(a, b)`` of 3-vectors on the last axis, broadcast, by its own products and
-    differences (the same bits) without its axis moves: tiny arrays, called per case."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
-
-
 #: Pair rows (cases times pairs) :func:`_separations` takes at once (a long element's pairs in
 #: blocks of this many too): its temporaries stay some MB.
 _SEPARATION_BLOCK = 2048
@@ -186,7 +178,7 @@ def _block_separations(
         ai, bi = a[pi], b[pi]
         ea = np.einsum("qij,qkj->qki", R[mi, ai], slabs.edges[ai])
         eb = np.einsum("qij,qkj->qki", R[mi, bi], slabs.edges[bi])
-        cross = _cross(ea[:, :, None, :], eb[:, None, :, :]).reshape(mi.size, -1, 3)
+        cross = cross3(ea[:, :, None, :], eb[:, None, :, :]).reshape(mi.size, -1, 3)
         norm = _norm(cross, keepdims=True)
         cross = np.where(norm > 1e3 * EPS, cross / np.maximum(norm, EPS), 0.0)  # parallel: none
         gap[mi, pi] = np.maximum(gap[mi, pi], _axis_gaps(cross, va[mi, pi], vb[mi, pi]))
