@@ -60,15 +60,9 @@ def cli_json(*args: str) -> dict:
 
 
 @pytest.fixture(scope="module")
-def background():
-    server = BackgroundServer()
-    with server:
-        yield server
-
-
-@pytest.fixture(scope="module")
-def url(background):
-    return background.url
+def url():
+    with BackgroundServer() as u:
+        yield u
 
 
 def test_binds_localhost_by_default(url):
@@ -321,96 +315,6 @@ def test_running_jobs_are_capped(url):
     assert status == 202
     # not waited for: cancelled rather than left solving beside the next tests until the server stops
     call(url, f"/api/jobs/{job['job']}", method="DELETE")
-
-
-def _children(pid: int) -> list[int]:
-    with open(f"/proc/{pid}/task/{pid}/children") as f:
-        return [int(c) for c in f.read().split()]
-
-
-def _ended(pid: int) -> bool:
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().rsplit(")", 1)[1].split()[0] == "Z"
-    except FileNotFoundError:
-        return True
-
-
-def _wait_for(condition, timeout: float = 60.0) -> None:
-    t0 = time.monotonic()
-    while not condition():
-        assert time.monotonic() - t0 < timeout, f"still not so after {timeout} s"
-        time.sleep(0.02)
-
-
-@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="reads child processes from Linux's /proc")
-def test_jobs_are_forked_by_a_job_server_started_ahead_and_ended_with_the_explorer():
-    """The job server starts with the explorer and loads the library before any job; a job is a
-    fork of it (the same command line, not a fresh Python). A job server that dies fails its
-    running jobs (saying so) and ends them; the next job starts a new one; stopping the explorer
-    ends the job server and its running job."""
-    long = {"mode": "successive", "samples_per_step": 50_000}
-
-    def job_process(url: str) -> tuple[str, int, int]:
-        status, job = call(url, "/api/workspace", long)
-        assert status == 202
-        server = background.app.state.jobs._server
-        _wait_for(lambda: _children(server.process.pid))
-        (child,) = _children(server.process.pid)
-        return job["job"], child, server.process.pid
-
-    background = BackgroundServer()
-    with background as url:
-        first = background.app.state.jobs._server
-        assert first is not None and first.alive()
-        _wait_for(lambda: first.ready)
-        key, child, pid = job_process(url)
-        with open(f"/proc/{child}/cmdline", "rb") as f, open(f"/proc/{pid}/cmdline", "rb") as g:
-            assert f.read() == g.read()
-        first.process.kill()
-        _wait_for(lambda: call(url, f"/api/jobs/{key}")[1]["state"] == "error")
-        assert "the job server ended" in call(url, f"/api/jobs/{key}")[1]["error"]
-        _wait_for(lambda: _ended(child), timeout=10)
-        key, child, pid = job_process(url)
-        assert pid != first.process.pid and call(url, f"/api/jobs/{key}")[1]["state"] == "running"
-    _wait_for(lambda: _ended(child) and _ended(pid), timeout=10)
-
-
-def test_a_crashed_job_reports_its_last_line(background, element):
-    jobs = background.app.state.jobs
-    job = jobs.start("nope", element, {})  # no such kind: the job's process fails at once
-    url = background.url
-    assert wait_job(url, job["job"])["error"] == "internal error: KeyError: 'nope'"
-
-
-def test_job_server_without_fork_runs_each_job_in_a_fresh_process(element):
-    """Where forking is unsafe (Numba's threads running) or missing, the job server starts each
-    job as ``python -m selaxis.explore._jobs --one``: the same answer."""
-    import pickle
-
-    from selaxis.explore._jobs import _FRAME
-
-    # (no warm-up: a job server that may not fork has nothing to share with its jobs)
-    code = (
-        "import selaxis.explore._jobs as j\nj._fork_safe = lambda: False\nj._warm = lambda: None\nj._serve()"
-    )
-    proc = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE)
-    try:
-        data = pickle.dumps(("start", "w", "workspace", element, {"mode": "selective", "n_forces": 5}))
-        proc.stdin.write(_FRAME.pack(len(data)) + data)
-        proc.stdin.flush()
-        for line in proc.stdout:
-            what, *rest = json.loads(line)
-            if what in ("done", "error"):
-                break
-        assert what == "done" and rest[0] == "w"
-        assert (
-            rest[1]["figure_of_merit"] == sx.sweep_workspace(element, "selective", n_forces=5).figure_of_merit
-        )
-        proc.stdin.close()  # the explorer closing: the job server ends
-        assert proc.wait(timeout=10) == 0
-    finally:
-        proc.kill()
 
 
 def test_cli_explore_bad_element_file_is_one_line(tmp_path):

@@ -91,16 +91,13 @@ def serve(
 class BackgroundServer:
     """The explorer served from a thread (tests, benchmarks): ``with BackgroundServer() as url: ...``.
 
-    Binds 127.0.0.1 on a free port (``port=0``); ``url`` is the page's address, ``app`` the
-    served app (:func:`create_app`).
+    Binds 127.0.0.1 on a free port (``port=0``); ``url`` is the page's address.
     """
 
     def __init__(self, element: Element | None = None, host: str = "127.0.0.1", port: int = 0) -> None:
         import uvicorn
 
-        config = _config(element, host, port)
-        self.app = config.app
-        self._server = uvicorn.Server(config)
+        self._server = uvicorn.Server(_config(element, host, port))
         self._thread = threading.Thread(target=self._server.run, daemon=True)
         self.url = ""
 

@@ -149,7 +149,7 @@ def create_app(element: Element | None = None) -> Starlette:
 
     async def job_delete(request: Request) -> Response:
         job = _job(request)
-        jobs.cancel(job)
+        job.cancel()
         return _Json(job.status())
 
     async def figure(request: Request) -> Response:
@@ -184,12 +184,9 @@ def create_app(element: Element | None = None) -> Starlette:
         el = elements.get({})
         warm = {"axes": [0] * el.n_segments, "forces": [0.0] * el.n_tendons, "view": True}
         await run_in_threadpool(_handlers.forward, elements, warm)
-        # The job server loads the library in its own process, so the first job need not wait.
-        jobs.warm()
         yield
-        await run_in_threadpool(jobs.close)
+        jobs.cancel_all()
 
     app = Starlette(routes=routes, lifespan=lifespan)
     app.state.elements = elements
-    app.state.jobs = jobs
     return app
