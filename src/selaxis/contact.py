@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _kernel
-from ._arrays import EPS, as_float_array, cross3
+from ._arrays import EPS, as_float_array, cross3, frozen
 from ._errors import InputError
 from ._geometry_cache import geometry_cache
 from ._lazy import lazy_getattr
@@ -100,7 +100,7 @@ def _slabs(element: Element, axes: tuple[int, ...]) -> _Slabs:
     centre = np.array([p[0].mean(axis=0) for p in parts])
     radius = np.array([np.linalg.norm(p[0] - c, axis=1).max() for p, c in zip(parts, centre, strict=True)])
     index = _index(candidates, n)
-    flat = _Slabs(verts, normals, edges, tuple(candidates), centre, radius, index)
+    flat = _Slabs(verts, normals, edges, tuple(candidates), frozen(centre), frozen(radius), index)
     gap = _separations(flat, eye)[0] if candidates else np.zeros(0)
     tol = _flat_tol(element)
     pairs = tuple(p for p, g in zip(candidates, gap, strict=True) if g > tol)

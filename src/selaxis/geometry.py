@@ -470,7 +470,10 @@ class Element:
                     f"tendon {j + 1} fixation_x must have N + 1 = {n + 1} values, got {len(t.fixation_x)}"
                 )
         # Python floats: some twenty dot products of two numbers each, which as NumPy calls cost
-        # more than half of building a small element (a design builds hundreds).
+        # more than half of building a small element (a design builds hundreds). Each product is
+        # rounded on its own (plain IEEE arithmetic, the same on every machine; NumPy's length-2
+        # matmul used BLAS, fused multiply-adds on some builds), so only for a fixation point
+        # within round-off of a fold line can the verdict differ from before.
         pts = self.fixation_points[:, :, :2].tolist()
         q = self.joint_points[:, :2].tolist()
         ang = self.fold_angles.tolist()
