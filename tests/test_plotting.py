@@ -416,11 +416,12 @@ def test_a_configuration_has_a_legend_of_tendons_and_faces():
 
 
 def test_rotation_vector_has_scipys_bits():
-    # The scene's closed form against scipy's Rotation (an independent implementation): random
-    # rotations, small and tiny angles, half turns (the canonical sign) and the identity.
+    # The kinematics' closed form (the scene's joint rotations, the obstacles' screw axes) against
+    # scipy's Rotation (an independent implementation): random rotations, small and tiny angles,
+    # half turns (the canonical sign) and the identity.
     from scipy.spatial.transform import Rotation
 
-    from selaxis._scene import rotation_vector
+    from selaxis.kinematics import rotation_vector
 
     rng = np.random.default_rng(3)
     axis = rng.normal(size=(200, 3))

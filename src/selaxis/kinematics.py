@@ -21,6 +21,7 @@ carried into the frozen reference, ``xi_j' = Ad(Phi_1 ... Phi_{j-1}) xi_j`` and
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -78,6 +79,43 @@ def rotation_matrix(axis: ArrayLike, theta: ArrayLike) -> NDArray[np.float64]:
     t = t[..., None, None]
     W = _hat(w)
     return np.eye(3) + np.sin(t) * W + (1.0 - np.cos(t)) * (W @ W)
+
+
+def rotation_vector(R: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Rotation vector (axis times angle in rad, angle in [0, pi]) of a rotation matrix (3, 3).
+
+    The steps of ``scipy.spatial.transform.Rotation.from_matrix(R).as_rotvec()`` for an orthogonal
+    R (Markley's quaternion from the largest of the trace and the diagonal, normalised, made
+    canonical, then ``angle = 2 atan2(|q_xyz|, q_w)`` and ``rotvec = angle / sin(angle / 2) q_xyz``,
+    a Taylor series below 1e-3 rad), on one matrix in plain floats: the same bits, without
+    importing scipy.spatial (a fifth of a second for every figure command) or its per-call
+    overhead. R must be a rotation to round-off (scipy would first orthogonalise one that is not).
+    """
+    m = R.tolist()
+    trace = m[0][0] + m[1][1] + m[2][2]
+    decision = (m[0][0], m[1][1], m[2][2], trace)
+    choice = max(range(4), key=decision.__getitem__)  # the first largest, as numpy's argmax
+    q = [0.0, 0.0, 0.0, 0.0]  # (x, y, z, w)
+    if choice == 3:
+        q = [m[2][1] - m[1][2], m[0][2] - m[2][0], m[1][0] - m[0][1], 1 + trace]
+    else:
+        i, j, k = choice, (choice + 1) % 3, (choice + 2) % 3
+        q[i] = 1 - trace + 2 * m[i][i]
+        q[j] = m[j][i] + m[i][j]
+        q[k] = m[k][i] + m[i][k]
+        q[3] = m[k][j] - m[j][k]
+    norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    x, y, z, w = (c / norm for c in q)
+    # Canonical sign: w >= 0, and for w == 0 the first non-zero of x, y, z positive.
+    if w < 0 or (w == 0 and (x < 0 or (x == 0 and (y < 0 or (y == 0 and z < 0))))):
+        x, y, z, w = -x, -y, -z, -w
+    angle = 2 * math.atan2(math.sqrt(x * x + y * y + z * z), w)
+    if angle <= 1e-3:
+        a2 = angle * angle
+        scale = 2 + a2 / 12 + 7 * a2 * a2 / 2880
+    else:
+        scale = angle / math.sin(angle / 2)
+    return np.array([scale * x, scale * y, scale * z])
 
 
 def twist_exp(xi: ArrayLike, theta: ArrayLike) -> NDArray[np.float64]:

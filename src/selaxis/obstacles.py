@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._arrays import EPS, as_float_array, positive_number
 from ._errors import InputError
 from .geometry import Element
-from .kinematics import FrozenShape, forward_kinematics
+from .kinematics import FrozenShape, forward_kinematics, rotation_vector
 from .outlines import _check_single, body_outlines, place_outlines
 
 __all__ = [
@@ -133,8 +133,6 @@ class Box(Obstacle):
 
 def _screw_axis(T: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Point on and direction of the screw axis of a rigid motion (4, 4) with a non-zero rotation."""
-    from ._scene import rotation_vector
-
     rotvec = rotation_vector(T[:3, :3])
     angle = float(np.linalg.norm(rotvec))
     if angle <= 1e3 * EPS:
