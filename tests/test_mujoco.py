@@ -11,6 +11,7 @@ detect them), keeping the independent references of this file.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import inspect
 import math
 import typing
@@ -41,6 +42,15 @@ LIBRARY_GRAVITY = "gravity" in inspect.signature(selaxis.forward_statics).parame
 
 def _model(xml: str):
     return mujoco.MjModel.from_xml_string(xml)
+
+
+@functools.cache
+def _default_model(axes: tuple[int, ...]):
+    """``_model(to_mjcf(EL, axes, check=False))``, built once per axis selection for this module:
+    the tendon-length tests draw the same selections of the default element over and over (64 of
+    them); each test reads the model only (its own MjData), so every draw checks the same model
+    its own export would have built."""
+    return _model(to_mjcf(EL, axes, check=False))
 
 
 def _lengths_mm(model, theta) -> np.ndarray:
@@ -159,7 +169,7 @@ def test_tendon_lengths_match_the_closed_form_wrap(seed):
     rng = np.random.default_rng(seed)
     for _ in range(40):
         axes = rng.integers(0, 4, 3)
-        m = _model(to_mjcf(EL, axes, check=False))
+        m = _default_model(tuple(int(a) for a in axes))
         lo, hi = selaxis.joint_limits(EL, axes)
         theta = rng.uniform(lo, hi)
         ref = wrap_reference(EL, axes, theta).sum(axis=0)
@@ -204,7 +214,7 @@ def test_tendon_lengths_on_random_elements(seed):
 
 def test_tendon_lengths_at_the_limits_and_near_zero():
     for axes in [(1, 1, 1), (3, 3, 3), (2, 0, 1)]:
-        m = _model(to_mjcf(EL, axes, check=False))
+        m = _default_model(tuple(int(a) for a in axes))
         lo, hi = selaxis.joint_limits(EL, axes)
         for theta in [1e-9 * np.ones(3), -1e-9 * np.ones(3), hi * (1 - 1e-9), lo * (1 - 1e-9), np.zeros(3)]:
             ref = wrap_reference(EL, axes, theta).sum(axis=0)
@@ -218,7 +228,7 @@ def test_tendon_lengths_match_the_library():
     for _ in range(30):
         axes = rng.integers(0, 4, 3) if LIBRARY_WRAP else rng.choice([0, 3], 3)
         kw = {"convex": "wrap"} if LIBRARY_WRAP else {}
-        m = _model(to_mjcf(EL, axes, check=False))
+        m = _default_model(tuple(int(a) for a in axes))
         lo, hi = selaxis.joint_limits(EL, axes)
         theta = rng.uniform(lo, hi)
         np.testing.assert_allclose(
