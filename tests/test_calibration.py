@@ -285,11 +285,12 @@ def _contact_measurements():
     return el, meas, limited
 
 
-def test_fit_runs_on_the_sweeps_backend(monkeypatch):
-    """A fit is a sweep of repeated small solves: every evaluation asks for the sweeps' backend
-    (compiled wherever Numba is installed, whatever the batch size), the one rule of
-    :func:`selaxis.workspace._sweep_backend`."""
-    from selaxis import calibration, workspace
+@pytest.fixture(scope="module")
+def contact_fit():
+    """The fit of :func:`_contact_measurements` on transverse and solid, as a caller makes it (no
+    backend named), and the backend every forward-statics call of the fit asked for (a spy that
+    passes each call on unchanged): one fit for the two tests below, which only read it."""
+    from selaxis import calibration
 
     asked = []
     solve = calibration.forward_statics
@@ -298,20 +299,30 @@ def test_fit_runs_on_the_sweeps_backend(monkeypatch):
         asked.append(kwargs.get("backend", "not given"))
         return solve(*args, **kwargs)
 
-    monkeypatch.setattr(calibration, "forward_statics", spy)
-    el, meas, _ = _contact_measurements()
-    sx.calibrate(el, meas, fit=["transverse", "solid"])
+    el, meas, limited = _contact_measurements()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(calibration, "forward_statics", spy)
+        default = sx.calibrate(el, meas, fit=["transverse", "solid"])
+    return el, meas, limited, default, tuple(asked)
+
+
+def test_fit_runs_on_the_sweeps_backend(contact_fit):
+    """A fit is a sweep of repeated small solves: every evaluation asks for the sweeps' backend
+    (compiled wherever Numba is installed, whatever the batch size), the one rule of
+    :func:`selaxis.workspace._sweep_backend`."""
+    from selaxis import workspace
+
+    asked = contact_fit[-1]
     assert asked and set(asked) == {workspace._sweep_backend()}
 
 
-def test_fit_with_contact_limited_shapes_agrees_across_backends(monkeypatch):
+def test_fit_with_contact_limited_shapes_agrees_across_backends(contact_fit, monkeypatch):
     """Measurements with contact-limited shapes: the fit on the sweeps' backend (compiled where
     Numba is installed) and on NumPy alone give the same parameters, well within their std, and
     recover the device's stiffnesses."""
-    el, meas, limited = _contact_measurements()
+    el, meas, limited, default, _ = contact_fit
     assert limited.sum() >= 2  # the fit re-solves contact-limited cases at every evaluation
     fit = ["transverse", "solid"]
-    default = sx.calibrate(el, meas, fit=fit)
     monkeypatch.setenv("SELAXIS_BACKEND", "numpy")
     numpy_only = sx.calibrate(el, meas, fit=fit)
     assert default.converged and numpy_only.converged
