@@ -652,11 +652,11 @@ def test_compiled_contact_solve_equals_the_numpy_solve(element, rng, monkeypatch
     # No interpenetration, and no lower-energy contact-free shape nearby (independently).
     sep = body_separation(el, ax, a.theta)
     assert (sep[a.converged] >= -sx.contact.CONTACT_TOL * el.length).all()
+    rows = np.flatnonzero(_interpenetrating_rows(el, axes, forces))  # (the batch rows of the cases)
     for r in np.flatnonzero(a.converged)[:6]:
         assert not _lower_contact_free_neighbour(
-            el, ax[r], forces[np.flatnonzero(_interpenetrating_rows(el, axes, forces))[r]], None, None,
-            a.theta[r], lo[r], hi[r], rng, 1e-4,
-        )  # fmt: skip
+            el, ax[r], forces[rows[r]], None, None, a.theta[r], lo[r], hi[r], rng, 1e-4
+        )
 
 
 def _interpenetrating_rows(el, axes, forces):
