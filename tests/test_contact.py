@@ -1,5 +1,6 @@
 """Self-contact: slab separations against independent distance computations, constrained shapes."""
 
+import copy
 import math
 
 import numpy as np
@@ -609,14 +610,21 @@ def test_compiled_contact_features_equal_the_numpy_ones(element, rng, monkeypatc
 def _captured_contact_cases(el, monkeypatch, axes, forces, **statics):
     """The arguments forward statics hands the constrained solve (the interpenetrating cases);
     ``statics`` more arguments of forward statics (``frozen``, ``convex``, ``rest``, ...)."""
+    return _captured_contact_solve(el, monkeypatch, axes, forces, **statics)[0]
+
+
+def _captured_contact_solve(el, monkeypatch, axes, forces, **statics):
+    """:func:`_captured_contact_cases` and the solution that call returned, copied as it returned
+    (forward statics then writes the SLSQP re-solves of its unconverged cases into its arrays)."""
     import selaxis._contact_solver as S
 
     captured = []
     solve = S.solve_contact
 
     def grab(*args, **kw):
-        captured.append(args)
-        return solve(*args, **kw)
+        out = solve(*args, **kw)
+        captured.append((args, copy.deepcopy(out)))
+        return out
 
     monkeypatch.setattr(S, "solve_contact", grab)
     sx.forward_statics(el, axes, forces, strict=False, backend="numpy", **statics)

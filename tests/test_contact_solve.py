@@ -10,7 +10,13 @@ import numpy as np
 import pytest
 
 import selaxis as sx
-from test_contact import _captured_contact_cases, _contact_batch, _fuzz_element, _kinked_contact_case
+from test_contact import (
+    _captured_contact_cases,
+    _captured_contact_solve,
+    _contact_batch,
+    _fuzz_element,
+    _kinked_contact_case,
+)
 
 pytest.importorskip("numba")
 
@@ -19,15 +25,18 @@ pytest.importorskip("numba")
 SAME_SHAPE = 1e-7
 
 
-def _solve_both(args):
+def _solve_both(args, solution):
     """The contact solve of captured cases by the compiled kind (the compiled loop) and by NumPy,
-    and the compiled loop's statuses from the onset."""
+    and the compiled loop's statuses from the onset. ``solution`` is what the captured call
+    returned (:func:`test_contact._captured_contact_solve`): where that call was of one of the two
+    kinds (forward statics on "numpy" takes the compiled solve once its pieces are loaded), it is
+    that kind's solve of these very arguments, not made again."""
     import selaxis._contact_solver as S
 
-    el, ax, theta0, lo, hi, fz, prob, grav, _, tol = args
+    el, ax, theta0, lo, hi, fz, prob, grav, kind, tol = args
     common = (el, ax, theta0, lo, hi, fz, prob, grav)
-    a = S.solve_contact(*common, "compiled", tol)
-    b = S.solve_contact(*common, "numpy", tol)
+    a = solution if kind == "compiled" else S.solve_contact(*common, "compiled", tol)
+    b = solution if kind == "numpy" else S.solve_contact(*common, "numpy", tol)
     start = S._onset(el, ax, theta0, fz, "compiled")[:, None] * theta0
     status = S._compiled_loop(el, ax, start, lo, hi, fz, prob, tol, 60)[5]
     return a, b, status
@@ -75,9 +84,9 @@ def test_compiled_loop_equals_the_numpy_loop_for_every_span_model(element, rng, 
     axes, forces = _contact_batch(element, rng, 100)
     # Springs relaxed a little away from the reference: the energy's rest angles count too.
     rest = rng.uniform(-0.05, 0.05, axes.shape)
-    args = _captured_contact_cases(element, monkeypatch, axes, forces, convex=convex, rest=rest)
+    args, solution = _captured_contact_solve(element, monkeypatch, axes, forces, convex=convex, rest=rest)
     assert args[6].model.convex == convex and args[6].rest is not None
-    a, b, status = _solve_both(args)
+    a, b, status = _solve_both(args, solution)
     same = _assert_same(args, a, b, status)
     # (the rest go to SLSQP in forward statics; the chord model's convex spans are the hardest)
     assert a.converged.mean() > 0.7 and a.converged.sum() >= b.converged.sum() - 0.1 * a.converged.size
@@ -104,10 +113,10 @@ def test_compiled_loop_equals_the_numpy_loop_on_random_elements_and_frozen_refer
                 prev = sx.forward_statics(el, axes, 0.1 * forces, strict=False, self_contact=False).theta
                 fz = sx.FrozenShape(_joint_rotations(el, axes, prev), prev)
             try:
-                args = _captured_contact_cases(el, monkeypatch, axes, forces, frozen=fz)
+                args, solution = _captured_contact_solve(el, monkeypatch, axes, forces, frozen=fz)
             except AssertionError:  # no case of this batch interpenetrates
                 continue
-            a, b, status = _solve_both(args)
+            a, b, status = _solve_both(args, solution)
             _assert_same(args, a, b, status)
             checked += a.converged.size
     assert checked > 30
@@ -117,7 +126,7 @@ def test_compiled_loop_takes_the_pieces_of_kinked_joints(monkeypatch):
     from selaxis import _contact_loop_jit as L
 
     el, state, axes, forces, rest = _kinked_contact_case()
-    args = _captured_contact_cases(
+    args, solution = _captured_contact_solve(
         el, monkeypatch, axes[None], forces[None], frozen=state.frozen, rest=rest[None]
     )
     # The case's joints 1 and 3 start on kinks of the tendon term: four pieces (each side of each).
@@ -127,7 +136,7 @@ def test_compiled_loop_takes_the_pieces_of_kinked_joints(monkeypatch):
 
     start = S._onset(el, ax, theta0, args[5], "compiled")[:, None] * theta0
     assert (start == kink).sum() == 2
-    a, b, status = _solve_both(args)
+    a, b, status = _solve_both(args, solution)
     assert status.tolist() == [L.CONVERGED]
     _assert_same(args, a, b, status)
 
