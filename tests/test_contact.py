@@ -564,13 +564,13 @@ def test_compiled_step_qp_equals_the_numpy_interior_point(rng):
     assert (d >= d_lo - 1e-12).all() and (d <= d_hi + 1e-12).all()
 
 
-def test_compiled_contact_features_equal_the_numpy_ones(element, rng, monkeypatch):
+def test_compiled_contact_features_equal_the_numpy_ones(element, rng):
     from dataclasses import fields
 
     import selaxis._contact_solver as S
 
     axes, forces = _contact_batch(element, rng, 120)
-    el, ax, theta0, *_ = _captured_contact_cases(element, monkeypatch, axes, forces)
+    el, ax, theta0, *_ = _captured_default_cases(axes, forces)[0]
     r, n = theta0.shape
     # Shapes near contact: the onset along s * theta0, a little past it (bodies overlapping),
     # and a frozen reference (the poses then include it).
@@ -607,15 +607,11 @@ def test_compiled_contact_features_equal_the_numpy_ones(element, rng, monkeypatc
     assert len(keys) == int(base.ties.max())  # each choice its own contact points
 
 
-def _captured_contact_cases(el, monkeypatch, axes, forces, **statics):
-    """The arguments forward statics hands the constrained solve (the interpenetrating cases);
-    ``statics`` more arguments of forward statics (``frozen``, ``convex``, ``rest``, ...)."""
-    return _captured_contact_solve(el, monkeypatch, axes, forces, **statics)[0]
-
-
 def _captured_contact_solve(el, monkeypatch, axes, forces, **statics):
-    """:func:`_captured_contact_cases` and the solution that call returned, copied as it returned
-    (forward statics then writes the SLSQP re-solves of its unconverged cases into its arrays)."""
+    """The arguments forward statics hands the constrained solve (the interpenetrating cases),
+    and the solution that call returned, copied as it returned (forward statics then writes the
+    SLSQP re-solves of its unconverged cases into its arrays); ``statics`` more arguments of
+    forward statics (``frozen``, ``convex``, ``rest``, ...)."""
     import selaxis._contact_solver as S
 
     captured = []
@@ -633,20 +629,41 @@ def _captured_contact_solve(el, monkeypatch, axes, forces, **statics):
     return captured[0]
 
 
-def test_compiled_contact_solve_equals_the_numpy_solve(element, rng, monkeypatch):
+#: _captured_contact_solve of default-element batches, by batch (:func:`_captured_default_cases`).
+_DEFAULT_CAPTURES: dict = {}
+
+
+def _captured_default_cases(axes, forces):
+    """:func:`_captured_contact_solve` of the default element's batch ``axes``, ``forces`` (no
+    more arguments of forward statics), made once per process: several tests here and in
+    tests/test_contact_solve.py capture the same batches of the conftest rng (60 and 120 cases).
+    Each call returns its own deep copy of every argument but the element and of the solution
+    (same dtypes, layouts and bits), so that no test sees what another wrote into them."""
+    key = (axes.shape, axes.dtype.str, axes.tobytes(), forces.shape, forces.dtype.str, forces.tobytes())
+    if key not in _DEFAULT_CAPTURES:
+        with pytest.MonkeyPatch.context() as mp:
+            _DEFAULT_CAPTURES[key] = _captured_contact_solve(
+                sx.Element.default(), mp, axes.copy(), forces.copy()
+            )
+    args, solution = _DEFAULT_CAPTURES[key]
+    return (args[0], *copy.deepcopy(args[1:])), copy.deepcopy(solution)
+
+
+def test_compiled_contact_solve_equals_the_numpy_solve(element, rng):
     import selaxis._contact_solver as S
     from selaxis import _contact_solve_jit
 
     axes, forces = _contact_batch(element, rng, 120)
-    args = _captured_contact_cases(element, monkeypatch, axes, forces)
-    el, ax, theta0, lo, hi, fz, prob, grav, _, tol = args
+    args, solution = _captured_default_cases(axes, forces)
+    el, ax, theta0, lo, hi, fz, prob, grav, kind, tol = args
     assert ax.shape[0] > 15
     common = (el, ax, theta0, lo, hi, fz, prob, grav)
     # The onset of contact along s * theta0: the compiled bisection and the NumPy one.
     s_c = _contact_solve_jit.onset(ax, theta0, None, sx.contact._check_tables(el), 40)
     np.testing.assert_allclose(s_c, S._onset(el, ax, theta0, None, "numpy"), atol=1e-10)
-    a = S.solve_contact(*common, "compiled", tol)
-    b = S.solve_contact(*common, "numpy", tol)
+    # (the captured call's own solve where it was of that kind: these very arguments)
+    a = solution if kind == "compiled" else S.solve_contact(*common, "compiled", tol)
+    b = solution if kind == "numpy" else S.solve_contact(*common, "numpy", tol)
     np.testing.assert_array_equal(a.converged, b.converged)
     assert a.converged.mean() > 0.9
     energy = prob.energy(a.theta.reshape(-1)).reshape(-1, 3).sum(-1)

@@ -11,8 +11,8 @@ import pytest
 
 import selaxis as sx
 from test_contact import (
-    _captured_contact_cases,
     _captured_contact_solve,
+    _captured_default_cases,
     _contact_batch,
     _fuzz_element,
     _kinked_contact_case,
@@ -141,14 +141,13 @@ def test_compiled_loop_takes_the_pieces_of_kinked_joints(monkeypatch):
     _assert_same(args, a, b, status)
 
 
-def test_compiled_loop_hands_non_finite_cases_back_and_they_end_unconverged(element, rng, monkeypatch):
+def test_compiled_loop_hands_non_finite_cases_back_and_they_end_unconverged(element, rng):
     import selaxis._contact_solver as S
     from selaxis import _contact_loop_jit as L
 
     axes, forces = _contact_batch(element, rng, 60)
-    el, ax, theta0, lo, hi, fz, prob, grav, _, tol = _captured_contact_cases(
-        element, monkeypatch, axes, forces
-    )
+    args, solution = _captured_default_cases(axes, forces)
+    el, ax, theta0, lo, hi, fz, prob, grav, kind, tol = args
     # Case 0's first joint infinitely stiff: its torque is not finite.
     k = prob.k.copy()
     k[0] = np.inf
@@ -162,10 +161,11 @@ def test_compiled_loop_hands_non_finite_cases_back_and_they_end_unconverged(elem
         a = S.solve_contact(el, ax, theta0, lo, hi, fz, bad, grav, "compiled", tol)
         b = S.solve_contact(el, ax, theta0, lo, hi, fz, bad, grav, "numpy", tol)
     assert not a.converged[0] and not b.converged[0]
-    keep = np.arange(1, ax.shape[0])  # the others as without it
-    np.testing.assert_array_equal(
-        a.theta[keep], S.solve_contact(el, ax, theta0, lo, hi, fz, prob, grav, "compiled", tol).theta[keep]
-    )
+    keep = np.arange(1, ax.shape[0])  # the others as without it (the captured call's own solve
+    # where it was compiled: these very arguments)
+    if kind != "compiled":
+        solution = S.solve_contact(el, ax, theta0, lo, hi, fz, prob, grav, "compiled", tol)
+    np.testing.assert_array_equal(a.theta[keep], solution.theta[keep])
 
 
 def test_a_single_contact_call_agrees_with_the_numpy_backend(element, monkeypatch):
@@ -334,9 +334,7 @@ def test_compiled_loop_gives_the_exact_separations_of_its_converged_cases(elemen
     from selaxis.contact import pair_separations
 
     axes, forces = _contact_batch(element, rng, 60)
-    el, ax, theta0, lo, hi, fz, prob, grav, _, tol = _captured_contact_cases(
-        element, monkeypatch, axes, forces
-    )
+    el, ax, theta0, lo, hi, fz, prob, grav, _, tol = _captured_default_cases(axes, forces)[0]
     start = S._onset(el, ax, theta0, fz, "compiled")[:, None] * theta0
     captured = []
     real = L.solve
@@ -355,7 +353,7 @@ def test_compiled_loop_gives_the_exact_separations_of_its_converged_cases(elemen
     assert (far < expected[~near]).any()  # (some pairs skipped their edge-edge axes)
 
 
-def test_the_onset_is_the_bisection_result_in_a_quarter_of_its_evaluations(element, rng, monkeypatch):
+def test_the_onset_is_the_bisection_result_in_a_quarter_of_its_evaluations(element, rng):
     """The contact onset along ``s * theta0`` (selaxis._onset_rule): contact-free at s, in contact
     at s + 2**-40, s on that grid; the compiled and the NumPy root finder give the same s, and so
     does a plain bisection of 40 halvings (written out here), in a fraction of the evaluations."""
@@ -363,7 +361,7 @@ def test_the_onset_is_the_bisection_result_in_a_quarter_of_its_evaluations(eleme
     from selaxis import _contact_solve_jit
 
     axes, forces = _contact_batch(element, rng, 120)
-    el, ax, theta0, *_ = _captured_contact_cases(element, monkeypatch, axes, forces)
+    el, ax, theta0, *_ = _captured_default_cases(axes, forces)[0]
     assert ax.shape[0] > 15
     tables = sx.contact._check_tables(el)
     evals = np.zeros(ax.shape[0], dtype=np.int64)
