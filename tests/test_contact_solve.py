@@ -10,7 +10,13 @@ import numpy as np
 import pytest
 
 import selaxis as sx
-from test_contact import _captured_contact_cases, _contact_batch, _fuzz_element, _kinked_contact_case
+from test_contact import (
+    _captured_contact_solve,
+    _captured_default_cases,
+    _contact_batch,
+    _fuzz_element,
+    _kinked_contact_case,
+)
 
 pytest.importorskip("numba")
 
@@ -19,15 +25,18 @@ pytest.importorskip("numba")
 SAME_SHAPE = 1e-7
 
 
-def _solve_both(args):
+def _solve_both(args, solution):
     """The contact solve of captured cases by the compiled kind (the compiled loop) and by NumPy,
-    and the compiled loop's statuses from the onset."""
+    and the compiled loop's statuses from the onset. ``solution`` is what the captured call
+    returned (:func:`test_contact._captured_contact_solve`): where that call was of one of the two
+    kinds (forward statics on "numpy" takes the compiled solve once its pieces are loaded), it is
+    that kind's solve of these very arguments, not made again."""
     import selaxis._contact_solver as S
 
-    el, ax, theta0, lo, hi, fz, prob, grav, _, tol = args
+    el, ax, theta0, lo, hi, fz, prob, grav, kind, tol = args
     common = (el, ax, theta0, lo, hi, fz, prob, grav)
-    a = S.solve_contact(*common, "compiled", tol)
-    b = S.solve_contact(*common, "numpy", tol)
+    a = solution if kind == "compiled" else S.solve_contact(*common, "compiled", tol)
+    b = solution if kind == "numpy" else S.solve_contact(*common, "numpy", tol)
     start = S._onset(el, ax, theta0, fz, "compiled")[:, None] * theta0
     status = S._compiled_loop(el, ax, start, lo, hi, fz, prob, tol, 60)[5]
     return a, b, status
@@ -75,9 +84,9 @@ def test_compiled_loop_equals_the_numpy_loop_for_every_span_model(element, rng, 
     axes, forces = _contact_batch(element, rng, 100)
     # Springs relaxed a little away from the reference: the energy's rest angles count too.
     rest = rng.uniform(-0.05, 0.05, axes.shape)
-    args = _captured_contact_cases(element, monkeypatch, axes, forces, convex=convex, rest=rest)
+    args, solution = _captured_contact_solve(element, monkeypatch, axes, forces, convex=convex, rest=rest)
     assert args[6].model.convex == convex and args[6].rest is not None
-    a, b, status = _solve_both(args)
+    a, b, status = _solve_both(args, solution)
     same = _assert_same(args, a, b, status)
     # (the rest go to SLSQP in forward statics; the chord model's convex spans are the hardest)
     assert a.converged.mean() > 0.7 and a.converged.sum() >= b.converged.sum() - 0.1 * a.converged.size
@@ -104,10 +113,10 @@ def test_compiled_loop_equals_the_numpy_loop_on_random_elements_and_frozen_refer
                 prev = sx.forward_statics(el, axes, 0.1 * forces, strict=False, self_contact=False).theta
                 fz = sx.FrozenShape(_joint_rotations(el, axes, prev), prev)
             try:
-                args = _captured_contact_cases(el, monkeypatch, axes, forces, frozen=fz)
+                args, solution = _captured_contact_solve(el, monkeypatch, axes, forces, frozen=fz)
             except AssertionError:  # no case of this batch interpenetrates
                 continue
-            a, b, status = _solve_both(args)
+            a, b, status = _solve_both(args, solution)
             _assert_same(args, a, b, status)
             checked += a.converged.size
     assert checked > 30
@@ -117,7 +126,7 @@ def test_compiled_loop_takes_the_pieces_of_kinked_joints(monkeypatch):
     from selaxis import _contact_loop_jit as L
 
     el, state, axes, forces, rest = _kinked_contact_case()
-    args = _captured_contact_cases(
+    args, solution = _captured_contact_solve(
         el, monkeypatch, axes[None], forces[None], frozen=state.frozen, rest=rest[None]
     )
     # The case's joints 1 and 3 start on kinks of the tendon term: four pieces (each side of each).
@@ -127,19 +136,18 @@ def test_compiled_loop_takes_the_pieces_of_kinked_joints(monkeypatch):
 
     start = S._onset(el, ax, theta0, args[5], "compiled")[:, None] * theta0
     assert (start == kink).sum() == 2
-    a, b, status = _solve_both(args)
+    a, b, status = _solve_both(args, solution)
     assert status.tolist() == [L.CONVERGED]
     _assert_same(args, a, b, status)
 
 
-def test_compiled_loop_hands_non_finite_cases_back_and_they_end_unconverged(element, rng, monkeypatch):
+def test_compiled_loop_hands_non_finite_cases_back_and_they_end_unconverged(element, rng):
     import selaxis._contact_solver as S
     from selaxis import _contact_loop_jit as L
 
     axes, forces = _contact_batch(element, rng, 60)
-    el, ax, theta0, lo, hi, fz, prob, grav, _, tol = _captured_contact_cases(
-        element, monkeypatch, axes, forces
-    )
+    args, solution = _captured_default_cases(axes, forces)
+    el, ax, theta0, lo, hi, fz, prob, grav, kind, tol = args
     # Case 0's first joint infinitely stiff: its torque is not finite.
     k = prob.k.copy()
     k[0] = np.inf
@@ -153,10 +161,11 @@ def test_compiled_loop_hands_non_finite_cases_back_and_they_end_unconverged(elem
         a = S.solve_contact(el, ax, theta0, lo, hi, fz, bad, grav, "compiled", tol)
         b = S.solve_contact(el, ax, theta0, lo, hi, fz, bad, grav, "numpy", tol)
     assert not a.converged[0] and not b.converged[0]
-    keep = np.arange(1, ax.shape[0])  # the others as without it
-    np.testing.assert_array_equal(
-        a.theta[keep], S.solve_contact(el, ax, theta0, lo, hi, fz, prob, grav, "compiled", tol).theta[keep]
-    )
+    keep = np.arange(1, ax.shape[0])  # the others as without it (the captured call's own solve
+    # where it was compiled: these very arguments)
+    if kind != "compiled":
+        solution = S.solve_contact(el, ax, theta0, lo, hi, fz, prob, grav, "compiled", tol)
+    np.testing.assert_array_equal(a.theta[keep], solution.theta[keep])
 
 
 def test_a_single_contact_call_agrees_with_the_numpy_backend(element, monkeypatch):
@@ -325,9 +334,7 @@ def test_compiled_loop_gives_the_exact_separations_of_its_converged_cases(elemen
     from selaxis.contact import pair_separations
 
     axes, forces = _contact_batch(element, rng, 60)
-    el, ax, theta0, lo, hi, fz, prob, grav, _, tol = _captured_contact_cases(
-        element, monkeypatch, axes, forces
-    )
+    el, ax, theta0, lo, hi, fz, prob, grav, _, tol = _captured_default_cases(axes, forces)[0]
     start = S._onset(el, ax, theta0, fz, "compiled")[:, None] * theta0
     captured = []
     real = L.solve
@@ -346,7 +353,7 @@ def test_compiled_loop_gives_the_exact_separations_of_its_converged_cases(elemen
     assert (far < expected[~near]).any()  # (some pairs skipped their edge-edge axes)
 
 
-def test_the_onset_is_the_bisection_result_in_a_quarter_of_its_evaluations(element, rng, monkeypatch):
+def test_the_onset_is_the_bisection_result_in_a_quarter_of_its_evaluations(element, rng):
     """The contact onset along ``s * theta0`` (selaxis._onset_rule): contact-free at s, in contact
     at s + 2**-40, s on that grid; the compiled and the NumPy root finder give the same s, and so
     does a plain bisection of 40 halvings (written out here), in a fraction of the evaluations."""
@@ -354,7 +361,7 @@ def test_the_onset_is_the_bisection_result_in_a_quarter_of_its_evaluations(eleme
     from selaxis import _contact_solve_jit
 
     axes, forces = _contact_batch(element, rng, 120)
-    el, ax, theta0, *_ = _captured_contact_cases(element, monkeypatch, axes, forces)
+    el, ax, theta0, *_ = _captured_default_cases(axes, forces)[0]
     assert ax.shape[0] > 15
     tables = sx.contact._check_tables(el)
     evals = np.zeros(ax.shape[0], dtype=np.int64)
