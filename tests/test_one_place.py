@@ -30,9 +30,8 @@ def _modules():
     )
 
 
-def _loops(tree):
-    loop_types = (ast.For, ast.While, ast.ListComp, ast.SetComp, ast.DictComp, ast.GeneratorExp)
-    return [node for node in ast.walk(tree) if isinstance(node, loop_types)]
+#: Nodes that repeat their body: a MeltState built anywhere inside one is built in a loop.
+LOOPS = (ast.For, ast.While, ast.ListComp, ast.SetComp, ast.DictComp, ast.GeneratorExp)
 
 
 def test_no_module_but_sequences_steps_a_melt_state_by_hand():
@@ -40,13 +39,18 @@ def test_no_module_but_sequences_steps_a_melt_state_by_hand():
     for name, tree in _modules():
         if name == "sequences.py":
             continue
-        for node in ast.walk(tree):
-            if isinstance(node, ast.Call) and getattr(node.func, "attr", None) == "step":
-                found.append(f"{name}:{node.lineno} calls .step(...)")
-        for loop in _loops(tree):
-            for node in ast.walk(loop):
-                if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "MeltState":
+        # One walk of each tree, carrying whether a loop encloses the node (walking every loop's
+        # subtree again, nested loops many times over, found the same calls at twice the cost).
+        todo = [(tree, False)]
+        while todo:
+            node, in_loop = todo.pop()
+            in_loop = in_loop or isinstance(node, LOOPS)
+            if isinstance(node, ast.Call):
+                if getattr(node.func, "attr", None) == "step":
+                    found.append(f"{name}:{node.lineno} calls .step(...)")
+                if in_loop and getattr(node.func, "id", None) == "MeltState":
                     found.append(f"{name}:{node.lineno} builds a MeltState in a loop")
+            todo.extend((child, in_loop) for child in ast.iter_child_nodes(node))
     assert found == []
 
 
