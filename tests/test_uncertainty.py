@@ -80,9 +80,16 @@ def test_a_joint_at_its_limit_does_not_spread():
     np.testing.assert_allclose(u.tip_std, 0.0, atol=1e-9)
 
 
-def test_paper_example_spread():
+@pytest.fixture(scope="module")
+def paper_spread() -> unc.Uncertainty:
+    """Fig. 5a's spread at the defaults (2000 samples, seed 0): one propagation for the two tests
+    that read it (the issue's number, and the reference of the CLI's --uncertainty)."""
+    return sx.propagate(sx.Element.default(), (1, 0, 3), (4.0, 0.0))
+
+
+def test_paper_example_spread(paper_spread):
     """The issue's number: Table I's spread moves the third joint of Fig. 5a by about 11 deg."""
-    u = sx.propagate(sx.Element.default(), (1, 0, 3), (4.0, 0.0))
+    u = paper_spread
     assert 9.5 < np.degrees(u.theta_std[2]) < 12.5
     assert u.theta_percentiles.shape == (3, 3) and u.percentiles.tolist() == [5.0, 50.0, 95.0]
     lo, mid, hi = u.theta_percentiles
@@ -175,11 +182,11 @@ def test_angle_force_bands(tmp_path):
     assert r.exit_code == 0, r.output and (tmp_path / "a.png").stat().st_size > 1000
 
 
-def test_cli_forward_and_sequence_uncertainty(tmp_path):
+def test_cli_forward_and_sequence_uncertainty(tmp_path, paper_spread):
     r = CliRunner().invoke(main, ["forward", "--axes", "1,0,3", "--forces", "4,0", "--uncertainty", "--json"])
     assert r.exit_code == 0, r.output
     out = json.loads(r.output)
-    u = sx.propagate(sx.Element.default(), (1, 0, 3), (4.0, 0.0))
+    u = paper_spread  # sx.propagate(sx.Element.default(), (1, 0, 3), (4.0, 0.0)), computed once
     np.testing.assert_allclose(out["theta_std_deg"], np.degrees(u.theta_std))
     np.testing.assert_allclose(out["tip_std_mm"], u.tip_std)
     assert set(out["theta_percentiles_deg"]) == {"5", "50", "95"}
