@@ -198,6 +198,8 @@ def test_cli_scheduler_address_matches_in_process(client):
 
 
 def test_unreachable_scheduler_is_a_clear_error():
+    # Nothing listens on port 1: the client retries until the timeout and gives the same error
+    # after 0.25 s as after 1 s (the test's worker sat idle for the rest of the second).
     with pytest.raises(sx.ClusterError, match="cannot connect"):
-        with cluster_client(scheduler="tcp://127.0.0.1:1", timeout=1.0):
+        with cluster_client(scheduler="tcp://127.0.0.1:1", timeout=0.25):
             pass
