@@ -217,6 +217,8 @@ def test_cli_simulate_json_and_gif(tmp_path):
             str(gif),
             "--frames",
             "3",
+            "--dpi",
+            "40",  # the test reads the JSON and that the GIF is written, not its pixels
         ],
     )
     assert r.exit_code == 0, r.output
@@ -274,6 +276,8 @@ def test_cli_follow_with_figure(tmp_path):
             "--json",
             "-o",
             str(fig),
+            "--dpi",
+            "40",  # the test reads the JSON and that the figure is written, not its pixels
         ],
     )
     assert r.exit_code == 0, r.output
