@@ -40,6 +40,8 @@ def test_workspace_compares_modes_and_writes_the_figure(tmp_path):
         "200",
         "-o",
         str(png),
+        "--dpi",
+        "40",  # the test reads the counts and the PNG signature, not the pixels
         "--json",
     )
     assert r.exit_code == 0, r.output
