@@ -177,6 +177,8 @@ def test_angle_force_bands(tmp_path):
             "200",
             "-o",
             str(tmp_path / "a.png"),
+            "--dpi",
+            "40",  # the bands are checked on the Axes above; here that the command writes them
         ],
     )
     assert r.exit_code == 0, r.output and (tmp_path / "a.png").stat().st_size > 1000
