@@ -181,7 +181,8 @@ def test_angle_force_bands(tmp_path):
             "40",  # the bands are checked on the Axes above; here that the command writes them
         ],
     )
-    assert r.exit_code == 0, r.output and (tmp_path / "a.png").stat().st_size > 1000
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "a.png").stat().st_size > 1000
 
 
 def test_cli_forward_and_sequence_uncertainty(tmp_path, paper_spread):
