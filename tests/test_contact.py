@@ -607,6 +607,19 @@ def test_compiled_contact_features_equal_the_numpy_ones(element, rng):
     assert len(keys) == int(base.ties.max())  # each choice its own contact points
 
 
+def _both_kinds(args, solution):
+    """The contact solves of captured cases ``args`` by the compiled kind and by NumPy, where one
+    of them is ``solution``, what the captured call returned (its own solve of these very
+    arguments, of the kind ``args`` names), not made again."""
+    import selaxis._contact_solver as S
+
+    el, ax, theta0, lo, hi, fz, prob, grav, kind, tol = args
+    common = (el, ax, theta0, lo, hi, fz, prob, grav)
+    a = solution if kind == "compiled" else S.solve_contact(*common, "compiled", tol)
+    b = solution if kind == "numpy" else S.solve_contact(*common, "numpy", tol)
+    return a, b
+
+
 def _captured_contact_solve(el, monkeypatch, axes, forces, **statics):
     """The arguments forward statics hands the constrained solve (the interpenetrating cases),
     and the solution that call returned, copied as it returned (forward statics then writes the
@@ -657,13 +670,10 @@ def test_compiled_contact_solve_equals_the_numpy_solve(element, rng):
     args, solution = _captured_default_cases(axes, forces)
     el, ax, theta0, lo, hi, fz, prob, grav, kind, tol = args
     assert ax.shape[0] > 15
-    common = (el, ax, theta0, lo, hi, fz, prob, grav)
     # The onset of contact along s * theta0: the compiled bisection and the NumPy one.
     s_c = _contact_solve_jit.onset(ax, theta0, None, sx.contact._check_tables(el), 40)
     np.testing.assert_allclose(s_c, S._onset(el, ax, theta0, None, "numpy"), atol=1e-10)
-    # (the captured call's own solve where it was of that kind: these very arguments)
-    a = solution if kind == "compiled" else S.solve_contact(*common, "compiled", tol)
-    b = solution if kind == "numpy" else S.solve_contact(*common, "numpy", tol)
+    a, b = _both_kinds(args, solution)
     np.testing.assert_array_equal(a.converged, b.converged)
     assert a.converged.mean() > 0.9
     energy = prob.energy(a.theta.reshape(-1)).reshape(-1, 3).sum(-1)

@@ -11,6 +11,7 @@ import pytest
 
 import selaxis as sx
 from test_contact import (
+    _both_kinds,
     _captured_contact_solve,
     _captured_default_cases,
     _contact_batch,
@@ -33,10 +34,8 @@ def _solve_both(args, solution):
     that kind's solve of these very arguments, not made again."""
     import selaxis._contact_solver as S
 
-    el, ax, theta0, lo, hi, fz, prob, grav, kind, tol = args
-    common = (el, ax, theta0, lo, hi, fz, prob, grav)
-    a = solution if kind == "compiled" else S.solve_contact(*common, "compiled", tol)
-    b = solution if kind == "numpy" else S.solve_contact(*common, "numpy", tol)
+    el, ax, theta0, lo, hi, fz, prob, grav, _, tol = args
+    a, b = _both_kinds(args, solution)
     start = S._onset(el, ax, theta0, fz, "compiled")[:, None] * theta0
     status = S._compiled_loop(el, ax, start, lo, hi, fz, prob, tol, 60)[5]
     return a, b, status

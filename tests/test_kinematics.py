@@ -105,3 +105,29 @@ def test_errors(element):
         sx.forward_kinematics(element, np.zeros((2, 3), int), np.zeros((3, 3)))
     with pytest.raises(sx.InputError, match="frozen"):
         sx.forward_kinematics(element, [1, 0, 3], [0, 0, 0], frozen="bent")
+
+
+def test_rotation_vector_has_scipys_bits():
+    # The kinematics' closed form (the scene's joint rotations, the obstacles' screw axes) against
+    # scipy's Rotation (an independent implementation): random rotations, small and tiny angles,
+    # half turns (the canonical sign) and the identity.
+    from scipy.spatial.transform import Rotation
+
+    from selaxis.kinematics import rotation_vector
+
+    rng = np.random.default_rng(3)
+    axis = rng.normal(size=(200, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    rotvecs = np.concatenate(
+        [
+            Rotation.random(500, random_state=4).as_rotvec(),
+            axis[:50] * 1e-4,
+            axis[50:100] * 1e-9,
+            axis[100:] * np.pi,
+            np.zeros((1, 3)),
+            np.diag([np.pi, np.pi, np.pi]),
+        ]
+    )
+    matrices = Rotation.from_rotvec(rotvecs).as_matrix()
+    ours = np.array([rotation_vector(R) for R in matrices])
+    np.testing.assert_array_equal(ours, Rotation.from_matrix(matrices).as_rotvec())

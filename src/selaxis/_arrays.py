@@ -134,6 +134,11 @@ def read_only(value: ArrayLike) -> NDArray[Any]:
 
 def batch_shape(*shapes: tuple[int, ...]) -> tuple[int, ...]:
     """Broadcast batch shapes, naming the clash if there is one."""
+    # The common case, every input of one batch shape or none (()), without NumPy's broadcast
+    # machinery (some microseconds a call, for the small batches of the planner's trials).
+    given = [s for s in shapes if s != ()]
+    if all(s == given[0] for s in given[1:]):
+        return tuple(given[0]) if given else ()
     try:
         return tuple(np.broadcast_shapes(*shapes))
     except ValueError:

@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _kernel
-from ._arrays import EPS, as_float_array, boolean, positive_number
+from ._arrays import EPS, as_float_array, boolean, frozen, positive_number
 from ._joint import LIMIT_TOL, JointDiagnosis, diagnose
 from ._nnls import (
     OneSidedRows,
@@ -892,7 +892,7 @@ def _nearest_reachable(
     cand = grid.reshape(-1, m)  # (C, m)
     C = cand.shape[0]
     rep = lambda a: np.repeat(a[None], C, axis=0)  # noqa: E731 - local broadcast helper
-    fz_rep = None if fz is None else FrozenShape._of_checked(rep(fz.rotations), rep(fz.bend))
+    fz_rep = None if fz is None else FrozenShape._of_checked(frozen(rep(fz.rotations)), frozen(rep(fz.bend)))
     eq = forward_statics(
         element,
         rep(ax),

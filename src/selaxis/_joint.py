@@ -68,9 +68,11 @@ class JointProblem:
         smooth: NDArray[np.bool_] | None = None,
         limits: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
         rest: NDArray[np.float64] | None = None,
+        columns: tuple[NDArray[np.float64], NDArray[np.intp]] | None = None,
     ) -> JointProblem:
         """Broadcast k (..., N), f (..., m), the model, ``smooth`` and ``rest`` (..., N) to
-        ``batch`` and flatten to rows.
+        ``batch`` and flatten to rows (``columns``: :func:`tendon_columns` of these forces, where
+        the caller has them already).
 
         Limits computed from the model (a frozen reference) must hold the reference itself. A
         reference on a limit up to round-off widens the limit to it. A reference beyond a limit
@@ -93,7 +95,7 @@ class JointProblem:
             hi = np.where(beyond, 0.0, np.maximum(hi, 0.0))
         else:
             lo, hi = limits
-        ff, order = tendon_columns(f, batch, n)
+        ff, order = tendon_columns(f, batch, n) if columns is None else columns
 
         def cols(a: NDArray[np.float64]) -> NDArray[np.float64]:
             return np.take_along_axis(flat(a, full), order, axis=-1)

@@ -42,19 +42,17 @@ def _hinge_transforms(
     Ta: NDArray[np.float64],
     Tb: NDArray[np.float64],
     q: NDArray[np.float64],
+    rv: NDArray[np.float64],
     steps: int = _ARC_STEPS,
-    rv: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
     """Poses interpolated from body a to body b about the joint centre q, shape (steps + 1, 4, 4).
 
     Body b is body a rotated about a line through q (kinematics: ``[R, (I - R) q]``), so turning
     through a fraction s of that rotation sweeps the hinge. ``rv`` is b's rotation vector relative
-    to a (:func:`_relative_rotation`) if the caller has it.
+    to a (:func:`_relative_rotation`).
     """
     from .kinematics import rotation_matrix
 
-    if rv is None:
-        rv = _relative_rotation(Ta, Tb)
     angle = float(np.linalg.norm(rv))
     u = rv / angle if angle > 0 else np.array([0.0, -1.0, 0.0])
     s = np.linspace(0.0, 1.0, steps + 1)

@@ -58,17 +58,15 @@ class _Slabs:
     pairs: tuple[tuple[int, int], ...]  # the pairs checked
     centre: NDArray[np.float64]  # (N + 1, 3) bounding-sphere centres
     radius: NDArray[np.float64]  # (N + 1,) bounding-sphere radii
-    #: The checked pairs' bodies a, b (P,) each and their columns in :func:`_all_pairs`
-    #: (None on the candidates' set :func:`_slabs` starts from).
-    pair_index: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]] | None = None
+    #: The checked pairs' bodies a, b (P,) each and their columns in :func:`_all_pairs`.
+    pair_index: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]
 
 
 def _stacked(parts: list[NDArray[np.float64]]) -> NDArray[np.float64]:
     """Arrays (k_i, 3) as one (len(parts), max k_i, 3), each padded with copies of its last row."""
     k = max(len(p) for p in parts)
     out = np.stack([np.concatenate([p, np.repeat(p[-1:], k - len(p), axis=0)]) for p in parts])
-    out.setflags(write=False)
-    return out
+    return frozen(out)
 
 
 def _slab(
@@ -97,11 +95,12 @@ def _slabs(element: Element, axes: tuple[int, ...]) -> _Slabs:
     n = len(polys)
     candidates = [(a, b) for a in range(n) for b in range(a + 2, n)]
     eye = np.broadcast_to(np.eye(4), (1, n, 4, 4))
-    centre = np.array([p[0].mean(axis=0) for p in parts])
-    radius = np.array([np.linalg.norm(p[0] - c, axis=1).max() for p, c in zip(parts, centre, strict=True)])
+    centre = frozen(np.array([p[0].mean(axis=0) for p in parts]))
+    reach = [np.linalg.norm(p[0] - c, axis=1).max() for p, c in zip(parts, centre, strict=True)]
+    radius = frozen(np.array(reach))
     index = _index(candidates, n)
-    flat = _Slabs(verts, normals, edges, tuple(candidates), frozen(centre), frozen(radius), index)
-    gap = _separations(flat, eye)[0] if candidates else np.zeros(0)
+    flat = _Slabs(verts, normals, edges, tuple(candidates), centre, radius, index)
+    gap = _separations(flat, eye)[0]
     tol = _flat_tol(element)
     pairs = tuple(p for p, g in zip(candidates, gap, strict=True) if g > tol)
     return _Slabs(verts, normals, edges, pairs, centre, radius, _index(pairs, n))
@@ -112,10 +111,7 @@ def _index(
 ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
     """The pairs' bodies a, b (P,) each and their columns in :func:`_all_pairs`, read-only."""
     a_idx, b_idx = np.array(pairs, dtype=np.int64).reshape(-1, 2).T.copy()
-    index = (a_idx, b_idx, _pair_column(a_idx, b_idx, n_bodies))
-    for arr in index:
-        arr.setflags(write=False)
-    return index
+    return frozen(a_idx), frozen(b_idx), frozen(_pair_column(a_idx, b_idx, n_bodies))
 
 
 def _axis_gaps(
@@ -151,7 +147,6 @@ def _separations(slabs: _Slabs, bodies: NDArray[np.float64], close: float = 1e-3
     at a time: the same bits).
     """
     m = bodies.shape[0]
-    assert slabs.pair_index is not None
     a, b, _ = slabs.pair_index
     out = np.empty((m, a.size))
     if not a.size:
@@ -259,7 +254,6 @@ def _numpy_pairs(
         # the separating-axis test; the others are apart by at least the spheres' gap.
         T = bodies[rows]
         c = np.einsum("mbij,bj->mbi", T[..., :3, :3], slabs.centre) + T[..., :3, 3]
-        assert slabs.pair_index is not None
         a_idx, b_idx, columns = slabs.pair_index
         gap = np.linalg.norm(c[:, a_idx] - c[:, b_idx], axis=-1) - slabs.radius[a_idx] - slabs.radius[b_idx]
         near = np.ones(rows.size, dtype=bool) if exact else (gap <= margin).any(-1)

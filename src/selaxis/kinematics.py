@@ -355,14 +355,7 @@ _EYE3 = frozen(np.eye(3))
 
 def cases_shape(*shapes: tuple[int, ...], frozen: FrozenShape | None = None) -> tuple[int, ...]:
     """Common batch shape of the inputs' leading dimensions and a frozen reference's."""
-    if frozen is not None:
-        shapes = (*shapes, frozen.batch_shape)
-    # The common case, every input of one batch shape or none (()), without NumPy's broadcast
-    # machinery (some microseconds a call, for the small batches of the planner's trials).
-    given = [s for s in shapes if s != ()]
-    if all(s == given[0] for s in given[1:]):
-        return tuple(given[0]) if given else ()
-    return batch_shape(*shapes)
+    return batch_shape(*shapes, *(() if frozen is None else (frozen.batch_shape,)))
 
 
 def broadcast_cases(a: NDArray[Any], shape: tuple[int, ...]) -> NDArray[Any]:

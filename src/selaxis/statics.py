@@ -103,19 +103,20 @@ class _Reference:
     #: The joint problems built on it, by batch shape and tendon columns (:meth:`problem`).
     problems: dict[tuple[Any, ...], JointProblem] = field(default_factory=dict)
 
-    def problem(self, k: NDArray[np.float64], f: NDArray[np.float64], batch: tuple[int, ...]) -> JointProblem:
-        """The joint problem of stiffness ``k`` (..., N) (of the axes of the memo's key) and forces
-        ``f`` (..., m) over ``batch`` on this frozen reference: what does not depend on the forces'
-        values (the tendon columns gathered, the limits) remembered per batch and tendon columns
-        (:func:`selaxis._joint.tendon_columns`), the forces put in."""
-        ff, order = tendon_columns(f, batch, k.shape[-1])
+    def problem(self, ax: NDArray[np.int64], f: NDArray[np.float64], batch: tuple[int, ...]) -> JointProblem:
+        """The joint problem of the axes ``ax`` (of the memo's key) and forces ``f`` (..., m) over
+        ``batch`` on this frozen reference: what does not depend on the forces' values (the
+        stiffness, the tendon columns gathered, the limits) remembered per batch and tendon
+        columns (:func:`selaxis._joint.tendon_columns`), the forces put in."""
+        ff, order = tendon_columns(f, batch, ax.shape[-1])
         columns = (batch, order.shape, order.tobytes())
         known = self.problems.get(columns)
         if known is not None:
             return known.with_forces(ff, order)
         if len(self.problems) >= _REFERENCES_KEPT:
             self.problems.clear()
-        built = self.problems[columns] = JointProblem.build(k, f, self.model, batch)
+        k = _joint_stiffness(self.element, ax)
+        built = self.problems[columns] = JointProblem.build(k, f, self.model, batch, columns=(ff, order))
         return built
 
 
@@ -167,11 +168,11 @@ def _remembered(key: _ReferenceKey | None) -> _Reference | None:
     return known
 
 
-def _remember(key: _ReferenceKey | None, known: _Reference) -> _Reference:
-    """``known``, kept in the memo under ``key`` (not where ``key`` is None), the least recently
+def _remember(key: _ReferenceKey, known: _Reference) -> _Reference:
+    """``known``, kept in the memo under ``key``, the least recently
     used entry dropped past :data:`_REFERENCES_KEPT`."""
     memo = _REFERENCES.get()
-    if key is not None and memo is not None:
+    if memo is not None:
         memo[key] = known
         if len(memo) > _REFERENCES_KEPT:
             del memo[next(iter(memo))]
@@ -203,17 +204,19 @@ def _problem(
     rest_shape = () if rs is None else rs.shape[:-1]
     batch = cases_shape(ax.shape[:-1], f.shape[:-1], rest_shape, *extra, frozen=fz)
     if known is None:
-        known = _remember(key, _Reference(element, fz, span_model(element, ax, fz, convex)))
-    model = known.model
-    if fz is None:  # flat reference: convexity and limits come from the element's table
-        smooth, limits = slope_convex(element, ax, f, convex), joint_limits(element, ax)
+        model = span_model(element, ax, fz, convex)
+        if key is not None:
+            known = _remember(key, _Reference(element, fz, model))
     else:
-        smooth, limits = None, None
-    k = _joint_stiffness(element, ax)
-    if key is not None and rs is None:  # remembered: a frozen reference's (no smoothness, limits)
-        prob = known.problem(k, f, batch)
+        model = known.model
+    if known is not None and rs is None:  # remembered: a frozen reference's (no smoothness, limits)
+        prob = known.problem(ax, f, batch)
     else:
-        prob = JointProblem.build(k, f, model, batch, smooth, limits, rs)
+        if fz is None:  # flat reference: convexity and limits come from the element's table
+            smooth, limits = slope_convex(element, ax, f, convex), joint_limits(element, ax)
+        else:
+            smooth, limits = None, None
+        prob = JointProblem.build(_joint_stiffness(element, ax), f, model, batch, smooth, limits, rs)
     return _Problem(ax, f, fz, batch, prob)
 
 
@@ -1036,10 +1039,7 @@ def _solve(
     else:
         _, tip = _chain(element, broadcast_cases(ax, shape_n), theta, fz, keep_bodies=False)
         energy = diag.energy.reshape(shape_n).sum(-1)
-        if prob.model.convex == "chord":
-            through = np.asarray((prob.model.through_fold(theta.reshape(-1)) & (prob.f > 0)).any(-1))
-        else:  # the models that wrap the fold never pass through it (SpanModel.through_fold)
-            through = np.zeros(prob.f.shape[0], dtype=bool)
+        through = np.asarray((prob.model.through_fold(theta.reshape(-1)) & (prob.f > 0)).any(-1))
         if fin is not None and contact is not None:  # the contact cases' from the compiled finish
             tip.reshape(-1, 4, 4)[contact.rows] = fin.tip
             energy = energy.reshape(-1)

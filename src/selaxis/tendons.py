@@ -181,8 +181,12 @@ class SpanModel:
         """Whether each span is a straight chord on the convex side that passes through the fold
         line, (..., N, m), at ``theta`` (..., N); False on the concave side and for the models
         that wrap the fold ("wrap", "arc")."""
+        if self.convex != "chord":  # (no span to test: all False, of the shape below)
+            th = theta[..., None]
+            shape = np.broadcast_shapes(th.shape, self.bend0.shape, self.z.shape, np.shape(self.cross))
+            return np.zeros(shape, dtype=bool)
         _, bend, _, concave = self._sides(theta, None)
-        return (self.convex == "chord") & ~concave & (np.abs(bend) > self.cross)
+        return ~concave & (np.abs(bend) > self.cross)
 
     def limits(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Lower and upper joint limits, rad, each (..., N), measured from the current reference.
