@@ -121,6 +121,25 @@ def test_angle_force_and_animations(tmp_path, steps_file):
         assert im.n_frames == 4
 
 
+def test_run_demo_without_progress_prints_nothing(tmp_path, monkeypatch, capsys):
+    # progress=False runs every figure's job and writes nothing to either stream; with progress
+    # the bar and the figures' names go to standard error only (never into --json's output).
+    from selaxis.cli import _figures
+
+    ran: list[str] = []
+
+    def tasks(el, out, dpi, rows):
+        return [(name, lambda name=name: ran.append(name)) for name in ("a.png", "b.gif")]
+
+    monkeypatch.setattr(_figures, "_demo_tasks", tasks)
+    assert _figures.run_demo(tmp_path, progress=False) == [] and ran == ["a.png", "b.gif"]
+    quiet = capsys.readouterr()
+    assert quiet.out == "" and quiet.err == ""
+    _figures.run_demo(tmp_path)
+    loud = capsys.readouterr()
+    assert ran == ["a.png", "b.gif"] * 2 and loud.out == "" and "selaxis demo" in loud.err
+
+
 def test_demo_writes_every_figure_and_the_table(tmp_path, monkeypatch):
     # A quick setting: 300 instead of 4000 random second steps in the successive workspace and a
     # 4-frame force ramp (the demo's own sizes take about 5 s more); every figure, every line of

@@ -275,11 +275,12 @@ def run_demo(out: Path, dpi: int = DEFAULT_DPI, progress: bool = True) -> list[s
     out.mkdir(parents=True, exist_ok=True)
     rows: list[str] = []
     tasks = _demo_tasks(el, out, dpi, rows)
+    if not progress:  # silent (click's bar would write to standard output without a file)
+        for _, job in tasks:
+            job()
+        return rows
     with click.progressbar(
-        tasks,
-        label="selaxis demo",
-        file=sys.stderr if progress else None,
-        item_show_func=lambda t: t[0] if t else None,
+        tasks, label="selaxis demo", file=sys.stderr, item_show_func=lambda t: t[0] if t else None
     ) as bar:
         for _, job in bar:
             job()
