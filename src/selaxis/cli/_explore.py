@@ -20,7 +20,15 @@ def register(group: click.Group) -> None:
         help="Address to bind (the default keeps the explorer local to this machine).",
     )
     @click.option("--no-browser", is_flag=True, help="Do not open the page in the default browser.")
-    def explore(element_path: str | None, port: int, host: str, no_browser: bool) -> None:
+    @click.option(
+        "--jobs",
+        type=click.Choice(["warm", "process"]),
+        default="warm",
+        show_default=True,
+        help="How plan and workspace jobs start: forked from a warm server process (Linux; "
+        "elsewhere 'process'), or each in a fresh Python process (about 1 s of CPU more per job).",
+    )
+    def explore(element_path: str | None, port: int, host: str, no_browser: bool, jobs: str) -> None:
         """Serve the interactive explorer and open it in the browser (Ctrl-C stops it).
 
         Click lattice lines to melt them, drag the tendon forces, cool and melt in steps, plan a
@@ -33,4 +41,6 @@ def register(group: click.Group) -> None:
         def ready(url: str) -> None:
             click.echo(f"selaxis explorer on {url}  (Ctrl-C stops it)")
 
-        serve(el, host=host, port=port, open_browser=not no_browser, on_ready=ready)
+        # "warm", not "auto": this command's console script is a file run by path, which each
+        # job runs again, harmlessly (it calls nothing unless it is __main__).
+        serve(el, host=host, port=port, open_browser=not no_browser, on_ready=ready, jobs=jobs)

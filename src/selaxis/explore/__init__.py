@@ -22,11 +22,11 @@ from ..geometry import Element
 __all__ = ["create_app", "serve", "BackgroundServer"]
 
 
-def create_app(element: Element | None = None) -> Any:
+def create_app(element: Element | None = None, *, jobs: str = "auto") -> Any:
     """The explorer's ASGI app (see :mod:`selaxis.explore._app`)."""
     from ._app import create_app as _create
 
-    return _create(element)
+    return _create(element, jobs=jobs)
 
 
 def _check_port(host: str, port: int) -> None:
@@ -40,10 +40,12 @@ def _check_port(host: str, port: int) -> None:
         raise InputError(f"--host/--port: cannot listen on {host}:{port} ({exc.strerror or exc})") from None
 
 
-def _config(element: Element | None, host: str, port: int) -> Any:
+def _config(element: Element | None, host: str, port: int, jobs: str) -> Any:
     import uvicorn
 
-    return uvicorn.Config(create_app(element), host=host, port=port, log_level="warning", lifespan="on")
+    return uvicorn.Config(
+        create_app(element, jobs=jobs), host=host, port=port, log_level="warning", lifespan="on"
+    )
 
 
 def serve(
@@ -53,6 +55,7 @@ def serve(
     port: int = 8765,
     open_browser: bool = True,
     on_ready: Callable[[str], None] | None = None,
+    jobs: str = "auto",
 ) -> None:
     """Serve the explorer until interrupted (Ctrl-C).
 
@@ -68,11 +71,17 @@ def serve(
         Open the page in the default browser once the server listens.
     on_ready : callable, optional
         ``on_ready(url)`` once the server listens (the CLI prints the address).
+    jobs : {"auto", "warm", "process"}
+        How plan and workspace jobs start: "warm", forked from a forkserver that has the job
+        code and its compiled kernels loaded (Linux; elsewhere "process"), "process", a fresh
+        interpreter each (about 1 s of CPU more per job), or "auto", "warm" unless ``__main__``
+        is a script run by path (which multiprocessing would run again in every job). The
+        forkserver starts in the background with the server and stops with it.
     """
     import uvicorn
 
     _check_port(host, port)
-    server = uvicorn.Server(_config(element, host, port))
+    server = uvicorn.Server(_config(element, host, port, jobs))
     url = f"http://{'[' + host + ']' if ':' in host else host}:{port}/"
 
     def ready() -> None:
@@ -91,13 +100,18 @@ def serve(
 class BackgroundServer:
     """The explorer served from a thread (tests, benchmarks): ``with BackgroundServer() as url: ...``.
 
-    Binds 127.0.0.1 on a free port (``port=0``); ``url`` is the page's address.
+    Binds 127.0.0.1 on a free port (``port=0``); ``url`` is the page's address. ``jobs`` as
+    :func:`serve`'s; on exit the running jobs are ended and the forkserver is stopped.
     """
 
-    def __init__(self, element: Element | None = None, host: str = "127.0.0.1", port: int = 0) -> None:
+    def __init__(
+        self, element: Element | None = None, host: str = "127.0.0.1", port: int = 0, jobs: str = "auto"
+    ) -> None:
         import uvicorn
 
-        self._server = uvicorn.Server(_config(element, host, port))
+        self._server = uvicorn.Server(_config(element, host, port, jobs))
+        #: The ASGI app served (its ``state.jobs``: the server's :class:`~selaxis.explore._jobs.Jobs`).
+        self.app = self._server.config.app
         self._thread = threading.Thread(target=self._server.run, daemon=True)
         self.url = ""
 

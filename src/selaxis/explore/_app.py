@@ -91,13 +91,18 @@ def _guarded(fn: Callable[[Request], Any]) -> Callable[[Request], Any]:
     return endpoint
 
 
-def create_app(element: Element | None = None) -> Starlette:
+def create_app(element: Element | None = None, *, jobs: str = "auto") -> Starlette:
     """The explorer app for ``element`` (default: the paper's element).
 
     Parameters
     ----------
     element : Element, optional
         The design the page starts with (id ``"default"``); others can be loaded as TOML.
+    jobs : {"auto", "warm", "process"}
+        How plan and workspace jobs start (:func:`selaxis.explore._warm.choose_start`): forked
+        from a warm forkserver (Linux; started in the background with the server, stopped with
+        it) or each in a fresh interpreter; "auto" is "warm" unless ``__main__`` is a script
+        run by path.
 
     Returns
     -------
@@ -107,7 +112,7 @@ def create_app(element: Element | None = None) -> Starlette:
     if element is not None and not isinstance(element, Element):
         raise InputError(f"element must be an Element, got {type(element).__name__}")
     elements = _handlers.Elements(element if element is not None else Element.default())
-    jobs = Jobs()
+    job_list = Jobs(jobs)
     figure_lock = threading.Lock()  # pyplot is not thread-safe
 
     def json_call(
@@ -134,12 +139,13 @@ def create_app(element: Element | None = None) -> Starlette:
     ) -> Callable[[Request], Any]:
         async def start(request: Request) -> Response:
             el, kwargs = check(elements, await _body(request))
-            return _Json(jobs.start(kind, el, kwargs), status_code=202)
+            # in a thread: a warm job's first start waits for the forkserver's preload
+            return _Json(await run_in_threadpool(job_list.start, kind, el, kwargs), status_code=202)
 
         return _guarded(start)
 
     def _job(request: Request) -> Any:
-        job = jobs.get(request.path_params["key"])
+        job = job_list.get(request.path_params["key"])
         if job is None:
             raise InputError(f"job: no job {request.path_params['key']!r}")
         return job
@@ -179,14 +185,16 @@ def create_app(element: Element | None = None) -> Starlette:
 
     @contextlib.asynccontextmanager
     async def lifespan(app: Starlette) -> AsyncIterator[None]:
+        job_list.open()  # the warm jobs' forkserver preloads in the background meanwhile
         # One request before the first real one, so the page's first shape does not wait for the
         # lazy imports and first-call set-up of the solver and the scene (about a second).
         el = elements.get({})
         warm = {"axes": [0] * el.n_segments, "forces": [0.0] * el.n_tendons, "view": True}
         await run_in_threadpool(_handlers.forward, elements, warm)
         yield
-        jobs.cancel_all()
+        await run_in_threadpool(job_list.close)
 
     app = Starlette(routes=routes, lifespan=lifespan)
     app.state.elements = elements
+    app.state.jobs = job_list
     return app

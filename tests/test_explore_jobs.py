@@ -1,0 +1,225 @@
+"""The explorer's jobs started warm (forked from the forkserver) and as fresh processes: the same
+answers, cancel and crash reported alike, a forkserver with one thread, nothing left running."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import time
+import types
+
+import pytest
+
+from selaxis import Element
+from selaxis._errors import InputError
+from selaxis.explore import BackgroundServer, _handlers
+from selaxis.explore._jobs import Jobs
+from selaxis.explore._warm import SERIAL_KERNELS, choose_start
+
+linux = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="warm jobs are forked on Linux only")
+
+PLAN = ("plan", {"target": [30.0, -20.0, 25.0], "steps": 1})
+WORKSPACE = ("workspace", {"mode": "selective", "n_forces": 5})
+#: A sweep that runs for seconds, reporting progress (as test_explore_api's cancel test).
+LONG = ("workspace", {"mode": "successive", "samples_per_step": 50_000})
+
+
+def start(jobs: Jobs, kind: str, body: dict):
+    """Start the request ``body`` of ``kind`` (checked as the endpoint checks it); its job."""
+    check = {"plan": _handlers.plan_request, "workspace": _handlers.workspace_request}[kind]
+    el, kwargs = check(_handlers.Elements(Element.default()), body)
+    return jobs.get(jobs.start(kind, el, kwargs)["job"])
+
+
+def wait(job, timeout: float = 120.0) -> dict:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        s = job.status()
+        if s["state"] != "running":
+            return s
+        time.sleep(0.02)
+    raise AssertionError(f"job {job.key} still running after {timeout} s")
+
+
+def _stat(pid: int) -> list[str]:
+    """/proc/PID/stat's fields after the command's name: state, parent's pid, ..."""
+    with open(f"/proc/{pid}/stat") as f:
+        return f.read().rsplit(")", 1)[1].split()
+
+
+def _alive(pid: int) -> bool:
+    """The process exists and is not a zombie."""
+    try:
+        return _stat(pid)[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def _cmdline(pid: int) -> str:
+    with open(f"/proc/{pid}/cmdline", "rb") as f:
+        return f.read().replace(b"\0", b" ").decode()
+
+
+@pytest.fixture(scope="module")
+def server():
+    """A server whose jobs start warm (test_stopping_the_server_leaves_no_process stops it)."""
+    srv = BackgroundServer(jobs="warm")
+    srv.__enter__()
+    yield srv
+    srv.__exit__(None, None, None)
+
+
+@pytest.fixture(scope="module")
+def fresh():
+    """Jobs forced onto the fresh-process path, and their answers to PLAN and WORKSPACE."""
+    jobs = Jobs("process")
+    yield jobs, {kind: wait(start(jobs, kind, body)) for kind, body in (PLAN, WORKSPACE)}
+    jobs.close()
+
+
+def _main(spec: str | None, file: str | None) -> types.ModuleType:
+    main = types.ModuleType("__main__")
+    main.__spec__ = None if spec is None else types.SimpleNamespace(name=spec)  # type: ignore[assignment]
+    if file is not None:
+        main.__file__ = file
+    return main
+
+
+BY_PATH = _main(None, "/home/me/script.py")  # python script.py, a console script
+AS_MODULE = _main("pytest.__main__", "/venv/lib/pytest/__main__.py")  # python -m pytest
+NO_FILE = _main(None, None)  # python -c, the interactive interpreter
+
+
+@pytest.mark.parametrize(
+    ("jobs", "platform", "main", "expect"),
+    [
+        ("auto", "linux", AS_MODULE, "warm"),
+        ("auto", "linux", NO_FILE, "warm"),
+        ("auto", "linux", BY_PATH, "process"),  # multiprocessing would run the script in every job
+        ("auto", "darwin", AS_MODULE, "process"),
+        ("auto", "win32", NO_FILE, "process"),
+        ("warm", "linux", BY_PATH, "warm"),  # asked for (the CLI's guarded console script)
+        ("warm", "darwin", AS_MODULE, "process"),
+        ("warm", "win32", AS_MODULE, "process"),
+        ("process", "linux", AS_MODULE, "process"),
+    ],
+)
+def test_auto_starts_warm_on_linux_unless_main_is_a_script_run_by_path(jobs, platform, main, expect):
+    assert choose_start(jobs, platform, main) == expect
+
+
+def test_an_unknown_jobs_setting_is_refused_by_name():
+    with pytest.raises(InputError, match="jobs must be one of 'auto', 'warm', 'process', got 'fork'"):
+        Jobs("fork")
+    with pytest.raises(InputError, match="jobs must be one of"):
+        BackgroundServer(jobs="threads")
+
+
+def test_the_preloaded_kernels_are_serial_numba_dispatchers():
+    """The forkserver loads these, and must not load a parallel one (that starts Numba's threads)."""
+    import importlib
+
+    from numba.core.registry import CPUDispatcher
+
+    for name, kernels in SERIAL_KERNELS.items():
+        module = importlib.import_module(f"selaxis.{name}")
+        for kernel in kernels:
+            fn = getattr(module, kernel)
+            assert isinstance(fn, CPUDispatcher) and not fn.targetoptions.get("parallel"), (name, kernel)
+
+
+def test_the_process_path_runs_a_fresh_interpreter(fresh):
+    jobs, answers = fresh
+    assert jobs.start_method == "process"
+    assert {kind: s["state"] for kind, s in answers.items()} == {"plan": "done", "workspace": "done"}
+    job = start(jobs, *LONG)
+    try:
+        assert _stat(job._child.pid)[1] == str(os.getpid())  # our child, not the forkserver's
+        assert "-m selaxis.explore._jobs" in _cmdline(job._child.pid)
+    finally:
+        job.cancel()
+    job.join(timeout=30)
+    assert job.status()["state"] == "cancelled" and not _alive(job._child.pid)
+
+
+@linux
+def test_a_warm_answer_is_the_process_answer(server, fresh):
+    jobs = server.app.state.jobs
+    assert jobs.start_method == "warm"
+    for kind, body in (PLAN, WORKSPACE):
+        warm = wait(start(jobs, kind, body))
+        assert warm["state"] == "done"
+        assert warm["result"] == fresh[1][kind]["result"], kind  # the same JSON, float for float
+
+
+@linux
+def test_a_warm_job_is_forked_from_a_forkserver_with_one_thread(server):
+    jobs = server.app.state.jobs
+    job = start(jobs, *LONG)
+    try:
+        parent = int(_stat(job._child.pid)[1])
+        assert parent != os.getpid() and "multiprocessing.forkserver" in _cmdline(parent)
+        assert "selaxis.explore._preload" in _cmdline(parent)
+        # Its threads after forking (a thread left by the preload would still be there; OpenBLAS
+        # stops its own before each fork), and no Numba threading layer loaded: a parallel kernel
+        # loaded or run there loads it (GNU OpenMP here, which then aborts the jobs' parallel
+        # kernels: "fork() called from a process already using GNU OpenMP").
+        assert os.listdir(f"/proc/{parent}/task") == [str(parent)]
+        with open(f"/proc/{parent}/maps") as f:
+            libraries = {line.split()[-1].rsplit("/", 1)[-1] for line in f if "/" in line}
+        assert [
+            lib for lib in libraries if lib.startswith(("omppool", "workqueue", "tbbpool", "libgomp"))
+        ] == []
+        while job.status()["done"] == 0 and job.status()["state"] == "running":
+            time.sleep(0.02)
+        assert job.status()["state"] == "running" and 0 < job.status()["done"] < job.status()["total"]
+    finally:
+        job.cancel()
+    s = job.status()
+    assert s["state"] == "cancelled" and "error" not in s and "result" not in s
+    job.join(timeout=30)
+    assert job._child._process.exitcode == -signal.SIGTERM and not _alive(job._child.pid)
+
+
+@linux
+def test_a_crash_is_an_internal_error_on_either_path(server, fresh):
+    """An exception that is no SelaxisError (a kind no runner has): the last line of its
+    traceback, as the fresh process's standard error ends; a killed job: no answer."""
+    for jobs in (server.app.state.jobs, fresh[0]):
+        job = jobs.get(jobs.start("bogus", Element.default(), {})["job"])
+        s = wait(job)
+        assert s["state"] == "error" and s["error"] == "internal error: KeyError: 'bogus'", jobs.start_method
+    job = start(server.app.state.jobs, *LONG)
+    while job.status()["done"] == 0:
+        time.sleep(0.02)
+    os.kill(job._child.pid, signal.SIGKILL)
+    s = wait(job)
+    assert s["state"] == "error" and s["error"] == "internal error: the job ended without an answer"
+    assert job._child._process.exitcode == -signal.SIGKILL
+
+
+@linux
+def test_a_warm_job_sees_the_environment_of_its_start(server, fresh, monkeypatch):
+    """The forkserver started before this variable was set; the job reads it as a fresh process
+    would (the library reads $SELAXIS_BACKEND at every call)."""
+    monkeypatch.setenv("SELAXIS_BACKEND", "bogus")
+    for jobs in (server.app.state.jobs, fresh[0]):
+        s = wait(start(jobs, *PLAN))
+        assert s["state"] == "error" and s["error"].startswith("SELAXIS_BACKEND must be one of"), (
+            jobs.start_method
+        )
+
+
+@linux
+def test_stopping_the_server_leaves_no_process(server):
+    jobs = server.app.state.jobs
+    running = start(jobs, *LONG)
+    forkserver = int(_stat(running._child.pid)[1])
+    from multiprocessing import resource_tracker
+
+    tracker = resource_tracker._resource_tracker._pid
+    assert tracker is not None and _alive(tracker) and _alive(forkserver)
+    server.__exit__(None, None, None)
+    assert running.status()["state"] == "cancelled"
+    assert [pid for pid in (running._child.pid, forkserver, tracker) if _alive(pid)] == []
