@@ -174,17 +174,17 @@ class Forkserver:
     def open(self) -> None:
         """One more server uses it: the first starts it, in the background (a job started
         meanwhile waits for the preload)."""
+        from multiprocessing import resource_tracker
+
         with self._lock:
             self._users += 1
             if self._users == 1:
+                self._owned = _server_pid() is None
+                self._owned_tracker = getattr(resource_tracker._resource_tracker, "_fd", 0) is None
                 self._warming = threading.Thread(target=self._warm, name="selaxis-forkserver", daemon=True)
                 self._warming.start()
 
     def _warm(self) -> None:
-        from multiprocessing import resource_tracker
-
-        self._owned = _server_pid() is None
-        self._owned_tracker = getattr(resource_tracker._resource_tracker, "_fd", 0) is None
         try:
             ready = self.context().Process(target=_ready, daemon=True)
             ready.start()
