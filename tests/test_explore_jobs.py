@@ -8,6 +8,7 @@ import signal
 import sys
 import time
 import types
+import urllib.request
 
 import pytest
 
@@ -141,6 +142,22 @@ def test_the_process_path_runs_a_fresh_interpreter(fresh):
         job.cancel()
     job.join(timeout=30)
     assert job.status()["state"] == "cancelled" and not _alive(job._child.pid)
+
+
+@linux
+def test_opening_the_page_starts_the_forkserver(server):
+    """Not the server's start (a server nobody opens starts none), the page's first load; the
+    first test of this module that uses the server."""
+    from selaxis.explore import _warm
+
+    jobs = server.app.state.jobs
+    assert jobs.start_method == "warm" and not jobs._open
+    with urllib.request.urlopen(server.url, timeout=10) as r:
+        assert r.status == 200
+    assert jobs._open
+    _warm.FORKSERVER._warming.join(timeout=60)
+    forkserver = _warm._server_pid()
+    assert forkserver is not None and "selaxis.explore._preload" in _cmdline(forkserver)
 
 
 @linux

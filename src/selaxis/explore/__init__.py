@@ -76,7 +76,8 @@ def serve(
         code and its compiled kernels loaded (Linux; elsewhere "process"), "process", a fresh
         interpreter each (about 1 s of CPU more per job), or "auto", "warm" unless ``__main__``
         is a script run by path (which multiprocessing would run again in every job). The
-        forkserver starts in the background with the server and stops with it.
+        forkserver starts in the background when the page is first opened (or with the first
+        job) and stops with the server.
     """
     import uvicorn
 

@@ -100,9 +100,9 @@ def create_app(element: Element | None = None, *, jobs: str = "auto") -> Starlet
         The design the page starts with (id ``"default"``); others can be loaded as TOML.
     jobs : {"auto", "warm", "process"}
         How plan and workspace jobs start (:func:`selaxis.explore._warm.choose_start`): forked
-        from a warm forkserver (Linux; started in the background with the server, stopped with
-        it) or each in a fresh interpreter; "auto" is "warm" unless ``__main__`` is a script
-        run by path.
+        from a warm forkserver (Linux; started in the background when the page is first opened
+        or with the first job, stopped with the server) or each in a fresh interpreter;
+        "auto" is "warm" unless ``__main__`` is a script run by path.
 
     Returns
     -------
@@ -169,6 +169,16 @@ def create_app(element: Element | None = None, *, jobs: str = "auto") -> Starlet
         return Response(data, media_type=media)
 
     static = resources.files("selaxis.explore") / "static"
+    files = StaticFiles(directory=str(static), html=True)
+
+    async def page(scope: Any, receive: Any, send: Any) -> None:
+        # The page opened: start the warm jobs' forkserver (in the background, about 1.3 s), so
+        # that its first plan is warm; a server nobody opens (or only asks without jobs) pays
+        # nothing for it, and a job asked for first starts it itself.
+        if scope["type"] == "http" and scope["path"] in ("/", "/index.html"):
+            job_list.open()
+        await files(scope, receive, send)
+
     routes = [
         Route("/api/element", _guarded(element_get), methods=["GET"]),
         Route("/api/element", _guarded(element_post), methods=["POST"]),
@@ -180,12 +190,11 @@ def create_app(element: Element | None = None, *, jobs: str = "auto") -> Starlet
         Route("/api/jobs/{key}", _guarded(job_get), methods=["GET"]),
         Route("/api/jobs/{key}", _guarded(job_delete), methods=["DELETE"]),
         Route("/api/figure", _guarded(figure), methods=["POST"]),
-        Mount("/", StaticFiles(directory=str(static), html=True)),
+        Mount("/", page),
     ]
 
     @contextlib.asynccontextmanager
     async def lifespan(app: Starlette) -> AsyncIterator[None]:
-        job_list.open()  # the warm jobs' forkserver preloads in the background meanwhile
         # One request before the first real one, so the page's first shape does not wait for the
         # lazy imports and first-call set-up of the solver and the scene (about a second).
         el = elements.get({})

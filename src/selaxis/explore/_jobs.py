@@ -220,17 +220,21 @@ class Jobs:
         self._jobs: dict[str, _Job] = {}
         self._ids = itertools.count(1)
         self._lock = threading.Lock()
+        self._open_lock = threading.Lock()
         self._open = False
 
     def open(self) -> None:
-        """The server starts: warm jobs' forkserver is started in the background."""
-        if self.start_method == "warm" and not self._open:
-            self._open = True
-            FORKSERVER.open()
+        """Start warm jobs' forkserver, in the background (the page opened, or a job starts);
+        again: nothing."""
+        with self._open_lock:
+            if self.start_method == "warm" and not self._open:
+                self._open = True
+                FORKSERVER.open()
 
     def start(self, kind: str, element: Element, kwargs: dict[str, Any]) -> dict[str, Any]:
         """Start a job; its status. Blocks while a warm job's forkserver is still preloading
         (call it from a thread, not the event loop)."""
+        self.open()
         with self._lock:
             running = [k for k, j in self._jobs.items() if j.state == "running"]
             if len(running) >= MAX_RUNNING:
@@ -258,9 +262,10 @@ class Jobs:
         self.cancel_all()
         for job in list(self._jobs.values()):
             job.join(timeout=30)
-        if self._open:
-            self._open = False
-            FORKSERVER.close()
+        with self._open_lock:
+            if self._open:
+                self._open = False
+                FORKSERVER.close()
 
 
 if __name__ == "__main__":
