@@ -240,3 +240,19 @@ def test_stopping_the_server_leaves_no_process(server):
     server.__exit__(None, None, None)
     assert running.status()["state"] == "cancelled"
     assert [pid for pid in (running._child.pid, forkserver, tracker) if _alive(pid)] == []
+
+
+@pytest.mark.parametrize(("args", "expect"), [([], "warm"), (["--jobs", "process"], "process")])
+def test_the_cli_starts_warm_jobs_unless_told(monkeypatch, args, expect):
+    """`selaxis explore` passes "warm": its console script is a file run by path, which "auto"
+    would refuse, though it runs nothing unless it is __main__."""
+    from click.testing import CliRunner
+
+    import selaxis.explore
+    from selaxis.cli import main
+
+    seen = {}
+    monkeypatch.setattr(selaxis.explore, "serve", lambda *a, **kw: seen.update(kw))
+    r = CliRunner().invoke(main, ["explore", "--no-browser", *args])
+    assert r.exit_code == 0, r.output
+    assert seen["jobs"] == expect
