@@ -284,22 +284,27 @@ def _feature_values(
     Ra, Rb = Ta[:, :3, :3], Tb[:, :3, :3]
     sl = (ri, ki, ci)
     kind_, fi, fj = slots["kind"][sl], slots["i"][sl], slots["j"][sl]
-    at = np.arange(ri.size)
-    x = np.einsum("iab,ib->ia", Ra, V[ka][at, slots["u"][sl]]) + Ta[:, :3, 3]
-    y = np.einsum("iab,ib->ia", Rb, V[kb][at, slots["v"][sl]]) + Tb[:, :3, 3]
+    # (each slot's rows of the body tables gathered at once: [b, k0, k1, row], not the slab first)
+    x = np.einsum("iab,ib->ia", Ra, V[(*ka, slots["u"][sl])]) + Ta[:, :3, 3]
+    y = np.einsum("iab,ib->ia", Rb, V[(*kb, slots["v"][sl])]) + Tb[:, :3, 3]
     # Each slot's axis, by its kind only: a face of a, a face of b, an edge of each crossed.
     axis = np.empty((ri.size, 3))
-    for k, (R, table, key) in enumerate(((Ra, Nr, ka), (Rb, Nr, kb))):
+    for k, (R, key) in enumerate(((Ra, ka), (Rb, kb))):
         on = kind_ == k
-        axis[on] = np.einsum("iab,ib->ia", R[on], table[key][at[on], fi[on]])
+        axis[on] = np.einsum("iab,ib->ia", R[on], Nr[_rows_of(key, on, fi)])
     on = kind_ == 2
     c = np.cross(
-        np.einsum("iab,ib->ia", Ra[on], Ed[ka][at[on], fi[on]]),
-        np.einsum("iab,ib->ia", Rb[on], Ed[kb][at[on], fj[on]]),
+        np.einsum("iab,ib->ia", Ra[on], Ed[_rows_of(ka, on, fi)]),
+        np.einsum("iab,ib->ia", Rb[on], Ed[_rows_of(kb, on, fj)]),
     )
     axis[on] = c / np.maximum(np.linalg.norm(c, axis=-1, keepdims=True), EPS)
     out[sl] = slots["sign"][sl] * ((y - x) * axis).sum(-1)
     return out
+
+
+def _rows_of(key: tuple[Any, Any, Any], on: NDArray[np.bool_], row: NDArray[np.int64]) -> tuple[Any, ...]:
+    """The index of the rows ``row[on]`` of the body-table slabs ``key[on]`` (``(b, k0, k1)``)."""
+    return (key[0][on], key[1][on], key[2][on], row[on])
 
 
 def _compiled_feature_values(

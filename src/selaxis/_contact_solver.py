@@ -274,9 +274,14 @@ def _step_qp(
     z = np.where(on, scale * 1e-2, 0.0)
     m_on = np.maximum(on.sum(-1, keepdims=True), 1)
     rows = np.arange(r)
+    # The Newton matrices' regularisation (H stays as it is over the iterations).
+    reg = 1e-13 * (np.abs(H).max((-2, -1), keepdims=True) + 1.0) * np.eye(n)
     for _ in range(iters):
-        Ar, Hr, gr, br, sc, onr = A[rows], H[rows], g[rows], bb[rows], scale[rows], on[rows]
-        dr, sr, zr, m = d[rows], sl[rows], z[rows], m_on[rows]
+        if rows.size == r:  # every row still converging: the arrays themselves, not copies
+            Ar, Hr, gr, br, sc, onr, dr, sr, zr, m, reg_r = A, H, g, bb, scale, on, d, sl, z, m_on, reg
+        else:
+            Ar, Hr, gr, br, sc, onr = A[rows], H[rows], g[rows], bb[rows], scale[rows], on[rows]
+            dr, sr, zr, m, reg_r = d[rows], sl[rows], z[rows], m_on[rows], reg[rows]
         At = np.swapaxes(Ar, -1, -2)
         mu = (sr * zr).sum(-1, keepdims=True) / m
         r_d = (Hr @ dr[..., None])[..., 0] + gr - (At @ zr[..., None])[..., 0]
@@ -284,17 +289,13 @@ def _step_qp(
         go = (mu > 1e-15 * sc) | (np.abs(r_d).max(-1, keepdims=True) > 1e-12 * sc)
         go = (go | (np.abs(r_p).max(-1, keepdims=True) > 1e-13))[:, 0]  # rows still converging
         if not go.all():
-            rows, Ar, At, Hr, r_d, r_p, dr, sr, zr, mu, m, onr = (
-                x[go] for x in (rows, Ar, At, Hr, r_d, r_p, dr, sr, zr, mu, m, onr)
+            rows, Ar, At, Hr, r_d, r_p, dr, sr, zr, mu, m, onr, reg_r = (
+                x[go] for x in (rows, Ar, At, Hr, r_d, r_p, dr, sr, zr, mu, m, onr, reg_r)
             )
         if not rows.size:
             break
         D = zr / sr
-        K = (
-            Hr
-            + At @ (D[..., None] * Ar)
-            + 1e-13 * (np.abs(Hr).max((-2, -1), keepdims=True) + 1.0) * np.eye(n)
-        )
+        K = Hr + At @ (D[..., None] * Ar) + reg_r
 
         def direction(r_c: Any, K: Any = K, At: Any = At, Ar: Any = Ar, r_d: Any = r_d, r_p: Any = r_p,
                       sr: Any = sr, zr: Any = zr, onr: Any = onr) -> tuple[Any, Any, Any, Any]:  # fmt: skip

@@ -115,14 +115,18 @@ def _index(
 
 
 def _axis_gaps(
-    axes: NDArray[np.float64], va: NDArray[np.float64], vb: NDArray[np.float64]
+    axes: NDArray[np.float64],
+    va: NDArray[np.float64],
+    vb: NDArray[np.float64],
+    axis: NDArray[np.bool_] | None = None,
 ) -> NDArray[np.float64]:
     """Largest gap between the projections of two vertex sets (..., V, 3) over candidate axes
-    (..., A, 3); an axis of length below 0.5 (a parallel pair's edge cross) is none."""
+    (..., A, 3); an axis of length below 0.5 (a parallel pair's edge cross) is none. ``axis``
+    (..., A): which are axes, where the caller knows it (None: every one)."""
     pa = np.einsum("...ak,...vk->...av", axes, va)
     pb = np.einsum("...ak,...vk->...av", axes, vb)
     gap = np.maximum(pb.min(-1) - pa.max(-1), pa.min(-1) - pb.max(-1))
-    return np.where(_norm(axes) > 0.5, gap, -np.inf).max(-1)
+    return (gap if axis is None else np.where(axis, gap, -np.inf)).max(-1)
 
 
 def _norm(x: NDArray[np.float64], keepdims: bool = False) -> NDArray[np.float64]:
@@ -167,7 +171,13 @@ def _block_separations(
     placed = np.einsum("mbij,bkj->mbki", R, slabs.vertices) + bodies[:, :, None, :3, 3]
     turned = np.einsum("mbij,bkj->mbki", R, slabs.normals)
     va, vb = placed[:, a], placed[:, b]  # (M, P, V, 3)
-    gap = _axis_gaps(np.concatenate([turned[:, a], turned[:, b]], axis=2), va, vb)
+    faces = np.concatenate([turned[:, a], turned[:, b]], axis=2)
+    # Finite poses turn the unit face normals into unit axes (the chain's rotations are
+    # orthonormal, a frozen reference's are checked so): every face is an axis, and an edge cross
+    # is one exactly where its length before normalising was (the test of _axis_gaps, not made
+    # again). Non-finite poses take that test itself.
+    finite = bool(np.isfinite(R).all())
+    gap = _axis_gaps(faces, va, vb, None if finite else _norm(faces) > 0.5)
     mi, pi = np.nonzero(gap <= close)
     if mi.size:
         ai, bi = a[pi], b[pi]
@@ -175,8 +185,12 @@ def _block_separations(
         eb = np.einsum("qij,qkj->qki", R[mi, bi], slabs.edges[bi])
         cross = cross3(ea[:, :, None, :], eb[:, None, :, :]).reshape(mi.size, -1, 3)
         norm = _norm(cross, keepdims=True)
-        cross = np.where(norm > 1e3 * EPS, cross / np.maximum(norm, EPS), 0.0)  # parallel: none
-        gap[mi, pi] = np.maximum(gap[mi, pi], _axis_gaps(cross, va[mi, pi], vb[mi, pi]))
+        some = norm > 1e3 * EPS
+        cross = np.where(some, cross / np.maximum(norm, EPS), 0.0)  # parallel: none
+        edge = _axis_gaps(cross, va[mi, pi], vb[mi, pi], some[..., 0] if finite else _norm(cross) > 0.5)
+        if mi.size == gap.size:  # (every pair of every case, in C order: exact phi)
+            return np.maximum(gap, edge.reshape(gap.shape))
+        gap[mi, pi] = np.maximum(gap[mi, pi], edge)
     return gap
 
 
@@ -246,21 +260,31 @@ def _numpy_pairs(
     n = element.n_segments
     out = np.full((ax.shape[0], _all_pairs(n + 1).shape[0]), np.inf)
     margin = touching_tol(element)
-    for rows, ax_g in _axis_groups(element, ax):
+    groups = _axis_groups(element, ax)
+    for rows, ax_g in groups:
         slabs = _slabs(element, tuple(int(a) for a in ax_g))
         if not slabs.pairs:
             continue
-        # Bounding spheres first: only cases where some checked pair's spheres overlap go on to
-        # the separating-axis test; the others are apart by at least the spheres' gap.
-        T = bodies[rows]
-        c = np.einsum("mbij,bj->mbi", T[..., :3, :3], slabs.centre) + T[..., :3, 3]
+        # (one group: every row, in order; the chain's bodies are C-ordered, as a copy would be)
+        whole = len(groups) == 1 and bodies.flags.c_contiguous
+        T = bodies if whole else bodies[rows]
         a_idx, b_idx, columns = slabs.pair_index
-        gap = np.linalg.norm(c[:, a_idx] - c[:, b_idx], axis=-1) - slabs.radius[a_idx] - slabs.radius[b_idx]
-        near = np.ones(rows.size, dtype=bool) if exact else (gap <= margin).any(-1)
-        sep = gap.copy()
-        if near.any():
-            sep[near] = _separations(slabs, T[near], np.inf if exact else max(_CLOSE, margin))
-        out[np.ix_(rows, columns)] = sep
+        if exact:  # every case goes on to the separating-axis test
+            sep = _separations(slabs, T, np.inf)
+        else:
+            # Bounding spheres first: only cases where some checked pair's spheres overlap go on
+            # to the separating-axis test; the others are apart by at least the spheres' gap.
+            c = np.einsum("mbij,bj->mbi", T[..., :3, :3], slabs.centre) + T[..., :3, 3]
+            gap = np.linalg.norm(c[:, a_idx] - c[:, b_idx], axis=-1)
+            gap = gap - slabs.radius[a_idx] - slabs.radius[b_idx]
+            near = (gap <= margin).any(-1)
+            sep = gap.copy()
+            if near.any():
+                sep[near] = _separations(slabs, T[near], max(_CLOSE, margin))
+        if whole:
+            out[:, columns] = sep
+        else:
+            out[np.ix_(rows, columns)] = sep
     return out
 
 
