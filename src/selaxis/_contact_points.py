@@ -154,21 +154,35 @@ def _contact_features(
     cross = cross / np.maximum(norm, EPS)[..., None]
     axes = np.concatenate([fa, fb, cross.reshape(-1, kf * kf, 3)], 1)  # (I, Q, 3)
     m_axes = np.concatenate([idf < nn[ka][:, None], idf < nn[kb][:, None], m_cross.reshape(-1, kf * kf)], 1)
-    pa = np.einsum("iqc,ikc->iqk", axes, xa)
-    pb = np.einsum("iqc,ikc->iqk", axes, xb)
     big = np.inf
-    gap_pos = np.where(mb[:, None], pb, big).min(-1) - np.where(ma[:, None], pa, -big).max(-1)
-    gap_neg = np.where(ma[:, None], pa, big).min(-1) - np.where(mb[:, None], pb, -big).max(-1)
+    if nv[ka].min() > 0 and nv[kb].min() > 0:
+        # A body's padding rows as copies of its first vertex: the projections' extremes are the
+        # real vertices' without masking them (the padding is masked again where it counts).
+        xa, xb = np.where(ma[..., None], xa, xa[:, :1]), np.where(mb[..., None], xb, xb[:, :1])
+        pa = np.einsum("iqc,ikc->iqk", axes, xa)
+        pb = np.einsum("iqc,ikc->iqk", axes, xb)
+        gap_pos, gap_neg = pb.min(-1) - pa.max(-1), pa.min(-1) - pb.max(-1)
+    else:
+        pa = np.einsum("iqc,ikc->iqk", axes, xa)
+        pb = np.einsum("iqc,ikc->iqk", axes, xb)
+        gap_pos = np.where(mb[:, None], pb, big).min(-1) - np.where(ma[:, None], pa, -big).max(-1)
+        gap_neg = np.where(ma[:, None], pa, big).min(-1) - np.where(mb[:, None], pb, -big).max(-1)
     gaps = np.where(m_axes[..., None], np.stack([gap_pos, gap_neg], -1), -big).reshape(len(ri), -1)
     # The axes tied with the best: each gives other contact points (the pair may separate along
     # any of them), and ``rank`` picks one. Axes that are the same function of the angles (the
     # normals of parallel faces of one body, the cross products of parallel edges) count once.
     order = np.argsort(-gaps, -1, kind="stable")
     top = np.take_along_axis(gaps, order, -1)
-    cls = np.take_along_axis(np.repeat(_axis_classes(element, ka, kb, m_axes), 2, -1), order, -1)
     tied = top >= top[:, :1] - _TIE * element.length
-    seen = (cls[:, :, None] == cls[:, None, :]) & tied[:, None, :] & np.tri(cls.shape[-1], k=-1, dtype=bool)
-    first = tied & ~seen.any(-1)  # (I, G) in the sorted order
+    # The tied axes are a prefix of the sorted order (gaps descending, NaN last): the test of an
+    # earlier tied axis of the same class needs the first t columns only, t the longest prefix
+    # (each axis's two orientations, 2q and 2q + 1, of its class).
+    t = int(tied.sum(-1).max(initial=0))
+    c_t = np.take_along_axis(_axis_classes(element, ka, kb, m_axes), order[:, :t] // 2, -1)
+    tied_t = tied[:, :t]
+    seen = (c_t[:, :, None] == c_t[:, None, :]) & tied_t[:, None, :] & np.tri(t, k=-1, dtype=bool)
+    first = np.zeros(tied.shape, dtype=bool)  # (I, G) in the sorted order
+    first[:, :t] = tied_t & ~seen.any(-1)
     ties = first.sum(-1)
     pick = np.zeros(len(ri), np.int64) if rank is None else np.minimum(rank[ri, ki], ties - 1)
     # The position in the sorted order of the pick-th first-of-its-class tied axis.

@@ -58,8 +58,9 @@ class _Slabs:
     pairs: tuple[tuple[int, int], ...]  # the pairs checked
     centre: NDArray[np.float64]  # (N + 1, 3) bounding-sphere centres
     radius: NDArray[np.float64]  # (N + 1,) bounding-sphere radii
-    #: The checked pairs' bodies a, b (P,) each and their columns in :func:`_all_pairs`.
-    pair_index: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]
+    #: The checked pairs' bodies a, b (P,) each, their columns in :func:`_all_pairs` and both
+    #: bodies of each pair (P, 2).
+    pair_index: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]
 
 
 def _stacked(parts: list[NDArray[np.float64]]) -> NDArray[np.float64]:
@@ -108,24 +109,25 @@ def _slabs(element: Element, axes: tuple[int, ...]) -> _Slabs:
 
 def _index(
     pairs: list[tuple[int, int]] | tuple[tuple[int, int], ...], n_bodies: int
-) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
-    """The pairs' bodies a, b (P,) each and their columns in :func:`_all_pairs`, read-only."""
-    a_idx, b_idx = np.array(pairs, dtype=np.int64).reshape(-1, 2).T.copy()
-    return frozen(a_idx), frozen(b_idx), frozen(_pair_column(a_idx, b_idx, n_bodies))
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """The pairs' bodies a, b (P,) each, their columns in :func:`_all_pairs` and the pairs
+    (P, 2), read-only."""
+    ab = np.array(pairs, dtype=np.int64).reshape(-1, 2)
+    a_idx, b_idx = ab.T.copy()
+    return frozen(a_idx), frozen(b_idx), frozen(_pair_column(a_idx, b_idx, n_bodies)), frozen(ab)
 
 
 def _axis_gaps(
-    axes: NDArray[np.float64],
-    va: NDArray[np.float64],
-    vb: NDArray[np.float64],
-    axis: NDArray[np.bool_] | None = None,
+    axes: NDArray[np.float64], vab: NDArray[np.float64], axis: NDArray[np.bool_] | None = None
 ) -> NDArray[np.float64]:
-    """Largest gap between the projections of two vertex sets (..., V, 3) over candidate axes
-    (..., A, 3); an axis of length below 0.5 (a parallel pair's edge cross) is none. ``axis``
-    (..., A): which are axes, where the caller knows it (None: every one)."""
-    pa = np.einsum("...ak,...vk->...av", axes, va)
-    pb = np.einsum("...ak,...vk->...av", axes, vb)
-    gap = np.maximum(pb.min(-1) - pa.max(-1), pa.min(-1) - pb.max(-1))
+    """Largest gap between the projections of two vertex sets, ``vab`` (..., 2V, 3) the V of the
+    first then the V of the second, over candidate axes (..., A, 3); an axis of length below 0.5
+    (a parallel pair's edge cross) is none. ``axis`` (..., A): which are axes, where the caller
+    knows it (None: every one)."""
+    proj = np.einsum("...ak,...vk->...av", axes, vab)  # (both sets in one product: the same sums)
+    proj = proj.reshape(proj.shape[:-1] + (2, -1))
+    low, high = proj.min(-1), proj.max(-1)  # (..., A, 2)
+    gap = np.maximum(low[..., 1] - high[..., 0], low[..., 0] - high[..., 1])
     return (gap if axis is None else np.where(axis, gap, -np.inf)).max(-1)
 
 
@@ -151,43 +153,46 @@ def _separations(slabs: _Slabs, bodies: NDArray[np.float64], close: float = 1e-3
     at a time: the same bits).
     """
     m = bodies.shape[0]
-    a, b, _ = slabs.pair_index
-    out = np.empty((m, a.size))
-    if not a.size:
+    ab = slabs.pair_index[3]
+    p_all = ab.shape[0]
+    out = np.empty((m, p_all))
+    if not p_all:
         return out
-    rows, cols = max(1, _SEPARATION_BLOCK // a.size), min(a.size, _SEPARATION_BLOCK)
+    rows, cols = max(1, _SEPARATION_BLOCK // p_all), min(p_all, _SEPARATION_BLOCK)
+    if 0 < m <= rows and p_all <= cols:  # (one block: the common case)
+        return _block_separations(slabs, bodies, ab, close)
     for lo in range(0, m, rows):
-        for p in range(0, a.size, cols):  # (more than one block of pairs: a long element)
+        for p in range(0, p_all, cols):  # (more than one block of pairs: a long element)
             part = (slice(lo, lo + rows), slice(p, p + cols))
-            out[part] = _block_separations(slabs, bodies[part[0]], a[part[1]], b[part[1]], close)
+            out[part] = _block_separations(slabs, bodies[part[0]], ab[part[1]], close)
     return out
 
 
 def _block_separations(
-    slabs: _Slabs, bodies: NDArray[np.float64], a: NDArray[np.int64], b: NDArray[np.int64], close: float
+    slabs: _Slabs, bodies: NDArray[np.float64], ab: NDArray[np.int64], close: float
 ) -> NDArray[np.float64]:
-    """:func:`_separations` of a block of cases (M, P) over the pairs (a, b) (P,) each."""
+    """:func:`_separations` of a block of cases (M, P) over the pairs ``ab`` (P, 2)."""
+    m, p = bodies.shape[0], ab.shape[0]
     R = bodies[..., :3, :3]
     placed = np.einsum("mbij,bkj->mbki", R, slabs.vertices) + bodies[:, :, None, :3, 3]
     turned = np.einsum("mbij,bkj->mbki", R, slabs.normals)
-    va, vb = placed[:, a], placed[:, b]  # (M, P, V, 3)
-    faces = np.concatenate([turned[:, a], turned[:, b]], axis=2)
+    vab = placed[:, ab].reshape(m, p, -1, 3)  # (M, P, 2V, 3): a's vertices, then b's
+    faces = turned[:, ab].reshape(m, p, -1, 3)  # a's face normals, then b's
     # Finite poses turn the unit face normals into unit axes (the chain's rotations are
     # orthonormal, a frozen reference's are checked so): every face is an axis, and an edge cross
     # is one exactly where its length before normalising was (the test of _axis_gaps, not made
     # again). Non-finite poses take that test itself.
     finite = bool(np.isfinite(R).all())
-    gap = _axis_gaps(faces, va, vb, None if finite else _norm(faces) > 0.5)
+    gap = _axis_gaps(faces, vab, None if finite else _norm(faces) > 0.5)
     mi, pi = np.nonzero(gap <= close)
     if mi.size:
-        ai, bi = a[pi], b[pi]
-        ea = np.einsum("qij,qkj->qki", R[mi, ai], slabs.edges[ai])
-        eb = np.einsum("qij,qkj->qki", R[mi, bi], slabs.edges[bi])
+        edges = np.einsum("mbij,bkj->mbki", R, slabs.edges)  # (every body's: the same products)
+        ea, eb = edges[mi, ab[pi, 0]], edges[mi, ab[pi, 1]]
         cross = cross3(ea[:, :, None, :], eb[:, None, :, :]).reshape(mi.size, -1, 3)
         norm = _norm(cross, keepdims=True)
         some = norm > 1e3 * EPS
         cross = np.where(some, cross / np.maximum(norm, EPS), 0.0)  # parallel: none
-        edge = _axis_gaps(cross, va[mi, pi], vb[mi, pi], some[..., 0] if finite else _norm(cross) > 0.5)
+        edge = _axis_gaps(cross, vab[mi, pi], some[..., 0] if finite else _norm(cross) > 0.5)
         if mi.size == gap.size:  # (every pair of every case, in C order: exact phi)
             return np.maximum(gap, edge.reshape(gap.shape))
         gap[mi, pi] = np.maximum(gap[mi, pi], edge)
@@ -268,7 +273,7 @@ def _numpy_pairs(
         # (one group: every row, in order; the chain's bodies are C-ordered, as a copy would be)
         whole = len(groups) == 1 and bodies.flags.c_contiguous
         T = bodies if whole else bodies[rows]
-        a_idx, b_idx, columns = slabs.pair_index
+        a_idx, b_idx, columns, _ = slabs.pair_index
         if exact:  # every case goes on to the separating-axis test
             sep = _separations(slabs, T, np.inf)
         else:
