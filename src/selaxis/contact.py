@@ -61,6 +61,23 @@ class _Slabs:
     #: The checked pairs' bodies a, b (P,) each, their columns in :func:`_all_pairs` and both
     #: bodies of each pair (P, 2).
     pair_index: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]
+    #: vertices, normals and edges padded alike to the rows of the element's largest slab (the
+    #: same sets; :func:`_wide_rows`), and which columns of :func:`_all_pairs` are checked
+    #: (P_all,): what :func:`_numpy_pairs` stacks to take cases of several axis selections at
+    #: once (none, size 0, where a table would not fit).
+    wide: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]
+
+
+def _wide_rows(element: Element) -> tuple[int, int, int]:
+    """Rows of vertices, face normals and edges of the element's largest slab (2k, k + 1, k + 1
+    for a polygon of k corners: the body table's, :func:`_body_table`)."""
+    k = _body_table(element)[0].shape[3] // 2
+    return 2 * k, k + 1, k + 1
+
+
+def _padded(x: NDArray[np.float64], k: int) -> NDArray[np.float64]:
+    """Body rows (B, k_0, 3) padded to (B, k, 3) with copies of each body's last row."""
+    return frozen(np.concatenate([x, np.repeat(x[:, -1:], k - x.shape[1], axis=1)], axis=1))
 
 
 def _stacked(parts: list[NDArray[np.float64]]) -> NDArray[np.float64]:
@@ -100,11 +117,19 @@ def _slabs(element: Element, axes: tuple[int, ...]) -> _Slabs:
     reach = [np.linalg.norm(p[0] - c, axis=1).max() for p, c in zip(parts, centre, strict=True)]
     radius = frozen(np.array(reach))
     index = _index(candidates, n)
-    flat = _Slabs(verts, normals, edges, tuple(candidates), centre, radius, index)
+    wide = (verts, normals, edges, np.zeros(0, dtype=bool))  # (none: size 0)
+    flat = _Slabs(verts, normals, edges, tuple(candidates), centre, radius, index, wide)
     gap = _separations(flat, eye)[0]
     tol = _flat_tol(element)
     pairs = tuple(p for p, g in zip(candidates, gap, strict=True) if g > tol)
-    return _Slabs(verts, normals, edges, pairs, centre, radius, _index(pairs, n))
+    index = _index(pairs, n)
+    checked = np.zeros(len(candidates), dtype=bool)
+    checked[index[2]] = True
+    rows = _wide_rows(element)
+    fits = all(x.shape[1] <= k for x, k in zip((verts, normals, edges), rows, strict=True))
+    if fits:
+        wide = (*(_padded(x, k) for x, k in zip((verts, normals, edges), rows, strict=True)), frozen(checked))
+    return _Slabs(verts, normals, edges, pairs, centre, radius, index, wide)
 
 
 def _index(
@@ -152,30 +177,47 @@ def _separations(slabs: _Slabs, bodies: NDArray[np.float64], close: float = 1e-3
     Every pair of a block of cases at once (the same products and sums per element as one pair
     at a time: the same bits).
     """
-    m = bodies.shape[0]
-    ab = slabs.pair_index[3]
-    p_all = ab.shape[0]
+    tables = (slabs.vertices, slabs.normals, slabs.edges)
+    return _blocks(tables, slabs.pair_index[3], bodies, close, None)
+
+
+def _blocks(
+    tables: tuple[NDArray[np.float64], ...], ab: NDArray[np.int64], bodies: NDArray[np.float64],
+    close: float, checked: NDArray[np.bool_] | None,
+) -> NDArray[np.float64]:  # fmt: skip
+    """:func:`_separations` of the pairs ``ab`` (P, 2) over the slab tables (vertices, normals,
+    edges; each (N + 1, K, 3), or (M, N + 1, K, 3) case by case), in blocks of
+    :data:`_SEPARATION_BLOCK` pair rows; ``checked`` (M, P): the pairs whose edge axes are tried
+    (None: every one)."""
+    m, p_all = bodies.shape[0], ab.shape[0]
     out = np.empty((m, p_all))
     if not p_all:
         return out
     rows, cols = max(1, _SEPARATION_BLOCK // p_all), min(p_all, _SEPARATION_BLOCK)
     if 0 < m <= rows and p_all <= cols:  # (one block: the common case)
-        return _block_separations(slabs, bodies, ab, close)
+        return _block_separations(tables, bodies, ab, close, checked)
+    per_case = tables[0].ndim == 4
     for lo in range(0, m, rows):
+        r = slice(lo, lo + rows)
+        part_tables = tuple(t[r] for t in tables) if per_case else tables
         for p in range(0, p_all, cols):  # (more than one block of pairs: a long element)
-            part = (slice(lo, lo + rows), slice(p, p + cols))
-            out[part] = _block_separations(slabs, bodies[part[0]], ab[part[1]], close)
+            c = slice(p, p + cols)
+            part_checked = None if checked is None else checked[r, c]
+            out[r, c] = _block_separations(part_tables, bodies[r], ab[c], close, part_checked)
     return out
 
 
 def _block_separations(
-    slabs: _Slabs, bodies: NDArray[np.float64], ab: NDArray[np.int64], close: float
-) -> NDArray[np.float64]:
-    """:func:`_separations` of a block of cases (M, P) over the pairs ``ab`` (P, 2)."""
+    tables: tuple[NDArray[np.float64], ...], bodies: NDArray[np.float64], ab: NDArray[np.int64], close: float,
+    checked: NDArray[np.bool_] | None,
+) -> NDArray[np.float64]:  # fmt: skip
+    """:func:`_blocks` of a block of cases (M, P) over the pairs ``ab`` (P, 2)."""
     m, p = bodies.shape[0], ab.shape[0]
+    vertices, normals, edges = tables
+    turn = "mbij,bkj->mbki" if vertices.ndim == 3 else "mbij,mbkj->mbki"  # (the same sums)
     R = bodies[..., :3, :3]
-    placed = np.einsum("mbij,bkj->mbki", R, slabs.vertices) + bodies[:, :, None, :3, 3]
-    turned = np.einsum("mbij,bkj->mbki", R, slabs.normals)
+    placed = np.einsum(turn, R, vertices) + bodies[:, :, None, :3, 3]
+    turned = np.einsum(turn, R, normals)
     vab = placed[:, ab].reshape(m, p, -1, 3)  # (M, P, 2V, 3): a's vertices, then b's
     faces = turned[:, ab].reshape(m, p, -1, 3)  # a's face normals, then b's
     # Finite poses turn the unit face normals into unit axes (the chain's rotations are
@@ -184,10 +226,11 @@ def _block_separations(
     # again). Non-finite poses take that test itself.
     finite = bool(np.isfinite(R).all())
     gap = _axis_gaps(faces, vab, None if finite else _norm(faces) > 0.5)
-    mi, pi = np.nonzero(gap <= close)
+    near = gap <= close
+    mi, pi = np.nonzero(near if checked is None else near & checked)
     if mi.size:
-        edges = np.einsum("mbij,bkj->mbki", R, slabs.edges)  # (every body's: the same products)
-        ea, eb = edges[mi, ab[pi, 0]], edges[mi, ab[pi, 1]]
+        turned_e = np.einsum(turn, R, edges)  # (every body's: the same products)
+        ea, eb = turned_e[mi, ab[pi, 0]], turned_e[mi, ab[pi, 1]]
         cross = cross3(ea[:, :, None, :], eb[:, None, :, :]).reshape(mi.size, -1, 3)
         norm = _norm(cross, keepdims=True)
         some = norm > 1e3 * EPS
@@ -266,8 +309,10 @@ def _numpy_pairs(
     out = np.full((ax.shape[0], _all_pairs(n + 1).shape[0]), np.inf)
     margin = touching_tol(element)
     groups = _axis_groups(element, ax)
-    for rows, ax_g in groups:
-        slabs = _slabs(element, tuple(int(a) for a in ax_g))
+    slabs_g = [_slabs(element, tuple(int(a) for a in ax_g)) for _, ax_g in groups]
+    if len(groups) > 1 and all(sl.wide[3].size for sl in slabs_g):
+        return _merged_pairs(element, groups, slabs_g, bodies, exact, out)
+    for (rows, _), slabs in zip(groups, slabs_g, strict=True):
         if not slabs.pairs:
             continue
         # (one group: every row, in order; the chain's bodies are C-ordered, as a copy would be)
@@ -290,6 +335,42 @@ def _numpy_pairs(
             out[:, columns] = sep
         else:
             out[np.ix_(rows, columns)] = sep
+    return out
+
+
+def _merged_pairs(
+    element: Element, groups: list[tuple[NDArray[np.intp], NDArray[np.int64]]], slabs_g: list[_Slabs],
+    bodies: NDArray[np.float64], exact: bool, out: NDArray[np.float64],
+) -> NDArray[np.float64]:  # fmt: skip
+    """:func:`_numpy_pairs` of the cases of several axis groups at once (``out`` (M, P_all) of
+    +inf, filled): each case's slab tables (:attr:`_Slabs.wide`) and checked pairs stacked, every
+    pair of :func:`_all_pairs` taken (the same sums and extremes per pair as group by group: the
+    same phi), the unchecked ones left +inf."""
+    m = bodies.shape[0]
+    group = np.empty(m, dtype=np.intp)
+    for g, (rows, _) in enumerate(groups):
+        group[rows] = g
+    tables = tuple(np.stack([sl.wide[i] for sl in slabs_g])[group] for i in range(3))
+    checked = np.stack([sl.wide[3] for sl in slabs_g])[group]  # (M, P_all)
+    ab = _all_pairs(element.n_segments + 1)
+    rows = np.arange(m)
+    if not exact:
+        # Bounding spheres first (as :func:`_numpy_pairs`), over the checked pairs only.
+        centre = np.stack([sl.centre for sl in slabs_g])[group]
+        radius = np.stack([sl.radius for sl in slabs_g])[group]
+        c = np.einsum("mbij,mbj->mbi", bodies[..., :3, :3], centre) + bodies[..., :3, 3]
+        a_idx, b_idx = ab[:, 0], ab[:, 1]
+        gap = np.linalg.norm(c[:, a_idx] - c[:, b_idx], axis=-1)
+        gap = gap - radius[:, a_idx] - radius[:, b_idx]
+        near = (np.where(checked, gap, np.inf) <= touching_tol(element)).any(-1)
+        out[...] = np.where(checked, gap, np.inf)
+        rows = np.flatnonzero(near)
+        if not rows.size:
+            return out
+        bodies, tables, checked = bodies[rows], tuple(t[rows] for t in tables), checked[rows]
+    close = np.inf if exact else max(_CLOSE, touching_tol(element))
+    sep = _blocks(tables, ab, bodies, close, checked)
+    out[rows] = np.where(checked, sep, np.inf)
     return out
 
 
