@@ -190,6 +190,14 @@ def constrained_equilibrium(
             out: NDArray[np.float64] = last[1]
             return out
 
+        def many(ts: list[NDArray[np.float64]], slabs: _Slabs = slabs, r: int = r) -> NDArray[np.float64]:
+            # phi at several angles in one batched call (each row the bits of phi's own call)
+            k = len(ts)
+            fz_k = None if frozen is None else frozen.take(np.full(k, r))
+            bodies, _ = _chain(element, np.broadcast_to(ax[r], (k, n)), np.array(ts), fz_k, keep_bodies=True)
+            assert bodies is not None
+            return _separations(slabs, bodies)
+
         lo_s, hi_s = 0.0, 1.0
         for _ in range(50):
             mid = 0.5 * (lo_s + hi_s)
@@ -201,14 +209,14 @@ def constrained_equilibrium(
             jac=True,
             method="SLSQP",
             bounds=list(zip(lower[r], upper[r], strict=True)),
-            constraints=[{"type": "ineq", "fun": phi}],
+            constraints=[{"type": "ineq", "fun": phi, **_slsqp_jacobian(phi, many, lower[r], upper[r])}],
             options={"ftol": 1e-12, "maxiter": 200},
         )
         # SLSQP stops within about 1e-8 rad of a bound it rests on: put such joints on it, and
         # pull a hair of remaining overlap back toward the contact-free start.
         x = np.clip(res.x, lower[r], upper[r])
         x = np.where(upper[r] - x < _SNAP, upper[r], np.where(x - lower[r] < _SNAP, lower[r], x))
-        x = _restore(x, phi, lower[r], upper[r])
+        x = _restore(x, phi, lower[r], upper[r], many=many)
         theta[r] = x
         iterations[r] = res.nit
         gap = phi(theta[r]).min()
@@ -217,11 +225,44 @@ def constrained_equilibrium(
             return energy(r, t, side)[1]
 
         kink_r = None if kink is None else kink[r]
-        residual[r] = _kkt_residual(theta[r], phi, grad, lower[r], upper[r], n, kink_r)
+        residual[r] = _kkt_residual(theta[r], phi, grad, lower[r], upper[r], n, kink_r, many=many)
         scale = np.abs(energy(r, theta[r], None)[1]).max() + 1.0
         converged[r] = gap >= 0.0 and residual[r] <= _KKT_RTOL * scale
         _ = tol
     return ContactSolution(theta, converged, iterations, residual)
+
+
+#: phi at several angles at once, (K, P) for K angle rows (N,) (the rows' bits those of one at a time).
+_Many = Callable[[list[NDArray[np.float64]]], NDArray[np.float64]]
+
+
+def _slsqp_jacobian(
+    phi: Callable[[NDArray[np.float64]], NDArray[np.float64]], many: _Many, lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+) -> dict[str, Any]:  # fmt: skip
+    """The constraint's ``jac`` for SLSQP: the forward differences SLSQP makes itself where given
+    none (its own helpers, bounds and step, the same numbers), with the N stepped separations
+    in one batched call of ``many`` instead of N calls of ``phi``; none (SLSQP's own) where
+    SciPy's helpers are not where they were (SciPy 1.11-1.17)."""
+    try:
+        from scipy.optimize._constraints import old_bound_to_new
+        from scipy.optimize._numdiff import approx_derivative
+        from scipy.optimize._optimize import _check_clip_x, _epsilon
+    except ImportError:  # pragma: no cover - another SciPy's layout
+        return {}
+    bounds = old_bound_to_new(list(zip(lower, upper, strict=True)))
+
+    def stepped(fun: Any, xs: Any) -> list[NDArray[np.float64]]:  # (a map over the steps)
+        return [np.atleast_1d(v) for v in many(list(xs))]
+
+    def jac(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        x = _check_clip_x(x, bounds)
+        out: NDArray[np.float64] = approx_derivative(
+            phi, x, method="2-point", abs_step=_epsilon, bounds=bounds, workers=stepped
+        )
+        return out
+
+    return {"jac": jac}
 
 
 def _solve(K: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -816,9 +857,11 @@ def _restore(
     lower: NDArray[np.float64],
     upper: NDArray[np.float64],
     steps: int = 8,
+    many: _Many | None = None,
 ) -> NDArray[np.float64]:
     """Remove a remaining hair of overlap: Gauss-Newton steps on the most negative separation,
-    moving only the joints no limit holds (the minimum-norm correction)."""
+    moving only the joints no limit holds (the minimum-norm correction). ``many``: phi at
+    several angles at once (or None: ``phi`` one at a time)."""
     n = x.size
     free = (upper - x > _SNAP) & (x - lower > _SNAP)
     for _ in range(steps):
@@ -827,10 +870,10 @@ def _restore(
         if p[k] >= 0.0 or not free.any():
             break
         grad = np.zeros(n)
-        for i in np.flatnonzero(free):
-            e = np.zeros(n)
-            e[i] = 1e-7
-            grad[i] = (phi(x + e)[k] - phi(x - e)[k]) / 2e-7
+        moved = np.flatnonzero(free)
+        stepped = _phi_steps(x, moved, 1e-7, phi, many)
+        for i, (up, down) in zip(moved, stepped, strict=True):
+            grad[i] = (up[k] - down[k]) / 2e-7
         if not np.any(grad):
             break
         # Aim a little past zero so that round-off leaves the pair touching, not overlapping.
@@ -846,6 +889,7 @@ def _kkt_residual(
     upper: NDArray[np.float64],
     n: int,
     kink: NDArray[np.float64] | None = None,
+    many: _Many | None = None,
 ) -> float:
     """Largest part of dV/dtheta that the touching pairs and the limits cannot carry, N·mm.
 
@@ -855,7 +899,8 @@ def _kkt_residual(
     none) have two one-sided slopes: the energy is smooth on each side, and the point must be a
     constrained minimum of every piece (each choice of side, that side's slopes, the joint kept on
     it by a one-sided bound of its own), or some move descends; the worst piece's residual counts.
-    ``gradient(theta, side)`` gives dV/dtheta with ``side`` (N,) picking the slopes on the kinks.
+    ``gradient(theta, side)`` gives dV/dtheta with ``side`` (N,) picking the slopes on the kinks;
+    ``many`` phi at several angles at once (or None: ``phi`` one at a time).
     """
     from scipy.optimize import nnls
 
@@ -865,11 +910,8 @@ def _kkt_residual(
         theta = np.where(on_kink, kink, theta)
     p0 = phi(theta)
     near = np.flatnonzero(p0 <= 1e-5)
-    steps = []  # phi at theta +- h along each joint, taken once for every near pair
-    for i in range(n if near.size else 0):
-        e = np.zeros(n)
-        e[i] = h
-        steps.append((phi(theta + e), phi(theta - e)))
+    # phi at theta +- h along each joint, taken once for every near pair
+    steps = _phi_steps(theta, np.arange(n if near.size else 0), h, phi, many)
     cols = [np.array([(up[k] - down[k]) / (2 * h) for up, down in steps]) for k in near]
     eye = np.eye(n)
     cols += [-eye[i] for i in range(n) if theta[i] >= upper[i] - _SNAP]  # the limit pushes down
@@ -884,6 +926,23 @@ def _kkt_residual(
         lam = nnls(A, g)[0] if A is not None else None
         worst = max(worst, float(np.abs(g if A is None else g - A @ lam).max()))
     return worst
+
+
+def _phi_steps(
+    x: NDArray[np.float64], joints: NDArray[np.intp], h: float,
+    phi: Callable[[NDArray[np.float64]], NDArray[np.float64]], many: _Many | None,
+) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:  # fmt: skip
+    """phi at ``x`` + h e_i and ``x`` - h e_i for each of the ``joints``, in one call of ``many``
+    where given (the same angles, the same phi)."""
+    points = []
+    for i in joints:
+        e = np.zeros(x.size)
+        e[i] = h
+        points += [x + e, x - e]
+    if not points:
+        return []
+    values: Any = many(points) if many is not None else [phi(t) for t in points]
+    return [(values[2 * j], values[2 * j + 1]) for j in range(len(joints))]
 
 
 @dataclass(frozen=True)
