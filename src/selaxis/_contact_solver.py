@@ -198,11 +198,7 @@ def constrained_equilibrium(
             assert bodies is not None
             return _separations(slabs, bodies)
 
-        lo_s, hi_s = 0.0, 1.0
-        for _ in range(50):
-            mid = 0.5 * (lo_s + hi_s)
-            lo_s, hi_s = (mid, hi_s) if phi(mid * theta0[r]).min() >= 0.0 else (lo_s, mid)
-        start = lo_s * theta0[r]
+        start = _bisected_onset(theta0[r], many) * theta0[r]
         res = minimize(
             lambda t, r=r: energy(r, t, None),
             start,
@@ -234,6 +230,31 @@ def constrained_equilibrium(
 
 #: phi at several angles at once, (K, P) for K angle rows (N,) (the rows' bits those of one at a time).
 _Many = Callable[[list[NDArray[np.float64]]], NDArray[np.float64]]
+
+
+def _bisected_onset(theta0: NDArray[np.float64], many: _Many, halvings: int = 50, depth: int = 3) -> float:
+    """The largest s found contact-free (every phi >= 0 at ``s * theta0``) by ``halvings``
+    bisection steps of [0, 1]: ``lo, hi = (mid, hi)`` where phi(mid * theta0) >= 0, else ``(lo,
+    mid)``, mid = (lo + hi) / 2. The midpoints of ``depth`` steps ahead, every one the path may
+    take (2**depth - 1), are asked in one call of ``many`` and the steps then walk them: the
+    same midpoints and decisions as one step at a time, in a third of the calls."""
+    lo, hi = 0.0, 1.0
+    done = 0
+    while done < halvings:
+        d = min(depth, halvings - done)
+        nodes = [(lo, hi)]  # a heap: node i's halves at 2i + 1 (lo, mid) and 2i + 2 (mid, hi)
+        for i in range(2 ** (d - 1) - 1):
+            a, b = nodes[i]
+            mid = 0.5 * (a + b)
+            nodes += [(a, mid), (mid, b)]
+        mids = [0.5 * (a + b) for a, b in nodes]
+        free = many([m * theta0 for m in mids]).min(-1) >= 0.0
+        i = 0
+        for _ in range(d):
+            lo, hi = (mids[i], hi) if free[i] else (lo, mids[i])
+            i = 2 * i + (2 if free[i] else 1)
+        done += d
+    return lo
 
 
 def _slsqp_jacobian(
