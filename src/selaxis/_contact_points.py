@@ -16,12 +16,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ._arrays import EPS
+from ._arrays import EPS, cross3
 from .contact import (
     _all_pairs,
     _body_table,
     _check_tables,
     _geometric_axes,
+    _norm,
 )
 from .geometry import Element
 from .kinematics import FrozenShape, _chain
@@ -148,8 +149,8 @@ def _contact_features(
     ma, mb = idx < nv[ka][:, None], idx < nv[kb][:, None]
     fa, fb = _place_table(Nr, *ka, Ra, None), _place_table(Nr, *kb, Rb, None)
     ea, eb = _place_table(Ed, *ka, Ra, None), _place_table(Ed, *kb, Rb, None)
-    cross = np.cross(ea[:, :, None, :], eb[:, None, :, :])  # (I, KF, KF, 3)
-    norm = np.linalg.norm(cross, axis=-1)
+    cross = cross3(ea[:, :, None, :], eb[:, None, :, :])  # (I, KF, KF, 3)
+    norm = _norm(cross)
     m_cross = (idf < ne[ka][:, None])[:, :, None] & (idf < ne[kb][:, None])[:, None, :] & (norm > 1e-6)
     cross = cross / np.maximum(norm, EPS)[..., None]
     axes = np.concatenate([fa, fb, cross.reshape(-1, kf * kf, 3)], 1)  # (I, Q, 3)
@@ -307,11 +308,11 @@ def _feature_values(
         on = kind_ == k
         axis[on] = np.einsum("iab,ib->ia", R[on], Nr[_rows_of(key, on, fi)])
     on = kind_ == 2
-    c = np.cross(
+    c = cross3(
         np.einsum("iab,ib->ia", Ra[on], Ed[_rows_of(ka, on, fi)]),
         np.einsum("iab,ib->ia", Rb[on], Ed[_rows_of(kb, on, fj)]),
     )
-    axis[on] = c / np.maximum(np.linalg.norm(c, axis=-1, keepdims=True), EPS)
+    axis[on] = c / np.maximum(_norm(c, keepdims=True), EPS)
     out[sl] = slots["sign"][sl] * ((y - x) * axis).sum(-1)
     return out
 

@@ -379,10 +379,18 @@ def _axis_groups(element: Element, ax: NDArray[np.int64]) -> list[tuple[NDArray[
     case) per group; one case is its own group (no sorting of keys)."""
     if ax.shape[0] == 1:
         return [(np.zeros(1, dtype=np.intp), ax[0])]
-    keys, first, inverse = np.unique(
-        _geometric_axes(element, ax), axis=0, return_index=True, return_inverse=True
+    ids = _geometric_axes(element, ax)
+    base = int(element.axis_table.shape[1])  # (ids below the axis count)
+    if base ** ids.shape[1] < 2**62:  # each row's ids as the digits of one integer: a 1-D unique
+        code = ids @ base ** np.arange(ids.shape[1], dtype=np.int64)
+        _, first, inverse = np.unique(code, return_index=True, return_inverse=True)
+    else:
+        _, first, inverse = np.unique(ids, axis=0, return_index=True, return_inverse=True)
+    # Each group's rows in increasing order (a stable sort of the group numbers).
+    rows = np.split(
+        np.argsort(inverse.reshape(-1), kind="stable"), np.cumsum(np.bincount(inverse.reshape(-1)))[:-1]
     )
-    return [(np.flatnonzero(inverse.reshape(-1) == g), ax[first[g]]) for g in range(len(keys))]
+    return [(r, ax[f]) for r, f in zip(rows, first, strict=True)]
 
 
 @geometry_cache(maxsize=64)
