@@ -110,6 +110,89 @@ def test_separations_in_blocks_of_cases_and_pairs_are_the_whole_batch_bit_for_bi
         assert pair_separations(el, axes, theta, None, exact=exact).tobytes() == ref.tobytes()
 
 
+@pytest.mark.parametrize("n_segments", [3, 6])
+def test_a_batch_of_many_axis_selections_is_each_case_alone_bit_for_bit(rng, n_segments):
+    """Cases of several axis selections go through one separating-axis test (each selection's
+    slabs padded to the element's largest, its checked pairs kept); one case alone takes its own
+    selection's slabs: phi is the same, bit for bit, exact or not, with a frozen reference too,
+    and +inf on exactly the pairs a selection does not check."""
+    from selaxis.contact import _all_pairs, pair_separations
+
+    el = sx.Element.default() if n_segments == 3 else sx.Element.uniform(n_segments)
+    axes = random_axes(rng, el, (40,))
+    forces = rng.uniform(0.0, 25.0, (40, el.n_tendons))
+    theta = sx.forward_statics(el, axes, forces, strict=False, self_contact=False).theta
+    assert len(contact._axis_groups(el, axes)) > 5
+    fz = sx.FrozenShape(sx.kinematics._joint_rotations(el, axes, 0.3 * theta), 0.3 * theta)
+    pairs = [tuple(p) for p in _all_pairs(n_segments + 1)]
+    for frozen in (None, fz):
+        for exact in (False, True):
+            whole = pair_separations(el, axes, theta, frozen, exact=exact)
+            assert (whole < 0.0).any() and np.isfinite(whole).any()
+            for i in range(axes.shape[0]):
+                fz_i = None if frozen is None else frozen.take(np.array([i]))
+                one = pair_separations(el, axes[i : i + 1], theta[i : i + 1], fz_i, exact=exact)
+                assert one.tobytes() == whole[i : i + 1].tobytes()
+                checked = contact_pairs(el, axes[i])
+                assert [p in checked for p in pairs] == np.isfinite(whole[i]).tolist()
+
+
+def test_the_slsqp_start_is_the_bisection_one_step_at_a_time(element, rng):
+    """The SLSQP fallback's start: the onset bisection that asks three steps ahead at once takes
+    the same midpoints and decisions as a plain bisection, 50 steps of one phi call each."""
+    from selaxis._contact_solver import _bisected_onset
+    from selaxis.contact import pair_separations
+
+    axes, forces = _contact_batch(element, rng, 40)
+    theta = sx.forward_statics(element, axes, forces, strict=False, self_contact=False).theta
+    calls = []
+    for r in np.flatnonzero(_interpenetrating_rows(element, axes, forces))[:6]:
+
+        def many(ts, r=r):
+            calls.append(len(ts))
+            return pair_separations(element, np.repeat(axes[r : r + 1], len(ts), 0), np.array(ts), None)
+
+        lo, hi = 0.0, 1.0
+        for _ in range(50):
+            mid = 0.5 * (lo + hi)
+            one = pair_separations(element, axes[r : r + 1], mid * theta[r : r + 1], None)
+            lo, hi = (mid, hi) if one.min() >= 0.0 else (lo, mid)
+        assert 0.0 < lo < 1.0
+        for depth in (1, 3, 4):
+            assert _bisected_onset(theta[r], many, depth=depth) == lo
+    # Depth 1: 50 calls of one point; 3: 16 of seven, one of three (the last two steps); 4: 12
+    # of fifteen, one of three.
+    assert calls.count(1) == 6 * 50 and calls.count(7) == 6 * 16 and calls.count(15) == 6 * 12
+    assert calls.count(3) == 6 * 2 and len(calls) == 6 * (50 + 17 + 13)
+
+
+def test_the_slsqp_constraint_jacobian_is_scipys_own_forward_difference(element, rng):
+    """The Jacobian handed to SLSQP: SciPy's forward differences (its step and bounds), with the
+    stepped separations in one batched call: the same numbers as SciPy's own, one call each,
+    also where a step would leave the bounds (the one-sided step back)."""
+    from scipy.optimize._numdiff import approx_derivative
+
+    from selaxis._contact_solver import _slsqp_jacobian
+    from selaxis.contact import pair_separations
+
+    axes = np.array([3, 3, 3])
+    lo, hi = sx.joint_limits(element, axes)
+
+    def phi(t):
+        return pair_separations(element, axes[None], t[None], None, exact=True)[0]
+
+    def many(ts):
+        return pair_separations(element, np.repeat(axes[None], len(ts), 0), np.array(ts), None, exact=True)
+
+    jac = _slsqp_jacobian(phi, many, lo, hi)["jac"]
+    for t in (np.array([2.2, 2.0, 2.2]), np.array([hi[0], 1.0, lo[2] + 1e-9]), rng.uniform(lo, hi)):
+        ref = approx_derivative(
+            phi, t, method="2-point", abs_step=np.sqrt(np.finfo(float).eps), bounds=(lo, hi)
+        )
+        assert jac(t).tobytes() == ref.tobytes()
+        assert np.isfinite(ref).all()
+
+
 def test_pairs_skip_adjacent_bodies_and_bodies_joined_at_a_corner(element):
     assert contact_pairs(element, (3, 3, 3)) == ((0, 2), (0, 3), (1, 3))
     # Diagonals +45 then -45 meet at a corner of segment boundary 1: bodies 0 and 2 share it.
