@@ -151,9 +151,10 @@ def _axis_gaps(
     knows it (None: every one)."""
     proj = np.einsum("...ak,...vk->...av", axes, vab)  # (both sets in one product: the same sums)
     proj = proj.reshape(proj.shape[:-1] + (2, -1))
-    low, high = proj.min(-1), proj.max(-1)  # (..., A, 2)
+    # (the ufuncs' reductions called directly: ndarray.min and max reach them through Python)
+    low, high = np.minimum.reduce(proj, -1), np.maximum.reduce(proj, -1)  # (..., A, 2)
     gap = np.maximum(low[..., 1] - high[..., 0], low[..., 0] - high[..., 1])
-    return (gap if axis is None else np.where(axis, gap, -np.inf)).max(-1)
+    return np.maximum.reduce(gap if axis is None else np.where(axis, gap, -np.inf), -1)
 
 
 def _norm(x: NDArray[np.float64], keepdims: bool = False) -> NDArray[np.float64]:
@@ -224,7 +225,7 @@ def _block_separations(
     # orthonormal, a frozen reference's are checked so): every face is an axis, and an edge cross
     # is one exactly where its length before normalising was (the test of _axis_gaps, not made
     # again). Non-finite poses take that test itself.
-    finite = bool(np.isfinite(R).all())
+    finite = bool(np.logical_and.reduce(np.isfinite(R), None))
     gap = _axis_gaps(faces, vab, None if finite else _norm(faces) > 0.5)
     near = gap <= close
     mi, pi = np.nonzero(near if checked is None else near & checked)
