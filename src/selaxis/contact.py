@@ -128,7 +128,7 @@ def _slabs(element: Element, axes: tuple[int, ...]) -> _Slabs:
     rows = _wide_rows(element)
     fits = all(x.shape[1] <= k for x, k in zip((verts, normals, edges), rows, strict=True))
     if fits:
-        wide = (*(_padded(x, k) for x, k in zip((verts, normals, edges), rows, strict=True)), frozen(checked))
+        wide = (_padded(verts, rows[0]), _padded(normals, rows[1]), _padded(edges, rows[2]), frozen(checked))
     return _Slabs(verts, normals, edges, pairs, centre, radius, index, wide)
 
 
@@ -351,7 +351,7 @@ def _merged_pairs(
     group = np.empty(m, dtype=np.intp)
     for g, (rows, _) in enumerate(groups):
         group[rows] = g
-    tables = tuple(np.stack([sl.wide[i] for sl in slabs_g])[group] for i in range(3))
+    tables = tuple(np.asarray(np.stack([sl.wide[i] for sl in slabs_g])[group], np.float64) for i in range(3))
     checked = np.stack([sl.wide[3] for sl in slabs_g])[group]  # (M, P_all)
     ab = _all_pairs(element.n_segments + 1)
     rows = np.arange(m)
