@@ -16,12 +16,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ._arrays import EPS
+from ._arrays import EPS, cross3
 from .contact import (
     _all_pairs,
     _body_table,
     _check_tables,
     _geometric_axes,
+    _norm,
 )
 from .geometry import Element
 from .kinematics import FrozenShape, _chain
@@ -148,27 +149,41 @@ def _contact_features(
     ma, mb = idx < nv[ka][:, None], idx < nv[kb][:, None]
     fa, fb = _place_table(Nr, *ka, Ra, None), _place_table(Nr, *kb, Rb, None)
     ea, eb = _place_table(Ed, *ka, Ra, None), _place_table(Ed, *kb, Rb, None)
-    cross = np.cross(ea[:, :, None, :], eb[:, None, :, :])  # (I, KF, KF, 3)
-    norm = np.linalg.norm(cross, axis=-1)
+    cross = cross3(ea[:, :, None, :], eb[:, None, :, :])  # (I, KF, KF, 3)
+    norm = _norm(cross)
     m_cross = (idf < ne[ka][:, None])[:, :, None] & (idf < ne[kb][:, None])[:, None, :] & (norm > 1e-6)
     cross = cross / np.maximum(norm, EPS)[..., None]
     axes = np.concatenate([fa, fb, cross.reshape(-1, kf * kf, 3)], 1)  # (I, Q, 3)
     m_axes = np.concatenate([idf < nn[ka][:, None], idf < nn[kb][:, None], m_cross.reshape(-1, kf * kf)], 1)
-    pa = np.einsum("iqc,ikc->iqk", axes, xa)
-    pb = np.einsum("iqc,ikc->iqk", axes, xb)
     big = np.inf
-    gap_pos = np.where(mb[:, None], pb, big).min(-1) - np.where(ma[:, None], pa, -big).max(-1)
-    gap_neg = np.where(ma[:, None], pa, big).min(-1) - np.where(mb[:, None], pb, -big).max(-1)
+    if nv[ka].min() > 0 and nv[kb].min() > 0:
+        # A body's padding rows as copies of its first vertex: the projections' extremes are the
+        # real vertices' without masking them (the padding is masked again where it counts).
+        xa, xb = np.where(ma[..., None], xa, xa[:, :1]), np.where(mb[..., None], xb, xb[:, :1])
+        pa = np.einsum("iqc,ikc->iqk", axes, xa)
+        pb = np.einsum("iqc,ikc->iqk", axes, xb)
+        gap_pos, gap_neg = pb.min(-1) - pa.max(-1), pa.min(-1) - pb.max(-1)
+    else:
+        pa = np.einsum("iqc,ikc->iqk", axes, xa)
+        pb = np.einsum("iqc,ikc->iqk", axes, xb)
+        gap_pos = np.where(mb[:, None], pb, big).min(-1) - np.where(ma[:, None], pa, -big).max(-1)
+        gap_neg = np.where(ma[:, None], pa, big).min(-1) - np.where(mb[:, None], pb, -big).max(-1)
     gaps = np.where(m_axes[..., None], np.stack([gap_pos, gap_neg], -1), -big).reshape(len(ri), -1)
     # The axes tied with the best: each gives other contact points (the pair may separate along
     # any of them), and ``rank`` picks one. Axes that are the same function of the angles (the
     # normals of parallel faces of one body, the cross products of parallel edges) count once.
     order = np.argsort(-gaps, -1, kind="stable")
     top = np.take_along_axis(gaps, order, -1)
-    cls = np.take_along_axis(np.repeat(_axis_classes(element, ka, kb, m_axes), 2, -1), order, -1)
     tied = top >= top[:, :1] - _TIE * element.length
-    seen = (cls[:, :, None] == cls[:, None, :]) & tied[:, None, :] & np.tri(cls.shape[-1], k=-1, dtype=bool)
-    first = tied & ~seen.any(-1)  # (I, G) in the sorted order
+    # The tied axes are a prefix of the sorted order (gaps descending, NaN last): the test of an
+    # earlier tied axis of the same class needs the first t columns only, t the longest prefix
+    # (each axis's two orientations, 2q and 2q + 1, of its class).
+    t = int(tied.sum(-1).max(initial=0))
+    c_t = np.take_along_axis(_axis_classes(element, ka, kb, m_axes), order[:, :t] // 2, -1)
+    tied_t = tied[:, :t]
+    seen = (c_t[:, :, None] == c_t[:, None, :]) & tied_t[:, None, :] & np.tri(t, k=-1, dtype=bool)
+    first = np.zeros(tied.shape, dtype=bool)  # (I, G) in the sorted order
+    first[:, :t] = tied_t & ~seen.any(-1)
     ties = first.sum(-1)
     pick = np.zeros(len(ri), np.int64) if rank is None else np.minimum(rank[ri, ki], ties - 1)
     # The position in the sorted order of the pick-th first-of-its-class tied axis.
@@ -284,22 +299,27 @@ def _feature_values(
     Ra, Rb = Ta[:, :3, :3], Tb[:, :3, :3]
     sl = (ri, ki, ci)
     kind_, fi, fj = slots["kind"][sl], slots["i"][sl], slots["j"][sl]
-    at = np.arange(ri.size)
-    x = np.einsum("iab,ib->ia", Ra, V[ka][at, slots["u"][sl]]) + Ta[:, :3, 3]
-    y = np.einsum("iab,ib->ia", Rb, V[kb][at, slots["v"][sl]]) + Tb[:, :3, 3]
+    # (each slot's rows of the body tables gathered at once: [b, k0, k1, row], not the slab first)
+    x = np.einsum("iab,ib->ia", Ra, V[(*ka, slots["u"][sl])]) + Ta[:, :3, 3]
+    y = np.einsum("iab,ib->ia", Rb, V[(*kb, slots["v"][sl])]) + Tb[:, :3, 3]
     # Each slot's axis, by its kind only: a face of a, a face of b, an edge of each crossed.
     axis = np.empty((ri.size, 3))
-    for k, (R, table, key) in enumerate(((Ra, Nr, ka), (Rb, Nr, kb))):
+    for k, (R, key) in enumerate(((Ra, ka), (Rb, kb))):
         on = kind_ == k
-        axis[on] = np.einsum("iab,ib->ia", R[on], table[key][at[on], fi[on]])
+        axis[on] = np.einsum("iab,ib->ia", R[on], Nr[_rows_of(key, on, fi)])
     on = kind_ == 2
-    c = np.cross(
-        np.einsum("iab,ib->ia", Ra[on], Ed[ka][at[on], fi[on]]),
-        np.einsum("iab,ib->ia", Rb[on], Ed[kb][at[on], fj[on]]),
+    c = cross3(
+        np.einsum("iab,ib->ia", Ra[on], Ed[_rows_of(ka, on, fi)]),
+        np.einsum("iab,ib->ia", Rb[on], Ed[_rows_of(kb, on, fj)]),
     )
-    axis[on] = c / np.maximum(np.linalg.norm(c, axis=-1, keepdims=True), EPS)
+    axis[on] = c / np.maximum(_norm(c, keepdims=True), EPS)
     out[sl] = slots["sign"][sl] * ((y - x) * axis).sum(-1)
     return out
+
+
+def _rows_of(key: tuple[Any, Any, Any], on: NDArray[np.bool_], row: NDArray[np.int64]) -> tuple[Any, ...]:
+    """The index of the rows ``row[on]`` of the body-table slabs ``key[on]`` (``(b, k0, k1)``)."""
+    return (key[0][on], key[1][on], key[2][on], row[on])
 
 
 def _compiled_feature_values(

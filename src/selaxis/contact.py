@@ -58,8 +58,26 @@ class _Slabs:
     pairs: tuple[tuple[int, int], ...]  # the pairs checked
     centre: NDArray[np.float64]  # (N + 1, 3) bounding-sphere centres
     radius: NDArray[np.float64]  # (N + 1,) bounding-sphere radii
-    #: The checked pairs' bodies a, b (P,) each and their columns in :func:`_all_pairs`.
-    pair_index: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]
+    #: The checked pairs' bodies a, b (P,) each, their columns in :func:`_all_pairs` and both
+    #: bodies of each pair (P, 2).
+    pair_index: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]
+    #: vertices, normals and edges padded alike to the rows of the element's largest slab (the
+    #: same sets; :func:`_wide_rows`), and which columns of :func:`_all_pairs` are checked
+    #: (P_all,): what :func:`_numpy_pairs` stacks to take cases of several axis selections at
+    #: once (none, size 0, where a table would not fit).
+    wide: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]
+
+
+def _wide_rows(element: Element) -> tuple[int, int, int]:
+    """Rows of vertices, face normals and edges of the element's largest slab (2k, k + 1, k + 1
+    for a polygon of k corners: the body table's, :func:`_body_table`)."""
+    k = _body_table(element)[0].shape[3] // 2
+    return 2 * k, k + 1, k + 1
+
+
+def _padded(x: NDArray[np.float64], k: int) -> NDArray[np.float64]:
+    """Body rows (B, k_0, 3) padded to (B, k, 3) with copies of each body's last row."""
+    return frozen(np.concatenate([x, np.repeat(x[:, -1:], k - x.shape[1], axis=1)], axis=1))
 
 
 def _stacked(parts: list[NDArray[np.float64]]) -> NDArray[np.float64]:
@@ -99,30 +117,44 @@ def _slabs(element: Element, axes: tuple[int, ...]) -> _Slabs:
     reach = [np.linalg.norm(p[0] - c, axis=1).max() for p, c in zip(parts, centre, strict=True)]
     radius = frozen(np.array(reach))
     index = _index(candidates, n)
-    flat = _Slabs(verts, normals, edges, tuple(candidates), centre, radius, index)
+    wide = (verts, normals, edges, np.zeros(0, dtype=bool))  # (none: size 0)
+    flat = _Slabs(verts, normals, edges, tuple(candidates), centre, radius, index, wide)
     gap = _separations(flat, eye)[0]
     tol = _flat_tol(element)
     pairs = tuple(p for p, g in zip(candidates, gap, strict=True) if g > tol)
-    return _Slabs(verts, normals, edges, pairs, centre, radius, _index(pairs, n))
+    index = _index(pairs, n)
+    checked = np.zeros(len(candidates), dtype=bool)
+    checked[index[2]] = True
+    rows = _wide_rows(element)
+    fits = all(x.shape[1] <= k for x, k in zip((verts, normals, edges), rows, strict=True))
+    if fits:
+        wide = (_padded(verts, rows[0]), _padded(normals, rows[1]), _padded(edges, rows[2]), frozen(checked))
+    return _Slabs(verts, normals, edges, pairs, centre, radius, index, wide)
 
 
 def _index(
     pairs: list[tuple[int, int]] | tuple[tuple[int, int], ...], n_bodies: int
-) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
-    """The pairs' bodies a, b (P,) each and their columns in :func:`_all_pairs`, read-only."""
-    a_idx, b_idx = np.array(pairs, dtype=np.int64).reshape(-1, 2).T.copy()
-    return frozen(a_idx), frozen(b_idx), frozen(_pair_column(a_idx, b_idx, n_bodies))
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """The pairs' bodies a, b (P,) each, their columns in :func:`_all_pairs` and the pairs
+    (P, 2), read-only."""
+    ab = np.array(pairs, dtype=np.int64).reshape(-1, 2)
+    a_idx, b_idx = ab.T.copy()
+    return frozen(a_idx), frozen(b_idx), frozen(_pair_column(a_idx, b_idx, n_bodies)), frozen(ab)
 
 
 def _axis_gaps(
-    axes: NDArray[np.float64], va: NDArray[np.float64], vb: NDArray[np.float64]
+    axes: NDArray[np.float64], vab: NDArray[np.float64], axis: NDArray[np.bool_] | None = None
 ) -> NDArray[np.float64]:
-    """Largest gap between the projections of two vertex sets (..., V, 3) over candidate axes
-    (..., A, 3); an axis of length below 0.5 (a parallel pair's edge cross) is none."""
-    pa = np.einsum("...ak,...vk->...av", axes, va)
-    pb = np.einsum("...ak,...vk->...av", axes, vb)
-    gap = np.maximum(pb.min(-1) - pa.max(-1), pa.min(-1) - pb.max(-1))
-    return np.where(_norm(axes) > 0.5, gap, -np.inf).max(-1)
+    """Largest gap between the projections of two vertex sets, ``vab`` (..., 2V, 3) the V of the
+    first then the V of the second, over candidate axes (..., A, 3); an axis of length below 0.5
+    (a parallel pair's edge cross) is none. ``axis`` (..., A): which are axes, where the caller
+    knows it (None: every one)."""
+    proj = np.einsum("...ak,...vk->...av", axes, vab)  # (both sets in one product: the same sums)
+    proj = proj.reshape(proj.shape[:-1] + (2, -1))
+    # (the ufuncs' reductions called directly: ndarray.min and max reach them through Python)
+    low, high = np.minimum.reduce(proj, -1), np.maximum.reduce(proj, -1)  # (..., A, 2)
+    gap = np.maximum(low[..., 1] - high[..., 0], low[..., 0] - high[..., 1])
+    return np.maximum.reduce(gap if axis is None else np.where(axis, gap, -np.inf), -1)
 
 
 def _norm(x: NDArray[np.float64], keepdims: bool = False) -> NDArray[np.float64]:
@@ -146,37 +178,68 @@ def _separations(slabs: _Slabs, bodies: NDArray[np.float64], close: float = 1e-3
     Every pair of a block of cases at once (the same products and sums per element as one pair
     at a time: the same bits).
     """
-    m = bodies.shape[0]
-    a, b, _ = slabs.pair_index
-    out = np.empty((m, a.size))
-    if not a.size:
+    tables = (slabs.vertices, slabs.normals, slabs.edges)
+    return _blocks(tables, slabs.pair_index[3], bodies, close, None)
+
+
+def _blocks(
+    tables: tuple[NDArray[np.float64], ...], ab: NDArray[np.int64], bodies: NDArray[np.float64],
+    close: float, checked: NDArray[np.bool_] | None,
+) -> NDArray[np.float64]:  # fmt: skip
+    """:func:`_separations` of the pairs ``ab`` (P, 2) over the slab tables (vertices, normals,
+    edges; each (N + 1, K, 3), or (M, N + 1, K, 3) case by case), in blocks of
+    :data:`_SEPARATION_BLOCK` pair rows; ``checked`` (M, P): the pairs whose edge axes are tried
+    (None: every one)."""
+    m, p_all = bodies.shape[0], ab.shape[0]
+    out = np.empty((m, p_all))
+    if not p_all:
         return out
-    rows, cols = max(1, _SEPARATION_BLOCK // a.size), min(a.size, _SEPARATION_BLOCK)
+    rows, cols = max(1, _SEPARATION_BLOCK // p_all), min(p_all, _SEPARATION_BLOCK)
+    if 0 < m <= rows and p_all <= cols:  # (one block: the common case)
+        return _block_separations(tables, bodies, ab, close, checked)
+    per_case = tables[0].ndim == 4
     for lo in range(0, m, rows):
-        for p in range(0, a.size, cols):  # (more than one block of pairs: a long element)
-            part = (slice(lo, lo + rows), slice(p, p + cols))
-            out[part] = _block_separations(slabs, bodies[part[0]], a[part[1]], b[part[1]], close)
+        r = slice(lo, lo + rows)
+        part_tables = tuple(t[r] for t in tables) if per_case else tables
+        for p in range(0, p_all, cols):  # (more than one block of pairs: a long element)
+            c = slice(p, p + cols)
+            part_checked = None if checked is None else checked[r, c]
+            out[r, c] = _block_separations(part_tables, bodies[r], ab[c], close, part_checked)
     return out
 
 
 def _block_separations(
-    slabs: _Slabs, bodies: NDArray[np.float64], a: NDArray[np.int64], b: NDArray[np.int64], close: float
-) -> NDArray[np.float64]:
-    """:func:`_separations` of a block of cases (M, P) over the pairs (a, b) (P,) each."""
+    tables: tuple[NDArray[np.float64], ...], bodies: NDArray[np.float64], ab: NDArray[np.int64], close: float,
+    checked: NDArray[np.bool_] | None,
+) -> NDArray[np.float64]:  # fmt: skip
+    """:func:`_blocks` of a block of cases (M, P) over the pairs ``ab`` (P, 2)."""
+    m, p = bodies.shape[0], ab.shape[0]
+    vertices, normals, edges = tables
+    turn = "mbij,bkj->mbki" if vertices.ndim == 3 else "mbij,mbkj->mbki"  # (the same sums)
     R = bodies[..., :3, :3]
-    placed = np.einsum("mbij,bkj->mbki", R, slabs.vertices) + bodies[:, :, None, :3, 3]
-    turned = np.einsum("mbij,bkj->mbki", R, slabs.normals)
-    va, vb = placed[:, a], placed[:, b]  # (M, P, V, 3)
-    gap = _axis_gaps(np.concatenate([turned[:, a], turned[:, b]], axis=2), va, vb)
-    mi, pi = np.nonzero(gap <= close)
+    placed = np.einsum(turn, R, vertices) + bodies[:, :, None, :3, 3]
+    turned = np.einsum(turn, R, normals)
+    vab = placed[:, ab].reshape(m, p, -1, 3)  # (M, P, 2V, 3): a's vertices, then b's
+    faces = turned[:, ab].reshape(m, p, -1, 3)  # a's face normals, then b's
+    # Finite poses turn the unit face normals into unit axes (the chain's rotations are
+    # orthonormal, a frozen reference's are checked so): every face is an axis, and an edge cross
+    # is one exactly where its length before normalising was (the test of _axis_gaps, not made
+    # again). Non-finite poses take that test itself.
+    finite = bool(np.logical_and.reduce(np.isfinite(R), None))
+    gap = _axis_gaps(faces, vab, None if finite else _norm(faces) > 0.5)
+    near = gap <= close
+    mi, pi = np.nonzero(near if checked is None else near & checked)
     if mi.size:
-        ai, bi = a[pi], b[pi]
-        ea = np.einsum("qij,qkj->qki", R[mi, ai], slabs.edges[ai])
-        eb = np.einsum("qij,qkj->qki", R[mi, bi], slabs.edges[bi])
+        turned_e = np.einsum(turn, R, edges)  # (every body's: the same products)
+        ea, eb = turned_e[mi, ab[pi, 0]], turned_e[mi, ab[pi, 1]]
         cross = cross3(ea[:, :, None, :], eb[:, None, :, :]).reshape(mi.size, -1, 3)
         norm = _norm(cross, keepdims=True)
-        cross = np.where(norm > 1e3 * EPS, cross / np.maximum(norm, EPS), 0.0)  # parallel: none
-        gap[mi, pi] = np.maximum(gap[mi, pi], _axis_gaps(cross, va[mi, pi], vb[mi, pi]))
+        some = norm > 1e3 * EPS
+        cross = np.where(some, cross / np.maximum(norm, EPS), 0.0)  # parallel: none
+        edge = _axis_gaps(cross, vab[mi, pi], some[..., 0] if finite else _norm(cross) > 0.5)
+        if mi.size == gap.size:  # (every pair of every case, in C order: exact phi)
+            return np.maximum(gap, edge.reshape(gap.shape))
+        gap[mi, pi] = np.maximum(gap[mi, pi], edge)
     return gap
 
 
@@ -246,21 +309,69 @@ def _numpy_pairs(
     n = element.n_segments
     out = np.full((ax.shape[0], _all_pairs(n + 1).shape[0]), np.inf)
     margin = touching_tol(element)
-    for rows, ax_g in _axis_groups(element, ax):
-        slabs = _slabs(element, tuple(int(a) for a in ax_g))
+    groups = _axis_groups(element, ax)
+    slabs_g = [_slabs(element, tuple(int(a) for a in ax_g)) for _, ax_g in groups]
+    if len(groups) > 1 and all(sl.wide[3].size for sl in slabs_g):
+        return _merged_pairs(element, groups, slabs_g, bodies, exact, out)
+    for (rows, _), slabs in zip(groups, slabs_g, strict=True):
         if not slabs.pairs:
             continue
-        # Bounding spheres first: only cases where some checked pair's spheres overlap go on to
-        # the separating-axis test; the others are apart by at least the spheres' gap.
-        T = bodies[rows]
-        c = np.einsum("mbij,bj->mbi", T[..., :3, :3], slabs.centre) + T[..., :3, 3]
-        a_idx, b_idx, columns = slabs.pair_index
-        gap = np.linalg.norm(c[:, a_idx] - c[:, b_idx], axis=-1) - slabs.radius[a_idx] - slabs.radius[b_idx]
-        near = np.ones(rows.size, dtype=bool) if exact else (gap <= margin).any(-1)
-        sep = gap.copy()
-        if near.any():
-            sep[near] = _separations(slabs, T[near], np.inf if exact else max(_CLOSE, margin))
-        out[np.ix_(rows, columns)] = sep
+        # (one group: every row, in order; the chain's bodies are C-ordered, as a copy would be)
+        whole = len(groups) == 1 and bodies.flags.c_contiguous
+        T = bodies if whole else bodies[rows]
+        a_idx, b_idx, columns, _ = slabs.pair_index
+        if exact:  # every case goes on to the separating-axis test
+            sep = _separations(slabs, T, np.inf)
+        else:
+            # Bounding spheres first: only cases where some checked pair's spheres overlap go on
+            # to the separating-axis test; the others are apart by at least the spheres' gap.
+            c = np.einsum("mbij,bj->mbi", T[..., :3, :3], slabs.centre) + T[..., :3, 3]
+            gap = np.linalg.norm(c[:, a_idx] - c[:, b_idx], axis=-1)
+            gap = gap - slabs.radius[a_idx] - slabs.radius[b_idx]
+            near = (gap <= margin).any(-1)
+            sep = gap.copy()
+            if near.any():
+                sep[near] = _separations(slabs, T[near], max(_CLOSE, margin))
+        if whole:
+            out[:, columns] = sep
+        else:
+            out[np.ix_(rows, columns)] = sep
+    return out
+
+
+def _merged_pairs(
+    element: Element, groups: list[tuple[NDArray[np.intp], NDArray[np.int64]]], slabs_g: list[_Slabs],
+    bodies: NDArray[np.float64], exact: bool, out: NDArray[np.float64],
+) -> NDArray[np.float64]:  # fmt: skip
+    """:func:`_numpy_pairs` of the cases of several axis groups at once (``out`` (M, P_all) of
+    +inf, filled): each case's slab tables (:attr:`_Slabs.wide`) and checked pairs stacked, every
+    pair of :func:`_all_pairs` taken (the same sums and extremes per pair as group by group: the
+    same phi), the unchecked ones left +inf."""
+    m = bodies.shape[0]
+    group = np.empty(m, dtype=np.intp)
+    for g, (rows, _) in enumerate(groups):
+        group[rows] = g
+    tables = tuple(np.asarray(np.stack([sl.wide[i] for sl in slabs_g])[group], np.float64) for i in range(3))
+    checked = np.stack([sl.wide[3] for sl in slabs_g])[group]  # (M, P_all)
+    ab = _all_pairs(element.n_segments + 1)
+    rows = np.arange(m)
+    if not exact:
+        # Bounding spheres first (as :func:`_numpy_pairs`), over the checked pairs only.
+        centre = np.stack([sl.centre for sl in slabs_g])[group]
+        radius = np.stack([sl.radius for sl in slabs_g])[group]
+        c = np.einsum("mbij,mbj->mbi", bodies[..., :3, :3], centre) + bodies[..., :3, 3]
+        a_idx, b_idx = ab[:, 0], ab[:, 1]
+        gap = np.linalg.norm(c[:, a_idx] - c[:, b_idx], axis=-1)
+        gap = gap - radius[:, a_idx] - radius[:, b_idx]
+        near = (np.where(checked, gap, np.inf) <= touching_tol(element)).any(-1)
+        out[...] = np.where(checked, gap, np.inf)
+        rows = np.flatnonzero(near)
+        if not rows.size:
+            return out
+        bodies, tables, checked = bodies[rows], tuple(t[rows] for t in tables), checked[rows]
+    close = np.inf if exact else max(_CLOSE, touching_tol(element))
+    sep = _blocks(tables, ab, bodies, close, checked)
+    out[rows] = np.where(checked, sep, np.inf)
     return out
 
 
@@ -269,10 +380,18 @@ def _axis_groups(element: Element, ax: NDArray[np.int64]) -> list[tuple[NDArray[
     case) per group; one case is its own group (no sorting of keys)."""
     if ax.shape[0] == 1:
         return [(np.zeros(1, dtype=np.intp), ax[0])]
-    keys, first, inverse = np.unique(
-        _geometric_axes(element, ax), axis=0, return_index=True, return_inverse=True
+    ids = _geometric_axes(element, ax)
+    base = int(element.axis_table.shape[1])  # (ids below the axis count)
+    if base ** ids.shape[1] < 2**62:  # each row's ids as the digits of one integer: a 1-D unique
+        code = ids @ base ** np.arange(ids.shape[1], dtype=np.int64)
+        _, first, inverse = np.unique(code, return_index=True, return_inverse=True)
+    else:
+        _, first, inverse = np.unique(ids, axis=0, return_index=True, return_inverse=True)
+    # Each group's rows in increasing order (a stable sort of the group numbers).
+    rows = np.split(
+        np.argsort(inverse.reshape(-1), kind="stable"), np.cumsum(np.bincount(inverse.reshape(-1)))[:-1]
     )
-    return [(np.flatnonzero(inverse.reshape(-1) == g), ax[first[g]]) for g in range(len(keys))]
+    return [(r, ax[f]) for r, f in zip(rows, first, strict=True)]
 
 
 @geometry_cache(maxsize=64)
