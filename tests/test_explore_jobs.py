@@ -64,9 +64,15 @@ def _cmdline(pid: int) -> str:
 
 @pytest.fixture(scope="module")
 def server():
-    """A server whose jobs start warm (test_stopping_the_server_leaves_no_process stops it)."""
+    """A server whose jobs start warm (test_stopping_the_server_leaves_no_process stops it), and
+    the resource tracker's process id from before it started (another test on this worker, a
+    Dask cluster's, may have started it: then it is not the server's to stop)."""
+    from multiprocessing import resource_tracker
+
+    tracker_before = resource_tracker._resource_tracker._pid
     srv = BackgroundServer(jobs="warm")
     srv.__enter__()
+    srv.tracker_before = tracker_before  # type: ignore[attr-defined]
     yield srv
     srv.__exit__(None, None, None)
 
@@ -237,9 +243,12 @@ def test_stopping_the_server_leaves_no_process(server):
 
     tracker = resource_tracker._resource_tracker._pid
     assert tracker is not None and _alive(tracker) and _alive(forkserver)
+    ours = [running._child.pid, forkserver] + ([tracker] if tracker != server.tracker_before else [])
     server.__exit__(None, None, None)
     assert running.status()["state"] == "cancelled"
-    assert [pid for pid in (running._child.pid, forkserver, tracker) if _alive(pid)] == []
+    assert [pid for pid in ours if _alive(pid)] == []
+    if tracker == server.tracker_before:  # the tracker someone else started is left running
+        assert _alive(tracker)
 
 
 @pytest.mark.parametrize(("args", "expect"), [([], "warm"), (["--jobs", "process"], "process")])
