@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import finite_number, frozen, hat, nonnegative_number, positive_integer, positive_number
+from ._arrays import EPS, finite_number, frozen, hat, nonnegative_number, positive_integer, positive_number
 from ._errors import InputError
 
 __all__ = [
@@ -89,7 +89,7 @@ class FoldLine:
     def __post_init__(self) -> None:
         angle = finite_number("fold line angle", self.angle) % math.pi
         # A line within a few ulps of the x axis cannot bend the strip about y.
-        if angle < 1e3 * np.finfo(float).eps or math.pi - angle < 1e3 * np.finfo(float).eps:
+        if angle < 1e3 * EPS or math.pi - angle < 1e3 * EPS:
             raise InputError(
                 f"fold line angle must not be parallel to the strip (x axis), got {self.angle!r} rad"
             )
@@ -237,7 +237,7 @@ class Element:
             # exactly corner to corner); otherwise it would cut into the neighbours.
             for j, c in enumerate(group):
                 reach = abs(math.cos(c.angle) / math.sin(c.angle)) * self.width / 2
-                if reach > lengths[i] / 2 * (1 + 1e3 * np.finfo(float).eps):
+                if reach > lengths[i] / 2 * (1 + 1e3 * EPS):
                     raise InputError(
                         f"candidates[{i}][{j}]: a fold line at {math.degrees(c.angle):g} deg leaves segment "
                         f"{i + 1} (length {lengths[i]:g} mm) before crossing the {self.width:g} mm width"
@@ -269,7 +269,7 @@ class Element:
                 raise InputError(f"tendon y must lie inside the strip (|y| < {self.width / 2}), got {t.y}")
             # A tendon runs on or inside a face: an offset beyond half the thickness would hang in
             # the air, with a moment arm the strip does not have.
-            if abs(t.z) > self.thickness / 2 * (1 + 1e3 * np.finfo(float).eps):
+            if abs(t.z) > self.thickness / 2 * (1 + 1e3 * EPS):
                 raise InputError(
                     f"tendon z must lie within the strip's thickness (|z| <= {self.thickness / 2:g} mm "
                     f"for thickness {self.thickness:g} mm), got {t.z:g} mm"

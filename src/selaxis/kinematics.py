@@ -187,7 +187,7 @@ class FrozenShape:
         if type(known) is not cls:
             n = element.n_segments
             known = cls(frozen(np.broadcast_to(np.eye(3), (n, 3, 3)).copy()), frozen(np.zeros(n)))
-            element.__dict__["_flat_reference"] = known
+            element.__dict__["_flat_reference"] = known.check(element)  # (checked once, remembered)
         return known
 
     @property
@@ -195,8 +195,26 @@ class FrozenShape:
         return tuple(self.bend.shape[:-1])
 
     def check(self, element: Element) -> FrozenShape:
-        """This shape, checked against ``element`` (shapes, rotations, broadcasting batches)."""
-        check_frozen_arrays(self.rotations, self.bend, element.n_segments)
+        """This shape, checked against ``element`` (shapes, rotations, broadcasting batches).
+
+        A shape whose arrays nothing can write (:func:`_immutable`) remembers that it passed for
+        ``element.n_segments`` joints and is not checked again (the rotations' orthonormality is
+        some 70 us for a 64-case batch, and a melt step or a planner's sweep passes the same shape
+        to the statics, the kinematics and the next state): the same answer, as its values cannot
+        have changed."""
+        n = element.n_segments
+        if self.__dict__.get("_checked_for") == n and _immutable(self.rotations) and _immutable(self.bend):
+            return self
+        check_frozen_arrays(self.rotations, self.bend, n)
+        object.__setattr__(self, "_checked_for", n)
+        return self
+
+    def _checked_like(self, source: FrozenShape) -> FrozenShape:
+        """This shape (cases picked from ``source`` or broadcast from it), marked as checked for
+        the joints ``source`` was checked for, if it was."""
+        known = source.__dict__.get("_checked_for")
+        if known is not None:
+            object.__setattr__(self, "_checked_for", known)
         return self
 
     @classmethod
@@ -211,7 +229,8 @@ class FrozenShape:
 
     def take(self, index: NDArray[np.intp]) -> FrozenShape:
         """The cases ``index`` along the first batch axis."""
-        return FrozenShape._of_checked(frozen(self.rotations[index]), frozen(self.bend[index]))
+        picked = FrozenShape._of_checked(frozen(self.rotations[index]), frozen(self.bend[index]))
+        return picked._checked_like(self)
 
     def flattened(self, batch: tuple[int, ...]) -> FrozenShape:
         """Broadcast to ``batch`` and flatten it into one batch axis."""
@@ -219,7 +238,8 @@ class FrozenShape:
         if len(batch) == 1 and self.rotations.shape[:-3] == batch and self.bend.shape[:-1] == batch:
             return self  # (already so)
         rot = np.broadcast_to(self.rotations, batch + (n, 3, 3)).reshape(-1, n, 3, 3)
-        return FrozenShape._of_checked(rot, np.broadcast_to(self.bend, batch + (n,)).reshape(-1, n))
+        flat = FrozenShape._of_checked(rot, np.broadcast_to(self.bend, batch + (n,)).reshape(-1, n))
+        return flat._checked_like(self)
 
     def frozen_with(
         self,
@@ -259,6 +279,19 @@ class FrozenShape:
         theta = np.where(melted, theta, 0.0)
         R = _joint_rotations(element, axes, theta)
         return FrozenShape(frozen(R @ self.rotations), frozen(self.bend + theta))
+
+
+def _immutable(a: NDArray[Any]) -> bool:
+    """Nothing can write ``a``'s values: it and every array it views are read-only (an array
+    unpickled, or a read-only view of a writable one, is not)."""
+    while isinstance(a, np.ndarray):
+        if a.flags.writeable:
+            return False
+        base = a.base
+        if base is None:
+            return True
+        a = base
+    return False
 
 
 class TipPose:

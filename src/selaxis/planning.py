@@ -270,13 +270,29 @@ def _prefix(
     strip). Each case is solved alone, so it is the same state in any batch."""
     B = seqs.tendon.shape[0]
     if start is None:
-        start = _Prefix(0, FrozenShape.flat(element).flattened((B,)), np.ones(B, dtype=bool))
+        start = _Prefix(0, _flat_start(element, B), np.ones(B, dtype=bool))
     frozen, ok = start.frozen, start.ok.copy()
     for j in range(start.steps, steps):
         eq, usable = _step(element, goal, seqs, j, frozen)
         ok &= usable
         frozen = frozen.frozen_with(element, seqs.axes[:, j], eq.theta)
     return _Prefix(steps, frozen, ok)
+
+
+def _flat_start(element: Element, cases: int) -> FrozenShape:
+    """The flat reference broadcast to ``cases`` cases (read-only), made once per element and
+    batch size and kept with the element, as the flat reference is: every trial of a one-step
+    refinement starts its sequences from it (a few trial batch sizes per search)."""
+    known = element.__dict__.setdefault("_flat_starts", {})
+    if cases not in known:
+        if len(known) >= _FLAT_STARTS_KEPT:
+            known.clear()
+        known[cases] = FrozenShape.flat(element).flattened((cases,))
+    return known[cases]  # type: ignore[no-any-return]
+
+
+#: Batch sizes of :func:`_flat_start` kept per element.
+_FLAT_STARTS_KEPT = 8
 
 
 def _step(

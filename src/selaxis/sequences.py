@@ -29,7 +29,7 @@ from ._arrays import as_forces
 from ._errors import InputError
 from .geometry import Element, as_axes
 from .gravity import one_gravity
-from .kinematics import FrozenShape, Memory, Poses, forward_kinematics
+from .kinematics import FrozenShape, Memory, Poses, _chain
 from .statics import Equilibrium, Method, forward_statics
 from .tendons import ConvexModel, _check_convex
 
@@ -180,7 +180,7 @@ class MeltState:
             strict=strict,
             rest=rest,
         )
-        poses = forward_kinematics(el, eq.axes, eq.theta, frozen=self.frozen)
+        poses = _poses(el, eq.axes, eq.theta, self.frozen)
         _freeze_arrays(eq)  # the state holds them: read-only, like everything it holds
         _freeze_arrays(poses)
         frozen = self.frozen.frozen_with(el, eq.axes, eq.theta, self.memory)
@@ -219,7 +219,7 @@ class MeltState:
         n = self.element.n_segments
         assert self.frozen is not None
         zeros = np.zeros(self.frozen.bend.shape)
-        return forward_kinematics(self.element, np.zeros(n, dtype=np.int64), zeros, frozen=self.frozen)
+        return _poses(self.element, np.zeros(n, dtype=np.int64), zeros, self.frozen)
 
     @property
     def tip(self) -> NDArray[np.float64]:
@@ -230,6 +230,14 @@ class MeltState:
     def tip_position(self) -> NDArray[np.float64]:
         """Tip position of the current shape, mm, shape (..., 3)."""
         return self.poses.tip_position
+
+
+def _poses(element: Element, ax: NDArray[np.int64], th: NDArray[np.float64], frozen: FrozenShape) -> Poses:
+    """:func:`~selaxis.kinematics.forward_kinematics` of a state's own checked arrays (its frozen
+    reference, an equilibrium's axes and angles): the same poses without checking them again."""
+    bodies, tip = _chain(element, ax, th, frozen, keep_bodies=True)
+    assert bodies is not None
+    return Poses(bodies, tip)
 
 
 def _freeze_arrays(result: object) -> None:

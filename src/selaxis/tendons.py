@@ -215,14 +215,16 @@ def _span_constants(
     z: NDArray[np.float64],
     convex: str,
     v_flat: NDArray[np.float64] | None = None,
+    fixed: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None = None,
 ) -> SpanModel:
     """The closed-form chord constants of the module docstring, broadcast over leading axes.
 
     ``v`` may carry a frozen rotation; ``v_flat`` is then its flat-reference value (the
-    fold-crossing angle of the chord is measured from the flat strip)."""
+    fold-crossing angle of the chord is measured from the flat strip). ``fixed``: the terms of
+    :func:`_fixed_terms`, given where they were made once for the element."""
+    uw, ww, cross = _fixed_terms(u, w, v if v_flat is None else v_flat, z) if fixed is None else fixed
     uv = (u * v).sum(-1)
-    uw = (u * w).sum(-1)
-    A = (v * v).sum(-1) + (w * w).sum(-1) - 2.0 * uv * uw
+    A = (v * v).sum(-1) + ww - 2.0 * uv * uw
     B = -2.0 * ((w * v).sum(-1) - uv * uw)
     C = -2.0 * (w * cross3(u, v)).sum(-1)
     rho = np.hypot(B, C)
@@ -241,14 +243,39 @@ def _span_constants(
     # rest of the flat span is the unrolled distance across it (p_A + p_B in the flat reference).
     wrap_q = np.abs(uv - uw)
     wrap_p = np.sqrt(np.maximum(chord_flat**2 - wrap_q**2, 0.0))
+    return SpanModel(d2min, rho, delta, chord_flat, wrap_p, wrap_q, cross, bend0, z, convex)
+
+
+def _fixed_terms(
+    u: NDArray[np.float64], w: NDArray[np.float64], v_flat: NDArray[np.float64], z: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The terms of :func:`_span_constants` that a frozen rotation does not change: ``u . w``,
+    ``w . w`` and the bend ``cross`` past which the convex chord passes through the fold line."""
+    uw = (u * w).sum(-1)
+    ww = (w * w).sum(-1)
     # In-plane distances from the fold line (its normal in the mid-plane is u x e_z); the convex
     # chord passes through the fold line past atan(|z| / p_A) + atan(|z| / p_B).
     normal = cross3(u, np.array([0.0, 0.0, 1.0]))
-    vf = v if v_flat is None else v_flat
-    p_a, p_b = np.abs((normal * w).sum(-1)), np.abs((normal * vf).sum(-1))
+    p_a, p_b = np.abs((normal * w).sum(-1)), np.abs((normal * v_flat).sum(-1))
     absz = np.abs(z)
     cross = np.arctan2(absz, p_a) + np.arctan2(absz, p_b)
-    return SpanModel(d2min, rho, delta, chord_flat, wrap_p, wrap_q, cross, bend0, z, convex)
+    return uw, ww, cross
+
+
+def _axis_terms(
+    element: Element,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`_fixed_terms` of every (segment, axis index, tendon), ``u . w`` and ``cross``
+    (N, C+1, m) and ``w . w`` (N, m), read-only; made once per element and kept with it, as its
+    cached tables are: every frozen reference's span model gathers its axes' rows (the same
+    operations on the same values, so the same bits, as computing them for the selection)."""
+    known = element.__dict__.get("_axis_terms")
+    if known is None:
+        u = np.nan_to_num(element.axis_table)[:, :, None, :]  # (N, C+1, 1, 3); missing: never selected
+        v_flat, w = _segment_vectors(element)
+        uw, ww, cross = _fixed_terms(u, w[:, None], v_flat[:, None], element.tendon_z)
+        known = element.__dict__["_axis_terms"] = (frozen(uw), frozen(ww[:, 0]), frozen(cross))
+    return known  # type: ignore[no-any-return]
 
 
 def _segment_vectors(element: Element) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -355,10 +382,13 @@ def span_model(
         ref = _reference_table(element, convex).model
         idx = (np.arange(n), axes)
         return replace(ref, **{f: getattr(ref, f)[idx] for f in SpanModel.PER_TENDON}, bend0=np.zeros((n, 1)))
-    u = element.axis_table[np.arange(n), axes][..., :, None, :]  # (..., N, 1, 3)
+    idx = (np.arange(n), axes)
+    u = element.axis_table[idx][..., :, None, :]  # (..., N, 1, 3)
     v_flat, w = _segment_vectors(element)
     v = (frozen.rotations[..., :, None, :, :] @ v_flat[..., None])[..., 0]
-    return _span_constants(u, v, w, frozen.bend[..., None], element.tendon_z, convex, v_flat)
+    uw, ww, cross = _axis_terms(element)
+    fixed = (uw[idx], ww, cross[idx])
+    return _span_constants(u, v, w, frozen.bend[..., None], element.tendon_z, convex, v_flat, fixed)
 
 
 def slope_convex(
