@@ -22,6 +22,7 @@ TABLES = [
     (contact._flat_gaps, ()),
     (contact._build_tables, ()),
     (tendons._reference_table, ("wrap",)),
+    (tendons._axis_terms, ()),
 ]
 
 

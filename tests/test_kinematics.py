@@ -131,3 +131,40 @@ def test_rotation_vector_has_scipys_bits():
     matrices = Rotation.from_rotvec(rotvecs).as_matrix()
     ours = np.array([rotation_vector(R) for R in matrices])
     np.testing.assert_array_equal(ours, Rotation.from_matrix(matrices).as_rotvec())
+
+
+def test_frozen_check_is_remembered_only_where_nothing_can_write_the_arrays(element, monkeypatch):
+    """A shape checked once is not checked again while its arrays are immutable; an unpickled
+    copy (writable arrays) or a read-only view of a writable array is checked at every use, and
+    a shape that fails keeps failing."""
+    import pickle
+
+    from selaxis import kinematics
+
+    calls = []
+    check = kinematics.check_frozen_arrays
+    monkeypatch.setattr(kinematics, "check_frozen_arrays", lambda *a: calls.append(1) or check(*a))
+    state = sx.MeltState(element).step((1, 2, 0), (5.0, 2.0))
+    shape = state.frozen
+    calls.clear()
+    for _ in range(3):
+        shape.check(element)
+    assert len(calls) == 0  # checked when the state was made
+    for derived in (shape.flattened((4,)), shape.flattened((4,)).take(np.arange(2))):
+        derived.check(element)
+    assert len(calls) == 0  # cases picked or broadcast from a checked shape
+    copy = pickle.loads(pickle.dumps(shape))
+    assert copy.rotations.flags.writeable
+    copy.check(element)
+    copy.check(element)
+    assert len(calls) == 2
+    writable = np.array(shape.rotations)
+    view = FrozenShape(np.broadcast_to(writable, (2,) + writable.shape), np.broadcast_to(shape.bend, (2, 3)))
+    view.check(element)
+    writable[0] = 2.0 * np.eye(3)  # the caller writes its array: the view's next check sees it
+    with pytest.raises(sx.InputError, match="rotation"):
+        view.check(element)
+    with pytest.raises(sx.InputError, match="rotation"):
+        sx.forward_kinematics(element, (1, 0, 0), (0.0, 0.0, 0.0), frozen=view)
+    with pytest.raises(sx.InputError, match=r"\(\.\.\., 4, 3, 3\)"):
+        shape.check(sx.Element.uniform(4))

@@ -289,3 +289,30 @@ def test_a_design_task_takes_self_contact(tmp_path):
     f.write_text('[task]\nself_contact = "no"\n' + body)
     with pytest.raises(ElementFileError, match="self_contact"):
         Task.from_toml(f)
+
+
+@pytest.mark.parametrize(
+    ("gravity", "convexes", "cases"),
+    [(None, ("wrap", "arc", "chord"), 24), ((0.0, 0.0, -9.81), ("wrap",), 6)],
+)
+def test_checked_sweep_gives_the_public_statics_bits(el, gravity, convexes, cases):
+    """The planner's sweep of its own checked arrays (no checks of them again) is the public
+    forward statics, field by field and bit for bit, from one frozen reference and from a batch
+    (with gravity fewer cases: its coupled solve runs on NumPy)."""
+    from selaxis.workspace import sweep_statics
+
+    rng = np.random.default_rng(11)
+    state = MeltState(el).step((1, 2, 0), (5.0, 2.0))
+    batch = state.frozen.flattened((cases,))
+    axes = np.ascontiguousarray(rng.integers(0, 4, (cases, 3)), dtype=np.int64)
+    forces = rng.uniform(0.0, 12.0, (cases, 2)) * (rng.random((cases, 2)) < 0.7)
+    for frozen in (state.frozen, batch):
+        for convex in convexes:
+            statics = {"convex": convex, "gravity": gravity}
+            lean = sweep_statics(el, axes, forces, frozen, **statics, checked=True)
+            public = sweep_statics(el, axes, forces, frozen, **statics)
+            for a, b in zip(lean[1:], public[1:], strict=True):
+                assert a.tobytes() == b.tobytes()
+            for f in dataclasses.fields(lean[0]):
+                a, b = getattr(lean[0], f.name), getattr(public[0], f.name)
+                assert type(a) is type(b) and np.asarray(a).tobytes() == np.asarray(b).tobytes(), f.name

@@ -386,6 +386,21 @@ def _joint_rotations(
 _EYE3 = frozen(np.eye(3))
 
 
+def _eye_cases(batch: tuple[int, ...]) -> NDArray[np.float64]:
+    """The identity broadcast to ``batch`` (a read-only view), made once per batch shape: the
+    start of every chain (``np.broadcast_to`` is some 6 us of a small batch's 60 us chain)."""
+    known = _EYE_CASES.get(batch)
+    if known is None:
+        if len(_EYE_CASES) >= 16:
+            _EYE_CASES.clear()
+        known = _EYE_CASES[batch] = np.broadcast_to(_EYE3, batch + (3, 3))
+    return known
+
+
+#: :func:`_eye_cases` by batch shape.
+_EYE_CASES: dict[tuple[int, ...], NDArray[np.float64]] = {}
+
+
 def cases_shape(*shapes: tuple[int, ...], frozen: FrozenShape | None = None) -> tuple[int, ...]:
     """Common batch shape of the inputs' leading dimensions and a frozen reference's."""
     return batch_shape(*shapes, *(() if frozen is None else (frozen.batch_shape,)))
@@ -460,7 +475,7 @@ def _chain(
         bodies = np.zeros(batch + (n + 1, 4, 4))
         bodies[..., :, 3, 3] = 1.0
         bodies[..., 0, :3, :3] = _EYE3
-    R_cum = broadcast_cases(_EYE3, batch + (3, 3))
+    R_cum = _eye_cases(batch)
     p_cum = np.zeros(batch + (3,))
     for i in range(n):
         p_cum = p_cum + (R_cum @ t_col[..., i, :, :])[..., 0]

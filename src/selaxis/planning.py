@@ -303,7 +303,9 @@ def _step(
     f = np.zeros((B, element.n_tendons))
     f[np.arange(B), seqs.tendon[:, j]] = seqs.force[:, j]
     # shapes whose bodies would interpenetrate are unusable (docs/workspace.md, self-contact)
-    eq, usable, _ = sweep_statics(element, seqs.axes[:, j], f, frozen, **goal.statics)
+    # (the options' axes and the force levels of the search: checked where they were made)
+    ax = np.ascontiguousarray(seqs.axes[:, j], dtype=np.int64)
+    eq, usable, _ = sweep_statics(element, ax, f, frozen, **goal.statics, checked=True)
     return eq, usable
 
 
@@ -349,7 +351,8 @@ def _refine(
     axes, tendon, force = seqs.axes, seqs.tendon, seqs.force.copy()
     best = _sequence_cost(element, goal, seqs)
     twice = _Sequences(np.concatenate([axes, axes]), np.concatenate([tendon, tendon]), force)
-    both = np.tile(np.arange(len(tendon)), 2)
+    B = len(tendon)
+    both = np.tile(np.arange(B), 2)
     width = hi - lo
     for r in range(rounds):
         before = None
@@ -364,7 +367,8 @@ def _refine(
                 c, d = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
                 trial = np.concatenate([force, force])
                 trial[:, j] = np.concatenate([c, d])
-                fc, fd = np.split(_sequence_cost(element, goal, replace(twice, force=trial), before_twice), 2)
+                cost = _sequence_cost(element, goal, replace(twice, force=trial), before_twice)
+                fc, fd = cost[:B], cost[B:]  # (np.split's halves, without its cost)
                 left = fc < fd
                 b, a = np.where(left, d, b), np.where(left, a, c)
             x = force.copy()

@@ -191,11 +191,17 @@ def _problem(
     convex: ConvexModel,
     *extra: tuple[int, ...],
     rest: ArrayLike | None = None,
+    checked: bool = False,
 ) -> _Problem:
     """Validate the inputs and build the flat joint problem over their common batch shape (the
-    frozen reference's check and span model remembered inside :func:`reusing_references`)."""
-    ax = as_axes(element, axes)
-    f = as_forces(forces, element.n_tendons)
+    frozen reference's check and span model remembered inside :func:`reusing_references`).
+    ``checked``: ``axes`` and ``forces`` are an internal caller's int64 and float64 arrays that
+    the checks would return unchanged (:func:`forward_checked`), not checked again."""
+    if checked:
+        ax, f = cast("NDArray[np.int64]", axes), cast("NDArray[np.float64]", forces)
+    else:
+        ax = as_axes(element, axes)
+        f = as_forces(forces, element.n_tendons)
     key = _reference_key(element, ax, frozen, convex)
     known = _remembered(key)
     fz = _check_frozen(element, frozen) if known is None else known.frozen
@@ -875,6 +881,27 @@ def forward_statics(
                   self_contact, wanted, backend)  # fmt: skip
 
 
+def forward_checked(
+    element: Element,
+    axes: NDArray[np.int64],
+    forces: NDArray[np.float64],
+    frozen: FrozenShape,
+    convex: ConvexModel,
+    gravity: ArrayLike | None,
+    backend: str | None,
+) -> Equilibrium:
+    """``forward_statics(element, axes, forces, frozen=frozen, convex=convex, gravity=gravity,
+    strict=False, self_contact=False, backend=backend)`` for an internal caller's own arrays:
+    C-contiguous int64 axes (..., N) of existing axis indices and float64 forces (..., m), finite,
+    non-negative and at most :data:`FORCE_LIMIT_N` (a planner's trials: its options and its force
+    levels), from a frozen reference (the same path, so the same bits), without checking the
+    axes and forces again (some 15 us of a 64-case trial's 300)."""
+    assert isinstance(frozen, FrozenShape)  # (the flat reference as None takes the fused path)
+    g_vec, wanted = as_gravity(gravity), _kernel.check_backend(backend)
+    return _solve(element, axes, forces, "energy", frozen, convex, TOL, None, False, g_vec, None, False,
+                  wanted, backend, checked=True)  # fmt: skip
+
+
 def contact_checked(
     element: Element,
     fast: Equilibrium,
@@ -950,14 +977,16 @@ def _solve(
     wanted: str,
     backend: str | None,
     start: tuple[NDArray[np.float64], NDArray[np.int64]] | None = None,
+    checked: bool = False,
 ) -> Equilibrium:
     """Forward statics over a built joint problem (any reference, gravity, the fixed point,
     self-contact), for the arguments :func:`forward_statics` checked (``wanted`` its backend).
     ``start``: the cases' equilibria of the paper's model (R, N) and their iteration counts (R,),
     already solved (by the fused row code) and found to interpenetrate: the joints are not solved
-    again, and every case goes to the contact solve from there, unchecked."""
+    again, and every case goes to the contact solve from there, unchecked. ``checked``: as
+    :func:`_problem`'s."""
     extra = () if g_vec is None else (g_vec.shape[:-1],)
-    built = _problem(element, axes, forces, frozen, convex, *extra, rest=rest)
+    built = _problem(element, axes, forces, frozen, convex, *extra, rest=rest, checked=checked)
     ax, f, fz, batch, prob = built.axes, built.forces, built.frozen, built.batch, built.joints
     grav = None if g_vec is None else GravityModel.build(element, ax, g_vec, fz, batch)
     # The row solver (plain Python or compiled) covers the separable energy method; self-weight,

@@ -262,20 +262,19 @@ def _fixed_terms(
     return uw, ww, cross
 
 
+@geometry_cache(maxsize=64)
 def _axis_terms(
     element: Element,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """:func:`_fixed_terms` of every (segment, axis index, tendon), ``u . w`` and ``cross``
-    (N, C+1, m) and ``w . w`` (N, m), read-only; made once per element and kept with it, as its
-    cached tables are: every frozen reference's span model gathers its axes' rows (the same
-    operations on the same values, so the same bits, as computing them for the selection)."""
-    known = element.__dict__.get("_axis_terms")
-    if known is None:
-        u = np.nan_to_num(element.axis_table)[:, :, None, :]  # (N, C+1, 1, 3); missing: never selected
-        v_flat, w = _segment_vectors(element)
-        uw, ww, cross = _fixed_terms(u, w[:, None], v_flat[:, None], element.tendon_z)
-        known = element.__dict__["_axis_terms"] = (frozen(uw), frozen(ww[:, 0]), frozen(cross))
-    return known  # type: ignore[no-any-return]
+    (N, C+1, m) and ``w . w`` (N, m), read-only, per geometry: every frozen reference's span model
+    gathers its axes' rows (the same operations on the same values, so the same bits, as
+    computing them for the selection), and elements that differ in stiffness alone (an
+    uncertainty's samples) share them."""
+    u = np.nan_to_num(element.axis_table)[:, :, None, :]  # (N, C+1, 1, 3); missing: never selected
+    v_flat, w = _segment_vectors(element)
+    uw, ww, cross = _fixed_terms(u, w[:, None], v_flat[:, None], element.tendon_z)
+    return frozen(uw), frozen(ww[:, 0]), frozen(cross)
 
 
 def _segment_vectors(element: Element) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

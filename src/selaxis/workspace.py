@@ -45,7 +45,7 @@ from ._errors import InputError
 from .geometry import Element, as_axes
 from .gravity import as_gravity
 from .kinematics import FrozenShape, _check_frozen, broadcast_cases, cases_shape
-from .statics import Equilibrium, forward_statics, reusing_references
+from .statics import Equilibrium, forward_checked, forward_statics, reusing_references
 from .tendons import ConvexModel
 
 __all__ = ["WorkspaceResult", "interpenetrating", "melt_options", "sweep_workspace"]
@@ -150,6 +150,7 @@ def sweep_statics(
     gravity: ArrayLike | None = None,
     self_contact: bool = True,
     contact_limited: ContactLimited = "drop",
+    checked: bool = False,
 ) -> tuple[Equilibrium, NDArray[np.bool_], NDArray[np.bool_]]:
     """Forward statics of a sweep's batch (``strict=False``) and its treatment of self-contact.
 
@@ -159,16 +160,21 @@ def sweep_statics(
     Returns the equilibria, ``usable`` (converged, stable and, with ``contact_limited="drop"``,
     not interpenetrating) and ``contact``: the cases dropped as interpenetrating ("drop") or
     whose bodies touch in the contact-limited equilibrium ("solve"); all False without
-    ``self_contact``.
+    ``self_contact``. ``checked``: the axes and forces are the caller's own checked arrays, as
+    :func:`selaxis.statics.forward_checked` takes them, from a frozen reference (not None), and
+    the contact-limited cases are dropped: the same statics without checking them again.
     """
     if contact_limited not in CONTACT_LIMITED:
         raise InputError(f"contact_limited must be 'drop' or 'solve', got {contact_limited!r}")
     solve = solves_contact(self_contact, contact_limited)
     backend = _sweep_backend()
-    eq = forward_statics(
-        element, axes, forces, frozen=frozen, convex=convex, gravity=gravity, strict=False,
-        self_contact=solve, backend=backend,
-    )  # fmt: skip
+    if checked and frozen is not None and not solve:
+        eq = forward_checked(element, axes, forces, frozen, convex, gravity, backend)  # type: ignore[arg-type]
+    else:
+        eq = forward_statics(
+            element, axes, forces, frozen=frozen, convex=convex, gravity=gravity, strict=False,
+            self_contact=solve, backend=backend,
+        )  # fmt: skip
     usable = eq.converged & eq.stable
     if not self_contact:
         return eq, usable, np.zeros(usable.shape, dtype=bool)
