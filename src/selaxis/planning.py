@@ -270,13 +270,29 @@ def _prefix(
     strip). Each case is solved alone, so it is the same state in any batch."""
     B = seqs.tendon.shape[0]
     if start is None:
-        start = _Prefix(0, FrozenShape.flat(element).flattened((B,)), np.ones(B, dtype=bool))
+        start = _Prefix(0, _flat_start(element, B), np.ones(B, dtype=bool))
     frozen, ok = start.frozen, start.ok.copy()
     for j in range(start.steps, steps):
         eq, usable = _step(element, goal, seqs, j, frozen)
         ok &= usable
         frozen = frozen.frozen_with(element, seqs.axes[:, j], eq.theta)
     return _Prefix(steps, frozen, ok)
+
+
+def _flat_start(element: Element, cases: int) -> FrozenShape:
+    """The flat reference broadcast to ``cases`` cases (read-only), made once per element and
+    batch size and kept with the element, as the flat reference is: every trial of a one-step
+    refinement starts its sequences from it (a few trial batch sizes per search)."""
+    known = element.__dict__.setdefault("_flat_starts", {})
+    if cases not in known:
+        if len(known) >= _FLAT_STARTS_KEPT:
+            known.clear()
+        known[cases] = FrozenShape.flat(element).flattened((cases,))
+    return known[cases]  # type: ignore[no-any-return]
+
+
+#: Batch sizes of :func:`_flat_start` kept per element.
+_FLAT_STARTS_KEPT = 8
 
 
 def _step(
@@ -287,7 +303,9 @@ def _step(
     f = np.zeros((B, element.n_tendons))
     f[np.arange(B), seqs.tendon[:, j]] = seqs.force[:, j]
     # shapes whose bodies would interpenetrate are unusable (docs/workspace.md, self-contact)
-    eq, usable, _ = sweep_statics(element, seqs.axes[:, j], f, frozen, **goal.statics)
+    # (the options' axes and the force levels of the search: checked where they were made)
+    ax = np.ascontiguousarray(seqs.axes[:, j], dtype=np.int64)
+    eq, usable, _ = sweep_statics(element, ax, f, frozen, **goal.statics, checked=True)
     return eq, usable
 
 
@@ -333,7 +351,8 @@ def _refine(
     axes, tendon, force = seqs.axes, seqs.tendon, seqs.force.copy()
     best = _sequence_cost(element, goal, seqs)
     twice = _Sequences(np.concatenate([axes, axes]), np.concatenate([tendon, tendon]), force)
-    both = np.tile(np.arange(len(tendon)), 2)
+    B = len(tendon)
+    both = np.tile(np.arange(B), 2)
     width = hi - lo
     for r in range(rounds):
         before = None
@@ -348,7 +367,8 @@ def _refine(
                 c, d = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
                 trial = np.concatenate([force, force])
                 trial[:, j] = np.concatenate([c, d])
-                fc, fd = np.split(_sequence_cost(element, goal, replace(twice, force=trial), before_twice), 2)
+                cost = _sequence_cost(element, goal, replace(twice, force=trial), before_twice)
+                fc, fd = cost[:B], cost[B:]  # (np.split's halves, without its cost)
                 left = fc < fd
                 b, a = np.where(left, d, b), np.where(left, a, c)
             x = force.copy()
