@@ -166,33 +166,6 @@ def test_the_slsqp_start_is_the_bisection_one_step_at_a_time(element, rng):
     assert calls.count(3) == 6 * 2 and len(calls) == 6 * (50 + 17 + 13)
 
 
-def test_the_slsqp_constraint_jacobian_is_scipys_own_forward_difference(element, rng):
-    """The Jacobian handed to SLSQP: SciPy's forward differences (its step and bounds), with the
-    stepped separations in one batched call: the same numbers as SciPy's own, one call each,
-    also where a step would leave the bounds (the one-sided step back)."""
-    from scipy.optimize._numdiff import approx_derivative
-
-    from selaxis._contact_solver import _slsqp_jacobian
-    from selaxis.contact import pair_separations
-
-    axes = np.array([3, 3, 3])
-    lo, hi = sx.joint_limits(element, axes)
-
-    def phi(t):
-        return pair_separations(element, axes[None], t[None], None, exact=True)[0]
-
-    def many(ts):
-        return pair_separations(element, np.repeat(axes[None], len(ts), 0), np.array(ts), None, exact=True)
-
-    jac = _slsqp_jacobian(phi, many, lo, hi)["jac"]
-    for t in (np.array([2.2, 2.0, 2.2]), np.array([hi[0], 1.0, lo[2] + 1e-9]), rng.uniform(lo, hi)):
-        ref = approx_derivative(
-            phi, t, method="2-point", abs_step=np.sqrt(np.finfo(float).eps), bounds=(lo, hi)
-        )
-        assert jac(t).tobytes() == ref.tobytes()
-        assert np.isfinite(ref).all()
-
-
 def test_pairs_skip_adjacent_bodies_and_bodies_joined_at_a_corner(element):
     assert contact_pairs(element, (3, 3, 3)) == ((0, 2), (0, 3), (1, 3))
     # Diagonals +45 then -45 meet at a corner of segment boundary 1: bodies 0 and 2 share it.

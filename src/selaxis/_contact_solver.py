@@ -205,7 +205,7 @@ def constrained_equilibrium(
             jac=True,
             method="SLSQP",
             bounds=list(zip(lower[r], upper[r], strict=True)),
-            constraints=[{"type": "ineq", "fun": phi, **_slsqp_jacobian(phi, many, lower[r], upper[r])}],
+            constraints=[{"type": "ineq", "fun": phi}],
             options={"ftol": 1e-12, "maxiter": 200},
         )
         # SLSQP stops within about 1e-8 rad of a bound it rests on: put such joints on it, and
@@ -255,35 +255,6 @@ def _bisected_onset(theta0: NDArray[np.float64], many: _Many, halvings: int = 50
             i = 2 * i + (2 if free[i] else 1)
         done += d
     return lo
-
-
-def _slsqp_jacobian(
-    phi: Callable[[NDArray[np.float64]], NDArray[np.float64]], many: _Many, lower: NDArray[np.float64],
-    upper: NDArray[np.float64],
-) -> dict[str, Any]:  # fmt: skip
-    """The constraint's ``jac`` for SLSQP: the forward differences SLSQP makes itself where given
-    none (its own helpers, bounds and step, the same numbers), with the N stepped separations
-    in one batched call of ``many`` instead of N calls of ``phi``; none (SLSQP's own) where
-    SciPy's helpers are not where they were (SciPy 1.11-1.17)."""
-    try:
-        from scipy.optimize._constraints import old_bound_to_new
-        from scipy.optimize._numdiff import approx_derivative
-        from scipy.optimize._optimize import _check_clip_x, _epsilon
-    except ImportError:  # pragma: no cover - another SciPy's layout
-        return {}
-    bounds = old_bound_to_new(list(zip(lower, upper, strict=True)))
-
-    def stepped(fun: Any, xs: Any) -> list[NDArray[np.float64]]:  # (a map over the steps)
-        return [np.atleast_1d(v) for v in many(list(xs))]
-
-    def jac(x: NDArray[np.float64]) -> NDArray[np.float64]:
-        x = _check_clip_x(x, bounds)
-        out: NDArray[np.float64] = approx_derivative(
-            phi, x, method="2-point", abs_step=_epsilon, bounds=bounds, workers=stepped
-        )
-        return out
-
-    return {"jac": jac}
 
 
 def _solve(K: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]:
