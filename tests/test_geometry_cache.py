@@ -82,3 +82,28 @@ def test_clear_all_empties_every_geometry_cache():
     _geometry_cache.clear_all()
     after = [table(EL, *args) for table, args in TABLES]
     assert all(a is not b and _same(a, b) for a, b in zip(after, before, strict=True))
+
+
+def test_kept_values_are_made_once_per_element_and_key():
+    """:func:`selaxis._geometry_cache.kept`: one make per (element, key), none shared between two
+    equal elements (a value of the element itself), and at most ``limit`` keys."""
+    from selaxis._geometry_cache import kept
+
+    a, b = sx.Element.default(), sx.Element.default()
+    made: list[tuple[int, object]] = []
+
+    def get(el, key, limit=None):
+        return kept(el, "_test_kept", key, lambda: made.append((id(el), key)) or (id(el), key), limit)
+
+    first = get(a, "x")
+    assert get(a, "x") is first and first == (id(a), "x") and made == [(id(a), "x")]
+    assert get(b, "x") == (id(b), "x") and len(made) == 2
+    get(a, None)
+    assert len(made) == 3 and set(a.__dict__["_test_kept"]) == {"x", None}
+    for key in range(3):
+        get(b, key, limit=2)
+    # b held "x", then "x" and 0 (the limit); 1 emptied it first, and 2 joined 1
+    assert list(b.__dict__["_test_kept"]) == [1, 2] and len(made) == 6
+    # the library's per-element caches go through it: the flat reference is one object per element
+    flat_a = sx.FrozenShape.flat(a)
+    assert sx.FrozenShape.flat(a) is flat_a and sx.FrozenShape.flat(b) is not flat_a

@@ -6,15 +6,20 @@ of its residuals, rebuilt the contact check's body tables, the slabs and the ten
 constants about 60 times per fit (a third of its time). :func:`geometry_cache` keys them by
 :attr:`selaxis.geometry.Element.geometry_key` instead: equal geometry, one table, built from the
 first element that asked for it.
+
+:func:`kept` is the other kind of cache the library keeps: a value of one element (its packed
+table, its flat reference, its segment vectors), kept in the element's own ``__dict__`` as its
+cached properties are, a dictionary look-up per call.
 """
 
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable
+from collections.abc import Callable, Hashable
 from typing import Any, TypeVar
 
 _F = TypeVar("_F", bound=Callable[..., Any])
+_T = TypeVar("_T")
 
 #: The ``cache_clear`` of every geometry cache (:func:`clear_all`).
 _CLEARS: list[Callable[[], None]] = []
@@ -62,3 +67,20 @@ def geometry_cache(maxsize: int) -> Callable[[_F], _F]:
         return cached  # type: ignore[return-value]
 
     return decorate
+
+
+def kept(element: Any, name: str, key: Hashable, make: Callable[[], _T], limit: int | None = None) -> _T:
+    """``make()``, made once per element and ``key`` and kept with the element: in its
+    ``__dict__`` under ``name``, a dictionary by key (``key`` None where there is one value).
+    Only for values nobody writes (every caller's arrays are read-only). ``limit``: at most that
+    many keys, the dictionary emptied when a new one would pass it."""
+    table: dict[Hashable, _T] | None = element.__dict__.get(name)
+    if table is None:
+        table = element.__dict__[name] = {}
+    try:
+        return table[key]
+    except KeyError:
+        if limit is not None and len(table) >= limit:
+            table.clear()
+        value = table[key] = make()
+        return value

@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from ._arrays import FORCE_LIMIT_N, frozen
 from ._errors import InputError
+from ._geometry_cache import kept
 from ._joint import JointDiagnosis, JointProblem, JointSolution
 from ._lazy import module
 from ._rows import MODEL_CODES, flat_case, one_row, out_width, row_size, tendon_constants
@@ -251,10 +252,7 @@ def flat_table(element: Element, convex: str) -> NDArray[np.float64]:
     so the compiled kernel has one signature for every element (no recompiling per layout).
     Kept with the element, as its cached properties are (a dictionary lookup, not the hash of
     an lru_cache key)."""
-    cache = element.__dict__.setdefault("_flat_tables", {})
-    if convex not in cache:
-        cache[convex] = _pack(element, convex)
-    return cache[convex]  # type: ignore[no-any-return]
+    return kept(element, "_flat_tables", convex, lambda: _pack(element, convex))
 
 
 def _pack(element: Element, convex: str) -> NDArray[np.float64]:
@@ -311,10 +309,7 @@ def _pack(element: Element, convex: str) -> NDArray[np.float64]:
 
 
 def _flat_list(element: Element, convex: str) -> list[float]:
-    cache = element.__dict__.setdefault("_flat_lists", {})
-    if convex not in cache:
-        cache[convex] = flat_table(element, convex).tolist()
-    return cache[convex]
+    return kept(element, "_flat_lists", convex, lambda: flat_table(element, convex).tolist())
 
 
 def solve_flat(
@@ -552,16 +547,14 @@ def _one_operands(element: Element, convex: str) -> tuple[NDArray[np.float64], i
     output row's width (:func:`selaxis._rows.out_width`) and the candidate counts (N,) int64
     (read-only, as the table: the compiled calls' one signature), kept with the element per
     convex model (as :func:`flat_table`)."""
-    cache = element.__dict__.get("_one_operands")
-    if cache is None:
-        cache = element.__dict__["_one_operands"] = {}
-    ops = cache.get(convex)
-    if ops is None:
+
+    def make() -> tuple[NDArray[np.float64], int, int, int, int, int, Any]:
         n, c1 = element.stiffness_table.shape
         high = frozen(np.array(element.n_candidates, dtype=np.int64))
-        ops = cache[convex] = (flat_table(element, convex), n, element.n_tendons, c1, MODEL_CODES[convex],
-                               out_width(n), high)  # fmt: skip
-    return ops  # type: ignore[no-any-return]
+        return (flat_table(element, convex), n, element.n_tendons, c1, MODEL_CODES[convex],
+                out_width(n), high)  # fmt: skip
+
+    return kept(element, "_one_operands", convex, make)
 
 
 def solve_flat_fields(

@@ -31,6 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._arrays import EPS, as_float_array, batch_shape, check_frozen_arrays, frozen, read_only
 from ._arrays import hat as _hat
 from ._errors import InputError
+from ._geometry_cache import kept
 from .geometry import Element, as_axes
 
 __all__ = [
@@ -183,12 +184,13 @@ class FrozenShape:
     def flat(cls, element: Element) -> FrozenShape:
         """The straight, flat reference: nothing frozen (made once per element and kept with it,
         as its cached tables are: the planner starts every trial's sequences from it)."""
-        known = element.__dict__.get("_flat_reference")
-        if type(known) is not cls:
+
+        def make() -> FrozenShape:
             n = element.n_segments
-            known = cls(frozen(np.broadcast_to(np.eye(3), (n, 3, 3)).copy()), frozen(np.zeros(n)))
-            element.__dict__["_flat_reference"] = known.check(element)  # (checked once, remembered)
-        return known
+            flat = cls(frozen(np.broadcast_to(np.eye(3), (n, 3, 3)).copy()), frozen(np.zeros(n)))
+            return flat.check(element)  # (checked once, remembered)
+
+        return kept(element, "_flat_reference", f"{cls.__module__}.{cls.__qualname__}", make)
 
     @property
     def batch_shape(self) -> tuple[int, ...]:

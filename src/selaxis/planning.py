@@ -33,6 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._arrays import as_float_array, boolean, positive_integer, positive_number, seed_value
 from ._errors import InputError, UnreachableError
+from ._geometry_cache import kept
 from .geometry import Element
 from .gravity import one_gravity
 from .kinematics import FrozenShape, TipPose, _chain
@@ -283,12 +284,13 @@ def _flat_start(element: Element, cases: int) -> FrozenShape:
     """The flat reference broadcast to ``cases`` cases (read-only), made once per element and
     batch size and kept with the element, as the flat reference is: every trial of a one-step
     refinement starts its sequences from it (a few trial batch sizes per search)."""
-    known = element.__dict__.setdefault("_flat_starts", {})
-    if cases not in known:
-        if len(known) >= _FLAT_STARTS_KEPT:
-            known.clear()
-        known[cases] = FrozenShape.flat(element).flattened((cases,))
-    return known[cases]  # type: ignore[no-any-return]
+    return kept(
+        element,
+        "_flat_starts",
+        cases,
+        lambda: FrozenShape.flat(element).flattened((cases,)),
+        _FLAT_STARTS_KEPT,
+    )
 
 
 #: Batch sizes of :func:`_flat_start` kept per element.

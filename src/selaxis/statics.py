@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from . import _kernel
 from ._arrays import FORCE_LIMIT_N, as_float_array, as_forces, positive_integer, positive_number
 from ._errors import ConvergenceError, InputError
+from ._geometry_cache import kept
 from ._joint import JointProblem, JointSolution, diagnose, solve_energy, solve_fixed_point, tendon_columns
 from ._lazy import lazy_getattr
 from .contact import (
@@ -381,10 +382,7 @@ def _check_converged(converged: NDArray[np.bool_], strict: bool, method: str) ->
 
 def _candidates(element: Element) -> tuple[int, ...]:
     """The element's candidate counts as Python ints, kept with it (as its cached properties)."""
-    cached = element.__dict__.get("_candidate_counts")
-    if cached is None:
-        cached = element.__dict__["_candidate_counts"] = tuple(int(c) for c in element.n_candidates)
-    return cached  # type: ignore[no-any-return]
+    return kept(element, "_candidate_counts", None, lambda: tuple(int(c) for c in element.n_candidates))
 
 
 def _one_case(element: Element, axes: object, forces: object) -> tuple[list[int], list[float]] | None:

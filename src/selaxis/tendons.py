@@ -54,7 +54,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._arrays import EPS, as_float_array, cross3, frozen
 from ._errors import InputError
-from ._geometry_cache import geometry_cache
+from ._geometry_cache import geometry_cache, kept
 from .geometry import Element, as_axes
 from .kinematics import FrozenShape, _check_frozen, cases_shape
 
@@ -281,13 +281,14 @@ def _segment_vectors(element: Element) -> tuple[NDArray[np.float64], NDArray[np.
     """Fixation points relative to the joint centres: v on body i, w on body i-1, (N, m, 3)
     (read-only; made once per element and kept with it, as its cached tables are: every new
     frozen reference's span model takes them)."""
-    known = element.__dict__.get("_segment_vectors")
-    if known is None:
+
+    def make() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         pts = element.fixation_points  # (m, N + 1, 3)
         q = element.joint_points[:, None, :]  # (N, 1, 3)
         v, w = np.swapaxes(pts[:, 1:, :], 0, 1) - q, np.swapaxes(pts[:, :-1, :], 0, 1) - q
-        known = element.__dict__["_segment_vectors"] = (frozen(v), frozen(w))
-    return known  # type: ignore[no-any-return]
+        return frozen(v), frozen(w)
+
+    return kept(element, "_segment_vectors", None, make)
 
 
 @dataclass(frozen=True)
