@@ -64,15 +64,9 @@ def _cmdline(pid: int) -> str:
 
 @pytest.fixture(scope="module")
 def server():
-    """A server whose jobs start warm (test_stopping_the_server_leaves_no_process stops it), and
-    the resource tracker's process id from before it started (another test on this worker, a
-    Dask cluster's, may have started it: then it is not the server's to stop)."""
-    from multiprocessing import resource_tracker
-
-    tracker_before = resource_tracker._resource_tracker._pid
+    """A server whose jobs start warm (test_stopping_the_server_leaves_no_process stops it)."""
     srv = BackgroundServer(jobs="warm")
     srv.__enter__()
-    srv.tracker_before = tracker_before  # type: ignore[attr-defined]
     yield srv
     srv.__exit__(None, None, None)
 
@@ -95,6 +89,7 @@ def _main(spec: str | None, file: str | None) -> types.ModuleType:
 
 BY_PATH = _main(None, "/home/me/script.py")  # python script.py, a console script
 AS_MODULE = _main("pytest.__main__", "/venv/lib/pytest/__main__.py")  # python -m pytest
+A_MODULE = _main("myapp.serve", "/home/me/myapp/serve.py")  # python -m myapp.serve
 NO_FILE = _main(None, None)  # python -c, the interactive interpreter
 
 
@@ -104,6 +99,7 @@ NO_FILE = _main(None, None)  # python -c, the interactive interpreter
         ("auto", "linux", AS_MODULE, "warm"),
         ("auto", "linux", NO_FILE, "warm"),
         ("auto", "linux", BY_PATH, "process"),  # multiprocessing would run the script in every job
+        ("auto", "linux", A_MODULE, "process"),  # ... and a module run with -m, unless a __main__
         ("auto", "darwin", AS_MODULE, "process"),
         ("auto", "win32", NO_FILE, "process"),
         ("warm", "linux", BY_PATH, "warm"),  # asked for (the CLI's guarded console script)
@@ -214,8 +210,9 @@ def test_a_crash_is_an_internal_error_on_either_path(server, fresh):
         s = wait(job)
         assert s["state"] == "error" and s["error"] == "internal error: KeyError: 'bogus'", jobs.start_method
     job = start(server.app.state.jobs, *LONG)
-    while job.status()["done"] == 0:
+    while job.status()["done"] == 0 and job.status()["state"] == "running":
         time.sleep(0.02)
+    assert job.status()["state"] == "running"
     os.kill(job._child.pid, signal.SIGKILL)
     s = wait(job)
     assert s["state"] == "error" and s["error"] == "internal error: the job ended without an answer"
@@ -236,19 +233,47 @@ def test_a_warm_job_sees_the_environment_of_its_start(server, fresh, monkeypatch
 
 @linux
 def test_stopping_the_server_leaves_no_process(server):
+    """The job and the forkserver end with the server; the resource tracker multiprocessing
+    started beside the forkserver runs on (it ends with this process): stopping it would delete
+    what other code registered with it since."""
     jobs = server.app.state.jobs
     running = start(jobs, *LONG)
     forkserver = int(_stat(running._child.pid)[1])
-    from multiprocessing import resource_tracker
-
-    tracker = resource_tracker._resource_tracker._pid
-    assert tracker is not None and _alive(tracker) and _alive(forkserver)
-    ours = [running._child.pid, forkserver] + ([tracker] if tracker != server.tracker_before else [])
+    assert _alive(forkserver)
     server.__exit__(None, None, None)
     assert running.status()["state"] == "cancelled"
-    assert [pid for pid in ours if _alive(pid)] == []
-    if tracker == server.tracker_before:  # the tracker someone else started is left running
-        assert _alive(tracker)
+    assert [pid for pid in (running._child.pid, forkserver) if _alive(pid)] == []
+
+
+@linux
+def test_stopping_does_not_wait_for_a_process_forked_since(monkeypatch):
+    """A process forked from the server after its forkserver started (a user's fork Pool) holds
+    a copy of the forkserver's "alive" pipe: the server's stop kills the forkserver instead of
+    waiting for that process to end."""
+    srv = BackgroundServer(jobs="warm")
+    srv.__enter__()
+    try:
+        s = wait(start(srv.app.state.jobs, *PLAN))
+        assert s["state"] == "done"
+        child = os.fork()
+        if child == 0:  # pragma: no cover - the forked copy only sleeps
+            time.sleep(20)
+            os._exit(0)
+        t0 = time.monotonic()
+        srv.__exit__(None, None, None)
+        assert time.monotonic() - t0 < 5.0
+    finally:
+        if "child" in locals() and child:
+            os.kill(child, signal.SIGKILL)
+            os.waitpid(child, 0)
+
+
+def test_reruns_main_follows_multiprocessing():
+    from selaxis.explore._warm import reruns_main
+
+    assert reruns_main(BY_PATH) and reruns_main(A_MODULE)
+    assert not reruns_main(AS_MODULE) and not reruns_main(NO_FILE)
+    assert not reruns_main(_main("__main__", None))
 
 
 @pytest.mark.parametrize(("args", "expect"), [([], "warm"), (["--jobs", "process"], "process")])

@@ -25,6 +25,7 @@ only).
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import json
 import os
@@ -65,10 +66,11 @@ def choose_start(jobs: str, platform: str | None = None, main: Any = None) -> st
     ----------
     jobs : {"auto", "warm", "process"}
         "process": a fresh interpreter per job. "warm": forked from the warm forkserver where the
-        platform is Linux, else "process". "auto": as "warm", except "process" where ``main`` is
-        a file run by path (``__spec__`` None and a ``__file__``: ``python script.py``, a console
-        script), which multiprocessing would run again in every job; a module run with ``-m``, an
-        interactive session and ``python -c`` are not. The ``selaxis explore`` command passes
+        platform is Linux, else "process". "auto": as "warm", except "process" where
+        multiprocessing would run ``main`` again in every job (:func:`reruns_main`): a file run
+        by path (``python script.py``, a console script) or a module run with ``-m`` that is not
+        a package's ``__main__`` (``python -m pkg.mod``); ``python -m pkg`` (its ``__main__``),
+        an interactive session and ``python -c`` are not. The ``selaxis explore`` command passes
         "warm" (its console script runs nothing unless it is ``__main__``).
     platform : str, optional
         ``sys.platform`` (default: this one's).
@@ -85,11 +87,20 @@ def choose_start(jobs: str, platform: str | None = None, main: Any = None) -> st
     platform = sys.platform if platform is None else platform
     if jobs == "process" or not platform.startswith("linux"):
         return "process"
-    if jobs == "auto":
-        main = sys.modules["__main__"] if main is None else main
-        if getattr(main, "__spec__", None) is None and getattr(main, "__file__", None) is not None:
-            return "process"
+    if jobs == "auto" and reruns_main(sys.modules["__main__"] if main is None else main):
+        return "process"
     return "warm"
+
+
+def reruns_main(main: Any) -> bool:
+    """Whether multiprocessing runs the ``__main__`` module ``main`` again (as ``__mp_main__``)
+    in a child it starts: a module run with ``-m`` unless its name is ``__main__`` or ends in
+    ``.__main__``, and a file run by path (no spec, a ``__file__``), as
+    ``multiprocessing.spawn.prepare`` decides."""
+    name = getattr(getattr(main, "__spec__", None), "name", None)
+    if name is not None:
+        return not (name == "__main__" or name.endswith(".__main__"))
+    return getattr(main, "__file__", None) is not None
 
 
 def preload() -> None:
@@ -129,9 +140,11 @@ def _load_cached(fn: Any) -> int:
 
 def run_forked(conn: Any, request: tuple[str, Any, dict[str, Any]], environ: dict[str, str]) -> None:
     """A warm job (the target of its ``Process``): run ``request`` as
-    :func:`selaxis.explore._jobs.work` does, with the server's environment at the job's start,
-    the messages sent on ``conn``. An exception ends it with exit code 1 after a last message
-    naming it (the last line of its traceback, as the fresh process's standard error has it)."""
+    :func:`selaxis.explore._jobs.work` does, with ``os.environ`` the server's at the job's start
+    (what a library read once at import in the forkserver, Numba's settings among them, keeps
+    the forkserver's values), the messages sent on ``conn``. An exception ends it with exit
+    code 1 after a last message naming it (the last line of its traceback, as the fresh
+    process's standard error has it)."""
     from ._jobs import work
 
     os.environ.clear()
@@ -153,15 +166,15 @@ def _ready() -> None:
 
 class Forkserver:
     """The forkserver of this process (multiprocessing has one per process) for the servers that
-    start warm jobs: started in the background when the first opens, stopped (with the
-    resource tracker multiprocessing starts beside it) when the last closes, where it was not
-    running before."""
+    start warm jobs: started in the background when the first opens, stopped when the last
+    closes, where it was not running before (the resource tracker multiprocessing starts beside
+    it runs on, until this process ends)."""
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
         self._users = 0
         self._warming: threading.Thread | None = None
-        self._owned = self._owned_tracker = False
+        self._owned = False
 
     def context(self) -> Any:
         """The forkserver context, its preload set (where the forkserver starts on this call)."""
@@ -174,13 +187,10 @@ class Forkserver:
     def open(self) -> None:
         """One more server uses it: the first starts it, in the background (a job started
         meanwhile waits for the preload)."""
-        from multiprocessing import resource_tracker
-
         with self._lock:
             self._users += 1
             if self._users == 1:
                 self._owned = _server_pid() is None
-                self._owned_tracker = getattr(resource_tracker._resource_tracker, "_fd", 0) is None
                 self._warming = threading.Thread(target=self._warm, name="selaxis-forkserver", daemon=True)
                 self._warming.start()
 
@@ -193,27 +203,30 @@ class Forkserver:
             pass
 
     def close(self) -> None:
-        """A server stopped using it (after its jobs ended): the last stops it. A forkserver
-        still preloading is killed rather than waited for."""
-        from multiprocessing import forkserver, resource_tracker
+        """A server stopped using it (after its jobs ended): the last stops it, killed (idle or
+        still preloading) rather than waited for."""
+        from multiprocessing import forkserver
 
         with self._lock:
             self._users -= 1
             if self._users > 0:
                 return
             warming, self._warming = self._warming, None
-            if warming is not None and warming.is_alive() and self._owned:
-                pid = _server_pid()
-                if pid:
-                    os.kill(pid, signal.SIGTERM)
+            # Killed, not asked to end: it ends by itself when every copy of its "alive" pipe is
+            # closed, and a process forked from this one since it started (a user's fork Pool)
+            # holds a copy, for which _stop() would wait.
+            pid = _server_pid() if self._owned else None
+            if pid:
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGKILL)
             if warming is not None:
                 warming.join()
             stop = getattr(forkserver._forkserver, "_stop", None)
             if self._owned and stop is not None:
-                stop()
-            stop_tracker = getattr(resource_tracker._resource_tracker, "_stop", None)
-            if self._owned_tracker and stop_tracker is not None:
-                stop_tracker()
+                stop()  # (closes our end of the pipe and reaps the killed server)
+            # The resource tracker multiprocessing starts beside it is left running (it ends
+            # with this process): stopping it would delete what other code registered with it
+            # since, shared memory in use among them.
 
 
 def _server_pid() -> int | None:
