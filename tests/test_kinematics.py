@@ -166,5 +166,18 @@ def test_frozen_check_is_remembered_only_where_nothing_can_write_the_arrays(elem
         view.check(element)
     with pytest.raises(sx.InputError, match="rotation"):
         sx.forward_kinematics(element, (1, 0, 0), (0.0, 0.0, 0.0), frozen=view)
+    # Cases picked from such a view, after the caller wrote it (the review's case): a fresh,
+    # immutable copy of the new values, which inherits no mark from the view; and a melt state
+    # holding the view checks it when asked for its poses.
+    writable[0] = np.eye(3)
+    view.check(element)
+    writable[0] = 2.0 * np.eye(3)
+    with pytest.raises(sx.InputError, match="rotation"):
+        view.take(np.array([0, 1])).check(element)
+    writable[0] = np.eye(3)
+    held = sx.MeltState(element, frozen=view)
+    writable[0] = 2.0 * np.eye(3)
+    with pytest.raises(sx.InputError, match="rotation"):
+        _ = held.poses
     with pytest.raises(sx.InputError, match=r"\(\.\.\., 4, 3, 3\)"):
         shape.check(sx.Element.uniform(4))

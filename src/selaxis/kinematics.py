@@ -205,17 +205,22 @@ class FrozenShape:
         to the statics, the kinematics and the next state): the same answer, as its values cannot
         have changed."""
         n = element.n_segments
-        if self.__dict__.get("_checked_for") == n and _immutable(self.rotations) and _immutable(self.bend):
+        if self.__dict__.get("_checked_for") == n and self._immutable():
             return self
         check_frozen_arrays(self.rotations, self.bend, n)
-        object.__setattr__(self, "_checked_for", n)
+        if self._immutable():  # (a view of a caller's writable array may change: never marked)
+            object.__setattr__(self, "_checked_for", n)
         return self
+
+    def _immutable(self) -> bool:
+        return _immutable(self.rotations) and _immutable(self.bend)
 
     def _checked_like(self, source: FrozenShape) -> FrozenShape:
         """This shape (cases picked from ``source`` or broadcast from it), marked as checked for
-        the joints ``source`` was checked for, if it was."""
+        the joints ``source`` was checked for, if it was and its values cannot have changed since
+        (its arrays immutable: a view of a caller's writable array may have been written)."""
         known = source.__dict__.get("_checked_for")
-        if known is not None:
+        if known is not None and source._immutable():
             object.__setattr__(self, "_checked_for", known)
         return self
 

@@ -33,7 +33,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._arrays import as_float_array, boolean, positive_integer, positive_number, seed_value
 from ._errors import InputError, UnreachableError
-from ._geometry_cache import kept
 from .geometry import Element
 from .gravity import one_gravity
 from .kinematics import FrozenShape, TipPose, _chain
@@ -281,20 +280,9 @@ def _prefix(
 
 
 def _flat_start(element: Element, cases: int) -> FrozenShape:
-    """The flat reference broadcast to ``cases`` cases (read-only), made once per element and
-    batch size and kept with the element, as the flat reference is: every trial of a one-step
-    refinement starts its sequences from it (a few trial batch sizes per search)."""
-    return kept(
-        element,
-        "_flat_starts",
-        cases,
-        lambda: FrozenShape.flat(element).flattened((cases,)),
-        _FLAT_STARTS_KEPT,
-    )
-
-
-#: Batch sizes of :func:`_flat_start` kept per element.
-_FLAT_STARTS_KEPT = 8
+    """The flat reference broadcast to ``cases`` cases (read-only views of the one kept with the
+    element; not kept themselves: a pickled element, a Dask task's, would carry them in full)."""
+    return FrozenShape.flat(element).flattened((cases,))
 
 
 def _step(

@@ -29,7 +29,7 @@ from ._arrays import as_forces
 from ._errors import InputError
 from .geometry import Element, as_axes
 from .gravity import one_gravity
-from .kinematics import FrozenShape, Memory, Poses, _chain
+from .kinematics import FrozenShape, Memory, Poses, _chain, forward_kinematics
 from .statics import Equilibrium, Method, forward_statics
 from .tendons import ConvexModel, _check_convex
 
@@ -219,7 +219,8 @@ class MeltState:
         n = self.element.n_segments
         assert self.frozen is not None
         zeros = np.zeros(self.frozen.bend.shape)
-        return _poses(self.element, np.zeros(n, dtype=np.int64), zeros, self.frozen)
+        # (checked: a state made with a caller's FrozenShape holds what its arrays hold now)
+        return forward_kinematics(self.element, np.zeros(n, dtype=np.int64), zeros, frozen=self.frozen)
 
     @property
     def tip(self) -> NDArray[np.float64]:
