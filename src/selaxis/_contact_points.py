@@ -25,7 +25,7 @@ from .contact import (
     _norm,
 )
 from .geometry import Element
-from .kinematics import FrozenShape, _chain
+from .kinematics import FrozenShape, _poses
 
 #: Finite-difference step (rad) of the separations' derivatives.
 _FD = 1e-5
@@ -93,8 +93,7 @@ def _pair_bodies(
     """For pairs ``ki`` of cases ``ri`` (each (I,)): the body-table keys ``(b, k0, k1)`` of both
     bodies of each pair and their poses, (I, 4, 4) each."""
     n = element.n_segments
-    bodies, _ = _chain(element, ax, theta, fz, keep_bodies=True)
-    assert bodies is not None
+    bodies = _poses(element, ax, theta, fz).bodies
     k0, k1 = _body_keys(_geometric_axes(element, ax), n)
     pairs = _all_pairs(n + 1)
     a, b = pairs[ki, 0], pairs[ki, 1]

@@ -52,7 +52,7 @@ from .contact import (
 )
 from .geometry import Element
 from .gravity import GravityModel, _energy, coupled_state, take_cases
-from .kinematics import FrozenShape, _chain
+from .kinematics import FrozenShape, _poses
 
 #: Joints this close to a limit (rad) after the constrained minimisation rest on it.
 _SNAP = 1e-7
@@ -182,8 +182,7 @@ def constrained_equilibrium(
             # differences' base point): the second time is the first's answer.
             key = t.tobytes()
             if key != last[0]:
-                bodies, _ = _chain(element, ax[r][None], t[None], fz, keep_bodies=True)
-                assert bodies is not None
+                bodies = _poses(element, ax[r][None], t[None], fz).bodies
                 value = _separations(slabs, bodies)[0]
                 value.setflags(write=False)
                 last[0], last[1] = key, value
@@ -194,8 +193,7 @@ def constrained_equilibrium(
             # phi at several angles in one batched call (each row the bits of phi's own call)
             k = len(ts)
             fz_k = None if frozen is None else frozen.take(np.full(k, r))
-            bodies, _ = _chain(element, np.broadcast_to(ax[r], (k, n)), np.array(ts), fz_k, keep_bodies=True)
-            assert bodies is not None
+            bodies = _poses(element, np.broadcast_to(ax[r], (k, n)), np.array(ts), fz_k).bodies
             return _separations(slabs, bodies)
 
         start = _bisected_onset(theta0[r], many) * theta0[r]
@@ -855,14 +853,13 @@ def _restore(
     moving only the joints no limit holds (the minimum-norm correction). ``many``: phi at
     several angles at once (or None: ``phi`` one at a time)."""
     n = x.size
-    free = (upper - x > _SNAP) & (x - lower > _SNAP)
+    moved = np.flatnonzero((upper - x > _SNAP) & (x - lower > _SNAP))  # (the joints no limit holds)
     for _ in range(steps):
         p = phi(x)
         k = int(np.argmin(p))
-        if p[k] >= 0.0 or not free.any():
+        if p[k] >= 0.0 or not moved.size:
             break
         grad = np.zeros(n)
-        moved = np.flatnonzero(free)
         stepped = _phi_steps(x, moved, 1e-7, phi, many)
         for i, (up, down) in zip(moved, stepped, strict=True):
             grad[i] = (up[k] - down[k]) / 2e-7

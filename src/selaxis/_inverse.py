@@ -892,7 +892,10 @@ def _nearest_reachable(
     cand = grid.reshape(-1, m)  # (C, m)
     C = cand.shape[0]
     rep = lambda a: np.repeat(a[None], C, axis=0)  # noqa: E731 - local broadcast helper
-    fz_rep = None if fz is None else FrozenShape._of_checked(frozen(rep(fz.rotations)), frozen(rep(fz.bend)))
+    # (copies of a checked reference: they keep its mark, as take()'s do, and are not checked again)
+    fz_rep = None
+    if fz is not None:
+        fz_rep = FrozenShape._of_checked(frozen(rep(fz.rotations)), frozen(rep(fz.bend)))._checked_like(fz)
     eq = forward_statics(
         element,
         rep(ax),

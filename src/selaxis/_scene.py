@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from ._arrays import EPS
 from .geometry import Element
-from .kinematics import rotation_vector
+from .kinematics import rotation_matrix, rotation_vector
 from .outlines import (
     body_outlines,
     fold_line_segment,
@@ -40,7 +40,6 @@ def _relative_rotation(Ta: NDArray[np.float64], Tb: NDArray[np.float64]) -> NDAr
 
 def _hinge_transforms(
     Ta: NDArray[np.float64],
-    Tb: NDArray[np.float64],
     q: NDArray[np.float64],
     rv: NDArray[np.float64],
     steps: int = _ARC_STEPS,
@@ -51,8 +50,6 @@ def _hinge_transforms(
     through a fraction s of that rotation sweeps the hinge. ``rv`` is b's rotation vector relative
     to a (:func:`_relative_rotation`).
     """
-    from .kinematics import rotation_matrix
-
     angle = float(np.linalg.norm(rv))
     u = rv / angle if angle > 0 else np.array([0.0, -1.0, 0.0])
     s = np.linspace(0.0, 1.0, steps + 1)
@@ -84,7 +81,7 @@ class _Hinges:
         """The poses across joint i, shape (_ARC_STEPS + 1, 4, 4)."""
         if i not in self._sweeps:
             b = self._bodies
-            self._sweeps[i] = _hinge_transforms(b[i], b[i + 1], self._centres[i], rv=self.rotations[i])
+            self._sweeps[i] = _hinge_transforms(b[i], self._centres[i], rv=self.rotations[i])
         return self._sweeps[i]
 
 

@@ -34,7 +34,7 @@ from ._errors import InputError
 from ._geometry_cache import geometry_cache
 from ._lazy import lazy_getattr
 from .geometry import Element, as_axes
-from .kinematics import FrozenShape, _chain, _check_frozen, cases_shape
+from .kinematics import FrozenShape, _check_frozen, _poses, cases_shape
 
 if TYPE_CHECKING:
     from ._contact_jit import CheckTables
@@ -355,6 +355,7 @@ def _merged_pairs(
     checked = np.stack([sl.wide[3] for sl in slabs_g])[group]  # (M, P_all)
     ab = _all_pairs(element.n_segments + 1)
     rows = np.arange(m)
+    tol = touching_tol(element)
     if not exact:
         # Bounding spheres first (as :func:`_numpy_pairs`), over the checked pairs only.
         centre = np.stack([sl.centre for sl in slabs_g])[group]
@@ -363,13 +364,12 @@ def _merged_pairs(
         a_idx, b_idx = ab[:, 0], ab[:, 1]
         gap = np.linalg.norm(c[:, a_idx] - c[:, b_idx], axis=-1)
         gap = gap - radius[:, a_idx] - radius[:, b_idx]
-        near = (np.where(checked, gap, np.inf) <= touching_tol(element)).any(-1)
         out[...] = np.where(checked, gap, np.inf)
-        rows = np.flatnonzero(near)
+        rows = np.flatnonzero((out <= tol).any(-1))
         if not rows.size:
             return out
         bodies, tables, checked = bodies[rows], tuple(t[rows] for t in tables), checked[rows]
-    close = np.inf if exact else max(_CLOSE, touching_tol(element))
+    close = np.inf if exact else max(_CLOSE, tol)
     sep = _blocks(tables, ab, bodies, close, checked)
     out[rows] = np.where(checked, sep, np.inf)
     return out
@@ -611,8 +611,7 @@ def pair_separations(
         margin, close = (np.inf, np.inf) if exact else (tt, max(_CLOSE, tt))
         rot = None if fz_f is None else np.broadcast_to(fz_f.rotations, ax_f.shape + (3, 3))
         return _contact_jit.check(ax_f, th_f, rot, _check_tables(element), margin, close, np.inf, False)[0]
-    bodies, _ = _chain(element, ax_f, th_f, fz_f, keep_bodies=True)
-    assert bodies is not None
+    bodies = _poses(element, ax_f, th_f, fz_f).bodies
     return _numpy_pairs(element, ax_f, bodies, exact)
 
 

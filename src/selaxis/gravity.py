@@ -35,7 +35,7 @@ from ._arrays import EPS, cross3, frozen
 from ._errors import InputError
 from ._joint import LIMIT_TOL, JointDiagnosis, JointProblem, JointSolution, diagnose
 from .geometry import Element, as_axes
-from .kinematics import FrozenShape, _chain, _check_frozen
+from .kinematics import FrozenShape, _check_frozen, _poses
 from .tendons import ConvexModel
 
 __all__ = ["mass_properties", "gravity_energy", "as_gravity"]
@@ -199,8 +199,7 @@ class GravityModel:
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """The bodies' rotations (M, N + 1, 3, 3) and origins (M, N + 1, 3), their weighted
         centroids m_b c_b (M, N + 1, 3) and V_g (M,) at ``theta`` (M, N)."""
-        bodies, _ = _chain(self.element, self.axes, theta, self.frozen, keep_bodies=True)
-        assert bodies is not None
+        bodies = _poses(self.element, self.axes, theta, self.frozen).bodies
         R, t = bodies[..., :3, :3], bodies[..., :3, 3]
         c_world = (R @ self.centroid[..., None])[..., 0] + t  # (M, N + 1, 3)
         mc = self.mass[..., None] * c_world

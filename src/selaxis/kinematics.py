@@ -21,6 +21,7 @@ carried into the frozen reference, ``xi_j' = Ad(Phi_1 ... Phi_{j-1}) xi_j`` and
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -393,19 +394,11 @@ def _joint_rotations(
 _EYE3 = frozen(np.eye(3))
 
 
+@functools.lru_cache(maxsize=16)
 def _eye_cases(batch: tuple[int, ...]) -> NDArray[np.float64]:
     """The identity broadcast to ``batch`` (a read-only view), made once per batch shape: the
     start of every chain (``np.broadcast_to`` is some 6 us of a small batch's 60 us chain)."""
-    known = _EYE_CASES.get(batch)
-    if known is None:
-        if len(_EYE_CASES) >= 16:
-            _EYE_CASES.clear()
-        known = _EYE_CASES[batch] = np.broadcast_to(_EYE3, batch + (3, 3))
-    return known
-
-
-#: :func:`_eye_cases` by batch shape.
-_EYE_CASES: dict[tuple[int, ...], NDArray[np.float64]] = {}
+    return np.broadcast_to(_EYE3, batch + (3, 3))
 
 
 def cases_shape(*shapes: tuple[int, ...], frozen: FrozenShape | None = None) -> tuple[int, ...]:
@@ -453,6 +446,12 @@ def forward_kinematics(
     ax = as_axes(element, axes)
     th = as_float_array(theta, "theta", element.n_segments, "rad")
     fz = _check_frozen(element, frozen)
+    return _poses(element, ax, th, fz)
+
+
+def _poses(element: Element, ax: NDArray[np.int64], th: NDArray[np.float64], fz: FrozenShape | None) -> Poses:
+    """:func:`forward_kinematics` of arrays already checked (a caller's own axes, angles and
+    reference): the same poses, without checking them again."""
     bodies, tip = _chain(element, ax, th, fz, keep_bodies=True)
     assert bodies is not None
     return Poses(bodies, tip)

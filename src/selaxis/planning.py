@@ -35,7 +35,7 @@ from ._arrays import as_float_array, boolean, positive_integer, positive_number,
 from ._errors import InputError, UnreachableError
 from .geometry import Element
 from .gravity import one_gravity
-from .kinematics import FrozenShape, TipPose, _chain
+from .kinematics import FrozenShape, TipPose, _poses
 from .sequences import MeltState, _states, run_sequence
 from .statics import Equilibrium, reusing_references
 from .tendons import ConvexModel, _check_convex
@@ -210,8 +210,7 @@ class _Goal:
         if self.shape is not None:
             # (the search's own axes, equilibria and references: their kinematics without the
             # public function's checks of them again, the rotations' orthonormality the dearest)
-            bodies, _ = _chain(element, axes, theta, frozen, keep_bodies=True)
-            assert bodies is not None
+            bodies = _poses(element, axes, theta, frozen).bodies
             bodies = bodies[..., 1:, :, :]
             x = element.boundaries[1:]
             pts = bodies[..., :3, 0] * x[:, None] + bodies[..., :3, 3]
@@ -270,19 +269,13 @@ def _prefix(
     strip). Each case is solved alone, so it is the same state in any batch."""
     B = seqs.tendon.shape[0]
     if start is None:
-        start = _Prefix(0, _flat_start(element, B), np.ones(B, dtype=bool))
+        start = _Prefix(0, FrozenShape.flat(element).flattened((B,)), np.ones(B, dtype=bool))
     frozen, ok = start.frozen, start.ok.copy()
     for j in range(start.steps, steps):
         eq, usable = _step(element, goal, seqs, j, frozen)
         ok &= usable
         frozen = frozen.frozen_with(element, seqs.axes[:, j], eq.theta)
     return _Prefix(steps, frozen, ok)
-
-
-def _flat_start(element: Element, cases: int) -> FrozenShape:
-    """The flat reference broadcast to ``cases`` cases (read-only views of the one kept with the
-    element; not kept themselves: a pickled element, a Dask task's, would carry them in full)."""
-    return FrozenShape.flat(element).flattened((cases,))
 
 
 def _step(

@@ -29,7 +29,7 @@ from ._arrays import as_forces
 from ._errors import InputError
 from .geometry import Element, as_axes
 from .gravity import one_gravity
-from .kinematics import FrozenShape, Memory, Poses, _chain, forward_kinematics
+from .kinematics import FrozenShape, Memory, Poses, _poses, forward_kinematics
 from .statics import Equilibrium, Method, forward_statics
 from .tendons import ConvexModel, _check_convex
 
@@ -231,14 +231,6 @@ class MeltState:
     def tip_position(self) -> NDArray[np.float64]:
         """Tip position of the current shape, mm, shape (..., 3)."""
         return self.poses.tip_position
-
-
-def _poses(element: Element, ax: NDArray[np.int64], th: NDArray[np.float64], frozen: FrozenShape) -> Poses:
-    """:func:`~selaxis.kinematics.forward_kinematics` of a state's own checked arrays (its frozen
-    reference, an equilibrium's axes and angles): the same poses without checking them again."""
-    bodies, tip = _chain(element, ax, th, frozen, keep_bodies=True)
-    assert bodies is not None
-    return Poses(bodies, tip)
 
 
 def _freeze_arrays(result: object) -> None:
