@@ -3,22 +3,26 @@
 The task is the 1-variable design of ``examples/task.toml`` (the diagonal angle, four one-step
 targets) with a budget of 40 and no early stop at the tolerance, so every run scores the same
 designs. Run with ``python benchmarks/design.py [--workers 2]`` (the cluster needs the
-``cluster`` extra); prints one line per run.
+``cluster`` extra); prints one line per run, and the in-process run's CPU time against a baseline
+in the same process: the same search with each target's plan solving its own one-step sweep (the
+plans of a trial element share it, :func:`selaxis.planning.sharing_first_sweeps`).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import time
 
+from selaxis import Element, design
 from selaxis._distributed import cluster_client
 from selaxis.design import Task, design_element
 
 BUDGET = 40
 
 
-def run(task: Task, client, label: str) -> None:
+def run(task: Task, client, label: str) -> float:
     t, cpu = time.perf_counter(), time.process_time()
     res = design_element(task, budget=BUDGET, seed=0, client=client)
     wall, cpu = time.perf_counter() - t, time.process_time() - cpu
@@ -30,6 +34,7 @@ def run(task: Task, client, label: str) -> None:
         f"  best angle {angle:.3f} deg, errors {res.best.errors_mm.max():.3f} mm max"
         + ("" if client else f"; CPU {cpu:.1f} s")  # a machine shared with other jobs: its own share
     )
+    return cpu
 
 
 def main() -> None:
@@ -38,7 +43,15 @@ def main() -> None:
     args = parser.parse_args()
     # a tiny force weight turns off the early stop, so every run scores BUDGET designs
     task = dataclasses.replace(Task.from_toml("examples/task.toml"), force_weight=1e-9)
-    run(task, None, "in-process")
+    design._plans(task, Element.default())  # warm: the compiled kernels loaded before either run
+    shared = run(task, None, "in-process")
+    sharing = design.sharing_first_sweeps
+    design.sharing_first_sweeps = contextlib.nullcontext  # the baseline: every plan its own sweep
+    try:
+        alone = run(task, None, "in-process, sweeps not shared")
+    finally:
+        design.sharing_first_sweeps = sharing
+    print(f"plans sharing their first sweep: {alone / shared:.2f}x less CPU than each solving its own")
     if args.workers:
         with cluster_client(workers=args.workers) as client:
             run(task, client, f"LocalCluster, {args.workers} workers")

@@ -242,3 +242,47 @@ def test_reused_references_give_the_same_bits(el):
     for a, b in zip(outside, inside, strict=True):
         for name in (f.name for f in dataclasses.fields(a)):
             np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+def _same_plan(a: Plan, b: Plan) -> None:
+    """Two plans alike in every field, arrays bit for bit."""
+    for f in dataclasses.fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if f.name == "steps":
+            assert len(x) == len(y)
+            for s, t in zip(x, y, strict=True):
+                np.testing.assert_array_equal(s.axes, t.axes)
+                np.testing.assert_array_equal(s.forces, t.forces)
+        elif isinstance(x, np.ndarray):
+            np.testing.assert_array_equal(x, y, err_msg=f.name)
+        else:
+            assert x == y or np.isnan([x, y]).all(), f.name  # (NaN: no robust ranking)
+
+
+def test_plans_sharing_their_first_sweep_are_the_plans_each_makes_alone(el, monkeypatch):
+    """Inside planning.sharing_first_sweeps (a design's trial element, every target of its task),
+    the one-step sweep from the flat strip is solved once per element and statics options, and
+    every plan is the one it makes alone, field for field; the shared arrays are read-only."""
+    from selaxis import planning
+
+    targets = [(27.831, 16.616, 43.163), (18.369, 10.282, -23.857), (200.0, 0.0, 0.0)]
+    other = Element.uniform(2)
+
+    def plans():
+        two = plan(other, (200.0, 0.0, 0.0), steps=2, **QUICK)  # the beam's sweep: its own
+        return [plan(el, t) for t in targets] + [plan(el, targets[0], convex="chord"), two]
+
+    alone = plans()
+    sweeps = []
+    solve = planning.solve_paths
+    monkeypatch.setattr(planning, "solve_paths", lambda *a, **k: (sweeps.append(a[0]), solve(*a, **k))[1])
+    with planning.sharing_first_sweeps():
+        shared = plans()
+        kept = planning._FIRST_SWEEPS.get()
+        assert kept is not None and len(kept) == 2 + 1  # el under two span models, and the other
+        assert all(not p.theta.flags.writeable and not p.tip.flags.writeable for _, p in kept.values())
+    assert planning._FIRST_SWEEPS.get() is None
+    # the other element's first sweep and its beam's; el's first sweep per model (alone: per plan)
+    assert [e is el for e in sweeps] == [False, False, True, True]
+    for a, b in zip(alone, shared, strict=True):
+        _same_plan(a, b)

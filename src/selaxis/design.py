@@ -44,7 +44,7 @@ from ._errors import ElementFileError, InputError
 from .geometry import TRANSVERSE_DEG, Element, FoldLine, Tendon
 from .gravity import one_gravity
 from .io import _check_keys, read_toml
-from .planning import Plan, plan
+from .planning import Plan, plan, sharing_first_sweeps
 from .tendons import _check_convex
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -431,10 +431,10 @@ class Evaluation:
 
 
 def _plans(task: Task, element: Element) -> list[Plan]:
-    """Plan every target of the task on ``element`` (the planner inside the search)."""
-    out = []
-    for t in task.targets:
-        out.append(
+    """Plan every target of the task on ``element`` (the planner inside the search); the plans
+    share their one-step sweep, which does not depend on the target."""
+    with sharing_first_sweeps():
+        return [
             plan(
                 element,
                 t.position,
@@ -448,8 +448,8 @@ def _plans(task: Task, element: Element) -> list[Plan]:
                 gravity=task.gravity,
                 self_contact=task.self_contact,
             )
-        )
-    return out
+            for t in task.targets
+        ]
 
 
 def _score(task: Task, element: Element, plans: list[Plan]) -> tuple[float, NDArray, float, int | None]:

@@ -24,7 +24,9 @@ never part of a plan.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -39,7 +41,7 @@ from .kinematics import FrozenShape, TipPose, _poses
 from .sequences import MeltState, _states, run_sequence
 from .statics import Equilibrium, reusing_references
 from .tendons import ConvexModel, _check_convex
-from .workspace import melt_options, solve_paths, sweep_statics
+from .workspace import _Paths, melt_options, solve_paths, sweep_statics
 
 __all__ = ["Plan", "PlanStep", "plan"]
 
@@ -393,22 +395,44 @@ class _Pool:
         return _Sequences(self.axes[index], self.tendon[index], self.force[index])
 
 
-def _sweep(
+#: The one-step sweeps kept inside :func:`sharing_first_sweeps` (None outside it).
+_FIRST_SWEEPS: ContextVar[dict[tuple[Any, ...], tuple[Element, _Paths]] | None] = ContextVar(
+    "selaxis_first_sweeps", default=None
+)
+
+
+@contextmanager
+def sharing_first_sweeps() -> Iterator[None]:
+    """Inside it, plans on one element share their one-step sweep: every option at every coarse
+    level from the flat strip, which depends on the element, the levels and the statics options
+    but not on the target (a design scores every target of its task on each trial element). The
+    sweep is solved for the first plan and its read-only arrays are handed to the others: the
+    same plans, bit for bit, as each solving its own."""
+    token = _FIRST_SWEEPS.set({})
+    try:
+        yield
+    finally:
+        _FIRST_SWEEPS.reset(token)
+
+
+def _solve_sweep(
     element: Element,
     goal: _Goal,
     opt_axes: NDArray[np.int64],
     opt_tendon: NDArray[np.int64],
     levels: NDArray[np.float64],
-    prefix: _Pool | None,
-    parents: FrozenShape,
-    client: Any = None,
-) -> _Pool:
-    """Every option at every level from every parent state: a pool ordered (parent, option, level).
-
-    ``prefix`` holds the earlier steps of each parent (None for the first step).
-    """
-    Q, L, S = len(opt_axes), len(levels), parents.batch_shape[0]
-    fz = parents.take(np.repeat(np.arange(S), Q))
+    fz: FrozenShape,
+    client: Any,
+    shared: bool = False,
+) -> _Paths:
+    """Every option at every level from every parent state, ordered (parent, option, level):
+    ``fz`` (S * Q,) holds each parent once per option. ``shared``: the one-step sweep from the
+    flat strip, kept inside :func:`sharing_first_sweeps` (read-only) and taken from there."""
+    kept = _FIRST_SWEEPS.get() if shared else None
+    key = (id(element), levels.tobytes(), tuple(sorted(goal.statics.items())))
+    if kept is not None and key in kept:
+        return kept[key][1]
+    S = fz.batch_shape[0] // len(opt_axes)
     paths = solve_paths(
         element,
         np.tile(opt_axes, (S, 1)),
@@ -418,6 +442,33 @@ def _sweep(
         client=client,
         **goal.statics,
     )
+    if kept is not None:
+        for a in (paths.tip, paths.theta, paths.valid, paths.contact):
+            a.flags.writeable = False
+        kept[key] = (element, paths)  # (the element kept alive: its id stays its own)
+    return paths
+
+
+def _sweep(
+    element: Element,
+    goal: _Goal,
+    opt_axes: NDArray[np.int64],
+    opt_tendon: NDArray[np.int64],
+    levels: NDArray[np.float64],
+    prefix: _Pool | None,
+    parents: FrozenShape,
+    client: Any = None,
+    paths: _Paths | None = None,
+) -> _Pool:
+    """Every option at every level from every parent state: a pool ordered (parent, option, level).
+
+    ``prefix`` holds the earlier steps of each parent (None for the first step); ``paths`` their
+    equilibria where they are solved already (:func:`_solve_sweep`).
+    """
+    Q, L, S = len(opt_axes), len(levels), parents.batch_shape[0]
+    fz = parents.take(np.repeat(np.arange(S), Q))
+    if paths is None:
+        paths = _solve_sweep(element, goal, opt_axes, opt_tendon, levels, fz, client)
     ax_b = np.broadcast_to(np.tile(opt_axes, (S, 1))[:, None], (S * Q, L, element.n_segments))
     fz_b = FrozenShape._of_checked(fz.rotations[:, None], fz.bend[:, None])
     cost = np.where(paths.valid, goal.cost(goal.errors(element, ax_b, paths.theta, fz_b, paths.tip)), np.inf)
@@ -787,7 +838,9 @@ def plan(
     # ---- one step: every option over the coarse grid, each option's best level refined
     grid = force_max * np.arange(n_coarse + 1) / n_coarse
     flat = FrozenShape.flat(element).flattened((1,))
-    pool = _sweep(element, goal, opt_axes, opt_tendon, grid, None, flat, client)
+    fz = flat.take(np.zeros(Q, dtype=np.intp))
+    first = _solve_sweep(element, goal, opt_axes, opt_tendon, grid, fz, client, shared=True)
+    pool = _sweep(element, goal, opt_axes, opt_tendon, grid, None, flat, client, first)
     evaluated = pool.cost.size
     cost = pool.cost.reshape(Q, -1)
     # the robust ranking compares the nearest usable plans too: every option is refined for it
