@@ -4,20 +4,21 @@ The task is the 1-variable design of ``examples/task.toml`` (the diagonal angle,
 targets) with a budget of 40 and no early stop at the tolerance, so every run scores the same
 designs. Run with ``python benchmarks/design.py [--workers 2]`` (the cluster needs the
 ``cluster`` extra); prints one line per run, and the in-process run's CPU time against a baseline
-in the same process: the same search with each target's plan solving its own one-step sweep (the
-plans of a trial element share it, :func:`selaxis.planning.sharing_first_sweeps`).
+in the same process: the same search with each target planned alone, by
+:func:`selaxis.planning.plan` (the search plans a trial element's targets together, which does the
+work that does not depend on the target once: the same plans).
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
 import time
 
 from selaxis import Element, design
 from selaxis._distributed import cluster_client
 from selaxis.design import Task, design_element
+from selaxis.planning import Plan, plan
 
 BUDGET = 40
 
@@ -28,13 +29,25 @@ def run(task: Task, client, label: str) -> float:
     wall, cpu = time.perf_counter() - t, time.process_time() - cpu
     angle = res.best.variables["diagonal_angle_deg"]
     print(
-        f"{label:28s} {res.n_evaluations:4d} designs  {wall:6.1f} s  "
+        f"{label:32s} {res.n_evaluations:4d} designs  {wall:6.1f} s  "
         f"{res.n_evaluations / wall:6.2f} designs/s "
         f"({res.n_evaluations * len(task.targets) / wall:6.2f} plans/s)"
         f"  best angle {angle:.3f} deg, errors {res.best.errors_mm.max():.3f} mm max"
         + ("" if client else f"; CPU {cpu:.1f} s")  # a machine shared with other jobs: its own share
     )
     return cpu
+
+
+def _one_by_one(task: Task, element: Element) -> list[Plan]:
+    """The plans of ``design._plans``, each target planned alone."""
+    kw = dict(
+        steps=task.steps, tol=task.tolerance_mm, angle_tol=task.angle_tolerance, force_max=task.force_max,
+        convex=task.convex, gravity=task.gravity, self_contact=task.self_contact,
+    )  # fmt: skip
+    return [
+        plan(element, t.position, target_rotation=t.rotation, target_shape=t.shape, **kw)
+        for t in task.targets
+    ]
 
 
 def main() -> None:
@@ -45,13 +58,13 @@ def main() -> None:
     task = dataclasses.replace(Task.from_toml("examples/task.toml"), force_weight=1e-9)
     design._plans(task, Element.default())  # warm: the compiled kernels loaded before either run
     shared = run(task, None, "in-process")
-    sharing = design.sharing_first_sweeps
-    design.sharing_first_sweeps = contextlib.nullcontext  # the baseline: every plan its own sweep
+    together = design._plans
+    design._plans = _one_by_one  # the baseline
     try:
-        alone = run(task, None, "in-process, sweeps not shared")
+        alone = run(task, None, "in-process, targets one by one")
     finally:
-        design.sharing_first_sweeps = sharing
-    print(f"plans sharing their first sweep: {alone / shared:.2f}x less CPU than each solving its own")
+        design._plans = together
+    print(f"a trial element's targets planned together: {alone / shared:.2f}x less CPU than one by one")
     if args.workers:
         with cluster_client(workers=args.workers) as client:
             run(task, client, f"LocalCluster, {args.workers} workers")

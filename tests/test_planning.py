@@ -259,30 +259,47 @@ def _same_plan(a: Plan, b: Plan) -> None:
             assert x == y or np.isnan([x, y]).all(), f.name  # (NaN: no robust ranking)
 
 
-def test_plans_sharing_their_first_sweep_are_the_plans_each_makes_alone(el, monkeypatch):
-    """Inside planning.sharing_first_sweeps (a design's trial element, every target of its task),
-    the one-step sweep from the flat strip is solved once per element and statics options, and
-    every plan is the one it makes alone, field for field; the shared arrays are read-only."""
+def test_the_targets_of_one_element_planned_together_are_the_plans_made_alone(monkeypatch):
+    """planning._plan_each (a design's trial element, every target of its task): the one-step
+    sweep from the flat strip is solved once for every target, the one-step refinements of alike
+    targets run as one batch, and every plan is the one plan() makes of its target alone, field
+    for field, arrays bit for bit: positions, orientations, targets of either kind together (each
+    refined alone), second steps' beams, another span model, the NumPy backend. (A two-segment
+    element: the same code as three, a tenth of the options.)"""
+    import inspect
+
+    from scipy.spatial.transform import Rotation
+
     from selaxis import planning
 
-    targets = [(27.831, 16.616, 43.163), (18.369, 10.282, -23.857), (200.0, 0.0, 0.0)]
-    other = Element.uniform(2)
-
-    def plans():
-        two = plan(other, (200.0, 0.0, 0.0), steps=2, **QUICK)  # the beam's sweep: its own
-        return [plan(el, t) for t in targets] + [plan(el, targets[0], convex="chord"), two]
-
-    alone = plans()
-    sweeps = []
-    solve = planning.solve_paths
-    monkeypatch.setattr(planning, "solve_paths", lambda *a, **k: (sweeps.append(a[0]), solve(*a, **k))[1])
-    with planning.sharing_first_sweeps():
-        shared = plans()
-        kept = planning._FIRST_SWEEPS.get()
-        assert kept is not None and len(kept) == 2 + 1  # el under two span models, and the other
-        assert all(not p.theta.flags.writeable and not p.tip.flags.writeable for _, p in kept.values())
-    assert planning._FIRST_SWEEPS.get() is None
-    # the other element's first sweep and its beam's; el's first sweep per model (alone: per plan)
-    assert [e is el for e in sweeps] == [False, False, True, True]
-    for a, b in zip(alone, shared, strict=True):
-        _same_plan(a, b)
+    el = Element.uniform(2)
+    rot = Rotation.from_euler("xyz", [10.0, -20.0, 5.0], degrees=True).as_matrix()
+    a, b, c, far = (20.0, 0.0, 15.0), (25.0, 5.0, -8.0), (24.0, -6.0, 10.0), (200.0, 0.0, 0.0)
+    cases = [  # targets (position, rotation), plan's settings, sweeps and refinements together
+        ([(a, None), (b, None), (far, None)], {}, 1, 1),
+        ([(c, rot), (b, rot)], {"convex": "chord"}, 1, 1),
+        # neither reached in one step: a beam and its refinement each; one-step refinements apart
+        ([(c, rot), (far, None)], {"steps": 2, "budget": 5_000, "n_refine": 4}, 1 + 2, 2 + 2),
+    ]
+    calls: dict[str, list[int]] = {"solve_paths": [], "_refine": []}
+    for name, log in calls.items():
+        real = getattr(planning, name)
+        monkeypatch.setattr(
+            planning, name, lambda *a, _r=real, _log=log, **k: (_log.append(1), _r(*a, **k))[1]
+        )
+    for backend, some in (("auto", cases), ("numpy", cases[:2])):
+        monkeypatch.setenv("SELAXIS_BACKEND", backend)
+        for targets, kw, sweeps, refines in some:
+            alone = [plan(el, t, target_rotation=r, **kw) for t, r in targets]
+            for log in calls.values():
+                log.clear()
+            together = planning._plan_each(el, [(t, r, None) for t, r in targets], **kw)
+            assert (len(calls["solve_paths"]), len(calls["_refine"])) == (sweeps, refines)
+            for x, y in zip(alone, together, strict=True):
+                _same_plan(x, y)
+    # the same settings and defaults as plan()
+    mine = inspect.signature(planning._plan_each).parameters
+    theirs = inspect.signature(plan).parameters
+    settings = [k for k in theirs if k not in ("element", "target", "target_rotation", "target_shape")]
+    assert [k for k in mine if k not in ("element", "targets")] == settings
+    assert all(mine[k].default == theirs[k].default for k in settings)

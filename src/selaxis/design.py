@@ -44,7 +44,7 @@ from ._errors import ElementFileError, InputError
 from .geometry import TRANSVERSE_DEG, Element, FoldLine, Tendon
 from .gravity import one_gravity
 from .io import _check_keys, read_toml
-from .planning import Plan, plan, sharing_first_sweeps
+from .planning import Plan, _plan_each
 from .tendons import _check_convex
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -431,25 +431,20 @@ class Evaluation:
 
 
 def _plans(task: Task, element: Element) -> list[Plan]:
-    """Plan every target of the task on ``element`` (the planner inside the search); the plans
-    share their one-step sweep, which does not depend on the target."""
-    with sharing_first_sweeps():
-        return [
-            plan(
-                element,
-                t.position,
-                steps=task.steps,
-                target_rotation=t.rotation,
-                target_shape=t.shape,
-                tol=task.tolerance_mm,
-                angle_tol=task.angle_tolerance,
-                force_max=task.force_max,
-                convex=task.convex,  # type: ignore[arg-type]
-                gravity=task.gravity,
-                self_contact=task.self_contact,
-            )
-            for t in task.targets
-        ]
+    """Plan every target of the task on ``element`` (the planner inside the search): each the plan
+    :func:`~selaxis.planning.plan` makes of it, the work that does not depend on the target done
+    once (``planning._plan_each``)."""
+    return _plan_each(
+        element,
+        [(t.position, t.rotation, t.shape) for t in task.targets],
+        steps=task.steps,
+        tol=task.tolerance_mm,
+        angle_tol=task.angle_tolerance,
+        force_max=task.force_max,
+        convex=task.convex,  # type: ignore[arg-type]
+        gravity=task.gravity,
+        self_contact=task.self_contact,
+    )
 
 
 def _score(task: Task, element: Element, plans: list[Plan]) -> tuple[float, NDArray, float, int | None]:

@@ -24,9 +24,7 @@ never part of a plan.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
-from contextvars import ContextVar
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -223,6 +221,18 @@ class _Goal:
         """The search's objective (:func:`_cost`), mm."""
         return _cost(e, self.weight)
 
+    def take(self, index: NDArray[np.intp]) -> _Goal:
+        """The rows ``index`` of a goal of one target per candidate (:func:`_stacked`); a goal of
+        one target serves every candidate as it is."""
+        if self.position.ndim == 1:
+            return self
+        return replace(
+            self,
+            position=self.position[index],
+            rotation=None if self.rotation is None else self.rotation[index],
+            shape=None if self.shape is None else self.shape[index],
+        )
+
     def within(self, e: _Errors) -> NDArray[np.bool_]:
         """Every requested error within its tolerance."""
         ok = e.position <= self.tol
@@ -338,6 +348,7 @@ def _refine(
     twice = _Sequences(np.concatenate([axes, axes]), np.concatenate([tendon, tendon]), force)
     B = len(tendon)
     both = np.tile(np.arange(B), 2)
+    goal_twice = goal.take(both)
     width = hi - lo
     for r in range(rounds):
         before = None
@@ -352,7 +363,7 @@ def _refine(
                 c, d = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
                 trial = np.concatenate([force, force])
                 trial[:, j] = np.concatenate([c, d])
-                cost = _sequence_cost(element, goal, replace(twice, force=trial), before_twice)
+                cost = _sequence_cost(element, goal_twice, replace(twice, force=trial), before_twice)
                 fc, fd = cost[:B], cost[B:]  # (np.split's halves, without its cost)
                 left = fc < fd
                 b, a = np.where(left, d, b), np.where(left, a, c)
@@ -395,26 +406,6 @@ class _Pool:
         return _Sequences(self.axes[index], self.tendon[index], self.force[index])
 
 
-#: The one-step sweeps kept inside :func:`sharing_first_sweeps` (None outside it).
-_FIRST_SWEEPS: ContextVar[dict[tuple[Any, ...], tuple[Element, _Paths]] | None] = ContextVar(
-    "selaxis_first_sweeps", default=None
-)
-
-
-@contextmanager
-def sharing_first_sweeps() -> Iterator[None]:
-    """Inside it, plans on one element share their one-step sweep: every option at every coarse
-    level from the flat strip, which depends on the element, the levels and the statics options
-    but not on the target (a design scores every target of its task on each trial element). The
-    sweep is solved for the first plan and its read-only arrays are handed to the others: the
-    same plans, bit for bit, as each solving its own."""
-    token = _FIRST_SWEEPS.set({})
-    try:
-        yield
-    finally:
-        _FIRST_SWEEPS.reset(token)
-
-
 def _solve_sweep(
     element: Element,
     goal: _Goal,
@@ -423,17 +414,12 @@ def _solve_sweep(
     levels: NDArray[np.float64],
     fz: FrozenShape,
     client: Any,
-    shared: bool = False,
 ) -> _Paths:
     """Every option at every level from every parent state, ordered (parent, option, level):
-    ``fz`` (S * Q,) holds each parent once per option. ``shared``: the one-step sweep from the
-    flat strip, kept inside :func:`sharing_first_sweeps` (read-only) and taken from there."""
-    kept = _FIRST_SWEEPS.get() if shared else None
-    key = (id(element), levels.tobytes(), tuple(sorted(goal.statics.items())))
-    if kept is not None and key in kept:
-        return kept[key][1]
+    ``fz`` (S * Q,) holds each parent once per option. Only the goal's statics options count:
+    the equilibria do not depend on the target."""
     S = fz.batch_shape[0] // len(opt_axes)
-    paths = solve_paths(
+    return solve_paths(
         element,
         np.tile(opt_axes, (S, 1)),
         np.tile(opt_tendon, S),
@@ -442,11 +428,6 @@ def _solve_sweep(
         client=client,
         **goal.statics,
     )
-    if kept is not None:
-        for a in (paths.tip, paths.theta, paths.valid, paths.contact):
-            a.flags.writeable = False
-        kept[key] = (element, paths)  # (the element kept alive: its id stays its own)
-    return paths
 
 
 def _sweep(
@@ -486,6 +467,26 @@ def _sweep(
         parents=parents,
         parent=ib,
         cost=cost.reshape(-1),
+    )
+
+
+def _stacked(goals: Sequence[_Goal], counts: Sequence[int]) -> _Goal | None:
+    """One goal whose target rows follow a batch of candidates, ``counts[g]`` of them for goal g
+    in turn (every error is row by row: each candidate's the same bits as under its own goal);
+    None where the goals are not alike (one with an orientation or a shape, another without)."""
+    kinds = {(g.rotation is None, g.shape is None, g.weight, g.tol, g.angle_tol) for g in goals}
+    if len(kinds) != 1:
+        return None
+
+    def rows(values: list[NDArray[np.float64]]) -> NDArray[np.float64]:
+        return np.repeat(np.stack(values), counts, axis=0)
+
+    g0 = goals[0]
+    return replace(
+        g0,
+        position=rows([g.position for g in goals]),
+        rotation=None if g0.rotation is None else rows([g.rotation for g in goals if g.rotation is not None]),
+        shape=None if g0.shape is None else rows([g.shape for g in goals if g.shape is not None]),
     )
 
 
@@ -801,6 +802,66 @@ def plan(
     >>> p.reachable, p.steps[0].axes.tolist(), p.steps[0].forces.round(2).tolist()
     (True, [1, 0, 3], [4.0, 0.0])
     """
+    return _plan_each(
+        element,
+        [(target, target_rotation, target_shape)],
+        steps=steps,
+        tol=tol,
+        angle_tol=angle_tol,
+        orientation_weight=orientation_weight,
+        force_max=force_max,
+        n_coarse=n_coarse,
+        n_branch=n_branch,
+        budget=budget,
+        n_refine=n_refine,
+        seed=seed,
+        strict=strict,
+        robust=robust,
+        samples=samples,
+        n_robust=n_robust,
+        client=client,
+        convex=convex,
+        gravity=gravity,
+        self_contact=self_contact,
+        progress=progress,
+    )[0]
+
+
+#: A target of :func:`_plan_each`: the tip position, rotation and shape :func:`plan` takes.
+_Target = tuple[ArrayLike | None, ArrayLike | None, ArrayLike | None]
+
+
+def _plan_each(
+    element: Element,
+    targets: Sequence[_Target],
+    *,
+    steps: int = 1,
+    tol: float = 0.5,
+    angle_tol: float = np.radians(2.0),
+    orientation_weight: float = ORIENTATION_WEIGHT,
+    force_max: float = 20.0,
+    n_coarse: int = 24,
+    n_branch: int = 4,
+    budget: int = 200_000,
+    n_refine: int = 32,
+    seed: int = 0,
+    strict: bool = False,
+    robust: bool = False,
+    samples: int = 200,
+    n_robust: int = 16,
+    client: Any = None,
+    convex: ConvexModel = "wrap",
+    gravity: ArrayLike | None = None,
+    self_contact: bool = True,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[Plan]:
+    """:func:`plan` of each target (position, rotation, shape) on one element with the same
+    settings (a design scores every target of its task on each trial element): the plans
+    :func:`plan` makes of them one by one, bit for bit, with the work that does not depend on the
+    target done once. The one-step sweep from the flat strip is solved once, and the one-step
+    force refinements of every target run as one batch (where the targets are alike: all
+    positions, or all with an orientation or a shape). The settings and their defaults are
+    :func:`plan`'s; ``progress``: for one target only."""
     if not isinstance(element, Element):
         raise InputError(f"element must be an Element, got {type(element).__name__}")
     n_steps = positive_integer("steps", steps, "")
@@ -816,12 +877,13 @@ def plan(
     samples = positive_integer("samples", samples, "")
     if progress is not None and not callable(progress):
         raise InputError(f"progress must be a callable progress(done, total), got {progress!r}")
-    goal = _goal(element, target, target_rotation, target_shape, weight, tol, angle_tol, {})
+    assert progress is None or len(targets) == 1  # (the stages of one search)
+    goals = [_goal(element, t, r, sh, weight, tol, angle_tol, {}) for t, r, sh in targets]
     _check_convex(convex)
     self_contact = boolean("self_contact", self_contact)
     statics = {"convex": convex, "gravity": one_gravity(gravity), "self_contact": self_contact}
-    goal = replace(goal, statics=statics)
-    rng = np.random.default_rng(seed_value("seed", seed))
+    goals = [replace(goal, statics=statics) for goal in goals]
+    seed = seed_value("seed", seed)
     opt_axes, opt_tendon = melt_options(element)
     Q = len(opt_axes)
     reported = -1
@@ -838,69 +900,110 @@ def plan(
     # ---- one step: every option over the coarse grid, each option's best level refined
     grid = force_max * np.arange(n_coarse + 1) / n_coarse
     flat = FrozenShape.flat(element).flattened((1,))
-    fz = flat.take(np.zeros(Q, dtype=np.intp))
-    first = _solve_sweep(element, goal, opt_axes, opt_tendon, grid, fz, client, shared=True)
-    pool = _sweep(element, goal, opt_axes, opt_tendon, grid, None, flat, client, first)
-    evaluated = pool.cost.size
-    cost = pool.cost.reshape(Q, -1)
-    # the robust ranking compares the nearest usable plans too: every option is refined for it
-    q = np.flatnonzero(
-        np.ones(Q, bool) if robust else _worth_refining(goal, pool.tip.reshape(Q, -1, 3), cost)
+    first = _solve_sweep(
+        element, goals[0], opt_axes, opt_tendon, grid, flat.take(np.zeros(Q, np.intp)), client
     )
-    i = np.argmin(cost[q], axis=1)
-    lo, hi = grid[np.maximum(i - 1, 0)], grid[np.minimum(i + 1, n_coarse)]
-    one = _Sequences(opt_axes[q, None], opt_tendon[q, None], grid[i][:, None])
-    ranked = _ranked(element, goal, [], _refine(element, goal, one, lo[:, None], hi[:, None], force_max, 1))
-    evaluated += (2 * _GOLDEN_ITERATIONS + 2) * len(q)
-    best = ranked[0].choice
+    pools = [_sweep(element, goal, opt_axes, opt_tendon, grid, None, flat, client, first) for goal in goals]
+    rankings = _one_step(element, goals, pools, opt_axes, opt_tendon, grid, force_max, robust)
     report(1)
 
-    # ---- more steps, only while the target is not reached; the beam's first pool is the one-step
-    # sweep at the n_branch levels nearest force_max * (1 .. n_branch) / n_branch
-    levels = force_max * np.arange(1, n_branch + 1) / n_branch
-    on_grid = np.isin(np.arange(len(grid)), np.searchsorted(grid, levels - 1e-9 * force_max))
-    pool = pool.take(np.flatnonzero(np.tile(on_grid, Q)))
-    spacing = force_max / n_branch
-    for k in range(2, n_steps + 1):
-        if best.reaches:
-            break
-        b = _beam(pool, budget // (Q * n_branch), rng)
-        parents = pool.parents.take(pool.parent[b]).frozen_with(element, pool.axes[b, -1], pool.theta[b])
-        pool = _sweep(element, goal, opt_axes, opt_tendon, levels, pool.take(b), parents, client)
-        evaluated += pool.cost.size
-        top = np.argsort(pool.cost, kind="stable")[:n_refine]
-        start = pool.force[top]
-        refined = _refine(
-            element,
-            goal,
-            pool.sequences(top),
-            np.clip(start - spacing, 0.0, force_max),
-            np.clip(start + spacing, 0.0, force_max),
-            force_max,
-            3,
-        )
-        evaluated += 3 * start.shape[1] * (2 * _GOLDEN_ITERATIONS + 1) * len(top)
-        ranked = _ranked(element, goal, ranked, refined)
+    plans = []
+    for goal, pool, (ranked, n_refined) in zip(goals, pools, rankings, strict=True):
+        # (each refined option: 2 trials per golden-section iteration, its start and its end)
+        evaluated = pool.cost.size + (2 * _GOLDEN_ITERATIONS + 2) * n_refined
         best = ranked[0].choice
-        report(k)
-    robust_choice = None
-    if robust:
-        robust_choice = _robust_select(
-            element, goal, ranked, positive_integer("n_robust", n_robust), samples, seed
+        rng = np.random.default_rng(seed)  # (the beam's random half: each target's own draws)
+
+        # ---- more steps, only while the target is not reached; the beam's first pool is the
+        # one-step sweep at the n_branch levels nearest force_max * (1 .. n_branch) / n_branch
+        levels = force_max * np.arange(1, n_branch + 1) / n_branch
+        on_grid = np.isin(np.arange(len(grid)), np.searchsorted(grid, levels - 1e-9 * force_max))
+        pool = pool.take(np.flatnonzero(np.tile(on_grid, Q)))
+        spacing = force_max / n_branch
+        for k in range(2, n_steps + 1):
+            if best.reaches:
+                break
+            b = _beam(pool, budget // (Q * n_branch), rng)
+            parents = pool.parents.take(pool.parent[b]).frozen_with(element, pool.axes[b, -1], pool.theta[b])
+            pool = _sweep(element, goal, opt_axes, opt_tendon, levels, pool.take(b), parents, client)
+            evaluated += pool.cost.size
+            top = np.argsort(pool.cost, kind="stable")[:n_refine]
+            start = pool.force[top]
+            refined = _refine(
+                element,
+                goal,
+                pool.sequences(top),
+                np.clip(start - spacing, 0.0, force_max),
+                np.clip(start + spacing, 0.0, force_max),
+                force_max,
+                3,
+            )
+            evaluated += 3 * start.shape[1] * (2 * _GOLDEN_ITERATIONS + 1) * len(top)
+            ranked = _ranked(element, goal, ranked, refined)
+            best = ranked[0].choice
+            report(k)
+        robust_choice = None
+        if robust:
+            robust_choice = _robust_select(
+                element, goal, ranked, positive_integer("n_robust", n_robust), samples, seed
+            )
+            best = robust_choice.choice
+        result = _finish(element, goal, best, evaluated)
+        if robust_choice is not None:
+            result = replace(
+                result,
+                expected_error_mm=robust_choice.expected_mm,
+                nominal_expected_error_mm=robust_choice.nominal_expected_mm,
+            )
+        report(n_steps)
+        if strict and not result.reachable:
+            raise UnreachableError(
+                f"target {goal.position.tolist()} mm is out of reach within {n_steps} step(s) and "
+                f"{force_max:g} N: nearest tip found {np.round(result.tip_position, 3).tolist()} mm, "
+                f"{result.error_mm:.3f} mm away"
+            )
+        plans.append(result)
+    return plans
+
+
+def _one_step(
+    element: Element,
+    goals: Sequence[_Goal],
+    pools: Sequence[_Pool],
+    opt_axes: NDArray[np.int64],
+    opt_tendon: NDArray[np.int64],
+    grid: NDArray[np.float64],
+    force_max: float,
+    robust: bool,
+) -> list[tuple[_Ranking, int]]:
+    """The one-step candidates of each goal, ranked, and how many were refined: from its sweep
+    ``pools[g]``, the best level of each option that could make the plan (every option for the
+    robust ranking, which compares the nearest usable plans too), refined by golden section
+    around it. The refinements of alike goals run as one batch (:func:`_stacked`)."""
+    Q, n_coarse = len(opt_axes), len(grid) - 1
+    chosen = []
+    for goal, pool in zip(goals, pools, strict=True):
+        cost = pool.cost.reshape(Q, -1)
+        q = np.flatnonzero(
+            np.ones(Q, bool) if robust else _worth_refining(goal, pool.tip.reshape(Q, -1, 3), cost)
         )
-        best = robust_choice.choice
-    result = _finish(element, goal, best, evaluated)
-    if robust_choice is not None:
-        result = replace(
-            result,
-            expected_error_mm=robust_choice.expected_mm,
-            nominal_expected_error_mm=robust_choice.nominal_expected_mm,
-        )
-    report(n_steps)
-    if strict and not result.reachable:
-        raise UnreachableError(
-            f"target {goal.position.tolist()} mm is out of reach within {n_steps} step(s) and "
-            f"{force_max:g} N: "
-            f"nearest tip found {np.round(result.tip_position, 3).tolist()} mm, {result.error_mm:.3f} mm away"
-        )
-    return result
+        chosen.append((q, np.argmin(cost[q], axis=1)))
+    q = np.concatenate([c[0] for c in chosen])
+    i = np.concatenate([c[1] for c in chosen])
+    lo, hi = grid[np.maximum(i - 1, 0)], grid[np.minimum(i + 1, n_coarse)]
+    one = _Sequences(opt_axes[q, None], opt_tendon[q, None], grid[i][:, None])
+    counts = [len(c[0]) for c in chosen]
+    stacked = _stacked(goals, counts) if len(goals) > 1 else goals[0]
+    if stacked is not None:
+        refined = _refine(element, stacked, one, lo[:, None], hi[:, None], force_max, 1)
+    ends = np.cumsum([0, *counts])
+    out = []
+    for g, goal in enumerate(goals):
+        rows = slice(ends[g], ends[g + 1])
+        if stacked is None:  # (goals not alike: each refined alone)
+            part = _Sequences(one.axes[rows], one.tendon[rows], one.force[rows])
+            mine = _refine(element, goal, part, lo[rows, None], hi[rows, None], force_max, 1)
+        else:
+            mine = _Sequences(refined.axes[rows], refined.tendon[rows], refined.force[rows])
+        out.append((_ranked(element, goal, [], mine), counts[g]))
+    return out
