@@ -256,7 +256,7 @@ def _same_plan(a: Plan, b: Plan) -> None:
         elif isinstance(x, np.ndarray):
             np.testing.assert_array_equal(x, y, err_msg=f.name)
         else:
-            assert x == y or np.isnan([x, y]).all(), f.name  # (NaN: no robust ranking)
+            assert x == y, f.name
 
 
 def test_the_targets_of_one_element_planned_together_are_the_plans_made_alone(monkeypatch):
@@ -275,11 +275,20 @@ def test_the_targets_of_one_element_planned_together_are_the_plans_made_alone(mo
     el = Element.uniform(2)
     rot = Rotation.from_euler("xyz", [10.0, -20.0, 5.0], degrees=True).as_matrix()
     a, b, c, far = (20.0, 0.0, 15.0), (25.0, 5.0, -8.0), (24.0, -6.0, 10.0), (200.0, 0.0, 0.0)
-    cases = [  # targets (position, rotation), plan's settings, sweeps and refinements together
-        ([(a, None), (b, None), (far, None)], {}, 1, 1),
-        ([(c, rot), (b, rot)], {"convex": "chord"}, 1, 1),
-        # neither reached in one step: a beam and its refinement each; one-step refinements apart
-        ([(c, rot), (far, None)], {"steps": 2, "budget": 5_000, "n_refine": 4}, 1 + 2, 2 + 2),
+    d = (36.416, -8.319, 18.354)  # its second step depends on the beam's random half
+    shape_1, shape_2 = [[19.0, 0.0, 5.0], [36.0, 0.0, 14.0]], [[19.5, 2.0, -4.0], [37.0, 3.0, -11.0]]
+    cases = [  # targets (position, rotation, shape), plan's settings, sweeps and refinements together
+        ([(a, None, None), (b, None, None), (far, None, None)], {}, 1, 1),
+        ([(c, rot, None), (b, rot, None)], {"convex": "chord"}, 1, 1),
+        ([(None, None, shape_1), (None, None, shape_2)], {}, 1, 1),
+        # none reached in one step: a beam and its refinement each, and each its own random draws;
+        # the one-step refinements of targets of two kinds apart
+        (
+            [(c, rot, None), (d, rot, None), (d, None, None)],
+            {"steps": 2, "budget": 5_000, "n_refine": 4},
+            4,
+            6,
+        ),
     ]
     calls: dict[str, list[int]] = {"solve_paths": [], "_refine": []}
     for name, log in calls.items():
@@ -287,13 +296,13 @@ def test_the_targets_of_one_element_planned_together_are_the_plans_made_alone(mo
         monkeypatch.setattr(
             planning, name, lambda *a, _r=real, _log=log, **k: (_log.append(1), _r(*a, **k))[1]
         )
-    for backend, some in (("auto", cases), ("numpy", cases[:2])):
+    for backend, some in (("auto", cases), ("numpy", cases[:3])):
         monkeypatch.setenv("SELAXIS_BACKEND", backend)
         for targets, kw, sweeps, refines in some:
-            alone = [plan(el, t, target_rotation=r, **kw) for t, r in targets]
+            alone = [plan(el, t, target_rotation=r, target_shape=sh, **kw) for t, r, sh in targets]
             for log in calls.values():
                 log.clear()
-            together = planning._plan_each(el, [(t, r, None) for t, r in targets], **kw)
+            together = planning._plan_each(el, targets, **kw)
             assert (len(calls["solve_paths"]), len(calls["_refine"])) == (sweeps, refines)
             for x, y in zip(alone, together, strict=True):
                 _same_plan(x, y)

@@ -677,7 +677,7 @@ class _Search:
             return (self.task, self.base, self.space, np.frombuffer(k))
 
         if self.client is not None:
-            # one design per task: each plans every target (about 0.1 s per target)
+            # one design per task: each plans every target (about 0.04 s of CPU per one-step target)
             results = run_tasks(_evaluate, [task(k) for k in new], self.client, on_done=tick)
             self.cache.update(zip(new, results, strict=True))
         for k in keys:
