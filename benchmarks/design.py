@@ -4,9 +4,9 @@ The task is the 1-variable design of ``examples/task.toml`` (the diagonal angle,
 targets) with a budget of 40 and no early stop at the tolerance, so every run scores the same
 designs. Run with ``python benchmarks/design.py [--workers 2]`` (the cluster needs the
 ``cluster`` extra); prints one line per run, and the in-process run's CPU time against a baseline
-in the same process: the same search with each target planned alone, by
-:func:`selaxis.planning.plan` (the search plans a trial element's targets together, which does the
-work that does not depend on the target once: the same plans).
+in the same process: the same search with each target planned alone, as
+:func:`selaxis.planning.plan` plans it (the search plans a trial element's targets together, which
+does the work that does not depend on the target once: the same plans).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import time
 from selaxis import Element, design
 from selaxis._distributed import cluster_client
 from selaxis.design import Task, design_element
-from selaxis.planning import Plan, plan
+from selaxis.planning import Plan
 
 BUDGET = 40
 
@@ -39,15 +39,12 @@ def run(task: Task, client, label: str) -> float:
 
 
 def _one_by_one(task: Task, element: Element) -> list[Plan]:
-    """The plans of ``design._plans``, each target planned alone."""
-    kw = dict(
-        steps=task.steps, tol=task.tolerance_mm, angle_tol=task.angle_tolerance, force_max=task.force_max,
-        convex=task.convex, gravity=task.gravity, self_contact=task.self_contact,
-    )  # fmt: skip
-    return [
-        plan(element, t.position, target_rotation=t.rotation, target_shape=t.shape, **kw)
-        for t in task.targets
-    ]
+    """The plans of ``design._plans``, each target planned alone (a task of that target only)."""
+    return [p for t in task.targets for p in _TOGETHER(dataclasses.replace(task, targets=(t,)), element)]
+
+
+#: The search's own ``design._plans``.
+_TOGETHER = design._plans
 
 
 def main() -> None:
@@ -58,12 +55,11 @@ def main() -> None:
     task = dataclasses.replace(Task.from_toml("examples/task.toml"), force_weight=1e-9)
     design._plans(task, Element.default())  # warm: the compiled kernels loaded before either run
     shared = run(task, None, "in-process")
-    together = design._plans
     design._plans = _one_by_one  # the baseline
     try:
         alone = run(task, None, "in-process, targets one by one")
     finally:
-        design._plans = together
+        design._plans = _TOGETHER
     print(f"a trial element's targets planned together: {alone / shared:.2f}x less CPU than one by one")
     if args.workers:
         with cluster_client(workers=args.workers) as client:

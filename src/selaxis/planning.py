@@ -251,6 +251,10 @@ class _Sequences:
     tendon: NDArray[np.int64]  # (B, k)
     force: NDArray[np.float64]  # (B, k), N
 
+    def rows(self, index: slice | NDArray[np.intp]) -> _Sequences:
+        """The sequences ``index``."""
+        return _Sequences(self.axes[index], self.tendon[index], self.force[index])
+
 
 @dataclass(frozen=True)
 class _Choice:
@@ -403,7 +407,7 @@ class _Pool:
         )
 
     def sequences(self, index: NDArray[np.intp]) -> _Sequences:
-        return _Sequences(self.axes[index], self.tendon[index], self.force[index])
+        return _Sequences(self.axes, self.tendon, self.force).rows(index)
 
 
 def _solve_sweep(
@@ -473,7 +477,10 @@ def _sweep(
 def _stacked(goals: Sequence[_Goal], counts: Sequence[int]) -> _Goal | None:
     """One goal whose target rows follow a batch of candidates, ``counts[g]`` of them for goal g
     in turn (every error is row by row: each candidate's the same bits as under its own goal);
-    None where the goals are not alike (one with an orientation or a shape, another without)."""
+    None where the goals are not alike (one with an orientation or a shape, another without).
+    One goal serves as it is."""
+    if len(goals) == 1:
+        return goals[0]
     kinds = {(g.rotation is None, g.shape is None, g.weight, g.tol, g.angle_tol) for g in goals}
     if len(kinds) != 1:
         return None
@@ -907,19 +914,20 @@ def _plan_each(
     rankings = _one_step(element, goals, pools, opt_axes, opt_tendon, grid, force_max, robust)
     report(1)
 
+    # ---- more steps, only while a target is not reached; the beam's first pool is the one-step
+    # sweep at the n_branch levels nearest force_max * (1 .. n_branch) / n_branch
+    levels = force_max * np.arange(1, n_branch + 1) / n_branch
+    on_grid = np.flatnonzero(
+        np.tile(np.isin(np.arange(len(grid)), np.searchsorted(grid, levels - 1e-9 * force_max)), Q)
+    )
+    spacing = force_max / n_branch
     plans = []
     for goal, pool, (ranked, n_refined) in zip(goals, pools, rankings, strict=True):
         # (each refined option: 2 trials per golden-section iteration, its start and its end)
         evaluated = pool.cost.size + (2 * _GOLDEN_ITERATIONS + 2) * n_refined
         best = ranked[0].choice
         rng = np.random.default_rng(seed)  # (the beam's random half: each target's own draws)
-
-        # ---- more steps, only while the target is not reached; the beam's first pool is the
-        # one-step sweep at the n_branch levels nearest force_max * (1 .. n_branch) / n_branch
-        levels = force_max * np.arange(1, n_branch + 1) / n_branch
-        on_grid = np.isin(np.arange(len(grid)), np.searchsorted(grid, levels - 1e-9 * force_max))
-        pool = pool.take(np.flatnonzero(np.tile(on_grid, Q)))
-        spacing = force_max / n_branch
+        pool = pool.take(on_grid)
         for k in range(2, n_steps + 1):
             if best.reaches:
                 break
@@ -993,17 +1001,15 @@ def _one_step(
     lo, hi = grid[np.maximum(i - 1, 0)], grid[np.minimum(i + 1, n_coarse)]
     one = _Sequences(opt_axes[q, None], opt_tendon[q, None], grid[i][:, None])
     counts = [len(c[0]) for c in chosen]
-    stacked = _stacked(goals, counts) if len(goals) > 1 else goals[0]
+    ends = np.cumsum([0, *counts])
+    parts = [slice(ends[g], ends[g + 1]) for g in range(len(goals))]
+    stacked = _stacked(goals, counts)
     if stacked is not None:
         refined = _refine(element, stacked, one, lo[:, None], hi[:, None], force_max, 1)
-    ends = np.cumsum([0, *counts])
-    out = []
-    for g, goal in enumerate(goals):
-        rows = slice(ends[g], ends[g + 1])
-        if stacked is None:  # (goals not alike: each refined alone)
-            part = _Sequences(one.axes[rows], one.tendon[rows], one.force[rows])
-            mine = _refine(element, goal, part, lo[rows, None], hi[rows, None], force_max, 1)
-        else:
-            mine = _Sequences(refined.axes[rows], refined.tendon[rows], refined.force[rows])
-        out.append((_ranked(element, goal, [], mine), counts[g]))
-    return out
+        mine = [refined.rows(rows) for rows in parts]
+    else:  # (goals not alike: each refined alone)
+        mine = [
+            _refine(element, goal, one.rows(rows), lo[rows, None], hi[rows, None], force_max, 1)
+            for goal, rows in zip(goals, parts, strict=True)
+        ]
+    return [(_ranked(element, goal, [], m), c) for goal, m, c in zip(goals, mine, counts, strict=True)]
