@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 
@@ -134,6 +135,17 @@ def element() -> sx.Element:
 
 def random_axes(rng, el, shape):
     return rng.integers(0, el.n_candidates + 1, size=tuple(shape) + (el.n_segments,))
+
+
+def fuzz_element(n, length, width, offset, solid, k):
+    """An element as benchmarks/fuzz.py draws them: ``n`` segments of ``length`` and ``width``
+    (mm), tendon offset (mm), solid stiffness and the melted stiffness of the +diagonal, the
+    -diagonal and the transverse line (N·mm/rad)."""
+    diag = math.atan2(width, length)
+    return sx.Element.uniform(
+        n, length=length, width=width, offset=offset, solid_stiffness=solid,
+        candidates=[sx.FoldLine(diag, k[0]), sx.FoldLine(-diag, k[1]), sx.FoldLine(math.pi / 2, k[2])],
+    )  # fmt: skip
 
 
 def random_theta(rng, shape, n, low=0.05, high=1.2):

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from scipy.optimize import brentq, minimize
 
 import selaxis as sx
-from conftest import BATCH_SHAPES, random_axes, random_elements
+from conftest import BATCH_SHAPES, fuzz_element, random_axes, random_elements
 from selaxis import contact
 from selaxis.contact import body_separation, contact_pairs
 from selaxis.outlines import body_outlines
@@ -415,23 +415,12 @@ def test_a_single_contact_case_reports_what_its_batch_reports():
     np.testing.assert_allclose(one.theta, batch.theta[0], atol=1e-12)
 
 
-def _fuzz_element(length, width, offset, solid, k):
-    """A 3-segment element as benchmarks/fuzz.py draws them: segment length and width (mm), tendon
-    offset (mm), solid stiffness and the melted stiffness of the +diagonal, the -diagonal and the
-    transverse line (N·mm/rad)."""
-    diag = math.atan2(width, length)
-    return sx.Element.uniform(
-        3, length=length, width=width, offset=offset, solid_stiffness=solid,
-        candidates=[sx.FoldLine(diag, k[0]), sx.FoldLine(-diag, k[1]), sx.FoldLine(math.pi / 2, k[2])],
-    )  # fmt: skip
-
-
 def _kinked_contact_case():
     """The fuzz's false flag (benchmarks/fuzz.py, 120 elements, seed 0): a random 3-segment
     element and cast-memory melt sequence whose last step pulls all three +diagonals with 0.15 N.
     The contact holds joint 2; joints 1 and 3 start on kinks of the tendon term (summed bend 0)."""
-    el = _fuzz_element(
-        22.79228069248823, 19.4030819881771, 4.648428711298129, 146.29714331993625,
+    el = fuzz_element(
+        3, 22.79228069248823, 19.4030819881771, 4.648428711298129, 146.29714331993625,
         (83.27898142539229, 12.088663114667499, 48.59163071109589),
     )  # fmt: skip
     state = sx.MeltState(el, memory="cast", self_contact=True)
@@ -487,12 +476,47 @@ def test_a_contact_shape_on_tendon_kinks_is_a_constrained_minimum(rng):
     assert _kkt_residual(eq.theta, phi, prob.gradient, prob.lower, prob.upper, 3, kink) < 1e-5 * scale
 
 
+def test_a_contact_shape_resting_on_a_vertex_tie_is_certified_by_its_contact_points():
+    """The default element folded onto itself (axes 2, 3, 1; 12.38 N on the upper tendon): the
+    tip body rests on the base body where two of its vertices tie for the closest, so the
+    separation of the pair, the smaller of their gaps, has a kink there. The batched solve
+    circles that point within 1e-7 rad and hands the case to SLSQP, whose own check
+    differentiates the separation and fails the kink; the SLSQP result is now certified by the
+    batched solve's own check (each contact point its own smooth constraint), so that the case
+    converges (before, it was flagged unconverged with a residual of 2.9 N·mm)."""
+    from selaxis._contact_solver import _certified, _kkt_residual
+    from selaxis.contact import pair_separations
+
+    el = sx.Element.default()
+    axes, forces = np.array([2, 3, 1]), np.array([12.384618320198975, 0.41831320933653826])
+    eq = sx.forward_statics(el, axes, forces)  # strict: it raised ConvergenceError before
+    assert eq.converged and eq.stable and eq.residual < 1e-5 * 100.0
+    assert eq.self_contact and eq.touching[0, 3] and eq.touching.sum() == 2  # bodies 1 and 4
+    for size, seed in ((1e-4, 1), (1e-3, 2)):
+        rng = np.random.default_rng(seed)
+        assert not _lower_contact_free_neighbour(el, axes, forces, None, None, eq.theta, eq.lower, eq.upper,
+                                                 rng, size)  # fmt: skip
+
+    def phi(t):
+        return pair_separations(el, axes[None], t[None], None, exact=True)[0]
+
+    # the kink: along the last joint the pair's separation falls both ways
+    e = np.array([0.0, 0.0, 1e-6])
+    assert phi(eq.theta + e)[1] < phi(eq.theta)[1] and phi(eq.theta - e)[1] < phi(eq.theta)[1]
+    prob = sx.statics._problem(el, axes, forces, None, "wrap").joints
+    kink = -prob.model.bend0[:, 0]
+    scale = np.abs(prob.gradient(eq.theta)).max() + 1.0
+    assert _kkt_residual(eq.theta, phi, prob.gradient, prob.lower, prob.upper, 3, kink) > 1e-3 * scale
+    lower, upper = eq.lower[None], eq.upper[None]
+    assert _certified(el, axes[None], eq.theta[None], lower, upper, None, prob, None, "numpy")[1].all()
+
+
 def _tied_axes_case():
     """The fuzz's false flag (benchmarks/fuzz.py, 120 elements, 30 sequences, seed 0, element 58):
     a random 3-segment element under gravity, reference memory; after a first step the second
     pulls the lower tendon with 0.036 N on axes (3, 1, 3). Bodies 1 and 3 touch there."""
-    el = _fuzz_element(
-        25.733265180100815, 26.894680911165356, 2.3628368357260423, 79.02780552275681,
+    el = fuzz_element(
+        3, 25.733265180100815, 26.894680911165356, 2.3628368357260423, 79.02780552275681,
         (54.518047025988345, 20.623716444032887, 61.6119850239844),
     )  # fmt: skip
     gravity = (-4.746105870925027, 6.54423603522951, 5.5572973446788465)

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 
 import selaxis as sx
+from conftest import fuzz_element
 from test_contact import (
     _both_kinds,
     _captured_contact_solve,
     _captured_default_cases,
     _contact_batch,
-    _fuzz_element,
     _kinked_contact_case,
 )
 
@@ -101,9 +101,9 @@ def test_compiled_loop_equals_the_numpy_loop_on_random_elements_and_frozen_refer
 
     checked = 0
     for _ in range(3):
-        el = _fuzz_element(
-            rng.uniform(15.0, 30.0), rng.uniform(12.0, 30.0), rng.uniform(1.0, 5.0), rng.uniform(60.0, 150.0),
-            tuple(rng.uniform(10.0, 90.0, 3)),
+        el = fuzz_element(
+            3, rng.uniform(15.0, 30.0), rng.uniform(12.0, 30.0), rng.uniform(1.0, 5.0),
+            rng.uniform(60.0, 150.0), tuple(rng.uniform(10.0, 90.0, 3)),
         )  # fmt: skip
         axes, forces = _contact_batch(el, rng, 80)
         for frozen in (None, "frozen"):

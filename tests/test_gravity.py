@@ -7,7 +7,16 @@ import pytest
 from scipy.optimize import brentq
 
 import selaxis as sx
-from conftest import BATCH_SHAPES, FD_ATOL, FD_RTOL, SOLVED, central_difference, random_axes, random_theta
+from conftest import (
+    BATCH_SHAPES,
+    FD_ATOL,
+    FD_RTOL,
+    SOLVED,
+    central_difference,
+    fuzz_element,
+    random_axes,
+    random_theta,
+)
 from selaxis.gravity import GravityModel, coupled_state, gravity_energy, mass_properties
 from selaxis.kinematics import FrozenShape
 from selaxis.outlines import body_outlines
@@ -238,3 +247,83 @@ def test_gravity_torque_against_finite_differences_of_the_energy(element, rng):
 def test_inverse_statics_gravity_is_checked(element):
     with pytest.raises(sx.InputError, match="gravity"):
         sx.inverse_statics(element, (3, 3, 3), (0.1, 0.1, 0.1), gravity=(0.0, 9.81))
+
+
+def _cast_step(el, steps):
+    """A cast-memory sequence under gravity G: the state before its last step, the last step's
+    equilibrium, and the energy (N·mm) of that step's angles (its reference, the springs relaxed
+    at the cast where it melts)."""
+    state = sx.MeltState(el, memory="cast", gravity=G)
+    for axes, forces in steps[:-1]:
+        state = state.step(axes, forces, strict=False)
+    axes, forces = steps[-1]
+    before = state.frozen
+    rest = np.where(np.asarray(axes) != 0, -before.bend, 0.0)
+    eq = state.step(axes, forces, strict=False).steps[-1].equilibrium
+
+    def energy(t):
+        return sx.potential_energy(el, axes, t, forces, frozen=before, gravity=G, rest=rest)
+
+    return before, eq, energy
+
+
+KINKED = fuzz_element(1, 38.5, 11.6, 3.5, 216.0, (138.0, 16.0, 33.0))
+
+
+@pytest.mark.parametrize(
+    "steps",
+    [
+        [((2,), (10.0, 0.0)), ((3,), (0.05, 0.0))],
+        [((2,), (40.0, 0.0)), ((1,), (0.2, 0.0))],
+        [((2,), (0.0, 10.0)), ((3,), (0.0, 0.7))],
+    ],
+)
+def test_a_joint_melted_again_returns_flat_under_its_weight_onto_the_kink(steps):
+    """Cast memory pulls a joint melted again back toward flat, where the summed bend is zero and
+    the tendon term has a kink; under a little force and the strip's weight the minimum is the
+    kink itself. The coupled solver stops there exactly and holds it (before, it ran its 200
+    iterations round it and flagged every such step unconverged)."""
+    before, eq, energy = _cast_step(KINKED, steps)
+    assert eq.converged and eq.stable and eq.residual == 0.0
+    assert eq.theta[0] == -before.bend[0]  # the summed bend exactly zero
+    assert eq.iterations < 20
+    # The scalar energy's minimum, independently: no point of a fine grid over the joint's range
+    # lies lower, and both one-sided slopes point inward.
+    grid = np.linspace(eq.lower[0], eq.upper[0], 50_001)[:, None]
+    v0 = energy(eq.theta)
+    assert energy(grid).min() >= v0 - 1e-12 * abs(v0)
+    h = 1e-7
+    assert (energy(eq.theta + h) - v0) / h > 1e-3 and (v0 - energy(eq.theta - h)) / h < -1e-3
+
+
+def test_a_joint_pressed_near_its_limit_under_its_weight_converges_where_the_curvature_is_steep():
+    """1000 N close the fold to within a micro-radian of its limit, where the concave chord's
+    curvature is about 1e9 N·mm/rad: one ulp of the angle moves the torque by more than the
+    round-off of the torques, so stationarity is judged within what the angles' tolerance
+    accounts for (the separable solver's rule); before, the step was flagged unconverged."""
+    before, eq, energy = _cast_step(KINKED, [((1,), (0.1, 0.0)), ((3,), (1000.0, 0.0))])
+    assert eq.converged and eq.stable
+    assert 0.0 < eq.upper[0] - eq.theta[0] < 1e-6 and not eq.at_limit[0]
+    # the minimum, independently: lower than the limit and than any point just inside it
+    v0 = energy(eq.theta)
+    near = np.linspace(eq.upper[0] - 1e-5, eq.upper[0], 100_001)[:, None]
+    assert energy(near).min() >= v0 - 1e-12 * abs(v0)
+
+
+def test_a_joint_held_on_its_kink_does_not_count_against_the_others_curvature():
+    """Two joints under weight, the first (solid in this step, frozen a hair off flat) pulled
+    back onto its kink: the point is a minimum (no nearby shape within the limits lies lower),
+    so it is stable, although the Hessian with the held joint's smooth curvature is not positive
+    definite; the held joint is left out of the curvature test as a joint on a limit is (before,
+    the step was flagged unconverged, and with the kink handled but not this, unstable)."""
+    el = fuzz_element(2, 28.4, 23.3, 2.1, 62.0, (42.0, 35.0, 34.0))
+    steps = [((2, 0), (371.986, 0.0)), ((3, 2), (0.0, 0.008)), ((0, 1), (15.626, 0.0))]
+    before, eq, energy = _cast_step(el, steps)
+    assert eq.converged and eq.stable
+    assert eq.theta[0] == -before.bend[0]  # joint 1 on its kink
+    rng = np.random.default_rng(0)
+    v0 = energy(eq.theta)
+    for r in (1e-6, 1e-4):
+        d = rng.normal(size=(5000, 2))
+        moved = np.clip(eq.theta + r * d / np.linalg.norm(d, axis=1, keepdims=True), eq.lower, eq.upper)
+        assert energy(moved).min() >= v0 - 1e-12 * abs(v0)

@@ -319,7 +319,7 @@ def test_gravitys_diagnosis_evaluates_its_terms_once(monkeypatch):
     g_l, g_r, *_ = p.joints.one_sided(flat)
     torque = terms(grav, eq.theta).gradient.reshape(-1)
     np.testing.assert_allclose(
-        gravity.coupled_one_sided(p.joints, grav, flat, p.joints.one_sided(flat)[:5])[0], g_l + torque
+        gravity.coupled_one_sided(p.joints, grav, flat, p.joints.one_sided(flat))[0][0], g_l + torque
     )
 
 

@@ -1047,12 +1047,17 @@ def statics_contact(
                 element, ax_f[bad][slow], th_f[bad][slow], lower[slow], upper[slow], fz_s,
                 _slsqp_energy(sub_s, grav_s, n), tol, -sub_s.model.bend0[:, 0].reshape(-1, n),
             )  # fmt: skip
-            # Its own check differentiates phi, the best axis's gap: where axes tie that misses
-            # the moves only another tied axis allows. The batched one asks every piece.
+            # Certified as the batched solve's own results are (:func:`_certified`: every piece,
+            # every choice of tied axes, each contact point a smooth constraint of its own), not
+            # by SLSQP's check, which differentiates phi, the best axis's gap: where axes tie that
+            # misses the moves only another tied axis allows, and where two vertices tie for the
+            # closest (an edge or face resting on a face) phi has a kink that no gradient of it
+            # describes, so that check fails true constrained minima there.
             kkt, ok = _certified(element, ax_f[bad][slow], ref.theta, lower[slow], upper[slow], fz_s,
                                  sub_s, grav_s, kind_b)  # fmt: skip
-            theta_b[slow], conv_b[slow] = ref.theta, ref.converged & ok
-            res_b[slow] = np.maximum(ref.residual, kkt)
+            gap = pair_separations(element, ax_f[bad][slow], ref.theta, fz_s, exact=True, kind=kind_b)
+            theta_b[slow], conv_b[slow] = ref.theta, ok & (gap.min(-1) >= 0.0)
+            res_b[slow] = kkt
             its_b[slow] += ref.iterations
         lost = np.flatnonzero(~np.isfinite(res_b))
         if lost.size:  # a step problem broke down (its QP diverged): unconverged, and as residual

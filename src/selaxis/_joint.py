@@ -408,12 +408,17 @@ class JointDiagnosis:
 
 
 def diagnose(
-    prob: JointProblem, theta: NDArray[np.float64], tol: float, one_sided: tuple | None = None
+    prob: JointProblem,
+    theta: NDArray[np.float64],
+    tol: float,
+    one_sided: tuple | None = None,
+    reach: NDArray[np.float64] | None = None,
 ) -> JointDiagnosis:
     """Stationarity, stability and contact of every row at ``theta`` (rad, from the reference).
 
     ``one_sided`` is ``prob.one_sided(theta)``, computed here unless given (forward statics with
-    gravity passes it with the weight's torque added).
+    gravity passes it with the weight's torque added, and as ``reach`` each joint's absolute row
+    sum of the coupled Hessian, which then stands for the curvature in the tolerance below).
 
     * A joint on its upper (lower) limit is *at the limit* when the forces push it there
       (dV/dtheta from the inside <= 0, resp. >= 0); the contact carries that torque, so the
@@ -440,7 +445,8 @@ def diagnose(
     residual = np.where(at_lo, np.maximum(-g_r, 0.0), residual)
     residual = np.where(clamped, 0.0, residual)
     within = (theta >= prob.lower - LIMIT_TOL) & (theta <= prob.upper + LIMIT_TOL)
-    res_tol = 2.0 * tol * np.maximum(np.maximum(np.abs(h_l), np.abs(h_r)), prob.k) + noise
+    curvature = np.maximum(np.abs(h_l), np.abs(h_r)) if reach is None else reach
+    res_tol = 2.0 * tol * np.maximum(curvature, prob.k) + noise
     return JointDiagnosis(at_hi | at_lo, stable, residual, (residual <= res_tol) & within, within, energy)
 
 

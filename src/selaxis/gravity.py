@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._arrays import EPS, cross3, frozen
 from ._errors import InputError
-from ._joint import LIMIT_TOL, JointDiagnosis, JointProblem, JointSolution, diagnose
+from ._joint import _FLAT, LIMIT_TOL, JointDiagnosis, JointProblem, JointSolution, diagnose
 from .geometry import Element, as_axes
 from .kinematics import FrozenShape, _check_frozen, _poses
 from .tendons import ConvexModel
@@ -362,16 +362,35 @@ def _newton_direction(state: CoupledState, free: NDArray[np.bool_]) -> NDArray[n
     return d * np.minimum(1.0, _MAX_STEP / np.maximum(big, EPS))
 
 
+def _kink_sides(
+    prob: JointProblem, grav: GravityModel, th: NDArray[np.float64], on: NDArray[np.bool_]
+) -> tuple[CoupledState, NDArray[np.bool_]]:
+    """At angles ``th`` (M, N) with the joints ``on`` exactly on their kink (summed bend zero):
+    the full energy's state with each such joint's one-sided derivatives toward the side it
+    descends to (the steeper where both do), and which of them the kink holds (neither side
+    descends: the slope to the left <= 0 <= the slope to the right)."""
+    terms = grav.terms(th)
+    g_l = coupled_state(prob, grav, th, -1.0, terms).gradient
+    g_r = coupled_state(prob, grav, th, 1.0, terms).gradient
+    held = on & (g_l <= 0.0) & (g_r >= 0.0)
+    side = np.where(on & (g_l > 0.0) & (g_l > -g_r), -1.0, 1.0)
+    return coupled_state(prob, grav, th, side, terms), held
+
+
 def solve_coupled(
     prob: JointProblem, grav: GravityModel, tol: float = 1e-10, max_iter: int = 200
 ) -> JointSolution:
     """Minimise the full energy over all joints at once, within the joint limits.
 
     Projected Newton from the reference (theta = 0): each iteration fixes the joints a bound
-    holds (at the bound, gradient pushing outward), takes a Newton step on the others (exact
-    Hessian, negative curvature flipped, at most 0.25 rad), projects onto the limits and halves
-    the step until the energy decreases (Armijo). Converged when the step is below ``tol`` and the
-    projected gradient vanishes to round-off. Rows drop out as they converge.
+    holds (at the bound, gradient pushing outward) and those a kink of the tendon term holds
+    (where the summed bend is zero: neither one-sided slope descends), takes a Newton step on the
+    others (exact Hessian, one-sided toward the descent on a kink, negative curvature flipped, at
+    most 0.25 rad), projects onto the limits, stops each joint at a kink it would cross (the
+    energy is smooth between kinks), and halves the step until the energy decreases (Armijo).
+    Converged when the step is below ``tol`` and the projected gradient vanishes to round-off
+    and to what ``tol`` rad of the angles accounts for (twice ``tol`` times the joint's absolute
+    row sum of the Hessian, as :func:`coupled_diagnosis` allows). Rows drop out as they converge.
 
     Returns a :class:`JointSolution` over the flat rows (M * N,) of ``prob``.
     """
@@ -379,6 +398,7 @@ def solve_coupled(
     n = grav.element.n_segments
     lower = prob.lower.reshape(m_rows, n)
     upper = prob.upper.reshape(m_rows, n)
+    kinks = -prob.model.bend0[:, 0].reshape(m_rows, n)
     theta = np.zeros((m_rows, n))
     iterations = np.zeros(m_rows, dtype=np.int64)
     converged = np.zeros(m_rows, dtype=bool)
@@ -387,15 +407,20 @@ def solve_coupled(
     sub_p, sub_g = prob, grav
     for it in range(1, max_iter + 1):
         th = theta[rows]
-        lo, hi = lower[rows], upper[rows]
-        state = coupled_state(sub_p, sub_g, th)
-        free = _free(th, state.gradient, lo, hi, bound_tol)
+        lo, hi, kink = lower[rows], upper[rows], kinks[rows]
+        on = th == kink
+        if on.any():
+            state, held = _kink_sides(sub_p, sub_g, th, on)
+        else:
+            state, held = coupled_state(sub_p, sub_g, th), on
+        free = _free(th, state.gradient, lo, hi, bound_tol) & ~held
         d = _newton_direction(state, free)
         alpha = np.ones(rows.size)
         accepted = np.zeros(rows.size, dtype=bool)
         new = th.copy()
         for _ in range(40):
             trial = np.clip(th + alpha[:, None] * d, lo, hi)
+            trial = np.where(~on & (np.sign(trial - kink) != np.sign(th - kink)), kink, trial)
             e_trial = _energy(sub_p, sub_g, trial)
             drop = (state.gradient * (trial - th)).sum(-1)
             ok = e_trial <= state.energy + 1e-4 * drop + 64 * EPS * np.abs(state.energy)
@@ -407,7 +432,11 @@ def solve_coupled(
             alpha = np.where(accepted, alpha, 0.5 * alpha)
         step = np.abs(new - th).max(-1)
         proj = np.where(free, state.gradient, 0.0)
-        small: NDArray[np.bool_] = np.all(np.abs(proj) <= 1e-9 * state.scale, axis=-1)
+        # Round-off of the torques, and what the angles' tolerance accounts for where the
+        # curvature is steep (near a limit the chord's curvature reaches 1e9 N·mm/rad, and one
+        # ulp of the angle moves the torque by more than round-off): the diagnosis' tolerance.
+        slack = 1e-9 * state.scale + 2.0 * tol * np.abs(state.hessian).sum(-1)
+        small: NDArray[np.bool_] = np.all(np.abs(proj) <= slack, axis=-1)
         done = (step < tol) & small | (step == 0.0)
         theta[rows] = new
         iterations[rows] = it
@@ -443,31 +472,41 @@ def take_cases(
 
 def coupled_one_sided(
     prob: JointProblem, grav: GravityModel, theta_rows: NDArray[np.float64], one_sided: tuple
-) -> tuple[NDArray[np.float64], ...]:
-    """The per-joint diagnostics of forward statics for the full energy, flat rows (M * N,).
+) -> tuple[tuple[NDArray[np.float64], ...], NDArray[np.float64]]:
+    """The per-joint diagnostics of forward statics for the full energy, flat rows (M * N,): the
+    tuple :func:`selaxis._joint.diagnose` takes, and each joint's reach.
 
     ``one_sided`` is ``prob.one_sided(theta_rows)`` (the separable part). Gravity's gradient is
-    smooth, so it adds to both one-sided derivatives. Curvature is no longer per joint: both
-    curvature entries carry +1 on every joint of a case whose Hessian, reduced to the joints no
-    bound holds, is positive definite, and -1 otherwise. The case's gravity energy is added on
-    its first joint, so that the energies summed over joints are the full energy.
+    smooth, so it adds to both one-sided derivatives, and its size to the torques whose round-off
+    the slopes carry. Curvature is no longer per joint: both curvature entries carry +1 on every
+    joint of a case whose Hessian, reduced to the joints no bound or kink holds (a kink held as
+    :func:`selaxis._joint.diagnose` holds it: both one-sided slopes pointing inward beyond their
+    round-off), is positive definite, and -1 otherwise. The case's gravity energy is added on its
+    first joint, so that the energies summed over joints are the full energy. The reach is the
+    absolute sum of a joint's row of the Hessian, N·mm/rad, the most its torque changes when
+    every joint moves by 1 rad: what the angles' tolerance multiplies in the residual a solution
+    within it may keep.
     """
-    g_l, g_r, _, _, energy = one_sided
+    g_l, g_r, _, _, energy, torque, curv = one_sided
     n = grav.element.n_segments
     theta = theta_rows.reshape(-1, n)
     terms = grav.terms(theta)  # once, for the slopes here and the Hessian of coupled_state
     G = terms.gradient.reshape(-1)
+    torque = torque + np.abs(G)
     g_l, g_r = g_l + G, g_r + G
     state = coupled_state(prob, grav, theta, terms=terms)
     bound_tol = LIMIT_TOL
     free = _free(theta, state.gradient, prob.lower.reshape(-1, n), prob.upper.reshape(-1, n), bound_tol)
+    noise = _FLAT * torque
+    free &= ~((g_l < -noise) & (g_r > noise)).reshape(-1, n)
     mask = free[..., :, None] & free[..., None, :]
     lam = np.linalg.eigvalsh(np.where(mask, state.hessian, _identity(n)))
     sign = np.where((lam > 0.0).all(-1), 1.0, -1.0)
     curvature = np.repeat(sign, n)
     energy = energy.reshape(-1, n).copy()
     energy[:, 0] += terms.energy
-    return g_l, g_r, curvature, curvature, energy.reshape(-1)
+    reach = np.abs(state.hessian).sum(-1).reshape(-1)
+    return (g_l, g_r, curvature, curvature, energy.reshape(-1), torque, curv), reach
 
 
 def coupled_diagnosis(
@@ -475,11 +514,9 @@ def coupled_diagnosis(
 ) -> JointDiagnosis:
     """The forward-statics diagnosis (:func:`selaxis._joint.diagnose`) of flat joint rows
     ``theta_rows`` (M * N,) under the full energy: gravity's torque on both one-sided slopes, the
-    whole case's Hessian for the curvature (:func:`coupled_one_sided`)."""
-    one_sided = prob.one_sided(theta_rows)
-    g_l, g_r, h_l, h_r, energy = coupled_one_sided(prob, grav, theta_rows, one_sided[:5])
-    torque = one_sided[5] + np.abs(g_l - one_sided[0])
-    return diagnose(prob, theta_rows, tol, (g_l, g_r, h_l, h_r, energy, torque, one_sided[6]))
+    whole case's Hessian for the curvature and the tolerance (:func:`coupled_one_sided`)."""
+    one_sided, reach = coupled_one_sided(prob, grav, theta_rows, prob.one_sided(theta_rows))
+    return diagnose(prob, theta_rows, tol, one_sided, reach)
 
 
 def gravity_torque(
