@@ -312,3 +312,6 @@ def test_the_targets_of_one_element_planned_together_are_the_plans_made_alone(mo
     settings = [k for k in theirs if k not in ("element", "target", "target_rotation", "target_shape")]
     assert [k for k in mine if k not in ("element", "targets")] == settings
     assert all(mine[k].default == theirs[k].default for k in settings)
+    # progress follows one search: with several targets it is refused, not ignored
+    with pytest.raises(InputError, match="one target.s search"):
+        planning._plan_each(el, cases[0][0], progress=lambda done, total: None)

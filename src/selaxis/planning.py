@@ -884,7 +884,11 @@ def _plan_each(
     samples = positive_integer("samples", samples, "")
     if progress is not None and not callable(progress):
         raise InputError(f"progress must be a callable progress(done, total), got {progress!r}")
-    assert progress is None or len(targets) == 1  # (the stages of one search)
+    if progress is not None and len(targets) != 1:
+        raise InputError(
+            f"progress reports the stages of one target's search, got {len(targets)} targets: plan them "
+            "one at a time to follow each"
+        )
     goals = [_goal(element, t, r, sh, weight, tol, angle_tol, {}) for t, r, sh in targets]
     _check_convex(convex)
     self_contact = boolean("self_contact", self_contact)
