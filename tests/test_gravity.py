@@ -327,3 +327,34 @@ def test_a_joint_held_on_its_kink_does_not_count_against_the_others_curvature():
         d = rng.normal(size=(5000, 2))
         moved = np.clip(eq.theta + r * d / np.linalg.norm(d, axis=1, keepdims=True), eq.lower, eq.upper)
         assert energy(moved).min() >= v0 - 1e-12 * abs(v0)
+
+
+def test_a_strip_hanging_folded_converges_where_its_energies_cancel():
+    """The fuzz's last unconverged step without contact (benchmarks/fuzz.py, 120 elements, 30
+    sequences, seed 0): a 5-segment element whose first two steps freeze two joints folded by 180
+    degrees, then a zero-force step under the weight. The springs' and the weight's energies
+    nearly cancel (0.0088 N·mm of some 0.14), so the energy's round-off (1e-15 N·mm) is far
+    above that of the sum's size, which the line search had allowed: it refused every trial, the
+    Newton step of 1e-9 rad that removes the last 1e-8 N·mm/rad of gradient among them, for 200
+    iterations. It measures round-off on the energies that cancel."""
+    el = fuzz_element(
+        5, 37.13109835085466, 14.890024755959573, 1.425801949221631, 54.20381970892668,
+        (33.99748808532776, 40.747215630045886, 14.46690707689475),
+    )  # fmt: skip
+    g = (-5.258732851238898, -2.786583363708814, -7.79851152184839)
+    state = sx.MeltState(el, memory="reference", gravity=g, self_contact=False)
+    state = state.step((2, 0, 2, 2, 3), (0.0, 69.69515183966446))
+    state = state.step((1, 2, 0, 1, 2), (0.0, 53.738437025823885))
+    frozen = state.frozen
+    np.testing.assert_allclose(np.abs(frozen.bend[[0, 3]]), np.pi, rtol=1e-12)
+    axes, forces = (1, 0, 3, 1, 0), (0.0, 0.0)
+    eq = state.step(axes, forces).steps[-1].equilibrium  # strict: it raised ConvergenceError before
+    assert eq.converged and eq.stable and eq.iterations < 20
+    # a minimum within the limits, independently
+    rng = np.random.default_rng(0)
+    v0 = sx.potential_energy(el, axes, eq.theta, forces, frozen=frozen, gravity=g)
+    d = rng.normal(size=(4000, 5))
+    for r in (1e-6, 1e-4):
+        moved = np.clip(eq.theta + r * d / np.linalg.norm(d, axis=1, keepdims=True), eq.lower, eq.upper)
+        v = sx.potential_energy(el, axes, moved, forces, frozen=frozen, gravity=g)
+        assert v.min() >= v0 - 1e-13

@@ -303,6 +303,7 @@ class CoupledState:
     gradient: NDArray[np.float64]
     hessian: NDArray[np.float64]
     scale: NDArray[np.float64]  # size of the torques that cancel, N·mm (M, N)
+    size: NDArray[np.float64]  # size of the energies that cancel, N·mm (M,): its round-off's scale
 
 
 def coupled_state(
@@ -321,17 +322,19 @@ def coupled_state(
     flat = theta.reshape(-1)
     side = None if direction is None else np.broadcast_to(direction, theta.shape).reshape(-1)
     s, s1, s2 = prob.model.spans(flat, side)
-    v = prob._v(flat, s).reshape(m_rows, n).sum(-1)
+    v_joints = prob._v(flat, s).reshape(m_rows, n)
+    v, size = v_joints.sum(-1), np.abs(v_joints).sum(-1)
     g = prob._g(flat, s1).reshape(m_rows, n)
     H = prob._h(s2).reshape(m_rows, n)[..., None] * _identity(n)
     scale = (np.abs(prob.k * flat) + (prob.f * np.abs(s1)).sum(-1)).reshape(m_rows, n) + EPS
     if grav is None:
-        return CoupledState(v, g, H, scale)
+        return CoupledState(v, g, H, scale, size)
     terms = grav.terms(theta) if terms is None else terms
     assert terms.hessian is not None
     return CoupledState(
-        v + terms.energy, g + terms.gradient, H + terms.hessian, scale + np.abs(terms.gradient)
-    )
+        v + terms.energy, g + terms.gradient, H + terms.hessian, scale + np.abs(terms.gradient),
+        size + np.abs(terms.energy),
+    )  # fmt: skip
 
 
 def _free(
@@ -423,7 +426,10 @@ def solve_coupled(
             trial = np.where(~on & (np.sign(trial - kink) != np.sign(th - kink)), kink, trial)
             e_trial = _energy(sub_p, sub_g, trial)
             drop = (state.gradient * (trial - th)).sum(-1)
-            ok = e_trial <= state.energy + 1e-4 * drop + 64 * EPS * np.abs(state.energy)
+            # (round-off measured on the energies that cancel: the springs' and the weight's
+            # nearly cancel in a strip that hangs folded, and the sum's own size is then far
+            # below its noise)
+            ok = e_trial <= state.energy + 1e-4 * drop + 64 * EPS * state.size
             take = ok & ~accepted
             new[take] = trial[take]
             accepted |= ok
