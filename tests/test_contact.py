@@ -476,39 +476,28 @@ def test_a_contact_shape_on_tendon_kinks_is_a_constrained_minimum(rng):
     assert _kkt_residual(eq.theta, phi, prob.gradient, prob.lower, prob.upper, 3, kink) < 1e-5 * scale
 
 
-def test_a_contact_shape_resting_on_a_vertex_tie_is_certified_by_its_contact_points():
-    """The default element folded onto itself (axes 2, 3, 1; 12.38 N on the upper tendon): the
-    tip body rests on the base body where two of its vertices tie for the closest, so the
-    separation of the pair, the smaller of their gaps, has a kink there. The batched solve
-    circles that point within 1e-7 rad and hands the case to SLSQP, whose own check
-    differentiates the separation and fails the kink; the SLSQP result is now certified by the
-    batched solve's own check (each contact point its own smooth constraint), so that the case
-    converges (before, it was flagged unconverged with a residual of 2.9 N·mm)."""
-    from selaxis._contact_solver import _certified, _kkt_residual
-    from selaxis.contact import pair_separations
-
-    el = sx.Element.default()
-    axes, forces = np.array([2, 3, 1]), np.array([12.384618320198975, 0.41831320933653826])
-    eq = sx.forward_statics(el, axes, forces)  # strict: it raised ConvergenceError before
-    assert eq.converged and eq.stable and eq.residual < 1e-5 * 100.0
-    assert eq.self_contact and eq.touching[0, 3] and eq.touching.sum() == 2  # bodies 1 and 4
-    for size, seed in ((1e-4, 1), (1e-3, 2)):
-        rng = np.random.default_rng(seed)
-        assert not _lower_contact_free_neighbour(el, axes, forces, None, None, eq.theta, eq.lower, eq.upper,
-                                                 rng, size)  # fmt: skip
-
-    def phi(t):
-        return pair_separations(el, axes[None], t[None], None, exact=True)[0]
-
-    # the kink: along the last joint the pair's separation falls both ways
-    e = np.array([0.0, 0.0, 1e-6])
-    assert phi(eq.theta + e)[1] < phi(eq.theta)[1] and phi(eq.theta - e)[1] < phi(eq.theta)[1]
-    prob = sx.statics._problem(el, axes, forces, None, "wrap").joints
-    kink = -prob.model.bend0[:, 0]
-    scale = np.abs(prob.gradient(eq.theta)).max() + 1.0
-    assert _kkt_residual(eq.theta, phi, prob.gradient, prob.lower, prob.upper, 3, kink) > 1e-3 * scale
-    lower, upper = eq.lower[None], eq.upper[None]
-    assert _certified(el, axes[None], eq.theta[None], lower, upper, None, prob, None, "numpy")[1].all()
+def test_a_slsqp_shape_a_contact_free_move_lowers_is_not_called_converged():
+    """A 4-segment element folded hard (222 N): the SLSQP fallback's shape passes the batched
+    solve's KKT check, whose multipliers are the step QP's and sit on contact points a QP step
+    (1e-5 rad) away, but not SLSQP's own: a contact-free move of 1e-6 rad of joint 2 lowers the
+    energy at about the torques' rate. Both checks must pass, so the case is flagged (a review
+    found that accepting the batched check alone called it converged and stable)."""
+    el = sx.Element.uniform(
+        4, length=35.19815020838836, width=14.634471890890158, offset=2.5009885244361905,
+        solid_stiffness=187.4624519585635,
+        candidates=[
+            sx.FoldLine(0.3940301709453736, 158.92785155829503),
+            sx.FoldLine(2.7475624826444194, 109.75316450850646),
+            sx.FoldLine(np.pi / 2, 58.13995078956697),
+        ],
+    )  # fmt: skip
+    axes, forces = np.array([0, 0, 3, 3]), np.array([222.25230980503167, 2.6395124986172958])
+    eq = sx.forward_statics(el, axes, forces, strict=False)
+    assert not eq.converged and eq.residual > 100.0
+    moved = eq.theta + np.array([0.0, 1e-6, 0.0, 0.0])
+    assert (body_separation(el, axes, moved) >= 0.0).all()
+    drop = sx.potential_energy(el, axes, eq.theta, forces) - sx.potential_energy(el, axes, moved, forces)
+    assert drop > 1e-3
 
 
 def _tied_axes_case():

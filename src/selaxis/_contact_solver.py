@@ -1047,17 +1047,16 @@ def statics_contact(
                 element, ax_f[bad][slow], th_f[bad][slow], lower[slow], upper[slow], fz_s,
                 _slsqp_energy(sub_s, grav_s, n), tol, -sub_s.model.bend0[:, 0].reshape(-1, n),
             )  # fmt: skip
-            # Certified as the batched solve's own results are (:func:`_certified`: every piece,
-            # every choice of tied axes, each contact point a smooth constraint of its own), not
-            # by SLSQP's check, which differentiates phi, the best axis's gap: where axes tie that
-            # misses the moves only another tied axis allows, and where two vertices tie for the
-            # closest (an edge or face resting on a face) phi has a kink that no gradient of it
-            # describes, so that check fails true constrained minima there.
+            # Its own check differentiates phi, the best axis's gap: where axes tie that misses
+            # the moves only another tied axis allows. The batched one asks every piece, but
+            # alone it is not enough: its multipliers are the step QP's, which contact points a
+            # QP step away (1e-5 rad) may carry, so it can pass a shape a contact-free move of
+            # 1e-6 rad lowers. Both must pass (a true minimum where two vertices tie for the
+            # closest, where phi has a kink, is then left unconverged: flagged, not claimed).
             kkt, ok = _certified(element, ax_f[bad][slow], ref.theta, lower[slow], upper[slow], fz_s,
                                  sub_s, grav_s, kind_b)  # fmt: skip
-            gap = pair_separations(element, ax_f[bad][slow], ref.theta, fz_s, exact=True, kind=kind_b)
-            theta_b[slow], conv_b[slow] = ref.theta, ok & (gap.min(-1) >= 0.0)
-            res_b[slow] = kkt
+            theta_b[slow], conv_b[slow] = ref.theta, ref.converged & ok
+            res_b[slow] = np.maximum(ref.residual, kkt)
             its_b[slow] += ref.iterations
         lost = np.flatnonzero(~np.isfinite(res_b))
         if lost.size:  # a step problem broke down (its QP diverged): unconverged, and as residual
