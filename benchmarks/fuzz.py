@@ -135,7 +135,9 @@ def fd_residual(el, axes, theta, forces, frozen, rest, lower, upper, gravity=Non
 
 def contact_check(el, axes, eq, forces, frozen, rest, gravity, rng, c: Counts) -> np.ndarray:
     """Count interpenetrating converged cases, and contact-limited ones that are not constrained
-    minima (a contact-free shape within 1e-4 rad has lower energy); returns the touching cases."""
+    minima (a contact-free shape within 1e-6, 1e-5 or 1e-4 rad has lower energy: a descent along
+    the contact can be that narrow, where larger moves interpenetrate); returns the touching
+    cases."""
     limit = CONTACT_TOL * el.length
     sep = body_separation(el, axes, eq.theta, frozen=frozen)
     deep = eq.converged & (sep < -limit).any((-2, -1))
@@ -149,9 +151,9 @@ def contact_check(el, axes, eq, forces, frozen, rest, gravity, rng, c: Counts) -
         kw = dict(frozen=fz, rest=rs, gravity=gravity)
         v0 = sx.potential_energy(el, axes[idx], eq.theta[idx], forces[idx], **kw)
         worse = np.zeros(idx.size, dtype=bool)
-        for _ in range(20):
+        for size in np.repeat([1e-6, 1e-5, 1e-4], 20):
             t = np.clip(
-                eq.theta[idx] + 1e-4 * rng.normal(size=eq.theta[idx].shape), eq.lower[idx], eq.upper[idx]
+                eq.theta[idx] + size * rng.normal(size=eq.theta[idx].shape), eq.lower[idx], eq.upper[idx]
             )
             free = (body_separation(el, axes[idx], t, frozen=fz) >= 0.0).all((-2, -1))
             v = sx.potential_energy(el, axes[idx], t, forces[idx], **kw)
