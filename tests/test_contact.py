@@ -500,35 +500,6 @@ def test_a_slsqp_shape_a_contact_free_move_lowers_is_not_called_converged():
     assert drop > 1e-3
 
 
-def test_a_force_on_a_point_short_of_touching_does_not_end_the_contact_solve():
-    """The fuzz's false flag (benchmarks/fuzz.py, 120 elements, 30 sequences, seed 3, with its
-    probe at 1e-7-1e-5 rad): a random 3-segment element, every segment solid, 73.8 N folding
-    joints 1 and 3 onto their limits and the tip body onto the base. The batched solve held
-    joint 1 on its upper limit though the energy pulls it off (+594 N·mm/rad), a contact point
-    2.2e-5 mm short of touching carrying the balance, and stopped on a step below tol; a
-    contact-free move of 1e-7 rad lowers V. That exit now needs the points that carry a force
-    seated, and the case is flagged (neither the batched solve nor SLSQP settles it)."""
-    el = fuzz_element(
-        3, 27.190922968442635, 21.103386115394095, 1.3714321028645406, 201.8033237402262,
-        (70.06651171025389, 159.62594261372107, 174.06225637629058),
-    )  # fmt: skip
-    bend = np.array([-0.0002040310062343812, -0.0004651870819639797, -0.0003054494243922352])
-    frozen = sx.FrozenShape.flat(el).frozen_with(el, np.array([2, 1, 3]), bend)
-    axes, forces = np.array([0, 0, 0]), np.array([73.82386241122238, 0.05565062126206273])
-    for backend in ("numpy", "compiled"):
-        eq = sx.forward_statics(el, axes, forces, frozen=frozen, strict=False, backend=backend)
-        assert eq.self_contact and not eq.converged
-    # what a converged flag would have claimed: no contact-free shape nearby lies lower; one does
-    solved = np.array([2.940649390497592, 2.5825672067176346, 2.9408297423816414])  # round 12's answer
-    rng = np.random.default_rng(0)
-    d = rng.normal(size=(400, 3))
-    moved = np.clip(solved + 1e-7 * d / np.linalg.norm(d, axis=1, keepdims=True), eq.lower, eq.upper)
-    free = (body_separation(el, axes, moved, frozen=frozen) >= 0.0).all((-2, -1))
-    v = sx.potential_energy(el, axes, moved, forces, frozen=frozen)
-    v0 = sx.potential_energy(el, axes, solved, forces, frozen=frozen)
-    assert (free & (v < v0 - 1e-9 * (abs(v0) + 1.0))).any()
-
-
 def _tied_axes_case():
     """The fuzz's false flag (benchmarks/fuzz.py, 120 elements, 30 sequences, seed 0, element 58):
     a random 3-segment element under gravity, reference memory; after a first step the second

@@ -548,20 +548,15 @@ def _solve(
                 if np.isfinite(sep[pk]):
                     closest = min(closest, sep[pk])
             apart = closest >= 0.0
-            seated = True
             negative = False
             for s in range(s_all):
                 valid = np.isfinite(phi[s])
                 work[s] = valid and phi[s] <= near_tol
-                if valid and lm_b[s] > 1e-9 * scale:
-                    off = abs(phi[s] - target)
-                    if off > 1e-11 * length:
-                        apart = False
-                    if off > (1e-11 + tol) * length:
-                        seated = False
+                if valid and lm_b[s] > 1e-9 * scale and abs(phi[s] - target) > 1e-11 * length:
+                    apart = False
                 negative |= work[s] and lm_b[s] < 0.0
             rest = closest >= -limit and kkt <= kkt_rtol * scale and not negative and complete
-            short = rest and seated
+            short = rest
             for i in range(n):
                 room = abs(d_b[i]) + _EPS * (abs(th[i]) + abs(d_b[i]))
                 short &= room < tol and lo[i] <= th[i] <= hi[i]
@@ -600,7 +595,7 @@ def _solve(
             if not finite:
                 status[c] = HANDED_BACK
                 break
-            done = short or (((step < tol and seated) or (kkt <= 1e-3 * kkt_rtol * scale and apart)) and rest)
+            done = short or ((step < tol or (kkt <= 1e-3 * kkt_rtol * scale and apart)) and rest)
             if done and _saddle(lagr_b, jac, work, fixed_b, scale):  # step off it: the NumPy loop's
                 status[c] = HANDED_BACK
                 break

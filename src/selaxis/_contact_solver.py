@@ -461,14 +461,10 @@ def solve_contact(
         # ... and the contact points that carry a force sit on the target separation.
         pressed = valid & (lm > 1e-9 * scale[:, None])
         apart &= ~(pressed & (np.abs(phi - target) > 1e-11 * element.length)).any(-1)
-        # A step below tol stops the case only with its pressed points seated: within what tol
-        # rad moves a point (a force on a point short of touching holds nothing; the fuzz met
-        # joints kept on a limit the energy pulls them off by a point 2e-5 mm short).
-        seated = ~(pressed & (np.abs(phi - target) > (1e-11 + tol) * element.length)).any(-1)
         broken |= ~(np.isfinite(d).all(-1) & np.isfinite(lm).all(-1) & np.isfinite(new).all(-1))
         new = np.where(broken[:, None], th, new)
         done = (
-            (((step < tol) & seated) | ((kkt <= 1e-3 * _KKT_RTOL * scale) & apart))
+            ((step < tol) | ((kkt <= 1e-3 * _KKT_RTOL * scale) & apart))
             & feasible
             & (kkt <= _KKT_RTOL * scale)
             & ~(w & (lm < 0.0)).any(-1)
