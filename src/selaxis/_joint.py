@@ -407,6 +407,15 @@ class JointDiagnosis:
     energy: NDArray[np.float64]
 
 
+def kink_holds(
+    g_l: NDArray[np.float64], g_r: NDArray[np.float64], torque: NDArray[np.float64]
+) -> NDArray[np.bool_]:
+    """Joints a kink of V holds: both one-sided slopes ``g_l``, ``g_r`` point inward beyond the
+    round-off of the torques involved (``_FLAT * torque``)."""
+    noise = _FLAT * torque
+    return (g_l < -noise) & (g_r > noise)
+
+
 def diagnose(
     prob: JointProblem,
     theta: NDArray[np.float64],
@@ -438,7 +447,7 @@ def diagnose(
     at_hi = theta >= prob.upper - LIMIT_TOL
     at_lo = theta <= prob.lower + LIMIT_TOL
     clamped = at_hi & at_lo  # a reference beyond a limit of its new line (JointProblem.build)
-    held = (at_hi & (g_l <= noise)) | (at_lo & (g_r >= -noise)) | ((g_l < -noise) & (g_r > noise)) | clamped
+    held = (at_hi & (g_l <= noise)) | (at_lo & (g_r >= -noise)) | kink_holds(g_l, g_r, torque) | clamped
     stable = held | ((h_l > h_noise) & (h_r > h_noise))
     residual = np.maximum(np.maximum(g_l, -g_r), 0.0)
     residual = np.where(at_hi, np.maximum(g_l, 0.0), residual)

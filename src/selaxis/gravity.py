@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._arrays import EPS, cross3, frozen
 from ._errors import InputError
-from ._joint import _FLAT, LIMIT_TOL, JointDiagnosis, JointProblem, JointSolution, diagnose
+from ._joint import LIMIT_TOL, JointDiagnosis, JointProblem, JointSolution, diagnose, kink_holds
 from .geometry import Element, as_axes
 from .kinematics import FrozenShape, _check_frozen, _poses
 from .tendons import ConvexModel
@@ -305,6 +305,12 @@ class CoupledState:
     scale: NDArray[np.float64]  # size of the torques that cancel, N·mm (M, N)
     size: NDArray[np.float64]  # size of the energies that cancel, N·mm (M,): its round-off's scale
 
+    @property
+    def reach(self) -> NDArray[np.float64]:
+        """Each joint's absolute row sum of the Hessian, N·mm/rad (M, N): the most its torque
+        changes when every joint moves by 1 rad, what the angles' tolerance multiplies."""
+        return np.abs(self.hessian).sum(-1)
+
 
 def coupled_state(
     prob: JointProblem,
@@ -441,7 +447,7 @@ def solve_coupled(
         # Round-off of the torques, and what the angles' tolerance accounts for where the
         # curvature is steep (near a limit the chord's curvature reaches 1e9 N·mm/rad, and one
         # ulp of the angle moves the torque by more than round-off): the diagnosis' tolerance.
-        slack = 1e-9 * state.scale + 2.0 * tol * np.abs(state.hessian).sum(-1)
+        slack = 1e-9 * state.scale + 2.0 * tol * state.reach
         small: NDArray[np.bool_] = np.all(np.abs(proj) <= slack, axis=-1)
         done = (step < tol) & small | (step == 0.0)
         theta[rows] = new
@@ -503,16 +509,14 @@ def coupled_one_sided(
     state = coupled_state(prob, grav, theta, terms=terms)
     bound_tol = LIMIT_TOL
     free = _free(theta, state.gradient, prob.lower.reshape(-1, n), prob.upper.reshape(-1, n), bound_tol)
-    noise = _FLAT * torque
-    free &= ~((g_l < -noise) & (g_r > noise)).reshape(-1, n)
+    free &= ~kink_holds(g_l, g_r, torque).reshape(-1, n)
     mask = free[..., :, None] & free[..., None, :]
     lam = np.linalg.eigvalsh(np.where(mask, state.hessian, _identity(n)))
     sign = np.where((lam > 0.0).all(-1), 1.0, -1.0)
     curvature = np.repeat(sign, n)
     energy = energy.reshape(-1, n).copy()
     energy[:, 0] += terms.energy
-    reach = np.abs(state.hessian).sum(-1).reshape(-1)
-    return (g_l, g_r, curvature, curvature, energy.reshape(-1), torque, curv), reach
+    return (g_l, g_r, curvature, curvature, energy.reshape(-1), torque, curv), state.reach.reshape(-1)
 
 
 def coupled_diagnosis(
