@@ -233,11 +233,51 @@ def test_convex_is_passed_to_the_statics():
     assert np.abs(u.theta - sx.forward_statics(el, (3, 0, 3), (4.0, 1.0)).theta).max() > 1e-3
 
 
-def test_cast_memory_sequences_propagate_and_match_independent_replays():
-    # The batched shortcut cannot pose a solid segment as a melted line under the cast memory
-    # (its melted stiffness must stay below the solid one): the samples are replayed one by one.
+@pytest.mark.parametrize("gravity", [None, (0.0, 0.0, -9.81)])
+def test_a_sequence_with_solid_segments_is_one_batch_equal_to_independent_replays(monkeypatch, gravity):
+    """A solid segment (whose stiffness spreads) stands in the one element as a line of solid
+    stiffness, released back to its reference as a solid segment is: a later step that melts it
+    starts from the right shape, so every sample of a multi-step sequence is one batch (no element
+    is built per sample) and equals its own element's replay."""
+    el = sx.Element.default()
+    params, cov = unc.stiffness_spread(el)
+    assert "solid" in params.names
+    values = unc._draw(params, cov, 12, seed=2)
+    # segment 2 solid under 6 N, then melted; segments 1 and 3 solid in the second step
+    steps, _ = unc._steps(el, [((1, 0, 3), (6.0, 0.0)), ((0, 2, 0), (0.0, 5.0)), ((3, 3, 1), (4.0, 0.0))])
+    physics = unc._physics(None, "reference", gravity, True)
+    apply = type(params).apply
+    with monkeypatch.context() as m:
+        m.setattr(type(params), "apply", lambda *a: pytest.fail("an element was built per sample"))
+        batched, nominal = unc._evaluate(params, values, steps, physics)
+    alone = [unc._replay(apply(params, v), steps, physics) for v in values]
+    for k in range(len(steps)):
+        for q in range(3):  # angles, loaded tip, tip after the step
+            np.testing.assert_allclose(batched[k][q], np.stack([a[k][q] for a in alone]), atol=SOLVED)
+    # the samples spread: a solid segment's flex differs from sample to sample
+    assert np.ptp(batched[0][0][:, 1]) > 1e-4
+
+
+def test_cast_memory_sequences_propagate_and_match_independent_replays(monkeypatch):
+    # Under the cast memory a melted joint springs back by k_melt / k_solid of the sample's own
+    # solid stiffness, which the one batched element does not hold: one element per sample.
     el = sx.Element.default()
     steps = [((3, 0, 0), (4.0, 0.0)), ((0, 0, 3), (0.0, 4.0))]
+    params, cov = unc.stiffness_spread(el)
+    # every sample's solid stiffness below the nominal one (so one element could hold them all)
+    values = np.repeat(params.values[None], 4, axis=0)
+    values[:, params.index("solid")] *= np.linspace(0.8, 0.95, 4)
+    built = []
+    apply = type(params).apply
+    physics = unc._physics(None, "cast", None, True)
+    cast_steps = unc._steps(el, steps)[0]
+    with monkeypatch.context() as m:
+        m.setattr(type(params), "apply", lambda self, v: built.append(1) or apply(self, v))
+        batched, _ = unc._evaluate(params, values, cast_steps, physics)
+    assert len(built) == len(values)
+    for v, tip in zip(values, batched[-1][2], strict=True):
+        alone = sx.run_sequence(apply(params, v), steps, memory="cast")
+        np.testing.assert_allclose(tip, alone.tip_position, atol=SOLVED)
     u = sx.propagate_sequence(el, steps, samples=12, seed=3, memory="cast")
     assert np.all(np.isfinite(u[-1].theta_std)) and u[-1].tip_samples.shape[0] == 12
     nominal = sx.run_sequence(el, steps, memory="cast")

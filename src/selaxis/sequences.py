@@ -30,7 +30,7 @@ from ._errors import InputError
 from .geometry import Element, as_axes
 from .gravity import one_gravity
 from .kinematics import FrozenShape, Memory, Poses, _poses, forward_kinematics
-from .statics import Equilibrium, Method, forward_statics
+from .statics import TOL, Equilibrium, Method, forward_statics
 from .tendons import ConvexModel, _check_convex
 
 __all__ = ["MeltStep", "MeltState", "run_sequence"]
@@ -138,7 +138,7 @@ class MeltState:
         forces: ArrayLike,
         *,
         method: Method | None = None,
-        tol: float = 1e-10,
+        tol: float = TOL,
         strict: bool = True,
     ) -> MeltState:
         """Melt ``axes``, pull with ``forces``, settle, cool: the state after one more step.
@@ -162,11 +162,27 @@ class MeltState:
         ConvergenceError
             If the step's equilibrium did not converge and ``strict`` is True.
         """
+        return self._step(axes, forces, method, tol, strict, None)
+
+    def _step(
+        self,
+        axes: ArrayLike,
+        forces: ArrayLike,
+        method: Method | None,
+        tol: float,
+        strict: bool,
+        as_solid: NDArray[np.bool_] | None,
+    ) -> MeltState:
+        """:meth:`step`. ``as_solid`` (..., N), or None: joints that behave as a solid segment
+        does, whatever their axis: relaxed where they are and released back to their reference,
+        not frozen. So a line of solid stiffness stands for a solid segment (the one element of
+        every uncertainty sample, :mod:`selaxis.uncertainty`)."""
         el = self.element
         ax = as_axes(el, axes)
         f = as_forces(forces, el.n_tendons)
         assert self.frozen is not None
-        rest = self.rest(ax)
+        melted = ax if as_solid is None else np.where(as_solid, 0, ax)  # the joints that freeze
+        rest = self.rest(melted)
         eq = forward_statics(
             el,
             ax,
@@ -183,7 +199,7 @@ class MeltState:
         poses = _poses(el, eq.axes, eq.theta, self.frozen)
         _freeze_arrays(eq)  # the state holds them: read-only, like everything it holds
         _freeze_arrays(poses)
-        frozen = self.frozen.frozen_with(el, eq.axes, eq.theta, self.memory)
+        frozen = self.frozen.frozen_with(el, np.broadcast_to(melted, eq.axes.shape), eq.theta, self.memory)
         record = MeltStep(eq.axes, eq.forces, eq, poses, frozen.bend)
         return MeltState(
             el,
@@ -278,14 +294,17 @@ def run_sequence(
     return state
 
 
-def _states(start: MeltState, steps: Iterable[Any]) -> Iterator[MeltState]:
+def _states(
+    start: MeltState, steps: Iterable[Any], as_solid: Sequence[NDArray[np.bool_]] | None = None
+) -> Iterator[MeltState]:
     """``start``, then the state after each ``(axes, forces)`` step of ``steps`` in turn: the one
     replay loop (:func:`run_sequence` keeps the last; a caller needing every step's state, or the
-    one before the last step, reads them here instead of stepping a MeltState by hand)."""
+    one before the last step, reads them here instead of stepping a MeltState by hand).
+    ``as_solid``: per step, the joints that behave as solid ones (``MeltState._step``)."""
     state = start
     yield state
-    for _, axes, forces in _step_pairs(steps):
-        state = state.step(axes, forces)
+    for k, axes, forces in _step_pairs(steps):
+        state = state._step(axes, forces, None, TOL, True, None if as_solid is None else as_solid[k])
         yield state
 
 

@@ -18,9 +18,11 @@ their spread to the joint angles and the tip two ways:
 The batched evaluation builds one element whose segments carry, per sample, a copy of each used
 fold line with that sample's stiffness (a solid segment whose stiffness varies becomes a fold
 line on its transverse line), so all samples are one :func:`~selaxis.forward_statics` batch.
-The nominal case is solved both ways on every call; if they disagree (a model in which a solid
-segment is not a transverse fold line of solid stiffness), or a geometry parameter spreads, the
-samples are solved one element at a time instead, so the result never depends on the shortcut.
+A line standing for a solid segment is released as a solid segment is (it springs back to its
+reference, it does not freeze), so multi-step sequences are one batch too. The nominal case is
+solved both ways on every call; if they disagree, or a geometry parameter spreads, or the cast
+memory's springback needs each sample's own solid stiffness, the samples are solved one element
+at a time instead, so the result never depends on the shortcut.
 """
 
 from __future__ import annotations
@@ -186,15 +188,22 @@ def _physics(convex: ConvexModel | None, memory: str, gravity: ArrayLike | None,
     return out
 
 
-def _replay(element: Element, steps: Any, physics: dict) -> list[tuple[Any, Any, Any]]:
+def _replay(
+    element: Element, steps: Any, physics: dict, as_solid: list[Any] | None = None
+) -> list[tuple[Any, Any, Any]]:
     """Per step: (theta (..., N), loaded tip (..., 3), tip after the step (..., 3)); ``physics``
-    are the MeltState keywords (convex model, memory, gravity)."""
-    states = islice(_states(MeltState(element, **physics), steps), 1, None)
+    are the MeltState keywords (convex model, memory, gravity); ``as_solid`` per step, the joints
+    that stand for solid segments (:func:`_expanded`)."""
+    states = islice(_states(MeltState(element, **physics), steps, as_solid), 1, None)
     return [(s.steps[-1].theta, s.steps[-1].equilibrium.tip[..., :3, 3], s.tip_position) for s in states]
 
 
-def _expanded(params: ParameterSet, values: NDArray[np.float64], steps: Any) -> tuple[Element, list[Any]]:
-    """One element holding every sample's stiffness, and the steps' axes in it (see module doc)."""
+def _expanded(
+    params: ParameterSet, values: NDArray[np.float64], steps: Any
+) -> tuple[Element, list[Any], list[Any]]:
+    """One element holding every sample's stiffness, the steps' axes in it, and per step the
+    joints whose line stands for a solid segment (a solid stiffness that varies; see module doc):
+    they are released as a solid segment is, not frozen (``MeltState._step``)."""
     el = params.element
     S = len(values)
     n = el.n_segments
@@ -218,7 +227,7 @@ def _expanded(params: ParameterSet, values: NDArray[np.float64], steps: Any) -> 
         maps.append((lookup, used))
     big = replace(el, candidates=tuple(cands))
     s_index = np.arange(S)
-    new_steps = []
+    new_steps, as_solid = [], []
     for ax, f in steps:
         exp = np.empty((S,) + ax.shape, dtype=np.int64)
         for i in range(n):
@@ -227,7 +236,8 @@ def _expanded(params: ParameterSet, values: NDArray[np.float64], steps: Any) -> 
             moves = np.isin(ax[..., i], moved)
             exp[..., i] = np.where(moves, base + s_index.reshape((S,) + (1,) * (ax.ndim - 1)), 0)
         new_steps.append((exp, np.broadcast_to(f, (S,) + f.shape)))
-    return big, new_steps
+        as_solid.append(np.broadcast_to((ax == 0) & varied[:, 0], exp.shape))
+    return big, new_steps, as_solid
 
 
 def _evaluate(
@@ -239,17 +249,21 @@ def _evaluate(
     The batched shortcut (one element holding every sample, see :func:`_expanded`) is used when
     its replay of the nominal row matches the direct one in everything that is reported or that
     a later step starts from: every step's angles and loaded tip, the tip after every step but
-    the last, and the last one's too when ``tip_kind`` (2) reports it. A solid segment stands
-    there as a melted line of solid stiffness, so it freezes where the strip springs back: the
-    check then fails on multi-step sequences and the samples are replayed one by one.
+    the last, and the last one's too when ``tip_kind`` (2) reports it. A solid segment whose
+    stiffness varies stands there as a line of solid stiffness, released as a solid segment is
+    (not frozen); under the cast memory its springback needs each sample's solid stiffness, so
+    such samples are replayed one element at a time, as are geometry spreads.
     """
     nominal = _replay(params.element, steps, physics)
     if not any(n in GEOMETRY for n in params.names):  # geometry changes the whole element
         rows = np.concatenate([values, params.values[None]])
-        big, big_steps = _expanded(params, rows, steps)
+        big, big_steps, as_solid = _expanded(params, rows, steps)
         try:
-            out = _replay(big, big_steps, physics)
-        except InputError:  # e.g. the cast memory refuses a solid segment posing as a melted line
+            out = _replay(big, big_steps, physics, as_solid)
+        except InputError:
+            # The cast memory refuses a line standing for a solid segment (its stiffness not below
+            # the segment's solid one, the nominal row's equal to it): its springback, k_melt /
+            # k_solid, needs each sample's own solid stiffness, which the one element lacks.
             out = None
         scale = max(1.0, params.element.length)
         last = len(steps) - 1
