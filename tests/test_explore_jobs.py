@@ -201,6 +201,31 @@ def test_a_warm_job_is_forked_from_a_forkserver_with_one_thread(server):
     assert job._child._process.exitcode == -signal.SIGTERM and not _alive(job._child.pid)
 
 
+def test_a_fresh_job_that_writes_freely_to_its_standard_streams_still_answers(fresh, monkeypatch):
+    """What the job's libraries print is no message, and no amount of it stalls the job: Numba's
+    cache log goes to standard output (NUMBA_DEBUG_CACHE) and Python's import log, hundreds of kB,
+    to standard error (PYTHONVERBOSE), more than a pipe holds (64 kB) unread. The answer is the
+    plan the quiet job gave."""
+    jobs, answers = fresh
+    monkeypatch.setenv("NUMBA_DEBUG_CACHE", "1")
+    monkeypatch.setenv("PYTHONVERBOSE", "1")
+    s = wait(start(jobs, *PLAN), timeout=60)
+    assert s["state"] == "done", s
+    assert s["result"] == answers["plan"]["result"]
+
+
+@pytest.mark.parametrize("how", ["warm", "process"])
+def test_closed_jobs_start_nothing(how):
+    """Once a server's jobs are closed (it stopped) a job is refused in words, no process starts
+    and no forkserver opens again."""
+    jobs = Jobs(how)
+    jobs.close()
+    jobs.open()  # (the page opened late: nothing)
+    with pytest.raises(InputError, match="the server has stopped"):
+        start(jobs, *PLAN)
+    assert not jobs._open and jobs._jobs == {}
+
+
 @linux
 def test_a_crash_is_an_internal_error_on_either_path(server, fresh):
     """An exception that is no SelaxisError (a kind no runner has): the last line of its

@@ -12,7 +12,8 @@ waits on it and stays responsive to the page's drags. A job starts one of two wa
   0.15 s of CPU and 0.2 s until its answer.
 - **process** (every other platform, and under "auto" where ``__main__`` is a script run by
   path): a fresh interpreter, ``python -m selaxis.explore._jobs``, which reads its request
-  (pickled) on standard input and writes the messages as JSON lines on standard output. A
+  (pickled) on standard input and writes the messages as JSON lines on the pipe that is its
+  standard output when it starts (what its libraries print goes to standard error, a file). A
   one-step plan: about 1 s of CPU, most of it importing Numba and loading the kernels.
 
 Neither re-runs the caller's script. Either way a job that ends without an answer (a crash) is
@@ -27,6 +28,7 @@ import os
 import pickle
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -66,24 +68,36 @@ def work(request: Request, say: Callable[..., None]) -> None:
 
 
 def _child() -> None:
-    """The fresh job process: run one request from standard input, report on standard output."""
+    """The fresh job process: run one request from standard input, report on the pipe that is
+    standard output when it starts. From then on standard output is standard error, so that
+    nothing the libraries print (Numba's cache log, a C library's notice) is read as a message."""
+    messages = os.fdopen(os.dup(sys.stdout.fileno()), "w", encoding="utf-8")
+    sys.stdout.flush()
+    os.dup2(sys.stderr.fileno(), sys.stdout.fileno())
 
     def say(*msg: Any) -> None:
-        sys.stdout.write(json.dumps(msg, allow_nan=False) + "\n")
-        sys.stdout.flush()
+        messages.write(json.dumps(msg, allow_nan=False) + "\n")
+        messages.flush()
 
     work(pickle.load(sys.stdin.buffer), say)
 
 
+#: The end of a fresh job's standard error read for its last line (bytes).
+_TAIL = 1 << 16
+
+
 class _Fresh:
-    """A job in a fresh interpreter (``python -m selaxis.explore._jobs``)."""
+    """A job in a fresh interpreter (``python -m selaxis.explore._jobs``). Its standard error
+    goes to a temporary file, not a pipe: a pipe nobody reads while the job runs would stall it
+    once its libraries had written 64 kB there (an import log, warnings)."""
 
     def __init__(self, request: Request) -> None:
+        self._stderr = tempfile.TemporaryFile()
         self._process = subprocess.Popen(
             [sys.executable, "-m", "selaxis.explore._jobs"],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
+            stderr=self._stderr,
         )
         self.pid = self._process.pid
         assert self._process.stdin is not None
@@ -97,9 +111,10 @@ class _Fresh:
 
     def end(self) -> str | None:
         """Wait for the process; the last line it wrote on standard error, if any."""
-        assert self._process.stderr is not None
         self._process.wait()
-        err = self._process.stderr.read().decode(errors="replace").strip().splitlines()
+        with self._stderr as f:
+            f.seek(max(0, f.seek(0, os.SEEK_END) - _TAIL))
+            err = f.read().decode(errors="replace").strip().splitlines()
         return err[-1] if err else None
 
     def terminate(self) -> None:
@@ -222,20 +237,33 @@ class Jobs:
         self._lock = threading.Lock()
         self._open_lock = threading.Lock()
         self._open = False
+        self._closed = False
+
+    def _refuse_closed(self) -> None:
+        if self._closed:
+            raise InputError("jobs: the server has stopped, so no job starts")
 
     def open(self) -> None:
         """Start warm jobs' forkserver, in the background (the page opened, or a job starts);
-        again: nothing."""
+        again, or once the jobs are closed: nothing."""
         with self._open_lock:
-            if self.start_method == "warm" and not self._open:
+            if self.start_method == "warm" and not self._open and not self._closed:
                 self._open = True
                 FORKSERVER.open()
 
     def start(self, kind: str, element: Element, kwargs: dict[str, Any]) -> dict[str, Any]:
         """Start a job; its status. Blocks while a warm job's forkserver is still preloading
-        (call it from a thread, not the event loop)."""
+        (call it from a thread, not the event loop).
+
+        Raises
+        ------
+        InputError
+            Too many jobs are running, or the jobs were closed (the server stopped: a job
+            started then would outlive it, and a warm one restart the forkserver).
+        """
         self.open()
         with self._lock:
+            self._refuse_closed()
             running = [k for k, j in self._jobs.items() if j.state == "running"]
             if len(running) >= MAX_RUNNING:
                 raise InputError(
@@ -259,6 +287,8 @@ class Jobs:
     def close(self) -> None:
         """The server stops: cancel the running jobs, wait for their processes, and let the
         forkserver stop (:meth:`selaxis.explore._warm.Forkserver.close`)."""
+        with self._open_lock, self._lock:  # (no job registers, no forkserver opens, after this)
+            self._closed = True
         self.cancel_all()
         for job in list(self._jobs.values()):
             job.join(timeout=30)
