@@ -258,11 +258,19 @@ def test_a_sequence_with_solid_segments_is_one_batch_equal_to_independent_replay
     assert np.ptp(batched[0][0][:, 1]) > 1e-4
 
 
-def test_cast_memory_sequences_propagate_and_match_independent_replays(monkeypatch):
+@pytest.mark.parametrize(
+    "steps",
+    [
+        [((3, 0, 0), (4.0, 0.0)), ((0, 0, 3), (0.0, 4.0))],
+        # every segment melted at every step: no line stands for a solid segment in the one
+        # element, whose nominal solid stiffness the springback would still read
+        [((3, 3, 3), (4.0, 0.0)), ((1, 2, 3), (0.0, 4.0))],
+    ],
+)
+def test_cast_memory_sequences_propagate_and_match_independent_replays(monkeypatch, steps):
     # Under the cast memory a melted joint springs back by k_melt / k_solid of the sample's own
     # solid stiffness, which the one batched element does not hold: one element per sample.
     el = sx.Element.default()
-    steps = [((3, 0, 0), (4.0, 0.0)), ((0, 0, 3), (0.0, 4.0))]
     params, cov = unc.stiffness_spread(el)
     # every sample's solid stiffness below the nominal one (so one element could hold them all)
     values = np.repeat(params.values[None], 4, axis=0)
@@ -275,9 +283,14 @@ def test_cast_memory_sequences_propagate_and_match_independent_replays(monkeypat
         m.setattr(type(params), "apply", lambda self, v: built.append(1) or apply(self, v))
         batched, _ = unc._evaluate(params, values, cast_steps, physics)
     assert len(built) == len(values)
-    for v, tip in zip(values, batched[-1][2], strict=True):
+    for v, after in zip(values, batched[-1][2], strict=True):
         alone = sx.run_sequence(apply(params, v), steps, memory="cast")
-        np.testing.assert_allclose(tip, alone.tip_position, atol=SOLVED)
+        np.testing.assert_allclose(after, alone.tip_position, atol=SOLVED)
+    # the solid stiffness alone spreads the cast shape (it sets the springback)
+    only = sx.propagate_sequence(
+        el, steps, samples=50, seed=0, memory="cast", covariance=[[11.0**2]], parameters=("solid",)
+    )
+    assert only[-1].tip_std.max() > 0.1
     u = sx.propagate_sequence(el, steps, samples=12, seed=3, memory="cast")
     assert np.all(np.isfinite(u[-1].theta_std)) and u[-1].tip_samples.shape[0] == 12
     nominal = sx.run_sequence(el, steps, memory="cast")

@@ -255,15 +255,20 @@ def _evaluate(
     such samples are replayed one element at a time, as are geometry spreads.
     """
     nominal = _replay(params.element, steps, physics)
-    if not any(n in GEOMETRY for n in params.names):  # geometry changes the whole element
+    # The one element holds each sample's melted stiffnesses but only the nominal solid one,
+    # which the cast memory's springback (k_melt / k_solid) and its check read: a solid stiffness
+    # that spreads then needs an element per sample, melted or solid segments alike (the nominal
+    # row would pass the check below, the samples' rows be wrong). Geometry changes the whole
+    # element.
+    varies_solid = any(a == 0 for members in params.members for _, a in members)
+    cast_solid = physics.get("memory") == "cast" and varies_solid
+    per_sample = cast_solid or any(n in GEOMETRY for n in params.names)
+    if not per_sample:
         rows = np.concatenate([values, params.values[None]])
         big, big_steps, as_solid = _expanded(params, rows, steps)
         try:
             out = _replay(big, big_steps, physics, as_solid)
-        except InputError:
-            # The cast memory refuses a line standing for a solid segment (its stiffness not below
-            # the segment's solid one, the nominal row's equal to it): its springback, k_melt /
-            # k_solid, needs each sample's own solid stiffness, which the one element lacks.
+        except InputError:  # e.g. the cast memory: a sample's melted stiffness above the solid one
             out = None
         scale = max(1.0, params.element.length)
         last = len(steps) - 1
