@@ -214,6 +214,19 @@ def test_a_fresh_job_that_writes_freely_to_its_standard_streams_still_answers(fr
     assert s["result"] == answers["plan"]["result"]
 
 
+def test_a_fresh_job_answers_whatever_its_start_up_printed(fresh, monkeypatch, tmp_path):
+    """Lines printed before the job takes its pipe over (a sitecustomize: one flushed at once,
+    one left in the buffer) are no messages."""
+    jobs, answers = fresh
+    (tmp_path / "sitecustomize.py").write_text(
+        "print('[sitecustomize] flushed', flush=True)\nprint('[sitecustomize] buffered')\n"
+    )
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")]))
+    s = wait(start(jobs, *PLAN), timeout=60)
+    assert s["state"] == "done", s
+    assert s["result"] == answers["plan"]["result"]
+
+
 @pytest.mark.parametrize("how", ["warm", "process"])
 def test_closed_jobs_start_nothing(how):
     """Once a server's jobs are closed (it stopped) a job is refused in words, no process starts

@@ -72,8 +72,8 @@ def _child() -> None:
     standard output when it starts. From then on standard output is standard error, so that
     nothing the libraries print (Numba's cache log, a C library's notice) is read as a message."""
     messages = os.fdopen(os.dup(sys.stdout.fileno()), "w", encoding="utf-8")
-    sys.stdout.flush()
     os.dup2(sys.stderr.fileno(), sys.stdout.fileno())
+    sys.stdout.flush()  # (what start-up printed and left in the buffer goes to standard error)
 
     def say(*msg: Any) -> None:
         messages.write(json.dumps(msg, allow_nan=False) + "\n")
@@ -105,9 +105,16 @@ class _Fresh:
         self._process.stdin.close()
 
     def messages(self) -> Iterator[list[Any]]:
+        """The job's messages; a line that is none (written before :func:`_child` took the pipe
+        over, by the interpreter's start-up) is passed over."""
         assert self._process.stdout is not None
         for line in self._process.stdout:
-            yield json.loads(line)
+            try:
+                msg = json.loads(line)
+            except ValueError:
+                continue
+            if isinstance(msg, list) and msg:
+                yield msg
 
     def end(self) -> str | None:
         """Wait for the process; the last line it wrote on standard error, if any."""
