@@ -12,7 +12,7 @@ from scipy.optimize import brentq, minimize
 import selaxis as sx
 from conftest import BATCH_SHAPES, fuzz_element, random_axes, random_elements
 from selaxis import contact
-from selaxis.contact import body_separation, contact_pairs
+from selaxis.contact import body_separation, contact_pairs, pair_separations
 from selaxis.outlines import body_outlines
 
 FOLD = math.pi - 2 * math.atan(2.5 / 10.0)
@@ -97,7 +97,6 @@ def test_separations_in_blocks_of_cases_and_pairs_are_the_whole_batch_bit_for_bi
     """The separating-axis test takes its cases, and a long element's pairs, in blocks (block 5:
     one case, a 6-segment element's pairs in three blocks; 40: two cases at once): each pair's
     phi does not depend on the block it was computed in."""
-    from selaxis.contact import pair_separations
 
     el = sx.Element.uniform(6)
     axes = random_axes(rng, el, (12,))
@@ -498,6 +497,58 @@ def test_a_slsqp_shape_a_contact_free_move_lowers_is_not_called_converged():
     assert (body_separation(el, axes, moved) >= 0.0).all()
     drop = sx.potential_energy(el, axes, eq.theta, forces) - sx.potential_energy(el, axes, moved, forces)
     assert drop > 1e-3
+
+
+@pytest.mark.parametrize(
+    "bend, forces",
+    [
+        ((-0.0002040310062343812, -0.0004651870819639797, -0.0003054494243922352),
+         (73.82386241122238, 0.05565062126206273)),
+        # a review's: the point 7.9e-6 mm short of touching
+        ((-4.012267696642238e-05, -0.00010439757152707634, -6.565788341046231e-05),
+         (69.09716368925865, 1.5718480030192332)),
+    ],
+)  # fmt: skip
+def test_a_shape_held_by_a_force_on_a_point_short_of_touching_is_not_called_converged(
+    monkeypatch, bend, forces
+):
+    """The fuzz's false flag (benchmarks/fuzz.py, seed 3): the step QP's multipliers put 36 N on
+    a contact point 2.2e-5 mm short of touching, and that force alone holds joint 1 on its limit
+    against 594 N·mm/rad; the loops stopped there on a step below tol and called the shape
+    converged and stable, though a contact-free move of 1e-7 rad lowers the energy. Fitted afresh
+    to the pairs that touch, the multipliers leave the torque unbalanced: the compiled loop hands
+    the case back, the NumPy loop stops it unconverged, and what forward statics reports on
+    either backend is no claimed minimum that a contact-free move lowers."""
+    import selaxis._contact_solver as S
+    from selaxis import _contact_loop_jit as L
+    from selaxis.kinematics import FrozenShape
+
+    assert L._SHORT_OF_TOUCHING == S._SHORT_OF_TOUCHING
+    el = fuzz_element(
+        3, 27.190922968442635, 21.103386115394095, 1.3714321028645406, 201.8033237402262,
+        (70.06651171025389, 159.62594261372107, 174.06225637629058),
+    )  # fmt: skip
+    fz = FrozenShape.flat(el).frozen_with(el, np.array([2, 1, 3]), np.array(bend))
+    axes, forces = np.zeros(3, dtype=int), np.array(forces)
+    args, solution = _captured_contact_solve(el, monkeypatch, axes, forces, frozen=fz)
+    a, b = _both_kinds(args, solution)
+    assert not a.converged[0] and not b.converged[0]
+    el_, ax, _, lo, hi, fz_c, prob, *_ = args
+    onset = S._onset(el, ax, args[2], fz_c, "compiled")[:, None] * args[2]
+    assert S._compiled_loop(el, ax, onset, lo, hi, fz_c, prob, args[9], 60)[5][0] == L.HANDED_BACK
+    rng = np.random.default_rng(0)
+    for backend in ("numpy", "auto"):
+        eq = sx.forward_statics(el, axes, forces, frozen=fz, strict=False, backend=backend)
+        if not eq.converged:
+            continue
+        # claimed: then no contact-free move lowers the energy
+        v0 = sx.potential_energy(el, axes, eq.theta, forces, frozen=fz)
+        for h in (1e-7, 1e-6, 1e-5):
+            for _ in range(50):
+                d = rng.normal(size=3)
+                moved = np.clip(eq.theta + h * d / np.linalg.norm(d), eq.lower, eq.upper)
+                if (pair_separations(el, ax, moved[None], fz, exact=True) >= 0.0).all():
+                    assert sx.potential_energy(el, axes, moved, forces, frozen=fz) >= v0 - 1e-9
 
 
 def _tied_axes_case():

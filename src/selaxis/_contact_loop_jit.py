@@ -17,14 +17,15 @@ same there as on exact values, and a pair far apart skips its edge-edge axes.
 
 It covers every iteration of a case without self-weight, the pieces included (each side of
 each joint on a kink of the tendon term, each choice of tied separating axes: one step problem
-per piece, the best piece's step), except three, which it hands back (:data:`HANDED_BACK`) with
+per piece, the best piece's step), except four, which it hands back (:data:`HANDED_BACK`) with
 the state the iteration started from, so that the NumPy loop takes the case from there and it
 gets the reference's treatment: a step QP that is not positive definite (the NumPy method's
 pseudo-inverse) or anything not finite (a broken row), a converged shape that is a constrained
-saddle (the step off it along the NumPy eigenvector), and more choices of tied axes than fit in
-memory. The float operations follow the NumPy functions' order; eigen-decompositions and
-pseudo-inverses come from another LAPACK call, so results agree to round-off, not bit for bit
-(tests/test_contact_solve.py).
+saddle (the step off it along the NumPy eigenvector), a shape that would converge with a force
+on a contact point short of touching (the multipliers fitted afresh to the touching pairs), and
+more choices of tied axes than fit in memory. The float operations follow the NumPy functions'
+order; eigen-decompositions and pseudo-inverses come from another LAPACK call, so results agree
+to round-off, not bit for bit (tests/test_contact_solve.py).
 
 Cached on disk like :mod:`selaxis._kernel_jit`. Numba keys a cache entry on its own file only,
 while its code links the compiled pieces of the modules it calls: :data:`DEPENDS_DIGEST` names
@@ -60,6 +61,9 @@ _EPS = 2.220446049250313e-16
 #: Pairs within this (relative to the length) of contact get contact points: their separations
 #: are computed exactly, the others' only as bounds above it (``_contact_points._RANGE``).
 _RANGE = 1e-2
+#: A converged shape whose multipliers press a contact point farther than this (mm) from
+#: touching is handed back (``_contact_solver._SHORT_OF_TOUCHING``).
+_SHORT_OF_TOUCHING = 1e-7
 #: Convex-side span models by code (:class:`selaxis.tendons.SpanModel`'s ``convex``).
 CONVEX_CODES = {"chord": 0, "wrap": 1, "arc": 2}
 
@@ -548,12 +552,14 @@ def _solve(
                 if np.isfinite(sep[pk]):
                     closest = min(closest, sep[pk])
             apart = closest >= 0.0
+            unseated = False  # a force on a contact point short of touching
             negative = False
             for s in range(s_all):
                 valid = np.isfinite(phi[s])
                 work[s] = valid and phi[s] <= near_tol
                 if valid and lm_b[s] > 1e-9 * scale and abs(phi[s] - target) > 1e-11 * length:
                     apart = False
+                    unseated |= phi[s] - target > _SHORT_OF_TOUCHING
                 negative |= work[s] and lm_b[s] < 0.0
             rest = closest >= -limit and kkt <= kkt_rtol * scale and not negative and complete
             short = rest
@@ -597,6 +603,9 @@ def _solve(
                 break
             done = short or ((step < tol or (kkt <= 1e-3 * kkt_rtol * scale and apart)) and rest)
             if done and _saddle(lagr_b, jac, work, fixed_b, scale):  # step off it: the NumPy loop's
+                status[c] = HANDED_BACK
+                break
+            if done and unseated:  # the NumPy loop refits the multipliers to the touching pairs
                 status[c] = HANDED_BACK
                 break
             for s in range(s_all):

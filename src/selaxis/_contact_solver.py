@@ -43,7 +43,6 @@ from .contact import (
     _all_pairs,
     _check_tables,
     _separations,
-    _Slabs,
     _slabs,
     check_kind,
     pair_separations,
@@ -58,6 +57,12 @@ from .kinematics import FrozenShape, _poses
 _SNAP = 1e-7
 #: KKT residual, relative to the largest torque, accepted as a constrained equilibrium.
 _KKT_RTOL = 1e-5
+#: Pairs within this of contact (mm) count as touching in the KKT check of a result
+#: (:func:`_kkt_residual`).
+_KKT_TOUCH = 1e-5
+#: A shape the step's length stops with its step multipliers pressing a contact point farther
+#: than this (mm) from touching is checked by :func:`_kkt_residual` (:func:`solve_contact`).
+_SHORT_OF_TOUCHING = 1e-7
 #: The contact onset along ``s * theta0`` is bracketed to 2**-_ONSET_HALVINGS (:func:`_onset`).
 _ONSET_HALVINGS = 40
 
@@ -170,32 +175,7 @@ def constrained_equilibrium(
     iterations = np.zeros(rows, dtype=np.int64)
     residual = np.zeros(rows)
     for r in range(rows):
-        fz = None if frozen is None else frozen.take(np.array([r]))
-        slabs = _slabs(element, tuple(int(a) for a in ax[r]))
-        last: list[Any] = [None, None]  # the last angles asked and their phi (read-only)
-
-        def phi(
-            t: NDArray[np.float64], fz: FrozenShape | None = fz, slabs: _Slabs = slabs, r: int = r,
-            last: list[Any] = last,
-        ) -> NDArray[np.float64]:  # fmt: skip
-            # SLSQP asks the constraint at the same angles twice (its value, then the finite
-            # differences' base point): the second time is the first's answer.
-            key = t.tobytes()
-            if key != last[0]:
-                bodies = _poses(element, ax[r][None], t[None], fz).bodies
-                value = _separations(slabs, bodies)[0]
-                value.setflags(write=False)
-                last[0], last[1] = key, value
-            out: NDArray[np.float64] = last[1]
-            return out
-
-        def many(ts: list[NDArray[np.float64]], slabs: _Slabs = slabs, r: int = r) -> NDArray[np.float64]:
-            # phi at several angles in one batched call (each row the bits of phi's own call)
-            k = len(ts)
-            fz_k = None if frozen is None else frozen.take(np.full(k, r))
-            bodies = _poses(element, np.broadcast_to(ax[r], (k, n)), np.array(ts), fz_k).bodies
-            return _separations(slabs, bodies)
-
+        phi, many = _case_separations(element, ax[r], None if frozen is None else frozen.take(np.array([r])))
         start = _bisected_onset(theta0[r], many) * theta0[r]
         res = minimize(
             lambda t, r=r: energy(r, t, None),
@@ -228,6 +208,57 @@ def constrained_equilibrium(
 
 #: phi at several angles at once, (K, P) for K angle rows (N,) (the rows' bits those of one at a time).
 _Many = Callable[[list[NDArray[np.float64]]], NDArray[np.float64]]
+
+
+def _case_separations(
+    element: Element, ax: NDArray[np.int64], fz: FrozenShape | None
+) -> tuple[Callable[[NDArray[np.float64]], NDArray[np.float64]], _Many]:
+    """phi (P,) of one case (axes ``ax`` (N,), frozen reference ``fz`` of one case or None) at
+    angles (N,), exact, and at several angles at once (each row the bits of the single call)."""
+    n = element.n_segments
+    slabs = _slabs(element, tuple(int(a) for a in ax))
+    last: list[Any] = [None, None]  # the last angles asked and their phi (read-only)
+
+    def phi(t: NDArray[np.float64]) -> NDArray[np.float64]:
+        # SLSQP asks the constraint at the same angles twice (its value, then the finite
+        # differences' base point): the second time is the first's answer.
+        key = t.tobytes()
+        if key != last[0]:
+            bodies = _poses(element, ax[None], t[None], fz).bodies
+            value = _separations(slabs, bodies)[0]
+            value.setflags(write=False)
+            last[0], last[1] = key, value
+        out: NDArray[np.float64] = last[1]
+        return out
+
+    def many(ts: list[NDArray[np.float64]]) -> NDArray[np.float64]:
+        k = len(ts)
+        fz_k = None if fz is None else fz.take(np.zeros(k, dtype=np.intp))
+        bodies = _poses(element, np.broadcast_to(ax, (k, n)), np.array(ts), fz_k).bodies
+        return _separations(slabs, bodies)
+
+    return phi, many
+
+
+def _refitted_residual(
+    element: Element, ax: NDArray[np.int64], theta: NDArray[np.float64], lower: NDArray[np.float64],
+    upper: NDArray[np.float64], kink: NDArray[np.float64], fz: FrozenShape | None, prob: JointProblem,
+    grav: GravityModel | None,
+) -> NDArray[np.float64]:  # fmt: skip
+    """The KKT residual (N·mm) of R cases at ``theta`` (R, N) with the multipliers fitted afresh
+    to the pairs that touch (within 1e-5 mm) and the limits (:func:`_kkt_residual`, the check of
+    SLSQP's results), not the step QP's; ``prob`` and ``grav`` hold these cases' rows."""
+    n = element.n_segments
+    energy = _slsqp_energy(prob, grav, n)
+    out = np.empty(theta.shape[0])
+    for r in range(theta.shape[0]):
+        phi, many = _case_separations(element, ax[r], None if fz is None else fz.take(np.array([r])))
+
+        def grad(t: NDArray[np.float64], side: NDArray[np.float64] | None, r: int = r) -> NDArray[np.float64]:
+            return energy(r, t, side)[1]
+
+        out[r] = _kkt_residual(theta[r], phi, grad, lower[r], upper[r], n, kink[r], many=many)
+    return out
 
 
 def _bisected_onset(theta0: NDArray[np.float64], many: _Many, halvings: int = 50, depth: int = 3) -> float:
@@ -407,7 +438,10 @@ def solve_contact(
     ``CONTACT_TOL``, no working multiplier is negative and the KKT residual (the part of dV
     neither the contacts nor the limits carry), on every piece (every choice of tied axis too), is
     below 1e-5 of the torques; a constrained saddle (negative curvature along the contact surface)
-    is stepped off instead.
+    is stepped off instead. A case whose step stops below ``tol`` with a force on a contact point
+    more than ``_SHORT_OF_TOUCHING`` short of touching converges only if the multipliers fitted
+    afresh to the touching pairs and the limits balance it (:func:`_kkt_residual`); otherwise it
+    stops unconverged.
 
     ``prob`` holds the R * N joint rows of these cases, ``grav`` their gravity model (or None).
     """
@@ -479,12 +513,26 @@ def solve_contact(
             off, away = ask[saddle[ask]], away[saddle[ask]]
             new[off] = _project(th[off], th[off] + 0.05 * away, lo[off], hi[off], kink[off])
         done &= ~saddle & ~broken
-        theta[rows] = np.where(done[:, None], th, new)
+        # A case the step's length stops with a force on a contact point short of touching (by
+        # more than _SHORT_OF_TOUCHING): the step QP's multipliers sit on points a step away. Fitted
+        # afresh to the pairs that touch and the limits, the torques must still balance, or the
+        # case is no constrained minimum: it stops unconverged (forward statics gives it to SLSQP).
+        short = np.flatnonzero(done & (pressed & (phi - target > _SHORT_OF_TOUCHING)).any(-1))
+        given_up = np.zeros(done.shape, dtype=bool)
+        if short.size:
+            sub_s, grav_s = take_cases(sub_p, sub_g, short, n)
+            refit = _refitted_residual(element, ax[rows[short]], th[short], lo[short], hi[short], kink[short],
+                                       None if fz is None else fz.take(short), sub_s, grav_s)  # fmt: skip
+            fails = refit > _KKT_RTOL * scale[short]
+            done[short[fails]], given_up[short[fails]] = False, True
+            kkt = kkt.copy()
+            kkt[short[fails]] = refit[fails]
+        theta[rows] = np.where((done | given_up)[:, None], th, new)
         lam[rows], keys[rows] = lm, key
         iterations[rows] = base[rows] + it
         residual[rows] = kkt
         converged[rows[done]] = True
-        rows = rows[~(done | broken)]
+        rows = rows[~(done | broken | given_up)]
     return ContactSolution(theta, converged, iterations, residual)
 
 
@@ -898,7 +946,7 @@ def _kkt_residual(
     if kink is not None:
         theta = np.where(on_kink, kink, theta)
     p0 = phi(theta)
-    near = np.flatnonzero(p0 <= 1e-5)
+    near = np.flatnonzero(p0 <= _KKT_TOUCH)
     # phi at theta +- h along each joint, taken once for every near pair
     steps = _phi_steps(theta, np.arange(n if near.size else 0), h, phi, many)
     cols = [np.array([(up[k] - down[k]) / (2 * h) for up, down in steps]) for k in near]
