@@ -201,27 +201,21 @@ def test_a_warm_job_is_forked_from_a_forkserver_with_one_thread(server):
     assert job._child._process.exitcode == -signal.SIGTERM and not _alive(job._child.pid)
 
 
-def test_a_fresh_job_that_writes_freely_to_its_standard_streams_still_answers(fresh, monkeypatch):
-    """What the job's libraries print is no message, and no amount of it stalls the job: Numba's
-    cache log goes to standard output (NUMBA_DEBUG_CACHE) and Python's import log, hundreds of kB,
-    to standard error (PYTHONVERBOSE), more than a pipe holds (64 kB) unread. The answer is the
+def test_a_fresh_job_answers_whatever_it_and_its_libraries_print(fresh, monkeypatch, tmp_path):
+    """What the job's start-up and libraries print is no message, and no amount of it stalls the
+    job. A sitecustomize prints a line flushed at once and one left in the buffer, before the job
+    takes its pipe over, and writes 100 kB to standard error, more than a pipe holds (64 kB)
+    unread; then Numba's cache log goes to standard output (NUMBA_DEBUG_CACHE). The answer is the
     plan the quiet job gave."""
     jobs, answers = fresh
-    monkeypatch.setenv("NUMBA_DEBUG_CACHE", "1")
-    monkeypatch.setenv("PYTHONVERBOSE", "1")
-    s = wait(start(jobs, *PLAN), timeout=60)
-    assert s["state"] == "done", s
-    assert s["result"] == answers["plan"]["result"]
-
-
-def test_a_fresh_job_answers_whatever_its_start_up_printed(fresh, monkeypatch, tmp_path):
-    """Lines printed before the job takes its pipe over (a sitecustomize: one flushed at once,
-    one left in the buffer) are no messages."""
-    jobs, answers = fresh
     (tmp_path / "sitecustomize.py").write_text(
-        "print('[sitecustomize] flushed', flush=True)\nprint('[sitecustomize] buffered')\n"
+        "import sys\n"
+        "print('[sitecustomize] flushed', flush=True)\n"
+        "print('[sitecustomize] buffered')\n"
+        "sys.stderr.write(('x' * 99 + '\\n') * 1000)\n"
     )
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")]))
+    monkeypatch.setenv("NUMBA_DEBUG_CACHE", "1")
     s = wait(start(jobs, *PLAN), timeout=60)
     assert s["state"] == "done", s
     assert s["result"] == answers["plan"]["result"]
