@@ -77,8 +77,13 @@ def solve_kind(backend: str | None, cases: int) -> str:
     compile), unless ``$SELAXIS_BACKEND`` is "numpy": an explicit ``backend="numpy"`` chooses
     the joints' solver, and takes the loaded pieces too, so that the backends agree on a
     contact-limited shape. The solve is a minimisation to a tolerance: the kind changes
-    round-off, not the result (:mod:`selaxis._contact_solve_jit`); it is the one choice that
-    depends on what the process loaded before, so a contact-limited shape's last bits may too."""
+    round-off (:mod:`selaxis._contact_solve_jit`), and it is the one choice that depends on what
+    the process loaded before, so a contact-limited shape's last bits may too. In a hard case
+    (large forces folding solid segments, several contacts) that round-off can part the two
+    loops' paths, and the case then ends in another constrained minimum or unconverged: a
+    review found one of 40 such cases of a fuzz-drawn element, 0.11 rad apart, converged on
+    NumPy pieces and unconverged after the compiled ones had loaded (tests/test_contact_solve.py
+    asks the same flags of at least 90 % of a hard batch)."""
     kind = check_kind(backend, cases)
     if kind == "numpy" and "numba" in sys.modules and os.environ.get("SELAXIS_BACKEND") != "numpy":
         if module(_SOLVE_JIT).ready():
