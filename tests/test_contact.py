@@ -551,6 +551,34 @@ def test_a_shape_held_by_a_force_on_a_point_short_of_touching_is_not_called_conv
                     assert sx.potential_energy(el, axes, moved, forces, frozen=fz) >= v0 - 1e-9
 
 
+def test_a_slsqp_shape_is_seated_on_contact_by_the_batched_solve(monkeypatch):
+    """The fuzz's false flag (benchmarks/fuzz.py, seed 4): a 4-segment element folded by 391 N
+    that the batched solve leaves to SLSQP, whose shape, pulled back a hair to the contact-free
+    side, passed both checks while a contact-free move lowered the energy by 3e-9 of itself. The
+    batched solve started from SLSQP's shape seats it: what forward statics reports, on either
+    backend, no contact-free move of 1e-7 to 1e-4 rad lowers."""
+    import selaxis._contact_solver as S
+
+    el = fuzz_element(
+        4, 36.599399432149156, 16.553339758010736, 4.514428303616253, 125.65886933103691,
+        (45.39186879847855, 52.78765393124349, 111.0519566108612),
+    )  # fmt: skip
+    axes, forces = np.array([2, 0, 1, 2]), np.array([390.73821912348706, 9.940364093960948])
+    slsqp = []
+    real = S.constrained_equilibrium
+    monkeypatch.setattr(S, "constrained_equilibrium", lambda *a, **k: slsqp.append(1) or real(*a, **k))
+    rng = np.random.default_rng(0)
+    for backend in ("numpy", "auto"):
+        eq = sx.forward_statics(el, axes, forces, strict=False, backend=backend)
+        assert eq.converged and eq.stable
+        v0 = sx.potential_energy(el, axes, eq.theta, forces)
+        for size in np.repeat([1e-7, 1e-6, 1e-5, 1e-4], 40):
+            moved = np.clip(eq.theta + size * rng.normal(size=4), eq.lower, eq.upper)
+            if (body_separation(el, axes, moved) >= 0.0).all():
+                assert sx.potential_energy(el, axes, moved, forces) >= v0 - 1e-9 * (abs(v0) + 1.0)
+    assert len(slsqp) == 2  # (the case went to SLSQP on each backend)
+
+
 def _tied_axes_case():
     """The fuzz's false flag (benchmarks/fuzz.py, 120 elements, 30 sequences, seed 0, element 58):
     a random 3-segment element under gravity, reference memory; after a first step the second
@@ -752,7 +780,8 @@ def _captured_contact_solve(el, monkeypatch, axes, forces, **statics):
 
     def grab(*args, **kw):
         out = solve(*args, **kw)
-        captured.append((args, copy.deepcopy(out)))
+        if kw.get("start") is None:  # (not the polish of SLSQP's results that follows)
+            captured.append((args, copy.deepcopy(out)))
         return out
 
     monkeypatch.setattr(S, "solve_contact", grab)

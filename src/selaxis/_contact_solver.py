@@ -423,6 +423,7 @@ def solve_contact(
     kind: str,
     tol: float,
     max_iter: int = MAX_ITER,
+    start: NDArray[np.float64] | None = None,
 ) -> ContactSolution:
     """The constrained equilibria of R interpenetrating cases at once (batched SQP).
 
@@ -448,14 +449,16 @@ def solve_contact(
     afresh to the touching pairs and the limits balance it (:func:`_kkt_residual`); otherwise it
     stops unconverged.
 
-    ``prob`` holds the R * N joint rows of these cases, ``grav`` their gravity model (or None).
+    ``prob`` holds the R * N joint rows of these cases, ``grav`` their gravity model (or None);
+    ``start`` (R, N), contact-free shapes to start from instead of the onset (a polish of
+    SLSQP's results, :func:`statics_contact`).
     """
     r, n = theta0.shape
     limit = CONTACT_TOL * element.length
     near = _NEAR * element.length
     target = 1e-11 * element.length  # aim just on the contact-free side
     # Bisection for the first contact along s * theta0, all cases at once.
-    theta = _onset(element, ax, theta0, frozen, kind)[:, None] * theta0
+    theta = _onset(element, ax, theta0, frozen, kind)[:, None] * theta0 if start is None else start.copy()
     p = _all_pairs(n + 1).shape[0] * _SLOTS
     lam = np.zeros((r, p))
     keys = np.full((r, p), -1, dtype=np.int64)
@@ -1111,6 +1114,18 @@ def statics_contact(
             theta_b[slow], conv_b[slow] = ref.theta, ref.converged & ok
             res_b[slow] = np.maximum(ref.residual, kkt)
             its_b[slow] += ref.iterations
+            # SLSQP stops within about 1e-7 rad of the minimum, pulled back a hair (4e-7 mm was
+            # seen) to the contact-free side, where a contact-free move still lowers the energy:
+            # the batched solve, started there, seats its shape to tol where it converges.
+            good = slow[ref.converged & ok]
+            if good.size:
+                fz_g = None if fz_b is None else fz_b.take(good)
+                sub_g2, grav_g = take_cases(sub_p, sub_g, good, n)
+                pol = solve_contact(element, ax_f[bad][good], theta_b[good], lower[good], upper[good], fz_g,
+                                    sub_g2, grav_g, kind_b, tol, start=theta_b[good])  # fmt: skip
+                seated = good[pol.converged]
+                theta_b[seated], res_b[seated] = pol.theta[pol.converged], pol.residual[pol.converged]
+                its_b[good] += pol.iterations
         lost = np.flatnonzero(~np.isfinite(res_b))
         if lost.size:  # a step problem broke down (its QP diverged): unconverged, and as residual
             # the largest torque, which bounds the part no contact carries (multipliers zero).
