@@ -57,6 +57,8 @@ from .kinematics import FrozenShape, _poses
 _SNAP = 1e-7
 #: KKT residual, relative to the largest torque, accepted as a constrained equilibrium.
 _KKT_RTOL = 1e-5
+#: The farthest (rad) the polish of an SLSQP result (:func:`statics_contact`) may move it.
+_POLISH_MOVE = 1e-3
 #: Pairs within this of contact (mm) count as touching in the KKT check of a result
 #: (:func:`_kkt_residual`).
 _KKT_TOUCH = 1e-5
@@ -1116,15 +1118,22 @@ def statics_contact(
             its_b[slow] += ref.iterations
             # SLSQP stops within about 1e-7 rad of the minimum, pulled back a hair (4e-7 mm was
             # seen) to the contact-free side, where a contact-free move still lowers the energy:
-            # the batched solve, started there, seats its shape to tol where it converges.
+            # the batched solve, started there, seats its shape to tol where it converges, moves it
+            # no more than _POLISH_MOVE and lowers the energy or keeps it to round-off (so the
+            # shape stays the minimum SLSQP's checks passed). Its iterations count, kept or not.
             good = slow[ref.converged & ok]
             if good.size:
                 fz_g = None if fz_b is None else fz_b.take(good)
                 sub_g2, grav_g = take_cases(sub_p, sub_g, good, n)
                 pol = solve_contact(element, ax_f[bad][good], theta_b[good], lower[good], upper[good], fz_g,
                                     sub_g2, grav_g, kind_b, tol, start=theta_b[good])  # fmt: skip
-                seated = good[pol.converged]
-                theta_b[seated], res_b[seated] = pol.theta[pol.converged], pol.residual[pol.converged]
+                e0, e1 = _energy(sub_g2, grav_g, theta_b[good]), _energy(sub_g2, grav_g, pol.theta)
+                keep = (
+                    pol.converged
+                    & (np.abs(pol.theta - theta_b[good]).max(-1) <= _POLISH_MOVE)
+                    & (e1 <= e0 + 1e-9 * (np.abs(e0) + 1.0))
+                )
+                theta_b[good[keep]], res_b[good[keep]] = pol.theta[keep], pol.residual[keep]
                 its_b[good] += pol.iterations
         lost = np.flatnonzero(~np.isfinite(res_b))
         if lost.size:  # a step problem broke down (its QP diverged): unconverged, and as residual
