@@ -175,7 +175,6 @@ def constrained_equilibrium(
     """
     from scipy.optimize import minimize
 
-    n = element.n_segments
     rows = theta0.shape[0]
     theta = np.empty_like(theta0)
     converged = np.zeros(rows, dtype=bool)
@@ -201,12 +200,8 @@ def constrained_equilibrium(
         theta[r] = x
         iterations[r] = res.nit
         gap = phi(theta[r]).min()
-
-        def grad(t: NDArray[np.float64], side: NDArray[np.float64] | None, r: int = r) -> NDArray[np.float64]:
-            return energy(r, t, side)[1]
-
         kink_r = None if kink is None else kink[r]
-        residual[r] = _kkt_residual(theta[r], phi, grad, lower[r], upper[r], n, kink_r, many=many)
+        residual[r] = _case_residual(energy, r, theta[r], phi, many, lower[r], upper[r], kink_r)
         scale = np.abs(energy(r, theta[r], None)[1]).max() + 1.0
         converged[r] = gap >= 0.0 and residual[r] <= _KKT_RTOL * scale
         _ = tol
@@ -255,17 +250,25 @@ def _refitted_residual(
     """The KKT residual (N·mm) of R cases at ``theta`` (R, N) with the multipliers fitted afresh
     to the pairs that touch (within 1e-5 mm) and the limits (:func:`_kkt_residual`, the check of
     SLSQP's results), not the step QP's; ``prob`` and ``grav`` hold these cases' rows."""
-    n = element.n_segments
-    energy = _slsqp_energy(prob, grav, n)
+    energy = _slsqp_energy(prob, grav, element.n_segments)
     out = np.empty(theta.shape[0])
     for r in range(theta.shape[0]):
         phi, many = _case_separations(element, ax[r], None if fz is None else fz.take(np.array([r])))
-
-        def grad(t: NDArray[np.float64], side: NDArray[np.float64] | None, r: int = r) -> NDArray[np.float64]:
-            return energy(r, t, side)[1]
-
-        out[r] = _kkt_residual(theta[r], phi, grad, lower[r], upper[r], n, kink[r], many=many)
+        out[r] = _case_residual(energy, r, theta[r], phi, many, lower[r], upper[r], kink[r])
     return out
+
+
+def _case_residual(
+    energy: EnergyCallback, r: int, theta: NDArray[np.float64], phi: Callable[[NDArray[np.float64]],
+    NDArray[np.float64]], many: _Many, lower: NDArray[np.float64], upper: NDArray[np.float64],
+    kink: NDArray[np.float64] | None,
+) -> float:  # fmt: skip
+    """:func:`_kkt_residual` of case r of ``energy`` (its gradient) at ``theta`` (N,)."""
+
+    def grad(t: NDArray[np.float64], side: NDArray[np.float64] | None) -> NDArray[np.float64]:
+        return energy(r, t, side)[1]
+
+    return _kkt_residual(theta, phi, grad, lower, upper, theta.size, kink, many=many)
 
 
 def _bisected_onset(theta0: NDArray[np.float64], many: _Many, halvings: int = 50, depth: int = 3) -> float:

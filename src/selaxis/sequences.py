@@ -162,16 +162,17 @@ class MeltState:
         ConvergenceError
             If the step's equilibrium did not converge and ``strict`` is True.
         """
-        return self._step(axes, forces, method, tol, strict, None)
+        return self._step(axes, forces, method=method, tol=tol, strict=strict)
 
     def _step(
         self,
         axes: ArrayLike,
         forces: ArrayLike,
-        method: Method | None,
-        tol: float,
-        strict: bool,
-        as_solid: NDArray[np.bool_] | None,
+        *,
+        method: Method | None = None,
+        tol: float = TOL,
+        strict: bool = True,
+        as_solid: NDArray[np.bool_] | None = None,
     ) -> MeltState:
         """:meth:`step`. ``as_solid`` (..., N), or None: joints that behave as a solid segment
         does, whatever their axis: relaxed where they are and released back to their reference,
@@ -304,7 +305,7 @@ def _states(
     state = start
     yield state
     for k, axes, forces in _step_pairs(steps):
-        state = state._step(axes, forces, None, TOL, True, None if as_solid is None else as_solid[k])
+        state = state._step(axes, forces, as_solid=None if as_solid is None else as_solid[k])
         yield state
 
 
