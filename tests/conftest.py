@@ -17,6 +17,12 @@ import sys
 # results are the same, only not compiled anew.
 sys.dont_write_bytecode = False
 
+# OpenBLAS's threads (NumPy's and SciPy's, a pool each) spin for 2**28 cycles (0.1 s here) after
+# each threaded call before they sleep: 0.1 s of CPU per helper thread per burst of linear
+# algebra, CPU the other worker needed (as Numba's, below). 2**4 cycles: the same threads and the
+# same bits, the wait passive. OpenBLAS reads it when NumPy and SciPy load it: set before both.
+os.environ.setdefault("OPENBLAS_THREAD_TIMEOUT", "4")
+
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from hypothesis import settings  # noqa: E402

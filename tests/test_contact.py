@@ -313,8 +313,12 @@ def test_batched_contact_solve_against_slsqp(element):
                 np.abs(eq.theta[r] - ref.theta[0]).max(), np.abs(eq.theta[r] - ref.theta[0][::-1]).max()
             )
             assert gap < 2e-6
-            # Equal up to the contact force times the separation tolerance (1e-8 mm).
-            assert energy(0, eq.theta[r])[0] == pytest.approx(energy(0, ref.theta[0])[0], abs=1e-6)
+            # As low as SLSQP's up to the contact force times the separation tolerance (1e-8 mm),
+            # and not far below it: SLSQP stops within its KKT tolerance of the minimum (1.4e-5
+            # N·mm above the batched solve's at 20 N where OpenBLAS runs one thread; its last
+            # bits, and so its path, depend on the BLAS thread count).
+            e_batched, e_slsqp = energy(0, eq.theta[r])[0], energy(0, ref.theta[0])[0]
+            assert e_slsqp - 1e-4 <= e_batched <= e_slsqp + 1e-6
         # No contact-free shape nearby has lower energy.
         rng = np.random.default_rng(r)
         e0 = energy(0, eq.theta[r])[0]
@@ -439,7 +443,7 @@ def _lower_contact_free_neighbour(
     def energy(t):
         return sx.potential_energy(el, axes, t, forces, frozen=frozen, rest=rest, gravity=gravity)
 
-    t = np.clip(theta + size * rng.normal(size=(400, 3)), lower, upper)
+    t = np.clip(theta + size * rng.normal(size=(400, theta.shape[-1])), lower, upper)
     free = (body_separation(el, axes, t, frozen=frozen) >= 0.0).all((-2, -1))
     assert free.sum() > 50
     return bool((energy(t)[free] < energy(theta) - 1e-9 * (abs(energy(theta)) + 1.0)).any())
@@ -480,7 +484,15 @@ def test_a_slsqp_shape_a_contact_free_move_lowers_is_not_called_converged():
     solve's KKT check, whose multipliers are the step QP's and sit on contact points a QP step
     (1e-5 rad) away, but not SLSQP's own: a contact-free move of 1e-6 rad of joint 2 lowers the
     energy at about the torques' rate. Both checks must pass, so the case is flagged (a review
-    found that accepting the batched check alone called it converged and stable)."""
+    found that accepting the batched check alone called it converged and stable).
+
+    SciPy's SLSQP ends elsewhere where OpenBLAS runs one thread (``OPENBLAS_NUM_THREADS=1``, a
+    one-core machine): its last bits depend on the BLAS thread count, and from them its path. The
+    shape it returns on two or more threads is therefore pinned here (what this test asks is that
+    the checks after SLSQP flag it), and the unpinned call, whatever SLSQP returns, claims no
+    shape a contact-free move lowers."""
+    import scipy.optimize
+
     el = sx.Element.uniform(
         4, length=35.19815020838836, width=14.634471890890158, offset=2.5009885244361905,
         solid_stiffness=187.4624519585635,
@@ -491,12 +503,32 @@ def test_a_slsqp_shape_a_contact_free_move_lowers_is_not_called_converged():
         ],
     )  # fmt: skip
     axes, forces = np.array([0, 0, 3, 3]), np.array([222.25230980503167, 2.6395124986172958])
-    eq = sx.forward_statics(el, axes, forces, strict=False)
+    # SLSQP's shape on two BLAS threads (it ends on "Positive directional derivative for linesearch")
+    slsqp = np.array([2.8592648838979606, 1.5377668436881151, 2.651206937596479, 2.8592648838979606])
+    calls = []
+
+    def pinned(fun, x0, **kw):
+        res = minimize(fun, x0, **kw)
+        calls.append(res.x)
+        res.x = slsqp.copy()
+        return res
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(scipy.optimize, "minimize", pinned)
+        eq = sx.forward_statics(el, axes, forces, strict=False)
+    assert len(calls) == 1 and np.abs(calls[0] - slsqp).max() < 1e-3  # SLSQP's own end is near it
     assert not eq.converged and eq.residual > 100.0
     moved = eq.theta + np.array([0.0, 1e-6, 0.0, 0.0])
     assert (body_separation(el, axes, moved) >= 0.0).all()
     drop = sx.potential_energy(el, axes, eq.theta, forces) - sx.potential_energy(el, axes, moved, forces)
     assert drop > 1e-3
+    free = sx.forward_statics(el, axes, forces, strict=False)
+    if free.converged:
+        rng = np.random.default_rng(0)
+        for size in (1e-6, 1e-4):
+            assert not _lower_contact_free_neighbour(
+                el, axes, forces, None, None, free.theta, free.lower, free.upper, rng, size
+            )
 
 
 @pytest.mark.parametrize(

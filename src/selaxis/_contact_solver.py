@@ -172,6 +172,10 @@ def constrained_equilibrium(
     theta0``, the contact onset s of :func:`_onset`), the shape reached first under a
     slowly applied load, and is minimised
     with ``phi_ab >= 0`` for every checked pair and the joint limits as bounds.
+
+    SLSQP's last bits depend on OpenBLAS's thread count (one thread against two or more: the
+    same inputs, other bits), and in a hard case its path with them: such a case can end at
+    another shape (6e-5 rad apart seen on a 4-segment element under 222 N, flagged on both).
     """
     from scipy.optimize import minimize
 
