@@ -73,9 +73,11 @@ def server():
 
 @pytest.fixture(scope="module")
 def fresh():
-    """Jobs forced onto the fresh-process path, and their answers to PLAN and WORKSPACE."""
+    """Jobs forced onto the fresh-process path, and their answers to PLAN and WORKSPACE (both
+    started before either is waited for: two processes of their own, side by side)."""
     jobs = Jobs("process")
-    yield jobs, {kind: wait(start(jobs, kind, body)) for kind, body in (PLAN, WORKSPACE)}
+    started = {kind: start(jobs, kind, body) for kind, body in (PLAN, WORKSPACE)}
+    yield jobs, {kind: wait(job) for kind, job in started.items()}
     jobs.close()
 
 

@@ -201,9 +201,13 @@ def test_tendon_lengths_on_random_elements(seed):
     rng = np.random.default_rng(50 + seed)
     for _ in range(15):
         el = _random_element(rng)
+        models = {}  # an axis selection drawn again for this element reads the model built for it
         for _ in range(4):
             axes = rng.integers(0, 4, el.n_segments)
-            m = _model(to_mjcf(el, axes, check=False))
+            key = tuple(int(a) for a in axes)
+            if key not in models:
+                models[key] = _model(to_mjcf(el, axes, check=False))
+            m = models[key]
             lo, hi = selaxis.joint_limits(el, axes)
             # Near the limits too: the fold limit of a thin strip is close to a half turn.
             edge = np.where(rng.random(el.n_segments) < 0.5, lo, hi) * 0.9999

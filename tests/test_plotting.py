@@ -65,8 +65,11 @@ def _project(ax, pts):
     return np.column_stack([x, y])
 
 
-def _drawn_polygons(ax, gid="strip"):
-    ax.figure.canvas.draw()
+def _drawn_polygons(ax, gid="strip", draw=True):
+    """The polygons of ``gid`` as projected on screen; ``draw=False`` reads them from the figure's
+    last draw (one draw projects every panel of a figure: drawing it again gives the same ones)."""
+    if draw:
+        ax.figure.canvas.draw()
     (coll,) = _by_gid(ax, gid)
     return [p.vertices for p in coll.get_paths()]
 
@@ -242,9 +245,10 @@ def test_state_panels_mark_each_step_and_end_in_the_s_shape():
     state = MeltState(EL).step((3, 0, 0), (4.0, 0.0)).step((0, 0, 3), (0.0, 4.0))
     axs = plot_sequence(state)
     assert len(axs) == 3
+    axs[0].figure.canvas.draw()  # the three panels are one figure: one draw projects them all
     for k, ax in enumerate(axs[:2]):
         st = state.steps[k]
-        drawn = _drawn_polygons(ax)
+        drawn = _drawn_polygons(ax, draw=False)
         cut = np.array([3, 0, 0]) if k == 0 else np.array([3, 0, 3])
         for poly in place_outlines(body_outlines(EL, cut), st.poses.bodies, H):
             assert _matches(_project(ax, poly), drawn)

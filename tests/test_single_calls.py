@@ -341,17 +341,30 @@ def _near_touching_forces(element: sx.Element, axes, forces, steps=(0.0, 1e-7, -
     return np.array(out_ax), np.array(out_f)
 
 
-@pytest.mark.parametrize("convex", CONVEX_MODELS)
-def test_the_fused_solve_and_check_is_the_two_calls(fused, element, convex):
-    """The default element: random cases (a fifth interpenetrate) and cases at the onset of
-    contact (touching, just apart, just interpenetrating): the same bits and the same verdict
-    as the serial kernel and the compiled check called one after the other."""
+@pytest.fixture(scope="module")
+def default_cases(fused):
+    """The default element's random cases (seed 3) and the cases at their onset of contact, made
+    once for the three convex-side models of the test below: the onset is found on the default
+    model whatever the model tested, so it is the same for the three, and the tests only read
+    them (read-only arrays); ``fused`` first, as where each test made its own."""
+    element = sx.Element.default()
     rng = np.random.default_rng(3)
     axes = rng.integers(0, element.n_candidates + 1, size=(60, element.n_segments))
     forces = rng.uniform(0.0, 12.0, (60, 2)) * (rng.random((60, 2)) < 0.7)
+    near_ax, near_f = _near_touching_forces(element, axes[:30], forces[:30])
+    for a in (axes, forces, near_ax, near_f):
+        a.setflags(write=False)
+    return axes, forces, near_ax, near_f
+
+
+@pytest.mark.parametrize("convex", CONVEX_MODELS)
+def test_the_fused_solve_and_check_is_the_two_calls(default_cases, element, convex):
+    """The default element: random cases (a fifth interpenetrate) and cases at the onset of
+    contact (touching, just apart, just interpenetrating): the same bits and the same verdict
+    as the serial kernel and the compiled check called one after the other."""
+    axes, forces, near_ax, near_f = default_cases
     counts = _assert_fused_is_separate(element, convex, axes, forces)
     assert counts[sx.contact.APART] >= 10 and counts[sx.contact.INTERPENETRATING] >= 5
-    near_ax, near_f = _near_touching_forces(element, axes[:30], forces[:30])
     counts = _assert_fused_is_separate(element, convex, near_ax, near_f)
     assert min(counts.values()) >= 2, counts  # every verdict met
 
