@@ -29,6 +29,11 @@ from hypothesis import settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+# The suite asks for each backend itself, and tests/test_backends.py sets $SELAXIS_BACKEND where
+# the variable is what it tests: one left set in the shell ("numpy") turned the auto paths a dozen
+# tests check (the single calls' compiled kernel, the compiled contact solve) into NumPy's, and
+# they failed on the shell's choice, not on a fault. Removed here, for subprocesses too.
+os.environ.pop("SELAXIS_BACKEND", None)
 # Numba's threads (the OpenMP layer) spin for a while after each threaded call by default: with
 # two pytest-xdist workers on two cores that spinning took the CPU the other worker needed (a
 # two-step plan: 3.5 s of CPU spinning, 1.9 s waiting passively; the same threads, the same bits).
