@@ -146,6 +146,66 @@ def test_the_process_path_runs_a_fresh_interpreter(fresh):
         job.cancel()
     job.join(timeout=30)
     assert job.status()["state"] == "cancelled" and not _alive(job._child.pid)
+    # Ended, it holds nothing open: its pipes and its standard error's file are closed.
+    child = job._child
+    assert child._process.stdin.closed and child._process.stdout.closed and child._stderr.closed
+
+
+def test_a_fresh_job_whose_interpreter_cannot_start_leaves_no_file_open(monkeypatch):
+    """Popen refused (no more processes, say): the error reaches the caller and the temporary
+    file made for the job's standard error is closed then, not left to the garbage collector."""
+    import subprocess
+    import tempfile
+
+    from selaxis.explore import _jobs
+
+    made = []
+    real = tempfile.TemporaryFile
+
+    def recording(*args, **kwargs):
+        made.append(real(*args, **kwargs))
+        return made[-1]
+
+    def refuse(*args, **kwargs):
+        raise OSError("no more processes")
+
+    # (the jobs module's names alone: other threads' processes and files are not touched)
+    monkeypatch.setattr(_jobs, "tempfile", types.SimpleNamespace(TemporaryFile=recording))
+    monkeypatch.setattr(_jobs, "subprocess", types.SimpleNamespace(Popen=refuse, PIPE=subprocess.PIPE))
+    jobs = Jobs("process")
+    with pytest.raises(OSError, match="no more processes"):
+        start(jobs, *PLAN)
+    assert len(made) == 1 and made[0].closed
+    assert jobs._jobs == {}  # no job registered for it
+
+
+def test_a_fresh_job_whose_request_cannot_be_sent_leaves_no_process(monkeypatch):
+    """The interpreter started but the request did not reach it (it cannot be pickled, or the
+    pipe broke): the error reaches the caller, the process is killed and reaped, and its pipes
+    and file are closed."""
+    import pickle
+    import subprocess
+
+    from selaxis.explore import _jobs
+
+    started = []
+    real = subprocess.Popen
+
+    def recording(*args, **kwargs):
+        started.append(real(*args, **kwargs))
+        return started[-1]
+
+    def unpicklable(obj):
+        raise pickle.PicklingError("cannot pickle this request")
+
+    monkeypatch.setattr(_jobs, "subprocess", types.SimpleNamespace(Popen=recording, PIPE=subprocess.PIPE))
+    monkeypatch.setattr(_jobs, "pickle", types.SimpleNamespace(dumps=unpicklable))
+    jobs = Jobs("process")
+    with pytest.raises(pickle.PicklingError, match="cannot pickle"):
+        start(jobs, *PLAN)
+    (proc,) = started
+    assert proc.returncode is not None and not _alive(proc.pid)
+    assert proc.stdin.closed and proc.stdout.closed and jobs._jobs == {}
 
 
 @linux

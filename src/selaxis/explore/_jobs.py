@@ -22,6 +22,7 @@ reported as "internal error: " and the last line of its traceback.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import json
 import os
@@ -93,16 +94,25 @@ class _Fresh:
 
     def __init__(self, request: Request) -> None:
         self._stderr = tempfile.TemporaryFile()
-        self._process = subprocess.Popen(
-            [sys.executable, "-m", "selaxis.explore._jobs"],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            stderr=self._stderr,
-        )
+        try:
+            self._process = subprocess.Popen(
+                [sys.executable, "-m", "selaxis.explore._jobs"],
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                stderr=self._stderr,
+            )
+        except BaseException:  # no process: its file is closed now, not left to the collector
+            self._stderr.close()
+            raise
         self.pid = self._process.pid
         assert self._process.stdin is not None
-        self._process.stdin.write(pickle.dumps(request))
-        self._process.stdin.close()
+        try:
+            self._process.stdin.write(pickle.dumps(request))
+            self._process.stdin.close()
+        except BaseException:  # (the interpreter died at once: a broken pipe) nothing is left open
+            self._process.kill()
+            self.end()
+            raise
 
     def messages(self) -> Iterator[list[Any]]:
         """The job's messages; a line that is none (written before :func:`_child` took the pipe
@@ -117,8 +127,13 @@ class _Fresh:
                 yield msg
 
     def end(self) -> str | None:
-        """Wait for the process; the last line it wrote on standard error, if any."""
+        """Wait for the process; the last line it wrote on standard error, if any. Its pipes and
+        the file are closed then (a finished job kept its output pipe until it was forgotten)."""
         self._process.wait()
+        for pipe in (self._process.stdin, self._process.stdout):
+            if pipe is not None:
+                with contextlib.suppress(OSError):
+                    pipe.close()
         with self._stderr as f:
             f.seek(max(0, f.seek(0, os.SEEK_END) - _TAIL))
             err = f.read().decode(errors="replace").strip().splitlines()
