@@ -173,9 +173,10 @@ def constrained_equilibrium(
     slowly applied load, and is minimised
     with ``phi_ab >= 0`` for every checked pair and the joint limits as bounds.
 
-    SLSQP's last bits depend on OpenBLAS's thread count (one thread against two or more: the
-    same inputs, other bits), and in a hard case its path with them: such a case can end at
-    another shape (6e-5 rad apart seen on a 4-segment element under 222 N, flagged on both).
+    SLSQP's last bits depend on OpenBLAS's thread count (one thread against two or more) and on
+    its CPU kernel (AVX2's against AVX-512's): the same inputs, other bits, and in a hard case
+    another path with them. Such a case can end at another shape (6e-5 and 1.3e-3 rad apart
+    seen on 4-segment elements under 222 and 391 N), or flagged on one and not the other.
     """
     from scipy.optimize import minimize
 
