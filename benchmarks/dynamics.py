@@ -2,13 +2,17 @@
 
 Run: ``.venv/bin/python benchmarks/dynamics.py [--duration 5]``. Times ``selaxis.simulate`` (time step
 1e-4 s, samples every 5 ms) for the worked example (axes 1,0,3, 4 N upper), a co-contraction, and
-the Fig. 6 pen grasp with contact; model export and compilation are included.
+the Fig. 6 pen grasp with contact; model export and compilation are included. Then
+``selaxis.follow`` (a control step every 1 ms: inverse statics feed-forward plus feedback) along
+the worked example's statics path out to 4 N and back, as examples/follow_trajectory.py.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+
+import numpy as np
 
 import selaxis as sx
 
@@ -30,6 +34,13 @@ def main() -> None:
         sim = sx.simulate(el, axes, forces, duration=args.duration, ramp=0.3, obstacles=obstacles)
         wall = time.perf_counter() - t0
         print(f"{label:<40} {sim.time[-1] / wall:7.1f} simulated s per wall s ({wall:.2f} s wall)")
+    f = np.linspace(0.0, 4.0, 9)[:, None] * [1.0, 0.0]
+    path = sx.forward_statics(el, (1, 0, 3), np.concatenate([f, f[::-1][1:]])).theta
+    t0 = time.perf_counter()
+    tr = sx.follow(el, (1, 0, 3), path, duration=args.duration)
+    wall = time.perf_counter() - t0
+    label = "follow 1,0,3 out to 4 N and back"
+    print(f"{label:<40} {tr.time[-1] / wall:7.1f} simulated s per wall s ({wall:.2f} s wall)")
 
 
 if __name__ == "__main__":

@@ -65,3 +65,26 @@ def test_feedforward_honours_the_states_self_contact():
     state = sx.MeltState(EL, self_contact=False)
     tr = sx.follow(EL, ax, path, duration=0.2, hold=0.05, state=state, feedback=False)
     np.testing.assert_allclose(tr.feedforward[_at(tr, 0.2)], f[-1], atol=1e-6)
+
+
+@pytest.mark.parametrize("convex", ["wrap", "arc", "chord"])
+def test_the_controllers_tensions_are_the_public_coupling_matrices_nnls(convex, rng):
+    """The control step's tensions from the state's span model made once (its derivatives at the
+    desired and the measured angles at once): the same bits as coupling_matrix at each and
+    SciPy's nnls, on a flat and on a frozen reference."""
+    from scipy.optimize import nnls
+
+    from selaxis.tendons import span_model
+    from selaxis.tracking import _command
+
+    frozen = sx.MeltState(EL).step((3, 0, 0), (4.0, 0.0)).frozen
+    for fz in (None, frozen):
+        for _ in range(5):
+            axes = rng.integers(0, EL.n_candidates + 1, EL.n_segments)
+            theta, th_d, omega = rng.uniform(-1.0, 1.0, (3, EL.n_segments))
+            f_ff, k = rng.uniform(0.0, 5.0, 2), np.diag(sx.stiffness_matrix(EL, axes))
+            got = _command(span_model(EL, axes, fz, convex), theta, omega, th_d, f_ff, k, (2.0, 0.05))
+            P_d = sx.coupling_matrix(EL, axes, th_d, frozen=fz, convex=convex)
+            P = sx.coupling_matrix(EL, axes, theta, frozen=fz, convex=convex)
+            tau = P_d @ f_ff + 2.0 * k * (th_d - theta) - 0.05 * k * omega
+            np.testing.assert_array_equal(got, nnls(P, tau)[0])

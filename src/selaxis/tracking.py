@@ -32,7 +32,7 @@ from .obstacles import Obstacle
 from .outlines import _single_axes
 from .sequences import MeltState
 from .statics import forward_statics, inverse_statics, stiffness_matrix
-from .tendons import ConvexModel, coupling_matrix
+from .tendons import ConvexModel, SpanModel, span_model
 
 __all__ = ["Tracking", "follow", "plot_tracking", "tip_path_to_theta"]
 
@@ -292,15 +292,14 @@ def follow(
     n_steps = int(round((T + hold) / dt))
     rows = []
     f = np.zeros(element.n_tendons)
+    spans = span_model(element, ax, frozen, statics["convex"])  # the axes' and reference's alone
     for k in range(n_steps + 1):
         if k % every == 0:
             t = float(data.time)
             th_d = np.array([np.interp(t, knots, desired_path[:, i]) for i in range(element.n_segments)])
             f_ff = np.array([np.interp(t, knots, ff_path[:, j]) for j in range(element.n_tendons)])
             theta = data.qpos.copy()
-            f = _command(
-                element, ax, frozen, statics["convex"], theta, data.qvel.copy(), th_d, f_ff, k_diag, (gp, gd)
-            )
+            f = _command(spans, theta, data.qvel.copy(), th_d, f_ff, k_diag, (gp, gd))
             data.ctrl[:] = f
             rows.append((t, th_d, theta, f.copy(), f_ff))
             if progress is not None:
@@ -311,16 +310,19 @@ def follow(
 
 
 def _command(
-    element: Element, ax: NDArray[np.int64], frozen: FrozenShape | None, convex: ConvexModel,
-    theta: NDArray[np.float64], omega: NDArray[np.float64], th_d: NDArray[np.float64],
+    spans: SpanModel, theta: NDArray[np.float64], omega: NDArray[np.float64], th_d: NDArray[np.float64],
     f_ff: NDArray[np.float64], k_diag: NDArray[np.float64], gains: tuple[float, float],
 ) -> NDArray[np.float64]:  # fmt: skip
-    """Tensions for the desired torque, ``argmin_{f >= 0} |P(theta) f - tau*|``."""
+    """Tensions for the desired torque, ``argmin_{f >= 0} |P(theta) f - tau*|``. ``spans`` is the
+    state's span model, made once for the run: the coupling matrices P = -(dL/dtheta)^T at the
+    desired and the measured angles are its derivatives at both at once (the bits of
+    :func:`~selaxis.coupling_matrix` at each, without its checks and its model built twice at
+    every control step, three quarters of the step's time)."""
     gp, gd = gains
     if gp == 0.0 and gd == 0.0:
         return f_ff
-    P_d = coupling_matrix(element, ax, th_d, frozen=frozen, convex=convex)
-    P = coupling_matrix(element, ax, theta, frozen=frozen, convex=convex)
+    _, d1, _ = spans.spans(np.stack([th_d, theta]))
+    P_d, P = -d1[0], -d1[1]
     tau = P_d @ f_ff + gp * k_diag * (th_d - theta) - gd * k_diag * omega
     from scipy.optimize import nnls  # here: scipy.optimize costs 0.5 s to import
 
