@@ -151,6 +151,16 @@ def test_the_process_path_runs_a_fresh_interpreter(fresh):
     assert child._process.stdin.closed and child._process.stdout.closed and child._stderr.closed
 
 
+def _kept(make, into: list):
+    """``make`` (a class or factory), keeping in ``into`` everything it makes."""
+
+    def making(*args, **kwargs):
+        into.append(make(*args, **kwargs))
+        return into[-1]
+
+    return making
+
+
 def test_a_fresh_job_whose_interpreter_cannot_start_leaves_no_file_open(monkeypatch):
     """Popen refused (no more processes, say): the error reaches the caller and the temporary
     file made for the job's standard error is closed then, not left to the garbage collector."""
@@ -160,17 +170,13 @@ def test_a_fresh_job_whose_interpreter_cannot_start_leaves_no_file_open(monkeypa
     from selaxis.explore import _jobs
 
     made = []
-    real = tempfile.TemporaryFile
-
-    def recording(*args, **kwargs):
-        made.append(real(*args, **kwargs))
-        return made[-1]
 
     def refuse(*args, **kwargs):
         raise OSError("no more processes")
 
     # (the jobs module's names alone: other threads' processes and files are not touched)
-    monkeypatch.setattr(_jobs, "tempfile", types.SimpleNamespace(TemporaryFile=recording))
+    files = types.SimpleNamespace(TemporaryFile=_kept(tempfile.TemporaryFile, made))
+    monkeypatch.setattr(_jobs, "tempfile", files)
     monkeypatch.setattr(_jobs, "subprocess", types.SimpleNamespace(Popen=refuse, PIPE=subprocess.PIPE))
     jobs = Jobs("process")
     with pytest.raises(OSError, match="no more processes"):
@@ -189,16 +195,12 @@ def test_a_fresh_job_whose_request_cannot_be_sent_leaves_no_process(monkeypatch)
     from selaxis.explore import _jobs
 
     started = []
-    real = subprocess.Popen
-
-    def recording(*args, **kwargs):
-        started.append(real(*args, **kwargs))
-        return started[-1]
 
     def unpicklable(obj):
         raise pickle.PicklingError("cannot pickle this request")
 
-    monkeypatch.setattr(_jobs, "subprocess", types.SimpleNamespace(Popen=recording, PIPE=subprocess.PIPE))
+    processes = types.SimpleNamespace(Popen=_kept(subprocess.Popen, started), PIPE=subprocess.PIPE)
+    monkeypatch.setattr(_jobs, "subprocess", processes)
     monkeypatch.setattr(_jobs, "pickle", types.SimpleNamespace(dumps=unpicklable))
     jobs = Jobs("process")
     with pytest.raises(pickle.PicklingError, match="cannot pickle"):

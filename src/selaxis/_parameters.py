@@ -44,6 +44,16 @@ class ParameterSet:
         for a in (self.values, self.stds):
             a.setflags(write=False)
 
+    @property
+    def varied(self) -> NDArray[np.bool_]:
+        """Which stiffnesses the parameters set, (N, axes + 1) like the element's stiffness table
+        (column 0 the solid stiffness)."""
+        out = np.zeros(self.element.stiffness_table.shape, dtype=bool)
+        for members in self.members:
+            for i, a in members:
+                out[i, a] = True
+        return out
+
     def subset(self, names: list[str] | tuple[str, ...]) -> ParameterSet:
         """The parameters named, in the order given."""
         idx = [self.index(n) for n in names]

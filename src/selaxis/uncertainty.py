@@ -208,11 +208,10 @@ def _expanded(
     S = len(values)
     n = el.n_segments
     table = np.broadcast_to(el.stiffness_table, (S,) + el.stiffness_table.shape).copy()
-    varied = np.zeros(el.stiffness_table.shape, dtype=bool)
     for j, members in enumerate(params.members):
         for i, a in members:
             table[:, i, a] = values[:, j]
-            varied[i, a] = True
+    varied = params.varied
     cands, maps = [], []
     for i in range(n):
         present = np.unique(np.concatenate([ax[..., i].ravel() for ax, _ in steps]))
@@ -260,8 +259,7 @@ def _evaluate(
     # that spreads then needs an element per sample, melted or solid segments alike (the nominal
     # row would pass the check below, the samples' rows be wrong). Geometry changes the whole
     # element.
-    varies_solid = any(a == 0 for members in params.members for _, a in members)
-    cast_solid = physics.get("memory") == "cast" and varies_solid
+    cast_solid = physics.get("memory") == "cast" and bool(params.varied[:, 0].any())
     per_sample = cast_solid or any(n in GEOMETRY for n in params.names)
     if not per_sample:
         rows = np.concatenate([values, params.values[None]])
