@@ -220,8 +220,8 @@ def test_the_batched_kernel_reports_non_finite_values(compiled, element, monkeyp
 @needs_numba
 @pytest.mark.parametrize(
     "kw",
-    [{"gravity": (0.0, 0.0, -9.81)}, {"self_contact": True}, {"method": "fixed-point"}],
-    ids=["gravity", "self_contact", "fixed-point"],
+    [{"self_contact": True}, {"method": "fixed-point"}],
+    ids=["self_contact", "fixed-point"],
 )
 def test_what_the_kernel_does_not_cover_falls_back_to_numpy(element, kw):
     axes, forces = np.array([[1, 2, 3], [3, 3, 3]]), np.array([[3.0, 0.0], [0.0, 2.0]])
@@ -229,6 +229,30 @@ def test_what_the_kernel_does_not_cover_falls_back_to_numpy(element, kw):
     got = forward_statics(element, axes, forces, strict=False, backend="compiled", **kw)
     np.testing.assert_array_equal(got.theta, ref.theta)  # the very same NumPy path
     np.testing.assert_array_equal(got.converged, ref.converged)
+
+
+@needs_numba
+def test_gravity_runs_compiled_where_the_row_solver_would(element, monkeypatch):
+    """Self-weight's coupled solve has no row form: "compiled", and "auto" from
+    AUTO_COMPILED_ROWS joints on, run it compiled (selaxis._coupled_jit); "numpy" and a smaller
+    "auto" batch on NumPy. The two agree to the solve's tolerance (tests/test_gravity.py)."""
+    from selaxis import _kernel, gravity
+
+    compiled = []
+    real = gravity._compiled_coupled
+    monkeypatch.setattr(
+        gravity, "_compiled_coupled", lambda prob, *a: compiled.append(prob.k.size) or real(prob, *a)
+    )
+    axes, forces = np.array([[1, 2, 3], [3, 3, 3]]), np.array([[3.0, 0.0], [0.0, 2.0]])
+    kw = dict(gravity=(0.0, 0.0, -9.81), strict=False, self_contact=False)
+    got = {b: forward_statics(element, axes, forces, backend=b, **kw) for b in ("numpy", "auto", "compiled")}
+    assert compiled == [6]
+    np.testing.assert_array_equal(got["auto"].theta, got["numpy"].theta)
+    np.testing.assert_allclose(got["compiled"].theta, got["numpy"].theta, rtol=0, atol=1e-7)
+    many = -(-_kernel.AUTO_COMPILED_ROWS // 3)
+    big = forward_statics(element, np.tile(axes, (many, 1)), np.tile(forces, (many, 1)), backend="auto", **kw)
+    assert compiled == [6, 6 * many]
+    np.testing.assert_array_equal(big.theta[:2], got["compiled"].theta)
 
 
 def test_backend_is_checked_and_read_from_the_environment(element, monkeypatch):

@@ -207,7 +207,8 @@ def test_touching_is_decided_on_exact_separations(rng):
     ("module", "sources"),
     [
         ("_contact_solve_jit", ("_contact_jit", "_onset_rule")),
-        ("_contact_loop_jit", ("_contact_jit", "_contact_solve_jit", "_finish_jit")),
+        ("_contact_loop_jit", ("_contact_jit", "_contact_solve_jit", "_finish_jit", "_joint_jit")),
+        ("_coupled_jit", ("_contact_jit", "_joint_jit")),
     ],
 )
 def test_compiled_modules_name_the_compiled_code_they_link(module, sources):

@@ -1,6 +1,7 @@
 """Self-weight: body masses, the gravity energy's exact derivatives and the coupled solver."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -249,6 +250,15 @@ def test_inverse_statics_gravity_is_checked(element):
         sx.inverse_statics(element, (3, 3, 3), (0.1, 0.1, 0.1), gravity=(0.0, 9.81))
 
 
+@pytest.fixture(params=["numpy", "compiled"])
+def coupled(request, monkeypatch):
+    """Each hard case on both coupled solves: NumPy's, and the compiled one
+    (:mod:`selaxis._coupled_jit`, what sweeps and ``backend="compiled"`` run). A melt state's
+    steps take the backend from the environment."""
+    monkeypatch.setenv("SELAXIS_BACKEND", request.param)
+    return request.param
+
+
 def _cast_step(el, steps):
     """A cast-memory sequence under gravity G: the state before its last step, the last step's
     equilibrium, and the energy (N·mm) of that step's angles (its reference, the springs relaxed
@@ -278,7 +288,7 @@ KINKED = fuzz_element(1, 38.5, 11.6, 3.5, 216.0, (138.0, 16.0, 33.0))
         [((2,), (0.0, 10.0)), ((3,), (0.0, 0.7))],
     ],
 )
-def test_a_joint_melted_again_returns_flat_under_its_weight_onto_the_kink(steps):
+def test_a_joint_melted_again_returns_flat_under_its_weight_onto_the_kink(steps, coupled):
     """Cast memory pulls a joint melted again back toward flat, where the summed bend is zero and
     the tendon term has a kink; under a little force and the strip's weight the minimum is the
     kink itself. The coupled solver stops there exactly and holds it (before, it ran its 200
@@ -296,7 +306,7 @@ def test_a_joint_melted_again_returns_flat_under_its_weight_onto_the_kink(steps)
     assert (energy(eq.theta + h) - v0) / h > 1e-3 and (v0 - energy(eq.theta - h)) / h < -1e-3
 
 
-def test_a_joint_pressed_near_its_limit_under_its_weight_converges_where_the_curvature_is_steep():
+def test_a_joint_pressed_near_its_limit_under_its_weight_converges_where_the_curvature_is_steep(coupled):
     """1000 N close the fold to within a micro-radian of its limit, where the concave chord's
     curvature is about 1e9 N·mm/rad: one ulp of the angle moves the torque by more than the
     round-off of the torques, so stationarity is judged within what the angles' tolerance
@@ -310,7 +320,7 @@ def test_a_joint_pressed_near_its_limit_under_its_weight_converges_where_the_cur
     assert energy(near).min() >= v0 - 1e-12 * abs(v0)
 
 
-def test_a_joint_held_on_its_kink_does_not_count_against_the_others_curvature():
+def test_a_joint_held_on_its_kink_does_not_count_against_the_others_curvature(coupled):
     """Two joints under weight, the first (solid in this step, frozen a hair off flat) pulled
     back onto its kink: the point is a minimum (no nearby shape within the limits lies lower),
     so it is stable, although the Hessian with the held joint's smooth curvature is not positive
@@ -329,7 +339,7 @@ def test_a_joint_held_on_its_kink_does_not_count_against_the_others_curvature():
         assert energy(moved).min() >= v0 - 1e-12 * abs(v0)
 
 
-def test_a_strip_hanging_folded_converges_where_its_energies_cancel():
+def test_a_strip_hanging_folded_converges_where_its_energies_cancel(coupled):
     """The fuzz's last unconverged step without contact (benchmarks/fuzz.py, 120 elements, 30
     sequences, seed 0): a 5-segment element whose first two steps freeze two joints folded by 180
     degrees, then a zero-force step under the weight. The springs' and the weight's energies
@@ -358,3 +368,108 @@ def test_a_strip_hanging_folded_converges_where_its_energies_cancel():
         moved = np.clip(eq.theta + r * d / np.linalg.norm(d, axis=1, keepdims=True), eq.lower, eq.upper)
         v = sx.potential_energy(el, axes, moved, forces, frozen=frozen, gravity=g)
         assert v.min() >= v0 - 1e-13
+
+
+def _random_case(rng, n, cases):
+    """A fuzz-drawn element of ``n`` segments, and random axes, forces (some zero, some one
+    tendon only, up to 30 N) and gravity directions (9.81 m/s^2) of ``cases`` cases."""
+    length, width = rng.uniform(10.0, 40.0), rng.uniform(8.0, 25.0)
+    el = fuzz_element(n, length, width, rng.uniform(0.5, 3.5), rng.uniform(50.0, 300.0),
+                      tuple(rng.uniform(10.0, 150.0, 3)))  # fmt: skip
+    axes = random_axes(rng, el, (cases,))
+    forces = rng.uniform(0.0, 30.0, (cases, 2)) * (rng.random((cases, 2)) < 0.7)
+    g = rng.normal(size=(cases, 3))
+    g *= 9.81 / np.linalg.norm(g, axis=-1, keepdims=True)
+    return el, axes, forces, g
+
+
+@pytest.mark.parametrize("convex", ["wrap", "chord", "arc"])
+def test_the_compiled_coupled_solve_takes_the_numpy_solves_steps(convex):
+    """The compiled coupled solve (:mod:`selaxis._coupled_jit`) runs NumPy's iteration case by
+    case: on fuzz-drawn elements of 1 to 5 segments, random axes, forces and gravity, from the
+    flat strip and from frozen references with rest angles (cast memory), the same angles to
+    the iteration's tolerance, the same iterations within one, the same flags and energies."""
+    rng = np.random.default_rng(11)
+    compared = 0
+    for n in (1, 2, 3, 5):
+        el, axes, forces, g = _random_case(rng, n, 60)
+        bend = rng.uniform(-1.5, 1.5, (60, n))
+        frozen = FrozenShape.flat(el).frozen_with(el, random_axes(rng, el, (60,)), bend)
+        for fz, rest in ((None, None), (frozen, np.where(axes != 0, -frozen.bend, 0.0))):
+            kw = dict(frozen=fz, rest=rest, gravity=g, convex=convex, strict=False, self_contact=False)
+            ref = sx.forward_statics(el, axes, forces, backend="numpy", **kw)
+            got = sx.forward_statics(el, axes, forces, backend="compiled", **kw)
+            assert ref.converged.mean() > 0.9
+            np.testing.assert_array_equal(got.converged, ref.converged)
+            np.testing.assert_array_equal(got.stable, ref.stable)
+            np.testing.assert_array_equal(got.at_limit, ref.at_limit)
+            np.testing.assert_allclose(got.theta, ref.theta, rtol=0, atol=1e-7)
+            np.testing.assert_allclose(got.energy, ref.energy, rtol=1e-9, atol=1e-9)
+            assert np.abs(got.iterations - ref.iterations).max() <= 1
+            compared += ref.converged.sum()
+    assert compared > 400
+
+
+def test_the_compiled_coupled_solve_is_the_same_serial_and_parallel(monkeypatch):
+    """A batch runs in parallel from PARALLEL_CASES cases on, each case alone: the same bits
+    as on the calling thread, and each case's bits are those it has alone."""
+    from selaxis import _coupled_jit
+
+    rng = np.random.default_rng(5)
+    el, axes, forces, g = _random_case(rng, 4, 2 * _coupled_jit.PARALLEL_CASES)
+    kw = dict(gravity=g, strict=False, self_contact=False, backend="compiled")
+    par = sx.forward_statics(el, axes, forces, **kw)
+    monkeypatch.setattr(_coupled_jit, "PARALLEL_CASES", 10**9)
+    ser = sx.forward_statics(el, axes, forces, **kw)
+    np.testing.assert_array_equal(par.theta, ser.theta)
+    np.testing.assert_array_equal(par.iterations, ser.iterations)
+    for i in (0, 17):
+        one = sx.forward_statics(el, axes[i], forces[i], **{**kw, "gravity": g[i]})
+        np.testing.assert_array_equal(one.theta, par.theta[i])
+
+
+def test_the_compiled_coupled_solve_stops_a_case_that_is_not_finite():
+    """Absurd inputs (forces far past the public functions' range) overflow the energy: the
+    compiled solve stops that case with NaN angles, unconverged, as NumPy's loop ends, and the
+    other cases are solved."""
+    from selaxis._joint_jit import operands
+
+    el = fuzz_element(3, 20.0, 15.0, 2.0, 115.0, (40.0, 40.0, 20.0))
+    axes, forces = np.array([[1, 2, 3], [3, 3, 3]]), np.array([[3.0, 0.0], [1.0, 1.0]])
+    p = _problem(el, axes, forces, None, "wrap", (2,))
+    grav = GravityModel.build(el, p.axes, G, None, p.batch)
+    absurd = replace(p.joints, f=np.where(np.arange(6)[:, None] >= 3, 1e308, p.joints.f))  # case 2
+    from selaxis.gravity import solve_coupled
+
+    with np.errstate(all="ignore"):
+        sol = solve_coupled(absurd, grav, kind="compiled")
+    theta, conv = sol.theta.reshape(2, 3), sol.converged.reshape(2, 3)
+    assert np.isnan(theta[1]).all() and not conv[1].any()
+    assert np.isfinite(theta[0]).all() and conv[0].all()
+    assert operands(p.joints)[-1] == 1  # (the wrap model's code)
+    ref = sx.forward_statics(el, axes[0], forces[0], gravity=G, self_contact=False, backend="numpy")
+    np.testing.assert_allclose(theta[0], ref.theta, rtol=0, atol=1e-7)
+
+
+def test_the_compiled_solves_eigen_decomposition_is_accurate_to_round_off():
+    """The compiled solve's Jacobi eigen-decomposition (its Newton step's) against LAPACK's
+    eigenvalues, on random symmetric matrices of 1 to 12 joints whose rows span 12 orders of
+    magnitude, some nearly singular: eigenvalues, the reconstruction and orthogonality within a
+    few ulps of the matrix's norm."""
+    from selaxis._coupled_jit import _eigh
+
+    rng = np.random.default_rng(2)
+    for n in (1, 2, 3, 5, 8, 12):
+        for _ in range(200):
+            B = rng.normal(size=(n, n)) * 10.0 ** rng.uniform(-3.0, 9.0, size=(n, 1))
+            A = B + B.T
+            if rng.random() < 0.3:  # a nearly singular one
+                k = rng.integers(n)
+                A[k, :] *= 1e-12
+                A[:, k] *= 1e-12
+            lam, V = np.empty(n), np.empty((n, n))
+            _eigh(A.copy(), lam, V)
+            norm = np.linalg.norm(A)
+            assert np.abs(np.sort(lam) - np.linalg.eigvalsh(A)).max() <= 1e-13 * norm
+            assert np.abs(V @ np.diag(lam) @ V.T - A).max() <= 1e-13 * norm
+            assert np.abs(V.T @ V - np.eye(n)).max() <= 1e-13

@@ -1,15 +1,14 @@
 """The whole SQP loop of the constrained contact solve for one case at a time, by Numba.
 
 :func:`selaxis._contact_solver.solve_contact`'s iteration (separations, exact within 1 % of the
-length, contact features,
-their gaps' central differences, the Hessian of the Lagrangian made positive definite, the step
-QP, the l1-merit line search, the convergence test and the saddle test) in one compiled call per
-batch, on the pieces the other compiled modules hold: the check's separations and body poses
-(:mod:`selaxis._contact_jit`), the contact features and the step QP
-(:mod:`selaxis._contact_solve_jit`). A single contact-limited solve is then a handful of compiled
-calls instead of thousands of NumPy ones; one case from the flat reference (the single forward
-call) is one: :func:`single`, the onset, the loop and forward statics' finish
-(:mod:`selaxis._finish_jit`) together.
+length, contact features, their gaps' central differences, the Hessian of the Lagrangian made
+positive definite, the step QP, the l1-merit line search, the convergence test and the saddle
+test) in one compiled call per batch, on the pieces the other compiled modules hold: the check's
+separations and body poses (:mod:`selaxis._contact_jit`), the contact features and the step QP
+(:mod:`selaxis._contact_solve_jit`), the joints' energy (:mod:`selaxis._joint_jit`). A single
+contact-limited solve is then a handful of compiled calls instead of thousands of NumPy ones;
+one case from the flat reference (the single forward call) is one: :func:`single`, the onset,
+the loop and forward statics' finish (:mod:`selaxis._finish_jit`) together.
 
 The separations the loop reads are exact within 1 % of the length of contact (the pairs that
 get contact points) and lower bounds above that (:func:`_separations`): each test reads the
@@ -30,8 +29,8 @@ to round-off, not bit for bit (tests/test_contact_solve.py).
 Cached on disk like :mod:`selaxis._kernel_jit`. Numba keys a cache entry on its own file only,
 while its code links the compiled pieces of the modules it calls: :data:`DEPENDS_DIGEST` names
 their sources, so that an edit of one of them (:mod:`selaxis._contact_jit`,
-:mod:`selaxis._contact_solve_jit`, :mod:`selaxis._finish_jit`) must change this file too (a test
-checks the digest), which invalidates its cache.
+:mod:`selaxis._contact_solve_jit`, :mod:`selaxis._finish_jit`, :mod:`selaxis._joint_jit`) must
+change this file too (a test checks the digest), which invalidates its cache.
 """
 
 from __future__ import annotations
@@ -46,12 +45,13 @@ from ._contact_jit import CheckTables, _bodies, _case, _feature_gaps, _key, _scr
 from ._contact_jit import _operand as _c
 from ._contact_solve_jit import _features_into, _features_work, _onset_case, _qp_work, _step_qp_into
 from ._finish_jit import _finish
+from ._joint_jit import _energy, _joint
 from ._kernel_jit import announce
 
-#: The first 16 hex digits of the sha256 of ``_contact_jit.py``, ``_contact_solve_jit.py`` and
-#: ``_finish_jit.py`` read one after the other (see the module's docstring;
+#: The first 16 hex digits of the sha256 of ``_contact_jit.py``, ``_contact_solve_jit.py``,
+#: ``_finish_jit.py`` and ``_joint_jit.py`` read one after the other (see the module's docstring;
 #: tests/test_contact_solve.py).
-DEPENDS_DIGEST = "fcdb133fd1c35272"
+DEPENDS_DIGEST = "c388a40641edd0e7"
 
 #: Status of a case after :func:`solve`: converged; stopped unconverged (iteration cap); handed
 #: back to the NumPy loop at the iteration it could not take (its state as that iteration found it).
@@ -64,57 +64,6 @@ _RANGE = 1e-2
 #: A converged shape whose multipliers press a contact point farther than this (mm) from
 #: touching is handed back (``_contact_solver._SHORT_OF_TOUCHING``).
 _SHORT_OF_TOUCHING = 1e-7
-#: Convex-side span models by code (:class:`selaxis.tendons.SpanModel`'s ``convex``).
-CONVEX_CODES = {"chord": 0, "wrap": 1, "arc": 2}
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _joint(j: Any, t: Any, direction: Any, en: Any, order: Any) -> Any:  # pragma: no cover - compiled
-    """V, dV/dtheta and d2V/dtheta2 of joint row j at angle t (``order`` 0: V only), as
-    :meth:`selaxis._joint.JointProblem` with :meth:`selaxis.tendons.SpanModel.spans`; at a zero
-    summed bend the side is ``direction`` (0: each tendon's pulling side). ``en`` holds the
-    problem's arrays (k, f, d2min, rho, delta, chord_flat, wrap_p, wrap_q, z, bend0, rest, convex)."""
-    k, f, d2min, rho, delta, chord_flat, wrap_p, wrap_q, z, bend0, rest, convex = en
-    e = t - rest[j]
-    bend = bend0[j] + t
-    v_s, g_s, h_s = 0.0, 0.0, 0.0
-    for c in range(f.shape[1]):
-        zsign = np.sign(z[j, c])
-        side = np.sign(bend)
-        if side == 0.0:
-            side = zsign if direction == 0.0 else direction
-        half = 0.5 * (t - delta[j, c])
-        cc, ss = np.cos(half), np.sin(half)
-        two_rho = 2.0 * rho[j, c]
-        tiny = np.sqrt(_EPS) * np.sqrt(rho[j, c] + d2min[j, c] + _EPS)
-        d = np.sqrt(d2min[j, c] + two_rho * cc * cc)
-        c_over_d = cc / d if d > tiny else 1.0 / np.sqrt(2.0 * rho[j, c] + _EPS)
-        d1 = -rho[j, c] * ss * c_over_d
-        d2 = -(0.5 * rho[j, c] * (cc * cc - ss * ss) + d1 * d1) / max(d, tiny)
-        s0, s1, s2 = d, d1, d2
-        if convex != 0 and side != zsign:  # the convex side: the fold is wrapped
-            absz = abs(z[j, c])
-            if convex == 1:
-                x = wrap_p[j, c] + absz * abs(bend)
-                wrap = np.hypot(x, wrap_q[j, c])
-                safe = max(wrap, tiny)
-                s0, s1, s2 = wrap, side * absz * x / safe, (absz * wrap_q[j, c]) ** 2 / safe**3
-            else:
-                s0, s1, s2 = chord_flat[j, c] + absz * abs(bend), side * absz, 0.0
-        v_s += f[j, c] * s0
-        if order > 0:
-            g_s += f[j, c] * s1
-            h_s += f[j, c] * s2
-    return 0.5 * k[j] * e * e + v_s, k[j] * e + g_s, k[j] + h_s
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _energy(base: Any, th: Any, en: Any) -> Any:  # pragma: no cover - compiled
-    """The case's energy at ``th`` (N,), its joints the rows from ``base``."""
-    total = 0.0
-    for i in range(th.shape[0]):
-        total += _joint(base + i, th[i], 0.0, en, 0)[0]
-    return total
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -326,7 +275,7 @@ def _piece_step(
     finite = True
     big_g = 0.0
     for i in range(n):
-        _, gi, hi_ = _joint(base + i, th[i], side[i], en, 2)
+        _, gi, hi_, _ = _joint(base + i, th[i], side[i], en, 2)
         grad[i] = gi
         big_g = max(big_g, abs(gi))
         for j in range(n):

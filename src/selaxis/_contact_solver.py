@@ -561,24 +561,12 @@ def _compiled_loop(
     """:func:`selaxis._contact_loop_jit.solve` of R cases from ``theta`` (R, N), the contact
     onset (no self-weight): angles, multipliers, keys, iterations, residual and status."""
     from . import _contact_loop_jit as L
+    from ._joint_jit import operands
 
     r, n = theta.shape
     tb = _check_tables(element)
-    m = prob.model
-    _prepare_single(element, m.convex)
-    f = np.ascontiguousarray(prob.f, dtype=np.float64)
-
-    def per_tendon(a: NDArray[np.float64]) -> NDArray[np.float64]:
-        if a.shape != f.shape:  # (np.broadcast_to costs more than the rest of this for one case)
-            a = np.broadcast_to(a, f.shape)
-        return np.ascontiguousarray(a, dtype=np.float64)
-
-    rest = np.zeros(r * n) if prob.rest is None else np.ascontiguousarray(prob.rest, dtype=np.float64)
-    energy = (
-        np.ascontiguousarray(prob.k, dtype=np.float64), f, *(per_tendon(getattr(m, name)) for name in (
-            "d2min", "rho", "delta", "chord_flat", "wrap_p", "wrap_q", "z")),
-        np.ascontiguousarray(m.bend0[:, 0], dtype=np.float64), rest, L.CONVEX_CODES[m.convex],
-    )  # fmt: skip
+    _prepare_single(element, prob.model.convex)
+    energy = operands(prob)
     rot = None if frozen is None else np.broadcast_to(frozen.rotations, ax.shape + (3, 3))
     kf = face_edge_slots(tb.nn, tb.ne)
     return L.solve(
@@ -1285,7 +1273,7 @@ def _single_tables(element: Element, convex: str) -> _SingleTables:
     last = _last_single
     if last[0] is element and last[1] == convex and last[2] is not None:
         return last[2]
-    from ._contact_loop_jit import CONVEX_CODES
+    from ._joint_jit import CONVEX_CODES
     from .tendons import _reference_table
 
     n = element.n_segments
@@ -1380,6 +1368,8 @@ def _prepare_single(element: Element, convex: str) -> None:
         return
     import numba
 
+    from ._joint_jit import CONVEX_CODES
+
     L, J, F = module(_LOOP_JIT), module(_SOLVE_JIT), module(_FINISH_JIT)
     n, m = element.n_segments, element.n_tendons
     pairs = _all_pairs(n + 1).shape[0]
@@ -1396,7 +1386,7 @@ def _prepare_single(element: Element, convex: str) -> None:
     if not _in_hand(F._finish):
         ones = np.ones(n)
         F.finish(flat.astype(np.int64), flat, ones, np.zeros((n, m)), np.zeros((len(F.CONSTANTS), n, m)),
-                 L.CONVEX_CODES[convex], -ones, ones, _chain_tables(element), None)  # fmt: skip
+                 CONVEX_CODES[convex], -ones, ones, _chain_tables(element), None)  # fmt: skip
     if not _in_hand(L._single):
         st = _single_tables(element, convex)
         if not st.fits:
@@ -1499,8 +1489,8 @@ def compiled_finish(
     ``ax`` and angles ``theta`` (R, N), their joint rows ``prob`` (R N rows): the finish of the
     batched contact path, the same call the single one (:func:`single_contact`) makes; with the
     touching pairs of the separations ``sep`` (R, P) where given."""
-    from ._contact_loop_jit import CONVEX_CODES
     from ._finish_jit import CONSTANTS, finish
+    from ._joint_jit import CONVEX_CODES
 
     r, n = theta.shape
     m = prob.model

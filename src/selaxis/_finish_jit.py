@@ -153,7 +153,7 @@ def finish(
     every caller) and of their dtypes: ``ax``, ``th`` (R, N); ``k``, ``lower``, ``upper``
     (R N,) and ``f`` (R N, K) the joint rows (``JointProblem``'s); ``cst`` (8, R N, K) the span
     constants :data:`CONSTANTS`; ``convex`` the model's code
-    (:data:`selaxis._contact_loop_jit.CONVEX_CODES`); ``chain`` the element's ``axis_hat_tables``,
+    (:data:`selaxis._joint_jit.CONVEX_CODES`); ``chain`` the element's ``axis_hat_tables``,
     ``joint_points``, length and ``solid_validity``; ``touch`` the separations (R, P) (exact near
     contact; the loop's are lower bounds beyond 1 % of the length, far above the touching
     tolerance), the pairs (P, 2) (:func:`selaxis.contact._all_pairs`) and

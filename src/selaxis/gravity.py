@@ -387,7 +387,7 @@ def _kink_sides(
 
 
 def solve_coupled(
-    prob: JointProblem, grav: GravityModel, tol: float = 1e-10, max_iter: int = 200
+    prob: JointProblem, grav: GravityModel, tol: float = 1e-10, max_iter: int = 200, kind: str = "numpy"
 ) -> JointSolution:
     """Minimise the full energy over all joints at once, within the joint limits.
 
@@ -401,10 +401,16 @@ def solve_coupled(
     and to what ``tol`` rad of the angles accounts for (twice ``tol`` times the joint's absolute
     row sum of the Hessian, as :func:`coupled_diagnosis` allows). Rows drop out as they converge.
 
+    ``kind`` "compiled" runs the same iteration case by case in one compiled call
+    (:mod:`selaxis._coupled_jit`: the same steps, round-off apart); any other kind runs it here,
+    on NumPy over the batch.
+
     Returns a :class:`JointSolution` over the flat rows (M * N,) of ``prob``.
     """
     m_rows = grav.axes.shape[0]
     n = grav.element.n_segments
+    if kind == "compiled":
+        return _compiled_coupled(prob, grav, tol, max_iter)
     lower = prob.lower.reshape(m_rows, n)
     upper = prob.upper.reshape(m_rows, n)
     kinks = -prob.model.bend0[:, 0].reshape(m_rows, n)
@@ -459,6 +465,24 @@ def solve_coupled(
             break
         rows = rows[keep]
         sub_p, sub_g = prob.take(case_rows(rows, n)), grav.take(rows)
+    return JointSolution(theta.reshape(-1), np.repeat(iterations, n), np.repeat(converged, n))
+
+
+def _compiled_coupled(prob: JointProblem, grav: GravityModel, tol: float, max_iter: int) -> JointSolution:
+    """:func:`solve_coupled` by :func:`selaxis._coupled_jit.solve`."""
+    from . import _coupled_jit
+    from ._joint_jit import operands
+
+    el = grav.element
+    n = el.n_segments
+    m_rows = grav.axes.shape[0]
+    W, W2 = el.axis_hat_tables
+    chain = (W, W2, el.joint_points, np.nan_to_num(el.axis_table))
+    fz = None if grav.frozen is None else np.broadcast_to(grav.frozen.rotations, (m_rows, n, 3, 3))
+    theta, iterations, converged = _coupled_jit.solve(
+        grav.axes, fz, chain, grav.mass, grav.centroid, grav.gravity, operands(prob),
+        prob.lower.reshape(m_rows, n), prob.upper.reshape(m_rows, n), tol, max_iter, LIMIT_TOL, _MAX_STEP,
+    )  # fmt: skip
     return JointSolution(theta.reshape(-1), np.repeat(iterations, n), np.repeat(converged, n))
 
 

@@ -991,6 +991,9 @@ def _solve(
     # self-contact and the fixed point run on NumPy whatever the backend asked for.
     separable = grav is None and method == "energy"
     kind = _kernel.choose(wanted, prob.k.shape[0]) if separable and start is None else "numpy"
+    # Self-weight's coupled solve runs compiled where the row solver would (never in plain Python:
+    # it has no row form).
+    coupled = _kernel.choose(wanted, prob.k.shape[0]) if grav is not None and start is None else "numpy"
     # Overflow can only come from absurd inputs; it is caught below as non-finite results.
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         rows = _kernel.solve(prob, tol, max_iter or 200, kind) if kind != "numpy" else None
@@ -1005,7 +1008,7 @@ def _solve(
         elif rows is not None:
             sol, diag = rows
         elif grav is not None:  # self-weight couples the joints
-            sol = solve_coupled(prob, grav, tol=tol, max_iter=max_iter or 200)
+            sol = solve_coupled(prob, grav, tol=tol, max_iter=max_iter or 200, kind=coupled)
         elif method == "energy":
             sol = solve_energy(prob, tol=tol, max_iter=max_iter or 200)
         else:
