@@ -32,6 +32,7 @@ browser:
 bench: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e .
 	$(BIN)/python benchmarks/statics.py
+	$(BIN)/python benchmarks/gravity.py
 	$(BIN)/python benchmarks/workspace.py
 	$(BIN)/python benchmarks/calibration.py
 	$(BIN)/python -m pip install --quiet -e ".[dynamics]"

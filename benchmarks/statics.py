@@ -21,7 +21,8 @@ Run: ``.venv/bin/python benchmarks/statics.py [--cases 100000] [--serial 500]``.
 * **inverse**: ``inverse_statics`` on reachable targets (the equilibria just solved), batched and
   one by one, with ``SELAXIS_BACKEND`` numpy and auto (its replay of forward statics follows it;
   one target takes the scalar path where its joints are free and its forces unique);
-* the coupled path (gravity) and self-contact, NumPy only (the kernel does not cover them).
+* the coupled path (gravity), batched on NumPy and compiled (``selaxis._coupled_jit``;
+  ``benchmarks/gravity.py`` times it in the planner and the workspace too), and self-contact.
 
 Forces are drawn up to 6 N, where the paper's iteration mostly converges, so the baseline is
 not inflated by cases it cannot solve. Every line passes ``self_contact=False``: the paper's model,
@@ -267,6 +268,14 @@ def main() -> None:
         lambda: sx.forward_statics(el, axes, forces, gravity=g, strict=False, self_contact=False), args.cases
     )
     row("coupled, with gravity (numpy)", s, f"all converged: {bool(heavy.converged.all())}")
+    sx.forward_statics(el, axes, forces, gravity=g, strict=False, self_contact=False, backend="compiled")
+    s = per_case(
+        lambda: sx.forward_statics(
+            el, axes, forces, gravity=g, strict=False, self_contact=False, backend="compiled"
+        ),
+        args.cases,
+    )
+    row("coupled, with gravity (compiled)", s, f"all converged: {bool(heavy.converged.all())}")
     n_c = min(args.contact, args.cases)
     touch = sx.forward_statics(el, axes[:n_c], forces[:n_c], self_contact=True, strict=False)
     s = per_case(
