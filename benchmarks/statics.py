@@ -268,7 +268,9 @@ def main() -> None:
         lambda: sx.forward_statics(el, axes, forces, gravity=g, strict=False, self_contact=False), args.cases
     )
     row("coupled, with gravity (numpy)", s, f"all converged: {bool(heavy.converged.all())}")
-    sx.forward_statics(el, axes, forces, gravity=g, strict=False, self_contact=False, backend="compiled")
+    heavy = sx.forward_statics(
+        el, axes, forces, gravity=g, strict=False, self_contact=False, backend="compiled"
+    )
     s = per_case(
         lambda: sx.forward_statics(
             el, axes, forces, gravity=g, strict=False, self_contact=False, backend="compiled"

@@ -473,3 +473,38 @@ def test_the_compiled_solves_eigen_decomposition_is_accurate_to_round_off():
             assert np.abs(np.sort(lam) - np.linalg.eigvalsh(A)).max() <= 1e-13 * norm
             assert np.abs(V @ np.diag(lam) @ V.T - A).max() <= 1e-13 * norm
             assert np.abs(V.T @ V - np.eye(n)).max() <= 1e-13
+    # Any magnitude: scaled by a power of two first, its convergence test neither overflows nor
+    # underflows (unscaled, 1e160 * A passed it at once, undiagonalised).
+    A = np.array([[2.0, 1.0, 0.0], [1.0, 3.0, 1.0], [0.0, 1.0, 4.0]])
+    for scale in (1e-300, 1e-160, 1.0, 1e160, 1e300):
+        lam, V = np.empty(3), np.empty((3, 3))
+        _eigh(scale * A, lam, V)
+        np.testing.assert_allclose(np.sort(lam) / scale, np.linalg.eigvalsh(A), rtol=1e-14)
+
+
+def test_a_strip_folded_flat_on_itself_converges_on_both_coupled_solves():
+    """A review's case (6 segments, frozen folded by almost pi at five joints, no force, the chord
+    model): the bodies' weight terms nearly cancel, and the energy's round-off (1.5e-15 N·mm)
+    was above what the line search allowed for it (64 ulps of the joints' energies and of the
+    weight's sum), so NumPy's refused the last steps and flagged the shape unconverged where the
+    compiled one, summing in another order, converged. The allowance now counts every product the
+    weight's energy sums: both converge, at a minimum within the limits."""
+    el = fuzz_element(6, 27.66678848246309, 11.720203375150351, 1.1434583875980342, 57.293107099198195,
+                      (27.3499321427852, 53.78978332299291, 83.40510996956534))  # fmt: skip
+    bend = (-3.1415886129690724, -3.1415916349240733, -3.119688499197797, 2.9045660094894186,
+            -3.1406317378957493, -3.008686967526483)  # fmt: skip
+    fz = FrozenShape.flat(el).frozen_with(el, np.array([3, 1, 3, 3, 3, 3]), np.array(bend))
+    g = (-3.716690590277419, -8.843150159278535, -2.054508777444212)
+    axes, forces = (3, 1, 2, 0, 1, 0), (0.0, 0.0)
+    kw = dict(gravity=g, frozen=fz, convex="chord", strict=False, self_contact=False)
+    got = {b: sx.forward_statics(el, axes, forces, backend=b, **kw) for b in ("numpy", "compiled")}
+    for eq in got.values():
+        assert eq.converged and eq.stable and eq.iterations < 10
+    np.testing.assert_allclose(got["compiled"].theta, got["numpy"].theta, rtol=0, atol=1e-9)
+    eq = got["numpy"]
+    v0 = sx.potential_energy(el, axes, eq.theta, forces, frozen=fz, gravity=g, convex="chord")
+    d = np.random.default_rng(0).normal(size=(4000, 6))
+    for r in (1e-6, 1e-4):
+        moved = np.clip(eq.theta + r * d / np.linalg.norm(d, axis=1, keepdims=True), eq.lower, eq.upper)
+        v = sx.potential_energy(el, axes, moved, forces, frozen=fz, gravity=g, convex="chord")
+        assert v.min() >= v0 - 1e-13

@@ -14,9 +14,10 @@ kink of the tendon term holds are fixed, the Newton step on the others (negative
 flipped, at most 0.25 rad), projected onto the limits, stopped at a kink it would cross, halved
 until the energy decreases (Armijo), and the same convergence test. The float operations follow
 the NumPy functions' order, but sums over joints and bodies run in another order and the
-eigen-decomposition comes from another LAPACK call, so the two agree to round-off, not bit for bit
-(tests/test_gravity.py). A case whose energy or derivatives are not finite (absurd inputs) stops
-with NaN angles, as the NumPy loop's would end.
+eigen-decomposition comes from cyclic Jacobi rotations (:func:`_eigh`) instead of LAPACK, so the
+two agree to the iteration's tolerance, not bit for bit (tests/test_gravity.py). A case whose
+energy or derivatives are not finite (absurd inputs) stops with NaN angles, as the NumPy loop's
+would end.
 
 Cached on disk like :mod:`selaxis._kernel_jit`. Numba keys a cache entry on its own file only,
 while its code links the compiled pieces of the modules it calls: :data:`DEPENDS_DIGEST` names
@@ -49,26 +50,28 @@ PARALLEL_CASES = 64
 @numba.njit(cache=True, error_model="numpy")
 def _weight(case: Any, th: Any, order: Any, grad: Any, H: Any, wk: Any) -> Any:  # pragma: no cover - compiled
     """Gravity's energy V_g of one case at ``th`` (N,) (:meth:`selaxis.gravity.GravityModel.terms`)
-    and, for ``order`` 2, its gradient into ``grad`` (N,) and Hessian into ``H`` (N, N). ``case``
-    holds the case's axes (N,), frozen rotations (N, 3, 3) and whether it has them, the element's
-    ``axis_hat_tables`` and joint points, the selected joints' axes ``u`` (N, 3), the bodies'
-    ``mass`` (N + 1,), the mass ``beyond`` each joint (N,), the bodies' centroids ``cen``
-    (N + 1, 3) and gravity ``g`` (3,); ``wk`` the work arrays (:func:`_work`)."""
+    and the size of the products it sums (its round-off's scale); for ``order`` 2 its gradient
+    into ``grad`` (N,) and Hessian into ``H`` (N, N) too. ``case`` holds the case's axes (N,),
+    frozen rotations (N, 3, 3) and whether it has them, the element's ``axis_hat_tables`` and
+    joint points, the selected joints' axes ``u`` (N, 3), the bodies' ``mass`` (N + 1,), the
+    mass ``beyond`` each joint (N,), the bodies' centroids ``cen`` (N + 1, 3) and gravity ``g``
+    (3,); ``wk`` the work arrays (:func:`_work`)."""
     ax, fz, has_fz, W, W2, q, u, mass, beyond, cen, g = case
     R, p, Ri, Rf, t, mc, C, om, a, v = wk
     n = th.shape[0]
     _bodies_into(ax, th, fz, has_fz, W, W2, q, R, p, Ri, Rf, t)
-    total = 0.0
+    total, size = 0.0, 0.0
     for b in range(n + 1):
         dot = 0.0
         for x in range(3):
             c = R[b, x, 0] * cen[b, 0] + R[b, x, 1] * cen[b, 1] + R[b, x, 2] * cen[b, 2] + p[b, x]
             mc[b, x] = mass[b] * c
             dot += mc[b, x] * g[x]
+            size += abs(mc[b, x] * g[x])
         total += dot
     energy = -total
     if order == 0:
-        return energy
+        return energy, size
     for x in range(3):  # C_i: the weighted centroids of the bodies beyond joint i (i + 1 .. N)
         acc = 0.0
         for i in range(n - 1, -1, -1):
@@ -91,7 +94,7 @@ def _weight(case: Any, th: Any, order: Any, grad: Any, H: Any, wk: Any) -> Any: 
             h = -(om[i, 0] * axg0 + om[i, 1] * axg1 + om[i, 2] * axg2)
             H[i, j] = h
             H[j, i] = h
-    return energy
+    return energy, size
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -105,14 +108,26 @@ def _work(n: Any) -> Any:  # pragma: no cover - compiled
 
 @numba.njit(cache=True, error_model="numpy")
 def _eigh(A: Any, lam: Any, V: Any) -> None:  # pragma: no cover - compiled
-    """Eigenvalues ``lam`` (n,) and eigenvectors (the columns of ``V`` (n, n)) of the symmetric
-    ``A`` (n, n), which it overwrites: cyclic Jacobi rotations until the off-diagonal part is
-    below round-off of the whole (``A``'s Frobenius norm: the same accuracy as LAPACK's, with
-    no call out of the loop; a case's matrices are a few joints across)."""
+    """Eigenvalues ``lam`` (n,) and eigenvectors (the columns of ``V`` (n, n)) of the symmetric,
+    finite ``A`` (n, n), which it overwrites: cyclic Jacobi rotations until the off-diagonal part
+    is below round-off of the whole (``A``'s Frobenius norm: LAPACK's accuracy, with no call out
+    of the loop; a case's matrices are a few joints across). ``A`` is first scaled by the power
+    of two nearest its largest entry (exactly), so that the squares the test sums neither
+    overflow nor underflow whatever its magnitude."""
     n = A.shape[0]
+    big = 0.0
     for i in range(n):
         for j in range(n):
             V[i, j] = 1.0 if i == j else 0.0
+            big = max(big, abs(A[i, j]))
+    if big == 0.0:
+        for i in range(n):
+            lam[i] = 0.0
+        return
+    unit = 2.0 ** np.floor(np.log2(big))
+    for i in range(n):
+        for j in range(n):
+            A[i, j] /= unit
     for sweep in range(64):
         off, total = 0.0, 0.0
         for p in range(n):
@@ -152,7 +167,7 @@ def _eigh(A: Any, lam: Any, V: Any) -> None:  # pragma: no cover - compiled
                     V[k, p] = c * vkp - s * vkq
                     V[k, q] = s * vkp + c * vkq
     for i in range(n):
-        lam[i] = A[i, i]
+        lam[i] = A[i, i] * unit
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -160,7 +175,7 @@ def _state(
     base: Any, th: Any, side: Any, en: Any, eg: Any, gg: Any, gH: Any, grad: Any, H: Any, scale: Any
 ) -> Any:  # pragma: no cover - compiled
     """The full energy of one case at ``th`` (:func:`selaxis.gravity.coupled_state`), gravity's
-    energy ``eg``, gradient ``gg`` and Hessian ``gH`` there given (:func:`_weight`): its
+    energy and its size ``eg``, gradient ``gg`` and Hessian ``gH`` there given (:func:`_weight`): its
     gradient, Hessian and torque scale into ``grad``, ``H``, ``scale``; returns the energy and the
     size of the energies that cancel. ``side`` (N,) the one-sided derivatives' direction at a
     kink (0: each tendon's pulling side)."""
@@ -174,7 +189,7 @@ def _state(
         scale[i] = ai + _EPS + abs(gg[i])
         for j in range(n):
             H[i, j] = (hi if i == j else 0.0) + gH[i, j]
-    return energy + eg, size + abs(eg)
+    return energy + eg[0], size + eg[1]
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -290,7 +305,7 @@ def _case(
             e_trial = 0.0
             for i in range(n):
                 e_trial += _joint(base + i, trial[i], 0.0, en, 0)[0]
-            e_trial += _weight(case, trial, 0, gg, gH, wk)
+            e_trial += _weight(case, trial, 0, gg, gH, wk)[0]
             if e_trial <= e0 + 1e-4 * drop + 64 * _EPS * size:
                 for i in range(n):
                     new[i] = trial[i]
@@ -370,6 +385,7 @@ def solve(
     W, W2, q, axis = (_c(a, np.float64) for a in chain)
     has_fz = fz is not None
     fz_a = np.zeros((1, n, 3, 3)) if fz is None else _c(np.broadcast_to(fz, (m_rows, n, 3, 3)), np.float64)
+    energy = tuple(_c(a, np.float64) if isinstance(a, np.ndarray) else a for a in energy)
     fn(
         _c(ax, np.int64), fz_a, has_fz, W, W2, q, axis, _c(mass, np.float64), _c(centroid, np.float64),
         _c(gravity, np.float64), energy, _c(lower, np.float64), _c(upper, np.float64), float(tol),

@@ -152,6 +152,9 @@ class _GravityTerms:
     energy: NDArray[np.float64]  # (M,)
     gradient: NDArray[np.float64]  # (M, N)
     hessian: NDArray[np.float64] | None  # (M, N, N)
+    #: The size of the products the energy sums, sum_b sum_x |m_b c_bx g_x| (M,): its round-off's
+    #: scale (the bodies' terms cancel in a strip that hangs folded, and so do their components).
+    size: NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -206,6 +209,10 @@ class GravityModel:
         energy = -(mc @ self.gravity[:, :, None])[..., 0].sum(-1)
         return R, t, mc, energy
 
+    def _size(self, mc: NDArray[np.float64]) -> NDArray[np.float64]:
+        """sum_b sum_x |m_b c_bx g_x| (M,) of the weighted centroids ``mc`` (M, N + 1, 3)."""
+        return np.abs(mc * self.gravity[:, None, :]).sum((-2, -1))
+
     def energy(self, theta: NDArray[np.float64]) -> NDArray[np.float64]:
         """V_g (M,) at ``theta`` (M, N) alone (a line search's trials): :meth:`terms`' energy."""
         return self._weights(theta)[3]
@@ -225,12 +232,12 @@ class GravityModel:
         a = cross3(omega, C - M[..., None] * q)
         gradient = -(a @ g[:, :, None])[..., 0]
         if not hessian:
-            return _GravityTerms(energy, gradient, None)
+            return _GravityTerms(energy, gradient, None, self._size(mc))
         # H_ij = -g . (omega_i x a_j) = -omega_i . (a_j x g) for i <= j; symmetric.
         axg = cross3(a, g[:, None, :])  # (M, N, 3)
         full = -np.einsum("mik,mjk->mij", omega, axg)
         H = np.where(_upper(n), full, np.swapaxes(full, -1, -2))
-        return _GravityTerms(energy, gradient, H)
+        return _GravityTerms(energy, gradient, H, self._size(mc))
 
 
 @lru_cache(maxsize=32)
@@ -339,7 +346,7 @@ def coupled_state(
     assert terms.hessian is not None
     return CoupledState(
         v + terms.energy, g + terms.gradient, H + terms.hessian, scale + np.abs(terms.gradient),
-        size + np.abs(terms.energy),
+        size + terms.size,
     )  # fmt: skip
 
 
@@ -439,8 +446,8 @@ def solve_coupled(
             e_trial = _energy(sub_p, sub_g, trial)
             drop = (state.gradient * (trial - th)).sum(-1)
             # (round-off measured on the energies that cancel: the springs' and the weight's
-            # nearly cancel in a strip that hangs folded, and the sum's own size is then far
-            # below its noise)
+            # nearly cancel in a strip that hangs folded, and so do the bodies' weight terms and
+            # their components, and the sum's own size is then far below its noise)
             ok = e_trial <= state.energy + 1e-4 * drop + 64 * EPS * state.size
             take = ok & ~accepted
             new[take] = trial[take]

@@ -987,8 +987,8 @@ def _solve(
     built = _problem(element, axes, forces, frozen, convex, *extra, rest=rest, checked=checked)
     ax, f, fz, batch, prob = built.axes, built.forces, built.frozen, built.batch, built.joints
     grav = None if g_vec is None else GravityModel.build(element, ax, g_vec, fz, batch)
-    # The row solver (plain Python or compiled) covers the separable energy method; self-weight,
-    # self-contact and the fixed point run on NumPy whatever the backend asked for.
+    # The row solver (plain Python or compiled) covers the separable energy method; self-contact
+    # and the fixed point run on NumPy whatever the backend asked for.
     separable = grav is None and method == "energy"
     kind = _kernel.choose(wanted, prob.k.shape[0]) if separable and start is None else "numpy"
     # Self-weight's coupled solve runs compiled where the row solver would (never in plain Python:
