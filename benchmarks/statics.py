@@ -263,9 +263,12 @@ def main() -> None:
     row("inverse single, auto, fresh process", s, f"{n_inv1} calls, Numba imported: {numba}")
 
     g = (0.0, 0.0, -9.81)
-    heavy = sx.forward_statics(el, axes, forces, gravity=g, strict=False, self_contact=False)
+    heavy = sx.forward_statics(el, axes, forces, gravity=g, strict=False, self_contact=False, backend="numpy")
     s = per_case(
-        lambda: sx.forward_statics(el, axes, forces, gravity=g, strict=False, self_contact=False), args.cases
+        lambda: sx.forward_statics(
+            el, axes, forces, gravity=g, strict=False, self_contact=False, backend="numpy"
+        ),
+        args.cases,
     )
     row("coupled, with gravity (numpy)", s, f"all converged: {bool(heavy.converged.all())}")
     heavy = sx.forward_statics(
