@@ -57,9 +57,17 @@ def _alive(pid: int) -> bool:
         return False
 
 
-def _cmdline(pid: int) -> str:
-    with open(f"/proc/{pid}/cmdline", "rb") as f:
-        return f.read().replace(b"\0", b" ").decode()
+def _cmdline(pid: int, timeout: float = 10.0) -> str:
+    """A process's command line, once its exec has set it: ``Popen`` returns when the exec has
+    closed the parent's pipe, a moment before the new image's arguments are in place, and in that
+    moment (seen on a loaded machine) the file reads empty."""
+    deadline = time.monotonic() + timeout
+    while True:
+        with open(f"/proc/{pid}/cmdline", "rb") as f:
+            line = f.read().replace(b"\0", b" ").decode()
+        if line or time.monotonic() > deadline:
+            return line
+        time.sleep(0.01)
 
 
 @pytest.fixture(scope="module")
