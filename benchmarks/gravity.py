@@ -10,13 +10,16 @@ ways in this process and prints the ratio (the machine's noise changes both alik
   and forces up to 6 N of the default element, batched (2,000 cases) and one case per call
   (200 calls);
 * **plan**: ``plan(el, (30, -20, 25), gravity=...)``, one step and two (the planner's sweep and
-  force refinement: many small batches), with ``SELAXIS_BACKEND=numpy`` against the default;
+  force refinement: many small batches), with ``SELAXIS_BACKEND=numpy`` (every solve and check
+  on NumPy) against the default (before round 16 the default ran the coupled solve alone on
+  NumPy, the rest compiled: a 2-step plan then took about 21 s);
 * **workspace**: the selective sweep of the default element with gravity (10 force levels).
 
 The compiled pieces are loaded (or compiled, once) before the table. The two backends agree to
 the solve's tolerance, not bit for bit (tests/test_gravity.py); each line prints the largest
 difference of the angles, or of the plans' tip errors. Run with ``python benchmarks/gravity.py``
-(about half a minute; ``--quick`` leaves out the two-step plan on NumPy, some 20 s alone).
+(about 40 s; ``--quick`` leaves out the two-step plan on NumPy, some 28 s alone). Each column
+sets its backend itself; a ``SELAXIS_BACKEND`` of the shell is set aside (and said so).
 """
 
 from __future__ import annotations
@@ -49,11 +52,15 @@ def on_numpy(fn: Callable[[], Any]) -> Callable[[], Any]:
     """``fn`` with ``SELAXIS_BACKEND=numpy`` (what the sweeps read)."""
 
     def run() -> Any:
+        before = os.environ.get("SELAXIS_BACKEND")
         os.environ["SELAXIS_BACKEND"] = "numpy"
         try:
             return fn()
         finally:
-            os.environ.pop("SELAXIS_BACKEND")
+            if before is None:
+                os.environ.pop("SELAXIS_BACKEND")
+            else:
+                os.environ["SELAXIS_BACKEND"] = before
 
     return run
 
@@ -62,6 +69,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="leave out the two-step plan on NumPy")
     args = ap.parse_args()
+    shell = os.environ.pop("SELAXIS_BACKEND", None)
+    if shell:
+        print(f"SELAXIS_BACKEND={shell} set aside: each column sets its own backend")
     el = sx.Element.default()
     rng = np.random.default_rng(0)
     n = el.n_segments

@@ -45,13 +45,13 @@ from ._contact_jit import CheckTables, _bodies, _case, _feature_gaps, _key, _scr
 from ._contact_jit import _operand as _c
 from ._contact_solve_jit import _features_into, _features_work, _onset_case, _qp_work, _step_qp_into
 from ._finish_jit import _finish
-from ._joint_jit import _energy, _joint
+from ._joint_jit import _energy, _joint, _project
 from ._kernel_jit import announce
 
 #: The first 16 hex digits of the sha256 of ``_contact_jit.py``, ``_contact_solve_jit.py``,
 #: ``_finish_jit.py`` and ``_joint_jit.py`` read one after the other (see the module's docstring;
 #: tests/test_contact_solve.py).
-DEPENDS_DIGEST = "c388a40641edd0e7"
+DEPENDS_DIGEST = "a36fae3017d642f0"
 
 #: Status of a case after :func:`solve`: converged; stopped unconverged (iteration cap); handed
 #: back to the NumPy loop at the iteration it could not take (its state as that iteration found it).
@@ -64,16 +64,6 @@ _RANGE = 1e-2
 #: A converged shape whose multipliers press a contact point farther than this (mm) from
 #: touching is handed back (``_contact_solver._SHORT_OF_TOUCHING``).
 _SHORT_OF_TOUCHING = 1e-7
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _project(th: Any, trial: Any, lo: Any, hi: Any, kink: Any) -> None:  # pragma: no cover
-    """:func:`selaxis._contact_solver._project` in place on ``trial``."""
-    for i in range(th.shape[0]):
-        t = min(max(trial[i], lo[i]), hi[i])
-        if th[i] != kink[i] and np.sign(t - kink[i]) != np.sign(th[i] - kink[i]):
-            t = kink[i]
-        trial[i] = t
 
 
 @numba.njit(cache=True, error_model="numpy")

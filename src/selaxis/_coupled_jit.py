@@ -3,9 +3,9 @@
 With gravity the energy no longer separates by joint, and forward statics minimises it over all
 joints of a case together by projected Newton. NumPy runs that loop over a batch, with a few
 dozen array calls per iteration (the body poses, gravity's gradient and Hessian, the joints'
-spans, an eigen-decomposition, a line search): about 0.6 ms per iteration whatever the batch's
-size, so the many small batches of a sweep (a plan's force refinement, a design's plans) took
-tens of milliseconds per call. Here each case runs the whole loop in one compiled call, on the
+spans, an eigen-decomposition, a line search): 0.4-0.6 ms per iteration for batches of up to
+some 64 cases, so the many small batches of a sweep (a plan's force refinement, a design's
+plans) took tens of milliseconds per call. Here each case runs the whole loop in one compiled call, on the
 pieces the other compiled modules hold: the body poses of :mod:`selaxis._contact_jit` and the
 joints' energy of :mod:`selaxis._joint_jit`.
 
@@ -35,12 +35,12 @@ from numpy.typing import NDArray
 
 from ._contact_jit import _bodies_into
 from ._contact_jit import _operand as _c
-from ._joint_jit import _joint
+from ._joint_jit import _energy, _joint, _project
 from ._kernel_jit import announce
 
 #: The first 16 hex digits of the sha256 of ``_contact_jit.py`` and ``_joint_jit.py`` read one
 #: after the other (see the module's docstring; tests/test_gravity.py).
-DEPENDS_DIGEST = "41e95ccf686dc1e3"
+DEPENDS_DIGEST = "ff8d09d47d519464"
 
 _EPS = 2.220446049250313e-16
 #: Cases from which the batch runs in parallel (numba.prange); below it on the calling thread.
@@ -295,17 +295,13 @@ def _case(
         for i in range(n):
             new[i] = th[i]
         for _ in range(40):
+            for i in range(n):
+                trial[i] = th[i] + alpha * d[i]
+            _project(th, trial, lo, hi, kink)  # (stopped at a kink it would cross)
             drop = 0.0
             for i in range(n):
-                x = min(max(th[i] + alpha * d[i], lo[i]), hi[i])
-                if not on[i] and np.sign(x - kink[i]) != np.sign(th[i] - kink[i]):
-                    x = kink[i]  # stopped at the kink it would cross
-                trial[i] = x
-                drop += grad[i] * (x - th[i])
-            e_trial = 0.0
-            for i in range(n):
-                e_trial += _joint(base + i, trial[i], 0.0, en, 0)[0]
-            e_trial += _weight(case, trial, 0, gg, gH, wk)[0]
+                drop += grad[i] * (trial[i] - th[i])
+            e_trial = _energy(base, trial, en) + _weight(case, trial, 0, gg, gH, wk)[0]
             if e_trial <= e0 + 1e-4 * drop + 64 * _EPS * size:
                 for i in range(n):
                     new[i] = trial[i]

@@ -4,7 +4,8 @@
 and its derivatives, the spans of every convex model (:meth:`selaxis.tendons.SpanModel.spans`)
 included: the piece the compiled solves with coupled joints share, the constrained contact loop
 (:mod:`selaxis._contact_loop_jit`) and the self-weight's coupled Newton solve
-(:mod:`selaxis._coupled_jit`). :func:`operands` packs a problem's arrays as they take them.
+(:mod:`selaxis._coupled_jit`), with the projection of a step onto the limits and kinks both
+line searches take. :func:`operands` packs a problem's arrays as they take them.
 
 Cached on disk like :mod:`selaxis._kernel_jit`; the modules that call it name its source in their
 ``DEPENDS_DIGEST``.
@@ -96,3 +97,16 @@ def _energy(base: Any, th: Any, en: Any) -> Any:  # pragma: no cover - compiled
     for i in range(th.shape[0]):
         total += _joint(base + i, th[i], 0.0, en, 0)[0]
     return total
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _project(th: Any, trial: Any, lo: Any, hi: Any, kink: Any) -> None:  # pragma: no cover
+    """A trial step's angles ``trial`` (N,) from ``th`` projected onto the limits ``lo``, ``hi`` and
+    stopped at a kink it would cross (where the joint is not on it already), in place: as
+    :func:`selaxis._contact_solver._project` and the line search of
+    :func:`selaxis.gravity.solve_coupled` (the energy is smooth between kinks)."""
+    for i in range(th.shape[0]):
+        t = min(max(trial[i], lo[i]), hi[i])
+        if th[i] != kink[i] and np.sign(t - kink[i]) != np.sign(th[i] - kink[i]):
+            t = kink[i]
+        trial[i] = t

@@ -4,8 +4,11 @@ machinery, no compiler), and the same row solver compiled by Numba (:mod:`selaxi
 imported only when first used) for large batches.
 
 The row backends cover forward statics with ``method="energy"`` on any reference (flat or
-frozen), every convex model, co-contraction and ``rest``; self-weight (``gravity``), self-contact
-and ``method="fixed-point"`` always run on NumPy. From the flat reference they run fused, case
+frozen), every convex model, co-contraction and ``rest``; self-weight (``gravity``) couples the
+joints, and its Newton solve runs compiled where this module's :func:`choose` picks the compiled
+kernel (:mod:`selaxis._coupled_jit`), on NumPy otherwise; self-contact is solved afterwards, on
+the shapes of any backend, and ``method="fixed-point"`` always runs on NumPy. From the flat
+reference they run fused, case
 by case, from one packed table per element (:func:`flat_table`, :func:`solve_flat`; compiled
 batches through :func:`solve_flat_fields`, which runs blocks of cases with their Newton steps in
 lockstep and writes the Equilibrium's arrays); otherwise row by row over a built joint problem

@@ -835,7 +835,9 @@ def forward_statics(
         How the joints are solved (default ``$SELAXIS_BACKEND``, else "auto"; README, "Statics
         backends"): "auto" takes NumPy or the row code by batch size, and runs a single case's
         row code in plain Python or on the compiled kernel once it is loaded in the process
-        (:func:`selaxis._kernel.choose_single`), which give the same bits.
+        (:func:`selaxis._kernel.choose_single`), which give the same bits. With ``gravity`` the
+        coupled solve runs compiled where the compiled kernel would (:mod:`selaxis._coupled_jit`),
+        on NumPy otherwise: the two agree to ``tol``, not bit for bit.
 
     Returns
     -------
@@ -987,13 +989,14 @@ def _solve(
     built = _problem(element, axes, forces, frozen, convex, *extra, rest=rest, checked=checked)
     ax, f, fz, batch, prob = built.axes, built.forces, built.frozen, built.batch, built.joints
     grav = None if g_vec is None else GravityModel.build(element, ax, g_vec, fz, batch)
-    # The row solver (plain Python or compiled) covers the separable energy method; self-contact
-    # and the fixed point run on NumPy whatever the backend asked for.
+    # The row solver (plain Python or compiled) covers the separable energy method, and the
+    # fixed point runs on NumPy whatever the backend asked for; self-contact is solved afterwards
+    # on the shapes either gives (statics_contact, below).
     separable = grav is None and method == "energy"
     kind = _kernel.choose(wanted, prob.k.shape[0]) if separable and start is None else "numpy"
     # Self-weight's coupled solve runs compiled where the row solver would (never in plain Python:
-    # it has no row form).
-    coupled = _kernel.choose(wanted, prob.k.shape[0]) if grav is not None and start is None else "numpy"
+    # it has no row form; a ``start`` comes without gravity).
+    coupled = _kernel.choose(wanted, prob.k.shape[0]) if grav is not None else "numpy"
     # Overflow can only come from absurd inputs; it is caught below as non-finite results.
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         rows = _kernel.solve(prob, tol, max_iter or 200, kind) if kind != "numpy" else None
