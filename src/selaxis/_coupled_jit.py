@@ -194,9 +194,9 @@ def _state(
 
 @numba.njit(cache=True, error_model="numpy")
 def _case(
-    r: Any, ax: Any, fz: Any, has_fz: Any, W: Any, W2: Any, q: Any, axis: Any, mass: Any, cen: Any, g: Any,
-    en: Any, lower: Any, upper: Any, tol: Any, max_iter: Any, bound_tol: Any, max_step: Any, theta: Any,
-    iterations: Any, converged: Any,
+    r: Any, ax: Any, fz: Any, has_fz: Any, W: Any, W2: Any, q: Any, u: Any, beyond: Any, mass: Any, cen: Any,
+    g: Any, en: Any, lower: Any, upper: Any, tol: Any, max_iter: Any, bound_tol: Any, max_step: Any,
+    theta: Any, iterations: Any, converged: Any,
 ) -> None:  # pragma: no cover - compiled  # fmt: skip
     """:func:`selaxis.gravity.solve_coupled` of case ``r`` from theta = 0: its angles, iterations
     and convergence into row r of ``theta``, ``iterations``, ``converged``."""
@@ -204,16 +204,7 @@ def _case(
     base = r * n
     axr = ax[r]
     fzr = fz[r] if has_fz else fz[0]
-    u = np.empty((n, 3))
-    for i in range(n):
-        for x in range(3):
-            u[i, x] = axis[i, axr[i], x]
-    beyond = np.empty(n)
-    acc = 0.0
-    for i in range(n - 1, -1, -1):
-        acc += mass[r, i + 1]
-        beyond[i] = acc
-    case = (axr, fzr, has_fz, W, W2, q, u, mass[r], beyond, cen[r], g[r])
+    case = (axr, fzr, has_fz, W, W2, q, u[r], mass[r], beyond[r], cen[r], g[r])
     lo, hi = lower[r], upper[r]
     kink = np.empty(n)
     for i in range(n):
@@ -328,32 +319,34 @@ def _case(
 
 @numba.njit(cache=True, error_model="numpy")
 def _run_serial(
-    ax: Any, fz: Any, has_fz: Any, W: Any, W2: Any, q: Any, axis: Any, mass: Any, cen: Any, g: Any, en: Any,
-    lower: Any, upper: Any, tol: Any, max_iter: Any, bound_tol: Any, max_step: Any, theta: Any,
+    ax: Any, fz: Any, has_fz: Any, W: Any, W2: Any, q: Any, u: Any, beyond: Any, mass: Any, cen: Any, g: Any,
+    en: Any, lower: Any, upper: Any, tol: Any, max_iter: Any, bound_tol: Any, max_step: Any, theta: Any,
     iterations: Any, converged: Any,
 ) -> None:  # pragma: no cover - compiled  # fmt: skip
     """:func:`_case` for every case, on the calling thread."""
     for r in range(ax.shape[0]):
-        _case(r, ax, fz, has_fz, W, W2, q, axis, mass, cen, g, en, lower, upper, tol, max_iter, bound_tol,
-              max_step, theta, iterations, converged)  # fmt: skip
+        _case(r, ax, fz, has_fz, W, W2, q, u, beyond, mass, cen, g, en, lower, upper, tol, max_iter,
+              bound_tol, max_step, theta, iterations, converged)  # fmt: skip
 
 
 @numba.njit(parallel=True, cache=True, error_model="numpy")
 def _run_parallel(
-    ax: Any, fz: Any, has_fz: Any, W: Any, W2: Any, q: Any, axis: Any, mass: Any, cen: Any, g: Any, en: Any,
-    lower: Any, upper: Any, tol: Any, max_iter: Any, bound_tol: Any, max_step: Any, theta: Any,
+    ax: Any, fz: Any, has_fz: Any, W: Any, W2: Any, q: Any, u: Any, beyond: Any, mass: Any, cen: Any, g: Any,
+    en: Any, lower: Any, upper: Any, tol: Any, max_iter: Any, bound_tol: Any, max_step: Any, theta: Any,
     iterations: Any, converged: Any,
 ) -> None:  # pragma: no cover - compiled  # fmt: skip
     """:func:`_case` for every case, in parallel (each case alone: the same bits as serial)."""
     for r in numba.prange(ax.shape[0]):
-        _case(r, ax, fz, has_fz, W, W2, q, axis, mass, cen, g, en, lower, upper, tol, max_iter, bound_tol,
-              max_step, theta, iterations, converged)  # fmt: skip
+        _case(r, ax, fz, has_fz, W, W2, q, u, beyond, mass, cen, g, en, lower, upper, tol, max_iter,
+              bound_tol, max_step, theta, iterations, converged)  # fmt: skip
 
 
 def solve(
     ax: NDArray[np.int64],
     fz: NDArray[np.float64] | None,
-    chain: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]],
+    chain: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]],
+    axes_u: NDArray[np.float64],
+    beyond: NDArray[np.float64],
     mass: NDArray[np.float64],
     centroid: NDArray[np.float64],
     gravity: NDArray[np.float64],
@@ -366,8 +359,9 @@ def solve(
     max_step: float,
 ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.bool_]]:
     """The coupled solve of M cases: axes ``ax`` (M, N), frozen rotations ``fz`` (M, N, 3, 3) or
-    None, ``chain`` the element's ``axis_hat_tables``, joint points and axis table, the bodies'
-    ``mass`` (M, N + 1) and ``centroid`` (M, N + 1, 3), ``gravity`` (M, 3), the joint problem's
+    None, ``chain`` the element's ``axis_hat_tables`` and joint points, the selected joints' axes
+    ``axes_u`` (M, N, 3) and the mass ``beyond`` each joint (M, N) (the gravity model's), the
+    bodies' ``mass`` (M, N + 1) and ``centroid`` (M, N + 1, 3), ``gravity`` (M, 3), the joint problem's
     arrays ``energy`` (:func:`selaxis._joint_jit.operands`, M * N rows) and limits (M, N).
     Returns the angles (M, N), iterations (M,) and whether each case converged (M,)."""
     m_rows, n = ax.shape
@@ -378,12 +372,13 @@ def solve(
         return theta, iterations, converged
     fn = _run_parallel if m_rows >= PARALLEL_CASES else _run_serial
     announce(fn, 5, "the coupled gravity solve")
-    W, W2, q, axis = (_c(a, np.float64) for a in chain)
+    W, W2, q = (_c(a, np.float64) for a in chain)
     has_fz = fz is not None
     fz_a = np.zeros((1, n, 3, 3)) if fz is None else _c(np.broadcast_to(fz, (m_rows, n, 3, 3)), np.float64)
     energy = tuple(_c(a, np.float64) if isinstance(a, np.ndarray) else a for a in energy)
     fn(
-        _c(ax, np.int64), fz_a, has_fz, W, W2, q, axis, _c(mass, np.float64), _c(centroid, np.float64),
+        _c(ax, np.int64), fz_a, has_fz, W, W2, q, _c(axes_u, np.float64), _c(beyond, np.float64),
+        _c(mass, np.float64), _c(centroid, np.float64),
         _c(gravity, np.float64), energy, _c(lower, np.float64), _c(upper, np.float64), float(tol),
         int(max_iter), float(bound_tol), float(max_step), theta, iterations, converged,
     )  # fmt: skip

@@ -484,10 +484,10 @@ def _compiled_coupled(prob: JointProblem, grav: GravityModel, tol: float, max_it
     n = el.n_segments
     m_rows = grav.axes.shape[0]
     W, W2 = el.axis_hat_tables
-    chain = (W, W2, el.joint_points, np.nan_to_num(el.axis_table))
     fz = None if grav.frozen is None else np.broadcast_to(grav.frozen.rotations, (m_rows, n, 3, 3))
     theta, iterations, converged = _coupled_jit.solve(
-        grav.axes, fz, chain, grav.mass, grav.centroid, grav.gravity, operands(prob),
+        grav.axes, fz, (W, W2, el.joint_points), grav._joint_axes, grav._mass_beyond, grav.mass,
+        grav.centroid, grav.gravity, operands(prob),
         prob.lower.reshape(m_rows, n), prob.upper.reshape(m_rows, n), tol, max_iter, LIMIT_TOL, _MAX_STEP,
     )  # fmt: skip
     return JointSolution(theta.reshape(-1), np.repeat(iterations, n), np.repeat(converged, n))
