@@ -52,15 +52,11 @@ def on_numpy(fn: Callable[[], Any]) -> Callable[[], Any]:
     """``fn`` with ``SELAXIS_BACKEND=numpy`` (what the sweeps read)."""
 
     def run() -> Any:
-        before = os.environ.get("SELAXIS_BACKEND")
-        os.environ["SELAXIS_BACKEND"] = "numpy"
+        os.environ["SELAXIS_BACKEND"] = "numpy"  # (main set a shell's value aside)
         try:
             return fn()
         finally:
-            if before is None:
-                os.environ.pop("SELAXIS_BACKEND")
-            else:
-                os.environ["SELAXIS_BACKEND"] = before
+            os.environ.pop("SELAXIS_BACKEND")
 
     return run
 
