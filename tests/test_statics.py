@@ -273,6 +273,34 @@ def test_convergence_error_is_raised_not_returned(element):
         sx.forward_statics(element, (1, 0, 3), (4.0, 0.0), method="fixed-point", max_iter=2)
 
 
+@pytest.mark.parametrize("backend", [None, "numpy", "compiled"])
+@pytest.mark.parametrize("gravity", [None, (0.0, 0.0, -9.81)])
+def test_an_unconverged_case_is_never_called_stable(element, backend, gravity):
+    # One iteration leaves the default case 3.6 N·mm short of balance: a point that is no
+    # equilibrium is not a stable one, alone or in a batch, on every path (fused single call,
+    # the batched kernel, NumPy, the coupled gravity solve); the converged case of the batch is.
+    kw = {"strict": False, "backend": backend, "gravity": gravity}
+    one = sx.forward_statics(element, (1, 0, 3), (4.0, 0.0), max_iter=1, **kw)
+    assert not one.converged and not one.stable and one.residual > 1.0
+    both = sx.forward_statics(element, (1, 0, 3), [(4.0, 0.0), (0.0, 0.0)], max_iter=1, **kw)
+    assert not both.converged[0] and not both.stable[0]
+    assert np.all(both.stable <= both.converged)
+    if gravity is None:  # (the flat strip unloaded is balanced at once; under its weight it sags)
+        assert both.converged[1] and both.stable[1]
+
+
+def test_an_unconverged_contact_case_is_reported_at_its_own_batch_index(element):
+    # Axes (0, 3, 0) at 20 N fold the strip onto itself; the contact solve ends short of its
+    # tolerance. The error names that case's index in the caller's batch, not in the re-solved rows.
+    with pytest.raises(sx.ConvergenceError, match=r"for 1 of 3 cases \(first at batch index \(2,\)\)"):
+        sx.forward_statics(element, (0, 3, 0), [(1.0, 0.0), (2.0, 0.0), (20.0, 0.0)])
+    with pytest.raises(sx.ConvergenceError, match=r"did not converge; raise max_iter if they stopped"):
+        sx.forward_statics(element, (0, 3, 0), (20.0, 0.0))  # (one case: no batch index)
+    eq = sx.forward_statics(element, (0, 3, 0), [(1.0, 0.0), (20.0, 0.0)], strict=False)
+    np.testing.assert_array_equal(eq.converged, [True, False])
+    np.testing.assert_array_equal(eq.stable, [True, False])
+
+
 @pytest.mark.parametrize("convex", ["arc", "wrap"])
 def test_coarse_bracket_grid_finds_the_same_first_minimum_as_a_fine_one(element, rng, convex):
     # The solver brackets the first minimum on a coarse grid; a 50x finer grid must agree on
@@ -430,3 +458,20 @@ def test_rest_is_checked_at_the_boundary(element):
             sx.inverse_statics(element, (1, 0, 3), (0.1, 0.0, 0.1), rest=bad)
     with pytest.raises(sx.InputError, match="do not broadcast"):
         sx.forward_statics(element, np.zeros((2, 3), int), (4.0, 0.0), rest=np.zeros((3, 3)))
+
+
+@pytest.mark.parametrize("backend", [None, "numpy", "compiled"])
+@pytest.mark.parametrize("shape", [(0,), (2, 0)])
+def test_an_empty_batch_gives_empty_results_on_every_path(element, backend, shape):
+    # (the contact check grouped no case into one group of none, and the merge of the contact
+    # solve could not reshape nothing)
+    ax, f = np.ones(shape + (3,), dtype=int), np.ones(shape + (2,))
+    for kw in ({}, {"gravity": (0.0, 0.0, -9.81)}, {"self_contact": False}):
+        eq = sx.forward_statics(element, ax, f, backend=backend, **kw)
+        assert (
+            eq.theta.shape == shape + (3,) and eq.converged.shape == shape and eq.tip.shape == shape + (4, 4)
+        )
+    assert eq.touching is None
+    assert sx.forward_statics(element, ax, f, backend=backend).touching.shape == shape + (4, 4)
+    assert sx.inverse_statics(element, ax, np.full(shape + (3,), 0.1)).theta.shape == shape + (3,)
+    assert sx.propagate(element, ax, f, samples=20).theta_std.shape == shape + (3,)

@@ -1001,7 +1001,9 @@ class StaticsContact:
 
     def merge(self, sol: JointSolution) -> JointSolution:
         """The solution with the re-solved cases' angles, iteration counts and convergence."""
-        n = sol.theta.size // max(self.touching.shape[0], 1)
+        if not self.touching.shape[0]:  # an empty batch: nothing to merge
+            return sol
+        n = sol.theta.size // self.touching.shape[0]
         conv = sol.converged.reshape(-1, n).copy()
         conv[self.rows] = self.converged.reshape(-1, n)[self.rows]
         return JointSolution(self.theta, sol.iterations + self.iterations, conv.reshape(-1))

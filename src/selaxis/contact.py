@@ -377,9 +377,9 @@ def _merged_pairs(
 
 def _axis_groups(element: Element, ax: NDArray[np.int64]) -> list[tuple[NDArray[np.intp], NDArray[np.int64]]]:
     """The cases (M, N) grouped by their fold lines' geometry: (rows, axes of the group's first
-    case) per group; one case is its own group (no sorting of keys)."""
-    if ax.shape[0] == 1:
-        return [(np.zeros(1, dtype=np.intp), ax[0])]
+    case) per group; one case is its own group (no sorting of keys), no case none."""
+    if ax.shape[0] <= 1:
+        return [(np.zeros(1, dtype=np.intp), ax[0])] if ax.shape[0] else []
     ids = _geometric_axes(element, ax)
     base = int(element.axis_table.shape[1])  # (ids below the axis count)
     if base ** ids.shape[1] < 2**62:  # each row's ids as the digits of one integer: a 1-D unique

@@ -293,6 +293,7 @@ class Equilibrium(TipPose):
     stable : ndarray of bool, shape (...)
         Every joint sits at a (constrained) local minimum of V: positive curvature on both sides
         (above its round-off), or held by a kink of V or a limit with slopes beyond round-off.
+        False wherever ``converged`` is: a point short of equilibrium is not a stable one.
     at_limit : ndarray of bool, shape (..., N)
         Joint rests on a limit (transverse fold / diagonal chord minimum); the contact torque
         that holds it there is left out of ``residual``.
@@ -370,13 +371,18 @@ def _non_finite() -> ConvergenceError:
 
 def _check_converged(converged: NDArray[np.bool_], strict: bool, method: str) -> None:
     if strict and not converged.all():
-        bad = np.argwhere(~converged)
-        first = tuple(int(i) for i in bad[0]) if bad.size else ()
+        which = ""  # (one case: no batch to point into)
+        if converged.ndim:
+            first = tuple(int(i) for i in np.argwhere(~converged)[0])
+            which = f" for {int((~converged).sum())} of {converged.size} cases (first at batch index {first})"
         raise ConvergenceError(
-            f"forward statics ({method}) did not converge for {int((~converged).sum())} of "
-            f"{converged.size} cases (first at batch index {first})",
-            ("try method='energy', or " if method == "fixed-point" else "raise max_iter, or pass ")
-            + "strict=False to inspect them",
+            f"forward statics ({method}) did not converge{which}",
+            (
+                "try method='energy', or "
+                if method == "fixed-point"
+                else "raise max_iter if they stopped at it, or pass "
+            )
+            + "strict=False to inspect them (their residual, iterations and flags)",
         )
 
 
@@ -642,8 +648,9 @@ def _one_result(
     # solid_beyond_validity, iterations, converged, residual, stable; a float's cast to bool is
     # its != 0)
     flag = row[n : c + 4].astype(bool)
-    if strict and not flag[6 * n + 1]:
+    if not flag[6 * n + 1]:
         _check_converged(flag[6 * n + 1, ...], strict, "energy")
+        flag[6 * n + 3] = False  # unconverged: no equilibrium, so not a stable one (_settled)
     return _equilibrium_of(
         {
             "theta": row[:n],
@@ -676,6 +683,13 @@ def _iterations(count: float) -> np.int64:
     """The int64 scalar of a whole iteration count held as a float (an output row's)."""
     i = int(count)
     return _ITERATIONS[i] if 0 <= i <= 1000 else np.int64(i)
+
+
+def _settled(stable: NDArray[np.bool_], converged: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """``stable`` of the cases that converged, False where one did not: the point a solve stopped
+    at short of its tolerance is no equilibrium, so not a stable one, whatever its curvature
+    (every path to an :class:`Equilibrium` applies it; a single case's row in :func:`_one_result`)."""
+    return np.asarray(stable & converged)
 
 
 def _equilibrium_of(fields: dict[str, Any]) -> Equilibrium:
@@ -719,7 +733,7 @@ def _fused_equilibrium(
         converged=converged,
         iterations=per_case[:, 0].astype(np.int64).reshape(batch),
         residual=per_case[:, 2].reshape(batch),
-        stable=np.asarray(per_case[:, 3].reshape(batch) != 0.0),
+        stable=_settled(per_case[:, 3].reshape(batch) != 0.0, converged),
         at_limit=flags[:, :n].reshape(shape_n),
         lower=out[:, 2 * n : 3 * n].reshape(shape_n),
         upper=out[:, 3 * n : 4 * n].reshape(shape_n),
@@ -753,7 +767,7 @@ def _fields_equilibrium(
         converged=converged,
         iterations=fields.iterations.reshape(batch),
         residual=fields.residual.reshape(batch),
-        stable=fields.stable.reshape(batch),
+        stable=_settled(fields.stable.reshape(batch), converged),
         at_limit=fields.at_limit.reshape(shape_n),
         lower=fields.lower.reshape(shape_n),
         upper=fields.upper.reshape(shape_n),
@@ -939,13 +953,16 @@ def contact_checked(
     th_c, its_c = fast.theta.reshape(-1, n), np.asarray(fast.iterations).reshape(-1)
 
     def again(i: NDArray[np.intp]) -> Equilibrium:  # the cases that interpenetrate
-        return _solve(element, ax_c[i], f_c[i], "energy", None, convex, tol, max_iter, strict, None, None,
+        # (not strict: an error is raised below, of the whole batch, its index the caller's)
+        return _solve(element, ax_c[i], f_c[i], "energy", None, convex, tol, max_iter, False, None, None,
                       True, "numpy", backend, start=(th_c[i], its_c[i]))  # fmt: skip
 
     from .contact import checked_result  # the solver's code, loaded once a case may interpenetrate
 
     known = np.zeros(1, dtype=np.intp) if apart_checked else None
-    return checked_result(element, fast, again, verdict_kind(backend, ax_c.shape[0]), known)
+    result = checked_result(element, fast, again, verdict_kind(backend, ax_c.shape[0]), known)
+    _check_converged(np.asarray(result.converged), strict, "energy")
+    return result
 
 
 def _row_start(
@@ -1087,7 +1104,7 @@ def _solve(
         converged=converged,
         iterations=sol.iterations.reshape(shape_n).max(-1),
         residual=residual.reshape(shape_n).max(-1),
-        stable=np.asarray(stable_joint.reshape(shape_n).all(-1)),
+        stable=_settled(stable_joint.reshape(shape_n).all(-1), converged),
         at_limit=at_limit.reshape(shape_n),
         lower=prob.lower.reshape(shape_n),
         upper=prob.upper.reshape(shape_n),
