@@ -200,6 +200,43 @@ def test_cli_mjcf_sequence_takes_the_file_convex_key_unless_convex_is_given(tmp_
     assert json.loads(r.stdout)["convex"] == "chord"
 
 
+def test_a_run_the_integrator_lost_is_refused_and_a_smaller_timestep_holds_it():
+    # 1000 N on the default timestep: joint 3 ends some 28 rad past its 2.65 rad limit, finite.
+    with pytest.raises(
+        InputError, match=r"became unstable: joint 3 reached .* beyond its limit .* smaller timestep"
+    ):
+        selaxis.simulate(EL, (1, 0, 3), (1000.0, 0.0), duration=0.05)
+    # 100 N: lost on the default timestep (some 2 rad past), held by one ten times smaller
+    with pytest.raises(InputError, match="became unstable"):
+        selaxis.simulate(EL, (1, 0, 3), (100.0, 0.0), duration=0.05)
+    sim = selaxis.simulate(EL, (1, 0, 3), (100.0, 0.0), duration=0.05, timestep=1e-5)
+    upper = selaxis.forward_statics(EL, (1, 0, 3), (1.0, 0.0)).upper
+    assert np.all(np.abs(sim.theta) <= upper + sim.limit_excess + 1e-12)
+    assert sim.limit_excess.max() < 0.2  # (a step load of 100 N: 0.09 rad; the lost run went 2 rad)
+
+
+def test_a_joint_pressed_on_its_soft_limit_reports_how_far_past_it_went():
+    sim = selaxis.simulate(EL, (3, 3, 3), (20.0, 0.0), duration=0.3, ramp=0.2)
+    upper = selaxis.forward_statics(EL, (3, 3, 3), (1.0, 0.0)).upper
+    past = np.maximum(np.abs(sim.theta) - upper, 0.0).max(axis=0)
+    np.testing.assert_allclose(sim.limit_excess, past, rtol=0, atol=1e-12)
+    assert 0.01 < sim.limit_excess.max() < 0.5 and not sim.limit_excess.flags.writeable
+    within = selaxis.simulate(EL, (3, 0, 3), (3.0, 0.0), duration=0.1)
+    assert np.all(within.limit_excess == 0.0)
+
+
+def test_a_run_that_would_simulate_nothing_or_start_past_a_limit_is_refused():
+    with pytest.raises(InputError, match=r"duration \(0.1 s\) is shorter than one timestep \(1 s\)"):
+        selaxis.simulate(EL, (1, 0, 3), (4.0, 0.0), duration=0.1, timestep=1.0)
+    with pytest.raises(InputError, match=r"initial_theta of joint 1 is 3.1 rad, outside its limits"):
+        selaxis.simulate(EL, (3, 3, 3), (4.0, 0.0), duration=0.01, initial_theta=(3.1, 0.0, 0.0))
+    th = selaxis.forward_statics(EL, (1, 0, 3), (4.0, 0.0)).theta
+    with pytest.raises(InputError, match=r"control_dt \(1 s\) is longer than duration \+ hold \(0.2 s\)"):
+        selaxis.follow(EL, (1, 0, 3), [0 * th, th], duration=0.2, hold=0.0, control_dt=1.0)
+    with pytest.raises(InputError, match=r"duration \+ hold \(0.0001 s\) is shorter than one timestep"):
+        selaxis.follow(EL, (1, 0, 3), [0 * th, th], duration=1e-4, hold=0.0, timestep=1e-3)
+
+
 def test_cli_simulate_json_and_gif(tmp_path):
     gif = tmp_path / "motion.gif"
     r = CliRunner().invoke(
@@ -226,6 +263,28 @@ def test_cli_simulate_json_and_gif(tmp_path):
     eq = selaxis.forward_statics(EL, (3, 0, 3), (3.0, 0.0))
     np.testing.assert_allclose(data["theta_deg"], np.degrees(eq.theta), atol=0.06)
     assert data["settled"] is True and gif.exists()
+
+
+def test_cli_timestep_reaches_the_model_and_a_joint_past_its_limit_is_shown(tmp_path):
+    run = CliRunner().invoke
+    r = run(main, ["simulate", "--axes", "3,3,3", "--forces", "20,0", "--duration", "0.3", "--ramp", "0.2"])
+    assert r.exit_code == 0, r.output
+    assert "past limits (deg)" in r.output and "soft joint limits" in r.output
+    r = run(
+        main,
+        ["simulate", "--axes", "3,3,3", "--forces", "20,0", "--duration", "0.3", "--ramp", "0.2", "--json"],
+    )
+    data = json.loads(r.output)
+    sim = selaxis.simulate(EL, (3, 3, 3), (20.0, 0.0), duration=0.3, ramp=0.2)
+    np.testing.assert_allclose(data["limit_excess_deg"], np.degrees(sim.limit_excess), rtol=1e-12)
+    assert data["units"]["limit_excess_deg"] == "deg"
+    r = run(main, ["simulate", "--axes", "3,0,3", "--forces", "3,0", "--duration", "0.1"])
+    assert r.exit_code == 0 and "past limits" not in r.output
+    r = run(main, ["mjcf", "--axes", "1,0,3", "--timestep", "2e-4", "-o", str(tmp_path / "m.xml")])
+    assert r.exit_code == 0, r.output
+    assert float(ET.parse(tmp_path / "m.xml").getroot().find("option").get("timestep")) == 2e-4
+    r = run(main, ["simulate", "--axes", "1,0,3", "--forces", "1000,0", "--duration", "0.05"])
+    assert r.exit_code == 2 and r.output.startswith("selaxis: error: the simulation became unstable")
 
 
 def test_cli_simulate_pen_text():

@@ -67,6 +67,58 @@ def _compile(xml: str) -> Any:
         raise InputError(f"MuJoCo cannot compile the exported model: {str(exc).splitlines()[0]}") from None
 
 
+#: How far (rad) a sampled angle may lie beyond its hinge's range before the run counts as lost.
+#: MuJoCo's joint limits are soft: a joint pressed on its limit goes past it, the further the
+#: larger the tensions and the timestep (the default element, default timestep, 0.2 s ramp: 0.03
+#: rad at 20 N on axes (3, 0, 3), 0.12 rad with all three transverse, 0.1 rad at 40 N on (1, 0,
+#: 3)); a run the integrator has lost goes on far past (0.96 rad at 60 N, 28 rad at 1000 N). A
+#: timestep ten times smaller keeps every one of those within 0.04 rad. What a run kept goes
+#: past its limits is its ``limit_excess``.
+LIMIT_SLACK = 0.5
+
+
+def _run_steps(duration: float, dt: float, name: str = "duration") -> int:
+    """The number of timesteps ``dt`` in ``duration`` (s), at least one: a duration shorter than
+    one timestep would simulate nothing and report its start as the result."""
+    n_steps = int(round(duration / dt))
+    if n_steps < 1:
+        raise InputError(f"{name} ({duration:g} s) is shorter than one timestep ({dt:g} s)")
+    return n_steps
+
+
+def _check_run(model: Any, theta: NDArray[np.float64]) -> NDArray[np.float64]:
+    """How far (rad, >= 0) each joint went beyond its hinge's range over the samples (T, N),
+    shape (N,); a run the integrator lost refused: angles not finite, or beyond a range by more
+    than :data:`LIMIT_SLACK` (the first such sample and joint named)."""
+    if not np.all(np.isfinite(theta)):
+        raise InputError("the simulation became unstable (non-finite angles); use a smaller timestep")
+    n = theta.shape[-1]
+    lower, upper = model.jnt_range[:n, 0], model.jnt_range[:n, 1]
+    beyond = np.where(model.jnt_limited[:n] != 0, np.maximum(theta - upper, lower - theta), 0.0)
+    if beyond.max(initial=0.0) > LIMIT_SLACK:
+        k, i = np.unravel_index(int(np.argmax(beyond)), beyond.shape)
+        raise InputError(
+            f"the simulation became unstable: joint {i + 1} reached {theta[k, i]:.3g} rad, "
+            f"{beyond[k, i]:.3g} rad beyond its limit ({lower[i]:.3g} to {upper[i]:.3g} rad); "
+            "use a smaller timestep (or smaller tensions)"
+        )
+    excess: NDArray[np.float64] = np.maximum(beyond.max(axis=0, initial=0.0), 0.0)
+    return excess
+
+
+def _check_start(model: Any, theta: NDArray[np.float64]) -> None:
+    """Refuse starting angles (N,) outside the hinges' ranges (rad)."""
+    n = theta.shape[-1]
+    lower, upper = model.jnt_range[:n, 0], model.jnt_range[:n, 1]
+    outside = (model.jnt_limited[:n] != 0) & ((theta < lower) | (theta > upper))
+    if outside.any():
+        i = int(np.flatnonzero(outside)[0])
+        raise InputError(
+            f"initial_theta of joint {i + 1} is {theta[i]:.6g} rad, outside its limits "
+            f"({lower[i]:.6g} to {upper[i]:.6g} rad)"
+        )
+
+
 def _checked_model(xml: str, n_obstacles: int) -> Any:
     """The MuJoCo model of exported MJCF text, refused where one of its ``n_obstacles`` obstacles
     overlaps the strip at rest (:func:`_rest_overlaps`)."""
@@ -284,6 +336,11 @@ class Simulation:
     axes : ndarray of int, shape (N,)
     state : MeltState or None
     obstacles : tuple of Obstacle
+    limit_excess : ndarray, shape (N,)
+        How far each joint went beyond its limit over the run, rad (0: never). MuJoCo's limits
+        are soft, so a joint pressed on one goes a little past it; more than a few hundredths of
+        a radian says the timestep is too coarse for the tensions (a run beyond
+        :data:`LIMIT_SLACK` is refused as lost).
     """
 
     time: NDArray[np.float64]
@@ -297,10 +354,18 @@ class Simulation:
     axes: NDArray[np.int64]
     state: MeltState | None = None
     obstacles: tuple[Obstacle, ...] = field(default=())
+    limit_excess: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
     def __post_init__(self) -> None:
         _readonly(
-            self.time, self.theta, self.tip, self.forces, self.contact_force, self.self_contact, self.axes
+            self.time,
+            self.theta,
+            self.tip,
+            self.forces,
+            self.contact_force,
+            self.self_contact,
+            self.axes,
+            self.limit_excess,
         )
 
 
@@ -453,17 +518,19 @@ def simulate(
     )
     model = _checked_model(xml, len(obs))
     data = mujoco.MjData(model)
+    n_steps = _run_steps(T, float(model.opt.timestep))
     if initial_theta is not None:
-        data.qpos[:] = as_float_array(initial_theta, "initial_theta", element.n_segments, "rad")
+        start = as_float_array(initial_theta, "initial_theta", element.n_segments, "rad")
+        _check_start(model, start)
+        data.qpos[:] = start
     mujoco.mj_forward(model, data)
     tip_site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "tip")
     obstacle_ids = _obstacle_geoms(model, len(obs))
     rec = _Recorder()
-    _run(mujoco, model, data, profile, T, dt_sample, rec, tip_site, obstacle_ids, progress)
+    _run(mujoco, model, data, profile, n_steps, dt_sample, rec, tip_site, obstacle_ids, progress)
     time = np.array(rec.time)
     theta = np.array(rec.theta)
-    if not np.all(np.isfinite(theta)):
-        raise InputError("the simulation became unstable (non-finite angles); use a smaller timestep")
+    excess = _check_run(model, theta)
     settled, settle_time = _settling(time, theta, profile.end, tol, window)
     from .geometry import as_axes
 
@@ -479,6 +546,7 @@ def simulate(
         as_axes(element, axes).copy(),
         state,
         obs,
+        excess,
     )
 
 
@@ -487,16 +555,15 @@ def _run(
     model: Any,
     data: Any,
     profile: ForceProfile,
-    duration: float,
+    n_steps: int,
     dt_sample: float,
     rec: _Recorder,
     tip_site: int,
     obstacle_ids: Any,
     progress: Callable[[float], None] | None,
 ) -> None:
-    """Step to ``duration``, setting the tensions every step and sampling every ``dt_sample``."""
+    """Take ``n_steps`` timesteps, setting the tensions every step and sampling every ``dt_sample``."""
     dt = float(model.opt.timestep)
-    n_steps = int(round(duration / dt))
     every = max(1, int(round(dt_sample / dt)))
     ctrl = profile.at(0.0)
     data.ctrl[:] = ctrl

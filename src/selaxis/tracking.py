@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._arrays import as_float_array, nonnegative_number, positive_number
 from ._errors import InputError, UnreachableError
-from .dynamics import _checked_model, _mujoco, _readonly
+from .dynamics import _check_run, _checked_model, _mujoco, _readonly, _run_steps
 from .geometry import Element
 from .gravity import one_gravity
 from .kinematics import FrozenShape, forward_kinematics
@@ -289,7 +289,9 @@ def follow(
     k_diag = np.diag(stiffness_matrix(element, ax))
     dt = float(model.opt.timestep)
     every = max(1, int(round(dt_c / dt)))
-    n_steps = int(round((T + hold) / dt))
+    n_steps = _run_steps(T + hold, dt, "duration + hold")
+    if every > n_steps:  # one control step, at the start: nothing followed, nothing to report
+        raise InputError(f"control_dt ({dt_c:g} s) is longer than duration + hold ({T + hold:g} s)")
     rows = []
     f = np.zeros(element.n_tendons)
     spans = span_model(element, ax, frozen, statics["convex"])  # the axes' and reference's alone
@@ -306,6 +308,7 @@ def follow(
                 progress(k / n_steps)
         if k < n_steps:
             mujoco.mj_step(model, data)
+    _check_run(model, np.array([r[2] for r in rows]))
     return _tracking(element, ax, frozen, rows)
 
 

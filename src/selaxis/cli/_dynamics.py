@@ -108,6 +108,11 @@ def _write_text(path: str, text: str) -> Path:
     return out
 
 
+#: A joint's excursion past its limit (rad, :attr:`selaxis.Simulation.limit_excess`) from which
+#: ``simulate`` prints it: 0.01 rad, about half a degree.
+_EXCESS_SHOWN = 0.01
+
+
 def _fmt(values: Any, fmt: str = "{:8.3f}") -> str:
     return " ".join(fmt.format(v) for v in np.atleast_1d(values))
 
@@ -130,6 +135,20 @@ def _progress_bar(label: str, enabled: bool) -> tuple[Any, Callable[[float], Non
     return bar, update
 
 
+def _timestep_option(f: Callable[..., Any]) -> Callable[..., Any]:
+    """``--timestep``: MuJoCo's integration step, the same option on every dynamics command."""
+    from ..mjcf import DEFAULT_TIMESTEP
+
+    return click.option(
+        "--timestep",
+        type=click.FloatRange(min=0.0, min_open=True),
+        default=DEFAULT_TIMESTEP,
+        show_default=True,
+        help="MuJoCo's integration step, s (smaller holds the joints nearer their soft limits "
+        "under large tensions).",
+    )(f)
+
+
 def _common_options(f: Callable[..., Any]) -> Callable[..., Any]:
     f = click.option(
         "--sequence",
@@ -150,6 +169,7 @@ def register(group: click.Group) -> None:
     @click.option("--forces", default=None, help="Tensions in N, used only to place --pen.")
     @convex_override_option("the --sequence file's 'convex' key")
     @_common_options
+    @_timestep_option
     @click.option("-o", "--output", required=True, help="Output file: .xml (MJCF).")
     def mjcf(
         axes: str | None,
@@ -159,6 +179,7 @@ def register(group: click.Group) -> None:
         gravity_text: str | None,
         pen: bool,
         element_path: str | None,
+        timestep: float,
         output: str,
     ) -> None:
         """Write the MuJoCo model (MJCF, SI units) of the element with AXES melted."""
@@ -172,7 +193,8 @@ def register(group: click.Group) -> None:
         if ax is None:
             ax = np.zeros(el.n_segments, dtype=np.int64)
         obstacles = _pen(el, ax, f, state, pen)
-        xml = to_mjcf(el, ax, state=state, obstacles=obstacles, gravity=_gravity(gravity_text), convex=convex)
+        xml = to_mjcf(el, ax, state=state, obstacles=obstacles, gravity=_gravity(gravity_text), convex=convex,
+                      timestep=timestep)  # fmt: skip
         out = _write_text(output, xml)
         click.echo(f"wrote {out}")
 
@@ -188,6 +210,7 @@ def register(group: click.Group) -> None:
         help="Tensions over time: CSV rows t,f1,f2,... (s, N) instead of --forces.",
     )
     @_common_options
+    @_timestep_option
     @json_option
     @click.option("-o", "--output", default=None, help="Write the motion as a GIF (.gif).")
     @click.option("--frames", type=click.IntRange(2, 400), default=40, show_default=True)
@@ -202,6 +225,7 @@ def register(group: click.Group) -> None:
         gravity_text: str | None,
         pen: bool,
         element_path: str | None,
+        timestep: float,
         as_json: bool,
         output: str | None,
         frames: int,
@@ -230,6 +254,7 @@ def register(group: click.Group) -> None:
                 state=state,
                 obstacles=obstacles,
                 gravity=_gravity(gravity_text),
+                timestep=timestep,
                 progress=update,
             )
         wall = time.perf_counter() - t0
@@ -246,6 +271,7 @@ def register(group: click.Group) -> None:
             "settle_time_s": sim.settle_time,
             "contact_force_N": sim.contact_force[-1],
             "self_contact_N": float(sim.self_contact[-1]),
+            "limit_excess_deg": np.degrees(sim.limit_excess),
             "wall_s": wall,
         }
         if as_json:
@@ -262,6 +288,11 @@ def register(group: click.Group) -> None:
         if obstacles:
             click.echo(f"contact force (N)   {_fmt(sim.contact_force[-1])} on the pen")
         click.echo(f"self-contact (N)    {sim.self_contact[-1]:.3f}")
+        if sim.limit_excess.max(initial=0.0) > _EXCESS_SHOWN:
+            click.echo(
+                f"past limits (deg)   {_fmt(summary['limit_excess_deg'])} "
+                "(MuJoCo's soft joint limits, the most over the run)"
+            )
         if out is not None:
             click.echo(f"wrote {out}")
 
@@ -283,6 +314,7 @@ def register(group: click.Group) -> None:
     @click.option("--no-feedback", is_flag=True, help="Feed-forward (inverse statics) only.")
     @gravity_option
     @element_option
+    @_timestep_option
     @json_option
     @click.option("-o", "--output", default=None, help="Figure of desired vs simulated (.png/.svg/.pdf).")
     @dpi_option
@@ -296,6 +328,7 @@ def register(group: click.Group) -> None:
         no_feedback: bool,
         gravity_text: str | None,
         element_path: str | None,
+        timestep: float,
         as_json: bool,
         output: str | None,
         dpi: int,
@@ -318,6 +351,7 @@ def register(group: click.Group) -> None:
             gain=gain,
             feedback=not no_feedback,
             gravity=_gravity(gravity_text),
+            timestep=timestep,
         )
         if out is not None:
             fig = follow_mod.plot_tracking(tr)
