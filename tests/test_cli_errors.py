@@ -35,6 +35,16 @@ def _one_error_line(res) -> str:
         (("forward", "--axes", "1,0,3"), "--forces"),
         (("forward", "--axes", "1,0,3", "--forces", "4,0", "--bogus"), "--bogus"),
         (("no-such-command",), "no-such-command"),
+        ((), "give a command, one of: angle-force, animate"),
+        (("angle-force", "--axes", "1,0,3", "--uncertainty", "--seed", "-1", "--json"), "'--seed'"),
+        (("plan", "--target", "30,-20,25", "--seed", "-1"), "'--seed'"),
+        (("workspace", "--seed", "-1"), "'--seed'"),
+        (("design", "examples/task.toml", "--seed", "-1"), "'--seed'"),
+        (
+            ("forward", "--axes", "1,0,3", "--forces", "4,0", "--uncertainty", "--samples", "10000000000000"),
+            "'--samples': 10000000000000 is not in the range 2<=x<=1000000",
+        ),
+        (("simulate", "--axes", "1,0,3", "--forces", "4,0", "--timestep", "0"), "'--timestep'"),
     ],
 )
 def test_click_usage_errors_are_one_line_with_exit_2(args, words):
@@ -106,3 +116,37 @@ def test_a_reader_that_goes_away_is_not_an_error():
     err = proc.stderr.read().decode()
     assert proc.wait() == 0
     assert err == ""
+
+
+@pytest.mark.parametrize(
+    "command", [("simulate", "--axes", "1,0,3", "--profile"), ("follow", "--axes", "1,0,3", "--path")]
+)
+def test_a_csv_that_is_not_utf8_or_missing_is_one_line(tmp_path, command):
+    bad = tmp_path / "bin.csv"
+    bad.write_bytes(b"t,f1,f2\n0,\xff\xfe,1\n")
+    for path, words in ((bad, "not UTF-8 text"), (tmp_path / "none.csv", "no such file")):
+        res = _run(*command, str(path))
+        assert res.exit_code == EXIT_INPUT and words in _one_error_line(res)
+
+
+def test_a_followed_path_point_no_tension_holds_is_named_by_its_row_in_degrees(tmp_path):
+    path = tmp_path / "path.csv"
+    path.write_text("# joint angles, deg\n0,0,0\n10,2,20\n")
+    res = _run("follow", "--axes", "1,0,3", "--path", str(path))
+    line = _one_error_line(res)
+    assert res.exit_code == EXIT_INPUT
+    assert f"{path}: row 3: 10,2,20 deg: the shape is not held by non-negative tensions" in line
+
+
+def test_json_has_no_infinity_or_nan(capsys):
+    import json
+    import math
+
+    import numpy as np
+
+    from selaxis.cli._common import echo_json
+
+    echo_json({"error_mm": math.inf, "theta_deg": np.array([1.0, np.nan]), "nested": {"d_mm": -math.inf}})
+    out = capsys.readouterr().out
+    data = json.loads(out, parse_constant=lambda name: pytest.fail(f"{name} in the JSON"))
+    assert data["error_mm"] is None and data["theta_deg"] == [1.0, None] and data["nested"]["d_mm"] is None

@@ -259,23 +259,25 @@ class ForceProfile:
 def _numeric_rows(path: str | Path) -> list[tuple[int, list[float]]]:
     """The rows of a CSV file as (line number, finite numbers); blank lines, ``#`` comments and a
     header line are skipped. Any other cell that is not a finite number is one InputError naming
-    the file and row."""
-    path = Path(path)
+    the file and row, as is a file that cannot be read or is not UTF-8 (the library's one reader
+    of text files, :func:`selaxis.io._read_text`)."""
+    from .io import _read_text
+
+    path, text = _read_text(path, InputError)
     out: list[tuple[int, list[float]]] = []
-    with path.open(newline="") as fh:
-        for lineno, row in enumerate(csv.reader(fh), start=1):
-            cells = [c.strip() for c in row]
-            if not cells or all(c == "" for c in cells) or cells[0].startswith("#"):
-                continue
-            try:
-                values = [float(c) for c in cells]
-            except ValueError:
-                if lineno == 1:
-                    continue  # a header such as "t,f1,f2"
-                raise InputError(f"{path}: row {lineno}: {row!r} is not a list of numbers") from None
-            if not all(math.isfinite(v) for v in values):
-                raise InputError(f"{path}: row {lineno}: values must be finite, got {row!r}")
-            out.append((lineno, values))
+    for lineno, row in enumerate(csv.reader(text.splitlines()), start=1):
+        cells = [c.strip() for c in row]
+        if not cells or all(c == "" for c in cells) or cells[0].startswith("#"):
+            continue
+        try:
+            values = [float(c) for c in cells]
+        except ValueError:
+            if lineno == 1:
+                continue  # a header such as "t,f1,f2"
+            raise InputError(f"{path}: row {lineno}: {row!r} is not a list of numbers") from None
+        if not all(math.isfinite(v) for v in values):
+            raise InputError(f"{path}: row {lineno}: values must be finite, got {row!r}")
+        out.append((lineno, values))
     return out
 
 

@@ -183,15 +183,27 @@ def _feedforward(
     if bad.size:
         k = int(bad[0])
         if inv.interpenetrating is not None and inv.interpenetrating.reshape(-1)[k]:
-            raise UnreachableError(
-                f"path[{k}] = {np.round(path[k], 6).tolist()} rad passes bodies through each other "
-                "(self-contact); give a path whose shapes stay apart"
+            raise PathPointError(
+                k,
+                path[k],
+                "passes bodies through each other (self-contact)",
+                "give a path whose shapes stay apart",
             )
-        raise UnreachableError(
-            f"path[{k}] = {np.round(path[k], 6).tolist()} rad is not held by non-negative tensions "
-            f"(residual {float(inv.residual[k]):.3g} N·mm); give a path one tendon can reach"
-        )
+        raise PathPointError(
+            k, path[k], f"is not held by non-negative tensions (residual {float(inv.residual[k]):.3g} N·mm)",
+            "give a path one tendon can reach",
+        )  # fmt: skip
     return inv.forces_nonneg
+
+
+class PathPointError(UnreachableError):
+    """A point of a followed path no statics equilibrium holds: ``index`` (0-based) into the
+    path's joint angles ``theta`` (rad), ``reason`` and ``hint`` in words (the CLI names the
+    file's row and degrees instead)."""
+
+    def __init__(self, index: int, theta: NDArray[np.float64], reason: str, hint: str) -> None:
+        super().__init__(f"path[{index}] = {np.round(theta, 6).tolist()} rad {reason}; {hint}")
+        self.index, self.theta, self.reason, self.hint = index, theta, reason, hint
 
 
 def _statics_model(state: MeltState | None, ax: NDArray[np.int64], gravity: ArrayLike) -> dict[str, Any]:

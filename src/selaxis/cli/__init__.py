@@ -95,6 +95,10 @@ class _Group(click.Group):
         # the one-line errors every other failure gives.
         try:
             code = super().main(*args, standalone_mode=False, **kwargs)  # type: ignore[call-overload]
+        except click.exceptions.NoArgsIsHelpError as exc:  # no command: click's whole usage block
+            names = ", ".join(self.list_commands(exc.ctx)) if exc.ctx is not None else ""
+            click.echo(f"selaxis: error: give a command, one of: {names} (see 'selaxis --help')", err=True)
+            code = EXIT_INPUT
         except click.UsageError as exc:
             where = f" (see '{exc.ctx.command_path} --help')" if exc.ctx is not None else ""
             click.echo(f"selaxis: error: {exc.format_message()}{where}", err=True)

@@ -11,7 +11,7 @@ import click
 import numpy as np
 
 from .._errors import InputError
-from ._common import SAMPLES, echo_json, element_option, json_option, load_element
+from ._common import SAMPLES, SEED, echo_json, element_option, json_option, load_element
 from ._physics import convex_option
 
 if TYPE_CHECKING:  # the fit and the spread are imported by the commands that use them
@@ -23,7 +23,7 @@ def uncertainty_options(f: Callable[..., Any], seed: bool = True) -> Callable[..
     """``--uncertainty``, ``--samples`` and (unless the command has one) ``--seed``."""
     if seed:
         f = click.option(
-            "--seed", type=int, default=0, show_default=True, help="Seed of the Monte Carlo samples."
+            "--seed", type=SEED, default=0, show_default=True, help="Seed of the Monte Carlo samples."
         )(f)
     f = click.option("--samples", type=SAMPLES, default=2000, show_default=True, help="Monte Carlo samples.")(
         f

@@ -101,7 +101,9 @@ class PositiveNumber(click.ParamType):
 
 #: Whole numbers of at least 1 (steps, force levels, paths) and of at least 2 (Monte Carlo samples).
 COUNT = click.IntRange(min=1)
-SAMPLES = click.IntRange(min=2)
+SAMPLES = click.IntRange(min=2, max=1_000_000)
+#: ``--seed`` of every command: a whole number >= 0 (NumPy's generators take no negative seed).
+SEED = click.IntRange(min=0)
 
 
 #: Default of ``--force-max`` on every command: the largest tendon tension searched or drawn, N.
@@ -209,10 +211,23 @@ def to_jsonable(value: Any) -> Any:
     return value
 
 
+def _finite_json(value: Any) -> Any:
+    """``value`` (of :func:`to_jsonable`) with every non-finite float as null: JSON has no
+    Infinity or NaN (Python's json writes them, and strict readers refuse the result)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite_json(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_finite_json(v) for v in value]
+    return value
+
+
 def echo_json(obj: dict[str, Any]) -> None:
-    """Print ``obj`` as one JSON object with its ``units`` block (the scheme of :data:`UNITS`)."""
-    data = to_jsonable(obj)
-    click.echo(json.dumps({**data, "units": units_block(data)}, indent=2))
+    """Print ``obj`` as one JSON object with its ``units`` block (the scheme of :data:`UNITS`);
+    a number that is not finite (an error of an unreachable target, say) is null."""
+    data = _finite_json(to_jsonable(obj))
+    click.echo(json.dumps({**data, "units": units_block(data)}, indent=2, allow_nan=False))
 
 
 def pose_dict(T: np.ndarray) -> dict[str, Any]:

@@ -11,6 +11,7 @@ import numpy as np
 
 from ._common import (
     FIGURE_FORMATS,
+    SEED,
     dpi_option,
     echo_json,
     element_option,
@@ -73,7 +74,7 @@ def register(group: click.Group) -> None:
     @group.command(name="design")
     @click.argument("task_path", metavar="TASK.toml", type=click.Path(dir_okay=False))
     @click.option("--budget", type=int, default=200, show_default=True, help="Most designs scored.")
-    @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the search.")
+    @click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of the search.")
     @click.option(
         "-o",
         "--output",

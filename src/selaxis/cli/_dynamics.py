@@ -339,20 +339,26 @@ def register(group: click.Group) -> None:
         out = None if output is None else output_path(output, FIGURE_FORMATS)
         el = load_element(element_path)
         ax, _ = _axes_forces(el, axes, None, need_forces=False)
-        pts = _read_path(path_file, 3 if tip else el.n_segments)
+        lines, pts = _read_path(path_file, 3 if tip else el.n_segments)
         path = pts if tip else np.radians(pts)
-        tr = follow_mod.follow(
-            el,
-            ax,
-            path,
-            duration=duration,
-            hold=hold,
-            target="tip" if tip else "theta",
-            gain=gain,
-            feedback=not no_feedback,
-            gravity=_gravity(gravity_text),
-            timestep=timestep,
-        )
+        try:
+            tr = follow_mod.follow(
+                el,
+                ax,
+                path,
+                duration=duration,
+                hold=hold,
+                target="tip" if tip else "theta",
+                gain=gain,
+                feedback=not no_feedback,
+                gravity=_gravity(gravity_text),
+                timestep=timestep,
+            )
+        except follow_mod.PathPointError as exc:  # in the file's words: its row, degrees or mm
+            point = ",".join(f"{v:g}" for v in pts[exc.index]) + (" mm" if tip else " deg")
+            raise InputError(
+                f"{path_file}: row {lines[exc.index]}: {point}: the shape {exc.reason}; {exc.hint}"
+            ) from None
         if out is not None:
             fig = follow_mod.plot_tracking(tr)
             save_figure(fig, out, dpi)
@@ -374,17 +380,19 @@ def register(group: click.Group) -> None:
             click.echo(f"wrote {out}")
 
 
-def _read_path(path: str, width: int) -> np.ndarray:
+def _read_path(path: str, width: int) -> tuple[list[int], np.ndarray]:
+    """The rows of a path file: their line numbers and values (K, width)."""
     from ..dynamics import _numeric_rows
 
-    rows = []
+    lines, rows = [], []
     for lineno, vals in _numeric_rows(path):
         if len(vals) != width:
             raise InputError(f"{path}: row {lineno} must hold {width} finite numbers, got {len(vals)}")
+        lines.append(lineno)
         rows.append(vals)
     if len(rows) < 2:
         raise InputError(f"{path}: a path needs at least two rows")
-    return np.array(rows)
+    return lines, np.array(rows)
 
 
 def _write_gif(el: Element, sim: Any, out: Path, frames: int, dpi: int) -> None:

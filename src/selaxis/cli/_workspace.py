@@ -19,6 +19,7 @@ from ._calibrate import uncertainty_dict, uncertainty_note, uncertainty_options
 from ._common import (
     COUNT,
     FIGURE_FORMATS,
+    SEED,
     PositiveNumber,
     dpi_option,
     echo_json,
@@ -230,7 +231,7 @@ def register(group: click.Group) -> None:
     @click.option(
         "--resolution", type=PositiveNumber("mm"), default=2.0, show_default=True, help="Voxel side, mm."
     )
-    @click.option("--seed", type=int, default=0, show_default=True)
+    @click.option("--seed", type=SEED, default=0, show_default=True)
     @click.option(
         "-o",
         "--output",
@@ -350,7 +351,7 @@ def register(group: click.Group) -> None:
         help="Orientation tolerance, deg.",
     )
     @force_max_option
-    @click.option("--seed", type=int, default=0, show_default=True)
+    @click.option("--seed", type=SEED, default=0, show_default=True)
     @click.option(
         "--strict",
         is_flag=True,
