@@ -45,6 +45,9 @@ def _one_error_line(res) -> str:
             "'--samples': 10000000000000 is not in the range 2<=x<=1000000",
         ),
         (("simulate", "--axes", "1,0,3", "--forces", "4,0", "--timestep", "0"), "'--timestep'"),
+        (("simulate", "--axes", "1,0,3", "--forces", "4,0", "--frames", "501", "-o", "x.gif"), "2<=x<=500"),
+        (("animate", "--axes", "1,0,3", "--forces", "4,0", "--frames", "501", "-o", "x.gif"), "2<=x<=500"),
+        (("explore", "--port", "70000", "--no-browser"), "'--port'"),
     ],
 )
 def test_click_usage_errors_are_one_line_with_exit_2(args, words):
@@ -150,3 +153,27 @@ def test_json_has_no_infinity_or_nan(capsys):
     out = capsys.readouterr().out
     data = json.loads(out, parse_constant=lambda name: pytest.fail(f"{name} in the JSON"))
     assert data["error_mm"] is None and data["theta_deg"] == [1.0, None] and data["nested"]["d_mm"] is None
+
+
+def test_fk_flags_a_solid_joint_beyond_its_validity_as_forward_does():
+    import json
+
+    res = CliRunner().invoke(main, ["fk", "--axes", "1,0,3", "--theta", "10,30,20", "--json"])
+    assert res.exit_code == 0
+    assert "solid joint(s) 2 bent beyond the solid validity angle (10 deg)" in res.stderr
+    assert json.loads(res.stdout)["solid_beyond_validity"] == [False, True, False]
+    res = CliRunner().invoke(main, ["fk", "--axes", "1,0,3", "--theta", "10,5,20"])
+    assert res.exit_code == 0 and "validity" not in res.output
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (("simulate", "--axes", "1,0,3", "--forces", "4,0", "--ramp", "5", "--duration", "1"),
+         "ramp (5 s) is longer than duration (1 s)"),
+        (("explore", "--host", "", "--no-browser"), "--host must name an address"),
+    ],
+)  # fmt: skip
+def test_meaningless_dynamics_and_explorer_settings_are_one_line(args, words):
+    res = _run(*args)
+    assert res.exit_code == EXIT_INPUT and words in _one_error_line(res)

@@ -433,7 +433,9 @@ def _settling(
     return True, t0
 
 
-def _as_profile(element: Element, forces: ArrayLike | ForceProfile, ramp: float) -> ForceProfile:
+def _as_profile(
+    element: Element, forces: ArrayLike | ForceProfile, ramp: float, duration: float
+) -> ForceProfile:
     if isinstance(forces, ForceProfile):
         if ramp:
             raise InputError("give either a ForceProfile or constant forces with a ramp, not both")
@@ -443,6 +445,11 @@ def _as_profile(element: Element, forces: ArrayLike | ForceProfile, ramp: float)
         if f.ndim != 1:
             raise InputError(f"forces must have shape ({element.n_tendons},) (one simulation), got {f.shape}")
         profile = ForceProfile.constant(f, ramp)
+        if ramp > duration:  # the forces never reached: no run to compare with their statics
+            raise InputError(
+                f"ramp ({ramp:g} s) is longer than duration ({duration:g} s): the forces would not reach "
+                "their values"
+            )
     if profile.n_tendons != element.n_tendons:
         raise InputError(
             f"the force profile has {profile.n_tendons} tendons, the element {element.n_tendons}"
@@ -501,8 +508,8 @@ def simulate(
     Simulation
     """
     mujoco = _mujoco()
-    profile = _as_profile(element, forces, ramp)
     T = positive_number("duration", duration, "s")
+    profile = _as_profile(element, forces, ramp, T)
     dt_sample = positive_number("sample_dt", sample_dt, "s")
     tol = positive_number("settle_tol", settle_tol, "rad")
     window = positive_number("settle_window", settle_window, "s")

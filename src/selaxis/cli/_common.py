@@ -102,6 +102,8 @@ class PositiveNumber(click.ParamType):
 #: Whole numbers of at least 1 (steps, force levels, paths) and of at least 2 (Monte Carlo samples).
 COUNT = click.IntRange(min=1)
 SAMPLES = click.IntRange(min=2, max=1_000_000)
+#: ``--frames`` of every animation: 2 to 500 frames.
+FRAMES = click.IntRange(2, 500)
 #: ``--seed`` of every command: a whole number >= 0 (NumPy's generators take no negative seed).
 SEED = click.IntRange(min=0)
 

@@ -357,6 +357,16 @@ def register(group: click.Group) -> None:
                 f"{_fmt(np.degrees(upper), '{:.1f}')} deg); the pose is geometry only",
                 err=True,
             )
+        # (forward statics' flag and warning: a solid segment is a linear spring for small bends only)
+        solid_beyond = (ax == 0) & (np.abs(th) > el.solid_validity)
+        if np.any(solid_beyond):
+            joints = ",".join(str(int(i) + 1) for i in np.flatnonzero(solid_beyond))
+            click.echo(
+                f"selaxis: warning: solid joint(s) {joints} bent beyond the solid validity angle "
+                f"({math.degrees(el.solid_validity):g} deg); a solid segment is only a linear spring for "
+                "small bends",
+                err=True,
+            )
         if as_json:
             echo_json(
                 {
@@ -364,6 +374,7 @@ def register(group: click.Group) -> None:
                     "theta_deg": np.degrees(th),
                     "limits_deg": {"lower": np.degrees(lower), "upper": np.degrees(upper)},
                     "beyond_limits": beyond,
+                    "solid_beyond_validity": solid_beyond,
                     "tip": pose_dict(poses.tip),
                     "bodies": [
                         {"x_mm": x, "point_mm": p, "rotation": T[:3, :3], "translation_mm": T[:3, 3]}

@@ -25,6 +25,7 @@ from ..geometry import Element
 from ..statics import forward_statics
 from ._common import (
     FIGURE_FORMATS,
+    FRAMES,
     dpi_option,
     echo_json,
     element_option,
@@ -213,7 +214,7 @@ def register(group: click.Group) -> None:
     @_timestep_option
     @json_option
     @click.option("-o", "--output", default=None, help="Write the motion as a GIF (.gif).")
-    @click.option("--frames", type=click.IntRange(2, 400), default=40, show_default=True)
+    @click.option("--frames", type=FRAMES, default=40, show_default=True)
     @dpi_option
     def simulate(
         axes: str,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import click
 
+from .._errors import InputError
 from ._common import element_option, load_element
 
 
@@ -12,7 +13,9 @@ def register(group: click.Group) -> None:
 
     @group.command()
     @element_option
-    @click.option("--port", type=int, default=8765, show_default=True, help="TCP port to serve on.")
+    @click.option(
+        "--port", type=click.IntRange(0, 65535), default=8765, show_default=True, help="TCP port to serve on."
+    )
     @click.option(
         "--host",
         default="127.0.0.1",
@@ -36,6 +39,8 @@ def register(group: click.Group) -> None:
         """
         from ..explore import serve
 
+        if not host.strip():  # ("" binds every interface, and the address printed is unusable)
+            raise InputError("--host must name an address, e.g. 127.0.0.1 (0.0.0.0 for every interface)")
         el = load_element(element_path)
 
         def ready(url: str) -> None:

@@ -25,6 +25,7 @@ from ._calibrate import uncertainty_options
 from ._common import (
     DEFAULT_DPI,
     FIGURE_FORMATS,
+    FRAMES,
     dpi_option,
     echo_json,
     element_option,
@@ -415,7 +416,7 @@ def register(group: click.Group) -> None:
     @click.option("-o", "--output", required=True, help="Output file: .gif.")
     @click.option(
         "--frames",
-        type=click.IntRange(2, 500),
+        type=FRAMES,
         default=24,
         show_default=True,
         help="Frames of the force ramp (per step for --sequence).",
