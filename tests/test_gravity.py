@@ -185,6 +185,22 @@ def test_gravity_errors(element):
         sx.MeltState(element, gravity=np.zeros((2, 3)))
     with pytest.raises(sx.InputError, match="density"):
         sx.Element((20.0,), 20.0, ((),), (115.0,), (sx.Tendon(0, 2.5),), density=-1.0)
+    # Beyond 1e6 m/s^2 the weight's energy nears the end of the float range and its round-off
+    # allowance with it (1e300 m/s^2 passed a 1e283 N·mm residual as converged): refused, on
+    # every path that takes gravity, its size named without overflowing.
+    too_much = r"gravity must be at most 1e\+06 m/s\^2 in size, got 1\.73205e\+308 m/s\^2"
+    for call in (
+        lambda g: sx.forward_statics(element, (1, 0, 3), (4.0, 0.0), gravity=g),
+        lambda g: sx.inverse_statics(element, (1, 0, 3), (0.1, 0.0, 0.1), gravity=g),
+        lambda g: sx.MeltState(element, gravity=g),
+        lambda g: sx.gravity_energy(element, (1, 0, 3), (0.1, 0.0, 0.1), g),
+    ):
+        with pytest.raises(sx.InputError, match=too_much):
+            call((1e308, 1e308, 1e308))
+    batch = [(0.0, 0.0, -9.81), (0.0, 0.0, -1e6)]  # the largest allowed, in a batch
+    assert sx.forward_statics(element, (1, 0, 3), (4.0, 0.0), gravity=batch).converged.all()
+    with pytest.raises(sx.InputError, match="got 1e\\+07 m/s"):
+        sx.forward_statics(element, (1, 0, 3), (4.0, 0.0), gravity=[(0.0, 0.0, -9.81), (0.0, 0.0, -1e7)])
 
 
 def test_solid_validity_flag(element, rng):

@@ -42,6 +42,11 @@ __all__ = ["mass_properties", "gravity_energy", "as_gravity"]
 
 #: mm^3 to m^3.
 _MM3 = 1e-9
+#: The largest gravity (m/s^2, a vector's size) the model takes: some 1e5 g, the counterpart of
+#: the forces' 1e6 N. Far beyond it the weight's energy reaches the end of the floating-point
+#: range, and the round-off its flags allow with it (at 1e300 m/s^2 a residual of 1e283 N·mm
+#: passed as round-off).
+MAX_GRAVITY = 1e6
 
 
 def as_gravity(gravity: ArrayLike | None, name: str = "gravity") -> NDArray[np.float64] | None:
@@ -56,6 +61,10 @@ def as_gravity(gravity: ArrayLike | None, name: str = "gravity") -> NDArray[np.f
         raise InputError(f"{name} must have 3 components (gx, gy, gz) in m/s^2, got shape {g.shape}")
     if not np.all(np.isfinite(g)):
         raise InputError(f"{name} must be finite (m/s^2), got {gravity!r}")
+    big = float(np.abs(g).max(initial=0.0))  # (scaled by the largest component: no overflow)
+    size = big * float(np.sqrt(np.einsum("...k,...k->...", g / big, g / big)).max()) if big else 0.0
+    if size > MAX_GRAVITY:
+        raise InputError(f"{name} must be at most {MAX_GRAVITY:g} m/s^2 in size, got {size:g} m/s^2")
     return g
 
 
