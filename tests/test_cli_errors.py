@@ -177,3 +177,26 @@ def test_fk_flags_a_solid_joint_beyond_its_validity_as_forward_does():
 def test_meaningless_dynamics_and_explorer_settings_are_one_line(args, words):
     res = _run(*args)
     assert res.exit_code == EXIT_INPUT and words in _one_error_line(res)
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ("design", "examples/task.toml", "-o", "FILE/best.toml"),
+        ("animate", "--axes", "1,0,3", "--forces", "4,0", "-o", "FILE/ramp.gif"),
+        ("plot", "--axes", "1,0,3", "--forces", "4,0", "-o", "FILE/sub/shape.png"),
+    ],
+)
+def test_an_output_under_a_file_is_refused_before_the_work(tmp_path, args):
+    # (design searched for seconds, then failed to write; animate left a matplotlib warning)
+    blocker = tmp_path / "afile"
+    blocker.write_text("")
+    res = _run(*(a.replace("FILE", str(blocker)) for a in args))
+    assert res.exit_code == EXIT_INPUT
+    assert f"--output: '{blocker}' is a file, not a folder" in _one_error_line(res)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
+
+
+def test_an_empty_element_path_is_named():
+    res = _run("forward", "--axes", "1,0,3", "--forces", "4,0", "--element", "")
+    assert res.exit_code == EXIT_INPUT and "--element must name a file" in _one_error_line(res)

@@ -59,6 +59,8 @@ def parse_forces(text: str, el: Element) -> np.ndarray:
 
 def load_element(path: str | None) -> Element:
     """The element of ``--element FILE``, or the default element."""
+    if path is not None and not path.strip():
+        raise InputError("--element must name a file (TOML), got ''")
     return Element.default() if path is None else Element.from_toml(path)
 
 
@@ -246,6 +248,13 @@ def output_path(path: str, allowed: tuple[str, ...], option: str = "--output") -
     out = Path(path)
     if out.suffix.lower() not in allowed:
         raise InputError(f"{option}: {path!r} must end in {', '.join(allowed)} (the format is taken from it)")
+    # Checked before the work, not when it is written at the end of a long search: a folder on
+    # the way that is a file.
+    for parent in out.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise InputError(f"{option}: {str(parent)!r} is a file, not a folder")
+            break
     return out
 
 
