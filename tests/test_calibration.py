@@ -331,3 +331,55 @@ def test_fit_with_contact_limited_shapes_agrees_across_backends(contact_fit, mon
         assert abs(a - b) <= 1e-3 * std, (name, a, b, std)
         assert abs(a - true) < 4 * std, (name, a, true, std)
     assert default.chi2 == pytest.approx(numpy_only.chi2, rel=1e-6)
+
+
+def test_no_element_is_named():
+    for call in (lambda: sx.calibrate(None, EXAMPLE), lambda: sx.read_measurements(EXAMPLE, None)):
+        with pytest.raises(sx.InputError, match="^element must be an Element, got NoneType$"):
+            call()  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("measurements", [None, 5])
+def test_measurements_that_are_no_file_name_are_named(measurements):
+    with pytest.raises(
+        sx.InputError, match=f"^measurements must be a Measurements or a file name, got {measurements}$"
+    ):
+        sx.calibrate(sx.Element.default(), measurements)  # type: ignore[arg-type]
+
+
+def test_a_file_that_cannot_be_read_is_a_measurement_file_error(tmp_path):
+    el = sx.Element.default()
+    with pytest.raises(sx.MeasurementFileError, match="m.csv: no such file$"):
+        sx.read_measurements(tmp_path / "m.csv", el)
+    (tmp_path / "m.csv").write_bytes(b"axes,f1,f2,theta1_deg\n1 0 3,4,0,\xff\n")
+    with pytest.raises(sx.MeasurementFileError, match=r"m.csv: not UTF-8 text \(byte 32\)"):
+        sx.read_measurements(tmp_path / "m.csv", el)
+    with pytest.raises(sx.MeasurementFileError, match="cannot be read"):
+        sx.read_measurements(tmp_path, el)  # a folder
+
+
+def test_measured_readings_are_refused_by_name_as_forces_are():
+    el = sx.Element.default()
+    with pytest.raises(sx.InputError, match="^theta must hold real numbers, got complex values"):
+        sx.Measurements.from_arrays(el, [[1, 0, 3]], [[4.0, 0.0]], theta=[[0.38j, 0.1, 1.68]])
+    with pytest.raises(sx.InputError, match="^tip must be an array of numbers"):
+        sx.Measurements.from_arrays(el, [[1, 0, 3]], [[4.0, 0.0]], tip=[["a", 0.0, 1.0]])
+    m = sx.Measurements.from_arrays(el, [[1, 0, 3]], [[4.0, 0.0]], theta=[[0.38, np.nan, 1.68]])
+    assert np.isnan(m.theta[0, 1])  # NaN: not measured
+
+
+def test_fit_names_are_checked_as_propagates_parameters_are():
+    el = sx.Element.default()
+    with pytest.raises(sx.InputError, match=r"^fit names a parameter twice \('solid'\)"):
+        sx.calibrate(el, EXAMPLE, fit=["solid", "solid"])
+    with pytest.raises(sx.InputError, match="^fit must name at least one parameter$"):
+        sx.calibrate(el, EXAMPLE, fit=[])
+
+
+def test_the_identified_spread_leaves_out_what_the_data_do_not_determine():
+    cal = sx.calibrate(sx.Element.default(), EXAMPLE)
+    assert cal.identified_names == ("diagonal +45", "transverse", "solid")
+    keep = [cal.names.index(n) for n in cal.identified_names]
+    np.testing.assert_array_equal(cal.identified_covariance, cal.covariance[np.ix_(keep, keep)])
+    assert np.all(np.isfinite(cal.identified_covariance)) and not cal.identified_covariance.flags.writeable
+    assert not np.all(np.isfinite(cal.covariance))  # the full one keeps diagonal -45's inf

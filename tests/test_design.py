@@ -391,3 +391,47 @@ def test_task_physics_reaches_the_planner(tmp_path):
     f.write_text('[task]\nconvex = "bogus"\n[[target]]\nposition = [30.0, 0.0, 30.0]\n')
     with pytest.raises(sx.ElementFileError, match="convex"):
         sx.Task.from_toml(f)
+
+
+def _task(**kwargs) -> Task:
+    return Task(targets=(Target(np.array([50.0, 0.0, 10.0])),), **kwargs)
+
+
+#: (what a Python caller passes, the same in a task file, the message both get)
+_SAME_CHECKS = [
+    (lambda: Target(np.zeros(3), weight=np.nan), "[[target]]\nposition = [50, 0, 10]\nweight = nan\n",
+     "weight must be a finite positive number, got nan"),
+    (lambda: Target(np.zeros(3), weight=-1), "[[target]]\nposition = [50, 0, 10]\nweight = -1\n",
+     "weight must be a finite positive number, got -1"),
+    (lambda: _task(force_weight=np.nan), "[objectives]\nforce = nan\n",
+     r"force_weight \(\[objectives\] force\) must be a finite number >= 0 \(mm/N\), got nan"),
+    (lambda: _task(workspace_weight=-1), "[objectives]\nworkspace = -1\n",
+     r"workspace_weight \(\[objectives\] workspace\) must be a finite number >= 0 \(mm\), got -1"),
+    (lambda: _task(space={"diagonal_angle_deg": [80, 45]}), "[space]\ndiagonal_angle_deg = [80, 45]\n",
+     r"space: diagonal_angle_deg must be \[lo, hi\] with lo <= hi \(numbers\), got \[80, 45\]"),
+    (lambda: _task(space={"diagonal_angle_deg": [np.nan, 45]}), "[space]\ndiagonal_angle_deg = [nan, 45]\n",
+     r"space: diagonal_angle_deg must be \[lo, hi\] with lo <= hi \(numbers\), got \[nan, 45\]"),
+    (lambda: _task(space={"segments": [2.5, 4]}), "[space]\nsegments = [2.5, 4]\n",
+     r"space: segments must be \[lo, hi\] with lo <= hi \(whole numbers\), got \[2.5, 4\]"),
+    (lambda: _task(space={"segments": [0, 4]}), "[space]\nsegments = [0, 4]\n",
+     r"space: segments must be at least 1, got \[0, 4\]"),
+    (lambda: _task(force_max=1e9), "[task]\nforce_max = 1e9\n", r"force_max must be at most 1e\+06 N"),
+    (lambda: _task(steps=0), "[task]\nsteps = 0\n", "steps must be a whole number >= 1, got 0"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("make", "toml", "message"), _SAME_CHECKS)
+def test_a_task_built_in_python_is_checked_as_its_file_is(tmp_path, make, toml, message):
+    with pytest.raises(sx.InputError, match=f"^{message}"):
+        make()
+    text = toml if "[[target]]" in toml else "[[target]]\nposition = [50, 0, 10]\n" + toml
+    path = tmp_path / "task.toml"
+    path.write_text(text + ("" if "[space]" in toml else "[space]\ndiagonal_angle_deg = [50, 60]\n"))
+    with pytest.raises(sx.ElementFileError, match=f"^{path}: (target\\[0\\]: )?{message}"):
+        Task.from_toml(path)
+
+
+def test_a_tasks_bounds_are_kept_not_swapped():
+    assert _task(space={"segments": (2.0, 4.0)}).space == {"segments": (2.0, 4.0)}
+    per_segment = _task(space={"segment_length": ((15, 25), (18, 22))}).space
+    assert per_segment == {"segments": (2.0, 2.0), "segment_length": ((15.0, 25.0), (18.0, 22.0))}

@@ -203,3 +203,12 @@ def test_unreachable_scheduler_is_a_clear_error():
     with pytest.raises(sx.ClusterError, match="cannot connect"):
         with cluster_client(scheduler="tcp://127.0.0.1:1", timeout=0.25):
             pass
+
+
+@pytest.mark.parametrize("timeout", [float("nan"), -1.0, 0.0, "10"])
+def test_a_bad_timeout_is_an_input_error_not_a_cluster_error(timeout):
+    # (InputError is a ValueError, which the connection would otherwise turn into a ClusterError)
+    for where in ({"scheduler": "tcp://127.0.0.1:1"}, {}):
+        with pytest.raises(sx.InputError, match=r"^timeout must be a finite positive number \(s\)"):
+            with cluster_client(**where, timeout=timeout):
+                pass

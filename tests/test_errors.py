@@ -42,6 +42,30 @@ def test_library_errors(call, match):
         call()
 
 
+@pytest.mark.parametrize(
+    ("call", "name"),
+    [
+        (lambda: sx.forward_statics(EL, (1, 0, 3), None), "forces"),
+        (lambda: sx.forward_kinematics(EL, (1, 0, 3), None), "theta"),
+        (lambda: sx.inverse_statics(EL, (1, 0, 3), None), "theta"),
+        (lambda: sx.FrozenShape(None, None), "frozen rotations"),
+        (lambda: sx.FrozenShape(np.eye(3)[None], None), "frozen bend"),
+        (lambda: sx.MeltState(EL).step((3, 0, 0), None), "forces"),
+    ],
+)
+def test_none_where_an_array_is_expected_is_named(call, name):
+    # (the shared validator; NumPy would read None as NaN, or fail deep inside on an object array)
+    with pytest.raises(sx.InputError, match=f"^{name} must be an array of numbers, got None$"):
+        call()
+
+
+def test_none_inside_an_array_is_named_and_gravity_none_stays_weightless():
+    with pytest.raises(sx.InputError, match=r"^forces must be an array of numbers, got \[4\.0, None\]$"):
+        sx.forward_statics(EL, (1, 0, 3), [4.0, None])
+    weightless = sx.forward_statics(EL, (1, 0, 3), (4.0, 0.0), gravity=None)
+    np.testing.assert_array_equal(weightless.theta, sx.forward_statics(EL, (1, 0, 3), (4.0, 0.0)).theta)
+
+
 def test_absurd_forces_raise_instead_of_returning_nan():
     # Refused at the boundary, naming the argument, before the energies could overflow.
     with pytest.raises(sx.InputError, match="forces must be at most"):

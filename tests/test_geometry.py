@@ -1,3 +1,4 @@
+import dataclasses
 import math
 
 import numpy as np
@@ -130,3 +131,26 @@ def test_frozen_shapes_and_states_hold_read_only_copies():
 
     table = _reference_table(el, "arc")
     assert not table.model.delta.flags.writeable and not table.lower.flags.writeable
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        ("candidates", None, "candidates must be one sequence of FoldLine values per segment, got None"),
+        (
+            "candidates",
+            (None, None, None),
+            r"candidates\[0\] must be a sequence of FoldLine values, got None",
+        ),
+        ("tendons", None, "tendons must be a sequence of Tendon values, got None"),
+        ("tendons", 5, "tendons must be a sequence of Tendon values, got 5"),
+        (
+            "solid_stiffness_std",
+            3.0,
+            r"solid_stiffness_std must be a sequence of numbers \(N·mm/rad\), got 3.0",
+        ),
+    ],
+)
+def test_an_elements_sequences_refuse_what_is_no_sequence_by_name(field, value, message):
+    with pytest.raises(sx.InputError, match=f"^{message}$"):
+        dataclasses.replace(sx.Element.default(), **{field: value})

@@ -266,6 +266,15 @@ def test_inverse_statics_gravity_is_checked(element):
         sx.inverse_statics(element, (3, 3, 3), (0.1, 0.1, 0.1), gravity=(0.0, 9.81))
 
 
+def test_a_weight_no_tension_of_the_model_holds_is_named_by_its_gravity(element):
+    # The holding forces it would take are the solver's, not the caller's: name the gravity (in
+    # range, 1e5 m/s^2, on a strip as dense as no material: 1e9 kg/m^3).
+    dense = replace(element, density=1e9)
+    theta = sx.forward_statics(dense, (1, 0, 3), (2.0, 0.0), self_contact=False).theta
+    with pytest.raises(sx.InputError, match=r"^gravity \(0\.0, 0\.0, -100000\.0\) m/s\^2 on the element's"):
+        sx.inverse_statics(dense, (1, 0, 3), theta, gravity=(0.0, 0.0, -1e5))
+
+
 @pytest.fixture(params=["numpy", "compiled"])
 def coupled(request, monkeypatch):
     """Each hard case on both coupled solves: NumPy's, and the compiled one

@@ -89,6 +89,8 @@ def test_unstable_or_bad_arguments_are_refused():
         selaxis.simulate(EL, (3, 0, 3), (-1.0, 0.0))
     with pytest.raises(InputError, match="not both"):
         selaxis.simulate(EL, (3, 0, 3), ForceProfile.constant((1.0, 0.0)), ramp=1.0)
+    with pytest.raises(InputError, match="element must be an Element, got NoneType"):
+        selaxis.simulate(None, (3, 0, 3), (1.0, 0.0))
 
 
 def test_simulation_gif_is_drawn_with_the_obstacles(tmp_path):

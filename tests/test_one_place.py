@@ -102,17 +102,43 @@ def _target():
     "call, name",
     [
         (lambda v: sx.inverse_statics(EL, (1, 0, 3), _target().theta, nearest=v), "nearest"),
+        (lambda v: sx.forward_statics(EL, (1, 0, 3), (2.0, 0.0), self_contact=v), "self_contact"),
+        (lambda v: sx.forward_statics(EL, (1, 0, 3), (2.0, 0.0), strict=v), "strict"),
         (lambda v: sx.propagate(EL, (1, 0, 3), (2.0, 0.0), samples=8, self_contact=v), "self_contact"),
         (lambda v: sx.propagate_sequence(EL, STEPS[:1], samples=8, self_contact=v), "self_contact"),
         (lambda v: sx.sweep_workspace(EL, "simultaneous", n_forces=2, self_contact=v), "self_contact"),
         (lambda v: sx.plan(EL, (60.0, 0.0, 20.0), self_contact=v), "self_contact"),
         (lambda v: sx.plan(EL, (60.0, 0.0, 20.0), robust=v), "robust"),
+        (lambda v: sx.plan(EL, (60.0, 0.0, 20.0), strict=v), "strict"),
+        (lambda v: sx.inverse_statics(EL, (1, 0, 3), _target().theta, self_contact=v), "self_contact"),
+        (lambda v: sx.MeltState(EL, self_contact=v), "self_contact"),
+        (lambda v: sx.MeltState(EL).step(*STEPS[0], strict=v), "strict"),
+        (lambda v: sx.run_sequence(EL, STEPS[:1], self_contact=v), "self_contact"),
+        (lambda v: sx.melt_options(EL, simultaneous=v), "simultaneous"),
+        (lambda v: sx.to_mjcf(EL, (1, 0, 3), check=v), "check"),
+        (
+            lambda v: sx.tracking.tip_path_to_theta(EL, (1, 0, 3), [(50.0, 0.0, 10.0)], self_contact=v),
+            "self_contact",
+        ),
+        (lambda v: sx.plot_configuration(EL, (1, 0, 3), (0.1, 0.0, 0.2), show_angles=v), "show_angles"),
+        (lambda v: sx.plot_configuration(EL, (1, 0, 3), (0.1, 0.0, 0.2), show_tip_frame=v), "show_tip_frame"),
+        (lambda v: sx.plot_configuration(EL, (1, 0, 3), (0.1, 0.0, 0.2), thickness=v), "thickness"),
+        (lambda v: sx.plot_state(sx.run_sequence(EL, STEPS[:1]), show_previous=v), "show_previous"),
+        (lambda v: sx.plot_state(sx.run_sequence(EL, STEPS[:1]), frozen_only=v), "frozen_only"),
+        (lambda v: sx.plot_sequence(sx.run_sequence(EL, STEPS[:1]), final=v), "final"),
     ],
 )
-@pytest.mark.parametrize("value", [1, 0, "yes", None])
+@pytest.mark.parametrize("value", [1, 0, "yes", "no", None])
 def test_every_flag_refuses_what_is_not_true_or_false(call, name, value):
     with pytest.raises(sx.InputError, match=f"{name} must be True or False, got {value!r}"):
         call(value)
+
+
+def test_the_element_check_is_written_once():
+    where = [
+        name for name, _ in _modules() if "must be an Element" in (SRC / name).read_text(encoding="utf-8")
+    ]
+    assert where == ["geometry.py"]
 
 
 def test_the_design_task_flag_uses_the_same_check():

@@ -145,3 +145,8 @@ def test_longer_elements_and_zero_angles():
 def test_bad_input_names_the_argument(call, word):
     with pytest.raises(selaxis.InputError, match=word):
         call()
+
+
+def test_lattice_lines_name_a_missing_element():
+    with pytest.raises(selaxis.InputError, match="^element must be an Element, got NoneType$"):
+        lattice_lines(None)  # type: ignore[arg-type]

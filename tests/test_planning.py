@@ -145,6 +145,8 @@ def test_plan_is_frozen(el):
         ({"target": (1.0, 2.0, 3.0), "steps": 1.5}, "steps"),
         ({"target": (1.0, 2.0, 3.0), "tol": 0.0}, "tol"),
         ({"target": (1.0, 2.0, 3.0), "force_max": -1.0}, "force_max"),
+        ({"target": (1.0, 2.0, 3.0), "force_max": 1e9}, r"^force_max must be at most 1e\+06 N"),
+        ({"target": (1.0, 2.0, 3.0), "strict": "yes"}, "^strict must be True or False, got 'yes'$"),
         ({"target": (1.0, 2.0, 3.0), "target_rotation": np.ones((3, 3))}, "target_rotation"),
         ({"target_shape": np.zeros((2, 3))}, "target_shape"),
     ],

@@ -241,6 +241,41 @@ def test_pen_fits_inside_the_parallel_diagonal_wrap():
         Cylinder(np.zeros(3), np.ones(3), -1.0)
 
 
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        # checked when made, not where MuJoCo compiles the pen
+        (
+            lambda: Cylinder(np.zeros(3), (0, 1, 0), 5.0, extent=(5.0, -5.0)),
+            r"^extent must be \(start, end\)",
+        ),
+        (
+            lambda: Cylinder(np.zeros(3), (0, 1, 0), 5.0, extent=(5.0,)),
+            r"^extent \(start, end\) must have shape",
+        ),
+        (
+            lambda: Cylinder(np.zeros((2, 3)), (0, 1, 0), 5.0),
+            r"^point must be 3 numbers \(mm\), got shape \(2, 3\)",
+        ),
+        (lambda: Sphere(np.zeros((2, 3)), 5.0), r"^centre must be 3 numbers \(mm\), got shape \(2, 3\)"),
+        (lambda: Box(np.zeros(3), np.ones((2, 3))), r"^upper must be 3 numbers \(mm\), got shape \(2, 3\)"),
+    ],
+)
+def test_obstacles_are_checked_when_they_are_made(make, message):
+    with pytest.raises(selaxis.InputError, match=message):
+        make()
+
+
+@pytest.mark.parametrize("interval", [-5, 0, float("nan"), "100"])
+def test_the_frame_interval_of_an_animation_is_a_positive_duration(interval):
+    for animate in (
+        lambda: animate_force_ramp(EL, (1, 0, 3), (4.0, 0.0), interval_ms=interval),
+        lambda: animate_sequence(EL, [((3, 0, 0), (4.0, 0.0))], interval_ms=interval),
+    ):
+        with pytest.raises(selaxis.InputError, match=r"^interval_ms must be a finite positive number \(ms\)"):
+            animate()
+
+
 def test_state_panels_mark_each_step_and_end_in_the_s_shape():
     state = MeltState(EL).step((3, 0, 0), (4.0, 0.0)).step((0, 0, 3), (0.0, 4.0))
     axs = plot_sequence(state)

@@ -262,3 +262,24 @@ def test_steps_are_contact_limited_by_default(element):
     eq = sx.forward_statics(element, (0, 3, 3), (20.0, 0.0), frozen=first.frozen, self_contact=True)
     np.testing.assert_allclose(real.steps[-1].theta, eq.theta, atol=1e-12)
     assert run_sequence(element, [((3, 0, 0), (5.0, 0.0)), ((0, 3, 3), (20.0, 0.0))]).self_contact
+
+
+@pytest.mark.parametrize("steps", [None, 5, "steps"])
+def test_steps_that_are_no_sequence_are_named(element, steps):
+    with pytest.raises(
+        sx.InputError, match=f"^steps must be a sequence of \\(axes, forces\\) pairs, got {steps!r}$"
+    ):
+        run_sequence(element, steps)
+
+
+def test_a_generator_of_steps_is_still_a_sequence(element):
+    steps = [((3, 0, 0), (4.0, 0.0)), ((0, 0, 3), (0.0, 4.0))]
+    np.testing.assert_array_equal(run_sequence(element, iter(steps)).bend, run_sequence(element, steps).bend)
+
+
+def test_a_states_solver_and_gravity_are_checked_when_it_is_made_and_named(element):
+    with pytest.raises(sx.InputError, match="^method must be 'energy' or 'fixed-point', got 'bogus'$"):
+        MeltState(element, method="bogus")  # type: ignore[arg-type]
+    with pytest.raises(sx.InputError, match=r"^gravity must have 3 components"):
+        run_sequence(element, [((3, 0, 0), (4.0, 0.0))], gravity=np.nan)  # type: ignore[arg-type]
+    assert MeltState(element, method="fixed-point").method == "fixed-point"

@@ -4,6 +4,7 @@ against finite differences on separately built elements, batch shapes, the CLI k
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -142,7 +143,7 @@ def test_no_spread_and_bad_input():
         sx.propagate(wide, (1, 0, 3), (4.0, 0.0))
     with pytest.raises(sx.InputError, match="unknown parameter 'x'"):
         sx.propagate(el, (1, 0, 3), (4.0, 0.0), covariance=np.eye(2), parameters=("transverse", "x"))
-    with pytest.raises(sx.InputError, match="covariance must be a finite symmetric"):
+    with pytest.raises(sx.InputError, match=r"covariance must be a \(2, 2\) matrix"):
         sx.propagate(el, (1, 0, 3), (4.0, 0.0), covariance=np.eye(3), parameters=("transverse", "solid"))
     with pytest.raises(sx.InputError, match="needs the parameter names"):
         sx.propagate(el, (1, 0, 3), (4.0, 0.0), covariance=np.eye(2))
@@ -317,3 +318,59 @@ def test_spread_with_self_contact_is_contact_limited():
         np.testing.assert_allclose(u.theta_samples[s], one.theta, atol=1e-7)
     with pytest.raises(sx.InputError, match="self_contact"):
         sx.propagate(el, (3, 3, 3), (12.0, 0.0), samples=3, self_contact="yes")
+
+
+def test_covariance_and_parameters_are_checked_by_name():
+    el = sx.Element.default()
+    case = (el, (1, 0, 3), (4.0, 0.0))
+    with pytest.raises(sx.InputError, match="^covariance must be an array of numbers, got 'abc'$"):
+        sx.propagate(*case, covariance="abc", parameters=("solid",))
+    with pytest.raises(sx.InputError, match="^covariance must hold real numbers, got complex values"):
+        sx.propagate(*case, covariance=[[1e-2 + 1j]], parameters=("solid",))  # not cast to real
+    with pytest.raises(sx.InputError, match="^covariance must be symmetric$"):
+        sx.propagate(*case, covariance=[[1.0, 0.5], [0.0, 1.0]], parameters=("solid", "transverse"))
+    with pytest.raises(sx.InputError, match=r"^parameters names a parameter twice \('solid'\)"):
+        sx.propagate(*case, covariance=np.eye(2), parameters=("solid", "solid"))
+    with pytest.raises(
+        sx.InputError, match="^parameters must be a parameter name or a sequence of names, got 5$"
+    ):
+        sx.propagate(*case, covariance=np.eye(1), parameters=5)  # type: ignore[arg-type]
+    # one name is one parameter, not its letters
+    one = sx.propagate(*case, samples=50, covariance=[[4.0]], parameters="solid")
+    listed = sx.propagate(*case, samples=50, covariance=[[4.0]], parameters=("solid",))
+    assert one.parameters == ("solid",)
+    np.testing.assert_array_equal(one.theta_std, listed.theta_std)
+
+
+def test_gravity_and_geometry_spreads_are_named_in_their_own_words():
+    el = sx.Element.default()
+    with pytest.raises(sx.InputError, match=r"^gravity must have 3 components \(gx, gy, gz\)"):
+        sx.propagate(el, (1, 0, 3), (4.0, 0.0), samples=20, gravity=np.nan)
+    for name, std, words in (
+        ("tendon offset", 2.0, "tendon offsets"),
+        ("segment length", 10.0, "segment lengths"),
+    ):
+        with pytest.raises(
+            sx.InputError, match=f"^the spread of '{name}' .* mm\\) draws non-positive {words};"
+        ):
+            sx.propagate(el, (1, 0, 3), (4.0, 0.0), samples=200, covariance=[[std**2]], parameters=(name,))
+
+
+def test_an_unidentified_calibration_parameter_is_named_and_the_identified_spread_propagates():
+    """The README's recipe: a calibration that cannot determine a parameter (no measurement melts
+    diagonal -45) gives it an infinite variance; propagate names it and says what to pass instead,
+    and the calibration's identified spread propagates in one call."""
+    el = sx.Element.default()
+    cal = sx.calibrate(el, Path(__file__).resolve().parents[1] / "examples" / "measurements.csv")
+    assert not cal.identifiable["diagonal -45"]
+    with pytest.raises(
+        sx.InputError, match="^covariance: the variance of 'diagonal -45' is not finite"
+    ) as err:
+        sx.propagate(el, (1, 0, 3), (4.0, 0.0), covariance=cal.covariance, parameters=cal.names)
+    assert "cal.identified_covariance" in str(err.value) and "cal.identified_names" in str(err.value)
+    u = sx.propagate(
+        cal.element, (1, 0, 3), (4.0, 0.0), samples=200,
+        covariance=cal.identified_covariance, parameters=cal.identified_names,
+    )  # fmt: skip
+    assert u.parameters == ("diagonal +45", "transverse", "solid")
+    assert np.all(np.isfinite(u.theta_std)) and u.theta_std[2] > 0

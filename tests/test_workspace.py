@@ -316,3 +316,13 @@ def test_checked_sweep_gives_the_public_statics_bits(el, gravity, convexes, case
             for f in dataclasses.fields(lean[0]):
                 a, b = getattr(lean[0], f.name), getattr(public[0], f.name)
                 assert type(a) is type(b) and np.asarray(a).tobytes() == np.asarray(b).tobytes(), f.name
+
+
+def test_melt_options_and_the_sweep_name_their_arguments():
+    with pytest.raises(InputError, match="^element must be an Element, got NoneType$"):
+        melt_options(None)  # type: ignore[arg-type]
+    with pytest.raises(InputError, match="^simultaneous must be True or False, got 'no'$"):
+        melt_options(Element.default(), simultaneous="no")  # type: ignore[arg-type]
+    # the bound of the swept tensions is named, not the forces it would make
+    with pytest.raises(InputError, match=r"^force_max must be at most 1e\+06 N"):
+        sweep_workspace(Element.default(), force_max=1e7)

@@ -15,13 +15,17 @@ EPS = float(np.finfo(np.float64).eps)
 
 
 def as_float_array(
-    value: ArrayLike, name: str, last: int | None = None, unit: str = ""
+    value: ArrayLike, name: str, last: int | None = None, unit: str = "", *, finite: bool = True
 ) -> NDArray[np.float64]:
-    """Return ``value`` as a finite float64 array whose last dimension is ``last`` (if given).
+    """Return ``value`` as a finite float64 array whose last dimension is ``last`` (if given);
+    with ``finite=False`` NaN and inf are left for the caller to judge (a missing reading, an
+    unidentified parameter's variance).
 
-    Booleans, complex numbers and strings are refused, not converted: NumPy would read ``True``
-    as 1, drop an imaginary part and parse ``"5"`` as 5.
+    Booleans, complex numbers, strings and None are refused, not converted: NumPy would read
+    ``True`` as 1, drop an imaginary part, parse ``"5"`` as 5 and read None as NaN.
     """
+    if value is None:
+        raise InputError(f"{name} must be an array of numbers, got None")
     if isinstance(value, (list, tuple)) and _holds_bool(value):
         raise InputError(f"{name} must hold numbers, not booleans, got {value!r}")
     try:
@@ -33,7 +37,7 @@ def as_float_array(
         raise InputError(f"{name} must hold numbers, not booleans, got {value!r}")
     if kind == "c":
         raise InputError(f"{name} must hold real numbers, got complex values {value!r}")
-    if kind == "O" and not _holds_bool(raw.tolist()):  # e.g. Fractions: convert if they are real
+    if kind == "O" and _real_objects(raw):  # e.g. Fractions: convert if they are real
         try:
             raw = raw.astype(np.float64)
         except (TypeError, ValueError):
@@ -43,9 +47,29 @@ def as_float_array(
     arr = raw.astype(np.float64, copy=False)
     if last is not None and (arr.ndim == 0 or arr.shape[-1] != last):
         raise InputError(f"{name} must have shape (..., {last}), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if finite and not np.all(np.isfinite(arr)):
         raise InputError(f"{name} must be finite{' (' + unit + ')' if unit else ''}, got NaN or inf")
     return arr
+
+
+def as_vector(value: ArrayLike, name: str, size: int, unit: str = "") -> NDArray[np.float64]:
+    """One vector of ``size`` finite numbers (:func:`as_float_array` without a batch), shape (size,)."""
+    arr = as_float_array(value, name, size, unit)
+    if arr.shape != (size,):
+        raise InputError(f"{name} must be {size} numbers{_unit(unit)}, got shape {arr.shape}")
+    return arr
+
+
+def as_items(name: str, value: object, what: str) -> tuple[Any, ...]:
+    """The items of ``value``, a sequence (or other iterable), as a tuple; None, a number, a
+    string (``"555"`` is not three 5 mm segments) and anything else not iterable are refused,
+    ``what`` saying what was expected (``"a sequence of Tendon values"``)."""
+    if value is not None and not isinstance(value, (str, bytes)):
+        try:
+            return tuple(value)  # type: ignore[arg-type]
+        except TypeError:
+            pass
+    raise InputError(f"{name} must be {what}, got {value!r}")
 
 
 def check_frozen_arrays(rotations: NDArray[np.float64], bend: NDArray[np.float64], n: int) -> None:
@@ -78,6 +102,13 @@ def check_frozen_arrays(rotations: NDArray[np.float64], bend: NDArray[np.float64
         )
 
 
+def _real_objects(raw: NDArray[Any]) -> bool:
+    """Whether an object array may be converted to numbers: it holds no boolean and no None
+    (which NumPy reads as NaN), a lone object (0-d) included."""
+    flat = raw.reshape(-1).tolist()
+    return not _holds_bool(flat) and not any(v is None for v in flat)
+
+
 def _holds_bool(items: list | tuple) -> bool:
     """Whether a nested list holds a boolean anywhere (``[True, 0]`` becomes an int array)."""
     return any(
@@ -98,11 +129,25 @@ def as_forces(value: ArrayLike, n_tendons: int, name: str = "forces") -> NDArray
     if np.any(arr < 0):
         raise InputError(f"{name} must be non-negative (tendons only pull), got a minimum of {arr.min():g} N")
     if np.any(arr > FORCE_LIMIT_N):
-        raise InputError(
-            f"{name} must be at most {FORCE_LIMIT_N:g} N (beyond it the model's energies overflow and a "
-            f"silicone strip has long torn), got {arr.max():g} N"
-        )
+        raise _beyond_force_limit(name, float(arr.max()))
     return arr
+
+
+def _beyond_force_limit(name: str, largest: float) -> InputError:
+    """The error of a tension (or a bound on tensions) ``name`` above :data:`FORCE_LIMIT_N`."""
+    return InputError(
+        f"{name} must be at most {FORCE_LIMIT_N:g} N (beyond it the model's energies overflow and a "
+        f"silicone strip has long torn), got {largest:g} N"
+    )
+
+
+def force_bound(name: str, value: object) -> float:
+    """A largest tension (a sweep's, a plan's, a search's ``force_max``), N: a finite positive
+    number at most :data:`FORCE_LIMIT_N`, which every force it bounds must be."""
+    x = positive_number(name, value, "N")
+    if x > FORCE_LIMIT_N:
+        raise _beyond_force_limit(name, x)
+    return x
 
 
 def single_forces(value: ArrayLike, n_tendons: int, name: str = "forces") -> NDArray[np.float64]:
@@ -225,6 +270,15 @@ def boolean(name: str, value: object) -> bool:
     if not isinstance(value, (bool, np.bool_)):
         raise InputError(f"{name} must be True or False, got {value!r}")
     return bool(value)
+
+
+def one_of(name: str, value: object, allowed: tuple[str, ...]) -> str:
+    """One of the strings ``allowed`` (a solver, a model, a mode), named in the error otherwise."""
+    if not isinstance(value, str) or value not in allowed:
+        words = [repr(a) for a in allowed]
+        listed = words[0] if len(words) == 1 else f"{', '.join(words[:-1])} or {words[-1]}"
+        raise InputError(f"{name} must be {listed}, got {value!r}")
+    return value
 
 
 def seed_value(name: str, value: object) -> int:

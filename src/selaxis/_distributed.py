@@ -102,6 +102,8 @@ def cluster_client(
     """
     if workers is not None and scheduler is not None:
         raise InputError("give either workers (a local cluster) or scheduler (a running one), not both")
+    # (checked here: InputError is a ValueError, which the connection below turns into a ClusterError)
+    wait = positive_number("timeout", timeout, "s")
     if workers is None and scheduler is None:
         yield None
         return
@@ -118,7 +120,7 @@ def cluster_client(
             cluster.close()
         return
     try:
-        client = distributed.Client(scheduler, timeout=f"{positive_number('timeout', timeout, 's')}s")
+        client = distributed.Client(scheduler, timeout=f"{wait}s")
     except (OSError, TimeoutError, ValueError) as exc:
         raise ClusterError(f"scheduler {scheduler!r}: cannot connect ({exc})") from None
     try:

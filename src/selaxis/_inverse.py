@@ -16,7 +16,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _kernel
-from ._arrays import EPS, as_float_array, boolean, frozen, positive_number
+from ._arrays import EPS, FORCE_LIMIT_N, as_float_array, boolean, force_bound, frozen, positive_number
+from ._errors import InputError
 from ._joint import LIMIT_TOL, JointDiagnosis, diagnose
 from ._nnls import (
     OneSidedRows,
@@ -172,6 +173,7 @@ def inverse_statics(
     -------
     InverseStatics
     """
+    self_contact = boolean("self_contact", self_contact)
     if self_contact:  # before any work: the check serves elements up to 200 segments
         check_contact_size(element)
     solved = _inverse_model(
@@ -252,7 +254,7 @@ def _inverse_model(
     """:func:`inverse_statics` in the paper's model (no contact), with the inputs validated."""
     nearest = boolean("nearest", nearest)
     theta_tol = positive_number("theta_tol", theta_tol, "rad")
-    force_max = positive_number("force_max", force_max, "N")
+    force_max = force_bound("force_max", force_max)
     plain = gravity is None and frozen is None and rest is None
     if plain and convex in _kernel.MODEL_CODES and isinstance(element, Element):
         one = _one_target(element, axes, theta)  # one plain target: try the scalar path first
@@ -277,7 +279,7 @@ def _inverse_model(
     f_ls = least_squares(P, tau)
     res_ls = np.linalg.norm((P @ f_ls[..., None])[..., 0] - tau, axis=-1)
 
-    hold = _holding_forces(element, ax, th, fz, convex, rs, tau, theta_tol)
+    hold = _holding_forces(element, ax, th, fz, convex, rs, tau, theta_tol, g_vec)
     f_nn, res, stable, within, conditions = hold.forces, hold.residual, hold.stable, hold.within, hold.rows
     res_tol = theta_tol * k.max(-1)
     if g_vec is not None:  # stability and the replay with the weight itself
@@ -560,9 +562,11 @@ def _holding_forces(
     rs: NDArray[np.float64] | None,
     tau: NDArray[np.float64],
     theta_tol: float,
+    gravity: tuple[float, float, float] | None = None,
 ) -> _Holding:
     """The forces of :func:`inverse_statics`: one-sided least squares over f >= 0, then, where
-    they hold theta but buckle, a stable choice among the other holding forces."""
+    they hold theta but buckle, a stable choice among the other holding forces. ``gravity`` (in
+    ``tau`` and ``rs`` already) names the load in the error of forces beyond the model's range."""
     batch, n, m = th.shape[:-1], element.n_segments, element.n_tendons
     k = _joint_stiffness(element, ax)
     # dV/dtheta_i = k_i (theta_i - rest_i) + sum_j f_j s_ij', one-sided at a kink; linear in f.
@@ -587,6 +591,18 @@ def _holding_forces(
         )
 
     f_nn = np.broadcast_to(nonnegative_one_sided_least_squares(rows), batch + (m,)).copy()
+    largest = float(f_nn.max(initial=0.0))
+    if largest > FORCE_LIMIT_N:  # (no solve takes them: their energies overflow)
+        what = (  # (gravity is bounded, the density not: their weight may be beyond the model)
+            f"gravity {tuple(gravity)} m/s^2 on the element's {element.density:g} kg/m^3 is too strong "
+            "for the model: holding theta against the weight"
+            if gravity is not None
+            else "theta cannot be held in the model: holding it"
+        )
+        raise InputError(
+            f"{what} takes tensions up to {largest:g} N, beyond the {FORCE_LIMIT_N:g} N the model "
+            "takes (its energies overflow; a silicone strip has long torn)"
+        )
     res, stable, within = judged(f_nn)
     # A torque error worth theta_tol of angle at the stiffest joint counts as zero.
     res_tol = theta_tol * k.max(-1)

@@ -17,8 +17,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ._arrays import as_items
 from ._errors import InputError
-from .geometry import Element, FoldLine
+from .geometry import Element, FoldLine, _check_element
 
 __all__ = ["ParameterSet", "parameter_set"]
 
@@ -129,8 +130,7 @@ def _group(
 def parameter_set(element: Element, geometry: bool = True) -> ParameterSet:
     """Every stiffness parameter of ``element`` (fold-line names, then ``"solid"``) and, with
     ``geometry``, the geometry parameters the element admits."""
-    if not isinstance(element, Element):
-        raise InputError(f"element must be an Element, got {type(element).__name__}")
+    _check_element(element)
     entries = []
     for i, group in enumerate(element.candidates):
         for a, fl in enumerate(group, 1):
@@ -153,9 +153,34 @@ def parameter_set(element: Element, geometry: bool = True) -> ParameterSet:
     )
 
 
+def parameter_names(full: ParameterSet, value: object, name: str) -> list[str]:
+    """The parameters ``value`` names, one name or a sequence of names, checked against ``full``
+    (known, none twice): the one check of calibration's ``fit`` and the uncertainty's
+    ``parameters``, ``name`` the argument. May be empty."""
+    what = "a parameter name or a sequence of names"
+    names = [value] if isinstance(value, str) else list(as_items(name, value, what))
+    for n in names:
+        if not isinstance(n, str) or n not in full.names:
+            geo = [g for g in GEOMETRY if g not in full.names]
+            why = f" ({', '.join(geo)} need one common value on the element)" if n in geo else ""
+            raise InputError(
+                f"{name}: unknown parameter {n!r}{why}; this element has: {', '.join(full.names)}"
+            )
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise InputError(f"{name} names a parameter twice ({', '.join(map(repr, twice))}): {names}")
+    return names
+
+
 def convex_keyword(convex: str | None) -> dict[str, Any]:
     """``{"convex": convex}``, or nothing for None so that the statics' own default applies."""
     return {} if convex is None else {"convex": convex}
+
+
+def quantity(name: str) -> tuple[str, str]:
+    """What the parameter ``name`` is, in the plural, and its unit: ``("stiffnesses", "N·mm/rad")``,
+    or for a geometry parameter its own name (``("tendon offsets", "mm")``)."""
+    return (f"{name}s", "mm") if name in GEOMETRY else ("stiffnesses", "N·mm/rad")
 
 
 def stiffness_names(params: ParameterSet) -> list[str]:

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._arrays import single_forces, whole_number
+from ._arrays import positive_number, single_forces, whole_number
 from ._errors import InputError
 from ._scene import _scene
 from .geometry import Element
@@ -123,7 +123,7 @@ def animate_force_ramp(
     n_frames : int
     fig : Figure, optional
     interval_ms : float
-        Delay between frames when shown on screen.
+        Delay between frames when shown on screen, ms (> 0).
     convex : {"wrap", "arc", "chord"}
         Span model of the convex side (as in ``forward_statics``).
 
@@ -131,6 +131,7 @@ def animate_force_ramp(
     -------
     matplotlib.animation.FuncAnimation
     """
+    interval_ms = positive_number("interval_ms", interval_ms, "ms")
     ax_sel = _single_axes(element, axes)
     f = single_forces(forces, element.n_tendons)
     ramp = np.linspace(0.0, 1.0, whole_number("n_frames", n_frames, 2))[:, None] * f
@@ -223,5 +224,6 @@ def animate_sequence(
     -------
     matplotlib.animation.FuncAnimation
     """
+    interval_ms = positive_number("interval_ms", interval_ms, "ms")
     frames = _sequence_frames(element, steps, frames_per_step, convex, memory)
     return _animate(frames, element, fig, interval_ms)

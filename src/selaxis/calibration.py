@@ -34,8 +34,16 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._arrays import as_float_array, as_forces
 from ._errors import InputError
-from ._parameters import GEOMETRY, ParameterSet, convex_keyword, parameter_set, stiffness_names
-from .geometry import Element, as_axes
+from ._parameters import (
+    GEOMETRY,
+    ParameterSet,
+    convex_keyword,
+    parameter_names,
+    parameter_set,
+    stiffness_names,
+)
+from .geometry import Element, _check_element, as_axes
+from .io import _file_path, _read_text
 from .statics import forward_statics
 from .tendons import ConvexModel
 from .workspace import _sweep_backend
@@ -140,7 +148,8 @@ class Measurements:
 def _readings(value: ArrayLike | None, shape: tuple[int, ...], name: str) -> NDArray[np.float64]:
     if value is None:
         return np.full(shape, np.nan)
-    arr = np.array(value, dtype=float)
+    # (refused by name as forces are: strings, booleans, complex values; NaN is a missing reading)
+    arr = as_float_array(value, name, finite=False).copy()
     if arr.shape != shape or np.isinf(arr).any():
         raise InputError(
             f"{name} must have shape {shape} with finite values or NaN (missing), got {arr.shape}"
@@ -236,13 +245,8 @@ def read_measurements(path: str | Path, element: Element) -> Measurements:
     MeasurementFileError
         Missing file, unknown or missing columns, or bad rows (all of them listed).
     """
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise MeasurementFileError(f"{p}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MeasurementFileError(f"{p}: cannot be read ({exc})") from None
+    _check_element(element)
+    p, text = _read_text(path, MeasurementFileError)
     numbered = [
         (k, line)
         for k, line in enumerate(text.splitlines(), 1)
@@ -308,6 +312,9 @@ class Calibration:
         Covariance of the fitted values (rows and columns of undetermined parameters are 0
         off the diagonal and inf on it).
     identifiable : mapping of str to bool
+    identified_names, identified_covariance : tuple of str, ndarray (P', P')
+        The parameters the data determine and their (finite) covariance, the spread
+        :func:`~selaxis.propagate` takes (``covariance=``, ``parameters=``).
     initial : mapping of str to float
         Starting values (the element's).
     residuals : ndarray, shape (M, N + 3)
@@ -346,20 +353,30 @@ class Calibration:
     element: Element
     converged: bool
 
+    @property
+    def identified_names(self) -> tuple[str, ...]:
+        """The fitted parameters the data determine (``identifiable``), in the order of ``names``."""
+        return tuple(n for n in self.names if self.identifiable[n])
+
+    @property
+    def identified_covariance(self) -> NDArray[np.float64]:
+        """Covariance of :attr:`identified_names`, shape (P', P'), finite (read-only): the spread
+        :func:`~selaxis.propagate` takes, ``propagate(cal.element, axes, forces,
+        covariance=cal.identified_covariance, parameters=cal.identified_names)``. The parameters
+        the data do not determine (an infinite variance in ``covariance``) are left out: they do
+        not spread there."""
+        keep = [i for i, n in enumerate(self.names) if self.identifiable[n]]
+        out = self.covariance[np.ix_(keep, keep)]  # (a copy)
+        out.setflags(write=False)
+        return out
+
 
 def _fit_names(full: ParameterSet, fit: Sequence[str] | None) -> list[str]:
     if fit is None:
         return stiffness_names(full)
-    names = [fit] if isinstance(fit, str) else list(fit)
+    names = parameter_names(full, fit, "fit")
     if not names:
         raise InputError("fit must name at least one parameter")
-    for n in names:
-        if n not in full.names:
-            geo = [g for g in GEOMETRY if g not in full.names]
-            why = f" ({', '.join(geo)} need one common value on the element)" if n in geo else ""
-            raise InputError(f"fit: unknown parameter {n!r}{why}; this element has: {', '.join(full.names)}")
-    if len(set(names)) != len(names):
-        raise InputError(f"fit names a parameter twice: {names}")
     return names
 
 
@@ -505,10 +522,12 @@ def calibrate(
     MeasurementFileError
         A bad measurements file (bad rows named by line number).
     """
-
-    meas = (
-        measurements if isinstance(measurements, Measurements) else read_measurements(measurements, element)
-    )
+    _check_element(element)
+    if isinstance(measurements, Measurements):
+        meas = measurements
+    else:
+        path = _file_path(measurements, InputError, "measurements", "a Measurements or a file name")
+        meas = read_measurements(path, element)
     if meas.axes.shape[1] != element.n_segments or meas.forces.shape[1] != element.n_tendons:
         raise InputError("measurements do not match the element (segments or tendons differ)")
     full = parameter_set(element)

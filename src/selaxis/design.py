@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -38,13 +38,24 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ._arrays import as_float_array, boolean, positive_integer, positive_number, seed_value
+from ._arrays import (
+    as_float_array,
+    as_items,
+    as_vector,
+    boolean,
+    finite_number,
+    force_bound,
+    nonnegative_number,
+    positive_integer,
+    positive_number,
+    seed_value,
+)
 from ._distributed import check_client, run_tasks
 from ._errors import ElementFileError, InputError
-from .geometry import TRANSVERSE_DEG, Element, FoldLine, Tendon
+from .geometry import TRANSVERSE_DEG, Element, FoldLine, Tendon, _check_element
 from .gravity import one_gravity
 from .io import _check_keys, read_toml
-from .planning import Plan, _plan_each
+from .planning import Plan, _plan_each, _tip_position, _tip_rotation
 from .tendons import _check_convex
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -89,6 +100,16 @@ class Target:
     weight: float = 1.0
 
     def __post_init__(self) -> None:
+        # The checks of a task file's [[target]] tables too (the reader builds its Targets here).
+        object.__setattr__(self, "position", _tip_position(self.position, "position"))
+        if self.rotation is not None:
+            object.__setattr__(self, "rotation", _tip_rotation(self.rotation, "rotation"))
+        if self.shape is not None:
+            shape = as_float_array(self.shape, "shape", 3, "mm")
+            if shape.ndim != 2:
+                raise InputError(f"shape must be a list of [x, y, z] points (mm), got shape {shape.shape}")
+            object.__setattr__(self, "shape", shape)
+        object.__setattr__(self, "weight", positive_number("weight", self.weight))
         for name in ("position", "rotation", "shape"):
             _read_only(self, name)
 
@@ -138,15 +159,25 @@ class Task:
     self_contact: bool = True
 
     def __post_init__(self) -> None:
+        # Every check of a task file too: the reader builds its Task here (_task_from_dict).
         _check_convex(self.convex)
         object.__setattr__(self, "self_contact", boolean("self_contact", self.self_contact))
         object.__setattr__(self, "gravity", one_gravity(self.gravity))
-        if not self.targets or not all(isinstance(t, Target) for t in self.targets):
+        targets = as_items("targets", self.targets, "a non-empty sequence of Target")
+        if not targets or not all(isinstance(t, Target) for t in targets):
             raise InputError(f"targets must be a non-empty sequence of Target, got {self.targets!r:.80}")
-        object.__setattr__(self, "targets", tuple(self.targets))
-        unknown = sorted(set(self.space) - set(_VARIABLES))
-        if unknown:
-            raise InputError(f"space: unknown variable {unknown[0]!r}; allowed: {', '.join(_VARIABLES)}")
+        object.__setattr__(self, "targets", targets)
+        object.__setattr__(self, "steps", positive_integer("steps", self.steps))
+        object.__setattr__(self, "force_max", force_bound("force_max", self.force_max))
+        object.__setattr__(self, "tolerance_mm", positive_number("tolerance_mm", self.tolerance_mm, "mm"))
+        object.__setattr__(
+            self, "angle_tolerance", positive_number("angle_tolerance", self.angle_tolerance, "rad")
+        )
+        object.__setattr__(self, "space", _checked_space(self.space))
+        # (named by the task file's keys too, which differ)
+        for name, key, unit in (("force_weight", "force", "mm/N"), ("workspace_weight", "workspace", "mm")):
+            weight = nonnegative_number(f"{name} ([objectives] {key})", getattr(self, name), unit)
+            object.__setattr__(self, name, weight)
 
     @classmethod
     def from_toml(cls, path: str | Path) -> Task:
@@ -154,88 +185,94 @@ class Task:
         return _task_from_dict(read_toml(path), str(path))
 
 
-def _pair(where: str, value: Any, integer: bool = False) -> tuple[float, float]:
-    ok = isinstance(value, list) and len(value) == 2
-    ok = ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
-    if ok and integer:
-        ok = all(isinstance(v, int) for v in value)
-    if not ok or not all(math.isfinite(v) for v in value) or value[0] > value[1]:
+def _pair(name: str, value: Any, integer: bool = False) -> tuple[float, float]:
+    """The bounds (lo, hi) of a design variable: two finite numbers, lo <= hi (whole numbers for
+    ``integer``), as floats."""
+    lo = hi = math.nan
+    if isinstance(value, (list, tuple, np.ndarray)) and len(value) == 2:
+        try:
+            lo, hi = (finite_number(name, v) for v in value)
+        except InputError:
+            pass
+    if not lo <= hi or (integer and not (lo.is_integer() and hi.is_integer())):  # (NaN: not ok)
         kind = "whole numbers" if integer else "numbers"
-        raise ElementFileError(f"{where} must be [lo, hi] with lo <= hi ({kind}), got {value!r}")
-    return float(value[0]), float(value[1])
+        raise InputError(f"{name} must be [lo, hi] with lo <= hi ({kind}), got {value!r}")
+    return lo, hi
+
+
+def _listed_pairs(value: Any) -> bool:
+    """Whether ``value`` lists one (lo, hi) pair per segment (not one pair)."""
+    return (
+        isinstance(value, (list, tuple)) and bool(value) and all(isinstance(x, (list, tuple)) for x in value)
+    )
+
+
+def _checked_space(space: Any) -> dict[str, Any]:
+    """A task's design space, checked: variable -> (lo, hi) with lo <= hi, a whole segment count of
+    at least 1, a diagonal angle in (0, 90) deg, positive lengths and offsets (mm). One (lo, hi)
+    per segment of ``segment_length`` fixes ``segments`` at their number."""
+    if not isinstance(space, Mapping):
+        raise InputError(f"space must be a dict of design variable -> (lo, hi), got {space!r}")
+    unknown = [name for name in space if name not in _VARIABLES]
+    if unknown:
+        raise InputError(f"space: unknown variable {unknown[0]!r}; allowed: {', '.join(_VARIABLES)}")
+    out: dict[str, Any] = {}
+    if "segments" in space:
+        lo, hi = _pair("space: segments", space["segments"], integer=True)
+        if lo < 1:
+            raise InputError(f"space: segments must be at least 1, got {space['segments']!r}")
+        out["segments"] = (lo, hi)
+    if "diagonal_angle_deg" in space:
+        lo, hi = _pair("space: diagonal_angle_deg", space["diagonal_angle_deg"])
+        if not 0.0 < lo <= hi < TRANSVERSE_DEG:
+            raise InputError(
+                "space: diagonal_angle_deg must lie in (0, 90) deg (90 is the transverse line), got "
+                f"{space['diagonal_angle_deg']!r}"
+            )
+        out["diagonal_angle_deg"] = (lo, hi)
+    if "segment_length" in space:
+        v = space["segment_length"]
+        ranges: Any
+        if _listed_pairs(v):
+            ranges = tuple(_pair(f"space: segment_length[{i}]", x) for i, x in enumerate(v))
+            if "segments" in out and out["segments"] != (len(ranges), len(ranges)):
+                raise InputError(
+                    f"space: segment_length gives {len(ranges)} ranges (one per segment), so segments "
+                    f"must be fixed at {len(ranges)}, got {space['segments']!r}"
+                )
+            out["segments"] = (float(len(ranges)),) * 2
+        else:
+            ranges = _pair("space: segment_length", v)
+        if min(np.reshape(ranges, (-1, 2))[:, 0]) <= 0:
+            raise InputError(f"space: segment_length must be positive (mm), got {v!r}")
+        out["segment_length"] = ranges
+    if "tendon_offset" in space:
+        lo, hi = _pair("space: tendon_offset", space["tendon_offset"])
+        if lo <= 0:
+            raise InputError(f"space: tendon_offset must be positive (mm), got {space['tendon_offset']!r}")
+        out["tendon_offset"] = (lo, hi)
+    return out
 
 
 def _target_from_dict(where: str, t: Any) -> Target:
+    """A ``[[target]]`` table's Target, checked by its constructor (rotation_deg turned into R)."""
     _check_keys(where, t, {"position", "rotation_deg", "shape", "weight"})
     if "position" not in t:
         raise ElementFileError(f"{where}: missing key 'position' (x, y, z in mm)")
     try:
-        pos = as_float_array(t["position"], f"{where}.position", 3, "mm")
-        if pos.shape != (3,):
-            raise InputError(f"{where}.position must be 3 numbers (mm), got shape {pos.shape}")
         rot = None
         if "rotation_deg" in t:
-            rpy = as_float_array(t["rotation_deg"], f"{where}.rotation_deg", 3, "deg")
-            if rpy.shape != (3,):
-                raise InputError(f"{where}.rotation_deg must be roll, pitch, yaw (deg), got {rpy.shape}")
+            rpy = as_vector(t["rotation_deg"], "rotation_deg (roll, pitch, yaw)", 3, "deg")
             from scipy.spatial.transform import Rotation
 
             rot = Rotation.from_euler("xyz", rpy, degrees=True).as_matrix()
-        shape = None
-        if "shape" in t:
-            shape = as_float_array(t["shape"], f"{where}.shape", 3, "mm")
-            if shape.ndim != 2:
-                raise InputError(f"{where}.shape must be a list of [x, y, z] points (mm), got {shape.shape}")
-        weight = positive_number(f"{where}.weight", t.get("weight", 1.0))
+        return Target(t["position"], rot, t.get("shape"), t.get("weight", 1.0))
     except InputError as exc:
-        raise ElementFileError(str(exc)) from None
-    return Target(pos, rot, shape, weight)
-
-
-def _space_from_dict(where: str, sp: Any) -> dict[str, Any]:
-    _check_keys(where, sp, set(_VARIABLES))
-    space: dict[str, Any] = {}
-    if "segments" in sp:
-        lo, hi = _pair(f"{where}.segments", sp["segments"], integer=True)
-        if lo < 1:
-            raise ElementFileError(f"{where}.segments must be at least 1, got {sp['segments']!r}")
-        space["segments"] = (lo, hi)
-    if "diagonal_angle_deg" in sp:
-        lo, hi = _pair(f"{where}.diagonal_angle_deg", sp["diagonal_angle_deg"])
-        if not 0.0 < lo <= hi < TRANSVERSE_DEG:
-            raise ElementFileError(
-                f"{where}.diagonal_angle_deg must lie in (0, 90) deg (90 is the transverse line), got "
-                f"{sp['diagonal_angle_deg']!r}"
-            )
-        space["diagonal_angle_deg"] = (lo, hi)
-    if "segment_length" in sp:
-        v = sp["segment_length"]
-        ranges: Any
-        if isinstance(v, list) and v and all(isinstance(x, list) for x in v):
-            ranges = tuple(_pair(f"{where}.segment_length[{i}]", x) for i, x in enumerate(v))
-            if "segments" in space and space["segments"] != (len(ranges), len(ranges)):
-                raise ElementFileError(
-                    f"{where}.segment_length gives {len(ranges)} ranges (one per segment), so segments "
-                    f"must be fixed at {len(ranges)}, got {sp['segments']!r}"
-                )
-            space["segments"] = (float(len(ranges)),) * 2
-        else:
-            ranges = _pair(f"{where}.segment_length", v)
-        for lo, _ in np.reshape(ranges, (-1, 2)):
-            if lo <= 0:
-                raise ElementFileError(f"{where}.segment_length must be positive (mm), got {v!r}")
-        space["segment_length"] = ranges
-    if "tendon_offset" in sp:
-        lo, hi = _pair(f"{where}.tendon_offset", sp["tendon_offset"])
-        if lo <= 0:
-            raise ElementFileError(
-                f"{where}.tendon_offset must be positive (mm), got {sp['tendon_offset']!r}"
-            )
-        space["tendon_offset"] = (lo, hi)
-    return space
+        raise ElementFileError(f"{where}: {exc}") from None
 
 
 def _task_from_dict(data: dict[str, Any], source: str) -> Task:
+    """A task file's Task: its tables' keys here, their values checked by the constructors."""
     _check_keys(source, data, {"task", "target", "space", "objectives"})
     head = _check_keys(
         f"{source}: [task]",
@@ -246,33 +283,26 @@ def _task_from_dict(data: dict[str, Any], source: str) -> Task:
     if not isinstance(targets, list) or not targets:
         raise ElementFileError(f"{source}: needs at least one [[target]] table")
     obj = _check_keys(f"{source}: [objectives]", data.get("objectives", {}), {"force", "workspace"})
+    space = _check_keys(f"{source}: [space]", data.get("space", {}), set(_VARIABLES))
+    checked = tuple(_target_from_dict(f"{source}: target[{i}]", t) for i, t in enumerate(targets))
     try:
-        weights = {k: float(obj.get(k, 0.0)) for k in ("force", "workspace")}
-        if any(not math.isfinite(w) or w < 0 for w in weights.values()):
-            raise ValueError
-    except (TypeError, ValueError):
-        raise ElementFileError(f"{source}: [objectives] weights must be numbers >= 0, got {obj!r}") from None
-    try:
-        task = Task(
-            targets=tuple(_target_from_dict(f"{source}: target[{i}]", t) for i, t in enumerate(targets)),
-            steps=positive_integer(f"{source}: [task] steps", head.get("steps", 1)),
-            force_max=positive_number(f"{source}: [task] force_max", head.get("force_max", 20.0), "N"),
-            tolerance_mm=positive_number(
-                f"{source}: [task] tolerance_mm", head.get("tolerance_mm", 0.5), "mm"
-            ),
+        return Task(
+            targets=checked,
+            steps=head.get("steps", 1),
+            force_max=head.get("force_max", 20.0),
+            tolerance_mm=head.get("tolerance_mm", 0.5),
             angle_tolerance=math.radians(
-                positive_number(f"{source}: [task] angle_tolerance_deg", head.get("angle_tolerance_deg", 2.0))
+                positive_number("angle_tolerance_deg", head.get("angle_tolerance_deg", 2.0), "deg")
             ),
-            space=_space_from_dict(f"{source}: [space]", data.get("space", {})),
-            force_weight=weights["force"],
-            workspace_weight=weights["workspace"],
+            space=space,
+            force_weight=obj.get("force", 0.0),
+            workspace_weight=obj.get("workspace", 0.0),
             convex=head.get("convex", "wrap"),
             gravity=head.get("gravity"),
             self_contact=head.get("self_contact", True),
         )
     except InputError as exc:
-        raise ElementFileError(str(exc)) from None
-    return task
+        raise ElementFileError(f"{source}: {exc}") from None
 
 
 # --------------------------------------------------------------------- variables <-> element
@@ -761,8 +791,7 @@ def design_element(
     if not isinstance(task, Task):
         raise InputError(f"task must be a Task or a task file name, got {type(task).__name__}")
     base = Element.default() if base is None else base
-    if not isinstance(base, Element):
-        raise InputError(f"base must be an Element, got {type(base).__name__}")
+    _check_element(base, "base")
     budget = positive_integer("budget", budget)
     seed = seed_value("seed", seed)
     check_client(client)

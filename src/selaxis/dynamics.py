@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._arrays import as_float_array, as_forces, positive_number
 from ._errors import InputError
-from .geometry import Element
+from .geometry import Element, _check_element
 from .kinematics import FrozenShape
 from .mjcf import DEFAULT_DAMPING_TIME, DEFAULT_TIMESTEP, M_PER_MM, to_mjcf
 from .obstacles import Cylinder, Obstacle, wrap_cylinder
@@ -507,6 +507,7 @@ def simulate(
     -------
     Simulation
     """
+    _check_element(element)
     mujoco = _mujoco()
     T = positive_number("duration", duration, "s")
     profile = _as_profile(element, forces, ramp, T)

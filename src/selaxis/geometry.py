@@ -23,7 +23,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import EPS, finite_number, frozen, hat, nonnegative_number, positive_integer, positive_number
+from ._arrays import (
+    EPS,
+    as_items,
+    finite_number,
+    frozen,
+    hat,
+    nonnegative_number,
+    positive_integer,
+    positive_number,
+)
 from ._errors import InputError
 
 __all__ = [
@@ -52,15 +61,9 @@ K_DIAGONAL_MELTED_STD = 1.0
 K_SOLID_STD = 11.0
 
 
-def _sequence(name: str, value: Any, unit: str) -> tuple[Any, ...]:
-    """``value`` as a tuple of items, refusing a string (``"555"`` is not three 5 mm segments) and
-    anything that is not a sequence of numbers."""
-    if isinstance(value, (str, bytes)) or value is None or np.ndim(value) == 0:
-        raise InputError(f"{name} must be a sequence of numbers ({unit}), got {value!r}")
-    try:
-        return tuple(value)
-    except TypeError:
-        raise InputError(f"{name} must be a sequence of numbers ({unit}), got {value!r}") from None
+def _numbers(name: str, value: Any, unit: str) -> tuple[Any, ...]:
+    """``value`` as a tuple of items, one per segment (``"555"`` is not three 5 mm segments)."""
+    return as_items(name, value, f"a sequence of numbers ({unit})")
 
 
 @dataclass(frozen=True)
@@ -212,7 +215,7 @@ class Element:
     def __post_init__(self) -> None:
         lengths = tuple(
             positive_number(f"segment_lengths[{i}]", x)
-            for i, x in enumerate(_sequence("segment_lengths", self.segment_lengths, "mm"))
+            for i, x in enumerate(_numbers("segment_lengths", self.segment_lengths, "mm"))
         )
         if not lengths:
             raise InputError("an element needs at least one segment, got segment_lengths=()")
@@ -224,7 +227,10 @@ class Element:
         object.__setattr__(
             self, "solid_validity", positive_number("solid_validity (rad)", self.solid_validity)
         )
-        cands = tuple(tuple(c) for c in self.candidates)
+        groups = as_items("candidates", self.candidates, "one sequence of FoldLine values per segment")
+        cands = tuple(
+            as_items(f"candidates[{i}]", g, "a sequence of FoldLine values") for i, g in enumerate(groups)
+        )
         if len(cands) != n:
             raise InputError(f"candidates must list one group per segment ({n}), got {len(cands)}")
         for i, group in enumerate(cands):
@@ -244,12 +250,16 @@ class Element:
                     )
         solid = tuple(
             positive_number(f"solid_stiffness[{i}]", x)
-            for i, x in enumerate(_sequence("solid_stiffness", self.solid_stiffness, "N·mm/rad"))
+            for i, x in enumerate(_numbers("solid_stiffness", self.solid_stiffness, "N·mm/rad"))
         )
         if len(solid) != n:
             raise InputError(f"solid_stiffness must have {n} values (one per segment), got {len(solid)}")
         object.__setattr__(self, "solid_stiffness", solid)
-        solid_std = (0.0,) * n if self.solid_stiffness_std is None else tuple(self.solid_stiffness_std)
+        solid_std = (
+            (0.0,) * n
+            if self.solid_stiffness_std is None
+            else _numbers("solid_stiffness_std", self.solid_stiffness_std, "N·mm/rad")
+        )
         if len(solid_std) != n:
             raise InputError(
                 f"solid_stiffness_std must have {n} values (one per segment), got {len(solid_std)}"
@@ -259,7 +269,7 @@ class Element:
             "solid_stiffness_std",
             tuple(nonnegative_number(f"solid_stiffness_std[{i}]", x) for i, x in enumerate(solid_std)),
         )
-        tendons = tuple(self.tendons)
+        tendons = as_items("tendons", self.tendons, "a sequence of Tendon values")
         if not tendons:
             raise InputError("an element needs at least one tendon, got tendons=()")
         for t in tendons:
@@ -501,6 +511,14 @@ class Element:
         return fl.name or f"fold {math.degrees(fl.angle):g} deg"
 
 
+def _check_element(element: object, name: str = "element") -> Element:
+    """``element`` itself if it is an :class:`Element`; InputError naming ``name`` otherwise (the
+    one check of every public function taking an element)."""
+    if not isinstance(element, Element):
+        raise InputError(f"{name} must be an Element, got {type(element).__name__}")
+    return element
+
+
 def as_axes(element: Element, axes: ArrayLike, *, name: str = "axes") -> NDArray[np.int64]:
     """Validate an axis selection and return it as an integer array of shape (..., N).
 
@@ -515,8 +533,7 @@ def as_axes(element: Element, axes: ArrayLike, *, name: str = "axes") -> NDArray
     InputError
         If the last dimension is not N, a value is not an integer, or an index does not exist.
     """
-    if not isinstance(element, Element):
-        raise InputError(f"element must be an Element, got {type(element).__name__}")
+    _check_element(element)
     try:
         arr = np.asarray(axes)
     except (TypeError, ValueError):
@@ -552,8 +569,7 @@ def axes_from_melted(element: Element, melted: Iterable[tuple[int, int]]) -> NDA
     >>> axes_from_melted(Element.default(), [(1, 1), (3, 3)])
     array([1, 0, 3])
     """
-    if not isinstance(element, Element):
-        raise InputError(f"element must be an Element, got {type(element).__name__}")
+    _check_element(element)
     out = np.zeros(element.n_segments, dtype=np.int64)
     seen: dict[int, int] = {}
     try:

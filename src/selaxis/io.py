@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,7 +20,15 @@ import numpy as np
 
 from ._arrays import as_forces
 from ._errors import ElementFileError, InputError
-from .geometry import Element, FoldLine, Tendon, _default_candidates, as_axes, axes_from_melted
+from .geometry import (
+    Element,
+    FoldLine,
+    Tendon,
+    _check_element,
+    _default_candidates,
+    as_axes,
+    axes_from_melted,
+)
 
 __all__ = [
     "SequenceFile",
@@ -54,21 +63,39 @@ _SEGMENT_KEYS = {"length", "solid_stiffness", "solid_stiffness_std", "axis"}
 _TENDON_KEYS = {"name", "y", "z", "fixation_x"}
 
 
-def read_toml(path: str | Path) -> dict[str, Any]:
-    if not isinstance(path, (str, Path)):
-        raise ElementFileError(f"path must be a file name, got {path!r}")
-    p = Path(path)
+def _file_path(
+    path: object, error: type[InputError] = ElementFileError, name: str = "path", what: str = "a file name"
+) -> Path:
+    """``path`` (a str or an ``os.PathLike``) as a Path; anything else raises ``error`` saying
+    that ``name`` must be ``what`` (``Path(None)`` would raise a TypeError, ``Path(5)`` too)."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise error(f"{name} must be {what}, got {path!r}")
+    return Path(path)
+
+
+def _read_text(path: object, error: type[InputError] = ElementFileError) -> tuple[Path, str]:
+    """The file ``path`` and its text, read as UTF-8: the one reader of the library's text files
+    (designs, sequences, tasks, measurements, force profiles). A name that is no file name, a
+    missing file, one that cannot be read (a folder, no permission) or text that is not UTF-8
+    raise ``error`` naming the file."""
+    p = _file_path(path, error)
     try:
-        with p.open("rb") as fh:
-            return tomllib.load(fh)
+        with p.open(encoding="utf-8", newline="") as fh:  # the line ends as written (csv, TOML)
+            return p, fh.read()
     except FileNotFoundError:
-        raise ElementFileError(f"{p}: no such file") from None
+        raise error(f"{p}: no such file") from None
     except OSError as exc:
-        raise ElementFileError(f"{p}: cannot be read ({exc.strerror})") from None
+        raise error(f"{p}: cannot be read ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise error(f"{p}: not UTF-8 text (byte {exc.start}); the file must be UTF-8") from None
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    p, text = _read_text(path)  # TOML is UTF-8 (TOML 1.0, "Spec")
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ElementFileError(f"{p}: not valid TOML ({exc})") from None
-    except UnicodeDecodeError as exc:  # TOML is UTF-8 (TOML 1.0, "Spec")
-        raise ElementFileError(f"{p}: not UTF-8 text (byte {exc.start}); TOML files are UTF-8") from None
     except RecursionError:  # arrays or tables nested thousands deep: not a design or a sequence
         raise ElementFileError(f"{p}: nested too deeply to be read as TOML") from None
 
@@ -218,11 +245,13 @@ def write_element(element: Element, path: str | Path) -> Path:
 
     The folder is created if needed; the file is UTF-8.
     """
-    if not isinstance(element, Element):
-        raise InputError(f"element must be an Element, got {type(element).__name__}")
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(element_to_toml(element), encoding="utf-8")
+    text = element_to_toml(element)
+    out = _file_path(path)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text, encoding="utf-8")
+    except OSError as exc:  # a folder of that name, a read-only place, a file where a folder goes
+        raise ElementFileError(f"{out}: cannot be written ({exc.strerror})") from None
     return out
 
 
@@ -307,6 +336,7 @@ def element_to_toml(element: Element) -> str:
     Every segment is written as a ``[[segment]]`` table with its own fold lines, so designs that
     differ per segment (a calibrated element) round-trip; stiffness standard deviations included.
     """
+    _check_element(element)
     lines = [
         "# Element design written by selaxis (mm, N, N·mm/rad; angles in degrees).",
         f"name = {_toml_value(element.name)}",

@@ -35,9 +35,9 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import EPS, as_float_array, positive_number
+from ._arrays import EPS, as_float_array, boolean, positive_number
 from ._errors import InputError
-from .geometry import Element
+from .geometry import Element, _check_element
 from .kinematics import FrozenShape
 from .obstacles import Box, Cylinder, Obstacle, Sphere
 from .outlines import _single_axes, body_outlines
@@ -173,8 +173,7 @@ def _check_convex(element: Element, axes: NDArray[np.int64], convex: str) -> str
 
 
 def _layout(element: Element, axes: ArrayLike, state: MeltState | None, convex: str) -> _Layout:
-    if not isinstance(element, Element):
-        raise InputError(f"element must be an Element, got {type(element).__name__}")
+    _check_element(element)
     ax = _single_axes(element, axes)
     frozen = _check_state(element, state)
     _check_convex(element, ax, convex)
@@ -441,6 +440,7 @@ def to_mjcf(
         the strip in its rest shape.
     """
     lay = _layout(element, axes, state, convex)
+    check = boolean("check", check)
     obs = _check_obstacles(obstacles)
     g = _gravity(gravity)
     tau = positive_number("damping", damping, "s")

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import EPS, as_float_array, positive_number
+from ._arrays import EPS, as_vector, positive_number
 from ._errors import InputError
 from .geometry import Element
 from .kinematics import FrozenShape, forward_kinematics, rotation_vector
@@ -56,7 +56,7 @@ class Cylinder(Obstacle):
     radius : float
         mm.
     extent : tuple of float
-        Axial range (start, end) from ``point`` along ``direction``, mm.
+        Axial range (start, end) from ``point`` along ``direction``, mm, start < end.
     """
 
     point: NDArray[np.float64]
@@ -65,15 +65,19 @@ class Cylinder(Obstacle):
     extent: tuple[float, float] = (-30.0, 30.0)
 
     def __post_init__(self) -> None:
-        p = as_float_array(self.point, "point", 3, "mm")
-        d = as_float_array(self.direction, "direction", 3)
+        p = as_vector(self.point, "point", 3, "mm")
+        d = as_vector(self.direction, "direction", 3)
         norm = float(np.linalg.norm(d))
-        if p.shape != (3,) or d.shape != (3,) or norm <= 1e3 * EPS:
+        if norm <= 1e3 * EPS:
             raise InputError(f"direction must be a non-zero vector of shape (3,), got {d.tolist()}")
         object.__setattr__(self, "radius", positive_number("radius", self.radius, "mm"))
         object.__setattr__(self, "point", p)
         object.__setattr__(self, "direction", d / norm)
-        object.__setattr__(self, "extent", (float(self.extent[0]), float(self.extent[1])))
+        # (here, not where MuJoCo compiles the pen: a reversed or empty range is no cylinder)
+        start, end = as_vector(self.extent, "extent (start, end)", 2, "mm")
+        if not start < end:
+            raise InputError(f"extent must be (start, end) with start < end (mm), got {self.extent!r}")
+        object.__setattr__(self, "extent", (float(start), float(end)))
 
     def surface(self) -> Grid:
         """The mantle, 33 points round and 2 along, (2, 33) grids."""
@@ -96,7 +100,7 @@ class Sphere(Obstacle):
     radius: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "centre", as_float_array(self.centre, "centre", 3, "mm").reshape(3))
+        object.__setattr__(self, "centre", as_vector(self.centre, "centre", 3, "mm"))
         object.__setattr__(self, "radius", positive_number("radius", self.radius, "mm"))
 
     def surface(self) -> Grid:
@@ -113,8 +117,8 @@ class Box(Obstacle):
     upper: NDArray[np.float64]
 
     def __post_init__(self) -> None:
-        lo = as_float_array(self.lower, "lower", 3, "mm").reshape(3)
-        hi = as_float_array(self.upper, "upper", 3, "mm").reshape(3)
+        lo = as_vector(self.lower, "lower", 3, "mm")
+        hi = as_vector(self.upper, "upper", 3, "mm")
         if np.any(hi <= lo):
             raise InputError(f"upper must exceed lower on every axis, got {lo.tolist()} and {hi.tolist()}")
         object.__setattr__(self, "lower", lo)

@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._arrays import EPS, as_float_array
 from ._errors import InputError
-from .geometry import Element, as_axes
+from .geometry import Element, _check_element, as_axes
 from .kinematics import FrozenShape, forward_kinematics
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -214,6 +214,7 @@ def lattice_lines(element: Element) -> NDArray[np.float64]:
     in mm in reference coordinates; missing candidates are NaN. For the default element these are
     both diagonals (corner to corner) and the transverse line of each square.
     """
+    _check_element(element)
     n, c = element.n_segments, int(element.n_candidates.max(initial=0))
     out = np.full((n, c, 2, 2), np.nan)
     for i in range(n):

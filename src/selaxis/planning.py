@@ -31,9 +31,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import as_float_array, boolean, positive_integer, positive_number, seed_value
+from ._arrays import (
+    as_float_array,
+    as_vector,
+    boolean,
+    force_bound,
+    positive_integer,
+    positive_number,
+    seed_value,
+)
 from ._errors import InputError, UnreachableError
-from .geometry import Element
+from .geometry import Element, _check_element
 from .gravity import one_gravity
 from .kinematics import FrozenShape, TipPose, _poses
 from .sequences import MeltState, _states, run_sequence
@@ -695,15 +703,22 @@ def _goal(
             raise InputError("target must be a tip position (x, y, z) in mm, got None")
         position = shape[-1]
     else:
-        position = np.asarray(as_float_array(target, "target (x, y, z in mm)", 3, "mm"))
-        if position.shape != (3,):
-            raise InputError(f"target must be 3 numbers (x, y, z in mm), got shape {position.shape}")
-    rotation = None
-    if target_rotation is not None:
-        rotation = as_float_array(target_rotation, "target_rotation", 3)
-        if rotation.shape != (3, 3) or not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-6):
-            raise InputError("target_rotation must be a 3 x 3 rotation matrix (orthonormal)")
+        position = _tip_position(target, "target")
+    rotation = None if target_rotation is None else _tip_rotation(target_rotation, "target_rotation")
     return _Goal(position, rotation, shape, weight, tol, angle_tol, statics)
+
+
+def _tip_position(value: ArrayLike, name: str) -> NDArray[np.float64]:
+    """A target's tip position, (3,) mm (a plan's ``target``, a design's ``Target.position``)."""
+    return as_vector(value, f"{name} (x, y, z)", 3, "mm")
+
+
+def _tip_rotation(value: ArrayLike, name: str) -> NDArray[np.float64]:
+    """A target's tip orientation ``R_s_tip``, a (3, 3) rotation matrix (orthonormal, to 1e-6)."""
+    rotation = as_float_array(value, name, 3)
+    if rotation.shape != (3, 3) or not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-6):
+        raise InputError(f"{name} must be a 3 x 3 rotation matrix (orthonormal)")
+    return rotation
 
 
 def plan(
@@ -869,18 +884,18 @@ def _plan_each(
     force refinements of every target run as one batch (where the targets are alike: all
     positions, or all with an orientation or a shape). The settings and their defaults are
     :func:`plan`'s; ``progress``: for one target only."""
-    if not isinstance(element, Element):
-        raise InputError(f"element must be an Element, got {type(element).__name__}")
+    _check_element(element)
     n_steps = positive_integer("steps", steps, "")
     tol = positive_number("tol", tol, "mm")
     angle_tol = positive_number("angle_tol", angle_tol, "rad")
-    force_max = positive_number("force_max", force_max, "N")
+    force_max = force_bound("force_max", force_max)
     n_coarse = positive_integer("n_coarse", n_coarse, "")
     n_branch = positive_integer("n_branch", n_branch, "")
     budget = positive_integer("budget", budget, "")
     n_refine = positive_integer("n_refine", n_refine, "")
     weight = positive_number("orientation_weight", orientation_weight, "mm/rad")
     robust = boolean("robust", robust)
+    strict = boolean("strict", strict)
     samples = positive_integer("samples", samples, "")
     if progress is not None and not callable(progress):
         raise InputError(f"progress must be a callable progress(done, total), got {progress!r}")

@@ -20,14 +20,14 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field, fields
-from typing import Any
+from typing import Any, get_args
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import as_forces
+from ._arrays import as_forces, as_items, boolean, one_of
 from ._errors import InputError
-from .geometry import Element, as_axes
+from .geometry import Element, _check_element, as_axes
 from .gravity import one_gravity
 from .kinematics import FrozenShape, Memory, Poses, _poses, forward_kinematics
 from .statics import TOL, Equilibrium, Method, forward_statics
@@ -120,11 +120,12 @@ class MeltState:
     self_contact: bool = True
 
     def __post_init__(self) -> None:
-        if not isinstance(self.element, Element):
-            raise InputError(f"element must be an Element, got {type(self.element).__name__}")
+        _check_element(self.element)
         _check_convex(self.convex)
+        one_of("method", self.method, get_args(Method))
         _check_memory(self.element, self.memory)
-        object.__setattr__(self, "gravity", one_gravity(self.gravity, "gravity of a MeltState"))
+        object.__setattr__(self, "gravity", one_gravity(self.gravity))
+        object.__setattr__(self, "self_contact", boolean("self_contact", self.self_contact))
         if self.frozen is None:
             object.__setattr__(self, "frozen", FrozenShape.flat(self.element))
         elif not isinstance(self.frozen, FrozenShape):
@@ -181,6 +182,7 @@ class MeltState:
         el = self.element
         ax = as_axes(el, axes)
         f = as_forces(forces, el.n_tendons)
+        strict = boolean("strict", strict)
         assert self.frozen is not None
         melted = ax if as_solid is None else np.where(as_solid, 0, ax)  # the joints that freeze
         rest = self.rest(melted)
@@ -312,7 +314,7 @@ def _states(
 def _step_pairs(steps: Iterable[Any]) -> Iterator[tuple[int, Any, Any]]:
     """``(k, axes, forces)`` of every step of a sequence, k 0-based, unpacked as they are reached;
     a step that is no ``(axes, forces)`` pair raises InputError naming it (1-based)."""
-    for k, item in enumerate(steps):
+    for k, item in enumerate(as_items("steps", steps, "a sequence of (axes, forces) pairs")):
         try:
             axes, forces = item
         except (TypeError, ValueError):

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _kernel
-from ._arrays import FORCE_LIMIT_N, as_float_array, as_forces, positive_integer, positive_number
+from ._arrays import FORCE_LIMIT_N, as_float_array, as_forces, boolean, positive_integer, positive_number
 from ._errors import ConvergenceError, InputError
 from ._geometry_cache import kept
 from ._joint import JointProblem, JointSolution, diagnose, solve_energy, solve_fixed_point, tendon_columns
@@ -871,6 +871,11 @@ def forward_statics(
     tol = TOL if tol is TOL else positive_number("tol", tol, "rad")  # (the default: checked once)
     if max_iter is not None:
         max_iter = positive_integer("max_iter", max_iter)
+    # (identity first: the single call's usual True and False cost no function call)
+    if self_contact is not True and self_contact is not False:
+        self_contact = boolean("self_contact", self_contact)
+    if strict is not True and strict is not False:
+        strict = boolean("strict", strict)
     g_vec = as_gravity(gravity)
     if g_vec is not None and method != "energy":
         raise InputError("gravity needs method='energy' (the paper's fixed point has no self-weight)")
@@ -1104,7 +1109,7 @@ def _solve(
         converged=converged,
         iterations=sol.iterations.reshape(shape_n).max(-1),
         residual=residual.reshape(shape_n).max(-1),
-        stable=_settled(stable_joint.reshape(shape_n).all(-1), converged),
+        stable=_settled(np.asarray(stable_joint.reshape(shape_n).all(-1)), converged),
         at_limit=at_limit.reshape(shape_n),
         lower=prob.lower.reshape(shape_n),
         upper=prob.upper.reshape(shape_n),

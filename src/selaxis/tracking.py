@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import as_float_array, nonnegative_number, positive_number
+from ._arrays import as_float_array, boolean, force_bound, nonnegative_number, positive_number
 from ._errors import InputError, UnreachableError
 from .dynamics import _check_run, _checked_model, _mujoco, _readonly, _run_steps
 from .geometry import Element
@@ -109,9 +109,10 @@ def tip_path_to_theta(
     P = as_float_array(tips, "path", 3, "mm")
     if P.ndim != 2:
         raise InputError(f"a tip path must have shape (K, 3), got {P.shape}")
-    fmax = positive_number("force_max", force_max, "N")
+    fmax = force_bound("force_max", force_max)
     m = element.n_tendons
     grid = np.linspace(0.0, fmax, 121)
+    self_contact = boolean("self_contact", self_contact)
     model: dict[str, Any] = {"convex": convex, "rest": rest, "gravity": gravity, "self_contact": self_contact}
     out = np.zeros((len(P), element.n_segments))
     sweeps = []
@@ -279,6 +280,7 @@ def follow(
     frozen = None if state is None else state.frozen
     T = positive_number("duration", duration, "s")
     hold = nonnegative_number("hold", hold, "s")
+    feedback = boolean("feedback", feedback)
     gp = positive_number("gain", gain) if feedback else 0.0
     gd = positive_number("damping_gain", damping_gain, "s") if feedback else 0.0
     dt_c = positive_number("control_dt", control_dt, "s")

@@ -27,6 +27,8 @@ at a time instead, so the result never depends on the shortcut.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from itertools import islice
 from statistics import NormalDist
@@ -35,9 +37,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import as_forces, batch_shape, boolean, positive_integer, seed_value
+from ._arrays import as_float_array, as_forces, batch_shape, boolean, positive_integer, seed_value
 from ._errors import InputError
-from ._parameters import GEOMETRY, ParameterSet, convex_keyword, parameter_set, stiffness_names
+from ._parameters import (
+    GEOMETRY,
+    ParameterSet,
+    convex_keyword,
+    parameter_names,
+    parameter_set,
+    quantity,
+    stiffness_names,
+)
 from .geometry import Element, FoldLine, as_axes
 from .kinematics import Memory
 from .sequences import MeltState, _states, _step_pairs
@@ -127,7 +137,7 @@ class Uncertainty:
 
 # ----------------------------------------------------------------------------- the parameters
 def stiffness_spread(
-    element: Element, covariance: ArrayLike | None = None, parameters: tuple[str, ...] | None = None
+    element: Element, covariance: ArrayLike | None = None, parameters: str | Sequence[str] | None = None
 ) -> tuple[ParameterSet, NDArray[np.float64]]:
     """The parameters with a spread and their covariance: by default the element's stiffness
     standard deviations, independent; with ``covariance``, the named parameters (geometry ones
@@ -139,14 +149,36 @@ def stiffness_spread(
         return params, np.diag(params.stds**2)
     if parameters is None:
         raise InputError("covariance needs the parameter names it is ordered by (parameters=...)")
-    params = full.subset(list(parameters))
-    cov = np.asarray(covariance, dtype=float)
-    p = len(params.names)
-    if cov.shape != (p, p) or not np.all(np.isfinite(cov)) or not np.allclose(cov, cov.T):
-        raise InputError(f"covariance must be a finite symmetric ({p}, {p}) matrix, got shape {cov.shape}")
+    params = full.subset(parameter_names(full, parameters, "parameters"))
+    return params, _checked_covariance(covariance, params.names)
+
+
+def _checked_covariance(covariance: ArrayLike, names: tuple[str, ...]) -> NDArray[np.float64]:
+    """``covariance`` of the parameters ``names``, (N·mm/rad)^2 or mm^2: a real, finite, symmetric,
+    positive semi-definite (P, P) matrix. An infinite or NaN variance is named by its parameter:
+    a calibration gives one to every parameter its data do not determine."""
+    cov = as_float_array(covariance, "covariance", finite=False)
+    p = len(names)
+    if cov.shape != (p, p):
+        raise InputError(
+            f"covariance must be a ({p}, {p}) matrix, one row and column per parameter "
+            f"({', '.join(names) or 'none'}), got shape {cov.shape}"
+        )
+    unknown = [n for n, v in zip(names, np.diag(cov), strict=True) if not math.isfinite(v)]
+    if unknown:
+        raise InputError(
+            f"covariance: the variance of {', '.join(map(repr, unknown))} is not finite (a calibration "
+            "whose data do not determine a parameter gives it an infinite one, Calibration.identifiable); "
+            "leave such parameters out, e.g. covariance=cal.identified_covariance, "
+            "parameters=cal.identified_names"
+        )
+    if not np.all(np.isfinite(cov)):
+        raise InputError("covariance must be finite, got NaN or inf off the diagonal")
+    if not np.allclose(cov, cov.T):
+        raise InputError("covariance must be symmetric")
     if np.linalg.eigvalsh(cov).min() < -1e-12 * max(1.0, float(np.abs(cov).max())):
         raise InputError("covariance must be positive semi-definite")
-    return params, cov
+    return cov
 
 
 def _draw(params: ParameterSet, cov: NDArray[np.float64], samples: int, seed: int) -> NDArray[np.float64]:
@@ -157,9 +189,10 @@ def _draw(params: ParameterSet, cov: NDArray[np.float64], samples: int, seed: in
     low = draws <= 0.0
     if low.any():
         j = int(np.argwhere(low)[0, 1])
+        what, unit = quantity(params.names[j])
         raise InputError(
             f"the spread of {params.names[j]!r} ({np.sqrt(cov[j, j]):g} about {params.values[j]:g} "
-            f"N·mm/rad) draws non-positive stiffnesses; a normal model does not fit so wide a spread"
+            f"{unit}) draws non-positive {what}; a normal model does not fit so wide a spread"
         )
     return draws
 
@@ -313,7 +346,7 @@ def propagate_sequence(
     method: str = "monte-carlo",
     convex: ConvexModel | None = None,
     covariance: ArrayLike | None = None,
-    parameters: tuple[str, ...] | None = None,
+    parameters: str | Sequence[str] | None = None,
     percentiles: tuple[float, ...] = PERCENTILES,
     memory: Memory = "reference",
     gravity: ArrayLike | None = None,
@@ -337,8 +370,11 @@ def propagate_sequence(
         Span model on the convex side, passed to the statics (default: theirs).
     covariance : array_like, shape (P, P), optional
         Covariance of the stiffness parameters named by ``parameters`` ((N·mm/rad)^2), e.g. a
-        calibration's ``covariance`` and ``names``; default: the element's stds, independent.
-    parameters : tuple of str, optional
+        calibration's ``identified_covariance`` and ``identified_names`` (its ``covariance`` holds
+        an infinite variance for a parameter its data do not determine, which is refused, named);
+        default: the element's stds, independent.
+    parameters : str or sequence of str, optional
+        The parameters ``covariance`` is ordered by, none twice (one name: one parameter).
     percentiles : tuple of float
         In percent.
     memory : {"reference", "cast"}
@@ -378,7 +414,7 @@ def propagate(
     method: str = "monte-carlo",
     convex: ConvexModel | None = None,
     covariance: ArrayLike | None = None,
-    parameters: tuple[str, ...] | None = None,
+    parameters: str | Sequence[str] | None = None,
     percentiles: tuple[float, ...] = PERCENTILES,
     gravity: ArrayLike | None = None,
     self_contact: bool = True,

@@ -39,10 +39,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _kernel
-from ._arrays import as_float_array, boolean, positive_integer, positive_number, seed_value
+from ._arrays import as_float_array, boolean, force_bound, positive_integer, positive_number, seed_value
 from ._distributed import run_tasks
 from ._errors import InputError
-from .geometry import Element, as_axes
+from .geometry import Element, _check_element, as_axes
 from .gravity import as_gravity
 from .kinematics import FrozenShape, _check_frozen, broadcast_cases, cases_shape
 from .statics import Equilibrium, forward_checked, forward_statics, reusing_references
@@ -87,7 +87,8 @@ def melt_options(
     tendon : ndarray of int, shape (Q,)
         0-based index of the tendon pulled.
     """
-    first = 1 if simultaneous else 0
+    _check_element(element)
+    first = 1 if boolean("simultaneous", simultaneous) else 0
     sel = np.array(list(itertools.product(*(range(first, int(c) + 1) for c in element.n_candidates))))
     sel = sel.reshape(-1, element.n_segments).astype(np.int64)
     m = element.n_tendons
@@ -647,9 +648,8 @@ def sweep_workspace(
     """
     if mode not in MODES:
         raise InputError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
-    if not isinstance(element, Element):
-        raise InputError(f"element must be an Element, got {type(element).__name__}")
-    force_max = positive_number("force_max", force_max, "N")
+    _check_element(element)
+    force_max = force_bound("force_max", force_max)
     n_forces = positive_integer("n_forces", n_forces, "")
     resolution = positive_number("resolution", resolution, "mm")
     angle_resolution = positive_number("angle_resolution", angle_resolution, "rad")

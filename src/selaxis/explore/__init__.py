@@ -16,6 +16,7 @@ import webbrowser
 from collections.abc import Callable
 from typing import Any
 
+from .._arrays import boolean
 from .._errors import InputError
 from ..geometry import Element
 
@@ -81,6 +82,7 @@ def serve(
     """
     import uvicorn
 
+    open_browser = boolean("open_browser", open_browser)
     _check_port(host, port)
     server = uvicorn.Server(_config(element, host, port, jobs))
     url = f"http://{'[' + host + ']' if ':' in host else host}:{port}/"

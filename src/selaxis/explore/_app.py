@@ -38,7 +38,7 @@ from starlette.routing import Mount, Route
 from starlette.staticfiles import StaticFiles
 
 from .._errors import InputError, SelaxisError
-from ..geometry import Element
+from ..geometry import Element, _check_element
 from . import _handlers
 from ._jobs import Jobs
 
@@ -109,8 +109,8 @@ def create_app(element: Element | None = None, *, jobs: str = "auto") -> Starlet
     starlette.applications.Starlette
         An ASGI app; serve it with :func:`selaxis.explore.serve` or any ASGI server.
     """
-    if element is not None and not isinstance(element, Element):
-        raise InputError(f"element must be an Element, got {type(element).__name__}")
+    if element is not None:
+        _check_element(element)
     elements = _handlers.Elements(element if element is not None else Element.default())
     job_list = Jobs(jobs)
     figure_lock = threading.Lock()  # pyplot is not thread-safe

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._arrays import single_forces
+from .._arrays import boolean, single_forces
 from .._errors import InputError
 from ..geometry import Element
 from ..kinematics import FrozenShape, forward_kinematics
@@ -171,6 +171,8 @@ def plot_state(
     Axes3D
     """
     k = _step_index(state, step)
+    show_previous = boolean("show_previous", show_previous)
+    frozen_only = boolean("frozen_only", frozen_only)
     el = state.element
     st = state.steps[k]
     cut = _cut_axes(state, k)
@@ -230,6 +232,7 @@ def plot_sequence(
     import matplotlib.pyplot as plt
 
     _step_index(state, -1)
+    final = boolean("final", final)
     n = len(state.steps) + (1 if final else 0)
     if axs is None:
         fig = plt.figure(figsize=(4.2 * n, 4.2))

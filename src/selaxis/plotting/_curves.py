@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._arrays import positive_number, whole_number
+from .._arrays import force_bound, whole_number
 from .._errors import InputError
 from ..geometry import Element
 from ..outlines import _single_axes
@@ -118,7 +118,7 @@ def angle_force_curve(
     ax_sel = _single_axes(element, axes)
     if not whole_number("tendon", tendon, 0) < element.n_tendons:
         raise InputError(f"tendon must be in 0 .. {element.n_tendons - 1}, got {tendon}")
-    force_max = positive_number("force_max", force_max, "N")
+    force_max = force_bound("force_max", force_max)
     f = np.linspace(0.0, force_max, whole_number("n_points", n_points, 2))
     eq = forward_statics(element, ax_sel, _pulled(element, tendon, f), convex=convex)  # type: ignore[arg-type]
     bound = eq.upper[0] if element.tendons[tendon].z > 0 else eq.lower[0]

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._arrays import as_float_array
+from .._arrays import as_float_array, boolean
 from .._errors import InputError
 from .._scene import LOWER_FACE, UPPER_FACE, _Scene, _scene, occluded, resample, view_direction
 from ..geometry import Element
@@ -391,6 +391,9 @@ def _render(
     """Draw the configuration ``poses`` cut along ``cut`` (optionally a faded ``compare`` shape
     and obstacles) and finish the axes: the one drawing path of every 3D figure and animation.
     ``scene`` is that configuration's scene if the caller has made it already."""
+    show_angles = boolean("show_angles", show_angles)
+    show_tip_frame = boolean("show_tip_frame", show_tip_frame)
+    thickness = boolean("thickness", thickness)
     ax = _new_3d_axes(ax)
     if scene is None:
         scene = _scene(element, poses.bodies, poses.tip, cut, melted, thickness)
