@@ -186,6 +186,31 @@ def test_angle_force_bands(tmp_path):
     assert (tmp_path / "a.png").stat().st_size > 1000
 
 
+def test_angle_force_json_carries_the_bands_the_figure_draws():
+    # (--json --uncertainty printed the nominal curve alone, and --samples changed nothing)
+    el = sx.Element.default()
+    args = ["angle-force", "--axes", "1,0,3", "--uncertainty", "--samples", "300", "--points", "9"]
+    r = CliRunner().invoke(main, [*args, "--force-max", "4", "--json"])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.output)
+    f, u = sx.angle_force_spread(el, (1, 0, 3), force_max=4.0, n_points=9, samples=300)
+    np.testing.assert_allclose(out["forces_N"], f)
+    np.testing.assert_allclose(out["theta_std_deg"], np.degrees(u.theta_std))
+    band = out["theta_band_deg"]
+    np.testing.assert_allclose(band["lower"], np.degrees(u.theta_percentiles[0]))
+    np.testing.assert_allclose(band["upper"], np.degrees(u.theta_percentiles[-1]))
+    assert out["samples"] == 300 and out["units"]["theta_band_deg"] == "deg"
+    assert np.all(np.asarray(band["lower"]) <= np.asarray(band["upper"]))
+    ax = sx.plot_angle_force_spread(el, (1, 0, 3), force_max=4.0, n_points=9, samples=300)
+    verts = {c.get_gid(): c.get_paths()[0].vertices for c in ax.collections if c.get_gid()}["band-2"]
+    at4 = verts[np.isclose(verts[:, 0], 4.0)][:, 1]
+    np.testing.assert_allclose(
+        [at4.min(), at4.max()], [band["lower"][-1][1], band["upper"][-1][1]], rtol=1e-12
+    )
+    plain = json.loads(CliRunner().invoke(main, ["angle-force", "--axes", "1,0,3", "--json"]).output)
+    assert "theta_band_deg" not in plain and "samples" not in plain
+
+
 def test_cli_forward_and_sequence_uncertainty(tmp_path, paper_spread):
     r = CliRunner().invoke(main, ["forward", "--axes", "1,0,3", "--forces", "4,0", "--uncertainty", "--json"])
     assert r.exit_code == 0, r.output

@@ -326,3 +326,8 @@ def test_melt_options_and_the_sweep_name_their_arguments():
     # the bound of the swept tensions is named, not the forces it would make
     with pytest.raises(InputError, match=r"^force_max must be at most 1e\+06 N"):
         sweep_workspace(Element.default(), force_max=1e7)
+    # a voxel larger than the strip (1e300 mm overflowed the volume) and a cell beyond a half turn
+    with pytest.raises(InputError, match=r"^resolution must be at most the element's length \(60 mm\)"):
+        sweep_workspace(Element.default(), resolution=1e300)
+    with pytest.raises(InputError, match=r"^angle_resolution must be at most pi rad"):
+        sweep_workspace(Element.default(), angle_resolution=4.0)

@@ -60,7 +60,13 @@ if TYPE_CHECKING:  # what mypy and editors see; at run time ``__getattr__`` load
     )
     from .tendons import coupling_matrix, joint_limits, tendon_lengths
     from .tracking import Tracking, follow, plot_tracking
-    from .uncertainty import Uncertainty, plot_angle_force_spread, propagate, propagate_sequence
+    from .uncertainty import (
+        Uncertainty,
+        angle_force_spread,
+        plot_angle_force_spread,
+        propagate,
+        propagate_sequence,
+    )
     from .workspace import WorkspaceResult, melt_options, sweep_workspace
 
 __version__ = "0.1.0"
@@ -110,7 +116,13 @@ _LAZY_MODULES: dict[str, tuple[str, ...]] = {
     ),
     "tendons": ("coupling_matrix", "joint_limits", "tendon_lengths"),
     "tracking": ("Tracking", "follow", "plot_tracking"),
-    "uncertainty": ("Uncertainty", "plot_angle_force_spread", "propagate", "propagate_sequence"),
+    "uncertainty": (
+        "Uncertainty",
+        "angle_force_spread",
+        "plot_angle_force_spread",
+        "propagate",
+        "propagate_sequence",
+    ),
     "workspace": ("WorkspaceResult", "melt_options", "sweep_workspace"),
 }
 _LAZY = {name: f"{__name__}.{module}" for module, names in _LAZY_MODULES.items() for name in names}
@@ -163,6 +175,7 @@ __all__ = [
     "Uncertainty",
     "UnreachableError",
     "WorkspaceResult",
+    "angle_force_spread",
     "animate_force_ramp",
     "animate_sequence",
     "animate_simulation",

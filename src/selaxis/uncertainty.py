@@ -37,7 +37,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._arrays import as_float_array, as_forces, batch_shape, boolean, positive_integer, seed_value
+from ._arrays import (
+    as_float_array,
+    as_forces,
+    batch_shape,
+    boolean,
+    force_bound,
+    positive_integer,
+    seed_value,
+    whole_number,
+)
 from ._errors import InputError
 from ._parameters import (
     GEOMETRY,
@@ -53,7 +62,14 @@ from .kinematics import Memory
 from .sequences import MeltState, _states, _step_pairs
 from .tendons import ConvexModel
 
-__all__ = ["Uncertainty", "propagate", "propagate_sequence", "plot_angle_force_spread", "stiffness_spread"]
+__all__ = [
+    "Uncertainty",
+    "angle_force_spread",
+    "plot_angle_force_spread",
+    "propagate",
+    "propagate_sequence",
+    "stiffness_spread",
+]
 
 #: Percentiles reported by default (5th, median, 95th).
 PERCENTILES = (5.0, 50.0, 95.0)
@@ -536,6 +552,38 @@ def _spread(values: Any, nominal: Any, h: Any, cov: Any, method: str, q: Any) ->
     return {k: np.array(v, dtype=float) for k, v in out.items()}
 
 
+def angle_force_spread(
+    element: Element,
+    axes: ArrayLike,
+    *,
+    tendon: int = 0,
+    force_max: float = 20.0,
+    n_points: int = 81,
+    samples: int = 2000,
+    seed: int = 0,
+    convex: ConvexModel | None = None,
+) -> tuple[NDArray[np.float64], Uncertainty]:
+    """The spread of :func:`~selaxis.angle_force_curve` over the stiffness spread: the ramp's
+    forces (K,), N, and :func:`propagate` at each, its percentiles the central 68.3 % (first and
+    last, +-1 sigma of a normal spread) and the median. What :func:`plot_angle_force_spread`
+    draws and ``selaxis angle-force --uncertainty --json`` prints.
+
+    Parameters
+    ----------
+    element, axes, tendon, force_max, n_points
+        As in :func:`~selaxis.angle_force_curve`.
+    samples, seed, convex
+        As in :func:`propagate`.
+    """
+    f = np.linspace(0.0, force_bound("force_max", force_max), positive_integer("n_points", n_points))
+    if not whole_number("tendon", tendon, 0) < element.n_tendons:
+        raise InputError(f"tendon must be in 0 .. {element.n_tendons - 1}, got {tendon}")
+    forces = np.zeros((len(f), element.n_tendons))
+    forces[:, tendon] = f
+    u = propagate(element, axes, forces, samples=samples, seed=seed, convex=convex, percentiles=_ONE_SIGMA)
+    return f, u
+
+
 def plot_angle_force_spread(
     element: Element,
     axes: ArrayLike,
@@ -569,10 +617,10 @@ def plot_angle_force_spread(
     ax = plot_angle_force(
         element, axes, ax=ax, tendon=tendon, force_max=force_max, n_points=n_points, **convex_keyword(convex)
     )
-    f = np.linspace(0.0, force_max, int(n_points))
-    forces = np.zeros((len(f), element.n_tendons))
-    forces[:, tendon] = f
-    u = propagate(element, axes, forces, samples=samples, seed=seed, convex=convex, percentiles=_ONE_SIGMA)
+    f, u = angle_force_spread(
+        element, axes, tendon=tendon, force_max=force_max, n_points=n_points, samples=samples, seed=seed,
+        convex=convex,
+    )  # fmt: skip
     lo, hi = np.degrees(u.theta_percentiles[0]), np.degrees(u.theta_percentiles[-1])
     for i in range(element.n_segments):
         band = ax.fill_between(f, lo[:, i], hi[:, i], color=f"C{i}", alpha=0.2, lw=0)

@@ -652,7 +652,14 @@ def sweep_workspace(
     force_max = force_bound("force_max", force_max)
     n_forces = positive_integer("n_forces", n_forces, "")
     resolution = positive_number("resolution", resolution, "mm")
+    if resolution > element.length:  # (1e300 mm overflowed the volume)
+        raise InputError(
+            f"resolution must be at most the element's length ({element.length:g} mm): a voxel larger "
+            f"than the strip resolves nothing, got {resolution:g} mm"
+        )
     angle_resolution = positive_number("angle_resolution", angle_resolution, "rad")
+    if angle_resolution > np.pi:
+        raise InputError(f"angle_resolution must be at most pi rad (180 deg), got {angle_resolution:g} rad")
     n_later = 0
     if mode == "successive":
         n_later = positive_integer("steps", steps, "") - 1

@@ -395,6 +395,21 @@ def register(group: click.Group) -> None:
             save_figure(ax.figure, out, dpi)
         if as_json:
             c = plotting.angle_force_curve(el, ax_sel, **curve)
+            spread: dict[str, Any] = {}
+            if uncertainty:  # the bands the figure draws, as numbers
+                from ..uncertainty import angle_force_spread
+
+                _, u = angle_force_spread(el, ax_sel, samples=samples, seed=seed, **curve)
+                spread = {
+                    "theta_std_deg": np.degrees(u.theta_std),
+                    "theta_band_deg": {
+                        "lower": np.degrees(u.theta_percentiles[0]),
+                        "median": np.degrees(u.theta_percentiles[1]),
+                        "upper": np.degrees(u.theta_percentiles[-1]),
+                    },
+                    "band_percentiles": [u.percentiles[0], u.percentiles[-1]],
+                    "samples": u.samples,
+                }
             echo_json(
                 {
                     "axes": ax_sel,
@@ -405,6 +420,7 @@ def register(group: click.Group) -> None:
                     "limits_deg": np.degrees(c.limits),
                     "saturation_forces_N": list(c.saturation_forces),
                     "saturation_tol_N": c.force_tol,
+                    **spread,
                     "figure": output,
                 }
             )
