@@ -366,6 +366,10 @@ def test_measured_readings_are_refused_by_name_as_forces_are():
         sx.Measurements.from_arrays(el, [[1, 0, 3]], [[4.0, 0.0]], tip=[["a", 0.0, 1.0]])
     m = sx.Measurements.from_arrays(el, [[1, 0, 3]], [[4.0, 0.0]], theta=[[0.38, np.nan, 1.68]])
     assert np.isnan(m.theta[0, 1])  # NaN: not measured
+    m = sx.Measurements.from_arrays(
+        el, [[1, 0, 3]] * 2, [[4.0, 0.0]] * 2, theta=[[0.38, None, None], [0.1, 0.2, 1.0]]
+    )
+    assert np.isnan(m.theta[0, 1:]).all() and m.theta[1, 2] == 1.0  # None, as before the check: not measured
 
 
 def test_fit_names_are_checked_as_propagates_parameters_are():

@@ -45,6 +45,7 @@ def _one_error_line(res) -> str:
             "'--samples': 10000000000000 is not in the range 2<=x<=1000000",
         ),
         (("simulate", "--axes", "1,0,3", "--forces", "4,0", "--timestep", "0"), "'--timestep'"),
+        (("simulate", "--axes", "1,0,3", "--forces", "4,0", "--timestep", "nan"), "'--timestep'"),
         (("simulate", "--axes", "1,0,3", "--forces", "4,0", "--frames", "501", "-o", "x.gif"), "2<=x<=500"),
         (("animate", "--axes", "1,0,3", "--forces", "4,0", "--frames", "501", "-o", "x.gif"), "2<=x<=500"),
         (("explore", "--port", "70000", "--no-browser"), "'--port'"),
@@ -138,7 +139,11 @@ def test_a_followed_path_point_no_tension_holds_is_named_by_its_row_in_degrees(t
     res = _run("follow", "--axes", "1,0,3", "--path", str(path))
     line = _one_error_line(res)
     assert res.exit_code == EXIT_INPUT
-    assert f"{path}: row 3: 10,2,20 deg: the shape is not held by non-negative tensions" in line
+    assert f"{path}: row 3: 10,2,20 deg is not held by non-negative tensions" in line
+    tips = tmp_path / "tips.csv"
+    tips.write_text("# tip, mm\n60,0,0\n50,0,10\n")  # the flat tip, then one no single tendon reaches
+    line = _one_error_line(_run("follow", "--axes", "1,0,3", "--tip", "--path", str(tips)))
+    assert f"{tips}: row 3: 50,0,10 mm is 7.6 mm from every tip one tendon reaches" in line
 
 
 def test_json_has_no_infinity_or_nan(capsys):
@@ -195,6 +200,15 @@ def test_an_output_under_a_file_is_refused_before_the_work(tmp_path, args):
     assert res.exit_code == EXIT_INPUT
     assert f"--output: '{blocker}' is a file, not a folder" in _one_error_line(res)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
+
+
+def test_an_output_that_is_a_folder_is_refused_before_the_work(tmp_path):
+    folder = tmp_path / "out.png"
+    folder.mkdir()
+    res = _run("angle-force", "--axes", "1,0,3", "-o", str(folder))
+    assert res.exit_code == EXIT_INPUT and f"--output: '{folder}' is a folder, not a file" in _one_error_line(
+        res
+    )
 
 
 def test_an_empty_element_path_is_named():

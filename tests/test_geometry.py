@@ -143,6 +143,9 @@ def test_frozen_shapes_and_states_hold_read_only_copies():
             r"candidates\[0\] must be a sequence of FoldLine values, got None",
         ),
         ("tendons", None, "tendons must be a sequence of Tendon values, got None"),
+        # a dict would give its keys, a set no order
+        ("segment_lengths", {20.0: 1, 21.0: 2}, r"segment_lengths must be .*, got \{20.0: 1, 21.0: 2\}"),
+        ("segment_lengths", {20.0}, r"segment_lengths must be .*, got \{20.0\}"),
         ("tendons", 5, "tendons must be a sequence of Tendon values, got 5"),
         (
             "solid_stiffness_std",

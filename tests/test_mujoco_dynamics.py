@@ -91,6 +91,16 @@ def test_unstable_or_bad_arguments_are_refused():
         selaxis.simulate(EL, (3, 0, 3), ForceProfile.constant((1.0, 0.0)), ramp=1.0)
     with pytest.raises(InputError, match="element must be an Element, got NoneType"):
         selaxis.simulate(None, (3, 0, 3), (1.0, 0.0))
+    with pytest.raises(InputError, match=r"initial_theta must have shape \(3,\), got \(1, 3\)"):
+        selaxis.simulate(EL, (1, 0, 3), (2.0, 0.0), duration=0.01, initial_theta=[[0.1, 0.0, 9.0]])
+    with pytest.raises(
+        InputError, match=r"duration \(1e\+09 s\) is 1e\+13 timesteps of 0.0001 s, more than 1e\+08"
+    ):
+        selaxis.simulate(EL, (1, 0, 3), (2.0, 0.0), duration=1e9)
+    # the statics' bound on gravity, in the model MuJoCo runs too (it was written into the file)
+    for call in (selaxis.to_mjcf, lambda *a, **k: selaxis.simulate(*a, (1.0, 0.0), duration=0.01, **k)):
+        with pytest.raises(InputError, match=r"gravity must be at most 1e\+06 m/s\^2"):
+            call(EL, (1, 0, 3), gravity=(0.0, 0.0, -1e7))
 
 
 def test_simulation_gif_is_drawn_with_the_obstacles(tmp_path):

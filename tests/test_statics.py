@@ -294,7 +294,7 @@ def test_an_unconverged_contact_case_is_reported_at_its_own_batch_index(element)
     # tolerance. The error names that case's index in the caller's batch, not in the re-solved rows.
     with pytest.raises(sx.ConvergenceError, match=r"for 1 of 3 cases \(first at batch index \(2,\)\)"):
         sx.forward_statics(element, (0, 3, 0), [(1.0, 0.0), (2.0, 0.0), (20.0, 0.0)])
-    with pytest.raises(sx.ConvergenceError, match=r"did not converge; raise max_iter if they stopped"):
+    with pytest.raises(sx.ConvergenceError, match=r"did not converge; raise max_iter if it stopped"):
         sx.forward_statics(element, (0, 3, 0), (20.0, 0.0))  # (one case: no batch index)
     eq = sx.forward_statics(element, (0, 3, 0), [(1.0, 0.0), (20.0, 0.0)], strict=False)
     np.testing.assert_array_equal(eq.converged, [True, False])

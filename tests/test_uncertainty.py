@@ -352,6 +352,8 @@ def test_covariance_and_parameters_are_checked_by_name():
         sx.propagate(*case, covariance="abc", parameters=("solid",))
     with pytest.raises(sx.InputError, match="^covariance must hold real numbers, got complex values"):
         sx.propagate(*case, covariance=[[1e-2 + 1j]], parameters=("solid",))  # not cast to real
+    u = sx.propagate(*case, covariance=np.zeros((0, 0)), parameters=(), samples=10)  # nothing spreads
+    assert np.all(u.theta_std < 1e-12)  # (the same case ten times: round-off)
     with pytest.raises(sx.InputError, match="^covariance must be symmetric$"):
         sx.propagate(*case, covariance=[[1.0, 0.5], [0.0, 1.0]], parameters=("solid", "transverse"))
     with pytest.raises(sx.InputError, match=r"^parameters names a parameter twice \('solid'\)"):

@@ -62,9 +62,11 @@ def as_vector(value: ArrayLike, name: str, size: int, unit: str = "") -> NDArray
 
 def as_items(name: str, value: object, what: str) -> tuple[Any, ...]:
     """The items of ``value``, a sequence (or other iterable), as a tuple; None, a number, a
-    string (``"555"`` is not three 5 mm segments) and anything else not iterable are refused,
+    string (``"555"`` is not three 5 mm segments), a dict, a set and anything else not iterable
+    are refused,
     ``what`` saying what was expected (``"a sequence of Tendon values"``)."""
-    if value is not None and not isinstance(value, (str, bytes)):
+    # (a dict would give its keys and a set no order: neither is a sequence of items)
+    if value is not None and not isinstance(value, (str, bytes, dict, set, frozenset)):
         try:
             return tuple(value)  # type: ignore[arg-type]
         except TypeError:

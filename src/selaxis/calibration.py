@@ -145,11 +145,22 @@ class Measurements:
         return cls(ax.copy(), f.copy(), th, tp, s_th, s_tp, given, np.arange(1, M + 1))
 
 
+def _missing_as_nan(value: object) -> object:
+    """``value`` with every None in its (nested) lists as NaN: a reading not taken."""
+    if value is None:
+        return math.nan
+    if isinstance(value, (list, tuple, np.ndarray)) and not isinstance(value, str):
+        return [_missing_as_nan(v) for v in value]
+    return value
+
+
 def _readings(value: ArrayLike | None, shape: tuple[int, ...], name: str) -> NDArray[np.float64]:
     if value is None:
         return np.full(shape, np.nan)
-    # (refused by name as forces are: strings, booleans, complex values; NaN is a missing reading)
-    arr = as_float_array(value, name, finite=False).copy()
+    # (refused by name as forces are: strings, booleans, complex values; NaN or None is a missing
+    # reading, as it was before the check)
+    given: Any = value if isinstance(value, np.ndarray) and value.dtype != object else _missing_as_nan(value)
+    arr = as_float_array(given, name, finite=False).copy()
     if arr.shape != shape or np.isinf(arr).any():
         raise InputError(
             f"{name} must have shape {shape} with finite values or NaN (missing), got {arr.shape}"

@@ -77,12 +77,22 @@ def _compile(xml: str) -> Any:
 LIMIT_SLACK = 0.5
 
 
+#: The most timesteps one run takes: MuJoCo steps this model some 1e4 times a wall second here, so
+#: 1e8 is hours (a duration of 1e9 s, or a timestep of 1e-9 s, ran without end).
+MAX_STEPS = 100_000_000
+
+
 def _run_steps(duration: float, dt: float, name: str = "duration") -> int:
     """The number of timesteps ``dt`` in ``duration`` (s), at least one: a duration shorter than
     one timestep would simulate nothing and report its start as the result."""
     n_steps = int(round(duration / dt))
     if n_steps < 1:
         raise InputError(f"{name} ({duration:g} s) is shorter than one timestep ({dt:g} s)")
+    if n_steps > MAX_STEPS:
+        raise InputError(
+            f"{name} ({duration:g} s) is {n_steps:.3g} timesteps of {dt:g} s, more than {MAX_STEPS:.0e} "
+            "(hours of MuJoCo's time): simulate less, or on a longer timestep"
+        )
     return n_steps
 
 
@@ -531,6 +541,8 @@ def simulate(
     n_steps = _run_steps(T, float(model.opt.timestep))
     if initial_theta is not None:
         start = as_float_array(initial_theta, "initial_theta", element.n_segments, "rad")
+        if start.shape != (element.n_segments,):
+            raise InputError(f"initial_theta must have shape ({element.n_segments},), got {start.shape}")
         _check_start(model, start)
         data.qpos[:] = start
     mujoco.mj_forward(model, data)

@@ -24,6 +24,7 @@ joints together (projected Newton with bounds, batched).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
 from typing import Any
@@ -61,8 +62,11 @@ def as_gravity(gravity: ArrayLike | None, name: str = "gravity") -> NDArray[np.f
         raise InputError(f"{name} must have 3 components (gx, gy, gz) in m/s^2, got shape {g.shape}")
     if not np.all(np.isfinite(g)):
         raise InputError(f"{name} must be finite (m/s^2), got {gravity!r}")
-    big = float(np.abs(g).max(initial=0.0))  # (scaled by the largest component: no overflow)
-    size = big * float(np.sqrt(np.einsum("...k,...k->...", g / big, g / big)).max()) if big else 0.0
+    if g.ndim == 1:  # one vector (the usual call): hypot, which does not overflow
+        size = math.hypot(float(g[0]), float(g[1]), float(g[2]))
+    else:  # a batch, scaled by its largest component (no overflow)
+        big = float(np.abs(g).max(initial=0.0))
+        size = big * float(np.sqrt(np.einsum("...k,...k->...", g / big, g / big)).max()) if big else 0.0
     if size > MAX_GRAVITY:
         raise InputError(f"{name} must be at most {MAX_GRAVITY:g} m/s^2 in size, got {size:g} m/s^2")
     return g

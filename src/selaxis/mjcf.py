@@ -380,7 +380,10 @@ def _check_obstacles(obstacles: Any) -> tuple[Obstacle, ...]:
 
 
 def _gravity(gravity: ArrayLike) -> NDArray[np.float64]:
+    from .gravity import as_gravity  # (the statics' check, its bound included)
+
     g = as_float_array(gravity, "gravity", 3, "m/s^2")
+    as_gravity(g)
     if g.shape != (3,):
         raise InputError(f"gravity must be one vector (gx, gy, gz) in m/s^2, got shape {g.shape}")
     return g

@@ -380,7 +380,7 @@ def _check_converged(converged: NDArray[np.bool_], strict: bool, method: str) ->
             (
                 "try method='energy', or "
                 if method == "fixed-point"
-                else "raise max_iter if they stopped at it, or pass "
+                else f"raise max_iter if {'they' if converged.ndim else 'it'} stopped at it, or pass "
             )
             + "strict=False to inspect them (their residual, iterations and flags)",
         )

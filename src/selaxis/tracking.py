@@ -144,10 +144,10 @@ def tip_path_to_theta(
             if res.fun < best[0]:
                 best = (float(res.fun), j, float(res.x))
         if best[0] > tol:
-            raise UnreachableError(
-                f"path[{k}] = {target.tolist()} mm is {best[0]:.3g} mm from every tip one tendon reaches "
-                f"(tensions up to {fmax:g} N); the tolerance is {tol:g} mm"
-            )
+            raise PathPointError(
+                k, target, "mm", f"is {best[0]:.3g} mm from every tip one tendon reaches (tensions up to "
+                f"{fmax:g} N)", f"the tolerance is {tol:g} mm",
+            )  # fmt: skip
         pull = np.zeros(m)
         pull[best[1]] = best[2]
         out[k] = forward_statics(element, ax, pull, frozen=frozen, **model).theta
@@ -187,11 +187,13 @@ def _feedforward(
             raise PathPointError(
                 k,
                 path[k],
+                "rad",
                 "passes bodies through each other (self-contact)",
                 "give a path whose shapes stay apart",
             )
+        residual = float(inv.residual[k])
         raise PathPointError(
-            k, path[k], f"is not held by non-negative tensions (residual {float(inv.residual[k]):.3g} N·mm)",
+            k, path[k], "rad", f"is not held by non-negative tensions (residual {residual:.3g} N·mm)",
             "give a path one tendon can reach",
         )  # fmt: skip
     return inv.forces_nonneg
@@ -199,12 +201,12 @@ def _feedforward(
 
 class PathPointError(UnreachableError):
     """A point of a followed path no statics equilibrium holds: ``index`` (0-based) into the
-    path's joint angles ``theta`` (rad), ``reason`` and ``hint`` in words (the CLI names the
-    file's row and degrees instead)."""
+    path, the ``point`` (joint angles in rad, or a tip position in mm: ``unit``), ``reason`` and
+    ``hint`` in words (the CLI names the file's row, and degrees, instead)."""
 
-    def __init__(self, index: int, theta: NDArray[np.float64], reason: str, hint: str) -> None:
-        super().__init__(f"path[{index}] = {np.round(theta, 6).tolist()} rad {reason}; {hint}")
-        self.index, self.theta, self.reason, self.hint = index, theta, reason, hint
+    def __init__(self, index: int, point: NDArray[np.float64], unit: str, reason: str, hint: str) -> None:
+        super().__init__(f"path[{index}] = {np.round(point, 6).tolist()} {unit} {reason}; {hint}")
+        self.index, self.point, self.unit, self.reason, self.hint = index, point, unit, reason, hint
 
 
 def _statics_model(state: MeltState | None, ax: NDArray[np.int64], gravity: ArrayLike) -> dict[str, Any]:

@@ -192,7 +192,7 @@ def _checked_covariance(covariance: ArrayLike, names: tuple[str, ...]) -> NDArra
         raise InputError("covariance must be finite, got NaN or inf off the diagonal")
     if not np.allclose(cov, cov.T):
         raise InputError("covariance must be symmetric")
-    if np.linalg.eigvalsh(cov).min() < -1e-12 * max(1.0, float(np.abs(cov).max())):
+    if cov.size and np.linalg.eigvalsh(cov).min() < -1e-12 * max(1.0, float(np.abs(cov).max())):
         raise InputError("covariance must be positive semi-definite")
     return cov
 

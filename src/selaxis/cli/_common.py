@@ -248,6 +248,8 @@ def output_path(path: str, allowed: tuple[str, ...], option: str = "--output") -
     out = Path(path)
     if out.suffix.lower() not in allowed:
         raise InputError(f"{option}: {path!r} must end in {', '.join(allowed)} (the format is taken from it)")
+    if out.is_dir():
+        raise InputError(f"{option}: {path!r} is a folder, not a file")
     # Checked before the work, not when it is written at the end of a long search: a folder on
     # the way that is a file.
     for parent in out.parents:

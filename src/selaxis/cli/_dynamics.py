@@ -26,6 +26,7 @@ from ..statics import forward_statics
 from ._common import (
     FIGURE_FORMATS,
     FRAMES,
+    PositiveNumber,
     dpi_option,
     echo_json,
     element_option,
@@ -142,7 +143,7 @@ def _timestep_option(f: Callable[..., Any]) -> Callable[..., Any]:
 
     return click.option(
         "--timestep",
-        type=click.FloatRange(min=0.0, min_open=True),
+        type=PositiveNumber("s"),
         default=DEFAULT_TIMESTEP,
         show_default=True,
         help="MuJoCo's integration step, s (smaller holds the joints nearer their soft limits "
@@ -358,7 +359,7 @@ def register(group: click.Group) -> None:
         except follow_mod.PathPointError as exc:  # in the file's words: its row, degrees or mm
             point = ",".join(f"{v:g}" for v in pts[exc.index]) + (" mm" if tip else " deg")
             raise InputError(
-                f"{path_file}: row {lines[exc.index]}: {point}: the shape {exc.reason}; {exc.hint}"
+                f"{path_file}: row {lines[exc.index]}: {point} {exc.reason}; {exc.hint}"
             ) from None
         if out is not None:
             fig = follow_mod.plot_tracking(tr)
