@@ -269,6 +269,9 @@ def test_cli_design_json_and_element_file(tmp_path):
     assert all(t["plan"]["steps"] for t in data["targets"])
     angle = data["variables"]["diagonal_angle_deg"]
     assert abs(angle - TRUE_ANGLE_DEG) < 2.0
+    # the units scheme of every command: a unit suffix (wall_s as simulate's and demo's) or listed
+    assert data["wall_s"] > 0 and data["units"]["wall_s"] == "s" and "seconds" not in data
+    assert all("max_force_N" in e for e in data["pareto"]) and data["units"]["tolerance_mm"] == "mm"
     # the written element loads with --element and reaches the first target's plan
     step = data["targets"][0]["plan"]["steps"][0]
     r2 = CliRunner().invoke(

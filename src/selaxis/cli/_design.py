@@ -39,11 +39,15 @@ def result_dict(res: DesignResult, task: Task) -> dict:
             for e, r, p in zip(best.errors_mm, best.reached, best.plans, strict=True)
         ],
         "n_evaluations": res.n_evaluations,
-        "seconds": res.seconds,
+        "wall_s": res.seconds,
         "evaluations_per_second": res.evaluations_per_second,
         "message": res.message,
         "pareto": [
-            {"variables": e.variables, "mean_error_mm": float(np.mean(e.errors_mm)), "max_force": e.max_force}
+            {
+                "variables": e.variables,
+                "mean_error_mm": float(np.mean(e.errors_mm)),
+                "max_force_N": e.max_force,
+            }
             for e in res.pareto
         ],
         "history": [{"variables": e.variables, "objective": e.objective} for e in res.history],
