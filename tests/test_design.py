@@ -423,6 +423,16 @@ _SAME_CHECKS = [
 ]  # fmt: skip
 
 
+#: How a task file names the constructor's arguments (its table and key), in the regex of a message.
+_FILE_WORDS = (
+    (r"force_weight \(\[objectives\] force\)", r"\[objectives\] force"),
+    (r"workspace_weight \(\[objectives\] workspace\)", r"\[objectives\] workspace"),
+    ("space: ", r"\[space\] "),
+    ("force_max", r"\[task\] force_max"),
+    ("steps", r"\[task\] steps"),
+)
+
+
 @pytest.mark.parametrize(("make", "toml", "message"), _SAME_CHECKS)
 def test_a_task_built_in_python_is_checked_as_its_file_is(tmp_path, make, toml, message):
     with pytest.raises(sx.InputError, match=f"^{message}"):
@@ -430,7 +440,11 @@ def test_a_task_built_in_python_is_checked_as_its_file_is(tmp_path, make, toml, 
     text = toml if "[[target]]" in toml else "[[target]]\nposition = [50, 0, 10]\n" + toml
     path = tmp_path / "task.toml"
     path.write_text(text + ("" if "[space]" in toml else "[space]\ndiagonal_angle_deg = [50, 60]\n"))
-    with pytest.raises(sx.ElementFileError, match=f"^{path}: (target\\[0\\]: )?{message}"):
+    # the same check and words, the argument named as the file writes it ([task] steps, ...)
+    in_file = next(
+        (key + message[len(name) :] for name, key in _FILE_WORDS if message.startswith(name)), message
+    )
+    with pytest.raises(sx.ElementFileError, match=f"^{path}: (target\\[0\\]: )?{in_file}"):
         Task.from_toml(path)
 
 

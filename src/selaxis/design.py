@@ -301,8 +301,28 @@ def _task_from_dict(data: dict[str, Any], source: str) -> Task:
             gravity=head.get("gravity"),
             self_contact=head.get("self_contact", True),
         )
-    except InputError as exc:
-        raise ElementFileError(f"{source}: {exc}") from None
+    except InputError as exc:  # the constructor's words, in the file's: its table and key
+        raise ElementFileError(f"{source}: {_file_words(str(exc))}") from None
+
+
+#: The Task constructor's argument names as a task file writes them (table and key).
+_FILE_KEYS = {
+    "force_weight ([objectives] force)": "[objectives] force",
+    "workspace_weight ([objectives] workspace)": "[objectives] workspace",
+    "space: ": "[space] ",
+    **{
+        key: f"[task] {key}"
+        for key in ("steps", "force_max", "tolerance_mm", "convex", "gravity", "self_contact")
+    },
+}
+
+
+def _file_words(message: str) -> str:
+    """``message`` of the Task constructor with its leading argument named as the file names it."""
+    for name, key in _FILE_KEYS.items():
+        if message.startswith(name):
+            return key + message[len(name) :]
+    return message
 
 
 # --------------------------------------------------------------------- variables <-> element
