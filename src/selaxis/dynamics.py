@@ -96,15 +96,20 @@ def _run_steps(duration: float, dt: float, name: str = "duration") -> int:
     return n_steps
 
 
+def _hinge_ranges(model: Any, n: int) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+    """The first ``n`` hinges' ranges in the MuJoCo model (rad, lower and upper) and which are
+    limited."""
+    return model.jnt_range[:n, 0], model.jnt_range[:n, 1], model.jnt_limited[:n] != 0
+
+
 def _check_run(model: Any, theta: NDArray[np.float64]) -> NDArray[np.float64]:
     """How far (rad, >= 0) each joint went beyond its hinge's range over the samples (T, N),
     shape (N,); a run the integrator lost refused: angles not finite, or beyond a range by more
     than :data:`LIMIT_SLACK` (the first such sample and joint named)."""
     if not np.all(np.isfinite(theta)):
         raise InputError("the simulation became unstable (non-finite angles); use a smaller timestep")
-    n = theta.shape[-1]
-    lower, upper = model.jnt_range[:n, 0], model.jnt_range[:n, 1]
-    beyond = np.where(model.jnt_limited[:n] != 0, np.maximum(theta - upper, lower - theta), 0.0)
+    lower, upper, limited = _hinge_ranges(model, theta.shape[-1])
+    beyond = np.where(limited, np.maximum(theta - upper, lower - theta), 0.0)
     if beyond.max(initial=0.0) > LIMIT_SLACK:
         k, i = np.unravel_index(int(np.argmax(beyond)), beyond.shape)
         raise InputError(
@@ -118,9 +123,8 @@ def _check_run(model: Any, theta: NDArray[np.float64]) -> NDArray[np.float64]:
 
 def _check_start(model: Any, theta: NDArray[np.float64]) -> None:
     """Refuse starting angles (N,) outside the hinges' ranges (rad)."""
-    n = theta.shape[-1]
-    lower, upper = model.jnt_range[:n, 0], model.jnt_range[:n, 1]
-    outside = (model.jnt_limited[:n] != 0) & ((theta < lower) | (theta > upper))
+    lower, upper, limited = _hinge_ranges(model, theta.shape[-1])
+    outside = limited & ((theta < lower) | (theta > upper))
     if outside.any():
         i = int(np.flatnonzero(outside)[0])
         raise InputError(

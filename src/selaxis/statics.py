@@ -685,6 +685,15 @@ def _iterations(count: float) -> np.int64:
     return _ITERATIONS[i] if 0 <= i <= 1000 else np.int64(i)
 
 
+def solid_beyond_validity(
+    element: Element, ax: NDArray[np.int64], theta: NDArray[np.float64]
+) -> NDArray[np.bool_]:
+    """Which solid joints (axis 0) are bent further than ``element.solid_validity`` (rad) from
+    their reference: beyond the range where a solid segment is a linear spring (the flag of an
+    :class:`Equilibrium`, and of ``selaxis fk``'s angles)."""
+    return np.asarray((ax == 0) & (np.abs(theta) > element.solid_validity))
+
+
 def _settled(stable: NDArray[np.bool_], converged: NDArray[np.bool_]) -> NDArray[np.bool_]:
     """``stable`` of the cases that converged, False where one did not: the point a solve stopped
     at short of its tolerance is no equilibrium, so not a stable one, whatever its curvature
@@ -1120,7 +1129,7 @@ def _solve(
         tip=tip,
         method=method,
         chord_through_fold=through.reshape(shape_n),
-        solid_beyond_validity=(ax == 0) & (np.abs(theta) > element.solid_validity),
+        solid_beyond_validity=solid_beyond_validity(element, ax, theta),
         touching=None if contact is None else contact.touching.reshape(batch + (n + 1, n + 1)),
     )
 

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..geometry import Element
 from ..kinematics import forward_kinematics
-from ..statics import Equilibrium, forward_statics
+from ..statics import Equilibrium, forward_statics, solid_beyond_validity
 from ..tendons import joint_limits
 from ._calibrate import uncertainty_dict, uncertainty_note, uncertainty_options
 from ._common import (
@@ -135,6 +135,23 @@ def sequence_dict(state: MeltState) -> dict:
     }
 
 
+def _warn_solid(beyond: Any, element: Element | None) -> None:
+    """One line on stderr naming the solid joints bent beyond the solid validity angle
+    (``beyond`` (..., N), :func:`selaxis.statics.solid_beyond_validity`), if any; the angle too
+    when the element is known."""
+    if not np.any(beyond):
+        return
+    joints = sorted(
+        {int(i) + 1 for i in np.argwhere(np.asarray(beyond).reshape(-1, beyond.shape[-1]))[:, -1]}
+    )
+    angle = "" if element is None else f" ({math.degrees(element.solid_validity):g} deg)"
+    click.echo(
+        f"selaxis: warning: solid joint(s) {','.join(map(str, joints))} bent beyond the solid validity angle"
+        f"{angle}; a solid segment is only a linear spring for small bends",
+        err=True,
+    )
+
+
 def warn_model_range(eq: Equilibrium, element: Element | None = None, frozen: Any = None) -> None:
     """One line on stderr for each way the result leaves the model's range.
 
@@ -150,13 +167,8 @@ def warn_model_range(eq: Equilibrium, element: Element | None = None, frozen: An
             f"{','.join(map(str, joints))}; convex='chord' is unphysical there (use --convex wrap)",
             err=True,
         )
-    if eq.solid_beyond_validity is not None and np.any(eq.solid_beyond_validity):
-        joints = sorted({int(i) + 1 for i in np.argwhere(eq.solid_beyond_validity)[:, -1]})
-        click.echo(
-            f"selaxis: warning: solid joint(s) {','.join(map(str, joints))} bent beyond the solid "
-            "validity angle; a solid segment is only a linear spring for small bends",
-            err=True,
-        )
+    if eq.solid_beyond_validity is not None:
+        _warn_solid(eq.solid_beyond_validity, element)
     if element is not None and eq.self_contact is None:
         from ..contact import CONTACT_TOL, body_separation
 
@@ -357,16 +369,8 @@ def register(group: click.Group) -> None:
                 f"{_fmt(np.degrees(upper), '{:.1f}')} deg); the pose is geometry only",
                 err=True,
             )
-        # (forward statics' flag and warning: a solid segment is a linear spring for small bends only)
-        solid_beyond = (ax == 0) & (np.abs(th) > el.solid_validity)
-        if np.any(solid_beyond):
-            joints = ",".join(str(int(i) + 1) for i in np.flatnonzero(solid_beyond))
-            click.echo(
-                f"selaxis: warning: solid joint(s) {joints} bent beyond the solid validity angle "
-                f"({math.degrees(el.solid_validity):g} deg); a solid segment is only a linear spring for "
-                "small bends",
-                err=True,
-            )
+        solid_beyond = solid_beyond_validity(el, ax, th)  # (forward statics' flag and warning)
+        _warn_solid(solid_beyond, el)
         if as_json:
             echo_json(
                 {
